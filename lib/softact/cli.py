@@ -1,0 +1,48 @@
+"""The ``softact`` command (also ``python -m softact``).
+
+Each subcommand lives next to the code it drives; this module only dispatches, importing
+the subcommand's module lazily so that ``softact --help`` stays fast.
+
+A command ``NAME`` is registered below as ``"NAME": ("module", "one-line help")``; the module
+defines ``cli_NAME(parser)`` (dashes become underscores) that adds the arguments and sets
+``parser.set_defaults(func=...)``, a function of the parsed arguments returning the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "COMMANDS"]
+
+#: command name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="softact", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_module, summary) in COMMANDS.items():
+        sub.add_parser(name, help=summary, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``softact`` command line; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        _parser().parse_args(argv or ["--help"])
+        return 2
+    name, rest = argv[0], argv[1:]
+    module_name, summary = COMMANDS[name]
+    module = importlib.import_module(module_name)
+    parser = argparse.ArgumentParser(prog=f"softact {name}", description=summary)
+    getattr(module, "cli_" + name.replace("-", "_"))(parser)
+    args = parser.parse_args(rest)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"softact {name}: error: {exc}", file=sys.stderr)
+        return 1
