@@ -1,0 +1,308 @@
+"""Model dataclasses (polynomial, PI, MPI) and their versioned JSON files.
+
+Hysteresis models work in normalised units (seed 000 Eq. 2); each carries the min-max
+:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1].
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], d=[0.0], v=[0.1],
+...              scaling=Scaling(0.0, 0.2, 3.3, 25.7))
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "model.json"
+>>> save_model(m, path)
+>>> load_model(path) == m
+True
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softact import operators as ops
+
+__all__ = ["Scaling", "PolyModel", "PIModel", "MPIModel", "save_model", "load_model",
+           "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Min-max normalisation of input ``x`` and output ``y`` (seed 000 Eq. 2).
+
+    Examples
+    --------
+    >>> s = Scaling(0.0, 0.2, 3.3, 25.7)
+    >>> float(s.x_to_n(0.1)), float(s.y_from_n(1.0))
+    (0.5, 25.7)
+    """
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    def __post_init__(self) -> None:
+        for name in ("x_min", "x_max", "y_min", "y_max"):
+            value = getattr(self, name)
+            if not np.isfinite(value):
+                raise ValueError(f"Scaling.{name}: expected a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if not self.x_max > self.x_min:
+            raise ValueError(f"Scaling: x_max ({self.x_max}) must exceed x_min ({self.x_min})")
+        if not self.y_max > self.y_min:
+            raise ValueError(f"Scaling: y_max ({self.y_max}) must exceed y_min ({self.y_min})")
+
+    @classmethod
+    def identity(cls) -> "Scaling":
+        """Input and output already normalised."""
+        return cls(0.0, 1.0, 0.0, 1.0)
+
+    @classmethod
+    def from_data(cls, x, y) -> "Scaling":
+        """The ranges of measured input and output arrays."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return cls(float(np.min(x)), float(np.max(x)), float(np.min(y)), float(np.max(y)))
+
+    @property
+    def y_span(self) -> float:
+        """``y_max - y_min``: converts normalised output errors to physical units."""
+        return self.y_max - self.y_min
+
+    def x_to_n(self, x):
+        return (np.asarray(x, float) - self.x_min) / (self.x_max - self.x_min)
+
+    def x_from_n(self, xn):
+        return self.x_min + np.asarray(xn, float) * (self.x_max - self.x_min)
+
+    def y_to_n(self, y):
+        return (np.asarray(y, float) - self.y_min) / self.y_span
+
+    def y_from_n(self, yn):
+        return self.y_min + np.asarray(yn, float) * self.y_span
+
+
+def _array(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    if not np.isfinite(arr).all():
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ValueError(f"{name}: non-finite value at index {i}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _eq_arrays(a, b, names) -> bool:
+    return all(np.array_equal(getattr(a, n), getattr(b, n)) for n in names)
+
+
+@dataclass(frozen=True, eq=False)
+class PolyModel:
+    """A polynomial ``y = sum_n coef[n] x^n`` (coefficients ascending), e.g. seed 000 P(H).
+
+    Examples
+    --------
+    >>> p = PolyModel([1.0, 2.0], input_name="h", output_name="p", input_unit="mm",
+    ...               output_unit="bar")
+    >>> float(p(3.0)), p.degree
+    (7.0, 1)
+    """
+
+    coef: np.ndarray
+    input_name: str = "x"
+    output_name: str = "y"
+    input_unit: str = ""
+    output_unit: str = ""
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        coef = _array(self.coef, "coef")
+        if coef.size == 0:
+            raise ValueError("coef: a polynomial needs at least one coefficient")
+        object.__setattr__(self, "coef", coef)
+
+    @property
+    def degree(self) -> int:
+        return self.coef.size - 1
+
+    def __call__(self, x):
+        return np.polynomial.polynomial.polyval(np.asarray(x, float), self.coef)
+
+    def __eq__(self, other: object) -> bool:
+        return (type(other) is PolyModel and _eq_arrays(self, other, ["coef"])
+                and (self.input_name, self.output_name, self.input_unit, self.output_unit,
+                     self.provenance) == (other.input_name, other.output_name, other.input_unit,
+                                          other.output_unit, other.provenance))
+
+
+@dataclass(frozen=True, eq=False)
+class MPIModel:
+    """Modified Prandtl-Ishlinskii model (seed 000 Eq. 3) in normalised units plus its scaling.
+
+    With no dead-zone operators (``d`` and ``v`` empty) it is a plain PI model.
+
+    Attributes
+    ----------
+    r, w : ndarray
+        Play thresholds (ascending, >= 0) and weights.
+    d, v : ndarray
+        Dead-zone thresholds (ascending) and weights.
+    scaling : Scaling
+        Physical input and output ranges.
+    provenance : dict
+        Where the model came from (paper table, data file hash, fit configuration).
+
+    Examples
+    --------
+    >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
+    >>> h, state = m.predict([0.0, 0.2, 0.0])
+    >>> h.round(3).tolist(), m.n_p, m.n_d
+    ([0.0, 12.5, 2.5], 2, 0)
+    """
+
+    r: np.ndarray
+    w: np.ndarray
+    d: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scaling: Scaling = field(default_factory=Scaling.identity)
+    provenance: dict = field(default_factory=dict)
+
+    kind = "mpi"
+
+    def __post_init__(self) -> None:
+        r, w, d, v = ops._mpi_args(self.r, self.w, self.d, self.v)
+        for name, arr in zip("rwdv", (r, w, d, v)):
+            object.__setattr__(self, name, _array(arr, name))
+        if not isinstance(self.scaling, Scaling):
+            raise ValueError(f"scaling: expected a Scaling, got {type(self.scaling).__name__}")
+
+    @property
+    def n_p(self) -> int:
+        return self.r.size
+
+    @property
+    def n_d(self) -> int:
+        return self.d.size
+
+    def initial_state(self) -> np.ndarray:
+        """Demagnetised play states (all zeros)."""
+        return np.zeros(self.n_p)
+
+    def predict_n(self, xn, state=None) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised output for a normalised input series; returns ``(y_n, state)``."""
+        return ops.mpi(xn, self.r, self.w, self.d, self.v, state)
+
+    def predict(self, x, state=None) -> tuple[np.ndarray, np.ndarray]:
+        """Physical output for a physical input series; returns ``(y, state)``."""
+        yn, s = self.predict_n(self.scaling.x_to_n(x), state)
+        return self.scaling.y_from_n(yn), s
+
+    def invert(self, y_target, state=None, eps: float = 0.05, max_iter: int = 64
+               ) -> ops.InverseResult:
+        """Stateful bisection inverse in physical units (seed 000 Eq. 6-8).
+
+        ``eps`` is in output units (seed 000: 0.05 mm) and converted with the output range;
+        the input search interval is the model's input range. The returned ``x`` is physical.
+
+        Examples
+        --------
+        >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
+        >>> res = m.invert([5.0, 2.0])
+        >>> h, _ = m.predict(res.x)
+        >>> bool(np.all(np.abs(h - [5.0, 2.0]) < 0.05)), bool(res.converged.all())
+        (True, True)
+        """
+        res = ops.mpi_inverse(self.scaling.y_to_n(y_target), self.r, self.w, self.d, self.v,
+                              state, eps=eps / self.scaling.y_span, max_iter=max_iter)
+        return ops.InverseResult(self.scaling.x_from_n(res.x), res.iterations, res.converged,
+                                 res.state)
+
+    def invertibility(self, eps: float = 0.05, **kwargs: Any) -> ops.InvertibilityReport:
+        """:func:`softact.operators.invertibility` with the tolerance in output units."""
+        return ops.invertibility(self.r, self.w, self.d, self.v, tol=eps / self.scaling.y_span,
+                                 **kwargs)
+
+    def __eq__(self, other: object) -> bool:
+        return (type(other) is type(self) and _eq_arrays(self, other, "rwdv")
+                and self.scaling == other.scaling and self.provenance == other.provenance)
+
+
+@dataclass(frozen=True, eq=False)
+class PIModel(MPIModel):
+    """Prandtl-Ishlinskii model: an :class:`MPIModel` without dead-zone operators."""
+
+    kind = "pi"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.n_d:
+            raise ValueError("PIModel: a PI model has no dead-zone operators (d, v must be empty)")
+
+
+_FIELDS = {"poly": ["coef"], "pi": ["r", "w"], "mpi": ["r", "w", "d", "v"]}
+
+
+def _to_dict(model) -> dict:
+    if isinstance(model, PolyModel):
+        out = {"kind": "poly", "coef": model.coef.tolist(), "input_name": model.input_name,
+               "output_name": model.output_name, "input_unit": model.input_unit,
+               "output_unit": model.output_unit}
+    elif isinstance(model, MPIModel):
+        out = {"kind": model.kind, **{k: getattr(model, k).tolist() for k in _FIELDS[model.kind]},
+               "scaling": {k: getattr(model.scaling, k) for k in ("x_min", "x_max", "y_min",
+                                                                 "y_max")}}
+    else:
+        raise ValueError(f"save_model: cannot save a {type(model).__name__}")
+    return {"schema_version": SCHEMA_VERSION, **out, "provenance": model.provenance}
+
+
+def save_model(model, path: str | Path) -> None:
+    """Write a model as JSON (``schema_version``, ``kind``, parameters, ``provenance``)."""
+    Path(path).write_text(json.dumps(_to_dict(model), indent=2, sort_keys=False) + "\n")
+
+
+def _need(doc: dict, key: str, where: str):
+    if key not in doc:
+        raise ValueError(f"{where}: missing field {key!r}")
+    return doc[key]
+
+
+def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel:
+    """Build a model from its JSON dictionary, validating every field."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {type(doc).__name__}")
+    version = _need(doc, "schema_version", where)
+    if version != SCHEMA_VERSION:
+        raise ValueError(f"{where}: unknown schema_version {version!r} (this softact reads "
+                         f"{SCHEMA_VERSION})")
+    kind = _need(doc, "kind", where)
+    if kind not in _FIELDS:
+        raise ValueError(f"{where}: unknown model kind {kind!r}; expected one of {list(_FIELDS)}")
+    params = {k: _need(doc, k, where) for k in _FIELDS[kind]}
+    provenance = doc.get("provenance", {})
+    try:
+        if kind == "poly":
+            return PolyModel(**params, provenance=provenance,
+                             **{k: doc.get(k, "") for k in ("input_name", "output_name",
+                                                            "input_unit", "output_unit")})
+        sc = _need(doc, "scaling", where)
+        scaling = Scaling(**{k: _need(sc, k, f"{where}: scaling") for k in
+                             ("x_min", "x_max", "y_min", "y_max")})
+        cls = PIModel if kind == "pi" else MPIModel
+        return cls(**params, scaling=scaling, provenance=provenance)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def load_model(path: str | Path) -> PolyModel | PIModel | MPIModel:
+    """Read a model written by :func:`save_model`; raises ``ValueError`` naming file and field."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    return from_dict(doc, str(path))
