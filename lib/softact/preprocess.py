@@ -1,0 +1,607 @@
+"""Preprocessing of hysteresis logs for identification (seed 000 II-D).
+
+The flow is ``read_log`` (validated CSV) -> :func:`preprocess` (transients out, smoothing,
+uniform resampling, optional input hold, min-max normalisation) -> :func:`compress`
+(steady-state compression for rate-independent models).
+
+Transient exclusion
+-------------------
+``"settle"``: every change of the step signal (the command column when the log has one, else the
+input) larger than ``step_min`` starts a settle window of ``settle_s`` seconds whose samples are
+dropped. ``"variance"``: a trailing rolling-variance test; a sample is kept when the standard
+deviation of the last ``window_s`` seconds of both input and output is below a threshold
+(default three times the sensor noise, estimated robustly from the first differences).
+``"none"`` keeps everything.
+
+Steady-state compression
+------------------------
+A rate-independent model (play, PI, MPI) gives the same output for consecutive samples with
+the same input: the play update ``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when
+``x`` repeats, because ``s`` already lies in ``[x - r, x + r]``. So each run ``g`` of ``n_g``
+consecutive equal inputs has a single model output ``f_g(theta)`` for every parameter vector
+``theta``, and, with ``ybar_g`` the mean of the run's outputs,
+
+.. math::
+
+    \\sum_{k \\in g} (f_g - y_k)^2 = n_g (f_g - \\bar y_g)^2 + \\sum_{k \\in g} (y_k - \\bar y_g)^2,
+
+because the cross term ``2 (f_g - ybar_g) sum_k (ybar_g - y_k)`` vanishes. Summing over runs,
+
+.. math::
+
+    J_\\text{full}(\\theta) = \\sum_g \\left(\\sqrt{n_g}\\,(f_g(\\theta) - \\bar y_g)\\right)^2 + C,
+    \\qquad C = \\sum_g \\sum_{k \\in g} (y_k - \\bar y_g)^2,
+
+with ``C`` independent of ``theta``. Running the model over the compressed input sequence
+(one sample per run) gives the same ``f_g``, since the repeated samples never moved the state.
+Hence one row per run with value ``ybar_g`` and residual weight ``sqrt(n_g)`` has the same
+objective up to the constant ``C`` (kept as :attr:`Compressed.offset`), the same gradient and
+Gauss-Newton matrix, and exactly the same least-squares minimiser; Tikhonov terms are
+untouched. The full-data RMSE follows as ``sqrt((J_comp + C) / N)``. Making the input repeat
+exactly is what ``hold_input`` does: each steady segment's input is replaced by its mean.
+
+Examples
+--------
+>>> import numpy as np
+>>> c = compress([0.0, 0.0, 0.5, 0.5, 0.5], [1.0, 3.0, 2.0, 2.0, 5.0])
+>>> c.x.tolist(), c.y.tolist(), c.count.tolist(), float(c.offset)
+([0.0, 0.5], [2.0, 3.0], [2, 3], 8.0)
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from softact.models import Scaling
+
+__all__ = [
+    "Log",
+    "read_log",
+    "log_from_arrays",
+    "PreprocessConfig",
+    "Prepared",
+    "preprocess",
+    "transient_mask",
+    "noise_level",
+    "Compressed",
+    "compress",
+    "file_sha256",
+]
+
+#: fewest samples a log (and a preprocessed series) must have to be identified
+MIN_ROWS = 10
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 hex digest of a file's bytes (the provenance of a fitted model).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "a.txt"
+    >>> _ = p.write_bytes(b"abc")
+    >>> file_sha256(p)[:12]
+    'ba7816bf8f01'
+    """
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class Log:
+    """A validated input-output log: time, input, output and an optional step (command) signal.
+
+    Attributes
+    ----------
+    t, x, y : ndarray, shape (n,)
+        Time (s, strictly increasing), model input (e.g. pressure) and output (e.g. position).
+    step : ndarray or None
+        Signal whose changes mark the steps for the ``"settle"`` transient test (e.g. the
+        commanded pressure); ``None`` to use ``x``.
+    time_col, input_col, output_col, step_col : str
+        Column names (with units, e.g. ``p_meas_bar``); ``step_col`` is ``None`` without a step
+        signal.
+    source : str
+        File the log came from (or ``"<arrays>"``).
+    sha256 : str
+        Digest of the source file (empty for arrays).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    step: np.ndarray | None
+    time_col: str
+    input_col: str
+    output_col: str
+    step_col: str | None
+    source: str
+    sha256: str
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+
+def _check_series(values: np.ndarray, raw: np.ndarray | None, source: str, column: str) -> None:
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        i = int(bad[0])
+        shown = raw[i] if raw is not None else values[i]
+        raise ValueError(f"{source}: row {i + 1} (line {i + 2}), column {column!r}: "
+                         f"not a finite number ({shown!r})")
+
+
+def _validate(t, x, y, step, source, time_col, input_col, output_col, step_col,
+              raws: dict | None = None, min_rows: int = MIN_ROWS) -> None:
+    raws = raws or {}
+    n = t.size
+    for arr, col in ((x, input_col), (y, output_col)) + (((step, step_col),) if step is not None
+                                                           else ()):
+        if arr.shape != t.shape:
+            raise ValueError(f"{source}: column {col!r} has {arr.size} values for {n} times")
+    if n < min_rows:
+        raise ValueError(f"{source}: only {n} rows, need at least {min_rows} to identify a model")
+    for arr, col in ((t, time_col), (x, input_col), (y, output_col)) + (
+            ((step, step_col),) if step is not None else ()):
+        _check_series(arr, raws.get(col), source, col)
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        i = int(np.flatnonzero(dt <= 0)[0]) + 1
+        raise ValueError(f"{source}: row {i + 1} (line {i + 2}), column {time_col!r}: time not "
+                         f"increasing ({t[i]!r} after {t[i - 1]!r})")
+    if np.ptp(x) == 0:
+        raise ValueError(f"{source}: column {input_col!r} is constant ({x[0]!r}) over all "
+                         f"{n} rows; a constant input cannot identify a model")
+
+
+def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
+                    input_col: str = "p_meas_bar", output_col: str = "h_mm",
+                    step_col: str | None = None, source: str = "<arrays>",
+                    min_rows: int = MIN_ROWS) -> Log:
+    """Build a validated :class:`Log` from arrays (same checks as :func:`read_log`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(12) / 7.5
+    >>> log = log_from_arrays(t, np.linspace(0, 0.2, 12), np.linspace(3, 25, 12))
+    >>> log.n, log.input_col
+    (12, 'p_meas_bar')
+    """
+    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)).ravel() for a in (t, x, y)]
+    st = None if step is None else np.ascontiguousarray(np.asarray(step, dtype=np.float64)).ravel()
+    if st is not None and step_col is None:
+        step_col = "step"
+    _validate(*arrays, st, source, time_col, input_col, output_col, step_col, min_rows=min_rows)
+    return Log(*arrays, st, time_col, input_col, output_col, step_col, source, "")
+
+
+def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = "h_mm",
+             time_col: str = "t_s", step_col: str | None = "auto",
+             min_rows: int = MIN_ROWS) -> Log:
+    """Read and validate an input-output log from CSV.
+
+    Parameters
+    ----------
+    path : path
+        CSV file with a header row of unit-carrying column names.
+    input_col, output_col, time_col : str
+        Columns of the model input, the model output and time (s).
+    step_col : str or None
+        Column of the step (command) signal for transient exclusion; ``"auto"`` uses
+        ``p_cmd_bar`` when the file has it, ``None`` uses none.
+    min_rows : int
+        Fewest data rows accepted.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        Naming file, row (1-based data row and file line) and column: missing column, empty or
+        non-numeric cell, NaN or infinite value, time not strictly increasing, too few rows,
+        constant input.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "log.csv"
+    >>> rows = "\\n".join(f"{k / 7.5},{k / 100},{3 + k}" for k in range(12))
+    >>> _ = p.write_text("t_s,p_meas_bar,h_mm\\n" + rows + "\\n")
+    >>> log = read_log(p)
+    >>> log.n, log.step_col, len(log.sha256)
+    (12, None, 64)
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+    if step_col == "auto":
+        step_col = "p_cmd_bar" if "p_cmd_bar" in frame.columns and input_col != "p_cmd_bar" else None
+    wanted = [time_col, input_col, output_col] + ([step_col] if step_col else [])
+    missing = [c for c in wanted if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{path}: row 0 (line 1, header), missing column(s) "
+                         f"{', '.join(repr(c) for c in missing)}; have {list(frame.columns)}")
+    values, raws = {}, {}
+    for col in wanted:
+        raw = frame[col].to_numpy(dtype=object)
+        values[col] = pd.to_numeric(frame[col].str.strip(), errors="coerce").to_numpy(
+            dtype=np.float64, na_value=np.nan)
+        raws[col] = raw
+    step = values[step_col] if step_col else None
+    _validate(values[time_col], values[input_col], values[output_col], step, str(path), time_col,
+              input_col, output_col, step_col, raws=raws, min_rows=min_rows)
+    return Log(values[time_col], values[input_col], values[output_col], step, time_col,
+               input_col, output_col, step_col, str(path), file_sha256(path))
+
+
+def noise_level(signal) -> float:
+    """Robust estimate of white sensor noise: ``1.4826 * MAD(diff(signal)) / sqrt(2)``.
+
+    Steps and slow drifts hardly affect it, since most first differences of a staircase
+    log are noise only.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> round(noise_level(np.repeat([0.0, 1.0], 500) + 0.1 * rng.standard_normal(1000)), 2)
+    0.1
+    """
+    d = np.diff(np.asarray(signal, dtype=np.float64))
+    if d.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
+
+
+@dataclass(frozen=True)
+class PreprocessConfig:
+    """Settings of :func:`preprocess` (all recorded in a fitted model's provenance).
+
+    Attributes
+    ----------
+    transient : {"settle", "variance", "none"}
+        Transient exclusion method (see the module docstring).
+    settle_s : float
+        ``"settle"``: seconds dropped after each step (including the step sample).
+    step_min : float
+        ``"settle"``: smallest change of the step signal that counts as a step (in its units);
+        0 counts every change (right for a sample-and-hold command column).
+    window_s : float
+        ``"variance"``: length of the trailing window.
+    max_std_x, max_std_y : float or None
+        ``"variance"``: thresholds on the windowed standard deviations of input and output;
+        ``None`` for three times :func:`noise_level` of the signal.
+    smooth : {"mean", "median", "none"}
+        Centred moving filter applied within each steady segment (never across a transient).
+    smooth_window : int
+        Filter length in samples (odd; shortened at segment ends).
+    rate_hz : float or None
+        Resample every segment onto one uniform clock of this rate (linear interpolation);
+        ``None`` keeps the samples as they are.
+    hold_input : bool
+        Replace the input within each steady segment by the segment mean, so that dwell samples
+        share one input value and :func:`compress` collapses them. Needs transient exclusion.
+    min_segment : int
+        Steady segments shorter than this many samples are dropped.
+    """
+
+    transient: str = "settle"
+    settle_s: float = 2.0
+    step_min: float = 0.0
+    window_s: float = 1.0
+    max_std_x: float | None = None
+    max_std_y: float | None = None
+    smooth: str = "mean"
+    smooth_window: int = 5
+    rate_hz: float | None = 7.5
+    hold_input: bool = True
+    min_segment: int = 3
+
+    def __post_init__(self) -> None:
+        if self.transient not in ("settle", "variance", "none"):
+            raise ValueError(f"transient: expected 'settle', 'variance' or 'none', "
+                             f"got {self.transient!r}")
+        if self.smooth not in ("mean", "median", "none"):
+            raise ValueError(f"smooth: expected 'mean', 'median' or 'none', got {self.smooth!r}")
+        for name in ("settle_s", "step_min", "window_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite value >= 0, got {value!r}")
+        if self.smooth_window < 1 or self.smooth_window % 2 == 0:
+            raise ValueError(f"smooth_window: expected an odd number >= 1, got "
+                             f"{self.smooth_window!r}")
+        if self.rate_hz is not None and not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValueError(f"rate_hz: expected a positive rate or None, got {self.rate_hz!r}")
+        if self.hold_input and self.transient == "none":
+            raise ValueError("hold_input: needs transient exclusion to delimit the steady "
+                             "segments; use transient='settle' or 'variance'")
+        if self.min_segment < 1:
+            raise ValueError(f"min_segment: expected >= 1, got {self.min_segment!r}")
+
+    def to_dict(self) -> dict:
+        """Plain-value dictionary (JSON-ready)."""
+        return asdict(self)
+
+
+def _rolling_std(values: np.ndarray, n: int) -> np.ndarray:
+    """Trailing standard deviation over ``n`` samples (fewer at the start)."""
+    c1 = np.concatenate([[0.0], np.cumsum(values)])
+    c2 = np.concatenate([[0.0], np.cumsum(values * values)])
+    idx = np.arange(values.size)
+    lo = np.maximum(idx + 1 - n, 0)
+    cnt = idx + 1 - lo
+    mean = (c1[idx + 1] - c1[lo]) / cnt
+    var = (c2[idx + 1] - c2[lo]) / cnt - mean * mean
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> np.ndarray:
+    """Boolean mask of the samples kept (``True``) by the transient test of ``config``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(20) * 0.5
+    >>> x = np.repeat([0.0, 0.1], 10)
+    >>> log = log_from_arrays(t, x, x * 100)
+    >>> transient_mask(log, PreprocessConfig(settle_s=1.0)).astype(int).tolist()
+    [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
+    """
+    t = log.t
+    if config.transient == "none":
+        return np.ones(t.size, dtype=bool)
+    if config.transient == "settle":
+        step = log.x if log.step is None else log.step
+        jumps = np.flatnonzero(np.abs(np.diff(step)) > config.step_min) + 1
+        keep = np.ones(t.size, dtype=bool)
+        # the window after each step: samples k with t_step <= t_k < t_step + settle_s
+        ends = np.searchsorted(t, t[jumps] + config.settle_s, side="left")
+        cover = np.zeros(t.size + 1, dtype=np.int64)
+        np.add.at(cover, jumps, 1)
+        np.add.at(cover, ends, -1)
+        keep &= np.cumsum(cover[:-1]) == 0
+        return keep
+    dt = float(np.median(np.diff(t)))
+    n = max(2, int(round(config.window_s / dt)) + 1)
+    thr_x = config.max_std_x if config.max_std_x is not None else 3.0 * noise_level(log.x)
+    thr_y = config.max_std_y if config.max_std_y is not None else 3.0 * noise_level(log.y)
+    keep = (_rolling_std(log.x, n) <= thr_x) & (_rolling_std(log.y, n) <= thr_y)
+    keep[: n - 1] = False  # the first window is not full yet: no evidence of steadiness
+    return keep
+
+
+def _segments(keep: np.ndarray, log: Log, config: PreprocessConfig) -> np.ndarray:
+    """Segment id per sample (-1 where dropped): contiguous kept runs, split at steps."""
+    seg = np.full(keep.size, -1, dtype=np.int64)
+    start = np.ones(keep.size, dtype=bool)
+    start[1:] = ~keep[:-1]
+    if config.transient == "settle":
+        step = log.x if log.step is None else log.step
+        start[1:] |= np.abs(np.diff(step)) > config.step_min
+    start &= keep
+    ids = np.cumsum(start) - 1
+    seg[keep] = ids[keep]
+    return seg
+
+
+def _smooth(values: np.ndarray, window: int, method: str) -> np.ndarray:
+    if method == "none" or window == 1 or values.size == 1:
+        return values.copy()
+    half = window // 2
+    if method == "mean":
+        c = np.concatenate([[0.0], np.cumsum(values)])
+        idx = np.arange(values.size)
+        lo = np.maximum(idx - half, 0)
+        hi = np.minimum(idx + half + 1, values.size)
+        return (c[hi] - c[lo]) / (hi - lo)
+    return np.array([np.median(values[max(k - half, 0): k + half + 1])
+                     for k in range(values.size)])
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A preprocessed log, ready to fit.
+
+    Attributes
+    ----------
+    t, x, y : ndarray
+        Processed samples in physical units (time on the uniform clock when resampled).
+    segment : ndarray of int
+        Steady segment of each sample (0, 1, ...).
+    xn, yn : ndarray
+        The same, min-max normalised to [0, 1] (seed 000 Eq. 2) with :attr:`scaling`.
+    scaling : softact.models.Scaling
+        Ranges for de-normalising.
+    kept : ndarray of bool
+        Which raw samples survived the transient test.
+    config : PreprocessConfig
+        Settings used.
+    log : Log
+        The raw log (with its file hash and column names).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    segment: np.ndarray
+    xn: np.ndarray
+    yn: np.ndarray
+    scaling: Scaling
+    kept: np.ndarray
+    config: PreprocessConfig
+    log: Log
+
+    @property
+    def n(self) -> int:
+        """Number of processed samples."""
+        return int(self.t.size)
+
+    def provenance(self) -> dict:
+        """Where the data came from and how it was processed (for a model's provenance)."""
+        return {"data_file": self.log.source, "data_sha256": self.log.sha256,
+                "time_col": self.log.time_col, "input_col": self.log.input_col,
+                "output_col": self.log.output_col, "step_col": self.log.step_col,
+                "raw_rows": self.log.n, "rows": self.n, "preprocess": self.config.to_dict()}
+
+
+def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepared:
+    """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
+
+    Parameters
+    ----------
+    log : Log
+        From :func:`read_log` or :func:`log_from_arrays`.
+    config : PreprocessConfig
+        Settings.
+
+    Returns
+    -------
+    Prepared
+
+    Raises
+    ------
+    ValueError
+        If fewer than :data:`MIN_ROWS` samples survive or the kept input is constant.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(60) / 7.5
+    >>> x = np.repeat([0.0, 0.1, 0.2, 0.1], 15)
+    >>> prep = preprocess(log_from_arrays(t, x, 10 + 50 * x), PreprocessConfig(settle_s=0.5))
+    >>> prep.n, sorted(set(prep.xn.round(3).tolist()))
+    (48, [0.0, 0.5, 1.0])
+    """
+    keep = transient_mask(log, config)
+    seg = _segments(keep, log, config)
+    counts = np.bincount(seg[seg >= 0]) if keep.any() else np.zeros(0, dtype=np.int64)
+    short = np.flatnonzero(counts < config.min_segment)
+    if short.size:
+        keep &= ~np.isin(seg, short)
+        seg = np.where(keep, seg, -1)
+    t_parts, x_parts, y_parts, s_parts = [], [], [], []
+    new_id = 0
+    for sid in np.unique(seg[seg >= 0]):
+        idx = np.flatnonzero(seg == sid)
+        ts = log.t[idx]
+        xs = _smooth(log.x[idx], config.smooth_window, config.smooth)
+        ys = _smooth(log.y[idx], config.smooth_window, config.smooth)
+        if config.rate_hz is not None:
+            k0 = np.ceil((ts[0] - log.t[0]) * config.rate_hz - 1e-9)
+            k1 = np.floor((ts[-1] - log.t[0]) * config.rate_hz + 1e-9)
+            grid = log.t[0] + np.arange(k0, k1 + 1) / config.rate_hz
+            if grid.size == 0:
+                continue
+            xs, ys, ts = np.interp(grid, ts, xs), np.interp(grid, ts, ys), grid
+        if config.hold_input:
+            xs = np.full(xs.size, xs.mean())
+        t_parts.append(ts)
+        x_parts.append(xs)
+        y_parts.append(ys)
+        s_parts.append(np.full(ts.size, new_id, dtype=np.int64))
+        new_id += 1
+    if not t_parts or sum(p.size for p in t_parts) < MIN_ROWS:
+        n_left = sum(p.size for p in t_parts)
+        raise ValueError(f"{log.source}: only {n_left} samples left after transient exclusion "
+                         f"({config.transient!r}), need at least {MIN_ROWS}; check the "
+                         f"settle/variance settings")
+    t, x, y = np.concatenate(t_parts), np.concatenate(x_parts), np.concatenate(y_parts)
+    if np.ptp(x) == 0:
+        raise ValueError(f"{log.source}: column {log.input_col!r} is constant over the "
+                         f"{t.size} samples kept; a constant input cannot identify a model")
+    if np.ptp(y) == 0:
+        raise ValueError(f"{log.source}: column {log.output_col!r} is constant over the "
+                         f"{t.size} samples kept; nothing to identify")
+    scaling = Scaling(float(x.min()), float(x.max()), float(y.min()), float(y.max()))
+    return Prepared(t, x, y, np.concatenate(s_parts), np.asarray(scaling.x_to_n(x), dtype=float),
+                    np.asarray(scaling.y_to_n(y), dtype=float), scaling, keep, config, log)
+
+
+@dataclass(frozen=True)
+class Compressed:
+    """Steady-state compressed rows (see the module docstring for the exactness proof).
+
+    Attributes
+    ----------
+    x : ndarray, shape (m,)
+        One input per run of equal consecutive inputs.
+    y : ndarray, shape (m,)
+        Mean output of the run.
+    count : ndarray of int, shape (m,)
+        Run lengths ``n_g``.
+    weight : ndarray, shape (m,)
+        Residual weights ``sqrt(n_g)``.
+    start : ndarray of int, shape (m,)
+        Index of each run's first sample in the uncompressed series.
+    offset : float
+        ``C = sum_g sum_k (y_k - ybar_g)^2``: uncompressed objective minus compressed objective.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    count: np.ndarray
+    weight: np.ndarray
+    start: np.ndarray
+    offset: float
+    n_rows: int = field(default=0)
+
+    @property
+    def ratio(self) -> float:
+        """Compression ratio (uncompressed rows per compressed row)."""
+        return self.n_rows / max(self.x.size, 1)
+
+    def expand(self, values) -> np.ndarray:
+        """Repeat one value per run back onto the uncompressed rows."""
+        return np.repeat(np.asarray(values), self.count)
+
+
+def compress(x, y) -> Compressed:
+    """Collapse runs of equal consecutive inputs into one row weighted by ``sqrt(count)``.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n,)
+        Input and output series (for exact collapsing the input must repeat exactly, e.g.
+        ``Prepared.xn`` with ``hold_input=True``).
+
+    Returns
+    -------
+    Compressed
+
+    Examples
+    --------
+    >>> c = compress([0.1, 0.1, 0.1, 0.2], [1.0, 2.0, 3.0, 4.0])
+    >>> c.weight.round(4).tolist(), c.start.tolist(), c.n_rows
+    ([1.7321, 1.0], [0, 3], 4)
+    """
+    x = np.asarray(x, dtype=np.float64).ravel()
+    y = np.asarray(y, dtype=np.float64).ravel()
+    if x.shape != y.shape or x.size == 0:
+        raise ValueError(f"compress: x and y must be non-empty and of equal length, got "
+                         f"{x.size} and {y.size}")
+    for arr, name in ((x, "x"), (y, "y")):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ValueError(f"compress: {name} has a non-finite value at index {bad[0]}")
+    start = np.flatnonzero(np.concatenate([[True], x[1:] != x[:-1]]))
+    count = np.diff(np.concatenate([start, [x.size]]))
+    sums = np.add.reduceat(y, start)
+    ybar = sums / count
+    offset = float(np.sum((y - np.repeat(ybar, count)) ** 2))
+    return Compressed(x[start].copy(), ybar, count, np.sqrt(count.astype(np.float64)), start,
+                      offset, int(x.size))
