@@ -7,8 +7,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
+# papermill -f options: params/{default,ci}/<notebook stem>.yaml when present
+default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
+ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 
-.PHONY: run test unit nbval bench lab clean env
+.PHONY: run test unit nbval nbval-refs bench lab clean env
 
 env: $(STAMP)
 
@@ -25,19 +28,29 @@ run: $(STAMP)
 	mkdir -p build/run figures; \
 	for nb in $(NOTEBOOKS); do \
 	  echo "== $$nb"; \
-	  $(BIN)/papermill --cwd notebooks -k python3 $$(test -f params/default/$$(basename $$nb .ipynb).yaml && echo -f params/default/$$(basename $$nb .ipynb).yaml) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
+	  $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
 	done; \
 	echo "make run: $$(( $$(date +%s) - start )) s"
 
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q tests lib
 
+# notebooks prepared with the CI parameters, their checked cells' reference outputs put in place
 nbval: $(STAMP)
 	@rm -rf build/ci && mkdir -p build/ci; \
 	for nb in $(NOTEBOOKS); do \
-	  $(BIN)/papermill --prepare-only -k python3 $$(test -f params/ci/$$(basename $$nb .ipynb).yaml && echo -f params/ci/$$(basename $$nb .ipynb).yaml) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
+	  $(BIN)/papermill --prepare-only -k python3 $(call ci_params,$$nb) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
 	done; \
-	$(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
+	$(BIN)/python tests/nbval/refs.py inject build/ci && \
+	SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
+
+# record the checked cells' outputs (run after an intended change of a key number)
+nbval-refs: $(STAMP)
+	@rm -rf build/ci-refs && mkdir -p build/ci-refs; \
+	for nb in $(NOTEBOOKS); do \
+	  SOFTACT_OUTPUT=$(CURDIR)/build/ci-refs $(BIN)/papermill --cwd notebooks -k python3 $(call ci_params,$$nb) "$$nb" "build/ci-refs/$$(basename $$nb)" || exit 1; \
+	done; \
+	$(BIN)/python tests/nbval/refs.py update build/ci-refs
 
 test: $(STAMP)
 	@start=$$(date +%s); \

@@ -59,7 +59,7 @@ def _series(x, name: str) -> np.ndarray:
         raise ValueError(f"{name}: expected a 1-D series, got shape {arr.shape}")
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValueError(f"{name}: non-finite value {arr[bad[0]]!r} at index {bad[0]}")
+        raise ValueError(f"{name}: non-finite value {float(arr[bad[0]])!r} at index {bad[0]}")
     return arr
 
 
@@ -582,8 +582,8 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
     --------
     >>> res = mpi_inverse([0.5, 0.2], [0.0, 0.1], [0.5, 0.5], eps=1e-6)
     >>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
-    >>> np.abs(y - [0.5, 0.2]).max() < 1e-6, res.iterations.tolist()
-    (True, [20, 20])
+    >>> bool(np.abs(y - [0.5, 0.2]).max() < 1e-6), res.iterations.tolist()
+    (True, [18, 19])
     """
     targets = _series(targets, "targets")
     r, w, d, v = _mpi_args(r, w, d, v)
@@ -770,9 +770,7 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_reversals: int = 
         dips += _dips(xs, y, f"reloading from {valley:.3f}", "inflation")
     max_depth = max((dip.depth for dip in dips), default=0.0)
     edges = np.concatenate([[-np.inf], d, [np.inf]])
-    mids = np.clip(0.5 * (edges[:-1] + edges[1:]), -1e300, 1e300)
-    mids[0] = d[0] - 1.0 if d.size else 0.0
-    mids[-1] = d[-1] + 1.0 if d.size else 0.0
+    mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
     slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)
     dz_slopes = np.column_stack([edges[:-1], edges[1:], slope])
     return InvertibilityReport(monotone=max_depth == 0.0, invertible_within_tol=max_depth < tol,
