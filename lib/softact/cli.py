@@ -18,6 +18,7 @@ __all__ = ["main", "COMMANDS"]
 
 #: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "export-c": ("softact.embedded", "write a model as C99 (forward model + bisection inverse)"),
 }
 
 
