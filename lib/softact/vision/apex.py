@@ -1,0 +1,286 @@
+"""Apex of the membrane in a side-view frame: segmentation, sub-pixel topmost point, height in mm.
+
+Seed 000 measures the actuator's position as the vertical displacement of the membrane apex
+(its highest point) relative to the undeformed baseline, from RGB frames after segmenting the
+membrane region. :func:`find_apex` does this for one frame and a region of interest:
+
+1. colour score: a fixed linear combination of the BGR channels (``colour="red"`` scores
+   ``R - (G + B) / 2``), saturated into ``uint8`` with an offset that keeps the background's
+   noise unclipped;
+2. Otsu threshold of the score, 3 x 3 morphological opening, largest external contour;
+3. the topmost contour row; ``x`` is the median of the tied points there (robust to a flat top);
+4. sub-pixel edge along the apex column and its 2 neighbours on each side: with the background
+   level ``b`` above the edge and the membrane level ``f`` below it, the edge lies
+   ``sum((p - b) / (f - b))`` pixels above the window's lower end (the area of the step, exact
+   for any blur that conserves intensity), averaged over the 5 columns.
+
+Quality flags (``Apex.quality``): ``"ok"``; ``"no_contour"`` (nothing of the colour larger than
+``min_area`` pixels); ``"border"`` (the contour touches the ROI's left, right or top edge, or its
+top is within 7 pixels of the top edge or 5 of the bottom edge, too close for the sub-pixel
+window; the bottom edge itself may be touched: the membrane emerges from the cover there); ``"low_contrast"`` (``f - b`` below
+``min_contrast`` score levels). Coordinates are NaN unless the quality is ``"ok"``.
+
+:func:`find_baseline` runs the same estimator on undeformed frames; :func:`height_mm` turns
+apex pixels into millimetres above the baseline through a calibrated camera and plane.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.vision import render
+>>> scene, cam = render.Scene(), render.CameraModel()
+>>> frame = render.render_frame(10.0, False, scene, cam, np.random.default_rng(1))
+>>> a = find_apex(frame, render.membrane_roi(scene, cam))
+>>> a.quality, round(float(a.y_px - render.apex_px(10.0, scene, cam)[1]), 1)
+('ok', 0.0)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from softact.vision.calibrate import Intrinsics, PlaneScale
+
+__all__ = ["Roi", "Apex", "Baseline", "find_apex", "find_baseline", "height_mm", "colour_score",
+           "COLOURS", "QUALITIES"]
+
+#: colour name -> (weights for B, G, R; offset) of the segmentation score
+COLOURS: dict[str, tuple[float, float, float, float]] = {
+    "red": (-0.5, -0.5, 1.0, 64.0),
+    "green": (-0.5, 1.0, -0.5, 64.0),
+    "blue": (1.0, -0.5, -0.5, 64.0),
+    "dark": (-1.0 / 3, -1.0 / 3, -1.0 / 3, 255.0),
+    "bright": (1.0 / 3, 1.0 / 3, 1.0 / 3, 0.0),
+}
+
+#: every quality flag the vision code writes (``track`` adds the frame-level ones)
+QUALITIES = ("ok", "no_contour", "border", "low_contrast", "unreadable", "no_baseline")
+
+_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+_TOP_MARGIN = 7        # rows needed above the topmost row for the background level
+_HALF_COLUMNS = 2      # columns either side of the apex column in the sub-pixel estimate
+
+
+@dataclass(frozen=True)
+class Roi:
+    """Axis-aligned region of interest in pixels: columns ``x .. x+w-1``, rows ``y .. y+h-1``.
+
+    Examples
+    --------
+    >>> r = Roi.parse("10,20,100,50")
+    >>> r, str(r)
+    (Roi(x=10, y=20, w=100, h=50), '10,20,100,50')
+    """
+
+    x: int
+    y: int
+    w: int
+    h: int
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "w", "h"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+                raise ValueError(f"Roi.{name}: expected an integer, got {value!r}")
+        if self.x < 0 or self.y < 0 or self.w < 1 or self.h < 1:
+            raise ValueError(f"Roi: need x, y >= 0 and w, h >= 1, got {self}")
+
+    @classmethod
+    def parse(cls, text: str) -> Roi:
+        """Parse ``"x,y,w,h"``."""
+        try:
+            x, y, w, h = (int(v) for v in text.split(","))
+        except ValueError:
+            raise ValueError(f"ROI {text!r}: expected four integers x,y,w,h") from None
+        return cls(x, y, w, h)
+
+    def __str__(self) -> str:
+        return f"{self.x},{self.y},{self.w},{self.h}"
+
+    def crop(self, frame: np.ndarray) -> np.ndarray:
+        """The ROI's view of ``frame``; ValueError if it does not fit inside."""
+        if self.x + self.w > frame.shape[1] or self.y + self.h > frame.shape[0]:
+            raise ValueError(f"ROI {self} does not fit in a {frame.shape[1]}x{frame.shape[0]} frame")
+        return frame[self.y:self.y + self.h, self.x:self.x + self.w]
+
+
+@dataclass(frozen=True)
+class Apex:
+    """Membrane apex found in one frame (full-frame pixel coordinates, NaN unless ``ok``).
+
+    Attributes
+    ----------
+    x_px, y_px : float
+        Sub-pixel apex.
+    quality : str
+        One of ``ok, no_contour, border, low_contrast``.
+    contrast : float
+        Membrane minus background score at the apex (NaN if no contour).
+    y_whole_px : float
+        Whole-pixel topmost row of the segmented contour (the simple estimator).
+    area_px : float
+        Area of the contour used.
+    """
+
+    x_px: float
+    y_px: float
+    quality: str
+    contrast: float = float("nan")
+    y_whole_px: float = float("nan")
+    area_px: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True when the quality is ``"ok"``."""
+        return self.quality == "ok"
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """Apex of the undeformed membrane: median over frames of :func:`find_apex`.
+
+    Attributes
+    ----------
+    x_px, y_px : float
+        Median sub-pixel apex.
+    y_whole_px : float
+        Median whole-pixel topmost row.
+    n : int
+        Frames with quality ``ok`` used.
+    spread_px : float
+        Standard deviation of ``y_px`` over those frames.
+    """
+
+    x_px: float
+    y_px: float
+    y_whole_px: float
+    n: int
+    spread_px: float
+
+
+def colour_score(frame_roi: np.ndarray, colour: str = "red") -> np.ndarray:
+    """``uint8`` segmentation score of a BGR image for one of :data:`COLOURS`.
+
+    Examples
+    --------
+    >>> px = np.array([[[40, 50, 190], [200, 200, 200]]], dtype=np.uint8)   # red, grey (BGR)
+    >>> colour_score(px, "red").tolist()
+    [[209, 64]]
+    """
+    if colour not in COLOURS:
+        raise ValueError(f"colour {colour!r}: expected one of {', '.join(COLOURS)}")
+    if frame_roi.ndim != 3 or frame_roi.shape[2] != 3 or frame_roi.dtype != np.uint8:
+        raise ValueError(f"expected a BGR uint8 image, got shape {frame_roi.shape} {frame_roi.dtype}")
+    m = np.array([COLOURS[colour]], dtype=np.float32)
+    return cv2.transform(frame_roi, m)
+
+
+def _nan_apex(quality: str, contrast: float = float("nan"), area: float = 0.0) -> Apex:
+    return Apex(float("nan"), float("nan"), quality, contrast, float("nan"), area)
+
+
+def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
+              min_area: float = 30.0) -> Apex:
+    """Apex of the membrane in ``frame`` (BGR ``uint8``) inside ``roi``.
+
+    Parameters
+    ----------
+    frame : ndarray (H, W, 3) uint8
+        BGR frame (OpenCV's channel order).
+    roi : Roi
+        Region holding the membrane above the cover, with background above and beside it.
+    colour : str
+        Key of :data:`COLOURS` describing the membrane.
+    min_contrast : float
+        Smallest accepted membrane-minus-background score at the apex.
+    min_area : float
+        Smallest accepted contour area in pixels.
+
+    Returns
+    -------
+    Apex
+        See the module notes for the quality flags.
+    """
+    score = colour_score(roi.crop(frame), colour)
+    _, mask = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return _nan_apex("no_contour")
+    contour = max(contours, key=cv2.contourArea)
+    area = float(cv2.contourArea(contour))
+    if area < min_area:
+        return _nan_apex("no_contour", area=area)
+    pts = contour.reshape(-1, 2)
+    top = int(pts[:, 1].min())
+    h, w = score.shape
+    if top < _TOP_MARGIN or top + 5 > h or pts[:, 0].min() == 0 or pts[:, 0].max() == w - 1:
+        return _nan_apex("border", area=area)
+    x_med = float(np.median(pts[pts[:, 1] == top, 0]))
+    xi = int(round(x_med))
+    c0, c1 = max(xi - _HALF_COLUMNS, 0), min(xi + _HALF_COLUMNS + 1, w)
+    win = score[top - _TOP_MARGIN:top + 5, c0:c1].astype(np.float32)   # rows top-7 .. top+4
+    bg = float(win[0:3].mean())                                          # rows top-7 .. top-5
+    fg = float(win[_TOP_MARGIN + 2:].mean())                             # rows top+2 .. top+4
+    contrast = fg - bg
+    if not contrast >= min_contrast:
+        return _nan_apex("low_contrast", contrast, area)
+    # area of the step in rows top-4 .. top+3: the edge lies that many rows above the lower end
+    step = win[_TOP_MARGIN - 4:_TOP_MARGIN + 4]
+    frac = np.clip((step - bg) / contrast, 0.0, 1.0).sum(axis=0)
+    y_sub = (top + 3 + 0.5) - float(frac.mean())
+    return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
+                y_whole_px=float(top + roi.y), area_px=area)
+
+
+def find_baseline(frames: Iterable[np.ndarray], roi: Roi, colour: str = "red",
+                  **kwargs: Any) -> Baseline:
+    """Baseline apex from undeformed frames: the median of :func:`find_apex` over them.
+
+    Raises
+    ------
+    ValueError
+        If no frame gives an ``ok`` apex (the message counts the flags).
+    """
+    apices = [find_apex(f, roi, colour, **kwargs) for f in frames]
+    good = [a for a in apices if a.ok]
+    if not good:
+        flags = {q: sum(a.quality == q for a in apices) for q in {a.quality for a in apices}}
+        raise ValueError(f"baseline: no usable apex in {len(apices)} undeformed frames ({flags})")
+    ys = np.array([a.y_px for a in good])
+    return Baseline(x_px=float(np.median([a.x_px for a in good])), y_px=float(np.median(ys)),
+                    y_whole_px=float(np.median([a.y_whole_px for a in good])), n=len(good),
+                    spread_px=float(ys.std()))
+
+
+def height_mm(points_px: Any, baseline_px: Any, intrinsics: Intrinsics,
+              plane: PlaneScale) -> np.ndarray:
+    """Heights in mm above the baseline of (distorted) pixel points, shape (N,).
+
+    Points and baseline are mapped into the membrane plane (undistortion, ray-plane
+    intersection) and the height is the displacement along the image's upward direction at the
+    baseline (the plane direction of one pixel up). Rows with a NaN coordinate give NaN.
+
+    Examples
+    --------
+    >>> from softact.vision.calibrate import plane_from_reference
+    >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
+    >>> plane = plane_from_reference(cam, (100, 300), (500, 300), 50.0)   # 8 px/mm
+    >>> height_mm([[320.0, 250.0], [320.0, np.nan]], (320.0, 330.0), cam, plane).tolist()
+    [10.0, nan]
+    """
+    pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+    base = np.asarray(baseline_px, dtype=np.float64).reshape(2)
+    if not np.isfinite(base).all():
+        raise ValueError(f"height_mm: baseline {base.tolist()} is not finite")
+    good = np.isfinite(pts).all(axis=1)
+    out = np.full(len(pts), np.nan)
+    xy = plane.to_plane_mm(intrinsics, np.vstack([base, base - (0.0, 1.0), pts[good]]))
+    up = xy[1] - xy[0]
+    up /= np.hypot(*up)
+    out[good] = (xy[2:] - xy[0]) @ up
+    return out

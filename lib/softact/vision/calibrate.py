@@ -1,0 +1,679 @@
+"""Camera calibration from checkerboard images and the pixel-to-millimetre scale of the membrane plane.
+
+Seed 002 (Sec. 6.1.1) calibrates its camera with a checkerboard, undistorts every frame and
+converts pixels to millimetres with a reference object of known size. This module does the same
+with OpenCV:
+
+* :func:`calibrate_camera`: checkerboard images -> :class:`Calibration` (intrinsics, distortion,
+  total and per-image reprojection RMS, the images skipped and why).
+* :class:`PlaneScale`: the pose of the membrane plane in the camera frame, from a checkerboard
+  placed in that plane (:func:`plane_from_checkerboard`, ``solvePnP``) or from a reference of
+  known length in it (:func:`plane_from_reference`, e.g. the 58 mm cover of seed 000), with the
+  method and its relative 1-sigma uncertainty recorded. :meth:`PlaneScale.to_plane_mm` maps
+  (distorted) pixels to millimetres in the plane.
+* :func:`save_camera` / :func:`load_camera`: a versioned JSON file holding all of it.
+
+Conventions: OpenCV's pinhole model with the 5-coefficient Brown-Conrady distortion
+``(k1, k2, p1, p2, k3)``; pixel centres at integer coordinates; ``pattern`` counts the *inner*
+corners as ``(columns, rows)``, e.g. ``(9, 6)`` for a board of 10 x 7 squares.
+
+Examples
+--------
+>>> import numpy as np
+>>> cam = Intrinsics()                       # the workbook's default 640 x 480 camera
+>>> float(cam.matrix()[0, 0]), cam.width, cam.height
+(800.0, 640, 480)
+>>> plane = plane_from_reference(cam, (100.0, 400.0), (540.0, 400.0), length_mm=58.0)
+>>> plane.method
+'reference'
+>>> xy = plane.to_plane_mm(cam, [[100.0, 400.0], [540.0, 400.0]])
+>>> round(float(np.hypot(*(xy[1] - xy[0]))), 6)
+58.0
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from tqdm.auto import tqdm
+
+__all__ = [
+    "Intrinsics",
+    "Calibration",
+    "PlaneScale",
+    "CameraFile",
+    "find_corners",
+    "board_points",
+    "calibrate_camera",
+    "plane_from_checkerboard",
+    "plane_from_reference",
+    "reference_edges",
+    "rays_to_plane",
+    "distortion_difference_px",
+    "save_camera",
+    "load_camera",
+    "parse_pattern",
+    "SCHEMA_VERSION",
+]
+
+SCHEMA_VERSION = 1
+
+#: iterate point undistortion to convergence (OpenCV's default is 5 fixed iterations)
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-4)
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics, distortion and image size of a camera.
+
+    The defaults are the workbook's synthetic camera (a webcam-like 640 x 480 sensor with a
+    moderate barrel distortion and a principal point slightly off centre).
+
+    Parameters
+    ----------
+    fx, fy : float
+        Focal lengths in pixels.
+    cx, cy : float
+        Principal point in pixels (pixel centres at integer coordinates).
+    dist : tuple of float
+        OpenCV distortion coefficients ``(k1, k2, p1, p2, k3)``.
+    width, height : int
+        Image size in pixels.
+
+    Examples
+    --------
+    >>> Intrinsics(fx=600.0, fy=600.0, cx=319.5, cy=239.5).dist_array().tolist()
+    [-0.12, 0.06, 0.0005, -0.0003, 0.0]
+    """
+
+    fx: float = 800.0
+    fy: float = 800.0
+    cx: float = 322.0
+    cy: float = 238.5
+    dist: tuple[float, ...] = (-0.12, 0.06, 0.0005, -0.0003, 0.0)
+    width: int = 640
+    height: int = 480
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"Intrinsics.{name}: not finite ({value})")
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"Intrinsics: focal lengths must be > 0, got fx={self.fx}, fy={self.fy}")
+        if len(self.dist) not in (4, 5, 8, 12, 14) or not all(math.isfinite(d) for d in self.dist):
+            raise ValueError(f"Intrinsics.dist: expected 4, 5, 8, 12 or 14 finite coefficients, "
+                             f"got {self.dist}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"Intrinsics: image size must be positive, got {self.width}x{self.height}")
+
+    def matrix(self) -> np.ndarray:
+        """The 3 x 3 camera matrix ``K``."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def dist_array(self) -> np.ndarray:
+        """The distortion coefficients as a float64 array."""
+        return np.asarray(self.dist, dtype=np.float64)
+
+    def normalize(self, points_px: Any) -> np.ndarray:
+        """Undistorted normalised coordinates ``(x/z, y/z)`` of distorted pixel points, shape (N, 2).
+
+        Examples
+        --------
+        >>> cam = Intrinsics()
+        >>> cam.normalize([[cam.cx, cam.cy]]).tolist()
+        [[0.0, 0.0]]
+        """
+        pts = _points(points_px, "points_px")
+        out = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.matrix(), self.dist_array(),
+                                  criteria=_UNDISTORT_CRITERIA)
+        return out.reshape(-1, 2)
+
+    def undistort_points(self, points_px: Any) -> np.ndarray:
+        """Distorted pixel points -> pixel points of the undistorted image (same ``K``), (N, 2)."""
+        xy = self.normalize(points_px)
+        return np.column_stack([xy[:, 0] * self.fx + self.cx, xy[:, 1] * self.fy + self.cy])
+
+    def undistort_image(self, image: np.ndarray) -> np.ndarray:
+        """The undistorted image, same size and camera matrix (``cv2.undistort``)."""
+        if image.shape[:2] != (self.height, self.width):
+            raise ValueError(f"undistort_image: image is {image.shape[1]}x{image.shape[0]}, "
+                             f"camera is {self.width}x{self.height}")
+        return cv2.undistort(image, self.matrix(), self.dist_array())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping."""
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "dist": list(self.dist), "width": self.width, "height": self.height}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Result of :func:`calibrate_camera`.
+
+    Attributes
+    ----------
+    intrinsics : Intrinsics
+        Estimated camera.
+    rms_px : float
+        Total reprojection RMS over all used images, pixels.
+    per_image_rms_px : tuple of (str, float)
+        Reprojection RMS of each used image.
+    skipped : tuple of (str, str)
+        Images not used and the reason (unreadable, wrong size, board not found).
+    pattern : tuple of int
+        Inner corners ``(columns, rows)``.
+    square_mm : float
+        Square size.
+    std : dict
+        1-sigma standard deviations of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` from OpenCV.
+    poses : tuple
+        ``(rvec, tvec)`` of the board in each used image (camera frame, mm).
+    """
+
+    intrinsics: Intrinsics
+    rms_px: float
+    per_image_rms_px: tuple[tuple[str, float], ...]
+    skipped: tuple[tuple[str, str], ...]
+    pattern: tuple[int, int]
+    square_mm: float
+    std: dict[str, float] = field(default_factory=dict)
+    poses: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (everything but the poses)."""
+        return {"rms_px": self.rms_px,
+                "per_image_rms_px": {name: rms for name, rms in self.per_image_rms_px},
+                "skipped": {name: why for name, why in self.skipped},
+                "pattern": list(self.pattern), "square_mm": self.square_mm, "std": dict(self.std)}
+
+
+@dataclass(frozen=True)
+class PlaneScale:
+    """Pose of the membrane plane in the camera frame: how pixels map to millimetres in it.
+
+    The plane's own axes are arbitrary (a checkerboard's rows and columns, or X right and Y up
+    for a reference object); heights are measured along the image's upward direction, see
+    :func:`softact.vision.apex.height_mm`.
+
+    Attributes
+    ----------
+    rvec, tvec : tuple of float
+        Rodrigues rotation and translation (mm) taking plane coordinates ``(X, Y, 0)`` to the
+        camera frame.
+    method : str
+        ``"checkerboard"`` (``solvePnP`` on a board in the plane), ``"reference"`` (a length
+        known in the plane, fronto-parallel view assumed) or ``"model"`` (a known camera model).
+    rel_uncertainty : float
+        Relative 1-sigma uncertainty of the scale (mm per pixel).
+    source : str
+        Where it came from (file name, reference object).
+    """
+
+    rvec: tuple[float, float, float]
+    tvec: tuple[float, float, float]
+    method: str
+    rel_uncertainty: float
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("checkerboard", "reference", "model"):
+            raise ValueError(f"PlaneScale.method: unknown method {self.method!r}")
+        if len(self.rvec) != 3 or len(self.tvec) != 3:
+            raise ValueError("PlaneScale: rvec and tvec need 3 components each")
+        if not all(math.isfinite(v) for v in (*self.rvec, *self.tvec, self.rel_uncertainty)):
+            raise ValueError("PlaneScale: rvec, tvec and rel_uncertainty must be finite")
+
+    def rotation(self) -> np.ndarray:
+        """The 3 x 3 rotation plane -> camera."""
+        return cv2.Rodrigues(np.asarray(self.rvec, dtype=np.float64))[0]
+
+    def to_plane_mm(self, intrinsics: Intrinsics, points_px: Any) -> np.ndarray:
+        """Distorted pixel points -> plane coordinates ``(X, Y)`` in mm, shape (N, 2).
+
+        Rays through the undistorted points are intersected with the plane; NaN where a ray is
+        parallel to it.
+        """
+        xy = intrinsics.normalize(points_px)
+        return rays_to_plane(xy[:, 0], xy[:, 1], self.rotation(), np.asarray(self.tvec, float))
+
+    def px_per_mm(self, intrinsics: Intrinsics) -> float:
+        """Mean image length (undistorted pixels) of 1 mm at the plane origin."""
+        pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        img, _ = cv2.projectPoints(pts, np.asarray(self.rvec, float), np.asarray(self.tvec, float),
+                                   intrinsics.matrix(), None)
+        img = img.reshape(-1, 2)
+        return float(0.5 * (np.hypot(*(img[1] - img[0])) + np.hypot(*(img[2] - img[0]))))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping."""
+        return {"rvec": list(self.rvec), "tvec": list(self.tvec), "method": self.method,
+                "rel_uncertainty": self.rel_uncertainty, "source": self.source}
+
+
+@dataclass(frozen=True)
+class CameraFile:
+    """Contents of a camera JSON file (:func:`load_camera`)."""
+
+    intrinsics: Intrinsics
+    calibration: dict[str, Any] | None = None
+    plane: PlaneScale | None = None
+
+
+# ----------------------------------------------------------------------------- helpers
+def _points(points: Any, name: str) -> np.ndarray:
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.ndim == 1 and arr.size == 2:
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{name}: expected points of shape (N, 2), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    if bad.size:
+        raise ValueError(f"{name}: point {int(bad[0])} is not finite ({arr[bad[0]].tolist()})")
+    return np.ascontiguousarray(arr)
+
+
+def rays_to_plane(xn: np.ndarray, yn: np.ndarray, rotation: np.ndarray,
+                  tvec: np.ndarray) -> np.ndarray:
+    """Intersect camera rays ``(xn, yn, 1)`` with the plane ``R (X, Y, 0) + t``; (..., 2) in mm.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> R = np.diag([1.0, -1.0, -1.0])          # plane facing the camera, Y up
+    >>> rays_to_plane(np.array([0.1]), np.array([-0.2]), R, np.array([0.0, 0.0, 100.0])).tolist()
+    [[10.0, 20.0]]
+    """
+    normal = rotation[:, 2]
+    denom = normal[0] * xn + normal[1] * yn + normal[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = float(normal @ tvec) / denom
+    s = np.where(np.abs(denom) > 1e-12, s, np.nan)
+    px, py, pz = s * xn - tvec[0], s * yn - tvec[1], s - tvec[2]
+    return np.stack([rotation[0, 0] * px + rotation[1, 0] * py + rotation[2, 0] * pz,
+                     rotation[0, 1] * px + rotation[1, 1] * py + rotation[2, 1] * pz], axis=-1)
+
+
+def parse_pattern(text: str) -> tuple[int, int]:
+    """``"9x6"`` -> ``(9, 6)`` inner corners (columns, rows).
+
+    Examples
+    --------
+    >>> parse_pattern("9x6")
+    (9, 6)
+    """
+    parts = text.lower().replace("*", "x").split("x")
+    try:
+        cols, rows = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"pattern {text!r}: expected COLUMNSxROWS of inner corners, e.g. 9x6") from None
+    if cols < 2 or rows < 2:
+        raise ValueError(f"pattern {text!r}: need at least 2 x 2 inner corners")
+    return cols, rows
+
+
+def board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
+    """Corner coordinates ``(i * s, j * s, 0)`` in OpenCV's row-major order, shape (N, 3).
+
+    Examples
+    --------
+    >>> board_points((3, 2), 5.0)[:4].tolist()
+    [[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 5.0, 0.0]]
+    """
+    cols, rows = pattern
+    if not square_mm > 0:
+        raise ValueError(f"square_mm must be > 0, got {square_mm}")
+    jj, ii = np.mgrid[0:rows, 0:cols]
+    return np.column_stack([ii.ravel() * square_mm, jj.ravel() * square_mm,
+                            np.zeros(cols * rows)]).astype(np.float64)
+
+
+def _gray(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 3:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    if image.ndim == 2:
+        return image
+    raise ValueError(f"expected a grey or BGR image, got shape {image.shape}")
+
+
+def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
+    """Checkerboard inner corners with sub-pixel refinement, (N, 2) float64, or None if not found.
+
+    ``cv2.findChessboardCorners`` (adaptive threshold, normalised image) followed by
+    ``cv2.cornerSubPix`` with an 11 x 11 window.
+    """
+    gray = _gray(image)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, tuple(pattern), flags=flags)
+    if not found:
+        return None
+    corners = cv2.cornerSubPix(gray, corners.astype(np.float32), (5, 5), (-1, -1), _SUBPIX_CRITERIA)
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+def _load_image(item: Any) -> np.ndarray | None:
+    if isinstance(item, np.ndarray):
+        return item
+    path = Path(item)
+    if not path.is_file():
+        return None
+    return cv2.imread(str(path), cv2.IMREAD_COLOR)
+
+
+def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
+                     square_mm: float = 5.0, names: Sequence[str] | None = None,
+                     progress: bool = False) -> Calibration:
+    """Calibrate a camera from checkerboard views.
+
+    Parameters
+    ----------
+    images : sequence of path or ndarray
+        Image files or BGR/grey arrays, all of one size.
+    pattern : (int, int)
+        Inner corners (columns, rows).
+    square_mm : float
+        Side of one square.
+    names : sequence of str, optional
+        Labels for arrays (default: the file name, or ``image<i>``).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    ValueError
+        When fewer than 3 images show the board; the message lists every skipped image and why.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from softact.vision import render
+    >>> rng = np.random.default_rng(0)
+    >>> cam = Intrinsics()
+    >>> views = render.checkerboard_views(cam, 8, rng)
+    >>> imgs = [render.render_checkerboard(cam, p, rng) for p in views]
+    >>> cal = calibrate_camera(imgs, pattern=(9, 6), square_mm=5.0)
+    >>> abs(cal.intrinsics.fx / cam.fx - 1) < 0.005, cal.rms_px < 0.2
+    (True, True)
+    """
+    cols, rows = (int(v) for v in pattern)
+    objp = board_points((cols, rows), square_mm).astype(np.float32)
+    labels = list(names) if names is not None else [
+        Path(im).name if not isinstance(im, np.ndarray) else f"image{i}" for i, im in enumerate(images)]
+    if len(labels) != len(images):
+        raise ValueError(f"names: {len(labels)} labels for {len(images)} images")
+    size: tuple[int, int] | None = None
+    obj_list, img_list, used = [], [], []
+    skipped: list[tuple[str, str]] = []
+    for item, label in tqdm(list(zip(images, labels)), desc="corners", disable=not progress):
+        image = _load_image(item)
+        if image is None or image.size == 0:
+            skipped.append((label, "unreadable"))
+            continue
+        hw = (image.shape[1], image.shape[0])
+        if size is None:
+            size = hw
+        elif hw != size:
+            skipped.append((label, f"size {hw[0]}x{hw[1]} differs from {size[0]}x{size[1]}"))
+            continue
+        corners = find_corners(image, (cols, rows))
+        if corners is None:
+            skipped.append((label, f"{cols}x{rows} checkerboard not found"))
+            continue
+        obj_list.append(objp)
+        img_list.append(corners.astype(np.float32).reshape(-1, 1, 2))
+        used.append(label)
+    if len(used) < 3 or size is None:
+        why = "; ".join(f"{n}: {r}" for n, r in skipped) or "no images given"
+        raise ValueError(f"calibration needs the {cols}x{rows} board (inner corners) in at least 3 "
+                         f"images, found it in {len(used)} of {len(labels)} ({why})")
+    out = cv2.calibrateCameraExtended(obj_list, img_list, size, None, None)
+    rms, K, dist, rvecs, tvecs, std_in, _std_ex, per_view = out
+    dist = dist.ravel()[:5]
+    intr = Intrinsics(fx=float(K[0, 0]), fy=float(K[1, 1]), cx=float(K[0, 2]), cy=float(K[1, 2]),
+                      dist=tuple(float(d) for d in dist), width=size[0], height=size[1])
+    std_names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    std = {n: float(s) for n, s in zip(std_names, np.asarray(std_in).ravel())}
+    return Calibration(
+        intrinsics=intr, rms_px=float(rms),
+        per_image_rms_px=tuple((n, float(e)) for n, e in zip(used, np.asarray(per_view).ravel())),
+        skipped=tuple(skipped), pattern=(cols, rows), square_mm=float(square_mm), std=std,
+        poses=tuple((tuple(map(float, r.ravel())), tuple(map(float, t.ravel())))
+                    for r, t in zip(rvecs, tvecs)))
+
+
+def plane_from_checkerboard(image: np.ndarray, intrinsics: Intrinsics, pattern: tuple[int, int],
+                            square_mm: float, source: str = "") -> PlaneScale:
+    """Pose of a checkerboard lying in the membrane plane (``solvePnP``, planar IPPE).
+
+    The relative uncertainty comes from the pose covariance ``rms^2 (J^T J)^-1`` of the
+    reprojection, propagated to the distance of the plane (the intrinsics are taken as exact).
+
+    Raises
+    ------
+    ValueError
+        If the board is not found.
+    """
+    corners = find_corners(image, pattern)
+    if corners is None:
+        raise ValueError(f"{source or 'plane image'}: {pattern[0]}x{pattern[1]} checkerboard not found")
+    obj = board_points(pattern, square_mm)
+    K, dist = intrinsics.matrix(), intrinsics.dist_array()
+    ok, rvec, tvec = cv2.solvePnP(obj, corners, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise ValueError(f"{source or 'plane image'}: solvePnP failed")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, corners, K, dist, rvec, tvec)
+    proj, jac = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    resid = proj.reshape(-1, 2) - corners
+    dof = max(resid.size - 6, 1)
+    sigma2 = float((resid ** 2).sum() / dof)
+    J = jac[:, :6]
+    cov = sigma2 * np.linalg.pinv(J.T @ J)
+    t = tvec.ravel()
+    u = t / np.linalg.norm(t)
+    rel = float(math.sqrt(max(u @ cov[3:6, 3:6] @ u, 0.0)) / np.linalg.norm(t))
+    return PlaneScale(rvec=tuple(map(float, rvec.ravel())), tvec=tuple(map(float, t)),
+                      method="checkerboard", rel_uncertainty=rel, source=source)
+
+
+def plane_from_reference(intrinsics: Intrinsics, p0_px: Any, p1_px: Any, length_mm: float,
+                         length_tol_mm: float = 0.0, edge_sigma_px: float = 0.1,
+                         source: str = "") -> PlaneScale:
+    """Plane scale from two points a known distance apart in the membrane plane.
+
+    Assumes a fronto-parallel view: the plane is placed at the distance where the undistorted
+    points are ``length_mm`` apart. The relative uncertainty combines the edge localisation
+    (``edge_sigma_px`` per point) and the reference's tolerance ``length_tol_mm``.
+
+    Examples
+    --------
+    >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
+    >>> p = plane_from_reference(cam, (100, 300), (500, 300), 50.0, length_tol_mm=0.05)
+    >>> round(p.px_per_mm(cam), 3), round(p.rel_uncertainty, 5)
+    (8.0, 0.00106)
+    """
+    if not length_mm > 0:
+        raise ValueError(f"length_mm must be > 0, got {length_mm}")
+    xy = intrinsics.normalize(np.vstack([_points(p0_px, "p0_px"), _points(p1_px, "p1_px")]))
+    dn = float(np.hypot(*(xy[1] - xy[0])))
+    if dn <= 0:
+        raise ValueError("plane_from_reference: the two points coincide")
+    z = length_mm / dn
+    span_px = dn * 0.5 * (intrinsics.fx + intrinsics.fy)
+    rel = math.hypot(math.sqrt(2.0) * edge_sigma_px / span_px, length_tol_mm / length_mm)
+    return PlaneScale(rvec=(math.pi, 0.0, 0.0), tvec=(0.0, 0.0, z), method="reference",
+                      rel_uncertainty=rel, source=source or f"reference {length_mm:g} mm")
+
+
+def reference_edges(image: np.ndarray, rows: tuple[int, int],
+                    cols: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right edges of a dark object on a light background, sub-pixel, in one row band.
+
+    The grey levels of ``image[rows[0]:rows[1], cols[0]:cols[1]]`` are averaged down the rows;
+    the object level is the median of the profile's middle third, the background level the
+    median of its outer tenths, and each edge is where the profile crosses their mean (linear
+    interpolation). Use it on the actuator's cover (58 mm in seed 000) to get the two points
+    for :func:`plane_from_reference`.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        ``(x, y)`` pixel coordinates of the left and right edge (``y`` the band's middle row).
+    """
+    gray = _gray(image).astype(np.float64)
+    r0, r1 = rows
+    c0, c1 = cols
+    if not (0 <= r0 < r1 <= gray.shape[0] and 0 <= c0 < c1 <= gray.shape[1]):
+        raise ValueError(f"reference_edges: band rows {rows}, cols {cols} outside the "
+                         f"{gray.shape[1]}x{gray.shape[0]} image")
+    prof = gray[r0:r1, c0:c1].mean(axis=0)
+    n = prof.size
+    if n < 20:
+        raise ValueError("reference_edges: band narrower than 20 pixels")
+    tenth, third = max(n // 10, 2), n // 3
+    bg = float(np.median(np.r_[prof[:tenth], prof[-tenth:]]))
+    obj = float(np.median(prof[third:2 * third]))
+    if abs(bg - obj) < 10:
+        raise ValueError(f"reference_edges: low contrast between object ({obj:.0f}) and "
+                         f"background ({bg:.0f})")
+    level = 0.5 * (bg + obj)
+    inside = (prof < level) if obj < bg else (prof > level)
+    idx = np.flatnonzero(inside)
+    if idx.size == 0 or idx[0] == 0 or idx[-1] == n - 1:
+        raise ValueError("reference_edges: object touches the band's ends; widen cols")
+    i, j = idx[0], idx[-1]
+    left = (i - 1) + (level - prof[i - 1]) / (prof[i] - prof[i - 1])
+    right = j + (level - prof[j]) / (prof[j + 1] - prof[j])
+    y = 0.5 * (r0 + r1 - 1)
+    return np.array([c0 + left, y]), np.array([c0 + right, y])
+
+
+def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 8) -> float:
+    """Largest difference, in pixels, between two cameras' distortion over ``a``'s image.
+
+    Normalised points covering ``a``'s image are distorted with each camera's coefficients
+    and scaled by ``a``'s focal lengths, which isolates the distortion from ``K``. This is how
+    the workbook states a calibration's distortion error: the coefficients themselves are
+    strongly correlated (``k1`` against ``k3``), the mapping is not.
+
+    Examples
+    --------
+    >>> cam = Intrinsics()
+    >>> distortion_difference_px(cam, cam)
+    0.0
+    """
+    u, v = np.meshgrid(np.arange(0, a.width, step_px, dtype=float),
+                       np.arange(0, a.height, step_px, dtype=float))
+    pix = np.column_stack([u.ravel(), v.ravel()])
+    xy = a.normalize(pix)
+    pts = np.column_stack([xy, np.ones(len(xy))])
+    K = np.array([[a.fx, 0.0, 0.0], [0.0, a.fy, 0.0], [0.0, 0.0, 1.0]])
+    zero = np.zeros(3)
+    da, _ = cv2.projectPoints(pts, zero, zero, K, a.dist_array())
+    db, _ = cv2.projectPoints(pts, zero, zero, K, b.dist_array())
+    return float(np.hypot(*(da - db).reshape(-1, 2).T).max())
+
+
+# ----------------------------------------------------------------------------- JSON
+def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibration | None = None,
+                plane: PlaneScale | None = None) -> Path:
+    """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = save_camera(pathlib.Path(tempfile.mkdtemp()) / "camera.json", Intrinsics())
+    >>> load_camera(p).intrinsics == Intrinsics()
+    True
+    """
+    doc = {"schema_version": SCHEMA_VERSION, "kind": "softact.camera",
+           "intrinsics": intrinsics.to_dict(),
+           "calibration": calibration.summary() if calibration is not None else None,
+           "plane": plane.to_dict() if plane is not None else None}
+    path = Path(path)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path
+
+
+def _num(doc: dict, key: str, where: str, path: Path) -> float:
+    if key not in doc:
+        raise ValueError(f"{path}: {where}: missing key {key!r}")
+    value = doc[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{path}: {where}.{key}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _vector(doc: dict, key: str, where: str, path: Path, lengths: tuple[int, ...]) -> tuple[float, ...]:
+    value = doc.get(key)
+    if not isinstance(value, list) or len(value) not in lengths:
+        raise ValueError(f"{path}: {where}.{key}: expected a list of {' or '.join(map(str, lengths))} "
+                         f"numbers, got {value!r}")
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{path}: {where}.{key}[{i}]: expected a finite number, got {v!r}")
+    return tuple(float(v) for v in value)
+
+
+def load_camera(path: str | Path) -> CameraFile:
+    """Read and validate a camera JSON file written by :func:`save_camera`.
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the key and the reason.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: camera file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: expected a JSON object")
+    if doc.get("kind") != "softact.camera":
+        raise ValueError(f"{path}: kind: expected 'softact.camera', got {doc.get('kind')!r}")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise ValueError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
+                         f"got {doc.get('schema_version')!r}")
+    intr = doc.get("intrinsics")
+    if not isinstance(intr, dict):
+        raise ValueError(f"{path}: intrinsics: missing or not an object")
+    vals = {k: _num(intr, k, "intrinsics", path) for k in ("fx", "fy", "cx", "cy", "width", "height")}
+    for k in ("width", "height"):
+        if vals[k] != int(vals[k]) or vals[k] <= 0:
+            raise ValueError(f"{path}: intrinsics.{k}: expected a positive integer, got {intr[k]!r}")
+    if vals["fx"] <= 0 or vals["fy"] <= 0:
+        raise ValueError(f"{path}: intrinsics: focal lengths must be > 0")
+    dist = _vector(intr, "dist", "intrinsics", path, (4, 5, 8, 12, 14))
+    intrinsics = Intrinsics(fx=vals["fx"], fy=vals["fy"], cx=vals["cx"], cy=vals["cy"], dist=dist,
+                            width=int(vals["width"]), height=int(vals["height"]))
+    cal = doc.get("calibration")
+    if cal is not None and not isinstance(cal, dict):
+        raise ValueError(f"{path}: calibration: expected an object or null")
+    plane = None
+    pl = doc.get("plane")
+    if pl is not None:
+        if not isinstance(pl, dict):
+            raise ValueError(f"{path}: plane: expected an object or null")
+        method = pl.get("method")
+        if method not in ("checkerboard", "reference", "model"):
+            raise ValueError(f"{path}: plane.method: unknown method {method!r}")
+        plane = PlaneScale(rvec=_vector(pl, "rvec", "plane", path, (3,)),  # type: ignore[arg-type]
+                           tvec=_vector(pl, "tvec", "plane", path, (3,)),  # type: ignore[arg-type]
+                           method=method,
+                           rel_uncertainty=_num(pl, "rel_uncertainty", "plane", path),
+                           source=str(pl.get("source", "")))
+    return CameraFile(intrinsics=intrinsics, calibration=cal, plane=plane)

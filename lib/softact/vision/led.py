@@ -1,0 +1,120 @@
+"""LED state from a frame region and its switch-on times, for synchronising camera and rig clocks.
+
+Seed 000 synchronises its Arduino and MATLAB logs with an LED blinking at the start and end of an
+experiment. The camera sees the LED in a small region; :func:`led_level` reduces that region to
+one brightness per frame, and :func:`led_events` turns a brightness (or on/off) series with frame
+timestamps into rising-edge times, to be matched with the rig's own record of when it switched
+the LED on (``softact.rig.sync``).
+
+Edge timing: the edge is placed where the level crosses the threshold, interpolating linearly
+between the last frame below it and the first frame above it. For on/off input that is the
+midpoint between the two frames (unbiased when the switch falls anywhere in the interval with
+equal probability; 1-sigma error ``dt / sqrt(12)``, 9.6 ms at 30 fps); a frame that saw the LED
+for part of its exposure moves the estimate towards the true instant.
+
+Examples
+--------
+>>> import numpy as np
+>>> t = np.arange(8) / 30.0
+>>> led_events(t, [0, 0, 1, 1, 0, 0, 1, 1]).round(4).tolist()
+[0.05, 0.1833]
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+
+from softact.vision.apex import Roi
+
+__all__ = ["led_level", "led_threshold", "led_events"]
+
+
+def led_level(frame: np.ndarray, roi: Roi) -> float:
+    """Brightness of the LED region: the largest of its per-channel means (0-255).
+
+    Examples
+    --------
+    >>> frame = np.zeros((10, 10, 3), np.uint8); frame[2:5, 2:5] = (10, 200, 90)
+    >>> led_level(frame, Roi(2, 2, 3, 3))
+    200.0
+    """
+    means = cv2.mean(roi.crop(frame))
+    channels = frame.shape[2] if frame.ndim == 3 else 1
+    return float(max(means[:channels]))
+
+
+def led_threshold(levels: Any, min_separation: float = 20.0) -> float:
+    """Threshold between the LED's off and on levels: Otsu's split of the finite levels.
+
+    Returns the midpoint between the two classes' means.
+
+    Raises
+    ------
+    ValueError
+        If there are fewer than two finite levels, or the two classes' means differ by less than
+        ``min_separation`` (the LED never switched in the record).
+
+    Examples
+    --------
+    >>> round(led_threshold([80, 82, 79, 250, 251, 81]), 2)
+    165.5
+    """
+    x = np.sort(np.asarray(levels, dtype=np.float64).ravel())
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        raise ValueError(f"LED levels: need at least 2 finite values, got {x.size}")
+    n = x.size
+    csum = np.cumsum(x)
+    k = np.arange(1, n)                          # split after k values
+    m0 = csum[:-1] / k
+    m1 = (csum[-1] - csum[:-1]) / (n - k)
+    between = k * (n - k) * (m1 - m0) ** 2
+    best = int(np.argmax(between))
+    lo, hi = float(m0[best]), float(m1[best])
+    if hi - lo < min_separation:
+        raise ValueError(f"LED levels: no on/off switching found (levels {x[0]:.1f}..{x[-1]:.1f}, "
+                         f"classes {lo:.1f} and {hi:.1f} closer than {min_separation})")
+    return 0.5 * (lo + hi)
+
+
+def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = None) -> np.ndarray:
+    """Rising-edge times of the LED (the instants it switched on), seconds.
+
+    Parameters
+    ----------
+    t_s : array (n,)
+        Frame timestamps, strictly increasing.
+    led_on_or_brightness : array (n,)
+        Booleans (on/off) or brightness levels; NaN marks frames without a reading (they are
+        skipped: an edge across such a gap is interpolated between its valid neighbours).
+    threshold : float, optional
+        Brightness threshold; default 0.5 for booleans, :func:`led_threshold` for levels.
+
+    Returns
+    -------
+    ndarray
+        Event times in the camera's clock, ascending.
+    """
+    t = np.asarray(t_s, dtype=np.float64).ravel()
+    raw = np.asarray(led_on_or_brightness)
+    lev = raw.astype(np.float64).ravel()
+    if t.shape != lev.shape:
+        raise ValueError(f"led_events: {t.size} timestamps for {lev.size} LED values")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ValueError(f"led_events: timestamp {int(bad[0])} is not finite")
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ValueError(f"led_events: timestamps not increasing at index {i + 1} "
+                         f"({t[i]} then {t[i + 1]})")
+    good = np.isfinite(lev)
+    t, lev = t[good], lev[good]
+    if threshold is None:
+        threshold = 0.5 if raw.dtype == bool or np.isin(lev, (0.0, 1.0)).all() else led_threshold(lev)
+    on = lev >= threshold
+    idx = np.flatnonzero(~on[:-1] & on[1:])       # frame idx is off, idx + 1 is on
+    l0, l1 = lev[idx], lev[idx + 1]
+    return t[idx] + (threshold - l0) / (l1 - l0) * (t[idx + 1] - t[idx])
