@@ -1,0 +1,458 @@
+"""Yeoh hyperelastic solid: homogeneous-test stresses and a finite-element-free fit.
+
+An incompressible Yeoh solid has the strain energy ``W = sum_i c_i (I1 - 3)**i`` (``i = 1..N``,
+``N = 2`` or ``3``; ``c_1 = C10``, ``c_2 = C20``, ``c_3 = C30``). In the three homogeneous tests the
+nominal (first Piola-Kirchhoff) stress along the stretch ``lam`` is
+
+==============  ========================  ==========================
+mode            principal stretches       nominal stress
+==============  ========================  ==========================
+``uniaxial``    lam, lam^-1/2, lam^-1/2   2 (lam - lam^-2) dW/dI1
+``equibiaxial`` lam, lam, lam^-2          2 (lam - lam^-5) dW/dI1
+``planar``      lam, 1, lam^-1            2 (lam - lam^-3) dW/dI1
+==============  ========================  ==========================
+
+The stress is linear in the coefficients, so :func:`fit_yeoh` is a linear least-squares fit,
+jointly over any of the three tests (seed 002 fits only the uniaxial ASTM D412 test and hands the
+coefficients to Abaqus; here they feed :mod:`softact.materials.membrane` instead). Stresses carry
+the unit of the coefficients (MPa throughout the workbook).
+
+Examples
+--------
+>>> import numpy as np
+>>> lam = np.array([1.5, 2.0, 3.0])
+>>> np.round(yeoh_stress(lam, [0.2, 0.001], "uniaxial"), 4)
+array([0.4247, 0.714 , 1.2326])
+>>> fit = fit_yeoh(uniaxial=(lam, yeoh_stress(lam, [0.2, 0.001])), terms=2)
+>>> np.round(fit.c, 6), fit.stable
+(array([0.2  , 0.001]), True)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "MODES",
+    "Specimen",
+    "YeohFit",
+    "first_invariant",
+    "yeoh_energy",
+    "yeoh_stress",
+    "design_matrix",
+    "fit_yeoh",
+    "tensile_to_nominal",
+    "read_test",
+    "cli_fit_yeoh",
+]
+
+#: The homogeneous tests understood by :func:`yeoh_stress` and :func:`fit_yeoh`.
+MODES = ("uniaxial", "equibiaxial", "planar")
+
+_SCHEMA_VERSION = 1
+
+
+def _check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    return mode
+
+
+def _stretch(stretch, what: str = "stretch") -> np.ndarray:
+    lam = np.asarray(stretch, dtype=float)
+    if lam.ndim > 1:
+        raise ValueError(f"{what} must be a scalar or 1-D array, got shape {lam.shape}")
+    bad = np.flatnonzero(~np.isfinite(np.atleast_1d(lam)) | (np.atleast_1d(lam) <= 0))
+    if bad.size:
+        raise ValueError(f"{what}[{bad[0]}] = {np.atleast_1d(lam)[bad[0]]!r}: must be finite and > 0")
+    return lam
+
+
+def _coefficients(c) -> np.ndarray:
+    c = np.asarray(c, dtype=float)
+    if c.ndim != 1 or not 1 <= c.size <= 3 or not np.all(np.isfinite(c)):
+        raise ValueError(f"Yeoh coefficients must be 1 to 3 finite numbers (C10, C20[, C30]), got {c!r}")
+    return c
+
+
+def first_invariant(stretch, mode: str = "uniaxial") -> np.ndarray:
+    """First invariant ``I1`` of an incompressible homogeneous test at ``stretch``.
+
+    >>> float(first_invariant(2.0, "equibiaxial"))
+    8.0625
+    """
+    lam = _stretch(stretch)
+    _check_mode(mode)
+    if mode == "uniaxial":
+        return lam**2 + 2.0 / lam
+    if mode == "equibiaxial":
+        return 2.0 * lam**2 + lam**-4
+    return lam**2 + 1.0 + lam**-2
+
+
+def _geometric_factor(lam: np.ndarray, mode: str) -> np.ndarray:
+    """``2 (lam - lam^-k)``: the nominal stress divided by dW/dI1."""
+    k = {"uniaxial": 2.0, "equibiaxial": 5.0, "planar": 3.0}[mode]
+    return 2.0 * (lam - lam**-k)
+
+
+def yeoh_energy(i1, c, derivative: int = 0) -> np.ndarray:
+    """Yeoh strain energy ``W(I1)`` (``derivative=0``), ``dW/dI1`` (1) or ``d2W/dI1^2`` (2).
+
+    >>> float(yeoh_energy(5.0, [0.5, 0.01], derivative=1))
+    0.54
+    """
+    c = _coefficients(c)
+    x = np.asarray(i1, dtype=float) - 3.0
+    if derivative not in (0, 1, 2):
+        raise ValueError(f"derivative must be 0, 1 or 2, got {derivative!r}")
+    out = np.zeros_like(x)
+    for i, ci in enumerate(c, start=1):
+        if derivative == 0:
+            out = out + ci * x**i
+        elif derivative == 1:
+            out = out + i * ci * x ** (i - 1)
+        elif i >= 2:
+            out = out + i * (i - 1) * ci * x ** (i - 2)
+    return out
+
+
+def design_matrix(stretch, mode: str = "uniaxial", terms: int = 3) -> np.ndarray:
+    """Columns ``dP/dc_i``: the nominal stress is ``design_matrix(lam, mode, N) @ c``.
+
+    >>> design_matrix([2.0], "planar", 2).round(3)
+    array([[ 3.75 , 16.875]])
+    """
+    lam = np.atleast_1d(_stretch(stretch))
+    if terms not in (1, 2, 3):
+        raise ValueError(f"terms must be 1, 2 or 3, got {terms!r}")
+    x = first_invariant(lam, mode) - 3.0
+    g = _geometric_factor(lam, mode)
+    return np.column_stack([g * i * x ** (i - 1) for i in range(1, terms + 1)])
+
+
+def yeoh_stress(stretch, c, mode: str = "uniaxial") -> np.ndarray:
+    """Nominal stress of an incompressible Yeoh solid in a homogeneous test.
+
+    Parameters
+    ----------
+    stretch : float or array_like
+        Stretch ``lam > 0`` along the loading direction (1 = undeformed).
+    c : array_like
+        ``(C10, C20)`` or ``(C10, C20, C30)``, e.g. in MPa.
+    mode : {"uniaxial", "equibiaxial", "planar"}
+
+    Returns
+    -------
+    ndarray
+        Nominal (first Piola-Kirchhoff) stress in the unit of ``c``, shape of ``stretch``.
+
+    Examples
+    --------
+    >>> round(float(yeoh_stress(6.2, [0.886022692, 7.401624909e-05])), 2)  # seed 002 Table 1
+    11.0
+    """
+    lam = _stretch(stretch)
+    c = _coefficients(c)
+    _check_mode(mode)
+    x = first_invariant(lam, mode) - 3.0
+    w1 = sum(i * ci * x ** (i - 1) for i, ci in enumerate(c, start=1))
+    return _geometric_factor(lam, mode) * w1
+
+
+@dataclass(frozen=True)
+class Specimen:
+    """Tensile specimen geometry for converting force/displacement logs (ASTM D412 die C).
+
+    Die C has a 6 mm wide, 33 mm long narrow section and 25 mm bench marks; the standard
+    thickness is 2.0 mm (seed 002 used 2.5 mm and 5 mm sheets). With crosshead displacement the
+    effective gauge length is the narrow section (33 mm, the default); with an extensometer or
+    bench marks use 25 mm.
+    """
+
+    gauge_length_mm: float = 33.0
+    width_mm: float = 6.0
+    thickness_mm: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("gauge_length_mm", "width_mm", "thickness_mm"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"Specimen.{name} must be finite and > 0, got {value!r}")
+
+    @property
+    def area_mm2(self) -> float:
+        """Undeformed cross-section of the narrow section, mm^2."""
+        return self.width_mm * self.thickness_mm
+
+
+def tensile_to_nominal(force_N, displacement_mm, specimen: Specimen = Specimen()):
+    """Convert a raw tensile log to ``(stretch, nominal stress in MPa)``.
+
+    ``stretch = 1 + displacement / gauge length``; ``stress = force / (width * thickness)``
+    (N/mm^2 = MPa).
+
+    >>> lam, p = tensile_to_nominal([0.0, 12.0], [0.0, 33.0])
+    >>> lam.tolist(), p.tolist()
+    ([1.0, 2.0], [0.0, 1.0])
+    """
+    force = np.asarray(force_N, dtype=float)
+    disp = np.asarray(displacement_mm, dtype=float)
+    if force.shape != disp.shape or force.ndim != 1:
+        raise ValueError(f"force_N and displacement_mm must be 1-D of equal length, got "
+                         f"{force.shape} and {disp.shape}")
+    for name, arr in (("force_N", force), ("displacement_mm", disp)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ValueError(f"{name}[{bad[0]}] is not finite")
+    stretch = 1.0 + disp / specimen.gauge_length_mm
+    if np.any(stretch <= 0):
+        raise ValueError(f"displacement_mm[{int(np.argmin(stretch))}] compresses the specimen "
+                         f"below zero length")
+    return stretch, force / specimen.area_mm2
+
+
+def read_test(path: str | Path, specimen: Specimen = Specimen()):
+    """Read one homogeneous test from CSV/TSV: ``(stretch, nominal stress MPa)``.
+
+    Columns either ``stretch`` and ``nominal_stress_MPa`` (Treloar's tables in
+    ``data/treloar/``), or a raw tensile log ``force_N`` and ``displacement_mm`` converted with
+    ``specimen``. ``#`` lines are comments; ``.tsv`` files are tab separated. Raises ValueError
+    naming file, row and column of the first bad value.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    sep = "\t" if path.suffix.lower() == ".tsv" else ","
+    frame = pd.read_csv(path, comment="#", sep=sep)
+    cols = set(frame.columns)
+    if {"stretch", "nominal_stress_MPa"} <= cols:
+        names = ("stretch", "nominal_stress_MPa")
+    elif {"force_N", "displacement_mm"} <= cols:
+        names = ("force_N", "displacement_mm")
+    else:
+        raise ValueError(f"{path}: need columns stretch,nominal_stress_MPa or force_N,"
+                         f"displacement_mm; got {sorted(cols)}")
+    if frame.empty:
+        raise ValueError(f"{path}: no data rows")
+    values = []
+    for name in names:
+        col = pd.to_numeric(frame[name], errors="coerce").to_numpy(float)
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise ValueError(f"{path}: data row {bad[0] + 1}, column {name!r}: "
+                             f"{frame[name].iloc[bad[0]]!r} is not a finite number")
+        values.append(col)
+    if names[0] == "force_N":
+        return tensile_to_nominal(values[0], values[1], specimen)
+    bad = np.flatnonzero(values[0] <= 0)
+    if bad.size:
+        raise ValueError(f"{path}: data row {bad[0] + 1}, column 'stretch': must be > 0")
+    return values[0], values[1]
+
+
+@dataclass(frozen=True)
+class YeohFit:
+    """Result of :func:`fit_yeoh`.
+
+    Attributes
+    ----------
+    c, stderr : ndarray
+        Coefficients ``C10, C20[, C30]`` and their standard errors (unit of the stresses).
+    covariance : ndarray
+        Coefficient covariance ``s^2 (A^T W A)^-1``.
+    modes : tuple of str
+        Tests used, in the order of ``residuals``.
+    r2, rmse, max_abs_error : float
+        Goodness of fit over all points, on the stresses themselves (not the weighted ones).
+    stretch_range : dict
+        ``mode -> (min, max)`` fitted stretch.
+    min_slope : dict
+        ``mode -> min dP/dlam`` over ``[1, max fitted stretch]`` (dense grid of 2001 points).
+    stable : bool
+        ``dP/dlam > 0`` over the fitted range of every fitted mode.
+    residuals : ndarray
+        ``model - data`` for the stacked points.
+    weighting : str
+        ``"absolute"`` or ``"relative"``.
+    """
+
+    c: np.ndarray
+    stderr: np.ndarray
+    covariance: np.ndarray
+    modes: tuple[str, ...]
+    n_points: int
+    r2: float
+    rmse: float
+    max_abs_error: float
+    stretch_range: dict[str, tuple[float, float]]
+    min_slope: dict[str, float]
+    stable: bool
+    residuals: np.ndarray = field(repr=False)
+    weighting: str = "absolute"
+
+    @property
+    def terms(self) -> int:
+        """Number of Yeoh terms (2 or 3)."""
+        return int(self.c.size)
+
+    @property
+    def shear_modulus(self) -> float:
+        """Initial shear modulus ``mu = 2 C10``."""
+        return 2.0 * float(self.c[0])
+
+    def stress(self, stretch, mode: str = "uniaxial") -> np.ndarray:
+        """Fitted nominal stress (see :func:`yeoh_stress`)."""
+        return yeoh_stress(stretch, self.c, mode)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary with ``schema_version``."""
+        return {
+            "schema_version": _SCHEMA_VERSION,
+            "kind": "yeoh_fit",
+            "c_MPa": self.c.tolist(),
+            "stderr_MPa": self.stderr.tolist(),
+            "modes": list(self.modes),
+            "n_points": self.n_points,
+            "weighting": self.weighting,
+            "r2": self.r2,
+            "rmse_MPa": self.rmse,
+            "max_abs_error_MPa": self.max_abs_error,
+            "stretch_range": {k: list(v) for k, v in self.stretch_range.items()},
+            "min_slope_MPa": self.min_slope,
+            "stable": self.stable,
+        }
+
+
+def _min_slope(c: np.ndarray, mode: str, lam_max: float) -> float:
+    lam = np.linspace(1.0, max(lam_max, 1.0 + 1e-9), 2001)
+    p = yeoh_stress(lam, c, mode)
+    return float(np.min(np.diff(p) / np.diff(lam)))
+
+
+def fit_yeoh(uniaxial=None, equibiaxial=None, planar=None, *, terms: int = 3,
+             weighting: str = "absolute") -> YeohFit:
+    """Linear least-squares Yeoh fit, jointly over any of the three homogeneous tests.
+
+    Parameters
+    ----------
+    uniaxial, equibiaxial, planar : (stretch, nominal_stress), optional
+        Data of each test; at least one is needed.
+    terms : {2, 3}
+        Number of Yeoh coefficients.
+    weighting : {"absolute", "relative"}
+        ``absolute`` minimises the stress residuals; ``relative`` divides each row by the
+        measured stress (every point counts by its relative error, which keeps the small-stretch
+        and equibiaxial points from being swamped by large uniaxial stresses).
+
+    Returns
+    -------
+    YeohFit
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lam = np.linspace(1.1, 4.0, 12)
+    >>> c = [0.3, -0.004, 1e-4]
+    >>> f = fit_yeoh(uniaxial=(lam, yeoh_stress(lam, c)),
+    ...              planar=(lam, yeoh_stress(lam, c, "planar")), terms=3)
+    >>> np.allclose(f.c, c), f.modes, round(f.r2, 12)
+    (True, ('uniaxial', 'planar'), 1.0)
+    """
+    if terms not in (2, 3):
+        raise ValueError(f"terms must be 2 or 3, got {terms!r}")
+    if weighting not in ("absolute", "relative"):
+        raise ValueError(f"weighting must be 'absolute' or 'relative', got {weighting!r}")
+    data = {"uniaxial": uniaxial, "equibiaxial": equibiaxial, "planar": planar}
+    rows, targets, modes, ranges = [], [], [], {}
+    for mode, pair in data.items():
+        if pair is None:
+            continue
+        if len(pair) != 2:
+            raise ValueError(f"{mode}: expected (stretch, stress), got {len(pair)} items")
+        lam = np.atleast_1d(_stretch(pair[0], f"{mode} stretch"))
+        stress = np.atleast_1d(np.asarray(pair[1], dtype=float))
+        if stress.shape != lam.shape:
+            raise ValueError(f"{mode}: stretch and stress differ in shape: {lam.shape} vs {stress.shape}")
+        bad = np.flatnonzero(~np.isfinite(stress))
+        if bad.size:
+            raise ValueError(f"{mode} stress[{bad[0]}] is not finite")
+        if weighting == "relative" and np.any(stress == 0):
+            raise ValueError(f"{mode} stress[{int(np.flatnonzero(stress == 0)[0])}] is 0: "
+                             "relative weighting needs nonzero stresses")
+        rows.append(design_matrix(lam, mode, terms))
+        targets.append(stress)
+        modes.append(mode)
+        ranges[mode] = (float(lam.min()), float(lam.max()))
+    if not modes:
+        raise ValueError("fit_yeoh needs data for at least one of uniaxial, equibiaxial, planar")
+    a = np.vstack(rows)
+    y = np.concatenate(targets)
+    n = y.size
+    if n < terms:
+        raise ValueError(f"{n} points cannot determine {terms} coefficients")
+    w = 1.0 / np.abs(y) if weighting == "relative" else np.ones_like(y)
+    aw, yw = a * w[:, None], y * w
+    c, *_ = np.linalg.lstsq(aw, yw, rcond=None)
+    model = a @ c
+    resid = model - y
+    dof = n - terms
+    s2 = float(np.sum((resid * w) ** 2) / dof) if dof > 0 else float("nan")
+    cov = s2 * np.linalg.pinv(aw.T @ aw)
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(resid**2)) / ss_tot if ss_tot > 0 else float("nan")
+    slopes = {m: _min_slope(c, m, ranges[m][1]) for m in modes}
+    return YeohFit(
+        c=c, stderr=np.sqrt(np.clip(np.diag(cov), 0.0, None)), covariance=cov,
+        modes=tuple(modes), n_points=n, r2=r2,
+        rmse=float(np.sqrt(np.mean(resid**2))), max_abs_error=float(np.max(np.abs(resid))),
+        stretch_range=ranges, min_slope=slopes, stable=all(v > 0 for v in slopes.values()),
+        residuals=resid, weighting=weighting,
+    )
+
+
+def cli_fit_yeoh(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``softact fit-yeoh DATA... [--mode MODE...] --terms 2|3``."""
+    parser.add_argument("data", nargs="+", type=Path,
+                        help="CSV/TSV with stretch,nominal_stress_MPa or force_N,displacement_mm")
+    parser.add_argument("--mode", nargs="+", choices=MODES, default=["uniaxial"],
+                        help="test of each file (one mode for all files, or one per file)")
+    parser.add_argument("--terms", type=int, choices=(2, 3), default=2)
+    parser.add_argument("--weighting", choices=("absolute", "relative"), default="absolute")
+    parser.add_argument("--gauge-length-mm", type=float, default=Specimen.gauge_length_mm)
+    parser.add_argument("--width-mm", type=float, default=Specimen.width_mm)
+    parser.add_argument("--thickness-mm", type=float, default=Specimen.thickness_mm)
+    parser.add_argument("--json", type=Path, help="write the fit summary to this JSON file")
+    parser.set_defaults(func=_run_fit_yeoh)
+
+
+def _run_fit_yeoh(args: argparse.Namespace) -> int:
+    files: Sequence[Path] = args.data
+    modes = list(args.mode)
+    if len(modes) == 1:
+        modes = modes * len(files)
+    if len(modes) != len(files):
+        raise ValueError(f"{len(files)} data files but {len(modes)} modes; give one mode or one per file")
+    if len(set(modes)) != len(modes):
+        raise ValueError(f"each mode may appear once, got {modes}")
+    specimen = Specimen(args.gauge_length_mm, args.width_mm, args.thickness_mm)
+    data = {mode: read_test(path, specimen) for mode, path in zip(modes, files)}
+    fit = fit_yeoh(**data, terms=args.terms, weighting=args.weighting)
+    for i, (ci, si) in enumerate(zip(fit.c, fit.stderr), start=1):
+        print(f"C{i}0 = {ci:.6g} MPa  +- {si:.2g}")
+    print(f"modes {', '.join(fit.modes)}; n = {fit.n_points}; R^2 = {fit.r2:.5f}; "
+          f"RMSE = {fit.rmse:.4g} MPa; max |error| = {fit.max_abs_error:.4g} MPa")
+    for mode, (lo, hi) in fit.stretch_range.items():
+        print(f"{mode}: stretch {lo:.3g}..{hi:.3g}, min dP/dstretch = {fit.min_slope[mode]:.4g} MPa")
+    print("stable over the fitted range" if fit.stable else "NOT stable: dP/dstretch <= 0 in range")
+    if args.json is not None:
+        summary = fit.to_dict() | {"sources": {m: str(p) for m, p in zip(modes, files)}}
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    return 0
