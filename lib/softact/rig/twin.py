@@ -1,0 +1,332 @@
+"""The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
+
+The membrane's rate-independent core is the published MPI model of seed 000 (Tables II-III,
+:func:`softact.paper.hbma_mpi`). Around it the twin adds what a real HBMA rig shows and the
+model leaves out:
+
+* an electro-pneumatic regulator (SMC ITV0010) as a first-order lag that exhausts to 0 bar for
+  commands below its 0.01 bar minimum;
+* the deadband: below ``p_deadband_bar`` the membrane rests at its permanent set,
+  ``h_residual_mm`` (seed 000 III-A: about 3.3 mm below 0.01 bar after loop 1);
+* viscoelastic creep: a fraction of the position follows the static output with a time
+  constant (why seed 000 holds each step 5 s);
+* a 0-1 bar, 0-10 V pressure sensor with noise, read by the Machine Control's 16-bit input;
+* a 30 Hz camera with its own clock (offset and drift) that also sees the sync LED. What the
+  camera reports is pluggable: :class:`PositionCamera` (default: position plus noise) or
+  :class:`FrameCamera` (render a frame and measure it, e.g. with the vision package).
+
+The regulator lag is integrated exactly; between two evaluation times the pressure is
+monotone, so evaluating the rate-independent MPI core only at those times is exact too.
+
+Examples
+--------
+>>> import numpy as np
+>>> twin = Twin(TwinParams(sensor_noise_bar=0.0), rng=np.random.default_rng(0))
+>>> twin.command(0.1)
+>>> h = twin.advance(np.array([5.0, 10.0]))
+>>> round(twin.p_bar, 4), bool(h[1] > twin.params.h_residual_mm)
+(0.1, True)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Callable, Protocol
+
+import numpy as np
+
+from softact import operators as ops
+from softact.models import MPIModel
+
+__all__ = ["TwinParams", "Twin", "CameraModel", "PositionCamera", "FrameCamera", "CameraStream",
+           "adc_counts"]
+
+#: Full-scale count of the Machine Control's 16-bit analog input.
+ADC_MAX = 65535
+
+
+@dataclass(frozen=True)
+class TwinParams:
+    """Every parameter of the virtual HBMA, with defaults that behave like seed 000's rig.
+
+    Attributes
+    ----------
+    model : MPIModel or None
+        Rate-independent pressure -> position core; ``None`` means seed 000's published model
+        (:func:`softact.paper.hbma_mpi`). Inputs beyond its pressure range are clipped to it.
+    reg_tau_s : float
+        Regulator + tubing time constant (s).
+    reg_min_bar, reg_max_bar : float
+        Regulated range of the ITV0010 (bar); commands below the minimum exhaust to 0 bar.
+    p_deadband_bar : float
+        Below this true pressure the membrane rests at ``h_residual_mm``.
+    h_residual_mm : float
+        Rest position of the run-in membrane (mm).
+    creep_fraction : float
+        Share of the position that creeps (0 = none, 1 = all).
+    creep_tau_s : float
+        Creep time constant (s).
+    sensor_noise_bar, sensor_offset_bar : float
+        Gaussian noise (standard deviation) and offset of the pressure sensor (bar).
+    sensor_span_bar : float
+        Pressure giving the sensor's 10 V full-scale output (bar).
+    adc_counts_per_volt : float
+        Input counts per sensor volt (3.0 V reference behind a 0.28057 divider, 16 bits).
+    camera_rate_hz : float
+        Nominal frame rate in the camera's own clock.
+    camera_offset_s : float
+        Camera clock reading at rig time 0 (s).
+    camera_drift : float
+        Relative rate error of the camera clock: ``t_cam = offset + (1 + drift) * t_rig``.
+    camera_jitter_s : float
+        Standard deviation of frame time stamps around the true exposure (s).
+    camera_noise_mm : float
+        Position noise of :class:`PositionCamera` (standard deviation, mm).
+    camera_drop : float
+        Probability that a frame is missing from the camera log.
+    """
+
+    model: MPIModel | None = None
+    reg_tau_s: float = 0.3
+    reg_min_bar: float = 0.01
+    reg_max_bar: float = 1.0
+    p_deadband_bar: float = 0.01
+    h_residual_mm: float = 3.3
+    creep_fraction: float = 0.15
+    creep_tau_s: float = 1.5
+    sensor_noise_bar: float = 4e-4
+    sensor_offset_bar: float = 0.0
+    sensor_span_bar: float = 1.0
+    adc_counts_per_volt: float = 6129.0
+    camera_rate_hz: float = 30.0
+    camera_offset_s: float = 12.5
+    camera_drift: float = 2e-4
+    camera_jitter_s: float = 1e-3
+    camera_noise_mm: float = 0.08
+    camera_drop: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "model":
+                continue
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"TwinParams.{f.name}: expected a finite number, got {value!r}")
+        positive = ("reg_tau_s", "creep_tau_s", "sensor_span_bar", "adc_counts_per_volt",
+                    "camera_rate_hz")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"TwinParams.{name}: expected > 0, got {getattr(self, name)}")
+        for name in ("creep_fraction", "camera_drop"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"TwinParams.{name}: expected in [0, 1], got {getattr(self, name)}")
+        for name in ("sensor_noise_bar", "camera_jitter_s", "camera_noise_mm", "reg_min_bar",
+                     "p_deadband_bar"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"TwinParams.{name}: expected >= 0, got {getattr(self, name)}")
+        if not abs(self.camera_drift) < 0.01:
+            raise ValueError(f"TwinParams.camera_drift: expected |drift| < 0.01, got {self.camera_drift}")
+
+    def resolved_model(self) -> MPIModel:
+        """The MPI core: ``model`` or seed 000's published model."""
+        if self.model is not None:
+            return self.model
+        from softact import paper
+
+        return paper.hbma_mpi()
+
+    def to_dict(self) -> dict:
+        """JSON-ready parameters (the model by its provenance)."""
+        out = {k: v for k, v in asdict(self).items() if k != "model"}
+        out["model"] = dict(self.resolved_model().provenance) or "custom"
+        return out
+
+
+def adc_counts(p_bar, params: TwinParams) -> np.ndarray:
+    """Sensor output in input counts for pressures ``p_bar`` (rounded, clipped to 16 bits).
+
+    Examples
+    --------
+    >>> adc_counts([0.0, 0.1, 1.0, 2.0], TwinParams()).tolist()
+    [0, 6129, 61290, 65535]
+    """
+    volts = 10.0 * (np.asarray(p_bar, dtype=float) + params.sensor_offset_bar) / params.sensor_span_bar
+    return np.clip(np.rint(volts * params.adc_counts_per_volt), 0, ADC_MAX).astype(np.int64)
+
+
+class Twin:
+    """Regulator, membrane and pressure sensor of one virtual HBMA, advanced in time.
+
+    Parameters
+    ----------
+    params : TwinParams, optional
+    rng : numpy.random.Generator
+        Source of the sensor noise.
+
+    Attributes
+    ----------
+    t_s, p_bar, h_mm : float
+        Current time (s), true pressure (bar) and apex position (mm).
+    """
+
+    def __init__(self, params: TwinParams | None = None, *, rng: np.random.Generator):
+        self.params = params if params is not None else TwinParams()
+        self.model = self.params.resolved_model()
+        self.rng = rng
+        self.t_s = 0.0
+        self.p_bar = 0.0
+        self.target_bar = 0.0
+        self._state = self.model.initial_state()
+        h0, self._state = self._static(np.zeros(1))
+        self._u = float(h0[0])
+        self._creep = self._u
+        self.h_mm = self._u
+
+    def _static(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sc = self.model.scaling
+        xn = sc.x_to_n(np.clip(p, sc.x_min, sc.x_max))
+        yn, state = ops.mpi(xn, self.model.r, self.model.w, self.model.d, self.model.v, self._state)
+        h = sc.y_from_n(yn)
+        return np.where(p < self.params.p_deadband_bar, self.params.h_residual_mm, h), state
+
+    def command(self, p_bar: float) -> None:
+        """New regulator set point (bar), effective from the current time."""
+        prm = self.params
+        self.target_bar = 0.0 if p_bar < prm.reg_min_bar - 1e-12 else min(float(p_bar), prm.reg_max_bar)
+
+    def advance(self, times) -> np.ndarray:
+        """Advance to each of the ascending ``times`` (s, not before ``t_s``); positions there."""
+        t = np.asarray(times, dtype=float).reshape(-1)
+        if t.size == 0:
+            return np.zeros(0)
+        if t[0] < self.t_s - 1e-12 or np.any(np.diff(t) < 0):
+            raise ValueError(f"Twin.advance: times must ascend from t_s = {self.t_s}")
+        prm = self.params
+        p = self.target_bar + (self.p_bar - self.target_bar) * np.exp(-(t - self.t_s) / prm.reg_tau_s)
+        u, self._state = self._static(p)
+        beta, tau = prm.creep_fraction, prm.creep_tau_s
+        h = np.empty(t.size)
+        t_prev, u_prev, c = self.t_s, self._u, self._creep
+        for k in range(t.size):
+            dt = t[k] - t_prev
+            if dt > 0:
+                slope = (u[k] - u_prev) / dt
+                decay = math.exp(-dt / tau)
+                c = u[k] - slope * tau + (c - u_prev + slope * tau) * decay
+            h[k] = (1.0 - beta) * u[k] + beta * c
+            t_prev, u_prev = t[k], u[k]
+        self.t_s, self.p_bar, self._u, self._creep = float(t[-1]), float(p[-1]), float(u[-1]), c
+        self.h_mm = float(h[-1])
+        return h
+
+    def adc(self) -> int:
+        """One pressure-sensor reading at the current time, in input counts."""
+        noisy = self.p_bar + self.rng.normal(0.0, self.params.sensor_noise_bar)
+        return int(adc_counts(noisy, self.params))
+
+
+# ----------------------------------------------------------------------------- camera
+class CameraModel(Protocol):
+    """What the camera reports for frames exposed at true times ``t_s``."""
+
+    def observe(self, t_s: np.ndarray, h_mm: np.ndarray, led: np.ndarray,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Measured positions (mm) and LED states (0/1), one per frame."""
+
+
+class PositionCamera:
+    """Fast camera model: the true apex position plus Gaussian noise; the LED as it is.
+
+    Examples
+    --------
+    >>> cam = PositionCamera(noise_mm=0.0)
+    >>> h, led = cam.observe(np.zeros(2), np.array([3.3, 4.0]), np.array([0, 1]),
+    ...                      np.random.default_rng(0))
+    >>> h.tolist(), led.tolist()
+    ([3.3, 4.0], [0, 1])
+    """
+
+    def __init__(self, noise_mm: float = 0.08):
+        if not noise_mm >= 0:
+            raise ValueError(f"noise_mm: expected >= 0, got {noise_mm}")
+        self.noise_mm = float(noise_mm)
+
+    def observe(self, t_s, h_mm, led, rng):
+        h = np.asarray(h_mm, dtype=float)
+        return h + rng.normal(0.0, self.noise_mm, h.shape), np.asarray(led, dtype=np.int64)
+
+
+class FrameCamera:
+    """Rendered-frame camera: ``render`` a frame per exposure, then ``measure`` it.
+
+    Parameters
+    ----------
+    render : callable
+        ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` (the vision package's
+        ``render_frame`` signature).
+    measure : callable
+        ``measure(image) -> (h_mm, led_on)``: the apex tracker and LED detector under test.
+    scene, camera : optional
+        Passed through to ``render``.
+
+    Examples
+    --------
+    >>> cam = FrameCamera(lambda h, on, s, c, rng: np.full((2, 2), 10 * h + on, np.uint8),
+    ...                   lambda img: (img[0, 0] // 10, img[0, 0] % 10))
+    >>> cam.observe(np.zeros(2), np.array([3.0, 4.0]), np.array([0, 1]),
+    ...             np.random.default_rng(0))[0].tolist()
+    [3.0, 4.0]
+    """
+
+    def __init__(self, render: Callable, measure: Callable, scene=None, camera=None):
+        self.render, self.measure, self.scene, self.camera = render, measure, scene, camera
+
+    def observe(self, t_s, h_mm, led, rng):
+        h_out = np.empty(len(h_mm))
+        led_out = np.empty(len(h_mm), dtype=np.int64)
+        for k, (h, on) in enumerate(zip(h_mm, led)):
+            image = self.render(float(h), bool(on), self.scene, self.camera, rng)
+            h_out[k], led_out[k] = self.measure(image)
+        return h_out, led_out
+
+
+class CameraStream:
+    """Frame clock of the virtual camera: which frames fall in a time span and their stamps.
+
+    Frame ``k`` is stamped ``offset + k / rate`` by the camera's clock (plus jitter) and
+    exposed at rig time ``(k / rate) / (1 + drift)``.
+
+    Examples
+    --------
+    >>> cs = CameraStream(TwinParams(camera_rate_hz=10.0, camera_drift=0.0, camera_jitter_s=0.0),
+    ...                   rng=np.random.default_rng(0))
+    >>> cs.exposures_until(0.35).round(2).tolist()
+    [0.0, 0.1, 0.2, 0.3]
+    """
+
+    def __init__(self, params: TwinParams, *, model: CameraModel | None = None,
+                 rng: np.random.Generator):
+        self.params = params
+        self.model = model if model is not None else PositionCamera(params.camera_noise_mm)
+        self.rng = rng
+        self._next = 0
+
+    def exposures_until(self, t_s: float) -> np.ndarray:
+        """Rig times of the frames not yet taken that are exposed at or before ``t_s``."""
+        prm = self.params
+        last = int(math.floor(t_s * (1.0 + prm.camera_drift) * prm.camera_rate_hz + 1e-9))
+        k = np.arange(self._next, last + 1)
+        self._next = max(self._next, last + 1)
+        return k / prm.camera_rate_hz / (1.0 + prm.camera_drift)
+
+    def record(self, t_s: np.ndarray, h_mm: np.ndarray, led: np.ndarray) -> np.ndarray:
+        """Camera log rows ``(t_cam_s, h_mm, led)`` for frames exposed at ``t_s``."""
+        prm = self.params
+        h, seen = self.model.observe(t_s, h_mm, led, self.rng)
+        t_cam = (prm.camera_offset_s + (1.0 + prm.camera_drift) * t_s
+                 + self.rng.normal(0.0, prm.camera_jitter_s, t_s.shape))
+        rows = np.column_stack([t_cam, h, seen])
+        if prm.camera_drop > 0:
+            rows = rows[self.rng.random(t_s.size) >= prm.camera_drop]
+        return rows
