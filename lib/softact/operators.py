@@ -615,6 +615,8 @@ class Dip:
         Input where the dip is deepest.
     depth : float
         Largest amount the output falls back (normalised output units).
+    y_low, y_high : float
+        Output interval swept twice by the dip: targets in it may miss the tolerance.
     """
 
     branch: str
@@ -623,6 +625,8 @@ class Dip:
     x_end: float
     x_deepest: float
     depth: float
+    y_low: float
+    y_high: float
 
 
 @dataclass(frozen=True)
@@ -710,7 +714,10 @@ def _dips(xs, y, branch, direction, floor=1e-12):
             seg = slice(k - 1 if k else k, min(j + 2, n))
             deepest = k + int(np.argmax(lag[k:j + 1]))
             xa, xb = sorted((float(xs[seg][0]), float(xs[seg][-1])))
-            out.append(Dip(branch, direction, xa, xb, float(xs[deepest]), float(lag[deepest])))
+            ya, yb = sorted((float(y[deepest]), float(y[deepest] + (lag[deepest] if
+                             direction == "inflation" else -lag[deepest]))))
+            out.append(Dip(branch, direction, xa, xb, float(xs[deepest]), float(lag[deepest]),
+                           ya, yb))
             k = j + 1
         else:
             k += 1
