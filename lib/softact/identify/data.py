@@ -1,0 +1,116 @@
+"""Data to identify from: the bundled characterisation run, or one made from a known model.
+
+Examples
+--------
+>>> frame = published_model_log(seed=1)
+>>> list(frame.columns)
+['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'loop']
+>>> len(frame), round(float(frame.h_mm.max()), 1)
+(12300, 25.8)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from softact import excitation, paper, paths
+from softact.models import MPIModel
+
+__all__ = ["published_model_log", "find_run_csv", "bundled_runs"]
+
+
+def published_model_log(model: MPIModel | None = None, *, rate_hz: float = 7.5,
+                        noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
+                        loops=excitation.SEED000_LOOPS, step: float = 0.005,
+                        dwell_s: float = 5.0) -> pd.DataFrame:
+    """A characterisation log made by driving a known MPI model through seed 000's protocol.
+
+    The staircase of :func:`softact.excitation.staircase` is sampled at ``rate_hz`` (seed 000:
+    about 7.5 Hz); the model (default :func:`softact.paper.hbma_mpi`) turns the commanded
+    pressure into the position; seeded Gaussian sensor noise is added to both measured columns.
+
+    Parameters
+    ----------
+    model : MPIModel, optional
+        Pressure (bar) to position (mm) model; default the published one.
+    rate_hz : float
+        Sampling rate.
+    noise_p_bar, noise_h_mm : float
+        Standard deviations of the pressure-sensor and position noise.
+    seed : int
+        Seed of the noise.
+    loops, step, dwell_s : optional
+        Protocol, as in :func:`softact.excitation.staircase`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
+    """
+    if not (noise_p_bar >= 0 and noise_h_mm >= 0):
+        raise ValueError(f"noise levels must be >= 0, got {noise_p_bar!r} and {noise_h_mm!r}")
+    model = paper.hbma_mpi() if model is None else model
+    stairs = excitation.staircase(loops=loops, step=step, dwell_s=dwell_s, peak_dwell_s=dwell_s)
+    t, p, loop = stairs.sample(rate_hz)
+    h, _ = model.predict(p)
+    rng = np.random.default_rng(seed)
+    return pd.DataFrame({"t_s": t, "p_cmd_bar": p,
+                         "p_meas_bar": p + noise_p_bar * rng.standard_normal(t.size),
+                         "h_mm": h + noise_h_mm * rng.standard_normal(t.size),
+                         "loop": loop})
+
+
+def bundled_runs() -> list[Path]:
+    """Run folders under ``data/runs/`` that hold a ``run.json``, sorted by name."""
+    root = paths.runs_dir()
+    return sorted(p for p in root.iterdir() if (p / "run.json").is_file()) if root.is_dir() else []
+
+
+def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_bar", "h_mm")
+                 ) -> Path:
+    """The CSV to identify from: ``path`` itself, or the file in a run folder with ``columns``.
+
+    In a run folder, a CSV named in ``run.json`` (any string value ending in ``.csv``) comes
+    first, then the folder's other CSV files; the first whose header has all ``columns`` wins.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If no CSV in the folder has the columns.
+    """
+    path = Path(path)
+    if path.is_file():
+        return path
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: no such file or run folder")
+    named: list[Path] = []
+    meta = path / "run.json"
+    if meta.is_file():
+        try:
+            doc = json.loads(meta.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{meta}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+
+        def walk(node):
+            if isinstance(node, dict):
+                for value in node.values():
+                    walk(value)
+            elif isinstance(node, list):
+                for value in node:
+                    walk(value)
+            elif isinstance(node, str) and node.endswith(".csv") and (path / node).is_file():
+                named.append(path / node)
+        walk(doc)
+    candidates = named + sorted(p for p in path.glob("*.csv") if p not in named)
+    for csv in candidates:
+        header = csv.open().readline().strip().split(",")
+        if all(c in header for c in columns):
+            return csv
+    raise ValueError(f"{path}: no CSV file with columns {list(columns)} "
+                     f"(looked at {[c.name for c in candidates]})")

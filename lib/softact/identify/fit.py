@@ -1,0 +1,690 @@
+"""Single fits: the polynomial P(H) (seed 000 Eq. 1), PI by linear least squares, MPI (Eq. 5).
+
+The MPI fit solves seed 000 Eq. 5,
+
+.. math::
+
+    \\min_{w, v} \\; \\sum_k (\\hat y_k - y_k)^2 + \\lambda_\\text{play} \\|w\\|^2
+    + \\lambda_\\text{dz} \\|v\\|^2,
+
+with scipy's ``least_squares`` (trust-region reflective, as MATLAB's ``lsqnonlin``) and an
+analytic Jacobian. With the thresholds fixed, the play outputs do not depend on the weights:
+``z = P w`` with ``P`` the play-bank matrix (one column per operator), computed once per fit.
+The output ``y = z + S(z) v`` then has
+
+.. math::
+
+    \\frac{\\partial y}{\\partial w} = \\left(1 + \\sum_j v_j S'_{d_j}(z)\\right) P, \\qquad
+    \\frac{\\partial y}{\\partial v} = S(z),
+
+``S'_d`` being the 0/1 slope of the dead-zone (:func:`softact.operators.dead_zone_slope`).
+The fit runs on steady-state compressed rows (:func:`softact.preprocess.compress`) weighted
+by ``sqrt(count)``; one extra constant residual ``sqrt(C)`` (zero Jacobian row) carries the
+compression offset, so the solver sees exactly the uncompressed cost, gradient and
+Gauss-Newton matrix and stops by the same tolerance tests. :func:`fit_mpi_reference` is the
+straightforward port (raw rows, model re-run at every evaluation, finite-difference
+Jacobian) used as the baseline and as an independent check.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact import operators as ops
+>>> x = np.concatenate([np.linspace(0, 1, 30), np.linspace(1, 0, 30)])
+>>> y, _ = ops.mpi(x, [0.0, 0.3], [0.6, 0.4], [0.0, 0.5], [0.1, 0.5])
+>>> data = FitData.from_arrays(x, y)
+>>> fit = fit_mpi(data, MPIConfig(r=(0.0, 0.3), d=(0.0, 0.5), lam_play=0.0, lam_dz=0.0))
+>>> fit.status, fit.rmse_n < 1e-8
+('converged', True)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares, nnls
+
+from softact import __version__
+from softact import operators as ops
+from softact.models import MPIModel, PIModel, PolyModel, Scaling
+from softact.preprocess import Prepared, compress
+
+__all__ = [
+    "parse_scheme",
+    "thresholds",
+    "FitData",
+    "FitResult",
+    "MPIConfig",
+    "mpi_jacobian",
+    "fit_poly",
+    "fit_pi",
+    "fit_mpi",
+    "fit_mpi_reference",
+    "split_unit",
+]
+
+
+def split_unit(column: str) -> tuple[str, str]:
+    """Split a unit-carrying column name into quantity and unit: ``"h_mm" -> ("h", "mm")``.
+
+    Examples
+    --------
+    >>> split_unit("p_meas_bar"), split_unit("x")
+    (('p_meas', 'bar'), ('x', ''))
+    """
+    name, sep, unit = column.rpartition("_")
+    return (name, unit) if sep and name else (column, "")
+
+
+def parse_scheme(scheme: str) -> float:
+    """Exponent ``gamma`` of a threshold scheme: ``"uniform"`` (1) or ``"power:GAMMA"``.
+
+    Examples
+    --------
+    >>> parse_scheme("uniform"), parse_scheme("power:1.4")
+    (1.0, 1.4)
+    """
+    if scheme == "uniform":
+        return 1.0
+    kind, sep, value = str(scheme).partition(":")
+    try:
+        gamma = float(value) if kind == "power" and sep else float("nan")
+    except ValueError:
+        gamma = float("nan")
+    if not (np.isfinite(gamma) and gamma > 0):
+        raise ValueError(f"threshold scheme {scheme!r}: expected 'uniform' or 'power:GAMMA' with "
+                         f"GAMMA > 0")
+    return gamma
+
+
+def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
+    """Thresholds ``r_i = ((i - 1) / (n - 1)) ** gamma``, ``i = 1..n``, spanning [0, 1].
+
+    ``"uniform"`` is ``gamma = 1``; seed 000's Table II plays follow ``gamma`` of about 1.4 and
+    its Table III dead-zones about 1.25. ``n = 1`` gives ``[0]`` (the identity operator),
+    ``n = 0`` an empty array.
+
+    Examples
+    --------
+    >>> thresholds(4, "uniform").round(3).tolist()
+    [0.0, 0.333, 0.667, 1.0]
+    >>> float(thresholds(28, "power:1.4")[1].round(3))   # Table II: r_2 = 0.010
+    0.01
+    """
+    if int(n) != n or n < 0:
+        raise ValueError(f"n: expected a count >= 0, got {n!r}")
+    gamma = parse_scheme(scheme)
+    if n <= 1:
+        return np.zeros(int(n))
+    return (np.arange(n) / (n - 1)) ** gamma
+
+
+@dataclass(frozen=True)
+class FitData:
+    """Normalised rows to fit, optionally steady-state compressed.
+
+    Attributes
+    ----------
+    x, y : ndarray, shape (m,)
+        Normalised input and (run-mean) output rows, in time order.
+    weight : ndarray, shape (m,)
+        Residual weights ``sqrt(count)`` (ones when uncompressed).
+    count : ndarray of int, shape (m,)
+        Uncompressed rows behind each row.
+    offset : float
+        Compression offset ``C`` (sum of squares of the outputs about their run means).
+    scaling : Scaling
+        Physical ranges, to de-normalise errors and models.
+    provenance : dict
+        Data file, hash, columns and preprocessing settings.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    weight: np.ndarray
+    count: np.ndarray
+    offset: float
+    scaling: Scaling
+    provenance: dict = field(default_factory=dict)
+
+    @property
+    def n_rows(self) -> int:
+        """Uncompressed number of rows ``N`` (the RMSE divides by it)."""
+        return int(self.count.sum())
+
+    @property
+    def compressed(self) -> bool:
+        """Whether rows stand for more than one sample."""
+        return bool((self.count > 1).any())
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the rows and scaling: identifies the data a grid was run on."""
+        digest = hashlib.sha256()
+        for arr in (self.x, self.y, self.count.astype(np.int64)):
+            digest.update(np.ascontiguousarray(arr).tobytes())
+        digest.update(repr(self.scaling).encode())
+        return digest.hexdigest()
+
+    @classmethod
+    def from_arrays(cls, xn, yn, scaling: Scaling | None = None, *, compress_rows: bool = True,
+                    provenance: dict | None = None) -> "FitData":
+        """Rows from normalised arrays (compressed unless ``compress_rows=False``)."""
+        scaling = Scaling.identity() if scaling is None else scaling
+        xn = np.asarray(xn, dtype=np.float64).ravel()
+        yn = np.asarray(yn, dtype=np.float64).ravel()
+        c = compress(xn, yn)  # validates lengths and finiteness either way
+        if compress_rows:
+            return cls(c.x, c.y, c.weight, c.count, c.offset, scaling, dict(provenance or {}))
+        ones = np.ones(xn.size, dtype=np.int64)
+        return cls(xn.copy(), yn.copy(), ones.astype(np.float64), ones, 0.0, scaling,
+                   dict(provenance or {}))
+
+    @classmethod
+    def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True) -> "FitData":
+        """Rows from :func:`softact.preprocess.preprocess` output."""
+        return cls.from_arrays(prep.xn, prep.yn, prep.scaling, compress_rows=compress_rows,
+                               provenance=prep.provenance())
+
+    def expand(self, values) -> np.ndarray:
+        """One value per row repeated onto the uncompressed rows."""
+        return np.repeat(np.asarray(values), self.count)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Outcome of one fit.
+
+    Attributes
+    ----------
+    model : PolyModel, PIModel or MPIModel
+        The fitted model (for an unconverged MPI fit: the last iterate).
+    rmse : float
+        Root-mean-square error in output units (mm for position, bar for P(H)).
+    rmse_n : float
+        The same in normalised units.
+    objective : float
+        Seed 000 Eq. 5 over the uncompressed rows: squared errors plus Tikhonov terms.
+    nfev, njev : int
+        Residual and Jacobian evaluations (iterations of the trust-region loop).
+    time_s : float
+        Wall time of the fit.
+    status : str
+        ``"converged"``, ``"max_nfev"`` (iteration cap reached) or ``"failed"``.
+    message : str
+        Solver message.
+    start : str
+        Starting point: ``"convex"``, ``"random"``, ``"linear"`` (closed form).
+    """
+
+    model: object
+    rmse: float
+    rmse_n: float
+    objective: float
+    nfev: int
+    njev: int
+    time_s: float
+    status: str
+    message: str
+    start: str
+
+    @property
+    def success(self) -> bool:
+        """The fit converged."""
+        return self.status == "converged"
+
+
+@dataclass(frozen=True)
+class MPIConfig:
+    """Settings of one MPI fit (recorded in the model's provenance and the grid table).
+
+    Attributes
+    ----------
+    n_p, n_d : int
+        Numbers of play (>= 1) and dead-zone (>= 0) operators.
+    r_scheme, d_scheme : str
+        Threshold schemes (:func:`thresholds`), ignored where ``r`` / ``d`` are given.
+    r, d : tuple of float, optional
+        User-given thresholds (normalised; they set ``n_p`` / ``n_d``).
+    lam_play, lam_dz : float
+        Tikhonov weights of Eq. 5 (the data term is a sum over uncompressed rows).
+    start : {"convex", "random"}
+        Starting point: convex (PI weights by linear least squares, then dead-zone weights by
+        linear least squares on the PI output) or seeded random.
+    seed : int
+        Seed of the random start.
+    ftol, xtol, gtol : float
+        ``least_squares`` tolerances.
+    max_nfev : int or None
+        Iteration cap (``None``: scipy's default, 100 times the number of parameters).
+    """
+
+    n_p: int = 28
+    n_d: int = 30
+    r_scheme: str = "power:1.4"
+    d_scheme: str = "power:1.25"
+    r: tuple | None = None
+    d: tuple | None = None
+    lam_play: float = 1e-4
+    lam_dz: float = 1e-4
+    start: str = "convex"
+    seed: int = 0
+    ftol: float = 1e-8
+    xtol: float = 1e-8
+    gtol: float = 1e-8
+    max_nfev: int | None = None
+
+    def __post_init__(self) -> None:
+        for name, count in (("r", "n_p"), ("d", "n_d")):
+            given = getattr(self, name)
+            if given is not None:
+                arr = tuple(float(v) for v in np.asarray(given, dtype=float).ravel())
+                object.__setattr__(self, name, arr)
+                object.__setattr__(self, count, len(arr))
+        if int(self.n_p) != self.n_p or self.n_p < 1:
+            raise ValueError(f"n_p: an MPI model needs at least one play operator, got "
+                             f"{self.n_p!r}")
+        if int(self.n_d) != self.n_d or self.n_d < 0:
+            raise ValueError(f"n_d: expected a count >= 0, got {self.n_d!r}")
+        object.__setattr__(self, "n_p", int(self.n_p))
+        object.__setattr__(self, "n_d", int(self.n_d))
+        for name in ("lam_play", "lam_dz"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite value >= 0, got {value!r}")
+        if self.start not in ("convex", "random"):
+            raise ValueError(f"start: expected 'convex' or 'random', got {self.start!r}")
+        if self.max_nfev is not None and self.max_nfev < 1:
+            raise ValueError(f"max_nfev: expected >= 1 or None, got {self.max_nfev!r}")
+        self.play_thresholds()
+        self.dz_thresholds()
+
+    def play_thresholds(self) -> np.ndarray:
+        """The play thresholds ``r`` (validated: >= 0, ascending)."""
+        r = np.array(self.r) if self.r is not None else thresholds(self.n_p, self.r_scheme)
+        return ops._thresholds(r, "r")
+
+    def dz_thresholds(self) -> np.ndarray:
+        """The dead-zone thresholds ``d`` (validated: ascending)."""
+        d = np.array(self.d) if self.d is not None else thresholds(self.n_d, self.d_scheme)
+        return ops._thresholds(d, "d", non_negative=False) if d.size else np.zeros(0)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values."""
+        out = asdict(self)
+        for name in ("r", "d"):
+            out[name] = None if out[name] is None else list(out[name])
+        return out
+
+
+class _DeadZones:
+    """Dead-zone values and slopes for fixed, validated, ascending thresholds ``d``.
+
+    The same operators as :func:`softact.operators.dead_zone` and
+    :func:`~softact.operators.dead_zone_slope`, without re-validating ``d`` at every call of
+    the optimiser: since ``d`` is sorted, the negative, zero and positive thresholds are three
+    column blocks, and ``z - d`` already is the identity for ``d = 0``.
+    """
+
+    def __init__(self, d: np.ndarray):
+        self.d = d
+        self.n_neg = int(np.count_nonzero(d < 0))
+        self.n_nonpos = int(np.count_nonzero(d <= 0))
+
+    def values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(S, z - d)``, both of shape (n, n_d)."""
+        shifted = z[:, None] - self.d[None, :]
+        S = shifted.copy()
+        np.minimum(S[:, : self.n_neg], 0.0, out=S[:, : self.n_neg])
+        np.maximum(S[:, self.n_nonpos:], 0.0, out=S[:, self.n_nonpos:])
+        return S, shifted
+
+    def slopes(self, shifted: np.ndarray) -> np.ndarray:
+        """0/1 slopes from ``z - d`` (one-sided at the kinks, as the operators module)."""
+        D = np.ones_like(shifted)
+        D[:, : self.n_neg] = shifted[:, : self.n_neg] < 0
+        D[:, self.n_nonpos:] = shifted[:, self.n_nonpos:] > 0
+        return D
+
+
+def _output_and_jacobian(P: np.ndarray, w: np.ndarray, dz: _DeadZones, v: np.ndarray,
+                         need_jac: bool = True):
+    z = P @ w
+    if not dz.d.size:
+        return z, (P if need_jac else None), np.zeros((z.size, 0))
+    S, shifted = dz.values(z)
+    y = z + S @ v
+    if not need_jac:
+        return y, None, S
+    gain = 1.0 + dz.slopes(shifted) @ v
+    return y, gain[:, None] * P, S
+
+
+def mpi_jacobian(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MPI output and its analytic Jacobian with respect to the weights (thresholds fixed).
+
+    ``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P`` and ``dy/dv = S(z)``, with ``P`` the play-bank
+    matrix and ``z = P w``. At a dead-zone kink the one-sided slope of
+    :func:`softact.operators.dead_zone_slope` is used.
+
+    Returns
+    -------
+    y : ndarray, shape (n,)
+    J_w : ndarray, shape (n, n_p)
+    J_v : ndarray, shape (n, n_d)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from softact import operators as ops
+    >>> x, r, w, d, v = [0.0, 0.8, 0.3], [0.0, 0.2], [1.0, 0.5], [0.5], [2.0]
+    >>> y, jw, jv = mpi_jacobian(x, r, w, d, v)
+    >>> jw.round(2).tolist(), jv.round(2).tolist()
+    ([[0.0, 0.0], [2.4, 1.8], [0.9, 1.5]], [[0.0], [0.6], [0.05]])
+    >>> y_step, _ = ops.mpi(x, r, [1.0 + 1e-7, 0.5], d, v)   # finite-difference check
+    >>> bool(np.allclose((y_step - y) / 1e-7, jw[:, 0]))
+    True
+    """
+    r, w, d, v = ops._mpi_args(r, w, d, v)
+    P, _ = ops.play_bank(x, r, state)
+    y, jw, jv = _output_and_jacobian(P, w, _DeadZones(d), v)
+    return y, jw, jv
+
+
+class _MPIProblem:
+    """Weighted residuals of Eq. 5 on fixed play-bank rows, with the analytic Jacobian."""
+
+    def __init__(self, P, y, weight, d, lam_play, lam_dz, offset):
+        self.P, self.y, self.weight, self.dz = P, y, weight, _DeadZones(d)
+        self.m, self.n_p = P.shape
+        self.sp, self.sd = np.sqrt(lam_play), np.sqrt(lam_dz)
+        self.c = np.sqrt(max(offset, 0.0))
+        n = self.n_p + d.size
+        self.jac_buf = np.zeros((self.m + n + 1, n))
+        idx = np.arange(n)
+        self.jac_buf[self.m + idx, idx] = np.concatenate([np.full(self.n_p, self.sp),
+                                                          np.full(d.size, self.sd)])
+
+    def fun(self, theta):
+        w, v = theta[: self.n_p], theta[self.n_p:]
+        yhat, _, _ = _output_and_jacobian(self.P, w, self.dz, v, need_jac=False)
+        return np.concatenate([self.weight * (yhat - self.y), self.sp * w, self.sd * v, [self.c]])
+
+    def jac(self, theta, _f=None):
+        w, v = theta[: self.n_p], theta[self.n_p:]
+        _, jw, jv = _output_and_jacobian(self.P, w, self.dz, v)
+        J = self.jac_buf.copy()
+        J[: self.m, : self.n_p] = self.weight[:, None] * jw
+        J[: self.m, self.n_p:] = self.weight[:, None] * jv
+        return J
+
+
+def _lsq(A: np.ndarray, b: np.ndarray, lam: float, nonneg: bool = False) -> np.ndarray:
+    """``argmin ||A x - b||^2 + lam ||x||^2`` (optionally ``x >= 0``) via the augmented system."""
+    n = A.shape[1]
+    if n == 0:
+        return np.zeros(0)
+    if lam > 0:
+        A = np.vstack([A, np.sqrt(lam) * np.eye(n)])
+        b = np.concatenate([b, np.zeros(n)])
+    if nonneg:
+        return nnls(A, b)[0]
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def _convex_start(P, y, weight, d, lam_play, lam_dz):
+    w0 = _lsq(weight[:, None] * P, weight * y, lam_play)
+    z0 = P @ w0
+    if not d.size:
+        return w0, np.zeros(0)
+    S, _ = _DeadZones(d).values(z0)
+    v0 = _lsq(weight[:, None] * S, weight * (y - z0), lam_dz)
+    return w0, v0
+
+
+def _random_start(n_p: int, n_d: int, rng: np.random.Generator):
+    # plays summing to about 1 (the output spans [0, 1]); small dead-zone corrections
+    return rng.uniform(0.0, 2.0 / n_p, n_p), rng.normal(0.0, 0.1, n_d)
+
+
+def _start(config: MPIConfig, P, data: FitData, d):
+    if config.start == "convex":
+        return _convex_start(P, data.y, data.weight, d, config.lam_play, config.lam_dz)
+    rng = np.random.default_rng([int(config.seed), config.n_p, config.n_d])
+    return _random_start(config.n_p, config.n_d, rng)
+
+
+_STATUS = {-1: "failed", 0: "max_nfev", 1: "converged", 2: "converged", 3: "converged",
+           4: "converged"}
+
+
+def _mpi_result(data: FitData, config: MPIConfig, r, d, theta, sol, t0: float, data_ss: float,
+                extra: dict | None = None) -> FitResult:
+    n_p = config.n_p
+    w, v = theta[:n_p], theta[n_p:]
+    rmse_n = float(np.sqrt(max(data_ss, 0.0) / data.n_rows))
+    rmse = rmse_n * data.scaling.y_span
+    objective = data_ss + config.lam_play * float(w @ w) + config.lam_dz * float(v @ v)
+    status = _STATUS.get(int(sol.status), "failed")
+    provenance = {"fit": "mpi", "software": f"softact {__version__}",
+                  "config": config.to_dict(), "data": data.provenance,
+                  "rmse": rmse, "rmse_n": rmse_n, "status": status, **(extra or {})}
+    model = MPIModel(r=r, w=w, d=d, v=v, scaling=data.scaling, provenance=provenance)
+    return FitResult(model, rmse, rmse_n, float(objective), int(sol.nfev), int(sol.njev or 0),
+                     time.perf_counter() - t0, status, str(sol.message), config.start)
+
+
+def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None) -> FitResult:
+    """Fit an MPI model (seed 000 Eq. 3 and 5) with the analytic Jacobian.
+
+    Parameters
+    ----------
+    data : FitData
+        Rows to fit (normally compressed, :meth:`FitData.from_prepared`).
+    config : MPIConfig
+        Operators, thresholds, regularisation, start and tolerances.
+    play_matrix : ndarray, optional
+        The play-bank matrix of ``data.x`` for ``config``'s thresholds, when already computed
+        (e.g. shared by several starts); computed here otherwise.
+
+    Returns
+    -------
+    FitResult
+        With an :class:`~softact.models.MPIModel` whose provenance records the configuration,
+        the data file hash and the preprocessing.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0, 0.7, 0.2], 5)
+    >>> y = np.concatenate([[0.0] * 5, [0.4] * 5, [1.0] * 5, [0.6] * 5, [0.1] * 5,
+    ...                     [0.65] * 5, [0.3] * 5])
+    >>> fit = fit_mpi(FitData.from_arrays(x, y), MPIConfig(n_p=3, n_d=2, lam_play=1e-6,
+    ...                                                    lam_dz=1e-6))
+    >>> fit.status, fit.model.n_p, round(fit.rmse_n, 2)
+    ('converged', 3, 0.02)
+    """
+    t0 = time.perf_counter()
+    r, d = config.play_thresholds(), config.dz_thresholds()
+    P = ops.play_bank(data.x, r)[0] if play_matrix is None else np.asarray(play_matrix)
+    if P.shape != (data.x.size, r.size):
+        raise ValueError(f"play_matrix: expected shape {(data.x.size, r.size)}, got {P.shape}")
+    w0, v0 = _start(config, P, data, d)
+    problem = _MPIProblem(P, data.y, data.weight, d, config.lam_play, config.lam_dz, data.offset)
+    sol = least_squares(problem.fun, np.concatenate([w0, v0]), jac=problem.jac, method="trf",
+                        ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
+                        max_nfev=config.max_nfev)
+    res = problem.fun(sol.x)[: problem.m]
+    return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset)
+
+
+def _mpi_python(x, r, w, d, v) -> np.ndarray:
+    """The MPI model as a plain-Python loop over samples (a direct port, no compiled kernel)."""
+    s = np.zeros(r.size)
+    y = np.empty(x.size)
+    pos, neg = d > 0, d < 0
+    for k in range(x.size):
+        s = np.minimum(np.maximum(s, x[k] - r), x[k] + r)
+        z = float(s @ w)
+        shifted = z - d
+        dz = np.where(pos, np.maximum(shifted, 0.0), np.where(neg, np.minimum(shifted, 0.0), z))
+        y[k] = z + float(dz @ v)
+    return y
+
+
+def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
+                      kernel: str = "python") -> FitResult:
+    """The straightforward MPI fit: the baseline and independent check for :func:`fit_mpi`.
+
+    Runs the whole model over the rows at every residual evaluation and lets
+    ``least_squares`` difference it (``jac="2-point"``), as a direct port of an ``lsqnonlin``
+    script would. ``kernel="python"`` evaluates the model with a plain-Python loop over the
+    samples (the port itself); ``kernel="numba"`` with :func:`softact.operators.mpi`, to
+    separate the gain of the compiled kernel from that of compression and the analytic
+    Jacobian. Use it on uncompressed rows (``FitData.from_prepared(prep, compress_rows=False)``);
+    starts, tolerances and objective are those of :func:`fit_mpi`, so both reach the same
+    optimum.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0], 4)
+    >>> y = np.repeat([0.0, 0.4, 1.0, 0.6, 0.1], 4)
+    >>> cfg = MPIConfig(n_p=2, n_d=1, lam_play=1e-6, lam_dz=1e-6)
+    >>> a = fit_mpi_reference(FitData.from_arrays(x, y, compress_rows=False), cfg)
+    >>> b = fit_mpi(FitData.from_arrays(x, y), cfg)
+    >>> abs(a.rmse_n - b.rmse_n) < 1e-7
+    True
+    """
+    if kernel not in ("python", "numba"):
+        raise ValueError(f"kernel: expected 'python' or 'numba', got {kernel!r}")
+    t0 = time.perf_counter()
+    r, d = config.play_thresholds(), config.dz_thresholds()
+    n_p = config.n_p
+    sp, sd = np.sqrt(config.lam_play), np.sqrt(config.lam_dz)
+    c = np.sqrt(max(data.offset, 0.0))
+
+    def fun(theta):
+        if kernel == "python":
+            yhat = _mpi_python(data.x, r, theta[:n_p], d, theta[n_p:])
+        else:
+            yhat = ops.mpi(data.x, r, theta[:n_p], d, theta[n_p:])[0]
+        return np.concatenate([data.weight * (yhat - data.y), sp * theta[:n_p], sd * theta[n_p:],
+                               [c]])
+
+    P = ops.play_bank(data.x, r)[0]
+    w0, v0 = _start(config, P, data, d)
+    sol = least_squares(fun, np.concatenate([w0, v0]), jac="2-point", method="trf",
+                        ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
+                        max_nfev=config.max_nfev)
+    res = fun(sol.x)[: data.x.size]
+    return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset,
+                       extra={"jacobian": f"2-point, {kernel} model (reference)"})
+
+
+def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, r=None,
+           lam: float = 0.0, nonneg: bool = False) -> FitResult:
+    """Fit a PI model by (regularised, optionally non-negative) linear least squares.
+
+    Parameters
+    ----------
+    data : FitData
+        Rows to fit.
+    n_p : int
+        Number of play operators (omit with ``r`` given).
+    r_scheme : str
+        Threshold scheme (:func:`thresholds`).
+    r : array_like, optional
+        User-given thresholds.
+    lam : float
+        Tikhonov weight on ``||w||^2``.
+    nonneg : bool
+        Constrain the weights to ``w >= 0`` (a monotone, invertible PI model).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from softact import operators as ops
+    >>> x = np.concatenate([np.linspace(0, 1, 20), np.linspace(1, 0, 20)])
+    >>> y, _ = ops.pi(x, [0.0, 0.25, 0.5], [0.5, 0.3, 0.2])
+    >>> fit = fit_pi(FitData.from_arrays(x, y), r=[0.0, 0.25, 0.5])
+    >>> fit.model.w.round(6).tolist(), fit.rmse_n < 1e-9
+    ([0.5, 0.3, 0.2], True)
+    """
+    t0 = time.perf_counter()
+    if r is None:
+        if n_p is None or n_p < 1:
+            raise ValueError(f"n_p: a PI model needs at least one play operator, got {n_p!r}")
+        r = thresholds(n_p, r_scheme)
+    r = ops._thresholds(r, "r")
+    if not (np.isfinite(lam) and lam >= 0):
+        raise ValueError(f"lam: expected a finite value >= 0, got {lam!r}")
+    P = ops.play_bank(data.x, r)[0]
+    w = _lsq(data.weight[:, None] * P, data.weight * data.y, lam, nonneg)
+    res = data.weight * (P @ w - data.y)
+    ss = float(res @ res) + data.offset
+    rmse_n = float(np.sqrt(ss / data.n_rows))
+    provenance = {"fit": "pi", "software": f"softact {__version__}",
+                  "config": {"n_p": int(r.size), "r_scheme": r_scheme, "lam": float(lam),
+                             "nonneg": bool(nonneg)},
+                  "data": data.provenance, "rmse": rmse_n * data.scaling.y_span,
+                  "rmse_n": rmse_n}
+    model = PIModel(r=r, w=w, scaling=data.scaling, provenance=provenance)
+    return FitResult(model, rmse_n * data.scaling.y_span, rmse_n, ss + lam * float(w @ w), 1, 0,
+                     time.perf_counter() - t0, "converged", "linear least squares", "linear")
+
+
+def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str = "p_meas_bar",
+             provenance: dict | None = None) -> FitResult:
+    """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
+
+    The fit runs on a centred and scaled variable for conditioning and is converted to
+    coefficients of the raw ``x`` (ascending, as in :class:`~softact.models.PolyModel`). The
+    RMSE is in the output's unit: bar for P(H) (seed 000 prints its value in mm, although
+    P(H) returns bar).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Polynomial input and output in physical units (for P(H): position, pressure).
+    degree : int
+        Polynomial degree.
+    input_col, output_col : str
+        Unit-carrying names (``h_mm``, ``p_meas_bar``) recorded in the model.
+    provenance : dict, optional
+        Data provenance to record.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.linspace(3, 25, 50)
+    >>> fit = fit_poly(h, 0.01 + 0.002 * h + 1e-4 * h**2, degree=2)
+    >>> fit.model.coef.round(6).tolist(), fit.rmse < 1e-12
+    ([0.01, 0.002, 0.0001], True)
+    """
+    t0 = time.perf_counter()
+    x = np.asarray(x, dtype=np.float64).ravel()
+    y = np.asarray(y, dtype=np.float64).ravel()
+    if int(degree) != degree or degree < 0:
+        raise ValueError(f"degree: expected an integer >= 0, got {degree!r}")
+    if x.shape != y.shape:
+        raise ValueError(f"fit_poly: x and y differ in length ({x.size} and {y.size})")
+    for arr, col in ((x, input_col), (y, output_col)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ValueError(f"fit_poly: {col!r} has a non-finite value at index {bad[0]}")
+    if np.unique(x).size <= degree:
+        raise ValueError(f"fit_poly: {np.unique(x).size} distinct {input_col!r} values cannot "
+                         f"determine a degree-{degree} polynomial")
+    coef = np.polynomial.Polynomial.fit(x, y, int(degree)).convert().coef
+    coef = np.concatenate([coef, np.zeros(int(degree) + 1 - coef.size)])
+    rmse = float(np.sqrt(np.mean((np.polynomial.polynomial.polyval(x, coef) - y) ** 2)))
+    span = float(np.ptp(y)) or 1.0
+    (in_name, in_unit), (out_name, out_unit) = split_unit(input_col), split_unit(output_col)
+    prov = {"fit": "poly", "software": f"softact {__version__}", "degree": int(degree),
+            "data": dict(provenance or {}), "rmse": rmse, "rmse_unit": out_unit}
+    model = PolyModel(coef, input_name=in_name, output_name=out_name, input_unit=in_unit,
+                      output_unit=out_unit, provenance=prov)
+    return FitResult(model, rmse, rmse / span, rmse**2 * x.size, 1, 0, time.perf_counter() - t0,
+                     "converged", "linear least squares", "linear")

@@ -1,0 +1,564 @@
+"""The grid search of seed 000 II-D: n_p x n_d x thresholds x regularisation x starts.
+
+Every fit becomes one row of a tidy table (``results.csv``), appended and flushed as soon as
+it finishes, so a killed run loses at most the fits in flight and ``resume=True`` carries on
+where it stopped (rows already present are skipped; a torn last line is discarded).
+``grid.json`` next to it records the grid and a fingerprint of the data; resuming with a
+different grid or different data is refused.
+
+A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
+inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at
+most ``max_zero_frac`` of its weights have ``|weight| < zero_tol``), as in seed 000; the
+selected model is the candidate with the lowest de-normalised RMSE.
+
+Work is spread over local processes (``jobs``) or a dask.distributed cluster (``scheduler``):
+one task per configuration, all its starts sharing one play-bank matrix.
+
+Examples
+--------
+>>> import numpy as np, tempfile
+>>> from softact import operators as ops
+>>> from softact.identify.fit import FitData
+>>> x = np.repeat([0.0, 0.4, 0.8, 1.0, 0.6, 0.2, 0.0, 0.5, 0.3], 4)
+>>> y, _ = ops.mpi(x, [0.0, 0.5], [0.7, 0.3], [0.0, 0.5], [0.05, 0.4])
+>>> spec = GridSpec(n_p=(1, 3), n_d=(0, 2), r_schemes=("uniform",), d_schemes=("power:0.5",),
+...                 lam_play=(1e-6,), lam_dz=(1e-6,))
+>>> res = grid_search(FitData.from_arrays(x, y), spec, tempfile.mkdtemp(), progress=False)
+>>> len(res.table), int(res.table.candidate.sum()), int(res.best.n_p), round(float(res.best.rmse), 3)
+(8, 5, 3, 0.027)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import itertools
+import json
+import multiprocessing
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from softact import operators as ops
+from softact.identify.fit import FitData, MPIConfig, fit_mpi, parse_scheme
+from softact.models import MPIModel, save_model
+
+__all__ = [
+    "GridSpec",
+    "GridResult",
+    "COLUMNS",
+    "probe_sequence",
+    "grid_search",
+    "read_results",
+    "select_best",
+    "model_from_row",
+    "parse_range",
+]
+
+SCHEMA_VERSION = 1
+
+#: columns of ``results.csv``, in order
+COLUMNS = ["fit_id", "n_p", "n_d", "r_scheme", "d_scheme", "lam_play", "lam_dz", "start_index",
+           "start", "seed", "status", "message", "rmse", "rmse_n", "objective", "nfev", "njev",
+           "time_s", "excursion", "bounded", "zero_frac", "sparse", "candidate", "w", "v"]
+
+
+def parse_range(text: str) -> tuple[int, ...]:
+    """Integers from ``"A:B"`` (inclusive), ``"A:B:STEP"`` or ``"1,2,5"``.
+
+    Examples
+    --------
+    >>> parse_range("0:3"), parse_range("1:9:4"), parse_range("2,5")
+    ((0, 1, 2, 3), (1, 5, 9), (2, 5))
+    """
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            parts = [int(p) for p in text.split(":")]
+            if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] < 1):
+                raise ValueError
+            step = parts[2] if len(parts) == 3 else 1
+            values = tuple(range(parts[0], parts[1] + 1, step))
+        else:
+            values = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise ValueError(f"range {text!r}: expected 'A:B', 'A:B:STEP' or a comma list of "
+                         f"integers") from None
+    if not values:
+        raise ValueError(f"range {text!r} is empty")
+    return values
+
+
+def probe_sequence(step: float = 0.01) -> np.ndarray:
+    """A normalised input with nested minor loops over [0, 1], to test boundedness.
+
+    Linear sweeps in ``step`` increments through the turning points
+    ``0, 1, 0.2, 0.8, 0.4, 0.6, 0, 0.5, 0.1, 0.9, 0.3, 1, 0``.
+
+    Examples
+    --------
+    >>> p = probe_sequence(0.1)
+    >>> float(p.min()), float(p.max()), p.size
+    (0.0, 1.0, 77)
+    """
+    turns = [0.0, 1.0, 0.2, 0.8, 0.4, 0.6, 0.0, 0.5, 0.1, 0.9, 0.3, 1.0, 0.0]
+    parts = [np.array([turns[0]])]
+    for a, b in zip(turns[:-1], turns[1:]):
+        n = max(int(round(abs(b - a) / step)), 1)
+        parts.append(np.linspace(a, b, n + 1)[1:])
+    return np.concatenate(parts)
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """The grid: every combination of the settings below, ``starts`` fits each.
+
+    Attributes
+    ----------
+    n_p, n_d : tuple of int
+        Play (>= 1) and dead-zone (>= 0) operator counts. The default n_p axis is 1..31: seed
+        000's 0..30 includes ``n_p = 0``, a model that outputs 0 whatever its input, so the
+        axis is shifted by one to keep 31 values.
+    r_schemes, d_schemes : tuple of str
+        Threshold schemes (``"uniform"``, ``"power:GAMMA"``).
+    lam_play, lam_dz : tuple of float
+        Tikhonov weights; every pair is tried.
+    starts : int
+        Fits per configuration: start 0 is the convex start, starts 1, 2, ... are random with
+        seed ``1000 * seed + k``.
+    seed : int
+        Seed of the random starts.
+    band : float
+        Boundedness band, as a fraction of the normalised output range beyond each end.
+    zero_tol, max_zero_frac : float
+        Sparsity test: at most ``max_zero_frac`` of the weights with ``|w| < zero_tol``.
+    ftol, xtol, gtol : float
+        Solver tolerances.
+    max_nfev : int or None
+        Solver iteration cap per fit.
+    """
+
+    n_p: tuple = tuple(range(1, 32))
+    n_d: tuple = tuple(range(0, 31))
+    r_schemes: tuple = ("power:1.4",)
+    d_schemes: tuple = ("power:1.25",)
+    lam_play: tuple = (1e-4,)
+    lam_dz: tuple = (1e-4,)
+    starts: int = 2
+    seed: int = 0
+    band: float = 0.25
+    zero_tol: float = 1e-3
+    max_zero_frac: float = 0.2
+    ftol: float = 1e-8
+    xtol: float = 1e-8
+    gtol: float = 1e-8
+    max_nfev: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("n_p", "n_d", "r_schemes", "d_schemes", "lam_play", "lam_dz"):
+            value = getattr(self, name)
+            value = (value,) if isinstance(value, (int, float, str)) else tuple(value)
+            if not value:
+                raise ValueError(f"GridSpec.{name}: needs at least one value")
+            object.__setattr__(self, name, value)
+        if min(self.n_p) < 1:
+            raise ValueError(f"GridSpec.n_p: an MPI model needs n_p >= 1, got {min(self.n_p)}")
+        if min(self.n_d) < 0:
+            raise ValueError(f"GridSpec.n_d: expected counts >= 0, got {min(self.n_d)}")
+        for scheme in self.r_schemes + self.d_schemes:
+            parse_scheme(scheme)
+        for lam in self.lam_play + self.lam_dz:
+            if not (np.isfinite(lam) and lam >= 0):
+                raise ValueError(f"GridSpec: regularisation weights must be finite and >= 0, "
+                                 f"got {lam!r}")
+        if self.starts < 1:
+            raise ValueError(f"GridSpec.starts: expected >= 1, got {self.starts!r}")
+        if not (self.band >= 0 and self.zero_tol >= 0 and 0 <= self.max_zero_frac <= 1):
+            raise ValueError("GridSpec: band and zero_tol must be >= 0, max_zero_frac in [0, 1]")
+
+    @property
+    def n_configs(self) -> int:
+        """Number of configurations (fits divided by starts)."""
+        return (len(self.n_p) * len(self.n_d) * len(self.r_schemes) * len(self.d_schemes)
+                * len(self.lam_play) * len(self.lam_dz))
+
+    @property
+    def n_fits(self) -> int:
+        """Number of fits in the grid."""
+        return self.n_configs * self.starts
+
+    def configs(self, n_p: int, n_d: int, r_scheme: str, d_scheme: str, lam_play: float,
+                lam_dz: float) -> list[tuple[str, MPIConfig]]:
+        """``(fit_id, MPIConfig)`` of every start of one configuration."""
+        out = []
+        for k in range(self.starts):
+            cfg = MPIConfig(n_p=n_p, n_d=n_d, r_scheme=r_scheme, d_scheme=d_scheme,
+                            lam_play=float(lam_play), lam_dz=float(lam_dz),
+                            start="convex" if k == 0 else "random", seed=1000 * self.seed + k,
+                            ftol=self.ftol, xtol=self.xtol, gtol=self.gtol,
+                            max_nfev=self.max_nfev)
+            out.append((fit_id(cfg, k), cfg))
+        return out
+
+    def tasks(self) -> list[tuple]:
+        """One ``(n_p, n_d, r_scheme, d_scheme, lam_play, lam_dz)`` per configuration."""
+        return list(itertools.product(self.n_p, self.n_d, self.r_schemes, self.d_schemes,
+                                      self.lam_play, self.lam_dz))
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+def fit_id(config: MPIConfig, start_index: int) -> str:
+    """Key of one fit in the table: all settings that define it."""
+    return (f"np{config.n_p}_nd{config.n_d}_r{config.r_scheme}_d{config.d_scheme}"
+            f"_lp{config.lam_play:g}_ld{config.lam_dz:g}_s{start_index}")
+
+
+def _assess(model: MPIModel, data: FitData, spec: GridSpec) -> tuple[float, float]:
+    """Largest excursion beyond [0, 1] (data rows and probe) and the near-zero weight share."""
+    yd, _ = model.predict_n(data.x)
+    yp, _ = model.predict_n(probe_sequence())
+    both = np.concatenate([yd, yp])
+    excursion = float(np.max(np.maximum(-both, both - 1.0))) if np.isfinite(both).all() else np.inf
+    theta = np.concatenate([model.w, model.v])
+    return max(excursion, 0.0) + 0.0, float(np.mean(np.abs(theta) < spec.zero_tol))
+
+
+def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()
+              ) -> list[dict]:
+    """Fit every start of one configuration; failures become rows with their reason."""
+    n_p, n_d, r_scheme, d_scheme, lam_play, lam_dz = task
+    rows = []
+    play_matrix = None
+    for k, (fid, cfg) in enumerate(spec.configs(*task)):
+        if fid in skip:
+            continue
+        row = {"fit_id": fid, "n_p": n_p, "n_d": n_d, "r_scheme": r_scheme,
+               "d_scheme": d_scheme, "lam_play": float(lam_play), "lam_dz": float(lam_dz),
+               "start_index": k, "start": cfg.start, "seed": cfg.seed}
+        t0 = time.perf_counter()
+        try:
+            if play_matrix is None:
+                play_matrix = ops.play_bank(data.x, cfg.play_thresholds())[0]
+            fit = fit_mpi(data, cfg, play_matrix=play_matrix)
+            excursion, zero_frac = _assess(fit.model, data, spec)
+            bounded = excursion <= spec.band
+            sparse = zero_frac <= spec.max_zero_frac
+            row.update(status=fit.status, message=fit.message, rmse=fit.rmse, rmse_n=fit.rmse_n,
+                       objective=fit.objective, nfev=fit.nfev, njev=fit.njev,
+                       time_s=time.perf_counter() - t0, excursion=excursion, bounded=bounded,
+                       zero_frac=zero_frac, sparse=sparse,
+                       candidate=bool(fit.success and bounded and sparse),
+                       w=json.dumps(fit.model.w.tolist()), v=json.dumps(fit.model.v.tolist()))
+        except Exception as exc:  # noqa: BLE001 - a failed fit is recorded and the grid goes on
+            row.update(status="failed", message=f"{type(exc).__name__}: {exc}",
+                       rmse=np.nan, rmse_n=np.nan, objective=np.nan, nfev=0, njev=0,
+                       time_s=time.perf_counter() - t0, excursion=np.nan, bounded=False,
+                       zero_frac=np.nan, sparse=False, candidate=False, w="[]", v="[]")
+        rows.append(row)
+    return rows
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(data: FitData, spec: GridSpec) -> None:
+    _WORKER["data"], _WORKER["spec"] = data, spec
+
+
+def _run_task_in_worker(task: tuple, skip: frozenset) -> list[dict]:
+    return _run_task(_WORKER["data"], _WORKER["spec"], task, skip)
+
+
+@contextlib.contextmanager
+def _single_thread_blas():
+    """Child processes started inside get one BLAS thread each (unless the user set it)."""
+    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {n: os.environ.get(n) for n in names}
+    for n in names:
+        os.environ.setdefault(n, "1")
+    try:
+        yield
+    finally:
+        for n, value in saved.items():
+            if value is None:
+                os.environ.pop(n, None)
+            else:
+                os.environ[n] = value
+
+
+def _format(value) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if np.isfinite(value) else ("" if np.isnan(value) else repr(value))
+    return str(value)
+
+
+class _Writer:
+    """Append rows to ``results.csv``, flushing after each, header on a new file."""
+
+    def __init__(self, path: Path):
+        new = not path.exists() or path.stat().st_size == 0
+        self.fh = path.open("a", newline="")
+        self.writer = csv.writer(self.fh, lineterminator="\n")
+        if new:
+            self.writer.writerow(COLUMNS)
+            self.fh.flush()
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow([_format(row[c]) for c in COLUMNS])
+        self.fh.flush()
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _repair(path: Path) -> None:
+    """Cut a torn last line (a run killed mid-write) off ``results.csv``."""
+    if not path.exists():
+        return
+    raw = path.read_bytes()
+    if raw and not raw.endswith(b"\n"):
+        with path.open("r+b") as fh:
+            fh.truncate(raw.rfind(b"\n") + 1)
+
+
+_BOOL = {"true": True, "false": False}
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """Read ``results.csv`` into a DataFrame (a torn last line is ignored).
+
+    Raises
+    ------
+    ValueError
+        If the header is not :data:`COLUMNS` or a complete row has the wrong number of fields
+        (naming the file and row).
+    """
+    path = Path(path)
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows:
+        return pd.DataFrame(columns=COLUMNS)
+    if rows[0] != COLUMNS:
+        raise ValueError(f"{path}: row 0 (header): expected columns {COLUMNS}, got {rows[0]}")
+    for i, row in enumerate(rows[1:], start=1):
+        if len(row) != len(COLUMNS):
+            raise ValueError(f"{path}: row {i} (line {i + 1}): {len(row)} fields, expected "
+                             f"{len(COLUMNS)}")
+    frame = pd.DataFrame(rows[1:], columns=COLUMNS)
+    for col in ("n_p", "n_d", "start_index", "seed", "nfev", "njev"):
+        frame[col] = frame[col].astype(int)
+    for col in ("lam_play", "lam_dz", "rmse", "rmse_n", "objective", "time_s", "excursion",
+                "zero_frac"):
+        frame[col] = pd.to_numeric(frame[col].replace("", "nan"), errors="coerce")
+    for col in ("bounded", "sparse", "candidate"):
+        frame[col] = frame[col].map(_BOOL).astype(bool)
+    return frame
+
+
+def select_best(table: pd.DataFrame) -> pd.Series | None:
+    """The candidate row with the lowest de-normalised RMSE (``None`` if there is none)."""
+    cand = table[table["candidate"].astype(bool)]
+    if cand.empty:
+        return None
+    return cand.loc[cand["rmse"].astype(float).idxmin()]
+
+
+def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None) -> MPIModel:
+    """Rebuild the MPI model of a table row (thresholds from its schemes, weights from JSON)."""
+    cfg = MPIConfig(n_p=int(row["n_p"]), n_d=int(row["n_d"]), r_scheme=str(row["r_scheme"]),
+                    d_scheme=str(row["d_scheme"]), lam_play=float(row["lam_play"]),
+                    lam_dz=float(row["lam_dz"]), start=str(row["start"]), seed=int(row["seed"]))
+    prov = {"fit": "mpi (grid search)", "config": cfg.to_dict(), "data": data.provenance,
+            "rmse": float(row["rmse"]), "rmse_n": float(row["rmse_n"]),
+            "status": str(row["status"]), "fit_id": str(row["fit_id"]), **(provenance or {})}
+    return MPIModel(r=cfg.play_thresholds(), w=json.loads(row["w"]), d=cfg.dz_thresholds(),
+                    v=json.loads(row["v"]), scaling=data.scaling, provenance=prov)
+
+
+@dataclass
+class GridResult:
+    """Outcome of :func:`grid_search`.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        Every fit of the grid (earlier runs included), in grid order.
+    best : pandas.Series or None
+        The selected row (lowest RMSE among candidates).
+    model : MPIModel or None
+        The selected model (also written to ``best_model.json``).
+    out_dir : Path
+        Folder with ``results.csv``, ``grid.json``, ``best_model.json``.
+    n_new, n_skipped : int
+        Fits run now, and fits found done and skipped.
+    time_s : float
+        Wall time of this run.
+    """
+
+    table: pd.DataFrame
+    best: pd.Series | None
+    model: MPIModel | None
+    out_dir: Path
+    n_new: int
+    n_skipped: int
+    time_s: float
+    workers: str = field(default="")
+
+
+def _check_meta(meta_path: Path, meta: dict, resume: bool) -> None:
+    if not meta_path.exists():
+        return
+    old = json.loads(meta_path.read_text())
+    for key in ("spec", "data_fingerprint"):
+        if old.get(key) != meta[key]:
+            what = "grid settings" if key == "spec" else "data"
+            raise ValueError(f"{meta_path}: the results there were computed with other {what}; "
+                             f"use another output folder" + ("" if resume else
+                                                             " or resume the same grid"))
+
+
+def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path = "grid", *,
+                resume: bool = False, jobs: int = 1, scheduler=None, progress: bool = True,
+                max_in_flight: int | None = None) -> GridResult:
+    """Run the MPI grid search, writing ``results.csv`` as it goes.
+
+    Parameters
+    ----------
+    data : FitData
+        Rows to fit (compressed).
+    spec : GridSpec
+        The grid.
+    out_dir : path
+        Output folder (created): ``results.csv``, ``grid.json``, ``best_model.json``.
+    resume : bool
+        Continue an interrupted run in ``out_dir``: fits already in ``results.csv`` are skipped.
+        Without it, an ``out_dir`` that already holds results is refused.
+    jobs : int
+        Local worker processes (1: run in this process).
+    scheduler : str or distributed.Client, optional
+        A dask.distributed scheduler address (or a connected client): run the tasks there.
+    progress : bool
+        Show a tqdm progress bar.
+    max_in_flight : int, optional
+        Tasks submitted ahead of the results (default four per worker).
+
+    Returns
+    -------
+    GridResult
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs: expected >= 1, got {jobs!r}")
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results, meta_path = out / "results.csv", out / "grid.json"
+    meta = {"schema_version": SCHEMA_VERSION, "spec": spec.to_dict(),
+            "data_fingerprint": data.fingerprint(), "data": data.provenance, "columns": COLUMNS}
+    _check_meta(meta_path, meta, resume)
+    if results.exists() and results.stat().st_size and not resume:
+        raise ValueError(f"{results}: results exist; pass resume=True (--resume) to continue "
+                         f"that grid, or choose another output folder")
+    _repair(results)
+    done = set(read_results(results)["fit_id"]) if results.exists() else set()
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    pending = []
+    for task in spec.tasks():
+        ids = {fid for fid, _ in spec.configs(*task)}
+        if not ids <= done:
+            pending.append((task, frozenset(ids & done)))
+    n_todo = sum(spec.starts - len(skip) for _, skip in pending)
+    writer = _Writer(results)
+    bar = tqdm(total=n_todo, disable=not progress, unit="fit", desc="grid search",
+               dynamic_ncols=True)
+    n_new = 0
+    workers = "this process"
+
+    def record(rows):
+        nonlocal n_new
+        for row in rows:
+            writer.write(row)
+        n_new += len(rows)
+        bar.update(len(rows))
+
+    try:
+        if scheduler is not None:
+            workers = _run_dask(data, spec, pending, scheduler, record, max_in_flight)
+        elif jobs == 1:
+            for task, skip in pending:
+                record(_run_task(data, spec, task, skip))
+        else:
+            workers = f"{jobs} processes"
+            _run_pool(data, spec, pending, jobs, record, max_in_flight or 4 * jobs)
+    finally:
+        writer.close()
+        bar.close()
+    table = read_results(results)
+    order = {fid: i for i, fid in enumerate(fid for task in spec.tasks()
+                                             for fid, _ in spec.configs(*task))}
+    table = table.assign(_order=table["fit_id"].map(order)).sort_values("_order").drop(
+        columns="_order").reset_index(drop=True)
+    best = select_best(table)
+    model = None
+    if best is not None:
+        model = model_from_row(best, data, {"grid": spec.to_dict()})
+        save_model(model, out / "best_model.json")
+    return GridResult(table, best, model, out, n_new, len(done), time.perf_counter() - t0,
+                      workers)
+
+
+def _run_pool(data, spec, pending, jobs, record, window) -> None:
+    ctx = multiprocessing.get_context("spawn")
+    with _single_thread_blas():
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(data, spec))
+    try:
+        queue = iter(pending)
+        running = set()
+        with _single_thread_blas():
+            for task, skip in itertools.islice(queue, window):
+                running.add(pool.submit(_run_task_in_worker, task, skip))
+        while running:
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                record(fut.result())
+            for task, skip in itertools.islice(queue, len(finished)):
+                running.add(pool.submit(_run_task_in_worker, task, skip))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_dask(data, spec, pending, scheduler, record, window) -> str:
+    from distributed import Client, as_completed
+
+    own = not isinstance(scheduler, Client)
+    client = Client(scheduler) if own else scheduler
+    try:
+        n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        window = window or 4 * n_workers
+        data_f = client.scatter(data, broadcast=True)
+        spec_f = client.scatter(spec, broadcast=True)
+        queue = iter(pending)
+        futures = as_completed([client.submit(_run_task, data_f, spec_f, task, skip, pure=False)
+                                for task, skip in itertools.islice(queue, window)])
+        for fut in futures:
+            record(fut.result())
+            for task, skip in itertools.islice(queue, 1):
+                futures.add(client.submit(_run_task, data_f, spec_f, task, skip, pure=False))
+        return f"dask ({n_workers} workers at {client.scheduler.address})"
+    finally:
+        if own:
+            client.close()
