@@ -10,15 +10,19 @@ membrane region. :func:`find_apex` does this for one frame and a region of inter
 2. Otsu threshold of the score, 3 x 3 morphological opening, largest external contour;
 3. the topmost contour row; ``x`` is the median of the tied points there (robust to a flat top);
 4. sub-pixel edge along the apex column and its 2 neighbours on each side: with the background
-   level ``b`` above the edge and the membrane level ``f`` below it, the edge lies
-   ``sum((p - b) / (f - b))`` pixels above the window's lower end (the area of the step, exact
-   for any blur that conserves intensity), averaged over the 5 columns.
+   level ``b`` (rows 6-8 above the topmost row) and the membrane level ``f`` (rows 3-5 below
+   it), the edge lies ``sum((p - b) / (f - b))`` pixels above the lower end of a 10-row window
+   (5 rows above the topmost row to 4 below): the area of the step, exact for any blur that
+   conserves intensity and stays inside the window (Gaussian sigma up to about 1.2 px),
+   averaged over the 5 columns.
 
-Quality flags (``Apex.quality``): ``"ok"``; ``"no_contour"`` (nothing of the colour larger than
+Quality flags (``Apex.quality``): ``"ok"``; ``"no_contour"`` (nothing stands out: the mean
+scores of Otsu's two classes differ by less than ``min_contrast``, or no contour is larger than
 ``min_area`` pixels); ``"border"`` (the contour touches the ROI's left, right or top edge, or its
-top is within 7 pixels of the top edge or 5 of the bottom edge, too close for the sub-pixel
-window; the bottom edge itself may be touched: the membrane emerges from the cover there); ``"low_contrast"`` (``f - b`` below
-``min_contrast`` score levels). Coordinates are NaN unless the quality is ``"ok"``.
+top is within 8 pixels of the top edge or 6 of the bottom edge, too close for the sub-pixel
+window; the bottom edge itself may be touched: the membrane emerges from the cover there);
+``"low_contrast"`` (``f - b`` at the apex below ``min_contrast`` score levels: a faint or
+washed-out top). Coordinates are NaN unless the quality is ``"ok"``.
 
 :func:`find_baseline` runs the same estimator on undeformed frames; :func:`height_mm` turns
 apex pixels into millimetres above the baseline through a calibrated camera and plane.
@@ -61,7 +65,7 @@ COLOURS: dict[str, tuple[float, float, float, float]] = {
 QUALITIES = ("ok", "no_contour", "border", "low_contrast", "unreadable", "no_baseline")
 
 _KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
-_TOP_MARGIN = 7        # rows needed above the topmost row for the background level
+_TOP_MARGIN = 8        # rows needed above the topmost row for the background level
 _HALF_COLUMNS = 2      # columns either side of the apex column in the sub-pixel estimate
 
 
@@ -206,8 +210,11 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
         See the module notes for the quality flags.
     """
     score = colour_score(roi.crop(frame), colour)
-    _, mask = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
+    _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
+    if not separation >= min_contrast:
+        return _nan_apex("no_contour")
+    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return _nan_apex("no_contour")
@@ -218,21 +225,21 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     pts = contour.reshape(-1, 2)
     top = int(pts[:, 1].min())
     h, w = score.shape
-    if top < _TOP_MARGIN or top + 5 > h or pts[:, 0].min() == 0 or pts[:, 0].max() == w - 1:
+    if top < _TOP_MARGIN or top + 6 > h or pts[:, 0].min() == 0 or pts[:, 0].max() == w - 1:
         return _nan_apex("border", area=area)
     x_med = float(np.median(pts[pts[:, 1] == top, 0]))
     xi = int(round(x_med))
     c0, c1 = max(xi - _HALF_COLUMNS, 0), min(xi + _HALF_COLUMNS + 1, w)
-    win = score[top - _TOP_MARGIN:top + 5, c0:c1].astype(np.float32)   # rows top-7 .. top+4
-    bg = float(win[0:3].mean())                                          # rows top-7 .. top-5
-    fg = float(win[_TOP_MARGIN + 2:].mean())                             # rows top+2 .. top+4
+    win = score[top - _TOP_MARGIN:top + 6, c0:c1].astype(np.float32)   # rows top-8 .. top+5
+    bg = float(win[0:3].mean())                                          # rows top-8 .. top-6
+    fg = float(win[_TOP_MARGIN + 3:].mean())                             # rows top+3 .. top+5
     contrast = fg - bg
     if not contrast >= min_contrast:
         return _nan_apex("low_contrast", contrast, area)
-    # area of the step in rows top-4 .. top+3: the edge lies that many rows above the lower end
-    step = win[_TOP_MARGIN - 4:_TOP_MARGIN + 4]
+    # area of the step in rows top-5 .. top+4: the edge lies that many rows above the lower end
+    step = win[_TOP_MARGIN - 5:_TOP_MARGIN + 5]
     frac = np.clip((step - bg) / contrast, 0.0, 1.0).sum(axis=0)
-    y_sub = (top + 3 + 0.5) - float(frac.mean())
+    y_sub = (top + 4 + 0.5) - float(frac.mean())
     return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
                 y_whole_px=float(top + roi.y), area_px=area)
 

@@ -175,6 +175,9 @@ class Calibration:
         Square size.
     std : dict
         1-sigma standard deviations of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` from OpenCV.
+    corner_box_px : tuple of float
+        ``(x0, y0, x1, y1)``: bounding box of all detected corners, the region where the
+        distortion is measured rather than extrapolated.
     poses : tuple
         ``(rvec, tvec)`` of the board in each used image (camera frame, mm).
     """
@@ -186,6 +189,7 @@ class Calibration:
     pattern: tuple[int, int]
     square_mm: float
     std: dict[str, float] = field(default_factory=dict)
+    corner_box_px: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     poses: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
 
     def summary(self) -> dict[str, Any]:
@@ -193,7 +197,8 @@ class Calibration:
         return {"rms_px": self.rms_px,
                 "per_image_rms_px": {name: rms for name, rms in self.per_image_rms_px},
                 "skipped": {name: why for name, why in self.skipped},
-                "pattern": list(self.pattern), "square_mm": self.square_mm, "std": dict(self.std)}
+                "pattern": list(self.pattern), "square_mm": self.square_mm, "std": dict(self.std),
+                "corner_box_px": list(self.corner_box_px)}
 
 
 @dataclass(frozen=True)
@@ -370,8 +375,13 @@ def _load_image(item: Any) -> np.ndarray | None:
 
 def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
                      square_mm: float = 5.0, names: Sequence[str] | None = None,
-                     progress: bool = False) -> Calibration:
+                     k3: bool = False, progress: bool = False) -> Calibration:
     """Calibrate a camera from checkerboard views.
+
+    The distortion model is ``k1, k2, p1, p2`` with ``k3`` held at 0 unless ``k3=True`` (two
+    radial coefficients are also the default of MATLAB's Camera Calibrator, which seed 002 used):
+    a board that must fit whole in the image never reaches its corners, and a free ``k3`` then
+    mostly fits noise there (errors of several pixels in the corners, see ``bench/vision.py``).
 
     Parameters
     ----------
@@ -383,6 +393,8 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
         Side of one square.
     names : sequence of str, optional
         Labels for arrays (default: the file name, or ``image<i>``).
+    k3 : bool
+        Also estimate the third radial coefficient.
     progress : bool
         Show a progress bar.
 
@@ -438,18 +450,22 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
         why = "; ".join(f"{n}: {r}" for n, r in skipped) or "no images given"
         raise ValueError(f"calibration needs the {cols}x{rows} board (inner corners) in at least 3 "
                          f"images, found it in {len(used)} of {len(labels)} ({why})")
-    out = cv2.calibrateCameraExtended(obj_list, img_list, size, None, None)
+    flags = 0 if k3 else cv2.CALIB_FIX_K3
+    out = cv2.calibrateCameraExtended(obj_list, img_list, size, None, None, flags=flags)
     rms, K, dist, rvecs, tvecs, std_in, _std_ex, per_view = out
     dist = dist.ravel()[:5]
     intr = Intrinsics(fx=float(K[0, 0]), fy=float(K[1, 1]), cx=float(K[0, 2]), cy=float(K[1, 2]),
                       dist=tuple(float(d) for d in dist), width=size[0], height=size[1])
     std_names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     std = {n: float(s) for n, s in zip(std_names, np.asarray(std_in).ravel())}
+    every = np.concatenate(img_list).reshape(-1, 2)
+    box = (float(every[:, 0].min()), float(every[:, 1].min()),
+           float(every[:, 0].max()), float(every[:, 1].max()))
     return Calibration(
         intrinsics=intr, rms_px=float(rms),
         per_image_rms_px=tuple((n, float(e)) for n, e in zip(used, np.asarray(per_view).ravel())),
         skipped=tuple(skipped), pattern=(cols, rows), square_mm=float(square_mm), std=std,
-        poses=tuple((tuple(map(float, r.ravel())), tuple(map(float, t.ravel())))
+        corner_box_px=box, poses=tuple((tuple(map(float, r.ravel())), tuple(map(float, t.ravel())))
                     for r, t in zip(rvecs, tvecs)))
 
 
@@ -518,13 +534,15 @@ def plane_from_reference(intrinsics: Intrinsics, p0_px: Any, p1_px: Any, length_
 
 def reference_edges(image: np.ndarray, rows: tuple[int, int],
                     cols: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right edges of a dark object on a light background, sub-pixel, in one row band.
+    """Left and right edges of an object on a contrasting background, sub-pixel, in one row band.
 
-    The grey levels of ``image[rows[0]:rows[1], cols[0]:cols[1]]`` are averaged down the rows;
-    the object level is the median of the profile's middle third, the background level the
-    median of its outer tenths, and each edge is where the profile crosses their mean (linear
-    interpolation). Use it on the actuator's cover (58 mm in seed 000) to get the two points
-    for :func:`plane_from_reference`.
+    The grey levels of ``image[rows[0]:rows[1], cols[0]:cols[1]]`` are averaged down the rows.
+    A first pass finds both edges where the profile crosses the mean of the object level (median
+    of the middle third) and the background level (median of the outer tenths). Each edge is then
+    refined with its own levels (7 samples 7-13 pixels outside and inside it, so lighting
+    gradients do not bias it) by the area of the step over the 12 samples around it, as in
+    :func:`softact.vision.apex.find_apex`. Use it on the actuator's cover (58 mm in seed 000)
+    to get the two points for :func:`plane_from_reference`.
 
     Returns
     -------
@@ -539,33 +557,42 @@ def reference_edges(image: np.ndarray, rows: tuple[int, int],
                          f"{gray.shape[1]}x{gray.shape[0]} image")
     prof = gray[r0:r1, c0:c1].mean(axis=0)
     n = prof.size
-    if n < 20:
-        raise ValueError("reference_edges: band narrower than 20 pixels")
+    if n < 40:
+        raise ValueError("reference_edges: band narrower than 40 pixels")
     tenth, third = max(n // 10, 2), n // 3
     bg = float(np.median(np.r_[prof[:tenth], prof[-tenth:]]))
     obj = float(np.median(prof[third:2 * third]))
     if abs(bg - obj) < 10:
         raise ValueError(f"reference_edges: low contrast between object ({obj:.0f}) and "
                          f"background ({bg:.0f})")
-    level = 0.5 * (bg + obj)
-    inside = (prof < level) if obj < bg else (prof > level)
+    inside = (prof < 0.5 * (bg + obj)) if obj < bg else (prof > 0.5 * (bg + obj))
     idx = np.flatnonzero(inside)
-    if idx.size == 0 or idx[0] == 0 or idx[-1] == n - 1:
-        raise ValueError("reference_edges: object touches the band's ends; widen cols")
-    i, j = idx[0], idx[-1]
-    left = (i - 1) + (level - prof[i - 1]) / (prof[i] - prof[i - 1])
-    right = j + (level - prof[j]) / (prof[j + 1] - prof[j])
+    if idx.size == 0 or idx[0] < 13 or idx[-1] > n - 14:
+        raise ValueError("reference_edges: an edge lies within 13 pixels of the band's ends; "
+                         "widen cols")
+    i, j = int(idx[0]), int(idx[-1])
+
+    def cover(window: np.ndarray, out: np.ndarray, ins: np.ndarray) -> float:
+        b, o = float(np.median(out)), float(np.median(ins))
+        return float(np.clip((window - b) / (o - b), 0.0, 1.0).sum())
+
+    # left edge: object on pixels >= e, window i-6 .. i+5
+    left = i + 5.5 - cover(prof[i - 6:i + 6], prof[i - 13:i - 6], prof[i + 6:i + 13])
+    # right edge: object on pixels <= e, window j-5 .. j+6
+    right = j - 5.5 + cover(prof[j - 5:j + 7], prof[j + 7:j + 14], prof[j - 12:j - 5])
     y = 0.5 * (r0 + r1 - 1)
     return np.array([c0 + left, y]), np.array([c0 + right, y])
 
 
-def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 8) -> float:
+def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 4,
+                             region: tuple[float, float, float, float] | None = None) -> float:
     """Largest difference, in pixels, between two cameras' distortion over ``a``'s image.
 
-    Normalised points covering ``a``'s image are distorted with each camera's coefficients
-    and scaled by ``a``'s focal lengths, which isolates the distortion from ``K``. This is how
-    the workbook states a calibration's distortion error: the coefficients themselves are
-    strongly correlated (``k1`` against ``k3``), the mapping is not.
+    Normalised points covering ``a``'s image (or the pixel box ``region = (x0, y0, x1, y1)``,
+    e.g. :attr:`Calibration.corner_box_px`) are distorted with each camera's coefficients and
+    scaled by ``a``'s focal lengths, which isolates the distortion from ``K``. This is how the
+    workbook states a calibration's distortion error: the coefficients themselves are strongly
+    correlated (``k1`` against ``k2``), the mapping is not.
 
     Examples
     --------
@@ -573,8 +600,9 @@ def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 8) -> 
     >>> distortion_difference_px(cam, cam)
     0.0
     """
-    u, v = np.meshgrid(np.arange(0, a.width, step_px, dtype=float),
-                       np.arange(0, a.height, step_px, dtype=float))
+    x0, y0, x1, y1 = region if region is not None else (0, 0, a.width - 1, a.height - 1)
+    u, v = np.meshgrid(np.arange(x0, x1 + 1e-9, step_px, dtype=float),
+                       np.arange(y0, y1 + 1e-9, step_px, dtype=float))
     pix = np.column_stack([u.ravel(), v.ravel()])
     xy = a.normalize(pix)
     pts = np.column_stack([xy, np.ones(len(xy))])

@@ -9,8 +9,11 @@ the LED on (``softact.rig.sync``).
 Edge timing: the edge is placed where the level crosses the threshold, interpolating linearly
 between the last frame below it and the first frame above it. For on/off input that is the
 midpoint between the two frames (unbiased when the switch falls anywhere in the interval with
-equal probability; 1-sigma error ``dt / sqrt(12)``, 9.6 ms at 30 fps); a frame that saw the LED
-for part of its exposure moves the estimate towards the true instant.
+equal probability; 1-sigma error ``dt / sqrt(12)``, 9.6 ms at 30 fps). Brightness levels do
+better: a frame that saw the LED for part of its exposure moves the estimate towards the instant
+the level reached 50 % (for exposures of one frame interval ending at the timestamps, that is
+``dt / 2`` after the switch, found within ``0.09 dt``; a constant offset of the camera's clock
+that a sync fit absorbs).
 
 Examples
 --------
