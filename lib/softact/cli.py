@@ -22,6 +22,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("softact.vision.cli", "calibrate a camera from checkerboard images"),
     "track": ("softact.vision.cli", "track the membrane apex and LED in a video or frame folder"),
     "fit-yeoh": ("softact.materials.yeoh", "fit Yeoh coefficients to tensile/biaxial/planar test data"),
+    "fit-mpi": ("softact.identify.cli", "fit an MPI hysteresis model (seed 000 Eq. 5) to a log"),
+    "fit-poly": ("softact.identify.cli", "fit the single polynomial P(H) (seed 000 Eq. 1) to a log"),
+    "grid-search": ("softact.identify.cli", "MPI grid search over n_p x n_d (resumable, --jobs, --scheduler)"),
 }
 
 
