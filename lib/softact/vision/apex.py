@@ -211,6 +211,9 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     """
     score = colour_score(roi.crop(frame), colour)
     _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    n_fg = cv2.countNonZero(raw)
+    if n_fg == 0 or n_fg == raw.size:
+        return _nan_apex("no_contour")
     separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
     if not separation >= min_contrast:
         return _nan_apex("no_contour")
