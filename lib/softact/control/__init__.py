@@ -1,0 +1,6 @@
+"""Controllers sharing one interface: ``command(target, measurement=None, dt=...)`` and ``reset()``."""
+
+from softact.control.fuzzy import FuzzyPID, FuzzySurface
+from softact.control.pid import PID, Controller, PIDGains
+
+__all__ = ["Controller", "PID", "PIDGains", "FuzzyPID", "FuzzySurface"]

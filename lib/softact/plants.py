@@ -1,0 +1,455 @@
+"""Seed 002's pneumatic pressure loop as a simulated plant (1 kHz).
+
+Components, from the paper's Section 4 and Table 2:
+
+* :class:`MicroPump` (370-B): outlet pressure against flow per PWM duty, Table 3's quartics
+  ``P(Q) = a4 Q^4 + ... + a0`` (kPa, L/min). Only the falling part of each quartic is physical
+  (a pump delivers less at a higher back pressure), so each level is inverted on its running
+  minimum to a flow ``Q(p)``; between levels the flow is interpolated linearly in PWM and it
+  vanishes at 10 % PWM (the paper: "at a PWM of 10 %, the pressure and flow values were ...
+  approximately zero"). No backflow.
+* :class:`SolenoidValve` (0520D): Eq. 8's quartic flow (L/min) against pressure difference (kPa).
+  The extracted text lost its minus signs; the leading coefficient is taken as negative
+  (``-5.28469e-8 x^4``: the positive sign gives 177 L/min at 200 kPa, the negative a plausible
+  8-10 L/min). The fit's 1.34 L/min at zero pressure difference is regularised by a linear ramp
+  to zero below ``ramp_kpa``, and pressures are clipped to the fit's 0-200 kPa range.
+* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube (linear conductance) ->
+  chamber (seed 002's 3.5 mm x 105 mm cavity, 4.04 mL, plus an optional wall compliance) ->
+  exhaust valve, with a leak. Isothermal ideal gas: ``(V + p_abs dV/dp) dp/dt = p_atm Q`` with
+  ``Q`` the free-air flow. The pump motor follows its PWM with a first-order lag.
+
+The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
+exhaust valve for the fraction ``-u`` of the time (time-averaged flow); ``|u| <= 100``.
+
+:func:`simulate` closes the loop with any controller of the workbook
+(``controller.command(target, measurement, dt)``); :func:`grid_tune` picks gains by a grid search
+on a cost of the response (same criterion for every controller, as seed 002 says it did).
+
+Examples
+--------
+>>> plant = PressureLoopPlant.seed002()
+>>> round(plant.pump.flow(50.0, 100.0), 3)      # L/min at 50 kPa, full PWM
+1.685
+>>> from softact.control import PID
+>>> pid = PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100)
+>>> res = simulate(plant, pid, np.full(5000, 30.0), p0_kpa=20.0)   # 5 s at 1 kHz
+>>> round(float(res.p_chamber_kpa[-1]), 1)
+30.0
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from softact import paths
+from softact.control.pid import Controller
+
+__all__ = [
+    "MicroPump",
+    "SolenoidValve",
+    "PressureLoopPlant",
+    "PlantState",
+    "LoopResult",
+    "simulate",
+    "step_signal",
+    "square_signal",
+    "grid_tune",
+    "TuneResult",
+    "read_pump_table",
+]
+
+_P_GRID_MAX = 250.0     # kPa, upper end of the tabulated pump flows
+_P_GRID_STEP = 0.25     # kPa
+_ZERO_FLOW_PWM = 10.0   # %
+
+
+def read_pump_table(path: str | Path | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Seed 002 Table 3 as ``(pwm_pct, coef)``, ``coef`` rows ``(a4, a3, a2, a1, a0)``.
+
+    Default path ``data/paper/seed002_table3.csv``; validated (file, row, column, reason).
+    """
+    path = Path(path) if path is not None else paths.paper_dir() / "seed002_table3.csv"
+    frame = pd.read_csv(path, comment="#")
+    cols = ["pwm_pct", "a4_kPa_per_Lpm4", "a3_kPa_per_Lpm3", "a2_kPa_per_Lpm2",
+            "a1_kPa_per_Lpm", "a0_kPa"]
+    missing = [c for c in cols if c not in frame]
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing}")
+    values = np.empty((len(frame), len(cols)))
+    for j, c in enumerate(cols):
+        col = pd.to_numeric(frame[c], errors="coerce").to_numpy(float)
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise ValueError(f"{path}: data row {bad[0] + 1}, column {c!r}: not a number")
+        values[:, j] = col
+    order = np.argsort(values[:, 0])
+    pwm = values[order, 0]
+    if np.any(np.diff(pwm) <= 0) or pwm[0] <= _ZERO_FLOW_PWM or pwm[-1] > 100:
+        raise ValueError(f"{path}: column 'pwm_pct' must hold distinct duties in (10, 100]")
+    return pwm, values[order, 1:]
+
+
+@dataclass(frozen=True)
+class MicroPump:
+    """Micro pump from per-PWM quartics ``P(Q)``; use :meth:`seed002` for Table 3.
+
+    Attributes
+    ----------
+    pwm_pct : ndarray
+        Duty levels of the quartics (ascending).
+    coef : ndarray
+        ``(n_levels, 5)``: ``a4..a0`` of ``P = a4 Q^4 + ... + a0`` (kPa, Q in L/min).
+    """
+
+    pwm_pct: np.ndarray
+    coef: np.ndarray
+    _levels: np.ndarray = field(init=False, repr=False)
+    _flows: np.ndarray = field(init=False, repr=False)
+    _rows: list = field(init=False, repr=False)
+    _level_list: list = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        pwm = np.asarray(self.pwm_pct, dtype=float)
+        coef = np.asarray(self.coef, dtype=float)
+        if coef.shape != (pwm.size, 5):
+            raise ValueError(f"coef must be (n_levels, 5) for {pwm.size} levels, got {coef.shape}")
+        grid = np.arange(0.0, _P_GRID_MAX + _P_GRID_STEP / 2, _P_GRID_STEP)
+        flows = [np.zeros_like(grid)]
+        for row in coef:
+            flows.append(self._invert(row, grid))
+        object.__setattr__(self, "_levels", np.concatenate([[_ZERO_FLOW_PWM], pwm]))
+        object.__setattr__(self, "_flows", np.array(flows))
+        object.__setattr__(self, "_rows", [f.tolist() for f in flows])
+        object.__setattr__(self, "_level_list", self._levels.tolist())
+
+    @staticmethod
+    def _invert(row: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        q = np.linspace(0.0, 5.0, 50001)
+        env = np.minimum.accumulate(np.polyval(row, q))   # falling envelope of the quartic
+        end = np.flatnonzero(env <= 0.0)
+        stop = end[0] + 1 if end.size else q.size
+        q, env = q[:stop], env[:stop]
+        # flow at back pressure p: where the envelope falls to p (0 above the shut-off pressure)
+        keep = np.concatenate([[True], np.diff(env) < 0])
+        return np.interp(grid, env[keep][::-1], q[keep][::-1], left=q[keep][-1], right=0.0)
+
+    @classmethod
+    def seed002(cls, path: str | Path | None = None) -> "MicroPump":
+        """The 370-B pump of seed 002 Table 3."""
+        pwm, coef = read_pump_table(path)
+        return cls(pwm, coef)
+
+    def pressure_at_level(self, flow_lpm, level: int) -> np.ndarray:
+        """Table 3's quartic of level index ``level`` (kPa) at ``flow_lpm``."""
+        return np.polyval(self.coef[level], np.asarray(flow_lpm, dtype=float))
+
+    def flow(self, p_kpa: float, pwm_pct: float) -> float:
+        """Delivered flow (L/min) against gauge back pressure ``p_kpa`` at duty ``pwm_pct``."""
+        return self.flow_function()(p_kpa, pwm_pct)
+
+    def flow_function(self) -> Callable[[float, float], float]:
+        """:meth:`flow` as a closure over plain Python data (the 1 kHz loop's fast path)."""
+        levels, rows = self._level_list, self._rows
+        top, last_j, last_i = levels[-1], len(levels) - 2, len(rows[0]) - 2
+        p_max, step = _P_GRID_MAX, _P_GRID_STEP
+        left = bisect.bisect_left
+
+        def flow(p_kpa: float, pwm_pct: float) -> float:
+            if pwm_pct <= _ZERO_FLOW_PWM:
+                return 0.0
+            u = pwm_pct if pwm_pct < top else top
+            j = left(levels, u) - 1
+            if j > last_j:
+                j = last_j
+            x = (p_kpa if p_kpa < p_max else p_max) / step if p_kpa > 0.0 else 0.0
+            i = int(x)
+            if i > last_i:
+                i = last_i
+            fx = x - i
+            fu = (u - levels[j]) / (levels[j + 1] - levels[j])
+            r0, r1 = rows[j], rows[j + 1]
+            return ((1 - fu) * ((1 - fx) * r0[i] + fx * r0[i + 1])
+                    + fu * ((1 - fx) * r1[i] + fx * r1[i + 1]))
+
+        return flow
+
+
+@dataclass(frozen=True)
+class SolenoidValve:
+    """Exhaust valve: flow (L/min) against pressure difference (kPa), seed 002 Eq. 8.
+
+    Attributes
+    ----------
+    coef : tuple
+        Quartic ``(c4, c3, c2, c1, c0)`` of the fit.
+    ramp_kpa : float
+        Below this pressure difference the flow falls linearly to zero (the fit's intercept).
+    p_max_kpa : float
+        Upper end of the fit; larger differences use the value there.
+    """
+
+    coef: tuple[float, float, float, float, float] = (-5.28469e-8, 1.83288e-5, -0.00237,
+                                                      0.19829, 1.34417)
+    ramp_kpa: float = 2.0
+    p_max_kpa: float = 200.0
+
+    def flow(self, dp_kpa: float) -> float:
+        """Open-valve flow at pressure difference ``dp_kpa`` (0 for dp <= 0)."""
+        if dp_kpa <= 0.0:
+            return 0.0
+        x = min(dp_kpa, self.p_max_kpa)
+        c4, c3, c2, c1, c0 = self.coef
+        q = (((c4 * x + c3) * x + c2) * x + c1) * x + c0
+        if x < self.ramp_kpa:
+            q *= x / self.ramp_kpa
+        return max(q, 0.0)
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Gauge pressures (kPa) of accumulator and chamber, and the pump's effective duty (%)."""
+
+    p_acc_kpa: float
+    p_chamber_kpa: float
+    pump_pwm_pct: float = 0.0
+
+
+@dataclass(frozen=True)
+class PressureLoopPlant:
+    """Pump, accumulator, tube, chamber, exhaust valve and leak (module notes).
+
+    Volumes in mL, conductances in mL/s of free air per kPa, pressures gauge kPa.
+    """
+
+    pump: MicroPump
+    valve: SolenoidValve = SolenoidValve()
+    accumulator_ml: float = 300.0
+    chamber_ml: float = 4.04
+    chamber_compliance_ml_per_kpa: float = 0.0
+    tube_conductance: float = 5.0
+    leak_conductance: float = 0.01
+    pump_tau_s: float = 0.05
+    p_atm_kpa: float = 101.325
+    noise_kpa: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("accumulator_ml", "chamber_ml", "tube_conductance", "p_atm_kpa"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        for name in ("chamber_compliance_ml_per_kpa", "leak_conductance", "pump_tau_s",
+                     "noise_kpa"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+
+    @classmethod
+    def seed002(cls, **overrides) -> "PressureLoopPlant":
+        """Seed 002's hardware (Table 2, 3, Eq. 8, 300 mL accumulator); ``overrides`` replace fields."""
+        return cls(pump=MicroPump.seed002(), **overrides)
+
+    def with_(self, **changes) -> "PressureLoopPlant":
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def rhs_function(self) -> Callable[[float, float, float, float], tuple[float, float]]:
+        """``rhs(p_acc, p_chamber, pump_pwm, u) -> (dp_acc/dt, dp_chamber/dt)`` in kPa/s.
+
+        A closure over the plant constants (fast in the 1 kHz loop); ``pump_pwm`` is the motor's
+        effective duty, ``u`` the signed command (its negative part opens the valve).
+        """
+        patm, v_acc, v_ch = self.p_atm_kpa, self.accumulator_ml, self.chamber_ml
+        comp, g_tube, g_leak = self.chamber_compliance_ml_per_kpa, self.tube_conductance, \
+            self.leak_conductance
+        pump, valve = self.pump.flow_function(), self.valve.flow
+        lpm = 1000.0 / 60.0   # L/min -> mL/s
+
+        def rhs(pa: float, pc: float, pwm: float, u: float) -> tuple[float, float]:
+            q_pump = pump(pa, pwm) * lpm if pwm > 0.0 else 0.0
+            q_tube = g_tube * (pa - pc)
+            q_out = g_leak * pc if pc > 0.0 else 0.0
+            if u < 0.0:
+                q_out += (-u if u > -100.0 else 100.0) * 0.01 * valve(pc) * lpm
+            return (patm * (q_pump - q_tube) / v_acc,
+                    patm * (q_tube - q_out) / (v_ch + comp * (pc + pc + patm)))
+
+        return rhs
+
+    def initial_state(self, p0_kpa: float = 0.0) -> PlantState:
+        """Both volumes at ``p0_kpa``, pump at rest."""
+        return PlantState(float(p0_kpa), float(p0_kpa), 0.0)
+
+    def step(self, state: PlantState, u: float, dt: float, substeps: int = 1) -> PlantState:
+        """Advance by ``dt`` seconds under command ``u`` (held), forward Euler in ``substeps``.
+
+        Pure: returns a new state.
+        """
+        if not (math.isfinite(u) and math.isfinite(dt) and dt > 0 and substeps >= 1):
+            raise ValueError(f"need finite u, dt > 0 and substeps >= 1, got {u!r}, {dt!r}, {substeps!r}")
+        h = dt / substeps
+        pa, pc, pwm = state.p_acc_kpa, state.p_chamber_kpa, state.pump_pwm_pct
+        drive = min(max(u, 0.0), 100.0)
+        lag = 1.0 - math.exp(-h / self.pump_tau_s) if self.pump_tau_s > 0 else 1.0
+        rhs = self.rhs_function()
+        for _ in range(substeps):
+            pwm += lag * (drive - pwm)
+            da, dc = rhs(pa, pc, pwm, u)
+            pa, pc = pa + h * da, pc + h * dc
+        return PlantState(pa, pc, pwm)
+
+    def tabulate(self, p_kpa: Sequence[float], pwm_pct: Sequence[float]) -> np.ndarray:
+        """Pump flow map ``Q[p, pwm]`` in L/min (for figures)."""
+        return np.array([[self.pump.flow(p, u) for u in pwm_pct] for p in p_kpa])
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """A closed-loop run: samples ``k`` at ``t_s[k]``; ``u[k]`` is held over ``[t_k, t_k+1)``."""
+
+    t_s: np.ndarray
+    target_kpa: np.ndarray
+    p_meas_kpa: np.ndarray
+    p_chamber_kpa: np.ndarray
+    p_acc_kpa: np.ndarray
+    u_pct: np.ndarray
+    gains: np.ndarray | None = None
+
+    def to_frame(self) -> pd.DataFrame:
+        """Columns ``t_s, target_kPa, p_meas_kPa, p_chamber_kPa, p_acc_kPa, u_pct`` (+ gains)."""
+        frame = pd.DataFrame({"t_s": self.t_s, "target_kPa": self.target_kpa,
+                              "p_meas_kPa": self.p_meas_kpa, "p_chamber_kPa": self.p_chamber_kpa,
+                              "p_acc_kPa": self.p_acc_kpa, "u_pct": self.u_pct})
+        if self.gains is not None:
+            frame["kp"], frame["ki"], frame["kd"] = self.gains.T
+        return frame
+
+
+def simulate(plant: PressureLoopPlant, controller: Controller, target_kpa, dt: float = 1e-3,
+             p0_kpa: float = 0.0, seed: int | np.random.Generator | None = None,
+             record_gains: bool = False, reset: bool = True, progress: bool = False) -> LoopResult:
+    """Run the sampled loop: measure, command, hold ``u`` for ``dt``, integrate the plant.
+
+    Parameters
+    ----------
+    plant : PressureLoopPlant
+    controller : Controller
+        Called as ``controller.command(target, measurement, dt)`` once per sample; its output is
+        clipped to [-100, 100] %.
+    target_kpa : array_like
+        Set-point per sample (1-D); the run has ``len(target_kpa)`` samples.
+    dt : float
+        Sample time (s), 1 ms for seed 002's loop.
+    p0_kpa : float
+        Initial gauge pressure of accumulator and chamber.
+    seed : int or Generator, optional
+        Sensor noise (``plant.noise_kpa``) generator; required when the noise is nonzero.
+    record_gains : bool
+        Record ``controller.gains`` (kp, ki, kd) every sample (fuzzy tuning).
+    reset : bool
+        Call ``controller.reset()`` before the run.
+    progress : bool
+        Show a tqdm bar.
+    """
+    target = np.asarray(target_kpa, dtype=float)
+    if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
+        raise ValueError("target_kpa must be a non-empty 1-D array of finite values")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    if plant.noise_kpa > 0 and seed is None:
+        raise ValueError("plant.noise_kpa > 0 needs a seed (or numpy Generator)")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    n = target.size
+    noise = rng.normal(0.0, plant.noise_kpa, n) if plant.noise_kpa > 0 else np.zeros(n)
+    if reset:
+        controller.reset()
+    pa = pc = float(p0_kpa)
+    pwm = 0.0
+    lag = 1.0 - math.exp(-dt / plant.pump_tau_s) if plant.pump_tau_s > 0 else 1.0
+    derivs, command = plant.rhs_function(), controller.command
+    ys, pcs, pas, us, gains = [], [], [], [], []
+    for r, nz in tqdm(zip(target.tolist(), noise.tolist()), total=n, disable=not progress,
+                      desc="loop", mininterval=0.5):
+        y = pc + nz
+        u = command(r, y, dt)
+        u = -100.0 if u < -100.0 else (100.0 if u > 100.0 else u)
+        ys.append(y)
+        pcs.append(pc)
+        pas.append(pa)
+        us.append(u)
+        if record_gains:
+            g = controller.gains
+            gains.append((g.kp, g.ki, g.kd))
+        pwm += lag * ((u if u > 0.0 else 0.0) - pwm)
+        da, dc = derivs(pa, pc, pwm, u)
+        pa += dt * da
+        pc += dt * dc
+    return LoopResult(np.arange(n) * dt, target, np.array(ys), np.array(pcs), np.array(pas),
+                      np.array(us), np.array(gains) if record_gains else None)
+
+
+def step_signal(t_s, start_kpa: float = 10.0, step_kpa: float = 10.0, period_s: float = 5.0,
+                stop_kpa: float = 90.0) -> np.ndarray:
+    """Staircase set-point: ``start`` then ``+step`` every ``period`` up to ``stop`` (seed 002 Fig. 26).
+
+    >>> step_signal([0, 4.9, 5.0, 12.0, 99.0]).tolist()
+    [10.0, 10.0, 20.0, 30.0, 90.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    return np.minimum(start_kpa + step_kpa * np.floor(t / period_s), stop_kpa)
+
+
+def square_signal(t_s, low_kpa: float = 20.0, high_kpa: float = 80.0,
+                  half_period_s: float = 10.0) -> np.ndarray:
+    """Square wave: ``low`` for ``half_period``, then ``high``, ... (seed 002 Fig. 27).
+
+    >>> square_signal([0, 9.99, 10.0, 25.0]).tolist()
+    [20.0, 20.0, 80.0, 20.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    return np.where(np.floor(t / half_period_s) % 2 == 0, low_kpa, high_kpa)
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Best parameters of :func:`grid_tune`, their cost, and every evaluated point."""
+
+    params: dict
+    cost: float
+    table: pd.DataFrame
+
+
+def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Iterable[float]],
+              run: Callable[[Controller], float], progress: bool = False) -> TuneResult:
+    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid.
+
+    ``run`` simulates and scores one controller (e.g. IAE of a step from :mod:`softact.metrics`);
+    non-finite costs count as failures. Ties keep the first point in grid order.
+
+    >>> r = grid_tune(lambda a, b: (a, b), {"a": [1, 2], "b": [0, 3]}, lambda c: (c[0] - 2) ** 2 + c[1])
+    >>> r.params, r.cost
+    ({'a': 2, 'b': 0}, 0)
+    """
+    names = list(grid)
+    values = [list(grid[k]) for k in names]
+    if not names or any(len(v) == 0 for v in values):
+        raise ValueError("grid needs at least one parameter with at least one value")
+    rows, best, best_cost = [], None, math.inf
+    combos = list(product(*values))
+    for combo in tqdm(combos, disable=not progress, desc="tune"):
+        params = dict(zip(names, combo))
+        cost = run(make_controller(**params))
+        rows.append(params | {"cost": cost})
+        if math.isfinite(cost) and cost < best_cost:
+            best, best_cost = params, cost
+    if best is None:
+        raise RuntimeError("every grid point failed (non-finite cost)")
+    return TuneResult(best, best_cost, pd.DataFrame(rows))
