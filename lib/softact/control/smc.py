@@ -1,0 +1,97 @@
+"""Sliding-mode controller: the SMC baseline of seed 001 §3.2 (after its ref. [19]).
+
+Sliding variable ``s = de/dt + lam e`` with ``e = target - measurement``. On ``s = 0`` the
+error decays as ``exp(-lam t)``. The switching law acts on the rate of the command,
+
+.. math::  \\dot u = \\eta \\, \\mathrm{sat}(s / \\phi),
+
+so the command itself is continuous (no chattering reaches the valve) and the controller has
+integral action: inside the boundary layer ``|s| < phi`` it is the PI controller
+``u = (eta / phi) (e + lam \\int e)``; outside, the command ramps at the rate ``eta``. For a plant
+whose output follows the command with unit static gain, ``eta`` bounds how fast the command
+can move and must exceed the rate the reference needs; ``phi`` trades chattering against
+tracking accuracy. The error rate passes a first-order filter (time constant ``de_tau``) since
+it comes from a noisy measurement.
+
+Examples
+--------
+>>> smc = SlidingMode(lam=5.0, eta=0.5, phi=0.25, dt=0.01)
+>>> round(smc.command(0.1, 0.0), 4)                 # s = 5 * 0.1 = 0.5 > phi: full rate
+0.005
+>>> smc.reset(); round(smc.command(0.01, 0.0), 5)   # s = 0.05 inside the boundary layer
+0.001
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["SlidingMode"]
+
+
+class SlidingMode:
+    """Sliding-mode control with a boundary layer on the command rate.
+
+    Parameters
+    ----------
+    lam : float
+        Slope of the sliding surface (1/s), ``> 0``.
+    eta : float
+        Largest command rate (command units per second), ``> 0``.
+    phi : float
+        Boundary-layer width of ``s`` (error units per second), ``> 0``.
+    dt : float, optional
+        Default sample time (s).
+    u_min, u_max : float
+        Command limits; the command stops at a limit (no windup).
+    u0 : float
+        Command at rest.
+    de_tau : float
+        Error-rate filter time constant (s); 0 = raw differences.
+    """
+
+    def __init__(self, lam: float, eta: float, phi: float, *, dt: float | None = None,
+                 u_min: float = -math.inf, u_max: float = math.inf, u0: float = 0.0,
+                 de_tau: float = 0.0) -> None:
+        for name, v in (("lam", lam), ("eta", eta), ("phi", phi)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        if not u_min < u_max:
+            raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
+        if not u_min <= u0 <= u_max:
+            raise ValueError(f"u0 = {u0} lies outside [{u_min}, {u_max}]")
+        if dt is not None and not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        if not (math.isfinite(de_tau) and de_tau >= 0):
+            raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
+        self.lam, self.eta, self.phi = float(lam), float(eta), float(phi)
+        self.dt, self.u_min, self.u_max, self.u0 = dt, u_min, u_max, u0
+        self.de_tau = float(de_tau)
+        self.reset()
+
+    def reset(self) -> None:
+        """Command back to ``u0``, error history cleared."""
+        self.u = self.u0
+        self.s = 0.0
+        self._e1: float | None = None
+        self._de = 0.0
+
+    def command(self, target: float, measurement: float | None = None,
+                dt: float | None = None) -> float:
+        """One sample: the limited command for ``target`` and ``measurement``."""
+        if measurement is None:
+            raise ValueError("SlidingMode.command needs a measurement")
+        if not (math.isfinite(target) and math.isfinite(measurement)):
+            raise ValueError(f"target and measurement must be finite, got {target!r}, "
+                             f"{measurement!r}")
+        h = dt if dt is not None else self.dt
+        if h is None or not (math.isfinite(h) and h > 0):
+            raise ValueError(f"SlidingMode needs a positive dt (argument or dt=...), got {h!r}")
+        e = target - measurement
+        raw = 0.0 if self._e1 is None else (e - self._e1) / h
+        self._de = raw if self.de_tau == 0.0 else self._de + h / (self.de_tau + h) * (raw - self._de)
+        self._e1 = e
+        self.s = self._de + self.lam * e
+        sat = max(-1.0, min(1.0, self.s / self.phi))
+        self.u = min(max(self.u + h * self.eta * sat, self.u_min), self.u_max)
+        return self.u

@@ -1,0 +1,1 @@
+"""Seed 001's spatial bending pneumatic soft actuator (SBPSA)."""

@@ -1,0 +1,357 @@
+"""Seed 001's 3-D workspace model: a polynomial per axis (Eq. 2) and its search inverse (Eq. 3).
+
+The tip position is a polynomial of the effective pressure ``mu`` on each axis,
+
+.. math::  Y(\\mu) = \\Big[\\sum_i \\theta^x_i \\mu^i,\\ \\sum_i \\theta^y_i \\mu^i,\\
+           \\sum_i \\theta^z_i \\mu^i\\Big]^T,
+
+fitted by least squares on a quasi-static sine sweep (Eq. 11; Eq. 17 for the experiments), where
+the valve's pressure reading stands for ``mu``. With degree 5 the inverse has no closed form, so
+Eq. 3 treats the model as sampled input-output pairs and searches them:
+``u = Y^{-1}(v) = S(F v)`` with a weight matrix ``F``.
+
+The search minimises the weighted distance ``|F (Y(mu) - v)|`` over the piecewise-linear
+interpolant of the samples:
+
+* ``F`` of rank 1 (a projection such as ``diag(1, 0, 0)``, single-axis tracking of §3.3-3.4):
+  the projected samples form a scalar sequence; when it is monotone a binary search finds the two
+  neighbouring pairs and linear interpolation gives ``mu`` (seed 001 §2.3); otherwise every
+  crossing is found and the one nearest ``hint`` is taken;
+* ``F`` of rank 2 or 3 (``|F| = 1``, e.g. the identity for a 3-D target): the nearest point of
+  the polyline, segment by segment, with the position along the segment interpolated linearly.
+
+Seed 001 requires ``|F| = 1`` "to ensure that F v is still in the workspace", yet its own
+projections ``diag(1, 0, 0)`` ... have determinant 0; :func:`workspace_inverse` accepts any
+``F`` of rank >= 1 and the notebook records the contradiction.
+
+Examples
+--------
+>>> import numpy as np
+>>> mu = np.linspace(0.05, 0.35, 200)
+>>> y = np.column_stack([20 + 100 * mu, 30 + 300 * mu ** 2, -40 - 150 * mu])
+>>> ws = fit_workspace(mu, y).workspace
+>>> res = workspace_inverse(ws, ws(0.2))
+>>> round(float(res.mu_bar[0]), 4), bool(res.reachable[0])
+(0.2, True)
+>>> round(float(workspace_inverse(ws, [40.0, 0.0, 0.0], F=np.diag([1, 0, 0])).mu_bar[0]), 4)
+0.2
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+__all__ = ["Workspace", "WorkspaceFit", "WorkspaceInverse", "fit_workspace", "workspace_inverse",
+           "sine_sweep", "EQ17", "weight_matrix"]
+
+#: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
+#: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
+EQ17 = {"a_bar": 0.15, "a0_bar": 0.19, "T0_s": 200.0 * np.pi}
+
+
+def sine_sweep(t_s, a_bar: float = EQ17["a_bar"], a0_bar: float = EQ17["a0_bar"],
+               T0_s: float = EQ17["T0_s"]) -> np.ndarray:
+    """Quasi-static pressure sweep of seed 001 Eq. 11: ``a sin(pi t / T0) + a0`` (bar).
+
+    Examples
+    --------
+    >>> sine_sweep([0.0, 100.0 * np.pi]).round(3).tolist()    # Eq. 17 at 0 s and at its peak
+    [0.19, 0.34]
+    """
+    if not (T0_s > 0 and np.isfinite(T0_s)):
+        raise ValueError(f"T0_s: expected a positive period, got {T0_s!r}")
+    return a_bar * np.sin(np.pi * np.asarray(t_s, dtype=float) / T0_s) + a0_bar
+
+
+def weight_matrix(F) -> np.ndarray:
+    """Validate a 3x3 weight matrix ``F`` (finite, rank >= 1); ``None`` gives the identity.
+
+    Examples
+    --------
+    >>> weight_matrix(None).tolist() == np.eye(3).tolist(), weight_matrix([1, 0, 0]).shape
+    (True, (3, 3))
+    """
+    if F is None:
+        return np.eye(3)
+    F = np.asarray(F, dtype=float)
+    if F.shape == (3,):
+        F = np.diag(F)
+    if F.shape != (3, 3):
+        raise ValueError(f"F: expected a 3x3 matrix or a diagonal of 3, got shape {F.shape}")
+    if not np.isfinite(F).all():
+        raise ValueError("F: non-finite entry")
+    if np.linalg.matrix_rank(F) == 0:
+        raise ValueError("F: the zero matrix selects no direction")
+    return F
+
+
+@dataclass(frozen=True, eq=False)
+class Workspace:
+    """Eq. 2 polynomial model with the sampled input-output pairs its inverse searches.
+
+    Attributes
+    ----------
+    coef : ndarray, shape (3, N + 1)
+        ``theta_i`` of x, y and z, ascending powers of ``mu`` in bar (mm / bar^i).
+    mu_min_bar, mu_max_bar : float
+        Range of the pairs (the identification data's pressure range).
+    n_samples : int
+        Number of pairs; the inverse's sampling resolution is
+        ``(mu_max_bar - mu_min_bar) / (n_samples - 1)``.
+    provenance : dict
+        Data and fit settings.
+    """
+
+    coef: np.ndarray
+    mu_min_bar: float
+    mu_max_bar: float
+    n_samples: int = 2001
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        coef = np.asarray(self.coef, dtype=float)
+        if coef.ndim != 2 or coef.shape[0] != 3 or coef.shape[1] < 2:
+            raise ValueError(f"Workspace.coef: expected shape (3, N + 1) with N >= 1, "
+                             f"got {coef.shape}")
+        if not np.isfinite(coef).all():
+            raise ValueError("Workspace.coef: non-finite coefficient")
+        if not (np.isfinite(self.mu_min_bar) and np.isfinite(self.mu_max_bar)
+                and self.mu_min_bar < self.mu_max_bar):
+            raise ValueError(f"Workspace: need mu_min_bar < mu_max_bar, got "
+                             f"{self.mu_min_bar!r}, {self.mu_max_bar!r}")
+        if int(self.n_samples) != self.n_samples or self.n_samples < 2:
+            raise ValueError(f"Workspace.n_samples: expected an integer >= 2, got "
+                             f"{self.n_samples!r}")
+        coef.setflags(write=False)
+        object.__setattr__(self, "coef", coef)
+        object.__setattr__(self, "mu_min_bar", float(self.mu_min_bar))
+        object.__setattr__(self, "mu_max_bar", float(self.mu_max_bar))
+        object.__setattr__(self, "n_samples", int(self.n_samples))
+        mu = np.linspace(self.mu_min_bar, self.mu_max_bar, self.n_samples)
+        pos = self(mu)
+        for arr in (mu, pos):
+            arr.setflags(write=False)
+        object.__setattr__(self, "_mu", mu)
+        object.__setattr__(self, "_pos", pos)
+
+    @property
+    def degree(self) -> int:
+        """Highest power ``N`` (seed 001: 5 on every axis)."""
+        return self.coef.shape[1] - 1
+
+    @property
+    def resolution_bar(self) -> float:
+        """Spacing of the sampled pairs."""
+        return (self.mu_max_bar - self.mu_min_bar) / (self.n_samples - 1)
+
+    @property
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The input-output pairs ``(mu (n,), position (n, 3))`` the inverse searches."""
+        return self._mu, self._pos
+
+    def __call__(self, mu_bar) -> np.ndarray:
+        """Tip position (mm), shape ``(..., 3)``, for effective pressure(s) ``mu_bar``."""
+        mu = np.asarray(mu_bar, dtype=float)
+        return np.stack([P.polyval(mu, c) for c in self.coef], axis=-1)
+
+    def to_dict(self) -> dict:
+        """JSON-ready parameters (used inside the SBPSA model file)."""
+        return {"coef_mm_per_bar_pow": self.coef.tolist(), "mu_min_bar": self.mu_min_bar,
+                "mu_max_bar": self.mu_max_bar, "n_samples": self.n_samples,
+                "provenance": self.provenance}
+
+    @classmethod
+    def from_dict(cls, doc: dict, where: str = "workspace") -> "Workspace":
+        """Inverse of :meth:`to_dict`; raises ``ValueError`` naming ``where`` and the field."""
+        if not isinstance(doc, dict):
+            raise ValueError(f"{where}: expected an object, got {type(doc).__name__}")
+        for key in ("coef_mm_per_bar_pow", "mu_min_bar", "mu_max_bar", "n_samples"):
+            if key not in doc:
+                raise ValueError(f"{where}: missing field {key!r}")
+        try:
+            return cls(np.asarray(doc["coef_mm_per_bar_pow"], dtype=float), doc["mu_min_bar"],
+                       doc["mu_max_bar"], doc["n_samples"], dict(doc.get("provenance", {})))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class WorkspaceFit:
+    """Result of :func:`fit_workspace`.
+
+    Attributes
+    ----------
+    workspace : Workspace
+    rmse_mm : ndarray, shape (3,)
+        Root-mean-square residual per axis.
+    max_error_mm : ndarray, shape (3,)
+        Largest absolute residual per axis.
+    """
+
+    workspace: Workspace
+    rmse_mm: np.ndarray
+    max_error_mm: np.ndarray
+
+
+def _series(x, name: str, shape_tail=()) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != tuple(shape_tail):
+        raise ValueError(f"{name}: expected shape (n, {', '.join(map(str, shape_tail))})"
+                         if shape_tail else f"{name}: expected a 1-D series, got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1))
+    if bad.size:
+        raise ValueError(f"{name}: non-finite value in row {bad[0]}")
+    return arr
+
+
+def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
+                  provenance: dict | None = None) -> WorkspaceFit:
+    """Least-squares Eq. 2 polynomials of degree ``degree`` on every axis.
+
+    Parameters
+    ----------
+    mu_bar : array_like, shape (n,)
+        Effective pressure; on a quasi-static sweep, the valve's pressure reading.
+    y_mm : array_like, shape (n, 3)
+        Tip positions ``X - O`` (Eq. 1).
+    degree : int
+        ``N_x = N_y = N_z`` (seed 001: 5).
+    n_samples : int
+        Number of sampled pairs kept for the inverse, spread over the data's pressure range.
+    provenance : dict, optional
+        Recorded in the workspace.
+
+    Examples
+    --------
+    >>> mu = np.linspace(0.0, 0.3, 50)
+    >>> fit = fit_workspace(mu, np.column_stack([mu, 2 * mu, 3 * mu]), degree=1)
+    >>> fit.workspace.coef.round(9).tolist(), float(fit.rmse_mm.max()) < 1e-9
+    ([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0]], True)
+    """
+    mu = _series(mu_bar, "mu_bar")
+    y = _series(y_mm, "y_mm", (3,))
+    if y.shape[0] != mu.size:
+        raise ValueError(f"y_mm: {y.shape[0]} rows for {mu.size} pressures")
+    if int(degree) != degree or degree < 1:
+        raise ValueError(f"degree: expected an integer >= 1, got {degree!r}")
+    if np.unique(mu).size <= degree:
+        raise ValueError(f"mu_bar: {np.unique(mu).size} distinct pressures cannot fix a degree "
+                         f"{degree} polynomial")
+    coef = np.empty((3, degree + 1))
+    for a in range(3):  # fitted on a scaled variable, converted to powers of mu (Eq. 2 form)
+        coef[a] = np.polynomial.Polynomial.fit(mu, y[:, a], degree).convert().coef
+    ws = Workspace(coef, float(mu.min()), float(mu.max()), n_samples,
+                   {"fit": "least squares, Eq. 2", "degree": int(degree), "rows": int(mu.size),
+                    **(provenance or {})})
+    res = ws(mu) - y
+    return WorkspaceFit(ws, np.sqrt(np.mean(res ** 2, axis=0)), np.abs(res).max(axis=0))
+
+
+@dataclass(frozen=True)
+class WorkspaceInverse:
+    """Result of :func:`workspace_inverse`, one entry per target.
+
+    Attributes
+    ----------
+    mu_bar : ndarray, shape (n,)
+        Effective pressure found.
+    residual_mm : ndarray, shape (n,)
+        ``|F (Y(mu) - v)|`` at the answer (0 for an exactly reachable target, up to the
+        interpolation error).
+    reachable : ndarray of bool, shape (n,)
+        ``residual_mm <= tol_mm``; unreachable targets get the nearest sampled answer.
+    """
+
+    mu_bar: np.ndarray
+    residual_mm: np.ndarray
+    reachable: np.ndarray
+
+
+def _rank1_row(F: np.ndarray) -> np.ndarray:
+    i = int(np.argmax(np.linalg.norm(F, axis=1)))
+    return F[i]
+
+
+def _scalar_search(g: np.ndarray, c: np.ndarray, mu: np.ndarray, hint) -> np.ndarray:
+    steps = np.diff(g)
+    out = np.empty(c.size)
+    if (steps > 0).all() or (steps < 0).all():
+        inc = steps[0] > 0
+        gs = g if inc else g[::-1]
+        ms = mu if inc else mu[::-1]
+        k = np.clip(np.searchsorted(gs, c) - 1, 0, g.size - 2)    # binary search
+        frac = np.clip((c - gs[k]) / (gs[k + 1] - gs[k]), 0.0, 1.0)
+        return ms[k] + frac * (ms[k + 1] - ms[k])
+    for j, cj in enumerate(c):  # non-monotone projection: every crossing, nearest the hint
+        d = g - cj
+        seg = np.flatnonzero(d[:-1] * d[1:] <= 0)
+        if seg.size == 0:
+            out[j] = mu[int(np.argmin(np.abs(d)))]
+            continue
+        den = np.where(g[seg + 1] != g[seg], g[seg + 1] - g[seg], 1.0)
+        cand = mu[seg] + np.clip(-d[seg] / den, 0.0, 1.0) * (mu[seg + 1] - mu[seg])
+        out[j] = cand[int(np.argmin(np.abs(cand - (mu[0] if hint is None else hint))))]
+    return out
+
+
+def _polyline_search(G: np.ndarray, q: np.ndarray, mu: np.ndarray, chunk: int = 2048):
+    a, ab = G[:-1], np.diff(G, axis=0)                      # (m, 3)
+    ab2 = np.einsum("ij,ij->i", ab, ab)
+    ab2 = np.where(ab2 > 0, ab2, 1.0)
+    out = np.empty(q.shape[0])
+    for s in range(0, q.shape[0], chunk):
+        qq = q[s:s + chunk]
+        t = np.clip(np.einsum("nmj,mj->nm", qq[:, None, :] - a[None], ab) / ab2, 0.0, 1.0)
+        d2 = np.sum((a[None] + t[..., None] * ab[None] - qq[:, None, :]) ** 2, axis=2)
+        k = np.argmin(d2, axis=1)
+        tk = t[np.arange(qq.shape[0]), k]
+        out[s:s + chunk] = mu[k] + tk * (mu[k + 1] - mu[k])
+    return out
+
+
+def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None, tol_mm: float = 0.05
+                      ) -> WorkspaceInverse:
+    """Seed 001 Eq. 3: the effective pressure whose position matches ``v`` under ``F``.
+
+    Parameters
+    ----------
+    ws : Workspace
+    v : array_like, shape (3,) or (n, 3)
+        Target position(s) in mm.
+    F : array_like, shape (3, 3) or (3,), optional
+        Weight matrix (a length-3 vector is its diagonal); default the identity.
+    hint : float, optional
+        Preferred ``mu`` when a rank-1 projection is not monotone (several answers); default
+        the lowest.
+    tol_mm : float
+        Largest weighted residual counted as reachable.
+
+    Returns
+    -------
+    WorkspaceInverse
+
+    Examples
+    --------
+    >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
+    >>> res = workspace_inverse(ws, [[10.0, 20.0, -10.0], [50.0, 0.0, 0.0]], F=np.eye(3))
+    >>> res.mu_bar.round(4).tolist(), res.reachable.tolist()
+    ([0.1, 0.0833], [True, False])
+    """
+    F = weight_matrix(F)
+    v = np.atleast_2d(np.asarray(v, dtype=float))
+    if v.shape[1] != 3:
+        raise ValueError(f"v: expected shape (3,) or (n, 3), got {np.shape(v)}")
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    if bad.size:
+        raise ValueError(f"v: non-finite target in row {bad[0]}")
+    mu, pos = ws.samples
+    if np.linalg.matrix_rank(F) == 1:
+        f = _rank1_row(F)
+        mu_out = _scalar_search(pos @ f, v @ f, mu, hint)
+    else:
+        mu_out = _polyline_search(pos @ F.T, v @ F.T, mu)
+    residual = np.linalg.norm((ws(mu_out) - v) @ F.T, axis=1)
+    return WorkspaceInverse(mu_out, residual, residual <= tol_mm)
