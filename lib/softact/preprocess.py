@@ -294,8 +294,9 @@ class PreprocessConfig:
         Resample every segment onto one uniform clock of this rate (linear interpolation);
         ``None`` keeps the samples as they are.
     hold_input : bool
-        Replace the input within each steady segment by the segment mean, so that dwell samples
-        share one input value and :func:`compress` collapses them. Needs transient exclusion.
+        Replace the input within each steady segment by the mean of its raw samples, so that
+        dwell samples share one input value and :func:`compress` collapses them. Needs
+        transient exclusion.
     min_segment : int
         Steady segments shorter than this many samples are dropped.
     """
@@ -459,6 +460,11 @@ class Prepared:
                 "raw_rows": self.log.n, "rows": self.n, "preprocess": self.config.to_dict()}
 
 
+def _flat(values: np.ndarray) -> bool:
+    """Constant up to rounding (smoothing a constant leaves last-bit differences)."""
+    return bool(np.ptp(values) <= 1e-12 * max(1.0, float(np.max(np.abs(values)))))
+
+
 def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepared:
     """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
 
@@ -499,6 +505,7 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
     for sid in np.unique(seg[seg >= 0]):
         idx = np.flatnonzero(seg == sid)
         ts = log.t[idx]
+        level = float(log.x[idx].mean())
         xs = _smooth(log.x[idx], config.smooth_window, config.smooth)
         ys = _smooth(log.y[idx], config.smooth_window, config.smooth)
         if config.rate_hz is not None:
@@ -509,7 +516,7 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
                 continue
             xs, ys, ts = np.interp(grid, ts, xs), np.interp(grid, ts, ys), grid
         if config.hold_input:
-            xs = np.full(xs.size, xs.mean())
+            xs = np.full(xs.size, level)
         t_parts.append(ts)
         x_parts.append(xs)
         y_parts.append(ys)
@@ -521,10 +528,10 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
                          f"({config.transient!r}), need at least {MIN_ROWS}; check the "
                          f"settle/variance settings")
     t, x, y = np.concatenate(t_parts), np.concatenate(x_parts), np.concatenate(y_parts)
-    if np.ptp(x) == 0:
+    if _flat(x):
         raise ValueError(f"{log.source}: column {log.input_col!r} is constant over the "
                          f"{t.size} samples kept; a constant input cannot identify a model")
-    if np.ptp(y) == 0:
+    if _flat(y):
         raise ValueError(f"{log.source}: column {log.output_col!r} is constant over the "
                          f"{t.size} samples kept; nothing to identify")
     scaling = Scaling(float(x.min()), float(x.max()), float(y.min()), float(y.max()))

@@ -48,6 +48,7 @@ from scipy.optimize import least_squares, nnls
 
 from softact import __version__
 from softact import operators as ops
+from softact.identify._blas import single_thread_blas
 from softact.models import MPIModel, PIModel, PolyModel, Scaling
 from softact.preprocess import Prepared, compress
 
@@ -488,6 +489,11 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None)
         The play-bank matrix of ``data.x`` for ``config``'s thresholds, when already computed
         (e.g. shared by several starts); computed here otherwise.
 
+    Notes
+    -----
+    The solver runs with one BLAS thread (:mod:`softact.identify._blas`): its matrices are
+    small, and a multi-threaded BLAS makes each factorisation several times slower.
+
     Returns
     -------
     FitResult
@@ -510,11 +516,12 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None)
     P = ops.play_bank(data.x, r)[0] if play_matrix is None else np.asarray(play_matrix)
     if P.shape != (data.x.size, r.size):
         raise ValueError(f"play_matrix: expected shape {(data.x.size, r.size)}, got {P.shape}")
-    w0, v0 = _start(config, P, data, d)
     problem = _MPIProblem(P, data.y, data.weight, d, config.lam_play, config.lam_dz, data.offset)
-    sol = least_squares(problem.fun, np.concatenate([w0, v0]), jac=problem.jac, method="trf",
-                        ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
-                        max_nfev=config.max_nfev)
+    with single_thread_blas():
+        w0, v0 = _start(config, P, data, d)
+        sol = least_squares(problem.fun, np.concatenate([w0, v0]), jac=problem.jac,
+                            method="trf", ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
+                            max_nfev=config.max_nfev)
     res = problem.fun(sol.x)[: problem.m]
     return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset)
 
@@ -574,10 +581,11 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
                                [c]])
 
     P = ops.play_bank(data.x, r)[0]
-    w0, v0 = _start(config, P, data, d)
-    sol = least_squares(fun, np.concatenate([w0, v0]), jac="2-point", method="trf",
-                        ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
-                        max_nfev=config.max_nfev)
+    with single_thread_blas():
+        w0, v0 = _start(config, P, data, d)
+        sol = least_squares(fun, np.concatenate([w0, v0]), jac="2-point", method="trf",
+                            ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
+                            max_nfev=config.max_nfev)
     res = fun(sol.x)[: data.x.size]
     return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset,
                        extra={"jacobian": f"2-point, {kernel} model (reference)"})

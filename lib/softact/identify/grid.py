@@ -30,13 +30,11 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import itertools
 import json
 import multiprocessing
-import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
@@ -279,23 +277,6 @@ def _run_task_in_worker(task: tuple, skip: frozenset) -> list[dict]:
     return _run_task(_WORKER["data"], _WORKER["spec"], task, skip)
 
 
-@contextlib.contextmanager
-def _single_thread_blas():
-    """Child processes started inside get one BLAS thread each (unless the user set it)."""
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {n: os.environ.get(n) for n in names}
-    for n in names:
-        os.environ.setdefault(n, "1")
-    try:
-        yield
-    finally:
-        for n, value in saved.items():
-            if value is None:
-                os.environ.pop(n, None)
-            else:
-                os.environ[n] = value
-
-
 def _format(value) -> str:
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
@@ -522,15 +503,12 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
 
 def _run_pool(data, spec, pending, jobs, record, window) -> None:
     ctx = multiprocessing.get_context("spawn")
-    with _single_thread_blas():
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                                   initargs=(data, spec))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
+                               initargs=(data, spec))
     try:
         queue = iter(pending)
-        running = set()
-        with _single_thread_blas():
-            for task, skip in itertools.islice(queue, window):
-                running.add(pool.submit(_run_task_in_worker, task, skip))
+        running = {pool.submit(_run_task_in_worker, task, skip)
+                   for task, skip in itertools.islice(queue, window)}
         while running:
             finished, running = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
