@@ -42,7 +42,7 @@ from typing import Any
 
 import cv2
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 __all__ = [
     "Intrinsics",

@@ -49,7 +49,7 @@ from typing import Any
 import cv2
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from softact.vision.apex import QUALITIES, Apex, Baseline, Roi, find_apex
 from softact.vision.calibrate import Intrinsics, PlaneScale

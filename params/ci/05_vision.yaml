@@ -1,0 +1,5 @@
+seed: 0
+n_views: 8
+h_step_mm: 1.0
+noise_sigma: 3.0
+overlay_heights: [0.0, 22.0]
