@@ -9,14 +9,20 @@ from softact.vision import led as ld
 from softact.vision import render
 
 
-def events_reference(t, level, threshold):
-    """Plain-python rising edges with linear interpolation, skipping NaN readings."""
+def events_reference(t, level, threshold, rising=True):
+    """Plain-python edges with linear interpolation, skipping NaN readings."""
     pts = [(ti, li) for ti, li in zip(t, level) if li == li]
     out = []
     for (t0, l0), (t1, l1) in zip(pts, pts[1:]):
-        if l0 < threshold <= l1:
+        if (l0 < threshold <= l1) if rising else (l1 < threshold <= l0):
             out.append(t0 + (threshold - l0) / (l1 - l0) * (t1 - t0))
     return out
+
+
+def blinks_reference(t, level, threshold):
+    rises = events_reference(t, level, threshold, True)
+    falls = events_reference(t, level, threshold, False)
+    return [(r + min(f for f in falls if f > r)) / 2 for r in rises if any(f > r for f in falls)]
 
 
 def test_events_match_the_plain_reference_on_random_levels():
@@ -27,6 +33,9 @@ def test_events_match_the_plain_reference_on_random_levels():
     thr = ld.led_threshold(level)
     assert thr == pytest.approx(160.0, abs=2.0)
     np.testing.assert_allclose(ld.led_events(t, level), events_reference(t, level, thr))
+    np.testing.assert_allclose(ld.led_events(t, level, edge="falling"),
+                               events_reference(t, level, thr, rising=False))
+    np.testing.assert_allclose(ld.led_blinks(t, level), blinks_reference(t, level, thr))
 
 
 def test_on_off_edges_fall_midway_between_frames():
@@ -75,3 +84,5 @@ def test_bad_series_are_refused():
         ld.led_events(np.arange(5.0), [80.0, 81.0, 80.5, 79.0, 80.2])
     with pytest.raises(ValueError, match="timestamp 1 is not finite"):
         ld.led_events([0.0, np.nan], [0, 1])
+    with pytest.raises(ValueError, match="edge must be"):
+        ld.led_events([0.0, 1.0], [0, 1], edge="both")

@@ -3,8 +3,9 @@
 Seed 000 synchronises its Arduino and MATLAB logs with an LED blinking at the start and end of an
 experiment. The camera sees the LED in a small region; :func:`led_level` reduces that region to
 one brightness per frame, and :func:`led_events` turns a brightness (or on/off) series with frame
-timestamps into rising-edge times, to be matched with the rig's own record of when it switched
-the LED on (``softact.rig.sync``).
+timestamps into switch-on (or switch-off) times, and :func:`led_blinks` into blink times (the
+middle of each on-period), to be matched with the rig's own record of its LED
+(``softact.rig.sync.fit_clock``).
 
 Edge timing: the edge is placed where the level crosses the threshold, interpolating linearly
 between the last frame below it and the first frame above it. For on/off input that is the
@@ -32,7 +33,7 @@ import numpy as np
 
 from softact.vision.apex import Roi
 
-__all__ = ["led_level", "led_threshold", "led_events"]
+__all__ = ["led_level", "led_threshold", "led_events", "led_blinks"]
 
 
 def led_level(frame: np.ndarray, roi: Roi) -> float:
@@ -83,8 +84,9 @@ def led_threshold(levels: Any, min_separation: float = 20.0) -> float:
     return 0.5 * (lo + hi)
 
 
-def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = None) -> np.ndarray:
-    """Rising-edge times of the LED (the instants it switched on), seconds.
+def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = None,
+               edge: str = "rising") -> np.ndarray:
+    """Times the LED switched on (``edge="rising"``) or off (``"falling"``), seconds.
 
     Parameters
     ----------
@@ -95,14 +97,50 @@ def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = No
         skipped: an edge across such a gap is interpolated between its valid neighbours).
     threshold : float, optional
         Brightness threshold; default 0.5 for booleans, :func:`led_threshold` for levels.
+    edge : str
+        ``"rising"`` or ``"falling"``.
 
     Returns
     -------
     ndarray
         Event times in the camera's clock, ascending.
     """
+    if edge not in ("rising", "falling"):
+        raise ValueError(f"edge must be 'rising' or 'falling', got {edge!r}")
+    t, lev, threshold = _series(t_s, led_on_or_brightness, threshold)
+    on = lev >= threshold
+    idx = np.flatnonzero(~on[:-1] & on[1:]) if edge == "rising" else np.flatnonzero(on[:-1] & ~on[1:])
+    l0, l1 = lev[idx], lev[idx + 1]
+    return t[idx] + (threshold - l0) / (l1 - l0) * (t[idx + 1] - t[idx])
+
+
+def led_blinks(t_s: Any, led_on_or_brightness: Any, threshold: float | None = None) -> np.ndarray:
+    """Blink times: the middle of each complete on-period, between its two interpolated edges.
+
+    This is the blink time :mod:`softact.rig.sync` pairs with the rig's own record: a detector
+    that sees both edges late by the same amount is not biased by it. On-periods cut off by the
+    start or end of the record are left out.
+
+    Examples
+    --------
+    >>> t = np.arange(10) * 0.1
+    >>> led_blinks(t, [0, 0, 1, 1, 1, 0, 0, 1, 1, 0]).round(3).tolist()
+    [0.3, 0.75]
+    """
+    t, lev, threshold = _series(t_s, led_on_or_brightness, threshold)
+    rises = led_events(t, lev, threshold, "rising")
+    falls = led_events(t, lev, threshold, "falling")
+    out = []
+    for r in rises:
+        after = falls[falls > r]
+        if after.size:
+            out.append(0.5 * (r + after[0]))
+    return np.asarray(out)
+
+
+def _series(t_s: Any, led: Any, threshold: float | None) -> tuple[np.ndarray, np.ndarray, float]:
     t = np.asarray(t_s, dtype=np.float64).ravel()
-    raw = np.asarray(led_on_or_brightness)
+    raw = np.asarray(led)
     lev = raw.astype(np.float64).ravel()
     if t.shape != lev.shape:
         raise ValueError(f"led_events: {t.size} timestamps for {lev.size} LED values")
@@ -117,7 +155,4 @@ def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = No
     t, lev = t[good], lev[good]
     if threshold is None:
         threshold = 0.5 if raw.dtype == bool or np.isin(lev, (0.0, 1.0)).all() else led_threshold(lev)
-    on = lev >= threshold
-    idx = np.flatnonzero(~on[:-1] & on[1:])       # frame idx is off, idx + 1 is on
-    l0, l1 = lev[idx], lev[idx + 1]
-    return t[idx] + (threshold - l0) / (l1 - l0) * (t[idx + 1] - t[idx])
+    return t, lev, float(threshold)
