@@ -1,6 +1,10 @@
 """Membrane inflation: equilibrium checks, energy consistency, sphere limit, independent Ritz reference."""
 
+import contextlib
+import ctypes
+import glob
 import math
+import os
 
 import numpy as np
 import pytest
@@ -63,8 +67,35 @@ def test_cap_pressure_is_energy_derivative_of_the_cap():
     np.testing.assert_allclose(cap_pressure(h, c, a, hthk), dedv, rtol=1e-6)
 
 
-def _ritz_height(c, p, a, thick, n, h0):
-    """Independent reference: minimise E - pV over a polygonal meridian of n segments."""
+@contextlib.contextmanager
+def _one_blas_thread():
+    """The Ritz minimiser does thousands of tiny BLAS calls; on a loaded 2-core machine
+    OpenBLAS's spinning worker threads make it 30x slower, so run it on one thread."""
+    libs = []
+    root = os.path.dirname(os.path.dirname(np.__file__))      # site-packages
+    names = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+             ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+             ("openblas_get_num_threads", "openblas_set_num_threads"))
+    for path in glob.glob(os.path.join(root, "*.libs", "*openblas*")):
+        lib = ctypes.CDLL(path)          # the already loaded library, not a second copy
+        for get, put in names:
+            if hasattr(lib, get) and hasattr(lib, put):
+                libs.append((getattr(lib, put), getattr(lib, get)()))
+                getattr(lib, put)(1)
+                break
+    try:
+        yield
+    finally:
+        for put, n in libs:
+            put(n)
+
+
+def _ritz_height(c, p, a, thick, n, start):
+    """Independent reference: minimise E - pV over a polygonal meridian of n segments.
+
+    ``start`` (a MembraneShape) gives the first guess; the minimiser then moves to the discrete
+    optimum, which differs from the exact shape by O(1/n^2).
+    """
     rho = np.linspace(0.0, a, n + 1)
     drho = np.diff(rho)
     pm = 0.5 * (rho[1:] + rho[:-1])
@@ -101,7 +132,7 @@ def _ritz_height(c, p, a, thick, n, h0):
         gz[1:] += p * ring
         return energy - p * vol, np.concatenate([gr[1:n], gz[:n]])
 
-    x0 = np.concatenate([rho[1:n] * 1.05, h0 * (1 - (rho[:n] / a) ** 2)])
+    x0 = np.concatenate([np.interp(rho[1:n], start.rho, start.r), np.interp(rho[:n], start.rho, start.z)])
     res = optimize.minimize(fun, x0, jac=True, method="L-BFGS-B",
                             options={"maxiter": 20000, "ftol": 1e-15, "gtol": 1e-12})
     return unpack(res.x)[1][0]
@@ -109,8 +140,11 @@ def _ritz_height(c, p, a, thick, n, h0):
 
 def test_shooting_matches_independent_energy_minimisation():
     s = solve_membrane(1.25, YEOH)          # on the rising branch: stable under pressure control
-    h = _ritz_height(YEOH, s.pressure, 10.0, 0.5, 120, s.apex_height)
-    assert h == pytest.approx(s.apex_height, rel=5e-4)
+    with _one_blas_thread():
+        h40, h80 = (_ritz_height(YEOH, s.pressure, 10.0, 0.5, n, s) for n in (40, 80))
+    assert h80 == pytest.approx(s.apex_height, rel=3e-4)
+    # second-order convergence: the Richardson extrapolation lands on the shooting solution
+    assert (4 * h80 - h40) / 3 == pytest.approx(s.apex_height, rel=5e-5)
 
 
 def test_curve_shows_limit_point_and_snap_through():
