@@ -23,7 +23,9 @@ Modelling choices (state them when quoting accuracies):
 Output frames are ``(H, W, 3) uint8`` in **BGR** order (OpenCV's), ready for
 ``cv2.VideoWriter`` and ``cv2.imwrite``. All per-camera work (ray tracing, the static
 background, blurring it) is cached, so each frame costs only the membrane's band, the LED and the
-noise: about 5-10 ms for 640 x 480 on one core (``bench/vision.py`` prints the figure).
+noise: about 4 ms for 640 x 480 on one core without noise, 15-20 ms with it (numpy's Gaussian
+generator for 921,600 values takes the rest; ``bench/vision.py`` prints the figures). For long
+runs :func:`position_only` gives the tracked values without rendering.
 
 Examples
 --------
