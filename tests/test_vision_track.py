@@ -110,8 +110,8 @@ def write_folder(folder, n=14, drop=(5,), corrupt=(7,), blank=(9,)):
 
 
 def config(**kw):
-    return tr.TrackConfig(ROI, CAM.intrinsics, CAM.plane_scale(), led_roi=LED_ROI, baseline_frames=3,
-                          **kw)
+    kw.setdefault("baseline_frames", 3)
+    return tr.TrackConfig(ROI, CAM.intrinsics, CAM.plane_scale(), led_roi=LED_ROI, **kw)
 
 
 def test_frame_folder_keeps_dropped_bad_and_empty_frames_visible(tmp_path):
@@ -143,6 +143,23 @@ def test_folder_timestamps_file_wins_over_names(tmp_path):
     (folder / "timestamps.csv").write_text("file,t_s\nframe_0000.png,0.0\nframe_0001.png,abc\n")
     with pytest.raises(ValueError, match=r"timestamps.csv: row 3, column t_s: not a number"):
         tr.FrameSource(folder)
+
+
+def test_video_timestamps_file_gives_the_frame_times(tmp_path):
+    path = tmp_path / "short.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (CAM.width, CAM.height))
+    rng = np.random.default_rng(35)
+    for h in (0.0, 0.0, 3.0, 5.0):
+        writer.write(render.render_frame(h, False, SCENE, CAM, rng))
+    writer.release()
+    times = tmp_path / "times.csv"
+    times.write_text("frame,t_s\n0,10.0\n1,10.04\n2,10.2\n3,10.23\n")
+    res = tr.track_frames(tr.FrameSource(path, timestamps=times), config(baseline_frames=2))
+    np.testing.assert_allclose(res.table["t_s"], [10.0, 10.04, 10.2, 10.23])
+    np.testing.assert_allclose(res.table["h_mm"], [0.0, 0.0, 3.0, 5.0], atol=0.05)
+    times.write_text("frame,t_s\n0,10.0\n1,10.04\n")
+    with pytest.raises(ValueError, match="no timestamp for video frame 2"):
+        tr.FrameSource(path, timestamps=times)
 
 
 def test_video_source_errors_are_clear(tmp_path, camera_json, capsys):
@@ -208,3 +225,44 @@ def test_read_track_names_file_row_and_column(tmp_path):
     check("t_s,h_mm,quality\n0.0,1.0,ok\n0.1,1.1,great\n", r"row 3, column quality: unknown flag")
     check("t_s,h_mm,quality\n0.0,nan,ok\n", r"row 2, column h_mm: NaN on an ok row")
     check("t_s,h_mm,quality\n0.0,x,ok\n", r"row 2, column h_mm: not a number")
+
+
+
+def test_tracked_led_syncs_with_the_rig_log(tmp_path, camera_json):
+    """Frames rendered with the LED the rig switched, on a camera clock with an offset and a
+    drift, tracked by ``softact track``; the CSV's blink times against the rig's LED events give
+    back the clock through ``softact.rig.sync.fit_clock``."""
+    sync = pytest.importorskip("softact.rig.sync")
+    offset, drift, dt = 3.25, 250e-6, 1 / FPS            # t_rig = offset + (1 + drift) t_cam
+    on_periods = [(4.0, 4.2), (4.4, 4.6), (299.0, 299.2), (299.4, 299.6)]   # rig clock, s
+    rig_t = np.array([t for period in on_periods for t in period])
+    rig_blinks = sync.event_blink_times(rig_t, [1, 0] * len(on_periods))
+
+    def cam(t_rig):
+        return (t_rig - offset) / (1 + drift)
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    rng = np.random.default_rng(34)
+    # frames only around the blinks (a long run's camera file, cut): index k at t_cam = k / 30
+    windows = [(cam(3.8), cam(4.8)), (cam(298.8), cam(299.8))]
+    for w, (c0, c1) in enumerate(windows):
+        for k in range(int(np.ceil(c0 * FPS)), int(c1 * FPS) + 1):
+            t1 = k / FPS                                   # exposure (t1 - dt, t1], camera clock
+            r0, r1 = offset + (1 + drift) * (t1 - dt), offset + (1 + drift) * t1
+            lit = sum(max(0.0, min(r1, b) - max(r0, a)) for a, b in on_periods) / (r1 - r0)
+            frame = render.render_frame(0.0 if w == 0 else 12.0, min(lit, 1.0), SCENE, CAM, rng)
+            cv2.imwrite(str(folder / f"frame_{k:06d}.png"), frame, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    out = tmp_path / "position.csv"
+    rc = cli.main(["track", str(folder), "--camera", str(camera_json), "--roi", str(ROI),
+                   "--led-roi", str(LED_ROI), "--out", str(out), "--no-progress"])
+    assert rc == 0
+    table = tr.read_track(out)
+    assert (table["quality"] == "ok").all()
+    cam_blinks = ld.led_blinks(table["t_s"], table["led_level"])
+    clock = sync.fit_clock(rig_blinks, cam_blinks)
+    # the level reaches 50 % half an exposure after each switch: a constant lag in the offset
+    assert clock.offset_s == pytest.approx(offset - (1 + drift) * dt / 2, abs=2e-3)
+    assert clock.drift == pytest.approx(drift, abs=10e-6)
+    assert clock.rms_s < 2e-3
+    np.testing.assert_allclose(clock.to_rig(cam_blinks), rig_blinks, atol=2e-3)

@@ -178,6 +178,11 @@ class FrameSource:
                 raise ValueError(f"{self.path}: OpenCV cannot open this video (unknown format, "
                                  f"missing codec or corrupt file)")
             self.video_times = read_timestamps(timestamps, "frame") if timestamps else None
+            if self.video_times is not None:
+                missing = [i for i in range(self.count) if i not in self.video_times]
+                if missing:
+                    raise ValueError(f"{timestamps}: no timestamp for video frame {missing[0]} "
+                                     f"({len(missing)} of {self.count} frames missing)")
 
     def __len__(self) -> int:
         return self.count
