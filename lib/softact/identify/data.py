@@ -20,7 +20,7 @@ import pandas as pd
 from softact import excitation, paper, paths
 from softact.models import MPIModel
 
-__all__ = ["published_model_log", "find_run_csv", "bundled_runs"]
+__all__ = ["published_model_log", "find_run_csv", "bundled_runs", "characterisation_csv"]
 
 
 def published_model_log(model: MPIModel | None = None, *, rate_hz: float = 7.5,
@@ -114,3 +114,59 @@ def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_ba
             return csv
     raise ValueError(f"{path}: no CSV file with columns {list(columns)} "
                      f"(looked at {[c.name for c in candidates]})")
+
+
+def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | Path | None = None,
+                         columns: tuple[str, ...] = ("t_s", "p_meas_bar", "h_mm"),
+                         **generate) -> tuple[Path, str]:
+    """The characterisation log to identify from, and a sentence saying where it came from.
+
+    Parameters
+    ----------
+    source : {"auto", "bundled", "generated"}
+        ``"bundled"``: a run folder of ``data/runs/`` (``run``, or the first one with a CSV that
+        has ``columns``); ``"generated"``: :func:`published_model_log` written to
+        ``folder/published_model_characterisation.csv``; ``"auto"``: bundled when there is
+        such a run, else generated.
+    run : str
+        Name of the bundled run folder ("" for the first suitable one).
+    folder : path, optional
+        Where a generated log is written (default ``build/identify``).
+    columns : tuple of str
+        Columns the log must have.
+    **generate
+        Arguments of :func:`published_model_log` (noise levels, seed, ...).
+
+    Raises
+    ------
+    ValueError
+        If ``source="bundled"`` and no suitable run exists, or ``source`` is unknown.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path, origin = characterisation_csv("generated", folder=tempfile.mkdtemp(), seed=4)
+    >>> path.name, origin.startswith("generated")
+    ('published_model_characterisation.csv', True)
+    """
+    if source not in ("auto", "bundled", "generated"):
+        raise ValueError(f"source: expected 'auto', 'bundled' or 'generated', got {source!r}")
+    if source in ("auto", "bundled"):
+        runs = [paths.runs_dir() / run] if run else bundled_runs()
+        problems = []
+        for folder_run in runs:
+            try:
+                return find_run_csv(folder_run, columns), f"bundled run {folder_run.name}"
+            except (ValueError, FileNotFoundError) as exc:
+                problems.append(str(exc))
+        if source == "bundled":
+            raise ValueError(f"no bundled run with columns {list(columns)} in "
+                             f"{paths.runs_dir()}" + (f": {'; '.join(problems)}" if problems
+                                                      else ""))
+    out = Path(folder) if folder is not None else paths.build_dir() / "identify"
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "published_model_characterisation.csv"
+    published_model_log(**generate).to_csv(path, index=False)
+    settings = ", ".join(f"{k}={v}" for k, v in sorted(generate.items()))
+    return path, ("generated from the published model (seed 000 Tables II-III) through the "
+                  "seed 000 protocol" + (f" ({settings})" if settings else ""))

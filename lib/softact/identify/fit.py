@@ -256,7 +256,8 @@ class MPIConfig:
     seed : int
         Seed of the random start.
     ftol, xtol, gtol : float
-        ``least_squares`` tolerances.
+        ``least_squares`` tolerances (default 1e-6, those of MATLAB's ``lsqnonlin``, which
+        seed 000 used).
     max_nfev : int or None
         Iteration cap (``None``: scipy's default, 100 times the number of parameters).
     """
@@ -271,9 +272,9 @@ class MPIConfig:
     lam_dz: float = 1e-4
     start: str = "convex"
     seed: int = 0
-    ftol: float = 1e-8
-    xtol: float = 1e-8
-    gtol: float = 1e-8
+    ftol: float = 1e-6
+    xtol: float = 1e-6
+    gtol: float = 1e-6
     max_nfev: int | None = None
 
     def __post_init__(self) -> None:

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from softact import operators as ops
 from softact.identify.fit import FitData, MPIConfig, fit_mpi, parse_scheme
@@ -138,7 +138,7 @@ class GridSpec:
     zero_tol, max_zero_frac : float
         Sparsity test: at most ``max_zero_frac`` of the weights with ``|w| < zero_tol``.
     ftol, xtol, gtol : float
-        Solver tolerances.
+        Solver tolerances (default 1e-6, as MATLAB's ``lsqnonlin``).
     max_nfev : int or None
         Solver iteration cap per fit.
     """
@@ -154,9 +154,9 @@ class GridSpec:
     band: float = 0.25
     zero_tol: float = 1e-3
     max_zero_frac: float = 0.2
-    ftol: float = 1e-8
-    xtol: float = 1e-8
-    gtol: float = 1e-8
+    ftol: float = 1e-6
+    xtol: float = 1e-6
+    gtol: float = 1e-6
     max_nfev: int | None = None
 
     def __post_init__(self) -> None:
