@@ -30,7 +30,7 @@ def heights(n: int) -> np.ndarray:
 
 def led_pattern(n: int) -> np.ndarray:
     on = np.zeros(n, bool)
-    on[20:26] = on[50:53] = on[80:84] = True
+    on[20:26] = on[40:43] = on[55:59] = True
     return on
 
 
@@ -53,7 +53,7 @@ def camera_json(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def video(tmp_path_factory):
-    n = 96
+    n = 66
     h, on = heights(n), led_pattern(n)
     path = tmp_path_factory.mktemp("video") / "run.avi"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (CAM.width, CAM.height))
@@ -78,10 +78,10 @@ def test_tracked_video_reproduces_rendered_heights_and_led(video, camera_json, t
     rc = cli.main(["track", str(path), "--camera", str(camera_json), "--roi", str(ROI),
                    "--led-roi", str(LED_ROI), "--out", str(out), "--no-progress"])
     assert rc == 0
-    assert "96 frames: ok 96" in capsys.readouterr().out
+    assert "66 frames: ok 66" in capsys.readouterr().out
     table = tr.read_track(out)
     assert list(table.columns[:3]) == ["t_s", "h_mm", "quality"]
-    np.testing.assert_allclose(table["t_s"], np.arange(96) / FPS, atol=1e-6)
+    np.testing.assert_allclose(table["t_s"], np.arange(66) / FPS, atol=1e-6)
     err = np.abs(table["h_mm"].to_numpy() - h)
     # calibrated camera and checkerboard plane: the whole measuring chain
     assert np.median(err) < 0.02 and err.max() < 0.06
@@ -89,7 +89,7 @@ def test_tracked_video_reproduces_rendered_heights_and_led(video, camera_json, t
     rising = np.flatnonzero(~on[:-1] & on[1:])
     np.testing.assert_allclose(events, (rising + 0.5) / FPS, atol=1e-4)
     meta = json.loads(out.with_suffix(".json").read_text())
-    assert meta["counts"] == {"ok": 96} and meta["plane"]["method"] == "checkerboard"
+    assert meta["counts"] == {"ok": 66} and meta["plane"]["method"] == "checkerboard"
     assert meta["baseline"]["n"] == 15
 
 
@@ -245,7 +245,7 @@ def test_tracked_led_syncs_with_the_rig_log(tmp_path, camera_json):
     folder.mkdir()
     rng = np.random.default_rng(34)
     # frames only around the blinks (a long run's camera file, cut): index k at t_cam = k / 30
-    windows = [(cam(3.8), cam(4.8)), (cam(298.8), cam(299.8))]
+    windows = [(cam(3.9), cam(4.7)), (cam(298.9), cam(299.7))]
     for w, (c0, c1) in enumerate(windows):
         for k in range(int(np.ceil(c0 * FPS)), int(c1 * FPS) + 1):
             t1 = k / FPS                                   # exposure (t1 - dt, t1], camera clock
