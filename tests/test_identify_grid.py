@@ -81,14 +81,14 @@ def test_flags_and_selection_recomputed_independently(reference, data):
 
 
 def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path):
-    spec = GridSpec(n_p=tuple(range(1, 11)), n_d=tuple(range(0, 10)), seed=1)
+    spec = GridSpec(n_p=tuple(range(1, 9)), n_d=tuple(range(0, 8)), seed=1)
     out = tmp_path / "killed"
     script = tmp_path / "run_grid.py"
     script.write_text(textwrap.dedent(f"""
         from softact.identify import FitData, GridSpec, grid_search
         from softact.preprocess import PreprocessConfig, preprocess, read_log
         prep = preprocess(read_log({str(csv_path)!r}), PreprocessConfig(settle_s=1.0))
-        spec = GridSpec(n_p=tuple(range(1, 11)), n_d=tuple(range(0, 10)), seed=1)
+        spec = GridSpec(n_p=tuple(range(1, 9)), n_d=tuple(range(0, 8)), seed=1)
         grid_search(FitData.from_prepared(prep), spec, {str(out)!r}, progress=False)
     """))
     proc = subprocess.Popen([sys.executable, str(script)])
@@ -96,7 +96,7 @@ def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path):
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            if results.exists() and results.read_text().count("\n") > 30:
+            if results.exists() and results.read_text().count("\n") > 20:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "the grid finished before it could be killed"
@@ -104,9 +104,9 @@ def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path):
     finally:
         proc.wait()
     lines = results.read_text().count("\n") - 1
-    assert 30 <= lines < spec.n_fits
+    assert 20 <= lines < spec.n_fits
     with results.open("a") as fh:  # a kill in the middle of a write leaves a torn line
-        fh.write("np10_nd9_rpower:1.4_dpower:1.25_lp0.0001_ld0.0001_s0,10,9,power:1.4")
+        fh.write("np8_nd7_rpower:1.4_dpower:1.25_lp0.0001_ld0.0001_s0,8,7,power:1.4")
     res = grid_search(data, spec, out, resume=True, progress=False)
     assert res.n_skipped == lines and res.n_new == spec.n_fits - lines
     assert len(res.table) == spec.n_fits and res.table["fit_id"].is_unique

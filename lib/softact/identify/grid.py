@@ -218,7 +218,7 @@ class GridSpec:
 def fit_id(config: MPIConfig, start_index: int) -> str:
     """Key of one fit in the table: all settings that define it."""
     return (f"np{config.n_p}_nd{config.n_d}_r{config.r_scheme}_d{config.d_scheme}"
-            f"_lp{config.lam_play:g}_ld{config.lam_dz:g}_s{start_index}")
+            f"_lp{config.lam_play!r}_ld{config.lam_dz!r}_s{start_index}")
 
 
 def _assess(model: MPIModel, data: FitData, spec: GridSpec) -> tuple[float, float]:
@@ -231,11 +231,10 @@ def _assess(model: MPIModel, data: FitData, spec: GridSpec) -> tuple[float, floa
     return max(excursion, 0.0) + 0.0, float(np.mean(np.abs(theta) < spec.zero_tol))
 
 
-def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()
-              ) -> list[dict]:
-    """Fit every start of one configuration; failures become rows with their reason."""
+def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()):
+    """Fit every start of one configuration, yielding a row per fit; failures become rows
+    with their reason."""
     n_p, n_d, r_scheme, d_scheme, lam_play, lam_dz = task
-    rows = []
     play_matrix = None
     for k, (fid, cfg) in enumerate(spec.configs(*task)):
         if fid in skip:
@@ -262,8 +261,13 @@ def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = froz
                        rmse=np.nan, rmse_n=np.nan, objective=np.nan, nfev=0, njev=0,
                        time_s=time.perf_counter() - t0, excursion=np.nan, bounded=False,
                        zero_frac=np.nan, sparse=False, candidate=False, w="[]", v="[]")
-        rows.append(row)
-    return rows
+        yield row
+
+
+def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()
+              ) -> list[dict]:
+    """All rows of one configuration (the unit of work sent to a worker)."""
+    return list(_iter_task(data, spec, task, skip))
 
 
 _WORKER: dict = {}
@@ -429,9 +433,12 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         Continue an interrupted run in ``out_dir``: fits already in ``results.csv`` are skipped.
         Without it, an ``out_dir`` that already holds results is refused.
     jobs : int
-        Local worker processes (1: run in this process).
+        Local worker processes (1: run in this process, writing each fit as it finishes).
+        Workers are started with the ``spawn`` method, so a script calling this with
+        ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
     scheduler : str or distributed.Client, optional
-        A dask.distributed scheduler address (or a connected client): run the tasks there.
+        A dask.distributed scheduler address (or a connected client): run the tasks there
+        (``jobs`` is then ignored).
     progress : bool
         Show a tqdm progress bar.
     max_in_flight : int, optional
@@ -480,7 +487,8 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
             workers = _run_dask(data, spec, pending, scheduler, record, max_in_flight)
         elif jobs == 1:
             for task, skip in pending:
-                record(_run_task(data, spec, task, skip))
+                for row in _iter_task(data, spec, task, skip):
+                    record([row])
         else:
             workers = f"{jobs} processes"
             _run_pool(data, spec, pending, jobs, record, max_in_flight or 4 * jobs)
