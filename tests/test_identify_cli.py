@@ -94,3 +94,24 @@ def test_bad_input_is_reported_with_file_row_and_column(csv_path, tmp_path, caps
     assert main(["fit-mpi", str(bad), "--out", str(tmp_path / "m.json")]) == 1
     err = capsys.readouterr().err
     assert "softact fit-mpi: error:" in err and str(bad) in err and match in err
+
+
+def test_characterisation_source_prefers_a_bundled_run(tmp_path, monkeypatch, csv_path):
+    import shutil
+
+    from softact import paths
+    from softact.identify import characterisation_csv
+
+    root = tmp_path / "project"
+    shutil.copytree(paths.paper_dir(), root / "data" / "paper")  # the published model's tables
+    run = root / "data" / "runs" / "virtual_rig_001"
+    run.mkdir(parents=True)
+    monkeypatch.setenv("SOFTACT_ROOT", str(root))
+    with pytest.raises(ValueError, match="no bundled run with columns"):
+        characterisation_csv("bundled")
+    path, origin = characterisation_csv("auto", folder=tmp_path / "gen", seed=1)
+    assert origin.startswith("generated") and path.parent == tmp_path / "gen"
+    (run / "run.json").write_text(json.dumps({"schema_version": 1, "csv": "pressure.csv"}))
+    pd.read_csv(csv_path).to_csv(run / "pressure.csv", index=False)
+    path, origin = characterisation_csv("auto", folder=tmp_path / "gen")
+    assert path == run / "pressure.csv" and origin == "bundled run virtual_rig_001"

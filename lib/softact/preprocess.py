@@ -51,7 +51,7 @@ Examples
 from __future__ import annotations
 
 import hashlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -557,6 +557,8 @@ class Compressed:
         Index of each run's first sample in the uncompressed series.
     offset : float
         ``C = sum_g sum_k (y_k - ybar_g)^2``: uncompressed objective minus compressed objective.
+    n_rows : int
+        Number of uncompressed rows.
     """
 
     x: np.ndarray
@@ -565,7 +567,7 @@ class Compressed:
     weight: np.ndarray
     start: np.ndarray
     offset: float
-    n_rows: int = field(default=0)
+    n_rows: int
 
     @property
     def ratio(self) -> float:

@@ -413,7 +413,7 @@ class _MPIProblem:
         yhat, _, _ = _output_and_jacobian(self.P, w, self.dz, v, need_jac=False)
         return np.concatenate([self.weight * (yhat - self.y), self.sp * w, self.sd * v, [self.c]])
 
-    def jac(self, theta, _f=None):
+    def jac(self, theta):
         w, v = theta[: self.n_p], theta[self.n_p:]
         _, jw, jv = _output_and_jacobian(self.P, w, self.dz, v)
         J = self.jac_buf.copy()

@@ -167,7 +167,8 @@ class GridSpec:
                 raise ValueError(f"GridSpec.{name}: needs at least one value")
             object.__setattr__(self, name, value)
         if min(self.n_p) < 1:
-            raise ValueError(f"GridSpec.n_p: an MPI model needs n_p >= 1, got {min(self.n_p)}")
+            raise ValueError(f"GridSpec.n_p: an MPI model needs n_p >= 1, got {min(self.n_p)} "
+                             f"(with no play operator the model outputs 0 for every input)")
         if min(self.n_d) < 0:
             raise ValueError(f"GridSpec.n_d: expected counts >= 0, got {min(self.n_d)}")
         for scheme in self.r_schemes + self.d_schemes:
