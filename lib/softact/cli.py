@@ -25,6 +25,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fit-mpi": ("softact.identify.cli", "fit an MPI hysteresis model (seed 000 Eq. 5) to a log"),
     "fit-poly": ("softact.identify.cli", "fit the single polynomial P(H) (seed 000 Eq. 1) to a log"),
     "grid-search": ("softact.identify.cli", "MPI grid search over n_p x n_d (resumable, --jobs, --scheduler)"),
+    "characterise": ("softact.rig.runs", "record seed 000's characterisation loops on a rig or sim://"),
+    "rig-sim": ("softact.rig.sim", "serve the virtual rig on a pseudo-terminal (--pty) at real time"),
 }
 
 
