@@ -13,6 +13,7 @@
  *   at <t_us>                             advance the clock, running every timer due on the way
  *   send <text>                           host bytes; escapes \n \r \\ \xHH
  *   expect <text>                         (checked by the Python side) one device line
+ *   effect OUT <p_e4> | LED <0|1>         (checked by the Python side) one hardware effect
  *   # ...                                 comment
  *
  * Build: gcc -std=c99 -Wall -Wextra -Werror -pedantic -I../hbma_rig harness.c -o harness
@@ -197,7 +198,8 @@ static int run(const char *path)
         while (len > 0 && (buf[len - 1] == '\n' || buf[len - 1] == '\r')) {
             buf[--len] = '\0';
         }
-        if (len == 0 || buf[0] == '#' || strncmp(buf, "expect", 6) == 0) {
+        if (len == 0 || buf[0] == '#' || strncmp(buf, "expect ", 7) == 0
+            || strncmp(buf, "effect ", 7) == 0) {
             continue;
         }
         if (strncmp(buf, "boot ", 5) == 0) {

@@ -130,6 +130,11 @@ class Hello:
     def p_max_bar(self) -> float:
         return self.p_max_e4 / 10000.0
 
+    @classmethod
+    def from_fields(cls, fields) -> "Hello":
+        """From the six fields of ``$HELLO`` or of the ``OK`` reply to ``HELLO``."""
+        return _hello(list(fields))
+
     def as_dict(self) -> dict:
         return {"proto": self.proto, "fw_name": self.fw_name, "fw_version": self.fw_version,
                 "boot_id": self.boot_id, "p_max_bar": self.p_max_bar, "wdt_ms": self.wdt_ms}

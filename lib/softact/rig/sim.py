@@ -461,27 +461,40 @@ class VirtualRig:
         self._camera_rows: list[np.ndarray] = []
         self.truth: list[bytes] = []
         self.effects: list[tuple[int, str, int]] = []
-        self.firmware = Firmware(int(rng_boot.integers(0, 2**32)), read_adc=self.twin.adc,
+        self.firmware = Firmware(int(rng_boot.integers(0, 2**32)), read_adc=self._read_adc,
                                  set_output=self._on_output, set_led=self._on_led, now_us=0)
 
     @property
     def now_s(self) -> float:
         return self.now_us / 1e6
 
+    def _read_adc(self) -> int:
+        return self.twin.adc(self.now_s)
+
     def _on_output(self, p_e4: int) -> None:
+        self.flush()
         self.twin.command(p_e4 / 10000.0)
         self.effects.append((self.now_us, "OUT", p_e4))
 
     def _on_led(self, on: int) -> None:
+        self.flush()
         self.led = on
         self.effects.append((self.now_us, "LED", on))
 
-    def _physics(self, t_us: int) -> None:
-        t_s = t_us / 1e6
+    def flush(self) -> None:
+        """Bring the membrane and the camera up to the current time.
+
+        Physics is evaluated lazily: the pressure is known in closed form between set-point
+        changes (and monotone there), so the rate-independent membrane only needs evaluating
+        at camera exposures, set-point changes and LED changes; this is exact.
+        """
+        t_s = self.now_s
+        if t_s <= self.twin.t_s:
+            return
         if self.camera is None:
             self.twin.advance([t_s])
             return
-        exposures = self.camera.exposures_until(t_s)
+        exposures = np.clip(self.camera.exposures_until(t_s), self.twin.t_s, t_s)
         h = self.twin.advance(np.append(exposures, t_s))
         if exposures.size:
             rows = self.camera.record(exposures, h[:-1], np.full(exposures.size, self.led))
@@ -531,7 +544,6 @@ class VirtualRig:
             nxt = self.next_event_us()
             t = deadline_us if nxt is None else min(nxt, deadline_us)
             t = max(t, self.now_us)
-            self._physics(t)
             self.now_us = t
             self._faults_at(t)
             if not self.stalled:
@@ -559,6 +571,7 @@ class VirtualRig:
 
     def poll_camera(self) -> np.ndarray:
         """Camera rows ``(t_cam_s, h_mm, led)`` recorded since the last call, shape (n, 3)."""
+        self.flush()
         if not self._camera_rows:
             return np.zeros((0, 3))
         rows = np.concatenate(self._camera_rows)
@@ -580,20 +593,27 @@ class VirtualRig:
 
 
 class VirtualCamera:
-    """The virtual rig's camera as a camera source for the recorder (``poll()`` new rows)."""
+    """The virtual rig's camera as a camera source for the recorder.
 
-    columns = ("t_cam_s", "h_mm", "led")
+    :meth:`poll` hands over new frames at most every ``batch_s`` of rig time (like a camera
+    pipeline's latency; batching keeps the simulation fast); :meth:`close` the rest.
+    """
 
-    def __init__(self, rig: VirtualRig):
+    def __init__(self, rig: VirtualRig, batch_s: float = 0.25):
         if rig.camera is None:
             raise ValueError("this virtual rig has no camera (camera=False)")
         self.rig = rig
+        self.batch_s = float(batch_s)
+        self._last = -math.inf
 
     def poll(self) -> np.ndarray:
+        if self.rig.now_s - self._last < self.batch_s:
+            return np.zeros((0, 3))
+        self._last = self.rig.now_s
         return self.rig.poll_camera()
 
-    def close(self) -> None:
-        """Nothing to release."""
+    def close(self) -> np.ndarray:
+        return self.rig.poll_camera()
 
     def describe(self) -> dict:
         return {"kind": "virtual", "model": type(self.rig.camera.model).__name__,
@@ -647,8 +667,9 @@ class SimSerial(serial.SerialBase):
         self._url = url
         self._cond = threading.Condition()
         self._rx = bytearray()
-        self._grant_us: int | None = None
+        self._grant: tuple[int, int] | None = None
         self._explicit = False
+        self.bytes_read = 0
         self._dead = False
         self._link = _LinkFaults(self.rig.faults, self.rig.fault_rng)
         self._deliver(self.rig.take_output())
@@ -701,11 +722,23 @@ class SimSerial(serial.SerialBase):
         """The rig's virtual time (s)."""
         return self.rig.now_us / 1e6
 
-    def pace(self, deadline_s: float) -> None:
-        """Allow the simulation to advance up to ``deadline_s`` (stops at the first output)."""
+    def hold(self) -> None:
+        """Stop implicit advancing: from now on virtual time moves only through :meth:`pace`."""
         with self._cond:
             self._explicit = True
-            self._grant_us = int(math.ceil(deadline_s * 1e6))
+            self._grant = None
+
+    def pace(self, deadline_s: float, seen: int) -> None:
+        """Allow the simulation to advance up to ``deadline_s``, stopping at the first output.
+
+        ``seen`` is how many bytes the host has read and processed. The grant holds only while
+        that equals :attr:`bytes_read` and nothing is waiting: a host that has not yet looked
+        at everything it was given must look before time moves on. This keeps runs
+        deterministic whatever the thread timing.
+        """
+        with self._cond:
+            self._explicit = True
+            self._grant = (int(math.ceil(deadline_s * 1e6)), int(seen))
             self._cond.notify_all()
 
     def read(self, size: int = 1) -> bytes:
@@ -717,9 +750,14 @@ class SimSerial(serial.SerialBase):
                     n = self._link.chunk(len(self._rx), size)
                     data = bytes(self._rx[:n])
                     del self._rx[:n]
+                    self.bytes_read += n
                     return data
                 if self._explicit:
-                    grant, self._grant_us = self._grant_us, None
+                    grant = None
+                    if self._grant is not None:
+                        (grant, seen), self._grant = self._grant, None
+                        if seen != self.bytes_read:
+                            return b""  # stale: the host has more to look at first
                 else:
                     span = 3600.0 if self._timeout is None else self._timeout
                     grant = self.rig.now_us + int(span * 1e6)
@@ -822,7 +860,7 @@ class PtyServer:
             out = self.rig.take_output()
             if out:
                 self._write(self._link.device_to_host(out))
-            if self._camera is not None:
+            if self._camera is not None and self.rig.now_s - self.rig.twin.t_s >= 0.1:
                 rows = self.rig.poll_camera()
                 if rows.size:
                     self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))

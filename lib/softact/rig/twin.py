@@ -191,7 +191,7 @@ class Twin:
         return np.where(p < self.params.p_deadband_bar, self.params.h_residual_mm, h), state
 
     def command(self, p_bar: float) -> None:
-        """New regulator set point (bar), effective from the current time."""
+        """New regulator set point (bar), effective from the current time ``t_s``."""
         prm = self.params
         self.target_bar = 0.0 if p_bar < prm.reg_min_bar - 1e-12 else min(float(p_bar), prm.reg_max_bar)
 
@@ -200,8 +200,10 @@ class Twin:
         t = np.asarray(times, dtype=float).reshape(-1)
         if t.size == 0:
             return np.zeros(0)
-        if t[0] < self.t_s - 1e-12 or np.any(np.diff(t) < 0):
-            raise ValueError(f"Twin.advance: times must ascend from t_s = {self.t_s}")
+        if t[0] < self.t_s - 1e-9 or np.any(np.diff(t) < 0):
+            raise ValueError(f"Twin.advance: times must ascend from t_s = {self.t_s}, got "
+                             f"{t[0]} first")
+        t = np.maximum(t, self.t_s)
         prm = self.params
         p = self.target_bar + (self.p_bar - self.target_bar) * np.exp(-(t - self.t_s) / prm.reg_tau_s)
         u, self._state = self._static(p)
@@ -220,9 +222,15 @@ class Twin:
         self.h_mm = float(h[-1])
         return h
 
-    def adc(self) -> int:
-        """One pressure-sensor reading at the current time, in input counts."""
-        noisy = self.p_bar + self.rng.normal(0.0, self.params.sensor_noise_bar)
+    def pressure_at(self, t_s: float) -> float:
+        """True pressure at ``t_s`` (not before ``t_s`` of the twin), without advancing."""
+        dt = max(float(t_s) - self.t_s, 0.0)
+        return self.target_bar + (self.p_bar - self.target_bar) * math.exp(-dt / self.params.reg_tau_s)
+
+    def adc(self, t_s: float | None = None) -> int:
+        """One pressure-sensor reading at ``t_s`` (default: the current time), in input counts."""
+        p = self.p_bar if t_s is None else self.pressure_at(t_s)
+        noisy = p + self.rng.normal(0.0, self.params.sensor_noise_bar)
         return int(adc_counts(noisy, self.params))
 
 
