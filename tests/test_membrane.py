@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from softact.materials.membrane import (cap_pressure, cap_volume, inflation_curve, snap_through,
+from softact.materials.membrane import (calibrate_plateau, cap_pressure, cap_volume, fit_membrane,
+                                        inflation_curve, snap_through,
                                         solve_membrane, sphere_limit_stretch, sphere_pressure)
 from softact.materials.yeoh import yeoh_energy
 
@@ -180,3 +181,27 @@ def test_input_validation():
         inflation_curve([1.2, 1.1], YEOH)
     with pytest.raises(ValueError, match="radius"):
         cap_pressure(1.0, YEOH, radius=0.0)
+
+
+def test_pressure_scales_with_coefficients_heights_do_not():
+    a, b = solve_membrane(1.7, SNAP), solve_membrane(1.7, [3 * x for x in SNAP])
+    assert b.pressure == pytest.approx(3 * a.pressure, rel=1e-10)
+    assert b.apex_height == pytest.approx(a.apex_height, rel=1e-10)
+
+
+def test_fit_membrane_recovers_cap_coefficients():
+    h = np.linspace(0.5, 22.0, 40)
+    fit = fit_membrane(h, cap_pressure(h, SNAP), terms=3)
+    np.testing.assert_allclose(fit.c, SNAP, rtol=1e-8)
+    assert fit.rmse < 1e-12 and fit.method == "cap"
+
+
+def test_calibrate_plateau_places_the_snap_through():
+    fit = calibrate_plateau(0.008, 9.0, 15.0, model="cap")
+    h = np.linspace(1e-3, 30.0, 6000)
+    snap = snap_through(h, cap_pressure(h, fit.c))
+    assert snap.p_limit == pytest.approx(0.008, rel=1e-4)
+    assert snap.h_limit == pytest.approx(9.0, abs=0.01) and snap.h_jump == pytest.approx(15.0, abs=0.01)
+    assert fit.c[0] > 0 and fit.c[2] > fit.c[1] ** 2 / (3 * fit.c[0])      # dW/dI1 > 0 throughout
+    with pytest.raises(ValueError, match="h_start < h_end"):
+        calibrate_plateau(0.008, 15.0, 9.0)

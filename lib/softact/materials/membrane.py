@@ -40,9 +40,9 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 from scipy import optimize
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
-from softact.materials.yeoh import yeoh_stress
+from softact.materials.yeoh import design_matrix, yeoh_stress
 
 __all__ = [
     "cap_stretch",
@@ -56,6 +56,10 @@ __all__ = [
     "solve_membrane",
     "inflation_curve",
     "snap_through",
+    "MembraneFit",
+    "fit_membrane",
+    "PlateauFit",
+    "calibrate_plateau",
 ]
 
 _RHO0 = 1e-4  # start of the integration (fraction of the clamp radius), series start below
@@ -175,10 +179,11 @@ def _rhs(t, y, phat, c1, c2, c3, out):
 
 @numba.njit(cache=True)
 def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
-    """RK4 from rho0 to 1; stops where l2 drops to 1 (returns that rho) or the state degrades.
+    """RK4 from rho0 to 1, stopping early only if the state degrades (l2 <= 0.1, phi >= pi,
+    loss of W_11 > 0: far too high a pressure).
 
-    Returns (trajectory, rho_hit): trajectory rows are (t, l1, l2, phi, z, e_int, v_int);
-    only the last row unless ``store``. ``rho_hit`` is 2.0 when the clamp is reached.
+    Returns (trajectory, rho_stop): trajectory rows are (t, l1, l2, phi, z, e_int, v_int);
+    only the last row unless ``store``. ``rho_stop`` is 2.0 when the clamp is reached.
     """
     t0 = math.log(_RHO0)
     dt = -t0 / n_steps
@@ -218,17 +223,11 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
         for j in range(6):
             if not math.isfinite(tmp[j]):
                 bad = True
-        if bad or tmp[0] <= 0.0 or tmp[2] >= math.pi:
+        if bad or tmp[0] <= 0.0 or tmp[1] <= 0.1 or tmp[2] >= math.pi:
             last = 0 if not store else step
             traj[last, 0] = t
             traj[last, 1:] = y
             return traj[: last + 1], math.exp(t)
-        if tmp[1] < 1.0:
-            frac = (y[1] - 1.0) / (y[1] - tmp[1])
-            last = 0 if not store else step
-            traj[last, 0] = t
-            traj[last, 1:] = y
-            return traj[: last + 1], math.exp(t + frac * dt)
         for j in range(6):
             y[j] = tmp[j]
         t = t_new
@@ -239,30 +238,40 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
 
 
 def _miss(lam0: float, phat: float, c: np.ndarray, n_steps: int) -> float:
-    """Shooting residual: l2(clamp) - 1 if the clamp is reached, else rho_hit - 1 (< 0)."""
-    traj, rho_hit = _integrate(lam0, phat, c[0], c[1], c[2], n_steps, False)
-    if rho_hit <= 1.0:
-        return rho_hit - 1.0
+    """Shooting residual ``l2(clamp) - 1``: smooth in the pressure, > 0 below the root.
+
+    (``l2`` may dip below 1, circumferential compression, on the way to a solution; a
+    degraded integration, which only happens far above the root, counts as -1.)
+    """
+    traj, rho_stop = _integrate(lam0, phat, c[0], c[1], c[2], n_steps, False)
+    if rho_stop <= 1.0:
+        return -1.0
     return traj[-1, 2] - 1.0
 
 
 def _shoot(lam0: float, c: np.ndarray, n_steps: int, guess: float | None) -> float:
-    lo, hi = 0.0, None
+    """Pressure (scaled) that brings l2 to 1 at the clamp: bracket, then Brent's method."""
     if guess is not None and guess > 0:
-        if _miss(lam0, 0.8 * guess, c, n_steps) > 0:
-            lo = 0.8 * guess
-        cand = 1.25 * guess
+        width = 0.01
+        lo, hi = guess * (1 - width), guess * (1 + width)
+        while _miss(lam0, lo, c, n_steps) <= 0 and lo > 0:   # lo overshoots: move down
+            hi, width = lo, 4 * width
+            lo = guess * (1 - width) if width < 1 else 0.0
+        while _miss(lam0, hi, c, n_steps) > 0:                 # hi undershoots: move up
+            lo, width = hi, 4 * width
+            hi = guess * (1 + width)
+            if width > 1e6:
+                raise RuntimeError(f"no pressure bracket found for apex stretch {lam0}")
     else:
-        cand = 4.0 * c[0] * (lam0 - 1.0)
-    for _ in range(200):
-        if _miss(lam0, cand, c, n_steps) < 0:
-            hi = cand
-            break
-        lo, cand = cand, 2.0 * cand
-    if hi is None:
-        raise RuntimeError(f"no pressure bracket found for apex stretch {lam0}")
-    return optimize.brentq(lambda x: _miss(lam0, x, c, n_steps), lo, hi, xtol=1e-15, rtol=1e-13,
-                           maxiter=200)
+        lo, hi = 0.0, 4.0 * c[0] * (lam0 - 1.0)
+        for _ in range(200):
+            if _miss(lam0, hi, c, n_steps) < 0:
+                break
+            lo, hi = hi, 2.0 * hi
+        else:
+            raise RuntimeError(f"no pressure bracket found for apex stretch {lam0}")
+    return optimize.brentq(lambda x: _miss(lam0, x, c, n_steps), lo, hi, xtol=1e-300,
+                           rtol=1e-13, maxiter=200)
 
 
 @dataclass(frozen=True)
@@ -334,10 +343,7 @@ def solve_membrane(apex_stretch: float, c, radius: float = 10.0, thickness: floa
     scale = radius / thickness
     guess = None if pressure_guess is None else float(pressure_guess) * scale
     phat = _shoot(lam0, c3, int(n_steps), guess)
-    traj, rho_hit = _integrate(lam0, phat, c3[0], c3[1], c3[2], int(n_steps), True)
-    if rho_hit <= 1.0:  # the root sits within one step of the clamp on the hitting side
-        traj, rho_hit = _integrate(lam0, phat * (1.0 - 1e-12), c3[0], c3[1], c3[2],
-                                   int(n_steps), True)
+    traj, _ = _integrate(lam0, phat, c3[0], c3[1], c3[2], int(n_steps), True)
     rho = np.exp(traj[:, 0])
     l1, l2, phi, zint, eint, vint = traj[:, 1:].T
     h = float(radius * zint[-1])
@@ -376,11 +382,14 @@ def inflation_curve(apex_stretch, c, radius: float = 10.0, thickness: float = 0.
     if lam.ndim != 1 or lam.size == 0 or np.any(np.diff(lam) <= 0) or lam[0] <= 1.0:
         raise ValueError("apex_stretch must be a strictly increasing 1-D array of values > 1")
     out = np.empty((lam.size, 4))
-    guess = None
     for k, l0 in enumerate(tqdm(lam, disable=not progress, desc="membrane")):
+        if k >= 2:    # linear extrapolation along the branch
+            guess = out[k - 1, 0] + (out[k - 1, 0] - out[k - 2, 0]) * (l0 - lam[k - 1]) / (
+                lam[k - 1] - lam[k - 2])
+        else:
+            guess = out[k - 1, 0] if k else None
         s = solve_membrane(l0, c, radius, thickness, n_steps, guess)
         out[k] = s.pressure, s.apex_height, s.volume, s.energy
-        guess = s.pressure
     return InflationCurve(lam, out[:, 0], out[:, 1], out[:, 2], out[:, 3], _coef3(c), radius,
                           thickness)
 
@@ -442,3 +451,137 @@ def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:
     if abs(dx) > abs(xs[2] - xs[0]):
         return float(x[i]), float(y[i])
     return float(xs[1] + dx), float(c - b * b / (4 * a))
+
+
+@dataclass(frozen=True)
+class MembraneFit:
+    """Yeoh coefficients fitted to a pressure-height curve (:func:`fit_membrane`)."""
+
+    c: np.ndarray
+    method: str
+    rmse: float
+    max_abs_error: float
+    residuals: np.ndarray = field(repr=False)
+
+
+def fit_membrane(apex_height, pressure, terms: int = 3, radius: float = 10.0,
+                 thickness: float = 0.5) -> MembraneFit:
+    """Fit Yeoh coefficients to a pressure-height curve with the spherical-cap model.
+
+    The cap pressure (:func:`cap_pressure`) is linear in the coefficients, so this is linear
+    least squares; use :func:`calibrate_plateau` to match a snap-through with the exact model.
+
+    Parameters
+    ----------
+    apex_height, pressure : array_like
+        Heights above the flat membrane (mm) and pressures (MPa).
+    terms : {1, 2, 3}
+        Yeoh terms (1 = neo-Hookean).
+
+    >>> h = np.linspace(1, 20, 30)
+    >>> f = fit_membrane(h, cap_pressure(h, [0.05, -0.001, 5e-5]), terms=3)
+    >>> np.allclose(f.c, [0.05, -0.001, 5e-5])
+    True
+    """
+    h = np.asarray(apex_height, dtype=float)
+    p = np.asarray(pressure, dtype=float)
+    if h.shape != p.shape or h.ndim != 1 or h.size < terms:
+        raise ValueError("apex_height and pressure must be 1-D of equal length >= terms")
+    if not (np.all(np.isfinite(h)) and np.all(np.isfinite(p)) and np.all(h > 0)):
+        raise ValueError("apex_height must be finite and > 0, pressure finite")
+    _geometry(radius, thickness)
+    lam = cap_stretch(h, radius)
+    factor = 4.0 * thickness * h / (lam * (radius**2 + h**2))
+    a = design_matrix(lam, "equibiaxial", terms) * factor[:, None]
+    c, *_ = np.linalg.lstsq(a, p, rcond=None)
+    res = a @ c - p
+    return MembraneFit(c, "cap", float(np.sqrt(np.mean(res**2))), float(np.max(np.abs(res))), res)
+
+
+@dataclass(frozen=True)
+class PlateauFit:
+    """Yeoh coefficients whose snap-through reproduces a pressure plateau (:func:`calibrate_plateau`)."""
+
+    c: np.ndarray
+    model: str
+    snap: SnapThrough
+    curve_height: np.ndarray = field(repr=False)
+    curve_pressure: np.ndarray = field(repr=False)
+
+
+def _branch(c, model: str, h_needed: float, radius: float, thickness: float, n_points: int,
+            n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    if model == "cap":
+        h = np.linspace(1e-3, 1.5 * h_needed, 20 * n_points)
+        return h, cap_pressure(h, c, radius, thickness)
+    lam_max = 2.0
+    for _ in range(10):
+        cur = inflation_curve(np.linspace(1.0 + 1e-3, lam_max, n_points), c, radius, thickness,
+                              n_steps)
+        if cur.apex_height[-1] >= 1.2 * h_needed:
+            return cur.apex_height, cur.pressure
+        lam_max = 1.0 + 1.4 * (lam_max - 1.0)
+    raise RuntimeError(f"apex height {h_needed} not reached below apex stretch {lam_max:.2f}")
+
+
+def calibrate_plateau(p_plateau: float, h_start: float, h_end: float, radius: float = 10.0,
+                      thickness: float = 0.5, model: str = "exact", n_points: int = 50,
+                      n_steps: int = 1500) -> PlateauFit:
+    """Three-term Yeoh solid whose pressure-controlled inflation jumps over a measured plateau.
+
+    Under pressure control an inflating membrane follows its branch up to the pressure maximum
+    ``p_limit`` at ``h_limit`` and then snaps at constant pressure to ``h_jump`` on the stiffening
+    branch: the plateau of a characterisation. The pressure scales with the coefficients while the
+    heights depend only on the ratios ``C20/C10`` and ``C30/C10``, so the ratios are solved to put
+    ``(h_limit, h_jump)`` at ``(h_start, h_end)`` and C10 then scales ``p_limit`` to
+    ``p_plateau``. The ratios start from the best point of a coarse grid (``C30/C10`` above
+    ``(C20/C10)^2 / 3`` keeps ``dW/dI1 > 0``) and are refined by least squares, with the
+    exact branch (``model="exact"``, ~20 s) or the instant spherical-cap model (``"cap"``).
+
+    Parameters
+    ----------
+    p_plateau : float
+        Plateau pressure (MPa).
+    h_start, h_end : float
+        Apex heights above the flat membrane where the plateau starts and ends (mm).
+    model : {"exact", "cap"}
+    n_points, n_steps : int
+        Branch resolution of the exact model (apex stretches, RK4 steps).
+    """
+    if model not in ("cap", "exact"):
+        raise ValueError(f"model must be 'cap' or 'exact', got {model!r}")
+    if not (p_plateau > 0 and 0 < h_start < h_end):
+        raise ValueError("need p_plateau > 0 and 0 < h_start < h_end")
+    _geometry(radius, thickness)
+
+    def snap_of(ratios, which):
+        c = np.array([1.0, ratios[0], ratios[1]])
+        h, p = _branch(c, which, h_end, radius, thickness, n_points, n_steps)
+        return snap_through(h, p), c, h, p
+
+    def resid(ratios, which):
+        try:
+            s = snap_of(ratios, which)[0]
+        except (RuntimeError, ValueError):
+            s = None
+        if s is None or not np.isfinite(s.h_jump):
+            return np.array([10.0, 10.0])
+        return np.array([(s.h_limit - h_start) / radius, (s.h_jump - h_end) / radius])
+
+    # best point of a coarse grid (C30/C10 above (C20/C10)^2 / 3 keeps dW/dI1 > 0), then refine
+    if model == "cap":
+        grid = [(r2, r2 * r2 / 3.0 * f) for r2 in np.linspace(-0.3, 0.0, 31)
+                for f in np.geomspace(1.05, 20.0, 25)]
+    else:
+        grid = [(r2, r2 * r2 / 3.0 * f) for r2 in (-0.12, -0.09, -0.06, -0.04, -0.02)
+                for f in (1.2, 1.6, 2.2, 3.0)]
+    costs = [float(np.sum(resid(g, model) ** 2)) for g in grid]
+    ratios = optimize.least_squares(resid, np.asarray(grid[int(np.argmin(costs))]),
+                                    args=(model,), diff_step=1e-3, xtol=1e-10,
+                                    max_nfev=None if model == "cap" else 40).x
+    snap, c, h, p = snap_of(ratios, model)
+    if snap is None or not np.isfinite(snap.h_jump):
+        raise RuntimeError("no snap-through found for the calibrated coefficients")
+    k = p_plateau / snap.p_limit
+    return PlateauFit(c * k, model, SnapThrough(p_plateau, snap.h_limit, snap.p_valley * k,
+                                                snap.h_valley, snap.h_jump), h, p * k)

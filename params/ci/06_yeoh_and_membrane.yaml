@@ -1,0 +1,14 @@
+# CI: coarser branches and calibration (same physics, ~3x faster)
+terms: 3
+weighting: relative
+radius_mm: 10.0
+thickness_mm: 0.5
+apex_stretch_max: 4.0
+n_curve: 30
+plateau_bar: 0.08
+plateau_mm: [8.5, 14.0]
+peak_mm: 25.7
+peak_bar: 0.19
+calibration_model: exact
+calibration_points: 30
+calibration_steps: 600
