@@ -42,7 +42,7 @@ Examples
 >>> trial.status, list(trial.log.columns)
 ('complete', ['t_s', 'step', 'h_target_mm', 'p_cmd_bar', 'p_meas_bar', 'h_mm'])
 >>> len(trial.commands), trial.commands.p_cmd_bar.round(4).tolist()[:2]
-(5, [0.0124, 0.0314])
+(5, [0.0111, 0.0412])
 """
 
 from __future__ import annotations

@@ -576,3 +576,333 @@ def seed002_checks(folder: str | Path | None = None, accumulator_ml: float = 300
               + _table1_checks(_read_strings("seed002_table1", folder))
               + _rule_checks(folder))
     return pd.DataFrame([asdict(c) for c in checks])
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. seed 000 steady-state errors of a position controller on a step trajectory
+#
+# Seed 000 (III-B, III-C) reports, for an up-down step trajectory, the steady-state absolute
+# position error with the transients excluded, split into the inflation and the deflation phase:
+# mean and maximum per phase, the improvement of one controller over another "computed from the
+# ratio of mean absolute errors", and, across repeated trials, the "mean steady-state standard
+# deviation" as repeatability. The functions below compute exactly these from the logged target
+# and measured position; they know nothing of the plant.
+
+__all__ += [
+    "PHASES",
+    "step_phases",
+    "SteadyStep",
+    "PhaseErrors",
+    "SteadyStateErrors",
+    "steady_state_errors",
+    "improvement_pct",
+    "SteadyRepeatability",
+    "steady_repeatability",
+    "steady_state_summary",
+]
+
+#: The phases of an up-down step trajectory.
+PHASES = ("inflation", "deflation")
+
+
+def step_phases(targets, first: str = "inflation") -> np.ndarray:
+    """Phase of every step of a step trajectory from the direction of its set-point change.
+
+    A step above the previous one is ``"inflation"``, below it ``"deflation"``; a step equal to
+    the previous one keeps its phase; the first step gets ``first`` (seed 000's trajectories
+    start at the bottom of the inflation, 3.5 mm).
+
+    >>> step_phases([3.5, 4.5, 5.5, 4.5, 3.5]).tolist()
+    ['inflation', 'inflation', 'inflation', 'deflation', 'deflation']
+    """
+    r = np.asarray(targets, dtype=float).reshape(-1)
+    if first not in PHASES:
+        raise ValueError(f"first: expected one of {PHASES}, got {first!r}")
+    bad = np.flatnonzero(~np.isfinite(r))
+    if bad.size:
+        raise ValueError(f"targets[{bad[0]}] is not finite")
+    out = np.empty(r.size, dtype=object)
+    phase = first
+    for k in range(r.size):
+        if k and r[k] > r[k - 1]:
+            phase = "inflation"
+        elif k and r[k] < r[k - 1]:
+            phase = "deflation"
+        out[k] = phase
+    return out.astype(str)
+
+
+@dataclass(frozen=True)
+class SteadyStep:
+    """Steady-state statistics of one step (errors are measured minus target).
+
+    ``n`` samples lie in the steady-state window; ``mean_abs``/``max_abs`` are the mean and
+    maximum absolute error over them, ``mean_error`` the signed mean (positive: overshoot) and
+    ``std`` their sample standard deviation (``ddof=1``; NaN for fewer than 2 samples), the
+    scatter of the measured position while the target is held.
+    """
+
+    index: int
+    target: float
+    phase: str
+    t_start_s: float
+    t_stop_s: float
+    n: int
+    mean_abs: float
+    max_abs: float
+    mean_error: float
+    std: float
+
+
+@dataclass(frozen=True)
+class PhaseErrors:
+    """One phase's steady-state errors, over the steady-state samples of all its steps.
+
+    ``mean_abs`` and ``max_abs`` pool the samples of the phase's steps (steps with equal sample
+    counts make ``mean_abs`` the mean of the step means); ``mean_std`` is the mean of the steps'
+    standard deviations (steps with fewer than 2 samples left out).
+    """
+
+    phase: str
+    n_steps: int
+    n_samples: int
+    mean_abs: float
+    max_abs: float
+    mean_std: float
+
+
+@dataclass(frozen=True)
+class SteadyStateErrors:
+    """Steady-state errors of one trial: per step, per phase and the samples used.
+
+    Attributes
+    ----------
+    steps : tuple of SteadyStep
+    phases : dict of str -> PhaseErrors
+        ``"inflation"``, ``"deflation"`` and ``"all"`` (both phases together).
+    t, error, step : ndarray
+        The steady-state samples: time, signed error (measured - target) and step index.
+    settle_s : float
+        Seconds excluded after every set-point change.
+    window_s : float or None
+        Length of the steady-state window at the end of each step (``None``: all of the step
+        after ``settle_s``).
+    """
+
+    steps: tuple
+    phases: dict
+    t: np.ndarray
+    error: np.ndarray
+    step: np.ndarray
+    settle_s: float
+    window_s: float | None
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Set point of every step."""
+        return np.array([s.target for s in self.steps])
+
+    def table(self) -> pd.DataFrame:
+        """One row per step (the :class:`SteadyStep` fields)."""
+        return pd.DataFrame([asdict(s) for s in self.steps])
+
+
+def _phase_errors(phase: str, steps: list, error: np.ndarray, step: np.ndarray) -> PhaseErrors:
+    idx = [s.index for s in steps]
+    e = np.abs(error[np.isin(step, idx)])
+    stds = [s.std for s in steps if np.isfinite(s.std)]
+    return PhaseErrors(phase, len(steps), int(e.size), float(e.mean()) if e.size else math.nan,
+                       float(e.max()) if e.size else math.nan,
+                       float(np.mean(stds)) if stds else math.nan)
+
+
+def steady_state_errors(t, target, measured, *, settle_s: float = 2.5,
+                        window_s: float | None = None, phases=None,
+                        first: str = "inflation") -> SteadyStateErrors:
+    """Steady-state absolute position errors of a step trajectory (seed 000 Fig. 7 and 9).
+
+    The target is split into its constant steps (:func:`plateaus`). In each step the samples
+    from ``settle_s`` after the set-point change to the end of the step (or only the last
+    ``window_s`` seconds of it) are the steady state; missing measurements (NaN, e.g. camera
+    frames lost) are left out. Steps get their phase from :func:`step_phases`.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times (s), strictly increasing.
+    target, measured : array_like
+        Desired and measured position per sample (mm); ``measured`` may hold NaN.
+    settle_s : float
+        Transient excluded after each set-point change (s).
+    window_s : float, optional
+        Only the last ``window_s`` seconds of each step count.
+    phases : sequence of str, optional
+        Phase per step, overriding :func:`step_phases`.
+    first : str
+        Phase of the first step for :func:`step_phases`.
+
+    Returns
+    -------
+    SteadyStateErrors
+
+    Examples
+    --------
+    >>> t = np.arange(8.0)                       # two 4 s steps, 1 Hz
+    >>> target = [1, 1, 1, 1, 2, 2, 2, 2]
+    >>> measured = [0, 0.5, 0.8, 1.2, 1, 2.5, 2.5, 1.9]
+    >>> ss = steady_state_errors(t, target, measured, settle_s=2.0)
+    >>> [(s.phase, s.n, round(s.mean_abs, 3), round(s.max_abs, 3)) for s in ss.steps]
+    [('inflation', 2, 0.2, 0.2), ('inflation', 2, 0.3, 0.5)]
+    >>> round(ss.phases["inflation"].mean_abs, 3), ss.phases["deflation"].n_steps
+    (0.25, 0)
+    """
+    t, r = _series(t, target, "target")
+    y = np.asarray(measured, dtype=float)
+    if y.shape != t.shape:
+        raise ValueError(f"measured must have the shape of t {t.shape}, got {y.shape}")
+    bad = np.flatnonzero(np.isinf(y))
+    if bad.size:
+        raise ValueError(f"measured[{bad[0]}] is infinite")
+    if not (math.isfinite(settle_s) and settle_s >= 0):
+        raise ValueError(f"settle_s: expected a finite value >= 0, got {settle_s!r}")
+    if window_s is not None and not (math.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"window_s: expected a positive value or None, got {window_s!r}")
+    segs = plateaus(t, r)
+    if phases is None:
+        labels = step_phases([p.value for p in segs], first)
+    else:
+        labels = np.asarray(phases, dtype=str).reshape(-1)
+        if labels.size != len(segs):
+            raise ValueError(f"phases: expected {len(segs)} values (one per step), got "
+                             f"{labels.size}")
+        unknown = sorted(set(labels) - set(PHASES))
+        if unknown:
+            raise ValueError(f"phases: unknown phase(s) {unknown}; expected {PHASES}")
+    steps, keep_t, keep_e, keep_k = [], [], [], []
+    for k, (seg, phase) in enumerate(zip(segs, labels)):
+        lo = seg.t_start_s + settle_s
+        if window_s is not None:
+            lo = max(lo, seg.t_stop_s - window_s)
+        ts, ys = t[seg.start:seg.stop], y[seg.start:seg.stop]
+        sel = (ts >= lo - 1e-9) & (ts < seg.t_stop_s) & np.isfinite(ys)
+        e = ys[sel] - seg.value
+        a = np.abs(e)
+        steps.append(SteadyStep(
+            k, seg.value, str(phase), seg.t_start_s, seg.t_stop_s, int(e.size),
+            float(a.mean()) if e.size else math.nan, float(a.max()) if e.size else math.nan,
+            float(e.mean()) if e.size else math.nan,
+            float(np.std(e, ddof=1)) if e.size >= 2 else math.nan))
+        keep_t.append(ts[sel])
+        keep_e.append(e)
+        keep_k.append(np.full(e.size, k))
+    t_ss, e_ss, k_ss = (np.concatenate(v) for v in (keep_t, keep_e, keep_k))
+    summary = {ph: _phase_errors(ph, [s for s in steps if s.phase == ph], e_ss, k_ss)
+               for ph in PHASES}
+    summary["all"] = _phase_errors("all", steps, e_ss, k_ss)
+    return SteadyStateErrors(tuple(steps), summary, t_ss, e_ss, k_ss.astype(int), float(settle_s),
+                             None if window_s is None else float(window_s))
+
+
+def improvement_pct(reference: float, improved: float) -> float:
+    """Seed 000's improvement: ``100 (1 - improved / reference)`` from two mean absolute errors.
+
+    >>> round(improvement_pct(2.79, 0.807), 1)
+    71.1
+    """
+    if not (math.isfinite(reference) and reference > 0 and math.isfinite(improved)):
+        raise ValueError(f"improvement_pct: expected a positive reference and a finite value, "
+                         f"got {reference!r} and {improved!r}")
+    return 100.0 * (1.0 - improved / reference)
+
+
+@dataclass(frozen=True)
+class SteadyRepeatability:
+    """Mean steady-state standard deviation across repeated trials.
+
+    ``per_step`` is, for every step, the sample standard deviation (``ddof=1``) of the
+    steady-state errors of that step pooled over all trials (the scatter of the held position
+    within and between trials); ``phases`` maps ``"inflation"``, ``"deflation"`` and ``"all"``
+    to the mean of ``per_step`` over the steps of the phase.
+    """
+
+    n_trials: int
+    per_step: np.ndarray
+    phases: dict
+
+    @property
+    def overall(self) -> float:
+        """The mean over all steps (seed 000's "overall mean steady-state standard deviation")."""
+        return self.phases["all"]
+
+
+def _same_steps(results) -> None:
+    if not results:
+        raise ValueError("expected at least one trial")
+    ref = results[0]
+    for i, res in enumerate(results[1:], start=1):
+        if (len(res.steps) != len(ref.steps)
+                or not np.allclose(res.targets, ref.targets, atol=1e-9)
+                or [s.phase for s in res.steps] != [s.phase for s in ref.steps]):
+            raise ValueError(f"trial {i} has a different step sequence from trial 0 "
+                             f"({len(res.steps)} vs {len(ref.steps)} steps)")
+
+
+def steady_repeatability(results) -> SteadyRepeatability:
+    """Repeatability over trials of the same trajectory: mean steady-state standard deviation.
+
+    Parameters
+    ----------
+    results : sequence of SteadyStateErrors
+        One per trial, all with the same steps (targets and phases).
+
+    Examples
+    --------
+    >>> t = np.arange(6.0)
+    >>> a = steady_state_errors(t, [1, 1, 1, 2, 2, 2], [1, 1.1, 0.9, 2, 2, 2], settle_s=1.0)
+    >>> b = steady_state_errors(t, [1, 1, 1, 2, 2, 2], [1, 1.1, 1.1, 2, 2.2, 2.2], settle_s=1.0)
+    >>> rep = steady_repeatability([a, b])
+    >>> rep.per_step.round(4).tolist(), round(rep.overall, 4)
+    ([0.1, 0.1155], 0.1077)
+    """
+    _same_steps(results)
+    n = len(results[0].steps)
+    per_step = np.full(n, math.nan)
+    for k in range(n):
+        e = np.concatenate([res.error[res.step == k] for res in results])
+        if e.size >= 2:
+            per_step[k] = float(np.std(e, ddof=1))
+    phases_of = np.array([s.phase for s in results[0].steps])
+    out = {}
+    for ph in PHASES + ("all",):
+        sel = np.ones(n, bool) if ph == "all" else phases_of == ph
+        vals = per_step[sel & np.isfinite(per_step)]
+        out[ph] = float(vals.mean()) if vals.size else math.nan
+    return SteadyRepeatability(len(results), per_step, out)
+
+
+def steady_state_summary(results) -> pd.DataFrame:
+    """Per phase over trials: the mean absolute error and its spread, the maximum, repeatability.
+
+    Rows ``inflation``, ``deflation``, ``all``; columns ``trials``, ``mean_abs_mm`` (mean over
+    trials of each trial's mean absolute error), ``mean_abs_sd_mm`` (its standard deviation
+    across trials, ``ddof=1``; NaN for one trial), ``mean_abs_min_mm``, ``mean_abs_max_mm``,
+    ``max_abs_mm`` (largest absolute error of any trial) and ``repeatability_mm``
+    (:func:`steady_repeatability`).
+    """
+    _same_steps(results)
+    rep = steady_repeatability(results)
+    rows = []
+    for ph in PHASES + ("all",):
+        means = np.array([res.phases[ph].mean_abs for res in results])
+        maxes = np.array([res.phases[ph].max_abs for res in results])
+        ok = np.isfinite(means)
+        rows.append({"phase": ph, "trials": len(results),
+                     "mean_abs_mm": float(means[ok].mean()) if ok.any() else math.nan,
+                     "mean_abs_sd_mm": float(np.std(means[ok], ddof=1)) if ok.sum() >= 2
+                     else math.nan,
+                     "mean_abs_min_mm": float(means[ok].min()) if ok.any() else math.nan,
+                     "mean_abs_max_mm": float(means[ok].max()) if ok.any() else math.nan,
+                     "max_abs_mm": float(np.nanmax(maxes)) if np.isfinite(maxes).any()
+                     else math.nan,
+                     "repeatability_mm": rep.phases[ph]})
+    return pd.DataFrame(rows).set_index("phase")
