@@ -601,8 +601,8 @@ def _trial_log(run, schedule_start: float | None) -> pd.DataFrame:
 def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, trials: int = 3,
                seed: int | None = None, out_dir: str | Path, label: str | None = None,
                update: str = "auto", p_range_bar=(0.0, 0.25), rate_hz: float = 7.5,
-               settle_s: float = 2.0, camera="auto", progress: bool = True,
-               settings: dict | None = None) -> Experiment:
+               settle_s: float = 2.0, blink=(500, 500, 3), camera="auto",
+               progress: bool = True, settings: dict | None = None) -> Experiment:
     """Run ``controller`` over ``trajectory`` ``trials`` times and record each trial.
 
     Parameters
@@ -629,6 +629,8 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         Sample rate of the rig.
     settle_s : float
         Vented baseline before and after each trial (s).
+    blink : (on_ms, off_ms, count)
+        Sync blinks of the LED before and after each trial.
     camera : "auto", None, path or camera source
         As in :func:`softact.rig.runs.run_sequence`.
     progress : bool
@@ -670,7 +672,8 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
                 warnings.simplefilter("ignore")  # clamping is counted in commands.csv
                 with RigClient(url, p_range_bar=p_range_bar) as client:
                     res = run_sequence(client, schedule, folder, policy=policy, camera=camera,
-                                       rate_hz=rate_hz, settle_s=settle_s, progress=progress,
+                                       rate_hz=rate_hz, settle_s=settle_s, blink=blink,
+                                       progress=progress,
                                        kind="controller run", settings=info)
         finally:
             policy.close()
