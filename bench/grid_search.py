@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 from pathlib import Path
@@ -58,14 +59,19 @@ def main() -> int:
           f"({raw.x.size / data.x.size:.1f}x); machine: {os.cpu_count()} cores")
 
     spec = GridSpec()
-    walls, result = [], None
+    walls, cpus, result = [], [], None
     for k in range(repeats):
         before = _load()
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         with tempfile.TemporaryDirectory() as out:
             result = grid_search(data, spec, Path(out), jobs=args.jobs, progress=False)
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers, reaped at shutdown
+        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
         walls.append(result.time_s)
+        cpus.append(cpu)
         print(f"grid run {k + 1}: {spec.n_fits} fits in {result.time_s:.1f} s on "
-              f"{result.workers} ({before} before, {_load()} after)")
+              f"{result.workers}, workers' CPU {cpu:.1f} s ({before} before, {_load()} after)",
+              flush=True)
     table = result.table
     wall = statistics.median(walls)
     print(f"grid: best {result.best.fit_id}, RMSE {result.best.rmse:.4f} mm; "
@@ -97,8 +103,10 @@ def main() -> int:
     print(f"1. full grid wall time, {args.jobs} workers: median {wall:.1f} s of {repeats} runs "
           f"({', '.join(f'{w:.1f}' for w in walls)}); target <= 60 s: "
           f"{'met' if wall <= 60 else 'NOT met'}")
-    print(f"   ({wall / spec.n_fits * 1e3:.1f} ms per fit of wall time; fits alone "
-          f"{table.time_s.sum():.1f} s of worker time)")
+    cpu = statistics.median(cpus)
+    print(f"   ({wall / spec.n_fits * 1e3:.1f} ms of wall time per fit; the workers used "
+          f"{cpu:.1f} s of CPU (median), {cpu / args.jobs:.1f} s each: the wall time on "
+          f"{args.jobs} otherwise idle cores)")
     print(f"2. per-fit time ratio, naive plain-Python port / fast: median "
           f"{statistics.median(ratios_py):.0f}x, smallest {min(ratios_py):.0f}x; target >= 100x: "
           f"{'met' if min(ratios_py) >= 100 else 'NOT met'}")
