@@ -7,7 +7,9 @@ Components, from the paper's Section 4 and Table 2:
   (a pump delivers less at a higher back pressure), so each level is inverted on its running
   minimum to a flow ``Q(p)``; between levels the flow is interpolated linearly in PWM and it
   vanishes at 10 % PWM (the paper: "at a PWM of 10 %, the pressure and flow values were ...
-  approximately zero"). No backflow.
+  approximately zero"). No backflow. The 20 % quartic rises before it falls, so its running
+  minimum keeps the shut-off pressure 14.8 kPa up to 0.35 L/min: that level's flow steps from 0 to
+  0.35 L/min just below 14.8 kPa (interpolation across PWM smooths it for duties above 20 %).
 * :class:`SolenoidValve` (0520D): Eq. 8's quartic flow (L/min) against pressure difference (kPa).
   The extracted text lost its minus signs; the leading coefficient is taken as negative
   (``-5.28469e-8 x^4``: the positive sign gives 177 L/min at 200 kPa, the negative a plausible
