@@ -285,8 +285,10 @@ class ControllerModels:
         """Write ``mpi_model.json`` and ``poly_model.json`` into ``folder``."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        return (save_model(self.mpi, folder / "mpi_model.json"),
-                save_model(self.poly, folder / "poly_model.json"))
+        paths = folder / "mpi_model.json", folder / "poly_model.json"
+        save_model(self.mpi, paths[0])
+        save_model(self.poly, paths[1])
+        return paths
 
 
 #: MPI configurations tried by :func:`fit_controller_models`, most detailed first:
@@ -422,7 +424,7 @@ def trial_url(port: str, seed: int | None) -> str:
         return port
     query = {k: v[-1] for k, v in parse_qs(parts.query, keep_blank_values=True).items()}
     query["seed"] = str(int(seed))
-    return f"{parts.scheme}://{parts.netloc}{parts.path}?{urlencode(query)}"
+    return f"{parts.scheme}://{parts.netloc}{parts.path}?{urlencode(query, safe=':')}"
 
 
 def _base_seed(port: str, seed: int | None) -> int | None:
