@@ -132,6 +132,25 @@ def test_settle_mask_matches_plain_reference():
     np.testing.assert_array_equal(keep, expected)
 
 
+def test_settle_without_a_command_column_finds_every_step_of_a_lagged_pressure():
+    st = excitation.staircase(loops=(0.1, 0.06))
+    t, p_cmd, _ = st.sample(7.5)
+    p_true = np.empty_like(p_cmd)  # the regulator follows the command with a 0.3 s lag
+    a = np.exp(-1 / (7.5 * 0.3))
+    p_true[0] = p_cmd[0]
+    for k in range(1, t.size):
+        p_true[k] = a * p_true[k - 1] + (1 - a) * p_cmd[k]
+    rng = np.random.default_rng(5)
+    h, _ = paper.hbma_mpi().predict(p_true)
+    log = log_from_arrays(t, p_true + 0.0005 * rng.standard_normal(t.size),
+                          h + 0.05 * rng.standard_normal(t.size))
+    prep = preprocess(log)
+    levels = st.p_bar[np.searchsorted(st.t_s, prep.t, side="right") - 1]
+    dwells = 1 + np.count_nonzero(np.diff(st.p_bar))  # consecutive equal levels: one dwell
+    assert prep.segment.max() + 1 == dwells
+    assert np.abs(prep.x - levels).max() < 3 * 0.0005 / np.sqrt(10)
+
+
 def test_variance_mask_drops_the_creep_after_each_step():
     frame = _staircase_log(noise_h=0.02, tau_s=0.6)
     log = log_from_arrays(frame.t_s, frame.p_meas_bar, frame.h_mm)

@@ -6,9 +6,12 @@ uniform resampling, optional input hold, min-max normalisation) -> :func:`compre
 
 Transient exclusion
 -------------------
-``"settle"``: every change of the step signal (the command column when the log has one, else the
-input) larger than ``step_min`` starts a settle window of ``settle_s`` seconds whose samples are
-dropped. ``"variance"``: a trailing rolling-variance test; a sample is kept when the standard
+``"settle"``: every step starts a settle window of ``settle_s`` seconds whose samples are
+dropped. Steps are changes of the command column when the log has one (any change, for a
+sample-and-hold command), else changes of the measured input by more than ``step_min`` within
+``window_s`` (default four standard deviations of the difference of two noisy samples): a
+pressure rising through a pneumatic lag keeps restarting the window until it has settled, and
+the window then also reaches ``window_s`` back, to where the change may have begun. ``"variance"``: a trailing rolling-variance test; a sample is kept when the standard
 deviation of the last ``window_s`` seconds of both input and output is below a threshold
 (default three times the sensor noise, estimated robustly from the first differences).
 ``"none"`` keeps everything.
@@ -278,11 +281,13 @@ class PreprocessConfig:
         Transient exclusion method (see the module docstring).
     settle_s : float
         ``"settle"``: seconds dropped after each step (including the step sample).
-    step_min : float
-        ``"settle"``: smallest change of the step signal that counts as a step (in its units);
-        0 counts every change (right for a sample-and-hold command column).
+    step_min : float or None
+        ``"settle"``: smallest change of the step signal that counts as a step (in its units).
+        ``None``: any change of a command column; ``4 sqrt(2)`` times :func:`noise_level` of
+        the measured input when there is no command column.
     window_s : float
-        ``"variance"``: length of the trailing window.
+        ``"variance"``: length of the trailing window; ``"settle"`` without a command column:
+        the span over which the input's change is measured.
     max_std_x, max_std_y : float or None
         ``"variance"``: thresholds on the windowed standard deviations of input and output;
         ``None`` for three times :func:`noise_level` of the signal.
@@ -303,7 +308,7 @@ class PreprocessConfig:
 
     transient: str = "settle"
     settle_s: float = 2.0
-    step_min: float = 0.0
+    step_min: float | None = None
     window_s: float = 1.0
     max_std_x: float | None = None
     max_std_y: float | None = None
@@ -321,6 +326,8 @@ class PreprocessConfig:
             raise ValueError(f"smooth: expected 'mean', 'median' or 'none', got {self.smooth!r}")
         for name in ("settle_s", "step_min", "window_s"):
             value = getattr(self, name)
+            if value is None and name == "step_min":
+                continue
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: expected a finite value >= 0, got {value!r}")
         if self.smooth_window < 1 or self.smooth_window % 2 == 0:
@@ -351,6 +358,21 @@ def _rolling_std(values: np.ndarray, n: int) -> np.ndarray:
     return np.sqrt(np.maximum(var, 0.0))
 
 
+def _step_flags(log: Log, config: PreprocessConfig) -> np.ndarray:
+    """``True`` at every sample where a step of the step signal is seen."""
+    flags = np.zeros(log.n, dtype=bool)
+    if log.step is not None:
+        threshold = 0.0 if config.step_min is None else config.step_min
+        flags[1:] = np.abs(np.diff(log.step)) > threshold
+        return flags
+    threshold = (4.0 * np.sqrt(2.0) * noise_level(log.x) if config.step_min is None
+                 else config.step_min)
+    lag = max(1, int(round(config.window_s / float(np.median(np.diff(log.t))))))
+    before = np.concatenate([np.full(lag, log.x[0]), log.x[:-lag]])
+    flags[1:] = (np.abs(log.x - before) > threshold)[1:]
+    return flags
+
+
 def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> np.ndarray:
     """Boolean mask of the samples kept (``True``) by the transient test of ``config``.
 
@@ -359,7 +381,7 @@ def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> n
     >>> import numpy as np
     >>> t = np.arange(20) * 0.5
     >>> x = np.repeat([0.0, 0.1], 10)
-    >>> log = log_from_arrays(t, x, x * 100)
+    >>> log = log_from_arrays(t, x, x * 100, step=x)   # x is also the command
     >>> transient_mask(log, PreprocessConfig(settle_s=1.0)).astype(int).tolist()
     [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
     """
@@ -367,13 +389,15 @@ def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> n
     if config.transient == "none":
         return np.ones(t.size, dtype=bool)
     if config.transient == "settle":
-        step = log.x if log.step is None else log.step
-        jumps = np.flatnonzero(np.abs(np.diff(step)) > config.step_min) + 1
+        jumps = np.flatnonzero(_step_flags(log, config))
         keep = np.ones(t.size, dtype=bool)
-        # the window after each step: samples k with t_step <= t_k < t_step + settle_s
+        # the window of each step: t_step - back <= t_k < t_step + settle_s, reaching back over
+        # the span the measured input's change was seen in (none for a command column)
+        back = 0.0 if log.step is not None else config.window_s
+        starts = np.searchsorted(t, t[jumps] - back, side="left")
         ends = np.searchsorted(t, t[jumps] + config.settle_s, side="left")
         cover = np.zeros(t.size + 1, dtype=np.int64)
-        np.add.at(cover, jumps, 1)
+        np.add.at(cover, starts, 1)
         np.add.at(cover, ends, -1)
         keep &= np.cumsum(cover[:-1]) == 0
         return keep
@@ -392,8 +416,7 @@ def _segments(keep: np.ndarray, log: Log, config: PreprocessConfig) -> np.ndarra
     start = np.ones(keep.size, dtype=bool)
     start[1:] = ~keep[:-1]
     if config.transient == "settle":
-        step = log.x if log.step is None else log.step
-        start[1:] |= np.abs(np.diff(step)) > config.step_min
+        start |= _step_flags(log, config)
     start &= keep
     ids = np.cumsum(start) - 1
     seg[keep] = ids[keep]
@@ -489,7 +512,8 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
     >>> import numpy as np
     >>> t = np.arange(60) / 7.5
     >>> x = np.repeat([0.0, 0.1, 0.2, 0.1], 15)
-    >>> prep = preprocess(log_from_arrays(t, x, 10 + 50 * x), PreprocessConfig(settle_s=0.5))
+    >>> prep = preprocess(log_from_arrays(t, x, 10 + 50 * x, step=x),
+    ...                   PreprocessConfig(settle_s=0.5))
     >>> prep.n, sorted(set(prep.xn.round(3).tolist()))
     (48, [0.0, 0.5, 1.0])
     """

@@ -59,7 +59,8 @@ def _data_options(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--settle-s", type=float, default=d.settle_s,
                    help=f"seconds dropped after each step (default {d.settle_s})")
     p.add_argument("--step-min", type=float, default=d.step_min,
-                   help="smallest step-signal change counted as a step (default 0: any)")
+                   help="smallest step-signal change counted as a step (default: any change "
+                        "of a command column, else 4 sqrt(2) x the input's noise)")
     p.add_argument("--window-s", type=float, default=d.window_s,
                    help=f"rolling-variance window in seconds (default {d.window_s})")
     p.add_argument("--smooth", choices=("mean", "median", "none"), default=d.smooth,
