@@ -50,7 +50,7 @@ from softact import __version__
 from softact import operators as ops
 from softact.models import PIModel, Scaling
 from softact.sbpsa.twin import Log
-from softact.sbpsa.workspace import Workspace, fit_workspace, weight_matrix, workspace_inverse
+from softact.sbpsa.workspace import Workspace, WorkspaceSearch, fit_workspace, workspace_inverse
 
 __all__ = ["three_sine", "PCPIModel", "PCPIFit", "fit_pcpi", "SBPSAModel", "Identification",
            "identify", "save_sbpsa_model", "load_sbpsa_model", "Compensated", "Compensator",
@@ -424,7 +424,8 @@ class Compensated:
     e_h_bar : float
         ``p_d - p_hat``: the compensated error.
     converged : bool
-        Both Eq. 10 feedback inverses met their tolerance.
+        Both Eq. 10 feedback inverses met their tolerance. When one diverges (the small-gain
+        condition fails), its pressure is replaced by the one the model state stands at.
     """
 
     mu_d_bar: float
@@ -458,7 +459,9 @@ class Compensator:
     """
 
     def __init__(self, model: SBPSAModel, F=None, *, tol: float = 1e-9, max_iter: int = 100):
-        self.model, self.F = model, weight_matrix(F)
+        self.model = model
+        self.search = WorkspaceSearch(model.workspace, F)
+        self.F = self.search.F
         self.tol, self.max_iter = float(tol), int(max_iter)
         self.reset()
 
@@ -471,7 +474,7 @@ class Compensator:
 
     def inverse_position(self, y_mm) -> float:
         """``Y^{-1}(y)`` under this compensator's ``F``."""
-        return float(workspace_inverse(self.model.workspace, y_mm, self.F).mu_bar[0])
+        return float(self.search(y_mm).mu_bar[0])
 
     def feedforward(self, y_d, p_meas_bar: float) -> tuple[float, bool]:
         """``H^{-1}_s(Y^{-1}(y_d))`` after moving the state with ``p_meas_bar``: the open-loop
@@ -488,8 +491,13 @@ class Compensator:
         return self._mu_d
 
     def _inv(self, mu: float) -> tuple[float, bool]:
-        res = self.model.hysteresis.invert([mu], self.state, tol=self.tol, max_iter=self.max_iter)
-        return float(res.x[0]), bool(res.converged[0])
+        hy = self.model.hysteresis
+        with np.errstate(over="ignore", invalid="ignore"):   # a diverging loop is reported
+            res = hy.invert([mu], self.state, tol=self.tol, max_iter=self.max_iter)
+        x = float(res.x[0])
+        if not np.isfinite(x):  # diverged: hold the pressure the model state stands at
+            x = float(hy.scaling.x_from_n(self.state[0]))
+        return x, bool(res.converged[0])
 
     def update(self, y_d, y_mm, p_meas_bar: float) -> Compensated:
         """Eq. 13 for one sample: target ``y_d``, measured tip ``y_mm``, valve reading."""

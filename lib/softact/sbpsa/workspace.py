@@ -44,8 +44,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-__all__ = ["Workspace", "WorkspaceFit", "WorkspaceInverse", "fit_workspace", "workspace_inverse",
-           "sine_sweep", "EQ17", "weight_matrix"]
+__all__ = ["Workspace", "WorkspaceFit", "WorkspaceInverse", "WorkspaceSearch", "fit_workspace",
+           "workspace_inverse", "sine_sweep", "EQ17", "weight_matrix"]
 
 #: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
 #: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
@@ -270,50 +270,96 @@ class WorkspaceInverse:
     reachable: np.ndarray
 
 
-def _rank1_row(F: np.ndarray) -> np.ndarray:
-    i = int(np.argmax(np.linalg.norm(F, axis=1)))
-    return F[i]
+class WorkspaceSearch:
+    """The Eq. 3 search ``S(F v)`` prepared for one workspace and one ``F`` (reuse it in a loop).
 
+    Parameters
+    ----------
+    ws : Workspace
+    F : array_like, optional
+        Weight matrix (see :func:`workspace_inverse`).
+    tol_mm : float
+        Largest weighted residual counted as reachable.
 
-def _scalar_search(g: np.ndarray, c: np.ndarray, mu: np.ndarray, hint) -> np.ndarray:
-    steps = np.diff(g)
-    out = np.empty(c.size)
-    if (steps > 0).all() or (steps < 0).all():
-        inc = steps[0] > 0
-        gs = g if inc else g[::-1]
-        ms = mu if inc else mu[::-1]
-        k = np.clip(np.searchsorted(gs, c) - 1, 0, g.size - 2)    # binary search
-        frac = np.clip((c - gs[k]) / (gs[k + 1] - gs[k]), 0.0, 1.0)
+    Examples
+    --------
+    >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
+    >>> search = WorkspaceSearch(ws, np.diag([0, 1, 0]))
+    >>> search.monotone, round(float(search([0.0, 50.0, 0.0]).mu_bar[0]), 4)
+    (True, 0.25)
+    """
+
+    def __init__(self, ws: Workspace, F=None, tol_mm: float = 0.05) -> None:
+        self.ws, self.F, self.tol_mm = ws, weight_matrix(F), float(tol_mm)
+        self.rank = int(np.linalg.matrix_rank(self.F))
+        mu, pos = ws.samples
+        self._mu = mu
+        if self.rank == 1:
+            self._f = self.F[int(np.argmax(np.linalg.norm(self.F, axis=1)))]
+            g = pos @ self._f
+            steps = np.diff(g)
+            self.monotone = bool((steps > 0).all() or (steps < 0).all())
+            inc = self.monotone and steps[0] > 0
+            self._g = g
+            self._gs, self._ms = (g, mu) if inc or not self.monotone else (g[::-1], mu[::-1])
+        else:
+            G = pos @ self.F.T
+            self.monotone = False
+            self._a, self._ab = G[:-1], np.diff(G, axis=0)
+            ab2 = np.einsum("ij,ij->i", self._ab, self._ab)
+            self._ab2 = np.where(ab2 > 0, ab2, 1.0)
+
+    def __call__(self, v, hint: float | None = None) -> WorkspaceInverse:
+        """Search for target(s) ``v`` (shape (3,) or (n, 3)); ``hint`` as in
+        :func:`workspace_inverse`."""
+        v = np.atleast_2d(np.asarray(v, dtype=float))
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"v: expected shape (3,) or (n, 3), got {np.shape(v)}")
+        bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+        if bad.size:
+            raise ValueError(f"v: non-finite target in row {bad[0]}")
+        if self.rank == 1:
+            c = v @ self._f
+            mu = self._binary(c) if self.monotone else self._crossings(c, hint)
+        else:
+            mu = self._polyline(v @ self.F.T)
+        residual = np.linalg.norm((self.ws(mu) - v) @ self.F.T, axis=1)
+        return WorkspaceInverse(mu, residual, residual <= self.tol_mm)
+
+    def _binary(self, c: np.ndarray) -> np.ndarray:
+        gs, ms = self._gs, self._ms
+        k = np.clip(np.searchsorted(gs, c) - 1, 0, gs.size - 2)        # binary search
+        frac = np.clip((c - gs[k]) / (gs[k + 1] - gs[k]), 0.0, 1.0)    # linear interpolation
         return ms[k] + frac * (ms[k + 1] - ms[k])
-    for j, cj in enumerate(c):  # non-monotone projection: every crossing, nearest the hint
-        d = g - cj
-        seg = np.flatnonzero(d[:-1] * d[1:] <= 0)
-        if seg.size == 0:
-            out[j] = mu[int(np.argmin(np.abs(d)))]
-            continue
-        den = np.where(g[seg + 1] != g[seg], g[seg + 1] - g[seg], 1.0)
-        cand = mu[seg] + np.clip(-d[seg] / den, 0.0, 1.0) * (mu[seg + 1] - mu[seg])
-        out[j] = cand[int(np.argmin(np.abs(cand - (mu[0] if hint is None else hint))))]
-    return out
+
+    def _crossings(self, c: np.ndarray, hint: float | None) -> np.ndarray:
+        g, mu = self._g, self._mu
+        out = np.empty(c.size)
+        for j, cj in enumerate(c):  # non-monotone projection: every crossing, nearest the hint
+            d = g - cj
+            seg = np.flatnonzero(d[:-1] * d[1:] <= 0)
+            if seg.size == 0:
+                out[j] = mu[int(np.argmin(np.abs(d)))]
+                continue
+            den = np.where(g[seg + 1] != g[seg], g[seg + 1] - g[seg], 1.0)
+            cand = mu[seg] + np.clip(-d[seg] / den, 0.0, 1.0) * (mu[seg + 1] - mu[seg])
+            out[j] = cand[int(np.argmin(np.abs(cand - (mu[0] if hint is None else hint))))]
+        return out
+
+    def _polyline(self, q: np.ndarray) -> np.ndarray:
+        a, ab, ab2, mu = self._a, self._ab, self._ab2, self._mu
+        out = np.empty(q.shape[0])
+        for j, qj in enumerate(q):  # nearest point of every segment, then the nearest segment
+            d = qj - a
+            t = np.clip(np.einsum("ij,ij->i", d, ab) / ab2, 0.0, 1.0)
+            r = d - t[:, None] * ab
+            k = int(np.argmin(np.einsum("ij,ij->i", r, r)))
+            out[j] = mu[k] + t[k] * (mu[k + 1] - mu[k])
+        return out
 
 
-def _polyline_search(G: np.ndarray, q: np.ndarray, mu: np.ndarray, chunk: int = 2048):
-    a, ab = G[:-1], np.diff(G, axis=0)                      # (m, 3)
-    ab2 = np.einsum("ij,ij->i", ab, ab)
-    ab2 = np.where(ab2 > 0, ab2, 1.0)
-    out = np.empty(q.shape[0])
-    for s in range(0, q.shape[0], chunk):
-        qq = q[s:s + chunk]
-        t = np.clip(np.einsum("nmj,mj->nm", qq[:, None, :] - a[None], ab) / ab2, 0.0, 1.0)
-        d2 = np.sum((a[None] + t[..., None] * ab[None] - qq[:, None, :]) ** 2, axis=2)
-        k = np.argmin(d2, axis=1)
-        tk = t[np.arange(qq.shape[0]), k]
-        out[s:s + chunk] = mu[k] + tk * (mu[k + 1] - mu[k])
-    return out
-
-
-def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None, tol_mm: float = 0.05
-                      ) -> WorkspaceInverse:
+def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None,
+                      tol_mm: float = 0.05) -> WorkspaceInverse:
     """Seed 001 Eq. 3: the effective pressure whose position matches ``v`` under ``F``.
 
     Parameters
@@ -340,18 +386,4 @@ def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None, to
     >>> res.mu_bar.round(4).tolist(), res.reachable.tolist()
     ([0.1, 0.0833], [True, False])
     """
-    F = weight_matrix(F)
-    v = np.atleast_2d(np.asarray(v, dtype=float))
-    if v.shape[1] != 3:
-        raise ValueError(f"v: expected shape (3,) or (n, 3), got {np.shape(v)}")
-    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
-    if bad.size:
-        raise ValueError(f"v: non-finite target in row {bad[0]}")
-    mu, pos = ws.samples
-    if np.linalg.matrix_rank(F) == 1:
-        f = _rank1_row(F)
-        mu_out = _scalar_search(pos @ f, v @ f, mu, hint)
-    else:
-        mu_out = _polyline_search(pos @ F.T, v @ F.T, mu)
-    residual = np.linalg.norm((ws(mu_out) - v) @ F.T, axis=1)
-    return WorkspaceInverse(mu_out, residual, residual <= tol_mm)
+    return WorkspaceSearch(ws, F, tol_mm)(v, hint)

@@ -1,0 +1,403 @@
+"""Seed 001's experiments (§3.2-3.4) in a control loop around the SBPSA twin (or a rig).
+
+The loop of seed 001 Fig. 2 runs at the motion-capture rate: read the valve pressure and the
+tip position, form the Eq. 13 errors with the :class:`~softact.sbpsa.hysteresis.Compensator`
+(polynomial compensator ``Y^{-1}`` with the weight matrix ``F``, then the hysteresis compensator
+``H^{-1}``), let the controller turn the compensated error into a pressure command, and hand
+that to the valve's own closed loop. Four controllers are compared:
+
+``proposed``
+    :class:`~softact.control.adaptive_fuzzy.AdaptiveFuzzyPID` (Eq. 14-16, Table 1).
+``pid``
+    the fixed PID with the proposed controller's basic gains ``K_0`` (what the adaptation adds).
+``smc``
+    :class:`~softact.control.smc.SlidingMode` on the same compensated error.
+``open-loop``
+    no feedback: the compensators' feedforward ``H^{-1}(Y^{-1}(y_d))``.
+
+Experiments: point-to-point to ``A_d = [35.6, 69.1, -80.5]`` mm with ``F = I`` (§3.2, Fig. 5-8);
+the sine cases of §3.3 and the triangle cases of §3.4 (Eq. 18), each tracked on one axis through
+``F = diag(1, 0, 0)``, ``diag(0, 1, 0)`` or ``diag(0, 0, 1)``, exactly as printed.
+
+Examples
+--------
+>>> triangle([0.0, 2.5, 5.0, 7.5, 10.0], s=55.0, a=10.0, T=10.0).tolist()   # Eq. 18
+[55.0, 60.0, 65.0, 60.0, 55.0]
+>>> [c.name for c in SINE_CASES], TRIANGLE_CASES[1].axis
+(['sine 1', 'sine 2', 'sine 3'], 1)
+>>> SINE_CASES[0].reference([0.0]).round(2).tolist()
+[[47.0, 0.0, 0.0]]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from softact import metrics
+from softact.control.adaptive_fuzzy import AdaptiveFuzzyPID
+from softact.control.pid import PID
+from softact.control.smc import SlidingMode
+from softact.sbpsa.hysteresis import Compensator, SBPSAModel
+from softact.sbpsa.twin import A_D_MM, Log, SBPSATwin, TwinPlant
+
+__all__ = ["CONTROLLERS", "ControllerSettings", "make_controller", "Run", "run_loop", "Case",
+           "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point", "track",
+           "PointMetrics", "point_metrics", "TrackingMetrics", "tracking_metrics"]
+
+#: The controllers of seed 001 Fig. 5-8, in the paper's legend order.
+CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Parameters of the four controllers (pressure units: the compensated error is in bar).
+
+    Attributes
+    ----------
+    k0 : (float, float, float)
+        Basic gains ``K_0 = (K_p, K_i, K_d)`` (bar/bar, 1/s, s); also the fixed PID's gains.
+    dk_max : (float, float, float)
+        Gain changes at full fuzzy output (``K_hat = dK * dk_max``).
+    e_scale_bar, de_scale_bar_s : float
+        Compensated error and error rate normalised to 1 (centres of EP and SP).
+    de_tau_s : float
+        Error-rate filter of the fuzzy inputs and of the SMC.
+    d_tau_s : float
+        Derivative filter of the PID term.
+    inference : str
+        ``"mamdani"`` (centroid) or ``"product"``.
+    smc_lam, smc_eta, smc_phi : float
+        Sliding surface slope (1/s), command rate (bar/s), boundary layer (bar/s).
+    u_max_bar : float
+        Largest pressure command (the safe working pressure).
+    """
+
+    k0: tuple = (0.3, 3.0, 0.01)
+    dk_max: tuple = (0.2, 4.0, 0.01)
+    e_scale_bar: float = 0.03
+    de_scale_bar_s: float = 0.3
+    de_tau_s: float = 0.03
+    d_tau_s: float = 0.02
+    inference: str = "mamdani"
+    smc_lam: float = 12.0
+    smc_eta: float = 0.3
+    smc_phi: float = 1.2
+    u_max_bar: float = 0.4
+
+    def with_(self, **changes) -> "ControllerSettings":
+        """A copy with some fields changed (lists become tuples)."""
+        return replace(self, **{k: tuple(v) if isinstance(v, list) else v
+                                for k, v in changes.items()})
+
+
+def make_controller(name: str, settings: ControllerSettings, dt: float):
+    """The controller called ``name`` (one of :data:`CONTROLLERS`); ``None`` for open loop."""
+    s = settings
+    if name == "proposed":
+        return AdaptiveFuzzyPID(*s.k0, e_scale=s.e_scale_bar, de_scale=s.de_scale_bar_s,
+                                dk_max=s.dk_max, inference=s.inference, de_tau=s.de_tau_s,
+                                dt=dt, u_min=0.0, u_max=s.u_max_bar, derivative_on="measurement",
+                                d_tau=s.d_tau_s)
+    if name == "pid":
+        return PID(*s.k0, dt=dt, u_min=0.0, u_max=s.u_max_bar, derivative_on="measurement",
+                   d_tau=s.d_tau_s)
+    if name == "smc":
+        return SlidingMode(s.smc_lam, s.smc_eta, s.smc_phi, dt=dt, u_min=0.0, u_max=s.u_max_bar,
+                           de_tau=s.de_tau_s)
+    if name == "open-loop":
+        return None
+    raise ValueError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One closed-loop (or open-loop) run at the control rate.
+
+    Attributes
+    ----------
+    controller : str
+    t_s : ndarray, shape (n,)
+    target_mm : ndarray, shape (n, 3)
+        Reference as given (zeros on the axes ``F`` ignores).
+    y_mm, y_true_mm : ndarray, shape (n, 3)
+        Measured and (twin) true tip positions.
+    p_cmd_bar, p_meas_bar : ndarray, shape (n,)
+    e_p_bar, e_h_bar : ndarray, shape (n,)
+        Eq. 13 errors (zero for open loop).
+    gains : ndarray, shape (n, 3)
+        ``(K_p, K_i, K_d)`` in use (NaN for controllers without PID gains).
+    converged : ndarray of bool, shape (n,)
+        The Eq. 10 feedback inverses met their tolerance.
+    F : ndarray, shape (3, 3)
+    meta : dict
+    """
+
+    controller: str
+    t_s: np.ndarray
+    target_mm: np.ndarray
+    y_mm: np.ndarray
+    y_true_mm: np.ndarray
+    p_cmd_bar: np.ndarray
+    p_meas_bar: np.ndarray
+    e_p_bar: np.ndarray
+    e_h_bar: np.ndarray
+    gains: np.ndarray
+    converged: np.ndarray
+    F: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def to_log(self) -> Log:
+        """The run as an SBPSA log (for :func:`~softact.sbpsa.twin.write_log`)."""
+        return Log(self.t_s, self.p_cmd_bar, self.p_meas_bar, self.y_mm, self.y_true_mm,
+                   {"controller": self.controller, **self.meta})
+
+
+def _reference(reference, t: np.ndarray) -> np.ndarray:
+    if callable(reference):
+        ref = np.asarray(reference(t), dtype=float)
+    else:
+        ref = np.broadcast_to(np.asarray(reference, dtype=float), (t.size, 3))
+    if ref.shape != (t.size, 3):
+        raise ValueError(f"reference: expected shape ({t.size}, 3), got {ref.shape}")
+    if not np.isfinite(ref).all():
+        raise ValueError("reference: non-finite target")
+    return np.ascontiguousarray(ref)
+
+
+def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
+             duration_s: float, dt_s: float,
+             settings: ControllerSettings = ControllerSettings(), progress: bool = False) -> Run:
+    """Run seed 001's control loop (Fig. 2) for ``duration_s``.
+
+    Parameters
+    ----------
+    plant
+        Anything with ``measure() -> (p_meas_bar, y_mm)`` and ``apply(p_cmd_bar)``, e.g. a
+        :class:`~softact.sbpsa.twin.TwinPlant` (``y_true_mm`` is then recorded too).
+    model : SBPSAModel
+        Identified workspace and hysteresis models.
+    controller : str
+        One of :data:`CONTROLLERS`.
+    reference : array_like (3,) or callable
+        Fixed target, or ``t_s -> (n, 3)`` targets.
+    F : array_like, optional
+        Eq. 3 weight matrix (default identity).
+    duration_s, dt_s : float
+        Run length and control period.
+    settings : ControllerSettings
+    progress : bool
+        Show a tqdm bar.
+    """
+    if not (duration_s > 0 and dt_s > 0):
+        raise ValueError(f"duration_s and dt_s must be > 0, got {duration_s!r}, {dt_s!r}")
+    n = int(round(duration_s / dt_s))
+    t = np.arange(n) * dt_s
+    ref = _reference(reference, t)
+    ctrl = make_controller(controller, settings, dt_s)
+    comp = Compensator(model, F, tol=1e-7, max_iter=100)
+    y, y_true = np.empty((n, 3)), np.full((n, 3), np.nan)
+    u, p, e_p, e_h = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n)
+    gains, ok = np.full((n, 3), np.nan), np.empty(n, dtype=bool)
+    has_truth = hasattr(plant, "state")
+    for k in tqdm(range(n), disable=not progress, desc=controller, leave=False):
+        p[k], y[k] = plant.measure()
+        if has_truth:
+            y_true[k] = plant.state.y_mm
+        if ctrl is None:
+            u[k], ok[k] = comp.feedforward(ref[k], p[k])
+            u[k] = min(max(u[k], 0.0), settings.u_max_bar)
+        else:
+            c = comp.update(ref[k], y[k], p[k])
+            e_p[k], e_h[k], ok[k] = c.e_p_bar, c.e_h_bar, c.converged
+            u[k] = ctrl.command(c.p_d_bar, c.p_hat_bar, dt_s)
+            if hasattr(ctrl, "gains"):
+                g = ctrl.gains
+                gains[k] = (g.kp, g.ki, g.kd)
+        plant.apply(u[k])
+    return Run(controller, t, ref, y, y_true, u, p, e_p, e_h, gains, ok, comp.F,
+               {"duration_s": float(duration_s), "dt_s": float(dt_s)})
+
+
+def point_to_point(twin: SBPSATwin, model: SBPSAModel, target=A_D_MM, *, duration_s: float = 8.0,
+                   seed: int = 0, controllers=CONTROLLERS,
+                   settings: ControllerSettings = ControllerSettings(),
+                   progress: bool = False) -> dict[str, Run]:
+    """Seed 001 §3.2: every controller from rest to ``target`` with ``F = I`` (same noise seed)."""
+    runs = {}
+    for name in tqdm(controllers, disable=not progress, desc="point-to-point"):
+        plant = TwinPlant(twin, rng=np.random.default_rng(seed))
+        runs[name] = run_loop(plant, model, name, target, duration_s=duration_s,
+                              dt_s=twin.dt_s, settings=settings)
+        runs[name].meta.update({"experiment": "point-to-point", "seed": int(seed)})
+    return runs
+
+
+def triangle(t, s: float, a: float, T: float) -> np.ndarray:
+    """Seed 001 Eq. 18: triangle wave ``Lambda(t; s, a, T)`` from ``s`` up to ``s + 2a`` and back
+    in each period ``T``."""
+    if not (T > 0 and math.isfinite(T)):
+        raise ValueError(f"T: expected a positive period, got {T!r}")
+    tau = np.mod(np.asarray(t, dtype=float), T)
+    return np.where(tau < T / 2, s + 2 * a / T * tau, s + 2 * a - 2 * a / T * tau)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One tracking case of §3.3-3.4: a reference on one axis and its weight matrix.
+
+    Attributes
+    ----------
+    name : str
+    experiment : str
+        ``"sine"`` (§3.3, Experiment 2) or ``"triangle"`` (§3.4, Experiment 3).
+    axis : int
+        Tracked axis (0 = x, 1 = y, 2 = z).
+    params : tuple
+        Sine ``(amplitude, angular rate, phase, offset)`` or triangle ``(s, a, T)``.
+    figure : str
+        Seed 001 figure of the case.
+    """
+
+    name: str
+    experiment: str
+    axis: int
+    params: tuple
+    figure: str
+
+    @property
+    def F(self) -> np.ndarray:
+        """``diag`` with 1 on the tracked axis."""
+        return np.diag(np.eye(3)[self.axis])
+
+    def reference(self, t_s) -> np.ndarray:
+        """The printed ``u(t)``: shape (n, 3), zeros on the other axes."""
+        t = np.asarray(t_s, dtype=float)
+        out = np.zeros((t.size, 3))
+        if self.experiment == "sine":
+            amp, rate, phase, offset = self.params
+            out[:, self.axis] = amp * np.sin(rate * t + phase) + offset
+        else:
+            out[:, self.axis] = triangle(t, *self.params)
+        return out
+
+
+#: §3.3 Cases 1-3: ``8.8 sin(pi t/5 + 2) + 39`` (x), ``15 sin(pi t/5 - 4) + 58`` (y),
+#: ``7.1 sin(pi t/5 + 3) - 66`` (z), in mm.
+SINE_CASES = (Case("sine 1", "sine", 0, (8.8, np.pi / 5, 2.0, 39.0), "Fig. 9"),
+              Case("sine 2", "sine", 1, (15.0, np.pi / 5, -4.0, 58.0), "Fig. 10"),
+              Case("sine 3", "sine", 2, (7.1, np.pi / 5, 3.0, -66.0), "Fig. 11"))
+
+#: §3.4 Cases 1-3: ``Lambda(t; 55, 10, 10)`` (x), ``Lambda(t; 122, 8, 10)`` (y),
+#: ``Lambda(t; -75, 13, 10)`` (z), in mm.
+TRIANGLE_CASES = (Case("triangle 1", "triangle", 0, (55.0, 10.0, 10.0), "Fig. 12"),
+                  Case("triangle 2", "triangle", 1, (122.0, 8.0, 10.0), "Fig. 13"),
+                  Case("triangle 3", "triangle", 2, (-75.0, 13.0, 10.0), "Fig. 14"))
+
+
+def track(twin: SBPSATwin, model: SBPSAModel, case: Case, controller: str = "proposed", *,
+          duration_s: float = 20.0, seed: int = 0,
+          settings: ControllerSettings = ControllerSettings()) -> Run:
+    """Track one §3.3-3.4 case from rest on its axis (``F = case.F``)."""
+    plant = TwinPlant(twin, rng=np.random.default_rng(seed))
+    out = run_loop(plant, model, controller, case.reference, F=case.F, duration_s=duration_s,
+                   dt_s=twin.dt_s, settings=settings)
+    out.meta.update({"experiment": case.name, "seed": int(seed)})
+    return out
+
+
+# ----------------------------------------------------------------------------- metrics
+@dataclass(frozen=True)
+class PointMetrics:
+    """Point-to-point metrics against a fixed target (measured positions).
+
+    Attributes
+    ----------
+    reach_s : float
+        First time every axis is within ``band_mm`` of the target (NaN: never).
+    settle_s : ndarray, shape (3,)
+        Per-axis settling time into ``+- band_mm`` (:func:`softact.metrics.step_metrics`; NaN:
+        not settled by the end).
+    steady_error_mm : ndarray, shape (3,)
+        ``|mean(y) - target|`` per axis over the last ``window_s``.
+    overshoot_pct : ndarray, shape (3,)
+        Per-axis overshoot of the step.
+    band_mm, window_s : float
+    """
+
+    reach_s: float
+    settle_s: np.ndarray
+    steady_error_mm: np.ndarray
+    overshoot_pct: np.ndarray
+    band_mm: float
+    window_s: float
+
+    @property
+    def settle_all_s(self) -> float:
+        """Time after which all three axes stay in the band (NaN if one never settles)."""
+        return float(np.max(self.settle_s))
+
+
+def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> PointMetrics:
+    """Reach and settling times, steady error and overshoot of a point-to-point run.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 5, 0.01)
+    >>> y = A_D_MM + (np.exp(-3 * t)[:, None] * [-10.0, -30.0, 40.0])
+    >>> r = Run("demo", t, np.tile(A_D_MM, (t.size, 1)), y, y, t, t, t, t, t[:, None] + 0 * y,
+    ...         np.ones(t.size, bool), np.eye(3))
+    >>> m = point_metrics(r)
+    >>> round(m.reach_s, 2), m.settle_s.round(2).tolist()
+    (1.1, [0.63, 1.0, 1.09])
+    """
+    target = run.target_mm[-1]
+    err = run.y_mm - target
+    inside = (np.abs(err) <= band_mm).all(axis=1)
+    reach = float(run.t_s[np.argmax(inside)]) if inside.any() else math.nan
+    settle, over = np.empty(3), np.empty(3)
+    for a in range(3):
+        y0 = float(run.y_mm[0, a])
+        amp = abs(target[a] - y0)
+        if amp <= band_mm:
+            out = np.flatnonzero(np.abs(err[:, a]) > band_mm)
+            settle[a] = 0.0 if out.size == 0 else (math.nan if out[-1] == err.shape[0] - 1
+                                                   else float(run.t_s[out[-1] + 1]))
+            over[a] = 0.0
+            continue
+        m = metrics.step_metrics(run.t_s, run.y_mm[:, a], float(target[a]), y0=y0,
+                                 settle_band=band_mm / amp)
+        settle[a], over[a] = m.settling_time_s, m.overshoot_pct
+    tail = run.t_s >= run.t_s[-1] - window_s
+    steady = np.abs(run.y_mm[tail].mean(axis=0) - target)
+    return PointMetrics(reach, settle, steady, over, float(band_mm), float(window_s))
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Tracking error on the tracked axis after the adjustment time (measured positions).
+
+    Attributes
+    ----------
+    max_error_mm, rms_error_mm : float
+        Over ``t >= after_s``.
+    after_s : float
+    """
+
+    max_error_mm: float
+    rms_error_mm: float
+    after_s: float
+
+
+def tracking_metrics(run: Run, case: Case, after_s: float = 3.0) -> TrackingMetrics:
+    """Largest and RMS error on ``case.axis`` for ``t >= after_s``."""
+    sel = run.t_s >= after_s
+    if not sel.any():
+        raise ValueError(f"after_s = {after_s} s: the run ends at {run.t_s[-1]} s")
+    e = run.y_mm[sel, case.axis] - run.target_mm[sel, case.axis]
+    return TrackingMetrics(float(np.abs(e).max()), float(np.sqrt(np.mean(e ** 2))),
+                           float(after_s))
