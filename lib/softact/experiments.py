@@ -75,6 +75,8 @@ __all__ = [
     "ControllerModels",
     "fit_controller_models",
     "load_controller_models",
+    "notebook02_model_files",
+    "resolve_models",
     "make_controller",
     "Trial",
     "Experiment",
@@ -382,6 +384,75 @@ def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> Contr
     sc = mpi.scaling
     return ControllerModels(mpi, poly, (float(sc.y_min), float(sc.y_max)),
                             f"loaded from {mpi_path} and {poly_path}")
+
+
+def notebook02_model_files() -> tuple[Path, Path] | None:
+    """The models notebook 02 selected, if it has run: ``(MPI JSON, P(H) JSON)`` or ``None``.
+
+    Looked for in ``02_mpi_grid_search/`` under :func:`softact.paths.results_dir`, then under
+    the project's ``build/`` (``grid/best_model.json`` and ``poly_p_of_h.json``).
+    """
+    from softact import paths
+
+    for root in (paths.results_dir(), paths.project_root() / "build"):
+        folder = root / "02_mpi_grid_search"
+        mpi, poly = folder / "grid" / "best_model.json", folder / "poly_p_of_h.json"
+        if mpi.is_file() and poly.is_file():
+            return mpi, poly
+    return None
+
+
+_SOURCES = ("auto", "notebook02", "characterise", "files")
+
+
+def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
+                   characterisation_seed: int = 100, target_range=(3.5, 20.5),
+                   eps: float = 0.05, mpi_file: str | Path = "", poly_file: str | Path = "",
+                   candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
+    """The controllers' models from the chosen source.
+
+    ``"files"``: ``mpi_file`` and ``poly_file``; ``"notebook02"``: the models notebook 02 saved
+    (:func:`notebook02_model_files`); ``"characterise"``: record seed 000's characterisation
+    (:func:`softact.rig.runs.characterise`) through ``port`` into ``folder/characterisation``
+    (on ``sim://`` with noise seed ``characterisation_seed``) and identify both models from it
+    (:func:`fit_controller_models`); ``"auto"``: notebook 02's models when they exist and the
+    MPI model is invertible within ``eps`` over ``target_range``, else ``"characterise"``.
+    The returned ``source`` says which was used and why.
+    """
+    if source not in _SOURCES:
+        raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
+    if source == "files":
+        if not (mpi_file and poly_file):
+            raise ValueError("model source 'files' needs mpi_file and poly_file")
+        return load_controller_models(mpi_file, poly_file)
+    why = ""
+    if source in ("auto", "notebook02"):
+        found = notebook02_model_files()
+        if found is None and source == "notebook02":
+            raise ValueError("notebook 02 has saved no models (run notebooks/02_mpi_grid_search)")
+        if found is not None:
+            models = load_controller_models(*found)
+            refused = _accepts(models.mpi, target_range, eps)
+            if not refused or source == "notebook02":
+                return ControllerModels(models.mpi, models.poly, models.h_range,
+                                        f"notebook 02: {models.source}",
+                                        {"refused": refused} if refused else {})
+            why = f"notebook 02's MPI model is refused ({refused}); "
+        else:
+            why = "notebook 02 has saved no models; "
+    from softact.rig.runs import characterise
+
+    out = Path(folder) / "characterisation"
+    res = characterise(trial_url(port, characterisation_seed if _base_seed(port, None) is not None
+                                 else None), out_dir=out, progress=progress)
+    if res.status != "complete":
+        raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
+                           f"{res.meta.get('message', '')} (log kept in {out})")
+    models = fit_controller_models(out, target_range=target_range, eps=eps,
+                                   candidates=candidates, progress=progress)
+    return ControllerModels(models.mpi, models.poly, models.h_range,
+                            f"{why}identified from a characterisation recorded on {res.meta['port']}",
+                            models.details)
 
 
 def make_controller(kind: str, models: ControllerModels, *, target_range=None,

@@ -1,0 +1,17 @@
+# CI: both trajectories, the two feedforward controllers, one trial each; models identified here
+# (not taken from notebook 02) so that the checked numbers do not depend on other notebooks
+port: "sim://"
+model_source: "characterise"
+mpi_model_file: ""
+poly_model_file: ""
+characterisation_seed: 100
+trajectories: ["full", "half"]
+controllers: ["poly", "mpi"]
+trials: 1
+seed: 0
+dwell_s: 5.0
+settle_s: 2.5
+eps_mm: 0.05
+pid_gains: [0.0, 0.002, 0.0]
+allow_non_invertible: false
+progress: false

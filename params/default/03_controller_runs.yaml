@@ -1,0 +1,16 @@
+# seed 000's experiments on the virtual rig: both trajectories, three controllers, five trials each
+port: "sim://"
+model_source: "auto"
+mpi_model_file: ""
+poly_model_file: ""
+characterisation_seed: 100
+trajectories: ["full", "half"]
+controllers: ["poly", "mpi", "mpi+pid"]
+trials: 5
+seed: 0
+dwell_s: 5.0
+settle_s: 2.5
+eps_mm: 0.05
+pid_gains: [0.0, 0.002, 0.0]
+allow_non_invertible: false
+progress: false
