@@ -447,7 +447,7 @@ class RigClient:
                     return True
                 gen, seen = self._gen, self._processed
             now = self.clock()
-            if now >= deadline:
+            if now >= deadline - 1e-7:  # the virtual clock ticks in whole microseconds
                 return False
             self._maybe_heartbeat(now)
             until = deadline

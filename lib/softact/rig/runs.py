@@ -50,7 +50,7 @@ from softact.excitation import SEED000_LOOPS, Staircase, staircase
 from softact.rig import protocol as P
 from softact.rig import sync
 from softact.rig.client import Received, RigClient, RigDisconnected, RigError, RigTimeout
-from softact.rig.sim import VirtualCamera
+from softact.rig.sim import VirtualCamera, parse_sim_url
 
 __all__ = ["Schedule", "Tick", "RunResult", "Run", "FileCamera", "Recorder", "run_sequence",
            "characterise", "load_run", "COLUMNS", "SCHEMA_VERSION", "cli_characterise"]
@@ -503,6 +503,14 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                 command_set(float(schedule.p_cmd_bar[k]))
         pump(state["sched_t0"] + schedule.duration_s)
 
+    def after_reconnect() -> None:
+        """Vent, and record a little so the samples lost meanwhile show as a gap."""
+        rec.set_step(-1)
+        state["step"] = -1
+        client.vent()
+        rec.host_event(client.clock(), "VENT", 0.0)
+        pump(client.clock() + 3.0 / rate_hz)
+
     status, message = "complete", ""
     client.add_listener(rec.on_received)
     try:
@@ -527,10 +535,11 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                 client.reconnect()
                 rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
                                                         f"reconnected: {exc}")
+                state["last_sample"] = client.clock()
                 if on_disconnect == "abort":
+                    after_reconnect()
                     raise _Stop("error", f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, "
                                          f"rig vented, run stopped") from None
-                state["last_sample"] = client.clock()
                 k = max(state["step"], 0)
                 if schedule.p_cmd_bar is not None:
                     command_set(float(schedule.p_cmd_bar[k]))
@@ -549,9 +558,10 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             lost_at = rec.last_t_s
             try:
                 client.reconnect()
+                after_reconnect()
                 status, message = "error", (f"link lost at t = {lost_at:.3f} s ({exc}); "
                                             f"reconnected, rig vented, run stopped")
-            except RigDisconnected as again:
+            except RigError as again:
                 status, message = "error", f"link lost at t = {lost_at:.3f} s: {again}"
         except (RigError, OSError, ValueError) as exc:
             status, message = "error", f"{type(exc).__name__}: {exc}"
@@ -802,6 +812,8 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
     peak = dwell_s if peak_dwell_s is None else peak_dwell_s
     st = staircase(loops=tuple(loops), step=step, dwell_s=dwell_s, peak_dwell_s=peak)
     url = _with_seed(port, seed)
+    if urlsplit(url).scheme.lower() == "sim":
+        seed = parse_sim_url(url)[0]
     settings = {"loops": [float(x) for x in loops], "step_bar": step, "dwell_s": dwell_s,
                 "peak_dwell_s": peak, "seed": seed, "p_max_bar": p_max_bar}
     with RigClient(url, p_range_bar=(0.0, p_max_bar)) as client:

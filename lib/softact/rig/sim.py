@@ -371,7 +371,10 @@ class _LinkFaults:
 
     def __init__(self, faults: Faults, rng: np.random.Generator):
         self.faults = faults
-        self.rng = rng
+        # separate streams, so that how the host happens to chunk its reads cannot change
+        # which lines are corrupted
+        self.rng, self._rng_split, self._rng_tx = (np.random.default_rng(s)
+                                                   for s in rng.bit_generator.seed_seq.spawn(3))
 
     def device_to_host(self, data: bytes) -> bytes:
         f = self.faults
@@ -397,11 +400,11 @@ class _LinkFaults:
     def chunk(self, available: int, size: int) -> int:
         n = min(size, available)
         if self.faults.split and n > 1:
-            return int(self.rng.integers(1, n + 1))
+            return int(self._rng_split.integers(1, n + 1))
         return n
 
     def host_to_device(self, data: bytes) -> bytes:
-        if self.faults.txdrop and self.rng.random() < self.faults.txdrop:
+        if self.faults.txdrop and self._rng_tx.random() < self.faults.txdrop:
             return b""
         return data
 
@@ -580,9 +583,9 @@ class VirtualRig:
 
     def replug(self) -> "VirtualRig":
         """Come back after an unplug: the device ran on alone for ``faults.unplug_s``."""
+        self.unplugged = False
         self.run_until(self.now_us + round(self.faults.unplug_s * 1e6), stop_on_output=False)
         self.take_output()  # written while nobody listened: lost
-        self.unplugged = False
         return self
 
     def describe(self) -> dict:

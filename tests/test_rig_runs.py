@@ -1,0 +1,287 @@
+"""Recorded runs on the virtual rig: fault injection, crash safety, sync, policies, loading."""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from softact import cli, paths
+from softact.excitation import staircase
+from softact.rig import protocol as P
+from softact.rig.client import RigClient
+from softact.rig.runs import (COLUMNS, FileCamera, Schedule, characterise, load_run,
+                              run_sequence)
+
+SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0)
+FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
+
+
+def record(url, out, schedule=None, **kw):
+    """Run a schedule through a fresh client; return the result and the virtual rig."""
+    with RigClient(url) as client:
+        rig = client.virtual_rig
+        res = run_sequence(client, schedule or Schedule.from_staircase(SHORT), out,
+                           **{**FAST, **kw})
+    return res, rig
+
+
+def truth_samples(rig):
+    out = {}
+    for raw in rig.truth:
+        if raw.startswith(b"$S,"):
+            s = P.parse_device_line(raw)
+            out[s.seq] = s
+    return out
+
+
+def check_against_truth(res, rig):
+    """No corrupt row in the CSV, and every lost sample inside a reported gap."""
+    truth = truth_samples(rig)
+    rows = res.pressure
+    assert rows["seq"].is_monotonic_increasing and rows["seq"].is_unique
+    for r in rows.itertuples():
+        s = truth[r.seq]
+        assert (r.t_dev_ms, P.bar_to_e4(r.p_cmd_bar), P.bar_to_e4(r.p_meas_bar), r.adc_counts,
+                r.led, r.state) == (s.t_ms, s.p_cmd_e4, s.p_meas_e4, s.adc, s.led, s.state)
+    lost = [g for g in res.meta["gaps"] if g["kind"] == "lost"]
+    first, last = rows["seq"].iloc[0], rows["seq"].iloc[-1]
+    missing = sorted(set(range(first, last + 1)) - set(rows["seq"]))
+    covered = sorted(q for g in lost for q in range(g["after_seq"] + 1, g["after_seq"] + 1 + g["missing"]))
+    assert missing == covered
+    assert res.meta["counts"]["lost_samples"] == len(missing)
+    return missing
+
+
+def test_clean_run_records_everything(tmp_path):
+    res, rig = record("sim://?seed=21", tmp_path / "run")
+    assert res.status == "complete" and res.meta["vented"] is True
+    assert check_against_truth(res, rig) == []
+    assert set(res.merged.columns) == set(COLUMNS["merged.csv"]) | {"loop"}
+    steps = res.merged.groupby("step")["p_cmd_bar"].first().round(4).tolist()
+    assert steps == SHORT.p_bar.round(4).tolist()
+    assert res.merged["h_mm"].notna().all()
+    sync = res.meta["sync"]
+    assert sync["n_blinks"] == 4 and sync["rig_blinks_from"] == "firmware LED events"
+    assert sync["residual_max_s"] < 1 / 30
+    assert res.clock.to_rig(rig.params.camera_offset_s) == pytest.approx(-res.pressure["t_dev_ms"].iloc[0] / 1000,
+                                                                         abs=0.05)
+    assert rig.firmware.setpoint_e4 == 0
+    meta = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert meta["schema_version"] == 1 and meta["files"]["merged.csv"]["columns"]["h_mm"].endswith("mm")
+
+
+@pytest.mark.parametrize("faults", ["garbage=0.03", "badsum=0.03", "drop=0.03", "split=1",
+                                    "garbage=0.02&badsum=0.02&drop=0.02&split=1"])
+@pytest.mark.parametrize("seed", [31, 32])
+def test_faults_never_reach_the_csv(tmp_path, faults, seed):
+    res, rig = record(f"sim://?seed={seed}&{faults}", tmp_path / "run")
+    assert res.status in ("complete", "error")
+    if res.status == "error":
+        assert res.meta["message"]
+    missing = check_against_truth(res, rig)
+    c = res.meta["counts"]
+    if "garbage" in faults or "badsum" in faults:
+        assert c["lines_corrupt"] > 0
+    if "badsum" in faults:
+        assert res.meta["corrupt_reasons"].get("checksum mismatch", 0) > 0
+    if "drop" in faults:
+        assert missing and c["gaps"] >= 1
+    assert rig.firmware.setpoint_e4 == 0
+
+
+def test_short_stall_completes_with_a_time_gap(tmp_path):
+    res, rig = record("sim://?seed=22&stall=4:2", tmp_path / "run")
+    assert res.status == "complete"
+    assert check_against_truth(res, rig) == []
+    (gap,) = res.meta["gaps"]
+    assert gap["kind"] == "stall" and gap["t_to_s"] - gap["t_from_s"] == pytest.approx(2.0, abs=0.3)
+
+
+def test_long_stall_ends_with_an_error_and_a_vented_rig(tmp_path):
+    res, rig = record("sim://?seed=23&stall=4:6", tmp_path / "run", stall_abort_s=2.0)
+    assert res.status == "error"
+    assert re.search(r"no samples for \d|no reply to SET after 3 attempt", res.meta["message"])
+    check_against_truth(res, rig)
+    assert rig.firmware.setpoint_e4 == 0 and rig.firmware.state == "V"
+
+
+def test_disconnect_aborts_with_a_clear_error(tmp_path):
+    res, rig = record("sim://?seed=24&disconnect=5:1.5", tmp_path / "run")
+    assert res.status == "error" and "link lost at t =" in res.meta["message"]
+    assert "reconnected, rig vented" in res.meta["message"] and res.meta["vented"] is True
+    missing = check_against_truth(res, rig)
+    assert len(missing) == pytest.approx(1.5 * 7.5, abs=2)
+    assert res.meta["counts"]["reconnects"] == 1 and res.meta["counts"]["watchdog_events"] == 0
+    assert rig.firmware.wdt_trips == 1 and rig.firmware.setpoint_e4 == 0
+
+
+def test_disconnect_can_resume(tmp_path):
+    res, rig = record("sim://?seed=24&disconnect=5:1.5", tmp_path / "run", on_disconnect="resume")
+    assert res.status == "complete"
+    missing = check_against_truth(res, rig)
+    assert missing and res.merged["step"].max() == SHORT.p_bar.size - 1
+    link = res.events[res.events["kind"] == "LINK"]
+    assert len(link) == 1 and "reconnected" in link["value"].iloc[0]
+
+
+def test_policy_drives_the_set_point_each_sample(tmp_path):
+    sched = Schedule(t_s=[0.0, 2.0, 4.0], duration_s=6.0,
+                     labels={"h_target_mm": np.array([5.0, 8.0, 5.0])})
+    ticks = []
+
+    def feedforward(tick):
+        ticks.append(tick)
+        return 0.01 * tick.labels["h_target_mm"]
+
+    res, rig = record("sim://?seed=25", tmp_path / "run", sched, policy=feedforward)
+    assert res.status == "complete" and res.meta["runner"]["policy"] == "feedforward"
+    sets = res.events[res.events["kind"] == "SET"]["value"].astype(float).tolist()
+    assert sets == [0.05, 0.08, 0.05]
+    by_step = res.merged.groupby("step")["h_target_mm"].first().tolist()
+    assert by_step == [5.0, 8.0, 5.0]
+    assert np.isfinite(ticks[-1].camera_h_mm) and ticks[-1].step == 2
+    assert ticks[-1].t_s == pytest.approx(6.0, abs=0.2)
+    late = res.merged[(res.merged["step"] == 1)]["p_cmd_bar"]
+    assert (late.iloc[1:] == 0.08).all()
+
+
+def test_a_crash_in_user_code_loses_nothing_and_vents(tmp_path):
+    def broken(tick):
+        if tick.step == 2:
+            raise RuntimeError("controller bug")
+        return 0.03
+
+    sched = Schedule(t_s=[0.0, 1.0, 2.0], duration_s=3.0, labels={"k": np.arange(3)})
+    with RigClient("sim://?seed=26") as client:
+        rig = client.virtual_rig
+        with pytest.raises(RuntimeError, match="controller bug"):
+            run_sequence(client, sched, tmp_path / "run", policy=broken, **FAST)
+        run = load_run(tmp_path / "run")
+        assert run.status == "error" and "controller bug" in run.meta["message"]
+        assert rig.firmware.setpoint_e4 == 0
+    recorded = run.pressure["seq"].tolist()
+    truth = sorted(truth_samples(rig))
+    assert recorded == truth[:len(recorded)] and len(recorded) >= len(truth) - 1
+
+
+def test_killed_run_keeps_every_flushed_row(tmp_path):
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port", "sim://",
+                             "--seed", "27", "--out", str(out), "--no-progress"],
+                            cwd=paths.project_root(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            f = out / "pressure.csv"
+            if f.exists() and f.stat().st_size > 20000:
+                break
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    run = load_run(out)
+    assert run.status == "running"
+    assert len(run.pressure) > 300 and run.pressure["seq"].is_monotonic_increasing
+    assert (np.diff(run.pressure["seq"]) == 1).all()
+    assert run.pressure["p_cmd_bar"].max() <= 0.2
+
+
+def test_runs_are_reproducible(tmp_path):
+    a = characterise("sim://", seed=28, loops=(0.03,), step=0.01, dwell_s=1.0,
+                     out_dir=tmp_path / "a", **FAST)
+    b = characterise("sim://?seed=28", loops=(0.03,), step=0.01, dwell_s=1.0,
+                     out_dir=tmp_path / "b", **FAST)
+    assert a.status == b.status == "complete"
+    for name in ("pressure.csv", "camera.csv", "events.csv", "merged.csv", "run.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    with pytest.raises(ValueError, match="conflicts"):
+        characterise("sim://?seed=1", seed=2, out_dir=tmp_path / "c")
+
+
+def test_schedule_outside_the_safe_range_is_refused_before_anything_is_sent(tmp_path):
+    sched = Schedule(t_s=[0.0, 1.0], duration_s=2.0, p_cmd_bar=[0.1, 0.3])
+    with RigClient("sim://?seed=29") as client:
+        with pytest.raises(ValueError, match="step 1: set point 0.3 bar outside"):
+            run_sequence(client, sched, tmp_path / "run", **FAST)
+        assert not (tmp_path / "run").exists()
+    for bad in ({"t_s": [1.0], "duration_s": 2.0}, {"t_s": [0.0, 0.0], "duration_s": 2.0},
+                {"t_s": [0.0], "duration_s": 0.0}, {"t_s": [0.0], "duration_s": 1.0, "p_cmd_bar": [0.1, 0.2]},
+                {"t_s": [0.0], "duration_s": 1.0, "labels": {"seq": [1]}}):
+        with pytest.raises(ValueError):
+            Schedule(**bad)
+
+
+def test_load_run_names_file_row_and_column(tmp_path):
+    res = characterise("sim://?seed=30", loops=(0.02,), step=0.01, dwell_s=1.0,
+                       out_dir=tmp_path / "good", **FAST)
+    bad = tmp_path / "bad"
+    shutil.copytree(res.path, bad)
+    lines = (bad / "pressure.csv").read_text().splitlines()
+    fields = lines[4].split(",")
+    fields[4] = "0.1x"
+    lines[4] = ",".join(fields)
+    (bad / "pressure.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"pressure.csv: row 5, column 'p_meas_bar': not a number"):
+        load_run(bad)
+    (bad / "pressure.csv").write_text("t_s,seq\n1,2\n")
+    with pytest.raises(ValueError, match=r"row 1 \(header\): missing column"):
+        load_run(bad)
+    shutil.copy(res.path / "pressure.csv", bad / "pressure.csv")
+    merged = (bad / "merged.csv").read_text().splitlines()
+    merged[3] = merged[3].replace(",", ",,", 1).rsplit(",", 1)[0]
+    (bad / "merged.csv").write_text("\n".join(merged) + "\n")
+    with pytest.raises(ValueError, match=r"merged.csv: row 4"):
+        load_run(bad)
+    meta = json.loads((bad / "run.json").read_text())
+    meta["schema_version"] = 99
+    (bad / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="schema_version 99"):
+        load_run(bad)
+    (bad / "run.json").unlink()
+    with pytest.raises(ValueError, match="not a run folder"):
+        load_run(bad)
+
+
+def test_file_camera_tails_a_growing_log(tmp_path):
+    path = tmp_path / "cam.csv"
+    cam = FileCamera(path)
+    assert cam.poll().shape == (0, 3)
+    with open(path, "w") as fh:
+        fh.write("t_cam_s,h_mm,led\n10.0,3.3,0\n10.03")
+        fh.flush()
+        assert cam.poll().tolist() == [[10.0, 3.3, 0.0]]
+        fh.write("3,3.4,1\nbroken,row\n10.07,3.5,0\n")
+        fh.flush()
+        assert cam.poll().tolist() == [[10.033, 3.4, 1.0], [10.07, 3.5, 0.0]]
+    assert cam.bad_rows == 1 and cam.close().shape == (0, 3)
+    other = tmp_path / "other.csv"
+    other.write_text("time,pos\n1,2\n")
+    with pytest.raises(ValueError, match="expected header"):
+        FileCamera(other).poll()
+
+
+def test_cli_characterise(tmp_path, capsys):
+    out = tmp_path / "cli"
+    args = ["characterise", "--port", "sim://", "--seed", "33", "--loops", "0.02", "--step", "0.01",
+            "--dwell", "1", "--out", str(out), "--no-progress"]
+    assert cli.main(args) == 0
+    assert "complete:" in capsys.readouterr().out
+    assert cli.main(args) == 1
+    assert "already holds a run" in capsys.readouterr().err
+    assert load_run(out).meta["settings"]["loops"] == [0.02]
+
+
+def test_rig_sim_cli_needs_pty(capsys):
+    assert cli.main(["rig-sim"]) == 1
+    assert "--pty" in capsys.readouterr().err
