@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from softact import embedded, paper
+from softact.control.feedforward import MPIFeedforward
 
 HERE = Path(__file__).resolve().parent
 
@@ -33,6 +34,17 @@ def python_feedforward(model, targets) -> tuple[float, float]:
     model.invert(targets)
     batch = targets.size / (time.perf_counter() - t0)
     return per_call, batch
+
+
+def controller_commands(model, targets) -> float:
+    """Commands/s through ``MPIFeedforward.command`` (clamp, inverse, state and iteration log)."""
+    ff = MPIFeedforward(model, allow_non_invertible=True)
+    ff.command(float(targets[0]))
+    ff.reset()
+    t0 = time.perf_counter()
+    for t in targets:
+        ff.command(float(t))
+    return targets.size / (time.perf_counter() - t0)
 
 
 def callgrind_instructions(exe: Path, *args: str) -> int:
@@ -70,6 +82,9 @@ def main() -> None:
     print(f"Python MPI feedforward (published model, 28 play + 30 dead-zone): {per_call:,.0f} "
           f"commands/s one call per command; {batch:,.0f} commands/s batched "
           f"(batch is {batch / per_call:.0f}x the per-call rate)")
+    ctrl = float(np.median([controller_commands(model, targets[:5000]) for _ in range(5)]))
+    print(f"Python MPIFeedforward.command: {ctrl:,.0f} commands/s ({ctrl / per_call:.2f}x the "
+          f"bare per-call inverse; the rig's 7.5 Hz loop needs 7.5/s, a 1 kHz loop 1,000/s)")
     if shutil.which("valgrind") is None or shutil.which("gcc") is None:
         print("C inverse: valgrind or gcc not on this machine, skipped")
         return
