@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import reduce
+from operator import xor
 
 __all__ = [
     "PROTOCOL_VERSION",
@@ -182,10 +184,7 @@ def checksum(body: bytes) -> int:
     >>> f"{checksum(b'PING,7'):02X}"
     '0B'
     """
-    acc = 0
-    for b in body:
-        acc ^= b
-    return acc
+    return reduce(xor, body, 0)
 
 
 def frame(body: str) -> bytes:

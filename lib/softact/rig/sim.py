@@ -144,7 +144,8 @@ class Firmware:
         return (self.now_us // 1000) & _UINT32
 
     def _emit(self, body: str) -> None:
-        self.out += P.frame(body)
+        raw = body.encode("ascii")
+        self.out += b"$%s*%02X\n" % (raw, P.checksum(raw))
 
     def _led(self, on: int) -> None:
         if self.led == on:
@@ -602,7 +603,7 @@ class VirtualCamera:
     pipeline's latency; batching keeps the simulation fast); :meth:`close` the rest.
     """
 
-    def __init__(self, rig: VirtualRig, batch_s: float = 0.25):
+    def __init__(self, rig: VirtualRig, batch_s: float = 0.5):
         if rig.camera is None:
             raise ValueError("this virtual rig has no camera (camera=False)")
         self.rig = rig

@@ -229,9 +229,11 @@ class Twin:
 
     def adc(self, t_s: float | None = None) -> int:
         """One pressure-sensor reading at ``t_s`` (default: the current time), in input counts."""
+        prm = self.params
         p = self.p_bar if t_s is None else self.pressure_at(t_s)
-        noisy = p + self.rng.normal(0.0, self.params.sensor_noise_bar)
-        return int(adc_counts(noisy, self.params))
+        noisy = p + self.rng.normal(0.0, prm.sensor_noise_bar) + prm.sensor_offset_bar
+        counts = round(10.0 * noisy / prm.sensor_span_bar * prm.adc_counts_per_volt)
+        return min(max(counts, 0), ADC_MAX)  # scalar twin of adc_counts(), ~10x faster
 
 
 # ----------------------------------------------------------------------------- camera
