@@ -36,7 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from softact import metrics
 from softact.control.adaptive_fuzzy import AdaptiveFuzzyPID
@@ -77,8 +77,8 @@ class ControllerSettings:
         Largest pressure command (the safe working pressure).
     """
 
-    k0: tuple = (0.3, 3.0, 0.01)
-    dk_max: tuple = (0.2, 4.0, 0.01)
+    k0: tuple = (0.25, 3.0, 0.02)
+    dk_max: tuple = (0.15, 3.0, 0.01)
     e_scale_bar: float = 0.03
     de_scale_bar_s: float = 0.3
     de_tau_s: float = 0.03
@@ -203,16 +203,19 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     y, y_true = np.empty((n, 3)), np.full((n, 3), np.nan)
     u, p, e_p, e_h = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n)
     gains, ok = np.full((n, 3), np.nan), np.empty(n, dtype=bool)
+    # Y^{-1}(y_d) for the whole reference in one search (a fixed target: one query)
+    mu_d = comp.search(ref).mu_bar if callable(reference) else np.repeat(
+        comp.search(ref[0]).mu_bar, n)
     has_truth = hasattr(plant, "state")
     for k in tqdm(range(n), disable=not progress, desc=controller, leave=False):
         p[k], y[k] = plant.measure()
         if has_truth:
             y_true[k] = plant.state.y_mm
         if ctrl is None:
-            u[k], ok[k] = comp.feedforward(ref[k], p[k])
+            u[k], ok[k] = comp.feedforward(ref[k], p[k], mu_d[k])
             u[k] = min(max(u[k], 0.0), settings.u_max_bar)
         else:
-            c = comp.update(ref[k], y[k], p[k])
+            c = comp.update(ref[k], y[k], p[k], mu_d[k])
             e_p[k], e_h[k], ok[k] = c.e_p_bar, c.e_h_bar, c.converged
             u[k] = ctrl.command(c.p_d_bar, c.p_hat_bar, dt_s)
             if hasattr(ctrl, "gains"):
@@ -317,6 +320,9 @@ class PointMetrics:
 
     Attributes
     ----------
+    rise_s : float
+        First time the spatial distance to the target is below 10 % of its initial value (the
+        reaction speed; NaN: never).
     reach_s : float
         First time every axis is within ``band_mm`` of the target (NaN: never).
     settle_s : ndarray, shape (3,)
@@ -329,6 +335,7 @@ class PointMetrics:
     band_mm, window_s : float
     """
 
+    rise_s: float
     reach_s: float
     settle_s: np.ndarray
     steady_error_mm: np.ndarray
@@ -343,7 +350,7 @@ class PointMetrics:
 
 
 def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> PointMetrics:
-    """Reach and settling times, steady error and overshoot of a point-to-point run.
+    """Rise, reach and settling times, steady error and overshoot of a point-to-point run.
 
     Examples
     --------
@@ -352,13 +359,16 @@ def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> Poin
     >>> r = Run("demo", t, np.tile(A_D_MM, (t.size, 1)), y, y, t, t, t, t, t[:, None] + 0 * y,
     ...         np.ones(t.size, bool), np.eye(3))
     >>> m = point_metrics(r)
-    >>> round(m.reach_s, 2), m.settle_s.round(2).tolist()
-    (1.1, [0.63, 1.0, 1.09])
+    >>> round(m.rise_s, 2), round(m.reach_s, 2), m.settle_s.round(2).tolist()
+    (0.77, 1.1, [0.63, 1.0, 1.09])
     """
     target = run.target_mm[-1]
     err = run.y_mm - target
     inside = (np.abs(err) <= band_mm).all(axis=1)
     reach = float(run.t_s[np.argmax(inside)]) if inside.any() else math.nan
+    dist = np.linalg.norm(err, axis=1)
+    close = dist <= 0.1 * dist[0]
+    rise = float(run.t_s[np.argmax(close)]) if close.any() else math.nan
     settle, over = np.empty(3), np.empty(3)
     for a in range(3):
         y0 = float(run.y_mm[0, a])
@@ -374,7 +384,7 @@ def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> Poin
         settle[a], over[a] = m.settling_time_s, m.overshoot_pct
     tail = run.t_s >= run.t_s[-1] - window_s
     steady = np.abs(run.y_mm[tail].mean(axis=0) - target)
-    return PointMetrics(reach, settle, steady, over, float(band_mm), float(window_s))
+    return PointMetrics(rise, reach, settle, steady, over, float(band_mm), float(window_s))
 
 
 @dataclass(frozen=True)

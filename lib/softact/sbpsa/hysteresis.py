@@ -476,11 +476,12 @@ class Compensator:
         """``Y^{-1}(y)`` under this compensator's ``F``."""
         return float(self.search(y_mm).mu_bar[0])
 
-    def feedforward(self, y_d, p_meas_bar: float) -> tuple[float, bool]:
+    def feedforward(self, y_d, p_meas_bar: float, mu_d_bar: float | None = None
+                    ) -> tuple[float, bool]:
         """``H^{-1}_s(Y^{-1}(y_d))`` after moving the state with ``p_meas_bar``: the open-loop
-        command, and whether the feedback inverse converged."""
+        command, and whether the feedback inverse converged (``mu_d_bar`` as in :meth:`update`)."""
         self.state = self.model.hysteresis.step(p_meas_bar, self.state)
-        p_d, ok = self._inv(self._desired(y_d))
+        p_d, ok = self._inv(self._desired(y_d) if mu_d_bar is None else float(mu_d_bar))
         self.n_unconverged += not ok
         return p_d, ok
 
@@ -499,10 +500,14 @@ class Compensator:
             x = float(hy.scaling.x_from_n(self.state[0]))
         return x, bool(res.converged[0])
 
-    def update(self, y_d, y_mm, p_meas_bar: float) -> Compensated:
-        """Eq. 13 for one sample: target ``y_d``, measured tip ``y_mm``, valve reading."""
+    def update(self, y_d, y_mm, p_meas_bar: float, mu_d_bar: float | None = None) -> Compensated:
+        """Eq. 13 for one sample: target ``y_d``, measured tip ``y_mm``, valve reading.
+
+        ``mu_d_bar`` may carry ``Y^{-1}(y_d)`` computed beforehand for a whole reference (one
+        vectorised search, see :class:`~softact.sbpsa.workspace.WorkspaceSearch`); by default it
+        is searched here, once per distinct target."""
         self.state = self.model.hysteresis.step(p_meas_bar, self.state)
-        mu_d = self._desired(y_d)
+        mu_d = self._desired(y_d) if mu_d_bar is None else float(mu_d_bar)
         mu = self.inverse_position(y_mm)
         p_d, ok_d = self._inv(mu_d)
         p_hat, ok = self._inv(mu)
