@@ -140,6 +140,12 @@ class FitData:
         Physical ranges, to de-normalise errors and models.
     provenance : dict
         Data file, hash, columns and preprocessing settings.
+
+    Examples
+    --------
+    >>> data = FitData.from_arrays([0.0, 0.0, 0.0, 1.0], [0.1, 0.2, 0.3, 0.9])
+    >>> data.x.tolist(), data.count.tolist(), data.n_rows, round(data.offset, 3)
+    ([0.0, 1.0], [3, 1], 4, 0.02)
     """
 
     x: np.ndarray
@@ -154,11 +160,6 @@ class FitData:
     def n_rows(self) -> int:
         """Uncompressed number of rows ``N`` (the RMSE divides by it)."""
         return int(self.count.sum())
-
-    @property
-    def compressed(self) -> bool:
-        """Whether rows stand for more than one sample."""
-        return bool((self.count > 1).any())
 
     def fingerprint(self) -> str:
         """SHA-256 of the rows and scaling: identifies the data a grid was run on."""
@@ -187,10 +188,6 @@ class FitData:
         """Rows from :func:`softact.preprocess.preprocess` output."""
         return cls.from_arrays(prep.xn, prep.yn, prep.scaling, compress_rows=compress_rows,
                                provenance=prep.provenance())
-
-    def expand(self, values) -> np.ndarray:
-        """One value per row repeated onto the uncompressed rows."""
-        return np.repeat(np.asarray(values), self.count)
 
 
 @dataclass(frozen=True)
