@@ -86,6 +86,13 @@ def test_deadband_holds_the_residual_position():
     h = twin.advance([15.0, 20.0])
     assert h == pytest.approx([3.3, 3.3])
     assert TwinParams().h_residual_mm == 3.3 and TwinParams().p_deadband_bar == 0.01
+    # through the band the position blends continuously into the MPI output
+    prm = TwinParams(model=linear_model(), creep_fraction=0.0, reg_min_bar=0.0, reg_tau_s=1e-3)
+    for p, share in ((0.004, 0.0), (0.0075, 0.5), (0.01, 1.0), (0.05, 1.0)):
+        t = Twin(prm, rng=rng())
+        t.command(p)
+        (h,) = t.advance([1.0])
+        assert h == pytest.approx(3.3 + share * (10 + 100 * p - 3.3))
 
 
 def test_creep_step_response_is_the_analytic_one():
@@ -118,13 +125,17 @@ def test_sensor_counts_noise_and_quantisation():
 def test_camera_clock_offset_drift_and_rate():
     prm = TwinParams(camera_offset_s=7.0, camera_drift=1e-3, camera_jitter_s=0.0,
                      camera_noise_mm=0.0)
-    cs = CameraStream(prm, rng=rng())
+    cs = CameraStream(prm, rng=rng(), phase=0.0)
     t = cs.exposures_until(10.0)
     assert t.size == 301
     np.testing.assert_allclose(np.diff(t), 1 / 30 / 1.001)
     rows = cs.record(t, np.full(t.size, 5.0), np.zeros(t.size, int))
     np.testing.assert_allclose(rows[:, 0], 7.0 + 1.001 * t)
     assert cs.exposures_until(10.0).size == 0  # frames are taken once
+    shifted = CameraStream(prm, rng=rng(), phase=0.25).exposures_until(10.0)
+    np.testing.assert_allclose(shifted[:3], (np.arange(3) + 0.25) / 30 / 1.001)
+    phases = [CameraStream(prm, rng=rng(k)).phase for k in range(50)]
+    assert 0 <= min(phases) < 0.1 and 0.9 < max(phases) < 1
 
 
 def test_frame_camera_plugs_in_a_renderer_and_a_tracker():

@@ -13,7 +13,8 @@ A run folder holds
 ``merged.csv``    the synced table: each sample of the schedule with the camera position
                   interpolated at its time (camera clock mapped to rig time by the LED blinks);
 ``run.json``      settings, firmware identity, link counts (corrupt lines, lost samples, gaps),
-                  the clock fit and how the run ended; rewritten as the run goes.
+                  the clock fit and how the run ended; rewritten as the run goes; ``table``
+                  names the synced table (``merged.csv``) once it exists.
 
 A crash or kill loses nothing already received; ``run.json`` then still says ``"running"``.
 
@@ -676,6 +677,7 @@ def _finalise(out_dir: Path, meta: dict, schedule: Schedule) -> sync.ClockMap | 
                      f"{led},{step}" + "".join("," + _fmt(v) for v in labels) + "\n")
     files["merged.csv"] = {"rows": len(merged), "columns": _columns("merged.csv", schedule),
                            "h_mm_missing": int(np.isnan(h).sum())}
+    meta["table"] = "merged.csv"
     return clock
 
 

@@ -7,7 +7,8 @@ model leaves out:
 * an electro-pneumatic regulator (SMC ITV0010) as a first-order lag that exhausts to 0 bar for
   commands below its 0.01 bar minimum;
 * the deadband: below ``p_deadband_bar`` the membrane rests at its permanent set,
-  ``h_residual_mm`` (seed 000 III-A: about 3.3 mm below 0.01 bar after loop 1);
+  ``h_residual_mm`` (seed 000 III-A: about 3.3 mm below 0.01 bar after loop 1), blending into
+  the MPI output over the upper half of the band so that the position stays continuous;
 * viscoelastic creep: a fraction of the position follows the static output with a time
   constant (why seed 000 holds each step 5 s);
 * a 0-1 bar, 0-10 V pressure sensor with noise, read by the Machine Control's 16-bit input;
@@ -60,7 +61,8 @@ class TwinParams:
     reg_min_bar, reg_max_bar : float
         Regulated range of the ITV0010 (bar); commands below the minimum exhaust to 0 bar.
     p_deadband_bar : float
-        Below this true pressure the membrane rests at ``h_residual_mm``.
+        Deadband: below half this true pressure the membrane rests at ``h_residual_mm``; from
+        there it blends linearly into the MPI output, reached at ``p_deadband_bar``.
     h_residual_mm : float
         Rest position of the run-in membrane (mm).
     creep_fraction : float
@@ -188,7 +190,11 @@ class Twin:
         xn = sc.x_to_n(np.clip(p, sc.x_min, sc.x_max))
         yn, state = ops.mpi(xn, self.model.r, self.model.w, self.model.d, self.model.v, self._state)
         h = sc.y_from_n(yn)
-        return np.where(p < self.params.p_deadband_bar, self.params.h_residual_mm, h), state
+        db = self.params.p_deadband_bar
+        if db <= 0:
+            return h, state
+        blend = np.clip((p - 0.5 * db) / (0.5 * db), 0.0, 1.0)  # continuous through the deadband
+        return self.params.h_residual_mm + blend * (h - self.params.h_residual_mm), state
 
     def command(self, p_bar: float) -> None:
         """New regulator set point (bar), effective from the current time ``t_s``."""
@@ -304,31 +310,34 @@ class FrameCamera:
 class CameraStream:
     """Frame clock of the virtual camera: which frames fall in a time span and their stamps.
 
-    Frame ``k`` is stamped ``offset + k / rate`` by the camera's clock (plus jitter) and
-    exposed at rig time ``(k / rate) / (1 + drift)``.
+    Frame ``k`` is exposed at rig time ``((k + phase) / rate) / (1 + drift)`` and stamped
+    ``offset + (k + phase) / rate`` by the camera's clock (plus jitter); the phase is random
+    unless given.
 
     Examples
     --------
     >>> cs = CameraStream(TwinParams(camera_rate_hz=10.0, camera_drift=0.0, camera_jitter_s=0.0),
-    ...                   rng=np.random.default_rng(0))
+    ...                   rng=np.random.default_rng(0), phase=0.0)
     >>> cs.exposures_until(0.35).round(2).tolist()
     [0.0, 0.1, 0.2, 0.3]
     """
 
     def __init__(self, params: TwinParams, *, model: CameraModel | None = None,
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, phase: float | None = None):
         self.params = params
         self.model = model if model is not None else PositionCamera(params.camera_noise_mm)
         self.rng = rng
+        #: Frame phase (in frames) against the rig clock: a camera is not locked to the rig.
+        self.phase = float(rng.uniform(0.0, 1.0)) if phase is None else float(phase)
         self._next = 0
 
     def exposures_until(self, t_s: float) -> np.ndarray:
         """Rig times of the frames not yet taken that are exposed at or before ``t_s``."""
         prm = self.params
-        last = int(math.floor(t_s * (1.0 + prm.camera_drift) * prm.camera_rate_hz + 1e-9))
+        last = int(math.floor(t_s * (1.0 + prm.camera_drift) * prm.camera_rate_hz - self.phase + 1e-9))
         k = np.arange(self._next, last + 1)
         self._next = max(self._next, last + 1)
-        return k / prm.camera_rate_hz / (1.0 + prm.camera_drift)
+        return (k + self.phase) / prm.camera_rate_hz / (1.0 + prm.camera_drift)
 
     def record(self, t_s: np.ndarray, h_mm: np.ndarray, led: np.ndarray) -> np.ndarray:
         """Camera log rows ``(t_cam_s, h_mm, led)`` for frames exposed at ``t_s``."""
