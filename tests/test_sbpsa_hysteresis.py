@@ -161,3 +161,24 @@ def test_identify_on_the_twin():
     truth = twin.map_mm(ops.pcpi(p, twin.hyst_r_bar, twin.hyst_w, twin.hyst_q)[0]
                         * (1 + twin.creep_gain))
     assert np.abs(idn.model.workspace(mu) - truth).max() < 6.0
+
+
+def test_identify_command_on_log_files(tmp_path, capsys):
+    from softact import cli
+    from softact.sbpsa.twin import write_log
+
+    twin = SBPSATwin()
+    sweep, _ = simulate(twin, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
+    exc, _ = simulate(twin, three_sine(np.arange(0, 24, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
+    write_log(sweep, tmp_path / "sweep.csv")
+    write_log(exc, tmp_path / "exc.csv")
+    out = tmp_path / "model.json"
+    rc = cli.main(["sbpsa-identify", str(tmp_path / "sweep.csv"), str(tmp_path / "exc.csv"),
+                   "-o", str(out), "--skip-s", "10", "--n-samples", "501"])
+    assert rc == 0 and "the feedback inverse contracts" in capsys.readouterr().out
+    model = load_sbpsa_model(out)
+    assert model.workspace.degree == 5 and model.hysteresis.pi.n_p == 6
+    (tmp_path / "bad.csv").write_text("t_s,p_cmd_bar\n0,0\n")
+    assert cli.main(["sbpsa-identify", str(tmp_path / "bad.csv"), str(tmp_path / "exc.csv"),
+                     "-o", str(out)]) == 1
+    assert "bad.csv: row 1: missing column(s)" in capsys.readouterr().err

@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "characterise": ("softact.rig.runs", "record seed 000's characterisation loops on a rig or sim://"),
     "rig-sim": ("softact.rig.sim", "serve the virtual rig on a pseudo-terminal (--pty) at real time"),
     "run-controller": ("softact.experiments", "run seed 000 step trajectories with feedforward controllers, N trials"),
+    "sbpsa-identify": ("softact.sbpsa.hysteresis", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
 }
 
 

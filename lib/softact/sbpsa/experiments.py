@@ -304,11 +304,11 @@ TRIANGLE_CASES = (Case("triangle 1", "triangle", 0, (55.0, 10.0, 10.0), "Fig. 12
 
 def track(twin: SBPSATwin, model: SBPSAModel, case: Case, controller: str = "proposed", *,
           duration_s: float = 20.0, seed: int = 0,
-          settings: ControllerSettings = ControllerSettings()) -> Run:
+          settings: ControllerSettings = ControllerSettings(), progress: bool = False) -> Run:
     """Track one §3.3-3.4 case from rest on its axis (``F = case.F``)."""
     plant = TwinPlant(twin, rng=np.random.default_rng(seed))
     out = run_loop(plant, model, controller, case.reference, F=case.F, duration_s=duration_s,
-                   dt_s=twin.dt_s, settings=settings)
+                   dt_s=twin.dt_s, settings=settings, progress=progress)
     out.meta.update({"experiment": case.name, "seed": int(seed)})
     return out
 

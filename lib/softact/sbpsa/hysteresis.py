@@ -39,6 +39,7 @@ Examples
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,12 +50,12 @@ from scipy.optimize import lsq_linear
 from softact import __version__
 from softact import operators as ops
 from softact.models import PIModel, Scaling
-from softact.sbpsa.twin import Log
+from softact.sbpsa.twin import Log, read_log
 from softact.sbpsa.workspace import Workspace, WorkspaceSearch, fit_workspace, workspace_inverse
 
 __all__ = ["three_sine", "PCPIModel", "PCPIFit", "fit_pcpi", "SBPSAModel", "Identification",
            "identify", "save_sbpsa_model", "load_sbpsa_model", "Compensated", "Compensator",
-           "SCHEMA_VERSION"]
+           "SCHEMA_VERSION", "cli_sbpsa_identify"]
 
 SCHEMA_VERSION = 1
 
@@ -304,7 +305,17 @@ class SBPSAModel:
 
 
 def save_sbpsa_model(model: SBPSAModel, path: str | Path) -> Path:
-    """Write the model as JSON (``schema_version``, ``kind = "sbpsa"``)."""
+    """Write the model as JSON (``schema_version``, ``kind = "sbpsa"``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
+    >>> hy = PCPIModel(PIModel(r=[0.0, 0.1], w=[0.9, 0.1], scaling=Scaling(0.0, 0.4, 0.0, 0.4)))
+    >>> path = save_sbpsa_model(SBPSAModel(ws, hy), Path(tempfile.mkdtemp()) / "sbpsa.json")
+    >>> load_sbpsa_model(path).hysteresis.pi.w.tolist()
+    [0.9, 0.1]
+    """
     path = Path(path)
     doc = {"schema_version": SCHEMA_VERSION, "kind": "sbpsa",
            "workspace": model.workspace.to_dict(), "hysteresis": model.hysteresis.to_dict(),
@@ -514,3 +525,40 @@ class Compensator:
         converged = ok_d and ok
         self.n_unconverged += not converged
         return Compensated(mu_d, mu, mu_d - mu, p_d, p_hat, p_d - p_hat, converged)
+
+
+# ----------------------------------------------------------------------------- command line
+def cli_sbpsa_identify(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``softact sbpsa-identify SWEEP.csv EXCITATION.csv -o MODEL.json``."""
+    parser.add_argument("sweep", type=Path,
+                        help="log of the quasi-static sweep (Eq. 11/17), columns t_s, p_cmd_bar, "
+                             "p_meas_bar, x_mm, y_mm, z_mm")
+    parser.add_argument("excitation", type=Path, help="log of the Eq. 12 excitation, same columns")
+    parser.add_argument("-o", "--out", type=Path, required=True, help="SBPSA model JSON to write")
+    parser.add_argument("--degree", type=int, default=5, help="Eq. 2 degree per axis")
+    parser.add_argument("--n-samples", type=int, default=1001, help="Eq. 3 sampled pairs")
+    parser.add_argument("--skip-s", type=float, default=0.0,
+                        help="leading seconds of the sweep left out (approach to its bias)")
+    parser.add_argument("--n-play", type=int, default=6, help="Eq. 5 play operators")
+    parser.add_argument("--n-poly", type=int, default=2, help="Eq. 9 polynomial degree")
+    parser.add_argument("--r-max", type=float, default=0.3,
+                        help="largest play threshold (normalised pressure)")
+    parser.set_defaults(func=_run_identify)
+
+
+def _run_identify(args: argparse.Namespace) -> int:
+    ident = identify(read_log(args.sweep), read_log(args.excitation), degree=args.degree,
+                     n_samples=args.n_samples, skip_s=args.skip_s, n_play=args.n_play,
+                     n_poly=args.n_poly, r_max=args.r_max)
+    save_sbpsa_model(ident.model, args.out)
+    ws = ident.model.workspace
+    print(f"workspace: degree {ws.degree}, mu {ws.mu_min_bar:.3f}-{ws.mu_max_bar:.3f} bar, "
+          f"RMSE per axis {np.round(ident.workspace_rmse_mm, 2).tolist()} mm")
+    print(f"hysteresis: RMSE {ident.hysteresis_rmse_bar * 1000:.2f} mbar, tip RMSE per axis "
+          f"{np.round(ident.hysteresis_rmse_mm, 2).tolist()} mm on {ident.mask.mean():.0%} of rows")
+    gain = ident.max_loop_gain
+    print(f"Eq. 10 loop gain {gain:.2f}: "
+          + ("the feedback inverse contracts" if gain < 1 else
+             "NOT below 1, the feedback inverse may not converge (try --n-poly 1)"))
+    print(f"wrote {args.out}")
+    return 0

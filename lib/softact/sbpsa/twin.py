@@ -368,6 +368,13 @@ def measure(twin: SBPSATwin, state: TwinState, rng=None) -> tuple[float, np.ndar
     """What the valve and the motion capture report in ``state``: ``(p_meas_bar, y_mm)``.
 
     ``rng`` (a Generator or a seed) adds the measurement noise; ``None`` returns true values.
+
+    Examples
+    --------
+    >>> twin = SBPSATwin()
+    >>> p, y = measure(twin, initial_state(twin))
+    >>> p, y.tolist()
+    (0.0, [24.0, 34.0, -38.0])
     """
     rng = _rng(rng)
     p, y = state.p_bar, state.y_mm
@@ -399,6 +406,13 @@ def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=Non
         Row ``k``: the state at ``t0 + k dt`` and the command applied from then on.
     state : TwinState
         State after the last command, to continue the run.
+
+    Examples
+    --------
+    >>> twin = SBPSATwin()
+    >>> log, state = simulate(twin, np.full(200, 0.12), rng=3)
+    >>> log.t_s[-1], round(state.p_bar, 4), bool(np.all(np.abs(log.y_mm - log.y_true_mm) < 1))
+    (np.float64(1.99), 0.12, True)
     """
     u = np.ascontiguousarray(np.asarray(p_cmd_bar, dtype=np.float64).reshape(-1))
     bad = np.flatnonzero(~np.isfinite(u))
@@ -469,7 +483,16 @@ class TwinPlant:
 
 # ----------------------------------------------------------------------------- log files
 def write_log(log: Log, path: str | Path) -> Path:
-    """Write ``log`` as CSV with the columns :data:`LOG_COLUMNS` (true positions are dropped)."""
+    """Write ``log`` as CSV with the columns :data:`LOG_COLUMNS` (true positions are dropped).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> log, _ = simulate(SBPSATwin(), np.linspace(0.0, 0.2, 5))
+    >>> back = read_log(write_log(log, Path(tempfile.mkdtemp()) / "run.csv"))
+    >>> back.p_cmd_bar.tolist(), back.y_mm.shape
+    ([0.0, 0.05, 0.1, 0.15, 0.2], (5, 3))
+    """
     path = Path(path)
     data = np.column_stack([log.t_s, log.p_cmd_bar, log.p_meas_bar, log.y_mm])
     with path.open("w", newline="") as fh:
