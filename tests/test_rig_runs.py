@@ -285,3 +285,41 @@ def test_cli_characterise(tmp_path, capsys):
 def test_rig_sim_cli_needs_pty(capsys):
     assert cli.main(["rig-sim"]) == 1
     assert "--pty" in capsys.readouterr().err
+
+
+BUNDLED = paths.runs_dir() / "virtual_characterisation_seed7"
+
+
+def steady_states(merged):
+    t_end = merged.groupby("step")["t_s"].transform("max")
+    return (merged[merged["t_s"] > t_end - 1.0].groupby("step")
+            .agg(p=("p_cmd_bar", "first"), h=("h_mm", "mean"), loop=("loop", "first")))
+
+
+def test_bundled_run_shows_seed000_fig4_and_fig5():
+    run = load_run(BUNDLED)
+    assert run.status == "complete" and run.meta["counts"]["lost_samples"] == 0
+    assert sum(f.stat().st_size for f in BUNDLED.iterdir()) < 5e6
+    assert set(run.meta["files"]["merged.csv"]["columns"]) == {"t_s", "p_cmd_bar", "p_meas_bar",
+                                                               "h_mm", "led", "step", "loop"}
+    ss = steady_states(run.merged)
+    loop1 = ss[ss["loop"] == 1]
+    k = loop1["p"].to_numpy().argmax()
+    up, down = loop1.iloc[:k + 1].set_index("p")["h"], loop1.iloc[k:].set_index("p")["h"]
+    assert loop1["h"].max() > 24 and loop1["p"].iloc[k] == 0.2          # bell, full inflation
+    assert down.loc[0.1] - up.loc[0.1] > 5                                # distinct branches
+    assert up.loc[0.125] - up.loc[0.115] > 5 > up.loc[0.115] - up.loc[0.095]  # the plateau in P(H)
+    ends = ss.groupby("loop")["h"].last()
+    assert ((ends > 3.1) & (ends < 3.5)).all()                            # residual after each loop
+    peaks = ss.groupby("loop")["h"].max()
+    assert peaks.is_monotonic_decreasing                                  # loops 1-6 shrink
+
+
+def test_bundled_run_is_reproduced_by_the_command_in_its_readme(tmp_path):
+    readme = (BUNDLED / "README.md").read_text()
+    (command,) = [ln for ln in readme.splitlines() if "-m softact characterise" in ln]
+    args = command.split("-m softact ", 1)[1].split()
+    args[args.index("--out") + 1] = str(tmp_path / "again")
+    assert "--seed" in args and cli.main(args + ["--no-progress"]) == 0
+    for name in ("pressure.csv", "camera.csv", "events.csv", "merged.csv", "run.json"):
+        assert (tmp_path / "again" / name).read_bytes() == (BUNDLED / name).read_bytes(), name
