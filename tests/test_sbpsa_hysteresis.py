@@ -182,3 +182,18 @@ def test_identify_command_on_log_files(tmp_path, capsys):
     assert cli.main(["sbpsa-identify", str(tmp_path / "bad.csv"), str(tmp_path / "exc.csv"),
                      "-o", str(out)]) == 1
     assert "bad.csv: row 1: missing column(s)" in capsys.readouterr().err
+
+
+def test_literal_eq13_keeps_an_offset_when_the_error_returns_to_zero():
+    lit = Compensator(SBPSAModel(LINE, TRUTH), mode="literal")
+    op = Compensator(SBPSAModel(LINE, TRUTH))
+    e_p = np.concatenate([np.linspace(0.0, 0.15, 30), np.linspace(0.15, 0.0, 30)])
+    for e in e_p:                                  # an error that rises and returns to zero
+        c_lit = lit.update(LINE(0.1 + e), LINE(0.1), 0.1)
+        c_op = op.update(LINE(0.1 + e), LINE(0.1), 0.1)
+    assert c_lit.e_p_bar == pytest.approx(0.0, abs=1e-9) and c_op.e_h_bar == pytest.approx(0, abs=1e-7)
+    x = ops.pcpi_inverse(TRUTH.scaling.y_to_n(e_p), TRUTH.pi.r, TRUTH.pi.w, TRUTH.q).x
+    assert c_lit.e_h_bar == pytest.approx(float(TRUTH.scaling.x_from_n(x[-1])), abs=1e-7)
+    assert abs(c_lit.e_h_bar) > 0.01               # the play offsets of the printed reading
+    with pytest.raises(ValueError, match="mode"):
+        Compensator(SBPSAModel(LINE, TRUTH), mode="exact")

@@ -171,7 +171,8 @@ def _reference(reference, t: np.ndarray) -> np.ndarray:
 
 def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
              duration_s: float, dt_s: float,
-             settings: ControllerSettings = ControllerSettings(), progress: bool = False) -> Run:
+             settings: ControllerSettings = ControllerSettings(),
+             compensation: str = "operating-point", progress: bool = False) -> Run:
     """Run seed 001's control loop (Fig. 2) for ``duration_s``.
 
     Parameters
@@ -190,6 +191,8 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     duration_s, dt_s : float
         Run length and control period.
     settings : ControllerSettings
+    compensation : {"operating-point", "literal"}
+        Reading of Eq. 13 (:class:`~softact.sbpsa.hysteresis.Compensator` ``mode``).
     progress : bool
         Show a tqdm bar.
     """
@@ -199,7 +202,7 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     t = np.arange(n) * dt_s
     ref = _reference(reference, t)
     ctrl = make_controller(controller, settings, dt_s)
-    comp = Compensator(model, F, tol=1e-7, max_iter=100)
+    comp = Compensator(model, F, tol=1e-7, max_iter=100, mode=compensation)
     y, y_true = np.empty((n, 3)), np.full((n, 3), np.nan)
     u, p, e_p, e_h = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n)
     gains, ok = np.full((n, 3), np.nan), np.empty(n, dtype=bool)
@@ -223,7 +226,7 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
                 gains[k] = (g.kp, g.ki, g.kd)
         plant.apply(u[k])
     return Run(controller, t, ref, y, y_true, u, p, e_p, e_h, gains, ok, comp.F,
-               {"duration_s": float(duration_s), "dt_s": float(dt_s)})
+               {"duration_s": float(duration_s), "dt_s": float(dt_s), "compensation": compensation})
 
 
 def point_to_point(twin: SBPSATwin, model: SBPSAModel, target=A_D_MM, *, duration_s: float = 8.0,

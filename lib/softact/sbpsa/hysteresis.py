@@ -458,6 +458,11 @@ class Compensator:
         Eq. 3 weight matrix (default identity: 3-D target; ``diag(1, 0, 0)``: x only, ...).
     tol, max_iter
         Tolerance (normalised) and iteration cap of the Eq. 10 feedback inverse.
+    mode : {"operating-point", "literal"}
+        ``"operating-point"`` (default): ``e_h = H^{-1}_s(mu_d) - H^{-1}_s(mu)`` (module notes).
+        ``"literal"``: Eq. 13 as printed, the stateful inverse ``H^{-1}`` run on the error
+        signal ``e_p`` itself (its own play states); then ``p_d = e_h`` and ``p_hat = 0``. Kept
+        to show what the printed form does: its play offsets stay when ``e_p`` returns to 0.
 
     Examples
     --------
@@ -469,8 +474,11 @@ class Compensator:
     (0.1, 0.1, True)
     """
 
-    def __init__(self, model: SBPSAModel, F=None, *, tol: float = 1e-9, max_iter: int = 100):
-        self.model = model
+    def __init__(self, model: SBPSAModel, F=None, *, tol: float = 1e-9, max_iter: int = 100,
+                 mode: str = "operating-point"):
+        if mode not in ("operating-point", "literal"):
+            raise ValueError(f"mode must be 'operating-point' or 'literal', got {mode!r}")
+        self.model, self.mode = model, mode
         self.search = WorkspaceSearch(model.workspace, F)
         self.F = self.search.F
         self.tol, self.max_iter = float(tol), int(max_iter)
@@ -479,6 +487,7 @@ class Compensator:
     def reset(self) -> None:
         """Demagnetised hysteresis state, no target cached."""
         self.state = self.model.hysteresis.initial_state()
+        self.error_state = self.model.hysteresis.initial_state()
         self._target: tuple | None = None
         self._mu_d = 0.0
         self.n_unconverged = 0
@@ -520,6 +529,17 @@ class Compensator:
         self.state = self.model.hysteresis.step(p_meas_bar, self.state)
         mu_d = self._desired(y_d) if mu_d_bar is None else float(mu_d_bar)
         mu = self.inverse_position(y_mm)
+        if self.mode == "literal":
+            with np.errstate(over="ignore", invalid="ignore"):
+                res = self.model.hysteresis.invert([mu_d - mu], self.error_state, tol=self.tol,
+                                                   max_iter=self.max_iter)
+            e_h, ok = float(res.x[0]), bool(res.converged[0])
+            if np.isfinite(e_h):
+                self.error_state = res.state
+            else:
+                e_h = 0.0
+            self.n_unconverged += not ok
+            return Compensated(mu_d, mu, mu_d - mu, e_h, 0.0, e_h, ok)
         p_d, ok_d = self._inv(mu_d)
         p_hat, ok = self._inv(mu)
         converged = ok_d and ok
