@@ -112,7 +112,8 @@ def test_compensated_error_vanishes_with_the_position_error():
     for p in rng.uniform(0.0, 0.3, 30):
         y = LINE(float(rng.uniform(0.0, 0.3)))
         c = comp.update(y + [5.0, 0.0, -3.0], y, p)    # only y counts under F = diag(0, 1, 0)
-        assert c.e_p_bar == pytest.approx(0.0, abs=1e-12) and c.e_h_bar == pytest.approx(0, abs=1e-7)
+        assert c.e_p_bar == pytest.approx(0.0, abs=1e-12)
+        assert c.e_h_bar == pytest.approx(0.0, abs=1e-7)
 
 
 def test_model_file_round_trip(tmp_path):
@@ -191,7 +192,8 @@ def test_literal_eq13_keeps_an_offset_when_the_error_returns_to_zero():
     for e in e_p:                                  # an error that rises and returns to zero
         c_lit = lit.update(LINE(0.1 + e), LINE(0.1), 0.1)
         c_op = op.update(LINE(0.1 + e), LINE(0.1), 0.1)
-    assert c_lit.e_p_bar == pytest.approx(0.0, abs=1e-9) and c_op.e_h_bar == pytest.approx(0, abs=1e-7)
+    assert c_lit.e_p_bar == pytest.approx(0.0, abs=1e-9)
+    assert c_op.e_h_bar == pytest.approx(0.0, abs=1e-7)
     x = ops.pcpi_inverse(TRUTH.scaling.y_to_n(e_p), TRUTH.pi.r, TRUTH.pi.w, TRUTH.q).x
     assert c_lit.e_h_bar == pytest.approx(float(TRUTH.scaling.x_from_n(x[-1])), abs=1e-7)
     assert abs(c_lit.e_h_bar) > 0.01               # the play offsets of the printed reading

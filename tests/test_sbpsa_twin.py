@@ -67,8 +67,8 @@ def test_steady_state_is_the_map_of_the_hysteresis_plus_creep():
 
 def test_hysteresis_depends_on_the_direction():
     up, _ = simulate(TWIN, np.concatenate([np.linspace(0, 0.15, 1500), np.full(500, 0.15)]))
-    down, _ = simulate(TWIN, np.concatenate([np.linspace(0, 0.3, 1500), np.linspace(0.3, 0.15, 1500),
-                                             np.full(500, 0.15)]))
+    down, _ = simulate(TWIN, np.concatenate([np.linspace(0, 0.3, 1500),
+                                             np.linspace(0.3, 0.15, 1500), np.full(500, 0.15)]))
     gap = down.y_true_mm[-1] - up.y_true_mm[-1]
     assert gap[1] > 5.0 and gap[2] < -2.0          # further along the curve after unloading
 

@@ -90,7 +90,8 @@ def test_unreachable_targets_are_clamped_and_flagged(ws):
 
 
 def test_non_monotone_projection_takes_the_crossing_nearest_the_hint():
-    ws = Workspace([[0.0, 4.0, -10.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]], 0.0, 0.4)  # x = 4m - 10m^2
+    # x = 4 m - 10 m^2 rises, then falls back
+    ws = Workspace([[0.0, 4.0, -10.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]], 0.0, 0.4)
     search = WorkspaceSearch(ws, np.diag([1.0, 0.0, 0.0]))
     assert not search.monotone
     v = [0.3, 0.0, 0.0]                                   # x = 0.3 at m = 0.1 and m = 0.3

@@ -65,7 +65,8 @@ def test_reset_and_validation():
     smc.command(1.0, 0.0)
     smc.reset()
     assert (smc.u, smc.s) == (0.05, 0.0)
-    for kwargs, match in [({"lam": 0.0}, "lam"), ({"phi": -1.0}, "phi"), ({"eta": math.inf}, "eta")]:
+    bad = [({"lam": 0.0}, "lam"), ({"phi": -1.0}, "phi"), ({"eta": math.inf}, "eta")]
+    for kwargs, match in bad:
         args = {"lam": 1.0, "eta": 1.0, "phi": 1.0, **kwargs}
         with pytest.raises(ValueError, match=match):
             SlidingMode(**args)

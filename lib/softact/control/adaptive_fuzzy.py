@@ -181,7 +181,8 @@ class AdaptiveFuzzyPID:
                              f"got {h!r}")
         e = target - measurement
         raw = 0.0 if self._e1 is None else (e - self._e1) / h
-        self._de = raw if self.de_tau == 0.0 else self._de + h / (self.de_tau + h) * (raw - self._de)
+        a = 1.0 if self.de_tau == 0.0 else h / (self.de_tau + h)    # first-order filter
+        self._de += a * (raw - self._de)
         self._e1 = e
         self._dk = self.surface.lookup(e / self.e_scale, self._de / self.de_scale)
         b, m, lo = self.base, self.dk_max, self.k_min

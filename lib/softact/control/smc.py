@@ -89,7 +89,8 @@ class SlidingMode:
             raise ValueError(f"SlidingMode needs a positive dt (argument or dt=...), got {h!r}")
         e = target - measurement
         raw = 0.0 if self._e1 is None else (e - self._e1) / h
-        self._de = raw if self.de_tau == 0.0 else self._de + h / (self.de_tau + h) * (raw - self._de)
+        a = 1.0 if self.de_tau == 0.0 else h / (self.de_tau + h)    # first-order filter
+        self._de += a * (raw - self._de)
         self._e1 = e
         self.s = self._de + self.lam * e
         sat = max(-1.0, min(1.0, self.s / self.phi))

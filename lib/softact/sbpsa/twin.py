@@ -352,7 +352,8 @@ class Log:
                 raise ValueError(f"Log.{name}: expected shape ({n},), got "
                                  f"{np.asarray(getattr(self, name)).shape}")
         if np.asarray(self.y_mm).shape != (n, 3):
-            raise ValueError(f"Log.y_mm: expected shape ({n}, 3), got {np.asarray(self.y_mm).shape}")
+            raise ValueError(f"Log.y_mm: expected shape ({n}, 3), got "
+                             f"{np.asarray(self.y_mm).shape}")
 
     def __len__(self) -> int:
         return int(np.asarray(self.t_s).shape[0])
