@@ -281,3 +281,29 @@ def test_cli_run_controller(fitted, tmp_path, capsys):
     assert (tmp_path / "out" / "steps" / "mpi" / "trial_0" / "merged.csv").is_file()
     rc = cli.main(["run-controller", "--out", str(tmp_path / "x")])
     assert rc == 1 and "give --mpi-model and --poly-model" in capsys.readouterr().err
+
+
+def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeypatch):
+    _, models = fitted
+    monkeypatch.setenv("SOFTACT_OUTPUT", str(tmp_path / "output"))
+    mpi_path, poly_path = models.save(tmp_path / "models")
+    got = ex.resolve_models("files", folder=tmp_path, mpi_file=mpi_path, poly_file=poly_path)
+    assert np.allclose(got.mpi.w, models.mpi.w) and "loaded from" in got.source
+    with pytest.raises(ValueError, match="needs mpi_file and poly_file"):
+        ex.resolve_models("files", folder=tmp_path)
+    with pytest.raises(ValueError, match="model source"):
+        ex.resolve_models("published", folder=tmp_path)
+    # notebook 02's outputs, found under results_dir() first
+    nb02 = tmp_path / "output" / "results" / "02_mpi_grid_search"
+    (nb02 / "grid").mkdir(parents=True)
+    (nb02 / "grid" / "best_model.json").write_bytes(mpi_path.read_bytes())
+    (nb02 / "poly_p_of_h.json").write_bytes(poly_path.read_bytes())
+    assert ex.notebook02_model_files() == (nb02 / "grid" / "best_model.json",
+                                           nb02 / "poly_p_of_h.json")
+    got = ex.resolve_models("auto", folder=tmp_path, target_range=(3.5, 19.5))
+    assert got.source.startswith("notebook 02") and not (tmp_path / "characterisation").exists()
+    # a model the inverse refuses is still returned when asked for explicitly, with the reason
+    from softact.models import save_model
+    save_model(paper.hbma_mpi(), nb02 / "grid" / "best_model.json")
+    got = ex.resolve_models("notebook02", folder=tmp_path, target_range=(3.5, 20.5))
+    assert "not invertible" in got.details["refused"]
