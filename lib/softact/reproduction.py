@@ -25,6 +25,7 @@ import numpy as np
 from softact import excitation, paper, paths
 
 __all__ = ["Finding", "save_findings", "load_findings", "write_markdown", "seed000_findings",
+           "seed002_findings", "PAPER_FIGURES", "figure_index",
            "REPRODUCED", "DIFFERS", "NEEDS_LAB", "INCONSISTENT", "RECOMPUTED", "TWIN",
            "PUBLISHED_MODEL"]
 
@@ -213,3 +214,61 @@ def seed000_findings() -> list[Finding]:
                 "see the twin fit (notebook 02)", "needs the lab's characterisation data",
                 NEEDS_LAB),
     ]
+
+
+#: Every paper figure the workbook regenerates: (paper, figure, what it shows, file stem in figures/).
+PAPER_FIGURES = [
+    ("seed 000", "Fig. 4", "pressure and position against time, published model",
+     "seed000_fig4_published_mpi_time"),
+    ("seed 000", "Fig. 4", "pressure and position against time, virtual-rig characterisation",
+     "seed000_fig4_characterisation"),
+    ("seed 000", "Fig. 5", "position against pressure: published MPI and Table I polynomial",
+     "seed000_fig5_published_models"),
+    ("seed 000", "Fig. 5", "position against pressure: virtual-rig characterisation loops",
+     "seed000_fig5_characterisation_loops"),
+    ("seed 000", "Fig. 5", "fitted MPI branches and P(H) over the data", "identify_fig5_fitted_models"),
+    ("seed 000", "Fig. 6", "desired and measured position, full inflation", "seed000_fig6_full_inflation"),
+    ("seed 000", "Fig. 7", "steady-state errors per phase, full inflation", "seed000_fig7_steady_errors_full"),
+    ("seed 000", "Fig. 8", "desired and measured position, half inflation", "seed000_fig8_half_inflation"),
+    ("seed 000", "Fig. 9", "steady-state errors per phase, half inflation", "seed000_fig9_steady_errors_half"),
+    ("seed 001", "Fig. 4", "workspace of the actuator tip", "seed001_fig4_workspace"),
+    ("seed 001", "Fig. 5", "point-to-point, x axis, four controllers", "seed001_fig5_p2p_x"),
+    ("seed 001", "Fig. 6", "point-to-point, y axis", "seed001_fig6_p2p_y"),
+    ("seed 001", "Fig. 7", "point-to-point, z axis", "seed001_fig7_p2p_z"),
+    ("seed 001", "Fig. 8", "point-to-point error", "seed001_fig8_p2p_error"),
+    ("seed 001", "Fig. 9-11", "sine tracking, cases 1-3", "seed001_fig9_to_11_sine_tracking"),
+    ("seed 001", "Fig. 12-14", "triangle tracking, cases 1-3", "seed001_fig12_to_14_triangle_tracking"),
+    ("seed 002", "Fig. 8", "Yeoh fit (Treloar data and Table 1 coefficients)", "materials_treloar_yeoh"),
+    ("seed 002", "Fig. 26", "staircase set-point tracking, PID and fuzzy PID", "seed002_fig26_staircase"),
+    ("seed 002", "Fig. 27", "square-wave tracking, PID and fuzzy PID", "seed002_fig27_square"),
+    ("seed 002", "Fig. 30", "pressure-pose correspondence (Table 8)", "seed002_fig30_pose_table8"),
+    ("seed 002", "Fig. 32", "repeatability: sigma and its chi-square interval (Table 9)",
+     "seed002_fig32_repeatability"),
+]
+
+
+def figure_index(folder: str | Path | None = None) -> list[dict]:
+    """:data:`PAPER_FIGURES` with, for each, whether its PNG and PDF are in ``folder``."""
+    folder = Path(folder) if folder is not None else paths.figures_dir()
+    return [{"paper": p, "figure": f, "shows": what, "file": stem,
+             "present": (folder / f"{stem}.png").is_file() and (folder / f"{stem}.pdf").is_file()}
+            for p, f, what, stem in PAPER_FIGURES]
+
+
+_CHECK_VERDICT = {"agrees": REPRODUCED, "agrees within input rounding": REPRODUCED,
+                  "disagrees": INCONSISTENT, "inconsistent": INCONSISTENT,
+                  "implausible": INCONSISTENT}
+
+
+def seed002_findings() -> list[Finding]:
+    """Seed 002's printed numbers against its own formulas (:func:`softact.metrics.seed002_checks`)."""
+    from softact.metrics import seed002_checks
+
+    out = []
+    for row in seed002_checks().itertuples(index=False):
+        fmt = (lambda v: f"{v:.4g}" if isinstance(v, float) else str(v))
+        verdict = _CHECK_VERDICT[row.verdict]
+        evidence = "" if verdict == REPRODUCED else f"{row.verdict}: {row.note}".strip(": ")
+        out.append(Finding("seed 002", f"{row.source}: {row.quantity}", fmt(row.paper),
+                           fmt(row.recomputed), RECOMPUTED, verdict, evidence))
+    return out
