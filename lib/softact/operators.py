@@ -197,6 +197,53 @@ def _mpi_inverse(targets, r, w, d, v, state, eps, max_iter, lo, hi):
     return xs, iters, conv, s
 
 
+@njit(cache=True)
+def _poly_q_scalar(x, q):
+    out = 0.0
+    for i in range(q.shape[0] - 1, -1, -1):
+        out = (out + q[i]) * x
+    return out
+
+
+@njit(cache=True)
+def _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, tol, max_iter):
+    n, m = target.shape[0], r.shape[0]
+    xs, its = np.empty(n), np.zeros(n, dtype=np.int64)
+    conv, res = np.zeros(n, dtype=np.bool_), np.empty(n)
+    s = s.copy()
+    s_inv, no_dz = np.empty(m), np.zeros(0)
+    x_prev = s[0] if m else 0.0
+    for k in range(n):
+        tail, cum = 0.0, 0.0
+        for i in range(m - 1, -1, -1):   # s'_i = W_i s_i + sum_{j>i} w_j s_j
+            s_inv[i] = tail
+            tail += w[i] * s[i]
+        for i in range(m):
+            cum += w[i]
+            s_inv[i] += cum * s[i]
+        x = x_prev
+        for it in range(1, max_iter + 1):
+            x_new = _mpi_eval(target[k] - _poly_q_scalar(x, q), s_inv, r_inv, w_inv, no_dz, no_dz)
+            its[k] = it
+            step, x = abs(x_new - x), x_new
+            if step <= tol:
+                conv[k] = True
+                break
+            if not np.isfinite(x):
+                break
+        xs[k] = x
+        if np.isfinite(x):
+            z = 0.0
+            for i in range(m):
+                s[i] = min(max(s[i], x - r[i]), x + r[i])
+                z += w[i] * s[i]
+            res[k] = z + _poly_q_scalar(x, q) - target[k]
+            x_prev = x
+        else:
+            res[k] = np.nan
+    return xs, its, conv, res, s
+
+
 # ----------------------------------------------------------------------------- forward models
 def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
     """One play (backlash) operator over a series (seed 000 Eq. 4).
@@ -401,14 +448,17 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
         i = int(np.flatnonzero(cum <= 0)[0])
         raise ValueError(f"w: cumulative weight w[0] + ... + w[{i}] = {cum[i]:.6g} is not positive;"
                          " the PI model is not invertible")
-    s = _state(state, r)
-    r_inv = np.array([np.sum(w[: i + 1] * (r[i] - r[: i + 1])) for i in range(r.size)])
+    r_inv = r * cum - np.cumsum(w * r)          # sum_{j<=i} w_j (r_i - r_j)
     w_inv = np.empty_like(w)
     w_inv[0] = 1.0 / w[0]
     w_inv[1:] = -w[1:] / (cum[1:] * cum[:-1])
-    tail = np.concatenate([np.cumsum((w * s)[::-1])[::-1][1:], [0.0]])  # sum_{j>i} w_j s_j
-    s_inv = cum * s + tail
-    return r_inv, w_inv, s_inv
+    return r_inv, w_inv, _inverse_state(w, cum, _state(state, r))
+
+
+def _inverse_state(w: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Initial states of the inverse plays: ``s'_i = W_i s_i + sum_{j>i} w_j s_j``."""
+    tail = np.concatenate([np.cumsum((w * s)[::-1])[::-1][1:], [0.0]])
+    return cum * s + tail
 
 
 def pi_inverse(z, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
@@ -503,30 +553,9 @@ def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
     w = _weights(w, r.size, "w", "r")
     q = _series(q, "q") if np.size(q) else np.zeros(0)
     s = _state(state, r)
-    n = target.size
-    xs, its = np.empty(n), np.zeros(n, dtype=np.int64)
-    conv, res = np.zeros(n, dtype=bool), np.empty(n)
-    x_prev = float(s[0]) if r.size else 0.0
-    for k in range(n):
-        r_inv, w_inv, s_inv = pi_inverse_params(r, w, s)
-        x = x_prev
-        for it in range(1, max_iter + 1):
-            z = target[k] - float(_poly_q(np.array([x]), q)[0])
-            x_new = float(_mpi_eval(z, s_inv, r_inv, w_inv, np.zeros(0), np.zeros(0)))
-            its[k] = it
-            step, x = abs(x_new - x), x_new
-            if step <= tol:
-                conv[k] = True
-                break
-            if not np.isfinite(x):
-                break
-        xs[k] = x
-        if np.isfinite(x):
-            s = np.minimum(np.maximum(s, x - r), x + r)
-            res[k] = float(np.dot(w, s)) + float(_poly_q(np.array([x]), q)[0]) - target[k]
-        else:
-            res[k] = np.nan
-        x_prev = x if np.isfinite(x) else x_prev
+    r_inv, w_inv, _ = pi_inverse_params(r, w, s)   # thresholds and weights do not change
+    xs, its, conv, res, s = _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, float(tol),
+                                          int(max_iter))
     return PCPIInverse(xs, its, conv, res, s)
 
 
