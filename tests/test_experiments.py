@@ -307,3 +307,17 @@ def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeyp
     save_model(paper.hbma_mpi(), nb02 / "grid" / "best_model.json")
     got = ex.resolve_models("notebook02", folder=tmp_path, target_range=(3.5, 20.5))
     assert "not invertible" in got.details["refused"]
+
+
+def test_resolve_models_from_the_bundled_characterisation(tmp_path):
+    from softact.identify import bundled_runs
+
+    if not bundled_runs():
+        pytest.skip("no bundled characterisation run in data/runs/")
+    got = ex.resolve_models("bundled", folder=tmp_path, target_range=(3.5, 20.5),
+                            candidates=((10, 5, 1e-3),))
+    assert got.source.startswith("identified from the bundled run")
+    assert (got.mpi.n_p, got.mpi.n_d) == (10, 5) and got.poly.degree == 6
+    MPIFeedforward(got.mpi, target_range=(3.5, 20.5))
+    with pytest.raises(ValueError, match="no bundled run"):
+        ex.resolve_models("bundled", folder=tmp_path, bundled_run="no_such_run")

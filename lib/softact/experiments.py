@@ -402,21 +402,24 @@ def notebook02_model_files() -> tuple[Path, Path] | None:
     return None
 
 
-_SOURCES = ("auto", "notebook02", "characterise", "files")
+_SOURCES = ("auto", "notebook02", "bundled", "characterise", "files")
 
 
 def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
-                   characterisation_seed: int = 100, target_range=(3.5, 20.5),
-                   eps: float = 0.05, mpi_file: str | Path = "", poly_file: str | Path = "",
-                   candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
+                   characterisation_seed: int = 100, bundled_run: str = "",
+                   target_range=(3.5, 20.5), eps: float = 0.05, mpi_file: str | Path = "",
+                   poly_file: str | Path = "", candidates=DEFAULT_MPI_CANDIDATES,
+                   progress: bool = False) -> ControllerModels:
     """The controllers' models from the chosen source.
 
     ``"files"``: ``mpi_file`` and ``poly_file``; ``"notebook02"``: the models notebook 02 saved
-    (:func:`notebook02_model_files`); ``"characterise"``: record seed 000's characterisation
-    (:func:`softact.rig.runs.characterise`) through ``port`` into ``folder/characterisation``
-    (on ``sim://`` with noise seed ``characterisation_seed``) and identify both models from it
-    (:func:`fit_controller_models`); ``"auto"``: notebook 02's models when they exist and the
-    MPI model is invertible within ``eps`` over ``target_range``, else ``"characterise"``.
+    (:func:`notebook02_model_files`); ``"bundled"``: identified (:func:`fit_controller_models`)
+    from a characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
+    ``"characterise"``: record seed 000's characterisation (:func:`softact.rig.runs.characterise`)
+    through ``port`` into ``folder/characterisation`` (on ``sim://`` with noise seed
+    ``characterisation_seed``) and identify both models from it; ``"auto"``: notebook 02's
+    models when they exist and the MPI model is invertible within ``eps`` over
+    ``target_range``, else ``"bundled"`` when there is a bundled run, else ``"characterise"``.
     The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
@@ -440,6 +443,21 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
             why = f"notebook 02's MPI model is refused ({refused}); "
         else:
             why = "notebook 02 has saved no models; "
+    fit = {"target_range": target_range, "eps": eps, "candidates": candidates,
+           "progress": progress}
+    if source in ("auto", "bundled"):
+        from softact.identify import characterisation_csv
+
+        try:
+            csv, origin = characterisation_csv("bundled", bundled_run)
+        except ValueError:
+            if source == "bundled":
+                raise
+        else:
+            models = fit_controller_models(csv, **fit)
+            return ControllerModels(models.mpi, models.poly, models.h_range,
+                                    f"{why}identified from the {origin}", models.details)
+        why += "no bundled characterisation run; "
     from softact.rig.runs import characterise
 
     out = Path(folder) / "characterisation"
@@ -448,8 +466,7 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
     if res.status != "complete":
         raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
                            f"{res.meta.get('message', '')} (log kept in {out})")
-    models = fit_controller_models(out, target_range=target_range, eps=eps,
-                                   candidates=candidates, progress=progress)
+    models = fit_controller_models(out, **fit)
     return ControllerModels(models.mpi, models.poly, models.h_range,
                             f"{why}identified from a characterisation recorded on {res.meta['port']}",
                             models.details)

@@ -1,9 +1,11 @@
-# CI: both trajectories, the two feedforward controllers, one trial each; models identified here
-# (not taken from notebook 02) so that the checked numbers do not depend on other notebooks
+# CI: both trajectories, the two feedforward controllers, one trial each; models identified from
+# the bundled virtual-rig characterisation (not taken from notebook 02), so that the checked
+# numbers do not depend on other notebooks having run
 port: "sim://"
-model_source: "characterise"
+model_source: "bundled"
 mpi_model_file: ""
 poly_model_file: ""
+bundled_run: ""
 characterisation_seed: 100
 trajectories: ["full", "half"]
 controllers: ["poly", "mpi"]

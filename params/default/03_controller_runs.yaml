@@ -3,6 +3,7 @@ port: "sim://"
 model_source: "auto"
 mpi_model_file: ""
 poly_model_file: ""
+bundled_run: ""
 characterisation_seed: 100
 trajectories: ["full", "half"]
 controllers: ["poly", "mpi", "mpi+pid"]
