@@ -83,8 +83,9 @@ def main() -> None:
     dt = 1e-3
     t = np.arange(0.0, 60.0, dt)
     target = square_signal(t, 20.0, 80.0, 10.0)
-    fuzzy = FuzzyPID(53.5, 160.0, 0.0, e_scale=5.0, de_scale=20.0, dt=dt, u_min=-100, u_max=100)
-    pid = PID(53.5, 160.0, 0.0, form="incremental", u_min=-100, u_max=100)
+    # the tunings of notebook 07 (default parameters, seed 002 plant)
+    fuzzy = FuzzyPID(64.0, 160.0, 0.0, e_scale=2.0, de_scale=10.0, dt=dt, u_min=-100, u_max=100)
+    pid = PID(64.0, 160.0, 0.0, form="incremental", u_min=-100, u_max=100)
     simulate(plant, fuzzy, target[:1000], p0_kpa=20.0)          # warm caches
     t_fuzzy = median_time(lambda: simulate(plant, fuzzy, target, p0_kpa=20.0))
     t_pid = median_time(lambda: simulate(plant, pid, target, p0_kpa=20.0))
