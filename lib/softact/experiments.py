@@ -474,11 +474,13 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
 
 def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     eps: float = 0.05, max_iter: int = 64, allow_non_invertible: bool = False,
-                    pid_gains=(0.0, 0.002, 0.0), p_range=(0.0, 0.25), dt: float = 1 / 7.5):
+                    pid_gains=(0.001, 0.0005, 0.0), p_range=(0.0, 0.25), dt: float = 1 / 7.5):
     """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
 
     ``pid_gains`` are ``(kp, ki, kd)`` of the PID on the camera position (bar per mm,
-    bar per mm s, bar s per mm); its correction is limited to +-0.05 bar.
+    bar per mm s, bar s per mm); its correction is limited to +-0.05 bar. The default is gentle:
+    near the snap-through (where a fraction of a millibar moves the apex by millimetres) more
+    integral action overshoots by several millimetres.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")

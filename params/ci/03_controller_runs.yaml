@@ -14,6 +14,6 @@ seed: 0
 dwell_s: 5.0
 settle_s: 2.5
 eps_mm: 0.05
-pid_gains: [0.0, 0.002, 0.0]
+pid_gains: [0.001, 0.0005, 0.0]
 allow_non_invertible: false
 progress: false
