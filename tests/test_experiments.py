@@ -126,7 +126,8 @@ def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path)
 def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
     ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 4.5))
     traj = ex.step_trajectory(3.5, 5.5, dwell_s=1.0)
-    trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
+    with pytest.warns(UserWarning, match="1 target.s. outside the model's range were clamped"):
+        trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.commands["clamped"].tolist() == [0, 0, 1, 1, 1]   # only 5.5 mm is outside
     assert trial.clamped == 1
     assert trial.commands["p_cmd_bar"].iloc[2] == pytest.approx(paper.hbma_poly()(4.5), abs=1e-6)

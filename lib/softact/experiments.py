@@ -761,7 +761,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
                 **(settings or {})}
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # clamping is counted in commands.csv
+                warnings.simplefilter("ignore")  # per command; one warning per trial below
                 with RigClient(url, p_range_bar=p_range_bar) as client:
                     res = run_sequence(client, schedule, folder, policy=policy, camera=camera,
                                        rate_hz=rate_hz, settle_s=settle_s, blink=blink,
@@ -776,6 +776,9 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
                       res.meta.get("message", ""), _trial_log(run, run.meta["schedule"]["start_s"]),
                       commands, clamped)
         done.append(trial)
+        if clamped:
+            warnings.warn(f"{label} trial {i}: {clamped} target(s) outside the model's range were "
+                          f"clamped into it (see {folder / 'commands.csv'})", stacklevel=2)
         if not trial.complete:
             break
     return Experiment(label, trajectory, done)
