@@ -389,17 +389,14 @@ def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> Contr
 def notebook02_model_files() -> tuple[Path, Path] | None:
     """The models notebook 02 selected, if it has run: ``(MPI JSON, P(H) JSON)`` or ``None``.
 
-    Looked for in ``02_mpi_grid_search/`` under :func:`softact.paths.results_dir`, then under
-    the project's ``build/`` (``grid/best_model.json`` and ``poly_p_of_h.json``).
+    Looked for in ``02_mpi_grid_search/`` under :func:`softact.paths.results_dir`
+    (``grid/best_model.json`` and ``poly_p_of_h.json``).
     """
     from softact import paths
 
-    for root in (paths.results_dir(), paths.project_root() / "build"):
-        folder = root / "02_mpi_grid_search"
-        mpi, poly = folder / "grid" / "best_model.json", folder / "poly_p_of_h.json"
-        if mpi.is_file() and poly.is_file():
-            return mpi, poly
-    return None
+    folder = paths.results_dir() / "02_mpi_grid_search"
+    mpi, poly = folder / "grid" / "best_model.json", folder / "poly_p_of_h.json"
+    return (mpi, poly) if mpi.is_file() and poly.is_file() else None
 
 
 _SOURCES = ("auto", "notebook02", "bundled", "characterise", "files")

@@ -210,9 +210,6 @@ def seed000_findings() -> list[Finding]:
                 "III's dead-zone map has slope -0.23 for z in (0.111, 0.140): the output runs "
                 "backwards by up to 0.30 mm, so some targets cannot meet 0.05 mm; the paper's "
                 "observation holds for its own step targets"),
-        Finding("seed 000", "MPI model RMSE on the characterisation data", "0.478 mm",
-                "see the twin fit (notebook 02)", "needs the lab's characterisation data",
-                NEEDS_LAB),
     ]
 
 
