@@ -92,6 +92,7 @@ def test_firmware_watchdog_vents_a_silent_host():
     port.read(4096)
     assert P.parse_device_line(out[out.index(b"$EV"):].split(b"\n")[0] + b"\n") == P.Event(1000, "WDT")
     assert rig.firmware.setpoint_e4 == 0 and rig.firmware.state == "W" and rig.twin.target_bar == 0.0
+    assert rig.effects[-1] == (1_000_000, "OUT", 0) and (0, "OUT", 1200) in rig.effects
     while rig.now_s < 3.0:
         port.read(4096)
     assert rig.twin.pressure_at(rig.now_s) < 0.01
@@ -196,3 +197,20 @@ def test_stall_shows_as_a_time_gap():
         assert gap.kind == "stall" and gap.missing == 0
         assert gap.t_to_s - gap.t_from_s == pytest.approx(2.5, abs=0.3)
         assert rig.ping() > 4900
+
+
+def test_waits_end_at_times_a_float_rounding_past_a_clock_tick():
+    """Deadlines one ulp above a microsecond tick are reached (no busy loop waiting for them)."""
+    import math
+    with RigClient("sim://?seed=19") as rig:
+        rig.stream(True, 7.5)
+        rig.sleep(0.5)
+        while rig.wait_sample(0.0) is not None:
+            pass
+        now = rig.clock()
+        for until in (math.nextafter(now, math.inf), now + 1e-8, now + 9e-8):
+            assert rig.reached(until)
+            assert rig.wait_sample(until - rig.clock()) is None and rig.clock() == now
+        assert not rig.reached(now + 1e-6)
+        rig.sleep(1e-6)
+        assert rig.clock() == pytest.approx(now + 1e-6)

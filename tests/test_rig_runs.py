@@ -323,3 +323,4 @@ def test_bundled_run_is_reproduced_by_the_command_in_its_readme(tmp_path):
     assert "--seed" in args and cli.main(args + ["--no-progress"]) == 0
     for name in ("pressure.csv", "camera.csv", "events.csv", "merged.csv", "run.json"):
         assert (tmp_path / "again" / name).read_bytes() == (BUNDLED / name).read_bytes(), name
+

@@ -213,6 +213,14 @@ class RigClient:
             return self._ser.clock()
         return time.monotonic()
 
+    def reached(self, t_s: float) -> bool:
+        """Whether the clock has reached ``t_s``, to within 0.1 us.
+
+        The virtual clock ticks in whole microseconds, so a time a float rounding above a tick
+        counts as reached; a loop waiting for ``t_s`` must use this, not ``clock() >= t_s``.
+        """
+        return self.clock() >= t_s - 1e-7
+
     def open(self) -> P.Hello:
         """Open the port, start the reader and shake hands (``HELLO``)."""
         if self._ser is not None:
@@ -447,7 +455,7 @@ class RigClient:
                     return True
                 gen, seen = self._gen, self._processed
             now = self.clock()
-            if now >= deadline - 1e-7:  # the virtual clock ticks in whole microseconds
+            if self.reached(deadline):
                 return False
             self._maybe_heartbeat(now)
             until = deadline

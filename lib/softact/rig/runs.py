@@ -454,10 +454,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     def pump(until: float) -> None:
         """Process samples and camera frames until the client clock reaches ``until``."""
         while True:
-            now = client.clock()
-            if now >= until:
+            if client.reached(until):
                 return
-            rx = client.wait_sample(min(until - now, stall_abort_s))
+            rx = client.wait_sample(min(until - client.clock(), stall_abort_s))
             if cam is not None:
                 rows = cam.poll()
                 if rows.size:

@@ -344,10 +344,6 @@ class Faults:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"Faults.{name}: expected >= 0, got {getattr(self, name)}")
 
-    @property
-    def any(self) -> bool:
-        return self != Faults()
-
     @classmethod
     def from_query(cls, query: dict[str, str]) -> "Faults":
         """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3"}``."""
@@ -901,6 +897,9 @@ def _rig_sim(args) -> int:
         server.serve(stop, args.duration)
     finally:
         server.close()
+    if server.bytes_dropped:
+        print(f"rig-sim: {server.bytes_dropped} bytes written while no host read them were lost",
+              file=sys.stderr)
     return 0
 
 
