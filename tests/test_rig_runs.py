@@ -324,3 +324,28 @@ def test_bundled_run_is_reproduced_by_the_command_in_its_readme(tmp_path):
     for name in ("pressure.csv", "camera.csv", "events.csv", "merged.csv", "run.json"):
         assert (tmp_path / "again" / name).read_bytes() == (BUNDLED / name).read_bytes(), name
 
+
+
+def test_a_registered_rig_with_a_frame_camera_records_through_sim_url(tmp_path):
+    """The rendered-frames camera plugs in through sim://NAME: render each frame, measure it."""
+    from softact.rig.sim import VirtualRig, register_rig
+    from softact.rig.twin import FrameCamera, TwinParams
+
+    def render(h_mm, led_on, scene, camera, rng):
+        img = np.zeros((64, 4), np.uint8)
+        img[:int(round(2 * h_mm)), 0] = 200  # a column as tall as the membrane
+        img[0, 3] = 255 if led_on else 10
+        return img
+
+    def measure(img):
+        return float((img[:, 0] > 100).sum()) / 2, int(img[0, 3] > 128)
+
+    register_rig("framecam", lambda seed, faults: VirtualRig(
+        TwinParams(camera_rate_hz=15.0), seed=seed, faults=faults, camera=FrameCamera(render, measure)))
+    res, rig = record("sim://framecam?seed=35", tmp_path / "run")
+    assert res.status == "complete" and res.meta["virtual_rig"]["camera"] == "FrameCamera"
+    assert res.meta["sync"]["n_blinks"] == 4
+    assert np.all(np.abs(res.camera["h_mm"] * 2 - np.round(res.camera["h_mm"] * 2)) < 1e-9)
+    assert res.merged["h_mm"].max() > 3.3
+    with pytest.raises(Exception, match="no virtual rig registered as 'nosuch'"):
+        RigClient("sim://nosuch").open()

@@ -15,7 +15,9 @@ Three layers:
 ``sim://`` URLs take the seed and faults as query parameters, e.g.
 ``sim://?seed=3&drop=0.01&garbage=0.01&badsum=0.01&split=1&stall=60:3&disconnect=90:2&txdrop=0.05``
 (probabilities per line; ``stall=AT:SECONDS`` and ``disconnect=AT:UNPLUG_SECONDS`` in rig time).
-Importing :mod:`softact.rig` registers the scheme with pyserial.
+``sim://NAME?...`` opens a rig registered with :func:`register_rig` (another twin, or a camera
+that renders frames and tracks them). Importing :mod:`softact.rig` registers the scheme with
+pyserial.
 
 Virtual time advances only when the host waits: the host client grants an advance up to a
 deadline with :meth:`SimSerial.pace` and the simulator stops at the first output or at the
@@ -59,7 +61,7 @@ from softact.rig import protocol as P
 from softact.rig.twin import CameraModel, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "Serial", "parse_sim_url", "cli_rig_sim"]
+           "Serial", "parse_sim_url", "register_rig", "cli_rig_sim"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -646,6 +648,28 @@ def parse_sim_url(url: str) -> tuple[int, Faults]:
 
 #: Unplugged virtual rigs waiting to be reopened, by URL.
 _UNPLUGGED: dict[str, VirtualRig] = {}
+#: Named virtual rigs: ``sim://NAME?...`` builds its rig with ``factory(seed, faults)``.
+_FACTORIES: dict[str, Callable[[int, Faults], VirtualRig]] = {}
+
+
+def register_rig(name: str, factory: Callable[[int, Faults], VirtualRig]) -> None:
+    """Make ``sim://NAME?seed=...`` open ``factory(seed, faults)``: a custom twin or camera.
+
+    ``sim://`` without a name is the default rig, ``VirtualRig(seed=seed, faults=faults)``.
+
+    Examples
+    --------
+    >>> from softact.rig.twin import TwinParams
+    >>> register_rig("stiff", lambda seed, faults: VirtualRig(TwinParams(creep_fraction=0.0),
+    ...                                                        seed=seed, faults=faults))
+    >>> port = serial.serial_for_url("sim://stiff?seed=2")
+    >>> port.rig.params.creep_fraction, port.rig.seed
+    (0.0, 2)
+    >>> port.close()
+    """
+    if not re.match(r"^[a-z0-9_-]{1,32}$", name):
+        raise ValueError(f"virtual rig name {name!r}: use 1-32 of a-z, 0-9, '_' and '-'")
+    _FACTORIES[name] = factory
 
 
 class SimSerial(serial.SerialBase):
@@ -660,8 +684,14 @@ class SimSerial(serial.SerialBase):
             raise serial.SerialException("port already open")
         url = str(self._port)
         seed, faults = parse_sim_url(url)
+        name = urlsplit(url).netloc.lower()
         if url in _UNPLUGGED:
             self.rig = _UNPLUGGED.pop(url).replug()
+        elif name:
+            if name not in _FACTORIES:
+                raise serial.SerialException(f"{url}: no virtual rig registered as {name!r} "
+                                             f"(known: {sorted(_FACTORIES)}); see register_rig")
+            self.rig = _FACTORIES[name](seed, faults)
         else:
             self.rig = VirtualRig(seed=seed, faults=faults)
         self._url = url
