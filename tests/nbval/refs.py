@@ -30,7 +30,11 @@ def _text_outputs(cell: dict) -> list[dict]:
     keep = []
     for out in cell.get("outputs", []):
         if out.get("output_type") == "stream" and out.get("name") == "stdout":
-            keep.append({"output_type": "stream", "name": "stdout", "text": "".join(out["text"])})
+            text = "".join(out["text"])
+            if keep and keep[-1].get("name") == "stdout":   # nbval compares coalesced streams
+                keep[-1]["text"] += text
+            else:
+                keep.append({"output_type": "stream", "name": "stdout", "text": text})
         elif out.get("output_type") == "execute_result":
             keep.append({"output_type": "execute_result", "execution_count": 1, "metadata": {},
                          "data": {"text/plain": "".join(out["data"].get("text/plain", ""))}})
