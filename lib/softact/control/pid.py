@@ -72,6 +72,19 @@ class PIDGains:
         return self.kp, self.ki * dt, self.kd / dt
 
 
+def check_timing(u_min: float, u_max: float, u0: float, dt: float | None, tau: float,
+                 tau_name: str) -> None:
+    """Validate output limits, rest output, default sample time and a filter time constant."""
+    if not u_min < u_max:
+        raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
+    if not u_min <= u0 <= u_max:
+        raise ValueError(f"u0 = {u0} lies outside [{u_min}, {u_max}]")
+    if dt is not None and not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    if not (math.isfinite(tau) and tau >= 0):
+        raise ValueError(f"{tau_name} must be finite and >= 0, got {tau!r}")
+
+
 _FORMS = ("positional", "incremental")
 _WINDUP = ("clamp", "backcalc", "none")
 _DERIV = ("error", "measurement")
@@ -120,14 +133,7 @@ class PID:
             raise ValueError(f"anti_windup must be one of {_WINDUP}, got {anti_windup!r}")
         if derivative_on not in _DERIV:
             raise ValueError(f"derivative_on must be one of {_DERIV}, got {derivative_on!r}")
-        if not u_min < u_max:
-            raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
-        if not u_min <= u0 <= u_max:
-            raise ValueError(f"u0 = {u0} lies outside [{u_min}, {u_max}]")
-        if dt is not None and not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if not (math.isfinite(d_tau) and d_tau >= 0):
-            raise ValueError(f"d_tau must be finite and >= 0, got {d_tau!r}")
+        check_timing(u_min, u_max, u0, dt, d_tau, "d_tau")
         self.form, self.anti_windup, self.derivative_on = form, anti_windup, derivative_on
         self.dt, self.u_min, self.u_max, self.u0, self.d_tau = dt, u_min, u_max, u0, d_tau
         self.clock = clock

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import math
 
+from softact.control.pid import check_timing
+
 __all__ = ["SlidingMode"]
 
 
@@ -56,14 +58,7 @@ class SlidingMode:
         for name, v in (("lam", lam), ("eta", eta), ("phi", phi)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-        if not u_min < u_max:
-            raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
-        if not u_min <= u0 <= u_max:
-            raise ValueError(f"u0 = {u0} lies outside [{u_min}, {u_max}]")
-        if dt is not None and not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if not (math.isfinite(de_tau) and de_tau >= 0):
-            raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
+        check_timing(u_min, u_max, u0, dt, de_tau, "de_tau")
         self.lam, self.eta, self.phi = float(lam), float(eta), float(phi)
         self.dt, self.u_min, self.u_max, self.u0 = dt, u_min, u_max, u0
         self.de_tau = float(de_tau)
