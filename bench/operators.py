@@ -6,22 +6,12 @@ baseline measured in the same run (a plain-numpy loop), with the targets of the 
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
 from softact import operators as ops
 from softact import paper
-
-
-def median_time(fn, repeats: int) -> float:
-    fn()  # warm-up (numba compilation, caches)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+from timing import median_time
 
 
 def numpy_play_bank(x: np.ndarray, r: np.ndarray) -> np.ndarray:

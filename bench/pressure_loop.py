@@ -13,8 +13,6 @@ Run: .venv/bin/python bench/pressure_loop.py
 
 from __future__ import annotations
 
-import statistics
-import time
 
 import numpy as np
 import skfuzzy as fuzz
@@ -22,18 +20,10 @@ import skfuzzy as fuzz
 from softact.control import PID, FuzzyPID, FuzzySurface
 from softact.control.fuzzy import FIVE_TERMS, SEED002_RULES
 from softact.plants import PressureLoopPlant, simulate, square_signal
+from timing import median_time
 
 TARGET_S = 1.0
 RUNS = 5
-
-
-def median_time(fn, runs: int = RUNS) -> float:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def skfuzzy_step():
@@ -87,8 +77,8 @@ def main() -> None:
     fuzzy = FuzzyPID(64.0, 160.0, 0.0, e_scale=2.0, de_scale=10.0, dt=dt, u_min=-100, u_max=100)
     pid = PID(64.0, 160.0, 0.0, form="incremental", u_min=-100, u_max=100)
     simulate(plant, fuzzy, target[:1000], p0_kpa=20.0)          # warm caches
-    t_fuzzy = median_time(lambda: simulate(plant, fuzzy, target, p0_kpa=20.0))
-    t_pid = median_time(lambda: simulate(plant, pid, target, p0_kpa=20.0))
+    t_fuzzy = median_time(lambda: simulate(plant, fuzzy, target, p0_kpa=20.0), RUNS, warmup=False)
+    t_pid = median_time(lambda: simulate(plant, pid, target, p0_kpa=20.0), RUNS, warmup=False)
     print("60 s loop at 1 kHz (60 000 samples), seed 002 plant, 20 <-> 80 kPa square wave")
     print(f"  fuzzy PID : {t_fuzzy:.3f} s wall (median of {RUNS}); target <= {TARGET_S:.1f} s: "
           f"{'PASS' if t_fuzzy <= TARGET_S else 'FAIL'}")
@@ -111,8 +101,8 @@ def main() -> None:
         for x, y in pts[:n_sk]:
             sk(x, y)
 
-    per_ours = median_time(ours) / len(pts)
-    per_sk = median_time(theirs, runs=3) / n_sk
+    per_ours = median_time(ours, RUNS, warmup=False) / len(pts)
+    per_sk = median_time(theirs, 3, warmup=False) / n_sk
     print("per-step fuzzy inference (three outputs dKp, dKi, dKd)")
     print(f"  precomputed surface (FuzzySurface.lookup): {per_ours * 1e6:.2f} us")
     print(f"  {label}: {per_sk * 1e6:.0f} us")

@@ -24,16 +24,7 @@ from softact.vision import calibrate as cal
 from softact.vision import led as ld
 from softact.vision import render
 from softact.vision import track as tr
-
-
-def median_time(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+from timing import median_time
 
 
 def whole_pixel_apex(frame: np.ndarray, roi: ap.Roi) -> tuple[float, float]:
