@@ -58,7 +58,7 @@ test: $(STAMP)
 	echo "make test: $$(( $$(date +%s) - start )) s"; exit $$rc
 
 bench: $(STAMP)
-	@for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@for b in bench/[!_]*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks

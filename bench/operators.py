@@ -11,7 +11,7 @@ import numpy as np
 
 from softact import operators as ops
 from softact import paper
-from timing import median_time
+from _timing import median_time
 
 
 def numpy_play_bank(x: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ import skfuzzy as fuzz
 from softact.control import PID, FuzzyPID, FuzzySurface
 from softact.control.fuzzy import FIVE_TERMS, SEED002_RULES
 from softact.plants import PressureLoopPlant, simulate, square_signal
-from timing import median_time
+from _timing import median_time
 
 TARGET_S = 1.0
 RUNS = 5

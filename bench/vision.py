@@ -24,7 +24,7 @@ from softact.vision import calibrate as cal
 from softact.vision import led as ld
 from softact.vision import render
 from softact.vision import track as tr
-from timing import median_time
+from _timing import median_time
 
 
 def whole_pixel_apex(frame: np.ndarray, roi: ap.Roi) -> tuple[float, float]:
