@@ -133,7 +133,7 @@ def speed_section(full: bool) -> None:
 
     t = median_time(per_frame, 5) / n
     tb = median_time(baseline, 5) / n
-    print(f"tracking speed, one core, 640 x 480:")
+    print("tracking speed, one core, 640 x 480:")
     print(f"  apex + LED: {1 / t:.0f} frames/s ({1e3 * t:.2f} ms; target >= 300 frames/s); "
           f"whole-pixel baseline {1 / tb:.0f} frames/s (sub-pixel costs {t / tb:.2f}x)")
     cfg = tr.TrackConfig(roi, cam.intrinsics, cam.plane_scale(), led_roi=led_roi)

@@ -6,7 +6,6 @@ import math
 import threading
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from softact import cli, experiments as ex, metrics, paper

@@ -4,7 +4,6 @@ P(H), both clamp out-of-range targets, and non-invertible models are refused."""
 import numpy as np
 import pytest
 
-from softact import operators as ops
 from softact import paper
 from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInvertibleError,
                                          PolyFeedforward)

@@ -24,7 +24,7 @@ def test_tables_have_source_line_and_unit_columns(n):
     path = paths.paper_dir() / f"seed002_table{n}.csv"
     first = path.read_text().splitlines()[0]
     assert first.startswith("# source: Modeling, Fabrication and Control Optimization Based on "
-                            f"Fuzzy PID of Multi-Chamber Flexible Mechanisms") and f"Table {n}:" in first
+                            "Fuzzy PID of Multi-Chamber Flexible Mechanisms") and f"Table {n}:" in first
     frame = pd.read_csv(path, comment="#")
     assert not frame.isna().any().any()
 
