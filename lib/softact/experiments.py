@@ -62,6 +62,7 @@ from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInve
                                          PolyFeedforward)
 from softact.control.pid import PID
 from softact.models import MPIModel, PolyModel, load_model, save_model
+from softact.preprocess import read_csv_text
 
 __all__ = [
     "Trajectory",
@@ -213,12 +214,7 @@ def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
     ('ramp', [4.0, 6.0, 4.0], 12.5)
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such trajectory file")
-    try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+    frame = read_csv_text(path, "trajectory file")
     missing = [c for c in _TRAJ_HEADER if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: line 1 (header): missing column(s) {missing}; have "

@@ -64,6 +64,7 @@ from softact.models import Scaling
 
 __all__ = [
     "Log",
+    "read_csv_text",
     "read_log",
     "log_from_arrays",
     "PreprocessConfig",
@@ -189,6 +190,21 @@ def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
     return Log(*arrays, st, time_col, input_col, output_col, step_col, source, "")
 
 
+def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
+    """Read a CSV file with every cell as text, for loaders that validate cell by cell.
+
+    Raises ``FileNotFoundError`` when ``path`` is missing (``"PATH: no such WHAT"``) and
+    ``ValueError`` when it is not a readable CSV file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such {what}")
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+
+
 def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = "h_mm",
              time_col: str = "t_s", step_col: str | None = "auto",
              min_rows: int = MIN_ROWS) -> Log:
@@ -226,12 +242,7 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
     (12, None, 64)
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
-    try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+    frame = read_csv_text(path)
     if step_col == "auto":
         step_col = "p_cmd_bar" if "p_cmd_bar" in frame.columns and input_col != "p_cmd_bar" else None
     wanted = [time_col, input_col, output_col] + ([step_col] if step_col else [])
