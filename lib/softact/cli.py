@@ -14,7 +14,11 @@ import argparse
 import importlib
 import sys
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "DESCRIPTION"]
+
+#: what ``softact --help`` says first (plain text: argparse prints it as is)
+DESCRIPTION = ("softact: hysteresis-aware control of soft pneumatic actuators (also run as "
+               "python -m softact). Run 'softact COMMAND --help' for a command's options.")
 
 #: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -33,7 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="softact", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="softact", description=DESCRIPTION)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (_module, summary) in COMMANDS.items():
         sub.add_parser(name, help=summary, add_help=False)
