@@ -554,7 +554,8 @@ def cli_sbpsa_identify(parser: argparse.ArgumentParser) -> None:
                         help="log of the quasi-static sweep (Eq. 11/17), columns t_s, p_cmd_bar, "
                              "p_meas_bar, x_mm, y_mm, z_mm")
     parser.add_argument("excitation", type=Path, help="log of the Eq. 12 excitation, same columns")
-    parser.add_argument("-o", "--out", type=Path, required=True, help="SBPSA model JSON to write")
+    parser.add_argument("-o", "--out", type=Path, required=True,
+                        help="SBPSA model JSON to write (its folder is created if missing)")
     parser.add_argument("--degree", type=int, default=5, help="Eq. 2 degree per axis")
     parser.add_argument("--n-samples", type=int, default=1001, help="Eq. 3 sampled pairs")
     parser.add_argument("--skip-s", type=float, default=0.0,
@@ -570,6 +571,7 @@ def _run_identify(args: argparse.Namespace) -> int:
     ident = identify(read_log(args.sweep), read_log(args.excitation), degree=args.degree,
                      n_samples=args.n_samples, skip_s=args.skip_s, n_play=args.n_play,
                      n_poly=args.n_poly, r_max=args.r_max)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     save_sbpsa_model(ident.model, args.out)
     ws = ident.model.workspace
     print(f"workspace: degree {ws.degree}, mu {ws.mu_min_bar:.3f}-{ws.mu_max_bar:.3f} bar, "
