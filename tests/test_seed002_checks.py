@@ -85,6 +85,14 @@ def test_table1_is_implausible_for_shore_00_20(checks):
     assert (strain.paper, strain.recomputed, strain.verdict) == (420.0, 520.0, "disagrees")
 
 
+def test_every_check_states_a_paper_value(checks):
+    # a check whose paper prints no number says what the paper states instead (never "nan")
+    for row in checks.itertuples(index=False):
+        assert isinstance(row.paper, str) or math.isfinite(row.paper), row
+    table1 = checks[checks.source == "seed 002 Table 1"]
+    assert table1.paper.str.contains("Shore 00-20").sum() == 2
+
+
 def test_rule_example_against_tables(checks):
     rows = checks[checks.quantity.str.startswith("output set at e = PB")]
     assert rows.paper.tolist() == ["PS", "NB", "PB"] and rows.recomputed.tolist() == ["ZO", "ZO", "PB"]

@@ -366,7 +366,8 @@ class Check:
     ``verdict`` is one of ``"agrees"`` (equal at the printed precision), ``"agrees within input
     rounding"`` (equal for some inputs within their printed precision), ``"disagrees"``,
     ``"inconsistent"`` (contradicts another statement or a physical bound) or ``"implausible"``.
-    ``paper`` and ``recomputed`` are numbers, or labels for rule tables.
+    ``paper`` and ``recomputed`` are numbers, or labels for rule tables; where the paper prints
+    no number (an implausibility check) ``paper`` says what it states instead.
     """
 
     source: str
@@ -523,12 +524,12 @@ def _table1_checks(t1: pd.DataFrame) -> list[Check]:
     s2 = float(yeoh_stress(2.0, c))
     return [
         Check("seed 002 Table 1", "uniaxial nominal stress at the ultimate stretch 6.2 (MPa)",
-              math.nan, s62, "implausible",
+              "Shore 00-20 silicone (breaks near 1.1 MPa)", s62, "implausible",
               "Shore 00-20 platinum silicones break near 1.1 MPa (e.g. Ecoflex 00-20 data sheet: "
               "tensile strength ~1.1 MPa, 100 % modulus ~0.055 MPa, elongation ~845 %); "
               "Table 1 predicts ~10x the breaking stress"),
-        Check("seed 002 Table 1", "uniaxial nominal stress at 100 % strain (MPa)", math.nan, s2,
-              "implausible", "Shore 00-20 100 % modulus ~0.055 MPa; C10 = 0.886 MPa (mu = 1.77 MPa) "
+        Check("seed 002 Table 1", "uniaxial nominal stress at 100 % strain (MPa)",
+              "Shore 00-20 silicone (about 0.055 MPa)", s2, "implausible", "Shore 00-20 100 % modulus ~0.055 MPa; C10 = 0.886 MPa (mu = 1.77 MPa) "
               "is a Shore A 60-70 rubber"),
         Check("seed 002 Section 3.1", "strain at the ultimate stretch 6.2 (%)", 420.0,
               (6.2 - 1.0) * 100.0, "disagrees", "strain = stretch - 1"),
