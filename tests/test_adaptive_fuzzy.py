@@ -11,6 +11,8 @@ from softact.control.pid import PID
 
 CENTRES = (-1.0, 0.0, 1.0)
 UNIVERSE = np.linspace(-1, 1, 4001)
+# the largest centroid on [-1, 1]: the P set alone, fired fully (scikit-fuzzy, not the workbook)
+SK_FULL = fuzz.defuzz(UNIVERSE, fuzz.trimf(UNIVERSE, [0.0, 1.0, 2.0]), "centroid")
 
 # seed 001 Table 1 as printed: (e, de) -> (K_p, K_i, K_d)
 TABLE1 = {("EN", "SN"): ("pP", "iP", "dN"), ("EN", "SZ"): ("pN", "iP", "dZ"),
@@ -71,10 +73,51 @@ def test_gains_follow_eq15_with_centroid_defuzzification():
         c.command(e, 0.0)
         ref = sk_dk(e / 0.03, rate / 0.3)
         np.testing.assert_allclose(c.surface.evaluate(e / 0.03, rate / 0.3), ref, atol=2e-6)
-        np.testing.assert_allclose(c.dk, ref, atol=1e-2)   # bilinear on the 101 x 101 surface
+        np.testing.assert_allclose(c.dk, ref / SK_FULL, atol=1e-2)   # bilinear, 101 x 101 surface
         got = np.array([c.gains.kp, c.gains.ki, c.gains.kd])
         np.testing.assert_allclose(got, np.maximum(np.add(k0, np.multiply(dk_max, c.dk)), 0.0),
                                    rtol=1e-14)
+
+
+_CONTROLLERS = {}
+
+
+def _dk_at(e, rate, dk_max=(1.0, 1.0, 1.0), inference="mamdani"):
+    """The controller's dK at normalised error e and error rate (scales 1, dt 0.01)."""
+    key = (tuple(dk_max), inference)
+    if key not in _CONTROLLERS:      # building one precomputes its Mamdani surface
+        _CONTROLLERS[key] = AdaptiveFuzzyPID(1.0, 1.0, 1.0, e_scale=1.0, de_scale=1.0,
+                                             dk_max=dk_max, dt=0.01, inference=inference)
+    c = _CONTROLLERS[key]
+    c.reset()
+    c.command(0.0, 0.0)
+    c.command(e - rate * 0.01, 0.0)
+    c.command(e, 0.0)
+    return c
+
+
+def test_mamdani_output_spans_minus_one_to_one():
+    assert SK_FULL == pytest.approx(2 / 3, abs=1e-6)     # the raw centroid's true range
+    grid = np.linspace(-1.2, 1.2, 13)                     # inputs beyond +-1 saturate
+    raw = np.array([[sk_dk(e, r) for r in grid] for e in grid])
+    dk = np.array([[_dk_at(e, r).dk for r in grid] for e in grid])
+    np.testing.assert_allclose(dk, raw / SK_FULL, atol=1e-2)
+    # Table 1 has a P and an N consequent for each gain: every output reaches both ends
+    np.testing.assert_allclose(raw.max(axis=(0, 1)), [SK_FULL] * 3, atol=1e-6)
+    np.testing.assert_allclose(raw.min(axis=(0, 1)), [-SK_FULL] * 3, atol=1e-6)
+    assert dk.max(axis=(0, 1)).tolist() == [1.0, 1.0, 1.0]
+    assert dk.min(axis=(0, 1)).tolist() == [-1.0, -1.0, -1.0]
+    # so the largest gain change is dk_max itself: (EN, SN) fires pP, iP, dN alone
+    c = _dk_at(-1.0, -1.0, dk_max=(0.2, 3.0, 0.01))
+    assert c.dk == (1.0, 1.0, -1.0)
+    np.testing.assert_allclose([c.gains.kp, c.gains.ki, c.gains.kd], [1.2, 4.0, 0.99], rtol=1e-12)
+
+
+def test_product_inference_is_not_rescaled():
+    # the weighted mean of the centres already spans [-1, 1]: (EP, SN) -> pZ, iN, dN
+    assert _dk_at(1.0, -1.0, inference="product").dk == (0.0, -1.0, -1.0)
+    # half EZ (pN, iP, dP), half EP (pZ, iP, dZ) at SZ
+    assert _dk_at(0.5, 0.0, inference="product").dk == pytest.approx((-0.5, 1.0, 0.5))
 
 
 def test_no_adaptation_is_the_fixed_pid():
@@ -89,9 +132,9 @@ def test_no_adaptation_is_the_fixed_pid():
 def test_first_sample_has_no_rate_kick_and_gains_stay_non_negative():
     c = AdaptiveFuzzyPID(0.05, 0.5, 0.0, e_scale=0.03, de_scale=0.3, dk_max=(0.2, 2.0, 0.0),
                          dt=0.01)
-    c.command(-0.05, 0.0)                         # EN with de = 0 (SZ): pN, iP
-    assert c.dk[0] == pytest.approx(-2 / 3) and c.dk[1] == pytest.approx(2 / 3)
-    assert c.gains.kp == 0.0                      # 0.05 - 0.2 * 2/3 clipped at k_min = 0
+    c.command(-0.05, 0.0)                         # EN with de = 0 (SZ): pN, iP, dZ
+    assert c.dk == (-1.0, 1.0, 0.0)
+    assert c.gains.kp == 0.0                      # 0.05 - 0.2 clipped at k_min = 0
     c.reset()
     assert (c.gains.kp, c.gains.ki, c.dk) == (0.05, 0.5, (0.0, 0.0, 0.0))
 

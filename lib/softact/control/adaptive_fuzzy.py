@@ -3,11 +3,22 @@
 The PID of Eq. 14 acts on the compensated error ``e_h`` (Eq. 13); its gains are
 ``K(t) = K_0 + K_hat(t)`` (Eq. 15), with ``K_hat`` from a fuzzy rule base whose inputs are ``e_h``
 and its derivative. Each input is normalised by a scale factor and covered by three triangular
-sets (Eq. 16) N, Z, P with centres -1, 0, 1 (EN/EZ/EP for the error, SN/SZ/SP for its rate); the
-rule table (seed 001 Table 1, ``data/paper/seed001_table1.csv``) names one of three output sets
-N, Z, P for each of ``K_p``, ``K_i``, ``K_d``; defuzzification by centroid (Mamdani: min, max,
-centroid) gives ``dK`` in ``[-1, 1]`` per gain, and ``K_hat = dK * dk_max``. Gains are kept
-``>= k_min``.
+sets (Eq. 16) N, Z, P (EN/EZ/EP for the error, SN/SZ/SP for its rate); the rule table (seed 001
+Table 1, ``data/paper/seed001_table1.csv``) names one of three output sets N, Z, P for each of
+``K_p``, ``K_i``, ``K_d``.
+
+Seed 001 gives the triangle of Eq. 16, ``f(x; a, b, c)``, but no values of ``a, b, c`` ("all
+parameters of fuzzy rules and membership function are the parameters of adaptive control
+methods"). The workbook's assumption: on the normalised universe ``[-1, 1]`` the three sets of
+every input and output are triangles with centres -1, 0, 1 and 50 % overlap (``(a, b, c) =
+(-2, -1, 0), (-1, 0, 1), (0, 1, 2)``), inputs beyond +-1 saturating in the end sets.
+
+Defuzzification (``inference="mamdani"``: min, max, centroid) on that universe cannot reach +-1:
+the P set alone, fired fully, is the triangle rising from 0 to 1, whose centroid is
+:data:`MAMDANI_FULL_SCALE` = 2/3, and every other firing pattern gives less. The controller
+therefore divides the centroid by 2/3, so that ``dK`` spans exactly ``[-1, 1]`` per gain and
+``K_hat = dK * dk_max``: ``dk_max`` is the largest gain change. (``inference="product"``, the
+weighted mean of the set centres, spans ``[-1, 1]`` as it is.) Gains are kept ``>= k_min``.
 
 The membership functions, the inference and the surface lookup are
 :class:`softact.control.fuzzy.FuzzySurface` with three terms; the PID is
@@ -22,8 +33,8 @@ Examples
 >>> c = AdaptiveFuzzyPID(0.3, 3.0, 0.0, e_scale=0.05, de_scale=0.5, dk_max=(0.2, 2.0, 0.0),
 ...                      dt=0.01)
 >>> u = c.command(0.05, 0.0)        # e = EP, de = SZ: (pZ, iP, dZ)
->>> [round(g, 3) for g in (c.gains.kp, c.gains.ki)]
-[0.3, 4.333]
+>>> c.dk, (c.gains.kp, c.gains.ki)  # iP fired alone: the full change dk_max
+((0.0, 1.0, 0.0), (0.3, 5.0))
 """
 
 from __future__ import annotations
@@ -37,10 +48,14 @@ from softact import paper
 from softact.control.fuzzy import FuzzySurface
 from softact.control.pid import PID, PIDGains
 
-__all__ = ["THREE_TERMS", "seed001_rules", "AdaptiveFuzzyPID"]
+__all__ = ["THREE_TERMS", "MAMDANI_FULL_SCALE", "seed001_rules", "AdaptiveFuzzyPID"]
 
 #: The three linguistic terms of seed 001 (negative, medium, positive).
 THREE_TERMS = ("N", "Z", "P")
+
+#: Largest Mamdani centroid of three sets centred at -1, 0, 1 on [-1, 1]: the P set alone,
+#: the triangle from 0 (membership 0) to 1 (membership 1), has its centroid at 2/3.
+MAMDANI_FULL_SCALE = 2.0 / 3.0
 
 _E = {"EN": 0, "EZ": 1, "EP": 2}
 _DE = {"SN": 0, "SZ": 1, "SP": 2}
@@ -114,11 +129,12 @@ class AdaptiveFuzzyPID:
     de_scale : float
         Error rate (per second) that normalises to 1 (the centre of SP).
     dk_max : (float, float, float)
-        Gain change at a defuzzified output of 1, for ``K_p``, ``K_i``, ``K_d``.
+        Largest gain change (at a defuzzified output of +-1), for ``K_p``, ``K_i``, ``K_d``.
     rules : mapping, optional
         Rule tables (default :func:`seed001_rules`, i.e. Table 1).
     inference : {"mamdani", "product"}
-        Defuzzification (module notes); ``mamdani`` is the centroid.
+        Defuzzification (module notes); ``mamdani`` is the centroid, divided by
+        :data:`MAMDANI_FULL_SCALE` so that it spans ``[-1, 1]``.
     de_tau : float
         Time constant (s) of the first-order filter on the error rate; 0 = raw differences.
     k_min : float
@@ -147,6 +163,7 @@ class AdaptiveFuzzyPID:
         self.base = PIDGains(kp, ki, kd)
         self.e_scale, self.de_scale = float(e_scale), float(de_scale)
         self.dk_max = tuple(float(d) for d in dk_max)
+        self._full_scale = MAMDANI_FULL_SCALE if inference == "mamdani" else 1.0
         self.de_tau, self.k_min = float(de_tau), float(k_min)
         self.pid = PID(kp, ki, kd, **pid_options)
         self.reset()
@@ -158,7 +175,8 @@ class AdaptiveFuzzyPID:
 
     @property
     def dk(self) -> tuple[float, float, float]:
-        """Defuzzified outputs (each in ``[-1, 1]``) at the last sample."""
+        """Defuzzified outputs at the last sample, each in ``[-1, 1]`` (Mamdani: the centroid
+        divided by :data:`MAMDANI_FULL_SCALE`)."""
         return self._dk
 
     def reset(self) -> None:
@@ -184,7 +202,9 @@ class AdaptiveFuzzyPID:
         a = 1.0 if self.de_tau == 0.0 else h / (self.de_tau + h)    # first-order filter
         self._de += a * (raw - self._de)
         self._e1 = e
-        self._dk = self.surface.lookup(e / self.e_scale, self._de / self.de_scale)
+        f = self._full_scale
+        self._dk = tuple(min(max(v / f, -1.0), 1.0)                 # the clip catches rounding
+                         for v in self.surface.lookup(e / self.e_scale, self._de / self.de_scale))
         b, m, lo = self.base, self.dk_max, self.k_min
         self.pid.set_gains(max(b.kp + m[0] * self._dk[0], lo), max(b.ki + m[1] * self._dk[1], lo),
                            max(b.kd + m[2] * self._dk[2], lo))
