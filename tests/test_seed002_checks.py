@@ -107,3 +107,57 @@ def test_checks_follow_the_tables(tmp_path):
     row2 = fixed[fixed.source.str.startswith("seed 002 Table 8, row 2 ")].iloc[0]
     assert row2.verdict == "agrees"
     assert set(fixed.columns) == {"source", "quantity", "paper", "recomputed", "verdict", "note"}
+
+
+# Section 5.3 (3), seed 002's text: "Their design follows the Mac Vicar-Whelan heuristics:
+# increase k p when |e| is large; add k i only when |e| is small to prevent wind-up; raise k d
+# when the error slope is steep to improve phase lead."
+CENTRE = {"NB": -1.0, "NS": -0.5, "ZO": 0.0, "PS": 0.5, "PB": 1.0}
+
+
+def _table(n, folder=None):
+    frame = pd.read_csv((folder or paths.paper_dir()) / f"seed002_table{n}.csv", comment="#")
+    return frame.set_index("e").loc[list(CENTRE), [f"ec_{c}" for c in CENTRE]].map(CENTRE.get)
+
+
+def test_tables_4_and_5_act_on_the_sign_of_e_not_on_its_size(checks):
+    kp, ki = _table(4).to_numpy(), _table(5).to_numpy()
+    for t in (kp, ki):                             # T(-e, -ec) = -T(e, ec), cell by cell
+        assert all(t[i, j] == -t[4 - i, 4 - j] for i in range(5) for j in range(5))
+    # large positive error (row PB): Table 4 lowers K_p, Table 5 adds K_i
+    assert list(kp[4]) == [0.0, -0.5, -0.5, -1.0, -1.0] and list(ki[4]) == [0.0, 0.5, 0.5, 1.0, 1.0]
+    rows = checks[checks.source.str.startswith("seed 002 Section 5.3 (3)")].set_index("source")
+    p4, p5 = rows.loc["seed 002 Section 5.3 (3) vs Table 4"], rows.loc["seed 002 Section 5.3 (3) vs Table 5"]
+    assert p4.paper == "'increase k_p when |e| is large'" and p4.verdict == "inconsistent"
+    assert "e = NB: 4 raised, 0 lowered, mean +0.60; e = PB: 0 raised, 4 lowered, mean -0.60" == p4.recomputed
+    assert "in 25 of 25 cells" in p4.note and "in 25 of 25 cells" in p5.note
+    assert p5.paper.startswith("'add k_i only when |e| is small") and p5.verdict == "inconsistent"
+    assert "e = PB: 4 raised, 0 lowered" in p5.recomputed and "e = PS: 1, e = PB: 2" in p5.note
+    p6 = rows.loc["seed 002 Section 5.3 (3) vs Table 6"]
+    assert p6.verdict == "agrees" and "0 of 10" in p6.note
+
+
+def test_heuristic_checks_follow_the_tables(tmp_path):
+    for f in paths.paper_dir().glob("seed002_table*.csv"):
+        shutil.copy(f, tmp_path / f.name)
+    # a Table 4 that depends on |e|: the row e = PB mirrored from e = NB, NS from PS
+    lines = (tmp_path / "seed002_table4.csv").read_text().splitlines()
+    rows = {ln.split(",")[0]: ln for ln in lines[2:]}
+    rows["PB"] = "PB," + rows["NB"].split(",", 1)[1]
+    rows["PS"] = "PS," + rows["NS"].split(",", 1)[1]
+    (tmp_path / "seed002_table4.csv").write_text("\n".join(lines[:2] + list(rows.values())) + "\n")
+    assert _table(4, tmp_path).loc["PB"].tolist() == [1.0, 1.0, 0.5, 0.5, 0.0]
+    got = seed002_checks(tmp_path).set_index("source")
+    assert got.loc["seed 002 Section 5.3 (3) vs Table 4", "verdict"] == "agrees"
+    assert got.loc["seed 002 Section 5.3 (3) vs Table 5", "verdict"] == "inconsistent"
+
+
+def test_heuristic_findings_reach_the_report():
+    from softact.reproduction import INCONSISTENT, REPRODUCED, seed002_findings
+
+    got = {f.item: f for f in seed002_findings() if "Section 5.3 (3)" in f.item}
+    assert len(got) == 3
+    kp = got["seed 002 Section 5.3 (3) vs Table 4: dKp where |e| is large (rows e = NB, PB)"]
+    assert kp.paper_value == "'increase k_p when |e| is large'" and kp.verdict == INCONSISTENT
+    assert "antisymmetric" in kp.evidence
+    assert [f.verdict for f in got.values()] == [INCONSISTENT, INCONSISTENT, REPRODUCED]

@@ -536,6 +536,74 @@ def _table1_checks(t1: pd.DataFrame) -> list[Check]:
     ]
 
 
+def _rule_centres(name: str, folder: Path | None) -> np.ndarray:
+    """A seed 002 rule table as the centres of its output sets (rows e, columns ec, NB..PB)."""
+    from softact.control.fuzzy import FIVE_TERMS, term_centres
+
+    table = _read_strings(name, folder).set_index("e")
+    centre = dict(zip(FIVE_TERMS, term_centres(len(FIVE_TERMS))))
+    return np.array([[centre[table.loc[e, f"ec_{c}"].strip()] for c in FIVE_TERMS]
+                     for e in FIVE_TERMS])
+
+
+def _heuristic_checks(folder: Path | None) -> list[Check]:
+    """Section 5.3 (3): "Their design follows the Mac Vicar-Whelan heuristics" against the tables.
+
+    A rule that depends on ``|e|`` gives the same sign of change for a large negative error
+    (row NB) and a large positive one (row PB). Tables 4 and 5 are antisymmetric instead,
+    ``T(-e, -ec) = -T(e, ec)``: they act on the sign of the error, not on its size.
+    """
+    from softact.control.fuzzy import FIVE_TERMS
+
+    kp, ki, kd = (_rule_centres(f"seed002_table{n}", folder) for n in (4, 5, 6))
+
+    def antisymmetric(t):
+        return int((t == -t[::-1, ::-1]).sum())
+
+    def signs(row):
+        return f"{int((row > 0).sum())} raised, {int((row < 0).sum())} lowered"
+
+    def direction(row):
+        m = row.mean()
+        return "raises" if m > 0 else "lowers" if m < 0 else "leaves on average"
+
+    def where(t, value):
+        return ", ".join(f"e = {FIVE_TERMS[i]}: {int((t[i] == value).sum())}"
+                         for i in range(t.shape[0]) if (t[i] == value).any())
+
+    large = [0, 4]                                    # rows e = NB and e = PB
+    rows = []
+    kp_ok = bool((kp[large] >= 0).all() and (kp[large].mean(axis=1) > 0).all())   # never lowered
+    rows.append(Check(
+        "seed 002 Section 5.3 (3) vs Table 4", "dKp where |e| is large (rows e = NB, PB)",
+        "'increase k_p when |e| is large'",
+        f"e = NB: {signs(kp[0])}, mean {kp[0].mean():+.2f}; e = PB: {signs(kp[4])}, mean "
+        f"{kp[4].mean():+.2f}", "agrees" if kp_ok else "inconsistent",
+        f"Table 4 is antisymmetric, dKp(-e, -ec) = -dKp(e, ec), in {antisymmetric(kp)} of 25 "
+        f"cells: it {direction(kp[0])} K_p for a large negative error and {direction(kp[4])} it "
+        f"for a large positive one; over both large-|e| rows the mean change is "
+        f"{kp[large].mean():+.2f} (set centres NB..PB = -1..1)"))
+    ki_ok = bool((ki[large] <= 0).all())
+    rows.append(Check(
+        "seed 002 Section 5.3 (3) vs Table 5", "dKi > 0 where |e| is large (rows e = NB, PB)",
+        "'add k_i only when |e| is small to prevent wind-up'",
+        f"e = NB: {signs(ki[0])}; e = PB: {signs(ki[4])}; e = ZO: {signs(ki[2])}",
+        "agrees" if ki_ok else "inconsistent",
+        f"Table 5 is antisymmetric in {antisymmetric(ki)} of 25 cells: K_i is added in "
+        f"{int((ki[large] > 0).sum())} of the 10 large-|e| cells; its largest increases (PB) "
+        f"lie at {where(ki, 1.0)}"))
+    steep, flat = [0, 4], [1, 2, 3]                   # columns ec = NB, PB and ec = NS..PS
+    kd_ok = bool((kd[:, steep] >= 0).all()) and kd[:, steep].mean() > kd[:, flat].mean()
+    rows.append(Check(
+        "seed 002 Section 5.3 (3) vs Table 6",
+        "dKd where the error slope is steep (columns ec = NB, PB)",
+        "'raise k_d when the error slope is steep to improve phase lead'",
+        f"ec = NB or PB: {signs(kd[:, steep].ravel())}, mean {kd[:, steep].mean():+.2f}; "
+        f"ec = NS..PS: mean {kd[:, flat].mean():+.2f}", "agrees" if kd_ok else "inconsistent",
+        f"steep-slope cells lowering K_d: {int((kd[:, steep] < 0).sum())} of 10"))
+    return rows
+
+
 def _rule_checks(folder: Path | None) -> list[Check]:
     from softact.control.fuzzy import FIVE_TERMS
 
@@ -559,7 +627,8 @@ def seed002_checks(folder: str | Path | None = None, accumulator_ml: float = 300
     and chi-square intervals and the Fig. 32 bound on sigma; Table 7 against the text's
     percentages, an ISE lower bound, the Cauchy-Schwarz window and the pump's filling time;
     Table 1's stresses at stretch 2 and 6.2 and the quoted strain limit; the rule example of
-    Section 5.3 against Tables 4-6. Filter ``verdict != "agrees"`` for the disagreements.
+    Section 5.3 against Tables 4-6, and the three design heuristics Section 5.3 says Tables 4-6
+    follow. Filter ``verdict != "agrees"`` for the disagreements.
 
     Parameters
     ----------
@@ -575,7 +644,8 @@ def seed002_checks(folder: str | Path | None = None, accumulator_ml: float = 300
               + [_volume_check(_read_strings("seed002_table7", folder), accumulator_ml, chamber_ml,
                                folder)]
               + _table1_checks(_read_strings("seed002_table1", folder))
-              + _rule_checks(folder))
+              + _rule_checks(folder)
+              + _heuristic_checks(folder))
     return pd.DataFrame([asdict(c) for c in checks])
 
 
