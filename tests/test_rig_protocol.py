@@ -52,6 +52,32 @@ def test_unframe_rejects_with_a_reason(raw, reason):
     assert err.value.reason == reason
 
 
+REJECTED_FRAMES = [
+    (b"$PING,7\n", "no '*HH' checksum"),
+    (b"$PING,7*0b\n", "checksum not two upper-case hex digits"),
+    (b"$PING,7*0C\n", "checksum mismatch"),
+    (b"$PI\x01NG,7*0A\n", "non-printable or reserved byte"),
+    (line("A,1,2,3,4,5,6,7,8,9,10,11,12"), "more than 12 fields"),
+]
+
+
+@pytest.mark.parametrize("garbage", [b"xx", b"\x00\xff#", b"$", b"$PING,7*0B", b"*0B"])
+@pytest.mark.parametrize("raw, reason", REJECTED_FRAMES)
+def test_garbage_does_not_excuse_a_bad_frame(garbage, raw, reason):
+    # docs/PROTOCOL.md, Receiving 2-3: bytes before the last '$' are skipped, "the rest must be
+    # exactly $BODY*HH with a printable body, two upper-case hex digits and a matching checksum"
+    with pytest.raises(P.ProtocolError) as err:
+        P.unframe(garbage + raw)
+    assert err.value.reason == reason
+
+
+def test_wrong_checksum_after_garbage_is_rejected():
+    assert xor(b"PING,7") == 0x0B                     # so *0C is wrong
+    with pytest.raises(P.ProtocolError, match="checksum mismatch"):
+        P.unframe(b"xx$PING,7*0C\n")
+    assert P.unframe(b"xx$PING,7*0B\n") == (["PING", "7"], 2)
+
+
 def test_garbage_before_the_last_dollar_is_skipped_and_counted():
     fields, garbage = P.unframe(b"\x00\xff#$OK,1,PING,5*" + f"{xor(b'OK,1,PING,5'):02X}".encode() + b"\r\n")
     assert fields == ["OK", "1", "PING", "5"] and garbage == 3
