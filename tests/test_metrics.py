@@ -1,6 +1,7 @@
 """Step metrics against python-control's step_info, analytic integrals, edge cases; pose, repeatability."""
 
 import math
+from statistics import NormalDist
 
 import control
 import numpy as np
@@ -121,16 +122,48 @@ def test_sigma_interval_coverage_by_simulation():
     assert coverage == pytest.approx(0.95, abs=0.012)
 
 
+# Chi-square percentage points chi2_{p, df} for p = 0.025 and 0.975, as printed (3 decimals) in
+# standard tables (e.g. NIST/SEMATECH e-Handbook of Statistical Methods, 1.3.6.7.4).
+CHI2_TABLE = {4: (0.484, 11.143), 9: (2.700, 19.023), 29: (16.047, 45.722)}
+
+
+@pytest.mark.parametrize("df", sorted(CHI2_TABLE))
+def test_sigma_interval_uses_n_minus_1_degrees_of_freedom_published_table(df):
+    q_lo, q_hi = CHI2_TABLE[df]
+    lo, hi = sigma_interval(0.35, df + 1)                      # n = df + 1 samples
+    # sigma sqrt(nu / q): the printed 3 decimals leave a relative error of 0.5e-3 / (2 q)
+    assert float(lo) == pytest.approx(0.35 * math.sqrt(df / q_hi), rel=0.3e-3 / q_hi + 1e-9)
+    assert float(hi) == pytest.approx(0.35 * math.sqrt(df / q_lo), rel=0.3e-3 / q_lo + 1e-9)
+
+
+@pytest.mark.parametrize("confidence", [0.9, 0.95, 0.99])
+def test_sigma_interval_closed_forms_for_one_and_two_degrees_of_freedom(confidence):
+    a = 1 - confidence
+    # df = 2: chi-square is the exponential with mean 2, quantile -2 ln(1 - p)
+    q2 = {p: -2 * math.log(1 - p) for p in (a / 2, 1 - a / 2)}
+    lo, hi = sigma_interval(2.0, 3, confidence)
+    assert float(lo) == pytest.approx(2.0 * math.sqrt(2 / q2[1 - a / 2]), rel=1e-12)
+    assert float(hi) == pytest.approx(2.0 * math.sqrt(2 / q2[a / 2]), rel=1e-12)
+    # df = 1: the square of a standard normal, quantile z_{(1 + p) / 2}^2
+    z = NormalDist().inv_cdf
+    lo, hi = sigma_interval(2.0, 2, confidence)
+    assert float(lo) == pytest.approx(2.0 / abs(z(1 - a / 4)), rel=1e-9)
+    assert float(hi) == pytest.approx(2.0 / abs(z(0.5 + a / 4)), rel=1e-9)
+
+
 def test_repeatability_statistics():
     rng = np.random.default_rng(2)
     x, y = 10 + rng.normal(0, 0.3, 30), -5 + rng.normal(0, 0.3, 30)
     r = repeatability(x, y, 10.0, -5.0)
-    e = np.hypot(x - 10, y + 5)
-    assert r.n == 30 and r.sigma == pytest.approx(np.std(e, ddof=1))
-    assert r.band_3sigma == pytest.approx(3 * r.sigma)
-    assert r.ci_low < r.sigma < r.ci_high
-    lo, hi = sigma_interval(r.sigma, 30)
-    assert (r.ci_low, r.ci_high) == (pytest.approx(float(lo)), pytest.approx(float(hi)))
+    e = [math.sqrt((a - 10) ** 2 + (b + 5) ** 2) for a, b in zip(x, y)]   # Eq. 19, by hand
+    mean = sum(e) / 30
+    s = math.sqrt(sum((v - mean) ** 2 for v in e) / 29)                     # sample sigma, n - 1
+    assert r.n == 30 and r.mean == pytest.approx(mean, rel=1e-12)
+    assert r.sigma == pytest.approx(s, rel=1e-12) and r.band_3sigma == pytest.approx(3 * s, rel=1e-12)
+    q_lo, q_hi = CHI2_TABLE[29]                                             # nu = 30 - 1
+    assert r.ci_low == pytest.approx(s * math.sqrt(29 / q_hi), rel=1e-5)
+    assert r.ci_high == pytest.approx(s * math.sqrt(29 / q_lo), rel=2e-5)
+    assert r.confidence == 0.95
 
 
 def test_input_validation():
