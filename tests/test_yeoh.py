@@ -31,6 +31,52 @@ def reference_design(lam, mode, terms):
     return np.array(rows)
 
 
+def closed_form_stress(lam, c, mode):
+    """Yeoh nominal stress written out per test (incompressible, stress-free lateral faces).
+
+    uniaxial     I1 = l^2 + 2/l,       P = 2 (l - l^-2) W'(I1)
+    equibiaxial  I1 = 2 l^2 + l^-4,    P = 2 (l - l^-5) W'(I1)   (per loaded direction)
+    planar       I1 = l^2 + 1 + l^-2,  P = 2 (l - l^-3) W'(I1)
+    with W'(I1) = C10 + 2 C20 (I1 - 3) + 3 C30 (I1 - 3)^2.
+    """
+    c10, c20, c30 = (list(c) + [0.0, 0.0])[:3]
+    out = []
+    for x in np.atleast_1d(lam):
+        if mode == "uniaxial":
+            i1, g = x * x + 2.0 / x, 2.0 * (x - 1.0 / x ** 2)
+        elif mode == "equibiaxial":
+            i1, g = 2.0 * x * x + 1.0 / x ** 4, 2.0 * (x - 1.0 / x ** 5)
+        else:
+            i1, g = x * x + 1.0 + 1.0 / x ** 2, 2.0 * (x - 1.0 / x ** 3)
+        out.append(g * (c10 + 2.0 * c20 * (i1 - 3.0) + 3.0 * c30 * (i1 - 3.0) ** 2))
+    return np.array(out)
+
+
+def test_closed_forms_agree_with_the_principal_stretch_derivation():
+    # the test's two references against each other: written-out formulas and reference_design
+    lam = np.linspace(1.05, 6.0, 12)
+    c = [0.2, -0.002, 5e-5]
+    for mode in TRELOAR:
+        np.testing.assert_allclose(closed_form_stress(lam, c, mode),
+                                   reference_design(lam, mode, 3) @ c, rtol=1e-12)
+
+
+@pytest.mark.parametrize("mode", list(TRELOAR))
+@pytest.mark.parametrize("c", [[0.3], [0.3, 0.002], [0.2, -0.002, 5e-5]])
+def test_yeoh_stress_is_the_closed_form(mode, c):
+    lam = np.linspace(0.6 if mode == "uniaxial" else 1.0, 7.0, 41)   # uniaxial also in compression
+    np.testing.assert_allclose(yeoh_stress(lam, c, mode), closed_form_stress(lam, c, mode),
+                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(design_matrix(lam, mode, len(c)) @ c, closed_form_stress(lam, c, mode),
+                               rtol=1e-12, atol=1e-15)
+
+
+def test_neo_hookean_values_by_hand():
+    # C10 only, at stretch 2: uniaxial 2 (2 - 1/4) = 3.5 C10, equibiaxial 2 (2 - 1/32), planar 2 (2 - 1/8)
+    for mode, factor in (("uniaxial", 3.5), ("equibiaxial", 3.9375), ("planar", 3.75)):
+        assert float(yeoh_stress(2.0, [0.1], mode)) == pytest.approx(0.1 * factor, rel=1e-14)
+
+
 def test_treloar_data_shapes():
     lam, p = treloar("uniaxial")
     assert lam.size == 24 and lam[0] == pytest.approx(1.02) and lam[-1] == pytest.approx(7.6)
@@ -72,7 +118,7 @@ def test_joint_fit_matches_stacked_lstsq_relative_weights():
 @pytest.mark.parametrize("c", [[0.3, 0.002], [0.25, -0.003, 8e-5]])
 def test_fit_recovers_known_coefficients_from_all_modes(c):
     lam = np.linspace(1.05, 5.0, 30)
-    data = {m: (lam, yeoh_stress(lam, c, m)) for m in TRELOAR}
+    data = {m: (lam, closed_form_stress(lam, c, m)) for m in TRELOAR}    # not the fit's own model
     fit = fit_yeoh(**data, terms=len(c))
     np.testing.assert_allclose(fit.c, c, rtol=1e-10, atol=1e-14)
     assert fit.max_abs_error < 1e-10 and fit.r2 == pytest.approx(1.0)
@@ -82,7 +128,7 @@ def test_noisy_recovery_within_standard_errors():
     rng = np.random.default_rng(7)
     c = np.array([0.2, 0.004])
     lam = np.linspace(1.1, 4.0, 400)
-    p = yeoh_stress(lam, c) + rng.normal(0, 0.01, lam.size)
+    p = closed_form_stress(lam, c, "uniaxial") + rng.normal(0, 0.01, lam.size)
     fit = fit_yeoh(uniaxial=(lam, p), terms=2)
     assert np.all(np.abs(fit.c - c) < 4 * fit.stderr)
 
@@ -90,7 +136,7 @@ def test_noisy_recovery_within_standard_errors():
 def test_stability_flag_detects_softening():
     # strongly negative C20: dP/dlam < 0 within the range
     lam = np.linspace(1.1, 3.0, 20)
-    fit = fit_yeoh(uniaxial=(lam, yeoh_stress(lam, [0.2, -0.02])), terms=2)
+    fit = fit_yeoh(uniaxial=(lam, closed_form_stress(lam, [0.2, -0.02], "uniaxial")), terms=2)
     assert not fit.stable and fit.min_slope["uniaxial"] < 0
 
 
@@ -99,8 +145,11 @@ def test_modes_agree_with_energy_derivative():
     c = [0.2, -0.002, 5e-5]
     lam = np.linspace(1.1, 4.0, 9)
     h = 1e-6
+    i1 = {"uniaxial": lambda x: x ** 2 + 2 / x, "equibiaxial": lambda x: 2 * x ** 2 + x ** -4,
+          "planar": lambda x: x ** 2 + 1 + x ** -2}                  # written out, not first_invariant
     for mode, factor in (("uniaxial", 1.0), ("equibiaxial", 0.5), ("planar", 1.0)):
-        w = lambda x: yeoh_energy(first_invariant(x, mode), c)  # noqa: E731
+        np.testing.assert_allclose(first_invariant(lam, mode), i1[mode](lam), rtol=1e-14)
+        w = lambda x: yeoh_energy(i1[mode](x), c)  # noqa: E731
         dw = (w(lam + h) - w(lam - h)) / (2 * h)
         np.testing.assert_allclose(yeoh_stress(lam, c, mode), factor * dw, rtol=1e-6)
 
