@@ -16,6 +16,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -201,30 +202,65 @@ class MPIModel:
         yn, s = self.predict_n(self.scaling.x_to_n(x), state)
         return self.scaling.y_from_n(yn), s
 
-    def invert(self, y_target, state=None, eps: float = 0.05, max_iter: int = 64
+    def invert(self, y_target, state=None, eps: float = 0.05, max_iter: int = 64,
+               method: str = "exact", x_prev=None, count_roots: bool = False
                ) -> ops.InverseResult:
-        """Stateful bisection inverse in physical units (seed 000 Eq. 6-8).
+        """Stateful inverse in physical units: the input sequence that drives the model along
+        ``y_target`` from ``state``.
 
-        ``eps`` is in output units (seed 000: 0.05 mm) and converted with the output range;
-        the input search interval is the model's input range. The returned ``x`` is physical.
+        ``method="exact"`` (:func:`softact.operators.mpi_inverse_exact`) finds every root of each
+        target exactly and keeps the commands continuous (the root nearest the previous command
+        on the branch the target travels); ``x_prev`` is that previous command (physical;
+        default implied by ``state``) and ``count_roots`` also counts every root.
+        ``method="bisection"`` is seed 000's stateful bisection (Eq. 6-8,
+        :func:`softact.operators.mpi_inverse`) with tolerance ``eps`` in output units (seed 000:
+        0.05 mm, converted with the output range) and at most ``max_iter`` iterations. Both
+        search the model's input range; the returned ``x`` and ``y`` are physical.
 
         Examples
         --------
         >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
         >>> res = m.invert([5.0, 2.0])
         >>> h, _ = m.predict(res.x)
+        >>> bool(np.all(np.abs(h - [5.0, 2.0]) < 1e-9)), bool(res.reachable.all())
+        (True, True)
+        >>> res = m.invert([5.0, 2.0], method="bisection")
+        >>> h, _ = m.predict(res.x)
         >>> bool(np.all(np.abs(h - [5.0, 2.0]) < 0.05)), bool(res.converged.all())
         (True, True)
         """
-        res = ops.mpi_inverse(self.scaling.y_to_n(y_target), self.r, self.w, self.d, self.v,
-                              state, eps=eps / self.scaling.y_span, max_iter=max_iter)
-        return ops.InverseResult(self.scaling.x_from_n(res.x), res.iterations, res.converged,
-                                 res.state)
+        sc = self.scaling
+        target_n = sc.y_to_n(y_target)
+        if method == "exact":
+            res = ops.mpi_inverse_exact(target_n, self.r, self.w, self.d, self.v, state,
+                                        None if x_prev is None else float(sc.x_to_n(x_prev)),
+                                        count_roots=count_roots)
+        elif method == "bisection":
+            res = ops.mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
+                                  eps=eps / sc.y_span, max_iter=max_iter)
+        else:
+            raise ValueError(f"method: expected 'exact' or 'bisection', got {method!r}")
+        return dataclasses.replace(res, x=sc.x_from_n(res.x), y=sc.y_from_n(res.y))
+
+    def roots(self, y_target: float, state=None, x_prev=None) -> np.ndarray:
+        """Every input (physical) whose output is ``y_target`` from ``state``, ascending
+        (:func:`softact.operators.mpi_roots`).
+
+        >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
+        >>> m.roots(5.0).round(6).tolist()
+        [0.1]
+        """
+        sc = self.scaling
+        x = ops.mpi_roots(float(sc.y_to_n(y_target)), self.r, self.w, self.d, self.v, state,
+                          None if x_prev is None else float(sc.x_to_n(x_prev)))
+        return sc.x_from_n(x)
 
     def invertibility(self, eps: float = 0.05, **kwargs: Any) -> ops.InvertibilityReport:
-        """:func:`softact.operators.invertibility` with the tolerance in output units."""
-        return ops.invertibility(self.r, self.w, self.d, self.v, tol=eps / self.scaling.y_span,
-                                 **kwargs)
+        """:func:`softact.operators.invertibility` with the bisection's tolerance ``eps`` in output
+        units; the report carries the scaling, so its summary can print physical values."""
+        sc = self.scaling
+        return ops.invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
+                                 scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max), **kwargs)
 
     def __eq__(self, other: object) -> bool:
         return (type(other) is type(self) and _eq_arrays(self, other, "rwdv")

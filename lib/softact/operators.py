@@ -43,10 +43,16 @@ __all__ = [
     "pcpi_inverse",
     "PCPIInverse",
     "mpi_inverse",
+    "mpi_inverse_exact",
+    "mpi_roots",
+    "dz_table",
     "InverseResult",
     "invertibility",
     "InvertibilityReport",
     "Dip",
+    "RootBand",
+    "Reach",
+    "Sweep",
 ]
 
 
@@ -160,9 +166,10 @@ def _mpi_series(x, r, w, d, v, state):
 @njit(cache=True)
 def _mpi_inverse(targets, r, w, d, v, state, eps, max_iter, lo, hi):
     n = targets.shape[0]
-    xs = np.empty(n)
+    xs, ys = np.empty(n), np.empty(n)
     iters = np.zeros(n, dtype=np.int64)
     conv = np.zeros(n, dtype=np.bool_)
+    bracketed = np.ones(n, dtype=np.bool_)
     s = state.copy()
     for k in range(n):
         t = targets[k]
@@ -174,8 +181,10 @@ def _mpi_inverse(targets, r, w, d, v, state, eps, max_iter, lo, hi):
             x, ok = hi, True
         elif f_lo > 0.0:          # target below what this state can reach: clamp
             x, ok = lo, False
+            bracketed[k] = False
         elif f_hi < 0.0:          # target above what this state can reach: clamp
             x, ok = hi, False
+            bracketed[k] = False
         else:
             a, b = lo, hi
             x, ok = 0.5 * (a + b), False
@@ -192,9 +201,291 @@ def _mpi_inverse(targets, r, w, d, v, state, eps, max_iter, lo, hi):
                     b = x
         xs[k] = x
         conv[k] = ok
+        ys[k] = _mpi_eval(x, s, r, w, d, v)
         for i in range(r.shape[0]):  # only the accepted command moves the play states (Eq. 8)
             s[i] = min(max(s[i], x - r[i]), x + r[i])
-    return xs, iters, conv, s
+    return xs, iters, conv, bracketed, ys, s
+
+
+# Exact inverse. From a fixed play state the MPI output is y(x) = F(z(x)): the PI output
+# z(x) = sum_i w_i clamp(s_i, x - r_i, x + r_i) is piecewise linear in the trial input x (play i
+# starts to move where x passes s_i + r_i going up, s_i - r_i going down), and the dead-zone map F
+# is a fixed piecewise-linear function of z, tabulated as values Fb at its breakpoints bp with the
+# slopes a_lo, a_hi beyond them. The kernels find the z-levels where F = target (closed intervals,
+# ascending) and walk the pieces of z(x) outwards from the previous input.
+@njit(cache=True)
+def _dz_map(z, bp, fb, a_lo, a_hi):
+    """F(z) from the table: linear interpolation between breakpoints, end slopes beyond."""
+    k = bp.shape[0]
+    if z <= bp[0]:
+        return fb[0] + a_lo * (z - bp[0])
+    if z >= bp[k - 1]:
+        return fb[k - 1] + a_hi * (z - bp[k - 1])
+    a, b = 0, k - 1
+    while b - a > 1:
+        mid = (a + b) // 2
+        if bp[mid] <= z:
+            a = mid
+        else:
+            b = mid
+    return fb[a] + (fb[b] - fb[a]) * ((z - bp[a]) / (bp[b] - bp[a]))
+
+
+@njit(cache=True)
+def _add_root(zl, zh, n, lo, hi):
+    """Append the closed interval [lo, hi] to the ascending root list, merging an overlap."""
+    if n > 0 and lo <= zh[n - 1]:
+        if hi > zh[n - 1]:
+            zh[n - 1] = hi
+        return n
+    zl[n] = lo
+    zh[n] = hi
+    return n + 1
+
+
+@njit(cache=True)
+def _z_roots(t, bp, fb, a_lo, a_hi, run_g0, run_g1, run_sign, zl, zh):
+    """Levels z with F(z) = t as ascending closed intervals (points have zl == zh); their count.
+
+    ``F`` is split into runs of segments with one slope sign (segment 0 is ``z <= bp[0]``,
+    segment ``g`` is ``[bp[g-1], bp[g]]``, the last ``z >= bp[-1]``); a monotone run holds at
+    most one root, found by bisecting its breakpoints, a flat run holds an interval or nothing.
+    """
+    k = bp.shape[0]
+    n = 0
+    for q in range(run_g0.shape[0]):
+        g0, g1, sg = run_g0[q], run_g1[q], run_sign[q]
+        i0 = g0 - 1 if g0 > 0 else 0            # first and last breakpoint of the run
+        i1 = g1 if g1 < k else k - 1
+        if sg == 0:
+            if t == fb[i0]:
+                n = _add_root(zl, zh, n, bp[g0 - 1] if g0 > 0 else -np.inf,
+                              bp[g1] if g1 < k else np.inf)
+            continue
+        f_first, f_last = sg * (fb[i0] - t), sg * (fb[i1] - t)
+        if (g0 > 0 and f_first > 0.0) or (g1 < k and f_last < 0.0):
+            continue                              # t outside this run's outputs
+        if f_first >= 0.0:
+            z = bp[0] + (t - fb[0]) / a_lo if f_first > 0.0 else bp[i0]
+        elif f_last <= 0.0:
+            z = bp[k - 1] + (t - fb[k - 1]) / a_hi if f_last < 0.0 else bp[i1]
+        else:
+            a, b = i0, i1
+            while b - a > 1:
+                mid = (a + b) // 2
+                if sg * (fb[mid] - t) <= 0.0:
+                    a = mid
+                else:
+                    b = mid
+            z = bp[a] + (t - fb[a]) * ((bp[b] - bp[a]) / (fb[b] - fb[a]))
+        n = _add_root(zl, zh, n, z, z)
+    return n
+
+
+def _runs(bp: np.ndarray, fb: np.ndarray, a_lo: float, a_hi: float):
+    """Runs of the dead-zone map's segments with one slope sign: first and last segment, sign."""
+    sign = np.sign(np.concatenate([[a_lo], np.diff(fb) / np.diff(bp), [a_hi]])).astype(np.int64)
+    cut = np.flatnonzero(sign[1:] != sign[:-1]) + 1
+    g0 = np.concatenate([[0], cut]).astype(np.int64)
+    g1 = np.concatenate([cut - 1, [sign.size - 1]]).astype(np.int64)
+    return g0, g1, sign[g0].astype(np.float64)
+
+
+@njit(cache=True)
+def _ordered(s, r):
+    """``|s_{i+1} - s_i| <= r_{i+1} - r_i`` for all i: then the plays start to move in index
+    order on both sides (``s_i + r_i`` ascending, ``s_i - r_i`` descending). The demagnetised
+    state has the property and every play update keeps it, so it holds for every state the
+    model reaches."""
+    for i in range(1, r.shape[0]):
+        if abs(s[i] - s[i - 1]) > r[i] - r[i - 1] + 1e-12:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _play_orders(s, r, ordered, up, down):
+    """Order in which the plays start to move going up and going down from the state."""
+    if ordered:
+        for i in range(r.shape[0]):
+            up[i] = i
+            down[i] = i
+    else:
+        up[:] = np.argsort(s + r)
+        down[:] = np.argsort(r - s)
+
+
+@njit(cache=True)
+def _walk(direction, x0, z0, s, r, w, order, end, zl, zh, nz, roots, collect):
+    """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece.
+
+    ``collect`` False: return ``(x, pieces)`` of the first root met (``nan`` if none).
+    ``collect`` True: store every root met (excluding x0) in ``roots`` and return their count.
+    """
+    m = r.shape[0]
+    x, z, g = x0, z0, 0.0
+    idx, pieces, count = 0, 0, 0
+    while True:
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:      # play i already moves on this side
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
+        zb = z + g * (b - x)
+        pieces += 1
+        if zb > z:                                # first root level in (z, zb]
+            for q in range(nz):
+                if zh[q] > z:
+                    zc = max(zl[q], z)
+                    if zc > zb:
+                        break
+                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                    if not collect:
+                        return xr, pieces
+                    roots[count] = xr
+                    count += 1
+        elif zb < z:                              # first root level in [zb, z)
+            for q in range(nz - 1, -1, -1):
+                if zl[q] < z:
+                    zc = min(zh[q], z)
+                    if zc < zb:
+                        break
+                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                    if not collect:
+                        return xr, pieces
+                    roots[count] = xr
+                    count += 1
+        if b == end:
+            break
+        x, z = b, zb
+    if collect:
+        return float(count), pieces
+    return np.nan, pieces
+
+
+@njit(cache=True)
+def _walk_nearest(direction, x0, z0, s, r, w, order, end, t, bp, fb, a_lo, a_hi, folds, best):
+    """Walk one side for the input whose output is nearest ``t`` (piece ends and the dead-zone
+    map's turning points are the only candidates); ``best = [err, dist, x]`` is updated."""
+    m = r.shape[0]
+    x, z, g = x0, z0, 0.0
+    idx = 0
+    while True:
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
+        zb = z + g * (b - x)
+        for f in folds:
+            zf = bp[f]
+            if (zf - z) * (zf - zb) < 0.0:
+                xf = x + (zf - z) / g
+                err, dist = abs(fb[f] - t), abs(xf - x0)
+                if err < best[0] or (err == best[0] and dist < best[1]):
+                    best[0], best[1], best[2] = err, dist, xf
+        err, dist = abs(_dz_map(zb, bp, fb, a_lo, a_hi) - t), abs(b - x0)
+        if err < best[0] or (err == best[0] and dist < best[1]):
+            best[0], best[1], best[2] = err, dist, b
+        if b == end:
+            return
+        x, z = b, zb
+
+
+@njit(cache=True)
+def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, folds, state, x0,
+                   lo, hi, count_roots):
+    n, m = targets.shape[0], r.shape[0]
+    xs, ys = np.empty(n), np.empty(n)
+    reach = np.zeros(n, dtype=np.bool_)
+    nroots = np.full(n, -1, dtype=np.int64)
+    pieces = np.zeros(n, dtype=np.int64)
+    s = state.copy()
+    nzmax = runs0.shape[0] + 1
+    zl, zh = np.empty(nzmax), np.empty(nzmax)
+    roots = np.empty((m + 1) * nzmax)
+    up, down = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    ordered = _ordered(s, r)
+    _play_orders(s, r, ordered, up, down)
+    best = np.empty(3)
+    z0 = 0.0
+    for i in range(m):
+        z0 += w[i] * s[i]
+    for k in range(n):
+        t = targets[k]
+        nz = _z_roots(t, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, zl, zh)
+        if not ordered:
+            _play_orders(s, r, ordered, up, down)
+        at_x0 = False
+        for q in range(nz):
+            if zl[q] <= z0 <= zh[q]:
+                at_x0 = True
+        x, p, pref = x0, 0, 1.0
+        if not at_x0:
+            pref = 1.0 if t > _dz_map(z0, bp, fb, a_lo, a_hi) else -1.0
+            x, p = _walk(pref, x0, z0, s, r, w, up if pref > 0 else down, hi if pref > 0 else lo,
+                         zl, zh, nz, roots, False)
+            if np.isnan(x):
+                x, p2 = _walk(-pref, x0, z0, s, r, w, down if pref > 0 else up,
+                              lo if pref > 0 else hi, zl, zh, nz, roots, False)
+                p += p2
+        reach[k] = not np.isnan(x)
+        if not reach[k]:
+            best[0], best[1], best[2] = abs(_dz_map(z0, bp, fb, a_lo, a_hi) - t), 0.0, x0
+            _walk_nearest(pref, x0, z0, s, r, w, up if pref > 0 else down, hi if pref > 0 else lo,
+                          t, bp, fb, a_lo, a_hi, folds, best)
+            _walk_nearest(-pref, x0, z0, s, r, w, down if pref > 0 else up,
+                          lo if pref > 0 else hi, t, bp, fb, a_lo, a_hi, folds, best)
+            x = best[2]
+        if count_roots:
+            c_up, _ = _walk(1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, roots, True)
+            c_dn, _ = _walk(-1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, roots, True)
+            nroots[k] = int(c_up) + int(c_dn) + (1 if at_x0 else 0)
+        pieces[k] = p
+        xs[k] = x
+        z0 = 0.0
+        for i in range(m):
+            si = min(max(s[i], x - r[i]), x + r[i])
+            s[i] = si
+            z0 += w[i] * si
+        ys[k] = _dz_map(z0, bp, fb, a_lo, a_hi)
+        x0 = x
+    return xs, ys, reach, nroots, pieces, s
+
+
+@njit(cache=True)
+def _roots_of(t, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, s, x0, lo, hi):
+    """Every input in [lo, hi] with output t from state s, ascending."""
+    m = r.shape[0]
+    nzmax = runs0.shape[0] + 1
+    zl, zh = np.empty(nzmax), np.empty(nzmax)
+    nz = _z_roots(t, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, zl, zh)
+    up, down = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    _play_orders(s, r, _ordered(s, r), up, down)
+    z0 = 0.0
+    for i in range(m):
+        z0 += w[i] * s[i]
+    buf_up, buf_dn = np.empty((m + 1) * nzmax), np.empty((m + 1) * nzmax)
+    c_up, _ = _walk(1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, buf_up, True)
+    c_dn, _ = _walk(-1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, buf_dn, True)
+    at_x0 = False
+    for q in range(nz):
+        if zl[q] <= z0 <= zh[q]:
+            at_x0 = True
+    mid = np.array([x0]) if at_x0 else np.zeros(0)
+    return np.concatenate((buf_dn[:int(c_dn)][::-1], mid, buf_up[:int(c_up)]))
 
 
 @njit(cache=True)
@@ -559,28 +850,44 @@ def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
     return PCPIInverse(xs, its, conv, res, s)
 
 
-# ----------------------------------------------------------------------------- MPI inverse
+# ----------------------------------------------------------------------------- MPI inverses
 @dataclass(frozen=True)
 class InverseResult:
-    """Result of the stateful bisection inverse.
+    """Result of an MPI inverse over a target sequence (:func:`mpi_inverse`,
+    :func:`mpi_inverse_exact`).
 
     Attributes
     ----------
     x : ndarray
         Accepted (normalised) inputs, one per target.
     iterations : ndarray of int
-        Bisection iterations per target (0 when an end of the interval already met the tolerance
-        or the target was out of reach and clamped).
+        Bisection: iterations per target (0 when an end of the interval already met the
+        tolerance or the target was clamped). Exact: linear pieces walked.
     converged : ndarray of bool
-        ``|f(x)| < eps`` reached; ``False`` for clamped or capped targets.
+        Bisection: ``|f(x)| < eps`` reached. Exact: the target was met (it is reachable).
     state : ndarray
         Play states after the last accepted input.
+    y : ndarray
+        Model output after each accepted input: the target (to rounding) when it was met, else
+        the nearest output the inverse could reach.
+    reachable : ndarray of bool
+        Exact: the target is an output of the model from the state it was commanded in.
+        Bisection: it lies between the outputs at ``lo`` and ``hi`` (the bisection's bracket).
+    n_roots : ndarray of int
+        Exact with ``count_roots``: how many inputs give the target from that state (a dip in the
+        branch gives several); -1 when not counted.
+    method : str
+        ``"bisection"`` or ``"exact"``.
     """
 
     x: np.ndarray
     iterations: np.ndarray
     converged: np.ndarray
     state: np.ndarray
+    y: np.ndarray
+    reachable: np.ndarray
+    n_roots: np.ndarray
+    method: str
 
 
 def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
@@ -590,7 +897,14 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
     For each target ``y*`` in turn, bisect ``[lo, hi]`` for the input ``x`` with
     ``|MPI(x; state) - y*| < eps``, evaluating the model from the *current* play states without
     changing them; then accept ``x`` and move the play states with it (Eq. 8). A target outside
-    what the current state can reach is clamped to ``lo`` or ``hi`` and flagged unconverged.
+    the outputs at ``lo`` and ``hi`` from the current state is clamped to ``lo`` or ``hi`` and
+    flagged unconverged and not ``reachable``.
+
+    From a fixed state the output is continuous in the input, so the bisection meets ``eps`` for
+    every bracketed target. Where the branch has dips the target has several roots and which one
+    the bisection lands on depends on the midpoints, not on the previous command: the commands
+    can jump back and forth on a slowly moving target (:func:`invertibility` counts this);
+    :func:`mpi_inverse_exact` keeps them continuous.
 
     Parameters
     ----------
@@ -618,37 +932,242 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
     r, w, d, v = _mpi_args(r, w, d, v)
     if not (eps > 0 and np.isfinite(eps)):
         raise ValueError(f"eps: expected a positive tolerance, got {eps!r}")
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"lo, hi: expected a finite interval lo < hi, got [{lo!r}, {hi!r}]")
+    _interval(lo, hi)
     if max_iter < 1:
         raise ValueError(f"max_iter: expected >= 1, got {max_iter!r}")
-    x, it, ok, s = _mpi_inverse(targets, r, w, d, v, _state(state, r), float(eps), int(max_iter),
-                                float(lo), float(hi))
-    return InverseResult(x, it, ok, s)
+    x, it, ok, bracketed, y, s = _mpi_inverse(targets, r, w, d, v, _state(state, r), float(eps),
+                                              int(max_iter), float(lo), float(hi))
+    return InverseResult(x, it, ok, s, y, bracketed, np.full(x.size, -1, dtype=np.int64),
+                         "bisection")
+
+
+def _interval(lo, hi) -> None:
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"lo, hi: expected a finite interval lo < hi, got [{lo!r}, {hi!r}]")
+
+
+def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
+    """The dead-zone map ``F(z) = z + sum_j v_j S_{d_j}(z)`` as a table.
+
+    ``F`` is piecewise linear in ``z`` with breakpoints at the non-zero thresholds.
+
+    Returns
+    -------
+    bp : ndarray
+        Breakpoints, ascending (``[0.0]`` when there are none, so the table is never empty).
+    fb : ndarray
+        ``F`` at the breakpoints.
+    a_lo, a_hi : float
+        Slopes of ``F`` below the first and above the last breakpoint.
+    folds : ndarray of int
+        Indices into ``bp`` where the slope of ``F`` changes sign (or turns zero): the only
+        places where ``F`` can have a local extremum.
+
+    Examples
+    --------
+    >>> bp, fb, a_lo, a_hi, folds = dz_table([0.0, 0.2, 0.5], [0.5, -2.0, 2.0])
+    >>> bp.tolist(), fb.round(3).tolist(), a_lo, a_hi, folds.tolist()
+    ([0.2, 0.5], [0.3, 0.15], 1.5, 1.5, [0, 1])
+    """
+    d = _thresholds(d, "d", non_negative=False) if np.size(d) else np.zeros(0)
+    v = _weights(v, d.size, "v", "d")
+    bp = np.unique(d[d != 0.0])
+    if bp.size == 0:
+        bp = np.zeros(1)
+    fb = bp + (dead_zone(bp, d) @ v if d.size else 0.0)
+    ends = np.array([bp[0] - 1.0, bp[-1] + 1.0])
+    a_lo, a_hi = 1.0 + (dead_zone_slope(ends, d) @ v if d.size else np.zeros(2))
+    slopes = np.concatenate([[a_lo], np.diff(fb) / np.diff(bp), [a_hi]])
+    sign = np.sign(slopes)
+    folds = np.flatnonzero((sign[:-1] != sign[1:]) | (sign[:-1] == 0))
+    return bp, fb, float(a_lo), float(a_hi), folds.astype(np.int64)
+
+
+def _previous_input(s: np.ndarray, r: np.ndarray, x_prev, lo: float, hi: float) -> float:
+    """The input the play states were left at: ``x_prev`` checked, or the states' own."""
+    a, b = float(np.max(s - r, initial=-np.inf)), float(np.min(s + r, initial=np.inf))
+    if x_prev is None:
+        if a > b + 1e-9:
+            raise ValueError(f"state: no input is consistent with these play states "
+                             f"(max(s - r) = {a:.6g} > min(s + r) = {b:.6g}); pass states the "
+                             "model reached, or the previous command as x_prev")
+        x = min(max(0.5 * (a + b) if np.isfinite(a + b) else 0.0, a), b)
+    else:
+        x = float(x_prev)
+        if not (np.isfinite(x) and a - 1e-9 <= x <= b + 1e-9):
+            raise ValueError(f"x_prev: {x_prev!r} is not consistent with the play states (they "
+                             f"allow [{a:.6g}, {b:.6g}])")
+    if not lo - 1e-12 <= x <= hi + 1e-12:
+        raise ValueError(f"state: the previous input {x:.6g} lies outside [lo, hi] = "
+                         f"[{lo:g}, {hi:g}]")
+    return min(max(x, lo), hi)
+
+
+def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+                      hi: float = 1.0, count_roots: bool = False) -> InverseResult:
+    """Exact stateful inverse of the MPI model: every root, and a rule that keeps commands continuous.
+
+    From the current play states the output is ``y(x) = F(z(x))``: the PI output ``z`` is
+    piecewise linear in the trial input ``x`` (play ``i`` starts to move where ``x`` passes
+    ``s_i + r_i`` going up and ``s_i - r_i`` going down) and the dead-zone map ``F`` is piecewise
+    linear in ``z`` (breakpoints at the thresholds ``d_j``, :func:`dz_table`). The inverse finds
+    the levels ``z`` where ``F(z) = y*`` and walks the pieces of ``z(x)`` outwards from the
+    previous input ``x0``: each root is found exactly (to rounding), with no tolerance and no
+    iteration cap. Trial evaluations never change the stored states; only the accepted input
+    moves them.
+
+    Continuity rule (which root)
+        A rising target (``y* > y(x0)``) takes the root nearest ``x0`` on the loading side
+        ``x >= x0``; a falling one the root nearest ``x0`` on the unloading side ``x <= x0``:
+        the command keeps travelling the branch the target is travelling. Only when that side
+        has no root is the nearest root on the other side taken. A slowly rising (falling)
+        target therefore gives a non-decreasing (non-increasing) command sequence that jumps
+        forward only where the branch folds back (a dip), never backwards.
+    Unreachable targets
+        When no input in ``[lo, hi]`` gives ``y*`` from the current state (below the branch's
+        floor or above its ceiling), the command is clamped to the input whose output is
+        nearest ``y*`` (nearest ``x0`` among equals); ``reachable`` is ``False`` and ``y`` is
+        that nearest reachable output.
+
+    Parameters
+    ----------
+    targets : array_like, shape (n,)
+        Normalised target outputs.
+    r, w, d, v : array_like
+        Model parameters as in :func:`mpi`.
+    state : array_like, optional
+        Initial play states (default zeros).
+    x_prev : float, optional
+        The input the states were left at (default: implied by the states; with ``r[0] = 0``
+        it is ``state[0]``).
+    lo, hi : float
+        Input range.
+    count_roots : bool
+        Also count every root of each target (``n_roots``); a second walk over the range.
+
+    Returns
+    -------
+    InverseResult
+        ``method="exact"``; ``iterations`` counts the linear pieces walked.
+
+    Examples
+    --------
+    A PI model whose loading branch dips (cumulative weight ``1 - 1.5 < 0`` for ``x`` in
+    (0.3, 0.5)): output 0.25 has three inputs on initial loading; the exact inverse takes the
+    first, the one reached by travelling up from 0.
+
+    >>> r, w = [0.0, 0.3, 0.5], [1.0, -1.5, 1.5]
+    >>> res = mpi_inverse_exact([0.25], r, w, count_roots=True)
+    >>> res.x.round(6).tolist(), res.n_roots.tolist(), bool(res.reachable[0])
+    ([0.25], [3], True)
+    >>> mpi_roots(0.25, r, w).round(6).tolist()
+    [0.25, 0.4, 0.55]
+
+    Up to 0.2, then past the dip's top (0.3) to 0.31, then a target out of reach:
+
+    >>> res = mpi_inverse_exact([0.2, 0.31, 2.0], r, w)
+    >>> res.x.round(6).tolist(), res.reachable.tolist(), round(float(res.y[-1]), 6)
+    ([0.2, 0.61, 1.0], [True, True, False], 0.7)
+    """
+    targets = _series(targets, "targets")
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, folds = dz_table(d, v)
+    x, y, reach, nroots, pieces, s = _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi,
+                                                    *_runs(bp, fb, a_lo, a_hi), folds, s, x0,
+                                                    float(lo), float(hi), bool(count_roots))
+    return InverseResult(x, pieces, reach.copy(), s, y, reach, nroots, "exact")
+
+
+def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+              hi: float = 1.0) -> np.ndarray:
+    """Every input in ``[lo, hi]`` whose output is ``target`` from ``state``, ascending.
+
+    The same exact piecewise-linear walk as :func:`mpi_inverse_exact`, without choosing.
+
+    Examples
+    --------
+    >>> mpi_roots(0.5, [0.0, 0.2], [0.5, 0.5]).round(6).tolist()
+    [0.6]
+    """
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    t = float(_series(target, "target")[0])
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, _ = dz_table(d, v)
+    return _roots_of(t, r, w, bp, fb, a_lo, a_hi, *_runs(bp, fb, a_lo, a_hi), s, x0, float(lo),
+                     float(hi))
 
 
 # ----------------------------------------------------------------------------- invertibility
+@njit(cache=True)
+def _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, folds, end, out_x, out_y):
+    """Vertices of y(x) on one side of x0, in walk order, x0 first: the pieces' ends and where
+    z crosses a turning point of F; y is monotone between consecutive vertices. Their count."""
+    m = r.shape[0]
+    up, down = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    _play_orders(s, r, _ordered(s, r), up, down)
+    order = up if direction > 0 else down
+    z = 0.0
+    for i in range(m):
+        z += w[i] * s[i]
+    out_x[0], out_y[0] = x0, _dz_map(z, bp, fb, a_lo, a_hi)
+    n, x, g, idx = 1, x0, 0.0, 0
+    while True:
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
+        zb = z + g * (b - x)
+        lo_z, hi_z = min(z, zb), max(z, zb)
+        if zb != z:
+            f_range = range(folds.shape[0]) if zb > z else range(folds.shape[0] - 1, -1, -1)
+            for q in f_range:
+                zf = bp[folds[q]]
+                if lo_z < zf < hi_z:
+                    out_x[n], out_y[n] = x + (zf - z) / g, fb[folds[q]]
+                    n += 1
+        if b != x:
+            out_x[n], out_y[n] = b, _dz_map(zb, bp, fb, a_lo, a_hi)
+            n += 1
+        if b == end:
+            return n
+        x, z = b, zb
+
+
 @dataclass(frozen=True)
 class Dip:
     """A stretch of a monotone-input branch along which the model output runs backwards.
 
     Attributes
     ----------
-    branch : str
-        Which branch: ``"initial loading"``, ``"unloading from X"`` or ``"reloading from X"``.
+    history : tuple of float
+        Turning points (normalised inputs) that lead from the demagnetised state to the state
+        the branch starts from; the branch starts at the last one (``()``: initial loading).
     direction : str
         ``"inflation"`` (input increasing) or ``"deflation"`` (input decreasing).
     x_start, x_end : float
-        Input interval over which the output is behind its running extreme.
+        Where the output stood at its running extreme before falling back, and where it
+        regains that level (or the end of the branch).
     x_deepest : float
         Input where the dip is deepest.
     depth : float
         Largest amount the output falls back (normalised output units).
     y_low, y_high : float
-        Output interval swept twice by the dip: targets in it may miss the tolerance.
+        Output interval swept twice by the dip: targets in it have at least two roots.
     """
 
-    branch: str
+    history: tuple
     direction: str
     x_start: float
     x_end: float
@@ -657,158 +1176,469 @@ class Dip:
     y_low: float
     y_high: float
 
+    def branch(self, fmt=None, unit: str = "") -> str:
+        """The branch in words, e.g. ``"inflating after 0 -> 0.96 -> 0"``.
+
+        ``fmt`` formats the turning points (default ``"{:.3g}"`` of the normalised input),
+        ``unit`` follows them.
+
+        >>> Dip((0.96, 0.0), "inflation", 0.8, 0.89, 0.88, 0.02, 0.74, 0.76).branch()
+        'inflating after 0 -> 0.96 -> 0'
+        """
+        if not self.history:
+            return "initial loading" if self.direction == "inflation" else "deflating"
+        verb = "inflating" if self.direction == "inflation" else "deflating"
+        return f"{verb} after {_path(self.history, fmt)}{unit}"
+
+
+def _path(history, fmt=None) -> str:
+    fmt = fmt or (lambda x: f"{x:.3g}")
+    return " -> ".join(fmt(x) for x in (0.0, *history))
+
+
+def _better(dip: Dip, than: Dip | None) -> bool:
+    """Deeper, or as deep (to 1e-12) with fewer turning points."""
+    if than is None or dip.depth > than.depth + 1e-12:
+        return True
+    return dip.depth >= than.depth - 1e-12 and len(dip.history) < len(than.history)
+
+
+@dataclass(frozen=True)
+class RootBand:
+    """Targets with several roots from one state: the widest contiguous band.
+
+    Attributes
+    ----------
+    history : tuple of float
+        Turning points leading to the state (see :class:`Dip`).
+    y_low, y_high : float
+        The band (normalised outputs); every target inside has at least two roots.
+    max_roots : int
+        Most roots of any target from this state.
+    """
+
+    history: tuple
+    y_low: float
+    y_high: float
+    max_roots: int
+
+
+@dataclass(frozen=True)
+class Reach:
+    """What the model can reach from one state: targets outside ``[floor, ceiling]`` are not an
+    output for any input in the range (the inverse clamps them)."""
+
+    history: tuple
+    floor: float
+    ceiling: float
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One inverse driven along a slow monotone target sweep from a state.
+
+    Attributes
+    ----------
+    name : str
+        What the sweep is, e.g. ``"rising from the demagnetised state"``.
+    method : str
+        ``"exact"`` or ``"bisection"``.
+    history : tuple of float
+        Turning points leading to the starting state.
+    n_targets : int
+    reversals : int
+        Sign changes of the command increments (0: the command moved one way only).
+    backward : int
+        Command increments against the sweep's direction.
+    max_jump : float
+        Largest ``|x_k - x_{k-1}|`` (normalised input) between consecutive commands.
+    jump_target : float
+        Target at which it happened (normalised output).
+    unmet : int
+        Targets not met: bisection unconverged (tolerance or bracket), exact unreachable.
+    """
+
+    name: str
+    method: str
+    history: tuple
+    n_targets: int
+    reversals: int
+    backward: int
+    max_jump: float
+    jump_target: float
+    unmet: int
+
 
 @dataclass(frozen=True)
 class InvertibilityReport:
-    """Monotonicity of a PI/MPI model from the reachable states checked.
+    """Dips, multiple roots, reach and command jumps of a PI/MPI model (:func:`invertibility`).
 
     Attributes
     ----------
     monotone : bool
-        Output non-decreasing in the input on every branch checked (no dip at all).
-    invertible_within_tol : bool
-        Every dip is shallower than ``tol``: the bisection inverse meets ``tol`` everywhere.
-    tol : float
-        Tolerance used (normalised output units).
+        No dip on any branch checked: every target has at most one root.
     max_depth : float
-        Deepest dip found (0 when monotone).
+        Deepest dip found (0 when monotone), normalised output units.
+    deepest : Dip or None
     dips : list of Dip
-        Every dip deeper than 1e-12, merged per branch.
+        The deepest dip of every state family searched (demagnetised, first- and second-order
+        grid, random sequences, refined), deepest first.
+    root_bands : list of RootBand
+        The widest bands of targets with several roots, one per state, widest first.
+    max_roots : int
+        Most roots any target has from any state checked.
+    multi_root_states : int
+        States (of ``n_states``) from which some target has several roots.
+    n_states : int
+        States checked.
+    reach : list of Reach
+        Demagnetised, at the top (after ``0 -> hi``), at the bottom after a full cycle, and the
+        states with the highest floor and the lowest ceiling.
+    sweeps : list of Sweep
+        Both inverses on slow rising and falling target sweeps.
+    tol : float
+        The bisection's tolerance in the sweeps (normalised output).
     pi_cumulative : ndarray
-        Cumulative play weights ``W_k = w_1 + ... + w_k``: the PI slope once the ``k`` smallest
-        plays move. A negative entry makes the PI part itself non-monotone.
+        Cumulative play weights ``W_k = w_1 + ... + w_k``: the PI slope while the ``k``
+        smallest plays move. A negative entry makes the PI output run backwards.
     dz_slopes : ndarray, shape (n_d + 1, 3)
-        Rows ``(z_from, z_to, slope)`` of the static dead-zone map ``z -> y`` (its slope in each
-        interval between thresholds). A negative slope folds the output back.
+        Rows ``(z_from, z_to, slope)`` of the dead-zone map ``z -> y``. A negative slope folds
+        the output back.
+    scaling : tuple or None
+        ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
     """
 
     monotone: bool
-    invertible_within_tol: bool
-    tol: float
     max_depth: float
-    dips: list = field(default_factory=list)
-    pi_cumulative: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    dz_slopes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    deepest: Dip | None
+    dips: list
+    root_bands: list
+    max_roots: int
+    multi_root_states: int
+    n_states: int
+    reach: list
+    sweeps: list
+    tol: float
+    pi_cumulative: np.ndarray
+    dz_slopes: np.ndarray
+    scaling: tuple | None = None
 
-    def summary(self) -> str:
-        """A few lines for a notebook or a log."""
-        verdict = ("monotone" if self.monotone else
-                   f"invertible within tol={self.tol:g}" if self.invertible_within_tol else
-                   f"NOT invertible within tol={self.tol:g}")
-        lines = [f"{verdict}; deepest dip {self.max_depth:.3g} over {len(self.dips)} dip(s)"]
-        for dip in sorted(self.dips, key=lambda d: -d.depth)[:8]:
-            lines.append(f"  {dip.direction:9s} {dip.branch:22s} x in [{dip.x_start:.3f}, "
-                         f"{dip.x_end:.3f}], deepest {dip.depth:.2g} at x={dip.x_deepest:.3f}")
+    def summary(self, x_unit: str = "", y_unit: str = "") -> str:
+        """A few lines for a notebook or a log; physical values (with the given unit names)
+        beside the normalised ones when the report has a scaling."""
+        if self.scaling is None:
+            px = py = dy = (lambda v: f"{v:.3g}")
+        else:
+            x0, x1, y0, y1 = self.scaling
+            px = (lambda v: f"{x0 + v * (x1 - x0):.4g}")
+            py = (lambda v: f"{y0 + v * (y1 - y0):.4g}")
+            dy = (lambda v: f"{v * (y1 - y0):.3g}")
+        xu, yu = (f" {x_unit}" if x_unit else ""), (f" {y_unit}" if y_unit else "")
+        lines = []
+        if self.deepest is None:
+            lines.append(f"monotone: no dip from the {self.n_states} states checked; every "
+                         "target has at most one root")
+        else:
+            dp = self.deepest
+            lines.append(f"deepest dip {dp.depth:.4f} normalised ({dy(dp.depth)}{yu}), "
+                         f"{dp.branch(px, xu)}: input {px(dp.x_start)}-{px(dp.x_end)}{xu}, "
+                         f"deepest at {px(dp.x_deepest)}{xu}")
+            lines.append(f"dips (deepest per state family, of {self.n_states} states checked):")
+            for dip in self.dips[:6]:
+                lines.append(f"  {dip.depth:.4f} ({dy(dip.depth)}{yu}) {dip.branch(px, xu)}, "
+                             f"deepest at {px(dip.x_deepest)}{xu}")
+        lines.append(f"targets with several roots: from {self.multi_root_states} of "
+                     f"{self.n_states} states, up to {self.max_roots} roots")
+        for band in self.root_bands[:3]:
+            lines.append(f"  {py(band.y_low)}-{py(band.y_high)}{yu} after "
+                         f"{_path(band.history, px)}{xu} ({band.max_roots} roots)")
+        lines.append("reachable outputs (targets outside are clamped):")
+        for rc, what in zip(self.reach, ("demagnetised", "at the top", "after a full cycle",
+                                         "highest floor", "lowest ceiling")):
+            lines.append(f"  {what:18s} {py(rc.floor)}-{py(rc.ceiling)}{yu} "
+                         f"(after {_path(rc.history, px)}{xu})")
+        lines.append("slow sweeps: command reversals and largest command jump")
+        for sw in self.sweeps:
+            lines.append(f"  {sw.name:38s} {sw.method:9s} {sw.reversals:4d} reversals, "
+                         f"largest jump {sw.max_jump * (1 if self.scaling is None else x1 - x0):.3g}"
+                         f"{xu} at {py(sw.jump_target)}{yu}, {sw.unmet} unmet")
         neg = np.flatnonzero(self.pi_cumulative < 0)
         if neg.size:
-            lines.append(f"  negative cumulative play weight at k = {(neg + 1).tolist()}")
-        neg_dz = self.dz_slopes[self.dz_slopes[:, 2] < 0] if self.dz_slopes.size else []
-        for z0, z1, sl in neg_dz:
-            lines.append(f"  dead-zone map slope {sl:.3g} for z in [{z0:.3f}, {z1:.3f}]")
+            lines.append(f"negative cumulative play weight at k = {(neg + 1).tolist()}")
+        for z0, z1, sl in (self.dz_slopes[self.dz_slopes[:, 2] < 0] if self.dz_slopes.size else []):
+            lines.append(f"dead-zone map slope {sl:.3g} for z in [{z0:.3f}, {z1:.3f}]")
         return "\n".join(lines)
 
 
-def _branch_points(r, w, d, v, s0, x_from, x_to):
-    """Exact breakpoints of the piecewise-linear MPI output along a monotone input segment."""
-    up = x_to > x_from
-    knots = s0 + r if up else s0 - r
-    inside = (knots - x_from) * (x_to - knots) > 0
-    xs = np.unique(np.concatenate([[x_from, x_to], knots[inside]]))
-    xs = xs if up else xs[::-1]
-    s_b = np.clip(s0[None, :], xs[:, None] - r[None, :], xs[:, None] + r[None, :])
-    z = s_b @ w
-    if d.size:  # add the points where z crosses a dead-zone threshold inside a linear piece
-        extra = []
-        for j in range(d.size):
-            za, zb = z[:-1] - d[j], z[1:] - d[j]
-            cross = np.flatnonzero(za * zb < 0)
-            extra.extend(xs[cross] + (xs[cross + 1] - xs[cross]) * za[cross] / (za[cross] - zb[cross]))
-        if extra:
-            xs = np.unique(np.concatenate([xs, extra]))
-            xs = xs if up else xs[::-1]
-            s_b = np.clip(s0[None, :], xs[:, None] - r[None, :], xs[:, None] + r[None, :])
-            z = s_b @ w
-    y = z + (dead_zone(z, d) @ v if d.size else 0.0)
-    return xs, y, s_b[-1]
+class _Model:
+    """The arrays the report needs, and the static map y(x) from a state as vertices."""
+
+    def __init__(self, r, w, d, v, lo, hi):
+        self.r, self.w, self.d, self.v, self.lo, self.hi = r, w, d, v, lo, hi
+        self.bp, self.fb, self.a_lo, self.a_hi, self.folds = dz_table(d, v)
+        size = 2 * (r.size + 2) * (self.folds.size + 1) + 4
+        self._bx, self._by = np.empty(size), np.empty(size)
+
+    def state(self, history) -> tuple[np.ndarray, float]:
+        s, x = np.zeros(self.r.size), min(max(0.0, self.lo), self.hi)
+        for x in history:
+            s = np.clip(s, x - self.r, x + self.r)
+        return s, float(x)
+
+    def side(self, s, x0, direction):
+        """Vertices (x, y) of one side of the map from x0 in walk order, x0 first."""
+        n = _side_vertices(float(direction), x0, s, self.r, self.w, self.bp, self.fb, self.a_lo,
+                           self.a_hi, self.folds, self.hi if direction > 0 else self.lo,
+                           self._bx, self._by)
+        return self._bx[:n].copy(), self._by[:n].copy()
 
 
-def _dips(xs, y, branch, direction, floor=1e-12):
-    lag = (np.maximum.accumulate(y) - y) if direction == "inflation" else (y - np.minimum.accumulate(y))
-    out, k, n = [], 0, y.size
-    while k < n:
-        if lag[k] > floor:
-            j = k
-            while j + 1 < n and lag[j + 1] > floor:
-                j += 1
-            seg = slice(k - 1 if k else k, min(j + 2, n))
-            deepest = k + int(np.argmax(lag[k:j + 1]))
-            xa, xb = sorted((float(xs[seg][0]), float(xs[seg][-1])))
-            ya, yb = sorted((float(y[deepest]), float(y[deepest] + (lag[deepest] if
-                             direction == "inflation" else -lag[deepest]))))
-            out.append(Dip(branch, direction, xa, xb, float(xs[deepest]), float(lag[deepest]),
-                           ya, yb))
-            k = j + 1
+def _dip_on(xs, ys, history, direction) -> Dip | None:
+    """The deepest dip along one side's vertices (walk order), or None."""
+    run = np.maximum.accumulate(ys) if direction == "inflation" else np.minimum.accumulate(ys)
+    lag = np.abs(run - ys)
+    j = int(np.argmax(lag))
+    if lag[j] <= 1e-12:
+        return None
+    top = int(np.flatnonzero(lag[:j] <= 1e-12)[-1])
+    level = run[j]
+    after = np.flatnonzero((ys[j:] - level) * (1 if direction == "inflation" else -1) >= 0)
+    if after.size:
+        k = j + int(after[0])
+        frac = (level - ys[k - 1]) / (ys[k] - ys[k - 1])
+        x_end = float(xs[k - 1] + frac * (xs[k] - xs[k - 1]))
+    else:
+        x_end = float(xs[-1])
+    xa, xb = sorted((float(xs[top]), x_end))
+    return Dip(tuple(float(h) for h in history), direction, xa, xb, float(xs[j]), float(lag[j]),
+               float(min(ys[j], level)), float(max(ys[j], level)))
+
+
+def _root_band(x, y) -> tuple[float, float, int, bool]:
+    """Widest band of targets with several roots of the map with vertices (x, y), ascending."""
+    u = np.unique(y)
+    if u.size < 2:
+        return 0.0, 0.0, int(u.size > 0), False
+    mids = 0.5 * (u[:-1] + u[1:])
+    cross = ((y[:-1, None] - mids[None, :]) * (y[1:, None] - mids[None, :]) < 0).sum(axis=0)
+    multi = cross >= 2
+    if not multi.any():
+        return 0.0, 0.0, int(cross.max()), False
+    best, start, widest = (0.0, 0.0), None, -1.0
+    for k in range(mids.size + 1):
+        if k < mids.size and multi[k]:
+            start = k if start is None else start
+        elif start is not None:
+            lo_, hi_ = float(u[start]), float(u[k])
+            if hi_ - lo_ > widest:
+                best, widest = (lo_, hi_), hi_ - lo_
+            start = None
+    return best[0], best[1], int(cross.max()), True
+
+
+def _analyse(model: _Model, history):
+    """Dips of both sides, the widest multi-root band and the reach of one state."""
+    s, x0 = model.state(history)
+    xu, yu = model.side(s, x0, 1)
+    xd, yd = model.side(s, x0, -1)
+    dips = [dip for dip in (_dip_on(xu, yu, history, "inflation"),
+                            _dip_on(xd, yd, history, "deflation")) if dip is not None]
+    x = np.concatenate([xd[::-1], xu[1:]])
+    y = np.concatenate([yd[::-1], yu[1:]])
+    lo_, hi_, nmax, multi = _root_band(x, y)
+    band = RootBand(tuple(float(h) for h in history), lo_, hi_, nmax)
+    return dips, band, multi, Reach(band.history, float(y.min()), float(y.max()))
+
+
+def _depth(model: _Model, history) -> float:
+    dips, _, _, _ = _analyse(model, history)
+    return max((d.depth for d in dips), default=0.0)
+
+
+def _valid(history, lo, hi) -> bool:
+    """Turning points alternate (up from lo first) and stay within [lo, hi]."""
+    prev, up = lo, True
+    for x in history:
+        if not lo <= x <= hi or (x <= prev if up else x >= prev):
+            return False
+        prev, up = x, not up
+    return True
+
+
+def _refine(model: _Model, history, depth: float, step: float) -> tuple[tuple, float]:
+    """Coordinate search on the turning points, halving the step down to 1e-5."""
+    hist = list(history)
+    while step >= 1e-5:
+        improved = True
+        while improved:
+            improved = False
+            for k in range(len(hist)):
+                for sign in (1.0, -1.0):
+                    trial = hist.copy()
+                    trial[k] = min(max(trial[k] + sign * step, model.lo), model.hi)
+                    if not _valid(trial, model.lo, model.hi):
+                        continue
+                    dep = _depth(model, trial)
+                    if dep > depth + 1e-15:
+                        hist, depth, improved = trial, dep, True
+        step /= 2
+    return tuple(hist), depth
+
+
+def _sweep(model: _Model, name, history, direction, step, tol):
+    """Both inverses along a slow target sweep from ``history`` towards the side's extreme."""
+    s, x0 = model.state(history)
+    xs, ys = model.side(s, x0, direction)
+    end = ys.max() if direction > 0 else ys.min()
+    targets = np.arange(ys[0] + direction * step, end, direction * step)
+    out = []
+    if targets.size < 2:
+        return out
+    for method in ("exact", "bisection"):
+        if method == "exact":
+            res = mpi_inverse_exact(targets, model.r, model.w, model.d, model.v, s, x0,
+                                    model.lo, model.hi)
         else:
-            k += 1
+            res = mpi_inverse(targets, model.r, model.w, model.d, model.v, s, eps=tol,
+                              lo=model.lo, hi=model.hi)
+        dx = np.diff(np.concatenate([[x0], res.x]))
+        moves = np.sign(dx[np.abs(dx) > 1e-12])
+        j = int(np.argmax(np.abs(dx)))
+        out.append(Sweep(name, method, tuple(float(h) for h in history), int(targets.size),
+                         int((moves[1:] != moves[:-1]).sum()), int((moves == -direction).sum()),
+                         float(abs(dx[j])), float(targets[j]), int((~res.converged).sum())))
     return out
 
 
-def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_reversals: int = 20,
-                  lo: float = 0.0, hi: float = 1.0) -> InvertibilityReport:
-    """Check that a PI/MPI model's output is monotone in its input from reachable states.
+def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
+                  n_random: int = 1000, seed: int = 0, sweep_step: float = 5e-4,
+                  lo: float = 0.0, hi: float = 1.0, scaling: tuple | None = None
+                  ) -> InvertibilityReport:
+    """Where a PI/MPI model's output runs backwards, what that does to its inverses, and what
+    it can reach.
 
-    Along a monotone input segment the model is piecewise linear: play ``i`` starts to move
-    where the input passes ``s_i +/- r_i`` and each dead-zone switches where the PI output
-    passes ``d_j``. The branches are evaluated exactly at those breakpoints (no sampling gaps)
-    from the demagnetised state (initial loading ``lo -> hi``) and from the states reached after
-    ``n_reversals`` turning points on each side (unloading from ``x_peak`` down to ``lo`` after
-    loading to ``x_peak``; reloading from ``x_valley`` up to ``hi`` after a full cycle), the
-    first-order reversal curves that every staircase or step trajectory is built from.
+    From any fixed state the output is continuous in the input, so both inverses meet their
+    target whenever it lies between the branch's floor and ceiling: dips never make the inverse
+    fail. What dips do is make it non-unique: a target in a dip's output band has several roots,
+    and an inverse that does not follow the branch (the bisection) jumps between them. The
+    report gives, over the states checked, the deepest dip and where, the targets with several
+    roots, the targets that cannot be reached (clamped by the inverse), and the command
+    reversals and largest command jump of both inverses on slow rising and falling sweeps.
 
-    A dip is a stretch where the output runs back against the input direction; its depth is how
-    far it falls behind the running extreme. Bisection meets its tolerance ``tol`` wherever every
-    dip is shallower than ``tol``, so such a model is reported invertible within ``tol``.
+    States checked: the demagnetised state; first-order reversal states ``0 -> p`` and
+    second-order ``0 -> p -> q`` (``q < p``) for ``p, q`` on a grid of ``n_grid + 1`` points of
+    ``[lo, hi]``; ``n_random`` random alternating sequences of 3-6 turning points; then the
+    deepest few refined by a coordinate search on their turning points. From each, both sides
+    of the static map ``y(x)`` are walked exactly (piecewise linear: vertices where a play
+    starts to move and where the PI output crosses a turning point of the dead-zone map).
+
+    Why this covers the dips. Along a monotone branch the slope of the output is
+    ``F'(z) * W``: ``F'`` the slope of the dead-zone map at the PI output ``z``, ``W`` the
+    summed weight of the plays that move. Away from a turning point the plays join in
+    threshold order (reachable states keep ``s_i + r_i`` ascending and ``s_i - r_i``
+    descending), so ``W`` only takes the cumulative weights ``W_k = w_1 + ... + w_k``, each
+    over a travel of at most ``2 (r_{k+1} - r_k)``, the full length only when the previous
+    branch was long enough to saturate play ``k + 1``; older turning points can only make
+    plays join together and skip some ``W_k``. A dip therefore comes from a negative ``W_k``
+    (the PI output runs back) or a negative ``F'`` (the dead-zone map folds it back), and it is
+    deepest where a full-length negative-``W`` stretch meets a steep part of ``F``, or where
+    ``z`` crosses a falling part of ``F`` at full speed. The full length needs a turning point
+    after a long branch (first order: unloading from a peak; second order: reloading from a
+    valley after a peak) and the two turning points of the second-order grid place the
+    stretch at any level of ``z``; the random longer sequences check that more turning points
+    find nothing deeper (seed 000's deepest dip is second order: re-inflating after
+    ``0 -> 0.96 -> 0``, deeper than any first-order one), and the tests compare the result
+    with a brute-force search over random third-order sequences.
 
     Parameters
     ----------
     r, w, d, v : array_like
         Model parameters as in :func:`mpi` (normalised).
     tol : float
-        The inverse's tolerance in normalised output units.
-    n_reversals : int
-        Turning points per side, evenly spaced in ``(lo, hi)``.
+        The bisection's tolerance in the sweeps (seed 000: 0.0022).
+    n_grid : int
+        Grid intervals for the first- and second-order turning points.
+    n_random : int
+        Random turning-point sequences (``seed`` seeds them).
+    seed : int
+    sweep_step : float
+        Target increment of the slow sweeps (normalised output).
     lo, hi : float
         Input range.
+    scaling : tuple, optional
+        ``(x_min, x_max, y_min, y_max)`` carried into the report for physical units.
 
     Examples
     --------
-    >>> invertibility([0.0, 0.5], [1.0, 0.5]).monotone
+    >>> invertibility([0.0, 0.5], [1.0, 0.5], n_grid=4, n_random=0).monotone
     True
-    >>> rep = invertibility([0.0, 0.3], [1.0, -1.5])
-    >>> rep.monotone, rep.invertible_within_tol
-    (False, False)
+    >>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], n_grid=10, n_random=20)
+    >>> rep.monotone, round(rep.max_depth, 3), rep.max_roots
+    (False, 0.2, 3)
+    >>> [(s.method, s.reversals) for s in rep.sweeps[:2]]
+    [('exact', 0), ('bisection', 0)]
     """
     r, w, d, v = _mpi_args(r, w, d, v)
-    zero = np.zeros(r.size)
-    dips: list[Dip] = []
-    xs, y, s_top = _branch_points(r, w, d, v, zero, lo, hi)
-    dips += _dips(xs, y, "initial loading", "inflation")
-    xs, y, s_bottom = _branch_points(r, w, d, v, s_top, hi, lo)
-    dips += _dips(xs, y, f"unloading from {hi:g}", "deflation")
-    turns = lo + (hi - lo) * np.arange(1, n_reversals + 1) / (n_reversals + 1)
-    for peak in turns:
-        _, _, s_peak = _branch_points(r, w, d, v, zero, lo, peak)
-        xs, y, _ = _branch_points(r, w, d, v, s_peak, peak, lo)
-        dips += _dips(xs, y, f"unloading from {peak:.3f}", "deflation")
-    for valley in turns:
-        _, _, s_valley = _branch_points(r, w, d, v, s_top, hi, valley)
-        xs, y, _ = _branch_points(r, w, d, v, s_valley, valley, hi)
-        dips += _dips(xs, y, f"reloading from {valley:.3f}", "inflation")
-    max_depth = max((dip.depth for dip in dips), default=0.0)
+    _interval(lo, hi)
+    if n_grid < 1 or n_random < 0:
+        raise ValueError(f"n_grid >= 1 and n_random >= 0 expected, got {n_grid!r}, {n_random!r}")
+    if not (sweep_step > 0 and np.isfinite(sweep_step)):
+        raise ValueError(f"sweep_step: expected a positive step, got {sweep_step!r}")
+    model = _Model(r, w, d, v, float(lo), float(hi))
+    grid = lo + (hi - lo) * np.arange(n_grid + 1) / n_grid
+    rng = np.random.default_rng(seed)
+    families = {"demagnetised": [()], "first order": [(p,) for p in grid[1:]],
+                "second order": [(p, q) for p in grid[1:] for q in grid if q < p],
+                "random": []}
+    for _ in range(n_random):
+        hist, x, up = [], lo, True
+        for _ in range(int(rng.integers(3, 7))):
+            x = rng.uniform(x, hi) if up else rng.uniform(lo, x)
+            hist.append(float(x))
+            up = not up
+        families["random"].append(tuple(hist))
+    best: dict[str, Dip] = {}
+    bands, reach, n_multi, max_roots, n_states = [], [], 0, 0, 0
+    for family, histories in families.items():
+        for hist in histories:
+            dips, band, multi, rc = _analyse(model, hist)
+            n_states += 1
+            n_multi += multi
+            max_roots = max(max_roots, band.max_roots)
+            if multi:
+                bands.append(band)
+            reach.append(rc)
+            for dip in dips:
+                if _better(dip, best.get(family)):
+                    best[family] = dip
+    order = (lambda dp: (-round(dp.depth, 12), len(dp.history)))
+    ranked = sorted(best.values(), key=order)
+    for dip in ranked[:3]:
+        hist, _ = _refine(model, dip.history, dip.depth, (hi - lo) / n_grid / 2)
+        found, _, _, _ = _analyse(model, hist)
+        n_states += 1
+        top = max(found, key=lambda dp: dp.depth)
+        if _better(top, best.get("refined")):
+            best["refined"] = top
+    dips = sorted({dp.history + (dp.direction,): dp for dp in best.values()}.values(), key=order)
+    deepest = dips[0] if dips else None
+    bands.sort(key=lambda b: -(b.y_high - b.y_low))
+    top_state = (float(hi),)
+    cycle = (float(hi), float(lo))
+    reach_out = [_analyse(model, h)[3] for h in ((), top_state, cycle)]
+    reach_out += [min(reach, key=lambda rc: (-round(rc.floor, 12), len(rc.history))),
+                  min(reach, key=lambda rc: (round(rc.ceiling, 12), len(rc.history)))]
+    sweeps = _sweep(model, "rising from the demagnetised state", (), 1, sweep_step, tol)
+    sweeps += _sweep(model, "falling from the top", top_state, -1, sweep_step, tol)
+    if deepest is not None and deepest.history:
+        sweeps += _sweep(model, "through the deepest dip", deepest.history,
+                         1 if deepest.direction == "inflation" else -1, sweep_step, tol)
     edges = np.concatenate([[-np.inf], d, [np.inf]])
     mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
     slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)
-    dz_slopes = np.column_stack([edges[:-1], edges[1:], slope])
-    return InvertibilityReport(monotone=max_depth == 0.0, invertible_within_tol=max_depth < tol,
-                               tol=float(tol), max_depth=float(max_depth), dips=dips,
-                               pi_cumulative=np.cumsum(w), dz_slopes=dz_slopes)
+    return InvertibilityReport(
+        monotone=deepest is None, max_depth=0.0 if deepest is None else deepest.depth,
+        deepest=deepest, dips=dips, root_bands=bands[:10], max_roots=max_roots,
+        multi_root_states=n_multi, n_states=n_states, reach=reach_out, sweeps=sweeps,
+        tol=float(tol), pi_cumulative=np.cumsum(w),
+        dz_slopes=np.column_stack([edges[:-1], edges[1:], slope]), scaling=scaling)
