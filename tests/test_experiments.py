@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from softact import cli, experiments as ex, metrics, paper
-from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInvertibleError,
-                                         PolyFeedforward)
+from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.preprocess import PreprocessConfig
 from softact.rig.runs import characterise, load_run
@@ -132,22 +131,26 @@ def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
     assert trial.commands["p_cmd_bar"].iloc[2] == pytest.approx(paper.hbma_poly()(4.5), abs=1e-6)
 
 
-def test_mpi_trial_logs_bisection_iterations(tmp_path):
-    ff = MPIFeedforward(paper.hbma_mpi(), allow_non_invertible=True)
+@pytest.mark.parametrize("inverse", ["bisection", "exact"])
+def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
+    ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
     traj = ex.step_trajectory(3.5, 6.5, dwell_s=1.0)
-    trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
+    with pytest.warns(UserWarning, match="1 target.s. outside the model's range were clamped"):
+        trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.complete and trial.iterations.size == traj.n_steps
     # the inverse's play states carry over between commands: same as inverting the sequence
-    ref = paper.hbma_mpi().invert(traj.targets, eps=0.05)
+    ref = paper.hbma_mpi().invert(traj.targets, eps=0.05, method=inverse)
     assert trial.commands["p_cmd_bar"].to_numpy() == pytest.approx(ref.x, abs=1e-6)
     assert trial.iterations.tolist() == ref.iterations.tolist()
     assert trial.commands["converged"].tolist() == ref.converged.astype(int).tolist()
-    # the published model returns to 4.15 mm at 0 bar: 3.5 mm on the way down is out of reach
+    # the published model returns to 4.15 mm at 0 bar: 3.5 mm on the way down is out of reach,
+    # and the controller counts it as clamped
     assert not ref.converged[-1] and ref.converged[:-1].all()
+    assert trial.commands["clamped"].tolist() == [0] * (traj.n_steps - 1) + [1]
 
 
 def test_feedback_controller_is_asked_every_sample_with_the_camera_position(tmp_path):
-    ff = MPIFeedforward(paper.hbma_mpi(), allow_non_invertible=True)
+    ff = MPIFeedforward(paper.hbma_mpi())
     ctrl = FeedforwardPID(ff, PID(0.0, 0.002, dt=1 / 7.5, u_min=-0.05, u_max=0.05))
     traj = ex.step_trajectory(3.5, 4.5, dwell_s=2.0)
     trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
@@ -205,29 +208,26 @@ def fitted(tmp_path_factory):
     res = characterise("sim://?seed=21", loops=(0.2, 0.13, 0.08), step=0.005, dwell_s=3.0,
                        out_dir=folder, progress=False, settle_s=0.5, blink=(100, 100, 2))
     assert res.status == "complete"
-    models = ex.fit_controller_models(folder, target_range=(3.5, 19.5),
+    models = ex.fit_controller_models(folder,
                                       candidates=((20, 15, 1e-3), (15, 10, 1e-3), (10, 5, 1e-3)),
                                       preprocess_config=PreprocessConfig(settle_s=1.5))
     return folder, models
 
 
-def test_fitted_models_are_the_lowest_rmse_invertible_candidate(fitted):
+def test_fitted_models_are_the_lowest_rmse_candidate_with_dips_reported(fitted):
     folder, models = fitted
     table = models.details["candidates"]
-    ok = table[table["invertible"]]
+    ok = table[table["success"]]
     assert models.details["mpi_rmse_mm"] == pytest.approx(ok["rmse_mm"].min())
     assert (models.mpi.n_p, models.mpi.n_d) == tuple(ok.loc[ok["rmse_mm"].idxmin(), ["n_p", "n_d"]])
-    assert (table.loc[~table["invertible"], "reason"].str.contains("not invertible")).all()
-    MPIFeedforward(models.mpi, target_range=(3.5, 19.5))     # accepted without override
+    # every candidate's deepest dip is reported, from its own invertibility report
+    for row in ok.itertuples():
+        assert row.dip_mm >= 0 and row.max_roots >= 1
+    rep = models.mpi.invertibility(n_grid=20, n_random=0)
+    best = ok.loc[ok["rmse_mm"].idxmin()]
+    assert best["dip_mm"] == pytest.approx(rep.max_depth * models.mpi.scaling.y_span)
     assert models.poly.degree == 6 and models.poly.input_unit == "mm"
     assert models.h_range[0] < 3.5 and models.h_range[1] > 19.5
-    rejected = table.loc[~table["invertible"]]
-    if len(rejected):
-        n_p, n_d, lam = rejected.iloc[0][["n_p", "n_d", "lam"]]
-        with pytest.raises(ValueError, match="none of the 1 MPI candidates is invertible"):
-            ex.fit_controller_models(folder, target_range=(3.5, 19.5),
-                                     candidates=((int(n_p), int(n_d), float(lam)),),
-                                     preprocess_config=PreprocessConfig(settle_s=1.5))
 
 
 def test_mpi_feedforward_halves_the_polynomial_error_in_both_phases(fitted, tmp_path):
@@ -259,11 +259,13 @@ def test_make_controller_and_model_files(fitted, tmp_path):
         ex.load_controller_models(poly_path, poly_path)
     with pytest.raises(ValueError, match="controller kind"):
         ex.make_controller("fuzzy", back)
+    # the published model (dips up to 0.45 mm) is accepted, with either inverse
     published = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "paper")
-    with pytest.raises(NotInvertibleError, match="allow_non_invertible=True"):
-        ex.make_controller("mpi", published, target_range=(3.5, 20.5))
-    assert isinstance(ex.make_controller("mpi", published, allow_non_invertible=True),
-                      MPIFeedforward)
+    for inverse in ("exact", "bisection"):
+        ctrl = ex.make_controller("mpi", published, target_range=(3.5, 20.5), inverse=inverse)
+        assert isinstance(ctrl, MPIFeedforward) and ctrl.inverse == inverse
+    with pytest.raises(ValueError, match="inverse"):
+        ex.make_controller("mpi", published, inverse="newton")
 
 
 def test_cli_run_controller(fitted, tmp_path, capsys):
@@ -300,13 +302,13 @@ def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeyp
     (nb02 / "poly_p_of_h.json").write_bytes(poly_path.read_bytes())
     assert ex.notebook02_model_files() == (nb02 / "grid" / "best_model.json",
                                            nb02 / "poly_p_of_h.json")
-    got = ex.resolve_models("auto", folder=tmp_path, target_range=(3.5, 19.5))
+    got = ex.resolve_models("auto", folder=tmp_path)
     assert got.source.startswith("notebook 02") and not (tmp_path / "characterisation").exists()
-    # a model the inverse refuses is still returned when asked for explicitly, with the reason
+    # a model with deep dips (the published one) is taken as it is
     from softact.models import save_model
     save_model(paper.hbma_mpi(), nb02 / "grid" / "best_model.json")
-    got = ex.resolve_models("notebook02", folder=tmp_path, target_range=(3.5, 20.5))
-    assert "not invertible" in got.details["refused"]
+    got = ex.resolve_models("auto", folder=tmp_path)
+    assert got.source.startswith("notebook 02") and got.mpi == paper.hbma_mpi()
 
 
 def test_resolve_models_from_the_bundled_characterisation(tmp_path):
@@ -314,10 +316,8 @@ def test_resolve_models_from_the_bundled_characterisation(tmp_path):
 
     if not bundled_runs():
         pytest.skip("no bundled characterisation run in data/runs/")
-    got = ex.resolve_models("bundled", folder=tmp_path, target_range=(3.5, 20.5),
-                            candidates=((10, 5, 1e-3),))
+    got = ex.resolve_models("bundled", folder=tmp_path, candidates=((10, 5, 1e-3),))
     assert got.source.startswith("identified from the bundled run")
     assert (got.mpi.n_p, got.mpi.n_d) == (10, 5) and got.poly.degree == 6
-    MPIFeedforward(got.mpi, target_range=(3.5, 20.5))
     with pytest.raises(ValueError, match="no bundled run"):
         ex.resolve_models("bundled", folder=tmp_path, bundled_run="no_such_run")

@@ -1,12 +1,12 @@
 """Feedforward controllers: the MPI inverse keeps its state across commands, the polynomial is
-P(H), both clamp out-of-range targets, and non-invertible models are refused."""
+P(H), both clamp out-of-range targets, and models with dips are accepted: unreachable targets are
+clamped and counted, multiple roots and command jumps reported."""
 
 import numpy as np
 import pytest
 
 from softact import paper
-from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInvertibleError,
-                                         PolyFeedforward)
+from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.models import MPIModel, Scaling
 
@@ -14,11 +14,13 @@ MONOTONE = MPIModel(r=[0.0, 0.1, 0.3], w=[0.5, 0.3, 0.2], d=[0.0, 0.4], v=[0.1, 
                     scaling=Scaling(0.0, 0.2, 3.0, 20.0))
 
 
-def test_mpi_feedforward_equals_batched_inverse_and_meets_eps():
+@pytest.mark.parametrize("inverse", ["bisection", "exact"])
+def test_mpi_feedforward_equals_batched_inverse_and_meets_eps(inverse):
     steps = np.concatenate([np.arange(4.0, 15.0), np.arange(14.0, 3.5, -1.0)])
-    ff = MPIFeedforward(MONOTONE, eps=0.05)
-    p = np.array([ff.command(t) for t in steps])
-    batch = MONOTONE.invert(steps, eps=0.05)
+    ff = MPIFeedforward(MONOTONE, inverse=inverse, eps=0.05)
+    with pytest.warns(UserWarning, match="cannot be reached"):
+        p = np.array([ff.command(t) for t in steps])
+    batch = MONOTONE.invert(steps, eps=0.05, method=inverse)
     np.testing.assert_array_equal(p, batch.x)
     assert ff.iterations == batch.iterations.tolist()
     h, _ = MONOTONE.predict(p)            # the model driven by the commands, in order
@@ -26,6 +28,7 @@ def test_mpi_feedforward_equals_batched_inverse_and_meets_eps():
     assert np.abs(h - steps)[ok].max() < 0.05
     # 4 mm is below what the deflation branch reaches (it ends at 4.68 mm): clamped to 0 bar
     assert ok[:-1].all() and not ok[-1] and p[-1] == 0.0
+    assert ff.unreachable == 1 and ff.clamped == 1
 
 
 def test_mpi_feedforward_reset_restores_demagnetised_state():
@@ -54,21 +57,37 @@ def test_out_of_range_targets_are_clamped_and_counted():
     assert poly.command(12.0) == pytest.approx(float(paper.hbma_poly()(12.0)))
 
 
-def test_non_invertible_model_refused_unless_overridden():
-    with pytest.raises(NotInvertibleError, match="not invertible within 0.05 mm"):
-        MPIFeedforward(paper.hbma_mpi())
-    ff = MPIFeedforward(paper.hbma_mpi(), allow_non_invertible=True)
-    assert ff.non_invertible_dips
+def test_published_model_is_accepted_and_its_dips_reported():
+    """Seed 000's model, dips and all: every target along the full-inflation staircase is met
+    except the last (below the 4.15 mm floor after the loop), which is clamped and counted."""
+    traj = np.concatenate([np.arange(3.5, 20.6, 1.0), np.arange(19.5, 3.4, -1.0)])
+    for inverse in ("exact", "bisection"):
+        ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
+        with pytest.warns(UserWarning, match="target 3.5 cannot be reached"):
+            p = [ff.command(t) for t in traj]
+        h, _ = paper.hbma_mpi().predict(p)
+        tol = 1e-9 if inverse == "exact" else 0.05
+        assert np.abs(h - traj)[:-1].max() < tol
+        assert ff.unreachable == 1 and ff.clamped == 1 and p[-1] == 0.0
+    assert ff.report.max_depth * 22.4 == pytest.approx(0.45, abs=0.01)   # computed on demand
 
 
-def test_dips_outside_the_requested_range_are_accepted():
-    # PI with a dip on initial loading for x in (0.3, 0.5) -> outputs around 0.3..0.2 normalised
-    model = MPIModel(r=[0.0, 0.3, 0.5], w=[1.0, -1.2, 1.5], scaling=Scaling.identity())
-    rep = model.invertibility(eps=0.01)
-    dip_top = max(d.y_high for d in rep.dips if d.depth > 0.01)
-    with pytest.raises(NotInvertibleError):
-        MPIFeedforward(model, eps=0.01, target_range=(0.0, 1.0))
-    MPIFeedforward(model, eps=0.01, target_range=(dip_top + 0.01, 1.0))
+def test_exact_controller_reports_multiple_roots_and_jumps():
+    """A slow rising sweep across the dead-zone dip of initial loading (4.1-4.2 mm): the target
+    has three roots there and the exact command jumps forward over the dip, never back."""
+    ff = MPIFeedforward(paper.hbma_mpi())
+    targets = np.arange(3.4, 6.0, 0.01)
+    p = np.array([ff.command(t) for t in targets])
+    assert (np.diff(p) >= 0).all()
+    assert ff.multi_root > 0 and ff.max_jump > 0.01            # bar: over the dip
+    assert ff.max_jump == pytest.approx(np.abs(np.diff(np.concatenate([[0.0], p]))).max())
+    ff.reset()
+    assert (ff.multi_root, ff.max_jump, ff.unreachable) == (0, 0.0, 0)
+
+
+def test_unknown_inverse_refused():
+    with pytest.raises(ValueError, match="inverse"):
+        MPIFeedforward(MONOTONE, inverse="newton")
 
 
 def test_feedforward_pid_adds_feedback():

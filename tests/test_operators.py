@@ -254,38 +254,21 @@ def test_bisection_clamps_unreachable_targets():
 
 
 # ------------------------------------------------------------------ invertibility report
-def test_invertibility_finds_pi_dip_exactly():
-    # PI with a negative cumulative weight on (0.3, 0.5): initial loading slope 1 - 1.5 = -0.5
-    r, w = np.array([0.0, 0.3, 0.5]), np.array([1.0, -1.5, 1.5])
-    rep = ops.invertibility(r, w, tol=0.05)
-    first = [dip for dip in rep.dips if dip.branch == "initial loading"]
-    assert len(first) == 1
-    assert first[0].depth == pytest.approx(0.5 * 0.2)
-    assert first[0].x_deepest == pytest.approx(0.5)
-    assert not rep.invertible_within_tol
-    assert ops.invertibility(r, w, tol=0.2).invertible_within_tol  # shallower than the tolerance
-
-
 def test_invertibility_agrees_with_dense_sampling():
     rng = np.random.default_rng(10)
     r, w, d, v = random_model(rng, n_p=10, n_d=8)
-    rep = ops.invertibility(r, w, d, v)
+    rep = ops.invertibility(r, w, d, v, n_grid=10, n_random=0)
     x = np.linspace(0, 1, 100001)
     y, _ = ops.mpi(x, r, w, d, v)
-    first = max((dip.depth for dip in rep.dips if dip.branch == "initial loading"), default=0.0)
+    first = max((dip.depth for dip in rep.dips if dip.history == ()), default=0.0)
     assert first == pytest.approx(float(np.max(np.maximum.accumulate(y) - y)), abs=1e-4)
 
 
-def test_published_model_dips_are_found():
+def test_published_model_causes_of_the_dips():
     m = paper.hbma_mpi()
-    rep = m.invertibility(eps=0.05)
+    rep = m.invertibility(eps=0.05, n_grid=10, n_random=0)
     assert not rep.monotone
-    inflation = [dip for dip in rep.dips if dip.direction == "inflation"]
-    deflation = [dip for dip in rep.dips if dip.direction == "deflation"]
-    assert inflation and deflation
-    # Table II's cumulative weight is negative for plays 15 and 18: on initial loading the
-    # output falls back on x in (0.523, 0.567), i.e. near 0.53 normalised pressure
-    assert any(0.5 < dip.x_deepest < 0.6 for dip in inflation)
+    # Table II's cumulative weight is negative for plays 15 and 18
     assert np.flatnonzero(rep.pi_cumulative < 0).tolist() == [14, 17]
     # Table III gives the static dead-zone map a negative slope for z in (0.084, 0.140)
     neg = rep.dz_slopes[rep.dz_slopes[:, 2] < 0]

@@ -17,9 +17,11 @@ is a run folder (``pressure.csv``, ``camera.csv``, ``merged.csv``, ``run.json``)
     h_target_mm    target position, mm
     h_feedback_mm  camera position the controller saw (NaN for feedforward), mm
     p_cmd_bar      pressure the controller asked for, bar
-    iterations     bisection iterations (MPI inverse; empty otherwise)
-    converged      1 when the inverse met its tolerance (MPI; empty otherwise)
-    clamped        targets clamped into the model's range so far
+    iterations     bisection iterations, or linear pieces the exact inverse walked (MPI; empty
+                   otherwise)
+    converged      1 when the inverse met the target (MPI; empty otherwise)
+    clamped        targets clamped so far: outside the model's range, or (MPI) not reachable
+                   from the state the model was in
 
 A lost link ends the trial (and the remaining trials) with the rig vented and the log kept;
 the trial's ``status`` says so.
@@ -58,8 +60,7 @@ import numpy as np
 import pandas as pd
 
 from softact import metrics
-from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInvertibleError,
-                                         PolyFeedforward)
+from softact.control.feedforward import INVERSES, FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.models import MPIModel, PolyModel, load_model, save_model
 from softact.preprocess import read_csv_text
@@ -295,15 +296,13 @@ DEFAULT_MPI_CANDIDATES = ((28, 30, 1e-4), (28, 30, 1e-3), (28, 30, 1e-2), (20, 1
                           (15, 10, 1e-3), (12, 8, 1e-3), (10, 5, 1e-3), (10, 5, 1e-2))
 
 
-def _accepts(model: MPIModel, target_range, eps: float) -> str:
-    try:
-        MPIFeedforward(model, eps=eps, target_range=target_range)
-    except NotInvertibleError as exc:
-        return str(exc)
-    return ""
+def _dips_mm(model: MPIModel, eps: float) -> tuple[float, int]:
+    """Deepest dip (mm) and most roots of a target, from a quick invertibility report."""
+    rep = model.invertibility(eps=eps, n_grid=20, n_random=0)
+    return rep.max_depth * model.scaling.y_span, rep.max_roots
 
 
-def fit_controller_models(log_path: str | Path, *, target_range=(3.5, 20.5), eps: float = 0.05,
+def fit_controller_models(log_path: str | Path, *, eps: float = 0.05,
                           candidates=DEFAULT_MPI_CANDIDATES, degree: int = 6,
                           preprocess_config=None, progress: bool = False) -> ControllerModels:
     """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
@@ -311,19 +310,18 @@ def fit_controller_models(log_path: str | Path, *, target_range=(3.5, 20.5), eps
     The log is preprocessed (:func:`softact.preprocess.preprocess`: transients out, smoothing,
     resampling, input hold); ``P(H)`` is the degree-``degree`` polynomial of the measured
     pressure against position (:func:`softact.identify.fit_poly`); the MPI model is the
-    lowest-RMSE fit (:func:`softact.identify.fit_mpi`, convex start) among ``candidates`` that
-    the stateful bisection can invert within ``eps`` over ``target_range`` (its invertibility
-    report), since a controller refuses any other.
+    lowest-RMSE successful fit (:func:`softact.identify.fit_mpi`, convex start) among
+    ``candidates``. Dips in a candidate's branches are reported (its deepest dip and the most
+    roots a target has, from a quick :func:`~softact.operators.invertibility` report), not held
+    against it: both inverses meet every target the model can reach.
 
     Parameters
     ----------
     log_path : path
         CSV with ``t_s``, ``p_meas_bar``, ``h_mm`` (and ``p_cmd_bar`` for the settle test), or a
         run folder holding one.
-    target_range : (float, float)
-        Positions the controllers will be asked for (mm).
     eps : float
-        Inverse tolerance (mm).
+        Bisection tolerance (mm) for the candidates' reports.
     candidates : sequence of (n_p, n_d, lambda)
         MPI configurations to try.
     degree : int
@@ -335,7 +333,7 @@ def fit_controller_models(log_path: str | Path, *, target_range=(3.5, 20.5), eps
     Raises
     ------
     ValueError
-        If no candidate is invertible over ``target_range`` (the message lists the reasons).
+        If no candidate fit succeeds (the message lists the statuses).
     """
     from tqdm import tqdm
 
@@ -350,16 +348,16 @@ def fit_controller_models(log_path: str | Path, *, target_range=(3.5, 20.5), eps
     rows, best = [], None
     for n_p, n_d, lam in tqdm(candidates, desc="MPI fits", disable=not progress, leave=False):
         fit = fit_mpi(data, MPIConfig(n_p=int(n_p), n_d=int(n_d), lam_play=lam, lam_dz=lam))
-        refused = _accepts(fit.model, target_range, eps) if fit.success else fit.status
+        dip_mm, max_roots = _dips_mm(fit.model, eps) if fit.success else (math.nan, 0)
         rows.append({"n_p": int(n_p), "n_d": int(n_d), "lam": float(lam), "rmse_mm": fit.rmse,
-                     "status": fit.status, "invertible": not refused, "reason": refused})
-        if not refused and (best is None or fit.rmse < best.rmse):
+                     "status": fit.status, "success": bool(fit.success), "dip_mm": dip_mm,
+                     "max_roots": max_roots})
+        if fit.success and (best is None or fit.rmse < best.rmse):
             best = fit
     table = pd.DataFrame(rows)
     if best is None:
-        raise ValueError(f"{csv}: none of the {len(rows)} MPI candidates is invertible within "
-                         f"{eps} mm over {tuple(target_range)} mm: "
-                         + "; ".join(f"{r['n_p']}x{r['n_d']}: {r['reason']}" for r in rows))
+        raise ValueError(f"{csv}: none of the {len(rows)} MPI candidate fits succeeded: "
+                         + "; ".join(f"{r['n_p']}x{r['n_d']}: {r['status']}" for r in rows))
     details = {"log": str(csv), "rows": prep.n, "poly_rmse_bar": poly_fit.rmse,
                "mpi_rmse_mm": best.rmse, "mpi_n_p": best.model.n_p, "mpi_n_d": best.model.n_d,
                "candidates": table}
@@ -399,10 +397,9 @@ _SOURCES = ("auto", "notebook02", "bundled", "characterise", "files")
 
 
 def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
-                   characterisation_seed: int = 100, bundled_run: str = "",
-                   target_range=(3.5, 20.5), eps: float = 0.05, mpi_file: str | Path = "",
-                   poly_file: str | Path = "", candidates=DEFAULT_MPI_CANDIDATES,
-                   progress: bool = False) -> ControllerModels:
+                   characterisation_seed: int = 100, bundled_run: str = "", eps: float = 0.05,
+                   mpi_file: str | Path = "", poly_file: str | Path = "",
+                   candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
     """The controllers' models from the chosen source.
 
     ``"files"``: ``mpi_file`` and ``poly_file``; ``"notebook02"``: the models notebook 02 saved
@@ -411,9 +408,9 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
     ``"characterise"``: record seed 000's characterisation (:func:`softact.rig.runs.characterise`)
     through ``port`` into ``folder/characterisation`` (on ``sim://`` with noise seed
     ``characterisation_seed``) and identify both models from it; ``"auto"``: notebook 02's
-    models when they exist and the MPI model is invertible within ``eps`` over
-    ``target_range``, else ``"bundled"`` when there is a bundled run, else ``"characterise"``.
-    The returned ``source`` says which was used and why.
+    models when they exist, else ``"bundled"`` when there is a bundled run, else
+    ``"characterise"``. No source is refused for dips in its MPI model (the controllers handle
+    them). The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
@@ -428,16 +425,10 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
             raise ValueError("notebook 02 has saved no models (run notebooks/02_mpi_grid_search)")
         if found is not None:
             models = load_controller_models(*found)
-            refused = _accepts(models.mpi, target_range, eps)
-            if not refused or source == "notebook02":
-                return ControllerModels(models.mpi, models.poly, models.h_range,
-                                        f"notebook 02: {models.source}",
-                                        {"refused": refused} if refused else {})
-            why = f"notebook 02's MPI model is refused ({refused}); "
-        else:
-            why = "notebook 02 has saved no models; "
-    fit = {"target_range": target_range, "eps": eps, "candidates": candidates,
-           "progress": progress}
+            return ControllerModels(models.mpi, models.poly, models.h_range,
+                                    f"notebook 02: {models.source}")
+        why = "notebook 02 has saved no models; "
+    fit = {"eps": eps, "candidates": candidates, "progress": progress}
     if source in ("auto", "bundled"):
         from softact.identify import characterisation_csv
 
@@ -466,26 +457,30 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
 
 
 def make_controller(kind: str, models: ControllerModels, *, target_range=None,
-                    eps: float = 0.05, max_iter: int = 64, allow_non_invertible: bool = False,
+                    inverse: str = "exact", eps: float = 0.05, max_iter: int = 64,
                     pid_gains=(0.001, 0.0005, 0.0), p_range=(0.0, 0.25), dt: float = 1 / 7.5):
     """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
 
-    ``pid_gains`` are ``(kp, ki, kd)`` of the PID on the camera position (bar per mm,
-    bar per mm s, bar s per mm); its correction is limited to +-0.05 bar. The default is gentle:
-    near the snap-through (where a fraction of a millibar moves the apex by millimetres) more
-    integral action overshoots by several millimetres.
+    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"`` with
+    ``eps``, ``max_iter``; :class:`MPIFeedforward`) and accepts any MPI model: targets it cannot
+    reach from its state are clamped and counted, dips are reported. ``pid_gains`` are
+    ``(kp, ki, kd)`` of the PID on the camera position (bar per mm, bar per mm s, bar s per mm);
+    its correction is limited to +-0.05 bar. The default is gentle: near the snap-through (where
+    a fraction of a millibar moves the apex by millimetres) more integral action overshoots by
+    several millimetres.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
-    >>> type(make_controller("mpi", m, allow_non_invertible=True)).__name__
-    'MPIFeedforward'
+    >>> ctrl = make_controller("mpi", m, inverse="bisection")
+    >>> type(ctrl).__name__, ctrl.inverse
+    ('MPIFeedforward', 'bisection')
     """
     lo, hi = models.h_range
     if kind == "poly":
         return PolyFeedforward(models.poly, h_range=(lo, hi), p_range=p_range)
     if kind in ("mpi", "mpi+pid"):
-        ff = MPIFeedforward(models.mpi, eps=eps, max_iter=max_iter, target_range=target_range,
-                            allow_non_invertible=allow_non_invertible)
+        ff = MPIFeedforward(models.mpi, inverse=inverse, eps=eps, max_iter=max_iter,
+                            target_range=target_range)
         if kind == "mpi":
             return ff
         kp, ki, kd = (float(g) for g in pid_gains)
@@ -783,15 +778,14 @@ def _run_controller_cmd(args) -> int:
     if args.mpi_model and args.poly_model:
         models = load_controller_models(args.mpi_model, args.poly_model)
     elif args.characterisation:
-        models = fit_controller_models(args.characterisation, target_range=traj.range_mm,
-                                       eps=args.eps)
+        models = fit_controller_models(args.characterisation, eps=args.eps)
     else:
         raise ValueError("give --mpi-model and --poly-model, or --characterisation LOG")
     out = Path(args.out)
     worst = 0
     for kind in args.controller:
-        ctrl = make_controller(kind, models, target_range=traj.range_mm, eps=args.eps,
-                               allow_non_invertible=args.allow_non_invertible)
+        ctrl = make_controller(kind, models, target_range=traj.range_mm, inverse=args.inverse,
+                               eps=args.eps)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
                          progress=not args.no_progress)
@@ -820,9 +814,10 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         "to fit both models from, instead of model files")
     parser.add_argument("--trials", type=int, default=3, help="trials per controller (default 3)")
     parser.add_argument("--seed", type=int, default=None, help="base noise seed on sim://")
-    parser.add_argument("--eps", type=float, default=0.05, help="inverse tolerance, mm")
-    parser.add_argument("--allow-non-invertible", action="store_true",
-                        help="use an MPI model that is not invertible within --eps")
+    parser.add_argument("--inverse", choices=INVERSES, default="exact",
+                        help="MPI inverse: exact (continuous commands, default) or bisection "
+                        "(seed 000's, tolerance --eps)")
+    parser.add_argument("--eps", type=float, default=0.05, help="bisection tolerance, mm")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")

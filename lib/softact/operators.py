@@ -449,10 +449,11 @@ def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, f
             _walk_nearest(-pref, x0, z0, s, r, w, down if pref > 0 else up,
                           lo if pref > 0 else hi, t, bp, fb, a_lo, a_hi, folds, best)
             x = best[2]
+            reach[k] = best[0] <= 1e-12        # met to rounding at an end of the range
         if count_roots:
             c_up, _ = _walk(1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, roots, True)
             c_dn, _ = _walk(-1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, roots, True)
-            nroots[k] = int(c_up) + int(c_dn) + (1 if at_x0 else 0)
+            nroots[k] = max(int(c_up) + int(c_dn) + (1 if at_x0 else 0), 1 if reach[k] else 0)
         pieces[k] = p
         xs[k] = x
         z0 = 0.0
@@ -991,7 +992,10 @@ def _previous_input(s: np.ndarray, r: np.ndarray, x_prev, lo: float, hi: float) 
             raise ValueError(f"state: no input is consistent with these play states "
                              f"(max(s - r) = {a:.6g} > min(s + r) = {b:.6g}); pass states the "
                              "model reached, or the previous command as x_prev")
-        x = min(max(0.5 * (a + b) if np.isfinite(a + b) else 0.0, a), b)
+        if r.size and r[0] == 0.0:
+            x = float(s[0])                       # the identity play holds the input itself
+        else:
+            x = min(max(0.5 * (a + b) if np.isfinite(a + b) else 0.0, a), b)
     else:
         x = float(x_prev)
         if not (np.isfinite(x) and a - 1e-9 <= x <= b + 1e-9):
@@ -1250,6 +1254,10 @@ class Sweep:
         Sign changes of the command increments (0: the command moved one way only).
     backward : int
         Command increments against the sweep's direction.
+    max_backward : float
+        Largest of those (normalised input). Within the bisection's tolerance band the command
+        jitters back and forth a little even on a monotone branch; jumps between the roots of
+        a dip move it back much further.
     max_jump : float
         Largest ``|x_k - x_{k-1}|`` (normalised input) between consecutive commands.
     jump_target : float
@@ -1264,6 +1272,7 @@ class Sweep:
     n_targets: int
     reversals: int
     backward: int
+    max_backward: float
     max_jump: float
     jump_target: float
     unmet: int
@@ -1298,6 +1307,8 @@ class InvertibilityReport:
         Both inverses on slow rising and falling target sweeps.
     tol : float
         The bisection's tolerance in the sweeps (normalised output).
+    sweep_step : float
+        Target step of the sweeps (normalised output).
     pi_cumulative : ndarray
         Cumulative play weights ``W_k = w_1 + ... + w_k``: the PI slope while the ``k``
         smallest plays move. A negative entry makes the PI output run backwards.
@@ -1319,6 +1330,7 @@ class InvertibilityReport:
     reach: list
     sweeps: list
     tol: float
+    sweep_step: float
     pi_cumulative: np.ndarray
     dz_slopes: np.ndarray
     scaling: tuple | None = None
@@ -1357,11 +1369,13 @@ class InvertibilityReport:
                                          "highest floor", "lowest ceiling")):
             lines.append(f"  {what:18s} {py(rc.floor)}-{py(rc.ceiling)}{yu} "
                          f"(after {_path(rc.history, px)}{xu})")
-        lines.append("slow sweeps: command reversals and largest command jump")
+        lines.append(f"slow sweeps (target step {self.sweep_step:.3g} normalised): command "
+                     "reversals, largest step back, largest jump")
+        dx = (lambda v: f"{v * (1 if self.scaling is None else x1 - x0):.3g}{xu}")
         for sw in self.sweeps:
-            lines.append(f"  {sw.name:38s} {sw.method:9s} {sw.reversals:4d} reversals, "
-                         f"largest jump {sw.max_jump * (1 if self.scaling is None else x1 - x0):.3g}"
-                         f"{xu} at {py(sw.jump_target)}{yu}, {sw.unmet} unmet")
+            lines.append(f"  {sw.name:36s} {sw.method:9s} {sw.reversals:4d} reversals, back "
+                         f"{dx(sw.max_backward)}, jump {dx(sw.max_jump)} at "
+                         f"{py(sw.jump_target)}{yu}, {sw.unmet} unmet")
         neg = np.flatnonzero(self.pi_cumulative < 0)
         if neg.size:
             lines.append(f"negative cumulative play weight at k = {(neg + 1).tolist()}")
@@ -1504,9 +1518,11 @@ def _sweep(model: _Model, name, history, direction, step, tol):
         dx = np.diff(np.concatenate([[x0], res.x]))
         moves = np.sign(dx[np.abs(dx) > 1e-12])
         j = int(np.argmax(np.abs(dx)))
+        back = -direction * dx
         out.append(Sweep(name, method, tuple(float(h) for h in history), int(targets.size),
                          int((moves[1:] != moves[:-1]).sum()), int((moves == -direction).sum()),
-                         float(abs(dx[j])), float(targets[j]), int((~res.converged).sum())))
+                         float(max(back.max(), 0.0)), float(abs(dx[j])), float(targets[j]),
+                         int((~res.converged).sum())))
     return out
 
 
@@ -1640,5 +1656,5 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
         monotone=deepest is None, max_depth=0.0 if deepest is None else deepest.depth,
         deepest=deepest, dips=dips, root_bands=bands[:10], max_roots=max_roots,
         multi_root_states=n_multi, n_states=n_states, reach=reach_out, sweeps=sweeps,
-        tol=float(tol), pi_cumulative=np.cumsum(w),
+        tol=float(tol), sweep_step=float(sweep_step), pi_cumulative=np.cumsum(w),
         dz_slopes=np.column_stack([edges[:-1], edges[1:], slope]), scaling=scaling)

@@ -5,31 +5,38 @@ All follow the workbook's controller interface: ``p = ctrl.command(target_mm, me
 and ``ctrl.reset()``. Feedforward controllers see only the fitted model, never the plant.
 
 Targets outside the model's output range are clamped into it with a warning; the count is kept
-in ``clamped``.
+in ``clamped``. The MPI controller also clamps, counts and warns about targets its model cannot
+reach from the current state (below the floor of the branch it is on); it never refuses a model
+for dips in its branches: those make a target's root non-unique, which the exact inverse
+handles by following the branch, and which the controller reports (``multi_root``,
+``max_jump``, ``report``).
 
 Examples
 --------
 >>> from softact import paper
->>> ff = MPIFeedforward(paper.hbma_mpi(), allow_non_invertible=True)
+>>> ff = MPIFeedforward(paper.hbma_mpi())
 >>> p = ff.command(10.0)
->>> round(p, 4), ff.last_iterations, ff.last_converged
-(0.1207, 9, True)
+>>> round(p, 4), ff.last_roots, ff.last_converged
+(0.1207, 1, True)
+>>> bisect = MPIFeedforward(paper.hbma_mpi(), inverse="bisection")
+>>> round(bisect.command(10.0), 4), bisect.last_iterations
+(0.1207, 9)
 """
 
 from __future__ import annotations
 
 import warnings
+from functools import cached_property
 
 import numpy as np
 
 from softact.models import MPIModel, PolyModel
 from softact.control.pid import PID
 
-__all__ = ["PolyFeedforward", "MPIFeedforward", "FeedforwardPID", "NotInvertibleError"]
+__all__ = ["PolyFeedforward", "MPIFeedforward", "FeedforwardPID", "INVERSES"]
 
-
-class NotInvertibleError(ValueError):
-    """The model's invertibility report rules out the requested target range."""
+#: Inverses :class:`MPIFeedforward` can use.
+INVERSES = ("exact", "bisection")
 
 
 class _Clamp:
@@ -91,79 +98,103 @@ class PolyFeedforward:
 
 
 class MPIFeedforward:
-    """Pressure from the stateful bisection inverse of an MPI model (seed 000 Eq. 6-8).
+    """Pressure from a stateful inverse of an MPI model.
 
-    The play states persist between commands and move only with each accepted command, so the
-    controller follows inflation and deflation branches as the actuator does.
+    ``inverse="exact"`` (default) finds every pressure that gives the target from the current
+    state and takes the one nearest the previous command on the branch the target travels
+    (:func:`softact.operators.mpi_inverse_exact`): commands stay continuous. ``"bisection"`` is
+    seed 000's stateful bisection (Eq. 6-8, tolerance ``eps``, at most ``max_iter``
+    iterations), which can jump between the roots where the branch dips. Either way the play
+    states persist between commands and move only with each accepted command, so the controller
+    follows inflation and deflation branches as the actuator does.
 
     Parameters
     ----------
     model : MPIModel
         Fitted model (physical scaling: bar in, mm out).
+    inverse : {"exact", "bisection"}
     eps : float
-        Tolerance on the predicted position (mm); seed 000: 0.05 mm.
+        Bisection tolerance on the predicted position (mm); seed 000: 0.05 mm.
     max_iter : int
         Bisection cap; seed 000: 64.
     target_range : (float, float), optional
-        Positions the controller will be asked for (default: the model's output range); the
-        model's invertibility report is checked over it.
-    allow_non_invertible : bool
-        Accept a model whose output runs backwards by more than ``eps`` somewhere in
-        ``target_range`` (the bisection then may miss the tolerance there). Default: refuse.
+        Positions the controller accepts (default: the model's output range); targets outside
+        are clamped into it.
 
     Attributes
     ----------
     iterations : list of int
-        Bisection iterations of every command since the last reset.
-    last_iterations, last_converged
-        Of the most recent command.
-    report : InvertibilityReport
+        Per command since the last reset: bisection iterations, or linear pieces the exact
+        inverse walked.
+    last_iterations, last_converged, last_roots, last_jump
+        Of the most recent command: iterations, whether the target was met, how many pressures
+        give the target from that state (exact; -1 for the bisection), and how far the command
+        moved from the previous one (bar).
+    clamped : int
+        Targets clamped: outside ``target_range`` or unreachable from the state they came in.
+    unreachable : int
+        Of those, the ones the model could not reach from its current state (the command is
+        then the pressure whose predicted position is nearest; the bisection clamps to an end of
+        its interval when the target is not bracketed).
+    multi_root : int
+        Commands whose target had several roots (exact inverse).
+    max_jump : float
+        Largest command change since the last reset (bar).
     """
 
-    def __init__(self, model: MPIModel, eps: float = 0.05, max_iter: int = 64,
-                 target_range: tuple[float, float] | None = None,
-                 allow_non_invertible: bool = False) -> None:
+    def __init__(self, model: MPIModel, inverse: str = "exact", eps: float = 0.05,
+                 max_iter: int = 64, target_range: tuple[float, float] | None = None) -> None:
         if not isinstance(model, MPIModel):
             raise ValueError(f"model: expected an MPIModel or PIModel, got {type(model).__name__}")
-        self.model, self.eps, self.max_iter = model, float(eps), int(max_iter)
+        if inverse not in INVERSES:
+            raise ValueError(f"inverse: expected one of {INVERSES}, got {inverse!r}")
+        self.model, self.inverse, self.eps, self.max_iter = model, inverse, float(eps), int(max_iter)
         sc = model.scaling
         lo, hi = target_range if target_range is not None else (sc.y_min, sc.y_max)
         self._clamp = _Clamp(float(lo), float(hi), "MPIFeedforward")
-        self.report = model.invertibility(eps=self.eps)
-        bad = [d for d in self.report.dips if d.depth >= self.report.tol
-               and sc.y_from_n(d.y_high) >= lo and sc.y_from_n(d.y_low) <= hi]
-        if bad and not allow_non_invertible:
-            worst = max(bad, key=lambda d: d.depth)
-            raise NotInvertibleError(
-                f"the model is not invertible within {self.eps} mm over [{lo:g}, {hi:g}] mm: "
-                f"{len(bad)} dip(s), deepest {worst.depth * sc.y_span:.3f} mm on the "
-                f"{worst.direction} branch ({worst.branch}) near "
-                f"{sc.x_from_n(worst.x_deepest):.4f} bar, positions "
-                f"{sc.y_from_n(worst.y_low):.2f}-{sc.y_from_n(worst.y_high):.2f} mm; pass "
-                "allow_non_invertible=True to use it anyway")
-        self.non_invertible_dips = bad
         self.reset()
+
+    @cached_property
+    def report(self):
+        """The model's :func:`~softact.operators.invertibility` report (computed on first use)."""
+        return self.model.invertibility(eps=self.eps)
 
     @property
     def clamped(self) -> int:
-        return self._clamp.clamped
+        return self._clamp.clamped + self.unreachable
 
     def reset(self) -> None:
-        """Demagnetised play states, empty iteration log, clamp count 0."""
+        """Demagnetised play states, empty iteration log, counts 0."""
         self.state = self.model.initial_state()
+        self.x_prev: float | None = None       # None: implied by the demagnetised state
+        self._p_last = float(self.model.scaling.x_from_n(0.0))
         self.iterations: list[int] = []
-        self.last_iterations, self.last_converged = 0, True
+        self.last_iterations, self.last_converged, self.last_roots = 0, True, -1
+        self.last_jump, self.max_jump = 0.0, 0.0
+        self.unreachable, self.multi_root = 0, 0
         self._clamp.clamped = 0
 
     def command(self, target: float, measurement: float | None = None,
                 dt: float | None = None) -> float:
         """Pressure (bar) for the target position (mm); ``measurement`` is ignored."""
-        res = self.model.invert([self._clamp(target)], self.state, eps=self.eps,
-                                max_iter=self.max_iter)
-        self.state = res.state
+        inside = self._clamp(target)
+        # with a zero threshold the states hold the previous command exactly; else pass it
+        x_prev = None if self.model.n_p and self.model.r[0] == 0.0 else self.x_prev
+        res = self.model.invert([inside], self.state, eps=self.eps, max_iter=self.max_iter,
+                                method=self.inverse, x_prev=x_prev, count_roots=True)
+        p = float(res.x[0])
+        self.last_jump = abs(p - self._p_last)
+        self.max_jump = max(self.max_jump, self.last_jump)
+        self.state, self.x_prev, self._p_last = res.state, p, p
         self.last_iterations, self.last_converged = int(res.iterations[0]), bool(res.converged[0])
+        self.last_roots = int(res.n_roots[0])
         self.iterations.append(self.last_iterations)
-        return float(res.x[0])
+        self.multi_root += self.last_roots > 1
+        if not res.reachable[0]:
+            self.unreachable += 1
+            warnings.warn(f"MPIFeedforward: target {inside:g} cannot be reached from the current "
+                          f"state; commanded {p:g} (predicted {float(res.y[0]):g})", stacklevel=2)
+        return p
 
 
 class FeedforwardPID:
@@ -175,7 +206,7 @@ class FeedforwardPID:
     Examples
     --------
     >>> from softact import paper
-    >>> ff = MPIFeedforward(paper.hbma_mpi(), allow_non_invertible=True)
+    >>> ff = MPIFeedforward(paper.hbma_mpi())
     >>> ctrl = FeedforwardPID(ff, PID(kp=0.002, ki=0.004, dt=0.1))
     >>> round(ctrl.command(10.0, measurement=9.0), 4)
     0.1231
