@@ -1,6 +1,6 @@
 /* Benchmark driver: N inverse commands of the exported MPI code on a fixed pseudo-random target
- * sequence (xorshift, no libc rand), by bisection or by a baseline grid scan.
- * Usage: c_inverse_driver N bisect|scan */
+ * sequence (xorshift, no libc rand): seed 000's bisection, the exact inverse, or a baseline grid
+ * scan. Usage: c_inverse_driver N bisect|exact|scan */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,16 +28,20 @@ static softact_real scan_inverse(softact_state *st, softact_real target_n, softa
 
 int main(int argc, char **argv) {
     const long n = argc > 1 ? atol(argv[1]) : 1000;
-    const int scan = argc > 2 && strcmp(argv[2], "scan") == 0;
+    const char *mode = argc > 2 ? argv[2] : "bisect";
     const double span = SOFTACT_Y_MAX - SOFTACT_Y_MIN;
     softact_state st;
     softact_reset(&st);
     double acc = 0;
     for (long k = 0; k < n; ++k) {
         const double t = next_target();
-        if (scan) acc += scan_inverse(&st, (softact_real)((t - SOFTACT_Y_MIN) / span),
-                                      (softact_real)(0.05 / span));
-        else acc += softact_command(&st, (softact_real)t, (softact_real)0.05, 64).x;
+        if (strcmp(mode, "scan") == 0)
+            acc += scan_inverse(&st, (softact_real)((t - SOFTACT_Y_MIN) / span),
+                                (softact_real)(0.05 / span));
+        else if (strcmp(mode, "exact") == 0)
+            acc += softact_command_exact(&st, (softact_real)t).x;
+        else
+            acc += softact_command(&st, (softact_real)t, (softact_real)0.05, 64).x;
     }
     printf("%.6f\n", acc);
     return 0;

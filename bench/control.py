@@ -1,6 +1,10 @@
-"""Control benchmarks: MPI feedforward commands per second in Python, and the instructions per
-inverse command of the exported C code (valgrind's callgrind counts instructions, so the figure is
-repeatable on a loaded machine).
+"""Control benchmarks: MPI inverse commands per second in Python, exact inverse beside seed 000's
+bisection (batched, and one call per command as a control loop issues them), and the instructions
+per command of the exported C code under valgrind's callgrind (which counts instructions, so the
+figure is repeatable on a loaded machine).
+
+Targets: C exact inverse <= 1,500 instructions per command on the published model; Python batched
+exact >= 2x the bisection's rate, both measured in this run.
 
 Run: ``.venv/bin/python bench/control.py``.
 """
@@ -16,35 +20,37 @@ from pathlib import Path
 
 import numpy as np
 
+from _timing import median_time
 from softact import embedded, paper
 from softact.control.feedforward import MPIFeedforward
 
 HERE = Path(__file__).resolve().parent
+METHODS = ("exact", "bisection")
 
 
-def python_feedforward(model, targets) -> tuple[float, float]:
-    """Commands/s issuing one command per call (as a control loop does) and in one batch."""
-    state = model.initial_state()
-    model.invert(targets[:10])  # compile
-    t0 = time.perf_counter()
-    for t in targets:
-        state = model.invert([t], state).state
-    per_call = targets.size / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    model.invert(targets)
-    batch = targets.size / (time.perf_counter() - t0)
-    return per_call, batch
+def per_call_rate(model, targets, method: str) -> float:
+    """Commands/s issuing one ``MPIModel.invert`` call per command, the state carried over."""
+    def loop():
+        state = model.initial_state()
+        for t in targets:
+            state = model.invert([t], state, method=method).state
+    return targets.size / median_time(loop, repeats=3)
 
 
-def controller_commands(model, targets) -> float:
-    """Commands/s through ``MPIFeedforward.command`` (clamp, inverse, state and iteration log)."""
-    ff = MPIFeedforward(model, allow_non_invertible=True)
-    ff.command(float(targets[0]))
-    ff.reset()
-    t0 = time.perf_counter()
-    for t in targets:
-        ff.command(float(t))
-    return targets.size / (time.perf_counter() - t0)
+def batch_rate(model, targets, method: str) -> float:
+    """Commands/s inverting the whole target sequence in one call."""
+    return targets.size / median_time(lambda: model.invert(targets, method=method), repeats=7)
+
+
+def controller_rate(model, targets, inverse: str) -> float:
+    """Commands/s through ``MPIFeedforward.command`` (clamp, inverse, state, counts, log)."""
+    ff = MPIFeedforward(model, inverse=inverse)
+
+    def loop():
+        ff.reset()
+        for t in targets:
+            ff.command(float(t))
+    return targets.size / median_time(loop, repeats=3)
 
 
 def callgrind_instructions(exe: Path, *args: str) -> int:
@@ -57,42 +63,47 @@ def callgrind_instructions(exe: Path, *args: str) -> int:
     return int(match.group(1))
 
 
-def c_instructions_per_command(model) -> tuple[float, float]:
+def c_instructions_per_command(model) -> dict[str, float]:
+    """Instructions per command (difference of 3,000 and 1,000 commands: start-up cancels)."""
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp)
         embedded.export_c(model, src)
         exe = src / "driver"
         subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(src), str(src / "softact_mpi.c"),
                         str(HERE / "c_inverse_driver.c"), "-o", str(exe)], check=True)
-        per = {}
-        for mode in ("bisect", "scan"):
-            lo = callgrind_instructions(exe, "1000", mode)
-            hi = callgrind_instructions(exe, "3000", mode)
-            per[mode] = (hi - lo) / 2000
-        return per["bisect"], per["scan"]
+        return {mode: (callgrind_instructions(exe, "3000", mode)
+                       - callgrind_instructions(exe, "1000", mode)) / 2000
+                for mode in ("exact", "bisect", "scan")}
 
 
 def main() -> None:
     model = paper.hbma_mpi()
     rng = np.random.default_rng(0)
     targets = rng.uniform(5.0, 24.0, 20_000)
-    runs = [python_feedforward(model, targets) for _ in range(5)]
-    per_call = float(np.median([r[0] for r in runs]))
-    batch = float(np.median([r[1] for r in runs]))
-    print(f"Python MPI feedforward (published model, 28 play + 30 dead-zone): {per_call:,.0f} "
-          f"commands/s one call per command; {batch:,.0f} commands/s batched "
-          f"(batch is {batch / per_call:.0f}x the per-call rate)")
-    ctrl = float(np.median([controller_commands(model, targets[:5000]) for _ in range(5)]))
-    print(f"Python MPIFeedforward.command: {ctrl:,.0f} commands/s ({ctrl / per_call:.2f}x the "
-          f"bare per-call inverse; the rig's 7.5 Hz loop needs 7.5/s, a 1 kHz loop 1,000/s)")
+    for method in METHODS:
+        model.invert(targets[:10], method=method)          # compile
+    batch = {m: batch_rate(model, targets, m) for m in METHODS}
+    call = {m: per_call_rate(model, targets[:5000], m) for m in METHODS}
+    ctrl = {m: controller_rate(model, targets[:2000], m) for m in METHODS}
+    print("Python MPI inverse, published model (28 play + 30 dead-zone), random targets 5-24 mm, "
+          "medians:")
+    for m in METHODS:
+        print(f"  {m:9s}: {batch[m]:>12,.0f} commands/s batched, {call[m]:>9,.0f} one call per "
+              f"command, {ctrl[m]:>9,.0f} through MPIFeedforward.command")
+    ratio = batch["exact"] / batch["bisection"]
+    print(f"  exact / bisection, batched: {ratio:.2f}x (target >= 2x: "
+          f"{'met' if ratio >= 2 else 'NOT met'}); one call per command: "
+          f"{call['exact'] / call['bisection']:.2f}x (the rig's 7.5 Hz loop needs 7.5/s, a 1 kHz "
+          "loop 1,000/s)")
     if shutil.which("valgrind") is None or shutil.which("gcc") is None:
         print("C inverse: valgrind or gcc not on this machine, skipped")
         return
-    bisect, scan = c_instructions_per_command(model)
-    print(f"C inverse (double, gcc -O2, x86-64): {bisect:,.0f} instructions per command "
-          f"(target <= 20,000); baseline grid scan at 1/1024: {scan:,.0f} "
-          f"({scan / bisect:.1f}x more); at 480 MHz and 1 instruction/cycle a command takes "
-          f"{bisect / 480e6 * 1e6:.1f} us")
+    per = c_instructions_per_command(model)
+    print(f"C inverse (double, gcc -O2, x86-64, callgrind): exact {per['exact']:,.0f} instructions "
+          f"per command (target <= 1,500: {'met' if per['exact'] <= 1500 else 'NOT met'}); "
+          f"bisection {per['bisect']:,.0f} ({per['bisect'] / per['exact']:.1f}x the exact); "
+          f"baseline grid scan at 1/1024: {per['scan']:,.0f}; at 480 MHz and 1 instruction/cycle "
+          f"an exact command takes {per['exact'] / 480e6 * 1e6:.1f} us")
 
 
 if __name__ == "__main__":

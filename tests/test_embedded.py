@@ -1,4 +1,5 @@
-"""The exported C inverse against the Python one, compiled with gcc on the host."""
+"""The exported C inverses (bisection and exact) against the Python ones, compiled with gcc on the
+host; the same code runs on the Cortex-M7 under QEMU in `make firmware-check`."""
 
 import shutil
 import subprocess
@@ -24,11 +25,12 @@ def build(tmp_path, model, real="double"):
     return exe
 
 
-def run(exe, targets, eps=0.05, max_iter=64):
-    out = subprocess.run([str(exe), repr(eps), str(max_iter)], input="\n".join(f"{t:.17g}" for t in targets),
+def run(exe, targets, eps=0.05, max_iter=64, method="bisect"):
+    args = [str(exe), method] + ([repr(eps), str(max_iter)] if method == "bisect" else [])
+    out = subprocess.run(args, input="\n".join(f"{t:.17g}" for t in targets),
                          capture_output=True, text=True, check=True, timeout=60).stdout
     rows = np.array([line.split() for line in out.splitlines()], dtype=float)
-    return rows[:, 0], rows[:, 1].astype(int), rows[:, 2].astype(bool)
+    return rows[:, 0], rows[:, 2].astype(int), rows[:, 3].astype(bool), rows[:, 1]
 
 
 def targets_with_reversals(n=10_000, seed=0):
@@ -45,8 +47,8 @@ def targets_with_reversals(n=10_000, seed=0):
 def test_double_matches_python_on_10000_targets(tmp_path):
     model = paper.hbma_mpi()
     targets = targets_with_reversals()
-    x_c, it_c, ok_c = run(build(tmp_path, model), targets)
-    res = model.invert(targets, eps=0.05)
+    x_c, it_c, ok_c, _ = run(build(tmp_path, model), targets)
+    res = model.invert(targets, eps=0.05, method="bisection")
     assert targets.size >= 10_000
     assert np.abs(x_c - res.x).max() <= 1e-6          # bar
     np.testing.assert_array_equal(it_c, res.iterations)
@@ -58,11 +60,11 @@ def test_float_meets_stated_tolerance(tmp_path):
     double along the float run's own commands (float rounding may pick another bisection path)."""
     model = paper.hbma_mpi()
     targets = targets_with_reversals(seed=1)
-    x_f, _, ok_f = run(build(tmp_path, model, "float"), targets)
+    x_f, _, ok_f, _ = run(build(tmp_path, model, "float"), targets)
     h, _ = model.predict(x_f)
     assert ok_f.mean() > 0.95
     assert np.abs(h - targets)[ok_f].max() <= 0.05 + 0.01
-    res = model.invert(targets, eps=0.05)
+    res = model.invert(targets, eps=0.05, method="bisection")
     assert np.median(np.abs(x_f - res.x)) <= 1e-6
 
 
@@ -76,5 +78,38 @@ def test_cli_writes_compilable_sources(tmp_path):
 def test_pi_model_exports(tmp_path):
     from softact.models import PIModel, Scaling
     model = PIModel(r=[0.0, 0.2], w=[0.7, 0.3], scaling=Scaling(0, 1, 0, 1))
-    x_c, _, ok = run(build(tmp_path, model), [0.2, 0.5, 0.1], eps=1e-6)
-    np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1], eps=1e-6).x, atol=1e-12)
+    x_c, _, ok, _ = run(build(tmp_path, model), [0.2, 0.5, 0.1], eps=1e-6)
+    np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1], eps=1e-6, method="bisection").x,
+                               atol=1e-12)
+    x_c, _, ok, _ = run(build(tmp_path, model), [0.2, 0.5, 0.1], method="exact")
+    np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1]).x, atol=1e-12)
+
+
+def test_exact_double_matches_python_to_1e9_on_10000_targets(tmp_path):
+    """Same commands, outputs, piece counts and flags as softact.operators.mpi_inverse_exact."""
+    model = paper.hbma_mpi()
+    targets = targets_with_reversals(seed=2)
+    x_c, it_c, ok_c, y_c = run(build(tmp_path, model), targets, method="exact")
+    res = model.invert(targets)
+    assert np.abs(model.scaling.x_to_n(x_c) - model.scaling.x_to_n(res.x)).max() <= 1e-9
+    assert np.abs(model.scaling.y_to_n(y_c) - model.scaling.y_to_n(res.y)).max() <= 1e-9
+    np.testing.assert_array_equal(it_c, res.iterations)
+    np.testing.assert_array_equal(ok_c, res.reachable)
+    assert (~ok_c).sum() > 0          # the clamped path ran too
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_exact_matches_python_on_random_models(tmp_path, seed):
+    """Models with negative dead-zone thresholds, flat and falling dead-zone pieces."""
+    from softact.models import MPIModel, Scaling
+    rng = np.random.default_rng(seed)
+    r = np.concatenate([[0.0], np.sort(rng.uniform(0, 0.9, 9))])
+    d = np.sort(np.concatenate([[0.0, -0.2], rng.uniform(-0.4, 0.9, 6)]))
+    v = rng.normal(0, 0.5, d.size)
+    v[-1] = -1.0 - v[:-1][d[:-1] >= 0].sum()          # F is flat above the last threshold
+    model = MPIModel(r=r, w=rng.normal(0.3, 0.5, 10), d=d, v=v, scaling=Scaling(0, 1, 0, 1))
+    targets = rng.uniform(-0.3, 1.2, 3000)
+    x_c, it_c, ok_c, y_c = run(build(tmp_path, model), targets, method="exact")
+    res = model.invert(targets)
+    assert np.abs(x_c - res.x).max() <= 1e-9 and np.abs(y_c - res.y).max() <= 1e-9
+    np.testing.assert_array_equal(ok_c, res.reachable)

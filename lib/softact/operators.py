@@ -25,6 +25,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -984,9 +985,26 @@ def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     return bp, fb, float(a_lo), float(a_hi), folds.astype(np.int64)
 
 
+@njit(cache=True)
+def _input_interval(s, r):
+    """Inputs consistent with the play states: ``[max(s - r), min(s + r)]``."""
+    a, b = -np.inf, np.inf
+    for i in range(r.shape[0]):
+        a = max(a, s[i] - r[i])
+        b = min(b, s[i] + r[i])
+    return a, b
+
+
+@lru_cache(maxsize=64)
+def _tables(d_bytes: bytes, v_bytes: bytes):
+    """:func:`dz_table` and its monotone runs, cached per model (a controller asks every period)."""
+    bp, fb, a_lo, a_hi, folds = dz_table(np.frombuffer(d_bytes), np.frombuffer(v_bytes))
+    return bp, fb, a_lo, a_hi, folds, _runs(bp, fb, a_lo, a_hi)
+
+
 def _previous_input(s: np.ndarray, r: np.ndarray, x_prev, lo: float, hi: float) -> float:
     """The input the play states were left at: ``x_prev`` checked, or the states' own."""
-    a, b = float(np.max(s - r, initial=-np.inf)), float(np.min(s + r, initial=np.inf))
+    a, b = _input_interval(s, r)
     if x_prev is None:
         if a > b + 1e-9:
             raise ValueError(f"state: no input is consistent with these play states "
@@ -1078,10 +1096,10 @@ def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo
     _interval(lo, hi)
     s = _state(state, r)
     x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
-    bp, fb, a_lo, a_hi, folds = dz_table(d, v)
-    x, y, reach, nroots, pieces, s = _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi,
-                                                    *_runs(bp, fb, a_lo, a_hi), folds, s, x0,
-                                                    float(lo), float(hi), bool(count_roots))
+    bp, fb, a_lo, a_hi, folds, runs = _tables(d.tobytes(), v.tobytes())
+    x, y, reach, nroots, pieces, s = _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, *runs,
+                                                    folds, s, x0, float(lo), float(hi),
+                                                    bool(count_roots))
     return InverseResult(x, pieces, reach.copy(), s, y, reach, nroots, "exact")
 
 
@@ -1101,9 +1119,8 @@ def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: 
     t = float(_series(target, "target")[0])
     s = _state(state, r)
     x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
-    bp, fb, a_lo, a_hi, _ = dz_table(d, v)
-    return _roots_of(t, r, w, bp, fb, a_lo, a_hi, *_runs(bp, fb, a_lo, a_hi), s, x0, float(lo),
-                     float(hi))
+    bp, fb, a_lo, a_hi, _, runs = _tables(d.tobytes(), v.tobytes())
+    return _roots_of(t, r, w, bp, fb, a_lo, a_hi, *runs, s, x0, float(lo), float(hi))
 
 
 # ----------------------------------------------------------------------------- invertibility
