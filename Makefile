@@ -11,7 +11,7 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 
-.PHONY: run test unit nbval nbval-refs bench lab clean env
+.PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check
 
 env: $(STAMP)
 
@@ -56,6 +56,29 @@ test: $(STAMP)
 	@start=$$(date +%s); \
 	$(MAKE) --no-print-directory unit && $(MAKE) --no-print-directory nbval; rc=$$?; \
 	echo "make test: $$(( $$(date +%s) - start )) s"; exit $$rc
+
+# the firmware C (protocol headers, exported model + exact inverse) cross-compiled for the
+# Portenta's Cortex-M7 and run under QEMU; installs Debian's cross toolchain and QEMU if missing
+firmware-check: $(STAMP)
+	@missing=""; \
+	command -v arm-none-eabi-gcc >/dev/null || missing="$$missing gcc-arm-none-eabi"; \
+	command -v arm-none-eabi-gcc >/dev/null && test -f "$$(arm-none-eabi-gcc -print-file-name=rdimon.specs)" \
+	  || missing="$$missing libnewlib-arm-none-eabi"; \
+	command -v qemu-system-arm >/dev/null || missing="$$missing qemu-system-arm"; \
+	if [ -n "$$missing" ]; then \
+	  if command -v apt-get >/dev/null && command -v dpkg >/dev/null; then \
+	    if [ "$$(id -u)" = 0 ]; then sudo=""; elif command -v sudo >/dev/null; then sudo=sudo; \
+	    else echo "firmware-check: need root or sudo to install:$$missing"; exit 1; fi; \
+	    echo "firmware-check: installing$$missing"; \
+	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq \
+	      --no-install-recommends $$missing >/dev/null || exit 1; \
+	  else \
+	    echo "firmware-check: not a Debian/Ubuntu system. Install an arm-none-eabi GCC with newlib"; \
+	    echo "  (rdimon semihosting specs) and qemu-system-arm (Debian packages:$$missing), then rerun."; \
+	    exit 1; \
+	  fi; \
+	fi; \
+	$(BIN)/python firmware/target/check.py
 
 bench: $(STAMP)
 	@for b in bench/[!_]*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
