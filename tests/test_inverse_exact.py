@@ -249,7 +249,7 @@ def test_report_sweeps_exact_never_reverses_where_bisection_does(report):
     by = {(sw.name, sw.method): sw for sw in report.sweeps}
     for name in ("rising from the demagnetised state", "falling from the top"):
         exact, bis = by[name, "exact"], by[name, "bisection"]
-        assert exact.reversals == 0 and exact.backward == 0 and exact.unmet == 0
+        assert exact.reversals == 0 and exact.backward == 0 and exact.unmet == exact.clamped == 0
         assert bis.reversals > 100
         assert exact.n_targets == bis.n_targets > 1500
         assert exact.max_backward == 0.0 and bis.max_backward > 0.02   # root jumps, not jitter

@@ -1280,7 +1280,12 @@ class Sweep:
     jump_target : float
         Target at which it happened (normalised output).
     unmet : int
-        Targets not met: bisection unconverged (tolerance or bracket), exact unreachable.
+        Targets the inverse could have met but missed: bisection targets inside its bracket that
+        missed the tolerance within the iteration cap (exact: none, by construction).
+    clamped : int
+        Targets the inverse clamped: exact, not reachable from the state; bisection, outside
+        its bracket (the outputs at ``lo`` and ``hi``), which can be reachable where the branch
+        dips below its end.
     """
 
     name: str
@@ -1293,6 +1298,7 @@ class Sweep:
     max_jump: float
     jump_target: float
     unmet: int
+    clamped: int
 
 
 @dataclass(frozen=True)
@@ -1392,7 +1398,7 @@ class InvertibilityReport:
         for sw in self.sweeps:
             lines.append(f"  {sw.name:36s} {sw.method:9s} {sw.reversals:4d} reversals, back "
                          f"{dx(sw.max_backward)}, jump {dx(sw.max_jump)} at "
-                         f"{py(sw.jump_target)}{yu}, {sw.unmet} unmet")
+                         f"{py(sw.jump_target)}{yu}, {sw.clamped} clamped, {sw.unmet} missed")
         neg = np.flatnonzero(self.pi_cumulative < 0)
         if neg.size:
             lines.append(f"negative cumulative play weight at k = {(neg + 1).tolist()}")
@@ -1539,7 +1545,8 @@ def _sweep(model: _Model, name, history, direction, step, tol):
         out.append(Sweep(name, method, tuple(float(h) for h in history), int(targets.size),
                          int((moves[1:] != moves[:-1]).sum()), int((moves == -direction).sum()),
                          float(max(back.max(), 0.0)), float(abs(dx[j])), float(targets[j]),
-                         int((~res.converged).sum())))
+                         int((res.reachable & ~res.converged).sum()),
+                         int((~res.reachable).sum())))
     return out
 
 

@@ -144,8 +144,14 @@ def seed000_findings() -> list[Finding]:
     band_down = x[::-1][(down >= 8.5) & (down <= 14.0)]
     loop1_end = float(h_st[st.loop == 1][-1])
     traj = np.concatenate([np.arange(3.5, 20.6, 1.0), np.arange(19.5, 3.4, -1.0)])
-    inv = mpi.invert(traj, eps=0.05)
+    inv = mpi.invert(traj, eps=0.05, method="bisection")
     rep = mpi.invertibility(eps=0.05)
+    rising = [s for s in rep.sweeps if s.name.startswith("rising")]
+    probe = mpi.invert(np.random.default_rng(0).uniform(3.3, 25.7, 4000), eps=0.05,
+                       method="bisection")
+    n_probe = probe.x.size + sum(s.n_targets for s in rep.sweeps if s.method == "bisection")
+    capped = int((probe.reachable & ~probe.converged).sum()) + sum(
+        s.unmet for s in rep.sweeps if s.method == "bisection")
     s = 0.05 / mpi.scaling.y_span
     return [
         Finding("seed 000", "improvement of MPI over polynomial, full inflation, inflation phase",
@@ -202,14 +208,16 @@ def seed000_findings() -> list[Finding]:
                 f"{int((inv.iterations >= 10).sum())} of {traj.size} steps take 10 or more "
                 "iterations here; the count depends on the model's slope near each target and on "
                 "the arithmetic (the controller board may run float)"),
-        Finding("seed 000", "published MPI model invertible for the bisection (Eq. 6-8)",
+        Finding("seed 000", "stateful bisection on the published MPI model (Eq. 6-8): no divergence",
                 "no divergence observed",
-                f"deepest dip {rep.max_depth * mpi.scaling.y_span:.2f} mm > 0.05 mm",
-                PUBLISHED_MODEL, DIFFERS,
-                "Table II's cumulative play weight is negative for plays 15 and 18, and Table "
-                "III's dead-zone map has slope -0.23 for z in (0.111, 0.140): the output runs "
-                "backwards by up to 0.30 mm, so some targets cannot meet 0.05 mm; the paper's "
-                "observation holds for its own step targets"),
+                f"every target between the outputs at 0 and 0.2 bar from its state met within "
+                f"0.05 mm ({n_probe} random and slow-sweep targets, {capped} missed); the dips "
+                f"(deepest {rep.max_depth * mpi.scaling.y_span:.2f} mm) make the root non-unique: "
+                f"up to {rep.max_roots} roots, and on a slow rising sweep the bisection's command "
+                f"reverses {rising[1].reversals} times (exact inverse: {rising[0].reversals})",
+                PUBLISHED_MODEL + " (invertibility report, notebook 00)",
+                REPRODUCED if capped == 0 else DIFFERS,
+                "" if capped == 0 else f"{capped} bracketed targets missed the tolerance"),
     ]
 
 
