@@ -124,7 +124,7 @@ def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path)
 def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
     ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 4.5))
     traj = ex.step_trajectory(3.5, 5.5, dwell_s=1.0)
-    with pytest.warns(UserWarning, match="1 target.s. outside the model's range were clamped"):
+    with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.commands["clamped"].tolist() == [0, 0, 1, 1, 1]   # only 5.5 mm is outside
     assert trial.clamped == 1
@@ -135,7 +135,7 @@ def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
 def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
     ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
     traj = ex.step_trajectory(3.5, 6.5, dwell_s=1.0)
-    with pytest.warns(UserWarning, match="1 target.s. outside the model's range were clamped"):
+    with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.complete and trial.iterations.size == traj.n_steps
     # the inverse's play states carry over between commands: same as inverting the sequence
@@ -203,15 +203,22 @@ def test_trial_over_a_real_pseudo_terminal(tmp_path):
 # --------------------------------------------------------------------------- models from data
 @pytest.fixture(scope="module")
 def fitted(tmp_path_factory):
-    """Models identified from a short characterisation recorded on the virtual rig."""
+    """Models identified from seed 000's six loops (3 s dwell) recorded on the virtual rig. The
+    lowest-RMSE candidate is a 28 x 30 model whose branches dip by more than 0.05 mm: it is taken
+    as it is (such a model used to be refused)."""
     folder = tmp_path_factory.mktemp("characterisation")
-    res = characterise("sim://?seed=21", loops=(0.2, 0.13, 0.08), step=0.005, dwell_s=3.0,
-                       out_dir=folder, progress=False, settle_s=0.5, blink=(100, 100, 2))
+    res = characterise("sim://?seed=21", loops=(0.2, 0.15, 0.13, 0.12, 0.11, 0.08), step=0.005,
+                       dwell_s=3.0, out_dir=folder, progress=False, settle_s=0.5,
+                       blink=(100, 100, 2))
     assert res.status == "complete"
     models = ex.fit_controller_models(folder,
-                                      candidates=((20, 15, 1e-3), (15, 10, 1e-3), (10, 5, 1e-3)),
+                                      candidates=((28, 30, 1e-3), (15, 10, 1e-3), (10, 5, 1e-3)),
                                       preprocess_config=PreprocessConfig(settle_s=1.5))
     return folder, models
+
+
+def best_dip(table):
+    return float(table.loc[table["rmse_mm"].idxmin(), "dip_mm"])
 
 
 def test_fitted_models_are_the_lowest_rmse_candidate_with_dips_reported(fitted):
@@ -223,6 +230,7 @@ def test_fitted_models_are_the_lowest_rmse_candidate_with_dips_reported(fitted):
     # every candidate's deepest dip is reported, from its own invertibility report
     for row in ok.itertuples():
         assert row.dip_mm >= 0 and row.max_roots >= 1
+    assert (models.mpi.n_p, models.mpi.n_d) == (28, 30) and best_dip(table) > 0.05
     rep = models.mpi.invertibility(n_grid=20, n_random=0)
     best = ok.loc[ok["rmse_mm"].idxmin()]
     assert best["dip_mm"] == pytest.approx(rep.max_depth * models.mpi.scaling.y_span)

@@ -765,8 +765,9 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
                       commands, clamped)
         done.append(trial)
         if clamped:
-            warnings.warn(f"{label} trial {i}: {clamped} target(s) outside the model's range were "
-                          f"clamped into it (see {folder / 'commands.csv'})", stacklevel=2)
+            warnings.warn(f"{label} trial {i}: {clamped} target(s) clamped, outside the model's "
+                          f"range or out of its reach from its state (see "
+                          f"{folder / 'commands.csv'})", stacklevel=2)
         if not trial.complete:
             break
     return Experiment(label, trajectory, done)

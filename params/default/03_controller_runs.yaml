@@ -7,11 +7,12 @@ bundled_run: ""
 characterisation_seed: 100
 trajectories: ["full", "half"]
 controllers: ["poly", "mpi", "mpi+pid"]
+inverses: ["bisection", "exact"]
+published_model: true
 trials: 5
 seed: 0
 dwell_s: 5.0
 settle_s: 2.5
 eps_mm: 0.05
 pid_gains: [0.001, 0.0005, 0.0]
-allow_non_invertible: false
 progress: false
