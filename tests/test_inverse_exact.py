@@ -152,7 +152,6 @@ def test_roots_are_every_root():
     s = np.clip(s, 0.0 - PUB.r, 0.0 + PUB.r)                     # 0 -> 0.96 -> 0
     roots = ops.mpi_roots(0.758, *P, state=s)
     assert roots.size == 3 and (np.diff(roots) > 0).all()
-    y, _ = ops.mpi(np.zeros(1), *P, s)
     for x in roots:
         assert static_map(s, *P, x=np.array([x]))[0] == pytest.approx(0.758, abs=1e-12)
     f = static_map(s, *P) - 0.758

@@ -31,6 +31,9 @@ import numpy as np
 from softact import embedded, paper
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests"))
+from test_rig_firmware import expected  # noqa: E402  (a transcript's device bytes and effects)
+
 HERE = ROOT / "firmware" / "target"
 BUILD = ROOT / "build" / "firmware-check"
 CPU = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
@@ -68,24 +71,6 @@ def qemu(elf: Path, *args: str, timeout: float = 600) -> subprocess.CompletedPro
                           capture_output=True, timeout=timeout)
 
 
-def unescape(text: str) -> bytes:
-    """Transcript escapes: \\n \\r \\\\ \\xHH."""
-    out, i = bytearray(), 0
-    while i < len(text):
-        if text[i] == "\\" and i + 1 < len(text):
-            c = text[i + 1]
-            if c == "x":
-                out.append(int(text[i + 2:i + 4], 16))
-                i += 4
-                continue
-            out += {"n": b"\n", "r": b"\r", "\\": b"\\"}.get(c, c.encode())
-            i += 2
-        else:
-            out += text[i].encode()
-            i += 1
-    return bytes(out)
-
-
 def check_harness() -> list[str]:
     """The harness self-test and every transcript on the target; returns the failures."""
     elf = build("harness", [ROOT / "firmware" / "test" / "harness.c"],
@@ -97,9 +82,7 @@ def check_harness() -> list[str]:
     if res.returncode != 0 or "checks passed" not in out:
         failures.append(f"selftest: {res.stderr.decode(errors='replace')}")
     for path in sorted((ROOT / "firmware" / "test" / "transcripts").glob("*.txt")):
-        lines = path.read_text().splitlines()
-        expect = b"".join(unescape(ln[7:]) + b"\n" for ln in lines if ln.startswith("expect "))
-        effects = [ln[7:] for ln in lines if ln.startswith("effect ")]
+        expect, effects = expected(path)
         res = qemu(elf, "run", str(path))
         ok = (res.returncode == 0 and res.stdout == expect
               and res.stderr.decode().splitlines() == effects)

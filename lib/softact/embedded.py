@@ -224,6 +224,20 @@ static int z_roots(softact_real t, softact_real *zl, softact_real *zh) {
     return n;
 }
 
+/* From x on one side (dir = +1 up, -1 down): the plays that already move join the slope *g (in
+ * index order, the order they start to move in every reachable state); returns where the piece
+ * ends: where the next play starts to move, or end. */
+static softact_real next_piece(softact_real dir, softact_real x, softact_real end,
+                               const softact_state *st, int *idx, softact_real *g) {
+    while (*idx < SOFTACT_NP) {
+        const softact_real bi = st->s[*idx] + dir * (softact_real)SOFTACT_R[*idx];
+        if ((bi - x) * dir > 0) return (bi - end) * dir < 0 ? bi : end;
+        *g += (softact_real)SOFTACT_W[*idx];
+        ++*idx;
+    }
+    return end;
+}
+
 /* Walk one side (dir = +1 up, -1 down) from x0 to end; the first root met goes to *x_out.
  * Returns 1 if there is one; *pieces counts the linear pieces walked. */
 static int walk(softact_real dir, softact_real x0, softact_real z0, const softact_state *st,
@@ -233,12 +247,7 @@ static int walk(softact_real dir, softact_real x0, softact_real z0, const softac
     int idx = 0;
     *pieces = 0;
     for (;;) {
-        softact_real b = end;
-        while (idx < SOFTACT_NP) {
-            const softact_real bi = st->s[idx] + dir * (softact_real)SOFTACT_R[idx];
-            if ((bi - x) * dir <= 0) { g += (softact_real)SOFTACT_W[idx]; ++idx; }
-            else { if ((bi - end) * dir < 0) b = bi; break; }
-        }
+        const softact_real b = next_piece(dir, x, end, st, &idx, &g);
         const softact_real zb = z + g * (b - x);
         const softact_real x_lo = x < b ? x : b, x_hi = x < b ? b : x;
         ++*pieces;
@@ -275,12 +284,7 @@ static void walk_nearest(softact_real dir, softact_real x0, softact_real z0,
     softact_real x = x0, z = z0, g = 0;
     int idx = 0;
     for (;;) {
-        softact_real b = end;
-        while (idx < SOFTACT_NP) {
-            const softact_real bi = st->s[idx] + dir * (softact_real)SOFTACT_R[idx];
-            if ((bi - x) * dir <= 0) { g += (softact_real)SOFTACT_W[idx]; ++idx; }
-            else { if ((bi - end) * dir < 0) b = bi; break; }
-        }
+        const softact_real b = next_piece(dir, x, end, st, &idx, &g);
         const softact_real zb = z + g * (b - x);
         for (int f = 0; f < SOFTACT_NFOLD; ++f) {
             const softact_real zf = (softact_real)SOFTACT_BP[SOFTACT_FOLDS[f]];
