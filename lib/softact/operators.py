@@ -317,36 +317,30 @@ def _play_orders(s, r, ordered, up, down):
 
 
 @njit(cache=True)
-def _next_piece(direction, x, end, s, r, w, order, idx, g):
-    """From ``x`` on one side: the plays that already move join the slope ``g`` (in the order
-    they start to move, ``order[idx:]``); the piece ends where the next one starts, or at
-    ``end``. Returns ``(piece end, next play index, slope)``."""
-    m = r.shape[0]
-    b = end
-    while idx < m:
-        i = order[idx]
-        bi = s[i] + direction * r[i]
-        if (bi - x) * direction <= 0.0:
-            g += w[i]
-            idx += 1
-        else:
-            if (bi - end) * direction < 0.0:
-                b = bi
-            break
-    return b, idx, g
-
-
-@njit(cache=True)
 def _walk(direction, x0, z0, s, r, w, order, end, zl, zh, nz, roots, collect):
     """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece.
 
     ``collect`` False: return ``(x, pieces)`` of the first root met (``nan`` if none).
     ``collect`` True: store every root met (excluding x0) in ``roots`` and return their count.
     """
+    m = r.shape[0]
     x, z, g = x0, z0, 0.0
     idx, pieces, count = 0, 0, 0
     while True:
-        b, idx, g = _next_piece(direction, x, end, s, r, w, order, idx, g)
+        # the next piece: the plays that already move join the slope g; the piece ends where
+        # the next play starts to move (written out in each walk: as a helper it costs numba
+        # 2-3x the time of the whole inverse)
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:      # play i already moves on this side
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
         zb = z + g * (b - x)
         pieces += 1
         if zb > z:                                # first root level in (z, zb]
@@ -383,10 +377,21 @@ def _walk(direction, x0, z0, s, r, w, order, end, zl, zh, nz, roots, collect):
 def _walk_nearest(direction, x0, z0, s, r, w, order, end, t, bp, fb, a_lo, a_hi, folds, best):
     """Walk one side for the input whose output is nearest ``t`` (piece ends and the dead-zone
     map's turning points are the only candidates); ``best = [err, dist, x]`` is updated."""
+    m = r.shape[0]
     x, z, g = x0, z0, 0.0
     idx = 0
     while True:
-        b, idx, g = _next_piece(direction, x, end, s, r, w, order, idx, g)
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
         zb = z + g * (b - x)
         for f in folds:
             zf = bp[f]
@@ -1136,7 +1141,17 @@ def _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, folds, end, out_x
     out_x[0], out_y[0] = x0, _dz_map(z, bp, fb, a_lo, a_hi)
     n, x, g, idx = 1, x0, 0.0, 0
     while True:
-        b, idx, g = _next_piece(direction, x, end, s, r, w, order, idx, g)
+        b = end
+        while idx < m:
+            i = order[idx]
+            bi = s[i] + direction * r[i]
+            if (bi - x) * direction <= 0.0:
+                g += w[i]
+                idx += 1
+            else:
+                if (bi - end) * direction < 0.0:
+                    b = bi
+                break
         zb = z + g * (b - x)
         lo_z, hi_z = min(z, zb), max(z, zb)
         if zb != z:
