@@ -18,7 +18,7 @@ __all__ = ["main", "COMMANDS"]
 
 #: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "export-c": ("softact.embedded", "write a model as C99 (forward model + bisection inverse)"),
+    "export-c": ("softact.embedded", "write a model as C99 (forward model, bisection and exact inverse)"),
     "calibrate": ("softact.vision.cli", "calibrate a camera from checkerboard images"),
     "track": ("softact.vision.cli", "track the membrane apex and LED in a video or frame folder"),
     "fit-yeoh": ("softact.materials.yeoh", "fit Yeoh coefficients to tensile/biaxial/planar test data"),
