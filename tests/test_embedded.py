@@ -113,3 +113,16 @@ def test_exact_matches_python_on_random_models(tmp_path, seed):
     res = model.invert(targets)
     assert np.abs(x_c - res.x).max() <= 1e-9 and np.abs(y_c - res.y).max() <= 1e-9
     np.testing.assert_array_equal(ok_c, res.reachable)
+
+
+def test_exact_float_meets_targets_to_float_precision(tmp_path):
+    """Float: the commands, re-evaluated in double along the float run's own commands, meet the
+    targets it reached to 0.001 mm; rounding can make a target just at the branch's end count
+    as unreachable, or the other way round, so the flags agree for almost all."""
+    model = paper.hbma_mpi()
+    targets = targets_with_reversals(seed=3)
+    x_f, _, ok_f, y_f = run(build(tmp_path, model, "float"), targets, method="exact")
+    h, _ = model.predict(x_f)
+    assert np.abs(h - targets)[ok_f].max() <= 0.001
+    assert np.abs(y_f - h).max() <= 0.001
+    assert (ok_f == model.invert(targets).reachable).mean() > 0.99
