@@ -205,7 +205,7 @@ def test_trial_over_a_real_pseudo_terminal(tmp_path):
 def fitted(tmp_path_factory):
     """Models identified from seed 000's six loops (3 s dwell) recorded on the virtual rig. The
     lowest-RMSE candidate is a 28 x 30 model whose branches dip by more than 0.05 mm: it is taken
-    as it is (such a model used to be refused)."""
+    as it is: dips are reported, not refused."""
     folder = tmp_path_factory.mktemp("characterisation")
     res = characterise("sim://?seed=21", loops=(0.2, 0.15, 0.13, 0.12, 0.11, 0.08), step=0.005,
                        dwell_s=3.0, out_dir=folder, progress=False, settle_s=0.5,
