@@ -13,6 +13,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
+
+from softact.errors import SoftactError
 
 __all__ = ["main", "COMMANDS"]
 
@@ -40,20 +43,55 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    """The message of an expected failure on one line (OS errors as ``FILE: reason``)."""
+    if isinstance(exc, OSError) and not isinstance(exc, SoftactError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else getattr(exc, "port", None)
+        text = f"{where}: {exc.strerror}" if where is not None else exc.strerror
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``softact`` command line; returns the process exit code."""
+    """Run the ``softact`` command line; returns the process exit code.
+
+    Every expected failure (a :class:`~softact.errors.SoftactError`, a refused value, an OS or
+    serial-port error) ends with one line ``softact COMMAND: error: ...`` naming the file or
+    argument and the reason, and exit code 1; Ctrl-C ends with exit code 130. Anything else is
+    a bug: one line saying so, exit code 70. ``--debug`` (anywhere on the line) also prints the
+    traceback.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     if not argv or argv[0] not in COMMANDS:
         _parser().parse_args(argv or ["--help"])
         return 2
     name, rest = argv[0], argv[1:]
     module_name, summary = COMMANDS[name]
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"softact {name}", description=summary)
+    parser = argparse.ArgumentParser(prog=f"softact {name}", description=summary,
+                                     epilog="--debug: show the traceback of a failure")
     getattr(module, "cli_" + name.replace("-", "_"))(parser)
     args = parser.parse_args(rest)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f"softact {name}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        if debug:
+            traceback.print_exc()
+        print(f"softact {name}: interrupted", file=sys.stderr)
+        return 130
+    except (SoftactError, ValueError, OSError, RuntimeError) as exc:
+        # ValueError/RuntimeError: the library's argument and solver checks; OSError includes
+        # serial.SerialException
+        if debug:
+            traceback.print_exc()
+        print(f"softact {name}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except Exception as exc:  # noqa: BLE001 - a bug: say so on one line, traceback on --debug
+        if debug:
+            traceback.print_exc()
+        print(f"softact {name}: internal error (a bug; rerun with --debug for the traceback): "
+              f"{type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return 70

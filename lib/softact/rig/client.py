@@ -7,7 +7,10 @@ lines (``readline`` would hand back partial lines on timeouts), drops and counts
 and routes replies to the waiting command, samples to a queue and every sample and event to
 the listeners (the recorder writes each sample to disk there, as it arrives).
 
-Safety: the client refuses set points outside ``p_range_bar`` (default 0 to 0.25 bar), never
+Safety: the client refuses set points outside its range before anything is sent, on every path
+that sends one (:meth:`RigClient.set_pressure` and the raw :meth:`RigClient.command`): the range
+is ``p_range_bar`` (default 0 to 0.25 bar) capped at the firmware's own ``p_max`` from its
+``HELLO``, so the host limit is the lower of the two. It never
 opens a port at 1200 baud (that resets an Arduino into its bootloader), opens ports
 exclusively, and sends a heartbeat ``PING`` whenever it waits and nothing was sent for
 ``heartbeat_s``. The firmware vents to 0 bar when no command arrived for 1 s, so a host that
@@ -40,15 +43,16 @@ from typing import Callable
 import serial
 import serial.tools.list_ports
 
+from softact.errors import DeviceError, UsageError, show
 from softact.rig import protocol as P
 from softact.rig import sim as _sim  # noqa: F401  (registers sim://)
 
-__all__ = ["RigClient", "RigError", "RigTimeout", "RigDisconnected", "Received", "Gap",
-           "LinkStats"]
+__all__ = ["RigClient", "RigError", "RigTimeout", "RigDisconnected", "RigPortError",
+           "RigReconnectFailed", "Received", "Gap", "LinkStats"]
 
 
-class RigError(RuntimeError):
-    """The rig refused a command or cannot be used."""
+class RigError(DeviceError):
+    """The rig refused a command or cannot be used (a :class:`~softact.errors.SoftactError`)."""
 
 
 class RigTimeout(RigError):
@@ -57,6 +61,14 @@ class RigTimeout(RigError):
 
 class RigDisconnected(RigError):
     """The serial link is gone (USB unplugged, port closed, device vanished)."""
+
+
+class RigPortError(RigError):
+    """The serial port cannot be opened: missing, in use by another program, no permission."""
+
+
+class RigReconnectFailed(RigDisconnected):
+    """:meth:`RigClient.reconnect` gave up at its deadline (do not try again at once)."""
 
 
 @dataclass(frozen=True)
@@ -127,7 +139,8 @@ class RigClient:
     retries : int
         Extra attempts for idempotent commands (``protocol.IDEMPOTENT``); others never retry.
     p_range_bar : (float, float)
-        Set points the host accepts.
+        Set points the host accepts; after the handshake the upper end is capped at the
+        firmware's ``p_max`` (see :attr:`p_range_bar`, :attr:`limit_note`).
     heartbeat_s : float
         Longest silence towards the firmware while the client waits.
     reconnect_timeout_s : float
@@ -154,7 +167,7 @@ class RigClient:
         self.baudrate = int(baudrate)
         self.timeout_s = float(timeout_s)
         self.retries = int(retries)
-        self.p_range_bar = (lo, hi)
+        self.p_range_requested = (lo, hi)
         self.heartbeat_s = float(heartbeat_s)
         self.reconnect_timeout_s = float(reconnect_timeout_s)
         self.reader_thread = reader_thread
@@ -204,6 +217,24 @@ class RigClient:
         return getattr(self._ser, "rig", None) if self._virtual else None
 
     @property
+    def p_range_bar(self) -> tuple[float, float]:
+        """Set points the host sends: the requested range, capped at the firmware's ``p_max``."""
+        lo, hi = self.p_range_requested
+        if self.hello is not None:
+            hi = min(hi, self.hello.p_max_bar)
+        return lo, hi
+
+    @property
+    def limit_note(self) -> str:
+        """Why the limit is what it is, when the firmware's ``p_max`` lowered the request."""
+        hi = self.p_range_requested[1]
+        if self.hello is None or hi <= self.hello.p_max_bar:
+            return ""
+        return (f"the requested limit {hi:g} bar is above the firmware's p_max "
+                f"{self.hello.p_max_bar:g} bar; set points are limited to "
+                f"{self.hello.p_max_bar:g} bar")
+
+    @property
     def connected(self) -> bool:
         return self._ser is not None and self._link_error is None
 
@@ -250,8 +281,11 @@ class RigClient:
         self._shutdown_port()
 
     def _open_port(self, url: str) -> None:
-        ser = serial.serial_for_url(url, baudrate=self.baudrate, timeout=0.05,
-                                    write_timeout=2.0, exclusive=True)
+        try:
+            ser = serial.serial_for_url(url, baudrate=self.baudrate, timeout=0.05,
+                                        write_timeout=2.0, exclusive=True)
+        except (serial.SerialException, OSError) as exc:
+            raise RigPortError(_open_failure(url, exc)) from exc
         if ser.baudrate == 1200:  # never, whatever a handler did
             ser.close()
             raise RigError("port came up at 1200 baud; refusing")
@@ -288,8 +322,13 @@ class RigClient:
         self._ser = None
         self._reader = None
 
-    def _handshake(self) -> P.Hello:
-        reply = self.command("HELLO", timeout_s=max(self.timeout_s, 0.5), retries=max(self.retries, 4))
+    def _handshake(self, budget_s: float | None = None) -> P.Hello:
+        """``HELLO`` with retries; within ``budget_s`` (wall or virtual seconds) when given."""
+        timeout, attempts = max(self.timeout_s, 0.5), 1 + max(self.retries, 4)
+        if budget_s is not None:
+            attempts = max(1, min(attempts, int(budget_s // timeout)))
+            timeout = min(timeout, max(budget_s, 0.05))
+        reply = self.command("HELLO", timeout_s=timeout, retries=attempts - 1)
         return P.Hello.from_fields(reply.values)
 
     def reconnect(self, timeout_s: float | None = None) -> P.Hello:
@@ -298,23 +337,30 @@ class RigClient:
         A USB device is found again by its USB id (vendor, product, serial number), whatever
         device name it comes back under; other ports are reopened by URL. Streaming is
         restarted at the previous rate. Raises :class:`RigDisconnected` after ``timeout_s``
-        (default ``reconnect_timeout_s``) of wall time.
+        (default ``reconnect_timeout_s``) of wall time: :class:`RigReconnectFailed`, raised
+        within that time (each handshake is given only the time that is left).
         """
         timeout = self.reconnect_timeout_s if timeout_s is None else float(timeout_s)
         old = self.hello
         self._shutdown_port()
-        end = time.monotonic() + timeout
+        start = time.monotonic()
+        end = start + timeout
+        attempts, last = 0, None
         while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise RigReconnectFailed(
+                    f"{self.url}: could not reconnect within {timeout:g} s ({attempts} "
+                    f"attempt(s) in {time.monotonic() - start:.1f} s; last: {last})")
+            attempts += 1
             try:
                 self._open_port(self._locate_port())
-                hello = self._handshake()
+                hello = self._handshake(budget_s=left)
                 break
             except (serial.SerialException, OSError, RigError, ValueError) as exc:
                 self._shutdown_port()
-                if time.monotonic() >= end:
-                    raise RigDisconnected(f"{self.url}: could not reconnect within {timeout:g} s "
-                                          f"({exc})") from None
-                time.sleep(0.2)
+                last = " ".join(str(exc).split())
+                time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
         self.hello = hello
         self.stats.reconnects += 1
         if old is not None and hello.boot_id != old.boot_id:
@@ -511,6 +557,8 @@ class RigClient:
         Idempotent commands are resent (with a fresh id) up to ``retries`` times after a
         timeout; others (``BLINK``) are sent once.
         """
+        if verb == "SET":
+            self._check_set_point(args)
         timeout = self.timeout_s if timeout_s is None else float(timeout_s)
         extra = self.retries if retries is None else int(retries)
         attempts = 1 + extra if verb in P.IDEMPOTENT else 1
@@ -537,18 +585,26 @@ class RigClient:
         raise RigTimeout(f"{self.url}: no reply to {verb} after {attempts} attempt(s) of "
                          f"{timeout:g} s{why}")
 
+    def _check_set_point(self, args: tuple) -> None:
+        """Refuse a ``SET`` outside :attr:`p_range_bar` before anything is sent."""
+        lo, hi = self.p_range_bar
+        try:
+            (p,) = args
+            p = float(p)
+        except (TypeError, ValueError):
+            raise UsageError(f"SET {show(list(args))}: expected one set point in bar") from None
+        if not (math.isfinite(p) and lo <= p <= hi and P.bar_to_e4(p) <= round(hi * 1e4)):
+            why = f"; {self.limit_note}" if self.limit_note else ""
+            raise UsageError(f"set point {show(p)} bar refused: outside the range "
+                             f"[{lo:g}, {hi:g}] bar{why}")
+
     def ping(self) -> int:
         """Round trip; returns the device's millisecond clock."""
         return int(self.command("PING").values[0])
 
     def set_pressure(self, p_bar: float) -> float:
         """Command the regulator set point (bar); returns the value the firmware applied."""
-        p = float(p_bar)
-        lo, hi = self.p_range_bar
-        if not (math.isfinite(p) and lo <= p <= hi):
-            raise ValueError(f"set point {p_bar!r} bar refused: outside the configured range "
-                             f"[{lo:g}, {hi:g}] bar")
-        return P.parse_e4(self.command("SET", p).values[0]) / 10000.0
+        return P.parse_e4(self.command("SET", float(p_bar)).values[0]) / 10000.0
 
     def vent(self) -> None:
         """Set point 0 and vent."""
@@ -596,6 +652,20 @@ class RigClient:
     def sleep(self, duration_s: float) -> None:
         """Wait ``duration_s`` on the client clock, keeping the heartbeat going."""
         self._wait(lambda: False, duration_s)
+
+
+def _open_failure(url: str, exc: BaseException) -> str:
+    """One line saying why ``url`` could not be opened."""
+    text = " ".join(str(exc).split())
+    errno = getattr(exc, "errno", None)
+    if "exclusively lock" in text or errno in (11, 16):  # EAGAIN on flock, EBUSY
+        return (f"{url}: serial port in use by another program (an exclusive lock is held; "
+                f"one host per rig)")
+    if errno == 2:
+        return f"{url}: no such serial port (is the rig plugged in? see --port)"
+    if errno == 13:
+        return f"{url}: permission denied (add your user to the dialout group)"
+    return f"{url}: cannot open the serial port: {text}"
 
 
 def _usb_id(url: str) -> tuple | None:

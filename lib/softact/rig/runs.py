@@ -13,10 +13,13 @@ A run folder holds
 ``merged.csv``    the synced table: each sample of the schedule with the camera position
                   interpolated at its time (camera clock mapped to rig time by the LED blinks);
 ``run.json``      settings, firmware identity, link counts (corrupt lines, lost samples, gaps),
-                  the clock fit and how the run ended; rewritten as the run goes; ``table``
-                  names the synced table (``merged.csv``) once it exists.
+                  the clock fit, warnings and how the run ended; rewritten (atomically) at
+                  least once a second as the run goes; ``table`` names the synced table
+                  (``merged.csv``) once it exists.
 
-A crash or kill loses nothing already received; ``run.json`` then still says ``"running"``.
+A crash or kill loses nothing already received; ``run.json`` then still says ``"running"`` and
+:func:`load_run` recounts the rows from the files. A new run in a folder first removes the files
+of the one before (``run.json`` first), so nothing of an earlier run can be read as this one's.
 
 Examples
 --------
@@ -33,10 +36,12 @@ Examples
 
 from __future__ import annotations
 
+import collections
 import io
 import json
 import math
-import os
+import sys
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -47,16 +52,22 @@ import pandas as pd
 from tqdm import tqdm
 
 import softact
+from softact.files import check_output_dir, read_json, unusable, write_json
+from softact.errors import DataError, MissingFileError, UsageError, show
 from softact.excitation import SEED000_LOOPS, Staircase, staircase
 from softact.rig import protocol as P
 from softact.rig import sync
-from softact.rig.client import Received, RigClient, RigDisconnected, RigError, RigTimeout
+from softact.rig.client import (Received, RigClient, RigDisconnected, RigError,
+                               RigReconnectFailed, RigTimeout)
 from softact.rig.sim import VirtualCamera, parse_sim_url
 
 __all__ = ["Schedule", "Tick", "RunResult", "Run", "FileCamera", "Recorder", "run_sequence",
-           "characterise", "load_run", "COLUMNS", "SCHEMA_VERSION", "cli_characterise"]
+           "characterise", "load_run", "COLUMNS", "RUN_FILES", "SCHEMA_VERSION",
+           "cli_characterise"]
 
 SCHEMA_VERSION = 1
+#: The files a run writes into its folder (``run.json`` first: it is removed first).
+RUN_FILES = ("run.json", "pressure.csv", "camera.csv", "events.csv", "merged.csv")
 
 #: Column descriptions (with units) of the files in a run folder.
 COLUMNS = {
@@ -186,12 +197,15 @@ class FileCamera:
         self._buf = b""
         self._header_seen = False
         self.bad_rows = 0
+        self.appeared = False
+        self.rows = 0
 
     def poll(self) -> np.ndarray:
         if self._fh is None:
-            if not self.path.exists():
+            if not self.path.is_file():
                 return np.zeros((0, 3))
             self._fh = open(self.path, "rb")
+            self.appeared = True
         self._buf += self._fh.read()
         *lines, self._buf = self._buf.split(b"\n")
         rows = []
@@ -199,8 +213,8 @@ class FileCamera:
             text = raw.decode("ascii", "replace").strip()
             if not self._header_seen:
                 if text != self.header:
-                    raise ValueError(f"{self.path}: row 1: expected header {self.header!r}, "
-                                     f"got {text!r}")
+                    raise DataError(f"{self.path}: row 1: expected header {self.header!r}, "
+                                    f"got {text!r}")
                 self._header_seen = True
                 continue
             parts = text.split(",")
@@ -212,6 +226,7 @@ class FileCamera:
                 self.bad_rows += 1
                 continue
             rows.append((t, h, led))
+        self.rows += len(rows)
         return np.asarray(rows, dtype=float).reshape(-1, 3)
 
     def close(self) -> np.ndarray:
@@ -224,6 +239,15 @@ class FileCamera:
 
     def describe(self) -> dict:
         return {"kind": "file", "path": str(self.path), "bad_rows": self.bad_rows}
+
+    def warning(self) -> str:
+        """What went wrong with the camera file, for ``run.json`` (``""`` when nothing did)."""
+        if not self.appeared:
+            return (f"camera file {self.path} never appeared: no camera frames were recorded, "
+                    f"so there is no synced table (merged.csv)")
+        if not self.rows:
+            return f"camera file {self.path} held no camera frames"
+        return ""
 
 
 # ----------------------------------------------------------------------------- recorder
@@ -242,11 +266,23 @@ class Recorder:
 
     The client calls :meth:`on_received` from its reader thread for every sample and event;
     the runner sets the current step with :meth:`set_step` and adds camera rows and host events.
+    The files of an earlier run in the folder (:data:`RUN_FILES`) are removed first.
+
+    A sample is labelled with the step in force when it was taken, by its device time: the
+    device clock is mapped to the host clock by the smallest recent arrival delay, so a sample
+    that arrives late (a stalled link, a buffer) keeps the step of its own time.
     """
+
+    #: Samples over which the smallest arrival delay is taken (about 30 s at 7.5 Hz).
+    DELAY_WINDOW = 256
+    #: A sample counts as taken before a step began when its mapped time is this much earlier (s).
+    STEP_TOLERANCE_S = 0.002
 
     def __init__(self, out_dir: str | Path, label_names=()):
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        for name in RUN_FILES:
+            (self.out_dir / name).unlink(missing_ok=True)
         self.label_names = list(label_names)
         self._pressure = open(self.out_dir / "pressure.csv", "w", encoding="ascii", newline="")
         self._camera = open(self.out_dir / "camera.csv", "w", encoding="ascii", newline="")
@@ -257,6 +293,9 @@ class Recorder:
         for fh in (self._pressure, self._camera, self._events):
             fh.flush()
         self._step = ("-1", "," * len(self.label_names))
+        self._steps: collections.deque = collections.deque([(-math.inf, self._step)], maxlen=64)
+        self._delays: collections.deque = collections.deque()  # (index, delay), increasing delay
+        self._n_rx = 0
         self.t0_dev_s: float | None = None
         self.t0_host_s: float | None = None
         self.samples = 0
@@ -264,18 +303,36 @@ class Recorder:
         self.watchdog_events = 0
         self.last_t_s = 0.0
 
-    def set_step(self, step: int, labels: dict | None = None) -> None:
-        """Step (and its labels) recorded with the samples that follow; -1 outside the schedule."""
+    def set_step(self, step: int, labels: dict | None = None, t_host_s: float | None = None) -> None:
+        """Step (and its labels) in force from host-clock time ``t_host_s`` on; -1 outside the
+        schedule. Without ``t_host_s`` the step applies to the samples that arrive from now on."""
         labels = labels or {}
         text = "".join("," + _fmt(labels.get(n, "")) for n in self.label_names)
         self._step = (str(int(step)), text)
+        self._steps.append((-math.inf if t_host_s is None else float(t_host_s), self._step))
+
+    def _step_of(self, rx: Received) -> tuple[str, str]:
+        """The step in force when the sample was taken (see the class docstring)."""
+        delay = rx.t_host_s - rx.t_dev_s
+        q, i = self._delays, self._n_rx
+        self._n_rx += 1
+        while q and q[-1][1] >= delay:
+            q.pop()
+        q.append((i, delay))
+        if q[0][0] <= i - self.DELAY_WINDOW:
+            q.popleft()
+        t_taken = rx.t_dev_s + q[0][1]
+        for t_from, step in reversed(self._steps):
+            if t_taken >= t_from - self.STEP_TOLERANCE_S:
+                return step
+        return self._steps[0][1]
 
     def on_received(self, rx: Received) -> None:
         msg = rx.msg
         if isinstance(msg, P.Sample):
             if self.t0_dev_s is None:
                 self.t0_dev_s, self.t0_host_s = rx.t_dev_s, rx.t_host_s
-            step, labels = self._step
+            step, labels = self._step_of(rx)
             t = rx.t_dev_s - self.t0_dev_s
             self.last_t_s = t
             self._pressure.write(
@@ -311,21 +368,8 @@ class Recorder:
             fh.close()
 
     def write_meta(self, meta: dict) -> None:
-        """Write ``run.json`` atomically."""
-        tmp = self.out_dir / "run.json.tmp"
-        tmp.write_text(json.dumps(meta, indent=2, sort_keys=False, default=_json_default) + "\n",
-                       encoding="utf-8")
-        os.replace(tmp, self.out_dir / "run.json")
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+        """Write ``run.json`` atomically (strict JSON: no NaN or infinity)."""
+        write_json(self.out_dir / "run.json", meta)
 
 
 # ----------------------------------------------------------------------------- results
@@ -416,9 +460,10 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     if schedule.p_cmd_bar is not None:
         bad = np.flatnonzero((schedule.p_cmd_bar < lo) | (schedule.p_cmd_bar > hi))
         if bad.size:
-            raise ValueError(f"schedule step {bad[0]}: set point {schedule.p_cmd_bar[bad[0]]} bar "
-                             f"outside the configured range [{lo:g}, {hi:g}] bar")
-    out_dir = Path(out_dir)
+            note = f" ({client.limit_note})" if client.limit_note else ""
+            raise UsageError(f"schedule step {bad[0]}: set point {show(schedule.p_cmd_bar[bad[0]])} "
+                             f"bar outside the range [{lo:g}, {hi:g}] bar{note}")
+    out_dir = check_output_dir(out_dir, option="out_dir")
     cam = _resolve_camera(client, camera)
     rec = Recorder(out_dir, schedule.labels)
     meta = {
@@ -440,6 +485,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                      "labels": list(schedule.labels), "start_s": None, "end_s": None},
         "software": {"softact": softact.__version__},
     }
+    warnings = [client.limit_note] if client.limit_note else []
+    if warnings:
+        meta["warnings"] = warnings
     rec.write_meta(meta)
     state = {"last_sample": None, "last_cmd": None, "cam_t": math.nan, "cam_h": math.nan,
              "step": -1, "sched_t0": None, "next_meta": 0.0, "vented": False}
@@ -479,8 +527,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                     if p is not None and (state["last_cmd"] is None
                                           or abs(p - state["last_cmd"]) >= 5e-5):
                         command_set(p)
-            if now >= state["next_meta"]:
-                state["next_meta"] = now + 30.0
+            if time.monotonic() >= state["next_meta"]:  # at most 1 s (wall) stale
+                state["next_meta"] = time.monotonic() + 1.0
                 meta["counts"] = _counts(client, rec, cam)
                 rec.write_meta(meta)
 
@@ -497,7 +545,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
         for k in range(first, schedule.n_steps):
             pump(state["sched_t0"] + schedule.t_s[k])
             labels = {n: v[k] for n, v in schedule.labels.items()}
-            rec.set_step(k, labels)
+            rec.set_step(k, labels, client.clock())
             state["step"] = k
             if schedule.p_cmd_bar is not None:
                 command_set(float(schedule.p_cmd_bar[k]))
@@ -505,7 +553,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
 
     def after_reconnect() -> None:
         """Vent, and record a little so the samples lost meanwhile show as a gap."""
-        rec.set_step(-1)
+        rec.set_step(-1, t_host_s=client.clock())
         state["step"] = -1
         client.vent()
         rec.host_event(client.clock(), "VENT", 0.0)
@@ -545,7 +593,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                     command_set(float(schedule.p_cmd_bar[k]))
                 schedule_steps(k + 1)
             meta["schedule"]["end_s"] = rec.last_t_s
-            rec.set_step(-1)
+            rec.set_step(-1, t_host_s=client.clock())
             state["step"] = -1
             client.vent()
             rec.host_event(client.clock(), "VENT", 0.0)
@@ -554,6 +602,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             blinks("end blinks")
         except _Stop as stop:
             status, message = stop.args
+        except RigReconnectFailed as exc:  # the deadline is spent: no second attempt
+            status, message = "error", f"link lost at t = {rec.last_t_s:.3f} s: {exc}"
         except RigDisconnected as exc:
             lost_at = rec.last_t_s
             try:
@@ -573,7 +623,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             raise
     finally:
         bar.close()
-        rec.set_step(-1)
+        rec.set_step(-1, t_host_s=client.clock())
         if status != "complete":
             rec.host_event(client.clock(), "ERROR", message)
         state["vented"] = _vent_quietly(client)
@@ -592,6 +642,10 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
         meta["gaps"] = [asdict(g) for g in client.stats.gaps]
         if cam is not None:
             meta["camera"] = cam.describe()
+            warning = cam.warning() if hasattr(cam, "warning") else ""
+            if warning:
+                warnings.append(warning)
+                meta["warnings"] = warnings
         try:
             clock = _finalise(out_dir, meta, schedule)
         except ValueError as exc:
@@ -688,15 +742,33 @@ def _columns(name: str, schedule: Schedule) -> dict:
 
 
 # ----------------------------------------------------------------------------- loading
+_INT_COLS = {"seq", "t_dev_ms", "adc_counts", "led", "step"}
+_TEXT_COLS = {"state", "source", "kind", "value"}
+_FLOAT_COLS = {"t_s", "p_cmd_bar", "p_meas_bar", "h_mm", "t_cam_s"}
+#: Allowed ranges of the integer columns, and allowed values of the coded text columns.
+_INT_RANGE = {"seq": (0, 2**32 - 1), "t_dev_ms": (0, 2**32 - 1), "adc_counts": (0, 65535),
+              "led": (0, 1), "step": (-1, 2**31 - 1)}
+_CODES = {"state": set(P.STATES), "source": {"rig", "host"}}
+_STATUSES = ("running", "complete", "error", "interrupted")
+
+
 def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
-    """Read a run CSV with typed columns; on any problem name the file, row and column."""
+    """Read a run CSV with typed columns; on any problem name the file, row and column.
+
+    Rows are counted as file lines (the header is row 1). Floats must be finite and not so
+    large that a sum of squares overflows (``h_mm`` and schedule labels may be empty); integers
+    and codes must be in their ranges.
+    """
     if not path.is_file():
-        raise ValueError(f"{path}: file missing")
+        raise DataError(f"{path}: file missing (the run folder is incomplete)")
     with open(path, encoding="ascii", errors="replace") as fh:
         header = fh.readline().rstrip("\r\n").split(",")
     missing = [c for c in required if c not in header]
     if missing:
-        raise ValueError(f"{path}: row 1 (header): missing column(s) {missing}")
+        raise DataError(f"{path}: row 1 (header): missing column(s) {missing}")
+    doubled = sorted({c for c in header if header.count(c) > 1})
+    if doubled:
+        raise DataError(f"{path}: row 1 (header): column(s) {doubled} more than once")
     dtypes = {c: "int64" if c in _INT_COLS else str if c in _TEXT_COLS else "float64"
               for c in header if c in _INT_COLS | _TEXT_COLS | _FLOAT_COLS}
     nullable = [c for c in header if c not in _INT_COLS | _TEXT_COLS | _FLOAT_COLS] + ["h_mm"]
@@ -707,23 +779,25 @@ def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
         frame = pd.read_csv(io.BytesIO(raw), dtype=dtypes, keep_default_na=False,
                             na_values={c: [""] for c in nullable})
         floats = [c for c in frame.columns if c in _FLOAT_COLS and c not in nullable]
-        if not frame[floats].notna().all().all():
+        if list(frame.columns) != header or not frame[floats].notna().all().all():
             raise ValueError("empty number")
+        for col in frame.columns:  # integer-valued labels (e.g. `loop`) as integers
+            if (col not in dtypes and frame[col].notna().all()
+                    and np.isfinite(frame[col]).all() and (frame[col] == frame[col].round()).all()
+                    and (frame[col].abs() < 2**53).all()):
+                frame[col] = frame[col].astype(np.int64)
     except (ValueError, TypeError, OverflowError, pd.errors.ParserError, UnicodeDecodeError):
         try:
             frame = pd.read_csv(io.BytesIO(raw), dtype=str, keep_default_na=False)
-        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path}: not a readable CSV: {exc}") from None
-        return _typed(frame, path)
-    for col in frame.columns:  # integer-valued labels (e.g. `loop`) as integers
-        if col not in dtypes and frame[col].notna().all() and (frame[col] == frame[col].round()).all():
-            frame[col] = frame[col].astype(np.int64)
+        except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+            raise DataError(f"{path}: not a readable CSV: {' '.join(str(exc).split())}") from None
+        frame = _typed(frame, path)
+    _check_values(frame, path, nullable)
     return frame
 
 
-_INT_COLS = {"seq", "t_dev_ms", "adc_counts", "led", "step"}
-_TEXT_COLS = {"state", "source", "kind", "value"}
-_FLOAT_COLS = {"t_s", "p_cmd_bar", "p_meas_bar", "h_mm", "t_cam_s"}
+def _row_of(mask) -> int:
+    return int(np.argmax(np.asarray(mask))) + 2
 
 
 def _typed(frame: pd.DataFrame, path: Path) -> pd.DataFrame:
@@ -733,56 +807,111 @@ def _typed(frame: pd.DataFrame, path: Path) -> pd.DataFrame:
         if col in _TEXT_COLS:
             out[col] = values
             continue
-        num = pd.to_numeric(values.where(values != "", "nan"), errors="coerce")
-        bad = np.flatnonzero(num.isna().to_numpy() & (values != "").to_numpy())
-        if bad.size:
-            raise ValueError(f"{path}: row {bad[0] + 2}, column {col!r}: not a number: "
-                             f"{values.iloc[bad[0]]!r}")
-        if col in _FLOAT_COLS and col != "h_mm" and (values == "").any():
-            row = int(np.flatnonzero((values == "").to_numpy())[0])
-            raise ValueError(f"{path}: row {row + 2}, column {col!r}: empty")
+        empty = (values.str.strip() == "").to_numpy()
+        num = pd.to_numeric(values.where(~empty, "nan"), errors="coerce").astype(float)
+        bad = num.isna().to_numpy() & ~empty
+        if bad.any():
+            raise DataError(f"{path}: row {_row_of(bad)}, column {col!r}: not a number: "
+                            f"{values.iloc[_row_of(bad) - 2]!r}")
+        if (col in _FLOAT_COLS and col != "h_mm" or col in _INT_COLS) and empty.any():
+            raise DataError(f"{path}: row {_row_of(empty)}, column {col!r}: empty")
+        integral = bool(np.all(np.isfinite(num) & (num == np.round(num)) & (np.abs(num) < 2**53)))
         if col in _INT_COLS:
-            if (values == "").any():
-                row = int(np.flatnonzero((values == "").to_numpy())[0])
-                raise ValueError(f"{path}: row {row + 2}, column {col!r}: empty")
+            if not integral:
+                bad = ~(np.isfinite(num) & (num == np.round(num)) & (np.abs(num) < 2**53))
+                raise DataError(f"{path}: row {_row_of(bad)}, column {col!r}: not an integer: "
+                                f"{values.iloc[_row_of(bad) - 2]!r}")
             out[col] = num.astype(np.int64)
-        elif col not in _FLOAT_COLS and num.notna().all() and (num == num.round()).all():
+        elif col not in _FLOAT_COLS and integral:
             out[col] = num.astype(np.int64)  # an integer schedule label such as `loop`
         else:
-            out[col] = num.astype(float)
-    return pd.DataFrame(out)
+            out[col] = num
+    return pd.DataFrame(out, index=frame.index)
+
+
+def _check_values(frame: pd.DataFrame, path: Path, nullable: list[str]) -> None:
+    for col in frame.columns:
+        values = frame[col]
+        if col in _CODES:
+            bad = ~values.isin(_CODES[col]).to_numpy()
+            if bad.any():
+                raise DataError(f"{path}: row {_row_of(bad)}, column {col!r}: expected one of "
+                                f"{sorted(_CODES[col])}, got {values.iloc[_row_of(bad) - 2]!r}")
+        elif col in _INT_RANGE:
+            lo, hi = _INT_RANGE[col]
+            bad = ((values < lo) | (values > hi)).to_numpy()
+            if bad.any():
+                raise DataError(f"{path}: row {_row_of(bad)}, column {col!r}: "
+                                f"{show(values.iloc[_row_of(bad) - 2])} outside {lo}..{hi}")
+        elif col not in _TEXT_COLS:
+            found = unusable(values.to_numpy(float), allow_nan=col in nullable)
+            if found:
+                i, why = found
+                raise DataError(f"{path}: row {i + 2}, column {col!r}: {why} "
+                                f"({show(values.iloc[i])})")
+
+
+def _read_meta(meta_path: Path) -> dict:
+    """``run.json``, checked for the keys and types :func:`load_run` relies on."""
+    if not meta_path.is_file():
+        raise DataError(f"{meta_path}: file missing (not a run folder)")
+    meta = read_json(meta_path, "run.json")
+    if not isinstance(meta, dict):
+        raise DataError(f"{meta_path}: expected a JSON object, got {type(meta).__name__}")
+    for key in ("schema_version", "status", "schedule"):
+        if key not in meta:
+            raise DataError(f"{meta_path}: missing key {key!r}")
+    if meta["schema_version"] != SCHEMA_VERSION:
+        raise DataError(f"{meta_path}: schema_version {show(meta['schema_version'])} not "
+                        f"supported (expected {SCHEMA_VERSION})")
+    if meta["status"] not in _STATUSES:
+        raise DataError(f"{meta_path}: status: expected one of {list(_STATUSES)}, got "
+                        f"{show(meta['status'])}")
+    sched = meta["schedule"]
+    labels = sched.get("labels", []) if isinstance(sched, dict) else None
+    if (not isinstance(labels, list)
+            or not all(isinstance(n, str) and n.replace("_", "").isalnum() and n not in
+                       _PRESSURE_BASE for n in labels) or len(set(labels)) != len(labels)):
+        raise DataError(f"{meta_path}: schedule.labels: expected a list of distinct column "
+                        f"names, got {show(labels if labels is not None else sched)}")
+    for key in ("counts", "message", "table"):
+        want = {"counts": dict, "message": str, "table": str}[key]
+        if key in meta and not isinstance(meta[key], want):
+            raise DataError(f"{meta_path}: {key}: expected a JSON "
+                            f"{'object' if want is dict else 'string'}")
+    if meta.get("table") not in (None, "merged.csv"):
+        raise DataError(f"{meta_path}: table: expected 'merged.csv', got {show(meta['table'])}")
+    return meta
 
 
 def load_run(path: str | Path) -> Run:
     """Load and validate a run folder (``run.json`` plus its CSV files).
 
-    Raises ``ValueError`` naming the file, row, column and reason for anything malformed.
+    Raises :class:`~softact.errors.DataError` naming the file, row, column and reason for
+    anything malformed (:class:`~softact.errors.MissingFileError` for a missing file). A
+    ``merged.csv`` that ``run.json`` does not name is refused: it would be another run's. For
+    a run that never finished (``"running"``: killed or crashed) the sample and frame counts are
+    taken from the files, which hold everything received.
     """
     path = Path(path)
     meta_path = path / "run.json"
-    try:
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"{meta_path}: file missing (not a run folder)") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{meta_path}: row {exc.lineno}: not valid JSON: {exc.msg}") from None
-    for key in ("schema_version", "status", "schedule"):
-        if key not in meta:
-            raise ValueError(f"{meta_path}: missing key {key!r}")
-    if meta["schema_version"] != SCHEMA_VERSION:
-        raise ValueError(f"{meta_path}: schema_version {meta['schema_version']} not supported "
-                         f"(expected {SCHEMA_VERSION})")
+    if not path.is_dir():
+        raise MissingFileError(f"{path}: no such run folder")
+    meta = _read_meta(meta_path)
     labels = list(meta["schedule"].get("labels", []))
     pressure = _read_csv(path / "pressure.csv", _PRESSURE_BASE + labels)
     camera = _read_csv(path / "camera.csv", list(COLUMNS["camera.csv"]))
     events = _read_csv(path / "events.csv", list(COLUMNS["events.csv"]))
-    for name, frame, col in (("pressure.csv", pressure, "led"), ("camera.csv", camera, "led")):
-        bad = np.flatnonzero(~frame[col].isin([0, 1]).to_numpy())
-        if bad.size:
-            raise ValueError(f"{path / name}: row {bad[0] + 2}, column 'led': expected 0 or 1")
     merged = None
-    if (path / "merged.csv").is_file():
+    if meta.get("table") == "merged.csv":
         merged = _read_csv(path / "merged.csv", _MERGED_BASE + labels)
+    elif (path / "merged.csv").exists():
+        raise DataError(f"{path / 'merged.csv'}: not part of this run (run.json names no table): "
+                        f"left from an earlier run? remove it, or record the run again")
+    if meta["status"] == "running":
+        meta["counts"] = {**meta.get("counts", {}), "samples_recorded": len(pressure),
+                          "camera_frames": len(camera)}
+        meta["counts_from_files"] = True
     return Run(path, meta, pressure, camera, events, merged)
 
 
@@ -824,10 +953,18 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
 
 
 def _characterise_cmd(args) -> int:
-    out = Path(args.out)
-    if (out / "run.json").exists() and not args.overwrite:
-        raise ValueError(f"{out} already holds a run (run.json); use --overwrite to replace it")
-    loops = [float(x) for x in args.loops.split(",") if x.strip()]
+    out = check_output_dir(args.out, option="--out")
+    held = [name for name in RUN_FILES if (out / name).exists()]
+    if held and not args.overwrite:
+        raise UsageError(f"--out {out}: already holds a run ({', '.join(held)}); use --overwrite "
+                         f"to replace it")
+    try:
+        loops = [float(x) for x in args.loops.split(",") if x.strip()]
+    except ValueError:
+        raise UsageError(f"--loops {args.loops!r}: expected comma-separated peak pressures in "
+                         f"bar, e.g. 0.2,0.15") from None
+    if args.camera and not Path(args.camera).is_file():
+        print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
                        camera=args.camera if args.camera else "auto",
@@ -838,7 +975,10 @@ def _characterise_cmd(args) -> int:
           + (f"; {res.meta['message']}" if res.meta["message"] else ""))
     if "error" in res.meta.get("sync", {}):
         print(f"sync: {res.meta['sync']['error']}")
-    return 0 if res.status == "complete" else 1
+    for warning in res.meta.get("warnings", []):
+        print(f"softact characterise: warning: {warning}", file=sys.stderr)
+    missing_table = bool(args.camera) and res.meta.get("table") is None
+    return 0 if res.status == "complete" and not missing_table else 1
 
 
 def cli_characterise(parser) -> None:

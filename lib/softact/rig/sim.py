@@ -13,8 +13,9 @@ Three layers:
   path is exercised end to end; ``softact rig-sim --pty``).
 
 ``sim://`` URLs take the seed and faults as query parameters, e.g.
-``sim://?seed=3&drop=0.01&garbage=0.01&badsum=0.01&split=1&stall=60:3&disconnect=90:2&txdrop=0.05``
-(probabilities per line; ``stall=AT:SECONDS`` and ``disconnect=AT:UNPLUG_SECONDS`` in rig time).
+``sim://?seed=3&drop=0.01&garbage=0.01&badsum=0.01&flip=0.01&junk=0.01&split=1&stall=60:3&disconnect=90:2&txdrop=0.05``
+(probabilities per line; ``stall=AT:SECONDS``, ``disconnect=AT:UNPLUG_SECONDS`` and ``cut=AT`` in
+rig time; see :class:`Faults`).
 ``sim://NAME?...`` opens a rig registered with :func:`register_rig` (another twin, or a camera
 that renders frames and tracks them). Importing :mod:`softact.rig` registers the scheme with
 pyserial.
@@ -57,11 +58,12 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 import serial
 
+from softact.errors import UsageError
 from softact.rig import protocol as P
 from softact.rig.twin import CameraModel, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "Serial", "parse_sim_url", "register_rig", "cli_rig_sim"]
+           "Serial", "parse_sim_url", "parse_faults", "register_rig", "cli_rig_sim"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -316,15 +318,24 @@ class Faults:
         Probability that a device line arrives with a wrong checksum.
     garbage : float
         Probability of a burst of 1-8 random bytes inserted into or before a device line.
+    flip : float
+        Probability that one bit of a device line is flipped (never into a newline): the
+        checksum catches every single-bit error, so each flip is exactly one corrupt line.
+    junk : float
+        Probability of a burst of 1-8 random bytes (never ``$`` or a newline) before a device
+        line: line noise between frames, which the host skips and counts as garbage bytes.
     split : bool
         Deliver received bytes in random small chunks (lines split at random boundaries).
     txdrop : float
-        Probability that a host write is lost on its way to the device.
+        Probability that a host line is lost on its way to the device.
     stall_at_s, stall_s : float or None, float
         The firmware freezes for ``stall_s`` seconds at rig time ``stall_at_s``.
     disconnect_at_s, unplug_s : float or None, float
         The USB link drops at ``disconnect_at_s``; the device stays away ``unplug_s`` seconds
         of rig time before it can be reopened (the firmware keeps running meanwhile).
+    cut_at_s : float or None
+        From rig time ``cut_at_s`` on no byte passes either way, for good (a cut cable); the
+        firmware runs on and its watchdog vents the rig.
     """
 
     drop: float = 0.0
@@ -336,9 +347,16 @@ class Faults:
     stall_s: float = 0.0
     disconnect_at_s: float | None = None
     unplug_s: float = 2.0
+    flip: float = 0.0
+    junk: float = 0.0
+    cut_at_s: float | None = None
+
+    #: Names accepted by :meth:`from_query` (``sim://`` parameters, ``rig-sim --faults``).
+    QUERY_NAMES = ("drop", "badsum", "garbage", "flip", "junk", "split", "txdrop", "stall",
+                   "disconnect", "cut")
 
     def __post_init__(self) -> None:
-        for name in ("drop", "badsum", "garbage", "txdrop"):
+        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"Faults.{name}: expected a probability in [0, 1], got {value}")
@@ -348,11 +366,19 @@ class Faults:
 
     @classmethod
     def from_query(cls, query: dict[str, str]) -> "Faults":
-        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3"}``."""
+        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``.
+
+        Unknown names are refused (a misspelt fault must not be silently ignored).
+        """
+        unknown = sorted(set(query) - set(cls.QUERY_NAMES) - {"seed"})
+        if unknown:
+            raise ValueError(f"unknown fault(s) {unknown}; known: {list(cls.QUERY_NAMES)}")
         kw: dict = {}
-        for name in ("drop", "badsum", "garbage", "txdrop"):
+        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
             if name in query:
                 kw[name] = float(query[name])
+        if "cut" in query:
+            kw["cut_at_s"] = float(query["cut"])
         if "split" in query:
             kw["split"] = query["split"] not in ("0", "", "false", "no")
         for name, (at, dur) in (("stall", ("stall_at_s", "stall_s")),
@@ -365,23 +391,53 @@ class Faults:
         return cls(**kw)
 
 
+#: Faults added after run.json first described them: listed only when used, so the record of a
+#: fault-free run keeps its bytes.
+_LATER_FAULTS = ("flip", "junk", "cut_at_s")
+
+
 class _LinkFaults:
-    """Applies :class:`Faults` to the byte stream of one link."""
+    """Applies :class:`Faults` to the byte stream of one link, and records what it did.
+
+    ``log`` lists every fault applied as ``(kind, line, detail)``: the device line as the
+    firmware wrote it (or the host line), and for ``junk`` the number of bytes inserted.
+    ``counts`` totals them by kind; ``cut_bytes`` counts the bytes a cut swallowed.
+    """
 
     def __init__(self, faults: Faults, rng: np.random.Generator):
         self.faults = faults
         # separate streams, so that how the host happens to chunk its reads cannot change
         # which lines are corrupted
-        self.rng, self._rng_split, self._rng_tx = (np.random.default_rng(s)
-                                                   for s in rng.bit_generator.seed_seq.spawn(3))
+        seq = rng.bit_generator.seed_seq
+        self.rng, self._rng_split, self._rng_tx = (np.random.default_rng(s) for s in seq.spawn(3))
+        self._rng_flip = self._rng_junk = None
+        if faults.flip or faults.junk:
+            self._rng_flip, self._rng_junk = (np.random.default_rng(s) for s in seq.spawn(2))
+        self.log: list[tuple[str, bytes, int]] = []
+        self.counts: dict[str, int] = {}
+        self.cut_bytes = 0
 
-    def device_to_host(self, data: bytes) -> bytes:
+    def _note(self, kind: str, line: bytes, detail: int = 0) -> None:
+        self.log.append((kind, bytes(line), detail))
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+
+    def is_cut(self, now_us: int | None) -> bool:
+        """Whether the cable is cut at ``now_us``."""
+        at = self.faults.cut_at_s
+        return at is not None and now_us is not None and now_us >= round(at * 1e6)
+
+    def device_to_host(self, data: bytes, now_us: int | None = None) -> bytes:
         f = self.faults
-        if not (f.drop or f.badsum or f.garbage) or not data:
+        if self.is_cut(now_us):
+            self.cut_bytes += len(data)
+            return b""
+        if not (f.drop or f.badsum or f.garbage or f.flip or f.junk) or not data:
             return data
         out = bytearray()
         for line in data.splitlines(keepends=True):
+            original = line
             if f.drop and self.rng.random() < f.drop:
+                self._note("drop", original)
                 continue
             if f.badsum and self.rng.random() < f.badsum and len(line) > 4:
                 good = line[-3:-1]
@@ -389,10 +445,25 @@ class _LinkFaults:
                 while bad == good:
                     bad = b"%02X" % int(self.rng.integers(0, 256))
                 line = line[:-3] + bad + b"\n"
+                self._note("badsum", original)
+            if f.flip and self._rng_flip.random() < f.flip and len(line) > 1:
+                while True:
+                    at, bit = int(self._rng_flip.integers(0, len(line) - 1)), int(self._rng_flip.integers(0, 7))
+                    if line[at] ^ (1 << bit) != 0x0A:
+                        break
+                line = line[:at] + bytes([line[at] ^ (1 << bit)]) + line[at + 1:]
+                self._note("flip", original)
             if f.garbage and self.rng.random() < f.garbage:
                 junk = self.rng.integers(0, 256, int(self.rng.integers(1, 9))).astype(np.uint8)
                 at = int(self.rng.integers(0, len(line)))
                 line = line[:at] + junk.tobytes() + line[at:]
+                self._note("garbage", original)
+            if f.junk and self._rng_junk.random() < f.junk:
+                n = int(self._rng_junk.integers(1, 9))
+                junk = bytes(b for b in self._rng_junk.integers(0, 256, 3 * n).astype(np.uint8).tobytes()
+                             if b not in (0x24, 0x0A))[:n]
+                line = junk + line
+                self._note("junk", original, len(junk))
             out += line
         return bytes(out)
 
@@ -402,8 +473,12 @@ class _LinkFaults:
             return int(self._rng_split.integers(1, n + 1))
         return n
 
-    def host_to_device(self, data: bytes) -> bytes:
+    def host_to_device(self, data: bytes, now_us: int | None = None) -> bytes:
+        if self.is_cut(now_us):
+            self.cut_bytes += len(data)
+            return b""
         if self.faults.txdrop and self._rng_tx.random() < self.faults.txdrop:
+            self._note("txdrop", data)
             return b""
         return data
 
@@ -590,7 +665,8 @@ class VirtualRig:
     def describe(self) -> dict:
         """JSON-ready description for ``run.json``."""
         return {"seed": self.seed, "twin": self.params.to_dict(),
-                "faults": {k: v for k, v in asdict(self.faults).items()},
+                "faults": {k: v for k, v in asdict(self.faults).items()
+                           if k not in _LATER_FAULTS or v != Faults.__dataclass_fields__[k].default},
                 "camera": None if self.camera is None else type(self.camera.model).__name__}
 
 
@@ -636,7 +712,7 @@ def parse_sim_url(url: str) -> tuple[int, Faults]:
     if parts.scheme.lower() != "sim":
         raise ValueError(f"{url!r}: not a sim:// URL")
     query = {k: v[-1] for k, v in parse_qs(parts.query, keep_blank_values=True).items()}
-    known = {"seed", "drop", "badsum", "garbage", "split", "txdrop", "stall", "disconnect"}
+    known = {"seed", *Faults.QUERY_NAMES}
     unknown = sorted(set(query) - known)
     if unknown:
         raise ValueError(f"{url!r}: unknown parameter(s) {unknown}; known: {sorted(known)}")
@@ -736,7 +812,7 @@ class SimSerial(serial.SerialBase):
 
     def _deliver(self, data: bytes) -> None:
         if data:
-            self._rx += self._link.device_to_host(data)
+            self._rx += self._link.device_to_host(data, self.rig.now_us)
 
     def _check_link(self) -> None:
         if not self.is_open:
@@ -807,7 +883,7 @@ class SimSerial(serial.SerialBase):
         with self._cond:
             self._check_link()
             data = bytes(data)
-            self.rig.receive(self._link.host_to_device(data))
+            self.rig.receive(self._link.host_to_device(data, self.rig.now_us))
             self._deliver(self.rig.take_output())
             self._cond.notify_all()
         return len(data)
@@ -846,19 +922,28 @@ class PtyServer:
 
     Hosts open :attr:`path` like any serial port. Camera frames go to ``camera_csv`` (header
     ``t_cam_s,h_mm,led``), flushed as they are produced, like a separate camera program's log.
-    Link faults (drop, badsum, garbage, txdrop) and stalls apply; disconnects need ``sim://``.
+    Every fault of :class:`Faults` applies except ``disconnect`` (a pseudo-terminal cannot be
+    unplugged; ``cut`` silences it for good instead): device-to-host faults from the moment a
+    host first writes (what was sent before nobody could have read), host-to-device faults
+    (``txdrop``) per host line, ``split`` as separate writes a fraction of a millisecond
+    apart. :attr:`faults_applied` totals what was injected, :attr:`fault_log` lists it.
     """
+
+    #: Pause between the pieces of a split device line (s).
+    SPLIT_PAUSE_S = 0.0005
 
     def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None):
         if rig.faults.disconnect_at_s is not None:
-            raise ValueError("PtyServer: a pseudo-terminal cannot be unplugged; "
-                             "use the sim:// URL for disconnect faults")
+            raise ValueError("PtyServer: a pseudo-terminal cannot be unplugged; use the sim:// "
+                             "URL for disconnect faults, or cut=AT to silence the link")
         self.rig = rig
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
         os.set_blocking(self._master, False)
         self.path = os.ttyname(self._slave)
         self._link = _LinkFaults(rig.faults, rig.fault_rng)
+        self._host_seen = False
+        self._host_buf = b""
         self._camera = None
         if camera_csv is not None:
             self._camera = open(camera_csv, "w", encoding="ascii", newline="")
@@ -866,16 +951,56 @@ class PtyServer:
             self._camera.flush()
         self.bytes_dropped = 0
 
+    @property
+    def faults_applied(self) -> dict[str, int]:
+        """Faults injected so far by kind (``drop``, ``flip``, ``junk``, ``txdrop``, ...)."""
+        return dict(self._link.counts)
+
+    @property
+    def fault_log(self) -> list[tuple[str, bytes, int]]:
+        """Every fault injected: ``(kind, line as sent, detail)`` (detail: junk bytes)."""
+        return list(self._link.log)
+
     def _write(self, data: bytes) -> None:
-        try:
-            os.write(self._master, data)
-        except BlockingIOError:  # nobody reads: the device's output is lost, as over USB
-            self.bytes_dropped += len(data)
+        pieces = [data]
+        if self.rig.faults.split and len(data) > 1:
+            pieces = []
+            while data:
+                n = self._link.chunk(len(data), len(data))
+                pieces.append(data[:n])
+                data = data[n:]
+        for i, piece in enumerate(pieces):
+            if i:
+                time.sleep(self.SPLIT_PAUSE_S)
+            try:
+                os.write(self._master, piece)
+            except BlockingIOError:  # nobody reads: the device's output is lost, as over USB
+                self.bytes_dropped += len(piece)
+
+    def _from_host(self, data: bytes) -> None:
+        """Host bytes: whole lines pass the host-to-device faults one by one."""
+        self._host_seen = True
+        *lines, rest = (self._host_buf + data).split(b"\n")
+        lines = [line + b"\n" for line in lines]
+        if len(rest) > P.MAX_LINE:  # no newline in sight: let the firmware see the overflow
+            lines.append(rest)
+            rest = b""
+        self._host_buf = rest
+        for line in lines:
+            passed = self._link.host_to_device(line, self.rig.now_us)
+            if passed:
+                self.rig.receive(passed)
+
+    def _to_host(self, out: bytes) -> None:
+        if out and (self._host_seen or self._link.is_cut(self.rig.now_us)):
+            out = self._link.device_to_host(out, self.rig.now_us)
+        if out:
+            self._write(out)
 
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Run until ``stop`` is set (or ``duration_s`` of real time has passed)."""
         t0 = time.monotonic()
-        self._write(self._link.device_to_host(self.rig.take_output()))
+        self._to_host(self.rig.take_output())
         while not stop.is_set():
             elapsed = time.monotonic() - t0
             if duration_s is not None and elapsed >= duration_s:
@@ -886,10 +1011,8 @@ class PtyServer:
             except (BlockingIOError, OSError):
                 data = b""
             if data:
-                self.rig.receive(data)
-            out = self.rig.take_output()
-            if out:
-                self._write(self._link.device_to_host(out))
+                self._from_host(data)
+            self._to_host(self.rig.take_output())
             if self._camera is not None and self.rig.now_s - self.rig.twin.t_s >= 0.1:
                 rows = self.rig.poll_camera()
                 if rows.size:
@@ -910,11 +1033,32 @@ class PtyServer:
 
 
 # ----------------------------------------------------------------------------- CLI
+def parse_faults(text: str) -> Faults:
+    """``rig-sim --faults`` text: ``NAME=VALUE`` pairs separated by commas.
+
+    Examples
+    --------
+    >>> parse_faults("txdrop=1.0,stall=5:2").txdrop
+    1.0
+    >>> parse_faults("tx_drop=1")
+    Traceback (most recent call last):
+    ...
+    softact.errors.UsageError: --faults 'tx_drop=1': unknown fault(s) ['tx_drop']; known: [...]
+    """
+    pairs = [kv for kv in text.split(",") if kv.strip()]
+    if any("=" not in kv for kv in pairs):
+        raise UsageError(f"--faults {text!r}: expected NAME=VALUE pairs separated by commas, "
+                         f"e.g. drop=0.01,stall=5:2; names: {list(Faults.QUERY_NAMES)}")
+    try:
+        return Faults.from_query(dict(kv.strip().split("=", 1) for kv in pairs))
+    except ValueError as exc:
+        raise UsageError(f"--faults {text!r}: {exc}") from None
+
+
 def _rig_sim(args) -> int:
     if not args.pty:
-        raise ValueError("use --pty (in-process, open the sim:// URL instead)")
-    faults = Faults.from_query(dict(kv.split("=", 1) for kv in args.faults.split(",") if kv)
-                               ) if args.faults else Faults()
+        raise UsageError("use --pty (in-process, open the sim:// URL instead)")
+    faults = parse_faults(args.faults)
     rig = VirtualRig(seed=args.seed, faults=faults)
     server = PtyServer(rig, camera_csv=args.camera_csv)
     stop = threading.Event()
@@ -930,6 +1074,9 @@ def _rig_sim(args) -> int:
     if server.bytes_dropped:
         print(f"rig-sim: {server.bytes_dropped} bytes written while no host read them were lost",
               file=sys.stderr)
+    if server.faults_applied:
+        print("rig-sim: faults injected: " + ", ".join(
+            f"{k} {n}" for k, n in sorted(server.faults_applied.items())), file=sys.stderr)
     return 0
 
 
@@ -939,6 +1086,7 @@ def cli_rig_sim(parser) -> None:
                         "and print its path (required)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--camera-csv", default=None, help="write the camera log here")
-    parser.add_argument("--faults", default="", help="e.g. drop=0.01,garbage=0.01,badsum=0.01")
+    parser.add_argument("--faults", default="", help="link faults, e.g. drop=0.01,flip=0.01,"
+                        "junk=0.01,split=1,txdrop=0.05,stall=5:2,cut=60 (see softact.rig.sim.Faults)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     parser.set_defaults(func=_rig_sim)

@@ -1,0 +1,67 @@
+"""The project's own error types: an expected failure is a :class:`SoftactError`.
+
+Loaders, argument checks and the rig client raise these, so the ``softact`` command and the
+tests can tell a failure the user can act on (a bad file, a refused argument, a missing or busy
+serial port) from a bug. Each also derives from the built-in type code has always caught
+(``ValueError``, ``FileNotFoundError``, ``RuntimeError``), so ``except ValueError`` keeps working.
+
+Messages name the file (and row and column) or the argument, and the reason, on one line.
+:func:`show` formats a value for such a message (``0.1``, not ``np.float64(0.1)``).
+
+Examples
+--------
+>>> import numpy as np
+>>> err = DataError(f"log.csv: row 3, column 'h_mm': not finite ({show(np.float64('inf'))})")
+>>> isinstance(err, SoftactError), isinstance(err, ValueError), str(err)
+(True, True, "log.csv: row 3, column 'h_mm': not finite (inf)")
+>>> show(np.float64(0.1)), show(np.int64(3)), show("0.1x"), show(np.array([1.5, 2.0]))
+('0.1', '3', "'0.1x'", '[1.5, 2.0]')
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["SoftactError", "DataError", "MissingFileError", "UsageError", "DeviceError", "show"]
+
+
+class SoftactError(Exception):
+    """An expected failure with a message for the user (file or argument, and the reason)."""
+
+
+class DataError(SoftactError, ValueError):
+    """A file (or array) holds something the project cannot use: file, row, column, reason."""
+
+
+class MissingFileError(SoftactError, FileNotFoundError):
+    """A file or folder that was asked for does not exist."""
+
+    def __str__(self) -> str:  # one message, not FileNotFoundError's "[Errno ...]" form
+        return str(self.args[0]) if self.args else "file not found"
+
+
+class UsageError(SoftactError, ValueError):
+    """An argument, option or output path is refused."""
+
+
+class DeviceError(SoftactError, RuntimeError):
+    """A device (serial port, rig) cannot be used or refused a command."""
+
+
+def show(value) -> str:
+    """A value as a message shows it: numbers plainly (no numpy wrapper), text quoted.
+
+    Floats keep their shortest round-trip form (``repr`` of the Python float), so a message
+    says exactly which value was refused.
+    """
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        value = value.tolist()  # numpy scalar or array -> Python objects
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(show(v) for v in value) + "]"
+    return repr(value)
