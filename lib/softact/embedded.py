@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softact.files import check_output_dir, write_text
 from softact.models import MPIModel, _to_dict, load_model
 
 __all__ = ["export_c", "cli_export_c"]
@@ -168,7 +169,7 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
     """
     if not isinstance(model, MPIModel):
         raise ValueError(f"export_c: expected an MPI or PI model, got {type(model).__name__}")
-    out = Path(out_dir)
+    out = check_output_dir(out_dir, option="out_dir")
     out.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256(json.dumps(_to_dict(model), sort_keys=True).encode()).hexdigest()
     sc = model.scaling
@@ -186,13 +187,12 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
     files = {"softact_model.h": header, "softact_mpi.h": _API_H, "softact_mpi.c": _IMPL_C}
     paths = []
     for name, text in files.items():
-        path = out / name
-        path.write_text(text)
-        paths.append(path)
+        paths.append(write_text(out / name, text))
     return paths
 
 
 def _run(args) -> int:
+    check_output_dir(args.out, option="--out")
     model = load_model(args.model)
     for path in export_c(model, args.out):
         print(path)

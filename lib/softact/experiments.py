@@ -61,6 +61,8 @@ from softact import metrics
 from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInvertibleError,
                                          PolyFeedforward)
 from softact.control.pid import PID
+from softact.errors import DataError
+from softact.files import unusable
 from softact.models import MPIModel, PolyModel, load_model, save_model
 from softact.preprocess import read_csv_text
 
@@ -217,22 +219,26 @@ def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
     frame = read_csv_text(path, "trajectory file")
     missing = [c for c in _TRAJ_HEADER if c not in frame.columns]
     if missing:
-        raise ValueError(f"{path}: line 1 (header): missing column(s) {missing}; have "
-                         f"{list(frame.columns)}")
+        raise DataError(f"{path}: line 1 (header): missing column(s) {missing}; have "
+                        f"{list(frame.columns)}")
     if frame.empty:
-        raise ValueError(f"{path}: no steps after the header")
+        raise DataError(f"{path}: no steps after the header")
     values = {}
     for col in _TRAJ_HEADER:
         raw = frame[col].str.strip()
         num = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
-        for i in np.flatnonzero(~np.isfinite(num)):
-            what = "empty" if raw.iloc[i] == "" else f"not a finite number: {raw.iloc[i]!r}"
-            raise ValueError(f"{path}: line {i + 2}, column {col!r}: {what}")
+        found = unusable(num)  # not finite, or too large for any sum over the steps
+        if found:
+            i, why = found
+            what = "empty" if raw.iloc[i] == "" else f"{why}: {raw.iloc[i]!r}"
+            raise DataError(f"{path}: line {i + 2}, column {col!r}: {what}")
         values[col] = num
     bad = np.flatnonzero(values["dwell_s"] <= 0)
     if bad.size:
-        raise ValueError(f"{path}: line {bad[0] + 2}, column 'dwell_s': dwell must be > 0, got "
-                         f"{values['dwell_s'][bad[0]]:g}")
+        raise DataError(f"{path}: line {bad[0] + 2}, column 'dwell_s': dwell must be > 0, got "
+                        f"{values['dwell_s'][bad[0]]:g}")
+    if not np.isfinite(values["dwell_s"].sum()):
+        raise DataError(f"{path}: column 'dwell_s': the total duration is not finite")
     stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in path.stem) or "trajectory"
     return Trajectory(values["h_target_mm"], values["dwell_s"], name or stem)
 

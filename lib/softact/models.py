@@ -16,7 +16,6 @@ True
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from softact import operators as ops
+from softact.errors import DataError
+from softact.files import read_json, write_json
 
 __all__ = ["Scaling", "PolyModel", "PIModel", "MPIModel", "save_model", "load_model",
            "SCHEMA_VERSION"]
@@ -261,48 +262,58 @@ def _to_dict(model) -> dict:
 
 
 def save_model(model, path: str | Path) -> None:
-    """Write a model as JSON (``schema_version``, ``kind``, parameters, ``provenance``)."""
-    Path(path).write_text(json.dumps(_to_dict(model), indent=2, sort_keys=False) + "\n")
+    """Write a model as strict JSON (``schema_version``, ``kind``, parameters, ``provenance``),
+    atomically (:func:`softact.files.write_json`)."""
+    write_json(path, _to_dict(model))
 
 
 def _need(doc: dict, key: str, where: str):
     if key not in doc:
-        raise ValueError(f"{where}: missing field {key!r}")
+        raise DataError(f"{where}: missing field {key!r}")
     return doc[key]
 
 
 def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel:
     """Build a model from its JSON dictionary, validating every field."""
     if not isinstance(doc, dict):
-        raise ValueError(f"{where}: expected a JSON object, got {type(doc).__name__}")
+        raise DataError(f"{where}: expected a JSON object, got {type(doc).__name__}")
     version = _need(doc, "schema_version", where)
     if version != SCHEMA_VERSION:
-        raise ValueError(f"{where}: unknown schema_version {version!r} (this softact reads "
+        raise DataError(f"{where}: unknown schema_version {version!r} (this softact reads "
                          f"{SCHEMA_VERSION})")
     kind = _need(doc, "kind", where)
-    if kind not in _FIELDS:
-        raise ValueError(f"{where}: unknown model kind {kind!r}; expected one of {list(_FIELDS)}")
+    if not isinstance(kind, str) or kind not in _FIELDS:
+        raise DataError(f"{where}: unknown model kind {kind!r}; expected one of {list(_FIELDS)}")
     params = {k: _need(doc, k, where) for k in _FIELDS[kind]}
     provenance = doc.get("provenance", {})
+    if not isinstance(provenance, dict):
+        raise DataError(f"{where}: provenance: expected a JSON object")
+    names = {k: doc.get(k, "") for k in ("input_name", "output_name", "input_unit", "output_unit")}
+    bad = [k for k, v in names.items() if not isinstance(v, str)]
+    if bad:
+        raise DataError(f"{where}: {bad[0]}: expected a string")
     try:
         if kind == "poly":
-            return PolyModel(**params, provenance=provenance,
-                             **{k: doc.get(k, "") for k in ("input_name", "output_name",
-                                                            "input_unit", "output_unit")})
+            return PolyModel(**params, provenance=provenance, **names)
         sc = _need(doc, "scaling", where)
+        if not isinstance(sc, dict):
+            raise DataError(f"{where}: scaling: expected a JSON object")
         scaling = Scaling(**{k: _need(sc, k, f"{where}: scaling") for k in
                              ("x_min", "x_max", "y_min", "y_max")})
+        if not (np.isfinite(scaling.x_max - scaling.x_min) and np.isfinite(scaling.y_span)):
+            raise DataError(f"{where}: scaling: the input or output span is not finite")
         cls = PIModel if kind == "pi" else MPIModel
         return cls(**params, scaling=scaling, provenance=provenance)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    except DataError:
+        raise
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise DataError(f"{where}: {exc}") from None
 
 
 def load_model(path: str | Path) -> PolyModel | PIModel | MPIModel:
-    """Read a model written by :func:`save_model`; raises ``ValueError`` naming file and field."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return from_dict(doc, str(path))
+    """Read a model written by :func:`save_model`.
+
+    Raises :class:`~softact.errors.DataError` (a ``ValueError``) naming file and field, and
+    :class:`~softact.errors.MissingFileError` for a missing file.
+    """
+    return from_dict(read_json(path, "model file"), str(path))

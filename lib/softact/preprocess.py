@@ -60,6 +60,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from softact.errors import DataError, MissingFileError, show
+from softact.files import unusable
 from softact.models import Scaling
 
 __all__ = [
@@ -137,12 +139,12 @@ class Log:
 
 
 def _check_series(values: np.ndarray, raw: np.ndarray | None, source: str, column: str) -> None:
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        i = int(bad[0])
-        shown = raw[i] if raw is not None else values[i]
-        raise ValueError(f"{source}: row {i + 1} (line {i + 2}), column {column!r}: "
-                         f"not a finite number ({shown!r})")
+    found = unusable(values)  # not finite, or too large for a sum of squares
+    if found:
+        i, why = found
+        shown = show(raw[i] if raw is not None else values[i])
+        raise DataError(f"{source}: row {i + 1} (line {i + 2}), column {column!r}: {why} "
+                        f"({shown})")
 
 
 def _validate(t, x, y, step, source, time_col, input_col, output_col, step_col,
@@ -152,20 +154,20 @@ def _validate(t, x, y, step, source, time_col, input_col, output_col, step_col,
     for arr, col in ((x, input_col), (y, output_col)) + (((step, step_col),) if step is not None
                                                            else ()):
         if arr.shape != t.shape:
-            raise ValueError(f"{source}: column {col!r} has {arr.size} values for {n} times")
+            raise DataError(f"{source}: column {col!r} has {arr.size} values for {n} times")
     if n < min_rows:
-        raise ValueError(f"{source}: only {n} rows, need at least {min_rows} to identify a model")
+        raise DataError(f"{source}: only {n} rows, need at least {min_rows} to identify a model")
     for arr, col in ((t, time_col), (x, input_col), (y, output_col)) + (
             ((step, step_col),) if step is not None else ()):
         _check_series(arr, raws.get(col), source, col)
     dt = np.diff(t)
     if (dt <= 0).any():
         i = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise ValueError(f"{source}: row {i + 1} (line {i + 2}), column {time_col!r}: time not "
-                         f"increasing ({t[i]!r} after {t[i - 1]!r})")
+        raise DataError(f"{source}: row {i + 1} (line {i + 2}), column {time_col!r}: time not "
+                        f"increasing ({show(t[i])} after {show(t[i - 1])})")
     if np.ptp(x) == 0:
-        raise ValueError(f"{source}: column {input_col!r} is constant ({x[0]!r}) over all "
-                         f"{n} rows; a constant input cannot identify a model")
+        raise DataError(f"{source}: column {input_col!r} is constant ({show(x[0])}) over all "
+                        f"{n} rows; a constant input cannot identify a model")
 
 
 def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
@@ -193,16 +195,18 @@ def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
 def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
     """Read a CSV file with every cell as text, for loaders that validate cell by cell.
 
-    Raises ``FileNotFoundError`` when ``path`` is missing (``"PATH: no such WHAT"``) and
-    ``ValueError`` when it is not a readable CSV file.
+    Raises :class:`~softact.errors.MissingFileError` when ``path`` is missing (``"PATH: no
+    such WHAT"``) and :class:`~softact.errors.DataError` when it is not a readable CSV file.
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such {what}")
+        raise MissingFileError(f"{path}: no such {what}")
     try:
-        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
+            ValueError) as exc:
+        raise DataError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})") from None
+    return frame
 
 
 def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = "h_mm",
@@ -248,7 +252,7 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
     wanted = [time_col, input_col, output_col] + ([step_col] if step_col else [])
     missing = [c for c in wanted if c not in frame.columns]
     if missing:
-        raise ValueError(f"{path}: row 0 (line 1, header), missing column(s) "
+        raise DataError(f"{path}: row 0 (line 1, header), missing column(s) "
                          f"{', '.join(repr(c) for c in missing)}; have {list(frame.columns)}")
     values, raws = {}, {}
     for col in wanted:

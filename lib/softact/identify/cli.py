@@ -20,6 +20,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from softact.errors import UsageError
+from softact.files import check_output_dir, check_output_file
 from softact.identify.data import find_run_csv
 from softact.identify.fit import FitData, MPIConfig, fit_mpi, fit_poly, split_unit
 from softact.identify.grid import GridSpec, grid_search, parse_range
@@ -123,6 +125,7 @@ def _fmt_mm(value: float, unit: str) -> str:
 
 
 def _run_fit_mpi(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
     prep = load_prepared(args)
     data = FitData.from_prepared(prep)
     unit = split_unit(prep.log.output_col)[1]
@@ -158,6 +161,7 @@ def cli_fit_mpi(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_fit_poly(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
     prep = load_prepared(args)
     if args.forward:
         x, y, xc, yc = prep.x, prep.y, prep.log.input_col, prep.log.output_col
@@ -182,6 +186,11 @@ def cli_fit_poly(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_grid_search(args: argparse.Namespace) -> int:
+    out = check_output_dir(args.out, option="--out")
+    results = out / "results.csv"
+    if results.is_file() and results.stat().st_size and not args.resume:
+        raise UsageError(f"{results}: results exist; pass resume=True (--resume) to continue "
+                         f"that grid, or choose another output folder")
     prep = load_prepared(args)
     data = FitData.from_prepared(prep)
     spec = GridSpec(n_p=args.np, n_d=args.nd, r_schemes=tuple(args.r_scheme),

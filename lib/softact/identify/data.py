@@ -11,13 +11,13 @@ Examples
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from softact import excitation, paper, paths
+from softact.errors import DataError, MissingFileError
 from softact.models import MPIModel
 
 __all__ = ["published_model_log", "find_run_csv", "bundled_runs", "characterisation_csv"]
@@ -82,20 +82,24 @@ def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_ba
     FileNotFoundError
         If ``path`` does not exist.
     ValueError
-        If no CSV in the folder has the columns.
+        If no CSV in the folder has the columns, its ``run.json`` is not valid JSON, or it is
+        a recorded run (``run.json`` with a ``status``) that :func:`softact.rig.runs.load_run`
+        refuses.
     """
     path = Path(path)
     if path.is_file():
         return path
     if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such file or run folder")
+        raise MissingFileError(f"{path}: no such file or run folder")
     named: list[Path] = []
     meta = path / "run.json"
     if meta.is_file():
-        try:
-            doc = json.loads(meta.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{meta}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        from softact.files import read_json
+        from softact.rig.runs import load_run
+
+        doc = read_json(meta, "run.json")
+        if isinstance(doc, dict) and "status" in doc:  # a recorded run: validate it whole
+            doc = load_run(path).meta
 
         def walk(node):
             if isinstance(node, dict):
@@ -109,11 +113,12 @@ def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_ba
         walk(doc)
     candidates = named + sorted(p for p in path.glob("*.csv") if p not in named)
     for csv in candidates:
-        header = csv.open().readline().strip().split(",")
+        with csv.open(encoding="utf-8", errors="replace") as fh:
+            header = fh.readline().strip().split(",")
         if all(c in header for c in columns):
             return csv
-    raise ValueError(f"{path}: no CSV file with columns {list(columns)} "
-                     f"(looked at {[c.name for c in candidates]})")
+    raise DataError(f"{path}: no CSV file with columns {list(columns)} "
+                    f"(looked at {[c.name for c in candidates]})")
 
 
 def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | Path | None = None,

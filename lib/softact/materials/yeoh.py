@@ -31,13 +31,15 @@ array([0.4247, 0.714 , 1.2326])
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from softact.errors import DataError, MissingFileError, show
+from softact.files import check_output_file, unusable, write_json
 
 __all__ = [
     "MODES",
@@ -71,7 +73,8 @@ def _stretch(stretch, what: str = "stretch") -> np.ndarray:
         raise ValueError(f"{what} must be a scalar or 1-D array, got shape {lam.shape}")
     bad = np.flatnonzero(~np.isfinite(np.atleast_1d(lam)) | (np.atleast_1d(lam) <= 0))
     if bad.size:
-        raise ValueError(f"{what}[{bad[0]}] = {np.atleast_1d(lam)[bad[0]]!r}: must be finite and > 0")
+        raise ValueError(f"{what}[{bad[0]}] = {show(np.atleast_1d(lam)[bad[0]])}: must be finite "
+                         f"and > 0")
     return lam
 
 
@@ -229,33 +232,49 @@ def read_test(path: str | Path, specimen: Specimen = Specimen()):
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
+        raise MissingFileError(f"{path}: no such file")
     sep = "\t" if path.suffix.lower() == ".tsv" else ","
-    frame = pd.read_csv(path, comment="#", sep=sep)
-    cols = set(frame.columns)
+    try:
+        frame = pd.read_csv(path, comment="#", sep=sep, dtype=str, keep_default_na=False)
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise DataError(f"{path}: not a readable CSV/TSV file ({' '.join(str(exc).split())})"
+                        ) from None
+    cols = {str(c) for c in frame.columns}
     if {"stretch", "nominal_stress_MPa"} <= cols:
         names = ("stretch", "nominal_stress_MPa")
     elif {"force_N", "displacement_mm"} <= cols:
         names = ("force_N", "displacement_mm")
     else:
-        raise ValueError(f"{path}: need columns stretch,nominal_stress_MPa or force_N,"
-                         f"displacement_mm; got {sorted(cols)}")
+        raise DataError(f"{path}: need columns stretch,nominal_stress_MPa or force_N,"
+                        f"displacement_mm; got {sorted(cols)}")
     if frame.empty:
-        raise ValueError(f"{path}: no data rows")
+        raise DataError(f"{path}: no data rows")
     values = []
     for name in names:
-        col = pd.to_numeric(frame[name], errors="coerce").to_numpy(float)
-        bad = np.flatnonzero(~np.isfinite(col))
-        if bad.size:
-            raise ValueError(f"{path}: data row {bad[0] + 1}, column {name!r}: "
-                             f"{frame[name].iloc[bad[0]]!r} is not a finite number")
+        col = pd.to_numeric(frame[name].str.strip(), errors="coerce").to_numpy(float)
+        found = unusable(col)  # not finite, or too large for the fit's sums of squares
+        if found:
+            i, why = found
+            raise DataError(f"{path}: data row {i + 1}, column {name!r}: {frame[name].iloc[i]!r} "
+                            f"is {why}")
         values.append(col)
-    if names[0] == "force_N":
-        return tensile_to_nominal(values[0], values[1], specimen)
-    bad = np.flatnonzero(values[0] <= 0)
+    try:
+        lam, stress = (tensile_to_nominal(values[0], values[1], specimen)
+                       if names[0] == "force_N" else values)
+    except ValueError as exc:
+        raise DataError(f"{path}: {exc}") from None
+    bad = np.flatnonzero(lam <= 0)
     if bad.size:
-        raise ValueError(f"{path}: data row {bad[0] + 1}, column 'stretch': must be > 0")
-    return values[0], values[1]
+        raise DataError(f"{path}: data row {bad[0] + 1}, column {names[0]!r}: stretch must be > 0")
+    with np.errstate(all="ignore"):  # the fit's stress terms must exist for every mode
+        terms = np.hstack([design_matrix(lam, m, 3) for m in MODES])
+    limit = np.sqrt(np.finfo(np.float64).max / terms.size) / 2  # as softact.files.unusable
+    bad = np.flatnonzero(~(np.abs(terms) <= limit).all(axis=1))
+    if bad.size:
+        raise DataError(f"{path}: data row {bad[0] + 1}, column {names[0]!r}: stretch "
+                        f"{show(lam[bad[0]])} is outside the range the Yeoh stress terms can be "
+                        f"computed for")
+    return lam, stress
 
 
 @dataclass(frozen=True)
@@ -318,17 +337,22 @@ class YeohFit:
             "schema_version": _SCHEMA_VERSION,
             "kind": "yeoh_fit",
             "c_MPa": self.c.tolist(),
-            "stderr_MPa": self.stderr.tolist(),
+            "stderr_MPa": [_or_none(v) for v in self.stderr.tolist()],
             "modes": list(self.modes),
             "n_points": self.n_points,
             "weighting": self.weighting,
-            "r2": self.r2,
+            "r2": _or_none(self.r2),
             "rmse_MPa": self.rmse,
             "max_abs_error_MPa": self.max_abs_error,
             "stretch_range": {k: list(v) for k, v in self.stretch_range.items()},
             "min_slope_MPa": self.min_slope,
             "stable": self.stable,
         }
+
+
+def _or_none(value: float) -> float | None:
+    """A number for JSON: ``None`` (null) when it is not determined (NaN)."""
+    return None if value != value else value
 
 
 def _min_slope(c: np.ndarray, mode: str, lam_max: float) -> float:
@@ -442,6 +466,8 @@ def _run_fit_yeoh(args: argparse.Namespace) -> int:
         raise ValueError(f"{len(files)} data files but {len(modes)} modes; give one mode or one per file")
     if len(set(modes)) != len(modes):
         raise ValueError(f"each mode may appear once, got {modes}")
+    if args.json is not None:
+        check_output_file(args.json, option="--json")
     specimen = Specimen(args.gauge_length_mm, args.width_mm, args.thickness_mm)
     data = {mode: read_test(path, specimen) for mode, path in zip(modes, files)}
     fit = fit_yeoh(**data, terms=args.terms, weighting=args.weighting)
@@ -454,5 +480,5 @@ def _run_fit_yeoh(args: argparse.Namespace) -> int:
     print("stable over the fitted range" if fit.stable else "NOT stable: dP/dstretch <= 0 in range")
     if args.json is not None:
         summary = fit.to_dict() | {"sources": {m: str(p) for m, p in zip(modes, files)}}
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(args.json, summary)
     return 0

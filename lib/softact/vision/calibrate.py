@@ -44,6 +44,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from softact.files import read_json, write_json
+
 __all__ = [
     "Intrinsics",
     "Calibration",
@@ -431,7 +433,8 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
     for item, label in tqdm(list(zip(images, labels)), desc="corners", disable=not progress):
         image = _load_image(item)
         if image is None or image.size == 0:
-            skipped.append((label, "unreadable"))
+            missing = not isinstance(item, np.ndarray) and not Path(item).exists()
+            skipped.append((label, "missing (no such file)" if missing else "unreadable"))
             continue
         hw = (image.shape[1], image.shape[0])
         if size is None:
@@ -447,9 +450,10 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
         img_list.append(corners.astype(np.float32).reshape(-1, 1, 2))
         used.append(label)
     if len(used) < 3 or size is None:
-        why = "; ".join(f"{n}: {r}" for n, r in skipped) or "no images given"
+        why = "; ".join(f"{n}: {r}" for n, r in skipped)
+        found = f"found it in {len(used)} of {len(labels)}" if labels else "no images given"
         raise ValueError(f"calibration needs the {cols}x{rows} board (inner corners) in at least 3 "
-                         f"images, found it in {len(used)} of {len(labels)} ({why})")
+                         f"images, {found}" + (f" ({why})" if why else ""))
     flags = 0 if k3 else cv2.CALIB_FIX_K3
     out = cv2.calibrateCameraExtended(obj_list, img_list, size, None, None, flags=flags)
     rms, K, dist, rvecs, tvecs, std_in, _std_ex, per_view = out
@@ -629,9 +633,7 @@ def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibrati
            "intrinsics": intrinsics.to_dict(),
            "calibration": calibration.summary() if calibration is not None else None,
            "plane": plane.to_dict() if plane is not None else None}
-    path = Path(path)
-    path.write_text(json.dumps(doc, indent=2) + "\n")
-    return path
+    return write_json(path, doc)
 
 
 def _num(doc: dict, key: str, where: str, path: Path) -> float:
@@ -663,12 +665,7 @@ def load_camera(path: str | Path) -> CameraFile:
         Naming the file, the key and the reason.
     """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: camera file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    doc = read_json(path, "camera file")
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: expected a JSON object")
     if doc.get("kind") != "softact.camera":

@@ -17,6 +17,8 @@ import argparse
 import math
 from pathlib import Path
 
+from softact.errors import MissingFileError
+from softact.files import check_output_file
 from softact.vision.apex import Baseline, Roi
 from softact.vision.calibrate import (PlaneScale, calibrate_camera, load_camera, parse_pattern,
                                       plane_from_checkerboard, save_camera)
@@ -53,6 +55,9 @@ def cli_calibrate(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
+    if args.plane_image and not Path(args.plane_image).is_file():
+        raise MissingFileError(f"--plane-image {args.plane_image}: no such file")
     cal = calibrate_camera(args.images, args.pattern, args.square_mm, progress=not args.no_progress)
     plane = None
     if args.plane_image:
@@ -102,6 +107,8 @@ def cli_track(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_track(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
+    check_output_file(Path(args.out).with_suffix(".json"), option="--out (its .json sidecar)")
     cam = load_camera(args.camera)
     intr = cam.intrinsics
     if args.px_per_mm is not None:

@@ -38,7 +38,6 @@ Examples
 from __future__ import annotations
 
 import csv
-import json
 import math
 import re
 from collections.abc import Iterable, Iterator
@@ -51,6 +50,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from softact.files import write_json
 from softact.vision.apex import QUALITIES, Apex, Baseline, Roi, find_apex
 from softact.vision.calibrate import Intrinsics, PlaneScale
 from softact.vision.led import led_level
@@ -373,7 +373,7 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
                 "baseline": asdict(baseline) if baseline is not None else None,
                 "plane": config.plane.to_dict(), "intrinsics": config.intrinsics.to_dict(),
                 "frames": len(table), "counts": counts}
-        out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+        write_json(out_path.with_suffix(".json"), meta)
     return TrackResult(table=table, baseline=baseline, counts=counts)
 
 
