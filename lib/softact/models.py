@@ -24,7 +24,7 @@ import numpy as np
 
 from softact import operators as ops
 from softact.errors import DataError
-from softact.files import read_json, write_json
+from softact.files import read_json, unusable, write_json
 
 __all__ = ["Scaling", "PolyModel", "PIModel", "MPIModel", "save_model", "load_model",
            "SCHEMA_VERSION"]
@@ -293,6 +293,13 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
     if bad:
         raise DataError(f"{where}: {bad[0]}: expected a string")
     try:
+        values = np.concatenate([np.asarray(v, dtype=np.float64).reshape(-1) for v in params.values()])
+        found = unusable(values)  # too large for the model's sums (predictions would overflow)
+        if found:
+            i, why = found
+            sizes = np.cumsum([np.asarray(v, dtype=np.float64).size for v in params.values()])
+            name = list(params)[int(np.searchsorted(sizes, i, side="right"))]
+            raise DataError(f"{where}: {name}: {why}")
         if kind == "poly":
             return PolyModel(**params, provenance=provenance, **names)
         sc = _need(doc, "scaling", where)

@@ -67,11 +67,11 @@ def _thresholds(r, name: str, *, non_negative: bool = True) -> np.ndarray:
     arr = _series(r, name)
     if non_negative and (arr < 0).any():
         i = int(np.flatnonzero(arr < 0)[0])
-        raise ValueError(f"{name}: thresholds must be >= 0, got {arr[i]!r} at index {i}")
+        raise ValueError(f"{name}: thresholds must be >= 0, got {float(arr[i])!r} at index {i}")
     if arr.size > 1 and (np.diff(arr) < 0).any():
         i = int(np.flatnonzero(np.diff(arr) < 0)[0]) + 1
-        raise ValueError(f"{name}: thresholds must be sorted ascending, index {i} ({arr[i]!r}) "
-                         f"is below index {i - 1} ({arr[i - 1]!r})")
+        raise ValueError(f"{name}: thresholds must be sorted ascending, index {i} "
+                         f"({float(arr[i])!r}) is below index {i - 1} ({float(arr[i - 1])!r})")
     return arr
 
 

@@ -35,6 +35,8 @@ import io
 import itertools
 import json
 import multiprocessing
+import os
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
@@ -45,6 +47,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from softact import operators as ops
+from softact.files import read_json, write_json
 from softact.identify.fit import FitData, MPIConfig, fit_mpi, parse_scheme
 from softact.models import MPIModel, save_model
 
@@ -274,8 +277,17 @@ def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = froz
 _WORKER: dict = {}
 
 
-def _init_worker(data: FitData, spec: GridSpec) -> None:
+def _init_worker(data: FitData, spec: GridSpec, parent: int | None = None) -> None:
     _WORKER["data"], _WORKER["spec"] = data, spec
+    if parent is not None:  # end with the grid search, even when it is killed (kill -9)
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int, period_s: float = 0.5) -> None:
+    """Exit this worker process once its parent is gone (it is then re-parented)."""
+    while os.getppid() == parent:
+        time.sleep(period_s)
+    os._exit(1)
 
 
 def _run_task_in_worker(task: tuple, skip: frozenset) -> list[dict]:
@@ -408,7 +420,7 @@ class GridResult:
 def _check_meta(meta_path: Path, meta: dict, resume: bool) -> None:
     if not meta_path.exists():
         return
-    old = json.loads(meta_path.read_text())
+    old = read_json(meta_path, "grid.json")
     for key in ("spec", "data_fingerprint"):
         if old.get(key) != meta[key]:
             what = "grid settings" if key == "spec" else "data"
@@ -463,7 +475,7 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
                          f"that grid, or choose another output folder")
     _repair(results)
     done = set(read_results(results)["fit_id"]) if results.exists() else set()
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    write_json(meta_path, meta)
     pending = []
     for task in spec.tasks():
         ids = {fid for fid, _ in spec.configs(*task)}
@@ -513,7 +525,7 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
 def _run_pool(data, spec, pending, jobs, record, window) -> None:
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(data, spec))
+                               initargs=(data, spec, os.getpid()))
     try:
         queue = iter(pending)
         running = {pool.submit(_run_task_in_worker, task, skip)

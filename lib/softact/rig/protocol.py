@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from functools import reduce
 from operator import xor
 
+from softact.errors import DataError
+
 __all__ = [
     "PROTOCOL_VERSION",
     "MAX_LINE",
@@ -81,8 +83,8 @@ _BOOT_ID = re.compile(r"^[0-9A-F]{8}$")
 _UINT32 = 2**32 - 1
 
 
-class ProtocolError(ValueError):
-    """A line that breaks the protocol; ``reason`` says which rule."""
+class ProtocolError(DataError):
+    """A line that breaks the protocol; ``reason`` says which rule (a ``ValueError``)."""
 
     def __init__(self, reason: str, line: bytes = b""):
         super().__init__(f"{reason}: {line[:MAX_LINE]!r}" if line else reason)
@@ -347,6 +349,8 @@ def _reply(fields: list[str], ok: bool) -> Reply:
     if len(fields) < 3 or not _ID.match(fields[1]) or not _VERB.match(fields[2]):
         raise ProtocolError("reply needs id,VERB")
     cid, verb, values = int(fields[1]), fields[2], tuple(fields[3:])
+    if not 1 <= cid <= 65535:
+        raise ProtocolError("reply id out of 1..65535")
     if not ok:
         if len(values) != 1 or values[0] not in ERROR_CODES:
             raise ProtocolError(f"ERR: expected one code of {sorted(ERROR_CODES)}, got {values}")

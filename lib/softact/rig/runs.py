@@ -970,8 +970,11 @@ def _characterise_cmd(args) -> int:
                        camera=args.camera if args.camera else "auto",
                        progress=not args.no_progress, p_max_bar=args.p_max)
     c = res.meta["counts"]
+    fw_max = (res.meta.get("firmware") or {}).get("p_max_bar")
+    limit = args.p_max if fw_max is None else min(args.p_max, fw_max)
     print(f"{res.status}: {out} - {c['samples_recorded']} samples, {c['camera_frames']} camera "
-          f"frames, {c['lost_samples']} lost, {c['lines_corrupt']} corrupt lines"
+          f"frames, {c['lost_samples']} lost, {c['lines_corrupt']} corrupt lines; pressure limit "
+          f"{limit:g} bar (--p-max {args.p_max:g}, firmware p_max {show(fw_max)})"
           + (f"; {res.meta['message']}" if res.meta["message"] else ""))
     if "error" in res.meta.get("sync", {}):
         print(f"sync: {res.meta['sync']['error']}")

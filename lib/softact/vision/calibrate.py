@@ -44,7 +44,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from softact.files import read_json, write_json
+from softact.errors import DataError
+from softact.files import read_json, unusable, write_json
 
 __all__ = [
     "Intrinsics",
@@ -452,8 +453,8 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
     if len(used) < 3 or size is None:
         why = "; ".join(f"{n}: {r}" for n, r in skipped)
         found = f"found it in {len(used)} of {len(labels)}" if labels else "no images given"
-        raise ValueError(f"calibration needs the {cols}x{rows} board (inner corners) in at least 3 "
-                         f"images, {found}" + (f" ({why})" if why else ""))
+        raise DataError(f"calibration needs the {cols}x{rows} board (inner corners) in at least 3 "
+                        f"images, {found}" + (f" ({why})" if why else ""))
     flags = 0 if k3 else cv2.CALIB_FIX_K3
     out = cv2.calibrateCameraExtended(obj_list, img_list, size, None, None, flags=flags)
     rms, K, dist, rvecs, tvecs, std_in, _std_ex, per_view = out
@@ -638,21 +639,21 @@ def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibrati
 
 def _num(doc: dict, key: str, where: str, path: Path) -> float:
     if key not in doc:
-        raise ValueError(f"{path}: {where}: missing key {key!r}")
+        raise DataError(f"{path}: {where}: missing key {key!r}")
     value = doc[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{path}: {where}.{key}: expected a finite number, got {value!r}")
+        raise DataError(f"{path}: {where}.{key}: expected a finite number, got {value!r}")
     return float(value)
 
 
 def _vector(doc: dict, key: str, where: str, path: Path, lengths: tuple[int, ...]) -> tuple[float, ...]:
     value = doc.get(key)
     if not isinstance(value, list) or len(value) not in lengths:
-        raise ValueError(f"{path}: {where}.{key}: expected a list of {' or '.join(map(str, lengths))} "
+        raise DataError(f"{path}: {where}.{key}: expected a list of {' or '.join(map(str, lengths))} "
                          f"numbers, got {value!r}")
     for i, v in enumerate(value):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError(f"{path}: {where}.{key}[{i}]: expected a finite number, got {v!r}")
+            raise DataError(f"{path}: {where}.{key}[{i}]: expected a finite number, got {v!r}")
     return tuple(float(v) for v in value)
 
 
@@ -667,38 +668,54 @@ def load_camera(path: str | Path) -> CameraFile:
     path = Path(path)
     doc = read_json(path, "camera file")
     if not isinstance(doc, dict):
-        raise ValueError(f"{path}: expected a JSON object")
+        raise DataError(f"{path}: expected a JSON object")
     if doc.get("kind") != "softact.camera":
-        raise ValueError(f"{path}: kind: expected 'softact.camera', got {doc.get('kind')!r}")
+        raise DataError(f"{path}: kind: expected 'softact.camera', got {doc.get('kind')!r}")
     if doc.get("schema_version") != SCHEMA_VERSION:
-        raise ValueError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
+        raise DataError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
                          f"got {doc.get('schema_version')!r}")
     intr = doc.get("intrinsics")
     if not isinstance(intr, dict):
-        raise ValueError(f"{path}: intrinsics: missing or not an object")
+        raise DataError(f"{path}: intrinsics: missing or not an object")
     vals = {k: _num(intr, k, "intrinsics", path) for k in ("fx", "fy", "cx", "cy", "width", "height")}
     for k in ("width", "height"):
         if vals[k] != int(vals[k]) or vals[k] <= 0:
-            raise ValueError(f"{path}: intrinsics.{k}: expected a positive integer, got {intr[k]!r}")
+            raise DataError(f"{path}: intrinsics.{k}: expected a positive integer, got {intr[k]!r}")
     if vals["fx"] <= 0 or vals["fy"] <= 0:
-        raise ValueError(f"{path}: intrinsics: focal lengths must be > 0")
+        raise DataError(f"{path}: intrinsics: focal lengths must be > 0")
     dist = _vector(intr, "dist", "intrinsics", path, (4, 5, 8, 12, 14))
-    intrinsics = Intrinsics(fx=vals["fx"], fy=vals["fy"], cx=vals["cx"], cy=vals["cy"], dist=dist,
-                            width=int(vals["width"]), height=int(vals["height"]))
+    found = unusable([vals[k] for k in ("fx", "fy", "cx", "cy", "width", "height")] + list(dist))
+    if found:
+        key = (["fx", "fy", "cx", "cy", "width", "height"] + [f"dist[{i}]" for i in range(len(dist))]
+               )[found[0]]
+        raise DataError(f"{path}: intrinsics.{key}: {found[1]}")
+    try:
+        intrinsics = Intrinsics(fx=vals["fx"], fy=vals["fy"], cx=vals["cx"], cy=vals["cy"],
+                                dist=dist, width=int(vals["width"]), height=int(vals["height"]))
+    except ValueError as exc:
+        raise DataError(f"{path}: {exc}") from None
     cal = doc.get("calibration")
     if cal is not None and not isinstance(cal, dict):
-        raise ValueError(f"{path}: calibration: expected an object or null")
+        raise DataError(f"{path}: calibration: expected an object or null")
     plane = None
     pl = doc.get("plane")
     if pl is not None:
         if not isinstance(pl, dict):
-            raise ValueError(f"{path}: plane: expected an object or null")
+            raise DataError(f"{path}: plane: expected an object or null")
         method = pl.get("method")
         if method not in ("checkerboard", "reference", "model"):
-            raise ValueError(f"{path}: plane.method: unknown method {method!r}")
-        plane = PlaneScale(rvec=_vector(pl, "rvec", "plane", path, (3,)),  # type: ignore[arg-type]
-                           tvec=_vector(pl, "tvec", "plane", path, (3,)),  # type: ignore[arg-type]
-                           method=method,
-                           rel_uncertainty=_num(pl, "rel_uncertainty", "plane", path),
-                           source=str(pl.get("source", "")))
+            raise DataError(f"{path}: plane.method: unknown method {method!r}")
+        try:
+            plane = PlaneScale(rvec=_vector(pl, "rvec", "plane", path, (3,)),  # type: ignore[arg-type]
+                               tvec=_vector(pl, "tvec", "plane", path, (3,)),  # type: ignore[arg-type]
+                               method=method,
+                               rel_uncertainty=_num(pl, "rel_uncertainty", "plane", path),
+                               source=str(pl.get("source", "")))
+            with np.errstate(all="ignore"):
+                scale = plane.px_per_mm(intrinsics)
+        except (ValueError, cv2.error) as exc:
+            raise DataError(f"{path}: plane: {' '.join(str(exc).split())}") from None
+        if not (math.isfinite(scale) and scale > 0):
+            raise DataError(f"{path}: plane: its pixel-to-mm scale is not a finite positive "
+                            f"number ({scale})")
     return CameraFile(intrinsics=intrinsics, calibration=cal, plane=plane)
