@@ -5,7 +5,6 @@ from functools import reduce
 import pytest
 import serial
 
-from softact.errors import UsageError
 from softact.rig import protocol as P
 from softact.rig.client import RigClient, RigDisconnected, RigError, RigTimeout
 from softact.rig.sim import Faults, SimSerial, VirtualRig
@@ -125,10 +124,10 @@ def test_host_refuses_unsafe_settings(spy):
         RigClient("sim://", p_range_bar=(0.1, 0.05))
     with RigClient("sim://?seed=15") as rig:
         for bad in (0.26, -0.01, float("nan"), float("inf")):
-            with pytest.raises(UsageError, match="refused"):
+            with pytest.raises(ValueError, match="refused"):
                 rig.set_pressure(bad)
         for args in ((0.3,), (0.2501,), ("0.3",), (0.26, 1), ()):  # the raw command API too
-            with pytest.raises(UsageError):
+            with pytest.raises(ValueError):
                 rig.command("SET", *args)
         assert rig.command("SET", 0.25).values == ("0.2500",)
     sets = [d for d in sent(spy) if d.startswith(b"$SET")]
@@ -142,13 +141,13 @@ def test_host_limit_is_the_lower_of_the_users_and_the_firmwares(spy):
         assert rig.p_range_bar == (0.0, 0.3) and rig.p_range_requested == (0.0, 1.0)
         assert "above the firmware's p_max 0.3 bar" in rig.limit_note
         for p in (0.5, 0.31, 0.30004):
-            with pytest.raises(UsageError, match="limited to 0.3 bar"):
+            with pytest.raises(ValueError, match="limited to 0.3 bar"):
                 rig.set_pressure(p)
         assert rig.set_pressure(0.3) == 0.3
         assert rig.stats.refused == 0  # nothing reached the firmware's own check
     with RigClient("sim://?seed=15", p_range_bar=(0.0, 0.29)) as rig:
         assert rig.p_range_bar == (0.0, 0.29) and rig.limit_note == ""
-        with pytest.raises(UsageError, match=r"outside the range \[0, 0.29\] bar"):
+        with pytest.raises(ValueError, match=r"outside the range \[0, 0.29\] bar"):
             rig.command("SET", 0.295)
     assert not any(d.startswith(b"$SET,") and b"0.3000" not in d for d in sent(spy))
 

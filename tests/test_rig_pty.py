@@ -1,15 +1,24 @@
 """End to end over a real pseudo-terminal: ``softact rig-sim --pty`` in its own process, the
 client on the tty through pyserial, the camera log tailed from the file the simulator writes."""
 
+import json
+import os
+import re
+import signal
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
 
 from softact import paths
-from softact.rig.client import RigClient
-from softact.rig.runs import characterise
+from softact.excitation import staircase
+from softact.rig import protocol as P
+from softact.rig.client import RigClient, RigTimeout
+from softact.rig.runs import Schedule, characterise, run_sequence
+from softact.rig.sim import Faults, PtyServer, VirtualRig
 
 
 @pytest.fixture(scope="module")
@@ -55,3 +64,142 @@ def test_exclusive_open_and_plain_pyserial(pty_rig):
         with pytest.raises(Exception):
             RigClient(path).open()  # exclusive: a second host cannot grab the port
         assert rig.ping() >= 0
+
+
+# ----------------------------------------------------------------------------- hardening
+@pytest.fixture
+def served():
+    """Serve virtual rigs on pseudo-terminals from threads of this process (access to the
+    rig's ground truth and the faults injected); ``served(rig)`` returns the server, and
+    ``server.unplug()`` stops serving and removes its tty."""
+    running = []
+
+    def start(rig):
+        server = PtyServer(rig)
+        stop = threading.Event()
+        thread = threading.Thread(target=server.serve, args=(stop, 120.0), daemon=True)
+        thread.start()
+        time.sleep(0.2)  # the boot HELLO is out (a host opening mid-line would see half of it)
+
+        def unplug():
+            stop.set()
+            thread.join(5)
+            server.close()
+
+        server.unplug = unplug
+        running.append(server)
+        return server
+
+    yield start
+    for server in running:
+        server.unplug()
+
+
+def test_host_to_device_faults_apply_on_a_pty():
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "3",
+                             "--faults", "txdrop=1.0", "--duration", "30"],
+                            cwd=paths.project_root(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        path = proc.stdout.readline().strip()
+        with pytest.raises(RigTimeout, match="no reply to HELLO"):
+            RigClient(path, timeout_s=0.2).open()
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert re.search(r"faults injected: txdrop [1-9]", err)
+
+
+def test_reconnect_gives_up_within_the_stated_time(served, tmp_path):
+    server = served(VirtualRig(seed=71))
+    out = {}
+
+    def pull_the_plug():
+        server.unplug()  # the device vanishes for good: its tty is gone
+        out["t_cut"] = time.monotonic()
+
+    with RigClient(server.path, reconnect_timeout_s=1.5) as client:
+        timer = threading.Timer(2.5, pull_the_plug)
+        timer.start()
+        res = run_sequence(client, Schedule.from_staircase(staircase(loops=(0.03,), step=0.01,
+                                                                     dwell_s=1.0)),
+                           tmp_path / "run", blink=(200, 200, 2), settle_s=0.3, progress=False)
+        t_end = time.monotonic()
+        timer.join()
+    assert res.status == "error"
+    assert re.search(r"could not reconnect within 1.5 s \(\d+ attempt\(s\) in 1\.[0-5] s", res.meta["message"])
+    assert t_end - out["t_cut"] < 1.5 + 0.7  # detection, one deadline, no second attempt
+    assert res.meta["counts"]["reconnects"] == 0 and (res.pressure["seq"].diff().dropna() == 1).all()
+
+
+def test_run_json_follows_the_run_and_a_killed_host_leaves_a_vented_rig(served, tmp_path):
+    server = served(VirtualRig(seed=72))
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
+                             server.path, "--out", str(out), "--no-progress"],
+                            cwd=paths.project_root(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(6.0)
+        meta = json.loads((out / "run.json").read_text())
+        rows = sum(1 for _ in open(out / "pressure.csv")) - 1
+        assert meta["status"] == "running"
+        assert rows - 1.2 * 7.5 <= meta["counts"]["samples_recorded"] <= rows  # <= 1 s stale
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        killed = server.rig.now_us
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    time.sleep(1.5)
+    fw = server.rig.firmware
+    assert fw.wdt_trips == 1 and fw.state == "W" and fw.setpoint_e4 == 0
+    vent = [t for t, kind, value in server.rig.effects if kind == "OUT" and t > fw.last_rx_us]
+    assert vent == [fw.last_rx_us + 1_000_000] and fw.last_rx_us <= killed  # 1.000 s after
+
+
+def test_fault_injection_at_the_pty_counts_exactly(served, tmp_path):
+    """Drops, bit flips, split writes, junk between lines, a stall and a cut cable, through a
+    real pseudo-terminal: run.json counts exactly the faults injected, every CSV row is the
+    device's sample, and after the cut the firmware vents 1.000 s after the last command."""
+    faults = Faults(drop=0.08, flip=0.08, junk=0.08, split=True, stall_at_s=3.0, stall_s=1.0,
+                    cut_at_s=8.0)
+    server = served(VirtualRig(seed=74, faults=faults))
+    with RigClient(server.path, retries=6) as client:  # a lossy link: commands retried more
+        res = run_sequence(client, Schedule.from_staircase(staircase(loops=(0.04,), step=0.01,
+                                                                     dwell_s=0.8)),
+                           tmp_path / "run", blink=(200, 200, 2), settle_s=0.3,
+                           stall_abort_s=1.5, progress=False)
+        client.retries = 0  # the cable is cut: no point waiting long for the closing commands
+    rig, log = server.rig, server.fault_log
+    applied = server.faults_applied
+    assert applied["drop"] >= 3 and applied["flip"] >= 3 and applied["junk"] >= 3
+    flipped = {line for kind, line, _ in log if kind == "flip"}
+    damaged = flipped | {line for kind, line, _ in log if kind == "drop"}
+    c = res.meta["counts"]
+    assert c["lines_corrupt"] == len(flipped)
+    assert c["garbage_bytes"] == sum(n for kind, line, n in log if kind == "junk" and line not in flipped)
+    assert c["overlong_lines"] == 0
+    truth = {}
+    for raw in rig.truth:
+        if raw.startswith(b"$S,"):
+            truth[P.parse_device_line(raw).seq] = raw
+    rows = res.pressure
+    first, last = int(rows["seq"].iloc[0]), int(rows["seq"].iloc[-1])
+    lost = {seq for seq in range(first, last + 1) if truth[seq] in damaged}
+    assert set(rows["seq"]) == set(range(first, last + 1)) - lost
+    assert c["lost_samples"] == len(lost) and len(lost) >= 3
+    for r in rows.itertuples():
+        s = P.parse_device_line(truth[r.seq])
+        assert (r.t_dev_ms, P.bar_to_e4(r.p_cmd_bar), P.bar_to_e4(r.p_meas_bar), r.adc_counts,
+                r.led, r.state) == (s.t_ms, s.p_cmd_e4, s.p_meas_e4, s.adc, s.led, s.state)
+    stall = [g for g in res.meta["gaps"] if g["t_to_s"] - g["t_from_s"] >= 0.9]
+    assert len(stall) == 1 and stall[0]["kind"] in ("stall", "lost")
+    assert res.status == "error" and res.meta["message"].startswith("no samples for 1.5 s")
+    assert res.meta["vented"] != True  # noqa: E712 - the link is cut: not confirmed
+    fw = rig.firmware
+    assert fw.wdt_trips == 1 and fw.state == "W" and fw.setpoint_e4 == 0
+    vent = [t for t, kind, value in rig.effects if kind == "OUT" and t > fw.last_rx_us]
+    assert vent == [fw.last_rx_us + 1_000_000] and fw.last_rx_us <= 8_000_000

@@ -10,13 +10,14 @@ import sys
 import time
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from softact import cli, paths
 from softact.excitation import staircase
 from softact.rig import protocol as P
-from softact.rig.client import RigClient
-from softact.rig.runs import (COLUMNS, FileCamera, Schedule, characterise, load_run,
+from softact.rig.client import Received, RigClient
+from softact.rig.runs import (COLUMNS, FileCamera, Recorder, Schedule, characterise, load_run,
                               run_sequence)
 
 SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0)
@@ -348,3 +349,97 @@ def test_a_registered_rig_with_a_frame_camera_records_through_sim_url(tmp_path):
     assert res.merged["h_mm"].max() > 3.3
     with pytest.raises(Exception, match="no virtual rig registered as 'nosuch'"):
         RigClient("sim://nosuch").open()
+
+
+# ----------------------------------------------------------------------------- hardening
+def test_overwrite_leaves_nothing_of_the_previous_run(tmp_path, capsys):
+    """A second run into the same folder whose camera file never appears: no table of the
+    first run survives, the warning is recorded and printed, and the command fails."""
+    out = tmp_path / "run"
+    base = ["characterise", "--port", "sim://", "--seed", "36", "--loops", "0.02", "--step",
+            "0.01", "--dwell", "1", "--out", str(out), "--no-progress"]
+    assert cli.main(base) == 0
+    assert (out / "merged.csv").exists()
+    capsys.readouterr()
+    missing = tmp_path / "never_written.csv"
+    assert cli.main(base + ["--overwrite", "--camera", str(missing)]) == 1
+    err = capsys.readouterr().err
+    assert f"warning: camera file {missing} never appeared" in err
+    assert not (out / "merged.csv").exists()
+    run = load_run(out)
+    assert run.merged is None and run.camera.empty and "table" not in run.meta
+    assert any("never appeared" in w for w in run.meta["warnings"])
+    assert cli.main(["fit-poly", str(out), "--out", str(tmp_path / "p.json")]) == 1
+    assert "no CSV file with columns" in capsys.readouterr().err
+
+
+def test_a_table_run_json_does_not_name_is_refused(tmp_path):
+    """A merged.csv left beside a run that has none (e.g. from an older softact) is not
+    read as this run's."""
+    res = characterise("sim://?seed=37", loops=(0.02,), step=0.01, dwell_s=1.0,
+                       out_dir=tmp_path / "a", camera=None, **FAST)
+    assert res.merged is None
+    shutil.copy(BUNDLED / "merged.csv", tmp_path / "a" / "merged.csv")
+    with pytest.raises(ValueError, match="merged.csv: not part of this run"):
+        load_run(tmp_path / "a")
+
+
+def test_the_host_limit_is_the_lower_of_p_max_and_the_firmwares(tmp_path, capsys):
+    args = ["characterise", "--port", "sim://", "--seed", "38", "--step", "0.01", "--dwell",
+            "0.5", "--no-progress"]
+    assert cli.main(args + ["--p-max", "1.0", "--loops", "0.5", "--out", str(tmp_path / "a")]) == 1
+    err = capsys.readouterr().err
+    assert "set point 0.31 bar outside the range [0, 0.3] bar" in err
+    assert "above the firmware's p_max 0.3 bar" in err and not (tmp_path / "a").exists()
+    assert cli.main(args + ["--p-max", "0.29", "--loops", "0.03", "--out", str(tmp_path / "b")]) == 0
+    assert "pressure limit 0.29 bar (--p-max 0.29, firmware p_max 0.3)" in capsys.readouterr().out
+    assert cli.main(args + ["--p-max", "0.02", "--loops", "0.03", "--out", str(tmp_path / "c")]) == 1
+    assert "set point 0.03 bar outside the range [0, 0.02] bar" in capsys.readouterr().err
+
+
+def test_delayed_samples_keep_the_step_of_their_device_time(tmp_path):
+    """Samples taken before a step began but arriving after it (a held-up link) are labelled
+    with the step they were taken in; on time, a sample just after the step gets the new one."""
+    rec = Recorder(tmp_path, label_names=["loop"])
+
+    def sample(seq, t_dev, delay):
+        msg = P.Sample(seq, int(round(t_dev * 1000)), 0, 0, 0, 0, "A")
+        rec.on_received(Received(msg, t_dev, 100.0 + t_dev + delay))
+
+    rec.set_step(0, {"loop": 1}, t_host_s=100.0)
+    for k in range(8):
+        sample(k, k * 0.133, 0.004)          # on time: 4 ms latency
+    rec.set_step(1, {"loop": 2}, t_host_s=101.05)
+    sample(8, 1.064, 0.5)                    # taken at 101.064 s: in step 1, arrives late
+    rec.set_step(2, {"loop": 3}, t_host_s=101.25)
+    sample(9, 1.197, 0.3)                    # taken at 101.197 s (step 1), arrives in step 2
+    sample(10, 1.33, 0.004)
+    sample(11, 1.463, 0.004)
+    rec.close()
+    rows = pd.read_csv(tmp_path / "pressure.csv")
+    assert rows["step"].tolist() == [0] * 7 + [0, 1, 1, 2, 2]
+    assert rows["loop"].tolist() == [1] * 8 + [2, 2, 3, 3]
+
+
+def test_a_killed_run_is_recounted_from_its_files(tmp_path):
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port", "sim://",
+                             "--seed", "39", "--out", str(out), "--no-progress"],
+                            cwd=paths.project_root(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not ((out / "pressure.csv").exists()
+                                              and (out / "pressure.csv").stat().st_size > 30000):
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    on_disk = json.loads((out / "run.json").read_text())
+    run = load_run(out)
+    assert run.status == "running" and run.meta["counts_from_files"] is True
+    assert run.meta["counts"]["samples_recorded"] == len(run.pressure) > 300
+    assert run.meta["counts"]["camera_frames"] == len(run.camera)
+    assert "counts" in on_disk  # written as the run went (at most a second old)
