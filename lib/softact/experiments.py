@@ -62,7 +62,7 @@ from softact.control.feedforward import (FeedforwardPID, MPIFeedforward, NotInve
                                          PolyFeedforward)
 from softact.control.pid import PID
 from softact.errors import DataError
-from softact.files import unusable
+from softact.files import check_output_dir, unusable
 from softact.models import MPIModel, PolyModel, load_model, save_model
 from softact.preprocess import read_csv_text
 
@@ -785,6 +785,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
 # ----------------------------------------------------------------------------- CLI
 def _run_controller_cmd(args) -> int:
+    check_output_dir(args.out, option="--out")
     traj = get_trajectory(args.trajectory, args.dwell)
     if args.mpi_model and args.poly_model:
         models = load_controller_models(args.mpi_model, args.poly_model)

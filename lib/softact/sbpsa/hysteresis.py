@@ -49,6 +49,7 @@ from scipy.optimize import lsq_linear
 
 from softact import __version__
 from softact import operators as ops
+from softact.files import check_output_file, write_json
 from softact.models import PIModel, Scaling
 from softact.sbpsa.twin import Log, read_log
 from softact.sbpsa.workspace import Workspace, WorkspaceSearch, fit_workspace, workspace_inverse
@@ -316,12 +317,10 @@ def save_sbpsa_model(model: SBPSAModel, path: str | Path) -> Path:
     >>> load_sbpsa_model(path).hysteresis.pi.w.tolist()
     [0.9, 0.1]
     """
-    path = Path(path)
     doc = {"schema_version": SCHEMA_VERSION, "kind": "sbpsa",
            "workspace": model.workspace.to_dict(), "hysteresis": model.hysteresis.to_dict(),
            "provenance": model.provenance}
-    path.write_text(json.dumps(doc, indent=1) + "\n")
-    return path
+    return write_json(path, doc, indent=1)
 
 
 def load_sbpsa_model(path: str | Path) -> SBPSAModel:
@@ -567,6 +566,7 @@ def cli_sbpsa_identify(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_identify(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
     ident = identify(read_log(args.sweep), read_log(args.excitation), degree=args.degree,
                      n_samples=args.n_samples, skip_s=args.skip_s, n_play=args.n_play,
                      n_poly=args.n_poly, r_max=args.r_max)
