@@ -129,8 +129,9 @@ def test_reconnect_gives_up_within_the_stated_time(served, tmp_path):
         t_end = time.monotonic()
         timer.join()
     assert res.status == "error"
-    assert re.search(r"could not reconnect within 1.5 s \(\d+ attempt\(s\) in 1\.[0-5] s", res.meta["message"])
     assert t_end - out["t_cut"] < 1.5 + 0.7  # detection, one deadline, no second attempt
+    assert re.search(r"could not reconnect within 1.5 s \(\d+ attempt\(s\) in 1\.[0-5] s",
+                     res.meta["message"])
     assert res.meta["counts"]["reconnects"] == 0 and (res.pressure["seq"].diff().dropna() == 1).all()
 
 

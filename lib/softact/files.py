@@ -41,7 +41,7 @@ Traceback (most recent call last):
 ...
 softact.errors.DataError: .../nan.json: NaN is not a number in JSON
 >>> unusable([0.1, 0.2, 1e308]), unusable([0.1, float("nan")], allow_nan=True)
-((2, 'too large (its square overflows)'), None)
+((2, "too large (the column's sum of squares would overflow)"), None)
 """
 
 from __future__ import annotations
@@ -269,5 +269,5 @@ def unusable(values, *, allow_nan: bool = False) -> tuple[int, str] | None:
     with np.errstate(invalid="ignore"):
         big = np.abs(v) > limit
     if big.any():
-        return int(np.argmax(big)), "too large (its square overflows)"
+        return int(np.argmax(big)), "too large (the column's sum of squares would overflow)"
     return None

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from softact import excitation, paper, paths
+from softact.files import write_json
 
 __all__ = ["Finding", "save_findings", "load_findings", "write_markdown", "seed000_findings",
            "seed002_findings", "PAPER_FIGURES", "figure_index",
@@ -81,10 +82,8 @@ def save_findings(findings: list[Finding], name: str) -> Path:
     """Write ``findings`` to ``results_dir()/findings/NAME.json``; returns the path."""
     folder = paths.results_dir() / "findings"
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{name}.json"
-    path.write_text(json.dumps({"schema_version": 1, "findings": [asdict(f) for f in findings]},
-                               indent=1) + "\n")
-    return path
+    return write_json(folder / f"{name}.json",
+                      {"schema_version": 1, "findings": [asdict(f) for f in findings]}, indent=1)
 
 
 def load_findings(folder: str | Path | None = None) -> list[Finding]:

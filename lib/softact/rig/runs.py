@@ -52,7 +52,7 @@ import pandas as pd
 from tqdm import tqdm
 
 import softact
-from softact.files import check_output_dir, read_json, unusable, write_json
+from softact.files import check_output_dir, open_atomic, read_json, unusable, write_json
 from softact.errors import DataError, MissingFileError, UsageError, show
 from softact.excitation import SEED000_LOOPS, Staircase, staircase
 from softact.rig import protocol as P
@@ -346,7 +346,12 @@ class Recorder:
                 self.watchdog_events += msg.kind == "WDT"
                 self._event(rx.t_dev_s - self.t0_dev_s, "rig", msg.kind, value)
             elif isinstance(msg, P.Hello):
+                self.clock_reset()
                 self._event(self.last_t_s, "rig", "HELLO", f"boot {msg.boot_id}")
+
+    def clock_reset(self) -> None:
+        """The device clock may have jumped (a reboot, a reconnect): map it afresh."""
+        self._delays.clear()
 
     def _event(self, t_s: float, source: str, kind: str, value) -> None:
         self._events.write(f"{t_s:.3f},{source},{kind},{_fmt(value)}\n")
@@ -581,6 +586,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             except RigDisconnected as exc:
                 lost_at = rec.last_t_s
                 client.reconnect()
+                rec.clock_reset()
                 rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
                                                         f"reconnected: {exc}")
                 state["last_sample"] = client.clock()
@@ -608,6 +614,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             lost_at = rec.last_t_s
             try:
                 client.reconnect()
+                rec.clock_reset()
                 after_reconnect()
                 status, message = "error", (f"link lost at t = {lost_at:.3f} s ({exc}); "
                                             f"reconnected, rig vented, run stopped")
@@ -722,7 +729,7 @@ def _finalise(out_dir: Path, meta: dict, schedule: Schedule) -> sync.ClockMap | 
                            "led": in_run["led"].to_numpy(int), "step": in_run["step"].to_numpy(int)})
     for name in schedule.labels:
         merged[name] = in_run[name].to_numpy()
-    with open(out_dir / "merged.csv", "w", encoding="ascii", newline="") as fh:
+    with open_atomic(out_dir / "merged.csv", "w", encoding="ascii", newline="") as fh:
         fh.write(",".join(merged.columns) + "\n")
         for row in merged.itertuples(index=False):
             t_s, p_cmd, p_meas, h_mm, led, step, *labels = row
