@@ -293,11 +293,12 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
     if bad:
         raise DataError(f"{where}: {bad[0]}: expected a string")
     try:
-        values = np.concatenate([np.asarray(v, dtype=np.float64).reshape(-1) for v in params.values()])
+        arrays = [np.asarray(v, dtype=np.float64).reshape(-1) for v in params.values()]
+        values = np.concatenate(arrays)
         found = unusable(values)  # too large for the model's sums (predictions would overflow)
         if found:
             i, why = found
-            sizes = np.cumsum([np.asarray(v, dtype=np.float64).size for v in params.values()])
+            sizes = np.cumsum([a.size for a in arrays])
             name = list(params)[int(np.searchsorted(sizes, i, side="right"))]
             raise DataError(f"{where}: {name}: {why}")
         if kind == "poly":
@@ -307,8 +308,10 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
             raise DataError(f"{where}: scaling: expected a JSON object")
         scaling = Scaling(**{k: _need(sc, k, f"{where}: scaling") for k in
                              ("x_min", "x_max", "y_min", "y_max")})
-        if not (np.isfinite(scaling.x_max - scaling.x_min) and np.isfinite(scaling.y_span)):
-            raise DataError(f"{where}: scaling: the input or output span is not finite")
+        keys = ("x_min", "x_max", "y_min", "y_max")
+        found = unusable([getattr(scaling, k) for k in keys])  # spans and outputs stay finite
+        if found:
+            raise DataError(f"{where}: scaling: {keys[found[0]]}: {found[1]}")
         cls = PIModel if kind == "pi" else MPIModel
         return cls(**params, scaling=scaling, provenance=provenance)
     except DataError:

@@ -439,7 +439,8 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     if r.size == 0:
         raise ValueError("r: a PI model needs at least one play operator")
     if r[0] != 0.0:
-        raise ValueError(f"r: the analytic inverse needs r[0] == 0 (a linear term), got {r[0]!r}")
+        raise ValueError(f"r: the analytic inverse needs r[0] == 0 (a linear term), "
+                         f"got {float(r[0])!r}")
     if r.size > 1 and (np.diff(r) <= 0).any():
         i = int(np.flatnonzero(np.diff(r) <= 0)[0]) + 1
         raise ValueError(f"r: thresholds must be strictly increasing for the inverse (index {i})")

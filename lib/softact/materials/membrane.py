@@ -70,7 +70,8 @@ def _coef3(c) -> np.ndarray:
     if c.ndim != 1 or not 1 <= c.size <= 3 or not np.all(np.isfinite(c)):
         raise ValueError(f"Yeoh coefficients must be 1 to 3 finite numbers, got {c!r}")
     if c[0] <= 0:
-        raise ValueError(f"C10 must be > 0 for a membrane that resists stretching, got {c[0]!r}")
+        raise ValueError(f"C10 must be > 0 for a membrane that resists stretching, "
+                         f"got {float(c[0])!r}")
     return np.concatenate([c, np.zeros(3 - c.size)])
 
 

@@ -303,7 +303,8 @@ class Recorder:
         self.watchdog_events = 0
         self.last_t_s = 0.0
 
-    def set_step(self, step: int, labels: dict | None = None, t_host_s: float | None = None) -> None:
+    def set_step(self, step: int, labels: dict | None = None,
+                 t_host_s: float | None = None) -> None:
         """Step (and its labels) in force from host-clock time ``t_host_s`` on; -1 outside the
         schedule. Without ``t_host_s`` the step applies to the samples that arrive from now on."""
         labels = labels or {}
@@ -466,8 +467,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
         bad = np.flatnonzero((schedule.p_cmd_bar < lo) | (schedule.p_cmd_bar > hi))
         if bad.size:
             note = f" ({client.limit_note})" if client.limit_note else ""
-            raise UsageError(f"schedule step {bad[0]}: set point {show(schedule.p_cmd_bar[bad[0]])} "
-                             f"bar outside the range [{lo:g}, {hi:g}] bar{note}")
+            raise UsageError(f"schedule step {bad[0]}: set point "
+                             f"{show(schedule.p_cmd_bar[bad[0]])} bar outside the range "
+                             f"[{lo:g}, {hi:g}] bar{note}")
     out_dir = check_output_dir(out_dir, option="out_dir")
     cam = _resolve_camera(client, camera)
     rec = Recorder(out_dir, schedule.labels)

@@ -394,6 +394,7 @@ class Faults:
 #: Faults added after run.json first described them: listed only when used, so the record of a
 #: fault-free run keeps its bytes.
 _LATER_FAULTS = ("flip", "junk", "cut_at_s")
+_FAULT_DEFAULTS = asdict(Faults())
 
 
 class _LinkFaults:
@@ -447,8 +448,9 @@ class _LinkFaults:
                 line = line[:-3] + bad + b"\n"
                 self._note("badsum", original)
             if f.flip and self._rng_flip.random() < f.flip and len(line) > 1:
-                while True:
-                    at, bit = int(self._rng_flip.integers(0, len(line) - 1)), int(self._rng_flip.integers(0, 7))
+                rng = self._rng_flip
+                while True:  # one bit of one byte before the newline, never into a newline
+                    at, bit = int(rng.integers(0, len(line) - 1)), int(rng.integers(0, 7))
                     if line[at] ^ (1 << bit) != 0x0A:
                         break
                 line = line[:at] + bytes([line[at] ^ (1 << bit)]) + line[at + 1:]
@@ -460,8 +462,8 @@ class _LinkFaults:
                 self._note("garbage", original)
             if f.junk and self._rng_junk.random() < f.junk:
                 n = int(self._rng_junk.integers(1, 9))
-                junk = bytes(b for b in self._rng_junk.integers(0, 256, 3 * n).astype(np.uint8).tobytes()
-                             if b not in (0x24, 0x0A))[:n]
+                draw = self._rng_junk.integers(0, 256, 3 * n).astype(np.uint8).tobytes()
+                junk = bytes(b for b in draw if b not in (0x24, 0x0A))[:n]  # no '$', no newline
                 line = junk + line
                 self._note("junk", original, len(junk))
             out += line
@@ -666,7 +668,7 @@ class VirtualRig:
         """JSON-ready description for ``run.json``."""
         return {"seed": self.seed, "twin": self.params.to_dict(),
                 "faults": {k: v for k, v in asdict(self.faults).items()
-                           if k not in _LATER_FAULTS or v != Faults.__dataclass_fields__[k].default},
+                           if k not in _LATER_FAULTS or v != _FAULT_DEFAULTS[k]},
                 "camera": None if self.camera is None else type(self.camera.model).__name__}
 
 

@@ -418,7 +418,7 @@ def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=Non
     u = np.ascontiguousarray(np.asarray(p_cmd_bar, dtype=np.float64).reshape(-1))
     bad = np.flatnonzero(~np.isfinite(u))
     if bad.size:
-        raise ValueError(f"p_cmd_bar: non-finite command {u[bad[0]]!r} at index {bad[0]}")
+        raise ValueError(f"p_cmd_bar: non-finite command {float(u[bad[0]])!r} at index {bad[0]}")
     state = initial_state(twin) if state is None else state
     p_log, y_log, mu_log, valve, plays, creep, axes = _run(
         u, *twin._kernel_args(), state.valve, state.plays, float(state.creep_bar), state.axes)
