@@ -190,11 +190,16 @@ def test_killed_run_keeps_every_flushed_row(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+    on_disk = json.loads((out / "run.json").read_text())
     run = load_run(out)
     assert run.status == "running"
     assert len(run.pressure) > 300 and run.pressure["seq"].is_monotonic_increasing
     assert (np.diff(run.pressure["seq"]) == 1).all()
     assert run.pressure["p_cmd_bar"].max() <= 0.2
+    assert "counts" in on_disk  # written as the run went (at most a second old) ...
+    assert run.meta["counts_from_files"] is True  # ... and recounted from the files on loading
+    assert run.meta["counts"]["samples_recorded"] == len(run.pressure)
+    assert run.meta["counts"]["camera_frames"] == len(run.camera)
 
 
 def test_runs_are_reproducible(tmp_path):
@@ -419,27 +424,3 @@ def test_delayed_samples_keep_the_step_of_their_device_time(tmp_path):
     rows = pd.read_csv(tmp_path / "pressure.csv")
     assert rows["step"].tolist() == [0] * 7 + [0, 1, 1, 2, 2]
     assert rows["loop"].tolist() == [1] * 8 + [2, 2, 3, 3]
-
-
-def test_a_killed_run_is_recounted_from_its_files(tmp_path):
-    out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port", "sim://",
-                             "--seed", "39", "--out", str(out), "--no-progress"],
-                            cwd=paths.project_root(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and not ((out / "pressure.csv").exists()
-                                              and (out / "pressure.csv").stat().st_size > 30000):
-            time.sleep(0.02)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    on_disk = json.loads((out / "run.json").read_text())
-    run = load_run(out)
-    assert run.status == "running" and run.meta["counts_from_files"] is True
-    assert run.meta["counts"]["samples_recorded"] == len(run.pressure) > 300
-    assert run.meta["counts"]["camera_frames"] == len(run.camera)
-    assert "counts" in on_disk  # written as the run went (at most a second old)

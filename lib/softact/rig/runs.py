@@ -42,6 +42,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -492,9 +493,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                      "labels": list(schedule.labels), "start_s": None, "end_s": None},
         "software": {"softact": softact.__version__},
     }
-    warnings = [client.limit_note] if client.limit_note else []
-    if warnings:
-        meta["warnings"] = warnings
+    notes = [client.limit_note] if client.limit_note else []
+    if notes:
+        meta["warnings"] = notes
     rec.write_meta(meta)
     state = {"last_sample": None, "last_cmd": None, "cam_t": math.nan, "cam_h": math.nan,
              "step": -1, "sched_t0": None, "next_meta": 0.0, "vented": False}
@@ -653,8 +654,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             meta["camera"] = cam.describe()
             warning = cam.warning() if hasattr(cam, "warning") else ""
             if warning:
-                warnings.append(warning)
-                meta["warnings"] = warnings
+                notes.append(warning)
+                meta["warnings"] = notes
         try:
             clock = _finalise(out_dir, meta, schedule)
         except ValueError as exc:
@@ -784,9 +785,12 @@ def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
     raw = path.read_bytes()
     if raw and not raw.endswith(b"\n"):  # cut off by a crash mid-line: drop the fragment
         raw = raw[:raw.rfind(b"\n") + 1]
-    try:  # fast path: the C parser with the expected types
-        frame = pd.read_csv(io.BytesIO(raw), dtype=dtypes, keep_default_na=False,
-                            na_values={c: [""] for c in nullable})
+    try:  # fast path: the C parser with the expected types (pandas warns on some casts;
+        # the checks below report them)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            frame = pd.read_csv(io.BytesIO(raw), dtype=dtypes, keep_default_na=False,
+                                na_values={c: [""] for c in nullable})
         floats = [c for c in frame.columns if c in _FLOAT_COLS and c not in nullable]
         if list(frame.columns) != header or not frame[floats].notna().all().all():
             raise ValueError("empty number")
