@@ -37,9 +37,13 @@ def ref_mpi(x, r, w, d, v, state=None):
 
 
 def random_model(rng, n_p=8, n_d=6, positive=False):
+    """Thresholds 0 = r_1 < r_2 ... and sorted dead-zone thresholds: 0, about a third of them
+    negative (the mirrored operators ``min(z - d, 0)``), the rest positive."""
     r = np.concatenate([[0.0], np.sort(rng.uniform(0, 0.9, n_p - 1))])
     w = rng.uniform(0.05, 1.0, n_p) if positive else rng.normal(0.3, 0.5, n_p)
-    d = np.concatenate([[0.0], np.sort(rng.uniform(0.01, 0.9, n_d - 1))])
+    n_neg = (n_d - 1) // 3
+    d = np.sort(np.concatenate([[0.0], rng.uniform(-0.5, -0.01, n_neg),
+                                rng.uniform(0.01, 0.9, n_d - 1 - n_neg)]))
     v = rng.normal(0.0, 0.3, n_d)
     return r, w, d, v
 
@@ -77,12 +81,16 @@ def test_play_single_and_eq8_form_agree():
 def test_mpi_matches_reference(seed):
     rng = np.random.default_rng(seed)
     r, w, d, v = random_model(rng)
-    x = random_walk(rng)
+    x = np.concatenate([random_walk(rng), rng.uniform(-1.5, 2.5, 200)])  # z of both signs
     s0 = rng.uniform(0, 0.5, r.size)
     y, s = ops.mpi(x, r, w, d, v, s0)
     y_ref, s_ref = ref_mpi(x, r, w, d, v, s0)
     np.testing.assert_allclose(y, y_ref, atol=1e-13)
     np.testing.assert_allclose(s, s_ref, atol=1e-15)
+    # both kinds of dead-zone operator were active and inactive along the way
+    z = ops.play_bank(x, r, s0)[0] @ w
+    crossed = [dj for dj in d if (z < dj).any() and (z > dj).any()]
+    assert min(crossed) < 0 < max(crossed)
 
 
 def test_dead_zone_reference_and_identity_at_zero():
