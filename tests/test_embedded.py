@@ -75,6 +75,19 @@ def test_cli_writes_compilable_sources(tmp_path):
     assert (tmp_path / "c" / "softact_model.h").read_text().count("SOFTACT_NP 28") == 1
 
 
+def test_cli_prints_the_models_dips(tmp_path, capsys):
+    """export-c says what it exports: seed 000's model dips 0.45 mm (Tables II-III: the
+    cumulative play weight is negative at k = 15 and 18)."""
+    from softact.models import save_model
+    save_model(paper.hbma_mpi(), tmp_path / "model.json")
+    assert cli.main(["export-c", str(tmp_path / "model.json"), "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "n_p = 28, n_d = 30" in out
+    assert "deepest dip 0.0201 normalised (0.45)" in out
+    assert "negative cumulative play weight at k = [15, 18]" in out
+    assert "targets with several roots" in out and "reachable outputs" in out
+
+
 def test_pi_model_exports(tmp_path):
     from softact.models import PIModel, Scaling
     model = PIModel(r=[0.0, 0.2], w=[0.7, 0.3], scaling=Scaling(0, 1, 0, 1))

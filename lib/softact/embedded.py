@@ -426,10 +426,25 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
     return paths
 
 
+def _units(model: MPIModel) -> tuple[str, str]:
+    """Input and output units from a fitted model's data columns (``p_meas_bar`` -> ``bar``)."""
+    data = model.provenance.get("data") or {}
+    cols = [str(data.get(key, "")) for key in ("input_col", "output_col")]
+    return tuple(c.rpartition("_")[2] if "_" in c else "" for c in cols)
+
+
 def _run(args) -> int:
     model = load_model(args.model)
+    if not isinstance(model, MPIModel):
+        raise ValueError(f"{args.model}: expected an MPI or PI model, got {type(model).__name__}")
     for path in export_c(model, args.out):
         print(path)
+    print(f"{args.model}: n_p = {model.n_p}, n_d = {model.n_d}; its inverse report "
+          f"(softact.operators.invertibility, bisection tolerance {args.eps:g}).\n"
+          "Both exported inverses meet every target the model can reach from its state; where "
+          "a target has several roots, the exact inverse takes the one nearest the previous "
+          "command.")
+    print(model.invertibility(eps=args.eps).summary(*_units(model)))
     return 0
 
 
@@ -437,4 +452,7 @@ def cli_export_c(parser) -> None:
     """``softact export-c MODEL.json --out DIR``."""
     parser.add_argument("model", help="model JSON (MPI or PI) written by softact")
     parser.add_argument("--out", required=True, help="output folder for the C files")
+    parser.add_argument("--eps", type=float, default=0.05,
+                        help="bisection tolerance for the printed inverse report, in the "
+                        "model's output units (default 0.05)")
     parser.set_defaults(func=_run)
