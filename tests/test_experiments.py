@@ -281,16 +281,60 @@ def test_cli_run_controller(fitted, tmp_path, capsys):
     mpi_path, poly_path = models.save(tmp_path / "models")
     traj = ex.write_trajectory(ex.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
     rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "poly", "mpi",
-                   "--mpi-model", str(mpi_path), "--poly-model", str(poly_path), "--trials", "1",
+                   "--mpi-model", str(mpi_path), "--poly-model", str(poly_path), "--trials", "2",
                    "--seed", "4", "--settle-s", "1.0", "--out", str(tmp_path / "out"),
                    "--no-progress"])
     out = capsys.readouterr().out
     assert rc == 0
-    assert "poly trial 0: complete" in out and "mpi trial 0: complete" in out
+    assert "poly trial 1: complete" in out and "mpi trial 1: complete" in out
     assert "inflation" in out and "repeatability_mm" in out
     assert (tmp_path / "out" / "steps" / "mpi" / "trial_0" / "merged.csv").is_file()
     rc = cli.main(["run-controller", "--out", str(tmp_path / "x")])
     assert rc == 1 and "give --mpi-model and --poly-model" in capsys.readouterr().err
+
+
+def test_cli_run_controller_one_trial_has_no_repeatability(fitted, tmp_path, capsys):
+    _, models = fitted
+    mpi_path, poly_path = models.save(tmp_path / "models")
+    traj = ex.write_trajectory(ex.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
+    rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "mpi",
+                   "--mpi-model", str(mpi_path), "--poly-model", str(poly_path), "--trials", "1",
+                   "--settle-s", "1.0", "--out", str(tmp_path / "out"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "mean_abs_mm" in out
+    assert "repeatability_mm" not in out and "repeatability: none from 1 complete trial" in out
+
+
+def test_cli_run_controller_records_the_models_it_fitted(fitted, tmp_path, capsys):
+    """--characterisation: the fitted models are printed (n_p, n_d, RMSE, dips) and saved, and
+    every trial's run.json names their files and hashes."""
+    import hashlib
+
+    folder, _ = fitted
+    traj = ex.write_trajectory(ex.Trajectory([5.0, 8.0], 2.0), tmp_path / "steps.csv")
+    rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "poly", "mpi",
+                   "--characterisation", str(folder), "--trials", "1", "--settle-s", "1.0",
+                   "--out", str(tmp_path / "out"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    record = json.loads((tmp_path / "out" / "models" / "models.json").read_text())
+    assert record["schema_version"] == 1 and record["source"].startswith("fitted to ")
+    mpi = record["mpi"]
+    assert f"MPI: n_p = {mpi['n_p']}, n_d = {mpi['n_d']}, RMSE {mpi['rmse_mm']:.4g} mm" in out
+    assert f"P(H): degree 6, RMSE {record['poly']['rmse_bar']:.4g} bar" in out
+    assert "rmse_mm" in out and "dip_mm" in out              # the candidates tried
+    assert record["invertibility"]["summary"].splitlines()[0] in out
+    assert (record["invertibility"]["deepest_dip_mm"] > 0) == ("deepest dip" in out)
+    for kind in ("poly", "mpi"):
+        run = json.loads((tmp_path / "out" / "steps" / kind / "trial_0" / "run.json").read_text())
+        used = run["settings"]["models"]
+        for name in ("mpi", "poly"):
+            path = used[name]["file"]
+            assert hashlib.sha256(open(path, "rb").read()).hexdigest() == used[name]["sha256"]
+            assert used[name]["sha256"] == record[name]["sha256"]
+        assert used["mpi"]["n_p"] == mpi["n_p"] and "summary" not in used["invertibility"]
+    loaded = ex.load_controller_models(record["mpi"]["file"], record["poly"]["file"])
+    assert loaded.mpi.n_p == mpi["n_p"]
 
 
 def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeypatch):

@@ -162,8 +162,10 @@ def test_steady_repeatability_pools_each_step_over_trials():
     assert rep.phases["inflation"] == pytest.approx((0.1 + math.sqrt(0.04 / 3)) / 2)
     assert math.isnan(rep.phases["deflation"])
     assert rep.overall == rep.phases["all"]
-    single = metrics.steady_repeatability([a])   # one trial: the within-step scatter
-    assert single.per_step == pytest.approx([math.sqrt(0.02), 0.0])
+    single = metrics.steady_repeatability([a])   # one trial: no repeatability, not its scatter
+    assert single.n_trials == 1 and np.isnan(single.per_step).all()
+    assert all(math.isnan(value) for value in single.phases.values())
+    assert math.isnan(metrics.steady_state_summary([a]).loc["all", "repeatability_mm"])
 
 
 def test_steady_state_summary_mean_spread_and_maximum():

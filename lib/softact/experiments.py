@@ -50,6 +50,8 @@ Examples
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -79,6 +81,7 @@ __all__ = [
     "load_controller_models",
     "notebook02_model_files",
     "resolve_models",
+    "record_models",
     "make_controller",
     "Trial",
     "Experiment",
@@ -456,6 +459,64 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
                             models.details)
 
 
+def _file_record(path: Path) -> dict:
+    return {"file": str(Path(path).resolve()),
+            "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+
+
+def record_models(models: ControllerModels, folder: str | Path, *, eps: float = 0.05) -> dict:
+    """Save the controllers' models into ``folder`` and describe them, so that runs are traceable.
+
+    Writes ``mpi_model.json`` and ``poly_model.json`` (:meth:`ControllerModels.save`) and
+    ``models.json`` (``schema_version`` 1) holding the returned record.
+
+    Returns
+    -------
+    dict
+        ``source`` (where the models came from); ``mpi``: ``file`` (absolute path), ``sha256``,
+        ``kind``, ``n_p``, ``n_d`` and the fit's ``rmse_mm``; ``poly``: ``file``, ``sha256``,
+        ``degree`` and ``rmse_bar`` (RMSEs as the models' provenance records them, ``None``
+        where it does not, e.g. for a published model); ``h_range_mm``; ``invertibility``: the
+        MPI model's report (:meth:`~softact.models.MPIModel.invertibility`, tolerance ``eps``
+        mm): ``monotone``, ``deepest_dip_mm``, ``max_roots`` and its ``summary`` text;
+        ``record``: the path of ``models.json``.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from softact import paper
+    >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
+    >>> rec = record_models(m, tempfile.mkdtemp())
+    >>> rec["mpi"]["n_p"], rec["mpi"]["rmse_mm"], round(rec["invertibility"]["deepest_dip_mm"], 2)
+    (28, None, 0.45)
+    >>> json.load(open(rec["record"]))["mpi"]["sha256"] == rec["mpi"]["sha256"]
+    True
+    """
+    folder = Path(folder)
+    mpi_path, poly_path = models.save(folder)
+    rep = models.mpi.invertibility(eps=eps)
+
+    def rmse(model):
+        value = model.provenance.get("rmse")
+        return None if value is None else float(value)
+
+    record = {
+        "schema_version": 1,
+        "source": models.source,
+        "mpi": {**_file_record(mpi_path), "kind": models.mpi.kind, "n_p": models.mpi.n_p,
+                "n_d": models.mpi.n_d, "rmse_mm": rmse(models.mpi)},
+        "poly": {**_file_record(poly_path), "degree": models.poly.degree,
+                 "rmse_bar": rmse(models.poly)},
+        "h_range_mm": [float(models.h_range[0]), float(models.h_range[1])],
+        "invertibility": {"eps_mm": float(eps), "monotone": bool(rep.monotone),
+                          "deepest_dip_mm": float(rep.max_depth * models.mpi.scaling.y_span),
+                          "max_roots": int(rep.max_roots), "summary": rep.summary("bar", "mm")},
+    }
+    path = folder / "models.json"
+    path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    return {**record, "record": str(path.resolve())}
+
+
 def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     inverse: str = "exact", eps: float = 0.05, max_iter: int = 64,
                     pid_gains=(0.001, 0.0005, 0.0), p_range=(0.0, 0.25), dt: float = 1 / 7.5):
@@ -774,6 +835,18 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
 
 # ----------------------------------------------------------------------------- CLI
+def _print_summary(exp: Experiment, settle_s: float) -> None:
+    """The steady-state table; with fewer than two complete trials there is no repeatability."""
+    table = exp.summary(settle_s)
+    n = len(exp.complete)
+    if n >= 2:
+        print(table.round(4).to_string())
+        return
+    print(table[["trials", "mean_abs_mm", "max_abs_mm"]].round(4).to_string())
+    print(f"repeatability: none from {n} complete trial (the scatter across trials needs at "
+          "least 2: --trials 2 or more)")
+
+
 def _run_controller_cmd(args) -> int:
     traj = get_trajectory(args.trajectory, args.dwell)
     if args.mpi_model and args.poly_model:
@@ -783,19 +856,36 @@ def _run_controller_cmd(args) -> int:
     else:
         raise ValueError("give --mpi-model and --poly-model, or --characterisation LOG")
     out = Path(args.out)
+    record = record_models(models, out / "models", eps=args.eps)
+    mpi, poly = record["mpi"], record["poly"]
+    fmt = (lambda v, unit: "n/a" if v is None else f"{v:.4g} {unit}")
+    print(f"models: {models.source}")
+    if "candidates" in models.details:
+        cand = models.details["candidates"]
+        print(cand[["n_p", "n_d", "lam", "rmse_mm", "status", "dip_mm", "max_roots"]].to_string(
+            index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"MPI: n_p = {mpi['n_p']}, n_d = {mpi['n_d']}, RMSE {fmt(mpi['rmse_mm'], 'mm')}; "
+          f"P(H): degree {poly['degree']}, RMSE {fmt(poly['rmse_bar'], 'bar')}; positions "
+          f"{record['h_range_mm'][0]:.2f}-{record['h_range_mm'][1]:.2f} mm")
+    print(f"MPI inverse report (tolerance {args.eps:g} mm):")
+    print(record["invertibility"]["summary"])
+    print(f"models saved to {out / 'models'} (models.json: files, SHA-256, fit statistics)")
+    in_runs = {**record, "invertibility": {k: v for k, v in record["invertibility"].items()
+                                           if k != "summary"}}
     worst = 0
     for kind in args.controller:
         ctrl = make_controller(kind, models, target_range=traj.range_mm, inverse=args.inverse,
                                eps=args.eps)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress)
+                         progress=not args.no_progress,
+                         settings={"inverse": args.inverse if kind != "poly" else None,
+                                   "models": in_runs})
         for t in exp.trials:
             print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
                   + f", {t.clamped} clamped, {t.path}")
         if exp.complete:
-            table = exp.summary(args.settle_s)
-            print(table.round(4).to_string())
+            _print_summary(exp, args.settle_s)
         worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
     return worst
 

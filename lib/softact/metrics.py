@@ -893,7 +893,8 @@ class SteadyRepeatability:
     ``per_step`` is, for every step, the sample standard deviation (``ddof=1``) of the
     steady-state errors of that step pooled over all trials (the scatter of the held position
     within and between trials); ``phases`` maps ``"inflation"``, ``"deflation"`` and ``"all"``
-    to the mean of ``per_step`` over the steps of the phase.
+    to the mean of ``per_step`` over the steps of the phase. With a single trial there is no
+    repeatability: every value is NaN.
     """
 
     n_trials: int
@@ -934,11 +935,13 @@ def steady_repeatability(results) -> SteadyRepeatability:
     >>> rep = steady_repeatability([a, b])
     >>> rep.per_step.round(4).tolist(), round(rep.overall, 4)
     ([0.1, 0.1155], 0.1077)
+    >>> steady_repeatability([a]).overall     # one trial: no repeatability
+    nan
     """
     _same_steps(results)
     n = len(results[0].steps)
     per_step = np.full(n, math.nan)
-    for k in range(n):
+    for k in range(n if len(results) >= 2 else 0):
         e = np.concatenate([res.error[res.step == k] for res in results])
         if e.size >= 2:
             per_step[k] = float(np.std(e, ddof=1))
@@ -958,7 +961,7 @@ def steady_state_summary(results) -> pd.DataFrame:
     trials of each trial's mean absolute error), ``mean_abs_sd_mm`` (its standard deviation
     across trials, ``ddof=1``; NaN for one trial), ``mean_abs_min_mm``, ``mean_abs_max_mm``,
     ``max_abs_mm`` (largest absolute error of any trial) and ``repeatability_mm``
-    (:func:`steady_repeatability`).
+    (:func:`steady_repeatability`; NaN for one trial).
     """
     _same_steps(results)
     rep = steady_repeatability(results)
