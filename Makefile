@@ -1,5 +1,6 @@
 # softact: two commands do all the set-up.
 #   make run   create .venv from environment.lock if missing or stale, execute every notebook, regenerate figures/
+#              (SOFTACT_FIGURES=figures/: notebooks run any other way write their figures to build/figures/)
 #   make test  same environment, then the unit tests and nbval over every notebook
 SHELL := /bin/bash
 PYTHON ?= python3.11
@@ -28,7 +29,7 @@ run: $(STAMP)
 	mkdir -p build/run figures; \
 	for nb in $(NOTEBOOKS); do \
 	  echo "== $$nb"; \
-	  $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
+	  SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
 	done; \
 	echo "make run: $$(( $$(date +%s) - start )) s"
 

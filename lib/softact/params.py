@@ -1,0 +1,85 @@
+"""Checks for the notebooks' parameters (the cell tagged ``parameters``, ``params/*.yaml``).
+
+papermill's ``-p NAME VALUE`` passes numbers, ``True``/``False``/``None`` and otherwise text:
+``-p trajectories '["half"]'`` arrives as the string ``'["half"]'``, not as a list. Lists are
+meant for ``-y 'trajectories: [half]'`` or a parameter file (``-f``); :func:`list_parameter`
+accepts either, parsing a string that holds a JSON or YAML list, and stops with a message naming
+the parameter for anything else.
+
+Examples
+--------
+>>> list_parameter("trajectories", '["half"]')
+['half']
+>>> list_parameter("controllers", "[poly, mpi]", choices=("poly", "mpi", "mpi+pid"))
+['poly', 'mpi']
+>>> list_parameter("pid_gains", [0.001, 0.0005, 0], kind=float, length=3)
+[0.001, 0.0005, 0.0]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import yaml
+
+__all__ = ["list_parameter"]
+
+
+def _fix(name: str) -> str:
+    return f"with papermill pass a list as YAML: -y '{name}: [a, b]', or put it in a -f file"
+
+
+def list_parameter(name: str, value, *, kind: type = str, choices: Sequence | None = None,
+                   length: int | None = None, allow_empty: bool = False) -> list:
+    """The list a notebook parameter holds, from a list or from the text of one.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (for the messages).
+    value : list, tuple or str
+        The value; a string must hold a JSON or YAML list (``'["full", "half"]'``, ``"[full]"``).
+    kind : type
+        Type of every item: ``str``, ``int`` or ``float`` (ints accepted and converted).
+    choices : sequence, optional
+        The values an item may take.
+    length : int, optional
+        The number of items required.
+    allow_empty : bool
+        Whether an empty list is accepted.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, what was given and what is expected.
+    """
+    given = value
+    if isinstance(value, str):
+        try:
+            value = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"parameter {name}: {given!r} is not a list ({exc.__class__.__name__}"
+                             f"); {_fix(name)}") from None
+        if not isinstance(value, list):
+            raise ValueError(f"parameter {name}: expected a list, got the text {given!r}; "
+                             f"{_fix(name)}")
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"parameter {name}: expected a list, got {type(given).__name__} "
+                         f"{given!r}; {_fix(name)}")
+    items = []
+    for i, item in enumerate(value):
+        ok = (isinstance(item, (int, float)) and not isinstance(item, bool) if kind is float
+              else isinstance(item, kind) and not (kind is int and isinstance(item, bool)))
+        if not ok:
+            raise ValueError(f"parameter {name}: item {i} ({item!r}) is not a {kind.__name__}; "
+                             f"got {given!r}")
+        item = float(item) if kind is float else item
+        if choices is not None and item not in choices:
+            raise ValueError(f"parameter {name}: item {i} ({item!r}) is not one of "
+                             f"{list(choices)}")
+        items.append(item)
+    if not items and not allow_empty:
+        raise ValueError(f"parameter {name}: the list is empty")
+    if length is not None and len(items) != length:
+        raise ValueError(f"parameter {name}: expected {length} items, got {len(items)}: {given!r}")
+    return items
