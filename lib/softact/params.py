@@ -71,8 +71,8 @@ def list_parameter(name: str, value, *, kind: type = str, choices: Sequence | No
         ok = (isinstance(item, (int, float)) and not isinstance(item, bool) if kind is float
               else isinstance(item, kind) and not (kind is int and isinstance(item, bool)))
         if not ok:
-            raise ValueError(f"parameter {name}: item {i} ({item!r}) is not a {kind.__name__}; "
-                             f"got {given!r}")
+            raise ValueError(f"parameter {name}: item {i} ({item!r}): expected {kind.__name__}, "
+                             f"got {type(item).__name__}, in {given!r}")
         item = float(item) if kind is float else item
         if choices is not None and item not in choices:
             raise ValueError(f"parameter {name}: item {i} ({item!r}) is not one of "

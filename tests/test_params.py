@@ -1,0 +1,44 @@
+"""Notebook list parameters: what papermill's -p, -y and -f deliver."""
+
+import pytest
+
+from softact.params import list_parameter
+
+
+@pytest.mark.parametrize("value", ['["half"]', "[half]", "- half", ["half"], ("half",)])
+def test_lists_and_the_text_of_lists(value):
+    assert list_parameter("trajectories", value) == ["half"]
+
+
+def test_papermill_p_delivers_text_that_is_parsed():
+    # papermill's own conversion of `-p trajectories '["half"]'`
+    from papermill.cli import _resolve_type
+    assert list_parameter("trajectories", _resolve_type('["half"]')) == ["half"]
+
+
+@pytest.mark.parametrize("value, match", [
+    ("half", r"parameter trajectories: expected a list, got the text 'half'; with papermill "
+             r"pass a list as YAML: -y 'trajectories: \[a, b\]'"),
+    ("[half", r"parameter trajectories: '\[half' is not a list \(ParserError\)"),
+    (5, "parameter trajectories: expected a list, got int 5"),
+    ("{a: 1}", "parameter trajectories: expected a list, got the text"),
+    ("[]", "parameter trajectories: the list is empty"),
+    ("[half, 3]", r"parameter trajectories: item 1 \(3\): expected str, got int"),
+])
+def test_anything_else_names_the_parameter(value, match):
+    with pytest.raises(ValueError, match=match):
+        list_parameter("trajectories", value)
+
+
+def test_choices_kinds_and_length():
+    assert list_parameter("c", "[poly]", choices=("poly", "mpi")) == ["poly"]
+    with pytest.raises(ValueError, match=r"parameter c: item 0 \('pid'\) is not one of \['poly', 'mpi'\]"):
+        list_parameter("c", ["pid"], choices=("poly", "mpi"))
+    assert list_parameter("g", "[1, 0.5, 0]", kind=float, length=3) == [1.0, 0.5, 0.0]
+    with pytest.raises(ValueError, match="parameter g: expected 3 items, got 2"):
+        list_parameter("g", [1.0, 2.0], kind=float, length=3)
+    with pytest.raises(ValueError, match=r"item 0 \(True\): expected float, got bool"):
+        list_parameter("g", [True], kind=float)
+    with pytest.raises(ValueError, match=r"item 0 \(True\): expected int, got bool"):
+        list_parameter("n", [True], kind=int)
+    assert list_parameter("e", [], allow_empty=True) == []
