@@ -186,18 +186,19 @@ def test_trial_over_a_real_pseudo_terminal(tmp_path):
     try:
         ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
         traj = ex.Trajectory([6.0, 8.0], 1.0, name="pty")
-        exp = ex.run_trials(ctrl, traj, server.path, trials=1, seed=None, out_dir=tmp_path / "runs",
+        exp = ex.run_trials(ctrl, traj, server.path, trials=2, seed=None, out_dir=tmp_path / "runs",
                             camera=camera_csv, **FAST)
     finally:
         stop.set()
         thread.join(5.0)
         server.close()
-    trial = exp.trials[0]
-    assert trial.status == "complete" and trial.seed is None and trial.port == server.path
-    assert trial.commands["p_cmd_bar"].to_numpy() == pytest.approx(paper.hbma_poly()([6.0, 8.0]),
-                                                                  abs=1e-6)
-    assert np.isfinite(trial.log["h_mm"]).sum() > 5
-    assert trial.log["h_mm"].max() > 4.0     # the membrane moved under the commanded pressure
+    for trial in exp.trials:   # one camera log open across both trials: each syncs on its own
+        assert trial.status == "complete" and trial.seed is None and trial.port == server.path
+        assert trial.commands["p_cmd_bar"].to_numpy() == pytest.approx(
+            paper.hbma_poly()([6.0, 8.0]), abs=1e-6)
+        assert load_run(trial.path).meta["sync"]["n_blinks"] == 4
+        assert np.isfinite(trial.log["h_mm"]).sum() > 5
+        assert trial.log["h_mm"].max() > 4.0     # the membrane moved under the commanded pressure
 
 
 # --------------------------------------------------------------------------- models from data

@@ -55,3 +55,14 @@ def test_exclusive_open_and_plain_pyserial(pty_rig):
         with pytest.raises(Exception):
             RigClient(path).open()  # exclusive: a second host cannot grab the port
         assert rig.ping() >= 0
+
+
+def test_cli_without_a_camera_says_what_to_pass(pty_rig, tmp_path, capsys):
+    from softact import cli
+    path, _ = pty_rig
+    rc = cli.main(["characterise", "--port", path, "--loops", "0.02", "--step", "0.01",
+                   "--dwell", "0.4", "--out", str(tmp_path / "run"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "0 camera frames" in out
+    assert "only sim:// has a built-in camera. On a serial port pass --camera FILE" in out
+    assert "rig-sim --pty`, start it with --camera-csv FILE" in out

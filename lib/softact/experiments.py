@@ -773,7 +773,9 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
     blink : (on_ms, off_ms, count)
         Sync blinks of the LED before and after each trial.
     camera : "auto", None, path or camera source
-        As in :func:`softact.rig.runs.run_sequence`.
+        As in :func:`softact.rig.runs.run_sequence`; a path (a camera program's CSV, e.g.
+        ``softact rig-sim --pty --camera-csv FILE``) is read from where it stands when each
+        trial starts, so one log kept open across the trials serves them all.
     progress : bool
         Progress bars.
     settings : dict, optional
@@ -786,7 +788,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         one: the rig was vented and its log kept.
     """
     from softact.rig.client import RigClient
-    from softact.rig.runs import load_run, run_sequence
+    from softact.rig.runs import FileCamera, load_run, run_sequence
 
     if int(trials) != trials or trials < 1:
         raise ValueError(f"trials: expected a count >= 1, got {trials!r}")
@@ -808,11 +810,15 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         info = {"controller": label, "trajectory": trajectory.name, "trial": i,
                 "seed": trial_seed, "update": "sample" if per_sample else "step",
                 **(settings or {})}
+        cam = camera
+        if isinstance(camera, (str, Path)) and camera != "auto":
+            cam = FileCamera(camera)
+            cam.poll()   # frames of earlier trials (or before) stay out of this one
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # per command; one warning per trial below
                 with RigClient(url, p_range_bar=p_range_bar) as client:
-                    res = run_sequence(client, schedule, folder, policy=policy, camera=camera,
+                    res = run_sequence(client, schedule, folder, policy=policy, camera=cam,
                                        rate_hz=rate_hz, settle_s=settle_s, blink=blink,
                                        progress=progress,
                                        kind="controller run", settings=info)
@@ -878,14 +884,25 @@ def _run_controller_cmd(args) -> int:
                                eps=args.eps)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress,
+                         progress=not args.no_progress, camera=args.camera or "auto",
                          settings={"inverse": args.inverse if kind != "poly" else None,
                                    "models": in_runs})
         for t in exp.trials:
             print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
                   + f", {t.clamped} clamped, {t.path}")
-        if exp.complete:
-            _print_summary(exp, args.settle_s)
+        seen = [t for t in exp.complete if np.isfinite(t.log["h_mm"]).any()]
+        blind = [t for t in exp.complete if t not in seen]
+        if blind:
+            sync = json.loads((blind[0].path / "run.json").read_text()).get("sync", {})
+            print(f"no camera position in {len(blind)} trial(s) "
+                  f"({sync.get('error', 'no frame near the samples')}): the errors need the "
+                  "camera. " + (f"Is the camera program writing {args.camera}?" if args.camera
+                                else "On a serial port pass --camera FILE (the CSV t_cam_s,"
+                                "h_mm,led a camera program writes; rig-sim --pty --camera-csv "
+                                "FILE)"))
+            worst = 1
+        if seen:
+            _print_summary(Experiment(exp.controller, exp.trajectory, seen), args.settle_s)
         worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
     return worst
 
@@ -909,6 +926,9 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         help="MPI inverse: exact (continuous commands, default) or bisection "
                         "(seed 000's, tolerance --eps)")
     parser.add_argument("--eps", type=float, default=0.05, help="bisection tolerance, mm")
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) a camera "
+                        "program writes during the trials, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")

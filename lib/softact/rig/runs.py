@@ -828,16 +828,26 @@ def _characterise_cmd(args) -> int:
     if (out / "run.json").exists() and not args.overwrite:
         raise ValueError(f"{out} already holds a run (run.json); use --overwrite to replace it")
     loops = [float(x) for x in args.loops.split(",") if x.strip()]
+    camera = "auto"
+    if args.camera:
+        camera = FileCamera(args.camera)
+        camera.poll()   # a camera log kept open across runs: only this run's frames count
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
-                       camera=args.camera if args.camera else "auto",
-                       progress=not args.no_progress, p_max_bar=args.p_max)
+                       camera=camera, progress=not args.no_progress, p_max_bar=args.p_max)
     c = res.meta["counts"]
     print(f"{res.status}: {out} - {c['samples_recorded']} samples, {c['camera_frames']} camera "
           f"frames, {c['lost_samples']} lost, {c['lines_corrupt']} corrupt lines"
           + (f"; {res.meta['message']}" if res.meta["message"] else ""))
     if "error" in res.meta.get("sync", {}):
         print(f"sync: {res.meta['sync']['error']}")
+    if not c["camera_frames"]:
+        print(f"no camera frames: {args.camera} received none (is the camera program writing "
+              f"it, header {FileCamera.header})" if args.camera else
+              "no camera frames: only sim:// has a built-in camera. On a serial port pass "
+              f"--camera FILE, the CSV ({FileCamera.header}) your camera program writes during "
+              "the run; for `softact rig-sim --pty`, start it with --camera-csv FILE and pass "
+              "the same FILE")
     return 0 if res.status == "complete" else 1
 
 
@@ -852,8 +862,9 @@ def cli_characterise(parser) -> None:
     parser.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
                         "s (default: --dwell)")
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
-    parser.add_argument("--camera", default=None, help="camera CSV written by a camera program "
-                        "(default: the virtual camera on sim://)")
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
+                        "a camera program during the run, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
     parser.add_argument("--p-max", type=float, default=0.25, help="host pressure limit, bar")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")

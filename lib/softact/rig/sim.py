@@ -923,6 +923,10 @@ def _rig_sim(args) -> int:
     print(server.path, flush=True)
     print(f"rig-sim: virtual HBMA rig (seed {args.seed}) on {server.path}; Ctrl-C to stop",
           file=sys.stderr, flush=True)
+    print(f"rig-sim: camera log {args.camera_csv} (pass it to the host: --camera "
+          f"{args.camera_csv})" if args.camera_csv else "rig-sim: no camera log: hosts on this "
+          "port record no camera frames (use --camera-csv FILE, then the host's --camera FILE)",
+          file=sys.stderr, flush=True)
     try:
         server.serve(stop, args.duration)
     finally:
