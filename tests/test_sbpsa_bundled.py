@@ -15,9 +15,10 @@ NAMES = ("sweep_eq17.csv", "excitation_eq12.csv")
 
 
 def _readme_command(path):
-    """The one ``softact sbpsa-identify`` line of a README, as arguments after ``softact``."""
+    """The one ``softact sbpsa-identify`` line of a README (``softact`` or ``.venv/bin/softact``),
+    as arguments after the program."""
     (line,) = [ln for ln in path.read_text().splitlines()
-               if ln.startswith("softact sbpsa-identify data/sbpsa/")]
+               if ln.removeprefix(".venv/bin/").startswith("softact sbpsa-identify data/sbpsa/")]
     return shlex.split(line)[1:]
 
 
