@@ -204,3 +204,14 @@ def test_fault_injection_at_the_pty_counts_exactly(served, tmp_path):
     assert fw.wdt_trips == 1 and fw.state == "W" and fw.setpoint_e4 == 0
     vent = [t for t, kind, value in rig.effects if kind == "OUT" and t > fw.last_rx_us]
     assert vent == [fw.last_rx_us + 1_000_000] and fw.last_rx_us <= 8_000_000
+
+
+def test_cli_without_a_camera_says_what_to_pass(pty_rig, tmp_path, capsys):
+    from softact import cli
+    path, _ = pty_rig
+    rc = cli.main(["characterise", "--port", path, "--loops", "0.02", "--step", "0.01",
+                   "--dwell", "0.4", "--out", str(tmp_path / "run"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "0 camera frames" in out
+    assert "only sim:// has a built-in camera. On a serial port pass --camera FILE" in out
+    assert "rig-sim --pty`, start it with --camera-csv FILE" in out

@@ -50,6 +50,8 @@ Examples
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -81,6 +83,7 @@ __all__ = [
     "load_controller_models",
     "notebook02_model_files",
     "resolve_models",
+    "record_models",
     "make_controller",
     "Trial",
     "Experiment",
@@ -462,6 +465,64 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
                             models.details)
 
 
+def _file_record(path: Path) -> dict:
+    return {"file": str(Path(path).resolve()),
+            "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+
+
+def record_models(models: ControllerModels, folder: str | Path, *, eps: float = 0.05) -> dict:
+    """Save the controllers' models into ``folder`` and describe them, so that runs are traceable.
+
+    Writes ``mpi_model.json`` and ``poly_model.json`` (:meth:`ControllerModels.save`) and
+    ``models.json`` (``schema_version`` 1) holding the returned record.
+
+    Returns
+    -------
+    dict
+        ``source`` (where the models came from); ``mpi``: ``file`` (absolute path), ``sha256``,
+        ``kind``, ``n_p``, ``n_d`` and the fit's ``rmse_mm``; ``poly``: ``file``, ``sha256``,
+        ``degree`` and ``rmse_bar`` (RMSEs as the models' provenance records them, ``None``
+        where it does not, e.g. for a published model); ``h_range_mm``; ``invertibility``: the
+        MPI model's report (:meth:`~softact.models.MPIModel.invertibility`, tolerance ``eps``
+        mm): ``monotone``, ``deepest_dip_mm``, ``max_roots`` and its ``summary`` text;
+        ``record``: the path of ``models.json``.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from softact import paper
+    >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
+    >>> rec = record_models(m, tempfile.mkdtemp())
+    >>> rec["mpi"]["n_p"], rec["mpi"]["rmse_mm"], round(rec["invertibility"]["deepest_dip_mm"], 2)
+    (28, None, 0.45)
+    >>> json.load(open(rec["record"]))["mpi"]["sha256"] == rec["mpi"]["sha256"]
+    True
+    """
+    folder = Path(folder)
+    mpi_path, poly_path = models.save(folder)
+    rep = models.mpi.invertibility(eps=eps)
+
+    def rmse(model):
+        value = model.provenance.get("rmse")
+        return None if value is None else float(value)
+
+    record = {
+        "schema_version": 1,
+        "source": models.source,
+        "mpi": {**_file_record(mpi_path), "kind": models.mpi.kind, "n_p": models.mpi.n_p,
+                "n_d": models.mpi.n_d, "rmse_mm": rmse(models.mpi)},
+        "poly": {**_file_record(poly_path), "degree": models.poly.degree,
+                 "rmse_bar": rmse(models.poly)},
+        "h_range_mm": [float(models.h_range[0]), float(models.h_range[1])],
+        "invertibility": {"eps_mm": float(eps), "monotone": bool(rep.monotone),
+                          "deepest_dip_mm": float(rep.max_depth * models.mpi.scaling.y_span),
+                          "max_roots": int(rep.max_roots), "summary": rep.summary("bar", "mm")},
+    }
+    path = folder / "models.json"
+    path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    return {**record, "record": str(path.resolve())}
+
+
 def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     inverse: str = "exact", eps: float = 0.05, max_iter: int = 64,
                     pid_gains=(0.001, 0.0005, 0.0), p_range=(0.0, 0.25), dt: float = 1 / 7.5):
@@ -718,7 +779,9 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
     blink : (on_ms, off_ms, count)
         Sync blinks of the LED before and after each trial.
     camera : "auto", None, path or camera source
-        As in :func:`softact.rig.runs.run_sequence`.
+        As in :func:`softact.rig.runs.run_sequence`; a path (a camera program's CSV, e.g.
+        ``softact rig-sim --pty --camera-csv FILE``) is read from where it stands when each
+        trial starts, so one log kept open across the trials serves them all.
     progress : bool
         Progress bars.
     settings : dict, optional
@@ -731,7 +794,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         one: the rig was vented and its log kept.
     """
     from softact.rig.client import RigClient
-    from softact.rig.runs import load_run, run_sequence
+    from softact.rig.runs import FileCamera, load_run, run_sequence
 
     if int(trials) != trials or trials < 1:
         raise ValueError(f"trials: expected a count >= 1, got {trials!r}")
@@ -753,11 +816,15 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         info = {"controller": label, "trajectory": trajectory.name, "trial": i,
                 "seed": trial_seed, "update": "sample" if per_sample else "step",
                 **(settings or {})}
+        cam = camera
+        if isinstance(camera, (str, Path)) and camera != "auto":
+            cam = FileCamera(camera)
+            cam.poll()   # frames of earlier trials (or before) stay out of this one
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # per command; one warning per trial below
                 with RigClient(url, p_range_bar=p_range_bar) as client:
-                    res = run_sequence(client, schedule, folder, policy=policy, camera=camera,
+                    res = run_sequence(client, schedule, folder, policy=policy, camera=cam,
                                        rate_hz=rate_hz, settle_s=settle_s, blink=blink,
                                        progress=progress,
                                        kind="controller run", settings=info)
@@ -780,6 +847,18 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
 
 # ----------------------------------------------------------------------------- CLI
+def _print_summary(exp: Experiment, settle_s: float) -> None:
+    """The steady-state table; with fewer than two complete trials there is no repeatability."""
+    table = exp.summary(settle_s)
+    n = len(exp.complete)
+    if n >= 2:
+        print(table.round(4).to_string())
+        return
+    print(table[["trials", "mean_abs_mm", "max_abs_mm"]].round(4).to_string())
+    print(f"repeatability: none from {n} complete trial (the scatter across trials needs at "
+          "least 2: --trials 2 or more)")
+
+
 def _run_controller_cmd(args) -> int:
     check_output_dir(args.out, option="--out")
     traj = get_trajectory(args.trajectory, args.dwell)
@@ -790,19 +869,47 @@ def _run_controller_cmd(args) -> int:
     else:
         raise ValueError("give --mpi-model and --poly-model, or --characterisation LOG")
     out = Path(args.out)
+    record = record_models(models, out / "models", eps=args.eps)
+    mpi, poly = record["mpi"], record["poly"]
+    fmt = (lambda v, unit: "n/a" if v is None else f"{v:.4g} {unit}")
+    print(f"models: {models.source}")
+    if "candidates" in models.details:
+        cand = models.details["candidates"]
+        print(cand[["n_p", "n_d", "lam", "rmse_mm", "status", "dip_mm", "max_roots"]].to_string(
+            index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"MPI: n_p = {mpi['n_p']}, n_d = {mpi['n_d']}, RMSE {fmt(mpi['rmse_mm'], 'mm')}; "
+          f"P(H): degree {poly['degree']}, RMSE {fmt(poly['rmse_bar'], 'bar')}; positions "
+          f"{record['h_range_mm'][0]:.2f}-{record['h_range_mm'][1]:.2f} mm")
+    print(f"MPI inverse report (tolerance {args.eps:g} mm):")
+    print(record["invertibility"]["summary"])
+    print(f"models saved to {out / 'models'} (models.json: files, SHA-256, fit statistics)")
+    in_runs = {**record, "invertibility": {k: v for k, v in record["invertibility"].items()
+                                           if k != "summary"}}
     worst = 0
     for kind in args.controller:
         ctrl = make_controller(kind, models, target_range=traj.range_mm, inverse=args.inverse,
                                eps=args.eps)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress)
+                         progress=not args.no_progress, camera=args.camera or "auto",
+                         settings={"inverse": args.inverse if kind != "poly" else None,
+                                   "models": in_runs})
         for t in exp.trials:
             print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
                   + f", {t.clamped} clamped, {t.path}")
-        if exp.complete:
-            table = exp.summary(args.settle_s)
-            print(table.round(4).to_string())
+        seen = [t for t in exp.complete if np.isfinite(t.log["h_mm"]).any()]
+        blind = [t for t in exp.complete if t not in seen]
+        if blind:
+            sync = json.loads((blind[0].path / "run.json").read_text()).get("sync", {})
+            print(f"no camera position in {len(blind)} trial(s) "
+                  f"({sync.get('error', 'no frame near the samples')}): the errors need the "
+                  "camera. " + (f"Is the camera program writing {args.camera}?" if args.camera
+                                else "On a serial port pass --camera FILE (the CSV t_cam_s,"
+                                "h_mm,led a camera program writes; rig-sim --pty --camera-csv "
+                                "FILE)"))
+            worst = 1
+        if seen:
+            _print_summary(Experiment(exp.controller, exp.trajectory, seen), args.settle_s)
         worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
     return worst
 
@@ -826,6 +933,9 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         help="MPI inverse: exact (continuous commands, default) or bisection "
                         "(seed 000's, tolerance --eps)")
     parser.add_argument("--eps", type=float, default=0.05, help="bisection tolerance, mm")
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) a camera "
+                        "program writes during the trials, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")

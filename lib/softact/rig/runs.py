@@ -976,12 +976,15 @@ def _characterise_cmd(args) -> int:
     except ValueError:
         raise UsageError(f"--loops {args.loops!r}: expected comma-separated peak pressures in "
                          f"bar, e.g. 0.2,0.15") from None
-    if args.camera and not Path(args.camera).is_file():
-        print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
+    camera = "auto"
+    if args.camera:
+        if not Path(args.camera).is_file():
+            print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
+        camera = FileCamera(args.camera)
+        camera.poll()   # a camera log kept open across runs: only this run's frames count
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
-                       camera=args.camera if args.camera else "auto",
-                       progress=not args.no_progress, p_max_bar=args.p_max)
+                       camera=camera, progress=not args.no_progress, p_max_bar=args.p_max)
     c = res.meta["counts"]
     fw_max = (res.meta.get("firmware") or {}).get("p_max_bar")
     limit = args.p_max if fw_max is None else min(args.p_max, fw_max)
@@ -991,6 +994,13 @@ def _characterise_cmd(args) -> int:
           + (f"; {res.meta['message']}" if res.meta["message"] else ""))
     if "error" in res.meta.get("sync", {}):
         print(f"sync: {res.meta['sync']['error']}")
+    if not c["camera_frames"]:
+        print(f"no camera frames: {args.camera} received none (is the camera program writing "
+              f"it, header {FileCamera.header})" if args.camera else
+              "no camera frames: only sim:// has a built-in camera. On a serial port pass "
+              f"--camera FILE, the CSV ({FileCamera.header}) your camera program writes during "
+              "the run; for `softact rig-sim --pty`, start it with --camera-csv FILE and pass "
+              "the same FILE")
     for warning in res.meta.get("warnings", []):
         print(f"softact characterise: warning: {warning}", file=sys.stderr)
     missing_table = bool(args.camera) and res.meta.get("table") is None
@@ -1008,8 +1018,9 @@ def cli_characterise(parser) -> None:
     parser.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
                         "s (default: --dwell)")
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
-    parser.add_argument("--camera", default=None, help="camera CSV written by a camera program "
-                        "(default: the virtual camera on sim://)")
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
+                        "a camera program during the run, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
     parser.add_argument("--p-max", type=float, default=0.25, help="host pressure limit, bar")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
