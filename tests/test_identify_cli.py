@@ -25,7 +25,8 @@ def test_fit_mpi_writes_a_model_with_provenance(csv_path, tmp_path, capsys):
     out = tmp_path / "model.json"
     assert main(["fit-mpi", str(csv_path), "--out", str(out), "--np", "12", "--nd", "6"]) == 0
     text = capsys.readouterr().out
-    assert "start 0 (convex)" in text and "start 1 (random)" in text and "mm" in text
+    assert "start 0 (convex)" in text and "start 1 (continuation)" in text and "mm" in text
+    assert "start 2 (random)" in text and "restarts from the best start" in text
     model = load_model(out)
     assert isinstance(model, MPIModel) and (model.n_p, model.n_d) == (12, 6)
     assert model.provenance["data"]["data_sha256"] == file_sha256(csv_path)

@@ -1,4 +1,17 @@
-"""Input sequences for characterisation: the staircase protocol of seed 000 II-B.
+"""Input sequences for characterisation: seed 000's staircase (II-B) and continuous excitation.
+
+Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on.
+:func:`staircase` is seed 000's protocol (dwell levels in fixed increments). The continuous
+excitations have no dwells; they are updated ``update_hz`` times a second:
+
+* :func:`sine`: from ``low`` up to ``high`` and back, ``cycles`` times;
+* :func:`am_sine`: a sine whose amplitude shrinks to ``1 - depth`` of the full swing around the
+  centre and grows back (``envelopes`` times), so that, while it shrinks, every cycle's loop
+  lies inside the one before: nested minor loops;
+* :func:`random_walk`: Gaussian steps reflected at ``low`` and ``high`` (seeded).
+
+:func:`waveform` builds any of them by name (``"staircase"``, ``"sine"``, ``"am-sine"``,
+``"random"``), checked against the pressure limits.
 
 Examples
 --------
@@ -7,15 +20,23 @@ Examples
 ([0.0, 0.005, 0.01, 0.01, 0.005, 0.0], [0.0, 5.0, 10.0, 15.0, 20.0, 25.0])
 >>> st.duration_s
 30.0
+>>> wf = sine(low=0.0, high=0.2, freq_hz=0.5, cycles=1, update_hz=4)
+>>> wf.p_bar.round(3).tolist()
+[0.0, 0.029, 0.1, 0.171, 0.2, 0.171, 0.1, 0.029]
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Staircase", "staircase", "SEED000_LOOPS"]
+__all__ = ["Staircase", "staircase", "SEED000_LOOPS", "Waveform", "sine", "am_sine",
+           "random_walk", "waveform", "WAVEFORMS"]
+
+#: names accepted by :func:`waveform` (and ``softact characterise --waveform``)
+WAVEFORMS = ("staircase", "sine", "am-sine", "random")
 
 #: Peak pressures of the six characterisation loops of seed 000 (bar).
 SEED000_LOOPS = (0.20, 0.15, 0.13, 0.12, 0.11, 0.08)
@@ -88,3 +109,145 @@ def staircase(loops=SEED000_LOOPS, step: float = 0.005, dwell_s: float = 5.0,
     hold = np.concatenate(holds)
     t = np.concatenate([[0.0], np.cumsum(hold)[:-1]])
     return Staircase(t, np.concatenate(levels), np.concatenate(loop_ids), float(hold.sum()))
+
+
+@dataclass(frozen=True)
+class Waveform:
+    """A sample-and-hold command sequence of any kind (see the module docstring).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`WAVEFORMS`.
+    t_s, p_bar : ndarray
+        Start time and commanded pressure (bar) of each step.
+    cycle : ndarray of int
+        Cycle (staircase: loop) number, 1-based, of each step.
+    duration_s : float
+        End of the last step.
+    settings : dict
+        The parameters it was made with (JSON-ready).
+    """
+
+    kind: str
+    t_s: np.ndarray
+    p_bar: np.ndarray
+    cycle: np.ndarray
+    duration_s: float
+    settings: dict = field(default_factory=dict)
+
+    def sample(self, rate_hz: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Zero-order-hold samples ``(t, p, cycle)`` on a uniform clock of ``rate_hz``."""
+        return Staircase(self.t_s, self.p_bar, self.cycle, self.duration_s).sample(rate_hz, t0)
+
+    def check_limits(self, p_min: float = 0.0, p_max: float = 0.25) -> None:
+        """Raise ``ValueError`` when a set point leaves ``[p_min, p_max]`` bar."""
+        bad = np.flatnonzero((self.p_bar < p_min - 1e-12) | (self.p_bar > p_max + 1e-12))
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"{self.kind} waveform: set point {self.p_bar[k]:.4g} bar at "
+                             f"t = {self.t_s[k]:.4g} s is outside the pressure limits "
+                             f"[{p_min:g}, {p_max:g}] bar; lower --high (or raise --p-max up to "
+                             f"the rig's limit)")
+
+
+def _clock(duration_s: float, update_hz: float) -> np.ndarray:
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"duration: expected > 0 s, got {duration_s!r}")
+    if not (math.isfinite(update_hz) and update_hz > 0):
+        raise ValueError(f"update_hz: expected > 0, got {update_hz!r}")
+    n = int(math.floor(duration_s * update_hz + 1e-9))
+    return np.arange(max(n, 1)) / update_hz
+
+
+def _check_band(low: float, high: float) -> None:
+    if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high):
+        raise ValueError(f"pressure band: expected 0 <= low < high, got low={low!r}, "
+                         f"high={high!r}")
+
+
+def sine(low: float = 0.0, high: float = 0.2, freq_hz: float = 0.1, cycles: float = 3,
+         update_hz: float = 20.0) -> Waveform:
+    """``p(t) = low + (high - low) (1 - cos(2 pi f t)) / 2``: ``cycles`` loops from ``low``."""
+    _check_band(low, high)
+    if not (freq_hz > 0 and cycles > 0):
+        raise ValueError("freq_hz and cycles must be > 0")
+    duration = cycles / freq_hz
+    t = _clock(duration, update_hz)
+    p = low + (high - low) * 0.5 * (1.0 - np.cos(2 * np.pi * freq_hz * t))
+    return Waveform("sine", t, np.round(p, 6), (np.floor(t * freq_hz + 1e-9) + 1).astype(int),
+                    float(duration), {"low_bar": low, "high_bar": high, "freq_hz": freq_hz,
+                                      "cycles": cycles, "update_hz": update_hz})
+
+
+def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: float = 40,
+            depth: float = 0.8, envelopes: float = 2, update_hz: float = 20.0) -> Waveform:
+    """An amplitude-modulated sine with nested minor loops.
+
+    ``p(t) = c - a(t) cos(2 pi f t)`` around the centre ``c = (low + high) / 2`` with the
+    amplitude ``a(t) = (high - low) / 2 * (1 - depth (1 - cos(2 pi envelopes t / T)) / 2)``
+    over the duration ``T = cycles / f``: the swing shrinks to ``1 - depth`` of the band and
+    grows back ``envelopes`` times.
+
+    Examples
+    --------
+    >>> wf = am_sine(cycles=8, envelopes=1, update_hz=40)
+    >>> peaks = [wf.p_bar[(wf.cycle == k)].max() for k in range(1, 9)]
+    >>> bool(np.all(np.diff(peaks[:4]) < 0) and np.all(np.diff(peaks[4:]) > 0))
+    True
+    """
+    _check_band(low, high)
+    if not (freq_hz > 0 and cycles > 0 and envelopes > 0 and 0 <= depth < 1):
+        raise ValueError("am_sine: freq_hz, cycles and envelopes must be > 0 and depth in [0, 1)")
+    duration = cycles / freq_hz
+    t = _clock(duration, update_hz)
+    centre, half = 0.5 * (low + high), 0.5 * (high - low)
+    amp = half * (1.0 - depth * 0.5 * (1.0 - np.cos(2 * np.pi * envelopes * t / duration)))
+    p = centre - amp * np.cos(2 * np.pi * freq_hz * t)
+    return Waveform("am-sine", t, np.round(p, 6),
+                    (np.floor(t * freq_hz + 1e-9) + 1).astype(int), float(duration),
+                    {"low_bar": low, "high_bar": high, "freq_hz": freq_hz, "cycles": cycles,
+                     "depth": depth, "envelopes": envelopes, "update_hz": update_hz})
+
+
+def random_walk(low: float = 0.01, high: float = 0.2, duration_s: float = 120.0,
+                step_bar: float = 0.005, update_hz: float = 20.0, seed: int = 0) -> Waveform:
+    """Gaussian steps of standard deviation ``step_bar`` per update, reflected into
+    ``[low, high]``, starting at ``low`` (seeded)."""
+    _check_band(low, high)
+    if not step_bar > 0:
+        raise ValueError(f"step_bar: expected > 0, got {step_bar!r}")
+    t = _clock(duration_s, update_hz)
+    rng = np.random.default_rng(seed)
+    walk = low + np.concatenate([[0.0], np.cumsum(step_bar * rng.standard_normal(t.size - 1))])
+    span = high - low
+    folded = np.mod(walk - low, 2 * span)  # reflection at both ends
+    p = low + np.where(folded > span, 2 * span - folded, folded)
+    return Waveform("random", t, np.round(p, 6), np.ones(t.size, dtype=int), float(duration_s),
+                    {"low_bar": low, "high_bar": high, "duration_s": duration_s,
+                     "step_bar": step_bar, "update_hz": update_hz, "seed": seed})
+
+
+def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
+    """A waveform by name (:data:`WAVEFORMS`) from its parameters, within ``[0, p_max]`` bar.
+
+    ``"staircase"`` takes :func:`staircase`'s parameters, the others their own.
+
+    Examples
+    --------
+    >>> bool(waveform("random", duration_s=10, seed=1).p_bar.max() <= 0.2)
+    True
+    """
+    makers = {"sine": sine, "am-sine": am_sine, "random": random_walk}
+    if kind == "staircase":
+        st = staircase(**params)
+        names = ("loops", "step", "dwell_s", "peak_dwell_s")
+        settings = {k: (list(map(float, v)) if k == "loops" else v) for k, v in params.items()
+                    if k in names}
+        wf = Waveform("staircase", st.t_s, st.p_bar, st.loop, st.duration_s, settings)
+    elif kind in makers:
+        wf = makers[kind](**params)
+    else:
+        raise ValueError(f"waveform: expected one of {', '.join(WAVEFORMS)}, got {kind!r}")
+    wf.check_limits(0.0, p_max)
+    return wf

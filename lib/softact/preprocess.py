@@ -4,6 +4,19 @@ The flow is ``read_log`` (validated CSV) -> :func:`preprocess` (transients out, 
 uniform resampling, optional input hold, min-max normalisation) -> :func:`compress`
 (steady-state compression for rate-independent models).
 
+Excitation
+----------
+Seed 000's preprocessing assumes a dwell staircase: the input is held at each level long enough to
+settle. A continuous excitation (sine, amplitude-modulated sine with nested minor loops, random
+walk) has no dwells, so transient exclusion leaves nothing and holding the input is meaningless.
+:func:`detect_excitation` tells the two apart (from the holds of the command column when the log
+has one, else from windows of the measured input that are steady within its noise) and says why;
+:meth:`PreprocessConfig.for_excitation` gives the preprocessing of each kind: seed 000's for a
+staircase (:meth:`PreprocessConfig.staircase`, the defaults), every raw sample as it is for
+continuous excitation (:meth:`PreprocessConfig.continuous`). :func:`preprocess` without a
+configuration detects the kind and uses its preprocessing. Every failure names the command-line
+flag or ``--excitation`` value that fits the data.
+
 Transient exclusion
 -------------------
 ``"settle"``: every step starts a settle window of ``settle_s`` seconds whose samples are
@@ -63,6 +76,9 @@ import pandas as pd
 from softact.models import Scaling
 
 __all__ = [
+    "EXCITATIONS",
+    "Excitation",
+    "detect_excitation",
     "Log",
     "read_csv_text",
     "read_log",
@@ -79,6 +95,9 @@ __all__ = [
 
 #: fewest samples a log (and a preprocessed series) must have to be identified
 MIN_ROWS = 10
+
+#: values of ``--excitation`` (``excitation=``)
+EXCITATIONS = ("auto", "staircase", "continuous")
 
 
 def file_sha256(path: str | Path) -> str:
@@ -282,6 +301,135 @@ def noise_level(signal) -> float:
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
 
 
+def _noise_d2(signal: np.ndarray) -> float:
+    """White-noise level from second differences (robust to a smooth signal under the noise)."""
+    d2 = np.diff(signal, 2)
+    if d2.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def _runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and length of every run of ``True`` in a boolean array."""
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    return starts, np.flatnonzero(edges == -1) - starts
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """What :func:`detect_excitation` found.
+
+    Attributes
+    ----------
+    kind : {"staircase", "continuous"}
+    reason : str
+        One sentence with the evidence.
+    dwell_fraction : float
+        Share of the samples inside dwells (holds or steady windows of at least ``min_dwell_s``).
+    n_dwells : int
+        Number of such dwells.
+    median_dwell_s : float
+        Median dwell duration (0 without dwells).
+    source : str
+        Column the decision was made on.
+    """
+
+    kind: str
+    reason: str
+    dwell_fraction: float
+    n_dwells: int
+    median_dwell_s: float
+    source: str
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values."""
+        return asdict(self)
+
+
+def detect_excitation(log: "Log", *, min_dwell_s: float = 1.0, min_fraction: float = 0.5,
+                      min_dwells: int = 3) -> Excitation:
+    """Tell a dwell staircase from continuous excitation (sine, modulated sine, random walk).
+
+    With a command (step) column, a dwell is a run of equal commands lasting at least
+    ``min_dwell_s`` (and 5 samples). Without one, a sample ends a dwell window when a straight
+    line through the last ``min_dwell_s`` of the measured input (at least 5 samples) has a
+    residual within twice the input's noise and changes by at most four times the noise across
+    the window (the noise from second differences, so a smooth signal does not inflate it). The
+    log is a staircase when dwells cover at least ``min_fraction`` of the samples in at least
+    ``min_dwells`` dwells.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(600) / 10.0
+    >>> stairs = log_from_arrays(t, np.repeat(np.arange(12) * 0.01, 50), t)
+    >>> detect_excitation(stairs).kind
+    'staircase'
+    >>> sine = log_from_arrays(t, 0.1 + 0.1 * np.sin(2 * np.pi * t / 8), t)
+    >>> e = detect_excitation(sine)
+    >>> e.kind, e.dwell_fraction
+    ('continuous', 0.0)
+    """
+    t = log.t
+    dt = float(np.median(np.diff(t)))
+    if log.step is not None:
+        source = log.step_col or "step"
+        start = np.flatnonzero(np.concatenate([[True], log.step[1:] != log.step[:-1]]))
+        length = np.diff(np.concatenate([start, [log.n]]))
+        ends = np.minimum(start + length, log.n - 1)
+        duration = t[ends] - t[start]
+        dwell = (duration >= min_dwell_s) & (length >= 5)
+        covered = int(length[dwell].sum())
+        hold_med = float(np.median(duration))
+        evidence = (f"the command {source!r} is held for {hold_med:.3g} s (median of "
+                    f"{start.size} holds)")
+        durations = duration[dwell]
+    else:
+        source = log.input_col
+        x = log.x
+        k = max(5, int(round(min_dwell_s / dt)) + 1)
+        sigma = max(_noise_d2(x), 1e-9 * float(np.ptp(x)))
+        if log.n < k:
+            steady = np.zeros(log.n, dtype=bool)
+        else:
+            tt = t - t[0]
+            c = [np.concatenate([[0.0], np.cumsum(a)]) for a in
+                 (np.ones_like(tt), tt, x, tt * tt, tt * x, x * x)]
+            s0, s1, sx, s2, sxy, sxx = (a[k:] - a[:-k] for a in c)
+            vt = s2 - s1 * s1 / s0
+            cov = sxy - s1 * sx / s0
+            vx = sxx - sx * sx / s0
+            slope = np.where(vt > 0, cov / np.where(vt > 0, vt, 1.0), 0.0)
+            resid = np.sqrt(np.maximum(vx - slope * cov, 0.0) / (k - 2))
+            span = tt[k - 1:] - tt[: tt.size - k + 1]
+            ok = (resid <= 2.0 * sigma) & (np.abs(slope) * span <= 4.0 * sigma)
+            steady = np.zeros(log.n, dtype=bool)
+            steady[k - 1:] = ok
+        starts, lengths = _runs(steady)
+        cover = np.zeros(log.n + 1, dtype=np.int64)  # each steady window covers k samples
+        idx = np.flatnonzero(steady)
+        np.add.at(cover, idx - k + 1, 1)
+        np.add.at(cover, idx + 1, -1)
+        covered = int((np.cumsum(cover[:-1]) > 0).sum())
+        durations = (lengths + k - 2) * dt
+        evidence = (f"the input {source!r} is steady within its noise ({sigma:.2g}) for "
+                    f"{covered / log.n:.0%} of the samples")
+    fraction = covered / log.n
+    n_dwells = int(durations.size)
+    median = float(np.median(durations)) if n_dwells else 0.0
+    if fraction >= min_fraction and n_dwells >= min_dwells:
+        kind = "staircase"
+        reason = (f"dwell staircase: {evidence}; {n_dwells} dwells of >= {min_dwell_s:g} s "
+                  f"(median {median:.3g} s) hold {fraction:.0%} of the samples")
+    else:
+        kind = "continuous"
+        reason = (f"continuous excitation: {evidence}; dwells of >= {min_dwell_s:g} s hold "
+                  f"{fraction:.0%} of the samples (a staircase needs {min_fraction:.0%} in "
+                  f">= {min_dwells} dwells)")
+    return Excitation(kind, reason, round(float(fraction), 6), n_dwells, median, source)
+
+
 @dataclass(frozen=True)
 class PreprocessConfig:
     """Settings of :func:`preprocess` (all recorded in a fitted model's provenance).
@@ -347,10 +495,69 @@ class PreprocessConfig:
         if self.rate_hz is not None and not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError(f"rate_hz: expected a positive rate or None, got {self.rate_hz!r}")
         if self.hold_input and self.transient == "none":
-            raise ValueError("hold_input: needs transient exclusion to delimit the steady "
-                             "segments; use transient='settle' or 'variance'")
+            raise ValueError("hold_input (the default; --no-hold turns it off) holds the input "
+                             "at each steady segment's mean, and transient='none' (--transient "
+                             "none) delimits no steady segments: add --no-hold (hold_input=False), "
+                             "or use --excitation continuous for a log without dwells")
         if self.min_segment < 1:
             raise ValueError(f"min_segment: expected >= 1, got {self.min_segment!r}")
+
+    @classmethod
+    def staircase(cls, **changes) -> "PreprocessConfig":
+        """Seed 000's preprocessing of a dwell staircase (the defaults), with ``changes``."""
+        return cls(**changes)
+
+    @classmethod
+    def continuous(cls, **changes) -> "PreprocessConfig":
+        """Every raw sample as it is (no transient exclusion, smoothing, resampling or hold),
+        for continuous excitation, with ``changes``.
+
+        Examples
+        --------
+        >>> PreprocessConfig.continuous().flags()
+        '--transient none --smooth none --rate-hz 0 --no-hold'
+        """
+        base = {"transient": "none", "smooth": "none", "rate_hz": None, "hold_input": False}
+        return cls(**{**base, **changes})
+
+    @classmethod
+    def for_excitation(cls, kind: str, **changes) -> "PreprocessConfig":
+        """The preprocessing of an excitation ``kind`` (``"staircase"`` or ``"continuous"``)."""
+        if kind == "staircase":
+            return cls.staircase(**changes)
+        if kind == "continuous":
+            return cls.continuous(**changes)
+        raise ValueError(f"excitation: expected 'staircase' or 'continuous', got {kind!r}")
+
+    @property
+    def raw(self) -> bool:
+        """Whether every raw sample is kept as it is."""
+        return (self.transient == "none" and self.smooth == "none" and self.rate_hz is None
+                and not self.hold_input)
+
+    def flags(self) -> str:
+        """The command-line flags that select these settings (those that matter).
+
+        Examples
+        --------
+        >>> PreprocessConfig().flags()
+        '--transient settle --settle-s 2 --smooth mean --smooth-window 5 --rate-hz 7.5'
+        """
+        out = [f"--transient {self.transient}"]
+        if self.transient == "settle":
+            out.append(f"--settle-s {self.settle_s:g}")
+            if self.step_min is not None:
+                out.append(f"--step-min {self.step_min:g}")
+        if self.transient == "variance" or (self.transient == "settle" and self.step_min is None
+                                            and self.window_s != 1.0):
+            out.append(f"--window-s {self.window_s:g}")
+        out.append(f"--smooth {self.smooth}")
+        if self.smooth != "none":
+            out.append(f"--smooth-window {self.smooth_window}")
+        out.append(f"--rate-hz {0 if self.rate_hz is None else self.rate_hz:g}")
+        if not self.hold_input:
+            out.append("--no-hold")
+        return " ".join(out)
 
     def to_dict(self) -> dict:
         """Plain-value dictionary (JSON-ready)."""
@@ -468,6 +675,8 @@ class Prepared:
         Settings used.
     log : Log
         The raw log (with its file hash and column names).
+    excitation : Excitation or None
+        The detected excitation when the settings were chosen by it.
     """
 
     t: np.ndarray
@@ -480,6 +689,7 @@ class Prepared:
     kept: np.ndarray
     config: PreprocessConfig
     log: Log
+    excitation: Excitation | None = None
 
     @property
     def n(self) -> int:
@@ -491,7 +701,8 @@ class Prepared:
         return {"data_file": self.log.source, "data_sha256": self.log.sha256,
                 "time_col": self.log.time_col, "input_col": self.log.input_col,
                 "output_col": self.log.output_col, "step_col": self.log.step_col,
-                "raw_rows": self.log.n, "rows": self.n, "preprocess": self.config.to_dict()}
+                "raw_rows": self.log.n, "rows": self.n, "preprocess": self.config.to_dict(),
+                **({"excitation": self.excitation.to_dict()} if self.excitation else {})}
 
 
 def _flat(values: np.ndarray) -> bool:
@@ -499,15 +710,33 @@ def _flat(values: np.ndarray) -> bool:
     return bool(np.ptp(values) <= 1e-12 * max(1.0, float(np.max(np.abs(values)))))
 
 
-def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepared:
+def _advice(log: Log, config: PreprocessConfig) -> str:
+    """What to use instead when ``config`` leaves too little of ``log`` (names the flags)."""
+    if config.raw:
+        return "check the log"
+    found = detect_excitation(log)
+    if found.kind == "continuous":
+        return (f"the log looks like {found.reason}; use --excitation continuous (every raw "
+                f"sample: {PreprocessConfig.continuous().flags()})")
+    if config.transient != "none":
+        return (f"shorten --settle-s (now {config.settle_s:g}), use --transient variance or "
+                f"--transient none --no-hold, or --excitation continuous")
+    return "use --excitation continuous"
+
+
+def preprocess(log: Log, config: PreprocessConfig | None = None, *,
+               excitation: str = "auto") -> Prepared:
     """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
 
     Parameters
     ----------
     log : Log
         From :func:`read_log` or :func:`log_from_arrays`.
-    config : PreprocessConfig
-        Settings.
+    config : PreprocessConfig, optional
+        Settings; when omitted, those of ``excitation``.
+    excitation : {"auto", "staircase", "continuous"}
+        Without ``config``: the preprocessing of this kind of excitation; ``"auto"`` detects it
+        (:func:`detect_excitation`) and records what it found in :attr:`Prepared.excitation`.
 
     Returns
     -------
@@ -516,7 +745,8 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
     Raises
     ------
     ValueError
-        If fewer than :data:`MIN_ROWS` samples survive or the kept input is constant.
+        If fewer than :data:`MIN_ROWS` samples survive or the kept input is constant; the
+        message names the flags (or ``--excitation`` value) that fit the data.
 
     Examples
     --------
@@ -528,6 +758,14 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
     >>> prep.n, sorted(set(prep.xn.round(3).tolist()))
     (48, [0.0, 0.5, 1.0])
     """
+    if excitation not in EXCITATIONS:
+        raise ValueError(f"excitation: expected one of {EXCITATIONS}, got {excitation!r}")
+    found = None
+    if config is None:
+        if excitation == "auto":
+            found = detect_excitation(log)
+            excitation = found.kind
+        config = PreprocessConfig.for_excitation(excitation)
     keep = transient_mask(log, config)
     seg = _segments(keep, log, config)
     counts = np.bincount(seg[seg >= 0]) if keep.any() else np.zeros(0, dtype=np.int64)
@@ -560,18 +798,20 @@ def preprocess(log: Log, config: PreprocessConfig = PreprocessConfig()) -> Prepa
     if not t_parts or sum(p.size for p in t_parts) < MIN_ROWS:
         n_left = sum(p.size for p in t_parts)
         raise ValueError(f"{log.source}: only {n_left} samples left after transient exclusion "
-                         f"({config.transient!r}), need at least {MIN_ROWS}; check the "
-                         f"settle/variance settings")
+                         f"(--transient {config.transient}), need at least {MIN_ROWS}; "
+                         f"{_advice(log, config)}")
     t, x, y = np.concatenate(t_parts), np.concatenate(x_parts), np.concatenate(y_parts)
     if _flat(x):
         raise ValueError(f"{log.source}: column {log.input_col!r} is constant over the "
-                         f"{t.size} samples kept; a constant input cannot identify a model")
+                         f"{t.size} samples kept ({config.flags()}); a constant input cannot "
+                         f"identify a model; {_advice(log, config)}")
     if _flat(y):
         raise ValueError(f"{log.source}: column {log.output_col!r} is constant over the "
                          f"{t.size} samples kept; nothing to identify")
     scaling = Scaling(float(x.min()), float(x.max()), float(y.min()), float(y.max()))
     return Prepared(t, x, y, np.concatenate(s_parts), np.asarray(scaling.x_to_n(x), dtype=float),
-                    np.asarray(scaling.y_to_n(y), dtype=float), scaling, keep, config, log)
+                    np.asarray(scaling.y_to_n(y), dtype=float), scaling, keep, config, log,
+                    found)
 
 
 @dataclass(frozen=True)
@@ -614,7 +854,7 @@ class Compressed:
         return np.repeat(np.asarray(values), self.count)
 
 
-def compress(x, y) -> Compressed:
+def compress(x, y, count=None) -> Compressed:
     """Collapse runs of equal consecutive inputs into one row weighted by ``sqrt(count)``.
 
     Parameters
@@ -622,6 +862,9 @@ def compress(x, y) -> Compressed:
     x, y : array_like, shape (n,)
         Input and output series (for exact collapsing the input must repeat exactly, e.g.
         ``Prepared.xn`` with ``hold_input=True``).
+    count : array_like of int, shape (n,), optional
+        Multiplicity of each sample (default 1); a sample of count 0 still moves the model's
+        state but is not scored.
 
     Returns
     -------
@@ -643,9 +886,19 @@ def compress(x, y) -> Compressed:
         if bad.size:
             raise ValueError(f"compress: {name} has a non-finite value at index {bad[0]}")
     start = np.flatnonzero(np.concatenate([[True], x[1:] != x[:-1]]))
-    count = np.diff(np.concatenate([start, [x.size]]))
-    sums = np.add.reduceat(y, start)
-    ybar = sums / count
-    offset = float(np.sum((y - np.repeat(ybar, count)) ** 2))
-    return Compressed(x[start].copy(), ybar, count, np.sqrt(count.astype(np.float64)), start,
-                      offset, int(x.size))
+    length = np.diff(np.concatenate([start, [x.size]]))
+    if count is None:
+        sums = np.add.reduceat(y, start)
+        ybar = sums / length
+        offset = float(np.sum((y - np.repeat(ybar, length)) ** 2))
+        return Compressed(x[start].copy(), ybar, length, np.sqrt(length.astype(np.float64)),
+                          start, offset, int(x.size))
+    c = np.asarray(count, dtype=np.int64).ravel()
+    if c.shape != x.shape or (c < 0).any():
+        raise ValueError("compress: count must hold one non-negative integer per sample")
+    n = np.add.reduceat(c, start)
+    sums = np.add.reduceat(c * y, start)
+    ybar = np.where(n > 0, sums / np.maximum(n, 1), np.add.reduceat(y, start) / length)
+    offset = float(np.sum(c * (y - np.repeat(ybar, length)) ** 2))
+    return Compressed(x[start].copy(), ybar, n, np.sqrt(n.astype(np.float64)), start, offset,
+                      int(x.size))

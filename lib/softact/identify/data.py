@@ -20,7 +20,8 @@ import pandas as pd
 from softact import excitation, paper, paths
 from softact.models import MPIModel
 
-__all__ = ["published_model_log", "find_run_csv", "bundled_runs", "characterisation_csv"]
+__all__ = ["published_model_log", "twin_log", "find_run_csv", "bundled_runs",
+           "characterisation_csv"]
 
 
 def published_model_log(model: MPIModel | None = None, *, rate_hz: float = 7.5,
@@ -62,6 +63,51 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = 7.5,
                          "p_meas_bar": p + noise_p_bar * rng.standard_normal(t.size),
                          "h_mm": h + noise_h_mm * rng.standard_normal(t.size),
                          "loop": loop})
+
+
+def twin_log(wave: excitation.Waveform, *, rate_hz: float = 50.0, seed: int = 0,
+             params=None) -> pd.DataFrame:
+    """A log of the virtual rig's actuator twin driven by ``wave``, sampled at ``rate_hz``.
+
+    The twin (:class:`softact.rig.twin.Twin`: regulator lag, deadband, creep, the published
+    membrane) is driven directly, without the serial link, so the rate is not limited to the
+    firmware's 50 Hz: the pressure as the firmware reports it (sensor noise, 16-bit counts,
+    0.1 mbar steps) and the position with the camera's noise, both at every sample.
+    ``softact characterise`` on ``sim://`` records the same twin through the whole rig.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle``.
+
+    Examples
+    --------
+    >>> frame = twin_log(excitation.sine(freq_hz=0.5, cycles=2), rate_hz=20.0, seed=1)
+    >>> len(frame), round(float(frame.p_meas_bar.max()), 2)
+    (80, 0.2)
+    """
+    from softact.rig.sim import Firmware
+    from softact.rig.twin import Twin, TwinParams
+
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz: expected > 0, got {rate_hz!r}")
+    prm = params if params is not None else TwinParams()
+    rng = np.random.default_rng(seed)
+    twin = Twin(prm, rng=rng)
+    t, p_cmd, cycle = wave.sample(rate_hz)
+    h = np.empty(t.size)
+    counts = np.empty(t.size, dtype=np.int64)
+    changes = np.flatnonzero(np.concatenate([[True], p_cmd[1:] != p_cmd[:-1]]))
+    bounds = np.concatenate([changes, [t.size]])
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        twin.command(float(p_cmd[a]))
+        for k in range(a, b):  # the sensor is read at each sample's time
+            h[k] = twin.advance([t[k]])[0]
+            counts[k] = twin.adc()
+    p_meas = ((counts * Firmware.ADC_NUM + Firmware.ADC_DEN // 2) // Firmware.ADC_DEN) / 1e4
+    h_meas = h + rng.normal(0.0, prm.camera_noise_mm, t.size)
+    return pd.DataFrame({"t_s": np.round(t, 6), "p_cmd_bar": p_cmd, "p_meas_bar": p_meas,
+                         "h_mm": h_meas, "cycle": cycle})
 
 
 def bundled_runs() -> list[Path]:

@@ -21,9 +21,25 @@ The output ``y = z + S(z) v`` then has
 The fit runs on steady-state compressed rows (:func:`softact.preprocess.compress`) weighted
 by ``sqrt(count)``; one extra constant residual ``sqrt(C)`` (zero Jacobian row) carries the
 compression offset, so the solver sees exactly the uncompressed cost, gradient and
-Gauss-Newton matrix and stops by the same tolerance tests. :func:`fit_mpi_reference` is the
-straightforward port (raw rows, model re-run at every evaluation, finite-difference
-Jacobian) used as the baseline and as an independent check.
+Gauss-Newton matrix and stops by the same tolerance tests. A long log without dwells does not
+compress; there the fit sums the same quantities from moments per piece of the play bank
+(:mod:`softact.identify.moments`), exactly again and without a pass of ``n_p`` operations per
+sample. :func:`fit_mpi_reference` is the straightforward port (raw rows, model re-run at every
+evaluation, finite-difference Jacobian) used as the baseline and as an independent check.
+
+History and scoring
+-------------------
+The operators' states at the first row come from :attr:`FitData.history`, the normalised input
+before the fitted window (a window may start anywhere in a cycle); with :attr:`FitData.raw`,
+every fit also reports its RMSE and largest error over the raw samples of the window
+(:func:`softact.identify.scoring.score`) beside the error on the rows it fitted.
+
+Starts
+------
+:func:`fit_mpi_starts` runs the convex start, then seeded random ones; each stops after
+``max_nfev`` evaluations (:data:`MAX_NFEV` by default) and a random start after at most
+:data:`RANDOM_FACTOR` times the convex start's evaluations (the convex start counting as at
+least :data:`MIN_CONVEX_NFEV`); a start stopped by its cap has status ``"max_nfev"``.
 
 Examples
 --------
@@ -41,7 +57,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares, nnls
@@ -49,6 +65,8 @@ from scipy.optimize import least_squares, nnls
 from softact import __version__
 from softact import operators as ops
 from softact.identify._blas import single_thread_blas
+from softact.identify.moments import MIN_ROWS_FOR_MOMENTS, MomentProblem, PlayGroups, play_groups
+from softact.identify.scoring import RawSamples, Score, score, window_mask
 from softact.models import MPIModel, PIModel, PolyModel, Scaling
 from softact.preprocess import Prepared, compress
 
@@ -58,13 +76,37 @@ __all__ = [
     "FitData",
     "FitResult",
     "MPIConfig",
+    "MAX_NFEV",
+    "RANDOM_FACTOR",
+    "MIN_CONVEX_NFEV",
+    "METHODS",
+    "STARTS",
     "mpi_jacobian",
     "fit_poly",
     "fit_pi",
     "fit_mpi",
+    "fit_mpi_starts",
+    "restart_mpi",
+    "random_start_cap",
     "fit_mpi_reference",
     "split_unit",
 ]
+
+#: default evaluation cap of one start
+MAX_NFEV = 400
+#: a random start gets at most this many times the convex start's evaluations
+RANDOM_FACTOR = 4
+#: ... the convex start counting as at least this many
+MIN_CONVEX_NFEV = 10
+#: ways :func:`fit_mpi` can sum the least-squares problem (all give the same optimum)
+METHODS = ("auto", "rows", "moments")
+#: starting points of :class:`MPIConfig`
+STARTS = ("convex", "random", "continuation")
+#: continuation: first Tikhonov weight per scored sample, and the tolerance of the stages
+CONTINUATION_LAM = 1e-4
+CONTINUATION_TOL = 1e-4
+#: restarts stop when one lowers the objective by less than this (relative)
+RESTART_TOL = 1e-4
 
 
 def split_unit(column: str) -> tuple[str, str]:
@@ -140,6 +182,14 @@ class FitData:
         Physical ranges, to de-normalise errors and models.
     provenance : dict
         Data file, hash, columns and preprocessing settings.
+    history : ndarray
+        Normalised input before the first row, run through the operators to give their states
+        at the first row (empty: the demagnetised state).
+    raw : RawSamples or None
+        The raw log with the fitted window marked, for the error on the raw samples.
+    rows_raw : bool
+        The rows are the raw samples of the window as recorded (runs of equal inputs
+        compressed), so the model's outputs on them are its outputs on those samples.
 
     Examples
     --------
@@ -155,39 +205,114 @@ class FitData:
     offset: float
     scaling: Scaling
     provenance: dict = field(default_factory=dict)
+    history: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    raw: RawSamples | None = None
+    rows_raw: bool = False
 
     @property
     def n_rows(self) -> int:
-        """Uncompressed number of rows ``N`` (the RMSE divides by it)."""
+        """Uncompressed number of scored rows ``N`` (the RMSE divides by it)."""
         return int(self.count.sum())
 
     def fingerprint(self) -> str:
-        """SHA-256 of the rows and scaling: identifies the data a grid was run on."""
+        """SHA-256 of the rows, history, raw samples and scaling: identifies the data a grid
+        was run on."""
         digest = hashlib.sha256()
         for arr in (self.x, self.y, self.count.astype(np.int64)):
             digest.update(np.ascontiguousarray(arr).tobytes())
         digest.update(repr(self.scaling).encode())
+        if self.history.size:
+            digest.update(b"history" + np.ascontiguousarray(self.history).tobytes())
+        if self.raw is not None:
+            digest.update(b"raw" + self.raw.fingerprint().encode())
         return digest.hexdigest()
+
+    def with_scaling(self, scaling: Scaling) -> "FitData":
+        """The same rows normalised with another scaling (e.g. a model's, to refine it here)."""
+        old = self.scaling
+
+        def x(a):
+            return np.asarray(scaling.x_to_n(old.x_from_n(a)), dtype=float)
+
+        y = np.asarray(scaling.y_to_n(old.y_from_n(self.y)), dtype=float)
+        ratio = (old.y_span / scaling.y_span) ** 2
+        return replace(self, x=x(self.x), y=y, offset=self.offset * ratio, scaling=scaling,
+                       history=x(self.history) if self.history.size else self.history)
+
+    def play_state(self, r: np.ndarray) -> np.ndarray | None:
+        """States of plays with thresholds ``r`` at the first row (``None``: demagnetised)."""
+        return ops.play_bank(self.history, r)[1] if self.history.size else None
+
+    def play_matrix(self, r: np.ndarray) -> np.ndarray:
+        """The play bank of the rows, from the states the history leaves."""
+        return ops.play_bank(self.x, r, self.play_state(r))[0]
 
     @classmethod
     def from_arrays(cls, xn, yn, scaling: Scaling | None = None, *, compress_rows: bool = True,
-                    provenance: dict | None = None) -> "FitData":
-        """Rows from normalised arrays (compressed unless ``compress_rows=False``)."""
+                    provenance: dict | None = None, mask=None, history=None,
+                    raw: RawSamples | None = None) -> "FitData":
+        """Rows from normalised arrays (compressed unless ``compress_rows=False``).
+
+        ``mask`` (boolean per row) scores only some rows: the others still drive the operators
+        but weigh nothing. ``history`` is the normalised input before the first row.
+        """
         scaling = Scaling.identity() if scaling is None else scaling
         xn = np.asarray(xn, dtype=np.float64).ravel()
         yn = np.asarray(yn, dtype=np.float64).ravel()
-        c = compress(xn, yn)  # validates lengths and finiteness either way
+        hist = np.zeros(0) if history is None else np.ascontiguousarray(
+            np.asarray(history, dtype=np.float64).ravel())
+        if hist.size and not np.isfinite(hist).all():
+            raise ValueError(f"history: non-finite value at index "
+                             f"{int(np.flatnonzero(~np.isfinite(hist))[0])}")
+        cnt = None if mask is None else np.asarray(mask, dtype=bool).ravel().astype(np.int64)
+        if cnt is not None and cnt.shape != xn.shape:
+            raise ValueError(f"mask: {cnt.size} values for {xn.size} rows")
+        c = compress(xn, yn, count=cnt)  # validates lengths and finiteness either way
+        extra = {"history": hist, "raw": raw}
         if compress_rows:
-            return cls(c.x, c.y, c.weight, c.count, c.offset, scaling, dict(provenance or {}))
-        ones = np.ones(xn.size, dtype=np.int64)
+            return cls(c.x, c.y, c.weight, c.count, c.offset, scaling, dict(provenance or {}),
+                       **extra)
+        ones = np.ones(xn.size, dtype=np.int64) if cnt is None else cnt
         return cls(xn.copy(), yn.copy(), ones.astype(np.float64), ones, 0.0, scaling,
-                   dict(provenance or {}))
+                   dict(provenance or {}), **extra)
 
     @classmethod
-    def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True) -> "FitData":
-        """Rows from :func:`softact.preprocess.preprocess` output."""
-        return cls.from_arrays(prep.xn, prep.yn, prep.scaling, compress_rows=compress_rows,
-                               provenance=prep.provenance())
+    def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True,
+                      window: tuple[float | None, float | None] | None = None) -> "FitData":
+        """Rows from :func:`softact.preprocess.preprocess` output.
+
+        ``window = (fit_from, fit_to)`` (seconds, either ``None``) fits only the rows in it: the
+        rows before it become the history, and the scaling is that of the window's rows. The
+        raw samples of the window are kept for :attr:`raw`.
+        """
+        provenance = prep.provenance()
+        if window is None or window == (None, None):
+            raw = RawSamples.from_log(prep.log, label=f"all {prep.log.n} raw samples")
+            provenance["window"] = {"fit_from_s": None, "fit_to_s": None}
+            data = cls.from_arrays(prep.xn, prep.yn, prep.scaling, compress_rows=compress_rows,
+                                   provenance=provenance, raw=raw)
+            return replace(data, rows_raw=prep.config.raw)
+        inside = window_mask(prep.t, window)
+        if not inside.any():
+            raise ValueError(f"{prep.log.source}: no preprocessed row in the window "
+                             f"--fit-from {window[0]} --fit-to {window[1]} (rows span "
+                             f"{prep.t[0]:.6g} to {prep.t[-1]:.6g} s)")
+        first = int(np.flatnonzero(inside)[0])
+        rows = np.flatnonzero(inside)
+        if rows.size < 2 or np.ptp(prep.x[rows]) == 0 or np.ptp(prep.y[rows]) == 0:
+            raise ValueError(f"{prep.log.source}: the window --fit-from {window[0]} --fit-to "
+                             f"{window[1]} holds {rows.size} rows with a constant input or "
+                             f"output; widen it")
+        scaling = Scaling.from_data(prep.x[rows], prep.y[rows])
+        raw = RawSamples.from_log(prep.log, window=window,
+                                  label=f"raw samples of {window[0]} to {window[1]} s")
+        provenance["window"] = {"fit_from_s": window[0], "fit_to_s": window[1],
+                                "rows": int(rows.size), "history_rows": first}
+        xn = scaling.x_to_n(prep.x)
+        data = cls.from_arrays(xn[rows], scaling.y_to_n(prep.y[rows]), scaling,
+                               compress_rows=compress_rows, provenance=provenance,
+                               history=xn[:first], raw=raw)
+        return replace(data, rows_raw=prep.config.raw)
 
 
 @dataclass(frozen=True)
@@ -213,7 +338,13 @@ class FitResult:
     message : str
         Solver message.
     start : str
-        Starting point: ``"convex"``, ``"random"``, ``"linear"`` (closed form).
+        Starting point: ``"convex"``, ``"random"``, ``"continuation"``, ``"given"`` (weights
+        passed in), ``"restarted"`` (:func:`restart_mpi`) or ``"linear"`` (closed form).
+    raw : Score or None
+        RMSE and largest error over the raw samples of the fitted window (physical units), when
+        the data carry them (:attr:`FitData.raw`).
+    method : str
+        How the least-squares sums were formed: ``"rows"``, ``"moments"`` or ``"linear"``.
     """
 
     model: object
@@ -226,11 +357,23 @@ class FitResult:
     status: str
     message: str
     start: str
+    raw: Score | None = None
+    method: str = "rows"
 
     @property
     def success(self) -> bool:
         """The fit converged."""
         return self.status == "converged"
+
+    @property
+    def raw_rmse(self) -> float:
+        """RMSE over the raw samples of the window (NaN without them)."""
+        return self.raw.rmse if self.raw is not None else float("nan")
+
+    @property
+    def raw_max(self) -> float:
+        """Largest absolute error over the raw samples of the window (NaN without them)."""
+        return self.raw.max_abs if self.raw is not None else float("nan")
 
 
 @dataclass(frozen=True)
@@ -247,16 +390,20 @@ class MPIConfig:
         User-given thresholds (normalised; they set ``n_p`` / ``n_d``).
     lam_play, lam_dz : float
         Tikhonov weights of Eq. 5 (the data term is a sum over uncompressed rows).
-    start : {"convex", "random"}
+    start : {"convex", "random", "continuation"}
         Starting point: convex (PI weights by linear least squares, then dead-zone weights by
-        linear least squares on the PI output) or seeded random.
+        linear least squares on the PI output), seeded random, or continuation (the convex
+        start of a heavily regularised problem, then the fit repeated with the Tikhonov weights
+        divided by ten each time down to ``lam_play``/``lam_dz``, each stage starting from the
+        last: a deterministic way out of the convex start's basin on rough objectives).
     seed : int
         Seed of the random start.
     ftol, xtol, gtol : float
         ``least_squares`` tolerances (default 1e-6, those of MATLAB's ``lsqnonlin``, which
         seed 000 used).
     max_nfev : int or None
-        Iteration cap (``None``: scipy's default, 100 times the number of parameters).
+        Evaluation cap of the start (default :data:`MAX_NFEV`; ``None``: scipy's default, 100
+        times the number of parameters).
     """
 
     n_p: int = 28
@@ -272,7 +419,7 @@ class MPIConfig:
     ftol: float = 1e-6
     xtol: float = 1e-6
     gtol: float = 1e-6
-    max_nfev: int | None = None
+    max_nfev: int | None = MAX_NFEV
 
     def __post_init__(self) -> None:
         for name, count in (("r", "n_p"), ("d", "n_d")):
@@ -292,8 +439,8 @@ class MPIConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: expected a finite value >= 0, got {value!r}")
-        if self.start not in ("convex", "random"):
-            raise ValueError(f"start: expected 'convex' or 'random', got {self.start!r}")
+        if self.start not in STARTS:
+            raise ValueError(f"start: expected one of {STARTS}, got {self.start!r}")
         if self.max_nfev is not None and self.max_nfev < 1:
             raise ValueError(f"max_nfev: expected >= 1 or None, got {self.max_nfev!r}")
         self.play_thresholds()
@@ -395,6 +542,7 @@ class _MPIProblem:
     """Weighted residuals of Eq. 5 on fixed play-bank rows, with the analytic Jacobian."""
 
     def __init__(self, P, y, weight, d, lam_play, lam_dz, offset):
+        self.d = d
         self.P, self.y, self.weight, self.dz = P, y, weight, _DeadZones(d)
         self.m, self.n_p = P.shape
         self.sp, self.sd = np.sqrt(lam_play), np.sqrt(lam_dz)
@@ -417,6 +565,13 @@ class _MPIProblem:
         J[: self.m, : self.n_p] = self.weight[:, None] * jw
         J[: self.m, self.n_p:] = self.weight[:, None] * jv
         return J
+
+    def data_cost(self, theta) -> float:
+        res = self.fun(theta)[: self.m]
+        return float(res @ res) + self.c * self.c
+
+    def convex_start(self, lam_play: float, lam_dz: float):
+        return _convex_start(self.P, self.y, self.weight, self.d, lam_play, lam_dz)
 
 
 def _lsq(A: np.ndarray, b: np.ndarray, lam: float, nonneg: bool = False) -> np.ndarray:
@@ -447,9 +602,9 @@ def _random_start(n_p: int, n_d: int, rng: np.random.Generator):
     return rng.uniform(0.0, 2.0 / n_p, n_p), rng.normal(0.0, 0.1, n_d)
 
 
-def _start(config: MPIConfig, P, data: FitData, d):
+def _start(config: MPIConfig, convex):
     if config.start == "convex":
-        return _convex_start(P, data.y, data.weight, d, config.lam_play, config.lam_dz)
+        return convex()
     rng = np.random.default_rng([int(config.seed), config.n_p, config.n_d])
     return _random_start(config.n_p, config.n_d, rng)
 
@@ -459,7 +614,8 @@ _STATUS = {-1: "failed", 0: "max_nfev", 1: "converged", 2: "converged", 3: "conv
 
 
 def _mpi_result(data: FitData, config: MPIConfig, r, d, theta, sol, t0: float, data_ss: float,
-                extra: dict | None = None) -> FitResult:
+                extra: dict | None = None, method: str = "rows", raw_errors: bool = True
+                ) -> FitResult:
     n_p = config.n_p
     w, v = theta[:n_p], theta[n_p:]
     rmse_n = float(np.sqrt(max(data_ss, 0.0) / data.n_rows))
@@ -468,13 +624,43 @@ def _mpi_result(data: FitData, config: MPIConfig, r, d, theta, sol, t0: float, d
     status = _STATUS.get(int(sol.status), "failed")
     provenance = {"fit": "mpi", "software": f"softact {__version__}",
                   "config": config.to_dict(), "data": data.provenance,
-                  "rmse": rmse, "rmse_n": rmse_n, "status": status, **(extra or {})}
+                  "rmse": rmse, "rmse_n": rmse_n, "status": status, "method": method,
+                  "nfev": int(sol.nfev), **(extra or {})}
     model = MPIModel(r=r, w=w, d=d, v=v, scaling=data.scaling, provenance=provenance)
+    raw = None
+    if raw_errors:
+        model, raw = _with_raw_errors(model, data, rmse, rmse_n)
     return FitResult(model, rmse, rmse_n, float(objective), int(sol.nfev), int(sol.njev or 0),
-                     time.perf_counter() - t0, status, str(sol.message), config.start)
+                     time.perf_counter() - t0, status, str(sol.message),
+                     (extra or {}).get("start", config.start), raw, method)
 
 
-def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None) -> FitResult:
+def _with_raw_errors(model, data: FitData, rmse: float, rmse_n: float):
+    """The model with its errors on the fitted rows and the raw samples in its provenance."""
+    errors = {"rows": {"rmse": rmse, "rmse_n": rmse_n, "rows": int(data.x.size),
+                       "samples": data.n_rows}}
+    raw = None
+    if data.raw is not None:
+        raw = score(model, data.raw)
+        errors["raw"] = {**raw.to_dict(), **data.raw.describe()}
+    prov = {**model.provenance, "errors": errors}
+    return replace(model, provenance=prov), raw
+
+
+def _choose_method(method: str, data: FitData, d: np.ndarray) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
+    distinct = d.size < 2 or bool(np.all(np.diff(d) > 0))
+    if method == "moments" and not distinct:
+        raise ValueError("method='moments' needs distinct dead-zone thresholds")
+    if method == "auto":
+        return "moments" if data.x.size >= MIN_ROWS_FOR_MOMENTS and distinct else "rows"
+    return method
+
+
+def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
+            groups: PlayGroups | None = None, method: str = "auto",
+            initial: tuple | None = None, raw_errors: bool = True) -> FitResult:
     """Fit an MPI model (seed 000 Eq. 3 and 5) with the analytic Jacobian.
 
     Parameters
@@ -484,8 +670,24 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None)
     config : MPIConfig
         Operators, thresholds, regularisation, start and tolerances.
     play_matrix : ndarray, optional
-        The play-bank matrix of ``data.x`` for ``config``'s thresholds, when already computed
-        (e.g. shared by several starts); computed here otherwise.
+        The play-bank matrix of ``data.x`` for ``config``'s thresholds (from the history's
+        states, :meth:`FitData.play_matrix`), when already computed (e.g. shared by several
+        starts); computed here otherwise.
+    groups : PlayGroups, optional
+        The rows cut into pieces for ``config``'s thresholds (:func:`~softact.identify.moments.
+        play_groups`), when already computed.
+    method : {"auto", "rows", "moments"}
+        ``"rows"``: residuals and Jacobian row by row; ``"moments"``: the same sums from
+        moments per piece of the play bank (:mod:`softact.identify.moments`), exact and much
+        faster on long logs; ``"auto"``: moments from
+        :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on (and when the rows cut
+        into at least four times fewer pieces). Both reach the same optimum.
+    initial : (w, v), optional
+        Start from these weights instead of ``config.start`` (e.g. to refine a model found on
+        other rows); the result's ``start`` is then ``"given"``.
+    raw_errors : bool
+        Score the model on the raw samples (:attr:`FitData.raw`); a caller that scores many
+        models on the same samples may do it itself.
 
     Notes
     -----
@@ -496,7 +698,8 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None)
     -------
     FitResult
         With an :class:`~softact.models.MPIModel` whose provenance records the configuration,
-        the data file hash and the preprocessing.
+        the data file hash, the preprocessing, the window and the errors on the rows and on the
+        raw samples.
 
     Examples
     --------
@@ -511,22 +714,168 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None)
     """
     t0 = time.perf_counter()
     r, d = config.play_thresholds(), config.dz_thresholds()
-    P = ops.play_bank(data.x, r)[0] if play_matrix is None else np.asarray(play_matrix)
+    if groups is None and method != "rows":
+        P = data.play_matrix(r) if play_matrix is None else np.asarray(play_matrix)
+        groups, _ = _pieces_for(method, data, config, P)
+        play_matrix = P
+    if groups is not None:
+        if groups.r.shape != r.shape or not np.array_equal(groups.r, r):
+            raise ValueError("groups: cut for other play thresholds than config's")
+        problem, sol = _solve(lambda lp, ld: MomentProblem(groups, d, lp, ld, data.offset),
+                              config, data.n_rows, initial)
+        return _mpi_result(data, config, r, d, sol.x, sol, t0, problem.data_cost(sol.x),
+                           method="moments", extra={"pieces": groups.n_pieces,
+                                                    **({"start": "given"} if initial else {})},
+                           raw_errors=raw_errors)
+    if play_matrix is None:
+        P = data.play_matrix(r)
+    else:
+        P = np.asarray(play_matrix)
     if P.shape != (data.x.size, r.size):
         raise ValueError(f"play_matrix: expected shape {(data.x.size, r.size)}, got {P.shape}")
-    problem = _MPIProblem(P, data.y, data.weight, d, config.lam_play, config.lam_dz, data.offset)
-    with single_thread_blas():
-        w0, v0 = _start(config, P, data, d)
-        sol = least_squares(problem.fun, np.concatenate([w0, v0]), jac=problem.jac,
-                            method="trf", ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
-                            max_nfev=config.max_nfev)
+    problem, sol = _solve(lambda lp, ld: _MPIProblem(P, data.y, data.weight, d, lp, ld,
+                                                     data.offset), config, data.n_rows, initial)
     res = problem.fun(sol.x)[: problem.m]
-    return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset)
+    return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset,
+                       extra={"start": "given"} if initial else None, raw_errors=raw_errors)
 
 
-def _mpi_python(x, r, w, d, v) -> np.ndarray:
+def _solve(make_problem, config: MPIConfig, n_rows: int, initial=None):
+    """Run the trust-region fit from ``config``'s start (or ``initial`` weights);
+    ``make_problem(lam_play, lam_dz)`` builds the problem (rows or moments) for given Tikhonov
+    weights."""
+    problem = make_problem(config.lam_play, config.lam_dz)
+    lsq = {"method": "trf", "ftol": config.ftol, "xtol": config.xtol, "gtol": config.gtol}
+    with single_thread_blas():
+        if initial is not None:
+            w0, v0 = (np.asarray(a, dtype=float).ravel() for a in initial)
+            if w0.size != config.n_p or v0.size != config.n_d:
+                raise ValueError(f"initial: expected {config.n_p} play and {config.n_d} "
+                                 f"dead-zone weights, got {w0.size} and {v0.size}")
+            return problem, least_squares(problem.fun, np.concatenate([w0, v0]),
+                                          jac=problem.jac, max_nfev=config.max_nfev, **lsq)
+        if config.start != "continuation":
+            w0, v0 = _start(config, lambda: problem.convex_start(config.lam_play, config.lam_dz))
+            return problem, least_squares(problem.fun, np.concatenate([w0, v0]),
+                                          jac=problem.jac, max_nfev=config.max_nfev, **lsq)
+        used, theta = 0, None
+        stage = CONTINUATION_LAM * max(n_rows, 1)
+        budget = config.max_nfev
+        while stage > max(config.lam_play, config.lam_dz) and (budget is None or used < budget):
+            lp, ld = max(config.lam_play, stage), max(config.lam_dz, stage)
+            stage_problem = make_problem(lp, ld)
+            if theta is None:
+                theta = np.concatenate(stage_problem.convex_start(lp, ld))
+            left = None if budget is None else budget - used
+            sol = least_squares(stage_problem.fun, theta, jac=stage_problem.jac, max_nfev=left,
+                                method="trf", ftol=CONTINUATION_TOL, xtol=CONTINUATION_TOL,
+                                gtol=CONTINUATION_TOL)
+            theta, used = sol.x, used + int(sol.nfev)
+            stage /= 10.0
+        if theta is None:
+            theta = np.concatenate(problem.convex_start(config.lam_play, config.lam_dz))
+        left = None if budget is None else max(budget - used, 1)
+        sol = least_squares(problem.fun, theta, jac=problem.jac, max_nfev=left, **lsq)
+        sol.nfev = int(sol.nfev) + used
+        return problem, sol
+
+
+def random_start_cap(convex_nfev: int, max_nfev: int | None = MAX_NFEV,
+                     factor: float = RANDOM_FACTOR) -> int:
+    """Evaluation cap of a random start after a convex start that took ``convex_nfev``.
+
+    Examples
+    --------
+    >>> random_start_cap(3), random_start_cap(25), random_start_cap(300)
+    (40, 100, 400)
+    """
+    cap = int(np.ceil(factor * max(int(convex_nfev), MIN_CONVEX_NFEV)))
+    return cap if max_nfev is None else min(cap, int(max_nfev))
+
+
+def restart_mpi(data: FitData, fit: FitResult, config: MPIConfig, *, budget: int,
+                tol: float = RESTART_TOL, method: str = "auto", play_matrix=None,
+                groups: PlayGroups | None = None) -> FitResult:
+    """Restart the trust region from ``fit``'s weights until a restart lowers the objective by
+    less than ``tol`` (relative) or ``budget`` evaluations are spent.
+
+    scipy's trust-region solver stops when a step lowers the cost by less than ``ftol``; on a
+    rough objective that happens in long shallow valleys, where a restart, with a fresh trust
+    radius, often goes on descending. The result has ``start="restarted"`` and counts the
+    evaluations of the restarts only.
+    """
+    best, used, t0 = fit, 0, time.perf_counter()
+    while used < budget:
+        cfg = replace(config, max_nfev=max(1, min(budget - used, config.max_nfev or budget)))
+        nxt = fit_mpi(data, cfg, initial=(best.model.w, best.model.v), method=method,
+                      play_matrix=play_matrix, groups=groups)
+        used += nxt.nfev
+        gain = best.objective - nxt.objective
+        if nxt.objective < best.objective:
+            best = nxt
+        if gain <= tol * abs(fit.objective):
+            break
+    return replace(best, start="restarted", nfev=used, time_s=time.perf_counter() - t0)
+
+
+def fit_mpi_starts(data: FitData, config: MPIConfig, starts: int = 2, *, seed: int = 0,
+                   factor: float = RANDOM_FACTOR, method: str = "auto",
+                   play_matrix=None, groups: PlayGroups | None = None,
+                   continuation: bool = False, restarts: bool = False) -> list[FitResult]:
+    """The convex start, then ``starts - 1`` others, with bounded cost.
+
+    Start ``k`` uses ``config`` with ``start="convex"`` (``k = 0``), ``"continuation"``
+    (``k = 1`` when ``continuation``) or ``"random"`` and seed ``1000 * seed + k``; every start
+    stops after ``config.max_nfev`` evaluations and every later one after
+    :func:`random_start_cap` of the convex start's. A start stopped by its cap has status
+    ``"max_nfev"``. With ``restarts``, the best start is restarted (:func:`restart_mpi`) within
+    the same cap, and the result is appended.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0, 0.7, 0.2], 5)
+    >>> y = np.repeat([0.0, 0.4, 1.0, 0.6, 0.1, 0.65, 0.3], 5)
+    >>> fits = fit_mpi_starts(FitData.from_arrays(x, y), MPIConfig(n_p=3, n_d=2), 3)
+    >>> [f.start for f in fits], all(f.nfev <= random_start_cap(fits[0].nfev) for f in fits)
+    (['convex', 'random', 'random'], True)
+    """
+    if starts < 1:
+        raise ValueError(f"starts: expected >= 1, got {starts!r}")
+    r = config.play_thresholds()
+    if groups is None:
+        play_matrix = data.play_matrix(r) if play_matrix is None else play_matrix
+        groups, method = _pieces_for(method, data, config, play_matrix)
+    out = []
+    for k in range(starts):
+        kind = "convex" if k == 0 else ("continuation" if k == 1 and continuation else "random")
+        cfg = replace(config, start=kind, seed=1000 * seed + k)
+        if k:
+            cfg = replace(cfg, max_nfev=random_start_cap(out[0].nfev, config.max_nfev, factor))
+        out.append(fit_mpi(data, cfg, play_matrix=play_matrix, groups=groups, method=method))
+    if restarts:
+        best = min(out, key=lambda f: (not f.success, f.objective))
+        out.append(restart_mpi(data, best, config, method=method, play_matrix=play_matrix,
+                               groups=groups,
+                               budget=random_start_cap(out[0].nfev, config.max_nfev, factor)))
+    return out
+
+
+def _pieces_for(method: str, data: FitData, config: MPIConfig, play_matrix
+                ) -> tuple[PlayGroups | None, str]:
+    """The pieces of the rows when ``method`` resolves to moments (else ``None``, "rows")."""
+    how = _choose_method(method, data, config.dz_thresholds())
+    if how == "rows":
+        return None, "rows"
+    groups = play_groups(play_matrix, data.x, data.y, data.weight, config.play_thresholds())
+    if method == "auto" and groups.ratio < 4:
+        return None, "rows"
+    return groups, "moments"
+
+
+def _mpi_python(x, r, w, d, v, state=None) -> np.ndarray:
     """The MPI model as a plain-Python loop over samples (a direct port, no compiled kernel)."""
-    s = np.zeros(r.size)
+    s = np.zeros(r.size) if state is None else np.array(state, dtype=float)
     y = np.empty(x.size)
     pos, neg = d > 0, d < 0
     for k in range(x.size):
@@ -570,17 +919,20 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
     sp, sd = np.sqrt(config.lam_play), np.sqrt(config.lam_dz)
     c = np.sqrt(max(data.offset, 0.0))
 
+    state0 = data.play_state(r)
+
     def fun(theta):
         if kernel == "python":
-            yhat = _mpi_python(data.x, r, theta[:n_p], d, theta[n_p:])
+            yhat = _mpi_python(data.x, r, theta[:n_p], d, theta[n_p:], state0)
         else:
-            yhat = ops.mpi(data.x, r, theta[:n_p], d, theta[n_p:])[0]
+            yhat = ops.mpi(data.x, r, theta[:n_p], d, theta[n_p:], state0)[0]
         return np.concatenate([data.weight * (yhat - data.y), sp * theta[:n_p], sd * theta[n_p:],
                                [c]])
 
-    P = ops.play_bank(data.x, r)[0]
+    P = data.play_matrix(r)
     with single_thread_blas():
-        w0, v0 = _start(config, P, data, d)
+        w0, v0 = _start(config, lambda: _convex_start(P, data.y, data.weight, d, config.lam_play,
+                                                      config.lam_dz))
         sol = least_squares(fun, np.concatenate([w0, v0]), jac="2-point", method="trf",
                             ftol=config.ftol, xtol=config.xtol, gtol=config.gtol,
                             max_nfev=config.max_nfev)
@@ -626,7 +978,7 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
     r = ops._thresholds(r, "r")
     if not (np.isfinite(lam) and lam >= 0):
         raise ValueError(f"lam: expected a finite value >= 0, got {lam!r}")
-    P = ops.play_bank(data.x, r)[0]
+    P = data.play_matrix(r)
     w = _lsq(data.weight[:, None] * P, data.weight * data.y, lam, nonneg)
     res = data.weight * (P @ w - data.y)
     ss = float(res @ res) + data.offset
@@ -637,8 +989,10 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
                   "data": data.provenance, "rmse": rmse_n * data.scaling.y_span,
                   "rmse_n": rmse_n}
     model = PIModel(r=r, w=w, scaling=data.scaling, provenance=provenance)
+    model, raw = _with_raw_errors(model, data, rmse_n * data.scaling.y_span, rmse_n)
     return FitResult(model, rmse_n * data.scaling.y_span, rmse_n, ss + lam * float(w @ w), 1, 0,
-                     time.perf_counter() - t0, "converged", "linear least squares", "linear")
+                     time.perf_counter() - t0, "converged", "linear least squares", "linear",
+                     raw, "linear")
 
 
 def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str = "p_meas_bar",

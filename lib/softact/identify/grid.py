@@ -8,11 +8,19 @@ different grid or different data is refused.
 
 A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
 inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at
-most ``max_zero_frac`` of its weights have ``|weight| < zero_tol``), as in seed 000; the
-selected model is the candidate with the lowest de-normalised RMSE.
+most ``max_zero_frac`` of its weights have ``|weight| < zero_tol``), as in seed 000. Each row
+also holds the fit's errors on the raw samples of the fitted window (``raw_rmse``, ``raw_max``)
+and, given held-out samples (``validation``), on those (``val_rmse``, ``val_max``). The selected
+model is the candidate with the lowest ``rmse`` on the fitted rows (seed 000's rule), or with
+the lowest validation RMSE when there are held-out samples; both selections are reported.
 
-Work is spread over local processes (``jobs``) or a dask.distributed cluster (``scheduler``):
-one task per configuration, all its starts sharing one play-bank matrix.
+Starts are bounded: each stops after ``max_nfev`` evaluations and a random start after
+:func:`~softact.identify.fit.random_start_cap` of its configuration's convex start.
+
+Work is spread over local processes (``jobs``) or a dask.distributed cluster (``scheduler``);
+a task is a batch of configurations (all starts of each), so that the scheduler's cost per
+task stays small beside the fits, and a batch shares play banks between configurations with
+the same play operators.
 
 Examples
 --------
@@ -37,15 +45,16 @@ import json
 import multiprocessing
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from softact import operators as ops
-from softact.identify.fit import FitData, MPIConfig, fit_mpi, parse_scheme
+from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, FitData, MPIConfig, _pieces_for,
+                                  fit_mpi, parse_scheme, random_start_cap)
+from softact.identify.scoring import RawSamples, Score, score
 from softact.models import MPIModel, save_model
 
 __all__ = [
@@ -60,12 +69,16 @@ __all__ = [
     "parse_range",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: columns of ``results.csv``, in order
 COLUMNS = ["fit_id", "n_p", "n_d", "r_scheme", "d_scheme", "lam_play", "lam_dz", "start_index",
-           "start", "seed", "status", "message", "rmse", "rmse_n", "objective", "nfev", "njev",
-           "time_s", "excursion", "bounded", "zero_frac", "sparse", "candidate", "w", "v"]
+           "start", "seed", "max_nfev", "status", "message", "rmse", "rmse_n", "raw_rmse",
+           "raw_max", "val_rmse", "val_max", "objective", "nfev", "njev", "time_s", "method",
+           "excursion", "bounded", "zero_frac", "sparse", "candidate", "w", "v"]
+
+#: selection rules: column minimised among candidates
+SELECT = {"train": "rmse", "validation": "val_rmse"}
 
 
 def parse_range(text: str) -> tuple[int, ...]:
@@ -140,7 +153,10 @@ class GridSpec:
     ftol, xtol, gtol : float
         Solver tolerances (default 1e-6, as MATLAB's ``lsqnonlin``).
     max_nfev : int or None
-        Solver iteration cap per fit.
+        Evaluation cap per start (default :data:`~softact.identify.fit.MAX_NFEV`).
+    random_factor : float
+        A random start gets at most this many times its convex start's evaluations
+        (:func:`~softact.identify.fit.random_start_cap`).
     """
 
     n_p: tuple = tuple(range(1, 32))
@@ -157,7 +173,8 @@ class GridSpec:
     ftol: float = 1e-6
     xtol: float = 1e-6
     gtol: float = 1e-6
-    max_nfev: int | None = None
+    max_nfev: int | None = MAX_NFEV
+    random_factor: float = RANDOM_FACTOR
 
     def __post_init__(self) -> None:
         for name in ("n_p", "n_d", "r_schemes", "d_schemes", "lam_play", "lam_dz"):
@@ -181,6 +198,8 @@ class GridSpec:
             raise ValueError(f"GridSpec.starts: expected >= 1, got {self.starts!r}")
         if not (self.band >= 0 and self.zero_tol >= 0 and 0 <= self.max_zero_frac <= 1):
             raise ValueError("GridSpec: band and zero_tol must be >= 0, max_zero_frac in [0, 1]")
+        if not self.random_factor > 0:
+            raise ValueError(f"GridSpec.random_factor: expected > 0, got {self.random_factor!r}")
 
     @property
     def n_configs(self) -> int:
@@ -222,9 +241,33 @@ def fit_id(config: MPIConfig, start_index: int) -> str:
             f"_lp{config.lam_play!r}_ld{config.lam_dz!r}_s{start_index}")
 
 
-def _assess(model: MPIModel, data: FitData, spec: GridSpec) -> tuple[float, float]:
+def _scores(model: MPIModel, data: FitData, validation: RawSamples | None):
+    """Errors on the raw samples and the held-out ones, and the normalised outputs on the data
+    rows when they come out of the same prediction (one run of the model over a log)."""
+    raw = val = rows_n = None
+    if data.raw is not None:
+        y = model.predict(data.raw.x)[0]
+        raw = _masked_score(y, data.raw)
+        if data.rows_raw:
+            rows_n = model.scaling.y_to_n(y[data.raw.mask])
+        if validation is not None and validation.x.shape == data.raw.x.shape and np.array_equal(
+                validation.x, data.raw.x):
+            val = _masked_score(y, validation)
+    if validation is not None and val is None:
+        val = score(model, validation)
+    return raw, val, rows_n
+
+
+def _masked_score(y: np.ndarray, samples: RawSamples) -> Score:
+    err = y[samples.mask] - samples.y[samples.mask]
+    if not np.isfinite(err).all():
+        return Score(float("inf"), float("inf"), int(err.size))
+    return Score(float(np.sqrt(np.mean(err * err))), float(np.max(np.abs(err))), int(err.size))
+
+
+def _assess(model: MPIModel, data: FitData, spec: GridSpec, rows_n=None) -> tuple[float, float]:
     """Largest excursion beyond [0, 1] (data rows and probe) and the near-zero weight share."""
-    yd, _ = model.predict_n(data.x)
+    yd = model.predict_n(data.x, data.play_state(model.r))[0] if rows_n is None else rows_n
     yp, _ = model.predict_n(probe_sequence())
     both = np.concatenate([yd, yp])
     excursion = float(np.max(np.maximum(-both, both - 1.0))) if np.isfinite(both).all() else np.inf
@@ -232,54 +275,77 @@ def _assess(model: MPIModel, data: FitData, spec: GridSpec) -> tuple[float, floa
     return max(excursion, 0.0) + 0.0, float(np.mean(np.abs(theta) < spec.zero_tol))
 
 
-def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()):
+def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset(),
+               convex_nfev: int | None = None, validation: RawSamples | None = None,
+               cache: dict | None = None):
     """Fit every start of one configuration, yielding a row per fit; failures become rows
-    with their reason."""
+    with their reason. ``convex_nfev``: evaluations of the convex start when it is done
+    already (it caps the random starts); ``cache`` shares play banks between configurations."""
     n_p, n_d, r_scheme, d_scheme, lam_play, lam_dz = task
-    play_matrix = None
+    cache = {} if cache is None else cache
+    nfev0 = convex_nfev
     for k, (fid, cfg) in enumerate(spec.configs(*task)):
+        if k and nfev0 is not None:
+            cfg = replace(cfg, max_nfev=random_start_cap(nfev0, spec.max_nfev,
+                                                         spec.random_factor))
         if fid in skip:
             continue
         row = {"fit_id": fid, "n_p": n_p, "n_d": n_d, "r_scheme": r_scheme,
                "d_scheme": d_scheme, "lam_play": float(lam_play), "lam_dz": float(lam_dz),
-               "start_index": k, "start": cfg.start, "seed": cfg.seed}
+               "start_index": k, "start": cfg.start, "seed": cfg.seed,
+               "max_nfev": -1 if cfg.max_nfev is None else int(cfg.max_nfev)}
         t0 = time.perf_counter()
         try:
-            if play_matrix is None:
-                play_matrix = ops.play_bank(data.x, cfg.play_thresholds())[0]
-            fit = fit_mpi(data, cfg, play_matrix=play_matrix)
-            excursion, zero_frac = _assess(fit.model, data, spec)
+            key = (n_p, r_scheme)
+            if key not in cache:
+                cache.clear()
+                P = data.play_matrix(cfg.play_thresholds())
+                cache[key] = (P, *_pieces_for("auto", data, cfg, P))
+            P, groups, method = cache[key]
+            fit = fit_mpi(data, cfg, play_matrix=P, groups=groups, method=method,
+                          raw_errors=False)
+            if k == 0:
+                nfev0 = fit.nfev
+            raw, val, rows_n = _scores(fit.model, data, validation)
+            excursion, zero_frac = _assess(fit.model, data, spec, rows_n)
             bounded = excursion <= spec.band
             sparse = zero_frac <= spec.max_zero_frac
             row.update(status=fit.status, message=fit.message, rmse=fit.rmse, rmse_n=fit.rmse_n,
+                       raw_rmse=raw.rmse if raw else np.nan, raw_max=raw.max_abs if raw else np.nan,
+                       val_rmse=val.rmse if val else np.nan, val_max=val.max_abs if val else np.nan,
                        objective=fit.objective, nfev=fit.nfev, njev=fit.njev,
-                       time_s=time.perf_counter() - t0, excursion=excursion, bounded=bounded,
-                       zero_frac=zero_frac, sparse=sparse,
+                       time_s=time.perf_counter() - t0, method=fit.method, excursion=excursion,
+                       bounded=bounded, zero_frac=zero_frac, sparse=sparse,
                        candidate=bool(fit.success and bounded and sparse),
                        w=json.dumps(fit.model.w.tolist()), v=json.dumps(fit.model.v.tolist()))
         except Exception as exc:  # noqa: BLE001 - a failed fit is recorded and the grid goes on
             row.update(status="failed", message=f"{type(exc).__name__}: {exc}",
-                       rmse=np.nan, rmse_n=np.nan, objective=np.nan, nfev=0, njev=0,
-                       time_s=time.perf_counter() - t0, excursion=np.nan, bounded=False,
-                       zero_frac=np.nan, sparse=False, candidate=False, w="[]", v="[]")
+                       rmse=np.nan, rmse_n=np.nan, raw_rmse=np.nan, raw_max=np.nan,
+                       val_rmse=np.nan, val_max=np.nan, objective=np.nan, nfev=0, njev=0,
+                       time_s=time.perf_counter() - t0, method="", excursion=np.nan,
+                       bounded=False, zero_frac=np.nan, sparse=False, candidate=False, w="[]",
+                       v="[]")
         yield row
 
 
-def _run_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset()
-              ) -> list[dict]:
-    """All rows of one configuration (the unit of work sent to a worker)."""
-    return list(_iter_task(data, spec, task, skip))
+def _run_batch(data: FitData, spec: GridSpec, batch: list, validation: RawSamples | None = None
+               ) -> list[dict]:
+    """All rows of a batch of configurations (the unit of work sent to a worker); each entry
+    is ``(task, skip, convex_nfev)``."""
+    cache: dict = {}
+    return [row for task, skip, nfev in batch
+            for row in _iter_task(data, spec, task, skip, nfev, validation, cache)]
 
 
 _WORKER: dict = {}
 
 
-def _init_worker(data: FitData, spec: GridSpec) -> None:
-    _WORKER["data"], _WORKER["spec"] = data, spec
+def _init_worker(data: FitData, spec: GridSpec, validation: RawSamples | None) -> None:
+    _WORKER.update(data=data, spec=spec, validation=validation)
 
 
-def _run_task_in_worker(task: tuple, skip: frozenset) -> list[dict]:
-    return _run_task(_WORKER["data"], _WORKER["spec"], task, skip)
+def _run_batch_in_worker(batch: list) -> list[dict]:
+    return _run_batch(_WORKER["data"], _WORKER["spec"], batch, _WORKER["validation"])
 
 
 def _format(value) -> str:
@@ -345,22 +411,30 @@ def read_results(path: str | Path) -> pd.DataFrame:
             raise ValueError(f"{path}: row {i} (line {i + 1}): {len(row)} fields, expected "
                              f"{len(COLUMNS)}")
     frame = pd.DataFrame(rows[1:], columns=COLUMNS)
-    for col in ("n_p", "n_d", "start_index", "seed", "nfev", "njev"):
+    for col in ("n_p", "n_d", "start_index", "seed", "max_nfev", "nfev", "njev"):
         frame[col] = frame[col].astype(int)
-    for col in ("lam_play", "lam_dz", "rmse", "rmse_n", "objective", "time_s", "excursion",
-                "zero_frac"):
+    for col in ("lam_play", "lam_dz", "rmse", "rmse_n", "raw_rmse", "raw_max", "val_rmse",
+                "val_max", "objective", "time_s", "excursion", "zero_frac"):
         frame[col] = pd.to_numeric(frame[col].replace("", "nan"), errors="coerce")
     for col in ("bounded", "sparse", "candidate"):
         frame[col] = frame[col].map(_BOOL).astype(bool)
     return frame
 
 
-def select_best(table: pd.DataFrame) -> pd.Series | None:
-    """The candidate row with the lowest de-normalised RMSE (``None`` if there is none)."""
+def select_best(table: pd.DataFrame, by: str = "train") -> pd.Series | None:
+    """The candidate row with the lowest RMSE (``None`` if there is none).
+
+    ``by="train"``: the de-normalised RMSE on the fitted rows (seed 000's rule);
+    ``by="validation"``: the RMSE on the held-out samples.
+    """
+    if by not in SELECT:
+        raise ValueError(f"by: expected one of {list(SELECT)}, got {by!r}")
+    col = SELECT[by]
     cand = table[table["candidate"].astype(bool)]
+    cand = cand[np.isfinite(cand[col].astype(float))]
     if cand.empty:
         return None
-    return cand.loc[cand["rmse"].astype(float).idxmin()]
+    return cand.loc[cand[col].astype(float).idxmin()]
 
 
 def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None) -> MPIModel:
@@ -368,9 +442,17 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
     cfg = MPIConfig(n_p=int(row["n_p"]), n_d=int(row["n_d"]), r_scheme=str(row["r_scheme"]),
                     d_scheme=str(row["d_scheme"]), lam_play=float(row["lam_play"]),
                     lam_dz=float(row["lam_dz"]), start=str(row["start"]), seed=int(row["seed"]))
+    errors = {"rows": {"rmse": float(row["rmse"]), "rmse_n": float(row["rmse_n"]),
+                       "rows": int(data.x.size), "samples": data.n_rows}}
+    if data.raw is not None:
+        errors["raw"] = {"rmse": float(row["raw_rmse"]), "max": float(row["raw_max"]),
+                         **{k: v for k, v in data.raw.describe().items()}}
+    if np.isfinite(float(row["val_rmse"])):
+        errors["validation"] = {"rmse": float(row["val_rmse"]), "max": float(row["val_max"])}
     prov = {"fit": "mpi (grid search)", "config": cfg.to_dict(), "data": data.provenance,
             "rmse": float(row["rmse"]), "rmse_n": float(row["rmse_n"]),
-            "status": str(row["status"]), "fit_id": str(row["fit_id"]), **(provenance or {})}
+            "status": str(row["status"]), "fit_id": str(row["fit_id"]), "errors": errors,
+            **(provenance or {})}
     return MPIModel(r=cfg.play_thresholds(), w=json.loads(row["w"]), d=cfg.dz_thresholds(),
                     v=json.loads(row["v"]), scaling=data.scaling, provenance=prov)
 
@@ -384,7 +466,7 @@ class GridResult:
     table : pandas.DataFrame
         Every fit of the grid (earlier runs included), in grid order.
     best : pandas.Series or None
-        The selected row (lowest RMSE among candidates).
+        The selected row (lowest RMSE among candidates, by the rule ``by``).
     model : MPIModel or None
         The selected model (also written to ``best_model.json``).
     out_dir : Path
@@ -393,6 +475,12 @@ class GridResult:
         Fits run now, and fits found done and skipped.
     time_s : float
         Wall time of this run.
+    workers : str
+        Where the fits ran.
+    by : str
+        Selection rule of ``best``: ``"train"`` or ``"validation"``.
+    best_train : pandas.Series or None
+        The row seed 000's rule selects (lowest RMSE on the fitted rows).
     """
 
     table: pd.DataFrame
@@ -403,33 +491,42 @@ class GridResult:
     n_skipped: int
     time_s: float
     workers: str = field(default="")
+    by: str = field(default="train")
+    best_train: pd.Series | None = None
 
 
 def _check_meta(meta_path: Path, meta: dict, resume: bool) -> None:
     if not meta_path.exists():
         return
     old = json.loads(meta_path.read_text())
-    for key in ("spec", "data_fingerprint"):
+    for key in ("spec", "data_fingerprint", "validation_fingerprint"):
         if old.get(key) != meta[key]:
-            what = "grid settings" if key == "spec" else "data"
+            what = {"spec": "grid settings", "data_fingerprint": "data"}.get(key,
+                                                                           "validation samples")
             raise ValueError(f"{meta_path}: the results there were computed with other {what}; "
                              f"use another output folder" + ("" if resume else
                                                              " or resume the same grid"))
 
 
+def _batches(pending: list, size: int) -> list[list]:
+    return [pending[i: i + size] for i in range(0, len(pending), size)]
+
+
 def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path = "grid", *,
                 resume: bool = False, jobs: int = 1, scheduler=None, progress: bool = True,
-                max_in_flight: int | None = None) -> GridResult:
+                max_in_flight: int | None = None, validation: RawSamples | None = None,
+                batch: int | None = None) -> GridResult:
     """Run the MPI grid search, writing ``results.csv`` as it goes.
 
     Parameters
     ----------
     data : FitData
-        Rows to fit (compressed).
+        Rows to fit (compressed staircase rows, or raw samples).
     spec : GridSpec
         The grid.
     out_dir : path
-        Output folder (created): ``results.csv``, ``grid.json``, ``best_model.json``.
+        Output folder (created): ``results.csv``, ``grid.json``, ``best_model.json`` (and
+        ``best_train_model.json``, seed 000's selection, when ``validation`` is given).
     resume : bool
         Continue an interrupted run in ``out_dir``: fits already in ``results.csv`` are skipped.
         Without it, an ``out_dir`` that already holds results is refused.
@@ -444,6 +541,12 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         Show a tqdm progress bar.
     max_in_flight : int, optional
         Tasks submitted ahead of the results (default four per worker).
+    validation : RawSamples, optional
+        Held-out raw samples: every fit is scored on them and the selected model is the
+        candidate with the lowest validation RMSE.
+    batch : int, optional
+        Configurations per task sent to a worker (default: enough for about eight tasks per
+        worker); rows of a task are written when it returns.
 
     Returns
     -------
@@ -451,25 +554,33 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected >= 1, got {jobs!r}")
+    if batch is not None and batch < 1:
+        raise ValueError(f"batch: expected >= 1, got {batch!r}")
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results, meta_path = out / "results.csv", out / "grid.json"
     meta = {"schema_version": SCHEMA_VERSION, "spec": spec.to_dict(),
-            "data_fingerprint": data.fingerprint(), "data": data.provenance, "columns": COLUMNS}
+            "data_fingerprint": data.fingerprint(), "data": data.provenance,
+            "validation_fingerprint": validation.fingerprint() if validation else None,
+            "validation": validation.describe() if validation else None, "columns": COLUMNS}
     _check_meta(meta_path, meta, resume)
     if results.exists() and results.stat().st_size and not resume:
         raise ValueError(f"{results}: results exist; pass resume=True (--resume) to continue "
                          f"that grid, or choose another output folder")
     _repair(results)
-    done = set(read_results(results)["fit_id"]) if results.exists() else set()
+    previous = read_results(results) if results.exists() else pd.DataFrame(columns=COLUMNS)
+    done = set(previous["fit_id"])
+    convex_nfev = dict(zip(previous["fit_id"], previous["nfev"]))
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")
     pending = []
     for task in spec.tasks():
-        ids = {fid for fid, _ in spec.configs(*task)}
+        configs = spec.configs(*task)
+        ids = {fid for fid, _ in configs}
         if not ids <= done:
-            pending.append((task, frozenset(ids & done)))
-    n_todo = sum(spec.starts - len(skip) for _, skip in pending)
+            nfev = convex_nfev.get(configs[0][0])
+            pending.append((task, frozenset(ids & done), None if nfev is None else int(nfev)))
+    n_todo = sum(spec.starts - len(skip) for _, skip, _ in pending)
     writer = _Writer(results)
     bar = tqdm(total=n_todo, disable=not progress, unit="fit", desc="grid search",
                dynamic_ncols=True)
@@ -483,16 +594,22 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         n_new += len(rows)
         bar.update(len(rows))
 
+    def size(n_workers: int) -> int:
+        return batch or max(1, -(-len(pending) // (8 * n_workers)))
+
     try:
         if scheduler is not None:
-            workers = _run_dask(data, spec, pending, scheduler, record, max_in_flight)
+            workers = _run_dask(data, spec, validation, pending, scheduler, record,
+                                max_in_flight, size)
         elif jobs == 1:
-            for task, skip in pending:
-                for row in _iter_task(data, spec, task, skip):
+            cache: dict = {}
+            for task, skip, nfev in pending:
+                for row in _iter_task(data, spec, task, skip, nfev, validation, cache):
                     record([row])
         else:
             workers = f"{jobs} processes"
-            _run_pool(data, spec, pending, jobs, record, max_in_flight or 4 * jobs)
+            _run_pool(data, spec, validation, _batches(pending, size(jobs)), jobs, record,
+                      max_in_flight or 4 * jobs)
     finally:
         writer.close()
         bar.close()
@@ -501,34 +618,40 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
                                              for fid, _ in spec.configs(*task))}
     table = table.assign(_order=table["fit_id"].map(order)).sort_values("_order").drop(
         columns="_order").reset_index(drop=True)
-    best = select_best(table)
+    by = "validation" if validation is not None else "train"
+    best, best_train = select_best(table, by), select_best(table, "train")
     model = None
+    extra = {"grid": spec.to_dict(), "selected_by": by}
+    if validation is not None:
+        extra["validation"] = validation.describe()
     if best is not None:
-        model = model_from_row(best, data, {"grid": spec.to_dict()})
+        model = model_from_row(best, data, extra)
         save_model(model, out / "best_model.json")
+    if validation is not None and best_train is not None:
+        save_model(model_from_row(best_train, data, {**extra, "selected_by": "train"}),
+                   out / "best_train_model.json")
     return GridResult(table, best, model, out, n_new, len(done), time.perf_counter() - t0,
-                      workers)
+                      workers, by, best_train)
 
 
-def _run_pool(data, spec, pending, jobs, record, window) -> None:
+def _run_pool(data, spec, validation, batches, jobs, record, window) -> None:
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(data, spec))
+                               initargs=(data, spec, validation))
     try:
-        queue = iter(pending)
-        running = {pool.submit(_run_task_in_worker, task, skip)
-                   for task, skip in itertools.islice(queue, window)}
+        queue = iter(batches)
+        running = {pool.submit(_run_batch_in_worker, b) for b in itertools.islice(queue, window)}
         while running:
             finished, running = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 record(fut.result())
-            for task, skip in itertools.islice(queue, len(finished)):
-                running.add(pool.submit(_run_task_in_worker, task, skip))
+            for b in itertools.islice(queue, len(finished)):
+                running.add(pool.submit(_run_batch_in_worker, b))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(data, spec, pending, scheduler, record, window) -> str:
+def _run_dask(data, spec, validation, pending, scheduler, record, window, size) -> str:
     from distributed import Client, as_completed
 
     own = not isinstance(scheduler, Client)
@@ -538,13 +661,14 @@ def _run_dask(data, spec, pending, scheduler, record, window) -> str:
         window = window or 4 * n_workers
         data_f = client.scatter(data, broadcast=True)
         spec_f = client.scatter(spec, broadcast=True)
-        queue = iter(pending)
-        futures = as_completed([client.submit(_run_task, data_f, spec_f, task, skip, pure=False)
-                                for task, skip in itertools.islice(queue, window)])
+        val_f = client.scatter(validation, broadcast=True) if validation is not None else None
+        queue = iter(_batches(pending, size(n_workers)))
+        futures = as_completed([client.submit(_run_batch, data_f, spec_f, b, val_f, pure=False)
+                                for b in itertools.islice(queue, window)])
         for fut in futures:
             record(fut.result())
-            for task, skip in itertools.islice(queue, 1):
-                futures.add(client.submit(_run_task, data_f, spec_f, task, skip, pure=False))
+            for b in itertools.islice(queue, 1):
+                futures.add(client.submit(_run_batch, data_f, spec_f, b, val_f, pure=False))
         return f"dask ({n_workers} workers at {client.scheduler.address})"
     finally:
         if own:

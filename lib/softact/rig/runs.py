@@ -2,8 +2,10 @@
 
 :func:`run_sequence` is the generic runner: it streams samples, blinks the sync LED, walks a
 :class:`Schedule` of set points (or asks a per-sample ``policy`` for the set point, e.g. a
-position controller), and records as it goes. :func:`characterise` is seed 000's
-characterisation protocol (II-B) on top of it, also the ``softact characterise`` command.
+position controller), and records as it goes. :func:`characterise` records a characterisation
+on top of it: seed 000's staircase protocol (II-B) or a continuous excitation (sine,
+amplitude-modulated sine with nested minor loops, random walk; :mod:`softact.excitation`);
+it is also the ``softact characterise`` command.
 
 A run folder holds
 
@@ -47,7 +49,7 @@ import pandas as pd
 from tqdm import tqdm
 
 import softact
-from softact.excitation import SEED000_LOOPS, Staircase, staircase
+from softact.excitation import SEED000_LOOPS, WAVEFORMS, Staircase, Waveform, waveform
 from softact.rig import protocol as P
 from softact.rig import sync
 from softact.rig.client import Received, RigClient, RigDisconnected, RigError, RigTimeout
@@ -144,6 +146,13 @@ class Schedule:
     def from_staircase(cls, st: Staircase) -> "Schedule":
         """Seed 000's staircase protocol with the loop number as label."""
         return cls(st.t_s, st.duration_s, st.p_bar, {"loop": st.loop})
+
+    @classmethod
+    def from_waveform(cls, wf: Waveform) -> "Schedule":
+        """Any waveform of :mod:`softact.excitation`, with its loop (staircase) or cycle
+        number as label."""
+        return cls(wf.t_s, wf.duration_s, wf.p_bar,
+                   {"loop" if wf.kind == "staircase" else "cycle": wf.cycle})
 
     @property
     def n_steps(self) -> int:
@@ -803,22 +812,48 @@ def _with_seed(port: str, seed: int | None) -> str:
 def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s: float = 5.0,
                  peak_dwell_s: float | None = None, out_dir: str | Path, seed: int | None = None,
                  camera="auto", progress: bool = True, p_max_bar: float = 0.25,
+                 wave: str | Waveform = "staircase", wave_params: dict | None = None,
                  **runner) -> RunResult:
-    """Seed 000's characterisation (II-B) through ``port``, recorded into ``out_dir``.
+    """A characterisation through ``port``, recorded into ``out_dir``.
 
-    ``loops``, ``step``, ``dwell_s`` and ``peak_dwell_s`` (default: ``dwell_s``) as in
-    :func:`softact.excitation.staircase`. ``seed`` goes into a ``sim://`` URL that has none.
-    Further keyword arguments go to :func:`run_sequence`.
+    ``wave="staircase"`` (default) is seed 000's protocol (II-B): ``loops``, ``step``,
+    ``dwell_s`` and ``peak_dwell_s`` (default: ``dwell_s``) as in
+    :func:`softact.excitation.staircase`. ``"sine"``, ``"am-sine"`` and ``"random"`` are the
+    continuous excitations of :mod:`softact.excitation` with ``wave_params`` (or pass a
+    :class:`~softact.excitation.Waveform`). Every set point must lie within
+    ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none. Further keyword
+    arguments go to :func:`run_sequence` (e.g. ``rate_hz``, up to the firmware's 50 Hz).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> res = characterise("sim://?seed=4", wave="sine", out_dir=tempfile.mkdtemp(),
+    ...                    wave_params={"high": 0.1, "freq_hz": 0.5, "cycles": 2},
+    ...                    rate_hz=20.0, progress=False, blink=(100, 100, 2), settle_s=0.5)
+    >>> res.status, res.meta["settings"]["waveform"], int(res.merged["cycle"].max())
+    ('complete', 'sine', 2)
     """
-    peak = dwell_s if peak_dwell_s is None else peak_dwell_s
-    st = staircase(loops=tuple(loops), step=step, dwell_s=dwell_s, peak_dwell_s=peak)
+    if isinstance(wave, Waveform):
+        wf = wave
+        wf.check_limits(0.0, p_max_bar)
+    elif wave == "staircase":
+        peak = dwell_s if peak_dwell_s is None else peak_dwell_s
+        wf = waveform("staircase", p_max=p_max_bar, loops=tuple(loops), step=step,
+                      dwell_s=dwell_s, peak_dwell_s=peak)
+    else:
+        wf = waveform(wave, p_max=p_max_bar, **(wave_params or {}))
     url = _with_seed(port, seed)
     if urlsplit(url).scheme.lower() == "sim":
         seed = parse_sim_url(url)[0]
-    settings = {"loops": [float(x) for x in loops], "step_bar": step, "dwell_s": dwell_s,
-                "peak_dwell_s": peak, "seed": seed, "p_max_bar": p_max_bar}
+    if wf.kind == "staircase":
+        settings = {"waveform": "staircase", **{k: wf.settings[k] for k in ("loops", "dwell_s",
+                                                                             "peak_dwell_s")},
+                    "step_bar": wf.settings["step"]}
+    else:
+        settings = {"waveform": wf.kind, **wf.settings}
+    settings.update(seed=seed, p_max_bar=p_max_bar)
     with RigClient(url, p_range_bar=(0.0, p_max_bar)) as client:
-        return run_sequence(client, Schedule.from_staircase(st), out_dir, camera=camera,
+        return run_sequence(client, Schedule.from_waveform(wf), out_dir, camera=camera,
                             progress=progress, kind="characterisation", settings=settings,
                             **runner)
 
@@ -827,14 +862,37 @@ def _characterise_cmd(args) -> int:
     out = Path(args.out)
     if (out / "run.json").exists() and not args.overwrite:
         raise ValueError(f"{out} already holds a run (run.json); use --overwrite to replace it")
+    params = {}
+    if args.waveform != "staircase":
+        given = {"low": args.low, "high": args.high, "freq_hz": args.freq,
+                 "cycles": args.cycles, "depth": args.depth, "envelopes": args.envelopes,
+                 "duration_s": args.duration, "step_bar": args.step_std,
+                 "update_hz": args.update_hz, "seed": args.wave_seed}
+        accepted = {"sine": ("low", "high", "freq_hz", "cycles", "update_hz"),
+                    "am-sine": ("low", "high", "freq_hz", "cycles", "depth", "envelopes",
+                                "update_hz"),
+                    "random": ("low", "high", "duration_s", "step_bar", "update_hz", "seed")}
+        flag = {"freq_hz": "--freq", "duration_s": "--duration", "step_bar": "--step-std",
+                "update_hz": "--update-hz", "seed": "--wave-seed"}
+        for name, value in given.items():
+            if value is None:
+                continue
+            if name not in accepted[args.waveform]:
+                raise ValueError(f"{flag.get(name, '--' + name)} does not apply to --waveform "
+                                 f"{args.waveform} (it takes "
+                                 + ", ".join(flag.get(n, "--" + n) for n in accepted[args.waveform])
+                                 + ")")
+            params[name] = value
     loops = [float(x) for x in args.loops.split(",") if x.strip()]
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
                        camera=args.camera if args.camera else "auto",
-                       progress=not args.no_progress, p_max_bar=args.p_max)
+                       progress=not args.no_progress, p_max_bar=args.p_max,
+                       wave=args.waveform, wave_params=params, rate_hz=args.rate_hz)
     c = res.meta["counts"]
-    print(f"{res.status}: {out} - {c['samples_recorded']} samples, {c['camera_frames']} camera "
-          f"frames, {c['lost_samples']} lost, {c['lines_corrupt']} corrupt lines"
+    print(f"{res.status}: {out} - {args.waveform}, {c['samples_recorded']} samples at "
+          f"{args.rate_hz:g} Hz, {c['camera_frames']} camera frames, {c['lost_samples']} lost, "
+          f"{c['lines_corrupt']} corrupt lines"
           + (f"; {res.meta['message']}" if res.meta["message"] else ""))
     if "error" in res.meta.get("sync", {}):
         print(f"sync: {res.meta['sync']['error']}")
@@ -842,19 +900,45 @@ def _characterise_cmd(args) -> int:
 
 
 def cli_characterise(parser) -> None:
-    """``softact characterise``: record seed 000's characterisation protocol."""
+    """``softact characterise``: record a characterisation (staircase or continuous)."""
     parser.add_argument("--port", default="sim://", help="serial URL: sim:// (default), a pty "
                         "path or /dev/ttyACM0")
-    parser.add_argument("--loops", default=",".join(f"{x:g}" for x in SEED000_LOOPS),
-                        help="peak pressures of the loops, bar (comma-separated)")
-    parser.add_argument("--step", type=float, default=0.005, help="pressure step, bar")
-    parser.add_argument("--dwell", type=float, default=5.0, help="hold per step, s")
-    parser.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
-                        "s (default: --dwell)")
+    parser.add_argument("--waveform", choices=WAVEFORMS, default="staircase",
+                        help="staircase (seed 000's protocol, default), sine, am-sine "
+                             "(amplitude-modulated sine with nested minor loops) or random "
+                             "(random walk)")
+    parser.add_argument("--rate-hz", type=float, default=7.5,
+                        help="sample rate asked of the firmware, Hz (default 7.5, at most 50)")
+    parser.add_argument("--p-max", type=float, default=0.25,
+                        help="host pressure limit, bar; every set point must lie within it")
+    s = parser.add_argument_group("staircase")
+    s.add_argument("--loops", default=",".join(f"{x:g}" for x in SEED000_LOOPS),
+                   help="peak pressures of the loops, bar (comma-separated)")
+    s.add_argument("--step", type=float, default=0.005, help="pressure step, bar")
+    s.add_argument("--dwell", type=float, default=5.0, help="hold per step, s")
+    s.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
+                   "s (default: --dwell)")
+    c = parser.add_argument_group("continuous waveforms (defaults: softact.excitation)")
+    c.add_argument("--low", type=float, default=None,
+                   help="lowest set point, bar (sine 0, am-sine and random 0.01)")
+    c.add_argument("--high", type=float, default=None, help="highest set point, bar (0.2)")
+    c.add_argument("--freq", type=float, default=None,
+                   help="sine frequency, Hz (sine 0.1, am-sine 1)")
+    c.add_argument("--cycles", type=float, default=None,
+                   help="sine cycles (sine 3, am-sine 40)")
+    c.add_argument("--depth", type=float, default=None,
+                   help="am-sine: share of the swing the amplitude loses (0.8)")
+    c.add_argument("--envelopes", type=float, default=None,
+                   help="am-sine: shrink-and-grow cycles of the amplitude (2)")
+    c.add_argument("--duration", type=float, default=None, help="random: duration, s (120)")
+    c.add_argument("--step-std", type=float, default=None,
+                   help="random: standard deviation of a step, bar (0.005)")
+    c.add_argument("--update-hz", type=float, default=None,
+                   help="set-point updates per second (20)")
+    c.add_argument("--wave-seed", type=int, default=None, help="random: seed of the walk (0)")
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
     parser.add_argument("--camera", default=None, help="camera CSV written by a camera program "
                         "(default: the virtual camera on sim://)")
-    parser.add_argument("--p-max", type=float, default=0.25, help="host pressure limit, bar")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

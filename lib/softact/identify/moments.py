@@ -1,0 +1,765 @@
+"""Exact MPI least squares on long logs from per-piece moments of the play bank.
+
+With the thresholds fixed, the play bank ``P`` (one row per sample, one column per play
+operator) does not depend on the weights. Each play operator, at each sample, is in one of
+three states: the identity (``r = 0``, output ``x_k``); *following* the current extremum ``u``
+of the input (output ``u_k - sigma r``, with ``sigma = +1`` on a rising branch where ``u`` is the
+running maximum since the last reversal, ``-1`` on a falling one); or *stuck* at a constant. A
+*piece* is a run of consecutive rows in which every operator keeps its state (and a stuck one its
+value). Within a piece each row of the play bank is affine in two drivers,
+
+.. math::
+
+    P_k = a + e\\,x_k + c\\,u_k \\qquad (e, c \\in \\{0, 1\\}^{n_p}),
+
+so the PI output ``z_k = w . P_k = zeta_0 + zeta_1 x_k + zeta_2 u_k`` with ``zeta = [a, e, c]^T w``
+costs three numbers per piece, not ``n_p`` per sample. The dead-zones make the MPI output
+``y_k = gamma_b z_k - beta_b`` linear in ``z_k`` within each *bucket* ``b`` (the interval of the
+sorted thresholds ``d`` holding ``z_k``; ``gamma_b = 1 + sum of the active v_j``,
+``beta_b = sum of the active v_j d_j``). Every quantity the Gauss-Newton solver needs is then a
+sum over (piece, bucket) of products of per-piece matrices with weighted moments of
+``(1, x, u, t)`` over the piece's samples in that bucket:
+
+* the cost ``F = sum_k omega_k^2 (y_k - t_k)^2``;
+* the gradient ``J^T f`` and the Gauss-Newton matrix ``J^T J``, e.g.
+  ``(J^T J)_{ww} = sum_pieces [a e c] (sum_k omega^2 gamma_k^2 phi_k phi_k^T) [a e c]^T`` with
+  ``phi_k = (1, x_k, u_k)``: a rank-3 update per piece instead of a rank-1 update per sample.
+
+To find which samples of a piece lie in which bucket without visiting them, a piece is cut
+into *parts* along which ``z`` moves monotonically up to a small known spread: an *ascent* keeps
+its rows in time order, along which the extremum ``u`` is monotone and ``x - u`` (the dips of
+the input below its running extremum) is bounded; a *flat* part (a long run of one extremum, or
+a piece where no operator follows it) holds its rows sorted by the input, so that ``z`` is
+monotone along them. Within a part, a run of rows whose bound on ``z`` lies in one bucket is
+found by bisection and summed from the part's running moments; only rows close to a threshold
+are summed one by one. Nothing is approximated: the sums are algebraically those over the raw
+samples.
+
+``scipy.optimize.least_squares`` wants residuals and a Jacobian, not their products. Any
+``(f_c, J_c)`` with ``J_c^T J_c = J^T J``, ``J_c^T f_c = J^T f`` and ``|f_c|^2 = |f|^2`` drives its
+trust-region iteration exactly as the raw rows would (every step, cost and test is a function of
+those three). :class:`MomentProblem` uses ``f_c = (sqrt(F), 0, ..., 0)`` and
+``J_c = [g^T / sqrt(F); K]`` with ``K^T K = J^T J - g g^T / F`` (positive semi-definite by
+Cauchy-Schwarz), so the residual needs only ``F`` and the Jacobian is ``n + 1`` rows whatever
+the number of samples.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact import operators as ops
+>>> t = np.linspace(0, 4 * np.pi, 4000)
+>>> x = 0.5 + 0.45 * np.sin(t) * np.cos(t / 8)
+>>> P, _ = ops.play_bank(x, [0.0, 0.1, 0.3])
+>>> groups = play_groups(P, x, np.zeros(x.size), np.ones(x.size), np.array([0.0, 0.1, 0.3]))
+>>> groups.n_rows, groups.n_pieces
+(4000, 6)
+>>> bool(np.abs(groups.reconstruct() - P).max() < 1e-12)
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+__all__ = ["PlayGroups", "play_groups", "MomentProblem", "moment_sums", "MIN_ROWS_FOR_MOMENTS"]
+
+#: below this many rows the row-by-row fit is as fast (and ``method="auto"`` uses it)
+MIN_ROWS_FOR_MOMENTS = 2000
+#: a run of at least this many rows with the same extremum is summed in input order
+MIN_FLAT = 8
+_ASCENT, _FLAT = 0, 1
+
+
+@njit(cache=True)
+def _pieces(P, x, r):
+    """Per row: extremum ``u``, direction ``sigma``, whether a new piece starts there and
+    whether any operator follows ``u``."""
+    m, n_p = P.shape
+    u = np.empty(m)
+    sig = np.empty(m, dtype=np.int8)
+    new = np.zeros(m, dtype=np.bool_)
+    follows = np.zeros(m, dtype=np.bool_)
+    follow_prev = np.zeros(n_p, dtype=np.bool_)
+    s_cur = np.int8(1)
+    u_cur = x[0] if m else 0.0
+    for k in range(m):
+        xk = x[k]
+        for i in range(n_p):  # the smallest positive threshold at a bound sets the direction
+            ri = r[i]
+            if ri <= 0.0:
+                continue
+            if P[k, i] == xk - ri:
+                s_cur, u_cur = np.int8(1), xk
+                break
+            if P[k, i] == xk + ri:
+                s_cur, u_cur = np.int8(-1), xk
+                break
+        u[k] = u_cur
+        sig[k] = s_cur
+        start = k == 0 or sig[k - 1] != s_cur
+        for i in range(n_p):
+            ri = r[i]
+            if ri <= 0.0:
+                continue
+            target = u_cur - ri if s_cur > 0 else u_cur + ri
+            f = P[k, i] == target
+            if k > 0 and (f != follow_prev[i] or (not f and P[k, i] != P[k - 1, i])):
+                start = True
+            follow_prev[i] = f
+            follows[k] = follows[k] or f
+        new[k] = start
+    return u, sig, new, follows
+
+
+@njit(cache=True)
+def _subdivide(u, x, new, follows, min_flat):
+    """Cut pieces into ascents (time order) and flats (rows sorted by the input).
+
+    Returns the stored row order, each part's first stored row and kind, each piece's first
+    part."""
+    m = u.shape[0]
+    order = np.arange(m)
+    starts = []
+    kinds = []
+    firsts = []
+    k = 0
+    while k < m:
+        e = k + 1
+        while e < m and not new[e]:
+            e += 1
+        firsts.append(len(starts))
+        if not follows[k]:  # z depends on the input alone: one flat part
+            order[k:e] = order[k:e][np.argsort(x[k:e], kind="mergesort")]
+            starts.append(k)
+            kinds.append(_FLAT)
+        else:
+            j = k
+            open_ascent = False
+            while j < e:
+                run = j + 1
+                while run < e and u[run] == u[j]:
+                    run += 1
+                if run - j >= min_flat:
+                    order[j:run] = order[j:run][np.argsort(x[j:run], kind="mergesort")]
+                    starts.append(j)
+                    kinds.append(_FLAT)
+                    open_ascent = False
+                elif not open_ascent:
+                    starts.append(j)
+                    kinds.append(_ASCENT)
+                    open_ascent = True
+                j = run
+        k = e
+    starts.append(m)
+    firsts.append(len(starts) - 1)
+    return (order, np.array(starts, dtype=np.int64), np.array(kinds, dtype=np.int8),
+            np.array(firsts, dtype=np.int64))
+
+
+@njit(cache=True)
+def _describe(P, x, u, sig, t, w2, r, starts, kinds, firsts, order):
+    """Per piece its affine map and mean; per part its moments, ranges, running moments and
+    the range of what its driver leaves out of ``z``; per stored row the centred values."""
+    n_pc = firsts.shape[0] - 1
+    n_g = starts.shape[0] - 1
+    n_p = P.shape[1]
+    m = x.shape[0]
+    Q = np.zeros((n_pc, n_p, 3))
+    mean = np.zeros((n_pc, 3))
+    Mp = np.zeros((n_pc, 4, 4))
+    M = np.zeros((n_g, 4, 4))
+    box = np.zeros((n_g, 4))
+    xc, uc, tt, ww = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    pfx = np.zeros((m + n_g, 10))
+    emin, emax = np.zeros(n_g), np.zeros(n_g)
+    mono = np.zeros(n_g, dtype=np.bool_)
+    phi = np.empty(4)
+    for pc in range(n_pc):
+        s, e = starts[firsts[pc]], starts[firsts[pc + 1]]
+        wsum = mx = mu = mt = 0.0
+        for k in range(s, e):
+            o = order[k]
+            wsum += w2[o]
+            mx += w2[o] * x[o]
+            mu += w2[o] * u[o]
+            mt += w2[o] * t[o]
+        o0 = order[s]
+        if wsum > 0.0:
+            mx, mu, mt = mx / wsum, mu / wsum, mt / wsum
+        else:
+            mx, mu, mt = x[o0], u[o0], t[o0]
+        mean[pc, 0], mean[pc, 1], mean[pc, 2] = mx, mu, mt
+        sg = sig[o0]
+        for i in range(n_p):
+            ri = r[i]
+            if ri <= 0.0:
+                Q[pc, i, 0], Q[pc, i, 1] = mx, 1.0
+            elif P[o0, i] == (u[o0] - ri if sg > 0 else u[o0] + ri):
+                Q[pc, i, 0], Q[pc, i, 2] = (-ri if sg > 0 else ri) + mu, 1.0
+            else:
+                Q[pc, i, 0] = P[o0, i]
+        for g in range(firsts[pc], firsts[pc + 1]):
+            flat = kinds[g] == _FLAT
+            xlo = ulo = elo = np.inf
+            xhi = uhi = ehi = -np.inf
+            up = down = True
+            row = starts[g] + g
+            for k in range(starts[g], starts[g + 1]):
+                o = order[k]
+                xc[k], uc[k], tt[k], ww[k] = x[o] - mx, u[o] - mu, t[o], w2[o]
+                xlo, xhi = min(xlo, xc[k]), max(xhi, xc[k])
+                ulo, uhi = min(ulo, uc[k]), max(uhi, uc[k])
+                ek = uc[k] if flat else xc[k] - uc[k]
+                elo, ehi = min(elo, ek), max(ehi, ek)
+                if k > starts[g]:
+                    drv = xc[k] - xc[k - 1] if flat else uc[k] - uc[k - 1]
+                    up = up and drv >= 0.0
+                    down = down and drv <= 0.0
+                phi[0], phi[1], phi[2], phi[3] = 1.0, xc[k], uc[k], t[o] - mt
+                n = 0
+                for a in range(4):
+                    for b in range(a, 4):
+                        value = w2[o] * phi[a] * phi[b]
+                        M[g, a, b] += value
+                        pfx[row + 1, n] = pfx[row, n] + value
+                        n += 1
+                row += 1
+            for a in range(4):
+                for b in range(a):
+                    M[g, a, b] = M[g, b, a]
+            Mp[pc] += M[g]
+            box[g, 0], box[g, 1], box[g, 2], box[g, 3] = xlo, xhi, ulo, uhi
+            emin[g], emax[g], mono[g] = elo, ehi, up or down
+    return Q, mean, Mp, M, box, xc, uc, tt, ww, pfx, emin, emax, mono
+
+
+@dataclass(frozen=True)
+class PlayGroups:
+    """The rows of a fit cut into pieces of constant operator states, and those into parts
+    (see the module docstring).
+
+    Attributes
+    ----------
+    r : ndarray
+        Play thresholds.
+    order : ndarray of int, shape (m,)
+        Fit row of each stored row.
+    start : ndarray of int, shape (G + 1,)
+        First stored row of each part (and the number of rows last).
+    kind : ndarray of int8, shape (G,)
+        0 ascent (rows in time order), 1 flat (rows sorted by the input).
+    first : ndarray of int, shape (n_pieces + 1,)
+        First part of each piece (and ``G`` last).
+    Q : ndarray, shape (n_pieces, n_p, 3)
+        Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)``.
+    mean : ndarray, shape (n_pieces, 3)
+        Weighted means ``(xbar, ubar, tbar)`` per piece.
+    Mp : ndarray, shape (n_pieces, 4, 4)
+        Per piece, ``sum_k omega_k^2 phi_k phi_k^T`` with ``phi = (1, x', u', t - tbar)``.
+    M : ndarray, shape (G, 4, 4)
+        The same per part.
+    box : ndarray, shape (G, 4)
+        Ranges ``(x'_min, x'_max, u'_min, u'_max)`` per part.
+    xc, uc, t, w2 : ndarray, shape (m,)
+        Per stored row: centred input and extremum, target, squared residual weight.
+    pfx : ndarray, shape (m + G, 10)
+        Per part, running sums of the moments from its first row (part ``g``'s rows start at
+        ``start[g] + g``, with a row of zeros).
+    emin, emax : ndarray, shape (G,)
+        Per part, the range of what its driver leaves out of ``z``: ``x' - u'`` for an
+        ascent, ``u'`` for a flat part.
+    mono : ndarray of bool, shape (G,)
+        Whether the driver (``u'``, or ``x'`` for a flat part) is monotone along the rows.
+    """
+
+    r: np.ndarray
+    order: np.ndarray
+    start: np.ndarray
+    kind: np.ndarray
+    first: np.ndarray
+    Q: np.ndarray
+    mean: np.ndarray
+    Mp: np.ndarray
+    M: np.ndarray
+    box: np.ndarray
+    xc: np.ndarray
+    uc: np.ndarray
+    t: np.ndarray
+    w2: np.ndarray
+    pfx: np.ndarray
+    emin: np.ndarray
+    emax: np.ndarray
+    mono: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def n_pieces(self) -> int:
+        return int(self.first.size - 1)
+
+    @property
+    def n_parts(self) -> int:
+        return int(self.start.size - 1)
+
+    @property
+    def ratio(self) -> float:
+        """Rows per piece."""
+        return self.n_rows / max(self.n_pieces, 1)
+
+    def _cached(self, name, make):
+        value = self.__dict__.get(name)
+        if value is None:
+            value = make()
+            object.__setattr__(self, name, value)
+        return value
+
+    @property
+    def Qt(self) -> np.ndarray:
+        """The piece maps stacked, shape (3 n_pieces, n_p): ``zeta = (Qt @ w).reshape(-1, 3)``."""
+        return self._cached("_Qt", lambda: np.ascontiguousarray(
+            self.Q.transpose(0, 2, 1).reshape(3 * self.n_pieces, self.r.size)))
+
+    @property
+    def normal(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(P^T W P, P^T W t)`` of the rows (``W`` the squared weights): the linear least
+        squares of the play weights alone."""
+        def make():
+            B = np.matmul(self.Q, self.Mp[:, :3, :3])            # (pieces, n_p, 3)
+            A = B.transpose(1, 0, 2).reshape(self.r.size, -1) @ self.Qt
+            rhs = self.Qt.T @ (self.Mp[:, :3, 3] + self.mean[:, 2:3] * self.Mp[:, :3, 0]).ravel()
+            return 0.5 * (A + A.T), rhs
+        return self._cached("_normal", make)
+
+    def reconstruct(self) -> np.ndarray:
+        """The play bank rebuilt from the pieces, in fit-row order (a check of exactness)."""
+        out = np.empty((self.n_rows, self.r.size))
+        for pc in range(self.n_pieces):
+            s, e = self.start[self.first[pc]], self.start[self.first[pc + 1]]
+            phi = np.column_stack([np.ones(e - s), self.xc[s:e], self.uc[s:e]])
+            out[self.order[s:e]] = phi @ self.Q[pc].T
+        return out
+
+
+def play_groups(P, x, t, weight, r, *, min_flat: int = MIN_FLAT) -> PlayGroups:
+    """Cut fit rows into pieces of constant operator states, and those into parts.
+
+    Parameters
+    ----------
+    P : ndarray, shape (m, n_p)
+        Play bank of the rows (from the state the history left).
+    x, t, weight : ndarray, shape (m,)
+        Normalised input, target and residual weight of each row.
+    r : ndarray, shape (n_p,)
+        The thresholds of ``P``.
+    min_flat : int
+        Shortest run of one extremum summed in input order.
+    """
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    x, t, weight, r = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, t, weight, r))
+    if P.shape != (x.size, r.size) or t.shape != x.shape or weight.shape != x.shape:
+        raise ValueError(f"play_groups: play bank {P.shape} does not match {x.size} rows and "
+                         f"{r.size} thresholds")
+    if x.size == 0:
+        raise ValueError("play_groups: no rows")
+    u, sig, new, follows = _pieces(P, x, r)
+    order, starts, kinds, firsts = _subdivide(u, x, new, follows, int(min_flat))
+    parts = _describe(P, x, u, sig, t, weight * weight, r, starts, kinds, firsts, order)
+    return PlayGroups(r.copy(), order, starts, kinds, firsts, *parts)
+
+
+@njit(cache=True)
+def _bucket(z, d):
+    """``#{d_j < z} + #{d_j <= z}`` (thresholds sorted, distinct): the dead-zone pattern of z."""
+    lo, hi = 0, d.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if d[mid] < z:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < d.shape[0] and d[lo] == z:
+        return 2 * lo + 1
+    return 2 * lo
+
+
+@njit(cache=True)
+def _block(Mb, zeta, tbar, b, gam, bet, need_jac, W, H, Ab, Bb, agg):
+    """Add a block of rows lying in bucket ``b`` (weighted moments ``Mb`` of (1, x', u', t'));
+    returns the block's cost."""
+    gm, bt = gam[b], bet[b]
+    e0, e1, e2 = gm * zeta[0] - bt - tbar, gm * zeta[1], gm * zeta[2]
+    me0 = Mb[0, 0] * e0 + Mb[0, 1] * e1 + Mb[0, 2] * e2 - Mb[0, 3]
+    me1 = Mb[1, 0] * e0 + Mb[1, 1] * e1 + Mb[1, 2] * e2 - Mb[1, 3]
+    me2 = Mb[2, 0] * e0 + Mb[2, 1] * e1 + Mb[2, 2] * e2 - Mb[2, 3]
+    me3 = Mb[3, 0] * e0 + Mb[3, 1] * e1 + Mb[3, 2] * e2 - Mb[3, 3]
+    cost = e0 * me0 + e1 * me1 + e2 * me2 - me3
+    if need_jac:
+        g2 = gm * gm
+        for a in range(3):
+            for c in range(3):
+                W[a, c] += g2 * Mb[a, c]
+        H[0] += gm * me0
+        H[1] += gm * me1
+        H[2] += gm * me2
+        z0 = Mb[0, 0] * zeta[0] + Mb[0, 1] * zeta[1] + Mb[0, 2] * zeta[2]
+        z1 = Mb[1, 0] * zeta[0] + Mb[1, 1] * zeta[1] + Mb[1, 2] * zeta[2]
+        z2 = Mb[2, 0] * zeta[0] + Mb[2, 1] * zeta[1] + Mb[2, 2] * zeta[2]
+        Ab[b, 0] += z0
+        Ab[b, 1] += z1
+        Ab[b, 2] += z2
+        Bb[b, 0] += Mb[0, 0]
+        Bb[b, 1] += Mb[1, 0]
+        Bb[b, 2] += Mb[2, 0]
+        agg[b, 0] += Mb[0, 0]
+        agg[b, 1] += z0
+        agg[b, 2] += zeta[0] * z0 + zeta[1] * z1 + zeta[2] * z2
+        agg[b, 3] += zeta[0] * me0 + zeta[1] * me1 + zeta[2] * me2
+        agg[b, 4] += me0
+    return cost
+
+
+@njit(cache=True)
+def _row(z, tk, wk, phi1, phi2, b, gam, bet, need_jac, W, H, Ab, Bb, agg):
+    """Add one row (``z``, target ``tk``, squared weight ``wk``) in bucket ``b``; its cost."""
+    gm = gam[b]
+    f = gm * z - bet[b] - tk
+    if need_jac:
+        g2 = wk * gm * gm
+        W[0, 0] += g2
+        W[0, 1] += g2 * phi1
+        W[0, 2] += g2 * phi2
+        W[1, 1] += g2 * phi1 * phi1
+        W[1, 2] += g2 * phi1 * phi2
+        W[2, 2] += g2 * phi2 * phi2
+        W[1, 0], W[2, 0], W[2, 1] = W[0, 1], W[0, 2], W[1, 2]
+        gf = wk * gm * f
+        H[0] += gf
+        H[1] += gf * phi1
+        H[2] += gf * phi2
+        wz = wk * z
+        Ab[b, 0] += wz
+        Ab[b, 1] += wz * phi1
+        Ab[b, 2] += wz * phi2
+        Bb[b, 0] += wk
+        Bb[b, 1] += wk * phi1
+        Bb[b, 2] += wk * phi2
+        agg[b, 0] += wk
+        agg[b, 1] += wz
+        agg[b, 2] += wz * z
+        agg[b, 3] += wz * f
+        agg[b, 4] += wk * f
+    return wk * f * f
+
+
+@njit(cache=True)
+def _unpack(P, lo, hi, out):
+    """Moments of rows ``[lo, hi)`` of a part from its running sums (10 unique entries)."""
+    k = 0
+    for a in range(4):
+        for c in range(a, 4):
+            value = P[hi, k] - P[lo, k]
+            out[a, c] = value
+            out[c, a] = value
+            k += 1
+
+
+@njit(cache=True)
+def _chol3(W, L):
+    """``L L^T = W`` for a positive semi-definite 3 x 3 ``W`` (a column of ``L`` is zero where
+    the pivot vanishes)."""
+    tol = 1e-13 * (abs(W[0, 0]) + abs(W[1, 1]) + abs(W[2, 2]))
+    for j in range(3):
+        for i in range(3):
+            L[i, j] = 0.0
+    for j in range(3):
+        piv = W[j, j]
+        for c in range(j):
+            piv -= L[j, c] * L[j, c]
+        if piv <= tol:
+            continue
+        ljj = np.sqrt(piv)
+        L[j, j] = ljj
+        for i in range(j + 1, 3):
+            acc = W[i, j]
+            for c in range(j):
+                acc -= L[i, c] * L[j, c]
+            L[i, j] = acc / ljj
+
+
+@njit(cache=True)
+def _sums(start, kind, first, Q, mean, M, box, xc, uc, t, w2, pfx, emin, emax, mono, d, zetas,
+          gam, bet, need_jac):
+    """Cost and (optionally) the sums that make the gradient and the Gauss-Newton matrix.
+
+    ``zetas`` (pieces x 3) holds ``Q^T w`` of every piece. Returns ``F``; ``R`` (3 rows per
+    piece, ``R^T R`` the play block of ``J^T J``); ``Hs`` (per piece, ``sum omega^2 gamma f phi``:
+    the play part of ``J^T f`` is ``Qt^T Hs``); ``QA``, ``QB`` (per bucket, the sums of
+    ``P_k z_k`` and ``P_k``, weighted); ``agg`` (per bucket: weight, sum z, sum z^2, sum z f,
+    sum f).
+    """
+    n_pc, n_p = Q.shape[0], Q.shape[1]
+    n_d = d.shape[0]
+    n_b = 2 * n_d + 1
+    F = 0.0
+    R = np.zeros((3 * n_pc, n_p)) if need_jac else np.zeros((0, n_p))
+    Hs = np.zeros((n_pc, 3))
+    QA = np.zeros((n_b, n_p))
+    QB = np.zeros((n_b, n_p))
+    agg = np.zeros((n_b, 5))
+    W = np.empty((3, 3))
+    L = np.empty((3, 3))
+    Mb = np.empty((4, 4))
+    Ab = np.zeros((n_b, 3))
+    Bb = np.zeros((n_b, 3))
+    eps = 1e-9
+    for pc in range(n_pc):
+        zeta = zetas[pc]
+        H = Hs[pc]
+        z0 = zeta[0]
+        tbar = mean[pc, 2]
+        for a in range(3):
+            for c in range(3):
+                W[a, c] = 0.0
+        bmin, bmax = n_b, -1
+        for g in range(first[pc], first[pc + 1]):
+            s, e = start[g], start[g + 1]
+            x_lo, x_hi = zeta[1] * box[g, 0], zeta[1] * box[g, 1]
+            u_lo, u_hi = zeta[2] * box[g, 2], zeta[2] * box[g, 3]
+            b_lo = _bucket(z0 + min(x_lo, x_hi) + min(u_lo, u_hi), d)
+            b_hi = _bucket(z0 + max(x_lo, x_hi) + max(u_lo, u_hi), d)
+            if b_lo == b_hi and b_lo % 2 == 0:  # the whole part in one bucket
+                for a in range(4):
+                    for c in range(4):
+                        Mb[a, c] = M[g, a, c]
+                F += _block(Mb, zeta, tbar, b_lo, gam, bet, need_jac, W, H, Ab, Bb, agg)
+                bmin, bmax = min(bmin, b_lo), max(bmax, b_lo)
+                continue
+            flat = kind[g] == _FLAT
+            drv = xc if flat else uc
+            slope = zeta[1] if flat else zeta[1] + zeta[2]
+            coef = zeta[2] if flat else zeta[1]
+            lo_e = min(coef * emin[g], coef * emax[g]) - eps
+            hi_e = max(coef * emin[g], coef * emax[g]) + eps
+            k = s
+            if mono[g] and slope != 0.0 and drv[e - 1] != drv[s]:
+                # z = A + (spread within [lo_e, hi_e]) with A = z0 + slope drv monotone along the
+                # rows: between the bands where the spread can reach a threshold, a block of
+                # rows lies in a known bucket
+                rising = (slope > 0) == (drv[e - 1] > drv[s])
+                a_end = z0 + slope * drv[e - 1]
+                base = s + g
+                if rising:
+                    j = _bucket(z0 + slope * drv[s] + lo_e, d) // 2  # first d_j >= A_s + lo_e
+                    if j < n_d and d[j] < z0 + slope * drv[s] + lo_e:
+                        j += 1
+                else:
+                    j = _bucket(z0 + slope * drv[s] + hi_e, d)
+                    j = (j - 1) // 2 if j % 2 else j // 2 - 1        # last d_j <= A_s + hi_e
+                while k < e:
+                    inside = (j < n_d and d[j] <= a_end + hi_e) if rising else (
+                        j >= 0 and d[j] >= a_end + lo_e)
+                    if not inside:  # the rest of the part lies beyond the last threshold crossed
+                        _unpack(pfx, base + k - s, base + e - s, Mb)
+                        bk = 2 * j if rising else 2 * (j + 1)
+                        F += _block(Mb, zeta, tbar, bk, gam, bet, need_jac, W, H, Ab, Bb, agg)
+                        bmin, bmax = min(bmin, bk), max(bmax, bk)
+                        k = e
+                        break
+                    dj = d[j]
+                    lo_i, hi_i = k, e  # first row whose spread can reach d_j
+                    while lo_i < hi_i:
+                        mid = (lo_i + hi_i) // 2
+                        am = z0 + slope * drv[mid]
+                        if (am + hi_e >= dj) if rising else (am + lo_e <= dj):
+                            hi_i = mid
+                        else:
+                            lo_i = mid + 1
+                    if lo_i > k:
+                        _unpack(pfx, base + k - s, base + lo_i - s, Mb)
+                        bk = 2 * j if rising else 2 * (j + 1)
+                        F += _block(Mb, zeta, tbar, bk, gam, bet, need_jac, W, H, Ab, Bb, agg)
+                        bmin, bmax = min(bmin, bk), max(bmax, bk)
+                        k = lo_i
+                    lo_i, hi_i = k, e  # first row past d_j
+                    while lo_i < hi_i:
+                        mid = (lo_i + hi_i) // 2
+                        am = z0 + slope * drv[mid]
+                        if (am + lo_e > dj) if rising else (am + hi_e < dj):
+                            hi_i = mid
+                        else:
+                            lo_i = mid + 1
+                    for kk in range(k, lo_i):  # the band: row by row
+                        wk = w2[kk]
+                        if wk != 0.0:
+                            z = z0 + zeta[1] * xc[kk] + zeta[2] * uc[kk]
+                            bb = _bucket(z, d)
+                            F += _row(z, t[kk], wk, xc[kk], uc[kk], bb, gam, bet, need_jac, W,
+                                      H, Ab, Bb, agg)
+                            bmin, bmax = min(bmin, bb), max(bmax, bb)
+                    k = lo_i
+                    j = j + 1 if rising else j - 1
+            for kk in range(k, e):  # no monotone driver: row by row
+                wk = w2[kk]
+                if wk != 0.0:
+                    z = z0 + zeta[1] * xc[kk] + zeta[2] * uc[kk]
+                    bb = _bucket(z, d)
+                    F += _row(z, t[kk], wk, xc[kk], uc[kk], bb, gam, bet, need_jac, W, H, Ab,
+                              Bb, agg)
+                    bmin, bmax = min(bmin, bb), max(bmax, bb)
+        if not need_jac:
+            continue
+        _chol3(W, L)
+        for i in range(n_p):
+            q0, q1, q2 = Q[pc, i, 0], Q[pc, i, 1], Q[pc, i, 2]
+            for a in range(3):
+                R[3 * pc + a, i] = q0 * L[0, a] + q1 * L[1, a] + q2 * L[2, a]
+            for bb in range(bmin, bmax + 1):
+                QA[bb, i] += q0 * Ab[bb, 0] + q1 * Ab[bb, 1] + q2 * Ab[bb, 2]
+                QB[bb, i] += q0 * Bb[bb, 0] + q1 * Bb[bb, 1] + q2 * Bb[bb, 2]
+        for bb in range(bmin, bmax + 1):
+            for a in range(3):
+                Ab[bb, a] = 0.0
+                Bb[bb, a] = 0.0
+    return F, R, Hs, QA, QB, agg
+
+
+def _activity(d: np.ndarray) -> np.ndarray:
+    """``act[b, j]``: whether dead-zone ``j`` is active in bucket ``b`` (as floats)."""
+    n_d = d.size
+    b = np.arange(2 * n_d + 1)[:, None]
+    j = np.arange(n_d)[None, :]
+    return np.where(d > 0, j < b // 2, np.where(d < 0, j >= b - b // 2, True)).astype(float)
+
+
+def moment_sums(groups: PlayGroups, d: np.ndarray, w: np.ndarray, v: np.ndarray, *,
+                need_jac: bool = True, act: np.ndarray | None = None):
+    """Cost ``F``, gradient ``J^T f`` and Gauss-Newton matrix ``J^T J`` of the weighted data
+    residuals ``omega_k (y_k - t_k)`` (no regularisation), from the pieces.
+
+    Returns ``F`` alone when ``need_jac`` is false, else ``(F, g, G)`` over ``theta = (w, v)``.
+    ``act`` (the activity of every dead-zone in every bucket) may be passed when already
+    computed.
+    """
+    sums = _kernel_sums(groups, d, w, v, need_jac, _activity(d) if act is None else act)
+    return sums[0] if not need_jac else _assemble(groups, d, v, sums, act)
+
+
+def _kernel_sums(groups: PlayGroups, d, w, v, need_jac: bool, act):
+    gam, bet = 1.0 + act @ v, act @ (v * d)
+    zetas = (groups.Qt @ w).reshape(-1, 3)
+    return _sums(groups.start, groups.kind, groups.first, groups.Q, groups.mean, groups.M,
+                 groups.box, groups.xc, groups.uc, groups.t, groups.w2, groups.pfx, groups.emin,
+                 groups.emax, groups.mono, d, zetas, gam, bet, need_jac)
+
+
+def _assemble(groups: PlayGroups, d, v, sums, act):
+    """``(F, g, G)`` from the kernel's sums."""
+    act = _activity(d) if act is None else act
+    gam = 1.0 + act @ v
+    F, R, Hs, QA, QB, agg = sums
+    hw = groups.Qt.T @ Hs.ravel()
+    G_ww = R.T @ R
+    ga = gam[:, None] * act
+    G_wv = QA.T @ ga - (QB.T @ ga) * d[None, :]
+    N, Z1, Z2, ZF, F1 = agg.T
+    g_v = act.T @ ZF - d * (act.T @ F1)
+    # sum_b act_j act_l (Z2 - (d_j + d_l) Z1 + d_j d_l N)
+    A2, A1, A0 = act.T @ (Z2[:, None] * act), act.T @ (Z1[:, None] * act), act.T @ (N[:, None] * act)
+    G_vv = A2 - (d[:, None] + d[None, :]) * A1 + np.outer(d, d) * A0
+    G = np.block([[G_ww, G_wv], [G_wv.T, G_vv]])
+    return F, np.concatenate([hw, g_v]), G
+
+
+class MomentProblem:
+    """Eq. 5 through the pieces: residuals and Jacobian for ``least_squares`` (module docstring).
+
+    The whole objective (data and Tikhonov terms) is carried by ``n + 1`` compact rows:
+    ``f_c = (sqrt(F), 0, ..., 0)`` and ``J_c = [g^T / sqrt(F); K]`` with
+    ``K^T K = J^T J - g g^T / F`` over the stacked data and regularisation rows.
+
+    Parameters
+    ----------
+    groups : PlayGroups
+    d : ndarray
+        Dead-zone thresholds (sorted, distinct).
+    lam_play, lam_dz : float
+        Tikhonov weights.
+    offset : float
+        Constant added to the data cost (the steady-state compression offset).
+    """
+
+    def __init__(self, groups: PlayGroups, d: np.ndarray, lam_play: float, lam_dz: float,
+                 offset: float = 0.0):
+        if d.size > 1 and np.any(np.diff(d) <= 0):
+            raise ValueError("MomentProblem: dead-zone thresholds must be distinct")
+        self.groups, self.d = groups, d
+        self.act = _activity(d)
+        self.n_p, self.n_d = groups.Q.shape[1], d.size
+        self.offset = max(float(offset), 0.0)
+        self.reg2 = np.concatenate([np.full(self.n_p, float(lam_play)),
+                                    np.full(self.n_d, float(lam_dz))])
+        self._last = None
+
+    def data_cost(self, theta) -> float:
+        """``sum_k omega_k^2 (y_k - t_k)^2`` plus the offset."""
+        return moment_sums(self.groups, self.d, theta[: self.n_p], theta[self.n_p:],
+                           need_jac=False, act=self.act) + self.offset
+
+    def _sums(self, theta):
+        """The kernel's sums at ``theta`` (kept for the Jacobian: the solver asks for it at
+        the points whose cost it has just evaluated)."""
+        if self._last is None or not np.array_equal(self._last[0], theta):
+            w, v = theta[: self.n_p], theta[self.n_p:]
+            self._last = (np.array(theta, dtype=float),
+                          _kernel_sums(self.groups, self.d, w, v, True, self.act))
+        return self._last[1]
+
+    def fun(self, theta):
+        out = np.zeros(1 + self.n_p + self.n_d)
+        F = self._sums(theta)[0] + self.offset
+        out[0] = np.sqrt(max(F + float(self.reg2 @ (theta * theta)), 0.0))
+        return out
+
+    def jac(self, theta):
+        F, g, G = _assemble(self.groups, self.d, theta[self.n_p:], self._sums(theta), self.act)
+        F = max(F + self.offset + float(self.reg2 @ (theta * theta)), 0.0)
+        g = g + self.reg2 * theta
+        G = G + np.diag(self.reg2)
+        n = self.n_p + self.n_d
+        J = np.zeros((1 + n, n))
+        if F > 0:
+            J[0] = g / np.sqrt(F)
+            G = G - np.outer(g, g) / F
+        G = 0.5 * (G + G.T)
+        try:
+            J[1:] = np.linalg.cholesky(G).T
+        except np.linalg.LinAlgError:  # singular (no regularisation): a square root
+            lam, V = np.linalg.eigh(G)
+            J[1:] = np.sqrt(np.clip(lam, 0.0, None))[:, None] * V.T
+        return J
+
+    def convex_start(self, lam_play: float, lam_dz: float) -> tuple[np.ndarray, np.ndarray]:
+        """The convex start of :func:`softact.identify.fit_mpi` from the normal equations."""
+        gr = self.groups
+        A, rhs = gr.normal
+        w0 = _solve_reg(A, rhs, lam_play)
+        if not self.n_d:
+            return w0, np.zeros(0)
+        _, g, G = moment_sums(gr, self.d, w0, np.zeros(self.n_d), act=self.act)
+        n_p = self.n_p
+        return w0, _solve_reg(G[n_p:, n_p:], -g[n_p:], lam_dz)
+
+
+def _solve_reg(A: np.ndarray, b: np.ndarray, lam: float) -> np.ndarray:
+    """``argmin`` of the quadratic with normal matrix ``A`` and right side ``b`` plus
+    ``lam |x|^2`` (minimum-norm when singular)."""
+    A = 0.5 * (A + A.T) + lam * np.eye(A.shape[0])
+    try:
+        return np.linalg.solve(A, b) if lam > 0 else np.linalg.lstsq(A, b, rcond=None)[0]
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A, b, rcond=None)[0]

@@ -1,0 +1,220 @@
+"""From a log to fit data: excitation, preprocessing, fit window and held-out samples.
+
+:func:`prepare_fits` reads what a fit needs from one log: the fit window (``fit_from``,
+``fit_to``; the operators' history is run in from the first sample either way), held-out raw
+samples (a second log, or the last part of this one cut at a turning point) and the
+preprocessing *options* to try. With ``excitation="auto"`` and no preprocessing setting given,
+a continuous excitation gets one option (every raw sample); a dwell staircase gets two, seed
+000's preprocessing and every raw sample, because the guess must be checked: a model fitted to
+held dwell levels can be far off on the samples as recorded (input noise shifts the extrema the
+operators remember), so :func:`choose_preprocessing` fits both and keeps the one with the lower
+RMSE on the raw samples of the window. ``excitation="staircase"`` or ``"continuous"`` (or any
+explicit setting) gives exactly one option.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.preprocess import log_from_arrays
+>>> t = np.arange(3000) / 50.0
+>>> x = 0.1 - 0.1 * np.cos(2 * np.pi * t / 20)
+>>> setup = prepare_fits(log_from_arrays(t, x, 20 * x + 3), validate_last=0.25)
+>>> setup.excitation.kind, [o.label for o in setup.options], round(setup.cut_s, 1)
+('continuous', ['every raw sample'], 40.0)
+>>> setup.options[0].data.n_rows, setup.validation.n
+(2000, 1000)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from softact.identify.fit import FitData
+from softact.identify.scoring import RawSamples, validation_cut, window_mask
+from softact.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
+                                detect_excitation, preprocess)
+
+__all__ = ["Option", "Setup", "prepare_fits", "choose_preprocessing", "LABELS"]
+
+#: label of the preprocessing of each excitation kind
+LABELS = {"staircase": "seed 000 staircase preprocessing", "continuous": "every raw sample"}
+
+
+@dataclass(frozen=True)
+class Option:
+    """One preprocessing to fit with.
+
+    Attributes
+    ----------
+    label : str
+    config : PreprocessConfig
+    prep : Prepared or None
+        The preprocessed log (``None`` when preprocessing failed).
+    data : FitData or None
+        The rows of the fit window, with history and raw samples.
+    error : str
+        Why preprocessing failed ("" when it did not).
+    """
+
+    label: str
+    config: PreprocessConfig
+    prep: Prepared | None
+    data: FitData | None
+    error: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return self.data is not None
+
+    def describe(self) -> str:
+        """``label (flags)``."""
+        return f"{self.label} ({self.config.flags()})"
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What :func:`prepare_fits` found.
+
+    Attributes
+    ----------
+    log : Log
+    excitation : Excitation or None
+        The detected excitation (``None`` when ``excitation`` was given).
+    kind : str
+        The excitation the preprocessing follows.
+    reason : str
+        Why these options.
+    options : list of Option
+    window : (float or None, float or None)
+        The fit window (seconds).
+    validation : RawSamples or None
+        Held-out samples.
+    cut_s : float or None
+        Where ``validate_last`` cut the log.
+    check : bool
+        Whether the options are compared on the raw samples (auto on a staircase).
+    """
+
+    log: Log
+    excitation: Excitation | None
+    kind: str
+    reason: str
+    options: list = field(default_factory=list)
+    window: tuple = (None, None)
+    validation: RawSamples | None = None
+    cut_s: float | None = None
+    check: bool = False
+
+    def usable(self) -> list[Option]:
+        return [o for o in self.options if o.usable]
+
+
+def _option(log: Log, label: str, config: PreprocessConfig, window, found) -> Option:
+    try:
+        prep = preprocess(log, config)
+        if found is not None:
+            prep = replace(prep, excitation=found)
+        data = FitData.from_prepared(prep, window=window)
+    except ValueError as exc:
+        return Option(label, config, None, None, str(exc))
+    return Option(label, config, prep, data)
+
+
+def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = None,
+                 fit_from: float | None = None, fit_to: float | None = None,
+                 validate: Log | None = None, validate_last: float | None = None) -> Setup:
+    """The fit window, held-out samples and preprocessing options for one log.
+
+    Parameters
+    ----------
+    log : Log
+    excitation : {"auto", "staircase", "continuous"}
+        The kind of excitation, or ``"auto"`` to detect it (:func:`~softact.preprocess.
+        detect_excitation`).
+    settings : dict, optional
+        Preprocessing settings given explicitly (``PreprocessConfig`` fields, e.g. from
+        command-line flags); they apply on top of the excitation's preprocessing, and then only
+        that one is tried.
+    fit_from, fit_to : float, optional
+        Fit window in the log's time (s); the operators' states still run in from the first
+        sample.
+    validate : Log, optional
+        A second log to score every model on (from its first sample).
+    validate_last : float, optional
+        Hold out the last part of the window, this fraction of it, cut at the input's turning
+        point nearest to it (:func:`~softact.identify.scoring.validation_cut`).
+
+    Raises
+    ------
+    ValueError
+        On a bad excitation value, an empty window, both ``validate`` and ``validate_last``, or
+        (with one option) a preprocessing failure, naming the flags that fit.
+    """
+    if excitation not in EXCITATIONS:
+        raise ValueError(f"--excitation: expected one of {', '.join(EXCITATIONS)}, got "
+                         f"{excitation!r}")
+    if validate is not None and validate_last is not None:
+        raise ValueError("give either --validate LOG or --validate-last FRACTION, not both")
+    if fit_from is not None and fit_to is not None and fit_to <= fit_from:
+        raise ValueError(f"--fit-to ({fit_to:g} s) must be after --fit-from ({fit_from:g} s)")
+    span = window_mask(log.t, (fit_from, fit_to))
+    if span.sum() < 2:
+        raise ValueError(f"{log.source}: no samples between --fit-from {fit_from} and --fit-to "
+                         f"{fit_to} (the log spans {log.t[0]:.6g} to {log.t[-1]:.6g} s)")
+    cut = None
+    validation = None
+    if validate_last is not None:
+        idx = np.flatnonzero(span)
+        cut = validation_cut(log.t[idx], log.x[idx], validate_last)
+        before = log.t[(log.t < cut) & span]
+        validation = RawSamples.from_log(log, window=(cut, fit_to),
+                                         label=f"last {validate_last:.0%} of the window of "
+                                               f"{log.source}, from the turning point at "
+                                               f"{cut:.6g} s")
+        fit_to = float(before[-1])
+    elif validate is not None:
+        validation = RawSamples.from_log(validate, label=f"all {validate.n} samples of "
+                                                         f"{validate.source}")
+    window = (fit_from, fit_to)
+    settings = dict(settings or {})
+    found = None
+    if excitation == "auto":
+        found = detect_excitation(log)
+        kind = found.kind
+        reason = found.reason
+    else:
+        kind, reason = excitation, f"--excitation {excitation}"
+    check = excitation == "auto" and kind == "staircase" and not settings
+    if check:
+        pairs = [("staircase", PreprocessConfig.staircase()),
+                 ("continuous", PreprocessConfig.continuous())]
+        reason += ("; seed 000's preprocessing is checked against every raw sample on the raw "
+                   "samples of the window")
+    else:
+        pairs = [(kind, PreprocessConfig.for_excitation(kind, **settings))]
+    options = [_option(log, LABELS[k], cfg, window, found) for k, cfg in pairs]
+    if not any(o.usable for o in options):
+        raise ValueError(options[0].error if len(options) == 1 else
+                         "; ".join(f"{o.label}: {o.error}" for o in options))
+    return Setup(log, found, kind, reason, options, window, validation, cut, check)
+
+
+def choose_preprocessing(setup: Setup, fit) -> tuple[Option, list[tuple[Option, object]], str]:
+    """Fit every usable option with ``fit(data) -> FitResult`` and keep the one with the lowest
+    RMSE on the raw samples of the window.
+
+    Returns the chosen option, ``(option, fit result)`` for every usable option, and a sentence
+    saying what was chosen and why.
+    """
+    results = [(o, fit(o.data)) for o in setup.usable()]
+    if len(results) == 1:
+        option = results[0][0]
+        return option, results, f"{option.describe()}: {setup.reason}"
+    best = min(results, key=lambda pair: (not np.isfinite(pair[1].raw_rmse), pair[1].raw_rmse))
+    option = best[0]
+    why = (f"{option.describe()}, the lower RMSE on the raw samples of the window "
+           f"({'; '.join(f'{o.label} {r.raw_rmse:.4g}' for o, r in results)}); "
+           f"--excitation {'continuous' if option.config.raw else 'staircase'} fits with it "
+           f"alone")
+    return option, results, why

@@ -1,0 +1,211 @@
+"""Errors on the raw samples of a log, fit windows and held-out validation splits.
+
+A fit runs on preprocessed rows (seed 000: transients out, smoothed, resampled, held, compressed);
+what a user sees of a model is how it predicts the log as recorded. :class:`RawSamples` holds a
+log's raw input from its first sample (so the operators' history is run in) and which samples are
+scored; :func:`score` runs a model over it and returns the RMSE and largest error there in the
+output's physical units. :func:`turning_points` finds the input's reversals and
+:func:`validation_cut` the one to split a log at for held-out validation.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.models import MPIModel, Scaling
+>>> t = np.linspace(0.0, 4.0, 401)
+>>> x = 0.1 - 0.1 * np.cos(np.pi * t)                   # 0 -> 0.2 -> 0 -> 0.2 -> 0 bar
+>>> model = MPIModel(r=[0.0], w=[1.0], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
+>>> samples = RawSamples.from_log_arrays(t, x, 50 * x + 0.1, window=(1.0, None))
+>>> s = score(model, samples)
+>>> s.n, round(s.rmse, 6), round(s.max_abs, 6)
+(301, 0.1, 0.1)
+>>> [round(float(t[k]), 2) for k in turning_points(x)]
+[1.0, 2.0, 3.0]
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from softact.preprocess import MIN_ROWS, Log, noise_level
+
+__all__ = ["RawSamples", "Score", "score", "window_mask", "turning_points", "validation_cut"]
+
+
+def window_mask(t: np.ndarray, window: tuple[float | None, float | None] | None) -> np.ndarray:
+    """Samples with ``fit_from <= t <= fit_to`` (either end ``None``: open).
+
+    Examples
+    --------
+    >>> window_mask(np.arange(5.0), (1.0, 3.0)).tolist()
+    [False, True, True, True, False]
+    """
+    t = np.asarray(t, dtype=float)
+    keep = np.ones(t.size, dtype=bool)
+    if window is None:
+        return keep
+    lo, hi = window
+    if lo is not None:
+        keep &= t >= lo
+    if hi is not None:
+        keep &= t <= hi
+    return keep
+
+
+@dataclass(frozen=True)
+class RawSamples:
+    """A log's raw samples from the first one, with the scored ones marked.
+
+    Attributes
+    ----------
+    t, x, y : ndarray
+        Time, physical input and output of every sample of the log.
+    mask : ndarray of bool
+        Samples whose error is scored (the operators see all of them).
+    label : str
+        What the scored samples are (for messages and provenance).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    mask: np.ndarray
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if not (self.t.shape == self.x.shape == self.y.shape == self.mask.shape):
+            raise ValueError("RawSamples: t, x, y and mask must have the same length")
+        if not self.mask.any():
+            raise ValueError(f"RawSamples{' ' + self.label if self.label else ''}: no sample "
+                             f"is scored")
+
+    @classmethod
+    def from_log_arrays(cls, t, x, y, *, window=None, mask=None, label: str = ""
+                        ) -> "RawSamples":
+        """From arrays; ``window = (fit_from, fit_to)`` in seconds and/or a boolean ``mask``."""
+        t, x, y = (np.ascontiguousarray(np.asarray(a, dtype=float)).ravel() for a in (t, x, y))
+        keep = window_mask(t, window)
+        if mask is not None:
+            keep &= np.asarray(mask, dtype=bool)
+        return cls(t, x, y, keep, label)
+
+    @classmethod
+    def from_log(cls, log: Log, *, window=None, mask=None, label: str = "") -> "RawSamples":
+        """From a :class:`~softact.preprocess.Log`."""
+        return cls.from_log_arrays(log.t, log.x, log.y, window=window, mask=mask,
+                                   label=label or log.source)
+
+    @property
+    def n(self) -> int:
+        """Number of scored samples."""
+        return int(self.mask.sum())
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        """First and last scored time."""
+        t = self.t[self.mask]
+        return float(t[0]), float(t[-1])
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the arrays (identifies the samples a grid was scored on)."""
+        digest = hashlib.sha256()
+        for arr in (self.t, self.x, self.y, self.mask.astype(np.uint8)):
+            digest.update(np.ascontiguousarray(arr).tobytes())
+        return digest.hexdigest()
+
+    def describe(self) -> dict:
+        """JSON-ready summary."""
+        lo, hi = self.span_s
+        return {"label": self.label, "samples": self.n, "of": int(self.t.size),
+                "from_s": lo, "to_s": hi}
+
+
+@dataclass(frozen=True)
+class Score:
+    """Errors of a model on scored raw samples, in the output's physical units."""
+
+    rmse: float
+    max_abs: float
+    n: int
+
+    def to_dict(self) -> dict:
+        return {"rmse": self.rmse, "max": self.max_abs, "samples": self.n}
+
+
+def score(model, samples: RawSamples) -> Score:
+    """RMSE and largest absolute error of ``model`` over the scored samples.
+
+    The model runs over the whole input from the first sample (from the demagnetised state), so
+    the operators' states at the scored samples carry the log's history. Works for MPI and PI
+    models (``predict(x)`` returning ``(y, state)``) and for a polynomial (``model(x)``).
+    """
+    if hasattr(model, "predict"):
+        yhat = model.predict(samples.x)[0]
+    else:
+        yhat = model(samples.x)
+    err = np.asarray(yhat, dtype=float)[samples.mask] - samples.y[samples.mask]
+    if not np.isfinite(err).all():
+        return Score(float("inf"), float("inf"), int(err.size))
+    return Score(float(np.sqrt(np.mean(err * err))), float(np.max(np.abs(err))), int(err.size))
+
+
+def turning_points(x, threshold: float | None = None) -> np.ndarray:
+    """Indices of the input's reversals: extrema it moves away from by more than ``threshold``.
+
+    ``threshold`` defaults to the larger of ten times the input's noise and 2 % of its range,
+    so noise on a dwell or a ramp makes no reversal. The returned index is the extreme sample of
+    each excursion (not the last one, which is still open).
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 3:
+        return np.zeros(0, dtype=np.int64)
+    if threshold is None:
+        threshold = max(10.0 * noise_level(x), 0.02 * float(np.ptp(x)))
+    out = []
+    k_max = k_min = 0
+    direction = 0
+    for k in range(1, x.size):
+        if x[k] > x[k_max]:
+            k_max = k
+        if x[k] < x[k_min]:
+            k_min = k
+        if direction >= 0 and x[k_max] - x[k] > threshold and (direction == 1 or k_max > k_min
+                                                                 or x[k_max] - x[0] > threshold):
+            out.append(k_max)
+            direction, k_min = -1, k
+        elif direction <= 0 and x[k] - x[k_min] > threshold and (direction == -1
+                                                                   or k_min > k_max
+                                                                   or x[0] - x[k_min] > threshold):
+            out.append(k_min)
+            direction, k_max = 1, k
+    return np.asarray(out, dtype=np.int64)
+
+
+def validation_cut(t, x, fraction: float, *, start: float | None = None) -> float:
+    """Time to split a log at for held-out validation: the input's turning point nearest to
+    leaving the last ``fraction`` of the log (after ``start``) for validation.
+
+    Raises
+    ------
+    ValueError
+        If ``fraction`` is not in (0, 1), or no turning point leaves at least
+        :data:`~softact.preprocess.MIN_ROWS` samples on either side (naming the flags to use
+        instead).
+    """
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"--validate-last: expected a fraction in (0, 1), got {fraction!r}")
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    lo = t[0] if start is None else max(float(start), float(t[0]))
+    target = t[-1] - fraction * (t[-1] - lo)
+    turns = turning_points(x)
+    ok = [k for k in turns if t[k] > lo and np.count_nonzero((t >= lo) & (t < t[k])) >= MIN_ROWS
+          and np.count_nonzero(t >= t[k]) >= MIN_ROWS]
+    if not ok:
+        raise ValueError(f"--validate-last {fraction:g}: the input has no turning point with "
+                         f"{MIN_ROWS} samples or more on either side ({turns.size} turning points "
+                         f"in all); give a second log with --validate LOG, or split the log "
+                         f"yourself with --fit-to")
+    best = min(ok, key=lambda k: abs(t[k] - target))
+    return float(t[best])
