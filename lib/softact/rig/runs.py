@@ -845,10 +845,9 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
     url = _with_seed(port, seed)
     if urlsplit(url).scheme.lower() == "sim":
         seed = parse_sim_url(url)[0]
-    if wf.kind == "staircase":
-        settings = {"waveform": "staircase", **{k: wf.settings[k] for k in ("loops", "dwell_s",
-                                                                             "peak_dwell_s")},
-                    "step_bar": wf.settings["step"]}
+    if wf.kind == "staircase":  # the keys (and their order) of seed 000's runs
+        settings = {"loops": wf.settings["loops"], "step_bar": wf.settings["step"],
+                    "dwell_s": wf.settings["dwell_s"], "peak_dwell_s": wf.settings["peak_dwell_s"]}
     else:
         settings = {"waveform": wf.kind, **wf.settings}
     settings.update(seed=seed, p_max_bar=p_max_bar)
