@@ -184,10 +184,10 @@ def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: 
             depth: float = 0.8, envelopes: float = 2, update_hz: float = 20.0) -> Waveform:
     """An amplitude-modulated sine with nested minor loops.
 
-    ``p(t) = c - a(t) cos(2 pi f t)`` around the centre ``c = (low + high) / 2`` with the
-    amplitude ``a(t) = (high - low) / 2 * (1 - depth (1 - cos(2 pi envelopes t / T)) / 2)``
-    over the duration ``T = cycles / f``: the swing shrinks to ``1 - depth`` of the band and
-    grows back ``envelopes`` times.
+    ``p(t) = c - a(t) cos(2 pi f t)`` around a centre ``c`` with the amplitude
+    ``a(t) = 1 - depth (1 - cos(2 pi envelopes t / T)) / 2`` over the duration ``T = cycles / f``:
+    the swing shrinks to ``1 - depth`` of the widest and grows back ``envelopes`` times; the
+    sequence is then scaled so that its extremes are ``low`` and ``high``.
 
     Examples
     --------
@@ -201,9 +201,9 @@ def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: 
         raise ValueError("am_sine: freq_hz, cycles and envelopes must be > 0 and depth in [0, 1)")
     duration = cycles / freq_hz
     t = _clock(duration, update_hz)
-    centre, half = 0.5 * (low + high), 0.5 * (high - low)
-    amp = half * (1.0 - depth * 0.5 * (1.0 - np.cos(2 * np.pi * envelopes * t / duration)))
-    p = centre - amp * np.cos(2 * np.pi * freq_hz * t)
+    amp = 1.0 - depth * 0.5 * (1.0 - np.cos(2 * np.pi * envelopes * t / duration))
+    q = -amp * np.cos(2 * np.pi * freq_hz * t)
+    p = low + (high - low) * (q - q.min()) / (q.max() - q.min())
     return Waveform("am-sine", t, np.round(p, 6),
                     (np.floor(t * freq_hz + 1e-9) + 1).astype(int), float(duration),
                     {"low_bar": low, "high_bar": high, "freq_hz": freq_hz, "cycles": cycles,
