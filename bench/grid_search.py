@@ -7,13 +7,17 @@ Figures, each the median of several runs, against a baseline measured in the sam
    re-run at every evaluation) over the fast fit (compressed rows, analytic Jacobian) on the
    same configurations (target: >= 100x), both for the plain-Python naive port and for the
    naive fit on the project's compiled kernel;
-3. the largest difference in final normalised RMSE between the two ways (target: <= 1e-6).
+3. the largest difference in final normalised RMSE between the two ways (target: <= 1e-6);
+4. the grid through an external dask.distributed scheduler with 2 local worker processes
+   (``--scheduler ADDRESS``), configurations batched per task, against ``--jobs 2`` on the same
+   cores (target: within 1.3x); the same with one configuration per task (``batch=1``), the way
+   tasks were sent before batching, for reference.
 
 Data: the first bundled run in ``data/runs/`` with a characterisation CSV, else a log made
 from the published model (``softact.identify.published_model_log``). The machine's load
 average is printed with every figure, since the grid runs on shared cores.
 
-Usage: ``.venv/bin/python bench/grid_search.py [--repeats 3] [--quick]``
+Usage: ``.venv/bin/python bench/grid_search.py [--repeats 3] [--quick] [--no-dask]``
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--quick", action="store_true",
                         help="one grid run, naive fits on small configurations only")
+    parser.add_argument("--no-dask", action="store_true", help="skip the dask comparison")
     args = parser.parse_args()
     repeats = 1 if args.quick else args.repeats
 
@@ -114,7 +119,33 @@ def main() -> int:
           f"smallest {min(ratios_nb):.0f}x (compression and the analytic Jacobian alone)")
     print(f"3. largest |RMSE_n(naive) - RMSE_n(fast)|: {max(diffs):.1e}; target <= 1e-6: "
           f"{'met' if max(diffs) <= 1e-6 else 'NOT met'}")
+    if not args.no_dask:
+        dask_vs_processes(data, spec, repeats, args.jobs)
     return 0
+
+
+def dask_vs_processes(data, spec, repeats: int, jobs: int) -> None:
+    """Figure 4: an external scheduler with 2 local workers against ``--jobs 2``, the runs
+    interleaved so that a change of the machine's load hits both alike."""
+    from distributed import LocalCluster
+
+    runs = {"processes": [], "batched": [], "single": []}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        for k in range(repeats):
+            for name, kw in (("processes", {"jobs": jobs}), ("batched", {"scheduler": address}),
+                             ("single", {"scheduler": address, "batch": 1})):
+                with tempfile.TemporaryDirectory() as out:
+                    res = grid_search(data, spec, Path(out), progress=False, **kw)
+                runs[name].append(res.time_s)
+                print(f"run {k + 1}, {name}: {res.time_s:.1f} s on {res.workers} ({_load()})",
+                      flush=True)
+    pool, b, s = (statistics.median(runs[n]) for n in ("processes", "batched", "single"))
+    print(f"4. external scheduler, 2 local workers, configurations batched per task: median "
+          f"{b:.1f} s against {pool:.1f} s with --jobs {jobs} ({b / pool:.2f}x); target <= 1.3x: "
+          f"{'met' if b <= 1.3 * pool else 'NOT met'}")
+    print(f"   one configuration per task: {s:.1f} s ({s / pool:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -16,3 +16,8 @@ lam_dz: [0.0001]
 starts: 2
 seed: 0
 jobs: 2
+val_noise_mm: 0.5
+val_cycles: 8
+val_fraction: 0.4
+val_np_range: "2,4,8,16,31"
+val_nd_range: "0,5,10,30"

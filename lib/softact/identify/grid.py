@@ -508,8 +508,16 @@ def _check_meta(meta_path: Path, meta: dict, resume: bool) -> None:
                                                              " or resume the same grid"))
 
 
+#: tasks per worker the pending configurations are batched into (by default)
+TASKS_PER_WORKER = 16
+
+
 def _batches(pending: list, size: int) -> list[list]:
-    return [pending[i: i + size] for i in range(0, len(pending), size)]
+    """Batches of ``size`` configurations, the costliest (most play operators) first, so
+    that the last tasks to finish are short; configurations with the same play operators stay
+    together and share their play bank."""
+    ordered = sorted(pending, key=lambda item: -item[0][0])
+    return [ordered[i: i + size] for i in range(0, len(ordered), size)]
 
 
 def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path = "grid", *,
@@ -545,8 +553,8 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         Held-out raw samples: every fit is scored on them and the selected model is the
         candidate with the lowest validation RMSE.
     batch : int, optional
-        Configurations per task sent to a worker (default: enough for about eight tasks per
-        worker); rows of a task are written when it returns.
+        Configurations per task sent to a worker (default: enough for about
+        :data:`TASKS_PER_WORKER` tasks per worker); rows of a task are written when it returns.
 
     Returns
     -------
@@ -595,7 +603,7 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         bar.update(len(rows))
 
     def size(n_workers: int) -> int:
-        return batch or max(1, -(-len(pending) // (8 * n_workers)))
+        return batch or max(1, -(-len(pending) // (TASKS_PER_WORKER * n_workers)))
 
     try:
         if scheduler is not None:
