@@ -2,8 +2,12 @@
 
 Data: a 50,000-sample log of the virtual rig's twin (:func:`softact.identify.twin_log`: the
 published membrane behind the regulator lag, deadband, creep, pressure-sensor and camera noise)
-driven by an amplitude-modulated 1 Hz sine with nested minor loops, sampled at 500 Hz. Fitted as
-recorded: every raw sample (``--excitation continuous``).
+driven by an amplitude-modulated 1 Hz sine with nested minor loops (ten cycles, the swing
+shrinking to a fifth and back), sampled at 5 kHz like the 50,000-row piezo log of a 1 Hz sine
+that motivated the method. Fitted as recorded: every raw sample (``--excitation continuous``).
+The cost of the moment sums grows with the number of pieces (operator onsets, about
+``2 n_p`` per cycle) and of threshold crossings, not with the number of samples: ``--rate-hz``
+changes the sampling (e.g. 500 Hz: 100 cycles in the same 50,000 samples).
 
 Figures, medians of repeated runs, against a baseline measured in the same run:
 
@@ -39,11 +43,11 @@ def _load() -> str:
     return "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
-def make_log(samples: int = 50_000, rate_hz: float = 500.0, seed: int = 3):
+def make_log(samples: int = 50_000, rate_hz: float = 5000.0, seed: int = 3):
     """The benchmark's log: AM 1 Hz sine with nested minor loops through the twin."""
     cycles = samples / rate_hz
     wave = excitation.am_sine(low=0.01, high=0.2, freq_hz=1.0, cycles=cycles, depth=0.8,
-                              envelopes=2, update_hz=100.0)
+                              envelopes=max(1, round(cycles / 10)), update_hz=100.0)
     frame = twin_log(wave, rate_hz=rate_hz, seed=seed)
     return log_from_arrays(frame.t_s, frame.p_meas_bar, frame.h_mm, frame.p_cmd_bar,
                            step_col="p_cmd_bar", source="twin AM-sine log")
@@ -55,18 +59,20 @@ def main() -> int:
     parser.add_argument("--raw-repeats", type=int, default=3,
                         help="raw-row fits (default 3; each takes seconds)")
     parser.add_argument("--jobs", type=int, default=2, help="grid worker processes (default 2)")
+    parser.add_argument("--rate-hz", type=float, default=5000.0,
+                        help="sampling rate of the 50,000 samples (default 5000)")
     parser.add_argument("--quick", action="store_true",
                         help="a quarter of the grid (n_p, n_d every other value), one raw fit")
     args = parser.parse_args()
 
     t0 = time.perf_counter()
-    log = make_log()
+    log = make_log(rate_hz=args.rate_hz)
     data = FitData.from_prepared(preprocess(log, PreprocessConfig.continuous()))
     cfg = MPIConfig(n_p=28, n_d=30)
     r = cfg.play_thresholds()
     groups = play_groups(data.play_matrix(r), data.x, data.y, data.weight, r)
-    print(f"log: {log.n} samples at 500 Hz ({log.t[-1]:.0f} s of an AM 1 Hz sine through the "
-          f"twin), made in {time.perf_counter() - t0:.1f} s; {data.x.size} rows (equal "
+    print(f"log: {log.n} samples at {args.rate_hz:g} Hz ({log.t[-1]:.0f} s of an AM 1 Hz sine "
+          f"through the twin), made in {time.perf_counter() - t0:.1f} s; {data.x.size} rows (equal "
           f"consecutive inputs merged), {groups.n_pieces} pieces, {groups.n_parts} parts; "
           f"{os.cpu_count()} cores")
 
