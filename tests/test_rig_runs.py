@@ -399,7 +399,9 @@ def test_the_host_limit_is_the_lower_of_p_max_and_the_firmwares(tmp_path, capsys
     assert cli.main(args + ["--p-max", "0.29", "--loops", "0.03", "--out", str(tmp_path / "b")]) == 0
     assert "pressure limit 0.29 bar (--p-max 0.29, firmware p_max 0.3)" in capsys.readouterr().out
     assert cli.main(args + ["--p-max", "0.02", "--loops", "0.03", "--out", str(tmp_path / "c")]) == 1
-    assert "set point 0.03 bar outside the range [0, 0.02] bar" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "set point 0.03 bar at t = 1.5 s is outside the pressure limits [0, 0.02] bar" in err
+    assert "lower --loops" in err
 
 
 def test_delayed_samples_keep_the_step_of_their_device_time(tmp_path):

@@ -147,8 +147,9 @@ class Waveform:
             k = int(bad[0])
             raise ValueError(f"{self.kind} waveform: set point {self.p_bar[k]:.4g} bar at "
                              f"t = {self.t_s[k]:.4g} s is outside the pressure limits "
-                             f"[{p_min:g}, {p_max:g}] bar; lower --high (or raise --p-max up to "
-                             f"the rig's limit)")
+                             f"[{p_min:g}, {p_max:g}] bar; lower "
+                             f"{'--loops' if self.kind == 'staircase' else '--high'} (or raise "
+                             f"--p-max up to the rig's limit)")
 
 
 def _clock(duration_s: float, update_hz: float) -> np.ndarray:
