@@ -46,6 +46,7 @@ __all__ = [
     "mpi_inverse",
     "mpi_inverse_exact",
     "mpi_roots",
+    "mpi_branch",
     "dz_table",
     "InverseResult",
     "invertibility",
@@ -1124,6 +1125,42 @@ def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: 
     x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
     bp, fb, a_lo, a_hi, _, runs = _tables(d.tobytes(), v.tobytes())
     return _roots_of(t, r, w, bp, fb, a_lo, a_hi, *runs, s, x0, float(lo), float(hi))
+
+
+def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+               hi: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The output for every trial input in ``[lo, hi]`` from a fixed state, as exact vertices.
+
+    Loading side (``x >= x_prev``) and unloading side (``x <= x_prev``) of the state's branch,
+    ascending in ``x``: between consecutive vertices the output is linear in the input (the
+    vertices are where a play starts to move and where the PI output crosses a breakpoint of
+    the dead-zone map). The walk of :func:`invertibility`, from any state.
+
+    Returns
+    -------
+    x, y : ndarray
+        Vertices (normalised input and output); ``x_prev`` is one of them.
+
+    Examples
+    --------
+    >>> x, y = mpi_branch([0.0, 0.3, 0.5], [1.0, -1.5, 1.5])
+    >>> x.round(6).tolist(), y.round(6).tolist()
+    ([0.0, 0.3, 0.5, 1.0], [0.0, 0.3, 0.2, 0.7])
+    """
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, _, _ = _tables(d.tobytes(), v.tobytes())
+    every = np.arange(bp.size)                    # a vertex at every breakpoint of F: linear pieces
+    size = 2 * (r.size + 2) * (every.size + 1) + 4
+    sides = []
+    for direction, end in ((-1.0, float(lo)), (1.0, float(hi))):
+        bx, by = np.empty(size), np.empty(size)
+        n = _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, every, end, bx, by)
+        sides.append((bx[:n], by[:n]))
+    (xd, yd), (xu, yu) = sides
+    return np.concatenate([xd[::-1], xu[1:]]), np.concatenate([yd[::-1], yu[1:]])
 
 
 # ----------------------------------------------------------------------------- invertibility

@@ -1,0 +1,289 @@
+"""The explorers' callbacks: the MPI view against dense plain-numpy sampling, the trial replay
+against the trials run_trials returns in memory, and the widget wiring with real ipywidgets."""
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from softact import experiments, explore, paper, paths
+from softact import operators as ops
+
+PUB = paper.hbma_mpi()
+SC = PUB.scaling
+TRAJ = "steps_3p5_5p5"      # the name step_trajectory gives 3.5 -> 5.5 mm
+
+
+def static_map(model, s, x):
+    """Normalised output from play states s for every normalised trial input x (plain numpy)."""
+    play = np.clip(s[None, :], x[:, None] - model.r[None, :], x[:, None] + model.r[None, :])
+    z = play @ model.w
+    return z + ops.dead_zone(z, model.d) @ model.v
+
+
+def random_path(rng, n):
+    return rng.uniform(SC.x_min, SC.x_max, n)
+
+
+# ------------------------------------------------------------------ turning points
+def test_turning_points_keep_the_state_of_the_whole_path():
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        path = random_path(rng, int(rng.integers(1, 9)))
+        kept = explore.turning_points(path, start=SC.x_min)
+        _, s_path = PUB.predict(path)
+        _, s_kept = PUB.predict(np.array(kept)) if kept else (None, PUB.initial_state())
+        np.testing.assert_array_equal(s_kept, s_path)
+        # what is kept alternates and its swings shrink (older loops enclose the newer ones)
+        pts = np.array([SC.x_min, *kept])
+        dx = np.diff(pts)
+        assert (dx[0] > 0) and (np.sign(dx[1:]) != np.sign(dx[:-1])).all()
+        assert (np.abs(dx[1:]) < np.abs(dx[:-1])).all()
+
+
+def test_turning_points_rejects_non_finite_input():
+    with pytest.raises(ValueError, match="non-finite"):
+        explore.turning_points([0.1, float("nan")])
+
+
+# ------------------------------------------------------------------ branch from a state
+@pytest.mark.parametrize("history", [(), (0.2,), (0.192, 0.0), (0.15, 0.05, 0.12, 0.02),
+                                     (0.11, 0.03, 0.09)])
+def test_branch_vertices_interpolate_the_dense_static_map_exactly(history):
+    _, s = PUB.predict(np.array(history)) if history else (None, PUB.initial_state())
+    x0 = SC.x_to_n(history[-1]) if history else 0.0
+    xv, yv = ops.mpi_branch(PUB.r, PUB.w, PUB.d, PUB.v, s, x_prev=float(x0))
+    assert (np.diff(xv) >= 0).all() and xv[0] == 0.0 and xv[-1] == 1.0 and x0 in xv
+    grid = np.linspace(0.0, 1.0, 20001)
+    np.testing.assert_allclose(np.interp(grid, xv, yv), static_map(PUB, s, grid), atol=1e-12)
+
+
+def test_branch_of_a_random_model_from_random_states():
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        r = np.concatenate([[0.0], np.sort(rng.uniform(0, 0.9, 7))])
+        w = rng.normal(0.3, 0.5, 8)
+        d = np.sort(np.concatenate([[0.0], rng.uniform(-0.3, 0.9, 5)]))
+        v = rng.normal(0.0, 0.4, 6)
+        m = type(PUB)(r=r, w=w, d=d, v=v)
+        hist = explore.turning_points(rng.uniform(0, 1, 5))
+        _, s = m.predict_n(np.array(hist)) if hist else (None, m.initial_state())
+        xv, yv = ops.mpi_branch(r, w, d, v, s, x_prev=hist[-1] if hist else 0.0)
+        grid = np.linspace(0.0, 1.0, 5001)
+        np.testing.assert_allclose(np.interp(grid, xv, yv), static_map(m, s, grid), atol=1e-12)
+
+
+# ------------------------------------------------------------------ MPI view
+def dense_dips(view, n=40001):
+    """Per side: the largest lag of the output behind its running extreme, and the inputs where
+    it lags, from the plain-numpy static map on a dense grid (plus the view's vertices, so that
+    the extremes are sampled; their outputs are evaluated here)."""
+    x0 = SC.x_to_n(view.x0_bar)
+    xv = SC.x_to_n(view.branch_bar)
+    out = {}
+    for side, grid in (("inflation", np.union1d(np.linspace(x0, 1.0, n), xv[xv >= x0])),
+                       ("deflation", np.union1d(np.linspace(0.0, x0, n), xv[xv <= x0])[::-1])):
+        y = static_map(PUB, view.state, grid)
+        run = np.maximum.accumulate(y) if side == "inflation" else np.minimum.accumulate(y)
+        lag = np.abs(run - y)
+        out[side] = (lag.max(), grid[lag > 1e-9])
+    return out
+
+
+@pytest.mark.parametrize("history", [(), (0.2,), (0.192, 0.0), (0.15, 0.05, 0.12, 0.02)])
+def test_view_dips_match_dense_sampling(history):
+    view = explore.mpi_view(PUB, history, target_mm=10.0)
+    for side, (depth, lagging) in dense_dips(view).items():
+        dips = [d for d in view.dips if d.direction == side]
+        assert max((d.depth for d in dips), default=0.0) == pytest.approx(depth, abs=1e-12)
+        inside = np.zeros(lagging.size, bool)
+        for d in dips:
+            inside |= (lagging >= d.x_start - 1e-9) & (lagging <= d.x_end + 1e-9)
+            assert d.y_high - d.y_low == pytest.approx(d.depth)
+        assert inside.all()
+
+
+def test_view_of_the_deepest_state_finds_the_reports_deepest_dip():
+    rep = ops.invertibility(PUB.r, PUB.w, PUB.d, PUB.v, n_grid=25, n_random=0)
+    deep = rep.deepest
+    view = explore.mpi_view(PUB, SC.x_from_n(np.array(deep.history)), target_mm=10.0)
+    mine = max(view.dips, key=lambda d: d.depth)
+    assert mine.direction == deep.direction
+    assert mine.depth == pytest.approx(deep.depth, abs=1e-12)
+    assert mine.x_deepest == pytest.approx(deep.x_deepest, abs=1e-12)
+
+
+def count_crossings(y, t):
+    f = y - t
+    return int(((f[:-1] < 0) != (f[1:] < 0)).sum())
+
+
+@pytest.mark.parametrize("history,target", [((0.192, 0.0), 20.2867), ((), 5.0), ((0.2,), 12.0),
+                                            ((0.15, 0.05, 0.12, 0.02), 4.2)])
+def test_view_roots_and_both_commands(history, target):
+    view = explore.mpi_view(PUB, history, target_mm=target, eps_mm=0.05)
+    grid = np.linspace(0.0, 1.0, 200001)
+    y = SC.y_from_n(static_map(PUB, view.state, grid))
+    assert view.roots_bar.size == count_crossings(y, target)
+    for root in view.roots_bar:
+        h, _ = PUB.predict([root], view.state)
+        assert abs(h[0] - target) < 1e-9
+    # the exact inverse: met, on the root nearest the previous input on the side of travel
+    assert view.exact_met and abs(view.exact_mm - target) < 1e-9
+    start_mm = SC.y_from_n(static_map(PUB, view.state, np.array([SC.x_to_n(view.x0_bar)])))[0]
+    ahead = view.roots_bar[view.roots_bar >= view.x0_bar] if target > start_mm else \
+        view.roots_bar[view.roots_bar <= view.x0_bar]
+    if ahead.size:
+        assert view.exact_bar == pytest.approx(ahead[np.argmin(np.abs(ahead - view.x0_bar))], abs=1e-12)
+    # the bisection: within its tolerance, and its command gives the output it reports
+    assert view.bisection_met and abs(view.bisection_mm - target) < 0.05
+    h, _ = PUB.predict([view.bisection_bar], view.state)
+    assert h[0] == pytest.approx(view.bisection_mm, abs=1e-9)
+
+
+def test_view_out_of_reach_target_is_clamped_and_described():
+    view = explore.mpi_view(PUB, [0.2], target_mm=3.5)     # below the deflation branch's floor
+    assert view.roots_bar.size == 0 and not view.exact_met
+    assert view.exact_mm == pytest.approx(view.floor_mm, abs=1e-9)
+    assert view.target_mm < view.floor_mm
+    text = explore.describe_mpi_view(view)
+    assert "out of reach" in text and "clamped" in text
+
+
+def test_view_clips_the_history_into_the_input_range():
+    view = explore.mpi_view(PUB, [0.5, -1.0], target_mm=10.0)
+    assert view.history_bar == (0.2, 0.0)
+
+
+def test_plot_draws_the_views_data():
+    view = explore.mpi_view(PUB, [0.192, 0.0], target_mm=20.2867)
+    fig = explore.plot_mpi_view(view)
+    lines = {ln.get_label(): ln.get_xydata() for ln in fig.axes[0].lines}
+    up = view.branch_bar >= view.x0_bar
+    np.testing.assert_array_equal(lines["loading branch (inflate from the state)"],
+                                  np.column_stack([view.branch_bar[up], view.branch_mm[up]]))
+    np.testing.assert_array_equal(lines[f"{view.roots_bar.size} root(s)"][:, 0], view.roots_bar)
+    assert view.roots_bar.size == 3
+    assert len(fig.axes[0].patches) == len(view.dips) == 2
+
+
+# ------------------------------------------------------------------ trial replay
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """Two controllers on a short trajectory through the virtual rig, recorded to folders."""
+    out = tmp_path_factory.mktemp("runs")
+    traj = experiments.step_trajectory(3.5, 5.5, dwell_s=2.0)
+    assert traj.name == TRAJ
+    models = experiments.ControllerModels(PUB, paper.hbma_poly(), (3.3, 25.7), "published")
+    runs = {}
+    for label, kind, trials in (("poly", "poly", 2), ("mpi exact", "mpi", 1)):
+        ctrl = experiments.make_controller(kind, models, target_range=(3.5, 5.5), inverse="exact")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")           # clamped targets are warned about
+            runs[label] = experiments.run_trials(ctrl, traj, "sim://", trials=trials, seed=3,
+                                                 out_dir=out / TRAJ / label.replace(" ", "_"),
+                                                 label=label, progress=False)
+    return out, runs
+
+
+def test_find_trials_lists_every_recorded_trial(recorded):
+    out, runs = recorded
+    table = explore.find_trials(out)
+    assert table[["trajectory", "controller", "trial"]].values.tolist() == [
+        [TRAJ, "mpi exact", 0], [TRAJ, "poly", 0], [TRAJ, "poly", 1]]
+    assert (table.status == "complete").all()
+    assert table.path.iloc[0] == runs["mpi exact"].trials[0].path
+
+
+def test_replay_log_is_the_trials_log(recorded):
+    out, runs = recorded
+    for label, exp in runs.items():
+        for trial in exp.trials:
+            rp = explore.load_replay(trial.path)
+            assert (rp.controller, rp.trajectory, rp.trial) == (label, TRAJ, trial.index)
+            pd.testing.assert_frame_equal(rp.log.drop(columns="error_mm"), trial.log)
+            np.testing.assert_allclose(rp.log.error_mm, trial.log.h_mm - trial.log.h_target_mm)
+            pd.testing.assert_frame_equal(rp.commands, trial.commands)
+            assert rp.duration_s == pytest.approx(trial.log.t_s.iloc[-1])
+
+
+def test_replay_at_picks_the_last_sample_and_the_command_in_force(recorded):
+    _, runs = recorded
+    trial = runs["mpi exact"].trials[0]
+    rp = explore.load_replay(trial.path)
+    log, cmds = trial.log, trial.commands
+    for t in (-5.0, 0.0, 1.234, 4.0, 7.9, 1e6):
+        pt = explore.replay_at(rp, t)
+        k = max(int((log.t_s <= t).sum()) - 1, 0)
+        assert pt.t_s == log.t_s.iloc[k] and pt.h_mm == log.h_mm.iloc[k]
+        assert pt.target_mm == log.h_target_mm.iloc[k]
+        assert pt.error_mm == pytest.approx(log.h_mm.iloc[k] - log.h_target_mm.iloc[k])
+        given = cmds[cmds.t_s <= pt.t_s]
+        assert pt.iterations == given.iterations.iloc[-1] and pt.clamped == given.clamped.iloc[-1]
+        # a few samples after it, the command in force is the set point the rig applies
+        if pt.t_s - given.t_s.iloc[-1] > 0.5:
+            assert pt.p_cmd_bar == pytest.approx(given.p_cmd_bar.iloc[-1], abs=1e-4)
+    worst = explore.replay_at(rp, rp.t_worst_s)
+    assert abs(worst.error_mm) == pytest.approx(np.nanmax(np.abs(log.h_mm - log.h_target_mm)))
+
+
+def test_replay_renderer_draws_and_names_what_was_recorded(recorded):
+    out, _ = recorded
+    render = explore.replay_renderer(explore.find_trials(out))
+    fig, text = render(TRAJ, "poly", 1, 3.0)
+    assert text.startswith(f"{TRAJ} / poly, trial 1 at ") and len(fig.axes) == 3
+    measured = fig.axes[0].lines[2].get_xydata()        # solid part: up to the cursor
+    assert np.nanmax(measured[:, 0][np.isfinite(measured[:, 1])]) <= 3.0
+    with pytest.raises(ValueError, match=r"no trial 1 of 'mpi exact' on 'steps_3p5_5p5'; recorded: \[0\]"):
+        render(TRAJ, "mpi exact", 1, 3.0)
+
+
+def test_find_trials_errors_name_the_folder_and_file(tmp_path):
+    with pytest.raises(ValueError, match="no controller trial found"):
+        explore.find_trials(tmp_path)
+    bad = tmp_path / "x" / "run.json"
+    bad.parent.mkdir()
+    bad.write_text("{ not json")
+    with pytest.raises(ValueError, match=r"x/run.json: row 1: not valid JSON"):
+        explore.find_trials(tmp_path)
+    bad.write_text(json.dumps({"kind": "controller run", "settings": {"controller": "poly"}}))
+    with pytest.raises(ValueError, match=r"settings lack \['trajectory', 'trial'\]"):
+        explore.find_trials(tmp_path)
+
+
+def test_load_replay_refuses_a_characterisation_run():
+    with pytest.raises(ValueError, match="expected 'controller run'"):
+        explore.load_replay(next(p.parent for p in paths.runs_dir().rglob("run.json")))
+
+
+# ------------------------------------------------------------------ widget wiring
+def test_explorer_redraws_on_every_change_and_reports_errors():
+    widgets = pytest.importorskip("ipywidgets")
+    from matplotlib.figure import Figure
+
+    calls = []
+
+    def render(a, b):
+        calls.append((a, b))
+        if a < 0:
+            raise ValueError("a must be >= 0")
+        fig = Figure()
+        fig.subplots().plot([0, 1], [a, b])
+        return fig, f"a={a}, b={b}"
+
+    controls = {"a": widgets.FloatSlider(value=1.0, min=-1, max=2), "b": widgets.IntSlider(value=3)}
+    box = explore.explorer(render, controls, name="demo")
+    assert calls == [(1.0, 3)] and "softact-explorer-demo" in box._dom_classes
+    state = box.children[1]
+    assert explore.STATE_CLASS in state._dom_classes and 'data-count="1"' in state.value
+    first = box.digest
+    controls["b"].value = 5
+    assert calls[-1] == (1.0, 5) and box.last == {"a": 1.0, "b": 5}
+    assert box.digest != first and f'data-digest="{box.digest}"' in state.value
+    assert "a=1.0, b=5" in state.value and 'data-count="2"' in state.value
+    controls["a"].value = -0.5
+    assert "cannot draw: a must be &gt;= 0" in state.value and box.digest == ""
+    controls["a"].value = 1.0
+    assert box.digest == explore.figure_digest(render(1.0, 5)[0])
