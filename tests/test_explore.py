@@ -194,6 +194,7 @@ def test_find_trials_lists_every_recorded_trial(recorded):
     assert table[["trajectory", "controller", "trial"]].values.tolist() == [
         [TRAJ, "mpi exact", 0], [TRAJ, "poly", 0], [TRAJ, "poly", 1]]
     assert (table.status == "complete").all()
+    assert (table.duration_s == runs["poly"].trajectory.duration_s).all()
     assert table.path.iloc[0] == runs["mpi exact"].trials[0].path
 
 

@@ -356,7 +356,8 @@ def find_trials(folder: str | Path) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Columns ``trajectory``, ``controller``, ``trial``, ``status``, ``path``, sorted.
+        Columns ``trajectory``, ``controller``, ``trial``, ``status``, ``duration_s`` (of the
+        trajectory as scheduled) and ``path``, sorted.
 
     Raises
     ------
@@ -378,6 +379,7 @@ def find_trials(folder: str | Path) -> pd.DataFrame:
             raise ValueError(f"{meta_path}: settings lack {missing} (not written by run_trials?)")
         rows.append({"trajectory": str(info["trajectory"]), "controller": str(info["controller"]),
                      "trial": int(info["trial"]), "status": meta.get("status", ""),
+                     "duration_s": float(meta.get("schedule", {}).get("duration_s", np.nan)),
                      "path": meta_path.parent})
     if not rows:
         raise ValueError(f"{folder}: no controller trial found (no run.json of kind "

@@ -4,3 +4,4 @@ step: 0.005
 dwell_s: 5.0
 eps_mm: 0.05
 sweep_step_mm: 0.01
+interactive: false      # batch: the explorer cells draw their default view, no widgets

@@ -18,3 +18,4 @@ settle_s: 2.5
 eps_mm: 0.05
 pid_gains: [0.001, 0.0005, 0.0]
 progress: false
+interactive: false      # batch: the explorer cells draw their default view, no widgets
