@@ -11,7 +11,7 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 
-.PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check
+.PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check ui-check
 
 env: $(STAMP)
 
@@ -79,6 +79,27 @@ firmware-check: $(STAMP)
 	  fi; \
 	fi; \
 	$(BIN)/python firmware/target/check.py
+
+# the notebooks' explorers in JupyterLab, driven by headless Chromium through Selenium
+# (tests/ui/check.py); installs Debian's chromium and chromium-driver if missing; screenshots in build/ui/
+ui-check: $(STAMP)
+	@missing=""; \
+	test -x /usr/bin/chromium || missing="$$missing chromium"; \
+	test -x /usr/bin/chromedriver || missing="$$missing chromium-driver"; \
+	if [ -n "$$missing" ]; then \
+	  if command -v apt-get >/dev/null && command -v dpkg >/dev/null; then \
+	    if [ "$$(id -u)" = 0 ]; then sudo=""; elif command -v sudo >/dev/null; then sudo=sudo; \
+	    else echo "ui-check: need root or sudo to install:$$missing"; exit 1; fi; \
+	    echo "ui-check: installing$$missing"; \
+	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq \
+	      --no-install-recommends $$missing >/dev/null || exit 1; \
+	  else \
+	    echo "ui-check: not a Debian/Ubuntu system. Install Chromium and its matching chromedriver"; \
+	    echo "  as /usr/bin/chromium and /usr/bin/chromedriver (Debian packages:$$missing), then rerun."; \
+	    exit 1; \
+	  fi; \
+	fi; \
+	$(BIN)/python tests/ui/check.py
 
 bench: $(STAMP)
 	@for b in bench/[!_]*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

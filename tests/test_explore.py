@@ -275,9 +275,11 @@ def test_explorer_redraws_on_every_change_and_reports_errors():
         return fig, f"a={a}, b={b}"
 
     controls = {"a": widgets.FloatSlider(value=1.0, min=-1, max=2), "b": widgets.IntSlider(value=3)}
-    box = explore.explorer(render, controls, name="demo")
+    button = widgets.Button()
+    box = explore.explorer(render, controls, name="demo", rows=[["a"], [button, "b"]])
     assert calls == [(1.0, 3)] and "softact-explorer-demo" in box._dom_classes
-    state = box.children[1]
+    assert box.children[1].children == (button, controls["b"])
+    state = box.children[2]
     assert explore.STATE_CLASS in state._dom_classes and 'data-count="1"' in state.value
     first = box.digest
     controls["b"].value = 5

@@ -637,8 +637,9 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
         The controls (anything with a ``value`` trait).
     name : str
         The explorer's name, written with its state (``data-explorer``) for a browser test.
-    rows : list of list of str, optional
-        Layout of the controls by key, one list per row (default: one row).
+    rows : list of list, optional
+        Layout of the controls by key, one list per row (default: one row); a row may also hold
+        other widgets (e.g. a ``Play`` button driving a slider).
 
     Returns
     -------
@@ -656,7 +657,8 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
     state = widgets.HTML()
     state.add_class(STATE_CLASS)
     layout = rows or [list(controls)]
-    box = widgets.VBox([*(widgets.HBox([controls[k] for k in row]) for row in layout), state, out])
+    box = widgets.VBox([*(widgets.HBox([controls[k] if isinstance(k, str) else k for k in row])
+                          for row in layout), state, out])
     box.add_class(f"softact-explorer-{name}")
     box.count, box.last, box.digest = 0, None, ""
 

@@ -1,0 +1,409 @@
+"""``make ui-check``: the notebooks' explorers in JupyterLab, driven by Chromium through Selenium.
+
+Copies of notebooks 00 and 03 are prepared with papermill into ``build/ui/notebooks`` (03 cut
+short by ``tests/ui/03_controller_runs.yaml``; both with ``interactive = True``), a JupyterLab
+server from this environment is started headless on a free local port with a random token (fresh
+config, settings, runtime and workspace folders; what the notebooks write goes to
+``build/ui/output``), and for each notebook Chromium (headless) opens it, runs every cell, checks
+that every code cell ran and none errored, finds the explorer, drags one of its sliders, and
+checks that the explorer redrew with different figure data (the ``data-digest`` the explorer
+writes next to its figure) and without an error. Screenshots of each explorer, before and after
+the drag, go to ``build/ui/``.
+
+The server, its kernels, Chromium and chromedriver are stopped whatever happens, and the script
+fails if any process it started is still alive afterwards.
+
+Usage: ``python tests/ui/check.py [--timeout SECONDS]`` (``make ui-check`` installs Chromium
+first). Needs ``/usr/bin/chromium`` and ``/usr/bin/chromedriver`` (Debian packages
+``chromium`` and ``chromium-driver``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+OUT = ROOT / "build" / "ui"
+CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+
+#: (notebook, papermill parameter file or None, explorer name, label of the slider to drag)
+NOTEBOOKS = [
+    ("00_published_models.ipynb", None, "mpi", "peak 1 (bar)"),
+    ("03_controller_runs.ipynb", ROOT / "tests" / "ui" / "03_controller_runs.yaml", "replay",
+     "time (s)"),
+]
+
+#: JupyterLab settings: no news or update checks (no network), every cell attached to the DOM
+SETTINGS = {
+    "@jupyterlab/apputils-extension/notification.jupyterlab-settings":
+        {"fetchNews": "false", "checkForUpdates": False, "doNotDisturbMode": True},
+    "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
+}
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--disable-dev-shm-usage", "--window-size=1500,1900"]
+
+
+class Failure(Exception):
+    """The check failed; the message says where."""
+
+
+def log(msg: str, t0: float = time.monotonic()) -> None:
+    print(f"ui-check [{time.monotonic() - t0:5.1f} s] {msg}", flush=True)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def prepare(nb_dir: Path) -> None:
+    nb_dir.mkdir(parents=True)
+    for name, params, _, _ in NOTEBOOKS:
+        cmd = [sys.executable, "-m", "papermill", "--prepare-only", "-k", "python3",
+               "-p", "interactive", "True", str(ROOT / "notebooks" / name), str(nb_dir / name)]
+        if params is not None:
+            cmd[4:4] = ["-f", str(params)]
+        subprocess.run(cmd, check=True, capture_output=True)
+
+
+def start_server(tmp: Path, nb_dir: Path, port: int, token: str, log_path: Path):
+    env = dict(os.environ, JUPYTER_CONFIG_DIR=str(tmp / "config"),
+               JUPYTER_DATA_DIR=str(tmp / "data"), JUPYTER_RUNTIME_DIR=str(tmp / "runtime"),
+               JUPYTERLAB_SETTINGS_DIR=str(tmp / "settings"),
+               JUPYTERLAB_WORKSPACES_DIR=str(tmp / "workspaces"), IPYTHONDIR=str(tmp / "ipython"),
+               SOFTACT_OUTPUT=str(OUT / "output"), PYTHONUNBUFFERED="1")
+    env.pop("MPLBACKEND", None)
+    for rel, value in SETTINGS.items():
+        path = tmp / "settings" / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(value))
+    cmd = [sys.executable, "-m", "jupyterlab", "--no-browser", "--ServerApp.ip=127.0.0.1",
+           f"--ServerApp.port={port}", "--ServerApp.port_retries=0",
+           f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={nb_dir}",
+           "--LabApp.expose_app_in_browser=True",
+           "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+           "--LabApp.news_url=", "--LabApp.extension_manager=readonly",
+           "--ServerApp.shutdown_no_activity_timeout=600"]
+    if os.geteuid() == 0:
+        cmd.append("--allow-root")
+    fh = log_path.open("w")
+    proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=nb_dir,
+                            start_new_session=True)
+    fh.close()
+    return proc
+
+
+def api(base: str, token: str, path: str, method: str = "GET", timeout: float = 5.0):
+    req = urllib.request.Request(f"{base}{path}", method=method,
+                                 headers={"Authorization": f"token {token}"})
+    with urllib.request.urlopen(req, timeout=timeout) as resp:
+        body = resp.read()
+    return json.loads(body) if body else None
+
+
+def wait_for_server(proc, base: str, token: str, log_path: Path, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise Failure(f"JupyterLab exited with {proc.returncode}; its log "
+                          f"({log_path}):\n{log_path.read_text()[-3000:]}")
+        try:
+            api(base, token, "/api/status")
+            return
+        except OSError:
+            time.sleep(0.3)
+    raise Failure(f"JupyterLab did not answer on {base} within {timeout:.0f} s; log: {log_path}")
+
+
+def start_browser(profile: Path):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    for exe, pkg in ((CHROMIUM, "chromium"), (CHROMEDRIVER, "chromium-driver")):
+        if not exe.is_file():
+            raise Failure(f"{exe} missing: install the Debian package {pkg} (make ui-check does)")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = str(CHROMIUM)
+    for flag in CHROMIUM_FLAGS + [f"--user-data-dir={profile}"]:
+        opts.add_argument(flag)
+    service = Service(executable_path=str(CHROMEDRIVER), log_output=str(OUT / "chromedriver.log"))
+    driver = webdriver.Chrome(service=service, options=opts)
+    driver.set_script_timeout(120)
+    return driver
+
+
+OPEN_JS = """
+const [path, done] = [arguments[0], arguments[arguments.length - 1]];
+const app = window.jupyterapp;
+app.restored.then(() => app.commands.execute('docmanager:open', {path, factory: 'Notebook'}))
+  .then(async (w) => {
+    await w.context.ready;
+    await w.sessionContext.ready;
+    app.shell.activateById(w.id);
+    window.__softactNotebook = w;
+    done('ok');
+  }).catch((e) => done('error: ' + e));
+"""
+
+RUN_ALL_JS = """
+const done = arguments[arguments.length - 1];
+const w = window.__softactNotebook;
+window.jupyterapp.shell.activateById(w.id);
+window.jupyterapp.commands.execute('notebook:run-all-cells').then(() => done('ok'),
+                                                                 (e) => done('error: ' + e));
+"""
+
+STATUS_JS = """
+const w = window.__softactNotebook;
+let pending = 0, code = 0;
+const errors = [];
+w.content.widgets.forEach((cell, i) => {
+  if (cell.model.type !== 'code') return;
+  code += 1;
+  if (cell.model.executionCount === null) pending += 1;
+  for (const out of cell.model.outputs.toJSON()) {
+    if (out.output_type === 'error') {
+      const first = cell.model.sharedModel.getSource().split('\n')[0];
+      errors.push(`cell ${i} (${first}): ${out.ename}: ${out.evalue}`);
+    }
+  }
+});
+const kernel = w.sessionContext.session && w.sessionContext.session.kernel;
+return {code, pending, errors, kernel: kernel ? kernel.status : 'none'};
+"""
+
+
+def wait_notebook(driver, name: str, timeout: float) -> dict:
+    end = time.monotonic() + timeout
+    while True:
+        st = driver.execute_script(STATUS_JS)
+        if st["errors"]:
+            raise Failure(f"{name}: a cell errored: " + "; ".join(st["errors"]))
+        if st["pending"] == 0 and st["kernel"] == "idle":
+            return st
+        if time.monotonic() > end:
+            raise Failure(f"{name}: {st['pending']} of {st['code']} code cells still not run after "
+                          f"{timeout:.0f} s (kernel {st['kernel']})")
+        time.sleep(1.0)
+
+
+def explorer_state(driver, name: str) -> dict:
+    return driver.execute_script("""
+const box = document.querySelector('.softact-explorer-' + arguments[0]);
+if (!box) return null;
+const st = box.querySelector('.softact-explorer-state [data-explorer]');
+const img = box.querySelector('.widget-output img');
+const stderr = box.querySelectorAll('[data-mime-type="application/vnd.jupyter.stderr"]').length;
+return st && {count: +st.dataset.count, digest: st.dataset.digest, text: st.textContent,
+              img: img ? img.src.length + ':' + img.src.slice(-64) : '', stderr};
+""", name)
+
+
+def wait_state(driver, name: str, ok, what: str, timeout: float) -> dict:
+    end = time.monotonic() + timeout
+    while True:
+        st = explorer_state(driver, name)
+        if st and ok(st):
+            return st
+        if time.monotonic() > end:
+            raise Failure(f"explorer {name!r}: {what} within {timeout:.0f} s (state: {st})")
+        time.sleep(0.5)
+
+
+def drag_slider(driver, name: str, label: str, dx: int) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    box = driver.find_element(By.CSS_SELECTOR, f".softact-explorer-{name}")
+    for slider in box.find_elements(By.CSS_SELECTOR, ".widget-slider"):
+        if slider.find_element(By.CSS_SELECTOR, ".widget-label").text.strip() == label:
+            break
+    else:
+        raise Failure(f"explorer {name!r}: no slider labelled {label!r}")
+    handle = slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
+    driver.execute_script("arguments[0].scrollIntoView({block: 'center'});", handle)
+    ActionChains(driver).click_and_hold(handle).pause(0.2).move_by_offset(dx, 0).pause(0.2) \
+        .release().perform()
+
+
+def screenshot(driver, name: str, path: Path) -> None:
+    from selenium.webdriver.common.by import By
+
+    box = driver.find_element(By.CSS_SELECTOR, f".softact-explorer-{name}")
+    driver.execute_script("arguments[0].scrollIntoView({block: 'start'});", box)
+    time.sleep(0.5)
+    box.screenshot(str(path))
+
+
+def check_notebook(driver, base: str, token: str, nb: str, name: str, label: str,
+                   timeout: float) -> None:
+    t0 = time.monotonic()
+    result = driver.execute_async_script(OPEN_JS, nb)
+    if result != "ok":
+        raise Failure(f"{nb}: could not open it in JupyterLab: {result}")
+    result = driver.execute_async_script(RUN_ALL_JS)
+    if result != "ok":
+        raise Failure(f"{nb}: run all cells failed: {result}")
+    st = wait_notebook(driver, nb, timeout)
+    log(f"{nb}: all {st['code']} code cells ran without error ({time.monotonic() - t0:.0f} s)")
+    before = wait_state(driver, name, lambda s: s["count"] >= 1 and s["digest"] and s["img"],
+                        "no figure drawn", 60)
+    screenshot(driver, name, OUT / f"{Path(nb).stem}_explorer.png")
+    for dx in (-40, 90, -60):        # a drag can land on the value it started from: try again
+        drag_slider(driver, name, label, dx)
+        try:
+            after = wait_state(driver, name, lambda s: s["count"] > before["count"] and
+                               s["digest"] != before["digest"], "no redraw after the drag", 30)
+            break
+        except Failure:
+            if dx == -60:
+                raise
+    if after["text"].startswith("cannot draw") or after["stderr"]:
+        raise Failure(f"explorer {name!r} failed to redraw: {after['text']} "
+                      f"({after['stderr']} stderr outputs)")
+    if after["img"] == before["img"]:
+        raise Failure(f"explorer {name!r}: new figure data but the same image")
+    screenshot(driver, name, OUT / f"{Path(nb).stem}_explorer_moved.png")
+    st = driver.execute_script(STATUS_JS)
+    if st["errors"]:
+        raise Failure(f"{nb}: a cell errored: " + "; ".join(st["errors"]))
+    log(f"{nb}: dragging {label!r} redrew the explorer (digest {before['digest']} -> "
+        f"{after['digest']})\n    before: {before['text']}\n    after:  {after['text']}")
+
+
+def processes_with(marker: str) -> list[int]:
+    """Live processes whose command line mentions ``marker`` (this run's private folder)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = next((ln for ln in (entry / "status").read_text().splitlines()
+                          if ln.startswith("State:")), "")
+        except OSError:
+            continue
+        if marker in cmdline and "zombie" not in state:
+            found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "zombie" not in status
+
+
+def stop_everything(server, driver, base: str, token: str, tmp: Path) -> list[str]:
+    """Stop the browser, the server and its kernels; return what is still alive (should be none)."""
+    driver_pid = None
+    if driver is not None:
+        proc = getattr(driver.service, "process", None)
+        driver_pid = proc.pid if proc else None
+        try:
+            driver.quit()
+        except Exception as exc:  # noqa: BLE001 - keep stopping the rest
+            log(f"closing the browser: {exc}")
+    if server is not None and server.poll() is None:
+        try:
+            api(base, token, "/api/shutdown", method="POST")
+        except OSError:
+            pass
+        try:
+            server.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGTERM)
+            try:
+                server.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(server.pid, signal.SIGKILL)
+                server.wait()
+    for pid in processes_with(str(tmp)):      # kernels (own sessions) or browser leftovers
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    time.sleep(0.5)
+    left = [f"pid {pid} ({Path(f'/proc/{pid}/cmdline').read_bytes()[:80]!r})"
+            for pid in processes_with(str(tmp))]
+    if server is not None and server.poll() is None:
+        left.append(f"JupyterLab server pid {server.pid}")
+    if driver_pid is not None and alive(driver_pid):
+        os.kill(driver_pid, signal.SIGKILL)
+        left.append(f"chromedriver pid {driver_pid}")
+    return left
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--timeout", type=float, default=240.0,
+                        help="seconds allowed for running one notebook (default 240)")
+    args = parser.parse_args(argv)
+    start = time.monotonic()
+    shutil.rmtree(OUT, ignore_errors=True)
+    OUT.mkdir(parents=True)
+    nb_dir = OUT / "notebooks"
+    prepare(nb_dir)
+    tmp = Path(tempfile.mkdtemp(prefix="softact-ui-"))
+    port, token = free_port(), secrets.token_hex(16)
+    base = f"http://127.0.0.1:{port}"
+    server = driver = None
+    failure = None
+    try:
+        server = start_server(tmp, nb_dir, port, token, OUT / "jupyterlab.log")
+        wait_for_server(server, base, token, OUT / "jupyterlab.log", 60)
+        log(f"JupyterLab up on {base} (pid {server.pid})")
+        driver = start_browser(tmp / "profile")
+        driver.get(f"{base}/lab?token={token}")
+        end = time.monotonic() + 90
+        while not driver.execute_script("return !!window.jupyterapp"):
+            if time.monotonic() > end:
+                raise Failure("JupyterLab's page did not load within 90 s")
+            time.sleep(0.5)
+        log(f"Chromium opened JupyterLab ({driver.capabilities.get('browserVersion')})")
+        for nb, _, name, label in NOTEBOOKS:
+            check_notebook(driver, base, token, nb, name, label, args.timeout)
+    except Failure as exc:
+        failure = str(exc)
+    except Exception as exc:  # noqa: BLE001 - report, then clean up
+        failure = f"{type(exc).__name__}: {exc}"
+    finally:
+        if failure and driver is not None:
+            try:
+                driver.save_screenshot(str(OUT / "failure.png"))
+            except Exception:  # noqa: BLE001
+                pass
+        left = stop_everything(server, driver, base, token, tmp)
+        shutil.rmtree(tmp, ignore_errors=True)
+    if left:
+        failure = (failure + "; " if failure else "") + "still running after cleanup: " + \
+            ", ".join(left)
+    if failure:
+        print(f"ui-check FAILED: {failure}\n  (server log: {OUT / 'jupyterlab.log'}, screenshot: "
+              f"{OUT / 'failure.png'})", file=sys.stderr)
+        return 1
+    shots = sorted(p.name for p in OUT.glob("*.png"))
+    log(f"passed in {time.monotonic() - start:.0f} s; nothing left running; screenshots in "
+        f"{OUT}: {', '.join(shots)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

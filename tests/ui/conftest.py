@@ -1,0 +1,2 @@
+# tests/ui/check.py drives a browser (make ui-check); it is a script, not part of the unit tests
+collect_ignore = ["check.py"]
