@@ -290,3 +290,84 @@ def test_explorer_redraws_on_every_change_and_reports_errors():
     assert "cannot draw: a must be &gt;= 0" in state.value and box.digest == ""
     controls["a"].value = 1.0
     assert box.digest == explore.figure_digest(render(1.0, 5)[0])
+
+
+# ------------------------------------------------------------------ grid cell (notebook 02)
+@pytest.fixture(scope="module")
+def grid(tmp_path_factory):
+    """A small grid search over data from a known MPI model, as grid_search writes it."""
+    from softact.identify.fit import FitData
+    from softact.identify.grid import GridSpec, grid_search, read_results
+    from softact.models import Scaling
+
+    scaling = Scaling(0.0, 0.2, 3.3, 25.7)
+    truth = ([0.0, 0.2, 0.5], [0.6, 0.25, 0.15], [0.0, 0.4], [0.05, 0.5])
+    x = np.repeat([0.0, 0.4, 0.8, 1.0, 0.6, 0.2, 0.0, 0.5, 0.3, 0.9, 0.1], 5)
+    y, _ = ops.mpi(x, *truth)
+    xv = np.repeat([0.0, 0.7, 0.35, 0.95, 0.05, 0.6, 0.0], 4)
+    yv, _ = ops.mpi(xv, *truth)
+    spec = GridSpec(n_p=(1, 3), n_d=(0, 2), r_schemes=("uniform",), d_schemes=("power:0.5",),
+                    lam_play=(1e-6,), lam_dz=(1e-6,), starts=2)
+    out = tmp_path_factory.mktemp("grid")
+    grid_search(FitData.from_arrays(x, y, scaling), spec, out, progress=False)
+    series = {"train": (np.arange(x.size) * 0.5, scaling.x_from_n(x), scaling.y_from_n(y)),
+              "validation": (np.arange(xv.size) * 0.5, scaling.x_from_n(xv), scaling.y_from_n(yv))}
+    return read_results(out / "results.csv"), out, series, scaling
+
+
+def test_grid_cell_train_rmse_is_the_tables(grid):
+    table, _, series, scaling = grid
+    for _, row in table.iterrows():
+        view = explore.grid_cell_view(table, row.n_p, row.n_d, row.start_index, series, scaling)
+        assert view.rmse["train"] == pytest.approx(row.rmse, rel=1e-9, abs=1e-12)
+        frame = view.series["validation"]
+        np.testing.assert_allclose(frame.residual, frame.y_model - frame.y)
+        assert view.rmse["validation"] == pytest.approx(np.sqrt(np.mean(frame.residual ** 2)))
+
+
+def test_grid_cell_of_the_best_fit_is_the_saved_model(grid):
+    from softact.identify.grid import select_best
+    from softact.models import load_model
+
+    table, out, series, scaling = grid
+    best = select_best(table)
+    view = explore.grid_cell_view(table, best.n_p, best.n_d, best.start_index, series, scaling)
+    saved = load_model(out / "best_model.json")
+    for name in "rwdv":
+        np.testing.assert_array_equal(getattr(view.model, name), getattr(saved, name))
+    assert view.model.scaling == saved.scaling
+    worst = table.loc[table.rmse.idxmax()]
+    other = explore.grid_cell_view(table, worst.n_p, worst.n_d, worst.start_index, series, scaling)
+    assert view.rmse["validation"] < other.rmse["validation"]
+    assert "candidate" in explore.describe_grid_cell(view)
+
+
+def test_grid_heat_is_the_lowest_rmse_per_cell(grid):
+    table = grid[0]
+    heat = explore.grid_heat(table)
+    for n_p in (1, 3):
+        for n_d in (0, 2):
+            values = [r for a, b, r in zip(table.n_p, table.n_d, table.rmse)
+                      if a == n_p and b == n_d and np.isfinite(r)]
+            assert heat.loc[n_p, n_d] == min(values)
+
+
+def test_grid_cell_plot_boxes_the_cell(grid):
+    table, _, series, scaling = grid
+    view = explore.grid_cell_view(table, 3, 0, 1, series, scaling)
+    fig = explore.plot_grid_cell(view)
+    box = fig.axes[1].patches[-1]
+    assert box.get_xy() == (0 - 0.5, 1 - 0.5)           # column n_d = 0, row n_p = 3
+    np.testing.assert_array_equal(fig.axes[1].images[0].get_array(), view.heat.to_numpy())
+
+
+def test_grid_cell_errors_name_what_is_there(grid):
+    table, _, series, scaling = grid
+    with pytest.raises(ValueError, match=r"no fit with n_p = 2, n_d = 0, start 0 .*\(1, 0\), "
+                                         r"\(1, 2\), \(3, 0\), \(3, 2\)"):
+        explore.grid_cell_view(table, 2, 0, 0, series, scaling)
+    broken = table.copy()
+    sel = (broken.n_p == 1) & (broken.n_d == 0) & (broken.start_index == 0)
+    broken.loc[sel, ["rmse", "status", "message"]] = [np.nan, "failed", "LinAlgError: singular"]
+    with pytest.raises(ValueError, match="failed: LinAlgError: singular"):
+        explore.grid_cell_view(broken, 1, 0, 0, series, scaling)

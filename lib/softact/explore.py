@@ -11,6 +11,8 @@ MPI model from a reversal history (notebook 00)
 Recorded controller trial replayed in time (notebook 03)
     :func:`find_trials`, :func:`load_replay`, :func:`replay_at`, :func:`plot_replay`,
     :func:`describe_replay`, :func:`replay_renderer`.
+One fit of an MPI grid search against the data (for notebook 02)
+    :func:`grid_heat`, :func:`grid_cell_view`, :func:`plot_grid_cell`, :func:`describe_grid_cell`.
 Widget wiring
     :func:`explorer`, :func:`figure_digest`.
 
@@ -52,6 +54,11 @@ __all__ = [
     "plot_replay",
     "describe_replay",
     "replay_renderer",
+    "GridCellView",
+    "grid_heat",
+    "grid_cell_view",
+    "describe_grid_cell",
+    "plot_grid_cell",
     "figure_digest",
     "explorer",
     "STATE_CLASS",
@@ -598,6 +605,163 @@ def replay_renderer(trials: pd.DataFrame) -> Callable[..., tuple[Figure, str]]:
         return plot_replay(cache[path], t_s), describe_replay(cache[path], t_s)
 
     return render
+
+
+# ----------------------------------------------------------------------------- grid cell
+@dataclass(frozen=True, eq=False)
+class GridCellView:
+    """One fit of an MPI grid search against the data: :func:`grid_cell_view`.
+
+    Attributes
+    ----------
+    row : pandas.Series
+        The fit's row of the grid table (``results.csv``).
+    model : MPIModel
+        Its model (:func:`softact.identify.grid.model_from_row`).
+    heat : pandas.DataFrame
+        Lowest RMSE of any fit per (``n_p`` rows, ``n_d`` columns), NaN where none finished.
+    series : dict of str to pandas.DataFrame
+        Per data set (e.g. ``"train"``, ``"validation"``): ``t_s``, ``x``, ``y``, ``y_model``
+        (from the demagnetised state at the set's first sample) and ``residual``
+        (``y_model - y``), in the data's physical units.
+    rmse : dict of str to float
+        RMSE of each set (output units).
+    """
+
+    row: pd.Series
+    model: MPIModel
+    heat: pd.DataFrame
+    series: dict
+    rmse: dict
+
+
+def grid_heat(table: pd.DataFrame) -> pd.DataFrame:
+    """Lowest finite RMSE per (n_p, n_d) over every other setting and start of a grid table.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"n_p": [1, 1, 2], "n_d": [0, 0, 1], "rmse": [0.5, 0.2, float("nan")]})
+    >>> h = grid_heat(t)
+    >>> h.index.tolist(), h.columns.tolist(), float(h.loc[1, 0]), bool(np.isnan(h.loc[2, 1]))
+    ([1, 2], [0, 1], 0.2, True)
+    """
+    cells = {"index": sorted(table["n_p"].unique()), "columns": sorted(table["n_d"].unique())}
+    rmse = table["rmse"].astype(float)
+    if not np.isfinite(rmse).any():
+        return pd.DataFrame(np.nan, **cells)
+    heat = table[np.isfinite(rmse)].groupby(["n_p", "n_d"])["rmse"].min().unstack("n_d")
+    return heat.reindex(**cells).astype(float)
+
+
+def grid_cell_view(table: pd.DataFrame, n_p: int, n_d: int, start_index: int, series: dict,
+                   scaling, **settings) -> GridCellView:
+    """A grid cell's fit against the data sets it is judged on.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A grid table (:func:`softact.identify.grid.read_results` of ``results.csv``).
+    n_p, n_d, start_index : int
+        The cell and the start. When the table holds several fits of it (other threshold schemes
+        or regularisation weights), ``settings`` (e.g. ``lam_play=1e-4``) narrow them down and the
+        lowest RMSE among the rest is taken.
+    series : dict of str to (t_s, x, y)
+        Data sets in physical units, each run from the demagnetised state at its first sample
+        (pass the whole log and the window's rows as one set when a window is scored, so the
+        operators' states carry the history).
+    scaling : Scaling
+        The data's normalisation (the grid's ``FitData.scaling``).
+
+    Raises
+    ------
+    ValueError
+        No fit of that cell in the table (naming the cells there), or the fit failed (its reason).
+    """
+    from softact.identify.fit import FitData
+    from softact.identify.grid import model_from_row
+
+    sel = table[(table.n_p == int(n_p)) & (table.n_d == int(n_d))
+                & (table.start_index == int(start_index))]
+    for key, value in settings.items():
+        sel = sel[sel[key] == value]
+    if sel.empty:
+        cells = sorted({(int(a), int(b)) for a, b in zip(table.n_p, table.n_d)})
+        raise ValueError(f"no fit with n_p = {n_p}, n_d = {n_d}, start {start_index} "
+                         f"{settings or ''} in the grid table; its cells (n_p, n_d): {cells}")
+    ok = sel[np.isfinite(sel["rmse"].astype(float))]
+    if ok.empty:
+        raise ValueError(f"fit {sel.fit_id.iloc[0]} failed: {sel.message.iloc[0]}")
+    row = ok.loc[ok["rmse"].astype(float).idxmin()]
+    first = next(iter(series.values()))
+    data = FitData.from_arrays(scaling.x_to_n(first[1]), scaling.y_to_n(first[2]), scaling)
+    model = model_from_row(row, data)
+    frames, rmse = {}, {}
+    for name, (t, x, y) in series.items():
+        y = np.asarray(y, dtype=float)
+        y_model, _ = model.predict(np.asarray(x, dtype=float))
+        frames[name] = pd.DataFrame({"t_s": np.asarray(t, dtype=float), "x": x, "y": y,
+                                     "y_model": y_model, "residual": y_model - y})
+        rmse[name] = float(np.sqrt(np.mean((y_model - y) ** 2)))
+    return GridCellView(row, model, grid_heat(table), frames, rmse)
+
+
+def describe_grid_cell(view: GridCellView, y_unit: str = "mm") -> str:
+    """One line: the fit, its status and the RMSE of every data set."""
+    row = view.row
+    flags = "candidate" if row["candidate"] else ", ".join(
+        f for f, ok in (("not converged", row["status"] == "converged"),
+                        ("unbounded", row["bounded"]), ("not sparse", row["sparse"])) if not ok)
+    scores = ", ".join(f"{name} RMSE {value:.4g} {y_unit}" for name, value in view.rmse.items())
+    return (f"n_p = {row['n_p']}, n_d = {row['n_d']}, start {row['start_index']} "
+            f"({row['start']}): {row['status']}, {flags}; {scores}")
+
+
+def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
+                   y_label: str = "position (mm)") -> Figure:
+    """(A) the loops: data and model output against the input; (B) residuals against time;
+    (C) residuals against the input; (D) the grid's lowest RMSE per cell with this cell boxed."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
+
+    fig = Figure(figsize=(9.6, 6.6), layout="constrained")
+    (ax_a, ax_d), (ax_b, ax_c) = fig.subplots(2, 2)
+    colours = dict(zip(view.series, ("tab:blue", "tab:green", "tab:purple", "tab:brown")))
+    for name, frame in view.series.items():
+        c = colours[name]
+        ax_a.plot(frame.x, frame.y, ".", ms=2, color=c, alpha=0.35, label=f"{name} data")
+        ax_a.plot(frame.x, frame.y_model, lw=0.9, color=c, label=f"{name}: model")
+        ax_b.plot(frame.t_s, frame.residual, lw=0.7, color=c,
+                  label=f"{name}: RMSE {view.rmse[name]:.3g}")
+        ax_c.plot(frame.x, frame.residual, ".", ms=2, color=c)
+    ax_a.set(xlabel=x_label, ylabel=y_label)
+    ax_a.set_title(f"(A) loops, n_p = {view.row['n_p']}, n_d = {view.row['n_d']}, start "
+                   f"{view.row['start_index']}", fontsize=9)
+    ax_a.legend(fontsize=6.5, loc="upper left")
+    for ax in (ax_b, ax_c):
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_ylabel(f"model - data ({y_label.split('(')[-1].rstrip(')')})")
+    ax_b.set(xlabel="time (s)")
+    ax_b.set_title("(B) residuals against time", fontsize=9)
+    ax_b.legend(fontsize=6.5, loc="upper left")
+    ax_c.set(xlabel=x_label)
+    ax_c.set_title("(C) residuals against the input", fontsize=9)
+    heat = view.heat
+    values = heat.to_numpy(dtype=float)
+    finite = values[np.isfinite(values) & (values > 0)]
+    norm = LogNorm(finite.min(), finite.max()) if finite.size and finite.min() < finite.max() \
+        else None
+    mesh = ax_d.imshow(values, origin="lower", aspect="auto", cmap="viridis_r", norm=norm,
+                       extent=(-0.5, heat.shape[1] - 0.5, -0.5, heat.shape[0] - 0.5))
+    fig.colorbar(mesh, ax=ax_d, label="lowest RMSE of the cell")
+    i = list(heat.index).index(view.row["n_p"])
+    j = list(heat.columns).index(view.row["n_d"])
+    ax_d.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=2))
+    ax_d.set_xticks(range(heat.shape[1]), [str(c) for c in heat.columns], fontsize=7)
+    ax_d.set_yticks(range(heat.shape[0]), [str(c) for c in heat.index], fontsize=7)
+    ax_d.set(xlabel="n_d", ylabel="n_p")
+    ax_d.grid(False)
+    ax_d.set_title("(D) the grid: this cell boxed", fontsize=9)
+    return fig
 
 
 # ----------------------------------------------------------------------------- widget wiring
