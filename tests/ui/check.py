@@ -178,7 +178,7 @@ w.content.widgets.forEach((cell, i) => {
   if (cell.model.executionCount === null) pending += 1;
   for (const out of cell.model.outputs.toJSON()) {
     if (out.output_type === 'error') {
-      const first = cell.model.sharedModel.getSource().split('\n')[0];
+      const first = cell.model.sharedModel.getSource().split('\\n')[0];
       errors.push(`cell ${i} (${first}): ${out.ename}: ${out.evalue}`);
     }
   }
