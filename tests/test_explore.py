@@ -136,7 +136,8 @@ def test_view_roots_and_both_commands(history, target):
     ahead = view.roots_bar[view.roots_bar >= view.x0_bar] if target > start_mm else \
         view.roots_bar[view.roots_bar <= view.x0_bar]
     if ahead.size:
-        assert view.exact_bar == pytest.approx(ahead[np.argmin(np.abs(ahead - view.x0_bar))], abs=1e-12)
+        nearest = ahead[np.argmin(np.abs(ahead - view.x0_bar))]
+        assert view.exact_bar == pytest.approx(nearest, abs=1e-12)
     # the bisection: within its tolerance, and its command gives the output it reports
     assert view.bisection_met and abs(view.bisection_mm - target) < 0.05
     h, _ = PUB.predict([view.bisection_bar], view.state)
@@ -237,7 +238,8 @@ def test_replay_renderer_draws_and_names_what_was_recorded(recorded):
     assert text.startswith(f"{TRAJ} / poly, trial 1 at ") and len(fig.axes) == 3
     measured = fig.axes[0].lines[2].get_xydata()        # solid part: up to the cursor
     assert np.nanmax(measured[:, 0][np.isfinite(measured[:, 1])]) <= 3.0
-    with pytest.raises(ValueError, match=r"no trial 1 of 'mpi exact' on 'steps_3p5_5p5'; recorded: \[0\]"):
+    with pytest.raises(ValueError,
+                       match=r"no trial 1 of 'mpi exact' on 'steps_3p5_5p5'; recorded: \[0\]"):
         render(TRAJ, "mpi exact", 1, 3.0)
 
 

@@ -127,8 +127,9 @@ class MPIView:
     path_bar, path_mm : ndarray
         The history as slow ramps through its turning points, and the model's output along them.
     branch_bar, branch_mm : ndarray
-        Vertices of the output for every input from that state (:func:`~softact.operators.mpi_branch`),
-        ascending: the unloading branch below ``x0_bar``, the loading branch above.
+        Vertices of the output for every input from that state
+        (:func:`softact.operators.mpi_branch`), ascending: the unloading branch below ``x0_bar``,
+        the loading branch above.
     dips : tuple of softact.operators.Dip
         Every stretch of either branch along which the output runs back, in normalised units
         (``history`` normalised too), as in :func:`softact.operators.invertibility`.
@@ -528,7 +529,8 @@ def describe_replay(replay: Replay, t_s: float) -> str:
     >>> cmds = pd.DataFrame({"t_s": [0.0], "iterations": [float("nan")],
     ...                      "converged": [float("nan")], "clamped": [0]})
     >>> print(describe_replay(Replay("poly", "full", 0, "complete", Path("."), log, cmds), 5))
-    full / poly, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm, command 0.0400 bar, measured 0.0300 bar
+    full / poly, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm,
+    command 0.0400 bar, measured 0.0300 bar
     """
     pt = replay_at(replay, t_s)
     text = (f"{replay.label} at {pt.t_s:.1f} s (step {pt.step}): target {pt.target_mm:.2f} mm, "
