@@ -197,6 +197,8 @@ def test_find_trials_lists_every_recorded_trial(recorded):
     assert (table.status == "complete").all()
     assert (table.duration_s == runs["poly"].trajectory.duration_s).all()
     assert table.path.iloc[0] == runs["mpi exact"].trials[0].path
+    assert explore.pick_trial(table, "poly").path == runs["poly"].trials[0].path
+    assert explore.pick_trial(table, "mpi").controller == "mpi exact"    # no "mpi": the first
 
 
 def test_replay_log_is_the_trials_log(recorded):

@@ -9,8 +9,8 @@ same functions to ipywidgets controls, so a slider only changes the inputs.
 MPI model from a reversal history (notebook 00)
     :func:`turning_points`, :func:`mpi_view`, :func:`plot_mpi_view`, :func:`describe_mpi_view`.
 Recorded controller trial replayed in time (notebook 03)
-    :func:`find_trials`, :func:`load_replay`, :func:`replay_at`, :func:`plot_replay`,
-    :func:`describe_replay`, :func:`replay_renderer`.
+    :func:`find_trials`, :func:`pick_trial`, :func:`load_replay`, :func:`replay_at`,
+    :func:`plot_replay`, :func:`describe_replay`, :func:`replay_renderer`.
 One fit of an MPI grid search against the data (for notebook 02)
     :func:`grid_heat`, :func:`grid_cell_view`, :func:`plot_grid_cell`, :func:`describe_grid_cell`.
 Widget wiring
@@ -47,6 +47,7 @@ __all__ = [
     "plot_mpi_view",
     "describe_mpi_view",
     "find_trials",
+    "pick_trial",
     "Replay",
     "ReplayPoint",
     "load_replay",
@@ -394,6 +395,24 @@ def find_trials(folder: str | Path) -> pd.DataFrame:
                          "'controller run' below it); run the trials first")
     return pd.DataFrame(rows).sort_values(["trajectory", "controller", "trial"],
                                           ignore_index=True)
+
+
+def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
+    """The first complete trial of ``controller`` in a :func:`find_trials` table; else the first
+    complete trial of any controller; else the first trial.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"controller": ["mpi", "mpi", "poly"], "trial": [0, 1, 0],
+    ...                   "status": ["error", "complete", "complete"]})
+    >>> int(pick_trial(t).trial), pick_trial(t, "pid").controller
+    (1, 'mpi')
+    """
+    done = trials[trials.status == "complete"]
+    for sel in (done[done.controller == controller], done, trials):
+        if len(sel):
+            return sel.iloc[0]
+    raise ValueError("pick_trial: the trial table is empty")
 
 
 @dataclass(frozen=True, eq=False)
