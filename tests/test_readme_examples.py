@@ -32,6 +32,7 @@ NOT_RUN = {
     "make lab": "starts an interactive JupyterLab server",
     "make env": "creates .venv, which this test runs in",
     "make bench": "the benchmarks (minutes)",
+    "make ui-check": "installs Chromium and drives JupyterLab in it; CI runs it after make test",
 }
 #: a serial port of real hardware: commands naming one are not run
 HARDWARE = re.compile(r"/dev/tty(ACM|USB)\d+")
