@@ -190,8 +190,13 @@ def test_video_without_membrane_reports_instead_of_crashing(tmp_path, camera_jso
     out = tmp_path / "blank.csv"
     rc = cli.main(["track", str(path), "--camera", str(camera_json), "--roi", str(ROI),
                    "--out", str(out), "--no-progress"])
-    assert rc == 1 and "no baseline" in capsys.readouterr().out
-    assert (tr.read_track(out)["quality"] == "no_contour").all()
+    err = capsys.readouterr().err
+    assert rc == 1 and "no membrane stands out" in err and "--colour" in err
+    assert not out.exists()                       # the setup failed: nothing half-written
+    rc = cli.main(["track", str(path), "--camera", str(camera_json), "--roi", str(ROI),
+                   "--colour", "red", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "baseline not measured" in err and "--baseline-px" in err
 
 
 def test_interrupted_run_keeps_the_rows_already_written(tmp_path):

@@ -16,13 +16,24 @@ membrane region. :func:`find_apex` does this for one frame and a region of inter
    conserves intensity and stays inside the window (Gaussian sigma up to about 1.2 px),
    averaged over the 5 columns.
 
+Any segmentation of :mod:`softact.vision.segment` can replace the fixed colour score
+(``segmentation=``). With ``floor_px``, the row of the rigid body's top edge (the clamp line,
+:func:`softact.vision.baseline.find_clamp_edge`), the rows from 1.5 pixels above it down are left
+out: the membrane cannot be seen below the body's edge, and a body that looks like the membrane
+(a light cover behind a white membrane) is not mistaken for it. Near the floor the sub-pixel
+window ends at the floor's last row (the membrane emerges there) and, when fewer than three
+membrane rows are left above the floor, the membrane level is the segmentation's learned one.
+
 Quality flags (``Apex.quality``): ``"ok"``; ``"no_contour"`` (nothing stands out: the mean
-scores of Otsu's two classes differ by less than ``min_contrast``, or no contour is larger than
-``min_area`` pixels); ``"border"`` (the contour touches the ROI's left, right or top edge, or its
-top is within 8 pixels of the top edge or 6 of the bottom edge, too close for the sub-pixel
-window; the bottom edge itself may be touched: the membrane emerges from the cover there);
-``"low_contrast"`` (``f - b`` at the apex below ``min_contrast`` score levels: a faint or
-washed-out top). Coordinates are NaN unless the quality is ``"ok"``.
+scores of Otsu's two classes differ by less than ``min_contrast`` (or a quarter of a learned
+segmentation's contrast), or no contour is larger than ``min_area`` pixels); ``"border"`` (the
+contour touches the ROI's left, right or top edge, or its top is within 8 pixels of the top
+edge or, without a floor, 6 of the bottom edge, too close for the sub-pixel window; the bottom
+edge itself may be touched: the membrane emerges from the cover there); ``"low_contrast"``
+(``f - b`` at the apex below ``min_contrast`` score levels: a faint or washed-out top).
+Coordinates are NaN unless the quality is ``"ok"``. The tracker adds frame-level flags:
+``"flat"`` (nothing above the baseline although the region is seen: height 0) and
+``"unreadable"``.
 
 :func:`find_baseline` runs the same estimator on undeformed frames; :func:`height_mm` turns
 apex pixels into millimetres above the baseline through a calibrated camera and plane.
@@ -40,6 +51,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -50,7 +62,7 @@ import numpy as np
 from softact.vision.calibrate import Intrinsics, PlaneScale
 
 __all__ = ["Roi", "Apex", "Baseline", "find_apex", "find_baseline", "height_mm", "colour_score",
-           "COLOURS", "QUALITIES"]
+           "top_sagitta_px", "floor_rows", "COLOURS", "QUALITIES", "MEASURED"]
 
 #: colour name -> (weights for B, G, R; offset) of the segmentation score
 COLOURS: dict[str, tuple[float, float, float, float]] = {
@@ -62,9 +74,12 @@ COLOURS: dict[str, tuple[float, float, float, float]] = {
 }
 
 #: every quality flag the vision code writes (``track`` adds the frame-level ones)
-QUALITIES = ("ok", "no_contour", "border", "low_contrast", "unreadable", "no_baseline")
+QUALITIES = ("ok", "flat", "no_contour", "border", "low_contrast", "unreadable", "no_baseline")
+#: flags whose rows carry a height (``flat``: 0 mm, nothing above the baseline)
+MEASURED = ("ok", "flat")
 
 _KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+_BACKGROUND_SCORE = 64.0   # background level of a learned segmentation
 _TOP_MARGIN = 8        # rows needed above the topmost row for the background level
 _HALF_COLUMNS = 2      # columns either side of the apex column in the sub-pixel estimate
 
@@ -105,9 +120,13 @@ class Roi:
     def __str__(self) -> str:
         return f"{self.x},{self.y},{self.w},{self.h}"
 
+    def fits(self, width: int, height: int) -> bool:
+        """Whether the ROI lies inside a ``width x height`` frame."""
+        return self.x + self.w <= width and self.y + self.h <= height
+
     def crop(self, frame: np.ndarray) -> np.ndarray:
         """The ROI's view of ``frame``; ValueError if it does not fit inside."""
-        if self.x + self.w > frame.shape[1] or self.y + self.h > frame.shape[0]:
+        if not self.fits(frame.shape[1], frame.shape[0]):
             raise ValueError(f"ROI {self} does not fit in a {frame.shape[1]}x{frame.shape[0]} frame")
         return frame[self.y:self.y + self.h, self.x:self.x + self.w]
 
@@ -145,18 +164,25 @@ class Apex:
 
 @dataclass(frozen=True)
 class Baseline:
-    """Apex of the undeformed membrane: median over frames of :func:`find_apex`.
+    """Apex of the undeformed membrane in the image.
 
     Attributes
     ----------
     x_px, y_px : float
-        Median sub-pixel apex.
+        Sub-pixel baseline point (for frames: the median apex).
     y_whole_px : float
-        Median whole-pixel topmost row.
+        Whole-pixel row (for frames: the median topmost row).
     n : int
-        Frames with quality ``ok`` used.
+        Frames used (0 when not measured on frames).
     spread_px : float
         Standard deviation of ``y_px`` over those frames.
+    source : str
+        ``"frames"``, ``"given"`` (``--baseline-px``), ``"plane"`` (the calibrated plane's
+        baseline projected) or ``"clamp"`` (the rigid body's edge found in the image).
+    uncertainty_px : float
+        1-sigma uncertainty of ``y_px`` (NaN when not known, e.g. given).
+    detail : str
+        How it was measured or why this source was chosen.
     """
 
     x_px: float
@@ -164,6 +190,9 @@ class Baseline:
     y_whole_px: float
     n: int
     spread_px: float
+    source: str = "frames"
+    uncertainty_px: float = float("nan")
+    detail: str = ""
 
 
 def colour_score(frame_roi: np.ndarray, colour: str = "red") -> np.ndarray:
@@ -187,8 +216,51 @@ def _nan_apex(quality: str, contrast: float = float("nan"), area: float = 0.0) -
     return Apex(float("nan"), float("nan"), quality, contrast, float("nan"), area)
 
 
+def floor_rows(roi: Roi, floor_px: float | None) -> int:
+    """Rows of the ROI above the floor (all of them without one): rows from 1.5 pixels above
+    ``floor_px`` down are left out.
+
+    Examples
+    --------
+    >>> floor_rows(Roi(0, 100, 50, 80), 150.2), floor_rows(Roi(0, 100, 50, 80), None)
+    (49, 80)
+    """
+    if floor_px is None:
+        return roi.h
+    return int(min(max(math.ceil(floor_px - roi.y - 1.5), 1), roi.h))
+
+
+def _segment(score: np.ndarray, separation_min: float, min_area: float
+             ) -> tuple[np.ndarray | None, float]:
+    """Otsu mask of the largest contour, and its area; None if nothing stands out."""
+    _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    n_fg = cv2.countNonZero(raw)
+    if n_fg == 0 or n_fg == raw.size:
+        return None, 0.0
+    separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
+    if not separation >= separation_min:
+        return None, 0.0
+    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None, 0.0
+    contour = max(contours, key=cv2.contourArea)
+    area = float(cv2.contourArea(contour))
+    if area < min_area:
+        return None, area
+    return contour.reshape(-1, 2), area
+
+
+def _score(frame: np.ndarray, roi: Roi, colour: str, segmentation: Any, floor_px: float | None
+           ) -> np.ndarray:
+    crop = roi.crop(frame)
+    score = colour_score(crop, colour) if segmentation is None else segmentation.score(crop)
+    return score[:floor_rows(roi, floor_px)]
+
+
 def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
-              min_area: float = 30.0) -> Apex:
+              min_area: float = 30.0, *, segmentation: Any = None,
+              floor_px: float | None = None) -> Apex:
     """Apex of the membrane in ``frame`` (BGR ``uint8``) inside ``roi``.
 
     Parameters
@@ -198,53 +270,102 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     roi : Roi
         Region holding the membrane above the cover, with background above and beside it.
     colour : str
-        Key of :data:`COLOURS` describing the membrane.
+        Key of :data:`COLOURS` describing the membrane (when no ``segmentation`` is given).
     min_contrast : float
         Smallest accepted membrane-minus-background score at the apex.
     min_area : float
         Smallest accepted contour area in pixels.
+    segmentation : softact.vision.segment.Segmentation, optional
+        Score of any look (colour, brightness, difference) instead of ``colour``.
+    floor_px : float, optional
+        Full-frame row of the rigid body's top edge (see the module notes).
 
     Returns
     -------
     Apex
         See the module notes for the quality flags.
     """
-    score = colour_score(roi.crop(frame), colour)
-    _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    n_fg = cv2.countNonZero(raw)
-    if n_fg == 0 or n_fg == raw.size:
-        return _nan_apex("no_contour")
-    separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
-    if not separation >= min_contrast:
-        return _nan_apex("no_contour")
-    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        return _nan_apex("no_contour")
-    contour = max(contours, key=cv2.contourArea)
-    area = float(cv2.contourArea(contour))
-    if area < min_area:
+    score = _score(frame, roi, colour, segmentation, floor_px)
+    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
+    pts, area = _segment(score, sep, min_area)
+    if pts is None:
         return _nan_apex("no_contour", area=area)
-    pts = contour.reshape(-1, 2)
     top = int(pts[:, 1].min())
     h, w = score.shape
-    if top < _TOP_MARGIN or top + 6 > h or pts[:, 0].min() == 0 or pts[:, 0].max() == w - 1:
+    if (top < _TOP_MARGIN or (floor_px is None and top + 6 > h) or pts[:, 0].min() == 0
+            or pts[:, 0].max() == w - 1):
         return _nan_apex("border", area=area)
     x_med = float(np.median(pts[pts[:, 1] == top, 0]))
     xi = int(round(x_med))
     c0, c1 = max(xi - _HALF_COLUMNS, 0), min(xi + _HALF_COLUMNS + 1, w)
-    win = score[top - _TOP_MARGIN:top + 6, c0:c1].astype(np.float32)   # rows top-8 .. top+5
-    bg = float(win[0:3].mean())                                          # rows top-8 .. top-6
-    fg = float(win[_TOP_MARGIN + 3:].mean())                             # rows top+3 .. top+5
+    low = min(top + 4, h - 1)                                        # window rows top-5 .. low
+    bg = float(score[top - _TOP_MARGIN:top - 5, c0:c1].mean())       # rows top-8 .. top-6
+    if top + 3 <= h - 1:
+        fg = float(score[top + 3:min(top + 6, h), c0:c1].mean())    # rows top+3 .. top+5
+    elif segmentation is not None and math.isfinite(segmentation.contrast):
+        fg = _BACKGROUND_SCORE + float(segmentation.contrast)        # the learned membrane level
+    else:
+        return _nan_apex("border", area=area)
     contrast = fg - bg
     if not contrast >= min_contrast:
         return _nan_apex("low_contrast", contrast, area)
-    # area of the step in rows top-5 .. top+4: the edge lies that many rows above the lower end
-    step = win[_TOP_MARGIN - 5:_TOP_MARGIN + 5]
+    # area of the step in rows top-5 .. low: the edge lies that many rows above the lower end
+    step = score[top - 5:low + 1, c0:c1].astype(np.float32)
     frac = np.clip((step - bg) / contrast, 0.0, 1.0).sum(axis=0)
-    y_sub = (top + 4 + 0.5) - float(frac.mean())
+    y_sub = (low + 0.5) - float(frac.mean())
     return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
                 y_whole_px=float(top + roi.y), area_px=area)
+
+
+def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
+                   min_area: float = 30.0, *, segmentation: Any = None,
+                   floor_px: float | None = None, span: float = 0.8) -> float:
+    """How far the membrane's top edge bulges over its width: NaN if no membrane is found.
+
+    The top edge is found sub-pixel in every column of the middle ``span`` of the segmented
+    region's width (the same area-of-step estimate as :func:`find_apex`, column by column); a
+    parabola fitted to them gives the rise of its vertex above the span's ends, in pixels
+    (about 0 for a flat membrane; a dome of height ``h`` over the width gives ``h (span)^2``).
+
+    Examples
+    --------
+    >>> from softact.vision import render
+    >>> scene, cam = render.Scene(noise_sigma=0.0), render.CameraModel()
+    >>> roi = render.membrane_roi(scene, cam)
+    >>> flat = render.render_frame(0.0, False, scene, cam, None)
+    >>> dome = render.render_frame(1.0, False, scene, cam, None)
+    >>> abs(top_sagitta_px(flat, roi)) < 0.1, round(top_sagitta_px(dome, roi), 1)
+    (True, 5.0)
+    """
+    score = _score(frame, roi, colour, segmentation, floor_px)
+    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
+    pts, _ = _segment(score, sep, min_area)
+    if pts is None:
+        return float("nan")
+    h, w = score.shape
+    x0, x1 = int(pts[:, 0].min()), int(pts[:, 0].max())
+    half = 0.5 * span * (x1 - x0)
+    mid = 0.5 * (x0 + x1)
+    cols = np.arange(int(math.ceil(mid - half)), int(math.floor(mid + half)) + 1)
+    mask = np.zeros((h, w), np.uint8)
+    cv2.drawContours(mask, [pts.reshape(-1, 1, 2)], -1, 1, thickness=cv2.FILLED)
+    tops = np.argmax(mask[:, cols] > 0, axis=0)
+    good = (tops >= _TOP_MARGIN) & (tops + 5 < h)
+    cols, tops = cols[good], tops[good]
+    if cols.size < 5:
+        return float("nan")
+    s = score.astype(np.float32)
+    rows = tops[None, :] + np.arange(-8, 6)[:, None]                   # rows top-8 .. top+5
+    win = s[rows, cols[None, :]]
+    bg, fg = win[0:3].mean(axis=0), win[11:14].mean(axis=0)
+    ok = fg - bg >= min_contrast
+    if ok.sum() < 5:
+        return float("nan")
+    frac = np.clip((win[3:13] - bg) / (fg - bg), 0.0, 1.0).sum(axis=0)
+    edge = (tops + 4 + 0.5) - frac
+    x = cols[ok] - mid
+    c2, _, c0 = np.polyfit(x, edge[ok], 2)
+    return float(c2 * half * half)
 
 
 def find_baseline(frames: Iterable[np.ndarray], roi: Roi, colour: str = "red",

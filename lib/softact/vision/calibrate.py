@@ -59,6 +59,7 @@ __all__ = [
     "distortion_difference_px",
     "save_camera",
     "load_camera",
+    "camera_from_dict",
     "parse_pattern",
     "SCHEMA_VERSION",
 ]
@@ -221,6 +222,11 @@ class PlaneScale:
         Relative 1-sigma uncertainty of the scale (mm per pixel).
     source : str
         Where it came from (file name, reference object).
+    baseline_mm : (float, float) or None
+        The undeformed membrane's apex in plane coordinates (``calibrate --plane-baseline-mm``),
+        when known: :meth:`baseline_px` projects it into the image.
+    baseline_tol_mm : float
+        1-sigma uncertainty of ``baseline_mm`` (how well it was placed), mm.
     """
 
     rvec: tuple[float, float, float]
@@ -228,6 +234,8 @@ class PlaneScale:
     method: str
     rel_uncertainty: float
     source: str = ""
+    baseline_mm: tuple[float, float] | None = None
+    baseline_tol_mm: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in ("checkerboard", "reference", "model"):
@@ -236,6 +244,12 @@ class PlaneScale:
             raise ValueError("PlaneScale: rvec and tvec need 3 components each")
         if not all(math.isfinite(v) for v in (*self.rvec, *self.tvec, self.rel_uncertainty)):
             raise ValueError("PlaneScale: rvec, tvec and rel_uncertainty must be finite")
+        if self.baseline_mm is not None and (len(self.baseline_mm) != 2 or not all(
+                math.isfinite(v) for v in self.baseline_mm)):
+            raise ValueError(f"PlaneScale.baseline_mm: expected two finite numbers, got "
+                             f"{self.baseline_mm}")
+        if not (math.isfinite(self.baseline_tol_mm) and self.baseline_tol_mm >= 0):
+            raise ValueError(f"PlaneScale.baseline_tol_mm must be >= 0, got {self.baseline_tol_mm}")
 
     def rotation(self) -> np.ndarray:
         """The 3 x 3 rotation plane -> camera."""
@@ -250,6 +264,29 @@ class PlaneScale:
         xy = intrinsics.normalize(points_px)
         return rays_to_plane(xy[:, 0], xy[:, 1], self.rotation(), np.asarray(self.tvec, float))
 
+    def to_px(self, intrinsics: Intrinsics, points_mm: Any) -> np.ndarray:
+        """Plane points ``(X, Y)`` in mm -> distorted pixel coordinates, shape (N, 2).
+
+        Examples
+        --------
+        >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
+        >>> plane = plane_from_reference(cam, (100, 300), (500, 300), 50.0)
+        >>> xy = plane.to_plane_mm(cam, [[320.0, 250.0]])
+        >>> plane.to_px(cam, xy).round(6).tolist()
+        [[320.0, 250.0]]
+        """
+        pts = _points(points_mm, "points_mm")
+        obj = np.column_stack([pts, np.zeros(len(pts))])
+        img, _ = cv2.projectPoints(obj, np.asarray(self.rvec, float), np.asarray(self.tvec, float),
+                                   intrinsics.matrix(), intrinsics.dist_array())
+        return img.reshape(-1, 2)
+
+    def baseline_px(self, intrinsics: Intrinsics) -> np.ndarray | None:
+        """:attr:`baseline_mm` projected into the (distorted) image, or None."""
+        if self.baseline_mm is None:
+            return None
+        return self.to_px(intrinsics, [self.baseline_mm])[0]
+
     def px_per_mm(self, intrinsics: Intrinsics) -> float:
         """Mean image length (undistorted pixels) of 1 mm at the plane origin."""
         pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -260,8 +297,11 @@ class PlaneScale:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping."""
-        return {"rvec": list(self.rvec), "tvec": list(self.tvec), "method": self.method,
-                "rel_uncertainty": self.rel_uncertainty, "source": self.source}
+        out = {"rvec": list(self.rvec), "tvec": list(self.tvec), "method": self.method,
+               "rel_uncertainty": self.rel_uncertainty, "source": self.source}
+        if self.baseline_mm is not None:
+            out.update(baseline_mm=list(self.baseline_mm), baseline_tol_mm=self.baseline_tol_mm)
+        return out
 
 
 @dataclass(frozen=True)
@@ -669,6 +709,11 @@ def load_camera(path: str | Path) -> CameraFile:
         raise FileNotFoundError(f"{path}: camera file not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    return camera_from_dict(doc, path)
+
+
+def camera_from_dict(doc: Any, path: str | Path = "camera") -> CameraFile:
+    """Validate a camera mapping (the contents of a camera JSON file); errors name ``path``."""
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: expected a JSON object")
     if doc.get("kind") != "softact.camera":
@@ -699,9 +744,16 @@ def load_camera(path: str | Path) -> CameraFile:
         method = pl.get("method")
         if method not in ("checkerboard", "reference", "model"):
             raise ValueError(f"{path}: plane.method: unknown method {method!r}")
+        base = None
+        if pl.get("baseline_mm") is not None:
+            base = _vector(pl, "baseline_mm", "plane", path, (2,))
+        tol = _num(pl, "baseline_tol_mm", "plane", path) if "baseline_tol_mm" in pl else 0.0
+        if tol < 0:
+            raise ValueError(f"{path}: plane.baseline_tol_mm: expected >= 0, got {tol}")
         plane = PlaneScale(rvec=_vector(pl, "rvec", "plane", path, (3,)),  # type: ignore[arg-type]
                            tvec=_vector(pl, "tvec", "plane", path, (3,)),  # type: ignore[arg-type]
                            method=method,
                            rel_uncertainty=_num(pl, "rel_uncertainty", "plane", path),
-                           source=str(pl.get("source", "")))
+                           source=str(pl.get("source", "")),
+                           baseline_mm=base, baseline_tol_mm=tol)  # type: ignore[arg-type]
     return CameraFile(intrinsics=intrinsics, calibration=cal, plane=plane)

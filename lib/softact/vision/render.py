@@ -51,8 +51,9 @@ import numpy as np
 from softact.vision.apex import Roi
 from softact.vision.calibrate import Intrinsics, PlaneScale, rays_to_plane
 
-__all__ = ["Scene", "CameraModel", "Board", "render_frame", "apex_px", "membrane_roi", "led_roi",
-           "position_only", "checkerboard_views", "render_checkerboard", "render_plane_board"]
+__all__ = ["Scene", "LOOKS", "look", "CameraModel", "Board", "render_frame", "apex_px", "membrane_roi",
+           "led_roi", "position_only", "checkerboard_views", "render_checkerboard",
+           "render_plane_board"]
 
 
 @dataclass(frozen=True)
@@ -82,13 +83,26 @@ class Scene:
         LED disc diameter.
     background_bgr, base_bgr, cover_bgr, membrane_bgr, led_on_bgr, led_off_bgr : tuple
         Colours, BGR 0-255 (a red TPE membrane by default, as segmented by ``colour="red"``).
+    membrane_alpha : float
+        Opacity of the membrane (1: opaque; below 1 a translucent membrane shows the background
+        through it: ``alpha * membrane + (1 - alpha) * background``).
+    membrane_shading : float
+        Strength of the dome's shading, 0..1: the membrane's colour is scaled by
+        ``1 - s + s max(n . light_dir, 0)``, ``n`` the normal of a sphere of the cap's radius
+        (the undeformed strip: facing the camera), so its rim and apex can be darker.
+    light_dir : (float, float, float)
+        Direction towards the light for the shading (plane X right, Y up, Z towards the camera).
     noise_sigma : float
         Gaussian noise, grey levels (the "default noise" of the accuracy figures: 3).
     blur_sigma_px : float
         Gaussian optical blur, pixels.
     gradient : float
-        Lighting gradient: relative brightness change across the image width (half of it
-        across the height).
+        Lighting gradient: relative brightness change across the image, weighted
+        ``light_xy`` across its width and height.
+    light_xy : (float, float)
+        Weights of the gradient across the width and the height (default 1 and 0.5).
+    exposure : float
+        Overall brightness of the lighting (1: as the colours say).
     vignetting : float
         Relative darkening at the image corners.
     """
@@ -105,12 +119,17 @@ class Scene:
     base_bgr: tuple[float, float, float] = (135.0, 128.0, 118.0)
     cover_bgr: tuple[float, float, float] = (160.0, 152.0, 142.0)
     membrane_bgr: tuple[float, float, float] = (50.0, 55.0, 185.0)
+    membrane_alpha: float = 1.0
+    membrane_shading: float = 0.0
+    light_dir: tuple[float, float, float] = (-0.3, 0.5, 0.81)
     led_on_bgr: tuple[float, float, float] = (225.0, 250.0, 255.0)
     led_off_bgr: tuple[float, float, float] = (60.0, 70.0, 95.0)
     noise_sigma: float = 3.0
     blur_sigma_px: float = 0.8
     gradient: float = 0.15
+    light_xy: tuple[float, float] = (1.0, 0.5)
     vignetting: float = 0.10
+    exposure: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("cover_diameter_mm", "orifice_diameter_mm", "height_mm", "h_max_mm",
@@ -119,10 +138,60 @@ class Scene:
                 raise ValueError(f"Scene.{name} must be > 0, got {getattr(self, name)}")
         if self.orifice_diameter_mm >= self.cover_diameter_mm:
             raise ValueError("Scene: the orifice must be narrower than the cover")
-        for name in ("noise_sigma", "blur_sigma_px", "gradient", "vignetting"):
+        for name in ("noise_sigma", "blur_sigma_px", "gradient", "vignetting", "exposure"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"Scene.{name} must be finite and >= 0, got {value}")
+        for name in ("membrane_alpha", "membrane_shading"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"Scene.{name} must lie in [0, 1], got {getattr(self, name)}")
+        if not np.linalg.norm(self.light_dir) > 0:
+            raise ValueError("Scene.light_dir must not be zero")
+
+
+#: Named membrane looks: Scene colours and lighting (geometry and noise as the default scene).
+LOOKS: dict[str, dict[str, Any]] = {
+    "red on light": {},
+    "red on dark": dict(background_bgr=(48.0, 46.0, 44.0), base_bgr=(105.0, 102.0, 98.0),
+                        cover_bgr=(130.0, 126.0, 120.0), membrane_bgr=(45.0, 45.0, 175.0),
+                        membrane_shading=0.3, vignetting=0.25, led_off_bgr=(35.0, 38.0, 45.0)),
+    "orange on light": dict(background_bgr=(192.0, 191.0, 188.0), membrane_bgr=(35.0, 125.0, 235.0),
+                            membrane_shading=0.25, light_xy=(0.6, -0.8),
+                            led_on_bgr=(120.0, 255.0, 130.0), led_off_bgr=(50.0, 70.0, 50.0)),
+    "orange on dark": dict(background_bgr=(40.0, 42.0, 45.0), base_bgr=(95.0, 95.0, 95.0),
+                           cover_bgr=(115.0, 115.0, 115.0), membrane_bgr=(30.0, 110.0, 220.0),
+                           membrane_shading=0.35, gradient=0.25, light_xy=(-0.6, 0.8),
+                           vignetting=0.2, led_off_bgr=(30.0, 35.0, 40.0)),
+    "white translucent on light": dict(background_bgr=(175.0, 172.0, 168.0),
+                                       base_bgr=(95.0, 92.0, 88.0), cover_bgr=(120.0, 117.0, 113.0),
+                                       membrane_bgr=(250.0, 250.0, 250.0), membrane_alpha=0.75,
+                                       membrane_shading=0.15),
+    "white translucent on dark": dict(background_bgr=(35.0, 35.0, 38.0), base_bgr=(90.0, 88.0, 85.0),
+                                      cover_bgr=(110.0, 108.0, 105.0),
+                                      membrane_bgr=(245.0, 245.0, 245.0), membrane_alpha=0.6,
+                                      membrane_shading=0.2, vignetting=0.2,
+                                      led_off_bgr=(30.0, 32.0, 36.0)),
+    "black on light": dict(background_bgr=(215.0, 215.0, 212.0), base_bgr=(150.0, 150.0, 150.0),
+                           cover_bgr=(175.0, 175.0, 175.0), membrane_bgr=(22.0, 22.0, 25.0),
+                           membrane_shading=0.2, gradient=0.2),
+    "black on dark": dict(background_bgr=(75.0, 75.0, 78.0), base_bgr=(125.0, 122.0, 118.0),
+                          cover_bgr=(145.0, 142.0, 138.0), membrane_bgr=(15.0, 15.0, 17.0),
+                          membrane_shading=0.1, exposure=0.9, vignetting=0.2,
+                          led_off_bgr=(40.0, 42.0, 46.0)),
+}
+
+
+def look(name: str, **overrides: Any) -> Scene:
+    """The :class:`Scene` of a named look (:data:`LOOKS`), with any field overridden.
+
+    Examples
+    --------
+    >>> look("orange on dark").background_bgr, look("black on light", noise_sigma=0.0).noise_sigma
+    ((40.0, 42.0, 45.0), 0.0)
+    """
+    if name not in LOOKS:
+        raise ValueError(f"look {name!r}: expected one of {', '.join(LOOKS)}")
+    return Scene(**{**LOOKS[name], **overrides})
 
 
 @dataclass(frozen=True)
@@ -186,12 +255,16 @@ class CameraModel:
         t = np.array([(self.origin_px[0] - k.cx) / k.fx * z, (self.origin_px[1] - k.cy) / k.fy * z, z])
         return rz @ rx @ r0, t
 
-    def plane_scale(self) -> PlaneScale:
-        """The exact plane pose, as a :class:`~softact.vision.calibrate.PlaneScale`."""
+    def plane_scale(self, with_baseline: bool = False) -> PlaneScale:
+        """The exact plane pose, as a :class:`~softact.vision.calibrate.PlaneScale`.
+
+        ``with_baseline``: also the undeformed apex, the plane's origin (``baseline_mm``).
+        """
         rot, t = self.pose()
         rvec = cv2.Rodrigues(rot)[0].ravel()
         return PlaneScale(rvec=tuple(map(float, rvec)), tvec=tuple(map(float, t)), method="model",
-                          rel_uncertainty=0.0, source="render.CameraModel")
+                          rel_uncertainty=0.0, source="render.CameraModel",
+                          baseline_mm=(0.0, 0.0) if with_baseline else None)
 
     def project(self, points_mm: Any) -> np.ndarray:
         """Plane points ``(X, Y)`` in mm -> distorted pixel coordinates, (N, 2)."""
@@ -295,6 +368,7 @@ class _Prepared:
     Y: np.ndarray
     foot: np.ndarray
     gain: np.ndarray            # (h, w, 3) float32: membrane colour minus what it covers
+    seen: np.ndarray            # (h, w, 1) float32: alpha * illumination where no body hides it
     led_box: tuple[int, int, int, int]
     led_delta: np.ndarray       # (h, w, 3) float32, blurred: LED on minus LED off
     led_levels: tuple[float, float]   # LED ROI level (off, on), noise-free
@@ -308,7 +382,8 @@ def _prepare(scene: Scene, camera: CameraModel) -> _Prepared:
     H, W = X.shape
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     r2 = ((u - W / 2) ** 2 + (v - H / 2) ** 2) / ((W / 2) ** 2 + (H / 2) ** 2)
-    illum = ((1.0 + scene.gradient * ((u - W / 2) / W + 0.5 * (v - H / 2) / H))
+    gx, gy = scene.light_xy
+    illum = (scene.exposure * (1.0 + scene.gradient * (gx * (u - W / 2) / W + gy * (v - H / 2) / H))
              * (1.0 - scene.vignetting * r2))[..., None]
     off, half = scene.membrane_offset_mm, 0.5 * scene.cover_diameter_mm
     top = -off
@@ -331,7 +406,8 @@ def _prepare(scene: Scene, camera: CameraModel) -> _Prepared:
     r0, r1, c0, c1 = _bbox((np.abs(X) <= half_w) & (Y >= min(top, 0.0) - 1.0) & (Y <= h + 1.0),
                            margin)
     sl = (slice(r0, r1), slice(c0, c1))
-    gain = ((np.asarray(scene.membrane_bgr) - bg) * (1 - body[sl]) * illum[sl]).astype(np.float32)
+    seen = (scene.membrane_alpha * (1 - body[sl]) * illum[sl]).astype(np.float32)
+    gain = ((np.asarray(scene.membrane_bgr) - bg) * seen).astype(np.float32)
     lr0, lr1, lc0, lc1 = _bbox(led[..., 0] > 0, margin)
     lsl = (slice(lr0, lr1), slice(lc0, lc1))
     delta = (led[lsl] * (np.asarray(scene.led_on_bgr) - np.asarray(scene.led_off_bgr))
@@ -343,8 +419,28 @@ def _prepare(scene: Scene, camera: CameraModel) -> _Prepared:
     levels = (float(off_img.reshape(-1, 3).mean(axis=0).max()),
               float(on_img.reshape(-1, 3).mean(axis=0).max()))
     return _Prepared(static=static, band=(r0, r1, c0, c1), X=X[sl].copy(), Y=Y[sl].copy(),
-                     foot=foot[sl].copy(), gain=gain, led_box=(lr0, lr1, lc0, lc1),
+                     foot=foot[sl].copy(), gain=gain, seen=seen, led_box=(lr0, lr1, lc0, lc1),
                      led_delta=delta, led_levels=levels)
+
+
+def _shaded_gain(h: float, prep: _Prepared, scene: Scene) -> np.ndarray:
+    """Membrane colour minus background over the band, with the dome's shading."""
+    light = np.asarray(scene.light_dir, dtype=np.float64)
+    light = light / np.linalg.norm(light)
+    s = scene.membrane_shading
+    flat = 1.0 - s + s * max(light[2], 0.0)
+    factor = np.full(prep.X.shape, flat)
+    if h > 1e-9:
+        a = 0.5 * scene.orifice_diameter_mm
+        R = (a * a + h * h) / (2.0 * h)
+        nx, ny = prep.X / R, (prep.Y - (h - R)) / R
+        r2 = nx * nx + ny * ny
+        cap = (r2 <= 1.0) & (prep.Y >= 0.0)
+        nz = np.sqrt(np.clip(1.0 - r2, 0.0, 1.0))
+        lit = 1.0 - s + s * np.maximum(nx * light[0] + ny * light[1] + nz * light[2], 0.0)
+        factor = np.where(cap, lit, factor)
+    colour = factor[..., None] * np.asarray(scene.membrane_bgr)
+    return ((colour - np.asarray(scene.background_bgr)) * prep.seen).astype(np.float32)
 
 
 def _check_h(h_mm: float, scene: Scene) -> float:
@@ -391,7 +487,8 @@ def render_frame(h_mm: float, led_on: float | bool, scene: Scene, camera: Camera
     img = prep.static.copy()
     r0, r1, c0, c1 = prep.band
     cov = _coverage(_membrane_sd(h, prep.X, prep.Y, scene), prep.foot).astype(np.float32)
-    img[r0:r1, c0:c1] += _blur(cov[..., None] * prep.gain, scene.blur_sigma_px)
+    gain = prep.gain if scene.membrane_shading == 0 else _shaded_gain(h, prep, scene)
+    img[r0:r1, c0:c1] += _blur(cov[..., None] * gain, scene.blur_sigma_px)
     if led > 0:
         lr0, lr1, lc0, lc1 = prep.led_box
         img[lr0:lr1, lc0:lc1] += np.float32(led) * prep.led_delta

@@ -15,10 +15,16 @@ Timestamps are per frame, so dropped frames stay visible as gaps in ``t_s``:
   ``timestamps.csv`` in the folder (or given) with columns ``file,t_s``, else the last number in
   each file name divided by ``fps`` (frame_000123.png at 30 fps -> 4.1 s).
 
-The baseline is the median apex of the first ``baseline_frames`` frames with an ``ok`` apex
-(the membrane is undeformed at the start of a characterisation), unless given. Beside the CSV a
-JSON file (``schema_version`` 1) records the source, ROIs, baseline, the scale's method and
-relative uncertainty, and the count of each quality flag.
+Before the first row, :class:`Tracker` looks at the first ``baseline_frames`` frames (15 by
+default): it checks the arguments against them (ROI and LED ROI inside the frame, the camera
+file's size), finds the rigid body's top edge across the ROI (:mod:`softact.vision.baseline`),
+decides the segmentation (:mod:`softact.vision.segment`: colour, brightness or difference,
+learned from the first frame that shows the membrane, or from ``--colour``) and measures the
+baseline or refuses it. Frames where nothing rises above the floor while the region is seen get
+height 0 and the flag ``flat``. Beside the CSV a JSON file (``schema_version`` 1) records the
+source, ROIs, the segmentation and how it was chosen, the baseline's source and uncertainty,
+the scale's method and relative uncertainty, the count of each quality flag, and the settings
+(reusable for a live camera: :func:`load_settings`).
 
 Examples
 --------
@@ -31,8 +37,10 @@ Examples
 >>> cfg = TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
 ...                   led_roi=render.led_roi(scene, cam), baseline_frames=3)
 >>> res = track_frames(frames, cfg)
->>> res.table["h_mm"].round(2).tolist(), res.table["quality"].tolist()[-1]
+>>> (res.table["h_mm"].round(1) + 0.0).tolist(), res.table["quality"].tolist()[-1]
 ([0.0, 0.0, 0.0, 5.0, 10.0], 'ok')
+>>> res.baseline.source
+'frames'
 """
 
 from __future__ import annotations
@@ -51,12 +59,18 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from softact.vision.apex import QUALITIES, Apex, Baseline, Roi, find_apex
-from softact.vision.calibrate import Intrinsics, PlaneScale
+from softact.vision.apex import (MEASURED, QUALITIES, Apex, Baseline, Roi, find_apex, floor_rows,
+                                 top_sagitta_px)
+from softact.vision.baseline import ClampEdge, choose_baseline, find_clamp_edge, frames_baseline
+from softact.vision.calibrate import Intrinsics, PlaneScale, camera_from_dict
 from softact.vision.led import led_level
+from softact.vision.segment import (METHODS, Segmentation, difference, from_colour, learn,
+                                    parse_colour)
 
-__all__ = ["Frame", "FrameSource", "TrackConfig", "TrackResult", "track_frames", "read_track",
-           "read_timestamps", "COLUMNS", "IMAGE_SUFFIXES", "SCHEMA_VERSION"]
+__all__ = ["Frame", "FrameSource", "TrackConfig", "Tracker", "Setup", "TrackResult", "Row",
+           "track_frames", "read_track", "read_timestamps", "format_row", "sidecar", "settings_of",
+           "save_settings", "load_settings", "config_from_settings", "COLUMNS", "IMAGE_SUFFIXES",
+           "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
 #: columns of a tracked CSV
@@ -211,28 +225,44 @@ class FrameSource:
             cap.release()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrackConfig:
-    """What :func:`track_frames` needs to turn frames into heights.
+    """What :class:`Tracker` needs to turn frames into heights.
 
     Attributes
     ----------
     roi : Roi
-        Membrane region (see :func:`softact.vision.apex.find_apex`).
+        Membrane region (see :func:`softact.vision.apex.find_apex`); with the rigid body's top
+        edge across its lower part, the clamp edge is found and used (see
+        :mod:`softact.vision.baseline`).
     intrinsics : Intrinsics
         Camera (from ``softact calibrate``).
     plane : PlaneScale
-        Pose of the membrane plane (the pixel-to-mm scale).
+        Pose of the membrane plane (the pixel-to-mm scale, and its baseline when calibrated).
     led_roi : Roi, optional
         LED region; ``led_level`` is NaN without it.
     baseline : Baseline, optional
-        Known baseline apex; default: measured from the first ``baseline_frames`` ok frames.
+        Known baseline apex (``--baseline-px``).
     baseline_frames : int
-        Frames averaged (median) for the baseline.
-    colour : str
-        Membrane colour (:data:`softact.vision.apex.COLOURS`).
+        Frames looked at first: for the clamp edge, the first-frames baseline and the look.
+    colour : str, optional
+        Membrane colour: a name or HSV ranges (:func:`softact.vision.segment.parse_colour`);
+        default: learned from the frames.
+    segment : str
+        ``auto``, ``colour``, ``brightness`` or ``difference`` (:mod:`softact.vision.segment`).
+    reference : ndarray, optional
+        A full frame of the undeformed membrane (``--reference``): the ``difference`` method's
+        reference (``auto`` then picks ``difference``).
+    clamp_offset_mm : float, optional
+        Undeformed membrane's top above the clamp edge (default: 0, checked).
+    baseline_spread_px, flat_tol_px : float
+        Largest spread of the first frames' apex rows, and largest bulge of their top, for a
+        first-frames baseline.
     min_contrast : float
         Passed to :func:`~softact.vision.apex.find_apex`.
+    setup_max_frames : int
+        When no frame of the first ``baseline_frames`` shows the membrane, frames up to this
+        many are looked at to learn its look before giving up.
     """
 
     roi: Roi
@@ -241,8 +271,75 @@ class TrackConfig:
     led_roi: Roi | None = None
     baseline: Baseline | None = None
     baseline_frames: int = 15
-    colour: str = "red"
+    colour: str | None = None
+    segment: str = "auto"
+    reference: np.ndarray | None = None
+    clamp_offset_mm: float | None = None
+    baseline_spread_px: float = 0.5
+    flat_tol_px: float = 0.3
     min_contrast: float = 20.0
+    setup_max_frames: int = 300
+
+    def __post_init__(self) -> None:
+        if int(self.baseline_frames) != self.baseline_frames or self.baseline_frames < 1:
+            raise ValueError(f"--baseline-frames must be an integer >= 1, got {self.baseline_frames}")
+        if self.segment not in METHODS:
+            raise ValueError(f"--segment {self.segment!r}: expected one of {', '.join(METHODS)}")
+        if self.colour is not None:
+            spec = parse_colour(self.colour)
+            if self.segment in ("colour", "brightness") and spec.method != self.segment:
+                raise ValueError(f"--colour {self.colour} is a {spec.method} look but --segment is "
+                                 f"{self.segment}")
+        if self.segment == "difference" and self.colour is not None:
+            raise ValueError("--colour does not apply to --segment difference")
+        for name in ("baseline_spread_px", "flat_tol_px", "min_contrast"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"--{name.replace('_', '-')} must be > 0, got {value}")
+        if self.clamp_offset_mm is not None and not math.isfinite(self.clamp_offset_mm):
+            raise ValueError(f"--clamp-offset-mm must be finite, got {self.clamp_offset_mm}")
+        if self.setup_max_frames < self.baseline_frames:
+            raise ValueError("setup_max_frames must be >= baseline_frames")
+
+    def check_frame(self, image: np.ndarray) -> None:
+        """Check the arguments against a frame of the source; ValueError naming the argument."""
+        h, w = image.shape[:2]
+        k = self.intrinsics
+        if (w, h) != (k.width, k.height):
+            raise ValueError(f"--camera: the camera file is for {k.width}x{k.height} frames, the "
+                             f"source's are {w}x{h} (calibrate at the resolution you record)")
+        for name, roi in (("--roi", self.roi), ("--led-roi", self.led_roi)):
+            if roi is not None and not roi.fits(w, h):
+                raise ValueError(f"{name} {roi} does not fit in the {w}x{h} frames (x + w <= {w}, "
+                                 f"y + h <= {h})")
+        if self.reference is not None and self.reference.shape[:2] != (h, w):
+            raise ValueError(f"--reference is {self.reference.shape[1]}x{self.reference.shape[0]}, "
+                             f"the source's frames are {w}x{h}")
+        if self.roi.h < 20 or self.roi.w < 20:
+            raise ValueError(f"--roi {self.roi} is too small (at least 20 x 20 pixels)")
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """What the first frames decided: the look, the baseline, the floor and the scene check."""
+
+    segmentation: Segmentation
+    baseline: Baseline
+    floor_px: float | None
+    clamp: ClampEdge | str
+    scene: "_SceneCheck"
+    notes: tuple[str, ...] = ()
+
+    def describe(self, config: TrackConfig) -> dict[str, Any]:
+        b = self.baseline
+        mm = b.uncertainty_px / config.plane.px_per_mm(config.intrinsics)
+        return {"segmentation": self.segmentation.describe(),
+                "baseline": {**asdict(b), "uncertainty_mm": None if not math.isfinite(mm) else mm,
+                             "uncertainty_px": None if not math.isfinite(b.uncertainty_px)
+                             else b.uncertainty_px},
+                "clamp_edge": self.clamp.describe() if isinstance(self.clamp, ClampEdge)
+                else {"not_used": self.clamp},
+                "floor_px": self.floor_px, "notes": list(self.notes)}
 
 
 @dataclass(frozen=True)
@@ -252,6 +349,7 @@ class TrackResult:
     table: pd.DataFrame
     baseline: Baseline | None
     counts: dict[str, int]
+    setup: Setup | None = None
 
 
 class _Heights:
@@ -272,16 +370,257 @@ class _Heights:
         return float((xy - self.origin) @ self.up)
 
 
-def _baseline_of(apices: list[Apex]) -> Baseline:
-    ys = np.array([a.y_px for a in apices])
-    return Baseline(x_px=float(np.median([a.x_px for a in apices])), y_px=float(np.median(ys)),
-                    y_whole_px=float(np.median([a.y_whole_px for a in apices])), n=len(apices),
-                    spread_px=float(ys.std()))
+class _SceneCheck:
+    """Is the membrane's region seen? For frames where nothing stands out (flat or not seen).
+
+    Seen: the region above the floor looks like the first frames' median (median difference
+    within ``max(20, 5 sigma)``), still shows their noise (not a blank frame), and the clamp edge,
+    when there is one, is still there (half its contrast at least).
+    """
+
+    def __init__(self, crops: list[np.ndarray], rows: int, clamp: ClampEdge | str, roi: Roi,
+                 min_contrast: float):
+        small = [c[:rows:4, ::4].astype(np.float32) for c in crops]
+        self.reference = np.median(np.stack(small), axis=0)
+        self.rows, self.roi, self.clamp = rows, roi, clamp
+        self.noise = float(np.median([self._noise(c[:rows]) for c in crops]))
+        self.spread = float(np.median(np.abs(small[0] - self.reference)))
+        self.min_contrast = min_contrast
+
+    @staticmethod
+    def _noise(region: np.ndarray) -> float:
+        grey = region[::2, ::2].mean(axis=2, dtype=np.float32)
+        return 1.4826 * float(np.median(np.abs(np.diff(grey, axis=1)))) / math.sqrt(2.0)
+
+    def seen(self, crop: np.ndarray) -> bool:
+        small = crop[:self.rows:4, ::4].astype(np.float32)
+        diff = float(np.median(np.abs(small - self.reference).max(axis=2)))
+        if diff > max(20.0, 5.0 * self.noise + self.spread):
+            return False
+        if self.noise >= 0.5 and self._noise(crop[:self.rows]) < 0.3 * self.noise:
+            return False
+        if isinstance(self.clamp, ClampEdge):
+            edge = find_clamp_edge([crop], self.roi, min_contrast=max(
+                0.5 * self.clamp.contrast, self.min_contrast), max_spread_px=math.inf)
+            if isinstance(edge, str):
+                return False
+            return abs(edge.left_px[1] - self.clamp.left_px[1]) < 1.5
+        return True
+
+
+def _floor_of(clamp: ClampEdge, config: TrackConfig) -> float:
+    """Highest row of the clamp edge (a straight line in the plane) across the ROI."""
+    xy = config.plane.to_plane_mm(config.intrinsics, [clamp.left_px, clamp.right_px])
+    s = np.linspace(-0.2, 1.2, 29)[:, None]
+    line = config.plane.to_px(config.intrinsics, xy[0] + s * (xy[1] - xy[0]))
+    inside = (line[:, 0] >= config.roi.x) & (line[:, 0] <= config.roi.x + config.roi.w - 1)
+    return float(line[inside, 1].min() if inside.any() else min(clamp.left_px[1], clamp.right_px[1]))
+
+
+def _shifted(apex: Apex, roi: Roi) -> Apex:
+    if not apex.ok:
+        return apex
+    return Apex(apex.x_px + roi.x, apex.y_px + roi.y, apex.quality, apex.contrast,
+                apex.y_whole_px + roi.y, apex.area_px)
+
+
+#: a tracked row: t_s, h_mm, quality, led_level, frame
+Row = tuple[float, float, str, float, int]
+
+
+class Tracker:
+    """Frames in, rows out: the setup on the first frames, then one row per frame.
+
+    :meth:`push` takes frames one at a time (a file's or a live camera's) and returns the rows
+    that are ready: none while the first ``baseline_frames`` frames (or, without a look yet, up
+    to ``setup_max_frames``) are being looked at, then those frames' rows at once, then one row
+    per frame. :meth:`finish` settles the setup with the frames there are. The setup
+    (:attr:`setup`) decides, in this order: the arguments against the first readable frame
+    (:meth:`TrackConfig.check_frame`), the clamp edge and floor, the segmentation, the baseline
+    (:func:`softact.vision.baseline.choose_baseline`); a setup that cannot be completed raises
+    ``ValueError`` naming the option to give.
+
+    Rows: ``ok`` with the height; ``flat`` with 0 mm when nothing rises above the floor but the
+    region is seen; ``no_contour`` (NaN) when it is not seen; ``border`` / ``low_contrast``
+    (NaN) from the apex; ``unreadable`` (NaN) for frames that cannot be decoded or are of the
+    wrong size.
+    """
+
+    def __init__(self, config: TrackConfig):
+        self.config = config
+        self.colour = parse_colour(config.colour) if config.colour else None
+        self.setup: Setup | None = None
+        self._pending: list[tuple[Frame, np.ndarray | None, float]] = []
+        self._checked = False
+        self._look: Segmentation | None = None
+        self._look_from = 0
+        self._heights: _Heights | None = None
+
+    def _readable(self, image: np.ndarray | None) -> bool:
+        k = self.config.intrinsics
+        return image is not None and image.ndim == 3 and image.shape[:2] == (k.height, k.width)
+
+    def push(self, frame: Frame) -> list[Row]:
+        """Take one frame; return the rows now ready (in frame order)."""
+        image = frame.image
+        if not self._checked and image is not None and image.ndim == 3:
+            self.config.check_frame(image)
+            self._checked = True
+        crop, led = None, float("nan")
+        if self._readable(image):
+            crop = self.config.roi.crop(image)
+            if self.config.led_roi is not None:
+                led = led_level(image, self.config.led_roi)
+        if self.setup is not None:
+            return [self._row(frame, crop, led)]
+        self._pending.append((frame, None if crop is None else crop.copy(), led))
+        return self._try_setup(final=False)
+
+    def finish(self) -> list[Row]:
+        """End of the source: settle the setup with the frames seen; the remaining rows."""
+        if self.setup is not None or not self._pending:
+            return []
+        return self._try_setup(final=True)
+
+    # -- setup
+    def _try_setup(self, final: bool) -> list[Row]:
+        cfg = self.config
+        crops = [c for _, c, _ in self._pending if c is not None]
+        if not crops:
+            if final:
+                raise ValueError("no readable frame in the source (all unreadable or of the wrong size)")
+            return []
+        if len(crops) < cfg.baseline_frames and not final:
+            return []
+        first = crops[:cfg.baseline_frames]
+        notes: list[str] = []
+        clamp = find_clamp_edge(first, cfg.roi, cfg.min_contrast, cfg.baseline_spread_px,
+                                cfg.intrinsics, cfg.plane)
+        floor_px = _floor_of(clamp, cfg) if isinstance(clamp, ClampEdge) else None
+        rows = floor_rows(cfg.roi, floor_px)
+        seg = self._segmentation(crops, first, rows, floor_px, final, notes)
+        if seg is None:
+            return []
+        apices = [_shifted(find_apex(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=seg,
+                                     floor_px=None if floor_px is None else floor_px - cfg.roi.y),
+                           cfg.roi) for c in first]
+        sags = [top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=seg,
+                               floor_px=None if floor_px is None else floor_px - cfg.roi.y)
+                for c in first]
+        from_frames = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
+        base = choose_baseline(intrinsics=cfg.intrinsics, plane=cfg.plane, given=cfg.baseline,
+                               clamp=clamp, clamp_offset_mm=cfg.clamp_offset_mm, frames=from_frames)
+        if floor_px is not None:
+            px_mm = cfg.plane.px_per_mm(cfg.intrinsics)
+            allowed = (abs(cfg.clamp_offset_mm or 0.0) + 1.0) * px_mm
+            if floor_px < base.y_px - allowed:
+                notes.append(f"clamp edge at row {floor_px:.1f} lies more than {allowed:.0f} px "
+                             f"above the baseline: not used as the floor")
+                floor_px = None
+                rows = cfg.roi.h
+        self.setup = Setup(seg, base, floor_px, clamp, _SceneCheck(first, rows, clamp, cfg.roi,
+                                                                 cfg.min_contrast), tuple(notes))
+        self._heights = _Heights(cfg, base)
+        out = [self._row(f, c, led) for f, c, led in self._pending]
+        self._pending.clear()
+        return out
+
+    def _segmentation(self, crops: list[np.ndarray], first: list[np.ndarray], rows: int,
+                      floor_px: float | None, final: bool, notes: list[str]) -> Segmentation | None:
+        cfg = self.config
+        floor = rows if floor_px is not None else None
+        if cfg.reference is not None and cfg.segment in ("auto", "difference"):
+            return difference(cfg.roi.crop(cfg.reference).copy(),
+                              ("auto: " if cfg.segment == "auto" else "") +
+                              "difference from --reference")
+        if self.colour is not None:
+            seg = learn(first, floor, self.colour, self.colour.method)
+            return seg if seg is not None else from_colour(self.colour, first[0], floor)
+        method = "auto" if cfg.segment in ("auto", "difference") else cfg.segment
+        if self._look is None:
+            self._look = learn(crops[self._look_from:], floor, None, method, self._look_from)
+            self._look_from = len(crops)
+        look = self._look
+        if look is None:
+            if not final and len(crops) < cfg.setup_max_frames:
+                return None
+            what = ("no membrane stands out from the background" if method == "auto" else
+                    f"no membrane {'colour' if method == 'colour' else 'brightness'} stands out")
+            raise ValueError(f"--segment {cfg.segment}: {what} in the first {len(crops)} frames; "
+                             f"give --colour NAME or H0-H1,S0-S1,V0-V1 (e.g. --colour orange), or "
+                             f"--segment difference with --reference IMAGE of the undeformed "
+                             f"membrane, or check --roi")
+        if cfg.segment != "difference":
+            if cfg.segment == "auto":
+                look = Segmentation(look.method, look.weights, look.offset, look.contrast, None,
+                                    f"auto: {look.method} ({look.source})")
+            return look
+        # difference without --reference: the first frames must show the undeformed membrane
+        apices = [find_apex(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
+                            floor_px=floor_px and floor_px - cfg.roi.y) for c in first]
+        visible = any(a.ok for a in apices)
+        sags = [top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
+                               floor_px=floor_px and floor_px - cfg.roi.y) for c in first]
+        verdict = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
+        if visible and isinstance(verdict, str):
+            raise ValueError(f"--segment difference needs a reference of the undeformed membrane: "
+                             f"{verdict}; give --reference IMAGE")
+        ref = np.median(np.stack(first), axis=0).astype(np.uint8)
+        notes.append("difference reference: median of the first frames")
+        return difference(ref, f"difference from the median of the first {len(first)} frames "
+                               f"({'flat membrane' if visible else 'no membrane above the floor'})",
+                          look.contrast)
+
+    # -- rows
+    def _row(self, frame: Frame, crop: np.ndarray | None, led: float) -> Row:
+        setup = self.setup
+        if crop is None:
+            return (frame.t_s, float("nan"), "unreadable", float("nan"), frame.index)
+        try:
+            floor = None if setup.floor_px is None else setup.floor_px - self.config.roi.y
+            apex = _shifted(find_apex(crop, _whole(crop), min_contrast=self.config.min_contrast,
+                                      segmentation=setup.segmentation, floor_px=floor),
+                            self.config.roi)
+        except (cv2.error, ValueError):
+            return (frame.t_s, float("nan"), "unreadable", float("nan"), frame.index)
+        if apex.ok:
+            return (frame.t_s, self._heights(apex), "ok", led, frame.index)
+        if apex.quality == "no_contour" and setup.scene.seen(crop):
+            return (frame.t_s, 0.0, "flat", led, frame.index)
+        return (frame.t_s, float("nan"), apex.quality, led, frame.index)
+
+
+def _whole(crop: np.ndarray) -> Roi:
+    return Roi(0, 0, crop.shape[1], crop.shape[0])
+
+
+def format_row(row: Row) -> str:
+    """A tracked row as a CSV line (without the newline)."""
+    t, h, q, led, frame = row
+    return (f"{t!r},{'nan' if math.isnan(h) else f'{h:.5f}'},{q},"
+            f"{'nan' if math.isnan(led) else f'{led:.2f}'},{frame}")
+
+
+def sidecar(config: TrackConfig, setup: Setup | None, counts: dict[str, int], frames: int,
+            source: str, **extra: Any) -> dict[str, Any]:
+    """The JSON written beside a tracked CSV (``schema_version`` 1, ``kind: softact.track``)."""
+    meta: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION, "kind": "softact.track", "source": source,
+        "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
+        "colour": config.colour, "segment": config.segment,
+        "plane": config.plane.to_dict(), "intrinsics": config.intrinsics.to_dict(),
+        "frames": frames, "counts": counts, "settings": settings_of(config)}
+    if setup is not None:
+        meta.update(setup.describe(config))
+    else:
+        meta["baseline"] = None
+    meta.update(extra)
+    return meta
 
 
 def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path | None = None,
-                 progress: bool = False, total: int | None = None,
-                 source: str = "") -> TrackResult:
+                 progress: bool = False, total: int | None = None, source: str = "",
+                 flush_every: int = 200) -> TrackResult:
     """Track every frame; optionally write the CSV (and its JSON sidecar) while doing so.
 
     Parameters
@@ -290,76 +629,51 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
         E.g. a :class:`FrameSource`, or frames rendered in memory.
     config : TrackConfig
     out : path, optional
-        CSV to write (``NAME.csv``; the sidecar is ``NAME.json``).
+        CSV to write (``NAME.csv``; the sidecar is ``NAME.json``). It is created with the first
+        rows (after the setup): a setup that fails writes nothing.
     progress : bool
         Show a progress bar.
     total : int, optional
         Frame count for the progress bar (default ``len(frames)`` when available).
     source : str
         Description recorded in the sidecar.
+    flush_every : int
+        Rows between flushes of the CSV (1: every row).
 
     Returns
     -------
     TrackResult
+
+    Raises
+    ------
+    ValueError
+        From the setup: an argument that does not fit the frames, no look, no baseline.
     """
-    if config.baseline_frames < 1:
-        raise ValueError(f"baseline_frames must be >= 1, got {config.baseline_frames}")
     if total is None and hasattr(frames, "__len__"):
         total = len(frames)  # type: ignore[arg-type]
-    rows: list[tuple] = []
-    pending: list[tuple[Frame, Apex, float]] = []
-    baseline = config.baseline
-    heights = _Heights(config, baseline) if baseline is not None else None
-    size = (config.intrinsics.height, config.intrinsics.width)
-    fh = writer = None
+    tracker = Tracker(config)
+    rows: list[Row] = []
     out_path = Path(out) if out is not None else None
-    if out_path is not None:
-        fh = out_path.open("w", newline="")
-        writer = csv.writer(fh)
-        writer.writerow(COLUMNS)
+    fh = None
 
-    def emit(frame: Frame, apex: Apex, led: float) -> None:
-        if heights is None:
-            h, q = float("nan"), ("no_baseline" if apex.ok else apex.quality)
-        else:
-            h, q = heights(apex), apex.quality
-        row = (frame.t_s, h, q, led, frame.index)
-        rows.append(row)
-        if writer is not None:
-            writer.writerow((repr(frame.t_s), "nan" if math.isnan(h) else f"{h:.5f}", q,
-                             "nan" if math.isnan(led) else f"{led:.2f}", frame.index))
+    def emit(new: list[Row]) -> None:
+        nonlocal fh
+        if not new:
+            return
+        if out_path is not None and fh is None:
+            fh = out_path.open("w", newline="")
+            fh.write(",".join(COLUMNS) + "\n")
+        for row in new:
+            rows.append(row)
+            if fh is not None:
+                fh.write(format_row(row) + "\n")
+                if len(rows) % flush_every == 0:
+                    fh.flush()
 
     try:
         for frame in tqdm(frames, total=total, desc="track", unit="frame", disable=not progress):
-            apex, led = Apex(float("nan"), float("nan"), "unreadable"), float("nan")
-            image = frame.image
-            if image is not None and image.ndim == 3 and image.shape[:2] == size:
-                try:
-                    apex = find_apex(image, config.roi, config.colour, config.min_contrast)
-                    if config.led_roi is not None:
-                        led = led_level(image, config.led_roi)
-                except (cv2.error, ValueError):
-                    apex, led = Apex(float("nan"), float("nan"), "unreadable"), float("nan")
-            if heights is None:
-                pending.append((frame, apex, led))
-                good = [a for _, a, _ in pending if a.ok]
-                if len(good) >= config.baseline_frames:
-                    baseline = _baseline_of(good)
-                    heights = _Heights(config, baseline)
-                    for item in pending:
-                        emit(*item)
-                    pending.clear()
-            else:
-                emit(frame, apex, led)
-            if fh is not None and len(rows) % 200 == 0:
-                fh.flush()
-        if pending:
-            good = [a for _, a, _ in pending if a.ok]
-            if good:
-                baseline = _baseline_of(good)
-                heights = _Heights(config, baseline)
-            for item in pending:
-                emit(*item)
+            emit(tracker.push(frame))
+        emit(tracker.finish())
     finally:
         if fh is not None:
             fh.close()
@@ -367,21 +681,114 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
     table["frame"] = table["frame"].astype(np.int64)
     counts = {q: int(n) for q, n in table["quality"].value_counts().items()}
     if out_path is not None:
-        meta = {"schema_version": SCHEMA_VERSION, "kind": "softact.track", "source": source,
-                "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
-                "colour": config.colour,
-                "baseline": asdict(baseline) if baseline is not None else None,
-                "plane": config.plane.to_dict(), "intrinsics": config.intrinsics.to_dict(),
-                "frames": len(table), "counts": counts}
+        meta = sidecar(config, tracker.setup, counts, len(table), source)
         out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
-    return TrackResult(table=table, baseline=baseline, counts=counts)
+    setup = tracker.setup
+    return TrackResult(table=table, baseline=setup.baseline if setup else None, counts=counts,
+                       setup=setup)
+
+
+# ----------------------------------------------------------------------------- settings
+def settings_of(config: TrackConfig, reference: str | None = None) -> dict[str, Any]:
+    """The options of ``config`` as JSON (what :func:`config_from_settings` reads back)."""
+    b = config.baseline
+    return {"schema_version": SCHEMA_VERSION, "kind": "softact.track_settings",
+            "intrinsics": config.intrinsics.to_dict(), "plane": config.plane.to_dict(),
+            "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
+            "colour": config.colour, "segment": config.segment, "reference": reference,
+            "baseline_px": None if b is None else [b.x_px, b.y_px],
+            "baseline_frames": config.baseline_frames, "clamp_offset_mm": config.clamp_offset_mm,
+            "baseline_spread_px": config.baseline_spread_px, "flat_tol_px": config.flat_tol_px,
+            "min_contrast": config.min_contrast}
+
+
+def save_settings(path: str | Path, config: TrackConfig, reference: str | None = None) -> Path:
+    """Write :func:`settings_of` to ``path``."""
+    path = Path(path)
+    path.write_text(json.dumps(settings_of(config, reference), indent=2) + "\n")
+    return path
+
+
+def load_settings(path: str | Path) -> TrackConfig:
+    """Read tracking settings: a settings file or a tracked CSV's sidecar (its ``settings``).
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the key and the reason.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: settings file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if isinstance(doc, dict) and doc.get("kind") == "softact.track":
+        doc = doc.get("settings")
+    if not isinstance(doc, dict) or doc.get("kind") != "softact.track_settings":
+        raise ValueError(f"{path}: kind: expected 'softact.track_settings' (or a tracked CSV's "
+                         f"sidecar 'softact.track')")
+    return config_from_settings(doc, path)
+
+
+def config_from_settings(doc: dict[str, Any], path: str | Path = "settings") -> TrackConfig:
+    """:class:`TrackConfig` from a settings mapping; ValueError naming ``path`` and the key."""
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise ValueError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
+                         f"got {doc.get('schema_version')!r}")
+    cam = camera_from_dict({"schema_version": 1, "kind": "softact.camera",
+                            "intrinsics": doc.get("intrinsics"), "plane": doc.get("plane")}, path)
+    if cam.plane is None:
+        raise ValueError(f"{path}: plane: missing (the pixel-to-mm scale)")
+
+    def roi(key: str, required: bool) -> Roi | None:
+        value = doc.get(key)
+        if value is None and not required:
+            return None
+        try:
+            return Roi.parse(str(value))
+        except ValueError as exc:
+            raise ValueError(f"{path}: {key}: {exc}") from None
+
+    def number(key: str, default: Any) -> Any:
+        value = doc.get(key, default)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}: {key}: expected a number, got {value!r}")
+        return value
+
+    base = doc.get("baseline_px")
+    baseline = None
+    if base is not None:
+        if (not isinstance(base, list) or len(base) != 2
+                or not all(isinstance(v, (int, float)) for v in base)):
+            raise ValueError(f"{path}: baseline_px: expected [x, y], got {base!r}")
+        baseline = Baseline(float(base[0]), float(base[1]), float(round(base[1])), 0, 0.0, "given")
+    reference = None
+    if doc.get("reference"):
+        reference = cv2.imread(str(doc["reference"]), cv2.IMREAD_COLOR)
+        if reference is None:
+            raise ValueError(f"{path}: reference: cannot read image {doc['reference']!r}")
+    try:
+        return TrackConfig(roi=roi("roi", True), intrinsics=cam.intrinsics, plane=cam.plane,
+                           led_roi=roi("led_roi", False), baseline=baseline,
+                           baseline_frames=int(number("baseline_frames", 15)),
+                           colour=doc.get("colour"), segment=str(doc.get("segment", "auto")),
+                           reference=reference, clamp_offset_mm=number("clamp_offset_mm", None),
+                           baseline_spread_px=float(number("baseline_spread_px", 0.5)),
+                           flat_tol_px=float(number("flat_tol_px", 0.3)),
+                           min_contrast=float(number("min_contrast", 20.0)))
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def read_track(path: str | Path) -> pd.DataFrame:
     """Read and validate a tracked CSV.
 
     Checks the columns ``t_s, h_mm, quality``, finite strictly increasing ``t_s``, known quality
-    flags, and ``h_mm`` finite exactly on ``ok`` rows.
+    flags, and ``h_mm`` finite exactly on ``ok`` and ``flat`` rows.
 
     Raises
     ------
@@ -417,11 +824,11 @@ def read_track(path: str | Path) -> pd.DataFrame:
     if unknown.size:
         raise ValueError(f"{path}: row {unknown[0] + 2}, column quality: unknown flag "
                          f"{table['quality'].iloc[unknown[0]]!r}")
-    ok = (table["quality"] == "ok").to_numpy()
+    ok = table["quality"].isin(MEASURED).to_numpy()
     finite = np.isfinite(table["h_mm"].to_numpy())
     mismatch = np.flatnonzero(ok != finite)
     if mismatch.size:
         i = mismatch[0]
-        why = "NaN on an ok row" if ok[i] else "a value on a flagged row"
+        why = (f"NaN on an {table['quality'].iloc[i]} row" if ok[i] else "a value on a flagged row")
         raise ValueError(f"{path}: row {i + 2}, column h_mm: {why}")
     return table

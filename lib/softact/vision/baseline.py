@@ -1,0 +1,284 @@
+"""The baseline - the undeformed membrane's apex - measured, or refused with the option to give.
+
+Heights are displacements of the apex above the undeformed membrane (seed 000, II-B), so a
+wrong baseline shifts every height. :func:`choose_baseline` takes it from the first source that
+applies, in this order, and records which and how well it is known:
+
+1. ``given``: ``--baseline-px X,Y``;
+2. ``plane``: the calibrated membrane plane's baseline (``softact calibrate --plane-image IMG
+   --plane-baseline-mm X,Y``: where the undeformed apex lies on the board in the plane) projected
+   into the image;
+3. ``clamp``: the rigid body's top edge (the line of the cover/base the membrane is clamped at)
+   found in the region of interest by :func:`find_clamp_edge`, plus ``--clamp-offset-mm`` (the
+   undeformed membrane's top above that edge; 0 when not given, a membrane flush with the edge).
+   The default offset is checked: when the first frames show a flat membrane standing clear of
+   the edge, the offset is not 0 and those frames give the baseline instead (and say so);
+4. ``frames``: the first frames, only when every one of them shows the membrane, their apices
+   agree (``max - min`` of the rows at most ``max_spread_px``, 0.5 px by default) and their top
+   is flat (:func:`softact.vision.apex.top_sagitta_px`: median at most ``flat_tol_px``, 0.3 px).
+
+Otherwise :class:`BaselineError` says what each source lacked and which option to give.
+
+The clamp edge is measured in two strips at the ROI's left and right ends (an eighth of its
+width each, outside the membrane's orifice): the strongest vertical step of the strip's mean
+colour, refined sub-pixel by the area of the step between its two levels (as the apex is), in
+every setup frame. It must agree left and right in the membrane plane (within
+``max(0.25 mm, 2 px)``), not move between frames (rows within ``max_spread_px``) and have a
+contrast of at least ``min_contrast``. Both ends are mapped into the plane, so lens distortion
+does not bend the line.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.vision import render
+>>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
+>>> roi = render.membrane_roi(scene, cam)
+>>> rng = np.random.default_rng(0)
+>>> crops = [roi.crop(render.render_frame(5.0, False, scene, cam, rng)) for _ in range(5)]
+>>> edge = find_clamp_edge(crops, roi)
+>>> base = clamp_baseline(edge, cam.intrinsics, cam.plane_scale(), 0.0)
+>>> truth = render.apex_px(0.0, scene, cam)
+>>> base.source, bool(abs(base.y_px - truth[1]) < 0.1)
+('clamp', True)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from softact.vision.apex import Apex, Baseline, Roi
+from softact.vision.calibrate import Intrinsics, PlaneScale
+
+__all__ = ["ClampEdge", "BaselineError", "find_clamp_edge", "clamp_baseline", "plane_baseline",
+           "frames_baseline", "choose_baseline", "OPTIONS_HINT"]
+
+#: what to give when no baseline can be measured
+OPTIONS_HINT = ("give --baseline-px X,Y; or calibrate the membrane plane with softact calibrate "
+                "--plane-image IMAGE --plane-baseline-mm X,Y; or include the rigid cover/base edge "
+                "in --roi (with --clamp-offset-mm if the undeformed membrane is not flush with "
+                "it); or start the footage with the membrane undeformed")
+
+
+class BaselineError(ValueError):
+    """No source gave a baseline; the message says why and which option to give."""
+
+
+@dataclass(frozen=True)
+class ClampEdge:
+    """The rigid body's top edge in the ROI, in full-frame pixels.
+
+    Attributes
+    ----------
+    left_px, right_px : (float, float)
+        Edge points in the left and right strips (strip centre column, sub-pixel row), median
+        over the frames.
+    contrast : float
+        Step between the levels above and below the edge (grey levels, along the step's colour).
+    spread_px : float
+        Largest ``max - min`` of either end's row over the frames.
+    n : int
+        Frames measured.
+    """
+
+    left_px: tuple[float, float]
+    right_px: tuple[float, float]
+    contrast: float
+    spread_px: float
+    n: int
+
+    def describe(self) -> dict:
+        return {"left_px": list(self.left_px), "right_px": list(self.right_px),
+                "contrast": self.contrast, "spread_px": self.spread_px, "frames": self.n}
+
+
+def _strip_edge(strip: np.ndarray, min_contrast: float) -> tuple[float, float] | None:
+    """Sub-pixel row of the strongest vertical step in a strip, and its contrast."""
+    prof = strip.reshape(strip.shape[0], -1, 3).mean(axis=1)            # (rows, 3)
+    n = prof.shape[0]
+    if n < 24:
+        return None
+    grad = np.abs(prof[2:] - prof[:-2]).sum(axis=1)                     # centred, rows 1..n-2
+    grad = np.convolve(grad, np.ones(3) / 3.0, mode="same")
+    lo, hi = 10, n - 7                                                  # candidate rows
+    if hi <= lo:
+        return None
+    e = lo + int(np.argmax(grad[lo - 1:hi - 1]))
+    above = prof[max(e - 10, 0):e - 4].mean(axis=0)
+    below = prof[e + 5:min(e + 11, n)].mean(axis=0)
+    d = below - above
+    contrast = float(np.linalg.norm(d))
+    if not contrast >= min_contrast:
+        return None
+    s = prof @ (d / contrast)                                           # along the step's colour
+    a, b = float(s[max(e - 10, 0):e - 4].mean()), float(s[e + 5:min(e + 11, n)].mean())
+    window = s[e - 4:e + 5]                                             # rows e-4 .. e+4
+    covered = float(np.clip((window - a) / (b - a), 0.0, 1.0).sum())    # body below the edge
+    return (e + 4 + 0.5) - covered, contrast
+
+
+def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, min_contrast: float = 20.0,
+                    max_spread_px: float = 0.5, intrinsics: Intrinsics | None = None,
+                    plane: PlaneScale | None = None) -> ClampEdge | str:
+    """The rigid body's top edge in ROI crops of the first frames, or why it was not found.
+
+    ``intrinsics`` and ``plane``, when given, check that the two ends agree in the membrane
+    plane (otherwise in pixels).
+
+    Returns
+    -------
+    ClampEdge or str
+        The edge, or the reason (a sentence) it was not accepted.
+    """
+    if not crops:
+        return "no frames"
+    h, w = crops[0].shape[:2]
+    m = max(w // 8, 6)
+    ends = []
+    for k, crop in enumerate(crops):
+        left, right = _strip_edge(crop[:, :m], min_contrast), _strip_edge(crop[:, w - m:], min_contrast)
+        if left is None or right is None:
+            return (f"no step of contrast {min_contrast:g} or more across the ROI's "
+                    f"{'left' if left is None else 'right'} end in frame {k}")
+        ends.append((left[0], right[0], min(left[1], right[1])))
+    arr = np.asarray(ends)
+    spread = float(np.ptp(arr[:, :2], axis=0).max())
+    if spread > max_spread_px:
+        return f"the edge moves between frames (spread {spread:.2f} px > {max_spread_px:g} px)"
+    yl, yr = float(np.median(arr[:, 0])), float(np.median(arr[:, 1]))
+    left_px = (roi.x + 0.5 * (m - 1), roi.y + yl)
+    right_px = (roi.x + w - m + 0.5 * (m - 1), roi.y + yr)
+    if intrinsics is not None and plane is not None:
+        xy = plane.to_plane_mm(intrinsics, [left_px, right_px])
+        up = _up(intrinsics, plane, np.mean([left_px, right_px], axis=0))
+        gap = abs(float((xy[1] - xy[0]) @ up))
+        tol = max(0.25, 2.0 / plane.px_per_mm(intrinsics))
+        if gap > tol:
+            return (f"the left and right ends are {gap:.2f} mm apart in height (> {tol:.2f} mm): "
+                    f"not one straight edge")
+    elif abs(yl - yr) > 2.0:
+        return f"the left and right ends differ by {abs(yl - yr):.1f} px"
+    return ClampEdge(left_px, right_px, float(np.median(arr[:, 2])), spread, len(crops))
+
+
+def _up(intrinsics: Intrinsics, plane: PlaneScale, at_px) -> np.ndarray:
+    """Unit plane direction of the image's upward direction at ``at_px``."""
+    p = np.asarray(at_px, dtype=float)
+    xy = plane.to_plane_mm(intrinsics, np.vstack([p, p - (0.0, 1.0)]))
+    up = xy[1] - xy[0]
+    return up / np.hypot(*up)
+
+
+def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
+                   offset_mm: float, detail: str = "") -> Baseline:
+    """Baseline ``offset_mm`` above the clamp edge's middle (in the membrane plane)."""
+    mid_px = 0.5 * (np.asarray(edge.left_px) + np.asarray(edge.right_px))
+    xy = plane.to_plane_mm(intrinsics, [edge.left_px, edge.right_px]).mean(axis=0)
+    up = _up(intrinsics, plane, mid_px)
+    px = plane.to_px(intrinsics, [xy + offset_mm * up])[0]
+    unc = math.hypot(edge.spread_px / 2.0, 0.05)
+    text = (f"clamp edge at rows {edge.left_px[1]:.2f} / {edge.right_px[1]:.2f} px (left / right, "
+            f"contrast {edge.contrast:.0f}) + {offset_mm:g} mm")
+    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=edge.n,
+                    spread_px=edge.spread_px, source="clamp", uncertainty_px=unc,
+                    detail=text + (f"; {detail}" if detail else ""))
+
+
+def plane_baseline(intrinsics: Intrinsics, plane: PlaneScale) -> Baseline | None:
+    """The plane's :attr:`~softact.vision.calibrate.PlaneScale.baseline_mm` in the image."""
+    px = plane.baseline_px(intrinsics)
+    if px is None:
+        return None
+    unc = plane.baseline_tol_mm * plane.px_per_mm(intrinsics)
+    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=0,
+                    spread_px=0.0, source="plane", uncertainty_px=unc,
+                    detail=f"plane baseline {list(plane.baseline_mm)} mm ({plane.source or plane.method}) "
+                           f"+- {plane.baseline_tol_mm:g} mm")
+
+
+def frames_baseline(apices: Sequence[Apex], sagittas: Sequence[float], max_spread_px: float = 0.5,
+                    flat_tol_px: float = 0.3) -> Baseline | str:
+    """Baseline from the first frames' apices if they agree and are flat, else the reason."""
+    n = len(apices)
+    if n == 0:
+        return "no frames"
+    bad = [q for q in (a.quality for a in apices) if q != "ok"]
+    if bad:
+        flags = {q: bad.count(q) for q in sorted(set(bad))}
+        return f"{len(bad)} of the first {n} frames show no usable membrane ({flags})"
+    ys = np.array([a.y_px for a in apices])
+    spread = float(np.ptp(ys))
+    if spread > max_spread_px:
+        return (f"the first {n} frames disagree (apex rows spread {spread:.2f} px > "
+                f"{max_spread_px:g} px): the membrane moves or is deformed")
+    sag = np.asarray(sagittas, dtype=float)
+    med = float(np.median(sag)) if np.isfinite(sag).all() else float("nan")
+    if not (abs(med) <= flat_tol_px and np.nanmax(np.abs(sag)) <= 4 * max(flat_tol_px, 0.25)):
+        return (f"the first {n} frames do not show a flat membrane (top bulges {med:.2f} px over "
+                f"its width, > {flat_tol_px:g} px)")
+    unc = math.hypot(float(ys.std()) / math.sqrt(n), abs(med))
+    return Baseline(x_px=float(np.median([a.x_px for a in apices])), y_px=float(np.median(ys)),
+                    y_whole_px=float(np.median([a.y_whole_px for a in apices])), n=n,
+                    spread_px=float(ys.std()), source="frames", uncertainty_px=unc,
+                    detail=f"first {n} frames agree (spread {spread:.2f} px) and are flat "
+                           f"(top bulge {med:.2f} px)")
+
+
+def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baseline | None = None,
+                    clamp: ClampEdge | str | None = None, clamp_offset_mm: float | None = None,
+                    frames: Baseline | str | None = None) -> Baseline:
+    """The baseline from the first source that applies (see the module notes).
+
+    Parameters
+    ----------
+    given : Baseline, optional
+        ``--baseline-px``.
+    clamp : ClampEdge or str, optional
+        :func:`find_clamp_edge`'s result (a string: why there is none).
+    clamp_offset_mm : float, optional
+        ``--clamp-offset-mm``; ``None``: 0, checked against the first frames.
+    frames : Baseline or str, optional
+        :func:`frames_baseline`'s result.
+
+    Raises
+    ------
+    BaselineError
+        Naming what each source lacked and the options to give.
+    """
+    if given is not None:
+        return Baseline(given.x_px, given.y_px, given.y_whole_px, 0, 0.0, "given",
+                        given.uncertainty_px, "--baseline-px")
+    from_plane = plane_baseline(intrinsics, plane)
+    if from_plane is not None:
+        return from_plane
+    fb = frames if isinstance(frames, Baseline) else None
+    if clamp_offset_mm is not None and not isinstance(clamp, ClampEdge):
+        raise BaselineError(f"--clamp-offset-mm given, but no clamp edge in --roi: "
+                            f"{clamp or 'not looked for'}. To fix it, {OPTIONS_HINT}")
+    if isinstance(clamp, ClampEdge):
+        if clamp_offset_mm is not None:
+            return clamp_baseline(clamp, intrinsics, plane, clamp_offset_mm, "--clamp-offset-mm")
+        cb = clamp_baseline(clamp, intrinsics, plane, 0.0)
+        if fb is None:
+            why = frames if isinstance(frames, str) else "no frames"
+            return clamp_baseline(clamp, intrinsics, plane, 0.0,
+                                  f"offset 0 (membrane flush with the edge; --clamp-offset-mm "
+                                  f"to change it); the first frames give none: {why}")
+        gap = cb.y_px - fb.y_px
+        if abs(gap) > max(1.0, 3.0 * math.hypot(cb.uncertainty_px, fb.uncertainty_px)):
+            return Baseline(fb.x_px, fb.y_px, fb.y_whole_px, fb.n, fb.spread_px, fb.source,
+                            fb.uncertainty_px,
+                            fb.detail + f"; the flat membrane stands {gap:.1f} px above the clamp "
+                                        f"edge, so the edge's default offset 0 does not hold "
+                                        f"(give --clamp-offset-mm to measure from the edge)")
+        return clamp_baseline(clamp, intrinsics, plane, 0.0,
+                              f"offset 0, confirmed by the flat first frames ({gap:+.2f} px)")
+    if fb is not None:
+        return fb
+    reasons = [f"no clamp edge ({clamp if isinstance(clamp, str) else 'not looked for'})"]
+    reasons.append(f"first frames: {frames if isinstance(frames, str) else 'none'}")
+    raise BaselineError(f"baseline not measured: no --baseline-px, no plane baseline in the "
+                        f"camera file, {'; '.join(reasons)}. To fix it, {OPTIONS_HINT}")

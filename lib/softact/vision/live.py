@@ -1,0 +1,614 @@
+"""Live cameras: track frames as they arrive, write the CSV as they come, feed a rig run.
+
+Seed 000 computed the apex in real time from an Intel RealSense D435i at 30 fps and synchronised
+the camera with the rig by an LED. :class:`LiveCamera` does the same with any capture:
+
+* :func:`open_capture` opens ``cv2.VideoCapture`` devices and streams: an index (``0``), a V4L2
+  path (``/dev/video2``), or a URL (``rtsp://``, ``http://``, ``https://``; an IP camera's MJPEG
+  stream, or :class:`FrameServer`'s), and ``realsense`` / ``realsense:SERIAL`` (the colour stream
+  of a RealSense camera; ``pyrealsense2`` is imported only then);
+* :class:`ReplayCapture` releases a video file's frames at its frame rate, for rehearsing and
+  testing the live path on a recording; :class:`RenderedCapture` renders each frame when it is
+  asked for.
+
+A reader thread takes each frame as it arrives, stamps it with the host clock
+(``time.monotonic``, seconds), tracks it (:class:`softact.vision.track.Tracker`: the same setup,
+segmentation, baseline and flags as for a recording), appends its row to the CSV and flushes it:
+a crash loses nothing written. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
+as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.runs.run_sequence`'s camera
+sources; the LED as 0/1), so a run syncs the host clock to the rig by the LED blinks exactly as
+it does a recorded camera log, and a feedback controller sees the live position.
+
+The LED's on/off threshold is the midpoint of the darkest and brightest LED levels seen so far,
+once they differ by ``led_min_separation`` (the LED must be off when the camera starts, as it is
+at the start of a rig run), or fixed with ``led_threshold``.
+
+:class:`FrameServer` serves frames from a render function as an MJPEG stream over HTTP, the way
+IP cameras do; :func:`serve_rig_frames` renders the virtual rig's membrane and LED from its state
+at the moment each frame is made (``softact rig-sim --pty --frames-port``), so a closed loop on
+the virtual rig goes through :func:`open_capture` and ``cv2.VideoCapture`` like a real camera.
+
+Examples
+--------
+>>> import tempfile, pathlib, numpy as np
+>>> from softact.vision import render, track
+>>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
+>>> state = {"h": 4.0}
+>>> rng = np.random.default_rng(0)
+>>> capture = RenderedCapture(lambda: render.render_frame(state["h"], False, scene, cam, rng),
+...                           fps=60.0, frames=40)
+>>> config = track.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
+...                            led_roi=render.led_roi(scene, cam), baseline_frames=5)
+>>> live = LiveCamera(capture, config)
+>>> live.start(pathlib.Path(tempfile.mkdtemp()) / "live.csv")
+>>> live.wait(timeout_s=10.0)
+True
+>>> rows = live.close()
+>>> len(rows), bool(np.allclose(rows[:, 1], 4.0, atol=0.05)), set(rows[:, 2].tolist())
+(40, True, {0.0})
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import threading
+import time
+from collections.abc import Callable
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from softact.vision.apex import MEASURED
+from softact.vision.track import (COLUMNS, Frame, TrackConfig, Tracker, format_row, load_settings,
+                                  save_settings, sidecar)
+
+__all__ = ["open_capture", "DeviceCapture", "RealSenseCapture", "ReplayCapture", "RenderedCapture",
+           "LiveCamera", "FrameServer", "serve_rig_frames", "rig_scene"]
+
+_URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
+
+
+# ----------------------------------------------------------------------------- captures
+class DeviceCapture:
+    """A ``cv2.VideoCapture`` device or stream: ``read() -> (ok, image)``.
+
+    Parameters
+    ----------
+    spec : int or str
+        Index, ``/dev/videoN``, or an ``rtsp://`` / ``http(s)://`` URL.
+    size : (int, int), optional
+        Frame size to ask the device for (``CAP_PROP_FRAME_WIDTH/HEIGHT``).
+    fps : float, optional
+        Frame rate to ask for.
+    """
+
+    def __init__(self, spec: int | str, size: tuple[int, int] | None = None,
+                 fps: float | None = None):
+        self.spec = spec
+        if isinstance(spec, int):
+            cap = cv2.VideoCapture(spec)
+        elif _URL.match(spec):
+            cap = cv2.VideoCapture(spec, cv2.CAP_FFMPEG)
+        else:
+            cap = cv2.VideoCapture(spec, cv2.CAP_V4L2)
+        if not cap.isOpened():
+            cap.release()
+            raise ValueError(f"--device {spec}: OpenCV cannot open this camera or stream "
+                             f"(not connected, busy, or an unknown URL)")
+        if size is not None:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, size[0])
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, size[1])
+        if fps is not None:
+            cap.set(cv2.CAP_PROP_FPS, fps)
+        self._cap = cap
+        self.ended = False
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        ok, image = self._cap.read()
+        return bool(ok), image if ok else None
+
+    def release(self) -> None:
+        self._cap.release()
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "device", "device": str(self.spec),
+                "fps_reported": float(self._cap.get(cv2.CAP_PROP_FPS)),
+                "size": [int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
+                         int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT))]}
+
+
+class RealSenseCapture:
+    """The colour stream of an Intel RealSense camera (seed 000's D435i) via ``pyrealsense2``.
+
+    ``pyrealsense2`` is imported here, only when asked for.
+    """
+
+    def __init__(self, serial: str | None = None, size: tuple[int, int] = (640, 480),
+                 fps: int = 30):
+        try:
+            import pyrealsense2 as rs
+        except ImportError:
+            raise ValueError("--device realsense: the pyrealsense2 package is not installed "
+                             "(pip install pyrealsense2)") from None
+        self._rs = rs
+        self._pipe = rs.pipeline()
+        cfg = rs.config()
+        if serial:
+            cfg.enable_device(serial)
+        cfg.enable_stream(rs.stream.color, size[0], size[1], rs.format.bgr8, int(fps))
+        try:
+            self._pipe.start(cfg)
+        except RuntimeError as exc:
+            raise ValueError(f"--device realsense{':' + serial if serial else ''}: {exc}") from None
+        self.serial, self.size, self.fps = serial, size, fps
+        self.ended = False
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        try:
+            frames = self._pipe.wait_for_frames(1000)
+        except RuntimeError:
+            return False, None
+        colour = frames.get_color_frame()
+        if not colour:
+            return False, None
+        return True, np.asanyarray(colour.get_data()).copy()
+
+    def release(self) -> None:
+        self._pipe.stop()
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "realsense", "serial": self.serial, "size": list(self.size), "fps": self.fps}
+
+
+class ReplayCapture:
+    """A video file played at its frame rate: frame ``k`` is released ``k / fps`` after the
+    first, as a camera would deliver it (a late reader gets the due frames at once).
+
+    Parameters
+    ----------
+    path : str or Path
+        Video readable by OpenCV.
+    fps : float, optional
+        Frame rate (default: the file's).
+    clock, sleep : callable
+        Host clock and sleep (injectable).
+    """
+
+    def __init__(self, path: str | Path, fps: float | None = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep):
+        self.path = Path(path)
+        self._cap = cv2.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise ValueError(f"{self.path}: OpenCV cannot open this video")
+        rate = fps if fps is not None else self._cap.get(cv2.CAP_PROP_FPS)
+        if not (rate and math.isfinite(rate) and rate > 0):
+            raise ValueError(f"{self.path}: no frame rate in the file; give fps")
+        self.fps = float(rate)
+        self.clock, self.sleep = clock, sleep
+        self._t0: float | None = None
+        self._k = 0
+        self.ended = False
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        ok, image = self._cap.read()
+        if not ok:
+            self.ended = True
+            return False, None
+        if self._t0 is None:
+            self._t0 = self.clock()
+        due = self._t0 + self._k / self.fps
+        self._k += 1
+        wait = due - self.clock()
+        if wait > 0:
+            self.sleep(wait)
+        return True, image
+
+    def release(self) -> None:
+        self._cap.release()
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "replay", "path": str(self.path), "fps": self.fps}
+
+
+class RenderedCapture:
+    """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment.
+
+    ``frames`` ends the stream after that many (default: never).
+    """
+
+    def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
+                 frames: int | None = None, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep):
+        if not fps > 0:
+            raise ValueError(f"fps must be > 0, got {fps}")
+        self.render, self.fps, self.frames = render, float(fps), frames
+        self.clock, self.sleep = clock, sleep
+        self._t0: float | None = None
+        self._k = 0
+        self.ended = False
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        if self.frames is not None and self._k >= self.frames:
+            self.ended = True
+            return False, None
+        if self._t0 is None:
+            self._t0 = self.clock()
+        wait = self._t0 + self._k / self.fps - self.clock()
+        if wait > 0:
+            self.sleep(wait)
+        self._k += 1
+        return True, self.render()
+
+    def release(self) -> None:
+        """Nothing to release."""
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "rendered", "fps": self.fps}
+
+
+def open_capture(spec: int | str, size: tuple[int, int] | None = None, fps: float | None = None):
+    """A capture for ``--device``: an index, ``/dev/videoN``, a URL or ``realsense[:SERIAL]``.
+
+    Raises
+    ------
+    ValueError
+        Naming ``--device``: not a camera spec, or it cannot be opened.
+    """
+    if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
+        return DeviceCapture(int(spec), size, fps)
+    text = str(spec).strip()
+    if text.lower().startswith("realsense"):
+        _, _, serial = text.partition(":")
+        return RealSenseCapture(serial or None, size or (640, 480), int(fps or 30))
+    if _URL.match(text) or re.match(r"^/dev/video\d+$", text):
+        return DeviceCapture(text, size, fps)
+    raise ValueError(f"--device {text!r}: expected a camera index (0), /dev/videoN, an rtsp:// or "
+                     f"http(s):// URL, or realsense[:SERIAL]")
+
+
+# ----------------------------------------------------------------------------- live camera
+class _LedSwitch:
+    """LED level -> 0/1: fixed threshold, or the midpoint of the extreme levels seen so far."""
+
+    def __init__(self, threshold: float | None, min_separation: float):
+        self.threshold, self.min_separation = threshold, min_separation
+        self.lo, self.hi = math.inf, -math.inf
+
+    def __call__(self, level: float) -> int:
+        if not math.isfinite(level):
+            return 0
+        if self.threshold is not None:
+            return int(level >= self.threshold)
+        self.lo, self.hi = min(self.lo, level), max(self.hi, level)
+        if self.hi - self.lo < self.min_separation:
+            return 0
+        return int(level >= 0.5 * (self.lo + self.hi))
+
+
+class LiveCamera:
+    """A capture tracked in real time, for ``softact track --device`` and rig runs.
+
+    Parameters
+    ----------
+    source : capture, int or str
+        A capture object (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
+        (:func:`open_capture`, opened by :meth:`start`).
+    config : TrackConfig
+        Tracking settings (:func:`softact.vision.track.load_settings` reads them from a file).
+    led_threshold : float, optional
+        Fixed LED threshold (see the module notes).
+    led_min_separation : float
+        Off-to-on level difference that arms the automatic threshold.
+    clock : callable
+        Host clock for the timestamps (``time.monotonic``).
+    max_failures : int
+        Consecutive failed reads after which a device counts as lost.
+    """
+
+    def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,
+                 led_min_separation: float = 20.0, clock: Callable[[], float] = time.monotonic,
+                 max_failures: int = 60):
+        self.source, self.config = source, config
+        self.led_threshold, self.led_min_separation = led_threshold, led_min_separation
+        self.clock, self.max_failures = clock, max_failures
+        self.path: Path | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._ready: list[tuple[float, float, int]] = []
+        self._error: BaseException | None = None
+        self._reset()
+
+    def _reset(self) -> None:
+        self.frames = 0
+        self.rows = 0
+        self.bad_rows = 0
+        self.read_failures = 0
+        self.process_s: list[float] = []
+        self.counts: dict[str, int] = {}
+        self.t_first = self.t_last = math.nan
+        self.max_gap_s = 0.0
+        self.tracker: Tracker | None = None
+        self._capture = None
+        self.ended = ""
+        self.error = ""
+
+    @classmethod
+    def from_options(cls, device: str, settings: str | None, **kwargs: Any) -> "LiveCamera":
+        """From ``--camera-device`` and ``--camera-settings`` (ValueError naming them)."""
+        if not settings:
+            raise ValueError("--camera-device needs --camera-settings FILE (written by softact "
+                             "track --save-settings, or a tracked CSV's .json)")
+        open_capture_check(device)
+        return cls(device, load_settings(settings), **kwargs)
+
+    # -- running
+    def start(self, out_csv: str | Path) -> None:
+        """Open the source, start tracking into ``out_csv`` (and ``.json`` when closed)."""
+        if self._thread is not None:
+            raise RuntimeError("LiveCamera already started; close() it first")
+        self._reset()
+        self._stop.clear()
+        self._error = None
+        self._ready = []
+        self.path = Path(out_csv)
+        cap = self.source if hasattr(self.source, "read") else open_capture(self.source)
+        self._capture = cap
+        self.tracker = Tracker(self.config)
+        self._switch = _LedSwitch(self.led_threshold, self.led_min_separation)
+        self._fh = self.path.open("w", newline="")
+        self._fh.write(",".join(COLUMNS) + "\n")
+        self._fh.flush()
+        self.started_at = {"monotonic_s": self.clock(), "unix_s": time.time()}
+        self._thread = threading.Thread(target=self._run, name="live-camera", daemon=True)
+        self._thread.start()
+
+    def _emit(self, rows) -> None:
+        for row in rows:
+            self._fh.write(format_row(row) + "\n")
+            t, h, q, led, _ = row
+            self.counts[q] = self.counts.get(q, 0) + 1
+            self.rows += 1
+            if q in MEASURED:
+                with self._lock:
+                    self._ready.append((t, h, self._switch(led)))
+            else:
+                self.bad_rows += 1
+                self._switch(led)
+        self._fh.flush()
+
+    def _run(self) -> None:
+        cap, failures = self._capture, 0
+        try:
+            while not self._stop.is_set():
+                ok, image = cap.read()
+                t = self.clock()
+                if not ok:
+                    self.read_failures += 1
+                    failures += 1
+                    if getattr(cap, "ended", False) or failures >= self.max_failures:
+                        self.ended = ("end of stream" if getattr(cap, "ended", False) else
+                                      f"{failures} reads failed in a row")
+                        break
+                    continue
+                failures = 0
+                if self.frames and t - self.t_last > self.max_gap_s:
+                    self.max_gap_s = t - self.t_last
+                self.t_first = t if self.frames == 0 else self.t_first
+                self.t_last = t
+                t0 = time.perf_counter()
+                self._emit(self.tracker.push(Frame(self.frames, t, image, "")))
+                self.process_s.append(time.perf_counter() - t0)
+                self.frames += 1
+            if self.tracker is not None and self.tracker.setup is None and self.frames:
+                self._emit(self.tracker.finish())
+        except Exception as exc:  # reported by poll() in the caller's thread, and recorded
+            self._error = exc
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def poll(self) -> np.ndarray:
+        """New measured rows ``(t_cam_s, h_mm, led)``, shape (n, 3).
+
+        Raises the tracking thread's error (e.g. a setup that found no baseline).
+        """
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise err
+        with self._lock:
+            rows, self._ready = self._ready, []
+        return np.asarray(rows, dtype=float).reshape(-1, 3)
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Wait until the source ends (a finite capture); whether it did."""
+        if self._thread is None:
+            return True
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def close(self) -> np.ndarray:
+        """Stop, release the source, write the sidecar JSON; the rows not yet polled."""
+        if self._thread is None:
+            return np.zeros((0, 3))
+        self._stop.set()
+        self._thread.join(10.0)
+        self._thread = None
+        try:
+            self._capture.release()
+        finally:
+            self._fh.close()
+            extra = {"live": self.stats(), "device": self._describe_source()}
+            setup = self.tracker.setup if self.tracker is not None else None
+            meta = sidecar(self.config, setup, dict(self.counts), self.rows, str(self.source_label),
+                           **extra)
+            self.path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
+        with self._lock:
+            rows, self._ready = self._ready, []
+        self._error = None
+        return np.asarray(rows, dtype=float).reshape(-1, 3)
+
+    def __enter__(self) -> "LiveCamera":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # -- reports
+    @property
+    def source_label(self) -> str:
+        return self.source if isinstance(self.source, (str, int)) else type(self.source).__name__
+
+    def _describe_source(self) -> dict[str, Any]:
+        cap = self._capture
+        return cap.describe() if cap is not None and hasattr(cap, "describe") else {}
+
+    def stats(self) -> dict[str, Any]:
+        """Frames, rows, read failures, host-clock span and largest gap, tracking time per frame."""
+        p = np.asarray(self.process_s) * 1e3
+        span = self.t_last - self.t_first if self.frames > 1 else math.nan
+        return {"frames": self.frames, "rows": self.rows, "rows_not_measured": self.bad_rows,
+                "read_failures": self.read_failures, "ended": self.ended or "closed",
+                "fps_measured": (self.frames - 1) / span if span and span > 0 else None,
+                "max_gap_s": self.max_gap_s, "error": self.error or None,
+                "process_ms_median": float(np.median(p)) if p.size else None,
+                "process_ms_max": float(p.max()) if p.size else None,
+                "started_at": getattr(self, "started_at", None)}
+
+    def describe(self) -> dict[str, Any]:
+        """For ``run.json``: the device, the settings' ROIs and segmentation, the live counts."""
+        out = {"kind": "live", "device": str(self.source_label),
+               "csv": str(self.path) if self.path else None, "roi": str(self.config.roi),
+               "led_roi": str(self.config.led_roi) if self.config.led_roi else None,
+               "segment": self.config.segment, "colour": self.config.colour, "bad_rows": self.bad_rows}
+        if self.frames:
+            out["live"] = self.stats()
+        if self.tracker is not None and self.tracker.setup is not None:
+            out["baseline"] = {"source": self.tracker.setup.baseline.source,
+                               "y_px": self.tracker.setup.baseline.y_px,
+                               "detail": self.tracker.setup.baseline.detail}
+            out["segmentation"] = self.tracker.setup.segmentation.describe()
+        return out
+
+
+def open_capture_check(device: str) -> None:
+    """Check a ``--camera-device`` spec's form without opening it (ValueError naming it)."""
+    text = str(device).strip()
+    if not (text.isdigit() or text.lower().startswith("realsense") or _URL.match(text)
+            or re.match(r"^/dev/video\d+$", text)):
+        raise ValueError(f"--camera-device {text!r}: expected a camera index (0), /dev/videoN, an "
+                         f"rtsp:// or http(s):// URL, or realsense[:SERIAL]")
+
+
+# ----------------------------------------------------------------------------- frame server
+class FrameServer:
+    """Frames from ``render()`` as an MJPEG stream (``multipart/x-mixed-replace``) over HTTP.
+
+    Every client of :attr:`url` gets its own stream at ``fps``; each frame is rendered when it
+    is due, so it shows the state of that moment.
+
+    Parameters
+    ----------
+    render : callable
+        ``render() -> BGR uint8 image``.
+    fps : float
+        Frame rate of each stream.
+    host, port : str, int
+        Where to listen (port 0: any free port).
+    quality : int
+        JPEG quality (OpenCV's 0-100).
+    """
+
+    def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
+                 host: str = "127.0.0.1", port: int = 0, quality: int = 95):
+        self.render, self.fps, self.quality = render, float(fps), int(quality)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.frames_sent = 0
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args: Any) -> None:
+                """Quiet."""
+
+            def do_GET(self) -> None:
+                if self.path.split("?")[0] != "/frames.mjpg":
+                    self.send_error(404, "the stream is /frames.mjpg")
+                    return
+                self.send_response(200)
+                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+                self.send_header("Cache-Control", "no-cache")
+                self.end_headers()
+                server._stream(self.wfile)
+
+        self._http = ThreadingHTTPServer((host, port), Handler)
+        self._http.daemon_threads = True
+        self.host, self.port = host, int(self._http.server_address[1])
+        self._thread = threading.Thread(target=self._http.serve_forever, name="frame-server",
+                                        daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/frames.mjpg"
+
+    def _stream(self, out) -> None:
+        t0, k = time.monotonic(), 0
+        while not self._stop.is_set():
+            with self._lock:
+                image = self.render()
+            ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            data = buf.tobytes()
+            try:
+                out.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n"
+                          % len(data) + data + b"\r\n")
+                out.flush()
+            except (BrokenPipeError, ConnectionResetError, OSError):
+                return
+            self.frames_sent += 1
+            k += 1
+            wait = t0 + k / self.fps - time.monotonic()
+            if wait > 0:
+                self._stop.wait(wait)
+            elif wait < -1.0:        # far behind (a slow machine): drop the backlog
+                t0, k = time.monotonic(), 0
+
+    def close(self) -> None:
+        self._stop.set()
+        self._http.shutdown()
+        self._http.server_close()
+
+
+def rig_scene():
+    """Scene and camera of the virtual rig's rendered camera: the default look with the
+    undeformed membrane flush with the cover's top edge (the clamp edge gives the baseline)."""
+    from softact.vision import render
+
+    return render.Scene(membrane_offset_mm=0.0), render.CameraModel()
+
+
+def serve_rig_frames(rig: Any, port: int = 0, settings: str | Path | None = None,
+                     seed: int = 0, fps: float = 30.0, host: str = "127.0.0.1") -> FrameServer:
+    """Serve the virtual rig's camera: frames rendered from ``rig.twin.h_mm`` and ``rig.led``.
+
+    The rig's owner must keep its twin up to date (``PtyServer(flush_s=...)``). ``settings``:
+    write the tracking settings for these frames there (camera, plane, ROIs), for
+    ``--camera-settings``.
+    """
+    from softact.vision import render
+
+    scene, camera = rig_scene()
+    rng = np.random.default_rng(seed)
+
+    def frame() -> np.ndarray:
+        h = min(max(float(rig.twin.h_mm), 0.0), scene.h_max_mm)
+        return render.render_frame(h, bool(rig.led), scene, camera, rng)
+
+    if settings is not None:
+        save_settings(settings, TrackConfig(render.membrane_roi(scene, camera), camera.intrinsics,
+                                            camera.plane_scale(), led_roi=render.led_roi(scene, camera)))
+    return FrameServer(frame, fps=fps, host=host, port=port)

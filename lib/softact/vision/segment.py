@@ -1,0 +1,419 @@
+"""Segmentation of the membrane: a per-pixel score, high on the membrane and low around it.
+
+:func:`softact.vision.apex.find_apex` thresholds a score image and refines the top edge
+sub-pixel from the score's levels, which is exact when the score is a linear function of the
+pixel values (blur then mixes the two levels linearly). Every method here is linear, or
+piecewise linear with a constant sign across the membrane's edge:
+
+``colour``
+    ``w . BGR + offset(x, y)`` with ``w`` along the membrane's *chroma* (its colour with the
+    grey part removed): grey things - background, body, shadows, the lighting's brightness
+    changes - score alike, whatever the membrane's hue.
+``brightness``
+    ``+-g (B + G + R) / 3 + offset(x, y)``: a light membrane on a dark background or a dark one
+    on a light background.
+``difference``
+    ``g sum_c |BGR_c - reference_c| / 3``: change from a reference frame of the undeformed
+    membrane (anything that differs from it, in any colour).
+
+``offset(x, y)`` is the background's own score removed pixel by pixel (a smooth quadratic
+surface fitted to the background of the learning frame), so that lighting gradients and
+vignetting do not move the threshold; the membrane's level is put at 64 + 120 = 184 for a
+learned look, the background's at 64, so that neither clips.
+
+Where the weights come from:
+
+* a colour name (:data:`COLOUR_NAMES`: ``red``, ``orange``, ``yellow``, ``green``, ``cyan``,
+  ``blue``, ``magenta``; ``white``/``bright`` and ``black``/``dark`` select brightness) or
+  ``H0-H1,S0-S1,V0-V1`` ranges in OpenCV's HSV (H 0-179, wrapping when ``H0 > H1``; S, V
+  0-255): :func:`parse_colour`. With a frame showing pixels in those ranges the membrane's
+  actual colour is learned from them, else the hue's own direction is used.
+* learned (:func:`learn`): the background is fitted robustly in the region above the rigid body,
+  the largest region that differs from it is the membrane, and the difference of their colours
+  decides colour (chroma difference of at least :data:`MIN_CHROMA`) or brightness (mean
+  difference of at least :data:`MIN_LUMA`).
+
+Examples
+--------
+>>> import numpy as np
+>>> img = np.full((40, 60, 3), (200, 200, 200), np.uint8)      # grey background (BGR)
+>>> img[20:, 20:40] = (40, 130, 240)                           # an orange patch
+>>> seg = learn([img])
+>>> seg.method, seg.score(img)[[5, 30], [30, 30]].tolist()
+('colour', [64, 184])
+>>> parse_colour("5-25,100-255,80-255").hsv
+((5, 25), (100, 255), (80, 255))
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+__all__ = ["ColourSpec", "Segmentation", "parse_colour", "learn", "from_colour", "difference",
+           "background_surface", "COLOUR_NAMES", "METHODS", "MIN_CHROMA", "MIN_LUMA"]
+
+#: segmentation methods (``--segment``); ``auto`` picks one
+METHODS = ("auto", "colour", "brightness", "difference")
+
+#: colour name -> HSV ranges (OpenCV: H 0-179, S and V 0-255) and the method it implies
+COLOUR_NAMES: dict[str, tuple[str, tuple[tuple[int, int], ...]]] = {
+    "red": ("colour", ((170, 10), (70, 255), (40, 255))),
+    "orange": ("colour", ((5, 22), (90, 255), (60, 255))),
+    "yellow": ("colour", ((22, 38), (70, 255), (60, 255))),
+    "green": ("colour", ((38, 85), (60, 255), (40, 255))),
+    "cyan": ("colour", ((85, 100), (60, 255), (40, 255))),
+    "blue": ("colour", ((100, 130), (60, 255), (40, 255))),
+    "magenta": ("colour", ((130, 170), (60, 255), (40, 255))),
+    "white": ("brightness", ((0, 179), (0, 60), (150, 255))),
+    "bright": ("brightness", ((0, 179), (0, 60), (150, 255))),
+    "black": ("brightness", ((0, 179), (0, 255), (0, 70))),
+    "dark": ("brightness", ((0, 179), (0, 255), (0, 70))),
+}
+
+#: smallest chroma difference (grey levels) between membrane and background for ``colour``
+MIN_CHROMA = 30.0
+#: smallest mean brightness difference (grey levels) for ``brightness``
+MIN_LUMA = 12.0
+_BACKGROUND_LEVEL = 64.0
+_LEARNED_CONTRAST = 120.0
+_MIN_AREA = 120
+
+
+@dataclass(frozen=True)
+class ColourSpec:
+    """A membrane colour as given on the command line: a name or HSV ranges.
+
+    Attributes
+    ----------
+    text : str
+        As given.
+    method : str
+        ``"colour"`` (a hue) or ``"brightness"`` (white or black).
+    hsv : tuple of (lo, hi)
+        Ranges of H (0-179; ``lo > hi`` wraps through 0), S and V (0-255).
+    """
+
+    text: str
+    method: str
+    hsv: tuple[tuple[int, int], tuple[int, int], tuple[int, int]]
+
+    def mask(self, image: np.ndarray) -> np.ndarray:
+        """``uint8`` mask (255 inside the ranges) of a BGR image."""
+        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        (h0, h1), (s0, s1), (v0, v1) = self.hsv
+        if h0 <= h1:
+            return cv2.inRange(hsv, (h0, s0, v0), (h1, s1, v1))
+        return cv2.bitwise_or(cv2.inRange(hsv, (h0, s0, v0), (179, s1, v1)),
+                              cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
+
+    def direction(self) -> np.ndarray:
+        """Unit BGR direction of the ranges' central colour: its chroma, or grey for brightness.
+
+        For brightness the sign says light (``+``, white) or dark (``-``, black).
+        """
+        (h0, h1), (s0, s1), (v0, v1) = self.hsv
+        if self.method == "brightness":
+            sign = 1.0 if 0.5 * (v0 + v1) >= 128 else -1.0
+            return sign * np.full(3, 1.0 / math.sqrt(3.0))
+        hue = 0.5 * (h0 + h1 + (180 if h0 > h1 else 0)) % 180
+        px = np.uint8([[[round(hue), 255, 255]]])
+        bgr = cv2.cvtColor(px, cv2.COLOR_HSV2BGR)[0, 0].astype(float)
+        chroma = bgr - bgr.mean()
+        return chroma / np.linalg.norm(chroma)
+
+
+def parse_colour(text: str) -> ColourSpec:
+    """A colour name (:data:`COLOUR_NAMES`) or ``H0-H1,S0-S1,V0-V1`` ranges.
+
+    Raises
+    ------
+    ValueError
+        Naming ``--colour``, what was given and what is expected.
+
+    Examples
+    --------
+    >>> parse_colour("orange").method, parse_colour("black").method
+    ('colour', 'brightness')
+    >>> parse_colour("170-10,80-255,50-255").hsv[0]
+    (170, 10)
+    """
+    name = text.strip().lower()
+    if name in COLOUR_NAMES:
+        method, hsv = COLOUR_NAMES[name]
+        return ColourSpec(name, method, hsv)  # type: ignore[arg-type]
+    expected = (f"expected a name ({', '.join(COLOUR_NAMES)}) or HSV ranges H0-H1,S0-S1,V0-V1 "
+                f"(H 0-179, S and V 0-255), e.g. 5-25,100-255,80-255")
+    parts = name.split(",")
+    if len(parts) != 3:
+        raise ValueError(f"--colour {text!r}: {expected}")
+    ranges = []
+    for part, top, label in zip(parts, (179, 255, 255), "HSV"):
+        bounds = part.split("-")
+        try:
+            lo, hi = (int(b) for b in bounds)
+        except ValueError:
+            raise ValueError(f"--colour {text!r}: {label} range {part!r} is not LO-HI; "
+                             f"{expected}") from None
+        if not (0 <= lo <= top and 0 <= hi <= top):
+            raise ValueError(f"--colour {text!r}: {label} range {part!r} outside 0-{top}")
+        if label != "H" and lo > hi:
+            raise ValueError(f"--colour {text!r}: {label} range {part!r} is empty (LO > HI)")
+        ranges.append((lo, hi))
+    s0, s1 = ranges[1]
+    method = "brightness" if s1 <= 60 else "colour"
+    return ColourSpec(text.strip(), method, tuple(ranges))  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """How a ROI crop becomes a ``uint8`` score (see the module notes).
+
+    Attributes
+    ----------
+    method : str
+        ``"colour"``, ``"brightness"`` or ``"difference"``.
+    weights : (float, float, float)
+        BGR weights (for ``difference``: of ``|BGR - reference|``).
+    offset : float or ndarray
+        Added to the weighted sum: a constant or a per-pixel map of the crop's shape.
+    contrast : float
+        Expected membrane-minus-background score (NaN when not learned).
+    reference : ndarray or None
+        ``difference``: the reference crop (``uint8`` BGR).
+    source : str
+        How the method and its weights were chosen, for the record.
+    """
+
+    method: str
+    weights: tuple[float, float, float]
+    offset: Any = _BACKGROUND_LEVEL
+    contrast: float = float("nan")
+    reference: np.ndarray | None = None
+    source: str = ""
+    _matrix: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS[1:]:
+            raise ValueError(f"Segmentation.method: expected one of {METHODS[1:]}, got {self.method!r}")
+        if self.method == "difference" and self.reference is None:
+            raise ValueError("Segmentation: the difference method needs a reference crop")
+        w = np.asarray(self.weights, dtype=np.float32).reshape(1, 3)
+        const = 0.0 if isinstance(self.offset, np.ndarray) else float(self.offset)
+        object.__setattr__(self, "_matrix", np.hstack([w, [[const]]]).astype(np.float32))
+
+    def score(self, crop: np.ndarray) -> np.ndarray:
+        """``uint8`` score of a BGR ``uint8`` crop (same shape as the learning crop)."""
+        if crop.ndim != 3 or crop.shape[2] != 3 or crop.dtype != np.uint8:
+            raise ValueError(f"expected a BGR uint8 image, got shape {crop.shape} {crop.dtype}")
+        src = crop
+        if self.method == "difference":
+            if self.reference.shape != crop.shape:
+                raise ValueError(f"difference: reference {self.reference.shape} and crop "
+                                 f"{crop.shape} differ in size")
+            src = cv2.absdiff(crop, self.reference)
+        if not isinstance(self.offset, np.ndarray):
+            return cv2.transform(src, self._matrix)
+        if self.offset.shape != crop.shape[:2]:
+            raise ValueError(f"segmentation learned on a {self.offset.shape} crop, got {crop.shape[:2]}")
+        out = cv2.transform(src.astype(np.float32), self._matrix)
+        out += self.offset
+        return np.clip(out + 0.5, 0.0, 255.0).astype(np.uint8)
+
+    def min_separation(self, floor: float) -> float:
+        """Smallest accepted membrane-minus-background score: ``floor`` or a quarter of the
+        learned contrast, whichever is larger."""
+        return max(floor, 0.25 * self.contrast) if math.isfinite(self.contrast) else floor
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {"method": self.method, "weights": [round(float(w), 5) for w in self.weights],
+                "contrast": None if not math.isfinite(self.contrast) else self.contrast,
+                "source": self.source}
+
+
+# ----------------------------------------------------------------------------- background
+def _fit_background(region: np.ndarray, step: int, iterations: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Coefficients of the quadratic background, the samples' largest-channel residuals, their
+    grid shape, and the robust sigma."""
+    h, w = region.shape[:2]
+    ys, xs = np.mgrid[0:h:step, 0:w:step]
+    xn, yn = xs.ravel() / max(w - 1, 1) - 0.5, ys.ravel() / max(h - 1, 1) - 0.5
+    design = np.column_stack([np.ones_like(xn), xn, yn, xn * xn, xn * yn, yn * yn])
+    samples = region[::step, ::step].reshape(-1, 3).astype(np.float64)
+    res = np.abs(samples - np.median(samples, axis=0)).max(axis=1)    # start: a constant
+    keep = res <= 3.0 * max(1.4826 * float(np.median(res)), 0.5) + 2.0
+    sigma = math.inf
+    for _ in range(iterations):
+        coef, *_ = np.linalg.lstsq(design[keep], samples[keep], rcond=None)
+        res = np.abs(samples - design @ coef).max(axis=1)
+        sigma = max(1.4826 * float(np.median(res[keep])), 0.5)
+        keep = res <= 3.0 * sigma + 2.0
+    return coef, res.reshape(ys.shape), np.array(ys.shape), sigma
+
+
+def background_surface(region: np.ndarray, step: int = 4, iterations: int = 4
+                       ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Robust quadratic fit of the background of a BGR region, channel by channel.
+
+    The region is sampled every ``step`` pixels; each iteration refits
+    ``a + b x + c y + d x^2 + e xy + f y^2`` to the samples whose largest channel residual is
+    within 3 robust standard deviations (starting from the median colour), so a membrane covering
+    less than half the region is left out.
+
+    Returns
+    -------
+    surface : ndarray (h, w, 3) float32
+        The fitted background.
+    residual : ndarray (h, w, 3) float32
+        ``region - surface``.
+    sigma : float
+        Robust standard deviation of the background's residuals (grey levels).
+    """
+    h, w = region.shape[:2]
+    coef, _, _, sigma = _fit_background(region, step, iterations)
+    yy, xx = np.mgrid[0:h, 0:w]
+    xf, yf = xx / max(w - 1, 1) - 0.5, yy / max(h - 1, 1) - 0.5
+    full = np.stack([np.ones_like(xf), xf, yf, xf * xf, xf * yf, yf * yf], axis=-1)
+    surface = (full @ coef).astype(np.float32)
+    return surface, region.astype(np.float32) - surface, sigma
+
+
+def _membrane_region(residual: np.ndarray, sigma: float, mask: np.ndarray | None = None
+                     ) -> np.ndarray | None:
+    """Largest connected region that differs from the background (or lies in ``mask``)."""
+    if mask is None:
+        mask = (np.abs(residual).max(axis=2) > max(12.0, 5.0 * sigma)).astype(np.uint8) * 255
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=4)
+    if n < 2:
+        return None
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] < _MIN_AREA:
+        return None
+    region = (labels == best).astype(np.uint8)
+    inner = cv2.erode(region, np.ones((5, 5), np.uint8))
+    return inner.astype(bool) if inner.sum() >= 0.25 * _MIN_AREA else region.astype(bool)
+
+
+def _linear(direction: np.ndarray, gain: float, surface: np.ndarray, method: str,
+            source: str, contrast: float) -> Segmentation:
+    w = direction * gain
+    offset = (_BACKGROUND_LEVEL - surface @ w.astype(np.float32)).astype(np.float32)
+    return Segmentation(method, tuple(float(v) for v in w), offset, contrast, None, source)
+
+
+def _pad(offset: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Extend a per-pixel offset learned above the floor down to the whole crop."""
+    if offset.shape == shape:
+        return offset
+    out = np.empty(shape, np.float32)
+    out[:offset.shape[0]] = offset
+    out[offset.shape[0]:] = offset[-1]
+    return out
+
+
+def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpec | None = None,
+          method: str = "auto", first_index: int = 0) -> Segmentation | None:
+    """Learn the membrane's look from the first crop that shows it.
+
+    Parameters
+    ----------
+    crops : sequence of ndarray
+        BGR ``uint8`` ROI crops, in order.
+    floor : int, optional
+        Rows from this one down belong to the rigid body and are left out.
+    hint : ColourSpec, optional
+        Membrane pixels are those in its HSV ranges (else: what differs from the background).
+    method : str
+        ``"auto"``, ``"colour"`` or ``"brightness"``: restricts the choice.
+    first_index : int
+        Frame number of ``crops[0]``, for the record.
+
+    Returns
+    -------
+    Segmentation or None
+        ``None`` when no crop shows a membrane that stands out (or, with a ``hint``, when no
+        crop has pixels in its ranges: use :func:`from_colour` then).
+    """
+    if method not in ("auto", "colour", "brightness"):
+        raise ValueError(f"learn: method must be auto, colour or brightness, got {method!r}")
+    for k, crop in enumerate(crops):
+        region = crop if floor is None else crop[:max(int(floor), 1)]
+        if hint is None:   # quick look on the fit's samples first: anything standing out?
+            _, res, _, sigma = _fit_background(region, 4, 4)
+            if np.count_nonzero(res > max(12.0, 5.0 * sigma)) * 16 < _MIN_AREA:
+                continue
+        elif cv2.countNonZero(hint.mask(region[::4, ::4])) * 16 < _MIN_AREA:
+            continue
+        surface, residual, sigma = background_surface(region)
+        mask = hint.mask(region) if hint is not None else None
+        member = _membrane_region(residual, sigma, mask)
+        if member is None:
+            continue
+        d = residual[member].mean(axis=0).astype(np.float64)
+        chroma = d - d.mean()
+        c_norm, luma = float(np.linalg.norm(chroma)), float(d.mean())
+        use = method if method != "auto" else (hint.method if hint is not None else None)
+        if use is None:
+            use = "colour" if c_norm >= MIN_CHROMA else "brightness" if abs(luma) >= MIN_LUMA else None
+        if use is None:
+            continue
+        m = region[member].reshape(-1, 3).mean(axis=0)
+        b = (region[member].reshape(-1, 3).astype(np.float64) - residual[member]).mean(axis=0)
+        how = (f"membrane BGR ({', '.join(f'{v:.0f}' for v in m)}) against background "
+               f"({', '.join(f'{v:.0f}' for v in b)}), learned from frame {first_index + k}"
+               + (f" (pixels in --colour {hint.text})" if hint is not None else ""))
+        if use == "colour":
+            if c_norm < 0.5 * MIN_CHROMA:
+                continue
+            seg = _linear(chroma / c_norm, _LEARNED_CONTRAST / c_norm, surface, "colour", how,
+                          _LEARNED_CONTRAST)
+        else:
+            if abs(luma) < 0.5 * MIN_LUMA:
+                continue
+            grey = np.full(3, 1.0 / 3.0) * math.copysign(1.0, luma)
+            seg = _linear(grey, _LEARNED_CONTRAST / abs(luma), surface, "brightness",
+                          ("light on dark, " if luma > 0 else "dark on light, ") + how,
+                          _LEARNED_CONTRAST)
+        return Segmentation(seg.method, seg.weights, _pad(seg.offset, crop.shape[:2]),
+                            seg.contrast, None, seg.source)
+    return None
+
+
+def from_colour(spec: ColourSpec, crop: np.ndarray, floor: int | None = None) -> Segmentation:
+    """Segmentation from a colour's own direction (no frame showing the membrane needed).
+
+    The background surface is fitted on ``crop`` (above ``floor``); the membrane's contrast is
+    not known (``contrast`` NaN).
+    """
+    region = crop if floor is None else crop[:max(int(floor), 1)]
+    surface, _, _ = background_surface(region)
+    d = spec.direction()
+    # unknown contrast: gains that keep a fully saturated membrane (chroma up to ~200 grey
+    # levels, or black on white) below the score's clipping level
+    gain = 0.75 if spec.method == "colour" else 0.6 / math.sqrt(3.0)   # brightness: 0.6 mean
+    seg = _linear(d, gain, surface, spec.method, f"--colour {spec.text} (its hue's direction; no "
+                  f"frame of the setup showed the membrane)", float("nan"))
+    return Segmentation(seg.method, seg.weights, _pad(seg.offset, crop.shape[:2]), seg.contrast,
+                        None, seg.source)
+
+
+def difference(reference: np.ndarray, source: str, contrast: float = float("nan")) -> Segmentation:
+    """Difference from a reference crop of the undeformed membrane (``g = 2``).
+
+    Examples
+    --------
+    >>> ref = np.full((4, 4, 3), 100, np.uint8)
+    >>> img = ref.copy(); img[2:] = (160, 100, 100)
+    >>> difference(ref, "example").score(img)[:, 0].tolist()
+    [0, 0, 40, 40]
+    """
+    return Segmentation("difference", (2.0 / 3.0,) * 3, 0.0, contrast,
+                        np.ascontiguousarray(reference, dtype=np.uint8), source)
