@@ -794,7 +794,7 @@ def _run_controller_cmd(args) -> int:
                                allow_non_invertible=args.allow_non_invertible)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress)
+                         progress=not args.no_progress, camera=_camera_of(args))
         for t in exp.trials:
             print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
                   + f", {t.clamped} clamped, {t.path}")
@@ -803,6 +803,17 @@ def _run_controller_cmd(args) -> int:
             print(table.round(4).to_string())
         worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
     return worst
+
+
+def _camera_of(args):
+    """``--camera`` (a camera program's CSV) or ``--camera-device`` (a live camera), or "auto"."""
+    if args.camera_device is None:
+        return args.camera or "auto"
+    if args.camera:
+        raise ValueError("give --camera (a camera program's CSV) or --camera-device, not both")
+    from softact.vision.live import LiveCamera
+
+    return LiveCamera.from_options(args.camera_device, args.camera_settings)
 
 
 def cli_run_controller(parser: argparse.ArgumentParser) -> None:
@@ -825,6 +836,12 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         help="use an MPI model that is not invertible within --eps")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
+    parser.add_argument("--camera", default=None, help="camera CSV written by a camera program "
+                        "(t_cam_s,h_mm,led; default: the virtual camera on sim://)")
+    parser.add_argument("--camera-device", default=None, help="live camera tracked during each "
+                        "trial (feedback for mpi+pid): index, /dev/videoN, URL or realsense[:SERIAL]")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(func=_run_controller_cmd)

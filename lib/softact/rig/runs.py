@@ -391,7 +391,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     camera : "auto", None, path or camera source
         ``"auto"``: the virtual rig's camera on ``sim://``, none otherwise; a path: a CSV being
         written by a camera program (:class:`FileCamera`); or any object with ``poll()``
-        (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows).
+        (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows); one with
+        ``start(path)`` too (a live camera, :class:`softact.vision.live.LiveCamera`) is started
+        with ``out_dir/camera_live.csv`` for its own full log.
     rate_hz : float
         Sample rate asked of the firmware.
     blink : (on_ms, off_ms, count)
@@ -420,6 +422,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                              f"outside the configured range [{lo:g}, {hi:g}] bar")
     out_dir = Path(out_dir)
     cam = _resolve_camera(client, camera)
+    if cam is not None and hasattr(cam, "start"):  # a live camera: opened before recording
+        out_dir.mkdir(parents=True, exist_ok=True)
+        cam.start(out_dir / "camera_live.csv")
     rec = Recorder(out_dir, schedule.labels)
     meta = {
         "schema_version": SCHEMA_VERSION,
@@ -828,10 +833,16 @@ def _characterise_cmd(args) -> int:
     if (out / "run.json").exists() and not args.overwrite:
         raise ValueError(f"{out} already holds a run (run.json); use --overwrite to replace it")
     loops = [float(x) for x in args.loops.split(",") if x.strip()]
+    camera = args.camera if args.camera else "auto"
+    if args.camera_device is not None:
+        from softact.vision.live import LiveCamera
+
+        if args.camera:
+            raise ValueError("give --camera (a camera program's CSV) or --camera-device, not both")
+        camera = LiveCamera.from_options(args.camera_device, args.camera_settings)
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
-                       camera=args.camera if args.camera else "auto",
-                       progress=not args.no_progress, p_max_bar=args.p_max)
+                       camera=camera, progress=not args.no_progress, p_max_bar=args.p_max)
     c = res.meta["counts"]
     print(f"{res.status}: {out} - {c['samples_recorded']} samples, {c['camera_frames']} camera "
           f"frames, {c['lost_samples']} lost, {c['lines_corrupt']} corrupt lines"
@@ -854,6 +865,10 @@ def cli_characterise(parser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
     parser.add_argument("--camera", default=None, help="camera CSV written by a camera program "
                         "(default: the virtual camera on sim://)")
+    parser.add_argument("--camera-device", default=None, help="live camera tracked during the run: "
+                        "index, /dev/videoN, URL or realsense[:SERIAL] (with --camera-settings)")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
     parser.add_argument("--p-max", type=float, default=0.25, help="host pressure limit, bar")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")

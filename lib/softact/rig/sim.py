@@ -847,9 +847,12 @@ class PtyServer:
     Hosts open :attr:`path` like any serial port. Camera frames go to ``camera_csv`` (header
     ``t_cam_s,h_mm,led``), flushed as they are produced, like a separate camera program's log.
     Link faults (drop, badsum, garbage, txdrop) and stalls apply; disconnects need ``sim://``.
+    ``flush_s`` keeps the twin's state at most that old (rig time) for readers in other threads,
+    e.g. a frame server rendering the membrane (``--frames-port``).
     """
 
-    def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None):
+    def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None,
+                 flush_s: float | None = None):
         if rig.faults.disconnect_at_s is not None:
             raise ValueError("PtyServer: a pseudo-terminal cannot be unplugged; "
                              "use the sim:// URL for disconnect faults")
@@ -865,6 +868,7 @@ class PtyServer:
             self._camera.write("t_cam_s,h_mm,led\n")
             self._camera.flush()
         self.bytes_dropped = 0
+        self.flush_s = flush_s
 
     def _write(self, data: bytes) -> None:
         try:
@@ -895,6 +899,8 @@ class PtyServer:
                 if rows.size:
                     self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))
                     self._camera.flush()
+            if self.flush_s is not None and self.rig.now_s - self.rig.twin.t_s >= self.flush_s:
+                self.rig.flush()
             nxt = self.rig.next_event_us()
             wait = 0.02 if nxt is None else min(max(nxt / 1e6 - (time.monotonic() - t0), 0.0), 0.02)
             select.select([self._master], [], [], wait)
@@ -916,17 +922,27 @@ def _rig_sim(args) -> int:
     faults = Faults.from_query(dict(kv.split("=", 1) for kv in args.faults.split(",") if kv)
                                ) if args.faults else Faults()
     rig = VirtualRig(seed=args.seed, faults=faults)
-    server = PtyServer(rig, camera_csv=args.camera_csv)
+    frames = None
+    server = PtyServer(rig, camera_csv=args.camera_csv,
+                       flush_s=None if args.frames_port is None else 0.01)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     print(server.path, flush=True)
+    if args.frames_port is not None:
+        from softact.vision.live import serve_rig_frames
+
+        frames = serve_rig_frames(rig, port=args.frames_port, settings=args.frames_settings,
+                                  seed=args.seed)
+        print(frames.url, flush=True)
     print(f"rig-sim: virtual HBMA rig (seed {args.seed}) on {server.path}; Ctrl-C to stop",
           file=sys.stderr, flush=True)
     try:
         server.serve(stop, args.duration)
     finally:
         server.close()
+        if frames is not None:
+            frames.close()
     if server.bytes_dropped:
         print(f"rig-sim: {server.bytes_dropped} bytes written while no host read them were lost",
               file=sys.stderr)
@@ -941,4 +957,9 @@ def cli_rig_sim(parser) -> None:
     parser.add_argument("--camera-csv", default=None, help="write the camera log here")
     parser.add_argument("--faults", default="", help="e.g. drop=0.01,garbage=0.01,badsum=0.01")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    parser.add_argument("--frames-port", type=int, default=None, help="also serve camera frames "
+                        "rendered from the twin as MJPEG on http://127.0.0.1:PORT/frames.mjpg "
+                        "(0: any free port; the URL is printed after the tty path)")
+    parser.add_argument("--frames-settings", default=None, help="write the tracking settings of "
+                        "those frames here (for --camera-settings)")
     parser.set_defaults(func=_rig_sim)

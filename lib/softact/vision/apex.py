@@ -7,7 +7,8 @@ membrane region. :func:`find_apex` does this for one frame and a region of inter
 1. colour score: a fixed linear combination of the BGR channels (``colour="red"`` scores
    ``R - (G + B) / 2``), saturated into ``uint8`` with an offset that keeps the background's
    noise unclipped;
-2. Otsu threshold of the score, 3 x 3 morphological opening, largest external contour;
+2. Otsu threshold of the score (a learned segmentation's own midpoint between background and
+   membrane instead), 3 x 3 morphological opening, largest external contour;
 3. the topmost contour row; ``x`` is the median of the tied points there (robust to a flat top);
 4. sub-pixel edge along the apex column and its 2 neighbours on each side: with the background
    level ``b`` (rows 6-8 above the topmost row) and the membrane level ``f`` (rows 3-5 below
@@ -18,7 +19,7 @@ membrane region. :func:`find_apex` does this for one frame and a region of inter
 
 Any segmentation of :mod:`softact.vision.segment` can replace the fixed colour score
 (``segmentation=``). With ``floor_px``, the row of the rigid body's top edge (the clamp line,
-:func:`softact.vision.baseline.find_clamp_edge`), the rows from 1.5 pixels above it down are left
+:func:`softact.vision.baseline.find_clamp_edge`), the rows from half a pixel above it down are left
 out: the membrane cannot be seen below the body's edge, and a body that looks like the membrane
 (a light cover behind a white membrane) is not mistaken for it. Near the floor the sub-pixel
 window ends at the floor's last row (the membrane emerges there) and, when fewer than three
@@ -217,30 +218,41 @@ def _nan_apex(quality: str, contrast: float = float("nan"), area: float = 0.0) -
 
 
 def floor_rows(roi: Roi, floor_px: float | None) -> int:
-    """Rows of the ROI above the floor (all of them without one): rows from 1.5 pixels above
-    ``floor_px`` down are left out.
+    """Rows of the ROI above the floor (all of them without one): the rows whose centre lies
+    less than half a pixel above ``floor_px`` are left out.
 
     Examples
     --------
     >>> floor_rows(Roi(0, 100, 50, 80), 150.2), floor_rows(Roi(0, 100, 50, 80), None)
-    (49, 80)
+    (50, 80)
     """
     if floor_px is None:
         return roi.h
-    return int(min(max(math.ceil(floor_px - roi.y - 1.5), 1), roi.h))
+    return int(min(max(math.ceil(floor_px - roi.y - 0.5), 1), roi.h))
 
 
-def _segment(score: np.ndarray, separation_min: float, min_area: float
-             ) -> tuple[np.ndarray | None, float]:
-    """Otsu mask of the largest contour, and its area; None if nothing stands out."""
-    _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+def _segment(score: np.ndarray, separation_min: float, min_area: float, floor: bool = False,
+             level: float | None = None) -> tuple[np.ndarray | None, float]:
+    """Mask of the largest contour, and its area; None if nothing stands out.
+
+    The threshold is Otsu's, or ``level`` (a learned segmentation's midpoint between background
+    and membrane, which also finds a membrane covering a few hundred pixels of a large ROI).
+    With a ``floor`` the mask continues below the last row for the opening, so that a dome only
+    a row or two above the floor is not opened away.
+    """
+    if level is None:
+        _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    else:
+        _, raw = cv2.threshold(score, level, 255, cv2.THRESH_BINARY)
     n_fg = cv2.countNonZero(raw)
     if n_fg == 0 or n_fg == raw.size:
         return None, 0.0
     separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
     if not separation >= separation_min:
         return None, 0.0
-    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
+    if floor:
+        raw = np.vstack([raw, np.repeat(raw[-1:], 3, axis=0)])
+    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)[:score.shape[0]]
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None, 0.0
@@ -249,6 +261,12 @@ def _segment(score: np.ndarray, separation_min: float, min_area: float
     if area < min_area:
         return None, area
     return contour.reshape(-1, 2), area
+
+
+def _level(segmentation: Any) -> float | None:
+    if segmentation is None or not math.isfinite(segmentation.contrast):
+        return None
+    return _BACKGROUND_SCORE + 0.5 * float(segmentation.contrast)
 
 
 def _score(frame: np.ndarray, roi: Roi, colour: str, segmentation: Any, floor_px: float | None
@@ -287,7 +305,7 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     """
     score = _score(frame, roi, colour, segmentation, floor_px)
     sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, area = _segment(score, sep, min_area)
+    pts, area = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
     if pts is None:
         return _nan_apex("no_contour", area=area)
     top = int(pts[:, 1].min())
@@ -300,9 +318,10 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     c0, c1 = max(xi - _HALF_COLUMNS, 0), min(xi + _HALF_COLUMNS + 1, w)
     low = min(top + 4, h - 1)                                        # window rows top-5 .. low
     bg = float(score[top - _TOP_MARGIN:top - 5, c0:c1].mean())       # rows top-8 .. top-6
-    if top + 3 <= h - 1:
+    learned = segmentation is not None and math.isfinite(segmentation.contrast)
+    if top + 5 <= h - 1 or (top + 3 <= h - 1 and not learned):
         fg = float(score[top + 3:min(top + 6, h), c0:c1].mean())    # rows top+3 .. top+5
-    elif segmentation is not None and math.isfinite(segmentation.contrast):
+    elif learned:
         fg = _BACKGROUND_SCORE + float(segmentation.contrast)        # the learned membrane level
     else:
         return _nan_apex("border", area=area)
@@ -339,7 +358,7 @@ def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contras
     """
     score = _score(frame, roi, colour, segmentation, floor_px)
     sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, _ = _segment(score, sep, min_area)
+    pts, _ = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
     if pts is None:
         return float("nan")
     h, w = score.shape

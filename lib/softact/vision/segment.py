@@ -83,6 +83,7 @@ MIN_LUMA = 12.0
 _BACKGROUND_LEVEL = 64.0
 _LEARNED_CONTRAST = 120.0
 _MIN_AREA = 120
+_MIN_INTERIOR = 400      # pixels of the membrane away from its edge, to learn its colour
 
 
 @dataclass(frozen=True)
@@ -225,6 +226,17 @@ class Segmentation:
         out += self.offset
         return np.clip(out + 0.5, 0.0, 255.0).astype(np.uint8)
 
+    def relative_to(self, reference: np.ndarray, note: str) -> "Segmentation":
+        """The same weights with the background taken pixel by pixel from ``reference`` (a crop
+        of the undeformed scene): ``w . (BGR - reference) + 64``, so whatever is static - the
+        body's blurred edge, clutter - scores as background."""
+        if self.method == "difference":
+            return self
+        w = np.asarray(self.weights, dtype=np.float32)
+        offset = (_BACKGROUND_LEVEL - reference.astype(np.float32) @ w).astype(np.float32)
+        return Segmentation(self.method, self.weights, offset, self.contrast, None,
+                            f"{self.source}; {note}")
+
     def min_separation(self, floor: float) -> float:
         """Smallest accepted membrane-minus-background score: ``floor`` or a quarter of the
         learned contrast, whichever is larger."""
@@ -298,8 +310,8 @@ def _membrane_region(residual: np.ndarray, sigma: float, mask: np.ndarray | None
     if stats[best, cv2.CC_STAT_AREA] < _MIN_AREA:
         return None
     region = (labels == best).astype(np.uint8)
-    inner = cv2.erode(region, np.ones((5, 5), np.uint8))
-    return inner.astype(bool) if inner.sum() >= 0.25 * _MIN_AREA else region.astype(bool)
+    inner = cv2.erode(region, np.ones((5, 5), np.uint8))     # away from its blurred edge
+    return inner.astype(bool) if inner.sum() >= _MIN_INTERIOR else None
 
 
 def _linear(direction: np.ndarray, gain: float, surface: np.ndarray, method: str,
@@ -373,15 +385,17 @@ def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpe
         if use == "colour":
             if c_norm < 0.5 * MIN_CHROMA:
                 continue
-            seg = _linear(chroma / c_norm, _LEARNED_CONTRAST / c_norm, surface, "colour", how,
-                          _LEARNED_CONTRAST)
+            unit = chroma / c_norm
         else:
             if abs(luma) < 0.5 * MIN_LUMA:
                 continue
-            grey = np.full(3, 1.0 / 3.0) * math.copysign(1.0, luma)
-            seg = _linear(grey, _LEARNED_CONTRAST / abs(luma), surface, "brightness",
-                          ("light on dark, " if luma > 0 else "dark on light, ") + how,
-                          _LEARNED_CONTRAST)
+            unit = np.full(3, 1.0 / math.sqrt(3.0)) * math.copysign(1.0, luma)
+            how = ("light on dark, " if luma > 0 else "dark on light, ") + how
+        # the membrane's mean at 64 + 120 and its brightest part (shading) at most 64 + 170
+        mean = float(d @ unit)
+        top = float(np.percentile(residual[member] @ unit.astype(np.float32), 99))
+        gain = min(_LEARNED_CONTRAST / mean, 170.0 / max(top, mean))
+        seg = _linear(unit, gain, surface, use, how, gain * mean)
         return Segmentation(seg.method, seg.weights, _pad(seg.offset, crop.shape[:2]),
                             seg.contrast, None, seg.source)
     return None

@@ -510,6 +510,11 @@ class Tracker:
         from_frames = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
         base = choose_baseline(intrinsics=cfg.intrinsics, plane=cfg.plane, given=cfg.baseline,
                                clamp=clamp, clamp_offset_mm=cfg.clamp_offset_mm, frames=from_frames)
+        if all(a.quality == "no_contour" for a in apices) and seg.method != "difference":
+            # nothing above the floor in the first frames: they are the background, pixel by
+            # pixel (the body's blurred edge included, where a dome emerges)
+            seg = seg.relative_to(np.median(np.stack(first), axis=0),
+                                  f"background: the first {len(first)} frames (no membrane)")
         if floor_px is not None:
             px_mm = cfg.plane.px_per_mm(cfg.intrinsics)
             allowed = (abs(cfg.clamp_offset_mm or 0.0) + 1.0) * px_mm
