@@ -252,15 +252,17 @@ def _segment(score: np.ndarray, separation_min: float, min_area: float, floor: b
         return None, 0.0
     if floor:
         raw = np.vstack([raw, np.repeat(raw[-1:], 3, axis=0)])
-    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)[:score.shape[0]]
+    mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None, 0.0
     contour = max(contours, key=cv2.contourArea)
     area = float(cv2.contourArea(contour))
-    if area < min_area:
+    pts = contour.reshape(-1, 2)
+    pts = pts[pts[:, 1] < score.shape[0]]                # not the rows added below the floor
+    if area < min_area or pts.size == 0:
         return None, area
-    return contour.reshape(-1, 2), area
+    return pts, area
 
 
 def _level(segmentation: Any) -> float | None:

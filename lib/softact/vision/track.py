@@ -538,17 +538,20 @@ class Tracker:
             return difference(cfg.roi.crop(cfg.reference).copy(),
                               ("auto: " if cfg.segment == "auto" else "") +
                               "difference from --reference")
-        if self.colour is not None:
-            seg = learn(first, floor, self.colour, self.colour.method)
-            return seg if seg is not None else from_colour(self.colour, first[0], floor)
-        method = "auto" if cfg.segment in ("auto", "difference") else cfg.segment
+        hint = self.colour
+        method = (hint.method if hint is not None else
+                  "auto" if cfg.segment in ("auto", "difference") else cfg.segment)
         if self._look is None:
-            self._look = learn(crops[self._look_from:], floor, None, method, self._look_from)
+            self._look = learn(crops[self._look_from:], floor, hint, method, self._look_from)
             self._look_from = len(crops)
         look = self._look
         if look is None:
             if not final and len(crops) < cfg.setup_max_frames:
                 return None
+            if hint is not None:
+                notes.append(f"no frame of the first {len(crops)} showed pixels in --colour "
+                             f"{hint.text}: its hue's own direction is used")
+                return from_colour(hint, first[0], floor)
             what = ("no membrane stands out from the background" if method == "auto" else
                     f"no membrane {'colour' if method == 'colour' else 'brightness'} stands out")
             raise ValueError(f"--segment {cfg.segment}: {what} in the first {len(crops)} frames; "
