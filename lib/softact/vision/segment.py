@@ -36,10 +36,10 @@ Where the weights come from:
 Examples
 --------
 >>> import numpy as np
->>> img = np.full((40, 60, 3), (200, 200, 200), np.uint8)      # grey background (BGR)
->>> img[20:, 20:40] = (40, 130, 240)                           # an orange patch
+>>> img = np.full((60, 80, 3), (200, 200, 200), np.uint8)      # grey background (BGR)
+>>> img[30:, 25:55] = (40, 130, 240)                           # an orange patch
 >>> seg = learn([img])
->>> seg.method, seg.score(img)[[5, 30], [30, 30]].tolist()
+>>> seg.method, seg.score(img)[[5, 45], [40, 40]].tolist()
 ('colour', [64, 184])
 >>> parse_colour("5-25,100-255,80-255").hsv
 ((5, 25), (100, 255), (80, 255))
