@@ -11,10 +11,13 @@ the camera with the rig by an LED. :class:`LiveCamera` does the same with any ca
   testing the live path on a recording; :class:`RenderedCapture` renders each frame when it is
   asked for.
 
-A reader thread takes each frame as it arrives, stamps it with the host clock
-(``time.monotonic``, seconds), tracks it (:class:`softact.vision.track.Tracker`: the same setup,
-segmentation, baseline and flags as for a recording), appends its row to the CSV and flushes it:
-a crash loses nothing written. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
+A reader thread takes each frame as it arrives and stamps it with the host clock
+(``time.monotonic``, seconds): the driver's own timestamp when the capture gives one on that
+clock (V4L2 devices, :class:`ReplayCapture`; checked to lie within a second of the arrival),
+else the arrival time; a tracking thread tracks the frames in order
+(:class:`softact.vision.track.Tracker`: the same setup, segmentation, baseline and flags as for a
+recording), appends each row to the CSV and flushes it: a crash loses nothing written, and the
+tracker's setup (a fraction of a second at the start) delays rows, never timestamps. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
 as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.runs.run_sequence`'s camera
 sources; the LED as 0/1), so a run syncs the host clock to the rig by the LED blinks exactly as
 it does a recorded camera log, and a feedback controller sees the live position.
@@ -52,6 +55,7 @@ from __future__ import annotations
 
 import json
 import math
+import queue
 import re
 import threading
 import time
@@ -106,17 +110,24 @@ class DeviceCapture:
         if fps is not None:
             cap.set(cv2.CAP_PROP_FPS, fps)
         self._cap = cap
+        self.backend = cap.getBackendName()
         self.ended = False
+        self.stamp = math.nan
+        self._driver_clock = not isinstance(spec, str) or not _URL.match(spec)
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         ok, image = self._cap.read()
+        self.stamp = math.nan
+        if ok and self._driver_clock:
+            # V4L2 stamps its buffers with CLOCK_MONOTONIC, time.monotonic()'s clock
+            self.stamp = self._cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
         return bool(ok), image if ok else None
 
     def release(self) -> None:
         self._cap.release()
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "device", "device": str(self.spec),
+        return {"kind": "device", "device": str(self.spec), "backend": self.backend,
                 "fps_reported": float(self._cap.get(cv2.CAP_PROP_FPS)),
                 "size": [int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
                          int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT))]}
@@ -167,7 +178,10 @@ class RealSenseCapture:
 
 class ReplayCapture:
     """A video file played at its frame rate: frame ``k`` is released ``k / fps`` after the
-    first, as a camera would deliver it (a late reader gets the due frames at once).
+    first, as a camera would deliver it (a late reader gets the due frames at once). Its
+    :attr:`stamp` is the release time on the host clock, as a camera driver stamps a frame when
+    it is captured, not when a program gets round to reading it (a reader more than half a frame
+    late gets its read time).
 
     Parameters
     ----------
@@ -194,6 +208,7 @@ class ReplayCapture:
         self._t0: float | None = None
         self._k = 0
         self.ended = False
+        self.stamp = math.nan
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         ok, image = self._cap.read()
@@ -207,6 +222,7 @@ class ReplayCapture:
         wait = due - self.clock()
         if wait > 0:
             self.sleep(wait)
+        self.stamp = max(due, self.clock() - 0.5 / self.fps) if wait <= 0 else due
         return True, image
 
     def release(self) -> None:
@@ -309,12 +325,16 @@ class LiveCamera:
         Host clock for the timestamps (``time.monotonic``).
     max_failures : int
         Consecutive failed reads after which a device counts as lost.
+    buffer_frames : int
+        Frames held between the reader and the tracker (the tracker's setup takes a moment;
+        when it falls this far behind, the oldest frames are dropped and counted).
     """
 
     def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,
                  led_min_separation: float = 20.0, clock: Callable[[], float] = time.monotonic,
-                 max_failures: int = 60):
+                 max_failures: int = 60, buffer_frames: int = 600):
         self.source, self.config = source, config
+        self.buffer_frames = int(buffer_frames)
         self.led_threshold, self.led_min_separation = led_threshold, led_min_separation
         self.clock, self.max_failures = clock, max_failures
         self.path: Path | None = None
@@ -330,6 +350,9 @@ class LiveCamera:
         self.rows = 0
         self.bad_rows = 0
         self.read_failures = 0
+        self.dropped = 0
+        self.late_s = 0.0
+        self.stamped_by = ""
         self.process_s: list[float] = []
         self.counts: dict[str, int] = {}
         self.t_first = self.t_last = math.nan
@@ -366,7 +389,10 @@ class LiveCamera:
         self._fh.write(",".join(COLUMNS) + "\n")
         self._fh.flush()
         self.started_at = {"monotonic_s": self.clock(), "unix_s": time.time()}
-        self._thread = threading.Thread(target=self._run, name="live-camera", daemon=True)
+        self._queue: queue.Queue = queue.Queue(maxsize=self.buffer_frames)
+        self._reader = threading.Thread(target=self._read, name="live-camera-read", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="live-camera-track", daemon=True)
+        self._reader.start()
         self._thread.start()
 
     def _emit(self, rows) -> None:
@@ -383,12 +409,15 @@ class LiveCamera:
                 self._switch(led)
         self._fh.flush()
 
-    def _run(self) -> None:
+    def _read(self) -> None:
+        """Reader thread: take each frame the moment it arrives and stamp it."""
         cap, failures = self._capture, 0
         try:
             while not self._stop.is_set():
                 ok, image = cap.read()
-                t = self.clock()
+                arrived = self.clock()
+                stamp = getattr(cap, "stamp", math.nan)
+                t = stamp if abs(arrived - stamp) < 1.0 else arrived
                 if not ok:
                     self.read_failures += 1
                     failures += 1
@@ -400,17 +429,43 @@ class LiveCamera:
                 failures = 0
                 if self.frames and t - self.t_last > self.max_gap_s:
                     self.max_gap_s = t - self.t_last
+                self.late_s = max(self.late_s, arrived - t)
+                self.stamped_by = "capture" if t == stamp else "arrival"
                 self.t_first = t if self.frames == 0 else self.t_first
                 self.t_last = t
-                t0 = time.perf_counter()
-                self._emit(self.tracker.push(Frame(self.frames, t, image, "")))
-                self.process_s.append(time.perf_counter() - t0)
+                try:
+                    self._queue.put_nowait(Frame(self.frames, t, image, ""))
+                except queue.Full:          # tracking far behind: the oldest frame is lost
+                    self.dropped += 1
+                    self._queue.get_nowait()
+                    self._queue.put_nowait(Frame(self.frames, t, image, ""))
                 self.frames += 1
-            if self.tracker is not None and self.tracker.setup is None and self.frames:
+        except Exception as exc:
+            self._error = exc
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self._queue.put(None)
+
+    def _run(self) -> None:
+        """Tracking thread: track the frames in order, write and flush each row."""
+        done = False
+        try:
+            while True:
+                frame = self._queue.get()
+                if frame is None:
+                    done = True
+                    break
+                t0 = time.perf_counter()
+                self._emit(self.tracker.push(frame))
+                self.process_s.append(time.perf_counter() - t0)
+            if self.tracker.setup is None and self.frames:
                 self._emit(self.tracker.finish())
         except Exception as exc:  # reported by poll() in the caller's thread, and recorded
             self._error = exc
             self.error = f"{type(exc).__name__}: {exc}"
+            self._stop.set()
+            while not done:                        # let the reader finish
+                done = self._queue.get() is None
 
     def poll(self) -> np.ndarray:
         """New measured rows ``(t_cam_s, h_mm, led)``, shape (n, 3).
@@ -436,13 +491,15 @@ class LiveCamera:
         if self._thread is None:
             return np.zeros((0, 3))
         self._stop.set()
-        self._thread.join(10.0)
+        self._reader.join(10.0)
+        self._thread.join(30.0)
         self._thread = None
+        device = self._describe_source()
         try:
             self._capture.release()
         finally:
             self._fh.close()
-            extra = {"live": self.stats(), "device": self._describe_source()}
+            extra = {"live": self.stats(), "device": device}
             setup = self.tracker.setup if self.tracker is not None else None
             meta = sidecar(self.config, setup, dict(self.counts), self.rows, str(self.source_label),
                            **extra)
@@ -472,9 +529,10 @@ class LiveCamera:
         p = np.asarray(self.process_s) * 1e3
         span = self.t_last - self.t_first if self.frames > 1 else math.nan
         return {"frames": self.frames, "rows": self.rows, "rows_not_measured": self.bad_rows,
-                "read_failures": self.read_failures, "ended": self.ended or "closed",
+                "read_failures": self.read_failures, "dropped": self.dropped, "ended": self.ended or "closed",
                 "fps_measured": (self.frames - 1) / span if span and span > 0 else None,
-                "max_gap_s": self.max_gap_s, "error": self.error or None,
+                "max_gap_s": self.max_gap_s, "stamps": self.stamped_by,
+                "max_read_delay_s": self.late_s, "error": self.error or None,
                 "process_ms_median": float(np.median(p)) if p.size else None,
                 "process_ms_max": float(p.max()) if p.size else None,
                 "started_at": getattr(self, "started_at", None)}

@@ -501,12 +501,13 @@ class Tracker:
         seg = self._segmentation(crops, first, rows, floor_px, final, notes)
         if seg is None:
             return []
-        apices = [_shifted(find_apex(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=seg,
-                                     floor_px=None if floor_px is None else floor_px - cfg.roi.y),
-                           cfg.roi) for c in first]
-        sags = [top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=seg,
-                               floor_px=None if floor_px is None else floor_px - cfg.roi.y)
-                for c in first]
+        floor_c = None if floor_px is None else floor_px - cfg.roi.y
+        apices, sags = [], []
+        for c in first:
+            apices.append(_shifted(find_apex(c, _whole(c), min_contrast=cfg.min_contrast,
+                                             segmentation=seg, floor_px=floor_c), cfg.roi))
+            sags.append(top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast,
+                                       segmentation=seg, floor_px=floor_c))
         from_frames = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
         base = choose_baseline(intrinsics=cfg.intrinsics, plane=cfg.plane, given=cfg.baseline,
                                clamp=clamp, clamp_offset_mm=cfg.clamp_offset_mm, frames=from_frames)

@@ -1,0 +1,212 @@
+"""Live tracking through the same class as a camera: a video replayed at its frame rate (timing,
+flushing, LED sync), an MJPEG stream opened by URL through ``cv2.VideoCapture`` like an IP
+camera, and the closed loop on the pty virtual rig with frames rendered from the twin's state as
+they are requested (``softact rig-sim --pty --frames-port``) against the twin's own camera."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from softact import cli, paper, paths
+from softact.models import save_model
+from softact.rig import sync
+from softact.vision import live, render
+from softact.vision import track as tr
+
+FPS = 30.0
+SCENE, CAM = render.Scene(), render.CameraModel()
+
+
+def config(**kw) -> tr.TrackConfig:
+    return tr.TrackConfig(render.membrane_roi(SCENE, CAM), CAM.intrinsics, CAM.plane_scale(),
+                          led_roi=render.led_roi(SCENE, CAM), **kw)
+
+
+@pytest.fixture(scope="module")
+def replay_video(tmp_path_factory):
+    """150 frames (5 s): 15 undeformed, then a stroke; LED blinks with partial exposures."""
+    n = 150
+    h = np.concatenate([np.zeros(15), 9.0 - 9.0 * np.cos(np.linspace(0, 2 * np.pi, n - 15))])
+    on_periods = [(20.4, 26.7), (40.2, 46.5), (60.6, 66.9), (120.3, 126.6)]   # in frames
+    frac = np.zeros(n)
+    for a, b in on_periods:
+        frac += np.clip(np.minimum(np.arange(n) + 1, b) - np.maximum(np.arange(n), a), 0, 1)
+    path = tmp_path_factory.mktemp("replay") / "run.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (CAM.width, CAM.height))
+    rng = np.random.default_rng(41)
+    for hi, fi in zip(h, frac):
+        writer.write(render.render_frame(hi, fi, SCENE, CAM, rng))
+    writer.release()
+    return path, h, np.array([0.5 * (a + b) for a, b in on_periods]) / FPS
+
+
+def test_replayed_video_is_tracked_live_at_its_frame_rate(replay_video, tmp_path):
+    path, h, blinks = replay_video
+    out = tmp_path / "live.csv"
+    camera = live.LiveCamera(live.ReplayCapture(path), config())
+    camera.start(out)
+    polled, seen_at_2s = [], None
+    t0 = time.monotonic()
+    while not camera.wait(0.13):                       # a rig run polls at its sample rate
+        polled.append(camera.poll())
+        if seen_at_2s is None and time.monotonic() - t0 > 2.0:
+            seen_at_2s = len(out.read_text().splitlines()) - 1
+    polled.append(camera.close())
+    rows = np.concatenate(polled)
+    assert time.monotonic() - t0 >= 150 / FPS - 0.1    # played at its frame rate, not faster
+    # flushed as tracked: 2 s in, the file already held the rows of about 1.5 s of frames
+    assert seen_at_2s is not None and seen_at_2s >= 40
+    table = tr.read_track(out)
+    assert len(table) == 150 and (table["quality"] == "ok").all()
+    err = np.abs(table["h_mm"].to_numpy() - h)
+    assert np.median(err) <= 0.03 and err.max() <= 0.1
+    # host-clock timestamps (when the replayed camera released each frame): one frame interval
+    # apart, none missing, none stamped late by the tracker's setup
+    gaps = np.diff(table["t_s"].to_numpy())
+    assert np.median(gaps) == pytest.approx(1 / FPS, abs=0.001) and gaps.max() < 1.5 / FPS
+    assert (table["frame"].diff().iloc[1:] == 1).all()
+    assert abs(table["t_s"].iloc[0] - t0) < 0.5
+    # what the rig run got is the CSV, with the LED as 0/1
+    np.testing.assert_allclose(rows[:, 0], table["t_s"], atol=1e-6)
+    np.testing.assert_allclose(rows[:, 1], table["h_mm"], atol=1e-5)
+    # LED sync as a recorded run does it: blink midpoints against the video's, one clock fit
+    cam_blinks = sync.sampled_blink_times(rows[:, 0], rows[:, 2].astype(int))
+    clock = sync.fit_clock(blinks, cam_blinks)
+    assert clock.n == 4 and np.abs(clock.residuals_s).max() < 0.02      # within a frame
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["live"]["frames"] == 150 and meta["live"]["ended"] == "end of stream"
+    assert meta["live"]["stamps"] == "capture" and meta["live"]["dropped"] == 0
+    assert meta["baseline"]["source"] == "frames" and meta["device"]["kind"] == "replay"
+
+
+def test_mjpeg_stream_opens_through_the_device_path(tmp_path):
+    state = {"h": 3.0, "led": False}
+    scene = render.Scene(membrane_offset_mm=0.0)
+    rng = np.random.default_rng(42)
+    server = live.FrameServer(lambda: render.render_frame(state["h"], state["led"], scene, CAM, rng))
+    try:
+        cfg = tr.TrackConfig(render.membrane_roi(scene, CAM), CAM.intrinsics, CAM.plane_scale(),
+                             led_roi=render.led_roi(scene, CAM))
+        camera = live.LiveCamera(server.url, cfg)          # a URL, as --device takes it
+        camera.start(tmp_path / "stream.csv")
+        rows = []
+        for h, led in ((3.0, False), (8.0, True), (8.0, False)):
+            state["h"], state["led"] = h, led
+            changed, got = time.monotonic(), np.zeros((0, 3))
+            while time.monotonic() < changed + 20.0:        # host clock, as the rows' stamps
+                got = np.vstack([got, camera.poll()])
+                got = got[got[:, 0] > changed + 0.25]       # frames made after the change
+                if len(got) >= 6:
+                    break
+                time.sleep(0.05)
+            rows.append(got)
+        camera.close()
+    finally:
+        server.close()
+    assert camera.describe()["live"]["frames"] >= 45
+    for got, (h, led) in zip(rows, ((3.0, 0), (8.0, 1), (8.0, 0))):
+        np.testing.assert_allclose(got[:, 1], h, atol=0.05)
+        assert set(got[:, 2].tolist()) == {led}
+    meta = json.loads((tmp_path / "stream.json").read_text())
+    assert meta["device"]["kind"] == "device" and meta["baseline"]["source"] == "clamp"
+
+
+def test_live_setup_that_cannot_decide_stops_with_the_option(tmp_path):
+    blank = np.full((CAM.height, CAM.width, 3), 128, np.uint8)
+    camera = live.LiveCamera(live.RenderedCapture(lambda: blank, fps=200.0, frames=40), config())
+    camera.start(tmp_path / "blank.csv")
+    camera.wait(10.0)
+    with pytest.raises(ValueError, match="--colour"):
+        camera.poll()
+    camera.close()
+    assert "no membrane stands out" in camera.stats()["error"]
+
+
+def test_device_specs_are_checked():
+    for bad in ("camera0", "/dev/sda", "ftp://x"):
+        with pytest.raises(ValueError, match="--device"):
+            live.open_capture(bad)
+    with pytest.raises(ValueError, match="--camera-settings"):
+        live.LiveCamera.from_options("0", None)
+    try:
+        import pyrealsense2  # noqa: F401
+    except ImportError:
+        with pytest.raises(ValueError, match="pyrealsense2 package is not installed"):
+            live.open_capture("realsense")
+
+
+# ----------------------------------------------------------------------------- closed loop
+TRAJ = (5.5, 8.5, 11.5, 8.5, 5.5)
+
+
+def _rig_sim(tmp, *extra):
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
+                             "--duration", "150", *extra], cwd=paths.project_root(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = [proc.stdout.readline().strip()]
+    if "--frames-port" in extra:
+        lines.append(proc.stdout.readline().strip())
+    if not lines[0].startswith("/dev/"):
+        proc.kill()
+        pytest.fail(f"rig-sim did not print a device path: {lines} {proc.stderr.read()}")
+    return proc, lines
+
+
+def _run(tmp, port, camera_args):
+    rc = cli.main(["run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"),
+                   "--controller", "mpi+pid", "--trials", "2", "--mpi-model", str(tmp / "mpi.json"),
+                   "--poly-model", str(tmp / "poly.json"), "--allow-non-invertible",
+                   "--settle-s", "2.0", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
+    assert rc == 0
+    folder = tmp / "runs" / "traj" / "mpi_pid"
+    errors = []
+    for k in (0, 1):
+        merged = pd.read_csv(folder / f"trial_{k}" / "merged.csv")
+        late = merged.groupby("step", group_keys=False).apply(
+            lambda g: g[g["t_s"] - g["t_s"].iloc[0] > 2.0])
+        errors.append(float(np.nanmean(np.abs(late["h_mm"] - late["h_target_mm"]))))
+    return folder, errors
+
+
+def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
+    """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
+    camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
+    the same run with the twin's own position camera: both sync by the LED, and their
+    steady-state position errors agree (second trial of each, once the processes are warm)."""
+    save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
+    save_model(paper.hbma_poly(), tmp_path / "poly.json")
+    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},4.0\n" for h in TRAJ))
+    paper.hbma_mpi().invert(np.array([5.0, 6.0]), eps=0.05)     # numba kernels loaded
+    live_dir, pos_dir = tmp_path / "live", tmp_path / "pos"
+    for d in (live_dir, pos_dir):
+        d.mkdir()
+        for f in ("mpi.json", "poly.json", "traj.csv"):
+            (d / f).write_bytes((tmp_path / f).read_bytes())
+    proc, (pty, url) = _rig_sim(live_dir, "--frames-port", "0", "--frames-settings",
+                                str(live_dir / "frames.json"))
+    try:
+        folder, live_err = _run(live_dir, pty, ["--camera-device", url, "--camera-settings",
+                                                str(live_dir / "frames.json")])
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    meta = json.loads((folder / "trial_1" / "run.json").read_text())
+    assert meta["camera"]["kind"] == "live" and meta["sync"]["n_blinks"] == 6
+    assert meta["camera"]["baseline"]["source"] == "clamp"
+    stats = meta["camera"]["live"]
+    assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 25
+    proc, (pty,) = _rig_sim(pos_dir, "--camera-csv", str(pos_dir / "cam.csv"))
+    try:
+        _, pos_err = _run(pos_dir, pty, ["--camera", str(pos_dir / "cam.csv")])
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    assert abs(live_err[1] / pos_err[1] - 1) <= 0.10, (live_err, pos_err)
