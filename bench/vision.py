@@ -1,11 +1,13 @@
-"""Vision benchmarks: calibration accuracy, apex accuracy over 0..22 mm, tracking and rendering speed.
+"""Vision benchmarks: calibration, apex accuracy over 0..22 mm, every membrane look with the
+automatic baseline, live tracking headroom and replay gaps, tracking and rendering speed.
 
-Run: ``.venv/bin/python bench/vision.py`` (``--quick`` skips the full 48,000-frame run). Every
-figure is measured here on rendered frames with ground truth (640 x 480, 8.2 px/mm, default
-noise: Gaussian sigma 3 grey levels, blur 0.8 px, lighting gradient and vignetting), printed with
-the target of the vision issue and the ratio to a baseline measured in the same run (the
-whole-pixel topmost point of the same segmentation). Speeds are for one core (OpenCV limited to
-one thread) and medians of repeated runs.
+Run: ``.venv/bin/python bench/vision.py`` (``--quick`` skips the full 48,000-frame run and uses a
+coarser height step for the looks). Every figure is measured here on rendered frames with ground
+truth (640 x 480, 8.2 px/mm unless stated, default noise: Gaussian sigma 3 grey levels, blur
+0.8 px, lighting gradient and vignetting), printed with its target and the ratio to a baseline
+measured in the same run (the whole-pixel topmost point of the same segmentation; for live
+tracking, the 30 fps frame interval). Speeds are for one core (OpenCV limited to one thread) and
+medians of repeated runs.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from softact.vision import apex as ap
 from softact.vision import calibrate as cal
 from softact.vision import led as ld
+from softact.vision import live
 from softact.vision import render
 from softact.vision import track as tr
 from _timing import median_time
@@ -171,6 +174,106 @@ def speed_section(full: bool) -> None:
               f"(decoding alone {1 / td:.0f} frames/s; lossless FFV1 decodes far slower)")
 
 
+def looks_section(step_mm: float) -> None:
+    """Every look, both baseline paths, default options: median / max error against targets."""
+    hs = np.round(np.arange(0.0, 22.0 + 1e-9, step_mm), 4)
+    heights = np.concatenate([np.zeros(15), hs])
+    print(f"membrane looks, default options (automatic segmentation and baseline), heights 0..22 mm "
+          f"step {step_mm} mm after 15 frames at 0; targets: median <= 0.03 mm, max <= 0.1 mm")
+    print(f"  {'look':28s} {'px/mm':>5s} {'undeformed':10s} {'baseline':8s} {'segment':10s} "
+          f"{'median':>7s} {'max':>7s} {'whole-px median':>15s} {'flat':>4s}")
+    worst = (0.0, 0.0)
+    for name in render.LOOKS:
+        for offset, ppm, label in ((1.0, 8.2, "above"), (0.0, 8.8, "flush")):
+            scene, cam = render.look(name, membrane_offset_mm=offset), render.CameraModel(px_per_mm=ppm)
+            rng = np.random.default_rng(11)
+            frames = [tr.Frame(i, i / 30, render.render_frame(h, False, scene, cam, rng), "")
+                      for i, h in enumerate(heights)]
+            cfg = tr.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale())
+            res = tr.track_frames(frames, cfg)
+            t = res.table
+            measured = t["quality"].isin(ap.MEASURED).to_numpy()
+            err = np.abs(t["h_mm"].to_numpy() - heights)[measured]
+            # the same segmentation's whole-pixel topmost row, same baseline
+            seg, floor = res.setup.segmentation, res.setup.floor_px
+            whole = []
+            base = res.setup.baseline
+            for f, h in zip(frames[15:], hs):
+                a = ap.find_apex(f.image, cfg.roi, segmentation=seg, floor_px=floor)
+                if a.ok:
+                    whole.append(abs(ap.height_mm([[a.x_px, a.y_whole_px]], (base.x_px, base.y_px),
+                                                  cam.intrinsics, cam.plane_scale())[0] - h))
+            flat = int((t["quality"] == "flat").sum())
+            worst = (max(worst[0], float(np.median(err))), max(worst[1], float(err.max())))
+            print(f"  {name:28s} {ppm:5.1f} {label:10s} {base.source:8s} {seg.method:10s} "
+                  f"{np.median(err):7.4f} {err.max():7.4f} {np.median(whole):15.4f} {flat:4d}"
+                  f"{'' if measured.all() else f'  ({(~measured).sum()} frames not measured)'}")
+    print(f"  worst look: median {worst[0]:.4f} mm, max {worst[1]:.4f} mm (targets 0.03 / 0.1: "
+          f"{0.03 / worst[0]:.1f}x / {0.1 / worst[1]:.1f}x inside)")
+
+
+def live_section(frames_n: int) -> None:
+    """Live path: tracking time per frame against the 30 fps interval; a video replayed at 30
+    fps through LiveCamera: frames recorded, gaps between their host-clock stamps."""
+    scene, cam = render.Scene(), render.CameraModel()
+    rng = np.random.default_rng(12)
+    n = frames_n
+    hs = np.concatenate([np.zeros(15), 9.0 - 9.0 * np.cos(np.linspace(0, 6 * np.pi, n - 15))])
+    on = (np.arange(n) // 45) % 3 == 1
+    frames = [render.render_frame(h, o, scene, cam, rng) for h, o in zip(hs, on)]
+    cfg = tr.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
+                         led_roi=render.led_roi(scene, cam))
+    with tempfile.TemporaryDirectory() as d:
+        video = Path(d) / "replay.avi"
+        writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))
+        for f in frames:
+            writer.write(f)
+        writer.release()
+
+        def per_frame_csv():   # what the live tracking thread does per frame: track, write, flush
+            tracker = tr.Tracker(cfg)
+            with open(Path(d) / "t.csv", "w") as fh:
+                for i, f in enumerate(frames):
+                    for row in tracker.push(tr.Frame(i, i / 30, f, "")):
+                        fh.write(tr.format_row(row) + "\n")
+                        fh.flush()
+            return tracker
+
+        per_frame_csv()
+        tracker = tr.Tracker(cfg)
+        for i, f in enumerate(frames[:15]):
+            tracker.push(tr.Frame(i, i / 30, f, ""))
+        times = []
+        with open(Path(d) / "t.csv", "w") as fh:
+            for i, f in enumerate(frames[15:], start=15):
+                t0 = time.perf_counter()
+                for row in tracker.push(tr.Frame(i, i / 30, f, "")):
+                    fh.write(tr.format_row(row) + "\n")
+                    fh.flush()
+                times.append(time.perf_counter() - t0)
+        t_frame = float(np.median(times))
+        print("live tracking, one core:")
+        print(f"  per frame (apex + LED + CSV row written and flushed): median {1e3 * t_frame:.2f} ms, "
+              f"99th percentile {1e3 * np.percentile(times, 99):.2f} ms -> {1 / t_frame:.0f} frames/s, "
+              f"{(1 / 30) / t_frame:.1f}x the 30 fps frame interval (target >= 5x)")
+        camera = live.LiveCamera(live.ReplayCapture(video), cfg)
+        t0 = time.monotonic()
+        camera.start(Path(d) / "live.csv")
+        while not camera.wait(0.13):
+            camera.poll()
+        camera.close()
+        wall = time.monotonic() - t0
+        table = tr.read_track(Path(d) / "live.csv")
+        gaps = np.diff(table["t_s"].to_numpy())
+        st = camera.stats()
+        print(f"  {n} frames replayed at 30 fps through LiveCamera ({wall:.1f} s): {len(table)} rows "
+              f"written, {st['dropped']} dropped; gaps between host-clock stamps: median "
+              f"{1e3 * np.median(gaps):.2f} ms, largest {1e3 * gaps.max():.2f} ms (target <= one frame "
+              f"interval, 33.33 ms); stamps from the {st['stamps']}, read at most "
+              f"{1e3 * st['max_read_delay_s']:.1f} ms after release; tracking {st['process_ms_median']:.2f} "
+              f"ms per frame (median), setup {st['process_ms_max']:.0f} ms once")
+
+
 def render_section() -> None:
     scene, cam = render.Scene(), render.CameraModel()
     rng = np.random.default_rng(10)
@@ -203,6 +306,8 @@ def main() -> None:
     print(f"cores available {len(os.sched_getaffinity(0))}; OpenCV threads {cv2.getNumThreads()}")
     calibrated = calibration_section(runs=5, views=15)
     apex_section(calibrated)
+    looks_section(0.25 if args.quick else 0.05)
+    live_section(150 if args.quick else 300)
     speed_section(full=not args.quick)
     render_section()
 

@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from softact import cli, paper, paths
+from softact import experiments as ex
 from softact.models import save_model
 from softact.rig import sync
 from softact.vision import live, render
@@ -149,7 +150,7 @@ TRAJ = (5.5, 8.5, 11.5, 8.5, 5.5)
 
 def _rig_sim(tmp, *extra):
     proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
-                             "--duration", "150", *extra], cwd=paths.project_root(),
+                             "--duration", "90", *extra], cwd=paths.project_root(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = [proc.stdout.readline().strip()]
     if "--frames-port" in extra:
@@ -162,29 +163,30 @@ def _rig_sim(tmp, *extra):
 
 def _run(tmp, port, camera_args):
     rc = cli.main(["run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"),
-                   "--controller", "mpi+pid", "--trials", "2", "--mpi-model", str(tmp / "mpi.json"),
+                   "--controller", "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"),
                    "--poly-model", str(tmp / "poly.json"), "--allow-non-invertible",
                    "--settle-s", "2.0", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
     assert rc == 0
-    folder = tmp / "runs" / "traj" / "mpi_pid"
-    errors = []
-    for k in (0, 1):
-        merged = pd.read_csv(folder / f"trial_{k}" / "merged.csv")
-        late = merged.groupby("step", group_keys=False).apply(
-            lambda g: g[g["t_s"] - g["t_s"].iloc[0] > 2.0])
-        errors.append(float(np.nanmean(np.abs(late["h_mm"] - late["h_target_mm"]))))
-    return folder, errors
+    folder = tmp / "runs" / "traj" / "mpi_pid" / "trial_0"
+    merged = pd.read_csv(folder / "merged.csv")
+    since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
+    late = merged[since > 2.0]                                  # the last 2 s of each 4 s step
+    return folder, float(np.nanmean(np.abs(late["h_mm"] - late["h_target_mm"])))
 
 
 def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
     the same run with the twin's own position camera: both sync by the LED, and their
-    steady-state position errors agree (second trial of each, once the processes are warm)."""
+    steady-state position errors (the last 2 s of each step, each run by its own camera) agree
+    within 10 %."""
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
     save_model(paper.hbma_poly(), tmp_path / "poly.json")
     (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},4.0\n" for h in TRAJ))
-    paper.hbma_mpi().invert(np.array([5.0, 6.0]), eps=0.05)     # numba kernels loaded
+    # load the controller's numba kernels first: a cold first command stalls the host long
+    # enough for the firmware's 1 s watchdog to vent the rig (in either run)
+    models = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
+    ex.make_controller("mpi+pid", models, allow_non_invertible=True).command(5.5, 3.3, 0.13)
     live_dir, pos_dir = tmp_path / "live", tmp_path / "pos"
     for d in (live_dir, pos_dir):
         d.mkdir()
@@ -198,7 +200,7 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     finally:
         proc.terminate()
         proc.wait(10)
-    meta = json.loads((folder / "trial_1" / "run.json").read_text())
+    meta = json.loads((folder / "run.json").read_text())
     assert meta["camera"]["kind"] == "live" and meta["sync"]["n_blinks"] == 6
     assert meta["camera"]["baseline"]["source"] == "clamp"
     stats = meta["camera"]["live"]
@@ -209,4 +211,4 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     finally:
         proc.terminate()
         proc.wait(10)
-    assert abs(live_err[1] / pos_err[1] - 1) <= 0.10, (live_err, pos_err)
+    assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)

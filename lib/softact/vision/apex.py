@@ -63,7 +63,7 @@ import numpy as np
 from softact.vision.calibrate import Intrinsics, PlaneScale
 
 __all__ = ["Roi", "Apex", "Baseline", "find_apex", "find_baseline", "height_mm", "colour_score",
-           "top_sagitta_px", "floor_rows", "COLOURS", "QUALITIES", "MEASURED"]
+           "top_sagitta_px", "membrane_contour", "floor_rows", "COLOURS", "QUALITIES", "MEASURED"]
 
 #: colour name -> (weights for B, G, R; offset) of the segmentation score
 COLOURS: dict[str, tuple[float, float, float, float]] = {
@@ -336,6 +336,17 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     y_sub = (low + 0.5) - float(frac.mean())
     return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
                 y_whole_px=float(top + roi.y), area_px=area)
+
+
+def membrane_contour(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
+                     min_area: float = 30.0, *, segmentation: Any = None,
+                     floor_px: float | None = None) -> np.ndarray | None:
+    """The segmented membrane's outline in full-frame pixels, (N, 2), as :func:`find_apex` sees
+    it (for figures); None when nothing stands out."""
+    score = _score(frame, roi, colour, segmentation, floor_px)
+    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
+    pts, _ = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+    return None if pts is None else pts + (roi.x, roi.y)
 
 
 def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,

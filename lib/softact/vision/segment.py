@@ -13,7 +13,7 @@ piecewise linear with a constant sign across the membrane's edge:
     ``+-g (B + G + R) / 3 + offset(x, y)``: a light membrane on a dark background or a dark one
     on a light background.
 ``difference``
-    ``g sum_c |BGR_c - reference_c| / 3``: change from a reference frame of the undeformed
+    ``sum_c |BGR_c - reference_c| / 3``: change from a reference frame of the undeformed
     membrane (anything that differs from it, in any colour).
 
 ``offset(x, y)`` is the background's own score removed pixel by pixel (a smooth quadratic
@@ -419,15 +419,16 @@ def from_colour(spec: ColourSpec, crop: np.ndarray, floor: int | None = None) ->
                         None, seg.source)
 
 
-def difference(reference: np.ndarray, source: str, contrast: float = float("nan")) -> Segmentation:
-    """Difference from a reference crop of the undeformed membrane (``g = 2``).
+def difference(reference: np.ndarray, source: str) -> Segmentation:
+    """Difference from a reference crop of the undeformed membrane: the mean absolute
+    difference over the channels (``g = 1``, which never clips).
 
     Examples
     --------
     >>> ref = np.full((4, 4, 3), 100, np.uint8)
     >>> img = ref.copy(); img[2:] = (160, 100, 100)
     >>> difference(ref, "example").score(img)[:, 0].tolist()
-    [0, 0, 40, 40]
+    [0, 0, 20, 20]
     """
-    return Segmentation("difference", (2.0 / 3.0,) * 3, 0.0, contrast,
+    return Segmentation("difference", (1.0 / 3.0,) * 3, 0.0, float("nan"),
                         np.ascontiguousarray(reference, dtype=np.uint8), source)

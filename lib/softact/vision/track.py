@@ -577,8 +577,7 @@ class Tracker:
         ref = np.median(np.stack(first), axis=0).astype(np.uint8)
         notes.append("difference reference: median of the first frames")
         return difference(ref, f"difference from the median of the first {len(first)} frames "
-                               f"({'flat membrane' if visible else 'no membrane above the floor'})",
-                          look.contrast)
+                               f"({'flat membrane' if visible else 'no membrane above the floor'})")
 
     # -- rows
     def _row(self, frame: Frame, crop: np.ndarray | None, led: float) -> Row:
