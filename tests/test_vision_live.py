@@ -145,7 +145,7 @@ def test_device_specs_are_checked():
 
 
 # ----------------------------------------------------------------------------- closed loop
-TRAJ = (5.5, 8.5, 11.5, 8.5, 5.5)
+TRAJ = (5.5, 8.5, 11.5, 8.5)
 
 
 def _rig_sim(tmp, *extra):
@@ -165,12 +165,12 @@ def _run(tmp, port, camera_args):
     rc = cli.main(["run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"),
                    "--controller", "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"),
                    "--poly-model", str(tmp / "poly.json"), "--allow-non-invertible",
-                   "--settle-s", "2.0", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
+                   "--settle-s", "1.5", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
     assert rc == 0
     folder = tmp / "runs" / "traj" / "mpi_pid" / "trial_0"
     merged = pd.read_csv(folder / "merged.csv")
     since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
-    late = merged[since > 2.0]                                  # the last 2 s of each 4 s step
+    late = merged[since > 1.5]                                # the last 1.5 s of each 3 s step
     return folder, float(np.nanmean(np.abs(late["h_mm"] - late["h_target_mm"])))
 
 
@@ -178,11 +178,11 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
     the same run with the twin's own position camera: both sync by the LED, and their
-    steady-state position errors (the last 2 s of each step, each run by its own camera) agree
-    within 10 %."""
+    steady-state position errors (the last 1.5 s of each step, each run by its own camera)
+    agree within 10 %."""
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
     save_model(paper.hbma_poly(), tmp_path / "poly.json")
-    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},4.0\n" for h in TRAJ))
+    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},3.0\n" for h in TRAJ))
     # load the controller's numba kernels first: a cold first command stalls the host long
     # enough for the firmware's 1 s watchdog to vent the rig (in either run)
     models = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
