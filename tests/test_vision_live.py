@@ -212,3 +212,43 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
         proc.terminate()
         proc.wait(10)
     assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)
+
+
+def test_track_device_command_writes_the_live_csv_and_its_settings(tmp_path, capsys):
+    """``softact track --device URL --duration S``, then ``--settings`` from what it saved."""
+    scene = render.Scene(membrane_offset_mm=0.0)
+    rng = np.random.default_rng(43)
+    server = live.FrameServer(lambda: render.render_frame(5.0, False, scene, CAM, rng))
+    camera = tmp_path / "camera.json"
+    from softact.vision import calibrate as cal
+
+    cal.save_camera(camera, CAM.intrinsics, plane=CAM.plane_scale())
+    try:
+        out = tmp_path / "live.csv"
+        rc = cli.main(["track", "--device", server.url, "--camera", str(camera), "--roi",
+                       str(render.membrane_roi(scene, CAM)), "--out", str(out), "--duration", "2",
+                       "--save-settings", str(tmp_path / "live.json"), "--no-progress"])
+        text = capsys.readouterr().out
+        assert rc == 0 and "baseline (clamp)" in text and "live: " in text
+        table = tr.read_track(out)
+        assert len(table) >= 30 and np.allclose(table["h_mm"], 5.0, atol=0.05)
+        config = tr.load_settings(tmp_path / "live.json")
+        assert config.roi == render.membrane_roi(scene, CAM) and config.segment == "auto"
+        rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
+                       "--out", str(tmp_path / "again.csv"), "--duration", "1", "--no-progress"])
+        assert rc == 0 and len(tr.read_track(tmp_path / "again.csv")) >= 15
+        rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
+                       "--roi", "1,1,50,50", "--out", str(tmp_path / "x.csv"), "--no-progress"])
+        assert rc == 1 and "--settings gives the tracking options; drop --roi" in capsys.readouterr().err
+    finally:
+        server.close()
+
+
+def test_run_commands_check_the_camera_options(tmp_path, capsys):
+    for cmd in (["characterise", "--out", str(tmp_path / "c")],
+                ["run-controller", "--trajectory", "half", "--out", str(tmp_path / "r"),
+                 "--mpi-model", "m.json", "--poly-model", "p.json"]):
+        assert cli.main([*cmd, "--camera-device", "0"]) == 1
+        assert "--camera-device needs --camera-settings" in capsys.readouterr().err
+        assert cli.main([*cmd, "--camera-device", "cam0", "--camera-settings", "s.json"]) == 1
+        assert "--camera-device 'cam0'" in capsys.readouterr().err

@@ -779,6 +779,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
 # ----------------------------------------------------------------------------- CLI
 def _run_controller_cmd(args) -> int:
+    camera = _camera_of(args)
     traj = get_trajectory(args.trajectory, args.dwell)
     if args.mpi_model and args.poly_model:
         models = load_controller_models(args.mpi_model, args.poly_model)
@@ -794,7 +795,7 @@ def _run_controller_cmd(args) -> int:
                                allow_non_invertible=args.allow_non_invertible)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress, camera=_camera_of(args))
+                         progress=not args.no_progress, camera=camera)
         for t in exp.trials:
             print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
                   + f", {t.clamped} clamped, {t.path}")
