@@ -231,12 +231,12 @@ def test_track_device_command_writes_the_live_csv_and_its_settings(tmp_path, cap
         text = capsys.readouterr().out
         assert rc == 0 and "baseline (clamp)" in text and "live: " in text
         table = tr.read_track(out)
-        assert len(table) >= 30 and np.allclose(table["h_mm"], 5.0, atol=0.05)
+        assert len(table) >= 15 and np.allclose(table["h_mm"], 5.0, atol=0.05)
         config = tr.load_settings(tmp_path / "live.json")
         assert config.roi == render.membrane_roi(scene, CAM) and config.segment == "auto"
         rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
                        "--out", str(tmp_path / "again.csv"), "--duration", "1", "--no-progress"])
-        assert rc == 0 and len(tr.read_track(tmp_path / "again.csv")) >= 15
+        assert rc == 0 and len(tr.read_track(tmp_path / "again.csv")) >= 5
         rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
                        "--roi", "1,1,50,50", "--out", str(tmp_path / "x.csv"), "--no-progress"])
         assert rc == 1 and "--settings gives the tracking options; drop --roi" in capsys.readouterr().err

@@ -779,7 +779,9 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
 # ----------------------------------------------------------------------------- CLI
 def _run_controller_cmd(args) -> int:
-    camera = _camera_of(args)
+    from softact.vision.live import run_camera
+
+    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
     traj = get_trajectory(args.trajectory, args.dwell)
     if args.mpi_model and args.poly_model:
         models = load_controller_models(args.mpi_model, args.poly_model)
@@ -804,17 +806,6 @@ def _run_controller_cmd(args) -> int:
             print(table.round(4).to_string())
         worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
     return worst
-
-
-def _camera_of(args):
-    """``--camera`` (a camera program's CSV) or ``--camera-device`` (a live camera), or "auto"."""
-    if args.camera_device is None:
-        return args.camera or "auto"
-    if args.camera:
-        raise ValueError("give --camera (a camera program's CSV) or --camera-device, not both")
-    from softact.vision.live import LiveCamera
-
-    return LiveCamera.from_options(args.camera_device, args.camera_settings)
 
 
 def cli_run_controller(parser: argparse.ArgumentParser) -> None:

@@ -833,13 +833,9 @@ def _characterise_cmd(args) -> int:
     if (out / "run.json").exists() and not args.overwrite:
         raise ValueError(f"{out} already holds a run (run.json); use --overwrite to replace it")
     loops = [float(x) for x in args.loops.split(",") if x.strip()]
-    camera = args.camera if args.camera else "auto"
-    if args.camera_device is not None:
-        from softact.vision.live import LiveCamera
+    from softact.vision.live import run_camera
 
-        if args.camera:
-            raise ValueError("give --camera (a camera program's CSV) or --camera-device, not both")
-        camera = LiveCamera.from_options(args.camera_device, args.camera_settings)
+    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
                        camera=camera, progress=not args.no_progress, p_max_bar=args.p_max)

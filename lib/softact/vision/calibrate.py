@@ -60,6 +60,7 @@ __all__ = [
     "save_camera",
     "load_camera",
     "camera_from_dict",
+    "read_json",
     "parse_pattern",
     "SCHEMA_VERSION",
 ]
@@ -703,13 +704,18 @@ def load_camera(path: str | Path) -> CameraFile:
         Naming the file, the key and the reason.
     """
     path = Path(path)
+    return camera_from_dict(read_json(path, "camera file"), path)
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON document in ``path``; FileNotFoundError / ValueError naming the file and ``what``."""
+    path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: camera file not found") from None
+        raise FileNotFoundError(f"{path}: {what} not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    return camera_from_dict(doc, path)
 
 
 def camera_from_dict(doc: Any, path: str | Path = "camera") -> CameraFile:

@@ -71,8 +71,9 @@ from softact.vision.apex import MEASURED
 from softact.vision.track import (COLUMNS, Frame, TrackConfig, Tracker, format_row, load_settings,
                                   save_settings, sidecar)
 
-__all__ = ["open_capture", "DeviceCapture", "RealSenseCapture", "ReplayCapture", "RenderedCapture",
-           "LiveCamera", "FrameServer", "serve_rig_frames", "rig_scene"]
+__all__ = ["open_capture", "open_capture_check", "DeviceCapture", "RealSenseCapture",
+           "ReplayCapture", "RenderedCapture", "LiveCamera", "run_camera", "FrameServer",
+           "serve_rig_frames", "rig_scene"]
 
 _URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
 
@@ -551,6 +552,16 @@ class LiveCamera:
                                "detail": self.tracker.setup.baseline.detail}
             out["segmentation"] = self.tracker.setup.segmentation.describe()
         return out
+
+
+def run_camera(camera_csv: str | None, device: str | None, settings: str | None):
+    """The ``camera`` of a rig run from ``--camera``, ``--camera-device`` and
+    ``--camera-settings``: a live camera, a camera program's CSV, or ``"auto"``."""
+    if device is None:
+        return camera_csv or "auto"
+    if camera_csv:
+        raise ValueError("give --camera (a camera program's CSV) or --camera-device, not both")
+    return LiveCamera.from_options(device, settings)
 
 
 def open_capture_check(device: str) -> None:

@@ -62,7 +62,7 @@ from tqdm import tqdm
 from softact.vision.apex import (MEASURED, QUALITIES, Apex, Baseline, Roi, find_apex, floor_rows,
                                  top_sagitta_px)
 from softact.vision.baseline import ClampEdge, choose_baseline, find_clamp_edge, frames_baseline
-from softact.vision.calibrate import Intrinsics, PlaneScale, camera_from_dict
+from softact.vision.calibrate import Intrinsics, PlaneScale, camera_from_dict, read_json
 from softact.vision.led import led_level
 from softact.vision.segment import (METHODS, Segmentation, difference, from_colour, learn,
                                     parse_colour)
@@ -726,12 +726,7 @@ def load_settings(path: str | Path) -> TrackConfig:
         Naming the file, the key and the reason.
     """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: settings file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    doc = read_json(path, "settings file")
     if isinstance(doc, dict) and doc.get("kind") == "softact.track":
         doc = doc.get("settings")
     if not isinstance(doc, dict) or doc.get("kind") != "softact.track_settings":
