@@ -267,11 +267,13 @@ def live_section(frames_n: int) -> None:
         gaps = np.diff(table["t_s"].to_numpy())
         st = camera.stats()
         print(f"  {n} frames replayed at 30 fps through LiveCamera ({wall:.1f} s): {len(table)} rows "
-              f"written, {st['dropped']} dropped; gaps between host-clock stamps: median "
+              f"written, {st['dropped'] + st['dropped_by_capture']} dropped; gaps between host-clock "
+              f"stamps: median "
               f"{1e3 * np.median(gaps):.2f} ms, largest {1e3 * gaps.max():.2f} ms (target <= one frame "
-              f"interval, 33.33 ms); stamps from the {st['stamps']}, read at most "
-              f"{1e3 * st['max_read_delay_s']:.1f} ms after release; tracking {st['process_ms_median']:.2f} "
-              f"ms per frame (median), setup {st['process_ms_max']:.0f} ms once")
+              f"interval, 33.33 ms); stamps from the {st['stamps']} (its capture times), frames read "
+              f"at most {1e3 * st['max_read_delay_s']:.1f} ms after capture; tracking "
+              f"{st['process_ms_median']:.2f} ms per frame (median), setup {st['process_ms_max']:.0f} "
+              f"ms once")
 
 
 def render_section() -> None:

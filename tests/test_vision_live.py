@@ -85,6 +85,7 @@ def test_replayed_video_is_tracked_live_at_its_frame_rate(replay_video, tmp_path
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["live"]["frames"] == 150 and meta["live"]["ended"] == "end of stream"
     assert meta["live"]["stamps"] == "capture" and meta["live"]["dropped"] == 0
+    assert meta["live"]["dropped_by_capture"] == 0
     assert meta["baseline"]["source"] == "frames" and meta["device"]["kind"] == "replay"
 
 

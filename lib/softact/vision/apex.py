@@ -278,9 +278,36 @@ def _score(frame: np.ndarray, roi: Roi, colour: str, segmentation: Any, floor_px
     return score[:floor_rows(roi, floor_px)]
 
 
+def _static_floor(segmentation: Any, floor_cols: np.ndarray | None) -> bool:
+    return (floor_cols is not None and segmentation is not None and segmentation.static
+            and math.isfinite(segmentation.contrast))
+
+
+def _tiny_dome(score: np.ndarray, floor_cols: np.ndarray, contrast: float,
+               min_px: float = 0.5) -> tuple[float, float] | None:
+    """A dome too small to segment, just above the floor: ``(x, y)`` in ROI pixels, or None.
+
+    With a static background everything but the membrane scores the background level, so the
+    score summed down each column across the floor, over the membrane's contrast, is the height
+    the membrane shows above the floor there (a blur conserves it). The 5-column band with the
+    largest height in the middle third of the ROI is the apex, if it shows ``min_px`` or more.
+    """
+    h, w = score.shape
+    rows = np.clip(np.round(floor_cols).astype(int)[None, :] + np.arange(-10, 4)[:, None], 0, h - 1)
+    shown = ((score[rows, np.arange(w)[None, :]].astype(np.float32) - _BACKGROUND_SCORE)
+             / contrast).sum(axis=0)
+    band = np.convolve(shown, np.ones(5) / 5.0, mode="same")
+    lo, hi = w // 3, max(w - w // 3, w // 3 + 1)
+    best = lo + int(np.argmax(band[lo:hi]))
+    if not band[best] >= min_px:
+        return None
+    c0, c1 = max(best - _HALF_COLUMNS, 0), min(best + _HALF_COLUMNS + 1, w)
+    return float(best), float(np.mean(floor_cols[c0:c1] - shown[c0:c1]))
+
+
 def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
               min_area: float = 30.0, *, segmentation: Any = None,
-              floor_px: float | None = None) -> Apex:
+              floor_px: float | None = None, floor_cols: np.ndarray | None = None) -> Apex:
     """Apex of the membrane in ``frame`` (BGR ``uint8``) inside ``roi``.
 
     Parameters
@@ -299,25 +326,41 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
         Score of any look (colour, brightness, difference) instead of ``colour``.
     floor_px : float, optional
         Full-frame row of the rigid body's top edge (see the module notes).
+    floor_cols : ndarray, optional
+        That edge's row in every ROI column, in ROI pixels. With a static segmentation
+        (:attr:`~softact.vision.segment.Segmentation.static`) nothing is cut: the edge of a
+        dome whose top is within 7 rows of the floor is the floor minus the membrane shown above
+        it, and a dome too small to segment (under about 1.5 pixels) is still measured from the
+        score summed across the floor.
 
     Returns
     -------
     Apex
         See the module notes for the quality flags.
     """
-    score = _score(frame, roi, colour, segmentation, floor_px)
+    static = _static_floor(segmentation, floor_cols)
+    score = _score(frame, roi, colour, segmentation, None if static else floor_px)
     sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, area = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+    pts, area = _segment(score, sep, min_area, floor_px is not None and not static,
+                         _level(segmentation))
     if pts is None:
-        return _nan_apex("no_contour", area=area)
+        tiny = _tiny_dome(score, floor_cols, segmentation.contrast) if static else None
+        if tiny is None:
+            return _nan_apex("no_contour", area=area)
+        return Apex(x_px=tiny[0] + roi.x, y_px=tiny[1] + roi.y, quality="ok",
+                    contrast=float(segmentation.contrast), y_whole_px=float(round(tiny[1]) + roi.y),
+                    area_px=area)
     top = int(pts[:, 1].min())
     h, w = score.shape
-    if (top < _TOP_MARGIN or (floor_px is None and top + 6 > h) or pts[:, 0].min() == 0
-            or pts[:, 0].max() == w - 1):
+    if (top < _TOP_MARGIN or (floor_px is None and not static and top + 6 > h)
+            or pts[:, 0].min() == 0 or pts[:, 0].max() == w - 1):
         return _nan_apex("border", area=area)
     x_med = float(np.median(pts[pts[:, 1] == top, 0]))
     xi = int(round(x_med))
     c0, c1 = max(xi - _HALF_COLUMNS, 0), min(xi + _HALF_COLUMNS + 1, w)
+    if static and top + 6 > float(floor_cols[c0:c1].min()) - 1.0:   # a short dome, by the floor
+        return _static_edge(score, top, x_med, c0, c1, floor_cols, segmentation, min_contrast,
+                            roi, area)
     low = min(top + 4, h - 1)                                        # window rows top-5 .. low
     bg = float(score[top - _TOP_MARGIN:top - 5, c0:c1].mean())       # rows top-8 .. top-6
     learned = segmentation is not None and math.isfinite(segmentation.contrast)
@@ -334,6 +377,28 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     step = score[top - 5:low + 1, c0:c1].astype(np.float32)
     frac = np.clip((step - bg) / contrast, 0.0, 1.0).sum(axis=0)
     y_sub = (low + 0.5) - float(frac.mean())
+    return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
+                y_whole_px=float(top + roi.y), area_px=area)
+
+
+def _static_edge(score: np.ndarray, top: int, x_med: float, c0: int, c1: int,
+                 floor_cols: np.ndarray, segmentation: Any, min_contrast: float, roi: Roi,
+                 area: float) -> Apex:
+    """Sub-pixel apex over a static background: the floor minus the membrane shown above it."""
+    f = floor_cols[c0:c1]
+    h = score.shape[0]
+    bg = float(score[top - _TOP_MARGIN:top - 5, c0:c1].mean())       # rows top-8 .. top-6
+    if top + 5 < f.min() - 1.5:                                      # rows top+3 .. top+5: membrane
+        fg = float(score[top + 3:top + 6, c0:c1].mean())
+    else:
+        fg = _BACKGROUND_SCORE + float(segmentation.contrast)
+    contrast = fg - bg
+    if not contrast >= min_contrast:
+        return _nan_apex("low_contrast", contrast, area)
+    low = min(int(math.ceil(f.max())) + 3, h - 1)                    # 3 rows into the body
+    step = score[top - 5:low + 1, c0:c1].astype(np.float32)
+    shown = np.minimum((step - bg) / contrast, 1.0).sum(axis=0)      # unclipped below: unbiased
+    y_sub = float(np.mean(f - shown))
     return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
                 y_whole_px=float(top + roi.y), area_px=area)
 

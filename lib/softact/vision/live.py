@@ -178,11 +178,12 @@ class RealSenseCapture:
 
 
 class ReplayCapture:
-    """A video file played at its frame rate: frame ``k`` is released ``k / fps`` after the
-    first, as a camera would deliver it (a late reader gets the due frames at once). Its
-    :attr:`stamp` is the release time on the host clock, as a camera driver stamps a frame when
-    it is captured, not when a program gets round to reading it (a reader more than half a frame
-    late gets its read time).
+    """A video file played at its frame rate, as a camera delivers it.
+
+    Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of
+    ``buffers`` frames until it is read; :attr:`stamp` is its capture time on the host clock (as
+    a V4L2 driver stamps a buffer), however late it is read. A reader more than ``buffers``
+    frames behind loses the oldest frames, as with a real device (counted in :attr:`dropped`).
 
     Parameters
     ----------
@@ -190,11 +191,13 @@ class ReplayCapture:
         Video readable by OpenCV.
     fps : float, optional
         Frame rate (default: the file's).
+    buffers : int
+        Frames the driver holds.
     clock, sleep : callable
         Host clock and sleep (injectable).
     """
 
-    def __init__(self, path: str | Path, fps: float | None = None,
+    def __init__(self, path: str | Path, fps: float | None = None, buffers: int = 4,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep):
         self.path = Path(path)
@@ -204,33 +207,43 @@ class ReplayCapture:
         rate = fps if fps is not None else self._cap.get(cv2.CAP_PROP_FPS)
         if not (rate and math.isfinite(rate) and rate > 0):
             raise ValueError(f"{self.path}: no frame rate in the file; give fps")
-        self.fps = float(rate)
+        self.fps, self.buffers = float(rate), int(buffers)
         self.clock, self.sleep = clock, sleep
         self._t0: float | None = None
         self._k = 0
         self.ended = False
         self.stamp = math.nan
+        self.dropped = 0
 
     def read(self) -> tuple[bool, np.ndarray | None]:
+        if self._t0 is None:
+            self._t0 = self.clock()
+        # frames captured more than `buffers` frames ago were overwritten in the driver queue
+        newest = math.floor((self.clock() - self._t0) * self.fps)
+        while self._k < newest - self.buffers + 1:
+            if not self._cap.grab():
+                self.ended = True
+                return False, None
+            self._k += 1
+            self.dropped += 1
         ok, image = self._cap.read()
         if not ok:
             self.ended = True
             return False, None
-        if self._t0 is None:
-            self._t0 = self.clock()
         due = self._t0 + self._k / self.fps
         self._k += 1
         wait = due - self.clock()
         if wait > 0:
             self.sleep(wait)
-        self.stamp = max(due, self.clock() - 0.5 / self.fps) if wait <= 0 else due
+        self.stamp = due
         return True, image
 
     def release(self) -> None:
         self._cap.release()
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "replay", "path": str(self.path), "fps": self.fps}
+        return {"kind": "replay", "path": str(self.path), "fps": self.fps,
+                "buffers": self.buffers, "dropped_by_driver": self.dropped}
 
 
 class RenderedCapture:
@@ -530,7 +543,8 @@ class LiveCamera:
         p = np.asarray(self.process_s) * 1e3
         span = self.t_last - self.t_first if self.frames > 1 else math.nan
         return {"frames": self.frames, "rows": self.rows, "rows_not_measured": self.bad_rows,
-                "read_failures": self.read_failures, "dropped": self.dropped, "ended": self.ended or "closed",
+                "read_failures": self.read_failures, "dropped": self.dropped,
+                "dropped_by_capture": int(getattr(self._capture, "dropped", 0) or 0), "ended": self.ended or "closed",
                 "fps_measured": (self.frames - 1) / span if span and span > 0 else None,
                 "max_gap_s": self.max_gap_s, "stamps": self.stamped_by,
                 "max_read_delay_s": self.late_s, "error": self.error or None,

@@ -189,6 +189,10 @@ class Segmentation:
         ``difference``: the reference crop (``uint8`` BGR).
     source : str
         How the method and its weights were chosen, for the record.
+    static : bool
+        The background is a reference of the undeformed scene, pixel by pixel
+        (:meth:`relative_to`, :func:`difference`): whatever does not change - the rigid body's
+        blurred edge included - scores as background.
     """
 
     method: str
@@ -197,6 +201,7 @@ class Segmentation:
     contrast: float = float("nan")
     reference: np.ndarray | None = None
     source: str = ""
+    static: bool = False
     _matrix: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -235,7 +240,7 @@ class Segmentation:
         w = np.asarray(self.weights, dtype=np.float32)
         offset = (_BACKGROUND_LEVEL - reference.astype(np.float32) @ w).astype(np.float32)
         return Segmentation(self.method, self.weights, offset, self.contrast, None,
-                            f"{self.source}; {note}")
+                            f"{self.source}; {note}", static=True)
 
     def min_separation(self, floor: float) -> float:
         """Smallest accepted membrane-minus-background score: ``floor`` or a quarter of the
@@ -431,4 +436,4 @@ def difference(reference: np.ndarray, source: str) -> Segmentation:
     [0, 0, 20, 20]
     """
     return Segmentation("difference", (1.0 / 3.0,) * 3, 0.0, float("nan"),
-                        np.ascontiguousarray(reference, dtype=np.uint8), source)
+                        np.ascontiguousarray(reference, dtype=np.uint8), source, static=True)

@@ -329,6 +329,7 @@ class Setup:
     clamp: ClampEdge | str
     scene: "_SceneCheck"
     notes: tuple[str, ...] = ()
+    floor_cols: np.ndarray | None = None
 
     def describe(self, config: TrackConfig) -> dict[str, Any]:
         b = self.baseline
@@ -406,6 +407,16 @@ class _SceneCheck:
                 return False
             return abs(edge.left_px[1] - self.clamp.left_px[1]) < 1.5
         return True
+
+
+def _floor_cols(clamp: ClampEdge, config: TrackConfig) -> np.ndarray:
+    """The clamp edge (a straight line in the plane) in every ROI column, ROI rows."""
+    xy = config.plane.to_plane_mm(config.intrinsics, [clamp.left_px, clamp.right_px])
+    s = np.linspace(-0.5, 1.5, 201)[:, None]
+    line = config.plane.to_px(config.intrinsics, xy[0] + s * (xy[1] - xy[0]))
+    order = np.argsort(line[:, 0])
+    cols = config.roi.x + np.arange(config.roi.w)
+    return np.interp(cols, line[order, 0], line[order, 1]) - config.roi.y
 
 
 def _floor_of(clamp: ClampEdge, config: TrackConfig) -> float:
@@ -524,8 +535,10 @@ class Tracker:
                              f"above the baseline: not used as the floor")
                 floor_px = None
                 rows = cfg.roi.h
+        cols = _floor_cols(clamp, cfg) if floor_px is not None and seg.static else None
         self.setup = Setup(seg, base, floor_px, clamp, _SceneCheck(first, rows, clamp, cfg.roi,
-                                                                 cfg.min_contrast), tuple(notes))
+                                                                 cfg.min_contrast), tuple(notes),
+                           cols)
         self._heights = _Heights(cfg, base)
         out = [self._row(f, c, led) for f, c, led in self._pending]
         self._pending.clear()
@@ -587,8 +600,8 @@ class Tracker:
         try:
             floor = None if setup.floor_px is None else setup.floor_px - self.config.roi.y
             apex = _shifted(find_apex(crop, _whole(crop), min_contrast=self.config.min_contrast,
-                                      segmentation=setup.segmentation, floor_px=floor),
-                            self.config.roi)
+                                      segmentation=setup.segmentation, floor_px=floor,
+                                      floor_cols=setup.floor_cols), self.config.roi)
         except (cv2.error, ValueError):
             return (frame.t_s, float("nan"), "unreadable", float("nan"), frame.index)
         if apex.ok:
