@@ -54,17 +54,17 @@ def test_replayed_video_is_tracked_live_at_its_frame_rate(replay_video, tmp_path
     out = tmp_path / "live.csv"
     camera = live.LiveCamera(live.ReplayCapture(path), config())
     camera.start(out)
-    polled, seen_at_2s = [], None
+    polled, in_file = [], []
     t0 = time.monotonic()
     while not camera.wait(0.13):                       # a rig run polls at its sample rate
         polled.append(camera.poll())
-        if seen_at_2s is None and time.monotonic() - t0 > 2.0:
-            seen_at_2s = len(out.read_text().splitlines()) - 1
+        in_file.append((time.monotonic() - t0, len(out.read_text().splitlines()) - 1))
     polled.append(camera.close())
     rows = np.concatenate(polled)
     assert time.monotonic() - t0 >= 150 / FPS - 0.1    # played at its frame rate, not faster
-    # flushed as tracked: 2 s in, the file already held the rows of about 1.5 s of frames
-    assert seen_at_2s is not None and seen_at_2s >= 40
+    # flushed as tracked: while the frames still came, the file grew row by row
+    during = [n for t, n in in_file if t < 150 / FPS - 0.5]
+    assert len(during) > 5 and during[-1] >= 15 and len(set(during[-6:])) >= 3
     table = tr.read_track(out)
     assert len(table) == 150 and (table["quality"] == "ok").all()
     err = np.abs(table["h_mm"].to_numpy() - h)

@@ -1,14 +1,18 @@
-"""Vision: camera calibration, membrane apex, LED events, tracking, and a ground-truth renderer.
+"""Vision: camera calibration, membrane segmentation and apex, baseline, LED events, tracking of
+recordings and live cameras, and a ground-truth renderer.
 
 Modules
 -------
-calibrate   checkerboard calibration, undistortion, the membrane plane's scale, camera JSON
-apex        segmentation and sub-pixel apex of the membrane; heights above the baseline
+calibrate   checkerboard calibration, undistortion, the membrane plane's scale (and baseline), camera JSON
+segment     segmentation of any membrane look: colour, brightness, difference from a reference
+apex        sub-pixel apex of the segmented membrane; heights above the baseline
+baseline    the baseline measured (given, calibrated plane, clamp edge, flat first frames) or refused
 led         LED level in a region and its rising-edge times (for clock synchronisation)
 track       a video or a folder of frames -> ``t_s, h_mm, quality, led_level`` CSV
-render      synthetic side-view frames and checkerboard views with ground truth
+live        live cameras (devices, streams, RealSense) tracked in real time; an MJPEG frame server
+render      synthetic side-view frames (membrane looks, lighting) and checkerboard views with ground truth
 """
 
-from softact.vision import apex, calibrate, led, render, track
+from softact.vision import apex, baseline, calibrate, led, live, render, segment, track
 
-__all__ = ["apex", "calibrate", "led", "render", "track"]
+__all__ = ["apex", "baseline", "calibrate", "led", "live", "render", "segment", "track"]

@@ -1,4 +1,4 @@
-"""Command-line entries ``softact calibrate`` and ``softact track``.
+"""Command-line entries ``softact calibrate`` and ``softact track`` (recordings and live cameras).
 
 Examples
 --------

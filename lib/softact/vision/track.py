@@ -578,11 +578,12 @@ class Tracker:
                                     f"auto: {look.method} ({look.source})")
             return look
         # difference without --reference: the first frames must show the undeformed membrane
+        floor_c = None if floor_px is None else floor_px - cfg.roi.y
         apices = [find_apex(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
-                            floor_px=floor_px and floor_px - cfg.roi.y) for c in first]
+                            floor_px=floor_c) for c in first]
         visible = any(a.ok for a in apices)
         sags = [top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
-                               floor_px=floor_px and floor_px - cfg.roi.y) for c in first]
+                               floor_px=floor_c) for c in first]
         verdict = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
         if visible and isinstance(verdict, str):
             raise ValueError(f"--segment difference needs a reference of the undeformed membrane: "
