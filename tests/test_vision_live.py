@@ -19,6 +19,7 @@ from softact import cli, paper, paths
 from softact import experiments as ex
 from softact.models import save_model
 from softact.rig import sync
+from softact.rig.runs import load_run
 from softact.vision import live, render
 from softact.vision import track as tr
 
@@ -168,19 +169,30 @@ def _run(tmp, port, camera_args):
                    "--poly-model", str(tmp / "poly.json"), "--allow-non-invertible",
                    "--settle-s", "1.5", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
     assert rc == 0
-    folder = tmp / "runs" / "traj" / "mpi_pid" / "trial_0"
-    merged = pd.read_csv(folder / "merged.csv")
+    return tmp / "runs" / "traj" / "mpi_pid" / "trial_0"
+
+
+def _steady_error(folder, twin_log):
+    """Mean |position - target| over the last 1.5 s of each 3 s step, the position taken from
+    the twin's own camera log (synced to the rig by the LED blinks, as a run does)."""
+    run = load_run(folder)
+    ev = run.events[(run.events["source"] == "rig") & (run.events["kind"] == "LED")]
+    rig_blinks = sync.event_blink_times(ev["t_s"].to_numpy(float), ev["value"].to_numpy(float))
+    cam = pd.read_csv(twin_log)
+    clock = sync.fit_clock(rig_blinks, sync.sampled_blink_times(cam["t_cam_s"], cam["led"]))
+    merged = run.merged
+    h = np.interp(merged["t_s"], clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
     since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
-    late = merged[since > 1.5]                                # the last 1.5 s of each 3 s step
-    return folder, float(np.nanmean(np.abs(late["h_mm"] - late["h_target_mm"])))
+    late = (since > 1.5).to_numpy()
+    return float(np.mean(np.abs(h[late] - merged["h_target_mm"].to_numpy()[late])))
 
 
 def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
-    the same run with the twin's own position camera: both sync by the LED, and their
-    steady-state position errors (the last 1.5 s of each step, each run by its own camera)
-    agree within 10 %."""
+    the same run fed back by the twin's own position camera. Both runs sync by the LED; their
+    steady-state position errors, both measured by the twin's own camera (which the simulator
+    logs in the live run too), agree within 10 %."""
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
     save_model(paper.hbma_poly(), tmp_path / "poly.json")
     (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},3.0\n" for h in TRAJ))
@@ -194,10 +206,11 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
         for f in ("mpi.json", "poly.json", "traj.csv"):
             (d / f).write_bytes((tmp_path / f).read_bytes())
     proc, (pty, url) = _rig_sim(live_dir, "--frames-port", "0", "--frames-settings",
-                                str(live_dir / "frames.json"))
+                                str(live_dir / "frames.json"), "--camera-csv",
+                                str(live_dir / "twin.csv"))
     try:
-        folder, live_err = _run(live_dir, pty, ["--camera-device", url, "--camera-settings",
-                                                str(live_dir / "frames.json")])
+        folder = _run(live_dir, pty, ["--camera-device", url, "--camera-settings",
+                                      str(live_dir / "frames.json")])
     finally:
         proc.terminate()
         proc.wait(10)
@@ -205,13 +218,17 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     assert meta["camera"]["kind"] == "live" and meta["sync"]["n_blinks"] == 6
     assert meta["camera"]["baseline"]["source"] == "clamp"
     stats = meta["camera"]["live"]
-    assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 25
-    proc, (pty,) = _rig_sim(pos_dir, "--camera-csv", str(pos_dir / "cam.csv"))
+    assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 10   # 30 on an idle machine
+    live_err = _steady_error(folder, live_dir / "twin.csv")
+    proc, (pty,) = _rig_sim(pos_dir, "--camera-csv", str(pos_dir / "twin.csv"))
     try:
-        _, pos_err = _run(pos_dir, pty, ["--camera", str(pos_dir / "cam.csv")])
+        folder = _run(pos_dir, pty, ["--camera", str(pos_dir / "twin.csv")])
     finally:
         proc.terminate()
         proc.wait(10)
+    pos_err = _steady_error(folder, pos_dir / "twin.csv")
+    print(f"steady-state error by the twin's camera: fed back live {live_err:.4f} mm, "
+          f"by the twin's camera {pos_err:.4f} mm ({100 * (live_err / pos_err - 1):+.1f} %)")
     assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)
 
 

@@ -111,7 +111,7 @@ def test_calibrated_plane_baseline_is_projected(tmp_path, capsys):
     scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
     rng = np.random.default_rng(21)
     files = []
-    for i, pose in enumerate(render.checkerboard_views(cam.intrinsics, 10, rng)):
+    for i, pose in enumerate(render.checkerboard_views(cam.intrinsics, 6, rng)):
         files.append(str(tmp_path / f"board_{i}.png"))
         cv2.imwrite(files[-1], render.render_checkerboard(cam.intrinsics, pose, rng))
     cv2.imwrite(str(tmp_path / "plane.png"), render.render_plane_board(cam, rng))

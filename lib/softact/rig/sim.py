@@ -869,6 +869,7 @@ class PtyServer:
             self._camera.flush()
         self.bytes_dropped = 0
         self.flush_s = flush_s
+        self._polled_s = 0.0
 
     def _write(self, data: bytes) -> None:
         try:
@@ -894,7 +895,8 @@ class PtyServer:
             out = self.rig.take_output()
             if out:
                 self._write(self._link.device_to_host(out))
-            if self._camera is not None and self.rig.now_s - self.rig.twin.t_s >= 0.1:
+            if self._camera is not None and self.rig.now_s - self._polled_s >= 0.1:
+                self._polled_s = self.rig.now_s
                 rows = self.rig.poll_camera()
                 if rows.size:
                     self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))

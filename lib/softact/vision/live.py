@@ -346,7 +346,7 @@ class LiveCamera:
 
     def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,
                  led_min_separation: float = 20.0, clock: Callable[[], float] = time.monotonic,
-                 max_failures: int = 60, buffer_frames: int = 600):
+                 max_failures: int = 60, buffer_frames: int = 120):
         self.source, self.config = source, config
         self.buffer_frames = int(buffer_frames)
         self.led_threshold, self.led_min_separation = led_threshold, led_min_separation
