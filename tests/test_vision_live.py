@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 import time
 
 import cv2
@@ -147,12 +148,13 @@ def test_device_specs_are_checked():
 
 
 # ----------------------------------------------------------------------------- closed loop
-TRAJ = (5.5, 8.5, 11.5, 8.5)
+TRAJ = (5.5, 8.5, 11.5, 8.5, 5.5)
+DWELL_S, SETTLE_S = 4.0, 2.0
 
 
-def _rig_sim(tmp, *extra):
+def _rig_sim(*extra):
     proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
-                             "--duration", "90", *extra], cwd=paths.project_root(),
+                             "--duration", "120", *extra], cwd=paths.project_root(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = [proc.stdout.readline().strip()]
     if "--frames-port" in extra:
@@ -163,18 +165,17 @@ def _rig_sim(tmp, *extra):
     return proc, lines
 
 
-def _run(tmp, port, camera_args):
-    rc = cli.main(["run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"),
-                   "--controller", "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"),
-                   "--poly-model", str(tmp / "poly.json"), "--allow-non-invertible",
-                   "--settle-s", "1.5", "--out", str(tmp / "runs"), "--no-progress", *camera_args])
-    assert rc == 0
-    return tmp / "runs" / "traj" / "mpi_pid" / "trial_0"
+def _run(tmp, port, camera_args, codes):
+    codes[tmp.name] = cli.main([
+        "run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"), "--controller",
+        "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"), "--poly-model",
+        str(tmp / "poly.json"), "--allow-non-invertible", "--settle-s", str(SETTLE_S), "--out",
+        str(tmp / "runs"), "--no-progress", *camera_args])
 
 
 def _steady_error(folder, twin_log):
-    """Mean |position - target| over the last 1.5 s of each 3 s step, the position taken from
-    the twin's own camera log (synced to the rig by the LED blinks, as a run does)."""
+    """Mean |position - target| over the last 2 s of each 4 s step, the position taken from the
+    twin's own camera log (synced to the rig by the LED blinks, as a run does)."""
     run = load_run(folder)
     ev = run.events[(run.events["source"] == "rig") & (run.events["kind"] == "LED")]
     rig_blinks = sync.event_blink_times(ev["t_s"].to_numpy(float), ev["value"].to_numpy(float))
@@ -183,19 +184,20 @@ def _steady_error(folder, twin_log):
     merged = run.merged
     h = np.interp(merged["t_s"], clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
     since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
-    late = (since > 1.5).to_numpy()
+    late = (since > SETTLE_S).to_numpy()
     return float(np.mean(np.abs(h[late] - merged["h_target_mm"].to_numpy()[late])))
 
 
 def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
-    the same run fed back by the twin's own position camera. Both runs sync by the LED; their
-    steady-state position errors, both measured by the twin's own camera (which the simulator
-    logs in the live run too), agree within 10 %."""
+    the same run fed back by the twin's own position camera, side by side (the machine's load
+    alike for both). Both sync by the LED; their steady-state position errors, both measured
+    by the twin's own camera (which the simulator logs in the live run too), agree within 10 %."""
+    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" +
+                                       "".join(f"{h},{DWELL_S}\n" for h in TRAJ))
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
     save_model(paper.hbma_poly(), tmp_path / "poly.json")
-    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" + "".join(f"{h},3.0\n" for h in TRAJ))
     # load the controller's numba kernels first: a cold first command stalls the host long
     # enough for the firmware's 1 s watchdog to vent the rig (in either run)
     models = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
@@ -205,28 +207,33 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
         d.mkdir()
         for f in ("mpi.json", "poly.json", "traj.csv"):
             (d / f).write_bytes((tmp_path / f).read_bytes())
-    proc, (pty, url) = _rig_sim(live_dir, "--frames-port", "0", "--frames-settings",
-                                str(live_dir / "frames.json"), "--camera-csv",
-                                str(live_dir / "twin.csv"))
+    live_sim, (live_pty, url) = _rig_sim("--frames-port", "0", "--frames-settings",
+                                         str(live_dir / "frames.json"), "--camera-csv",
+                                         str(live_dir / "twin.csv"))
+    pos_sim, (pos_pty,) = _rig_sim("--camera-csv", str(pos_dir / "twin.csv"))
+    codes: dict = {}
+    runs = [threading.Thread(target=_run, args=(live_dir, live_pty, [
+                "--camera-device", url, "--camera-settings", str(live_dir / "frames.json")], codes)),
+            threading.Thread(target=_run, args=(pos_dir, pos_pty, [
+                "--camera", str(pos_dir / "twin.csv")], codes))]
     try:
-        folder = _run(live_dir, pty, ["--camera-device", url, "--camera-settings",
-                                      str(live_dir / "frames.json")])
+        for t in runs:
+            t.start()
+        for t in runs:
+            t.join(300)
     finally:
-        proc.terminate()
-        proc.wait(10)
+        for proc in (live_sim, pos_sim):
+            proc.terminate()
+            proc.wait(10)
+    assert codes == {"live": 0, "pos": 0}
+    folder = live_dir / "runs" / "traj" / "mpi_pid" / "trial_0"
     meta = json.loads((folder / "run.json").read_text())
     assert meta["camera"]["kind"] == "live" and meta["sync"]["n_blinks"] == 6
     assert meta["camera"]["baseline"]["source"] == "clamp"
     stats = meta["camera"]["live"]
     assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 10   # 30 on an idle machine
     live_err = _steady_error(folder, live_dir / "twin.csv")
-    proc, (pty,) = _rig_sim(pos_dir, "--camera-csv", str(pos_dir / "twin.csv"))
-    try:
-        folder = _run(pos_dir, pty, ["--camera", str(pos_dir / "twin.csv")])
-    finally:
-        proc.terminate()
-        proc.wait(10)
-    pos_err = _steady_error(folder, pos_dir / "twin.csv")
+    pos_err = _steady_error(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0", pos_dir / "twin.csv")
     print(f"steady-state error by the twin's camera: fed back live {live_err:.4f} mm, "
           f"by the twin's camera {pos_err:.4f} mm ({100 * (live_err / pos_err - 1):+.1f} %)")
     assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)
