@@ -861,6 +861,9 @@ def _print_summary(exp: Experiment, settle_s: float) -> None:
 
 def _run_controller_cmd(args) -> int:
     check_output_dir(args.out, option="--out")
+    from softact.vision.live import run_camera
+
+    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
     traj = get_trajectory(args.trajectory, args.dwell)
     if args.mpi_model and args.poly_model:
         models = load_controller_models(args.mpi_model, args.poly_model)
@@ -891,7 +894,7 @@ def _run_controller_cmd(args) -> int:
                                eps=args.eps)
         exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
                          out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
-                         progress=not args.no_progress, camera=args.camera or "auto",
+                         progress=not args.no_progress, camera=camera,
                          settings={"inverse": args.inverse if kind != "poly" else None,
                                    "models": in_runs})
         for t in exp.trials:
@@ -938,6 +941,10 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         "(default: the virtual camera on sim://, none on a serial port)")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
+    parser.add_argument("--camera-device", default=None, help="live camera tracked during each "
+                        "trial (feedback for mpi+pid): index, /dev/videoN, URL or realsense[:SERIAL]")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(func=_run_controller_cmd)

@@ -451,7 +451,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     camera : "auto", None, path or camera source
         ``"auto"``: the virtual rig's camera on ``sim://``, none otherwise; a path: a CSV being
         written by a camera program (:class:`FileCamera`); or any object with ``poll()``
-        (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows).
+        (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows); one with
+        ``start(path)`` too (a live camera, :class:`softact.vision.live.LiveCamera`) is started
+        with ``out_dir/camera_live.csv`` for its own full log.
     rate_hz : float
         Sample rate asked of the firmware.
     blink : (on_ms, off_ms, count)
@@ -482,6 +484,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                              f"[{lo:g}, {hi:g}] bar{note}")
     out_dir = check_output_dir(out_dir, option="out_dir")
     cam = _resolve_camera(client, camera)
+    if cam is not None and hasattr(cam, "start"):  # a live camera: opened before recording
+        out_dir.mkdir(parents=True, exist_ok=True)
+        cam.start(out_dir / "camera_live.csv")
     rec = Recorder(out_dir, schedule.labels)
     meta = {
         "schema_version": SCHEMA_VERSION,
@@ -1031,7 +1036,9 @@ def _characterise_cmd(args) -> int:
     except ValueError:
         raise UsageError(f"--loops {args.loops!r}: expected comma-separated peak pressures in "
                          f"bar, e.g. 0.2,0.15") from None
-    camera = "auto"
+    from softact.vision.live import run_camera
+
+    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
     if args.camera:
         if not Path(args.camera).is_file():
             print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
@@ -1105,6 +1112,10 @@ def cli_characterise(parser) -> None:
     parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
                         "a camera program during the run, e.g. rig-sim --pty --camera-csv FILE "
                         "(default: the virtual camera on sim://, none on a serial port)")
+    parser.add_argument("--camera-device", default=None, help="live camera tracked during the run: "
+                        "index, /dev/videoN, URL or realsense[:SERIAL] (with --camera-settings)")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -929,12 +929,15 @@ class PtyServer:
     host first writes (what was sent before nobody could have read), host-to-device faults
     (``txdrop``) per host line, ``split`` as separate writes a fraction of a millisecond
     apart. :attr:`faults_applied` totals what was injected, :attr:`fault_log` lists it.
+    ``flush_s`` keeps the twin's state at most that old (rig time) for readers in other threads,
+    e.g. a frame server rendering the membrane (``--frames-port``).
     """
 
     #: Pause between the pieces of a split device line (s).
     SPLIT_PAUSE_S = 0.0005
 
-    def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None):
+    def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None,
+                 flush_s: float | None = None):
         if rig.faults.disconnect_at_s is not None:
             raise ValueError("PtyServer: a pseudo-terminal cannot be unplugged; use the sim:// "
                              "URL for disconnect faults, or cut=AT to silence the link")
@@ -952,6 +955,8 @@ class PtyServer:
             self._camera.write("t_cam_s,h_mm,led\n")
             self._camera.flush()
         self.bytes_dropped = 0
+        self.flush_s = flush_s
+        self._polled_s = 0.0
 
     @property
     def faults_applied(self) -> dict[str, int]:
@@ -1015,11 +1020,14 @@ class PtyServer:
             if data:
                 self._from_host(data)
             self._to_host(self.rig.take_output())
-            if self._camera is not None and self.rig.now_s - self.rig.twin.t_s >= 0.1:
+            if self._camera is not None and self.rig.now_s - self._polled_s >= 0.1:
+                self._polled_s = self.rig.now_s
                 rows = self.rig.poll_camera()
                 if rows.size:
                     self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))
                     self._camera.flush()
+            if self.flush_s is not None and self.rig.now_s - self.rig.twin.t_s >= self.flush_s:
+                self.rig.flush()
             nxt = self.rig.next_event_us()
             wait = 0.02 if nxt is None else min(max(nxt / 1e6 - (time.monotonic() - t0), 0.0), 0.02)
             select.select([self._master], [], [], wait)
@@ -1062,11 +1070,19 @@ def _rig_sim(args) -> int:
         raise UsageError("use --pty (in-process, open the sim:// URL instead)")
     faults = parse_faults(args.faults)
     rig = VirtualRig(seed=args.seed, faults=faults)
-    server = PtyServer(rig, camera_csv=args.camera_csv)
+    frames = None
+    server = PtyServer(rig, camera_csv=args.camera_csv,
+                       flush_s=None if args.frames_port is None else 0.01)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     print(server.path, flush=True)
+    if args.frames_port is not None:
+        from softact.vision.live import serve_rig_frames
+
+        frames = serve_rig_frames(rig, port=args.frames_port, settings=args.frames_settings,
+                                  seed=args.seed)
+        print(frames.url, flush=True)
     print(f"rig-sim: virtual HBMA rig (seed {args.seed}) on {server.path}; Ctrl-C to stop",
           file=sys.stderr, flush=True)
     print(f"rig-sim: camera log {args.camera_csv} (pass it to the host: --camera "
@@ -1077,6 +1093,8 @@ def _rig_sim(args) -> int:
         server.serve(stop, args.duration)
     finally:
         server.close()
+        if frames is not None:
+            frames.close()
     if server.bytes_dropped:
         print(f"rig-sim: {server.bytes_dropped} bytes written while no host read them were lost",
               file=sys.stderr)
@@ -1095,4 +1113,9 @@ def cli_rig_sim(parser) -> None:
     parser.add_argument("--faults", default="", help="link faults, e.g. drop=0.01,flip=0.01,"
                         "junk=0.01,split=1,txdrop=0.05,stall=5:2,cut=60 (see softact.rig.sim.Faults)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    parser.add_argument("--frames-port", type=int, default=None, help="also serve camera frames "
+                        "rendered from the twin as MJPEG on http://127.0.0.1:PORT/frames.mjpg "
+                        "(0: any free port; the URL is printed after the tty path)")
+    parser.add_argument("--frames-settings", default=None, help="write the tracking settings of "
+                        "those frames here (for --camera-settings)")
     parser.set_defaults(func=_rig_sim)

@@ -1,0 +1,279 @@
+"""Live tracking through the same class as a camera: a video replayed at its frame rate (timing,
+flushing, LED sync), an MJPEG stream opened by URL through ``cv2.VideoCapture`` like an IP
+camera, and the closed loop on the pty virtual rig with frames rendered from the twin's state as
+they are requested (``softact rig-sim --pty --frames-port``) against the twin's own camera."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from softact import cli, paper, paths
+from softact import experiments as ex
+from softact.models import save_model
+from softact.rig import sync
+from softact.rig.runs import load_run
+from softact.vision import live, render
+from softact.vision import track as tr
+
+FPS = 30.0
+SCENE, CAM = render.Scene(), render.CameraModel()
+
+
+def config(**kw) -> tr.TrackConfig:
+    return tr.TrackConfig(render.membrane_roi(SCENE, CAM), CAM.intrinsics, CAM.plane_scale(),
+                          led_roi=render.led_roi(SCENE, CAM), **kw)
+
+
+@pytest.fixture(scope="module")
+def replay_video(tmp_path_factory):
+    """150 frames (5 s): 15 undeformed, then a stroke; LED blinks with partial exposures."""
+    n = 150
+    h = np.concatenate([np.zeros(15), 9.0 - 9.0 * np.cos(np.linspace(0, 2 * np.pi, n - 15))])
+    on_periods = [(20.4, 26.7), (40.2, 46.5), (60.6, 66.9), (120.3, 126.6)]   # in frames
+    frac = np.zeros(n)
+    for a, b in on_periods:
+        frac += np.clip(np.minimum(np.arange(n) + 1, b) - np.maximum(np.arange(n), a), 0, 1)
+    path = tmp_path_factory.mktemp("replay") / "run.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (CAM.width, CAM.height))
+    rng = np.random.default_rng(41)
+    for hi, fi in zip(h, frac):
+        writer.write(render.render_frame(hi, fi, SCENE, CAM, rng))
+    writer.release()
+    return path, h, np.array([0.5 * (a + b) for a, b in on_periods]) / FPS
+
+
+def test_replayed_video_is_tracked_live_at_its_frame_rate(replay_video, tmp_path):
+    path, h, blinks = replay_video
+    out = tmp_path / "live.csv"
+    camera = live.LiveCamera(live.ReplayCapture(path), config())
+    camera.start(out)
+    polled, in_file = [], []
+    t0 = time.monotonic()
+    while not camera.wait(0.13):                       # a rig run polls at its sample rate
+        polled.append(camera.poll())
+        in_file.append((time.monotonic() - t0, len(out.read_text().splitlines()) - 1))
+    polled.append(camera.close())
+    rows = np.concatenate(polled)
+    assert time.monotonic() - t0 >= 150 / FPS - 0.1    # played at its frame rate, not faster
+    # flushed as tracked: while the frames still came, the file grew row by row
+    during = [n for t, n in in_file if t < 150 / FPS - 0.5]
+    assert len(during) > 5 and during[-1] >= 15 and len(set(during[-6:])) >= 3
+    table = tr.read_track(out)
+    assert len(table) == 150 and (table["quality"] == "ok").all()
+    err = np.abs(table["h_mm"].to_numpy() - h)
+    assert np.median(err) <= 0.03 and err.max() <= 0.1
+    # host-clock timestamps (when the replayed camera released each frame): one frame interval
+    # apart, none missing, none stamped late by the tracker's setup
+    gaps = np.diff(table["t_s"].to_numpy())
+    assert np.median(gaps) == pytest.approx(1 / FPS, abs=0.001) and gaps.max() < 1.5 / FPS
+    assert (table["frame"].diff().iloc[1:] == 1).all()
+    assert abs(table["t_s"].iloc[0] - t0) < 0.5
+    # what the rig run got is the CSV, with the LED as 0/1
+    np.testing.assert_allclose(rows[:, 0], table["t_s"], atol=1e-6)
+    np.testing.assert_allclose(rows[:, 1], table["h_mm"], atol=1e-5)
+    # LED sync as a recorded run does it: blink midpoints against the video's, one clock fit
+    cam_blinks = sync.sampled_blink_times(rows[:, 0], rows[:, 2].astype(int))
+    clock = sync.fit_clock(blinks, cam_blinks)
+    assert clock.n == 4 and np.abs(clock.residuals_s).max() < 0.02      # within a frame
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["live"]["frames"] == 150 and meta["live"]["ended"] == "end of stream"
+    assert meta["live"]["stamps"] == "capture" and meta["live"]["dropped"] == 0
+    assert meta["live"]["dropped_by_capture"] == 0
+    assert meta["baseline"]["source"] == "frames" and meta["device"]["kind"] == "replay"
+
+
+def test_mjpeg_stream_opens_through_the_device_path(tmp_path):
+    state = {"h": 3.0, "led": False}
+    scene = render.Scene(membrane_offset_mm=0.0)
+    rng = np.random.default_rng(42)
+    server = live.FrameServer(lambda: render.render_frame(state["h"], state["led"], scene, CAM, rng))
+    try:
+        cfg = tr.TrackConfig(render.membrane_roi(scene, CAM), CAM.intrinsics, CAM.plane_scale(),
+                             led_roi=render.led_roi(scene, CAM))
+        camera = live.LiveCamera(server.url, cfg)          # a URL, as --device takes it
+        camera.start(tmp_path / "stream.csv")
+        rows = []
+        for h, led in ((3.0, False), (8.0, True), (8.0, False)):
+            state["h"], state["led"] = h, led
+            changed, got = time.monotonic(), np.zeros((0, 3))
+            while time.monotonic() < changed + 20.0:        # host clock, as the rows' stamps
+                got = np.vstack([got, camera.poll()])
+                got = got[got[:, 0] > changed + 0.25]       # frames made after the change
+                if len(got) >= 6:
+                    break
+                time.sleep(0.05)
+            rows.append(got)
+        camera.close()
+    finally:
+        server.close()
+    assert camera.describe()["live"]["frames"] >= 45
+    for got, (h, led) in zip(rows, ((3.0, 0), (8.0, 1), (8.0, 0))):
+        np.testing.assert_allclose(got[:, 1], h, atol=0.05)
+        assert set(got[:, 2].tolist()) == {led}
+    meta = json.loads((tmp_path / "stream.json").read_text())
+    assert meta["device"]["kind"] == "device" and meta["baseline"]["source"] == "clamp"
+
+
+def test_live_setup_that_cannot_decide_stops_with_the_option(tmp_path):
+    blank = np.full((CAM.height, CAM.width, 3), 128, np.uint8)
+    camera = live.LiveCamera(live.RenderedCapture(lambda: blank, fps=200.0, frames=40), config())
+    camera.start(tmp_path / "blank.csv")
+    camera.wait(10.0)
+    with pytest.raises(ValueError, match="--colour"):
+        camera.poll()
+    camera.close()
+    assert "no membrane stands out" in camera.stats()["error"]
+
+
+def test_device_specs_are_checked():
+    for bad in ("camera0", "/dev/sda", "ftp://x"):
+        with pytest.raises(ValueError, match="--device"):
+            live.open_capture(bad)
+    with pytest.raises(ValueError, match="--camera-settings"):
+        live.LiveCamera.from_options("0", None)
+    try:
+        import pyrealsense2  # noqa: F401
+    except ImportError:
+        with pytest.raises(ValueError, match="pyrealsense2 package is not installed"):
+            live.open_capture("realsense")
+
+
+# ----------------------------------------------------------------------------- closed loop
+TRAJ = (5.5, 8.5, 11.5, 8.5, 5.5)
+DWELL_S, SETTLE_S = 4.0, 2.0
+
+
+def _rig_sim(*extra):
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
+                             "--duration", "120", *extra], cwd=paths.project_root(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = [proc.stdout.readline().strip()]
+    if "--frames-port" in extra:
+        lines.append(proc.stdout.readline().strip())
+    if not lines[0].startswith("/dev/"):
+        proc.kill()
+        pytest.fail(f"rig-sim did not print a device path: {lines} {proc.stderr.read()}")
+    return proc, lines
+
+
+def _run(tmp, port, camera_args, codes):
+    codes[tmp.name] = cli.main([
+        "run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"), "--controller",
+        "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"), "--poly-model",
+        str(tmp / "poly.json"), "--allow-non-invertible", "--settle-s", str(SETTLE_S), "--out",
+        str(tmp / "runs"), "--no-progress", *camera_args])
+
+
+def _steady_error(folder, twin_log):
+    """Mean |position - target| over the last 2 s of each 4 s step, the position taken from the
+    twin's own camera log (synced to the rig by the LED blinks, as a run does)."""
+    run = load_run(folder)
+    ev = run.events[(run.events["source"] == "rig") & (run.events["kind"] == "LED")]
+    rig_blinks = sync.event_blink_times(ev["t_s"].to_numpy(float), ev["value"].to_numpy(float))
+    cam = pd.read_csv(twin_log)
+    clock = sync.fit_clock(rig_blinks, sync.sampled_blink_times(cam["t_cam_s"], cam["led"]))
+    merged = run.merged
+    h = np.interp(merged["t_s"], clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
+    since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
+    late = (since > SETTLE_S).to_numpy()
+    return float(np.mean(np.abs(h[late] - merged["h_target_mm"].to_numpy()[late])))
+
+
+def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
+    """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
+    camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
+    the same run fed back by the twin's own position camera, side by side (the machine's load
+    alike for both). Both sync by the LED; their steady-state position errors, both measured
+    by the twin's own camera (which the simulator logs in the live run too), agree within 10 %."""
+    (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" +
+                                       "".join(f"{h},{DWELL_S}\n" for h in TRAJ))
+    save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
+    save_model(paper.hbma_poly(), tmp_path / "poly.json")
+    # load the controller's numba kernels first: a cold first command stalls the host long
+    # enough for the firmware's 1 s watchdog to vent the rig (in either run)
+    models = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
+    ex.make_controller("mpi+pid", models, allow_non_invertible=True).command(5.5, 3.3, 0.13)
+    live_dir, pos_dir = tmp_path / "live", tmp_path / "pos"
+    for d in (live_dir, pos_dir):
+        d.mkdir()
+        for f in ("mpi.json", "poly.json", "traj.csv"):
+            (d / f).write_bytes((tmp_path / f).read_bytes())
+    live_sim, (live_pty, url) = _rig_sim("--frames-port", "0", "--frames-settings",
+                                         str(live_dir / "frames.json"), "--camera-csv",
+                                         str(live_dir / "twin.csv"))
+    pos_sim, (pos_pty,) = _rig_sim("--camera-csv", str(pos_dir / "twin.csv"))
+    codes: dict = {}
+    runs = [threading.Thread(target=_run, args=(live_dir, live_pty, [
+                "--camera-device", url, "--camera-settings", str(live_dir / "frames.json")], codes)),
+            threading.Thread(target=_run, args=(pos_dir, pos_pty, [
+                "--camera", str(pos_dir / "twin.csv")], codes))]
+    try:
+        for t in runs:
+            t.start()
+        for t in runs:
+            t.join(300)
+    finally:
+        for proc in (live_sim, pos_sim):
+            proc.terminate()
+            proc.wait(10)
+    assert codes == {"live": 0, "pos": 0}
+    folder = live_dir / "runs" / "traj" / "mpi_pid" / "trial_0"
+    meta = json.loads((folder / "run.json").read_text())
+    assert meta["camera"]["kind"] == "live" and meta["sync"]["n_blinks"] == 6
+    assert meta["camera"]["baseline"]["source"] == "clamp"
+    stats = meta["camera"]["live"]
+    assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 10   # 30 on an idle machine
+    live_err = _steady_error(folder, live_dir / "twin.csv")
+    pos_err = _steady_error(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0", pos_dir / "twin.csv")
+    print(f"steady-state error by the twin's camera: fed back live {live_err:.4f} mm, "
+          f"by the twin's camera {pos_err:.4f} mm ({100 * (live_err / pos_err - 1):+.1f} %)")
+    assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)
+
+
+def test_track_device_command_writes_the_live_csv_and_its_settings(tmp_path, capsys):
+    """``softact track --device URL --duration S``, then ``--settings`` from what it saved."""
+    scene = render.Scene(membrane_offset_mm=0.0)
+    rng = np.random.default_rng(43)
+    server = live.FrameServer(lambda: render.render_frame(5.0, False, scene, CAM, rng))
+    camera = tmp_path / "camera.json"
+    from softact.vision import calibrate as cal
+
+    cal.save_camera(camera, CAM.intrinsics, plane=CAM.plane_scale())
+    try:
+        out = tmp_path / "live.csv"
+        rc = cli.main(["track", "--device", server.url, "--camera", str(camera), "--roi",
+                       str(render.membrane_roi(scene, CAM)), "--out", str(out), "--duration", "2",
+                       "--save-settings", str(tmp_path / "live.json"), "--no-progress"])
+        text = capsys.readouterr().out
+        assert rc == 0 and "baseline (clamp)" in text and "live: " in text
+        table = tr.read_track(out)
+        assert len(table) >= 15 and np.allclose(table["h_mm"], 5.0, atol=0.05)
+        config = tr.load_settings(tmp_path / "live.json")
+        assert config.roi == render.membrane_roi(scene, CAM) and config.segment == "auto"
+        rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
+                       "--out", str(tmp_path / "again.csv"), "--duration", "1", "--no-progress"])
+        assert rc == 0 and len(tr.read_track(tmp_path / "again.csv")) >= 5
+        rc = cli.main(["track", "--device", server.url, "--settings", str(tmp_path / "live.json"),
+                       "--roi", "1,1,50,50", "--out", str(tmp_path / "x.csv"), "--no-progress"])
+        assert rc == 1 and "--settings gives the tracking options; drop --roi" in capsys.readouterr().err
+    finally:
+        server.close()
+
+
+def test_run_commands_check_the_camera_options(tmp_path, capsys):
+    for cmd in (["characterise", "--out", str(tmp_path / "c")],
+                ["run-controller", "--trajectory", "half", "--out", str(tmp_path / "r"),
+                 "--mpi-model", "m.json", "--poly-model", "p.json"]):
+        assert cli.main([*cmd, "--camera-device", "0"]) == 1
+        assert "--camera-device needs --camera-settings" in capsys.readouterr().err
+        assert cli.main([*cmd, "--camera-device", "cam0", "--camera-settings", "s.json"]) == 1
+        assert "--camera-device 'cam0'" in capsys.readouterr().err
