@@ -17,7 +17,6 @@ import pandas as pd
 import pytest
 
 from softact import cli, paper, paths
-from softact import experiments as ex
 from softact.models import save_model
 from softact.rig import sync
 from softact.rig.runs import load_run
@@ -169,7 +168,7 @@ def _run(tmp, port, camera_args, codes):
     codes[tmp.name] = cli.main([
         "run-controller", "--port", port, "--trajectory", str(tmp / "traj.csv"), "--controller",
         "mpi+pid", "--trials", "1", "--mpi-model", str(tmp / "mpi.json"), "--poly-model",
-        str(tmp / "poly.json"), "--allow-non-invertible", "--settle-s", str(SETTLE_S), "--out",
+        str(tmp / "poly.json"), "--settle-s", str(SETTLE_S), "--out",
         str(tmp / "runs"), "--no-progress", *camera_args])
 
 
@@ -198,10 +197,6 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
                                        "".join(f"{h},{DWELL_S}\n" for h in TRAJ))
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
     save_model(paper.hbma_poly(), tmp_path / "poly.json")
-    # load the controller's numba kernels first: a cold first command stalls the host long
-    # enough for the firmware's 1 s watchdog to vent the rig (in either run)
-    models = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
-    ex.make_controller("mpi+pid", models, allow_non_invertible=True).command(5.5, 3.3, 0.13)
     live_dir, pos_dir = tmp_path / "live", tmp_path / "pos"
     for d in (live_dir, pos_dir):
         d.mkdir()

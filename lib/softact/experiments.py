@@ -805,6 +805,11 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
     label = label or type(controller).__name__
     out_dir = Path(out_dir)
     schedule = trajectory.to_schedule()
+    # one command before any link opens: a first call that compiles the model's kernels (a cold
+    # numba cache) would stall the host past the firmware's 1 s watchdog, which vents the rig
+    target = float(trajectory.targets[0])
+    controller.reset()
+    controller.command(target, measurement=target if per_sample else None, dt=1 / rate_hz)
     done: list[Trial] = []
     for i in range(int(trials)):
         trial_seed = None if base is None else base + i
