@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softact.errors import DataError
 from softact.vision.apex import Apex, Baseline, Roi
 from softact.vision.calibrate import Intrinsics, PlaneScale
 
@@ -63,7 +64,7 @@ OPTIONS_HINT = ("give --baseline-px X,Y; or calibrate the membrane plane with so
                 "it); or start the footage with the membrane undeformed")
 
 
-class BaselineError(ValueError):
+class BaselineError(DataError):
     """No source gave a baseline; the message says why and which option to give."""
 
 
