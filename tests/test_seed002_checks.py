@@ -1,4 +1,4 @@
-"""Seed 002's tables as data and the reproduction checks against the paper's own formulas."""
+"""Seed 002's tables as data and its rows in the reproduction layer."""
 
 import math
 import shutil
@@ -9,14 +9,21 @@ import pytest
 
 from softact import paths
 from softact.materials.yeoh import yeoh_stress
-from softact.metrics import pose_error, seed002_checks, sigma_interval
+from softact.metrics import pose_error, sigma_interval
+from softact.reproduction import common, seed002
 
 TABLES = [1, 3, 4, 5, 6, 7, 8, 9]
 
 
 @pytest.fixture(scope="module")
-def checks():
-    return seed002_checks()
+def rows():
+    return {r.item: r for r in seed002.paper_rows()}
+
+
+def _copy_tables(tmp_path):
+    for f in paths.paper_dir().glob("seed002_*.csv"):
+        shutil.copy(f, tmp_path / f.name)
+    return tmp_path
 
 
 @pytest.mark.parametrize("n", TABLES)
@@ -36,128 +43,143 @@ def test_transcribed_values_spot_checks():
     assert t9.sigma_tip_mm.tolist() == [0.35, 0.45, 0.58, 0.72]
     t7 = pd.read_csv(paths.paper_dir() / "seed002_table7.csv", comment="#")
     assert t7.ISE_kPa2_s.tolist() == [4.21, 1.08]
-    t3 = pd.read_csv(paths.paper_dir() / "seed002_table3.csv", comment="#")
-    assert t3.pwm_pct.tolist() == list(range(100, 10, -10)) and t3.r2.max() == 1.0
 
 
-def test_every_table8_row_is_checked_and_the_known_disagreements_found(checks):
-    rows = checks[checks.source.str.startswith("seed 002 Table 8, row")]
-    assert len(rows) == 24
+def _e_rows(rows):
+    return [r for k, r in rows.items() if k.startswith("Table 8 row")]
+
+
+def test_every_table8_row_is_checked_and_the_known_disagreements_found(rows):
+    e_rows = _e_rows(rows)
+    assert len(e_rows) == 24
     t8 = pd.read_csv(paths.paper_dir() / "seed002_table8.csv", comment="#")
-    np.testing.assert_allclose(rows.recomputed.astype(float),
-                               pose_error(t8.x_exp_mm, t8.y_exp_mm, t8.x_sim_mm, t8.y_sim_mm))
-    bad = [int(s.split("row ")[1].split(" ")[0]) for s in rows[rows.verdict == "disagrees"].source]
+    got = [float(r.workbook_value.split(" %")[0]) for r in e_rows]
+    np.testing.assert_allclose(got, pose_error(t8.x_exp_mm, t8.y_exp_mm, t8.x_sim_mm, t8.y_sim_mm),
+                               atol=5e-4)
+    bad = [int(r.item.split("row ")[1].split(" ")[0]) for r in e_rows
+           if r.verdict == common.DOES_NOT_AGREE]
     assert bad == [2, 3, 8, 11, 12, 14, 15, 17, 18, 20, 21, 23, 24]
     # row 2 by hand: |(-0.39, -0.31)| / |(-11.41, -9.74)| = 3.32 %, printed 4.12 %
-    assert rows.recomputed.iloc[1] == pytest.approx(100 * math.hypot(0.39, 0.31) / math.hypot(11.41, 9.74))
-    mean = checks[checks.quantity.str.startswith("mean E")].iloc[0]
-    assert mean.verdict == "disagrees" and mean.recomputed == pytest.approx(3.056, abs=1e-3)
+    assert got[1] == pytest.approx(100 * math.hypot(0.39, 0.31) / math.hypot(11.41, 9.74), abs=5e-4)
+    mean = rows["mean E over the 24 points of Table 8"]
+    assert mean.verdict == common.DOES_NOT_AGREE and "3.056 %" in mean.workbook_value
 
 
-def test_table9_intervals_recomputed_from_sigma(checks):
-    rows = checks[checks.source.str.match(r"seed 002 Table 9, \d+ kPa")]
-    assert len(rows) == 12
-    hi70 = rows[(rows.source == "seed 002 Table 9, 70 kPa") & rows.quantity.str.contains("upper")].iloc[0]
-    assert hi70.verdict == "agrees within input rounding"
-    assert hi70.recomputed == pytest.approx(float(sigma_interval(0.45, 30)[1]))
-    assert (rows.verdict != "disagrees").all()
-    popov = checks[checks.source.str.startswith("seed 002 Table 9 vs Fig. 32")]
-    assert popov.verdict.tolist() == ["agrees", "agrees", "inconsistent", "inconsistent"]
+def test_table8_simulation_is_a_uniform_scaling_of_the_experiment(rows):
+    k, sd, n = seed002.scale_factor()
+    # by hand on four rows: 17.1 / 16.57, 45.15 / 43.87, -48.3 / -46.89, 39.82 / 38.66
+    by_hand = np.array([17.1 / 16.57, 45.15 / 43.87, 48.3 / 46.89, 39.82 / 38.66])
+    assert abs(by_hand - k).max() < 0.003 and round(k, 4) == 1.0306 and round(sd, 4) == 0.0009
+    assert n == 40
+    r = rows["Table 8: simulated tip against experimental tip"]
+    assert r.verdict == common.DOES_NOT_AGREE and "1.0306 x" in r.workbook_value
 
 
-def test_table7_cannot_be_a_60_kpa_step(checks):
-    rows = checks[checks.source.str.startswith("seed 002 Table 7")]
-    assert (rows.verdict == "inconsistent").sum() == 5
-    ise = rows[rows.quantity.str.startswith("ISE lower bound")]
-    np.testing.assert_allclose(ise.recomputed.astype(float), [36 * 0.32, 36 * 0.28])
-    vol = rows[rows.quantity.str.startswith("largest volume")].iloc[0]
-    assert float(vol.recomputed) < 30.0 < 300.0
-    claims = checks[checks.source == "seed 002 Section 5.4 vs Table 7"]
-    assert (claims.verdict == "agrees").all() and len(claims) == 6
+def test_table9_intervals_recomputed_from_sigma(rows):
+    hi70 = rows["Table 9, 70 kPa: 95% interval of sigma, upper end"]
+    assert hi70.verdict == common.AGREES and hi70.workbook_value.startswith(
+        f"{float(sigma_interval(0.45, 30)[1]):.4f}")
+    bands = [r for k, r in rows.items() if k.startswith("Table 9,") and k.endswith("sigma band")]
+    assert len(bands) == 4 and all(r.test == "identity" for r in bands)
+    popov = [rows[f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in [0, 1] mm"].verdict
+             for p in (60, 70, 80, 90)]
+    assert popov == [common.AGREES, common.AGREES, common.INCONSISTENT, common.INCONSISTENT]
+    # Popoviciu's bound is attained by 15 zeros and 15 ones
+    assert seed002.sigma_bound(30) == pytest.approx(np.std([0.0] * 15 + [1.0] * 15, ddof=1))
 
 
-def test_table1_is_implausible_for_shore_00_20(checks):
-    rows = checks[checks.source == "seed 002 Table 1"]
-    s62 = rows[rows.quantity.str.contains("6.2")].iloc[0]
-    assert s62.recomputed == pytest.approx(float(yeoh_stress(6.2, [0.886022692, 7.401624909e-5])))
-    assert 10.9 < s62.recomputed < 11.1 and s62.verdict == "implausible"
-    strain = checks[checks.quantity.str.startswith("strain at the ultimate")].iloc[0]
-    assert (strain.paper, strain.recomputed, strain.verdict) == (420.0, 520.0, "disagrees")
+def test_table7_cannot_be_a_60_kpa_step(rows):
+    ise = [rows[f"Table 7, {c}: ISE against its own rise time"] for c in ("conventional PID",
+                                                                          "fuzzy PID")]
+    assert [r.verdict for r in ise] == [common.INCONSISTENT] * 2
+    assert ise[0].workbook_value == f"ISE >= {36 * 0.32:.2f} kPa^2 s"
+    window = rows["Table 7, conventional PID: integration window of ISE and IAE"]
+    assert window.verdict == common.UNSTATED and "18.9" not in window.workbook_value
+    vol = rows["Table 7's rise time against the pump and the accumulator"]
+    assert vol.verdict == common.INCONSISTENT and float(vol.workbook_value.split("at most ")[1]
+                                                         .split(" mL")[0]) < 30.0
+    claims = [r for k, r in rows.items() if k.startswith("Table 7: reduction of")]
+    assert len(claims) == 4 and all(r.verdict == common.AGREES for r in claims)
 
 
-def test_every_check_states_a_paper_value(checks):
-    # a check whose paper prints no number says what the paper states instead (never "nan")
-    for row in checks.itertuples(index=False):
-        assert isinstance(row.paper, str) or math.isfinite(row.paper), row
-    table1 = checks[checks.source == "seed 002 Table 1"]
-    assert table1.paper.str.contains("Shore 00-20").sum() == 2
+def test_table1_is_judged_against_outside_data(rows):
+    r = rows["Table 1: uniaxial nominal stress at the ultimate stretch"]
+    s62 = float(yeoh_stress(6.2, [0.886022692, 7.401624909e-5]))
+    assert r.kind == common.OUTSIDE and r.verdict == common.DISAGREES_OUTSIDE
+    assert r.workbook_value.startswith(f"{s62:.2f} MPa") and "Ecoflex 00-20" in r.evidence
+    strain = rows["strain limit from the ultimate stretch"]
+    assert strain.verdict == common.INCONSISTENT and "520 %" in strain.workbook_value
+    sf = rows["safety factor of the strain limit over the simulated wall strain"]
+    assert sf.verdict == common.AGREES and "2.21" in sf.workbook_value
 
 
-def test_rule_example_against_tables(checks):
-    rows = checks[checks.quantity.str.startswith("output set at e = PB")]
-    assert rows.paper.tolist() == ["PS", "NB", "PB"] and rows.recomputed.tolist() == ["ZO", "ZO", "PB"]
+def test_tube_pressure_against_the_neo_hookean_closed_form():
+    c10, a, b, lam = 0.2, 3.5, 5.0, 1.8
+    lb = math.sqrt(1 + (lam ** 2 - 1) * a ** 2 / b ** 2)
+    closed = 1000 * (2 * c10 * math.log(lam / lb) + c10 * (lb ** -2 - lam ** -2))
+    assert seed002.tube_pressure_kpa(lam, c10, 0.0, a, b) == pytest.approx(closed, rel=1e-9)
 
 
-def test_checks_follow_the_tables(tmp_path):
-    for f in paths.paper_dir().glob("seed002_table*.csv"):
-        shutil.copy(f, tmp_path / f.name)
-    path = tmp_path / "seed002_table8.csv"
+def test_bending_angles_against_table8_and_the_new_rows(rows):
+    bend = rows["Fig. 11: single-chamber bending angles of the simulation"]
+    assert bend.verdict == common.UNSTATED and "Table 8 gives 2.64" in bend.workbook_value
+    ratio = (1 - math.cos(math.radians(82))) / math.radians(82) / (
+        (1 - math.cos(math.radians(16))) / math.radians(16))
+    assert f"{ratio:.2f}" in bend.workbook_value
+    assert rows["maximum simulated wall strain at 90 kPa"].verdict == common.DOES_NOT_AGREE
+
+
+def test_rule_example_and_heuristics(rows):
+    ex = [rows[f"the rule at e = PB, ec = NB: {w}"] for w in ("dKp", "dKi", "dKd")]
+    assert [r.verdict for r in ex] == [common.INCONSISTENT, common.INCONSISTENT, common.AGREES]
+    assert [r.workbook_value for r in ex] == ["Table 4: ZO", "Table 5: ZO", "Table 6: PB"]
+    kp = rows["Table 4 against 'increase k_p when |e| is large'"]
+    assert kp.verdict == common.INCONSISTENT and "in 25 of 25 cells" in kp.evidence
+    assert kp.workbook_value == "e = NB: 4 raised, 0 lowered; e = PB: 0 raised, 4 lowered"
+    assert rows["Table 6 against 'raise k_d when the error slope is steep'"].verdict == common.AGREES
+
+
+def test_rows_follow_the_tables(tmp_path):
+    folder = _copy_tables(tmp_path)
+    path = folder / "seed002_table8.csv"
     path.write_text(path.read_text().replace(",-10.05,4.12", ",-10.05,3.32"))
-    fixed = seed002_checks(tmp_path)
-    row2 = fixed[fixed.source.str.startswith("seed 002 Table 8, row 2 ")].iloc[0]
-    assert row2.verdict == "agrees"
-    assert set(fixed.columns) == {"source", "quantity", "paper", "recomputed", "verdict", "note"}
+    lines = (folder / "seed002_table4.csv").read_text().splitlines()
+    table = {ln.split(",")[0]: ln for ln in lines[2:]}
+    table["PB"] = "PB," + table["NB"].split(",", 1)[1]          # a Table 4 that acts on |e|
+    table["PS"] = "PS," + table["NS"].split(",", 1)[1]
+    (folder / "seed002_table4.csv").write_text("\n".join(lines[:2] + list(table.values())) + "\n")
+    got = {r.item: r for r in seed002.paper_rows(folder)}
+    assert got["Table 8 row 2 (p_A/p_B/p_C = 0/60/0 kPa): error E of Eq. 18"].verdict == common.AGREES
+    assert got["Table 4 against 'increase k_p when |e| is large'"].verdict == common.AGREES
 
 
-# Section 5.3 (3), seed 002's text: "Their design follows the Mac Vicar-Whelan heuristics:
-# increase k p when |e| is large; add k i only when |e| is small to prevent wind-up; raise k d
-# when the error slope is steep to improve phase lead."
-CENTRE = {"NB": -1.0, "NS": -0.5, "ZO": 0.0, "PS": 0.5, "PB": 1.0}
+def test_eq6_does_not_reproduce_table3(rows):
+    r = rows["Eq. 6: the cubic in PWM of each pump coefficient"]
+    assert r.verdict == common.DOES_NOT_AGREE
+    # by hand: a0(100) = 6.50e-4 100^3 - 0.15 100^2 + 11.14 100 - 105.22 = 158.8, Table 3: 187.24
+    assert 6.50e-4 * 1e6 - 0.15 * 1e4 + 11.14 * 100 - 105.22 == pytest.approx(158.78)
+    assert rows["Eq. 7 is Eq. 6 substituted into Eq. 4"].verdict == common.AGREES
 
 
-def _table(n, folder=None):
-    frame = pd.read_csv((folder or paths.paper_dir()) / f"seed002_table{n}.csv", comment="#")
-    return frame.set_index("e").loc[list(CENTRE), [f"ec_{c}" for c in CENTRE]].map(CENTRE.get)
+def _loop_results(fz_ts, pid_ts):
+    t7 = pd.DataFrame([{"plant": p, "controller": c, "t_r_s": 5.3, "t_s_s": ts, "M_p_pct": mp,
+                        "e_ss_kPa": 0.05, "ISE_kPa2_s": 9000.0, "IAE_kPa_s": 150.0,
+                        "TV_pct_pwm": 300.0}
+                       for p in ("seed 002 (300 mL)", "small volume (10 mL)")
+                       for c, ts, mp in (("PID", pid_ts, 0.23), ("fuzzy PID", fz_ts, 0.12))])
+    stair = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "t_s_s": [1.0, 1.2]})
+    square = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "direction": ["inflation"] * 2,
+                           "t_r_s": [1.0, 0.9]})
+    return common.Results("07_pressure_loop", {"main_plant": "seed 002 (300 mL)",
+                                               "plant": {"accumulator_ml": 300.0}},
+                          {"table7": t7, "staircase": stair, "square": square}, None)
 
 
-def test_tables_4_and_5_act_on_the_sign_of_e_not_on_its_size(checks):
-    kp, ki = _table(4).to_numpy(), _table(5).to_numpy()
-    for t in (kp, ki):                             # T(-e, -ec) = -T(e, ec), cell by cell
-        assert all(t[i, j] == -t[4 - i, 4 - j] for i in range(5) for j in range(5))
-    # large positive error (row PB): Table 4 lowers K_p, Table 5 adds K_i
-    assert list(kp[4]) == [0.0, -0.5, -0.5, -1.0, -1.0] and list(ki[4]) == [0.0, 0.5, 0.5, 1.0, 1.0]
-    rows = checks[checks.source.str.startswith("seed 002 Section 5.3 (3)")].set_index("source")
-    p4, p5 = rows.loc["seed 002 Section 5.3 (3) vs Table 4"], rows.loc["seed 002 Section 5.3 (3) vs Table 5"]
-    assert p4.paper == "'increase k_p when |e| is large'" and p4.verdict == "inconsistent"
-    assert "e = NB: 4 raised, 0 lowered, mean +0.60; e = PB: 0 raised, 4 lowered, mean -0.60" == p4.recomputed
-    assert "in 25 of 25 cells" in p4.note and "in 25 of 25 cells" in p5.note
-    assert p5.paper.startswith("'add k_i only when |e| is small") and p5.verdict == "inconsistent"
-    assert "e = PB: 4 raised, 0 lowered" in p5.recomputed and "e = PS: 1, e = PB: 2" in p5.note
-    p6 = rows.loc["seed 002 Section 5.3 (3) vs Table 6"]
-    assert p6.verdict == "agrees" and "0 of 10" in p6.note
-
-
-def test_heuristic_checks_follow_the_tables(tmp_path):
-    for f in paths.paper_dir().glob("seed002_table*.csv"):
-        shutil.copy(f, tmp_path / f.name)
-    # a Table 4 that depends on |e|: the row e = PB mirrored from e = NB, NS from PS
-    lines = (tmp_path / "seed002_table4.csv").read_text().splitlines()
-    rows = {ln.split(",")[0]: ln for ln in lines[2:]}
-    rows["PB"] = "PB," + rows["NB"].split(",", 1)[1]
-    rows["PS"] = "PS," + rows["NS"].split(",", 1)[1]
-    (tmp_path / "seed002_table4.csv").write_text("\n".join(lines[:2] + list(rows.values())) + "\n")
-    assert _table(4, tmp_path).loc["PB"].tolist() == [1.0, 1.0, 0.5, 0.5, 0.0]
-    got = seed002_checks(tmp_path).set_index("source")
-    assert got.loc["seed 002 Section 5.3 (3) vs Table 4", "verdict"] == "agrees"
-    assert got.loc["seed 002 Section 5.3 (3) vs Table 5", "verdict"] == "inconsistent"
-
-
-def test_heuristic_findings_reach_the_report():
-    from softact.reproduction import INCONSISTENT, REPRODUCED, seed002_findings
-
-    got = {f.item: f for f in seed002_findings() if "Section 5.3 (3)" in f.item}
-    assert len(got) == 3
-    kp = got["seed 002 Section 5.3 (3) vs Table 4: dKp where |e| is large (rows e = NB, PB)"]
-    assert kp.paper_value == "'increase k_p when |e| is large'" and kp.verdict == INCONSISTENT
-    assert "antisymmetric" in kp.evidence
-    assert [f.verdict for f in got.values()] == [INCONSISTENT, INCONSISTENT, REPRODUCED]
+def test_the_22_percent_claim_is_judged_against_its_margin():
+    got = {r.item: r for r in seed002.pressure_loop_rows(_loop_results(6.548, 6.568))}
+    ts = got["fuzzy PID reduces the settling time on the 20 -> 80 kPa step"]
+    assert ts.kind == common.TWIN and ts.verdict == common.DOES_NOT_HOLD and "+0.3 %" in ts.workbook_value
+    got = {r.item: r for r in seed002.pressure_loop_rows(_loop_results(5.0, 6.568))}
+    assert got["fuzzy PID reduces the settling time on the 20 -> 80 kPa step"].verdict == common.HOLDS
+    assert got["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.DOES_NOT_HOLD
+    assert got["fuzzy PID against PID on the square wave (Fig. 27)"].verdict == common.HOLDS

@@ -1,4 +1,4 @@
-"""Performance metrics: step responses, pose error, repeatability, and seed 002's own checks.
+"""Performance metrics: step responses, pose error, repeatability, steady-state errors.
 
 Sections of this module (each a set of pure functions over numpy arrays plus a small result):
 
@@ -13,8 +13,11 @@ Sections of this module (each a set of pure functions over numpy arrays plus a s
    ``step_info`` to within one sample (``step_info`` does not interpolate).
 3. Pose error and repeatability (seed 002 Eq. 18-20): :func:`pose_error`, :func:`repeatability`,
    :func:`sigma_interval` (chi-square confidence interval of a standard deviation).
-4. Reproduction checks (:class:`Check`, :func:`seed002_checks`): seed 002's printed numbers
-   against its own formulas, as data rows for a reproduction report.
+4. Steady-state errors of a step trajectory (seed 000 Fig. 7 and 9): :func:`steady_state_errors`
+   per step and phase, :func:`steady_repeatability` over trials, :func:`steady_state_summary`.
+
+This module is a leaf: it imports numpy, pandas and scipy only. Judging the papers' numbers is
+:mod:`softact.reproduction`'s job.
 
 Examples
 --------
@@ -30,13 +33,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy import stats
-
-from softact import paths
 
 __all__ = [
     "Plateau",
@@ -48,8 +48,6 @@ __all__ = [
     "Repeatability",
     "repeatability",
     "sigma_interval",
-    "Check",
-    "seed002_checks",
 ]
 
 
@@ -357,300 +355,7 @@ def repeatability(x, y, x_ref: float, y_ref: float, confidence: float = 0.95) ->
 
 
 # ---------------------------------------------------------------------------------------------
-# 4. reproduction checks
-
-@dataclass(frozen=True)
-class Check:
-    """One printed number against its recomputation.
-
-    ``verdict`` is one of ``"agrees"`` (equal at the printed precision), ``"agrees within input
-    rounding"`` (equal for some inputs within their printed precision), ``"disagrees"``,
-    ``"inconsistent"`` (contradicts another statement or a physical bound) or ``"implausible"``.
-    ``paper`` and ``recomputed`` are numbers, or labels for rule tables; where the paper prints
-    no number (an implausibility check) ``paper`` says what it states instead.
-    """
-
-    source: str
-    quantity: str
-    paper: float | str
-    recomputed: float | str
-    verdict: str
-    note: str = ""
-
-
-def _decimals(text: str) -> int:
-    text = text.strip().lstrip("+-−±")
-    return len(text.split(".")[1]) if "." in text else 0
-
-
-def _rounds_to(value: float, printed: str) -> bool:
-    half = 0.5 * 10.0 ** -_decimals(printed)
-    return abs(value - float(printed.replace("−", "-").lstrip("±"))) <= half * (1 + 1e-9)
-
-
-def _read_strings(name: str, folder: Path | None) -> pd.DataFrame:
-    path = (Path(folder) if folder is not None else paths.paper_dir()) / f"{name}.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such table")
-    frame = pd.read_csv(path, comment="#", dtype=str)
-    if frame.empty:
-        raise ValueError(f"{path}: no rows")
-    return frame
-
-
-def _pose_checks(t8: pd.DataFrame) -> list[Check]:
-    cols = ["x_exp_mm", "y_exp_mm", "x_sim_mm", "y_sim_mm"]
-    rows = []
-    values = t8[cols].astype(float).to_numpy()
-    e = pose_error(*values.T)
-    corners = np.array(np.meshgrid(*[[-1, 1]] * 4, indexing="ij")).reshape(4, -1).T
-    for k in range(len(t8)):
-        printed = t8["E_pct"].iloc[k]
-        half = np.array([0.5 * 10.0 ** -_decimals(t8[c].iloc[k]) for c in cols])
-        box = values[k] + corners * half
-        e_box = pose_error(*box.T)
-        label = "/".join(t8[c].iloc[k] for c in ("p_A_kPa", "p_B_kPa", "p_C_kPa"))
-        p = float(printed)
-        h = 0.5 * 10.0 ** -_decimals(printed)
-        if _rounds_to(e[k], printed):
-            verdict = "agrees"
-        elif e_box.min() <= p + h and e_box.max() >= p - h:
-            verdict = "agrees within input rounding"
-        else:
-            verdict = "disagrees"
-        rows.append(Check(f"seed 002 Table 8, row {k + 1} (p_A/p_B/p_C = {label} kPa)",
-                          "error E of Eq. 18 (%)", p, float(e[k]), verdict,
-                          f"E over the coordinates' rounding box: {e_box.min():.3f}-{e_box.max():.3f} %"))
-    rows.append(Check("seed 002 Section 6.2", "mean E over the 24 points of Table 8 (%)", 3.2,
-                      float(e.mean()),
-                      "agrees" if _rounds_to(float(e.mean()), "3.2") else "disagrees",
-                      f"mean of the printed column: {t8['E_pct'].astype(float).mean():.3f} %"))
-    return rows
-
-
-def _sigma_checks(t9: pd.DataFrame, n: int = 30) -> list[Check]:
-    rows = []
-    for k in range(len(t9)):
-        s_txt = t9["sigma_tip_mm"].iloc[k]
-        s = float(s_txt)
-        h = 0.5 * 10.0 ** -_decimals(s_txt)
-        p = t9["p_kPa"].iloc[k]
-        lo, hi = (float(v) for v in sigma_interval(s, n))
-        lo_rng = [float(v) for v in sigma_interval(np.array([s - h, s + h]), n)[0]]
-        hi_rng = [float(v) for v in sigma_interval(np.array([s - h, s + h]), n)[1]]
-        for quantity, col, value, rng in (
-                ("+-3 sigma band (mm)", "band_3sigma_mm", 3 * s, [3 * (s - h), 3 * (s + h)]),
-                ("95 % CI lower bound of sigma (mm)", "ci95_low_mm", lo, lo_rng),
-                ("95 % CI upper bound of sigma (mm)", "ci95_high_mm", hi, hi_rng)):
-            printed = t9[col].iloc[k]
-            ph = 0.5 * 10.0 ** -_decimals(printed)
-            pv = float(printed)
-            if _rounds_to(value, printed):
-                verdict = "agrees"
-            elif rng[0] <= pv + ph and rng[1] >= pv - ph:
-                verdict = "agrees within input rounding"
-            else:
-                verdict = "disagrees"
-            rows.append(Check(f"seed 002 Table 9, {p} kPa", quantity, pv, value, verdict,
-                              f"chi-square, nu = {n - 1}; sigma in [{s - h:.3f}, {s + h:.3f}] gives "
-                              f"{rng[0]:.4f}-{rng[1]:.4f}"))
-        # Fig. 32 / text: "no whisker or outlier exceeds 1 mm"; e_i >= 0 (Eq. 19, a norm).
-        # Values in [0, 1] have sample sigma <= 0.5 sqrt(n / (n - 1)) (Popoviciu's inequality).
-        bound = 0.5 * math.sqrt(n / (n - 1))
-        rows.append(Check(f"seed 002 Table 9 vs Fig. 32, {p} kPa",
-                          "sigma_tip allowed by errors within [0, 1] mm (mm)", s, bound,
-                          "agrees" if s <= bound else "inconsistent",
-                          "Eq. 19 errors are Euclidean norms (>= 0) and the text says none exceeds "
-                          "1 mm; such samples cannot have a standard deviation above this bound"))
-    return rows
-
-
-def _table7_checks(t7: pd.DataFrame, step_kpa: float = 60.0, half_period_s: float = 10.0) -> list[Check]:
-    num = t7.set_index("controller").astype(float)
-    pid, fz = num.iloc[0], num.iloc[1]
-    rows = []
-    claims = (("t_s_s", "settling time reduction (%)", 22.0),
-              ("e_ss_kPa", "steady-state error reduction (%)", 40.0),
-              ("ISE_kPa2_s", "ISE reduction (%)", 74.0),
-              ("IAE_kPa_s", "IAE reduction ('halves', %)", 50.0),
-              ("TV_kPa", "TV reduction (%)", 45.0))
-    for col, quantity, claimed in claims:
-        red = (pid[col] - fz[col]) / pid[col] * 100.0
-        verdict = "agrees" if abs(red - claimed) <= (5.0 if col == "e_ss_kPa" or col == "IAE_kPa_s"
-                                                     else 1.0) else "disagrees"
-        rows.append(Check("seed 002 Section 5.4 vs Table 7", quantity, claimed, float(red), verdict,
-                          "text says 'roughly' / 'halves'" if col in ("e_ss_kPa", "IAE_kPa_s") else ""))
-    rows.append(Check("seed 002 Section 5.4 vs Table 7", "fuzzy PID overshoot below 2 % (%)", 2.0,
-                      float(fz["M_p_pct"]), "agrees" if fz["M_p_pct"] < 2.0 else "disagrees"))
-    for name, r in (("conventional PID", pid), ("fuzzy PID", fz)):
-        # between the 10 % and 90 % crossings the error exceeds 10 % of the step
-        bound = (0.1 * step_kpa) ** 2 * r["t_r_s"]
-        rows.append(Check(f"seed 002 Table 7, {name}", "ISE lower bound from the rise time (kPa^2 s)",
-                          float(r["ISE_kPa2_s"]), float(bound),
-                          "agrees" if r["ISE_kPa2_s"] >= bound else "inconsistent",
-                          f"error >= {0.1 * step_kpa:.0f} kPa for at least t_r on a {step_kpa:.0f} kPa step"))
-        window = r["IAE_kPa_s"] ** 2 / r["ISE_kPa2_s"]
-        rows.append(Check(f"seed 002 Table 7, {name}",
-                          "shortest integration window allowed by IAE^2 <= ISE * T (s)",
-                          half_period_s, float(window),
-                          "agrees" if window <= half_period_s else "inconsistent",
-                          "Cauchy-Schwarz; the 20 <-> 80 kPa square wave holds each level for 10 s"))
-    return rows
-
-
-def _volume_check(t7: pd.DataFrame, accumulator_ml: float, chamber_ml: float,
-                  folder: Path | None) -> Check:
-    from softact.plants import MicroPump   # local: metrics stays importable without the plant
-
-    pump = MicroPump.seed002(None if folder is None else folder / "seed002_table3.csv")
-    p = np.linspace(26.0, 74.0, 481)       # 10 % -> 90 % of the 20 -> 80 kPa step
-    q = np.array([pump.flow(v, 100.0) for v in p]) * 1000.0 / 60.0   # mL/s of free air
-    seconds_per_ml = np.trapezoid(1.0 / (101.325 * q), p)             # dt = V dp / (p_atm Q)
-    t_r = float(t7["t_r_s"].astype(float).max())   # the more lenient of the two
-    v_max = t_r / seconds_per_ml
-    total = accumulator_ml + chamber_ml
-    return Check("seed 002 Table 7 vs Table 2-3", "largest volume the pump can fill 26 -> 74 kPa "
-                 f"in t_r = {t_r} s (mL)", total, float(v_max),
-                 "agrees" if v_max >= total else "inconsistent",
-                 "paper value: 300 mL accumulator + chamber; recomputed: full-PWM flow of Table 3, "
-                 "isothermal filling")
-
-
-def _table1_checks(t1: pd.DataFrame) -> list[Check]:
-    from softact.materials.yeoh import yeoh_stress
-
-    c = t1[["c10_MPa", "c20_MPa"]].astype(float).to_numpy()[0]
-    s62 = float(yeoh_stress(6.2, c))
-    s2 = float(yeoh_stress(2.0, c))
-    return [
-        Check("seed 002 Table 1", "uniaxial nominal stress at the ultimate stretch 6.2 (MPa)",
-              "Shore 00-20 silicone (breaks near 1.1 MPa)", s62, "implausible",
-              "Shore 00-20 platinum silicones break near 1.1 MPa (e.g. Ecoflex 00-20 data sheet: "
-              "tensile strength ~1.1 MPa, 100 % modulus ~0.055 MPa, elongation ~845 %); "
-              "Table 1 predicts ~10x the breaking stress"),
-        Check("seed 002 Table 1", "uniaxial nominal stress at 100 % strain (MPa)",
-              "Shore 00-20 silicone (about 0.055 MPa)", s2, "implausible", "Shore 00-20 100 % modulus ~0.055 MPa; C10 = 0.886 MPa (mu = 1.77 MPa) "
-              "is a Shore A 60-70 rubber"),
-        Check("seed 002 Section 3.1", "strain at the ultimate stretch 6.2 (%)", 420.0,
-              (6.2 - 1.0) * 100.0, "disagrees", "strain = stretch - 1"),
-    ]
-
-
-def _rule_centres(name: str, folder: Path | None) -> np.ndarray:
-    """A seed 002 rule table as the centres of its output sets (rows e, columns ec, NB..PB)."""
-    from softact.control.fuzzy import FIVE_TERMS, term_centres
-
-    table = _read_strings(name, folder).set_index("e")
-    centre = dict(zip(FIVE_TERMS, term_centres(len(FIVE_TERMS))))
-    return np.array([[centre[table.loc[e, f"ec_{c}"].strip()] for c in FIVE_TERMS]
-                     for e in FIVE_TERMS])
-
-
-def _heuristic_checks(folder: Path | None) -> list[Check]:
-    """Section 5.3 (3): "Their design follows the Mac Vicar-Whelan heuristics" against the tables.
-
-    A rule that depends on ``|e|`` gives the same sign of change for a large negative error
-    (row NB) and a large positive one (row PB). Tables 4 and 5 are antisymmetric instead,
-    ``T(-e, -ec) = -T(e, ec)``: they act on the sign of the error, not on its size.
-    """
-    from softact.control.fuzzy import FIVE_TERMS
-
-    kp, ki, kd = (_rule_centres(f"seed002_table{n}", folder) for n in (4, 5, 6))
-
-    def antisymmetric(t):
-        return int((t == -t[::-1, ::-1]).sum())
-
-    def signs(row):
-        return f"{int((row > 0).sum())} raised, {int((row < 0).sum())} lowered"
-
-    def direction(row):
-        m = row.mean()
-        return "raises" if m > 0 else "lowers" if m < 0 else "leaves on average"
-
-    def where(t, value):
-        return ", ".join(f"e = {FIVE_TERMS[i]}: {int((t[i] == value).sum())}"
-                         for i in range(t.shape[0]) if (t[i] == value).any())
-
-    large = [0, 4]                                    # rows e = NB and e = PB
-    rows = []
-    kp_ok = bool((kp[large] >= 0).all() and (kp[large].mean(axis=1) > 0).all())   # never lowered
-    rows.append(Check(
-        "seed 002 Section 5.3 (3) vs Table 4", "dKp where |e| is large (rows e = NB, PB)",
-        "'increase k_p when |e| is large'",
-        f"e = NB: {signs(kp[0])}, mean {kp[0].mean():+.2f}; e = PB: {signs(kp[4])}, mean "
-        f"{kp[4].mean():+.2f}", "agrees" if kp_ok else "inconsistent",
-        f"Table 4 is antisymmetric, dKp(-e, -ec) = -dKp(e, ec), in {antisymmetric(kp)} of 25 "
-        f"cells: it {direction(kp[0])} K_p for a large negative error and {direction(kp[4])} it "
-        f"for a large positive one; over both large-|e| rows the mean change is "
-        f"{kp[large].mean():+.2f} (set centres NB..PB = -1..1)"))
-    ki_ok = bool((ki[large] <= 0).all())
-    rows.append(Check(
-        "seed 002 Section 5.3 (3) vs Table 5", "dKi > 0 where |e| is large (rows e = NB, PB)",
-        "'add k_i only when |e| is small to prevent wind-up'",
-        f"e = NB: {signs(ki[0])}; e = PB: {signs(ki[4])}; e = ZO: {signs(ki[2])}",
-        "agrees" if ki_ok else "inconsistent",
-        f"Table 5 is antisymmetric in {antisymmetric(ki)} of 25 cells: K_i is added in "
-        f"{int((ki[large] > 0).sum())} of the 10 large-|e| cells; its largest increases (PB) "
-        f"lie at {where(ki, 1.0)}"))
-    steep, flat = [0, 4], [1, 2, 3]                   # columns ec = NB, PB and ec = NS..PS
-    kd_ok = bool((kd[:, steep] >= 0).all()) and kd[:, steep].mean() > kd[:, flat].mean()
-    rows.append(Check(
-        "seed 002 Section 5.3 (3) vs Table 6",
-        "dKd where the error slope is steep (columns ec = NB, PB)",
-        "'raise k_d when the error slope is steep to improve phase lead'",
-        f"ec = NB or PB: {signs(kd[:, steep].ravel())}, mean {kd[:, steep].mean():+.2f}; "
-        f"ec = NS..PS: mean {kd[:, flat].mean():+.2f}", "agrees" if kd_ok else "inconsistent",
-        f"steep-slope cells lowering K_d: {int((kd[:, steep] < 0).sum())} of 10"))
-    return rows
-
-
-def _rule_checks(folder: Path | None) -> list[Check]:
-    from softact.control.fuzzy import FIVE_TERMS
-
-    claimed = {"4": "PS", "5": "NB", "6": "PB"}
-    rows = []
-    for n, label in claimed.items():
-        table = _read_strings(f"seed002_table{n}", folder).set_index("e")
-        got = table.loc["PB", "ec_NB"]
-        rows.append(Check(f"seed 002 Section 5.3 (4) vs Table {n}",
-                          f"output set at e = PB, ec = NB ({'dkp dki dkd'.split()[int(n) - 4]})",
-                          label, got, "agrees" if got == label else "disagrees",
-                          f"rows e and columns ec ordered {', '.join(FIVE_TERMS)}"))
-    return rows
-
-
-def seed002_checks(folder: str | Path | None = None, accumulator_ml: float = 300.0,
-                   chamber_ml: float = 4.04) -> pd.DataFrame:
-    """Seed 002's printed numbers recomputed from its own formulas and tables.
-
-    Rows (:class:`Check` fields): Table 8's E (Eq. 18) per row and its mean; Table 9's +-3 sigma
-    and chi-square intervals and the Fig. 32 bound on sigma; Table 7 against the text's
-    percentages, an ISE lower bound, the Cauchy-Schwarz window and the pump's filling time;
-    Table 1's stresses at stretch 2 and 6.2 and the quoted strain limit; the rule example of
-    Section 5.3 against Tables 4-6, and the three design heuristics Section 5.3 says Tables 4-6
-    follow. Filter ``verdict != "agrees"`` for the disagreements.
-
-    Parameters
-    ----------
-    folder : path, optional
-        Folder of the ``seed002_table*.csv`` files (default ``data/paper/``).
-    accumulator_ml, chamber_ml : float
-        Volumes assumed by the filling-time check.
-    """
-    folder = Path(folder) if folder is not None else None
-    checks = (_pose_checks(_read_strings("seed002_table8", folder))
-              + _sigma_checks(_read_strings("seed002_table9", folder))
-              + _table7_checks(_read_strings("seed002_table7", folder))
-              + [_volume_check(_read_strings("seed002_table7", folder), accumulator_ml, chamber_ml,
-                               folder)]
-              + _table1_checks(_read_strings("seed002_table1", folder))
-              + _rule_checks(folder)
-              + _heuristic_checks(folder))
-    return pd.DataFrame([asdict(c) for c in checks])
-
-
-# ---------------------------------------------------------------------------------------------
-# 5. seed 000 steady-state errors of a position controller on a step trajectory
+# 4. seed 000 steady-state errors of a position controller on a step trajectory
 #
 # Seed 000 (III-B, III-C) reports, for an up-down step trajectory, the steady-state absolute
 # position error with the transients excluded, split into the inflation and the deflation phase:

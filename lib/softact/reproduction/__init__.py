@@ -1,0 +1,53 @@
+"""The reproduction layer: every published number of the three seeds, a verdict by kind of
+evidence, and the report.
+
+``common`` holds the vocabulary, the :class:`Row` type, the paper's quoted numbers, the results
+format notebooks save (:func:`save_results`) and the report writer; ``seed000``, ``seed001`` and
+``seed002`` build each paper's rows; ``coverage`` checks that every number of the seeds' texts is
+in a row or in a reasoned list of numbers that are not results. (``Finding``, ``save_findings``,
+``REPRODUCED``, ``DIFFERS`` and ``PUBLISHED_MODEL`` are the old finding files of
+:mod:`softact.reproduction.legacy`, still written by two notebooks and ignored by the report.)
+
+Examples
+--------
+>>> from softact import reproduction
+>>> rows = reproduction.seed002.paper_rows()
+>>> sorted({r.kind for r in rows})[:2]
+['against outside data', "needs the lab's data"]
+"""
+
+from __future__ import annotations
+
+from softact.reproduction import common, coverage, seed000, seed001, seed002
+from softact.reproduction.common import *  # noqa: F401,F403
+from softact.reproduction.common import __all__ as _common_all
+from softact.reproduction.legacy import (DIFFERS, PUBLISHED_MODEL, REPRODUCED,  # noqa: F401
+                                         Finding, save_findings)
+
+__all__ = [*_common_all, "common", "coverage", "seed000", "seed001", "seed002", "rows",
+           "coverage_check", "coverage_summary"]
+
+_SEEDS = {"seed 000": "seed000", "seed 001": "seed001", "seed 002": "seed002"}
+
+
+def rows() -> list:
+    """Every row of the three seeds, from the paper data and the notebooks' saved results."""
+    return seed000.rows() + seed001.rows() + seed002.rows()
+
+
+def coverage_check(all_rows: list) -> dict:
+    """:func:`softact.reproduction.coverage.check` for each seed with the rows' sources."""
+    used = {s for r in all_rows for s in r.sources}
+    return {seed: coverage.check(seed, used) for seed in _SEEDS.values()}
+
+
+def coverage_summary(all_rows: list) -> str:
+    """One paragraph for the report: how every printed number is accounted for."""
+    checks = coverage_check(all_rows)
+    parts = [f"{c.seed}: {len(c.covered)} in rows, {len(c.not_results)} listed as not results, "
+             f"{len(c.structural)} references, indices or names"
+             + (f", **{len(c.uncovered)} uncovered**" if c.uncovered else "")
+             for c in checks.values()]
+    total = sum(len(c.covered) for c in checks.values())
+    return ("Coverage of the seeds' printed numbers (data/paper/seeds/): " + "; ".join(parts)
+            + f". {total} printed numbers appear in a row.")

@@ -1,0 +1,463 @@
+"""What every reproduction row shares: the vocabulary, the row type, the paper's quoted numbers,
+the notebooks' results format and the report.
+
+Vocabulary
+----------
+A row says what kind of evidence it rests on (``kind``) and what that evidence shows
+(``verdict``); each kind has its own verdicts:
+
+=========================================  =====================================================
+kind                                       verdicts
+=========================================  =====================================================
+recomputed from the paper's own numbers    agrees, does not agree, inconsistent within the
+                                           paper (two statements that cannot both hold),
+                                           unstated in the paper (the number needs something
+                                           the paper omits; the assumption used is stated)
+tested on a twin                           holds on the twin, does not hold on the twin
+needs the lab's data                       needs the lab's data (a twin value is for scale only)
+against outside data                       agrees with outside data, disagrees with outside data
+=========================================  =====================================================
+
+Any row may also be ``not run`` when the notebook that measures it has not saved its results.
+No verdict says "reproduced": a twin can show that a method works on a plant like the lab's,
+never that the lab's number is right. Every row states its tolerance and why, and
+``test`` says what kind of comparison it is (``"value"``: a printed number recomputed;
+``"identity"``: a number that restates another, e.g. 3 sigma = 3 x sigma; ``"bound"``: a number
+against a bound; ``"claim"``: a stated qualitative claim), so identities and bound checks are not
+counted as recomputed values.
+
+Paper numbers
+-------------
+Tables are in ``data/paper/seedNNN_table*.csv`` (:mod:`softact.paper`); the numbers quoted in the
+running text are in ``data/paper/seedNNN_text.csv``, one per row with its section and the
+verbatim quote it comes from (:func:`quoted`). Rows name the numbers they use in ``sources``
+(``"seed000_text:mae_full_inflation_mpi"``, ``"seed002_table8"``,
+``"seed002_table7:ISE_kPa2_s"``), which is what the coverage test counts.
+
+Results format
+--------------
+Notebooks save what they measured, never a verdict, with :func:`save_results`:
+``results_dir()/reproduction/NAME.json`` holds ``{"schema_version": 1, "results": NAME,
+"values": {...}, "tables": {"TABLE": "NAME.TABLE.csv"}}``, where ``values`` is plain JSON
+(numbers, strings, lists, nested objects; NaN is written as ``null``) and each table is a CSV
+next to it whose column names carry units. :func:`load_results` reads it back (``None`` when the
+notebook has not run). Only the seed modules give these numbers a verdict.
+
+Examples
+--------
+>>> r = Row("seed 000", "III-B", "improvement", "71 %", "71.1 %", RECOMPUTED, AGREES,
+...         "printed to the unit: +-0.5 percentage point")
+>>> r.verdict, r.test
+('agrees', 'value')
+>>> Row("seed 000", "III-B", "x", "1", "2", TWIN, AGREES, "t")
+Traceback (most recent call last):
+...
+ValueError: row 'x': verdict 'agrees' is not one of ('holds on the twin', 'does not hold on the twin', 'not run') for kind 'tested on a twin'
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from softact import paths
+
+__all__ = [
+    "RECOMPUTED", "TWIN", "LAB", "OUTSIDE", "KINDS",
+    "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
+    "NEEDS_LAB", "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
+    "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
+    "results_folder", "rounds_to", "decimals", "fmt", "write_markdown", "headline",
+    "PAPER_FIGURES", "figure_index",
+]
+
+RECOMPUTED = "recomputed from the paper's own numbers"
+TWIN = "tested on a twin"
+LAB = "needs the lab's data"
+OUTSIDE = "against outside data"
+KINDS = (RECOMPUTED, TWIN, LAB, OUTSIDE)
+
+AGREES = "agrees"
+DOES_NOT_AGREE = "does not agree"
+INCONSISTENT = "inconsistent within the paper"
+UNSTATED = "unstated in the paper"
+HOLDS = "holds on the twin"
+DOES_NOT_HOLD = "does not hold on the twin"
+NEEDS_LAB = "needs the lab's data"
+AGREES_OUTSIDE = "agrees with outside data"
+DISAGREES_OUTSIDE = "disagrees with outside data"
+NOT_RUN = "not run"
+
+#: The verdicts each kind of evidence can give.
+VERDICTS = {
+    RECOMPUTED: (AGREES, DOES_NOT_AGREE, INCONSISTENT, UNSTATED, NOT_RUN),
+    TWIN: (HOLDS, DOES_NOT_HOLD, NOT_RUN),
+    LAB: (NEEDS_LAB, NOT_RUN),
+    OUTSIDE: (AGREES_OUTSIDE, DISAGREES_OUTSIDE, NOT_RUN),
+}
+TESTS = ("value", "identity", "bound", "claim")
+
+#: Verdicts whose evidence must say something: what the twin builds in, the two statements,
+#: the assumption, the source.
+_EVIDENCE_NEEDED = {TWIN: "what the twin builds in", INCONSISTENT: "the two statements",
+                    UNSTATED: "the assumption used", OUTSIDE: "the outside source"}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One published number (or claim) and what the workbook makes of it.
+
+    Attributes
+    ----------
+    paper : str
+        ``"seed 000"``, ``"seed 001"`` or ``"seed 002"``.
+    section : str
+        Where the paper prints it (``"Abstract"``, ``"III-B"``, ``"Table 8"``, ``"5.4"``).
+    item : str
+        What the number is.
+    paper_value, workbook_value : str
+        As printed, and the workbook's value, each with its unit.
+    kind, verdict : str
+        See the module docstring.
+    tolerance : str
+        The tolerance of the comparison and why it is that.
+    evidence : str
+        The working. Required (non-empty) for twin rows (what the twin builds in), for
+        inconsistent rows (the two statements), unstated rows (the assumption) and outside data
+        (the source).
+    test : str
+        ``"value"``, ``"identity"``, ``"bound"`` or ``"claim"``.
+    sources : tuple of str
+        The paper numbers the row uses (quote keys and table names, see :func:`quoted`).
+    """
+
+    paper: str
+    section: str
+    item: str
+    paper_value: str
+    workbook_value: str
+    kind: str
+    verdict: str
+    tolerance: str
+    evidence: str = ""
+    test: str = "value"
+    sources: tuple = field(default=())
+
+    def __post_init__(self) -> None:
+        if self.kind not in VERDICTS:
+            raise ValueError(f"row {self.item!r}: kind {self.kind!r} is not one of {KINDS}")
+        if self.verdict not in VERDICTS[self.kind]:
+            raise ValueError(f"row {self.item!r}: verdict {self.verdict!r} is not one of "
+                             f"{VERDICTS[self.kind]} for kind {self.kind!r}")
+        if self.test not in TESTS:
+            raise ValueError(f"row {self.item!r}: test {self.test!r} is not one of {TESTS}")
+        if not self.tolerance.strip():
+            raise ValueError(f"row {self.item!r}: every row states its tolerance and why")
+        if self.verdict != NOT_RUN:
+            for key in (self.kind, self.verdict):
+                if key in _EVIDENCE_NEEDED and not self.evidence.strip():
+                    raise ValueError(f"row {self.item!r}: {key!r} rows must state "
+                                     f"{_EVIDENCE_NEEDED[key]} in evidence")
+        object.__setattr__(self, "sources", tuple(self.sources))
+
+    def as_dict(self) -> dict:
+        """Plain dict (for a DataFrame row)."""
+        out = asdict(self)
+        out["sources"] = " ".join(self.sources)
+        return out
+
+
+# ----------------------------------------------------------------------------- paper numbers
+@dataclass(frozen=True)
+class Quote:
+    """A number quoted in a paper's running text (one row of ``data/paper/seedNNN_text.csv``).
+
+    ``text`` is the number as printed (``"0.807"``; ``"*"`` for a quoted formula whose every
+    number is meant, see the CSV's own values table), ``quote`` the verbatim passage it stands in.
+    """
+
+    key: str
+    section: str
+    text: str
+    unit: str
+    quote: str
+
+    @property
+    def value(self) -> float:
+        """The number as a float."""
+        return float(self.text.replace("−", "-"))
+
+    def __str__(self) -> str:
+        return f"{self.text} {self.unit}".strip()
+
+
+@lru_cache(maxsize=None)
+def _quote_table(seed: str, folder: str) -> dict:
+    path = Path(folder) / f"{seed}_text.csv"
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file (the numbers quoted in {seed}'s text)")
+    frame = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+    need = ["key", "section", "value", "unit", "quote"]
+    missing = [c for c in need if c not in frame]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}; expected {need}")
+    out = {}
+    for i, row in enumerate(frame.itertuples(index=False), start=2):
+        if row.key in out:
+            raise ValueError(f"{path}: row {i}: duplicate key {row.key!r}")
+        if row.value != "*":
+            try:
+                float(row.value.replace("−", "-"))
+            except ValueError:
+                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not a "
+                                 "number") from None
+            if row.value.replace("−", "-").lstrip("-") not in row.quote.replace("−", "-"):
+                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not in "
+                                 f"its quote {row.quote!r}")
+        out[row.key] = Quote(f"{seed}_text:{row.key}", row.section, row.value, row.unit,
+                             row.quote)
+    return out
+
+
+def quotes(seed: str, folder: str | Path | None = None) -> dict:
+    """Every quoted number of ``seed`` (``"seed000"``...), by key."""
+    return dict(_quote_table(seed, str(folder if folder is not None else paths.paper_dir())))
+
+
+def quoted(seed: str, key: str, folder: str | Path | None = None) -> Quote:
+    """The number quoted in ``seed``'s text under ``key``.
+
+    Examples
+    --------
+    >>> q = quoted("seed000", "mae_full_inflation_mpi")
+    >>> q.value, str(q), q.section
+    (0.807, '0.807 mm', 'III-B')
+    """
+    table = quotes(seed, folder)
+    if key not in table:
+        raise KeyError(f"{seed}_text.csv has no key {key!r}")
+    return table[key]
+
+
+# ----------------------------------------------------------------------------- numbers
+def decimals(text: str) -> int:
+    """Decimals printed in ``text``: ``decimals("0.807") == 3``, ``decimals("71") == 0``."""
+    text = text.strip().lstrip("+-−±")
+    return len(text.split(".")[1]) if "." in text else 0
+
+
+def rounds_to(value: float, printed: str) -> bool:
+    """Whether ``value`` rounds to ``printed`` at its printed precision (half a unit of the
+    last printed digit either way).
+
+    >>> rounds_to(71.08, "71"), rounds_to(70.67, "71"), rounds_to(70.4, "71")
+    (True, True, False)
+    """
+    half = 0.5 * 10.0 ** -decimals(printed)
+    return abs(value - float(printed.replace("−", "-").lstrip("±"))) <= half * (1 + 1e-9)
+
+
+def fmt(value, digits: int = 3) -> str:
+    """A number for a report cell: ``digits`` significant digits, ``n/a`` for None or NaN.
+
+    >>> fmt(0.60712), fmt(float("nan")), fmt(85.0833, 3)
+    ('0.607', 'n/a', '85.1')
+    """
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{float(value):.{digits}g}"
+
+
+# ----------------------------------------------------------------------------- results
+def results_folder() -> Path:
+    """``results_dir()/reproduction``: where notebooks save their numbers for the report."""
+    folder = paths.results_dir() / "reproduction"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _plain(value):
+    """JSON-safe copy: numpy scalars and arrays to Python, NaN and inf to None."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"results: {type(value).__name__} is not a plain number, string or list")
+
+
+@dataclass(frozen=True)
+class Results:
+    """What one notebook saved (:func:`save_results`): plain values and CSV tables."""
+
+    name: str
+    values: dict
+    tables: dict
+    path: Path
+
+    def __getitem__(self, key: str):
+        return self.values[key]
+
+    def get(self, key: str, default=None):
+        return self.values.get(key, default)
+
+    def table(self, name: str) -> pd.DataFrame:
+        if name not in self.tables:
+            raise KeyError(f"{self.path}: no table {name!r}; saved: {sorted(self.tables)}")
+        return self.tables[name]
+
+
+def save_results(name: str, values: dict, tables: dict | None = None,
+                 folder: str | Path | None = None) -> Path:
+    """Save a notebook's measured numbers for the report (the format of the module docstring).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> _ = save_results("demo", {"t_s": [0.5, float("nan")]}, {"runs": pd.DataFrame({"a_mm": [1]})}, d)
+    >>> r = load_results("demo", d)
+    >>> r["t_s"], r.table("runs").a_mm.tolist()
+    ([0.5, None], [1])
+    """
+    folder = Path(folder) if folder is not None else results_folder()
+    folder.mkdir(parents=True, exist_ok=True)
+    tables = tables or {}
+    names = {}
+    for tname, frame in tables.items():
+        if not isinstance(frame, pd.DataFrame):
+            raise TypeError(f"results {name!r}: table {tname!r} must be a DataFrame")
+        names[tname] = f"{name}.{tname}.csv"
+        frame.to_csv(folder / names[tname], index=False)
+    path = folder / f"{name}.json"
+    doc = {"schema_version": 1, "results": name, "values": _plain(values), "tables": names}
+    path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    return path
+
+
+def load_results(name: str, folder: str | Path | None = None) -> Results | None:
+    """The results a notebook saved under ``name``; ``None`` when there are none."""
+    folder = Path(folder) if folder is not None else paths.results_dir() / "reproduction"
+    path = folder / f"{name}.json"
+    if not path.is_file():
+        return None
+    doc = json.loads(path.read_text())
+    if doc.get("schema_version") != 1 or doc.get("results") != name:
+        raise ValueError(f"{path}: expected schema_version 1 and results {name!r}, got "
+                         f"{doc.get('schema_version')!r} and {doc.get('results')!r}")
+    tables = {t: pd.read_csv(folder / f) for t, f in doc.get("tables", {}).items()}
+    return Results(name, doc["values"], tables, path)
+
+
+# ----------------------------------------------------------------------------- report
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def headline(rows: list[Row]) -> pd.DataFrame:
+    """Rows counted by kind of evidence and verdict, with how many are identities or bound
+    checks (never counted as recomputed values)."""
+    out = []
+    for kind in KINDS:
+        for verdict in VERDICTS[kind]:
+            sel = [r for r in rows if r.kind == kind and r.verdict == verdict]
+            if sel:
+                c = Counter(r.test for r in sel)
+                out.append({"kind": kind, "verdict": verdict, "rows": len(sel),
+                            "identities or bounds": c["identity"] + c["bound"],
+                            "claims": c["claim"]})
+    return pd.DataFrame(out, columns=["kind", "verdict", "rows", "identities or bounds",
+                                      "claims"])
+
+
+def write_markdown(rows: list[Row], path: str | Path, preamble: str = "",
+                   coverage: str = "") -> Path:
+    """Write the reproduction report: the headline table, a table per paper, the evidence."""
+    path = Path(path)
+    lines = ["# Reproduction report", "",
+             "Generated by `make run` (notebook `09_figures_and_report`); do not edit by hand.", ""]
+    if preamble:
+        lines += [preamble, ""]
+    head = headline(rows)
+    lines += ["| kind of evidence | verdict | rows | of which identities or bounds | of which "
+              "claims |", "|---|---|---|---|---|"]
+    lines += [f"| {h.kind} | {h.verdict} | {h.rows} | {h['identities or bounds']} | "
+              f"{h.claims} |" for _, h in head.iterrows()]
+    lines += [f"| **all** | | **{len(rows)}** | {int(head['identities or bounds'].sum())} | "
+              f"{int(head.claims.sum())} |"]
+    if coverage:
+        lines += ["", coverage]
+    numbered = {}
+    for seed in sorted({r.paper for r in rows}):
+        lines += ["", f"## {seed}", "",
+                  "| # | section | item | paper | workbook | kind | verdict | tolerance |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for k, r in enumerate([r for r in rows if r.paper == seed], start=1):
+            tag = f"{seed.split()[-1]}.{k}"
+            numbered[id(r)] = tag
+            lines.append(f"| {tag} | {_cell(r.section)} | {_cell(r.item)} | "
+                         f"{_cell(r.paper_value)} | {_cell(r.workbook_value)} | {_cell(r.kind)} "
+                         f"| **{r.verdict}** | {_cell(r.tolerance)} |")
+    with_evidence = [r for r in rows if r.evidence]
+    if with_evidence:
+        lines += ["", "## Evidence", "",
+                  "The working behind each row that needs it: for twin rows what the twin builds "
+                  "in, for inconsistencies the two statements, for unstated numbers the "
+                  "assumption, for outside data the source.", ""]
+        lines += [f"- **{numbered[id(r)]}** ({r.paper}, {_cell(r.item)}; {r.verdict}): "
+                  f"{_cell(r.evidence)}" for r in with_evidence]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+#: Every paper figure the workbook regenerates: (paper, figure, what it shows, file stem in figures/).
+PAPER_FIGURES = [
+    ("seed 000", "Fig. 4", "pressure and position against time, published model",
+     "seed000_fig4_published_mpi_time"),
+    ("seed 000", "Fig. 4", "pressure and position against time, virtual-rig characterisation",
+     "seed000_fig4_characterisation"),
+    ("seed 000", "Fig. 5", "position against pressure: published MPI and Table I polynomial",
+     "seed000_fig5_published_models"),
+    ("seed 000", "Fig. 5", "position against pressure: virtual-rig characterisation loops",
+     "seed000_fig5_characterisation_loops"),
+    ("seed 000", "Fig. 5", "fitted MPI branches and P(H) over the data", "identify_fig5_fitted_models"),
+    ("seed 000", "Fig. 6", "desired and measured position, full inflation", "seed000_fig6_full_inflation"),
+    ("seed 000", "Fig. 7", "steady-state errors per phase, full inflation", "seed000_fig7_steady_errors_full"),
+    ("seed 000", "Fig. 8", "desired and measured position, half inflation", "seed000_fig8_half_inflation"),
+    ("seed 000", "Fig. 9", "steady-state errors per phase, half inflation", "seed000_fig9_steady_errors_half"),
+    ("seed 001", "Fig. 4", "workspace of the actuator tip", "seed001_fig4_workspace"),
+    ("seed 001", "Fig. 5", "point-to-point, x axis, four controllers", "seed001_fig5_p2p_x"),
+    ("seed 001", "Fig. 6", "point-to-point, y axis", "seed001_fig6_p2p_y"),
+    ("seed 001", "Fig. 7", "point-to-point, z axis", "seed001_fig7_p2p_z"),
+    ("seed 001", "Fig. 8", "point-to-point error", "seed001_fig8_p2p_error"),
+    ("seed 001", "Fig. 9-11", "sine tracking, cases 1-3", "seed001_fig9_to_11_sine_tracking"),
+    ("seed 001", "Fig. 12-14", "triangle tracking, cases 1-3", "seed001_fig12_to_14_triangle_tracking"),
+    ("seed 002", "Fig. 8", "Yeoh fit (Treloar data and Table 1 coefficients)", "materials_treloar_yeoh"),
+    ("seed 002", "Fig. 26", "staircase set-point tracking, PID and fuzzy PID", "seed002_fig26_staircase"),
+    ("seed 002", "Fig. 27", "square-wave tracking, PID and fuzzy PID", "seed002_fig27_square"),
+    ("seed 002", "Fig. 30", "pressure-pose correspondence (Table 8)", "seed002_fig30_pose_table8"),
+    ("seed 002", "Fig. 32", "repeatability: sigma and its chi-square interval (Table 9)",
+     "seed002_fig32_repeatability"),
+]
+
+
+def figure_index(folder: str | Path | None = None) -> list[dict]:
+    """:data:`PAPER_FIGURES` with, for each, whether its PNG and PDF are in ``folder``."""
+    folder = Path(folder) if folder is not None else paths.figures_dir()
+    return [{"paper": p, "figure": f, "shows": what, "file": stem,
+             "present": (folder / f"{stem}.png").is_file() and (folder / f"{stem}.pdf").is_file()}
+            for p, f, what, stem in PAPER_FIGURES]

@@ -1,0 +1,794 @@
+"""Seed 002 (Zhang et al., multi-chamber actuator, fuzzy PID): every finding.
+
+:func:`paper_rows` recomputes the paper's numbers from its own tables and text (Table 8's error
+E, Table 9's intervals, Table 7 against the text and against physics, Table 1 against a data
+sheet, the pump fit of Eq. 6, the rule tables against the rules the text says they follow...);
+:func:`pressure_loop_rows` tests Table 7's claims on the pressure-loop twin from what notebook 07
+saved (``load_results("07_pressure_loop")``). :func:`rows` is both.
+
+Examples
+--------
+>>> rows = {r.item: r for r in paper_rows()}
+>>> r = rows["Table 8 row 2 (p_A/p_B/p_C = 0/60/0 kPa): error E of Eq. 18"]
+>>> r.paper_value, r.verdict
+('4.12 %', 'does not agree')
+>>> round(sigma_bound(30), 4)
+0.5085
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import integrate, optimize, stats
+
+from softact import metrics, paths
+from softact.reproduction.common import (AGREES, DISAGREES_OUTSIDE, DOES_NOT_AGREE, DOES_NOT_HOLD,
+                                         HOLDS, INCONSISTENT, LAB, NEEDS_LAB, NOT_RUN, OUTSIDE,
+                                         RECOMPUTED, TWIN, UNSTATED, Row, decimals, fmt,
+                                         load_results, quoted, rounds_to)
+
+__all__ = ["rows", "paper_rows", "pressure_loop_rows", "sigma_bound", "fill_volume_ml",
+           "tube_pressure_kpa", "scale_factor", "RESULTS", "OUTSIDE_SOURCE"]
+
+PAPER = "seed 002"
+SEED = "seed002"
+#: The results notebook 07 saves (:func:`softact.reproduction.common.save_results`).
+RESULTS = "07_pressure_loop"
+#: The outside data the Table 1 rows are judged against.
+OUTSIDE_SOURCE = ("Smooth-On, Ecoflex 00-20 technical bulletin (a Shore 00-20 platinum silicone): "
+                  "tensile strength 160 psi (1.1 MPa), 100 % modulus 8 psi (0.055 MPa), "
+                  "elongation at break 845 %")
+_ECOFLEX = {"strength_MPa": 1.1, "modulus_100_MPa": 0.055, "elongation_pct": 845.0}
+
+
+def _q(key: str):
+    return quoted(SEED, key)
+
+
+def _k(*keys: str) -> tuple:
+    return tuple(f"{SEED}_text:{k}" for k in keys)
+
+
+def _strings(name: str, folder: Path | None = None) -> pd.DataFrame:
+    path = (folder or paths.paper_dir()) / f"{name}.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such table")
+    return pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+
+
+def _half(text: str) -> float:
+    return 0.5 * 10.0 ** -decimals(text)
+
+
+# ----------------------------------------------------------------------------- Table 8
+def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float, float, int]:
+    """Mean and standard deviation of simulated / experimental over Table 8's coordinates whose
+    size is at least ``min_mm`` (the smaller ones are dominated by their 0.01 mm rounding), and
+    their count.
+
+    >>> k, sd, n = scale_factor()
+    >>> round(k, 4), round(sd, 4), n
+    (1.0306, 0.0009, 40)
+    """
+    t8 = _strings("seed002_table8", folder)
+    pairs = np.concatenate([t8[["x_exp_mm", "x_sim_mm"]].astype(float).to_numpy(),
+                            t8[["y_exp_mm", "y_sim_mm"]].astype(float).to_numpy()])
+    sel = np.abs(pairs[:, 0]) >= min_mm
+    ratio = pairs[sel, 1] / pairs[sel, 0]
+    return float(ratio.mean()), float(ratio.std(ddof=1)), int(sel.sum())
+
+
+def _table8_rows(folder) -> list[Row]:
+    t8 = _strings("seed002_table8", folder)
+    cols = ["x_exp_mm", "y_exp_mm", "x_sim_mm", "y_sim_mm"]
+    values = t8[cols].astype(float).to_numpy()
+    e = metrics.pose_error(*values.T)
+    corners = np.array(np.meshgrid(*[[-1, 1]] * 4, indexing="ij")).reshape(4, -1).T
+    out = []
+    for k in range(len(t8)):
+        printed = t8["E_pct"].iloc[k]
+        half = np.array([_half(t8[c].iloc[k]) for c in cols])
+        e_box = metrics.pose_error(*(values[k] + corners * half).T)
+        p, h = float(printed), _half(printed)
+        ok = rounds_to(float(e[k]), printed) or (e_box.min() <= p + h and e_box.max() >= p - h)
+        label = "/".join(t8[c].iloc[k] for c in ("p_A_kPa", "p_B_kPa", "p_C_kPa"))
+        out.append(Row(
+            PAPER, "Table 8", f"Table 8 row {k + 1} (p_A/p_B/p_C = {label} kPa): error E of Eq. 18",
+            f"{printed} %", f"{e[k]:.3f} % ({e_box.min():.3f}-{e_box.max():.3f} % over the "
+            "coordinates' rounding)", RECOMPUTED, AGREES if ok else DOES_NOT_AGREE,
+            f"E printed to {decimals(printed)} decimal(s) (+-{h:g} %), the coordinates to 0.01 mm: "
+            "agrees when E of some coordinates within their rounding rounds to the printed value",
+            "" if ok else f"Eq. 18 on the row's own coordinates gives {e_box.min():.3f}-"
+            f"{e_box.max():.3f} %, not {printed} %", "value", ("seed002_table8",)))
+    k_mean, k_sd, n = scale_factor(folder)
+    e_scaled = abs(k_mean - 1) * 100
+    out.append(Row(
+        PAPER, "Table 8, 6.2", "Table 8: simulated tip against experimental tip",
+        f"E of {t8.E_pct.astype(float).min():g}-{t8.E_pct.astype(float).max():g} % per point, "
+        f"mean {_q('mean_e')}; a residual spread from air bubbles and misalignment (6.2)",
+        f"every simulated coordinate is {k_mean:.4f} x the experimental one (SD {k_sd:.4f} over "
+        f"the {n} coordinates of 1 mm or more): E = {e_scaled:.2f} % for every point by "
+        f"construction; recomputed E spans only {e.min():.2f}-{e.max():.2f} %",
+        RECOMPUTED, DOES_NOT_AGREE,
+        "ratios of coordinates of at least 1 mm, whose 0.01 mm rounding moves a ratio by at most "
+        "0.01: an SD of 0.0009 is that rounding alone",
+        "a finite-element model independent of the measurements would not land on the "
+        "measured tip times one constant, in both coordinates, for all 24 pressure combinations; "
+        "a uniform scaling gives E = |k - 1| at every point, so the ~3 % is one number, not a "
+        "spread, and bubbles or misalignment (which act per chamber and direction) cannot "
+        "produce it", "claim", ("seed002_table8",) + _k("mean_e", "table8_points")))
+    printed_mean = float(t8.E_pct.astype(float).mean())
+    out.append(Row(
+        PAPER, "6.2", "mean E over the 24 points of Table 8", str(_q("mean_e")),
+        f"{e.mean():.3f} % from the coordinates; {printed_mean:.3f} % from the printed E column",
+        RECOMPUTED, AGREES if rounds_to(float(e.mean()), _q("mean_e").text) else DOES_NOT_AGREE,
+        "printed to one decimal (+-0.05 %)",
+        "neither the coordinates (3.1 %) nor the printed column (3.3 %) give 3.2 %", "value",
+        ("seed002_table8",) + _k("mean_e")))
+    out.append(Row(
+        PAPER, "6.2", "the number of test points", f"{_q('table8_points').text} test points",
+        f"{len(t8)} rows in Table 8", RECOMPUTED,
+        AGREES if len(t8) == int(_q("table8_points").value) else DOES_NOT_AGREE,
+        "a count", "", "identity", ("seed002_table8",) + _k("table8_points")))
+    return out
+
+
+# ----------------------------------------------------------------------------- Table 9
+def sigma_bound(n: int) -> float:
+    """Largest sample standard deviation of ``n`` values that all lie in [0, 1] (Popoviciu's
+    inequality with the sample correction): ``0.5 sqrt(n / (n - 1))``."""
+    return 0.5 * math.sqrt(n / (n - 1))
+
+
+def _table9_rows(folder) -> list[Row]:
+    t9 = _strings("seed002_table9", folder)
+    n = int(_q("table9_n").value)
+    level = _q("ci_level").value / 100
+    bound = sigma_bound(n)
+    ci_src = ("seed002_table9",) + _k("table9_n", "table9_ci", "ci_level", "ci_dof",
+                                      "ci_quantile_high", "ci_quantile_low")
+    out = []
+    for k in range(len(t9)):
+        s_txt, p = t9.sigma_tip_mm.iloc[k], t9.p_kPa.iloc[k]
+        s, h = float(s_txt), _half(s_txt)
+        band = t9.band_3sigma_mm.iloc[k]
+        out.append(Row(
+            PAPER, "Table 9", f"Table 9, {p} kPa: +-3 sigma band", f"+-{band} mm",
+            f"3 x {s_txt} = {3 * s:.2f} mm", RECOMPUTED,
+            AGREES if rounds_to(3 * s, band) else DOES_NOT_AGREE,
+            "printed to 0.01 mm; 3 sigma is three times the printed sigma", "", "identity",
+            ("seed002_table9",) + _k("table9_band", "band_sigmas_def")))
+        for col, which, idx in (("ci95_low_mm", "lower", 0), ("ci95_high_mm", "upper", 1)):
+            printed = t9[col].iloc[k]
+            value = float(metrics.sigma_interval(s, n, level)[idx])
+            rng = [float(v) for v in metrics.sigma_interval(np.array([s - h, s + h]), n, level)[idx]]
+            ph = _half(printed)
+            ok = rounds_to(value, printed) or (rng[0] <= float(printed) + ph
+                                               and rng[1] >= float(printed) - ph)
+            out.append(Row(
+                PAPER, "Table 9", f"Table 9, {p} kPa: {level:.0%} interval of sigma, {which} end",
+                f"{printed} mm", f"{value:.4f} mm (chi-square, nu = {n - 1}; {rng[0]:.4f}-"
+                f"{rng[1]:.4f} over sigma's rounding)", RECOMPUTED,
+                AGREES if ok else DOES_NOT_AGREE,
+                "printed to 0.01 mm from a sigma printed to 0.01 mm: agrees when some sigma within "
+                "its rounding gives the printed end", "" if ok else "outside the range the "
+                "printed sigma allows", "value", ci_src))
+        ok = s <= bound
+        out.append(Row(
+            PAPER, "Table 9, 6.3", f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in "
+            "[0, 1] mm", f"sigma {s_txt} mm; 'no whisker or outlier exceeds 1 mm', medians "
+            "near 0 mm", f"at most {bound:.4f} mm for {n} errors in [0, 1] mm", RECOMPUTED,
+            AGREES if ok else INCONSISTENT,
+            "Popoviciu's bound on the sample standard deviation of values in [0, 1] (exact, no "
+            "distribution assumed)",
+            "" if ok else f"Table 9 prints sigma = {s_txt} mm at {p} kPa, while 6.3 says no whisker "
+            "or outlier of Fig. 32 exceeds 1 mm; Eq. 19's errors are Euclidean norms (>= 0), and "
+            f"{n} values in [0, 1] mm cannot have a standard deviation above {bound:.3f} mm",
+            "bound", ("seed002_table9",) + _k("whisker", "median_zero", "iqr", "table9_n")))
+    s = t9.sigma_tip_mm.astype(float)
+    first, last = t9.iloc[0], t9.iloc[-1]
+    same = (first.sigma_tip_mm == _q("sigma_60_text").text and last.sigma_tip_mm ==
+            _q("sigma_90_text").text)
+    out.append(Row(
+        PAPER, "6.3", "sigma at 60 and 90 kPa quoted in the text",
+        f"{_q('sigma_60_text')} at 60 kPa, {_q('sigma_90_text')} at 90 kPa",
+        f"Table 9: {first.sigma_tip_mm} and {last.sigma_tip_mm} mm", RECOMPUTED,
+        AGREES if same else DOES_NOT_AGREE, "the same printed digits", "", "identity",
+        ("seed002_table9",) + _k("sigma_60_text", "sigma_60_kpa", "sigma_90_text",
+                                 "sigma_90_kpa")))
+    out.append(Row(
+        PAPER, "6.3", "the repeatability is sub-millimetre over 60-90 kPa",
+        f"below the {_q('sigma_threshold')} threshold throughout the 60-90 kPa window",
+        f"largest sigma {s.max():g} mm", RECOMPUTED,
+        AGREES if s.max() < _q("sigma_threshold").value else DOES_NOT_AGREE,
+        "every printed sigma below 1 mm", "", "bound",
+        ("seed002_table9",) + _k("sigma_threshold", "window")))
+    cover = 2 * stats.norm.cdf(3) - 1
+    worst = 3 * s.max()
+    ok = rounds_to(cover * 100, _q("band_share").text) and rounds_to(worst, _q("band_width").text)
+    out.append(Row(
+        PAPER, "6.3", "share of cycles within the +-3 sigma band",
+        f"{_q('band_share').text} % of repeat cycles within +-{_q('band_width')}",
+        f"normal +-3 sigma covers {cover * 100:.2f} %; 3 x {s.max():g} = {worst:.2f} mm",
+        RECOMPUTED, AGREES if ok else DOES_NOT_AGREE,
+        "printed to 0.1 % and 0.1 mm", "the 99.7 % holds for normally distributed errors, as "
+        "6.3 states; Eq. 19's errors are norms (>= 0), so the band is a normal approximation",
+        "value", ("seed002_table9",) + _k("band_share", "band_width", "band_sigmas",
+                                          "band_share_def", "band_sigmas_def")))
+    out.append(Row(
+        PAPER, "6.3", "degrees of freedom of the interval", f"nu = N - 1 = {_q('ci_dof').text}",
+        f"{n} cycles - 1 = {n - 1}", RECOMPUTED,
+        AGREES if n - 1 == int(_q("ci_dof").value) else DOES_NOT_AGREE, "a count", "",
+        "identity", _k("ci_dof", "table9_n")))
+    out.append(Row(
+        PAPER, "6.3", "the table holding the repeatability statistics",
+        "'Numerically, Table 7 shows that the cycle-to-cycle standard deviation increases "
+        "modestly with pressure'", "the standard deviations are in Table 9; Table 7 holds the "
+        "step-response indices", RECOMPUTED, INCONSISTENT, "a cross-reference",
+        "6.3 attributes the cycle-to-cycle standard deviations to Table 7, whose title and "
+        "columns are the closed-loop indices of the 20 -> 80 kPa step; the values quoted "
+        "(0.35-0.72 mm) are Table 9's", "claim", ("seed002_table9",)))
+    return out
+
+
+# ----------------------------------------------------------------------------- Table 7
+def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
+                   table3: Path | None = None) -> float:
+    """Largest volume (mL) the pump of Table 3 at full PWM can raise from ``p_from`` to ``p_to``
+    (gauge kPa) in ``t_s`` seconds, isothermal: ``dt = V dp / (p_atm Q(p))``."""
+    from softact.plants import MicroPump
+
+    pump = MicroPump.seed002(table3)
+    p = np.linspace(p_from_kpa, p_to_kpa, 481)
+    q = np.array([pump.flow(v, 100.0) for v in p]) * 1000.0 / 60.0   # mL/s of free air
+    seconds_per_ml = np.trapezoid(1.0 / (101.325 * q), p)
+    return float(t_s / seconds_per_ml)
+
+
+def _table7_rows(folder) -> list[Row]:
+    t7 = _strings("seed002_table7", folder).set_index("controller")
+    num = t7.astype(float)
+    pid, fz = num.iloc[0], num.iloc[1]
+    step = _q("table7_step")
+    step_kpa = 60.0
+    src = ("seed002_table7",) + _k("table7_step")
+    out = []
+    claims = (("t_s_s", "settling time", "ts_reduction", 0.5, "printed to the unit"),
+              ("e_ss_kPa", "steady-state error", "ess_reduction", 0.5, "printed to the unit"),
+              ("ISE_kPa2_s", "ISE", "ise_reduction", 0.5, "printed to the unit"),
+              ("TV_kPa", "total variation", "tv_reduction", 0.5, "printed to the unit"))
+    for col, what, key, tol, why in claims:
+        red = (pid[col] - fz[col]) / pid[col] * 100.0
+        claimed = _q(key)
+        out.append(Row(
+            PAPER, "5.4", f"Table 7: reduction of the {what} by the fuzzy PID",
+            f"{claimed.text} %", f"{red:.2f} % ({t7.iloc[0][col]} -> {t7.iloc[1][col]})",
+            RECOMPUTED, AGREES if abs(red - claimed.value) <= tol else DOES_NOT_AGREE,
+            f"{why}: +-{tol:g} percentage point", "", "value", src + _k(key)))
+    red = (pid.IAE_kPa_s - fz.IAE_kPa_s) / pid.IAE_kPa_s * 100
+    out.append(Row(
+        PAPER, "5.4", "Table 7: the fuzzy PID 'halves' the IAE", "halves (50 %)",
+        f"{red:.2f} % ({t7.iloc[0].IAE_kPa_s} -> {t7.iloc[1].IAE_kPa_s} kPa s)", RECOMPUTED,
+        AGREES if abs(red - 50) <= 5 else DOES_NOT_AGREE,
+        "a word, not a number: 50 +- 5 percentage points", "", "value", src))
+    out.append(Row(
+        PAPER, "5.4", "Table 7: fuzzy PID overshoot below 2 %", f"below {_q('mp_bound')}",
+        f"{t7.iloc[1].M_p_pct} %", RECOMPUTED,
+        AGREES if fz.M_p_pct < _q("mp_bound").value else DOES_NOT_AGREE, "a bound", "",
+        "bound", src + _k("mp_bound")))
+    out.append(Row(
+        PAPER, "5.2", "Table 7: fuzzy PID rise time 'comparable (and in our tests slightly "
+        "faster)'", "slightly faster rise", f"{t7.iloc[1].t_r_s} vs {t7.iloc[0].t_r_s} s",
+        RECOMPUTED, AGREES if fz.t_r_s < pid.t_r_s else DOES_NOT_AGREE, "a comparison", "",
+        "claim", src))
+    over = fz.M_p_pct / 100 * step_kpa
+    out.append(Row(
+        PAPER, "5.2", "the fuzzy rules keep the pressure within +-2 kPa of the set-point",
+        f"'a no-overshoot constraint that keeps chamber pressure within +-{_q('no_overshoot_band')}'",
+        f"Table 7's fuzzy PID overshoot {t7.iloc[1].M_p_pct} % of the {step_kpa:g} kPa step = "
+        f"{over:.2f} kPa (conventional PID: {pid.M_p_pct / 100 * step_kpa:.2f} kPa)", RECOMPUTED,
+        AGREES if over <= _q("no_overshoot_band").value else DOES_NOT_AGREE,
+        "the overshoot in kPa against the stated band", "", "bound",
+        src + _k("no_overshoot_band")))
+    for k, (name, r) in enumerate((("conventional PID", pid), ("fuzzy PID", fz))):
+        bound = (0.1 * step_kpa) ** 2 * r.t_r_s
+        ok = r.ISE_kPa2_s >= bound
+        out.append(Row(
+            PAPER, "Table 7", f"Table 7, {name}: ISE against its own rise time",
+            f"ISE {t7.iloc[k].ISE_kPa2_s} kPa^2 s, t_r {t7.iloc[k].t_r_s} s on the 20 -> 80 kPa "
+            "step",
+            f"ISE >= {bound:.2f} kPa^2 s", RECOMPUTED, AGREES if ok else INCONSISTENT,
+            "a lower bound that needs no assumption: between the 10 % and 90 % crossings the error "
+            f"is at least 10 % of the {step_kpa:g} kPa step for the whole rise time",
+            "" if ok else f"Table 7 prints t_r = {r.t_r_s:g} s (10-90 % of the 20 -> 80 kPa step) "
+            f"and ISE = {r.ISE_kPa2_s:g} kPa^2 s for the same step; the rise alone contributes at "
+            f"least (6 kPa)^2 x {r.t_r_s:g} s = {bound:.2f} kPa^2 s", "bound", src))
+        window = r.IAE_kPa_s ** 2 / r.ISE_kPa2_s
+        out.append(Row(
+            PAPER, "Table 7", f"Table 7, {name}: integration window of ISE and IAE",
+            "not stated", f"IAE^2 / ISE = {window:.1f} s: ISE and IAE together need a window of "
+            f"at least {window:.0f} s", RECOMPUTED, UNSTATED,
+            "Cauchy-Schwarz, IAE^2 <= ISE x T, exact", "the window over which ISE and IAE were "
+            f"integrated is not given; they are consistent only over at least {window:.0f} s, "
+            "longer than a 10 s level of the square wave (the staircase lasts 45 s or more)",
+            "bound", src))
+    t_r = float(num.t_r_s.max())
+    acc = _q("accumulator")
+    v_max = fill_volume_ml(t_r, table3=None if folder is None else folder / "seed002_table3.csv")
+    from softact.plants import PressureLoopPlant
+
+    chamber = PressureLoopPlant.seed002().chamber_ml
+    out.append(Row(
+        PAPER, "Table 7, 4.5, Table 3", "Table 7's rise time against the pump and the accumulator",
+        f"t_r {t_r:g} s (26 -> 74 kPa) with a {acc} accumulator (4.5) and Table 3's pump",
+        f"Table 3's pump at full PWM raises at most {v_max:.1f} mL from 26 to 74 kPa in "
+        f"{t_r:g} s", RECOMPUTED, AGREES if v_max >= acc.value + chamber else INCONSISTENT,
+        "isothermal filling at the pump's full-PWM flow of Table 3 (adiabatic filling is at most "
+        "1.4x faster); any chamber volume adds to the accumulator's",
+        f"Table 7's 0.32 s rise (and the fuzzy PID's 0.28 s) needs ~{(acc.value + chamber) / v_max:.0f}x "
+        f"the flow Table 3's pump gives: the {acc} accumulator of 4.5 alone cannot be filled "
+        "that fast; notebook 07's plant with a 10 mL accumulator lands on Table 7's rise times",
+        "bound", ("seed002_table7:t_r_s", "seed002_table3") + _k("accumulator", "table7_step")))
+    out.append(Row(
+        PAPER, "Table 7, 4.1", "Table 7's total variation of the control signal in kPa",
+        "TV in kPa (Table 7)", "the controller's output is the pump's PWM duty (4.1); notebook 07 "
+        "reports the TV of that command in % PWM", RECOMPUTED, UNSTATED,
+        "a unit", "which signal in kPa the TV sums is not stated (the set-point of an inner "
+        "loop, or the measured pressure?); the workbook uses the PWM command", "claim",
+        ("seed002_table7:TV_kPa",)))
+    return out
+
+
+# ----------------------------------------------------------------------------- materials
+def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: float,
+                      r_out_mm: float) -> float:
+    """Inflation pressure (kPa) of an incompressible Yeoh tube in plane strain whose inner wall
+    reaches hoop ``stretch``: ``p = int_{l_b}^{l_a} W'(l) / (l^2 - 1) dl`` with ``W(l)`` the
+    strain energy at hoop stretch ``l`` and ``l_b^2 = 1 + (l_a^2 - 1) A^2 / B^2``.
+
+    >>> round(tube_pressure_kpa(1.2, 0.1, 0.0, 1.0, 1.01), 3)    # thin: p ~ 2 C10 (t/r)(1 - l^-4)
+    0.999
+    """
+    def dw(lam):
+        i1 = lam * lam + lam ** -2 + 1.0
+        return 2.0 * (lam - lam ** -3) * (c10_mpa + 2.0 * c20_mpa * (i1 - 3.0))
+
+    lam_b = math.sqrt(1.0 + (stretch ** 2 - 1.0) * r_in_mm ** 2 / r_out_mm ** 2)
+    return 1000.0 * integrate.quad(lambda lam: dw(lam) / (lam * lam - 1.0), lam_b, stretch)[0]
+
+
+def _material_rows(folder) -> list[Row]:
+    from softact.materials.yeoh import yeoh_stress
+
+    t1 = _strings("seed002_table1", folder)
+    c10_txt, c20_txt = t1.c10_MPa.iloc[0], t1.c20_MPa.iloc[0]
+    c = np.array([float(c10_txt), float(c20_txt)])
+    lam_max = _q("stretch_max")
+    s_max = float(yeoh_stress(lam_max.value, c))
+    s2 = float(yeoh_stress(2.0, c))
+    out = [Row(
+        PAPER, "Table 1, 3.1", "Table 1: uniaxial nominal stress at the ultimate stretch",
+        f"C10 = {c10_txt} MPa, C20 = {c20_txt} MPa; lambda_max ~ {lam_max.text} for a Shore "
+        "00-20 silicone", f"{s_max:.2f} MPa at stretch {lam_max.text}", OUTSIDE, DISAGREES_OUTSIDE,
+        "an order of magnitude: the data sheet of one Shore 00-20 platinum silicone; grades of "
+        "the same hardness differ by far less than a factor 10",
+        f"{OUTSIDE_SOURCE}. Table 1 predicts {s_max / _ECOFLEX['strength_MPa']:.0f}x that "
+        "silicone's breaking stress at the stretch the paper quotes", "value",
+        ("seed002_table1",) + _k("stretch_max")),
+        Row(PAPER, "Table 1", "Table 1: uniaxial nominal stress at 100 % strain",
+            f"C10 = {c10_txt} MPa for a Shore 00-20 silicone",
+            f"{s2:.2f} MPa at stretch 2 (initial shear modulus 2 C10 = {2 * c[0]:.2f} MPa)",
+            OUTSIDE, DISAGREES_OUTSIDE,
+            "an order of magnitude, as for the row above",
+            f"{OUTSIDE_SOURCE}. Table 1 gives {s2 / _ECOFLEX['modulus_100_MPa']:.0f}x the 100 % "
+            "modulus: C10 = 0.886 MPa is the stiffness of a Shore A 60-70 rubber", "value",
+            ("seed002_table1",) + _k("shear_modulus"))]
+    same = rounds_to(c[0], _q("c10_text").text) and rounds_to(c[1] * 1e5, "7.40")
+    out.append(Row(
+        PAPER, "3.1, Table 1", "Yeoh coefficients quoted in the text against Table 1",
+        f"C10 = {_q('c10_text').text} MPa, C20 = 7.40 x 10^-5 MPa", f"Table 1: {c10_txt}, "
+        f"{c20_txt} MPa", RECOMPUTED, AGREES if same else DOES_NOT_AGREE,
+        "the text rounds Table 1 to 3 significant digits", "", "identity",
+        ("seed002_table1",) + _k("c10_text", "c20_text")))
+    out.append(Row(
+        PAPER, "3.2", "initial shear modulus of the Yeoh model", "mu = 2 C10",
+        "d(W)/d(I1) at I1 = 3 is C10, so mu = 2 C10 for the two-term Yeoh energy", RECOMPUTED,
+        AGREES, "an identity of the model", "", "identity", _k("shear_modulus")))
+    strain = (lam_max.value - 1) * 100
+    lo, hi = (lam_max.value - 0.05 - 1) * 100, (lam_max.value + 0.05 - 1) * 100
+    limit = _q("strain_limit")
+    out.append(Row(
+        PAPER, "3.1", "strain limit from the ultimate stretch", f"lambda_max ~ {lam_max.text}: a "
+        f"strain limit of ~{limit}", f"strain = lambda - 1 = {strain:.0f} % ({lo:.0f}-{hi:.0f} % "
+        f"for lambda {lam_max.value - 0.05:.2f}-{lam_max.value + 0.05:.2f})", RECOMPUTED,
+        AGREES if lo <= limit.value <= hi else INCONSISTENT,
+        "lambda printed to 0.1 (+-0.05)",
+        f"3.1 gives lambda_max ~ {lam_max.text} and, in the same sentence, a strain limit of "
+        f"~{limit}: a stretch of {lam_max.text} is a strain of {strain:.0f} % (420 % is lambda "
+        "= 5.2)", "value", _k("stretch_max", "strain_limit")))
+    wall = _q("wall_strain")
+    sf = limit.value / wall.value
+    out.append(Row(
+        PAPER, "3.1", "safety factor of the strain limit over the simulated wall strain",
+        f"greater than {_q('safety_factor').text} ({limit} over {wall} at "
+        f"{_q('wall_strain_kpa')})", f"{limit.text} / {wall.text} = {sf:.2f} "
+        f"({strain:.0f} / {wall.text} = {strain / wall.value:.2f} with lambda - 1)", RECOMPUTED,
+        AGREES if min(sf, strain / wall.value) > _q("safety_factor").value else DOES_NOT_AGREE,
+        "a bound; holds with either reading of the strain limit", "", "bound",
+        _k("safety_factor", "strain_limit", "wall_strain", "wall_strain_kpa", "stretch_max")))
+    r_in = _q("chamber_radius").value
+    wall_mm = _q("radius_outer").value - _q("chamber_offset").value - r_in
+    p_need = tube_pressure_kpa(1 + wall.value / 100, c[0], c[1], r_in, r_in + wall_mm)
+    lam90 = optimize.brentq(lambda lam: tube_pressure_kpa(lam, c[0], c[1], r_in, r_in + wall_mm)
+                            - _q("wall_strain_kpa").value, 1.0 + 1e-9, 1 + wall.value / 100)
+    out.append(Row(
+        PAPER, "3.1, 3.2", "maximum simulated wall strain at 90 kPa",
+        f"~{wall} at {_q('wall_strain_kpa')} (Abaqus, Table 1's coefficients)",
+        f"a Yeoh tube of Table 1 with the chamber's radius {r_in:g} mm and the thinnest wall "
+        f"{wall_mm:g} mm reaches {(lam90 - 1) * 100:.1f} % hoop strain at 90 kPa and needs "
+        f"{p_need:.0f} kPa for {wall}", RECOMPUTED, DOES_NOT_AGREE,
+        "a plane-strain thick-walled tube (exact for that geometry); the chamber's eccentric "
+        "wall has more material on most sides (more pressure) and closed ends allow axial "
+        "extension (less): a local concentration would have to be "
+        f"~{wall.value / ((lam90 - 1) * 100):.0f}x the ring's strain for the two to agree",
+        f"the simulation section also loads the model to {_q('sim_load_max')} at most (3.2); the "
+        "FE model itself is not published", "value",
+        ("seed002_table1",) + _k("wall_strain", "wall_strain_kpa", "chamber_radius",
+                                 "chamber_offset", "radius_outer", "sim_load_max")))
+    return out
+
+
+def _bending_row(folder) -> Row:
+    t8 = _strings("seed002_table8", folder).astype(float)
+    length = _q("length").value
+
+    def tip(theta):        # lateral tip displacement of a constant-curvature bend, mm
+        return length * (1 - np.cos(theta)) / theta if theta else 0.0
+
+    single = {p: float(np.hypot(*t8[(t8.p_A_kPa == p) & (t8.p_B_kPa == 0) & (t8.p_C_kPa == 0)]
+                                [["x_sim_mm", "y_sim_mm"]].to_numpy()[0])) for p in (60.0, 80.0)}
+    implied = {p: math.degrees(optimize.brentq(lambda th: tip(th) - d, 1e-6, math.pi))
+               for p, d in single.items()}
+    a60, a80 = _q("bend_60_deg").value, _q("bend_80_deg").value
+    ratio_angles = tip(math.radians(a80)) / tip(math.radians(a60))
+    ratio_t8 = single[80.0] / single[60.0]
+    return Row(
+        PAPER, "3.3, Table 8", "Fig. 11: single-chamber bending angles of the simulation",
+        f"{_q('bend_60_deg').text}° at {_q('bend_60_kpa')}, about {_q('bend_80_deg').text}° at "
+        f"{_q('bend_80_kpa')} (0° at {_q('bend_zero_kpa')})",
+        f"Table 8's simulated tips (single chamber) {single[60.0]:.2f} and {single[80.0]:.2f} mm "
+        f"imply {implied[60.0]:.0f}° and {implied[80.0]:.0f}° over {length:g} mm; the angles "
+        f"imply a tip ratio 80/60 kPa of {ratio_angles:.2f}, Table 8 gives {ratio_t8:.2f}",
+        RECOMPUTED, UNSTATED,
+        "the ratio of the two tip displacements, which does not depend on the bending length",
+        "the paper gives neither the deformed shape nor the bending length; assumption: a "
+        "constant-curvature bend whose tip the camera sees in the plane normal to the base axis "
+        "(6.1.2). Under it Fig. 11's 16° and 82° and Table 8's simulated tips (both from the "
+        "same Abaqus model) cannot both hold; axial elongation would raise the 80 kPa tip "
+        "further, not lower it", "value",
+        ("seed002_table8",) + _k("bend_60_deg", "bend_60_kpa", "bend_80_deg", "bend_80_kpa",
+                                 "bend_zero_kpa", "bend_zero_deg", "length"))
+
+
+def _fabrication_rows() -> list[Row]:
+    d_mold, r_out = _q("mold_diameter"), _q("radius_outer")
+    return [
+        Row(PAPER, "2.2, 3.2", "mould diameter against the actuator's outer radius",
+            f"outer shell inner diameter {d_mold} (2.2)", f"2 x R = 2 x {r_out} = "
+            f"{2 * r_out.value:g} mm (3.2)", RECOMPUTED,
+            AGREES if d_mold.value == 2 * r_out.value else DOES_NOT_AGREE, "exact", "",
+            "identity", _k("mold_diameter", "radius_outer")),
+        Row(PAPER, "2.2, 3.2", "the cast silicone's shape",
+            f"a {_q('annular_gap')} annular gap around one concentric PLA core (2.2)",
+            f"three chambers of r = {_q('chamber_radius')} at d = {_q('chamber_offset')} inside "
+            f"R = {r_out} (3.2) leave walls of {r_out.value - _q('chamber_offset').value - _q('chamber_radius').value:g} mm",
+            RECOMPUTED, INCONSISTENT, "the geometry as stated",
+            "2.2 casts the silicone into 'the 2 mm annular gap' around 'a fully filled PLA core' "
+            "kept 'concentric' (a single-lumen tube of 2 mm wall), yet says this leaves 'a "
+            "three-chamber cavity'; 3.2's design has three 3.5 mm chambers 5 mm off the axis",
+            "claim", _k("annular_gap", "chamber_radius", "chamber_offset", "radius_outer")),
+        Row(PAPER, "2.2", "the mould's inner core",
+            f"'made of {_q('core_steel').text} stainless steel' (2.2, paragraph 3)",
+            f"'the softened PLA core can be withdrawn' after {_q('core_pla_temperature')} "
+            "(2.2, paragraph 4)", RECOMPUTED, INCONSISTENT, "the materials as stated",
+            "2.2 first makes the inner core of 304 stainless steel, then of PLA softened at "
+            "180 °C and withdrawn; it also describes lost-wax casting, which neither core needs",
+            "claim", _k("core_steel", "core_pla_temperature")),
+    ]
+
+
+# ----------------------------------------------------------------------------- pump and valve
+def _pump_rows(folder) -> list[Row]:
+    t3 = _strings("seed002_table3", folder).astype(float)
+    eq6 = _strings("seed002_eq6", folder)
+    u = t3.pwm_pct.to_numpy()
+    col = {"a4": "a4_kPa_per_Lpm4", "a3": "a3_kPa_per_Lpm3", "a2": "a2_kPa_per_Lpm2",
+           "a1": "a1_kPa_per_Lpm", "a0": "a0_kPa"}
+    worst, parts = 0.0, []
+    for name, c in col.items():
+        b = eq6[eq6.coefficient == name].sort_values("power_of_U", ascending=False)
+        printed = b.value.astype(float).to_numpy()
+        table = t3[c].to_numpy()
+        refit = np.polyfit(u, table, 3)
+        err = np.polyval(printed, u) - table
+        worst = max(worst, float(np.abs(err).max() / np.abs(table).max()))
+        parts.append(f"{name}: Eq. 6 misses Table 3 by up to {np.abs(err).max():.0f} "
+                     f"(Table 3 range {table.min():g} to {table.max():g}); least squares gives "
+                     f"b3..b0 = {', '.join(f'{v:.4g}' for v in refit)}")
+    eq7 = eq6.eq7_printed.str.replace(" ", "", regex=False).astype(float).to_numpy()
+    eq6_abs = np.abs(eq6.value.astype(float).to_numpy())
+    return [
+        Row(PAPER, "4.3, Table 3", "Eq. 6: the cubic in PWM of each pump coefficient",
+            "the least-squares cubics through Table 3's coefficients (Eq. 6)",
+            "; ".join(parts), RECOMPUTED, DOES_NOT_AGREE if worst > 0.05 else AGREES,
+            "Eq. 6 evaluated at Table 3's nine duties should stay within the cubic's residual; "
+            "it misses by more than the coefficients themselves",
+            "signs lost in the text are read from the printed '+' and from Eq. 7 (see "
+            "data/paper/seed002_eq6.csv); no choice of the 16 sign patterns per coefficient "
+            "brings Eq. 6 within 10 % of Table 3", "value",
+            ("seed002_table3", "seed002_eq6") + _k("eq6")),
+        Row(PAPER, "4.3", "Eq. 7 is Eq. 6 substituted into Eq. 4",
+            "20 coefficients of Eq. 7", f"{int(np.isclose(eq7, eq6_abs).sum())} of {eq7.size} "
+            "equal Eq. 6's (202.04 printed as '202.0 4')", RECOMPUTED,
+            AGREES if np.allclose(eq7, eq6_abs) else DOES_NOT_AGREE,
+            "the same digits", "", "identity", ("seed002_eq6",) + _k("eq7")),
+        Row(PAPER, "Table 3", "Table 3: goodness of fit R^2 of the pump quartics",
+            f"R^2 {t3.r2.min():g}-{t3.r2.max():g}", "the plant model uses the quartics as printed",
+            LAB, NEEDS_LAB, "the fits' data (Fig. 17, 20 readings per point) are not published",
+            "", "value", ("seed002_table3:r2",)),
+    ]
+
+
+def _valve_row() -> Row:
+    from softact.plants import SolenoidValve
+
+    v = SolenoidValve()
+    return Row(
+        PAPER, "4.4", "Eq. 8: the valve's pressure-flow fit",
+        "quartic fit to 20 averaged measurements (Fig. 19-20)",
+        "the plant uses Eq. 8 with its leading coefficient read as negative: "
+        + ", ".join(f"{v.flow(p):.2f} L/min at {p:g} kPa" for p in (20.0, 50.0, 80.0)),
+        LAB, NEEDS_LAB, "the valve's measurements are not published; the minus signs of Eq. 8 "
+        "were lost in the text", "", "value", _k("eq8"))
+
+
+def _controller_design_rows(folder) -> list[Row]:
+    from softact.control.fuzzy import FIVE_TERMS, term_centres
+
+    centre = dict(zip(FIVE_TERMS, term_centres(len(FIVE_TERMS))))
+    tables = {}
+    for n in (4, 5, 6):
+        t = _strings(f"seed002_table{n}", folder).set_index("e")
+        tables[n] = np.array([[centre[t.loc[e, f"ec_{c}"].strip()] for c in FIVE_TERMS]
+                              for e in FIVE_TERMS])
+    out = []
+    claimed = {4: ("dKp", "PS"), 5: ("dKi", "NB"), 6: ("dKd", "PB")}
+    for n, (what, label) in claimed.items():
+        got = _strings(f"seed002_table{n}", folder).set_index("e").loc["PB", "ec_NB"]
+        ok = got == label
+        out.append(Row(
+            PAPER, "5.3 (4), Table %d" % n, f"the rule at e = PB, ec = NB: {what}",
+            f"{what} = {label} (5.3 (4))", f"Table {n}: {got}", RECOMPUTED,
+            AGREES if ok else INCONSISTENT, "the same label",
+            "" if ok else f"5.3 (4) derives {what} = {label} for e = PB, ec = NB; Table {n}'s "
+            f"cell (row e = PB, column ec = NB, both ordered NB ... PB) holds {got}", "identity",
+            (f"seed002_table{n}",)))
+
+    def anti(t):
+        return int((t == -t[::-1, ::-1]).sum())
+
+    def signs(row):
+        return f"{int((row > 0).sum())} raised, {int((row < 0).sum())} lowered"
+
+    kp, ki, kd = tables[4], tables[5], tables[6]
+    large = [0, 4]
+    kp_ok = bool((kp[large] >= 0).all() and (kp[large].mean(axis=1) > 0).all())
+    out.append(Row(
+        PAPER, "5.3 (3), Table 4", "Table 4 against 'increase k_p when |e| is large'",
+        "'increase k_p when |e| is large'", f"e = NB: {signs(kp[0])}; e = PB: {signs(kp[4])}",
+        RECOMPUTED, AGREES if kp_ok else INCONSISTENT,
+        "the sign of every change in the rows of large |e| (set centres NB ... PB = -1 ... 1)",
+        "" if kp_ok else f"5.3 (3) says Tables 4-6 follow the Mac Vicar-Whelan heuristics; "
+        f"Table 4 is antisymmetric, dKp(-e, -ec) = -dKp(e, ec), in {anti(kp)} of 25 cells: it "
+        "raises K_p for a large negative error and lowers it for a large positive one, i.e. it "
+        "acts on the sign of e, not on |e|", "claim", ("seed002_table4",)))
+    ki_ok = bool((ki[large] <= 0).all())
+    out.append(Row(
+        PAPER, "5.3 (3), Table 5", "Table 5 against 'add k_i only when |e| is small'",
+        "'add k_i only when |e| is small to prevent wind-up'",
+        f"K_i added in {int((ki[large] > 0).sum())} of the 10 cells of large |e|",
+        RECOMPUTED, AGREES if ki_ok else INCONSISTENT, "the sign of every change in the rows of "
+        "large |e|", "" if ki_ok else f"Table 5 is antisymmetric in {anti(ki)} of 25 cells; "
+        "its largest increases (PB) lie in the rows e = PS and PB, where the error is large "
+        "and positive, against 5.3 (3)'s rule", "claim", ("seed002_table5",)))
+    steep, flat = [0, 4], [1, 2, 3]
+    kd_ok = bool((kd[:, steep] >= 0).all()) and kd[:, steep].mean() > kd[:, flat].mean()
+    out.append(Row(
+        PAPER, "5.3 (3), Table 6", "Table 6 against 'raise k_d when the error slope is steep'",
+        "'raise k_d when the error slope is steep to improve phase lead'",
+        f"columns ec = NB, PB: {signs(kd[:, steep].ravel())}, mean {kd[:, steep].mean():+.2f}; "
+        f"columns ec = NS ... PS: mean {kd[:, flat].mean():+.2f}", RECOMPUTED,
+        AGREES if kd_ok else INCONSISTENT, "no lowering in the steep columns, and a higher mean "
+        "there", "", "claim", ("seed002_table6",)))
+    n_rules = sum(t.size for t in tables.values())
+    out.append(Row(
+        PAPER, "5.3", "the size of the rule base", "'Three 5 x 5 tables' (5.3 (3)); 'the "
+        "resulting 5 x 5 x 5 rule-base'", f"Tables 4-6 hold {n_rules} rules (a 5 x 5 x 5 base "
+        "would hold 125)", RECOMPUTED, INCONSISTENT, "a count",
+        "5.3 defines three 5 x 5 tables and then calls the result a 5 x 5 x 5 rule base",
+        "identity", _k("tables_5x5", "rulebase_555") + ("seed002_table4",)))
+    return out
+
+
+def _design_rows() -> list[Row]:
+    rng, band, rating, burst = (_q(k) for k in ("range_monotonic", "limit_band", "rating",
+                                                  "burst"))
+    top = 90.0 + band.value
+    return [
+        Row(PAPER, "4.1", "pressure limits of the loop", f"set points in 0-90 kPa, +-{band} "
+            f"around them, below the {rating} rating and the >{burst} burst region",
+            f"90 + {band.text} = {top:g} kPa", RECOMPUTED,
+            AGREES if top < rating.value < burst.value else DOES_NOT_AGREE, "bounds", "",
+            "bound", _k("range_monotonic", "limit_band", "rating", "burst")),
+        Row(PAPER, "5.3 (5)", "scaling factors alpha of Eq. 17",
+            f"alpha_p = {_q('alpha_p').text}, alpha_i = {_q('alpha_i').text}, alpha_d = "
+            f"{_q('alpha_d').text}, optimal by IAE on a 20 -> 70 kPa hardware step",
+            "notebook 07 uses them as given and tunes the fuzzy input scales on its plant model",
+            LAB, NEEDS_LAB, "tuned on the lab's hardware", "", "value",
+            _k("alpha_p", "alpha_i", "alpha_d", "alpha_step")),
+        Row(PAPER, "6.1.2, 3.2, Table 8", "image scale against the coordinates' precision",
+            f"outer circumference {_q('pixels').text} pixels (6.1.2); coordinates to 0.01 mm "
+            "(Table 8)", f"circumference 2 pi x {_q('radius_outer')} = "
+            f"{2 * math.pi * _q('radius_outer').value:.1f} mm: "
+            f"{2 * math.pi * _q('radius_outer').value / _q('pixels').value:.2f} mm per pixel "
+            f"({2 * _q('radius_outer').value / _q('pixels').value:.3f} mm if 160 pixels is the "
+            "diameter, the ruler of step 7)", RECOMPUTED, UNSTATED, "one pixel",
+            "the paper does not say how positions finer than a pixel were measured; at one "
+            "pixel the coordinates carry +-0.06 to +-0.2 mm, 12-39x the printed 0.01 mm",
+            "value", _k("pixels", "radius_outer") + ("seed002_table8",)),
+    ]
+
+
+def paper_rows(folder: str | Path | None = None) -> list[Row]:
+    """Seed 002's numbers recomputed from its own tables and text (``folder``: the tables,
+    default ``data/paper/``)."""
+    folder = Path(folder) if folder is not None else None
+    return (_table8_rows(folder) + _table9_rows(folder) + _table7_rows(folder)
+            + _material_rows(folder) + [_bending_row(folder)] + _fabrication_rows()
+            + _pump_rows(folder) + [_valve_row()] + _controller_design_rows(folder)
+            + _design_rows())
+
+
+# ----------------------------------------------------------------------------- twin (notebook 07)
+#: Below this steady-state error (kPa) the noise-free twin has nothing left to reduce.
+_ESS_FLOOR_KPA = 0.01
+#: Table 7's claimed reductions: twin column, what, quote key (None: "halves"), claimed %.
+_T7_CLAIMS = (("t_s_s", "settling time", "ts_reduction"),
+              ("e_ss_kPa", "steady-state error", "ess_reduction"),
+              ("ISE_kPa2_s", "ISE", "ise_reduction"),
+              ("IAE_kPa_s", "IAE", None),
+              ("TV_pct_pwm", "total variation", "tv_reduction"))
+
+
+def _plant_text(res) -> str:
+    p = res.get("plant", {})
+    return ("the pressure-loop twin is softact.plants.PressureLoopPlant.seed002(): Table 3's pump "
+            "quartics inverted to flow against back pressure, Eq. 8's valve, a "
+            f"{p.get('accumulator_ml', 300):g} mL accumulator, a {p.get('chamber_ml', 4.04):g} mL "
+            "chamber, tube and leak conductances, a pump lag and isothermal gas (the volumes and "
+            "lags are the workbook's assumptions); PID and fuzzy PID are each tuned by a grid "
+            "search on the IAE of the 20 -> 80 kPa step, with seed 002's alpha")
+
+
+def pressure_loop_rows(results=None) -> list[Row]:
+    """Table 7's and 5.4's claims on the pressure-loop twin (notebook 07's saved results)."""
+    res = results if results is not None else load_results(RESULTS)
+    src7 = ("seed002_table7",) + _k("table7_step")
+    out = []
+    t7 = None
+    if res is not None:
+        t7 = res.table("table7")
+    main = res.get("main_plant") if res is not None else None
+
+    def pick(plant, ctrl):
+        return t7[(t7.plant == plant) & (t7.controller == ctrl)].iloc[0]
+
+    for col, what, key in _T7_CLAIMS:
+        claimed_text, claimed = (_q(key).text, _q(key).value) if key else ("'halves', 50", 50.0)
+        keys = _k(key) if key else ()
+        half = claimed / 2
+        tol = (f"a twin cannot give the lab's number, but an advantage of {claimed_text} % should "
+               f"show with the same order on a plant like the lab's: holds at a reduction of at "
+               f"least half the claimed one ({half:g} %)")
+        if res is None:
+            out.append(Row(PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
+                           f"by {claimed_text} %", "notebook 07 has not run", TWIN, NOT_RUN, tol,
+                           test="claim", sources=src7 + keys))
+            continue
+        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
+        if col == "e_ss_kPa" and max(pid[col], fz[col]) < _ESS_FLOOR_KPA:
+            out.append(Row(
+                PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
+                f"by {claimed_text} %", f"PID {pid[col]:.4f} kPa, fuzzy PID {fz[col]:.4f} kPa on "
+                f"{main}: both below {_ESS_FLOOR_KPA:g} kPa", LAB, NEEDS_LAB,
+                f"a steady-state error below {_ESS_FLOOR_KPA:g} kPa is no error to reduce",
+                "the twin's loop has integral action and no sensor noise, so both controllers "
+                "settle onto the set-point; the lab's residual error comes from its sensor and "
+                "valve", "claim", src7 + keys))
+            continue
+        red = (pid[col] - fz[col]) / pid[col] * 100
+        others = [f"{p}: {(pick(p, 'PID')[col] - pick(p, 'fuzzy PID')[col]) / pick(p, 'PID')[col] * 100:+.1f} %"
+                  for p in t7.plant.unique() if p != main]
+        out.append(Row(
+            PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
+            f"by {claimed_text} %", f"{red:+.1f} % ({pid[col]:.4g} -> {fz[col]:.4g}) on "
+            f"{main}" + (f"; {', '.join(others)}" if others else ""), TWIN,
+            HOLDS if red >= half else DOES_NOT_HOLD, tol,
+            _plant_text(res) + ("; the TV is of the PWM command (% PWM)" if col == "TV_pct_pwm"
+                                else ""), "claim", src7 + keys))
+    tol = "the printed bound (below 2 %) and below the PID's overshoot"
+    if res is None:
+        out.append(Row(PAPER, "5.4", "fuzzy PID overshoot below 2 % and below the PID's",
+                       f"below {_q('mp_bound')} (PID 6.5 %)", "notebook 07 has not run", TWIN,
+                       NOT_RUN, tol, test="claim", sources=src7 + _k("mp_bound")))
+    else:
+        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
+        ok = fz.M_p_pct < min(_q("mp_bound").value, pid.M_p_pct)
+        out.append(Row(
+            PAPER, "5.4", "fuzzy PID overshoot below 2 % and below the PID's",
+            f"below {_q('mp_bound')} (PID 6.5 %)", f"{fz.M_p_pct:.2f} % vs PID {pid.M_p_pct:.2f} "
+            f"% on {main}", TWIN, HOLDS if ok else DOES_NOT_HOLD, tol,
+            _plant_text(res) + "; the twin's PID barely overshoots either, so the suppression "
+            "6.5 -> 1.8 % cannot be tested on it", "claim", src7 + _k("mp_bound")))
+    if res is None:
+        out.append(Row(PAPER, "Table 7", "Table 7's absolute step metrics", "as printed",
+                       "notebook 07 has not run", LAB, NOT_RUN, "for scale only", sources=src7))
+    else:
+        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
+        fmt_row = (lambda r: f"t_r {r.t_r_s:.2f} s, t_s {r.t_s_s:.2f} s, M_p {r.M_p_pct:.2f} %, "
+                   f"e_ss {r.e_ss_kPa:.3f} kPa, ISE {r.ISE_kPa2_s:.0f} kPa^2 s, IAE "
+                   f"{r.IAE_kPa_s:.1f} kPa s")
+        small = [p for p in t7.plant.unique() if p != main]
+        extra = (f"; {small[0]}: PID t_r {pick(small[0], 'PID').t_r_s:.2f} s, fuzzy PID "
+                 f"{pick(small[0], 'fuzzy PID').t_r_s:.2f} s" if small else "")
+        out.append(Row(
+            PAPER, "Table 7", "Table 7's absolute step metrics", "as printed (Table 7)",
+            f"{main}: PID {fmt_row(pid)}; fuzzy PID {fmt_row(fz)}{extra}", LAB, NEEDS_LAB,
+            "for scale only: the pump's lag, tubing and chamber volume are not in the paper",
+            "", "value", src7))
+    for sig, label, claim in (("staircase", "the staircase (Fig. 26)",
+                               "'the overall inflation speed and signal-following effect have "
+                               "been significantly improved'"),
+                              ("square", "the square wave (Fig. 27)",
+                               "'faster response speed and the ability to quickly approach the "
+                               "set value'")):
+        tol = ("the mean over the signal's steps of the settling time (staircase) or of the rise "
+               "time in both directions (square wave) is shorter with the fuzzy PID")
+        if res is None:
+            out.append(Row(PAPER, "5.4", f"fuzzy PID against PID on {label}", claim,
+                           "notebook 07 has not run", TWIN, NOT_RUN, tol, test="claim"))
+            continue
+        tb = res.table(sig)
+        metric = "t_s_s" if sig == "staircase" else "t_r_s"
+        means = tb.groupby("controller")[metric].mean()
+        detail = ""
+        if sig == "square":
+            by = tb.groupby(["controller", "direction"])[metric].mean()
+            detail = "; " + ", ".join(f"{c} {d} {v:.2f} s" for (c, d), v in by.items())
+        ok = means["fuzzy PID"] < means["PID"]
+        out.append(Row(
+            PAPER, "5.4", f"fuzzy PID against PID on {label}", claim,
+            f"mean {'settling' if sig == 'staircase' else 'rise'} time fuzzy PID "
+            f"{means['fuzzy PID']:.2f} s vs PID {means['PID']:.2f} s{detail}", TWIN,
+            HOLDS if ok else DOES_NOT_HOLD, tol, _plant_text(res) + "; both controllers as "
+            "tuned on the 20 -> 80 kPa step", "claim"))
+    return out
+
+
+def rows(folder: str | Path | None = None, results=None) -> list[Row]:
+    """Every seed 002 row: the paper's own numbers, then the twin's."""
+    return paper_rows(folder) + pressure_loop_rows(results)
