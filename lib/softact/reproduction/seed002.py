@@ -350,8 +350,11 @@ def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: f
     reaches hoop ``stretch``: ``p = int_{l_b}^{l_a} W'(l) / (l^2 - 1) dl`` with ``W(l)`` the
     strain energy at hoop stretch ``l`` and ``l_b^2 = 1 + (l_a^2 - 1) A^2 / B^2``.
 
-    >>> round(tube_pressure_kpa(1.2, 0.1, 0.0, 1.0, 1.01), 3)    # thin: p ~ 2 C10 (t/r)(1 - l^-4)
-    0.999
+    A thin wall (t / r = 0.01) is close to the membrane formula ``2 C10 (t/r)(1 - l^-4)``, which
+    gives 1.035 kPa at the inner wall's stretch 1.2 (the outer wall stretches to 1.196):
+
+    >>> round(tube_pressure_kpa(1.2, 0.1, 0.0, 1.0, 1.01), 3)
+    1.025
     """
     def dw(lam):
         i1 = lam * lam + lam ** -2 + 1.0
