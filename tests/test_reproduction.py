@@ -33,12 +33,14 @@ def test_every_kind_has_its_own_verdicts_and_none_says_reproduced():
 
 
 @pytest.mark.parametrize("kind,verdict", [
+    (common.RECOMPUTED, common.AGREES), (common.LAB, common.LAB),
     (common.TWIN, common.HOLDS), (common.RECOMPUTED, common.INCONSISTENT),
     (common.RECOMPUTED, common.UNSTATED), (common.OUTSIDE, common.DISAGREES_OUTSIDE)])
-def test_rows_that_need_their_working_refuse_an_empty_evidence(kind, verdict):
+def test_every_row_states_its_evidence(kind, verdict):
     with pytest.raises(ValueError, match="evidence"):
         common.Row("seed 000", "III-B", "x", "1", "2", kind, verdict, "tol")
     assert common.Row("seed 000", "III-B", "x", "1", "2", kind, verdict, "tol", "why").evidence
+    assert common.Row("seed 000", "III-B", "x", "1", "n/a", kind, common.NOT_RUN, "tol").verdict
 
 
 def test_rounds_to_and_decimals():
@@ -77,7 +79,7 @@ def test_quoted_numbers_are_in_their_quotes_and_the_loader_checks(tmp_path):
 # ----------------------------------------------------------------------------- report
 def test_report_counts_by_kind_and_verdict_and_separates_identities(tmp_path):
     rows = [common.Row("seed 002", "Table 9", "band", "1.05", "1.05", common.RECOMPUTED,
-                       common.AGREES, "exact", test="identity"),
+                       common.AGREES, "exact", "3 x 0.35", test="identity"),
             common.Row("seed 002", "Table 8", "E", "4.12 %", "3.32 %", common.RECOMPUTED,
                        common.DOES_NOT_AGREE, "rounding", "E from the row's coordinates"),
             common.Row("seed 002", "5.4", "t_s", "22 %", "0.3 %", common.TWIN,
@@ -90,6 +92,7 @@ def test_report_counts_by_kind_and_verdict_and_separates_identities(tmp_path):
     assert "| **all** | | **3** | 1 | 1 |" in text and "covered: 3" in text
     assert "| 002.2 | Table 8 | E | 4.12 % | 3.32 % |" in text
     assert "- **002.3** (seed 002, t_s; does not hold on the twin): the plant" in text
+    assert "- **002.1** (seed 002, band; agrees): 3 x 0.35" in text
 
 
 def test_the_report_ignores_the_old_finding_files(no_results):
@@ -195,7 +198,7 @@ def test_seed000_grid_rows_read_notebook02_models(tmp_path):
     (tmp_path / "poly_p_of_h.json").write_text(json.dumps({"provenance": {"rmse": 0.01297,
                                                                            "rmse_unit": "bar"}}))
     rows = seed000.grid_rows(tmp_path)
-    assert [r.verdict for r in rows] == [common.NEEDS_LAB, common.NEEDS_LAB]
+    assert [r.verdict for r in rows] == [common.LAB, common.LAB]
     assert "0.080 mm (n_p = 30, n_d = 29) on the bundled virtual-rig" in rows[0].workbook_value
     assert rows[1].workbook_value.startswith("0.0130 bar")
 
@@ -261,5 +264,5 @@ def test_notebooks_define_no_verdicts(stem):
     nb = json.loads((paths.project_root() / "notebooks" / f"{stem}.ipynb").read_text())
     code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
     for word in ("Finding(", "Row(", "save_findings", "REPRODUCED", "DIFFERS", "HOLDS",
-                 "DOES_NOT", "INCONSISTENT", "UNSTATED", "NEEDS_LAB"):
+                 "DOES_NOT", "INCONSISTENT", "UNSTATED", "NEEDS_LAB", ".LAB"):
         assert word not in code, f"{stem} defines a verdict ({word})"

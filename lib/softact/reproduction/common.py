@@ -46,7 +46,7 @@ notebook has not run). Only the seed modules give these numbers a verdict.
 Examples
 --------
 >>> r = Row("seed 000", "III-B", "improvement", "71 %", "71.1 %", RECOMPUTED, AGREES,
-...         "printed to the unit: +-0.5 percentage point")
+...         "printed to the unit: +-0.5 percentage point", "1 - 0.807 / 2.79")
 >>> r.verdict, r.test
 ('agrees', 'value')
 >>> Row("seed 000", "III-B", "x", "1", "2", TWIN, AGREES, "t")
@@ -72,7 +72,7 @@ from softact import paths
 __all__ = [
     "RECOMPUTED", "TWIN", "LAB", "OUTSIDE", "KINDS",
     "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
-    "NEEDS_LAB", "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
+    "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
     "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
     "results_folder", "rounds_to", "decimals", "fmt", "write_markdown", "headline",
     "PAPER_FIGURES", "figure_index",
@@ -90,7 +90,6 @@ INCONSISTENT = "inconsistent within the paper"
 UNSTATED = "unstated in the paper"
 HOLDS = "holds on the twin"
 DOES_NOT_HOLD = "does not hold on the twin"
-NEEDS_LAB = "needs the lab's data"
 AGREES_OUTSIDE = "agrees with outside data"
 DISAGREES_OUTSIDE = "disagrees with outside data"
 NOT_RUN = "not run"
@@ -99,7 +98,7 @@ NOT_RUN = "not run"
 VERDICTS = {
     RECOMPUTED: (AGREES, DOES_NOT_AGREE, INCONSISTENT, UNSTATED, NOT_RUN),
     TWIN: (HOLDS, DOES_NOT_HOLD, NOT_RUN),
-    LAB: (NEEDS_LAB, NOT_RUN),
+    LAB: (LAB, NOT_RUN),                    # the kind is its own verdict
     OUTSIDE: (AGREES_OUTSIDE, DISAGREES_OUTSIDE, NOT_RUN),
 }
 TESTS = ("value", "identity", "bound", "claim")
@@ -129,9 +128,9 @@ class Row:
     tolerance : str
         The tolerance of the comparison and why it is that.
     evidence : str
-        The working. Required (non-empty) for twin rows (what the twin builds in), for
-        inconsistent rows (the two statements), unstated rows (the assumption) and outside data
-        (the source).
+        The numbers and the working the verdict rests on (required unless the row was not run):
+        for twin rows what the twin builds in, for inconsistent rows the two statements, for
+        unstated rows the assumption, for outside data the source.
     test : str
         ``"value"``, ``"identity"``, ``"bound"`` or ``"claim"``.
     sources : tuple of str
@@ -165,6 +164,9 @@ class Row:
                 if key in _EVIDENCE_NEEDED and not self.evidence.strip():
                     raise ValueError(f"row {self.item!r}: {key!r} rows must state "
                                      f"{_EVIDENCE_NEEDED[key]} in evidence")
+            if not self.evidence.strip():
+                raise ValueError(f"row {self.item!r}: every row states its evidence (the numbers "
+                                 "and the working it rests on)")
         object.__setattr__(self, "sources", tuple(self.sources))
 
     def as_dict(self) -> dict:

@@ -33,7 +33,7 @@ import pandas as pd
 from softact import excitation, experiments, paper, paths
 from softact.operators import dead_zone
 from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
-                                         INCONSISTENT, LAB, NEEDS_LAB, NOT_RUN, RECOMPUTED, TWIN,
+                                         INCONSISTENT, LAB, NOT_RUN, RECOMPUTED, TWIN,
                                          UNSTATED, Row, quoted, rounds_to)
 
 __all__ = ["rows", "paper_rows", "grid_rows", "controller_rows", "branch", "inverse_study",
@@ -140,7 +140,8 @@ def paper_rows() -> list[Row]:
             f"({lo:.1f}-{hi:.1f} % over the inputs' rounding)", RECOMPUTED,
             AGREES if rounds_to(value, imp.text) else DOES_NOT_AGREE,
             "printed to the unit (+-0.5 percentage point); III-B computes it 'from the ratio of "
-            "mean absolute errors'", "", "value", _k(m_key, p_key, imp_key, *extra)))
+            "mean absolute errors'", f"III-B's two mean absolute errors of the {ph} phase",
+            "value", _k(m_key, p_key, imp_key, *extra)))
     mi, md = _q("mae_half_inflation"), _q("mae_half_deflation")
     mean = (mi.value + md.value) / 2
     weighted = (8 * mi.value + 7 * md.value) / 15
@@ -159,7 +160,8 @@ def paper_rows() -> list[Row]:
         f"{_q('abs_half_share').text} % of {_q('abs_half_range')}",
         f"{_q('abs_half_mean').text} / {_q('abs_half_range').text} = {share:.2f} %", RECOMPUTED,
         AGREES if rounds_to(share, _q("abs_half_share").text) else DOES_NOT_AGREE,
-        "printed to 0.1 % (+-0.05)", "", "value",
+        "printed to 0.1 % (+-0.05)", "the abstract's own mean error over its own range",
+        "value",
         _k("abs_half_share", "abs_half_range", "abs_half_mean")))
     top, floor = _q("half_peak").value, _q("target_floor").value
     out.append(Row(
@@ -168,7 +170,8 @@ def paper_rows() -> list[Row]:
         "range'", f"{top:g} - {floor:g} = {top - floor:g} mm; {(top - floor) / (_q('abs_full_peak').value - floor):.2f}"
         f" of the 3.5-20.5 mm range ({top / _q('abs_full_peak').value:.2f} of the peak)",
         RECOMPUTED, AGREES if top - floor == _q("abs_half_range").value else DOES_NOT_AGREE,
-        "exact; 'approximately half' for 0.4-0.6", "", "identity",
+        "exact; 'approximately half' for 0.4-0.6", "the trajectories of II-E: 3.5 -> 10.5 mm "
+        "against 3.5 -> 20.5 mm", "identity",
         _k("abs_half_range", "half_peak", "half_reach", "target_floor", "abs_full_peak")))
     for traj, sec, keys, steps in (("full", "III-B", ("sd_full", "sd_full_inflation",
                                                      "sd_full_deflation"), (18, 17)),
@@ -196,7 +199,9 @@ def paper_rows() -> list[Row]:
         PAPER, "III-A", "elongation at the loop-1 peak", f"{el.text} % of the "
         f"{_q('height_initial')} height (II-A: {_q('height_assembled')})",
         f"{_q('loop1_peak_mm').text} / {_q('height_initial').text} = {ratio:.2f} %", RECOMPUTED,
-        AGREES if rounds_to(ratio, el.text) else DOES_NOT_AGREE, "printed to 0.1 %", "", "value",
+        AGREES if rounds_to(ratio, el.text) else DOES_NOT_AGREE, "printed to 0.1 %",
+        "the peak of III-A over the height of II-A and III-A: the 'elongation' is the ratio of "
+        "the two heights", "value",
         _k("elongation", "loop1_peak_mm", "height_initial", "height_assembled")))
     span = _q("eps_mm").value / _q("eps_norm").value
     rng = (_q("eps_mm").value / 0.00225, _q("eps_mm").value / 0.00215)
@@ -227,7 +232,8 @@ def paper_rows() -> list[Row]:
         PAPER, "II-C, Table I", "degree of the polynomial", f"a {_q('poly_degree').text}th-degree "
         "polynomial", f"Table I lists H^{int(t1.power.min())} ... H^{int(t1.power.max())}",
         RECOMPUTED, AGREES if int(t1.power.max()) == int(_q("poly_degree").value) else
-        DOES_NOT_AGREE, "exact", "", "identity", ("seed000_table1",) + _k("poly_degree")))
+        DOES_NOT_AGREE, "exact", "the powers of data/paper/seed000_table1.csv", "identity",
+        ("seed000_table1",) + _k("poly_degree")))
     h = np.linspace(_q("target_floor").value, _q("abs_full_peak").value, 17001)
     slope = np.gradient(poly(h), h)
     neg = h[slope < 0]
@@ -249,7 +255,8 @@ def paper_rows() -> list[Row]:
         f"n_p = {_q('selected_np').text}, n_d = {_q('selected_nd').text}",
         f"Table II has {len(t2)} plays, Table III {len(t3)} dead-zones", RECOMPUTED,
         AGREES if (len(t2), len(t3)) == (int(_q("selected_np").value), int(_q("selected_nd").value))
-        else DOES_NOT_AGREE, "counts", "", "identity",
+        else DOES_NOT_AGREE, "counts", "the rows of data/paper/seed000_table2.csv and "
+        "seed000_table3.csv", "identity",
         ("seed000_table2", "seed000_table3") + _k("selected_np", "selected_nd")))
     raw = [s for f in ("seed000_table2", "seed000_table3")
            for s in pd.read_csv(paths.paper_dir() / f"{f}.csv", comment="#", dtype=str).iloc[:, 1:]
@@ -259,7 +266,8 @@ def paper_rows() -> list[Row]:
         PAPER, "III-A, Tables II-III", "decimals of the published parameters",
         f"'represented in {_q('table_decimals').text} decimal places'",
         f"{three} of {len(raw)} values printed with 3 decimals", RECOMPUTED,
-        AGREES if three == len(raw) else DOES_NOT_AGREE, "exact", "", "identity",
+        AGREES if three == len(raw) else DOES_NOT_AGREE, "exact", "the thresholds and weights "
+        "as transcribed, digit for digit", "identity",
         ("seed000_table2", "seed000_table3") + _k("table_decimals")))
     weights = np.concatenate([mpi.w, mpi.v])
     zero = int((np.abs(weights) <= 1e-3).sum())
@@ -268,13 +276,14 @@ def paper_rows() -> list[Row]:
         f"no more than {_q('sparsity_limit')} near-zero coefficients",
         f"{zero} of {weights.size} weights at |w| <= 0.001 ({zero / weights.size:.1%})",
         RECOMPUTED, AGREES if zero / weights.size <= _q("sparsity_limit").value / 100 else
-        DOES_NOT_AGREE, "'near-zero' read as at most 0.001, the printed resolution", "", "bound",
+        DOES_NOT_AGREE, "'near-zero' read as at most 0.001, the printed resolution",
+        "the near-zero weights are w_28 = 0.000 and v_28 = 0.001", "bound",
         ("seed000_table2", "seed000_table3") + _k("sparsity_limit")))
     x, up, down = _loop1(mpi)
     out.append(Row(
         PAPER, "III-A", "loop 1 peak", f"{_q('loop1_peak_mm')} at {_q('loop1_peak_bar')}",
         f"published model: {up.max():.2f} mm at {x[np.argmax(up)]:.2f} bar (at 0.19 bar "
-        f"{float(np.interp(0.19, x, up)):.2f} mm)", LAB, NEEDS_LAB,
+        f"{float(np.interp(0.19, x, up)):.2f} mm)", LAB, LAB,
         "for scale only: a measured peak", "the published model is rate-independent, so it peaks "
         "at the sweep's end (0.2 bar); the 0.19 bar is the lag of the measured loop, and the "
         "inferred normalisation takes 25.7 mm as its top", "value",
@@ -285,7 +294,7 @@ def paper_rows() -> list[Row]:
         f"loop 1 begins at ~{_q('loop1_start_mm')} near {_q('loop1_start_bar')}; afterwards a "
         f"residual of ~{_q('residual_mm')} below {_q('residual_below_bar')}",
         f"published model: {float(mpi.predict([0.0])[0][0]):.2f} mm at 0 bar demagnetised, "
-        f"{end:.2f} mm back at 0 bar after loop 1", LAB, NEEDS_LAB, "for scale only: measured "
+        f"{end:.2f} mm back at 0 bar after loop 1", LAB, LAB, "for scale only: measured "
         "positions", "the 3.3 mm deadband is a feature of the data (and of the twin), not of the "
         "fitted model, whose normalisation takes 3.3 mm as its bottom", "value",
         _k("loop1_start_mm", "loop1_start_bar", "residual_mm", "residual_below_bar")))
@@ -294,7 +303,7 @@ def paper_rows() -> list[Row]:
         f"{_q('target_floor')} excluded, the residual being ~{_q('residual_mm')}",
         f"{_q('target_floor').text} > {_q('residual_mm').text} mm", RECOMPUTED,
         AGREES if _q("target_floor").value > _q("residual_mm").value else DOES_NOT_AGREE,
-        "a bound", "", "bound", _k("target_floor", "residual_mm")))
+        "a bound", "both numbers from III-A", "bound", _k("target_floor", "residual_mm")))
     band_up = x[(up >= _q("plateau_low").value) & (up <= _q("plateau_high").value)]
     band_dn = x[(down >= _q("plateau_low").value) & (down <= _q("plateau_high").value)]
     out.append(Row(
@@ -377,13 +386,14 @@ def paper_rows() -> list[Row]:
             PAPER, "III-C", f"half inflation, {ph}: errors within the stated band",
             f"'within 0-{_q(bd).text} mm'; maximum {_q(mx)}", f"{_q(mx).text} <= {_q(bd).text} mm",
             RECOMPUTED, AGREES if _q(mx).value <= _q(bd).value else DOES_NOT_AGREE, "a bound",
-            "", "bound", _k(mx, bd, lo_key)))
+            f"III-C's maximum of the {ph} phase against its own band", "bound",
+            _k(mx, bd, lo_key)))
     out.append(Row(
         PAPER, "III-C", "half inflation: the offset is reduced in the deflation phase",
         f"{_q('mae_half_inflation')} -> {_q('mae_half_deflation')}",
         f"reduced by {(1 - _q('mae_half_deflation').value / _q('mae_half_inflation').value) * 100:.0f} %",
         RECOMPUTED, AGREES if _q("mae_half_deflation").value < _q("mae_half_inflation").value
-        else DOES_NOT_AGREE, "a comparison", "", "bound",
+        else DOES_NOT_AGREE, "a comparison", "III-C's two mean absolute errors", "bound",
         _k("mae_half_inflation", "mae_half_deflation")))
     return out
 
@@ -417,7 +427,7 @@ def grid_rows(folder: str | Path | None = None) -> list[Row]:
         out.append(Row(
             PAPER, "III-A, II-D", "RMSE of the grid-selected MPI model", paper_value,
             f"{prov.get('rmse', math.nan):.3f} mm (n_p = {cfg.get('n_p')}, n_d = {cfg.get('n_d')}) "
-            f"on {src}", LAB, NEEDS_LAB, tol,
+            f"on {src}", LAB, LAB, tol,
             "the grid search, the candidates' boundedness and sparsity tests and the selection "
             "by the lowest de-normalised RMSE are seed 000's; the RMSE depends on the lab's data "
             "(noise, creep, membrane)", "value", _k("mpi_rmse", "selected_np", "selected_nd")))
@@ -429,7 +439,7 @@ def grid_rows(folder: str | Path | None = None) -> list[Row]:
         out.append(Row(
             PAPER, "III-A", "RMSE of the fitted P(H)", str(_q("poly_rmse")),
             f"{prov.get('rmse', math.nan):.4f} {prov.get('rmse_unit', '')} on {src}", LAB,
-            NEEDS_LAB, tol, "a pressure error (see the inconsistency of its unit above)", "value",
+            LAB, tol, "a pressure error (see the inconsistency of its unit above)", "value",
             _k("poly_rmse")))
     return out
 
@@ -536,23 +546,23 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
             out.append(Row(
                 PAPER, "III-B", f"full inflation, {ph}: mean steady-state errors MPI / P(H)",
                 f"{m_mpi.text} / {m_poly.text} mm", f"{val('full', mpi, ph, 'mean_abs_mm'):.3f} / "
-                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm", LAB, NEEDS_LAB,
-                "for scale only", "", "value",
+                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm", LAB, LAB,
+                "for scale only", twin, "value",
                 _k(f"mae_full_{ph}_mpi", f"mae_full_{ph}_poly")))
             x_mpi, x_poly = _q(f"max_full_{ph}_mpi"), _q(f"max_full_{ph}_poly")
             out.append(Row(
                 PAPER, "III-B", f"full inflation, {ph}: maximum errors MPI / P(H)",
                 f"{x_mpi.text} / {x_poly.text} mm", f"{val('full', mpi, ph, 'max_abs_mm'):.2f} / "
                 f"{val('full', poly, ph, 'max_abs_mm'):.2f} mm (largest of any trial)", LAB,
-                NEEDS_LAB, "for scale only", "", "value",
+                LAB, "for scale only", twin, "value",
                 _k(f"max_full_{ph}_mpi", f"max_full_{ph}_poly")))
         spread = ", ".join(f"{ph} {v.mean():.1f} % (trials {v.min():.1f}-{v.max():.1f} %)"
                            for ph, v in imp.items())
         out.append(Row(
             PAPER, "III-B, Abstract, IV", "improvement of 71 % in both phases",
             f"{_q('improvement_inflation').text} % and {_q('improvement_deflation').text} %",
-            spread, LAB, NEEDS_LAB, "for scale only: the size of the improvement is the lab "
-            "membrane's", "", "value", _k("improvement_inflation", "improvement_deflation")))
+            spread, LAB, LAB, "for scale only: the size of the improvement is the lab "
+            "membrane's", twin, "value", _k("improvement_inflation", "improvement_deflation")))
         below = all(val("full", mpi, ph, "max_abs_mm") < val("full", poly, ph, "max_abs_mm")
                     for ph in ("inflation", "deflation"))
         out.append(Row(
@@ -596,9 +606,9 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
             f"{_q('sd_full')} (inflation {_q('sd_full_inflation').text}, deflation "
             f"{_q('sd_full_deflation').text} mm)", f"{val('full', mpi, 'all', 'repeatability_mm'):.3f}"
             f" mm ({val('full', mpi, 'inflation', 'repeatability_mm'):.3f}, "
-            f"{val('full', mpi, 'deflation', 'repeatability_mm'):.3f})", LAB, NEEDS_LAB,
-            "for scale only", "on the twin only the sensor and camera noise differ between "
-            "trials", "value", _k("sd_full", "sd_full_inflation", "sd_full_deflation")))
+            f"{val('full', mpi, 'deflation', 'repeatability_mm'):.3f})", LAB, LAB,
+            "for scale only", twin + "; on the twin only the sensor and camera noise differ "
+            "between trials", "value", _k("sd_full", "sd_full_inflation", "sd_full_deflation")))
         its = _iterations(folder, "full", mpi)
         if its.size:
             out.append(Row(
@@ -633,15 +643,15 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
                 PAPER, "III-C", f"half inflation, {ph}: MPI mean / maximum steady-state error",
                 f"{_q(f'mae_half_{ph}').text} / {_q(f'max_half_{ph}').text} mm",
                 f"{val('half', mpi, ph, 'mean_abs_mm'):.3f} / {val('half', mpi, ph, 'max_abs_mm'):.3f} mm",
-                LAB, NEEDS_LAB, "for scale only", "", "value",
+                LAB, LAB, "for scale only", twin, "value",
                 _k(f"mae_half_{ph}", f"max_half_{ph}")))
         out.append(Row(
             PAPER, "III-C", "repeatability of the MPI controller, half inflation",
             f"{_q('sd_half')} (inflation {_q('sd_half_inflation').text}, deflation "
             f"{_q('sd_half_deflation').text} mm)",
-            f"{val('half', mpi, 'all', 'repeatability_mm'):.3f} mm", LAB, NEEDS_LAB,
-            "for scale only", "on the twin only the sensor and camera noise differ between trials",
-            "value", _k("sd_half", "sd_half_inflation", "sd_half_deflation")))
+            f"{val('half', mpi, 'all', 'repeatability_mm'):.3f} mm", LAB, LAB,
+            "for scale only", twin + "; on the twin only the sensor and camera noise differ "
+            "between trials", "value", _k("sd_half", "sd_half_inflation", "sd_half_deflation")))
     return out
 
 

@@ -27,7 +27,7 @@ from scipy import integrate, optimize, stats
 
 from softact import metrics, paths
 from softact.reproduction.common import (AGREES, DISAGREES_OUTSIDE, DOES_NOT_AGREE, DOES_NOT_HOLD,
-                                         HOLDS, INCONSISTENT, LAB, NEEDS_LAB, NOT_RUN, OUTSIDE,
+                                         HOLDS, INCONSISTENT, LAB, NOT_RUN, OUTSIDE,
                                          RECOMPUTED, TWIN, UNSTATED, Row, decimals, fmt,
                                          load_results, quoted, rounds_to)
 
@@ -102,8 +102,9 @@ def _table8_rows(folder) -> list[Row]:
             "coordinates' rounding)", RECOMPUTED, AGREES if ok else DOES_NOT_AGREE,
             f"E printed to {decimals(printed)} decimal(s) (+-{h:g} %), the coordinates to 0.01 mm: "
             "agrees when E of some coordinates within their rounding rounds to the printed value",
-            "" if ok else f"Eq. 18 on the row's own coordinates gives {e_box.min():.3f}-"
-            f"{e_box.max():.3f} %, not {printed} %", "value", ("seed002_table8",)))
+            f"Eq. 18 on the row's own coordinates ({', '.join(t8[c].iloc[k] for c in cols)} mm) "
+            f"gives {e_box.min():.3f}-{e_box.max():.3f} %" + ("" if ok else f", not {printed} %"),
+            "value", ("seed002_table8",)))
     k_mean, k_sd, n = scale_factor(folder)
     e_scaled = abs(k_mean - 1) * 100
     out.append(Row(
@@ -133,7 +134,8 @@ def _table8_rows(folder) -> list[Row]:
         PAPER, "6.2", "the number of test points", f"{_q('table8_points').text} test points",
         f"{len(t8)} rows in Table 8", RECOMPUTED,
         AGREES if len(t8) == int(_q("table8_points").value) else DOES_NOT_AGREE,
-        "a count", "", "identity", ("seed002_table8",) + _k("table8_points")))
+        "a count", "the rows of data/paper/seed002_table8.csv", "identity",
+        ("seed002_table8",) + _k("table8_points")))
     return out
 
 
@@ -160,7 +162,8 @@ def _table9_rows(folder) -> list[Row]:
             PAPER, "Table 9", f"Table 9, {p} kPa: +-3 sigma band", f"+-{band} mm",
             f"3 x {s_txt} = {3 * s:.2f} mm", RECOMPUTED,
             AGREES if rounds_to(3 * s, band) else DOES_NOT_AGREE,
-            "printed to 0.01 mm; 3 sigma is three times the printed sigma", "", "identity",
+            "printed to 0.01 mm; 3 sigma is three times the printed sigma",
+            "a restatement of the printed sigma, not an independent result", "identity",
             ("seed002_table9",) + _k("table9_band", "band_sigmas_def")))
         for col, which, idx in (("ci95_low_mm", "lower", 0), ("ci95_high_mm", "upper", 1)):
             printed = t9[col].iloc[k]
@@ -175,8 +178,9 @@ def _table9_rows(folder) -> list[Row]:
                 f"{rng[1]:.4f} over sigma's rounding)", RECOMPUTED,
                 AGREES if ok else DOES_NOT_AGREE,
                 "printed to 0.01 mm from a sigma printed to 0.01 mm: agrees when some sigma within "
-                "its rounding gives the printed end", "" if ok else "outside the range the "
-                "printed sigma allows", "value", ci_src))
+                "its rounding gives the printed end", f"6.3's chi-square interval, sigma sqrt(nu / "
+                f"chi2_q) with nu = {n - 1} and q = 0.975, 0.025" + ("" if ok else "; outside the "
+                "range the printed sigma allows"), "value", ci_src))
         ok = s <= bound
         out.append(Row(
             PAPER, "Table 9, 6.3", f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in "
@@ -185,7 +189,9 @@ def _table9_rows(folder) -> list[Row]:
             AGREES if ok else INCONSISTENT,
             "Popoviciu's bound on the sample standard deviation of values in [0, 1] (exact, no "
             "distribution assumed)",
-            "" if ok else f"Table 9 prints sigma = {s_txt} mm at {p} kPa, while 6.3 says no whisker "
+            f"{n} values in [0, 1] mm have a standard deviation of at most {bound:.4f} mm; "
+            f"Table 9's {s_txt} mm is below it" if ok else
+            f"Table 9 prints sigma = {s_txt} mm at {p} kPa, while 6.3 says no whisker "
             "or outlier of Fig. 32 exceeds 1 mm; Eq. 19's errors are Euclidean norms (>= 0), and "
             f"{n} values in [0, 1] mm cannot have a standard deviation above {bound:.3f} mm",
             "bound", ("seed002_table9",) + _k("whisker", "median_zero", "iqr", "table9_n")))
@@ -197,7 +203,8 @@ def _table9_rows(folder) -> list[Row]:
         PAPER, "6.3", "sigma at 60 and 90 kPa quoted in the text",
         f"{_q('sigma_60_text')} at 60 kPa, {_q('sigma_90_text')} at 90 kPa",
         f"Table 9: {first.sigma_tip_mm} and {last.sigma_tip_mm} mm", RECOMPUTED,
-        AGREES if same else DOES_NOT_AGREE, "the same printed digits", "", "identity",
+        AGREES if same else DOES_NOT_AGREE, "the same printed digits",
+        "6.3's text against Table 9's first and last rows", "identity",
         ("seed002_table9",) + _k("sigma_60_text", "sigma_60_kpa", "sigma_90_text",
                                  "sigma_90_kpa")))
     out.append(Row(
@@ -205,7 +212,7 @@ def _table9_rows(folder) -> list[Row]:
         f"below the {_q('sigma_threshold')} threshold throughout the 60-90 kPa window",
         f"largest sigma {s.max():g} mm", RECOMPUTED,
         AGREES if s.max() < _q("sigma_threshold").value else DOES_NOT_AGREE,
-        "every printed sigma below 1 mm", "", "bound",
+        "every printed sigma below 1 mm", "Table 9's sigma column", "bound",
         ("seed002_table9",) + _k("sigma_threshold", "window")))
     cover = 2 * stats.norm.cdf(3) - 1
     worst = 3 * s.max()
@@ -222,8 +229,8 @@ def _table9_rows(folder) -> list[Row]:
     out.append(Row(
         PAPER, "6.3", "degrees of freedom of the interval", f"nu = N - 1 = {_q('ci_dof').text}",
         f"{n} cycles - 1 = {n - 1}", RECOMPUTED,
-        AGREES if n - 1 == int(_q("ci_dof").value) else DOES_NOT_AGREE, "a count", "",
-        "identity", _k("ci_dof", "table9_n")))
+        AGREES if n - 1 == int(_q("ci_dof").value) else DOES_NOT_AGREE, "a count",
+        "Table 9's n = 30 cycles", "identity", _k("ci_dof", "table9_n")))
     out.append(Row(
         PAPER, "6.3", "the table holding the repeatability statistics",
         "'Numerically, Table 7 shows that the cycle-to-cycle standard deviation increases "
@@ -268,23 +275,25 @@ def _table7_rows(folder) -> list[Row]:
             PAPER, "5.4", f"Table 7: reduction of the {what} by the fuzzy PID",
             f"{claimed.text} %", f"{red:.2f} % ({t7.iloc[0][col]} -> {t7.iloc[1][col]})",
             RECOMPUTED, AGREES if abs(red - claimed.value) <= tol else DOES_NOT_AGREE,
-            f"{why}: +-{tol:g} percentage point", "", "value", src + _k(key)))
+            f"{why}: +-{tol:g} percentage point", f"(PID - fuzzy PID) / PID of Table 7's "
+            f"{what} column", "value", src + _k(key)))
     red = (pid.IAE_kPa_s - fz.IAE_kPa_s) / pid.IAE_kPa_s * 100
     out.append(Row(
         PAPER, "5.4", "Table 7: the fuzzy PID 'halves' the IAE", "halves (50 %)",
         f"{red:.2f} % ({t7.iloc[0].IAE_kPa_s} -> {t7.iloc[1].IAE_kPa_s} kPa s)", RECOMPUTED,
         AGREES if abs(red - 50) <= 5 else DOES_NOT_AGREE,
-        "a word, not a number: 50 +- 5 percentage points", "", "value", src))
+        "a word, not a number: 50 +- 5 percentage points",
+        "(PID - fuzzy PID) / PID of Table 7's IAE column", "value", src))
     out.append(Row(
         PAPER, "5.4", "Table 7: fuzzy PID overshoot below 2 %", f"below {_q('mp_bound')}",
         f"{t7.iloc[1].M_p_pct} %", RECOMPUTED,
-        AGREES if fz.M_p_pct < _q("mp_bound").value else DOES_NOT_AGREE, "a bound", "",
-        "bound", src + _k("mp_bound")))
+        AGREES if fz.M_p_pct < _q("mp_bound").value else DOES_NOT_AGREE, "a bound",
+        "Table 7's fuzzy PID overshoot", "bound", src + _k("mp_bound")))
     out.append(Row(
         PAPER, "5.2", "Table 7: fuzzy PID rise time 'comparable (and in our tests slightly "
         "faster)'", "slightly faster rise", f"{t7.iloc[1].t_r_s} vs {t7.iloc[0].t_r_s} s",
-        RECOMPUTED, AGREES if fz.t_r_s < pid.t_r_s else DOES_NOT_AGREE, "a comparison", "",
-        "claim", src))
+        RECOMPUTED, AGREES if fz.t_r_s < pid.t_r_s else DOES_NOT_AGREE, "a comparison",
+        "Table 7's two rise times", "claim", src))
     over = fz.M_p_pct / 100 * step_kpa
     out.append(Row(
         PAPER, "5.2", "the fuzzy rules keep the pressure within +-2 kPa of the set-point",
@@ -292,7 +301,8 @@ def _table7_rows(folder) -> list[Row]:
         f"Table 7's fuzzy PID overshoot {t7.iloc[1].M_p_pct} % of the {step_kpa:g} kPa step = "
         f"{over:.2f} kPa (conventional PID: {pid.M_p_pct / 100 * step_kpa:.2f} kPa)", RECOMPUTED,
         AGREES if over <= _q("no_overshoot_band").value else DOES_NOT_AGREE,
-        "the overshoot in kPa against the stated band", "", "bound",
+        "the overshoot in kPa against the stated band", "M_p of Table 7 times the 60 kPa step; "
+        "the 'no-overshoot constraint' allows an overshoot within the band", "bound",
         src + _k("no_overshoot_band")))
     for k, (name, r) in enumerate((("conventional PID", pid), ("fuzzy PID", fz))):
         bound = (0.1 * step_kpa) ** 2 * r.t_r_s
@@ -304,7 +314,8 @@ def _table7_rows(folder) -> list[Row]:
             f"ISE >= {bound:.2f} kPa^2 s", RECOMPUTED, AGREES if ok else INCONSISTENT,
             "a lower bound that needs no assumption: between the 10 % and 90 % crossings the error "
             f"is at least 10 % of the {step_kpa:g} kPa step for the whole rise time",
-            "" if ok else f"Table 7 prints t_r = {r.t_r_s:g} s (10-90 % of the 20 -> 80 kPa step) "
+            f"(6 kPa)^2 x {r.t_r_s:g} s = {bound:.2f} kPa^2 s <= {r.ISE_kPa2_s:g}" if ok else
+            f"Table 7 prints t_r = {r.t_r_s:g} s (10-90 % of the 20 -> 80 kPa step) "
             f"and ISE = {r.ISE_kPa2_s:g} kPa^2 s for the same step; the rise alone contributes at "
             f"least (6 kPa)^2 x {r.t_r_s:g} s = {bound:.2f} kPa^2 s", "bound", src))
         window = r.IAE_kPa_s ** 2 / r.ISE_kPa2_s
@@ -395,12 +406,14 @@ def _material_rows(folder) -> list[Row]:
         PAPER, "3.1, Table 1", "Yeoh coefficients quoted in the text against Table 1",
         f"C10 = {_q('c10_text').text} MPa, C20 = 7.40 x 10^-5 MPa", f"Table 1: {c10_txt}, "
         f"{c20_txt} MPa", RECOMPUTED, AGREES if same else DOES_NOT_AGREE,
-        "the text rounds Table 1 to 3 significant digits", "", "identity",
+        "the text rounds Table 1 to 3 significant digits", "3.1's text against Table 1",
+        "identity",
         ("seed002_table1",) + _k("c10_text", "c20_text")))
     out.append(Row(
         PAPER, "3.2", "initial shear modulus of the Yeoh model", "mu = 2 C10",
         "d(W)/d(I1) at I1 = 3 is C10, so mu = 2 C10 for the two-term Yeoh energy", RECOMPUTED,
-        AGREES, "an identity of the model", "", "identity", _k("shear_modulus")))
+        AGREES, "an identity of the model", "W = C10 (I1 - 3) + C20 (I1 - 3)^2 has dW/dI1 = "
+        "C10 in the reference state, and mu = 2 dW/dI1 there", "identity", _k("shear_modulus")))
     strain = (lam_max.value - 1) * 100
     lo, hi = (lam_max.value - 0.05 - 1) * 100, (lam_max.value + 0.05 - 1) * 100
     limit = _q("strain_limit")
@@ -421,7 +434,8 @@ def _material_rows(folder) -> list[Row]:
         f"{_q('wall_strain_kpa')})", f"{limit.text} / {wall.text} = {sf:.2f} "
         f"({strain:.0f} / {wall.text} = {strain / wall.value:.2f} with lambda - 1)", RECOMPUTED,
         AGREES if min(sf, strain / wall.value) > _q("safety_factor").value else DOES_NOT_AGREE,
-        "a bound; holds with either reading of the strain limit", "", "bound",
+        "a bound; holds with either reading of the strain limit",
+        "3.1's strain limit over its maximum simulated wall strain", "bound",
         _k("safety_factor", "strain_limit", "wall_strain", "wall_strain_kpa", "stretch_max")))
     r_in = _q("chamber_radius").value
     wall_mm = _q("radius_outer").value - _q("chamber_offset").value - r_in
@@ -483,8 +497,9 @@ def _fabrication_rows() -> list[Row]:
         Row(PAPER, "2.2, 3.2", "mould diameter against the actuator's outer radius",
             f"outer shell inner diameter {d_mold} (2.2)", f"2 x R = 2 x {r_out} = "
             f"{2 * r_out.value:g} mm (3.2)", RECOMPUTED,
-            AGREES if d_mold.value == 2 * r_out.value else DOES_NOT_AGREE, "exact", "",
-            "identity", _k("mold_diameter", "radius_outer")),
+            AGREES if d_mold.value == 2 * r_out.value else DOES_NOT_AGREE, "exact",
+            "the mould of 2.2 against the model of 3.2", "identity",
+            _k("mold_diameter", "radius_outer")),
         Row(PAPER, "2.2, 3.2", "the cast silicone's shape",
             f"a {_q('annular_gap')} annular gap around one concentric PLA core (2.2)",
             f"three chambers of r = {_q('chamber_radius')} at d = {_q('chamber_offset')} inside "
@@ -538,11 +553,13 @@ def _pump_rows(folder) -> list[Row]:
             "20 coefficients of Eq. 7", f"{int(np.isclose(eq7, eq6_abs).sum())} of {eq7.size} "
             "equal Eq. 6's (202.04 printed as '202.0 4')", RECOMPUTED,
             AGREES if np.allclose(eq7, eq6_abs) else DOES_NOT_AGREE,
-            "the same digits", "", "identity", ("seed002_eq6",) + _k("eq7")),
+            "the same digits", "data/paper/seed002_eq6.csv holds both equations' coefficients as "
+            "printed", "identity", ("seed002_eq6",) + _k("eq7")),
         Row(PAPER, "Table 3", "Table 3: goodness of fit R^2 of the pump quartics",
             f"R^2 {t3.r2.min():g}-{t3.r2.max():g}", "the plant model uses the quartics as printed",
-            LAB, NEEDS_LAB, "the fits' data (Fig. 17, 20 readings per point) are not published",
-            "", "value", ("seed002_table3:r2",)),
+            LAB, LAB, "the fits' data (Fig. 17, 20 readings per point) are not published",
+            "R^2 needs the measured pressure-flow points, which only Fig. 17 shows", "value",
+            ("seed002_table3:r2",)),
     ]
 
 
@@ -555,8 +572,9 @@ def _valve_row() -> Row:
         "quartic fit to 20 averaged measurements (Fig. 19-20)",
         "the plant uses Eq. 8 with its leading coefficient read as negative: "
         + ", ".join(f"{v.flow(p):.2f} L/min at {p:g} kPa" for p in (20.0, 50.0, 80.0)),
-        LAB, NEEDS_LAB, "the valve's measurements are not published; the minus signs of Eq. 8 "
-        "were lost in the text", "", "value", _k("eq8"))
+        LAB, LAB, "the valve's measurements are not published",
+        "the minus signs of Eq. 8 were lost in the text; a positive leading coefficient would make "
+        "the flow grow without bound", "value", _k("eq8"))
 
 
 def _controller_design_rows(folder) -> list[Row]:
@@ -577,7 +595,8 @@ def _controller_design_rows(folder) -> list[Row]:
             PAPER, "5.3 (4), Table %d" % n, f"the rule at e = PB, ec = NB: {what}",
             f"{what} = {label} (5.3 (4))", f"Table {n}: {got}", RECOMPUTED,
             AGREES if ok else INCONSISTENT, "the same label",
-            "" if ok else f"5.3 (4) derives {what} = {label} for e = PB, ec = NB; Table {n}'s "
+            f"Table {n}'s cell at row e = PB, column ec = NB" if ok else
+            f"5.3 (4) derives {what} = {label} for e = PB, ec = NB; Table {n}'s "
             f"cell (row e = PB, column ec = NB, both ordered NB ... PB) holds {got}", "identity",
             (f"seed002_table{n}",)))
 
@@ -595,7 +614,8 @@ def _controller_design_rows(folder) -> list[Row]:
         "'increase k_p when |e| is large'", f"e = NB: {signs(kp[0])}; e = PB: {signs(kp[4])}",
         RECOMPUTED, AGREES if kp_ok else INCONSISTENT,
         "the sign of every change in the rows of large |e| (set centres NB ... PB = -1 ... 1)",
-        "" if kp_ok else f"5.3 (3) says Tables 4-6 follow the Mac Vicar-Whelan heuristics; "
+        f"Table 4 never lowers K_p in the rows of large |e| (antisymmetric in {anti(kp)} of 25 "
+        "cells)" if kp_ok else f"5.3 (3) says Tables 4-6 follow the Mac Vicar-Whelan heuristics; "
         f"Table 4 is antisymmetric, dKp(-e, -ec) = -dKp(e, ec), in {anti(kp)} of 25 cells: it "
         "raises K_p for a large negative error and lowers it for a large positive one, i.e. it "
         "acts on the sign of e, not on |e|", "claim", ("seed002_table4",)))
@@ -605,7 +625,8 @@ def _controller_design_rows(folder) -> list[Row]:
         "'add k_i only when |e| is small to prevent wind-up'",
         f"K_i added in {int((ki[large] > 0).sum())} of the 10 cells of large |e|",
         RECOMPUTED, AGREES if ki_ok else INCONSISTENT, "the sign of every change in the rows of "
-        "large |e|", "" if ki_ok else f"Table 5 is antisymmetric in {anti(ki)} of 25 cells; "
+        "large |e|", "Table 5 adds no K_i in the rows of large |e|" if ki_ok else
+        f"Table 5 is antisymmetric in {anti(ki)} of 25 cells; "
         "its largest increases (PB) lie in the rows e = PS and PB, where the error is large "
         "and positive, against 5.3 (3)'s rule", "claim", ("seed002_table5",)))
     steep, flat = [0, 4], [1, 2, 3]
@@ -616,7 +637,8 @@ def _controller_design_rows(folder) -> list[Row]:
         f"columns ec = NB, PB: {signs(kd[:, steep].ravel())}, mean {kd[:, steep].mean():+.2f}; "
         f"columns ec = NS ... PS: mean {kd[:, flat].mean():+.2f}", RECOMPUTED,
         AGREES if kd_ok else INCONSISTENT, "no lowering in the steep columns, and a higher mean "
-        "there", "", "claim", ("seed002_table6",)))
+        "there", f"steep-slope cells lowering K_d: {int((kd[:, steep] < 0).sum())} of 10",
+        "claim", ("seed002_table6",)))
     n_rules = sum(t.size for t in tables.values())
     out.append(Row(
         PAPER, "5.3", "the size of the rule base", "'Three 5 x 5 tables' (5.3 (3)); 'the "
@@ -635,13 +657,14 @@ def _design_rows() -> list[Row]:
         Row(PAPER, "4.1", "pressure limits of the loop", f"set points in 0-90 kPa, +-{band} "
             f"around them, below the {rating} rating and the >{burst} burst region",
             f"90 + {band.text} = {top:g} kPa", RECOMPUTED,
-            AGREES if top < rating.value < burst.value else DOES_NOT_AGREE, "bounds", "",
-            "bound", _k("range_monotonic", "limit_band", "rating", "burst")),
+            AGREES if top < rating.value < burst.value else DOES_NOT_AGREE, "bounds",
+            "4.1's own limits", "bound", _k("range_monotonic", "limit_band", "rating", "burst")),
         Row(PAPER, "5.3 (5)", "scaling factors alpha of Eq. 17",
             f"alpha_p = {_q('alpha_p').text}, alpha_i = {_q('alpha_i').text}, alpha_d = "
             f"{_q('alpha_d').text}, optimal by IAE on a 20 -> 70 kPa hardware step",
             "notebook 07 uses them as given and tunes the fuzzy input scales on its plant model",
-            LAB, NEEDS_LAB, "tuned on the lab's hardware", "", "value",
+            LAB, LAB, "tuned on the lab's hardware",
+            "the IAE they minimise is the lab actuator's", "value",
             _k("alpha_p", "alpha_i", "alpha_d", "alpha_step")),
         Row(PAPER, "6.1.2, 3.2, Table 8", "image scale against the coordinates' precision",
             f"outer circumference {_q('pixels').text} pixels (6.1.2); coordinates to 0.01 mm "
@@ -717,7 +740,7 @@ def pressure_loop_rows(results=None) -> list[Row]:
             out.append(Row(
                 PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
                 f"by {claimed_text} %", f"PID {pid[col]:.4f} kPa, fuzzy PID {fz[col]:.4f} kPa on "
-                f"{main}: both below {_ESS_FLOOR_KPA:g} kPa", LAB, NEEDS_LAB,
+                f"{main}: both below {_ESS_FLOOR_KPA:g} kPa", LAB, LAB,
                 f"a steady-state error below {_ESS_FLOOR_KPA:g} kPa is no error to reduce",
                 "the twin's loop has integral action and no sensor noise, so both controllers "
                 "settle onto the set-point; the lab's residual error comes from its sensor and "
@@ -760,9 +783,9 @@ def pressure_loop_rows(results=None) -> list[Row]:
                  f"{pick(small[0], 'fuzzy PID').t_r_s:.2f} s" if small else "")
         out.append(Row(
             PAPER, "Table 7", "Table 7's absolute step metrics", "as printed (Table 7)",
-            f"{main}: PID {fmt_row(pid)}; fuzzy PID {fmt_row(fz)}{extra}", LAB, NEEDS_LAB,
+            f"{main}: PID {fmt_row(pid)}; fuzzy PID {fmt_row(fz)}{extra}", LAB, LAB,
             "for scale only: the pump's lag, tubing and chamber volume are not in the paper",
-            "", "value", src7))
+            _plant_text(res), "value", src7))
     for sig, label, claim in (("staircase", "the staircase (Fig. 26)",
                                "'the overall inflation speed and signal-following effect have "
                                "been significantly improved'"),
