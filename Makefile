@@ -66,19 +66,8 @@ firmware-check: $(STAMP)
 	command -v arm-none-eabi-gcc >/dev/null && test -f "$$(arm-none-eabi-gcc -print-file-name=rdimon.specs)" \
 	  || missing="$$missing libnewlib-arm-none-eabi"; \
 	command -v qemu-system-arm >/dev/null || missing="$$missing qemu-system-arm"; \
-	if [ -n "$$missing" ]; then \
-	  if command -v apt-get >/dev/null && command -v dpkg >/dev/null; then \
-	    if [ "$$(id -u)" = 0 ]; then sudo=""; elif command -v sudo >/dev/null; then sudo=sudo; \
-	    else echo "firmware-check: need root or sudo to install:$$missing"; exit 1; fi; \
-	    echo "firmware-check: installing$$missing"; \
-	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq \
-	      --no-install-recommends $$missing >/dev/null || exit 1; \
-	  else \
-	    echo "firmware-check: not a Debian/Ubuntu system. Install an arm-none-eabi GCC with newlib"; \
-	    echo "  (rdimon semihosting specs) and qemu-system-arm (Debian packages:$$missing), then rerun."; \
-	    exit 1; \
-	  fi; \
-	fi; \
+	tools/need-debian firmware-check \
+	  "Install an arm-none-eabi GCC with newlib (rdimon semihosting specs) and qemu-system-arm" $$missing
 	$(BIN)/python firmware/target/check.py
 
 # the notebooks' explorers in JupyterLab, driven by headless Chromium through Selenium
@@ -87,19 +76,8 @@ ui-check: $(STAMP)
 	@missing=""; \
 	test -x /usr/bin/chromium || missing="$$missing chromium"; \
 	test -x /usr/bin/chromedriver || missing="$$missing chromium-driver"; \
-	if [ -n "$$missing" ]; then \
-	  if command -v apt-get >/dev/null && command -v dpkg >/dev/null; then \
-	    if [ "$$(id -u)" = 0 ]; then sudo=""; elif command -v sudo >/dev/null; then sudo=sudo; \
-	    else echo "ui-check: need root or sudo to install:$$missing"; exit 1; fi; \
-	    echo "ui-check: installing$$missing"; \
-	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq \
-	      --no-install-recommends $$missing >/dev/null || exit 1; \
-	  else \
-	    echo "ui-check: not a Debian/Ubuntu system. Install Chromium and its matching chromedriver"; \
-	    echo "  as /usr/bin/chromium and /usr/bin/chromedriver (Debian packages:$$missing), then rerun."; \
-	    exit 1; \
-	  fi; \
-	fi; \
+	tools/need-debian ui-check \
+	  "Install Chromium and its matching chromedriver as /usr/bin/chromium and /usr/bin/chromedriver" $$missing
 	$(BIN)/python tests/ui/check.py
 
 bench: $(STAMP)

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from softact import cli, paths
+from softact import cli
 from softact.preprocess import detect_excitation, read_log
 from softact.rig.runs import characterise, load_run
 
@@ -53,27 +51,6 @@ def test_the_command_line_takes_waveform_parameters_and_checks_them(tmp_path, ca
     assert cli.main(["characterise", "--waveform", "sine", "--duration", "5", "--out",
                      str(tmp_path / "c")]) == 1
     assert "--duration does not apply to --waveform sine" in capsys.readouterr().err
-
-
-@pytest.fixture(scope="module")
-def pty_rig(tmp_path_factory):
-    camera = tmp_path_factory.mktemp("pty") / "camera_log.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "6",
-                             "--camera-csv", str(camera), "--duration", "40"],
-                            cwd=paths.project_root(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        path = proc.stdout.readline().strip()
-        if not path.startswith("/dev/"):
-            pytest.fail(f"rig-sim did not print a device path: {path!r} {proc.stderr.read()}")
-        yield path, camera
-    finally:
-        proc.terminate()
-        try:
-            assert proc.wait(10) == 0
-        finally:
-            if proc.poll() is None:
-                proc.kill()
 
 
 def test_a_sine_over_a_real_pseudo_terminal(pty_rig, tmp_path):

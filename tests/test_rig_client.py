@@ -6,7 +6,7 @@ import pytest
 import serial
 
 from softact.rig import protocol as P
-from softact.rig.client import RigClient, RigDisconnected, RigError, RigTimeout
+from softact.rig.client import RigClient, RigDisconnected, RigTimeout
 from softact.rig.sim import Faults, SimSerial, VirtualRig
 
 

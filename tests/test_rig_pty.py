@@ -21,27 +21,6 @@ from softact.rig.runs import Schedule, characterise, run_sequence
 from softact.rig.sim import Faults, PtyServer, VirtualRig
 
 
-@pytest.fixture(scope="module")
-def pty_rig(tmp_path_factory):
-    camera = tmp_path_factory.mktemp("pty") / "camera_log.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
-                             "--camera-csv", str(camera), "--duration", "60"],
-                            cwd=paths.project_root(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        path = proc.stdout.readline().strip()
-        if not path.startswith("/dev/"):
-            pytest.fail(f"rig-sim did not print a device path: {path!r} {proc.stderr.read()}")
-        yield path, camera
-    finally:
-        proc.terminate()
-        try:
-            assert proc.wait(10) == 0
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-
-
 def test_characterisation_over_a_pty(pty_rig, tmp_path):
     path, camera = pty_rig
     res = characterise(path, loops=(0.02,), step=0.01, dwell_s=0.4, out_dir=tmp_path / "run",

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from softact import cli
-from softact.vision import calibrate as cal
 from softact.vision import render
 from softact.vision import segment as sg
 from softact.vision import track as tr

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import collections
 import io
-import json
 import math
 import sys
 import time
