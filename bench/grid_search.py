@@ -14,7 +14,7 @@ Figures, each the median of several runs, against a baseline measured in the sam
    tasks were sent before batching, for reference.
 
 Data: the first bundled run in ``data/runs/`` with a characterisation CSV, else a log made
-from the published model (``softact.identify.published_model_log``). The machine's load
+from the published model (``softact.protocols.seed000.published_model_log``). The machine's load
 average is printed with every figure, since the grid runs on shared cores.
 
 Usage: ``.venv/bin/python bench/grid_search.py [--repeats 3] [--quick] [--no-dask]``
@@ -30,9 +30,9 @@ import tempfile
 from pathlib import Path
 
 from softact import paths
-from softact.identify import (FitData, GridSpec, MPIConfig, characterisation_csv, fit_mpi,
-                              fit_mpi_reference, grid_search)
-from softact.preprocess import preprocess, read_log
+from softact.identify import FitData, GridSpec, MPIConfig, fit_mpi, fit_mpi_reference, grid_search
+from softact.protocols.seed000 import characterisation_csv
+from softact.identify.preprocess import preprocess, read_log
 
 #: the naive fits: a spread over the grid, from tiny to the published configuration
 NAIVE_CONFIGS = [(1, 0), (3, 2), (5, 5), (8, 4), (10, 10), (12, 6), (16, 16), (20, 10),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softact import operators as ops
+from softact import hysteresis as ops
 from softact import paper
 from _timing import median_time
 

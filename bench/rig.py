@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from softact import paths
-from softact.excitation import staircase
+from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import RigClient
 from softact.rig.runs import characterise

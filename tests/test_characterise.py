@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from softact import cli
-from softact.preprocess import detect_excitation, read_log
+from softact.identify.preprocess import detect_excitation, read_log
 from softact.rig.runs import characterise, load_run
 
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}

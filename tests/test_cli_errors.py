@@ -21,8 +21,8 @@ import psutil
 import pytest
 
 from softact import cli, paths
-from softact.identify import published_model_log
-from softact.models import MPIModel, Scaling, save_model
+from softact.protocols.seed000 import published_model_log
+from softact.hysteresis.models import MPIModel, Scaling, save_model
 from softact.rig.client import RigClient
 from softact.rig.sim import PtyServer, VirtualRig
 from softact.vision import render

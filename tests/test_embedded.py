@@ -69,7 +69,7 @@ def test_float_meets_stated_tolerance(tmp_path):
 
 
 def test_cli_writes_compilable_sources(tmp_path):
-    from softact.models import save_model
+    from softact.hysteresis.models import save_model
     save_model(paper.hbma_mpi(), tmp_path / "model.json")
     assert cli.main(["export-c", str(tmp_path / "model.json"), "--out", str(tmp_path / "c")]) == 0
     assert (tmp_path / "c" / "softact_model.h").read_text().count("SOFTACT_NP 28") == 1
@@ -78,7 +78,7 @@ def test_cli_writes_compilable_sources(tmp_path):
 def test_cli_prints_the_models_dips(tmp_path, capsys):
     """export-c says what it exports: seed 000's model dips 0.45 mm (Tables II-III: the
     cumulative play weight is negative at k = 15 and 18)."""
-    from softact.models import save_model
+    from softact.hysteresis.models import save_model
     save_model(paper.hbma_mpi(), tmp_path / "model.json")
     assert cli.main(["export-c", str(tmp_path / "model.json"), "--out", str(tmp_path / "c")]) == 0
     out = capsys.readouterr().out
@@ -89,7 +89,7 @@ def test_cli_prints_the_models_dips(tmp_path, capsys):
 
 
 def test_pi_model_exports(tmp_path):
-    from softact.models import PIModel, Scaling
+    from softact.hysteresis.models import PIModel, Scaling
     model = PIModel(r=[0.0, 0.2], w=[0.7, 0.3], scaling=Scaling(0, 1, 0, 1))
     x_c, _, ok, _ = run(build(tmp_path, model), [0.2, 0.5, 0.1], eps=1e-6)
     np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1], eps=1e-6, method="bisection").x,
@@ -99,7 +99,7 @@ def test_pi_model_exports(tmp_path):
 
 
 def test_exact_double_matches_python_to_1e9_on_10000_targets(tmp_path):
-    """Same commands, outputs, piece counts and flags as softact.operators.mpi_inverse_exact."""
+    """Same commands, outputs, piece counts and flags as softact.hysteresis.inverses.mpi_inverse_exact."""
     model = paper.hbma_mpi()
     targets = targets_with_reversals(seed=2)
     x_c, it_c, ok_c, y_c = run(build(tmp_path, model), targets, method="exact")
@@ -114,7 +114,7 @@ def test_exact_double_matches_python_to_1e9_on_10000_targets(tmp_path):
 @pytest.mark.parametrize("seed", range(3))
 def test_exact_matches_python_on_random_models(tmp_path, seed):
     """Models with negative dead-zone thresholds, flat and falling dead-zone pieces."""
-    from softact.models import MPIModel, Scaling
+    from softact.hysteresis.models import MPIModel, Scaling
     rng = np.random.default_rng(seed)
     r = np.concatenate([[0.0], np.sort(rng.uniform(0, 0.9, 9))])
     d = np.sort(np.concatenate([[0.0, -0.2], rng.uniform(-0.4, 0.9, 6)]))

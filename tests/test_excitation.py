@@ -1,11 +1,11 @@
-"""The characterisation waveforms of softact.excitation."""
+"""The characterisation waveforms of softact.identify.excitation."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from softact import excitation as ex
+from softact.identify import excitation as ex
 
 
 def test_sine_spans_the_band_with_whole_cycles():

@@ -8,12 +8,14 @@ import threading
 import numpy as np
 import pytest
 
-from softact import cli, experiments as ex, metrics, paper
+from softact import cli, metrics, paper
+from softact.protocols import seed000 as ex
 from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
-from softact.preprocess import PreprocessConfig
+from softact.identify.preprocess import PreprocessConfig
 from softact.rig.runs import characterise, load_run
 from softact.rig.sim import PtyServer, VirtualRig
+from softact.protocols import trials as runner
 
 FAST = {"progress": False, "settle_s": 0.5, "blink": (100, 100, 2)}
 
@@ -33,23 +35,23 @@ def test_seed000_trajectories():
 
 
 def test_step_trajectory_and_validation():
-    traj = ex.step_trajectory(2.0, 3.0, 0.5, dwell_s=1.5)
+    traj = runner.step_trajectory(2.0, 3.0, 0.5, dwell_s=1.5)
     assert traj.targets.tolist() == [2.0, 2.5, 3.0, 2.5, 2.0] and traj.duration_s == 7.5
     with pytest.raises(ValueError, match="not a multiple"):
-        ex.step_trajectory(3.5, 10.0, 1.0)
+        runner.step_trajectory(3.5, 10.0, 1.0)
     with pytest.raises(ValueError, match="start < peak"):
-        ex.step_trajectory(5.0, 5.0)
+        runner.step_trajectory(5.0, 5.0)
     with pytest.raises(ValueError, match=r"dwell_s\[1\] = 0.0 must be > 0"):
-        ex.Trajectory([1.0, 2.0], [1.0, 0.0])
+        runner.Trajectory([1.0, 2.0], [1.0, 0.0])
     with pytest.raises(ValueError, match=r"targets\[0\] is not finite"):
-        ex.Trajectory([math.nan], 1.0)
+        runner.Trajectory([math.nan], 1.0)
     with pytest.raises(ValueError, match="name"):
-        ex.Trajectory([1.0], 1.0, name="a b/c")
+        runner.Trajectory([1.0], 1.0, name="a b/c")
 
 
 def test_trajectory_csv_round_trip(tmp_path):
-    traj = ex.Trajectory([4.0, 7.25, 5.0], [5.0, 2.5, 5.0], name="custom")
-    path = ex.write_trajectory(traj, tmp_path / "my steps.csv")
+    traj = runner.Trajectory([4.0, 7.25, 5.0], [5.0, 2.5, 5.0], name="custom")
+    path = runner.write_trajectory(traj, tmp_path / "my steps.csv")
     back = ex.get_trajectory(str(path))
     assert back.name == "my_steps"
     assert back.targets.tolist() == traj.targets.tolist()
@@ -68,20 +70,20 @@ def test_read_trajectory_rejects_bad_files_naming_file_line_and_column(tmp_path,
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=match) as info:
-        ex.read_trajectory(path)
+        runner.read_trajectory(path)
     assert str(path) in str(info.value)
 
 
 def test_read_trajectory_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="no such trajectory file"):
-        ex.read_trajectory(tmp_path / "none.csv")
+        runner.read_trajectory(tmp_path / "none.csv")
 
 
 def test_trial_urls_carry_the_noise_seed():
-    assert ex.trial_url("sim://", 3) == "sim://?seed=3"
-    assert ex.trial_url("sim://?seed=1&drop=0.1", 4) == "sim://?seed=4&drop=0.1"
-    assert ex.trial_url("/dev/ttyACM0", 3) == "/dev/ttyACM0"
-    assert ex.trial_url("sim://?stall=5:2", None) == "sim://?stall=5:2"
+    assert runner.trial_url("sim://", 3) == "sim://?seed=3"
+    assert runner.trial_url("sim://?seed=1&drop=0.1", 4) == "sim://?seed=4&drop=0.1"
+    assert runner.trial_url("/dev/ttyACM0", 3) == "/dev/ttyACM0"
+    assert runner.trial_url("sim://?stall=5:2", None) == "sim://?stall=5:2"
     ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
     with pytest.raises(ValueError, match="conflicts"):
         ex.run_trials(ctrl, ex.seed000_half(), "sim://?seed=2", seed=3, out_dir="unused")
@@ -91,7 +93,7 @@ def test_trial_urls_carry_the_noise_seed():
 def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path):
     poly = paper.hbma_poly()
     ctrl = PolyFeedforward(poly, h_range=(3.5, 25.7))
-    traj = ex.step_trajectory(3.5, 5.5, dwell_s=2.0)
+    traj = runner.step_trajectory(3.5, 5.5, dwell_s=2.0)
     exp = ex.run_trials(ctrl, traj, "sim://", trials=2, seed=5, out_dir=tmp_path, label="poly",
                         **FAST)
     assert [t.status for t in exp.trials] == ["complete", "complete"]
@@ -115,7 +117,7 @@ def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path)
     meta = json.loads((a.path / "run.json").read_text())
     assert meta["settings"]["controller"] == "poly" and meta["settings"]["seed"] == 5
     assert meta["status"] == "complete" and meta["runner"]["policy"] == "PolyFeedforward"
-    assert (a.path / "commands.csv").read_text().splitlines()[0] == ",".join(ex.COMMAND_COLUMNS)
+    assert (a.path / "commands.csv").read_text().splitlines()[0] == ",".join(runner.COMMAND_COLUMNS)
     ss = a.steady(settle_s=1.0)
     assert len(ss.steps) == traj.n_steps and [s.phase for s in ss.steps] == traj.phases.tolist()
     assert exp.summary(settle_s=1.0).loc["all", "trials"] == 2
@@ -123,7 +125,7 @@ def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path)
 
 def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
     ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 4.5))
-    traj = ex.step_trajectory(3.5, 5.5, dwell_s=1.0)
+    traj = runner.step_trajectory(3.5, 5.5, dwell_s=1.0)
     with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.commands["clamped"].tolist() == [0, 0, 1, 1, 1]   # only 5.5 mm is outside
@@ -134,7 +136,7 @@ def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
 @pytest.mark.parametrize("inverse", ["bisection", "exact"])
 def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
     ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
-    traj = ex.step_trajectory(3.5, 6.5, dwell_s=1.0)
+    traj = runner.step_trajectory(3.5, 6.5, dwell_s=1.0)
     with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.complete and trial.iterations.size == traj.n_steps
@@ -152,7 +154,7 @@ def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
 def test_feedback_controller_is_asked_every_sample_with_the_camera_position(tmp_path):
     ff = MPIFeedforward(paper.hbma_mpi())
     ctrl = FeedforwardPID(ff, PID(0.0, 0.002, dt=1 / 7.5, u_min=-0.05, u_max=0.05))
-    traj = ex.step_trajectory(3.5, 4.5, dwell_s=2.0)
+    traj = runner.step_trajectory(3.5, 4.5, dwell_s=2.0)
     trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     cmds = trial.commands
     assert trial.complete and len(cmds) > 5 * traj.n_steps
@@ -162,7 +164,7 @@ def test_feedback_controller_is_asked_every_sample_with_the_camera_position(tmp_
 
 def test_lost_connection_ends_the_run_vented_with_the_log_kept(tmp_path):
     ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
-    traj = ex.step_trajectory(3.5, 6.5, dwell_s=2.0)
+    traj = runner.step_trajectory(3.5, 6.5, dwell_s=2.0)
     exp = ex.run_trials(ctrl, traj, "sim://?disconnect=12:30", trials=3, out_dir=tmp_path, **FAST)
     assert len(exp.trials) == 1 and exp.complete == []
     trial = exp.trials[0]
@@ -185,7 +187,7 @@ def test_trial_over_a_real_pseudo_terminal(tmp_path):
     thread.start()
     try:
         ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
-        traj = ex.Trajectory([6.0, 8.0], 1.0, name="pty")
+        traj = runner.Trajectory([6.0, 8.0], 1.0, name="pty")
         exp = ex.run_trials(ctrl, traj, server.path, trials=2, seed=None, out_dir=tmp_path / "runs",
                             camera=camera_csv, **FAST)
     finally:
@@ -242,7 +244,7 @@ def test_fitted_models_are_the_lowest_rmse_candidate_with_dips_reported(fitted):
 def test_mpi_feedforward_halves_the_polynomial_error_in_both_phases(fitted, tmp_path):
     """Seed 000's claim on the virtual rig, controllers built from identified models only."""
     _, models = fitted
-    traj = ex.step_trajectory(3.5, 19.5, 2.0, dwell_s=3.0)
+    traj = runner.step_trajectory(3.5, 19.5, 2.0, dwell_s=3.0)
     summary = {}
     for kind in ("poly", "mpi"):
         ctrl = ex.make_controller(kind, models, target_range=traj.range_mm)
@@ -280,7 +282,7 @@ def test_make_controller_and_model_files(fitted, tmp_path):
 def test_cli_run_controller(fitted, tmp_path, capsys):
     _, models = fitted
     mpi_path, poly_path = models.save(tmp_path / "models")
-    traj = ex.write_trajectory(ex.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
+    traj = runner.write_trajectory(runner.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
     rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "poly", "mpi",
                    "--mpi-model", str(mpi_path), "--poly-model", str(poly_path), "--trials", "2",
                    "--seed", "4", "--settle-s", "1.0", "--out", str(tmp_path / "out"),
@@ -297,7 +299,7 @@ def test_cli_run_controller(fitted, tmp_path, capsys):
 def test_cli_run_controller_one_trial_has_no_repeatability(fitted, tmp_path, capsys):
     _, models = fitted
     mpi_path, poly_path = models.save(tmp_path / "models")
-    traj = ex.write_trajectory(ex.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
+    traj = runner.write_trajectory(runner.Trajectory([5.0, 9.0, 6.0], 2.0), tmp_path / "steps.csv")
     rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "mpi",
                    "--mpi-model", str(mpi_path), "--poly-model", str(poly_path), "--trials", "1",
                    "--settle-s", "1.0", "--out", str(tmp_path / "out"), "--no-progress"])
@@ -312,7 +314,7 @@ def test_cli_run_controller_records_the_models_it_fitted(fitted, tmp_path, capsy
     import hashlib
 
     folder, _ = fitted
-    traj = ex.write_trajectory(ex.Trajectory([5.0, 8.0], 2.0), tmp_path / "steps.csv")
+    traj = runner.write_trajectory(runner.Trajectory([5.0, 8.0], 2.0), tmp_path / "steps.csv")
     rc = cli.main(["run-controller", "--trajectory", str(traj), "--controller", "poly", "mpi",
                    "--characterisation", str(folder), "--trials", "1", "--settle-s", "1.0",
                    "--out", str(tmp_path / "out"), "--no-progress"])
@@ -358,14 +360,14 @@ def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeyp
     got = ex.resolve_models("auto", folder=tmp_path)
     assert got.source.startswith("notebook 02") and not (tmp_path / "characterisation").exists()
     # a model with deep dips (the published one) is taken as it is
-    from softact.models import save_model
+    from softact.hysteresis.models import save_model
     save_model(paper.hbma_mpi(), nb02 / "grid" / "best_model.json")
     got = ex.resolve_models("auto", folder=tmp_path)
     assert got.source.startswith("notebook 02") and got.mpi == paper.hbma_mpi()
 
 
 def test_resolve_models_from_the_bundled_characterisation(tmp_path):
-    from softact.identify import bundled_runs
+    from softact.protocols.seed000 import bundled_runs
 
     if not bundled_runs():
         pytest.skip("no bundled characterisation run in data/runs/")

@@ -8,8 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import experiments, explore, paper, paths
-from softact import operators as ops
+from softact.protocols import seed000 as experiments
+from softact import explore, paper, paths
+from softact import hysteresis as ops
+from softact.protocols import trials as runner
 
 PUB = paper.hbma_mpi()
 SC = PUB.scaling
@@ -175,7 +177,7 @@ def test_plot_draws_the_views_data():
 def recorded(tmp_path_factory):
     """Two controllers on a short trajectory through the virtual rig, recorded to folders."""
     out = tmp_path_factory.mktemp("runs")
-    traj = experiments.step_trajectory(3.5, 5.5, dwell_s=2.0)
+    traj = runner.step_trajectory(3.5, 5.5, dwell_s=2.0)
     assert traj.name == TRAJ
     models = experiments.ControllerModels(PUB, paper.hbma_poly(), (3.3, 25.7), "published")
     runs = {}
@@ -302,7 +304,7 @@ def grid(tmp_path_factory):
     """A small grid search over data from a known MPI model, as grid_search writes it."""
     from softact.identify.fit import FitData
     from softact.identify.grid import GridSpec, grid_search, read_results
-    from softact.models import Scaling
+    from softact.hysteresis.models import Scaling
 
     scaling = Scaling(0.0, 0.2, 3.3, 25.7)
     truth = ([0.0, 0.2, 0.5], [0.6, 0.25, 0.15], [0.0, 0.4], [0.05, 0.5])
@@ -331,7 +333,7 @@ def test_grid_cell_train_rmse_is_the_tables(grid):
 
 def test_grid_cell_of_the_best_fit_is_the_saved_model(grid):
     from softact.identify.grid import select_best
-    from softact.models import load_model
+    from softact.hysteresis.models import load_model
 
     table, out, series, scaling = grid
     best = select_best(table)

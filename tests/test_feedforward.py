@@ -8,7 +8,7 @@ import pytest
 from softact import paper
 from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
-from softact.models import MPIModel, Scaling
+from softact.hysteresis.models import MPIModel, Scaling
 
 MONOTONE = MPIModel(r=[0.0, 0.1, 0.3], w=[0.5, 0.3, 0.2], d=[0.0, 0.4], v=[0.1, 0.5],
                     scaling=Scaling(0.0, 0.2, 3.0, 20.0))

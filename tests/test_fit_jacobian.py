@@ -1,7 +1,7 @@
 """The MPI fit's residual and analytic Jacobian (seed 000 Eq. 5), regularisation rows included.
 
 The residual is written out here independently: weighted errors of the operators' own model
-(:func:`softact.operators.mpi` on the fitted rows), the Tikhonov rows ``sqrt(lam) w`` and
+(:func:`softact.hysteresis.operators.mpi` on the fitted rows), the Tikhonov rows ``sqrt(lam) w`` and
 ``sqrt(lam) v``, and the constant ``sqrt(C)`` of the steady-state compression. The solver's
 assembled Jacobian must match central differences of it, and :func:`fit_mpi` must reach the
 optimum that ``scipy.optimize.least_squares`` finds on it with finite differences from the same
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from softact import operators as ops
+from softact.hysteresis import operators as ops
 from softact.identify import FitData, MPIConfig, fit_mpi
 from softact.identify.fit import _MPIProblem
 

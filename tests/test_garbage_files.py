@@ -25,11 +25,11 @@ from hypothesis import strategies as st
 
 from softact import paths
 from softact.errors import SoftactError
-from softact.experiments import read_trajectory
-from softact.identify import published_model_log
+from softact.protocols.trials import read_trajectory
+from softact.protocols.seed000 import published_model_log
 from softact.materials.yeoh import read_test
-from softact.models import MPIModel, PolyModel, Scaling, load_model, save_model
-from softact.preprocess import read_log
+from softact.hysteresis.models import MPIModel, PolyModel, Scaling, load_model, save_model
+from softact.identify.preprocess import read_log
 from softact.rig.runs import characterise, load_run
 from softact.vision.calibrate import Intrinsics, PlaneScale, load_camera, save_camera
 

@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 
 from softact.cli import main
-from softact.identify import published_model_log
-from softact.models import MPIModel, PolyModel, load_model
-from softact.preprocess import file_sha256
+from softact.protocols.seed000 import published_model_log
+from softact.hysteresis.models import MPIModel, PolyModel, load_model
+from softact.identify.preprocess import file_sha256
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ def test_characterisation_source_prefers_a_bundled_run(tmp_path, monkeypatch, cs
     import shutil
 
     from softact import paths
-    from softact.identify import characterisation_csv
+    from softact.protocols.seed000 import characterisation_csv
 
     root = tmp_path / "project"
     shutil.copytree(paths.paper_dir(), root / "data" / "paper")  # the published model's tables

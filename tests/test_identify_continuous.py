@@ -12,16 +12,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import excitation
+from softact.identify import excitation
 from softact.cli import main
 from softact.identify import (FitData, GridSpec, MPIConfig, RawSamples, fit_mpi, fit_mpi_reference,
                               fit_mpi_starts, fit_pi, grid_search, prepare_fits, random_start_cap,
-                              twin_log, validation_cut)
-from softact.models import load_model
-from softact.preprocess import (PreprocessConfig, detect_excitation, log_from_arrays, preprocess,
-                                read_log)
+                              validation_cut)
+from softact.rig.sim import twin_log
+from softact.hysteresis.models import load_model
+from softact.identify.preprocess import (PreprocessConfig, detect_excitation, log_from_arrays,
+                                         preprocess, read_log)
 from softact.rig.runs import characterise
-from softact.rig.twin import TwinParams
+from softact.plants.hbma import TwinParams
 
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
 KINDS = {

@@ -5,13 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softact import excitation, operators as ops, paper
+from softact.identify import excitation
+from softact import hysteresis as ops, paper
 from softact.identify import (FitData, MPIConfig, fit_mpi, fit_mpi_reference, fit_pi, fit_poly,
-                              mpi_jacobian, parse_scheme, published_model_log, split_unit,
-                              thresholds)
+                              mpi_jacobian, parse_scheme, split_unit, thresholds)
+from softact.protocols.seed000 import published_model_log
 from softact.identify.fit import _DeadZones, _mpi_python
-from softact.models import load_model, save_model
-from softact.preprocess import PreprocessConfig, file_sha256, preprocess, read_log
+from softact.hysteresis.models import load_model, save_model
+from softact.identify.preprocess import PreprocessConfig, file_sha256, preprocess, read_log
 
 NOISE_H_MM = 0.1
 

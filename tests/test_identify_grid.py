@@ -11,12 +11,12 @@ import time
 import numpy as np
 import pytest
 
-from softact.identify import (COLUMNS, FitData, GridSpec, grid_search, model_from_row,
-                              parse_range, probe_sequence, published_model_log, read_results,
-                              select_best)
+from softact.identify import (COLUMNS, FitData, GridSpec, grid_search, model_from_row, parse_range,
+                              probe_sequence, read_results, select_best)
+from softact.protocols.seed000 import published_model_log
 from softact.identify import grid as grid_module
-from softact.models import load_model
-from softact.preprocess import PreprocessConfig, preprocess, read_log
+from softact.hysteresis.models import load_model
+from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
 
 SMALL = GridSpec(n_p=(1, 3, 6), n_d=(0, 2, 5), seed=1)
 
@@ -86,7 +86,7 @@ def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path):
     script = tmp_path / "run_grid.py"
     script.write_text(textwrap.dedent(f"""
         from softact.identify import FitData, GridSpec, grid_search
-        from softact.preprocess import PreprocessConfig, preprocess, read_log
+        from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
         prep = preprocess(read_log({str(csv_path)!r}), PreprocessConfig(settle_s=1.0))
         spec = GridSpec(n_p=tuple(range(1, 9)), n_d=tuple(range(0, 8)), seed=1)
         grid_search(FitData.from_prepared(prep), spec, {str(out)!r}, progress=False)

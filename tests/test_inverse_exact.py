@@ -4,7 +4,7 @@ analytic PI inverse and the bisection."""
 import numpy as np
 import pytest
 
-from softact import operators as ops
+from softact import hysteresis as ops
 from softact import paper
 
 PUB = paper.hbma_mpi()

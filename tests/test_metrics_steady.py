@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from softact import metrics
-from softact.experiments import seed000_full, seed000_half
+from softact.protocols.seed000 import seed000_full, seed000_half
 
 
 # --------------------------------------------------------------------------- phases

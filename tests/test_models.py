@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from softact import models, paper
-from softact.models import MPIModel, PIModel, PolyModel, Scaling
+from softact.hysteresis import models
+from softact import paper
+from softact.hysteresis.models import MPIModel, PIModel, PolyModel, Scaling
 
 
 def test_round_trip_every_kind(tmp_path):
@@ -61,7 +62,7 @@ def _write(tmp_path, doc):
 ])
 def test_load_rejects_bad_files(tmp_path, mutate, match):
     model = MPIModel(r=[0.0, 0.3], w=[0.6, 0.4], d=[0.0], v=[0.1], scaling=Scaling.identity())
-    doc = models._to_dict(model)
+    doc = {"schema_version": models.MODEL_SCHEMA_VERSION, **models.model_to_dict(model)}
     mutate(doc)
     path = _write(tmp_path, doc)
     with pytest.raises(ValueError, match=match) as info:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softact import operators as ops
+from softact import hysteresis as ops
 from softact import paper
 
 
@@ -285,7 +285,7 @@ def test_published_model_causes_of_the_dips():
 
 def test_published_model_loop():
     m = paper.hbma_mpi()
-    from softact.excitation import staircase
+    from softact.identify.excitation import staircase
     st = staircase()
     h, _ = m.predict(st.p_bar)
     loop1 = st.loop == 1

@@ -1,4 +1,4 @@
-"""Tests of softact.preprocess: validated logs, transient exclusion, smoothing, resampling,
+"""Tests of softact.identify.preprocess: validated logs, transient exclusion, smoothing, resampling,
 normalisation and the exactness of steady-state compression."""
 
 from __future__ import annotations
@@ -7,9 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import excitation, operators as ops, paper
-from softact.preprocess import (PreprocessConfig, compress, file_sha256, log_from_arrays,
-                                noise_level, preprocess, read_log, transient_mask)
+from softact.identify import excitation
+from softact import hysteresis as ops, paper
+from softact.identify.preprocess import (PreprocessConfig, compress, file_sha256, log_from_arrays,
+                                         noise_level, preprocess, read_log, transient_mask)
 
 
 def _staircase_log(noise_p=0.0005, noise_h=0.1, seed=0, tau_s=0.0):

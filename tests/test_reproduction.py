@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import operators, paper, paths
+from softact import hysteresis as operators, paper, paths
 from softact import reproduction as rp
 from softact.reproduction import common, seed000, seed001
 

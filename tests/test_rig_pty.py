@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from softact import paths
-from softact.excitation import staircase
+from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import RigClient, RigTimeout
 from softact.rig.runs import Schedule, characterise, run_sequence

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from softact import cli, paths
-from softact.excitation import staircase
+from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import Received, RigClient
 from softact.rig.runs import (COLUMNS, FileCamera, Recorder, Schedule, characterise, load_run,
@@ -334,7 +334,7 @@ def test_bundled_run_is_reproduced_by_the_command_in_its_readme(tmp_path):
 def test_a_registered_rig_with_a_frame_camera_records_through_sim_url(tmp_path):
     """The rendered-frames camera plugs in through sim://NAME: render each frame, measure it."""
     from softact.rig.sim import VirtualRig, register_rig
-    from softact.rig.twin import FrameCamera, TwinParams
+    from softact.plants.hbma import FrameCamera, TwinParams
 
     def render(h_mm, led_on, scene, camera, rng):
         img = np.zeros((64, 4), np.uint8)

@@ -6,7 +6,7 @@ import pytest
 from softact.rig.sim import VirtualRig
 from softact.rig import protocol as P
 from softact.rig.sync import ClockMap, event_blink_times, fit_clock, sampled_blink_times
-from softact.rig.twin import TwinParams
+from softact.plants.hbma import TwinParams
 
 RIG_BLINKS = np.array([3.0, 4.0, 5.0, 1603.0, 1604.0, 1605.0])
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from softact import paper
-from softact.excitation import staircase
-from softact.models import MPIModel, Scaling
-from softact.rig.twin import (CameraStream, FrameCamera, PositionCamera, Twin, TwinParams,
-                              adc_counts)
+from softact.identify.excitation import staircase
+from softact.hysteresis.models import MPIModel, Scaling
+from softact.plants.hbma import (CameraStream, FrameCamera, PositionCamera, Twin, TwinParams,
+                                 adc_counts)
 
 
 def rng(seed=0):

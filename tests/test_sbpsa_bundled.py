@@ -7,8 +7,9 @@ import sys
 import numpy as np
 
 from softact import cli, paths
-from softact import operators as ops
-from softact.sbpsa import SBPSATwin, load_sbpsa_model, read_log
+from softact.hysteresis import operators as ops
+from softact.plants.sbpsa import SBPSATwin, read_tip_log
+from softact.hysteresis.models import load_model
 
 BUNDLED = paths.data_dir() / "sbpsa"
 NAMES = ("sweep_eq17.csv", "excitation_eq12.csv")
@@ -23,7 +24,7 @@ def _readme_command(path):
 
 
 def test_bundled_logs_are_small_and_as_described():
-    sweep, exc = (read_log(BUNDLED / n) for n in NAMES)
+    sweep, exc = (read_tip_log(BUNDLED / n) for n in NAMES)
     assert sum((BUNDLED / n).stat().st_size for n in NAMES) < 150_000
     assert len(sweep) == 1257 and np.allclose(np.diff(sweep.t_s), 1.0)         # 1 Hz, 1257 s
     assert len(exc) == 600 and np.allclose(np.diff(exc.t_s), 0.04)             # 25 Hz, 24 s
@@ -41,7 +42,7 @@ def test_bundled_logs_are_reproduced_by_the_command_in_their_readme(tmp_path):
     subprocess.run([sys.executable, str(script), "--out", str(tmp_path)], check=True,
                    capture_output=True)
     for name in NAMES:
-        again, bundled = read_log(tmp_path / name), read_log(BUNDLED / name)
+        again, bundled = read_tip_log(tmp_path / name), read_tip_log(BUNDLED / name)
         assert (tmp_path / name).read_text().splitlines()[0] == "t_s,p_cmd_bar,p_meas_bar,x_mm,y_mm,z_mm"
         assert len(again) == len(bundled)
         # the files hold 6 significant digits: allow one unit in the last one
@@ -59,7 +60,7 @@ def test_readme_example_identifies_the_twin(tmp_path, monkeypatch, capsys):
     assert cli.main(args) == 0
     printed = capsys.readouterr().out
     assert "the feedback inverse contracts" in printed and f"wrote {out}" in printed
-    model = load_sbpsa_model(out)
+    model = load_model(out)
     assert model.workspace.degree == 5 and model.hysteresis.pi.n_p == 6
     # the identified chain Y(H[p]) against the twin's own quasi-static positions (map of the true
     # PC-PI hysteresis plus its settled creep), on a slow rise through the working range

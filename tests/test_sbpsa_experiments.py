@@ -5,21 +5,23 @@ import math
 import numpy as np
 import pytest
 
-from softact.sbpsa.experiments import (CONTROLLERS, SINE_CASES, TRIANGLE_CASES, Run,
+from softact.protocols.seed001 import (SEED001_CONTROLLERS, SINE_CASES, TRIANGLE_CASES, Run,
                                        point_metrics, point_to_point, run_loop, track,
                                        tracking_metrics, triangle)
-from softact.sbpsa.hysteresis import identify, three_sine
-from softact.sbpsa.twin import A_D_MM, SBPSATwin, simulate
-from softact.sbpsa.workspace import sine_sweep
+from softact.identify.workspace import identify_sbpsa
+from softact.identify.excitation import three_sine
+from softact.protocols.seed001 import A_D_MM
+from softact.plants.sbpsa import SBPSATwin, drive
+from softact.identify.excitation import sine_sweep
 
 TWIN = SBPSATwin()
 
 
 @pytest.fixture(scope="module")
 def model():
-    sweep, _ = simulate(TWIN, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
-    exc, _ = simulate(TWIN, three_sine(np.arange(0, 48, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
-    return identify(sweep, exc, skip_s=10.0, n_play=6, n_poly=2, r_max=0.3,
+    sweep, _ = drive(TWIN, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
+    exc, _ = drive(TWIN, three_sine(np.arange(0, 48, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
+    return identify_sbpsa(sweep, exc, skip_s=10.0, n_play=6, n_poly=2, r_max=0.3,
                     n_samples=501).model
 
 
@@ -89,7 +91,7 @@ def test_tracking_metrics_window():
 
 def test_point_to_point_on_the_twin(model):
     runs = point_to_point(TWIN, model, duration_s=3.0, seed=4)
-    assert tuple(runs) == CONTROLLERS
+    assert tuple(runs) == SEED001_CONTROLLERS
     m = {name: point_metrics(r, window_s=0.5) for name, r in runs.items()}
     assert m["proposed"].reach_s < 1.0                            # seed 001 §4
     assert m["proposed"].steady_error_mm.max() <= 1.5

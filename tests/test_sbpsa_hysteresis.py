@@ -5,12 +5,16 @@ import json
 import numpy as np
 import pytest
 
-from softact import operators as ops
-from softact.models import PIModel, Scaling
-from softact.sbpsa.hysteresis import (Compensator, PCPIModel, SBPSAModel, fit_pcpi, identify,
-                                      load_sbpsa_model, save_sbpsa_model, three_sine)
-from softact.sbpsa.twin import SBPSATwin, simulate
-from softact.sbpsa.workspace import Workspace, sine_sweep
+from softact import hysteresis as ops
+from softact.hysteresis.models import PIModel, Scaling
+from softact.control.compensator import Compensator
+from softact.hysteresis.models import PCPIModel, SBPSAModel, load_model, save_model
+from softact.identify.pcpi import fit_pcpi
+from softact.identify.workspace import identify_sbpsa
+from softact.identify.excitation import three_sine
+from softact.plants.sbpsa import SBPSATwin, drive
+from softact.hysteresis.workspace import Workspace
+from softact.identify.excitation import sine_sweep
 
 SC = Scaling(0.0, 0.3, 0.0, 0.3)
 TRUTH = PCPIModel(PIModel(r=[0.0, 0.1, 0.2, 0.3], w=[0.5, 0.2, 0.15, 0.1], scaling=SC),
@@ -50,7 +54,7 @@ def test_fit_recovers_a_pcpi_model():
     p = 0.3 * np.clip(three_sine(t, (0.9, 0.5, 0.75), (4.0, 3.0, 5.0)), 0, None) / 0.9
     mu, _ = TRUTH.predict(p)
     fit = fit_pcpi(p, mu, n_play=4, n_poly=2, r_max=0.3)
-    assert fit.rmse_bar < 1e-10
+    assert fit.rmse < 1e-10
     mu_fit, _ = fit.model.predict(p)
     np.testing.assert_allclose(mu_fit, mu, atol=1e-9)
     assert fit.model.q[0] == 0.0 and fit.max_loop_gain < 1
@@ -62,7 +66,7 @@ def test_linear_term_folds_into_the_first_play():
     with_linear = PCPIModel(PIModel(r=TRUTH.pi.r, w=TRUTH.pi.w, scaling=SC), q=[0.2, 0.15])
     mu, _ = with_linear.predict(p)
     fit = fit_pcpi(p, mu, n_play=4, n_poly=2, r_max=0.3)
-    assert fit.rmse_bar < 1e-10
+    assert fit.rmse < 1e-10
     # same function, all of the linear slope in beta_1: the smaller loop gain of Eq. 10
     assert fit.max_loop_gain < with_linear.loop_gain(np.linspace(0, 0.3, 50)).max()
 
@@ -118,8 +122,8 @@ def test_compensated_error_vanishes_with_the_position_error():
 
 def test_model_file_round_trip(tmp_path):
     model = SBPSAModel(LINE, TRUTH, {"note": "test"})
-    path = save_sbpsa_model(model, tmp_path / "sbpsa.json")
-    back = load_sbpsa_model(path)
+    path = save_model(model, tmp_path / "sbpsa.json")
+    back = load_model(path)
     np.testing.assert_array_equal(back.workspace.coef, LINE.coef)
     np.testing.assert_array_equal(back.hysteresis.pi.w, TRUTH.pi.w)
     np.testing.assert_array_equal(back.hysteresis.q, TRUTH.q)
@@ -130,35 +134,35 @@ def test_model_file_round_trip(tmp_path):
 
 @pytest.mark.parametrize("mutate, match", [
     (lambda d: d.update(schema_version=7), "unknown schema_version 7"),
-    (lambda d: d.update(kind="mpi"), "kind 'mpi' is not 'sbpsa'"),
+    (lambda d: d.update(kind="mpi"), "missing field 'r'"),
     (lambda d: d.pop("hysteresis"), "missing field 'hysteresis'"),
     (lambda d: d["hysteresis"].pop("w"), "hysteresis: missing field 'w'"),
-    (lambda d: d["hysteresis"]["scaling"].pop("p_max_bar"), "scaling: missing field 'p_max_bar'"),
+    (lambda d: d["hysteresis"]["scaling"].pop("x_max"), "scaling: missing field 'x_max'"),
     (lambda d: d["hysteresis"].update(w=[1.0]), "1 weights for 4 thresholds"),
     (lambda d: d["workspace"].update(mu_max_bar=-1.0), "workspace: Workspace: need mu_min_bar"),
 ])
 def test_model_file_validation(tmp_path, mutate, match):
-    path = save_sbpsa_model(SBPSAModel(LINE, TRUTH), tmp_path / "m.json")
+    path = save_model(SBPSAModel(LINE, TRUTH), tmp_path / "m.json")
     doc = json.loads(path.read_text())
     mutate(doc)
     path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match=match) as info:
-        load_sbpsa_model(path)
+        load_model(path)
     assert str(path) in str(info.value)
 
 
 def test_identify_on_the_twin():
     twin = SBPSATwin()
-    sweep, _ = simulate(twin, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
-    exc, _ = simulate(twin, three_sine(np.arange(0, 48, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
-    idn = identify(sweep, exc, skip_s=10.0, n_play=6, n_poly=2, r_max=0.3, n_samples=501)
+    sweep, _ = drive(twin, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
+    exc, _ = drive(twin, three_sine(np.arange(0, 48, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
+    idn = identify_sbpsa(sweep, exc, skip_s=10.0, n_play=6, n_poly=2, r_max=0.3, n_samples=501)
     assert idn.max_loop_gain < 1
     assert idn.mask.mean() > 0.7
     assert idn.hysteresis_rmse_mm.max() < 2.5          # dynamics and creep are not in Eq. 8
     # the identified chain reproduces the twin's quasi-static positions
     p = np.linspace(0.05, 0.3, 60)
     mu, _ = idn.model.hysteresis.predict(p)
-    _, st = simulate(twin, np.concatenate([np.zeros(100), np.repeat(p, 100)]))
+    _, st = drive(twin, np.concatenate([np.zeros(100), np.repeat(p, 100)]))
     truth = twin.map_mm(ops.pcpi(p, twin.hyst_r_bar, twin.hyst_w, twin.hyst_q)[0]
                         * (1 + twin.creep_gain))
     assert np.abs(idn.model.workspace(mu) - truth).max() < 6.0
@@ -166,18 +170,18 @@ def test_identify_on_the_twin():
 
 def test_identify_command_on_log_files(tmp_path, capsys):
     from softact import cli
-    from softact.sbpsa.twin import write_log
+    from softact.plants.sbpsa import write_tip_log
 
     twin = SBPSATwin()
-    sweep, _ = simulate(twin, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
-    exc, _ = simulate(twin, three_sine(np.arange(0, 24, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
-    write_log(sweep, tmp_path / "sweep.csv")
-    write_log(exc, tmp_path / "exc.csv")
+    sweep, _ = drive(twin, sine_sweep(np.arange(0, 400, 0.01), T0_s=200.0), rng=1)
+    exc, _ = drive(twin, three_sine(np.arange(0, 24, 0.01), T_s=(8.0, 6.0, 10.0)), rng=2)
+    write_tip_log(sweep, tmp_path / "sweep.csv")
+    write_tip_log(exc, tmp_path / "exc.csv")
     out = tmp_path / "model.json"
     rc = cli.main(["sbpsa-identify", str(tmp_path / "sweep.csv"), str(tmp_path / "exc.csv"),
                    "-o", str(out), "--skip-s", "10", "--n-samples", "501"])
     assert rc == 0 and "the feedback inverse contracts" in capsys.readouterr().out
-    model = load_sbpsa_model(out)
+    model = load_model(out)
     assert model.workspace.degree == 5 and model.hysteresis.pi.n_p == 6
     (tmp_path / "bad.csv").write_text("t_s,p_cmd_bar\n0,0\n")
     assert cli.main(["sbpsa-identify", str(tmp_path / "bad.csv"), str(tmp_path / "exc.csv"),

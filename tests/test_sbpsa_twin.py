@@ -5,12 +5,13 @@ import pytest
 from scipy.interpolate import PchipInterpolator
 from scipy.linalg import expm
 
-from softact import operators as ops
+from softact.hysteresis import operators as ops
 from softact.control.pid import PID
-from softact.sbpsa import twin as tm
-from softact.sbpsa.experiments import SINE_CASES, TRIANGLE_CASES
-from softact.sbpsa.twin import A_D_MM, SBPSATwin, TwinPlant, read_log, simulate, write_log
-from softact.sbpsa.workspace import EQ17, sine_sweep
+from softact.plants import sbpsa as tm
+from softact.protocols.seed001 import SINE_CASES, TRIANGLE_CASES
+from softact.protocols.seed001 import A_D_MM
+from softact.plants.sbpsa import SBPSATwin, TwinPlant, read_tip_log, drive, write_tip_log
+from softact.identify.excitation import EQ17, sine_sweep
 
 TWIN = SBPSATwin()
 
@@ -50,7 +51,7 @@ def ref_twin(twin, u, n_sub):
 
 def test_kernel_matches_the_plain_python_twin():
     u = np.concatenate([np.full(8, 0.25), np.full(6, 0.05), np.linspace(0.1, 0.3, 6)])
-    log, _ = simulate(TWIN, u)
+    log, _ = drive(TWIN, u)
     p_ref, y_ref = ref_twin(TWIN, u, TWIN.substeps)
     np.testing.assert_allclose(log.p_meas_bar, p_ref, atol=1e-12)
     np.testing.assert_allclose(log.y_true_mm, y_ref, atol=1e-9)
@@ -58,7 +59,7 @@ def test_kernel_matches_the_plain_python_twin():
 
 def test_steady_state_is_the_map_of_the_hysteresis_plus_creep():
     p_hold = 0.17
-    log, state = simulate(TWIN, np.full(4000, p_hold))            # 40 s: valve, axes, creep settle
+    log, state = drive(TWIN, np.full(4000, p_hold))            # 40 s: valve, axes, creep settle
     mu_h, _ = ops.pcpi([p_hold], TWIN.hyst_r_bar, TWIN.hyst_w, TWIN.hyst_q)
     mu = float(mu_h[0]) * (1 + TWIN.creep_gain)
     assert state.p_bar == pytest.approx(p_hold, abs=1e-9)
@@ -66,8 +67,8 @@ def test_steady_state_is_the_map_of_the_hysteresis_plus_creep():
 
 
 def test_hysteresis_depends_on_the_direction():
-    up, _ = simulate(TWIN, np.concatenate([np.linspace(0, 0.15, 1500), np.full(500, 0.15)]))
-    down, _ = simulate(TWIN, np.concatenate([np.linspace(0, 0.3, 1500),
+    up, _ = drive(TWIN, np.concatenate([np.linspace(0, 0.15, 1500), np.full(500, 0.15)]))
+    down, _ = drive(TWIN, np.concatenate([np.linspace(0, 0.3, 1500),
                                              np.linspace(0.3, 0.15, 1500), np.full(500, 0.15)]))
     gap = down.y_true_mm[-1] - up.y_true_mm[-1]
     assert gap[1] > 5.0 and gap[2] < -2.0          # further along the curve after unloading
@@ -76,7 +77,7 @@ def test_hysteresis_depends_on_the_direction():
 def test_workspace_covers_the_seed001_targets():
     np.testing.assert_allclose(TWIN.map_mm(0.12), A_D_MM, atol=1e-12)
     t = np.arange(0, 2 * EQ17["T0_s"], 0.05)
-    log, _ = simulate(TWIN, sine_sweep(t))
+    log, _ = drive(TWIN, sine_sweep(t))
     y = log.y_true_mm[t > 20]
     lo, hi = y.min(axis=0), y.max(axis=0)
     for case in SINE_CASES + TRIANGLE_CASES:
@@ -86,7 +87,7 @@ def test_workspace_covers_the_seed001_targets():
 
 def test_plant_steps_equal_one_simulation_and_noise_is_seeded():
     u = np.linspace(0.0, 0.3, 50)
-    log, state = simulate(TWIN, u, rng=5)
+    log, state = drive(TWIN, u, rng=5)
     plant = TwinPlant(TWIN, rng=5)
     p, y = [], []
     for uk in u:
@@ -96,8 +97,8 @@ def test_plant_steps_equal_one_simulation_and_noise_is_seeded():
         plant.apply(uk)
     np.testing.assert_allclose(plant.state.y_mm, state.y_mm, atol=1e-12)
     assert np.abs(np.array(y) - log.y_true_mm).max() < 6 * TWIN.mocap_noise_mm
-    again, _ = simulate(TWIN, u, rng=5)
-    other, _ = simulate(TWIN, u, rng=6)
+    again, _ = drive(TWIN, u, rng=5)
+    other, _ = drive(TWIN, u, rng=6)
     np.testing.assert_array_equal(again.y_mm, log.y_mm)
     assert not np.array_equal(other.y_mm, log.y_mm)
     noise = log.y_mm - log.y_true_mm
@@ -106,9 +107,9 @@ def test_plant_steps_equal_one_simulation_and_noise_is_seeded():
 
 def test_continuing_a_run_from_its_state():
     u = np.linspace(0.0, 0.3, 60)
-    whole, _ = simulate(TWIN, u)
-    first, state = simulate(TWIN, u[:25])
-    second, _ = simulate(TWIN, u[25:], state, t0=first.t_s[-1] + TWIN.dt_s)
+    whole, _ = drive(TWIN, u)
+    first, state = drive(TWIN, u[:25])
+    second, _ = drive(TWIN, u[25:], state, t0=first.t_s[-1] + TWIN.dt_s)
     np.testing.assert_allclose(second.y_true_mm, whole.y_true_mm[25:], atol=1e-12)
     np.testing.assert_allclose(second.t_s, whole.t_s[25:])
 
@@ -127,19 +128,19 @@ def test_bad_parameters(change, match):
 
 def test_bad_command():
     with pytest.raises(ValueError, match="index 2"):
-        simulate(TWIN, [0.1, 0.1, np.nan])
+        drive(TWIN, [0.1, 0.1, np.nan])
     with pytest.raises(ValueError, match="t = 0.0 s"):
         TwinPlant(TWIN).apply(np.inf)
 
 
 def test_log_round_trip(tmp_path):
-    log, _ = simulate(TWIN, np.linspace(0.0, 0.2, 30), rng=1)
-    path = write_log(log, tmp_path / "run.csv")
-    back = read_log(path)
+    log, _ = drive(TWIN, np.linspace(0.0, 0.2, 30), rng=1)
+    path = write_tip_log(log, tmp_path / "run.csv")
+    back = read_tip_log(path)
     np.testing.assert_allclose(back.t_s, log.t_s, atol=1e-4)
     np.testing.assert_allclose(back.y_mm, log.y_mm, rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(back.p_meas_bar, log.p_meas_bar, rtol=1e-5, atol=1e-9)
-    assert path.read_text().splitlines()[0] == ",".join(tm.LOG_COLUMNS)
+    assert path.read_text().splitlines()[0] == ",".join(tm.TIP_LOG_COLUMNS)
 
 
 @pytest.mark.parametrize("text, match", [
@@ -156,5 +157,5 @@ def test_read_log_names_file_row_and_column(tmp_path, text, match):
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=match) as info:
-        read_log(path)
+        read_tip_log(path)
     assert str(path) in str(info.value)

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from softact.sbpsa import workspace as wsm
-from softact.sbpsa.workspace import Workspace, WorkspaceSearch, fit_workspace, workspace_inverse
+from softact.hysteresis.models import model_from_dict, model_to_dict
+from softact.hysteresis.workspace import Workspace, WorkspaceSearch, workspace_inverse
+from softact.identify.workspace import fit_workspace
+from softact.identify import excitation
 
 # a degree-5 curve shaped like the twin's workspace: x, y rising, z falling then levelling off
 COEF = np.array([[24.0, 60.0, 900.0, -2500.0, 3000.0, -1500.0],
@@ -30,9 +32,9 @@ def test_fit_recovers_a_degree5_polynomial_exactly():
     mu = np.linspace(0.04, 0.34, 500)
     y = np.stack([np.polynomial.polynomial.polyval(mu, c) for c in COEF], axis=-1)
     fit = fit_workspace(mu, y)
-    np.testing.assert_allclose(fit.workspace.coef, COEF, rtol=1e-6, atol=1e-6)
-    assert fit.rmse_mm.max() < 1e-9 and fit.workspace.degree == 5
-    assert (fit.workspace.mu_min_bar, fit.workspace.mu_max_bar) == (0.04, 0.34)
+    np.testing.assert_allclose(fit.model.coef, COEF, rtol=1e-6, atol=1e-6)
+    assert fit.rmse.max() < 1e-9 and fit.model.degree == 5
+    assert (fit.model.mu_min_bar, fit.model.mu_max_bar) == (0.04, 0.34)
 
 
 def test_fit_is_least_squares_per_axis():
@@ -43,7 +45,7 @@ def test_fit_is_least_squares_per_axis():
     V = np.vander(mu, 4, increasing=True)
     for a in range(3):
         ref = np.linalg.lstsq(V, y[:, a], rcond=None)[0]
-        np.testing.assert_allclose(fit.workspace.coef[a], ref, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(fit.model.coef[a], ref, rtol=1e-7, atol=1e-9)
 
 
 @pytest.mark.parametrize("F", [
@@ -101,8 +103,8 @@ def test_non_monotone_projection_takes_the_crossing_nearest_the_hint():
 
 def test_eq17_sweep():
     t = np.array([0.0, 100 * np.pi, 300 * np.pi, 400 * np.pi])
-    np.testing.assert_allclose(wsm.sine_sweep(t), [0.19, 0.34, 0.04, 0.19], atol=1e-12)
-    np.testing.assert_allclose(wsm.sine_sweep(t[1]), 0.19 + 0.15 * np.sin(t[1] / 200))
+    np.testing.assert_allclose(excitation.sine_sweep(t), [0.19, 0.34, 0.04, 0.19], atol=1e-12)
+    np.testing.assert_allclose(excitation.sine_sweep(t[1]), 0.19 + 0.15 * np.sin(t[1] / 200))
 
 
 @pytest.mark.parametrize("F, match", [
@@ -129,10 +131,11 @@ def test_bad_targets_and_data(ws):
 
 
 def test_dict_round_trip_and_validation(ws):
-    back = Workspace.from_dict(ws.to_dict())
+    back = model_from_dict(model_to_dict(ws), nested=True)
     np.testing.assert_array_equal(back.coef, ws.coef)
     assert (back.mu_min_bar, back.mu_max_bar, back.n_samples) == (0.0, 0.42, 1001)
-    doc = ws.to_dict()
+    doc = model_to_dict(ws)
+    assert doc["kind"] == "workspace"
     doc.pop("mu_max_bar")
     with pytest.raises(ValueError, match="model.json: missing field 'mu_max_bar'"):
-        Workspace.from_dict(doc, "model.json")
+        model_from_dict(doc, "model.json", nested=True)

@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from softact import cli, paper, paths
-from softact.models import save_model
+from softact.hysteresis.models import save_model
 from softact.rig import sync
 from softact.rig.runs import load_run
 from softact.vision import live, render

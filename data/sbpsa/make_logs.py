@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from softact.sbpsa import Log, SBPSATwin, simulate, sine_sweep, three_sine, write_log
-from softact.sbpsa.workspace import EQ17
+from softact.plants.sbpsa import TipLog, SBPSATwin, drive, write_tip_log
+from softact.identify.excitation import sine_sweep, three_sine
+from softact.identify.excitation import EQ17
 
 SEED = 1
 EXCITATION_B_BAR = (0.30, 0.18, 0.24)
@@ -24,19 +25,19 @@ EXCITATION_T_S = (8.0, 6.0, 10.0)
 KEEP_EVERY = {"sweep_eq17.csv": 100, "excitation_eq12.csv": 4}
 
 
-def _every(log: Log, k: int) -> Log:
-    return Log(log.t_s[::k], log.p_cmd_bar[::k], log.p_meas_bar[::k], log.y_mm[::k])
+def _every(log: TipLog, k: int) -> TipLog:
+    return TipLog(log.t_s[::k], log.p_cmd_bar[::k], log.p_meas_bar[::k], log.y_mm[::k])
 
 
 def make_logs(out: Path) -> list[Path]:
     """Simulate both runs and write them into ``out``; returns the paths written."""
     twin = SBPSATwin()
     rng = np.random.default_rng(SEED)
-    sweep, _ = simulate(twin, sine_sweep(np.arange(0.0, 2.0 * EQ17["T0_s"], twin.dt_s)), rng=rng)
+    sweep, _ = drive(twin, sine_sweep(np.arange(0.0, 2.0 * EQ17["T0_s"], twin.dt_s)), rng=rng)
     t_exc = np.arange(0.0, sum(EXCITATION_T_S), twin.dt_s)
-    exc, _ = simulate(twin, three_sine(t_exc, EXCITATION_B_BAR, EXCITATION_T_S), rng=rng)
+    exc, _ = drive(twin, three_sine(t_exc, EXCITATION_B_BAR, EXCITATION_T_S), rng=rng)
     out.mkdir(parents=True, exist_ok=True)
-    return [write_log(_every(log, KEEP_EVERY[name]), out / name)
+    return [write_tip_log(_every(log, KEEP_EVERY[name]), out / name)
             for name, log in (("sweep_eq17.csv", sweep), ("excitation_eq12.csv", exc))]
 
 

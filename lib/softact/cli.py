@@ -34,8 +34,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "grid-search": ("softact.identify.cli", "MPI grid search over n_p x n_d (resumable, --jobs, --scheduler)"),
     "characterise": ("softact.rig.runs", "record seed 000's characterisation loops on a rig or sim://"),
     "rig-sim": ("softact.rig.sim", "serve the virtual rig on a pseudo-terminal (--pty) at real time"),
-    "run-controller": ("softact.experiments", "run seed 000 step trajectories with feedforward controllers, N trials"),
-    "sbpsa-identify": ("softact.sbpsa.hysteresis", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
+    "run-controller": ("softact.protocols.seed000", "run seed 000 step trajectories with feedforward controllers, N trials"),
+    "sbpsa-identify": ("softact.identify.workspace", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
 }
 
 

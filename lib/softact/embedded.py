@@ -7,8 +7,8 @@
     (breakpoints, values, end slopes, monotone runs, turning points) as ``static const`` data;
 ``softact_mpi.h`` / ``softact_mpi.c``
     the MPI forward model, the stateful bisection inverse of seed 000 Eq. 6-8 (the algorithm of
-    :func:`softact.operators.mpi_inverse`) and the exact inverse of
-    :func:`softact.operators.mpi_inverse_exact` (the same walk over the same table, so the two
+    :func:`softact.hysteresis.inverses.mpi_inverse`) and the exact inverse of
+    :func:`softact.hysteresis.inverses.mpi_inverse_exact` (the same walk over the same table, so the two
     agree to rounding): no heap, no recursion, no libm; ``softact_real`` is ``double`` unless
     ``SOFTACT_FLOAT`` is defined.
 
@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from softact.files import check_output_dir, write_text
-from softact.models import MPIModel, _to_dict, load_model
-from softact.operators import _runs, dz_table
+from softact.hysteresis.models import MPIModel, model_to_dict, load_model
+from softact.hysteresis.operators import _runs
+from softact.hysteresis.inverses import dz_table
 
 __all__ = ["export_c", "cli_export_c"]
 
@@ -396,7 +397,7 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
         raise ValueError(f"export_c: expected an MPI or PI model, got {type(model).__name__}")
     out = check_output_dir(out_dir, option="out_dir")
     out.mkdir(parents=True, exist_ok=True)
-    digest = hashlib.sha256(json.dumps(_to_dict(model), sort_keys=True).encode()).hexdigest()
+    digest = hashlib.sha256(json.dumps(model_to_dict(model), sort_keys=True).encode()).hexdigest()
     sc = model.scaling
     bp, fb, a_lo, a_hi, folds = dz_table(model.d, model.v)
     g0, g1, sign = _runs(bp, fb, a_lo, a_hi)
@@ -410,7 +411,7 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
         f"#define SOFTACT_Y_MIN {sc.y_min!r}\n#define SOFTACT_Y_MAX {sc.y_max!r}\n"
         + _c_array("SOFTACT_R", model.r) + _c_array("SOFTACT_W", model.w)
         + _c_array("SOFTACT_D", model.d) + _c_array("SOFTACT_V", model.v)
-        + "/* dead-zone map F(z) for the exact inverse (softact.operators.dz_table) */\n"
+        + "/* dead-zone map F(z) for the exact inverse (softact.hysteresis.inverses.dz_table) */\n"
         f"#define SOFTACT_NB {bp.size}\n#define SOFTACT_NRUN {g0.size}\n"
         f"#define SOFTACT_NFOLD {folds.size}\n"
         f"#define SOFTACT_A_LO {a_lo!r}\n#define SOFTACT_A_HI {a_hi!r}\n"
@@ -440,7 +441,7 @@ def _run(args) -> int:
     for path in export_c(model, args.out):
         print(path)
     print(f"{args.model}: n_p = {model.n_p}, n_d = {model.n_d}; its inverse report "
-          f"(softact.operators.invertibility, bisection tolerance {args.eps:g}).\n"
+          f"(softact.hysteresis.invertibility.invertibility, bisection tolerance {args.eps:g}).\n"
           "Both exported inverses meet every target the model can reach from its state; where "
           "a target has several roots, the exact inverse takes the one nearest the previous "
           "command.")

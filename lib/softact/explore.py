@@ -37,8 +37,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from softact import operators as ops
-from softact.models import MPIModel
+from softact import hysteresis as ops
+from softact.hysteresis.models import MPIModel
 
 __all__ = [
     "turning_points",
@@ -129,11 +129,11 @@ class MPIView:
         The history as slow ramps through its turning points, and the model's output along them.
     branch_bar, branch_mm : ndarray
         Vertices of the output for every input from that state
-        (:func:`softact.operators.mpi_branch`), ascending: the unloading branch below ``x0_bar``,
+        (:func:`softact.hysteresis.invertibility.mpi_branch`), ascending: the unloading branch below ``x0_bar``,
         the loading branch above.
-    dips : tuple of softact.operators.Dip
+    dips : tuple of softact.hysteresis.invertibility.Dip
         Every stretch of either branch along which the output runs back, in normalised units
-        (``history`` normalised too), as in :func:`softact.operators.invertibility`.
+        (``history`` normalised too), as in :func:`softact.hysteresis.invertibility.invertibility`.
     target_mm : float
     roots_bar : ndarray
         Every input that gives the target from the state, ascending.
@@ -360,7 +360,7 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
 # ----------------------------------------------------------------------------- trial replay
 def find_trials(folder: str | Path) -> pd.DataFrame:
     """Every recorded controller trial under ``folder`` (run folders with ``run.json`` of kind
-    ``"controller run"``, as :func:`softact.experiments.run_trials` writes them).
+    ``"controller run"``, as :func:`softact.protocols.seed000.run_trials` writes them).
 
     Returns
     -------
@@ -460,11 +460,11 @@ class Replay:
 
 
 def load_replay(path: str | Path) -> Replay:
-    """Load a trial folder written by :func:`softact.experiments.run_trials`.
+    """Load a trial folder written by :func:`softact.protocols.seed000.run_trials`.
 
     Raises ``ValueError`` naming the file for a folder that is not a controller trial.
     """
-    from softact.experiments import _read_commands, _trial_log
+    from softact.protocols.trials import _read_commands, _trial_log
     from softact.rig.runs import load_run
 
     path = Path(path)

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from softact import paths
-from softact.models import MPIModel, PolyModel, Scaling
+from softact.hysteresis.models import MPIModel, PolyModel, Scaling
 
 __all__ = ["table", "source", "hbma_mpi", "hbma_poly", "HBMA_SCALING"]
 

@@ -30,7 +30,7 @@ from functools import cached_property
 
 import numpy as np
 
-from softact.models import MPIModel, PolyModel
+from softact.hysteresis.models import MPIModel, PolyModel
 from softact.control.pid import PID
 
 __all__ = ["PolyFeedforward", "MPIFeedforward", "FeedforwardPID", "INVERSES"]
@@ -102,7 +102,7 @@ class MPIFeedforward:
 
     ``inverse="exact"`` (default) finds every pressure that gives the target from the current
     state and takes the one nearest the previous command on the branch the target travels
-    (:func:`softact.operators.mpi_inverse_exact`): commands stay continuous. ``"bisection"`` is
+    (:func:`softact.hysteresis.inverses.mpi_inverse_exact`): commands stay continuous. ``"bisection"`` is
     seed 000's stateful bisection (Eq. 6-8, tolerance ``eps``, at most ``max_iter``
     iterations), which can jump between the roots where the branch dips. Either way the play
     states persist between commands and move only with each accepted command, so the controller
@@ -156,7 +156,7 @@ class MPIFeedforward:
 
     @cached_property
     def report(self):
-        """The model's :func:`~softact.operators.invertibility` report (computed on first use)."""
+        """The model's :func:`~softact.hysteresis.invertibility.invertibility` report (computed on first use)."""
         return self.model.invertibility(eps=self.eps)
 
     @property

@@ -30,15 +30,15 @@ import numpy as np
 from softact.errors import UsageError
 from softact.files import check_output_dir, check_output_file
 
-from softact.identify.data import find_run_csv
+from softact.rig.runs import find_run_csv
 from softact.identify.fit import (MAX_NFEV, METHODS, MIN_CONVEX_NFEV, RANDOM_FACTOR,
                                   RESTART_TOL, FitData, MPIConfig, fit_mpi, fit_mpi_starts,
                                   fit_poly, split_unit)
 from softact.identify.grid import GridSpec, grid_search, parse_range
 from softact.identify.pipeline import Setup, choose_preprocessing, prepare_fits
 from softact.identify.scoring import RawSamples, score, window_mask
-from softact.models import save_model
-from softact.preprocess import EXCITATIONS, Log, PreprocessConfig, read_log
+from softact.hysteresis.models import save_model
+from softact.identify.preprocess import EXCITATIONS, Log, PreprocessConfig, read_log
 
 __all__ = ["cli_fit_mpi", "cli_fit_poly", "cli_grid_search", "load_setup", "preprocess_settings"]
 

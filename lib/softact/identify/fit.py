@@ -17,8 +17,8 @@ The output ``y = z + S(z) v`` then has
     \\frac{\\partial y}{\\partial w} = \\left(1 + \\sum_j v_j S'_{d_j}(z)\\right) P, \\qquad
     \\frac{\\partial y}{\\partial v} = S(z),
 
-``S'_d`` being the 0/1 slope of the dead-zone (:func:`softact.operators.dead_zone_slope`).
-The fit runs on steady-state compressed rows (:func:`softact.preprocess.compress`) weighted
+``S'_d`` being the 0/1 slope of the dead-zone (:func:`softact.hysteresis.operators.dead_zone_slope`).
+The fit runs on steady-state compressed rows (:func:`softact.identify.preprocess.compress`) weighted
 by ``sqrt(count)``; one extra constant residual ``sqrt(C)`` (zero Jacobian row) carries the
 compression offset, so the solver sees exactly the uncompressed cost, gradient and
 Gauss-Newton matrix and stops by the same tolerance tests. A long log without dwells does not
@@ -44,7 +44,7 @@ least :data:`MIN_CONVEX_NFEV`); a start stopped by its cap has status ``"max_nfe
 Examples
 --------
 >>> import numpy as np
->>> from softact import operators as ops
+>>> from softact.hysteresis import operators as ops
 >>> x = np.concatenate([np.linspace(0, 1, 30), np.linspace(1, 0, 30)])
 >>> y, _ = ops.mpi(x, [0.0, 0.3], [0.6, 0.4], [0.0, 0.5], [0.1, 0.5])
 >>> data = FitData.from_arrays(x, y)
@@ -63,12 +63,12 @@ import numpy as np
 from scipy.optimize import least_squares, nnls
 
 from softact import __version__
-from softact import operators as ops
+from softact.hysteresis import operators as ops
 from softact.identify._blas import single_thread_blas
 from softact.identify.moments import MIN_ROWS_FOR_MOMENTS, MomentProblem, PlayGroups, play_groups
 from softact.identify.scoring import RawSamples, Score, score, window_mask
-from softact.models import MPIModel, PIModel, PolyModel, Scaling
-from softact.preprocess import Prepared, compress
+from softact.hysteresis.models import MPIModel, PIModel, PolyModel, Scaling
+from softact.identify.preprocess import Prepared, compress
 
 __all__ = [
     "parse_scheme",
@@ -279,7 +279,7 @@ class FitData:
     @classmethod
     def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True,
                       window: tuple[float | None, float | None] | None = None) -> "FitData":
-        """Rows from :func:`softact.preprocess.preprocess` output.
+        """Rows from :func:`softact.identify.preprocess.preprocess` output.
 
         ``window = (fit_from, fit_to)`` (seconds, either ``None``) fits only the rows in it: the
         rows before it become the history, and the scaling is that of the window's rows. The
@@ -467,8 +467,8 @@ class MPIConfig:
 class _DeadZones:
     """Dead-zone values and slopes for fixed, validated, ascending thresholds ``d``.
 
-    The same operators as :func:`softact.operators.dead_zone` and
-    :func:`~softact.operators.dead_zone_slope`, without re-validating ``d`` at every call of
+    The same operators as :func:`softact.hysteresis.operators.dead_zone` and
+    :func:`~softact.hysteresis.operators.dead_zone_slope`, without re-validating ``d`` at every call of
     the optimiser: since ``d`` is sorted, the negative, zero and positive thresholds are three
     column blocks, and ``z - d`` already is the identity for ``d = 0``.
     """
@@ -512,7 +512,7 @@ def mpi_jacobian(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.nd
 
     ``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P`` and ``dy/dv = S(z)``, with ``P`` the play-bank
     matrix and ``z = P w``. At a dead-zone kink the one-sided slope of
-    :func:`softact.operators.dead_zone_slope` is used.
+    :func:`softact.hysteresis.operators.dead_zone_slope` is used.
 
     Returns
     -------
@@ -523,7 +523,7 @@ def mpi_jacobian(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.nd
     Examples
     --------
     >>> import numpy as np
-    >>> from softact import operators as ops
+    >>> from softact.hysteresis import operators as ops
     >>> x, r, w, d, v = [0.0, 0.8, 0.3], [0.0, 0.2], [1.0, 0.5], [0.5], [2.0]
     >>> y, jw, jv = mpi_jacobian(x, r, w, d, v)
     >>> jw.round(2).tolist(), jv.round(2).tolist()
@@ -697,7 +697,7 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
     Returns
     -------
     FitResult
-        With an :class:`~softact.models.MPIModel` whose provenance records the configuration,
+        With an :class:`~softact.hysteresis.models.MPIModel` whose provenance records the configuration,
         the data file hash, the preprocessing, the window and the errors on the rows and on the
         raw samples.
 
@@ -894,7 +894,7 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
     Runs the whole model over the rows at every residual evaluation and lets
     ``least_squares`` difference it (``jac="2-point"``), as a direct port of an ``lsqnonlin``
     script would. ``kernel="python"`` evaluates the model with a plain-Python loop over the
-    samples (the port itself); ``kernel="numba"`` with :func:`softact.operators.mpi`, to
+    samples (the port itself); ``kernel="numba"`` with :func:`softact.hysteresis.operators.mpi`, to
     separate the gain of the compiled kernel from that of compression and the analytic
     Jacobian. Use it on uncompressed rows (``FitData.from_prepared(prep, compress_rows=False)``);
     starts, tolerances and objective are those of :func:`fit_mpi`, so both reach the same
@@ -963,7 +963,7 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
     Examples
     --------
     >>> import numpy as np
-    >>> from softact import operators as ops
+    >>> from softact.hysteresis import operators as ops
     >>> x = np.concatenate([np.linspace(0, 1, 20), np.linspace(1, 0, 20)])
     >>> y, _ = ops.pi(x, [0.0, 0.25, 0.5], [0.5, 0.3, 0.2])
     >>> fit = fit_pi(FitData.from_arrays(x, y), r=[0.0, 0.25, 0.5])
@@ -1000,7 +1000,7 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
     """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
 
     The fit runs on a centred and scaled variable for conditioning and is converted to
-    coefficients of the raw ``x`` (ascending, as in :class:`~softact.models.PolyModel`). The
+    coefficients of the raw ``x`` (ascending, as in :class:`~softact.hysteresis.models.PolyModel`). The
     RMSE is in the output's unit: bar for P(H) (seed 000 prints its value in mm, although
     P(H) returns bar).
 

@@ -25,7 +25,7 @@ the same play operators.
 Examples
 --------
 >>> import numpy as np, tempfile
->>> from softact import operators as ops
+>>> from softact import hysteresis as ops
 >>> from softact.identify.fit import FitData
 >>> x = np.repeat([0.0, 0.4, 0.8, 1.0, 0.6, 0.2, 0.0, 0.5, 0.3], 4)
 >>> y, _ = ops.mpi(x, [0.0, 0.5], [0.7, 0.3], [0.0, 0.5], [0.05, 0.4])
@@ -58,7 +58,7 @@ from softact.files import read_json, write_json
 from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, FitData, MPIConfig, _pieces_for,
                                   fit_mpi, parse_scheme, random_start_cap)
 from softact.identify.scoring import RawSamples, Score, score
-from softact.models import MPIModel, save_model
+from softact.hysteresis.models import MPIModel, save_model
 
 __all__ = [
     "GridSpec",
@@ -72,7 +72,7 @@ __all__ = [
     "parse_range",
 ]
 
-SCHEMA_VERSION = 2
+GRID_SCHEMA_VERSION = 2
 
 #: columns of ``results.csv``, in order
 COLUMNS = ["fit_id", "n_p", "n_d", "r_scheme", "d_scheme", "lam_play", "lam_dz", "start_index",
@@ -581,7 +581,7 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results, meta_path = out / "results.csv", out / "grid.json"
-    meta = {"schema_version": SCHEMA_VERSION, "spec": spec.to_dict(),
+    meta = {"schema_version": GRID_SCHEMA_VERSION, "spec": spec.to_dict(),
             "data_fingerprint": data.fingerprint(), "data": data.provenance,
             "validation_fingerprint": validation.fingerprint() if validation else None,
             "validation": validation.describe() if validation else None, "columns": COLUMNS}

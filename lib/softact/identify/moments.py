@@ -46,7 +46,7 @@ the number of samples.
 Examples
 --------
 >>> import numpy as np
->>> from softact import operators as ops
+>>> from softact import hysteresis as ops
 >>> t = np.linspace(0, 4 * np.pi, 4000)
 >>> x = 0.5 + 0.45 * np.sin(t) * np.cos(t / 8)
 >>> P, _ = ops.play_bank(x, [0.0, 0.1, 0.3])

@@ -14,7 +14,7 @@ explicit setting) gives exactly one option.
 Examples
 --------
 >>> import numpy as np
->>> from softact.preprocess import log_from_arrays
+>>> from softact.identify.preprocess import log_from_arrays
 >>> t = np.arange(3000) / 50.0
 >>> x = 0.1 - 0.1 * np.cos(2 * np.pi * t / 20)
 >>> setup = prepare_fits(log_from_arrays(t, x, 20 * x + 3), validate_last=0.25)
@@ -32,8 +32,8 @@ import numpy as np
 
 from softact.identify.fit import FitData
 from softact.identify.scoring import RawSamples, validation_cut, window_mask
-from softact.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
-                                detect_excitation, preprocess)
+from softact.identify.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
+                                         detect_excitation, preprocess)
 
 __all__ = ["Option", "Setup", "prepare_fits", "choose_preprocessing", "LABELS"]
 

@@ -10,7 +10,7 @@ output's physical units. :func:`turning_points` finds the input's reversals and
 Examples
 --------
 >>> import numpy as np
->>> from softact.models import MPIModel, Scaling
+>>> from softact.hysteresis.models import MPIModel, Scaling
 >>> t = np.linspace(0.0, 4.0, 401)
 >>> x = 0.1 - 0.1 * np.cos(np.pi * t)                   # 0 -> 0.2 -> 0 -> 0.2 -> 0 bar
 >>> model = MPIModel(r=[0.0], w=[1.0], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softact.preprocess import MIN_ROWS, Log, noise_level
+from softact.identify.preprocess import MIN_ROWS, Log, noise_level
 
 __all__ = ["RawSamples", "Score", "score", "window_mask", "turning_points", "validation_cut"]
 
@@ -93,7 +93,7 @@ class RawSamples:
 
     @classmethod
     def from_log(cls, log: Log, *, window=None, mask=None, label: str = "") -> "RawSamples":
-        """From a :class:`~softact.preprocess.Log`."""
+        """From a :class:`~softact.identify.preprocess.Log`."""
         return cls.from_log_arrays(log.t, log.x, log.y, window=window, mask=mask,
                                    label=label or log.source)
 
@@ -191,7 +191,7 @@ def validation_cut(t, x, fraction: float, *, start: float | None = None) -> floa
     ------
     ValueError
         If ``fraction`` is not in (0, 1), or no turning point leaves at least
-        :data:`~softact.preprocess.MIN_ROWS` samples on either side (naming the flags to use
+        :data:`~softact.identify.preprocess.MIN_ROWS` samples on either side (naming the flags to use
         instead).
     """
     if not 0.0 < fraction < 1.0:

@@ -58,7 +58,7 @@ __all__ = [
 #: The homogeneous tests understood by :func:`yeoh_stress` and :func:`fit_yeoh`.
 MODES = ("uniaxial", "equibiaxial", "planar")
 
-_SCHEMA_VERSION = 1
+_YEOH_SCHEMA_VERSION = 1
 
 
 def _check_mode(mode: str) -> str:
@@ -334,7 +334,7 @@ class YeohFit:
     def to_dict(self) -> dict:
         """JSON-ready summary with ``schema_version``."""
         return {
-            "schema_version": _SCHEMA_VERSION,
+            "schema_version": _YEOH_SCHEMA_VERSION,
             "kind": "yeoh_fit",
             "c_MPa": self.c.tolist(),
             "stderr_MPa": [_or_none(v) for v in self.stderr.tolist()],

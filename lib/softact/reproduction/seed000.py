@@ -30,8 +30,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from softact import excitation, experiments, paper, paths
-from softact.operators import dead_zone
+from softact.identify import excitation
+from softact.protocols import seed000 as experiments
+from softact import paper, paths
+from softact.hysteresis.operators import dead_zone
 from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
                                          INCONSISTENT, LAB, NOT_RUN, RECOMPUTED, TWIN,
                                          UNSTATED, Row, quoted, rounds_to)

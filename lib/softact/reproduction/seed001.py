@@ -68,8 +68,9 @@ def eq12_jumps(b_bar, T_s, periods: int = 3, dt_s: float = 1e-4) -> tuple[float,
 
 def paper_rows() -> list[Row]:
     """Seed 001's formulas against its own statements."""
-    from softact.operators import pi, pi_inverse_params
-    from softact.sbpsa import SBPSATwin
+    from softact.hysteresis.operators import pi
+    from softact.hysteresis.inverses import pi_inverse_params
+    from softact.plants.sbpsa import SBPSATwin
 
     f_src = _k(*_CASES_F)
     out = [Row(
@@ -119,7 +120,7 @@ def paper_rows() -> list[Row]:
 # ----------------------------------------------------------------------------- twin (notebook 08)
 def _twin_text(res) -> str:
     t = res.get("twin", {})
-    return ("the SBPSA twin (softact.sbpsa.SBPSATwin) builds in a proportional valve with its own "
+    return ("the SBPSA twin (softact.plants.sbpsa.SBPSATwin) builds in a proportional valve with its own "
             f"PI loop (tau {t.get('valve_tau_s', 'n/a')} s), a PI hysteresis with "
             f"{len(t.get('hyst_r_bar', []))} plays and a polynomial correction, "
             f"{t.get('creep_gain', float('nan')):.0%} creep, a monotone workspace curve through "

@@ -247,7 +247,7 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
                    table3: Path | None = None) -> float:
     """Largest volume (mL) the pump of Table 3 at full PWM can raise from ``p_from`` to ``p_to``
     (gauge kPa) in ``t_s`` seconds, isothermal: ``dt = V dp / (p_atm Q(p))``."""
-    from softact.plants import MicroPump
+    from softact.plants.pressure_loop import MicroPump
 
     pump = MicroPump.seed002(table3)
     p = np.linspace(p_from_kpa, p_to_kpa, 481)
@@ -330,7 +330,7 @@ def _table7_rows(folder) -> list[Row]:
     t_r = float(num.t_r_s.max())
     acc = _q("accumulator")
     v_max = fill_volume_ml(t_r, table3=None if folder is None else folder / "seed002_table3.csv")
-    from softact.plants import PressureLoopPlant
+    from softact.plants.pressure_loop import PressureLoopPlant
 
     chamber = PressureLoopPlant.seed002().chamber_ml
     out.append(Row(
@@ -564,7 +564,7 @@ def _pump_rows(folder) -> list[Row]:
 
 
 def _valve_row() -> Row:
-    from softact.plants import SolenoidValve
+    from softact.plants.pressure_loop import SolenoidValve
 
     v = SolenoidValve()
     return Row(
@@ -702,7 +702,7 @@ _T7_CLAIMS = (("t_s_s", "settling time", "ts_reduction"),
 
 def _plant_text(res) -> str:
     p = res.get("plant", {})
-    return ("the pressure-loop twin is softact.plants.PressureLoopPlant.seed002(): Table 3's pump "
+    return ("the pressure-loop twin is softact.plants.pressure_loop.PressureLoopPlant.seed002(): Table 3's pump "
             "quartics inverted to flow against back pressure, Eq. 8's valve, a "
             f"{p.get('accumulator_ml', 300):g} mL accumulator, a {p.get('chamber_ml', 4.04):g} mL "
             "chamber, tube and leak conductances, a pump lag and isothermal gas (the volumes and "

@@ -4,7 +4,7 @@
 :class:`Schedule` of set points (or asks a per-sample ``policy`` for the set point, e.g. a
 position controller), and records as it goes. :func:`characterise` records a characterisation
 on top of it: seed 000's staircase protocol (II-B) or a continuous excitation (sine,
-amplitude-modulated sine with nested minor loops, random walk; :mod:`softact.excitation`);
+amplitude-modulated sine with nested minor loops, random walk; :mod:`softact.identify.excitation`);
 it is also the ``softact characterise`` command.
 
 A run folder holds
@@ -26,7 +26,7 @@ of the one before (``run.json`` first), so nothing of an earlier run can be read
 Examples
 --------
 >>> import tempfile
->>> from softact.excitation import staircase
+>>> from softact.identify.excitation import staircase
 >>> out = tempfile.mkdtemp()
 >>> res = characterise("sim://?seed=3", loops=(0.02,), step=0.01, dwell_s=1.0,
 ...                    out_dir=out, progress=False, blink=(100, 100, 2), settle_s=0.5)
@@ -56,18 +56,18 @@ from tqdm import tqdm
 import softact
 from softact.files import check_output_dir, open_atomic, read_json, unusable, write_json
 from softact.errors import DataError, MissingFileError, UsageError, show
-from softact.excitation import SEED000_LOOPS, WAVEFORMS, Staircase, Waveform, waveform
+from softact.identify.excitation import SEED000_LOOPS, WAVEFORMS, Staircase, Waveform, waveform
 from softact.rig import protocol as P
 from softact.rig import sync
 from softact.rig.client import (Received, RigClient, RigDisconnected, RigError,
                                RigReconnectFailed, RigTimeout)
 from softact.rig.sim import VirtualCamera, parse_sim_url
 
-__all__ = ["Schedule", "Tick", "RunResult", "Run", "FileCamera", "Recorder", "run_sequence",
-           "characterise", "load_run", "COLUMNS", "RUN_FILES", "SCHEMA_VERSION",
-           "cli_characterise"]
+__all__ = ["Schedule", "Tick", "RecordedRun", "FileCamera", "Recorder", "run_sequence",
+           "characterise", "load_run", "find_run_csv", "COLUMNS", "RUN_FILES",
+           "RUN_SCHEMA_VERSION", "cli_characterise"]
 
-SCHEMA_VERSION = 1
+RUN_SCHEMA_VERSION = 1
 #: The files a run writes into its folder (``run.json`` first: it is removed first).
 RUN_FILES = ("run.json", "pressure.csv", "camera.csv", "events.csv", "merged.csv")
 
@@ -160,7 +160,7 @@ class Schedule:
 
     @classmethod
     def from_waveform(cls, wf: Waveform) -> "Schedule":
-        """Any waveform of :mod:`softact.excitation`, with its loop (staircase) or cycle
+        """Any waveform of :mod:`softact.identify.excitation`, with its loop (staircase) or cycle
         number as label."""
         return cls(wf.t_s, wf.duration_s, wf.p_bar,
                    {"loop" if wf.kind == "staircase" else "cycle": wf.cycle})
@@ -389,8 +389,12 @@ class Recorder:
 
 # ----------------------------------------------------------------------------- results
 @dataclass
-class Run:
-    """A loaded run folder."""
+class RecordedRun:
+    """A run folder, loaded (:func:`load_run`) or as :func:`run_sequence` wrote it.
+
+    ``clock`` is the camera-to-rig clock fit of the sync (``None`` when loaded, or when the run
+    could not be synced).
+    """
 
     path: Path
     meta: dict
@@ -398,17 +402,11 @@ class Run:
     camera: pd.DataFrame
     events: pd.DataFrame
     merged: pd.DataFrame | None
+    clock: sync.ClockMap | None = None
 
     @property
     def status(self) -> str:
         return self.meta["status"]
-
-
-@dataclass
-class RunResult(Run):
-    """What :func:`run_sequence` returns: the run as written, plus the clock fit."""
-
-    clock: sync.ClockMap | None = None
 
 
 # ----------------------------------------------------------------------------- the runner
@@ -430,7 +428,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                  blink: tuple[int, int, int] = (500, 500, 3), settle_s: float = 2.0,
                  stall_abort_s: float = 10.0, on_disconnect: str = "abort",
                  progress: bool = True, kind: str = "sequence",
-                 settings: dict | None = None) -> RunResult:
+                 settings: dict | None = None) -> RecordedRun:
     """Drive ``schedule`` through an open ``client`` and record everything into ``out_dir``.
 
     Order: stream on, vent, ``settle_s`` of baseline, start blinks, the schedule, vent,
@@ -488,7 +486,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
         cam.start(out_dir / "camera_live.csv")
     rec = Recorder(out_dir, schedule.labels)
     meta = {
-        "schema_version": SCHEMA_VERSION,
+        "schema_version": RUN_SCHEMA_VERSION,
         "kind": kind,
         "status": "running",
         "message": "",
@@ -676,7 +674,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
             meta["sync"] = {"error": f"could not merge: {exc}"}
         rec.write_meta(meta)
     run = load_run(out_dir)
-    return RunResult(run.path, run.meta, run.pressure, run.camera, run.events, run.merged, clock)
+    run.clock = clock
+    return run
 
 
 def _vent_quietly(client: RigClient) -> bool:
@@ -887,9 +886,9 @@ def _read_meta(meta_path: Path) -> dict:
     for key in ("schema_version", "status", "schedule"):
         if key not in meta:
             raise DataError(f"{meta_path}: missing key {key!r}")
-    if meta["schema_version"] != SCHEMA_VERSION:
+    if meta["schema_version"] != RUN_SCHEMA_VERSION:
         raise DataError(f"{meta_path}: schema_version {show(meta['schema_version'])} not "
-                        f"supported (expected {SCHEMA_VERSION})")
+                        f"supported (expected {RUN_SCHEMA_VERSION})")
     if meta["status"] not in _STATUSES:
         raise DataError(f"{meta_path}: status: expected one of {list(_STATUSES)}, got "
                         f"{show(meta['status'])}")
@@ -910,7 +909,7 @@ def _read_meta(meta_path: Path) -> dict:
     return meta
 
 
-def load_run(path: str | Path) -> Run:
+def load_run(path: str | Path) -> RecordedRun:
     """Load and validate a run folder (``run.json`` plus its CSV files).
 
     Raises :class:`~softact.errors.DataError` naming the file, row, column and reason for
@@ -938,7 +937,55 @@ def load_run(path: str | Path) -> Run:
         meta["counts"] = {**meta.get("counts", {}), "samples_recorded": len(pressure),
                           "camera_frames": len(camera)}
         meta["counts_from_files"] = True
-    return Run(path, meta, pressure, camera, events, merged)
+    return RecordedRun(path, meta, pressure, camera, events, merged)
+
+
+def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_bar", "h_mm")
+                 ) -> Path:
+    """The CSV to identify from: ``path`` itself, or the file in a run folder with ``columns``.
+
+    In a run folder, a CSV named in ``run.json`` (any string value ending in ``.csv``) comes
+    first, then the folder's other CSV files; the first whose header has all ``columns`` wins.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If no CSV in the folder has the columns, its ``run.json`` is not valid JSON, or it is
+        a recorded run (``run.json`` with a ``status``) that :func:`load_run`
+        refuses.
+    """
+    path = Path(path)
+    if path.is_file():
+        return path
+    if not path.is_dir():
+        raise MissingFileError(f"{path}: no such file or run folder")
+    named: list[Path] = []
+    meta = path / "run.json"
+    if meta.is_file():
+        doc = read_json(meta, "run.json")
+        if isinstance(doc, dict) and "status" in doc:  # a recorded run: validate it whole
+            doc = load_run(path).meta
+
+        def walk(node):
+            if isinstance(node, dict):
+                for value in node.values():
+                    walk(value)
+            elif isinstance(node, list):
+                for value in node:
+                    walk(value)
+            elif isinstance(node, str) and node.endswith(".csv") and (path / node).is_file():
+                named.append(path / node)
+        walk(doc)
+    candidates = named + sorted(p for p in path.glob("*.csv") if p not in named)
+    for csv in candidates:
+        with csv.open(encoding="utf-8", errors="replace") as fh:
+            header = fh.readline().strip().split(",")
+        if all(c in header for c in columns):
+            return csv
+    raise DataError(f"{path}: no CSV file with columns {list(columns)} "
+                    f"(looked at {[c.name for c in candidates]})")
 
 
 # ----------------------------------------------------------------------------- characterisation
@@ -959,14 +1006,14 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
                  peak_dwell_s: float | None = None, out_dir: str | Path, seed: int | None = None,
                  camera="auto", progress: bool = True, p_max_bar: float = 0.25,
                  wave: str | Waveform = "staircase", wave_params: dict | None = None,
-                 **runner) -> RunResult:
+                 **runner) -> RecordedRun:
     """A characterisation through ``port``, recorded into ``out_dir``.
 
     ``wave="staircase"`` (default) is seed 000's protocol (II-B): ``loops``, ``step``,
     ``dwell_s`` and ``peak_dwell_s`` (default: ``dwell_s``) as in
-    :func:`softact.excitation.staircase`. ``"sine"``, ``"am-sine"`` and ``"random"`` are the
-    continuous excitations of :mod:`softact.excitation` with ``wave_params`` (or pass a
-    :class:`~softact.excitation.Waveform`). Every set point must lie within
+    :func:`softact.identify.excitation.staircase`. ``"sine"``, ``"am-sine"`` and ``"random"`` are the
+    continuous excitations of :mod:`softact.identify.excitation` with ``wave_params`` (or pass a
+    :class:`~softact.identify.excitation.Waveform`). Every set point must lie within
     ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none. Further keyword
     arguments go to :func:`run_sequence` (e.g. ``rate_hz``, up to the firmware's 50 Hz).
 
@@ -1089,7 +1136,7 @@ def cli_characterise(parser) -> None:
     s.add_argument("--dwell", type=float, default=5.0, help="hold per step, s")
     s.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
                    "s (default: --dwell)")
-    c = parser.add_argument_group("continuous waveforms (defaults: softact.excitation)")
+    c = parser.add_argument_group("continuous waveforms (defaults: softact.identify.excitation)")
     c.add_argument("--low", type=float, default=None,
                    help="lowest set point, bar (sine 0, am-sine and random 0.01)")
     c.add_argument("--high", type=float, default=None, help="highest set point, bar (0.2)")

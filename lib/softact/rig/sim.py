@@ -5,7 +5,7 @@ Three layers:
 * :class:`Firmware` is the Python twin of ``firmware/hbma_rig/hbma_device.h``: for the same
   input bytes, times and sensor readings it produces the same output bytes (tested on shared
   transcripts).
-* :class:`VirtualRig` joins the firmware to the actuator twin (:mod:`softact.rig.twin`) and the
+* :class:`VirtualRig` joins the firmware to the actuator twin (:mod:`softact.plants.hbma`) and the
   virtual camera on one virtual clock in microseconds, and injects the faults of
   :class:`Faults`.
 * Two transports: the pyserial URL handler ``sim://`` (in-process, virtual time, far faster
@@ -56,14 +56,16 @@ from typing import Callable
 from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
+import pandas as pd
 import serial
 
 from softact.errors import UsageError
 from softact.rig import protocol as P
-from softact.rig.twin import CameraModel, CameraStream, Twin, TwinParams
+from softact.identify.excitation import Waveform
+from softact.plants.hbma import CameraSensor, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "Serial", "parse_sim_url", "parse_faults", "register_rig", "cli_rig_sim"]
+           "Serial", "parse_sim_url", "parse_faults", "register_rig", "twin_log", "cli_rig_sim"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -496,9 +498,9 @@ class VirtualRig:
     seed : int
         Seeds every random stream (sensor noise, camera, faults, boot id).
     faults : Faults, optional
-    camera : bool or CameraModel
-        ``True``: :class:`~softact.rig.twin.PositionCamera`; ``False``: no camera frames;
-        or a camera model such as :class:`~softact.rig.twin.FrameCamera`.
+    camera : bool or CameraSensor
+        ``True``: :class:`~softact.plants.hbma.PositionCamera`; ``False``: no camera frames;
+        or a camera model such as :class:`~softact.plants.hbma.FrameCamera`.
 
     Attributes
     ----------
@@ -520,7 +522,7 @@ class VirtualRig:
     """
 
     def __init__(self, params: TwinParams | None = None, *, seed: int = 0,
-                 faults: Faults | None = None, camera: bool | CameraModel = True):
+                 faults: Faults | None = None, camera: bool | CameraSensor = True):
         self.params = params if params is not None else TwinParams()
         self.seed = int(seed)
         self.faults = faults if faults is not None else Faults()
@@ -700,6 +702,50 @@ class VirtualCamera:
                 "rate_hz": self.rig.params.camera_rate_hz}
 
 
+# ----------------------------------------------------------------------------- logs without the link
+def twin_log(wave: Waveform, *, rate_hz: float = 50.0, seed: int = 0,
+             params=None) -> pd.DataFrame:
+    """A log of the virtual rig's actuator twin driven by ``wave``, sampled at ``rate_hz``.
+
+    The twin (:class:`softact.plants.hbma.Twin`: regulator lag, deadband, creep, the published
+    membrane) is driven directly, without the serial link, so the rate is not limited to the
+    firmware's 50 Hz: the pressure as the firmware reports it (sensor noise, 16-bit counts,
+    0.1 mbar steps) and the position with the camera's noise, both at every sample.
+    ``softact characterise`` on ``sim://`` records the same twin through the whole rig.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle``.
+
+    Examples
+    --------
+    >>> from softact.identify import excitation
+    >>> frame = twin_log(excitation.sine(freq_hz=0.5, cycles=2), rate_hz=20.0, seed=1)
+    >>> len(frame), round(float(frame.p_meas_bar.max()), 2)
+    (80, 0.2)
+    """
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz: expected > 0, got {rate_hz!r}")
+    prm = params if params is not None else TwinParams()
+    rng = np.random.default_rng(seed)
+    twin = Twin(prm, rng=rng)
+    t, p_cmd, cycle = wave.sample(rate_hz)
+    h = np.empty(t.size)
+    counts = np.empty(t.size, dtype=np.int64)
+    changes = np.flatnonzero(np.concatenate([[True], p_cmd[1:] != p_cmd[:-1]]))
+    bounds = np.concatenate([changes, [t.size]])
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        twin.command(float(p_cmd[a]))
+        for k in range(a, b):  # the sensor is read at each sample's time
+            h[k] = twin.advance([t[k]])[0]
+            counts[k] = twin.adc()
+    p_meas = ((counts * Firmware.ADC_NUM + Firmware.ADC_DEN // 2) // Firmware.ADC_DEN) / 1e4
+    h_meas = h + rng.normal(0.0, prm.camera_noise_mm, t.size)
+    return pd.DataFrame({"t_s": np.round(t, 6), "p_cmd_bar": p_cmd, "p_meas_bar": p_meas,
+                         "h_mm": h_meas, "cycle": cycle})
+
+
 # ----------------------------------------------------------------------------- sim:// handler
 def parse_sim_url(url: str) -> tuple[int, Faults]:
     """Seed and faults of a ``sim://`` URL.
@@ -737,7 +783,7 @@ def register_rig(name: str, factory: Callable[[int, Faults], VirtualRig]) -> Non
 
     Examples
     --------
-    >>> from softact.rig.twin import TwinParams
+    >>> from softact.plants.hbma import TwinParams
     >>> register_rig("stiff", lambda seed, faults: VirtualRig(TwinParams(creep_fraction=0.0),
     ...                                                        seed=seed, faults=faults))
     >>> port = serial.serial_for_url("sim://stiff?seed=2")

@@ -63,10 +63,10 @@ __all__ = [
     "load_camera",
     "camera_from_dict",
     "parse_pattern",
-    "SCHEMA_VERSION",
+    "CAMERA_SCHEMA_VERSION",
 ]
 
-SCHEMA_VERSION = 1
+CAMERA_SCHEMA_VERSION = 1
 
 #: iterate point undistortion to convergence (OpenCV's default is 5 fixed iterations)
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
@@ -669,7 +669,7 @@ def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibrati
     >>> load_camera(p).intrinsics == Intrinsics()
     True
     """
-    doc = {"schema_version": SCHEMA_VERSION, "kind": "softact.camera",
+    doc = {"schema_version": CAMERA_SCHEMA_VERSION, "kind": "softact.camera",
            "intrinsics": intrinsics.to_dict(),
            "calibration": calibration.summary() if calibration is not None else None,
            "plane": plane.to_dict() if plane is not None else None}
@@ -714,8 +714,8 @@ def camera_from_dict(doc: Any, path: str | Path = "camera") -> CameraFile:
         raise DataError(f"{path}: expected a JSON object")
     if doc.get("kind") != "softact.camera":
         raise DataError(f"{path}: kind: expected 'softact.camera', got {doc.get('kind')!r}")
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise DataError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
+    if doc.get("schema_version") != CAMERA_SCHEMA_VERSION:
+        raise DataError(f"{path}: schema_version: expected {CAMERA_SCHEMA_VERSION}, "
                          f"got {doc.get('schema_version')!r}")
     intr = doc.get("intrinsics")
     if not isinstance(intr, dict):

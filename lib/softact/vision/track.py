@@ -63,7 +63,8 @@ from softact.files import read_json, write_json
 from softact.vision.apex import (MEASURED, QUALITIES, Apex, Baseline, Roi, find_apex, floor_rows,
                                  top_sagitta_px)
 from softact.vision.baseline import ClampEdge, choose_baseline, find_clamp_edge, frames_baseline
-from softact.vision.calibrate import Intrinsics, PlaneScale, camera_from_dict
+from softact.vision.calibrate import (CAMERA_SCHEMA_VERSION, Intrinsics, PlaneScale,
+                                      camera_from_dict)
 from softact.vision.led import led_level
 from softact.vision.segment import (METHODS, Segmentation, difference, from_colour, learn,
                                     parse_colour)
@@ -71,9 +72,12 @@ from softact.vision.segment import (METHODS, Segmentation, difference, from_colo
 __all__ = ["Frame", "FrameSource", "TrackConfig", "Tracker", "Setup", "TrackResult", "Row",
            "track_frames", "read_track", "read_timestamps", "format_row", "sidecar", "settings_of",
            "save_settings", "load_settings", "config_from_settings", "COLUMNS", "IMAGE_SUFFIXES",
-           "SCHEMA_VERSION"]
+           "TRACK_SCHEMA_VERSION", "SETTINGS_SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
+#: Version of a tracked CSV's sidecar (``softact.track``).
+TRACK_SCHEMA_VERSION = 1
+#: Version of a tracking settings file (``softact.track_settings``).
+SETTINGS_SCHEMA_VERSION = 1
 #: columns of a tracked CSV
 COLUMNS = ("t_s", "h_mm", "quality", "led_level", "frame")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -628,7 +632,7 @@ def sidecar(config: TrackConfig, setup: Setup | None, counts: dict[str, int], fr
             source: str, **extra: Any) -> dict[str, Any]:
     """The JSON written beside a tracked CSV (``schema_version`` 1, ``kind: softact.track``)."""
     meta: dict[str, Any] = {
-        "schema_version": SCHEMA_VERSION, "kind": "softact.track", "source": source,
+        "schema_version": TRACK_SCHEMA_VERSION, "kind": "softact.track", "source": source,
         "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
         "colour": config.colour, "segment": config.segment,
         "plane": config.plane.to_dict(), "intrinsics": config.intrinsics.to_dict(),
@@ -715,7 +719,7 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
 def settings_of(config: TrackConfig, reference: str | None = None) -> dict[str, Any]:
     """The options of ``config`` as JSON (what :func:`config_from_settings` reads back)."""
     b = config.baseline
-    return {"schema_version": SCHEMA_VERSION, "kind": "softact.track_settings",
+    return {"schema_version": SETTINGS_SCHEMA_VERSION, "kind": "softact.track_settings",
             "intrinsics": config.intrinsics.to_dict(), "plane": config.plane.to_dict(),
             "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
             "colour": config.colour, "segment": config.segment, "reference": reference,
@@ -752,10 +756,10 @@ def load_settings(path: str | Path) -> TrackConfig:
 
 def config_from_settings(doc: dict[str, Any], path: str | Path = "settings") -> TrackConfig:
     """:class:`TrackConfig` from a settings mapping; ValueError naming ``path`` and the key."""
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise DataError(f"{path}: schema_version: expected {SCHEMA_VERSION}, "
+    if doc.get("schema_version") != SETTINGS_SCHEMA_VERSION:
+        raise DataError(f"{path}: schema_version: expected {SETTINGS_SCHEMA_VERSION}, "
                          f"got {doc.get('schema_version')!r}")
-    cam = camera_from_dict({"schema_version": 1, "kind": "softact.camera",
+    cam = camera_from_dict({"schema_version": CAMERA_SCHEMA_VERSION, "kind": "softact.camera",
                             "intrinsics": doc.get("intrinsics"), "plane": doc.get("plane")}, path)
     if cam.plane is None:
         raise DataError(f"{path}: plane: missing (the pixel-to-mm scale)")

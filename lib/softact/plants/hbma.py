@@ -37,10 +37,10 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from softact import operators as ops
-from softact.models import MPIModel
+from softact.hysteresis import operators as ops
+from softact.hysteresis.models import MPIModel
 
-__all__ = ["TwinParams", "Twin", "CameraModel", "PositionCamera", "FrameCamera", "CameraStream",
+__all__ = ["TwinParams", "Twin", "CameraSensor", "PositionCamera", "FrameCamera", "CameraStream",
            "adc_counts"]
 
 #: Full-scale count of the Machine Control's 16-bit analog input.
@@ -243,7 +243,7 @@ class Twin:
 
 
 # ----------------------------------------------------------------------------- camera
-class CameraModel(Protocol):
+class CameraSensor(Protocol):
     """What the camera reports for frames exposed at true times ``t_s``."""
 
     def observe(self, t_s: np.ndarray, h_mm: np.ndarray, led: np.ndarray,
@@ -322,7 +322,7 @@ class CameraStream:
     [0.0, 0.1, 0.2, 0.3]
     """
 
-    def __init__(self, params: TwinParams, *, model: CameraModel | None = None,
+    def __init__(self, params: TwinParams, *, model: CameraSensor | None = None,
                  rng: np.random.Generator, phase: float | None = None):
         self.params = params
         self.model = model if model is not None else PositionCamera(params.camera_noise_mm)

@@ -6,7 +6,7 @@ The tip position is a polynomial of the effective pressure ``mu`` on each axis,
            \\sum_i \\theta^z_i \\mu^i\\Big]^T,
 
 fitted by least squares on a quasi-static sine sweep (Eq. 11; Eq. 17 for the experiments), where
-the valve's pressure reading stands for ``mu``. With degree 5 the inverse has no closed form, so
+the valve's pressure reading stands for ``mu`` (:func:`softact.identify.workspace.fit_workspace`). With degree 5 the inverse has no closed form, so
 Eq. 3 treats the model as sampled input-output pairs and searches them:
 ``u = Y^{-1}(v) = S(F v)`` with a weight matrix ``F``.
 
@@ -27,9 +27,7 @@ projections ``diag(1, 0, 0)`` ... have determinant 0; :func:`workspace_inverse` 
 Examples
 --------
 >>> import numpy as np
->>> mu = np.linspace(0.05, 0.35, 200)
->>> y = np.column_stack([20 + 100 * mu, 30 + 300 * mu ** 2, -40 - 150 * mu])
->>> ws = fit_workspace(mu, y).workspace
+>>> ws = Workspace([[20.0, 100.0, 0.0], [30.0, 0.0, 300.0], [-40.0, -150.0, 0.0]], 0.05, 0.35)
 >>> res = workspace_inverse(ws, ws(0.2))
 >>> round(float(res.mu_bar[0]), 4), bool(res.reachable[0])
 (0.2, True)
@@ -44,27 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-__all__ = ["Workspace", "WorkspaceFit", "WorkspaceInverse", "WorkspaceSearch", "fit_workspace",
-           "workspace_inverse", "sine_sweep", "EQ17", "weight_matrix"]
-
-#: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
-#: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
-EQ17 = {"a_bar": 0.15, "a0_bar": 0.19, "T0_s": 200.0 * np.pi}
-
-
-def sine_sweep(t_s, a_bar: float = EQ17["a_bar"], a0_bar: float = EQ17["a0_bar"],
-               T0_s: float = EQ17["T0_s"]) -> np.ndarray:
-    """Quasi-static pressure sweep of seed 001 Eq. 11: ``a sin(pi t / T0) + a0`` (bar).
-
-    Examples
-    --------
-    >>> sine_sweep([0.0, 100.0 * np.pi]).round(3).tolist()    # Eq. 17 at 0 s and at its peak
-    [0.19, 0.34]
-    """
-    if not (T0_s > 0 and np.isfinite(T0_s)):
-        raise ValueError(f"T0_s: expected a positive period, got {T0_s!r}")
-    return a_bar * np.sin(np.pi * np.asarray(t_s, dtype=float) / T0_s) + a0_bar
-
+__all__ = ["Workspace", "WorkspaceInverse", "WorkspaceSearch", "workspace_inverse", "weight_matrix"]
 
 def weight_matrix(F) -> np.ndarray:
     """Validate a 3x3 weight matrix ``F`` (finite, rank >= 1); ``None`` gives the identity.
@@ -156,98 +134,6 @@ class Workspace:
         """Tip position (mm), shape ``(..., 3)``, for effective pressure(s) ``mu_bar``."""
         mu = np.asarray(mu_bar, dtype=float)
         return np.stack([P.polyval(mu, c) for c in self.coef], axis=-1)
-
-    def to_dict(self) -> dict:
-        """JSON-ready parameters (used inside the SBPSA model file)."""
-        return {"coef_mm_per_bar_pow": self.coef.tolist(), "mu_min_bar": self.mu_min_bar,
-                "mu_max_bar": self.mu_max_bar, "n_samples": self.n_samples,
-                "provenance": self.provenance}
-
-    @classmethod
-    def from_dict(cls, doc: dict, where: str = "workspace") -> "Workspace":
-        """Inverse of :meth:`to_dict`; raises ``ValueError`` naming ``where`` and the field."""
-        if not isinstance(doc, dict):
-            raise ValueError(f"{where}: expected an object, got {type(doc).__name__}")
-        for key in ("coef_mm_per_bar_pow", "mu_min_bar", "mu_max_bar", "n_samples"):
-            if key not in doc:
-                raise ValueError(f"{where}: missing field {key!r}")
-        try:
-            return cls(np.asarray(doc["coef_mm_per_bar_pow"], dtype=float), doc["mu_min_bar"],
-                       doc["mu_max_bar"], doc["n_samples"], dict(doc.get("provenance", {})))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where}: {exc}") from None
-
-
-@dataclass(frozen=True)
-class WorkspaceFit:
-    """Result of :func:`fit_workspace`.
-
-    Attributes
-    ----------
-    workspace : Workspace
-    rmse_mm : ndarray, shape (3,)
-        Root-mean-square residual per axis.
-    max_error_mm : ndarray, shape (3,)
-        Largest absolute residual per axis.
-    """
-
-    workspace: Workspace
-    rmse_mm: np.ndarray
-    max_error_mm: np.ndarray
-
-
-def _series(x, name: str, shape_tail=()) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
-    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != tuple(shape_tail):
-        raise ValueError(f"{name}: expected shape (n, {', '.join(map(str, shape_tail))})"
-                         if shape_tail else f"{name}: expected a 1-D series, got {arr.shape}")
-    bad = np.flatnonzero(~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1))
-    if bad.size:
-        raise ValueError(f"{name}: non-finite value in row {bad[0]}")
-    return arr
-
-
-def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
-                  provenance: dict | None = None) -> WorkspaceFit:
-    """Least-squares Eq. 2 polynomials of degree ``degree`` on every axis.
-
-    Parameters
-    ----------
-    mu_bar : array_like, shape (n,)
-        Effective pressure; on a quasi-static sweep, the valve's pressure reading.
-    y_mm : array_like, shape (n, 3)
-        Tip positions ``X - O`` (Eq. 1).
-    degree : int
-        ``N_x = N_y = N_z`` (seed 001: 5).
-    n_samples : int
-        Number of sampled pairs kept for the inverse, spread over the data's pressure range.
-    provenance : dict, optional
-        Recorded in the workspace.
-
-    Examples
-    --------
-    >>> mu = np.linspace(0.0, 0.3, 50)
-    >>> fit = fit_workspace(mu, np.column_stack([mu, 2 * mu, 3 * mu]), degree=1)
-    >>> fit.workspace.coef.round(9).tolist(), float(fit.rmse_mm.max()) < 1e-9
-    ([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0]], True)
-    """
-    mu = _series(mu_bar, "mu_bar")
-    y = _series(y_mm, "y_mm", (3,))
-    if y.shape[0] != mu.size:
-        raise ValueError(f"y_mm: {y.shape[0]} rows for {mu.size} pressures")
-    if int(degree) != degree or degree < 1:
-        raise ValueError(f"degree: expected an integer >= 1, got {degree!r}")
-    if np.unique(mu).size <= degree:
-        raise ValueError(f"mu_bar: {np.unique(mu).size} distinct pressures cannot fix a degree "
-                         f"{degree} polynomial")
-    coef = np.empty((3, degree + 1))
-    for a in range(3):  # fitted on a scaled variable, converted to powers of mu (Eq. 2 form)
-        coef[a] = np.polynomial.Polynomial.fit(mu, y[:, a], degree).convert().coef
-    ws = Workspace(coef, float(mu.min()), float(mu.max()), n_samples,
-                   {"fit": "least squares, Eq. 2", "degree": int(degree), "rows": int(mu.size),
-                    **(provenance or {})})
-    res = ws(mu) - y
-    return WorkspaceFit(ws, np.sqrt(np.mean(res ** 2, axis=0)), np.abs(res).max(axis=0))
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,10 @@ excitations have no dwells; they are updated ``update_hz`` times a second:
 :func:`waveform` builds any of them by name (``"staircase"``, ``"sine"``, ``"am-sine"``,
 ``"random"``), checked against the pressure limits.
 
+Seed 001's two identification inputs are functions of time: the quasi-static sweep of Eq. 11
+(:func:`sine_sweep`, Eq. 17 by default) and the three-hump excitation of Eq. 12
+(:func:`three_sine`).
+
 Examples
 --------
 >>> st = staircase(loops=(0.01,), step=0.005, dwell_s=5.0)
@@ -33,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["Staircase", "staircase", "SEED000_LOOPS", "Waveform", "sine", "am_sine",
-           "random_walk", "waveform", "WAVEFORMS"]
+           "random_walk", "waveform", "WAVEFORMS", "three_sine", "sine_sweep", "EQ17"]
 
 #: names accepted by :func:`waveform` (and ``softact characterise --waveform``)
 WAVEFORMS = ("staircase", "sine", "am-sine", "random")
@@ -252,3 +256,52 @@ def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
         raise ValueError(f"waveform: expected one of {', '.join(WAVEFORMS)}, got {kind!r}")
     wf.check_limits(0.0, p_max)
     return wf
+
+
+# ----------------------------------------------------------------------------- seed 001
+#: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
+#: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
+EQ17 = {"a_bar": 0.15, "a0_bar": 0.19, "T0_s": 200.0 * np.pi}
+
+
+def sine_sweep(t_s, a_bar: float = EQ17["a_bar"], a0_bar: float = EQ17["a0_bar"],
+               T0_s: float = EQ17["T0_s"]) -> np.ndarray:
+    """Quasi-static pressure sweep of seed 001 Eq. 11: ``a sin(pi t / T0) + a0`` (bar).
+
+    Examples
+    --------
+    >>> sine_sweep([0.0, 100.0 * np.pi]).round(3).tolist()    # Eq. 17 at 0 s and at its peak
+    [0.19, 0.34]
+    """
+    if not (T0_s > 0 and np.isfinite(T0_s)):
+        raise ValueError(f"T0_s: expected a positive period, got {T0_s!r}")
+    return a_bar * np.sin(np.pi * np.asarray(t_s, dtype=float) / T0_s) + a0_bar
+
+
+def three_sine(t_s, b_bar=(0.30, 0.18, 0.24), T_s=(4.0, 3.0, 5.0)) -> np.ndarray:
+    """Seed 001 Eq. 12: three sine humps of amplitudes ``b`` and durations ``T_1, T_2, T_3``,
+    repeated with period ``T = T_1 + T_2 + T_3``.
+
+    Eq. 12 as printed writes ``sin(pi t / T_1)``, ``sin(pi (t - T_1) / T_2)``, ... with the
+    absolute time ``t``: for ``n >= 1`` the humps would then not start at zero and the pressure
+    would jump at every boundary. The evident intent, used here, is the time within the period,
+    ``t - n T``.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Time (s).
+    b_bar : (float, float, float)
+        Amplitudes ``b_1, b_2, b_3``.
+    T_s : (float, float, float)
+        Durations of the humps.
+    """
+    b = np.asarray(b_bar, dtype=float)
+    T = np.asarray(T_s, dtype=float)
+    if b.shape != (3,) or T.shape != (3,) or not (T > 0).all() or not np.isfinite(b).all():
+        raise ValueError(f"b_bar, T_s: expected three amplitudes and three positive durations, "
+                         f"got {b_bar!r}, {T_s!r}")
+    tau = np.mod(np.asarray(t_s, dtype=float), T.sum())
+    edges = np.concatenate([[0.0], np.cumsum(T)])
+    seg = np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, 2)
+    return b[seg] * np.sin(np.pi * (tau - edges[seg]) / T[seg])

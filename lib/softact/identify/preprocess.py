@@ -75,7 +75,7 @@ import pandas as pd
 
 from softact.errors import DataError, MissingFileError, show
 from softact.files import unusable
-from softact.models import Scaling
+from softact.hysteresis.models import Scaling
 
 __all__ = [
     "EXCITATIONS",
@@ -671,7 +671,7 @@ class Prepared:
         Steady segment of each sample (0, 1, ...).
     xn, yn : ndarray
         The same, min-max normalised to [0, 1] (seed 000 Eq. 2) with :attr:`scaling`.
-    scaling : softact.models.Scaling
+    scaling : softact.hysteresis.models.Scaling
         Ranges for de-normalising.
     kept : ndarray of bool
         Which raw samples survived the transient test.

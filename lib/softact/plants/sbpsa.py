@@ -28,11 +28,11 @@ Examples
 --------
 >>> import numpy as np
 >>> twin = SBPSATwin()
->>> log, state = simulate(twin, np.full(300, 0.2))          # hold 0.2 bar for 3 s, noise-free
+>>> log, state = drive(twin, np.full(300, 0.2))          # hold 0.2 bar for 3 s, noise-free
 >>> round(float(log.p_meas_bar[-1]), 3), log.y_mm.shape
 (0.2, (300, 3))
->>> bool(np.allclose(twin.map_mm(0.12), A_D_MM))
-True
+>>> twin.map_mm(0.12).tolist()                               # seed 001's target A_d
+[35.6, 69.1, -80.5]
 """
 
 from __future__ import annotations
@@ -46,14 +46,13 @@ from numba import njit
 from scipy.interpolate import PchipInterpolator
 from scipy.linalg import expm
 
-__all__ = ["A_D_MM", "SBPSATwin", "TwinState", "TwinPlant", "Log", "simulate", "measure",
-           "initial_state", "read_log", "write_log", "LOG_COLUMNS"]
+from softact.hysteresis.operators import pcpi
 
-#: Seed 001 §3.2: the target point of the accurate control experiment (mm).
-A_D_MM = np.array([35.6, 69.1, -80.5])
+__all__ = ["SBPSATwin", "TwinState", "TwinPlant", "TipLog", "drive", "measure", "initial_state",
+           "read_tip_log", "write_tip_log", "TIP_LOG_COLUMNS"]
 
 #: Columns of an SBPSA log file (motion-capture rate, one row per control sample).
-LOG_COLUMNS = ("t_s", "p_cmd_bar", "p_meas_bar", "x_mm", "y_mm", "z_mm")
+TIP_LOG_COLUMNS = ("t_s", "p_cmd_bar", "p_meas_bar", "x_mm", "y_mm", "z_mm")
 
 
 @dataclass(frozen=True)
@@ -176,10 +175,9 @@ class SBPSATwin:
     def hysteresis(self, p_bar, state=None) -> tuple[np.ndarray, np.ndarray]:
         """Rate-independent part of the effective pressure, ``PI[p] + Q(p)`` (no creep).
 
-        Returns the series and the final play states (see :func:`softact.operators.pcpi`).
+        Returns the series and the final play states (see :func:`softact.hysteresis.operators.pcpi`).
         """
-        from softact import operators as ops
-        return ops.pcpi(p_bar, self.hyst_r_bar, self.hyst_w, self.hyst_q, state)
+        return pcpi(p_bar, self.hyst_r_bar, self.hyst_w, self.hyst_q, state)
 
     def _kernel_args(self):
         h = self.dt_sim_s
@@ -319,7 +317,7 @@ def _run(u, n_sub, h, p_s, tau_v, kp_v, ki_v, r, w, q, kappa, tau_c, brk, coef, 
 
 # ----------------------------------------------------------------------------- simulation
 @dataclass(frozen=True, eq=False)
-class Log:
+class TipLog:
     """An SBPSA run at the control rate: row ``k`` is sampled at ``t_s[k]``, when the command
     ``p_cmd_bar[k]`` starts to be applied.
 
@@ -349,10 +347,10 @@ class Log:
         n = np.asarray(self.t_s).shape[0]
         for name in ("p_cmd_bar", "p_meas_bar"):
             if np.asarray(getattr(self, name)).shape != (n,):
-                raise ValueError(f"Log.{name}: expected shape ({n},), got "
+                raise ValueError(f"TipLog.{name}: expected shape ({n},), got "
                                  f"{np.asarray(getattr(self, name)).shape}")
         if np.asarray(self.y_mm).shape != (n, 3):
-            raise ValueError(f"Log.y_mm: expected shape ({n}, 3), got "
+            raise ValueError(f"TipLog.y_mm: expected shape ({n}, 3), got "
                              f"{np.asarray(self.y_mm).shape}")
 
     def __len__(self) -> int:
@@ -385,8 +383,8 @@ def measure(twin: SBPSATwin, state: TwinState, rng=None) -> tuple[float, np.ndar
     return float(p), y
 
 
-def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=None,
-             t0: float = 0.0) -> tuple[Log, TwinState]:
+def drive(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=None,
+             t0: float = 0.0) -> tuple[TipLog, TwinState]:
     """Drive the twin with a pressure command held for one control sample each.
 
     Parameters
@@ -403,7 +401,7 @@ def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=Non
 
     Returns
     -------
-    log : Log
+    log : TipLog
         Row ``k``: the state at ``t0 + k dt`` and the command applied from then on.
     state : TwinState
         State after the last command, to continue the run.
@@ -411,7 +409,7 @@ def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=Non
     Examples
     --------
     >>> twin = SBPSATwin()
-    >>> log, state = simulate(twin, np.full(200, 0.12), rng=3)
+    >>> log, state = drive(twin, np.full(200, 0.12), rng=3)
     >>> log.t_s[-1], round(state.p_bar, 4), bool(np.all(np.abs(log.y_mm - log.y_true_mm) < 1))
     (np.float64(1.99), 0.12, True)
     """
@@ -429,7 +427,7 @@ def simulate(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=Non
         p_meas += twin.p_noise_bar * noise[:, 0]
         y_meas += twin.mocap_noise_mm * noise[:, 1:]
     t = t0 + np.arange(u.size) * twin.dt_s
-    log = Log(t, u, p_meas, y_meas, y_log, {"source": "SBPSATwin"})
+    log = TipLog(t, u, p_meas, y_meas, y_log, {"source": "SBPSATwin"})
     return log, TwinState(valve, plays, float(creep), axes)
 
 
@@ -483,14 +481,14 @@ class TwinPlant:
 
 
 # ----------------------------------------------------------------------------- log files
-def write_log(log: Log, path: str | Path) -> Path:
-    """Write ``log`` as CSV with the columns :data:`LOG_COLUMNS` (true positions are dropped).
+def write_tip_log(log: TipLog, path: str | Path) -> Path:
+    """Write ``log`` as CSV with the columns :data:`TIP_LOG_COLUMNS` (true positions are dropped).
 
     Examples
     --------
     >>> import tempfile
-    >>> log, _ = simulate(SBPSATwin(), np.linspace(0.0, 0.2, 5))
-    >>> back = read_log(write_log(log, Path(tempfile.mkdtemp()) / "run.csv"))
+    >>> log, _ = drive(SBPSATwin(), np.linspace(0.0, 0.2, 5))
+    >>> back = read_tip_log(write_tip_log(log, Path(tempfile.mkdtemp()) / "run.csv"))
     >>> back.p_cmd_bar.tolist(), back.y_mm.shape
     ([0.0, 0.05, 0.1, 0.15, 0.2], (5, 3))
     """
@@ -498,14 +496,14 @@ def write_log(log: Log, path: str | Path) -> Path:
     data = np.column_stack([log.t_s, log.p_cmd_bar, log.p_meas_bar, log.y_mm])
     with path.open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(LOG_COLUMNS)
+        writer.writerow(TIP_LOG_COLUMNS)
         for row in data:
             writer.writerow([f"{v:.6g}" if i else f"{v:.4f}" for i, v in enumerate(row)])
     return path
 
 
-def read_log(path: str | Path) -> Log:
-    """Read an SBPSA log (CSV with :data:`LOG_COLUMNS`, any column order, extra columns ignored).
+def read_tip_log(path: str | Path) -> TipLog:
+    """Read an SBPSA log (CSV with :data:`TIP_LOG_COLUMNS`, any column order, extra columns ignored).
 
     Raises
     ------
@@ -517,15 +515,15 @@ def read_log(path: str | Path) -> Log:
     with path.open(newline="") as fh:
         rows = list(csv.reader(fh))
     if not rows:
-        raise ValueError(f"{path}: empty file, expected a header {','.join(LOG_COLUMNS)}")
+        raise ValueError(f"{path}: empty file, expected a header {','.join(TIP_LOG_COLUMNS)}")
     header = [h.strip() for h in rows[0]]
-    missing = [c for c in LOG_COLUMNS if c not in header]
+    missing = [c for c in TIP_LOG_COLUMNS if c not in header]
     if missing:
         raise ValueError(f"{path}: row 1: missing column(s) {missing}; found {header}")
-    idx = [header.index(c) for c in LOG_COLUMNS]
-    data = np.empty((len(rows) - 1, len(LOG_COLUMNS)))
+    idx = [header.index(c) for c in TIP_LOG_COLUMNS]
+    data = np.empty((len(rows) - 1, len(TIP_LOG_COLUMNS)))
     for k, row in enumerate(rows[1:], start=2):
-        for j, (col, i) in enumerate(zip(LOG_COLUMNS, idx)):
+        for j, (col, i) in enumerate(zip(TIP_LOG_COLUMNS, idx)):
             try:
                 value = float(row[i])
             except (IndexError, ValueError):
@@ -540,4 +538,4 @@ def read_log(path: str | Path) -> Log:
     if back.size:
         raise ValueError(f"{path}: row {back[0] + 3}, column 't_s': time does not increase "
                          f"({data[back[0], 0]} then {data[back[0] + 1, 0]})")
-    return Log(data[:, 0], data[:, 1], data[:, 2], data[:, 3:6], None, {"source": str(path)})
+    return TipLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:6], None, {"source": str(path)})

@@ -1,7 +1,8 @@
-"""Seed 001's experiments (§3.2-3.4) in a control loop around the SBPSA twin (or a rig).
+"""Seed 001 (spatial bending actuator): its target, cases, controller choices and experiments
+(§3.2-3.4), in a control loop around the SBPSA twin (or a rig).
 
 The loop of seed 001 Fig. 2 runs at the motion-capture rate: read the valve pressure and the
-tip position, form the Eq. 13 errors with the :class:`~softact.sbpsa.hysteresis.Compensator`
+tip position, form the Eq. 13 errors with the :class:`~softact.control.compensator.Compensator`
 (polynomial compensator ``Y^{-1}`` with the weight matrix ``F``, then the hysteresis compensator
 ``H^{-1}``), let the controller turn the compensated error into a pressure command, and hand
 that to the valve's own closed loop. Four controllers are compared:
@@ -39,17 +40,21 @@ from tqdm import tqdm
 
 from softact import metrics
 from softact.control.adaptive_fuzzy import AdaptiveFuzzyPID
+from softact.control.compensator import Compensator
 from softact.control.pid import PID
 from softact.control.smc import SlidingMode
-from softact.sbpsa.hysteresis import Compensator, SBPSAModel
-from softact.sbpsa.twin import A_D_MM, Log, SBPSATwin, TwinPlant
+from softact.hysteresis.models import SBPSAModel
+from softact.plants.sbpsa import SBPSATwin, TipLog, TwinPlant
 
-__all__ = ["CONTROLLERS", "ControllerSettings", "make_controller", "Run", "run_loop", "Case",
-           "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point", "track",
-           "PointMetrics", "point_metrics", "TrackingMetrics", "tracking_metrics"]
+__all__ = ["A_D_MM", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller", "Run",
+           "run_loop", "Case", "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point",
+           "track", "PointMetrics", "point_metrics", "TrackingMetrics", "tracking_metrics"]
+
+#: Seed 001 §3.2: the target point of the accurate control experiment (mm).
+A_D_MM = np.array([35.6, 69.1, -80.5])
 
 #: The controllers of seed 001 Fig. 5-8, in the paper's legend order.
-CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
+SEED001_CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
 
 
 @dataclass(frozen=True)
@@ -94,8 +99,8 @@ class ControllerSettings:
                                 for k, v in changes.items()})
 
 
-def make_controller(name: str, settings: ControllerSettings, dt: float):
-    """The controller called ``name`` (one of :data:`CONTROLLERS`); ``None`` for open loop."""
+def seed001_controller(name: str, settings: ControllerSettings, dt: float):
+    """The controller called ``name`` (one of :data:`SEED001_CONTROLLERS`); ``None`` for open loop."""
     s = settings
     if name == "proposed":
         return AdaptiveFuzzyPID(*s.k0, e_scale=s.e_scale_bar, de_scale=s.de_scale_bar_s,
@@ -110,7 +115,7 @@ def make_controller(name: str, settings: ControllerSettings, dt: float):
                            de_tau=s.de_tau_s)
     if name == "open-loop":
         return None
-    raise ValueError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
+    raise ValueError(f"unknown controller {name!r}; expected one of {SEED001_CONTROLLERS}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,9 +155,9 @@ class Run:
     F: np.ndarray
     meta: dict = field(default_factory=dict)
 
-    def to_log(self) -> Log:
-        """The run as an SBPSA log (for :func:`~softact.sbpsa.twin.write_log`)."""
-        return Log(self.t_s, self.p_cmd_bar, self.p_meas_bar, self.y_mm, self.y_true_mm,
+    def to_log(self) -> TipLog:
+        """The run as an SBPSA log (for :func:`~softact.plants.sbpsa.write_tip_log`)."""
+        return TipLog(self.t_s, self.p_cmd_bar, self.p_meas_bar, self.y_mm, self.y_true_mm,
                    {"controller": self.controller, **self.meta})
 
 
@@ -178,11 +183,11 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     ----------
     plant
         Anything with ``measure() -> (p_meas_bar, y_mm)`` and ``apply(p_cmd_bar)``, e.g. a
-        :class:`~softact.sbpsa.twin.TwinPlant` (``y_true_mm`` is then recorded too).
+        :class:`~softact.plants.sbpsa.TwinPlant` (``y_true_mm`` is then recorded too).
     model : SBPSAModel
         Identified workspace and hysteresis models.
     controller : str
-        One of :data:`CONTROLLERS`.
+        One of :data:`SEED001_CONTROLLERS`.
     reference : array_like (3,) or callable
         Fixed target, or ``t_s -> (n, 3)`` targets.
     F : array_like, optional
@@ -191,7 +196,7 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
         Run length and control period.
     settings : ControllerSettings
     compensation : {"operating-point", "literal"}
-        Reading of Eq. 13 (:class:`~softact.sbpsa.hysteresis.Compensator` ``mode``).
+        Reading of Eq. 13 (:class:`~softact.control.compensator.Compensator` ``mode``).
     progress : bool
         Show a tqdm bar.
     """
@@ -200,7 +205,7 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     n = int(round(duration_s / dt_s))
     t = np.arange(n) * dt_s
     ref = _reference(reference, t)
-    ctrl = make_controller(controller, settings, dt_s)
+    ctrl = seed001_controller(controller, settings, dt_s)
     comp = Compensator(model, F, tol=1e-7, max_iter=100, mode=compensation)
     y, y_true = np.empty((n, 3)), np.full((n, 3), np.nan)
     u, p, e_p, e_h = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n)
@@ -229,7 +234,7 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
 
 
 def point_to_point(twin: SBPSATwin, model: SBPSAModel, target=A_D_MM, *, duration_s: float = 8.0,
-                   seed: int = 0, controllers=CONTROLLERS,
+                   seed: int = 0, controllers=SEED001_CONTROLLERS,
                    settings: ControllerSettings = ControllerSettings(),
                    progress: bool = False) -> dict[str, Run]:
     """Seed 001 §3.2: every controller from rest to ``target`` with ``F = I`` (same noise seed)."""

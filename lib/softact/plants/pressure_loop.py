@@ -23,7 +23,7 @@ Components, from the paper's Section 4 and Table 2:
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
 exhaust valve for the fraction ``-u`` of the time (time-averaged flow); ``|u| <= 100``.
 
-:func:`simulate` closes the loop with any controller of the workbook
+:func:`close_loop` closes the loop with any controller of the workbook
 (``controller.command(target, measurement, dt)``); :func:`grid_tune` picks gains by a grid search
 on a cost of the response (same criterion for every controller, as seed 002 says it did).
 
@@ -34,7 +34,7 @@ Examples
 1.685
 >>> from softact.control import PID
 >>> pid = PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100)
->>> res = simulate(plant, pid, np.full(5000, 30.0), p0_kpa=20.0)   # 5 s at 1 kHz
+>>> res = close_loop(plant, pid, np.full(5000, 30.0), p0_kpa=20.0)   # 5 s at 1 kHz
 >>> round(float(res.p_chamber_kpa[-1]), 1)
 30.0
 """
@@ -61,7 +61,7 @@ __all__ = [
     "PressureLoopPlant",
     "PlantState",
     "LoopResult",
-    "simulate",
+    "close_loop",
     "step_signal",
     "square_signal",
     "grid_tune",
@@ -335,7 +335,7 @@ class LoopResult:
         return frame
 
 
-def simulate(plant: PressureLoopPlant, controller: Controller, target_kpa, dt: float = 1e-3,
+def close_loop(plant: PressureLoopPlant, controller: Controller, target_kpa, dt: float = 1e-3,
              p0_kpa: float = 0.0, seed: int | np.random.Generator | None = None,
              record_gains: bool = False, reset: bool = True, progress: bool = False) -> LoopResult:
     """Run the sampled loop: measure, command, hold ``u`` for ``dt``, integrate the plant.

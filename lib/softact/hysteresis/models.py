@@ -1,7 +1,23 @@
-"""Model dataclasses (polynomial, PI, MPI) and their versioned JSON files.
+"""Model dataclasses and their one versioned JSON format.
 
 Hysteresis models work in normalised units (seed 000 Eq. 2); each carries the min-max
-:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1].
+:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1]. A
+:class:`Scaling` is the one normalisation range of the workbook: given (a published model's) or
+measured from data (:meth:`Scaling.from_data`, optionally from zero).
+
+Every model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
+``kind`` and the kind's fields; :func:`save_model` writes and :func:`load_model` reads every kind:
+
+=============  ===============================================================================
+``poly``       :class:`PolyModel`, e.g. seed 000's P(H)
+``pi``         :class:`PIModel`
+``mpi``        :class:`MPIModel`, seed 000 Eq. 3
+``pcpi``       :class:`PCPIModel`, seed 001 Eq. 8-9
+``workspace``  :class:`~softact.hysteresis.workspace.Workspace`, seed 001 Eq. 2
+``sbpsa``      :class:`SBPSAModel`: a workspace and a PC-PI model (seed 001 Fig. 2)
+=============  ===============================================================================
+
+A scaling is always saved under the keys ``x_min, x_max, y_min, y_max``.
 
 Examples
 --------
@@ -9,7 +25,7 @@ Examples
 >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], d=[0.0], v=[0.1],
 ...              scaling=Scaling(0.0, 0.2, 3.3, 25.7))
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "model.json"
->>> save_model(m, path)
+>>> _ = save_model(m, path)
 >>> load_model(path) == m
 True
 """
@@ -23,14 +39,19 @@ from typing import Any
 
 import numpy as np
 
-from softact import operators as ops
 from softact.errors import DataError
 from softact.files import read_json, unusable, write_json
+from softact.hysteresis import operators as ops
+from softact.hysteresis.inverses import (InverseResult, PCPIInverse, mpi_inverse,
+                                         mpi_inverse_exact, mpi_roots, pcpi_inverse)
+from softact.hysteresis.invertibility import InvertibilityReport, invertibility
+from softact.hysteresis.workspace import Workspace
 
-__all__ = ["Scaling", "PolyModel", "PIModel", "MPIModel", "save_model", "load_model",
-           "SCHEMA_VERSION"]
+__all__ = ["Scaling", "PolyModel", "PIModel", "MPIModel", "PCPIModel", "SBPSAModel", "KINDS",
+           "save_model", "load_model", "model_from_dict", "model_to_dict", "MODEL_SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
+#: Version of the model file format (every kind).
+MODEL_SCHEMA_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -66,9 +87,19 @@ class Scaling:
         return cls(0.0, 1.0, 0.0, 1.0)
 
     @classmethod
-    def from_data(cls, x, y) -> "Scaling":
-        """The ranges of measured input and output arrays."""
+    def from_data(cls, x, y, *, from_zero: bool = False) -> "Scaling":
+        """The ranges of measured input and output arrays: min to max, or 0 to max with
+        ``from_zero`` (gauge pressures and effective pressures that start at 0, so that 0 maps
+        to 0).
+
+        >>> Scaling.from_data([0.1, 0.3], [2.0, 5.0]).x_min
+        0.1
+        >>> Scaling.from_data([0.1, 0.3], [2.0, 5.0], from_zero=True).y_min
+        0.0
+        """
         x, y = np.asarray(x, float), np.asarray(y, float)
+        if from_zero:
+            return cls(0.0, float(np.max(x)), 0.0, float(np.max(y)))
         return cls(float(np.min(x)), float(np.max(x)), float(np.min(y)), float(np.max(y)))
 
     @property
@@ -205,16 +236,16 @@ class MPIModel:
 
     def invert(self, y_target, state=None, eps: float = 0.05, max_iter: int = 64,
                method: str = "exact", x_prev=None, count_roots: bool = False
-               ) -> ops.InverseResult:
+               ) -> InverseResult:
         """Stateful inverse in physical units: the input sequence that drives the model along
         ``y_target`` from ``state``.
 
-        ``method="exact"`` (:func:`softact.operators.mpi_inverse_exact`) finds every root of each
+        ``method="exact"`` (:func:`softact.hysteresis.inverses.mpi_inverse_exact`) finds every root of each
         target exactly and keeps the commands continuous (the root nearest the previous command
         on the branch the target travels); ``x_prev`` is that previous command (physical;
         default implied by ``state``) and ``count_roots`` also counts every root.
         ``method="bisection"`` is seed 000's stateful bisection (Eq. 6-8,
-        :func:`softact.operators.mpi_inverse`) with tolerance ``eps`` in output units (seed 000:
+        :func:`softact.hysteresis.inverses.mpi_inverse`) with tolerance ``eps`` in output units (seed 000:
         0.05 mm, converted with the output range) and at most ``max_iter`` iterations. Both
         search the model's input range; the returned ``x`` and ``y`` are physical.
 
@@ -233,11 +264,11 @@ class MPIModel:
         sc = self.scaling
         target_n = sc.y_to_n(y_target)
         if method == "exact":
-            res = ops.mpi_inverse_exact(target_n, self.r, self.w, self.d, self.v, state,
+            res = mpi_inverse_exact(target_n, self.r, self.w, self.d, self.v, state,
                                         None if x_prev is None else float(sc.x_to_n(x_prev)),
                                         count_roots=count_roots)
         elif method == "bisection":
-            res = ops.mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
+            res = mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
                                   eps=eps / sc.y_span, max_iter=max_iter)
         else:
             raise ValueError(f"method: expected 'exact' or 'bisection', got {method!r}")
@@ -245,22 +276,22 @@ class MPIModel:
 
     def roots(self, y_target: float, state=None, x_prev=None) -> np.ndarray:
         """Every input (physical) whose output is ``y_target`` from ``state``, ascending
-        (:func:`softact.operators.mpi_roots`).
+        (:func:`softact.hysteresis.inverses.mpi_roots`).
 
         >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
         >>> m.roots(5.0).round(6).tolist()
         [0.1]
         """
         sc = self.scaling
-        x = ops.mpi_roots(float(sc.y_to_n(y_target)), self.r, self.w, self.d, self.v, state,
+        x = mpi_roots(float(sc.y_to_n(y_target)), self.r, self.w, self.d, self.v, state,
                           None if x_prev is None else float(sc.x_to_n(x_prev)))
         return sc.x_from_n(x)
 
-    def invertibility(self, eps: float = 0.05, **kwargs: Any) -> ops.InvertibilityReport:
-        """:func:`softact.operators.invertibility` with the bisection's tolerance ``eps`` in output
+    def invertibility(self, eps: float = 0.05, **kwargs: Any) -> InvertibilityReport:
+        """:func:`softact.hysteresis.invertibility.invertibility` with the bisection's tolerance ``eps`` in output
         units; the report carries the scaling, so its summary can print physical values."""
         sc = self.scaling
-        return ops.invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
+        return invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
                                  scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max), **kwargs)
 
     def __eq__(self, other: object) -> bool:
@@ -280,27 +311,140 @@ class PIModel(MPIModel):
             raise ValueError("PIModel: a PI model has no dead-zone operators (d, v must be empty)")
 
 
-_FIELDS = {"poly": ["coef"], "pi": ["r", "w"], "mpi": ["r", "w", "d", "v"]}
+@dataclass(frozen=True, eq=False)
+class PCPIModel:
+    """Polynomial-corrected PI model (Eq. 8-9) from valve pressure to effective pressure.
+
+    Attributes
+    ----------
+    pi : PIModel
+        Play thresholds and weights in normalised units, and the scaling: input = pressure
+        (bar), output = effective pressure (bar), both from 0 (so that 0 maps to 0).
+    q : ndarray
+        Polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
+
+    Examples
+    --------
+    >>> m = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.8, 0.2], scaling=Scaling(0.0, 0.4, 0.0, 0.4)),
+    ...               q=[0.0, 0.1])
+    >>> mu, s = m.predict([0.0, 0.4, 0.2])
+    >>> mu.round(4).tolist()
+    [0.0, 0.424, 0.226]
+    >>> res = m.invert(mu[1:2])
+    >>> bool(res.converged.all()), round(float(res.x[0]), 6)
+    (True, 0.4)
+    """
+
+    pi: PIModel
+    q: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.pi, PIModel):
+            raise ValueError(f"PCPIModel.pi: expected a PIModel, got {type(self.pi).__name__}")
+        q = np.asarray(self.q, dtype=float).reshape(-1)
+        if not np.isfinite(q).all():
+            raise ValueError("PCPIModel.q: non-finite weight")
+        q.setflags(write=False)
+        object.__setattr__(self, "q", q)
+
+    @property
+    def scaling(self) -> Scaling:
+        return self.pi.scaling
+
+    def initial_state(self) -> np.ndarray:
+        """Demagnetised play states."""
+        return self.pi.initial_state()
+
+    def predict(self, p_bar, state=None) -> tuple[np.ndarray, np.ndarray]:
+        """Effective pressure (bar) for a pressure series; returns ``(mu, state)``."""
+        sc = self.scaling
+        yn, s = ops.pcpi(sc.x_to_n(p_bar), self.pi.r, self.pi.w, self.q, state)
+        return sc.y_from_n(yn), s
+
+    def step(self, p_bar: float, state) -> np.ndarray:
+        """Play states after one more pressure sample."""
+        xn = float(self.scaling.x_to_n(p_bar))
+        return np.minimum(np.maximum(np.asarray(state, float), xn - self.pi.r), xn + self.pi.r)
+
+    def invert(self, mu_bar, state=None, tol: float = 1e-9, max_iter: int = 100
+               ) -> PCPIInverse:
+        """Eq. 10 feedback inverse in physical units: the pressures (``x``, bar) that drive the
+        model along ``mu_bar`` from ``state``, with per-sample convergence flags; ``residual``
+        is in bar of effective pressure."""
+        sc = self.scaling
+        res = pcpi_inverse(sc.y_to_n(mu_bar), self.pi.r, self.pi.w, self.q, state, tol=tol,
+                               max_iter=max_iter)
+        return PCPIInverse(sc.x_from_n(res.x), res.iterations, res.converged,
+                               res.residual * sc.y_span, res.state)
+
+    def loop_gain(self, p_bar) -> np.ndarray:
+        """Small-gain ratio ``|Q'(p)| / beta_1`` of the Eq. 10 loop right after a reversal (only
+        the first play moves); below 1 the feedback inverse contracts from every state."""
+        xn = self.scaling.x_to_n(p_bar)
+        dq = np.polynomial.polynomial.polyval(xn, np.arange(1, self.q.size + 1) * self.q) \
+            if self.q.size else np.zeros_like(np.asarray(xn, float))
+        return np.abs(dq) / self.pi.w[0]
 
 
-def _to_dict(model) -> dict:
+@dataclass(frozen=True, eq=False)
+class SBPSAModel:
+    """Everything the compensator needs: workspace polynomials (Eq. 2) and hysteresis (Eq. 8).
+
+    Attributes
+    ----------
+    workspace : Workspace
+    hysteresis : PCPIModel
+    provenance : dict
+    """
+
+    workspace: Workspace
+    hysteresis: PCPIModel
+    provenance: dict = field(default_factory=dict)
+
+
+
+#: kind -> the model class it loads as
+KINDS = ("poly", "pi", "mpi", "pcpi", "workspace", "sbpsa")
+
+_FIELDS = {"poly": ["coef"], "pi": ["r", "w"], "mpi": ["r", "w", "d", "v"], "pcpi": ["r", "w", "q"],
+           "workspace": ["coef_mm_per_bar_pow", "mu_min_bar", "mu_max_bar", "n_samples"],
+           "sbpsa": ["workspace", "hysteresis"]}
+_SCALING_KEYS = ("x_min", "x_max", "y_min", "y_max")
+
+
+def _scaling_dict(sc: Scaling) -> dict:
+    return {k: getattr(sc, k) for k in _SCALING_KEYS}
+
+
+def model_to_dict(model) -> dict:
+    """The JSON object of a model without ``schema_version`` (nested models are saved so)."""
     if isinstance(model, PolyModel):
         out = {"kind": "poly", "coef": model.coef.tolist(), "input_name": model.input_name,
                "output_name": model.output_name, "input_unit": model.input_unit,
-               "output_unit": model.output_unit}
+               "output_unit": model.output_unit, "provenance": model.provenance}
     elif isinstance(model, MPIModel):
         out = {"kind": model.kind, **{k: getattr(model, k).tolist() for k in _FIELDS[model.kind]},
-               "scaling": {k: getattr(model.scaling, k) for k in ("x_min", "x_max", "y_min",
-                                                                 "y_max")}}
+               "scaling": _scaling_dict(model.scaling), "provenance": model.provenance}
+    elif isinstance(model, PCPIModel):
+        out = {"kind": "pcpi", "r": model.pi.r.tolist(), "w": model.pi.w.tolist(),
+               "q": model.q.tolist(), "scaling": _scaling_dict(model.scaling),
+               "provenance": model.pi.provenance}
+    elif isinstance(model, Workspace):
+        out = {"kind": "workspace", "coef_mm_per_bar_pow": model.coef.tolist(),
+               "mu_min_bar": model.mu_min_bar, "mu_max_bar": model.mu_max_bar,
+               "n_samples": model.n_samples, "provenance": model.provenance}
+    elif isinstance(model, SBPSAModel):
+        out = {"kind": "sbpsa", "workspace": model_to_dict(model.workspace),
+               "hysteresis": model_to_dict(model.hysteresis), "provenance": model.provenance}
     else:
         raise ValueError(f"save_model: cannot save a {type(model).__name__}")
-    return {"schema_version": SCHEMA_VERSION, **out, "provenance": model.provenance}
+    return out
 
 
-def save_model(model, path: str | Path) -> None:
-    """Write a model as strict JSON (``schema_version``, ``kind``, parameters, ``provenance``),
-    atomically (:func:`softact.files.write_json`)."""
-    write_json(path, _to_dict(model))
+def save_model(model, path: str | Path) -> Path:
+    """Write a model of any kind as strict JSON (``schema_version``, ``kind``, parameters,
+    ``provenance``), atomically (:func:`softact.files.write_json`); returns the path."""
+    return write_json(path, {"schema_version": MODEL_SCHEMA_VERSION, **model_to_dict(model)})
 
 
 def _need(doc: dict, key: str, where: str):
@@ -309,14 +453,27 @@ def _need(doc: dict, key: str, where: str):
     return doc[key]
 
 
-def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel:
-    """Build a model from its JSON dictionary, validating every field."""
+def _scaling_of(doc: dict, where: str) -> Scaling:
+    sc = _need(doc, "scaling", where)
+    if not isinstance(sc, dict):
+        raise DataError(f"{where}: scaling: expected a JSON object")
+    scaling = Scaling(**{k: _need(sc, k, f"{where}: scaling") for k in _SCALING_KEYS})
+    found = unusable([getattr(scaling, k) for k in _SCALING_KEYS])  # spans and outputs finite
+    if found:
+        raise DataError(f"{where}: scaling: {_SCALING_KEYS[found[0]]}: {found[1]}")
+    return scaling
+
+
+def model_from_dict(doc: dict, where: str = "model", *, nested: bool = False):
+    """Build a model of any kind from its JSON object, validating every field (``nested``: a
+    model inside another, without its own ``schema_version``)."""
     if not isinstance(doc, dict):
         raise DataError(f"{where}: expected a JSON object, got {type(doc).__name__}")
-    version = _need(doc, "schema_version", where)
-    if version != SCHEMA_VERSION:
-        raise DataError(f"{where}: unknown schema_version {version!r} (this softact reads "
-                         f"{SCHEMA_VERSION})")
+    if not nested:
+        version = _need(doc, "schema_version", where)
+        if version != MODEL_SCHEMA_VERSION:
+            raise DataError(f"{where}: unknown schema_version {version!r} (this softact reads "
+                            f"{MODEL_SCHEMA_VERSION})")
     kind = _need(doc, "kind", where)
     if not isinstance(kind, str) or kind not in _FIELDS:
         raise DataError(f"{where}: unknown model kind {kind!r}; expected one of {list(_FIELDS)}")
@@ -324,6 +481,10 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
     provenance = doc.get("provenance", {})
     if not isinstance(provenance, dict):
         raise DataError(f"{where}: provenance: expected a JSON object")
+    if kind == "sbpsa":
+        return SBPSAModel(model_from_dict(params["workspace"], f"{where}: workspace", nested=True),
+                          model_from_dict(params["hysteresis"], f"{where}: hysteresis",
+                                          nested=True), provenance)
     names = {k: doc.get(k, "") for k in ("input_name", "output_name", "input_unit", "output_unit")}
     bad = [k for k, v in names.items() if not isinstance(v, str)]
     if bad:
@@ -339,15 +500,14 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
             raise DataError(f"{where}: {name}: {why}")
         if kind == "poly":
             return PolyModel(**params, provenance=provenance, **names)
-        sc = _need(doc, "scaling", where)
-        if not isinstance(sc, dict):
-            raise DataError(f"{where}: scaling: expected a JSON object")
-        scaling = Scaling(**{k: _need(sc, k, f"{where}: scaling") for k in
-                             ("x_min", "x_max", "y_min", "y_max")})
-        keys = ("x_min", "x_max", "y_min", "y_max")
-        found = unusable([getattr(scaling, k) for k in keys])  # spans and outputs stay finite
-        if found:
-            raise DataError(f"{where}: scaling: {keys[found[0]]}: {found[1]}")
+        if kind == "workspace":
+            return Workspace(np.asarray(params["coef_mm_per_bar_pow"], dtype=float),
+                             params["mu_min_bar"], params["mu_max_bar"], params["n_samples"],
+                             provenance)
+        scaling = _scaling_of(doc, where)
+        if kind == "pcpi":
+            return PCPIModel(PIModel(r=params["r"], w=params["w"], scaling=scaling,
+                                     provenance=provenance), params["q"])
         cls = PIModel if kind == "pi" else MPIModel
         return cls(**params, scaling=scaling, provenance=provenance)
     except DataError:
@@ -356,10 +516,10 @@ def from_dict(doc: dict, where: str = "model") -> PolyModel | PIModel | MPIModel
         raise DataError(f"{where}: {exc}") from None
 
 
-def load_model(path: str | Path) -> PolyModel | PIModel | MPIModel:
-    """Read a model written by :func:`save_model`.
+def load_model(path: str | Path):
+    """Read a model of any kind written by :func:`save_model`.
 
     Raises :class:`~softact.errors.DataError` (a ``ValueError``) naming file and field, and
     :class:`~softact.errors.MissingFileError` for a missing file.
     """
-    return from_dict(read_json(path, "model file"), str(path))
+    return model_from_dict(read_json(path, "model file"), str(path))

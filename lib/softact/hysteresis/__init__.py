@@ -1,0 +1,36 @@
+"""Hysteresis and actuator models: operators, inverses, invertibility, model classes and files.
+
+=================  ===========================================================================
+``operators``      play, dead-zone, PI, MPI and polynomial-corrected PI operators (numba kernels
+                   behind pure wrappers)
+``inverses``       Kuhnen's PI inverse, the PC-PI feedback inverse, seed 000's bisection and the
+                   exact MPI inverse
+``invertibility``  branches, dips, roots and reach of an MPI model; the invertibility report
+``workspace``      seed 001's Eq. 2 workspace polynomials and their Eq. 3 search inverse
+``models``         the model classes (polynomial, PI, MPI, PC-PI, SBPSA) and their one JSON
+                   format
+=================  ===========================================================================
+
+Their public names are re-exported here.
+
+Examples
+--------
+>>> from softact import hysteresis as hy
+>>> y, _ = hy.mpi([0.0, 1.0, 0.0], [0.0, 0.5], [1.0, 0.5])
+>>> y.tolist()
+[0.0, 1.25, 0.25]
+"""
+
+from softact.hysteresis import inverses as _inverses
+from softact.hysteresis import invertibility as _invertibility
+from softact.hysteresis import models as _models
+from softact.hysteresis import operators as _operators
+from softact.hysteresis import workspace as _workspace
+from softact.hysteresis.inverses import *  # noqa: F401,F403
+from softact.hysteresis.invertibility import *  # noqa: F401,F403
+from softact.hysteresis.models import *  # noqa: F401,F403
+from softact.hysteresis.operators import *  # noqa: F401,F403
+from softact.hysteresis.workspace import *  # noqa: F401,F403
+
+__all__ = [*_operators.__all__, *_inverses.__all__, *_invertibility.__all__, *_workspace.__all__,
+           *_models.__all__]

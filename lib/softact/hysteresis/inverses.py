@@ -1,0 +1,423 @@
+"""Inverses of the hysteresis models: Kuhnen's analytic PI inverse, the polynomial-corrected PI
+feedback inverse (seed 001 Eq. 10), seed 000's bisection (Eq. 6-8) and the exact MPI inverse.
+
+Like :mod:`softact.hysteresis.operators` everything works on normalised float64 arrays and is
+pure: the play states go in as an argument and the final states come out. The loops run in the
+numba kernels of :mod:`softact.hysteresis.operators`; trial evaluations never change the stored
+states, only the accepted input does.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.hysteresis.operators import mpi
+>>> res = mpi_inverse_exact([0.5, 0.2], [0.0, 0.1], [0.5, 0.5])
+>>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
+>>> bool(np.abs(y - [0.5, 0.2]).max() < 1e-12), res.method
+(True, 'exact')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from softact.hysteresis.operators import (_exact_inverse, _input_interval, _mpi_args, _mpi_inverse,
+                                          _mpi_series, _pcpi_inverse, _play_bank, _roots_of, _runs,
+                                          _series, _state, _thresholds, _weights, dead_zone,
+                                          dead_zone_slope)
+
+__all__ = ["pi_inverse_params", "pi_inverse", "pcpi_inverse", "PCPIInverse", "mpi_inverse",
+           "mpi_inverse_exact", "mpi_roots", "dz_table", "InverseResult"]
+
+
+# ----------------------------------------------------------------------------- PI inverse
+def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kuhnen's analytic inverse of a PI model: thresholds, weights and initial states.
+
+    For ``z = sum_i w_i F_{r_i}[x]`` with ``0 = r_1 < r_2 < ...`` and all cumulative weights
+    ``W_i = w_1 + ... + w_i > 0``, the inverse is again a PI model ``x = sum_i w'_i F_{r'_i}[z]``:
+
+    ``r'_i = sum_{j<=i} w_j (r_i - r_j)``, ``w'_1 = 1 / w_1``,
+    ``w'_i = -w_i / (W_i W_{i-1})``, and initial states
+    ``s'_i = W_i s_i + sum_{j>i} w_j s_j``.
+
+    Seed 001 prints Eq. 7 with ``sum_{j=2}^{i-1} beta_j`` as the second factor of the
+    denominator. That sum is empty (zero) for ``i = 2`` and drops ``beta_1`` for every other
+    ``i``, so Eq. 7 as printed does not invert Eq. 5; the factor must be ``W_{i-1}``, the sum
+    from ``j = 1``. The tests check ``pi(pi_inverse(z)) == z``.
+
+    Raises
+    ------
+    ValueError
+        If ``r_1 != 0``, thresholds are not strictly increasing, or a cumulative weight is not
+        positive (the model is then not invertible).
+
+    Examples
+    --------
+    >>> ri, wi, si = pi_inverse_params([0.0, 0.2], [1.0, 1.0])
+    >>> ri.tolist(), wi.tolist()
+    ([0.0, 0.2], [1.0, -0.5])
+    """
+    r = _thresholds(r, "r")
+    w = _weights(w, r.size, "w", "r")
+    if r.size == 0:
+        raise ValueError("r: a PI model needs at least one play operator")
+    if r[0] != 0.0:
+        raise ValueError(f"r: the analytic inverse needs r[0] == 0 (a linear term), "
+                         f"got {float(r[0])!r}")
+    if r.size > 1 and (np.diff(r) <= 0).any():
+        i = int(np.flatnonzero(np.diff(r) <= 0)[0]) + 1
+        raise ValueError(f"r: thresholds must be strictly increasing for the inverse (index {i})")
+    cum = np.cumsum(w)
+    if (cum <= 0).any():
+        i = int(np.flatnonzero(cum <= 0)[0])
+        raise ValueError(f"w: cumulative weight w[0] + ... + w[{i}] = {cum[i]:.6g} is not positive;"
+                         " the PI model is not invertible")
+    r_inv = r * cum - np.cumsum(w * r)          # sum_{j<=i} w_j (r_i - r_j)
+    w_inv = np.empty_like(w)
+    w_inv[0] = 1.0 / w[0]
+    w_inv[1:] = -w[1:] / (cum[1:] * cum[:-1])
+    return r_inv, w_inv, _inverse_state(w, cum, _state(state, r))
+
+
+def _inverse_state(w: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Initial states of the inverse plays: ``s'_i = W_i s_i + sum_{j>i} w_j s_j``."""
+    tail = np.concatenate([np.cumsum((w * s)[::-1])[::-1][1:], [0.0]])
+    return cum * s + tail
+
+
+def pi_inverse(z, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
+    """Input series that drives the PI model ``(r, w)`` from ``state`` along output ``z``.
+
+    Returns the input series and the final play states of the *forward* model, so the
+    result can be chained with :func:`pi` or further inverse calls.
+
+    Examples
+    --------
+    >>> x, s = pi_inverse([0.0, 1.5, 0.5], [0.0, 0.5], [1.0, 1.0])
+    >>> x.round(12).tolist()
+    [0.0, 1.0, 0.0]
+    """
+    z = _series(z, "z")
+    r_inv, w_inv, s_inv = pi_inverse_params(r, w, state)
+    x, _ = _mpi_series(z, r_inv, w_inv, np.zeros(0), np.zeros(0), s_inv)
+    r = np.asarray(r, dtype=np.float64)
+    _, s = _play_bank(x, r, _state(state, r))
+    return x, s
+
+
+@dataclass(frozen=True)
+class PCPIInverse:
+    """Result of :func:`pcpi_inverse`.
+
+    Attributes
+    ----------
+    x : ndarray
+        Input series found.
+    iterations : ndarray of int
+        Feedback-loop iterations per sample.
+    converged : ndarray of bool
+        Whether the iteration met ``tol`` within ``max_iter``.
+    residual : ndarray
+        ``H(x) - target`` per sample, from the forward model.
+    state : ndarray
+        Final forward play states.
+    """
+
+    x: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    state: np.ndarray
+
+
+def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
+                 max_iter: int = 100) -> PCPIInverse:
+    """Approximate inverse of the polynomial-corrected PI model by its feedback loop (Eq. 10).
+
+    Seed 001 writes the inverse as the loop ``H^-1 = Hp^-1 / (1 + Q Hp^-1)``: the polynomial is
+    fed back around the analytic PI inverse, which is the fixed-point iteration
+    ``x <- Hp^-1[target - Q(x)]`` at the current play state. It converges when the loop gain
+    ``|Q'(x)| / W`` stays below 1 (small-gain condition, ``W`` the local PI slope). Each sample
+    iterates until ``|x_new - x| <= tol``; trial iterations do not move the play state, only the
+    accepted input does.
+
+    Examples
+    --------
+    >>> res = pcpi_inverse([0.0, 0.75, 1.2], [0.0, 0.2], [1.0, 0.5], [0.0, 0.2])
+    >>> bool(res.converged.all()), float(abs(res.residual).max()) < 1e-8
+    (True, True)
+    """
+    target = _series(target, "target")
+    r = _thresholds(r, "r")
+    w = _weights(w, r.size, "w", "r")
+    q = _series(q, "q") if np.size(q) else np.zeros(0)
+    s = _state(state, r)
+    r_inv, w_inv, _ = pi_inverse_params(r, w, s)   # thresholds and weights do not change
+    xs, its, conv, res, s = _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, float(tol),
+                                          int(max_iter))
+    return PCPIInverse(xs, its, conv, res, s)
+
+
+# ----------------------------------------------------------------------------- MPI inverses
+@dataclass(frozen=True)
+class InverseResult:
+    """Result of an MPI inverse over a target sequence (:func:`mpi_inverse`,
+    :func:`mpi_inverse_exact`).
+
+    Attributes
+    ----------
+    x : ndarray
+        Accepted (normalised) inputs, one per target.
+    iterations : ndarray of int
+        Bisection: iterations per target (0 when an end of the interval already met the
+        tolerance or the target was clamped). Exact: linear pieces walked.
+    converged : ndarray of bool
+        Bisection: ``|f(x)| < eps`` reached. Exact: the target was met (it is reachable).
+    state : ndarray
+        Play states after the last accepted input.
+    y : ndarray
+        Model output after each accepted input: the target (to rounding) when it was met, else
+        the nearest output the inverse could reach.
+    reachable : ndarray of bool
+        Exact: the target is an output of the model from the state it was commanded in.
+        Bisection: it lies between the outputs at ``lo`` and ``hi`` (the bisection's bracket).
+    n_roots : ndarray of int
+        Exact with ``count_roots``: how many inputs give the target from that state (a dip in the
+        branch gives several); -1 when not counted.
+    method : str
+        ``"bisection"`` or ``"exact"``.
+    """
+
+    x: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    state: np.ndarray
+    y: np.ndarray
+    reachable: np.ndarray
+    n_roots: np.ndarray
+    method: str
+
+
+def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
+                max_iter: int = 64, lo: float = 0.0, hi: float = 1.0) -> InverseResult:
+    """Stateful bisection inverse of the MPI model (seed 000 Eq. 6-8), normalised units.
+
+    For each target ``y*`` in turn, bisect ``[lo, hi]`` for the input ``x`` with
+    ``|MPI(x; state) - y*| < eps``, evaluating the model from the *current* play states without
+    changing them; then accept ``x`` and move the play states with it (Eq. 8). A target outside
+    the outputs at ``lo`` and ``hi`` from the current state is clamped to ``lo`` or ``hi`` and
+    flagged unconverged and not ``reachable``.
+
+    From a fixed state the output is continuous in the input, so the bisection meets ``eps`` for
+    every bracketed target. Where the branch has dips the target has several roots and which one
+    the bisection lands on depends on the midpoints, not on the previous command: the commands
+    can jump back and forth on a slowly moving target (:func:`invertibility` counts this);
+    :func:`mpi_inverse_exact` keeps them continuous.
+
+    Parameters
+    ----------
+    targets : array_like, shape (n,)
+        Normalised target outputs.
+    r, w, d, v : array_like
+        Model parameters as in :func:`mpi`.
+    state : array_like, optional
+        Initial play states (default zeros).
+    eps : float
+        Tolerance on the normalised output (seed 000: 0.05 mm, about 0.0022 normalised).
+    max_iter : int
+        Iteration cap (seed 000: 64).
+    lo, hi : float
+        Input search interval.
+
+    Examples
+    --------
+    >>> from softact.hysteresis.operators import mpi
+    >>> res = mpi_inverse([0.5, 0.2], [0.0, 0.1], [0.5, 0.5], eps=1e-6)
+    >>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
+    >>> bool(np.abs(y - [0.5, 0.2]).max() < 1e-6), res.iterations.tolist()
+    (True, [18, 19])
+    """
+    targets = _series(targets, "targets")
+    r, w, d, v = _mpi_args(r, w, d, v)
+    if not (eps > 0 and np.isfinite(eps)):
+        raise ValueError(f"eps: expected a positive tolerance, got {eps!r}")
+    _interval(lo, hi)
+    if max_iter < 1:
+        raise ValueError(f"max_iter: expected >= 1, got {max_iter!r}")
+    x, it, ok, bracketed, y, s = _mpi_inverse(targets, r, w, d, v, _state(state, r), float(eps),
+                                              int(max_iter), float(lo), float(hi))
+    return InverseResult(x, it, ok, s, y, bracketed, np.full(x.size, -1, dtype=np.int64),
+                         "bisection")
+
+
+def _interval(lo, hi) -> None:
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"lo, hi: expected a finite interval lo < hi, got [{lo!r}, {hi!r}]")
+
+
+def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
+    """The dead-zone map ``F(z) = z + sum_j v_j S_{d_j}(z)`` as a table.
+
+    ``F`` is piecewise linear in ``z`` with breakpoints at the non-zero thresholds.
+
+    Returns
+    -------
+    bp : ndarray
+        Breakpoints, ascending (``[0.0]`` when there are none, so the table is never empty).
+    fb : ndarray
+        ``F`` at the breakpoints.
+    a_lo, a_hi : float
+        Slopes of ``F`` below the first and above the last breakpoint.
+    folds : ndarray of int
+        Indices into ``bp`` where the slope of ``F`` changes sign (or turns zero): the only
+        places where ``F`` can have a local extremum.
+
+    Examples
+    --------
+    >>> bp, fb, a_lo, a_hi, folds = dz_table([0.0, 0.2, 0.5], [0.5, -2.0, 2.0])
+    >>> bp.tolist(), fb.round(3).tolist(), a_lo, a_hi, folds.tolist()
+    ([0.2, 0.5], [0.3, 0.15], 1.5, 1.5, [0, 1])
+    """
+    d = _thresholds(d, "d", non_negative=False) if np.size(d) else np.zeros(0)
+    v = _weights(v, d.size, "v", "d")
+    bp = np.unique(d[d != 0.0])
+    if bp.size == 0:
+        bp = np.zeros(1)
+    fb = bp + (dead_zone(bp, d) @ v if d.size else 0.0)
+    ends = np.array([bp[0] - 1.0, bp[-1] + 1.0])
+    a_lo, a_hi = 1.0 + (dead_zone_slope(ends, d) @ v if d.size else np.zeros(2))
+    slopes = np.concatenate([[a_lo], np.diff(fb) / np.diff(bp), [a_hi]])
+    sign = np.sign(slopes)
+    folds = np.flatnonzero((sign[:-1] != sign[1:]) | (sign[:-1] == 0))
+    return bp, fb, float(a_lo), float(a_hi), folds.astype(np.int64)
+
+
+@lru_cache(maxsize=64)
+def _tables(d_bytes: bytes, v_bytes: bytes):
+    """:func:`dz_table` and its monotone runs, cached per model (a controller asks every period)."""
+    bp, fb, a_lo, a_hi, folds = dz_table(np.frombuffer(d_bytes), np.frombuffer(v_bytes))
+    return bp, fb, a_lo, a_hi, folds, _runs(bp, fb, a_lo, a_hi)
+
+
+def _previous_input(s: np.ndarray, r: np.ndarray, x_prev, lo: float, hi: float) -> float:
+    """The input the play states were left at: ``x_prev`` checked, or the states' own."""
+    a, b = _input_interval(s, r)
+    if x_prev is None:
+        if a > b + 1e-9:
+            raise ValueError(f"state: no input is consistent with these play states "
+                             f"(max(s - r) = {a:.6g} > min(s + r) = {b:.6g}); pass states the "
+                             "model reached, or the previous command as x_prev")
+        if r.size and r[0] == 0.0:
+            x = float(s[0])                       # the identity play holds the input itself
+        else:
+            x = min(max(0.5 * (a + b) if np.isfinite(a + b) else 0.0, a), b)
+    else:
+        x = float(x_prev)
+        if not (np.isfinite(x) and a - 1e-9 <= x <= b + 1e-9):
+            raise ValueError(f"x_prev: {x_prev!r} is not consistent with the play states (they "
+                             f"allow [{a:.6g}, {b:.6g}])")
+    if not lo - 1e-12 <= x <= hi + 1e-12:
+        raise ValueError(f"state: the previous input {x:.6g} lies outside [lo, hi] = "
+                         f"[{lo:g}, {hi:g}]")
+    return min(max(x, lo), hi)
+
+
+def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+                      hi: float = 1.0, count_roots: bool = False) -> InverseResult:
+    """Exact stateful inverse of the MPI model: every root, and a rule that keeps commands continuous.
+
+    From the current play states the output is ``y(x) = F(z(x))``: the PI output ``z`` is
+    piecewise linear in the trial input ``x`` (play ``i`` starts to move where ``x`` passes
+    ``s_i + r_i`` going up and ``s_i - r_i`` going down) and the dead-zone map ``F`` is piecewise
+    linear in ``z`` (breakpoints at the thresholds ``d_j``, :func:`dz_table`). The inverse finds
+    the levels ``z`` where ``F(z) = y*`` and walks the pieces of ``z(x)`` outwards from the
+    previous input ``x0``: each root is found exactly (to rounding), with no tolerance and no
+    iteration cap. Trial evaluations never change the stored states; only the accepted input
+    moves them.
+
+    Continuity rule (which root)
+        A rising target (``y* > y(x0)``) takes the root nearest ``x0`` on the loading side
+        ``x >= x0``; a falling one the root nearest ``x0`` on the unloading side ``x <= x0``:
+        the command keeps travelling the branch the target is travelling. Only when that side
+        has no root is the nearest root on the other side taken. A slowly rising (falling)
+        target therefore gives a non-decreasing (non-increasing) command sequence that jumps
+        forward only where the branch folds back (a dip), never backwards.
+    Unreachable targets
+        When no input in ``[lo, hi]`` gives ``y*`` from the current state (below the branch's
+        floor or above its ceiling), the command is clamped to the input whose output is
+        nearest ``y*`` (nearest ``x0`` among equals); ``reachable`` is ``False`` and ``y`` is
+        that nearest reachable output.
+
+    Parameters
+    ----------
+    targets : array_like, shape (n,)
+        Normalised target outputs.
+    r, w, d, v : array_like
+        Model parameters as in :func:`mpi`.
+    state : array_like, optional
+        Initial play states (default zeros).
+    x_prev : float, optional
+        The input the states were left at (default: implied by the states; with ``r[0] = 0``
+        it is ``state[0]``).
+    lo, hi : float
+        Input range.
+    count_roots : bool
+        Also count every root of each target (``n_roots``); a second walk over the range.
+
+    Returns
+    -------
+    InverseResult
+        ``method="exact"``; ``iterations`` counts the linear pieces walked.
+
+    Examples
+    --------
+    A PI model whose loading branch dips (cumulative weight ``1 - 1.5 < 0`` for ``x`` in
+    (0.3, 0.5)): output 0.25 has three inputs on initial loading; the exact inverse takes the
+    first, the one reached by travelling up from 0.
+
+    >>> r, w = [0.0, 0.3, 0.5], [1.0, -1.5, 1.5]
+    >>> res = mpi_inverse_exact([0.25], r, w, count_roots=True)
+    >>> res.x.round(6).tolist(), res.n_roots.tolist(), bool(res.reachable[0])
+    ([0.25], [3], True)
+    >>> mpi_roots(0.25, r, w).round(6).tolist()
+    [0.25, 0.4, 0.55]
+
+    Up to 0.2, then past the dip's top (0.3) to 0.31, then a target out of reach:
+
+    >>> res = mpi_inverse_exact([0.2, 0.31, 2.0], r, w)
+    >>> res.x.round(6).tolist(), res.reachable.tolist(), round(float(res.y[-1]), 6)
+    ([0.2, 0.61, 1.0], [True, True, False], 0.7)
+    """
+    targets = _series(targets, "targets")
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, folds, runs = _tables(d.tobytes(), v.tobytes())
+    x, y, reach, nroots, pieces, s = _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, *runs,
+                                                    folds, s, x0, float(lo), float(hi),
+                                                    bool(count_roots))
+    return InverseResult(x, pieces, reach.copy(), s, y, reach, nroots, "exact")
+
+
+def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+              hi: float = 1.0) -> np.ndarray:
+    """Every input in ``[lo, hi]`` whose output is ``target`` from ``state``, ascending.
+
+    The same exact piecewise-linear walk as :func:`mpi_inverse_exact`, without choosing.
+
+    Examples
+    --------
+    >>> mpi_roots(0.5, [0.0, 0.2], [0.5, 0.5]).round(6).tolist()
+    [0.6]
+    """
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    t = float(_series(target, "target")[0])
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, _, runs = _tables(d.tobytes(), v.tobytes())
+    return _roots_of(t, r, w, bp, fb, a_lo, a_hi, *runs, s, x0, float(lo), float(hi))

@@ -1,0 +1,576 @@
+"""Invertibility of an MPI model: its branches from any state, their dips, the targets with
+several roots, what each state can reach, and how both inverses behave on slow sweeps.
+
+Examples
+--------
+>>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, n_grid=10, n_random=20)
+>>> rep.monotone, rep.max_roots
+(False, 3)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from softact.hysteresis.inverses import (_interval, _previous_input, _tables, dz_table,
+                                         mpi_inverse, mpi_inverse_exact)
+from softact.hysteresis.operators import _mpi_args, _side_vertices, _state, dead_zone_slope
+
+__all__ = ["mpi_branch", "invertibility", "InvertibilityReport", "Dip", "RootBand", "Reach",
+           "Sweep"]
+
+
+def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
+               hi: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The output for every trial input in ``[lo, hi]`` from a fixed state, as exact vertices.
+
+    Loading side (``x >= x_prev``) and unloading side (``x <= x_prev``) of the state's branch,
+    ascending in ``x``: between consecutive vertices the output is linear in the input (the
+    vertices are where a play starts to move and where the PI output crosses a breakpoint of
+    the dead-zone map). The walk of :func:`invertibility`, from any state.
+
+    Returns
+    -------
+    x, y : ndarray
+        Vertices (normalised input and output); ``x_prev`` is one of them.
+
+    Examples
+    --------
+    >>> x, y = mpi_branch([0.0, 0.3, 0.5], [1.0, -1.5, 1.5])
+    >>> x.round(6).tolist(), y.round(6).tolist()
+    ([0.0, 0.3, 0.5, 1.0], [0.0, 0.3, 0.2, 0.7])
+    """
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    s = _state(state, r)
+    x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
+    bp, fb, a_lo, a_hi, _, _ = _tables(d.tobytes(), v.tobytes())
+    every = np.arange(bp.size)                    # a vertex at every breakpoint of F: linear pieces
+    size = 2 * (r.size + 2) * (every.size + 1) + 4
+    sides = []
+    for direction, end in ((-1.0, float(lo)), (1.0, float(hi))):
+        bx, by = np.empty(size), np.empty(size)
+        n = _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, every, end, bx, by)
+        sides.append((bx[:n], by[:n]))
+    (xd, yd), (xu, yu) = sides
+    return np.concatenate([xd[::-1], xu[1:]]), np.concatenate([yd[::-1], yu[1:]])
+
+
+@dataclass(frozen=True)
+class Dip:
+    """A stretch of a monotone-input branch along which the model output runs backwards.
+
+    Attributes
+    ----------
+    history : tuple of float
+        Turning points (normalised inputs) that lead from the demagnetised state to the state
+        the branch starts from; the branch starts at the last one (``()``: initial loading).
+    direction : str
+        ``"inflation"`` (input increasing) or ``"deflation"`` (input decreasing).
+    x_start, x_end : float
+        Where the output stood at its running extreme before falling back, and where it
+        regains that level (or the end of the branch).
+    x_deepest : float
+        Input where the dip is deepest.
+    depth : float
+        Largest amount the output falls back (normalised output units).
+    y_low, y_high : float
+        Output interval swept twice by the dip: targets in it have at least two roots.
+    """
+
+    history: tuple
+    direction: str
+    x_start: float
+    x_end: float
+    x_deepest: float
+    depth: float
+    y_low: float
+    y_high: float
+
+    def branch(self, fmt=None, unit: str = "") -> str:
+        """The branch in words, e.g. ``"inflating after 0 -> 0.96 -> 0"``.
+
+        ``fmt`` formats the turning points (default ``"{:.3g}"`` of the normalised input),
+        ``unit`` follows them.
+
+        >>> Dip((0.96, 0.0), "inflation", 0.8, 0.89, 0.88, 0.02, 0.74, 0.76).branch()
+        'inflating after 0 -> 0.96 -> 0'
+        """
+        if not self.history:
+            return "initial loading" if self.direction == "inflation" else "deflating"
+        verb = "inflating" if self.direction == "inflation" else "deflating"
+        return f"{verb} after {_path(self.history, fmt)}{unit}"
+
+
+def _path(history, fmt=None) -> str:
+    fmt = fmt or (lambda x: f"{x:.3g}")
+    return " -> ".join(fmt(x) for x in (0.0, *history))
+
+
+def _better(dip: Dip, than: Dip | None) -> bool:
+    """Deeper, or as deep (to 1e-12) with fewer turning points."""
+    if than is None or dip.depth > than.depth + 1e-12:
+        return True
+    return dip.depth >= than.depth - 1e-12 and len(dip.history) < len(than.history)
+
+
+@dataclass(frozen=True)
+class RootBand:
+    """Targets with several roots from one state: the widest contiguous band.
+
+    Attributes
+    ----------
+    history : tuple of float
+        Turning points leading to the state (see :class:`Dip`).
+    y_low, y_high : float
+        The band (normalised outputs); every target inside has at least two roots.
+    max_roots : int
+        Most roots of any target from this state.
+    """
+
+    history: tuple
+    y_low: float
+    y_high: float
+    max_roots: int
+
+
+@dataclass(frozen=True)
+class Reach:
+    """What the model can reach from one state: targets outside ``[floor, ceiling]`` are not an
+    output for any input in the range (the inverse clamps them)."""
+
+    history: tuple
+    floor: float
+    ceiling: float
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One inverse driven along a slow monotone target sweep from a state.
+
+    Attributes
+    ----------
+    name : str
+        What the sweep is, e.g. ``"rising from the demagnetised state"``.
+    method : str
+        ``"exact"`` or ``"bisection"``.
+    history : tuple of float
+        Turning points leading to the starting state.
+    n_targets : int
+    reversals : int
+        Sign changes of the command increments (0: the command moved one way only).
+    backward : int
+        Command increments against the sweep's direction.
+    max_backward : float
+        Largest of those (normalised input). Within the bisection's tolerance band the command
+        jitters back and forth a little even on a monotone branch; jumps between the roots of
+        a dip move it back much further.
+    max_jump : float
+        Largest ``|x_k - x_{k-1}|`` (normalised input) between consecutive commands.
+    jump_target : float
+        Target at which it happened (normalised output).
+    unmet : int
+        Targets the inverse could have met but missed: bisection targets inside its bracket that
+        missed the tolerance within the iteration cap (exact: none, by construction).
+    clamped : int
+        Targets the inverse clamped: exact, not reachable from the state; bisection, outside
+        its bracket (the outputs at ``lo`` and ``hi``), which can be reachable where the branch
+        dips below its end.
+    """
+
+    name: str
+    method: str
+    history: tuple
+    n_targets: int
+    reversals: int
+    backward: int
+    max_backward: float
+    max_jump: float
+    jump_target: float
+    unmet: int
+    clamped: int
+
+
+@dataclass(frozen=True)
+class InvertibilityReport:
+    """Dips, multiple roots, reach and command jumps of a PI/MPI model (:func:`invertibility`).
+
+    Attributes
+    ----------
+    monotone : bool
+        No dip on any branch checked: every target has at most one root.
+    max_depth : float
+        Deepest dip found (0 when monotone), normalised output units.
+    deepest : Dip or None
+    dips : list of Dip
+        The deepest dip of every state family searched (demagnetised, first- and second-order
+        grid, random sequences, refined), deepest first.
+    root_bands : list of RootBand
+        The widest bands of targets with several roots, one per state, widest first.
+    max_roots : int
+        Most roots any target has from any state checked.
+    multi_root_states : int
+        States (of ``n_states``) from which some target has several roots.
+    n_states : int
+        States checked.
+    reach : list of Reach
+        Demagnetised, at the top (after ``0 -> hi``), at the bottom after a full cycle, and the
+        states with the highest floor and the lowest ceiling.
+    sweeps : list of Sweep
+        Both inverses on slow rising and falling target sweeps.
+    tol : float
+        The bisection's tolerance in the sweeps (normalised output).
+    sweep_step : float
+        Target step of the sweeps (normalised output).
+    pi_cumulative : ndarray
+        Cumulative play weights ``W_k = w_1 + ... + w_k``: the PI slope while the ``k``
+        smallest plays move. A negative entry makes the PI output run backwards.
+    dz_slopes : ndarray, shape (n_d + 1, 3)
+        Rows ``(z_from, z_to, slope)`` of the dead-zone map ``z -> y``. A negative slope folds
+        the output back.
+    scaling : tuple or None
+        ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
+    """
+
+    monotone: bool
+    max_depth: float
+    deepest: Dip | None
+    dips: list
+    root_bands: list
+    max_roots: int
+    multi_root_states: int
+    n_states: int
+    reach: list
+    sweeps: list
+    tol: float
+    sweep_step: float
+    pi_cumulative: np.ndarray
+    dz_slopes: np.ndarray
+    scaling: tuple | None = None
+
+    def summary(self, x_unit: str = "", y_unit: str = "") -> str:
+        """A few lines for a notebook or a log; physical values (with the given unit names)
+        beside the normalised ones when the report has a scaling."""
+        if self.scaling is None:
+            px = py = dy = (lambda v: f"{v:.3g}")
+        else:
+            x0, x1, y0, y1 = self.scaling
+            px = (lambda v: f"{x0 + v * (x1 - x0):.4g}")
+            py = (lambda v: f"{y0 + v * (y1 - y0):.4g}")
+            dy = (lambda v: f"{v * (y1 - y0):.3g}")
+        xu, yu = (f" {x_unit}" if x_unit else ""), (f" {y_unit}" if y_unit else "")
+        lines = []
+        if self.deepest is None:
+            lines.append(f"monotone: no dip from the {self.n_states} states checked; every "
+                         "target has at most one root")
+        else:
+            dp = self.deepest
+            lines.append(f"deepest dip {dp.depth:.4f} normalised ({dy(dp.depth)}{yu}), "
+                         f"{dp.branch(px, xu)}: input {px(dp.x_start)}-{px(dp.x_end)}{xu}, "
+                         f"deepest at {px(dp.x_deepest)}{xu}")
+            lines.append(f"dips (deepest per state family, of {self.n_states} states checked):")
+            for dip in self.dips[:6]:
+                lines.append(f"  {dip.depth:.4f} ({dy(dip.depth)}{yu}) {dip.branch(px, xu)}, "
+                             f"deepest at {px(dip.x_deepest)}{xu}")
+        lines.append(f"targets with several roots: from {self.multi_root_states} of "
+                     f"{self.n_states} states, up to {self.max_roots} roots")
+        for band in self.root_bands[:3]:
+            lines.append(f"  {py(band.y_low)}-{py(band.y_high)}{yu} after "
+                         f"{_path(band.history, px)}{xu} ({band.max_roots} roots)")
+        lines.append("reachable outputs (targets outside are clamped):")
+        for rc, what in zip(self.reach, ("demagnetised", "at the top", "after a full cycle",
+                                         "highest floor", "lowest ceiling")):
+            lines.append(f"  {what:18s} {py(rc.floor)}-{py(rc.ceiling)}{yu} "
+                         f"(after {_path(rc.history, px)}{xu})")
+        lines.append(f"slow sweeps (target step {self.sweep_step:.3g} normalised): command "
+                     "reversals, largest step back, largest jump")
+        dx = (lambda v: f"{v * (1 if self.scaling is None else x1 - x0):.3g}{xu}")
+        for sw in self.sweeps:
+            lines.append(f"  {sw.name:36s} {sw.method:9s} {sw.reversals:4d} reversals, back "
+                         f"{dx(sw.max_backward)}, jump {dx(sw.max_jump)} at "
+                         f"{py(sw.jump_target)}{yu}, {sw.clamped} clamped, {sw.unmet} missed")
+        neg = np.flatnonzero(self.pi_cumulative < 0)
+        if neg.size:
+            lines.append(f"negative cumulative play weight at k = {(neg + 1).tolist()}")
+        for z0, z1, sl in (self.dz_slopes[self.dz_slopes[:, 2] < 0] if self.dz_slopes.size else []):
+            lines.append(f"dead-zone map slope {sl:.3g} for z in [{z0:.3f}, {z1:.3f}]")
+        return "\n".join(lines)
+
+
+class _Model:
+    """The arrays the report needs, and the static map y(x) from a state as vertices."""
+
+    def __init__(self, r, w, d, v, lo, hi):
+        self.r, self.w, self.d, self.v, self.lo, self.hi = r, w, d, v, lo, hi
+        self.bp, self.fb, self.a_lo, self.a_hi, self.folds = dz_table(d, v)
+        size = 2 * (r.size + 2) * (self.folds.size + 1) + 4
+        self._bx, self._by = np.empty(size), np.empty(size)
+
+    def state(self, history) -> tuple[np.ndarray, float]:
+        s, x = np.zeros(self.r.size), min(max(0.0, self.lo), self.hi)
+        for x in history:
+            s = np.clip(s, x - self.r, x + self.r)
+        return s, float(x)
+
+    def side(self, s, x0, direction):
+        """Vertices (x, y) of one side of the map from x0 in walk order, x0 first."""
+        n = _side_vertices(float(direction), x0, s, self.r, self.w, self.bp, self.fb, self.a_lo,
+                           self.a_hi, self.folds, self.hi if direction > 0 else self.lo,
+                           self._bx, self._by)
+        return self._bx[:n].copy(), self._by[:n].copy()
+
+
+def _dip_on(xs, ys, history, direction) -> Dip | None:
+    """The deepest dip along one side's vertices (walk order), or None."""
+    run = np.maximum.accumulate(ys) if direction == "inflation" else np.minimum.accumulate(ys)
+    lag = np.abs(run - ys)
+    j = int(np.argmax(lag))
+    if lag[j] <= 1e-12:
+        return None
+    top = int(np.flatnonzero(lag[:j] <= 1e-12)[-1])
+    level = run[j]
+    after = np.flatnonzero((ys[j:] - level) * (1 if direction == "inflation" else -1) >= 0)
+    if after.size:
+        k = j + int(after[0])
+        frac = (level - ys[k - 1]) / (ys[k] - ys[k - 1])
+        x_end = float(xs[k - 1] + frac * (xs[k] - xs[k - 1]))
+    else:
+        x_end = float(xs[-1])
+    xa, xb = sorted((float(xs[top]), x_end))
+    return Dip(tuple(float(h) for h in history), direction, xa, xb, float(xs[j]), float(lag[j]),
+               float(min(ys[j], level)), float(max(ys[j], level)))
+
+
+def _root_band(x, y) -> tuple[float, float, int, bool]:
+    """Widest band of targets with several roots of the map with vertices (x, y), ascending."""
+    u = np.unique(y)
+    if u.size < 2:
+        return 0.0, 0.0, int(u.size > 0), False
+    mids = 0.5 * (u[:-1] + u[1:])
+    cross = ((y[:-1, None] - mids[None, :]) * (y[1:, None] - mids[None, :]) < 0).sum(axis=0)
+    multi = cross >= 2
+    if not multi.any():
+        return 0.0, 0.0, int(cross.max()), False
+    best, start, widest = (0.0, 0.0), None, -1.0
+    for k in range(mids.size + 1):
+        if k < mids.size and multi[k]:
+            start = k if start is None else start
+        elif start is not None:
+            lo_, hi_ = float(u[start]), float(u[k])
+            if hi_ - lo_ > widest:
+                best, widest = (lo_, hi_), hi_ - lo_
+            start = None
+    return best[0], best[1], int(cross.max()), True
+
+
+def _analyse(model: _Model, history):
+    """Dips of both sides, the widest multi-root band and the reach of one state."""
+    s, x0 = model.state(history)
+    xu, yu = model.side(s, x0, 1)
+    xd, yd = model.side(s, x0, -1)
+    dips = [dip for dip in (_dip_on(xu, yu, history, "inflation"),
+                            _dip_on(xd, yd, history, "deflation")) if dip is not None]
+    x = np.concatenate([xd[::-1], xu[1:]])
+    y = np.concatenate([yd[::-1], yu[1:]])
+    lo_, hi_, nmax, multi = _root_band(x, y)
+    band = RootBand(tuple(float(h) for h in history), lo_, hi_, nmax)
+    return dips, band, multi, Reach(band.history, float(y.min()), float(y.max()))
+
+
+def _depth(model: _Model, history) -> float:
+    dips, _, _, _ = _analyse(model, history)
+    return max((d.depth for d in dips), default=0.0)
+
+
+def _valid(history, lo, hi) -> bool:
+    """Turning points alternate (up from lo first) and stay within [lo, hi]."""
+    prev, up = lo, True
+    for x in history:
+        if not lo <= x <= hi or (x <= prev if up else x >= prev):
+            return False
+        prev, up = x, not up
+    return True
+
+
+def _refine(model: _Model, history, depth: float, step: float) -> tuple[tuple, float]:
+    """Coordinate search on the turning points, halving the step down to 1e-5."""
+    hist = list(history)
+    while step >= 1e-5:
+        improved = True
+        while improved:
+            improved = False
+            for k in range(len(hist)):
+                for sign in (1.0, -1.0):
+                    trial = hist.copy()
+                    trial[k] = min(max(trial[k] + sign * step, model.lo), model.hi)
+                    if not _valid(trial, model.lo, model.hi):
+                        continue
+                    dep = _depth(model, trial)
+                    if dep > depth + 1e-15:
+                        hist, depth, improved = trial, dep, True
+        step /= 2
+    return tuple(hist), depth
+
+
+def _sweep(model: _Model, name, history, direction, step, tol):
+    """Both inverses along a slow target sweep from ``history`` towards the side's extreme."""
+    s, x0 = model.state(history)
+    xs, ys = model.side(s, x0, direction)
+    end = ys.max() if direction > 0 else ys.min()
+    targets = np.arange(ys[0] + direction * step, end, direction * step)
+    out = []
+    if targets.size < 2:
+        return out
+    for method in ("exact", "bisection"):
+        if method == "exact":
+            res = mpi_inverse_exact(targets, model.r, model.w, model.d, model.v, s, x0,
+                                    model.lo, model.hi)
+        else:
+            res = mpi_inverse(targets, model.r, model.w, model.d, model.v, s, eps=tol,
+                              lo=model.lo, hi=model.hi)
+        dx = np.diff(np.concatenate([[x0], res.x]))
+        moves = np.sign(dx[np.abs(dx) > 1e-12])
+        j = int(np.argmax(np.abs(dx)))
+        back = -direction * dx
+        out.append(Sweep(name, method, tuple(float(h) for h in history), int(targets.size),
+                         int((moves[1:] != moves[:-1]).sum()), int((moves == -direction).sum()),
+                         float(max(back.max(), 0.0)), float(abs(dx[j])), float(targets[j]),
+                         int((res.reachable & ~res.converged).sum()),
+                         int((~res.reachable).sum())))
+    return out
+
+
+def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
+                  n_random: int = 1000, seed: int = 0, sweep_step: float = 5e-4,
+                  lo: float = 0.0, hi: float = 1.0, scaling: tuple | None = None
+                  ) -> InvertibilityReport:
+    """Where a PI/MPI model's output runs backwards, what that does to its inverses, and what
+    it can reach.
+
+    From any fixed state the output is continuous in the input, so both inverses meet their
+    target whenever it lies between the branch's floor and ceiling: dips never make the inverse
+    fail. What dips do is make it non-unique: a target in a dip's output band has several roots,
+    and an inverse that does not follow the branch (the bisection) jumps between them. The
+    report gives, over the states checked, the deepest dip and where, the targets with several
+    roots, the targets that cannot be reached (clamped by the inverse), and the command
+    reversals and largest command jump of both inverses on slow rising and falling sweeps.
+
+    States checked: the demagnetised state; first-order reversal states ``0 -> p`` and
+    second-order ``0 -> p -> q`` (``q < p``) for ``p, q`` on a grid of ``n_grid + 1`` points of
+    ``[lo, hi]``; ``n_random`` random alternating sequences of 3-6 turning points; then the
+    deepest few refined by a coordinate search on their turning points. From each, both sides
+    of the static map ``y(x)`` are walked exactly (piecewise linear: vertices where a play
+    starts to move and where the PI output crosses a turning point of the dead-zone map).
+
+    Why this covers the dips. Along a monotone branch the slope of the output is
+    ``F'(z) * W``: ``F'`` the slope of the dead-zone map at the PI output ``z``, ``W`` the
+    summed weight of the plays that move. Away from a turning point the plays join in
+    threshold order (reachable states keep ``s_i + r_i`` ascending and ``s_i - r_i``
+    descending), so ``W`` only takes the cumulative weights ``W_k = w_1 + ... + w_k``, each
+    over a travel of at most ``2 (r_{k+1} - r_k)``, the full length only when the previous
+    branch was long enough to saturate play ``k + 1``; older turning points can only make
+    plays join together and skip some ``W_k``. A dip therefore comes from a negative ``W_k``
+    (the PI output runs back) or a negative ``F'`` (the dead-zone map folds it back), and it is
+    deepest where a full-length negative-``W`` stretch meets a steep part of ``F``, or where
+    ``z`` crosses a falling part of ``F`` at full speed. The full length needs a turning point
+    after a long branch (first order: unloading from a peak; second order: reloading from a
+    valley after a peak) and the two turning points of the second-order grid place the
+    stretch at any level of ``z``; the random longer sequences check that more turning points
+    find nothing deeper (seed 000's deepest dip is second order: re-inflating after
+    ``0 -> 0.96 -> 0``, deeper than any first-order one), and the tests compare the result
+    with a brute-force search over random third-order sequences.
+
+    Parameters
+    ----------
+    r, w, d, v : array_like
+        Model parameters as in :func:`mpi` (normalised).
+    tol : float
+        The bisection's tolerance in the sweeps (seed 000: 0.0022).
+    n_grid : int
+        Grid intervals for the first- and second-order turning points.
+    n_random : int
+        Random turning-point sequences (``seed`` seeds them).
+    seed : int
+    sweep_step : float
+        Target increment of the slow sweeps (normalised output).
+    lo, hi : float
+        Input range.
+    scaling : tuple, optional
+        ``(x_min, x_max, y_min, y_max)`` carried into the report for physical units.
+
+    Examples
+    --------
+    >>> invertibility([0.0, 0.5], [1.0, 0.5], n_grid=4, n_random=0).monotone
+    True
+    >>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], n_grid=10, n_random=20)
+    >>> rep.monotone, round(rep.max_depth, 3), rep.max_roots
+    (False, 0.2, 3)
+    >>> [(s.method, s.reversals) for s in rep.sweeps[:2]]
+    [('exact', 0), ('bisection', 0)]
+    """
+    r, w, d, v = _mpi_args(r, w, d, v)
+    _interval(lo, hi)
+    if n_grid < 1 or n_random < 0:
+        raise ValueError(f"n_grid >= 1 and n_random >= 0 expected, got {n_grid!r}, {n_random!r}")
+    if not (sweep_step > 0 and np.isfinite(sweep_step)):
+        raise ValueError(f"sweep_step: expected a positive step, got {sweep_step!r}")
+    model = _Model(r, w, d, v, float(lo), float(hi))
+    grid = lo + (hi - lo) * np.arange(n_grid + 1) / n_grid
+    rng = np.random.default_rng(seed)
+    families = {"demagnetised": [()], "first order": [(p,) for p in grid[1:]],
+                "second order": [(p, q) for p in grid[1:] for q in grid if q < p],
+                "random": []}
+    for _ in range(n_random):
+        hist, x, up = [], lo, True
+        for _ in range(int(rng.integers(3, 7))):
+            x = rng.uniform(x, hi) if up else rng.uniform(lo, x)
+            hist.append(float(x))
+            up = not up
+        families["random"].append(tuple(hist))
+    best: dict[str, Dip] = {}
+    bands, reach, n_multi, max_roots, n_states = [], [], 0, 0, 0
+    for family, histories in families.items():
+        for hist in histories:
+            dips, band, multi, rc = _analyse(model, hist)
+            n_states += 1
+            n_multi += multi
+            max_roots = max(max_roots, band.max_roots)
+            if multi:
+                bands.append(band)
+            reach.append(rc)
+            for dip in dips:
+                if _better(dip, best.get(family)):
+                    best[family] = dip
+    order = (lambda dp: (-round(dp.depth, 12), len(dp.history)))
+    ranked = sorted(best.values(), key=order)
+    for dip in ranked[:3]:
+        hist, _ = _refine(model, dip.history, dip.depth, (hi - lo) / n_grid / 2)
+        found, _, _, _ = _analyse(model, hist)
+        n_states += 1
+        top = max(found, key=lambda dp: dp.depth)
+        if _better(top, best.get("refined")):
+            best["refined"] = top
+    dips = sorted({dp.history + (dp.direction,): dp for dp in best.values()}.values(), key=order)
+    deepest = dips[0] if dips else None
+    bands.sort(key=lambda b: -(b.y_high - b.y_low))
+    top_state = (float(hi),)
+    cycle = (float(hi), float(lo))
+    reach_out = [_analyse(model, h)[3] for h in ((), top_state, cycle)]
+    reach_out += [min(reach, key=lambda rc: (-round(rc.floor, 12), len(rc.history))),
+                  min(reach, key=lambda rc: (round(rc.ceiling, 12), len(rc.history)))]
+    sweeps = _sweep(model, "rising from the demagnetised state", (), 1, sweep_step, tol)
+    sweeps += _sweep(model, "falling from the top", top_state, -1, sweep_step, tol)
+    if deepest is not None and deepest.history:
+        sweeps += _sweep(model, "through the deepest dip", deepest.history,
+                         1 if deepest.direction == "inflation" else -1, sweep_step, tol)
+    edges = np.concatenate([[-np.inf], d, [np.inf]])
+    mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
+    slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)
+    return InvertibilityReport(
+        monotone=deepest is None, max_depth=0.0 if deepest is None else deepest.depth,
+        deepest=deepest, dips=dips, root_bands=bands[:10], max_roots=max_roots,
+        multi_root_states=n_multi, n_states=n_states, reach=reach_out, sweeps=sweeps,
+        tol=float(tol), sweep_step=float(sweep_step), pi_cumulative=np.cumsum(w),
+        dz_slopes=np.column_stack([edges[:-1], edges[1:], slope]), scaling=scaling)

@@ -1,0 +1,140 @@
+"""Identification of the polynomial-corrected PI model of the SBPSA (seed 001 §2.2-2.3).
+
+The effective pressure ``mu`` that places the tip along its workspace curve lags the valve
+pressure ``p`` by a hysteresis, modelled as a PI model with a polynomial correction (Eq. 8-9),
+
+.. math::  \\mu = H[p] = \\sum_i \\beta_i T_{\\varepsilon_i}[p] + \\sum_{j=1}^{N_p} \\omega_j p^j ,
+
+identified from a fast three-hump sine excitation (Eq. 12) by linear least squares: ``mu`` is not
+measured, so it is recovered from the tip position with the workspace inverse,
+``mu = Y^{-1}(y)`` (Eq. 3 with ``F = I``), and the play weights (kept ``>= 0``, so that the PI
+part stays invertible) and the polynomial weights are fitted to it. The model is stored in
+normalised units as a :class:`~softact.hysteresis.models.PCPIModel`: a
+:class:`~softact.hysteresis.models.PIModel` (with its :class:`~softact.hysteresis.models.Scaling`, from
+zero: 0 bar maps to 0) plus the polynomial coefficients.
+
+Its inverse (Eq. 10) is the feedback loop around Kuhnen's analytic PI inverse,
+:func:`softact.hysteresis.inverses.pcpi_inverse`, which converges under the small-gain condition and says
+whether it did.
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.hysteresis.models import PIModel, Scaling
+>>> p = 0.15 + 0.15 * np.sin(np.linspace(0, 6, 601))
+>>> truth = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.7, 0.3], scaling=Scaling(0.0, p.max(), 0.0, 0.3)),
+...                   q=[0.0, 0.2])
+>>> fit = fit_pcpi(p, truth.predict(p)[0], n_play=2, n_poly=2, r_max=0.2)
+>>> fit.rmse < 1e-9, fit.n_rows
+(True, 601)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from softact import __version__
+from softact.hysteresis.models import PCPIModel, PIModel, Scaling
+from softact.hysteresis.operators import play_bank
+
+__all__ = ["PCPIFit", "fit_pcpi"]
+
+
+@dataclass(frozen=True)
+class PCPIFit:
+    """Result of :func:`fit_pcpi`.
+
+    Attributes
+    ----------
+    model : PCPIModel
+    rmse : float
+        RMS error of the effective pressure over the rows used (bar).
+    n_rows : int
+        Rows inside the fit mask.
+    max_loop_gain : float
+        Largest :meth:`PCPIModel.loop_gain` over the data's pressure range.
+    """
+
+    model: PCPIModel
+    rmse: float
+    n_rows: int
+    max_loop_gain: float
+
+
+def fit_pcpi(p_bar, mu_bar, n_play: int = 10, n_poly: int = 2, r_max: float = 0.4,
+             mask=None, w_min: float = 1e-3, provenance: dict | None = None) -> PCPIFit:
+    """Least-squares PC-PI model (Eq. 8-9) from pressure and effective-pressure series.
+
+    Play thresholds are uniform on ``[0, r_max]`` (normalised input); play weights are bounded
+    below (``w_1 >= w_min``, the others ``>= 0``) so that the PI part is invertible; the
+    polynomial weights are free.
+
+    The linear term of Eq. 9, ``omega_1 p``, is the same function as the play with threshold 0:
+    the two weights cannot be told apart by any data, and how a solver splits their sum changes
+    the loop gain of the Eq. 10 inverse (``|Q'| / beta_1``). The fit therefore folds it into
+    ``beta_1`` (``omega_1 = 0``), the split with the smallest loop gain.
+
+    Parameters
+    ----------
+    p_bar, mu_bar : array_like, shape (n,)
+        Valve pressure and effective pressure, in time order (the plays need the history).
+    n_play : int
+        Number of play operators ``N_v`` (the first has threshold 0).
+    n_poly : int
+        Degree ``N_p`` of the polynomial correction (0 or 1: a plain PI model).
+    r_max : float
+        Largest threshold, normalised.
+    mask : array_like of bool, optional
+        Rows that enter the cost (all by default); the play states still follow every row.
+    w_min : float
+        Lower bound of the first play weight.
+    provenance : dict, optional
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 6, 601)
+    >>> p = 0.15 + 0.15 * np.sin(t) * np.exp(-0.1 * t)
+    >>> truth = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.7, 0.3],
+    ...                           scaling=Scaling(0.0, p.max(), 0.0, 0.3)), q=[0.0, 0.2])
+    >>> mu, _ = truth.predict(p)
+    >>> fit = fit_pcpi(p, mu, n_play=2, n_poly=2, r_max=0.2)
+    >>> fit.rmse < 1e-9
+    True
+    """
+    p = np.asarray(p_bar, dtype=float).reshape(-1)
+    mu = np.asarray(mu_bar, dtype=float).reshape(-1)
+    if p.size != mu.size:
+        raise ValueError(f"mu_bar: {mu.size} values for {p.size} pressures")
+    for name, arr in (("p_bar", p), ("mu_bar", mu)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ValueError(f"{name}: non-finite value at index {bad[0]}")
+    if n_play < 1 or n_poly < 0:
+        raise ValueError(f"n_play >= 1 and n_poly >= 0 required, got {n_play}, {n_poly}")
+    keep = np.ones(p.size, bool) if mask is None else np.asarray(mask, bool).reshape(-1)
+    if keep.size != p.size:
+        raise ValueError(f"mask: {keep.size} flags for {p.size} rows")
+    if keep.sum() < n_play + n_poly:
+        raise ValueError(f"mask: {int(keep.sum())} rows cannot fix {n_play + n_poly} weights")
+    if (p < 0).any():
+        raise ValueError(f"p_bar: negative pressure {p.min()!r} (gauge pressure expected)")
+    scaling = Scaling.from_data(p, np.append(mu, 1e-12), from_zero=True)
+    xn, yn = scaling.x_to_n(p), scaling.y_to_n(mu)
+    r = np.linspace(0.0, r_max, n_play) if n_play > 1 else np.zeros(1)
+    plays = play_bank(xn, r)[0]
+    powers = xn[:, None] ** np.arange(2, n_poly + 1)[None, :]
+    A = np.hstack([plays, powers])[keep]
+    lower = np.concatenate([[w_min], np.zeros(n_play - 1), np.full(powers.shape[1], -np.inf)])
+    sol = lsq_linear(A, yn[keep], bounds=(lower, np.full(A.shape[1], np.inf)), method="bvls")
+    w = sol.x[:n_play]
+    q = np.concatenate([[0.0], sol.x[n_play:]]) if n_poly >= 2 else np.zeros(0)
+    prov = {"fit": "linear least squares, Eq. 8-9", "software": f"softact {__version__}",
+            "n_play": int(n_play), "n_poly": int(n_poly), "r_max_norm": float(r_max),
+            "rows_used": int(keep.sum()), **(provenance or {})}
+    model = PCPIModel(PIModel(r=r, w=w, scaling=scaling, provenance=prov), q)
+    rmse = float(np.sqrt(np.mean((A @ sol.x - yn[keep]) ** 2))) * scaling.y_span
+    gain = float(model.loop_gain(np.linspace(0.0, scaling.x_max, 201)).max())
+    return PCPIFit(model, rmse, int(keep.sum()), gain)

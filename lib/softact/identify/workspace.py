@@ -1,0 +1,219 @@
+"""Identification of seed 001's SBPSA: the workspace polynomials (Eq. 2) and, through them, the
+hysteresis (Eq. 8-9), from a quasi-static sweep and an excitation (§2.3).
+
+:func:`fit_workspace` fits Eq. 2 on every axis; :func:`identify_sbpsa` runs both stages: the
+workspace from the sweep (the valve pressure standing for the effective pressure ``mu``), then
+``mu = Y^{-1}(y)`` along the excitation (Eq. 3, ``F = I``) and the PC-PI fit
+(:func:`softact.identify.pcpi.fit_pcpi`) to it.
+
+Examples
+--------
+>>> import numpy as np
+>>> mu = np.linspace(0.05, 0.35, 200)
+>>> y = np.column_stack([20 + 100 * mu, 30 + 300 * mu ** 2, -40 - 150 * mu])
+>>> fit = fit_workspace(mu, y)
+>>> fit.model.degree, float(fit.rmse.max()) < 1e-9
+(5, True)
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from softact import __version__
+from softact.files import check_output_file
+from softact.hysteresis.models import SBPSAModel, save_model
+from softact.hysteresis.workspace import Workspace, workspace_inverse
+from softact.identify.pcpi import fit_pcpi
+from softact.plants.sbpsa import TipLog, read_tip_log
+
+__all__ = ["WorkspaceFit", "fit_workspace", "SBPSAFit", "identify_sbpsa", "cli_sbpsa_identify"]
+
+
+@dataclass(frozen=True)
+class WorkspaceFit:
+    """Result of :func:`fit_workspace`.
+
+    Attributes
+    ----------
+    model : Workspace
+    rmse : ndarray, shape (3,)
+        Root-mean-square residual per axis (mm).
+    max_error : ndarray, shape (3,)
+        Largest absolute residual per axis (mm).
+    """
+
+    model: Workspace
+    rmse: np.ndarray
+    max_error: np.ndarray
+
+
+def _series(x, name: str, shape_tail=()) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != tuple(shape_tail):
+        raise ValueError(f"{name}: expected shape (n, {', '.join(map(str, shape_tail))})"
+                         if shape_tail else f"{name}: expected a 1-D series, got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1))
+    if bad.size:
+        raise ValueError(f"{name}: non-finite value in row {bad[0]}")
+    return arr
+
+
+def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
+                  provenance: dict | None = None) -> WorkspaceFit:
+    """Least-squares Eq. 2 polynomials of degree ``degree`` on every axis.
+
+    Parameters
+    ----------
+    mu_bar : array_like, shape (n,)
+        Effective pressure; on a quasi-static sweep, the valve's pressure reading.
+    y_mm : array_like, shape (n, 3)
+        Tip positions ``X - O`` (Eq. 1).
+    degree : int
+        ``N_x = N_y = N_z`` (seed 001: 5).
+    n_samples : int
+        Number of sampled pairs kept for the inverse, spread over the data's pressure range.
+    provenance : dict, optional
+        Recorded in the workspace.
+
+    Examples
+    --------
+    >>> mu = np.linspace(0.0, 0.3, 50)
+    >>> fit = fit_workspace(mu, np.column_stack([mu, 2 * mu, 3 * mu]), degree=1)
+    >>> fit.model.coef.round(9).tolist(), float(fit.rmse.max()) < 1e-9
+    ([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0]], True)
+    """
+    mu = _series(mu_bar, "mu_bar")
+    y = _series(y_mm, "y_mm", (3,))
+    if y.shape[0] != mu.size:
+        raise ValueError(f"y_mm: {y.shape[0]} rows for {mu.size} pressures")
+    if int(degree) != degree or degree < 1:
+        raise ValueError(f"degree: expected an integer >= 1, got {degree!r}")
+    if np.unique(mu).size <= degree:
+        raise ValueError(f"mu_bar: {np.unique(mu).size} distinct pressures cannot fix a degree "
+                         f"{degree} polynomial")
+    coef = np.empty((3, degree + 1))
+    for a in range(3):  # fitted on a scaled variable, converted to powers of mu (Eq. 2 form)
+        coef[a] = np.polynomial.Polynomial.fit(mu, y[:, a], degree).convert().coef
+    ws = Workspace(coef, float(mu.min()), float(mu.max()), n_samples,
+                   {"fit": "least squares, Eq. 2", "degree": int(degree), "rows": int(mu.size),
+                    **(provenance or {})})
+    res = ws(mu) - y
+    return WorkspaceFit(ws, np.sqrt(np.mean(res ** 2, axis=0)), np.abs(res).max(axis=0))
+
+
+@dataclass(frozen=True)
+class SBPSAFit:
+    """Result of :func:`identify_sbpsa`.
+
+    Attributes
+    ----------
+    model : SBPSAModel
+    workspace_rmse_mm : ndarray, shape (3,)
+        Eq. 2 fit residual on the quasi-static sweep, per axis.
+    hysteresis_rmse_bar : float
+        Eq. 8 fit residual of the effective pressure.
+    hysteresis_rmse_mm : ndarray, shape (3,)
+        Position error of ``Y(H[p])`` against the excitation's measured positions, per axis
+        (rows inside the workspace range).
+    mu_bar : ndarray
+        Effective pressure recovered from the excitation's positions (Eq. 3).
+    mask : ndarray of bool
+        Rows of the excitation inside the workspace's sampled range (used by the fit).
+    max_loop_gain : float
+        See :attr:`PCPIFit.max_loop_gain`.
+    """
+
+    model: SBPSAModel
+    workspace_rmse_mm: np.ndarray
+    hysteresis_rmse_bar: float
+    hysteresis_rmse_mm: np.ndarray
+    mu_bar: np.ndarray
+    mask: np.ndarray
+    max_loop_gain: float
+
+
+def identify_sbpsa(sweep: TipLog, excitation: TipLog, *, degree: int = 5,
+                   n_samples: int = 2001, skip_s: float = 0.0, n_play: int = 10, n_poly: int = 2,
+                   r_max: float = 0.4) -> SBPSAFit:
+    """Seed 001 §2.3: workspace from the quasi-static sweep, hysteresis from the excitation.
+
+    Parameters
+    ----------
+    sweep : TipLog
+        Quasi-static sine sweep (Eq. 11 / 17): fits Eq. 2 against the valve's pressure reading.
+    excitation : TipLog
+        Three-hump excitation (Eq. 12): ``mu = Y^{-1}(y)`` (Eq. 3, ``F = I``), then Eq. 8-9 by
+        least squares; rows whose ``mu`` is clamped at an end of the workspace range are left
+        out of the cost.
+    degree, n_samples : int
+        Eq. 2 degree and number of sampled pairs.
+    skip_s : float
+        Leading part of the sweep left out (the approach from rest to the sweep's bias).
+    n_play, n_poly, r_max
+        See :func:`fit_pcpi`.
+    """
+    keep = sweep.t_s >= sweep.t_s[0] + skip_s
+    if keep.sum() <= degree:
+        raise ValueError(f"sweep: {int(keep.sum())} rows after skip_s = {skip_s} s")
+    ws_fit = fit_workspace(sweep.p_meas_bar[keep], sweep.y_mm[keep], degree, n_samples,
+                           provenance={"data": sweep.meta.get("source", "log"),
+                                       "skip_s": float(skip_s)})
+    ws = ws_fit.model
+    inv = workspace_inverse(ws, excitation.y_mm)
+    half = ws.resolution_bar
+    inside = (inv.mu_bar > ws.mu_min_bar + half) & (inv.mu_bar < ws.mu_max_bar - half)
+    p = np.clip(excitation.p_meas_bar, 0.0, None)
+    hf = fit_pcpi(p, inv.mu_bar, n_play, n_poly, r_max, mask=inside,
+                  provenance={"data": excitation.meta.get("source", "log")})
+    mu_hat, _ = hf.model.predict(p)
+    pos_err = ws(mu_hat)[inside] - excitation.y_mm[inside]
+    model = SBPSAModel(ws, hf.model, {"identified": "seed 001 §2.3 (Eq. 2-3, 8-9, 11-12)",
+                                      "software": f"softact {__version__}"})
+    return SBPSAFit(model, ws_fit.rmse, hf.rmse,
+                          np.sqrt(np.mean(pos_err ** 2, axis=0)), inv.mu_bar, inside,
+                          hf.max_loop_gain)
+
+
+# ----------------------------------------------------------------------------- command line
+def cli_sbpsa_identify(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``softact sbpsa-identify SWEEP.csv EXCITATION.csv -o MODEL.json``."""
+    parser.add_argument("sweep", type=Path,
+                        help="log of the quasi-static sweep (Eq. 11/17), columns t_s, p_cmd_bar, "
+                             "p_meas_bar, x_mm, y_mm, z_mm")
+    parser.add_argument("excitation", type=Path, help="log of the Eq. 12 excitation, same columns")
+    parser.add_argument("-o", "--out", type=Path, required=True,
+                        help="SBPSA model JSON to write (its folder is created if missing)")
+    parser.add_argument("--degree", type=int, default=5, help="Eq. 2 degree per axis")
+    parser.add_argument("--n-samples", type=int, default=1001, help="Eq. 3 sampled pairs")
+    parser.add_argument("--skip-s", type=float, default=0.0,
+                        help="leading seconds of the sweep left out (approach to its bias)")
+    parser.add_argument("--n-play", type=int, default=6, help="Eq. 5 play operators")
+    parser.add_argument("--n-poly", type=int, default=2, help="Eq. 9 polynomial degree")
+    parser.add_argument("--r-max", type=float, default=0.3,
+                        help="largest play threshold (normalised pressure)")
+    parser.set_defaults(func=_run_identify)
+
+
+def _run_identify(args: argparse.Namespace) -> int:
+    check_output_file(args.out, option="--out")
+    ident = identify_sbpsa(read_tip_log(args.sweep), read_tip_log(args.excitation), degree=args.degree,
+                     n_samples=args.n_samples, skip_s=args.skip_s, n_play=args.n_play,
+                     n_poly=args.n_poly, r_max=args.r_max)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_model(ident.model, args.out)
+    ws = ident.model.workspace
+    print(f"workspace: degree {ws.degree}, mu {ws.mu_min_bar:.3f}-{ws.mu_max_bar:.3f} bar, "
+          f"RMSE per axis {np.round(ident.workspace_rmse_mm, 2).tolist()} mm")
+    print(f"hysteresis: RMSE {ident.hysteresis_rmse_bar * 1000:.2f} mbar, tip RMSE per axis "
+          f"{np.round(ident.hysteresis_rmse_mm, 2).tolist()} mm on {ident.mask.mean():.0%} of rows")
+    gain = ident.max_loop_gain
+    print(f"Eq. 10 loop gain {gain:.2f}: "
+          + ("the feedback inverse contracts" if gain < 1 else
+             "NOT below 1, the feedback inverse may not converge (try --n-poly 1)"))
+    print(f"wrote {args.out}")
+    return 0

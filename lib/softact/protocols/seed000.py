@@ -1,0 +1,622 @@
+"""Seed 000 (Sowaruth and Herzig): its settings, trajectories, data sources, controller choices
+and experiments (II-B to II-E, III-B, III-C), over the shared trial runner.
+
+:class:`Seed000Setup` holds the paper's settings once (bisection tolerance and cap, set-point
+range, trajectory range, sample rate, characterisation loops); every function here takes its
+values from :data:`SETUP` unless given others. Seed 000's two trajectories are
+:func:`seed000_full` (3.5 -> 20.5 -> 3.5 mm in 1 mm steps, 5 s each) and :func:`seed000_half`
+(3.5 -> 10.5 -> 3.5 mm). The controllers are built from fitted models only
+(:func:`fit_controller_models` identifies them from a characterisation log;
+:func:`load_controller_models` reads model JSON files): nothing here knows the twin's parameters.
+:func:`run_trials` runs one of them over a trajectory with seed 000's settings
+(:func:`softact.protocols.trials.run_trials`).
+
+Examples
+--------
+>>> import tempfile
+>>> from softact import paper
+>>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz
+(0.05, 64, 7.5)
+>>> ctrl = make_controller("poly", ControllerModels(paper.hbma_mpi(), paper.hbma_poly(),
+...                                                 (3.5, 25.7), "seed 000"))
+>>> exp = run_trials(ctrl, step_trajectory(3.5, 5.5, dwell_s=2.0), "sim://", trials=1, seed=5,
+...                  out_dir=tempfile.mkdtemp(), progress=False)
+>>> exp.trials[0].commands.p_cmd_bar.round(4).tolist()[:2]
+[0.0111, 0.0412]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from softact import paper, paths
+from softact.control.feedforward import INVERSES, FeedforwardPID, MPIFeedforward, PolyFeedforward
+from softact.control.pid import PID
+from softact.files import check_output_dir
+from softact.hysteresis.models import MPIModel, PolyModel, load_model, save_model
+from softact.identify import excitation
+from softact.identify.fit import FitData, MPIConfig, fit_mpi, fit_poly
+from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
+from softact.protocols import trials as _trials
+from softact.protocols.trials import (Experiment, Trajectory, _base_seed, read_trajectory,
+                                      step_trajectory, trial_url)
+from softact.rig.runs import characterise, find_run_csv
+from softact.vision.live import run_camera
+
+__all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_trajectory",
+           "CONTROLLERS", "ControllerModels", "DEFAULT_MPI_CANDIDATES", "fit_controller_models",
+           "load_controller_models", "notebook02_model_files", "resolve_models", "record_models",
+           "make_controller", "run_trials", "published_model_log", "bundled_runs",
+           "characterisation_csv", "cli_run_controller"]
+
+
+@dataclass(frozen=True)
+class Seed000Setup:
+    """Seed 000's settings, stated once.
+
+    Attributes
+    ----------
+    eps_mm : float
+        Tolerance of the bisection inverse (II-E: 0.05 mm).
+    max_iter : int
+        Iteration cap of the bisection (64).
+    p_range_bar : (float, float)
+        Set points the controllers and the host accept (0-0.25 bar).
+    h_range_mm : (float, float)
+        Targets of the full trajectory (3.5-20.5 mm; the half one goes to 10.5 mm).
+    rate_hz : float
+        Sample rate of the rig (about 7.5 Hz).
+    loops_bar : tuple of float
+        Peak pressures of the six characterisation loops (II-B).
+    step_bar, dwell_s : float
+        Pressure step of the characterisation and the hold of every step (5 s, also every
+        trajectory step).
+    """
+
+    eps_mm: float = 0.05
+    max_iter: int = 64
+    p_range_bar: tuple = (0.0, 0.25)
+    h_range_mm: tuple = (3.5, 20.5)
+    rate_hz: float = 7.5
+    loops_bar: tuple = excitation.SEED000_LOOPS
+    step_bar: float = 0.005
+    dwell_s: float = 5.0
+
+
+#: Seed 000's settings.
+SETUP = Seed000Setup()
+
+#: Controller kinds :func:`make_controller` builds.
+CONTROLLERS = ("poly", "mpi", "mpi+pid")
+
+
+def seed000_full(dwell_s: float = SETUP.dwell_s) -> Trajectory:
+    """Seed 000's full inflation: 3.5 -> 20.5 -> 3.5 mm in 1 mm steps held 5 s (II-E)."""
+    return step_trajectory(*SETUP.h_range_mm, 1.0, dwell_s, name="full")
+
+
+def seed000_half(dwell_s: float = SETUP.dwell_s) -> Trajectory:
+    """Seed 000's half inflation: 3.5 -> 10.5 -> 3.5 mm in 1 mm steps held 5 s (II-E)."""
+    return step_trajectory(SETUP.h_range_mm[0], 10.5, 1.0, dwell_s, name="half")
+
+
+def get_trajectory(spec: str, dwell_s: float = SETUP.dwell_s) -> Trajectory:
+    """``"full"``, ``"half"`` (seed 000) or the path of a trajectory CSV."""
+    if spec == "full":
+        return seed000_full(dwell_s)
+    if spec == "half":
+        return seed000_half(dwell_s)
+    return read_trajectory(spec)
+
+
+# ----------------------------------------------------------------------------- models
+@dataclass(frozen=True)
+class ControllerModels:
+    """The fitted models the controllers are built from.
+
+    Attributes
+    ----------
+    mpi : MPIModel
+        Pressure (bar) -> position (mm), inverted by :class:`MPIFeedforward`.
+    poly : PolyModel
+        ``P(H)``: pressure (bar) from position (mm), used by :class:`PolyFeedforward`.
+    h_range : (float, float)
+        Positions the models were identified on (mm); targets outside are clamped.
+    source : str
+        Where the models came from.
+    details : dict
+        Fit statistics and the candidates tried (for the notebook).
+    """
+
+    mpi: MPIModel
+    poly: PolyModel
+    h_range: tuple
+    source: str
+    details: dict = field(default_factory=dict)
+
+    def save(self, folder: str | Path) -> tuple[Path, Path]:
+        """Write ``mpi_model.json`` and ``poly_model.json`` into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = folder / "mpi_model.json", folder / "poly_model.json"
+        save_model(self.mpi, paths[0])
+        save_model(self.poly, paths[1])
+        return paths
+
+
+#: MPI configurations tried by :func:`fit_controller_models`, most detailed first:
+#: (n_p, n_d, lambda) with seed 000's power-law threshold schemes.
+DEFAULT_MPI_CANDIDATES = ((28, 30, 1e-4), (28, 30, 1e-3), (28, 30, 1e-2), (20, 15, 1e-3),
+                          (15, 10, 1e-3), (12, 8, 1e-3), (10, 5, 1e-3), (10, 5, 1e-2))
+
+
+def _dips_mm(model: MPIModel, eps: float) -> tuple[float, int]:
+    """Deepest dip (mm) and most roots of a target, from a quick invertibility report."""
+    rep = model.invertibility(eps=eps, n_grid=20, n_random=0)
+    return rep.max_depth * model.scaling.y_span, rep.max_roots
+
+
+def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
+                          candidates=DEFAULT_MPI_CANDIDATES, degree: int = 6,
+                          preprocess_config=None, progress: bool = False) -> ControllerModels:
+    """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
+
+    The log is preprocessed (:func:`softact.identify.preprocess.preprocess`: transients out, smoothing,
+    resampling, input hold); ``P(H)`` is the degree-``degree`` polynomial of the measured
+    pressure against position (:func:`softact.identify.fit_poly`); the MPI model is the
+    lowest-RMSE successful fit (:func:`softact.identify.fit_mpi`, convex start) among
+    ``candidates``. Dips in a candidate's branches are reported (its deepest dip and the most
+    roots a target has, from a quick :func:`~softact.hysteresis.invertibility.invertibility` report), not held
+    against it: both inverses meet every target the model can reach.
+
+    Parameters
+    ----------
+    log_path : path
+        CSV with ``t_s``, ``p_meas_bar``, ``h_mm`` (and ``p_cmd_bar`` for the settle test), or a
+        run folder holding one.
+    eps : float
+        Bisection tolerance (mm) for the candidates' reports.
+    candidates : sequence of (n_p, n_d, lambda)
+        MPI configurations to try.
+    degree : int
+        Degree of ``P(H)``.
+    preprocess_config : PreprocessConfig, optional
+    progress : bool
+        tqdm bar over the candidates.
+
+    Raises
+    ------
+    ValueError
+        If no candidate fit succeeds (the message lists the statuses).
+    """
+    csv = find_run_csv(log_path)
+    prep = preprocess(read_log(csv), preprocess_config or PreprocessConfig())
+    poly_fit = fit_poly(prep.y, prep.x, degree, input_col=prep.log.output_col,
+                        output_col=prep.log.input_col, provenance=prep.provenance())
+    data = FitData.from_prepared(prep)
+    rows, best = [], None
+    for n_p, n_d, lam in tqdm(candidates, desc="MPI fits", disable=not progress, leave=False):
+        fit = fit_mpi(data, MPIConfig(n_p=int(n_p), n_d=int(n_d), lam_play=lam, lam_dz=lam))
+        dip_mm, max_roots = _dips_mm(fit.model, eps) if fit.success else (math.nan, 0)
+        rows.append({"n_p": int(n_p), "n_d": int(n_d), "lam": float(lam), "rmse_mm": fit.rmse,
+                     "status": fit.status, "success": bool(fit.success), "dip_mm": dip_mm,
+                     "max_roots": max_roots})
+        if fit.success and (best is None or fit.rmse < best.rmse):
+            best = fit
+    table = pd.DataFrame(rows)
+    if best is None:
+        raise ValueError(f"{csv}: none of the {len(rows)} MPI candidate fits succeeded: "
+                         + "; ".join(f"{r['n_p']}x{r['n_d']}: {r['status']}" for r in rows))
+    details = {"log": str(csv), "rows": prep.n, "poly_rmse_bar": poly_fit.rmse,
+               "mpi_rmse_mm": best.rmse, "mpi_n_p": best.model.n_p, "mpi_n_d": best.model.n_d,
+               "candidates": table}
+    h_range = (float(prep.y.min()), float(prep.y.max()))
+    return ControllerModels(best.model, poly_fit.model, h_range, f"fitted to {csv}", details)
+
+
+def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> ControllerModels:
+    """Read the two models from JSON (:func:`softact.hysteresis.models.load_model`).
+
+    The position range is the MPI model's output range (its scaling).
+    """
+    mpi, poly = load_model(mpi_path), load_model(poly_path)
+    if not isinstance(mpi, MPIModel):
+        raise ValueError(f"{mpi_path}: expected an MPI or PI model, got {type(mpi).__name__}")
+    if not isinstance(poly, PolyModel):
+        raise ValueError(f"{poly_path}: expected a polynomial model, got {type(poly).__name__}")
+    sc = mpi.scaling
+    return ControllerModels(mpi, poly, (float(sc.y_min), float(sc.y_max)),
+                            f"loaded from {mpi_path} and {poly_path}")
+
+
+def notebook02_model_files() -> tuple[Path, Path] | None:
+    """The models notebook 02 selected, if it has run: ``(MPI JSON, P(H) JSON)`` or ``None``.
+
+    Looked for in ``02_mpi_grid_search/`` under :func:`softact.paths.results_dir`
+    (``grid/best_model.json`` and ``poly_p_of_h.json``).
+    """
+    folder = paths.results_dir() / "02_mpi_grid_search"
+    mpi, poly = folder / "grid" / "best_model.json", folder / "poly_p_of_h.json"
+    return (mpi, poly) if mpi.is_file() and poly.is_file() else None
+
+
+_SOURCES = ("auto", "notebook02", "bundled", "characterise", "files")
+
+
+def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
+                   characterisation_seed: int = 100, bundled_run: str = "", eps: float = SETUP.eps_mm,
+                   mpi_file: str | Path = "", poly_file: str | Path = "",
+                   candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
+    """The controllers' models from the chosen source.
+
+    ``"files"``: ``mpi_file`` and ``poly_file``; ``"notebook02"``: the models notebook 02 saved
+    (:func:`notebook02_model_files`); ``"bundled"``: identified (:func:`fit_controller_models`)
+    from a characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
+    ``"characterise"``: record seed 000's characterisation (:func:`softact.rig.runs.characterise`)
+    through ``port`` into ``folder/characterisation`` (on ``sim://`` with noise seed
+    ``characterisation_seed``) and identify both models from it; ``"auto"``: notebook 02's
+    models when they exist, else ``"bundled"`` when there is a bundled run, else
+    ``"characterise"``. No source is refused for dips in its MPI model (the controllers handle
+    them). The returned ``source`` says which was used and why.
+    """
+    if source not in _SOURCES:
+        raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
+    if source == "files":
+        if not (mpi_file and poly_file):
+            raise ValueError("model source 'files' needs mpi_file and poly_file")
+        return load_controller_models(mpi_file, poly_file)
+    why = ""
+    if source in ("auto", "notebook02"):
+        found = notebook02_model_files()
+        if found is None and source == "notebook02":
+            raise ValueError("notebook 02 has saved no models (run notebooks/02_mpi_grid_search)")
+        if found is not None:
+            models = load_controller_models(*found)
+            return ControllerModels(models.mpi, models.poly, models.h_range,
+                                    f"notebook 02: {models.source}")
+        why = "notebook 02 has saved no models; "
+    fit = {"eps": eps, "candidates": candidates, "progress": progress}
+    if source in ("auto", "bundled"):
+        try:
+            csv, origin = characterisation_csv("bundled", bundled_run)
+        except ValueError:
+            if source == "bundled":
+                raise
+        else:
+            models = fit_controller_models(csv, **fit)
+            return ControllerModels(models.mpi, models.poly, models.h_range,
+                                    f"{why}identified from the {origin}", models.details)
+        why += "no bundled characterisation run; "
+    out = Path(folder) / "characterisation"
+    res = characterise(trial_url(port, characterisation_seed if _base_seed(port, None) is not None
+                                 else None), out_dir=out, progress=progress)
+    if res.status != "complete":
+        raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
+                           f"{res.meta.get('message', '')} (log kept in {out})")
+    models = fit_controller_models(out, **fit)
+    return ControllerModels(models.mpi, models.poly, models.h_range,
+                            f"{why}identified from a characterisation recorded on {res.meta['port']}",
+                            models.details)
+
+
+def _file_record(path: Path) -> dict:
+    return {"file": str(Path(path).resolve()),
+            "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+
+
+def record_models(models: ControllerModels, folder: str | Path, *,
+                  eps: float = SETUP.eps_mm) -> dict:
+    """Save the controllers' models into ``folder`` and describe them, so that runs are traceable.
+
+    Writes ``mpi_model.json`` and ``poly_model.json`` (:meth:`ControllerModels.save`) and
+    ``models.json`` (``schema_version`` 1) holding the returned record.
+
+    Returns
+    -------
+    dict
+        ``source`` (where the models came from); ``mpi``: ``file`` (absolute path), ``sha256``,
+        ``kind``, ``n_p``, ``n_d`` and the fit's ``rmse_mm``; ``poly``: ``file``, ``sha256``,
+        ``degree`` and ``rmse_bar`` (RMSEs as the models' provenance records them, ``None``
+        where it does not, e.g. for a published model); ``h_range_mm``; ``invertibility``: the
+        MPI model's report (:meth:`~softact.hysteresis.models.MPIModel.invertibility`, tolerance ``eps``
+        mm): ``monotone``, ``deepest_dip_mm``, ``max_roots`` and its ``summary`` text;
+        ``record``: the path of ``models.json``.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from softact import paper
+    >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
+    >>> rec = record_models(m, tempfile.mkdtemp())
+    >>> rec["mpi"]["n_p"], rec["mpi"]["rmse_mm"], round(rec["invertibility"]["deepest_dip_mm"], 2)
+    (28, None, 0.45)
+    >>> json.load(open(rec["record"]))["mpi"]["sha256"] == rec["mpi"]["sha256"]
+    True
+    """
+    folder = Path(folder)
+    mpi_path, poly_path = models.save(folder)
+    rep = models.mpi.invertibility(eps=eps)
+
+    def rmse(model):
+        value = model.provenance.get("rmse")
+        return None if value is None else float(value)
+
+    record = {
+        "schema_version": 1,
+        "source": models.source,
+        "mpi": {**_file_record(mpi_path), "kind": models.mpi.kind, "n_p": models.mpi.n_p,
+                "n_d": models.mpi.n_d, "rmse_mm": rmse(models.mpi)},
+        "poly": {**_file_record(poly_path), "degree": models.poly.degree,
+                 "rmse_bar": rmse(models.poly)},
+        "h_range_mm": [float(models.h_range[0]), float(models.h_range[1])],
+        "invertibility": {"eps_mm": float(eps), "monotone": bool(rep.monotone),
+                          "deepest_dip_mm": float(rep.max_depth * models.mpi.scaling.y_span),
+                          "max_roots": int(rep.max_roots), "summary": rep.summary("bar", "mm")},
+    }
+    path = folder / "models.json"
+    path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    return {**record, "record": str(path.resolve())}
+
+
+def make_controller(kind: str, models: ControllerModels, *, target_range=None,
+                    inverse: str = "exact", eps: float = SETUP.eps_mm,
+                    max_iter: int = SETUP.max_iter, pid_gains=(0.001, 0.0005, 0.0),
+                    p_range=SETUP.p_range_bar, dt: float = 1 / SETUP.rate_hz):
+    """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
+
+    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"`` with
+    ``eps``, ``max_iter``; :class:`MPIFeedforward`) and accepts any MPI model: targets it cannot
+    reach from its state are clamped and counted, dips are reported. ``pid_gains`` are
+    ``(kp, ki, kd)`` of the PID on the camera position (bar per mm, bar per mm s, bar s per mm);
+    its correction is limited to +-0.05 bar. The default is gentle: near the snap-through (where
+    a fraction of a millibar moves the apex by millimetres) more integral action overshoots by
+    several millimetres.
+
+    >>> from softact import paper
+    >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
+    >>> ctrl = make_controller("mpi", m, inverse="bisection")
+    >>> type(ctrl).__name__, ctrl.inverse
+    ('MPIFeedforward', 'bisection')
+    """
+    lo, hi = models.h_range
+    if kind == "poly":
+        return PolyFeedforward(models.poly, h_range=(lo, hi), p_range=p_range)
+    if kind in ("mpi", "mpi+pid"):
+        ff = MPIFeedforward(models.mpi, inverse=inverse, eps=eps, max_iter=max_iter,
+                            target_range=target_range)
+        if kind == "mpi":
+            return ff
+        kp, ki, kd = (float(g) for g in pid_gains)
+        return FeedforwardPID(ff, PID(kp, ki, kd, dt=dt, u_min=-0.05, u_max=0.05), p_range)
+    raise ValueError(f"controller kind: expected one of {CONTROLLERS}, got {kind!r}")
+
+
+def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *,
+               setup: Seed000Setup = SETUP, **kwargs) -> Experiment:
+    """:func:`softact.protocols.trials.run_trials` with seed 000's set-point range and sample
+    rate (``setup``); the other arguments as there."""
+    return _trials.run_trials(controller, trajectory, port, p_range_bar=setup.p_range_bar,
+                              rate_hz=setup.rate_hz, **kwargs)
+
+
+# ----------------------------------------------------------------------------- data
+def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP.rate_hz,
+                        noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
+                        loops=SETUP.loops_bar, step: float = SETUP.step_bar,
+                        dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
+    """A characterisation log made by driving a known MPI model through seed 000's protocol.
+
+    The staircase of :func:`softact.identify.excitation.staircase` is sampled at ``rate_hz`` (seed 000:
+    about 7.5 Hz); the model (default :func:`softact.paper.hbma_mpi`) turns the commanded
+    pressure into the position; seeded Gaussian sensor noise is added to both measured columns.
+
+    Parameters
+    ----------
+    model : MPIModel, optional
+        Pressure (bar) to position (mm) model; default the published one.
+    rate_hz : float
+        Sampling rate.
+    noise_p_bar, noise_h_mm : float
+        Standard deviations of the pressure-sensor and position noise.
+    seed : int
+        Seed of the noise.
+    loops, step, dwell_s : optional
+        Protocol, as in :func:`softact.identify.excitation.staircase`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
+
+    Examples
+    --------
+    >>> frame = published_model_log(seed=1)
+    >>> list(frame.columns)
+    ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'loop']
+    >>> len(frame), round(float(frame.h_mm.max()), 1)
+    (12300, 25.8)
+    """
+    if not (noise_p_bar >= 0 and noise_h_mm >= 0):
+        raise ValueError(f"noise levels must be >= 0, got {noise_p_bar!r} and {noise_h_mm!r}")
+    model = paper.hbma_mpi() if model is None else model
+    stairs = excitation.staircase(loops=loops, step=step, dwell_s=dwell_s, peak_dwell_s=dwell_s)
+    t, p, loop = stairs.sample(rate_hz)
+    h, _ = model.predict(p)
+    rng = np.random.default_rng(seed)
+    return pd.DataFrame({"t_s": t, "p_cmd_bar": p,
+                         "p_meas_bar": p + noise_p_bar * rng.standard_normal(t.size),
+                         "h_mm": h + noise_h_mm * rng.standard_normal(t.size),
+                         "loop": loop})
+
+
+def bundled_runs() -> list[Path]:
+    """Run folders under ``data/runs/`` that hold a ``run.json``, sorted by name."""
+    root = paths.runs_dir()
+    return sorted(p for p in root.iterdir() if (p / "run.json").is_file()) if root.is_dir() else []
+
+
+def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | Path | None = None,
+                         columns: tuple[str, ...] = ("t_s", "p_meas_bar", "h_mm"),
+                         **generate) -> tuple[Path, str]:
+    """The characterisation log to identify from, and a sentence saying where it came from.
+
+    Parameters
+    ----------
+    source : {"auto", "bundled", "generated"}
+        ``"bundled"``: a run folder of ``data/runs/`` (``run``, or the first one with a CSV that
+        has ``columns``); ``"generated"``: :func:`published_model_log` written to
+        ``folder/published_model_characterisation.csv``; ``"auto"``: bundled when there is
+        such a run, else generated.
+    run : str
+        Name of the bundled run folder ("" for the first suitable one).
+    folder : path, optional
+        Where a generated log is written (default ``build/identify``).
+    columns : tuple of str
+        Columns the log must have.
+    **generate
+        Arguments of :func:`published_model_log` (noise levels, seed, ...).
+
+    Raises
+    ------
+    ValueError
+        If ``source="bundled"`` and no suitable run exists, or ``source`` is unknown.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path, origin = characterisation_csv("generated", folder=tempfile.mkdtemp(), seed=4)
+    >>> path.name, origin.startswith("generated")
+    ('published_model_characterisation.csv', True)
+    """
+    if source not in ("auto", "bundled", "generated"):
+        raise ValueError(f"source: expected 'auto', 'bundled' or 'generated', got {source!r}")
+    if source in ("auto", "bundled"):
+        runs = [paths.runs_dir() / run] if run else bundled_runs()
+        problems = []
+        for folder_run in runs:
+            try:
+                return find_run_csv(folder_run, columns), f"bundled run {folder_run.name}"
+            except (ValueError, FileNotFoundError) as exc:
+                problems.append(str(exc))
+        if source == "bundled":
+            raise ValueError(f"no bundled run with columns {list(columns)} in "
+                             f"{paths.runs_dir()}" + (f": {'; '.join(problems)}" if problems
+                                                      else ""))
+    out = Path(folder) if folder is not None else paths.build_dir() / "identify"
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "published_model_characterisation.csv"
+    published_model_log(**generate).to_csv(path, index=False)
+    settings = ", ".join(f"{k}={v}" for k, v in sorted(generate.items()))
+    return path, ("generated from the published model (seed 000 Tables II-III) through the "
+                  "seed 000 protocol" + (f" ({settings})" if settings else ""))
+
+
+# ----------------------------------------------------------------------------- CLI
+def _print_summary(exp: Experiment, settle_s: float) -> None:
+    """The steady-state table; with fewer than two complete trials there is no repeatability."""
+    table = exp.summary(settle_s)
+    n = len(exp.complete)
+    if n >= 2:
+        print(table.round(4).to_string())
+        return
+    print(table[["trials", "mean_abs_mm", "max_abs_mm"]].round(4).to_string())
+    print(f"repeatability: none from {n} complete trial (the scatter across trials needs at "
+          "least 2: --trials 2 or more)")
+
+
+def _run_controller_cmd(args) -> int:
+    check_output_dir(args.out, option="--out")
+    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
+    traj = get_trajectory(args.trajectory, args.dwell)
+    if args.mpi_model and args.poly_model:
+        models = load_controller_models(args.mpi_model, args.poly_model)
+    elif args.characterisation:
+        models = fit_controller_models(args.characterisation, eps=args.eps)
+    else:
+        raise ValueError("give --mpi-model and --poly-model, or --characterisation LOG")
+    out = Path(args.out)
+    record = record_models(models, out / "models", eps=args.eps)
+    mpi, poly = record["mpi"], record["poly"]
+    fmt = (lambda v, unit: "n/a" if v is None else f"{v:.4g} {unit}")
+    print(f"models: {models.source}")
+    if "candidates" in models.details:
+        cand = models.details["candidates"]
+        print(cand[["n_p", "n_d", "lam", "rmse_mm", "status", "dip_mm", "max_roots"]].to_string(
+            index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"MPI: n_p = {mpi['n_p']}, n_d = {mpi['n_d']}, RMSE {fmt(mpi['rmse_mm'], 'mm')}; "
+          f"P(H): degree {poly['degree']}, RMSE {fmt(poly['rmse_bar'], 'bar')}; positions "
+          f"{record['h_range_mm'][0]:.2f}-{record['h_range_mm'][1]:.2f} mm")
+    print(f"MPI inverse report (tolerance {args.eps:g} mm):")
+    print(record["invertibility"]["summary"])
+    print(f"models saved to {out / 'models'} (models.json: files, SHA-256, fit statistics)")
+    in_runs = {**record, "invertibility": {k: v for k, v in record["invertibility"].items()
+                                           if k != "summary"}}
+    worst = 0
+    for kind in args.controller:
+        ctrl = make_controller(kind, models, target_range=traj.range_mm, inverse=args.inverse,
+                               eps=args.eps)
+        exp = run_trials(ctrl, traj, args.port, trials=args.trials, seed=args.seed,
+                         out_dir=out / traj.name / kind.replace("+", "_"), label=kind,
+                         progress=not args.no_progress, camera=camera,
+                         settings={"inverse": args.inverse if kind != "poly" else None,
+                                   "models": in_runs})
+        for t in exp.trials:
+            print(f"{kind} trial {t.index}: {t.status}" + (f" ({t.message})" if t.message else "")
+                  + f", {t.clamped} clamped, {t.path}")
+        seen = [t for t in exp.complete if np.isfinite(t.log["h_mm"]).any()]
+        blind = [t for t in exp.complete if t not in seen]
+        if blind:
+            sync = json.loads((blind[0].path / "run.json").read_text()).get("sync", {})
+            print(f"no camera position in {len(blind)} trial(s) "
+                  f"({sync.get('error', 'no frame near the samples')}): the errors need the "
+                  "camera. " + (f"Is the camera program writing {args.camera}?" if args.camera
+                                else "On a serial port pass --camera FILE (the CSV t_cam_s,"
+                                "h_mm,led a camera program writes; rig-sim --pty --camera-csv "
+                                "FILE)"))
+            worst = 1
+        if seen:
+            _print_summary(Experiment(exp.controller, exp.trajectory, seen), args.settle_s)
+        worst = max(worst, 0 if len(exp.complete) == args.trials else 1)
+    return worst
+
+
+def cli_run_controller(parser: argparse.ArgumentParser) -> None:
+    """``softact run-controller``: seed 000 step trajectories with a controller, N trials."""
+    parser.add_argument("--port", default="sim://", help="serial URL: sim:// (default), a pty "
+                        "path or /dev/ttyACM0")
+    parser.add_argument("--trajectory", default="full",
+                        help="'full', 'half' (seed 000) or a CSV with h_target_mm,dwell_s")
+    parser.add_argument("--dwell", type=float, default=5.0, help="dwell per step for full/half, s")
+    parser.add_argument("--controller", nargs="+", choices=CONTROLLERS, default=["poly", "mpi"],
+                        help="controllers to run (default poly mpi)")
+    parser.add_argument("--mpi-model", help="MPI model JSON")
+    parser.add_argument("--poly-model", help="polynomial P(H) JSON")
+    parser.add_argument("--characterisation", help="characterisation log (CSV or run folder) "
+                        "to fit both models from, instead of model files")
+    parser.add_argument("--trials", type=int, default=3, help="trials per controller (default 3)")
+    parser.add_argument("--seed", type=int, default=None, help="base noise seed on sim://")
+    parser.add_argument("--inverse", choices=INVERSES, default="exact",
+                        help="MPI inverse: exact (continuous commands, default) or bisection "
+                        "(seed 000's, tolerance --eps)")
+    parser.add_argument("--eps", type=float, default=SETUP.eps_mm, help="bisection tolerance, mm")
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) a camera "
+                        "program writes during the trials, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
+    parser.add_argument("--settle-s", type=float, default=2.5,
+                        help="transient excluded after each step for the statistics, s")
+    parser.add_argument("--camera-device", default=None, help="live camera tracked during each "
+                        "trial (feedback for mpi+pid): index, /dev/videoN, URL or realsense[:SERIAL]")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
+    parser.add_argument("--out", required=True, help="folder for the trial run folders")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(func=_run_controller_cmd)
