@@ -19,7 +19,8 @@ import skfuzzy as fuzz
 
 from softact.control import PID, FuzzyPID, FuzzySurface
 from softact.control.fuzzy import FIVE_TERMS, SEED002_RULES
-from softact.plants.pressure_loop import PressureLoopPlant, close_loop, square_signal
+from softact.plants.pressure_loop import PressureLoopPlant, close_loop
+from softact.protocols.seed002 import square_signal
 from _timing import median_time
 
 TARGET_S = 1.0

@@ -9,8 +9,9 @@ from scipy import optimize
 
 from softact import paths
 from softact.control import PID
-from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, SolenoidValve, grid_tune,
-                                          read_pump_table, close_loop, square_signal, step_signal)
+from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, SolenoidValve, close_loop,
+                                          read_pump_table)
+from softact.protocols.seed002 import grid_tune, square_signal, step_signal
 
 
 @pytest.fixture(scope="module")

@@ -24,8 +24,8 @@ The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u 
 exhaust valve for the fraction ``-u`` of the time (time-averaged flow); ``|u| <= 100``.
 
 :func:`close_loop` closes the loop with any controller of the workbook
-(``controller.command(target, measurement, dt)``); :func:`grid_tune` picks gains by a grid search
-on a cost of the response (same criterion for every controller, as seed 002 says it did).
+(``controller.command(target, measurement, dt)``); seed 002's set-point signals and the tuning of
+its controllers are in :mod:`softact.protocols.seed002`.
 
 Examples
 --------
@@ -43,9 +43,8 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from itertools import product
 from pathlib import Path
 
 import numpy as np
@@ -62,10 +61,6 @@ __all__ = [
     "PlantState",
     "LoopResult",
     "close_loop",
-    "step_signal",
-    "square_signal",
-    "grid_tune",
-    "TuneResult",
     "read_pump_table",
 ]
 
@@ -396,62 +391,3 @@ def close_loop(plant: PressureLoopPlant, controller: Controller, target_kpa, dt:
         pc += dt * dc
     return LoopResult(np.arange(n) * dt, target, np.array(ys), np.array(pcs), np.array(pas),
                       np.array(us), np.array(gains) if record_gains else None)
-
-
-def step_signal(t_s, start_kpa: float = 10.0, step_kpa: float = 10.0, period_s: float = 5.0,
-                stop_kpa: float = 90.0) -> np.ndarray:
-    """Staircase set-point: ``start`` then ``+step`` every ``period`` up to ``stop`` (seed 002 Fig. 26).
-
-    >>> step_signal([0, 4.9, 5.0, 12.0, 99.0]).tolist()
-    [10.0, 10.0, 20.0, 30.0, 90.0]
-    """
-    t = np.asarray(t_s, dtype=float)
-    return np.minimum(start_kpa + step_kpa * np.floor(t / period_s), stop_kpa)
-
-
-def square_signal(t_s, low_kpa: float = 20.0, high_kpa: float = 80.0,
-                  half_period_s: float = 10.0) -> np.ndarray:
-    """Square wave: ``low`` for ``half_period``, then ``high``, ... (seed 002 Fig. 27).
-
-    >>> square_signal([0, 9.99, 10.0, 25.0]).tolist()
-    [20.0, 20.0, 80.0, 20.0]
-    """
-    t = np.asarray(t_s, dtype=float)
-    return np.where(np.floor(t / half_period_s) % 2 == 0, low_kpa, high_kpa)
-
-
-@dataclass(frozen=True)
-class TuneResult:
-    """Best parameters of :func:`grid_tune`, their cost, and every evaluated point."""
-
-    params: dict
-    cost: float
-    table: pd.DataFrame
-
-
-def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Iterable[float]],
-              run: Callable[[Controller], float], progress: bool = False) -> TuneResult:
-    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid.
-
-    ``run`` simulates and scores one controller (e.g. IAE of a step from :mod:`softact.metrics`);
-    non-finite costs count as failures. Ties keep the first point in grid order.
-
-    >>> r = grid_tune(lambda a, b: (a, b), {"a": [1, 2], "b": [0, 3]}, lambda c: (c[0] - 2) ** 2 + c[1])
-    >>> r.params, r.cost
-    ({'a': 2, 'b': 0}, 0)
-    """
-    names = list(grid)
-    values = [list(grid[k]) for k in names]
-    if not names or any(len(v) == 0 for v in values):
-        raise ValueError("grid needs at least one parameter with at least one value")
-    rows, best, best_cost = [], None, math.inf
-    combos = list(product(*values))
-    for combo in tqdm(combos, disable=not progress, desc="tune"):
-        params = dict(zip(names, combo))
-        cost = run(make_controller(**params))
-        rows.append(params | {"cost": cost})
-        if math.isfinite(cost) and cost < best_cost:
-            best, best_cost = params, cost
-    if best is None:
-        raise RuntimeError("every grid point failed (non-finite cost)")
-    return TuneResult(best, best_cost, pd.DataFrame(rows))

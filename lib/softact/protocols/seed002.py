@@ -1,0 +1,93 @@
+"""Seed 002 (pump/valve pressure loop): its set-point signals and the tuning of its controllers.
+
+The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (``seed002()``: Table 2,
+Table 3's pump, Eq. 8's valve) with :func:`softact.plants.pressure_loop.close_loop`. Fig. 26 is
+the staircase :func:`step_signal` (10 -> 90 kPa, +10 kPa every 5 s), Fig. 27 the square wave
+:func:`square_signal` (20 <-> 80 kPa every 10 s); :func:`grid_tune` picks each controller's gains
+by the same grid search on a cost of the response (seed 002 says it tuned both alike).
+
+Examples
+--------
+>>> import numpy as np
+>>> from softact.control import PID
+>>> from softact.plants.pressure_loop import PressureLoopPlant, close_loop
+>>> t = np.arange(3000) * 1e-3
+>>> res = close_loop(PressureLoopPlant.seed002(), PID(20.0, 30.0, form="incremental",
+...                  u_min=-100, u_max=100), square_signal(t, 20.0, 30.0, 10.0), p0_kpa=20.0)
+>>> square_signal([0.0, 10.0], 20.0, 30.0, 10.0).tolist(), round(float(res.p_chamber_kpa[-1]))
+([20.0, 30.0], 20)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from softact.control.pid import Controller
+
+__all__ = ["step_signal", "square_signal", "grid_tune", "TuneResult"]
+
+
+def step_signal(t_s, start_kpa: float = 10.0, step_kpa: float = 10.0, period_s: float = 5.0,
+                stop_kpa: float = 90.0) -> np.ndarray:
+    """Staircase set-point: ``start`` then ``+step`` every ``period`` up to ``stop`` (seed 002 Fig. 26).
+
+    >>> step_signal([0, 4.9, 5.0, 12.0, 99.0]).tolist()
+    [10.0, 10.0, 20.0, 30.0, 90.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    return np.minimum(start_kpa + step_kpa * np.floor(t / period_s), stop_kpa)
+
+
+def square_signal(t_s, low_kpa: float = 20.0, high_kpa: float = 80.0,
+                  half_period_s: float = 10.0) -> np.ndarray:
+    """Square wave: ``low`` for ``half_period``, then ``high``, ... (seed 002 Fig. 27).
+
+    >>> square_signal([0, 9.99, 10.0, 25.0]).tolist()
+    [20.0, 20.0, 80.0, 20.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    return np.where(np.floor(t / half_period_s) % 2 == 0, low_kpa, high_kpa)
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Best parameters of :func:`grid_tune`, their cost, and every evaluated point."""
+
+    params: dict
+    cost: float
+    table: pd.DataFrame
+
+
+def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Iterable[float]],
+              run: Callable[[Controller], float], progress: bool = False) -> TuneResult:
+    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid.
+
+    ``run`` simulates and scores one controller (e.g. IAE of a step from :mod:`softact.metrics`);
+    non-finite costs count as failures. Ties keep the first point in grid order.
+
+    >>> r = grid_tune(lambda a, b: (a, b), {"a": [1, 2], "b": [0, 3]}, lambda c: (c[0] - 2) ** 2 + c[1])
+    >>> r.params, r.cost
+    ({'a': 2, 'b': 0}, 0)
+    """
+    names = list(grid)
+    values = [list(grid[k]) for k in names]
+    if not names or any(len(v) == 0 for v in values):
+        raise ValueError("grid needs at least one parameter with at least one value")
+    rows, best, best_cost = [], None, math.inf
+    combos = list(product(*values))
+    for combo in tqdm(combos, disable=not progress, desc="tune"):
+        params = dict(zip(names, combo))
+        cost = run(make_controller(**params))
+        rows.append(params | {"cost": cost})
+        if math.isfinite(cost) and cost < best_cost:
+            best, best_cost = params, cost
+    if best is None:
+        raise RuntimeError("every grid point failed (non-finite cost)")
+    return TuneResult(best, best_cost, pd.DataFrame(rows))
