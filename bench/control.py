@@ -43,7 +43,7 @@ def batch_rate(model, targets, method: str) -> float:
 
 def controller_rate(model, targets, inverse: str) -> float:
     """Commands/s through ``MPIFeedforward.command`` (clamp, inverse, state, counts, log)."""
-    ff = MPIFeedforward(model, inverse=inverse)
+    ff = MPIFeedforward(model, inverse=inverse, eps=0.05, max_iter=64)
 
     def loop():
         ff.reset()

@@ -84,7 +84,7 @@ def test_trial_urls_carry_the_noise_seed():
     assert runner.trial_url("sim://?seed=1&drop=0.1", 4) == "sim://?seed=4&drop=0.1"
     assert runner.trial_url("/dev/ttyACM0", 3) == "/dev/ttyACM0"
     assert runner.trial_url("sim://?stall=5:2", None) == "sim://?stall=5:2"
-    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
+    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
     with pytest.raises(ValueError, match="conflicts"):
         ex.run_trials(ctrl, ex.seed000_half(), "sim://?seed=2", seed=3, out_dir="unused")
 
@@ -92,7 +92,7 @@ def test_trial_urls_carry_the_noise_seed():
 # --------------------------------------------------------------------------- trials on sim://
 def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path):
     poly = paper.hbma_poly()
-    ctrl = PolyFeedforward(poly, h_range=(3.5, 25.7))
+    ctrl = PolyFeedforward(poly, h_range=(3.5, 25.7), p_range=(0.0, 0.25))
     traj = runner.step_trajectory(3.5, 5.5, dwell_s=2.0)
     exp = ex.run_trials(ctrl, traj, "sim://", trials=2, seed=5, out_dir=tmp_path, label="poly",
                         **FAST)
@@ -124,7 +124,7 @@ def test_feedforward_trials_log_target_commands_pressures_and_position(tmp_path)
 
 
 def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
-    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 4.5))
+    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 4.5), p_range=(0.0, 0.25))
     traj = runner.step_trajectory(3.5, 5.5, dwell_s=1.0)
     with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
@@ -135,7 +135,7 @@ def test_targets_outside_the_model_range_are_clamped_and_counted(tmp_path):
 
 @pytest.mark.parametrize("inverse", ["bisection", "exact"])
 def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
-    ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
+    ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse, eps=0.05, max_iter=64)
     traj = runner.step_trajectory(3.5, 6.5, dwell_s=1.0)
     with pytest.warns(UserWarning, match="1 target.s. clamped, outside the model's range or out of its reach"):
         trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
@@ -153,7 +153,8 @@ def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
 
 def test_feedback_controller_is_asked_every_sample_with_the_camera_position(tmp_path):
     ff = MPIFeedforward(paper.hbma_mpi())
-    ctrl = FeedforwardPID(ff, PID(0.0, 0.002, dt=1 / 7.5, u_min=-0.05, u_max=0.05))
+    ctrl = FeedforwardPID(ff, PID(0.0, 0.002, dt=1 / 7.5, u_min=-0.05, u_max=0.05),
+                          p_range=(0.0, 0.25))
     traj = runner.step_trajectory(3.5, 4.5, dwell_s=2.0)
     trial = ex.run_trials(ctrl, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     cmds = trial.commands
@@ -163,7 +164,7 @@ def test_feedback_controller_is_asked_every_sample_with_the_camera_position(tmp_
 
 
 def test_lost_connection_ends_the_run_vented_with_the_log_kept(tmp_path):
-    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
+    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
     traj = runner.step_trajectory(3.5, 6.5, dwell_s=2.0)
     exp = ex.run_trials(ctrl, traj, "sim://?disconnect=12:30", trials=3, out_dir=tmp_path, **FAST)
     assert len(exp.trials) == 1 and exp.complete == []
@@ -186,7 +187,7 @@ def test_trial_over_a_real_pseudo_terminal(tmp_path):
     thread = threading.Thread(target=server.serve, args=(stop, 60.0), daemon=True)
     thread.start()
     try:
-        ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
+        ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
         traj = runner.Trajectory([6.0, 8.0], 1.0, name="pty")
         exp = ex.run_trials(ctrl, traj, server.path, trials=2, seed=None, out_dir=tmp_path / "runs",
                             camera=camera_csv, **FAST)

@@ -17,7 +17,7 @@ MONOTONE = MPIModel(r=[0.0, 0.1, 0.3], w=[0.5, 0.3, 0.2], d=[0.0, 0.4], v=[0.1, 
 @pytest.mark.parametrize("inverse", ["bisection", "exact"])
 def test_mpi_feedforward_equals_batched_inverse_and_meets_eps(inverse):
     steps = np.concatenate([np.arange(4.0, 15.0), np.arange(14.0, 3.5, -1.0)])
-    ff = MPIFeedforward(MONOTONE, inverse=inverse, eps=0.05)
+    ff = MPIFeedforward(MONOTONE, inverse=inverse, eps=0.05, max_iter=64)
     with pytest.warns(UserWarning, match="cannot be reached"):
         p = np.array([ff.command(t) for t in steps])
     batch = MONOTONE.invert(steps, eps=0.05, method=inverse)
@@ -51,7 +51,7 @@ def test_out_of_range_targets_are_clamped_and_counted():
     with pytest.warns(UserWarning, match="clamped"):
         ff.command(50.0)
     assert ff.clamped == 1
-    poly = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7))
+    poly = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
     with pytest.warns(UserWarning):
         assert poly.command(1.0) == pytest.approx(float(np.clip(paper.hbma_poly()(3.5), 0, 0.25)))
     assert poly.command(12.0) == pytest.approx(float(paper.hbma_poly()(12.0)))
@@ -62,7 +62,7 @@ def test_published_model_is_accepted_and_its_dips_reported():
     except the last (below the 4.15 mm floor after the loop), which is clamped and counted."""
     traj = np.concatenate([np.arange(3.5, 20.6, 1.0), np.arange(19.5, 3.4, -1.0)])
     for inverse in ("exact", "bisection"):
-        ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse)
+        ff = MPIFeedforward(paper.hbma_mpi(), inverse=inverse, eps=0.05, max_iter=64)
         with pytest.warns(UserWarning, match="target 3.5 cannot be reached"):
             p = [ff.command(t) for t in traj]
         h, _ = paper.hbma_mpi().predict(p)
@@ -92,7 +92,7 @@ def test_unknown_inverse_refused():
 
 def test_feedforward_pid_adds_feedback():
     ff = MPIFeedforward(MONOTONE)
-    ctrl = FeedforwardPID(ff, PID(kp=0.01, dt=0.1))
+    ctrl = FeedforwardPID(ff, PID(kp=0.01, dt=0.1), p_range=(0.0, 0.25))
     u = ctrl.command(10.0, measurement=9.0)
     ff_only = MPIFeedforward(MONOTONE).command(10.0)
     assert u == pytest.approx(ff_only + 0.01)

@@ -18,7 +18,7 @@ Examples
 >>> p = ff.command(10.0)
 >>> round(p, 4), ff.last_roots, ff.last_converged
 (0.1207, 1, True)
->>> bisect = MPIFeedforward(paper.hbma_mpi(), inverse="bisection")
+>>> bisect = MPIFeedforward(paper.hbma_mpi(), inverse="bisection", eps=0.05, max_iter=64)
 >>> round(bisect.command(10.0), 4), bisect.last_iterations
 (0.1207, 9)
 """
@@ -76,7 +76,7 @@ class PolyFeedforward:
     """
 
     def __init__(self, poly: PolyModel, h_range: tuple[float, float],
-                 p_range: tuple[float, float] = (0.0, 0.25)) -> None:
+                 p_range: tuple[float, float]) -> None:
         if not isinstance(poly, PolyModel):
             raise ValueError(f"poly: expected a PolyModel, got {type(poly).__name__}")
         self.poly, self.p_range = poly, (float(p_range[0]), float(p_range[1]))
@@ -113,10 +113,11 @@ class MPIFeedforward:
     model : MPIModel
         Fitted model (physical scaling: bar in, mm out).
     inverse : {"exact", "bisection"}
-    eps : float
-        Bisection tolerance on the predicted position (mm); seed 000: 0.05 mm.
-    max_iter : int
-        Bisection cap; seed 000: 64.
+    eps : float, optional
+        Bisection tolerance on the predicted position (mm; seed 000: 0.05 mm); needed by the
+        bisection and by :attr:`report`.
+    max_iter : int, optional
+        Bisection cap (seed 000: 64); needed by the bisection.
     target_range : (float, float), optional
         Positions the controller accepts (default: the model's output range); targets outside
         are clamped into it.
@@ -142,13 +143,19 @@ class MPIFeedforward:
         Largest command change since the last reset (bar).
     """
 
-    def __init__(self, model: MPIModel, inverse: str = "exact", eps: float = 0.05,
-                 max_iter: int = 64, target_range: tuple[float, float] | None = None) -> None:
+    def __init__(self, model: MPIModel, inverse: str = "exact", *, eps: float | None = None,
+                 max_iter: int | None = None,
+                 target_range: tuple[float, float] | None = None) -> None:
         if not isinstance(model, MPIModel):
             raise ValueError(f"model: expected an MPIModel or PIModel, got {type(model).__name__}")
         if inverse not in INVERSES:
             raise ValueError(f"inverse: expected one of {INVERSES}, got {inverse!r}")
-        self.model, self.inverse, self.eps, self.max_iter = model, inverse, float(eps), int(max_iter)
+        if inverse == "bisection" and (eps is None or max_iter is None):
+            raise ValueError("inverse 'bisection': give its tolerance eps (mm) and max_iter "
+                             "(seed 000's: softact.protocols.seed000.SETUP)")
+        self.model, self.inverse = model, inverse
+        self.eps = None if eps is None else float(eps)
+        self.max_iter = None if max_iter is None else int(max_iter)
         sc = model.scaling
         lo, hi = target_range if target_range is not None else (sc.y_min, sc.y_max)
         self._clamp = _Clamp(float(lo), float(hi), "MPIFeedforward")
@@ -156,7 +163,10 @@ class MPIFeedforward:
 
     @cached_property
     def report(self):
-        """The model's :func:`~softact.hysteresis.invertibility.invertibility` report (computed on first use)."""
+        """The model's :func:`~softact.hysteresis.invertibility.invertibility` report with the
+        bisection tolerance ``eps`` (computed on first use)."""
+        if self.eps is None:
+            raise ValueError("MPIFeedforward.report needs the bisection tolerance eps (mm)")
         return self.model.invertibility(eps=self.eps)
 
     @property
@@ -207,12 +217,12 @@ class FeedforwardPID:
     --------
     >>> from softact import paper
     >>> ff = MPIFeedforward(paper.hbma_mpi())
-    >>> ctrl = FeedforwardPID(ff, PID(kp=0.002, ki=0.004, dt=0.1))
+    >>> ctrl = FeedforwardPID(ff, PID(kp=0.002, ki=0.004, dt=0.1), p_range=(0.0, 0.25))
     >>> round(ctrl.command(10.0, measurement=9.0), 4)
     0.1231
     """
 
-    def __init__(self, feedforward, pid: PID, p_range: tuple[float, float] = (0.0, 0.25)) -> None:
+    def __init__(self, feedforward, pid: PID, p_range: tuple[float, float]) -> None:
         self.feedforward, self.pid = feedforward, pid
         self.p_range = (float(p_range[0]), float(p_range[1]))
 
