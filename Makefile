@@ -11,6 +11,10 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 # papermill -f options: params/{default,ci}/<notebook stem>.yaml when present
 default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
+# results a notebook reads from another one, passed as parameters (the library knows no notebook's files)
+NB02_RESULTS := $(CURDIR)/build/results/02_mpi_grid_search
+run_inputs_03_controller_runs := -p mpi_model_file $(NB02_RESULTS)/grid/best_model.json -p poly_model_file $(NB02_RESULTS)/poly_p_of_h.json
+run_inputs = $$(case $$(basename $(1) .ipynb) in 03_controller_runs) echo "$(run_inputs_03_controller_runs)";; esac)
 
 .PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check ui-check
 
@@ -29,7 +33,7 @@ run: $(STAMP)
 	mkdir -p build/run figures; \
 	for nb in $(NOTEBOOKS); do \
 	  echo "== $$nb"; \
-	  SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
+	  SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) $(call run_inputs,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
 	done; \
 	echo "make run: $$(( $$(date +%s) - start )) s"
 

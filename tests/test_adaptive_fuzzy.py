@@ -6,8 +6,11 @@ import pytest
 import skfuzzy as fuzz
 
 from softact import paper
-from softact.control.adaptive_fuzzy import THREE_TERMS, AdaptiveFuzzyPID, seed001_rules
+from softact.control.adaptive_fuzzy import THREE_TERMS, AdaptiveFuzzyPID, rules_from_table
 from softact.control.pid import PID
+from softact.protocols.seed001 import seed001_rules
+
+RULES = seed001_rules()
 
 CENTRES = (-1.0, 0.0, 1.0)
 UNIVERSE = np.linspace(-1, 1, 4001)
@@ -60,14 +63,15 @@ def test_rules_are_table1():
 ])
 def test_bad_rule_tables(mutate, match):
     with pytest.raises(ValueError, match=match):
-        seed001_rules(mutate(paper.table("seed001_table1")), "seed001_table1")
+        rules_from_table(mutate(paper.table("seed001_table1")), "seed001_table1")
 
 
 def test_gains_follow_eq15_with_centroid_defuzzification():
     k0, dk_max = (0.3, 3.0, 0.01), (0.2, 4.0, 0.02)
     pts = [(0.02, 0.1), (-0.04, -0.5), (0.01, -0.2), (0.0, 0.0), (-0.015, 0.35), (0.06, 0.9)]
     for e, rate in pts:
-        c = AdaptiveFuzzyPID(*k0, e_scale=0.03, de_scale=0.3, dk_max=dk_max, dt=0.01)
+        c = AdaptiveFuzzyPID(*k0, rules=RULES, e_scale=0.03, de_scale=0.3, dk_max=dk_max,
+                             dt=0.01)
         c.command(0.0, 0.0)
         c.command(e - rate * 0.01, 0.0)          # previous error, so that de/dt = rate
         c.command(e, 0.0)
@@ -86,7 +90,7 @@ def _dk_at(e, rate, dk_max=(1.0, 1.0, 1.0), inference="mamdani"):
     """The controller's dK at normalised error e and error rate (scales 1, dt 0.01)."""
     key = (tuple(dk_max), inference)
     if key not in _CONTROLLERS:      # building one precomputes its Mamdani surface
-        _CONTROLLERS[key] = AdaptiveFuzzyPID(1.0, 1.0, 1.0, e_scale=1.0, de_scale=1.0,
+        _CONTROLLERS[key] = AdaptiveFuzzyPID(1.0, 1.0, 1.0, rules=RULES, e_scale=1.0, de_scale=1.0,
                                              dk_max=dk_max, dt=0.01, inference=inference)
     c = _CONTROLLERS[key]
     c.reset()
@@ -124,13 +128,15 @@ def test_no_adaptation_is_the_fixed_pid():
     rng = np.random.default_rng(3)
     meas = np.cumsum(rng.normal(0, 0.01, 300))
     opts = dict(dt=0.01, u_min=0.0, u_max=0.4, derivative_on="measurement", d_tau=0.02)
-    a = AdaptiveFuzzyPID(0.3, 3.0, 0.01, e_scale=0.03, de_scale=0.3, dk_max=(0, 0, 0), **opts)
+    a = AdaptiveFuzzyPID(0.3, 3.0, 0.01, rules=RULES,
+                         e_scale=0.03, de_scale=0.3, dk_max=(0, 0, 0), **opts)
     p = PID(0.3, 3.0, 0.01, **opts)
     assert [a.command(0.1, y) for y in meas] == [p.command(0.1, y) for y in meas]
 
 
 def test_first_sample_has_no_rate_kick_and_gains_stay_non_negative():
-    c = AdaptiveFuzzyPID(0.05, 0.5, 0.0, e_scale=0.03, de_scale=0.3, dk_max=(0.2, 2.0, 0.0),
+    c = AdaptiveFuzzyPID(0.05, 0.5, 0.0, rules=RULES,
+                         e_scale=0.03, de_scale=0.3, dk_max=(0.2, 2.0, 0.0),
                          dt=0.01)
     c.command(-0.05, 0.0)                         # EN with de = 0 (SZ): pN, iP, dZ
     assert c.dk == (-1.0, 1.0, 0.0)
@@ -140,7 +146,8 @@ def test_first_sample_has_no_rate_kick_and_gains_stay_non_negative():
 
 
 def test_closes_a_loop_on_a_first_order_plant():
-    c = AdaptiveFuzzyPID(0.3, 3.0, 0.0, e_scale=0.03, de_scale=0.3, dk_max=(0.2, 4.0, 0.0),
+    c = AdaptiveFuzzyPID(0.3, 3.0, 0.0, rules=RULES,
+                         e_scale=0.03, de_scale=0.3, dk_max=(0.2, 4.0, 0.0),
                          dt=0.01, u_min=0.0, u_max=0.4)
     y, dt, tau = 0.0, 0.01, 0.1
     for _ in range(300):
@@ -151,10 +158,10 @@ def test_closes_a_loop_on_a_first_order_plant():
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="e_scale"):
-        AdaptiveFuzzyPID(0.3, e_scale=0.0, de_scale=1.0)
+        AdaptiveFuzzyPID(0.3, rules=RULES, e_scale=0.0, de_scale=1.0)
     with pytest.raises(ValueError, match="dk_max"):
-        AdaptiveFuzzyPID(0.3, e_scale=1.0, de_scale=1.0, dk_max=(1.0, 2.0))
+        AdaptiveFuzzyPID(0.3, rules=RULES, e_scale=1.0, de_scale=1.0, dk_max=(1.0, 2.0))
     with pytest.raises(ValueError, match="needs a measurement"):
-        AdaptiveFuzzyPID(0.3, e_scale=1.0, de_scale=1.0, dt=0.01).command(1.0)
+        AdaptiveFuzzyPID(0.3, rules=RULES, e_scale=1.0, de_scale=1.0, dt=0.01).command(1.0)
     with pytest.raises(ValueError, match="positive dt"):
-        AdaptiveFuzzyPID(0.3, e_scale=1.0, de_scale=1.0).command(1.0, 0.0)
+        AdaptiveFuzzyPID(0.3, rules=RULES, e_scale=1.0, de_scale=1.0).command(1.0, 0.0)

@@ -341,30 +341,23 @@ def test_cli_run_controller_records_the_models_it_fitted(fitted, tmp_path, capsy
     assert loaded.mpi.n_p == mpi["n_p"]
 
 
-def test_resolve_models_from_files_and_from_notebook02(fitted, tmp_path, monkeypatch):
+def test_resolve_models_from_files(fitted, tmp_path):
     _, models = fitted
-    monkeypatch.setenv("SOFTACT_OUTPUT", str(tmp_path / "output"))
     mpi_path, poly_path = models.save(tmp_path / "models")
     got = ex.resolve_models("files", folder=tmp_path, mpi_file=mpi_path, poly_file=poly_path)
     assert np.allclose(got.mpi.w, models.mpi.w) and "loaded from" in got.source
     with pytest.raises(ValueError, match="needs mpi_file and poly_file"):
         ex.resolve_models("files", folder=tmp_path)
     with pytest.raises(ValueError, match="model source"):
-        ex.resolve_models("published", folder=tmp_path)
-    # notebook 02's outputs, found under results_dir() first
-    nb02 = tmp_path / "output" / "results" / "02_mpi_grid_search"
-    (nb02 / "grid").mkdir(parents=True)
-    (nb02 / "grid" / "best_model.json").write_bytes(mpi_path.read_bytes())
-    (nb02 / "poly_p_of_h.json").write_bytes(poly_path.read_bytes())
-    assert ex.notebook02_model_files() == (nb02 / "grid" / "best_model.json",
-                                           nb02 / "poly_p_of_h.json")
-    got = ex.resolve_models("auto", folder=tmp_path)
-    assert got.source.startswith("notebook 02") and not (tmp_path / "characterisation").exists()
+        ex.resolve_models("notebook02", folder=tmp_path)
+    # "auto" takes the files when both are given (make run passes notebook 02's)
+    got = ex.resolve_models("auto", folder=tmp_path, mpi_file=mpi_path, poly_file=poly_path)
+    assert got.source.startswith("loaded from") and not (tmp_path / "characterisation").exists()
     # a model with deep dips (the published one) is taken as it is
     from softact.hysteresis.models import save_model
-    save_model(paper.hbma_mpi(), nb02 / "grid" / "best_model.json")
-    got = ex.resolve_models("auto", folder=tmp_path)
-    assert got.source.startswith("notebook 02") and got.mpi == paper.hbma_mpi()
+    save_model(paper.hbma_mpi(), mpi_path)
+    got = ex.resolve_models("auto", folder=tmp_path, mpi_file=mpi_path, poly_file=poly_path)
+    assert got.mpi == paper.hbma_mpi()
 
 
 def test_resolve_models_from_the_bundled_characterisation(tmp_path):

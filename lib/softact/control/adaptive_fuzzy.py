@@ -5,7 +5,8 @@ The PID of Eq. 14 acts on the compensated error ``e_h`` (Eq. 13); its gains are
 and its derivative. Each input is normalised by a scale factor and covered by three triangular
 sets (Eq. 16) N, Z, P (EN/EZ/EP for the error, SN/SZ/SP for its rate); the rule table (seed 001
 Table 1, ``data/paper/seed001_table1.csv``) names one of three output sets N, Z, P for each of
-``K_p``, ``K_i``, ``K_d``.
+``K_p``, ``K_i``, ``K_d``. :func:`rules_from_table` turns such a table into rule tables; the
+controller takes them as an argument (seed 001's: :func:`softact.protocols.seed001.seed001_rules`).
 
 Seed 001 gives the triangle of Eq. 16, ``f(x; a, b, c)``, but no values of ``a, b, c`` ("all
 parameters of fuzzy rules and membership function are the parameters of adaptive control
@@ -27,11 +28,12 @@ anti-windup).
 
 Examples
 --------
+>>> from softact.protocols.seed001 import seed001_rules
 >>> rules = seed001_rules()
 >>> rules["dkp"][1]                 # e = EZ: K_p is lowered whatever the error rate does
 ('N', 'N', 'N')
->>> c = AdaptiveFuzzyPID(0.3, 3.0, 0.0, e_scale=0.05, de_scale=0.5, dk_max=(0.2, 2.0, 0.0),
-...                      dt=0.01)
+>>> c = AdaptiveFuzzyPID(0.3, 3.0, 0.0, rules=rules, e_scale=0.05, de_scale=0.5,
+...                      dk_max=(0.2, 2.0, 0.0), dt=0.01)
 >>> u = c.command(0.05, 0.0)        # e = EP, de = SZ: (pZ, iP, dZ)
 >>> c.dk, (c.gains.kp, c.gains.ki)  # iP fired alone: the full change dk_max
 ((0.0, 1.0, 0.0), (0.3, 5.0))
@@ -44,11 +46,10 @@ from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
-from softact import paper
 from softact.control.fuzzy import FuzzySurface
 from softact.control.pid import PID, PIDGains
 
-__all__ = ["THREE_TERMS", "MAMDANI_FULL_SCALE", "seed001_rules", "AdaptiveFuzzyPID"]
+__all__ = ["THREE_TERMS", "MAMDANI_FULL_SCALE", "rules_from_table", "AdaptiveFuzzyPID"]
 
 #: The three linguistic terms of seed 001 (negative, medium, positive).
 THREE_TERMS = ("N", "Z", "P")
@@ -62,15 +63,16 @@ _DE = {"SN": 0, "SZ": 1, "SP": 2}
 _OUT = {"K_p": ("dkp", "p"), "K_i": ("dki", "i"), "K_d": ("dkd", "d")}
 
 
-def seed001_rules(frame: pd.DataFrame | None = None, name: str = "seed001_table1"
-                  ) -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 001 Table 1 as rule tables for :class:`~softact.control.fuzzy.FuzzySurface`.
+def rules_from_table(frame: pd.DataFrame, name: str = "rule table"
+                     ) -> dict[str, tuple[tuple[str, ...], ...]]:
+    """A rule table in the form of seed 001 Table 1 as rule tables for
+    :class:`~softact.control.fuzzy.FuzzySurface`.
 
     Parameters
     ----------
-    frame : DataFrame, optional
+    frame : DataFrame
         Columns ``e, de, K_p, K_i, K_d`` with labels ``EN/EZ/EP``, ``SN/SZ/SP`` and ``pN`` ...
-        ``dP``; default ``softact.paper.table("seed001_table1")``.
+        ``dP`` (seed 001: ``softact.paper.table("seed001_table1")``).
     name : str
         Where the frame came from, for error messages.
 
@@ -85,8 +87,6 @@ def seed001_rules(frame: pd.DataFrame | None = None, name: str = "seed001_table1
         Naming the table, the row (1-based data row) and the column of a missing column, an
         unknown label or a duplicated or missing ``(e, de)`` pair.
     """
-    if frame is None:
-        frame = paper.table(name)
     for col in ("e", "de", *_OUT):
         if col not in frame.columns:
             raise ValueError(f"{name}: missing column {col!r}; found {list(frame.columns)}")
@@ -130,8 +130,9 @@ class AdaptiveFuzzyPID:
         Error rate (per second) that normalises to 1 (the centre of SP).
     dk_max : (float, float, float)
         Largest gain change (at a defuzzified output of +-1), for ``K_p``, ``K_i``, ``K_d``.
-    rules : mapping, optional
-        Rule tables (default :func:`seed001_rules`, i.e. Table 1).
+    rules : mapping
+        Rule tables ``{"dkp", "dki", "dkd"} -> 3x3`` (:func:`rules_from_table`; seed 001's
+        Table 1: :func:`softact.protocols.seed001.seed001_rules`).
     inference : {"mamdani", "product"}
         Defuzzification (module notes); ``mamdani`` is the centroid, divided by
         :data:`MAMDANI_FULL_SCALE` so that it spans ``[-1, 1]``.
@@ -146,7 +147,7 @@ class AdaptiveFuzzyPID:
 
     def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, e_scale: float,
                  de_scale: float, dk_max: Sequence[float] = (0.0, 0.0, 0.0),
-                 rules: Mapping[str, Sequence[Sequence[str]]] | None = None,
+                 rules: Mapping[str, Sequence[Sequence[str]]],
                  inference: str = "mamdani", de_tau: float = 0.0, k_min: float = 0.0,
                  **pid_options) -> None:
         for label, v in (("e_scale", e_scale), ("de_scale", de_scale)):
@@ -156,8 +157,7 @@ class AdaptiveFuzzyPID:
             raise ValueError(f"dk_max must be three finite numbers, got {dk_max!r}")
         if not (math.isfinite(de_tau) and de_tau >= 0):
             raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
-        self.surface = FuzzySurface(seed001_rules() if rules is None else rules,
-                                    terms=THREE_TERMS, inference=inference)
+        self.surface = FuzzySurface(rules, terms=THREE_TERMS, inference=inference)
         if self.surface.outputs != ("dkp", "dki", "dkd"):
             raise ValueError(f"rules must name dkp, dki, dkd; got {self.surface.outputs}")
         self.base = PIDGains(kp, ki, kd)

@@ -54,7 +54,7 @@ from softact.vision.live import run_camera
 
 __all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_trajectory",
            "CONTROLLERS", "ControllerModels", "DEFAULT_MPI_CANDIDATES", "fit_controller_models",
-           "load_controller_models", "notebook02_model_files", "resolve_models", "record_models",
+           "load_controller_models", "resolve_models", "record_models",
            "make_controller", "run_trials", "published_model_log", "bundled_runs",
            "characterisation_csv", "cli_run_controller"]
 
@@ -238,52 +238,32 @@ def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> Contr
                             f"loaded from {mpi_path} and {poly_path}")
 
 
-def notebook02_model_files() -> tuple[Path, Path] | None:
-    """The models notebook 02 selected, if it has run: ``(MPI JSON, P(H) JSON)`` or ``None``.
-
-    Looked for in ``02_mpi_grid_search/`` under :func:`softact.paths.results_dir`
-    (``grid/best_model.json`` and ``poly_p_of_h.json``).
-    """
-    folder = paths.results_dir() / "02_mpi_grid_search"
-    mpi, poly = folder / "grid" / "best_model.json", folder / "poly_p_of_h.json"
-    return (mpi, poly) if mpi.is_file() and poly.is_file() else None
-
-
-_SOURCES = ("auto", "notebook02", "bundled", "characterise", "files")
+_SOURCES = ("auto", "files", "bundled", "characterise")
 
 
 def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
-                   characterisation_seed: int = 100, bundled_run: str = "", eps: float = SETUP.eps_mm,
+                   characterisation_seed: int = 100, bundled_run: str = "",
+                   eps: float = SETUP.eps_mm,
                    mpi_file: str | Path = "", poly_file: str | Path = "",
                    candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
     """The controllers' models from the chosen source.
 
-    ``"files"``: ``mpi_file`` and ``poly_file``; ``"notebook02"``: the models notebook 02 saved
-    (:func:`notebook02_model_files`); ``"bundled"``: identified (:func:`fit_controller_models`)
+    ``"files"``: ``mpi_file`` and ``poly_file`` (e.g. the models notebook 02 selected, passed by
+    ``make run``); ``"bundled"``: identified (:func:`fit_controller_models`)
     from a characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
     ``"characterise"``: record seed 000's characterisation (:func:`softact.rig.runs.characterise`)
     through ``port`` into ``folder/characterisation`` (on ``sim://`` with noise seed
-    ``characterisation_seed``) and identify both models from it; ``"auto"``: notebook 02's
-    models when they exist, else ``"bundled"`` when there is a bundled run, else
-    ``"characterise"``. No source is refused for dips in its MPI model (the controllers handle
+    ``characterisation_seed``) and identify both models from it; ``"auto"``: the files when both
+    are given, else ``"bundled"`` when there is a bundled run, else ``"characterise"``. No source is refused for dips in its MPI model (the controllers handle
     them). The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
-    if source == "files":
+    if source == "files" or (source == "auto" and mpi_file and poly_file):
         if not (mpi_file and poly_file):
             raise ValueError("model source 'files' needs mpi_file and poly_file")
         return load_controller_models(mpi_file, poly_file)
-    why = ""
-    if source in ("auto", "notebook02"):
-        found = notebook02_model_files()
-        if found is None and source == "notebook02":
-            raise ValueError("notebook 02 has saved no models (run notebooks/02_mpi_grid_search)")
-        if found is not None:
-            models = load_controller_models(*found)
-            return ControllerModels(models.mpi, models.poly, models.h_range,
-                                    f"notebook 02: {models.source}")
-        why = "notebook 02 has saved no models; "
+    why = "no model files given; " if source == "auto" else ""
     fit = {"eps": eps, "candidates": candidates, "progress": progress}
     if source in ("auto", "bundled"):
         try:

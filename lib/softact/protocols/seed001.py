@@ -38,20 +38,30 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from tqdm import tqdm
 
-from softact import metrics
-from softact.control.adaptive_fuzzy import AdaptiveFuzzyPID
+from softact import metrics, paper
+from softact.control.adaptive_fuzzy import AdaptiveFuzzyPID, rules_from_table
 from softact.control.compensator import Compensator
 from softact.control.pid import PID
 from softact.control.smc import SlidingMode
 from softact.hysteresis.models import SBPSAModel
 from softact.plants.sbpsa import SBPSATwin, TipLog, TwinPlant
 
-__all__ = ["A_D_MM", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller", "Run",
+__all__ = ["A_D_MM", "seed001_rules", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller", "Run",
            "run_loop", "Case", "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point",
            "track", "PointMetrics", "point_metrics", "TrackingMetrics", "tracking_metrics"]
 
 #: Seed 001 §3.2: the target point of the accurate control experiment (mm).
 A_D_MM = np.array([35.6, 69.1, -80.5])
+
+def seed001_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
+    """Seed 001 Table 1 (``data/paper/seed001_table1.csv``) as the adaptive fuzzy PID's rule
+    tables (:func:`softact.control.adaptive_fuzzy.rules_from_table`).
+
+    >>> seed001_rules()["dkp"][1]       # e = EZ: K_p is lowered whatever the error rate does
+    ('N', 'N', 'N')
+    """
+    return rules_from_table(paper.table("seed001_table1"), "seed001_table1")
+
 
 #: The controllers of seed 001 Fig. 5-8, in the paper's legend order.
 SEED001_CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
@@ -103,7 +113,8 @@ def seed001_controller(name: str, settings: ControllerSettings, dt: float):
     """The controller called ``name`` (one of :data:`SEED001_CONTROLLERS`); ``None`` for open loop."""
     s = settings
     if name == "proposed":
-        return AdaptiveFuzzyPID(*s.k0, e_scale=s.e_scale_bar, de_scale=s.de_scale_bar_s,
+        return AdaptiveFuzzyPID(*s.k0, rules=seed001_rules(), e_scale=s.e_scale_bar,
+                                de_scale=s.de_scale_bar_s,
                                 dk_max=s.dk_max, inference=s.inference, de_tau=s.de_tau_s,
                                 dt=dt, u_min=0.0, u_max=s.u_max_bar, derivative_on="measurement",
                                 d_tau=s.d_tau_s)

@@ -45,7 +45,6 @@ import serial.tools.list_ports
 
 from softact.errors import DeviceError, UsageError, show
 from softact.rig import protocol as P
-from softact.rig import sim as _sim  # noqa: F401  (registers sim://)
 
 __all__ = ["RigClient", "RigError", "RigTimeout", "RigDisconnected", "RigPortError",
            "RigReconnectFailed", "Received", "Gap", "LinkStats"]

@@ -17,8 +17,8 @@ Three layers:
 (probabilities per line; ``stall=AT:SECONDS``, ``disconnect=AT:UNPLUG_SECONDS`` and ``cut=AT`` in
 rig time; see :class:`Faults`).
 ``sim://NAME?...`` opens a rig registered with :func:`register_rig` (another twin, or a camera
-that renders frames and tracks them). Importing :mod:`softact.rig` registers the scheme with
-pyserial.
+that renders frames and tracks them). pyserial finds :class:`SimSerial` through
+:mod:`softact.rig.protocol_sim`.
 
 Virtual time advances only when the host waits: the host client grants an advance up to a
 deadline with :meth:`SimSerial.pace` and the simulator stops at the first output or at the
@@ -29,7 +29,6 @@ per ``read``.
 Examples
 --------
 >>> import serial
->>> import softact.rig  # registers sim://
 >>> port = serial.serial_for_url("sim://?seed=1", timeout=0.5)
 >>> port.read(200).startswith(b"$HELLO,1,hbma_rig,1.0.0,")
 True
@@ -65,7 +64,7 @@ from softact.identify.excitation import Waveform
 from softact.plants.hbma import CameraSensor, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "Serial", "parse_sim_url", "parse_faults", "register_rig", "twin_log", "cli_rig_sim"]
+           "parse_sim_url", "parse_faults", "register_rig", "twin_log", "cli_rig_sim"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -956,12 +955,6 @@ class SimSerial(serial.SerialBase):
         return True
 
 
-#: pyserial looks up ``Serial`` in the handler module.
-Serial = SimSerial
-_PACKAGE = __name__.rsplit(".", 1)[0]
-sys.modules.setdefault(f"{_PACKAGE}.protocol_sim", sys.modules[__name__])
-if _PACKAGE not in serial.protocol_handler_packages:
-    serial.protocol_handler_packages.append(_PACKAGE)
 
 
 # ----------------------------------------------------------------------------- pty transport
