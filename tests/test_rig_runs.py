@@ -17,8 +17,8 @@ from softact import cli, paths
 from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import Received, RigClient
-from softact.rig.runs import (COLUMNS, FileCamera, Recorder, Schedule, characterise, load_run,
-                              run_sequence)
+from softact.rig.runs import (COLUMNS, FileCamera, Recorder, RunSequence, Schedule, characterise,
+                              load_run, run_sequence)
 
 SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0)
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
@@ -130,6 +130,43 @@ def test_disconnect_can_resume(tmp_path):
     assert missing and res.merged["step"].max() == SHORT.p_bar.size - 1
     link = res.events[res.events["kind"] == "LINK"]
     assert len(link) == 1 and "reconnected" in link["value"].iloc[0]
+
+
+def _states(url, out, **kw):
+    """Drive a run state by state; the states it went through, the run and the rig."""
+    with RigClient(url) as client:
+        rig = client.virtual_rig
+        seq = RunSequence(client, Schedule.from_staircase(SHORT), out, **{**FAST, **kw})
+        states = [seq.state]
+        while seq.state != RunSequence.DONE:
+            states.append(seq.step())
+        with pytest.raises(RuntimeError, match="nothing left to step"):
+            seq.step()
+    return states, seq, rig
+
+
+def test_the_runner_steps_through_its_states(tmp_path):
+    states, seq, _ = _states("sim://?seed=24", tmp_path / "ok")
+    assert states == ["connecting", "running", "venting", "done"]
+    assert seq.result.status == "complete" and seq.result.meta["schedule"]["end_s"] is not None
+    # a lost link, resumed: back to running after the reconnection, the schedule finished
+    states, seq, _ = _states("sim://?seed=24&disconnect=5:1.5", tmp_path / "resume",
+                             on_disconnect="resume")
+    assert states == ["connecting", "running", "reconnecting", "running", "venting", "done"]
+    assert seq.result.status == "complete"
+    assert seq.result.merged["step"].max() == SHORT.p_bar.size - 1
+    # aborted: vented and stopped after the reconnection, no end blinks
+    states, seq, rig = _states("sim://?seed=24&disconnect=5:1.5", tmp_path / "abort")
+    assert states == ["connecting", "running", "reconnecting", "venting", "done"]
+    assert seq.result.status == "error" and "reconnected, rig vented" in seq.message
+    phases = seq.result.events[seq.result.events["kind"] == "PHASE"]["value"].tolist()
+    assert "end blinks" not in phases and rig.firmware.setpoint_e4 == 0
+
+
+def test_a_silent_rig_goes_from_connecting_to_venting(tmp_path):
+    states, seq, _ = _states("sim://?seed=24&stall=0:30", tmp_path / "run", stall_abort_s=2.0)
+    assert states == ["connecting", "venting", "done"]
+    assert seq.result.status == "error" and "no samples" in seq.message
 
 
 def test_policy_drives_the_set_point_each_sample(tmp_path):

@@ -159,6 +159,48 @@ def _interp_cross(t: np.ndarray, x: np.ndarray, i: int, level: float) -> float:
     return float(t[i] + (level - x[i]) / (x[i + 1] - x[i]) * (t[i + 1] - t[i]))
 
 
+def _rise(tw: np.ndarray, yn: np.ndarray, lo_lim: float, hi_lim: float
+          ) -> tuple[float, float, float, bool]:
+    """``(t10, t90, rise time, reached)`` of a normalised response ``yn`` (0 before, 1 at the
+    final value); NaN times when it never reaches ``hi_lim``."""
+    up90 = _crossings_up(yn, hi_lim)
+    if yn[0] >= hi_lim:
+        t90 = float(tw[0])
+    elif up90.size:
+        t90 = _interp_cross(tw, yn, int(up90[0]), hi_lim)
+    else:
+        return math.nan, math.nan, math.nan, False
+    below = np.flatnonzero((yn < lo_lim) & (tw < t90))
+    if below.size == 0:
+        t10 = float(tw[0])
+    else:
+        i = int(below[-1])
+        t10 = _interp_cross(tw, yn, i, lo_lim) if i + 1 < tw.size else float(tw[i])
+    return t10, t90, t90 - t10, True
+
+
+def _settling(tw: np.ndarray, err: np.ndarray, band: float, t_step: float) -> tuple[float, bool]:
+    """Settling time after ``t_step`` into ``|err| <= band`` (the last entry interpolated), and
+    whether the response is in the band at the end."""
+    outside = np.flatnonzero(err > band)
+    if outside.size == 0:
+        return 0.0, True
+    if outside[-1] == tw.size - 1:
+        return math.nan, False
+    i = int(outside[-1])
+    a, b = err[i] - band, err[i + 1] - band
+    frac = a / (a - b) if a != b else 1.0
+    return float(tw[i] + frac * (tw[i + 1] - tw[i]) - t_step), True
+
+
+def _total_variation(u, t: np.ndarray, win: np.ndarray) -> float:
+    """``sum |u[k+1] - u[k]|`` over the window."""
+    u = np.asarray(u, dtype=float)
+    if u.shape != t.shape:
+        raise ValueError(f"u must match t in shape, got {u.shape} and {t.shape}")
+    return float(np.sum(np.abs(np.diff(u[win]))))
+
+
 def step_metrics(t, y, target: float, *, t_step: float | None = None, t_end: float | None = None,
                  y0: float | None = None, u=None, reference: str = "target",
                  settle_band: float = 0.02, rise_limits: tuple[float, float] = (0.1, 0.9),
@@ -221,50 +263,14 @@ def step_metrics(t, y, target: float, *, t_step: float | None = None, t_end: flo
         raise ValueError("step size is zero (final value equals the initial value)")
     sgn = 1.0 if amp > 0 else -1.0
     yn = (ys - y0) / amp                              # 0 before, 1 at the final value
-    lo_lim, hi_lim = rise_limits
-    up90 = _crossings_up(yn, hi_lim)
-    if yn[0] >= hi_lim:
-        t90 = float(tw[0])
-    elif up90.size:
-        t90 = _interp_cross(tw, yn, int(up90[0]), hi_lim)
-    else:
-        t90 = math.nan
-    reached = not math.isnan(t90)
-    if reached:
-        below = np.flatnonzero((yn < lo_lim) & (tw < t90))
-        if below.size == 0:
-            t10 = float(tw[0])
-        else:
-            i = int(below[-1])
-            t10 = _interp_cross(tw, yn, i, lo_lim) if i + 1 < tw.size else float(tw[i])
-        rise = t90 - t10
-    else:
-        t10, rise = math.nan, math.nan
-    err = np.abs(ys - final)
-    band = settle_band * abs(amp)
-    outside = np.flatnonzero(err > band)
-    if outside.size == 0:
-        settling, settled = 0.0, True
-    elif outside[-1] == tw.size - 1:
-        settling, settled = math.nan, False
-    else:
-        i = int(outside[-1])
-        # interpolate the last entry into the band
-        a, b = err[i] - band, err[i + 1] - band
-        frac = a / (a - b) if a != b else 1.0
-        settling, settled = float(tw[i] + frac * (tw[i + 1] - tw[i]) - t_step), True
+    t10, t90, rise, reached = _rise(tw, yn, *rise_limits)
+    settling, settled = _settling(tw, np.abs(ys - final), settle_band * abs(amp), t_step)
     peak = float(ys[np.argmax(sgn * ys)])
     overshoot = max(0.0, sgn * (peak - final)) / abs(amp) * 100.0
     e = float(target) - yw
     ise = float(np.trapezoid(e**2, tw))
     iae = float(np.trapezoid(np.abs(e), tw))
-    if u is not None:
-        u = np.asarray(u, dtype=float)
-        if u.shape != t.shape:
-            raise ValueError(f"u must match t in shape, got {u.shape} and {t.shape}")
-        tv = float(np.sum(np.abs(np.diff(u[win]))))
-    else:
-        tv = math.nan
+    tv = math.nan if u is None else _total_variation(u, t, win)
     return StepMetrics(
         rise_time_s=rise, settling_time_s=settling, overshoot_pct=overshoot,
         steady_state_error=float(target) - y_tail, ise=ise, iae=iae, total_variation=tv,

@@ -580,6 +580,21 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    results = out / "results.csv"
+    done, pending = _pending(out, data, spec, validation, resume)
+    n_new, workers = _execute(data, spec, validation, pending, results, jobs=jobs,
+                              scheduler=scheduler, progress=progress,
+                              max_in_flight=max_in_flight, batch=batch)
+    table, by, best, model, best_train = _select(read_results(results), data, spec, validation,
+                                                 out)
+    return GridResult(table, best, model, out, n_new, len(done), time.perf_counter() - t0,
+                      workers, by, best_train)
+
+
+def _pending(out: Path, data: FitData, spec: GridSpec, validation: RawSamples | None,
+             resume: bool) -> tuple[set, list]:
+    """Check (or write) ``grid.json`` against this grid and data; the fit ids already in
+    ``results.csv`` and the tasks still to run ``(task, ids done, convex start's nfev)``."""
     results, meta_path = out / "results.csv", out / "grid.json"
     meta = {"schema_version": GRID_SCHEMA_VERSION, "spec": spec.to_dict(),
             "data_fingerprint": data.fingerprint(), "data": data.provenance,
@@ -601,6 +616,14 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         if not ids <= done:
             nfev = convex_nfev.get(configs[0][0])
             pending.append((task, frozenset(ids & done), None if nfev is None else int(nfev)))
+    return done, pending
+
+
+def _execute(data: FitData, spec: GridSpec, validation: RawSamples | None, pending: list,
+             results: Path, *, jobs: int, scheduler, progress: bool, max_in_flight: int | None,
+             batch: int | None) -> tuple[int, str]:
+    """Run the pending tasks here, in local processes or on a dask scheduler, appending every
+    row to ``results`` as it comes; the number of new rows and where they ran."""
     n_todo = sum(spec.starts - len(skip) for _, skip, _ in pending)
     writer = _Writer(results)
     bar = tqdm(total=n_todo, disable=not progress, unit="fit", desc="grid search",
@@ -634,7 +657,14 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     finally:
         writer.close()
         bar.close()
-    table = read_results(results)
+    return n_new, workers
+
+
+def _select(table: pd.DataFrame, data: FitData, spec: GridSpec, validation: RawSamples | None,
+            out: Path) -> tuple:
+    """The table in grid order, the selection criterion, the best row and its model (saved as
+    ``best_model.json``), and seed 000's train-error selection (``best_train_model.json``)
+    when held-out samples chose the best."""
     order = {fid: i for i, fid in enumerate(fid for task in spec.tasks()
                                              for fid, _ in spec.configs(*task))}
     table = table.assign(_order=table["fit_id"].map(order)).sort_values("_order").drop(
@@ -651,8 +681,7 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     if validation is not None and best_train is not None:
         save_model(model_from_row(best_train, data, {**extra, "selected_by": "train"}),
                    out / "best_train_model.json")
-    return GridResult(table, best, model, out, n_new, len(done), time.perf_counter() - t0,
-                      workers, by, best_train)
+    return table, by, best, model, best_train
 
 
 def _run_pool(data, spec, validation, batches, jobs, record, window) -> None:

@@ -405,6 +405,39 @@ def _trial_log(run, schedule_start: float | None) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
+def _run_trial(controller, trajectory: Trajectory, schedule: Schedule, port: str, i: int,
+               trial_seed: int | None, folder: Path, *, label: str, per_sample: bool,
+               p_range_bar, rate_hz: float, settle_s: float, blink, camera, progress: bool,
+               settings: dict | None) -> Trial:
+    """One trial: its own client and run folder, the controller's command log beside it."""
+    url = trial_url(port, trial_seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    controller.reset()
+    policy = _ControllerPolicy(controller, folder / "commands.csv", per_sample, 1 / rate_hz)
+    info = {"controller": label, "trajectory": trajectory.name, "trial": i,
+            "seed": trial_seed, "update": "sample" if per_sample else "step",
+            **(settings or {})}
+    cam = camera
+    if isinstance(camera, (str, Path)) and camera != "auto":
+        cam = FileCamera(camera)
+        cam.poll()   # frames of earlier trials (or before) stay out of this one
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # per command; one warning per trial (run_trials)
+            with RigClient(url, p_range_bar=p_range_bar) as client:
+                res = run_sequence(client, schedule, folder, policy=policy, camera=cam,
+                                   rate_hz=rate_hz, settle_s=settle_s, blink=blink,
+                                   progress=progress, kind="controller run", settings=info)
+    finally:
+        policy.close()
+    run = load_run(folder)
+    commands = _read_commands(folder / "commands.csv")
+    clamped = int(commands["clamped"].iloc[-1]) if len(commands) else 0
+    return Trial(label, trajectory, i, trial_seed, url, folder, res.status,
+                 res.meta.get("message", ""), _trial_log(run, run.meta["schedule"]["start_s"]),
+                 commands, clamped)
+
+
 def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, trials: int = 3,
                seed: int | None = None, out_dir: str | Path, label: str | None = None,
                p_range_bar: tuple[float, float], rate_hz: float, update: str = "auto",
@@ -470,39 +503,15 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
     done: list[Trial] = []
     for i in range(int(trials)):
         trial_seed = None if base is None else base + i
-        url = trial_url(port, trial_seed)
-        folder = out_dir / f"trial_{i}"
-        folder.mkdir(parents=True, exist_ok=True)
-        controller.reset()
-        policy = _ControllerPolicy(controller, folder / "commands.csv", per_sample, 1 / rate_hz)
-        info = {"controller": label, "trajectory": trajectory.name, "trial": i,
-                "seed": trial_seed, "update": "sample" if per_sample else "step",
-                **(settings or {})}
-        cam = camera
-        if isinstance(camera, (str, Path)) and camera != "auto":
-            cam = FileCamera(camera)
-            cam.poll()   # frames of earlier trials (or before) stay out of this one
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # per command; one warning per trial below
-                with RigClient(url, p_range_bar=p_range_bar) as client:
-                    res = run_sequence(client, schedule, folder, policy=policy, camera=cam,
-                                       rate_hz=rate_hz, settle_s=settle_s, blink=blink,
-                                       progress=progress,
-                                       kind="controller run", settings=info)
-        finally:
-            policy.close()
-        run = load_run(folder)
-        commands = _read_commands(folder / "commands.csv")
-        clamped = int(commands["clamped"].iloc[-1]) if len(commands) else 0
-        trial = Trial(label, trajectory, i, trial_seed, url, folder, res.status,
-                      res.meta.get("message", ""), _trial_log(run, run.meta["schedule"]["start_s"]),
-                      commands, clamped)
+        trial = _run_trial(controller, trajectory, schedule, port, i, trial_seed,
+                           out_dir / f"trial_{i}", label=label, per_sample=per_sample,
+                           p_range_bar=p_range_bar, rate_hz=rate_hz, settle_s=settle_s,
+                           blink=blink, camera=camera, progress=progress, settings=settings)
         done.append(trial)
-        if clamped:
-            warnings.warn(f"{label} trial {i}: {clamped} target(s) clamped, outside the model's "
-                          f"range or out of its reach from its state (see "
-                          f"{folder / 'commands.csv'})", stacklevel=2)
+        if trial.clamped:
+            warnings.warn(f"{label} trial {i}: {trial.clamped} target(s) clamped, outside the "
+                          f"model's range or out of its reach from its state (see "
+                          f"{trial.path / 'commands.csv'})", stacklevel=2)
         if not trial.complete:
             break
     return Experiment(label, trajectory, done)

@@ -1,6 +1,7 @@
 """Recorded runs: drive a command sequence through the client and record everything.
 
-:func:`run_sequence` is the generic runner: it streams samples, blinks the sync LED, walks a
+:func:`run_sequence` is the generic runner (:class:`RunSequence`, a small state machine a test
+can drive step by step): it streams samples, blinks the sync LED, walks a
 :class:`Schedule` of set points (or asks a per-sample ``policy`` for the set point, e.g. a
 position controller), and records as it goes. :func:`characterise` records a characterisation
 on top of it: seed 000's staircase protocol (II-B) or a continuous excitation (sine,
@@ -63,8 +64,8 @@ from softact.rig.client import (Received, RigClient, RigDisconnected, RigError,
                                RigReconnectFailed, RigTimeout)
 from softact.rig.sim import VirtualCamera, parse_sim_url
 
-__all__ = ["Schedule", "Tick", "RecordedRun", "FileCamera", "Recorder", "run_sequence",
-           "characterise", "load_run", "find_run_csv", "COLUMNS", "RUN_FILES",
+__all__ = ["Schedule", "Tick", "RecordedRun", "FileCamera", "Recorder", "RunSequence",
+           "run_sequence", "characterise", "load_run", "find_run_csv", "COLUMNS", "RUN_FILES",
            "RUN_SCHEMA_VERSION", "cli_characterise"]
 
 RUN_SCHEMA_VERSION = 1
@@ -423,6 +424,348 @@ def _resolve_camera(client: RigClient, camera):
     return FileCamera(camera)
 
 
+class RunSequence:
+    """One recorded run through an open client, as a small state machine.
+
+    :meth:`step` moves the run on by one state and returns the new one; :meth:`run` steps until
+    ``"done"`` and returns the :class:`RecordedRun`. The states:
+
+    ``"connecting"``
+        Stream on, wait for the first sample, vent, ``settle_s`` of baseline, start blinks.
+    ``"running"``
+        The schedule, from the next step not yet commanded (each step's set point at its start,
+        or the ``policy`` asked on every sample).
+    ``"reconnecting"``
+        The link was lost during the schedule: reconnect (finding the port again), then vent and
+        stop (``on_disconnect="abort"``, or a second loss) or resume the schedule.
+    ``"venting"``
+        After a complete schedule: vent, ``settle_s`` of baseline and the end blinks; after a
+        failure: the rig is vented as it can be. Then the files are closed, the camera synced
+        to the rig and ``run.json`` written.
+    ``"done"``
+        :attr:`result` holds the run folder as written.
+
+    An expected failure (a lost link, a silent rig, a refused command) ends the run with status
+    ``"error"`` and its message; Ctrl-C (``"interrupted"``) and any other exception (e.g. a
+    failing policy) end it the same way and are then raised again. Parameters as in
+    :func:`run_sequence`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from softact.identify.excitation import staircase
+    >>> schedule = Schedule.from_staircase(staircase(loops=(0.01,), step=0.01, dwell_s=0.5))
+    >>> with RigClient("sim://?seed=5") as client:
+    ...     seq = RunSequence(client, schedule, tempfile.mkdtemp(), rate_hz=7.5, settle_s=0.3,
+    ...                       blink=(100, 100, 2), progress=False)
+    ...     states = [seq.state] + [seq.step() for _ in range(3)]
+    >>> states, seq.result.status
+    (['connecting', 'running', 'venting', 'done'], 'complete')
+    """
+
+    CONNECTING, RUNNING, RECONNECTING, VENTING, DONE = (
+        "connecting", "running", "reconnecting", "venting", "done")
+
+    def __init__(self, client: RigClient, schedule: Schedule, out_dir: str | Path, *,
+                 policy: Policy | None = None, camera="auto", rate_hz: float = 7.5,
+                 blink: tuple[int, int, int] = (500, 500, 3), settle_s: float = 2.0,
+                 stall_abort_s: float = 10.0, on_disconnect: str = "abort",
+                 progress: bool = True, kind: str = "sequence",
+                 settings: dict | None = None) -> None:
+        if on_disconnect not in ("abort", "resume"):
+            raise ValueError(f"on_disconnect: expected 'abort' or 'resume', got {on_disconnect!r}")
+        if schedule.p_cmd_bar is None and policy is None:
+            raise ValueError("schedule has no set points (p_cmd_bar) and no policy was given")
+        lo, hi = client.p_range_bar
+        if schedule.p_cmd_bar is not None:
+            bad = np.flatnonzero((schedule.p_cmd_bar < lo) | (schedule.p_cmd_bar > hi))
+            if bad.size:
+                note = f" ({client.limit_note})" if client.limit_note else ""
+                raise UsageError(f"schedule step {bad[0]}: set point "
+                                 f"{show(schedule.p_cmd_bar[bad[0]])} bar outside the range "
+                                 f"[{lo:g}, {hi:g}] bar{note}")
+        self.client, self.schedule, self.policy = client, schedule, policy
+        self.rate_hz, self.blink, self.settle_s = rate_hz, blink, settle_s
+        self.stall_abort_s, self.on_disconnect = stall_abort_s, on_disconnect
+        self.out_dir = check_output_dir(out_dir, option="out_dir")
+        self.cam = _resolve_camera(client, camera)
+        if self.cam is not None and hasattr(self.cam, "start"):  # a live camera: opened first
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            self.cam.start(self.out_dir / "camera_live.csv")
+        self.rec = Recorder(self.out_dir, schedule.labels)
+        self.meta = self._start_meta(kind, settings)
+        self.notes = [client.limit_note] if client.limit_note else []
+        if self.notes:
+            self.meta["warnings"] = self.notes
+        self.rec.write_meta(self.meta)
+        self.bar = tqdm(total=round(schedule.duration_s), unit="s",
+                        desc=f"{kind} {self.out_dir.name}", disable=not progress, leave=False)
+        self.status, self.message = "complete", ""
+        self.state = self.CONNECTING
+        self.result: RecordedRun | None = None
+        self._last_sample: float | None = None
+        self._last_cmd: float | None = None
+        self._cam_t = self._cam_h = math.nan
+        self._step = -1
+        self._next_step = 0
+        self._sched_t0: float | None = None
+        self._next_meta = 0.0
+        self._lost: tuple[float, BaseException] | None = None
+        self._reconnected = False
+        self._raise: BaseException | None = None
+        client.add_listener(self.rec.on_received)
+
+    def _start_meta(self, kind: str, settings: dict | None) -> dict:
+        client, schedule, blink = self.client, self.schedule, self.blink
+        return {
+            "schema_version": RUN_SCHEMA_VERSION,
+            "kind": kind,
+            "status": "running",
+            "message": "",
+            "port": client.url,
+            "virtual": client.is_virtual,
+            "settings": dict(settings or {}),
+            "runner": {"rate_hz": self.rate_hz, "blink_on_ms": blink[0], "blink_off_ms": blink[1],
+                       "blink_count": blink[2], "settle_s": self.settle_s,
+                       "stall_abort_s": self.stall_abort_s, "on_disconnect": self.on_disconnect,
+                       "policy": None if self.policy is None else
+                       getattr(self.policy, "__name__", type(self.policy).__name__)},
+            "firmware": client.hello.as_dict() if client.hello else None,
+            "virtual_rig": client.virtual_rig.describe() if client.virtual_rig is not None
+            else None,
+            "camera": self.cam.describe() if self.cam is not None else None,
+            "schedule": {"steps": schedule.n_steps, "duration_s": schedule.duration_s,
+                         "labels": list(schedule.labels), "start_s": None, "end_s": None},
+            "software": {"softact": softact.__version__},
+        }
+
+    # ------------------------------------------------------------------ the states
+    def run(self) -> RecordedRun:
+        """Step until ``"done"``; the run folder as written."""
+        while self.state != self.DONE:
+            self.step()
+        return self.result
+
+    def step(self) -> str:
+        """Move the run on by one state; returns the new state."""
+        handlers = {self.CONNECTING: self._connecting, self.RUNNING: self._running,
+                    self.RECONNECTING: self._reconnecting}
+        if self.state == self.VENTING:
+            self.state = self._venting()
+            if self._raise is not None:
+                raise self._raise
+        elif self.state in handlers:
+            try:
+                self.state = handlers[self.state]()
+            except BaseException as exc:  # noqa: BLE001 - every end is recorded, then vented
+                self._record_failure(exc)
+                self.state = self.VENTING
+        else:
+            raise RuntimeError(f"the run is {self.state}: nothing left to step")
+        return self.state
+
+    def _connecting(self) -> str:
+        client, rec = self.client, self.rec
+        client.stream(True, self.rate_hz)
+        first = client.wait_sample(max(5.0 / self.rate_hz, 2.0))
+        if first is None:
+            raise _Stop("error", "no samples after STREAM: check the firmware")
+        self._last_sample = client.clock()
+        self._vent_event()
+        rec.host_event(client.clock(), "PHASE", "baseline")
+        self._pump(client.clock() + self.settle_s)
+        self._blinks("start blinks")
+        rec.host_event(client.clock(), "PHASE", "schedule")
+        self._sched_t0 = client.clock()
+        self.meta["schedule"]["start_s"] = rec.last_t_s
+        return self.RUNNING
+
+    def _running(self) -> str:
+        try:
+            self._schedule_steps()
+        except RigDisconnected as exc:
+            if self._reconnected:  # a second loss is not resumed
+                raise
+            self._lost = (self.rec.last_t_s, exc)
+            return self.RECONNECTING
+        return self.VENTING
+
+    def _reconnecting(self) -> str:
+        client, rec = self.client, self.rec
+        lost_at, exc = self._lost
+        client.reconnect()
+        rec.clock_reset()
+        rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
+                                               f"reconnected: {exc}")
+        self._last_sample = client.clock()
+        self._reconnected = True
+        if self.on_disconnect == "abort":
+            self._after_reconnect()
+            raise _Stop("error", f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, rig "
+                                 f"vented, run stopped")
+        k = max(self._step, 0)
+        if self.schedule.p_cmd_bar is not None:
+            self._command(float(self.schedule.p_cmd_bar[k]))
+        self._next_step = k + 1
+        return self.RUNNING
+
+    def _venting(self) -> str:
+        if self.status == "complete":
+            try:
+                self._wind_down()
+            except BaseException as exc:  # noqa: BLE001 - recorded like any other end
+                self._record_failure(exc)
+        self._finish()
+        return self.DONE
+
+    def _wind_down(self) -> None:
+        """After the schedule: vent, baseline and the end blinks."""
+        client, rec = self.client, self.rec
+        self.meta["schedule"]["end_s"] = rec.last_t_s
+        rec.set_step(-1, t_host_s=client.clock())
+        self._step = -1
+        self._vent_event()
+        rec.host_event(client.clock(), "PHASE", "baseline")
+        self._pump(client.clock() + self.settle_s)
+        self._blinks("end blinks")
+
+    # ------------------------------------------------------------------ failures
+    def _record_failure(self, exc: BaseException) -> None:
+        lost_at = self.rec.last_t_s
+        if isinstance(exc, _Stop):
+            self.status, self.message = exc.args
+        elif isinstance(exc, RigReconnectFailed):  # the deadline is spent: no second attempt
+            self.status, self.message = "error", f"link lost at t = {lost_at:.3f} s: {exc}"
+        elif isinstance(exc, RigDisconnected):
+            try:
+                self.client.reconnect()
+                self.rec.clock_reset()
+                self._after_reconnect()
+                self.status, self.message = "error", (f"link lost at t = {lost_at:.3f} s "
+                                                      f"({exc}); reconnected, rig vented, run "
+                                                      f"stopped")
+            except RigError as again:
+                self.status, self.message = "error", f"link lost at t = {lost_at:.3f} s: {again}"
+        elif isinstance(exc, (RigError, OSError, ValueError)):
+            self.status, self.message = "error", f"{type(exc).__name__}: {exc}"
+        elif isinstance(exc, KeyboardInterrupt):
+            self.status, self.message = "interrupted", "interrupted by the user"
+            self._raise = exc
+        else:  # e.g. a failing policy: record, vent, then let it propagate
+            self.status, self.message = "error", f"{type(exc).__name__}: {exc}"
+            self._raise = exc
+
+    # ------------------------------------------------------------------ the parts
+    def _command(self, p: float) -> None:
+        applied = self.client.set_pressure(p)
+        self._last_cmd = applied
+        self.rec.host_event(self.client.clock(), "SET", applied)
+
+    def _vent_event(self) -> None:
+        self.client.vent()
+        self.rec.host_event(self.client.clock(), "VENT", 0.0)
+
+    def _pump(self, until: float) -> None:
+        """Process samples and camera frames until the client clock reaches ``until``."""
+        client, rec, cam = self.client, self.rec, self.cam
+        while not client.reached(until):
+            rx = client.wait_sample(min(until - client.clock(), self.stall_abort_s))
+            if cam is not None:
+                rows = cam.poll()
+                if rows.size:
+                    rec.camera(rows)
+                    self._cam_t, self._cam_h = float(rows[-1, 0]), float(rows[-1, 1])
+            now = client.clock()
+            if rx is None:
+                last = self._last_sample
+                if last is not None and now - last >= self.stall_abort_s:
+                    raise _Stop("error", f"no samples for {now - last:.1f} s: rig not responding")
+                continue
+            self._last_sample = now
+            if self._sched_t0 is not None and self._step >= 0:
+                self._on_sample(rx, now - self._sched_t0)
+            if time.monotonic() >= self._next_meta:  # at most 1 s (wall) stale
+                self._next_meta = time.monotonic() + 1.0
+                self.meta["counts"] = _counts(client, rec, cam)
+                rec.write_meta(self.meta)
+
+    def _on_sample(self, rx: Received, t_sched: float) -> None:
+        """During the schedule: move the progress bar, ask the policy."""
+        self.bar.update(max(0, min(int(t_sched), self.bar.total) - self.bar.n))
+        if self.policy is None:
+            return
+        k = self._step
+        labels = {n: v[k] for n, v in self.schedule.labels.items()}
+        p = self.policy(Tick(k, t_sched, rx, labels, self._cam_t, self._cam_h))
+        if p is not None and (self._last_cmd is None or abs(p - self._last_cmd) >= 5e-5):
+            self._command(p)
+
+    def _blinks(self, phase: str) -> None:
+        client, rec, blink = self.client, self.rec, self.blink
+        rec.host_event(client.clock(), "PHASE", phase)
+        rec.host_event(client.clock(), "BLINK", blink[2])
+        try:
+            client.blink(*blink)
+        except RigTimeout as exc:  # not retried; whether it blinked shows in the sync
+            rec.host_event(client.clock(), "ERROR", f"BLINK reply lost: {exc}")
+        self._pump(client.clock() + blink[2] * (blink[0] + blink[1]) / 1000.0 + 0.5)
+
+    def _schedule_steps(self) -> None:
+        schedule, client = self.schedule, self.client
+        for k in range(self._next_step, schedule.n_steps):
+            self._pump(self._sched_t0 + schedule.t_s[k])
+            labels = {n: v[k] for n, v in schedule.labels.items()}
+            self.rec.set_step(k, labels, client.clock())
+            self._step = k
+            self._next_step = k + 1
+            if schedule.p_cmd_bar is not None:
+                self._command(float(schedule.p_cmd_bar[k]))
+        self._pump(self._sched_t0 + schedule.duration_s)
+
+    def _after_reconnect(self) -> None:
+        """Vent, and record a little so the samples lost meanwhile show as a gap."""
+        self.rec.set_step(-1, t_host_s=self.client.clock())
+        self._step = -1
+        self._vent_event()
+        self._pump(self.client.clock() + 3.0 / self.rate_hz)
+
+    def _finish(self) -> None:
+        """Vent (quietly), close the files, sync the camera, write ``run.json``; the result."""
+        client, rec, cam, meta = self.client, self.rec, self.cam, self.meta
+        self.bar.close()
+        rec.set_step(-1, t_host_s=client.clock())
+        if self.status != "complete":
+            rec.host_event(client.clock(), "ERROR", self.message)
+        vented = _vent_quietly(client)
+        if vented and self.status != "complete":
+            rec.host_event(client.clock(), "VENT", 0.0)
+        client.remove_listener(rec.on_received)
+        if cam is not None:
+            rec.camera(cam.close())
+        rec.close()
+        meta.update(status=self.status, message=self.message)
+        meta["vented"] = vented if vented else (
+            "not confirmed (link down); the firmware watchdog vents after "
+            f"{client.hello.wdt_ms if client.hello else 1000} ms without commands")
+        meta["counts"] = _counts(client, rec, cam)
+        meta["corrupt_reasons"] = dict(client.stats.corrupt_reasons)
+        meta["gaps"] = [asdict(g) for g in client.stats.gaps]
+        if cam is not None:
+            meta["camera"] = cam.describe()
+            warning = cam.warning() if hasattr(cam, "warning") else ""
+            if warning:
+                self.notes.append(warning)
+                meta["warnings"] = self.notes
+        try:
+            clock = _finalise(self.out_dir, meta, self.schedule)
+        except ValueError as exc:
+            clock = None
+            meta["sync"] = {"error": f"could not merge: {exc}"}
+        rec.write_meta(meta)
+        self.result = load_run(self.out_dir)
+        self.result.clock = clock
+
+
 def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
                  policy: Policy | None = None, camera="auto", rate_hz: float = 7.5,
                  blink: tuple[int, int, int] = (500, 500, 3), settle_s: float = 2.0,
@@ -467,215 +810,10 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     kind, settings : str, dict
         Recorded in ``run.json``.
     """
-    if on_disconnect not in ("abort", "resume"):
-        raise ValueError(f"on_disconnect: expected 'abort' or 'resume', got {on_disconnect!r}")
-    if schedule.p_cmd_bar is None and policy is None:
-        raise ValueError("schedule has no set points (p_cmd_bar) and no policy was given")
-    lo, hi = client.p_range_bar
-    if schedule.p_cmd_bar is not None:
-        bad = np.flatnonzero((schedule.p_cmd_bar < lo) | (schedule.p_cmd_bar > hi))
-        if bad.size:
-            note = f" ({client.limit_note})" if client.limit_note else ""
-            raise UsageError(f"schedule step {bad[0]}: set point "
-                             f"{show(schedule.p_cmd_bar[bad[0]])} bar outside the range "
-                             f"[{lo:g}, {hi:g}] bar{note}")
-    out_dir = check_output_dir(out_dir, option="out_dir")
-    cam = _resolve_camera(client, camera)
-    if cam is not None and hasattr(cam, "start"):  # a live camera: opened before recording
-        out_dir.mkdir(parents=True, exist_ok=True)
-        cam.start(out_dir / "camera_live.csv")
-    rec = Recorder(out_dir, schedule.labels)
-    meta = {
-        "schema_version": RUN_SCHEMA_VERSION,
-        "kind": kind,
-        "status": "running",
-        "message": "",
-        "port": client.url,
-        "virtual": client.is_virtual,
-        "settings": dict(settings or {}),
-        "runner": {"rate_hz": rate_hz, "blink_on_ms": blink[0], "blink_off_ms": blink[1],
-                   "blink_count": blink[2], "settle_s": settle_s, "stall_abort_s": stall_abort_s,
-                   "on_disconnect": on_disconnect, "policy": None if policy is None else
-                   getattr(policy, "__name__", type(policy).__name__)},
-        "firmware": client.hello.as_dict() if client.hello else None,
-        "virtual_rig": client.virtual_rig.describe() if client.virtual_rig is not None else None,
-        "camera": cam.describe() if cam is not None else None,
-        "schedule": {"steps": schedule.n_steps, "duration_s": schedule.duration_s,
-                     "labels": list(schedule.labels), "start_s": None, "end_s": None},
-        "software": {"softact": softact.__version__},
-    }
-    notes = [client.limit_note] if client.limit_note else []
-    if notes:
-        meta["warnings"] = notes
-    rec.write_meta(meta)
-    state = {"last_sample": None, "last_cmd": None, "cam_t": math.nan, "cam_h": math.nan,
-             "step": -1, "sched_t0": None, "next_meta": 0.0, "vented": False}
-    bar = tqdm(total=round(schedule.duration_s), unit="s", desc=f"{kind} {out_dir.name}",
-               disable=not progress, leave=False)
-
-    def command_set(p: float) -> None:
-        applied = client.set_pressure(p)
-        state["last_cmd"] = applied
-        rec.host_event(client.clock(), "SET", applied)
-
-    def pump(until: float) -> None:
-        """Process samples and camera frames until the client clock reaches ``until``."""
-        while True:
-            if client.reached(until):
-                return
-            rx = client.wait_sample(min(until - client.clock(), stall_abort_s))
-            if cam is not None:
-                rows = cam.poll()
-                if rows.size:
-                    rec.camera(rows)
-                    state["cam_t"], state["cam_h"] = float(rows[-1, 0]), float(rows[-1, 1])
-            now = client.clock()
-            if rx is None:
-                last = state["last_sample"]
-                if last is not None and now - last >= stall_abort_s:
-                    raise _Stop("error", f"no samples for {now - last:.1f} s: rig not responding")
-                continue
-            state["last_sample"] = now
-            if state["sched_t0"] is not None and state["step"] >= 0:
-                t_sched = now - state["sched_t0"]
-                bar.update(max(0, min(int(t_sched), bar.total) - bar.n))
-                if policy is not None:
-                    k = state["step"]
-                    labels = {n: v[k] for n, v in schedule.labels.items()}
-                    p = policy(Tick(k, t_sched, rx, labels, state["cam_t"], state["cam_h"]))
-                    if p is not None and (state["last_cmd"] is None
-                                          or abs(p - state["last_cmd"]) >= 5e-5):
-                        command_set(p)
-            if time.monotonic() >= state["next_meta"]:  # at most 1 s (wall) stale
-                state["next_meta"] = time.monotonic() + 1.0
-                meta["counts"] = _counts(client, rec, cam)
-                rec.write_meta(meta)
-
-    def blinks(phase: str) -> None:
-        rec.host_event(client.clock(), "PHASE", phase)
-        rec.host_event(client.clock(), "BLINK", blink[2])
-        try:
-            client.blink(*blink)
-        except RigTimeout as exc:  # not retried; whether it blinked shows in the sync
-            rec.host_event(client.clock(), "ERROR", f"BLINK reply lost: {exc}")
-        pump(client.clock() + blink[2] * (blink[0] + blink[1]) / 1000.0 + 0.5)
-
-    def schedule_steps(first: int) -> None:
-        for k in range(first, schedule.n_steps):
-            pump(state["sched_t0"] + schedule.t_s[k])
-            labels = {n: v[k] for n, v in schedule.labels.items()}
-            rec.set_step(k, labels, client.clock())
-            state["step"] = k
-            if schedule.p_cmd_bar is not None:
-                command_set(float(schedule.p_cmd_bar[k]))
-        pump(state["sched_t0"] + schedule.duration_s)
-
-    def after_reconnect() -> None:
-        """Vent, and record a little so the samples lost meanwhile show as a gap."""
-        rec.set_step(-1, t_host_s=client.clock())
-        state["step"] = -1
-        client.vent()
-        rec.host_event(client.clock(), "VENT", 0.0)
-        pump(client.clock() + 3.0 / rate_hz)
-
-    status, message = "complete", ""
-    client.add_listener(rec.on_received)
-    try:
-        try:
-            client.stream(True, rate_hz)
-            first = client.wait_sample(max(5.0 / rate_hz, 2.0))
-            if first is None:
-                raise _Stop("error", "no samples after STREAM: check the firmware")
-            state["last_sample"] = client.clock()
-            client.vent()
-            rec.host_event(client.clock(), "VENT", 0.0)
-            rec.host_event(client.clock(), "PHASE", "baseline")
-            pump(client.clock() + settle_s)
-            blinks("start blinks")
-            rec.host_event(client.clock(), "PHASE", "schedule")
-            state["sched_t0"] = client.clock()
-            meta["schedule"]["start_s"] = rec.last_t_s
-            try:
-                schedule_steps(0)
-            except RigDisconnected as exc:
-                lost_at = rec.last_t_s
-                client.reconnect()
-                rec.clock_reset()
-                rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
-                                                        f"reconnected: {exc}")
-                state["last_sample"] = client.clock()
-                if on_disconnect == "abort":
-                    after_reconnect()
-                    raise _Stop("error", f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, "
-                                         f"rig vented, run stopped") from None
-                k = max(state["step"], 0)
-                if schedule.p_cmd_bar is not None:
-                    command_set(float(schedule.p_cmd_bar[k]))
-                schedule_steps(k + 1)
-            meta["schedule"]["end_s"] = rec.last_t_s
-            rec.set_step(-1, t_host_s=client.clock())
-            state["step"] = -1
-            client.vent()
-            rec.host_event(client.clock(), "VENT", 0.0)
-            rec.host_event(client.clock(), "PHASE", "baseline")
-            pump(client.clock() + settle_s)
-            blinks("end blinks")
-        except _Stop as stop:
-            status, message = stop.args
-        except RigReconnectFailed as exc:  # the deadline is spent: no second attempt
-            status, message = "error", f"link lost at t = {rec.last_t_s:.3f} s: {exc}"
-        except RigDisconnected as exc:
-            lost_at = rec.last_t_s
-            try:
-                client.reconnect()
-                rec.clock_reset()
-                after_reconnect()
-                status, message = "error", (f"link lost at t = {lost_at:.3f} s ({exc}); "
-                                            f"reconnected, rig vented, run stopped")
-            except RigError as again:
-                status, message = "error", f"link lost at t = {lost_at:.3f} s: {again}"
-        except (RigError, OSError, ValueError) as exc:
-            status, message = "error", f"{type(exc).__name__}: {exc}"
-        except KeyboardInterrupt:
-            status, message = "interrupted", "interrupted by the user"
-            raise
-        except Exception as exc:  # e.g. a failing policy: record, vent, then let it propagate
-            status, message = "error", f"{type(exc).__name__}: {exc}"
-            raise
-    finally:
-        bar.close()
-        rec.set_step(-1, t_host_s=client.clock())
-        if status != "complete":
-            rec.host_event(client.clock(), "ERROR", message)
-        state["vented"] = _vent_quietly(client)
-        if state["vented"] and status != "complete":
-            rec.host_event(client.clock(), "VENT", 0.0)
-        client.remove_listener(rec.on_received)
-        if cam is not None:
-            rec.camera(cam.close())
-        rec.close()
-        meta.update(status=status, message=message)
-        meta["vented"] = state["vented"] if state["vented"] else (
-            "not confirmed (link down); the firmware watchdog vents after "
-            f"{client.hello.wdt_ms if client.hello else 1000} ms without commands")
-        meta["counts"] = _counts(client, rec, cam)
-        meta["corrupt_reasons"] = dict(client.stats.corrupt_reasons)
-        meta["gaps"] = [asdict(g) for g in client.stats.gaps]
-        if cam is not None:
-            meta["camera"] = cam.describe()
-            warning = cam.warning() if hasattr(cam, "warning") else ""
-            if warning:
-                notes.append(warning)
-                meta["warnings"] = notes
-        try:
-            clock = _finalise(out_dir, meta, schedule)
-        except ValueError as exc:
-            clock = None
-            meta["sync"] = {"error": f"could not merge: {exc}"}
-        rec.write_meta(meta)
-    run = load_run(out_dir)
-    run.clock = clock
-    return run
+    return RunSequence(client, schedule, out_dir, policy=policy, camera=camera, rate_hz=rate_hz,
+                       blink=blink, settle_s=settle_s, stall_abort_s=stall_abort_s,
+                       on_disconnect=on_disconnect, progress=progress, kind=kind,
+                       settings=settings).run()
 
 
 def _vent_quietly(client: RigClient) -> bool:

@@ -415,6 +415,36 @@ def _load_image(item: Any) -> np.ndarray | None:
     return cv2.imread(str(path), cv2.IMREAD_COLOR)
 
 
+def _board_corners(images: Sequence[Any], labels: list[str], pattern: tuple[int, int],
+                   progress: bool) -> tuple[list, list[str], list[tuple[str, str]], tuple | None]:
+    """Board corners of every usable image: ``(corners, labels used, skipped with the reason,
+    image size)``; an image is skipped when missing, unreadable, of another size than the first,
+    or without the board."""
+    cols, rows = pattern
+    size: tuple[int, int] | None = None
+    img_list, used = [], []
+    skipped: list[tuple[str, str]] = []
+    for item, label in tqdm(list(zip(images, labels)), desc="corners", disable=not progress):
+        image = _load_image(item)
+        if image is None or image.size == 0:
+            missing = not isinstance(item, np.ndarray) and not Path(item).exists()
+            skipped.append((label, "missing (no such file)" if missing else "unreadable"))
+            continue
+        hw = (image.shape[1], image.shape[0])
+        if size is None:
+            size = hw
+        elif hw != size:
+            skipped.append((label, f"size {hw[0]}x{hw[1]} differs from {size[0]}x{size[1]}"))
+            continue
+        corners = find_corners(image, (cols, rows))
+        if corners is None:
+            skipped.append((label, f"{cols}x{rows} checkerboard not found"))
+            continue
+        img_list.append(corners.astype(np.float32).reshape(-1, 1, 2))
+        used.append(label)
+    return img_list, used, skipped, size
+
+
 def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
                      square_mm: float = 5.0, names: Sequence[str] | None = None,
                      k3: bool = False, progress: bool = False) -> Calibration:
@@ -467,28 +497,8 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
         Path(im).name if not isinstance(im, np.ndarray) else f"image{i}" for i, im in enumerate(images)]
     if len(labels) != len(images):
         raise ValueError(f"names: {len(labels)} labels for {len(images)} images")
-    size: tuple[int, int] | None = None
-    obj_list, img_list, used = [], [], []
-    skipped: list[tuple[str, str]] = []
-    for item, label in tqdm(list(zip(images, labels)), desc="corners", disable=not progress):
-        image = _load_image(item)
-        if image is None or image.size == 0:
-            missing = not isinstance(item, np.ndarray) and not Path(item).exists()
-            skipped.append((label, "missing (no such file)" if missing else "unreadable"))
-            continue
-        hw = (image.shape[1], image.shape[0])
-        if size is None:
-            size = hw
-        elif hw != size:
-            skipped.append((label, f"size {hw[0]}x{hw[1]} differs from {size[0]}x{size[1]}"))
-            continue
-        corners = find_corners(image, (cols, rows))
-        if corners is None:
-            skipped.append((label, f"{cols}x{rows} checkerboard not found"))
-            continue
-        obj_list.append(objp)
-        img_list.append(corners.astype(np.float32).reshape(-1, 1, 2))
-        used.append(label)
+    img_list, used, skipped, size = _board_corners(images, labels, (cols, rows), progress)
+    obj_list = [objp] * len(img_list)
     if len(used) < 3 or size is None:
         why = "; ".join(f"{n}: {r}" for n, r in skipped)
         found = f"found it in {len(used)} of {len(labels)}" if labels else "no images given"
