@@ -46,6 +46,11 @@ def test_commands_below_the_regulator_minimum_exhaust_to_zero():
     assert twin.target_bar == 0.0 and twin.p_bar < 1e-6
 
 
+def test_the_default_membrane_file_is_the_published_model():
+    """data/models/hbma_published_mpi.json holds exactly seed 000's Tables II-III model."""
+    assert TwinParams().resolved_model() == paper.hbma_mpi()
+
+
 def test_rate_independent_core_is_the_published_mpi_model():
     """Without creep, a slow staircase gives the published model's output at each dwell end."""
     model = paper.hbma_mpi()

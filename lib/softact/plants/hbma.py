@@ -1,7 +1,8 @@
 """The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
 
-The membrane's rate-independent core is the published MPI model of seed 000 (Tables II-III,
-:func:`softact.paper.hbma_mpi`). Around it the twin adds what a real HBMA rig shows and the
+The membrane's rate-independent core is an MPI model: the caller's, or by default the model file
+:data:`DEFAULT_MEMBRANE` in ``data/``, seed 000's published model (Tables II-III, saved from
+:func:`softact.paper.hbma_mpi`; a test keeps the two equal). Around it the twin adds what a real HBMA rig shows and the
 model leaves out:
 
 * an electro-pneumatic regulator (SMC ITV0010) as a first-order lag that exhausts to 0 bar for
@@ -37,11 +38,15 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from softact import paths
 from softact.hysteresis import operators as ops
-from softact.hysteresis.models import MPIModel
+from softact.hysteresis.models import MPIModel, load_model
 
-__all__ = ["TwinParams", "Twin", "CameraSensor", "PositionCamera", "FrameCamera", "CameraStream",
+__all__ = ["DEFAULT_MEMBRANE", "TwinParams", "Twin", "CameraSensor", "PositionCamera", "FrameCamera", "CameraStream",
            "adc_counts"]
+
+#: The membrane model file (under ``data/``) of a twin given no model.
+DEFAULT_MEMBRANE = "models/hbma_published_mpi.json"
 
 #: Full-scale count of the Machine Control's 16-bit analog input.
 ADC_MAX = 65535
@@ -54,8 +59,9 @@ class TwinParams:
     Attributes
     ----------
     model : MPIModel or None
-        Rate-independent pressure -> position core; ``None`` means seed 000's published model
-        (:func:`softact.paper.hbma_mpi`). Inputs beyond its pressure range are clipped to it.
+        Rate-independent pressure -> position core; ``None``: the model file
+        :data:`DEFAULT_MEMBRANE` (seed 000's published model). Inputs beyond its pressure range
+        are clipped to it.
     reg_tau_s : float
         Regulator + tubing time constant (s).
     reg_min_bar, reg_max_bar : float
@@ -131,12 +137,11 @@ class TwinParams:
             raise ValueError(f"TwinParams.camera_drift: expected |drift| < 0.01, got {self.camera_drift}")
 
     def resolved_model(self) -> MPIModel:
-        """The MPI core: ``model`` or seed 000's published model."""
+        """The MPI core: ``model``, or the membrane model file :data:`DEFAULT_MEMBRANE` under
+        ``data/``."""
         if self.model is not None:
             return self.model
-        from softact import paper
-
-        return paper.hbma_mpi()
+        return load_model(paths.data_dir() / DEFAULT_MEMBRANE)
 
     def to_dict(self) -> dict:
         """JSON-ready parameters (the model by its provenance)."""
