@@ -1,6 +1,7 @@
 # softact: two commands do all the set-up.
-#   make run   create .venv from environment.lock if missing or stale, execute every notebook, regenerate figures/
-#              (SOFTACT_FIGURES=figures/: notebooks run any other way write their figures to build/figures/)
+#   make run   create .venv from environment.lock if missing or stale, execute every notebook whose inputs changed,
+#              regenerate figures/ (SOFTACT_FIGURES=figures/: notebooks run any other way write their figures to
+#              build/figures/); `make figures/NAME.png` runs only the notebooks that figure needs
 #   make test  same environment, then the unit tests and nbval over every notebook
 SHELL := /bin/bash
 PYTHON ?= python3.11
@@ -8,15 +9,66 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
-# papermill -f options: params/{default,ci}/<notebook stem>.yaml when present
-default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
+# papermill -f options: params/ci/<notebook stem>.yaml when present
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
-# results a notebook reads from another one, passed as parameters (the library knows no notebook's files)
-NB02_RESULTS := $(CURDIR)/build/results/02_mpi_grid_search
-run_inputs_03_controller_runs := -p mpi_model_file $(NB02_RESULTS)/grid/best_model.json -p poly_model_file $(NB02_RESULTS)/poly_p_of_h.json
-run_inputs = $$(case $$(basename $(1) .ipynb) in 03_controller_runs) echo "$(run_inputs_03_controller_runs)";; esac)
 
-.PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check ui-check
+# ---------------------------------------------------------------------------- make run: one target
+# per notebook, build/run/NN_name.ipynb, with its inputs (the notebook, its parameters, the data it
+# reads, the library, the results of the notebooks it reads) and its figures as outputs, so that
+# `make figures/NAME.png` runs only what that figure needs and `make -j2 run` runs independent
+# notebooks side by side (no two write the same file).
+RUN_DIR := build/run
+RESULTS := build/results
+LIB_SOURCES := $(shell find lib/softact -name '*.py')
+PAPER_DATA := $(shell find data/paper -type f)
+RUNS_DATA := $(shell find data/runs -type f)
+MEMBRANE := data/models/hbma_published_mpi.json
+# results one notebook reads from another, passed as parameters (the library knows no notebook's files)
+NB02_MODELS := $(RESULTS)/02_mpi_grid_search/grid/best_model.json $(RESULTS)/02_mpi_grid_search/poly_p_of_h.json
+run_inputs_03_controller_runs := -p mpi_model_file $(CURDIR)/$(word 1,$(NB02_MODELS)) -p poly_model_file $(CURDIR)/$(word 2,$(NB02_MODELS))
+
+inputs_00_published_models := $(PAPER_DATA)
+inputs_01_characterisation := $(PAPER_DATA) $(RUNS_DATA) $(MEMBRANE)
+inputs_02_mpi_grid_search := $(PAPER_DATA) $(RUNS_DATA) $(MEMBRANE)
+inputs_03_controller_runs := $(PAPER_DATA) $(RUNS_DATA) $(MEMBRANE) $(NB02_MODELS)
+inputs_05_vision :=
+inputs_06_yeoh_and_membrane := $(PAPER_DATA) $(wildcard data/treloar/*)
+inputs_07_pressure_loop := $(PAPER_DATA)
+inputs_08_sbpsa := $(PAPER_DATA)
+# the report reads the results the other notebooks saved
+inputs_09_figures_and_report := $(PAPER_DATA) $(RUN_DIR)/02_mpi_grid_search.ipynb $(RUN_DIR)/03_controller_runs.ipynb \
+  $(RUN_DIR)/07_pressure_loop.ipynb $(RUN_DIR)/08_sbpsa.ipynb
+
+figures_00_published_models := seed000_fig4_published_mpi_time seed000_fig5_published_models seed000_published_mpi_inverse
+figures_01_characterisation := seed000_fig4_characterisation seed000_fig5_characterisation_loops
+figures_02_mpi_grid_search := identify_preprocessing identify_grid_rmse identify_fig5_fitted_models identify_residuals \
+  identify_validation
+figures_03_controller_runs := seed000_fig6_full_inflation seed000_fig7_steady_errors_full seed000_fig8_half_inflation \
+  seed000_fig9_steady_errors_half
+figures_05_vision := vision_calibration vision_segmentation vision_apex_error vision_looks vision_looks_error
+figures_06_yeoh_and_membrane := materials_treloar_yeoh seed002_table1_stress materials_membrane_shapes seed000_plateau_membrane
+figures_07_pressure_loop := seed002_pump_valve seed002_table7_step seed002_fig26_staircase seed002_fig27_square
+figures_08_sbpsa := seed001_fig4_workspace seed001_eq12_hysteresis_fit seed001_fig5_p2p_x seed001_fig6_p2p_y \
+  seed001_fig7_p2p_z seed001_fig8_p2p_error seed001_p2p_paths_and_gains seed001_eq13_literal_vs_operating_point \
+  seed001_fig9_to_11_sine_tracking seed001_fig12_to_14_triangle_tracking
+figures_09_figures_and_report := seed002_fig30_pose_table8 seed002_fig32_repeatability
+
+NB_STEMS := $(patsubst notebooks/%.ipynb,%,$(NOTEBOOKS))
+RUN_STAMPS := $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(NB_STEMS)))
+figure_files = $(foreach f,$(figures_$(1)),figures/$(f).png figures/$(f).pdf)
+
+define notebook_rule
+$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(STAMP)
+	@mkdir -p $(RUN_DIR) figures
+	@echo "== notebooks/$(1).ipynb"
+	SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
+$(call figure_files,$(1)): $(RUN_DIR)/$(1).ipynb ;
+endef
+$(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))
+$(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
+REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
+
+.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check
 
 env: $(STAMP)
 
@@ -30,12 +82,10 @@ $(STAMP): environment.lock pyproject.toml
 
 run: $(STAMP)
 	@start=$$(date +%s); \
-	mkdir -p build/run figures; \
-	for nb in $(NOTEBOOKS); do \
-	  echo "== $$nb"; \
-	  SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) $(call run_inputs,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
-	done; \
-	echo "make run: $$(( $$(date +%s) - start )) s"
+	$(MAKE) --no-print-directory notebooks; rc=$$?; \
+	echo "make run: $$(( $$(date +%s) - start )) s"; exit $$rc
+
+notebooks: $(RUN_STAMPS)
 
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q tests lib
