@@ -11,6 +11,10 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 # papermill -f options: params/{default,ci}/<notebook stem>.yaml when present
 default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
+# numeric libraries on their baseline x86-64 code paths (OpenBLAS's Nehalem kernels, x86-64-v2 as numpy's own baseline, numpy without
+# its AVX2/AVX-512 loops, OpenCV unoptimised: see softact.vision), so that figures and checked
+# numbers are the same bytes on any x86-64 machine, whatever SIMD extensions it has
+CPU_BASELINE := OPENBLAS_CORETYPE=Nehalem NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR" SOFTACT_CPU_BASELINE=1
 
 .PHONY: run test unit nbval nbval-refs bench lab clean env firmware-check ui-check
 
@@ -29,7 +33,7 @@ run: $(STAMP)
 	mkdir -p build/run figures; \
 	for nb in $(NOTEBOOKS); do \
 	  echo "== $$nb"; \
-	  SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
+	  $(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(call default_params,$$nb) "$$nb" "build/run/$$(basename $$nb)" || exit 1; \
 	done; \
 	echo "make run: $$(( $$(date +%s) - start )) s"
 
@@ -43,13 +47,13 @@ nbval: $(STAMP)
 	  $(BIN)/papermill --prepare-only -k python3 $(call ci_params,$$nb) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
 	done; \
 	$(BIN)/python tests/nbval/refs.py inject build/ci && \
-	SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
+	$(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
 
 # record the checked cells' outputs (run after an intended change of a key number)
 nbval-refs: $(STAMP)
 	@rm -rf build/ci-refs && mkdir -p build/ci-refs; \
 	for nb in $(NOTEBOOKS); do \
-	  SOFTACT_OUTPUT=$(CURDIR)/build/ci-refs $(BIN)/papermill --cwd notebooks -k python3 $(call ci_params,$$nb) "$$nb" "build/ci-refs/$$(basename $$nb)" || exit 1; \
+	  $(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci-refs $(BIN)/papermill --cwd notebooks -k python3 $(call ci_params,$$nb) "$$nb" "build/ci-refs/$$(basename $$nb)" || exit 1; \
 	done; \
 	$(BIN)/python tests/nbval/refs.py update build/ci-refs
 

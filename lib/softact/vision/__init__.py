@@ -11,7 +11,19 @@ led         LED level in a region and its rising-edge times (for clock synchroni
 track       a video or a folder of frames -> ``t_s, h_mm, quality, led_level`` CSV
 live        live cameras (devices, streams, RealSense) tracked in real time; an MJPEG frame server
 render      synthetic side-view frames (membrane looks, lighting) and checkerboard views with ground truth
+
+OpenCV picks SIMD code paths (SSE4, AVX2, AVX-512, IPP) by the CPU it runs on, and their results
+differ at about 1e-7 relative. With the environment variable ``SOFTACT_CPU_BASELINE=1`` (which
+``make run`` and the notebook checks set) its optimised paths are switched off, so every x86-64
+machine runs the same baseline code and computes the same numbers; tracking is then slower.
 """
+
+import os
+
+import cv2
+
+if os.environ.get("SOFTACT_CPU_BASELINE") == "1":
+    cv2.setUseOptimized(False)
 
 from softact.vision import apex, baseline, calibrate, led, live, render, segment, track
 
