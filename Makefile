@@ -11,8 +11,8 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 # papermill -f options: params/{default,ci}/<notebook stem>.yaml when present
 default_params = $$(f=params/default/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
 ci_params = $$(f=params/ci/$$(basename $(1) .ipynb).yaml; test -f $$f && echo -f $$f)
-# numeric libraries on their baseline x86-64 code paths (OpenBLAS's Nehalem kernels, x86-64-v2 as numpy's own baseline, numpy without
-# its AVX2/AVX-512 loops, OpenCV unoptimised: see softact.vision), so that figures and checked
+# numeric libraries on their baseline x86-64 code paths (OpenBLAS's Nehalem kernels: x86-64-v2, numpy's own baseline;
+# numpy without its AVX2/AVX-512 loops; OpenCV unoptimised: see softact.vision), so that figures and checked
 # numbers are the same bytes on any x86-64 machine, whatever SIMD extensions it has
 CPU_BASELINE := OPENBLAS_CORETYPE=Nehalem NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR" SOFTACT_CPU_BASELINE=1
 
