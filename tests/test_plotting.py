@@ -45,6 +45,7 @@ def _figure(scale):
     fig.colorbar(mesh, ax=ax)
     ax = fig.add_subplot(2, 3, 5)
     ax.imshow(v(rng.uniform(0, 1, (6, 6))))
+    ax.inset_axes([0.6, 0.6, 0.35, 0.35]).imshow(v(rng.uniform(0, 1, (6, 6, 3))))  # float RGB
     ax = fig.add_subplot(2, 3, 6, projection="3d")
     ax.plot(*v(rng.uniform(0, 1, (3, 30))))
     return fig
@@ -100,3 +101,27 @@ def test_snap_keeps_nan_and_extreme_values(values):
     got = ax.lines[0].get_ydata()
     assert np.isnan(got).tolist() == np.isnan(values).tolist() and np.isfinite(got[~np.isnan(got)]).all()
     plt.close(fig)
+
+
+def _rgb_figure(level):
+    fig, ax = plt.subplots(figsize=(2, 2))
+    rgb = np.linspace(0.0, 1.0, 48).reshape(4, 4, 3)
+    rgb[1, 2] = level
+    ax.imshow(rgb)
+    return fig
+
+
+@pytest.mark.parametrize("snapped", [True, False])
+def test_float_rgb_pixels_at_a_byte_boundary(tmp_path, snapped):
+    """A float RGB pixel 1e-12 below a step of matplotlib's float -> byte conversion: the same
+    bytes once snapped, different bytes without (so the check above can fail)."""
+    out = []
+    for level in (100 / 255, 100 / 255 - 1e-12):
+        fig = _rgb_figure(level)
+        if snapped:
+            out.append(_bytes(fig, tmp_path, "rgb"))
+        else:
+            fig.savefig(tmp_path / "raw.png", metadata={"Software": None})
+            plt.close(fig)
+            out.append((tmp_path / "raw.png").read_bytes())
+    assert (out[0] == out[1]) is snapped
