@@ -1258,6 +1258,11 @@ def _path(history, fmt=None) -> str:
     return " -> ".join(fmt(x) for x in (0.0, *history))
 
 
+def _rank(value: float) -> float:
+    """``value`` rounded to 1e-9 normalised, for ranking dips, bands and reachable ranges."""
+    return round(float(value), 9)
+
+
 def _better(dip: Dip, than: Dip | None) -> bool:
     """Deeper, or as deep (to 1e-12) with fewer turning points."""
     if than is None or dip.depth > than.depth + 1e-12:
@@ -1692,7 +1697,10 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
             for dip in dips:
                 if _better(dip, best.get(family)):
                     best[family] = dip
-    order = (lambda dp: (-round(dp.depth, 12), len(dp.history)))
+    # ranks compare values rounded to 1e-9 normalised, then the simpler history: equal dips and
+    # bands (the same analytic depth reached from several states) tie exactly, and their order must
+    # not follow the last bits of the arithmetic, which differ between CPUs' code paths
+    order = (lambda dp: (-_rank(dp.depth), len(dp.history)))
     ranked = sorted(best.values(), key=order)
     for dip in ranked[:3]:
         hist, _ = _refine(model, dip.history, dip.depth, (hi - lo) / n_grid / 2)
@@ -1703,12 +1711,12 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
             best["refined"] = top
     dips = sorted({dp.history + (dp.direction,): dp for dp in best.values()}.values(), key=order)
     deepest = dips[0] if dips else None
-    bands.sort(key=lambda b: -(b.y_high - b.y_low))
+    bands.sort(key=lambda b: (-_rank(b.y_high - b.y_low), len(b.history), _rank(b.y_low)))
     top_state = (float(hi),)
     cycle = (float(hi), float(lo))
     reach_out = [_analyse(model, h)[3] for h in ((), top_state, cycle)]
-    reach_out += [min(reach, key=lambda rc: (-round(rc.floor, 12), len(rc.history))),
-                  min(reach, key=lambda rc: (round(rc.ceiling, 12), len(rc.history)))]
+    reach_out += [min(reach, key=lambda rc: (-_rank(rc.floor), len(rc.history))),
+                  min(reach, key=lambda rc: (_rank(rc.ceiling), len(rc.history)))]
     sweeps = _sweep(model, "rising from the demagnetised state", (), 1, sweep_step, tol)
     sweeps += _sweep(model, "falling from the top", top_state, -1, sweep_step, tol)
     if deepest is not None and deepest.history:
