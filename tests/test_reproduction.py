@@ -95,15 +95,6 @@ def test_report_counts_by_kind_and_verdict_and_separates_identities(tmp_path):
     assert "- **002.1** (seed 002, band; agrees): 3 x 0.35" in text
 
 
-def test_the_report_ignores_the_old_finding_files(no_results):
-    before = [r.item for r in rp.rows()]
-    rp.save_findings([rp.Finding("seed 000", "an old row", "1", "2", rp.TWIN, rp.REPRODUCED)],
-                     "03_controller_runs")
-    assert (paths.results_dir() / "findings" / "03_controller_runs.json").is_file()
-    after = rp.rows()
-    assert [r.item for r in after] == before and "an old row" not in {r.item for r in after}
-
-
 def test_without_results_twin_rows_say_not_run(no_results):
     rows = rp.rows()
     twin = [r for r in rows if r.kind == common.TWIN]
@@ -190,6 +181,19 @@ def test_seed000_controller_rows_from_notebook03_tables(tmp_path):
     assert all(r.verdict == common.NOT_RUN for r in seed000.controller_rows(tmp_path / "none"))
 
 
+def test_seed000_repeatability_needs_two_trials(tmp_path):
+    _trial_tables(tmp_path / "runs", {"inflation": 0.6, "deflation": 0.3},
+                  {"inflation": 4.0, "deflation": 1.2})
+    item = "repeatability of the MPI controller, full inflation"
+    rows = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}
+    assert rows[item].workbook_value == "0.050 mm (0.050, 0.050) over 2 trials"
+    summary = pd.read_csv(tmp_path / "runs" / "summary.csv")
+    summary = summary.assign(trials=1, repeatability_mm=np.nan)   # what one trial gives
+    summary.to_csv(tmp_path / "runs" / "summary.csv", index=False)
+    rows = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}
+    assert rows[item].workbook_value == "none from 1 trial (needs at least 2)"
+
+
 def test_seed000_grid_rows_read_notebook02_models(tmp_path):
     (tmp_path / "grid").mkdir()
     (tmp_path / "grid" / "best_model.json").write_text(json.dumps({"provenance": {
@@ -259,10 +263,29 @@ def test_metrics_imports_nothing_above_it():
     assert out.stdout.strip() == "['softact.metrics']"
 
 
-@pytest.mark.parametrize("stem", ["07_pressure_loop", "08_sbpsa", "09_figures_and_report"])
+#: What only a verdict needs: the old finding type and its verdicts, and the layer's verdicts.
+VERDICT_WORDS = ("Finding(", "Row(", "save_findings", "REPRODUCED", "DIFFERS", "HOLDS", "DOES_NOT",
+                 "INCONSISTENT", "UNSTATED", "NEEDS_LAB", ".LAB")
+
+
+def verdict_words(nb: dict) -> list[str]:
+    """The verdict words in a notebook's code cells."""
+    code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+    return [word for word in VERDICT_WORDS if word in code]
+
+
+@pytest.mark.parametrize("stem", ["02_mpi_grid_search", "03_controller_runs", "07_pressure_loop",
+                                  "08_sbpsa", "09_figures_and_report"])
 def test_notebooks_define_no_verdicts(stem):
     nb = json.loads((paths.project_root() / "notebooks" / f"{stem}.ipynb").read_text())
-    code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
-    for word in ("Finding(", "Row(", "save_findings", "REPRODUCED", "DIFFERS", "HOLDS",
-                 "DOES_NOT", "INCONSISTENT", "UNSTATED", "NEEDS_LAB", ".LAB"):
-        assert word not in code, f"{stem} defines a verdict ({word})"
+    assert verdict_words(nb) == [], f"{stem} defines verdicts"
+
+
+def test_the_verdict_check_sees_an_old_finding_cell():
+    nb = json.loads((paths.project_root() / "notebooks" / "02_mpi_grid_search.ipynb").read_text())
+    nb["cells"].append({"cell_type": "code", "source": [
+        "rp.save_findings([rp.Finding('seed 000', 'RMSE', '0.478 mm', '0.1 mm', 'twin', 'reproduced')],\n",
+        "                 '02_mpi_grid_search')\n"]})
+    assert verdict_words(nb) == ["Finding(", "save_findings"]
+    nb["cells"][-1]["cell_type"] = "markdown"                 # prose may name them
+    assert verdict_words(nb) == []

@@ -2,11 +2,10 @@
 evidence, and the report.
 
 ``common`` holds the vocabulary, the :class:`Row` type, the paper's quoted numbers, the results
-format notebooks save (:func:`save_results`) and the report writer; ``seed000``, ``seed001`` and
+format notebooks save (:func:`save_results`), the report writer and :func:`format_rows` (rows
+as the text table a notebook prints); ``seed000``, ``seed001`` and
 ``seed002`` build each paper's rows; ``coverage`` checks that every number of the seeds' texts is
-in a row or in a reasoned list of numbers that are not results. (``Finding``, ``save_findings``,
-``REPRODUCED``, ``DIFFERS``, ``NEEDS_LAB`` and ``PUBLISHED_MODEL`` are the old finding files of
-:mod:`softact.reproduction.legacy`, still written by two notebooks and ignored by the report.)
+in a row or in a reasoned list of numbers that are not results.
 
 Examples
 --------
@@ -21,8 +20,6 @@ from __future__ import annotations
 from softact.reproduction import common, coverage, seed000, seed001, seed002
 from softact.reproduction.common import *  # noqa: F401,F403
 from softact.reproduction.common import __all__ as _common_all
-from softact.reproduction.legacy import (DIFFERS, NEEDS_LAB, PUBLISHED_MODEL,  # noqa: F401
-                                         REPRODUCED, Finding, save_findings)
 
 __all__ = [*_common_all, "common", "coverage", "seed000", "seed001", "seed002", "rows",
            "coverage_check", "coverage_summary"]

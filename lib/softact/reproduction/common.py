@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -74,8 +75,8 @@ __all__ = [
     "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
     "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
     "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
-    "results_folder", "rounds_to", "decimals", "fmt", "write_markdown", "headline",
-    "PAPER_FIGURES", "figure_index",
+    "results_folder", "rounds_to", "decimals", "fmt", "format_rows", "write_markdown",
+    "headline", "PAPER_FIGURES", "figure_index",
 ]
 
 RECOMPUTED = "recomputed from the paper's own numbers"
@@ -366,6 +367,54 @@ def load_results(name: str, folder: str | Path | None = None) -> Results | None:
 
 
 # ----------------------------------------------------------------------------- report
+#: Columns of :func:`format_rows`: (heading, Row attribute, default width in characters).
+ROW_COLUMNS = (("item", "item", 26), ("paper", "paper_value", 16),
+               ("workbook", "workbook_value", 22), ("kind", "kind", 12),
+               ("verdict", "verdict", 12), ("tolerance", "tolerance", 22))
+
+
+def format_rows(rows: list[Row], widths: dict | None = None) -> str:
+    """The rows as a plain-text table (item, paper, workbook, kind, verdict, tolerance), each
+    cell wrapped to its column: what a notebook prints of the rows that concern it.
+
+    Parameters
+    ----------
+    rows : list of Row
+    widths : dict of str to int, optional
+        Column widths by heading (defaults in :data:`ROW_COLUMNS`).
+
+    Examples
+    --------
+    >>> r = Row("seed 000", "III-B", "improvement, inflation", "71 %", "70.7 %", RECOMPUTED,
+    ...         AGREES, "printed to the unit", "1 - 0.807 / 2.79")
+    >>> print(format_rows([r], {"item": 12, "paper": 5, "workbook": 7, "kind": 14,
+    ...                         "verdict": 7, "tolerance": 10}))
+    item          paper  workbook  kind            verdict  tolerance
+    ------------  -----  -------  --------------  -------  ----------
+    improvement,  71 %   70.7 %   recomputed      agrees   printed to
+    inflation                     from the                 the unit
+                                  paper's own
+                                  numbers
+    """
+    cols = [(head, attr, int((widths or {}).get(head, width))) for head, attr, width in ROW_COLUMNS]
+    unknown = set(widths or {}) - {head for head, _, _ in cols}
+    if unknown:
+        raise ValueError(f"format_rows: unknown column(s) {sorted(unknown)}; the columns are "
+                         f"{[head for head, _, _ in cols]}")
+
+    def line(cells):
+        return "  ".join(c.ljust(w) for c, (_, _, w) in zip(cells, cols)).rstrip()
+
+    out = [line([head for head, _, _ in cols]), line(["-" * w for _, _, w in cols])]
+    for k, row in enumerate(rows):
+        if k:
+            out.append("")
+        wrapped = [textwrap.wrap(str(getattr(row, attr)), w) or [""] for _, attr, w in cols]
+        for i in range(max(len(c) for c in wrapped)):
+            out.append(line([c[i] if i < len(c) else "" for c in wrapped]))
+    return "\n".join(out)
+
+
 def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 

@@ -508,6 +508,19 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
     def val(traj, ctrl, phase, col):
         return float(summ.loc[(traj, ctrl, phase), col])
 
+    def trials_text(n):
+        return f"{n} trial" + ("" if n == 1 else "s")
+
+    def repeatability(traj, phases=True):
+        # the scatter across trials: none from a single one
+        n = int(summ.loc[(traj, mpi, "all"), "trials"]) if "trials" in summ else 0
+        r = val(traj, mpi, "all", "repeatability_mm")
+        if not math.isfinite(r):
+            return f"none from {trials_text(n)} (needs at least 2)"
+        per = (f" ({val(traj, mpi, 'inflation', 'repeatability_mm'):.3f}, "
+               f"{val(traj, mpi, 'deflation', 'repeatability_mm'):.3f})") if phases else ""
+        return f"{r:.3f} mm{per} over {trials_text(n)}"
+
     if not full:
         for ph in ("inflation", "deflation"):
             not_run("III-B", f"full inflation, {ph}: MPI's mean steady-state error below P(H)'s",
@@ -540,7 +553,7 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
             out.append(Row(
                 PAPER, "III-B", f"full inflation, {ph}: MPI's mean steady-state error below P(H)'s",
                 f"{m_mpi} vs {m_poly}", f"{val('full', mpi, ph, 'mean_abs_mm'):.3f} vs "
-                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm (mean of {len(common)} trials)",
+                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm (mean of {trials_text(len(common))})",
                 TWIN, HOLDS if lower else DOES_NOT_HOLD,
                 "lower in every trial (the direction of the 71 % claim; its size is the lab's)",
                 twin, "claim", _k(f"mae_full_{ph}_mpi", f"mae_full_{ph}_poly")))
@@ -557,7 +570,8 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
                 f"{val('full', poly, ph, 'max_abs_mm'):.2f} mm (largest of any trial)", LAB,
                 LAB, "for scale only", twin, "value",
                 _k(f"max_full_{ph}_mpi", f"max_full_{ph}_poly")))
-        spread = ", ".join(f"{ph} {v.mean():.1f} % (trials {v.min():.1f}-{v.max():.1f} %)"
+        spread = ", ".join(f"{ph} {v.mean():.1f} % " + (f"(trials {v.min():.1f}-{v.max():.1f} %)"
+                                                        if v.size > 1 else "(1 trial)")
                            for ph, v in imp.items())
         out.append(Row(
             PAPER, "III-B, Abstract, IV", "improvement of 71 % in both phases",
@@ -605,9 +619,7 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
         out.append(Row(
             PAPER, "III-B", "repeatability of the MPI controller, full inflation",
             f"{_q('sd_full')} (inflation {_q('sd_full_inflation').text}, deflation "
-            f"{_q('sd_full_deflation').text} mm)", f"{val('full', mpi, 'all', 'repeatability_mm'):.3f}"
-            f" mm ({val('full', mpi, 'inflation', 'repeatability_mm'):.3f}, "
-            f"{val('full', mpi, 'deflation', 'repeatability_mm'):.3f})", LAB, LAB,
+            f"{_q('sd_full_deflation').text} mm)", repeatability("full"), LAB, LAB,
             "for scale only", twin + "; on the twin only the sensor and camera noise differ "
             "between trials", "value", _k("sd_full", "sd_full_inflation", "sd_full_deflation")))
         its = _iterations(folder, "full", mpi)
@@ -650,7 +662,7 @@ def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
             PAPER, "III-C", "repeatability of the MPI controller, half inflation",
             f"{_q('sd_half')} (inflation {_q('sd_half_inflation').text}, deflation "
             f"{_q('sd_half_deflation').text} mm)",
-            f"{val('half', mpi, 'all', 'repeatability_mm'):.3f} mm", LAB, LAB,
+            repeatability("half", phases=False), LAB, LAB,
             "for scale only", twin + "; on the twin only the sensor and camera noise differ "
             "between trials", "value", _k("sd_half", "sd_half_inflation", "sd_half_deflation")))
     return out

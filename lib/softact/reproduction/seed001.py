@@ -19,9 +19,8 @@ import math
 
 import numpy as np
 
-from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
-                                         INCONSISTENT, NOT_RUN, RECOMPUTED, TWIN, UNSTATED, Row,
-                                         load_results, quoted)
+from softact.reproduction.common import (DOES_NOT_HOLD, HOLDS, INCONSISTENT, NOT_RUN,
+                                         RECOMPUTED, TWIN, UNSTATED, Row, load_results, quoted)
 
 __all__ = ["rows", "paper_rows", "twin_rows", "eq12_printed", "eq12_jumps", "RESULTS"]
 

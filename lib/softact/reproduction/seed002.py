@@ -28,7 +28,7 @@ from scipy import integrate, optimize, stats
 from softact import metrics, paths
 from softact.reproduction.common import (AGREES, DISAGREES_OUTSIDE, DOES_NOT_AGREE, DOES_NOT_HOLD,
                                          HOLDS, INCONSISTENT, LAB, NOT_RUN, OUTSIDE,
-                                         RECOMPUTED, TWIN, UNSTATED, Row, decimals, fmt,
+                                         RECOMPUTED, TWIN, UNSTATED, Row, decimals,
                                          load_results, quoted, rounds_to)
 
 __all__ = ["rows", "paper_rows", "pressure_loop_rows", "sigma_bound", "fill_volume_ml",
@@ -260,8 +260,7 @@ def _table7_rows(folder) -> list[Row]:
     t7 = _strings("seed002_table7", folder).set_index("controller")
     num = t7.astype(float)
     pid, fz = num.iloc[0], num.iloc[1]
-    step = _q("table7_step")
-    step_kpa = 60.0
+    step_kpa = 60.0                     # Table 7's 20 -> 80 kPa step
     src = ("seed002_table7",) + _k("table7_step")
     out = []
     claims = (("t_s_s", "settling time", "ts_reduction", 0.5, "printed to the unit"),
