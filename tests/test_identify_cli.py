@@ -64,6 +64,20 @@ def test_grid_search_and_resume(csv_path, tmp_path, capsys):
     assert len(pd.read_csv(tmp_path / "g" / "results.csv")) == 8
 
 
+def test_grid_search_prints_the_best_models_inverse_report(csv_path, tmp_path, capsys):
+    out = tmp_path / "g"
+    assert main(["grid-search", str(csv_path), "--out", str(out), "--np", "8,12", "--nd", "0,4",
+                 "--starts", "1", "--eps", "0.1", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    best = load_model(out / "best_model.json")
+    report = best.invertibility(eps=0.1)
+    assert "its inverse report (softact.operators.invertibility, bisection tolerance 0.1 mm)" \
+        in text
+    # the report export-c prints, of the model named best, in the log's units, after its line
+    assert text.rstrip().endswith(report.summary("bar", "mm").rstrip())
+    assert text.index("best: n_p=") < text.index("its inverse report")
+
+
 def test_any_columns_and_a_run_folder(csv_path, tmp_path):
     run = tmp_path / "run_001"
     run.mkdir()

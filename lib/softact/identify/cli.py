@@ -402,6 +402,10 @@ def _run_grid_search(args: argparse.Namespace) -> int:
                   f"{res.out_dir / 'best_train_model.json'}")
     else:
         print(f"best: {line(res.best)} -> {res.out_dir / 'best_model.json'}")
+    print(f"its inverse report (softact.operators.invertibility, bisection tolerance "
+          f"{args.eps:g}{' ' + unit if unit else ''}): both inverses meet every target the model "
+          "can reach from its state; where a target has several roots, the chosen root can jump")
+    print(res.model.invertibility(eps=args.eps).summary(split_unit(setup.log.input_col)[1], unit))
     return 0
 
 
@@ -419,6 +423,9 @@ def cli_grid_search(parser: argparse.ArgumentParser) -> None:
                    help=f"a weight below this is near zero (default {d.zero_tol:g})")
     s.add_argument("--max-zero-frac", type=float, default=d.max_zero_frac,
                    help=f"largest share of near-zero weights (default {d.max_zero_frac})")
+    s.add_argument("--eps", type=float, default=0.05,
+                   help="bisection tolerance for the best model's printed inverse report, in "
+                        "the output's units (default 0.05)")
     r = parser.add_argument_group("execution")
     r.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     r.add_argument("--scheduler", default=None, metavar="ADDRESS",
