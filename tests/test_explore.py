@@ -361,8 +361,13 @@ def test_grid_cell_plot_boxes_the_cell(grid):
     view = explore.grid_cell_view(table, 3, 0, 1, series, scaling)
     fig = explore.plot_grid_cell(view)
     box = fig.axes[1].patches[-1]
-    assert box.get_xy() == (0 - 0.5, 1 - 0.5)           # column n_d = 0, row n_p = 3
-    np.testing.assert_array_equal(fig.axes[1].images[0].get_array(), view.heat.to_numpy())
+    assert box.get_xy() == (1 - 0.5, 0 - 0.5)           # n_p = 3 across (2nd), n_d = 0 up (1st)
+    # n_p across and n_d up, as notebook 02's heat map; only candidates coloured
+    image = np.ma.filled(fig.axes[1].images[0].get_array(), np.nan)
+    cand = table[table.candidate].groupby(["n_d", "n_p"]).rmse.min().unstack()
+    np.testing.assert_array_equal(image, cand.reindex(index=[0, 2], columns=[1, 3]).to_numpy())
+    other = explore.plot_grid_cell(explore.grid_cell_view(table, 1, 2, 0, series, scaling))
+    assert other.axes[1].patches[-1].get_xy() == (0 - 0.5, 1 - 0.5)
 
 
 def test_grid_cell_errors_name_what_is_there(grid):
@@ -375,3 +380,116 @@ def test_grid_cell_errors_name_what_is_there(grid):
     broken.loc[sel, ["rmse", "status", "message"]] = [np.nan, "failed", "LinAlgError: singular"]
     with pytest.raises(ValueError, match="failed: LinAlgError: singular"):
         explore.grid_cell_view(broken, 1, 0, 0, series, scaling)
+
+
+def plain_mpi(model, x_phys):
+    """The model's output over an input path from the demagnetised state, in plain numpy."""
+    sc = model.scaling
+    x = (np.asarray(x_phys, dtype=float) - sc.x_min) / (sc.x_max - sc.x_min)
+    play, out = np.zeros(model.n_p), []
+    for u in x:
+        play = np.minimum(np.maximum(play, u - model.r), u + model.r)
+        z = play @ model.w
+        out.append(z + sum(v * np.sign(z) * max(abs(z) - d, 0.0) for d, v in zip(model.d, model.v)))
+    return sc.y_min + np.array(out) * (sc.y_max - sc.y_min)
+
+
+@pytest.fixture(scope="module")
+def held_out(tmp_path_factory):
+    """A grid fitted on the first part of one log and scored on the rest, as notebook 02's
+    held-out grid: each set is the whole log with its samples marked."""
+    from softact.identify.fit import FitData
+    from softact.identify.grid import GridSpec, grid_search, read_results
+    from softact.identify.scoring import RawSamples
+    from softact.models import Scaling
+
+    scaling = Scaling(0.0, 0.2, 3.3, 25.7)
+    truth = ([0.0, 0.15, 0.45], [0.55, 0.3, 0.15], [0.0, 0.35], [0.05, 0.6])
+    xn = 0.5 + 0.45 * np.sin(np.linspace(0, 9 * np.pi, 300)) * np.linspace(1.0, 0.3, 300)
+    yn, _ = ops.mpi(xn, *truth)
+    yn = yn + np.random.default_rng(5).normal(0.0, 0.01, xn.size)
+    t, x, y = np.arange(xn.size) * 0.1, scaling.x_from_n(xn), scaling.y_from_n(yn)
+    first = t < 20.0
+    raw = RawSamples(t, x, y, first, "fitted")
+    val = RawSamples(t, x, y, ~first, "held out")
+    data = FitData.from_arrays(xn[first], yn[first], scaling, raw=raw)
+    spec = GridSpec(n_p=(2, 6), n_d=(0, 3), r_schemes=("uniform",), d_schemes=("power:0.5",),
+                    lam_play=(1e-6,), lam_dz=(1e-6,), starts=2)
+    out = tmp_path_factory.mktemp("held")
+    res = grid_search(data, spec, out, progress=False, validation=val)
+    table = read_results(out / "results.csv")
+    return explore.GridSource(table, {"fitted": raw, "held out": val}, scaling, "val_rmse"), res
+
+
+def test_held_out_sets_keep_the_history_and_score_like_the_grid(held_out):
+    src, _ = held_out
+    fitted, val = src.series["fitted"], src.series["held out"]
+    for _, row in src.table.iterrows():
+        view = explore.grid_cell_view(src.table, row.n_p, row.n_d, row.start_index, src.series,
+                                      src.scaling, heat_by="val_rmse")
+        # recomputed by hand: the whole log from its first sample, scored on each set's samples
+        y = plain_mpi(view.model, fitted.x)
+        for name, samples, column in (("fitted", fitted, "raw_rmse"), ("held out", val,
+                                                                       "val_rmse")):
+            err = y[samples.mask] - samples.y[samples.mask]
+            assert view.rmse[name] == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=1e-9)
+            assert view.rmse[name] == pytest.approx(row[column], rel=1e-9)
+            np.testing.assert_array_equal(view.series[name].t_s, samples.t[samples.mask])
+    one = explore.grid_cell_view(src.table, 2, 0, 0, src.series, src.scaling)
+    other = explore.grid_cell_view(src.table, 6, 3, 0, src.series, src.scaling)
+    assert np.abs(one.series["held out"].y_model - other.series["held out"].y_model).max() > 0.1
+    # starting the held-out part from the demagnetised state instead gives other errors
+    cut = explore.grid_cell_view(src.table, 6, 3, 0,
+                                 {"held out": (val.t[val.mask], val.x[val.mask], val.y[val.mask])},
+                                 src.scaling)
+    assert cut.rmse["held out"] != pytest.approx(other.rmse["held out"], rel=1e-6)
+
+
+def test_grid_source_best_is_the_grid_searchs_selection(held_out):
+    src, res = held_out
+    assert src.best() == (res.best.n_p, res.best.n_d, res.best.start_index)
+    train = explore.GridSource(src.table, src.series, src.scaling, "rmse")
+    assert train.best() == (res.best_train.n_p, res.best_train.n_d, res.best_train.start_index)
+    assert src.values("n_p") == [2, 6] and src.values("start_index") == [0, 1]
+
+
+def test_grid_renderer_marks_the_chosen_cell_of_the_chosen_grid(held_out, grid):
+    src, _ = held_out
+    table, _, series, scaling = grid
+    render = explore.grid_renderer({"held-out": src,
+                                    "small": explore.GridSource(table, series, scaling)})
+    fig, text = render("held-out", 6, 0, 1)
+    assert fig.axes[1].patches[-1].get_xy() == (1 - 0.5, 0 - 0.5)
+    assert text.startswith("held-out: n_p = 6, n_d = 0, start 1 (random)")
+    assert "fitted RMSE" in text and "held out RMSE" in text
+    assert "held-out samples" in fig.axes[-1].get_ylabel()          # the colour bar's column
+    fig2, text2 = render("small", 3, 2, 0)
+    assert text2.startswith("small: n_p = 3, n_d = 2") and "validation RMSE" in text2
+    assert explore.figure_digest(fig2) != explore.figure_digest(fig)
+    with pytest.raises(ValueError, match=r"no fit with n_p = 4, n_d = 0, start 0"):
+        render("held-out", 4, 0, 0)
+    with pytest.raises(ValueError, match="no grid 'other'"):
+        render("other", 2, 0, 0)
+
+
+def test_grid_explorer_widgets(held_out, grid):
+    src, _ = held_out
+    table, _, series, scaling = grid
+    small = explore.GridSource(table, series, scaling)
+    box = explore.grid_explorer({"held-out": src, "small": small}, name="grid")
+    controls = {w.description: w for hbox in box.children[:2] for w in hbox.children
+                if w.layout.display != "none"}
+    assert controls["grid"].value == "held-out" and box.count == 1
+    assert (controls["n_p"].value, controls["n_d"].value, controls["start"].value) == src.best()
+    first = box.digest
+    controls["n_p"].value = 2 if controls["n_p"].value == 6 else 6
+    assert box.count == 2 and box.digest != first
+    assert box.last["held-out/n_p"] == controls["n_p"].value
+    controls["grid"].value = "small"                 # one redraw, at the small grid's best
+    assert box.count == 3 and box.last["grid"] == "small"
+    shown = [w for hbox in box.children[:2] for w in hbox.children if w.layout.display != "none"]
+    assert [w.description for w in shown] == ["grid", "start", "n_p", "n_d"]
+    assert (shown[2].value, shown[3].value, shown[1].value) == small.best()
+    assert shown[2].options == (1, 3)
+    state = box.children[2].value
+    assert "small: n_p = " in state and "cannot draw" not in state

@@ -21,3 +21,4 @@ val_cycles: 8
 val_fraction: 0.4
 val_np_range: "2,8,31"
 val_nd_range: "0,10,30"
+interactive: false      # batch: the explorer cell draws its default view, no widgets

@@ -1,7 +1,8 @@
 """``make ui-check``: the notebooks' explorers in JupyterLab, driven by Chromium through Selenium.
 
-Copies of notebooks 00 and 03 are prepared with papermill into ``build/ui/notebooks`` (03 cut
-short by ``tests/ui/03_controller_runs.yaml``; both with ``interactive = True``), a JupyterLab
+Copies of notebooks 00, 02 and 03 are prepared with papermill into ``build/ui/notebooks`` (02
+on small grids by ``tests/ui/02_mpi_grid_search.yaml``, 03 cut short by
+``tests/ui/03_controller_runs.yaml``; all with ``interactive = True``), a JupyterLab
 server from this environment is started headless on a free local port with a random token (fresh
 config, settings, runtime and workspace folders; what the notebooks write goes to
 ``build/ui/output``), and for each notebook Chromium (headless) opens it, runs every cell, checks
@@ -41,6 +42,7 @@ CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver"
 #: (notebook, papermill parameter file or None, explorer name, label of the slider to drag)
 NOTEBOOKS = [
     ("00_published_models.ipynb", None, "mpi", "peak 1 (bar)"),
+    ("02_mpi_grid_search.ipynb", ROOT / "tests" / "ui" / "02_mpi_grid_search.yaml", "grid", "n_p"),
     ("03_controller_runs.ipynb", ROOT / "tests" / "ui" / "03_controller_runs.yaml", "replay",
      "time (s)"),
 ]
