@@ -75,8 +75,8 @@ __all__ = [
     "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
     "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
     "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
-    "results_folder", "rounds_to", "decimals", "fmt", "format_rows", "write_markdown",
-    "headline", "PAPER_FIGURES", "figure_index",
+    "results_folder", "rounds_to", "decimals", "fmt", "ROW_COLUMNS", "format_rows",
+    "write_markdown", "headline", "PAPER_FIGURES", "figure_index",
 ]
 
 RECOMPUTED = "recomputed from the paper's own numbers"
