@@ -441,7 +441,7 @@ def _run(args) -> int:
     for path in export_c(model, args.out):
         print(path)
     print(f"{args.model}: n_p = {model.n_p}, n_d = {model.n_d}; its inverse report "
-          f"(softact.hysteresis.invertibility.invertibility, bisection tolerance {args.eps:g}).\n"
+          f"(softact.hysteresis.invertibility, bisection tolerance {args.eps:g}).\n"
           "Both exported inverses meet every target the model can reach from its state; where "
           "a target has several roots, the exact inverse takes the one nearest the previous "
           "command.")
