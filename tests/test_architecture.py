@@ -24,14 +24,11 @@ LAYERS = {
     "softact.reproduction": 7, "softact.explore": 7,
     "softact.cli": 8, "softact.__main__": 8,
 }
-#: The command-line layer: ``softact.cli`` and every module named ``cli`` inside a package.
-CLI_LAYER = 8
+TOP = max(LAYERS.values())
 
 
 def layer(module: str) -> int | None:
-    """Layer of a dotted module name: the command-line modules, else the longest prefix."""
-    if module.rsplit(".", 1)[-1] == "cli":
-        return CLI_LAYER
+    """Layer of a dotted module name: that of its longest prefix in the table."""
     parts = module.split(".")
     for n in range(len(parts), 0, -1):
         name = ".".join(parts[:n])
@@ -106,7 +103,8 @@ def test_every_module_has_a_layer():
     ("softact.identify.fit", "from ..protocols import trials\n", True),
     ("softact.protocols.seed000", "from softact.rig import runs\nfrom softact import paper\n",
      False),
-    ("softact.identify.cli", "from softact.rig.runs import find_run_csv\n", False),
+    ("softact.cli.identify", "from softact.rig.runs import find_run_csv\n", False),
+    ("softact.rig.runs", "import argparse\nfrom softact.cli import main\n", True),
 ])
 def test_the_check_finds_a_planted_import(module, source, broken):
     """The check itself: an upward import planted in a module is reported, a downward one not."""
@@ -118,5 +116,5 @@ def test_the_table_matches_the_document():
     for name, n in LAYERS.items():
         if name != "softact":
             assert f"`{name.removeprefix('softact.')}`" in text, f"{name} not in the document"
-    for n in range(CLI_LAYER + 1):
+    for n in range(TOP + 1):
         assert f"| {n} |" in text

@@ -36,11 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from softact.files import check_output_dir, write_text
-from softact.hysteresis.models import MPIModel, model_to_dict, load_model
-from softact.hysteresis.operators import _runs
 from softact.hysteresis.inverses import dz_table
+from softact.hysteresis.models import MPIModel, model_to_dict
+from softact.hysteresis.operators import _runs
 
-__all__ = ["export_c", "cli_export_c"]
+__all__ = ["export_c"]
 
 _API_H = """\
 /* softact_mpi.h: MPI forward model (seed 000 Eq. 3), stateful bisection inverse (Eq. 6-8) and
@@ -424,36 +424,3 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
     for name, text in files.items():
         paths.append(write_text(out / name, text))
     return paths
-
-
-def _units(model: MPIModel) -> tuple[str, str]:
-    """Input and output units from a fitted model's data columns (``p_meas_bar`` -> ``bar``)."""
-    data = model.provenance.get("data") or {}
-    cols = [str(data.get(key, "")) for key in ("input_col", "output_col")]
-    return tuple(c.rpartition("_")[2] if "_" in c else "" for c in cols)
-
-
-def _run(args) -> int:
-    check_output_dir(args.out, option="--out")
-    model = load_model(args.model)
-    if not isinstance(model, MPIModel):
-        raise ValueError(f"{args.model}: expected an MPI or PI model, got {type(model).__name__}")
-    for path in export_c(model, args.out):
-        print(path)
-    print(f"{args.model}: n_p = {model.n_p}, n_d = {model.n_d}; its inverse report "
-          f"(softact.hysteresis.invertibility, bisection tolerance {args.eps:g}).\n"
-          "Both exported inverses meet every target the model can reach from its state; where "
-          "a target has several roots, the exact inverse takes the one nearest the previous "
-          "command.")
-    print(model.invertibility(eps=args.eps).summary(*_units(model)))
-    return 0
-
-
-def cli_export_c(parser) -> None:
-    """``softact export-c MODEL.json --out DIR``."""
-    parser.add_argument("model", help="model JSON (MPI or PI) written by softact")
-    parser.add_argument("--out", required=True, help="output folder for the C files")
-    parser.add_argument("--eps", type=float, default=0.05,
-                        help="bisection tolerance for the printed inverse report, in the "
-                        "model's output units (default 0.05)")
-    parser.set_defaults(func=_run)

@@ -42,7 +42,6 @@ from __future__ import annotations
 import collections
 import io
 import math
-import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -57,7 +56,7 @@ from tqdm import tqdm
 import softact
 from softact.files import check_output_dir, open_atomic, read_json, unusable, write_json
 from softact.errors import DataError, MissingFileError, UsageError, show
-from softact.identify.excitation import SEED000_LOOPS, WAVEFORMS, Staircase, Waveform, waveform
+from softact.identify.excitation import SEED000_LOOPS, Staircase, Waveform, waveform
 from softact.rig import protocol as P
 from softact.rig import sync
 from softact.rig.client import (Received, RigClient, RigDisconnected, RigError,
@@ -66,7 +65,7 @@ from softact.rig.sim import VirtualCamera, parse_sim_url
 
 __all__ = ["Schedule", "Tick", "RecordedRun", "FileCamera", "Recorder", "RunSequence",
            "run_sequence", "characterise", "load_run", "find_run_csv", "COLUMNS", "RUN_FILES",
-           "RUN_SCHEMA_VERSION", "cli_characterise"]
+           "RUN_SCHEMA_VERSION"]
 
 RUN_SCHEMA_VERSION = 1
 #: The files a run writes into its folder (``run.json`` first: it is removed first).
@@ -1186,121 +1185,3 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
         return run_sequence(client, Schedule.from_waveform(wf), out_dir, camera=camera,
                             progress=progress, kind="characterisation", settings=settings,
                             **runner)
-
-
-def _characterise_cmd(args) -> int:
-    out = check_output_dir(args.out, option="--out")
-    held = [name for name in RUN_FILES if (out / name).exists()]
-    if held and not args.overwrite:
-        raise UsageError(f"--out {out}: already holds a run ({', '.join(held)}); use --overwrite "
-                         f"to replace it")
-    params = {}
-    if args.waveform != "staircase":
-        given = {"low": args.low, "high": args.high, "freq_hz": args.freq,
-                 "cycles": args.cycles, "depth": args.depth, "envelopes": args.envelopes,
-                 "duration_s": args.duration, "step_bar": args.step_std,
-                 "update_hz": args.update_hz, "seed": args.wave_seed}
-        accepted = {"sine": ("low", "high", "freq_hz", "cycles", "update_hz"),
-                    "am-sine": ("low", "high", "freq_hz", "cycles", "depth", "envelopes",
-                                "update_hz"),
-                    "random": ("low", "high", "duration_s", "step_bar", "update_hz", "seed")}
-        flag = {"freq_hz": "--freq", "duration_s": "--duration", "step_bar": "--step-std",
-                "update_hz": "--update-hz", "seed": "--wave-seed"}
-        for name, value in given.items():
-            if value is None:
-                continue
-            if name not in accepted[args.waveform]:
-                raise UsageError(f"{flag.get(name, '--' + name)} does not apply to --waveform "
-                                 f"{args.waveform} (it takes "
-                                 + ", ".join(flag.get(n, "--" + n) for n in accepted[args.waveform])
-                                 + ")")
-            params[name] = value
-    try:
-        loops = [float(x) for x in args.loops.split(",") if x.strip()]
-    except ValueError:
-        raise UsageError(f"--loops {args.loops!r}: expected comma-separated peak pressures in "
-                         f"bar, e.g. 0.2,0.15") from None
-    from softact.vision.live import run_camera
-
-    camera = run_camera(args.camera, args.camera_device, args.camera_settings)
-    if args.camera:
-        if not Path(args.camera).is_file():
-            print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
-        camera = FileCamera(args.camera)
-        camera.poll()   # a camera log kept open across runs: only this run's frames count
-    res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
-                       peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
-                       camera=camera, progress=not args.no_progress, p_max_bar=args.p_max,
-                       wave=args.waveform, wave_params=params, rate_hz=args.rate_hz)
-    c = res.meta["counts"]
-    fw_max = (res.meta.get("firmware") or {}).get("p_max_bar")
-    limit = args.p_max if fw_max is None else min(args.p_max, fw_max)
-    print(f"{res.status}: {out} - {args.waveform}, {c['samples_recorded']} samples at "
-          f"{args.rate_hz:g} Hz, {c['camera_frames']} camera frames, {c['lost_samples']} lost, "
-          f"{c['lines_corrupt']} corrupt lines; pressure limit {limit:g} bar (--p-max "
-          f"{args.p_max:g}, firmware p_max {show(fw_max)})"
-          + (f"; {res.meta['message']}" if res.meta["message"] else ""))
-    if "error" in res.meta.get("sync", {}):
-        print(f"sync: {res.meta['sync']['error']}")
-    if not c["camera_frames"]:
-        print(f"no camera frames: {args.camera} received none (is the camera program writing "
-              f"it, header {FileCamera.header})" if args.camera else
-              "no camera frames: only sim:// has a built-in camera. On a serial port pass "
-              f"--camera FILE, the CSV ({FileCamera.header}) your camera program writes during "
-              "the run; for `softact rig-sim --pty`, start it with --camera-csv FILE and pass "
-              "the same FILE")
-    for warning in res.meta.get("warnings", []):
-        print(f"softact characterise: warning: {warning}", file=sys.stderr)
-    missing_table = bool(args.camera) and res.meta.get("table") is None
-    return 0 if res.status == "complete" and not missing_table else 1
-
-
-def cli_characterise(parser) -> None:
-    """``softact characterise``: record a characterisation (staircase or continuous)."""
-    parser.add_argument("--port", default="sim://", help="serial URL: sim:// (default), a pty "
-                        "path or /dev/ttyACM0")
-    parser.add_argument("--waveform", choices=WAVEFORMS, default="staircase",
-                        help="staircase (seed 000's protocol, default), sine, am-sine "
-                             "(amplitude-modulated sine with nested minor loops) or random "
-                             "(random walk)")
-    parser.add_argument("--rate-hz", type=float, default=7.5,
-                        help="sample rate asked of the firmware, Hz (default 7.5, at most 50)")
-    parser.add_argument("--p-max", type=float, default=0.25,
-                        help="host pressure limit, bar; every set point must lie within it")
-    s = parser.add_argument_group("staircase")
-    s.add_argument("--loops", default=",".join(f"{x:g}" for x in SEED000_LOOPS),
-                   help="peak pressures of the loops, bar (comma-separated)")
-    s.add_argument("--step", type=float, default=0.005, help="pressure step, bar")
-    s.add_argument("--dwell", type=float, default=5.0, help="hold per step, s")
-    s.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
-                   "s (default: --dwell)")
-    c = parser.add_argument_group("continuous waveforms (defaults: softact.identify.excitation)")
-    c.add_argument("--low", type=float, default=None,
-                   help="lowest set point, bar (sine 0, am-sine and random 0.01)")
-    c.add_argument("--high", type=float, default=None, help="highest set point, bar (0.2)")
-    c.add_argument("--freq", type=float, default=None,
-                   help="sine frequency, Hz (sine 0.1, am-sine 1)")
-    c.add_argument("--cycles", type=float, default=None,
-                   help="sine cycles (sine 3, am-sine 40)")
-    c.add_argument("--depth", type=float, default=None,
-                   help="am-sine: share of the swing the amplitude loses (0.8)")
-    c.add_argument("--envelopes", type=float, default=None,
-                   help="am-sine: shrink-and-grow cycles of the amplitude (2)")
-    c.add_argument("--duration", type=float, default=None, help="random: duration, s (120)")
-    c.add_argument("--step-std", type=float, default=None,
-                   help="random: standard deviation of a step, bar (0.005)")
-    c.add_argument("--update-hz", type=float, default=None,
-                   help="set-point updates per second (20)")
-    c.add_argument("--wave-seed", type=int, default=None, help="random: seed of the walk (0)")
-    parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
-    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
-                        "a camera program during the run, e.g. rig-sim --pty --camera-csv FILE "
-                        "(default: the virtual camera on sim://, none on a serial port)")
-    parser.add_argument("--camera-device", default=None, help="live camera tracked during the run: "
-                        "index, /dev/videoN, URL or realsense[:SERIAL] (with --camera-settings)")
-    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
-                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
-    parser.add_argument("--out", required=True, help="run folder to write")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.set_defaults(func=_characterise_cmd)

@@ -44,8 +44,6 @@ import math
 import os
 import re
 import select
-import signal
-import sys
 import threading
 import time
 import tty
@@ -58,13 +56,12 @@ import numpy as np
 import pandas as pd
 import serial
 
-from softact.errors import UsageError
 from softact.rig import protocol as P
 from softact.identify.excitation import Waveform
 from softact.plants.hbma import CameraSensor, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "parse_sim_url", "parse_faults", "register_rig", "twin_log", "cli_rig_sim"]
+           "parse_sim_url", "register_rig", "twin_log"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -1079,82 +1076,3 @@ class PtyServer:
                 pass
         if self._camera is not None:
             self._camera.close()
-
-
-# ----------------------------------------------------------------------------- CLI
-def parse_faults(text: str) -> Faults:
-    """``rig-sim --faults`` text: ``NAME=VALUE`` pairs separated by commas.
-
-    Examples
-    --------
-    >>> parse_faults("txdrop=1.0,stall=5:2").txdrop
-    1.0
-    >>> parse_faults("tx_drop=1")
-    Traceback (most recent call last):
-    ...
-    softact.errors.UsageError: --faults 'tx_drop=1': unknown fault(s) ['tx_drop']; known: [...]
-    """
-    pairs = [kv for kv in text.split(",") if kv.strip()]
-    if any("=" not in kv for kv in pairs):
-        raise UsageError(f"--faults {text!r}: expected NAME=VALUE pairs separated by commas, "
-                         f"e.g. drop=0.01,stall=5:2; names: {list(Faults.QUERY_NAMES)}")
-    try:
-        return Faults.from_query(dict(kv.strip().split("=", 1) for kv in pairs))
-    except ValueError as exc:
-        raise UsageError(f"--faults {text!r}: {exc}") from None
-
-
-def _rig_sim(args) -> int:
-    if not args.pty:
-        raise UsageError("use --pty (in-process, open the sim:// URL instead)")
-    faults = parse_faults(args.faults)
-    rig = VirtualRig(seed=args.seed, faults=faults)
-    frames = None
-    server = PtyServer(rig, camera_csv=args.camera_csv,
-                       flush_s=None if args.frames_port is None else 0.01)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    print(server.path, flush=True)
-    if args.frames_port is not None:
-        from softact.vision.live import serve_rig_frames
-
-        frames = serve_rig_frames(rig, port=args.frames_port, settings=args.frames_settings,
-                                  seed=args.seed)
-        print(frames.url, flush=True)
-    print(f"rig-sim: virtual HBMA rig (seed {args.seed}) on {server.path}; Ctrl-C to stop",
-          file=sys.stderr, flush=True)
-    print(f"rig-sim: camera log {args.camera_csv} (pass it to the host: --camera "
-          f"{args.camera_csv})" if args.camera_csv else "rig-sim: no camera log: hosts on this "
-          "port record no camera frames (use --camera-csv FILE, then the host's --camera FILE)",
-          file=sys.stderr, flush=True)
-    try:
-        server.serve(stop, args.duration)
-    finally:
-        server.close()
-        if frames is not None:
-            frames.close()
-    if server.bytes_dropped:
-        print(f"rig-sim: {server.bytes_dropped} bytes written while no host read them were lost",
-              file=sys.stderr)
-    if server.faults_applied:
-        print("rig-sim: faults injected: " + ", ".join(
-            f"{k} {n}" for k, n in sorted(server.faults_applied.items())), file=sys.stderr)
-    return 0
-
-
-def cli_rig_sim(parser) -> None:
-    """``softact rig-sim --pty``: the virtual rig on a pseudo-terminal at real time."""
-    parser.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal "
-                        "and print its path (required)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--camera-csv", default=None, help="write the camera log here")
-    parser.add_argument("--faults", default="", help="link faults, e.g. drop=0.01,flip=0.01,"
-                        "junk=0.01,split=1,txdrop=0.05,stall=5:2,cut=60 (see softact.rig.sim.Faults)")
-    parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
-    parser.add_argument("--frames-port", type=int, default=None, help="also serve camera frames "
-                        "rendered from the twin as MJPEG on http://127.0.0.1:PORT/frames.mjpg "
-                        "(0: any free port; the URL is printed after the tty path)")
-    parser.add_argument("--frames-settings", default=None, help="write the tracking settings of "
-                        "those frames here (for --camera-settings)")
-    parser.set_defaults(func=_rig_sim)

@@ -1,7 +1,18 @@
-"""The ``softact`` command (also ``python -m softact``).
+"""The ``softact`` command (also ``python -m softact``): the one command-line layer.
 
-Each subcommand lives next to the code it drives; this module only dispatches, importing
-the subcommand's module lazily so that ``softact --help`` stays fast.
+Every command's argument parsing and printing lives in this package, a module per command
+group; the library below it has none. This module only dispatches, importing the command's
+module lazily so that ``softact --help`` stays fast:
+
+==============================  ==========================================================
+``softact.cli.rig``             ``characterise``, ``rig-sim``
+``softact.cli.identify``        ``fit-mpi``, ``fit-poly``, ``grid-search``
+``softact.cli.control``         ``run-controller``
+``softact.cli.vision``          ``calibrate``, ``track``
+``softact.cli.materials``       ``fit-yeoh``
+``softact.cli.sbpsa``           ``sbpsa-identify``
+``softact.cli.export``          ``export-c``
+==============================  ==========================================================
 
 A command ``NAME`` is registered below as ``"NAME": ("module", "one-line help")``; the module
 defines ``cli_NAME(parser)`` (dashes become underscores) that adds the arguments and sets
@@ -25,17 +36,17 @@ DESCRIPTION = ("softact: hysteresis-aware control of soft pneumatic actuators (a
 
 #: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "export-c": ("softact.embedded", "write a model as C99 (forward model, bisection and exact inverse)"),
-    "calibrate": ("softact.vision.cli", "calibrate a camera from checkerboard images"),
-    "track": ("softact.vision.cli", "track the membrane apex and LED in a video or frame folder"),
-    "fit-yeoh": ("softact.materials.yeoh", "fit Yeoh coefficients to tensile/biaxial/planar test data"),
-    "fit-mpi": ("softact.identify.cli", "fit an MPI hysteresis model (seed 000 Eq. 5) to a log"),
-    "fit-poly": ("softact.identify.cli", "fit the single polynomial P(H) (seed 000 Eq. 1) to a log"),
-    "grid-search": ("softact.identify.cli", "MPI grid search over n_p x n_d (resumable, --jobs, --scheduler)"),
-    "characterise": ("softact.rig.runs", "record seed 000's characterisation loops on a rig or sim://"),
-    "rig-sim": ("softact.rig.sim", "serve the virtual rig on a pseudo-terminal (--pty) at real time"),
-    "run-controller": ("softact.protocols.seed000", "run seed 000 step trajectories with feedforward controllers, N trials"),
-    "sbpsa-identify": ("softact.identify.workspace", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
+    "export-c": ("softact.cli.export", "write a model as C99 (forward model, bisection and exact inverse)"),
+    "calibrate": ("softact.cli.vision", "calibrate a camera from checkerboard images"),
+    "track": ("softact.cli.vision", "track the membrane apex and LED in a video or frame folder"),
+    "fit-yeoh": ("softact.cli.materials", "fit Yeoh coefficients to tensile/biaxial/planar test data"),
+    "fit-mpi": ("softact.cli.identify", "fit an MPI hysteresis model (seed 000 Eq. 5) to a log"),
+    "fit-poly": ("softact.cli.identify", "fit the single polynomial P(H) (seed 000 Eq. 1) to a log"),
+    "grid-search": ("softact.cli.identify", "MPI grid search over n_p x n_d (resumable, --jobs, --scheduler)"),
+    "characterise": ("softact.cli.rig", "record seed 000's characterisation loops on a rig or sim://"),
+    "rig-sim": ("softact.cli.rig", "serve the virtual rig on a pseudo-terminal (--pty) at real time"),
+    "run-controller": ("softact.cli.control", "run seed 000 step trajectories with feedforward controllers, N trials"),
+    "sbpsa-identify": ("softact.cli.sbpsa", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
 }
 
 

@@ -39,6 +39,7 @@ from softact.identify.pipeline import Setup, choose_preprocessing, prepare_fits
 from softact.identify.scoring import RawSamples, score, window_mask
 from softact.hysteresis.models import save_model
 from softact.identify.preprocess import EXCITATIONS, Log, PreprocessConfig, read_log
+from softact.protocols.seed000 import SETUP
 
 __all__ = ["cli_fit_mpi", "cli_fit_poly", "cli_grid_search", "load_setup", "preprocess_settings"]
 
@@ -423,7 +424,7 @@ def cli_grid_search(parser: argparse.ArgumentParser) -> None:
                    help=f"a weight below this is near zero (default {d.zero_tol:g})")
     s.add_argument("--max-zero-frac", type=float, default=d.max_zero_frac,
                    help=f"largest share of near-zero weights (default {d.max_zero_frac})")
-    s.add_argument("--eps", type=float, default=0.05,
+    s.add_argument("--eps", type=float, default=SETUP.eps_mm,
                    help="bisection tolerance for the best model's printed inverse report, in "
                         "the output's units (default 0.05)")
     r = parser.add_argument_group("execution")
