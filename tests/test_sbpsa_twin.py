@@ -7,7 +7,7 @@ from scipy.linalg import expm
 
 from softact.hysteresis import operators as ops
 from softact.control.pid import PID
-from softact.plants.pressure_loop import sbpsa as tm
+from softact.plants import sbpsa as tm
 from softact.protocols.seed001 import SINE_CASES, TRIANGLE_CASES
 from softact.protocols.seed001 import A_D_MM
 from softact.plants.sbpsa import SBPSATwin, TwinPlant, read_tip_log, drive, write_tip_log
