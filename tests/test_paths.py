@@ -31,6 +31,6 @@ def test_softact_figures_wins_for_figures(monkeypatch, tmp_path):
 
 def test_make_run_writes_the_committed_figures():
     makefile = (paths.project_root() / "Makefile").read_text()
-    run = makefile[makefile.index("\nrun:"):makefile.index("\nunit:")]
-    assert "SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill" in run
+    rule = makefile[makefile.index("define notebook_rule"):makefile.index("endef")]  # make run's
+    assert "SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill" in rule
     assert Path(paths.project_root() / "figures").is_dir()

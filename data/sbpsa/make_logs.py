@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from softact.plants.sbpsa import TipLog, SBPSATwin, drive, write_tip_log
-from softact.identify.excitation import sine_sweep, three_sine
-from softact.identify.excitation import EQ17
+from softact.identify.excitation import EQ17, sine_sweep, three_sine
+from softact.plants.sbpsa import SBPSATwin, TipLog, drive, write_tip_log
 
 SEED = 1
 EXCITATION_B_BAR = (0.30, 0.18, 0.24)
