@@ -19,8 +19,8 @@ import skfuzzy as fuzz
 
 from softact.control import PID, FuzzyPID, FuzzySurface
 from softact.control.fuzzy import FIVE_TERMS, SEED002_RULES
-from softact.plants.pressure_loop import PressureLoopPlant, close_loop
-from softact.protocols.seed002 import square_signal
+from softact.plants.pressure_loop import PressureLoopPlant
+from softact.protocols.seed002 import run_pressure_loop, square_signal
 from _timing import median_time
 
 TARGET_S = 1.0
@@ -77,9 +77,9 @@ def main() -> None:
     # the tunings of notebook 07 (default parameters, seed 002 plant)
     fuzzy = FuzzyPID(64.0, 160.0, 0.0, e_scale=2.0, de_scale=10.0, dt=dt, u_min=-100, u_max=100)
     pid = PID(64.0, 160.0, 0.0, form="incremental", u_min=-100, u_max=100)
-    close_loop(plant, fuzzy, target[:1000], p0_kpa=20.0)          # warm caches
-    t_fuzzy = median_time(lambda: close_loop(plant, fuzzy, target, p0_kpa=20.0), RUNS, warmup=False)
-    t_pid = median_time(lambda: close_loop(plant, pid, target, p0_kpa=20.0), RUNS, warmup=False)
+    run_pressure_loop(plant, fuzzy, target[:1000], p0_kpa=20.0)          # warm caches
+    t_fuzzy = median_time(lambda: run_pressure_loop(plant, fuzzy, target, p0_kpa=20.0), RUNS, warmup=False)
+    t_pid = median_time(lambda: run_pressure_loop(plant, pid, target, p0_kpa=20.0), RUNS, warmup=False)
     print("60 s loop at 1 kHz (60 000 samples), seed 002 plant, 20 <-> 80 kPa square wave")
     print(f"  fuzzy PID : {t_fuzzy:.3f} s wall (median of {RUNS}); target <= {TARGET_S:.1f} s: "
           f"{'PASS' if t_fuzzy <= TARGET_S else 'FAIL'}")

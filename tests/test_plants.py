@@ -9,9 +9,9 @@ from scipy import optimize
 
 from softact import paths
 from softact.control import PID
-from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, SolenoidValve, close_loop,
+from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, SolenoidValve,
                                           read_pump_table)
-from softact.protocols.seed002 import grid_tune, square_signal, step_signal
+from softact.protocols.seed002 import grid_tune, run_pressure_loop, square_signal, step_signal
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_sealed_system_conserves_gas(plant):
 
 def test_full_pwm_filling_rate_matches_pump_flow(plant):
     sealed = plant.with_(leak_conductance=0.0, pump_tau_s=0.0)
-    res = close_loop(sealed, Hold([100.0] * 500), np.zeros(500), p0_kpa=30.0)
+    res = run_pressure_loop(sealed, Hold([100.0] * 500), np.zeros(500), p0_kpa=30.0)
     total = sealed.accumulator_ml + sealed.chamber_ml
     gained = total * (res.p_acc_kpa[-1] * sealed.accumulator_ml / total
                       + res.p_chamber_kpa[-1] * sealed.chamber_ml / total - 30.0)
@@ -98,7 +98,7 @@ def test_euler_at_1khz_is_converged(plant):
 def test_simulate_matches_stepping_the_plant(plant):
     target = np.r_[np.full(300, 30.0), np.full(300, 10.0)]
     pid = PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100)
-    res = close_loop(plant, pid, target, p0_kpa=20.0)
+    res = run_pressure_loop(plant, pid, target, p0_kpa=20.0)
     pid.reset()
     s = plant.initial_state(20.0)
     for k, r in enumerate(target):
@@ -111,7 +111,7 @@ def test_simulate_matches_stepping_the_plant(plant):
 def test_closed_loop_tracks_and_vents(plant):
     t = np.arange(0, 30, 1e-3)
     r = square_signal(t, 20.0, 60.0, 10.0)
-    res = close_loop(plant, PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100), r, p0_kpa=20.0)
+    res = run_pressure_loop(plant, PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100), r, p0_kpa=20.0)
     at = lambda s: res.p_chamber_kpa[int(s / 1e-3)]  # noqa: E731
     assert at(19.9) == pytest.approx(60.0, abs=0.5) and at(29.9) == pytest.approx(20.0, abs=0.5)
     assert res.u_pct.min() < 0                              # the valve was used to deflate
@@ -123,9 +123,9 @@ def test_noise_needs_a_seed_and_is_reproducible(plant):
     noisy = plant.with_(noise_kpa=0.2)
     pid = PID(5.0, 5.0, form="incremental", u_min=-100, u_max=100)
     with pytest.raises(ValueError, match="seed"):
-        close_loop(noisy, pid, np.full(10, 20.0))
-    a = close_loop(noisy, pid, np.full(500, 20.0), p0_kpa=20.0, seed=1)
-    b = close_loop(noisy, pid, np.full(500, 20.0), p0_kpa=20.0, seed=1)
+        run_pressure_loop(noisy, pid, np.full(10, 20.0))
+    a = run_pressure_loop(noisy, pid, np.full(500, 20.0), p0_kpa=20.0, seed=1)
+    b = run_pressure_loop(noisy, pid, np.full(500, 20.0), p0_kpa=20.0, seed=1)
     np.testing.assert_array_equal(a.p_meas_kpa, b.p_meas_kpa)
     assert np.std(a.p_meas_kpa - a.p_chamber_kpa) == pytest.approx(0.2, rel=0.15)
 

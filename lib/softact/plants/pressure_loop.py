@@ -23,20 +23,20 @@ Components, from the paper's Section 4 and Table 2:
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
 exhaust valve for the fraction ``-u`` of the time (time-averaged flow); ``|u| <= 100``.
 
-:func:`close_loop` closes the loop with any controller of the workbook
-(``controller.command(target, measurement, dt)``); seed 002's set-point signals and the tuning of
-its controllers are in :mod:`softact.protocols.seed002`.
+:class:`PressureLoopSim` is the plant in a sampled loop (``measure()``, ``apply(u)``); seed 002's
+loop with a controller (:func:`softact.protocols.seed002.run_pressure_loop`, over the shared
+runner), its set-point signals and the tuning of its controllers are in
+:mod:`softact.protocols.seed002`.
 
 Examples
 --------
 >>> plant = PressureLoopPlant.seed002()
 >>> round(plant.pump.flow(50.0, 100.0), 3)      # L/min at 50 kPa, full PWM
 1.685
->>> from softact.control import PID
->>> pid = PID(20.0, 30.0, form="incremental", u_min=-100, u_max=100)
->>> res = close_loop(plant, pid, np.full(5000, 30.0), p0_kpa=20.0)   # 5 s at 1 kHz
->>> round(float(res.p_chamber_kpa[-1]), 1)
-30.0
+>>> sim = PressureLoopSim(plant, p0_kpa=20.0)
+>>> _ = [sim.apply(100.0) for _ in range(1000)]           # 1 s of the pump at full duty
+>>> round(sim.p_chamber_kpa, 1) > 20.0
+True
 """
 
 from __future__ import annotations
@@ -49,18 +49,15 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from softact import paths
-from softact.control.pid import Controller
 
 __all__ = [
     "MicroPump",
     "SolenoidValve",
     "PressureLoopPlant",
     "PlantState",
-    "LoopResult",
-    "close_loop",
+    "PressureLoopSim",
     "read_pump_table",
 ]
 
@@ -308,86 +305,53 @@ class PressureLoopPlant:
         return np.array([[self.pump.flow(p, u) for u in pwm_pct] for p in p_kpa])
 
 
-@dataclass(frozen=True)
-class LoopResult:
-    """A closed-loop run: samples ``k`` at ``t_s[k]``; ``u[k]`` is held over ``[t_k, t_k+1)``."""
-
-    t_s: np.ndarray
-    target_kpa: np.ndarray
-    p_meas_kpa: np.ndarray
-    p_chamber_kpa: np.ndarray
-    p_acc_kpa: np.ndarray
-    u_pct: np.ndarray
-    gains: np.ndarray | None = None
-
-    def to_frame(self) -> pd.DataFrame:
-        """Columns ``t_s, target_kPa, p_meas_kPa, p_chamber_kPa, p_acc_kPa, u_pct`` (+ gains)."""
-        frame = pd.DataFrame({"t_s": self.t_s, "target_kPa": self.target_kpa,
-                              "p_meas_kPa": self.p_meas_kpa, "p_chamber_kPa": self.p_chamber_kpa,
-                              "p_acc_kPa": self.p_acc_kpa, "u_pct": self.u_pct})
-        if self.gains is not None:
-            frame["kp"], frame["ki"], frame["kd"] = self.gains.T
-        return frame
-
-
-def close_loop(plant: PressureLoopPlant, controller: Controller, target_kpa, dt: float = 1e-3,
-             p0_kpa: float = 0.0, seed: int | np.random.Generator | None = None,
-             record_gains: bool = False, reset: bool = True, progress: bool = False) -> LoopResult:
-    """Run the sampled loop: measure, command, hold ``u`` for ``dt``, integrate the plant.
+class PressureLoopSim:
+    """The plant in a sampled loop: :meth:`measure` reads the chamber pressure (with the sensor's
+    noise), :meth:`apply` holds a command for one period and integrates the plant.
 
     Parameters
     ----------
     plant : PressureLoopPlant
-    controller : Controller
-        Called as ``controller.command(target, measurement, dt)`` once per sample; its output is
-        clipped to [-100, 100] %.
-    target_kpa : array_like
-        Set-point per sample (1-D); the run has ``len(target_kpa)`` samples.
     dt : float
         Sample time (s), 1 ms for seed 002's loop.
     p0_kpa : float
         Initial gauge pressure of accumulator and chamber.
-    seed : int or Generator, optional
-        Sensor noise (``plant.noise_kpa``) generator; required when the noise is nonzero.
-    record_gains : bool
-        Record ``controller.gains`` (kp, ki, kd) every sample (fuzzy tuning).
-    reset : bool
-        Call ``controller.reset()`` before the run.
-    progress : bool
-        Show a tqdm bar.
+    noise_kpa : array_like, optional
+        Sensor noise of every sample (kPa); none by default.
+
+    Examples
+    --------
+    >>> sim = PressureLoopSim(PressureLoopPlant.seed002(), p0_kpa=20.0)
+    >>> for _ in range(100):                  # 0.1 s of the exhaust valve fully open
+    ...     _ = sim.apply(-100.0 if sim.measure() > 0 else 0.0)
+    >>> round(sim.p_chamber_kpa, 2) < 20.0, sim.k
+    (True, 100)
     """
-    target = np.asarray(target_kpa, dtype=float)
-    if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
-        raise ValueError("target_kpa must be a non-empty 1-D array of finite values")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-    if plant.noise_kpa > 0 and seed is None:
-        raise ValueError("plant.noise_kpa > 0 needs a seed (or numpy Generator)")
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    n = target.size
-    noise = rng.normal(0.0, plant.noise_kpa, n) if plant.noise_kpa > 0 else np.zeros(n)
-    if reset:
-        controller.reset()
-    pa = pc = float(p0_kpa)
-    pwm = 0.0
-    lag = 1.0 - math.exp(-dt / plant.pump_tau_s) if plant.pump_tau_s > 0 else 1.0
-    derivs, command = plant.rhs_function(), controller.command
-    ys, pcs, pas, us, gains = [], [], [], [], []
-    for r, nz in tqdm(zip(target.tolist(), noise.tolist()), total=n, disable=not progress,
-                      desc="loop", mininterval=0.5):
-        y = pc + nz
-        u = command(r, y, dt)
+
+    def __init__(self, plant: PressureLoopPlant, dt: float = 1e-3, p0_kpa: float = 0.0,
+                 noise_kpa=None) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self.plant, self.dt = plant, float(dt)
+        self.p_acc_kpa = self.p_chamber_kpa = float(p0_kpa)
+        self.pump_pwm_pct = 0.0
+        self.k = 0
+        self._noise = None if noise_kpa is None else np.asarray(noise_kpa, dtype=float).tolist()
+        self._lag = 1.0 - math.exp(-dt / plant.pump_tau_s) if plant.pump_tau_s > 0 else 1.0
+        self._rhs = plant.rhs_function()
+
+    def measure(self) -> float:
+        """The pressure sensor's reading of the chamber now (kPa)."""
+        if self._noise is None:
+            return self.p_chamber_kpa
+        return self.p_chamber_kpa + self._noise[self.k]
+
+    def apply(self, u: float) -> float:
+        """Hold command ``u`` (%, clipped to [-100, 100]) for one period; returns it clipped."""
         u = -100.0 if u < -100.0 else (100.0 if u > 100.0 else u)
-        ys.append(y)
-        pcs.append(pc)
-        pas.append(pa)
-        us.append(u)
-        if record_gains:
-            g = controller.gains
-            gains.append((g.kp, g.ki, g.kd))
-        pwm += lag * ((u if u > 0.0 else 0.0) - pwm)
-        da, dc = derivs(pa, pc, pwm, u)
-        pa += dt * da
-        pc += dt * dc
-    return LoopResult(np.arange(n) * dt, target, np.array(ys), np.array(pcs), np.array(pas),
-                      np.array(us), np.array(gains) if record_gains else None)
+        self.pump_pwm_pct += self._lag * ((u if u > 0.0 else 0.0) - self.pump_pwm_pct)
+        da, dc = self._rhs(self.p_acc_kpa, self.p_chamber_kpa, self.pump_pwm_pct, u)
+        self.p_acc_kpa += self.dt * da
+        self.p_chamber_kpa += self.dt * dc
+        self.k += 1
+        return u

@@ -45,6 +45,7 @@ from softact.control.pid import PID
 from softact.control.smc import SlidingMode
 from softact.hysteresis.models import SBPSAModel
 from softact.plants.sbpsa import SBPSATwin, TipLog, TwinPlant
+from softact.protocols.trials import sampled_loop
 
 __all__ = ["A_D_MM", "seed001_rules", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller", "Run",
            "run_loop", "Case", "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point",
@@ -225,8 +226,9 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     mu_d = comp.search(ref).mu_bar if callable(reference) else np.repeat(
         comp.search(ref[0]).mu_bar, n)
     has_truth = hasattr(plant, "state")
-    for k in tqdm(range(n), disable=not progress, desc=controller, leave=False):
-        p[k], y[k] = plant.measure()
+
+    def decide(k: int, measured) -> float:
+        p[k], y[k] = measured
         if has_truth:
             y_true[k] = plant.state.y_mm
         if ctrl is None:
@@ -239,7 +241,9 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
             if hasattr(ctrl, "gains"):
                 g = ctrl.gains
                 gains[k] = (g.kp, g.ki, g.kd)
-        plant.apply(u[k])
+        return u[k]
+
+    sampled_loop(plant, decide, n, progress=progress, desc=controller)
     return Run(controller, t, ref, y, y_true, u, p, e_p, e_h, gains, ok, comp.F,
                {"duration_s": float(duration_s), "dt_s": float(dt_s), "compensation": compensation})
 

@@ -1,4 +1,5 @@
-"""The trial runner the protocols share: a controller over a step trajectory on a rig, N trials.
+"""The trial runners the protocols share: a controller over a step trajectory on a rig, N trials
+(:func:`run_trials`), and the sampled loop around a plant in this process (:func:`sampled_loop`).
 
 A :class:`Trajectory` is data: a list of target positions with their dwell times (seed 000's
 two are in :mod:`softact.protocols.seed000`); any other comes from a CSV file
@@ -52,12 +53,14 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import parse_qs, urlencode, urlsplit
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from softact import metrics
 from softact.control.feedforward import MPIFeedforward, PolyFeedforward
@@ -68,7 +71,7 @@ from softact.rig.client import RigClient
 from softact.rig.runs import FileCamera, Schedule, load_run, run_sequence
 
 __all__ = ["Trajectory", "step_trajectory", "read_trajectory", "write_trajectory", "Trial",
-           "Experiment", "run_trials", "trial_url", "COMMAND_COLUMNS"]
+           "Experiment", "run_trials", "trial_url", "COMMAND_COLUMNS", "sampled_loop"]
 
 #: Columns of ``commands.csv``.
 COMMAND_COLUMNS = ("t_s", "seq", "step", "h_target_mm", "h_feedback_mm", "p_cmd_bar",
@@ -515,3 +518,31 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
         if not trial.complete:
             break
     return Experiment(label, trajectory, done)
+
+
+# ----------------------------------------------------------------------------- in-process loop
+def sampled_loop(plant, decide: Callable[[int, object], float], n: int, *,
+                 progress: bool = False, desc: str = "loop") -> None:
+    """The sampled loop around a plant in this process: ``n`` times, read the plant
+    (``plant.measure()``), let ``decide(k, measurement)`` choose the command (and record what
+    the protocol keeps) and hold it for one period (``plant.apply(command)``).
+
+    Seed 001's control loop (:func:`softact.protocols.seed001.run_loop`) and seed 002's pressure
+    loop (:func:`softact.protocols.seed002.run_pressure_loop`) run on it.
+
+    Examples
+    --------
+    >>> class Tank:                      # a first-order plant: x <- x + 0.1 (u - x)
+    ...     x = 0.0
+    ...     def measure(self):
+    ...         return self.x
+    ...     def apply(self, u):
+    ...         self.x += 0.1 * (u - self.x)
+    >>> tank, seen = Tank(), []
+    >>> sampled_loop(tank, lambda k, y: seen.append(y) or 1.0, 3)
+    >>> [round(v, 3) for v in seen]
+    [0.0, 0.1, 0.19]
+    """
+    measure, apply = plant.measure, plant.apply
+    for k in tqdm(range(int(n)), disable=not progress, desc=desc, leave=False, mininterval=0.5):
+        apply(decide(k, measure()))
