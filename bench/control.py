@@ -32,13 +32,14 @@ def per_call_rate(model, targets, method: str) -> float:
     def loop():
         state = model.initial_state()
         for t in targets:
-            state = model.invert([t], state, method=method).state
+            state = model.invert([t], state, eps=0.05, max_iter=64, method=method).state
     return targets.size / median_time(loop, repeats=3)
 
 
 def batch_rate(model, targets, method: str) -> float:
     """Commands/s inverting the whole target sequence in one call."""
-    return targets.size / median_time(lambda: model.invert(targets, method=method), repeats=7)
+    return targets.size / median_time(lambda: model.invert(targets, eps=0.05, max_iter=64,
+                                                           method=method), repeats=7)
 
 
 def controller_rate(model, targets, inverse: str) -> float:
@@ -80,7 +81,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     targets = rng.uniform(5.0, 24.0, 20_000)
     for method in METHODS:
-        model.invert(targets[:10], method=method)          # compile
+        model.invert(targets[:10], eps=0.05, max_iter=64, method=method)          # compile
     batch = {m: batch_rate(model, targets, m) for m in METHODS}
     call = {m: per_call_rate(model, targets[:5000], m) for m in METHODS}
     ctrl = {m: controller_rate(model, targets[:2000], m) for m in METHODS}

@@ -67,7 +67,8 @@ def main() -> None:
     model = paper.hbma_mpi()
     targets = rng.uniform(0.0, 1.0, 10_000)
     eps = 0.05 / model.scaling.y_span
-    call = lambda: ops.mpi_inverse(targets, model.r, model.w, model.d, model.v, eps=eps)
+    call = lambda: ops.mpi_inverse(targets, model.r, model.w, model.d, model.v, eps=eps,
+                                     max_iter=64)
     t_inv = median_time(call, repeats=21)
     res = call()
     sub = targets[:1000]

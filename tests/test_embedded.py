@@ -48,7 +48,7 @@ def test_double_matches_python_on_10000_targets(tmp_path):
     model = paper.hbma_mpi()
     targets = targets_with_reversals()
     x_c, it_c, ok_c, _ = run(build(tmp_path, model), targets)
-    res = model.invert(targets, eps=0.05, method="bisection")
+    res = model.invert(targets, eps=0.05, max_iter=64, method="bisection")
     assert targets.size >= 10_000
     assert np.abs(x_c - res.x).max() <= 1e-6          # bar
     np.testing.assert_array_equal(it_c, res.iterations)
@@ -64,7 +64,7 @@ def test_float_meets_stated_tolerance(tmp_path):
     h, _ = model.predict(x_f)
     assert ok_f.mean() > 0.95
     assert np.abs(h - targets)[ok_f].max() <= 0.05 + 0.01
-    res = model.invert(targets, eps=0.05, method="bisection")
+    res = model.invert(targets, eps=0.05, max_iter=64, method="bisection")
     assert np.median(np.abs(x_f - res.x)) <= 1e-6
 
 
@@ -92,7 +92,7 @@ def test_pi_model_exports(tmp_path):
     from softact.hysteresis.models import PIModel, Scaling
     model = PIModel(r=[0.0, 0.2], w=[0.7, 0.3], scaling=Scaling(0, 1, 0, 1))
     x_c, _, ok, _ = run(build(tmp_path, model), [0.2, 0.5, 0.1], eps=1e-6)
-    np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1], eps=1e-6, method="bisection").x,
+    np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1], eps=1e-6, max_iter=64, method="bisection").x,
                                atol=1e-12)
     x_c, _, ok, _ = run(build(tmp_path, model), [0.2, 0.5, 0.1], method="exact")
     np.testing.assert_allclose(x_c, model.invert([0.2, 0.5, 0.1]).x, atol=1e-12)

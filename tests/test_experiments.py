@@ -141,7 +141,7 @@ def test_mpi_trial_logs_the_inverse(tmp_path, inverse):
         trial = ex.run_trials(ff, traj, "sim://", trials=1, out_dir=tmp_path, **FAST).trials[0]
     assert trial.complete and trial.iterations.size == traj.n_steps
     # the inverse's play states carry over between commands: same as inverting the sequence
-    ref = paper.hbma_mpi().invert(traj.targets, eps=0.05, method=inverse)
+    ref = paper.hbma_mpi().invert(traj.targets, eps=0.05, max_iter=64, method=inverse)
     assert trial.commands["p_cmd_bar"].to_numpy() == pytest.approx(ref.x, abs=1e-6)
     assert trial.iterations.tolist() == ref.iterations.tolist()
     assert trial.commands["converged"].tolist() == ref.converged.astype(int).tolist()
@@ -235,7 +235,7 @@ def test_fitted_models_are_the_lowest_rmse_candidate_with_dips_reported(fitted):
     for row in ok.itertuples():
         assert row.dip_mm >= 0 and row.max_roots >= 1
     assert (models.mpi.n_p, models.mpi.n_d) == (28, 30) and best_dip(table) > 0.05
-    rep = models.mpi.invertibility(n_grid=20, n_random=0)
+    rep = models.mpi.invertibility(eps=0.05, max_iter=64, n_grid=20, n_random=0)
     best = ok.loc[ok["rmse_mm"].idxmin()]
     assert best["dip_mm"] == pytest.approx(rep.max_depth * models.mpi.scaling.y_span)
     assert models.poly.degree == 6 and models.poly.input_unit == "mm"

@@ -108,7 +108,8 @@ def test_view_dips_match_dense_sampling(history):
 
 
 def test_view_of_the_deepest_state_finds_the_reports_deepest_dip():
-    rep = ops.invertibility(PUB.r, PUB.w, PUB.d, PUB.v, n_grid=25, n_random=0)
+    rep = ops.invertibility(PUB.r, PUB.w, PUB.d, PUB.v, tol=0.0022, max_iter=64, n_grid=25,
+                            n_random=0)
     deep = rep.deepest
     view = explore.mpi_view(PUB, SC.x_from_n(np.array(deep.history)), target_mm=10.0)
     mine = max(view.dips, key=lambda d: d.depth)

@@ -20,7 +20,7 @@ def test_mpi_feedforward_equals_batched_inverse_and_meets_eps(inverse):
     ff = MPIFeedforward(MONOTONE, inverse=inverse, eps=0.05, max_iter=64)
     with pytest.warns(UserWarning, match="cannot be reached"):
         p = np.array([ff.command(t) for t in steps])
-    batch = MONOTONE.invert(steps, eps=0.05, method=inverse)
+    batch = MONOTONE.invert(steps, eps=0.05, max_iter=64, method=inverse)
     np.testing.assert_array_equal(p, batch.x)
     assert ff.iterations == batch.iterations.tolist()
     h, _ = MONOTONE.predict(p)            # the model driven by the commands, in order

@@ -70,7 +70,7 @@ def test_grid_search_prints_the_best_models_inverse_report(csv_path, tmp_path, c
                  "--starts", "1", "--eps", "0.1", "--no-progress"]) == 0
     text = capsys.readouterr().out
     best = load_model(out / "best_model.json")
-    report = best.invertibility(eps=0.1)
+    report = best.invertibility(eps=0.1, max_iter=64)
     assert "its inverse report (softact.hysteresis.invertibility, bisection tolerance 0.1 mm)" \
         in text
     # the report export-c prints, of the model named best, in the log's units, after its line

@@ -172,7 +172,7 @@ def test_exact_bad_input(kwargs, match):
 # ------------------------------------------------------------------ invertibility report
 @pytest.fixture(scope="module")
 def report():
-    return PUB.invertibility(eps=0.05)
+    return PUB.invertibility(eps=0.05, max_iter=64)
 
 
 def dense_depth(s, x0, up, r, w, d, v, n=20001):
@@ -225,7 +225,7 @@ def test_report_is_at_least_as_deep_as_a_brute_force_third_order_search(report):
 def test_report_beats_brute_force_on_random_models(seed):
     rng = np.random.default_rng(200 + seed)
     r, w, d, v = random_model(rng, n_p=10, n_d=8)
-    rep = ops.invertibility(r, w, d, v, n_grid=30, n_random=300)
+    rep = ops.invertibility(r, w, d, v, tol=0.0022, max_iter=64, n_grid=30, n_random=300)
     assert rep.max_depth >= brute_force_third_order(r, w, d, v, n=150, seed=seed) - 1e-12
 
 
@@ -256,20 +256,21 @@ def test_report_sweeps_exact_never_reverses_where_bisection_does(report):
     y, _ = ops.mpi(GRID, *P)
     t = np.arange(y[0] + 5e-4, y.max(), 5e-4)
     x_exact = ops.mpi_inverse_exact(t, *P).x
-    x_bis = ops.mpi_inverse(t, *P, eps=0.05 / 22.4).x
+    x_bis = ops.mpi_inverse(t, *P, eps=0.05 / 22.4, max_iter=64).x
     assert (np.diff(x_exact) >= 0).all() and (np.diff(x_bis) < 0).sum() > 100
 
 
 def test_report_on_monotone_and_analytic_models():
-    rep = ops.invertibility([0.0, 0.2, 0.5], [0.5, 0.3, 0.2], [0.0, 0.4], [0.1, 0.5],
-                            n_grid=10, n_random=20)
+    rep = ops.invertibility([0.0, 0.2, 0.5], [0.5, 0.3, 0.2], [0.0, 0.4], [0.1, 0.5], tol=0.0022,
+                            max_iter=64, n_grid=10, n_random=20)
     assert rep.monotone and rep.max_roots == 1 and rep.deepest is None
     # the exact command is monotone; the bisection's jitters within its tolerance band only
     for sw in rep.sweeps:
         assert sw.reversals == 0 if sw.method == "exact" else sw.max_backward < 0.01
     # PI with W_2 = 1 - 1.5 < 0 over a travel of 2 (0.5 - 0.3) after a full reversal: the
     # output runs back by 0.5 * 0.4 = 0.2 (on initial loading only by 0.5 * 0.2)
-    rep = ops.invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], n_grid=10, n_random=50)
+    rep = ops.invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, max_iter=64, n_grid=10,
+                            n_random=50)
     assert rep.max_depth == pytest.approx(0.2, abs=1e-9)
     assert [dp.depth for dp in rep.dips if dp.history == ()] == [pytest.approx(0.1)]
     assert "negative cumulative play weight at k = [2]" in rep.summary()

@@ -229,10 +229,10 @@ def test_bisection_meets_tolerance_on_invertible_model():
     r, w, _, _ = random_model(rng, positive=True)
     d = np.array([0.0, 0.3, 0.6])
     v = np.array([0.1, 0.4, -0.3])    # slopes 1.1, 1.5, 1.2: monotone
-    report = ops.invertibility(r, w, d, v, tol=1e-4)
+    report = ops.invertibility(r, w, d, v, tol=1e-4, max_iter=64)
     assert report.monotone
     targets, _ = ops.mpi(random_walk(rng, 2000), r, w, d, v)  # outputs the model can reach
-    res = ops.mpi_inverse(targets, r, w, d, v, eps=1e-4)
+    res = ops.mpi_inverse(targets, r, w, d, v, eps=1e-4, max_iter=64)
     assert res.converged.all()
     assert res.iterations.max() <= 64
     y, _ = ops.mpi(res.x, r, w, d, v)
@@ -245,18 +245,18 @@ def test_bisection_trial_evaluations_leave_state_unchanged():
     r, w, d, v = random_model(rng, positive=True)
     s0 = rng.uniform(0, 0.3, r.size)
     s0_copy = s0.copy()
-    res = ops.mpi_inverse(rng.uniform(0, 1, 300), r, w, d, v, state=s0, eps=1e-3)
+    res = ops.mpi_inverse(rng.uniform(0, 1, 300), r, w, d, v, state=s0, eps=1e-3, max_iter=64)
     np.testing.assert_array_equal(s0, s0_copy)                 # input state untouched
     _, s_replay = ops.play_bank(res.x, r, s0)
     np.testing.assert_array_equal(res.state, s_replay)          # only accepted inputs moved it
-    one = ops.mpi_inverse(res.x[:1] * 0 + 0.4, r, w, d, v, state=s0, eps=1e-3)
+    one = ops.mpi_inverse(res.x[:1] * 0 + 0.4, r, w, d, v, state=s0, eps=1e-3, max_iter=64)
     _, s_one = ops.play_bank(one.x, r, s0)
     np.testing.assert_array_equal(one.state, s_one)
 
 
 def test_bisection_clamps_unreachable_targets():
     r, w = np.array([0.0]), np.array([1.0])
-    res = ops.mpi_inverse([2.0, -1.0], r, w)
+    res = ops.mpi_inverse([2.0, -1.0], r, w, eps=0.0022, max_iter=64)
     assert res.x.tolist() == [1.0, 0.0]
     assert not res.converged.any()
 
@@ -265,7 +265,7 @@ def test_bisection_clamps_unreachable_targets():
 def test_invertibility_agrees_with_dense_sampling():
     rng = np.random.default_rng(10)
     r, w, d, v = random_model(rng, n_p=10, n_d=8)
-    rep = ops.invertibility(r, w, d, v, n_grid=10, n_random=0)
+    rep = ops.invertibility(r, w, d, v, tol=0.0022, max_iter=64, n_grid=10, n_random=0)
     x = np.linspace(0, 1, 100001)
     y, _ = ops.mpi(x, r, w, d, v)
     first = max((dip.depth for dip in rep.dips if dip.history == ()), default=0.0)
@@ -274,7 +274,7 @@ def test_invertibility_agrees_with_dense_sampling():
 
 def test_published_model_causes_of_the_dips():
     m = paper.hbma_mpi()
-    rep = m.invertibility(eps=0.05, n_grid=10, n_random=0)
+    rep = m.invertibility(eps=0.05, max_iter=64, n_grid=10, n_random=0)
     assert not rep.monotone
     # Table II's cumulative weight is negative for plays 15 and 18
     assert np.flatnonzero(rep.pi_cumulative < 0).tolist() == [14, 17]
@@ -307,7 +307,7 @@ def test_published_model_loop():
     (lambda: ops.mpi([0.0], [0.0, 0.1], [1.0]), "w: 1 weights for 2 thresholds"),
     (lambda: ops.mpi([0.0], [0.0], [1.0], [0.0, 0.1], [1.0]), "v: 1 weights for 2"),
     (lambda: ops.play_bank([0.0], [0.1], [0.0, 0.0]), "state: 2 values for 1"),
-    (lambda: ops.mpi_inverse([0.5], [0.0], [1.0], eps=0.0), "eps"),
+    (lambda: ops.mpi_inverse([0.5], [0.0], [1.0], eps=0.0, max_iter=64), "eps"),
 ])
 def test_bad_input_raises_value_error(call, match):
     with pytest.raises(ValueError, match=match):

@@ -122,7 +122,7 @@ def check_inverse() -> list[str]:
             failures.append(f"{method}: exit {res.returncode}: {res.stderr.decode()[:300]}")
             continue
         rows = np.array([ln.split() for ln in res.stdout.decode().splitlines()], dtype=float)
-        ref = model.invert(targets, eps=0.05, method=method)
+        ref = model.invert(targets, eps=0.05, max_iter=64, method=method)
         if rows.shape != (targets.size, 4):
             failures.append(f"{method}: {rows.shape[0]} result lines for {targets.size} targets")
             continue

@@ -40,6 +40,7 @@ from matplotlib.figure import Figure
 
 from softact import hysteresis as ops
 from softact.hysteresis.models import MPIModel
+from softact.protocols.seed000 import SETUP
 
 __all__ = [
     "turning_points",
@@ -209,8 +210,8 @@ def _dips_on_side(x, y, history, direction: str) -> list:
     return out
 
 
-def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = 0.05,
-             max_iter: int = 64, ramp_step_bar: float | None = None) -> MPIView:
+def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SETUP.eps_mm,
+             max_iter: int = SETUP.max_iter, ramp_step_bar: float | None = None) -> MPIView:
     """The branch from the state a reversal history leaves, its dips, the roots of a target and
     the command each inverse picks.
 

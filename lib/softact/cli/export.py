@@ -29,7 +29,7 @@ def _run(args) -> int:
           "Both exported inverses meet every target the model can reach from its state; where "
           "a target has several roots, the exact inverse takes the one nearest the previous "
           "command.")
-    print(model.invertibility(eps=args.eps).summary(*_units(model)))
+    print(model.invertibility(eps=args.eps, max_iter=SETUP.max_iter).summary(*_units(model)))
     return 0
 
 

@@ -406,7 +406,8 @@ def _run_grid_search(args: argparse.Namespace) -> int:
     print(f"its inverse report (softact.hysteresis.invertibility, bisection tolerance "
           f"{args.eps:g}{' ' + unit if unit else ''}): both inverses meet every target the model "
           "can reach from its state; where a target has several roots, the chosen root can jump")
-    print(res.model.invertibility(eps=args.eps).summary(split_unit(setup.log.input_col)[1], unit))
+    report = res.model.invertibility(eps=args.eps, max_iter=SETUP.max_iter)
+    print(report.summary(split_unit(setup.log.input_col)[1], unit))
     return 0
 
 

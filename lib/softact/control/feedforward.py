@@ -117,7 +117,7 @@ class MPIFeedforward:
         Bisection tolerance on the predicted position (mm; seed 000: 0.05 mm); needed by the
         bisection and by :attr:`report`.
     max_iter : int, optional
-        Bisection cap (seed 000: 64); needed by the bisection.
+        Bisection cap (seed 000: 64); needed by the bisection and by :attr:`report`.
     target_range : (float, float), optional
         Positions the controller accepts (default: the model's output range); targets outside
         are clamped into it.
@@ -165,9 +165,9 @@ class MPIFeedforward:
     def report(self):
         """The model's :func:`~softact.hysteresis.invertibility.invertibility` report with the
         bisection tolerance ``eps`` (computed on first use)."""
-        if self.eps is None:
-            raise ValueError("MPIFeedforward.report needs the bisection tolerance eps (mm)")
-        return self.model.invertibility(eps=self.eps)
+        if self.eps is None or self.max_iter is None:
+            raise ValueError("MPIFeedforward.report needs the bisection's eps (mm) and max_iter")
+        return self.model.invertibility(eps=self.eps, max_iter=self.max_iter)
 
     @property
     def clamped(self) -> int:

@@ -201,8 +201,8 @@ class InverseResult:
     method: str
 
 
-def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
-                max_iter: int = 64, lo: float = 0.0, hi: float = 1.0) -> InverseResult:
+def mpi_inverse(targets, r, w, d=None, v=None, state=None, *, eps: float, max_iter: int,
+                lo: float = 0.0, hi: float = 1.0) -> InverseResult:
     """Stateful bisection inverse of the MPI model (seed 000 Eq. 6-8), normalised units.
 
     For each target ``y*`` in turn, bisect ``[lo, hi]`` for the input ``x`` with
@@ -235,7 +235,7 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, eps: float = 0.0022,
     Examples
     --------
     >>> from softact.hysteresis.operators import mpi
-    >>> res = mpi_inverse([0.5, 0.2], [0.0, 0.1], [0.5, 0.5], eps=1e-6)
+    >>> res = mpi_inverse([0.5, 0.2], [0.0, 0.1], [0.5, 0.5], eps=1e-6, max_iter=64)
     >>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
     >>> bool(np.abs(y - [0.5, 0.2]).max() < 1e-6), res.iterations.tolist()
     (True, [18, 19])

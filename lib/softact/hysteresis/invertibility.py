@@ -3,7 +3,8 @@ several roots, what each state can reach, and how both inverses behave on slow s
 
 Examples
 --------
->>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, n_grid=10, n_random=20)
+>>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, max_iter=64, n_grid=10,
+...                     n_random=20)
 >>> rep.monotone, rep.max_roots
 (False, 3)
 """
@@ -419,7 +420,7 @@ def _refine(model: _Model, history, depth: float, step: float) -> tuple[tuple, f
     return tuple(hist), depth
 
 
-def _sweep(model: _Model, name, history, direction, step, tol):
+def _sweep(model: _Model, name, history, direction, step, tol, max_iter):
     """Both inverses along a slow target sweep from ``history`` towards the side's extreme."""
     s, x0 = model.state(history)
     xs, ys = model.side(s, x0, direction)
@@ -434,7 +435,7 @@ def _sweep(model: _Model, name, history, direction, step, tol):
                                     model.lo, model.hi)
         else:
             res = mpi_inverse(targets, model.r, model.w, model.d, model.v, s, eps=tol,
-                              lo=model.lo, hi=model.hi)
+                              max_iter=max_iter, lo=model.lo, hi=model.hi)
         dx = np.diff(np.concatenate([[x0], res.x]))
         moves = np.sign(dx[np.abs(dx) > 1e-12])
         j = int(np.argmax(np.abs(dx)))
@@ -447,7 +448,7 @@ def _sweep(model: _Model, name, history, direction, step, tol):
     return out
 
 
-def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
+def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: int = 50,
                   n_random: int = 1000, seed: int = 0, sweep_step: float = 5e-4,
                   lo: float = 0.0, hi: float = 1.0, scaling: tuple | None = None
                   ) -> InvertibilityReport:
@@ -493,6 +494,8 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
         Model parameters as in :func:`mpi` (normalised).
     tol : float
         The bisection's tolerance in the sweeps (seed 000: 0.0022).
+    max_iter : int
+        The bisection's iteration cap in the sweeps (seed 000: 64).
     n_grid : int
         Grid intervals for the first- and second-order turning points.
     n_random : int
@@ -507,9 +510,11 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
 
     Examples
     --------
-    >>> invertibility([0.0, 0.5], [1.0, 0.5], n_grid=4, n_random=0).monotone
+    >>> invertibility([0.0, 0.5], [1.0, 0.5], tol=0.0022, max_iter=64, n_grid=4,
+    ...               n_random=0).monotone
     True
-    >>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], n_grid=10, n_random=20)
+    >>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, max_iter=64, n_grid=10,
+    ...                     n_random=20)
     >>> rep.monotone, round(rep.max_depth, 3), rep.max_roots
     (False, 0.2, 3)
     >>> [(s.method, s.reversals) for s in rep.sweeps[:2]]
@@ -568,11 +573,12 @@ def invertibility(r, w, d=None, v=None, tol: float = 0.0022, n_grid: int = 50,
     reach_out = [_analyse(model, h)[3] for h in ((), top_state, cycle)]
     reach_out += [min(reach, key=lambda rc: (-_rank(rc.floor), len(rc.history))),
                   min(reach, key=lambda rc: (_rank(rc.ceiling), len(rc.history)))]
-    sweeps = _sweep(model, "rising from the demagnetised state", (), 1, sweep_step, tol)
-    sweeps += _sweep(model, "falling from the top", top_state, -1, sweep_step, tol)
+    sweeps = _sweep(model, "rising from the demagnetised state", (), 1, sweep_step, tol, max_iter)
+    sweeps += _sweep(model, "falling from the top", top_state, -1, sweep_step, tol, max_iter)
     if deepest is not None and deepest.history:
         sweeps += _sweep(model, "through the deepest dip", deepest.history,
-                         1 if deepest.direction == "inflation" else -1, sweep_step, tol)
+                         1 if deepest.direction == "inflation" else -1, sweep_step, tol,
+                         max_iter)
     edges = np.concatenate([[-np.inf], d, [np.inf]])
     mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
     slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)

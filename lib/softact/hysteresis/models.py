@@ -234,7 +234,7 @@ class MPIModel:
         yn, s = self.predict_n(self.scaling.x_to_n(x), state)
         return self.scaling.y_from_n(yn), s
 
-    def invert(self, y_target, state=None, eps: float = 0.05, max_iter: int = 64,
+    def invert(self, y_target, state=None, eps: float | None = None, max_iter: int | None = None,
                method: str = "exact", x_prev=None, count_roots: bool = False
                ) -> InverseResult:
         """Stateful inverse in physical units: the input sequence that drives the model along
@@ -245,9 +245,10 @@ class MPIModel:
         on the branch the target travels); ``x_prev`` is that previous command (physical;
         default implied by ``state``) and ``count_roots`` also counts every root.
         ``method="bisection"`` is seed 000's stateful bisection (Eq. 6-8,
-        :func:`softact.hysteresis.inverses.mpi_inverse`) with tolerance ``eps`` in output units (seed 000:
-        0.05 mm, converted with the output range) and at most ``max_iter`` iterations. Both
-        search the model's input range; the returned ``x`` and ``y`` are physical.
+        :func:`softact.hysteresis.inverses.mpi_inverse`) with tolerance ``eps`` in output units
+        (converted with the output range) and at most ``max_iter`` iterations, both required
+        (seed 000's 0.05 mm and 64: :data:`softact.protocols.seed000.SETUP`). Both search the
+        model's input range; the returned ``x`` and ``y`` are physical.
 
         Examples
         --------
@@ -256,7 +257,7 @@ class MPIModel:
         >>> h, _ = m.predict(res.x)
         >>> bool(np.all(np.abs(h - [5.0, 2.0]) < 1e-9)), bool(res.reachable.all())
         (True, True)
-        >>> res = m.invert([5.0, 2.0], method="bisection")
+        >>> res = m.invert([5.0, 2.0], eps=0.05, max_iter=64, method="bisection")
         >>> h, _ = m.predict(res.x)
         >>> bool(np.all(np.abs(h - [5.0, 2.0]) < 0.05)), bool(res.converged.all())
         (True, True)
@@ -268,6 +269,9 @@ class MPIModel:
                                         None if x_prev is None else float(sc.x_to_n(x_prev)),
                                         count_roots=count_roots)
         elif method == "bisection":
+            if eps is None or max_iter is None:
+                raise ValueError("method 'bisection': give its tolerance eps (output units) and "
+                                 "max_iter")
             res = mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
                                   eps=eps / sc.y_span, max_iter=max_iter)
         else:
@@ -287,11 +291,13 @@ class MPIModel:
                           None if x_prev is None else float(sc.x_to_n(x_prev)))
         return sc.x_from_n(x)
 
-    def invertibility(self, eps: float = 0.05, **kwargs: Any) -> InvertibilityReport:
-        """:func:`softact.hysteresis.invertibility.invertibility` with the bisection's tolerance ``eps`` in output
-        units; the report carries the scaling, so its summary can print physical values."""
+    def invertibility(self, eps: float, max_iter: int, **kwargs: Any) -> InvertibilityReport:
+        """:func:`softact.hysteresis.invertibility.invertibility` with the bisection's tolerance
+        ``eps`` in output units and its cap ``max_iter``; the report carries the scaling, so its
+        summary can print physical values."""
         sc = self.scaling
         return invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
+                             max_iter=max_iter,
                                  scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max), **kwargs)
 
     def __eq__(self, other: object) -> bool:

@@ -158,7 +158,7 @@ DEFAULT_MPI_CANDIDATES = ((28, 30, 1e-4), (28, 30, 1e-3), (28, 30, 1e-2), (20, 1
 
 def _dips_mm(model: MPIModel, eps: float) -> tuple[float, int]:
     """Deepest dip (mm) and most roots of a target, from a quick invertibility report."""
-    rep = model.invertibility(eps=eps, n_grid=20, n_random=0)
+    rep = model.invertibility(eps=eps, max_iter=SETUP.max_iter, n_grid=20, n_random=0)
     return rep.max_depth * model.scaling.y_span, rep.max_roots
 
 
@@ -321,7 +321,7 @@ def record_models(models: ControllerModels, folder: str | Path, *,
     """
     folder = Path(folder)
     mpi_path, poly_path = models.save(folder)
-    rep = models.mpi.invertibility(eps=eps)
+    rep = models.mpi.invertibility(eps=eps, max_iter=SETUP.max_iter)
 
     def rmse(model):
         value = model.provenance.get("rmse")

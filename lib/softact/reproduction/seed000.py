@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from softact.identify import excitation
-from softact.protocols import seed000 as experiments
 from softact import paper, paths
 from softact.hysteresis.operators import dead_zone
+from softact.identify import excitation
+from softact.protocols import seed000 as protocol
 from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
                                          INCONSISTENT, LAB, NOT_RUN, RECOMPUTED, TWIN,
                                          UNSTATED, Row, quoted, rounds_to)
@@ -77,7 +77,8 @@ def branch(model, state, x_bar) -> np.ndarray:
     return model.scaling.y_from_n(yn)
 
 
-def inverse_study(model=None, eps_mm: float = 0.05, max_iter: int = 64,
+def inverse_study(model=None, eps_mm: float = protocol.SETUP.eps_mm,
+                  max_iter: int = protocol.SETUP.max_iter,
                   sweep_step_mm: float = 0.01, n_grid: int = 2001) -> dict:
     """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it.
 
@@ -91,7 +92,7 @@ def inverse_study(model=None, eps_mm: float = 0.05, max_iter: int = 64,
     model = model if model is not None else paper.hbma_mpi()
     xs = np.linspace(model.scaling.x_min, model.scaling.x_max, n_grid)
     out = {}
-    for name, targets in (("trajectory", experiments.seed000_full().targets),
+    for name, targets in (("trajectory", protocol.seed000_full().targets),
                           ("sweep", np.arange(3.5, 20.5 + 1e-9, sweep_step_mm))):
         state = model.initial_state() if hasattr(model, "initial_state") else np.zeros(model.n_p)
         rec = {"bracketed": [], "converged": [], "iterations": [], "roots": [], "x": []}
