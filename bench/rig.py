@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from softact import paths
-from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import RigClient
 from softact.rig.runs import characterise
+from softact.protocols.seed000 import SETUP
 from softact.rig.sim import VirtualRig
 
 
@@ -35,7 +35,8 @@ def sim_full(repeats: int) -> tuple[list[float], float]:
     for k in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            res = characterise("sim://", seed=7, out_dir=Path(tmp) / "run", progress=False)
+            res = characterise("sim://", seed=7, loops=SETUP.loops_bar, step=SETUP.step_bar,
+                               dwell_s=SETUP.dwell_s, out_dir=Path(tmp) / "run", progress=False)
             walls.append(time.perf_counter() - t0)
             assert res.status == "complete", res.meta["message"]
             sim_s = float(res.pressure["t_s"].iloc[-1])
@@ -43,7 +44,7 @@ def sim_full(repeats: int) -> tuple[list[float], float]:
 
 
 def sim_rig_alone(repeats: int) -> tuple[list[float], float]:
-    st = staircase()
+    st = SETUP.staircase()
     walls = []
     for _ in range(repeats):
         rig = VirtualRig(seed=7)

@@ -40,7 +40,8 @@ def test_random_walk_is_seeded_and_stays_in_the_band():
 
 
 def test_waveform_by_name_checks_the_pressure_limits():
-    assert ex.waveform("staircase", loops=(0.02,), step=0.01).kind == "staircase"
+    assert ex.waveform("staircase", loops=(0.02,), step=0.01, dwell_s=5.0,
+                       peak_dwell_s=5.0).kind == "staircase"
     assert ex.waveform("am-sine", cycles=4).kind == "am-sine"
     with pytest.raises(ValueError, match="outside the pressure limits .0, 0.25. bar; lower --high"):
         ex.waveform("sine", high=0.3)

@@ -26,7 +26,7 @@ from softact.plants.hbma import TwinParams
 
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
 KINDS = {
-    "staircase": {"loops": (0.2, 0.1), "dwell_s": 4.0, "rate_hz": 7.5},
+    "staircase": {"loops": (0.2, 0.1), "step": 0.005, "dwell_s": 4.0, "rate_hz": 7.5},
     "sine": {"wave": "sine", "wave_params": {"high": 0.2, "freq_hz": 0.1, "cycles": 3},
              "rate_hz": 20.0},
     "am-sine": {"wave": "am-sine", "wave_params": {"low": 0.01, "high": 0.2, "freq_hz": 0.2,

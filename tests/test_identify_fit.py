@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softact.identify import excitation
 from softact import hysteresis as ops, paper
 from softact.identify import (FitData, MPIConfig, fit_mpi, fit_mpi_reference, fit_pi, fit_poly,
                               mpi_jacobian, parse_scheme, split_unit, thresholds)
-from softact.protocols.seed000 import published_model_log
+from softact.protocols.seed000 import SETUP, published_model_log
 from softact.identify.fit import _DeadZones, _mpi_python
 from softact.hysteresis.models import load_model, save_model
 from softact.identify.preprocess import PreprocessConfig, file_sha256, preprocess, read_log
@@ -153,7 +152,7 @@ def test_fit_of_the_published_configuration_recovers_the_published_model(generat
     assert fit.success
     assert fit.rmse <= 0.2 + NOISE_H_MM
     # its loops overlay the published ones on the noise-free protocol
-    _, p, _ = excitation.staircase().sample(7.5)
+    _, p, _ = SETUP.staircase().sample(7.5)
     h_pub, _ = paper.hbma_mpi().predict(p)
     h_fit, _ = fit.model.predict(p)
     assert np.sqrt(np.mean((h_fit - h_pub) ** 2)) < 0.2

@@ -5,6 +5,7 @@ import pytest
 
 from softact import hysteresis as ops
 from softact import paper
+from softact.protocols.seed000 import SETUP
 
 
 # ------------------------------------------------------------------ plain-Python references
@@ -285,8 +286,7 @@ def test_published_model_causes_of_the_dips():
 
 def test_published_model_loop():
     m = paper.hbma_mpi()
-    from softact.identify.excitation import staircase
-    st = staircase()
+    st = SETUP.staircase()
     h, _ = m.predict(st.p_bar)
     loop1 = st.loop == 1
     assert h[0] == pytest.approx(3.3)

@@ -15,7 +15,7 @@ from softact.identify.preprocess import (PreprocessConfig, compress, file_sha256
 
 def _staircase_log(noise_p=0.0005, noise_h=0.1, seed=0, tau_s=0.0):
     """Published model through the seed 000 protocol; optional first-order lag on the output."""
-    st = excitation.staircase(loops=(0.1, 0.06))
+    st = excitation.staircase(loops=(0.1, 0.06), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
     t, p, _ = st.sample(7.5)
     h, _ = paper.hbma_mpi().predict(p)
     if tau_s > 0:  # the position creeps to its static value after each step
@@ -134,7 +134,7 @@ def test_settle_mask_matches_plain_reference():
 
 
 def test_settle_without_a_command_column_finds_every_step_of_a_lagged_pressure():
-    st = excitation.staircase(loops=(0.1, 0.06))
+    st = excitation.staircase(loops=(0.1, 0.06), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
     t, p_cmd, _ = st.sample(7.5)
     p_true = np.empty_like(p_cmd)  # the regulator follows the command with a 0.3 s lag
     a = np.exp(-1 / (7.5 * 0.3))

@@ -103,7 +103,8 @@ def test_reconnect_gives_up_within_the_stated_time(served, tmp_path):
         timer = threading.Timer(2.5, pull_the_plug)
         timer.start()
         res = run_sequence(client, Schedule.from_staircase(staircase(loops=(0.03,), step=0.01,
-                                                                     dwell_s=1.0)),
+                                                                     dwell_s=1.0,
+                                                                     peak_dwell_s=5.0)),
                            tmp_path / "run", blink=(200, 200, 2), settle_s=0.3, progress=False)
         t_end = time.monotonic()
         timer.join()
@@ -149,7 +150,8 @@ def test_fault_injection_at_the_pty_counts_exactly(served, tmp_path):
     server = served(VirtualRig(seed=74, faults=faults))
     with RigClient(server.path, retries=6) as client:  # a lossy link: commands retried more
         res = run_sequence(client, Schedule.from_staircase(staircase(loops=(0.04,), step=0.01,
-                                                                     dwell_s=0.8)),
+                                                                     dwell_s=0.8,
+                                                                     peak_dwell_s=5.0)),
                            tmp_path / "run", blink=(200, 200, 2), settle_s=0.3,
                            stall_abort_s=1.5, progress=False)
         client.retries = 0  # the cable is cut: no point waiting long for the closing commands

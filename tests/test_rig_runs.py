@@ -20,7 +20,7 @@ from softact.rig.client import Received, RigClient
 from softact.rig.runs import (COLUMNS, FileCamera, Recorder, RunSequence, Schedule, characterise,
                               load_run, run_sequence)
 
-SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0)
+SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0, peak_dwell_s=5.0)
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
 
 
@@ -248,7 +248,8 @@ def test_runs_are_reproducible(tmp_path):
     for name in ("pressure.csv", "camera.csv", "events.csv", "merged.csv", "run.json"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     with pytest.raises(ValueError, match="conflicts"):
-        characterise("sim://?seed=1", seed=2, out_dir=tmp_path / "c")
+        characterise("sim://?seed=1", seed=2, loops=(0.03,), step=0.01, dwell_s=1.0,
+                     out_dir=tmp_path / "c")
 
 
 def test_schedule_outside_the_safe_range_is_refused_before_anything_is_sent(tmp_path):

@@ -56,7 +56,7 @@ def test_rate_independent_core_is_the_published_mpi_model():
     model = paper.hbma_mpi()
     prm = TwinParams(creep_fraction=0.0, reg_tau_s=0.05, p_deadband_bar=0.0, reg_min_bar=0.0)
     twin = Twin(prm, rng=rng())
-    st = staircase(loops=(0.2, 0.12), step=0.005, dwell_s=5.0)
+    st = staircase(loops=(0.2, 0.12), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
     ends = np.append(st.t_s[1:], st.duration_s)
     h_twin = []
     for t0, t1, p in zip(st.t_s, ends, st.p_bar):

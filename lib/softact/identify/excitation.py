@@ -19,7 +19,7 @@ Seed 001's two identification inputs are functions of time: the quasi-static swe
 
 Examples
 --------
->>> st = staircase(loops=(0.01,), step=0.005, dwell_s=5.0)
+>>> st = staircase(loops=(0.01,), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
 >>> st.p_bar.tolist(), st.t_s.tolist()
 ([0.0, 0.005, 0.01, 0.01, 0.005, 0.0], [0.0, 5.0, 10.0, 15.0, 20.0, 25.0])
 >>> st.duration_s
@@ -36,14 +36,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Staircase", "staircase", "SEED000_LOOPS", "Waveform", "sine", "am_sine",
+__all__ = ["Staircase", "staircase", "Waveform", "sine", "am_sine",
            "random_walk", "waveform", "WAVEFORMS", "three_sine", "sine_sweep", "EQ17"]
 
 #: names accepted by :func:`waveform` (and ``softact characterise --waveform``)
 WAVEFORMS = ("staircase", "sine", "am-sine", "random")
 
-#: Peak pressures of the six characterisation loops of seed 000 (bar).
-SEED000_LOOPS = (0.20, 0.15, 0.13, 0.12, 0.11, 0.08)
 
 
 @dataclass(frozen=True)
@@ -76,12 +74,12 @@ class Staircase:
         return t, self.p_bar[k], self.loop[k]
 
 
-def staircase(loops=SEED000_LOOPS, step: float = 0.005, dwell_s: float = 5.0,
-              peak_dwell_s: float = 5.0) -> Staircase:
+def staircase(loops, step: float, dwell_s: float, peak_dwell_s: float) -> Staircase:
     """Seed 000's characterisation protocol: loops 0 -> peak -> 0 in ``step`` increments.
 
     Each level is held ``dwell_s``; the peak is held an extra ``peak_dwell_s`` (seed 000: "an
-    additional wait period of 5 s"). The default is the published six loops, 1,640 s in all.
+    additional wait period of 5 s"). Seed 000's six loops
+    (1,640 s in all) are :meth:`softact.protocols.seed000.Seed000Setup.staircase`.
 
     Parameters
     ----------

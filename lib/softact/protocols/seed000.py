@@ -84,9 +84,18 @@ class Seed000Setup:
     p_range_bar: tuple = (0.0, 0.25)
     h_range_mm: tuple = (3.5, 20.5)
     rate_hz: float = 7.5
-    loops_bar: tuple = excitation.SEED000_LOOPS
+    loops_bar: tuple = (0.20, 0.15, 0.13, 0.12, 0.11, 0.08)
     step_bar: float = 0.005
     dwell_s: float = 5.0
+
+    def staircase(self) -> excitation.Staircase:
+        """The characterisation protocol (II-B): the loops in steps held ``dwell_s``, the peak
+        ``dwell_s`` more.
+
+        >>> SETUP.staircase().duration_s
+        1640.0
+        """
+        return excitation.staircase(self.loops_bar, self.step_bar, self.dwell_s, self.dwell_s)
 
 
 #: Seed 000's settings.
@@ -275,7 +284,8 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
         why += "no bundled characterisation run; "
     out = Path(folder) / "characterisation"
     res = characterise(trial_url(port, characterisation_seed if _base_seed(port, None) is not None
-                                 else None), out_dir=out, progress=progress)
+                                 else None), loops=SETUP.loops_bar, step=SETUP.step_bar,
+                       dwell_s=SETUP.dwell_s, out_dir=out, progress=progress)
     if res.status != "complete":
         raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
                            f"{res.meta.get('message', '')} (log kept in {out})")
@@ -425,7 +435,7 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
     if not (noise_p_bar >= 0 and noise_h_mm >= 0):
         raise ValueError(f"noise levels must be >= 0, got {noise_p_bar!r} and {noise_h_mm!r}")
     model = paper.hbma_mpi() if model is None else model
-    stairs = excitation.staircase(loops=loops, step=step, dwell_s=dwell_s, peak_dwell_s=dwell_s)
+    stairs = excitation.staircase(loops, step, dwell_s, dwell_s)
     t, p, loop = stairs.sample(rate_hz)
     h, _ = model.predict(p)
     rng = np.random.default_rng(seed)

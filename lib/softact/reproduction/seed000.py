@@ -32,7 +32,6 @@ import pandas as pd
 
 from softact import paper, paths
 from softact.hysteresis.operators import dead_zone
-from softact.identify import excitation
 from softact.protocols import seed000 as protocol
 from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
                                          INCONSISTENT, LAB, NOT_RUN, RECOMPUTED, TWIN,
@@ -220,7 +219,7 @@ def paper_rows() -> list[Row]:
         f"the paper does not give; the workbook assumes the 3.3 mm residual and the 25.7 mm peak "
         f"of III-A ({inferred:.1f} mm, inside the {rng[0]:.1f}-{rng[1]:.1f} mm that 0.0022 "
         f"allows; the nominal {span:.1f} mm)", "value", _k("eps_mm", "eps_norm")))
-    st = excitation.staircase()
+    st = protocol.SETUP.staircase()
     h_st, _ = mpi.predict(st.p_bar)
     rmse_bar = float(np.sqrt(np.mean((poly(h_st) - st.p_bar) ** 2)))
     out.append(Row(

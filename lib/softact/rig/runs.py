@@ -56,7 +56,7 @@ from tqdm import tqdm
 import softact
 from softact.files import check_output_dir, open_atomic, read_json, unusable, write_json
 from softact.errors import DataError, MissingFileError, UsageError, show
-from softact.identify.excitation import SEED000_LOOPS, Staircase, Waveform, waveform
+from softact.identify.excitation import Staircase, Waveform, waveform
 from softact.rig import protocol as P
 from softact.rig import sync
 from softact.rig.client import (Received, RigClient, RigDisconnected, RigError,
@@ -1139,16 +1139,16 @@ def _with_seed(port: str, seed: int | None) -> str:
     return f"{parts.scheme}://{parts.netloc}{parts.path}?{q}"
 
 
-def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s: float = 5.0,
+def characterise(port: str, *, loops=None, step: float | None = None, dwell_s: float | None = None,
                  peak_dwell_s: float | None = None, out_dir: str | Path, seed: int | None = None,
                  camera="auto", progress: bool = True, p_max_bar: float = 0.25,
                  wave: str | Waveform = "staircase", wave_params: dict | None = None,
                  **runner) -> RecordedRun:
     """A characterisation through ``port``, recorded into ``out_dir``.
 
-    ``wave="staircase"`` (default) is seed 000's protocol (II-B): ``loops``, ``step``,
-    ``dwell_s`` and ``peak_dwell_s`` (default: ``dwell_s``) as in
-    :func:`softact.identify.excitation.staircase`. ``"sine"``, ``"am-sine"`` and ``"random"`` are the
+    ``wave="staircase"`` (default) is a staircase (seed 000's protocol, II-B): ``loops``,
+    ``step``, ``dwell_s`` (all three given; seed 000's: ``softact.protocols.seed000.SETUP``) and
+    ``peak_dwell_s`` (default: ``dwell_s``) as in :func:`softact.identify.excitation.staircase`. ``"sine"``, ``"am-sine"`` and ``"random"`` are the
     continuous excitations of :mod:`softact.identify.excitation` with ``wave_params`` (or pass a
     :class:`~softact.identify.excitation.Waveform`). Every set point must lie within
     ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none. Further keyword
@@ -1167,6 +1167,9 @@ def characterise(port: str, *, loops=SEED000_LOOPS, step: float = 0.005, dwell_s
         wf = wave
         wf.check_limits(0.0, p_max_bar)
     elif wave == "staircase":
+        if loops is None or step is None or dwell_s is None:
+            raise ValueError("a staircase needs loops, step and dwell_s (seed 000's: "
+                             "softact.protocols.seed000.SETUP)")
         peak = dwell_s if peak_dwell_s is None else peak_dwell_s
         wf = waveform("staircase", p_max=p_max_bar, loops=tuple(loops), step=step,
                       dwell_s=dwell_s, peak_dwell_s=peak)
