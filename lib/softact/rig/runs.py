@@ -453,7 +453,8 @@ class RunSequence:
     --------
     >>> import tempfile
     >>> from softact.identify.excitation import staircase
-    >>> schedule = Schedule.from_staircase(staircase(loops=(0.01,), step=0.01, dwell_s=0.5))
+    >>> schedule = Schedule.from_staircase(staircase(loops=(0.01,), step=0.01, dwell_s=0.5,
+    ...                                                  peak_dwell_s=0.5))
     >>> with RigClient("sim://?seed=5") as client:
     ...     seq = RunSequence(client, schedule, tempfile.mkdtemp(), rate_hz=7.5, settle_s=0.3,
     ...                       blink=(100, 100, 2), progress=False)
