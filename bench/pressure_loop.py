@@ -18,10 +18,12 @@ import numpy as np
 import skfuzzy as fuzz
 
 from softact.control import PID, FuzzyPID, FuzzySurface
-from softact.control.fuzzy import FIVE_TERMS, SEED002_RULES
+from softact.control.fuzzy import FIVE_TERMS
 from softact.plants.pressure_loop import PressureLoopPlant
-from softact.protocols.seed002 import run_pressure_loop, square_signal
+from softact.protocols.seed002 import SEED002_ALPHA, run_pressure_loop, seed002_rules, square_signal
 from _timing import median_time
+
+SEED002_RULES = seed002_rules()
 
 TARGET_S = 1.0
 RUNS = 5
@@ -75,7 +77,8 @@ def main() -> None:
     t = np.arange(0.0, 60.0, dt)
     target = square_signal(t, 20.0, 80.0, 10.0)
     # the tunings of notebook 07 (default parameters, seed 002 plant)
-    fuzzy = FuzzyPID(64.0, 160.0, 0.0, e_scale=2.0, de_scale=10.0, dt=dt, u_min=-100, u_max=100)
+    fuzzy = FuzzyPID(64.0, 160.0, 0.0, surface=FuzzySurface(SEED002_RULES), alpha=SEED002_ALPHA,
+                     e_scale=2.0, de_scale=10.0, dt=dt, u_min=-100, u_max=100)
     pid = PID(64.0, 160.0, 0.0, form="incremental", u_min=-100, u_max=100)
     run_pressure_loop(plant, fuzzy, target[:1000], p0_kpa=20.0)          # warm caches
     t_fuzzy = median_time(lambda: run_pressure_loop(plant, fuzzy, target, p0_kpa=20.0), RUNS, warmup=False)

@@ -7,7 +7,23 @@ import skfuzzy as fuzz
 
 from softact import paths
 from softact.control import PID, FuzzyPID, FuzzySurface
-from softact.control.fuzzy import FIVE_TERMS, SEED002_ALPHA, SEED002_RULES, memberships
+from softact.control.fuzzy import FIVE_TERMS, memberships
+from softact.protocols.seed002 import SEED002_ALPHA, seed002_rules
+
+SEED002_RULES = seed002_rules()
+SURFACE = FuzzySurface(SEED002_RULES)
+
+
+def _fuzzy(*gains, **options):
+    """A FuzzyPID with seed 002's rule tables and (unless given) its alpha."""
+    return FuzzyPID(*gains, surface=SURFACE, **{"alpha": SEED002_ALPHA, **options})
+#: Seed 002 Tables 4-6 as printed (rows e = NB..PB, columns ec = NB..PB), written out here
+PRINTED = {"dkp": ["PB PB PS PS ZO", "PB PS PS ZO NS", "PS PS ZO NS NS", "PS ZO NS NS NB",
+                   "ZO NS NS NB NB"],
+           "dki": ["NB NB NS NS ZO", "NB NS NS ZO PS", "NS NS ZO PS PS", "NS ZO PS PS PB",
+                   "ZO PS PS PB PB"],
+           "dkd": ["PS NB NB NB PS", "ZO NS NS NS ZO", "ZO NS NS NS ZO", "ZO ZO ZO ZO ZO",
+                   "PB PS PS PS PB"]}
 
 CENTRES = np.linspace(-1, 1, 5)
 GRID = np.linspace(-1.2, 1.2, 25)
@@ -25,7 +41,8 @@ def test_rule_tables_match_the_transcribed_csv():
         frame = pd.read_csv(paths.paper_dir() / f"seed002_table{n}.csv", comment="#")
         assert frame["e"].tolist() == list(FIVE_TERMS)
         table = frame[[f"ec_{t}" for t in FIVE_TERMS]].to_numpy().tolist()
-        assert [list(r) for r in SEED002_RULES[name]] == table
+        printed = [r.split() for r in PRINTED[name]]
+        assert [list(r) for r in SEED002_RULES[name]] == table == printed
     assert SEED002_ALPHA == (0.12, 0.08, 0.15)
 
 
@@ -119,13 +136,13 @@ def test_generic_three_set_surface():
 def test_zero_alpha_fuzzy_pid_is_the_incremental_pid():
     rng = np.random.default_rng(5)
     meas = np.cumsum(rng.normal(0, 0.5, 400))
-    f = FuzzyPID(2.0, 3.0, 0.01, e_scale=5.0, de_scale=50.0, alpha=(0, 0, 0), dt=1e-3, u_max=50.0)
+    f = _fuzzy(2.0, 3.0, 0.01, e_scale=5.0, de_scale=50.0, alpha=(0, 0, 0), dt=1e-3, u_max=50.0)
     p = PID(2.0, 3.0, 0.01, form="incremental", dt=1e-3, u_max=50.0)
     assert [f.command(1.0, y) for y in meas] == [p.command(1.0, y) for y in meas]
 
 
 def test_recursive_update_follows_eq17_with_bounds():
-    f = FuzzyPID(1.0, 1.0, 1.0, e_scale=1.0, de_scale=1.0, dt=0.01, k_bounds=(0.5, 1.5))
+    f = _fuzzy(1.0, 1.0, 1.0, e_scale=1.0, de_scale=1.0, dt=0.01, k_bounds=(0.5, 1.5))
     s = FuzzySurface(SEED002_RULES)
     k = np.ones(3)
     e_prev = 0.0
@@ -142,7 +159,7 @@ def test_recursive_update_follows_eq17_with_bounds():
 
 
 def test_offset_update_has_no_memory():
-    f = FuzzyPID(2.0, 1.0, 0.5, e_scale=1.0, de_scale=1.0, dt=0.01, update="offset")
+    f = _fuzzy(2.0, 1.0, 0.5, e_scale=1.0, de_scale=1.0, dt=0.01, update="offset")
     f.command(1.0, 0.5)
     dk = FuzzySurface(SEED002_RULES).lookup(0.5, 0.5 / 0.01)
     np.testing.assert_allclose(f.relative_gains, 1 + np.array(SEED002_ALPHA) * dk)
@@ -152,8 +169,8 @@ def test_offset_update_has_no_memory():
 
 
 def test_error_rate_filter_smooths_the_rule_input():
-    raw = FuzzyPID(1.0, 1.0, e_scale=1.0, de_scale=100.0, dt=1e-3, update="offset")
-    filt = FuzzyPID(1.0, 1.0, e_scale=1.0, de_scale=100.0, dt=1e-3, update="offset", de_tau=0.01)
+    raw = _fuzzy(1.0, 1.0, e_scale=1.0, de_scale=100.0, dt=1e-3, update="offset")
+    filt = _fuzzy(1.0, 1.0, e_scale=1.0, de_scale=100.0, dt=1e-3, update="offset", de_tau=0.01)
     raw.command(0.05, 0.0)
     filt.command(0.05, 0.0)            # a 50/s jump: raw ec = 0.5, filtered ec ~ 0.045
     assert raw.relative_gains[0] != pytest.approx(filt.relative_gains[0])
@@ -163,10 +180,10 @@ def test_error_rate_filter_smooths_the_rule_input():
 
 def test_validation():
     with pytest.raises(ValueError, match="e_scale"):
-        FuzzyPID(1.0, e_scale=0.0, de_scale=1.0, dt=0.01)
+        _fuzzy(1.0, e_scale=0.0, de_scale=1.0, dt=0.01)
     with pytest.raises(ValueError, match="update"):
-        FuzzyPID(1.0, e_scale=1.0, de_scale=1.0, dt=0.01, update="cumulative")
+        _fuzzy(1.0, e_scale=1.0, de_scale=1.0, dt=0.01, update="cumulative")
     with pytest.raises(ValueError, match="needs dt"):
-        FuzzyPID(1.0, e_scale=1.0, de_scale=1.0).command(1.0, 0.0)
+        _fuzzy(1.0, e_scale=1.0, de_scale=1.0).command(1.0, 0.0)
     with pytest.raises(ValueError, match="5 x 5"):
         FuzzySurface({"dkp": SEED002_RULES["dkp"][:4]})

@@ -24,12 +24,15 @@ outputs ``dK = (dKp, dKi, dKd)`` update the gains relative to the base gains ``K
   ``k_bounds``, with ``K = K0 * k``;
 * ``update="offset"``: ``K = K0 * (1 + alpha * dK)`` (no memory: the usual fuzzy-PID form).
 
-Seed 002's scaling factors are ``alpha = (0.12, 0.08, 0.15)``; the paper gives no unit for them,
-and reading them relative to the base gains keeps them dimensionless.
+The rule tables and the scaling factors ``alpha`` are the caller's: seed 002's (Tables 4-6,
+``alpha = (0.12, 0.08, 0.15)``, which the paper gives without a unit; reading them relative to the
+base gains keeps them dimensionless) are :func:`softact.protocols.seed002.seed002_rules` and
+:data:`softact.protocols.seed002.SEED002_ALPHA`.
 
 Examples
 --------
->>> s = FuzzySurface(SEED002_RULES)
+>>> from softact.protocols.seed002 import seed002_rules
+>>> s = FuzzySurface(seed002_rules())
 >>> s.outputs
 ('dkp', 'dki', 'dkd')
 >>> s.lookup(1.0, -1.0)             # e = PB, ec = NB: Table 4-6 corner (ZO, ZO, PB)
@@ -49,8 +52,6 @@ from softact.control.pid import PID, PIDGains
 
 __all__ = [
     "FIVE_TERMS",
-    "SEED002_RULES",
-    "SEED002_ALPHA",
     "term_centres",
     "memberships",
     "FuzzySurface",
@@ -59,29 +60,6 @@ __all__ = [
 
 #: Labels of the five linguistic terms of seed 002, from negative to positive.
 FIVE_TERMS = ("NB", "NS", "ZO", "PS", "PB")
-
-#: Seed 002 Tables 4-6: rows e = NB..PB, columns ec = NB..PB (data/paper/seed002_table4-6.csv).
-SEED002_RULES: dict[str, tuple[tuple[str, ...], ...]] = {
-    "dkp": (("PB", "PB", "PS", "PS", "ZO"),
-            ("PB", "PS", "PS", "ZO", "NS"),
-            ("PS", "PS", "ZO", "NS", "NS"),
-            ("PS", "ZO", "NS", "NS", "NB"),
-            ("ZO", "NS", "NS", "NB", "NB")),
-    "dki": (("NB", "NB", "NS", "NS", "ZO"),
-            ("NB", "NS", "NS", "ZO", "PS"),
-            ("NS", "NS", "ZO", "PS", "PS"),
-            ("NS", "ZO", "PS", "PS", "PB"),
-            ("ZO", "PS", "PS", "PB", "PB")),
-    "dkd": (("PS", "NB", "NB", "NB", "PS"),
-            ("ZO", "NS", "NS", "NS", "ZO"),
-            ("ZO", "NS", "NS", "NS", "ZO"),
-            ("ZO", "ZO", "ZO", "ZO", "ZO"),
-            ("PB", "PS", "PS", "PS", "PB")),
-}
-
-#: Seed 002's scaling factors (alpha_p, alpha_i, alpha_d) of Eq. 17.
-SEED002_ALPHA = (0.12, 0.08, 0.15)
-
 
 def term_centres(n: int) -> np.ndarray:
     """Centres of ``n`` evenly spaced triangular sets on [-1, 1] (50 % overlap).
@@ -240,8 +218,11 @@ class FuzzyPID:
         Error giving the normalised input 1 (units of the measurement).
     de_scale : float
         Error rate (units per second) giving the normalised error change 1.
+    surface : FuzzySurface
+        The rule base, with three outputs ``(dKp, dKi, dKd)`` (seed 002's:
+        ``FuzzySurface(softact.protocols.seed002.seed002_rules())``).
     alpha : (float, float, float)
-        Scaling factors of ``(dKp, dKi, dKd)``; default seed 002's ``(0.12, 0.08, 0.15)``.
+        Scaling factors of ``(dKp, dKi, dKd)`` (seed 002's: ``(0.12, 0.08, 0.15)``).
     update : {"recursive", "offset"}
         Gain update (module notes); ``recursive`` is Eq. 17.
     k_bounds : (float, float)
@@ -249,25 +230,24 @@ class FuzzyPID:
     de_tau : float
         Time constant (s) of a first-order low-pass on the error rate fed to the rule base
         (0: raw first difference; use a few ms with a noisy sensor at 1 kHz).
-    surface : FuzzySurface, optional
-        Default: seed 002 Tables 4-6 with product inference.
     **pid_options
         Passed to :class:`~softact.control.pid.PID` (``form`` defaults to ``"incremental"``
         as in seed 002; ``dt``, ``u_min``, ``u_max``, ``clock``, ...).
 
     Examples
     --------
-    >>> c = FuzzyPID(2.0, 1.0, 0.0, e_scale=10.0, de_scale=100.0, dt=0.001)
+    >>> from softact.protocols.seed002 import SEED002_ALPHA, seed002_rules
+    >>> c = FuzzyPID(2.0, 1.0, 0.0, surface=FuzzySurface(seed002_rules()), alpha=SEED002_ALPHA,
+    ...              e_scale=10.0, de_scale=100.0, dt=0.001)
     >>> u = c.command(5.0, 0.0)      # e = PS, ec = PB (a jump): dKp = NB, dKi = PB
     >>> [round(g, 4) for g in (c.gains.kp, c.gains.ki)]
     [1.76, 1.08]
     """
 
-    def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, e_scale: float,
-                 de_scale: float, alpha: Sequence[float] = SEED002_ALPHA,
+    def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, surface: FuzzySurface,
+                 alpha: Sequence[float], e_scale: float, de_scale: float,
                  update: str = "recursive", k_bounds: tuple[float, float] = (0.2, 5.0),
-                 de_tau: float = 0.0, surface: FuzzySurface | None = None,
-                 **pid_options) -> None:
+                 de_tau: float = 0.0, **pid_options) -> None:
         if update not in ("recursive", "offset"):
             raise ValueError(f"update must be 'recursive' or 'offset', got {update!r}")
         for name, v in (("e_scale", e_scale), ("de_scale", de_scale)):
@@ -279,7 +259,7 @@ class FuzzyPID:
             raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
         if not 0 <= k_bounds[0] < k_bounds[1]:
             raise ValueError(f"k_bounds must satisfy 0 <= low < high, got {k_bounds!r}")
-        self.surface = surface if surface is not None else FuzzySurface(SEED002_RULES)
+        self.surface = surface
         if len(self.surface.outputs) != 3:
             raise ValueError("the surface must have three outputs (dKp, dKi, dKd)")
         self.base = PIDGains(kp, ki, kd)

@@ -29,12 +29,37 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from softact import paper
+from softact.control.fuzzy import FIVE_TERMS
 from softact.control.pid import Controller
 from softact.plants.pressure_loop import PressureLoopPlant, PressureLoopSim
 from softact.protocols.trials import sampled_loop
 
-__all__ = ["LoopResult", "run_pressure_loop", "step_signal", "square_signal", "grid_tune",
-           "TuneResult"]
+__all__ = ["SEED002_ALPHA", "seed002_rules", "LoopResult", "run_pressure_loop", "step_signal",
+           "square_signal", "grid_tune", "TuneResult"]
+
+#: Seed 002's scaling factors (alpha_p, alpha_i, alpha_d) of Eq. 17.
+SEED002_ALPHA = (0.12, 0.08, 0.15)
+
+
+def seed002_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
+    """Seed 002 Tables 4-6 (``data/paper/seed002_table4.csv`` .. ``table6``) as the rule tables of
+    :class:`softact.control.fuzzy.FuzzySurface`: outputs ``dkp, dki, dkd``, rows e = NB..PB,
+    columns ec = NB..PB.
+
+    >>> r = seed002_rules()
+    >>> r["dkp"][0], r["dkd"][0][0]          # e = NB: raise K_p; the K_d table's corner
+    (('PB', 'PB', 'PS', 'PS', 'ZO'), 'PS')
+    """
+    rules = {}
+    for n, name in zip((4, 5, 6), ("dkp", "dki", "dkd")):
+        table = f"seed002_table{n}"
+        frame = paper.table(table)
+        cols = [f"ec_{t}" for t in FIVE_TERMS]
+        if "e" not in frame or frame["e"].tolist() != list(FIVE_TERMS) or not set(cols) <= set(frame):
+            raise ValueError(f"{table}: expected a column e = {list(FIVE_TERMS)} and columns {cols}")
+        rules[name] = tuple(tuple(str(v) for v in row) for row in frame[cols].to_numpy())
+    return rules
 
 
 @dataclass(frozen=True)
