@@ -1,8 +1,15 @@
 """Notebook list parameters: what papermill's -p, -y and -f deliver."""
 
+import ast
+import json
+
+import papermill
 import pytest
 
+from softact import paths
 from softact.params import list_parameter
+
+NOTEBOOKS = sorted((paths.project_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 
 
 @pytest.mark.parametrize("value", ['["half"]', "[half]", "- half", ["half"], ("half",)])
@@ -42,3 +49,14 @@ def test_choices_kinds_and_length():
     with pytest.raises(ValueError, match=r"item 0 \(True\): expected int, got bool"):
         list_parameter("n", [True], kind=int)
     assert list_parameter("e", [], allow_empty=True) == []
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda p: p.stem)
+def test_papermill_reads_every_parameter_of_each_notebook(notebook):
+    """papermill's parameter parser skips a line with a second ``=`` (e.g. in its comment), and
+    ``-p NAME`` then warns that NAME is unknown: every assignment of the cell must be read."""
+    cell = next(c for c in json.loads(notebook.read_text())["cells"]
+                if "parameters" in c.get("metadata", {}).get("tags", []))
+    assigned = {node.targets[0].id for node in ast.parse("".join(cell["source"])).body
+                if isinstance(node, ast.Assign)}
+    assert assigned and assigned == set(papermill.inspect_notebook(str(notebook)))
