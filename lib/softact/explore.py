@@ -7,7 +7,7 @@ under papermill or nbval does: no widget ever runs), and in JupyterLab :func:`ex
 same functions to ipywidgets controls, so a slider only changes the inputs.
 
 MPI model from a reversal history (notebook 00)
-    :func:`turning_points`, :func:`mpi_view`, :func:`plot_mpi_view`, :func:`describe_mpi_view`.
+    :func:`reversal_memory`, :func:`mpi_view`, :func:`plot_mpi_view`, :func:`describe_mpi_view`.
 Recorded controller trial replayed in time (notebook 03)
     :func:`find_trials`, :func:`pick_trial`, :func:`load_replay`, :func:`replay_at`,
     :func:`plot_replay`, :func:`describe_replay`, :func:`replay_renderer`.
@@ -43,7 +43,7 @@ from softact.hysteresis.models import MPIModel
 from softact.protocols.seed000 import SETUP
 
 __all__ = [
-    "turning_points",
+    "reversal_memory",
     "MPIView",
     "mpi_view",
     "plot_mpi_view",
@@ -76,7 +76,7 @@ STATE_CLASS = "softact-explorer-state"
 
 
 # ----------------------------------------------------------------------------- MPI explorer
-def turning_points(path, start: float = 0.0) -> tuple[float, ...]:
+def reversal_memory(path, start: float = 0.0) -> tuple[float, ...]:
     """The turning points a play-operator memory keeps after an input path from ``start``.
 
     Consecutive points going the same way merge into one segment (the last one counts), and a
@@ -93,11 +93,11 @@ def turning_points(path, start: float = 0.0) -> tuple[float, ...]:
 
     Examples
     --------
-    >>> turning_points([0.15, 0.05, 0.12, 0.08])
+    >>> reversal_memory([0.15, 0.05, 0.12, 0.08])
     (0.15, 0.05, 0.12, 0.08)
-    >>> turning_points([0.15, 0.05, 0.18, 0.10])     # 0.18 passes 0.15: 0.15 and 0.05 wiped out
+    >>> reversal_memory([0.15, 0.05, 0.18, 0.10])     # 0.18 passes 0.15: 0.15 and 0.05 wiped out
     (0.18, 0.1)
-    >>> turning_points([0.10, 0.15, 0.15, 0.02])     # 0.10 -> 0.15 is one rising segment
+    >>> reversal_memory([0.10, 0.15, 0.15, 0.02])     # 0.10 -> 0.15 is one rising segment
     (0.15, 0.02)
     """
     pts = [float(start)]
@@ -125,7 +125,7 @@ class MPIView:
     ----------
     model : MPIModel
     history_bar : tuple of float
-        Turning points kept (:func:`turning_points`) from the demagnetised state.
+        Turning points kept (:func:`reversal_memory`) from the demagnetised state.
     x0_bar : float
         The input the state was left at (the last turning point, or the input range's start).
     state : ndarray
@@ -221,7 +221,7 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
         E.g. :func:`softact.paper.hbma_mpi`.
     history_bar : sequence of float
         Inputs visited from the demagnetised state (e.g. peak, trough, peak, ...); clipped into
-        the model's input range and reduced to the turning points kept (:func:`turning_points`).
+        the model's input range and reduced to the turning points kept (:func:`reversal_memory`).
     target_mm : float
         Target output.
     eps_mm, max_iter : float, int
@@ -245,7 +245,7 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
     sc = model.scaling
     if not np.isfinite(target_mm):
         raise ValueError(f"target_mm: expected a finite target, got {target_mm!r}")
-    hist = turning_points(np.clip(np.asarray(history_bar, dtype=float).reshape(-1),
+    hist = reversal_memory(np.clip(np.asarray(history_bar, dtype=float).reshape(-1),
                                   sc.x_min, sc.x_max), start=sc.x_min)
     if hist:
         _, state = model.predict(np.array(hist))

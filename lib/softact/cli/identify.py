@@ -35,7 +35,7 @@ from softact.identify.fit import (MAX_NFEV, METHODS, MIN_CONVEX_NFEV, RANDOM_FAC
                                   RESTART_TOL, FitData, MPIConfig, fit_mpi, fit_mpi_starts,
                                   fit_poly, split_unit)
 from softact.identify.grid import GridSpec, grid_search, parse_range
-from softact.identify.pipeline import Setup, choose_preprocessing, prepare_fits
+from softact.identify.pipeline import FitPlan, choose_preprocessing, prepare_fits
 from softact.identify.scoring import RawSamples, score, window_mask
 from softact.hysteresis.models import save_model
 from softact.identify.preprocess import EXCITATIONS, Log, PreprocessConfig, read_log
@@ -129,7 +129,7 @@ def _read(args: argparse.Namespace, path) -> Log:
                     output_col=args.output_col, time_col=args.time_col, step_col=step_col)
 
 
-def load_setup(args: argparse.Namespace) -> Setup:
+def load_setup(args: argparse.Namespace) -> FitPlan:
     """Read the log(s) named by parsed command-line arguments and prepare the fits."""
     log = _read(args, args.data)
     validate = _read(args, args.validate) if args.validate is not None else None
@@ -138,7 +138,7 @@ def load_setup(args: argparse.Namespace) -> Setup:
                         validate_last=args.validate_last)
 
 
-def _print_setup(setup: Setup) -> None:
+def _print_setup(setup: FitPlan) -> None:
     if setup.excitation is not None:
         print(f"excitation: {setup.excitation.reason}")
     w = setup.window
@@ -221,7 +221,7 @@ def _best(fits: list):
     return best
 
 
-def _with_validation(model, setup: Setup, reason: str):
+def _with_validation(model, setup: FitPlan, reason: str):
     prov = {**model.provenance, "preprocessing_choice": reason}
     if setup.validation is not None:
         val = score(model, setup.validation)

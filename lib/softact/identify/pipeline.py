@@ -35,7 +35,7 @@ from softact.identify.scoring import RawSamples, validation_cut, window_mask
 from softact.identify.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
                                          detect_excitation, preprocess)
 
-__all__ = ["Option", "Setup", "prepare_fits", "choose_preprocessing", "LABELS"]
+__all__ = ["Option", "FitPlan", "prepare_fits", "choose_preprocessing", "LABELS"]
 
 #: label of the preprocessing of each excitation kind
 LABELS = {"staircase": "seed 000 staircase preprocessing", "continuous": "every raw sample"}
@@ -73,7 +73,7 @@ class Option:
 
 
 @dataclass(frozen=True)
-class Setup:
+class FitPlan:
     """What :func:`prepare_fits` found.
 
     Attributes
@@ -123,7 +123,7 @@ def _option(log: Log, label: str, config: PreprocessConfig, window, found) -> Op
 
 def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = None,
                  fit_from: float | None = None, fit_to: float | None = None,
-                 validate: Log | None = None, validate_last: float | None = None) -> Setup:
+                 validate: Log | None = None, validate_last: float | None = None) -> FitPlan:
     """The fit window, held-out samples and preprocessing options for one log.
 
     Parameters
@@ -197,10 +197,10 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
     if not any(o.usable for o in options):
         raise ValueError(options[0].error if len(options) == 1 else
                          "; ".join(f"{o.label}: {o.error}" for o in options))
-    return Setup(log, found, kind, reason, options, window, validation, cut, check)
+    return FitPlan(log, found, kind, reason, options, window, validation, cut, check)
 
 
-def choose_preprocessing(setup: Setup, fit) -> tuple[Option, list[tuple[Option, object]], str]:
+def choose_preprocessing(setup: FitPlan, fit) -> tuple[Option, list[tuple[Option, object]], str]:
     """Fit every usable option with ``fit(data) -> FitResult`` and keep the one with the lowest
     RMSE on the raw samples of the window.
 

@@ -69,7 +69,7 @@ from softact.vision.led import led_level
 from softact.vision.segment import (METHODS, Segmentation, difference, from_colour, learn,
                                     parse_colour)
 
-__all__ = ["Frame", "FrameSource", "TrackConfig", "Tracker", "Setup", "TrackResult", "Row",
+__all__ = ["Frame", "FrameSource", "TrackConfig", "Tracker", "TrackSetup", "TrackResult", "Row",
            "track_frames", "read_track", "read_timestamps", "format_row", "sidecar", "settings_of",
            "save_settings", "load_settings", "config_from_settings", "COLUMNS", "IMAGE_SUFFIXES",
            "TRACK_SCHEMA_VERSION", "SETTINGS_SCHEMA_VERSION"]
@@ -325,7 +325,7 @@ class TrackConfig:
 
 
 @dataclass(frozen=True, eq=False)
-class Setup:
+class TrackSetup:
     """What the first frames decided: the look, the baseline, the floor and the scene check."""
 
     segmentation: Segmentation
@@ -355,7 +355,7 @@ class TrackResult:
     table: pd.DataFrame
     baseline: Baseline | None
     counts: dict[str, int]
-    setup: Setup | None = None
+    setup: TrackSetup | None = None
 
 
 class _Heights:
@@ -465,7 +465,7 @@ class Tracker:
     def __init__(self, config: TrackConfig):
         self.config = config
         self.colour = parse_colour(config.colour) if config.colour else None
-        self.setup: Setup | None = None
+        self.setup: TrackSetup | None = None
         self._pending: list[tuple[Frame, np.ndarray | None, float]] = []
         self._checked = False
         self._look: Segmentation | None = None
@@ -541,9 +541,8 @@ class Tracker:
                 floor_px = None
                 rows = cfg.roi.h
         cols = _floor_cols(clamp, cfg) if floor_px is not None and seg.static else None
-        self.setup = Setup(seg, base, floor_px, clamp, _SceneCheck(first, rows, clamp, cfg.roi,
-                                                                 cfg.min_contrast), tuple(notes),
-                           cols)
+        scene = _SceneCheck(first, rows, clamp, cfg.roi, cfg.min_contrast)
+        self.setup = TrackSetup(seg, base, floor_px, clamp, scene, tuple(notes), cols)
         self._heights = _Heights(cfg, base)
         out = [self._row(f, c, led) for f, c, led in self._pending]
         self._pending.clear()
@@ -628,7 +627,7 @@ def format_row(row: Row) -> str:
             f"{'nan' if math.isnan(led) else f'{led:.2f}'},{frame}")
 
 
-def sidecar(config: TrackConfig, setup: Setup | None, counts: dict[str, int], frames: int,
+def sidecar(config: TrackConfig, setup: TrackSetup | None, counts: dict[str, int], frames: int,
             source: str, **extra: Any) -> dict[str, Any]:
     """The JSON written beside a tracked CSV (``schema_version`` 1, ``kind: softact.track``)."""
     meta: dict[str, Any] = {
