@@ -4,6 +4,9 @@
 #              build/figures/); `make figures/NAME.png` runs only the notebooks that figure needs
 #   make test  same environment, then the unit tests and nbval over every notebook
 SHELL := /bin/bash
+# a notebook that fails leaves papermill's partial output notebook behind: delete it, so the next
+# make run does not take that notebook for done
+.DELETE_ON_ERROR:
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
