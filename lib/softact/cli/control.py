@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softact.cli.rig import add_camera_options
 from softact.control.feedforward import INVERSES
 from softact.files import check_output_dir
 from softact.protocols.seed000 import (CONTROLLERS, SETUP, fit_controller_models, get_trajectory,
@@ -107,15 +108,9 @@ def cli_run_controller(parser: argparse.ArgumentParser) -> None:
                         help="MPI inverse: exact (continuous commands, default) or bisection "
                         "(seed 000's, tolerance --eps)")
     parser.add_argument("--eps", type=float, default=SETUP.eps_mm, help="bisection tolerance, mm")
-    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) a camera "
-                        "program writes during the trials, e.g. rig-sim --pty --camera-csv FILE "
-                        "(default: the virtual camera on sim://, none on a serial port)")
+    add_camera_options(parser, "each trial")
     parser.add_argument("--settle-s", type=float, default=2.5,
                         help="transient excluded after each step for the statistics, s")
-    parser.add_argument("--camera-device", default=None, help="live camera tracked during each "
-                        "trial (feedback for mpi+pid): index, /dev/videoN, URL or realsense[:SERIAL]")
-    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
-                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
     parser.add_argument("--out", required=True, help="folder for the trial run folders")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(func=_run_controller_cmd)

@@ -16,7 +16,21 @@ from softact.rig.runs import RUN_FILES, FileCamera, characterise
 from softact.rig.sim import Faults, PtyServer, VirtualRig
 from softact.vision.live import run_camera, serve_rig_frames
 
-__all__ = ["cli_characterise", "cli_rig_sim", "parse_faults"]
+__all__ = ["cli_characterise", "cli_rig_sim", "parse_faults", "add_camera_options"]
+
+
+def add_camera_options(parser, during: str) -> None:
+    """``--camera``, ``--camera-device`` and ``--camera-settings`` of a command that records on the
+    rig (:func:`softact.vision.live.run_camera` reads them); ``during`` names what is recorded."""
+    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
+                        f"a camera program during {during}, e.g. rig-sim --pty --camera-csv FILE "
+                        "(default: the virtual camera on sim://, none on a serial port)")
+    parser.add_argument("--camera-device", default=None,
+                        help=f"live camera tracked during {during} (the position feedback of "
+                        "mpi+pid): index, /dev/videoN, URL or realsense[:SERIAL] (with "
+                        "--camera-settings)")
+    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
+                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
 
 
 def _characterise_cmd(args) -> int:
@@ -122,13 +136,7 @@ def cli_characterise(parser) -> None:
                    help="set-point updates per second (20)")
     c.add_argument("--wave-seed", type=int, default=None, help="random: seed of the walk (0)")
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
-    parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
-                        "a camera program during the run, e.g. rig-sim --pty --camera-csv FILE "
-                        "(default: the virtual camera on sim://, none on a serial port)")
-    parser.add_argument("--camera-device", default=None, help="live camera tracked during the run: "
-                        "index, /dev/videoN, URL or realsense[:SERIAL] (with --camera-settings)")
-    parser.add_argument("--camera-settings", default=None, help="tracking settings for "
-                        "--camera-device (softact track --save-settings, or a tracked CSV's .json)")
+    add_camera_options(parser, "the run")
     parser.add_argument("--out", required=True, help="run folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
