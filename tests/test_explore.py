@@ -295,8 +295,40 @@ def test_explorer_redraws_on_every_change_and_reports_errors():
     assert "a=1.0, b=5" in state.value and 'data-count="2"' in state.value
     controls["a"].value = -0.5
     assert "cannot draw: a must be &gt;= 0" in state.value and box.digest == ""
+    assert box.children[3].value == b""              # no stale figure beside the error
     controls["a"].value = 1.0
     assert box.digest == explore.figure_digest(render(1.0, 5)[0])
+
+
+def _widgets_below(widget):
+    yield widget
+    for child in getattr(widget, "children", ()):
+        yield from _widgets_below(child)
+
+
+def test_explorer_shows_the_figure_as_an_image_and_holds_no_output_widget():
+    """The figure is PNG state of an Image widget; an Output widget would make batch clients
+    (papermill, nbclient) write to the kernel while they wait for the cell's reply."""
+    widgets = pytest.importorskip("ipywidgets")
+    import cv2
+    from matplotlib.figure import Figure
+
+    def render(a):
+        fig = Figure(figsize=(2, 1.5), dpi=50)
+        fig.subplots().plot([0, 1], [0, a])
+        return fig, f"a={a}"
+
+    slider = widgets.IntSlider(value=1, max=5)
+    box = explore.explorer(render, {"a": slider}, name="png")
+    image = box.children[-1]
+    assert isinstance(image, widgets.Image) and image.format == "png"
+    assert not any(isinstance(w, widgets.Output) for w in _widgets_below(box))
+    first = image.value
+    decoded = cv2.imdecode(np.frombuffer(first, np.uint8), cv2.IMREAD_COLOR)
+    assert decoded is not None and decoded.shape[0] > 20 and decoded.shape[1] > 20
+    slider.value = 4
+    assert image.value != first
+    assert cv2.imdecode(np.frombuffer(image.value, np.uint8), cv2.IMREAD_COLOR) is not None
 
 
 # ------------------------------------------------------------------ grid cell (notebook 02)

@@ -28,6 +28,7 @@ Examples
 from __future__ import annotations
 
 import hashlib
+import io
 import html
 import json
 from dataclasses import dataclass
@@ -66,6 +67,7 @@ __all__ = [
     "grid_renderer",
     "grid_explorer",
     "figure_digest",
+    "figure_png",
     "explorer",
     "STATE_CLASS",
 ]
@@ -986,6 +988,25 @@ def figure_digest(fig: Figure) -> str:
     return h.hexdigest()[:12]
 
 
+def figure_png(fig: Figure) -> bytes:
+    """The figure as PNG bytes, cropped to what it draws, as a notebook shows a figure; a
+    figure made with pyplot is closed (an explorer makes one per redraw).
+
+    Examples
+    --------
+    >>> fig = Figure()
+    >>> _ = fig.subplots().plot([0, 1], [0, 1])
+    >>> figure_png(fig)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name: str,
              rows: list | None = None):
     """Wire ipywidgets controls to a render function: every change of a value redraws.
@@ -1008,19 +1029,26 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
     ipywidgets.VBox
         Of class ``softact-explorer-NAME``: the controls, a state line (an HTML element of class
         :data:`STATE_CLASS` with the text, and attributes ``data-count`` counting redraws and
-        ``data-digest``, :func:`figure_digest` of the figure) and the figure. Its ``draw()``
-        attribute redraws; ``last`` holds the last values drawn, ``digest`` their figure's digest.
+        ``data-digest``, :func:`figure_digest` of the figure) and the figure as a PNG image
+        widget. Its ``draw()`` attribute redraws; ``last`` holds the last values drawn,
+        ``digest`` their figure's digest.
+
+    Notes
+    -----
+    The figure is an ``ipywidgets.Image``, not an ``Output`` widget: a batch client (papermill,
+    nbclient) mimics an ``Output`` widget by writing its state back to the kernel on the shell
+    channel while it waits on that channel for the cell's reply, and now and then never sees
+    the reply (the cell then hangs with the kernel idle). An image is state the kernel sends;
+    no client writes anything back, so a batch run with widgets cannot block.
     """
     import ipywidgets as widgets
-    import matplotlib.pyplot as plt
-    from IPython.display import display
 
-    out = widgets.Output()
+    image = widgets.Image(format="png")
     state = widgets.HTML()
     state.add_class(STATE_CLASS)
     layout = rows or [list(controls)]
     box = widgets.VBox([*(widgets.HBox([controls[k] if isinstance(k, str) else k for k in row])
-                          for row in layout), state, out])
+                          for row in layout), state, image])
     box.add_class(f"softact-explorer-{name}")
     box.count, box.last, box.digest = 0, None, ""
 
@@ -1032,12 +1060,7 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
         except ValueError as exc:
             fig, text = None, f"cannot draw: {exc}"
         box.digest = "" if fig is None else figure_digest(fig)
-        with out:
-            out.clear_output(wait=True)
-            if fig is not None:
-                display(fig)
-        if fig is not None:
-            plt.close(fig)
+        image.value = b"" if fig is None else figure_png(fig)
         box.last = values
         state.value = (f'<div data-explorer="{html.escape(name)}" data-count="{box.count}" '
                        f'data-digest="{box.digest}">{html.escape(text)}</div>')

@@ -209,10 +209,21 @@ def explorer_state(driver, name: str) -> dict:
 const box = document.querySelector('.softact-explorer-' + arguments[0]);
 if (!box) return null;
 const st = box.querySelector('.softact-explorer-state [data-explorer]');
-const img = box.querySelector('.widget-output img');
-const stderr = box.querySelectorAll('[data-mime-type="application/vnd.jupyter.stderr"]').length;
+const img = box.querySelector('img.widget-image');
+let pixels = '';
+if (img && img.complete && img.naturalWidth > 0) {   // a hash of the pixels the page shows
+  const canvas = document.createElement('canvas');
+  canvas.width = img.naturalWidth;
+  canvas.height = img.naturalHeight;
+  const ctx = canvas.getContext('2d');
+  ctx.drawImage(img, 0, 0);
+  const data = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+  let h = 0;
+  for (let i = 0; i < data.length; i++) h = (Math.imul(h, 31) + data[i]) | 0;
+  pixels = canvas.width + 'x' + canvas.height + ':' + (h >>> 0).toString(16);
+}
 return st && {count: +st.dataset.count, digest: st.dataset.digest, text: st.textContent,
-              img: img ? img.src.length + ':' + img.src.slice(-64) : '', stderr};
+              img: pixels};
 """, name)
 
 
@@ -275,11 +286,10 @@ def check_notebook(driver, base: str, token: str, nb: str, name: str, label: str
         except Failure:
             if dx == -60:
                 raise
-    if after["text"].startswith("cannot draw") or after["stderr"]:
-        raise Failure(f"explorer {name!r} failed to redraw: {after['text']} "
-                      f"({after['stderr']} stderr outputs)")
-    if after["img"] == before["img"]:
-        raise Failure(f"explorer {name!r}: new figure data but the same image")
+    if after["text"].startswith("cannot draw"):
+        raise Failure(f"explorer {name!r} failed to redraw: {after['text']}")
+    after = wait_state(driver, name, lambda s: s["img"] and s["img"] != before["img"],
+                       "new figure data but the same image", 30)
     screenshot(driver, name, OUT / f"{Path(nb).stem}_explorer_moved.png")
     st = driver.execute_script(STATUS_JS)
     if st["errors"]:
