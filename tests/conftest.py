@@ -11,6 +11,7 @@ randomised, to look for new failures by hand.
 import os
 import subprocess
 import sys
+import textwrap
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -33,7 +34,7 @@ def pty_rig(tmp_path_factory):
     log)``; stopped (and its clean exit checked) after the module."""
     camera = tmp_path_factory.mktemp("pty") / "camera_log.csv"
     proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "5",
-                             "--camera-csv", str(camera), "--duration", "60"],
+                             "--camera-csv", str(camera), "--duration", "3600"],
                             cwd=paths.project_root(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -48,3 +49,79 @@ def pty_rig(tmp_path_factory):
         finally:
             if proc.poll() is None:
                 proc.kill()
+
+
+_HELD_GRID = '''\
+import sys
+from softact.identify import grid
+
+_write, _rows = grid._Writer.write, [0]
+
+
+def _write_then_hold(self, row):
+    """Write and flush the row; after row {n} say so on stdout and wait until killed."""
+    _write(self, row)
+    _rows[0] += 1
+    if _rows[0] == {n}:
+        print("held after row {n}", flush=True)
+        sys.stdin.readline()
+
+
+grid._Writer.write = _write_then_hold
+'''
+
+
+@pytest.fixture
+def held_grid(tmp_path):
+    """``held_grid(n, code)``: a script that runs ``code`` (under ``if __name__ ==
+    "__main__"``) with every grid search held after its ``n``-th row of ``results.csv``: the
+    row is written and flushed, ``held after row n`` printed, then the process waits on its
+    stdin, so a test kills it at a known row whatever the machine's speed."""
+    def make(n: int, code: str):
+        script = tmp_path / "held_grid.py"
+        body = textwrap.indent(textwrap.dedent(code).strip(), "    ") + "\n"
+        script.write_text(_HELD_GRID.format(n=n) + '\n\nif __name__ == "__main__":\n' + body)
+        return script
+    return make
+
+
+@pytest.fixture
+def served():
+    """Serve virtual rigs on pseudo-terminals from threads of this process, with access to the
+    rig's ground truth and the faults injected. ``served(rig, unplug_at_s=None, **kw)`` starts
+    a :class:`~softact.rig.sim.PtyServer` (``kw`` goes to it) and returns it once its boot
+    ``HELLO`` is out (a host opening mid-line would see half of it). ``server.unplug()`` stops
+    serving and removes the tty (done after the test at the latest); with ``unplug_at_s`` the
+    server unplugs itself at that rig time and then sets ``server.unplugged``, an event."""
+    import threading
+    import time
+
+    from softact.rig.sim import PtyServer
+
+    running = []
+
+    def start(rig, unplug_at_s: float | None = None, **kw):
+        server = PtyServer(rig, **kw)
+        stop, server.unplugged = threading.Event(), threading.Event()
+
+        def serve():
+            server.serve(stop, 120.0 if unplug_at_s is None else unplug_at_s)
+            server.close()
+            server.unplugged_at = time.monotonic()
+            server.unplugged.set()
+
+        thread = threading.Thread(target=serve, daemon=True)
+        thread.start()
+        assert server.wait_for(lambda s: s.booted, 30), "the virtual rig did not boot"
+
+        def unplug():
+            stop.set()
+            thread.join(30)
+
+        server.unplug = unplug
+        running.append(server)
+        return server
+
+    yield start
+    for server in running:
+        server.unplug()

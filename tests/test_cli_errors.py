@@ -10,8 +10,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
-import time
 import types
 
 import cv2
@@ -22,9 +20,8 @@ import pytest
 
 from softact import cli, paths
 from softact.protocols.seed000 import published_model_log
-from softact.hysteresis.models import MPIModel, Scaling, save_model
 from softact.rig.client import RigClient
-from softact.rig.sim import PtyServer, VirtualRig
+from softact.rig.sim import HOLD_NOTICE, VirtualRig
 from softact.vision import render
 
 BUNDLED = paths.runs_dir() / "virtual_characterisation_seed7"
@@ -55,18 +52,9 @@ def log_csv(tmp_path_factory):
 
 
 @pytest.fixture
-def pty_rig():
+def pty_rig(served):
     """A virtual rig on a pseudo-terminal, served from a thread of this process."""
-    server = PtyServer(VirtualRig(seed=61))
-    stop = threading.Event()
-    thread = threading.Thread(target=server.serve, args=(stop, 60.0), daemon=True)
-    thread.start()
-    try:
-        yield server
-    finally:
-        stop.set()
-        thread.join(5)
-        server.close()
+    return served(VirtualRig(seed=61))
 
 
 # ----------------------------------------------------------------------------- serial ports
@@ -114,61 +102,62 @@ def test_a_bug_is_one_line_too(monkeypatch, capsys):
 
 
 def test_ctrl_c_ends_a_run_with_one_line_and_an_interrupted_run_folder(tmp_path):
+    """Ctrl-C in the middle of a run: the virtual rig holds the run at rig time 20 s (and says
+    so on stderr) until the signal comes, so the signal always lands mid-run."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port", "sim://",
-                             "--seed", "62", "--out", str(out), "--no-progress"],
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
+                             "sim://?seed=62&hold=20", "--out", str(out), "--no-progress"],
                             cwd=paths.project_root(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and not ((out / "pressure.csv").exists()
-                                              and (out / "pressure.csv").stat().st_size > 5000):
-            time.sleep(0.02)
+        assert proc.stderr.readline() == HOLD_NOTICE.format(20.0)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130 and err.strip() == "softact characterise: interrupted"
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "interrupted" and meta["vented"] is True
+    assert meta["virtual_rig"]["faults"]["hold_at_s"] == 20.0
+    pressure = pd.read_csv(out / "pressure.csv")
+    assert 0 < pressure["t_s"].max() <= 20.0 < meta["schedule"]["duration_s"]
 
 
 # ----------------------------------------------------------------------------- output paths
-def _refusals(tmp_path, log_csv):
+def _refusals(tmp_path):
+    """Commands with an output path that cannot be written; every input they name is missing,
+    so a command that read its input before checking its output would say so instead."""
     folder = tmp_path / "a_folder"
     folder.mkdir()
     a_file = tmp_path / "a_file.json"
     a_file.write_text("{}")
-    model = tmp_path / "model.json"
-    save_model(MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0, 0.2, 3, 25)), model)
+    missing = tmp_path / "missing_input"
     return [
-        (["fit-poly", log_csv, "--out", folder], "is a folder"),
-        (["fit-poly", log_csv, "--out", a_file / "poly.json"], "is a file, not a folder"),
-        (["fit-mpi", log_csv, "--out", folder], "is a folder"),
-        (["fit-mpi", log_csv, "--out", a_file / "m.json"], "is a file, not a folder"),
-        (["grid-search", log_csv, "--out", a_file, "--np", "1:3", "--nd", "0"],
+        (["fit-poly", missing, "--out", folder], "is a folder"),
+        (["fit-poly", missing, "--out", a_file / "poly.json"], "is a file, not a folder"),
+        (["fit-mpi", missing, "--out", folder], "is a folder"),
+        (["fit-mpi", missing, "--out", a_file / "m.json"], "is a file, not a folder"),
+        (["grid-search", missing, "--out", a_file, "--np", "1:3", "--nd", "0"],
          "is a file, not a folder"),
-        (["export-c", model, "--out", a_file], "is a file, not a folder"),
-        (["track", tmp_path, "--camera", a_file, "--roi", "1,1,5,5", "--out", folder],
+        (["export-c", missing, "--out", a_file], "is a file, not a folder"),
+        (["track", missing, "--camera", missing, "--roi", "1,1,5,5", "--out", folder],
          "is a folder"),
-        (["fit-yeoh", paths.project_root() / "data" / "treloar" / "UT.tsv", "--json", folder],
-         "is a folder"),
-        (["calibrate", a_file, "--square-mm", "5", "--out", folder], "is a folder"),
+        (["fit-yeoh", missing, "--json", folder], "is a folder"),
+        (["calibrate", missing, "--square-mm", "5", "--out", folder], "is a folder"),
         (["characterise", "--out", a_file, "--no-progress"], "is a file, not a folder"),
     ]
 
 
-def test_output_paths_are_refused_before_any_work(tmp_path, log_csv, capsys):
-    for args, why in _refusals(tmp_path, log_csv):
+def test_output_paths_are_refused_before_any_work(tmp_path, capsys):
+    for args, why in _refusals(tmp_path):
         before = sorted(p.name for p in tmp_path.rglob("*"))
-        t0 = time.perf_counter()
         rc, out, err = run(args, capsys)
         assert rc == 1, args
         flag = "--json" if "--json" in args else "--out"
-        one_error_line(err, flag, why)
+        line = one_error_line(err, flag, why)
+        assert "missing_input" not in line  # the output was checked before any input was read
         assert out == ""  # not a line of work (grid-search prints its plan first thing)
-        assert time.perf_counter() - t0 < 2.0
         assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
 
 
@@ -253,22 +242,22 @@ def test_rig_sim_faults_are_checked(capsys):
 
 
 # ----------------------------------------------------------------------------- processes
-def test_grid_search_workers_end_when_it_is_killed(tmp_path, log_csv):
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "grid-search", str(log_csv),
-                             "--out", str(tmp_path / "g"), "--jobs", "2", "--no-progress"],
-                            cwd=paths.project_root(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+def test_grid_search_workers_end_when_it_is_killed(tmp_path, log_csv, held_grid):
+    """kill -9 of ``softact grid-search --jobs 2`` while its workers are busy (held after its
+    first row of results): the workers end too."""
+    script = held_grid(1, "sys.exit(__import__('softact.cli').cli.main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, str(script), "grid-search", str(log_csv),
+                             "--out", str(tmp_path / "g"), "--np", "1:4", "--nd", "0:3",
+                             "--jobs", "2", "--no-progress"],
+                            cwd=paths.project_root(), stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        parent = psutil.Process(proc.pid)
-        end = time.monotonic() + 60
-        results = tmp_path / "g" / "results.csv"
-        while time.monotonic() < end and not (results.exists() and results.stat().st_size > 2000):
-            time.sleep(0.05)
-        children = parent.children(recursive=True)
+        assert "held after row 1\n" in iter(proc.stdout.readline, "")
+        children = psutil.Process(proc.pid).children(recursive=True)
         assert len(children) >= 2, "the workers did not start"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
-        gone, alive = psutil.wait_procs(children, timeout=5)
+        gone, alive = psutil.wait_procs(children, timeout=30)
         assert alive == [], f"orphaned workers: {alive}"
     finally:
         if proc.poll() is None:

@@ -3,7 +3,6 @@ a real pseudo-terminal, command logs, lost links, models fitted from data, the C
 
 import json
 import math
-import threading
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeed
 from softact.control.pid import PID
 from softact.identify.preprocess import PreprocessConfig
 from softact.rig.runs import characterise, load_run
-from softact.rig.sim import PtyServer, VirtualRig
+from softact.rig.sim import VirtualRig
 from softact.protocols import trials as runner
 
 FAST = {"progress": False, "settle_s": 0.5, "blink": (100, 100, 2)}
@@ -179,22 +178,14 @@ def test_lost_connection_ends_the_run_vented_with_the_log_kept(tmp_path):
         exp.summary()
 
 
-def test_trial_over_a_real_pseudo_terminal(tmp_path):
-    rig = VirtualRig(seed=8)
+def test_trial_over_a_real_pseudo_terminal(tmp_path, served):
     camera_csv = tmp_path / "camera_program.csv"
-    server = PtyServer(rig, camera_csv=camera_csv)
-    stop = threading.Event()
-    thread = threading.Thread(target=server.serve, args=(stop, 60.0), daemon=True)
-    thread.start()
-    try:
-        ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
-        traj = runner.Trajectory([6.0, 8.0], 1.0, name="pty")
-        exp = ex.run_trials(ctrl, traj, server.path, trials=2, seed=None, out_dir=tmp_path / "runs",
-                            camera=camera_csv, **FAST)
-    finally:
-        stop.set()
-        thread.join(5.0)
-        server.close()
+    server = served(VirtualRig(seed=8), camera_csv=camera_csv)
+    ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
+    traj = runner.Trajectory([6.0, 8.0], 1.0, name="pty")
+    exp = ex.run_trials(ctrl, traj, server.path, trials=2, seed=None, out_dir=tmp_path / "runs",
+                        camera=camera_csv, **FAST)
+    server.unplug()
     for trial in exp.trials:   # one camera log open across both trials: each syncs on its own
         assert trial.status == "complete" and trial.seed is None and trial.port == server.path
         assert trial.commands["p_cmd_bar"].to_numpy() == pytest.approx(

@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -80,31 +78,30 @@ def test_flags_and_selection_recomputed_independently(reference, data):
     assert reference.model.provenance["data"]["data_sha256"]
 
 
-def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path):
+def test_kill_and_resume_loses_nothing(csv_path, data, tmp_path, held_grid):
+    """kill -9 after the 21st of 128 fits (the script holds there until killed), a torn line,
+    then resume: the same table as a straight run."""
     spec = GridSpec(n_p=tuple(range(1, 9)), n_d=tuple(range(0, 8)), seed=1)
     out = tmp_path / "killed"
-    script = tmp_path / "run_grid.py"
-    script.write_text(textwrap.dedent(f"""
+    script = held_grid(21, f"""
         from softact.identify import FitData, GridSpec, grid_search
         from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
         prep = preprocess(read_log({str(csv_path)!r}), PreprocessConfig(settle_s=1.0))
         spec = GridSpec(n_p=tuple(range(1, 9)), n_d=tuple(range(0, 8)), seed=1)
         grid_search(FitData.from_prepared(prep), spec, {str(out)!r}, progress=False)
-    """))
-    proc = subprocess.Popen([sys.executable, str(script)])
-    results = out / "results.csv"
-    deadline = time.monotonic() + 60
+    """)
+    proc = subprocess.Popen([sys.executable, str(script)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
     try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if results.exists() and results.read_text().count("\n") > 20:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, "the grid finished before it could be killed"
+        assert proc.stdout.readline() == "held after row 21\n"
         proc.kill()
     finally:
         proc.wait()
+        proc.stdout.close()
+        proc.stdin.close()
+    results = out / "results.csv"
     lines = results.read_text().count("\n") - 1
-    assert 20 <= lines < spec.n_fits
+    assert lines == 21 < spec.n_fits
     with results.open("a") as fh:  # a kill in the middle of a write leaves a torn line
         fh.write("np8_nd7_rpower:1.4_dpower:1.25_lp0.0001_ld0.0001_s0,8,7,power:1.4")
     res = grid_search(data, spec, out, resume=True, progress=False)

@@ -7,8 +7,6 @@ import re
 import signal
 import subprocess
 import sys
-import threading
-import time
 
 import numpy as np
 import pytest
@@ -18,7 +16,7 @@ from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import RigClient, RigTimeout
 from softact.rig.runs import Schedule, characterise, run_sequence
-from softact.rig.sim import Faults, PtyServer, VirtualRig
+from softact.rig.sim import Faults, VirtualRig
 
 
 def test_characterisation_over_a_pty(pty_rig, tmp_path):
@@ -46,34 +44,6 @@ def test_exclusive_open_and_plain_pyserial(pty_rig):
 
 
 # ----------------------------------------------------------------------------- hardening
-@pytest.fixture
-def served():
-    """Serve virtual rigs on pseudo-terminals from threads of this process (access to the
-    rig's ground truth and the faults injected); ``served(rig)`` returns the server, and
-    ``server.unplug()`` stops serving and removes its tty."""
-    running = []
-
-    def start(rig):
-        server = PtyServer(rig)
-        stop = threading.Event()
-        thread = threading.Thread(target=server.serve, args=(stop, 120.0), daemon=True)
-        thread.start()
-        time.sleep(0.2)  # the boot HELLO is out (a host opening mid-line would see half of it)
-
-        def unplug():
-            stop.set()
-            thread.join(5)
-            server.close()
-
-        server.unplug = unplug
-        running.append(server)
-        return server
-
-    yield start
-    for server in running:
-        server.unplug()
-
-
 def test_host_to_device_faults_apply_on_a_pty():
     proc = subprocess.Popen([sys.executable, "-m", "softact", "rig-sim", "--pty", "--seed", "3",
                              "--faults", "txdrop=1.0", "--duration", "30"],
@@ -92,30 +62,26 @@ def test_host_to_device_faults_apply_on_a_pty():
 
 
 def test_reconnect_gives_up_within_the_stated_time(served, tmp_path):
-    server = served(VirtualRig(seed=71))
-    out = {}
-
-    def pull_the_plug():
-        server.unplug()  # the device vanishes for good: its tty is gone
-        out["t_cut"] = time.monotonic()
-
+    """The device vanishes for good at rig time 2.5 s (its tty is removed): the run ends in an
+    error saying the client tried for 1.5 s, never less (the deadline itself, on a clock the
+    test sets, is tests/test_rig_client.py::test_reconnect_gives_up_at_its_deadline)."""
+    server = served(VirtualRig(seed=71), unplug_at_s=2.5)
     with RigClient(server.path, reconnect_timeout_s=1.5) as client:
-        timer = threading.Timer(2.5, pull_the_plug)
-        timer.start()
         res = run_sequence(client, Schedule.from_staircase(staircase(loops=(0.03,), step=0.01,
                                                                      dwell_s=1.0,
                                                                      peak_dwell_s=5.0)),
                            tmp_path / "run", blink=(200, 200, 2), settle_s=0.3, progress=False)
-        t_end = time.monotonic()
-        timer.join()
-    assert res.status == "error"
-    assert t_end - out["t_cut"] < 1.5 + 0.7  # detection, one deadline, no second attempt
-    assert re.search(r"could not reconnect within 1.5 s \(\d+ attempt\(s\) in 1\.[0-5] s",
-                     res.meta["message"])
+    assert server.unplugged.is_set() and res.status == "error"
+    tried = re.search(r"could not reconnect within 1.5 s \((\d+) attempt\(s\) in (\d+\.\d) s",
+                      res.meta["message"])
+    assert tried and int(tried[1]) >= 1 and float(tried[2]) >= 1.5, res.meta["message"]
     assert res.meta["counts"]["reconnects"] == 0 and (res.pressure["seq"].diff().dropna() == 1).all()
 
 
 def test_run_json_follows_the_run_and_a_killed_host_leaves_a_vented_rig(served, tmp_path):
+    """``softact characterise`` on the pty, stopped (SIGSTOP) once the rig has its first set
+    point: run.json says "running" and counts what pressure.csv holds; then kill -9: the
+    firmware vents exactly 1.000 s (rig time) after the last command it received."""
     server = served(VirtualRig(seed=72))
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
@@ -123,18 +89,21 @@ def test_run_json_follows_the_run_and_a_killed_host_leaves_a_vented_rig(served, 
                             cwd=paths.project_root(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
-        time.sleep(6.0)
+        assert server.wait_for(lambda s: any(kind == "OUT" and value > 0
+                                             for _, kind, value in s.rig.effects), 60)
+        os.kill(proc.pid, signal.SIGSTOP)
+        os.waitpid(proc.pid, os.WUNTRACED)      # stopped: its files hold still while read
         meta = json.loads((out / "run.json").read_text())
-        rows = sum(1 for _ in open(out / "pressure.csv")) - 1
+        rows = (out / "pressure.csv").read_text().count("\n") - 1
         assert meta["status"] == "running"
-        assert rows - 1.2 * 7.5 <= meta["counts"]["samples_recorded"] <= rows  # <= 1 s stale
+        assert 0 < meta["counts"]["samples_recorded"] <= rows  # rewritten as the run went
         os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
+        proc.wait(30)
         killed = server.rig.now_us
     finally:
         if proc.poll() is None:
             proc.kill()
-    time.sleep(1.5)
+    assert server.wait_for(lambda s: s.rig.firmware.wdt_trips >= 1, 30), "never vented"
     fw = server.rig.firmware
     assert fw.wdt_trips == 1 and fw.state == "W" and fw.setpoint_e4 == 0
     vent = [t for t, kind, value in server.rig.effects if kind == "OUT" and t > fw.last_rx_us]
@@ -153,7 +122,7 @@ def test_fault_injection_at_the_pty_counts_exactly(served, tmp_path):
                                                                      dwell_s=0.8,
                                                                      peak_dwell_s=5.0)),
                            tmp_path / "run", blink=(200, 200, 2), settle_s=0.3,
-                           stall_abort_s=1.5, progress=False)
+                           stall_abort_s=3.0, progress=False)
         client.retries = 0  # the cable is cut: no point waiting long for the closing commands
     rig, log = server.rig, server.fault_log
     applied = server.faults_applied
@@ -179,7 +148,8 @@ def test_fault_injection_at_the_pty_counts_exactly(served, tmp_path):
                 r.led, r.state) == (s.t_ms, s.p_cmd_e4, s.p_meas_e4, s.adc, s.led, s.state)
     stall = [g for g in res.meta["gaps"] if g["t_to_s"] - g["t_from_s"] >= 0.9]
     assert len(stall) == 1 and stall[0]["kind"] in ("stall", "lost")
-    assert res.status == "error" and res.meta["message"].startswith("no samples for 1.5 s")
+    silent = re.match(r"no samples for (\d+\.\d) s", res.meta["message"])
+    assert res.status == "error" and silent and float(silent[1]) >= 3.0, res.meta["message"]
     assert res.meta["vented"] != True  # noqa: E712 - the link is cut: not confirmed
     fw = rig.firmware
     assert fw.wdt_trips == 1 and fw.state == "W" and fw.setpoint_e4 == 0

@@ -7,7 +7,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -16,6 +15,7 @@ import pytest
 from softact import cli, paths
 from softact.identify.excitation import staircase
 from softact.rig import protocol as P
+from softact.rig.sim import HOLD_NOTICE
 from softact.rig.client import Received, RigClient
 from softact.rig.runs import (COLUMNS, FileCamera, Recorder, RunSequence, Schedule, characterise,
                               load_run, run_sequence)
@@ -210,27 +210,26 @@ def test_a_crash_in_user_code_loses_nothing_and_vents(tmp_path):
 
 
 def test_killed_run_keeps_every_flushed_row(tmp_path):
+    """kill -9 in the middle of a run (held at rig time 60 s by the virtual rig until the
+    signal): every row received until then is on disk, and load_run recounts the run."""
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port", "sim://",
-                             "--seed", "27", "--out", str(out), "--no-progress"],
+    proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
+                             "sim://?seed=27&hold=60", "--out", str(out), "--no-progress"],
                             cwd=paths.project_root(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.PIPE, text=True)
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
-            f = out / "pressure.csv"
-            if f.exists() and f.stat().st_size > 20000:
-                break
-            time.sleep(0.05)
+        assert proc.stderr.readline() == HOLD_NOTICE.format(60.0)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
         if proc.poll() is None:
             proc.kill()
+        proc.stderr.close()
     on_disk = json.loads((out / "run.json").read_text())
     run = load_run(out)
     assert run.status == "running"
     assert len(run.pressure) > 300 and run.pressure["seq"].is_monotonic_increasing
+    assert 60.0 - 1 / 7.5 <= run.pressure["t_s"].max() <= 60.0  # every sample until the kill
     assert (np.diff(run.pressure["seq"]) == 1).all()
     assert run.pressure["p_cmd_bar"].max() <= 0.2
     assert "counts" in on_disk  # written as the run went (at most a second old) ...

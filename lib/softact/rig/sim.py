@@ -14,8 +14,8 @@ Three layers:
 
 ``sim://`` URLs take the seed and faults as query parameters, e.g.
 ``sim://?seed=3&drop=0.01&garbage=0.01&badsum=0.01&flip=0.01&junk=0.01&split=1&stall=60:3&disconnect=90:2&txdrop=0.05``
-(probabilities per line; ``stall=AT:SECONDS``, ``disconnect=AT:UNPLUG_SECONDS`` and ``cut=AT`` in
-rig time; see :class:`Faults`).
+(probabilities per line; ``stall=AT:SECONDS``, ``disconnect=AT:UNPLUG_SECONDS``, ``cut=AT`` and
+``hold=AT`` in rig time; see :class:`Faults`).
 ``sim://NAME?...`` opens a rig registered with :func:`register_rig` (another twin, or a camera
 that renders frames and tracks them). pyserial finds :class:`SimSerial` through
 :mod:`softact.rig.protocol_sim`.
@@ -44,6 +44,7 @@ import math
 import os
 import re
 import select
+import sys
 import threading
 import time
 import tty
@@ -61,7 +62,7 @@ from softact.identify.excitation import Waveform
 from softact.plants.hbma import CameraSensor, CameraStream, Twin, TwinParams
 
 __all__ = ["Firmware", "Faults", "VirtualRig", "VirtualCamera", "SimSerial", "PtyServer",
-           "parse_sim_url", "register_rig", "twin_log"]
+           "parse_sim_url", "register_rig", "twin_log", "HOLD_NOTICE"]
 
 _UINT32 = 0xFFFFFFFF
 _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
@@ -334,6 +335,12 @@ class Faults:
     cut_at_s : float or None
         From rig time ``cut_at_s`` on no byte passes either way, for good (a cut cable); the
         firmware runs on and its watchdog vents the rig.
+    hold_at_s : float or None
+        ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops, so the host blocks
+        in its next read (as a host frozen at that moment would) until a signal interrupts it
+        (Ctrl-C, a kill); after that the clock runs on. The simulator first writes
+        :data:`HOLD_NOTICE` to stderr, so a test interrupts or kills a run at a known point
+        of it, whatever the machine's speed.
     """
 
     drop: float = 0.0
@@ -348,10 +355,11 @@ class Faults:
     flip: float = 0.0
     junk: float = 0.0
     cut_at_s: float | None = None
+    hold_at_s: float | None = None
 
     #: Names accepted by :meth:`from_query` (``sim://`` parameters, ``rig-sim --faults``).
     QUERY_NAMES = ("drop", "badsum", "garbage", "flip", "junk", "split", "txdrop", "stall",
-                   "disconnect", "cut")
+                   "disconnect", "cut", "hold")
 
     def __post_init__(self) -> None:
         for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
@@ -375,8 +383,9 @@ class Faults:
         for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
             if name in query:
                 kw[name] = float(query[name])
-        if "cut" in query:
-            kw["cut_at_s"] = float(query["cut"])
+        for name in ("cut", "hold"):
+            if name in query:
+                kw[f"{name}_at_s"] = float(query[name])
         if "split" in query:
             kw["split"] = query["split"] not in ("0", "", "false", "no")
         for name, (at, dur) in (("stall", ("stall_at_s", "stall_s")),
@@ -391,7 +400,9 @@ class Faults:
 
 #: Faults added after run.json first described them: listed only when used, so the record of a
 #: fault-free run keeps its bytes.
-_LATER_FAULTS = ("flip", "junk", "cut_at_s")
+_LATER_FAULTS = ("flip", "junk", "cut_at_s", "hold_at_s")
+#: What a ``sim://`` rig held by ``hold=AT`` writes to stderr (formatted with the rig time, s).
+HOLD_NOTICE = "sim://: held at rig time {:.3f} s until a signal\n"
 _FAULT_DEFAULTS = asdict(Faults())
 
 
@@ -821,6 +832,8 @@ class SimSerial(serial.SerialBase):
         self._explicit = False
         self.bytes_read = 0
         self._dead = False
+        hold = self.rig.faults.hold_at_s
+        self._hold_us = None if hold is None else round(hold * 1e6)
         self._link = _LinkFaults(self.rig.faults, self.rig.fault_rng)
         self._deliver(self.rig.take_output())
         self.is_open = True
@@ -912,16 +925,28 @@ class SimSerial(serial.SerialBase):
                     span = 3600.0 if self._timeout is None else self._timeout
                     grant = self.rig.now_us + int(span * 1e6)
                 if grant is not None:
+                    if self._hold_us is not None:
+                        grant = min(grant, self._hold_us)
                     self.rig.run_until(grant)
                     self._deliver(self.rig.take_output())
                     self._check_link()
                     if self._rx:
                         continue
+                    if self._hold_us is not None and self.rig.now_us >= self._hold_us:
+                        self._hold()
                     return b""
                 remaining = None if wall_end is None else wall_end - time.monotonic()
                 if remaining is not None and remaining <= 0:
                     return b""
                 self._cond.wait(remaining)
+
+    def _hold(self) -> None:
+        """``hold=AT`` reached: say so on stderr, then wait for a signal (once per port)."""
+        self._hold_us = None
+        sys.stderr.write(HOLD_NOTICE.format(self.rig.now_s))
+        sys.stderr.flush()
+        while self.is_open:
+            self._cond.wait()
 
     def write(self, data: bytes) -> int:
         with self._cond:
@@ -966,7 +991,9 @@ class PtyServer:
     (``txdrop``) per host line, ``split`` as separate writes a fraction of a millisecond
     apart. :attr:`faults_applied` totals what was injected, :attr:`fault_log` lists it.
     ``flush_s`` keeps the twin's state at most that old (rig time) for readers in other threads,
-    e.g. a frame server rendering the membrane (``--frames-port``).
+    e.g. a frame server rendering the membrane (``--frames-port``). Another thread waits for a
+    state of the rig with :meth:`wait_for` (each step of :meth:`serve` is taken under a lock
+    and announced), e.g. for the boot ``HELLO`` to be out or the watchdog to have vented.
     """
 
     #: Pause between the pieces of a split device line (s).
@@ -977,6 +1004,9 @@ class PtyServer:
         if rig.faults.disconnect_at_s is not None:
             raise ValueError("PtyServer: a pseudo-terminal cannot be unplugged; use the sim:// "
                              "URL for disconnect faults, or cut=AT to silence the link")
+        if rig.faults.hold_at_s is not None:
+            raise ValueError("PtyServer: a pseudo-terminal runs at real time and cannot hold "
+                             "its host; use the sim:// URL for hold=AT")
         self.rig = rig
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
@@ -993,6 +1023,8 @@ class PtyServer:
         self.bytes_dropped = 0
         self.flush_s = flush_s
         self._polled_s = 0.0
+        self._stepped = threading.Condition()
+        self.booted = False  # the boot HELLO is written: a host opening now reads whole lines
 
     @property
     def faults_applied(self) -> dict[str, int]:
@@ -1040,39 +1072,60 @@ class PtyServer:
         if out:
             self._write(out)
 
+    def wait_for(self, predicate: Callable[["PtyServer"], bool], timeout_s: float = 60.0) -> bool:
+        """Block until ``predicate(self)`` holds between two steps of :meth:`serve` (it is
+        evaluated under the serving lock, so it sees the rig in one consistent state); whether
+        it did within ``timeout_s`` seconds (a bound for a broken program, not a wait)."""
+        with self._stepped:
+            return self._stepped.wait_for(lambda: predicate(self), timeout_s)
+
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        """Run until ``stop`` is set (or ``duration_s`` of real time has passed)."""
+        """Run until ``stop`` is set (or ``duration_s`` of real time, which is rig time, has
+        passed)."""
         t0 = time.monotonic()
-        self._to_host(self.rig.take_output())
+        with self._stepped:
+            self._to_host(self.rig.take_output())
+            self.booted = True
+            self._stepped.notify_all()
         while not stop.is_set():
             elapsed = time.monotonic() - t0
             if duration_s is not None and elapsed >= duration_s:
                 break
-            self.rig.run_until(int(elapsed * 1e6), stop_on_output=False)
-            try:
-                data = os.read(self._master, 4096)
-            except (BlockingIOError, OSError):
-                data = b""
-            if data:
-                self._from_host(data)
-            self._to_host(self.rig.take_output())
-            if self._camera is not None and self.rig.now_s - self._polled_s >= 0.1:
-                self._polled_s = self.rig.now_s
-                rows = self.rig.poll_camera()
-                if rows.size:
-                    self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))
-                    self._camera.flush()
-            if self.flush_s is not None and self.rig.now_s - self.rig.twin.t_s >= self.flush_s:
-                self.rig.flush()
+            with self._stepped:
+                self._step(elapsed)
+                self._stepped.notify_all()
             nxt = self.rig.next_event_us()
             wait = 0.02 if nxt is None else min(max(nxt / 1e6 - (time.monotonic() - t0), 0.0), 0.02)
             select.select([self._master], [], [], wait)
 
+    def _step(self, elapsed: float) -> None:
+        """One step of :meth:`serve`: the rig to ``elapsed`` seconds, bytes both ways, the
+        camera log."""
+        self.rig.run_until(int(elapsed * 1e6), stop_on_output=False)
+        try:
+            data = os.read(self._master, 4096)
+        except (BlockingIOError, OSError):
+            data = b""
+        if data:
+            self._from_host(data)
+        self._to_host(self.rig.take_output())
+        if self._camera is not None and self.rig.now_s - self._polled_s >= 0.1:
+            self._polled_s = self.rig.now_s
+            rows = self.rig.poll_camera()
+            if rows.size:
+                self._camera.write("".join(f"{t:.4f},{h:.3f},{int(led)}\n" for t, h, led in rows))
+                self._camera.flush()
+        if self.flush_s is not None and self.rig.now_s - self.rig.twin.t_s >= self.flush_s:
+            self.rig.flush()
+
     def close(self) -> None:
+        """Close the tty (it vanishes, as an unplugged device does) and the camera log; a
+        second call does nothing."""
         for fd in (self._master, self._slave):
             try:
                 os.close(fd)
             except OSError:
                 pass
+        self._master = self._slave = -1
         if self._camera is not None:
             self._camera.close()
