@@ -6,7 +6,7 @@ import pytest
 import serial
 
 from softact.rig import protocol as P
-from softact.rig.client import RigClient, RigDisconnected, RigTimeout
+from softact.rig.client import RigClient, RigDisconnected, RigReconnectFailed, RigTimeout
 from softact.rig.sim import Faults, SimSerial, VirtualRig
 
 
@@ -233,3 +233,35 @@ def test_waits_end_at_times_a_float_rounding_past_a_clock_tick():
         assert not rig.reached(now + 1e-6)
         rig.sleep(1e-6)
         assert rig.clock() == pytest.approx(now + 1e-6)
+
+
+class _Clock:
+    """A monotonic clock that only ``sleep`` advances."""
+
+    def __init__(self):
+        self.now, self.sleeps = 0.0, []
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps.append(seconds)
+        self.now += seconds
+
+
+def test_reconnect_gives_up_at_its_deadline(tmp_path, monkeypatch):
+    """A port that never comes back (a real open of a missing device each time): attempts
+    0.2 s apart, none after ``reconnect_timeout_s``, and the error says how long it tried."""
+    import softact.rig.client as client_module
+
+    clock = _Clock()
+    monkeypatch.setattr(client_module, "time", clock)
+    client = RigClient(str(tmp_path / "ttyACM9"), reconnect_timeout_s=1.5)
+    with pytest.raises(RigReconnectFailed) as info:
+        client.reconnect()
+    assert clock.now == pytest.approx(1.5) and all(0 < s <= 0.2 for s in clock.sleeps)
+    n = len(clock.sleeps)
+    assert n in (8, 9)  # 0, 0.2, ..., 1.4 s (and a last at 1.5 s minus float rounding)
+    message = str(info.value)
+    assert f"could not reconnect within 1.5 s ({n} attempt(s) in 1.5 s; last: " in message
+    assert "no such serial port" in message or "No such file" in message
