@@ -8,6 +8,9 @@ SHELL := /bin/bash
 # make run does not take that notebook for done
 .DELETE_ON_ERROR:
 PYTHON ?= python3.11
+# every core: make run executes independent notebooks side by side, make test runs the unit tests
+# and the notebooks (one notebook per worker: its cells share a kernel) on JOBS workers
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
@@ -75,36 +78,44 @@ $(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))
 $(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
 REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
-.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check
+.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt
 
 env: $(STAMP)
 
-$(STAMP): environment.lock pyproject.toml
+# uv (pinned with its hashes in tools/uv.lock) installs the locked environment: the same packages
+# as pip would, in seconds rather than a minute
+$(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade "pip>=24"
-	$(BIN)/python -m pip install --quiet --require-hashes -r environment.lock
-	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r tools/uv.lock
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes -r environment.lock
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (softact)" >/dev/null
 	@touch $(STAMP)
 
 run: $(STAMP)
 	@start=$$(date +%s); \
-	$(MAKE) --no-print-directory notebooks; rc=$$?; \
+	$(MAKE) --no-print-directory -j$(JOBS) notebooks; rc=$$?; \
 	echo "make run: $$(( $$(date +%s) - start )) s"; exit $$rc
 
 notebooks: $(RUN_STAMPS)
 
+# the unit tests on every core (pytest-xdist), in a fixed order (tools/flaky-hunt shuffles it)
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q tests lib
+	$(BIN)/python -m pytest -q -p no:randomly -n $(JOBS) tests lib
 
-# notebooks prepared with the CI parameters, their checked cells' reference outputs put in place
+# notebooks prepared with the CI parameters, their checked cells' reference outputs put in place;
+# run side by side, one notebook per worker, except the report, which reads what the others saved
+REPORT_NB := notebooks/09_figures_and_report.ipynb
+NBVAL = $(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider \
+  -p no:randomly --nbval-lax --nbval-current-env -o addopts=""
 nbval: $(STAMP)
 	@rm -rf build/ci && mkdir -p build/ci; \
 	for nb in $(NOTEBOOKS); do \
 	  $(BIN)/papermill --prepare-only -k python3 $(call ci_params,$$nb) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
 	done; \
 	$(BIN)/python tests/nbval/refs.py inject build/ci && \
-	$(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
+	$(NBVAL) -n $(JOBS) --dist loadfile $(filter-out build/ci/$(notdir $(REPORT_NB)),$(addprefix build/ci/,$(notdir $(NOTEBOOKS)))) && \
+	$(NBVAL) build/ci/$(notdir $(REPORT_NB))
 
 # record the checked cells' outputs (run after an intended change of a key number)
 nbval-refs: $(STAMP)
@@ -140,6 +151,12 @@ ui-check: $(STAMP)
 	tools/need-debian ui-check \
 	  "Install Chromium and its matching chromedriver as /usr/bin/chromium and /usr/bin/chromedriver" $$missing
 	$(BIN)/python tests/ui/check.py
+
+# the unit suite RUNS times in random order with every core also kept busy: reports every test
+# that failed at least once, with the seeds of the orders it failed in
+RUNS ?= 5
+flaky-hunt: $(STAMP)
+	tools/flaky-hunt $(RUNS)
 
 bench: $(STAMP)
 	@for b in bench/[!_]*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
