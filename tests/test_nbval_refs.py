@@ -34,10 +34,13 @@ def test_changed_key_number_fails_nbval(tmp_path, reference, expect_rc):
     run_dir, ref_dir, test_dir = (tmp_path / n for n in ("run", "refs", "ci"))
     for d in (run_dir, ref_dir, test_dir):
         d.mkdir()
-    _notebook(run_dir / "nb.ipynb", reference)                      # what the reference recorded
-    subprocess.run([sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
-                    "--inplace", str(run_dir / "nb.ipynb")], check=True, capture_output=True,
-                   timeout=120)
+    _notebook(run_dir / "nb.ipynb", reference)      # what the reference run printed (executed)
+    executed = nbformat.read(run_dir / "nb.ipynb", as_version=4)
+    for n, cell in enumerate(executed.cells, 1):
+        cell.execution_count = n
+    executed.cells[1].outputs = [nbformat.v4.new_output("stream", name="stdout",
+                                                        text=f"rmse {reference} mm\n")]
+    nbformat.write(executed, run_dir / "nb.ipynb")
     refs.update(run_dir, ref_dir)
     _notebook(test_dir / "nb.ipynb", "0.478")                        # what the code computes now
     refs.inject(test_dir, ref_dir)

@@ -128,10 +128,25 @@ def _check_papermill(args: list[str], root: Path, env: dict) -> None:
         assert (root / "build" / "results" / "02_mpi_grid_search").is_dir()
 
 
-def test_readme_examples_run_as_written(fresh_root):
+BLOCKS = bash_blocks(README.read_text())
+
+
+def test_every_example_kind_is_run():
+    """What the blocks below run between them: both papermill examples and a pty run."""
+    runnable = [shlex.join(c) for b in BLOCKS for c in b
+                if " ".join(c[:2]) not in NOT_RUN and not HARDWARE.search(shlex.join(c))]
+    assert sum(c.startswith(".venv/bin/papermill") for c in runnable) == 2
+    assert any(c.startswith(".venv/bin/softact characterise") for c in runnable)
+
+
+@pytest.mark.parametrize("index", range(len(BLOCKS)))
+def test_readme_examples_run_as_written(fresh_root, index):
+    """README's ``bash`` block ``index``, run as written (a block per test, so that they run
+    side by side)."""
     root, env = fresh_root
-    ran = []
-    for block in bash_blocks(README.read_text()):
+    if index:  # the folder an earlier block makes (mkdir -p build, see test_readme_blocks_parse)
+        (root / "build").mkdir()
+    for block in BLOCKS[index:index + 1]:
         server, port = None, None
         try:
             for words in block:
@@ -180,9 +195,7 @@ def test_readme_examples_run_as_written(fresh_root):
                 else:
                     raise AssertionError(f"README command unknown to this test: {command!r}: "
                                          "run it here or name it in NOT_RUN")
-                ran.append(command)
         finally:
             if server is not None:
                 server.kill()
                 server.wait(10)
-    assert sum("papermill" in c for c in ran) == 2 and any("characterise" in c for c in ran)
