@@ -7,7 +7,7 @@ import pytest
 
 from softact import hysteresis as ops, paper
 from softact.identify import (FitData, MPIConfig, fit_mpi, fit_mpi_reference, fit_pi, fit_poly,
-                              mpi_jacobian, parse_scheme, split_unit, thresholds)
+                              mpi_jacobian, parse_scheme, thresholds)
 from softact.protocols.seed000 import SETUP, published_model_log
 from softact.identify.fit import _DeadZones, _mpi_python
 from softact.hysteresis.models import load_model, save_model
@@ -39,11 +39,6 @@ def test_power_thresholds_reproduce_the_published_tables():
 def test_bad_scheme(bad):
     with pytest.raises(ValueError, match="threshold scheme"):
         parse_scheme(bad)
-
-
-def test_split_unit():
-    assert split_unit("h_mm") == ("h", "mm")
-    assert split_unit("u_V") == ("u", "V")
 
 
 # ----------------------------------------------------------------------------- Jacobian

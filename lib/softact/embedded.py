@@ -378,7 +378,7 @@ def _c_array(name: str, values: np.ndarray, ctype: str = "double") -> str:
     return f"static const {ctype} {name}[{max(values.size, 1)}] = {{{body}}};\n"
 
 
-def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
+def export_c(model: MPIModel, out_dir: str | Path, units: tuple[str, str] = ("", "")) -> list[Path]:
     """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model``.
 
     Parameters
@@ -387,6 +387,9 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
         The model (a PI model exports with no dead-zone operators).
     out_dir : path
         Target folder, created if missing.
+    units : (str, str)
+        Units of the input and output, stated in ``softact_model.h`` beside the scaling
+        (``""``: not given, said so).
 
     Returns
     -------
@@ -407,6 +410,8 @@ def export_c(model: MPIModel, out_dir: str | Path) -> list[Path]:
         f" * source: {json.dumps(model.provenance)[:200]} */\n"
         "#ifndef SOFTACT_MODEL_H\n#define SOFTACT_MODEL_H\n"
         f"#define SOFTACT_NP {model.n_p}\n#define SOFTACT_ND {model.n_d}\n"
+        f"/* input X in {units[0] or '(unit not given)'}, output Y in "
+        f"{units[1] or '(unit not given)'} */\n"
         f"#define SOFTACT_X_MIN {sc.x_min!r}\n#define SOFTACT_X_MAX {sc.x_max!r}\n"
         f"#define SOFTACT_Y_MIN {sc.y_min!r}\n#define SOFTACT_Y_MAX {sc.y_max!r}\n"
         + _c_array("SOFTACT_R", model.r) + _c_array("SOFTACT_W", model.w)

@@ -5,7 +5,9 @@ its excitation (``--excitation auto|staircase|continuous``, :mod:`softact.identi
 fit within a window (``--fit-from``, ``--fit-to``; the operators' history runs in from the first
 sample), score every model on the raw samples of the window and on held-out samples
 (``--validate LOG`` or ``--validate-last FRACTION``), and write JSON. Column names are options,
-so any measured input-output hysteresis log can be fitted, not only pressure and position.
+so any measured input-output hysteresis log can be fitted, not only pressure and position. The
+units (``--input-unit``, ``--output-unit``; by default what the column names say, see
+:mod:`softact.identify.units`) are printed in every report and recorded in the model JSON.
 Preprocessing flags given explicitly override what the excitation picks.
 
 Examples
@@ -33,7 +35,7 @@ from softact.files import check_output_dir, check_output_file
 from softact.rig.runs import find_run_csv
 from softact.identify.fit import (MAX_NFEV, METHODS, MIN_CONVEX_NFEV, RANDOM_FACTOR,
                                   RESTART_TOL, FitData, MPIConfig, fit_mpi, fit_mpi_starts,
-                                  fit_poly, split_unit)
+                                  fit_poly)
 from softact.identify.grid import GridSpec, grid_search, parse_range
 from softact.identify.pipeline import FitPlan, choose_preprocessing, prepare_fits
 from softact.identify.scoring import RawSamples, score, window_mask
@@ -64,6 +66,11 @@ def _data_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--input-col", default="p_meas_bar", help="model input (default p_meas_bar)")
     g.add_argument("--output-col", default="h_mm", help="model output (default h_mm)")
     g.add_argument("--time-col", default="t_s", help="time in seconds (default t_s)")
+    for end in ("input", "output"):
+        g.add_argument(f"--{end}-unit", default=None, metavar="UNIT",
+                       help=f"unit of the {end} column (e.g. kPa, deg); default: from its name "
+                            f"when it carries a known unit (h_mm, 'P1 [kPa]', 'Angle (deg)'), "
+                            f"else none")
     g.add_argument("--step-col", default="auto",
                    help="step (command) signal for the settle test: a column, 'auto' (p_cmd_bar "
                         "if present) or 'none' (use the input)")
@@ -126,7 +133,8 @@ def _read(args: argparse.Namespace, path) -> Log:
     columns = (args.time_col, args.input_col, args.output_col)
     step_col = None if args.step_col == "none" else args.step_col
     return read_log(find_run_csv(path, columns), input_col=args.input_col,
-                    output_col=args.output_col, time_col=args.time_col, step_col=step_col)
+                    output_col=args.output_col, time_col=args.time_col, step_col=step_col,
+                    input_unit=args.input_unit, output_unit=args.output_unit)
 
 
 def load_setup(args: argparse.Namespace) -> FitPlan:
@@ -139,6 +147,8 @@ def load_setup(args: argparse.Namespace) -> FitPlan:
 
 
 def _print_setup(setup: FitPlan) -> None:
+    log = setup.log
+    print(f"units: input {log.input_unit.describe()}, output {log.output_unit.describe()}")
     if setup.excitation is not None:
         print(f"excitation: {setup.excitation.reason}")
     w = setup.window
@@ -241,7 +251,7 @@ def _run_fit_mpi(args: argparse.Namespace) -> int:
     check_output_file(args.out, option="--out")
     setup = load_setup(args)
     _print_setup(setup)
-    unit = split_unit(setup.log.output_col)[1]
+    unit = setup.log.output_unit.unit
     config = _mpi_config(args)
     tried = {}
 
@@ -301,13 +311,15 @@ def _run_fit_poly(args: argparse.Namespace) -> int:
     def fit(data: FitData):
         prep = next(o.prep for o in setup.options if o.data is data)
         inside = window_mask(prep.t, setup.window)
+        xu, yu = prep.log.input_unit, prep.log.output_unit
         if args.forward:
-            x, y, xc, yc = prep.x[inside], prep.y[inside], prep.log.input_col, prep.log.output_col
+            x, y = prep.x[inside], prep.y[inside]
             raw = RawSamples(data.raw.t, data.raw.x, data.raw.y, data.raw.mask, data.raw.label)
         else:
-            x, y, xc, yc = prep.y[inside], prep.x[inside], prep.log.output_col, prep.log.input_col
+            x, y, xu, yu = prep.y[inside], prep.x[inside], yu, xu
             raw = RawSamples(data.raw.t, data.raw.y, data.raw.x, data.raw.mask, data.raw.label)
-        result = fit_poly(x, y, args.degree, input_col=xc, output_col=yc,
+        result = fit_poly(x, y, args.degree, input_col=xu.column, output_col=yu.column,
+                          input_unit=xu.unit or None, output_unit=yu.unit or None,
                           provenance=data.provenance)
         raw_score = score(result.model, raw)
         model = replace(result.model, provenance={
@@ -320,17 +332,16 @@ def _run_fit_poly(args: argparse.Namespace) -> int:
     best = next(f for o, f in results if o is option)
     unit = best.model.output_unit
     for o, f in results:
-        print(f"{o.describe()}: RMSE {f.rmse:.4g} {unit} on {o.data.n_rows} rows, "
+        print(f"{o.describe()}: RMSE {_fmt(f.rmse, unit)} on {o.data.n_rows} rows, "
               f"{_raw_text(f, unit)}")
     print(f"chose {why}")
     save_model(replace(best.model, provenance={**best.model.provenance,
                                                "preprocessing_choice": why}), args.out)
     coef = ", ".join(f"{c:.4g}" for c in best.model.coef)
-    yc = f"{best.model.output_name}_{unit}" if unit else best.model.output_name
-    xu = best.model.input_unit
-    xc = f"{best.model.input_name}_{xu}" if xu else best.model.input_name
+    cols = (setup.log.input_col, setup.log.output_col)
+    xc, yc = cols if args.forward else cols[::-1]
     print(f"wrote {args.out}: {yc} = P({xc}), degree {args.degree}, coefficients a_0..a_n "
-          f"[{coef}], RMSE {best.rmse:.4g} {unit} over {option.data.n_rows} rows; "
+          f"[{coef}], RMSE {_fmt(best.rmse, unit)} over {option.data.n_rows} rows; "
           f"{_raw_text(best, unit)}")
     return 0
 
@@ -358,7 +369,7 @@ def _run_grid_search(args: argparse.Namespace) -> int:
                     lam_dz=tuple(args.lam_dz), starts=args.starts, seed=args.seed,
                     band=args.band, zero_tol=args.zero_tol, max_zero_frac=args.max_zero_frac,
                     max_nfev=args.max_nfev)
-    unit = split_unit(setup.log.output_col)[1]
+    unit = setup.log.output_unit.unit
     if len(setup.usable()) > 1:
         ref = MPIConfig(n_p=max(spec.n_p), n_d=max(spec.n_d), r_scheme=spec.r_schemes[0],
                         d_scheme=spec.d_schemes[0], lam_play=spec.lam_play[0],
@@ -407,7 +418,7 @@ def _run_grid_search(args: argparse.Namespace) -> int:
           f"{args.eps:g}{' ' + unit if unit else ''}): both inverses meet every target the model "
           "can reach from its state; where a target has several roots, the chosen root can jump")
     report = res.model.invertibility(eps=args.eps, max_iter=SETUP.max_iter)
-    print(report.summary(split_unit(setup.log.input_col)[1], unit))
+    print(report.summary(setup.log.input_unit.unit, unit))
     return 0
 
 

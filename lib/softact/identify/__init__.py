@@ -1,8 +1,9 @@
 """Identification: preprocessing, excitation, every fit (P(H), PI, MPI, PC-PI, workspace) and
 the grid search.
 
-``softact.identify.preprocess`` reads and preprocesses logs, ``softact.identify.excitation``
-makes the input sequences, ``softact.identify.fit`` holds the single fits of seed 000,
+``softact.identify.preprocess`` reads and preprocesses logs (``softact.identify.units``: the
+units of their columns), ``softact.identify.excitation`` makes the input sequences,
+``softact.identify.fit`` holds the single fits of seed 000,
 ``softact.identify.moments`` the exact moment sums for long logs, ``softact.identify.scoring``
 errors on raw samples and validation splits, ``softact.identify.pipeline`` the choice of
 preprocessing, window and held-out samples, ``softact.identify.grid`` the grid search, and

@@ -69,6 +69,7 @@ from softact.identify.moments import MIN_ROWS_FOR_MOMENTS, MomentProblem, PlayGr
 from softact.identify.scoring import RawSamples, Score, score, window_mask
 from softact.hysteresis.models import MPIModel, PIModel, PolyModel, Scaling
 from softact.identify.preprocess import Prepared, compress
+from softact.identify.units import column_unit
 
 __all__ = [
     "parse_scheme",
@@ -89,7 +90,6 @@ __all__ = [
     "restart_mpi",
     "random_start_cap",
     "fit_mpi_reference",
-    "split_unit",
 ]
 
 #: default evaluation cap of one start
@@ -107,18 +107,6 @@ CONTINUATION_LAM = 1e-4
 CONTINUATION_TOL = 1e-4
 #: restarts stop when one lowers the objective by less than this (relative)
 RESTART_TOL = 1e-4
-
-
-def split_unit(column: str) -> tuple[str, str]:
-    """Split a unit-carrying column name into quantity and unit: ``"h_mm" -> ("h", "mm")``.
-
-    Examples
-    --------
-    >>> split_unit("p_meas_bar"), split_unit("x")
-    (('p_meas', 'bar'), ('x', ''))
-    """
-    name, sep, unit = column.rpartition("_")
-    return (name, unit) if sep and name else (column, "")
 
 
 def parse_scheme(scheme: str) -> float:
@@ -996,6 +984,7 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
 
 
 def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str = "p_meas_bar",
+             input_unit: str | None = None, output_unit: str | None = None,
              provenance: dict | None = None) -> FitResult:
     """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
 
@@ -1011,7 +1000,10 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
     degree : int
         Polynomial degree.
     input_col, output_col : str
-        Unit-carrying names (``h_mm``, ``p_meas_bar``) recorded in the model.
+        Column names (``h_mm``, ``p_meas_bar``) recorded in the model.
+    input_unit, output_unit : str, optional
+        Units recorded in the model; by default what the column names say
+        (:func:`softact.identify.units.column_unit`: ``h_mm`` -> ``mm``, ``angle`` -> none).
     provenance : dict, optional
         Data provenance to record.
 
@@ -1041,10 +1033,10 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
     coef = np.concatenate([coef, np.zeros(int(degree) + 1 - coef.size)])
     rmse = float(np.sqrt(np.mean((np.polynomial.polynomial.polyval(x, coef) - y) ** 2)))
     span = float(np.ptp(y)) or 1.0
-    (in_name, in_unit), (out_name, out_unit) = split_unit(input_col), split_unit(output_col)
+    xu, yu = column_unit(input_col, input_unit), column_unit(output_col, output_unit)
     prov = {"fit": "poly", "software": f"softact {__version__}", "degree": int(degree),
-            "data": dict(provenance or {}), "rmse": rmse, "rmse_unit": out_unit}
-    model = PolyModel(coef, input_name=in_name, output_name=out_name, input_unit=in_unit,
-                      output_unit=out_unit, provenance=prov)
+            "data": dict(provenance or {}), "rmse": rmse, "rmse_unit": yu.unit}
+    model = PolyModel(coef, input_name=xu.name, output_name=yu.name, input_unit=xu.unit,
+                      output_unit=yu.unit, provenance=prov)
     return FitResult(model, rmse, rmse / span, rmse**2 * x.size, 1, 0, time.perf_counter() - t0,
                      "converged", "linear least squares", "linear")

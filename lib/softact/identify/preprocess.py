@@ -76,6 +76,7 @@ import pandas as pd
 from softact.errors import DataError, MissingFileError, show
 from softact.files import unusable
 from softact.hysteresis.models import Scaling
+from softact.identify.units import ColumnUnit, column_unit
 
 __all__ = [
     "EXCITATIONS",
@@ -132,12 +133,14 @@ class Log:
         Signal whose changes mark the steps for the ``"settle"`` transient test (e.g. the
         commanded pressure); ``None`` to use ``x``.
     time_col, input_col, output_col, step_col : str
-        Column names (with units, e.g. ``p_meas_bar``); ``step_col`` is ``None`` without a step
-        signal.
+        Column names (e.g. ``p_meas_bar``); ``step_col`` is ``None`` without a step signal.
     source : str
         File the log came from (or ``"<arrays>"``).
     sha256 : str
         Digest of the source file (empty for arrays).
+    input_unit, output_unit : ColumnUnit
+        Units of the input and output (given, or read from the column names:
+        :func:`softact.identify.units.column_unit`); ``unit`` is ``""`` when neither says one.
     """
 
     t: np.ndarray
@@ -150,6 +153,8 @@ class Log:
     step_col: str | None
     source: str
     sha256: str
+    input_unit: ColumnUnit
+    output_unit: ColumnUnit
 
     @property
     def n(self) -> int:
@@ -192,23 +197,31 @@ def _validate(t, x, y, step, source, time_col, input_col, output_col, step_col,
 def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
                     input_col: str = "p_meas_bar", output_col: str = "h_mm",
                     step_col: str | None = None, source: str = "<arrays>",
-                    min_rows: int = MIN_ROWS) -> Log:
-    """Build a validated :class:`Log` from arrays (same checks as :func:`read_log`).
+                    min_rows: int = MIN_ROWS, input_unit: str | None = None,
+                    output_unit: str | None = None) -> Log:
+    """Build a validated :class:`Log` from arrays (same checks and units as :func:`read_log`).
 
     Examples
     --------
     >>> import numpy as np
     >>> t = np.arange(12) / 7.5
     >>> log = log_from_arrays(t, np.linspace(0, 0.2, 12), np.linspace(3, 25, 12))
-    >>> log.n, log.input_col
-    (12, 'p_meas_bar')
+    >>> log.n, log.input_col, log.input_unit.unit
+    (12, 'p_meas_bar', 'bar')
     """
     arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)).ravel() for a in (t, x, y)]
     st = None if step is None else np.ascontiguousarray(np.asarray(step, dtype=np.float64)).ravel()
     if st is not None and step_col is None:
         step_col = "step"
     _validate(*arrays, st, source, time_col, input_col, output_col, step_col, min_rows=min_rows)
-    return Log(*arrays, st, time_col, input_col, output_col, step_col, source, "")
+    return Log(*arrays, st, time_col, input_col, output_col, step_col, source, "",
+               *_units(input_col, input_unit, output_col, output_unit))
+
+
+def _units(input_col: str, input_unit: str | None, output_col: str,
+           output_unit: str | None) -> tuple[ColumnUnit, ColumnUnit]:
+    return (column_unit(input_col, input_unit, "--input-unit"),
+            column_unit(output_col, output_unit, "--output-unit"))
 
 
 def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
@@ -230,15 +243,20 @@ def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
 
 def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = "h_mm",
              time_col: str = "t_s", step_col: str | None = "auto",
-             min_rows: int = MIN_ROWS) -> Log:
+             min_rows: int = MIN_ROWS, input_unit: str | None = None,
+             output_unit: str | None = None) -> Log:
     """Read and validate an input-output log from CSV.
 
     Parameters
     ----------
     path : path
-        CSV file with a header row of unit-carrying column names.
+        CSV file with a header row of column names.
     input_col, output_col, time_col : str
         Columns of the model input, the model output and time (s).
+    input_unit, output_unit : str, optional
+        Units of the input and output (``--input-unit``, ``--output-unit``); by default read
+        from the column names when they carry one (:func:`softact.identify.units.column_unit`:
+        ``p_meas_bar``, ``P1 [kPa]``, ``Angle (deg)``), else none.
     step_col : str or None
         Column of the step (command) signal for transient exclusion; ``"auto"`` uses
         ``p_cmd_bar`` when the file has it, ``None`` uses none.
@@ -261,8 +279,8 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
     >>> rows = "\\n".join(f"{k / 7.5},{k / 100},{3 + k}" for k in range(12))
     >>> _ = p.write_text("t_s,p_meas_bar,h_mm\\n" + rows + "\\n")
     >>> log = read_log(p)
-    >>> log.n, log.step_col, len(log.sha256)
-    (12, None, 64)
+    >>> log.n, log.step_col, len(log.sha256), log.output_unit.unit
+    (12, None, 64, 'mm')
     """
     path = Path(path)
     frame = read_csv_text(path)
@@ -283,7 +301,8 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
     _validate(values[time_col], values[input_col], values[output_col], step, str(path), time_col,
               input_col, output_col, step_col, raws=raws, min_rows=min_rows)
     return Log(values[time_col], values[input_col], values[output_col], step, time_col,
-               input_col, output_col, step_col, str(path), file_sha256(path))
+               input_col, output_col, step_col, str(path), file_sha256(path),
+               *_units(input_col, input_unit, output_col, output_unit))
 
 
 def noise_level(signal) -> float:
@@ -705,6 +724,8 @@ class Prepared:
         return {"data_file": self.log.source, "data_sha256": self.log.sha256,
                 "time_col": self.log.time_col, "input_col": self.log.input_col,
                 "output_col": self.log.output_col, "step_col": self.log.step_col,
+                "input_unit": self.log.input_unit.unit or None,
+                "output_unit": self.log.output_unit.unit or None,
                 "raw_rows": self.log.n, "rows": self.n, "preprocess": self.config.to_dict(),
                 **({"excitation": self.excitation.to_dict()} if self.excitation else {})}
 

@@ -1,0 +1,131 @@
+"""The unit of a log's column: given (``--input-unit``, ``--output-unit``) or read from its name.
+
+A unit is taken from a column name only when the name says it unmistakably:
+
+* in brackets or parentheses at its end: ``P1 [kPa]``, ``Angle (deg)`` (whatever they hold);
+* as the part after the last underscore, when that part is a unit of :data:`KNOWN_UNITS`
+  (the workbook's own convention: ``p_meas_bar``, ``h_mm``). Case matters, as in SI
+  (``MPa`` is not ``mPa``).
+
+Otherwise the column has no unit: ``meas_pres_DF`` is a quantity called ``meas_pres_DF``, not
+one measured in "DF". Reports then print the numbers without a unit and say so, naming the
+option that gives it (:meth:`ColumnUnit.label`).
+
+Examples
+--------
+>>> column_unit("p_meas_bar").unit, column_unit("P1 [kPa]").unit, column_unit("Angle (deg)").name
+('bar', 'kPa', 'Angle')
+>>> u = column_unit("meas_pres_DF", option="--input-unit")
+>>> u.name, u.unit, u.label()
+('meas_pres_DF', '', '(unit not given: --input-unit)')
+>>> column_unit("meas_pres_DF", "MPa").describe()
+"'meas_pres_DF' in MPa (given)"
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+__all__ = ["KNOWN_UNITS", "ColumnUnit", "column_unit", "check_unit"]
+
+#: units a column-name suffix (``name_UNIT``) is read as; short words that are often not units
+#: in lab logs (``in``, ``min``, ``h``, ``l``, ``A``) are left out: give those with the option
+KNOWN_UNITS = frozenset({
+    "bar", "mbar", "Pa", "hPa", "kPa", "MPa", "psi",        # pressure
+    "m", "cm", "mm", "um", "µm", "nm",                      # length
+    "deg", "rad", "mrad",                                   # angle
+    "V", "mV", "mA",                                        # electrical
+    "N", "mN", "kN", "Nm", "Nmm",                           # force, torque
+    "s", "ms", "Hz",                                        # time, frequency
+    "degC",                                                 # temperature
+})
+
+_BRACKETED = re.compile(r"^(?P<name>.*?)\s*(?:\[(?P<sq>[^\[\]]*)\]|\((?P<par>[^()]*)\))\s*$")
+
+
+def check_unit(text: str, option: str) -> str:
+    """A unit given on the command line, stripped; ValueError naming ``option`` if it is blank.
+
+    Examples
+    --------
+    >>> check_unit(" kPa ", "--input-unit")
+    'kPa'
+    """
+    unit = text.strip()
+    if not unit:
+        raise ValueError(f"{option}: expected a unit (e.g. kPa, deg), got {text!r}")
+    return unit
+
+
+@dataclass(frozen=True)
+class ColumnUnit:
+    """A column's quantity name and unit, and where the unit came from.
+
+    Attributes
+    ----------
+    column : str
+        The column name as in the log.
+    name : str
+        The quantity: the name without its unit (the whole name when it carries none).
+    unit : str
+        The unit, ``""`` when neither given nor in the name.
+    source : str
+        ``"given"`` (the option), ``"column name"``, another origin of a given unit (``"model
+        file"``) or ``""`` (no unit).
+    option : str
+        The option that gives the unit (``--input-unit``), named when there is none.
+    """
+
+    column: str
+    name: str
+    unit: str
+    source: str
+    option: str = ""
+
+    def label(self) -> str:
+        """The unit, or ``(unit not given: OPTION)``."""
+        return self.unit or f"(unit not given: {self.option or 'no unit'})"
+
+    def describe(self) -> str:
+        """One phrase for a report: ``'h_mm' in mm (column name)``."""
+        if not self.unit:
+            return f"{self.column!r} {self.label()}"
+        return f"{self.column!r} in {self.unit} ({self.source})"
+
+
+def column_unit(column: str, given: str | None = None, option: str = "",
+                source: str = "given") -> ColumnUnit:
+    """The unit of ``column``: ``given`` when not ``None``, else what its name says.
+
+    Parameters
+    ----------
+    column : str
+        Column name.
+    given : str, optional
+        The unit given explicitly (it overrides the name).
+    option : str
+        The option that gives the unit, for the "unit not given" note.
+    source : str
+        Where ``given`` came from, for reports (default ``"given"``).
+
+    Returns
+    -------
+    ColumnUnit
+
+    Examples
+    --------
+    >>> [column_unit(c).unit for c in ("h_mm", "angle_deg", "pressure", "x_DF", "F [lbf]")]
+    ['mm', 'deg', '', '', 'lbf']
+    >>> column_unit("angle_deg", "rad").unit
+    'rad'
+    """
+    match = _BRACKETED.match(column)
+    if match and (match["sq"] or match["par"] or "").strip():
+        name, unit = match["name"].strip() or column, (match["sq"] or match["par"]).strip()
+    else:
+        stem, sep, suffix = column.rpartition("_")
+        name, unit = (stem, suffix) if sep and stem and suffix in KNOWN_UNITS else (column, "")
+    if given is not None:
+        return ColumnUnit(column, name, check_unit(given, option or "unit"), source, option)
+    return ColumnUnit(column, name, unit, "column name" if unit else "", option)
