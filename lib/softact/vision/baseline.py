@@ -22,10 +22,15 @@ Otherwise :class:`BaselineError` says what each source lacked and which option t
 The clamp edge is measured in two strips at the ROI's left and right ends (an eighth of its
 width each, outside the membrane's orifice): the strongest vertical step of the strip's mean
 colour, refined sub-pixel by the area of the step between its two levels (as the apex is), in
-every setup frame. It must agree left and right in the membrane plane (within
-``max(0.25 mm, 2 px)``), not move between frames (rows within ``max_spread_px``) and have a
-contrast of at least ``min_contrast``. Both ends are mapped into the plane, so lens distortion
-does not bend the line.
+every setup frame. Its contrast (the step between the mean colours 5-10 rows above and below
+it) must be at least :data:`CLAMP_MIN_SNR` (k = 5) times the strip's own noise: the standard
+deviation of one pixel along the step's colour, estimated robustly from the differences of
+neighbouring pixels along each row (``1.4826 MAD / sqrt 2``; a horizontal edge does not change
+them), and at least the rounding of 8-bit images (:data:`NOISE_FLOOR`). So a pale cover 10 grey
+levels above a pale backdrop is an edge under noise of 2 levels, and 4 levels is not. The edge
+must also agree left and right in the membrane plane (within ``max(0.25 mm, 2 px)``) and not
+move between frames (rows within ``max_spread_px``). Both ends are mapped into the plane, so
+lens distortion does not bend the line.
 
 Examples
 --------
@@ -55,7 +60,12 @@ from softact.vision.apex import Apex, Baseline, Roi
 from softact.vision.calibrate import Intrinsics, PlaneScale
 
 __all__ = ["ClampEdge", "BaselineError", "find_clamp_edge", "clamp_baseline", "plane_baseline",
-           "frames_baseline", "choose_baseline", "OPTIONS_HINT"]
+           "frames_baseline", "choose_baseline", "OPTIONS_HINT", "CLAMP_MIN_SNR", "NOISE_FLOOR"]
+
+#: k: a clamp edge's contrast is at least k standard deviations of the pixel noise
+CLAMP_MIN_SNR = 5.0
+#: smallest pixel noise assumed (grey levels): the rounding of 8-bit values, 1 / sqrt(12)
+NOISE_FLOOR = 1.0 / math.sqrt(12.0)
 
 #: what to give when no baseline can be measured
 OPTIONS_HINT = ("give --baseline-px X,Y; or calibrate the membrane plane with softact calibrate "
@@ -79,6 +89,8 @@ class ClampEdge:
         over the frames.
     contrast : float
         Step between the levels above and below the edge (grey levels, along the step's colour).
+    noise : float
+        Standard deviation of one pixel's noise along the step's colour (grey levels).
     spread_px : float
         Largest ``max - min`` of either end's row over the frames.
     n : int
@@ -88,16 +100,37 @@ class ClampEdge:
     left_px: tuple[float, float]
     right_px: tuple[float, float]
     contrast: float
+    noise: float
     spread_px: float
     n: int
 
     def describe(self) -> dict:
         return {"left_px": list(self.left_px), "right_px": list(self.right_px),
-                "contrast": self.contrast, "spread_px": self.spread_px, "frames": self.n}
+                "contrast": self.contrast, "noise": self.noise, "spread_px": self.spread_px,
+                "frames": self.n}
 
 
-def _strip_edge(strip: np.ndarray, min_contrast: float) -> tuple[float, float] | None:
-    """Sub-pixel row of the strongest vertical step in a strip, and its contrast."""
+def _noise(strip: np.ndarray, colour: np.ndarray) -> float:
+    """Pixel noise along a unit ``colour`` (grey levels): ``1.4826 MAD / sqrt 2`` of the
+    differences of neighbouring pixels along each row, at least :data:`NOISE_FLOOR`.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> strip = 100.0 + 2.0 * rng.standard_normal((60, 30, 3))
+    >>> strip[30:] += 40.0                                   # a horizontal edge: no effect
+    >>> round(_noise(strip, np.ones(3) / np.sqrt(3.0)))
+    2
+    """
+    values = strip.reshape(strip.shape[0], -1, 3).astype(np.float64) @ colour
+    d = np.diff(values, axis=1)
+    mad = float(np.median(np.abs(d - np.median(d))))
+    return max(1.4826 * mad / math.sqrt(2.0), NOISE_FLOOR)
+
+
+def _strip_edge(strip: np.ndarray) -> tuple[float, float, float] | None:
+    """Sub-pixel row of the strongest vertical step in a strip, its contrast and the noise
+    along its colour (:func:`_noise`); ``None`` for a strip under 24 rows."""
     prof = strip.reshape(strip.shape[0], -1, 3).mean(axis=1)            # (rows, 3)
     n = prof.shape[0]
     if n < 24:
@@ -105,34 +138,50 @@ def _strip_edge(strip: np.ndarray, min_contrast: float) -> tuple[float, float] |
     grad = np.abs(prof[2:] - prof[:-2]).sum(axis=1)                     # centred, rows 1..n-2
     grad = np.convolve(grad, np.ones(3) / 3.0, mode="same")
     lo, hi = 10, n - 7                                                  # candidate rows
-    if hi <= lo:
-        return None
     e = lo + int(np.argmax(grad[lo - 1:hi - 1]))
     above = prof[max(e - 10, 0):e - 4].mean(axis=0)
     below = prof[e + 5:min(e + 11, n)].mean(axis=0)
     d = below - above
     contrast = float(np.linalg.norm(d))
-    if not contrast >= min_contrast:
-        return None
-    s = prof @ (d / contrast)                                           # along the step's colour
+    if contrast == 0.0:
+        return math.nan, 0.0, _noise(strip, np.ones(3) / math.sqrt(3.0))
+    colour = d / contrast
+    s = prof @ colour                                                   # along the step's colour
     a, b = float(s[max(e - 10, 0):e - 4].mean()), float(s[e + 5:min(e + 11, n)].mean())
     window = s[e - 4:e + 5]                                             # rows e-4 .. e+4
     covered = float(np.clip((window - a) / (b - a), 0.0, 1.0).sum())    # body below the edge
-    return (e + 4 + 0.5) - covered, contrast
+    return (e + 4 + 0.5) - covered, contrast, _noise(strip, colour)
 
 
-def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, min_contrast: float = 20.0,
-                    max_spread_px: float = 0.5, intrinsics: Intrinsics | None = None,
+def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float = 0.5,
+                    intrinsics: Intrinsics | None = None,
                     plane: PlaneScale | None = None) -> ClampEdge | str:
     """The rigid body's top edge in ROI crops of the first frames, or why it was not found.
 
-    ``intrinsics`` and ``plane``, when given, check that the two ends agree in the membrane
-    plane (otherwise in pixels).
+    At each end of the ROI, in every crop, the strongest vertical step must have a contrast of
+    at least :data:`CLAMP_MIN_SNR` (k = 5) times the noise measured there (see the module
+    notes). ``intrinsics`` and ``plane``, when given, check that the two ends agree in the
+    membrane plane (otherwise in pixels).
 
     Returns
     -------
     ClampEdge or str
         The edge, or the reason (a sentence) it was not accepted.
+
+    Examples
+    --------
+    >>> from softact.vision import render
+    >>> cam, rng = render.CameraModel(), np.random.default_rng(0)
+    >>> def pale(step):                     # a cover ``step`` grey levels above the backdrop
+    ...     scene = render.Scene(membrane_offset_mm=0.0, cover_bgr=(205 + step, 200 + step,
+    ...                          195 + step), noise_sigma=2.0)
+    ...     roi = render.membrane_roi(scene, cam)
+    ...     return find_clamp_edge([roi.crop(render.render_frame(0.0, False, scene, cam, rng))], roi)
+    >>> edge = pale(10.0)
+    >>> round(edge.contrast), round(edge.noise)
+    (17, 2)
+    >>> pale(3.0)[:68]
+    "no step of at least 5 sigma of the pixel noise across the ROI's left"
     """
     if not crops:
         return "no frames"
@@ -140,11 +189,18 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, min_contrast: float =
     m = max(w // 8, 6)
     ends = []
     for k, crop in enumerate(crops):
-        left, right = _strip_edge(crop[:, :m], min_contrast), _strip_edge(crop[:, w - m:], min_contrast)
-        if left is None or right is None:
-            return (f"no step of contrast {min_contrast:g} or more across the ROI's "
-                    f"{'left' if left is None else 'right'} end in frame {k}")
-        ends.append((left[0], right[0], min(left[1], right[1])))
+        found = []
+        for side, strip in (("left", crop[:, :m]), ("right", crop[:, w - m:])):
+            edge = _strip_edge(strip)
+            if edge is None or not edge[1] >= CLAMP_MIN_SNR * edge[2]:
+                seen = ("the ROI is under 24 rows high" if edge is None else
+                        f"the strongest is {edge[1]:.1f} grey levels, the noise sigma "
+                        f"{edge[2]:.2f}")
+                return (f"no step of at least {CLAMP_MIN_SNR:g} sigma of the pixel noise across "
+                        f"the ROI's {side} end in frame {k}: {seen}")
+            found.append(edge)
+        (yl, cl, nl), (yr, cr, nr) = found
+        ends.append((yl, yr, min(cl, cr), max(nl, nr)))
     arr = np.asarray(ends)
     spread = float(np.ptp(arr[:, :2], axis=0).max())
     if spread > max_spread_px:
@@ -162,7 +218,8 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, min_contrast: float =
                     f"not one straight edge")
     elif abs(yl - yr) > 2.0:
         return f"the left and right ends differ by {abs(yl - yr):.1f} px"
-    return ClampEdge(left_px, right_px, float(np.median(arr[:, 2])), spread, len(crops))
+    return ClampEdge(left_px, right_px, float(np.median(arr[:, 2])), float(np.median(arr[:, 3])),
+                     spread, len(crops))
 
 
 def _up(intrinsics: Intrinsics, plane: PlaneScale, at_px) -> np.ndarray:
@@ -182,7 +239,8 @@ def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
     px = plane.to_px(intrinsics, [xy + offset_mm * up])[0]
     unc = math.hypot(edge.spread_px / 2.0, 0.05)
     text = (f"clamp edge at rows {edge.left_px[1]:.2f} / {edge.right_px[1]:.2f} px (left / right, "
-            f"contrast {edge.contrast:.0f}) + {offset_mm:g} mm")
+            f"contrast {edge.contrast:.0f}, {edge.contrast / edge.noise:.0f} sigma of the noise) + "
+            f"{offset_mm:g} mm")
     return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=edge.n,
                     spread_px=edge.spread_px, source="clamp", uncertainty_px=unc,
                     detail=text + (f"; {detail}" if detail else ""))

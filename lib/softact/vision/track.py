@@ -381,17 +381,16 @@ class _SceneCheck:
 
     Seen: the region above the floor looks like the first frames' median (median difference
     within ``max(20, 5 sigma)``), still shows their noise (not a blank frame), and the clamp edge,
-    when there is one, is still there (half its contrast at least).
+    when there is one, is still there (half its contrast at least, and
+    :data:`~softact.vision.baseline.CLAMP_MIN_SNR` sigma of the frame's noise).
     """
 
-    def __init__(self, crops: list[np.ndarray], rows: int, clamp: ClampEdge | str, roi: Roi,
-                 min_contrast: float):
+    def __init__(self, crops: list[np.ndarray], rows: int, clamp: ClampEdge | str, roi: Roi):
         small = [c[:rows:4, ::4].astype(np.float32) for c in crops]
         self.reference = np.median(np.stack(small), axis=0)
         self.rows, self.roi, self.clamp = rows, roi, clamp
         self.noise = float(np.median([self._noise(c[:rows]) for c in crops]))
         self.spread = float(np.median(np.abs(small[0] - self.reference)))
-        self.min_contrast = min_contrast
 
     @staticmethod
     def _noise(region: np.ndarray) -> float:
@@ -406,9 +405,8 @@ class _SceneCheck:
         if self.noise >= 0.5 and self._noise(crop[:self.rows]) < 0.3 * self.noise:
             return False
         if isinstance(self.clamp, ClampEdge):
-            edge = find_clamp_edge([crop], self.roi, min_contrast=max(
-                0.5 * self.clamp.contrast, self.min_contrast), max_spread_px=math.inf)
-            if isinstance(edge, str):
+            edge = find_clamp_edge([crop], self.roi, max_spread_px=math.inf)
+            if isinstance(edge, str) or edge.contrast < 0.5 * self.clamp.contrast:
                 return False
             return abs(edge.left_px[1] - self.clamp.left_px[1]) < 1.5
         return True
@@ -510,8 +508,7 @@ class Tracker:
             return []
         first = crops[:cfg.baseline_frames]
         notes: list[str] = []
-        clamp = find_clamp_edge(first, cfg.roi, cfg.min_contrast, cfg.baseline_spread_px,
-                                cfg.intrinsics, cfg.plane)
+        clamp = find_clamp_edge(first, cfg.roi, cfg.baseline_spread_px, cfg.intrinsics, cfg.plane)
         floor_px = _floor_of(clamp, cfg) if isinstance(clamp, ClampEdge) else None
         rows = floor_rows(cfg.roi, floor_px)
         seg = self._segmentation(crops, first, rows, floor_px, final, notes)
@@ -541,7 +538,7 @@ class Tracker:
                 floor_px = None
                 rows = cfg.roi.h
         cols = _floor_cols(clamp, cfg) if floor_px is not None and seg.static else None
-        scene = _SceneCheck(first, rows, clamp, cfg.roi, cfg.min_contrast)
+        scene = _SceneCheck(first, rows, clamp, cfg.roi)
         self.setup = TrackSetup(seg, base, floor_px, clamp, scene, tuple(notes), cols)
         self._heights = _Heights(cfg, base)
         out = [self._row(f, c, led) for f, c, led in self._pending]
