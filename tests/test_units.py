@@ -106,6 +106,18 @@ def test_the_options_override_the_names(tmp_path, capsys):
     assert " MPa" not in report
 
 
+def test_plain_names_have_no_unit_and_the_report_says_which_option_gives_it(tmp_path, capsys):
+    log = write_log(tmp_path / "logger.csv", "t_s", "pressure", "Angle")
+    text = run(["fit-poly", log, "--input-col", "pressure", "--output-col", "Angle",
+                "--out", tmp_path / "p.json"], capsys)
+    assert ("units: input 'pressure' (unit not given: --input-unit), output 'Angle' (unit not "
+            "given: --output-unit)") in text
+    assert re.search(r"RMSE [0-9.e-]+ over 400 rows; raw samples: RMSE [0-9.e-]+, max [0-9.e-]+ "
+                     r"over 400 samples", text)
+    doc = json.loads((tmp_path / "p.json").read_text())
+    assert (doc["input_unit"], doc["output_unit"]) == ("", "")
+
+
 def test_a_blank_unit_is_refused_naming_the_option(tmp_path, capsys):
     log = write_log(tmp_path / "wrist.csv", "t_s", "meas_pres_DF", "angle_deg")
     assert main(["fit-poly", str(log), "--input-col", "meas_pres_DF", "--output-col",

@@ -71,3 +71,19 @@ def test_four_levels_are_within_the_noise_and_refused(camera, tmp_path, capsys):
     assert rc == 1 and not (tmp_path / "position.csv").exists()
     assert "no clamp edge (no step of at least 5 sigma of the pixel noise across" in err
     assert "--baseline-px" in err
+
+
+def test_a_frame_whose_clamp_edge_fades_is_not_taken_for_flat():
+    """After the setup, a frame at h = 0 is ``flat`` only while the clamp edge keeps at least
+    half its contrast: with the cover's edge faded to a third (a shadow over it), the region
+    above it looks as before but the frame is not seen (``no_contour``)."""
+    scene, rng = render.Scene(membrane_offset_mm=0.0), np.random.default_rng(3)
+    shadowed = render.Scene(membrane_offset_mm=0.0, cover_bgr=tuple(
+        b - (b - c) / 3 for b, c in zip(scene.background_bgr, scene.cover_bgr)))
+    images = [render.render_frame(0.0, False, scene, CAMERA, rng) for _ in range(16)]
+    images.append(render.render_frame(0.0, False, shadowed, CAMERA, rng))
+    config = tr.TrackConfig(render.membrane_roi(scene, CAMERA), CAMERA.intrinsics,
+                            CAMERA.plane_scale(), colour="red")
+    res = tr.track_frames([tr.Frame(i, i / 30, im, "") for i, im in enumerate(images)], config)
+    assert res.setup.baseline.source == "clamp"
+    assert res.table["quality"].tolist() == ["flat"] * 16 + ["no_contour"]

@@ -220,6 +220,7 @@ def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
 
 def _units(input_col: str, input_unit: str | None, output_col: str,
            output_unit: str | None) -> tuple[ColumnUnit, ColumnUnit]:
+    """The input's and output's units: given, else from the column names (options named)."""
     return (column_unit(input_col, input_unit, "--input-unit"),
             column_unit(output_col, output_unit, "--output-unit"))
 
