@@ -82,12 +82,12 @@ REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
 env: $(STAMP)
 
-# uv (pinned with its hashes in tools/uv.lock) installs the locked environment: the same packages
-# as pip would, in seconds rather than a minute
+# uv (pinned with its hashes in tools/uv.lock) installs exactly the locked environment (sync: what
+# the lock lists, nothing resolved; see requirements.in), in seconds rather than pip's minute
 $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r tools/uv.lock
-	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes -r environment.lock
+	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes environment.lock
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (softact)" >/dev/null
 	@touch $(STAMP)

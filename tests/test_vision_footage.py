@@ -9,6 +9,7 @@ footage are refused first, naming the argument."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -52,8 +53,9 @@ def _coverage_1d(coord: np.ndarray, edge: float) -> np.ndarray:
     return np.clip(coord + 0.5 - edge, 0.0, 1.0)
 
 
-def draw(h_mm: float, led_on: float, rng: np.random.Generator) -> np.ndarray:
-    """The second renderer: one BGR frame with the apex ``h_mm`` above the base's top edge."""
+@functools.cache
+def _backdrop() -> np.ndarray:
+    """What every frame shows before the dome and the LED: the graded backdrop and the base."""
     v = np.arange(H, dtype=np.float64)[:, None]
     u = np.arange(W, dtype=np.float64)[None, :]
     img = np.empty((H, W, 3))
@@ -62,6 +64,13 @@ def draw(h_mm: float, led_on: float, rng: np.random.Generator) -> np.ndarray:
     x0, x1 = AXIS_X - 29 * S, AXIS_X + 29 * S
     body = (_coverage_1d(v, BASE_TOP) * _coverage_1d(u, x0) * (1.0 - _coverage_1d(u, x1 + 1.0)))
     img = img * (1 - body[..., None]) + body[..., None] * np.array([85.0, 92.0, 100.0])
+    img.flags.writeable = False
+    return img
+
+
+def draw(h_mm: float, led_on: float, rng: np.random.Generator) -> np.ndarray:
+    """The second renderer: one BGR frame with the apex ``h_mm`` above the base's top edge."""
+    img = _backdrop().copy()
     if h_mm > 0:
         a = 10.0 * S
         hp = h_mm * S
