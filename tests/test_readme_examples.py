@@ -120,7 +120,7 @@ def _check_papermill(args: list[str], root: Path, env: dict) -> None:
     figures = root / "build" / "figures"
     assert not (root / "figures").exists(), "an ad-hoc run wrote into figures/"
     if name == "03_controller_runs.ipynb":
-        # README's -p trials 10 is overridden; its trajectories list is used as written
+        # README's -p trials is overridden; its trajectories list is used as written
         assert "trajectory half:" in text and "trajectory full:" not in text
         assert (figures / "seed000_fig8_half_inflation.png").is_file()
     if name == "02_mpi_grid_search.ipynb":
