@@ -102,15 +102,15 @@ def test_a_bug_is_one_line_too(monkeypatch, capsys):
 
 
 def test_ctrl_c_ends_a_run_with_one_line_and_an_interrupted_run_folder(tmp_path):
-    """Ctrl-C in the middle of a run: the virtual rig holds the run at rig time 20 s (and says
-    so on stderr) until the signal comes, so the signal always lands mid-run."""
+    """Ctrl-C in the middle of a run: the virtual rig holds the run at rig time 20.05 s
+    (between two samples) and says so on stderr, until the signal comes: it lands mid-run."""
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
-                             "sim://?seed=62&hold=20", "--out", str(out), "--no-progress"],
+                             "sim://?seed=62&hold=20.05", "--out", str(out), "--no-progress"],
                             cwd=paths.project_root(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        assert proc.stderr.readline() == HOLD_NOTICE.format(20.0)
+        assert proc.stderr.readline() == HOLD_NOTICE.format(20.05)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -119,9 +119,9 @@ def test_ctrl_c_ends_a_run_with_one_line_and_an_interrupted_run_folder(tmp_path)
     assert proc.returncode == 130 and err.strip() == "softact characterise: interrupted"
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "interrupted" and meta["vented"] is True
-    assert meta["virtual_rig"]["faults"]["hold_at_s"] == 20.0
+    assert meta["virtual_rig"]["faults"]["hold_at_s"] == 20.05
     pressure = pd.read_csv(out / "pressure.csv")
-    assert 0 < pressure["t_s"].max() <= 20.0 < meta["schedule"]["duration_s"]
+    assert 0 < pressure["t_s"].max() <= 20.05 < meta["schedule"]["duration_s"]
 
 
 # ----------------------------------------------------------------------------- output paths

@@ -166,3 +166,18 @@ def test_cli_without_a_camera_says_what_to_pass(pty_rig, tmp_path, capsys):
     assert rc == 0 and "0 camera frames" in out
     assert "only sim:// has a built-in camera. On a serial port pass --camera FILE" in out
     assert "rig-sim --pty`, start it with --camera-csv FILE" in out
+
+
+def test_a_closed_server_closes_nothing_else_when_closed_again():
+    """PtyServer.close twice (the fixture's unplug after the server unplugged itself): the
+    second call must not close descriptors the process has opened since."""
+    from softact.rig.sim import PtyServer
+
+    server = PtyServer(VirtualRig(seed=75))
+    server.close()
+    fd = os.open(os.devnull, os.O_RDONLY)        # takes the lowest free number: a tty's old one
+    try:
+        server.close()
+        os.fstat(fd)
+    finally:
+        os.close(fd)

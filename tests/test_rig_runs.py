@@ -210,15 +210,15 @@ def test_a_crash_in_user_code_loses_nothing_and_vents(tmp_path):
 
 
 def test_killed_run_keeps_every_flushed_row(tmp_path):
-    """kill -9 in the middle of a run (held at rig time 60 s by the virtual rig until the
+    """kill -9 in the middle of a run (held at rig time 60.05 s by the virtual rig until the
     signal): every row received until then is on disk, and load_run recounts the run."""
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
-                             "sim://?seed=27&hold=60", "--out", str(out), "--no-progress"],
+                             "sim://?seed=27&hold=60.05", "--out", str(out), "--no-progress"],
                             cwd=paths.project_root(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     try:
-        assert proc.stderr.readline() == HOLD_NOTICE.format(60.0)
+        assert proc.stderr.readline() == HOLD_NOTICE.format(60.05)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -229,7 +229,7 @@ def test_killed_run_keeps_every_flushed_row(tmp_path):
     run = load_run(out)
     assert run.status == "running"
     assert len(run.pressure) > 300 and run.pressure["seq"].is_monotonic_increasing
-    assert 60.0 - 1 / 7.5 <= run.pressure["t_s"].max() <= 60.0  # every sample until the kill
+    assert 60.05 - 1 / 7.5 <= run.pressure["t_s"].max() <= 60.05  # every sample until the kill
     assert (np.diff(run.pressure["seq"]) == 1).all()
     assert run.pressure["p_cmd_bar"].max() <= 0.2
     assert "counts" in on_disk  # written as the run went (at most a second old) ...
