@@ -58,7 +58,8 @@ def test_every_table8_row_is_checked_and_the_known_disagreements_found(rows):
                                atol=5e-4)
     bad = [int(r.item.split("row ")[1].split(" ")[0]) for r in e_rows
            if r.verdict == common.DOES_NOT_AGREE]
-    assert bad == [2, 3, 8, 11, 12, 14, 15, 17, 18, 20, 21, 23, 24]
+    # row 5 (issue 25): its coordinates to 0.01 mm, like every other row, give 3.013-3.299 %
+    assert bad == [2, 3, 5, 8, 11, 12, 14, 15, 17, 18, 20, 21, 23, 24]
     # row 2 by hand: |(-0.39, -0.31)| / |(-11.41, -9.74)| = 3.32 %, printed 4.12 %
     assert got[1] == pytest.approx(100 * math.hypot(0.39, 0.31) / math.hypot(11.41, 9.74), abs=5e-4)
     mean = rows["mean E over the 24 points of Table 8"]
@@ -83,9 +84,23 @@ def test_table9_intervals_recomputed_from_sigma(rows):
     assert len(bands) == 4 and all(r.test == "identity" for r in bands)
     popov = [rows[f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in [0, 1] mm"].verdict
              for p in (60, 70, 80, 90)]
-    assert popov == [common.AGREES, common.AGREES, common.INCONSISTENT, common.INCONSISTENT]
+    # with 6.3's IQR under 0.6 mm the bound is 0.435 mm, below 70 kPa's 0.45 mm (issue 25)
+    assert popov == [common.AGREES, common.INCONSISTENT, common.INCONSISTENT, common.INCONSISTENT]
     # Popoviciu's bound is attained by 15 zeros and 15 ones
     assert seed002.sigma_bound(30) == pytest.approx(np.std([0.0] * 15 + [1.0] * 15, ddof=1))
+
+
+def test_sigma_allowed_by_the_median_and_the_iqr():
+    # by hand: 16 zeros (median 0), x_17..x_23 <= 0.6 (x_23 the upper quartile), x_24..x_30 <= 1;
+    # 13 zeros, three at 0.6 and seven at 1: mean 8.8 / 30, sum of squares 8.08
+    sd = math.sqrt((8.08 - 8.8 ** 2 / 30) / 29)
+    got = seed002.sigma_allowed(30, 1.0, 0.0, 0.6)
+    assert got["bound"] == pytest.approx(sd) and round(sd, 4) == 0.4354
+    assert got["bound"] >= max(np.std([0.0] * (16 + 7 - m) + [0.6] * m + [1.0] * 7, ddof=1)
+                               for m in range(8)) - 1e-12
+    assert seed002.sigma_allowed(30, 1.0, 0.0, 1.0)["bound"] < seed002.sigma_bound(30)
+    with pytest.raises(ValueError, match="median"):
+        seed002.sigma_allowed(30, 1.0, 0.2, 0.6)
 
 
 def test_table7_cannot_be_a_60_kpa_step(rows):

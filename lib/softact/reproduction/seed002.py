@@ -26,6 +26,7 @@ import pandas as pd
 from scipy import integrate, optimize, stats
 
 from softact import metrics, paths
+from softact.reproduction import claims
 from softact.reproduction.common import (AGREES, DISAGREES_OUTSIDE, DOES_NOT_AGREE, DOES_NOT_HOLD,
                                          HOLDS, INCONSISTENT, LAB, NOT_RUN, OUTSIDE,
                                          RECOMPUTED, TWIN, UNSTATED, Row, decimals,
@@ -82,164 +83,119 @@ def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float
     return float(ratio.mean()), float(ratio.std(ddof=1)), int(sel.sum())
 
 
-def _table8_rows(folder) -> list[Row]:
-    t8 = _strings("seed002_table8", folder)
-    cols = ["x_exp_mm", "y_exp_mm", "x_sim_mm", "y_sim_mm"]
-    values = t8[cols].astype(float).to_numpy()
-    e = metrics.pose_error(*values.T)
+def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, printed: str,
+                     resolution_mm: float = 0.01) -> dict:
+    """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding to
+    ``resolution_mm`` (every corner of the box of half that size around them).
+
+    Examples
+    --------
+    >>> r = pose_error_range(-11.41, -9.74, -11.8, -10.05, "4.12")
+    >>> round(r["e"], 3), r["e_decimals"]          # |(0.39, 0.31)| / |(11.41, 9.74)|
+    (3.321, 2)
+    """
+    values = np.array([x_exp, y_exp, x_sim, y_sim], dtype=float)
     corners = np.array(np.meshgrid(*[[-1, 1]] * 4, indexing="ij")).reshape(4, -1).T
-    out = []
-    for k in range(len(t8)):
-        printed = t8["E_pct"].iloc[k]
-        half = np.array([_half(t8[c].iloc[k]) for c in cols])
-        e_box = metrics.pose_error(*(values[k] + corners * half).T)
-        p, h = float(printed), _half(printed)
-        ok = rounds_to(float(e[k]), printed) or (e_box.min() <= p + h and e_box.max() >= p - h)
-        label = "/".join(t8[c].iloc[k] for c in ("p_A_kPa", "p_B_kPa", "p_C_kPa"))
-        out.append(Row(
-            PAPER, "Table 8", f"Table 8 row {k + 1} (p_A/p_B/p_C = {label} kPa): error E of Eq. 18",
-            f"{printed} %", f"{e[k]:.3f} % ({e_box.min():.3f}-{e_box.max():.3f} % over the "
-            "coordinates' rounding)", RECOMPUTED, AGREES if ok else DOES_NOT_AGREE,
-            f"E printed to {decimals(printed)} decimal(s) (+-{h:g} %), the coordinates to 0.01 mm: "
-            "agrees when E of some coordinates within their rounding rounds to the printed value",
-            f"Eq. 18 on the row's own coordinates ({', '.join(t8[c].iloc[k] for c in cols)} mm) "
-            f"gives {e_box.min():.3f}-{e_box.max():.3f} %" + ("" if ok else f", not {printed} %"),
-            "value", ("seed002_table8",)))
-    k_mean, k_sd, n = scale_factor(folder)
-    e_scaled = abs(k_mean - 1) * 100
-    out.append(Row(
-        PAPER, "Table 8, 6.2", "Table 8: simulated tip against experimental tip",
-        f"E of {t8.E_pct.astype(float).min():g}-{t8.E_pct.astype(float).max():g} % per point, "
-        f"mean {_q('mean_e')}; a residual spread from air bubbles and misalignment (6.2)",
-        f"every simulated coordinate is {k_mean:.4f} x the experimental one (SD {k_sd:.4f} over "
-        f"the {n} coordinates of 1 mm or more): E = {e_scaled:.2f} % for every point by "
-        f"construction; recomputed E spans only {e.min():.2f}-{e.max():.2f} %",
-        RECOMPUTED, DOES_NOT_AGREE,
-        "ratios of coordinates of at least 1 mm, whose 0.01 mm rounding moves a ratio by at most "
-        "0.01: an SD of 0.0009 is that rounding alone",
-        "a finite-element model independent of the measurements would not land on the "
-        "measured tip times one constant, in both coordinates, for all 24 pressure combinations; "
-        "a uniform scaling gives E = |k - 1| at every point, so the ~3 % is one number, not a "
-        "spread, and bubbles or misalignment (which act per chamber and direction) cannot "
-        "produce it", "claim", ("seed002_table8",) + _k("mean_e", "table8_points")))
-    printed_mean = float(t8.E_pct.astype(float).mean())
-    out.append(Row(
-        PAPER, "6.2", "mean E over the 24 points of Table 8", str(_q("mean_e")),
-        f"{e.mean():.3f} % from the coordinates; {printed_mean:.3f} % from the printed E column",
-        RECOMPUTED, AGREES if rounds_to(float(e.mean()), _q("mean_e").text) else DOES_NOT_AGREE,
-        "printed to one decimal (+-0.05 %)",
-        "neither the coordinates (3.1 %) nor the printed column (3.3 %) give 3.2 %", "value",
-        ("seed002_table8",) + _k("mean_e")))
-    out.append(Row(
-        PAPER, "6.2", "the number of test points", f"{_q('table8_points').text} test points",
-        f"{len(t8)} rows in Table 8", RECOMPUTED,
-        AGREES if len(t8) == int(_q("table8_points").value) else DOES_NOT_AGREE,
-        "a count", "the rows of data/paper/seed002_table8.csv", "identity",
-        ("seed002_table8",) + _k("table8_points")))
-    return out
+    box = metrics.pose_error(*(values + corners * resolution_mm / 2).T)
+    return {"e": float(metrics.pose_error(*values)), "lo": float(box.min()),
+            "hi": float(box.max()), "e_decimals": decimals(str(printed))}
+
+
+def table8_scaling(folder: Path | None = None) -> dict:
+    """Table 8's E recomputed (its range and mean), the printed E column's, and the uniform
+    scale between the simulated and the experimental tips (:func:`scale_factor`).
+
+    Examples
+    --------
+    >>> r = table8_scaling()
+    >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
+    (24, 3.056, 3.27)
+    """
+    t8 = _strings("seed002_table8", folder)
+    e = metrics.pose_error(*t8[["x_exp_mm", "y_exp_mm", "x_sim_mm", "y_sim_mm"]].astype(
+        float).to_numpy().T)
+    printed = t8.E_pct.astype(float)
+    ratio, sd, n = scale_factor(folder)
+    return {"rows": len(t8), "e_min": float(e.min()), "e_max": float(e.max()),
+            "e_mean": float(e.mean()), "e_min_printed": float(printed.min()),
+            "e_max_printed": float(printed.max()), "e_mean_printed": float(printed.mean()),
+            "ratio": ratio, "sd": sd, "n": n, "e_scaled": abs(ratio - 1) * 100}
 
 
 # ----------------------------------------------------------------------------- Table 9
 def sigma_bound(n: int) -> float:
     """Largest sample standard deviation of ``n`` values that all lie in [0, 1] (Popoviciu's
-    inequality with the sample correction): ``0.5 sqrt(n / (n - 1))``."""
+    inequality with the sample correction): ``0.5 sqrt(n / (n - 1))``.
+
+    >>> round(sigma_bound(30), 4)
+    0.5085
+    """
     return 0.5 * math.sqrt(n / (n - 1))
 
 
-def _table9_rows(folder) -> list[Row]:
-    t9 = _strings("seed002_table9", folder)
-    n = int(_q("table9_n").value)
-    level = _q("ci_level").value / 100
-    bound = sigma_bound(n)
-    ci_src = ("seed002_table9",) + _k("table9_n", "table9_ci", "ci_level", "ci_dof",
-                                      "ci_quantile_high", "ci_quantile_low")
-    out = []
-    for k in range(len(t9)):
-        s_txt, p = t9.sigma_tip_mm.iloc[k], t9.p_kPa.iloc[k]
-        s, h = float(s_txt), _half(s_txt)
-        band = t9.band_3sigma_mm.iloc[k]
-        out.append(Row(
-            PAPER, "Table 9", f"Table 9, {p} kPa: +-3 sigma band", f"+-{band} mm",
-            f"3 x {s_txt} = {3 * s:.2f} mm", RECOMPUTED,
-            AGREES if rounds_to(3 * s, band) else DOES_NOT_AGREE,
-            "printed to 0.01 mm; 3 sigma is three times the printed sigma",
-            "a restatement of the printed sigma, not an independent result", "identity",
-            ("seed002_table9",) + _k("table9_band", "band_sigmas_def")))
-        for col, which, idx in (("ci95_low_mm", "lower", 0), ("ci95_high_mm", "upper", 1)):
-            printed = t9[col].iloc[k]
-            value = float(metrics.sigma_interval(s, n, level)[idx])
-            rng = [float(v) for v in metrics.sigma_interval(np.array([s - h, s + h]), n, level)[idx]]
-            ph = _half(printed)
-            ok = rounds_to(value, printed) or (rng[0] <= float(printed) + ph
-                                               and rng[1] >= float(printed) - ph)
-            out.append(Row(
-                PAPER, "Table 9", f"Table 9, {p} kPa: {level:.0%} interval of sigma, {which} end",
-                f"{printed} mm", f"{value:.4f} mm (chi-square, nu = {n - 1}; {rng[0]:.4f}-"
-                f"{rng[1]:.4f} over sigma's rounding)", RECOMPUTED,
-                AGREES if ok else DOES_NOT_AGREE,
-                "printed to 0.01 mm from a sigma printed to 0.01 mm: agrees when some sigma within "
-                "its rounding gives the printed end", f"6.3's chi-square interval, sigma sqrt(nu / "
-                f"chi2_q) with nu = {n - 1} and q = 0.975, 0.025" + ("" if ok else "; outside the "
-                "range the printed sigma allows"), "value", ci_src))
-        ok = s <= bound
-        out.append(Row(
-            PAPER, "Table 9, 6.3", f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in "
-            "[0, 1] mm", f"sigma {s_txt} mm; 'no whisker or outlier exceeds 1 mm', medians "
-            "near 0 mm", f"at most {bound:.4f} mm for {n} errors in [0, 1] mm", RECOMPUTED,
-            AGREES if ok else INCONSISTENT,
-            "Popoviciu's bound on the sample standard deviation of values in [0, 1] (exact, no "
-            "distribution assumed)",
-            f"{n} values in [0, 1] mm have a standard deviation of at most {bound:.4f} mm; "
-            f"Table 9's {s_txt} mm is below it" if ok else
-            f"Table 9 prints sigma = {s_txt} mm at {p} kPa, while 6.3 says no whisker "
-            "or outlier of Fig. 32 exceeds 1 mm; Eq. 19's errors are Euclidean norms (>= 0), and "
-            f"{n} values in [0, 1] mm cannot have a standard deviation above {bound:.3f} mm",
-            "bound", ("seed002_table9",) + _k("whisker", "median_zero", "iqr", "table9_n")))
-    s = t9.sigma_tip_mm.astype(float)
-    first, last = t9.iloc[0], t9.iloc[-1]
-    same = (first.sigma_tip_mm == _q("sigma_60_text").text and last.sigma_tip_mm ==
-            _q("sigma_90_text").text)
-    out.append(Row(
-        PAPER, "6.3", "sigma at 60 and 90 kPa quoted in the text",
-        f"{_q('sigma_60_text')} at 60 kPa, {_q('sigma_90_text')} at 90 kPa",
-        f"Table 9: {first.sigma_tip_mm} and {last.sigma_tip_mm} mm", RECOMPUTED,
-        AGREES if same else DOES_NOT_AGREE, "the same printed digits",
-        "6.3's text against Table 9's first and last rows", "identity",
-        ("seed002_table9",) + _k("sigma_60_text", "sigma_60_kpa", "sigma_90_text",
-                                 "sigma_90_kpa")))
-    out.append(Row(
-        PAPER, "6.3", "the repeatability is sub-millimetre over 60-90 kPa",
-        f"below the {_q('sigma_threshold')} threshold throughout the 60-90 kPa window",
-        f"largest sigma {s.max():g} mm", RECOMPUTED,
-        AGREES if s.max() < _q("sigma_threshold").value else DOES_NOT_AGREE,
-        "every printed sigma below 1 mm", "Table 9's sigma column", "bound",
-        ("seed002_table9",) + _k("sigma_threshold", "window")))
-    cover = 2 * stats.norm.cdf(3) - 1
-    worst = 3 * s.max()
-    ok = rounds_to(cover * 100, _q("band_share").text) and rounds_to(worst, _q("band_width").text)
-    out.append(Row(
-        PAPER, "6.3", "share of cycles within the +-3 sigma band",
-        f"{_q('band_share').text} % of repeat cycles within +-{_q('band_width')}",
-        f"normal +-3 sigma covers {cover * 100:.2f} %; 3 x {s.max():g} = {worst:.2f} mm",
-        RECOMPUTED, AGREES if ok else DOES_NOT_AGREE,
-        "printed to 0.1 % and 0.1 mm", "the 99.7 % holds for normally distributed errors, as "
-        "6.3 states; Eq. 19's errors are norms (>= 0), so the band is a normal approximation",
-        "value", ("seed002_table9",) + _k("band_share", "band_width", "band_sigmas",
-                                          "band_share_def", "band_sigmas_def")))
-    out.append(Row(
-        PAPER, "6.3", "degrees of freedom of the interval", f"nu = N - 1 = {_q('ci_dof').text}",
-        f"{n} cycles - 1 = {n - 1}", RECOMPUTED,
-        AGREES if n - 1 == int(_q("ci_dof").value) else DOES_NOT_AGREE, "a count",
-        "Table 9's n = 30 cycles", "identity", _k("ci_dof", "table9_n")))
-    out.append(Row(
-        PAPER, "6.3", "the table holding the repeatability statistics",
-        "'Numerically, Table 7 shows that the cycle-to-cycle standard deviation increases "
-        "modestly with pressure'", "the standard deviations are in Table 9; Table 7 holds the "
-        "step-response indices", RECOMPUTED, INCONSISTENT, "a cross-reference",
-        "6.3 attributes the cycle-to-cycle standard deviations to Table 7, whose title and "
-        "columns are the closed-loop indices of the 20 -> 80 kPa step; the values quoted "
-        "(0.35-0.72 mm) are Table 9's", "claim", ("seed002_table9",)))
-    return out
+def sigma_allowed(n: float, whisker: float, median: float, iqr: float) -> dict:
+    """Largest sample standard deviation of ``n`` (even) errors in [0, ``whisker``] whose median
+    is ``median`` = 0 and whose upper quartile (the median of the upper half; the lower one is 0
+    with the median) is at most ``iqr``; and Popoviciu's bound without the quartile.
+
+    Sorted, the errors x_1..x_n have n/2 + 1 zeros (median 0, errors >= 0); x up to the upper
+    quartile's position are at most ``iqr``, the rest at most ``whisker``. The variance is
+    convex, so its largest value is at a corner of that box: m of the capped values at ``iqr``
+    and the others 0, the free ones at ``whisker``.
+
+    Examples
+    --------
+    >>> r = sigma_allowed(30, 1.0, 0.0, 0.6)          # 16 zeros, x_17..x_23 <= 0.6, 7 free
+    >>> round(r["bound"], 4), r["capped"], r["free"], r["m"]
+    (0.4354, 7, 7, 3)
+    """
+    n, half = int(n), int(n) // 2
+    if n % 2 or median != 0:
+        raise ValueError("sigma_allowed: an even count and a median of 0")
+    q3 = half + (half + 1) // 2                        # 1-based position of the upper quartile
+    capped, free = q3 - half - 1, n - q3
+    sds = [np.std([0.0] * (half + 1 + capped - m) + [float(iqr)] * m + [float(whisker)] * free,
+                  ddof=1) for m in range(capped + 1)]
+    m = int(np.argmax(sds))
+    bound = float(sds[m])
+    text = (f"{n} errors in [0, {whisker:g}] mm with median 0 have {half + 1} zeros; an upper "
+            f"quartile (x_{q3}, the median of x_{half + 1}..x_{n}) under {iqr:g} mm caps "
+            f"x_{half + 2}..x_{q3} at {iqr:g} mm and leaves {free} free up to {whisker:g} mm: the "
+            f"largest standard deviation, {m} capped at {iqr:g} mm and {free} at {whisker:g} mm, is "
+            f"{bound:.4f} mm")
+    return {"bound": bound, "popoviciu": sigma_bound(n) * whisker, "capped": capped,
+            "free": free, "m": m, "derivation": text}
+
+
+def sigma_interval_range(sigma: str, n: float, level: float, end: int) -> dict:
+    """The ``end`` (0 lower, 1 upper) of 6.3's chi-square interval of ``sigma`` from ``n``
+    cycles at ``level`` %, and its range over sigma's printed rounding.
+
+    Examples
+    --------
+    >>> r = sigma_interval_range("0.45", 30, 95, 1)
+    >>> round(r["value"], 4), round(r["lo"], 4), r["dof"]
+    (0.6049, 0.5982, 29)
+    """
+    s, h = float(sigma), _half(str(sigma))
+    n, level = int(n), float(level) / 100
+    rng = metrics.sigma_interval(np.array([s - h, s + h]), n, level)[end]
+    return {"value": float(metrics.sigma_interval(s, n, level)[end]), "lo": float(rng[0]),
+            "hi": float(rng[1]), "dof": n - 1}
+
+
+def table9_sigmas(folder: Path | None = None) -> dict:
+    """Table 9's largest sigma (mm) and what 6.3's +-3 sigma band covers for normal errors.
+
+    Examples
+    --------
+    >>> r = table9_sigmas()
+    >>> r["sigma_max"], round(r["cover"], 2), round(r["worst"], 2)
+    (0.72, 99.73, 2.16)
+    """
+    sigma_max = float(_strings("seed002_table9", folder).sigma_tip_mm.astype(float).max())
+    return {"sigma_max": sigma_max, "cover": float(2 * stats.norm.cdf(3) - 1) * 100,
+            "worst": 3 * sigma_max}
 
 
 # ----------------------------------------------------------------------------- Table 7
@@ -682,7 +638,7 @@ def paper_rows(folder: str | Path | None = None) -> list[Row]:
     """Seed 002's numbers recomputed from its own tables and text (``folder``: the tables,
     default ``data/paper/``)."""
     folder = Path(folder) if folder is not None else None
-    return (_table8_rows(folder) + _table9_rows(folder) + _table7_rows(folder)
+    return (claims.build(SEED, "paper", folder) + _table7_rows(folder)
             + _material_rows(folder) + [_bending_row(folder)] + _fabrication_rows()
             + _pump_rows(folder) + [_valve_row()] + _controller_design_rows(folder)
             + _design_rows())

@@ -1,0 +1,154 @@
+"""The named checks that give a claims-table row its verdict.
+
+A check takes numbers (or labels) and returns a dict: ``ok`` (the claim passes, fails, or
+``None`` when the row's verdict is a reading of the paper, see :func:`reading`) and the numbers a
+row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's verdict:
+a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree`` (``does not
+hold on the twin``) unless the row names another verdict for it.
+
+Examples
+--------
+>>> round(improvement(2.79, 0.807, 71.0)["value"], 4)
+71.0753
+>>> bound(0.58, 0.5085)["ok"], bound(4.21, 11.52, "below")["ok"]
+(False, False)
+"""
+
+from __future__ import annotations
+
+import math
+
+from softact.reproduction.common import decimals, rounds_to as _rounds_to
+
+__all__ = ["CHECKS", "rounds_to", "overlaps_rounding", "improvement", "reduction_at_least",
+           "bound", "between", "identity", "count", "reading"]
+
+
+def rounds_to(value, printed, scale: float = 1.0) -> dict:
+    """Whether ``scale x value`` rounds to ``printed`` at its printed precision; with lists,
+    whether each value rounds to its printed number.
+
+    Examples
+    --------
+    >>> rounds_to(70.67, "71")["ok"], rounds_to(70.4, "71")["ok"], rounds_to(0.35, "1.05", 3)
+    (True, False, {'ok': True, 'value': 1.05})
+    >>> rounds_to([99.73, 2.16], ["99.7", "2.2"])["ok"]
+    True
+    """
+    if isinstance(value, (list, tuple)):
+        return {"ok": all(rounds_to(v, p)["ok"] for v, p in zip(value, printed, strict=True))}
+    value = scale * float(value)
+    return {"ok": _rounds_to(value, format(printed, "t") if hasattr(printed, "text")
+                             else str(printed)), "value": round(value, 12)}
+
+
+def overlaps_rounding(lo: float, hi: float, printed: str) -> dict:
+    """Whether some value in ``[lo, hi]`` (a result over its inputs' rounding) rounds to
+    ``printed``: the two intervals overlap.
+
+    Examples
+    --------
+    >>> overlaps_rounding(3.013, 3.299, "2.98")["ok"], overlaps_rounding(2.97, 3.1, "2.98")["ok"]
+    (False, True)
+    """
+    p, half = float(printed), 0.5 * 10.0 ** -decimals(str(printed))
+    slack = half * (1 + 1e-9)
+    return {"ok": bool(lo <= p + slack and hi >= p - slack), "lo": lo, "hi": hi, "half": half}
+
+
+def improvement(before: float, after: float, printed: float, tol: float = 0.5) -> dict:
+    """``100 (1 - after / before)`` against a printed percentage, within ``tol`` points.
+
+    Examples
+    --------
+    >>> r = improvement(1.00, 0.78, 22)
+    >>> round(r["value"], 2), r["ok"]
+    (22.0, True)
+    """
+    value = 100.0 * (1.0 - after / before)
+    return {"ok": abs(value - printed) <= tol * (1 + 1e-9), "value": value}
+
+
+def reduction_at_least(before: float, after: float, claimed: float, share: float = 0.5) -> dict:
+    """A reduction ``100 (1 - after / before)`` of at least ``share`` of the claimed one: the
+    direction and order of a claimed advantage on a twin.
+
+    Examples
+    --------
+    >>> r = reduction_at_least(6.568, 6.548, 22)
+    >>> round(r["value"], 1), r["ok"], r["needed"]
+    (0.3, False, 11.0)
+    """
+    value = 100.0 * (1.0 - after / before)
+    return {"ok": value >= share * claimed, "value": value, "needed": share * claimed}
+
+
+def bound(value: float, limit: float, side: str = "above") -> dict:
+    """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit) or
+    ``"below"`` (value >= limit).
+
+    Examples
+    --------
+    >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"]
+    (True, False)
+    """
+    if side not in ("above", "below"):
+        raise ValueError(f"bound: side {side!r} is not 'above' or 'below'")
+    ok = value <= limit if side == "above" else value >= limit
+    return {"ok": bool(ok), "value": value, "limit": limit, "margin": limit - value}
+
+
+def between(value: float, lo: float, hi: float) -> dict:
+    """Whether ``lo <= value <= hi``.
+
+    Examples
+    --------
+    >>> between(0.41, 0.4, 0.6)["ok"], between(0.39, 0.4, 0.6)["ok"]
+    (True, False)
+    """
+    return {"ok": bool(lo <= value <= hi), "value": value}
+
+
+def identity(a, b) -> dict:
+    """Whether two numbers (to 1e-9 relative) or two labels are the same; with lists, each
+    pair.
+
+    Examples
+    --------
+    >>> identity(20.0, 2 * 10.0)["ok"], identity("ZO", "PS")["ok"], identity(["1", 2], ["1", 2.0])["ok"]
+    (True, False, True)
+    """
+    if isinstance(a, (list, tuple)):
+        return {"ok": all(identity(x, y)["ok"] for x, y in zip(a, b, strict=True))}
+    if isinstance(a, str) or isinstance(b, str):
+        return {"ok": format(a, "t").strip() == format(b, "t").strip() if hasattr(a, "text")
+                and hasattr(b, "text") else str(a).strip() == str(b).strip()}
+    return {"ok": math.isclose(float(a), float(b), rel_tol=1e-9)}
+
+
+def count(n: int, expected: int) -> dict:
+    """Whether a count equals the printed one.
+
+    Examples
+    --------
+    >>> count(24, 24)["ok"], count(75, 125)["ok"]
+    (True, False)
+    """
+    return {"ok": int(n) == int(expected), "count": int(n)}
+
+
+def reading(verdict: str) -> dict:
+    """A verdict that is a reading of the paper's text (a cross-reference, a unit, a definition):
+    the row's evidence quotes the passages; ``verdict`` is the row's verdict.
+
+    Examples
+    --------
+    >>> reading("inconsistent within the paper")
+    {'ok': None, 'verdict': 'inconsistent within the paper'}
+    """
+    return {"ok": None, "verdict": verdict}
+
+
+#: The checks a claims table may name.
+CHECKS = {f.__name__: f for f in (rounds_to, overlaps_rounding, improvement, reduction_at_least,
+                                  bound, between, identity, count, reading)}
