@@ -109,7 +109,9 @@ def test_table7_cannot_be_a_60_kpa_step(rows):
     assert [r.verdict for r in ise] == [common.INCONSISTENT] * 2
     assert ise[0].workbook_value == f"ISE >= {36 * 0.32:.2f} kPa^2 s"
     window = rows["Table 7, conventional PID: integration window of ISE and IAE"]
-    assert window.verdict == common.UNSTATED and "18.9" not in window.workbook_value
+    # 5.4: the step is a 10 s level of the square wave; by hand sqrt(10 x 4.21) = 6.488 < 18.9
+    assert window.verdict == common.INCONSISTENT and "= 6.49 kPa s" in window.workbook_value
+    assert seed002.step_integrals(0.32, 4.21, 6.4, 60.0, 10.0)["iae_max"] > 6.4
     vol = rows["Table 7's rise time against the pump and the accumulator"]
     assert vol.verdict == common.INCONSISTENT and float(vol.workbook_value.split("at most ")[1]
                                                          .split(" mL")[0]) < 30.0

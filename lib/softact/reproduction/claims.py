@@ -50,8 +50,9 @@ _PASS_FAIL = {RECOMPUTED: (AGREES, DOES_NOT_AGREE), TWIN: (HOLDS, DOES_NOT_HOLD)
 
 
 class Printed(float):
-    """A number as a paper prints it: a float whose plain format is its printed text and unit
-    (``{x}``), ``{x:t}`` the text alone, any other format the float's."""
+    """A number (or label) as a paper prints it: a float whose plain format is its printed text
+    and unit (``{x}``), ``{x:t}`` the text alone, ``{x:lc}`` the text with a lower-case first
+    letter, any other format the float's (NaN for a label)."""
 
     def __new__(cls, text: str, unit: str = "") -> Printed:
         try:
@@ -65,7 +66,9 @@ class Printed(float):
     def __format__(self, spec: str) -> str:
         if spec == "":
             return f"{self.text} {self.unit}".strip()
-        return self.text if spec == "t" else format(float(self), spec)
+        if spec in ("t", "lc"):
+            return self.text if spec == "t" else self.text[:1].lower() + self.text[1:]
+        return format(float(self), spec)
 
     def __str__(self) -> str:
         return format(self, "")

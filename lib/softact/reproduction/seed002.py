@@ -212,101 +212,45 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
     return float(t_s / seconds_per_ml)
 
 
-def _table7_rows(folder) -> list[Row]:
-    t7 = _strings("seed002_table7", folder).set_index("controller")
-    num = t7.astype(float)
-    pid, fz = num.iloc[0], num.iloc[1]
-    step_kpa = 60.0                     # Table 7's 20 -> 80 kPa step
-    src = ("seed002_table7",) + _k("table7_step")
-    out = []
-    claims = (("t_s_s", "settling time", "ts_reduction", 0.5, "printed to the unit"),
-              ("e_ss_kPa", "steady-state error", "ess_reduction", 0.5, "printed to the unit"),
-              ("ISE_kPa2_s", "ISE", "ise_reduction", 0.5, "printed to the unit"),
-              ("TV_kPa", "total variation", "tv_reduction", 0.5, "printed to the unit"))
-    for col, what, key, tol, why in claims:
-        red = (pid[col] - fz[col]) / pid[col] * 100.0
-        claimed = _q(key)
-        out.append(Row(
-            PAPER, "5.4", f"Table 7: reduction of the {what} by the fuzzy PID",
-            f"{claimed.text} %", f"{red:.2f} % ({t7.iloc[0][col]} -> {t7.iloc[1][col]})",
-            RECOMPUTED, AGREES if abs(red - claimed.value) <= tol else DOES_NOT_AGREE,
-            f"{why}: +-{tol:g} percentage point", f"(PID - fuzzy PID) / PID of Table 7's "
-            f"{what} column", "value", src + _k(key)))
-    red = (pid.IAE_kPa_s - fz.IAE_kPa_s) / pid.IAE_kPa_s * 100
-    out.append(Row(
-        PAPER, "5.4", "Table 7: the fuzzy PID 'halves' the IAE", "halves (50 %)",
-        f"{red:.2f} % ({t7.iloc[0].IAE_kPa_s} -> {t7.iloc[1].IAE_kPa_s} kPa s)", RECOMPUTED,
-        AGREES if abs(red - 50) <= 5 else DOES_NOT_AGREE,
-        "a word, not a number: 50 +- 5 percentage points",
-        "(PID - fuzzy PID) / PID of Table 7's IAE column", "value", src))
-    out.append(Row(
-        PAPER, "5.4", "Table 7: fuzzy PID overshoot below 2 %", f"below {_q('mp_bound')}",
-        f"{t7.iloc[1].M_p_pct} %", RECOMPUTED,
-        AGREES if fz.M_p_pct < _q("mp_bound").value else DOES_NOT_AGREE, "a bound",
-        "Table 7's fuzzy PID overshoot", "bound", src + _k("mp_bound")))
-    out.append(Row(
-        PAPER, "5.2", "Table 7: fuzzy PID rise time 'comparable (and in our tests slightly "
-        "faster)'", "slightly faster rise", f"{t7.iloc[1].t_r_s} vs {t7.iloc[0].t_r_s} s",
-        RECOMPUTED, AGREES if fz.t_r_s < pid.t_r_s else DOES_NOT_AGREE, "a comparison",
-        "Table 7's two rise times", "claim", src))
-    over = fz.M_p_pct / 100 * step_kpa
-    out.append(Row(
-        PAPER, "5.2", "the fuzzy rules keep the pressure within +-2 kPa of the set-point",
-        f"'a no-overshoot constraint that keeps chamber pressure within +-{_q('no_overshoot_band')}'",
-        f"Table 7's fuzzy PID overshoot {t7.iloc[1].M_p_pct} % of the {step_kpa:g} kPa step = "
-        f"{over:.2f} kPa (conventional PID: {pid.M_p_pct / 100 * step_kpa:.2f} kPa)", RECOMPUTED,
-        AGREES if over <= _q("no_overshoot_band").value else DOES_NOT_AGREE,
-        "the overshoot in kPa against the stated band", "M_p of Table 7 times the 60 kPa step; "
-        "the 'no-overshoot constraint' allows an overshoot within the band", "bound",
-        src + _k("no_overshoot_band")))
-    for k, (name, r) in enumerate((("conventional PID", pid), ("fuzzy PID", fz))):
-        bound = (0.1 * step_kpa) ** 2 * r.t_r_s
-        ok = r.ISE_kPa2_s >= bound
-        out.append(Row(
-            PAPER, "Table 7", f"Table 7, {name}: ISE against its own rise time",
-            f"ISE {t7.iloc[k].ISE_kPa2_s} kPa^2 s, t_r {t7.iloc[k].t_r_s} s on the 20 -> 80 kPa "
-            "step",
-            f"ISE >= {bound:.2f} kPa^2 s", RECOMPUTED, AGREES if ok else INCONSISTENT,
-            "a lower bound that needs no assumption: between the 10 % and 90 % crossings the error "
-            f"is at least 10 % of the {step_kpa:g} kPa step for the whole rise time",
-            f"(6 kPa)^2 x {r.t_r_s:g} s = {bound:.2f} kPa^2 s <= {r.ISE_kPa2_s:g}" if ok else
-            f"Table 7 prints t_r = {r.t_r_s:g} s (10-90 % of the 20 -> 80 kPa step) "
-            f"and ISE = {r.ISE_kPa2_s:g} kPa^2 s for the same step; the rise alone contributes at "
-            f"least (6 kPa)^2 x {r.t_r_s:g} s = {bound:.2f} kPa^2 s", "bound", src))
-        window = r.IAE_kPa_s ** 2 / r.ISE_kPa2_s
-        out.append(Row(
-            PAPER, "Table 7", f"Table 7, {name}: integration window of ISE and IAE",
-            "not stated", f"IAE^2 / ISE = {window:.1f} s: ISE and IAE together need a window of "
-            f"at least {window:.0f} s", RECOMPUTED, UNSTATED,
-            "Cauchy-Schwarz, IAE^2 <= ISE x T, exact", "the window over which ISE and IAE were "
-            f"integrated is not given; they are consistent only over at least {window:.0f} s, "
-            "longer than a 10 s level of the square wave (the staircase lasts 45 s or more)",
-            "bound", src))
-    t_r = float(num.t_r_s.max())
-    acc = _q("accumulator")
-    v_max = fill_volume_ml(t_r, table3=None if folder is None else folder / "seed002_table3.csv")
+def fill_volume(t_r: float, accumulator: float, table3: Path | None = None) -> dict:
+    """What Table 3's pump fills in the rise time ``t_r`` (:func:`fill_volume_ml`) against what
+    the ``accumulator`` (mL) and the twin's chamber need.
+
+    Examples
+    --------
+    >>> r = fill_volume(0.32, 300.0)
+    >>> round(r["volume_ml"], 1), round(r["factor"])
+    (18.8, 16)
+    """
     from softact.plants.pressure_loop import PressureLoopPlant
 
-    chamber = PressureLoopPlant.seed002().chamber_ml
-    out.append(Row(
-        PAPER, "Table 7, 4.5, Table 3", "Table 7's rise time against the pump and the accumulator",
-        f"t_r {t_r:g} s (26 -> 74 kPa) with a {acc} accumulator (4.5) and Table 3's pump",
-        f"Table 3's pump at full PWM raises at most {v_max:.1f} mL from 26 to 74 kPa in "
-        f"{t_r:g} s", RECOMPUTED, AGREES if v_max >= acc.value + chamber else INCONSISTENT,
-        "isothermal filling at the pump's full-PWM flow of Table 3 (adiabatic filling is at most "
-        "1.4x faster); any chamber volume adds to the accumulator's",
-        f"Table 7's 0.32 s rise (and the fuzzy PID's 0.28 s) needs ~{(acc.value + chamber) / v_max:.0f}x "
-        f"the flow Table 3's pump gives: the {acc} accumulator of 4.5 alone cannot be filled "
-        "that fast; notebook 07's plant with a 10 mL accumulator lands on Table 7's rise times",
-        "bound", ("seed002_table7:t_r_s", "seed002_table3") + _k("accumulator", "table7_step")))
-    out.append(Row(
-        PAPER, "Table 7, 4.1", "Table 7's total variation of the control signal in kPa",
-        "TV in kPa (Table 7)", "the controller's output is the pump's PWM duty (4.1); notebook 07 "
-        "reports the TV of that command in % PWM", RECOMPUTED, UNSTATED,
-        "a unit", "which signal in kPa the TV sums is not stated (the set-point of an inner "
-        "loop, or the measured pressure?); the workbook uses the PWM command", "claim",
-        ("seed002_table7:TV_kPa",)))
-    return out
+    volume = fill_volume_ml(float(t_r), table3=table3)
+    needed = float(accumulator) + PressureLoopPlant.seed002().chamber_ml
+    return {"volume_ml": volume, "needed_ml": needed, "factor": needed / volume}
+
+
+def overshoot_kpa(fuzzy: float, pid: float, step: float) -> dict:
+    """Overshoots in % of a ``step`` (kPa) as kPa.
+
+    >>> overshoot_kpa(1.8, 6.5, 60.0)
+    {'fuzzy_kpa': 1.08, 'pid_kpa': 3.9}
+    """
+    return {"fuzzy_kpa": round(fuzzy / 100 * step, 12), "pid_kpa": round(pid / 100 * step, 12)}
+
+
+def step_integrals(t_r: float, ise: float, iae: float, step: float, level: float) -> dict:
+    """What a step's rise time and its ISE imply: the ISE of the rise alone (the error is at
+    least 10 % of the ``step`` for the whole 10-90 % rise time ``t_r``), the largest IAE over a
+    ``level`` seconds long (Cauchy-Schwarz, IAE^2 <= T ISE) and the shortest window for both.
+
+    Examples
+    --------
+    >>> r = step_integrals(0.32, 4.21, 18.9, 60.0, 10.0)   # (6 kPa)^2 0.32 s; sqrt(10 x 4.21)
+    >>> round(r["ise_min"], 2), round(r["iae_max"], 2), round(r["window"], 1)
+    (11.52, 6.49, 84.8)
+    """
+    return {"ise_min": (0.1 * step) ** 2 * t_r, "iae_max": math.sqrt(level * ise),
+            "window": iae ** 2 / ise}
 
 
 # ----------------------------------------------------------------------------- materials
@@ -638,7 +582,7 @@ def paper_rows(folder: str | Path | None = None) -> list[Row]:
     """Seed 002's numbers recomputed from its own tables and text (``folder``: the tables,
     default ``data/paper/``)."""
     folder = Path(folder) if folder is not None else None
-    return (claims.build(SEED, "paper", folder) + _table7_rows(folder)
+    return (claims.build(SEED, "paper", folder)
             + _material_rows(folder) + [_bending_row(folder)] + _fabrication_rows()
             + _pump_rows(folder) + [_valve_row()] + _controller_design_rows(folder)
             + _design_rows())
