@@ -24,9 +24,9 @@ __all__ = ["CHECKS", "rounds_to", "overlaps_rounding", "improvement", "reduction
            "bound", "between", "identity", "count", "reading"]
 
 
-def rounds_to(value, printed, scale: float = 1.0) -> dict:
+def rounds_to(value, printed, scale=1.0) -> dict:
     """Whether ``scale x value`` rounds to ``printed`` at its printed precision; with lists,
-    whether each value rounds to its printed number.
+    whether each value (times its scale, when ``scale`` is a list) rounds to its printed number.
 
     Examples
     --------
@@ -36,7 +36,9 @@ def rounds_to(value, printed, scale: float = 1.0) -> dict:
     True
     """
     if isinstance(value, (list, tuple)):
-        return {"ok": all(rounds_to(v, p)["ok"] for v, p in zip(value, printed, strict=True))}
+        scales = scale if isinstance(scale, (list, tuple)) else [scale] * len(value)
+        return {"ok": all(rounds_to(v, p, k)["ok"]
+                          for v, p, k in zip(value, printed, scales, strict=True))}
     value = scale * float(value)
     return {"ok": _rounds_to(value, format(printed, "t") if hasattr(printed, "text")
                              else str(printed)), "value": round(value, 12)}
@@ -83,17 +85,19 @@ def reduction_at_least(before: float, after: float, claimed: float, share: float
     return {"ok": value >= share * claimed, "value": value, "needed": share * claimed}
 
 
-def bound(value: float, limit: float, side: str = "above") -> dict:
+def bound(value, limit, side: str = "above") -> dict:
     """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit) or
-    ``"below"`` (value >= limit).
+    ``"below"`` (value >= limit); with lists, each value by its limit.
 
     Examples
     --------
-    >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"]
-    (True, False)
+    >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"], bound([92, 100], [100, 120])["ok"]
+    (True, False, True)
     """
     if side not in ("above", "below"):
         raise ValueError(f"bound: side {side!r} is not 'above' or 'below'")
+    if isinstance(value, (list, tuple)):
+        return {"ok": all(bound(v, m, side)["ok"] for v, m in zip(value, limit, strict=True))}
     ok = value <= limit if side == "above" else value >= limit
     return {"ok": bool(ok), "value": value, "limit": limit, "margin": limit - value}
 

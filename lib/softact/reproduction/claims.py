@@ -140,8 +140,8 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     if "compute" in entry:
         fn = _function(entry["compute"])
         wanted = inspect.signature(fn).parameters
-        got = fn(**{k: v for k, v in ns.items() if k in wanted},
-                 **{k: v for k, v in context.items() if k in wanted})
+        given = ns | context | ({"folder": Path(folder)} if folder is not None else {})
+        got = fn(**{k: v for k, v in given.items() if k in wanted})
         if got is None:
             return Row(paper, text("section"), text("item"), text("paper"), entry["not_run"],
                        kind, NOT_RUN, text("tolerance"), test=entry.get("test", "value"),

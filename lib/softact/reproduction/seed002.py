@@ -27,23 +27,16 @@ from scipy import integrate, optimize, stats
 
 from softact import metrics, paths
 from softact.reproduction import claims
-from softact.reproduction.common import (AGREES, DISAGREES_OUTSIDE, DOES_NOT_AGREE, DOES_NOT_HOLD,
-                                         HOLDS, INCONSISTENT, LAB, NOT_RUN, OUTSIDE,
-                                         RECOMPUTED, TWIN, UNSTATED, Row, decimals,
-                                         load_results, quoted, rounds_to)
+from softact.reproduction.common import (DOES_NOT_HOLD, HOLDS, LAB, NOT_RUN, TWIN, Row,
+                                         decimals, load_results, quoted)
 
 __all__ = ["rows", "paper_rows", "pressure_loop_rows", "sigma_bound", "fill_volume_ml",
-           "tube_pressure_kpa", "scale_factor", "RESULTS", "OUTSIDE_SOURCE"]
+           "tube_pressure_kpa", "scale_factor", "RESULTS"]
 
 PAPER = "seed 002"
 SEED = "seed002"
 #: The results notebook 07 saves (:func:`softact.reproduction.common.save_results`).
 RESULTS = "07_pressure_loop"
-#: The outside data the Table 1 rows are judged against.
-OUTSIDE_SOURCE = ("Smooth-On, Ecoflex 00-20 technical bulletin (a Shore 00-20 platinum silicone): "
-                  "tensile strength 160 psi (1.1 MPa), 100 % modulus 8 psi (0.055 MPa), "
-                  "elongation at break 845 %")
-_ECOFLEX = {"strength_MPa": 1.1, "modulus_100_MPa": 0.055, "elongation_pct": 845.0}
 
 
 def _q(key: str):
@@ -212,7 +205,7 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
     return float(t_s / seconds_per_ml)
 
 
-def fill_volume(t_r: float, accumulator: float, table3: Path | None = None) -> dict:
+def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> dict:
     """What Table 3's pump fills in the rise time ``t_r`` (:func:`fill_volume_ml`) against what
     the ``accumulator`` (mL) and the twin's chamber need.
 
@@ -224,7 +217,8 @@ def fill_volume(t_r: float, accumulator: float, table3: Path | None = None) -> d
     """
     from softact.plants.pressure_loop import PressureLoopPlant
 
-    volume = fill_volume_ml(float(t_r), table3=table3)
+    volume = fill_volume_ml(float(t_r), table3=None if folder is None
+                            else folder / "seed002_table3.csv")
     needed = float(accumulator) + PressureLoopPlant.seed002().chamber_ml
     return {"volume_ml": volume, "needed_ml": needed, "factor": needed / volume}
 
@@ -274,318 +268,202 @@ def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: f
     return 1000.0 * integrate.quad(lambda lam: dw(lam) / (lam * lam - 1.0), lam_b, stretch)[0]
 
 
-def _material_rows(folder) -> list[Row]:
+def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
+                  modulus_100: float) -> dict:
+    """Table 1's uniaxial nominal stress (MPa) at ``stretch`` and at stretch 2, and their
+    ratios to a data sheet's ``strength`` and 100 % ``modulus_100`` (MPa).
+
+    Examples
+    --------
+    >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
+    >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
+    (0.35, 1.0, 0.2)
+    """
     from softact.materials.yeoh import yeoh_stress
 
-    t1 = _strings("seed002_table1", folder)
-    c10_txt, c20_txt = t1.c10_MPa.iloc[0], t1.c20_MPa.iloc[0]
-    c = np.array([float(c10_txt), float(c20_txt)])
-    lam_max = _q("stretch_max")
-    s_max = float(yeoh_stress(lam_max.value, c))
-    s2 = float(yeoh_stress(2.0, c))
-    out = [Row(
-        PAPER, "Table 1, 3.1", "Table 1: uniaxial nominal stress at the ultimate stretch",
-        f"C10 = {c10_txt} MPa, C20 = {c20_txt} MPa; lambda_max ~ {lam_max.text} for a Shore "
-        "00-20 silicone", f"{s_max:.2f} MPa at stretch {lam_max.text}", OUTSIDE, DISAGREES_OUTSIDE,
-        "an order of magnitude: the data sheet of one Shore 00-20 platinum silicone; grades of "
-        "the same hardness differ by far less than a factor 10",
-        f"{OUTSIDE_SOURCE}. Table 1 predicts {s_max / _ECOFLEX['strength_MPa']:.0f}x that "
-        "silicone's breaking stress at the stretch the paper quotes", "value",
-        ("seed002_table1",) + _k("stretch_max")),
-        Row(PAPER, "Table 1", "Table 1: uniaxial nominal stress at 100 % strain",
-            f"C10 = {c10_txt} MPa for a Shore 00-20 silicone",
-            f"{s2:.2f} MPa at stretch 2 (initial shear modulus 2 C10 = {2 * c[0]:.2f} MPa)",
-            OUTSIDE, DISAGREES_OUTSIDE,
-            "an order of magnitude, as for the row above",
-            f"{OUTSIDE_SOURCE}. Table 1 gives {s2 / _ECOFLEX['modulus_100_MPa']:.0f}x the 100 % "
-            "modulus: C10 = 0.886 MPa is the stiffness of a Shore A 60-70 rubber", "value",
-            ("seed002_table1",) + _k("shear_modulus"))]
-    same = rounds_to(c[0], _q("c10_text").text) and rounds_to(c[1] * 1e5, "7.40")
-    out.append(Row(
-        PAPER, "3.1, Table 1", "Yeoh coefficients quoted in the text against Table 1",
-        f"C10 = {_q('c10_text').text} MPa, C20 = 7.40 x 10^-5 MPa", f"Table 1: {c10_txt}, "
-        f"{c20_txt} MPa", RECOMPUTED, AGREES if same else DOES_NOT_AGREE,
-        "the text rounds Table 1 to 3 significant digits", "3.1's text against Table 1",
-        "identity",
-        ("seed002_table1",) + _k("c10_text", "c20_text")))
-    out.append(Row(
-        PAPER, "3.2", "initial shear modulus of the Yeoh model", "mu = 2 C10",
-        "d(W)/d(I1) at I1 = 3 is C10, so mu = 2 C10 for the two-term Yeoh energy", RECOMPUTED,
-        AGREES, "an identity of the model", "W = C10 (I1 - 3) + C20 (I1 - 3)^2 has dW/dI1 = "
-        "C10 in the reference state, and mu = 2 dW/dI1 there", "identity", _k("shear_modulus")))
-    strain = (lam_max.value - 1) * 100
-    lo, hi = (lam_max.value - 0.05 - 1) * 100, (lam_max.value + 0.05 - 1) * 100
-    limit = _q("strain_limit")
-    out.append(Row(
-        PAPER, "3.1", "strain limit from the ultimate stretch", f"lambda_max ~ {lam_max.text}: a "
-        f"strain limit of ~{limit}", f"strain = lambda - 1 = {strain:.0f} % ({lo:.0f}-{hi:.0f} % "
-        f"for lambda {lam_max.value - 0.05:.2f}-{lam_max.value + 0.05:.2f})", RECOMPUTED,
-        AGREES if lo <= limit.value <= hi else INCONSISTENT,
-        "lambda printed to 0.1 (+-0.05)",
-        f"3.1 gives lambda_max ~ {lam_max.text} and, in the same sentence, a strain limit of "
-        f"~{limit}: a stretch of {lam_max.text} is a strain of {strain:.0f} % (420 % is lambda "
-        "= 5.2)", "value", _k("stretch_max", "strain_limit")))
-    wall = _q("wall_strain")
-    sf = limit.value / wall.value
-    out.append(Row(
-        PAPER, "3.1", "safety factor of the strain limit over the simulated wall strain",
-        f"greater than {_q('safety_factor').text} ({limit} over {wall} at "
-        f"{_q('wall_strain_kpa')})", f"{limit.text} / {wall.text} = {sf:.2f} "
-        f"({strain:.0f} / {wall.text} = {strain / wall.value:.2f} with lambda - 1)", RECOMPUTED,
-        AGREES if min(sf, strain / wall.value) > _q("safety_factor").value else DOES_NOT_AGREE,
-        "a bound; holds with either reading of the strain limit",
-        "3.1's strain limit over its maximum simulated wall strain", "bound",
-        _k("safety_factor", "strain_limit", "wall_strain", "wall_strain_kpa", "stretch_max")))
-    r_in = _q("chamber_radius").value
-    wall_mm = _q("radius_outer").value - _q("chamber_offset").value - r_in
-    p_need = tube_pressure_kpa(1 + wall.value / 100, c[0], c[1], r_in, r_in + wall_mm)
-    lam90 = optimize.brentq(lambda lam: tube_pressure_kpa(lam, c[0], c[1], r_in, r_in + wall_mm)
-                            - _q("wall_strain_kpa").value, 1.0 + 1e-9, 1 + wall.value / 100)
-    out.append(Row(
-        PAPER, "3.1, 3.2", "maximum simulated wall strain at 90 kPa",
-        f"~{wall} at {_q('wall_strain_kpa')} (Abaqus, Table 1's coefficients)",
-        f"a Yeoh tube of Table 1 with the chamber's radius {r_in:g} mm and the thinnest wall "
-        f"{wall_mm:g} mm reaches {(lam90 - 1) * 100:.1f} % hoop strain at 90 kPa and needs "
-        f"{p_need:.0f} kPa for {wall}", RECOMPUTED, DOES_NOT_AGREE,
-        "a plane-strain thick-walled tube (exact for that geometry); the chamber's eccentric "
-        "wall has more material on most sides (more pressure) and closed ends allow axial "
-        "extension (less): a local concentration would have to be "
-        f"~{wall.value / ((lam90 - 1) * 100):.0f}x the ring's strain for the two to agree",
-        f"the simulation section also loads the model to {_q('sim_load_max')} at most (3.2); the "
-        "FE model itself is not published", "value",
-        ("seed002_table1",) + _k("wall_strain", "wall_strain_kpa", "chamber_radius",
-                                 "chamber_offset", "radius_outer", "sim_load_max")))
-    return out
+    c = np.array([float(c10), float(c20)])
+    top, two = float(yeoh_stress(float(stretch), c)), float(yeoh_stress(2.0, c))
+    return {"stress_max": top, "stress_2": two, "mu": 2 * float(c[0]),
+            "strength_ratio": top / strength, "modulus_ratio": two / modulus_100}
 
 
-def _bending_row(folder) -> Row:
+def strain_of_stretch(stretch: str, limit: float, wall: float = math.nan) -> dict:
+    """The strain ``lambda - 1`` (%) of a printed ``stretch`` and its range over the rounding,
+    and the safety factors of a strain ``limit`` and of that strain over a ``wall`` strain.
+
+    Examples
+    --------
+    >>> r = strain_of_stretch("6.2", 420, 190)
+    >>> round(r["strain"]), round(r["lo"]), round(r["safety_limit"], 2), round(r["safety_min"], 2)
+    (520, 515, 2.21, 2.21)
+    """
+    lam, h = float(stretch), _half(str(stretch))
+    strain = (lam - 1) * 100
+    safety = (limit / wall, strain / wall)
+    return {"strain": strain, "lo": (lam - h - 1) * 100, "hi": (lam + h - 1) * 100,
+            "lam_lo": lam - h, "lam_hi": lam + h, "safety_limit": safety[0],
+            "safety_strain": safety[1], "safety_min": min(safety)}
+
+
+def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, offset: float,
+                r_out: float) -> dict:
+    """A Yeoh tube with the chamber's radius and its thinnest wall: the hoop strain (%) at
+    ``at`` kPa, the pressure a ``wall`` % strain needs, and how many times the ring's strain
+    the printed one is (:func:`tube_pressure_kpa`).
+
+    Examples
+    --------
+    >>> r = tube_strain(0.886, 7.4e-5, 190, 90, 3.5, 5, 10)
+    >>> r["wall_mm"], round(r["strain_at"], 1), round(r["p_need"])
+    (1.5, 5.5, 615)
+    """
+    c10, c20, wall = float(c10), float(c20), float(wall)
+    wall_mm = float(r_out) - float(offset) - float(r_in)
+    outer = float(r_in) + wall_mm
+
+    def pressure(lam):
+        return tube_pressure_kpa(lam, c10, c20, float(r_in), outer)
+
+    lam = optimize.brentq(lambda x: pressure(x) - float(at), 1.0 + 1e-9, 1 + wall / 100)
+    return {"wall_mm": wall_mm, "strain_at": (lam - 1) * 100, "p_need": pressure(1 + wall / 100),
+            "concentration": wall / ((lam - 1) * 100)}
+
+
+def bending(a60: float, a80: float, length: float, folder: Path | None = None) -> dict:
+    """Table 8's simulated single-chamber tips at 60 and 80 kPa, the angles a constant-curvature
+    bend of ``length`` mm gives them, and the tip ratio the printed angles imply.
+
+    Examples
+    --------
+    >>> r = bending(16, 82, 105)
+    >>> round(r["tip60"], 2), round(r["angle60"]), round(r["ratio_angles"], 2)
+    (17.1, 19, 4.34)
+    """
     t8 = _strings("seed002_table8", folder).astype(float)
-    length = _q("length").value
 
     def tip(theta):        # lateral tip displacement of a constant-curvature bend, mm
-        return length * (1 - np.cos(theta)) / theta if theta else 0.0
+        return float(length) * (1 - np.cos(theta)) / theta if theta else 0.0
 
     single = {p: float(np.hypot(*t8[(t8.p_A_kPa == p) & (t8.p_B_kPa == 0) & (t8.p_C_kPa == 0)]
                                 [["x_sim_mm", "y_sim_mm"]].to_numpy()[0])) for p in (60.0, 80.0)}
-    implied = {p: math.degrees(optimize.brentq(lambda th: tip(th) - d, 1e-6, math.pi))
-               for p, d in single.items()}
-    a60, a80 = _q("bend_60_deg").value, _q("bend_80_deg").value
-    ratio_angles = tip(math.radians(a80)) / tip(math.radians(a60))
-    ratio_t8 = single[80.0] / single[60.0]
-    return Row(
-        PAPER, "3.3, Table 8", "Fig. 11: single-chamber bending angles of the simulation",
-        f"{_q('bend_60_deg').text}° at {_q('bend_60_kpa')}, about {_q('bend_80_deg').text}° at "
-        f"{_q('bend_80_kpa')} (0° at {_q('bend_zero_kpa')})",
-        f"Table 8's simulated tips (single chamber) {single[60.0]:.2f} and {single[80.0]:.2f} mm "
-        f"imply {implied[60.0]:.0f}° and {implied[80.0]:.0f}° over {length:g} mm; the angles "
-        f"imply a tip ratio 80/60 kPa of {ratio_angles:.2f}, Table 8 gives {ratio_t8:.2f}",
-        RECOMPUTED, UNSTATED,
-        "the ratio of the two tip displacements, which does not depend on the bending length",
-        "the paper gives neither the deformed shape nor the bending length; assumption: a "
-        "constant-curvature bend whose tip the camera sees in the plane normal to the base axis "
-        "(6.1.2). Under it Fig. 11's 16° and 82° and Table 8's simulated tips (both from the "
-        "same Abaqus model) cannot both hold; axial elongation would raise the 80 kPa tip "
-        "further, not lower it", "value",
-        ("seed002_table8",) + _k("bend_60_deg", "bend_60_kpa", "bend_80_deg", "bend_80_kpa",
-                                 "bend_zero_kpa", "bend_zero_deg", "length"))
+    angle = {p: math.degrees(optimize.brentq(lambda th: tip(th) - d, 1e-6, math.pi))
+             for p, d in single.items()}
+    return {"tip60": single[60.0], "tip80": single[80.0], "angle60": angle[60.0],
+            "angle80": angle[80.0], "ratio_table": single[80.0] / single[60.0],
+            "ratio_angles": float(tip(math.radians(float(a80))) / tip(math.radians(float(a60))))}
 
 
-def _fabrication_rows() -> list[Row]:
-    d_mold, r_out = _q("mold_diameter"), _q("radius_outer")
-    return [
-        Row(PAPER, "2.2, 3.2", "mould diameter against the actuator's outer radius",
-            f"outer shell inner diameter {d_mold} (2.2)", f"2 x R = 2 x {r_out} = "
-            f"{2 * r_out.value:g} mm (3.2)", RECOMPUTED,
-            AGREES if d_mold.value == 2 * r_out.value else DOES_NOT_AGREE, "exact",
-            "the mould of 2.2 against the model of 3.2", "identity",
-            _k("mold_diameter", "radius_outer")),
-        Row(PAPER, "2.2, 3.2", "the cast silicone's shape",
-            f"a {_q('annular_gap')} annular gap around one concentric PLA core (2.2)",
-            f"three chambers of r = {_q('chamber_radius')} at d = {_q('chamber_offset')} inside "
-            f"R = {r_out} (3.2) leave walls of {r_out.value - _q('chamber_offset').value - _q('chamber_radius').value:g} mm",
-            RECOMPUTED, INCONSISTENT, "the geometry as stated",
-            "2.2 casts the silicone into 'the 2 mm annular gap' around 'a fully filled PLA core' "
-            "kept 'concentric' (a single-lumen tube of 2 mm wall), yet says this leaves 'a "
-            "three-chamber cavity'; 3.2's design has three 3.5 mm chambers 5 mm off the axis",
-            "claim", _k("annular_gap", "chamber_radius", "chamber_offset", "radius_outer")),
-        Row(PAPER, "2.2", "the mould's inner core",
-            f"'made of {_q('core_steel').text} stainless steel' (2.2, paragraph 3)",
-            f"'the softened PLA core can be withdrawn' after {_q('core_pla_temperature')} "
-            "(2.2, paragraph 4)", RECOMPUTED, INCONSISTENT, "the materials as stated",
-            "2.2 first makes the inner core of 304 stainless steel, then of PLA softened at "
-            "180 °C and withdrawn; it also describes lost-wax casting, which neither core needs",
-            "claim", _k("core_steel", "core_pla_temperature")),
-    ]
+def wall(r: float, d: float, r_out: float) -> dict:
+    """The thinnest wall (mm) of a chamber of radius ``r`` at ``d`` from the axis of a
+    cylinder of radius ``r_out``.
+
+    >>> wall(3.5, 5, 10)
+    {'wall_mm': 1.5}
+    """
+    return {"wall_mm": float(r_out) - float(d) - float(r)}
+
+
+def image_scale(pixels: float, r_out: float) -> dict:
+    """The outer circumference (mm) and what one pixel of ``pixels`` along it (or along the
+    diameter) is in mm.
+
+    >>> {k: round(v, 3) for k, v in image_scale(160, 10).items()}
+    {'circumference': 62.832, 'per_pixel': 0.393, 'per_pixel_diameter': 0.125}
+    """
+    c = 2 * math.pi * float(r_out)
+    return {"circumference": c, "per_pixel": c / float(pixels),
+            "per_pixel_diameter": 2 * float(r_out) / float(pixels)}
+
+
+def pressure_top(band: float, top_set: float) -> dict:
+    """The highest pressure the loop allows: the top set point plus the band.
+
+    >>> pressure_top(2, 90.0)
+    {'top': 92.0}
+    """
+    return {"top": top_set + float(band)}
 
 
 # ----------------------------------------------------------------------------- pump and valve
-def _pump_rows(folder) -> list[Row]:
+def pump_cubics(folder: Path | None = None) -> dict:
+    """Eq. 6's cubics at Table 3's duties against Table 3 (worst miss relative to each
+    coefficient's range, and the least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
+
+    Examples
+    --------
+    >>> r = pump_cubics()
+    >>> r["eq7_equal"], r["eq7_size"], round(r["worst"], 2), r["r2_max"]
+    (20, 20, 0.71, 1.0)
+    """
     t3 = _strings("seed002_table3", folder).astype(float)
     eq6 = _strings("seed002_eq6", folder)
     u = t3.pwm_pct.to_numpy()
-    col = {"a4": "a4_kPa_per_Lpm4", "a3": "a3_kPa_per_Lpm3", "a2": "a2_kPa_per_Lpm2",
-           "a1": "a1_kPa_per_Lpm", "a0": "a0_kPa"}
     worst, parts = 0.0, []
-    for name, c in col.items():
+    for name, col in (("a4", "a4_kPa_per_Lpm4"), ("a3", "a3_kPa_per_Lpm3"),
+                      ("a2", "a2_kPa_per_Lpm2"), ("a1", "a1_kPa_per_Lpm"), ("a0", "a0_kPa")):
         b = eq6[eq6.coefficient == name].sort_values("power_of_U", ascending=False)
-        printed = b.value.astype(float).to_numpy()
-        table = t3[c].to_numpy()
-        refit = np.polyfit(u, table, 3)
-        err = np.polyval(printed, u) - table
-        worst = max(worst, float(np.abs(err).max() / np.abs(table).max()))
-        parts.append(f"{name}: Eq. 6 misses Table 3 by up to {np.abs(err).max():.0f} "
-                     f"(Table 3 range {table.min():g} to {table.max():g}); least squares gives "
-                     f"b3..b0 = {', '.join(f'{v:.4g}' for v in refit)}")
+        table = t3[col].to_numpy()
+        miss = np.abs(np.polyval(b.value.astype(float).to_numpy(), u) - table).max()
+        worst = max(worst, float(miss / np.abs(table).max()))
+        parts.append(f"{name}: Eq. 6 misses Table 3 by up to {miss:.0f} (Table 3 range "
+                     f"{table.min():g} to {table.max():g}); least squares gives b3..b0 = "
+                     + ", ".join(f"{v:.4g}" for v in np.polyfit(u, table, 3)))
     eq7 = eq6.eq7_printed.str.replace(" ", "", regex=False).astype(float).to_numpy()
-    eq6_abs = np.abs(eq6.value.astype(float).to_numpy())
-    return [
-        Row(PAPER, "4.3, Table 3", "Eq. 6: the cubic in PWM of each pump coefficient",
-            "the least-squares cubics through Table 3's coefficients (Eq. 6)",
-            "; ".join(parts), RECOMPUTED, DOES_NOT_AGREE if worst > 0.05 else AGREES,
-            "Eq. 6 evaluated at Table 3's nine duties should stay within the cubic's residual; "
-            "it misses by more than the coefficients themselves",
-            "signs lost in the text are read from the printed '+' and from Eq. 7 (see "
-            "data/paper/seed002_eq6.csv); no choice of the 16 sign patterns per coefficient "
-            "brings Eq. 6 within 10 % of Table 3", "value",
-            ("seed002_table3", "seed002_eq6") + _k("eq6")),
-        Row(PAPER, "4.3", "Eq. 7 is Eq. 6 substituted into Eq. 4",
-            "20 coefficients of Eq. 7", f"{int(np.isclose(eq7, eq6_abs).sum())} of {eq7.size} "
-            "equal Eq. 6's (202.04 printed as '202.0 4')", RECOMPUTED,
-            AGREES if np.allclose(eq7, eq6_abs) else DOES_NOT_AGREE,
-            "the same digits", "data/paper/seed002_eq6.csv holds both equations' coefficients as "
-            "printed", "identity", ("seed002_eq6",) + _k("eq7")),
-        Row(PAPER, "Table 3", "Table 3: goodness of fit R^2 of the pump quartics",
-            f"R^2 {t3.r2.min():g}-{t3.r2.max():g}", "the plant model uses the quartics as printed",
-            LAB, LAB, "the fits' data (Fig. 17, 20 readings per point) are not published",
-            "R^2 needs the measured pressure-flow points, which only Fig. 17 shows", "value",
-            ("seed002_table3:r2",)),
-    ]
+    same = np.isclose(eq7, np.abs(eq6.value.astype(float).to_numpy()))
+    return {"worst": worst, "parts": "; ".join(parts), "eq7_equal": int(same.sum()),
+            "eq7_size": int(same.size), "r2_min": float(t3.r2.min()),
+            "r2_max": float(t3.r2.max())}
 
 
-def _valve_row() -> Row:
+def valve_flows() -> dict:
+    """The twin's valve (Eq. 8, leading coefficient negative) at 20, 50 and 80 kPa, as text.
+
+    >>> valve_flows()["flows"].split(", ")[0]
+    '4.50 L/min at 20 kPa'
+    """
     from softact.plants.pressure_loop import SolenoidValve
 
     v = SolenoidValve()
-    return Row(
-        PAPER, "4.4", "Eq. 8: the valve's pressure-flow fit",
-        "quartic fit to 20 averaged measurements (Fig. 19-20)",
-        "the plant uses Eq. 8 with its leading coefficient read as negative: "
-        + ", ".join(f"{v.flow(p):.2f} L/min at {p:g} kPa" for p in (20.0, 50.0, 80.0)),
-        LAB, LAB, "the valve's measurements are not published",
-        "the minus signs of Eq. 8 were lost in the text; a positive leading coefficient would make "
-        "the flow grow without bound", "value", _k("eq8"))
+    return {"flows": ", ".join(f"{v.flow(p):.2f} L/min at {p:g} kPa" for p in (20.0, 50.0, 80.0))}
 
 
-def _controller_design_rows(folder) -> list[Row]:
+def rule_tables(folder: Path | None = None) -> dict:
+    """Tables 4-6 as the set centres of their labels (NB ... PB = -1 ... 1): the changes in the
+    rows of large |e| (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
+    cells are antisymmetric, dK(-e, -ec) = -dK(e, ec).
+
+    Examples
+    --------
+    >>> r = rule_tables()
+    >>> r["rules"], r["kp_nb"], r["kp_large_min"], r["ki_large_added"]
+    (75, '4 raised, 0 lowered', -1.0, 4)
+    """
     from softact.control.fuzzy import FIVE_TERMS, term_centres
 
     centre = dict(zip(FIVE_TERMS, term_centres(len(FIVE_TERMS))))
-    tables = {}
-    for n in (4, 5, 6):
-        t = _strings(f"seed002_table{n}", folder).set_index("e")
-        tables[n] = np.array([[centre[t.loc[e, f"ec_{c}"].strip()] for c in FIVE_TERMS]
-                              for e in FIVE_TERMS])
-    out = []
-    claimed = {4: ("dKp", "PS"), 5: ("dKi", "NB"), 6: ("dKd", "PB")}
-    for n, (what, label) in claimed.items():
-        got = _strings(f"seed002_table{n}", folder).set_index("e").loc["PB", "ec_NB"]
-        ok = got == label
-        out.append(Row(
-            PAPER, "5.3 (4), Table %d" % n, f"the rule at e = PB, ec = NB: {what}",
-            f"{what} = {label} (5.3 (4))", f"Table {n}: {got}", RECOMPUTED,
-            AGREES if ok else INCONSISTENT, "the same label",
-            f"Table {n}'s cell at row e = PB, column ec = NB" if ok else
-            f"5.3 (4) derives {what} = {label} for e = PB, ec = NB; Table {n}'s "
-            f"cell (row e = PB, column ec = NB, both ordered NB ... PB) holds {got}", "identity",
-            (f"seed002_table{n}",)))
+    kp, ki, kd = (np.array([[centre[t.loc[e, f"ec_{c}"].strip()] for c in FIVE_TERMS]
+                            for e in FIVE_TERMS])
+                  for t in (_strings(f"seed002_table{n}", folder).set_index("e")
+                            for n in (4, 5, 6)))
+
+    def signs(cells):
+        return f"{int((cells > 0).sum())} raised, {int((cells < 0).sum())} lowered"
 
     def anti(t):
         return int((t == -t[::-1, ::-1]).sum())
 
-    def signs(row):
-        return f"{int((row > 0).sum())} raised, {int((row < 0).sum())} lowered"
-
-    kp, ki, kd = tables[4], tables[5], tables[6]
-    large = [0, 4]
-    kp_ok = bool((kp[large] >= 0).all() and (kp[large].mean(axis=1) > 0).all())
-    out.append(Row(
-        PAPER, "5.3 (3), Table 4", "Table 4 against 'increase k_p when |e| is large'",
-        "'increase k_p when |e| is large'", f"e = NB: {signs(kp[0])}; e = PB: {signs(kp[4])}",
-        RECOMPUTED, AGREES if kp_ok else INCONSISTENT,
-        "the sign of every change in the rows of large |e| (set centres NB ... PB = -1 ... 1)",
-        f"Table 4 never lowers K_p in the rows of large |e| (antisymmetric in {anti(kp)} of 25 "
-        "cells)" if kp_ok else f"5.3 (3) says Tables 4-6 follow the Mac Vicar-Whelan heuristics; "
-        f"Table 4 is antisymmetric, dKp(-e, -ec) = -dKp(e, ec), in {anti(kp)} of 25 cells: it "
-        "raises K_p for a large negative error and lowers it for a large positive one, i.e. it "
-        "acts on the sign of e, not on |e|", "claim", ("seed002_table4",)))
-    ki_ok = bool((ki[large] <= 0).all())
-    out.append(Row(
-        PAPER, "5.3 (3), Table 5", "Table 5 against 'add k_i only when |e| is small'",
-        "'add k_i only when |e| is small to prevent wind-up'",
-        f"K_i added in {int((ki[large] > 0).sum())} of the 10 cells of large |e|",
-        RECOMPUTED, AGREES if ki_ok else INCONSISTENT, "the sign of every change in the rows of "
-        "large |e|", "Table 5 adds no K_i in the rows of large |e|" if ki_ok else
-        f"Table 5 is antisymmetric in {anti(ki)} of 25 cells; "
-        "its largest increases (PB) lie in the rows e = PS and PB, where the error is large "
-        "and positive, against 5.3 (3)'s rule", "claim", ("seed002_table5",)))
-    steep, flat = [0, 4], [1, 2, 3]
-    kd_ok = bool((kd[:, steep] >= 0).all()) and kd[:, steep].mean() > kd[:, flat].mean()
-    out.append(Row(
-        PAPER, "5.3 (3), Table 6", "Table 6 against 'raise k_d when the error slope is steep'",
-        "'raise k_d when the error slope is steep to improve phase lead'",
-        f"columns ec = NB, PB: {signs(kd[:, steep].ravel())}, mean {kd[:, steep].mean():+.2f}; "
-        f"columns ec = NS ... PS: mean {kd[:, flat].mean():+.2f}", RECOMPUTED,
-        AGREES if kd_ok else INCONSISTENT, "no lowering in the steep columns, and a higher mean "
-        "there", f"steep-slope cells lowering K_d: {int((kd[:, steep] < 0).sum())} of 10",
-        "claim", ("seed002_table6",)))
-    n_rules = sum(t.size for t in tables.values())
-    out.append(Row(
-        PAPER, "5.3", "the size of the rule base", "'Three 5 x 5 tables' (5.3 (3)); 'the "
-        "resulting 5 x 5 x 5 rule-base'", f"Tables 4-6 hold {n_rules} rules (a 5 x 5 x 5 base "
-        "would hold 125)", RECOMPUTED, INCONSISTENT, "a count",
-        "5.3 defines three 5 x 5 tables and then calls the result a 5 x 5 x 5 rule base",
-        "identity", _k("tables_5x5", "rulebase_555") + ("seed002_table4",)))
-    return out
-
-
-def _design_rows() -> list[Row]:
-    rng, band, rating, burst = (_q(k) for k in ("range_monotonic", "limit_band", "rating",
-                                                  "burst"))
-    top = 90.0 + band.value
-    return [
-        Row(PAPER, "4.1", "pressure limits of the loop", f"set points in 0-90 kPa, +-{band} "
-            f"around them, below the {rating} rating and the >{burst} burst region",
-            f"90 + {band.text} = {top:g} kPa", RECOMPUTED,
-            AGREES if top < rating.value < burst.value else DOES_NOT_AGREE, "bounds",
-            "4.1's own limits", "bound", _k("range_monotonic", "limit_band", "rating", "burst")),
-        Row(PAPER, "5.3 (5)", "scaling factors alpha of Eq. 17",
-            f"alpha_p = {_q('alpha_p').text}, alpha_i = {_q('alpha_i').text}, alpha_d = "
-            f"{_q('alpha_d').text}, optimal by IAE on a 20 -> 70 kPa hardware step",
-            "notebook 07 uses them as given and tunes the fuzzy input scales on its plant model",
-            LAB, LAB, "tuned on the lab's hardware",
-            "the IAE they minimise is the lab actuator's", "value",
-            _k("alpha_p", "alpha_i", "alpha_d", "alpha_step")),
-        Row(PAPER, "6.1.2, 3.2, Table 8", "image scale against the coordinates' precision",
-            f"outer circumference {_q('pixels').text} pixels (6.1.2); coordinates to 0.01 mm "
-            "(Table 8)", f"circumference 2 pi x {_q('radius_outer')} = "
-            f"{2 * math.pi * _q('radius_outer').value:.1f} mm: "
-            f"{2 * math.pi * _q('radius_outer').value / _q('pixels').value:.2f} mm per pixel "
-            f"({2 * _q('radius_outer').value / _q('pixels').value:.3f} mm if 160 pixels is the "
-            "diameter, the ruler of step 7)", RECOMPUTED, UNSTATED, "one pixel",
-            "the paper does not say how positions finer than a pixel were measured; at one "
-            "pixel the coordinates carry +-0.06 to +-0.2 mm, 12-39x the printed 0.01 mm",
-            "value", _k("pixels", "radius_outer") + ("seed002_table8",)),
-    ]
+    steep, flat = kd[:, [0, 4]], kd[:, [1, 2, 3]]
+    return {"rules": kp.size + ki.size + kd.size, "kp_nb": signs(kp[0]), "kp_pb": signs(kp[4]),
+            "kp_large_min": float(kp[[0, 4]].min()), "kp_anti": anti(kp), "ki_anti": anti(ki),
+            "ki_large_added": int((ki[[0, 4]] > 0).sum()), "kd_steep": signs(steep.ravel()),
+            "kd_steep_min": float(steep.min()), "kd_steep_mean": float(steep.mean()),
+            "kd_flat_mean": float(flat.mean()), "kd_steep_lowered": int((steep < 0).sum())}
 
 
 def paper_rows(folder: str | Path | None = None) -> list[Row]:
     """Seed 002's numbers recomputed from its own tables and text (``folder``: the tables,
-    default ``data/paper/``)."""
-    folder = Path(folder) if folder is not None else None
-    return (claims.build(SEED, "paper", folder)
-            + _material_rows(folder) + [_bending_row(folder)] + _fabrication_rows()
-            + _pump_rows(folder) + [_valve_row()] + _controller_design_rows(folder)
-            + _design_rows())
+    default ``data/paper/``): the claims table's ``paper`` rows."""
+    return claims.build(SEED, "paper", folder)
 
 
 # ----------------------------------------------------------------------------- twin (notebook 07)
