@@ -200,3 +200,29 @@ def test_the_22_percent_claim_is_judged_against_its_margin():
     assert got["fuzzy PID reduces the settling time on the 20 -> 80 kPa step"].verdict == common.HOLDS
     assert got["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.DOES_NOT_HOLD
     assert got["fuzzy PID against PID on the square wave (Fig. 27)"].verdict == common.HOLDS
+
+
+def _overshoot_results(pid_mp, fuzzy_mp):
+    t7 = pd.DataFrame({"plant": ["main"] * 2, "controller": ["PID", "fuzzy PID"],
+                       "t_r_s": [5.3, 5.3], "t_s_s": [6.57, 6.55], "M_p_pct": [pid_mp, fuzzy_mp],
+                       "e_ss_kPa": [0.0005, 0.0025], "ISE_kPa2_s": [6792, 6793],
+                       "IAE_kPa_s": [179.7, 179.6], "TV_pct_pwm": [84.8, 173.9]})
+    steps = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "direction": ["inflation"] * 2,
+                          "t_s_s": [2.0, 1.0], "t_r_s": [2.0, 1.0]})
+    return common.Results("07_pressure_loop", {"main_plant": "main"},
+                          {"table7": t7, "staircase": steps, "square": steps}, None)
+
+
+def test_twin_overshoot_and_steady_error_near_zero_need_the_lab():
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(0.23, 0.12))}
+    over = rows["fuzzy PID overshoot below 2 % and below the PID's"]
+    # issue 25: the PID's 0.23 % is already below the 2 % the fuzzy PID is claimed to reach
+    assert (over.kind, over.verdict) == (common.LAB, common.LAB) and "0.23 %" in over.evidence
+    assert rows["fuzzy PID reduces the steady-state error on the 20 -> 80 kPa step"].verdict == \
+        common.LAB                                       # 0.0005 and 0.0025 kPa < 0.01 kPa
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(6.5, 1.8))}
+    assert rows["fuzzy PID overshoot below 2 % and below the PID's"].verdict == common.HOLDS
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(6.5, 2.5))}
+    assert rows["fuzzy PID overshoot below 2 % and below the PID's"].verdict == \
+        common.DOES_NOT_HOLD
+    assert rows["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.HOLDS

@@ -1,8 +1,9 @@
 """The named checks that give a claims-table row its verdict.
 
 A check takes numbers (or labels) and returns a dict: ``ok`` (the claim passes, fails, or
-``None`` when the row's verdict is a reading of the paper, see :func:`reading`) and the numbers a
-row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's verdict:
+``None`` when the check names the verdict itself: a reading of the paper, :func:`reading`, or a
+twin with nothing to compare, which needs the lab's data and says so with ``kind``) and the
+numbers a row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's verdict:
 a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree`` (``does not
 hold on the twin``) unless the row names another verdict for it.
 
@@ -18,10 +19,10 @@ from __future__ import annotations
 
 import math
 
-from softact.reproduction.common import decimals, rounds_to as _rounds_to
+from softact.reproduction.common import LAB, decimals, rounds_to as _rounds_to
 
 __all__ = ["CHECKS", "rounds_to", "overlaps_rounding", "improvement", "reduction_at_least",
-           "bound", "between", "identity", "count", "reading"]
+           "suppressed", "bound", "between", "identity", "count", "reading"]
 
 
 def rounds_to(value, printed, scale=1.0) -> dict:
@@ -71,18 +72,46 @@ def improvement(before: float, after: float, printed: float, tol: float = 0.5) -
     return {"ok": abs(value - printed) <= tol * (1 + 1e-9), "value": value}
 
 
-def reduction_at_least(before: float, after: float, claimed: float, share: float = 0.5) -> dict:
+def _untestable(floor, *values) -> dict | None:
+    """The outcome of a twin comparison whose values all lie below ``floor``: the twin has
+    nothing to compare, so the claim needs the lab's data."""
+    if floor is not None and max(values) < floor:
+        return {"ok": None, "verdict": LAB, "kind": "lab"}
+    return None
+
+
+def reduction_at_least(before: float, after: float, claimed: float, share: float = 0.5,
+                       floor: float | None = None) -> dict:
     """A reduction ``100 (1 - after / before)`` of at least ``share`` of the claimed one: the
-    direction and order of a claimed advantage on a twin.
+    direction and order of a claimed advantage on a twin. Below ``floor`` (both values) there is
+    nothing to reduce: the row needs the lab's data.
 
     Examples
     --------
     >>> r = reduction_at_least(6.568, 6.548, 22)
     >>> round(r["value"], 1), r["ok"], r["needed"]
     (0.3, False, 11.0)
+    >>> reduction_at_least(0.0005, 0.0025, 40, floor=0.01)["verdict"]
+    "needs the lab's data"
     """
     value = 100.0 * (1.0 - after / before)
-    return {"ok": value >= share * claimed, "value": value, "needed": share * claimed}
+    return (_untestable(floor, before, after) or {"ok": value >= share * claimed}) | {
+        "value": value, "needed": share * claimed}
+
+
+def suppressed(before: float, after: float, limit: float, floor: float | None = None) -> dict:
+    """Whether ``after`` lies below the printed ``limit`` and below ``before`` (an overshoot
+    suppressed). When ``before`` is already below ``floor`` there is nothing to suppress: the
+    row needs the lab's data.
+
+    Examples
+    --------
+    >>> suppressed(6.5, 1.8, 2.0)["ok"], suppressed(1.5, 1.8, 2.0)["ok"]
+    (True, False)
+    >>> suppressed(0.23, 0.12, 2.0, floor=2.0)["verdict"]
+    "needs the lab's data"
+    """
+    return _untestable(floor, before) or {"ok": bool(after < min(limit, before))}
 
 
 def bound(value, limit, side: str = "above") -> dict:
@@ -155,4 +184,4 @@ def reading(verdict: str) -> dict:
 
 #: The checks a claims table may name.
 CHECKS = {f.__name__: f for f in (rounds_to, overlaps_rounding, improvement, reduction_at_least,
-                                  bound, between, identity, count, reading)}
+                                  suppressed, bound, between, identity, count, reading)}

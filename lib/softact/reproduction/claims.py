@@ -13,7 +13,10 @@ are :meth:`str.format` templates over the row's numbers. The numbers come from
   are missing (the row is then ``not run`` and says ``not_run``);
 * ``check``: a name of :data:`softact.reproduction.checks.CHECKS` and ``check_args``, whose
   strings name numbers above; the check's ``ok`` gives the verdict (``pass`` and ``fail`` name
-  other verdicts than the kind's own).
+  other verdicts than the kind's own). A text field ending ``_fail`` replaces the field when
+  the check fails, one ending ``_lab`` when the check finds that the row needs the lab's data.
+
+The table's ``[texts]`` are templates shared by its rows (``{NAME}`` in a row's text).
 
 An entry with ``each = "TABLE"`` and a list ``of`` of entries stands for those entries once per
 row of the table (``{k}`` its number from 1, ``{row[COLUMN]}`` its cells).
@@ -93,17 +96,18 @@ def paper_table(name: str, folder: str | Path | None = None) -> pd.DataFrame:
 
 def entries(seed: str, folder: str | Path | None = None) -> list[dict]:
     """The entries of ``seed``'s claims table, expanded over the tables they name (each with its
-    ``row`` and number ``k``)."""
-    path = paths.paper_dir() / f"{seed}_claims.toml"
+    ``row`` and number ``k``), each with the table's shared ``texts``."""
+    doc = tomllib.loads((paths.paper_dir() / f"{seed}_claims.toml").read_text())
+    texts = doc.get("texts", {})
     out = []
-    for e in tomllib.loads(path.read_text())["row"]:
+    for e in doc["row"]:
         if "each" not in e:
-            out.append(e)
+            out.append(e | {"texts": texts})
             continue
         table = paper_table(e["each"], folder)
         for k, cells in enumerate(table.to_dict("records"), start=1):
-            out += [{**sub, "row": cells, "k": k, "group": e.get("group", "paper")}
-                    for sub in e["of"]]
+            out += [sub | {"row": cells, "k": k, "group": e.get("group", "paper"),
+                           "texts": texts} for sub in e["of"]]
     return out
 
 
@@ -134,8 +138,13 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     kind = KIND[entry["kind"]]
     paper = f"seed {seed[-3:]}"
 
+    outcome = ""
+
     def text(field: str) -> str:
-        return entry.get(field, "").format(**ns)
+        template = entry.get(f"{field}_{outcome}", entry.get(field, ""))
+        shared = {name: t.format(**ns) for name, t in entry["texts"].items()
+                  if "{" + name in template}
+        return template.format(**ns, **shared)
 
     if "compute" in entry:
         fn = _function(entry["compute"])
@@ -155,15 +164,15 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     result = checks.CHECKS[entry["check"]](**args)
     ns = result | ns
     ok = result["ok"]
+    kind = KIND.get(result.get("kind"), kind)
+    outcome = "lab" if "kind" in result else "fail" if ok is False else ""
     if ok is None:
         verdict = result["verdict"]
     else:
         verdict = entry.get("pass", _PASS_FAIL[kind][0]) if ok else entry.get(
             "fail", _PASS_FAIL[kind][1])
-    evidence = text("evidence_fail") if ok is False and "evidence_fail" in entry else text(
-        "evidence")
     return Row(paper, text("section"), text("item"), text("paper"), text("workbook"), kind,
-               verdict, text("tolerance"), evidence, entry.get("test", "value"), sources)
+               verdict, text("tolerance"), text("evidence"), entry.get("test", "value"), sources)
 
 
 def build(seed: str, group: str | None = None, folder: str | Path | None = None,

@@ -467,129 +467,87 @@ def paper_rows(folder: str | Path | None = None) -> list[Row]:
 
 
 # ----------------------------------------------------------------------------- twin (notebook 07)
-#: Below this steady-state error (kPa) the noise-free twin has nothing left to reduce.
-_ESS_FLOOR_KPA = 0.01
-#: Table 7's claimed reductions: twin column, what, quote key (None: "halves"), claimed %.
-_T7_CLAIMS = (("t_s_s", "settling time", "ts_reduction"),
-              ("e_ss_kPa", "steady-state error", "ess_reduction"),
-              ("ISE_kPa2_s", "ISE", "ise_reduction"),
-              ("IAE_kPa_s", "IAE", None),
-              ("TV_pct_pwm", "total variation", "tv_reduction"))
-
-
-def _plant_text(res) -> str:
-    p = res.get("plant", {})
-    return ("the pressure-loop twin is softact.plants.pressure_loop.PressureLoopPlant.seed002(): Table 3's pump "
-            "quartics inverted to flow against back pressure, Eq. 8's valve, a "
-            f"{p.get('accumulator_ml', 300):g} mL accumulator, a {p.get('chamber_ml', 4.04):g} mL "
-            "chamber, tube and leak conductances, a pump lag and isothermal gas (the volumes and "
-            "lags are the workbook's assumptions); PID and fuzzy PID are each tuned by a grid "
-            "search on the IAE of the 20 -> 80 kPa step, with seed 002's alpha")
-
-
-def pressure_loop_rows(results=None) -> list[Row]:
-    """Table 7's and 5.4's claims on the pressure-loop twin (notebook 07's saved results)."""
-    res = results if results is not None else load_results(RESULTS)
-    src7 = ("seed002_table7",) + _k("table7_step")
-    out = []
-    t7 = None
-    if res is not None:
-        t7 = res.table("table7")
-    main = res.get("main_plant") if res is not None else None
+def _loop(results) -> dict:
+    """The twin's plant volumes and a picker of Table 7's twin rows by plant and controller."""
+    t7, p = results.table("table7"), results.get("plant", {})
 
     def pick(plant, ctrl):
         return t7[(t7.plant == plant) & (t7.controller == ctrl)].iloc[0]
 
-    for col, what, key in _T7_CLAIMS:
-        claimed_text, claimed = (_q(key).text, _q(key).value) if key else ("'halves', 50", 50.0)
-        keys = _k(key) if key else ()
-        half = claimed / 2
-        tol = (f"a twin cannot give the lab's number, but an advantage of {claimed_text} % should "
-               f"show with the same order on a plant like the lab's: holds at a reduction of at "
-               f"least half the claimed one ({half:g} %)")
-        if res is None:
-            out.append(Row(PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
-                           f"by {claimed_text} %", "notebook 07 has not run", TWIN, NOT_RUN, tol,
-                           test="claim", sources=src7 + keys))
-            continue
-        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
-        if col == "e_ss_kPa" and max(pid[col], fz[col]) < _ESS_FLOOR_KPA:
-            out.append(Row(
-                PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
-                f"by {claimed_text} %", f"PID {pid[col]:.4f} kPa, fuzzy PID {fz[col]:.4f} kPa on "
-                f"{main}: both below {_ESS_FLOOR_KPA:g} kPa", LAB, LAB,
-                f"a steady-state error below {_ESS_FLOOR_KPA:g} kPa is no error to reduce",
-                "the twin's loop has integral action and no sensor noise, so both controllers "
-                "settle onto the set-point; the lab's residual error comes from its sensor and "
-                "valve", "claim", src7 + keys))
-            continue
-        red = (pid[col] - fz[col]) / pid[col] * 100
-        others = [f"{p}: {(pick(p, 'PID')[col] - pick(p, 'fuzzy PID')[col]) / pick(p, 'PID')[col] * 100:+.1f} %"
-                  for p in t7.plant.unique() if p != main]
-        out.append(Row(
-            PAPER, "5.4", f"fuzzy PID reduces the {what} on the 20 -> 80 kPa step",
-            f"by {claimed_text} %", f"{red:+.1f} % ({pid[col]:.4g} -> {fz[col]:.4g}) on "
-            f"{main}" + (f"; {', '.join(others)}" if others else ""), TWIN,
-            HOLDS if red >= half else DOES_NOT_HOLD, tol,
-            _plant_text(res) + ("; the TV is of the PWM command (% PWM)" if col == "TV_pct_pwm"
-                                else ""), "claim", src7 + keys))
-    tol = "the printed bound (below 2 %) and below the PID's overshoot"
-    if res is None:
-        out.append(Row(PAPER, "5.4", "fuzzy PID overshoot below 2 % and below the PID's",
-                       f"below {_q('mp_bound')} (PID 6.5 %)", "notebook 07 has not run", TWIN,
-                       NOT_RUN, tol, test="claim", sources=src7 + _k("mp_bound")))
-    else:
-        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
-        ok = fz.M_p_pct < min(_q("mp_bound").value, pid.M_p_pct)
-        out.append(Row(
-            PAPER, "5.4", "fuzzy PID overshoot below 2 % and below the PID's",
-            f"below {_q('mp_bound')} (PID 6.5 %)", f"{fz.M_p_pct:.2f} % vs PID {pid.M_p_pct:.2f} "
-            f"% on {main}", TWIN, HOLDS if ok else DOES_NOT_HOLD, tol,
-            _plant_text(res) + "; the twin's PID barely overshoots either, so the suppression "
-            "6.5 -> 1.8 % cannot be tested on it", "claim", src7 + _k("mp_bound")))
-    if res is None:
-        out.append(Row(PAPER, "Table 7", "Table 7's absolute step metrics", "as printed",
-                       "notebook 07 has not run", LAB, NOT_RUN, "for scale only", sources=src7))
-    else:
-        pid, fz = pick(main, "PID"), pick(main, "fuzzy PID")
-        fmt_row = (lambda r: f"t_r {r.t_r_s:.2f} s, t_s {r.t_s_s:.2f} s, M_p {r.M_p_pct:.2f} %, "
-                   f"e_ss {r.e_ss_kPa:.3f} kPa, ISE {r.ISE_kPa2_s:.0f} kPa^2 s, IAE "
-                   f"{r.IAE_kPa_s:.1f} kPa s")
-        small = [p for p in t7.plant.unique() if p != main]
-        extra = (f"; {small[0]}: PID t_r {pick(small[0], 'PID').t_r_s:.2f} s, fuzzy PID "
-                 f"{pick(small[0], 'fuzzy PID').t_r_s:.2f} s" if small else "")
-        out.append(Row(
-            PAPER, "Table 7", "Table 7's absolute step metrics", "as printed (Table 7)",
-            f"{main}: PID {fmt_row(pid)}; fuzzy PID {fmt_row(fz)}{extra}", LAB, LAB,
-            "for scale only: the pump's lag, tubing and chamber volume are not in the paper",
-            _plant_text(res), "value", src7))
-    for sig, label, claim in (("staircase", "the staircase (Fig. 26)",
-                               "'the overall inflation speed and signal-following effect have "
-                               "been significantly improved'"),
-                              ("square", "the square wave (Fig. 27)",
-                               "'faster response speed and the ability to quickly approach the "
-                               "set value'")):
-        tol = ("the mean over the signal's steps of the settling time (staircase) or of the rise "
-               "time in both directions (square wave) is shorter with the fuzzy PID")
-        if res is None:
-            out.append(Row(PAPER, "5.4", f"fuzzy PID against PID on {label}", claim,
-                           "notebook 07 has not run", TWIN, NOT_RUN, tol, test="claim"))
-            continue
-        tb = res.table(sig)
-        metric = "t_s_s" if sig == "staircase" else "t_r_s"
-        means = tb.groupby("controller")[metric].mean()
-        detail = ""
-        if sig == "square":
-            by = tb.groupby(["controller", "direction"])[metric].mean()
-            detail = "; " + ", ".join(f"{c} {d} {v:.2f} s" for (c, d), v in by.items())
-        ok = means["fuzzy PID"] < means["PID"]
-        out.append(Row(
-            PAPER, "5.4", f"fuzzy PID against PID on {label}", claim,
-            f"mean {'settling' if sig == 'staircase' else 'rise'} time fuzzy PID "
-            f"{means['fuzzy PID']:.2f} s vs PID {means['PID']:.2f} s{detail}", TWIN,
-            HOLDS if ok else DOES_NOT_HOLD, tol, _plant_text(res) + "; both controllers as "
-            "tuned on the 20 -> 80 kPa step", "claim"))
-    return out
+    return {"main": results["main_plant"], "plants": list(t7.plant.unique()), "pick": pick,
+            "accumulator_ml": p.get("accumulator_ml", 300), "chamber_ml": p.get("chamber_ml", 4.04)}
+
+
+def loop_step(column: str, results=None) -> dict | None:
+    """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): the value
+    in ``column`` on the main plant, the reduction on the others as text, the plant's volumes.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from softact.reproduction.common import Results
+    >>> t7 = pd.DataFrame({"plant": ["a", "a", "b", "b"], "controller": ["PID", "fuzzy PID"] * 2,
+    ...                    "M_p_pct": [4.0, 1.0, 2.0, 1.5]})
+    >>> r = loop_step("M_p_pct", Results("07", {"main_plant": "a"}, {"table7": t7}, None))
+    >>> r["pid"], r["fuzzy"], r["others"]
+    (4.0, 1.0, '; b: +25.0 %')
+    """
+    if results is None:
+        return None
+    loop = _loop(results)
+    pick = loop.pop("pick")
+
+    def red(plant):
+        return (1 - pick(plant, "fuzzy PID")[column] / pick(plant, "PID")[column]) * 100
+
+    others = [f"{p}: {red(p):+.1f} %" for p in loop["plants"] if p != loop["main"]]
+    return loop | {"pid": float(pick(loop["main"], "PID")[column]),
+                   "fuzzy": float(pick(loop["main"], "fuzzy PID")[column]),
+                   "others": "".join(f"; {o}" for o in others[:1]) + "".join(
+                       f", {o}" for o in others[1:])}
+
+
+def loop_metrics(results=None) -> dict | None:
+    """The twin's absolute step metrics, PID and fuzzy PID on the main plant, as text (and the
+    rise times on the first other plant)."""
+    if results is None:
+        return None
+    loop = _loop(results)
+    pick, main = loop.pop("pick"), loop["main"]
+
+    def text(r):
+        return (f"t_r {r.t_r_s:.2f} s, t_s {r.t_s_s:.2f} s, M_p {r.M_p_pct:.2f} %, e_ss "
+                f"{r.e_ss_kPa:.3f} kPa, ISE {r.ISE_kPa2_s:.0f} kPa^2 s, IAE {r.IAE_kPa_s:.1f} kPa s")
+
+    small = [p for p in loop["plants"] if p != main]
+    extra = (f"; {small[0]}: PID t_r {pick(small[0], 'PID').t_r_s:.2f} s, fuzzy PID "
+             f"{pick(small[0], 'fuzzy PID').t_r_s:.2f} s" if small else "")
+    return loop | {"pid_text": text(pick(main, "PID")),
+                   "fuzzy_text": text(pick(main, "fuzzy PID")), "extra": extra}
+
+
+def loop_signal(signal: str, metric: str, results=None) -> dict | None:
+    """Mean ``metric`` of PID and fuzzy PID over the steps of the twin's ``signal``
+    (``staircase`` or ``square``; for the square wave also by direction, as text)."""
+    if results is None:
+        return None
+    loop = _loop(results)
+    loop.pop("pick")
+    tb = results.table(signal)
+    means = tb.groupby("controller")[metric].mean()
+    detail = ""
+    if "direction" in tb:
+        by = tb.groupby(["controller", "direction"])[metric].mean()
+        detail = "; " + ", ".join(f"{c} {d} {v:.2f} s" for (c, d), v in by.items())
+    return loop | {"fuzzy": float(means["fuzzy PID"]), "pid": float(means["PID"]),
+                   "detail": detail}
+
+
+def pressure_loop_rows(results=None) -> list[Row]:
+    """Table 7's and 5.4's claims on the pressure-loop twin (notebook 07's saved results,
+    :data:`RESULTS`, unless ``results`` is given): the claims table's ``pressure_loop`` rows."""
+    return claims.build(SEED, "pressure_loop", results=results if results is not None
+                        else load_results(RESULTS))
 
 
 def rows(folder: str | Path | None = None, results=None) -> list[Row]:
