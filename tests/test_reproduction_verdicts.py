@@ -19,7 +19,18 @@ CHANGED = {
     "002.93": ("holds on the twin", "needs the lab's data"),   # both overshoots near zero
 }
 #: Rows the audit found missing: row id -> (item, verdict).
-ADDED = {}
+ADDED = {
+    "002.97": ("Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly",
+               "inconsistent within the paper"),
+    "002.98": ("the inter-quartile ranges under 0.6 mm against Table 9's sigma",
+               "inconsistent within the paper"),
+    "002.99": ("Table 8's single-chamber tips against the three cavities 120° apart",
+               "inconsistent within the paper"),
+    # from the not-results list (Table 2's data sheet), re-examined
+    "002.100": ("Table 2's pressure-sensor range against the loop's pressures", "agrees"),
+    "002.101": ("Table 2's pump flow rate against Table 3's pump curve",
+                "inconsistent within the paper"),
+}
 
 
 def _before() -> list[dict]:

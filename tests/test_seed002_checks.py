@@ -226,3 +226,23 @@ def test_twin_overshoot_and_steady_error_near_zero_need_the_lab():
     assert rows["fuzzy PID overshoot below 2 % and below the PID's"].verdict == \
         common.DOES_NOT_HOLD
     assert rows["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.HOLDS
+
+
+def test_rows_the_second_audit_added(rows):
+    # by hand: Table 3's a0 column is P(Q = 0); 187.24 kPa at 100 % > 100 kPa, 184.06 > 160.61
+    assert seed002.shut_off() == {"top": 187.24, "top_pwm": 100.0, "at_60": 184.06, "at_80": 160.61}
+    r = rows["Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly"]
+    assert r.verdict == common.INCONSISTENT and "0-800 kPa" in r.evidence
+    # normal IQR = 2 x 0.6745 sigma: 0.45 mm -> 0.607 mm > 0.6 mm
+    assert 2 * 0.6745 * 0.45 == pytest.approx(0.607, abs=1e-3)
+    assert seed002.normal_iqr()["over"] == 3
+    # chamber B at 60 kPa: atan2(-9.74, -11.41) = -139.5 degrees, |r| = 15.00 mm
+    tips = seed002.chamber_tips()
+    assert tips["b60"] == pytest.approx(math.degrees(math.atan2(-9.74, -11.41)))
+    assert tips["rb60"] == pytest.approx(math.hypot(11.41, 9.74))
+    # gaps -139.5 -> 0.4 -> 126.0 -> 220.5: 139.9, 125.6, 94.5 degrees; worst 25.5 from 120
+    assert tips["worst"] == pytest.approx(120 - (360 - 139.51 - 126.01), abs=0.05)
+    assert rows["Table 8's single-chamber tips against the three cavities 120° apart"].verdict \
+        == common.INCONSISTENT
+    assert rows["Table 2's pump flow rate against Table 3's pump curve"].verdict == \
+        common.INCONSISTENT

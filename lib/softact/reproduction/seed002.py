@@ -466,6 +466,83 @@ def paper_rows(folder: str | Path | None = None) -> list[Row]:
     return claims.build(SEED, "paper", folder)
 
 
+def shut_off(folder: Path | None = None) -> dict:
+    """Table 3's shut-off pressures P(Q = 0) = a0 (kPa): the highest and its duty, and those at
+    60 % and 80 % PWM.
+
+    >>> shut_off()
+    {'top': 187.24, 'top_pwm': 100.0, 'at_60': 184.06, 'at_80': 160.61}
+    """
+    t3 = _strings("seed002_table3", folder).astype(float).set_index("pwm_pct").a0_kPa
+    return {"top": float(t3.max()), "top_pwm": float(t3.idxmax()), "at_60": float(t3[60.0]),
+            "at_80": float(t3[80.0])}
+
+
+def pump_flow(rated: float, table3: Path | None = None) -> dict:
+    """Table 3's pump at full PWM (:class:`~softact.plants.pressure_loop.MicroPump`): its flow
+    (L/min) at 0, 20 and 60 kPa and the back pressure (kPa) at which it falls to ``rated``.
+
+    >>> r = pump_flow(1.5)
+    >>> round(r["free"], 2), round(r["at_20"], 2), round(r["at_rated"])
+    (3.06, 2.43, 60)
+    """
+    from softact.plants.pressure_loop import MicroPump
+
+    pump = MicroPump.seed002(table3)
+    at = optimize.brentq(lambda p: pump.flow(p, 100.0) - float(rated), 0.0, 150.0)
+    return {"free": pump.flow(0.0, 100.0), "at_20": pump.flow(20.0, 100.0),
+            "at_60": pump.flow(60.0, 100.0), "at_rated": at}
+
+
+def normal_iqr(folder: Path | None = None) -> dict:
+    """The inter-quartile range (mm) of normal errors with each of Table 9's sigma,
+    ``2 x 0.6745 sigma``, as text, with the largest and how many exceed 0.6 mm.
+
+    >>> r = normal_iqr()
+    >>> r["iqrs"], round(r["iqr_max"], 3), r["over"]
+    ('0.47, 0.61, 0.78, 0.97', 0.971, 3)
+    """
+    sigma = _strings("seed002_table9", folder).sigma_tip_mm.astype(float).to_numpy()
+    iqr = 2 * stats.norm.ppf(0.75) * sigma
+    return {"iqrs": ", ".join(f"{v:.2f}" for v in iqr), "iqr_max": float(iqr.max()),
+            "sigmas": ", ".join(f"{v:g}" for v in sigma), "over": int((iqr > 0.6).sum())}
+
+
+def chamber_tips(folder: Path | None = None) -> dict:
+    """Table 8's single-chamber tips (measured): direction (degrees) and distance (mm) of
+    chambers A, B and C at each pressure, and the largest departure of their spacing from
+    120° (over all pressures, and over 70-90 kPa).
+
+    Examples
+    --------
+    >>> r = chamber_tips()
+    >>> r["a60"], round(r["b60"], 1), round(r["worst"], 1)
+    ('0.4, -139.5, 126.0', -139.5, 25.5)
+    """
+    t8 = _strings("seed002_table8", folder).astype(float)
+    p = t8[["p_A_kPa", "p_B_kPa", "p_C_kPa"]].to_numpy()
+    single = (p > 0).sum(axis=1) == 1
+    tips = {}
+    for pressure in sorted(set(p[single].max(axis=1))):
+        rows = [t8[single & (p[:, k] == pressure)].iloc[0] for k in range(3)]
+        tips[pressure] = [(math.degrees(math.atan2(r.y_exp_mm, r.x_exp_mm)),
+                           math.hypot(r.x_exp_mm, r.y_exp_mm)) for r in rows]
+
+    def departure(angles):
+        gaps = np.diff(sorted(angles) + [min(angles) + 360.0])
+        return float(np.abs(gaps - 120.0).max())
+
+    worst = {k: departure([a for a, _ in v]) for k, v in tips.items()}
+    (a, ra), (b, rb), (c, rc) = tips[60.0]
+    high = [v for k, v in tips.items() if k > 60.0]
+    spread = sorted(abs(x[0] - v[0][0]) for v in high for x in v[1:])
+    return {"a60": ", ".join(f"{x:.1f}" for x in (a, b, c)),
+            "r60": ", ".join(f"{x:.2f}" for x in (ra, rb, rc)), "b60": b, "ra60": ra,
+            "rb60": rb, "rc60": rc, "worst": max(worst.values()),
+            "worst_high": max(worst[k] for k in worst if k > 60.0),
+            "spread": f"{spread[0]:.0f}-{spread[-1]:.0f}"}
+
+
 # ----------------------------------------------------------------------------- twin (notebook 07)
 def _loop(results) -> dict:
     """The twin's plant volumes and a picker of Table 7's twin rows by plant and controller."""
@@ -551,5 +628,7 @@ def pressure_loop_rows(results=None) -> list[Row]:
 
 
 def rows(folder: str | Path | None = None, results=None) -> list[Row]:
-    """Every seed 002 row: the paper's own numbers, then the twin's."""
-    return paper_rows(folder) + pressure_loop_rows(results)
+    """Every seed 002 row, in the claims table's order (notebook 07's saved results unless
+    ``results`` is given)."""
+    return claims.build(SEED, None, folder, results=results if results is not None
+                        else load_results(RESULTS))
