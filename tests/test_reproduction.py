@@ -119,13 +119,17 @@ def test_seed000_recomputed_numbers(s000):
     assert s000["RMSE of the polynomial P(H)"].verdict == common.INCONSISTENT
 
 
-def test_seed000_polynomial_decreases_inside_the_control_range(s000):
+def test_seed000_polynomial_dip_is_weighed_against_its_own_error(s000):
     r = s000["P(H) over the control range"]
-    assert r.verdict == common.DOES_NOT_AGREE and "9.97-13.16 mm" in r.workbook_value
-    # by hand from Table I: the derivative of the printed coefficients
+    # issue 25: a 0.0029 bar fall inside the plateau, a fifth of the fit's 0.0143 RMSE, agrees
+    assert r.verdict == common.AGREES and "9.97-13.16 mm" in r.workbook_value
+    # by hand from Table I: the derivative of the printed coefficients falls below 0 near 11.5 mm
     coef = paper.table("seed000_table1").set_index("power").coefficient_bar_per_mm_pow
     dp = sum(k * coef[k] * 11.5 ** (k - 1) for k in range(1, 7))
     assert dp < 0 < sum(k * coef[k] * 9.9 ** (k - 1) for k in range(1, 7))
+    p = [sum(coef[k] * h ** k for k in range(7)) for h in (9.97, 13.16)]
+    assert p[0] - p[1] == pytest.approx(seed000.published()["poly_fall"], abs=2e-5)
+    assert 0.1 < (p[0] - p[1]) / 0.0143 < 0.3
 
 
 def test_seed000_no_divergence_holds_and_the_dips_are_reported(s000):

@@ -11,6 +11,7 @@ from softact import reproduction as rp
 
 #: The second audit's corrections (issue 25): row id -> (verdict before, verdict now).
 CHANGED = {
+    "000.12": ("does not agree", "agrees"),     # P(H)'s dip is a fifth of the fit's own RMSE
     "002.5": ("agrees", "does not agree"),      # Table 8's coordinates read to 0.01 mm throughout
     "002.35": ("agrees", "inconsistent within the paper"),   # 6.3's IQR bounds sigma by 0.435 mm
     "002.58": ("unstated in the paper", "inconsistent within the paper"),   # 5.4's 10 s level

@@ -251,8 +251,9 @@ def quoted(seed: str, key: str, folder: str | Path | None = None) -> Quote:
 
 # ----------------------------------------------------------------------------- numbers
 def decimals(text: str) -> int:
-    """Decimals printed in ``text``: ``decimals("0.807") == 3``, ``decimals("71") == 0``."""
-    text = text.strip().lstrip("+-−±")
+    """Decimals printed in ``text`` (a unit after it ignored): ``decimals("0.807 mm") == 3``,
+    ``decimals("71") == 0``."""
+    text = text.strip().split(" ")[0].lstrip("+-−±")
     return len(text.split(".")[1]) if "." in text else 0
 
 

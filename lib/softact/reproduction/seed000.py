@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +34,9 @@ import pandas as pd
 from softact import paper, paths
 from softact.hysteresis.operators import dead_zone
 from softact.protocols import seed000 as protocol
-from softact.reproduction.common import (AGREES, DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS,
-                                         INCONSISTENT, LAB, NOT_RUN, RECOMPUTED, TWIN,
-                                         UNSTATED, Row, quoted, rounds_to)
+from softact.reproduction import claims
+from softact.reproduction.common import (DOES_NOT_HOLD, HOLDS, LAB, NOT_RUN, TWIN, Row,
+                                         decimals, quoted)
 
 __all__ = ["rows", "paper_rows", "grid_rows", "controller_rows", "branch", "inverse_study",
            "GRID_FOLDER", "TRIALS_FOLDER"]
@@ -45,9 +46,7 @@ SEED = "seed000"
 #: Notebook 02's and 03's result folders under ``results_dir()``.
 GRID_FOLDER = "02_mpi_grid_search"
 TRIALS_FOLDER = "03_controller_runs"
-_PUBLISHED = ("the published model is seed 000's Tables II-III with the normalisation inferred in "
-              "softact.paper (0-0.2 bar, 3.3-25.7 mm), standing for the measured loops it was "
-              "fitted to (RMSE 0.478 mm)")
+
 
 
 def _q(key: str):
@@ -123,282 +122,183 @@ def _loop1(model):
     return x, up, down
 
 
-def paper_rows() -> list[Row]:
-    """Seed 000's numbers from its own text, tables and published model."""
+def improvement_range(a: str, b: str) -> dict:
+    """``100 (1 - a / b)`` and its range over the printed rounding of ``a`` and ``b``.
+
+    >>> {k: round(v, 2) for k, v in improvement_range("0.807", "2.79").items()}
+    {'value': 71.08, 'lo': 71.01, 'hi': 71.14}
+    """
+    ha, hb = 0.5 * 10.0 ** -decimals(str(a)), 0.5 * 10.0 ** -decimals(str(b))
+    a, b = float(a), float(b)
+    return {"value": (1 - a / b) * 100, "lo": (1 - (a + ha) / (b - hb)) * 100,
+            "hi": (1 - (a - ha) / (b + hb)) * 100}
+
+
+def pooled(printed: float, inflation: float, deflation: float, steps: list) -> dict:
+    """Two phases' values pooled: their range, plain and step-weighted means, and the inflation
+    weight the ``printed`` pooled value needs.
+
+    >>> r = pooled(0.134, 0.157, 0.119, [18, 17])
+    >>> round(r["mean"], 3), round(r["weighted"], 3), round(r["weight"], 2), r["lo"]
+    (0.138, 0.139, 0.39, 0.119)
+    """
+    i, d = float(inflation), float(deflation)
+    return {"lo": min(i, d), "hi": max(i, d), "mean": (i + d) / 2,
+            "weighted": (steps[0] * i + steps[1] * d) / sum(steps),
+            "weight": (float(printed) - d) / (i - d)}
+
+
+def percent(mean: float, range: float) -> dict:
+    """``mean`` as a percentage of ``range``.
+
+    >>> round(percent(0.685, 7)["percent"], 2)
+    9.79
+    """
+    return {"percent": float(mean) / float(range) * 100}
+
+
+def half_range(top: float, floor: float, peak: float) -> dict:
+    """The half-inflation trajectory's span and its share of the full one and of its peak.
+
+    >>> half_range(10.5, 3.5, 20.5)["span"]
+    7.0
+    """
+    span = float(top) - float(floor)
+    return {"span": span, "of_range": span / (float(peak) - float(floor)),
+            "of_peak": float(top) / float(peak)}
+
+
+def eps_range(eps: float, norm: float) -> dict:
+    """The position span (mm) that makes ``eps`` mm the printed ``norm``: the model's inferred
+    span, the nominal one and the range the printed rounding allows.
+
+    >>> r = eps_range(0.05, 0.0022)
+    >>> round(r["span"], 1), round(r["lo"], 1), round(r["hi"], 1), round(r["nominal"], 1)
+    (22.4, 22.2, 23.3, 22.7)
+    """
+    span = paper.hbma_mpi().scaling.y_span
+    half = 0.5 * 10.0 ** -decimals(str(norm))
+    return {"span": span, "normalised": float(eps) / span, "nominal": float(eps) / float(norm),
+            "lo": float(eps) / (float(norm) + half), "hi": float(eps) / (float(norm) - half)}
+
+
+@lru_cache(maxsize=None)
+def _models() -> tuple:
+    """The published MPI model and P(H), and loop 1 of the MPI model (pressure, inflation and
+    deflation branches)."""
     mpi, poly = paper.hbma_mpi(), paper.hbma_poly()
-    out = []
-    for ph, m_key, p_key, imp_key, extra in (
-            ("inflation", "mae_full_inflation_mpi", "mae_full_inflation_poly",
-             "improvement_inflation", ("abs_improvement", "abs_full_peak", "conclusion_improvement")),
-            ("deflation", "mae_full_deflation_mpi", "mae_full_deflation_poly",
-             "improvement_deflation", ())):
-        a, b, imp = _q(m_key), _q(p_key), _q(imp_key)
-        value = (1 - a.value / b.value) * 100
-        lo = (1 - (a.value + 5e-4) / (b.value - 5e-3)) * 100
-        hi = (1 - (a.value - 5e-4) / (b.value + 5e-3)) * 100
-        out.append(Row(
-            PAPER, "III-B" + (", Abstract, IV" if extra else ""),
-            f"improvement of MPI over the polynomial, full inflation, {ph} phase",
-            f"{imp.text} % ({a} vs {b})", f"100 (1 - {a.text} / {b.text}) = {value:.1f} % "
-            f"({lo:.1f}-{hi:.1f} % over the inputs' rounding)", RECOMPUTED,
-            AGREES if rounds_to(value, imp.text) else DOES_NOT_AGREE,
-            "printed to the unit (+-0.5 percentage point); III-B computes it 'from the ratio of "
-            "mean absolute errors'", f"III-B's two mean absolute errors of the {ph} phase",
-            "value", _k(m_key, p_key, imp_key, *extra)))
-    mi, md = _q("mae_half_inflation"), _q("mae_half_deflation")
-    mean = (mi.value + md.value) / 2
-    weighted = (8 * mi.value + 7 * md.value) / 15
-    out.append(Row(
-        PAPER, "Abstract", "mean error of the MPI controller during partial inflation",
-        str(_q("abs_half_mean")), f"mean of the phases {mean:.4f} mm; weighted by their 8 and 7 "
-        f"steps {weighted:.3f} mm", RECOMPUTED, UNSTATED,
-        "printed to 0.001 mm; the phases to 0.001 mm",
-        f"the abstract does not say how it combines the phases of III-C ({mi}, {md}); the "
-        f"unweighted mean of the two, {mean:.4f} mm, rounds to the printed value within the "
-        "phases' rounding (0.6850-0.6860 mm), a step-weighted mean does not", "value",
-        _k("abs_half_mean", "mae_half_inflation", "mae_half_deflation")))
-    share = _q("abs_half_mean").value / _q("abs_half_range").value * 100
-    out.append(Row(
-        PAPER, "Abstract", "mean error as a share of the displacement range",
-        f"{_q('abs_half_share').text} % of {_q('abs_half_range')}",
-        f"{_q('abs_half_mean').text} / {_q('abs_half_range').text} = {share:.2f} %", RECOMPUTED,
-        AGREES if rounds_to(share, _q("abs_half_share").text) else DOES_NOT_AGREE,
-        "printed to 0.1 % (+-0.05)", "the abstract's own mean error over its own range",
-        "value",
-        _k("abs_half_share", "abs_half_range", "abs_half_mean")))
-    top, floor = _q("half_peak").value, _q("target_floor").value
-    out.append(Row(
-        PAPER, "Abstract, II-E, III-C", "the half-inflation displacement range",
-        f"{_q('abs_half_range')} range; {_q('half_peak')} 'approximately half of the full-scale "
-        "range'", f"{top:g} - {floor:g} = {top - floor:g} mm; {(top - floor) / (_q('abs_full_peak').value - floor):.2f}"
-        f" of the 3.5-20.5 mm range ({top / _q('abs_full_peak').value:.2f} of the peak)",
-        RECOMPUTED, AGREES if top - floor == _q("abs_half_range").value else DOES_NOT_AGREE,
-        "exact; 'approximately half' for 0.4-0.6", "the trajectories of II-E: 3.5 -> 10.5 mm "
-        "against 3.5 -> 20.5 mm", "identity",
-        _k("abs_half_range", "half_peak", "half_reach", "target_floor", "abs_full_peak")))
-    for traj, sec, keys, steps in (("full", "III-B", ("sd_full", "sd_full_inflation",
-                                                     "sd_full_deflation"), (18, 17)),
-                                   ("half", "III-C", ("sd_half", "sd_half_inflation",
-                                                      "sd_half_deflation"), (8, 7))):
-        total, inf, dfl = (_q(k) for k in keys)
-        lo, hi = sorted((inf.value, dfl.value))
-        between = lo <= total.value <= hi
-        w = (total.value - dfl.value) / (inf.value - dfl.value)
-        mean = (inf.value + dfl.value) / 2
-        wmean = (steps[0] * inf.value + steps[1] * dfl.value) / sum(steps)
-        out.append(Row(
-            PAPER, sec, f"overall steady-state standard deviation, {traj} inflation",
-            f"{total} (inflation {inf.text}, deflation {dfl.text} mm)",
-            f"mean of the phases {mean:.3f} mm; step-weighted ({steps[0]}/{steps[1]} steps) "
-            f"{wmean:.3f} mm; the printed value needs an inflation weight of {w:.2f}",
-            RECOMPUTED, UNSTATED if between else INCONSISTENT,
-            "a pooled value of two phases lies between them for any weighting",
-            (f"{total} lies between its phases ({lo:g}-{hi:g} mm), so it is some pooling of them; "
-             "the paper does not say which (not the plain or the step-weighted mean)") if between
-            else f"{total} lies outside its phases {lo:g}-{hi:g} mm", "bound", _k(*keys)))
-    el = _q("elongation")
-    ratio = _q("loop1_peak_mm").value / _q("height_initial").value * 100
-    out.append(Row(
-        PAPER, "III-A", "elongation at the loop-1 peak", f"{el.text} % of the "
-        f"{_q('height_initial')} height (II-A: {_q('height_assembled')})",
-        f"{_q('loop1_peak_mm').text} / {_q('height_initial').text} = {ratio:.2f} %", RECOMPUTED,
-        AGREES if rounds_to(ratio, el.text) else DOES_NOT_AGREE, "printed to 0.1 %",
-        "the peak of III-A over the height of II-A and III-A: the 'elongation' is the ratio of "
-        "the two heights", "value",
-        _k("elongation", "loop1_peak_mm", "height_initial", "height_assembled")))
-    span = _q("eps_mm").value / _q("eps_norm").value
-    rng = (_q("eps_mm").value / 0.00225, _q("eps_mm").value / 0.00215)
-    inferred = mpi.scaling.y_span
-    out.append(Row(
-        PAPER, "II-E", "the tolerance epsilon in normalised units",
-        f"{_q('eps_mm')} '(~{_q('eps_norm').text} in normalised units)'",
-        f"{_q('eps_mm').text} / {inferred:.1f} mm = {_q('eps_mm').value / inferred:.5f} with the "
-        f"position range inferred from III-A (3.3-25.7 mm)", RECOMPUTED, UNSTATED,
-        "0.0022 printed to 0.0001: a position range of "
-        f"{rng[0]:.1f}-{rng[1]:.1f} mm", "Eq. 2 normalises by the data's H_min and H_max, which "
-        f"the paper does not give; the workbook assumes the 3.3 mm residual and the 25.7 mm peak "
-        f"of III-A ({inferred:.1f} mm, inside the {rng[0]:.1f}-{rng[1]:.1f} mm that 0.0022 "
-        f"allows; the nominal {span:.1f} mm)", "value", _k("eps_mm", "eps_norm")))
+    return mpi, poly, *_loop1(mpi)
+
+
+def published(rmse: float = math.nan) -> dict:
+    """The published models' numbers the rows read: P(H)'s RMSE against the MPI model's loops,
+    its degree and where it falls (also as a share of the printed ``rmse``), Tables II-III's
+    counts, decimals and near-zero weights, and loop 1's peak and ends.
+
+    Examples
+    --------
+    >>> r = published(0.0143)
+    >>> round(r["poly_rmse_bar"], 4), round(r["fall_from"], 2), round(r["fall_share"], 2)
+    (0.0159, 9.97, 0.2)
+    >>> r["plays"], r["dead_zones"], r["zero"]
+    (28, 30, 2)
+    """
+    mpi, poly, x, up, _ = _models()
     st = protocol.SETUP.staircase()
     h_st, _ = mpi.predict(st.p_bar)
-    rmse_bar = float(np.sqrt(np.mean((poly(h_st) - st.p_bar) ** 2)))
-    out.append(Row(
-        PAPER, "III-A, Table I", "RMSE of the polynomial P(H)", str(_q("poly_rmse")),
-        f"{rmse_bar:.4f} bar: P(H) of Table I against the published model's six loops",
-        RECOMPUTED, INCONSISTENT, "a unit",
-        "Eq. 1 and Table I define P(H) as a pressure (bar) from a position; III-A gives its RMSE "
-        f"as 0.0143 mm. Its error is a pressure: against the published model's loops it is "
-        f"{rmse_bar:.4f} bar, the size printed, so 'mm' is most likely a slip for 'bar'", "value",
-        ("seed000_table1",) + _k("poly_rmse")))
+    h = np.linspace(3.5, 20.5, 17001)
+    neg = h[np.gradient(poly(h), h) < 0]
     t1 = paper.table("seed000_table1")
-    out.append(Row(
-        PAPER, "II-C, Table I", "degree of the polynomial", f"a {_q('poly_degree').text}th-degree "
-        "polynomial", f"Table I lists H^{int(t1.power.min())} ... H^{int(t1.power.max())}",
-        RECOMPUTED, AGREES if int(t1.power.max()) == int(_q("poly_degree").value) else
-        DOES_NOT_AGREE, "exact", "the powers of data/paper/seed000_table1.csv", "identity",
-        ("seed000_table1",) + _k("poly_degree")))
-    h = np.linspace(_q("target_floor").value, _q("abs_full_peak").value, 17001)
-    slope = np.gradient(poly(h), h)
-    neg = h[slope < 0]
-    out.append(Row(
-        PAPER, "Table I, III-A, II-E", "P(H) over the control range",
-        "one pressure per target from 3.5 to 20.5 mm; the position rises with the pressure on "
-        "both branches (III-A)", (f"dP/dH < 0 for H = {neg.min():.2f}-{neg.max():.2f} mm: P(H) "
-                                  f"falls from {float(poly(neg.min())):.4f} to "
-                                  f"{float(poly(neg.max())):.4f} bar") if neg.size else
-        "P(H) rises over the whole range", RECOMPUTED, DOES_NOT_AGREE if neg.size else AGREES,
-        "the sign of dP/dH on a 0.001 mm grid; any decrease counts",
-        "inside the 8.5-14 mm plateau, where the membrane stretches at nearly constant pressure, "
-        "the degree-6 fit wiggles: the polynomial controller asks a lower pressure for a higher "
-        "target there, although both measured branches rise", "claim",
-        ("seed000_table1",) + _k("target_floor", "abs_full_peak")))
-    t2, t3 = paper.table("seed000_table2"), paper.table("seed000_table3")
-    out.append(Row(
-        PAPER, "II-D, Tables II-III", "the selected configuration",
-        f"n_p = {_q('selected_np').text}, n_d = {_q('selected_nd').text}",
-        f"Table II has {len(t2)} plays, Table III {len(t3)} dead-zones", RECOMPUTED,
-        AGREES if (len(t2), len(t3)) == (int(_q("selected_np").value), int(_q("selected_nd").value))
-        else DOES_NOT_AGREE, "counts", "the rows of data/paper/seed000_table2.csv and "
-        "seed000_table3.csv", "identity",
-        ("seed000_table2", "seed000_table3") + _k("selected_np", "selected_nd")))
-    raw = [s for f in ("seed000_table2", "seed000_table3")
-           for s in pd.read_csv(paths.paper_dir() / f"{f}.csv", comment="#", dtype=str).iloc[:, 1:]
-           .to_numpy().ravel()]
-    three = sum(len(s.split(".")[1]) == 3 for s in raw if "." in s)
-    out.append(Row(
-        PAPER, "III-A, Tables II-III", "decimals of the published parameters",
-        f"'represented in {_q('table_decimals').text} decimal places'",
-        f"{three} of {len(raw)} values printed with 3 decimals", RECOMPUTED,
-        AGREES if three == len(raw) else DOES_NOT_AGREE, "exact", "the thresholds and weights "
-        "as transcribed, digit for digit", "identity",
-        ("seed000_table2", "seed000_table3") + _k("table_decimals")))
+    raw = [v for f in ("seed000_table2", "seed000_table3")
+           for v in pd.read_csv(paths.paper_dir() / f"{f}.csv", comment="#", dtype=str)
+           .iloc[:, 1:].to_numpy().ravel()]
     weights = np.concatenate([mpi.w, mpi.v])
     zero = int((np.abs(weights) <= 1e-3).sum())
-    out.append(Row(
-        PAPER, "II-D, Tables II-III", "sparsity of the selected model",
-        f"no more than {_q('sparsity_limit')} near-zero coefficients",
-        f"{zero} of {weights.size} weights at |w| <= 0.001 ({zero / weights.size:.1%})",
-        RECOMPUTED, AGREES if zero / weights.size <= _q("sparsity_limit").value / 100 else
-        DOES_NOT_AGREE, "'near-zero' read as at most 0.001, the printed resolution",
-        "the near-zero weights are w_28 = 0.000 and v_28 = 0.001", "bound",
-        ("seed000_table2", "seed000_table3") + _k("sparsity_limit")))
-    x, up, down = _loop1(mpi)
-    out.append(Row(
-        PAPER, "III-A", "loop 1 peak", f"{_q('loop1_peak_mm')} at {_q('loop1_peak_bar')}",
-        f"published model: {up.max():.2f} mm at {x[np.argmax(up)]:.2f} bar (at 0.19 bar "
-        f"{float(np.interp(0.19, x, up)):.2f} mm)", LAB, LAB,
-        "for scale only: a measured peak", "the published model is rate-independent, so it peaks "
-        "at the sweep's end (0.2 bar); the 0.19 bar is the lag of the measured loop, and the "
-        "inferred normalisation takes 25.7 mm as its top", "value",
-        _k("loop1_peak_mm", "loop1_peak_bar")))
-    end = float(mpi.predict(st.p_bar[st.loop == 1])[0][-1])
-    out.append(Row(
-        PAPER, "III-A", "start of loop 1 and the residual position below 0.01 bar",
-        f"loop 1 begins at ~{_q('loop1_start_mm')} near {_q('loop1_start_bar')}; afterwards a "
-        f"residual of ~{_q('residual_mm')} below {_q('residual_below_bar')}",
-        f"published model: {float(mpi.predict([0.0])[0][0]):.2f} mm at 0 bar demagnetised, "
-        f"{end:.2f} mm back at 0 bar after loop 1", LAB, LAB, "for scale only: measured "
-        "positions", "the 3.3 mm deadband is a feature of the data (and of the twin), not of the "
-        "fitted model, whose normalisation takes 3.3 mm as its bottom", "value",
-        _k("loop1_start_mm", "loop1_start_bar", "residual_mm", "residual_below_bar")))
-    out.append(Row(
-        PAPER, "III-A", "targets below 3.5 mm excluded", f"desired positions below "
-        f"{_q('target_floor')} excluded, the residual being ~{_q('residual_mm')}",
-        f"{_q('target_floor').text} > {_q('residual_mm').text} mm", RECOMPUTED,
-        AGREES if _q("target_floor").value > _q("residual_mm").value else DOES_NOT_AGREE,
-        "a bound", "both numbers from III-A", "bound", _k("target_floor", "residual_mm")))
-    band_up = x[(up >= _q("plateau_low").value) & (up <= _q("plateau_high").value)]
-    band_dn = x[(down >= _q("plateau_low").value) & (down <= _q("plateau_high").value)]
-    out.append(Row(
-        PAPER, "III-A", "pressure of the inflation plateau",
-        f"during inflation a plateau at {_q('plateau_low').text}-{_q('plateau_high')} 'at roughly "
-        f"constant internal pressure (around {_q('plateau_bar')})'; loops 5 and 6 (to "
-        f"{_q('loop5_max_bar')} and {_q('loop6_max_bar')}) nearly symmetrical, the ballooning "
-        "effect 'not yet reached'", f"published model: the inflation branch crosses 8.5-14 mm at "
-        f"{band_up.min():.3f}-{band_up.max():.3f} bar, the deflation branch at "
-        f"{band_dn.min():.3f}-{band_dn.max():.3f} bar", RECOMPUTED, INCONSISTENT,
-        "the pressure of the plateau to 0.01 bar",
-        "III-A puts the inflation plateau (the snap-through, 'ballooning effect') at ~0.08 bar, "
-        "and in the same subsection says loops 5 and 6, which inflate to 0.11 and 0.08 bar, do "
-        "not reach the ballooning effect; a plateau at 0.08 bar on inflation would be crossed by "
-        "loop 5. " + _PUBLISHED + f": its inflation plateau lies at ~{band_up.mean():.2f} bar, "
-        f"above loops 5-6, and 0.08-0.09 bar is where its deflation branch crosses 8.5-14 mm",
-        "claim", _k("plateau_low", "plateau_high", "plateau_bar", "loops_symmetric_5",
-                    "loops_symmetric_6", "loop5_max_bar", "loop6_max_bar")))
-    gap = down - up
-    i = int(np.argmax(gap))
-    lo, hi = _q("offset_low").value, _q("offset_high").value
-    ok = abs(up[i] - lo) <= 1 and abs(down[i] - hi) <= 1
-    out.append(Row(
-        PAPER, "III-A", "where the hysteresis offset is largest",
-        f"'the largest pressure-position offset observed in the mid-range ({lo:g}-{hi:g} mm)'",
-        f"published model, loop 1: the largest position gap is at {x[i]:.3f} bar, between "
-        f"{up[i]:.1f} mm (inflation) and {down[i]:.1f} mm (deflation)", RECOMPUTED,
-        AGREES if ok else DOES_NOT_AGREE, "the two branches at that pressure, to 1 mm",
-        _PUBLISHED, "claim", _k("offset_low", "offset_high")))
-    H = np.linspace(_q("target_floor").value, 25.5, 2201)
+    p_from, p_to = float(poly(neg.min())), float(poly(neg.max()))
+    rmse = float(np.sqrt(np.mean((poly(h_st) - st.p_bar) ** 2)))
+    return {"poly_rmse_bar": rmse, "poly_bottom": int(t1.power.min()),
+            "poly_top": int(t1.power.max()), "fall_from": float(neg.min()),
+            "fall_to": float(neg.max()), "p_from": p_from, "p_to": p_to,
+            "poly_fall": p_from - p_to, "fall_share": (p_from - p_to) / float(rmse),
+            "plays": mpi.n_p, "dead_zones": mpi.n_d,
+            "three_decimals": sum(len(v.split(".")[1]) == 3 for v in raw if "." in v),
+            "printed_values": len(raw), "zero": zero, "weights": weights.size,
+            "zero_pct": zero / weights.size * 100, "loop1_peak": float(up.max()),
+            "loop1_peak_bar": float(x[np.argmax(up)]),
+            "loop1_at_019": float(np.interp(0.19, x, up)),
+            "at_zero": float(mpi.predict([0.0])[0][0]),
+            "after_loop1": float(mpi.predict(st.p_bar[st.loop == 1])[0][-1])}
+
+
+def plateau(low: float, high: float) -> dict:
+    """The pressures (bar) at which loop 1's branches of the published model cross
+    ``low``-``high`` mm.
+
+    >>> r = plateau(8.5, 14)
+    >>> round(r["up_lo"], 3), round(r["down_lo"], 3)
+    (0.119, 0.083)
+    """
+    _, _, x, up, down = _models()
+    band_up = x[(up >= float(low)) & (up <= float(high))]
+    band_dn = x[(down >= float(low)) & (down <= float(high))]
+    return {"up_lo": float(band_up.min()), "up_hi": float(band_up.max()),
+            "up_mean": float(band_up.mean()), "down_lo": float(band_dn.min()),
+            "down_hi": float(band_dn.max())}
+
+
+def offset(low: float, high: float) -> dict:
+    """Where loop 1's branches of the published model are farthest apart: the pressure, both
+    positions and their distances from ``low`` and ``high`` mm.
+
+    >>> r = offset(7, 20)
+    >>> round(r["at_bar"], 3), round(r["up"], 1), round(r["down"], 1)
+    (0.113, 6.6, 20.3)
+    """
+    _, _, x, up, down = _models()
+    i = int(np.argmax(down - up))
+    return {"at_bar": float(x[i]), "up": float(up[i]), "down": float(down[i]),
+            "off_low": abs(float(up[i]) - float(low)), "off_high": abs(float(down[i]) - float(high))}
+
+
+def poly_deviation(floor: float) -> dict:
+    """Where Table I's P(H) is farthest (mm, at equal pressure) from loop 1's branches of the
+    published model, for H from ``floor`` to 25.5 mm.
+
+    >>> round(poly_deviation(3.5)["at_mm"], 1)
+    16.9
+    """
+    _, poly, x, up, down = _models()
+    H = np.linspace(float(floor), 25.5, 2201)
     P = poly(H)
     dev = np.maximum(np.abs(H - np.interp(P, x, up)), np.abs(H - np.interp(P, x, down)))
     j = int(np.argmax(dev))
-    lo, hi = _q("poly_deviation_low").value, _q("poly_deviation_high").value
-    out.append(Row(
-        PAPER, "III-A", "where P(H) deviates most from the loops",
-        f"'significant deviations in the mid-range ({lo:g}-{hi:g} mm)'",
-        f"Table I's P(H) is farthest from the published model's loop-1 branches at H = "
-        f"{H[j]:.1f} mm ({dev[j]:.1f} mm off at equal pressure)", RECOMPUTED,
-        AGREES if lo <= H[j] <= hi else DOES_NOT_AGREE, "the position of the largest deviation "
-        "inside the stated range", _PUBLISHED, "claim",
-        ("seed000_table1",) + _k("poly_deviation_low", "poly_deviation_high")))
-    study = inverse_study(mpi)
+    return {"at_mm": float(H[j]), "deviation": float(dev[j])}
+
+
+@lru_cache(maxsize=None)
+def bisection() -> dict:
+    """:func:`inverse_study` of the published model, counted: iterations along the trajectory,
+    the commands that fail to converge although bracketed or hit the cap, and the sweep's roots
+    and reversals."""
+    study = inverse_study(_models()[0])
     tr, sw = study["trajectory"], study["sweep"]
-    out.append(Row(
-        PAPER, "II-E", "bisection iterations per command",
-        f"fewer than {_q('iterations_max').text} for all steps, cap {_q('iterations_cap').text}",
-        f"published model, full-inflation steps from the demagnetised state: median "
-        f"{np.median(tr['iterations']):.0f}, max {tr['iterations'].max()}; "
-        f"{int((tr['iterations'] >= 10).sum())} of {tr['iterations'].size} steps take 10 or more",
-        RECOMPUTED, UNSTATED, "a count",
-        "the paper does not give the bisection's initial bracket or arithmetic; assumption: the "
-        "whole normalised pressure range [0, 1] halved until |f| < epsilon, in double precision "
-        "(a bracket narrowed around the previous command would take fewer)", "value",
-        _k("iterations_max", "iterations_cap", "eps_mm")))
     brk, conv = tr["bracketed"], tr["converged"]
-    multi = int((sw["roots"] > 1).sum())
-    out.append(Row(
-        PAPER, "II-E", "no divergence of the bisection", "'no divergence was observed'",
-        f"published model: all {int((brk & conv).sum())} bracketed steps of the trajectory "
-        f"converge ({int((~brk).sum())} target(s) lie outside the branch's reach and are "
-        f"clamped); on a rising sweep in 0.01 mm steps {int((sw['bracketed'] & sw['converged']).sum())}"
-        f" of {int(sw['bracketed'].sum())} bracketed targets converge; "
-        f"{tr['cap_hits'] + sw['cap_hits']} commands hit the cap of {_q('iterations_cap').text}",
-        RECOMPUTED, AGREES if bool(conv[brk].all() and sw["converged"][sw["bracketed"]].all()
-                                   and not tr["cap_hits"] + sw["cap_hits"]) else DOES_NOT_AGREE,
-        "every target between the branch's ends from the current state must meet epsilon",
-        "from a fixed state the model is continuous in the pressure, so a sign change brackets a "
-        "root and the bisection always meets its tolerance. What the published model's dips "
-        "(negative cumulative play weights, negative dead-zone slopes) do instead: "
-        f"{multi} of the sweep's {sw['targets'].size} targets have several roots, and the chosen "
-        f"root jumps: the commanded pressure reverses {sw['reversals']} times on the rising "
-        f"sweep, by up to {sw['largest_jump_bar']:.3f} bar between targets 0.01 mm apart",
-        "claim", _k("iterations_cap", "eps_mm")))
-    for ph, mx, bd, lo_key in (("inflation", "max_half_inflation", "band_half_inflation",
-                                "band_half_inflation_low"),
-                               ("deflation", "max_half_deflation", "band_half_deflation",
-                                "band_half_deflation_low")):
-        out.append(Row(
-            PAPER, "III-C", f"half inflation, {ph}: errors within the stated band",
-            f"'within 0-{_q(bd).text} mm'; maximum {_q(mx)}", f"{_q(mx).text} <= {_q(bd).text} mm",
-            RECOMPUTED, AGREES if _q(mx).value <= _q(bd).value else DOES_NOT_AGREE, "a bound",
-            f"III-C's maximum of the {ph} phase against its own band", "bound",
-            _k(mx, bd, lo_key)))
-    out.append(Row(
-        PAPER, "III-C", "half inflation: the offset is reduced in the deflation phase",
-        f"{_q('mae_half_inflation')} -> {_q('mae_half_deflation')}",
-        f"reduced by {(1 - _q('mae_half_deflation').value / _q('mae_half_inflation').value) * 100:.0f} %",
-        RECOMPUTED, AGREES if _q("mae_half_deflation").value < _q("mae_half_inflation").value
-        else DOES_NOT_AGREE, "a comparison", "III-C's two mean absolute errors", "bound",
-        _k("mae_half_inflation", "mae_half_deflation")))
-    return out
+    cap_hits = tr["cap_hits"] + sw["cap_hits"]
+    return {"median": float(np.median(tr["iterations"])), "max": int(tr["iterations"].max()),
+            "ten_or_more": int((tr["iterations"] >= 10).sum()), "steps": tr["iterations"].size,
+            "traj_ok": int((brk & conv).sum()), "clamped": int((~brk).sum()),
+            "sweep_ok": int((sw["bracketed"] & sw["converged"]).sum()),
+            "sweep_bracketed": int(sw["bracketed"].sum()), "cap_hits": cap_hits,
+            "failures": int((brk & ~conv).sum() + (sw["bracketed"] & ~sw["converged"]).sum()
+                            + cap_hits),
+            "multi": int((sw["roots"] > 1).sum()), "sweep_targets": sw["targets"].size,
+            "reversals": sw["reversals"], "largest_jump": sw["largest_jump_bar"]}
+
+
+def paper_rows() -> list[Row]:
+    """Seed 000's numbers from its own text, tables and published model: the claims table's
+    ``paper`` rows."""
+    return claims.build(SEED, "paper")
 
 
 # ----------------------------------------------------------------------------- notebook 02
