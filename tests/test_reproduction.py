@@ -251,6 +251,24 @@ def test_seed001_proposed_against_the_grid_tuned_fixed_pid():
     assert smc.verdict == common.DOES_NOT_HOLD and "phi = 1.2" in smc.evidence   # 2.5 mm > 1.5 mm
 
 
+def test_seed001_open_loop_claim_judged_against_the_papers_own_bound():
+    item = ("open loop: fastest reaction, significant steady-state errors, leaves the workspace; "
+            "the proposed method avoids airflow impact")
+    res = _seed001_results(0.61, 0.81)
+    # issue 25: the open loop's 1.4 mm is inside the 1.5 mm bound, the proposed strays 8.5 mm
+    r = {r.item: r for r in seed001.twin_rows(res)}[item]
+    assert r.verdict == common.DOES_NOT_HOLD and "8.5 mm from the curve" in r.evidence
+    res.values["p2p"]["open-loop"]["steady_error_mm"] = [2.4, 0.2, 0.1]
+    res.values["p2p"]["proposed"]["off_curve_mm"] = 1.2
+    assert {r.item: r for r in seed001.twin_rows(res)}[item].verdict == common.HOLDS
+
+
+def test_seed001_table1_worked_example():
+    r = {r.item: r for r in seed001.paper_rows()}["Table 1 against its worked example (row SN, "
+                                                     "column EN)"]
+    assert r.verdict == common.AGREES and "K_p in pP, K_i in iP, K_d in dN" in r.workbook_value
+
+
 def test_seed001_paper_rows():
     rows = {r.item: r for r in seed001.paper_rows()}
     assert rows["Eq. 3: the determinant of the weight matrix F"].verdict == common.INCONSISTENT

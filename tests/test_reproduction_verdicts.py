@@ -12,6 +12,7 @@ from softact import reproduction as rp
 #: The second audit's corrections (issue 25): row id -> (verdict before, verdict now).
 CHANGED = {
     "000.12": ("does not agree", "agrees"),     # P(H)'s dip is a fifth of the fit's own RMSE
+    "001.7": ("holds on the twin", "does not hold on the twin"),   # the claim itself, judged
     "002.5": ("agrees", "does not agree"),      # Table 8's coordinates read to 0.01 mm throughout
     "002.35": ("agrees", "inconsistent within the paper"),   # 6.3's IQR bounds sigma by 0.435 mm
     "002.58": ("unstated in the paper", "inconsistent within the paper"),   # 5.4's 10 s level
@@ -21,6 +22,7 @@ CHANGED = {
 }
 #: Rows the audit found missing: row id -> (item, verdict).
 ADDED = {
+    "001.15": ("Table 1 against its worked example (row SN, column EN)", "agrees"),
     "002.97": ("Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly",
                "inconsistent within the paper"),
     "002.98": ("the inter-quartile ranges under 0.6 mm against Table 9's sigma",
