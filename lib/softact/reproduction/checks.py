@@ -114,20 +114,24 @@ def suppressed(before: float, after: float, limit: float, floor: float | None = 
     return _untestable(floor, before) or {"ok": bool(after < min(limit, before))}
 
 
-def bound(value, limit, side: str = "above") -> dict:
-    """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit) or
-    ``"below"`` (value >= limit); with lists, each value by its limit.
+def bound(value, limit, side: str = "above", strict: bool = False) -> dict:
+    """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit, value <
+    limit when ``strict``) or ``"below"`` (value >= limit); with lists, each value by its limit.
 
     Examples
     --------
     >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"], bound([92, 100], [100, 120])["ok"]
     (True, False, True)
+    >>> bound(10, 10)["ok"], bound(10, 10, strict=True)["ok"]
+    (True, False)
     """
     if side not in ("above", "below"):
         raise ValueError(f"bound: side {side!r} is not 'above' or 'below'")
     if isinstance(value, (list, tuple)):
-        return {"ok": all(bound(v, m, side)["ok"] for v, m in zip(value, limit, strict=True))}
-    ok = value <= limit if side == "above" else value >= limit
+        return {"ok": all(bound(v, m, side, strict)["ok"]
+                          for v, m in zip(value, limit, strict=True))}
+    low, high = (value, limit) if side == "above" else (limit, value)
+    ok = low < high if strict else low <= high
     return {"ok": bool(ok), "value": value, "limit": limit, "margin": limit - value}
 
 

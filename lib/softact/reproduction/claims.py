@@ -7,7 +7,7 @@ are :meth:`str.format` templates over the row's numbers. The numbers come from
 
 * ``args``: names for quoted numbers (``"q:KEY"``, the quote's source is added to the row's),
   table cells (``"t:TABLE:COLUMN:ROW"``, ``ROW`` counted from 0), cells of the row being
-  expanded (``"r:COLUMN"``) or literals;
+  expanded (``"r:COLUMN"``; a cell may itself be a ``q:`` or ``t:`` reference) or literals;
 * ``compute``: ``"MODULE.FUNCTION"`` of this package, called with ``args`` by keyword; it returns
   the numbers a model run or a fit gives (a dict), or ``None`` when the notebook results it reads
   are missing (the row is then ``not run`` and says ``not_run``);
@@ -120,7 +120,9 @@ def _resolve(ref, seed: str, entry: dict, folder, sources: list):
         sources.append(q.key)
         return Printed(q.text, q.unit)
     if kind == "r":
-        return Printed(entry["row"][rest])
+        cell = entry["row"][rest]
+        return _resolve(cell, seed, entry, folder, sources) if cell[:2] in ("q:", "t:") else (
+            Printed(cell))
     table, column, row = rest.split(":")
     return Printed(paper_table(table, folder)[column].iloc[int(row)])
 

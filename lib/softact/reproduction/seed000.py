@@ -35,26 +35,15 @@ from softact import paper, paths
 from softact.hysteresis.operators import dead_zone
 from softact.protocols import seed000 as protocol
 from softact.reproduction import claims
-from softact.reproduction.common import (DOES_NOT_HOLD, HOLDS, LAB, NOT_RUN, TWIN, Row,
-                                         decimals, quoted)
+from softact.reproduction.common import Row, decimals
 
 __all__ = ["rows", "paper_rows", "grid_rows", "controller_rows", "branch", "inverse_study",
            "GRID_FOLDER", "TRIALS_FOLDER"]
 
-PAPER = "seed 000"
 SEED = "seed000"
 #: Notebook 02's and 03's result folders under ``results_dir()``.
 GRID_FOLDER = "02_mpi_grid_search"
 TRIALS_FOLDER = "03_controller_runs"
-
-
-
-def _q(key: str):
-    return quoted(SEED, key)
-
-
-def _k(*keys: str) -> tuple:
-    return tuple(f"{SEED}_text:{k}" for k in keys)
 
 
 # ----------------------------------------------------------------------------- published model
@@ -306,270 +295,145 @@ def _json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def grid_rows(folder: str | Path | None = None) -> list[Row]:
-    """The two published fits against notebook 02's (``results_dir()/02_mpi_grid_search``)."""
-    folder = Path(folder) if folder is not None else paths.results_dir() / GRID_FOLDER
+def fit(fit: str, grid: Path | None = None) -> dict | None:
+    """Notebook 02's ``mpi`` (grid-selected MPI model) or ``poly`` (P(H)) fit, from its
+    provenance: RMSE, unit, configuration, and the data it was fitted to.
+
+    >>> fit("mpi", Path("/nonexistent")) is None
+    True
+    """
+    folder = Path(grid) if grid is not None else paths.results_dir() / GRID_FOLDER
     best = _json(folder / "grid" / "best_model.json")
-    poly = _json(folder / "poly_p_of_h.json")
-    tol = "for scale only: the lab's characterisation data are not published"
-    src = ""
-    if best is not None:
-        data = best.get("provenance", {}).get("data", {}).get("data_file", "")
-        src = ("the bundled virtual-rig characterisation" if "virtual" in data
-               else f"data generated from the published model ({Path(data).name})" if data
-               else "notebook 02's data")
-    out = []
-    paper_value = f"{_q('mpi_rmse')} (n_p = {_q('selected_np').text}, n_d = {_q('selected_nd').text})"
-    if best is None:
-        out.append(Row(PAPER, "III-A, II-D", "RMSE of the grid-selected MPI model", paper_value,
-                       "notebook 02 has not run", LAB, NOT_RUN, tol,
-                       sources=_k("mpi_rmse", "selected_np", "selected_nd")))
-    else:
-        prov = best.get("provenance", {})
-        cfg = prov.get("config", {})
-        out.append(Row(
-            PAPER, "III-A, II-D", "RMSE of the grid-selected MPI model", paper_value,
-            f"{prov.get('rmse', math.nan):.3f} mm (n_p = {cfg.get('n_p')}, n_d = {cfg.get('n_d')}) "
-            f"on {src}", LAB, LAB, tol,
-            "the grid search, the candidates' boundedness and sparsity tests and the selection "
-            "by the lowest de-normalised RMSE are seed 000's; the RMSE depends on the lab's data "
-            "(noise, creep, membrane)", "value", _k("mpi_rmse", "selected_np", "selected_nd")))
-    if poly is None:
-        out.append(Row(PAPER, "III-A", "RMSE of the fitted P(H)", str(_q("poly_rmse")),
-                       "notebook 02 has not run", LAB, NOT_RUN, tol, sources=_k("poly_rmse")))
-    else:
-        prov = poly.get("provenance", {})
-        out.append(Row(
-            PAPER, "III-A", "RMSE of the fitted P(H)", str(_q("poly_rmse")),
-            f"{prov.get('rmse', math.nan):.4f} {prov.get('rmse_unit', '')} on {src}", LAB,
-            LAB, tol, "a pressure error (see the inconsistency of its unit above)", "value",
-            _k("poly_rmse")))
-    return out
+    doc = best if fit == "mpi" else _json(folder / "poly_p_of_h.json")
+    if best is None or doc is None:
+        return None
+    data = best.get("provenance", {}).get("data", {}).get("data_file", "")
+    prov = doc.get("provenance", {})
+    return {"fit_rmse": prov.get("rmse", math.nan), "fit_unit": prov.get("rmse_unit", ""),
+            "fit_np": prov.get("config", {}).get("n_p"), "fit_nd": prov.get("config", {}).get("n_d"),
+            "data": ("the bundled virtual-rig characterisation" if "virtual" in data
+                     else f"data generated from the published model ({Path(data).name})" if data
+                     else "notebook 02's data")}
+
+
+def grid_rows(folder: str | Path | None = None) -> list[Row]:
+    """The two published fits against notebook 02's (``results_dir()/02_mpi_grid_search``):
+    the claims table's ``grid`` rows."""
+    return claims.build(SEED, "grid", grid=folder)
 
 
 # ----------------------------------------------------------------------------- notebook 03
-def _trials(folder: Path) -> dict | None:
-    steps, summary = folder / "steps.csv", folder / "summary.csv"
-    if not (steps.is_file() and summary.is_file()):
+def _trials(trials, mpi_name: str, poly_name: str, trajectory: str) -> dict | None:
+    """Notebook 03's ``steps.csv`` and ``summary.csv`` when they hold ``trajectory`` for both
+    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``."""
+    folder = Path(trials) if trials is not None else paths.results_dir() / TRIALS_FOLDER
+    if not ((folder / "steps.csv").is_file() and (folder / "summary.csv").is_file()):
         return None
-    return {"steps": pd.read_csv(steps), "summary": pd.read_csv(summary)}
-
-
-def _phase_table(steps: pd.DataFrame) -> pd.DataFrame:
-    """Per trajectory, controller, trial and phase: pooled mean and max absolute error."""
+    steps, summary = pd.read_csv(folder / "steps.csv"), pd.read_csv(folder / "summary.csv")
+    need = {mpi_name, poly_name} if trajectory == "full" else {mpi_name}
+    if not need <= set(steps.controller) or trajectory not in set(steps.trajectory):
+        return None
+    runs = sorted((folder / trajectory / mpi_name.replace("+", "_")).glob("trial_*/run.json"))
+    doc = json.loads(runs[0].read_text()) if runs else {}
+    twin = doc.get("virtual_rig", {}).get("twin", {}) if doc.get("virtual") else {}
     s = steps[steps.n > 0].assign(total=lambda d: d.n * d.mean_abs)
     g = s.groupby(["trajectory", "controller", "trial", "phase"])
-    return pd.DataFrame({"mean_abs": g.total.sum() / g.n.sum(), "max_abs": g.max_abs.max()})
+    summ = summary.set_index(["trajectory", "controller", "phase"])
+
+    def val(ctrl, phase, col):
+        return float(summ.loc[(trajectory, ctrl, phase), col])
+
+    n = int(summ.loc[(trajectory, mpi_name, "all"), "trials"]) if "trials" in summ else 0
+    r = val(mpi_name, "all", "repeatability_mm")
+    per = (f" ({val(mpi_name, 'inflation', 'repeatability_mm'):.3f}, "
+           f"{val(mpi_name, 'deflation', 'repeatability_mm'):.3f})" if trajectory == "full" else "")
+    trials_text = f"{n} trial" + ("" if n == 1 else "s")
+    return {k: twin.get(k, "n/a") for k in ("reg_tau_s", "p_deadband_bar", "h_residual_mm",
+                                            "creep_tau_s", "sensor_noise_bar", "camera_noise_mm")} | {
+        "creep_fraction": twin.get("creep_fraction", 0), "steps": steps, "val": val,
+        "phases": pd.DataFrame({"mean_abs": g.total.sum() / g.n.sum()}),
+        "repeatability": (f"{r:.3f} mm{per} over {trials_text}" if math.isfinite(r) else
+                          f"none from {trials_text} (needs at least 2)")}
 
 
-def _twin_text(folder: Path, trajectory: str, controller: str) -> str:
-    runs = sorted((folder / trajectory / controller.replace("+", "_")).glob("trial_*/run.json"))
-    twin = {}
-    if runs:
-        doc = json.loads(runs[0].read_text())
-        twin = doc.get("virtual_rig", {}).get("twin", {}) if doc.get("virtual") else {}
-    if not twin:
-        return "measured on the rig of notebook 03's port"
-    return ("the twin's membrane is seed 000's published MPI model (Tables II-III), so that an MPI "
-            "inverse beats P(H) on it is partly built in; it adds a regulator lag "
-            f"({twin.get('reg_tau_s')} s), a {twin.get('p_deadband_bar')} bar deadband with a "
-            f"{twin.get('h_residual_mm')} mm residual, {twin.get('creep_fraction', 0):.0%} creep "
-            f"over {twin.get('creep_tau_s')} s and sensor/camera noise ({twin.get('sensor_noise_bar')}"
-            f" bar, {twin.get('camera_noise_mm')} mm); both controllers' models are identified "
-            "from a twin characterisation, not given the twin's")
+def trial_phase(phase: str, trials=None, mpi_name: str = "mpi", poly_name: str = "poly") -> dict | None:
+    """Full inflation, one ``phase``: both controllers' mean and largest errors over the trials,
+    and in how many trials the MPI controller's mean error is not below P(H)'s."""
+    tr, phase = _trials(trials, mpi_name, poly_name, "full"), str(phase)
+    if tr is None:
+        return None
+    by = tr["phases"].xs("full", level="trajectory").xs(phase, level="phase").mean_abs
+    a, b = by.xs(mpi_name, level="controller"), by.xs(poly_name, level="controller")
+    both = a.index.intersection(b.index)
+    val = tr["val"]
+    return tr | {"mean_mpi": val(mpi_name, phase, "mean_abs_mm"),
+                 "mean_poly": val(poly_name, phase, "mean_abs_mm"),
+                 "max_mpi": val(mpi_name, phase, "max_abs_mm"),
+                 "max_poly": val(poly_name, phase, "max_abs_mm"),
+                 "not_lower": int((a[both] >= b[both]).sum()),
+                 "improvements": (100 * (1 - a[both] / b[both])).to_numpy(),
+                 "trials_text": f"{len(both)} trial" + ("" if len(both) == 1 else "s")}
 
 
-def _iterations(folder: Path, trajectory: str, controller: str) -> np.ndarray:
-    its = []
-    for f in sorted((folder / trajectory / controller).glob("trial_*/commands.csv")):
-        c = pd.read_csv(f)
-        if "iterations" in c:
-            its.append(pd.to_numeric(c.iterations, errors="coerce").dropna().to_numpy())
-    return np.concatenate(its) if its else np.array([])
+def trial_full(trials=None, mpi_name: str = "mpi", poly_name: str = "poly") -> dict | None:
+    """Full inflation over both phases: the improvement per phase (mean and trials' range), the
+    largest errors, P(H)'s signed error below and above 8.5 mm, and each controller's difference
+    between the phases' mean errors."""
+    ph = {p: trial_phase(p, trials, mpi_name, poly_name) for p in ("inflation", "deflation")}
+    if ph["inflation"] is None:
+        return None
+    tr = ph["inflation"]
+    st = tr["steps"]
+    sel = st[(st.trajectory == "full") & (st.controller == poly_name)]
+    per = sel.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
+                                   err=("mean_error", "mean"))
+    up = per.phase == "inflation"
+    spread = ", ".join(f"{p} {v.mean():.1f} % " + (f"(trials {v.min():.1f}-{v.max():.1f} %)"
+                                                   if v.size > 1 else "(1 trial)")
+                       for p, v in ((p, ph[p]["improvements"]) for p in ph))
+    return tr | {f"max_{c}_{p}": ph[p][f"max_{c}"] for c in ("mpi", "poly") for p in ph} | {
+        "spread": spread, "lag": float(per.err[up & (per.target <= 8.5)].mean()),
+        "over": float(per.err[up & (per.target > 8.5)].max()),
+        **{f"asym_{c}": abs(ph["inflation"][f"mean_{c}"] - ph["deflation"][f"mean_{c}"])
+           for c in ("mpi", "poly")}}
+
+
+def trial_iterations(trials=None, mpi_name: str = "mpi", poly_name: str = "poly") -> dict | None:
+    """The bisection iterations of every full-inflation command of the MPI controller (each
+    trial's ``commands.csv``): median, largest and count."""
+    tr = _trials(trials, mpi_name, poly_name, "full")
+    if tr is None:
+        return None
+    folder = Path(trials) if trials is not None else paths.results_dir() / TRIALS_FOLDER
+    its = [pd.to_numeric(c.iterations, errors="coerce").dropna().to_numpy()
+           for c in (pd.read_csv(f) for f in sorted((folder / "full" / mpi_name)
+                                                    .glob("trial_*/commands.csv")))
+           if "iterations" in c]
+    its = np.concatenate(its) if its else np.array([])
+    if not its.size:
+        return None
+    return tr | {"median": float(np.median(its)), "most": int(its.max()), "commands": its.size}
+
+
+def trial_half(trials=None, mpi_name: str = "mpi") -> dict | None:
+    """Half inflation: the MPI controller's mean and largest errors per phase and its
+    repeatability."""
+    tr = _trials(trials, mpi_name, mpi_name, "half")
+    if tr is None:
+        return None
+    return tr | {f"{m}_{p}": tr["val"](mpi_name, p, f"{m}_abs_mm")
+                 for m in ("mean", "max") for p in ("inflation", "deflation")}
 
 
 def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
                     poly: str = "poly") -> list[Row]:
     """Seed 000's controller results against notebook 03's trials (``mpi``, ``poly``: the
-    controller names in its tables)."""
-    folder = Path(folder) if folder is not None else paths.results_dir() / TRIALS_FOLDER
-    tr = _trials(folder)
-    out = []
-
-    def not_run(section, item, paper, kind=TWIN, sources=()):
-        out.append(Row(PAPER, section, item, paper, "notebook 03 has not run", kind, NOT_RUN,
-                       "see the paper's values", test="claim", sources=sources))
-
-    have = tr is not None and {mpi, poly} <= set(tr["steps"].controller)
-    full = have and "full" in set(tr["steps"].trajectory)
-    half = tr is not None and mpi in set(tr["steps"].controller) and "half" in set(
-        tr["steps"].trajectory)
-    summ = tr["summary"].set_index(["trajectory", "controller", "phase"]) if tr else None
-    phases = _phase_table(tr["steps"]) if tr else None
-
-    def val(traj, ctrl, phase, col):
-        return float(summ.loc[(traj, ctrl, phase), col])
-
-    def trials_text(n):
-        return f"{n} trial" + ("" if n == 1 else "s")
-
-    def repeatability(traj, phases=True):
-        # the scatter across trials: none from a single one
-        n = int(summ.loc[(traj, mpi, "all"), "trials"]) if "trials" in summ else 0
-        r = val(traj, mpi, "all", "repeatability_mm")
-        if not math.isfinite(r):
-            return f"none from {trials_text(n)} (needs at least 2)"
-        per = (f" ({val(traj, mpi, 'inflation', 'repeatability_mm'):.3f}, "
-               f"{val(traj, mpi, 'deflation', 'repeatability_mm'):.3f})") if phases else ""
-        return f"{r:.3f} mm{per} over {trials_text(n)}"
-
-    if not full:
-        for ph in ("inflation", "deflation"):
-            not_run("III-B", f"full inflation, {ph}: MPI's mean steady-state error below P(H)'s",
-                    "71 % lower")
-            not_run("III-B", f"full inflation, {ph}: mean steady-state errors MPI / P(H)",
-                    "see III-B", LAB, _k(f"mae_full_{ph}_mpi", f"mae_full_{ph}_poly"))
-            not_run("III-B", f"full inflation, {ph}: maximum errors MPI / P(H)", "see III-B", LAB,
-                    _k(f"max_full_{ph}_mpi", f"max_full_{ph}_poly"))
-        not_run("III-B", "improvement of 71 %", "71 %", LAB,
-                _k("improvement_inflation", "improvement_deflation"))
-        not_run("III-B", "full inflation: MPI's maximum errors below P(H)'s", "1.79 vs 8.35 mm")
-        not_run("III-B", "the polynomial controller lags early, then overshoots (Fig. 6)",
-                "lag, then overshoot")
-        not_run("III-B, IV", "the MPI controller's response is the more symmetric",
-                "symmetric response")
-        not_run("III-B", "repeatability of the MPI controller, full inflation", "0.134 mm", LAB,
-                _k("sd_full"))
-        not_run("II-E", "bisection iterations per command, fitted model", "fewer than 10")
-    else:
-        twin = _twin_text(folder, "full", mpi)
-        imp = {}
-        for ph in ("inflation", "deflation"):
-            a = phases.xs(("full", mpi), level=("trajectory", "controller")).xs(ph, level="phase")
-            b = phases.xs(("full", poly), level=("trajectory", "controller")).xs(ph, level="phase")
-            common = a.index.intersection(b.index)
-            v = 100 * (1 - a.loc[common, "mean_abs"] / b.loc[common, "mean_abs"])
-            imp[ph] = v.to_numpy()
-            lower = bool((a.loc[common, "mean_abs"] < b.loc[common, "mean_abs"]).all())
-            m_mpi, m_poly = _q(f"mae_full_{ph}_mpi"), _q(f"mae_full_{ph}_poly")
-            out.append(Row(
-                PAPER, "III-B", f"full inflation, {ph}: MPI's mean steady-state error below P(H)'s",
-                f"{m_mpi} vs {m_poly}", f"{val('full', mpi, ph, 'mean_abs_mm'):.3f} vs "
-                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm (mean of {trials_text(len(common))})",
-                TWIN, HOLDS if lower else DOES_NOT_HOLD,
-                "lower in every trial (the direction of the 71 % claim; its size is the lab's)",
-                twin, "claim", _k(f"mae_full_{ph}_mpi", f"mae_full_{ph}_poly")))
-            out.append(Row(
-                PAPER, "III-B", f"full inflation, {ph}: mean steady-state errors MPI / P(H)",
-                f"{m_mpi.text} / {m_poly.text} mm", f"{val('full', mpi, ph, 'mean_abs_mm'):.3f} / "
-                f"{val('full', poly, ph, 'mean_abs_mm'):.3f} mm", LAB, LAB,
-                "for scale only", twin, "value",
-                _k(f"mae_full_{ph}_mpi", f"mae_full_{ph}_poly")))
-            x_mpi, x_poly = _q(f"max_full_{ph}_mpi"), _q(f"max_full_{ph}_poly")
-            out.append(Row(
-                PAPER, "III-B", f"full inflation, {ph}: maximum errors MPI / P(H)",
-                f"{x_mpi.text} / {x_poly.text} mm", f"{val('full', mpi, ph, 'max_abs_mm'):.2f} / "
-                f"{val('full', poly, ph, 'max_abs_mm'):.2f} mm (largest of any trial)", LAB,
-                LAB, "for scale only", twin, "value",
-                _k(f"max_full_{ph}_mpi", f"max_full_{ph}_poly")))
-        spread = ", ".join(f"{ph} {v.mean():.1f} % " + (f"(trials {v.min():.1f}-{v.max():.1f} %)"
-                                                        if v.size > 1 else "(1 trial)")
-                           for ph, v in imp.items())
-        out.append(Row(
-            PAPER, "III-B, Abstract, IV", "improvement of 71 % in both phases",
-            f"{_q('improvement_inflation').text} % and {_q('improvement_deflation').text} %",
-            spread, LAB, LAB, "for scale only: the size of the improvement is the lab "
-            "membrane's", twin, "value", _k("improvement_inflation", "improvement_deflation")))
-        below = all(val("full", mpi, ph, "max_abs_mm") < val("full", poly, ph, "max_abs_mm")
-                    for ph in ("inflation", "deflation"))
-        out.append(Row(
-            PAPER, "III-B", "full inflation: MPI's maximum errors below P(H)'s in both phases",
-            f"{_q('max_full_inflation_mpi').text} vs {_q('max_full_inflation_poly').text} mm, "
-            f"{_q('max_full_deflation_mpi').text} vs {_q('max_full_deflation_poly').text} mm",
-            "; ".join(f"{ph} {val('full', mpi, ph, 'max_abs_mm'):.2f} vs "
-                      f"{val('full', poly, ph, 'max_abs_mm'):.2f} mm" for ph in ("inflation", "deflation")),
-            TWIN, HOLDS if below else DOES_NOT_HOLD, "the largest error of any trial, per phase",
-            twin, "claim", _k("max_full_inflation_mpi", "max_full_inflation_poly",
-                              "max_full_deflation_mpi", "max_full_deflation_poly")))
-        st = tr["steps"]
-        sel = st[(st.trajectory == "full") & (st.controller == poly)]
-        per = sel.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
-                                       err=("mean_error", "mean"))
-        up = per.phase == "inflation"
-        lag = float(per.err[up & (per.target <= 8.5)].mean())
-        over = float(per.err[up & (per.target > 8.5)].max())
-        holds = lag < 0 and over > 0.5
-        out.append(Row(
-            PAPER, "III-B", "the polynomial controller lags early, then overshoots (Fig. 6)",
-            "'lags during the early phase of inflation and then overshoots once the balloon enters "
-            "its nonlinear deformation region'", f"mean signed error {lag:+.2f} mm for targets <= "
-            f"8.5 mm; largest step mean above 8.5 mm {over:+.2f} mm", TWIN,
-            HOLDS if holds else DOES_NOT_HOLD, "a negative mean error below 8.5 mm, then a step "
-            "mean above +0.5 mm", twin + ("; P(H) averages the two branches, and the twin's "
-                                          "inflation branch lies above that average everywhere"
-                                          if not holds else ""), "claim"))
-        asym = {c: abs(val("full", c, "inflation", "mean_abs_mm") - val("full", c, "deflation",
-                                                                          "mean_abs_mm"))
-                for c in (mpi, poly)}
-        out.append(Row(
-            PAPER, "III-B, IV", "the MPI controller's response is the more symmetric",
-            "'a symmetric response ... during both inflation and deflation phases'; 'a more "
-            "symmetrical position response'", f"|inflation - deflation| of the mean error: MPI "
-            f"{asym[mpi]:.2f} mm, P(H) {asym[poly]:.2f} mm", TWIN,
-            HOLDS if asym[mpi] < asym[poly] else DOES_NOT_HOLD,
-            "a smaller difference between the phases' mean errors", twin, "claim"))
-        out.append(Row(
-            PAPER, "III-B", "repeatability of the MPI controller, full inflation",
-            f"{_q('sd_full')} (inflation {_q('sd_full_inflation').text}, deflation "
-            f"{_q('sd_full_deflation').text} mm)", repeatability("full"), LAB, LAB,
-            "for scale only", twin + "; on the twin only the sensor and camera noise differ "
-            "between trials", "value", _k("sd_full", "sd_full_inflation", "sd_full_deflation")))
-        its = _iterations(folder, "full", mpi)
-        if its.size:
-            out.append(Row(
-                PAPER, "II-E", "bisection iterations per command, fitted model",
-                f"fewer than {_q('iterations_max').text} for all steps",
-                f"median {np.median(its):.0f}, max {int(its.max())} over {its.size} commands", TWIN,
-                HOLDS if its.max() < _q("iterations_max").value else DOES_NOT_HOLD,
-                "every command below the paper's count", twin + "; the count depends on the "
-                "model's slope near each target and on the bracket (the whole pressure range "
-                "here)", "claim", _k("iterations_max")))
-    if not half:
-        not_run("III-C", "half inflation: the offset is smaller in the deflation phase",
-                "further reduced")
-        for ph in ("inflation", "deflation"):
-            not_run("III-C", f"half inflation, {ph}: MPI mean / maximum steady-state error",
-                    "see III-C", LAB, _k(f"mae_half_{ph}", f"max_half_{ph}"))
-        not_run("III-C", "repeatability of the MPI controller, half inflation", "0.082 mm", LAB,
-                _k("sd_half"))
-    else:
-        twin = _twin_text(folder, "half", mpi)
-        a, b = val("half", mpi, "inflation", "mean_abs_mm"), val("half", mpi, "deflation",
-                                                                 "mean_abs_mm")
-        out.append(Row(
-            PAPER, "III-C", "half inflation: the offset is smaller in the deflation phase",
-            f"'a small offset ... during the inflation phase which was further reduced during the "
-            f"deflation phase' ({_q('mae_half_inflation').text} -> {_q('mae_half_deflation').text} mm)",
-            f"{a:.3f} -> {b:.3f} mm", TWIN, HOLDS if b < a else DOES_NOT_HOLD,
-            "a lower mean error in the deflation phase", twin, "claim",
-            _k("mae_half_inflation", "mae_half_deflation")))
-        for ph in ("inflation", "deflation"):
-            out.append(Row(
-                PAPER, "III-C", f"half inflation, {ph}: MPI mean / maximum steady-state error",
-                f"{_q(f'mae_half_{ph}').text} / {_q(f'max_half_{ph}').text} mm",
-                f"{val('half', mpi, ph, 'mean_abs_mm'):.3f} / {val('half', mpi, ph, 'max_abs_mm'):.3f} mm",
-                LAB, LAB, "for scale only", twin, "value",
-                _k(f"mae_half_{ph}", f"max_half_{ph}")))
-        out.append(Row(
-            PAPER, "III-C", "repeatability of the MPI controller, half inflation",
-            f"{_q('sd_half')} (inflation {_q('sd_half_inflation').text}, deflation "
-            f"{_q('sd_half_deflation').text} mm)",
-            repeatability("half", phases=False), LAB, LAB,
-            "for scale only", twin + "; on the twin only the sensor and camera noise differ "
-            "between trials", "value", _k("sd_half", "sd_half_inflation", "sd_half_deflation")))
-    return out
+    controller names in its tables): the claims table's ``trials`` rows."""
+    return claims.build(SEED, "trials", trials=folder, mpi_name=mpi, poly_name=poly)
 
 
 def rows(grid_folder=None, trials_folder=None) -> list[Row]:
-    """Every seed 000 row: the paper's own numbers, notebook 02's fits, notebook 03's trials."""
-    return paper_rows() + grid_rows(grid_folder) + controller_rows(trials_folder)
+    """Every seed 000 row, in the claims table's order: the paper's own numbers, notebook 02's
+    fits, notebook 03's trials."""
+    return claims.build(SEED, None, grid=grid_folder, trials=trials_folder, mpi_name="mpi",
+                        poly_name="poly")

@@ -22,36 +22,19 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from scipy import integrate, optimize, stats
 
-from softact import metrics, paths
+from softact import metrics
 from softact.reproduction import claims
-from softact.reproduction.common import (DOES_NOT_HOLD, HOLDS, LAB, NOT_RUN, TWIN, Row,
-                                         decimals, load_results, quoted)
+from softact.reproduction.common import Row, decimals, load_results
 
 __all__ = ["rows", "paper_rows", "pressure_loop_rows", "sigma_bound", "fill_volume_ml",
            "tube_pressure_kpa", "scale_factor", "RESULTS"]
 
-PAPER = "seed 002"
 SEED = "seed002"
 #: The results notebook 07 saves (:func:`softact.reproduction.common.save_results`).
 RESULTS = "07_pressure_loop"
-
-
-def _q(key: str):
-    return quoted(SEED, key)
-
-
-def _k(*keys: str) -> tuple:
-    return tuple(f"{SEED}_text:{k}" for k in keys)
-
-
-def _strings(name: str, folder: Path | None = None) -> pd.DataFrame:
-    path = (folder or paths.paper_dir()) / f"{name}.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such table")
-    return pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+_strings = claims.paper_table
 
 
 def _half(text: str) -> float:
