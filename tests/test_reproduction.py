@@ -311,3 +311,11 @@ def test_the_verdict_check_sees_an_old_finding_cell():
     assert verdict_words(nb) == ["Finding(", "save_findings"]
     nb["cells"][-1]["cell_type"] = "markdown"                 # prose may name them
     assert verdict_words(nb) == []
+
+
+def test_seed000_trials_on_the_rig_say_so(tmp_path):
+    _trial_tables(tmp_path / "runs", {"inflation": 0.6, "deflation": 0.3},
+                  {"inflation": 4.0, "deflation": 1.2})
+    rows = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}
+    r = rows["the MPI controller's response is the more symmetric"]
+    assert r.evidence == "measured on the rig of notebook 03's port"       # no run.json: no twin

@@ -16,7 +16,8 @@ are :meth:`str.format` templates over the row's numbers. The numbers come from
   other verdicts than the kind's own). A text field ending ``_fail`` replaces the field when
   the check fails, one ending ``_lab`` when the check finds that the row needs the lab's data.
 
-The table's ``[texts]`` are templates shared by its rows (``{NAME}`` in a row's text).
+The table's ``[texts]`` are templates shared by its rows (``{NAME}`` in a row's text, unless the
+row's numbers hold ``NAME`` themselves).
 
 An entry with ``each = "TABLE"`` and a list ``of`` of entries stands for those entries once per
 row of the table (``{k}`` its number from 1, ``{row[COLUMN]}`` its cells).
@@ -145,7 +146,7 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     def text(field: str) -> str:
         template = entry.get(f"{field}_{outcome}", entry.get(field, ""))
         shared = {name: t.format(**ns) for name, t in entry["texts"].items()
-                  if "{" + name in template}
+                  if "{" + name in template and name not in ns}
         return template.format(**ns, **shared)
 
     if "compute" in entry:

@@ -325,7 +325,8 @@ def grid_rows(folder: str | Path | None = None) -> list[Row]:
 # ----------------------------------------------------------------------------- notebook 03
 def _trials(trials, mpi_name: str, poly_name: str, trajectory: str) -> dict | None:
     """Notebook 03's ``steps.csv`` and ``summary.csv`` when they hold ``trajectory`` for both
-    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``."""
+    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``
+    (or, for trials on the rig, ``twin``: the text that says so)."""
     folder = Path(trials) if trials is not None else paths.results_dir() / TRIALS_FOLDER
     if not ((folder / "steps.csv").is_file() and (folder / "summary.csv").is_file()):
         return None
@@ -348,7 +349,8 @@ def _trials(trials, mpi_name: str, poly_name: str, trajectory: str) -> dict | No
     per = (f" ({val(mpi_name, 'inflation', 'repeatability_mm'):.3f}, "
            f"{val(mpi_name, 'deflation', 'repeatability_mm'):.3f})" if trajectory == "full" else "")
     trials_text = f"{n} trial" + ("" if n == 1 else "s")
-    return {k: twin.get(k, "n/a") for k in ("reg_tau_s", "p_deadband_bar", "h_residual_mm",
+    rig = {} if twin else {"twin": "measured on the rig of notebook 03's port"}
+    return rig | {k: twin.get(k, "n/a") for k in ("reg_tau_s", "p_deadband_bar", "h_residual_mm",
                                             "creep_tau_s", "sensor_noise_bar", "camera_noise_mm")} | {
         "creep_fraction": twin.get("creep_fraction", 0), "steps": steps, "val": val,
         "phases": pd.DataFrame({"mean_abs": g.total.sum() / g.n.sum()}),
