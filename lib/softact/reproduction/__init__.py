@@ -3,9 +3,11 @@ evidence, and the report.
 
 ``common`` holds the vocabulary, the :class:`Row` type, the paper's quoted numbers, the results
 format notebooks save (:func:`save_results`), the report writer and :func:`format_rows` (rows
-as the text table a notebook prints); ``seed000``, ``seed001`` and
-``seed002`` build each paper's rows; ``coverage`` checks that every number of the seeds' texts is
-in a row or in a reasoned list of numbers that are not results.
+as the text table a notebook prints); ``claims`` builds each paper's rows from its claims table
+(``data/paper/seedNNN_claims.toml``) with the named checks of ``checks``; ``seed000``,
+``seed001`` and ``seed002`` hold the computations those rows name; ``coverage`` checks that
+every number of the seeds' texts is in a row or in a reasoned list of numbers that are not
+results.
 
 Examples
 --------
@@ -17,12 +19,12 @@ Examples
 
 from __future__ import annotations
 
-from softact.reproduction import common, coverage, seed000, seed001, seed002
+from softact.reproduction import checks, claims, common, coverage, seed000, seed001, seed002
 from softact.reproduction.common import *  # noqa: F401,F403
 from softact.reproduction.common import __all__ as _common_all
 
-__all__ = [*_common_all, "common", "coverage", "seed000", "seed001", "seed002", "rows",
-           "coverage_check", "coverage_summary"]
+__all__ = [*_common_all, "checks", "claims", "common", "coverage", "seed000", "seed001",
+           "seed002", "rows", "coverage_check", "coverage_summary"]
 
 _SEEDS = {"seed 000": "seed000", "seed 001": "seed001", "seed 002": "seed002"}
 
