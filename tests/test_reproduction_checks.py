@@ -30,6 +30,11 @@ def test_improvement_and_reduction():
     r = checks.reduction_at_least(100.0, 80.0, 45)              # 20 % against half of 45 %
     assert r == {"ok": False, "value": pytest.approx(20.0), "needed": 22.5}
     assert checks.reduction_at_least(100.0, 77.0, 45)["ok"]
+    # below the floor only when both are: 0.0005 and 0.0025 kPa need the lab, 0.5 and 0.005 not
+    assert checks.reduction_at_least(0.0005, 0.0025, 40, floor=0.01)["kind"] == "lab"
+    assert checks.reduction_at_least(0.5, 0.005, 40, floor=0.01)["ok"] is True
+    assert checks.suppressed(6.5, 1.8, 2.0, floor=2.0)["ok"] is True
+    assert checks.suppressed(0.23, 0.12, 2.0, floor=2.0)["verdict"] == common.LAB
 
 
 def test_bound_between_identity_count_reading():

@@ -22,6 +22,10 @@ CHANGED = {
 }
 #: Rows the audit found missing: row id -> (item, verdict).
 ADDED = {
+    # from the not-results list (II-B's data sheets), re-examined
+    "000.45": ("the regulator's output range against the characterisation steps",
+               "inconsistent within the paper"),
+    "000.46": ("the pressure sensor's range against the loops' pressures", "agrees"),
     "001.15": ("Table 1 against its worked example (row SN, column EN)", "agrees"),
     "002.97": ("Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly",
                "inconsistent within the paper"),
