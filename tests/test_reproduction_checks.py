@@ -44,6 +44,7 @@ def test_bound_between_identity_count_reading():
     with pytest.raises(ValueError, match="side"):
         checks.bound(1, 2, "over")
     assert checks.between(0.41, 0.4, 0.6)["ok"] and not checks.between(0.61, 0.4, 0.6)["ok"]
+    assert checks.between(0.4, 0.4, 0.6)["ok"] and checks.between(0.6, 0.4, 0.6)["ok"]   # closed
     assert checks.identity(20.0, 2 * 10.0)["ok"] and not checks.identity(20.0, 20.1)["ok"]
     assert checks.identity(["ZO", "PB"], ["ZO", "PB"])["ok"]
     assert not checks.identity(["ZO", "PB"], ["ZO", "PS"])["ok"]

@@ -3,28 +3,13 @@ the notebooks' results format and the report.
 
 Vocabulary
 ----------
-A row says what kind of evidence it rests on (``kind``) and what that evidence shows
-(``verdict``); each kind has its own verdicts:
-
-=========================================  =====================================================
-kind                                       verdicts
-=========================================  =====================================================
-recomputed from the paper's own numbers    agrees, does not agree, inconsistent within the
-                                           paper (two statements that cannot both hold),
-                                           unstated in the paper (the number needs something
-                                           the paper omits; the assumption used is stated)
-tested on a twin                           holds on the twin, does not hold on the twin
-needs the lab's data                       needs the lab's data (a twin value is for scale only)
-against outside data                       agrees with outside data, disagrees with outside data
-=========================================  =====================================================
-
-Any row may also be ``not run`` when the notebook that measures it has not saved its results.
-No verdict says "reproduced": a twin can show that a method works on a plant like the lab's,
-never that the lab's number is right. Every row states its tolerance and why, and
-``test`` says what kind of comparison it is (``"value"``: a printed number recomputed;
-``"identity"``: a number that restates another, e.g. 3 sigma = 3 x sigma; ``"bound"``: a number
-against a bound; ``"claim"``: a stated qualitative claim), so identities and bound checks are not
-counted as recomputed values.
+A row says what kind of evidence it rests on (``kind``, :data:`KINDS`) and what that evidence
+shows (``verdict``); each kind has its own verdicts (:data:`VERDICTS`, described in
+``docs/REPRODUCTION_LAYER.md``), and any row may be ``not run`` when the notebook that measures
+it has not saved its results. No verdict says "reproduced": a twin can show that a method works
+on a plant like the lab's, never that the lab's number is right. Every row states its tolerance
+and why, and ``test`` says what kind of comparison it is (``"value"``, ``"identity"``,
+``"bound"``, ``"claim"``), so identities and bound checks are not counted as recomputed values.
 
 Paper numbers
 -------------
@@ -76,7 +61,7 @@ __all__ = [
     "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
     "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
     "results_folder", "rounds_to", "decimals", "fmt", "ROW_COLUMNS", "format_rows",
-    "write_markdown", "headline", "PAPER_FIGURES", "figure_index",
+    "write_markdown", "headline", "figure_index",
 ]
 
 RECOMPUTED = "recomputed from the paper's own numbers"
@@ -476,40 +461,16 @@ def write_markdown(rows: list[Row], path: str | Path, preamble: str = "",
     return path
 
 
-#: Every paper figure the workbook regenerates: (paper, figure, what it shows, file stem in figures/).
-PAPER_FIGURES = [
-    ("seed 000", "Fig. 4", "pressure and position against time, published model",
-     "seed000_fig4_published_mpi_time"),
-    ("seed 000", "Fig. 4", "pressure and position against time, virtual-rig characterisation",
-     "seed000_fig4_characterisation"),
-    ("seed 000", "Fig. 5", "position against pressure: published MPI and Table I polynomial",
-     "seed000_fig5_published_models"),
-    ("seed 000", "Fig. 5", "position against pressure: virtual-rig characterisation loops",
-     "seed000_fig5_characterisation_loops"),
-    ("seed 000", "Fig. 5", "fitted MPI branches and P(H) over the data", "identify_fig5_fitted_models"),
-    ("seed 000", "Fig. 6", "desired and measured position, full inflation", "seed000_fig6_full_inflation"),
-    ("seed 000", "Fig. 7", "steady-state errors per phase, full inflation", "seed000_fig7_steady_errors_full"),
-    ("seed 000", "Fig. 8", "desired and measured position, half inflation", "seed000_fig8_half_inflation"),
-    ("seed 000", "Fig. 9", "steady-state errors per phase, half inflation", "seed000_fig9_steady_errors_half"),
-    ("seed 001", "Fig. 4", "workspace of the actuator tip", "seed001_fig4_workspace"),
-    ("seed 001", "Fig. 5", "point-to-point, x axis, four controllers", "seed001_fig5_p2p_x"),
-    ("seed 001", "Fig. 6", "point-to-point, y axis", "seed001_fig6_p2p_y"),
-    ("seed 001", "Fig. 7", "point-to-point, z axis", "seed001_fig7_p2p_z"),
-    ("seed 001", "Fig. 8", "point-to-point error", "seed001_fig8_p2p_error"),
-    ("seed 001", "Fig. 9-11", "sine tracking, cases 1-3", "seed001_fig9_to_11_sine_tracking"),
-    ("seed 001", "Fig. 12-14", "triangle tracking, cases 1-3", "seed001_fig12_to_14_triangle_tracking"),
-    ("seed 002", "Fig. 8", "Yeoh fit (Treloar data and Table 1 coefficients)", "materials_treloar_yeoh"),
-    ("seed 002", "Fig. 26", "staircase set-point tracking, PID and fuzzy PID", "seed002_fig26_staircase"),
-    ("seed 002", "Fig. 27", "square-wave tracking, PID and fuzzy PID", "seed002_fig27_square"),
-    ("seed 002", "Fig. 30", "pressure-pose correspondence (Table 8)", "seed002_fig30_pose_table8"),
-    ("seed 002", "Fig. 32", "repeatability: sigma and its chi-square interval (Table 9)",
-     "seed002_fig32_repeatability"),
-]
-
-
 def figure_index(folder: str | Path | None = None) -> list[dict]:
-    """:data:`PAPER_FIGURES` with, for each, whether its PNG and PDF are in ``folder``."""
+    """Every paper figure the workbook regenerates (``data/paper/figures.csv``: paper, figure,
+    what it shows, file stem) with, for each, whether its PNG and PDF are in ``folder``
+    (default :func:`softact.paths.figures_dir`).
+
+    >>> [f["file"] for f in figure_index()][:1]
+    ['seed000_fig4_published_mpi_time']
+    """
     folder = Path(folder) if folder is not None else paths.figures_dir()
-    return [{"paper": p, "figure": f, "shows": what, "file": stem,
-             "present": (folder / f"{stem}.png").is_file() and (folder / f"{stem}.pdf").is_file()}
-            for p, f, what, stem in PAPER_FIGURES]
+    listed = pd.read_csv(paths.paper_dir() / "figures.csv", comment="#", dtype=str)
+    return [row | {"present": (folder / f"{row['file']}.png").is_file()
+                   and (folder / f"{row['file']}.pdf").is_file()}
+            for row in listed.to_dict("records")]
