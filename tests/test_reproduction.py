@@ -46,6 +46,7 @@ def test_every_row_states_its_evidence(kind, verdict):
 def test_rounds_to_and_decimals():
     assert common.rounds_to(70.67, "71") and common.rounds_to(0.6855, "0.685")
     assert not common.rounds_to(0.6861, "0.685") and common.decimals("0.100") == 3
+    assert common.decimals("0.807 mm") == 3 and common.decimals("71 %") == 0
 
 
 # ----------------------------------------------------------------------------- results format
@@ -261,6 +262,8 @@ def test_seed001_open_loop_claim_judged_against_the_papers_own_bound():
     res.values["p2p"]["open-loop"]["steady_error_mm"] = [2.4, 0.2, 0.1]
     res.values["p2p"]["proposed"]["off_curve_mm"] = 1.2
     assert {r.item: r for r in seed001.twin_rows(res)}[item].verdict == common.HOLDS
+    res.values["p2p"]["open-loop"]["rise_s"] = 0.52          # no longer the fastest (0.5 s)
+    assert {r.item: r for r in seed001.twin_rows(res)}[item].verdict == common.DOES_NOT_HOLD
 
 
 def test_seed001_table1_worked_example():
@@ -319,3 +322,22 @@ def test_seed000_trials_on_the_rig_say_so(tmp_path):
     rows = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}
     r = rows["the MPI controller's response is the more symmetric"]
     assert r.evidence == "measured on the rig of notebook 03's port"       # no run.json: no twin
+
+
+def test_seed000_polynomial_lag_then_overshoot(tmp_path):
+    _trial_tables(tmp_path / "runs", {"inflation": 0.6, "deflation": 0.3},
+                  {"inflation": 4.0, "deflation": 1.2})
+    steps = pd.read_csv(tmp_path / "runs" / "steps.csv")
+    extra = steps[(steps.controller == "poly") & (steps.phase == "inflation")].assign(
+        index=lambda d: d["index"] + 10, target=10.0)
+    steps = pd.concat([steps, extra.assign(mean_error=0.8), extra.assign(index=extra["index"] + 11,
+                                                                        target=12.0, mean_error=0.3)])
+    steps.to_csv(tmp_path / "runs" / "steps.csv", index=False)
+    item = "the polynomial controller lags early, then overshoots (Fig. 6)"
+    r = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}[item]
+    # by hand: targets <= 8.5 mm err -4.0 and -4.4 (mean -4.20); above, step means +0.8 and +0.3
+    assert r.verdict == common.HOLDS and "-4.20 mm" in r.workbook_value and "+0.80 mm" in r.workbook_value
+    steps.loc[steps.mean_error == 0.8, "mean_error"] = 0.4
+    steps.to_csv(tmp_path / "runs" / "steps.csv", index=False)
+    assert {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}[item].verdict == \
+        common.DOES_NOT_HOLD

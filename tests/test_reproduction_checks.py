@@ -50,6 +50,7 @@ def test_bound_between_identity_count_reading():
     assert not checks.identity(["ZO", "PB"], ["ZO", "PS"])["ok"]
     assert checks.identity(claims.Printed("0.35", "mm"), claims.Printed("0.35"))["ok"]
     assert checks.count(75, 75) == {"ok": True, "count": 75} and not checks.count(75, 125)["ok"]
+    assert not checks.count(125, 75)["ok"]
     assert checks.reading(common.UNSTATED) == {"ok": None, "verdict": common.UNSTATED}
 
 
