@@ -46,6 +46,7 @@ def test_every_row_states_its_evidence(kind, verdict):
 def test_rounds_to_and_decimals():
     assert common.rounds_to(70.67, "71") and common.rounds_to(0.6855, "0.685")
     assert not common.rounds_to(0.6861, "0.685") and common.decimals("0.100") == 3
+    assert common.decimals("0.807 mm") == 3 and common.decimals("71 %") == 0
 
 
 # ----------------------------------------------------------------------------- results format
@@ -119,13 +120,17 @@ def test_seed000_recomputed_numbers(s000):
     assert s000["RMSE of the polynomial P(H)"].verdict == common.INCONSISTENT
 
 
-def test_seed000_polynomial_decreases_inside_the_control_range(s000):
+def test_seed000_polynomial_dip_is_weighed_against_its_own_error(s000):
     r = s000["P(H) over the control range"]
-    assert r.verdict == common.DOES_NOT_AGREE and "9.97-13.16 mm" in r.workbook_value
-    # by hand from Table I: the derivative of the printed coefficients
+    # issue 25: a 0.0029 bar fall inside the plateau, a fifth of the fit's 0.0143 RMSE, agrees
+    assert r.verdict == common.AGREES and "9.97-13.16 mm" in r.workbook_value
+    # by hand from Table I: the derivative of the printed coefficients falls below 0 near 11.5 mm
     coef = paper.table("seed000_table1").set_index("power").coefficient_bar_per_mm_pow
     dp = sum(k * coef[k] * 11.5 ** (k - 1) for k in range(1, 7))
     assert dp < 0 < sum(k * coef[k] * 9.9 ** (k - 1) for k in range(1, 7))
+    p = [sum(coef[k] * h ** k for k in range(7)) for h in (9.97, 13.16)]
+    assert p[0] - p[1] == pytest.approx(seed000.published()["poly_fall"], abs=2e-5)
+    assert 0.1 < (p[0] - p[1]) / 0.0143 < 0.3
 
 
 def test_seed000_no_divergence_holds_and_the_dips_are_reported(s000):
@@ -247,6 +252,26 @@ def test_seed001_proposed_against_the_grid_tuned_fixed_pid():
     assert smc.verdict == common.DOES_NOT_HOLD and "phi = 1.2" in smc.evidence   # 2.5 mm > 1.5 mm
 
 
+def test_seed001_open_loop_claim_judged_against_the_papers_own_bound():
+    item = ("open loop: fastest reaction, significant steady-state errors, leaves the workspace; "
+            "the proposed method avoids airflow impact")
+    res = _seed001_results(0.61, 0.81)
+    # issue 25: the open loop's 1.4 mm is inside the 1.5 mm bound, the proposed strays 8.5 mm
+    r = {r.item: r for r in seed001.twin_rows(res)}[item]
+    assert r.verdict == common.DOES_NOT_HOLD and "8.5 mm from the curve" in r.evidence
+    res.values["p2p"]["open-loop"]["steady_error_mm"] = [2.4, 0.2, 0.1]
+    res.values["p2p"]["proposed"]["off_curve_mm"] = 1.2
+    assert {r.item: r for r in seed001.twin_rows(res)}[item].verdict == common.HOLDS
+    res.values["p2p"]["open-loop"]["rise_s"] = 0.52          # no longer the fastest (0.5 s)
+    assert {r.item: r for r in seed001.twin_rows(res)}[item].verdict == common.DOES_NOT_HOLD
+
+
+def test_seed001_table1_worked_example():
+    r = {r.item: r for r in seed001.paper_rows()}["Table 1 against its worked example (row SN, "
+                                                     "column EN)"]
+    assert r.verdict == common.AGREES and "K_p in pP, K_i in iP, K_d in dN" in r.workbook_value
+
+
 def test_seed001_paper_rows():
     rows = {r.item: r for r in seed001.paper_rows()}
     assert rows["Eq. 3: the determinant of the weight matrix F"].verdict == common.INCONSISTENT
@@ -289,3 +314,30 @@ def test_the_verdict_check_sees_an_old_finding_cell():
     assert verdict_words(nb) == ["Finding(", "save_findings"]
     nb["cells"][-1]["cell_type"] = "markdown"                 # prose may name them
     assert verdict_words(nb) == []
+
+
+def test_seed000_trials_on_the_rig_say_so(tmp_path):
+    _trial_tables(tmp_path / "runs", {"inflation": 0.6, "deflation": 0.3},
+                  {"inflation": 4.0, "deflation": 1.2})
+    rows = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}
+    r = rows["the MPI controller's response is the more symmetric"]
+    assert r.evidence == "measured on the rig of notebook 03's port"       # no run.json: no twin
+
+
+def test_seed000_polynomial_lag_then_overshoot(tmp_path):
+    _trial_tables(tmp_path / "runs", {"inflation": 0.6, "deflation": 0.3},
+                  {"inflation": 4.0, "deflation": 1.2})
+    steps = pd.read_csv(tmp_path / "runs" / "steps.csv")
+    extra = steps[(steps.controller == "poly") & (steps.phase == "inflation")].assign(
+        index=lambda d: d["index"] + 10, target=10.0)
+    steps = pd.concat([steps, extra.assign(mean_error=0.8), extra.assign(index=extra["index"] + 11,
+                                                                        target=12.0, mean_error=0.3)])
+    steps.to_csv(tmp_path / "runs" / "steps.csv", index=False)
+    item = "the polynomial controller lags early, then overshoots (Fig. 6)"
+    r = {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}[item]
+    # by hand: targets <= 8.5 mm err -4.0 and -4.4 (mean -4.20); above, step means +0.8 and +0.3
+    assert r.verdict == common.HOLDS and "-4.20 mm" in r.workbook_value and "+0.80 mm" in r.workbook_value
+    steps.loc[steps.mean_error == 0.8, "mean_error"] = 0.4
+    steps.to_csv(tmp_path / "runs" / "steps.csv", index=False)
+    assert {r.item: r for r in seed000.controller_rows(tmp_path / "runs")}[item].verdict == \
+        common.DOES_NOT_HOLD

@@ -58,7 +58,8 @@ def test_every_table8_row_is_checked_and_the_known_disagreements_found(rows):
                                atol=5e-4)
     bad = [int(r.item.split("row ")[1].split(" ")[0]) for r in e_rows
            if r.verdict == common.DOES_NOT_AGREE]
-    assert bad == [2, 3, 8, 11, 12, 14, 15, 17, 18, 20, 21, 23, 24]
+    # row 5 (issue 25): its coordinates to 0.01 mm, like every other row, give 3.013-3.299 %
+    assert bad == [2, 3, 5, 8, 11, 12, 14, 15, 17, 18, 20, 21, 23, 24]
     # row 2 by hand: |(-0.39, -0.31)| / |(-11.41, -9.74)| = 3.32 %, printed 4.12 %
     assert got[1] == pytest.approx(100 * math.hypot(0.39, 0.31) / math.hypot(11.41, 9.74), abs=5e-4)
     mean = rows["mean E over the 24 points of Table 8"]
@@ -83,9 +84,23 @@ def test_table9_intervals_recomputed_from_sigma(rows):
     assert len(bands) == 4 and all(r.test == "identity" for r in bands)
     popov = [rows[f"Table 9 vs Fig. 32, {p} kPa: sigma allowed by errors in [0, 1] mm"].verdict
              for p in (60, 70, 80, 90)]
-    assert popov == [common.AGREES, common.AGREES, common.INCONSISTENT, common.INCONSISTENT]
+    # with 6.3's IQR under 0.6 mm the bound is 0.435 mm, below 70 kPa's 0.45 mm (issue 25)
+    assert popov == [common.AGREES, common.INCONSISTENT, common.INCONSISTENT, common.INCONSISTENT]
     # Popoviciu's bound is attained by 15 zeros and 15 ones
     assert seed002.sigma_bound(30) == pytest.approx(np.std([0.0] * 15 + [1.0] * 15, ddof=1))
+
+
+def test_sigma_allowed_by_the_median_and_the_iqr():
+    # by hand: 16 zeros (median 0), x_17..x_23 <= 0.6 (x_23 the upper quartile), x_24..x_30 <= 1;
+    # 13 zeros, three at 0.6 and seven at 1: mean 8.8 / 30, sum of squares 8.08
+    sd = math.sqrt((8.08 - 8.8 ** 2 / 30) / 29)
+    got = seed002.sigma_allowed(30, 1.0, 0.0, 0.6)
+    assert got["bound"] == pytest.approx(sd) and round(sd, 4) == 0.4354
+    assert got["bound"] >= max(np.std([0.0] * (16 + 7 - m) + [0.6] * m + [1.0] * 7, ddof=1)
+                               for m in range(8)) - 1e-12
+    assert seed002.sigma_allowed(30, 1.0, 0.0, 1.0)["bound"] < seed002.sigma_bound(30)
+    with pytest.raises(ValueError, match="median"):
+        seed002.sigma_allowed(30, 1.0, 0.2, 0.6)
 
 
 def test_table7_cannot_be_a_60_kpa_step(rows):
@@ -94,7 +109,9 @@ def test_table7_cannot_be_a_60_kpa_step(rows):
     assert [r.verdict for r in ise] == [common.INCONSISTENT] * 2
     assert ise[0].workbook_value == f"ISE >= {36 * 0.32:.2f} kPa^2 s"
     window = rows["Table 7, conventional PID: integration window of ISE and IAE"]
-    assert window.verdict == common.UNSTATED and "18.9" not in window.workbook_value
+    # 5.4: the step is a 10 s level of the square wave; by hand sqrt(10 x 4.21) = 6.488 < 18.9
+    assert window.verdict == common.INCONSISTENT and "= 6.49 kPa s" in window.workbook_value
+    assert seed002.step_integrals(0.32, 4.21, 6.4, 60.0, 10.0)["iae_max"] > 6.4
     vol = rows["Table 7's rise time against the pump and the accumulator"]
     assert vol.verdict == common.INCONSISTENT and float(vol.workbook_value.split("at most ")[1]
                                                          .split(" mL")[0]) < 30.0
@@ -183,3 +200,49 @@ def test_the_22_percent_claim_is_judged_against_its_margin():
     assert got["fuzzy PID reduces the settling time on the 20 -> 80 kPa step"].verdict == common.HOLDS
     assert got["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.DOES_NOT_HOLD
     assert got["fuzzy PID against PID on the square wave (Fig. 27)"].verdict == common.HOLDS
+
+
+def _overshoot_results(pid_mp, fuzzy_mp):
+    t7 = pd.DataFrame({"plant": ["main"] * 2, "controller": ["PID", "fuzzy PID"],
+                       "t_r_s": [5.3, 5.3], "t_s_s": [6.57, 6.55], "M_p_pct": [pid_mp, fuzzy_mp],
+                       "e_ss_kPa": [0.0005, 0.0025], "ISE_kPa2_s": [6792, 6793],
+                       "IAE_kPa_s": [179.7, 179.6], "TV_pct_pwm": [84.8, 173.9]})
+    steps = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "direction": ["inflation"] * 2,
+                          "t_s_s": [2.0, 1.0], "t_r_s": [2.0, 1.0]})
+    return common.Results("07_pressure_loop", {"main_plant": "main"},
+                          {"table7": t7, "staircase": steps, "square": steps}, None)
+
+
+def test_twin_overshoot_and_steady_error_near_zero_need_the_lab():
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(0.23, 0.12))}
+    over = rows["fuzzy PID overshoot below 2 % and below the PID's"]
+    # issue 25: the PID's 0.23 % is already below the 2 % the fuzzy PID is claimed to reach
+    assert (over.kind, over.verdict) == (common.LAB, common.LAB) and "0.23 %" in over.evidence
+    assert rows["fuzzy PID reduces the steady-state error on the 20 -> 80 kPa step"].verdict == \
+        common.LAB                                       # 0.0005 and 0.0025 kPa < 0.01 kPa
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(6.5, 1.8))}
+    assert rows["fuzzy PID overshoot below 2 % and below the PID's"].verdict == common.HOLDS
+    rows = {r.item: r for r in seed002.pressure_loop_rows(_overshoot_results(6.5, 2.5))}
+    assert rows["fuzzy PID overshoot below 2 % and below the PID's"].verdict == \
+        common.DOES_NOT_HOLD
+    assert rows["fuzzy PID against PID on the staircase (Fig. 26)"].verdict == common.HOLDS
+
+
+def test_rows_the_second_audit_added(rows):
+    # by hand: Table 3's a0 column is P(Q = 0); 187.24 kPa at 100 % > 100 kPa, 184.06 > 160.61
+    assert seed002.shut_off() == {"top": 187.24, "top_pwm": 100.0, "at_60": 184.06, "at_80": 160.61}
+    r = rows["Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly"]
+    assert r.verdict == common.INCONSISTENT and "0-800 kPa" in r.evidence
+    # normal IQR = 2 x 0.6745 sigma: 0.45 mm -> 0.607 mm > 0.6 mm
+    assert 2 * 0.6745 * 0.45 == pytest.approx(0.607, abs=1e-3)
+    assert seed002.normal_iqr()["over"] == 3
+    # chamber B at 60 kPa: atan2(-9.74, -11.41) = -139.5 degrees, |r| = 15.00 mm
+    tips = seed002.chamber_tips()
+    assert tips["b60"] == pytest.approx(math.degrees(math.atan2(-9.74, -11.41)))
+    assert tips["rb60"] == pytest.approx(math.hypot(11.41, 9.74))
+    # gaps -139.5 -> 0.4 -> 126.0 -> 220.5: 139.9, 125.6, 94.5 degrees; worst 25.5 from 120
+    assert tips["worst"] == pytest.approx(120 - (360 - 139.51 - 126.01), abs=0.05)
+    assert rows["Table 8's single-chamber tips against the three cavities 120° apart"].verdict \
+        == common.INCONSISTENT
+    assert rows["Table 2's pump flow rate against Table 3's pump curve"].verdict == \
+        common.INCONSISTENT
