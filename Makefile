@@ -29,7 +29,7 @@ RESULTS := build/results
 LIB_SOURCES := $(shell find lib/softact -name '*.py')
 PAPER_DATA := $(shell find data/paper -type f)
 RUNS_DATA := $(shell find data/runs -type f)
-MEMBRANE := data/models/hbma_published_mpi.json
+MEMBRANE := lib/softact/data/hbma_published_mpi.json
 # results one notebook reads from another, passed as parameters (the library knows no notebook's files)
 NB02_MODELS := $(RESULTS)/02_mpi_grid_search/grid/best_model.json $(RESULTS)/02_mpi_grid_search/poly_p_of_h.json
 run_inputs_03_controller_runs := -p mpi_model_file $(CURDIR)/$(word 1,$(NB02_MODELS)) -p poly_model_file $(CURDIR)/$(word 2,$(NB02_MODELS))

@@ -3,6 +3,8 @@ asked (make run)."""
 
 from pathlib import Path
 
+import pytest
+
 from softact import paths
 
 
@@ -34,3 +36,49 @@ def test_make_run_writes_the_committed_figures():
     rule = makefile[makefile.index("define notebook_rule"):makefile.index("endef")]  # make run's
     assert "SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill" in rule
     assert Path(paths.project_root() / "figures").is_dir()
+
+
+def _installed(monkeypatch, tmp_path):
+    """paths as in a wheel installed outside any checkout, run from ``tmp_path / "work"``."""
+    site = tmp_path / "site-packages" / "softact"
+    site.mkdir(parents=True)
+    monkeypatch.setattr(paths, "__file__", str(site / "paths.py"))
+    for name in ("SOFTACT_ROOT", "SOFTACT_FIGURES", "SOFTACT_OUTPUT"):
+        monkeypatch.delenv(name, raising=False)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    return site, work
+
+
+def test_installed_package_writes_under_the_current_folder(monkeypatch, tmp_path):
+    site, work = _installed(monkeypatch, tmp_path)
+    assert paths.checkout_root() is None and paths.project_root() == work
+    assert paths.figures_dir() == work / "build" / "figures"
+    assert paths.results_dir() == work / "build" / "results"
+    assert paths.build_dir() == work / "build"
+    assert paths.package_data_dir() == site / "data"
+    assert not any(p.name == "build" for p in (tmp_path / "site-packages").rglob("*"))
+
+
+def test_installed_package_has_no_workbook_data(monkeypatch, tmp_path):
+    _installed(monkeypatch, tmp_path)
+    with pytest.raises(FileNotFoundError, match="SOFTACT_ROOT"):
+        paths.paper_dir()
+
+
+def test_softact_root_names_the_checkout(monkeypatch, tmp_path):
+    monkeypatch.setenv("SOFTACT_ROOT", str(tmp_path))
+    assert paths.checkout_root() == tmp_path and paths.data_dir() == tmp_path / "data"
+
+
+def test_the_membrane_model_ships_as_package_data():
+    """The twin's model file is in the package folder and declared as package data for the wheel."""
+    import tomllib
+
+    from softact.plants import hbma
+
+    assert (paths.package_data_dir() / hbma.DEFAULT_MEMBRANE).is_file()
+    pyproject = tomllib.loads((paths.project_root() / "pyproject.toml").read_text())
+    declared = pyproject["tool"]["setuptools"]["package-data"]["softact"]
+    assert hbma.DEFAULT_MEMBRANE.endswith(".json") and "data/*.json" in declared

@@ -47,7 +47,7 @@ def test_commands_below_the_regulator_minimum_exhaust_to_zero():
 
 
 def test_the_default_membrane_file_is_the_published_model():
-    """data/models/hbma_published_mpi.json holds exactly seed 000's Tables II-III model."""
+    """lib/softact/data/hbma_published_mpi.json holds exactly seed 000's Tables II-III model."""
     assert TwinParams().resolved_model() == paper.hbma_mpi()
 
 

@@ -3,6 +3,12 @@
 Notebooks run from ``notebooks/`` under papermill and from anywhere in JupyterLab;
 every file they read or write is found through these functions.
 
+In a checkout of the workbook every location is under its root (:func:`checkout_root`). The
+installed package (a wheel, outside any checkout) has no ``data/``; what it writes goes under the
+current folder (``./build/``), never into the installed package. Files the package itself needs,
+the twin's membrane model, ship inside it (:func:`package_data_dir`) and are found the same way in
+both.
+
 What notebooks write goes under ``build/`` unless asked otherwise: figures to
 ``build/figures/``, results (fitted models, tables, logs) to ``build/results/``. So a notebook
 rerun by hand (papermill, JupyterLab) never rewrites the committed ``figures/``.
@@ -26,12 +32,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["project_root", "data_dir", "paper_dir", "runs_dir", "figures_dir", "build_dir",
-           "results_dir"]
+__all__ = ["checkout_root", "project_root", "package_data_dir", "data_dir", "paper_dir", "runs_dir",
+           "figures_dir", "build_dir", "results_dir"]
 
 
-def project_root() -> Path:
-    """The repository root: ``$SOFTACT_ROOT`` if set, else the folder holding ``pyproject.toml``."""
+def checkout_root() -> Path | None:
+    """The workbook checkout: ``$SOFTACT_ROOT`` if set, else the folder above this module holding
+    ``pyproject.toml`` and ``lib/softact``; ``None`` for an installed package outside a checkout."""
     env = os.environ.get("SOFTACT_ROOT")
     if env:
         return Path(env).resolve()
@@ -39,12 +46,29 @@ def project_root() -> Path:
     for parent in here.parents:
         if (parent / "pyproject.toml").is_file() and (parent / "lib" / "softact").is_dir():
             return parent
-    raise RuntimeError(f"cannot locate the softact project root above {here}; set SOFTACT_ROOT")
+    return None
+
+
+def project_root() -> Path:
+    """Where outputs are rooted: the checkout (:func:`checkout_root`), else the current folder."""
+    return checkout_root() or Path.cwd()
+
+
+def package_data_dir() -> Path:
+    """``softact/data/`` inside the package (in a checkout ``lib/softact/data/``): the model files
+    the library ships, seed 000's published model as the twin's membrane."""
+    return Path(__file__).resolve().parent / "data"
 
 
 def data_dir() -> Path:
-    """``data/``: bundled measurements and the papers' tables."""
-    return project_root() / "data"
+    """``data/`` of the checkout: bundled measurements and the papers' tables. The installed package
+    has none: outside a checkout this raises :class:`FileNotFoundError` naming ``SOFTACT_ROOT``."""
+    root = checkout_root()
+    if root is None:
+        raise FileNotFoundError(f"the workbook's data/ (the papers' tables, bundled runs) is in a "
+                                f"checkout only, not in the installed package at "
+                                f"{Path(__file__).resolve().parent}; set SOFTACT_ROOT to a checkout")
+    return root / "data"
 
 
 def paper_dir() -> Path:
@@ -82,7 +106,8 @@ def results_dir() -> Path:
 
 
 def build_dir() -> Path:
-    """``build/`` (created on demand): executed notebooks and intermediate results."""
+    """``build/`` (created on demand) under :func:`project_root`: executed notebooks and
+    intermediate results."""
     path = project_root() / "build"
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -1,7 +1,8 @@
 """The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
 
 The membrane's rate-independent core is an MPI model: the caller's, or by default the model file
-:data:`DEFAULT_MEMBRANE` in ``data/``, seed 000's published model (Tables II-III, saved from
+:data:`DEFAULT_MEMBRANE` shipped in the package (:func:`softact.paths.package_data_dir`), seed 000's
+published model (Tables II-III, saved from
 :func:`softact.paper.hbma_mpi`; a test keeps the two equal). Around it the twin adds what a real HBMA rig shows and the
 model leaves out:
 
@@ -45,8 +46,8 @@ from softact.hysteresis.models import MPIModel, load_model
 __all__ = ["DEFAULT_MEMBRANE", "TwinParams", "Twin", "CameraSensor", "PositionCamera", "FrameCamera", "CameraStream",
            "adc_counts"]
 
-#: The membrane model file (under ``data/``) of a twin given no model.
-DEFAULT_MEMBRANE = "models/hbma_published_mpi.json"
+#: The membrane model file (in :func:`softact.paths.package_data_dir`) of a twin given no model.
+DEFAULT_MEMBRANE = "hbma_published_mpi.json"
 
 #: Full-scale count of the Machine Control's 16-bit analog input.
 ADC_MAX = 65535
@@ -137,11 +138,11 @@ class TwinParams:
             raise ValueError(f"TwinParams.camera_drift: expected |drift| < 0.01, got {self.camera_drift}")
 
     def resolved_model(self) -> MPIModel:
-        """The MPI core: ``model``, or the membrane model file :data:`DEFAULT_MEMBRANE` under
-        ``data/``."""
+        """The MPI core: ``model``, or the membrane model file :data:`DEFAULT_MEMBRANE` the
+        package ships."""
         if self.model is not None:
             return self.model
-        return load_model(paths.data_dir() / DEFAULT_MEMBRANE)
+        return load_model(paths.package_data_dir() / DEFAULT_MEMBRANE)
 
     def to_dict(self) -> dict:
         """JSON-ready parameters (the model by its provenance)."""
