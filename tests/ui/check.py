@@ -35,9 +35,10 @@ import time
 import urllib.request
 from pathlib import Path
 
+from browser import Failure, leftovers, quit_browser, start_browser
+
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "build" / "ui"
-CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
 
 #: (notebook, papermill parameter file or None, explorer name, label of the slider to drag)
 NOTEBOOKS = [
@@ -53,15 +54,6 @@ SETTINGS = {
         {"fetchNews": "false", "checkForUpdates": False, "doNotDisturbMode": True},
     "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
 }
-
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--disable-dev-shm-usage", "--window-size=1500,1900"]
-
-
-class Failure(Exception):
-    """The check failed; the message says where."""
-
 
 def log(msg: str, t0: float = time.monotonic()) -> None:
     print(f"ui-check [{time.monotonic() - t0:5.1f} s] {msg}", flush=True)
@@ -130,23 +122,6 @@ def wait_for_server(proc, base: str, token: str, log_path: Path, timeout: float)
         except OSError:
             time.sleep(0.3)
     raise Failure(f"JupyterLab did not answer on {base} within {timeout:.0f} s; log: {log_path}")
-
-
-def start_browser(profile: Path):
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    for exe, pkg in ((CHROMIUM, "chromium"), (CHROMEDRIVER, "chromium-driver")):
-        if not exe.is_file():
-            raise Failure(f"{exe} missing: install the Debian package {pkg} (make ui-check does)")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = str(CHROMIUM)
-    for flag in CHROMIUM_FLAGS + [f"--user-data-dir={profile}"]:
-        opts.add_argument(flag)
-    service = Service(executable_path=str(CHROMEDRIVER), log_output=str(OUT / "chromedriver.log"))
-    driver = webdriver.Chrome(service=service, options=opts)
-    driver.set_script_timeout(120)
-    return driver
 
 
 OPEN_JS = """
@@ -288,41 +263,9 @@ def check_notebook(driver, base: str, token: str, nb: str, name: str, label: str
         f"{after['digest']})\n    before: {before['text']}\n    after:  {after['text']}")
 
 
-def processes_with(marker: str) -> list[int]:
-    """Live processes whose command line mentions ``marker`` (this run's private folder)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            state = next((ln for ln in (entry / "status").read_text().splitlines()
-                          if ln.startswith("State:")), "")
-        except OSError:
-            continue
-        if marker in cmdline and "zombie" not in state:
-            found.append(int(entry.name))
-    return found
-
-
-def alive(pid: int) -> bool:
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    return "zombie" not in status
-
-
 def stop_everything(server, driver, base: str, token: str, tmp: Path) -> list[str]:
     """Stop the browser, the server and its kernels; return what is still alive (should be none)."""
-    driver_pid = None
-    if driver is not None:
-        proc = getattr(driver.service, "process", None)
-        driver_pid = proc.pid if proc else None
-        try:
-            driver.quit()
-        except Exception as exc:  # noqa: BLE001 - keep stopping the rest
-            log(f"closing the browser: {exc}")
+    driver_pid = quit_browser(driver, log)
     if server is not None and server.poll() is None:
         try:
             api(base, token, "/api/shutdown", method="POST")
@@ -337,19 +280,9 @@ def stop_everything(server, driver, base: str, token: str, tmp: Path) -> list[st
             except subprocess.TimeoutExpired:
                 os.killpg(server.pid, signal.SIGKILL)
                 server.wait()
-    for pid in processes_with(str(tmp)):      # kernels (own sessions) or browser leftovers
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-    time.sleep(0.5)
-    left = [f"pid {pid} ({Path(f'/proc/{pid}/cmdline').read_bytes()[:80]!r})"
-            for pid in processes_with(str(tmp))]
+    left = leftovers(str(tmp), driver_pid)       # kernels (own sessions) or browser leftovers
     if server is not None and server.poll() is None:
         left.append(f"JupyterLab server pid {server.pid}")
-    if driver_pid is not None and alive(driver_pid):
-        os.kill(driver_pid, signal.SIGKILL)
-        left.append(f"chromedriver pid {driver_pid}")
     return left
 
 
@@ -372,7 +305,7 @@ def main(argv=None) -> int:
         server = start_server(tmp, nb_dir, port, token, OUT / "jupyterlab.log")
         wait_for_server(server, base, token, OUT / "jupyterlab.log", 60)
         log(f"JupyterLab up on {base} (pid {server.pid})")
-        driver = start_browser(tmp / "profile")
+        driver = start_browser(tmp / "profile", OUT / "chromedriver.log")
         driver.get(f"{base}/lab?token={token}")
         end = time.monotonic() + 90
         while not driver.execute_script("return !!window.jupyterapp"):

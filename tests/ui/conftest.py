@@ -1,2 +1,3 @@
-# tests/ui/check.py drives a browser (make ui-check); it is a script, not part of the unit tests
-collect_ignore = ["check.py"]
+# tests/ui/check.py and book_check.py drive a browser (make ui-check, make book-check): scripts,
+# not part of the unit tests
+collect_ignore = ["check.py", "book_check.py"]
