@@ -133,13 +133,57 @@ firmware-check: $(STAMP)
 
 # the notebooks' explorers in JupyterLab, driven by headless Chromium through Selenium
 # (tests/ui/check.py); installs Debian's chromium and chromium-driver if missing; screenshots in build/ui/
-ui-check: $(STAMP)
+# Chromium and chromedriver for the browser checks, from Debian when missing ($(1): the target)
+define need_chromium
 	@missing=""; \
 	test -x /usr/bin/chromium || missing="$$missing chromium"; \
 	test -x /usr/bin/chromedriver || missing="$$missing chromium-driver"; \
-	tools/need-debian ui-check \
+	tools/need-debian $(1) \
 	  "Install Chromium and its matching chromedriver as /usr/bin/chromium and /usr/bin/chromedriver" $$missing
+endef
+
+ui-check: $(STAMP)
+	$(call need_chromium,ui-check)
 	$(BIN)/python tests/ui/check.py
+
+# ---------------------------------------------------------------------------- the book
+# make book: README, a page per notebook as make run executed them (build/run/; nothing is executed
+# again), REPRODUCTION.md, docs/ and the API reference, as static HTML in build/book/ (book/build.py)
+book: $(RUN_STAMPS) REPRODUCTION.md | $(STAMP)
+	$(BIN)/python book/build.py
+
+# make book-check: the notebooks run with the CI parameters into build/book-check/run/ (what they
+# write under build/book-check/output/, never figures/), the book built from them, every page
+# opened in headless Chromium (tests/ui/book_check.py); screenshots in build/book-check/
+BOOK_CHECK := build/book-check
+define book_check_rule
+$(BOOK_CHECK)/run/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/ci/$(1).yaml) $(filter-out $(RUN_DIR)/% $(NB02_MODELS),$(inputs_$(1))) $(LIB_SOURCES) | $(STAMP)
+	@mkdir -p $(BOOK_CHECK)/run
+	@echo "== notebooks/$(1).ipynb (CI parameters)"
+	SOFTACT_OUTPUT=$(CURDIR)/$(BOOK_CHECK)/output $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/ci/$(1).yaml)) notebooks/$(1).ipynb $$@
+endef
+$(foreach s,$(NB_STEMS),$(eval $(call book_check_rule,$(s))))
+# the report reads the results of the notebooks it reports on
+$(BOOK_CHECK)/run/09_figures_and_report.ipynb: $(addprefix $(BOOK_CHECK)/run/,02_mpi_grid_search.ipynb \
+  03_controller_runs.ipynb 07_pressure_loop.ipynb 08_sbpsa.ipynb)
+
+book-check: $(addprefix $(BOOK_CHECK)/run/,$(addsuffix .ipynb,$(NB_STEMS))) | $(STAMP)
+	$(call need_chromium,book-check)
+	@start=$$(date +%s); \
+	$(BIN)/python book/build.py --run $(BOOK_CHECK)/run --report $(BOOK_CHECK)/output/REPRODUCTION.md \
+	  --out $(BOOK_CHECK)/book && \
+	$(BIN)/python tests/ui/book_check.py $(BOOK_CHECK)/book --out $(BOOK_CHECK); rc=$$?; \
+	echo "make book-check (book and browser): $$(( $$(date +%s) - start )) s"; exit $$rc
+
+# the library as a wheel outside the workbook: built, installed with the locked dependencies into a
+# fresh environment in a temporary folder, its commands run there on the bundled log (tools/package-check)
+package-check: $(STAMP)
+	tools/package-check $(BIN)/python $(PYTHON)
+
+# the Binder configuration (binder/: requirements, runtime, postBuild) run step by step in a fresh
+# environment, then notebook 00 on its kernel (tools/binder-check)
+binder-check:
+	tools/binder-check $(PYTHON)
 
 bench: $(STAMP)
 	@for b in bench/[!_]*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

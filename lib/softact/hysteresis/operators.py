@@ -9,12 +9,14 @@ here.
 
 Definitions (seed 000 Eq. 3-4, seed 001 Eq. 4-5)
 -------------------------------------------------
+==========  ==========================================================================================
 play        ``F_r[x](k) = max(x(k) - r, min(x(k) + r, F_r[x](k-1)))``, i.e. the previous output
             clamped into ``[x(k) - r, x(k) + r]``; threshold ``r >= 0`` (``r = 0`` is the identity).
 dead-zone   one-sided, after Xie et al. (2018): ``S_d(z) = max(z - d, 0)`` for ``d > 0``,
             ``S_0(z) = z`` (the identity), ``S_d(z) = min(z - d, 0)`` for ``d < 0``.
 PI          ``z = sum_i w_i F_{r_i}[x]``.
 MPI         ``y = z + sum_j v_j S_{d_j}(z)`` with ``z`` the PI output.
+==========  ==========================================================================================
 
 Examples
 --------

@@ -4,13 +4,13 @@ An incompressible Yeoh solid has the strain energy ``W = sum_i c_i (I1 - 3)**i``
 ``N = 2`` or ``3``; ``c_1 = C10``, ``c_2 = C20``, ``c_3 = C30``). In the three homogeneous tests the
 nominal (first Piola-Kirchhoff) stress along the stretch ``lam`` is
 
-==============  ========================  ==========================
-mode            principal stretches       nominal stress
-==============  ========================  ==========================
-``uniaxial``    lam, lam^-1/2, lam^-1/2   2 (lam - lam^-2) dW/dI1
-``equibiaxial`` lam, lam, lam^-2          2 (lam - lam^-5) dW/dI1
-``planar``      lam, 1, lam^-1            2 (lam - lam^-3) dW/dI1
-==============  ========================  ==========================
+===============  ========================  ==========================
+mode             principal stretches       nominal stress
+===============  ========================  ==========================
+``uniaxial``     lam, lam^-1/2, lam^-1/2   2 (lam - lam^-2) dW/dI1
+``equibiaxial``  lam, lam, lam^-2          2 (lam - lam^-5) dW/dI1
+``planar``       lam, 1, lam^-1            2 (lam - lam^-3) dW/dI1
+===============  ========================  ==========================
 
 The stress is linear in the coefficients, so :func:`fit_yeoh` is a linear least-squares fit,
 jointly over any of the three tests (seed 002 fits only the uniaxial ASTM D412 test and hands the

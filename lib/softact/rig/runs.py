@@ -10,6 +10,7 @@ it is also the ``softact characterise`` command.
 
 A run folder holds
 
+================  ================================================================================
 ``pressure.csv``  every sample, appended and flushed the moment it arrives;
 ``camera.csv``    every camera frame (camera clock), appended as frames come in;
 ``events.csv``    LED edges and watchdog vents reported by the firmware, host actions;
@@ -19,6 +20,7 @@ A run folder holds
                   the clock fit, warnings and how the run ended; rewritten (atomically) at
                   least once a second as the run goes; ``table`` names the synced table
                   (``merged.csv``) once it exists.
+================  ================================================================================
 
 A crash or kill loses nothing already received; ``run.json`` then still says ``"running"`` and
 :func:`load_run` recounts the rows from the files. A new run in a folder first removes the files
