@@ -75,7 +75,8 @@ $(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))
 $(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
 REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
-.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check
+.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check book book-check \
+  package-check binder-check
 
 env: $(STAMP)
 

@@ -83,7 +83,7 @@ def build(run_dir: Path, report: Path, out: Path, work: Path) -> None:
     """Assemble the sources in ``work/src`` and run Sphinx into ``out`` (warnings fail it)."""
     src = work / "src"
     sync(sources(run_dir, report), src)
-    cmd = [sys.executable, "-m", "sphinx", "-b", "html", "-q", "-W", "--keep-going", "-j", "2",
+    cmd = [sys.executable, "-m", "sphinx", "-b", "html", "-q", "-W", "--keep-going",
            "-c", str(ROOT / "book"), "-d", str(work / "doctrees"), str(src), str(out)]
     subprocess.run(cmd, check=True, cwd=ROOT)
 

@@ -3,6 +3,9 @@
 The notebooks are rendered as ``make run`` executed them: myst-nb executes nothing.
 """
 
+import types
+from pathlib import Path
+
 import softact
 
 project = "softact"
@@ -17,7 +20,8 @@ extensions = [
     "numpydoc",                     # the docstrings' NumPy sections
     "sphinx-mathjax-offline",       # MathJax 3 copied into the book: no CDN, works offline
 ]
-templates_path = ["_templates"]
+templates_path = [str(Path(__file__).resolve().parent / "_templates")]  # absolute: autosummary
+# reads it relative to the sources (assembled elsewhere), Sphinx relative to this folder
 exclude_patterns = ["_build", "**.ipynb_checkpoints"]
 root_doc = "index"
 
@@ -30,7 +34,8 @@ suppress_warnings = ["myst.header"]  # the notebooks' and docs' own heading leve
 
 autosummary_generate = True
 autosummary_imported_members = False
-autodoc_default_options = {"members": True, "member-order": "bysource"}
+autodoc_default_options = {"members": True, "member-order": "bysource",
+                           "ignore-module-all": True}  # each object on the page of the module defining it
 autodoc_typehints = "none"           # numpydoc's Parameters give the types
 numpydoc_show_class_members = False  # autodoc's :members: documents them once
 numpydoc_xref_param_type = False
@@ -44,3 +49,13 @@ html_theme_options = {"description": "hysteresis-aware control of soft pneumatic
                       "page_width": "1200px", "sidebar_width": "260px"}
 html_show_sourcelink = False
 html_copy_source = False
+
+
+def _skip_type_aliases(app, what, name, obj, skip, options):
+    """Leave out type aliases (``Row = tuple[...]``): autodoc takes them for classes and fails on
+    their signatures; the functions using them say what they are."""
+    return True if isinstance(obj, types.GenericAlias) else None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_type_aliases)
