@@ -1,0 +1,97 @@
+"""The publishing configuration: the Binder files reproduce make env, the book's sources are
+assembled from the executed notebooks (book/build.py; make book and make book-check build and
+open the real thing)."""
+
+import importlib.util
+import re
+import tomllib
+
+import pytest
+
+from softact import paths
+
+ROOT = paths.project_root()
+
+
+def _book():
+    spec = importlib.util.spec_from_file_location("book_build", ROOT / "book" / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _env_recipe() -> list[str]:
+    makefile = (ROOT / "Makefile").read_text()
+    recipe = makefile[makefile.index("$(STAMP): environment.lock"):makefile.index("@touch $(STAMP)")]
+    return [line.strip().replace("$(BIN)/python", "python") for line in recipe.splitlines()[1:]]
+
+
+def test_binder_installs_the_lock_as_make_env_does():
+    lines = [ln for ln in (ROOT / "binder" / "requirements.txt").read_text().splitlines()
+             if ln.strip() and not ln.startswith("#")]
+    assert lines == ["-r ../environment.lock"]
+    assert "python -m pip install --quiet --require-hashes -r environment.lock" in _env_recipe()
+
+
+def test_binder_postbuild_is_the_rest_of_make_env():
+    postbuild = (ROOT / "binder" / "postBuild").read_text().splitlines()
+    steps = [ln for ln in postbuild if ln.startswith("python ")]
+    env = [re.sub(r" --quiet| >/dev/null", "", ln) for ln in _env_recipe()
+           if "-e ." in ln or "ipykernel install" in ln]
+    assert steps == env and len(steps) == 2
+    assert (ROOT / "binder" / "postBuild").stat().st_mode & 0o100, "postBuild must be executable"
+
+
+def test_binder_runtime_is_the_python_pyproject_requires():
+    requires = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"]
+    runtime = (ROOT / "binder" / "runtime.txt").read_text().strip()
+    assert requires == f"=={runtime.removeprefix('python-')}.*"
+
+
+@pytest.fixture()
+def executed(tmp_path):
+    """A run folder with an (empty) executed copy of every notebook and a report."""
+    run = tmp_path / "run"
+    run.mkdir()
+    for nb in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"):
+        (run / nb.name).write_text(f'{{"cells": [], "name": "{nb.stem}"}}')
+    report = tmp_path / "REPRODUCTION.md"
+    report.write_text("# Reproduction report\n")
+    return run, report
+
+
+def test_book_sources_are_the_executed_notebooks_readme_report_docs(executed):
+    run, report = executed
+    files = _book().sources(run, report)
+    stems = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert files[f"notebooks/{stems[0]}.ipynb"] == (run / f"{stems[0]}.ipynb").read_bytes()
+    assert files["REPRODUCTION.md"] == b"# Reproduction report\n"
+    assert {f"docs/{d.name}" for d in (ROOT / "docs").glob("*.md")} <= set(files)
+    index = files["index.md"].decode()
+    assert index.startswith((ROOT / "README.md").read_text())
+    for entry in [f"notebooks/{s}" for s in stems] + ["REPRODUCTION", "api", "docs/ARCHITECTURE"]:
+        assert f"\n{entry}\n" in index, entry
+
+
+def test_book_refuses_a_notebook_not_executed(executed):
+    run, report = executed
+    missing = sorted(run.glob("*.ipynb"))[-1]
+    missing.unlink()
+    with pytest.raises(FileNotFoundError, match=missing.name):
+        _book().sources(run, report)
+    report.unlink()
+    with pytest.raises(FileNotFoundError, match="REPRODUCTION.md"):
+        _book().sources(run, report)
+
+
+def test_book_sync_rewrites_only_what_changed(tmp_path):
+    book = _book()
+    src = tmp_path / "src"
+    book.sync({"a.md": b"a", "d/b.md": b"b"}, src)
+    (src / "api").mkdir()
+    (src / "api" / "softact.rst").write_text("generated")
+    stamp = (src / "a.md").stat().st_mtime_ns
+    book.sync({"a.md": b"a", "d/c.md": b"c"}, src)
+    assert (src / "a.md").stat().st_mtime_ns == stamp
+    assert not (src / "d" / "b.md").exists() and (src / "d" / "c.md").read_bytes() == b"c"
+    assert (src / "api" / "softact.rst").is_file()
