@@ -44,9 +44,11 @@ numpydoc_validation_checks = set()
 html_theme = "alabaster"
 html_title = f"softact {release}"
 html_static_path = []
+html_favicon = "favicon.svg"          # a hysteresis loop; without one browsers ask for /favicon.ico
 html_sidebars = {"**": ["about.html", "navigation.html", "relations.html", "searchbox.html"]}
 html_theme_options = {"description": "hysteresis-aware control of soft pneumatic actuators",
-                      "page_width": "1200px", "sidebar_width": "260px"}
+                      "page_width": "1440px", "sidebar_width": "260px",
+                      "body_max_width": "none"}  # the report's wide tables and the notebooks' code
 html_show_sourcelink = False
 html_copy_source = False
 
