@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
-from browser import Failure, console_errors, leftovers, quit_browser, start_browser
+from browser import (Failure, console_errors, describe, failure_screenshot, leftovers, quit_browser,
+                     start_browser, with_leftovers)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -152,23 +153,16 @@ def check(book: Path, out: Path, tmp: Path) -> str:
         summary = (f"{len(links)} pages without a console error, {n_images} images loaded, "
                    f"{n_links} internal links resolved; screenshots "
                    f"{', '.join(str(out / name) for _, name, _ in SCREENSHOTS)}")
-    except Failure as exc:
-        failure = str(exc)
     except Exception as exc:  # noqa: BLE001 - report, then clean up
-        failure = f"{type(exc).__name__}: {exc}"
+        failure = describe(exc)
     finally:
-        if failure and driver is not None:
-            try:
-                driver.save_screenshot(str(out / "failure.png"))
-            except Exception:  # noqa: BLE001 - the failure is reported either way
-                pass
+        if failure:
+            failure_screenshot(driver, out / "failure.png")
         driver_pid = quit_browser(driver, log)
         server.shutdown()
         server.server_close()
         left = leftovers(str(tmp), driver_pid)
-    if left:
-        failure = (failure + "; " if failure else "") + "still running after cleanup: " + \
-            ", ".join(left)
+    failure = with_leftovers(failure, left)
     if failure:
         raise Failure(failure)
     return summary

@@ -101,3 +101,25 @@ def leftovers(marker: str, driver_pid: int | None) -> list[str]:
         os.kill(driver_pid, signal.SIGKILL)
         left.append(f"chromedriver pid {driver_pid}")
     return left
+
+
+def describe(exc: Exception) -> str:
+    """What a check reports for ``exc``: a :class:`Failure`'s message, else type and message."""
+    return str(exc) if isinstance(exc, Failure) else f"{type(exc).__name__}: {exc}"
+
+
+def failure_screenshot(driver, path: Path) -> None:
+    """The page as it was when the check failed (nothing when there is no browser to ask)."""
+    if driver is None:
+        return
+    try:
+        driver.save_screenshot(str(path))
+    except Exception:  # noqa: BLE001 - the failure is reported either way
+        pass
+
+
+def with_leftovers(failure: str | None, left: list[str]) -> str | None:
+    """``failure`` (or none) with the processes still running after cleanup added to it."""
+    if not left:
+        return failure
+    return (failure + "; " if failure else "") + "still running after cleanup: " + ", ".join(left)

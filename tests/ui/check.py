@@ -35,7 +35,8 @@ import time
 import urllib.request
 from pathlib import Path
 
-from browser import Failure, leftovers, quit_browser, start_browser
+from browser import (Failure, describe, failure_screenshot, leftovers, quit_browser, start_browser,
+                     with_leftovers)
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "build" / "ui"
@@ -315,21 +316,14 @@ def main(argv=None) -> int:
         log(f"Chromium opened JupyterLab ({driver.capabilities.get('browserVersion')})")
         for nb, _, name, label in NOTEBOOKS:
             check_notebook(driver, base, token, nb, name, label, args.timeout)
-    except Failure as exc:
-        failure = str(exc)
     except Exception as exc:  # noqa: BLE001 - report, then clean up
-        failure = f"{type(exc).__name__}: {exc}"
+        failure = describe(exc)
     finally:
-        if failure and driver is not None:
-            try:
-                driver.save_screenshot(str(OUT / "failure.png"))
-            except Exception:  # noqa: BLE001
-                pass
+        if failure:
+            failure_screenshot(driver, OUT / "failure.png")
         left = stop_everything(server, driver, base, token, tmp)
         shutil.rmtree(tmp, ignore_errors=True)
-    if left:
-        failure = (failure + "; " if failure else "") + "still running after cleanup: " + \
-            ", ".join(left)
+    failure = with_leftovers(failure, left)
     if failure:
         print(f"ui-check FAILED: {failure}\n  (server log: {OUT / 'jupyterlab.log'}, screenshot: "
               f"{OUT / 'failure.png'})", file=sys.stderr)
