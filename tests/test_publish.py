@@ -95,3 +95,28 @@ def test_book_sync_rewrites_only_what_changed(tmp_path):
     assert (src / "a.md").stat().st_mtime_ns == stamp
     assert not (src / "d" / "b.md").exists() and (src / "d" / "c.md").read_bytes() == b"c"
     assert (src / "api" / "softact.rst").is_file()
+
+
+def _book_check(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "tests" / "ui"))      # book_check imports browser
+    spec = importlib.util.spec_from_file_location("book_check", ROOT / "tests" / "ui" / "book_check.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_book_check_finds_broken_internal_links(monkeypatch, tmp_path):
+    check = _book_check(monkeypatch)
+    for rel in ("index.html", "notebooks/00.html", "_static/x.html", "_images/a.png"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("")
+    assert check.pages(tmp_path) == ["index.html", "notebooks/00.html"]
+    base = "http://127.0.0.1:1/"
+    ids = {"index.html": {"top"}, "notebooks/00.html": {"fig-1"}}
+    good = [base, base + "index.html#top", base + "notebooks/00.html#fig-1", base + "_images/a.png",
+            "https://doi.org/10.3390/act14080399#x"]
+    assert check.link_problems({"index.html": good}, ids, tmp_path, base) == []
+    bad = [base + "notebooks/01.html", base + "notebooks/00.html#fig-2", base + "api/"]
+    problems = check.link_problems({"index.html": bad}, ids, tmp_path, base)
+    assert [p.split(": link to ")[1].split(",")[0] for p in problems] == \
+        ["notebooks/01.html", "notebooks/00.html#fig-2", "api/index.html"]
