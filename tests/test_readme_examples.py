@@ -33,6 +33,10 @@ NOT_RUN = {
     "make env": "creates .venv, which this test runs in",
     "make bench": "the benchmarks (minutes)",
     "make ui-check": "installs Chromium and drives JupyterLab in it; CI runs it after make test",
+    "make book": "needs make run's executed notebooks (minutes); make book-check builds one in CI",
+    "make book-check": "runs every notebook, installs Chromium and opens the book in it; CI runs it",
+    "make package-check": "builds the wheel and installs the locked environment afresh (minutes); CI runs it",
+    "make binder-check": "installs the locked environment afresh and runs notebook 00 (minutes)",
 }
 #: a serial port of real hardware: commands naming one are not run
 HARDWARE = re.compile(r"/dev/tty(ACM|USB)\d+")
