@@ -120,3 +120,16 @@ def test_book_check_finds_broken_internal_links(monkeypatch, tmp_path):
     problems = check.link_problems({"index.html": bad}, ids, tmp_path, base)
     assert [p.split(": link to ")[1].split(",")[0] for p in problems] == \
         ["notebooks/01.html", "notebooks/00.html#fig-2", "api/index.html"]
+
+
+def test_browser_checks_report_failures_and_leftovers(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "tests" / "ui"))
+    import browser
+
+    assert browser.describe(browser.Failure("page x: no image")) == "page x: no image"
+    assert browser.describe(KeyError("k")) == "KeyError: 'k'"
+    assert browser.with_leftovers(None, []) is None
+    assert browser.with_leftovers("bad", []) == "bad"
+    assert browser.with_leftovers(None, ["pid 7"]) == "still running after cleanup: pid 7"
+    assert browser.with_leftovers("bad", ["pid 7", "pid 8"]) == \
+        "bad; still running after cleanup: pid 7, pid 8"
