@@ -98,14 +98,15 @@ notebooks: $(RUN_STAMPS)
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q tests lib
 
-# notebooks prepared with the CI parameters, their checked cells' reference outputs put in place
+# notebooks prepared with the CI parameters, their checked cells' reference outputs put in place; the
+# cells in order (pytest-randomly would shuffle a notebook's cells like a module's tests)
 nbval: $(STAMP)
 	@rm -rf build/ci && mkdir -p build/ci; \
 	for nb in $(NOTEBOOKS); do \
 	  $(BIN)/papermill --prepare-only -k python3 $(call ci_params,$$nb) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
 	done; \
 	$(BIN)/python tests/nbval/refs.py inject build/ci && \
-	$(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env -o addopts="" build/ci
+	$(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider -p no:randomly --nbval-lax --nbval-current-env -o addopts="" build/ci
 
 # record the checked cells' outputs (run after an intended change of a key number)
 nbval-refs: $(STAMP)
