@@ -23,14 +23,17 @@ def _book():
 def _env_recipe() -> list[str]:
     makefile = (ROOT / "Makefile").read_text()
     recipe = makefile[makefile.index("$(STAMP): environment.lock"):makefile.index("@touch $(STAMP)")]
-    return [line.strip().replace("$(BIN)/python", "python") for line in recipe.splitlines()[1:]]
+    # uv's pip interface, written as pip's (Binder installs with pip)
+    return [line.strip().replace(" --python $(BIN)/python", "")
+            .replace("$(BIN)/uv pip", "python -m pip").replace("$(BIN)/python", "python")
+            for line in recipe.splitlines()[1:]]
 
 
 def test_binder_installs_the_lock_as_make_env_does():
     lines = [ln for ln in (ROOT / "binder" / "requirements.txt").read_text().splitlines()
              if ln.strip() and not ln.startswith("#")]
     assert lines == ["-r ../environment.lock"]
-    assert "python -m pip install --quiet --require-hashes -r environment.lock" in _env_recipe()
+    assert "python -m pip sync --quiet --require-hashes environment.lock" in _env_recipe()
 
 
 def test_binder_postbuild_is_the_rest_of_make_env():

@@ -150,7 +150,10 @@ def test_device_specs_are_checked():
 
 
 # ----------------------------------------------------------------------------- closed loop
-TRAJ = (5.5, 9.5, 5.5)
+#: steps below the constant-pressure plateau (about 10-13 mm, where a step's end height is set by
+#: where on the plateau the membrane snaps, not by the feedback): there, the steady height is the
+#: controller's doing, the same whichever camera feeds it back
+TRAJ = (5.5, 8.0, 6.0)
 DWELL_S, SETTLE_S = 4.0, 2.0
 
 
@@ -175,27 +178,40 @@ def _run(tmp, port, camera_args, codes):
         str(tmp / "runs"), "--no-progress", *camera_args])
 
 
-def _steady_error(folder, twin_log):
-    """Mean |position - target| over the last 2 s of each 4 s step, the position taken from the
-    twin's own camera log (synced to the rig by the LED blinks, as a run does)."""
-    run = load_run(folder)
+def _twin_truth(run, twin_log):
+    """The twin's own position (its camera log, synced to the rig by the LED blinks, as a run
+    does) as a function of rig time."""
     ev = run.events[(run.events["source"] == "rig") & (run.events["kind"] == "LED")]
     rig_blinks = sync.event_blink_times(ev["t_s"].to_numpy(float), ev["value"].to_numpy(float))
     cam = pd.read_csv(twin_log)
     clock = sync.fit_clock(rig_blinks, sync.sampled_blink_times(cam["t_cam_s"], cam["led"]))
+    return lambda t: np.interp(t, clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
+
+
+def _steady(folder, twin_log) -> tuple[np.ndarray, float]:
+    """Over the last 2 s of each 4 s step: the mean true position per step, and the median of
+    (position fed back to the controller - true position) at its samples (its bias: the camera
+    noise of single frames averages out, a frame's latency on a creeping height barely counts)."""
+    run = load_run(folder)
+    truth = _twin_truth(run, twin_log)
     merged = run.merged
-    h = np.interp(merged["t_s"], clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
-    since = merged["t_s"] - merged.groupby("step")["t_s"].transform("first")
-    late = (since > SETTLE_S).to_numpy()
-    return float(np.mean(np.abs(h[late] - merged["h_target_mm"].to_numpy()[late])))
+    late = (merged["t_s"] - merged.groupby("step")["t_s"].transform("first") > SETTLE_S).to_numpy()
+    heights = pd.Series(truth(merged["t_s"])[late]).groupby(merged["step"].to_numpy()[late]).mean()
+    cmd = pd.read_csv(folder / "commands.csv")
+    rig_t = run.pressure.set_index("seq")["t_s"].reindex(cmd["seq"]).to_numpy()
+    late_cmd = (cmd["t_s"] - cmd.groupby("step")["t_s"].transform("first") > SETTLE_S).to_numpy()
+    fed_err = (cmd["h_feedback_mm"].to_numpy() - truth(rig_t))[late_cmd]
+    return heights.to_numpy(), float(np.median(fed_err))
 
 
 def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
     the same run fed back by the twin's own position camera, side by side (the machine's load
-    alike for both). Both sync by the LED; their steady-state position errors, both measured
-    by the twin's own camera (which the simulator logs in the live run too), agree within 10 %."""
+    alike for both). Both sync by the LED; measured by the twin's own camera (which the simulator
+    logs in the live run too), the positions fed back in each step's steady part are the true ones
+    (their median difference within 0.05 mm: a live camera 0.1 mm or 2 % off is not), and the
+    two runs' steady heights agree within 0.1 mm."""
     (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" +
                                        "".join(f"{h},{DWELL_S}\n" for h in TRAJ))
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
@@ -230,11 +246,13 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     assert meta["camera"]["baseline"]["source"] == "clamp"
     stats = meta["camera"]["live"]
     assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 10   # 30 on an idle machine
-    live_err = _steady_error(folder, live_dir / "twin.csv")
-    pos_err = _steady_error(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0", pos_dir / "twin.csv")
-    print(f"steady-state error by the twin's camera: fed back live {live_err:.4f} mm, "
-          f"by the twin's camera {pos_err:.4f} mm ({100 * (live_err / pos_err - 1):+.1f} %)")
-    assert abs(live_err / pos_err - 1) <= 0.10, (live_err, pos_err)
+    live_h, live_fed = _steady(folder, live_dir / "twin.csv")
+    pos_h, pos_fed = _steady(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0", pos_dir / "twin.csv")
+    print(f"steady heights by the twin's camera: fed back live {np.round(live_h, 3)} mm, by the "
+          f"twin's camera {np.round(pos_h, 3)} mm (targets {TRAJ}); fed back - true: live "
+          f"{live_fed:+.4f} mm, twin's camera {pos_fed:+.4f} mm")
+    assert abs(live_fed) <= 0.05 and abs(pos_fed) <= 0.05, (live_fed, pos_fed)
+    assert np.all(np.abs(live_h - pos_h) <= 0.1), (live_h, pos_h)
 
 
 def test_track_device_command_writes_the_live_csv_and_its_settings(tmp_path, capsys):
