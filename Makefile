@@ -4,6 +4,9 @@
 #              build/figures/); `make figures/NAME.png` runs only the notebooks that figure needs
 #   make test  same environment, then the unit tests and nbval over every notebook
 SHELL := /bin/bash
+# Python writes its bytecode caches (an environment that forbids them makes every process, each
+# test worker, rig simulator and notebook kernel, compile numpy, pandas, ... and softact afresh)
+unexport PYTHONDONTWRITEBYTECODE
 # a notebook that fails leaves papermill's partial output notebook behind: delete it, so the next
 # make run does not take that notebook for done
 .DELETE_ON_ERROR:
@@ -88,7 +91,7 @@ env: $(STAMP)
 $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r tools/uv.lock
-	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes environment.lock
+	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes --compile-bytecode environment.lock
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (softact)" >/dev/null
 	@touch $(STAMP)
@@ -100,9 +103,12 @@ run: $(STAMP)
 
 notebooks: $(RUN_STAMPS)
 
-# the unit tests on every core (pytest-xdist), in a fixed order (tools/flaky-hunt shuffles it)
+# the unit tests on every core (pytest-xdist), in a fixed order (tools/flaky-hunt shuffles it); two
+# workers per core, as many tests spend their time waiting on a real-time rig on a pseudo-terminal,
+# each idle worker's test handed to a busy one's neighbour (worksteal)
+UNIT_WORKERS ?= $(shell echo $$(( 2 * $(JOBS) )))
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q -p no:randomly -n $(JOBS) tests lib
+	$(BIN)/python -m pytest -q -p no:randomly -n $(UNIT_WORKERS) --dist worksteal tests lib
 
 # notebooks prepared with the CI parameters, their checked cells' reference outputs put in place;
 # run side by side, one notebook per worker, except the report, which reads what the others saved;

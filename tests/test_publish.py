@@ -33,7 +33,8 @@ def test_binder_installs_the_lock_as_make_env_does():
     lines = [ln for ln in (ROOT / "binder" / "requirements.txt").read_text().splitlines()
              if ln.strip() and not ln.startswith("#")]
     assert lines == ["-r ../environment.lock"]
-    assert "python -m pip sync --quiet --require-hashes environment.lock" in _env_recipe()
+    assert any(ln.startswith("python -m pip sync ") and "--require-hashes" in ln
+               and ln.endswith(" environment.lock") for ln in _env_recipe())
 
 
 def test_binder_postbuild_is_the_rest_of_make_env():
