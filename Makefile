@@ -82,7 +82,7 @@ $(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
 REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
 .PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt \
-  book book-check package-check binder-check
+  book book-check book-check-notebooks package-check binder-check
 
 env: $(STAMP)
 
@@ -192,8 +192,11 @@ $(foreach s,$(NB_STEMS),$(eval $(call book_check_rule,$(s))))
 $(BOOK_CHECK)/run/09_figures_and_report.ipynb: $(addprefix $(BOOK_CHECK)/run/,02_mpi_grid_search.ipynb \
   03_controller_runs.ipynb 07_pressure_loop.ipynb 08_sbpsa.ipynb)
 
-book-check: $(addprefix $(BOOK_CHECK)/run/,$(addsuffix .ipynb,$(NB_STEMS))) | $(STAMP)
+book-check-notebooks: $(addprefix $(BOOK_CHECK)/run/,$(addsuffix .ipynb,$(NB_STEMS)))
+
+book-check: $(STAMP)
 	$(call need_chromium,book-check)
+	$(MAKE) --no-print-directory -j$(JOBS) book-check-notebooks
 	@start=$$(date +%s); \
 	$(BIN)/python book/build.py --run $(BOOK_CHECK)/run --report $(BOOK_CHECK)/output/REPRODUCTION.md \
 	  --out $(BOOK_CHECK)/book && \
