@@ -945,8 +945,8 @@ class SimSerial(serial.SerialBase):
         self._hold_us = None
         sys.stderr.write(HOLD_NOTICE.format(self.rig.now_s))
         sys.stderr.flush()
-        while self.is_open:  # woken now and then: a signal another thread took is handled too
-            self._cond.wait(0.1)
+        while self.is_open:
+            self._cond.wait()
 
     def write(self, data: bytes) -> int:
         with self._cond:
