@@ -103,12 +103,15 @@ def test_a_bug_is_one_line_too(monkeypatch, capsys):
 
 def test_ctrl_c_ends_a_run_with_one_line_and_an_interrupted_run_folder(tmp_path):
     """Ctrl-C in the middle of a run: the virtual rig holds the run at rig time 20.05 s
-    (between two samples) and says so on stderr, until the signal comes: it lands mid-run."""
+    (between two samples) and says so on stderr, until the signal comes: it lands mid-run. The
+    run gets Ctrl-C as at a terminal, whatever the test inherited (a shell ignores SIGINT in
+    what it starts in the background, and so would Python and the run)."""
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "softact", "characterise", "--port",
                              "sim://?seed=62&hold=20.05", "--out", str(out), "--no-progress"],
                             cwd=paths.project_root(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert proc.stderr.readline() == HOLD_NOTICE.format(20.05)
         proc.send_signal(signal.SIGINT)
