@@ -78,6 +78,41 @@ def test_clean_run_records_everything(tmp_path):
     assert meta["schema_version"] == 1 and meta["files"]["merged.csv"]["columns"]["h_mm"].endswith("mm")
 
 
+class LaggingCamera:
+    """The virtual rig's camera as a program logging it to a file would hand it over: the frames
+    of the last ``lag_s`` (camera clock) not yet written, even when the run stops reading."""
+
+    def __init__(self, client, lag_s):
+        self.rig, self.lag_s, self._held = client.virtual_rig, lag_s, np.zeros((0, 3))
+
+    def poll(self):
+        rows = np.vstack([self._held, self.rig.poll_camera()])
+        if not rows.size:
+            return rows
+        ready = rows[:, 0] <= rows[-1, 0] - self.lag_s
+        self._held = rows[~ready]
+        return rows[ready]
+
+    close = poll
+
+    def describe(self):
+        return {"kind": "lagging", "lag_s": self.lag_s}
+
+
+@pytest.mark.parametrize("lag_s", [0.2, 1.5, 4.0])
+def test_a_camera_that_lags_the_rig_is_waited_for_until_it_shows_the_end_blinks(tmp_path, lag_s):
+    """The end blinks are the last thing a run does (then 0.5 s more): a camera 1.5 s or 4 s
+    behind has not shown them yet. The run records on until it has, and syncs on all four."""
+    with RigClient("sim://?seed=21") as client:
+        cam = LaggingCamera(client, lag_s)
+        res = run_sequence(client, Schedule.from_staircase(SHORT), tmp_path / "run", camera=cam,
+                           **FAST)
+    assert res.status == "complete" and res.meta["sync"]["n_blinks"] == 4, res.meta["sync"]
+    ends = res.events[res.events["kind"] == "PHASE"]
+    after_blinks = res.pressure["t_s"].iloc[-1] - ends["t_s"].iloc[-1]
+    assert after_blinks < 0.8 + 0.6 + lag_s + 0.5     # two blinks, the 0.5 s, the lag, a batch
+
+
 @pytest.mark.parametrize("faults", ["garbage=0.03", "badsum=0.03", "drop=0.03", "split=1",
                                     "garbage=0.02&badsum=0.02&drop=0.02&split=1"])
 @pytest.mark.parametrize("seed", [31, 32])

@@ -188,6 +188,9 @@ class Tick:
     camera_h_mm: float
 
 
+#: How long (s) a run records on after its end blinks while the camera has not yet shown them all
+CAMERA_LAG_S = 5.0
+
 #: A policy returns the set point (bar) to command now, or ``None`` to leave it.
 Policy = Callable[[Tick], "float | None"]
 
@@ -508,6 +511,7 @@ class RunSequence:
         self._last_sample: float | None = None
         self._last_cmd: float | None = None
         self._cam_t = self._cam_h = math.nan
+        self._cam_led, self._cam_blinks = 0, 0
         self._step = -1
         self._next_step = 0
         self._sched_t0: float | None = None
@@ -630,6 +634,26 @@ class RunSequence:
         rec.host_event(client.clock(), "PHASE", "baseline")
         self._pump(client.clock() + self.settle_s)
         self._blinks("end blinks")
+        self._await_camera()
+
+    def _count_blinks(self, led: np.ndarray) -> None:
+        """Count the blinks the camera has shown whole (LED on, then off again)."""
+        if led.size:
+            prev = np.concatenate(([self._cam_led], led[:-1]))
+            self._cam_blinks += int(np.count_nonzero((prev == 1) & (led == 0)))
+            self._cam_led = int(led[-1])
+
+    def _await_camera(self) -> None:
+        """Record on until the camera has shown every blink commanded (both sets, whole), for at
+        most ``CAMERA_LAG_S`` more: a camera written by another program, or tracked live, lags
+        the rig, and one that had not caught up with the end blinks would not sync. A camera
+        that hands over its frames whole when closed (the virtual rig's) is not waited for."""
+        if self.cam is None or not getattr(self.cam, "lags", True):
+            return
+        client = self.client
+        until = client.clock() + CAMERA_LAG_S
+        while self._cam_blinks < 2 * self.blink[2] and not client.reached(until):
+            self._pump(min(client.clock() + 0.1, until))
 
     # ------------------------------------------------------------------ failures
     def _record_failure(self, exc: BaseException) -> None:
@@ -677,6 +701,7 @@ class RunSequence:
                 if rows.size:
                     rec.camera(rows)
                     self._cam_t, self._cam_h = float(rows[-1, 0]), float(rows[-1, 1])
+                    self._count_blinks(rows[:, 2])
             now = client.clock()
             if rx is None:
                 last = self._last_sample
@@ -795,7 +820,9 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
         written by a camera program (:class:`FileCamera`); or any object with ``poll()``
         (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows); one with
         ``start(path)`` too (a live camera, :class:`softact.vision.live.LiveCamera`) is started
-        with ``out_dir/camera_live.csv`` for its own full log.
+        with ``out_dir/camera_live.csv`` for its own full log. After the end blinks the run
+        records on until the camera has shown them (at most :data:`CAMERA_LAG_S` more), unless
+        the source says ``lags = False`` (it hands over every frame when closed).
     rate_hz : float
         Sample rate asked of the firmware.
     blink : (on_ms, off_ms, count)

@@ -685,8 +685,11 @@ class VirtualCamera:
     """The virtual rig's camera as a camera source for the recorder.
 
     :meth:`poll` hands over new frames at most every ``batch_s`` of rig time (like a camera
-    pipeline's latency; batching keeps the simulation fast); :meth:`close` the rest.
+    pipeline's latency; batching keeps the simulation fast); :meth:`close` the rest, so a run
+    need not wait for it to catch up (``lags = False``).
     """
+
+    lags = False
 
     def __init__(self, rig: VirtualRig, batch_s: float = 0.5):
         if rig.camera is None:
