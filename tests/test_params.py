@@ -5,6 +5,7 @@ import json
 
 import papermill
 import pytest
+import yaml
 
 from softact import paths
 from softact.params import list_parameter
@@ -60,3 +61,18 @@ def test_papermill_reads_every_parameter_of_each_notebook(notebook):
     assigned = {node.targets[0].id for node in ast.parse("".join(cell["source"])).body
                 if isinstance(node, ast.Assign)}
     assert assigned and assigned == set(papermill.inspect_notebook(str(notebook)))
+
+
+@pytest.mark.parametrize("defaults", sorted((paths.project_root() / "params" / "default")
+                                            .glob("*.yaml")), ids=lambda p: p.stem)
+def test_make_runs_parameters_state_only_what_differs_from_the_notebook(defaults):
+    """``params/default/NN.yaml`` (what ``make run`` passes) names parameters of its notebook and
+    only values other than the notebook's own: a value stated twice would let a change of one
+    be silently undone by the other."""
+    notebook = paths.project_root() / "notebooks" / f"{defaults.stem}.ipynb"
+    own = {name: ast.literal_eval(p["default"])
+           for name, p in papermill.inspect_notebook(str(notebook)).items()}
+    given = yaml.safe_load(defaults.read_text())
+    assert set(given) <= set(own), f"not parameters of {notebook.name}: {set(given) - set(own)}"
+    same = {name for name, value in given.items() if own[name] == value}
+    assert not same, f"{defaults.name} repeats the notebook's own value of {sorted(same)}"
