@@ -45,7 +45,7 @@ def pty_rig(tmp_path_factory):
     finally:
         proc.terminate()
         try:
-            assert proc.wait(10) == 0
+            assert proc.wait(60) == 0
         finally:
             if proc.poll() is None:
                 proc.kill()

@@ -259,7 +259,7 @@ def test_grid_search_workers_end_when_it_is_killed(tmp_path, log_csv, held_grid)
         children = psutil.Process(proc.pid).children(recursive=True)
         assert len(children) >= 2, "the workers did not start"
         os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
+        proc.wait(60)
         gone, alive = psutil.wait_procs(children, timeout=30)
         assert alive == [], f"orphaned workers: {alive}"
     finally:

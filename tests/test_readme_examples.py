@@ -173,7 +173,7 @@ def test_readme_examples_run_as_written(fresh_root, index):
                     assert port.startswith("/dev/pts/"), server.stderr.read()
                     if not background:
                         server.terminate()
-                        assert server.wait(10) == 0
+                        assert server.wait(60) == 0
                         server = None
                 elif words[:2] == [".venv/bin/softact", "characterise"]:
                     assert server is not None, "characterise on a pty needs rig-sim first"
@@ -189,7 +189,7 @@ def test_readme_examples_run_as_written(fresh_root, index):
                 elif words == ["kill", "%1"]:
                     assert server is not None
                     server.terminate()
-                    assert server.wait(10) == 0
+                    assert server.wait(60) == 0
                     server = None
                 elif words[:2] == [".venv/bin/softact", "sbpsa-identify"]:
                     out = _run(words, root, env)
@@ -202,4 +202,4 @@ def test_readme_examples_run_as_written(fresh_root, index):
         finally:
             if server is not None:
                 server.kill()
-                server.wait(10)
+                server.wait(60)

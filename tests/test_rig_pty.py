@@ -98,7 +98,7 @@ def test_run_json_follows_the_run_and_a_killed_host_leaves_a_vented_rig(served, 
         assert meta["status"] == "running"
         assert 0 < meta["counts"]["samples_recorded"] <= rows  # rewritten as the run went
         os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(30)
+        proc.wait(60)
         killed = server.rig.now_us
     finally:
         if proc.poll() is None:

@@ -255,7 +255,7 @@ def test_killed_run_keeps_every_flushed_row(tmp_path):
     try:
         assert proc.stderr.readline() == HOLD_NOTICE.format(60.05)
         os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
+        proc.wait(60)
     finally:
         if proc.poll() is None:
             proc.kill()

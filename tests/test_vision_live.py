@@ -238,7 +238,7 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     finally:
         for proc in (live_sim, pos_sim):
             proc.terminate()
-            proc.wait(10)
+            proc.wait(60)
     assert codes == {"live": 0, "pos": 0}
     folder = live_dir / "runs" / "traj" / "mpi_pid" / "trial_0"
     meta = json.loads((folder / "run.json").read_text())

@@ -412,7 +412,7 @@ def valve_flows() -> dict:
 
 def rule_tables(folder: Path | None = None) -> dict:
     """Tables 4-6 as the set centres of their labels (NB ... PB = -1 ... 1): the changes in the
-    rows of large |e| (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
+    rows of large ``|e|`` (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
     cells are antisymmetric, dK(-e, -ec) = -dK(e, ec).
 
     Examples
