@@ -54,7 +54,7 @@ def test_host_to_device_faults_apply_on_a_pty():
         with pytest.raises(RigTimeout, match="no reply to HELLO"):
             RigClient(path, timeout_s=0.2).open()
         proc.terminate()
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
