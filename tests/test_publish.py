@@ -29,21 +29,20 @@ def _env_recipe() -> list[str]:
             for line in recipe.splitlines()[1:]]
 
 
-def test_binder_installs_the_lock_as_make_env_does():
-    lines = [ln for ln in (ROOT / "binder" / "requirements.txt").read_text().splitlines()
-             if ln.strip() and not ln.startswith("#")]
-    assert lines == ["-r ../environment.lock"]
-    assert any(ln.startswith("python -m pip sync ") and "--require-hashes" in ln
-               and ln.endswith(" environment.lock") for ln in _env_recipe())
-
-
-def test_binder_postbuild_is_the_rest_of_make_env():
+def test_binder_postbuild_is_make_env():
+    """postBuild installs the lock as it stands (pip --no-deps: as uv pip sync does, nothing
+    resolved), then softact editable and the kernel, as make env's recipe does."""
     postbuild = (ROOT / "binder" / "postBuild").read_text().splitlines()
     steps = [ln for ln in postbuild if ln.startswith("python ")]
     env = [re.sub(r" --quiet| >/dev/null", "", ln) for ln in _env_recipe()
            if "-e ." in ln or "ipykernel install" in ln]
-    assert steps == env and len(steps) == 2
+    assert steps[0] == "python -m pip install --no-deps --require-hashes -r environment.lock"
+    assert any(ln.startswith("python -m pip sync ") and "--require-hashes" in ln
+               and ln.endswith(" environment.lock") for ln in _env_recipe())
+    assert steps[1:] == env and len(env) == 2
     assert (ROOT / "binder" / "postBuild").stat().st_mode & 0o100, "postBuild must be executable"
+    assert not (ROOT / "binder" / "requirements.txt").exists(), \
+        "repo2docker would pip-install it with dependency resolution"
 
 
 def test_binder_runtime_is_the_python_pyproject_requires():
