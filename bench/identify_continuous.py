@@ -1,8 +1,8 @@
 """Benchmark: exact MPI fits on a long continuous log, from per-piece moments of the play bank.
 
-Data: a 50,000-sample log of the virtual rig's twin (:func:`softact.rig.sim.twin_log`: the
-published membrane behind the regulator lag, deadband, creep, pressure-sensor and camera noise)
-driven by an amplitude-modulated 1 Hz sine with nested minor loops (ten cycles, the swing
+Data: a 50,000-sample log of the virtual rig's twin (:func:`softact.rig.virtual_rig.twin_log`:
+the published membrane behind the regulator lag, deadband, creep, pressure-sensor and camera
+noise) driven by an amplitude-modulated 1 Hz sine with nested minor loops (ten cycles, the swing
 shrinking to a fifth and back), sampled at 5 kHz like the 50,000-row piezo log of a 1 Hz sine
 that motivated the method. Fitted as recorded: every raw sample (``--excitation continuous``).
 The cost of the moment sums grows with the number of pieces (operator onsets, about
@@ -35,7 +35,7 @@ from pathlib import Path
 
 from softact.identify import excitation
 from softact.identify import FitData, GridSpec, MPIConfig, fit_mpi, grid_search
-from softact.rig.sim import twin_log
+from softact.rig.virtual_rig import twin_log
 from softact.identify.moments import play_groups
 from softact.identify.preprocess import PreprocessConfig, log_from_arrays, preprocess
 

@@ -25,9 +25,9 @@ import numpy as np
 from softact import paths
 from softact.rig import protocol as P
 from softact.rig.client import RigClient
-from softact.rig.runs import characterise
+from softact.rig.characterise import characterise
 from softact.protocols.seed000 import SETUP
-from softact.rig.sim import VirtualRig
+from softact.rig.virtual_rig import VirtualRig
 
 
 def sim_full(repeats: int) -> tuple[list[float], float]:

@@ -89,14 +89,14 @@ def held_grid(tmp_path):
 def served():
     """Serve virtual rigs on pseudo-terminals from threads of this process, with access to the
     rig's ground truth and the faults injected. ``served(rig, unplug_at_s=None, **kw)`` starts
-    a :class:`~softact.rig.sim.PtyServer` (``kw`` goes to it) and returns it once its boot
+    a :class:`~softact.rig.transport.PtyServer` (``kw`` goes to it) and returns it once its boot
     ``HELLO`` is out (a host opening mid-line would see half of it). ``server.unplug()`` stops
     serving and removes the tty (done after the test at the latest); with ``unplug_at_s`` the
     server unplugs itself at that rig time and then sets ``server.unplugged``, an event."""
     import threading
     import time
 
-    from softact.rig.sim import PtyServer
+    from softact.rig.transport import PtyServer
 
     running = []
 

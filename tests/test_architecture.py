@@ -101,10 +101,10 @@ def test_every_module_has_a_layer():
     ("softact.rig.client", "from softact.protocols.seed000 import SETUP\n", True),
     ("softact.control.pid", "import softact.plants.hbma\n", True),
     ("softact.identify.fit", "from ..protocols import trials\n", True),
-    ("softact.protocols.seed000", "from softact.rig import runs\nfrom softact import paper\n",
+    ("softact.protocols.seed000", "from softact.rig import sequence\nfrom softact import paper\n",
      False),
-    ("softact.cli.identify", "from softact.rig.runs import find_run_csv\n", False),
-    ("softact.rig.runs", "import argparse\nfrom softact.cli import main\n", True),
+    ("softact.cli.identify", "from softact.rig.run_folder import find_run_csv\n", False),
+    ("softact.rig.sequence", "import argparse\nfrom softact.cli import main\n", True),
 ])
 def test_the_check_finds_a_planted_import(module, source, broken):
     """The check itself: an upward import planted in a module is reported, a downward one not."""

@@ -9,7 +9,8 @@ import pytest
 
 from softact import cli
 from softact.identify.preprocess import detect_excitation, read_log
-from softact.rig.runs import characterise, load_run
+from softact.rig.characterise import characterise
+from softact.rig.run_folder import load_run
 
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
 

@@ -21,7 +21,8 @@ import pytest
 from softact import cli, paths
 from softact.protocols.seed000 import published_model_log
 from softact.rig.client import RigClient
-from softact.rig.sim import HOLD_NOTICE, VirtualRig
+from softact.rig.faults import HOLD_NOTICE
+from softact.rig.virtual_rig import VirtualRig
 from softact.vision import render
 
 BUNDLED = paths.runs_dir() / "virtual_characterisation_seed7"

@@ -12,8 +12,9 @@ from softact.protocols import seed000 as ex
 from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.identify.preprocess import PreprocessConfig
-from softact.rig.runs import characterise, load_run
-from softact.rig.sim import VirtualRig
+from softact.rig.characterise import characterise
+from softact.rig.run_folder import load_run
+from softact.rig.virtual_rig import VirtualRig
 from softact.protocols import trials as runner
 
 FAST = {"progress": False, "settle_s": 0.5, "blink": (100, 100, 2)}

@@ -34,7 +34,7 @@ def test_turning_points_keep_the_state_of_the_whole_path():
     rng = np.random.default_rng(1)
     for _ in range(300):
         path = random_path(rng, int(rng.integers(1, 9)))
-        kept = explore.reversal_memory(path, start=SC.x_min)
+        kept = ops.reversal_memory(path, start=SC.x_min)
         _, s_path = PUB.predict(path)
         _, s_kept = PUB.predict(np.array(kept)) if kept else (None, PUB.initial_state())
         np.testing.assert_array_equal(s_kept, s_path)
@@ -47,7 +47,7 @@ def test_turning_points_keep_the_state_of_the_whole_path():
 
 def test_turning_points_rejects_non_finite_input():
     with pytest.raises(ValueError, match="non-finite"):
-        explore.reversal_memory([0.1, float("nan")])
+        ops.reversal_memory([0.1, float("nan")])
 
 
 # ------------------------------------------------------------------ branch from a state
@@ -70,7 +70,7 @@ def test_branch_of_a_random_model_from_random_states():
         d = np.sort(np.concatenate([[0.0], rng.uniform(-0.3, 0.9, 5)]))
         v = rng.normal(0.0, 0.4, 6)
         m = type(PUB)(r=r, w=w, d=d, v=v)
-        hist = explore.reversal_memory(rng.uniform(0, 1, 5))
+        hist = ops.reversal_memory(rng.uniform(0, 1, 5))
         _, s = m.predict_n(np.array(hist)) if hist else (None, m.initial_state())
         xv, yv = ops.mpi_branch(r, w, d, v, s, x_prev=hist[-1] if hist else 0.0)
         grid = np.linspace(0.0, 1.0, 5001)

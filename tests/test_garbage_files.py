@@ -30,7 +30,8 @@ from softact.protocols.seed000 import published_model_log
 from softact.materials.yeoh import read_test
 from softact.hysteresis.models import MPIModel, PolyModel, Scaling, load_model, save_model
 from softact.identify.preprocess import read_log
-from softact.rig.runs import characterise, load_run
+from softact.rig.characterise import characterise
+from softact.rig.run_folder import load_run
 from softact.vision.calibrate import Intrinsics, PlaneScale, load_camera, save_camera
 
 #: Cell values that have broken loaders somewhere: extremes, non-numbers, look-alikes.

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from softact import paths
 from softact.errors import SoftactError
 from softact.rig import protocol as P
-from softact.rig.sim import Firmware
+from softact.rig.firmware_sim import Firmware
 
 TRANSCRIPTS = sorted((paths.project_root() / "firmware" / "test" / "transcripts").glob("*.txt"))
 

@@ -17,11 +17,11 @@ from softact.cli import main
 from softact.identify import (FitData, GridSpec, MPIConfig, RawSamples, fit_mpi, fit_mpi_reference,
                               fit_mpi_starts, fit_pi, grid_search, prepare_fits, random_start_cap,
                               validation_cut)
-from softact.rig.sim import twin_log
+from softact.rig.virtual_rig import twin_log
 from softact.hysteresis.models import load_model
 from softact.identify.preprocess import (PreprocessConfig, detect_excitation, log_from_arrays,
                                          preprocess, read_log)
-from softact.rig.runs import characterise
+from softact.rig.characterise import characterise
 from softact.plants.hbma import TwinParams
 
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}

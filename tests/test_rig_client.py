@@ -7,7 +7,9 @@ import serial
 
 from softact.rig import protocol as P
 from softact.rig.client import RigClient, RigDisconnected, RigReconnectFailed, RigTimeout
-from softact.rig.sim import Faults, SimSerial, VirtualRig
+from softact.rig.faults import Faults
+from softact.rig.transport import SimSerial
+from softact.rig.virtual_rig import VirtualRig
 
 
 def line(body: str) -> bytes:

@@ -2,8 +2,8 @@
 
 Each transcript in firmware/test/transcripts/ is a script of host bytes, times and sensor
 readings with the exact device output (``expect``) and hardware effects (``effect``). The C
-harness and :class:`softact.rig.sim.Firmware` both run it; both must give exactly the expected
-bytes.
+harness and :class:`softact.rig.firmware_sim.Firmware` both run it; both must give exactly the
+expected bytes.
 """
 
 import shutil
@@ -13,7 +13,7 @@ import pytest
 
 from softact import paths
 from softact.rig import protocol as P
-from softact.rig.sim import Firmware
+from softact.rig.firmware_sim import Firmware
 
 FIRMWARE = paths.project_root() / "firmware"
 TRANSCRIPTS = sorted((FIRMWARE / "test" / "transcripts").glob("*.txt"))

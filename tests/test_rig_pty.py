@@ -15,8 +15,10 @@ from softact import paths
 from softact.identify.excitation import staircase
 from softact.rig import protocol as P
 from softact.rig.client import RigClient, RigTimeout
-from softact.rig.runs import Schedule, characterise, run_sequence
-from softact.rig.sim import Faults, VirtualRig
+from softact.rig.characterise import characterise
+from softact.rig.sequence import Schedule, run_sequence
+from softact.rig.faults import Faults
+from softact.rig.virtual_rig import VirtualRig
 
 
 def test_characterisation_over_a_pty(pty_rig, tmp_path):
@@ -171,7 +173,7 @@ def test_cli_without_a_camera_says_what_to_pass(pty_rig, tmp_path, capsys):
 def test_a_closed_server_closes_nothing_else_when_closed_again():
     """PtyServer.close twice (the fixture's unplug after the server unplugged itself): the
     second call must not close descriptors the process has opened since."""
-    from softact.rig.sim import PtyServer
+    from softact.rig.transport import PtyServer
 
     server = PtyServer(VirtualRig(seed=75))
     server.close()

@@ -15,10 +15,12 @@ import pytest
 from softact import cli, paths
 from softact.identify.excitation import staircase
 from softact.rig import protocol as P
-from softact.rig.sim import HOLD_NOTICE
+from softact.rig.faults import HOLD_NOTICE
 from softact.rig.client import Received, RigClient
-from softact.rig.runs import (COLUMNS, FileCamera, Recorder, RunSequence, Schedule, characterise,
-                              load_run, run_sequence)
+from softact.rig.characterise import characterise
+from softact.rig.record import FileCamera, Recorder
+from softact.rig.run_folder import COLUMNS, load_run
+from softact.rig.sequence import RunSequence, Schedule, run_sequence
 
 SHORT = staircase(loops=(0.04,), step=0.01, dwell_s=1.0, peak_dwell_s=5.0)
 FAST = {"blink": (200, 200, 2), "settle_s": 0.5, "progress": False}
@@ -405,7 +407,8 @@ def test_bundled_run_is_reproduced_by_the_command_in_its_readme(tmp_path):
 
 def test_a_registered_rig_with_a_frame_camera_records_through_sim_url(tmp_path):
     """The rendered-frames camera plugs in through sim://NAME: render each frame, measure it."""
-    from softact.rig.sim import VirtualRig, register_rig
+    from softact.rig.transport import register_rig
+    from softact.rig.virtual_rig import VirtualRig
     from softact.plants.hbma import FrameCamera, TwinParams
 
     def render(h_mm, led_on, scene, camera, rng):

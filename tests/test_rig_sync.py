@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softact.rig.sim import VirtualRig
+from softact.rig.virtual_rig import VirtualRig
 from softact.rig import protocol as P
 from softact.rig.sync import ClockMap, event_blink_times, fit_clock, sampled_blink_times
 from softact.plants.hbma import TwinParams

@@ -19,7 +19,7 @@ import pytest
 from softact import cli, paper, paths
 from softact.hysteresis.models import save_model
 from softact.rig import sync
-from softact.rig.runs import load_run
+from softact.rig.run_folder import load_run
 from softact.vision import live, render
 from softact.vision import track as tr
 

@@ -3,8 +3,8 @@
  *
  * The sketch (hbma_rig.ino) only wires hardware to the four callbacks of hb_io and calls
  * hb_rx() for every received byte and hb_poll() from loop(); the host harness
- * (firmware/test/harness.c) drives the very same code from a script. softact.rig.sim.Firmware
- * is the Python twin of this file: both must produce identical bytes for identical input
+ * (firmware/test/harness.c) drives the very same code from a script.
+ * softact.rig.firmware_sim.Firmware is the Python twin of this file: both must produce identical bytes for identical input
  * (checked by tests/test_rig_firmware.py). Specification: docs/PROTOCOL.md.
  *
  * Time is a 64-bit microsecond counter supplied by the caller; device times on the wire are

@@ -4,7 +4,8 @@
  * Plain C99, header only, no heap, no printf: the same file builds into the Portenta sketch
  * (hbma_rig.ino) and into the host test harness (firmware/test/harness.c), which the Python
  * test suite compiles with gcc and feeds the transcripts also fed to the Python implementation
- * (softact.rig.protocol, softact.rig.sim.Firmware). The specification is docs/PROTOCOL.md.
+ * (softact.rig.protocol, softact.rig.firmware_sim.Firmware). The specification is
+ * docs/PROTOCOL.md.
  *
  * A line is  '$' BODY '*' HH '\n'  where HH is the XOR of the BODY bytes as two upper-case hex
  * digits. Pressures are integers of 0.1 mbar ("e4") written as bar with four decimals.

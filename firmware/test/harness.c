@@ -5,7 +5,7 @@
  *   harness run SCRIPT      drives hbma_device.h from a transcript script; device output bytes
  *                           go to stdout, hardware effects ("OUT <p_e4>", "LED <0|1>") to stderr
  *
- * Script lines (the same files are replayed through softact.rig.sim.Firmware by
+ * Script lines (the same files are replayed through softact.rig.firmware_sim.Firmware by
  * tests/test_rig_firmware.py, which compares both outputs with each other and with the
  * script's `expect` lines):
  *   boot <boot_id, 8 hex digits> <t_us>   power up at t_us (announces HELLO)

@@ -32,7 +32,7 @@ import numpy as np
 from softact.errors import UsageError
 from softact.files import check_output_dir, check_output_file
 
-from softact.rig.runs import find_run_csv
+from softact.rig.run_folder import find_run_csv
 from softact.identify.fit import (MAX_NFEV, METHODS, MIN_CONVEX_NFEV, RANDOM_FACTOR,
                                   RESTART_TOL, FitData, MPIConfig, fit_mpi, fit_mpi_starts,
                                   fit_poly)

@@ -12,8 +12,12 @@ from softact.errors import UsageError, show
 from softact.files import check_output_dir
 from softact.identify.excitation import WAVEFORMS
 from softact.protocols.seed000 import SETUP
-from softact.rig.runs import RUN_FILES, FileCamera, characterise
-from softact.rig.sim import Faults, PtyServer, VirtualRig
+from softact.rig.characterise import characterise
+from softact.rig.record import FileCamera
+from softact.rig.run_folder import RUN_FILES
+from softact.rig.faults import Faults
+from softact.rig.transport import PtyServer
+from softact.rig.virtual_rig import VirtualRig
 from softact.vision.live import run_camera, serve_rig_frames
 
 __all__ = ["cli_characterise", "cli_rig_sim", "parse_faults", "add_camera_options"]
@@ -209,7 +213,8 @@ def cli_rig_sim(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--camera-csv", default=None, help="write the camera log here")
     parser.add_argument("--faults", default="", help="link faults, e.g. drop=0.01,flip=0.01,"
-                        "junk=0.01,split=1,txdrop=0.05,stall=5:2,cut=60 (see softact.rig.sim.Faults)")
+                        "junk=0.01,split=1,txdrop=0.05,stall=5:2,cut=60 "
+                        "(see softact.rig.faults.Faults)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     parser.add_argument("--frames-port", type=int, default=None, help="also serve camera frames "
                         "rendered from the twin as MJPEG on http://127.0.0.1:PORT/frames.mjpg "

@@ -5,7 +5,8 @@
                    behind pure wrappers)
 ``inverses``       Kuhnen's PI inverse, the PC-PI feedback inverse, seed 000's bisection and the
                    exact MPI inverse
-``invertibility``  branches, dips, roots and reach of an MPI model; the invertibility report
+``invertibility``  the turning points a state keeps, branches, dips, roots and reach of an MPI
+                   model; the invertibility report
 ``workspace``      seed 001's Eq. 2 workspace polynomials and their Eq. 3 search inverse
 ``models``         the model classes (polynomial, PI, MPI, PC-PI, SBPSA) and their one JSON
                    format

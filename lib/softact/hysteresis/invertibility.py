@@ -1,5 +1,6 @@
-"""Invertibility of an MPI model: its branches from any state, their dips, the targets with
-several roots, what each state can reach, and how both inverses behave on slow sweeps.
+"""Invertibility of an MPI model: the turning points a state keeps, its branches from any state,
+their dips, the targets with several roots, what each state can reach, and how both inverses
+behave on slow sweeps.
 
 Examples
 --------
@@ -19,8 +20,8 @@ from softact.hysteresis.inverses import (_interval, _previous_input, _tables, dz
                                          mpi_inverse, mpi_inverse_exact)
 from softact.hysteresis.operators import _mpi_args, _side_vertices, _state, dead_zone_slope
 
-__all__ = ["mpi_branch", "invertibility", "InvertibilityReport", "Dip", "RootBand", "Reach",
-           "Sweep"]
+__all__ = ["mpi_branch", "reversal_memory", "branch_dips", "invertibility", "InvertibilityReport",
+           "Dip", "RootBand", "Reach", "Sweep"]
 
 
 def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
@@ -103,6 +104,90 @@ class Dip:
             return "initial loading" if self.direction == "inflation" else "deflating"
         verb = "inflating" if self.direction == "inflation" else "deflating"
         return f"{verb} after {_path(self.history, fmt)}{unit}"
+
+
+def reversal_memory(path, start: float = 0.0) -> tuple[float, ...]:
+    """The turning points a play-operator memory keeps after an input path from ``start``.
+
+    Consecutive points going the same way merge into one segment (the last one counts), and a
+    point that passes the turning point two back wipes out the loop between them (the
+    wiping-out property of play and PI models: the state after the path depends only on the
+    points kept). The start is not a turning point and is never wiped out.
+
+    Parameters
+    ----------
+    path : sequence of float
+        The inputs visited after ``start``, in order (e.g. peaks and troughs set by sliders).
+    start : float
+        Input of the demagnetised state the path starts from.
+
+    Examples
+    --------
+    >>> reversal_memory([0.15, 0.05, 0.12, 0.08])
+    (0.15, 0.05, 0.12, 0.08)
+    >>> reversal_memory([0.15, 0.05, 0.18, 0.10])     # 0.18 passes 0.15: 0.15 and 0.05 wiped out
+    (0.18, 0.1)
+    >>> reversal_memory([0.10, 0.15, 0.15, 0.02])     # 0.10 -> 0.15 is one rising segment
+    (0.15, 0.02)
+    """
+    pts = [float(start)]
+    for u in (float(p) for p in path):
+        if not np.isfinite(u):
+            raise ValueError(f"path: non-finite input {u!r}")
+        if u == pts[-1]:
+            continue
+        if len(pts) >= 2 and (u - pts[-1]) * (pts[-1] - pts[-2]) > 0:
+            pts[-1] = u                               # continues the last segment
+        else:
+            pts.append(u)
+        while len(pts) >= 4 and (pts[-1] - pts[-3]) * (pts[-3] - pts[-2]) >= 0:
+            del pts[-3:-1]                            # the loop pts[-3] -> pts[-2] is closed
+    return tuple(pts[1:])
+
+
+def branch_dips(x, y, history, direction: str) -> list[Dip]:
+    """Every dip along one side of a branch, from its vertices in walk order (the state's input
+    first): each stretch along which the output runs back from its running extreme.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Vertices of one side (:func:`mpi_branch`'s, from the state's input outwards).
+    history : tuple of float
+        The turning points that lead to the state (recorded in each :class:`Dip`).
+    direction : str
+        ``"inflation"`` (``x`` increasing) or ``"deflation"`` (``x`` decreasing).
+
+    Examples
+    --------
+    >>> x, y = mpi_branch([0.0, 0.3, 0.5], [1.0, -1.5, 1.5])      # y falls back on [0.3, 0.5]
+    >>> [(d.x_start, round(d.x_end, 6), d.x_deepest, round(d.depth, 6))
+    ...  for d in branch_dips(x, y, (), "inflation")]
+    [(0.3, 0.6, 0.5, 0.1)]
+    """
+    run = np.maximum.accumulate(y) if direction == "inflation" else np.minimum.accumulate(y)
+    lag = np.abs(run - y)
+    inside = lag > 1e-12
+    out, j = [], 1
+    while j < y.size:
+        if not inside[j]:
+            j += 1
+            continue
+        top, k = j - 1, j
+        while k < y.size and inside[k]:
+            k += 1
+        level, deep = run[top], top + 1 + int(np.argmax(lag[top + 1:k]))
+        if k < y.size:                                # regains the level between k-1 and k
+            frac = (level - y[k - 1]) / (y[k] - y[k - 1])
+            x_end = float(x[k - 1] + frac * (x[k] - x[k - 1]))
+        else:
+            x_end = float(x[-1])
+        xa, xb = sorted((float(x[top]), x_end))
+        depth = float(lag[deep])
+        out.append(Dip(history, direction, xa, xb, float(x[deep]), depth,
+                           float(min(y[deep], level)), float(max(y[deep], level))))
+        j = k
+    return out
 
 
 def _path(history, fmt=None) -> str:

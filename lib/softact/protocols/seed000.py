@@ -47,7 +47,8 @@ from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
 from softact.protocols import trials as _trials
 from softact.protocols.trials import (Experiment, Trajectory, _base_seed, read_trajectory,
                                       step_trajectory, trial_url)
-from softact.rig.runs import characterise, find_run_csv
+from softact.rig.characterise import characterise
+from softact.rig.run_folder import find_run_csv
 
 __all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_trajectory",
            "CONTROLLERS", "ControllerModels", "DEFAULT_MPI_CANDIDATES", "fit_controller_models",
@@ -255,13 +256,14 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
     """The controllers' models from the chosen source.
 
     ``"files"``: ``mpi_file`` and ``poly_file`` (e.g. the models notebook 02 selected, passed by
-    ``make run``); ``"bundled"``: identified (:func:`fit_controller_models`)
-    from a characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
-    ``"characterise"``: record seed 000's characterisation (:func:`softact.rig.runs.characterise`)
-    through ``port`` into ``folder/characterisation`` (on ``sim://`` with noise seed
-    ``characterisation_seed``) and identify both models from it; ``"auto"``: the files when both
-    are given, else ``"bundled"`` when there is a bundled run, else ``"characterise"``. No source is refused for dips in its MPI model (the controllers handle
-    them). The returned ``source`` says which was used and why.
+    ``make run``); ``"bundled"``: identified (:func:`fit_controller_models`) from a
+    characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
+    ``"characterise"``: record seed 000's characterisation
+    (:func:`softact.rig.characterise.characterise`) through ``port`` into
+    ``folder/characterisation`` (on ``sim://`` with noise seed ``characterisation_seed``) and
+    identify both models from it; ``"auto"``: the files when both are given, else ``"bundled"``
+    when there is a bundled run, else ``"characterise"``. No source is refused for dips in its
+    MPI model (the controllers handle them). The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")

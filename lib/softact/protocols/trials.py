@@ -6,9 +6,9 @@ two are in :mod:`softact.protocols.seed000`); any other comes from a CSV file
 (:func:`read_trajectory`).
 
 :func:`run_trials` drives a controller (``command(target, measurement, dt)`` / ``reset()``, see
-:mod:`softact.control`) through :func:`softact.rig.runs.run_sequence` on any serial URL: the
-virtual rig ``sim://`` by default (each trial with its own noise seed) or a real port. Every trial
-is a run folder (``pressure.csv``, ``camera.csv``, ``merged.csv``, ``run.json``) plus
+:mod:`softact.control`) through :func:`softact.rig.sequence.run_sequence` on any serial URL:
+the virtual rig ``sim://`` by default (each trial with its own noise seed) or a real port. Every
+trial is a run folder (``pressure.csv``, ``camera.csv``, ``merged.csv``, ``run.json``) plus
 ``commands.csv``, the controller's own log written as it commands::
 
     t_s            schedule time of the sample that triggered the command, s
@@ -68,7 +68,9 @@ from softact.errors import DataError
 from softact.files import unusable
 from softact.identify.preprocess import read_csv_text
 from softact.rig.client import RigClient
-from softact.rig.runs import FileCamera, Schedule, load_run, run_sequence
+from softact.rig.record import FileCamera
+from softact.rig.run_folder import load_run
+from softact.rig.sequence import Schedule, run_sequence
 
 __all__ = ["Trajectory", "step_trajectory", "read_trajectory", "write_trajectory", "Trial",
            "Experiment", "run_trials", "trial_url", "COMMAND_COLUMNS", "sampled_loop"]
@@ -144,7 +146,8 @@ class Trajectory:
         return self.targets[np.clip(k, 0, self.n_steps - 1)]
 
     def to_schedule(self):
-        """The :class:`softact.rig.runs.Schedule` (no set points: a controller computes them)."""
+        """The :class:`softact.rig.sequence.Schedule` (no set points: a controller computes
+        them)."""
         return Schedule(self.t_start_s, self.duration_s, None,
                         {"h_target_mm": self.targets, "phase_up": (self.phases == "inflation")
                          .astype(int)})
@@ -475,7 +478,7 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
     blink : (on_ms, off_ms, count)
         Sync blinks of the LED before and after each trial.
     camera : "auto", None, path or camera source
-        As in :func:`softact.rig.runs.run_sequence`; a path (a camera program's CSV, e.g.
+        As in :func:`softact.rig.sequence.run_sequence`; a path (a camera program's CSV, e.g.
         ``softact rig-sim --pty --camera-csv FILE``) is read from where it stands when each
         trial starts, so one log kept open across the trials serves them all.
     progress : bool

@@ -212,7 +212,8 @@ class RigClient:
 
     @property
     def virtual_rig(self):
-        """The :class:`~softact.rig.sim.VirtualRig` behind a ``sim://`` port, else ``None``."""
+        """The :class:`~softact.rig.virtual_rig.VirtualRig` behind a ``sim://`` port, else
+        ``None``."""
         return getattr(self._ser, "rig", None) if self._virtual else None
 
     @property

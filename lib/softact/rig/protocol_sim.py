@@ -2,8 +2,8 @@
 
 ``serial.serial_for_url("sim://...")`` imports ``protocol_sim`` from each package named in
 ``serial.protocol_handler_packages`` and opens its ``Serial`` class; :mod:`softact.rig` names
-itself there, so the virtual rig (:class:`softact.rig.sim.SimSerial`) is found when a ``sim://``
-URL is opened and not before.
+itself there, so the virtual rig (:class:`softact.rig.transport.SimSerial`) is found when a
+``sim://`` URL is opened and not before.
 
 Examples
 --------
@@ -14,6 +14,6 @@ Examples
 >>> port.close()
 """
 
-from softact.rig.sim import SimSerial as Serial
+from softact.rig.transport import SimSerial as Serial
 
 __all__ = ["Serial"]

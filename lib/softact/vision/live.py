@@ -18,7 +18,7 @@ else the arrival time; a tracking thread tracks the frames in order
 (:class:`softact.vision.track.Tracker`: the same setup, segmentation, baseline and flags as for a
 recording), appends each row to the CSV and flushes it: a crash loses nothing written, and the
 tracker's setup (a fraction of a second at the start) delays rows, never timestamps. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
-as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.runs.run_sequence`'s camera
+as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.sequence.run_sequence`'s camera
 sources; the LED as 0/1), so a run syncs the host clock to the rig by the LED blinks exactly as
 it does a recorded camera log, and a feedback controller sees the live position.
 

@@ -1,0 +1,136 @@
+"""Widget wiring of the explorers: render functions wired to ipywidgets controls.
+
+:func:`explorer` redraws a render function's figure on every change of a control's value, as a
+PNG image widget with a state line a browser test reads (:data:`STATE_CLASS`);
+:func:`figure_digest` hashes the data a figure draws, :func:`figure_png` renders it.
+
+Examples
+--------
+>>> fig = Figure()
+>>> _ = fig.subplots().plot([0, 1], [0, 1])
+>>> len(figure_digest(fig)), figure_png(fig)[:4]
+(12, b'\\x89PNG')
+"""
+
+from __future__ import annotations
+
+import hashlib
+import html
+import io
+from typing import Callable
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["explorer", "figure_digest", "figure_png", "STATE_CLASS"]
+
+#: CSS class of the element in which :func:`explorer` writes its current state (a browser test
+#: reads it).
+STATE_CLASS = "softact-explorer-state"
+
+
+def figure_digest(fig: Figure) -> str:
+    """Short hash of the data a figure draws: every line's points and every patch's path.
+
+    Examples
+    --------
+    >>> fig = Figure()
+    >>> ax = fig.subplots()
+    >>> _ = ax.plot([0, 1], [0, 1])
+    >>> a = figure_digest(fig)
+    >>> _ = ax.lines[0].set_ydata([0, 2])
+    >>> a == figure_digest(fig), len(a)
+    (False, 12)
+    """
+    h = hashlib.sha1()
+    for ax in fig.axes:
+        for line in ax.lines:
+            h.update(np.ascontiguousarray(line.get_xydata(), dtype=np.float64).tobytes())
+        for patch in ax.patches:
+            xy = patch.get_patch_transform().transform(patch.get_path().vertices)
+            h.update(np.ascontiguousarray(xy, dtype=np.float64).tobytes())
+    return h.hexdigest()[:12]
+
+
+def figure_png(fig: Figure) -> bytes:
+    """The figure as PNG bytes, cropped to what it draws, as a notebook shows a figure; a
+    figure made with pyplot is closed (an explorer makes one per redraw).
+
+    Examples
+    --------
+    >>> fig = Figure()
+    >>> _ = fig.subplots().plot([0, 1], [0, 1])
+    >>> figure_png(fig)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name: str,
+             rows: list | None = None):
+    """Wire ipywidgets controls to a render function: every change of a value redraws.
+
+    Parameters
+    ----------
+    render : callable
+        ``render(**values) -> (figure, text)``, called with every control's current value under
+        its key; a ``ValueError`` it raises is shown instead of the figure.
+    controls : dict of str to ipywidgets widget
+        The controls (anything with a ``value`` trait).
+    name : str
+        The explorer's name, written with its state (``data-explorer``) for a browser test.
+    rows : list of list, optional
+        Layout of the controls by key, one list per row (default: one row); a row may also hold
+        other widgets (e.g. a ``Play`` button driving a slider).
+
+    Returns
+    -------
+    ipywidgets.VBox
+        Of class ``softact-explorer-NAME``: the controls, a state line (an HTML element of class
+        :data:`STATE_CLASS` with the text, and attributes ``data-count`` counting redraws and
+        ``data-digest``, :func:`figure_digest` of the figure) and the figure as a PNG image
+        widget. Its ``draw()`` attribute redraws; ``last`` holds the last values drawn,
+        ``digest`` their figure's digest.
+
+    Notes
+    -----
+    The figure is an ``ipywidgets.Image``, not an ``Output`` widget: a batch client (papermill,
+    nbclient) mimics an ``Output`` widget by writing its state back to the kernel on the shell
+    channel while it waits on that channel for the cell's reply, and now and then never sees
+    the reply (the cell then hangs with the kernel idle). An image is state the kernel sends;
+    no client writes anything back, so a batch run with widgets cannot block.
+    """
+    import ipywidgets as widgets
+
+    image = widgets.Image(format="png")
+    state = widgets.HTML()
+    state.add_class(STATE_CLASS)
+    layout = rows or [list(controls)]
+    box = widgets.VBox([*(widgets.HBox([controls[k] if isinstance(k, str) else k for k in row])
+                          for row in layout), state, image])
+    box.add_class(f"softact-explorer-{name}")
+    box.count, box.last, box.digest = 0, None, ""
+
+    def draw(_change=None) -> None:
+        values = {key: ctrl.value for key, ctrl in controls.items()}
+        box.count += 1
+        try:
+            fig, text = render(**values)
+        except ValueError as exc:
+            fig, text = None, f"cannot draw: {exc}"
+        box.digest = "" if fig is None else figure_digest(fig)
+        image.value = b"" if fig is None else figure_png(fig)
+        box.last = values
+        state.value = (f'<div data-explorer="{html.escape(name)}" data-count="{box.count}" '
+                       f'data-digest="{box.digest}">{html.escape(text)}</div>')
+
+    for ctrl in controls.values():
+        ctrl.observe(draw, names="value")
+    box.draw = draw
+    draw()
+    return box

@@ -1,0 +1,98 @@
+"""A characterisation of the rig, recorded into a run folder: ``softact characterise``.
+
+:func:`characterise` records seed 000's staircase protocol (II-B) or a continuous excitation
+(sine, amplitude-modulated sine with nested minor loops, random walk;
+:mod:`softact.identify.excitation`) through :func:`softact.rig.sequence.run_sequence`, on any
+port the client opens (``sim://``, a pseudo-terminal or the real rig).
+
+Examples
+--------
+>>> import tempfile
+>>> out = tempfile.mkdtemp()
+>>> res = characterise("sim://?seed=3", loops=(0.02,), step=0.01, dwell_s=1.0,
+...                    out_dir=out, progress=False, blink=(100, 100, 2), settle_s=0.5)
+>>> res.status, list(res.merged.columns[:5])
+('complete', ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'led'])
+>>> float(res.merged["p_cmd_bar"].max()), res.meta["counts"]["lost_samples"]
+(0.02, 0)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+from softact.identify.excitation import Waveform, waveform
+from softact.rig.client import RigClient
+from softact.rig.run_folder import RecordedRun
+from softact.rig.sequence import Schedule, run_sequence
+from softact.rig.transport import parse_sim_url
+
+__all__ = ["characterise"]
+
+
+def _with_seed(port: str, seed: int | None) -> str:
+    parts = urlsplit(port)
+    if parts.scheme.lower() != "sim" or seed is None:
+        return port
+    query = parse_qs(parts.query, keep_blank_values=True)
+    if "seed" in query and int(query["seed"][-1]) != seed:
+        raise ValueError(f"seed {seed} conflicts with the seed in {port!r}")
+    if "seed" in query:
+        return port
+    q = f"seed={seed}" + (f"&{parts.query}" if parts.query else "")
+    return f"{parts.scheme}://{parts.netloc}{parts.path}?{q}"
+
+
+def characterise(port: str, *, loops=None, step: float | None = None,
+                 dwell_s: float | None = None, peak_dwell_s: float | None = None,
+                 out_dir: str | Path, seed: int | None = None,
+                 camera="auto", progress: bool = True, p_max_bar: float = 0.25,
+                 wave: str | Waveform = "staircase", wave_params: dict | None = None,
+                 **runner) -> RecordedRun:
+    """A characterisation through ``port``, recorded into ``out_dir``.
+
+    ``wave="staircase"`` (default) is a staircase (seed 000's protocol, II-B): ``loops``,
+    ``step``, ``dwell_s`` (all three given; seed 000's: ``softact.protocols.seed000.SETUP``) and
+    ``peak_dwell_s`` (default: ``dwell_s``) as in :func:`softact.identify.excitation.staircase`.
+    ``"sine"``, ``"am-sine"`` and ``"random"`` are the continuous excitations of
+    :mod:`softact.identify.excitation` with ``wave_params`` (or pass a
+    :class:`~softact.identify.excitation.Waveform`). Every set point must lie within
+    ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none. Further keyword
+    arguments go to :func:`~softact.rig.sequence.run_sequence` (e.g. ``rate_hz``, up to the
+    firmware's 50 Hz).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> res = characterise("sim://?seed=4", wave="sine", out_dir=tempfile.mkdtemp(),
+    ...                    wave_params={"high": 0.1, "freq_hz": 0.5, "cycles": 2},
+    ...                    rate_hz=20.0, progress=False, blink=(100, 100, 2), settle_s=0.5)
+    >>> res.status, res.meta["settings"]["waveform"], int(res.merged["cycle"].max())
+    ('complete', 'sine', 2)
+    """
+    if isinstance(wave, Waveform):
+        wf = wave
+        wf.check_limits(0.0, p_max_bar)
+    elif wave == "staircase":
+        if loops is None or step is None or dwell_s is None:
+            raise ValueError("a staircase needs loops, step and dwell_s (seed 000's: "
+                             "softact.protocols.seed000.SETUP)")
+        peak = dwell_s if peak_dwell_s is None else peak_dwell_s
+        wf = waveform("staircase", p_max=p_max_bar, loops=tuple(loops), step=step,
+                      dwell_s=dwell_s, peak_dwell_s=peak)
+    else:
+        wf = waveform(wave, p_max=p_max_bar, **(wave_params or {}))
+    url = _with_seed(port, seed)
+    if urlsplit(url).scheme.lower() == "sim":
+        seed = parse_sim_url(url)[0]
+    if wf.kind == "staircase":  # the keys (and their order) of seed 000's runs
+        settings = {"loops": wf.settings["loops"], "step_bar": wf.settings["step"],
+                    "dwell_s": wf.settings["dwell_s"], "peak_dwell_s": wf.settings["peak_dwell_s"]}
+    else:
+        settings = {"waveform": wf.kind, **wf.settings}
+    settings.update(seed=seed, p_max_bar=p_max_bar)
+    with RigClient(url, p_range_bar=(0.0, p_max_bar)) as client:
+        return run_sequence(client, Schedule.from_waveform(wf), out_dir, camera=camera,
+                            progress=progress, kind="characterisation", settings=settings,
+                            **runner)

@@ -1,0 +1,245 @@
+"""Faults the virtual rig injects, and their application to the bytes of one link.
+
+:class:`Faults` names them (lost, corrupted and split lines, line noise, a stalled firmware, an
+unplugged or cut cable, a host held at a moment of the run) as ``sim://`` query parameters and
+``softact rig-sim --faults`` take them; :class:`LinkFaults` applies them to the byte stream of one
+link, both ways, and records what it did. Both transports (:mod:`softact.rig.transport`) use it;
+the faults of the firmware itself (a stall, an unplug) are the virtual rig's
+(:mod:`softact.rig.virtual_rig`).
+
+Examples
+--------
+>>> faults = Faults.from_query({"drop": "0.5", "stall": "60:3"})
+>>> faults.drop, faults.stall_at_s, faults.stall_s
+(0.5, 60.0, 3.0)
+>>> link = LinkFaults(Faults(txdrop=1.0), np.random.default_rng(0))
+>>> link.host_to_device(b"$PING,1*0D\\n"), link.counts
+(b'', {'txdrop': 1})
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["Faults", "LinkFaults", "HOLD_NOTICE"]
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Faults the virtual rig injects (all off by default).
+
+    Attributes
+    ----------
+    drop : float
+        Probability that a device line is lost on the link.
+    badsum : float
+        Probability that a device line arrives with a wrong checksum.
+    garbage : float
+        Probability of a burst of 1-8 random bytes inserted into or before a device line.
+    flip : float
+        Probability that one bit of a device line is flipped (never into a newline): the
+        checksum catches every single-bit error, so each flip is exactly one corrupt line.
+    junk : float
+        Probability of a burst of 1-8 random bytes (never ``$`` or a newline) before a device
+        line: line noise between frames, which the host skips and counts as garbage bytes.
+    split : bool
+        Deliver received bytes in random small chunks (lines split at random boundaries).
+    txdrop : float
+        Probability that a host line is lost on its way to the device.
+    stall_at_s, stall_s : float or None, float
+        The firmware freezes for ``stall_s`` seconds at rig time ``stall_at_s``.
+    disconnect_at_s, unplug_s : float or None, float
+        The USB link drops at ``disconnect_at_s``; the device stays away ``unplug_s`` seconds
+        of rig time before it can be reopened (the firmware keeps running meanwhile).
+    cut_at_s : float or None
+        From rig time ``cut_at_s`` on no byte passes either way, for good (a cut cable); the
+        firmware runs on and its watchdog vents the rig.
+    hold_at_s : float or None
+        ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops, so the host blocks
+        in its next read (as a host frozen at that moment would) until a signal interrupts it
+        (Ctrl-C, a kill); after that the clock runs on. The simulator first writes
+        :data:`HOLD_NOTICE` to stderr, so a test interrupts or kills a run at a known point
+        of it, whatever the machine's speed.
+    """
+
+    drop: float = 0.0
+    badsum: float = 0.0
+    garbage: float = 0.0
+    split: bool = False
+    txdrop: float = 0.0
+    stall_at_s: float | None = None
+    stall_s: float = 0.0
+    disconnect_at_s: float | None = None
+    unplug_s: float = 2.0
+    flip: float = 0.0
+    junk: float = 0.0
+    cut_at_s: float | None = None
+    hold_at_s: float | None = None
+
+    #: Names accepted by :meth:`from_query` (``sim://`` parameters, ``rig-sim --faults``).
+    QUERY_NAMES = ("drop", "badsum", "garbage", "flip", "junk", "split", "txdrop", "stall",
+                   "disconnect", "cut", "hold")
+
+    def __post_init__(self) -> None:
+        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
+            value = getattr(self, name)
+            if not 0 <= value <= 1:
+                raise ValueError(f"Faults.{name}: expected a probability in [0, 1], got {value}")
+        for name in ("stall_s", "unplug_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"Faults.{name}: expected >= 0, got {getattr(self, name)}")
+
+    @classmethod
+    def from_query(cls, query: dict[str, str]) -> "Faults":
+        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``.
+
+        Unknown names are refused (a misspelt fault must not be silently ignored).
+        """
+        unknown = sorted(set(query) - set(cls.QUERY_NAMES) - {"seed"})
+        if unknown:
+            raise ValueError(f"unknown fault(s) {unknown}; known: {list(cls.QUERY_NAMES)}")
+        kw: dict = {}
+        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
+            if name in query:
+                kw[name] = float(query[name])
+        for name in ("cut", "hold"):
+            if name in query:
+                kw[f"{name}_at_s"] = float(query[name])
+        if "split" in query:
+            kw["split"] = query["split"] not in ("0", "", "false", "no")
+        for name, (at, dur) in (("stall", ("stall_at_s", "stall_s")),
+                                ("disconnect", ("disconnect_at_s", "unplug_s"))):
+            if name in query:
+                first, _, second = query[name].partition(":")
+                kw[at] = float(first)
+                if second:
+                    kw[dur] = float(second)
+        return cls(**kw)
+
+
+    def describe(self) -> dict:
+        """JSON-ready description for ``run.json``: every fault, those added later (``flip``,
+        ``junk``, ``cut_at_s``, ``hold_at_s``) only when used, so a fault-free run's record keeps
+        its bytes.
+
+        Examples
+        --------
+        >>> Faults(drop=0.1).describe()["drop"], "flip" in Faults().describe()
+        (0.1, False)
+        """
+        return {k: v for k, v in asdict(self).items()
+                if k not in _LATER_FAULTS or v != _FAULT_DEFAULTS[k]}
+
+
+#: Faults added after run.json first described them: listed only when used, so the record of a
+#: fault-free run keeps its bytes.
+_LATER_FAULTS = ("flip", "junk", "cut_at_s", "hold_at_s")
+#: What a ``sim://`` rig held by ``hold=AT`` writes to stderr (formatted with the rig time, s).
+HOLD_NOTICE = "sim://: held at rig time {:.3f} s until a signal\n"
+_FAULT_DEFAULTS = asdict(Faults())
+
+
+class LinkFaults:
+    """Applies :class:`Faults` to the byte stream of one link, and records what it did.
+
+    Parameters
+    ----------
+    faults : Faults
+    rng : numpy.random.Generator
+        The rig's fault stream; each kind of fault draws from its own stream spawned from it.
+
+    Attributes
+    ----------
+    log : list of (kind, line, detail)
+        Every fault applied: the device line as the firmware wrote it (or the host line), and
+        for ``junk`` the number of bytes inserted.
+    counts : dict of str to int
+        The faults applied, by kind.
+    cut_bytes : int
+        Bytes a cut swallowed.
+    """
+
+    def __init__(self, faults: Faults, rng: np.random.Generator):
+        self.faults = faults
+        # separate streams, so that how the host happens to chunk its reads cannot change
+        # which lines are corrupted
+        seq = rng.bit_generator.seed_seq
+        self.rng, self._rng_split, self._rng_tx = (np.random.default_rng(s) for s in seq.spawn(3))
+        self._rng_flip = self._rng_junk = None
+        if faults.flip or faults.junk:
+            self._rng_flip, self._rng_junk = (np.random.default_rng(s) for s in seq.spawn(2))
+        self.log: list[tuple[str, bytes, int]] = []
+        self.counts: dict[str, int] = {}
+        self.cut_bytes = 0
+
+    def _note(self, kind: str, line: bytes, detail: int = 0) -> None:
+        self.log.append((kind, bytes(line), detail))
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+
+    def is_cut(self, now_us: int | None) -> bool:
+        """Whether the cable is cut at ``now_us``."""
+        at = self.faults.cut_at_s
+        return at is not None and now_us is not None and now_us >= round(at * 1e6)
+
+    def device_to_host(self, data: bytes, now_us: int | None = None) -> bytes:
+        """The device's bytes as the host receives them at ``now_us`` (line by line)."""
+        f = self.faults
+        if self.is_cut(now_us):
+            self.cut_bytes += len(data)
+            return b""
+        if not (f.drop or f.badsum or f.garbage or f.flip or f.junk) or not data:
+            return data
+        out = bytearray()
+        for line in data.splitlines(keepends=True):
+            original = line
+            if f.drop and self.rng.random() < f.drop:
+                self._note("drop", original)
+                continue
+            if f.badsum and self.rng.random() < f.badsum and len(line) > 4:
+                good = line[-3:-1]
+                bad = good
+                while bad == good:
+                    bad = b"%02X" % int(self.rng.integers(0, 256))
+                line = line[:-3] + bad + b"\n"
+                self._note("badsum", original)
+            if f.flip and self._rng_flip.random() < f.flip and len(line) > 1:
+                rng = self._rng_flip
+                while True:  # one bit of one byte before the newline, never into a newline
+                    at, bit = int(rng.integers(0, len(line) - 1)), int(rng.integers(0, 7))
+                    if line[at] ^ (1 << bit) != 0x0A:
+                        break
+                line = line[:at] + bytes([line[at] ^ (1 << bit)]) + line[at + 1:]
+                self._note("flip", original)
+            if f.garbage and self.rng.random() < f.garbage:
+                junk = self.rng.integers(0, 256, int(self.rng.integers(1, 9))).astype(np.uint8)
+                at = int(self.rng.integers(0, len(line)))
+                line = line[:at] + junk.tobytes() + line[at:]
+                self._note("garbage", original)
+            if f.junk and self._rng_junk.random() < f.junk:
+                n = int(self._rng_junk.integers(1, 9))
+                draw = self._rng_junk.integers(0, 256, 3 * n).astype(np.uint8).tobytes()
+                junk = bytes(b for b in draw if b not in (0x24, 0x0A))[:n]  # no '$', no newline
+                line = junk + line
+                self._note("junk", original, len(junk))
+            out += line
+        return bytes(out)
+
+    def chunk(self, available: int, size: int) -> int:
+        """How many of ``available`` bytes a read of ``size`` delivers (random with ``split``)."""
+        n = min(size, available)
+        if self.faults.split and n > 1:
+            return int(self._rng_split.integers(1, n + 1))
+        return n
+
+    def host_to_device(self, data: bytes, now_us: int | None = None) -> bytes:
+        """A host line as the device receives it at ``now_us`` (``b""``: lost)."""
+        if self.is_cut(now_us):
+            self.cut_bytes += len(data)
+            return b""
+        if self.faults.txdrop and self._rng_tx.random() < self.faults.txdrop:
+            self._note("txdrop", data)
+            return b""
+        return data
+
