@@ -117,11 +117,8 @@ REPORT_NB := notebooks/09_figures_and_report.ipynb
 NBVAL = $(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider \
   -p no:randomly --nbval-lax --nbval-current-env -o addopts=""
 nbval: $(STAMP)
-	@rm -rf build/ci && mkdir -p build/ci; \
-	for nb in $(NOTEBOOKS); do \
-	  $(BIN)/papermill --prepare-only -k python3 $(call ci_params,$$nb) "$$nb" "build/ci/$$(basename $$nb)" >/dev/null 2>&1 || exit 1; \
-	done; \
-	$(BIN)/python tests/nbval/refs.py inject build/ci && \
+	@rm -rf build/ci && mkdir -p build/ci && \
+	$(BIN)/python tests/nbval/refs.py prepare build/ci $(NOTEBOOKS) && \
 	$(NBVAL) -n $(JOBS) --dist loadfile $(filter-out build/ci/$(notdir $(REPORT_NB)),$(addprefix build/ci/,$(notdir $(NOTEBOOKS)))) && \
 	$(NBVAL) build/ci/$(notdir $(REPORT_NB))
 

@@ -6,9 +6,10 @@ JSON file per notebook (``tests/nbval/<stem>.json``, produced with ``params/ci/<
 are written into the prepared notebooks just before nbval runs them:
 
     python tests/nbval/refs.py update build/ci-refs   # after executing the notebooks: record
-    python tests/nbval/refs.py inject build/ci        # before nbval: put the references in place
+    python tests/nbval/refs.py prepare build/ci notebooks/*.ipynb   # before nbval: parameters
+                                                      # (params/ci/) in, references in place
 
-``make nbval-refs`` records, ``make nbval`` injects and checks.
+``make nbval-refs`` records, ``make nbval`` prepares and checks.
 """
 
 from __future__ import annotations
@@ -71,7 +72,30 @@ def inject(prepared_dir: Path, ref_dir: Path = HERE) -> None:
         path.write_text(json.dumps(nb, indent=1))
 
 
+def prepare(out_dir: Path, notebooks: list[Path], params_dir: Path = HERE.parent.parent / "params"
+            / "ci") -> None:
+    """The notebooks with their CI parameters injected (``papermill --prepare-only``, in one
+    process rather than one per notebook) and the references in place."""
+    import warnings
+
+    import papermill
+    import yaml
+
+    warnings.filterwarnings("ignore", message="Cell is missing an id field")
+    for nb in notebooks:
+        params = params_dir / f"{nb.stem}.yaml"
+        values = yaml.safe_load(params.read_text()) if params.is_file() else {}
+        papermill.execute_notebook(str(nb), str(out_dir / nb.name), parameters=values,
+                                   prepare_only=True, kernel_name="python3", progress_bar=False,
+                                   log_output=False)
+    inject(out_dir)
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[1] not in ("update", "inject"):
+    if len(sys.argv) < 3 or sys.argv[1] not in ("update", "inject", "prepare") or (
+            sys.argv[1] != "prepare" and len(sys.argv) != 3):
         raise SystemExit(__doc__)
-    {"update": update, "inject": inject}[sys.argv[1]](Path(sys.argv[2]))
+    if sys.argv[1] == "prepare":
+        prepare(Path(sys.argv[2]), [Path(a) for a in sys.argv[3:]])
+    else:
+        {"update": update, "inject": inject}[sys.argv[1]](Path(sys.argv[2]))

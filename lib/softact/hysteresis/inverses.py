@@ -23,10 +23,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from softact.hysteresis.operators import (_exact_inverse, _input_interval, _mpi_args, _mpi_inverse,
-                                          _mpi_series, _pcpi_inverse, _play_bank, _roots_of, _runs,
-                                          _series, _state, _thresholds, _weights, dead_zone,
-                                          dead_zone_slope)
+from softact.hysteresis.operators import (_EMPTY, _exact_inverse, _input_interval, _mpi_args,
+                                          _mpi_inverse, _mpi_series, _pcpi_inverse, _play_bank,
+                                          _roots_of, _runs, _series, _state, _thresholds, _weights,
+                                          dead_zone, dead_zone_slope)
 
 __all__ = ["pi_inverse_params", "pi_inverse", "pcpi_inverse", "PCPIInverse", "mpi_inverse",
            "mpi_inverse_exact", "mpi_roots", "dz_table", "InverseResult"]
@@ -102,7 +102,7 @@ def pi_inverse(z, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
     """
     z = _series(z, "z")
     r_inv, w_inv, s_inv = pi_inverse_params(r, w, state)
-    x, _ = _mpi_series(z, r_inv, w_inv, np.zeros(0), np.zeros(0), s_inv)
+    x, _ = _mpi_series(z, r_inv, w_inv, _EMPTY, _EMPTY, s_inv)
     r = np.asarray(r, dtype=np.float64)
     _, s = _play_bank(x, r, _state(state, r))
     return x, s
@@ -153,7 +153,7 @@ def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
     target = _series(target, "target")
     r = _thresholds(r, "r")
     w = _weights(w, r.size, "w", "r")
-    q = _series(q, "q") if np.size(q) else np.zeros(0)
+    q = _series(q, "q") if np.size(q) else _EMPTY
     s = _state(state, r)
     r_inv, w_inv, _ = pi_inverse_params(r, w, s)   # thresholds and weights do not change
     xs, its, conv, res, s = _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, float(tol),
@@ -281,7 +281,7 @@ def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     >>> bp.tolist(), fb.round(3).tolist(), a_lo, a_hi, folds.tolist()
     ([0.2, 0.5], [0.3, 0.15], 1.5, 1.5, [0, 1])
     """
-    d = _thresholds(d, "d", non_negative=False) if np.size(d) else np.zeros(0)
+    d = _thresholds(d, "d", non_negative=False) if np.size(d) else _EMPTY
     v = _weights(v, d.size, "v", "d")
     bp = np.unique(d[d != 0.0])
     if bp.size == 0:

@@ -35,6 +35,18 @@ __all__ = ["play", "play_bank", "dead_zone", "dead_zone_slope", "pi", "mpi", "mp
 
 
 # ----------------------------------------------------------------------------- validation
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    """A read-only view: the kernels see one array type whether the caller's array is a model's
+    (read-only) or its own, so numba compiles each kernel once, not once per mix of the two."""
+    view = arr.view()
+    view.flags.writeable = False
+    return view
+
+
+#: the empty dead-zone of a PI model, as the kernels take it
+_EMPTY = _frozen(np.zeros(0))
+
+
 def _series(x, name: str) -> np.ndarray:
     arr = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
     if arr.ndim == 0:
@@ -44,7 +56,7 @@ def _series(x, name: str) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         raise ValueError(f"{name}: non-finite value {float(arr[bad[0]])!r} at index {bad[0]}")
-    return arr
+    return _frozen(arr)
 
 
 def _thresholds(r, name: str, *, non_negative: bool = True) -> np.ndarray:
@@ -60,7 +72,7 @@ def _thresholds(r, name: str, *, non_negative: bool = True) -> np.ndarray:
 
 
 def _weights(wt, n: int, name: str, thr_name: str) -> np.ndarray:
-    arr = _series(wt, name) if np.size(wt) else np.zeros(0)
+    arr = _series(wt, name) if np.size(wt) else _EMPTY
     if arr.size != n:
         raise ValueError(f"{name}: {arr.size} weights for {n} thresholds in {thr_name}")
     return arr
@@ -78,9 +90,8 @@ def _state(state, r: np.ndarray, name: str = "state") -> np.ndarray:
 def _mpi_args(r, w, d, v):
     r = _thresholds(r, "r")
     w = _weights(w, r.size, "w", "r")
-    d = _thresholds(np.zeros(0) if d is None else d, "d", non_negative=False) if (
-        d is not None and np.size(d)) else np.zeros(0)
-    v = _weights(np.zeros(0) if v is None else v, d.size, "v", "d")
+    d = _thresholds(d, "d", non_negative=False) if (d is not None and np.size(d)) else _EMPTY
+    v = _weights(_EMPTY if v is None else v, d.size, "v", "d")
     return r, w, d, v
 
 
@@ -692,7 +703,7 @@ def pcpi(x, r, w, q, state=None) -> tuple[np.ndarray, np.ndarray]:
     [0.0, 1.5]
     """
     x = _series(x, "x")
-    q = _series(q, "q") if np.size(q) else np.zeros(0)
+    q = _series(q, "q") if np.size(q) else _EMPTY
     z, s = pi(x, r, w, state)
     return z + _poly_q(x, q), s
 

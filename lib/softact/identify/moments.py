@@ -360,7 +360,9 @@ def play_groups(P, x, t, weight, r, *, min_flat: int = MIN_FLAT) -> PlayGroups:
         Shortest run of one extremum summed in input order.
     """
     P = np.ascontiguousarray(P, dtype=np.float64)
-    x, t, weight, r = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, t, weight, r))
+    # writable copies whatever the caller's flags: one compiled kernel for models' read-only
+    # thresholds and callers' own arrays
+    x, t, weight, r = (np.array(a, dtype=np.float64, order="C") for a in (x, t, weight, r))
     if P.shape != (x.size, r.size) or t.shape != x.shape or weight.shape != x.shape:
         raise ValueError(f"play_groups: play bank {P.shape} does not match {x.size} rows and "
                          f"{r.size} thresholds")
@@ -654,7 +656,8 @@ def _kernel_sums(groups: PlayGroups, d, w, v, need_jac: bool, act):
     zetas = (groups.Qt @ w).reshape(-1, 3)
     return _sums(groups.start, groups.kind, groups.first, groups.Q, groups.mean, groups.M,
                  groups.box, groups.xc, groups.uc, groups.t, groups.w2, groups.pfx, groups.emin,
-                 groups.emax, groups.mono, d, zetas, gam, bet, need_jac)
+                 groups.emax, groups.mono, np.array(d, dtype=np.float64), zetas, gam, bet,
+                 need_jac)
 
 
 def _assemble(groups: PlayGroups, d, v, sums, act):
