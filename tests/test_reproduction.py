@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import hysteresis as operators, paper, paths
+from softact import hysteresis as operators, paper, paths, results
 from softact import reproduction as rp
+from softact.protocols import seed000 as protocol000, seed001 as protocol001
 from softact.reproduction import common, seed000, seed001
 
 
@@ -53,28 +54,28 @@ def test_rounds_to_and_decimals():
 def test_results_round_trip_plain_json(tmp_path):
     values = {"a_s": np.float64(1.5), "v": np.array([1.0, np.nan]), "n": np.int64(3),
               "ok": np.bool_(True), "nested": {"x": [1, 2]}}
-    path = common.save_results("nb", values, {"t": pd.DataFrame({"x_mm": [1.0, 2.0]})}, tmp_path)
+    path = results.save_results("nb", values, {"t": pd.DataFrame({"x_mm": [1.0, 2.0]})}, tmp_path)
     doc = json.loads(path.read_text())
     assert doc["schema_version"] == 1 and doc["tables"] == {"t": "nb.t.csv"}
-    got = common.load_results("nb", tmp_path)
+    got = results.load_results("nb", tmp_path)
     assert got.values == {"a_s": 1.5, "v": [1.0, None], "n": 3, "ok": True, "nested": {"x": [1, 2]}}
     assert got.table("t").x_mm.tolist() == [1.0, 2.0]
-    assert common.load_results("absent", tmp_path) is None
+    assert results.load_results("absent", tmp_path) is None
     with pytest.raises(TypeError, match="plain"):
-        common.save_results("bad", {"f": object()}, folder=tmp_path)
+        results.save_results("bad", {"f": object()}, folder=tmp_path)
     path.write_text(json.dumps({"schema_version": 2, "results": "nb", "values": {}}))
     with pytest.raises(ValueError, match="schema_version"):
-        common.load_results("nb", tmp_path)
+        results.load_results("nb", tmp_path)
 
 
 def test_quoted_numbers_are_in_their_quotes_and_the_loader_checks(tmp_path):
     for seed in ("seed000", "seed001", "seed002"):
-        for q in common.quotes(seed).values():
+        for q in paper.quotes(seed).values():
             assert q.text == "*" or q.text.lstrip("-") in q.quote.replace("−", "-")
-    assert common.quoted("seed000", "mae_full_inflation_mpi").value == 0.807
+    assert paper.quoted("seed000", "mae_full_inflation_mpi").value == 0.807
     (tmp_path / "seedX_text.csv").write_text("key,section,value,unit,quote\nk,III-B,0.5,mm,was 0.6 mm\n")
     with pytest.raises(ValueError, match="not in its quote"):
-        common.quotes("seedX", tmp_path)
+        paper.quotes("seedX", tmp_path)
 
 
 # ----------------------------------------------------------------------------- report
@@ -129,7 +130,7 @@ def test_seed000_polynomial_dip_is_weighed_against_its_own_error(s000):
     dp = sum(k * coef[k] * 11.5 ** (k - 1) for k in range(1, 7))
     assert dp < 0 < sum(k * coef[k] * 9.9 ** (k - 1) for k in range(1, 7))
     p = [sum(coef[k] * h ** k for k in range(7)) for h in (9.97, 13.16)]
-    assert p[0] - p[1] == pytest.approx(seed000.published()["poly_fall"], abs=2e-5)
+    assert p[0] - p[1] == pytest.approx(protocol000.published()["poly_fall"], abs=2e-5)
     assert 0.1 < (p[0] - p[1]) / 0.0143 < 0.3
 
 
@@ -147,7 +148,7 @@ def test_branch_is_the_models_own_trial_evaluation():
     xs = rng.uniform(0, 0.2, 25)
     want = [m.scaling.y_from_n(operators.mpi_step(m.scaling.x_to_n(x), state, m.r, m.w, m.d,
                                                   m.v)[0]) for x in xs]
-    np.testing.assert_allclose(seed000.branch(m, state, xs), want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(protocol000.branch(m, state, xs), want, rtol=0, atol=1e-12)
 
 
 def _trial_tables(folder, mpi_means, poly_means):
@@ -217,10 +218,11 @@ def test_eq12_as_printed_jumps_unless_the_durations_are_2_1_1():
     # by hand: at t = T + tau (second period, first hump) the printed hump is sin(pi (T + tau) / T1)
     b, T = (0.3, 0.18, 0.24), (8.0, 6.0, 10.0)
     t = 24.0 + 1.0
-    assert seed001.eq12_printed([t], b, T)[0] == pytest.approx(0.3 * math.sin(math.pi * t / 8.0))
-    jump, low = seed001.eq12_jumps(b, T)
+    assert protocol001.eq12_printed([t], b, T)[0] == pytest.approx(
+        0.3 * math.sin(math.pi * t / 8.0))
+    jump, low = protocol001.eq12_jumps(b, T)
     assert jump > 0.1 and low < -0.1
-    jump, low = seed001.eq12_jumps(b, (6.0, 3.0, 3.0))
+    jump, low = protocol001.eq12_jumps(b, (6.0, 3.0, 3.0))
     assert jump < 1e-3 and low > -1e-12
 
 
@@ -238,7 +240,7 @@ def _seed001_results(prop_settle, grid_settle):
               "p2p": p2p}
     grid = pd.DataFrame({"kp": [0.3, 0.4], "ki": [5.0, 4.0], "reach_s": [0.7, 0.66],
                          "settle_s": [grid_settle, 1.2]})
-    return common.Results("08_sbpsa", values, {"pid_grid": grid}, None)
+    return results.Results("08_sbpsa", values, {"pid_grid": grid}, None)
 
 
 def test_seed001_proposed_against_the_grid_tuned_fixed_pid():
@@ -281,6 +283,13 @@ def test_seed001_paper_rows():
 
 
 # ----------------------------------------------------------------------------- layering
+def test_the_verdict_layer_holds_verdicts_only():
+    """Issue 25: computations live with their topic, so the layer stays within 1,200 lines."""
+    folder = paths.project_root() / "lib" / "softact" / "reproduction"
+    lines = sum(len(p.read_text().splitlines()) for p in folder.rglob("*.py"))
+    assert lines <= 1200, f"lib/softact/reproduction/ has {lines} lines"
+
+
 def test_metrics_imports_nothing_above_it():
     code = ("import sys, softact.metrics; "
             "print(sorted(m for m in sys.modules if m.startswith('softact.')))")

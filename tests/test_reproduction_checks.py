@@ -54,6 +54,24 @@ def test_bound_between_identity_count_reading():
     assert checks.reading(common.UNSTATED) == {"ok": None, "verdict": common.UNSTATED}
 
 
+def test_derive_evaluates_the_tables_arithmetic_in_order():
+    # by hand: 100 (1 - 0.807 / 2.79) = 71.075 %; over the rounding (0.8075 / 2.785) = 71.005 %
+    a, b = claims.Printed("0.807", "mm"), claims.Printed("2.79", "mm")
+    got = claims.derive({"value": "(1 - a / b) * 100", "lo": "(1 - (a + half(a)) / (b - half(b)))"
+                         " * 100", "span": "max(a, b) - min(a, b)", "c": "2 * pi * r_out",
+                         "kpa": "round(fuzzy / 100 * step, 12)", "iae": "sqrt(level * ise)"},
+                        {"a": a, "b": b, "r_out": 10, "fuzzy": 1.8, "step": 60.0, "level": 10.0,
+                         "ise": 4.21})
+    assert got["value"] == pytest.approx(71.0753, abs=1e-4)
+    assert got["lo"] == pytest.approx(100 * (1 - 0.8075 / 2.785))
+    assert got["span"] == pytest.approx(1.983) and type(got["span"]) is float
+    assert got["c"] == pytest.approx(62.8319, abs=1e-4) and got["kpa"] == 1.08
+    assert got["iae"] == pytest.approx(6.488, abs=1e-3)
+    for bad in ("a.text", "a % 2", "open(a)"):
+        with pytest.raises(ValueError, match="not arithmetic"):
+            claims.derive({"x": bad}, {"a": a})
+
+
 def test_printed_numbers_format_as_printed():
     p = claims.Printed("5.6", "mm")
     assert (f"{p}", f"{p:t}", f"{p:.2f}", p + 1) == ("5.6 mm", "5.6", "5.60", pytest.approx(6.6))
@@ -70,7 +88,7 @@ def table(tmp_path, monkeypatch):
     paper = tmp_path / "paper"
     shutil.copytree(paths.paper_dir(), paper)
     monkeypatch.setattr(paths, "paper_dir", lambda: paper)
-    claims._table.cache_clear()
+    claims.paper._strings.cache_clear()
     (paper / "seed002_claims.toml").write_text('''
 [[row]]
 section = "6.2"
@@ -102,7 +120,7 @@ evidence = "below"
 evidence_fail = "above"
 ''')
     yield paper
-    claims._table.cache_clear()
+    claims.paper._strings.cache_clear()
 
 
 def test_a_claims_table_builds_its_rows(table):

@@ -83,3 +83,17 @@ def test_a_stale_entry_and_a_mistranscribed_table_are_reported(tmp_path, monkeyp
     monkeypatch.setattr(paths, "paper_dir", lambda: paper)
     got = coverage.check("seed002", used, paper / "seeds")
     assert any("seed002_table9.csv row 3" in p for p in got.problems)
+
+
+def test_the_report_note_counts_each_list(used):
+    c = coverage.Coverage("seed009", covered=[1, 2, 3], not_results=[1], structural=[1, 2])
+    assert c.summary() == ("seed009: 3 in rows, 1 listed as not results, 2 references, indices "
+                           "or names")
+    c.uncovered.append(("III-B", 4, "0.5", "..."))
+    assert c.summary().endswith("indices or names, **1 uncovered**")
+    # the report's note is the three seeds' clauses and their total in rows (259 + 71 + 409)
+    note = rp.coverage_summary([rp.Row("seed 000", "x", "x", "1", "1", rp.RECOMPUTED, rp.AGREES,
+                                       "t", "e", sources=tuple(used))])
+    line = next(ln for ln in (paths.project_root() / "REPRODUCTION.md").read_text().splitlines()
+                if ln.startswith("Coverage of"))
+    assert note == line and note.endswith(". 739 printed numbers appear in a row.")

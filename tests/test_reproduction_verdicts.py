@@ -76,3 +76,12 @@ def test_the_rows_that_need_no_results_keep_their_verdicts(built):
     want |= {item: v for item, v in ADDED.values()}
     got = {r.item: r.verdict for r in built if r.verdict != rp.NOT_RUN}
     assert {k: (want.get(k), v) for k, v in got.items() if want.get(k) != v} == {}
+
+
+def test_the_rows_that_need_no_results_are_the_reports_own(built, tmp_path):
+    """Every row built without notebook results, its table line and its evidence, is in
+    REPRODUCTION.md word for word (the rows that read results say "not run" here)."""
+    ours = rp.write_markdown(built, tmp_path / "R.md").read_text().splitlines()
+    report = set((paths.project_root() / "REPRODUCTION.md").read_text().splitlines())
+    lines = [ln for ln in ours if ln.startswith(("| 00", "- **00")) and "**not run**" not in ln]
+    assert len(lines) > 200 and [ln for ln in lines if ln not in report] == []

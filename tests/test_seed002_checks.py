@@ -7,10 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from softact import paths
-from softact.materials.yeoh import yeoh_stress
+from softact import metrics, paths
+from softact.materials.yeoh import tube_pressure_kpa, yeoh_stress
 from softact.metrics import pose_error, sigma_interval
+from softact.protocols import seed002 as protocol002
 from softact.reproduction import common, seed002
+from softact.results import Results
 
 TABLES = [1, 3, 4, 5, 6, 7, 8, 9]
 
@@ -67,7 +69,7 @@ def test_every_table8_row_is_checked_and_the_known_disagreements_found(rows):
 
 
 def test_table8_simulation_is_a_uniform_scaling_of_the_experiment(rows):
-    k, sd, n = seed002.scale_factor()
+    k, sd, n = protocol002.scale_factor()
     # by hand on four rows: 17.1 / 16.57, 45.15 / 43.87, -48.3 / -46.89, 39.82 / 38.66
     by_hand = np.array([17.1 / 16.57, 45.15 / 43.87, 48.3 / 46.89, 39.82 / 38.66])
     assert abs(by_hand - k).max() < 0.003 and round(k, 4) == 1.0306 and round(sd, 4) == 0.0009
@@ -87,20 +89,20 @@ def test_table9_intervals_recomputed_from_sigma(rows):
     # with 6.3's IQR under 0.6 mm the bound is 0.435 mm, below 70 kPa's 0.45 mm (issue 25)
     assert popov == [common.AGREES, common.INCONSISTENT, common.INCONSISTENT, common.INCONSISTENT]
     # Popoviciu's bound is attained by 15 zeros and 15 ones
-    assert seed002.sigma_bound(30) == pytest.approx(np.std([0.0] * 15 + [1.0] * 15, ddof=1))
+    assert metrics.sigma_bound(30) == pytest.approx(np.std([0.0] * 15 + [1.0] * 15, ddof=1))
 
 
 def test_sigma_allowed_by_the_median_and_the_iqr():
     # by hand: 16 zeros (median 0), x_17..x_23 <= 0.6 (x_23 the upper quartile), x_24..x_30 <= 1;
     # 13 zeros, three at 0.6 and seven at 1: mean 8.8 / 30, sum of squares 8.08
     sd = math.sqrt((8.08 - 8.8 ** 2 / 30) / 29)
-    got = seed002.sigma_allowed(30, 1.0, 0.0, 0.6)
+    got = metrics.sigma_allowed(30, 1.0, 0.0, 0.6)
     assert got["bound"] == pytest.approx(sd) and round(sd, 4) == 0.4354
     assert got["bound"] >= max(np.std([0.0] * (16 + 7 - m) + [0.6] * m + [1.0] * 7, ddof=1)
                                for m in range(8)) - 1e-12
-    assert seed002.sigma_allowed(30, 1.0, 0.0, 1.0)["bound"] < seed002.sigma_bound(30)
+    assert metrics.sigma_allowed(30, 1.0, 0.0, 1.0)["bound"] < metrics.sigma_bound(30)
     with pytest.raises(ValueError, match="median"):
-        seed002.sigma_allowed(30, 1.0, 0.2, 0.6)
+        metrics.sigma_allowed(30, 1.0, 0.2, 0.6)
 
 
 def test_table7_cannot_be_a_60_kpa_step(rows):
@@ -111,7 +113,7 @@ def test_table7_cannot_be_a_60_kpa_step(rows):
     window = rows["Table 7, conventional PID: integration window of ISE and IAE"]
     # 5.4: the step is a 10 s level of the square wave; by hand sqrt(10 x 4.21) = 6.488 < 18.9
     assert window.verdict == common.INCONSISTENT and "= 6.49 kPa s" in window.workbook_value
-    assert seed002.step_integrals(0.32, 4.21, 6.4, 60.0, 10.0)["iae_max"] > 6.4
+    assert protocol002.step_integrals(0.32, 4.21, 6.4, 60.0, 10.0)["iae_max"] > 6.4
     vol = rows["Table 7's rise time against the pump and the accumulator"]
     assert vol.verdict == common.INCONSISTENT and float(vol.workbook_value.split("at most ")[1]
                                                          .split(" mL")[0]) < 30.0
@@ -134,7 +136,7 @@ def test_tube_pressure_against_the_neo_hookean_closed_form():
     c10, a, b, lam = 0.2, 3.5, 5.0, 1.8
     lb = math.sqrt(1 + (lam ** 2 - 1) * a ** 2 / b ** 2)
     closed = 1000 * (2 * c10 * math.log(lam / lb) + c10 * (lb ** -2 - lam ** -2))
-    assert seed002.tube_pressure_kpa(lam, c10, 0.0, a, b) == pytest.approx(closed, rel=1e-9)
+    assert tube_pressure_kpa(lam, c10, 0.0, a, b) == pytest.approx(closed, rel=1e-9)
 
 
 def test_bending_angles_against_table8_and_the_new_rows(rows):
@@ -187,7 +189,7 @@ def _loop_results(fz_ts, pid_ts):
     stair = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "t_s_s": [1.0, 1.2]})
     square = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "direction": ["inflation"] * 2,
                            "t_r_s": [1.0, 0.9]})
-    return common.Results("07_pressure_loop", {"main_plant": "seed 002 (300 mL)",
+    return Results("07_pressure_loop", {"main_plant": "seed 002 (300 mL)",
                                                "plant": {"accumulator_ml": 300.0}},
                           {"table7": t7, "staircase": stair, "square": square}, None)
 
@@ -209,7 +211,7 @@ def _overshoot_results(pid_mp, fuzzy_mp):
                        "IAE_kPa_s": [179.7, 179.6], "TV_pct_pwm": [84.8, 173.9]})
     steps = pd.DataFrame({"controller": ["PID", "fuzzy PID"], "direction": ["inflation"] * 2,
                           "t_s_s": [2.0, 1.0], "t_r_s": [2.0, 1.0]})
-    return common.Results("07_pressure_loop", {"main_plant": "main"},
+    return Results("07_pressure_loop", {"main_plant": "main"},
                           {"table7": t7, "staircase": steps, "square": steps}, None)
 
 
@@ -230,14 +232,15 @@ def test_twin_overshoot_and_steady_error_near_zero_need_the_lab():
 
 def test_rows_the_second_audit_added(rows):
     # by hand: Table 3's a0 column is P(Q = 0); 187.24 kPa at 100 % > 100 kPa, 184.06 > 160.61
-    assert seed002.shut_off() == {"top": 187.24, "top_pwm": 100.0, "at_60": 184.06, "at_80": 160.61}
+    assert protocol002.shut_off() == {"top": 187.24, "top_pwm": 100.0, "at_60": 184.06,
+                                      "at_80": 160.61}
     r = rows["Table 3's shut-off pressures against 4.1's 100 kPa rating of the pump/valve assembly"]
     assert r.verdict == common.INCONSISTENT and "0-800 kPa" in r.evidence
     # normal IQR = 2 x 0.6745 sigma: 0.45 mm -> 0.607 mm > 0.6 mm
     assert 2 * 0.6745 * 0.45 == pytest.approx(0.607, abs=1e-3)
-    assert seed002.normal_iqr()["over"] == 3
+    assert protocol002.normal_iqr()["over"] == 3
     # chamber B at 60 kPa: atan2(-9.74, -11.41) = -139.5 degrees, |r| = 15.00 mm
-    tips = seed002.chamber_tips()
+    tips = protocol002.chamber_tips()
     assert tips["b60"] == pytest.approx(math.degrees(math.atan2(-9.74, -11.41)))
     assert tips["rb60"] == pytest.approx(math.hypot(11.41, 9.74))
     # gaps -139.5 -> 0.4 -> 126.0 -> 220.5: 139.9, 125.6, 94.5 degrees; worst 25.5 from 120

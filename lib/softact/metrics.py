@@ -45,6 +45,8 @@ __all__ = [
     "StepMetrics",
     "step_metrics",
     "pose_error",
+    "sigma_bound",
+    "sigma_allowed",
     "Repeatability",
     "repeatability",
     "sigma_interval",
@@ -326,6 +328,45 @@ def sigma_interval(sigma, n: int, confidence: float = 0.95) -> tuple[np.ndarray,
     hi_q = stats.chi2.ppf(0.5 + confidence / 2, nu)
     lo_q = stats.chi2.ppf(0.5 - confidence / 2, nu)
     return s * np.sqrt(nu / hi_q), s * np.sqrt(nu / lo_q)
+
+
+def sigma_bound(n: int) -> float:
+    """Largest sample standard deviation of ``n`` values that all lie in [0, 1] (Popoviciu's
+    inequality with the sample correction): ``0.5 sqrt(n / (n - 1))``.
+
+    >>> round(sigma_bound(30), 4)
+    0.5085
+    """
+    return 0.5 * math.sqrt(n / (n - 1))
+
+
+def sigma_allowed(n: float, whisker: float, median: float, iqr: float) -> dict:
+    """Largest sample standard deviation of ``n`` (even) errors in [0, ``whisker``] whose median
+    is ``median`` = 0 and whose upper quartile (the median of the upper half; the lower one is 0
+    with the median) is at most ``iqr``; and Popoviciu's bound without the quartile.
+
+    Sorted, the errors x_1..x_n have ``zeros`` = n/2 + 1 zeros (median 0, errors >= 0); x up to
+    the upper quartile's position ``q3`` are at most ``iqr`` (``capped`` of them, from
+    ``first_capped``), the ``free`` others at most ``whisker``. The variance is convex, so its
+    largest value is at a corner of that box: ``m`` of the capped values at ``iqr`` and the
+    others 0, the free ones at ``whisker``.
+
+    Examples
+    --------
+    >>> r = sigma_allowed(30, 1.0, 0.0, 0.6)          # 16 zeros, x_17..x_23 <= 0.6, 7 free
+    >>> round(r["bound"], 4), r["capped"], r["free"], r["m"]
+    (0.4354, 7, 7, 3)
+    """
+    n, half = int(n), int(n) // 2
+    if n % 2 or median != 0:
+        raise ValueError("sigma_allowed: an even count and a median of 0")
+    q3 = half + (half + 1) // 2                        # 1-based position of the upper quartile
+    capped, free = q3 - half - 1, n - q3
+    sds = [np.std([0.0] * (half + 1 + capped - m) + [float(iqr)] * m + [float(whisker)] * free,
+                  ddof=1) for m in range(capped + 1)]
+    m = int(np.argmax(sds))
+    return {"bound": float(sds[m]), "popoviciu": sigma_bound(n) * whisker, "capped": capped,
+            "free": free, "m": m, "zeros": half + 1, "first_capped": half + 2, "q3": q3}
 
 
 @dataclass(frozen=True)

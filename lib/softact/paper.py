@@ -1,4 +1,5 @@
-"""The seeds' published tables (``data/paper/*.csv``) and the models they define.
+"""The seeds' published tables (``data/paper/*.csv``), the numbers quoted in their running text
+(``data/paper/seedNNN_text.csv``) and the models they define.
 
 Examples
 --------
@@ -7,10 +8,14 @@ Examples
 (28, 30, 0.2)
 >>> round(float(hbma_poly()(10.0)), 4)   # Table I: pressure (bar) at 10 mm
 0.1047
+>>> strings("seed002_table7").ISE_kPa2_s.tolist()
+['4.21', '1.08']
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +24,8 @@ import pandas as pd
 from softact import paths
 from softact.hysteresis.models import MPIModel, PolyModel, Scaling
 
-__all__ = ["table", "source", "hbma_mpi", "hbma_poly", "HBMA_SCALING"]
+__all__ = ["table", "strings", "source", "Quote", "quotes", "quoted", "decimals", "half_unit",
+           "hbma_mpi", "hbma_poly", "HBMA_SCALING"]
 
 #: Normalisation ranges of seed 000's published model, inferred from the paper: the regulator
 #: sweeps 0-0.2 bar; the position runs from the 3.3 mm residual to the 25.7 mm peak, and
@@ -51,6 +57,101 @@ def table(name: str) -> pd.DataFrame:
     if frame.empty:
         raise ValueError(f"{path}: no rows")
     return frame
+
+
+def decimals(text: str) -> int:
+    """Decimals printed in ``text`` (a unit after it ignored): ``decimals("0.807 mm") == 3``,
+    ``decimals("71") == 0``."""
+    text = text.strip().split(" ")[0].lstrip("+-−±")
+    return len(text.split(".")[1]) if "." in text else 0
+
+
+def half_unit(printed) -> float:
+    """Half a unit of the last digit ``printed``: ``half_unit("0.45") == 0.005``."""
+    return 0.5 * 10.0 ** -decimals(str(printed))
+
+
+@lru_cache(maxsize=None)
+def _strings(name: str, folder: str) -> pd.DataFrame:
+    return pd.read_csv(Path(folder) / f"{name}.csv", comment="#", dtype=str,
+                       keep_default_na=False)
+
+
+def strings(name: str, folder: str | Path | None = None) -> pd.DataFrame:
+    """A table of ``data/paper/`` (or ``folder``) as printed: every cell a string."""
+    return _strings(name, str(folder if folder is not None else paths.paper_dir())).copy()
+
+
+@dataclass(frozen=True)
+class Quote:
+    """A number quoted in a paper's running text (one row of ``data/paper/seedNNN_text.csv``).
+
+    ``text`` is the number as printed (``"0.807"``; ``"*"`` for a quoted formula whose every
+    number is meant), ``quote`` the verbatim passage it stands in.
+    """
+
+    key: str
+    section: str
+    text: str
+    unit: str
+    quote: str
+
+    @property
+    def value(self) -> float:
+        """The number as a float."""
+        return float(self.text.replace("−", "-"))
+
+    def __str__(self) -> str:
+        return f"{self.text} {self.unit}".strip()
+
+
+@lru_cache(maxsize=None)
+def _quote_table(seed: str, folder: str) -> dict:
+    path = Path(folder) / f"{seed}_text.csv"
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file (the numbers quoted in {seed}'s text)")
+    frame = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+    need = ["key", "section", "value", "unit", "quote"]
+    missing = [c for c in need if c not in frame]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}; expected {need}")
+    out = {}
+    for i, row in enumerate(frame.itertuples(index=False), start=2):
+        if row.key in out:
+            raise ValueError(f"{path}: row {i}: duplicate key {row.key!r}")
+        number = row.value.replace("−", "-")
+        if row.value != "*":
+            try:
+                float(number)
+            except ValueError:
+                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not a "
+                                 "number") from None
+            if number.lstrip("-") not in row.quote.replace("−", "-"):
+                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not in "
+                                 f"its quote {row.quote!r}")
+        out[row.key] = Quote(f"{seed}_text:{row.key}", row.section, row.value, row.unit,
+                             row.quote)
+    return out
+
+
+def quotes(seed: str, folder: str | Path | None = None) -> dict:
+    """Every quoted number of ``seed`` (``"seed000"``...), by key."""
+    return dict(_quote_table(seed, str(folder if folder is not None else paths.paper_dir())))
+
+
+def quoted(seed: str, key: str, folder: str | Path | None = None) -> Quote:
+    """The number quoted in ``seed``'s text under ``key``.
+
+    Examples
+    --------
+    >>> q = quoted("seed000", "mae_full_inflation_mpi")
+    >>> q.value, str(q), q.section
+    (0.807, '0.807 mm', 'III-B')
+    """
+    table = quotes(seed, folder)
+    if key not in table:
+        raise KeyError(f"{seed}_text.csv has no key {key!r}")
+    return table[key]
 
 
 def _numeric(frame: pd.DataFrame, column: str, name: str) -> np.ndarray:

@@ -30,11 +30,13 @@ array([0.4247, 0.714 , 1.2326])
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import integrate
 
 from softact.errors import DataError, MissingFileError, show
 from softact.files import unusable
@@ -46,6 +48,7 @@ __all__ = [
     "first_invariant",
     "yeoh_energy",
     "yeoh_stress",
+    "tube_pressure_kpa",
     "design_matrix",
     "fit_yeoh",
     "tensile_to_nominal",
@@ -165,6 +168,26 @@ def yeoh_stress(stretch, c, mode: str = "uniaxial") -> np.ndarray:
     x = first_invariant(lam, mode) - 3.0
     w1 = sum(i * ci * x ** (i - 1) for i, ci in enumerate(c, start=1))
     return _geometric_factor(lam, mode) * w1
+
+
+def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: float,
+                      r_out_mm: float) -> float:
+    """Inflation pressure (kPa) of an incompressible Yeoh tube in plane strain whose inner wall
+    reaches hoop ``stretch``: ``p = int_{l_b}^{l_a} W'(l) / (l^2 - 1) dl`` with ``W(l)`` the
+    strain energy at hoop stretch ``l`` and ``l_b^2 = 1 + (l_a^2 - 1) A^2 / B^2``.
+
+    A thin wall (t / r = 0.01) is close to the membrane formula ``2 C10 (t/r)(1 - l^-4)``, which
+    gives 1.035 kPa at the inner wall's stretch 1.2 (the outer wall stretches to 1.196):
+
+    >>> round(tube_pressure_kpa(1.2, 0.1, 0.0, 1.0, 1.01), 3)
+    1.025
+    """
+    def dw(lam):
+        i1 = lam * lam + lam ** -2 + 1.0
+        return 2.0 * (lam - lam ** -3) * (c10_mpa + 2.0 * c20_mpa * (i1 - 3.0))
+
+    lam_b = math.sqrt(1.0 + (stretch ** 2 - 1.0) * r_in_mm ** 2 / r_out_mm ** 2)
+    return 1000.0 * integrate.quad(lambda lam: dw(lam) / (lam * lam - 1.0), lam_b, stretch)[0]
 
 
 @dataclass(frozen=True)

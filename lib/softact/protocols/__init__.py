@@ -9,7 +9,9 @@
 ``seed002``        seed 002's pressure-loop set-point signals and the tuning of its controllers
 =================  ===========================================================================
 
-Only this package and :mod:`softact.reproduction` read the papers (:mod:`softact.paper`).
+Each seed's module also holds what the reproduction rows compute with: studies of the paper's own
+numbers and models, and summaries of what the notebooks ran. Only this package and
+:mod:`softact.reproduction` read the papers (:mod:`softact.paper`).
 """
 
 __all__ = ["trials", "seed000", "seed001", "seed002"]

@@ -1,13 +1,13 @@
 """The reproduction layer: every published number of the three seeds, a verdict by kind of
 evidence, and the report.
 
-``common`` holds the vocabulary, the :class:`Row` type, the paper's quoted numbers, the results
-format notebooks save (:func:`save_results`), the report writer and :func:`format_rows` (rows
-as the text table a notebook prints); ``claims`` builds each paper's rows from its claims table
-(``data/paper/seedNNN_claims.toml``) with the named checks of ``checks``; ``seed000``,
-``seed001`` and ``seed002`` hold the computations those rows name; ``coverage`` checks that
-every number of the seeds' texts is in a row or in a reasoned list of numbers that are not
-results.
+``common`` holds the vocabulary, the :class:`Row` type, the report writer and
+:func:`format_rows` (rows as the text table a notebook prints); ``claims`` builds each paper's
+rows from its claims table (``data/paper/seedNNN_claims.toml``) with the named checks of
+``checks``; ``seed000``, ``seed001`` and ``seed002`` build each paper's groups of rows from the
+notebooks' results (:mod:`softact.results`); ``coverage`` checks that every number of the
+seeds' texts is in a row or in a reasoned list of numbers that are not results. The numbers the
+rows compute with come from the modules of their topic (:mod:`softact.protocols.seed000`...).
 
 Examples
 --------
@@ -26,7 +26,7 @@ from softact.reproduction.common import __all__ as _common_all
 __all__ = [*_common_all, "checks", "claims", "common", "coverage", "seed000", "seed001",
            "seed002", "rows", "coverage_check", "coverage_summary"]
 
-_SEEDS = {"seed 000": "seed000", "seed 001": "seed001", "seed 002": "seed002"}
+_SEEDS = ("seed000", "seed001", "seed002")
 
 
 def rows() -> list:
@@ -37,16 +37,12 @@ def rows() -> list:
 def coverage_check(all_rows: list) -> dict:
     """:func:`softact.reproduction.coverage.check` for each seed with the rows' sources."""
     used = {s for r in all_rows for s in r.sources}
-    return {seed: coverage.check(seed, used) for seed in _SEEDS.values()}
+    return {seed: coverage.check(seed, used) for seed in _SEEDS}
 
 
 def coverage_summary(all_rows: list) -> str:
     """One paragraph for the report: how every printed number is accounted for."""
-    checks = coverage_check(all_rows)
-    parts = [f"{c.seed}: {len(c.covered)} in rows, {len(c.not_results)} listed as not results, "
-             f"{len(c.structural)} references, indices or names"
-             + (f", **{len(c.uncovered)} uncovered**" if c.uncovered else "")
-             for c in checks.values()]
-    total = sum(len(c.covered) for c in checks.values())
-    return ("Coverage of the seeds' printed numbers (data/paper/seeds/): " + "; ".join(parts)
-            + f". {total} printed numbers appear in a row.")
+    found = coverage_check(all_rows).values()
+    return ("Coverage of the seeds' printed numbers (data/paper/seeds/): "
+            + "; ".join(c.summary() for c in found)
+            + f". {sum(len(c.covered) for c in found)} printed numbers appear in a row.")

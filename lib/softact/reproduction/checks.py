@@ -3,9 +3,9 @@
 A check takes numbers (or labels) and returns a dict: ``ok`` (the claim passes, fails, or
 ``None`` when the check names the verdict itself: a reading of the paper, :func:`reading`, or a
 twin with nothing to compare, which needs the lab's data and says so with ``kind``) and the
-numbers a row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's verdict:
-a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree`` (``does not
-hold on the twin``) unless the row names another verdict for it.
+numbers a row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's
+verdict: a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree``
+(``does not hold on the twin``) unless the row names another verdict for it.
 
 Examples
 --------
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from softact.reproduction.common import LAB, decimals, rounds_to as _rounds_to
+from softact.reproduction.common import LAB, half_unit, rounds_to as _rounds_to
 
 __all__ = ["CHECKS", "rounds_to", "overlaps_rounding", "improvement", "reduction_at_least",
            "suppressed", "bound", "between", "identity", "count", "reading"]
@@ -54,7 +54,7 @@ def overlaps_rounding(lo: float, hi: float, printed: str) -> dict:
     >>> overlaps_rounding(3.013, 3.299, "2.98")["ok"], overlaps_rounding(2.97, 3.1, "2.98")["ok"]
     (False, True)
     """
-    p, half = float(printed), 0.5 * 10.0 ** -decimals(str(printed))
+    p, half = float(printed), half_unit(printed)
     slack = half * (1 + 1e-9)
     return {"ok": bool(lo <= p + slack and hi >= p - slack), "lo": lo, "hi": hi, "half": half}
 

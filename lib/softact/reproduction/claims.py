@@ -1,56 +1,41 @@
 """Rows as data: each seed's claims table, ``data/paper/seedNNN_claims.toml``, built into rows.
 
-An entry of the table holds a row's fixed part: ``section``, ``item``, ``kind`` (``recomputed``,
-``twin``, ``lab`` or ``outside``), ``test``, ``tolerance``, ``sources`` and the texts ``paper``,
-``workbook`` and ``evidence`` (``evidence_fail`` when a failed check needs other words), which
-are :meth:`str.format` templates over the row's numbers. The numbers come from
-
-* ``args``: names for quoted numbers (``"q:KEY"``, the quote's source is added to the row's),
-  table cells (``"t:TABLE:COLUMN:ROW"``, ``ROW`` counted from 0), cells of the row being
-  expanded (``"r:COLUMN"``; a cell may itself be a ``q:`` or ``t:`` reference) or literals;
-* ``compute``: ``"MODULE.FUNCTION"`` of this package, called with ``args`` by keyword; it returns
-  the numbers a model run or a fit gives (a dict), or ``None`` when the notebook results it reads
-  are missing (the row is then ``not run`` and says ``not_run``);
-* ``check``: a name of :data:`softact.reproduction.checks.CHECKS` and ``check_args``, whose
-  strings name numbers above; the check's ``ok`` gives the verdict (``pass`` and ``fail`` name
-  other verdicts than the kind's own). A text field ending ``_fail`` replaces the field when
-  the check fails, one ending ``_lab`` when the check finds that the row needs the lab's data.
-
-The table's ``[texts]`` are templates shared by its rows (``{NAME}`` in a row's text, unless the
-row's numbers hold ``NAME`` themselves).
-
-An entry with ``each = "TABLE"`` and a list ``of`` of entries stands for those entries once per
-row of the table (``{k}`` its number from 1, ``{row[COLUMN]}`` its cells).
+An entry holds a row's fixed part and names its numbers (``args``: quotes ``q:KEY``, table cells
+``t:TABLE:COLUMN:ROW``, cells ``r:COLUMN`` of the table an ``each`` entry runs over, literals),
+the arithmetic on them (``derive``), the function that computes the rest (``compute``) and the
+check that gives the verdict (``check``, ``check_args``); its texts are :meth:`str.format`
+templates over those numbers. The format is in ``docs/REPRODUCTION_LAYER.md``.
 
 Examples
 --------
 >>> p = Printed("0.807", "mm")
 >>> f"{p}", f"{p:t}", f"{p:.1f}", p * 2
 ('0.807 mm', '0.807', '0.8', 1.614)
+>>> derive({"span": "top - floor", "share": "span / top"}, {"top": p, "floor": 0.5})
+{'span': 0.30700000000000005, 'share': 0.3804213135068154}
 """
 
 from __future__ import annotations
 
+import ast
 import importlib
 import inspect
+import math
+import operator
 import tomllib
-from functools import lru_cache
 from pathlib import Path
 
-import pandas as pd
-
-from softact import paths
+from softact import paper, paths
 from softact.reproduction import checks
-from softact.reproduction.common import (AGREES, AGREES_OUTSIDE, DISAGREES_OUTSIDE,
-                                         DOES_NOT_AGREE, DOES_NOT_HOLD, HOLDS, LAB, NOT_RUN,
-                                         OUTSIDE, RECOMPUTED, TWIN, Row, quoted)
+from softact.reproduction.common import (LAB, NOT_RUN, OUTSIDE, RECOMPUTED, TWIN, VERDICTS, Row,
+                                         half_unit)
 
-__all__ = ["Printed", "KIND", "entries", "build", "paper_table"]
+__all__ = ["Printed", "KIND", "entries", "derive", "build"]
 
 #: The kinds of evidence by their short names in the tables.
 KIND = {"recomputed": RECOMPUTED, "twin": TWIN, "lab": LAB, "outside": OUTSIDE}
-_PASS_FAIL = {RECOMPUTED: (AGREES, DOES_NOT_AGREE), TWIN: (HOLDS, DOES_NOT_HOLD),
-              LAB: (LAB, LAB), OUTSIDE: (AGREES_OUTSIDE, DISAGREES_OUTSIDE)}
+#: A passed and a failed check's verdicts by kind (a lab row's verdict is its kind).
+_PASS_FAIL = {kind: verdicts[:2] for kind, verdicts in VERDICTS.items()} | {LAB: (LAB, LAB)}
 
 
 class Printed(float):
@@ -78,21 +63,36 @@ class Printed(float):
         return format(self, "")
 
 
-@lru_cache(maxsize=None)
-def _table(name: str, folder: str) -> pd.DataFrame:
-    return pd.read_csv(Path(folder) / f"{name}.csv", comment="#", dtype=str,
-                       keep_default_na=False)
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+        ast.Div: operator.truediv, ast.Pow: operator.pow, ast.USub: operator.neg}
+_FUNCS = {"min": min, "max": max, "abs": abs, "sqrt": math.sqrt, "round": round}
 
 
-def paper_table(name: str, folder: str | Path | None = None) -> pd.DataFrame:
-    """A paper table of ``data/paper/`` (or ``folder``) as printed: every cell a string.
+def _eval(node, ns: dict):
+    if isinstance(node, ast.Constant):
+        return node.value
+    if isinstance(node, ast.Name):
+        value = math.pi if node.id == "pi" else ns[node.id]
+        return float(value) if isinstance(value, Printed) else value
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_eval(node.left, ns), _eval(node.right, ns))
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_eval(node.operand, ns))
+    func = getattr(node, "func", None)
+    if isinstance(node, ast.Call) and getattr(func, "id", "") == "half":
+        return half_unit(ns[node.args[0].id])
+    if isinstance(node, ast.Call) and getattr(func, "id", "") in _FUNCS:
+        return _FUNCS[func.id](*(_eval(a, ns) for a in node.args))
+    raise ValueError(f"derive: {ast.unparse(node)!r} is not arithmetic on the row's numbers")
 
-    Examples
-    --------
-    >>> paper_table("seed002_table7").ISE_kPa2_s.tolist()
-    ['4.21', '1.08']
-    """
-    return _table(name, str(folder if folder is not None else paths.paper_dir())).copy()
+
+def derive(expressions: dict, ns: dict) -> dict:
+    """Each of ``expressions`` (name to arithmetic over ``ns`` and the names before it)
+    evaluated in order; a printed number counts as its value, except in ``half``."""
+    out = {}
+    for name, text in expressions.items():
+        out[name] = _eval(ast.parse(text, mode="eval").body, ns | out)
+    return out
 
 
 def entries(seed: str, folder: str | Path | None = None) -> list[dict]:
@@ -105,7 +105,7 @@ def entries(seed: str, folder: str | Path | None = None) -> list[dict]:
         if "each" not in e:
             out.append(e | {"texts": texts})
             continue
-        table = paper_table(e["each"], folder)
+        table = paper.strings(e["each"], folder)
         for k, cells in enumerate(table.to_dict("records"), start=1):
             out += [sub | {"row": cells, "k": k, "group": e.get("group", "paper"),
                            "texts": texts} for sub in e["of"]]
@@ -117,7 +117,7 @@ def _resolve(ref, seed: str, entry: dict, folder, sources: list):
         return ref
     kind, _, rest = ref.partition(":")
     if kind == "q":
-        q = quoted(seed, rest)
+        q = paper.quoted(seed, rest)
         sources.append(q.key)
         return Printed(q.text, q.unit)
     if kind == "r":
@@ -125,12 +125,12 @@ def _resolve(ref, seed: str, entry: dict, folder, sources: list):
         return _resolve(cell, seed, entry, folder, sources) if cell[:2] in ("q:", "t:") else (
             Printed(cell))
     table, column, row = rest.split(":")
-    return Printed(paper_table(table, folder)[column].iloc[int(row)])
+    return Printed(paper.strings(table, folder)[column].iloc[int(row)])
 
 
 def _function(name: str):
     module, _, func = name.rpartition(".")
-    return getattr(importlib.import_module(f"softact.reproduction.{module}"), func)
+    return getattr(importlib.import_module(f"softact.{module}"), func)
 
 
 def _row(seed: str, entry: dict, folder, context: dict) -> Row:
@@ -138,10 +138,7 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     ns = {"k": entry.get("k"), "row": entry.get("row")}
     ns |= {name: _resolve(ref, seed, entry, folder, sources)
            for name, ref in entry.get("args", {}).items()}
-    kind = KIND[entry["kind"]]
-    paper = f"seed {seed[-3:]}"
-
-    outcome = ""
+    kind, label, outcome = KIND[entry["kind"]], f"seed {seed[-3:]}", ""
 
     def text(field: str) -> str:
         template = entry.get(f"{field}_{outcome}", entry.get(field, ""))
@@ -155,10 +152,12 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
         given = ns | context | ({"folder": Path(folder)} if folder is not None else {})
         got = fn(**{k: v for k, v in given.items() if k in wanted})
         if got is None:
-            return Row(paper, text("section"), text("item"), text("paper"), entry["not_run"],
+            return Row(label, text("section"), text("item"), text("paper"), entry["not_run"],
                        kind, NOT_RUN, text("tolerance"), test=entry.get("test", "value"),
                        sources=sources)
         ns |= got
+    ns |= derive(entry.get("derive", {}), ns)
+
     def value(v):
         return [value(x) for x in v] if isinstance(v, list) else (
             ns[v] if isinstance(v, str) and v in ns else v)
@@ -169,12 +168,9 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
     ok = result["ok"]
     kind = KIND.get(result.get("kind"), kind)
     outcome = "lab" if "kind" in result else "fail" if ok is False else ""
-    if ok is None:
-        verdict = result["verdict"]
-    else:
-        verdict = entry.get("pass", _PASS_FAIL[kind][0]) if ok else entry.get(
-            "fail", _PASS_FAIL[kind][1])
-    return Row(paper, text("section"), text("item"), text("paper"), text("workbook"), kind,
+    verdict = result["verdict"] if ok is None else entry.get("pass" if ok else "fail",
+                                                             _PASS_FAIL[kind][0 if ok else 1])
+    return Row(label, text("section"), text("item"), text("paper"), text("workbook"), kind,
                verdict, text("tolerance"), text("evidence"), entry.get("test", "value"), sources)
 
 

@@ -1,32 +1,12 @@
-"""What every reproduction row shares: the vocabulary, the row type, the paper's quoted numbers,
-the notebooks' results format and the report.
+"""What every reproduction row shares: the vocabulary, the row type and the report.
 
-Vocabulary
-----------
 A row says what kind of evidence it rests on (``kind``, :data:`KINDS`) and what that evidence
-shows (``verdict``); each kind has its own verdicts (:data:`VERDICTS`, described in
-``docs/REPRODUCTION_LAYER.md``), and any row may be ``not run`` when the notebook that measures
-it has not saved its results. No verdict says "reproduced": a twin can show that a method works
-on a plant like the lab's, never that the lab's number is right. Every row states its tolerance
-and why, and ``test`` says what kind of comparison it is (``"value"``, ``"identity"``,
-``"bound"``, ``"claim"``), so identities and bound checks are not counted as recomputed values.
-
-Paper numbers
--------------
-Tables are in ``data/paper/seedNNN_table*.csv`` (:mod:`softact.paper`); the numbers quoted in the
-running text are in ``data/paper/seedNNN_text.csv``, one per row with its section and the
-verbatim quote it comes from (:func:`quoted`). Rows name the numbers they use in ``sources``
-(``"seed000_text:mae_full_inflation_mpi"``, ``"seed002_table8"``,
-``"seed002_table7:ISE_kPa2_s"``), which is what the coverage test counts.
-
-Results format
---------------
-Notebooks save what they measured, never a verdict, with :func:`save_results`:
-``results_dir()/reproduction/NAME.json`` holds ``{"schema_version": 1, "results": NAME,
-"values": {...}, "tables": {"TABLE": "NAME.TABLE.csv"}}``, where ``values`` is plain JSON
-(numbers, strings, lists, nested objects; NaN is written as ``null``) and each table is a CSV
-next to it whose column names carry units. :func:`load_results` reads it back (``None`` when the
-notebook has not run). Only the seed modules give these numbers a verdict.
+shows (``verdict``, one of the kind's :data:`VERDICTS`, or ``not run`` when the notebook that
+measures it has not saved its results); no verdict says "reproduced". Every row states its
+tolerance and why, what kind of comparison it is (``test``: identities and bounds are not counted
+as recomputed values) and the paper numbers it uses (``sources``: quote keys of
+:func:`softact.paper.quoted`, table names or ``TABLE:COLUMN``), which the coverage test counts.
+The vocabulary: ``docs/REPRODUCTION_LAYER.md``.
 
 Examples
 --------
@@ -37,30 +17,27 @@ Examples
 >>> Row("seed 000", "III-B", "x", "1", "2", TWIN, AGREES, "t")
 Traceback (most recent call last):
 ...
-ValueError: row 'x': verdict 'agrees' is not one of ('holds on the twin', 'does not hold on the twin', 'not run') for kind 'tested on a twin'
+ValueError: row 'x': verdict 'agrees' is not one of ('holds on the twin',
+'does not hold on the twin', 'not run') for kind 'tested on a twin'
 """
 
 from __future__ import annotations
 
-import json
-import math
 import textwrap
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from softact import paths
+from softact.paper import decimals, half_unit
 
 __all__ = [
     "RECOMPUTED", "TWIN", "LAB", "OUTSIDE", "KINDS",
     "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
     "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
-    "Row", "Quote", "quoted", "quotes", "Results", "save_results", "load_results",
-    "results_folder", "rounds_to", "decimals", "fmt", "ROW_COLUMNS", "format_rows",
+    "Row", "rounds_to", "decimals", "half_unit", "ROW_COLUMNS", "format_rows",
     "write_markdown", "headline", "figure_index",
 ]
 
@@ -120,7 +97,8 @@ class Row:
     test : str
         ``"value"``, ``"identity"``, ``"bound"`` or ``"claim"``.
     sources : tuple of str
-        The paper numbers the row uses (quote keys and table names, see :func:`quoted`).
+        The paper numbers the row uses (quote keys and table names, see
+        :func:`softact.paper.quoted`).
     """
 
     paper: str
@@ -162,86 +140,7 @@ class Row:
         return out
 
 
-# ----------------------------------------------------------------------------- paper numbers
-@dataclass(frozen=True)
-class Quote:
-    """A number quoted in a paper's running text (one row of ``data/paper/seedNNN_text.csv``).
-
-    ``text`` is the number as printed (``"0.807"``; ``"*"`` for a quoted formula whose every
-    number is meant, see the CSV's own values table), ``quote`` the verbatim passage it stands in.
-    """
-
-    key: str
-    section: str
-    text: str
-    unit: str
-    quote: str
-
-    @property
-    def value(self) -> float:
-        """The number as a float."""
-        return float(self.text.replace("−", "-"))
-
-    def __str__(self) -> str:
-        return f"{self.text} {self.unit}".strip()
-
-
-@lru_cache(maxsize=None)
-def _quote_table(seed: str, folder: str) -> dict:
-    path = Path(folder) / f"{seed}_text.csv"
-    if not path.is_file():
-        raise ValueError(f"{path}: no such file (the numbers quoted in {seed}'s text)")
-    frame = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
-    need = ["key", "section", "value", "unit", "quote"]
-    missing = [c for c in need if c not in frame]
-    if missing:
-        raise ValueError(f"{path}: missing column(s) {missing}; expected {need}")
-    out = {}
-    for i, row in enumerate(frame.itertuples(index=False), start=2):
-        if row.key in out:
-            raise ValueError(f"{path}: row {i}: duplicate key {row.key!r}")
-        if row.value != "*":
-            try:
-                float(row.value.replace("−", "-"))
-            except ValueError:
-                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not a "
-                                 "number") from None
-            if row.value.replace("−", "-").lstrip("-") not in row.quote.replace("−", "-"):
-                raise ValueError(f"{path}: row {i} ({row.key}): value {row.value!r} is not in "
-                                 f"its quote {row.quote!r}")
-        out[row.key] = Quote(f"{seed}_text:{row.key}", row.section, row.value, row.unit,
-                             row.quote)
-    return out
-
-
-def quotes(seed: str, folder: str | Path | None = None) -> dict:
-    """Every quoted number of ``seed`` (``"seed000"``...), by key."""
-    return dict(_quote_table(seed, str(folder if folder is not None else paths.paper_dir())))
-
-
-def quoted(seed: str, key: str, folder: str | Path | None = None) -> Quote:
-    """The number quoted in ``seed``'s text under ``key``.
-
-    Examples
-    --------
-    >>> q = quoted("seed000", "mae_full_inflation_mpi")
-    >>> q.value, str(q), q.section
-    (0.807, '0.807 mm', 'III-B')
-    """
-    table = quotes(seed, folder)
-    if key not in table:
-        raise KeyError(f"{seed}_text.csv has no key {key!r}")
-    return table[key]
-
-
 # ----------------------------------------------------------------------------- numbers
-def decimals(text: str) -> int:
-    """Decimals printed in ``text`` (a unit after it ignored): ``decimals("0.807 mm") == 3``,
-    ``decimals("71") == 0``."""
-    text = text.strip().split(" ")[0].lstrip("+-−±")
-    return len(text.split(".")[1]) if "." in text else 0
-
-
 def rounds_to(value: float, printed: str) -> bool:
     """Whether ``value`` rounds to ``printed`` at its printed precision (half a unit of the
     last printed digit either way).
@@ -249,107 +148,8 @@ def rounds_to(value: float, printed: str) -> bool:
     >>> rounds_to(71.08, "71"), rounds_to(70.67, "71"), rounds_to(70.4, "71")
     (True, True, False)
     """
-    half = 0.5 * 10.0 ** -decimals(printed)
-    return abs(value - float(printed.replace("−", "-").lstrip("±"))) <= half * (1 + 1e-9)
-
-
-def fmt(value, digits: int = 3) -> str:
-    """A number for a report cell: ``digits`` significant digits, ``n/a`` for None or NaN.
-
-    >>> fmt(0.60712), fmt(float("nan")), fmt(85.0833, 3)
-    ('0.607', 'n/a', '85.1')
-    """
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "n/a"
-    return f"{float(value):.{digits}g}"
-
-
-# ----------------------------------------------------------------------------- results
-def results_folder() -> Path:
-    """``results_dir()/reproduction``: where notebooks save their numbers for the report."""
-    folder = paths.results_dir() / "reproduction"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
-def _plain(value):
-    """JSON-safe copy: numpy scalars and arrays to Python, NaN and inf to None."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if value is None or isinstance(value, str):
-        return value
-    raise TypeError(f"results: {type(value).__name__} is not a plain number, string or list")
-
-
-@dataclass(frozen=True)
-class Results:
-    """What one notebook saved (:func:`save_results`): plain values and CSV tables."""
-
-    name: str
-    values: dict
-    tables: dict
-    path: Path
-
-    def __getitem__(self, key: str):
-        return self.values[key]
-
-    def get(self, key: str, default=None):
-        return self.values.get(key, default)
-
-    def table(self, name: str) -> pd.DataFrame:
-        if name not in self.tables:
-            raise KeyError(f"{self.path}: no table {name!r}; saved: {sorted(self.tables)}")
-        return self.tables[name]
-
-
-def save_results(name: str, values: dict, tables: dict | None = None,
-                 folder: str | Path | None = None) -> Path:
-    """Save a notebook's measured numbers for the report (the format of the module docstring).
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> d = tempfile.mkdtemp()
-    >>> _ = save_results("demo", {"t_s": [0.5, float("nan")]}, {"runs": pd.DataFrame({"a_mm": [1]})}, d)
-    >>> r = load_results("demo", d)
-    >>> r["t_s"], r.table("runs").a_mm.tolist()
-    ([0.5, None], [1])
-    """
-    folder = Path(folder) if folder is not None else results_folder()
-    folder.mkdir(parents=True, exist_ok=True)
-    tables = tables or {}
-    names = {}
-    for tname, frame in tables.items():
-        if not isinstance(frame, pd.DataFrame):
-            raise TypeError(f"results {name!r}: table {tname!r} must be a DataFrame")
-        names[tname] = f"{name}.{tname}.csv"
-        frame.to_csv(folder / names[tname], index=False)
-    path = folder / f"{name}.json"
-    doc = {"schema_version": 1, "results": name, "values": _plain(values), "tables": names}
-    path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    return path
-
-
-def load_results(name: str, folder: str | Path | None = None) -> Results | None:
-    """The results a notebook saved under ``name``; ``None`` when there are none."""
-    folder = Path(folder) if folder is not None else paths.results_dir() / "reproduction"
-    path = folder / f"{name}.json"
-    if not path.is_file():
-        return None
-    doc = json.loads(path.read_text())
-    if doc.get("schema_version") != 1 or doc.get("results") != name:
-        raise ValueError(f"{path}: expected schema_version 1 and results {name!r}, got "
-                         f"{doc.get('schema_version')!r} and {doc.get('results')!r}")
-    tables = {t: pd.read_csv(folder / f) for t, f in doc.get("tables", {}).items()}
-    return Results(name, doc["values"], tables, path)
+    return abs(value - float(printed.replace("−", "-").lstrip("±"))) <= half_unit(printed) * (
+        1 + 1e-9)
 
 
 # ----------------------------------------------------------------------------- report

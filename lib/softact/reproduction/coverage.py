@@ -1,28 +1,11 @@
 """Coverage of the seeds' numbers: every number printed in a seed is in a report row or in a
 reasoned list of numbers that are not results.
 
-The seeds' texts are kept in ``data/paper/seeds/seedNNN.txt`` (``SOURCE.md`` there says where
-they come from). Three files per seed drive the check:
-
-``seeds/seedNNN_sections.csv``
-    ``section,starts_with,table,layout``: a line that starts with ``starts_with`` opens
-    ``section`` (every marker must match exactly one line, in order). A section with a ``table``
-    is a printed table: its lines are checked against ``data/paper/TABLE.csv`` (``layout``
-    ``rows``: each CSV row, its cells run together, is one printed line; ``cells``: the printed
-    block holds the CSV's numbers, as a multiset), and its numbers are covered through the table's
-    columns.
-``seedNNN_text.csv``
-    The numbers quoted in the running text (:func:`softact.reproduction.common.quoted`): a number
-    inside a quote's passage, equal to the quote's value (any number for ``*``), is covered when a
-    report row uses that quote.
-``seeds/seedNNN_not_results.csv``
-    ``section,numbers,reason[,line_contains]``: numbers that are not results (protocol inputs,
-    part numbers, cited work...), space-separated as printed, or ``*`` for every number of a
-    section; with ``line_contains``, only on the section's lines that contain that text.
-
-Numbers that need no listing are recognised from their context (:data:`STRUCTURAL`): references
-to figures, tables, equations, sections and citations; indices and exponents inside formulas;
-digits that are part of a name (C10, STM32, 3D).
+The seeds' texts are ``data/paper/seeds/seedNNN.txt``; ``seedNNN_sections.csv`` there cuts
+each into sections (and its printed tables, checked against their CSVs) and
+``seedNNN_not_results.csv`` lists the numbers that are not results, each with its reason (the
+formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a structural context (:data:`STRUCTURAL`:
+references, citations, indices in formulas, digits of a name) need no listing.
 
 Examples
 --------
@@ -38,17 +21,14 @@ import re
 from collections import Counter
 from decimal import Decimal
 from dataclasses import dataclass, field
+from itertools import accumulate
 from pathlib import Path
 
-import pandas as pd
-
 from softact import paths
-from softact.reproduction.common import quotes
+from softact.paper import quotes, strings
 
 __all__ = ["Number", "extract", "Section", "sections", "Coverage", "check", "STRUCTURAL",
            "seed_text", "table_lines"]
-
-SEEDS = ("seed000", "seed001", "seed002")
 
 _SCI = r"\d+(?:\.\d+)?\s*×\s*10(?:\^\{?|\s*[−-]|\s+)\s*[−-]?\s*\d+\}?"
 _NUM = re.compile(rf"(?P<sci>{_SCI})|(?P<num>\d{{1,3}}(?:,\d{{3}})+(?:\.\d+)?|\d+\.\d+|\.\d+|\d+)")
@@ -126,10 +106,7 @@ def _why(text: str, m: re.Match) -> str:
 def extract(text: str) -> list[Number]:
     """Every number of ``text`` (signs dropped: a dash is often a range), with the structural
     context that excuses it (empty when none)."""
-    out = []
-    for m in _NUM.finditer(text):
-        out.append(Number(m.group(0), m.start(), m.end(), _why(text, m)))
-    return out
+    return [Number(m.group(0), m.start(), m.end(), _why(text, m)) for m in _NUM.finditer(text)]
 
 
 def seed_text(seed: str, folder: str | Path | None = None) -> str:
@@ -153,8 +130,7 @@ def sections(seed: str, folder: str | Path | None = None) -> list[Section]:
     """The seed's text cut at the markers of ``seeds/SEED_sections.csv``."""
     folder = Path(folder) if folder is not None else paths.paper_dir() / "seeds"
     lines = seed_text(seed, folder).splitlines()
-    spec = pd.read_csv(folder / f"{seed}_sections.csv", comment="#", dtype=str,
-                       keep_default_na=False)
+    spec = strings(f"{seed}_sections", folder)
     starts, pos = [], 0
     for i, row in enumerate(spec.itertuples(index=False), start=2):
         hit = next((k for k in range(pos, len(lines))
@@ -178,11 +154,6 @@ def _squash(text: str) -> str:
     return re.sub(r"[^0-9.\-e]", "", re.sub(r"[A-Za-df-z±–]", "", t))
 
 
-def _csv_strings(name: str) -> pd.DataFrame:
-    return pd.read_csv(paths.paper_dir() / f"{name}.csv", comment="#", dtype=str,
-                       keep_default_na=False)
-
-
 def _csv_cell(s: str) -> str:
     s = s.strip()
     m = re.fullmatch(r"(-?\d+(?:\.\d+)?)e([-+]?)0*(\d+)", s)
@@ -191,7 +162,7 @@ def _csv_cell(s: str) -> str:
 
 def table_lines(seed: str, sec: Section, lines: list[str]) -> tuple[set, list[str]]:
     """Check a printed table against its CSV; returns the matched line numbers and problems."""
-    frame = _csv_strings(sec.table)
+    frame = strings(sec.table)
     body = list(range(sec.first + 1, sec.last))
     problems, matched = [], set()
     if sec.layout == "rows":
@@ -239,19 +210,16 @@ class Coverage:
     uncovered: list = field(default_factory=list)     # (section, line, number, context)
     problems: list = field(default_factory=list)
 
-    @property
-    def ok(self) -> bool:
-        return not self.uncovered and not self.problems
-
     def summary(self) -> str:
-        return (f"{self.seed}: {len(self.covered)} numbers in report rows, "
-                f"{len(self.not_results)} listed as not results, {len(self.structural)} "
-                f"references, indices or names; {len(self.uncovered)} uncovered")
+        """How the seed's numbers are accounted for (a clause of the report's coverage note)."""
+        return (f"{self.seed}: {len(self.covered)} in rows, {len(self.not_results)} listed as not "
+                f"results, {len(self.structural)} references, indices or names"
+                + (f", **{len(self.uncovered)} uncovered**" if self.uncovered else ""))
 
 
 def _not_results(seed: str, folder: Path) -> list[tuple]:
     path = folder / f"{seed}_not_results.csv"
-    frame = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+    frame = strings(f"{seed}_not_results", folder)
     if "line_contains" not in frame:
         frame["line_contains"] = ""
     out = []
@@ -272,15 +240,10 @@ def check(seed: str, used: set, folder: str | Path | None = None) -> Coverage:
     folder = Path(folder) if folder is not None else paths.paper_dir() / "seeds"
     text = seed_text(seed, folder)
     lines = text.splitlines()
-    offsets = [0]
-    for ln in lines:
-        offsets.append(offsets[-1] + len(ln) + 1)
+    offsets = [0, *accumulate(len(ln) + 1 for ln in lines)]
     cov = Coverage(seed)
     secs = sections(seed, folder)
-    line_sec = {}
-    for s in secs:
-        for k in range(s.first, s.last):
-            line_sec[k] = s
+    line_sec = {k: s for s in secs for k in range(s.first, s.last)}
     # quotes: spans of the used ones
     spans = []
     for key, q in quotes(seed).items():
@@ -298,7 +261,7 @@ def check(seed: str, used: set, folder: str | Path | None = None) -> Coverage:
         if s.table:
             matched, probs = table_lines(seed, s, lines)
             cov.problems += probs
-            cols = _csv_strings(s.table).columns
+            cols = strings(s.table).columns
             unused = [c for c in cols if s.table not in used and f"{s.table}:{c}" not in used]
             table_cover.update({k: (s.table, unused) for k in matched})
     entries = _not_results(seed, folder)
