@@ -312,3 +312,24 @@ def test_published_model_loop():
 def test_bad_input_raises_value_error(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_a_models_read_only_arrays_and_plain_lists_share_one_compiled_kernel():
+    """The wrappers hand the kernels one array type whether the parameters are a model's
+    (read-only) or the caller's own: a second kind of caller compiles nothing new (each new
+    type would cost numba seconds of compiling per process, ``mpi_inverse_exact`` about 8)."""
+    from softact.hysteresis import operators as kernels
+    from softact.hysteresis.models import MPIModel
+
+    r, w, d, v = [0.0, 0.3, 0.6], [1.0, 0.4, 0.2], [-0.2, 0.0, 0.3], [0.2, 0.1, 0.3]
+    model = MPIModel(r=r, w=w, d=d, v=v)
+    assert not model.r.flags.writeable
+    x, targets = np.linspace(0.0, 1.0, 7), np.linspace(0.1, 0.9, 5)
+    y_model, _ = ops.mpi(x, model.r, model.w, model.d, model.v)
+    u_model = ops.mpi_inverse_exact(targets, model.r, model.w, model.d, model.v)
+    compiled = {k: len(k.signatures) for k in (kernels._mpi_series, kernels._exact_inverse)}
+    y_plain, _ = ops.mpi(list(x), r, w, d, v)
+    u_plain = ops.mpi_inverse_exact(targets, np.array(r), np.array(w), d, v)
+    assert {k: len(k.signatures) for k in compiled} == compiled
+    np.testing.assert_array_equal(y_model, y_plain)
+    np.testing.assert_array_equal(u_model.x, u_plain.x)
