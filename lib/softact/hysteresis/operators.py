@@ -9,14 +9,14 @@ here.
 
 Definitions (seed 000 Eq. 3-4, seed 001 Eq. 4-5)
 -------------------------------------------------
-==========  ==========================================================================================
+==========  ========================================================================================
 play        ``F_r[x](k) = max(x(k) - r, min(x(k) + r, F_r[x](k-1)))``, i.e. the previous output
             clamped into ``[x(k) - r, x(k) + r]``; threshold ``r >= 0`` (``r = 0`` is the identity).
 dead-zone   one-sided, after Xie et al. (2018): ``S_d(z) = max(z - d, 0)`` for ``d > 0``,
             ``S_0(z) = z`` (the identity), ``S_d(z) = min(z - d, 0)`` for ``d < 0``.
 PI          ``z = sum_i w_i F_{r_i}[x]``.
 MPI         ``y = z + sum_j v_j S_{d_j}(z)`` with ``z`` the PI output.
-==========  ==========================================================================================
+==========  ========================================================================================
 
 Examples
 --------
@@ -304,20 +304,44 @@ def _play_orders(s, r, ordered, up, down):
         down[:] = np.argsort(r - s)
 
 
-@njit(cache=True)
-def _walk(direction, x0, z0, s, r, w, order, end, zl, zh, nz, roots, collect):
-    """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece.
+#: What :func:`_walk` does on each piece: stop at the first root, store every root, look for the
+#: output nearest the target, or store the branch's vertices.
+FIRST_ROOT, EVERY_ROOT, NEAREST, VERTICES = 0, 1, 2, 3
 
-    ``collect`` False: return ``(x, pieces)`` of the first root met (``nan`` if none).
-    ``collect`` True: store every root met (excluding x0) in ``roots`` and return their count.
+
+@njit(cache=True)
+def _walk(mode, direction, x0, z0, s, r, w, order, end, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds,
+          best, out_x, out_y):
+    """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece; ``(value, pieces)``.
+
+    On each piece z is linear in x with slope ``g``, the total weight of the plays that move:
+    walking in ``direction`` (+1 up, -1 down), play ``order[idx]`` is the next to start moving,
+    at ``s_i + direction * r_i``, and the piece ends there (or at ``end``). What is done on a
+    piece depends on ``mode``: one walk for every caller, with the per-piece work inline (a
+    helper called on every piece costs numba's reference counting of its arrays 2-3x the time
+    of the whole inverse).
+
+    ``FIRST_ROOT``
+        Return the first input whose z lies in one of the root levels ``zl[:nz]``-``zh[:nz]``
+        (ascending closed intervals of :func:`_z_roots`), or ``nan``.
+    ``EVERY_ROOT``
+        Store every such input met (excluding x0) in ``out_x``; return their count.
+    ``NEAREST``
+        Update ``best = [err, dist, x]`` with the input whose output is nearest ``t``: the
+        pieces' ends and the dead-zone map's turning points ``bp[folds]`` are the only
+        candidates; return ``nan``.
+    ``VERTICES``
+        Store the vertices (x, y) in ``out_x``, ``out_y`` in walk order, x0 first: the pieces'
+        ends and where z crosses a turning point ``bp[folds]``, so that y is monotone between
+        consecutive vertices; return their count.
     """
     m = r.shape[0]
     x, z, g = x0, z0, 0.0
-    idx, pieces, count = 0, 0, 0
+    idx, pieces, n = 0, 0, 0
+    if mode == VERTICES:
+        out_x[0], out_y[0] = x0, _dz_map(z0, bp, fb, a_lo, a_hi)
+        n = 1
     while True:
-        # the next piece: the plays that already move join the slope g; the piece ends where
-        # the next play starts to move (written out in each walk: as a helper it costs numba
-        # 2-3x the time of the whole inverse)
         b = end
         while idx < m:
             i = order[idx]
@@ -331,69 +355,58 @@ def _walk(direction, x0, z0, s, r, w, order, end, zl, zh, nz, roots, collect):
                 break
         zb = z + g * (b - x)
         pieces += 1
-        if zb > z:                                # first root level in (z, zb]
-            for q in range(nz):
-                if zh[q] > z:
-                    zc = max(zl[q], z)
-                    if zc > zb:
-                        break
-                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
-                    if not collect:
-                        return xr, pieces
-                    roots[count] = xr
-                    count += 1
-        elif zb < z:                              # first root level in [zb, z)
-            for q in range(nz - 1, -1, -1):
-                if zl[q] < z:
-                    zc = min(zh[q], z)
-                    if zc < zb:
-                        break
-                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
-                    if not collect:
-                        return xr, pieces
-                    roots[count] = xr
-                    count += 1
+        if mode == FIRST_ROOT or mode == EVERY_ROOT:
+            if zb > z:                            # first root level in (z, zb]
+                for q in range(nz):
+                    if zh[q] > z:
+                        zc = max(zl[q], z)
+                        if zc > zb:
+                            break
+                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                        if mode == FIRST_ROOT:
+                            return xr, pieces
+                        out_x[n] = xr
+                        n += 1
+            elif zb < z:                          # first root level in [zb, z)
+                for q in range(nz - 1, -1, -1):
+                    if zl[q] < z:
+                        zc = min(zh[q], z)
+                        if zc < zb:
+                            break
+                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                        if mode == FIRST_ROOT:
+                            return xr, pieces
+                        out_x[n] = xr
+                        n += 1
+        elif mode == NEAREST:
+            for f in folds:
+                zf = bp[f]
+                if (zf - z) * (zf - zb) < 0.0:
+                    xf = x + (zf - z) / g
+                    err, dist = abs(fb[f] - t), abs(xf - x0)
+                    if err < best[0] or (err == best[0] and dist < best[1]):
+                        best[0], best[1], best[2] = err, dist, xf
+            err, dist = abs(_dz_map(zb, bp, fb, a_lo, a_hi) - t), abs(b - x0)
+            if err < best[0] or (err == best[0] and dist < best[1]):
+                best[0], best[1], best[2] = err, dist, b
+        else:
+            lo_z, hi_z = min(z, zb), max(z, zb)
+            if zb != z:
+                f_range = range(folds.shape[0]) if zb > z else range(folds.shape[0] - 1, -1, -1)
+                for q in f_range:
+                    zf = bp[folds[q]]
+                    if lo_z < zf < hi_z:
+                        out_x[n], out_y[n] = x + (zf - z) / g, fb[folds[q]]
+                        n += 1
+            if b != x:
+                out_x[n], out_y[n] = b, _dz_map(zb, bp, fb, a_lo, a_hi)
+                n += 1
         if b == end:
             break
         x, z = b, zb
-    if collect:
-        return float(count), pieces
-    return np.nan, pieces
-
-
-@njit(cache=True)
-def _walk_nearest(direction, x0, z0, s, r, w, order, end, t, bp, fb, a_lo, a_hi, folds, best):
-    """Walk one side for the input whose output is nearest ``t`` (piece ends and the dead-zone
-    map's turning points are the only candidates); ``best = [err, dist, x]`` is updated."""
-    m = r.shape[0]
-    x, z, g = x0, z0, 0.0
-    idx = 0
-    while True:
-        b = end
-        while idx < m:
-            i = order[idx]
-            bi = s[i] + direction * r[i]
-            if (bi - x) * direction <= 0.0:
-                g += w[i]
-                idx += 1
-            else:
-                if (bi - end) * direction < 0.0:
-                    b = bi
-                break
-        zb = z + g * (b - x)
-        for f in folds:
-            zf = bp[f]
-            if (zf - z) * (zf - zb) < 0.0:
-                xf = x + (zf - z) / g
-                err, dist = abs(fb[f] - t), abs(xf - x0)
-                if err < best[0] or (err == best[0] and dist < best[1]):
-                    best[0], best[1], best[2] = err, dist, xf
-        err, dist = abs(_dz_map(zb, bp, fb, a_lo, a_hi) - t), abs(b - x0)
-        if err < best[0] or (err == best[0] and dist < best[1]):
-            best[0], best[1], best[2] = err, dist, b
-        if b == end:
-            return
-        x, z = b, zb
+    if mode == FIRST_ROOT or mode == NEAREST:
+        return np.nan, pieces
+    return float(n), pieces
 
 
 @njit(cache=True)
@@ -427,24 +440,30 @@ def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, f
         x, p, pref = x0, 0, 1.0
         if not at_x0:
             pref = 1.0 if t > _dz_map(z0, bp, fb, a_lo, a_hi) else -1.0
-            x, p = _walk(pref, x0, z0, s, r, w, up if pref > 0 else down, hi if pref > 0 else lo,
-                         zl, zh, nz, roots, False)
+            x, p = _walk(FIRST_ROOT, pref, x0, z0, s, r, w, up if pref > 0 else down,
+                         hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best,
+                         roots, roots)
             if np.isnan(x):
-                x, p2 = _walk(-pref, x0, z0, s, r, w, down if pref > 0 else up,
-                              lo if pref > 0 else hi, zl, zh, nz, roots, False)
+                x, p2 = _walk(FIRST_ROOT, -pref, x0, z0, s, r, w, down if pref > 0 else up,
+                              lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds,
+                              best, roots, roots)
                 p += p2
         reach[k] = not np.isnan(x)
         if not reach[k]:
             best[0], best[1], best[2] = abs(_dz_map(z0, bp, fb, a_lo, a_hi) - t), 0.0, x0
-            _walk_nearest(pref, x0, z0, s, r, w, up if pref > 0 else down, hi if pref > 0 else lo,
-                          t, bp, fb, a_lo, a_hi, folds, best)
-            _walk_nearest(-pref, x0, z0, s, r, w, down if pref > 0 else up,
-                          lo if pref > 0 else hi, t, bp, fb, a_lo, a_hi, folds, best)
+            _walk(NEAREST, pref, x0, z0, s, r, w, up if pref > 0 else down,
+                  hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
+                  roots)
+            _walk(NEAREST, -pref, x0, z0, s, r, w, down if pref > 0 else up,
+                  lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
+                  roots)
             x = best[2]
             reach[k] = best[0] <= 1e-12        # met to rounding at an end of the range
         if count_roots:
-            c_up, _ = _walk(1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, roots, True)
-            c_dn, _ = _walk(-1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, roots, True)
+            c_up, _ = _walk(EVERY_ROOT, 1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, t, bp, fb,
+                            a_lo, a_hi, folds, best, roots, roots)
+            c_dn, _ = _walk(EVERY_ROOT, -1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, t, bp, fb,
+                            a_lo, a_hi, folds, best, roots, roots)
             nroots[k] = max(int(c_up) + int(c_dn) + (1 if at_x0 else 0), 1 if reach[k] else 0)
         pieces[k] = p
         xs[k] = x
@@ -471,8 +490,11 @@ def _roots_of(t, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, s, x0, lo, h
     for i in range(m):
         z0 += w[i] * s[i]
     buf_up, buf_dn = np.empty((m + 1) * nzmax), np.empty((m + 1) * nzmax)
-    c_up, _ = _walk(1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, buf_up, True)
-    c_dn, _ = _walk(-1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, buf_dn, True)
+    no_folds, best = np.zeros(0, dtype=np.int64), np.empty(3)
+    c_up, _ = _walk(EVERY_ROOT, 1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, t, bp, fb, a_lo, a_hi,
+                    no_folds, best, buf_up, buf_up)
+    c_dn, _ = _walk(EVERY_ROOT, -1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, t, bp, fb, a_lo,
+                    a_hi, no_folds, best, buf_dn, buf_dn)
     at_x0 = False
     for q in range(nz):
         if zl[q] <= z0 <= zh[q]:
@@ -690,7 +712,7 @@ def mpi_step(x_k: float, state, r, w, d=None, v=None) -> tuple[float, np.ndarray
     return float(y[0]), s
 
 
-# ----------------------------------------------------------------------------- polynomial-corrected PI
+# ------------------------------------------------------------------------- polynomial-corrected PI
 def pcpi(x, r, w, q, state=None) -> tuple[np.ndarray, np.ndarray]:
     """Polynomial-corrected PI model of seed 001 Eq. 8-9: ``H = Hp[x] + Q(x)``.
 
@@ -725,7 +747,7 @@ def _input_interval(s, r):
     return a, b
 
 
-# ----------------------------------------------------------------------------- kernels of the branch walk
+# ---------------------------------------------------------------------- kernels of the branch walk
 @njit(cache=True)
 def _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, folds, end, out_x, out_y):
     """Vertices of y(x) on one side of x0, in walk order, x0 first: the pieces' ends and where
@@ -737,32 +759,7 @@ def _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, folds, end, out_x
     z = 0.0
     for i in range(m):
         z += w[i] * s[i]
-    out_x[0], out_y[0] = x0, _dz_map(z, bp, fb, a_lo, a_hi)
-    n, x, g, idx = 1, x0, 0.0, 0
-    while True:
-        b = end
-        while idx < m:
-            i = order[idx]
-            bi = s[i] + direction * r[i]
-            if (bi - x) * direction <= 0.0:
-                g += w[i]
-                idx += 1
-            else:
-                if (bi - end) * direction < 0.0:
-                    b = bi
-                break
-        zb = z + g * (b - x)
-        lo_z, hi_z = min(z, zb), max(z, zb)
-        if zb != z:
-            f_range = range(folds.shape[0]) if zb > z else range(folds.shape[0] - 1, -1, -1)
-            for q in f_range:
-                zf = bp[folds[q]]
-                if lo_z < zf < hi_z:
-                    out_x[n], out_y[n] = x + (zf - z) / g, fb[folds[q]]
-                    n += 1
-        if b != x:
-            out_x[n], out_y[n] = b, _dz_map(zb, bp, fb, a_lo, a_hi)
-            n += 1
-        if b == end:
-            return n
-        x, z = b, zb
+    no_roots = np.zeros(0)
+    n, _ = _walk(VERTICES, direction, x0, z, s, r, w, order, end, no_roots, no_roots, 0, 0.0, bp,
+                 fb, a_lo, a_hi, folds, no_roots, out_x, out_y)
+    return int(n)
