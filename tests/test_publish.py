@@ -1,6 +1,6 @@
 """The publishing configuration: the Binder files reproduce make env, the book's sources are
 assembled from the executed notebooks (book/build.py; make book and make book-check build and
-open the real thing)."""
+open the real thing), every bundled data file has a note of its source and licence."""
 
 import importlib.util
 import re
@@ -136,3 +136,20 @@ def test_browser_checks_report_failures_and_leftovers(monkeypatch):
     assert browser.with_leftovers(None, ["pid 7"]) == "still running after cleanup: pid 7"
     assert browser.with_leftovers("bad", ["pid 7", "pid 8"]) == \
         "bad; still running after cleanup: pid 7, pid 8"
+
+
+def test_every_data_folder_says_where_its_files_come_from_and_their_licence():
+    """Each folder of data/ that holds files has a README.md or SOURCE note naming their source
+    and licence (a folder's note may cover its subfolders, as data/runs/README.md does)."""
+    missing = []
+    for folder in sorted(p for p in (ROOT / "data").rglob("*") if p.is_dir()):
+        if not any(f.is_file() for f in folder.iterdir()):
+            continue
+        notes = [f for d in (folder, *folder.parents) if d != ROOT.parent
+                 for f in d.glob("*") if f.is_file() and re.match(r"(README|SOURCE)", f.name)
+                 and ROOT / "data" in (d, *d.parents)]
+        text = " ".join(f.read_text().lower() for f in notes)
+        if not notes or "licen" not in text:
+            missing.append(str(folder.relative_to(ROOT)))
+    assert missing == []
+
