@@ -92,10 +92,10 @@ def prepare(out_dir: Path, notebooks: list[Path], params_dir: Path = HERE.parent
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3 or sys.argv[1] not in ("update", "inject", "prepare") or (
-            sys.argv[1] != "prepare" and len(sys.argv) != 3):
+    if len(sys.argv) < 3 or sys.argv[1] not in ("update", "prepare") or (
+            sys.argv[1] == "update" and len(sys.argv) != 3):
         raise SystemExit(__doc__)
     if sys.argv[1] == "prepare":
         prepare(Path(sys.argv[2]), [Path(a) for a in sys.argv[3:]])
     else:
-        {"update": update, "inject": inject}[sys.argv[1]](Path(sys.argv[2]))
+        update(Path(sys.argv[2]))
