@@ -7,6 +7,8 @@ the base at h = 0: baseline from the clamp edge, h = 0 frames flat)."""
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -22,7 +24,8 @@ EXPECTED = {"red": "colour", "orange": "colour", "white": "brightness", "black":
 def test_look_tracked_to_the_targets_with_the_automatic_baseline(name, offset_mm, px_per_mm):
     scene = render.look(name, membrane_offset_mm=offset_mm)
     cam = render.CameraModel(px_per_mm=px_per_mm)
-    rng = np.random.default_rng(abs(hash((name, offset_mm))) % 2**32)
+    # the same noise in every run: hash() of a str changes from one interpreter to the next
+    rng = np.random.default_rng(zlib.crc32(f"{name} {offset_mm}".encode()))
     frames = [tr.Frame(i, i / 30, render.render_frame(h, False, scene, cam, rng), "")
               for i, h in enumerate(HEIGHTS)]
     config = tr.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
