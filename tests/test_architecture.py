@@ -14,7 +14,7 @@ LIB = Path(__file__).resolve().parents[1] / "lib"
 #: Layer of each package or module, lowest first (docs/ARCHITECTURE.md, "Who may import whom").
 LAYERS = {
     "softact": 0, "softact.errors": 0, "softact.files": 0, "softact.paths": 0,
-    "softact.params": 0, "softact.plotting": 0, "softact.results": 0,
+    "softact.notebook_params": 0, "softact.plotting": 0, "softact.results": 0,
     "softact.hysteresis": 1, "softact.metrics": 1, "softact.materials": 1,
     "softact.control": 2,
     "softact.plants": 3,

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from softact import paths
-from softact.params import list_parameter
+from softact.notebook_params import list_parameter
 
 NOTEBOOKS = sorted((paths.project_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 
