@@ -31,7 +31,8 @@ def test_characterisation_over_a_pty(pty_rig, tmp_path):
     assert res.meta["virtual"] is False and res.meta["firmware"]["fw_name"] == "hbma_rig"
     period_ms = np.diff(res.pressure["t_dev_ms"].to_numpy())
     assert np.all((period_ms == 133) | (period_ms == 134))  # 7.5 Hz on the device clock
-    assert res.meta["sync"]["n_blinks"] == 4 and res.meta["camera"]["kind"] == "file"
+    assert res.meta["sync"].get("n_blinks") == 4, res.meta["sync"]
+    assert res.meta["camera"]["kind"] == "file"
     assert res.merged["h_mm"].notna().mean() > 0.95
     assert sorted(set(res.merged["p_cmd_bar"].round(4))) == [0.0, 0.01, 0.02]
 

@@ -347,7 +347,22 @@ def test_file_camera_tails_a_growing_log(tmp_path):
     other = tmp_path / "other.csv"
     other.write_text("time,pos\n1,2\n")
     with pytest.raises(ValueError, match="expected header"):
-        FileCamera(other).poll()
+        FileCamera(other)
+
+
+def test_file_camera_skips_the_frames_of_earlier_runs(tmp_path):
+    """A camera log kept open across runs: what it held when the run set up its camera is an
+    earlier run's (blinks included), and only what comes after is this run's."""
+    path = tmp_path / "cam.csv"
+    with open(path, "w") as fh:
+        fh.write("t_cam_s,h_mm,led\n1.0,3.0,1\n1.03,3.0,0\n1.07,3.1,1\n1.1")
+        fh.flush()
+        cam = FileCamera(path)
+        assert cam.skipped_rows == 3 and cam.rows == 0
+        fh.write("0,3.1,0\n5.0,4.0,1\n")
+        fh.flush()
+        assert cam.poll().tolist() == [[1.1, 3.1, 0.0], [5.0, 4.0, 1.0]]
+    assert cam.describe()["rows_before_run"] == 3 and cam.rows == 2
 
 
 def test_cli_characterise(tmp_path, capsys):

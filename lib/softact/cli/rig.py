@@ -74,7 +74,6 @@ def _characterise_cmd(args) -> int:
         if not Path(args.camera).is_file():
             print(f"waiting for the camera file {args.camera} (not there yet)", file=sys.stderr)
         camera = FileCamera(args.camera)
-        camera.poll()   # a camera log kept open across runs: only this run's frames count
     res = characterise(args.port, loops=loops, step=args.step, dwell_s=args.dwell,
                        peak_dwell_s=args.peak_dwell, out_dir=out, seed=args.seed,
                        camera=camera, progress=not args.no_progress, p_max_bar=args.p_max,

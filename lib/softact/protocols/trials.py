@@ -426,7 +426,6 @@ def _run_trial(controller, trajectory: Trajectory, schedule: Schedule, port: str
     cam = camera
     if isinstance(camera, (str, Path)) and camera != "auto":
         cam = FileCamera(camera)
-        cam.poll()   # frames of earlier trials (or before) stay out of this one
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # per command; one warning per trial (run_trials)

@@ -159,7 +159,10 @@ class FileCamera:
     """Camera source that tails a CSV ``t_cam_s,h_mm,led`` written by another program.
 
     Rows are taken as they are completed; malformed rows are counted in ``bad_rows`` and
-    skipped (``load_run`` is strict about the recorded copy).
+    skipped (``load_run`` is strict about the recorded copy). A log kept open across runs (a
+    camera program, ``softact rig-sim --camera-csv``) holds earlier runs' frames, whose blinks
+    would not sync with this run's: the rows already in the file when the camera is created
+    are skipped (``skipped_rows``).
     """
 
     header = "t_cam_s,h_mm,led"
@@ -172,6 +175,8 @@ class FileCamera:
         self.bad_rows = 0
         self.appeared = False
         self.rows = 0
+        self.skipped_rows = len(self.poll())
+        self.rows = self.bad_rows = 0
 
     def poll(self) -> np.ndarray:
         """The rows completed since the last call, shape (n, 3)."""
@@ -214,7 +219,8 @@ class FileCamera:
 
     def describe(self) -> dict:
         """JSON-ready description for ``run.json``."""
-        return {"kind": "file", "path": str(self.path), "bad_rows": self.bad_rows}
+        return {"kind": "file", "path": str(self.path), "bad_rows": self.bad_rows,
+                "rows_before_run": self.skipped_rows}
 
     def warning(self) -> str:
         """What went wrong with the camera file, for ``run.json`` (``""`` when nothing did)."""
