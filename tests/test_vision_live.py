@@ -88,6 +88,45 @@ def test_replayed_video_is_tracked_live_at_its_frame_rate(replay_video, tmp_path
     assert meta["baseline"]["source"] == "frames" and meta["device"]["kind"] == "replay"
 
 
+class _Clock:
+    """A host clock that moves only when slept on or when a frame is read (``read_s`` each)."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+class _SlowReader(live.ReplayCapture):
+    def read(self):
+        self.clock.sleep(0.06)      # each read takes almost two frames' time
+        return super().read()
+
+
+def test_a_reader_far_behind_keeps_the_capture_stamps(replay_video, tmp_path):
+    """Frames read later and later (each read takes 0.06 s of the clock: the last 4 s after its
+    capture, within the driver's 150-frame queue) keep the stamps of a capture on the host clock:
+    rows one frame interval apart, none stamped by arrival (a loaded machine's reader 1 s behind
+    used to switch to arrival times)."""
+    path, h, _ = replay_video
+    clock = _Clock()
+    cap = _SlowReader(path, buffers=len(h), clock=clock, sleep=clock.sleep)
+    camera = live.LiveCamera(cap, config(), clock=clock)
+    camera.start(tmp_path / "late.csv")
+    while not camera.wait(0.13):
+        pass
+    camera.close()
+    table = tr.read_track(tmp_path / "late.csv")
+    assert len(table) == 150 and camera.late_s > 3 and cap.dropped == 0
+    stamps = table["t_s"].to_numpy()
+    np.testing.assert_allclose(stamps - stamps[0], np.arange(150) / FPS, atol=1e-9)
+    assert json.loads((tmp_path / "late.json").read_text())["live"]["stamps"] == "capture"
+
+
 def _shows(rows: np.ndarray, h: float, led: int) -> bool:
     """Six tracked rows, all at height ``h`` (to 0.05 mm) with the LED ``led``."""
     return len(rows) == 6 and bool(np.all(np.abs(rows[:, 1] - h) <= 0.05)

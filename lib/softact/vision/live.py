@@ -194,8 +194,13 @@ class ReplayCapture:
     buffers : int
         Frames the driver holds.
     clock, sleep : callable
-        Host clock and sleep (injectable).
+        Host clock and sleep (injectable; a reader given this capture stamps with the same
+        clock).
     """
+
+    #: :attr:`stamp` is on the reader's clock however late the frame is read (a device's stamp
+    #: off by more than a second is taken for another clock, and the arrival time used)
+    host_clock_stamps = True
 
     def __init__(self, path: str | Path, fps: float | None = None, buffers: int = 4,
                  clock: Callable[[], float] = time.monotonic,
@@ -410,28 +415,33 @@ class LiveCamera:
         self._thread.start()
 
     def _emit(self, rows) -> None:
+        """Write and flush the rows, then hand them to :meth:`poll`: a row a run has is on disk."""
+        ready = []
         for row in rows:
             self._fh.write(format_row(row) + "\n")
             t, h, q, led, _ = row
             self.counts[q] = self.counts.get(q, 0) + 1
             self.rows += 1
             if q in MEASURED:
-                with self._lock:
-                    self._ready.append((t, h, self._switch(led)))
+                ready.append((t, h, self._switch(led)))
             else:
                 self.bad_rows += 1
                 self._switch(led)
         self._fh.flush()
+        with self._lock:
+            self._ready.extend(ready)
 
     def _read(self) -> None:
         """Reader thread: take each frame the moment it arrives and stamp it."""
         cap, failures = self._capture, 0
+        trusted = getattr(cap, "host_clock_stamps", False)
         try:
             while not self._stop.is_set():
                 ok, image = cap.read()
                 arrived = self.clock()
                 stamp = getattr(cap, "stamp", math.nan)
-                t = stamp if abs(arrived - stamp) < 1.0 else arrived
+                t = stamp if (abs(arrived - stamp) < 1.0 or trusted and stamp <= arrived) \
+                    else arrived
                 if not ok:
                     self.read_failures += 1
                     failures += 1
