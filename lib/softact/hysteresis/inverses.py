@@ -103,7 +103,7 @@ def pi_inverse(z, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
     z = _series(z, "z")
     r_inv, w_inv, s_inv = pi_inverse_params(r, w, state)
     x, _ = _mpi_series(z, r_inv, w_inv, _EMPTY, _EMPTY, s_inv)
-    r = np.asarray(r, dtype=np.float64)
+    r = _thresholds(r, "r")      # read-only, as every caller hands the kernels (one compile)
     _, s = _play_bank(x, r, _state(state, r))
     return x, s
 
