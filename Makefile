@@ -31,6 +31,7 @@ CPU_BASELINE := OPENBLAS_CORETYPE=Nehalem NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V
 # `make figures/NAME.png` runs only what that figure needs and `make -j2 run` runs independent
 # notebooks side by side (no two write the same file).
 RUN_DIR := build/run
+KERNELS := build/kernels.stamp
 RESULTS := build/results
 LIB_SOURCES := $(shell find lib/softact -name '*.py')
 PAPER_DATA := $(shell find data/paper -type f)
@@ -71,7 +72,7 @@ RUN_STAMPS := $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(NB_STEMS)))
 figure_files = $(foreach f,$(figures_$(1)),figures/$(f).png figures/$(f).pdf)
 
 define notebook_rule
-$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(STAMP)
+$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(KERNELS)
 	@mkdir -p $(RUN_DIR) figures
 	@echo "== notebooks/$(1).ipynb"
 	$(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
@@ -96,6 +97,14 @@ $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (softact)" >/dev/null
 	@touch $(STAMP)
 
+# the numba kernels compiled once into their on-disk cache, two lanes side by side
+# (tools/compile-kernels), before the test workers and notebook kernels that load them; again
+# when a module that defines kernels changes
+$(KERNELS): $(STAMP) tools/compile-kernels $(shell grep -l '@.*njit' $(LIB_SOURCES))
+	@mkdir -p build; \
+	$(BIN)/python tools/compile-kernels hysteresis & lane=$$!; \
+	$(BIN)/python tools/compile-kernels fits && wait $$lane && touch $@
+
 run: $(STAMP)
 	@start=$$(date +%s); \
 	$(MAKE) --no-print-directory -j$(JOBS) notebooks; rc=$$?; \
@@ -107,7 +116,7 @@ notebooks: $(RUN_STAMPS)
 # workers per core, as many tests spend their time waiting on a real-time rig on a pseudo-terminal,
 # each idle worker's test handed to a busy one's neighbour (worksteal)
 UNIT_WORKERS ?= $(shell echo $$(( 2 * $(JOBS) )))
-unit: $(STAMP)
+unit: $(KERNELS)
 	$(BIN)/python -m pytest -q -p no:randomly -n $(UNIT_WORKERS) --dist worksteal tests lib
 
 # notebooks prepared with the CI parameters, their checked cells' reference outputs put in place;
@@ -116,7 +125,7 @@ unit: $(STAMP)
 REPORT_NB := notebooks/09_figures_and_report.ipynb
 NBVAL = $(CPU_BASELINE) SOFTACT_OUTPUT=$(CURDIR)/build/ci $(BIN)/python -m pytest -q -p no:cacheprovider \
   -p no:randomly --nbval-lax --nbval-current-env -o addopts=""
-nbval: $(STAMP)
+nbval: $(KERNELS)
 	@rm -rf build/ci && mkdir -p build/ci && \
 	$(BIN)/python tests/nbval/refs.py prepare build/ci $(NOTEBOOKS) && \
 	$(NBVAL) -n $(JOBS) --dist loadfile $(filter-out build/ci/$(notdir $(REPORT_NB)),$(addprefix build/ci/,$(notdir $(NOTEBOOKS)))) && \
@@ -165,7 +174,7 @@ ui-check: $(STAMP)
 # the unit suite RUNS times in random order with every core also kept busy: reports every test
 # that failed at least once, with the seeds of the orders it failed in
 RUNS ?= 5
-flaky-hunt: $(STAMP)
+flaky-hunt: $(KERNELS)
 	tools/flaky-hunt $(RUNS)
 
 # ---------------------------------------------------------------------------- the book

@@ -171,6 +171,36 @@ def test_cli_without_a_camera_says_what_to_pass(pty_rig, tmp_path, capsys):
     assert "rig-sim --pty`, start it with --camera-csv FILE" in out
 
 
+def test_a_late_step_pauses_the_rig_instead_of_tripping_its_watchdog():
+    """The server's thread runs a step 1.5 s late (the machine busy) while a set point the host
+    sent in time waits on the tty: the rig's clock pauses for what is past ``MAX_STEP_S``, the
+    firmware takes the command, and its 1 s watchdog does not trip on a host that was not
+    silent; a host silent for a second of rig time still trips it. The steps are called by
+    hand, at given real times: no thread, no clock."""
+    from softact.rig.transport import PtyServer
+
+    server = PtyServer(VirtualRig(seed=76))
+    fw = server.rig.firmware
+    try:
+        host = os.open(server.path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            os.write(host, P.format_command("HELLO", 1))
+            server._step(0.1)
+            os.write(host, P.format_command("SET", 2, 0.1))
+            server._step(1.6)
+            assert (fw.wdt_trips, fw.state, fw.setpoint_e4) == (0, "A", 1000)
+            assert server.rig.now_s == pytest.approx(0.1 + PtyServer.MAX_STEP_S)
+            assert server.paused_s == pytest.approx(1.6 - 0.1 - PtyServer.MAX_STEP_S)
+            for real_s in np.arange(1.7, 2.65, 0.1):      # on time, and the host silent
+                server._step(real_s)
+        finally:
+            os.close(host)
+        assert (fw.wdt_trips, fw.state, fw.setpoint_e4) == (1, "W", 0)
+        assert fw.last_rx_us == 100_000 and server.rig.now_s > 1.1
+    finally:
+        server.close()
+
+
 def test_a_closed_server_closes_nothing_else_when_closed_again():
     """PtyServer.close twice (the fixture's unplug after the server unplugged itself): the
     second call must not close descriptors the process has opened since."""

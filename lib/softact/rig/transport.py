@@ -302,6 +302,10 @@ class PtyServer:
 
     #: Pause between the pieces of a split device line (s).
     SPLIT_PAUSE_S = 0.0005
+    #: The most rig time one step of :meth:`serve` advances (s): a thread the machine did not
+    #: schedule for longer pauses the rig's clock for the rest, as a paused machine would,
+    #: instead of jumping ahead past the watchdog of a host that sent in time.
+    MAX_STEP_S = 0.25
 
     def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None,
                  flush_s: float | None = None):
@@ -327,6 +331,7 @@ class PtyServer:
         self.bytes_dropped = 0
         self.flush_s = flush_s
         self._polled_s = 0.0
+        self.paused_s = 0.0  # real time the rig's clock stood still (see MAX_STEP_S)
         self._stepped = threading.Condition()
         self.booted = False  # the boot HELLO is written: a host opening now reads whole lines
 
@@ -384,8 +389,8 @@ class PtyServer:
             return self._stepped.wait_for(lambda: predicate(self), timeout_s)
 
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        """Run until ``stop`` is set (or ``duration_s`` of real time, which is rig time, has
-        passed)."""
+        """Run until ``stop`` is set (or ``duration_s`` of rig time, which is real time but for
+        the pauses of :attr:`MAX_STEP_S`, has passed)."""
         t0 = time.monotonic()
         with self._stepped:
             self._to_host(self.rig.take_output())
@@ -393,25 +398,31 @@ class PtyServer:
             self._stepped.notify_all()
         while not stop.is_set():
             elapsed = time.monotonic() - t0
-            if duration_s is not None and elapsed >= duration_s:
+            if duration_s is not None and elapsed - self.paused_s >= duration_s:
                 break
             with self._stepped:
                 self._step(elapsed)
                 self._stepped.notify_all()
             nxt = self.rig.next_event_us()
-            wait = 0.02 if nxt is None else min(max(nxt / 1e6 - (time.monotonic() - t0), 0.0), 0.02)
+            now_s = time.monotonic() - t0 - self.paused_s
+            wait = 0.02 if nxt is None else min(max(nxt / 1e6 - now_s, 0.0), 0.02)
             select.select([self._master], [], [], wait)
 
     def _step(self, elapsed: float) -> None:
-        """One step of :meth:`serve`: the rig to ``elapsed`` seconds, bytes both ways, the
-        camera log."""
-        self.rig.run_until(int(elapsed * 1e6), stop_on_output=False)
+        """One step of :meth:`serve`, ``elapsed`` seconds of real time after it began: the
+        host's bytes, the rig's clock to ``elapsed`` less the pauses (at most
+        :attr:`MAX_STEP_S` on), the device's bytes, the camera log.
+
+        The host's bytes are handed in before the rig advances, at the previous step's rig time:
+        they arrived in the gap, and a firmware's UART takes them as they come."""
+        self.paused_s = max(self.paused_s, elapsed - self.rig.now_s - self.MAX_STEP_S)
         try:
             data = os.read(self._master, 4096)
         except (BlockingIOError, OSError):
             data = b""
         if data:
             self._from_host(data)
+        self.rig.run_until(int((elapsed - self.paused_s) * 1e6), stop_on_output=False)
         self._to_host(self.rig.take_output())
         if self._camera is not None and self.rig.now_s - self._polled_s >= 0.1:
             self._polled_s = self.rig.now_s
