@@ -1,22 +1,11 @@
 """The ``softact`` command (also ``python -m softact``): the one command-line layer.
 
-Every command's argument parsing and printing lives in this package, a module per command
-group; the library below it has none. This module only dispatches, importing the command's
-module lazily so that ``softact --help`` stays fast:
-
-==============================  ==========================================================
-``softact.cli.rig``             ``characterise``, ``rig-sim``
-``softact.cli.identify``        ``fit-mpi``, ``fit-poly``, ``grid-search``
-``softact.cli.control``         ``run-controller``
-``softact.cli.vision``          ``calibrate``, ``track``
-``softact.cli.materials``       ``fit-yeoh``
-``softact.cli.sbpsa``           ``sbpsa-identify``
-``softact.cli.export``          ``export-c``
-==============================  ==========================================================
-
-A command ``NAME`` is registered below as ``"NAME": ("module", "one-line help")``; the module
-defines ``cli_NAME(parser)`` (dashes become underscores) that adds the arguments and sets
-``parser.set_defaults(func=...)``, a function of the parsed arguments returning the exit code.
+Every command's argument parsing and printing lives in this package, a module per command group
+(the library below has none); this module only dispatches, importing the command's module lazily
+so that ``softact --help`` stays fast. A command ``NAME`` is registered in :data:`COMMANDS` as
+``"NAME": ("module", "one-line help")``; the module defines ``cli_NAME(parser)`` (dashes become
+underscores), which adds the arguments and sets ``parser.set_defaults(func=...)``, a function of
+the parsed arguments returning the exit code.
 """
 
 from __future__ import annotations

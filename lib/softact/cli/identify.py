@@ -1,14 +1,11 @@
 """Command-line entries: ``softact fit-mpi``, ``softact fit-poly``, ``softact grid-search``.
 
-All three read a log (a CSV file, or a run folder holding one), choose its preprocessing from
-its excitation (``--excitation auto|staircase|continuous``, :mod:`softact.identify.pipeline`),
-fit within a window (``--fit-from``, ``--fit-to``; the operators' history runs in from the first
-sample), score every model on the raw samples of the window and on held-out samples
-(``--validate LOG`` or ``--validate-last FRACTION``), and write JSON. Column names are options,
-so any measured input-output hysteresis log can be fitted, not only pressure and position. The
-units (``--input-unit``, ``--output-unit``; by default what the column names say, see
-:mod:`softact.identify.units`) are printed in every report and recorded in the model JSON.
-Preprocessing flags given explicitly override what the excitation picks.
+All three read a log (a CSV file, or a run folder holding one), choose its preprocessing from its
+excitation (:mod:`softact.identify.pipeline`; explicit preprocessing flags override the choice),
+fit within a window (the operators' history runs in from the first sample), score every model on
+the window's raw samples and on held-out samples, and write JSON. Column names and units are
+options, so any input-output hysteresis log can be fitted; the units are printed in every report
+and recorded in the model JSON.
 
 Examples
 --------
@@ -31,7 +28,6 @@ import numpy as np
 
 from softact.errors import UsageError
 from softact.files import check_output_dir, check_output_file
-
 from softact.rig.run_folder import find_run_csv
 from softact.identify.fit import (MAX_NFEV, METHODS, MIN_CONVEX_NFEV, RANDOM_FACTOR,
                                   RESTART_TOL, FitData, MPIConfig, fit_mpi, fit_mpi_starts,
@@ -118,10 +114,8 @@ def _data_options(parser: argparse.ArgumentParser) -> None:
 
 def preprocess_settings(args: argparse.Namespace) -> dict:
     """The ``PreprocessConfig`` fields set by flags on the command line."""
-    names = {"transient": "transient", "settle_s": "settle_s", "step_min": "step_min",
-             "window_s": "window_s", "smooth": "smooth", "smooth_window": "smooth_window"}
-    out = {field: getattr(args, arg) for arg, field in names.items()
-           if getattr(args, arg) is not None}
+    names = ("transient", "settle_s", "step_min", "window_s", "smooth", "smooth_window")
+    out = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
     if args.rate_hz is not None:
         out["rate_hz"] = args.rate_hz if args.rate_hz else None
     if args.no_hold:

@@ -22,6 +22,24 @@ from softact.vision.live import run_camera, serve_rig_frames
 
 __all__ = ["cli_characterise", "cli_rig_sim", "parse_faults", "add_camera_options"]
 
+#: The continuous waveforms' options: waveform parameter -> (flag, type, help).
+_WAVE_OPTIONS = {
+    "low": ("--low", float, "lowest set point, bar (sine 0, am-sine and random 0.01)"),
+    "high": ("--high", float, "highest set point, bar (0.2)"),
+    "freq_hz": ("--freq", float, "sine frequency, Hz (sine 0.1, am-sine 1)"),
+    "cycles": ("--cycles", float, "sine cycles (sine 3, am-sine 40)"),
+    "depth": ("--depth", float, "am-sine: share of the swing the amplitude loses (0.8)"),
+    "envelopes": ("--envelopes", float, "am-sine: shrink-and-grow cycles of the amplitude (2)"),
+    "duration_s": ("--duration", float, "random: duration, s (120)"),
+    "step_bar": ("--step-std", float, "random: standard deviation of a step, bar (0.005)"),
+    "update_hz": ("--update-hz", float, "set-point updates per second (20)"),
+    "seed": ("--wave-seed", int, "random: seed of the walk (0)"),
+}
+#: The options each continuous waveform takes.
+_WAVE_TAKES = {"sine": ("low", "high", "freq_hz", "cycles", "update_hz"),
+               "am-sine": ("low", "high", "freq_hz", "cycles", "depth", "envelopes", "update_hz"),
+               "random": ("low", "high", "duration_s", "step_bar", "update_hz", "seed")}
+
 
 def add_camera_options(parser, during: str) -> None:
     """``--camera``, ``--camera-device`` and ``--camera-settings`` of a command that records on the
@@ -45,24 +63,14 @@ def _characterise_cmd(args) -> int:
                          f"to replace it")
     params = {}
     if args.waveform != "staircase":
-        given = {"low": args.low, "high": args.high, "freq_hz": args.freq,
-                 "cycles": args.cycles, "depth": args.depth, "envelopes": args.envelopes,
-                 "duration_s": args.duration, "step_bar": args.step_std,
-                 "update_hz": args.update_hz, "seed": args.wave_seed}
-        accepted = {"sine": ("low", "high", "freq_hz", "cycles", "update_hz"),
-                    "am-sine": ("low", "high", "freq_hz", "cycles", "depth", "envelopes",
-                                "update_hz"),
-                    "random": ("low", "high", "duration_s", "step_bar", "update_hz", "seed")}
-        flag = {"freq_hz": "--freq", "duration_s": "--duration", "step_bar": "--step-std",
-                "update_hz": "--update-hz", "seed": "--wave-seed"}
-        for name, value in given.items():
+        takes = _WAVE_TAKES[args.waveform]
+        for name, (flag, _, _) in _WAVE_OPTIONS.items():
+            value = getattr(args, flag[2:].replace("-", "_"))
             if value is None:
                 continue
-            if name not in accepted[args.waveform]:
-                raise UsageError(f"{flag.get(name, '--' + name)} does not apply to --waveform "
-                                 f"{args.waveform} (it takes "
-                                 + ", ".join(flag.get(n, "--" + n) for n in accepted[args.waveform])
-                                 + ")")
+            if name not in takes:
+                raise UsageError(f"{flag} does not apply to --waveform {args.waveform} (it takes "
+                                 + ", ".join(_WAVE_OPTIONS[n][0] for n in takes) + ")")
             params[name] = value
     try:
         loops = [float(x) for x in args.loops.split(",") if x.strip()]
@@ -121,23 +129,8 @@ def cli_characterise(parser) -> None:
     s.add_argument("--peak-dwell", type=float, default=None, help="extra hold at the peak, "
                    "s (default: --dwell)")
     c = parser.add_argument_group("continuous waveforms (defaults: softact.identify.excitation)")
-    c.add_argument("--low", type=float, default=None,
-                   help="lowest set point, bar (sine 0, am-sine and random 0.01)")
-    c.add_argument("--high", type=float, default=None, help="highest set point, bar (0.2)")
-    c.add_argument("--freq", type=float, default=None,
-                   help="sine frequency, Hz (sine 0.1, am-sine 1)")
-    c.add_argument("--cycles", type=float, default=None,
-                   help="sine cycles (sine 3, am-sine 40)")
-    c.add_argument("--depth", type=float, default=None,
-                   help="am-sine: share of the swing the amplitude loses (0.8)")
-    c.add_argument("--envelopes", type=float, default=None,
-                   help="am-sine: shrink-and-grow cycles of the amplitude (2)")
-    c.add_argument("--duration", type=float, default=None, help="random: duration, s (120)")
-    c.add_argument("--step-std", type=float, default=None,
-                   help="random: standard deviation of a step, bar (0.005)")
-    c.add_argument("--update-hz", type=float, default=None,
-                   help="set-point updates per second (20)")
-    c.add_argument("--wave-seed", type=int, default=None, help="random: seed of the walk (0)")
+    for flag, kind, text in _WAVE_OPTIONS.values():
+        c.add_argument(flag, type=kind, default=None, help=text)
     parser.add_argument("--seed", type=int, default=None, help="seed for a sim:// port")
     add_camera_options(parser, "the run")
     parser.add_argument("--out", required=True, help="run folder to write")

@@ -16,10 +16,8 @@
 ================  ================================================================================
 
 ``sim://`` URLs open the virtual rig through pyserial's own URL handlers: this package is named
-in ``serial.protocol_handler_packages`` and holds the handler module
-(:mod:`softact.rig.protocol_sim`), so ``serial.serial_for_url("sim://?seed=1")`` and
-:class:`softact.rig.client.RigClient` reach the virtual rig through the same code path as a real
-port, and the simulator is imported only when such a URL is opened.
+in ``serial.protocol_handler_packages`` and holds the handler module, so the simulator is imported
+only when such a URL is opened.
 """
 
 import serial

@@ -1,20 +1,17 @@
 """A characterisation of the rig, recorded into a run folder: ``softact characterise``.
 
-:func:`characterise` records seed 000's staircase protocol (II-B) or a continuous excitation
-(sine, amplitude-modulated sine with nested minor loops, random walk;
-:mod:`softact.identify.excitation`) through :func:`softact.rig.sequence.run_sequence`, on any
-port the client opens (``sim://``, a pseudo-terminal or the real rig).
+:func:`characterise` records seed 000's staircase protocol (II-B) or a continuous excitation of
+:mod:`softact.identify.excitation` through :func:`softact.rig.sequence.run_sequence`, on any port
+the client opens (``sim://``, a pseudo-terminal or the real rig).
 
 Examples
 --------
 >>> import tempfile
->>> out = tempfile.mkdtemp()
 >>> res = characterise("sim://?seed=3", loops=(0.02,), step=0.01, dwell_s=1.0,
-...                    out_dir=out, progress=False, blink=(100, 100, 2), settle_s=0.5)
->>> res.status, list(res.merged.columns[:5])
-('complete', ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'led'])
->>> float(res.merged["p_cmd_bar"].max()), res.meta["counts"]["lost_samples"]
-(0.02, 0)
+...                    out_dir=tempfile.mkdtemp(), progress=False, blink=(100, 100, 2),
+...                    settle_s=0.5)
+>>> res.status, list(res.merged.columns[:5]), float(res.merged["p_cmd_bar"].max())
+('complete', ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'led'], 0.02)
 """
 
 from __future__ import annotations
@@ -52,15 +49,12 @@ def characterise(port: str, *, loops=None, step: float | None = None,
                  **runner) -> RecordedRun:
     """A characterisation through ``port``, recorded into ``out_dir``.
 
-    ``wave="staircase"`` (default) is a staircase (seed 000's protocol, II-B): ``loops``,
-    ``step``, ``dwell_s`` (all three given; seed 000's: ``softact.protocols.seed000.SETUP``) and
-    ``peak_dwell_s`` (default: ``dwell_s``) as in :func:`softact.identify.excitation.staircase`.
-    ``"sine"``, ``"am-sine"`` and ``"random"`` are the continuous excitations of
-    :mod:`softact.identify.excitation` with ``wave_params`` (or pass a
-    :class:`~softact.identify.excitation.Waveform`). Every set point must lie within
-    ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none. Further keyword
-    arguments go to :func:`~softact.rig.sequence.run_sequence` (e.g. ``rate_hz``, up to the
-    firmware's 50 Hz).
+    ``wave="staircase"`` (default) takes ``loops``, ``step``, ``dwell_s`` (seed 000's:
+    ``softact.protocols.seed000.SETUP``) and ``peak_dwell_s`` (default: ``dwell_s``) as
+    :func:`softact.identify.excitation.staircase` does; ``"sine"``, ``"am-sine"`` and
+    ``"random"`` take ``wave_params``; or pass a :class:`~softact.identify.excitation.Waveform`.
+    Every set point must lie within ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that
+    has none; further keywords go to :func:`~softact.rig.sequence.run_sequence`.
 
     Examples
     --------

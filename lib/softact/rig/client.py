@@ -1,23 +1,16 @@
-"""Host client for the rig: one reader thread, commands with replies, samples, heartbeat, reconnect.
+"""Host client for the rig: one reader, commands with replies, samples, heartbeat, reconnect.
 
-:class:`RigClient` opens any pyserial URL with ``serial_for_url``: a real port
-(``/dev/ttyACM0``), a pseudo-terminal from ``softact rig-sim --pty`` or the in-process virtual
-rig ``sim://``. One reader thread reads what is waiting into the client's own buffer, splits
-lines (``readline`` would hand back partial lines on timeouts), drops and counts corrupt lines
-and routes replies to the waiting command, samples to a queue and every sample and event to
-the listeners (the recorder writes each sample to disk there, as it arrives).
+:class:`RigClient` opens any pyserial URL: a real port (``/dev/ttyACM0``), a pseudo-terminal from
+``softact rig-sim --pty`` or the in-process virtual rig ``sim://``. It splits lines in its own
+buffer, drops and counts corrupt ones and routes replies to the waiting command, samples to a
+queue and every sample and event to the listeners (the recorder writes each to disk there).
 
-Safety: the client refuses set points outside its range before anything is sent, on every path
-that sends one (:meth:`RigClient.set_pressure` and the raw :meth:`RigClient.command`): the range
-is ``p_range_bar`` (default 0 to 0.25 bar) capped at the firmware's own ``p_max`` from its
-``HELLO``, so the host limit is the lower of the two. It never
-opens a port at 1200 baud (that resets an Arduino into its bootloader), opens ports
-exclusively, and sends a heartbeat ``PING`` whenever it waits and nothing was sent for
-``heartbeat_s``. The firmware vents to 0 bar when no command arrived for 1 s, so a host that
-hangs, crashes or loses the cable leaves a vented rig.
-
-On a ``sim://`` port the client's clock is the rig's virtual clock and time advances only while
-the client waits, so scripts run as fast as the simulation allows and are reproducible.
+Safety: set points outside ``p_range_bar`` (capped at the firmware's ``p_max``) are refused before
+anything is sent; 1200 baud (which resets an Arduino into its bootloader) is refused; ports are
+opened exclusively; a heartbeat ``PING`` goes out whenever the client waits and nothing was sent
+for ``heartbeat_s``, and the firmware vents when no command arrived for 1 s, so a host that
+hangs or loses the cable leaves a vented rig. On ``sim://`` the clock is the rig's virtual clock,
+which advances only while the client waits: scripts run fast and are reproducible.
 
 Examples
 --------
@@ -67,16 +60,13 @@ class RigPortError(RigError):
 
 
 class RigReconnectFailed(RigDisconnected):
-    """:meth:`RigClient.reconnect` gave up at its deadline (do not try again at once)."""
+    """:meth:`RigClient.reconnect` gave up at its deadline."""
 
 
 @dataclass(frozen=True)
 class Received:
-    """A sample, event or unsolicited ``HELLO`` as the client got it.
-
-    ``t_dev_s`` is the device time (ms counter unwrapped, in s) for samples and events;
-    ``t_host_s`` the client's clock when the line was parsed.
-    """
+    """A sample, event or unsolicited ``HELLO``: the device time (ms counter unwrapped, s; for
+    samples and events) and the client's clock when the line was parsed."""
 
     msg: P.Sample | P.Event | P.Hello
     t_dev_s: float | None
@@ -85,12 +75,9 @@ class Received:
 
 @dataclass(frozen=True)
 class Gap:
-    """A break in the sample stream.
-
-    ``kind`` is ``"lost"`` (sequence numbers missing: ``missing`` samples never arrived),
-    ``"stall"`` (consecutive numbers but the device time jumped: the firmware stopped) or
-    ``"reset"`` (numbers restarted: the device rebooted). Times are device times (s).
-    """
+    """A break in the sample stream (device times, s): ``"lost"`` (``missing`` sequence numbers
+    never arrived), ``"stall"`` (consecutive numbers, the device time jumped) or ``"reset"``
+    (numbers restarted: the device rebooted)."""
 
     kind: str
     after_seq: int
@@ -146,8 +133,7 @@ class RigClient:
         Wall time :meth:`reconnect` keeps trying.
     reader_thread : bool or None
         Read in a background thread. Default: yes for real ports; on ``sim://`` the client
-        reads inline while it waits (virtual time only moves then anyway), which avoids thread
-        hand-offs. Both give byte-identical records.
+        reads inline while it waits (byte-identical records, no thread hand-offs).
     """
 
     def __init__(self, url: str, *, baudrate: int = 115200, timeout_s: float = 0.5,
@@ -197,7 +183,6 @@ class RigClient:
         self._t_wrap = 0
         self._last_t_ms: int | None = None
 
-    # ------------------------------------------------------------------ life cycle
     def __enter__(self) -> "RigClient":
         self.open()
         return self
@@ -212,8 +197,7 @@ class RigClient:
 
     @property
     def virtual_rig(self):
-        """The :class:`~softact.rig.virtual_rig.VirtualRig` behind a ``sim://`` port, else
-        ``None``."""
+        """The :class:`~softact.rig.virtual_rig.VirtualRig` behind a ``sim://`` port, or None."""
         return getattr(self._ser, "rig", None) if self._virtual else None
 
     @property
@@ -245,11 +229,8 @@ class RigClient:
         return time.monotonic()
 
     def reached(self, t_s: float) -> bool:
-        """Whether the clock has reached ``t_s``, to within 0.1 us.
-
-        The virtual clock ticks in whole microseconds, so a time a float rounding above a tick
-        counts as reached; a loop waiting for ``t_s`` must use this, not ``clock() >= t_s``.
-        """
+        """Whether the clock has reached ``t_s`` to within 0.1 us (the virtual clock ticks in
+        whole microseconds: wait loops use this, not ``clock() >= t_s``)."""
         return self.clock() >= t_s - 1e-7
 
     def open(self) -> P.Hello:
@@ -332,13 +313,11 @@ class RigClient:
         return P.Hello.from_fields(reply.values)
 
     def reconnect(self, timeout_s: float | None = None) -> P.Hello:
-        """Reopen the link after an unplug and redo the handshake.
+        """Reopen the link after an unplug, redo the handshake and restart streaming.
 
-        A USB device is found again by its USB id (vendor, product, serial number), whatever
-        device name it comes back under; other ports are reopened by URL. Streaming is
-        restarted at the previous rate. Raises :class:`RigDisconnected` after ``timeout_s``
-        (default ``reconnect_timeout_s``) of wall time: :class:`RigReconnectFailed`, raised
-        within that time (each handshake is given only the time that is left).
+        A USB device is found again by its USB id, whatever name it comes back under; other
+        ports are reopened by URL. Raises :class:`RigReconnectFailed` after ``timeout_s``
+        (default ``reconnect_timeout_s``) of wall time.
         """
         timeout = self.reconnect_timeout_s if timeout_s is None else float(timeout_s)
         old = self.hello
@@ -378,7 +357,6 @@ class RigClient:
                 return port.device
         raise serial.SerialException(f"no port with USB id {self._usb_id} present")
 
-    # ------------------------------------------------------------------ reader thread
     def _read_once(self, ser) -> None:
         """Read what is waiting (at least one byte or a timeout) and dispatch whole lines."""
         waiting = ser.in_waiting
@@ -482,7 +460,6 @@ class RigClient:
         else:
             self.stats.gaps.append(Gap("reset", seq, 0, t_last, t))
 
-    # ------------------------------------------------------------------ waiting
     def _raise_pending(self) -> None:
         if self._listener_error is not None:
             exc, self._listener_error = self._listener_error, None
@@ -549,14 +526,10 @@ class RigClient:
                 raise RigDisconnected(f"{self.url}: link lost: {exc}") from None
             self._last_tx = self.clock()
 
-    # ------------------------------------------------------------------ commands
     def command(self, verb: str, *args, timeout_s: float | None = None,
                 retries: int | None = None) -> P.Reply:
         """Send one command and wait for its ``OK``; ``ERR`` raises :class:`RigError`.
-
-        Idempotent commands are resent (with a fresh id) up to ``retries`` times after a
-        timeout; others (``BLINK``) are sent once.
-        """
+        Idempotent commands are resent (with a fresh id) up to ``retries`` times."""
         if verb == "SET":
             self._check_set_point(args)
         timeout = self.timeout_s if timeout_s is None else float(timeout_s)
@@ -634,7 +607,6 @@ class RigClient:
         values = [int(v) for v in self.command("STAT").values]
         return dict(zip(("rx_lines", "rx_bad", "tx_samples", "wdt_trips"), values))
 
-    # ------------------------------------------------------------------ samples
     def add_listener(self, fn: Callable[[Received], None]) -> None:
         """Call ``fn(received)`` from the reader thread for every sample, event and HELLO."""
         self._listeners.append(fn)

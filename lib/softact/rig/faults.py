@@ -2,10 +2,8 @@
 
 :class:`Faults` names them (lost, corrupted and split lines, line noise, a stalled firmware, an
 unplugged or cut cable, a host held at a moment of the run) as ``sim://`` query parameters and
-``softact rig-sim --faults`` take them; :class:`LinkFaults` applies them to the byte stream of one
-link, both ways, and records what it did. Both transports (:mod:`softact.rig.transport`) use it;
-the faults of the firmware itself (a stall, an unplug) are the virtual rig's
-(:mod:`softact.rig.virtual_rig`).
+``softact rig-sim --faults`` take them; :class:`LinkFaults` applies them to one link's bytes,
+both ways, and records what it did.
 
 Examples
 --------
@@ -25,6 +23,8 @@ import numpy as np
 
 __all__ = ["Faults", "LinkFaults", "HOLD_NOTICE"]
 
+_PROBABILITIES = ("drop", "badsum", "garbage", "txdrop", "flip", "junk")
+
 
 @dataclass(frozen=True)
 class Faults:
@@ -39,13 +39,13 @@ class Faults:
     garbage : float
         Probability of a burst of 1-8 random bytes inserted into or before a device line.
     flip : float
-        Probability that one bit of a device line is flipped (never into a newline): the
-        checksum catches every single-bit error, so each flip is exactly one corrupt line.
+        Probability that one bit of a device line is flipped (never into a newline): exactly
+        one corrupt line, as the checksum catches every single-bit error.
     junk : float
-        Probability of a burst of 1-8 random bytes (never ``$`` or a newline) before a device
-        line: line noise between frames, which the host skips and counts as garbage bytes.
+        Probability of 1-8 random bytes (never ``$`` or a newline) before a device line: noise
+        the host skips and counts as garbage bytes.
     split : bool
-        Deliver received bytes in random small chunks (lines split at random boundaries).
+        Deliver received bytes in random small chunks.
     txdrop : float
         Probability that a host line is lost on its way to the device.
     stall_at_s, stall_s : float or None, float
@@ -57,11 +57,9 @@ class Faults:
         From rig time ``cut_at_s`` on no byte passes either way, for good (a cut cable); the
         firmware runs on and its watchdog vents the rig.
     hold_at_s : float or None
-        ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops, so the host blocks
-        in its next read (as a host frozen at that moment would) until a signal interrupts it
-        (Ctrl-C, a kill); after that the clock runs on. The simulator first writes
-        :data:`HOLD_NOTICE` to stderr, so a test interrupts or kills a run at a known point
-        of it, whatever the machine's speed.
+        ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops and the host blocks in
+        its next read until a signal (Ctrl-C, a kill). :data:`HOLD_NOTICE` goes to stderr first,
+        so a test interrupts a run at a known point of it, whatever the machine's speed.
     """
 
     drop: float = 0.0
@@ -83,7 +81,7 @@ class Faults:
                    "disconnect", "cut", "hold")
 
     def __post_init__(self) -> None:
-        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
+        for name in _PROBABILITIES:
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"Faults.{name}: expected a probability in [0, 1], got {value}")
@@ -93,15 +91,13 @@ class Faults:
 
     @classmethod
     def from_query(cls, query: dict[str, str]) -> "Faults":
-        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``.
-
-        Unknown names are refused (a misspelt fault must not be silently ignored).
-        """
+        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``;
+        unknown names are refused."""
         unknown = sorted(set(query) - set(cls.QUERY_NAMES) - {"seed"})
         if unknown:
             raise ValueError(f"unknown fault(s) {unknown}; known: {list(cls.QUERY_NAMES)}")
         kw: dict = {}
-        for name in ("drop", "badsum", "garbage", "txdrop", "flip", "junk"):
+        for name in _PROBABILITIES:
             if name in query:
                 kw[name] = float(query[name])
         for name in ("cut", "hold"):
@@ -118,11 +114,9 @@ class Faults:
                     kw[dur] = float(second)
         return cls(**kw)
 
-
     def describe(self) -> dict:
-        """JSON-ready description for ``run.json``: every fault, those added later (``flip``,
-        ``junk``, ``cut_at_s``, ``hold_at_s``) only when used, so a fault-free run's record keeps
-        its bytes.
+        """JSON-ready description for ``run.json``: every fault, those added later
+        (``_LATER_FAULTS``) only when used.
 
         Examples
         --------
@@ -144,17 +138,13 @@ _FAULT_DEFAULTS = asdict(Faults())
 class LinkFaults:
     """Applies :class:`Faults` to the byte stream of one link, and records what it did.
 
-    Parameters
-    ----------
-    faults : Faults
-    rng : numpy.random.Generator
-        The rig's fault stream; each kind of fault draws from its own stream spawned from it.
+    ``rng`` is the rig's fault stream; each kind of fault draws from its own stream spawned
+    from it, so that how the host chunks its reads cannot change which lines are corrupted.
 
     Attributes
     ----------
     log : list of (kind, line, detail)
-        Every fault applied: the device line as the firmware wrote it (or the host line), and
-        for ``junk`` the number of bytes inserted.
+        Every fault applied: the line as sent, and for ``junk`` the number of bytes inserted.
     counts : dict of str to int
         The faults applied, by kind.
     cut_bytes : int
@@ -163,8 +153,6 @@ class LinkFaults:
 
     def __init__(self, faults: Faults, rng: np.random.Generator):
         self.faults = faults
-        # separate streams, so that how the host happens to chunk its reads cannot change
-        # which lines are corrupted
         seq = rng.bit_generator.seed_seq
         self.rng, self._rng_split, self._rng_tx = (np.random.default_rng(s) for s in seq.spawn(3))
         self._rng_flip = self._rng_junk = None

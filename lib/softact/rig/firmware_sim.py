@@ -4,13 +4,6 @@
 bytes as the C firmware (tested on shared transcripts, ``tests/test_rig_firmware.py``). It knows
 nothing of the link or the actuator: the virtual rig (:mod:`softact.rig.virtual_rig`) hands it
 bytes and times and gives it the sensor and the regulator.
-
-Examples
---------
->>> fw = Firmware(0xBEEF, read_adc=lambda: 6129)
->>> fw.receive(P.format_command("PING", 7), 1000)
->>> bytes(fw.out).splitlines()[-1]
-b'$OK,7,PING,1*3E'
 """
 
 from __future__ import annotations
@@ -27,23 +20,17 @@ _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
 
 
 class Firmware:
-    """The rig firmware's logic (``hbma_device.h``) in Python, byte for byte.
+    """The rig firmware's logic (``hbma_device.h``) in Python, byte for byte; the bytes it
+    wrote to the serial port and not yet taken are in :attr:`out`.
 
     Parameters
     ----------
     boot_id : int
         32-bit boot identifier announced in ``HELLO``.
     read_adc : callable
-        ``read_adc() -> int`` raw sensor counts (0..65535) at the current time.
+        ``read_adc() -> int``: raw sensor counts (0..65535) now.
     set_output, set_led : callable, optional
         ``set_output(p_e4)``: regulator set point in 0.1 mbar; ``set_led(on)``.
-    now_us : int
-        Boot time.
-
-    Attributes
-    ----------
-    out : bytearray
-        Bytes written to the serial port and not yet taken.
 
     Examples
     --------
@@ -92,7 +79,6 @@ class Firmware:
         self.set_led(0)
         self._emit("HELLO," + ",".join(self.hello().fields()))
 
-    # -- helpers
     def hello(self) -> P.Hello:
         return P.Hello(P.PROTOCOL_VERSION, self.NAME, self.VERSION, f"{self.boot_id:08X}",
                        self.P_MAX_E4, self.WDT_MS)
@@ -117,7 +103,6 @@ class Firmware:
         self.state = state
         self.set_output(p_e4)
 
-    # -- input
     def receive(self, data: bytes, now_us: int) -> None:
         """Bytes from the host arriving at ``now_us`` (then call :meth:`poll`)."""
         self.now_us = int(now_us)
@@ -223,7 +208,6 @@ class Firmware:
             return self._led(1)
         return self._err(cmd, "VERB")
 
-    # -- timers
     def poll(self, now_us: int) -> None:
         """Run the timers due at ``now_us``: watchdog, LED blink, sampling (in that order)."""
         self.now_us = now = int(now_us)

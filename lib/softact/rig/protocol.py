@@ -1,12 +1,10 @@
 """The rig's serial protocol: framing, checksums and the message grammar (``docs/PROTOCOL.md``).
 
-Every message is one ASCII line ``$BODY*HH\\n``: ``BODY`` is a type followed by comma-separated
-fields, ``HH`` the XOR of the body's bytes as two upper-case hex digits. Pressures travel as
-fixed-point bar with exactly four decimals (integers of 0.1 mbar inside, ``*_e4``), so the
-firmware formats and parses them with integer arithmetic and every implementation produces
-the same bytes. This module is the host's reference implementation; the firmware's C header
-``firmware/hbma_rig/hbma_proto.h`` implements the same rules and is tested on the same
-transcripts.
+Every message is one ASCII line ``$BODY*HH\\n``: a type and comma-separated fields, then the
+XOR of the body's bytes as two upper-case hex digits. Pressures travel as bar with exactly four
+decimals (integers of 0.1 mbar inside, ``*_e4``), so every implementation produces the same
+bytes with integer arithmetic. The firmware's ``firmware/hbma_rig/hbma_proto.h`` implements the
+same rules and is tested on the same transcripts.
 
 Examples
 --------
@@ -27,31 +25,10 @@ from operator import xor
 
 from softact.errors import DataError
 
-__all__ = [
-    "PROTOCOL_VERSION",
-    "MAX_LINE",
-    "MAX_FIELDS",
-    "IDEMPOTENT",
-    "VERBS",
-    "ERROR_CODES",
-    "ProtocolError",
-    "Sample",
-    "Hello",
-    "Reply",
-    "Event",
-    "Command",
-    "checksum",
-    "frame",
-    "unframe",
-    "format_e4",
-    "parse_e4",
-    "bar_to_e4",
-    "format_mhz",
-    "format_command",
-    "parse_command",
-    "parse_device_line",
-    "LineSplitter",
-]
+__all__ = ["PROTOCOL_VERSION", "MAX_LINE", "MAX_FIELDS", "IDEMPOTENT", "VERBS", "ERROR_CODES",
+           "ProtocolError", "Sample", "Hello", "Reply", "Event", "Command", "checksum", "frame",
+           "unframe", "format_e4", "parse_e4", "bar_to_e4", "format_mhz", "format_command",
+           "parse_command", "parse_device_line", "LineSplitter"]
 
 #: Protocol version announced in ``HELLO``.
 PROTOCOL_VERSION = 1
@@ -94,13 +71,9 @@ class ProtocolError(DataError):
 
 @dataclass(frozen=True)
 class Sample:
-    """One ``$S`` line: a pressure sample with its sequence number and device time.
-
-    ``p_cmd_e4`` is the set point the firmware was applying, ``p_meas_e4`` the sensor reading
-    (both in 0.1 mbar), ``adc`` the raw converter count, ``led`` the sync LED, ``state`` one of
-    ``I`` (idle since boot), ``A`` (active), ``V`` (vented by command), ``W`` (vented by the
-    watchdog).
-    """
+    """One ``$S`` line: the set point applied and the sensor reading (0.1 mbar), the raw
+    converter count, the sync LED and the state (``I`` idle since boot, ``A`` active, ``V``
+    vented by command, ``W`` by the watchdog)."""
 
     seq: int
     t_ms: int
@@ -177,7 +150,6 @@ class Command:
     args: tuple[str, ...] = ()
 
 
-# ----------------------------------------------------------------------------- framing
 def checksum(body: bytes) -> int:
     """XOR of all bytes of ``body`` (the text between ``$`` and ``*``).
 
@@ -200,12 +172,8 @@ def frame(body: str) -> bytes:
 
 
 def unframe(line: bytes) -> tuple[list[str], int]:
-    """Check one line and split its body into fields; also return the garbage byte count.
-
-    ``line`` may end in ``\\n`` or ``\\r\\n``. Bytes before the last ``$`` are garbage (counted,
-    not an error); what follows must be a whole, valid frame or :class:`ProtocolError` is
-    raised with the reason.
-    """
+    """Check one line (ending in ``\\n``, ``\\r\\n`` or neither) and split its body into fields;
+    also return the count of garbage bytes before the last ``$``, which are skipped."""
     raw = line[:-1] if line.endswith(b"\n") else line
     if raw.endswith(b"\r"):
         raw = raw[:-1]
@@ -230,7 +198,6 @@ def unframe(line: bytes) -> tuple[list[str], int]:
     return fields, garbage
 
 
-# ----------------------------------------------------------------------------- fixed point
 def format_e4(value: int) -> str:
     """Fixed-point 0.1 mbar integer as bar with four decimals: ``1234 -> '0.1234'``."""
     if not 0 <= value <= 999999:
@@ -269,7 +236,6 @@ def _parse_mhz(text: str, pattern: re.Pattern = _RATE_IN) -> int:
     return int(whole) * 1000 + int((frac + "000")[:3])
 
 
-# ----------------------------------------------------------------------------- host -> device
 def format_command(verb: str, cid: int, *args) -> bytes:
     """One host command line. Pressures (``SET``) are given in bar, rates (``STREAM``) in Hz.
 
@@ -304,11 +270,8 @@ def format_command(verb: str, cid: int, *args) -> bytes:
 
 
 def parse_command(line: bytes) -> Command:
-    """Parse a host command line (the firmware side): verb, id and raw arguments.
-
-    Only the frame, the verb's spelling and the id are checked here; argument checks belong to
-    the command's handler, which answers ``ERR`` with ``ARGS`` or ``RANGE``.
-    """
+    """Parse a host command line (the firmware side): verb, id and raw arguments (checked by
+    the command's handler, which answers ``ERR`` with ``ARGS`` or ``RANGE``)."""
     fields, _ = unframe(line)
     if len(fields) < 2 or not _VERB.match(fields[0]) or not _ID.match(fields[1]):
         raise ProtocolError("command needs VERB,id", line)
@@ -318,7 +281,6 @@ def parse_command(line: bytes) -> Command:
     return Command(fields[0], cid, tuple(fields[2:]))
 
 
-# ----------------------------------------------------------------------------- device -> host
 def _uint(text: str, what: str, hi: int = _UINT32) -> int:
     if not _UINT.match(text) or int(text) > hi:
         raise ProtocolError(f"{what}: expected an integer 0..{hi}, got {text!r}")
@@ -374,10 +336,8 @@ def _reply(fields: list[str], ok: bool) -> Reply:
 
 def parse_device_line(line: bytes) -> Sample | Hello | Reply | Event:
     """Parse one line from the firmware; :class:`ProtocolError` says why a line is rejected.
-
-    The grammar is strict (field count, digits, decimals, ranges): together with the checksum
-    this keeps corrupted lines out of the records.
-    """
+    The strict grammar (field count, digits, decimals, ranges) and the checksum keep corrupted
+    lines out of the records."""
     fields, _ = unframe(line)
     kind = fields[0]
     try:
@@ -405,10 +365,8 @@ def parse_device_line(line: bytes) -> Sample | Hello | Reply | Event:
 
 
 class LineSplitter:
-    """Split a byte stream into lines in its own buffer (never trusts ``readline``).
-
-    A line that grows past :data:`MAX_LINE` without a newline is discarded whole and counted in
-    ``overflows``; the stream resynchronises at the next ``\\n``.
+    """Split a byte stream into lines in its own buffer; a line longer than :data:`MAX_LINE`
+    is discarded whole and counted in ``overflows`` (the stream resynchronises at a ``\\n``).
 
     Examples
     --------

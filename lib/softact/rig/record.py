@@ -1,12 +1,11 @@
 """Recording a run as it happens: the recorder that writes a run folder, and camera sources.
 
 :class:`Recorder` writes ``pressure.csv``, ``camera.csv`` and ``events.csv`` of a run folder
-(:mod:`softact.rig.run_folder`) line by line as data arrives, each line flushed, so a crash
-loses nothing received. Camera rows come from a camera source: anything with ``poll()`` (new rows
-``(t_cam_s, h_mm, led)``) and ``close()`` (the rest), such as :class:`FileCamera`, which tails a
-CSV another program writes, the virtual rig's camera
-(:class:`softact.rig.virtual_rig.VirtualCamera`) or a live one
-(:class:`softact.vision.live.LiveCamera`).
+(:mod:`softact.rig.run_folder`) line by line as data arrives, each line flushed, so a crash loses
+nothing received. A camera source has ``poll()`` (new rows ``(t_cam_s, h_mm, led)``) and
+``close()`` (the rest): :class:`FileCamera` tails a CSV another program writes; the virtual rig's
+(:class:`~softact.rig.virtual_rig.VirtualCamera`) and live cameras
+(:class:`softact.vision.live.LiveCamera`) are others.
 
 Examples
 --------
@@ -36,15 +35,13 @@ __all__ = ["Recorder", "FileCamera"]
 
 
 class Recorder:
-    """Writes a run folder as data arrives (flushed line by line).
+    """Writes a run folder as data arrives (flushed line by line), first removing the files of
+    an earlier run in the folder.
 
-    The client calls :meth:`on_received` from its reader thread for every sample and event;
-    the runner sets the current step with :meth:`set_step` and adds camera rows and host events.
-    The files of an earlier run in the folder (:data:`RUN_FILES`) are removed first.
-
-    A sample is labelled with the step in force when it was taken, by its device time: the
-    device clock is mapped to the host clock by the smallest recent arrival delay, so a sample
-    that arrives late (a stalled link, a buffer) keeps the step of its own time.
+    The client calls :meth:`on_received` from its reader thread for every sample and event; the
+    runner sets the step with :meth:`set_step` and adds camera rows and host events. A sample is
+    labelled with the step in force when it was taken: its device time is mapped to the host
+    clock by the smallest recent arrival delay, so a sample that arrives late keeps its step.
     """
 
     #: Samples over which the smallest arrival delay is taken (about 30 s at 7.5 Hz).
@@ -79,8 +76,8 @@ class Recorder:
 
     def set_step(self, step: int, labels: dict | None = None,
                  t_host_s: float | None = None) -> None:
-        """Step (and its labels) in force from host-clock time ``t_host_s`` on; -1 outside the
-        schedule. Without ``t_host_s`` the step applies to the samples that arrive from now on."""
+        """Step (and its labels) in force from host-clock time ``t_host_s`` on (without it: for
+        the samples that arrive from now on); -1 outside the schedule."""
         labels = labels or {}
         text = "".join("," + format_cell(labels.get(n, "")) for n in self.label_names)
         self._step = (str(int(step)), text)
@@ -159,10 +156,8 @@ class FileCamera:
     """Camera source that tails a CSV ``t_cam_s,h_mm,led`` written by another program.
 
     Rows are taken as they are completed; malformed rows are counted in ``bad_rows`` and
-    skipped (``load_run`` is strict about the recorded copy). A log kept open across runs (a
-    camera program, ``softact rig-sim --camera-csv``) holds earlier runs' frames, whose blinks
-    would not sync with this run's: the rows already in the file when the camera is created
-    are skipped (``skipped_rows``).
+    skipped. The rows already in the file when the camera is created are an earlier run's (a log
+    kept open across runs), whose blinks would not sync: they are skipped (``skipped_rows``).
     """
 
     header = "t_cam_s,h_mm,led"

@@ -8,17 +8,15 @@ A run folder holds
 ``events.csv``    LED edges and watchdog vents reported by the firmware, host actions;
 ``merged.csv``    the synced table: each sample of the schedule with the camera position
                   interpolated at its time (camera clock mapped to rig time by the LED blinks);
-``run.json``      settings, firmware identity, link counts (corrupt lines, lost samples, gaps),
-                  the clock fit, warnings and how the run ended; rewritten (atomically) at
-                  least once a second as the run goes; ``table`` names the synced table
-                  (``merged.csv``) once it exists.
+``run.json``      settings, firmware identity, link counts, the clock fit, warnings and how the
+                  run ended; rewritten (atomically) at least once a second as the run goes;
+                  ``table`` names ``merged.csv`` once it exists.
 ================  ================================================================================
 
-The recorder (:mod:`softact.rig.record`) writes the first four as data arrives and
-:func:`write_merged` the synced table at the end of a run (:mod:`softact.rig.sequence`). A crash
-or kill loses nothing already received; ``run.json`` then still says ``"running"`` and
+The recorder (:mod:`softact.rig.record`) writes the first four as data arrives, :func:`write_merged`
+the synced table at the end. After a crash ``run.json`` still says ``"running"`` and
 :func:`load_run` recounts the rows from the files. A new run in a folder first removes the files
-of the one before (``run.json`` first), so nothing of an earlier run can be read as this one's.
+of the one before (``run.json`` first).
 
 Examples
 --------
@@ -91,12 +89,8 @@ MERGED_BASE = list(COLUMNS["merged.csv"])
 
 @dataclass
 class RecordedRun:
-    """A run folder, loaded (:func:`load_run`) or as
-    :func:`softact.rig.sequence.run_sequence` wrote it.
-
-    ``clock`` is the camera-to-rig clock fit of the sync (``None`` when loaded, or when the run
-    could not be synced).
-    """
+    """A run folder, loaded or as :func:`softact.rig.sequence.run_sequence` wrote it (then with
+    the camera-to-rig ``clock`` fit, if the run could be synced)."""
 
     path: Path
     meta: dict
@@ -129,7 +123,6 @@ def format_cell(value) -> str:
     return str(value).replace(",", ";").replace("\n", " ")
 
 
-# ----------------------------------------------------------------------------- the synced table
 def write_merged(out_dir: Path, meta: dict, labels: list[str]) -> sync.ClockMap | None:
     """Sync the camera to the rig and write ``merged.csv``; results go into ``meta``.
 
@@ -213,7 +206,6 @@ def _columns(name: str, labels: list[str]) -> dict:
 
 
 
-# ----------------------------------------------------------------------------- loading
 _INT_COLS = {"seq", "t_dev_ms", "adc_counts", "led", "step"}
 _TEXT_COLS = {"state", "source", "kind", "value"}
 _FLOAT_COLS = {"t_s", "p_cmd_bar", "p_meas_bar", "h_mm", "t_cam_s"}
@@ -225,12 +217,9 @@ _STATUSES = ("running", "complete", "error", "interrupted")
 
 
 def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
-    """Read a run CSV with typed columns; on any problem name the file, row and column.
-
-    Rows are counted as file lines (the header is row 1). Floats must be finite and not so
-    large that a sum of squares overflows (``h_mm`` and schedule labels may be empty); integers
-    and codes must be in their ranges.
-    """
+    """Read a run CSV with typed columns; on any problem name the file, row (the header is
+    row 1) and column. Floats must be finite and not too large (``h_mm`` and labels may be
+    empty), integers and codes in their ranges."""
     if not path.is_file():
         raise DataError(f"{path}: file missing (the run folder is incomplete)")
     with open(path, encoding="ascii", errors="replace") as fh:
@@ -247,8 +236,7 @@ def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
     raw = path.read_bytes()
     if raw and not raw.endswith(b"\n"):  # cut off by a crash mid-line: drop the fragment
         raw = raw[:raw.rfind(b"\n") + 1]
-    try:  # fast path: the C parser with the expected types (pandas warns on some casts;
-        # the checks below report them)
+    try:  # fast path: the C parser with the expected types (the checks report what it warns of)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             frame = pd.read_csv(io.BytesIO(raw), dtype=dtypes, keep_default_na=False,
@@ -290,10 +278,11 @@ def _typed(frame: pd.DataFrame, path: Path) -> pd.DataFrame:
                             f"{values.iloc[_row_of(bad) - 2]!r}")
         if (col in _FLOAT_COLS and col != "h_mm" or col in _INT_COLS) and empty.any():
             raise DataError(f"{path}: row {_row_of(empty)}, column {col!r}: empty")
-        integral = bool(np.all(np.isfinite(num) & (num == np.round(num)) & (np.abs(num) < 2**53)))
+        whole = np.isfinite(num) & (num == np.round(num)) & (np.abs(num) < 2**53)
+        integral = bool(np.all(whole))
         if col in _INT_COLS:
             if not integral:
-                bad = ~(np.isfinite(num) & (num == np.round(num)) & (np.abs(num) < 2**53))
+                bad = ~whole
                 raise DataError(f"{path}: row {_row_of(bad)}, column {col!r}: not an integer: "
                                 f"{values.iloc[_row_of(bad) - 2]!r}")
             out[col] = num.astype(np.int64)
@@ -363,10 +352,8 @@ def load_run(path: str | Path) -> RecordedRun:
     """Load and validate a run folder (``run.json`` plus its CSV files).
 
     Raises :class:`~softact.errors.DataError` naming the file, row, column and reason for
-    anything malformed (:class:`~softact.errors.MissingFileError` for a missing file). A
-    ``merged.csv`` that ``run.json`` does not name is refused: it would be another run's. For
-    a run that never finished (``"running"``: killed or crashed) the sample and frame counts are
-    taken from the files, which hold everything received.
+    anything malformed. A ``merged.csv`` that ``run.json`` does not name is refused (another
+    run's). For a run that never finished (``"running"``) the counts are taken from the files.
     """
     path = Path(path)
     meta_path = path / "run.json"
@@ -396,15 +383,8 @@ def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_ba
 
     In a run folder, a CSV named in ``run.json`` (any string value ending in ``.csv``) comes
     first, then the folder's other CSV files; the first whose header has all ``columns`` wins.
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``path`` does not exist.
-    ValueError
-        If no CSV in the folder has the columns, its ``run.json`` is not valid JSON, or it is
-        a recorded run (``run.json`` with a ``status``) that :func:`load_run`
-        refuses.
+    Raises ``FileNotFoundError`` if ``path`` does not exist, ``ValueError`` if no CSV has the
+    columns or ``run.json`` is not valid (a recorded run's: as :func:`load_run` checks it).
     """
     path = Path(path)
     if path.is_file():

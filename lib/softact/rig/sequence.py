@@ -1,11 +1,9 @@
-"""A recorded run: drive a command sequence through the client and record everything.
+"""A recorded run: a schedule of set points (or a per-sample policy) driven through the client.
 
-:func:`run_sequence` is the generic runner (:class:`RunSequence`, a small state machine a test
-can drive step by step): it streams samples, blinks the sync LED, walks a :class:`Schedule` of
-set points (or asks a per-sample ``policy`` for the set point, e.g. a position controller), and
-records as it goes (:mod:`softact.rig.record`) into a run folder
-(:mod:`softact.rig.run_folder`). A characterisation is one such run
-(:mod:`softact.rig.characterise`).
+:func:`run_sequence` streams samples, blinks the sync LED, walks a :class:`Schedule` (or asks a
+``policy`` for the set point on every sample, e.g. a position controller) and records as it goes
+(:mod:`softact.rig.record`) into a run folder (:mod:`softact.rig.run_folder`).
+:class:`RunSequence` is the same run as a state machine a test can step.
 
 Examples
 --------
@@ -45,7 +43,6 @@ from softact.rig.virtual_rig import VirtualCamera
 __all__ = ["Schedule", "Tick", "Policy", "RunSequence", "run_sequence"]
 
 
-# ----------------------------------------------------------------------------- schedules
 @dataclass(frozen=True)
 class Schedule:
     """A sample-and-hold command sequence: step ``k`` starts at ``t_s[k]`` (s from the start).
@@ -97,8 +94,7 @@ class Schedule:
 
     @classmethod
     def from_waveform(cls, wf: Waveform) -> "Schedule":
-        """Any waveform of :mod:`softact.identify.excitation`, with its loop (staircase) or cycle
-        number as label."""
+        """A waveform, with its loop (staircase) or cycle number as label."""
         return cls(wf.t_s, wf.duration_s, wf.p_bar,
                    {"loop" if wf.kind == "staircase" else "cycle": wf.cycle})
 
@@ -109,11 +105,8 @@ class Schedule:
 
 @dataclass(frozen=True)
 class Tick:
-    """What a policy sees on each sample during the schedule.
-
-    ``t_s`` is rig time since the schedule started; ``camera_t_cam_s``/``camera_h_mm`` the most
-    recent camera frame received (camera clock, unsynced; NaN before the first).
-    """
+    """What a policy sees on each sample: ``t_s`` since the schedule started (rig time) and the
+    latest camera frame received (camera clock, unsynced; NaN before the first)."""
 
     step: int
     t_s: float
@@ -123,16 +116,15 @@ class Tick:
     camera_h_mm: float
 
 
-#: How long (s) a run records on after its end blinks while the camera has not yet shown them all
+#: How long (s) a run records on after its end blinks while the camera has not shown them all.
 CAMERA_LAG_S = 5.0
 
 #: A policy returns the set point (bar) to command now, or ``None`` to leave it.
 Policy = Callable[[Tick], "float | None"]
 
 
-# ----------------------------------------------------------------------------- the runner
 class _Stop(Exception):
-    """Internal: end the schedule early with a status and message."""
+    """End the run early with a status and message."""
 
 
 def _resolve_camera(client: RigClient, camera):
@@ -145,43 +137,26 @@ def _resolve_camera(client: RigClient, camera):
 
 
 class RunSequence:
-    """One recorded run through an open client, as a small state machine.
+    """One recorded run through an open client, as a state machine (parameters as in
+    :func:`run_sequence`).
 
     :meth:`step` moves the run on by one state and returns the new one; :meth:`run` steps until
-    ``"done"`` and returns the :class:`RecordedRun`. The states:
+    ``"done"``, when :attr:`result` holds the run folder as written. The states:
 
     ``"connecting"``
         Stream on, wait for the first sample, vent, ``settle_s`` of baseline, start blinks.
     ``"running"``
-        The schedule, from the next step not yet commanded (each step's set point at its start,
-        or the ``policy`` asked on every sample).
+        The schedule, from the next step not yet commanded.
     ``"reconnecting"``
-        The link was lost during the schedule: reconnect (finding the port again), then vent and
-        stop (``on_disconnect="abort"``, or a second loss) or resume the schedule.
+        The link was lost: reconnect, then vent and stop (``on_disconnect="abort"``, or a second
+        loss) or resume the schedule.
     ``"venting"``
-        After a complete schedule: vent, ``settle_s`` of baseline and the end blinks; after a
-        failure: the rig is vented as it can be. Then the files are closed, the camera synced
-        to the rig and ``run.json`` written.
-    ``"done"``
-        :attr:`result` holds the run folder as written.
+        Vent, baseline and end blinks (after a failure: vent as it can), close the files, sync
+        the camera, write ``run.json``.
 
     An expected failure (a lost link, a silent rig, a refused command) ends the run with status
-    ``"error"`` and its message; Ctrl-C (``"interrupted"``) and any other exception (e.g. a
-    failing policy) end it the same way and are then raised again. Parameters as in
-    :func:`run_sequence`.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> from softact.identify.excitation import staircase
-    >>> schedule = Schedule.from_staircase(staircase(loops=(0.01,), step=0.01, dwell_s=0.5,
-    ...                                                  peak_dwell_s=0.5))
-    >>> with RigClient("sim://?seed=5") as client:
-    ...     seq = RunSequence(client, schedule, tempfile.mkdtemp(), rate_hz=7.5, settle_s=0.3,
-    ...                       blink=(100, 100, 2), progress=False)
-    ...     states = [seq.state] + [seq.step() for _ in range(3)]
-    >>> states, seq.result.status
-    (['connecting', 'running', 'venting', 'done'], 'complete')
+    ``"error"``; Ctrl-C (``"interrupted"``) and any other exception (e.g. a failing policy) end
+    it the same way and are then raised again.
     """
 
     CONNECTING, RUNNING, RECONNECTING, VENTING, DONE = (
@@ -261,7 +236,6 @@ class RunSequence:
             "software": {"softact": softact.__version__},
         }
 
-    # ------------------------------------------------------------------ the states
     def run(self) -> RecordedRun:
         """Step until ``"done"``; the run folder as written."""
         while self.state != self.DONE:
@@ -293,10 +267,7 @@ class RunSequence:
         if first is None:
             raise _Stop("error", "no samples after STREAM: check the firmware")
         self._last_sample = client.clock()
-        self._vent_event()
-        rec.host_event(client.clock(), "PHASE", "baseline")
-        self._pump(client.clock() + self.settle_s)
-        self._blinks("start blinks")
+        self._vent_and_blink("start blinks")
         rec.host_event(client.clock(), "PHASE", "schedule")
         self._sched_t0 = client.clock()
         self.meta["schedule"]["start_s"] = rec.last_t_s
@@ -313,18 +284,15 @@ class RunSequence:
         return self.VENTING
 
     def _reconnecting(self) -> str:
-        client, rec = self.client, self.rec
+        client = self.client
         lost_at, exc = self._lost
-        client.reconnect()
-        rec.clock_reset()
-        rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
-                                               f"reconnected: {exc}")
+        self._reconnect()
+        self.rec.host_event(client.clock(), "LINK", f"lost at t = {lost_at:.3f} s and "
+                                                    f"reconnected: {exc}")
         self._last_sample = client.clock()
         self._reconnected = True
         if self.on_disconnect == "abort":
-            self._after_reconnect()
-            raise _Stop("error", f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, rig "
-                                 f"vented, run stopped")
+            raise _Stop("error", self._stop_vented(lost_at, exc))
         k = max(self._step, 0)
         if self.schedule.p_cmd_bar is not None:
             self._command(float(self.schedule.p_cmd_bar[k]))
@@ -341,15 +309,9 @@ class RunSequence:
         return self.DONE
 
     def _wind_down(self) -> None:
-        """After the schedule: vent, baseline and the end blinks."""
-        client, rec = self.client, self.rec
-        self.meta["schedule"]["end_s"] = rec.last_t_s
-        rec.set_step(-1, t_host_s=client.clock())
-        self._step = -1
-        self._vent_event()
-        rec.host_event(client.clock(), "PHASE", "baseline")
-        self._pump(client.clock() + self.settle_s)
-        self._blinks("end blinks")
+        self.meta["schedule"]["end_s"] = self.rec.last_t_s
+        self._leave_schedule()
+        self._vent_and_blink("end blinks")
         self._await_camera()
 
     def _count_blinks(self, led: np.ndarray) -> None:
@@ -360,10 +322,9 @@ class RunSequence:
             self._cam_led = int(led[-1])
 
     def _await_camera(self) -> None:
-        """Record on until the camera has shown every blink commanded (both sets, whole), for at
-        most ``CAMERA_LAG_S`` more: a camera written by another program, or tracked live, lags
-        the rig, and one that had not caught up with the end blinks would not sync. A camera
-        that hands over its frames whole when closed (the virtual rig's) is not waited for."""
+        """Record on until the camera has shown every blink commanded, for at most
+        ``CAMERA_LAG_S`` more: a camera that lags the rig and had not caught up with the end
+        blinks would not sync. A camera with ``lags = False`` is not waited for."""
         if self.cam is None or not getattr(self.cam, "lags", True):
             return
         client = self.client
@@ -371,7 +332,6 @@ class RunSequence:
         while self._cam_blinks < 2 * self.blink[2] and not client.reached(until):
             self._pump(min(client.clock() + 0.1, until))
 
-    # ------------------------------------------------------------------ failures
     def _record_failure(self, exc: BaseException) -> None:
         lost_at = self.rec.last_t_s
         if isinstance(exc, _Stop):
@@ -380,12 +340,8 @@ class RunSequence:
             self.status, self.message = "error", f"link lost at t = {lost_at:.3f} s: {exc}"
         elif isinstance(exc, RigDisconnected):
             try:
-                self.client.reconnect()
-                self.rec.clock_reset()
-                self._after_reconnect()
-                self.status, self.message = "error", (f"link lost at t = {lost_at:.3f} s "
-                                                      f"({exc}); reconnected, rig vented, run "
-                                                      f"stopped")
+                self._reconnect()
+                self.status, self.message = "error", self._stop_vented(lost_at, exc)
             except RigError as again:
                 self.status, self.message = "error", f"link lost at t = {lost_at:.3f} s: {again}"
         elif isinstance(exc, (RigError, OSError, ValueError)):
@@ -397,7 +353,6 @@ class RunSequence:
             self.status, self.message = "error", f"{type(exc).__name__}: {exc}"
             self._raise = exc
 
-    # ------------------------------------------------------------------ the parts
     def _command(self, p: float) -> None:
         applied = self.client.set_pressure(p)
         self._last_cmd = applied
@@ -465,12 +420,28 @@ class RunSequence:
                 self._command(float(schedule.p_cmd_bar[k]))
         self._pump(self._sched_t0 + schedule.duration_s)
 
-    def _after_reconnect(self) -> None:
-        """Vent, and record a little so the samples lost meanwhile show as a gap."""
+    def _reconnect(self) -> None:
+        self.client.reconnect()
+        self.rec.clock_reset()
+
+    def _leave_schedule(self) -> None:
         self.rec.set_step(-1, t_host_s=self.client.clock())
         self._step = -1
+
+    def _vent_and_blink(self, phase: str) -> None:
+        """Vent, ``settle_s`` of baseline, then the blinks of ``phase``."""
+        self._vent_event()
+        self.rec.host_event(self.client.clock(), "PHASE", "baseline")
+        self._pump(self.client.clock() + self.settle_s)
+        self._blinks(phase)
+
+    def _stop_vented(self, lost_at: float, exc: BaseException) -> str:
+        """After a reconnection: vent and record a little (the samples lost show as a gap);
+        the run's end message."""
+        self._leave_schedule()
         self._vent_event()
         self._pump(self.client.clock() + 3.0 / self.rate_hz)
+        return f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, rig vented, run stopped"
 
     def _finish(self) -> None:
         """Vent (quietly), close the files, sync the camera, write ``run.json``; the result."""
@@ -518,9 +489,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     """Drive ``schedule`` through an open ``client`` and record everything into ``out_dir``.
 
     Order: stream on, vent, ``settle_s`` of baseline, start blinks, the schedule, vent,
-    ``settle_s``, end blinks. Each step's set point is commanded at its start; with a
-    ``policy`` the policy is asked on every sample instead (a returned set point is sent if it
-    differs from the last one).
+    ``settle_s``, end blinks. Each step's set point is commanded at its start; a ``policy`` is
+    asked on every sample instead (a set point it returns is sent if it differs from the last).
 
     Parameters
     ----------
@@ -532,13 +502,10 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     policy : callable, optional
         ``policy(tick) -> float | None`` (see :class:`Tick`).
     camera : "auto", None, path or camera source
-        ``"auto"``: the virtual rig's camera on ``sim://``, none otherwise; a path: a CSV being
-        written by a camera program (:class:`FileCamera`); or any object with ``poll()``
-        (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the remaining rows); one with
-        ``start(path)`` too (a live camera, :class:`softact.vision.live.LiveCamera`) is started
-        with ``out_dir/camera_live.csv`` for its own full log. After the end blinks the run
-        records on until the camera has shown them (at most :data:`CAMERA_LAG_S` more), unless
-        the source says ``lags = False`` (it hands over every frame when closed).
+        ``"auto"``: the virtual rig's camera on ``sim://``, none otherwise; a path: a CSV a
+        camera program writes (:class:`FileCamera`); or any object with ``poll()`` (new rows
+        ``(t_cam_s, h_mm, led)``) and ``close()`` (the rest), started with
+        ``start(out_dir/camera_live.csv)`` if it has that method (a live camera).
     rate_hz : float
         Sample rate asked of the firmware.
     blink : (on_ms, off_ms, count)
@@ -548,8 +515,8 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     stall_abort_s : float
         End the run with an error after this long without a sample.
     on_disconnect : "abort" or "resume"
-        After a lost link the client reconnects; then either vent and end the run with an
-        error, or resume the schedule (the lost samples show as a gap).
+        After a lost link and a reconnection: vent and end with an error, or resume the
+        schedule (the lost samples show as a gap).
     progress : bool
         tqdm progress bar over the schedule.
     kind, settings : str, dict

@@ -2,9 +2,8 @@
 
 The rig blinks its LED at the start and end of a run; the firmware reports every LED edge with
 its device time and the camera sees the LED in its frames. A blink's time is the middle of its
-on-period (so a detector that is late to see the LED come on and late to see it go off by the
-same amount is not biased). :func:`fit_clock` maps camera time onto rig time with a straight
-line through the matched blink times: ``t_rig = offset_s + (1 + drift) * t_cam``.
+on-period (unbiased by a detector equally late to see both edges). :func:`fit_clock` maps camera
+time onto rig time by a straight line through the matched blinks.
 
 Examples
 --------
@@ -27,17 +26,8 @@ __all__ = ["ClockMap", "fit_clock", "sampled_blink_times", "event_blink_times"]
 
 @dataclass(frozen=True)
 class ClockMap:
-    """``t_rig = offset_s + (1 + drift) * t_cam`` with the fit's residuals (s, rig time).
-
-    Attributes
-    ----------
-    offset_s : float
-        Rig time at camera time 0 (s).
-    drift : float
-        Relative rate difference (dimensionless; 1e-6 = 1 ppm).
-    residuals_s : ndarray
-        Rig blink time minus mapped camera blink time, per blink.
-    """
+    """``t_rig = offset_s + (1 + drift) * t_cam`` (drift 1e-6 = 1 ppm) with the fit's
+    residuals: rig blink time minus mapped camera blink time (s), per blink."""
 
     offset_s: float
     drift: float
@@ -80,19 +70,10 @@ def _as_times(t, name: str) -> np.ndarray:
 def fit_clock(rig_blink_times_s, cam_blink_times_s, *, tolerance_s: float = 0.1) -> ClockMap:
     """Fit the camera-to-rig clock map through matched blink times.
 
-    Parameters
-    ----------
-    rig_blink_times_s, cam_blink_times_s : array_like
-        The same blinks, in order, seen by the rig (rig clock) and the camera (camera clock).
-    tolerance_s : float
-        Largest residual accepted; a larger one means the blinks do not pair up.
-
-    Raises
-    ------
-    ValueError
-        Fewer than two blinks, different numbers of blinks (a blink missing in one stream; the
-        message lists both interval patterns so the gap can be found), or residuals above
-        ``tolerance_s``.
+    ``rig_blink_times_s`` and ``cam_blink_times_s`` are the same blinks, in order, on each
+    clock. Raises ``ValueError`` for fewer than two blinks, different numbers of them (the
+    message lists both interval patterns, to find the gap) or a residual above ``tolerance_s``
+    (the blinks do not pair up).
     """
     rig = _as_times(rig_blink_times_s, "rig_blink_times_s")
     cam = _as_times(cam_blink_times_s, "cam_blink_times_s")
@@ -119,21 +100,10 @@ def fit_clock(rig_blink_times_s, cam_blink_times_s, *, tolerance_s: float = 0.1)
 
 
 def sampled_blink_times(t_s, led_on, *, min_on_s: float = 0.0) -> np.ndarray:
-    """Blink times from a sampled LED signal: camera frames or the rig's samples.
-
-    A blink's time is the middle of its complete on-period.
-
-    An edge lies between the last sample before it and the first after it; its midpoint is
-    used. On-periods cut off by the start or end of the record are left out.
-
-    Parameters
-    ----------
-    t_s : array_like
-        Ascending sample times.
-    led_on : array_like of bool/0-1
-        LED state seen at each time.
-    min_on_s : float
-        Ignore on-periods shorter than this (detector glitches).
+    """Blink times from a sampled LED signal (camera frames or the rig's samples) at ascending
+    times ``t_s``: the middle of each complete on-period, each edge taken midway between the
+    samples around it. On-periods cut off by the record's ends, or shorter than ``min_on_s``
+    (detector glitches), are left out.
 
     Examples
     --------

@@ -1,25 +1,17 @@
 """The two ways a host reaches the virtual rig: the ``sim://`` pyserial port and a pty server.
 
-* :class:`SimSerial`, pyserial's port for ``sim://`` URLs: in-process, on the rig's virtual
-  clock, far faster than real time. pyserial finds it through :mod:`softact.rig.protocol_sim`.
-* :class:`PtyServer`: a pseudo-terminal at real time, so the real serial path is exercised end
-  to end (``softact rig-sim --pty``).
-
-Both apply the link's faults (:class:`~softact.rig.faults.LinkFaults`) to what passes.
+:class:`SimSerial` (pyserial's port for ``sim://`` URLs, found through
+:mod:`softact.rig.protocol_sim`) runs the rig in-process on its virtual clock; :class:`PtyServer`
+serves it on a pseudo-terminal at real time (``softact rig-sim --pty``), so the real serial path
+is exercised end to end. Both apply the link's faults (:class:`~softact.rig.faults.LinkFaults`).
 
 ``sim://`` URLs take the seed and faults as query parameters, e.g.
-``sim://?seed=3&drop=0.01&garbage=0.01&badsum=0.01&flip=0.01&junk=0.01&split=1``
-``&stall=60:3&disconnect=90:2&txdrop=0.05``
-(probabilities per line; ``stall=AT:SECONDS``, ``disconnect=AT:UNPLUG_SECONDS``, ``cut=AT`` and
-``hold=AT`` in rig time; see :class:`~softact.rig.faults.Faults`). ``sim://NAME?...`` opens a rig
-registered with :func:`register_rig` (another twin, or a camera that renders frames and tracks
-them).
-
-Virtual time advances only when the host waits: the host client grants an advance up to a
-deadline with :meth:`SimSerial.pace` and the simulator stops at the first output or at the
-deadline, so a run is deterministic for a given seed whatever the thread timing. A plain
-pyserial user who never calls ``pace`` gets an implicit grant of ``timeout`` virtual seconds
-per ``read``.
+``sim://?seed=3&drop=0.01&split=1&stall=60:3&disconnect=90:2`` (see
+:class:`~softact.rig.faults.Faults`); ``sim://NAME?...`` opens a rig registered with
+:func:`register_rig`. Virtual time advances only when the host waits: the client grants an
+advance up to a deadline (:meth:`SimSerial.pace`) and the simulation stops at the first output
+or the deadline, so a run is deterministic for a seed whatever the thread timing. A plain
+pyserial user gets an implicit grant of ``timeout`` virtual seconds per ``read``.
 
 Examples
 --------
@@ -59,7 +51,6 @@ _DISCONNECT_MESSAGE = ("device reports readiness to read but returned no data "
                        "(device disconnected or multiple access on port?)")
 
 
-# ----------------------------------------------------------------------------- sim://
 def parse_sim_url(url: str) -> tuple[int, Faults]:
     """Seed and faults of a ``sim://`` URL.
 
@@ -90,9 +81,8 @@ _FACTORIES: dict[str, Callable[[int, Faults], VirtualRig]] = {}
 
 
 def register_rig(name: str, factory: Callable[[int, Faults], VirtualRig]) -> None:
-    """Make ``sim://NAME?seed=...`` open ``factory(seed, faults)``: a custom twin or camera.
-
-    ``sim://`` without a name is the default rig, ``VirtualRig(seed=seed, faults=faults)``.
+    """Make ``sim://NAME?seed=...`` open ``factory(seed, faults)``: a custom twin or camera
+    behind any command or function that takes a port URL.
 
     Examples
     --------
@@ -151,16 +141,9 @@ class SimSerial(serial.SerialBase):
                 self._cond.notify_all()
 
     def _reconfigure_port(self, *args, **kwargs) -> None:
-        """Nothing to configure on a virtual link."""
+        """Nothing to configure on a virtual link, and no modem lines."""
 
-    def _update_rts_state(self) -> None:
-        """No modem lines."""
-
-    def _update_dtr_state(self) -> None:
-        """No modem lines."""
-
-    def _update_break_state(self) -> None:
-        """No modem lines."""
+    _update_rts_state = _update_dtr_state = _update_break_state = _reconfigure_port
 
     @property
     def in_waiting(self) -> int:
@@ -200,10 +183,8 @@ class SimSerial(serial.SerialBase):
     def pace(self, deadline_s: float, seen: int) -> None:
         """Allow the simulation to advance up to ``deadline_s``, stopping at the first output.
 
-        ``seen`` is how many bytes the host has read and processed. The grant holds only while
-        that equals :attr:`bytes_read` and nothing is waiting: a host that has not yet looked
-        at everything it was given must look before time moves on. This keeps runs
-        deterministic whatever the thread timing.
+        The grant holds only while ``seen`` (the bytes the host has read and processed) equals
+        :attr:`bytes_read`: a host must look at everything it was given before time moves on.
         """
         with self._cond:
             self._explicit = True
@@ -266,38 +247,16 @@ class SimSerial(serial.SerialBase):
     def flush(self) -> None:
         """Writes are delivered at once."""
 
-    @property
-    def cts(self) -> bool:
-        return True
 
-    @property
-    def dsr(self) -> bool:
-        return True
-
-    @property
-    def ri(self) -> bool:
-        return False
-
-    @property
-    def cd(self) -> bool:
-        return True
-
-
-# ----------------------------------------------------------------------------- pty
 class PtyServer:
-    """Serve a :class:`VirtualRig` on a pseudo-terminal at real time.
+    """Serve a :class:`VirtualRig` on a pseudo-terminal at real time; hosts open :attr:`path`.
 
-    Hosts open :attr:`path` like any serial port. Camera frames go to ``camera_csv`` (header
-    ``t_cam_s,h_mm,led``), flushed as they are produced, like a separate camera program's log.
-    Every fault of :class:`Faults` applies except ``disconnect`` (a pseudo-terminal cannot be
-    unplugged; ``cut`` silences it for good instead): device-to-host faults from the moment a
-    host first writes (what was sent before nobody could have read), host-to-device faults
-    (``txdrop``) per host line, ``split`` as separate writes a fraction of a millisecond
-    apart. :attr:`faults_applied` totals what was injected, :attr:`fault_log` lists it.
-    ``flush_s`` keeps the twin's state at most that old (rig time) for readers in other threads,
-    e.g. a frame server rendering the membrane (``--frames-port``). Another thread waits for a
-    state of the rig with :meth:`wait_for` (each step of :meth:`serve` is taken under a lock
-    and announced), e.g. for the boot ``HELLO`` to be out or the watchdog to have vented.
+    Camera frames go to ``camera_csv`` (``t_cam_s,h_mm,led``), flushed as they are produced, like
+    a camera program's log. Every fault applies except ``disconnect`` and ``hold`` (``cut``
+    silences the link instead): device-to-host faults from the first host write on, ``txdrop``
+    per host line, ``split`` as separate writes. ``flush_s`` keeps the twin's state at most that
+    old (rig time) for readers in other threads (a frame server, ``--frames-port``). Another
+    thread waits for a state of the rig with :meth:`wait_for`.
     """
 
     #: Pause between the pieces of a split device line (s).
@@ -377,15 +336,13 @@ class PtyServer:
             self._write(out)
 
     def wait_for(self, predicate: Callable[["PtyServer"], bool], timeout_s: float = 60.0) -> bool:
-        """Block until ``predicate(self)`` holds between two steps of :meth:`serve` (it is
-        evaluated under the serving lock, so it sees the rig in one consistent state); whether
-        it did within ``timeout_s`` seconds (a bound for a broken program, not a wait)."""
+        """Block until ``predicate(self)`` holds between two steps of :meth:`serve` (evaluated
+        under the serving lock); whether it did within ``timeout_s`` (a bound, not a wait)."""
         with self._stepped:
             return self._stepped.wait_for(lambda: predicate(self), timeout_s)
 
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        """Run until ``stop`` is set (or ``duration_s`` of real time, which is rig time, has
-        passed)."""
+        """Run until ``stop`` is set or ``duration_s`` (real time, which is rig time) passed."""
         t0 = time.monotonic()
         with self._stepped:
             self._to_host(self.rig.take_output())
@@ -403,8 +360,7 @@ class PtyServer:
             select.select([self._master], [], [], wait)
 
     def _step(self, elapsed: float) -> None:
-        """One step of :meth:`serve`: the rig to ``elapsed`` seconds, bytes both ways, the
-        camera log."""
+        """The rig to ``elapsed`` seconds, bytes both ways, the camera log."""
         self.rig.run_until(int(elapsed * 1e6), stop_on_output=False)
         try:
             data = os.read(self._master, 4096)

@@ -1,19 +1,10 @@
 """The virtual rig: the firmware, the actuator twin and the camera on one virtual clock.
 
-:class:`VirtualRig` joins the firmware (:mod:`softact.rig.firmware_sim`) to the actuator twin
-(:mod:`softact.plants.hbma`) and the virtual camera on a clock in integer microseconds, and
-injects the firmware's faults of :class:`~softact.rig.faults.Faults` (a stall, an unplug); the
-link's faults and the two ways a host reaches the rig are in :mod:`softact.rig.transport`.
-:class:`VirtualCamera` is its camera as a camera source for the recorder, and :func:`twin_log`
-drives the twin alone, without the link.
-
-Examples
---------
->>> rig = VirtualRig(seed=0)
->>> rig.take_output().startswith(b"$HELLO,1,hbma_rig,")
-True
->>> rig.run_until(2_000_000), rig.now_s
-(False, 2.0)
+:class:`VirtualRig` joins the firmware (:mod:`softact.rig.firmware_sim`), the actuator twin
+(:mod:`softact.plants.hbma`) and the camera on a clock in integer microseconds and injects the
+firmware's faults (a stall, an unplug); the link and its faults are :mod:`softact.rig.transport`'s.
+:class:`VirtualCamera` is its camera as a recorder's camera source; :func:`twin_log` drives the
+twin alone, without the link.
 """
 
 from __future__ import annotations
@@ -110,9 +101,9 @@ class VirtualRig:
     def flush(self) -> None:
         """Bring the membrane and the camera up to the current time.
 
-        Physics is evaluated lazily: the pressure is known in closed form between set-point
-        changes (and monotone there), so the rate-independent membrane only needs evaluating
-        at camera exposures, set-point changes and LED changes; this is exact.
+        Exact though lazy: the pressure is known in closed form (and monotone) between set-point
+        changes, so the rate-independent membrane is evaluated only at camera exposures,
+        set-point and LED changes.
         """
         t_s = self.now_s
         if t_s <= self.twin.t_s:
@@ -160,11 +151,8 @@ class VirtualRig:
             self.unplugged = True
 
     def run_until(self, deadline_us: int, *, stop_on_output: bool = True) -> bool:
-        """Advance the clock to ``deadline_us``, or only to the first output if ``stop_on_output``.
-
-        Returns whether output is waiting in the firmware's buffer. Stops early when the link
-        is unplugged (see :attr:`unplugged`).
-        """
+        """Advance the clock to ``deadline_us`` (to the first output if ``stop_on_output``, or
+        to an unplug); whether output is waiting."""
         deadline_us = int(deadline_us)
         while True:
             nxt = self.next_event_us()
@@ -218,12 +206,9 @@ class VirtualRig:
 
 
 class VirtualCamera:
-    """The virtual rig's camera as a camera source for the recorder.
-
-    :meth:`poll` hands over new frames at most every ``batch_s`` of rig time (like a camera
-    pipeline's latency; batching keeps the simulation fast); :meth:`close` the rest, so a run
-    need not wait for it to catch up (``lags = False``).
-    """
+    """The virtual rig's camera as a camera source: :meth:`poll` hands over new frames at most
+    every ``batch_s`` of rig time (fast, like a pipeline's latency), :meth:`close` the rest, so a
+    run need not wait for it (``lags = False``)."""
 
     lags = False
 
@@ -255,11 +240,9 @@ def twin_log(wave: Waveform, *, rate_hz: float = 50.0, seed: int = 0,
              params: TwinParams | None = None) -> pd.DataFrame:
     """A log of the virtual rig's actuator twin driven by ``wave``, sampled at ``rate_hz``.
 
-    The twin (:class:`softact.plants.hbma.Twin`: regulator lag, deadband, creep, the published
-    membrane) is driven directly, without the serial link, so the rate is not limited to the
-    firmware's 50 Hz: the pressure as the firmware reports it (sensor noise, 16-bit counts,
-    0.1 mbar steps) and the position with the camera's noise, both at every sample.
-    ``softact characterise`` on ``sim://`` records the same twin through the whole rig.
+    Without the serial link the rate is not limited to the firmware's 50 Hz: the pressure as the
+    firmware reports it (sensor noise, 16-bit counts, 0.1 mbar) and the position with the
+    camera's noise, at every sample.
 
     Returns
     -------
