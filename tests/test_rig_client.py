@@ -1,5 +1,6 @@
 """Host client on the virtual rig: exact transcripts, heartbeat, safety, retries, reconnect."""
 
+from dataclasses import asdict
 from functools import reduce
 
 import pytest
@@ -110,7 +111,7 @@ def test_threaded_and_inline_reading_give_the_same_records(spy):
             got = [rig.wait_sample(1.0).msg for _ in range(40)]
             rig.blink(100, 100, 2)
             rig.sleep(1.0)
-            stats = rig.stats.as_dict()
+            stats = asdict(rig.stats)
         return got, list(spy), stats
 
     inline, threaded = session(False), session(True)

@@ -17,7 +17,7 @@ import traceback
 
 from softact.errors import SoftactError
 
-__all__ = ["main", "COMMANDS", "DESCRIPTION"]
+__all__ = ["main", "COMMANDS", "DESCRIPTION", "argument_type"]
 
 #: what ``softact --help`` says first (plain text: argparse prints it as is)
 DESCRIPTION = ("softact: hysteresis-aware control of soft pneumatic actuators (also run as "
@@ -37,6 +37,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run-controller": ("softact.cli.control", "run seed 000 step trajectories with feedforward controllers, N trials"),
     "sbpsa-identify": ("softact.cli.sbpsa", "identify seed 001's SBPSA workspace and hysteresis models from two logs"),
 }
+
+
+def argument_type(parse):
+    """``parse(text)`` as an argparse ``type``: its ``ValueError`` becomes a usage error."""
+    def convert(text: str):
+        try:
+            return parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return convert
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softact.cli import argument_type
 from softact.errors import UsageError
 from softact.files import check_output_dir, check_output_file
 from softact.rig.run_folder import find_run_csv
@@ -49,11 +50,7 @@ def _floats(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
 
 
-def _range(text: str) -> tuple[int, ...]:
-    try:
-        return parse_range(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc))
+_range = argument_type(parse_range)
 
 
 def _data_options(parser: argparse.ArgumentParser) -> None:
@@ -218,11 +215,7 @@ def _mpi_config(args: argparse.Namespace) -> MPIConfig:
 
 
 def _best(fits: list):
-    best = None
-    for fit in fits:
-        if best is None or (fit.success, -fit.rmse) > (best.success, -best.rmse):
-            best = fit
-    return best
+    return max(fits, key=lambda fit: (fit.success, -fit.rmse), default=None)
 
 
 def _with_validation(model, setup: FitPlan, reason: str):
@@ -306,12 +299,10 @@ def _run_fit_poly(args: argparse.Namespace) -> int:
         prep = next(o.prep for o in setup.options if o.data is data)
         inside = window_mask(prep.t, setup.window)
         xu, yu = prep.log.input_unit, prep.log.output_unit
-        if args.forward:
-            x, y = prep.x[inside], prep.y[inside]
-            raw = RawSamples(data.raw.t, data.raw.x, data.raw.y, data.raw.mask, data.raw.label)
-        else:
-            x, y, xu, yu = prep.y[inside], prep.x[inside], yu, xu
-            raw = RawSamples(data.raw.t, data.raw.y, data.raw.x, data.raw.mask, data.raw.label)
+        x, y, raw_x, raw_y = prep.x[inside], prep.y[inside], data.raw.x, data.raw.y
+        if not args.forward:
+            x, y, xu, yu, raw_x, raw_y = y, x, yu, xu, raw_y, raw_x
+        raw = RawSamples(data.raw.t, raw_x, raw_y, data.raw.mask, data.raw.label)
         result = fit_poly(x, y, args.degree, input_col=xu.column, output_col=yu.column,
                           input_unit=xu.unit or None, output_unit=yu.unit or None,
                           provenance=data.provenance)

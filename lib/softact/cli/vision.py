@@ -19,6 +19,7 @@ import math
 import time
 from pathlib import Path
 
+from softact.cli import argument_type
 from softact.errors import MissingFileError
 from softact.files import check_output_file
 from softact.vision.apex import Baseline, Roi
@@ -31,18 +32,8 @@ from softact.vision.track import (FrameSource, TrackConfig, load_settings, save_
 __all__ = ["cli_calibrate", "cli_track"]
 
 
-def _roi(text: str) -> Roi:
-    try:
-        return Roi.parse(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _pattern(text: str) -> tuple[int, int]:
-    try:
-        return parse_pattern(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+_roi = argument_type(Roi.parse)
+_pattern = argument_type(parse_pattern)
 
 
 def cli_calibrate(parser: argparse.ArgumentParser) -> None:

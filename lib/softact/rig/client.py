@@ -30,7 +30,7 @@ import math
 import os
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Callable
 
 import serial
@@ -88,7 +88,7 @@ class Gap:
 
 @dataclass
 class LinkStats:
-    """What the reader saw on the link, for ``run.json``."""
+    """What the reader saw on the link."""
 
     lines_ok: int = 0
     lines_corrupt: int = 0
@@ -104,11 +104,6 @@ class LinkStats:
     unsolicited_hello: int = 0
     corrupt_reasons: dict = field(default_factory=dict)
     gaps: list = field(default_factory=list)
-
-    def as_dict(self) -> dict:
-        out = asdict(self)
-        out["gaps"] = [asdict(g) for g in self.gaps]
-        return out
 
 
 class RigClient:

@@ -32,30 +32,20 @@ class Faults:
 
     Attributes
     ----------
-    drop : float
-        Probability that a device line is lost on the link.
-    badsum : float
-        Probability that a device line arrives with a wrong checksum.
-    garbage : float
-        Probability of a burst of 1-8 random bytes inserted into or before a device line.
-    flip : float
-        Probability that one bit of a device line is flipped (never into a newline): exactly
-        one corrupt line, as the checksum catches every single-bit error.
-    junk : float
-        Probability of 1-8 random bytes (never ``$`` or a newline) before a device line: noise
-        the host skips and counts as garbage bytes.
+    drop, badsum, garbage, flip, junk, txdrop : float
+        Probabilities that a device line is lost, gets a wrong checksum, gets 1-8 random bytes
+        inserted, has one bit flipped (never into a newline: one corrupt line), or is preceded
+        by 1-8 random bytes other than ``$`` and newline (noise the host skips); that a host
+        line is lost (``txdrop``).
     split : bool
         Deliver received bytes in random small chunks.
-    txdrop : float
-        Probability that a host line is lost on its way to the device.
     stall_at_s, stall_s : float or None, float
         The firmware freezes for ``stall_s`` seconds at rig time ``stall_at_s``.
     disconnect_at_s, unplug_s : float or None, float
-        The USB link drops at ``disconnect_at_s``; the device stays away ``unplug_s`` seconds
-        of rig time before it can be reopened (the firmware keeps running meanwhile).
+        The USB link drops at ``disconnect_at_s``; the device (running on) can be reopened
+        ``unplug_s`` seconds later.
     cut_at_s : float or None
-        From rig time ``cut_at_s`` on no byte passes either way, for good (a cut cable); the
-        firmware runs on and its watchdog vents the rig.
+        From then on no byte passes either way (a cut cable); the watchdog vents the rig.
     hold_at_s : float or None
         ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops and the host blocks in
         its next read until a signal (Ctrl-C, a kill). :data:`HOLD_NOTICE` goes to stderr first,
@@ -147,8 +137,6 @@ class LinkFaults:
         Every fault applied: the line as sent, and for ``junk`` the number of bytes inserted.
     counts : dict of str to int
         The faults applied, by kind.
-    cut_bytes : int
-        Bytes a cut swallowed.
     """
 
     def __init__(self, faults: Faults, rng: np.random.Generator):
@@ -160,7 +148,6 @@ class LinkFaults:
             self._rng_flip, self._rng_junk = (np.random.default_rng(s) for s in seq.spawn(2))
         self.log: list[tuple[str, bytes, int]] = []
         self.counts: dict[str, int] = {}
-        self.cut_bytes = 0
 
     def _note(self, kind: str, line: bytes, detail: int = 0) -> None:
         self.log.append((kind, bytes(line), detail))
@@ -175,7 +162,6 @@ class LinkFaults:
         """The device's bytes as the host receives them at ``now_us`` (line by line)."""
         f = self.faults
         if self.is_cut(now_us):
-            self.cut_bytes += len(data)
             return b""
         if not (f.drop or f.badsum or f.garbage or f.flip or f.junk) or not data:
             return data
@@ -224,7 +210,6 @@ class LinkFaults:
     def host_to_device(self, data: bytes, now_us: int | None = None) -> bytes:
         """A host line as the device receives it at ``now_us`` (``b""``: lost)."""
         if self.is_cut(now_us):
-            self.cut_bytes += len(data)
             return b""
         if self.faults.txdrop and self._rng_tx.random() < self.faults.txdrop:
             self._note("txdrop", data)

@@ -124,22 +124,11 @@ def format_cell(value) -> str:
 
 
 def write_merged(out_dir: Path, meta: dict, labels: list[str]) -> sync.ClockMap | None:
-    """Sync the camera to the rig and write ``merged.csv``; results go into ``meta``.
+    """Sync the camera to the rig and write ``merged.csv`` of the run folder ``out_dir``.
 
-    Parameters
-    ----------
-    out_dir : Path
-        The run folder, its ``pressure.csv``, ``camera.csv`` and ``events.csv`` written.
-    meta : dict
-        The run's ``run.json`` contents: ``files``, ``sync`` and ``table`` are set.
-    labels : list of str
-        The schedule's label columns.
-
-    Returns
-    -------
-    ClockMap or None
-        The camera-to-rig clock fit; ``None`` when the run could not be synced (the reason in
-        ``meta["sync"]["error"]``).
+    Sets ``files``, ``sync`` and ``table`` of ``meta`` (the ``run.json`` contents); returns the
+    camera-to-rig clock fit, or ``None`` when the run could not be synced (the reason in
+    ``meta["sync"]["error"]``). ``labels`` are the schedule's label columns.
     """
     pressure = _read_csv(out_dir / "pressure.csv", PRESSURE_BASE + labels)
     camera = _read_csv(out_dir / "camera.csv", list(COLUMNS["camera.csv"]))
@@ -199,11 +188,7 @@ def write_merged(out_dir: Path, meta: dict, labels: list[str]) -> sync.ClockMap 
 
 
 def _columns(name: str, labels: list[str]) -> dict:
-    cols = dict(COLUMNS[name])
-    for label in labels:
-        cols[label] = "schedule label of the step"
-    return cols
-
+    return {**COLUMNS[name], **{label: "schedule label of the step" for label in labels}}
 
 
 _INT_COLS = {"seq", "t_dev_ms", "adc_counts", "led", "step"}

@@ -25,23 +25,11 @@ __all__ = ["VirtualRig", "VirtualCamera", "twin_log"]
 class VirtualRig:
     """Firmware + actuator twin + camera on one virtual clock (integer microseconds).
 
-    Parameters
-    ----------
-    params : TwinParams, optional
-        The twin's parameters.
-    seed : int
-        Seeds every random stream (sensor noise, camera, faults, boot id).
-    faults : Faults, optional
-    camera : bool or CameraSensor
-        ``True``: :class:`~softact.plants.hbma.PositionCamera`; ``False``: no camera frames;
-        or a camera model such as :class:`~softact.plants.hbma.FrameCamera`.
-
-    Attributes
-    ----------
-    truth : list of bytes
-        Every line the firmware emitted, before link faults (ground truth for tests).
-    effects : list of (t_us, kind, value)
-        Regulator set points (``"OUT"``, 0.1 mbar) and LED changes (``"LED"``).
+    ``seed`` seeds every random stream (sensor noise, camera, faults, boot id); ``camera`` is
+    ``True`` (:class:`~softact.plants.hbma.PositionCamera`), ``False`` (no frames) or a camera
+    model such as :class:`~softact.plants.hbma.FrameCamera`. :attr:`truth` holds every line the
+    firmware emitted (before link faults), :attr:`effects` every ``(t_us, kind, value)``: set
+    points (``"OUT"``, 0.1 mbar) and LED changes (``"LED"``).
 
     Examples
     --------
@@ -238,16 +226,9 @@ class VirtualCamera:
 
 def twin_log(wave: Waveform, *, rate_hz: float = 50.0, seed: int = 0,
              params: TwinParams | None = None) -> pd.DataFrame:
-    """A log of the virtual rig's actuator twin driven by ``wave``, sampled at ``rate_hz``.
-
-    Without the serial link the rate is not limited to the firmware's 50 Hz: the pressure as the
-    firmware reports it (sensor noise, 16-bit counts, 0.1 mbar) and the position with the
-    camera's noise, at every sample.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle``.
+    """A log ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle`` of the virtual rig's actuator twin
+    driven by ``wave``: the pressure as the firmware reports it, the position with the camera's
+    noise, at every sample of ``rate_hz`` (without the link, not limited to 50 Hz).
 
     Examples
     --------
