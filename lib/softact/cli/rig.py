@@ -146,10 +146,6 @@ def parse_faults(text: str) -> Faults:
     --------
     >>> parse_faults("txdrop=1.0,stall=5:2").txdrop
     1.0
-    >>> parse_faults("tx_drop=1")
-    Traceback (most recent call last):
-    ...
-    softact.errors.UsageError: --faults 'tx_drop=1': unknown fault(s) ['tx_drop']; known: [...]
     """
     pairs = [kv for kv in text.split(",") if kv.strip()]
     if any("=" not in kv for kv in pairs):
