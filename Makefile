@@ -53,6 +53,11 @@ inputs_08_sbpsa := $(PAPER_DATA)
 inputs_09_figures_and_report := $(PAPER_DATA) $(RUN_DIR)/02_mpi_grid_search.ipynb $(RUN_DIR)/03_controller_runs.ipynb \
   $(RUN_DIR)/07_pressure_loop.ipynb $(RUN_DIR)/08_sbpsa.ipynb
 
+# the notebooks that call numba kernels wait for them to be compiled (tools/compile-kernels);
+# the others start alongside
+KERNEL_NOTEBOOKS := 00_published_models 01_characterisation 02_mpi_grid_search 03_controller_runs \
+  06_yeoh_and_membrane 08_sbpsa
+
 figures_00_published_models := seed000_fig4_published_mpi_time seed000_fig5_published_models seed000_published_mpi_inverse
 figures_01_characterisation := seed000_fig4_characterisation seed000_fig5_characterisation_loops
 figures_02_mpi_grid_search := identify_preprocessing identify_grid_rmse identify_fig5_fitted_models identify_residuals \
@@ -72,7 +77,7 @@ RUN_STAMPS := $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(NB_STEMS)))
 figure_files = $(foreach f,$(figures_$(1)),figures/$(f).png figures/$(f).pdf)
 
 define notebook_rule
-$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(KERNELS)
+$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(if $(filter $(1),$(KERNEL_NOTEBOOKS)),$(KERNELS),$(STAMP))
 	@mkdir -p $(RUN_DIR) figures
 	@echo "== notebooks/$(1).ipynb"
 	$(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
@@ -82,7 +87,7 @@ $(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))
 $(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
 REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
-.PHONY: run notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt \
+.PHONY: run kernels notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt \
   book book-check book-check-notebooks package-check binder-check
 
 env: $(STAMP)
@@ -104,6 +109,7 @@ $(KERNELS): $(STAMP) tools/compile-kernels $(shell grep -l '@.*njit' $(LIB_SOURC
 	@mkdir -p build; \
 	$(BIN)/python tools/compile-kernels hysteresis & lane=$$!; \
 	$(BIN)/python tools/compile-kernels fits && wait $$lane && touch $@
+kernels: $(KERNELS)
 
 run: $(STAMP)
 	@start=$$(date +%s); \
