@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from _timing import median_time
-from softact import embedded, paper
+from softact import export_c, paper
 from softact.control.feedforward import MPIFeedforward
 
 HERE = Path(__file__).resolve().parent
@@ -67,7 +67,7 @@ def c_instructions_per_command(model) -> dict[str, float]:
     """Instructions per command (difference of 3,000 and 1,000 commands: start-up cancels)."""
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp)
-        embedded.export_c(model, src)
+        export_c.export_c(model, src)
         exe = src / "driver"
         subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(src), str(src / "softact_mpi.c"),
                         str(HERE / "c_inverse_driver.c"), "-o", str(exe)], check=True)

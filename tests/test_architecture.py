@@ -18,7 +18,7 @@ LAYERS = {
     "softact.hysteresis": 1, "softact.metrics": 1, "softact.materials": 1,
     "softact.control": 2,
     "softact.plants": 3,
-    "softact.identify": 4, "softact.vision": 4, "softact.embedded": 4,
+    "softact.identify": 4, "softact.vision": 4, "softact.export_c": 4,
     "softact.rig": 5,
     "softact.protocols": 6, "softact.paper": 6,
     "softact.reproduction": 7, "softact.explore": 7,

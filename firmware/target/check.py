@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softact import embedded, paper
+from softact import export_c, paper
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -108,7 +108,7 @@ def check_inverse() -> list[str]:
     """Both inverses of the published model on the target against Python; returns failures."""
     model = paper.hbma_mpi()
     src = BUILD / "published_model"
-    embedded.export_c(model, src)
+    export_c.export_c(model, src)
     elf = build("mpi_driver", [src / "softact_mpi.c", ROOT / "tests" / "c" / "mpi_driver.c"],
                 [src])
     targets = targets_with_reversals()

@@ -1,6 +1,6 @@
 /* Test driver for the exported MPI code: reads one target per line (physical units) from FILE
  * (default stdin), prints "x y iterations converged" per line. Built for the host by
- * tests/test_embedded.py and for the Cortex-M7 (run under QEMU) by `make firmware-check`.
+ * tests/test_export_c.py and for the Cortex-M7 (run under QEMU) by `make firmware-check`.
  * Usage: mpi_driver exact [FILE] | mpi_driver bisect EPS MAX_ITER [FILE] */
 #include <stdio.h>
 #include <stdlib.h>

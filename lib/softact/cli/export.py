@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from softact.embedded import export_c
+from softact.export_c import export_c
 from softact.files import check_output_dir
 from softact.hysteresis.models import MPIModel, load_model
 from softact.identify.units import ColumnUnit, column_unit

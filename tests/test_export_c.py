@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from softact import cli, embedded, paper
+from softact import cli, export_c, paper
 
 gcc = shutil.which("gcc")
 pytestmark = pytest.mark.skipif(gcc is None, reason="gcc not on this machine")
@@ -16,7 +16,7 @@ DRIVER = __import__("pathlib").Path(__file__).parent / "c" / "mpi_driver.c"
 
 def build(tmp_path, model, real="double"):
     src = tmp_path / "src"
-    embedded.export_c(model, src)
+    export_c.export_c(model, src)
     exe = tmp_path / f"driver_{real}"
     flags = ["-DSOFTACT_FLOAT"] if real == "float" else []
     subprocess.run([gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", *flags,
