@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from softact import paper, paths
+from softact import metrics, paper, paths
 from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.hysteresis.models import MPIModel, PolyModel, load_model, save_model
@@ -61,7 +61,8 @@ __all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_traject
            "make_controller", "run_trials", "published_model_log", "bundled_runs",
            "characterisation_csv", "branch", "inverse_study", "published", "plateau", "offset",
            "poly_deviation", "bisection", "fit", "trial_phase", "trial_full", "trial_iterations",
-           "trial_half"]
+           "trial_half", "run_plan", "trials_summary", "SteadyTables", "steady_tables", "step_table",
+           "improvements", "improvement_lines", "mpi_comparison"]
 
 
 @dataclass(frozen=True)
@@ -691,6 +692,126 @@ def bisection() -> dict:
             "reversals": sw["reversals"], "largest_jump": sw["largest_jump_bar"]}
 
 
+# ----------------------------------------------------------------------------- notebook 03
+def run_plan(controllers, inverses, models: ControllerModels,
+             published: ControllerModels | None = None) -> list[tuple]:
+    """Notebook 03's runs, ``(label, kind, models, inverse)``: every controller kind, an MPI kind
+    once per inverse (label suffix `` exact`` for the exact one), and with ``published`` the
+    published model as ``"published mpi"``.
+
+    >>> [label for label, *_ in run_plan(["poly", "mpi"], ["bisection", "exact"], None)]
+    ['poly', 'mpi', 'mpi exact']
+    """
+    def label(name, inverse):
+        return name + ("" if inverse == "bisection" else " exact")
+
+    plan = []
+    for kind in controllers:
+        if kind == "poly":
+            plan.append(("poly", kind, models, None))
+        else:
+            plan += [(label(kind, inverse), kind, models, inverse) for inverse in inverses]
+    if published is not None and "mpi" in controllers:
+        plan += [(label("published mpi", inverse), "mpi", published, inverse) for inverse in inverses]
+    return plan
+
+
+def trials_summary(trajectory: str, label: str, exp: Experiment, inverse: str | None) -> str:
+    """What one controller's trials did: complete and clamped, the inverse's work per command,
+    and a line for every incomplete trial."""
+    its = np.concatenate([t.iterations for t in exp.trials])
+    what = "bisection iterations" if inverse == "bisection" else "pieces walked"
+    extra = f"; {what} per command: median {np.median(its):.0f}, max {its.max()}" if its.size else ""
+    lines = [f"{trajectory:>5} {label:20s}: {len(exp.complete)}/{len(exp.trials)} complete, "
+             f"{sum(t.clamped for t in exp.trials)} clamped{extra}"]
+    lines += [f"      trial {t.index}: {t.status}: {t.message} (log kept in {t.path})"
+              for t in exp.trials if not t.complete]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class SteadyTables:
+    """Steady-state results of notebook 03's runs, keyed ``(trajectory, label)``: the per-trial
+    results, :func:`~softact.metrics.steady_state_summary` of each run with a complete trial,
+    and the tables it saves (``summary.csv``: ``tidy``; ``steps.csv``: every step of every
+    trial)."""
+
+    steady: dict
+    summary: dict
+    tidy: pd.DataFrame
+    steps: pd.DataFrame
+
+
+def steady_tables(runs: dict, settle_s: float, folder: str | Path | None = None) -> SteadyTables:
+    """:class:`SteadyTables` of the runs (``{(trajectory, label): Experiment}``), with the first
+    ``settle_s`` of every step left out; written to ``folder`` when given."""
+    steady = {key: exp.steady(settle_s) for key, exp in runs.items()}
+    summary = {key: metrics.steady_state_summary(res) for key, res in steady.items() if res}
+    tidy = pd.concat([s.reset_index().assign(trajectory=k[0], controller=k[1])
+                      for k, s in summary.items()], ignore_index=True)
+    steps = pd.concat([r.table().assign(trajectory=k[0], controller=k[1], trial=i)
+                       for k, res in steady.items() for i, r in enumerate(res)], ignore_index=True)
+    if folder is not None:
+        tidy.to_csv(Path(folder) / "summary.csv", index=False)
+        steps.to_csv(Path(folder) / "steps.csv", index=False)
+    return SteadyTables(steady, summary, tidy, steps)
+
+
+def step_table(steps: pd.DataFrame, trajectory: str, controller: str) -> pd.DataFrame:
+    """Per step of one run over its trials: target, phase, the mean of the step means
+    (``mean_abs``, ``mean_error``) and the largest error of any trial (``max_abs``)."""
+    tb = steps[(steps.trajectory == trajectory) & (steps.controller == controller)]
+    return tb.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
+                                   mean_abs=("mean_abs", "mean"), max_abs=("max_abs", "max"),
+                                   mean_error=("mean_error", "mean"))
+
+
+def improvements(steady: dict, trajectory: str, better: str = "mpi",
+                 reference: str = "poly") -> dict:
+    """Per phase, the improvement (:func:`~softact.metrics.improvement_pct`) of ``better`` over
+    ``reference`` trial by trial (same noise seeds); empty when either has no trial."""
+    a, b = steady.get((trajectory, reference), []), steady.get((trajectory, better), [])
+    n = min(len(a), len(b))
+    return {ph: np.array([metrics.improvement_pct(a[i].phases[ph].mean_abs, b[i].phases[ph].mean_abs)
+                          for i in range(n)]) for ph in metrics.PHASES} if n else {}
+
+
+def improvement_lines(steady: dict, trajectories, labels) -> list[str]:
+    """Every controller's improvement over ``poly`` per trajectory and phase: mean, range and
+    standard deviation over the trials."""
+    lines = []
+    for tname in trajectories:
+        for kind in [label for label in labels if label != "poly"]:
+            for ph, vals in improvements(steady, tname, kind).items():
+                sd = f", sd {vals.std(ddof=1):.1f}" if vals.size > 1 else ""
+                lines.append(f"{tname} {kind} over poly, {ph}: mean {vals.mean():.1f} % over "
+                             f"{vals.size} trial(s) (min {vals.min():.1f}, max {vals.max():.1f}{sd})")
+    return lines
+
+
+def mpi_comparison(tables: SteadyTables, runs: dict, labels) -> str:
+    """Every MPI controller side by side: mean steady-state error per phase, full and half
+    inflation, its improvement over ``poly`` and the targets clamped over all trials."""
+    def g3(v):
+        return "n/a" if v is None or not np.isfinite(v) else f"{v:.3g}"
+
+    def cell(tname, kind):
+        s = tables.summary.get((tname, kind))
+        if s is None:
+            return "n/a"
+        imp = improvements(tables.steady, tname, kind)
+        means = " / ".join(g3(float(s.loc[ph, "mean_abs_mm"])) for ph in metrics.PHASES)
+        gains = " / ".join(g3(imp[ph].mean()) if imp else "n/a" for ph in metrics.PHASES)
+        return f"{means} ({gains} %)"
+
+    lines = [f"{'MPI controller':22s} {'full: mean |e| infl / defl mm (vs poly %)':>42s} "
+             f"{'half: same':>30s} {'clamped':>8s}"]
+    for kind in [label for label in labels if label.split()[0] != "poly"]:
+        clamped = sum(t.clamped for (_, k), e in runs.items() if k == kind for t in e.trials)
+        lines.append(f"{kind:22s} {cell('full', kind):>42s} {cell('half', kind):>30s} {clamped:>8d}")
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------- notebooks 02, 03
 def _json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
@@ -771,7 +892,7 @@ def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
                  "max_mpi": val(mpi_name, phase, "max_abs_mm"),
                  "max_poly": val(poly_name, phase, "max_abs_mm"),
                  "not_lower": int((a[both] >= b[both]).sum()),
-                 "improvements": (100 * (1 - a[both] / b[both])).to_numpy(),
+                 "improvements": np.array([metrics.improvement_pct(b.loc[i], a.loc[i]) for i in both]),
                  "trials_text": f"{len(both)} trial" + ("" if len(both) == 1 else "s")}
 
 
@@ -783,17 +904,14 @@ def trial_full(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly") -> 
     if ph["inflation"] is None:
         return None
     tr = ph["inflation"]
-    st = tr["steps"]
-    sel = st[(st.trajectory == "full") & (st.controller == poly_name)]
-    per = sel.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
-                                   err=("mean_error", "mean"))
+    per = step_table(tr["steps"], "full", poly_name)
     up = per.phase == "inflation"
     spread = ", ".join(f"{p} {v.mean():.1f} % " + (f"(trials {v.min():.1f}-{v.max():.1f} %)"
                                                    if v.size > 1 else "(1 trial)")
                        for p, v in ((p, ph[p]["improvements"]) for p in ph))
     return tr | {f"max_{c}_{p}": ph[p][f"max_{c}"] for c in ("mpi", "poly") for p in ph} | {
-        "spread": spread, "lag": float(per.err[up & (per.target <= 8.5)].mean()),
-        "over": float(per.err[up & (per.target > 8.5)].max()),
+        "spread": spread, "lag": float(per.mean_error[up & (per.target <= 8.5)].mean()),
+        "over": float(per.mean_error[up & (per.target > 8.5)].max()),
         **{f"asym_{c}": abs(ph["inflation"][f"mean_{c}"] - ph["deflation"][f"mean_{c}"])
            for c in ("mpi", "poly")}}
 

@@ -35,8 +35,8 @@ from scipy import optimize, stats
 from tqdm import tqdm
 
 from softact import metrics, paper
-from softact.control.fuzzy import FIVE_TERMS, term_centres
-from softact.control.pid import Controller
+from softact.control.fuzzy import FIVE_TERMS, FuzzyPID, FuzzySurface, term_centres
+from softact.control.pid import PID, Controller
 from softact.materials.yeoh import tube_pressure_kpa, yeoh_stress
 from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, PressureLoopSim,
                                           SolenoidValve)
@@ -47,7 +47,9 @@ __all__ = ["SEED002_ALPHA", "seed002_rules", "LoopResult", "run_pressure_loop", 
            "table8_scaling", "sigma_interval_range", "table9_sigmas", "step_integrals",
            "fill_volume_ml", "fill_volume", "pump_flow", "shut_off", "pump_cubics", "valve_flows",
            "yeoh_stresses", "tube_strain", "bending", "rule_tables", "normal_iqr", "chamber_tips",
-           "loop_step", "loop_metrics", "loop_signal"]
+           "loop_step", "loop_metrics", "loop_signal", "TABLE7_COLUMNS", "run_step",
+           "incremental_pid", "tune_pressure_loop", "table7_runs", "signal_runs", "staircase_table",
+           "square_table", "relative_gains", "at_limits", "saved_tables"]
 
 #: Seed 002's scaling factors (alpha_p, alpha_i, alpha_d) of Eq. 17.
 SEED002_ALPHA = (0.12, 0.08, 0.15)
@@ -214,6 +216,132 @@ def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Ite
     if best is None:
         raise RuntimeError("every grid point failed (non-finite cost)")
     return TuneResult(best, best_cost, pd.DataFrame(rows))
+
+
+# ----------------------------------------------------------------------------- notebook 07's tuning
+#: Table 7's columns as notebook 07 prints them and as it saves them.
+TABLE7_COLUMNS = {"t_r (s)": "t_r_s", "t_s (s)": "t_s_s", "M_p (%)": "M_p_pct",
+                  "ISE (kPa2 s)": "ISE_kPa2_s", "IAE (kPa s)": "IAE_kPa_s", "TV (%PWM)": "TV_pct_pwm"}
+_CONTROLLERS = ("PID", "fuzzy PID")
+
+
+def run_step(plant: PressureLoopPlant, controller: Controller, *, dt: float = 1e-3,
+             pre_s: float = 3.0, window_s: float = 10.0) -> tuple[LoopResult, metrics.StepMetrics]:
+    """Table 7's step: 20 kPa for ``pre_s``, then 80 kPa for ``window_s``; the run (gains
+    recorded) and its :func:`~softact.metrics.step_metrics`."""
+    n_pre, n_win = int(round(pre_s / dt)), int(round(window_s / dt))
+    target = np.r_[np.full(n_pre, 20.0), np.full(n_win + 1, 80.0)]
+    res = run_pressure_loop(plant, controller, target, dt=dt, p0_kpa=20.0, record_gains=True)
+    return res, metrics.step_metrics(res.t_s, res.p_meas_kpa, 80.0, t_step=pre_s, u=res.u_pct)
+
+
+def incremental_pid(kp: float, ki: float, kd: float) -> PID:
+    """Seed 002's incremental PID (Eq. 13), its command limited to +-100 %PWM."""
+    return PID(kp, ki, kd, form="incremental", u_min=-100.0, u_max=100.0)
+
+
+def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: Mapping, *,
+                       alpha=SEED002_ALPHA, update: str = "recursive", k_bounds=(0.2, 5.0),
+                       dt: float = 1e-3, pre_s: float = 3.0, window_s: float = 10.0) -> dict:
+    """Both controllers tuned alike (:func:`grid_tune`, cost: the IAE of :func:`run_step`): the
+    PID's gains over ``pid_grid`` (``kp``, ``ki``, ``kd``), then the fuzzy PID (Tables 4-6,
+    Eq. 17 with ``alpha``) on those base gains over ``fuzzy_grid`` (``e_scale``, ``de_scale``).
+
+    Returns ``{"PID": ..., "fuzzy PID": ..., "pid_params", "fuzzy_params", "costs"}``.
+    """
+    surface = FuzzySurface(seed002_rules())
+
+    def cost(controller):
+        return run_step(plant, controller, dt=dt, pre_s=pre_s, window_s=window_s)[1].iae
+
+    pid_fit = grid_tune(incremental_pid, pid_grid, cost)
+    g = pid_fit.params
+
+    def make_fuzzy(e_scale, de_scale):
+        return FuzzyPID(g["kp"], g["ki"], g["kd"], surface=surface, alpha=alpha, e_scale=e_scale,
+                        de_scale=de_scale, update=update, k_bounds=tuple(k_bounds), dt=dt,
+                        u_min=-100.0, u_max=100.0)
+
+    fuzzy_fit = grid_tune(make_fuzzy, fuzzy_grid, cost)
+    return {"PID": incremental_pid(**g), "fuzzy PID": make_fuzzy(**fuzzy_fit.params),
+            "pid_params": g, "fuzzy_params": fuzzy_fit.params,
+            "costs": (pid_fit.cost, fuzzy_fit.cost)}
+
+
+def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
+    """Table 7 on the twin: both tuned controllers on :func:`run_step` (``step``: its
+    arguments) for every plant; the table and the runs by ``(plant, controller)``."""
+    rows, runs = [], {}
+    for name, t in tuned.items():
+        for ctrl in _CONTROLLERS:
+            res, m = run_step(plants[name], t[ctrl], **step)
+            runs[(name, ctrl)] = res
+            rows.append({"plant": name, "controller": ctrl, "t_r (s)": m.rise_time_s,
+                         "t_s (s)": m.settling_time_s, "M_p (%)": m.overshoot_pct,
+                         "e_ss (kPa)": m.steady_state_error, "ISE (kPa2 s)": m.ise,
+                         "IAE (kPa s)": m.iae, "TV (%PWM)": m.total_variation})
+    return pd.DataFrame(rows), runs
+
+
+def signal_runs(plant: PressureLoopPlant, tuned: Mapping, target, *, dt: float = 1e-3,
+                p0_kpa: float = 0.0) -> dict:
+    """Both tuned controllers on one set-point signal (gains recorded), by controller."""
+    return {ctrl: run_pressure_loop(plant, tuned[ctrl], target, dt=dt, p0_kpa=p0_kpa,
+                                    record_gains=True) for ctrl in _CONTROLLERS}
+
+
+def staircase_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
+    """Settling time, overshoot and IAE of every step of the staircase (Fig. 26) but the first."""
+    rows = []
+    for seg in metrics.plateaus(t_s, target)[1:]:
+        for ctrl, res in runs.items():
+            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
+                                     t_end=seg.t_stop_s - dt, y0=seg.previous, u=res.u_pct)
+            rows.append({"step (kPa)": f"{seg.previous:.0f}->{seg.value:.0f}", "controller": ctrl,
+                         "t_s (s)": m.settling_time_s, "M_p (%)": m.overshoot_pct,
+                         "IAE (kPa s)": m.iae})
+    return pd.DataFrame(rows)
+
+
+def square_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
+    """Rise time and overshoot of every edge of the square wave (Fig. 27) but the first."""
+    rows = []
+    for ctrl, res in runs.items():
+        for seg in metrics.plateaus(t_s, target)[1:]:
+            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
+                                     t_end=seg.t_stop_s - dt, y0=seg.previous)
+            rows.append({"controller": ctrl,
+                         "direction": "inflation" if seg.value > seg.previous else "deflation",
+                         "t_r_s": m.rise_time_s, "M_p_pct": m.overshoot_pct})
+    return pd.DataFrame(rows)
+
+
+def relative_gains(res: LoopResult, controller) -> dict:
+    """The fuzzy PID's recorded gains over its base gains, ``K / K0``, by name (``Kp``...);
+    gains whose base is 0 left out."""
+    base = controller.base
+    return {name: res.gains[:, k] / b
+            for k, (name, b) in enumerate(zip(("Kp", "Ki", "Kd"), (base.kp, base.ki, base.kd)))
+            if b != 0}
+
+
+def at_limits(series, bounds, near: float = 1.1) -> tuple[float, float]:
+    """Shares of the samples at which a relative gain sits on a clipping limit of ``bounds``,
+    and within a factor ``near`` of one."""
+    lo, hi = bounds
+    on = np.isclose(series, lo, rtol=1e-9) | np.isclose(series, hi, rtol=1e-9)
+    close = (series <= lo * near) | (series >= hi / near)
+    return float(np.mean(on)), float(np.mean(close))
+
+
+def saved_tables(table7: pd.DataFrame, staircase: pd.DataFrame, square: pd.DataFrame) -> dict:
+    """Notebook 07's tables with the column names :func:`loop_step` and the others read
+    (``|e_ss|`` as ``e_ss_kPa``)."""
+    t7 = table7.rename(columns=TABLE7_COLUMNS)
+    t7 = t7.assign(e_ss_kPa=t7["e_ss (kPa)"].abs()).drop(columns="e_ss (kPa)")
+    return {"table7": t7, "staircase": staircase.rename(columns={
+        "step (kPa)": "step_kPa", "t_s (s)": "t_s_s", "M_p (%)": "M_p_pct", "IAE (kPa s)": "IAE_kPa_s"}),
+        "square": square}
 
 
 # ----------------------------------------------------------------------------- Table 8 and Table 9
