@@ -362,3 +362,45 @@ def test_resolve_models_from_the_bundled_characterisation(tmp_path):
     assert (got.mpi.n_p, got.mpi.n_d) == (10, 5) and got.poly.degree == 6
     with pytest.raises(ValueError, match="no bundled run"):
         ex.resolve_models("bundled", folder=tmp_path, bundled_run="no_such_run")
+
+
+# --------------------------------------------------------------------------- notebook 03's tables
+def test_run_plan_labels_every_inverse_and_the_published_model():
+    m = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
+    plan = ex.run_plan(["poly", "mpi", "mpi+pid"], ["bisection", "exact"], m, published=m)
+    assert [(label, kind, inverse) for label, kind, _, inverse in plan] == [
+        ("poly", "poly", None), ("mpi", "mpi", "bisection"), ("mpi exact", "mpi", "exact"),
+        ("mpi+pid", "mpi+pid", "bisection"), ("mpi+pid exact", "mpi+pid", "exact"),
+        ("published mpi", "mpi", "bisection"), ("published mpi exact", "mpi", "exact")]
+    assert [p[0] for p in ex.run_plan(["poly"], ["exact"], m, published=m)] == ["poly"]
+
+
+def test_steady_tables_improvements_and_comparison_agree_with_the_saved_tables(tmp_path):
+    m = ex.ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
+    traj = runner.step_trajectory(3.5, 7.5, 2.0, dwell_s=2.0, name="full")
+    plan = ex.run_plan(["poly", "mpi"], ["bisection"], m)
+    runs = {}
+    for label, kind, models, inverse in plan:
+        ctrl = ex.make_controller(kind, models, target_range=traj.range_mm, inverse=inverse or "exact")
+        runs["full", label] = ex.run_trials(ctrl, traj, "sim://", trials=2, seed=3,
+                                            out_dir=tmp_path / "full" / label, label=label, **FAST)
+    text = ex.trials_summary("full", "mpi", runs["full", "mpi"], "bisection")
+    assert text.startswith(" full mpi                 : 2/2 complete") and "bisection iterations" in text
+    tables = ex.steady_tables(runs, 1.0, tmp_path)
+    assert set(tables.summary) == {("full", "poly"), ("full", "mpi")}
+    assert len(tables.steps) == 2 * 2 * traj.n_steps and (tmp_path / "steps.csv").is_file()
+    per = ex.step_table(tables.steps, "full", "mpi")
+    assert per.target.tolist() == traj.targets.tolist()
+    imp = ex.improvements(tables.steady, "full")
+    for phase in metrics.PHASES:
+        assert imp[phase] == pytest.approx([
+            metrics.improvement_pct(p.phases[phase].mean_abs, q.phases[phase].mean_abs)
+            for p, q in zip(tables.steady["full", "poly"], tables.steady["full", "mpi"])])
+    assert ex.improvements(tables.steady, "half") == {}
+    lines = ex.improvement_lines(tables.steady, ["full"], ["poly", "mpi"])
+    assert lines[0].startswith(f"full mpi over poly, inflation: mean {imp['inflation'].mean():.1f} %")
+    rows = ex.mpi_comparison(tables, runs, ["poly", "mpi"]).splitlines()
+    assert len(rows) == 2 and rows[1].startswith("mpi ") and " n/a " in rows[1]
+    assert f"({imp['inflation'].mean():.3g} / {imp['deflation'].mean():.3g} %)" in rows[1]
+    saved = ex.trial_phase("inflation", tmp_path)
+    assert saved["improvements"] == pytest.approx(imp["inflation"], rel=1e-6)

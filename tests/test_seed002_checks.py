@@ -8,8 +8,10 @@ import pandas as pd
 import pytest
 
 from softact import metrics, paths
+from softact.control import PID
 from softact.materials.yeoh import tube_pressure_kpa, yeoh_stress
 from softact.metrics import pose_error, sigma_interval
+from softact.plants.pressure_loop import PressureLoopPlant
 from softact.protocols import seed002 as protocol002
 from softact.reproduction import common, seed002
 from softact.results import Results
@@ -249,3 +251,39 @@ def test_rows_the_second_audit_added(rows):
         == common.INCONSISTENT
     assert rows["Table 2's pump flow rate against Table 3's pump curve"].verdict == \
         common.INCONSISTENT
+
+
+# --------------------------------------------------------------------------- notebook 07's tuning
+def test_tuning_protocol_tunes_both_controllers_on_the_same_step_cost():
+    plant = PressureLoopPlant.seed002(accumulator_ml=10.0)
+    step = {"dt": 1e-3, "pre_s": 0.5, "window_s": 2.0}
+    tuned = protocol002.tune_pressure_loop(plant, {"kp": [8.0, 32.0], "ki": [40.0], "kd": [0.0]},
+                                           {"e_scale": [5.0, 20.0], "de_scale": [10.0]}, **step)
+    assert tuned["pid_params"]["ki"] == 40.0 and tuned["fuzzy PID"].base.kp == tuned["pid_params"]["kp"]
+    res, m = protocol002.run_step(plant, tuned["PID"], **step)
+    assert m.iae == pytest.approx(tuned["costs"][0]) and res.t_s.size == 2501
+    table, runs = protocol002.table7_runs({"small": plant}, {"small": tuned}, **step)
+    assert table.controller.tolist() == ["PID", "fuzzy PID"] and set(runs) == {
+        ("small", "PID"), ("small", "fuzzy PID")}
+    assert table["IAE (kPa s)"].tolist() == pytest.approx(list(tuned["costs"]))
+    saved = protocol002.saved_tables(table, pd.DataFrame({"step (kPa)": ["10->20"]}), pd.DataFrame())
+    assert "e_ss_kPa" in saved["table7"] and "t_r_s" in saved["table7"]
+    assert saved["staircase"].columns.tolist() == ["step_kPa"]
+    gains = protocol002.relative_gains(res, tuned["fuzzy PID"])
+    assert set(gains) == {"Kp", "Ki"}
+
+
+def test_staircase_and_square_tables_have_a_row_per_step_and_controller():
+    from softact.control import PID
+
+    plant = PressureLoopPlant.seed002(accumulator_ml=10.0)
+    pid = protocol002.incremental_pid(8.0, 40.0, 0.0)
+    assert isinstance(pid, PID)
+    t = np.arange(0.0, 6.0, 1e-3)
+    target = protocol002.step_signal(t, 10.0, 10.0, 2.0, 30.0)
+    runs = protocol002.signal_runs(plant, {"PID": pid, "fuzzy PID": pid}, target)
+    stair = protocol002.staircase_table(t, target, runs)
+    assert stair["step (kPa)"].tolist() == ["10->20", "10->20", "20->30", "20->30"]
+    square = protocol002.square_table(t, protocol002.square_signal(t, 20.0, 40.0, 2.0), runs)
+    assert square.direction.tolist() == ["inflation", "deflation"] * 2
+    assert protocol002.at_limits(np.array([0.2, 1.0, 4.6, 5.0]), (0.2, 5.0)) == (0.5, 0.75)
