@@ -8,8 +8,6 @@ serial port) from a bug. Each also derives from the built-in type code has alway
 Messages name the file (and row and column) or the argument, and the reason, on one line.
 :func:`show` formats a value for such a message (``0.1``, not ``np.float64(0.1)``).
 
-Examples
---------
 >>> import numpy as np
 >>> err = DataError(f"log.csv: row 3, column 'h_mm': not finite ({show(np.float64('inf'))})")
 >>> isinstance(err, SoftactError), isinstance(err, ValueError), str(err)

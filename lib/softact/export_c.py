@@ -18,8 +18,6 @@ position (mm) once per control period; the state moves only with the accepted co
 exact inverse takes the plays in index order, which holds for every state reached from
 ``softact_reset()`` through accepted commands.
 
-Examples
---------
 >>> import tempfile
 >>> from softact import paper
 >>> files = export_c(paper.hbma_mpi(), tempfile.mkdtemp())

@@ -1,26 +1,8 @@
-"""Performance metrics: step responses, pose error, repeatability, steady-state errors.
+"""Performance metrics, pure functions over numpy arrays: set-point segments (:func:`plateaus`),
+step-response metrics (:func:`step_metrics`), pose error and repeatability (seed 002 Eq. 18-20)
+and the steady-state errors of a step trajectory (seed 000 Fig. 7 and 9). A leaf module: numpy,
+pandas and scipy only.
 
-Sections of this module (each a set of pure functions over numpy arrays plus a small result):
-
-1. Set-point segments: :func:`plateaus` splits a piecewise-constant set-point into segments and
-   :func:`tail_mean` averages a response over the end of one; the step metrics and any per-step
-   steady-state statistics build on them.
-2. Step-response metrics (:func:`step_metrics`): rise time (10-90 %), settling time (2 % band),
-   overshoot, steady-state error, ISE, IAE and total variation of the command. They are measured
-   from the value before the step (responses need not start at 0), optionally on a smoothed copy
-   (noisy responses), and a response that never reaches 90 % or never settles gets NaN and a
-   flag instead of an exception. On clean responses from 0 they agree with python-control's
-   ``step_info`` to within one sample (``step_info`` does not interpolate).
-3. Pose error and repeatability (seed 002 Eq. 18-20): :func:`pose_error`, :func:`repeatability`,
-   :func:`sigma_interval` (chi-square confidence interval of a standard deviation).
-4. Steady-state errors of a step trajectory (seed 000 Fig. 7 and 9): :func:`steady_state_errors`
-   per step and phase, :func:`steady_repeatability` over trials, :func:`steady_state_summary`.
-
-This module is a leaf: it imports numpy, pandas and scipy only. Judging the papers' numbers is
-:mod:`softact.reproduction`'s job.
-
-Examples
---------
 >>> import numpy as np
 >>> t = np.linspace(0, 10, 10001)
 >>> y = 20 + 60 * (1 - np.exp(-t))            # 20 -> 80 kPa first-order step, tau = 1 s
@@ -38,19 +20,11 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-__all__ = [
-    "Plateau",
-    "plateaus",
-    "tail_mean",
-    "StepMetrics",
-    "step_metrics",
-    "pose_error",
-    "sigma_bound",
-    "sigma_allowed",
-    "Repeatability",
-    "repeatability",
-    "sigma_interval",
-]
+__all__ = ["Plateau", "plateaus", "tail_mean", "StepMetrics", "step_metrics", "pose_error",
+           "sigma_bound", "sigma_allowed", "Repeatability", "repeatability", "sigma_interval",
+           "PHASES", "step_phases", "SteadyStep", "PhaseErrors", "SteadyStateErrors",
+           "steady_state_errors", "improvement_pct", "SteadyRepeatability", "steady_repeatability",
+           "steady_state_summary"]
 
 
 def _series(t, y, what: str = "y") -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +41,7 @@ def _series(t, y, what: str = "y") -> tuple[np.ndarray, np.ndarray]:
     return t, y
 
 
-# ---------------------------------------------------------------------------------------------
-# 1. set-point segments
+# ---------------------------------------------------------------------------- 1. set-point segments
 
 @dataclass(frozen=True)
 class Plateau:
@@ -83,9 +56,8 @@ class Plateau:
 
 
 def plateaus(t, target, atol: float = 1e-9) -> list[Plateau]:
-    """Split a piecewise-constant set-point into its constant segments.
-
-    ``previous`` is the value of the segment before (the segment's own value for the first).
+    """Split a piecewise-constant set-point into its constant segments (``previous``: the
+    value of the segment before, the segment's own for the first).
 
     >>> [(p.start, p.stop, p.value, p.previous) for p in plateaus([0, 1, 2, 3], [1, 1, 5, 5])]
     [(0, 2, 1.0, 1.0), (2, 4, 5.0, 1.0)]
@@ -116,17 +88,15 @@ def tail_mean(t, y, t_start: float, t_stop: float, window_s: float) -> float:
     return float(np.mean(y[sel]))
 
 
-# ---------------------------------------------------------------------------------------------
-# 2. step-response metrics
+# ------------------------------------------------------------------------- 2. step-response metrics
 
 @dataclass(frozen=True)
 class StepMetrics:
     """Step-response metrics (:func:`step_metrics`); times from the step instant.
 
-    ``reached_90`` is False (and ``rise_time_s`` NaN) when the response never reaches 90 % of
-    the step; ``settled`` is False (``settling_time_s`` NaN) when it is outside the band at the
-    end of the window. ``steady_state_error`` is ``target - tail mean`` (signed);
-    ``total_variation`` is NaN when no command was given.
+    Rise and settling times are NaN (``reached_90``, ``settled`` False) when the response never
+    reaches 90 % of the step or is outside the band at the end; ``steady_state_error`` is
+    ``target - tail mean``; ``total_variation`` is NaN without a command.
     """
 
     rise_time_s: float
@@ -163,8 +133,7 @@ def _interp_cross(t: np.ndarray, x: np.ndarray, i: int, level: float) -> float:
 
 def _rise(tw: np.ndarray, yn: np.ndarray, lo_lim: float, hi_lim: float
           ) -> tuple[float, float, float, bool]:
-    """``(t10, t90, rise time, reached)`` of a normalised response ``yn`` (0 before, 1 at the
-    final value); NaN times when it never reaches ``hi_lim``."""
+    """``(t10, t90, rise time, reached)`` of a response normalised to 0 before and 1 at the end."""
     up90 = _crossings_up(yn, hi_lim)
     if yn[0] >= hi_lim:
         t90 = float(tw[0])
@@ -182,8 +151,7 @@ def _rise(tw: np.ndarray, yn: np.ndarray, lo_lim: float, hi_lim: float
 
 
 def _settling(tw: np.ndarray, err: np.ndarray, band: float, t_step: float) -> tuple[float, bool]:
-    """Settling time after ``t_step`` into ``|err| <= band`` (the last entry interpolated), and
-    whether the response is in the band at the end."""
+    """Settling time into ``|err| <= band`` after ``t_step`` (interpolated), and whether it settled."""
     outside = np.flatnonzero(err > band)
     if outside.size == 0:
         return 0.0, True
@@ -207,37 +175,17 @@ def step_metrics(t, y, target: float, *, t_step: float | None = None, t_end: flo
                  y0: float | None = None, u=None, reference: str = "target",
                  settle_band: float = 0.02, rise_limits: tuple[float, float] = (0.1, 0.9),
                  tail_s: float | None = None, smooth: int = 1) -> StepMetrics:
-    """Metrics of a step from ``y0`` to ``target`` at ``t_step``.
+    """Metrics of a step from ``y0`` to ``target`` at ``t_step``: rise time, settling time,
+    overshoot, steady-state error, ISE, IAE and the command's total variation.
 
-    Parameters
-    ----------
-    t, y : array_like
-        Sample times (s, increasing) and response.
-    target : float
-        Set-point after the step.
-    t_step, t_end : float, optional
-        Analysis window ``[t_step, t_end]``; default the whole record.
-    y0 : float, optional
-        Value before the step; default the mean of the samples before ``t_step`` (if any), else
-        the first sample of the window.
-    u : array_like, optional
-        Command samples aligned with ``t``, for the total variation ``sum |u[k+1] - u[k]|``.
-    reference : {"target", "final"}
-        Value the band, overshoot and 90 % refer to: the set-point, or the response's own tail
-        mean (python-control's ``step_info`` convention).
-    settle_band : float
-        Half-width of the settling band as a fraction of the step size.
-    rise_limits : (float, float)
-        Fractions of the step defining the rise time.
-    tail_s : float, optional
-        Length of the window end averaged for the final value; default 10 % of the window.
-    smooth : int
-        Centred moving-average length (samples, odd) applied before the timing metrics and the
-        overshoot, for noisy responses; ISE and IAE always use the raw response.
-
-    Returns
-    -------
-    StepMetrics
+    Measured from the value before the step (default: the mean before ``t_step``, else the window's
+    first sample) over ``[t_step, t_end]``. ``reference="final"`` refers the band, overshoot and
+    90 % to the response's tail mean (python-control's ``step_info``) instead of the set-point;
+    ``settle_band`` and ``rise_limits`` are fractions of the step; ``tail_s`` the length averaged
+    for the final value (default 10 % of the window); ``smooth`` an odd moving-average length
+    applied before the timing metrics and the overshoot (ISE and IAE use the raw response); ``u``
+    the command, aligned with ``t``, for the total variation. A response that never reaches 90 %
+    or never settles gets NaN and a flag, not an exception.
     """
     t, y = _series(t, y)
     if reference not in ("target", "final"):
@@ -291,13 +239,10 @@ def _moving_average(y: np.ndarray, n: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
-# ---------------------------------------------------------------------------------------------
-# 3. pose error and repeatability (seed 002 Eq. 18-20)
+# --------------------------------------------- 3. pose error and repeatability (seed 002 Eq. 18-20)
 
 def pose_error(x_exp, y_exp, x_sim, y_sim) -> np.ndarray:
-    """Relative tip-position error E (%) of seed 002 Eq. 18.
-
-    ``E = ||(x_sim, y_sim) - (x_exp, y_exp)|| / ||(x_exp, y_exp)|| * 100``
+    """Relative tip-position error E (%) of seed 002 Eq. 18: ``||sim - exp|| / ||exp|| * 100``.
 
     >>> pose_error([16.57], [0.12], [17.1], [0.12]).round(2)
     array([3.2])
@@ -310,10 +255,7 @@ def pose_error(x_exp, y_exp, x_sim, y_sim) -> np.ndarray:
 
 
 def sigma_interval(sigma, n: int, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
-    """Chi-square confidence interval of a standard deviation from ``n`` samples.
-
-    ``sigma_low = s sqrt(nu / chi2_{(1+c)/2, nu})``, ``sigma_high = s sqrt(nu / chi2_{(1-c)/2, nu})``
-    with ``nu = n - 1`` (seed 002 Section 6.3).
+    """Chi-square confidence interval of a standard deviation from ``n`` samples (seed 002 6.3).
 
     >>> lo, hi = sigma_interval(0.35, 30)
     >>> round(float(lo), 4), round(float(hi), 4)
@@ -341,18 +283,13 @@ def sigma_bound(n: int) -> float:
 
 
 def sigma_allowed(n: float, whisker: float, median: float, iqr: float) -> dict:
-    """Largest sample standard deviation of ``n`` (even) errors in [0, ``whisker``] whose median
-    is ``median`` = 0 and whose upper quartile (the median of the upper half; the lower one is 0
-    with the median) is at most ``iqr``; and Popoviciu's bound without the quartile.
+    """Largest sample standard deviation of ``n`` (even) errors in [0, ``whisker``] with
+    median 0 and upper quartile at most ``iqr``; and Popoviciu's bound without the quartile.
 
-    Sorted, the errors x_1..x_n have ``zeros`` = n/2 + 1 zeros (median 0, errors >= 0); x up to
-    the upper quartile's position ``q3`` are at most ``iqr`` (``capped`` of them, from
-    ``first_capped``), the ``free`` others at most ``whisker``. The variance is convex, so its
-    largest value is at a corner of that box: ``m`` of the capped values at ``iqr`` and the
-    others 0, the free ones at ``whisker``.
+    Sorted, the errors have ``zeros`` = n/2 + 1 zeros; those up to the quartile's position ``q3``
+    are at most ``iqr`` (``capped``), the ``free`` others at most ``whisker``. The variance is
+    convex, so its maximum is at a corner of that box: ``m`` capped values at ``iqr``.
 
-    Examples
-    --------
     >>> r = sigma_allowed(30, 1.0, 0.0, 0.6)          # 16 zeros, x_17..x_23 <= 0.6, 7 free
     >>> round(r["bound"], 4), r["capped"], r["free"], r["m"]
     (0.4354, 7, 7, 3)
@@ -401,39 +338,14 @@ def repeatability(x, y, x_ref: float, y_ref: float, confidence: float = 0.95) ->
     return Repeatability(e.size, e, float(e.mean()), s, 3 * s, float(lo), float(hi), confidence)
 
 
-# ---------------------------------------------------------------------------------------------
-# 4. seed 000 steady-state errors of a position controller on a step trajectory
-#
-# Seed 000 (III-B, III-C) reports, for an up-down step trajectory, the steady-state absolute
-# position error with the transients excluded, split into the inflation and the deflation phase:
-# mean and maximum per phase, the improvement of one controller over another "computed from the
-# ratio of mean absolute errors", and, across repeated trials, the "mean steady-state standard
-# deviation" as repeatability. The functions below compute exactly these from the logged target
-# and measured position; they know nothing of the plant.
-
-__all__ += [
-    "PHASES",
-    "step_phases",
-    "SteadyStep",
-    "PhaseErrors",
-    "SteadyStateErrors",
-    "steady_state_errors",
-    "improvement_pct",
-    "SteadyRepeatability",
-    "steady_repeatability",
-    "steady_state_summary",
-]
-
+# ------------------------------------ 4. seed 000's steady-state errors of a step trajectory (III-B, C)
 #: The phases of an up-down step trajectory.
 PHASES = ("inflation", "deflation")
 
 
 def step_phases(targets, first: str = "inflation") -> np.ndarray:
-    """Phase of every step of a step trajectory from the direction of its set-point change.
-
-    A step above the previous one is ``"inflation"``, below it ``"deflation"``; a step equal to
-    the previous one keeps its phase; the first step gets ``first`` (seed 000's trajectories
-    start at the bottom of the inflation, 3.5 mm).
+    """Phase of every step from the direction of its set-point change: up ``"inflation"``,
+    down ``"deflation"``, equal keeps the phase; the first step gets ``first``.
 
     >>> step_phases([3.5, 4.5, 5.5, 4.5, 3.5]).tolist()
     ['inflation', 'inflation', 'inflation', 'deflation', 'deflation']
@@ -457,12 +369,8 @@ def step_phases(targets, first: str = "inflation") -> np.ndarray:
 
 @dataclass(frozen=True)
 class SteadyStep:
-    """Steady-state statistics of one step (errors are measured minus target).
-
-    ``n`` samples lie in the steady-state window; ``mean_abs``/``max_abs`` are the mean and
-    maximum absolute error over them, ``mean_error`` the signed mean (positive: overshoot) and
-    ``std`` their sample standard deviation (``ddof=1``; NaN for fewer than 2 samples), the
-    scatter of the measured position while the target is held.
+    """Steady-state statistics of one step's ``n`` samples (errors: measured minus target):
+    mean and largest absolute error, signed mean, and standard deviation (``ddof=1``).
     """
 
     index: int
@@ -479,11 +387,8 @@ class SteadyStep:
 
 @dataclass(frozen=True)
 class PhaseErrors:
-    """One phase's steady-state errors, over the steady-state samples of all its steps.
-
-    ``mean_abs`` and ``max_abs`` pool the samples of the phase's steps (steps with equal sample
-    counts make ``mean_abs`` the mean of the step means); ``mean_std`` is the mean of the steps'
-    standard deviations (steps with fewer than 2 samples left out).
+    """One phase's steady-state errors, pooled over its steps' samples; ``mean_std``: the
+    mean of the steps' standard deviations.
     """
 
     phase: str
@@ -496,20 +401,8 @@ class PhaseErrors:
 
 @dataclass(frozen=True)
 class SteadyStateErrors:
-    """Steady-state errors of one trial: per step, per phase and the samples used.
-
-    Attributes
-    ----------
-    steps : tuple of SteadyStep
-    phases : dict of str -> PhaseErrors
-        ``"inflation"``, ``"deflation"`` and ``"all"`` (both phases together).
-    t, error, step : ndarray
-        The steady-state samples: time, signed error (measured - target) and step index.
-    settle_s : float
-        Seconds excluded after every set-point change.
-    window_s : float or None
-        Length of the steady-state window at the end of each step (``None``: all of the step
-        after ``settle_s``).
+    """Steady-state errors of one trial: per step, per phase (``"inflation"``,
+    ``"deflation"``, ``"all"``), and the samples used (time, signed error, step index).
     """
 
     steps: tuple
@@ -542,34 +435,13 @@ def _phase_errors(phase: str, steps: list, error: np.ndarray, step: np.ndarray) 
 def steady_state_errors(t, target, measured, *, settle_s: float = 2.5,
                         window_s: float | None = None, phases=None,
                         first: str = "inflation") -> SteadyStateErrors:
-    """Steady-state absolute position errors of a step trajectory (seed 000 Fig. 7 and 9).
+    """Steady-state position errors of a step trajectory (seed 000 Fig. 7 and 9).
 
-    The target is split into its constant steps (:func:`plateaus`). In each step the samples
-    from ``settle_s`` after the set-point change to the end of the step (or only the last
-    ``window_s`` seconds of it) are the steady state; missing measurements (NaN, e.g. camera
-    frames lost) are left out. Steps get their phase from :func:`step_phases`.
+    In each constant step (:func:`plateaus`) the samples from ``settle_s`` after the set-point
+    change to its end (or its last ``window_s`` seconds) are the steady state; NaN measurements
+    (frames lost) are left out. Steps get their phase from :func:`step_phases` (``first``) unless
+    ``phases`` gives one per step.
 
-    Parameters
-    ----------
-    t : array_like
-        Sample times (s), strictly increasing.
-    target, measured : array_like
-        Desired and measured position per sample (mm); ``measured`` may hold NaN.
-    settle_s : float
-        Transient excluded after each set-point change (s).
-    window_s : float, optional
-        Only the last ``window_s`` seconds of each step count.
-    phases : sequence of str, optional
-        Phase per step, overriding :func:`step_phases`.
-    first : str
-        Phase of the first step for :func:`step_phases`.
-
-    Returns
-    -------
-    SteadyStateErrors
-
-    Examples
-    --------
     >>> t = np.arange(8.0)                       # two 4 s steps, 1 Hz
     >>> target = [1, 1, 1, 1, 2, 2, 2, 2]
     >>> measured = [0, 0.5, 0.8, 1.2, 1, 2.5, 2.5, 1.9]
@@ -626,13 +498,15 @@ def steady_state_errors(t, target, measured, *, settle_s: float = 2.5,
                              None if window_s is None else float(window_s))
 
 
-def improvement_pct(reference: float, improved: float) -> float:
-    """Seed 000's improvement: ``100 (1 - improved / reference)`` from two mean absolute errors.
+def improvement_pct(reference: float, improved: float, *, check: bool = True) -> float:
+    """Seed 000's improvement ``100 (1 - improved / reference)`` of two mean absolute errors.
+
+    ``check=False`` takes any values (a zero or NaN reference gives what the division gives).
 
     >>> round(improvement_pct(2.79, 0.807), 1)
     71.1
     """
-    if not (math.isfinite(reference) and reference > 0 and math.isfinite(improved)):
+    if check and not (math.isfinite(reference) and reference > 0 and math.isfinite(improved)):
         raise ValueError(f"improvement_pct: expected a positive reference and a finite value, "
                          f"got {reference!r} and {improved!r}")
     return 100.0 * (1.0 - improved / reference)
@@ -640,13 +514,9 @@ def improvement_pct(reference: float, improved: float) -> float:
 
 @dataclass(frozen=True)
 class SteadyRepeatability:
-    """Mean steady-state standard deviation across repeated trials.
-
-    ``per_step`` is, for every step, the sample standard deviation (``ddof=1``) of the
-    steady-state errors of that step pooled over all trials (the scatter of the held position
-    within and between trials); ``phases`` maps ``"inflation"``, ``"deflation"`` and ``"all"``
-    to the mean of ``per_step`` over the steps of the phase. With a single trial there is no
-    repeatability: every value is NaN.
+    """Mean steady-state standard deviation over repeated trials: per step, the sample
+    standard deviation of its errors pooled over the trials, and its mean per phase; NaN for a
+    single trial.
     """
 
     n_trials: int
@@ -655,7 +525,7 @@ class SteadyRepeatability:
 
     @property
     def overall(self) -> float:
-        """The mean over all steps (seed 000's "overall mean steady-state standard deviation")."""
+        """Mean over all steps (seed 000's "overall mean steady-state standard deviation")."""
         return self.phases["all"]
 
 
@@ -672,15 +542,8 @@ def _same_steps(results) -> None:
 
 
 def steady_repeatability(results) -> SteadyRepeatability:
-    """Repeatability over trials of the same trajectory: mean steady-state standard deviation.
+    """Repeatability of trials of the same steps (:class:`SteadyRepeatability`).
 
-    Parameters
-    ----------
-    results : sequence of SteadyStateErrors
-        One per trial, all with the same steps (targets and phases).
-
-    Examples
-    --------
     >>> t = np.arange(6.0)
     >>> a = steady_state_errors(t, [1, 1, 1, 2, 2, 2], [1, 1.1, 0.9, 2, 2, 2], settle_s=1.0)
     >>> b = steady_state_errors(t, [1, 1, 1, 2, 2, 2], [1, 1.1, 1.1, 2, 2.2, 2.2], settle_s=1.0)
@@ -707,13 +570,9 @@ def steady_repeatability(results) -> SteadyRepeatability:
 
 
 def steady_state_summary(results) -> pd.DataFrame:
-    """Per phase over trials: the mean absolute error and its spread, the maximum, repeatability.
-
-    Rows ``inflation``, ``deflation``, ``all``; columns ``trials``, ``mean_abs_mm`` (mean over
-    trials of each trial's mean absolute error), ``mean_abs_sd_mm`` (its standard deviation
-    across trials, ``ddof=1``; NaN for one trial), ``mean_abs_min_mm``, ``mean_abs_max_mm``,
-    ``max_abs_mm`` (largest absolute error of any trial) and ``repeatability_mm``
-    (:func:`steady_repeatability`; NaN for one trial).
+    """Per phase (and ``all``) over trials: ``mean_abs_mm`` (mean of the trials' mean
+    absolute errors), its ``_sd`` (``ddof=1``), ``_min`` and ``_max``, ``max_abs_mm`` of any trial
+    and ``repeatability_mm`` (:func:`steady_repeatability`); NaN where one trial has none.
     """
     _same_steps(results)
     rep = steady_repeatability(results)

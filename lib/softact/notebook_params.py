@@ -6,8 +6,6 @@ meant for ``-y 'trajectories: [half]'`` or a parameter file (``-f``); :func:`lis
 accepts either, parsing a string that holds a JSON or YAML list, and stops with a message naming
 the parameter for anything else.
 
-Examples
---------
 >>> list_parameter("trajectories", '["half"]')
 ['half']
 >>> list_parameter("controllers", "[poly, mpi]", choices=("poly", "mpi", "mpi+pid"))

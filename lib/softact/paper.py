@@ -1,8 +1,6 @@
 """The seeds' published tables (``data/paper/*.csv``), the numbers quoted in their running text
 (``data/paper/seedNNN_text.csv``) and the models they define.
 
-Examples
---------
 >>> m = hbma_mpi()
 >>> m.n_p, m.n_d, m.scaling.x_max
 (28, 30, 0.2)
@@ -142,8 +140,6 @@ def quotes(seed: str, folder: str | Path | None = None) -> dict:
 def quoted(seed: str, key: str, folder: str | Path | None = None) -> Quote:
     """The number quoted in ``seed``'s text under ``key``.
 
-    Examples
-    --------
     >>> q = quoted("seed000", "mae_full_inflation_mpi")
     >>> q.value, str(q), q.section
     (0.807, '0.807 mm', 'III-B')

@@ -18,8 +18,6 @@ project's ``figures/``, which it regenerates. ``$SOFTACT_OUTPUT``, when set, red
 and results into ``$SOFTACT_OUTPUT/figures`` and ``$SOFTACT_OUTPUT/results`` (the test run
 uses ``build/ci``); ``$SOFTACT_FIGURES`` wins over it for the figures.
 
-Examples
---------
 >>> from softact import paths
 >>> (paths.project_root() / "pyproject.toml").is_file()
 True

@@ -13,8 +13,6 @@ differences such as OpenCV's CPU-dependent code paths (about 1e-7 relative in th
 that difference of a grid boundary. The numbers *printed* in titles and legends are the
 notebooks' to round.
 
-Examples
---------
 >>> import matplotlib
 >>> matplotlib.use("Agg")
 >>> import matplotlib.pyplot as plt
@@ -225,8 +223,6 @@ def snap(fig: plt.Figure) -> plt.Figure:
     """Round every plotted data coordinate of ``fig`` to ``2**-SNAP_BITS`` of its axis's data
     span, in place (see the module docstring); returns ``fig``.
 
-    Examples
-    --------
     >>> fig, ax = plt.subplots()
     >>> _ = ax.plot([0.0, 2.0], [0.0, 0.3 + 1e-9])
     >>> snap(fig).axes[0].lines[0].get_ydata().tolist()     # 0.3 to a grid of 2**-16

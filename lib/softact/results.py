@@ -5,8 +5,6 @@ NAME, "values": {...}, "tables": {"TABLE": "NAME.TABLE.csv"}}``: ``values`` plai
 written as ``null``), each table a CSV next to it whose column names carry units.
 :func:`load_results` reads it back (``None`` when the notebook has not run).
 
-Examples
---------
 >>> import tempfile
 >>> import pandas as pd
 >>> d = tempfile.mkdtemp()

@@ -17,8 +17,6 @@ def _units(model: MPIModel, args: argparse.Namespace) -> tuple[ColumnUnit, Colum
     """Input and output units: ``--input-unit``/``--output-unit``, else the ones the model
     records (``provenance.data.input_unit``), else what its data columns' names say.
 
-    Examples
-    --------
     >>> m = MPIModel(r=[0.0], w=[1.0], provenance={"data": {"input_col": "meas_pres_DF",
     ...                                                     "output_col": "angle_deg"}})
     >>> args = argparse.Namespace(input_unit=None, output_unit=None)

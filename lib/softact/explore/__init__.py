@@ -20,8 +20,6 @@ same functions to ipywidgets controls, so a slider only changes the inputs.
 
 Their public names are re-exported here: the notebooks call them as ``explore.NAME``.
 
-Examples
---------
 >>> from softact import explore, paper
 >>> view = explore.mpi_view(paper.hbma_mpi(), [0.12, 0.0], target_mm=6.0)
 >>> explore.describe_mpi_view(view).startswith("after 0 -> 0.12 -> 0 bar")

@@ -6,8 +6,6 @@ grid's heat map (:func:`grid_heat`); :func:`plot_grid_cell` draws it and
 sets, :func:`grid_renderer` is the render function over named grids and :func:`grid_explorer`
 the widgets.
 
-Examples
---------
 >>> t = pd.DataFrame({"n_p": [1, 2, 2], "n_d": [0, 0, 1], "rmse": [0.5, 0.2, 0.3],
 ...                   "candidate": True})
 >>> grid_heat(t).to_numpy().tolist()
@@ -85,8 +83,6 @@ def grid_heat(table: pd.DataFrame, by: str = "rmse", candidates: bool = False) -
     """Lowest finite ``by`` per (n_p, n_d) over every other setting and start of a grid table
     (``candidates``: of its candidate fits only, NaN in a cell without one).
 
-    Examples
-    --------
     >>> t = pd.DataFrame({"n_p": [1, 1, 2], "n_d": [0, 0, 1], "rmse": [0.5, 0.2, float("nan")],
     ...                   "candidate": [True, False, False]})
     >>> h = grid_heat(t)
@@ -183,8 +179,6 @@ def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
     (C) residuals against the input; (D) the grid's heat map (``n_p`` across, ``n_d`` up, as
     notebook 02 draws it) with this cell boxed.
 
-    Examples
-    --------
     >>> from softact.hysteresis.models import Scaling
     >>> table = pd.DataFrame({"n_p": [1, 2], "n_d": [0, 0], "start_index": [0, 0],
     ...     "rmse": [0.5, 0.2], "r_scheme": "uniform", "d_scheme": "uniform", "lam_play": 0.0,

@@ -4,8 +4,6 @@
 (its loading and unloading sides), its dips, the target's roots and the command each inverse
 picks; :func:`plot_mpi_view` draws it and :func:`describe_mpi_view` says it in one line.
 
-Examples
---------
 >>> from softact import paper
 >>> view = mpi_view(paper.hbma_mpi(), [0.12, 0.0], target_mm=6.0)
 >>> view.history_bar, view.roots_bar.size >= 1, bool(view.exact_met)
@@ -168,8 +166,6 @@ def _history_text(view: MPIView) -> str:
 def describe_mpi_view(view: MPIView, x_unit: str = "bar", y_unit: str = "mm") -> str:
     """One line: the state, its reach and dips, the target's roots and both commands.
 
-    Examples
-    --------
     >>> from softact import paper
     >>> print(describe_mpi_view(mpi_view(paper.hbma_mpi(), [], target_mm=30.0)))
     ... # doctest: +NORMALIZE_WHITESPACE
@@ -197,8 +193,6 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
     """(A) the history and the branch from its state with the dips shaded, the target, its roots
     and both commands; (B) the same around the target's roots.
 
-    Examples
-    --------
     >>> from softact import paper
     >>> fig = plot_mpi_view(mpi_view(paper.hbma_mpi(), [0.192, 0.0], target_mm=6.1))
     >>> [ax.get_title()[:3] for ax in fig.axes]

@@ -6,8 +6,6 @@
 and :func:`describe_replay` show it, and :func:`replay_renderer` is the explorer's render
 function over a table of trials.
 
-Examples
---------
 >>> t = pd.DataFrame({"controller": ["mpi", "poly"], "trial": [0, 0],
 ...                   "status": ["complete", "complete"]})
 >>> pick_trial(t, "poly").controller
@@ -72,8 +70,6 @@ def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
     """The first complete trial of ``controller`` in a :func:`find_trials` table; else the first
     complete trial of any controller; else the first trial.
 
-    Examples
-    --------
     >>> t = pd.DataFrame({"controller": ["mpi", "mpi", "poly"], "trial": [0, 1, 0],
     ...                   "status": ["error", "complete", "complete"]})
     >>> int(pick_trial(t).trial), pick_trial(t, "pid").controller
@@ -180,8 +176,6 @@ def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
     """The trial's sample at time ``t_s`` (the last one at or before it; the first before the
     first sample) and the last command the controller gave by then.
 
-    Examples
-    --------
     >>> log = pd.DataFrame({"t_s": [0.0, 0.5, 1.0], "step": [0, 0, 1],
     ...                     "h_target_mm": [3.5, 3.5, 4.5], "p_cmd_bar": [0.02, 0.02, 0.04],
     ...                     "p_meas_bar": [0.0, 0.02, 0.03], "h_mm": [3.3, 3.6, 3.9],
@@ -211,8 +205,6 @@ def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
 def describe_replay(replay: Replay, t_s: float) -> str:
     """One line: the trial and its sample at ``t_s``.
 
-    Examples
-    --------
     >>> log = pd.DataFrame({"t_s": [0.0, 1.0], "step": [0, 1], "h_target_mm": [3.5, 4.5],
     ...                     "p_cmd_bar": [0.02, 0.04], "p_meas_bar": [0.0, 0.03],
     ...                     "h_mm": [3.3, 3.9], "error_mm": [-0.2, -0.6]})
@@ -236,8 +228,6 @@ def plot_replay(replay: Replay, t_s: float) -> Figure:
     """Target and measured position, commanded and measured pressure, and the position error
     against time, drawn solid up to ``t_s`` (faint after), with a cursor at ``t_s``.
 
-    Examples
-    --------
     >>> log = pd.DataFrame({"t_s": [0.0, 1.0, 2.0], "step": [0, 1, 1],
     ...                     "h_target_mm": [3.5, 4.5, 4.5], "p_cmd_bar": [0.02, 0.04, 0.04],
     ...                     "p_meas_bar": [0.0, 0.03, 0.04], "h_mm": [3.3, 3.9, 4.4],

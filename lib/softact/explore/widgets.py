@@ -4,8 +4,6 @@
 PNG image widget with a state line a browser test reads (:data:`STATE_CLASS`);
 :func:`figure_digest` hashes the data a figure draws, :func:`figure_png` renders it.
 
-Examples
---------
 >>> fig = Figure()
 >>> _ = fig.subplots().plot([0, 1], [0, 1])
 >>> len(figure_digest(fig)), figure_png(fig)[:4]
@@ -32,8 +30,6 @@ STATE_CLASS = "softact-explorer-state"
 def figure_digest(fig: Figure) -> str:
     """Short hash of the data a figure draws: every line's points and every patch's path.
 
-    Examples
-    --------
     >>> fig = Figure()
     >>> ax = fig.subplots()
     >>> _ = ax.plot([0, 1], [0, 1])
@@ -56,8 +52,6 @@ def figure_png(fig: Figure) -> bytes:
     """The figure as PNG bytes, cropped to what it draws, as a notebook shows a figure; a
     figure made with pyplot is closed (an explorer makes one per redraw).
 
-    Examples
-    --------
     >>> fig = Figure()
     >>> _ = fig.subplots().plot([0, 1], [0, 1])
     >>> figure_png(fig)[:8]

@@ -1,21 +1,11 @@
-"""Seed 000 (Sowaruth and Herzig): its settings, trajectories, data sources, controller choices
-and experiments (II-B to II-E, III-B, III-C), over the shared trial runner.
+"""Seed 000 (Sowaruth and Herzig): settings, trajectories, models, controllers and studies.
 
-:class:`Seed000Setup` holds the paper's settings once (bisection tolerance and cap, set-point
-range, trajectory range, sample rate, characterisation loops); every function here takes its
-values from :data:`SETUP` unless given others. Seed 000's two trajectories are
-:func:`seed000_full` (3.5 -> 20.5 -> 3.5 mm in 1 mm steps, 5 s each) and :func:`seed000_half`
-(3.5 -> 10.5 -> 3.5 mm). The controllers are built from fitted models only
-(:func:`fit_controller_models` identifies them from a characterisation log;
-:func:`load_controller_models` reads model JSON files): nothing here knows the twin's parameters.
-:func:`run_trials` runs one of them over a trajectory with seed 000's settings
-(:func:`softact.protocols.trials.run_trials`). The published model's studies
-(:func:`published`, :func:`inverse_study`, :func:`bisection`...) and the summaries of the
-notebooks' fits and trials (:func:`fit`, :func:`trial_full`...) give the reproduction rows
-their numbers.
+:data:`SETUP` holds the paper's settings (II-B to II-E); the controllers are built from fitted
+models only (:func:`fit_controller_models`, :func:`load_controller_models`) and run over the shared
+trial runner (:func:`run_trials`). The published model's studies (:func:`published`,
+:func:`bisection`...) and the summaries of notebooks 02 and 03 (:func:`fit`, :func:`trial_full`...)
+give the reproduction rows their numbers.
 
-Examples
---------
 >>> import tempfile
 >>> from softact import paper
 >>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz
@@ -33,7 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -67,26 +57,8 @@ __all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_traject
 
 @dataclass(frozen=True)
 class Seed000Setup:
-    """Seed 000's settings, stated once.
-
-    Attributes
-    ----------
-    eps_mm : float
-        Tolerance of the bisection inverse (II-E: 0.05 mm).
-    max_iter : int
-        Iteration cap of the bisection (64).
-    p_range_bar : (float, float)
-        Set points the controllers and the host accept (0-0.25 bar).
-    h_range_mm : (float, float)
-        Targets of the full trajectory (3.5-20.5 mm; the half one goes to 10.5 mm).
-    rate_hz : float
-        Sample rate of the rig (about 7.5 Hz).
-    loops_bar : tuple of float
-        Peak pressures of the six characterisation loops (II-B).
-    step_bar, dwell_s : float
-        Pressure step of the characterisation and the hold of every step (5 s, also every
-        trajectory step).
-    """
+    """Seed 000's settings: bisection tolerance (mm) and cap, set-point range (bar), the full
+    trajectory's range (mm), sample rate (Hz), characterisation loops' peaks and step (bar), hold (s)."""
 
     eps_mm: float = 0.05
     max_iter: int = 64
@@ -98,8 +70,7 @@ class Seed000Setup:
     dwell_s: float = 5.0
 
     def staircase(self) -> excitation.Staircase:
-        """The characterisation protocol (II-B): the loops in steps held ``dwell_s``, the peak
-        ``dwell_s`` more.
+        """The characterisation protocol (II-B), the peak of every loop held twice as long.
 
         >>> SETUP.staircase().duration_s
         1640.0
@@ -136,20 +107,9 @@ def get_trajectory(spec: str, dwell_s: float = SETUP.dwell_s) -> Trajectory:
 # ----------------------------------------------------------------------------- models
 @dataclass(frozen=True)
 class ControllerModels:
-    """The fitted models the controllers are built from.
-
-    Attributes
-    ----------
-    mpi : MPIModel
-        Pressure (bar) -> position (mm), inverted by :class:`MPIFeedforward`.
-    poly : PolyModel
-        ``P(H)``: pressure (bar) from position (mm), used by :class:`PolyFeedforward`.
-    h_range : (float, float)
-        Positions the models were identified on (mm); targets outside are clamped.
-    source : str
-        Where the models came from.
-    details : dict
-        Fit statistics and the candidates tried (for the notebook).
+    """The fitted models the controllers are built from: the MPI model (bar -> mm), ``P(H)``
+    (mm -> bar), the positions they were identified on (mm; targets outside are clamped), where they
+    came from, and the fit's statistics.
     """
 
     mpi: MPIModel
@@ -185,33 +145,11 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
                           preprocess_config=None, progress: bool = False) -> ControllerModels:
     """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
 
-    The log is preprocessed (:func:`softact.identify.preprocess.preprocess`: transients out, smoothing,
-    resampling, input hold); ``P(H)`` is the degree-``degree`` polynomial of the measured
-    pressure against position (:func:`softact.identify.fit_poly`); the MPI model is the
-    lowest-RMSE successful fit (:func:`softact.identify.fit_mpi`, convex start) among
-    ``candidates``. Dips in a candidate's branches are reported (its deepest dip and the most
-    roots a target has, from a quick :func:`~softact.hysteresis.invertibility.invertibility` report), not held
-    against it: both inverses meet every target the model can reach.
-
-    Parameters
-    ----------
-    log_path : path
-        CSV with ``t_s``, ``p_meas_bar``, ``h_mm`` (and ``p_cmd_bar`` for the settle test), or a
-        run folder holding one.
-    eps : float
-        Bisection tolerance (mm) for the candidates' reports.
-    candidates : sequence of (n_p, n_d, lambda)
-        MPI configurations to try.
-    degree : int
-        Degree of ``P(H)``.
-    preprocess_config : PreprocessConfig, optional
-    progress : bool
-        tqdm bar over the candidates.
-
-    Raises
-    ------
-    ValueError
-        If no candidate fit succeeds (the message lists the statuses).
+    The log (a CSV or a run folder) is preprocessed; ``P(H)`` is the degree-``degree`` polynomial
+    of pressure against position; the MPI model is the lowest-RMSE successful fit among
+    ``candidates`` (``(n_p, n_d, lambda)``). A candidate's dips (deepest, most roots of a target,
+    tolerance ``eps`` mm) are reported, not held against it: both inverses meet every reachable
+    target. Raises :class:`ValueError` when no candidate fit succeeds.
     """
     csv = find_run_csv(log_path)
     prep = preprocess(read_log(csv), preprocess_config or PreprocessConfig())
@@ -239,10 +177,7 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
 
 
 def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> ControllerModels:
-    """Read the two models from JSON (:func:`softact.hysteresis.models.load_model`).
-
-    The position range is the MPI model's output range (its scaling).
-    """
+    """Read the two models from JSON; the position range is the MPI model's output range."""
     mpi, poly = load_model(mpi_path), load_model(poly_path)
     if not isinstance(mpi, MPIModel):
         raise ValueError(f"{mpi_path}: expected an MPI or PI model, got {type(mpi).__name__}")
@@ -257,21 +192,16 @@ _SOURCES = ("auto", "files", "bundled", "characterise")
 
 
 def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
-                   characterisation_seed: int = 100, bundled_run: str = "",
-                   eps: float = SETUP.eps_mm,
+                   characterisation_seed: int = 100, bundled_run: str = "", eps: float = SETUP.eps_mm,
                    mpi_file: str | Path = "", poly_file: str | Path = "",
                    candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
-    """The controllers' models from the chosen source.
+    """The controllers' models from ``source``.
 
-    ``"files"``: ``mpi_file`` and ``poly_file`` (e.g. the models notebook 02 selected, passed by
-    ``make run``); ``"bundled"``: identified (:func:`fit_controller_models`) from a
-    characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
-    ``"characterise"``: record seed 000's characterisation
-    (:func:`softact.rig.characterise.characterise`) through ``port`` into
-    ``folder/characterisation`` (on ``sim://`` with noise seed ``characterisation_seed``) and
-    identify both models from it; ``"auto"``: the files when both are given, else ``"bundled"``
-    when there is a bundled run, else ``"characterise"``. No source is refused for dips in its
-    MPI model (the controllers handle them). The returned ``source`` says which was used and why.
+    ``"files"``: ``mpi_file`` and ``poly_file``; ``"bundled"``: identified from a run of
+    ``data/runs/`` (``bundled_run``, or the first); ``"characterise"``: seed 000's characterisation
+    recorded through ``port`` into ``folder/characterisation`` (noise seed ``characterisation_seed``
+    on ``sim://``) and identified; ``"auto"``: the files when both are given, else bundled when
+    there is a run, else characterise. The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
@@ -288,9 +218,7 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
             if source == "bundled":
                 raise
         else:
-            models = fit_controller_models(csv, **fit)
-            return ControllerModels(models.mpi, models.poly, models.h_range,
-                                    f"{why}identified from the {origin}", models.details)
+            return replace(fit_controller_models(csv, **fit), source=f"{why}identified from the {origin}")
         why += "no bundled characterisation run; "
     out = Path(folder) / "characterisation"
     res = characterise(trial_url(port, characterisation_seed if _base_seed(port, None) is not None
@@ -299,10 +227,8 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
     if res.status != "complete":
         raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
                            f"{res.meta.get('message', '')} (log kept in {out})")
-    models = fit_controller_models(out, **fit)
-    return ControllerModels(models.mpi, models.poly, models.h_range,
-                            f"{why}identified from a characterisation recorded on {res.meta['port']}",
-                            models.details)
+    return replace(fit_controller_models(out, **fit),
+                   source=f"{why}identified from a characterisation recorded on {res.meta['port']}")
 
 
 def _file_record(path: Path) -> dict:
@@ -312,24 +238,12 @@ def _file_record(path: Path) -> dict:
 
 def record_models(models: ControllerModels, folder: str | Path, *,
                   eps: float = SETUP.eps_mm) -> dict:
-    """Save the controllers' models into ``folder`` and describe them, so that runs are traceable.
+    """Save the models into ``folder`` and describe them in ``models.json``, so that runs are traceable.
 
-    Writes ``mpi_model.json`` and ``poly_model.json`` (:meth:`ControllerModels.save`) and
-    ``models.json`` (``schema_version`` 1) holding the returned record.
+    The record: ``source``; ``mpi`` and ``poly``: ``file``, ``sha256``, size (``n_p``, ``n_d`` or
+    ``degree``) and the fit's RMSE (``None`` for a published model); ``h_range_mm``; the MPI model's
+    ``invertibility`` (tolerance ``eps`` mm); ``record``: the path of ``models.json``.
 
-    Returns
-    -------
-    dict
-        ``source`` (where the models came from); ``mpi``: ``file`` (absolute path), ``sha256``,
-        ``kind``, ``n_p``, ``n_d`` and the fit's ``rmse_mm``; ``poly``: ``file``, ``sha256``,
-        ``degree`` and ``rmse_bar`` (RMSEs as the models' provenance records them, ``None``
-        where it does not, e.g. for a published model); ``h_range_mm``; ``invertibility``: the
-        MPI model's report (:meth:`~softact.hysteresis.models.MPIModel.invertibility`, tolerance ``eps``
-        mm): ``monotone``, ``deepest_dip_mm``, ``max_roots`` and its ``summary`` text;
-        ``record``: the path of ``models.json``.
-
-    Examples
-    --------
     >>> import json, tempfile
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
@@ -370,13 +284,10 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     p_range=SETUP.p_range_bar, dt: float = 1 / SETUP.rate_hz):
     """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
 
-    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"`` with
-    ``eps``, ``max_iter``; :class:`MPIFeedforward`) and accepts any MPI model: targets it cannot
-    reach from its state are clamped and counted, dips are reported. ``pid_gains`` are
-    ``(kp, ki, kd)`` of the PID on the camera position (bar per mm, bar per mm s, bar s per mm);
-    its correction is limited to +-0.05 bar. The default is gentle: near the snap-through (where
-    a fraction of a millibar moves the apex by millimetres) more integral action overshoots by
-    several millimetres.
+    The MPI feedforward uses ``inverse`` (``"exact"``, or seed 000's ``"bisection"`` with ``eps``
+    and ``max_iter``); unreachable targets are clamped and counted. ``pid_gains`` (bar/mm, bar/(mm s),
+    bar s/mm) act on the camera position, the correction limited to +-0.05 bar; the default is
+    gentle, as more integral action overshoots by millimetres near the snap-through.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
@@ -384,9 +295,8 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
     >>> type(ctrl).__name__, ctrl.inverse
     ('MPIFeedforward', 'bisection')
     """
-    lo, hi = models.h_range
     if kind == "poly":
-        return PolyFeedforward(models.poly, h_range=(lo, hi), p_range=p_range)
+        return PolyFeedforward(models.poly, h_range=tuple(models.h_range), p_range=p_range)
     if kind in ("mpi", "mpi+pid"):
         ff = MPIFeedforward(models.mpi, inverse=inverse, eps=eps, max_iter=max_iter,
                             target_range=target_range)
@@ -399,8 +309,7 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
 
 def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *,
                setup: Seed000Setup = SETUP, **kwargs) -> Experiment:
-    """:func:`softact.protocols.trials.run_trials` with seed 000's set-point range and sample
-    rate (``setup``); the other arguments as there."""
+    """:func:`softact.protocols.trials.run_trials` with ``setup``'s set-point range and rate."""
     return _trials.run_trials(controller, trajectory, port, p_range_bar=setup.p_range_bar,
                               rate_hz=setup.rate_hz, **kwargs)
 
@@ -410,35 +319,11 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
                         noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
                         loops=SETUP.loops_bar, step: float = SETUP.step_bar,
                         dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
-    """A characterisation log made by driving a known MPI model through seed 000's protocol.
+    """A characterisation log of a known MPI model (default the published one) driven
+    through seed 000's protocol at ``rate_hz``, with seeded Gaussian noise on the measured pressure
+    and position; columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
 
-    The staircase of :func:`softact.identify.excitation.staircase` is sampled at ``rate_hz`` (seed 000:
-    about 7.5 Hz); the model (default :func:`softact.paper.hbma_mpi`) turns the commanded
-    pressure into the position; seeded Gaussian sensor noise is added to both measured columns.
-
-    Parameters
-    ----------
-    model : MPIModel, optional
-        Pressure (bar) to position (mm) model; default the published one.
-    rate_hz : float
-        Sampling rate.
-    noise_p_bar, noise_h_mm : float
-        Standard deviations of the pressure-sensor and position noise.
-    seed : int
-        Seed of the noise.
-    loops, step, dwell_s : optional
-        Protocol, as in :func:`softact.identify.excitation.staircase`.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
-
-    Examples
-    --------
     >>> frame = published_model_log(seed=1)
-    >>> list(frame.columns)
-    ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'loop']
     >>> len(frame), round(float(frame.h_mm.max()), 1)
     (12300, 25.8)
     """
@@ -466,29 +351,10 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
                          **generate) -> tuple[Path, str]:
     """The characterisation log to identify from, and a sentence saying where it came from.
 
-    Parameters
-    ----------
-    source : {"auto", "bundled", "generated"}
-        ``"bundled"``: a run folder of ``data/runs/`` (``run``, or the first one with a CSV that
-        has ``columns``); ``"generated"``: :func:`published_model_log` written to
-        ``folder/published_model_characterisation.csv``; ``"auto"``: bundled when there is
-        such a run, else generated.
-    run : str
-        Name of the bundled run folder ("" for the first suitable one).
-    folder : path, optional
-        Where a generated log is written (default ``build/identify``).
-    columns : tuple of str
-        Columns the log must have.
-    **generate
-        Arguments of :func:`published_model_log` (noise levels, seed, ...).
+    ``source``: ``"bundled"``, a run of ``data/runs/`` (``run``, or the first with ``columns``);
+    ``"generated"``, :func:`published_model_log` (arguments ``generate``) written into ``folder``
+    (default ``build/identify``); ``"auto"``, bundled when there is such a run, else generated.
 
-    Raises
-    ------
-    ValueError
-        If ``source="bundled"`` and no suitable run exists, or ``source`` is unknown.
-
-    Examples
-    --------
     >>> import tempfile
     >>> path, origin = characterisation_csv("generated", folder=tempfile.mkdtemp(), seed=4)
     >>> path.name, origin.startswith("generated")
@@ -505,9 +371,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
             except (ValueError, FileNotFoundError) as exc:
                 problems.append(str(exc))
         if source == "bundled":
-            raise ValueError(f"no bundled run with columns {list(columns)} in "
-                             f"{paths.runs_dir()}" + (f": {'; '.join(problems)}" if problems
-                                                      else ""))
+            detail = f": {'; '.join(problems)}" if problems else ""
+            raise ValueError(f"no bundled run with columns {list(columns)} in {paths.runs_dir()}{detail}")
     out = Path(folder) if folder is not None else paths.build_dir() / "identify"
     out.mkdir(parents=True, exist_ok=True)
     path = out / "published_model_characterisation.csv"
@@ -535,17 +400,15 @@ def branch(model, state, x_bar) -> np.ndarray:
     return model.scaling.y_from_n(yn)
 
 
-def inverse_study(model=None, eps_mm: float = SETUP.eps_mm,
-                  max_iter: int = SETUP.max_iter,
+def inverse_study(model=None, eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter,
                   sweep_step_mm: float = 0.01, n_grid: int = 2001) -> dict:
     """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it.
 
-    Along seed 000's full-inflation trajectory from the demagnetised state, and along a slowly
-    rising target sweep (3.5 -> 20.5 mm in ``sweep_step_mm``): for every command, whether the
-    target lies between the outputs at the ends of the pressure range from the current state
-    (then a sign change brackets it and the bisection must meet ``eps``), whether it converged,
-    its iterations, and how many roots the target has on the branch (sign changes on a grid of
-    ``n_grid`` pressures). Also the commanded pressure's reversals and largest jump on the sweep.
+    Along the full-inflation trajectory and a slow rising sweep (3.5 -> 20.5 mm in
+    ``sweep_step_mm``), from the demagnetised state, for every command: whether the target lies
+    between the branch's ends (then the bisection must converge), whether it did, its iterations
+    and the target's roots on a grid of ``n_grid`` pressures; on the sweep also the command's
+    reversals and largest jump.
     """
     model = model if model is not None else paper.hbma_mpi()
     xs = np.linspace(model.scaling.x_min, model.scaling.x_max, n_grid)
@@ -577,8 +440,7 @@ def inverse_study(model=None, eps_mm: float = SETUP.eps_mm,
 
 @lru_cache(maxsize=None)
 def _models() -> tuple:
-    """The published MPI model and P(H), and loop 1 of the MPI model (pressure, inflation and
-    deflation branches)."""
+    """The published MPI model and P(H); loop 1's pressures, inflation and deflation branches."""
     mpi, poly = paper.hbma_mpi(), paper.hbma_poly()
     x = np.linspace(mpi.scaling.x_min, mpi.scaling.x_max, 4001)
     up, s_top = mpi.predict(x)
@@ -588,12 +450,9 @@ def _models() -> tuple:
 
 @lru_cache(maxsize=None)
 def published() -> dict:
-    """The published models' numbers: P(H)'s RMSE against the MPI model on the characterisation
-    staircase, its degree and where it falls (also as a share of that RMSE), Tables II-III's
-    counts, decimals and near-zero weights, the position span, and loop 1's peak and ends.
+    """The published models' numbers: P(H)'s RMSE against the MPI model on the staircase and
+    where it falls, Tables II-III's counts, decimals and near-zero weights, loop 1's peak and ends.
 
-    Examples
-    --------
     >>> r = published()
     >>> round(r["poly_rmse_bar"], 4), round(r["fall_from"], 2), round(r["fall_share"], 2)
     (0.0159, 9.97, 0.2)
@@ -717,8 +576,7 @@ def run_plan(controllers, inverses, models: ControllerModels,
 
 
 def trials_summary(trajectory: str, label: str, exp: Experiment, inverse: str | None) -> str:
-    """What one controller's trials did: complete and clamped, the inverse's work per command,
-    and a line for every incomplete trial."""
+    """One controller's trials: complete, clamped, the inverse's work per command, failures."""
     its = np.concatenate([t.iterations for t in exp.trials])
     what = "bisection iterations" if inverse == "bisection" else "pieces walked"
     extra = f"; {what} per command: median {np.median(its):.0f}, max {its.max()}" if its.size else ""
@@ -731,10 +589,9 @@ def trials_summary(trajectory: str, label: str, exp: Experiment, inverse: str | 
 
 @dataclass(frozen=True)
 class SteadyTables:
-    """Steady-state results of notebook 03's runs, keyed ``(trajectory, label)``: the per-trial
-    results, :func:`~softact.metrics.steady_state_summary` of each run with a complete trial,
-    and the tables it saves (``summary.csv``: ``tidy``; ``steps.csv``: every step of every
-    trial)."""
+    """Notebook 03's steady-state results by ``(trajectory, label)``: per trial, per run
+    (summary), and its ``summary.csv`` (``tidy``) and ``steps.csv`` tables.
+    """
 
     steady: dict
     summary: dict
@@ -777,8 +634,7 @@ def improvements(steady: dict, trajectory: str, better: str = "mpi",
 
 
 def improvement_lines(steady: dict, trajectories, labels) -> list[str]:
-    """Every controller's improvement over ``poly`` per trajectory and phase: mean, range and
-    standard deviation over the trials."""
+    """Every controller's improvement over ``poly`` per trajectory and phase, over the trials."""
     lines = []
     for tname in trajectories:
         for kind in [label for label in labels if label != "poly"]:
@@ -790,8 +646,7 @@ def improvement_lines(steady: dict, trajectories, labels) -> list[str]:
 
 
 def mpi_comparison(tables: SteadyTables, runs: dict, labels) -> str:
-    """Every MPI controller side by side: mean steady-state error per phase, full and half
-    inflation, its improvement over ``poly`` and the targets clamped over all trials."""
+    """The MPI controllers' mean errors and improvements per phase, and targets clamped."""
     def g3(v):
         return "n/a" if v is None or not np.isfinite(v) else f"{v:.3g}"
 
@@ -818,9 +673,8 @@ def _json(path: Path) -> dict | None:
 
 
 def fit(fit: str, grid: Path) -> dict | None:
-    """The ``mpi`` (grid-selected MPI model) or ``poly`` (P(H)) fit saved in the folder ``grid``
-    (``grid/best_model.json``, ``poly_p_of_h.json``), from its provenance: RMSE, unit,
-    configuration, and the data it was fitted to; ``None`` when either file is missing.
+    """The ``mpi`` (grid-selected) or ``poly`` fit saved by notebook 02 in ``grid``: RMSE, unit,
+    configuration and the data it was fitted to; ``None`` when a file is missing.
 
     >>> fit("mpi", Path("/nonexistent")) is None
     True
@@ -842,8 +696,7 @@ def fit(fit: str, grid: Path) -> dict | None:
 
 def _trial_tables(trials: Path, mpi_name: str, poly_name: str, trajectory: str) -> dict | None:
     """Notebook 03's ``steps.csv`` and ``summary.csv`` when they hold ``trajectory`` for both
-    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``
-    (or, for trials on the rig, ``twin``: the text that says so)."""
+    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``."""
     folder = Path(trials)
     if not ((folder / "steps.csv").is_file() and (folder / "summary.csv").is_file()):
         return None
@@ -878,8 +731,8 @@ def _trial_tables(trials: Path, mpi_name: str, poly_name: str, trajectory: str) 
 
 def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
                 poly_name: str = "poly") -> dict | None:
-    """Full inflation, one ``phase``: both controllers' mean and largest errors over the trials,
-    and in how many trials the MPI controller's mean error is not below P(H)'s."""
+    """Full inflation, one ``phase``: both controllers' mean and largest errors over the
+    trials, and in how many trials the MPI controller's mean error is not below P(H)'s."""
     tr, phase = _trial_tables(trials, mpi_name, poly_name, "full"), str(phase)
     if tr is None:
         return None
@@ -887,10 +740,8 @@ def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
     a, b = by.xs(mpi_name, level="controller"), by.xs(poly_name, level="controller")
     both = a.index.intersection(b.index)
     val = tr["val"]
-    return tr | {"mean_mpi": val(mpi_name, phase, "mean_abs_mm"),
-                 "mean_poly": val(poly_name, phase, "mean_abs_mm"),
-                 "max_mpi": val(mpi_name, phase, "max_abs_mm"),
-                 "max_poly": val(poly_name, phase, "max_abs_mm"),
+    return tr | {f"{m}_{c}": val(name, phase, f"{m}_abs_mm") for m in ("mean", "max")
+                 for c, name in (("mpi", mpi_name), ("poly", poly_name))} | {
                  "not_lower": int((a[both] >= b[both]).sum()),
                  "improvements": np.array([metrics.improvement_pct(b.loc[i], a.loc[i]) for i in both]),
                  "trials_text": f"{len(both)} trial" + ("" if len(both) == 1 else "s")}

@@ -24,8 +24,6 @@ For the reproduction rows: Eq. 12 as printed (:func:`eq12_printed`), Eq. 7's inv
 (:func:`pi_inverse`), and the numbers of notebook 08's saved runs (:func:`p2p`,
 :func:`tracking`...).
 
-Examples
---------
 >>> triangle([0.0, 2.5, 5.0, 7.5, 10.0], s=55.0, a=10.0, T=10.0).tolist()   # Eq. 18
 [55.0, 60.0, 65.0, 60.0, 55.0]
 >>> [c.name for c in SINE_CASES], TRIANGLE_CASES[1].axis
@@ -382,8 +380,6 @@ class PointMetrics:
 def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> PointMetrics:
     """Rise, reach and settling times, steady error and overshoot of a point-to-point run.
 
-    Examples
-    --------
     >>> t = np.arange(0, 5, 0.01)
     >>> y = A_D_MM + (np.exp(-3 * t)[:, None] * [-10.0, -30.0, 40.0])
     >>> r = Run("demo", t, np.tile(A_D_MM, (t.size, 1)), y, y, t, t, t, t, t[:, None] + 0 * y,
@@ -524,8 +520,6 @@ def p2p(name: str, results=None) -> dict | None:
     proposed controller's and the best fixed PID's (the basic gains or the best of the
     ``pid_grid``), and the fastest rise of any controller.
 
-    Examples
-    --------
     >>> from softact.results import Results
     >>> one = {"rise_s": 0.5, "reach_s": 0.6, "settle_all_s": 0.9,
     ...        "steady_error_mm": [0.1, 0.2, None], "off_curve_mm": 9.0}

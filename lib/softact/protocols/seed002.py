@@ -10,8 +10,6 @@ For the reproduction rows: studies of the paper's own tables (Table 8's error E 
 Table 9's intervals, Table 3's pump, the rule tables, the chambers' directions...), a Yeoh tube
 of the chamber's wall, and the numbers of notebook 07's saved runs (:func:`loop_step`...).
 
-Examples
---------
 >>> import numpy as np
 >>> from softact.control import PID
 >>> from softact.plants.pressure_loop import PressureLoopPlant
@@ -367,8 +365,6 @@ def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, pri
     """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding to
     ``resolution_mm`` (every corner of the box of half that size around them).
 
-    Examples
-    --------
     >>> r = pose_error_range(-11.41, -9.74, -11.8, -10.05, "4.12")
     >>> round(r["e"], 3), r["e_decimals"]          # |(0.39, 0.31)| / |(11.41, 9.74)|
     (3.321, 2)
@@ -384,8 +380,6 @@ def table8_scaling(folder: Path | None = None) -> dict:
     """Table 8's E recomputed (its range and mean), the printed E column's, and the uniform
     scale between the simulated and the experimental tips (:func:`scale_factor`).
 
-    Examples
-    --------
     >>> r = table8_scaling()
     >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
     (24, 3.056, 3.27)
@@ -405,8 +399,6 @@ def sigma_interval_range(sigma: str, n: float, level: float, end: int) -> dict:
     """The ``end`` (0 lower, 1 upper) of 6.3's chi-square interval of ``sigma`` from ``n``
     cycles at ``level`` %, and its range over sigma's printed rounding.
 
-    Examples
-    --------
     >>> r = sigma_interval_range("0.45", 30, 95, 1)
     >>> round(r["value"], 4), round(r["lo"], 4), r["dof"]
     (0.6049, 0.5982, 29)
@@ -421,8 +413,6 @@ def sigma_interval_range(sigma: str, n: float, level: float, end: int) -> dict:
 def table9_sigmas(folder: Path | None = None) -> dict:
     """Table 9's largest sigma (mm) and what 6.3's +-3 sigma band covers for normal errors.
 
-    Examples
-    --------
     >>> r = table9_sigmas()
     >>> r["sigma_max"], round(r["cover"], 2), round(r["worst"], 2)
     (0.72, 99.73, 2.16)
@@ -438,8 +428,6 @@ def step_integrals(t_r: float, ise: float, iae: float, step: float, level: float
     least 10 % of the ``step`` for the whole 10-90 % rise time ``t_r``), the largest IAE over a
     ``level`` seconds long (Cauchy-Schwarz, IAE^2 <= T ISE) and the shortest window for both.
 
-    Examples
-    --------
     >>> r = step_integrals(0.32, 4.21, 18.9, 60.0, 10.0)   # (6 kPa)^2 0.32 s; sqrt(10 x 4.21)
     >>> round(r["ise_min"], 2), round(r["iae_max"], 2), round(r["window"], 1)
     (11.52, 6.49, 84.8)
@@ -463,8 +451,6 @@ def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> d
     """What Table 3's pump fills in the rise time ``t_r`` (:func:`fill_volume_ml`) against what
     the ``accumulator`` (mL) and the twin's chamber need.
 
-    Examples
-    --------
     >>> r = fill_volume(0.32, 300.0)
     >>> round(r["volume_ml"], 1), round(r["factor"])
     (18.8, 16)
@@ -505,8 +491,6 @@ def pump_cubics(folder: Path | None = None) -> dict:
     """Eq. 6's cubics at Table 3's duties against Table 3 (worst miss relative to each
     coefficient's range, and the least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
 
-    Examples
-    --------
     >>> r = pump_cubics()
     >>> r["eq7_equal"], r["eq7_size"], round(r["worst"], 2), r["r2_max"]
     (20, 20, 0.71, 1.0)
@@ -547,8 +531,6 @@ def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
     """Table 1's uniaxial nominal stress (MPa) at ``stretch`` and at stretch 2, and their
     ratios to a data sheet's ``strength`` and 100 % ``modulus_100`` (MPa).
 
-    Examples
-    --------
     >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
     >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
     (0.35, 1.0, 0.2)
@@ -565,8 +547,6 @@ def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, off
     ``at`` kPa, the pressure a ``wall`` % strain needs, and how many times the ring's strain
     the printed one is (:func:`tube_pressure_kpa`).
 
-    Examples
-    --------
     >>> r = tube_strain(0.886, 7.4e-5, 190, 90, 3.5, 5, 10)
     >>> r["wall_mm"], round(r["strain_at"], 1), round(r["p_need"])
     (1.5, 5.5, 615)
@@ -587,8 +567,6 @@ def bending(a60: float, a80: float, length: float, folder: Path | None = None) -
     """Table 8's simulated single-chamber tips at 60 and 80 kPa, the angles a constant-curvature
     bend of ``length`` mm gives them, and the tip ratio the printed angles imply.
 
-    Examples
-    --------
     >>> r = bending(16, 82, 105)
     >>> round(r["tip60"], 2), round(r["angle60"]), round(r["ratio_angles"], 2)
     (17.1, 19, 4.34)
@@ -613,8 +591,6 @@ def rule_tables(folder: Path | None = None) -> dict:
     rows of large ``|e|`` (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
     cells are antisymmetric, dK(-e, -ec) = -dK(e, ec).
 
-    Examples
-    --------
     >>> r = rule_tables()
     >>> r["rules"], r["kp_nb"], r["kp_large_min"], r["ki_large_added"]
     (75, '4 raised, 0 lowered', -1.0, 4)
@@ -658,8 +634,6 @@ def chamber_tips(folder: Path | None = None) -> dict:
     chambers A, B and C at each pressure, and the largest departure of their spacing from
     120° (over all pressures, and over 70-90 kPa).
 
-    Examples
-    --------
     >>> r = chamber_tips()
     >>> r["a60"], round(r["b60"], 1), round(r["worst"], 1)
     ('0.4, -139.5, 126.0', -139.5, 25.5)
@@ -704,8 +678,6 @@ def loop_step(column: str, results=None) -> dict | None:
     """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): the value
     in ``column`` on the main plant, the reduction on the others as text, the plant's volumes.
 
-    Examples
-    --------
     >>> import pandas as pd
     >>> from softact.results import Results
     >>> t7 = pd.DataFrame({"plant": ["a", "a", "b", "b"], "controller": ["PID", "fuzzy PID"] * 2,
@@ -720,7 +692,8 @@ def loop_step(column: str, results=None) -> dict | None:
     pick = loop.pop("pick")
 
     def red(plant):
-        return (1 - pick(plant, "fuzzy PID")[column] / pick(plant, "PID")[column]) * 100
+        return metrics.improvement_pct(pick(plant, "PID")[column], pick(plant, "fuzzy PID")[column],
+                                       check=False)
 
     others = [f"{p}: {red(p):+.1f} %" for p in loop["plants"] if p != loop["main"]]
     return loop | {"pid": float(pick(loop["main"], "PID")[column]),

@@ -28,8 +28,6 @@ the trial's ``status`` says so.
 
 The runner knows no paper: the protocols pass their settings (set-point range, sample rate).
 
-Examples
---------
 >>> import tempfile
 >>> traj = step_trajectory(3.5, 5.5, dwell_s=2.0)
 >>> traj.targets.tolist(), traj.phases.tolist()[-1]
@@ -532,8 +530,6 @@ def sampled_loop(plant, decide: Callable[[int, object], float], n: int, *,
     Seed 001's control loop (:func:`softact.protocols.seed001.run_loop`) and seed 002's pressure
     loop (:func:`softact.protocols.seed002.run_pressure_loop`) run on it.
 
-    Examples
-    --------
     >>> class Tank:                      # a first-order plant: x <- x + 0.1 (u - x)
     ...     x = 0.0
     ...     def measure(self):

@@ -9,8 +9,6 @@ notebooks' results (:mod:`softact.results`); ``coverage`` checks that every numb
 seeds' texts is in a row or in a reasoned list of numbers that are not results. The numbers the
 rows compute with come from the modules of their topic (:mod:`softact.protocols.seed000`...).
 
-Examples
---------
 >>> from softact import reproduction
 >>> rows = reproduction.seed002.paper_rows()
 >>> sorted({r.kind for r in rows})[:2]

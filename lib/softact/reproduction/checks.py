@@ -7,8 +7,6 @@ numbers a row's text quotes. :func:`softact.reproduction.claims.build` turns ``o
 verdict: a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree``
 (``does not hold on the twin``) unless the row names another verdict for it.
 
-Examples
---------
 >>> round(improvement(2.79, 0.807, 71.0)["value"], 4)
 71.0753
 >>> bound(0.58, 0.5085)["ok"], bound(4.21, 11.52, "below")["ok"]
@@ -19,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+from softact.metrics import improvement_pct
 from softact.reproduction.common import LAB, half_unit, rounds_to as _rounds_to
 
 __all__ = ["CHECKS", "rounds_to", "overlaps_rounding", "improvement", "reduction_at_least",
@@ -29,8 +28,6 @@ def rounds_to(value, printed, scale=1.0) -> dict:
     """Whether ``scale x value`` rounds to ``printed`` at its printed precision; with lists,
     whether each value (times its scale, when ``scale`` is a list) rounds to its printed number.
 
-    Examples
-    --------
     >>> rounds_to(70.67, "71")["ok"], rounds_to(70.4, "71")["ok"], rounds_to(0.35, "1.05", 3)
     (True, False, {'ok': True, 'value': 1.05})
     >>> rounds_to([99.73, 2.16], ["99.7", "2.2"])["ok"]
@@ -49,8 +46,6 @@ def overlaps_rounding(lo: float, hi: float, printed: str) -> dict:
     """Whether some value in ``[lo, hi]`` (a result over its inputs' rounding) rounds to
     ``printed``: the two intervals overlap.
 
-    Examples
-    --------
     >>> overlaps_rounding(3.013, 3.299, "2.98")["ok"], overlaps_rounding(2.97, 3.1, "2.98")["ok"]
     (False, True)
     """
@@ -62,13 +57,11 @@ def overlaps_rounding(lo: float, hi: float, printed: str) -> dict:
 def improvement(before: float, after: float, printed: float, tol: float = 0.5) -> dict:
     """``100 (1 - after / before)`` against a printed percentage, within ``tol`` points.
 
-    Examples
-    --------
     >>> r = improvement(1.00, 0.78, 22)
     >>> round(r["value"], 2), r["ok"]
     (22.0, True)
     """
-    value = 100.0 * (1.0 - after / before)
+    value = improvement_pct(before, after, check=False)
     return {"ok": abs(value - printed) <= tol * (1 + 1e-9), "value": value}
 
 
@@ -86,15 +79,13 @@ def reduction_at_least(before: float, after: float, claimed: float, share: float
     direction and order of a claimed advantage on a twin. Below ``floor`` (both values) there is
     nothing to reduce: the row needs the lab's data.
 
-    Examples
-    --------
     >>> r = reduction_at_least(6.568, 6.548, 22)
     >>> round(r["value"], 1), r["ok"], r["needed"]
     (0.3, False, 11.0)
     >>> reduction_at_least(0.0005, 0.0025, 40, floor=0.01)["verdict"]
     "needs the lab's data"
     """
-    value = 100.0 * (1.0 - after / before)
+    value = improvement_pct(before, after, check=False)
     return (_untestable(floor, before, after) or {"ok": value >= share * claimed}) | {
         "value": value, "needed": share * claimed}
 
@@ -104,8 +95,6 @@ def suppressed(before: float, after: float, limit: float, floor: float | None = 
     suppressed). When ``before`` is already below ``floor`` there is nothing to suppress: the
     row needs the lab's data.
 
-    Examples
-    --------
     >>> suppressed(6.5, 1.8, 2.0)["ok"], suppressed(1.5, 1.8, 2.0)["ok"]
     (True, False)
     >>> suppressed(0.23, 0.12, 2.0, floor=2.0)["verdict"]
@@ -118,8 +107,6 @@ def bound(value, limit, side: str = "above", strict: bool = False) -> dict:
     """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit, value <
     limit when ``strict``) or ``"below"`` (value >= limit); with lists, each value by its limit.
 
-    Examples
-    --------
     >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"], bound([92, 100], [100, 120])["ok"]
     (True, False, True)
     >>> bound(10, 10)["ok"], bound(10, 10, strict=True)["ok"]
@@ -138,8 +125,6 @@ def bound(value, limit, side: str = "above", strict: bool = False) -> dict:
 def between(value: float, lo: float, hi: float) -> dict:
     """Whether ``lo <= value <= hi``.
 
-    Examples
-    --------
     >>> between(0.41, 0.4, 0.6)["ok"], between(0.39, 0.4, 0.6)["ok"]
     (True, False)
     """
@@ -150,8 +135,6 @@ def identity(a, b) -> dict:
     """Whether two numbers (to 1e-9 relative) or two labels are the same; with lists, each
     pair.
 
-    Examples
-    --------
     >>> identity(20.0, 2 * 10.0)["ok"], identity("ZO", "PS")["ok"], identity(["1", 2], ["1", 2.0])["ok"]
     (True, False, True)
     """
@@ -166,8 +149,6 @@ def identity(a, b) -> dict:
 def count(n: int, expected: int) -> dict:
     """Whether a count equals the printed one.
 
-    Examples
-    --------
     >>> count(24, 24)["ok"], count(75, 125)["ok"]
     (True, False)
     """
@@ -178,8 +159,6 @@ def reading(verdict: str) -> dict:
     """A verdict that is a reading of the paper's text (a cross-reference, a unit, a definition):
     the row's evidence quotes the passages; ``verdict`` is the row's verdict.
 
-    Examples
-    --------
     >>> reading("inconsistent within the paper")
     {'ok': None, 'verdict': 'inconsistent within the paper'}
     """

@@ -6,8 +6,6 @@ the arithmetic on them (``derive``), the function that computes the rest (``comp
 check that gives the verdict (``check``, ``check_args``); its texts are :meth:`str.format`
 templates over those numbers. The format is in ``docs/REPRODUCTION_LAYER.md``.
 
-Examples
---------
 >>> p = Printed("0.807", "mm")
 >>> f"{p}", f"{p:t}", f"{p:.1f}", p * 2
 ('0.807 mm', '0.807', '0.8', 1.614)
@@ -180,8 +178,6 @@ def build(seed: str, group: str | None = None, folder: str | Path | None = None,
     tables in ``folder`` (default ``data/paper/``); ``context`` goes to the compute functions
     that take it (``results=...``, a notebook's saved results).
 
-    Examples
-    --------
     >>> rows = build("seed002", "paper")
     >>> [r.verdict for r in rows if r.item == "the number of test points"]
     ['agrees']

@@ -8,8 +8,6 @@ as recomputed values) and the paper numbers it uses (``sources``: quote keys of
 :func:`softact.paper.quoted`, table names or ``TABLE:COLUMN``), which the coverage test counts.
 The vocabulary: ``docs/REPRODUCTION_LAYER.md``.
 
-Examples
---------
 >>> r = Row("seed 000", "III-B", "improvement", "71 %", "71.1 %", RECOMPUTED, AGREES,
 ...         "printed to the unit: +-0.5 percentage point", "1 - 0.807 / 2.79")
 >>> r.verdict, r.test

@@ -7,8 +7,6 @@ each into sections (and its printed tables, checked against their CSVs) and
 formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a structural context (:data:`STRUCTURAL`:
 references, citations, indices in formulas, digits of a name) need no listing.
 
-Examples
---------
 >>> [n.text for n in extract("E = 3.2 % at 90 kPa (Fig. 30), C10 = 0.886 and 7.40 × 10−5 MPa")]
 ['3.2', '90', '30', '10', '0.886', '7.40 × 10−5']
 >>> [n.why for n in extract("E = 3.2 % (Fig. 30), C10 = 0.886")]

@@ -5,8 +5,6 @@ published model; the ``grid`` rows notebook 02's fits (:data:`GRID_FOLDER`); the
 rows notebook 03's trials on the virtual rig (:data:`TRIALS_FOLDER`). The numbers come from
 :mod:`softact.protocols.seed000`; a row whose notebook has not run says ``not run``.
 
-Examples
---------
 >>> r = {r.item: r for r in paper_rows()}["overall steady-state standard deviation, full inflation"]
 >>> r.verdict, r.workbook_value.split(";")[0]
 ('unstated in the paper', 'mean of the phases 0.138 mm')

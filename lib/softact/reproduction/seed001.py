@@ -4,8 +4,6 @@ The ``paper`` rows check the paper's formulas against its own statements; the ``
 claims on the SBPSA twin from what notebook 08 saved (:data:`RESULTS`), with the numbers of
 :mod:`softact.protocols.seed001`.
 
-Examples
---------
 >>> {r.item: r.verdict for r in paper_rows()}["Eq. 7: weights of the inverse PI model"]
 'inconsistent within the paper'
 """

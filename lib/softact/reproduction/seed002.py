@@ -4,8 +4,6 @@ The ``paper`` rows recompute the paper's numbers from its own tables and text (t
 :mod:`softact.protocols.seed002`); the ``pressure_loop`` rows test Table 7's claims on the
 pressure-loop twin from what notebook 07 saved (:data:`RESULTS`).
 
-Examples
---------
 >>> rows = {r.item: r for r in paper_rows()}
 >>> r = rows["Table 8 row 2 (p_A/p_B/p_C = 0/60/0 kPa): error E of Eq. 18"]
 >>> r.paper_value, r.verdict
