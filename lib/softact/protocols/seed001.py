@@ -1,28 +1,13 @@
-"""Seed 001 (spatial bending actuator): its target, cases, controller choices and experiments
-(§3.2-3.4), in a control loop around the SBPSA twin (or a rig).
+"""Seed 001 (spatial bending actuator): target, cases, controllers and experiments (§3.2-3.4).
 
-The loop of seed 001 Fig. 2 runs at the motion-capture rate: read the valve pressure and the
-tip position, form the Eq. 13 errors with the :class:`~softact.control.compensator.Compensator`
-(polynomial compensator ``Y^{-1}`` with the weight matrix ``F``, then the hysteresis compensator
-``H^{-1}``), let the controller turn the compensated error into a pressure command, and hand
-that to the valve's own closed loop. Four controllers are compared:
-
-``proposed``
-    :class:`~softact.control.adaptive_fuzzy.AdaptiveFuzzyPID` (Eq. 14-16, Table 1).
-``pid``
-    the fixed PID with the proposed controller's basic gains ``K_0`` (what the adaptation adds).
-``smc``
-    :class:`~softact.control.smc.SlidingMode` on the same compensated error.
-``open-loop``
-    no feedback: the compensators' feedforward ``H^{-1}(Y^{-1}(y_d))``.
-
-Experiments: point-to-point to ``A_d = [35.6, 69.1, -80.5]`` mm with ``F = I`` (§3.2, Fig. 5-8);
-the sine cases of §3.3 and the triangle cases of §3.4 (Eq. 18), each tracked on one axis through
-``F = diag(1, 0, 0)``, ``diag(0, 1, 0)`` or ``diag(0, 0, 1)``, exactly as printed.
-
-For the reproduction rows: Eq. 12 as printed (:func:`eq12_printed`), Eq. 7's inverse
-(:func:`pi_inverse`), and the numbers of notebook 08's saved runs (:func:`p2p`,
-:func:`tracking`...).
+The loop of Fig. 2 runs at the motion-capture rate: the Eq. 13 errors from the
+:class:`~softact.control.compensator.Compensator` (``Y^{-1}`` with the weight matrix ``F``, then
+``H^{-1}``), a controller's pressure command, the valve's own loop. The controllers:
+``proposed`` (:class:`~softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`, Eq. 14-16, Table 1),
+``pid`` (its basic gains ``K_0``, fixed), ``smc`` (:class:`~softact.control.smc.SlidingMode`) and
+``open-loop`` (the compensators' feedforward ``H^{-1}(Y^{-1}(y_d))``). Experiments: point to point
+to ``A_d`` with ``F = I`` (§3.2), the sine (§3.3) and triangle (§3.4, Eq. 18) cases on one axis.
+For the reproduction rows: Eq. 12 as printed, Eq. 7's inverse, and notebook 08's saved runs.
 
 >>> triangle([0.0, 2.5, 5.0, 7.5, 10.0], s=55.0, a=10.0, T=10.0).tolist()   # Eq. 18
 [55.0, 60.0, 65.0, 60.0, 55.0]
@@ -51,8 +36,8 @@ from softact.hysteresis.operators import pi
 from softact.plants.sbpsa import SBPSATwin, TipLog, TwinPlant
 from softact.protocols.trials import sampled_loop
 
-__all__ = ["A_D_MM", "seed001_rules", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller", "Run",
-           "run_loop", "Case", "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point",
+__all__ = ["A_D_MM", "seed001_rules", "SEED001_CONTROLLERS", "ControllerSettings", "seed001_controller",
+           "Run", "run_loop", "Case", "SINE_CASES", "TRIANGLE_CASES", "triangle", "point_to_point",
            "track", "PointMetrics", "point_metrics", "TrackingMetrics", "tracking_metrics",
            "eq12_printed", "eq12_jumps", "pi_inverse", "p2p", "gains", "literal_eq13", "tracking",
            "excitation"]
@@ -61,8 +46,7 @@ __all__ = ["A_D_MM", "seed001_rules", "SEED001_CONTROLLERS", "ControllerSettings
 A_D_MM = np.array([35.6, 69.1, -80.5])
 
 def seed001_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 001 Table 1 (``data/paper/seed001_table1.csv``) as the adaptive fuzzy PID's rule
-    tables (:func:`softact.control.adaptive_fuzzy.rules_from_table`).
+    """Seed 001 Table 1 as the adaptive fuzzy PID's rule tables.
 
     >>> seed001_rules()["dkp"][1]       # e = EZ: K_p is lowered whatever the error rate does
     ('N', 'N', 'N')
@@ -76,26 +60,11 @@ SEED001_CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Parameters of the four controllers (pressure units: the compensated error is in bar).
-
-    Attributes
-    ----------
-    k0 : (float, float, float)
-        Basic gains ``K_0 = (K_p, K_i, K_d)`` (bar/bar, 1/s, s); also the fixed PID's gains.
-    dk_max : (float, float, float)
-        Gain changes at full fuzzy output (``K_hat = dK * dk_max``).
-    e_scale_bar, de_scale_bar_s : float
-        Compensated error and error rate normalised to 1 (centres of EP and SP).
-    de_tau_s : float
-        Error-rate filter of the fuzzy inputs and of the SMC.
-    d_tau_s : float
-        Derivative filter of the PID term.
-    inference : str
-        ``"mamdani"`` (centroid) or ``"product"``.
-    smc_lam, smc_eta, smc_phi : float
-        Sliding surface slope (1/s), command rate (bar/s), boundary layer (bar/s).
-    u_max_bar : float
-        Largest pressure command (the safe working pressure).
+    """Parameters of the four controllers (the compensated error is in bar): basic gains
+    ``K_0`` (bar/bar, 1/s, s; also the fixed PID's), gain changes at full fuzzy output, the error and
+    error rate normalised to 1, the error-rate and derivative filters (s), the fuzzy inference
+    (``"mamdani"`` or ``"product"``), the SMC's slope (1/s), rate (bar/s) and boundary layer (bar/s),
+    and the largest command (bar).
     """
 
     k0: tuple = (0.25, 3.0, 0.02)
@@ -121,8 +90,8 @@ def seed001_controller(name: str, settings: ControllerSettings, dt: float):
     s = settings
     if name == "proposed":
         return AdaptiveFuzzyPID(*s.k0, rules=seed001_rules(), e_scale=s.e_scale_bar,
-                                de_scale=s.de_scale_bar_s,
-                                dk_max=s.dk_max, inference=s.inference, de_tau=s.de_tau_s,
+                                de_scale=s.de_scale_bar_s, dk_max=s.dk_max, inference=s.inference,
+                                de_tau=s.de_tau_s,
                                 dt=dt, u_min=0.0, u_max=s.u_max_bar, derivative_on="measurement",
                                 d_tau=s.d_tau_s)
     if name == "pid":
@@ -138,25 +107,9 @@ def seed001_controller(name: str, settings: ControllerSettings, dt: float):
 
 @dataclass(frozen=True, eq=False)
 class Run:
-    """One closed-loop (or open-loop) run at the control rate.
-
-    Attributes
-    ----------
-    controller : str
-    t_s : ndarray, shape (n,)
-    target_mm : ndarray, shape (n, 3)
-        Reference as given (zeros on the axes ``F`` ignores).
-    y_mm, y_true_mm : ndarray, shape (n, 3)
-        Measured and (twin) true tip positions.
-    p_cmd_bar, p_meas_bar : ndarray, shape (n,)
-    e_p_bar, e_h_bar : ndarray, shape (n,)
-        Eq. 13 errors (zero for open loop).
-    gains : ndarray, shape (n, 3)
-        ``(K_p, K_i, K_d)`` in use (NaN for controllers without PID gains).
-    converged : ndarray of bool, shape (n,)
-        The Eq. 10 feedback inverses met their tolerance.
-    F : ndarray, shape (3, 3)
-    meta : dict
+    """One closed-loop (or open-loop) run at the control rate: reference (zeros on the axes ``F``
+    ignores), measured and (twin) true tip positions (mm, (n, 3)), commanded and measured pressure,
+    the Eq. 13 errors, the PID gains in use (NaN without), whether the Eq. 10 inverses converged.
     """
 
     controller: str
@@ -195,28 +148,13 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
              duration_s: float, dt_s: float,
              settings: ControllerSettings = ControllerSettings(),
              compensation: str = "operating-point", progress: bool = False) -> Run:
-    """Run seed 001's control loop (Fig. 2) for ``duration_s``.
+    """Run seed 001's control loop (Fig. 2) for ``duration_s`` every ``dt_s``.
 
-    Parameters
-    ----------
-    plant
-        Anything with ``measure() -> (p_meas_bar, y_mm)`` and ``apply(p_cmd_bar)``, e.g. a
-        :class:`~softact.plants.sbpsa.TwinPlant` (``y_true_mm`` is then recorded too).
-    model : SBPSAModel
-        Identified workspace and hysteresis models.
-    controller : str
-        One of :data:`SEED001_CONTROLLERS`.
-    reference : array_like (3,) or callable
-        Fixed target, or ``t_s -> (n, 3)`` targets.
-    F : array_like, optional
-        Eq. 3 weight matrix (default identity).
-    duration_s, dt_s : float
-        Run length and control period.
-    settings : ControllerSettings
-    compensation : {"operating-point", "literal"}
-        Reading of Eq. 13 (:class:`~softact.control.compensator.Compensator` ``mode``).
-    progress : bool
-        Show a tqdm bar.
+    ``plant`` has ``measure() -> (p_meas_bar, y_mm)`` and ``apply(p_cmd_bar)`` (a
+    :class:`~softact.plants.sbpsa.TwinPlant` also gives the true position); ``controller`` is one of
+    :data:`SEED001_CONTROLLERS`; ``reference`` a fixed target (3,) or ``t_s -> (n, 3)``; ``F`` the
+    Eq. 3 weight matrix (default identity); ``compensation`` the reading of Eq. 13
+    (``"operating-point"`` or ``"literal"``).
     """
     if not (duration_s > 0 and dt_s > 0):
         raise ValueError(f"duration_s and dt_s must be > 0, got {duration_s!r}, {dt_s!r}")
@@ -279,19 +217,8 @@ def triangle(t, s: float, a: float, T: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Case:
-    """One tracking case of §3.3-3.4: a reference on one axis and its weight matrix.
-
-    Attributes
-    ----------
-    name : str
-    experiment : str
-        ``"sine"`` (§3.3, Experiment 2) or ``"triangle"`` (§3.4, Experiment 3).
-    axis : int
-        Tracked axis (0 = x, 1 = y, 2 = z).
-    params : tuple
-        Sine ``(amplitude, angular rate, phase, offset)`` or triangle ``(s, a, T)``.
-    figure : str
-        Seed 001 figure of the case.
+    """One tracking case of §3.3-3.4: ``experiment`` ``"sine"`` (params: amplitude, angular rate,
+    phase, offset) or ``"triangle"`` (``s, a, T``) on ``axis`` (0 = x), and its figure.
     """
 
     name: str
@@ -344,23 +271,10 @@ def track(twin: SBPSATwin, model: SBPSAModel, case: Case, controller: str = "pro
 # ----------------------------------------------------------------------------- metrics
 @dataclass(frozen=True)
 class PointMetrics:
-    """Point-to-point metrics against a fixed target (measured positions).
-
-    Attributes
-    ----------
-    rise_s : float
-        First time the spatial distance to the target is below 10 % of its initial value (the
-        reaction speed; NaN: never).
-    reach_s : float
-        First time every axis is within ``band_mm`` of the target (NaN: never).
-    settle_s : ndarray, shape (3,)
-        Per-axis settling time into ``+- band_mm`` (:func:`softact.metrics.step_metrics`; NaN:
-        not settled by the end).
-    steady_error_mm : ndarray, shape (3,)
-        ``|mean(y) - target|`` per axis over the last ``window_s``.
-    overshoot_pct : ndarray, shape (3,)
-        Per-axis overshoot of the step.
-    band_mm, window_s : float
+    """Point-to-point metrics against a fixed target (measured positions): when the distance
+    first falls below 10 % of the initial one (``rise_s``), when every axis is first within
+    ``band_mm`` (``reach_s``), each axis's settling time and overshoot, and ``|mean - target|`` per
+    axis over the last ``window_s``; NaN for never.
     """
 
     rise_s: float
@@ -415,14 +329,7 @@ def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> Poin
 
 @dataclass(frozen=True)
 class TrackingMetrics:
-    """Tracking error on the tracked axis after the adjustment time (measured positions).
-
-    Attributes
-    ----------
-    max_error_mm, rms_error_mm : float
-        Over ``t >= after_s``.
-    after_s : float
-    """
+    """Largest and RMS error on the tracked axis for ``t >= after_s``."""
 
     max_error_mm: float
     rms_error_mm: float
@@ -441,8 +348,8 @@ def tracking_metrics(run: Run, case: Case, after_s: float = 3.0) -> TrackingMetr
 
 # ----------------------------------------------------------------------------- the paper's formulas
 def eq12_printed(t_s, b_bar, T_s) -> np.ndarray:
-    """Seed 001 Eq. 12 exactly as printed: ``b_k sin(pi (t - ...) / T_k)`` with the absolute
-    time ``t`` in every period (the workbook's excitation uses the time within the period).
+    """Seed 001 Eq. 12 as printed: ``b_k sin(pi (t - ...) / T_k)`` with the absolute time in
+    every period (the workbook's excitation uses the time within the period).
 
     >>> eq12_printed([0.0, 4.0, 4.0001], (0.3, 0.18, 0.24), (4.0, 3.0, 5.0)).round(3).tolist()
     [0.0, 0.0, 0.0]
@@ -516,9 +423,8 @@ def _metrics(m: dict) -> dict:
 
 
 def p2p(name: str, results=None) -> dict | None:
-    """Controller ``name``'s point-to-point run on the twin (notebook 08's ``p2p``), the
-    proposed controller's and the best fixed PID's (the basic gains or the best of the
-    ``pid_grid``), and the fastest rise of any controller.
+    """Controller ``name``'s point-to-point run in notebook 08's results, the proposed
+    controller's, the best fixed PID's (basic gains or ``pid_grid``) and the fastest rise.
 
     >>> from softact.results import Results
     >>> one = {"rise_s": 0.5, "reach_s": 0.6, "settle_all_s": 0.9,
@@ -565,8 +471,7 @@ def literal_eq13(results=None) -> dict | None:
 
 
 def tracking(group: str, results=None) -> dict | None:
-    """The proposed controller's largest tracking error after 3 s in the ``group``'s cases
-    (``sine``, ``triangle``; notebook 08's ``tracking`` table)."""
+    """The proposed controller's largest tracking error after 3 s in ``group``'s cases."""
     track = results.tables.get("tracking") if results is not None else None
     sel = None if track is None else track[(track.controller == "proposed")
                                            & track.case.str.startswith(str(group))]
@@ -578,8 +483,7 @@ def tracking(group: str, results=None) -> dict | None:
 
 
 def excitation(results=None) -> dict | None:
-    """Eq. 12 as printed with the workbook's b and T (:func:`eq12_jumps`) and with durations
-    2:1:1."""
+    """Eq. 12 as printed with the workbook's b and T (:func:`eq12_jumps`), and with 2:1:1."""
     exc = results.get("excitation") if results is not None else None
     if exc is None:
         return None

@@ -1,14 +1,11 @@
-"""Seed 002 (pump/valve pressure loop): its set-point signals and the tuning of its controllers.
+"""Seed 002 (pump/valve pressure loop): set-point signals, the loop, the tuning of its controllers.
 
 The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (``seed002()``: Table 2,
-Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`, over the shared runner. Fig. 26 is
-the staircase :func:`step_signal` (10 -> 90 kPa, +10 kPa every 5 s), Fig. 27 the square wave
-:func:`square_signal` (20 <-> 80 kPa every 10 s); :func:`grid_tune` picks each controller's gains
-by the same grid search on a cost of the response (seed 002 says it tuned both alike).
-
-For the reproduction rows: studies of the paper's own tables (Table 8's error E and scaling,
-Table 9's intervals, Table 3's pump, the rule tables, the chambers' directions...), a Yeoh tube
-of the chamber's wall, and the numbers of notebook 07's saved runs (:func:`loop_step`...).
+Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26 is the staircase
+:func:`step_signal`, Fig. 27 the square wave :func:`square_signal`; :func:`tune_pressure_loop`
+tunes both controllers alike (:func:`grid_tune`), as seed 002 says it did. For the reproduction
+rows: studies of the paper's own tables (Tables 3, 7, 8, 9, the rule tables, the chambers), a
+Yeoh tube of the chamber's wall, and notebook 07's saved runs (:func:`loop_step`...).
 
 >>> import numpy as np
 >>> from softact.control import PID
@@ -54,9 +51,8 @@ SEED002_ALPHA = (0.12, 0.08, 0.15)
 
 
 def seed002_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 002 Tables 4-6 (``data/paper/seed002_table4.csv`` .. ``table6``) as the rule tables of
-    :class:`softact.control.fuzzy.FuzzySurface`: outputs ``dkp, dki, dkd``, rows e = NB..PB,
-    columns ec = NB..PB.
+    """Seed 002 Tables 4-6 as :class:`softact.control.fuzzy.FuzzySurface` rule tables:
+    outputs ``dkp, dki, dkd``, rows e = NB..PB, columns ec = NB..PB.
 
     >>> r = seed002_rules()
     >>> r["dkp"][0], r["dkd"][0][0]          # e = NB: raise K_p; the K_d table's corner
@@ -100,29 +96,12 @@ def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_k
                       dt: float = 1e-3, p0_kpa: float = 0.0,
                       seed: int | np.random.Generator | None = None, record_gains: bool = False,
                       reset: bool = True, progress: bool = False) -> LoopResult:
-    """Seed 002's sampled loop (:func:`softact.protocols.trials.sampled_loop`): measure, command,
-    hold ``u`` for ``dt``, integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
+    """Seed 002's sampled loop: measure, command (clipped to +-100 %), hold ``u`` for ``dt``,
+    integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
 
-    Parameters
-    ----------
-    plant : PressureLoopPlant
-    controller : Controller
-        Called as ``controller.command(target, measurement, dt)`` once per sample; its output is
-        clipped to [-100, 100] %.
-    target_kpa : array_like
-        Set-point per sample (1-D); the run has ``len(target_kpa)`` samples.
-    dt : float
-        Sample time (s), 1 ms for seed 002's loop.
-    p0_kpa : float
-        Initial gauge pressure of accumulator and chamber.
-    seed : int or Generator, optional
-        Sensor noise (``plant.noise_kpa``) generator; required when the noise is nonzero.
-    record_gains : bool
-        Record ``controller.gains`` (kp, ki, kd) every sample (fuzzy tuning).
-    reset : bool
-        Call ``controller.reset()`` before the run.
-    progress : bool
-        Show a tqdm bar.
+    ``target_kpa`` is the set-point per sample; ``p0_kpa`` the initial gauge pressure; ``seed``
+    the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains`` records
+    ``controller.gains`` every sample; ``reset`` resets the controller first.
     """
     target = np.asarray(target_kpa, dtype=float)
     if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
@@ -190,10 +169,8 @@ class TuneResult:
 
 def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Iterable[float]],
               run: Callable[[Controller], float], progress: bool = False) -> TuneResult:
-    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid.
-
-    ``run`` simulates and scores one controller (e.g. IAE of a step from :mod:`softact.metrics`);
-    non-finite costs count as failures. Ties keep the first point in grid order.
+    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid;
+    non-finite costs are failures, ties keep the first point.
 
     >>> r = grid_tune(lambda a, b: (a, b), {"a": [1, 2], "b": [0, 3]}, lambda c: (c[0] - 2) ** 2 + c[1])
     >>> r.params, r.cost
@@ -241,11 +218,10 @@ def incremental_pid(kp: float, ki: float, kd: float) -> PID:
 def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: Mapping, *,
                        alpha=SEED002_ALPHA, update: str = "recursive", k_bounds=(0.2, 5.0),
                        dt: float = 1e-3, pre_s: float = 3.0, window_s: float = 10.0) -> dict:
-    """Both controllers tuned alike (:func:`grid_tune`, cost: the IAE of :func:`run_step`): the
-    PID's gains over ``pid_grid`` (``kp``, ``ki``, ``kd``), then the fuzzy PID (Tables 4-6,
-    Eq. 17 with ``alpha``) on those base gains over ``fuzzy_grid`` (``e_scale``, ``de_scale``).
+    """Both controllers tuned alike on the IAE of :func:`run_step`: the PID's gains over
+    ``pid_grid``, then the fuzzy PID (Tables 4-6, Eq. 17) on those base gains over ``fuzzy_grid``.
 
-    Returns ``{"PID": ..., "fuzzy PID": ..., "pid_params", "fuzzy_params", "costs"}``.
+    Returns ``{"PID", "fuzzy PID", "pid_params", "fuzzy_params", "costs"}``.
     """
     surface = FuzzySurface(seed002_rules())
 
@@ -267,8 +243,9 @@ def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: 
 
 
 def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
-    """Table 7 on the twin: both tuned controllers on :func:`run_step` (``step``: its
-    arguments) for every plant; the table and the runs by ``(plant, controller)``."""
+    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and
+    the runs by ``(plant, controller)``.
+    """
     rows, runs = [], {}
     for name, t in tuned.items():
         for ctrl in _CONTROLLERS:
@@ -333,8 +310,7 @@ def at_limits(series, bounds, near: float = 1.1) -> tuple[float, float]:
 
 
 def saved_tables(table7: pd.DataFrame, staircase: pd.DataFrame, square: pd.DataFrame) -> dict:
-    """Notebook 07's tables with the column names :func:`loop_step` and the others read
-    (``|e_ss|`` as ``e_ss_kPa``)."""
+    """Notebook 07's tables with the column names :func:`loop_step` and the others read."""
     t7 = table7.rename(columns=TABLE7_COLUMNS)
     t7 = t7.assign(e_ss_kPa=t7["e_ss (kPa)"].abs()).drop(columns="e_ss (kPa)")
     return {"table7": t7, "staircase": staircase.rename(columns={
@@ -344,9 +320,8 @@ def saved_tables(table7: pd.DataFrame, staircase: pd.DataFrame, square: pd.DataF
 
 # ----------------------------------------------------------------------------- Table 8 and Table 9
 def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float, float, int]:
-    """Mean and standard deviation of simulated / experimental over Table 8's coordinates whose
-    size is at least ``min_mm`` (the smaller ones are dominated by their 0.01 mm rounding), and
-    their count.
+    """Mean and standard deviation of simulated / experimental over Table 8's coordinates of
+    at least ``min_mm`` (the smaller are dominated by their rounding), and their count.
 
     >>> k, sd, n = scale_factor()
     >>> round(k, 4), round(sd, 4), n
@@ -362,8 +337,7 @@ def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float
 
 def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, printed: str,
                      resolution_mm: float = 0.01) -> dict:
-    """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding to
-    ``resolution_mm`` (every corner of the box of half that size around them).
+    """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding.
 
     >>> r = pose_error_range(-11.41, -9.74, -11.8, -10.05, "4.12")
     >>> round(r["e"], 3), r["e_decimals"]          # |(0.39, 0.31)| / |(11.41, 9.74)|
@@ -377,8 +351,8 @@ def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, pri
 
 
 def table8_scaling(folder: Path | None = None) -> dict:
-    """Table 8's E recomputed (its range and mean), the printed E column's, and the uniform
-    scale between the simulated and the experimental tips (:func:`scale_factor`).
+    """Table 8's E recomputed and printed (range, mean), and the scale between simulated and
+    experimental tips (:func:`scale_factor`).
 
     >>> r = table8_scaling()
     >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
@@ -424,9 +398,8 @@ def table9_sigmas(folder: Path | None = None) -> dict:
 
 # ----------------------------------------------------------------------------- Table 7 and the pump
 def step_integrals(t_r: float, ise: float, iae: float, step: float, level: float) -> dict:
-    """What a step's rise time and its ISE imply: the ISE of the rise alone (the error is at
-    least 10 % of the ``step`` for the whole 10-90 % rise time ``t_r``), the largest IAE over a
-    ``level`` seconds long (Cauchy-Schwarz, IAE^2 <= T ISE) and the shortest window for both.
+    """What a step's rise time and ISE imply: the rise's own ISE (error >= 10 % of the step
+    for ``t_r``), the largest IAE over ``level`` s (IAE^2 <= T ISE), the shortest window for both.
 
     >>> r = step_integrals(0.32, 4.21, 18.9, 60.0, 10.0)   # (6 kPa)^2 0.32 s; sqrt(10 x 4.21)
     >>> round(r["ise_min"], 2), round(r["iae_max"], 2), round(r["window"], 1)
@@ -448,8 +421,8 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
 
 
 def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> dict:
-    """What Table 3's pump fills in the rise time ``t_r`` (:func:`fill_volume_ml`) against what
-    the ``accumulator`` (mL) and the twin's chamber need.
+    """What Table 3's pump fills in the rise time (:func:`fill_volume_ml`) against what the
+    ``accumulator`` (mL) and the twin's chamber need.
 
     >>> r = fill_volume(0.32, 300.0)
     >>> round(r["volume_ml"], 1), round(r["factor"])
@@ -488,8 +461,8 @@ def shut_off(folder: Path | None = None) -> dict:
 
 
 def pump_cubics(folder: Path | None = None) -> dict:
-    """Eq. 6's cubics at Table 3's duties against Table 3 (worst miss relative to each
-    coefficient's range, and the least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
+    """Eq. 6's cubics against Table 3 (worst miss relative to each coefficient's range, and the
+    least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
 
     >>> r = pump_cubics()
     >>> r["eq7_equal"], r["eq7_size"], round(r["worst"], 2), r["r2_max"]
@@ -528,8 +501,8 @@ def valve_flows() -> dict:
 # ----------------------------------------------------------------------------- materials, geometry
 def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
                   modulus_100: float) -> dict:
-    """Table 1's uniaxial nominal stress (MPa) at ``stretch`` and at stretch 2, and their
-    ratios to a data sheet's ``strength`` and 100 % ``modulus_100`` (MPa).
+    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against a data sheet's
+    ``strength`` and 100 % ``modulus_100``.
 
     >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
     >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
@@ -543,9 +516,8 @@ def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
 
 def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, offset: float,
                 r_out: float) -> dict:
-    """A Yeoh tube with the chamber's radius and its thinnest wall: the hoop strain (%) at
-    ``at`` kPa, the pressure a ``wall`` % strain needs, and how many times the ring's strain
-    the printed one is (:func:`tube_pressure_kpa`).
+    """A Yeoh tube with the chamber's radius and thinnest wall: the hoop strain (%) at ``at``
+    kPa, the pressure a ``wall`` % strain needs, and the printed strain over the ring's.
 
     >>> r = tube_strain(0.886, 7.4e-5, 190, 90, 3.5, 5, 10)
     >>> r["wall_mm"], round(r["strain_at"], 1), round(r["p_need"])
@@ -564,8 +536,8 @@ def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, off
 
 
 def bending(a60: float, a80: float, length: float, folder: Path | None = None) -> dict:
-    """Table 8's simulated single-chamber tips at 60 and 80 kPa, the angles a constant-curvature
-    bend of ``length`` mm gives them, and the tip ratio the printed angles imply.
+    """Table 8's single-chamber tips at 60 and 80 kPa, the constant-curvature bend angles of a
+    ``length`` mm actuator that give them, and the tip ratio the printed angles imply.
 
     >>> r = bending(16, 82, 105)
     >>> round(r["tip60"], 2), round(r["angle60"]), round(r["ratio_angles"], 2)
@@ -587,9 +559,8 @@ def bending(a60: float, a80: float, length: float, folder: Path | None = None) -
 
 # ----------------------------------------------------------------------------- rules, spread, tips
 def rule_tables(folder: Path | None = None) -> dict:
-    """Tables 4-6 as the set centres of their labels (NB ... PB = -1 ... 1): the changes in the
-    rows of large ``|e|`` (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
-    cells are antisymmetric, dK(-e, -ec) = -dK(e, ec).
+    """Tables 4-6 as their labels' centres (NB ... PB = -1 ... 1): the changes in the rows
+    of large ``|e|`` and the columns of steep slope, and the antisymmetric cells.
 
     >>> r = rule_tables()
     >>> r["rules"], r["kp_nb"], r["kp_large_min"], r["ki_large_added"]
@@ -631,8 +602,7 @@ def normal_iqr(folder: Path | None = None) -> dict:
 
 def chamber_tips(folder: Path | None = None) -> dict:
     """Table 8's single-chamber tips (measured): direction (degrees) and distance (mm) of
-    chambers A, B and C at each pressure, and the largest departure of their spacing from
-    120° (over all pressures, and over 70-90 kPa).
+    chambers A, B and C per pressure, and the largest departure of their spacing from 120°.
 
     >>> r = chamber_tips()
     >>> r["a60"], round(r["b60"], 1), round(r["worst"], 1)
@@ -675,8 +645,8 @@ def _loop(results) -> dict:
 
 
 def loop_step(column: str, results=None) -> dict | None:
-    """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): the value
-    in ``column`` on the main plant, the reduction on the others as text, the plant's volumes.
+    """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): ``column``
+    on the main plant, the reduction on the others as text, the plant's volumes.
 
     >>> import pandas as pd
     >>> from softact.results import Results
@@ -703,8 +673,7 @@ def loop_step(column: str, results=None) -> dict | None:
 
 
 def loop_metrics(results=None) -> dict | None:
-    """The twin's absolute step metrics, PID and fuzzy PID on the main plant, as text (and the
-    rise times on the first other plant)."""
+    """The twin's absolute step metrics on the main plant as text (and the other's rise times)."""
     if results is None:
         return None
     loop = _loop(results)
