@@ -1,32 +1,13 @@
 """The trial runners the protocols share: a controller over a step trajectory on a rig, N trials
 (:func:`run_trials`), and the sampled loop around a plant in this process (:func:`sampled_loop`).
 
-A :class:`Trajectory` is data: a list of target positions with their dwell times (seed 000's
-two are in :mod:`softact.protocols.seed000`); any other comes from a CSV file
-(:func:`read_trajectory`).
-
-:func:`run_trials` drives a controller (``command(target, measurement, dt)`` / ``reset()``, see
-:mod:`softact.control`) through :func:`softact.rig.sequence.run_sequence` on any serial URL:
-the virtual rig ``sim://`` by default (each trial with its own noise seed) or a real port. Every
-trial is a run folder (``pressure.csv``, ``camera.csv``, ``merged.csv``, ``run.json``) plus
-``commands.csv``, the controller's own log written as it commands::
-
-    t_s            schedule time of the sample that triggered the command, s
-    seq            that sample's sequence number (joins pressure.csv)
-    step           trajectory step (0-based)
-    h_target_mm    target position, mm
-    h_feedback_mm  camera position the controller saw (NaN for feedforward), mm
-    p_cmd_bar      pressure the controller asked for, bar
-    iterations     bisection iterations, or linear pieces the exact inverse walked (MPI; empty
-                   otherwise)
-    converged      1 when the inverse met the target (MPI; empty otherwise)
-    clamped        targets clamped so far: outside the model's range, or (MPI) not reachable
-                   from the state the model was in
-
-A lost link ends the trial (and the remaining trials) with the rig vented and the log kept;
-the trial's ``status`` says so.
-
-The runner knows no paper: the protocols pass their settings (set-point range, sample rate).
+:func:`run_trials` drives a controller (``command(target, measurement, dt)``, ``reset()``)
+through :func:`softact.rig.sequence.run_sequence` on any serial URL (``sim://``: each trial with
+its own noise seed). Every trial is a run folder plus the controller's ``commands.csv``: the
+sample's schedule time and ``seq``, ``step``, target, the camera position it saw (NaN for
+feedforward), the pressure asked for, the MPI inverse's iterations (or pieces walked) and
+convergence, and the count of targets clamped so far. A lost link ends the trials with the rig
+vented and the log kept. The runner knows no paper: protocols pass their settings.
 
 >>> import tempfile
 >>> traj = step_trajectory(3.5, 5.5, dwell_s=2.0)
@@ -82,16 +63,8 @@ _TRAJ_HEADER = ("h_target_mm", "dwell_s")
 # ----------------------------------------------------------------------------- trajectories
 @dataclass(frozen=True)
 class Trajectory:
-    """A step trajectory: target positions held one after another.
-
-    Attributes
-    ----------
-    targets : ndarray
-        Target position of each step (mm).
-    dwell_s : ndarray
-        How long each step is held (s).
-    name : str
-        Short name (used in folder and figure names).
+    """A step trajectory: target positions (mm) held for their dwell times (s) one after
+    another; ``name`` goes into folder and figure names.
     """
 
     targets: np.ndarray
@@ -144,8 +117,7 @@ class Trajectory:
         return self.targets[np.clip(k, 0, self.n_steps - 1)]
 
     def to_schedule(self):
-        """The :class:`softact.rig.sequence.Schedule` (no set points: a controller computes
-        them)."""
+        """The rig schedule (no set points: a controller computes them)."""
         return Schedule(self.t_start_s, self.duration_s, None,
                         {"h_target_mm": self.targets, "phase_up": (self.phases == "inflation")
                          .astype(int)})
@@ -171,14 +143,12 @@ def step_trajectory(start: float, peak: float, step: float = 1.0, dwell_s: float
 
 
 def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
-    """Read a trajectory CSV: header ``h_target_mm,dwell_s``, one row per step.
-
-    Raises ``ValueError`` naming the file, row (file line) and column for a missing column, an
-    empty or non-numeric cell, a non-finite value or a dwell that is not positive.
+    r"""Read a trajectory CSV: header ``h_target_mm,dwell_s``, one row per step; a
+    :class:`~softact.errors.DataError` names the file line and column of a bad cell.
 
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "ramp.csv"
-    >>> _ = p.write_text("h_target_mm,dwell_s\\n4,5\\n6,5\\n4,2.5\\n")
+    >>> _ = p.write_text("h_target_mm,dwell_s\n4,5\n6,5\n4,2.5\n")
     >>> traj = read_trajectory(p)
     >>> traj.name, traj.targets.tolist(), traj.duration_s
     ('ramp', [4.0, 6.0, 4.0], 12.5)
@@ -293,32 +263,11 @@ class _ControllerPolicy:
 
 @dataclass
 class Trial:
-    """One controller run over a trajectory.
-
-    Attributes
-    ----------
-    controller : str
-        Controller label.
-    trajectory : Trajectory
-    index : int
-        Trial number (0-based).
-    seed : int or None
-        Noise seed of the virtual rig (``None`` on a real port).
-    port : str
-        URL the trial ran on.
-    path : Path
-        Run folder.
-    status, message : str
-        ``"complete"``, ``"error"`` (e.g. the link was lost: rig vented, log kept) or
-        ``"interrupted"``, and what happened.
-    log : pandas.DataFrame
-        Per sample during the trajectory: ``t_s`` (s since the trajectory started), ``step``,
-        ``h_target_mm``, ``p_cmd_bar`` (set point the rig applied), ``p_meas_bar``, ``h_mm``
-        (camera position synced to the rig clock; NaN where no frame is near).
-    commands : pandas.DataFrame
-        ``commands.csv`` (see the module docstring).
-    clamped : int
-        Targets clamped into the model's range.
+    """One controller run over a trajectory: label, trial number, the virtual rig's noise seed
+    (``None`` on a real port), URL, run folder, ``status`` (``"complete"``, ``"error"``, e.g. the
+    link lost, or ``"interrupted"``) and message, the per-sample ``log`` during the trajectory
+    (camera position synced to the rig clock, NaN where no frame is near), ``commands.csv`` and the
+    count of targets clamped.
     """
 
     controller: str
@@ -345,9 +294,7 @@ class Trial:
 
     def steady(self, settle_s: float = 2.5, window_s: float | None = None
                ) -> metrics.SteadyStateErrors:
-        """Steady-state errors of this trial (:func:`softact.metrics.steady_state_errors`).
-
-        Phases come from the trajectory, so a trial cut short keeps the right labels.
+        """Steady-state errors of this trial, phases from the trajectory (a trial cut short keeps them).
         """
         log = self.log
         steps = log["step"].to_numpy(int)
@@ -446,48 +393,15 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
                p_range_bar: tuple[float, float], rate_hz: float, update: str = "auto",
                settle_s: float = 2.0, blink=(500, 500, 3), camera="auto",
                progress: bool = True, settings: dict | None = None) -> Experiment:
-    """Run ``controller`` over ``trajectory`` ``trials`` times and record each trial.
+    """Run ``controller`` over ``trajectory`` ``trials`` times, each into ``out_dir/trial_<i>``.
 
-    Parameters
-    ----------
-    controller
-        Any controller of :mod:`softact.control` (reset before every trial).
-    trajectory : Trajectory
-    port : str
-        Serial URL: ``sim://`` (default; the virtual rig with its default twin) or a real port.
-    trials : int
-        Number of trials; on ``sim://`` trial ``i`` uses noise seed ``seed + i``.
-    seed : int, optional
-        Base noise seed (default: the URL's ``seed`` or 0). Ignored for real ports.
-    out_dir : path
-        Trials go into ``out_dir/trial_0``, ``trial_1``, ...
-    label : str, optional
-        Controller label (default: its class name).
-    update : {"auto", "step", "sample"}
-        When the controller is asked: once per step (feedforward) or on every sample with the
-        camera position as measurement (feedback); ``"auto"`` picks by the controller's type.
-    p_range_bar : (float, float)
-        Set points the host accepts (a protocol's setting, e.g. seed 000's 0-0.25 bar).
-    rate_hz : float
-        Sample rate of the rig (seed 000: 7.5 Hz).
-    settle_s : float
-        Vented baseline before and after each trial (s).
-    blink : (on_ms, off_ms, count)
-        Sync blinks of the LED before and after each trial.
-    camera : "auto", None, path or camera source
-        As in :func:`softact.rig.sequence.run_sequence`; a path (a camera program's CSV, e.g.
-        ``softact rig-sim --pty --camera-csv FILE``) is read from where it stands when each
-        trial starts, so one log kept open across the trials serves them all.
-    progress : bool
-        Progress bars.
-    settings : dict, optional
-        Extra settings recorded in every ``run.json``.
-
-    Returns
-    -------
-    Experiment
-        The trials run; when one does not complete (e.g. the link was lost), it is the last
-        one: the rig was vented and its log kept.
+    On ``sim://`` trial ``i`` has noise seed ``seed + i`` (default: the URL's seed or 0).
+    ``update``: ask the controller once per step (feedforward) or on every sample with the camera
+    position (feedback); ``"auto"`` picks by its type. ``p_range_bar`` and ``rate_hz`` are the
+    protocol's; ``settle_s`` the vented baseline and ``blink`` the LED sync blinks around each
+    trial; ``camera`` as in :func:`~softact.rig.sequence.run_sequence` (a camera program's CSV is
+    read from where it stands when each trial starts); ``settings`` go into every ``run.json``. A
+    trial that does not complete is the last.
     """
     if int(trials) != trials or trials < 1:
         raise ValueError(f"trials: expected a count >= 1, got {trials!r}")
@@ -523,12 +437,8 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 # ----------------------------------------------------------------------------- in-process loop
 def sampled_loop(plant, decide: Callable[[int, object], float], n: int, *,
                  progress: bool = False, desc: str = "loop") -> None:
-    """The sampled loop around a plant in this process: ``n`` times, read the plant
-    (``plant.measure()``), let ``decide(k, measurement)`` choose the command (and record what
-    the protocol keeps) and hold it for one period (``plant.apply(command)``).
-
-    Seed 001's control loop (:func:`softact.protocols.seed001.run_loop`) and seed 002's pressure
-    loop (:func:`softact.protocols.seed002.run_pressure_loop`) run on it.
+    """The sampled loop around a plant in this process: ``n`` times, ``plant.measure()``,
+    ``decide(k, measurement)`` (which records what the protocol keeps), ``plant.apply(command)``.
 
     >>> class Tank:                      # a first-order plant: x <- x + 0.1 (u - x)
     ...     x = 0.0
