@@ -1,10 +1,9 @@
 """The grid explorer (notebook 02): one fit of an MPI grid search against the data.
 
-:func:`grid_cell_view` gives a cell's fit, run over the data sets it is judged on, with the
-grid's heat map (:func:`grid_heat`); :func:`plot_grid_cell` draws it and
-:func:`describe_grid_cell` says it in one line. :class:`GridSource` holds a grid and its data
-sets, :func:`grid_renderer` is the render function over named grids and :func:`grid_explorer`
-the widgets.
+:func:`grid_cell_view` runs a cell's fit over the data sets it is judged on, with the grid's heat
+map (:func:`grid_heat`); :func:`plot_grid_cell` and :func:`describe_grid_cell` show it;
+:class:`GridSource` holds a grid and its data, :func:`grid_renderer` and :func:`grid_explorer` are
+the render function and the widgets.
 
 >>> t = pd.DataFrame({"n_p": [1, 2, 2], "n_d": [0, 0, 1], "rmse": [0.5, 0.2, 0.3],
 ...                   "candidate": True})
@@ -29,8 +28,7 @@ __all__ = ["GridCellView", "grid_heat", "grid_cell_view", "describe_grid_cell", 
 
 
 def _scored(samples) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(t, x, y, mask)`` of a data set: a ``(t, x, y)`` or ``(t, x, y, mask)`` tuple, or
-    anything with ``t``, ``x``, ``y`` and ``mask`` (a :class:`~softact.identify.RawSamples`)."""
+    """``(t, x, y, mask)`` of a data set: ``(t, x, y)``, ``(t, x, y, mask)`` or a ``RawSamples``."""
     if hasattr(samples, "mask"):
         parts = (samples.t, samples.x, samples.y, samples.mask)
     else:
@@ -50,25 +48,9 @@ def _scored(samples) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class GridCellView:
-    """One fit of an MPI grid search against the data: :func:`grid_cell_view`.
-
-    Attributes
-    ----------
-    row : pandas.Series
-        The fit's row of the grid table (``results.csv``).
-    model : MPIModel
-        Its model (:func:`softact.identify.grid.model_from_row`).
-    heat : pandas.DataFrame
-        The grid's lowest ``heat_by`` per (``n_p`` rows, ``n_d`` columns) over its candidate
-        fits, NaN where a cell has none (:func:`grid_heat`).
-    heat_by : str
-        The table column of ``heat``: ``"rmse"`` (fitted rows), ``"raw_rmse"`` or ``"val_rmse"``.
-    series : dict of str to pandas.DataFrame
-        Per data set (e.g. ``"fitted"``, ``"held out"``): ``t_s``, ``x``, ``y``, ``y_model`` and
-        ``residual`` (``y_model - y``) of its scored samples, in the data's physical units; the
-        model runs over all of the set's samples from the demagnetised state at its first.
-    rmse : dict of str to float
-        RMSE of each set over its scored samples (output units).
+    """One fit of an MPI grid search against the data (:func:`grid_cell_view`): its grid-table
+    row and model, the grid's heat map of ``heat_by`` over its candidates, and per data set its
+    scored samples (``t_s, x, y, y_model, residual``, physical units) and RMSE.
     """
 
     row: pd.Series
@@ -106,28 +88,11 @@ def grid_cell_view(table: pd.DataFrame, n_p: int, n_d: int, start_index: int, se
                    scaling, *, heat_by: str = "rmse", **settings) -> GridCellView:
     """A grid cell's fit against the data sets it is judged on.
 
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        A grid table (:func:`softact.identify.grid.read_results` of ``results.csv``).
-    n_p, n_d, start_index : int
-        The cell and the start. When the table holds several fits of it (other threshold schemes
-        or regularisation weights), ``settings`` (e.g. ``lam_play=1e-4``) narrow them down and the
-        lowest RMSE among the rest is taken.
-    series : dict of str to data set
-        Data sets in physical units: ``(t_s, x, y)``, ``(t_s, x, y, mask)`` or a
-        :class:`~softact.identify.RawSamples`. The model runs over every sample of a set from
-        the demagnetised state at its first, and is scored on the masked ones, so a window or a
-        held-out part of a log keeps the history before it (as the grid search scores them).
-    scaling : Scaling
-        The data's normalisation (the grid's ``FitData.scaling``).
-    heat_by : str
-        Table column the heat map shows (``"val_rmse"`` for a grid selected on held-out samples).
-
-    Raises
-    ------
-    ValueError
-        No fit of that cell in the table (naming the cells there), or the fit failed (its reason).
+    Of the cell's fits in ``table`` (``results.csv``), ``settings`` (e.g. ``lam_play=1e-4``) narrow
+    them down and the lowest RMSE is taken. ``series``: data sets in physical units, each run from
+    the demagnetised state at its first sample and scored on its masked ones (so a window keeps its
+    history, as the grid search scores it); ``scaling``: the grid data's normalisation. Raises
+    :class:`ValueError` for a cell not in the table (naming those there) or a failed fit.
     """
     from softact.identify.fit import FitData
     from softact.identify.grid import model_from_row
@@ -175,9 +140,8 @@ _HEAT_LABELS = {"rmse": "RMSE on the fitted rows", "raw_rmse": "RMSE on the raw 
 
 def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
                    y_label: str = "position (mm)") -> Figure:
-    """(A) the loops: data and model output against the input; (B) residuals against time;
-    (C) residuals against the input; (D) the grid's heat map (``n_p`` across, ``n_d`` up, as
-    notebook 02 draws it) with this cell boxed.
+    """(A) data and model against the input; (B) residuals against time; (C) against the
+    input; (D) the grid's heat map (``n_p`` across, ``n_d`` up) with this cell boxed.
 
     >>> from softact.hysteresis.models import Scaling
     >>> table = pd.DataFrame({"n_p": [1, 2], "n_d": [0, 0], "start_index": [0, 0],
@@ -244,18 +208,8 @@ def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
 
 @dataclass(frozen=True, eq=False)
 class GridSource:
-    """A grid table and the data sets its cells are judged on, for :func:`grid_renderer`.
-
-    Attributes
-    ----------
-    table : pandas.DataFrame
-        The grid table (``results.csv``).
-    series : dict
-        Data sets by name, as :func:`grid_cell_view` takes them.
-    scaling : Scaling
-        The grid data's normalisation.
-    heat_by : str
-        Table column of the heat map, and of :meth:`best`.
+    """A grid table (``results.csv``), the data sets its cells are judged on (as
+    :func:`grid_cell_view` takes them), their normalisation, and the column of the heat map.
     """
 
     table: pd.DataFrame
@@ -268,8 +222,8 @@ class GridSource:
         return sorted(int(v) for v in self.table[column].unique())
 
     def best(self) -> tuple[int, int, int]:
-        """``(n_p, n_d, start_index)`` of the candidate with the lowest ``heat_by`` (the grid
-        search's selection by the same errors), or of the first fit when there is none."""
+        """``(n_p, n_d, start_index)`` of the candidate with the lowest ``heat_by`` (else the first fit).
+        """
         cand = self.table[self.table["candidate"].astype(bool)]
         value = cand[self.heat_by].astype(float)
         row = cand.loc[value.idxmin()] if np.isfinite(value).any() else self.table.iloc[0]
@@ -277,9 +231,8 @@ class GridSource:
 
 
 def grid_renderer(grids: dict) -> Callable[..., tuple[Figure, str]]:
-    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource`\\ s,
-    each cell's view computed once. A cell the grid does not hold raises ``ValueError`` naming
-    the cells it has.
+    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource` s,
+    each cell computed once.
     """
     cache: dict = {}
 
@@ -299,23 +252,12 @@ def grid_renderer(grids: dict) -> Callable[..., tuple[Figure, str]]:
 
 def grid_explorer(grids: dict, grid: str | None = None, cell: tuple | None = None,
                   name: str = "grid"):
-    """The grid explorer in JupyterLab: a dropdown of the grids, and for the chosen one sliders
-    over its ``n_p`` and ``n_d`` and a dropdown of its starts (:func:`explorer` over
-    :func:`grid_renderer`).
+    """The grid explorer: a dropdown of the grids and, for the chosen one, sliders over its
+    ``n_p`` and ``n_d`` and a dropdown of its starts (:func:`explorer` over :func:`grid_renderer`).
 
-    Each grid has its own controls (only the chosen grid's are shown), so a cell on the screen
-    is always one the grid holds and choosing another grid redraws once, at the cell last shown
-    there (at first its :meth:`GridSource.best`).
-
-    Parameters
-    ----------
-    grids : dict of str to GridSource
-    grid : str, optional
-        The grid shown first (default: the first).
-    cell : (n_p, n_d, start_index), optional
-        Its cell shown first (default: its :meth:`GridSource.best`).
-    name : str
-        The explorer's name (:func:`explorer`).
+    Each grid has its own controls (only the chosen grid's shown), so a cell on the screen is always
+    one the grid holds; ``grid`` and ``cell`` are shown first (default: the first grid, its
+    :meth:`GridSource.best`).
     """
     import ipywidgets as widgets
 

@@ -26,41 +26,13 @@ __all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view"]
 
 @dataclass(frozen=True, eq=False)
 class MPIView:
-    """The published (or any) MPI model from one reversal history: :func:`mpi_view`.
+    """An MPI model from one reversal history (:func:`mpi_view`), in the model's units.
 
-    Physical units (the model's input and output, e.g. bar and mm) except ``dips``.
-
-    Attributes
-    ----------
-    model : MPIModel
-    history_bar : tuple of float
-        Turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`) from
-        the demagnetised state.
-    x0_bar : float
-        The input the state was left at (the last turning point, or the input range's start).
-    state : ndarray
-        Play states after the history.
-    path_bar, path_mm : ndarray
-        The history as slow ramps through its turning points, and the model's output along them.
-    branch_bar, branch_mm : ndarray
-        Vertices of the output for every input from that state
-        (:func:`softact.hysteresis.invertibility.mpi_branch`), ascending: the unloading branch
-        below ``x0_bar``, the loading branch above.
-    dips : tuple of softact.hysteresis.invertibility.Dip
-        Every stretch of either branch along which the output runs back
-        (:func:`softact.hysteresis.invertibility.branch_dips`), in normalised units (``history``
-        normalised too).
-    target_mm : float
-    roots_bar : ndarray
-        Every input that gives the target from the state, ascending.
-    exact_bar, exact_mm : float
-        The exact inverse's command and the output it gives; ``exact_met``: the target is
-        reachable (``exact_mm`` equals it to rounding).
-    bisection_bar, bisection_mm : float
-        Seed 000's bisection's command and output; ``bisection_met``: within ``eps_mm``;
-        ``bisection_iterations``.
-    eps_mm : float
-        The bisection's tolerance.
+    The turning points kept and the input the state was left at; the play ``state``; the history as
+    slow ramps (``path_*``); the branch from the state (``branch_*``, ascending: unloading below
+    ``x0_bar``, loading above) and its ``dips`` (normalised units); the target's roots; the exact
+    inverse's and seed 000's bisection's command and output, whether each met the target, and the
+    bisection's iterations and tolerance.
     """
 
     model: MPIModel
@@ -100,27 +72,11 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
     """The branch from the state a reversal history leaves, its dips, the roots of a target and
     the command each inverse picks.
 
-    Parameters
-    ----------
-    model : MPIModel
-        E.g. :func:`softact.paper.hbma_mpi`.
-    history_bar : sequence of float
-        Inputs visited from the demagnetised state (e.g. peak, trough, peak, ...); clipped into
-        the model's input range and reduced to the turning points kept
-        (:func:`~softact.hysteresis.invertibility.reversal_memory`).
-    target_mm : float
-        Target output.
-    eps_mm, max_iter : float, int
-        The bisection's tolerance (output units) and iteration cap (seed 000: 0.05 mm, 64).
-    ramp_step_bar : float, optional
-        Input step of the drawn history path (default 1/400 of the input range).
+    ``history_bar``: inputs visited from the demagnetised state, clipped into the model's range and
+    reduced to the turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`);
+    ``eps_mm``, ``max_iter``: the bisection's; ``ramp_step_bar``: the drawn path's step (default
+    1/400 of the input range).
 
-    Returns
-    -------
-    MPIView
-
-    Examples
-    --------
     >>> from softact import paper
     >>> v = mpi_view(paper.hbma_mpi(), [0.2], target_mm=10.0)
     >>> v.x0_bar, round(v.floor_mm, 2), round(v.ceiling_mm, 2), bool(v.bisection_met)

@@ -1,10 +1,8 @@
 """The trial replay explorer (notebook 03): a recorded controller trial replayed in time.
 
-:func:`find_trials` lists the trials under a folder (as
-:func:`softact.protocols.trials.run_trials` writes them) and :func:`pick_trial` picks one;
+:func:`find_trials` lists the trials under a folder and :func:`pick_trial` picks one;
 :func:`load_replay` loads it, :func:`replay_at` gives its state at a moment, :func:`plot_replay`
-and :func:`describe_replay` show it, and :func:`replay_renderer` is the explorer's render
-function over a table of trials.
+and :func:`describe_replay` show it, :func:`replay_renderer` is the explorer's render function.
 
 >>> t = pd.DataFrame({"controller": ["mpi", "poly"], "trial": [0, 0],
 ...                   "status": ["complete", "complete"]})
@@ -28,19 +26,9 @@ __all__ = ["find_trials", "pick_trial", "Replay", "ReplayPoint", "load_replay", 
 
 
 def find_trials(folder: str | Path) -> pd.DataFrame:
-    """Every recorded controller trial under ``folder`` (run folders with ``run.json`` of kind
-    ``"controller run"``, as :func:`softact.protocols.seed000.run_trials` writes them).
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``trajectory``, ``controller``, ``trial``, ``status``, ``duration_s`` (of the
-        trajectory as scheduled) and ``path``, sorted.
-
-    Raises
-    ------
-    ValueError
-        When ``folder`` holds no controller trial.
+    """Every controller trial under ``folder`` (run folders whose ``run.json`` is of kind
+    ``"controller run"``): ``trajectory``, ``controller``, ``trial``, ``status``, the scheduled
+    ``duration_s`` and ``path``, sorted; :class:`ValueError` when there is none.
     """
     folder = Path(folder)
     rows = []
@@ -67,8 +55,8 @@ def find_trials(folder: str | Path) -> pd.DataFrame:
 
 
 def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
-    """The first complete trial of ``controller`` in a :func:`find_trials` table; else the first
-    complete trial of any controller; else the first trial.
+    """The first complete trial of ``controller`` in a :func:`find_trials` table; else of any
+    controller; else the first trial.
 
     >>> t = pd.DataFrame({"controller": ["mpi", "mpi", "poly"], "trial": [0, 1, 0],
     ...                   "status": ["error", "complete", "complete"]})
@@ -84,20 +72,9 @@ def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
 
 @dataclass(frozen=True, eq=False)
 class Replay:
-    """One recorded trial, ready to replay (:func:`load_replay`).
-
-    Attributes
-    ----------
-    controller, trajectory : str
-    trial : int
-    status : str
-        How the run ended (``"complete"``, ``"error"``, ...).
-    path : Path
-    log : pandas.DataFrame
-        Per sample: ``t_s`` (s since the trajectory started), ``step``, ``h_target_mm``,
-        ``p_cmd_bar``, ``p_meas_bar``, ``h_mm`` and ``error_mm`` (``h_mm - h_target_mm``).
-    commands : pandas.DataFrame
-        The controller's ``commands.csv`` (``t_s`` on the same clock).
+    """One recorded trial, ready to replay (:func:`load_replay`): the per-sample ``log`` (as
+    :class:`~softact.protocols.trials.Trial` has it, plus ``error_mm = h_mm - h_target_mm``) and the
+    controller's ``commands.csv`` on the same clock.
     """
 
     controller: str
@@ -127,10 +104,7 @@ class Replay:
 
 
 def load_replay(path: str | Path) -> Replay:
-    """Load a trial folder written by :func:`softact.protocols.seed000.run_trials`.
-
-    Raises ``ValueError`` naming the file for a folder that is not a controller trial.
-    """
+    """Load a trial folder written by :func:`softact.protocols.trials.run_trials`."""
     from softact.protocols.trials import _read_commands, _trial_log
     from softact.rig.run_folder import load_run
 
@@ -153,10 +127,8 @@ def load_replay(path: str | Path) -> Replay:
 
 @dataclass(frozen=True)
 class ReplayPoint:
-    """A trial at one moment: the last sample at or before ``t_s`` and the command in force.
-
-    ``iterations``, ``converged`` are the command's inverse's (NaN for a controller without an
-    inverse); ``clamped`` counts the targets clamped so far.
+    """A trial at one moment: the last sample at or before ``t_s`` and the command in force
+    (its inverse's ``iterations`` and ``converged``: NaN without an inverse; targets clamped so far).
     """
 
     t_s: float
@@ -173,8 +145,8 @@ class ReplayPoint:
 
 
 def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
-    """The trial's sample at time ``t_s`` (the last one at or before it; the first before the
-    first sample) and the last command the controller gave by then.
+    """The trial's sample at time ``t_s`` (the last at or before it, else the first) and the
+    last command given by then.
 
     >>> log = pd.DataFrame({"t_s": [0.0, 0.5, 1.0], "step": [0, 0, 1],
     ...                     "h_target_mm": [3.5, 3.5, 4.5], "p_cmd_bar": [0.02, 0.02, 0.04],
@@ -186,6 +158,11 @@ def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
     >>> pt = replay_at(rp, 0.7)
     >>> pt.t_s, pt.target_mm, pt.error_mm, pt.iterations
     (0.5, 3.5, 0.1, 9.0)
+    >>> print(describe_replay(rp, 5))
+    full / mpi, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm,
+    command 0.0400 bar, measured 0.0300 bar; inverse 2 iteration(s)/pieces, met, 0 clamped
+    >>> [ax.get_ylabel().split()[0] for ax in plot_replay(rp, 1.0).axes]
+    ['position', 'pressure', 'error']
     """
     t = replay.log["t_s"].to_numpy()
     k = max(int(np.searchsorted(t, t_s, side="right")) - 1, 0)
@@ -203,17 +180,7 @@ def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
 
 
 def describe_replay(replay: Replay, t_s: float) -> str:
-    """One line: the trial and its sample at ``t_s``.
-
-    >>> log = pd.DataFrame({"t_s": [0.0, 1.0], "step": [0, 1], "h_target_mm": [3.5, 4.5],
-    ...                     "p_cmd_bar": [0.02, 0.04], "p_meas_bar": [0.0, 0.03],
-    ...                     "h_mm": [3.3, 3.9], "error_mm": [-0.2, -0.6]})
-    >>> cmds = pd.DataFrame({"t_s": [0.0], "iterations": [float("nan")],
-    ...                      "converged": [float("nan")], "clamped": [0]})
-    >>> print(describe_replay(Replay("poly", "full", 0, "complete", Path("."), log, cmds), 5))
-    full / poly, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm,
-    command 0.0400 bar, measured 0.0300 bar
-    """
+    """One line: the trial and its sample at ``t_s`` (:func:`replay_at`)."""
     pt = replay_at(replay, t_s)
     text = (f"{replay.label} at {pt.t_s:.1f} s (step {pt.step}): target {pt.target_mm:.2f} mm, "
             f"measured {pt.h_mm:.2f} mm, error {pt.error_mm:+.2f} mm, command "
@@ -225,17 +192,8 @@ def describe_replay(replay: Replay, t_s: float) -> str:
 
 
 def plot_replay(replay: Replay, t_s: float) -> Figure:
-    """Target and measured position, commanded and measured pressure, and the position error
-    against time, drawn solid up to ``t_s`` (faint after), with a cursor at ``t_s``.
-
-    >>> log = pd.DataFrame({"t_s": [0.0, 1.0, 2.0], "step": [0, 1, 1],
-    ...                     "h_target_mm": [3.5, 4.5, 4.5], "p_cmd_bar": [0.02, 0.04, 0.04],
-    ...                     "p_meas_bar": [0.0, 0.03, 0.04], "h_mm": [3.3, 3.9, 4.4],
-    ...                     "error_mm": [-0.2, -0.6, -0.1]})
-    >>> cmds = pd.DataFrame({"t_s": [0.0], "iterations": [1.0], "converged": [1.0], "clamped": [0]})
-    >>> fig = plot_replay(Replay("mpi", "full", 0, "complete", Path("."), log, cmds), 1.0)
-    >>> [ax.get_ylabel().split()[0] for ax in fig.axes]
-    ['position', 'pressure', 'error']
+    """Target and measured position, commanded and measured pressure and the position error
+    against time, solid up to ``t_s`` (faint after), with a cursor at ``t_s``.
     """
     log, pt = replay.log, replay_at(replay, t_s)
     t = log["t_s"].to_numpy()
@@ -268,9 +226,8 @@ def plot_replay(replay: Replay, t_s: float) -> Figure:
 
 def replay_renderer(trials: pd.DataFrame) -> Callable[..., tuple[Figure, str]]:
     """``render(trajectory, controller, trial, t_s) -> (figure, text)`` over a
-    :func:`find_trials` table, each trial folder loaded once.
-
-    A combination that was not recorded raises ``ValueError`` naming what was.
+    :func:`find_trials` table, each trial loaded once; an unrecorded combination raises
+    :class:`ValueError` naming the recorded ones.
     """
     cache: dict = {}
 

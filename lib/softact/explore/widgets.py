@@ -1,13 +1,12 @@
-"""Widget wiring of the explorers: render functions wired to ipywidgets controls.
-
-:func:`explorer` redraws a render function's figure on every change of a control's value, as a
-PNG image widget with a state line a browser test reads (:data:`STATE_CLASS`);
-:func:`figure_digest` hashes the data a figure draws, :func:`figure_png` renders it.
+r"""Widget wiring of the explorers: :func:`explorer` redraws a render function's figure on
+every change of a control, as a PNG image with a state line a browser test reads
+(:data:`STATE_CLASS`); :func:`figure_digest` hashes what a figure draws, :func:`figure_png`
+renders it.
 
 >>> fig = Figure()
 >>> _ = fig.subplots().plot([0, 1], [0, 1])
 >>> len(figure_digest(fig)), figure_png(fig)[:4]
-(12, b'\\x89PNG')
+(12, b'\x89PNG')
 """
 
 from __future__ import annotations
@@ -49,14 +48,7 @@ def figure_digest(fig: Figure) -> str:
 
 
 def figure_png(fig: Figure) -> bytes:
-    """The figure as PNG bytes, cropped to what it draws, as a notebook shows a figure; a
-    figure made with pyplot is closed (an explorer makes one per redraw).
-
-    >>> fig = Figure()
-    >>> _ = fig.subplots().plot([0, 1], [0, 1])
-    >>> figure_png(fig)[:8]
-    b'\\x89PNG\\r\\n\\x1a\\n'
-    """
+    """The figure as PNG bytes, cropped as a notebook shows it; a pyplot figure is closed."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
@@ -67,37 +59,17 @@ def figure_png(fig: Figure) -> bytes:
 
 def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name: str,
              rows: list | None = None):
-    """Wire ipywidgets controls to a render function: every change of a value redraws.
+    """Wire ipywidgets controls to ``render(**values) -> (figure, text)``: every change of a value
+    redraws (a ``ValueError`` it raises is shown instead of the figure).
 
-    Parameters
-    ----------
-    render : callable
-        ``render(**values) -> (figure, text)``, called with every control's current value under
-        its key; a ``ValueError`` it raises is shown instead of the figure.
-    controls : dict of str to ipywidgets widget
-        The controls (anything with a ``value`` trait).
-    name : str
-        The explorer's name, written with its state (``data-explorer``) for a browser test.
-    rows : list of list, optional
-        Layout of the controls by key, one list per row (default: one row); a row may also hold
-        other widgets (e.g. a ``Play`` button driving a slider).
+    ``rows`` lays the controls out by key, one list per row (default one row; a row may hold other
+    widgets, e.g. a ``Play``). Returns a ``VBox`` of class ``softact-explorer-NAME``: the controls, a
+    state line (class :data:`STATE_CLASS`, attributes ``data-count`` of redraws and ``data-digest``)
+    and the figure; ``draw()`` redraws, ``last`` and ``digest`` are the last values and digest.
 
-    Returns
-    -------
-    ipywidgets.VBox
-        Of class ``softact-explorer-NAME``: the controls, a state line (an HTML element of class
-        :data:`STATE_CLASS` with the text, and attributes ``data-count`` counting redraws and
-        ``data-digest``, :func:`figure_digest` of the figure) and the figure as a PNG image
-        widget. Its ``draw()`` attribute redraws; ``last`` holds the last values drawn,
-        ``digest`` their figure's digest.
-
-    Notes
-    -----
-    The figure is an ``ipywidgets.Image``, not an ``Output`` widget: a batch client (papermill,
-    nbclient) mimics an ``Output`` widget by writing its state back to the kernel on the shell
-    channel while it waits on that channel for the cell's reply, and now and then never sees
-    the reply (the cell then hangs with the kernel idle). An image is state the kernel sends;
-    no client writes anything back, so a batch run with widgets cannot block.
+    The figure is an ``ipywidgets.Image``, not an ``Output``: a batch client (papermill, nbclient)
+    mimics an ``Output`` by writing its state back to the kernel while waiting for the cell's reply,
+    and now and then never sees the reply; an image is state the kernel sends, so it cannot block.
     """
     import ipywidgets as widgets
 
