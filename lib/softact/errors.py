@@ -1,12 +1,9 @@
 """The project's own error types: an expected failure is a :class:`SoftactError`.
 
-Loaders, argument checks and the rig client raise these, so the ``softact`` command and the
-tests can tell a failure the user can act on (a bad file, a refused argument, a missing or busy
-serial port) from a bug. Each also derives from the built-in type code has always caught
-(``ValueError``, ``FileNotFoundError``, ``RuntimeError``), so ``except ValueError`` keeps working.
-
-Messages name the file (and row and column) or the argument, and the reason, on one line.
-:func:`show` formats a value for such a message (``0.1``, not ``np.float64(0.1)``).
+The ``softact`` command and the tests tell a failure the user can act on (a bad file, a refused
+argument, a missing or busy port) from a bug. Each also derives from the built-in type code has
+always caught (``ValueError``...). Messages name the file (row, column) or the argument and the
+reason, on one line; :func:`show` formats a value for them.
 
 >>> import numpy as np
 >>> err = DataError(f"log.csv: row 3, column 'h_mm': not finite ({show(np.float64('inf'))})")
@@ -47,10 +44,8 @@ class DeviceError(SoftactError, RuntimeError):
 
 
 def show(value) -> str:
-    """A value as a message shows it: numbers plainly (no numpy wrapper), text quoted.
-
-    Floats keep their shortest round-trip form (``repr`` of the Python float), so a message
-    says exactly which value was refused.
+    """A value as a message shows it: numbers plainly (floats in their shortest round-trip form,
+    no numpy wrapper), text quoted.
     """
     if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
         value = value.tolist()  # numpy scalar or array -> Python objects

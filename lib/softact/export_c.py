@@ -1,22 +1,12 @@
-"""Export an MPI model to plain C99 for a microcontroller: forward model, bisection and exact inverse.
+"""An MPI model as plain C99 for a microcontroller: forward model, bisection and exact inverse.
 
-``export_c(model, out_dir)`` writes three files:
-
-``softact_model.h``
-    the model's arrays (thresholds, weights, normalisation ranges) and the dead-zone map's table
-    (breakpoints, values, end slopes, monotone runs, turning points) as ``static const`` data;
-``softact_mpi.h`` / ``softact_mpi.c``
-    the MPI forward model, the stateful bisection inverse of seed 000 Eq. 6-8 (the algorithm of
-    :func:`softact.hysteresis.inverses.mpi_inverse`) and the exact inverse of
-    :func:`softact.hysteresis.inverses.mpi_inverse_exact` (the same walk over the same table, so the two
-    agree to rounding): no heap, no recursion, no libm; ``softact_real`` is ``double`` unless
-    ``SOFTACT_FLOAT`` is defined.
-
-The firmware keeps one ``softact_state`` per actuator (play states and the previous command) and
-calls ``softact_command_exact()`` (or the bisection's ``softact_command()``) with the target
-position (mm) once per control period; the state moves only with the accepted command. The
-exact inverse takes the plays in index order, which holds for every state reached from
-``softact_reset()`` through accepted commands.
+:func:`export_c` writes ``softact_model.h`` (the model's arrays and the dead-zone map's table as
+``static const`` data) and ``softact_mpi.h``/``.c``: the forward model, seed 000's stateful
+bisection (Eq. 6-8, as :func:`softact.hysteresis.inverses.mpi_inverse`) and the exact inverse (the
+walk of :func:`~softact.hysteresis.inverses.mpi_inverse_exact`, so the two agree to rounding); no
+heap, no recursion, no libm; ``double`` unless ``SOFTACT_FLOAT``. The firmware keeps one
+``softact_state`` per actuator and calls ``softact_command_exact()`` (or ``softact_command()``)
+with the target once per control period; the state moves only with the accepted command.
 
 >>> import tempfile
 >>> from softact import paper
@@ -377,22 +367,9 @@ def _c_array(name: str, values: np.ndarray, ctype: str = "double") -> str:
 
 
 def export_c(model: MPIModel, out_dir: str | Path, units: tuple[str, str] = ("", "")) -> list[Path]:
-    """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model``.
-
-    Parameters
-    ----------
-    model : MPIModel
-        The model (a PI model exports with no dead-zone operators).
-    out_dir : path
-        Target folder, created if missing.
-    units : (str, str)
-        Units of the input and output, stated in ``softact_model.h`` beside the scaling
-        (``""``: not given, said so).
-
-    Returns
-    -------
-    list of Path
-        The files written.
+    """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model`` (a PI model
+    has no dead-zone operators) into ``out_dir``; ``units`` (input, output) are stated beside the
+    scaling. Returns the files written.
     """
     if not isinstance(model, MPIModel):
         raise ValueError(f"export_c: expected an MPI or PI model, got {type(model).__name__}")
@@ -423,7 +400,4 @@ def export_c(model: MPIModel, out_dir: str | Path, units: tuple[str, str] = ("",
         + _c_array("SOFTACT_RUN_SIGN", sign) + _c_array("SOFTACT_FOLDS", folds, "int")
         + "#endif\n")
     files = {"softact_model.h": header, "softact_mpi.h": _API_H, "softact_mpi.c": _IMPL_C}
-    paths = []
-    for name, text in files.items():
-        paths.append(write_text(out / name, text))
-    return paths
+    return [write_text(out / name, text) for name, text in files.items()]

@@ -1,10 +1,8 @@
 """Checks for the notebooks' parameters (the cell tagged ``parameters``, ``params/*.yaml``).
 
-papermill's ``-p NAME VALUE`` passes numbers, ``True``/``False``/``None`` and otherwise text:
-``-p trajectories '["half"]'`` arrives as the string ``'["half"]'``, not as a list. Lists are
-meant for ``-y 'trajectories: [half]'`` or a parameter file (``-f``); :func:`list_parameter`
-accepts either, parsing a string that holds a JSON or YAML list, and stops with a message naming
-the parameter for anything else.
+papermill's ``-p NAME VALUE`` passes a list as text (``'["half"]'``); :func:`list_parameter`
+accepts a list or the text of a JSON or YAML one, and stops with a message naming the parameter
+for anything else.
 
 >>> list_parameter("trajectories", '["half"]')
 ['half']
@@ -31,25 +29,9 @@ def list_parameter(name: str, value, *, kind: type = str, choices: Sequence | No
                    length: int | None = None, allow_empty: bool = False) -> list:
     """The list a notebook parameter holds, from a list or from the text of one.
 
-    Parameters
-    ----------
-    name : str
-        The parameter's name (for the messages).
-    value : list, tuple or str
-        The value; a string must hold a JSON or YAML list (``'["full", "half"]'``, ``"[full]"``).
-    kind : type
-        Type of every item: ``str``, ``int`` or ``float`` (ints accepted and converted).
-    choices : sequence, optional
-        The values an item may take.
-    length : int, optional
-        The number of items required.
-    allow_empty : bool
-        Whether an empty list is accepted.
-
-    Raises
-    ------
-    ValueError
-        Naming the parameter, what was given and what is expected.
+    Every item of type ``kind`` (``str``, ``int`` or ``float``; ints become floats), one of
+    ``choices`` when given, ``length`` items when given, at least one unless ``allow_empty``; a
+    :class:`ValueError` names the parameter, what was given and what is expected.
     """
     given = value
     if isinstance(value, str):

@@ -1,22 +1,11 @@
 """Project locations, independent of the current working directory.
 
-Notebooks run from ``notebooks/`` under papermill and from anywhere in JupyterLab;
-every file they read or write is found through these functions.
-
-In a checkout of the workbook every location is under its root (:func:`checkout_root`). The
-installed package (a wheel, outside any checkout) has no ``data/``; what it writes goes under the
-current folder (``./build/``), never into the installed package. Files the package itself needs,
-the twin's membrane model, ship inside it (:func:`package_data_dir`) and are found the same way in
-both.
-
-What notebooks write goes under ``build/`` unless asked otherwise: figures to
-``build/figures/``, results (fitted models, tables, logs) to ``build/results/``. So a notebook
-rerun by hand (papermill, JupyterLab) never rewrites the committed ``figures/``.
-
-``$SOFTACT_FIGURES``, when set, is the folder figures go to: ``make run`` sets it to the
-project's ``figures/``, which it regenerates. ``$SOFTACT_OUTPUT``, when set, redirects figures
-and results into ``$SOFTACT_OUTPUT/figures`` and ``$SOFTACT_OUTPUT/results`` (the test run
-uses ``build/ci``); ``$SOFTACT_FIGURES`` wins over it for the figures.
+In a checkout every location is under its root (:func:`checkout_root`); the installed package
+has no ``data/`` and writes under ``./build/``; files the package needs ship inside it
+(:func:`package_data_dir`). Notebooks write under ``build/`` (figures to ``build/figures/``,
+results to ``build/results/``) unless ``$SOFTACT_FIGURES`` (``make run``: the committed
+``figures/``) or ``$SOFTACT_OUTPUT`` (figures and results under it; the test run's
+``build/ci``) say otherwise; ``$SOFTACT_FIGURES`` wins for the figures.
 
 >>> from softact import paths
 >>> (paths.project_root() / "pyproject.toml").is_file()
@@ -35,8 +24,9 @@ __all__ = ["checkout_root", "project_root", "package_data_dir", "data_dir", "pap
 
 
 def checkout_root() -> Path | None:
-    """The workbook checkout: ``$SOFTACT_ROOT`` if set, else the folder above this module holding
-    ``pyproject.toml`` and ``lib/softact``; ``None`` for an installed package outside a checkout."""
+    """The checkout: ``$SOFTACT_ROOT``, else the folder above this module holding
+    ``pyproject.toml`` and ``lib/softact``; ``None`` for an installed package.
+    """
     env = os.environ.get("SOFTACT_ROOT")
     if env:
         return Path(env).resolve()
@@ -53,14 +43,14 @@ def project_root() -> Path:
 
 
 def package_data_dir() -> Path:
-    """``softact/data/`` inside the package (in a checkout ``lib/softact/data/``): the model files
-    the library ships, seed 000's published model as the twin's membrane."""
+    """``softact/data/`` inside the package: the model files the library ships."""
     return Path(__file__).resolve().parent / "data"
 
 
 def data_dir() -> Path:
-    """``data/`` of the checkout: bundled measurements and the papers' tables. The installed package
-    has none: outside a checkout this raises :class:`FileNotFoundError` naming ``SOFTACT_ROOT``."""
+    """``data/`` of the checkout (bundled runs, the papers' tables); :class:`FileNotFoundError`
+    naming ``SOFTACT_ROOT`` outside a checkout.
+    """
     root = checkout_root()
     if root is None:
         raise FileNotFoundError(f"the workbook's data/ (the papers' tables, bundled runs) is in a "
@@ -87,8 +77,8 @@ def _output(name: str, default: Path) -> Path:
 
 
 def figures_dir() -> Path:
-    """Where figures go (created on demand): ``$SOFTACT_FIGURES`` (``make run``: the committed
-    ``figures/``), else ``$SOFTACT_OUTPUT/figures``, else ``build/figures/``."""
+    """Where figures go (created): ``$SOFTACT_FIGURES``, ``$SOFTACT_OUTPUT/figures`` or ``build/figures/``.
+    """
     env = os.environ.get("SOFTACT_FIGURES")
     if env:
         path = Path(env).resolve()
@@ -98,14 +88,12 @@ def figures_dir() -> Path:
 
 
 def results_dir() -> Path:
-    """``build/results/`` (created on demand): fitted models, grid tables and experiment logs that
-    later notebooks read."""
+    """``build/results/`` (or ``$SOFTACT_OUTPUT/results``; created): what later notebooks read."""
     return _output("results", project_root() / "build" / "results")
 
 
 def build_dir() -> Path:
-    """``build/`` (created on demand) under :func:`project_root`: executed notebooks and
-    intermediate results."""
+    """``build/`` under :func:`project_root` (created)."""
     path = project_root() / "build"
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -1,17 +1,11 @@
 """Paper-style figures and deterministic saving.
 
-``savefig`` writes PNG and PDF without creation dates or software versions, so rerunning a
-notebook gives byte-identical files and a ``git diff`` of ``figures/`` shows only real changes.
-
-It also makes the bytes independent of the last bits of the plotted numbers: before writing,
-:func:`snap` rounds every data coordinate that reaches the figure (lines, markers, bars, filled
-areas, meshes, images, text positions, axis and colour limits) to a grid of
-``2**-SNAP_BITS`` of its axis's data span (a power of two, in the axis's own scale, so log axes
-snap in decades). With ``SNAP_BITS = 14`` that grid is below 0.1 pixel at the saved size, and
-differences such as OpenCV's CPU-dependent code paths (about 1e-7 relative in the fitted values,
-1e-9 of an axis span in the plot) change a saved byte only for the rare value that sits within
-that difference of a grid boundary. The numbers *printed* in titles and legends are the
-notebooks' to round.
+:func:`savefig` writes PNG and PDF without creation dates or software versions, so a rerun gives
+byte-identical files. Before writing, :func:`snap` rounds every data coordinate that reaches the
+figure to ``2**-SNAP_BITS`` of its axis's data span (in the axis's scale: log axes snap in
+decades), below 0.1 pixel at the saved size, so that CPU-dependent last bits (OpenCV's code
+paths: about 1e-7 relative) change a saved byte only for the rare value within that of a grid
+boundary. The numbers printed in titles and legends are the notebooks' to round.
 
 >>> import matplotlib
 >>> matplotlib.use("Agg")
@@ -69,8 +63,7 @@ def style() -> None:
 
 
 class _Grid:
-    """Rounding of one axis: values go to the axis's scale, onto multiples of a power of two
-    fraction of the span, and back."""
+    """Rounding of one axis: to its scale, onto multiples of a power-of-two fraction of the span, back."""
 
     def __init__(self, scale, lo: float, hi: float):
         self.fwd, self.inv = scale, scale.inverted()
@@ -247,23 +240,9 @@ def snap(fig: plt.Figure) -> plt.Figure:
 
 
 def savefig(fig: plt.Figure, name: str, directory: str | Path | None = None) -> list[Path]:
-    """Save ``fig`` as ``NAME.png`` and ``NAME.pdf``, byte-stable across reruns and machines.
-
-    The figure's data are rounded first (:func:`snap`, in place).
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure to save.
-    name : str
-        File stem, e.g. ``"seed000_fig5_published_mpi"``.
-    directory : path, optional
-        Target folder; default :func:`softact.paths.figures_dir`.
-
-    Returns
-    -------
-    list of Path
-        The PNG and PDF paths written.
+    """Save ``fig`` (:func:`snap` first, in place) as ``NAME.png`` and ``NAME.pdf`` in ``directory``
+    (default :func:`softact.paths.figures_dir`), byte-stable across reruns and machines; returns
+    both paths.
     """
     folder = Path(directory) if directory is not None else paths.figures_dir()
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,9 +1,8 @@
 """What a notebook measured, saved for the reproduction report (never a verdict).
 
-:func:`save_results` writes ``results_folder()/NAME.json``, ``{"schema_version": 1, "results":
-NAME, "values": {...}, "tables": {"TABLE": "NAME.TABLE.csv"}}``: ``values`` plain JSON (NaN
-written as ``null``), each table a CSV next to it whose column names carry units.
-:func:`load_results` reads it back (``None`` when the notebook has not run).
+:func:`save_results` writes ``NAME.json`` (``schema_version`` 1, ``values`` as plain JSON with NaN
+as ``null``, and the names of the tables) and a CSV per table beside it; :func:`load_results`
+reads it back (``None`` when the notebook has not run).
 
 >>> import tempfile
 >>> import pandas as pd

@@ -1,12 +1,10 @@
 """What every reproduction row shares: the vocabulary, the row type and the report.
 
 A row says what kind of evidence it rests on (``kind``, :data:`KINDS`) and what that evidence
-shows (``verdict``, one of the kind's :data:`VERDICTS`, or ``not run`` when the notebook that
-measures it has not saved its results); no verdict says "reproduced". Every row states its
-tolerance and why, what kind of comparison it is (``test``: identities and bounds are not counted
-as recomputed values) and the paper numbers it uses (``sources``: quote keys of
-:func:`softact.paper.quoted`, table names or ``TABLE:COLUMN``), which the coverage test counts.
-The vocabulary: ``docs/REPRODUCTION_LAYER.md``.
+shows (``verdict``, one of the kind's :data:`VERDICTS`, or ``not run``); no verdict says
+"reproduced". Every row states its tolerance and why, its ``test`` (identities and bounds are not
+counted as recomputed values) and the paper numbers it uses (``sources``, which the coverage test
+counts). The vocabulary: ``docs/REPRODUCTION_LAYER.md``.
 
 >>> r = Row("seed 000", "III-B", "improvement", "71 %", "71.1 %", RECOMPUTED, AGREES,
 ...         "printed to the unit: +-0.5 percentage point", "1 - 0.807 / 2.79")
@@ -31,13 +29,10 @@ import pandas as pd
 from softact import paths
 from softact.paper import decimals, half_unit
 
-__all__ = [
-    "RECOMPUTED", "TWIN", "LAB", "OUTSIDE", "KINDS",
-    "AGREES", "DOES_NOT_AGREE", "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD",
-    "AGREES_OUTSIDE", "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS",
-    "Row", "rounds_to", "decimals", "half_unit", "ROW_COLUMNS", "format_rows",
-    "write_markdown", "headline", "figure_index",
-]
+__all__ = ["RECOMPUTED", "TWIN", "LAB", "OUTSIDE", "KINDS", "AGREES", "DOES_NOT_AGREE",
+           "INCONSISTENT", "UNSTATED", "HOLDS", "DOES_NOT_HOLD", "AGREES_OUTSIDE",
+           "DISAGREES_OUTSIDE", "NOT_RUN", "VERDICTS", "TESTS", "Row", "rounds_to", "decimals",
+           "half_unit", "ROW_COLUMNS", "format_rows", "write_markdown", "headline", "figure_index"]
 
 RECOMPUTED = "recomputed from the paper's own numbers"
 TWIN = "tested on a twin"
@@ -74,29 +69,11 @@ _EVIDENCE_NEEDED = {TWIN: "what the twin builds in", INCONSISTENT: "the two stat
 class Row:
     """One published number (or claim) and what the workbook makes of it.
 
-    Attributes
-    ----------
-    paper : str
-        ``"seed 000"``, ``"seed 001"`` or ``"seed 002"``.
-    section : str
-        Where the paper prints it (``"Abstract"``, ``"III-B"``, ``"Table 8"``, ``"5.4"``).
-    item : str
-        What the number is.
-    paper_value, workbook_value : str
-        As printed, and the workbook's value, each with its unit.
-    kind, verdict : str
-        See the module docstring.
-    tolerance : str
-        The tolerance of the comparison and why it is that.
-    evidence : str
-        The numbers and the working the verdict rests on (required unless the row was not run):
-        for twin rows what the twin builds in, for inconsistent rows the two statements, for
-        unstated rows the assumption, for outside data the source.
-    test : str
-        ``"value"``, ``"identity"``, ``"bound"`` or ``"claim"``.
-    sources : tuple of str
-        The paper numbers the row uses (quote keys and table names, see
-        :func:`softact.paper.quoted`).
+    ``paper`` (``"seed 000"``...), the ``section`` that prints it, what the ``item`` is, the printed
+    and the workbook's value with units, ``kind`` and ``verdict``, the ``tolerance`` and why, the
+    ``evidence`` (required unless not run: for twin rows what the twin builds in, for inconsistent
+    rows the two statements, for unstated rows the assumption, for outside data the source),
+    ``test`` (:data:`TESTS`) and the ``sources`` (quote keys and table names, :func:`softact.paper.quoted`).
     """
 
     paper: str
@@ -140,8 +117,7 @@ class Row:
 
 # ----------------------------------------------------------------------------- numbers
 def rounds_to(value: float, printed: str) -> bool:
-    """Whether ``value`` rounds to ``printed`` at its printed precision (half a unit of the
-    last printed digit either way).
+    """Whether ``value`` rounds to ``printed`` at its printed precision (half a unit either way).
 
     >>> rounds_to(71.08, "71"), rounds_to(70.67, "71"), rounds_to(70.4, "71")
     (True, True, False)
@@ -158,17 +134,9 @@ ROW_COLUMNS = (("item", "item", 26), ("paper", "paper_value", 16),
 
 
 def format_rows(rows: list[Row], widths: dict | None = None) -> str:
-    """The rows as a plain-text table (item, paper, workbook, kind, verdict, tolerance), each
-    cell wrapped to its column: what a notebook prints of the rows that concern it.
+    """The rows as a plain-text table, each cell wrapped to its column (``widths`` by heading,
+    defaults in :data:`ROW_COLUMNS`): what a notebook prints of the rows that concern it.
 
-    Parameters
-    ----------
-    rows : list of Row
-    widths : dict of str to int, optional
-        Column widths by heading (defaults in :data:`ROW_COLUMNS`).
-
-    Examples
-    --------
     >>> r = Row("seed 000", "III-B", "improvement, inflation", "71 %", "70.7 %", RECOMPUTED,
     ...         AGREES, "printed to the unit", "1 - 0.807 / 2.79")
     >>> print(format_rows([r], {"item": 12, "paper": 5, "workbook": 7, "kind": 14,
@@ -204,8 +172,7 @@ def _cell(text: str) -> str:
 
 
 def headline(rows: list[Row]) -> pd.DataFrame:
-    """Rows counted by kind of evidence and verdict, with how many are identities or bound
-    checks (never counted as recomputed values)."""
+    """Rows counted by kind and verdict, with the identities or bounds and the claims among them."""
     out = []
     for kind in KINDS:
         for verdict in VERDICTS[kind]:
@@ -260,9 +227,8 @@ def write_markdown(rows: list[Row], path: str | Path, preamble: str = "",
 
 
 def figure_index(folder: str | Path | None = None) -> list[dict]:
-    """Every paper figure the workbook regenerates (``data/paper/figures.csv``: paper, figure,
-    what it shows, file stem) with, for each, whether its PNG and PDF are in ``folder``
-    (default :func:`softact.paths.figures_dir`).
+    """Every paper figure the workbook regenerates (``data/paper/figures.csv``), each with whether
+    its PNG and PDF are in ``folder`` (default :func:`softact.paths.figures_dir`).
 
     >>> [f["file"] for f in figure_index()][:1]
     ['seed000_fig4_published_mpi_time']
