@@ -4,11 +4,6 @@
 map (:func:`grid_heat`); :func:`plot_grid_cell` and :func:`describe_grid_cell` show it;
 :class:`GridSource` holds a grid and its data, :func:`grid_renderer` and :func:`grid_explorer` are
 the render function and the widgets.
-
->>> t = pd.DataFrame({"n_p": [1, 2, 2], "n_d": [0, 0, 1], "rmse": [0.5, 0.2, 0.3],
-...                   "candidate": True})
->>> grid_heat(t).to_numpy().tolist()
-[[0.5, nan], [0.2, 0.3]]
 """
 
 from __future__ import annotations

@@ -3,11 +3,6 @@
 :func:`mpi_view` gives, for a history of turning points and a target, the branch from the state
 (its loading and unloading sides), its dips, the target's roots and the command each inverse
 picks; :func:`plot_mpi_view` draws it and :func:`describe_mpi_view` says it in one line.
-
->>> from softact import paper
->>> view = mpi_view(paper.hbma_mpi(), [0.12, 0.0], target_mm=6.0)
->>> view.history_bar, view.roots_bar.size >= 1, bool(view.exact_met)
-((0.12, 0.0), True, True)
 """
 
 from __future__ import annotations

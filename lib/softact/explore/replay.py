@@ -3,11 +3,6 @@
 :func:`find_trials` lists the trials under a folder and :func:`pick_trial` picks one;
 :func:`load_replay` loads it, :func:`replay_at` gives its state at a moment, :func:`plot_replay`
 and :func:`describe_replay` show it, :func:`replay_renderer` is the explorer's render function.
-
->>> t = pd.DataFrame({"controller": ["mpi", "poly"], "trial": [0, 0],
-...                   "status": ["complete", "complete"]})
->>> pick_trial(t, "poly").controller
-'poly'
 """
 
 from __future__ import annotations

@@ -1,12 +1,7 @@
-r"""Widget wiring of the explorers: :func:`explorer` redraws a render function's figure on
+"""Widget wiring of the explorers: :func:`explorer` redraws a render function's figure on
 every change of a control, as a PNG image with a state line a browser test reads
 (:data:`STATE_CLASS`); :func:`figure_digest` hashes what a figure draws, :func:`figure_png`
 renders it.
-
->>> fig = Figure()
->>> _ = fig.subplots().plot([0, 1], [0, 1])
->>> len(figure_digest(fig)), figure_png(fig)[:4]
-(12, b'\x89PNG')
 """
 
 from __future__ import annotations

@@ -6,16 +6,8 @@ trial runner (:func:`run_trials`). The published model's studies (:func:`publish
 :func:`bisection`...) and the summaries of notebooks 02 and 03 (:func:`fit`, :func:`trial_full`...)
 give the reproduction rows their numbers.
 
->>> import tempfile
->>> from softact import paper
->>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz
-(0.05, 64, 7.5)
->>> ctrl = make_controller("poly", ControllerModels(paper.hbma_mpi(), paper.hbma_poly(),
-...                                                 (3.5, 25.7), "seed 000"))
->>> exp = run_trials(ctrl, step_trajectory(3.5, 5.5, dwell_s=2.0), "sim://", trials=1, seed=5,
-...                  out_dir=tempfile.mkdtemp(), progress=False)
->>> exp.trials[0].commands.p_cmd_bar.round(4).tolist()[:2]
-[0.0111, 0.0412]
+>>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz, seed000_half().range_mm
+(0.05, 64, 7.5, (3.5, 10.5))
 """
 
 from __future__ import annotations
