@@ -528,3 +528,14 @@ def test_grid_explorer_widgets(held_out, grid):
     assert shown[2].options == (1, 3)
     state = box.children[2].value
     assert "small: n_p = " in state and "cannot draw" not in state
+
+
+def test_inverse_sweep_walks_the_branch_and_counts_each_inverse_reversals():
+    mpi = paper.hbma_mpi()
+    targets, commands = explore.inverse_sweep(mpi, [0.2], -1, 0.05)
+    assert targets[0] < mpi.predict([0.2])[0][0] and np.all(np.diff(targets) < 0)
+    for method in ("bisection", "exact"):
+        x, reversals = commands[method]
+        assert x.shape == targets.shape and reversals >= 0
+        assert np.all((x >= 0.0) & (x <= 0.2))
+    assert commands["exact"][1] <= commands["bisection"][1]

@@ -16,7 +16,7 @@ from softact.hysteresis.invertibility import branch_dips, mpi_branch, reversal_m
 from softact.hysteresis.models import MPIModel
 from softact.protocols.seed000 import SETUP
 
-__all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view"]
+__all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view", "inverse_sweep"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,3 +193,30 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
     ax_b.set_title(f"(B) near the roots; band: the bisection's ±{view.eps_mm:g} mm",
                    fontsize=9)
     return fig
+
+
+def inverse_sweep(model: MPIModel, history_bar, direction: int, step_mm: float,
+                  eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter) -> tuple:
+    """A slow target sweep from the state a history leaves: targets ``step_mm`` apart along the
+    branch rising (``direction`` 1) or falling (-1) to the end of the input range, and for each
+    inverse its commands and how often their direction reverses.
+
+    >>> from softact import paper
+    >>> targets, commands = inverse_sweep(paper.hbma_mpi(), [], 1, 0.5)
+    >>> round(float(targets[0]), 2), commands["exact"][1] <= commands["bisection"][1]
+    (3.8, True)
+    """
+    sc = model.scaling
+    _, s0 = model.predict(history_bar) if len(history_bar) else (None, model.initial_state())
+    x0 = history_bar[-1] if len(history_bar) else sc.x_min
+    side = np.linspace(x0, sc.x_max if direction > 0 else sc.x_min, 4001)
+    h_side, _ = model.predict(side, s0)
+    end = h_side.max() if direction > 0 else h_side.min()
+    targets = np.arange(h_side[0] + direction * step_mm, end, direction * step_mm)
+    commands = {}
+    for method in ("bisection", "exact"):
+        res = model.invert(targets, s0, eps=eps_mm, max_iter=max_iter, method=method)
+        dx = np.diff(np.concatenate([[x0], res.x]))
+        moves = np.sign(dx[np.abs(dx) > 1e-12])
+        commands[method] = (res.x, int((moves[1:] != moves[:-1]).sum()))
+    return targets, commands
