@@ -274,12 +274,12 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     inverse: str = "exact", eps: float = SETUP.eps_mm,
                     max_iter: int = SETUP.max_iter, pid_gains=(0.001, 0.0005, 0.0),
                     p_range=SETUP.p_range_bar, dt: float = 1 / SETUP.rate_hz):
-    """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
+    """Build a ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` controller from ``models``.
 
-    The MPI feedforward uses ``inverse`` (``"exact"``, or seed 000's ``"bisection"`` with ``eps``
-    and ``max_iter``); unreachable targets are clamped and counted. ``pid_gains`` (bar/mm, bar/(mm s),
-    bar s/mm) act on the camera position, the correction limited to +-0.05 bar; the default is
-    gentle, as more integral action overshoots by millimetres near the snap-through.
+    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"``) and clamps and
+    counts unreachable targets; the PID acts on the camera position with ``pid_gains`` (bar/mm,
+    bar/(mm s), bar s/mm), its correction within +-0.05 bar: gentle, as more integral action
+    overshoots by millimetres near the snap-through.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
@@ -376,8 +376,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
 
 # ----------------------------------------------------------------------------- studies
 def branch(model, state, x_bar) -> np.ndarray:
-    """Model output (mm) at each input of ``x_bar`` (bar) from the fixed play ``state``: the
-    trial evaluations of a bisection, which never move the state.
+    """Model output (mm) at each input of ``x_bar`` (bar) from the fixed play ``state``, as a
+    bisection's trial evaluations (which never move the state).
 
     >>> m = paper.hbma_mpi()
     >>> y, s = m.predict([0.05, 0.12])
@@ -394,13 +394,10 @@ def branch(model, state, x_bar) -> np.ndarray:
 
 def inverse_study(model=None, eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter,
                   sweep_step_mm: float = 0.01, n_grid: int = 2001) -> dict:
-    """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it.
-
-    Along the full-inflation trajectory and a slow rising sweep (3.5 -> 20.5 mm in
-    ``sweep_step_mm``), from the demagnetised state, for every command: whether the target lies
-    between the branch's ends (then the bisection must converge), whether it did, its iterations
-    and the target's roots on a grid of ``n_grid`` pressures; on the sweep also the command's
-    reversals and largest jump.
+    """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it, along the
+    full-inflation trajectory and a slow rising sweep (``sweep_step_mm``): per command whether the
+    target lies between the branch's ends, whether it converged, its iterations and the target's
+    roots on ``n_grid`` pressures; on the sweep also the command's reversals and largest jump.
     """
     model = model if model is not None else paper.hbma_mpi()
     xs = np.linspace(model.scaling.x_min, model.scaling.x_max, n_grid)

@@ -633,15 +633,16 @@ def chamber_tips(folder: Path | None = None) -> dict:
 
 
 # ----------------------------------------------------------------------------- notebook 07's runs
-def _loop(results) -> dict:
-    """The twin's plant volumes and a picker of Table 7's twin rows by plant and controller."""
+def _loop(results) -> tuple[dict, Callable]:
+    """The twin's plants and volumes, and a picker of Table 7's twin rows by plant and controller."""
     t7, p = results.table("table7"), results.get("plant", {})
 
     def pick(plant, ctrl):
         return t7[(t7.plant == plant) & (t7.controller == ctrl)].iloc[0]
 
-    return {"main": results["main_plant"], "plants": list(t7.plant.unique()), "pick": pick,
-            "accumulator_ml": p.get("accumulator_ml", 300), "chamber_ml": p.get("chamber_ml", 4.04)}
+    return {"main": results["main_plant"], "plants": list(t7.plant.unique()),
+            "accumulator_ml": p.get("accumulator_ml", 300),
+            "chamber_ml": p.get("chamber_ml", 4.04)}, pick
 
 
 def loop_step(column: str, results=None) -> dict | None:
@@ -658,8 +659,7 @@ def loop_step(column: str, results=None) -> dict | None:
     """
     if results is None:
         return None
-    loop = _loop(results)
-    pick = loop.pop("pick")
+    loop, pick = _loop(results)
 
     def red(plant):
         return metrics.improvement_pct(pick(plant, "PID")[column], pick(plant, "fuzzy PID")[column],
@@ -676,8 +676,8 @@ def loop_metrics(results=None) -> dict | None:
     """The twin's absolute step metrics on the main plant as text (and the other's rise times)."""
     if results is None:
         return None
-    loop = _loop(results)
-    pick, main = loop.pop("pick"), loop["main"]
+    loop, pick = _loop(results)
+    main = loop["main"]
 
     def text(r):
         return (f"t_r {r.t_r_s:.2f} s, t_s {r.t_s_s:.2f} s, M_p {r.M_p_pct:.2f} %, e_ss "
@@ -696,8 +696,7 @@ def loop_signal(signal: str, metric: str, results=None) -> dict | None:
     (``staircase`` or ``square``; for the square wave also by direction, as text)."""
     if results is None:
         return None
-    loop = _loop(results)
-    loop.pop("pick")
+    loop, _ = _loop(results)
     tb = results.table(signal)
     means = tb.groupby("controller")[metric].mean()
     detail = ""
