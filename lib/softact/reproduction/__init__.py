@@ -1,13 +1,11 @@
 """The reproduction layer: every published number of the three seeds, a verdict by kind of
 evidence, and the report.
 
-``common`` holds the vocabulary, the :class:`Row` type, the report writer and
-:func:`format_rows` (rows as the text table a notebook prints); ``claims`` builds each paper's
-rows from its claims table (``data/paper/seedNNN_claims.toml``) with the named checks of
-``checks``; ``seed000``, ``seed001`` and ``seed002`` build each paper's groups of rows from the
-notebooks' results (:mod:`softact.results`); ``coverage`` checks that every number of the
-seeds' texts is in a row or in a reasoned list of numbers that are not results. The numbers the
-rows compute with come from the modules of their topic (:mod:`softact.protocols.seed000`...).
+``common``: the vocabulary, :class:`Row`, the report; ``claims``: each paper's rows from its
+claims table (``data/paper/seedNNN_claims.toml``) with the checks of ``checks``; ``seed000``...:
+each paper's groups of rows, from the notebooks' results; ``coverage``: every number of the
+seeds' texts is in a row or a reasoned list of non-results. The rows' numbers come from the
+modules of their topic (:mod:`softact.protocols.seed000`...).
 
 >>> from softact import reproduction
 >>> rows = reproduction.seed002.paper_rows()

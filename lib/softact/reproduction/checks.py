@@ -1,16 +1,10 @@
 """The named checks that give a claims-table row its verdict.
 
-A check takes numbers (or labels) and returns a dict: ``ok`` (the claim passes, fails, or
-``None`` when the check names the verdict itself: a reading of the paper, :func:`reading`, or a
-twin with nothing to compare, which needs the lab's data and says so with ``kind``) and the
-numbers a row's text quotes. :func:`softact.reproduction.claims.build` turns ``ok`` into the row's
-verdict: a pass is ``agrees`` (``holds on the twin`` for twin rows), a fail ``does not agree``
-(``does not hold on the twin``) unless the row names another verdict for it.
-
->>> round(improvement(2.79, 0.807, 71.0)["value"], 4)
-71.0753
->>> bound(0.58, 0.5085)["ok"], bound(4.21, 11.52, "below")["ok"]
-(False, False)
+A check takes numbers (or labels) and returns a dict: ``ok`` (pass, fail, or ``None`` when the
+check names the verdict itself: a reading of the paper, or a twin with nothing to compare, which
+says so with ``kind``) and the numbers a row's text quotes. :func:`~softact.reproduction.claims.build`
+turns ``ok`` into the row's verdict (a pass ``agrees`` or ``holds on the twin``) unless the row
+names another.
 """
 
 from __future__ import annotations

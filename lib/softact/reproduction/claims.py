@@ -1,10 +1,9 @@
 """Rows as data: each seed's claims table, ``data/paper/seedNNN_claims.toml``, built into rows.
 
-An entry holds a row's fixed part and names its numbers (``args``: quotes ``q:KEY``, table cells
-``t:TABLE:COLUMN:ROW``, cells ``r:COLUMN`` of the table an ``each`` entry runs over, literals),
-the arithmetic on them (``derive``), the function that computes the rest (``compute``) and the
-check that gives the verdict (``check``, ``check_args``); its texts are :meth:`str.format`
-templates over those numbers. The format is in ``docs/REPRODUCTION_LAYER.md``.
+An entry holds a row's fixed part, its numbers (``args``: quotes ``q:KEY``, cells
+``t:TABLE:COLUMN:ROW`` or ``r:COLUMN`` of an ``each`` entry's table, literals), the arithmetic on
+them (``derive``), the function that computes the rest (``compute``) and the ``check``; its texts
+are :meth:`str.format` templates. The format: ``docs/REPRODUCTION_LAYER.md``.
 
 >>> p = Printed("0.807", "mm")
 >>> f"{p}", f"{p:t}", f"{p:.1f}", p * 2

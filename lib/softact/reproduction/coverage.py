@@ -1,11 +1,10 @@
 """Coverage of the seeds' numbers: every number printed in a seed is in a report row or in a
 reasoned list of numbers that are not results.
 
-The seeds' texts are ``data/paper/seeds/seedNNN.txt``; ``seedNNN_sections.csv`` there cuts
-each into sections (and its printed tables, checked against their CSVs) and
-``seedNNN_not_results.csv`` lists the numbers that are not results, each with its reason (the
-formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a structural context (:data:`STRUCTURAL`:
-references, citations, indices in formulas, digits of a name) need no listing.
+``data/paper/seeds/``: each seed's text, its sections (and printed tables, checked against
+their CSVs) and its listed non-results with reasons (formats: ``docs/REPRODUCTION_LAYER.md``).
+Numbers in a structural context (:data:`STRUCTURAL`: references, citations, indices, names)
+need no listing.
 
 >>> [n.text for n in extract("E = 3.2 % at 90 kPa (Fig. 30), C10 = 0.886 and 7.40 × 10−5 MPa")]
 ['3.2', '90', '30', '10', '0.886', '7.40 × 10−5']
