@@ -3,13 +3,6 @@
 :func:`mpi_view` gives, for a history of turning points and a target, the branch from the state
 (its loading and unloading sides), its dips, the target's roots and the command each inverse
 picks; :func:`plot_mpi_view` draws it and :func:`describe_mpi_view` says it in one line.
-
-Examples
---------
->>> from softact import paper
->>> view = mpi_view(paper.hbma_mpi(), [0.12, 0.0], target_mm=6.0)
->>> view.history_bar, view.roots_bar.size >= 1, bool(view.exact_met)
-((0.12, 0.0), True, True)
 """
 
 from __future__ import annotations
@@ -23,46 +16,18 @@ from softact.hysteresis.invertibility import branch_dips, mpi_branch, reversal_m
 from softact.hysteresis.models import MPIModel
 from softact.protocols.seed000 import SETUP
 
-__all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view"]
+__all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view", "inverse_sweep"]
 
 
 @dataclass(frozen=True, eq=False)
 class MPIView:
-    """The published (or any) MPI model from one reversal history: :func:`mpi_view`.
+    """An MPI model from one reversal history (:func:`mpi_view`), in the model's units.
 
-    Physical units (the model's input and output, e.g. bar and mm) except ``dips``.
-
-    Attributes
-    ----------
-    model : MPIModel
-    history_bar : tuple of float
-        Turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`) from
-        the demagnetised state.
-    x0_bar : float
-        The input the state was left at (the last turning point, or the input range's start).
-    state : ndarray
-        Play states after the history.
-    path_bar, path_mm : ndarray
-        The history as slow ramps through its turning points, and the model's output along them.
-    branch_bar, branch_mm : ndarray
-        Vertices of the output for every input from that state
-        (:func:`softact.hysteresis.invertibility.mpi_branch`), ascending: the unloading branch
-        below ``x0_bar``, the loading branch above.
-    dips : tuple of softact.hysteresis.invertibility.Dip
-        Every stretch of either branch along which the output runs back
-        (:func:`softact.hysteresis.invertibility.branch_dips`), in normalised units (``history``
-        normalised too).
-    target_mm : float
-    roots_bar : ndarray
-        Every input that gives the target from the state, ascending.
-    exact_bar, exact_mm : float
-        The exact inverse's command and the output it gives; ``exact_met``: the target is
-        reachable (``exact_mm`` equals it to rounding).
-    bisection_bar, bisection_mm : float
-        Seed 000's bisection's command and output; ``bisection_met``: within ``eps_mm``;
-        ``bisection_iterations``.
-    eps_mm : float
-        The bisection's tolerance.
+    The turning points kept and the input the state was left at; the play ``state``; the history as
+    slow ramps (``path_*``); the branch from the state (``branch_*``, ascending: unloading below
+    ``x0_bar``, loading above) and its ``dips`` (normalised units); the target's roots; the exact
+    inverse's and seed 000's bisection's command and output, whether each met the target, and the
+    bisection's iterations and tolerance.
     """
 
     model: MPIModel
@@ -102,27 +67,11 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
     """The branch from the state a reversal history leaves, its dips, the roots of a target and
     the command each inverse picks.
 
-    Parameters
-    ----------
-    model : MPIModel
-        E.g. :func:`softact.paper.hbma_mpi`.
-    history_bar : sequence of float
-        Inputs visited from the demagnetised state (e.g. peak, trough, peak, ...); clipped into
-        the model's input range and reduced to the turning points kept
-        (:func:`~softact.hysteresis.invertibility.reversal_memory`).
-    target_mm : float
-        Target output.
-    eps_mm, max_iter : float, int
-        The bisection's tolerance (output units) and iteration cap (seed 000: 0.05 mm, 64).
-    ramp_step_bar : float, optional
-        Input step of the drawn history path (default 1/400 of the input range).
+    ``history_bar``: inputs visited from the demagnetised state, clipped into the model's range and
+    reduced to the turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`);
+    ``eps_mm``, ``max_iter``: the bisection's; ``ramp_step_bar``: the drawn path's step (default
+    1/400 of the input range).
 
-    Returns
-    -------
-    MPIView
-
-    Examples
-    --------
     >>> from softact import paper
     >>> v = mpi_view(paper.hbma_mpi(), [0.2], target_mm=10.0)
     >>> v.x0_bar, round(v.floor_mm, 2), round(v.ceiling_mm, 2), bool(v.bisection_met)
@@ -168,8 +117,6 @@ def _history_text(view: MPIView) -> str:
 def describe_mpi_view(view: MPIView, x_unit: str = "bar", y_unit: str = "mm") -> str:
     """One line: the state, its reach and dips, the target's roots and both commands.
 
-    Examples
-    --------
     >>> from softact import paper
     >>> print(describe_mpi_view(mpi_view(paper.hbma_mpi(), [], target_mm=30.0)))
     ... # doctest: +NORMALIZE_WHITESPACE
@@ -197,8 +144,6 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
     """(A) the history and the branch from its state with the dips shaded, the target, its roots
     and both commands; (B) the same around the target's roots.
 
-    Examples
-    --------
     >>> from softact import paper
     >>> fig = plot_mpi_view(mpi_view(paper.hbma_mpi(), [0.192, 0.0], target_mm=6.1))
     >>> [ax.get_title()[:3] for ax in fig.axes]
@@ -248,3 +193,30 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
     ax_b.set_title(f"(B) near the roots; band: the bisection's ±{view.eps_mm:g} mm",
                    fontsize=9)
     return fig
+
+
+def inverse_sweep(model: MPIModel, history_bar, direction: int, step_mm: float,
+                  eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter) -> tuple:
+    """A slow target sweep from the state a history leaves: targets ``step_mm`` apart along the
+    branch rising (``direction`` 1) or falling (-1) to the end of the input range, and for each
+    inverse its commands and how often their direction reverses.
+
+    >>> from softact import paper
+    >>> targets, commands = inverse_sweep(paper.hbma_mpi(), [], 1, 0.5)
+    >>> round(float(targets[0]), 2), commands["exact"][1] <= commands["bisection"][1]
+    (3.8, True)
+    """
+    sc = model.scaling
+    _, s0 = model.predict(history_bar) if len(history_bar) else (None, model.initial_state())
+    x0 = history_bar[-1] if len(history_bar) else sc.x_min
+    side = np.linspace(x0, sc.x_max if direction > 0 else sc.x_min, 4001)
+    h_side, _ = model.predict(side, s0)
+    end = h_side.max() if direction > 0 else h_side.min()
+    targets = np.arange(h_side[0] + direction * step_mm, end, direction * step_mm)
+    commands = {}
+    for method in ("bisection", "exact"):
+        res = model.invert(targets, s0, eps=eps_mm, max_iter=max_iter, method=method)
+        dx = np.diff(np.concatenate([[x0], res.x]))
+        moves = np.sign(dx[np.abs(dx) > 1e-12])
+        commands[method] = (res.x, int((moves[1:] != moves[:-1]).sum()))
+    return targets, commands

@@ -1,31 +1,13 @@
-"""Seed 000 (Sowaruth and Herzig): its settings, trajectories, data sources, controller choices
-and experiments (II-B to II-E, III-B, III-C), over the shared trial runner.
+"""Seed 000 (Sowaruth and Herzig): settings, trajectories, models, controllers and studies.
 
-:class:`Seed000Setup` holds the paper's settings once (bisection tolerance and cap, set-point
-range, trajectory range, sample rate, characterisation loops); every function here takes its
-values from :data:`SETUP` unless given others. Seed 000's two trajectories are
-:func:`seed000_full` (3.5 -> 20.5 -> 3.5 mm in 1 mm steps, 5 s each) and :func:`seed000_half`
-(3.5 -> 10.5 -> 3.5 mm). The controllers are built from fitted models only
-(:func:`fit_controller_models` identifies them from a characterisation log;
-:func:`load_controller_models` reads model JSON files): nothing here knows the twin's parameters.
-:func:`run_trials` runs one of them over a trajectory with seed 000's settings
-(:func:`softact.protocols.trials.run_trials`). The published model's studies
-(:func:`published`, :func:`inverse_study`, :func:`bisection`...) and the summaries of the
-notebooks' fits and trials (:func:`fit`, :func:`trial_full`...) give the reproduction rows
-their numbers.
+:data:`SETUP` holds the paper's settings (II-B to II-E); the controllers are built from fitted
+models only (:func:`fit_controller_models`, :func:`load_controller_models`) and run over the shared
+trial runner (:func:`run_trials`). The published model's studies (:func:`published`,
+:func:`bisection`...) and the summaries of notebooks 02 and 03 (:func:`fit`, :func:`trial_full`...)
+give the reproduction rows their numbers.
 
-Examples
---------
->>> import tempfile
->>> from softact import paper
->>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz
-(0.05, 64, 7.5)
->>> ctrl = make_controller("poly", ControllerModels(paper.hbma_mpi(), paper.hbma_poly(),
-...                                                 (3.5, 25.7), "seed 000"))
->>> exp = run_trials(ctrl, step_trajectory(3.5, 5.5, dwell_s=2.0), "sim://", trials=1, seed=5,
-...                  out_dir=tempfile.mkdtemp(), progress=False)
->>> exp.trials[0].commands.p_cmd_bar.round(4).tolist()[:2]
-[0.0111, 0.0412]
+>>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz, seed000_half().range_mm
+(0.05, 64, 7.5, (3.5, 10.5))
 """
 
 from __future__ import annotations
@@ -33,7 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -41,7 +23,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from softact import paper, paths
+from softact import metrics, paper, paths
 from softact.control.feedforward import FeedforwardPID, MPIFeedforward, PolyFeedforward
 from softact.control.pid import PID
 from softact.hysteresis.models import MPIModel, PolyModel, load_model, save_model
@@ -61,31 +43,14 @@ __all__ = ["Seed000Setup", "SETUP", "seed000_full", "seed000_half", "get_traject
            "make_controller", "run_trials", "published_model_log", "bundled_runs",
            "characterisation_csv", "branch", "inverse_study", "published", "plateau", "offset",
            "poly_deviation", "bisection", "fit", "trial_phase", "trial_full", "trial_iterations",
-           "trial_half"]
+           "trial_half", "run_plan", "trials_summary", "SteadyTables", "steady_tables", "step_table",
+           "improvements", "improvement_lines", "mpi_comparison"]
 
 
 @dataclass(frozen=True)
 class Seed000Setup:
-    """Seed 000's settings, stated once.
-
-    Attributes
-    ----------
-    eps_mm : float
-        Tolerance of the bisection inverse (II-E: 0.05 mm).
-    max_iter : int
-        Iteration cap of the bisection (64).
-    p_range_bar : (float, float)
-        Set points the controllers and the host accept (0-0.25 bar).
-    h_range_mm : (float, float)
-        Targets of the full trajectory (3.5-20.5 mm; the half one goes to 10.5 mm).
-    rate_hz : float
-        Sample rate of the rig (about 7.5 Hz).
-    loops_bar : tuple of float
-        Peak pressures of the six characterisation loops (II-B).
-    step_bar, dwell_s : float
-        Pressure step of the characterisation and the hold of every step (5 s, also every
-        trajectory step).
-    """
+    """Seed 000's settings: bisection tolerance (mm) and cap, set-point range (bar), the full
+    trajectory's range (mm), sample rate (Hz), characterisation loops' peaks and step (bar), hold (s)."""
 
     eps_mm: float = 0.05
     max_iter: int = 64
@@ -97,8 +62,7 @@ class Seed000Setup:
     dwell_s: float = 5.0
 
     def staircase(self) -> excitation.Staircase:
-        """The characterisation protocol (II-B): the loops in steps held ``dwell_s``, the peak
-        ``dwell_s`` more.
+        """The characterisation protocol (II-B), the peak of every loop held twice as long.
 
         >>> SETUP.staircase().duration_s
         1640.0
@@ -135,20 +99,9 @@ def get_trajectory(spec: str, dwell_s: float = SETUP.dwell_s) -> Trajectory:
 # ----------------------------------------------------------------------------- models
 @dataclass(frozen=True)
 class ControllerModels:
-    """The fitted models the controllers are built from.
-
-    Attributes
-    ----------
-    mpi : MPIModel
-        Pressure (bar) -> position (mm), inverted by :class:`MPIFeedforward`.
-    poly : PolyModel
-        ``P(H)``: pressure (bar) from position (mm), used by :class:`PolyFeedforward`.
-    h_range : (float, float)
-        Positions the models were identified on (mm); targets outside are clamped.
-    source : str
-        Where the models came from.
-    details : dict
-        Fit statistics and the candidates tried (for the notebook).
+    """The fitted models the controllers are built from: the MPI model (bar -> mm), ``P(H)``
+    (mm -> bar), the positions they were identified on (mm; targets outside are clamped), where they
+    came from, and the fit's statistics.
     """
 
     mpi: MPIModel
@@ -184,33 +137,11 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
                           preprocess_config=None, progress: bool = False) -> ControllerModels:
     """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
 
-    The log is preprocessed (:func:`softact.identify.preprocess.preprocess`: transients out, smoothing,
-    resampling, input hold); ``P(H)`` is the degree-``degree`` polynomial of the measured
-    pressure against position (:func:`softact.identify.fit_poly`); the MPI model is the
-    lowest-RMSE successful fit (:func:`softact.identify.fit_mpi`, convex start) among
-    ``candidates``. Dips in a candidate's branches are reported (its deepest dip and the most
-    roots a target has, from a quick :func:`~softact.hysteresis.invertibility.invertibility` report), not held
-    against it: both inverses meet every target the model can reach.
-
-    Parameters
-    ----------
-    log_path : path
-        CSV with ``t_s``, ``p_meas_bar``, ``h_mm`` (and ``p_cmd_bar`` for the settle test), or a
-        run folder holding one.
-    eps : float
-        Bisection tolerance (mm) for the candidates' reports.
-    candidates : sequence of (n_p, n_d, lambda)
-        MPI configurations to try.
-    degree : int
-        Degree of ``P(H)``.
-    preprocess_config : PreprocessConfig, optional
-    progress : bool
-        tqdm bar over the candidates.
-
-    Raises
-    ------
-    ValueError
-        If no candidate fit succeeds (the message lists the statuses).
+    The log (a CSV or a run folder) is preprocessed; ``P(H)`` is the degree-``degree`` polynomial
+    of pressure against position; the MPI model is the lowest-RMSE successful fit among
+    ``candidates`` (``(n_p, n_d, lambda)``). A candidate's dips (deepest, most roots of a target,
+    tolerance ``eps`` mm) are reported, not held against it: both inverses meet every reachable
+    target. Raises :class:`ValueError` when no candidate fit succeeds.
     """
     csv = find_run_csv(log_path)
     prep = preprocess(read_log(csv), preprocess_config or PreprocessConfig())
@@ -238,10 +169,7 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
 
 
 def load_controller_models(mpi_path: str | Path, poly_path: str | Path) -> ControllerModels:
-    """Read the two models from JSON (:func:`softact.hysteresis.models.load_model`).
-
-    The position range is the MPI model's output range (its scaling).
-    """
+    """Read the two models from JSON; the position range is the MPI model's output range."""
     mpi, poly = load_model(mpi_path), load_model(poly_path)
     if not isinstance(mpi, MPIModel):
         raise ValueError(f"{mpi_path}: expected an MPI or PI model, got {type(mpi).__name__}")
@@ -256,21 +184,16 @@ _SOURCES = ("auto", "files", "bundled", "characterise")
 
 
 def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim://",
-                   characterisation_seed: int = 100, bundled_run: str = "",
-                   eps: float = SETUP.eps_mm,
+                   characterisation_seed: int = 100, bundled_run: str = "", eps: float = SETUP.eps_mm,
                    mpi_file: str | Path = "", poly_file: str | Path = "",
                    candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
-    """The controllers' models from the chosen source.
+    """The controllers' models from ``source``.
 
-    ``"files"``: ``mpi_file`` and ``poly_file`` (e.g. the models notebook 02 selected, passed by
-    ``make run``); ``"bundled"``: identified (:func:`fit_controller_models`) from a
-    characterisation run bundled in ``data/runs/`` (``bundled_run``, or the first one);
-    ``"characterise"``: record seed 000's characterisation
-    (:func:`softact.rig.characterise.characterise`) through ``port`` into
-    ``folder/characterisation`` (on ``sim://`` with noise seed ``characterisation_seed``) and
-    identify both models from it; ``"auto"``: the files when both are given, else ``"bundled"``
-    when there is a bundled run, else ``"characterise"``. No source is refused for dips in its
-    MPI model (the controllers handle them). The returned ``source`` says which was used and why.
+    ``"files"``: ``mpi_file`` and ``poly_file``; ``"bundled"``: identified from a run of
+    ``data/runs/`` (``bundled_run``, or the first); ``"characterise"``: seed 000's characterisation
+    recorded through ``port`` into ``folder/characterisation`` (noise seed ``characterisation_seed``
+    on ``sim://``) and identified; ``"auto"``: the files when both are given, else bundled when
+    there is a run, else characterise. The returned ``source`` says which was used and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
@@ -287,9 +210,7 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
             if source == "bundled":
                 raise
         else:
-            models = fit_controller_models(csv, **fit)
-            return ControllerModels(models.mpi, models.poly, models.h_range,
-                                    f"{why}identified from the {origin}", models.details)
+            return replace(fit_controller_models(csv, **fit), source=f"{why}identified from the {origin}")
         why += "no bundled characterisation run; "
     out = Path(folder) / "characterisation"
     res = characterise(trial_url(port, characterisation_seed if _base_seed(port, None) is not None
@@ -298,10 +219,8 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
     if res.status != "complete":
         raise RuntimeError(f"characterisation on {port} ended with {res.status}: "
                            f"{res.meta.get('message', '')} (log kept in {out})")
-    models = fit_controller_models(out, **fit)
-    return ControllerModels(models.mpi, models.poly, models.h_range,
-                            f"{why}identified from a characterisation recorded on {res.meta['port']}",
-                            models.details)
+    return replace(fit_controller_models(out, **fit),
+                   source=f"{why}identified from a characterisation recorded on {res.meta['port']}")
 
 
 def _file_record(path: Path) -> dict:
@@ -311,24 +230,12 @@ def _file_record(path: Path) -> dict:
 
 def record_models(models: ControllerModels, folder: str | Path, *,
                   eps: float = SETUP.eps_mm) -> dict:
-    """Save the controllers' models into ``folder`` and describe them, so that runs are traceable.
+    """Save the models into ``folder`` and describe them in ``models.json``, so that runs are traceable.
 
-    Writes ``mpi_model.json`` and ``poly_model.json`` (:meth:`ControllerModels.save`) and
-    ``models.json`` (``schema_version`` 1) holding the returned record.
+    The record: ``source``; ``mpi`` and ``poly``: ``file``, ``sha256``, size (``n_p``, ``n_d`` or
+    ``degree``) and the fit's RMSE (``None`` for a published model); ``h_range_mm``; the MPI model's
+    ``invertibility`` (tolerance ``eps`` mm); ``record``: the path of ``models.json``.
 
-    Returns
-    -------
-    dict
-        ``source`` (where the models came from); ``mpi``: ``file`` (absolute path), ``sha256``,
-        ``kind``, ``n_p``, ``n_d`` and the fit's ``rmse_mm``; ``poly``: ``file``, ``sha256``,
-        ``degree`` and ``rmse_bar`` (RMSEs as the models' provenance records them, ``None``
-        where it does not, e.g. for a published model); ``h_range_mm``; ``invertibility``: the
-        MPI model's report (:meth:`~softact.hysteresis.models.MPIModel.invertibility`, tolerance ``eps``
-        mm): ``monotone``, ``deepest_dip_mm``, ``max_roots`` and its ``summary`` text;
-        ``record``: the path of ``models.json``.
-
-    Examples
-    --------
     >>> import json, tempfile
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
@@ -367,15 +274,12 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     inverse: str = "exact", eps: float = SETUP.eps_mm,
                     max_iter: int = SETUP.max_iter, pid_gains=(0.001, 0.0005, 0.0),
                     p_range=SETUP.p_range_bar, dt: float = 1 / SETUP.rate_hz):
-    """Build a controller: ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` (MPI feedforward + PID).
+    """Build a ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` controller from ``models``.
 
-    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"`` with
-    ``eps``, ``max_iter``; :class:`MPIFeedforward`) and accepts any MPI model: targets it cannot
-    reach from its state are clamped and counted, dips are reported. ``pid_gains`` are
-    ``(kp, ki, kd)`` of the PID on the camera position (bar per mm, bar per mm s, bar s per mm);
-    its correction is limited to +-0.05 bar. The default is gentle: near the snap-through (where
-    a fraction of a millibar moves the apex by millimetres) more integral action overshoots by
-    several millimetres.
+    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"``) and clamps and
+    counts unreachable targets; the PID acts on the camera position with ``pid_gains`` (bar/mm,
+    bar/(mm s), bar s/mm), its correction within +-0.05 bar: gentle, as more integral action
+    overshoots by millimetres near the snap-through.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
@@ -383,9 +287,8 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
     >>> type(ctrl).__name__, ctrl.inverse
     ('MPIFeedforward', 'bisection')
     """
-    lo, hi = models.h_range
     if kind == "poly":
-        return PolyFeedforward(models.poly, h_range=(lo, hi), p_range=p_range)
+        return PolyFeedforward(models.poly, h_range=tuple(models.h_range), p_range=p_range)
     if kind in ("mpi", "mpi+pid"):
         ff = MPIFeedforward(models.mpi, inverse=inverse, eps=eps, max_iter=max_iter,
                             target_range=target_range)
@@ -398,8 +301,7 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
 
 def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *,
                setup: Seed000Setup = SETUP, **kwargs) -> Experiment:
-    """:func:`softact.protocols.trials.run_trials` with seed 000's set-point range and sample
-    rate (``setup``); the other arguments as there."""
+    """:func:`softact.protocols.trials.run_trials` with ``setup``'s set-point range and rate."""
     return _trials.run_trials(controller, trajectory, port, p_range_bar=setup.p_range_bar,
                               rate_hz=setup.rate_hz, **kwargs)
 
@@ -409,35 +311,11 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
                         noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
                         loops=SETUP.loops_bar, step: float = SETUP.step_bar,
                         dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
-    """A characterisation log made by driving a known MPI model through seed 000's protocol.
+    """A characterisation log of a known MPI model (default the published one) driven
+    through seed 000's protocol at ``rate_hz``, with seeded Gaussian noise on the measured pressure
+    and position; columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
 
-    The staircase of :func:`softact.identify.excitation.staircase` is sampled at ``rate_hz`` (seed 000:
-    about 7.5 Hz); the model (default :func:`softact.paper.hbma_mpi`) turns the commanded
-    pressure into the position; seeded Gaussian sensor noise is added to both measured columns.
-
-    Parameters
-    ----------
-    model : MPIModel, optional
-        Pressure (bar) to position (mm) model; default the published one.
-    rate_hz : float
-        Sampling rate.
-    noise_p_bar, noise_h_mm : float
-        Standard deviations of the pressure-sensor and position noise.
-    seed : int
-        Seed of the noise.
-    loops, step, dwell_s : optional
-        Protocol, as in :func:`softact.identify.excitation.staircase`.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
-
-    Examples
-    --------
     >>> frame = published_model_log(seed=1)
-    >>> list(frame.columns)
-    ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'loop']
     >>> len(frame), round(float(frame.h_mm.max()), 1)
     (12300, 25.8)
     """
@@ -465,29 +343,10 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
                          **generate) -> tuple[Path, str]:
     """The characterisation log to identify from, and a sentence saying where it came from.
 
-    Parameters
-    ----------
-    source : {"auto", "bundled", "generated"}
-        ``"bundled"``: a run folder of ``data/runs/`` (``run``, or the first one with a CSV that
-        has ``columns``); ``"generated"``: :func:`published_model_log` written to
-        ``folder/published_model_characterisation.csv``; ``"auto"``: bundled when there is
-        such a run, else generated.
-    run : str
-        Name of the bundled run folder ("" for the first suitable one).
-    folder : path, optional
-        Where a generated log is written (default ``build/identify``).
-    columns : tuple of str
-        Columns the log must have.
-    **generate
-        Arguments of :func:`published_model_log` (noise levels, seed, ...).
+    ``source``: ``"bundled"``, a run of ``data/runs/`` (``run``, or the first with ``columns``);
+    ``"generated"``, :func:`published_model_log` (arguments ``generate``) written into ``folder``
+    (default ``build/identify``); ``"auto"``, bundled when there is such a run, else generated.
 
-    Raises
-    ------
-    ValueError
-        If ``source="bundled"`` and no suitable run exists, or ``source`` is unknown.
-
-    Examples
-    --------
     >>> import tempfile
     >>> path, origin = characterisation_csv("generated", folder=tempfile.mkdtemp(), seed=4)
     >>> path.name, origin.startswith("generated")
@@ -504,9 +363,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
             except (ValueError, FileNotFoundError) as exc:
                 problems.append(str(exc))
         if source == "bundled":
-            raise ValueError(f"no bundled run with columns {list(columns)} in "
-                             f"{paths.runs_dir()}" + (f": {'; '.join(problems)}" if problems
-                                                      else ""))
+            detail = f": {'; '.join(problems)}" if problems else ""
+            raise ValueError(f"no bundled run with columns {list(columns)} in {paths.runs_dir()}{detail}")
     out = Path(folder) if folder is not None else paths.build_dir() / "identify"
     out.mkdir(parents=True, exist_ok=True)
     path = out / "published_model_characterisation.csv"
@@ -518,8 +376,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
 
 # ----------------------------------------------------------------------------- studies
 def branch(model, state, x_bar) -> np.ndarray:
-    """Model output (mm) at each input of ``x_bar`` (bar) from the fixed play ``state``: the
-    trial evaluations of a bisection, which never move the state.
+    """Model output (mm) at each input of ``x_bar`` (bar) from the fixed play ``state``, as a
+    bisection's trial evaluations (which never move the state).
 
     >>> m = paper.hbma_mpi()
     >>> y, s = m.predict([0.05, 0.12])
@@ -534,17 +392,12 @@ def branch(model, state, x_bar) -> np.ndarray:
     return model.scaling.y_from_n(yn)
 
 
-def inverse_study(model=None, eps_mm: float = SETUP.eps_mm,
-                  max_iter: int = SETUP.max_iter,
+def inverse_study(model=None, eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter,
                   sweep_step_mm: float = 0.01, n_grid: int = 2001) -> dict:
-    """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it.
-
-    Along seed 000's full-inflation trajectory from the demagnetised state, and along a slowly
-    rising target sweep (3.5 -> 20.5 mm in ``sweep_step_mm``): for every command, whether the
-    target lies between the outputs at the ends of the pressure range from the current state
-    (then a sign change brackets it and the bisection must meet ``eps``), whether it converged,
-    its iterations, and how many roots the target has on the branch (sign changes on a grid of
-    ``n_grid`` pressures). Also the commanded pressure's reversals and largest jump on the sweep.
+    """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it, along the
+    full-inflation trajectory and a slow rising sweep (``sweep_step_mm``): per command whether the
+    target lies between the branch's ends, whether it converged, its iterations and the target's
+    roots on ``n_grid`` pressures; on the sweep also the command's reversals and largest jump.
     """
     model = model if model is not None else paper.hbma_mpi()
     xs = np.linspace(model.scaling.x_min, model.scaling.x_max, n_grid)
@@ -576,8 +429,7 @@ def inverse_study(model=None, eps_mm: float = SETUP.eps_mm,
 
 @lru_cache(maxsize=None)
 def _models() -> tuple:
-    """The published MPI model and P(H), and loop 1 of the MPI model (pressure, inflation and
-    deflation branches)."""
+    """The published MPI model and P(H); loop 1's pressures, inflation and deflation branches."""
     mpi, poly = paper.hbma_mpi(), paper.hbma_poly()
     x = np.linspace(mpi.scaling.x_min, mpi.scaling.x_max, 4001)
     up, s_top = mpi.predict(x)
@@ -587,12 +439,9 @@ def _models() -> tuple:
 
 @lru_cache(maxsize=None)
 def published() -> dict:
-    """The published models' numbers: P(H)'s RMSE against the MPI model on the characterisation
-    staircase, its degree and where it falls (also as a share of that RMSE), Tables II-III's
-    counts, decimals and near-zero weights, the position span, and loop 1's peak and ends.
+    """The published models' numbers: P(H)'s RMSE against the MPI model on the staircase and
+    where it falls, Tables II-III's counts, decimals and near-zero weights, loop 1's peak and ends.
 
-    Examples
-    --------
     >>> r = published()
     >>> round(r["poly_rmse_bar"], 4), round(r["fall_from"], 2), round(r["fall_share"], 2)
     (0.0159, 9.97, 0.2)
@@ -691,15 +540,130 @@ def bisection() -> dict:
             "reversals": sw["reversals"], "largest_jump": sw["largest_jump_bar"]}
 
 
+# ----------------------------------------------------------------------------- notebook 03
+def run_plan(controllers, inverses, models: ControllerModels,
+             published: ControllerModels | None = None) -> list[tuple]:
+    """Notebook 03's runs, ``(label, kind, models, inverse)``: every controller kind, an MPI kind
+    once per inverse (label suffix `` exact`` for the exact one), and with ``published`` the
+    published model as ``"published mpi"``.
+
+    >>> [label for label, *_ in run_plan(["poly", "mpi"], ["bisection", "exact"], None)]
+    ['poly', 'mpi', 'mpi exact']
+    """
+    def label(name, inverse):
+        return name + ("" if inverse == "bisection" else " exact")
+
+    plan = []
+    for kind in controllers:
+        if kind == "poly":
+            plan.append(("poly", kind, models, None))
+        else:
+            plan += [(label(kind, inverse), kind, models, inverse) for inverse in inverses]
+    if published is not None and "mpi" in controllers:
+        plan += [(label("published mpi", inverse), "mpi", published, inverse) for inverse in inverses]
+    return plan
+
+
+def trials_summary(trajectory: str, label: str, exp: Experiment, inverse: str | None) -> str:
+    """One controller's trials: complete, clamped, the inverse's work per command, failures."""
+    its = np.concatenate([t.iterations for t in exp.trials])
+    what = "bisection iterations" if inverse == "bisection" else "pieces walked"
+    extra = f"; {what} per command: median {np.median(its):.0f}, max {its.max()}" if its.size else ""
+    lines = [f"{trajectory:>5} {label:20s}: {len(exp.complete)}/{len(exp.trials)} complete, "
+             f"{sum(t.clamped for t in exp.trials)} clamped{extra}"]
+    lines += [f"      trial {t.index}: {t.status}: {t.message} (log kept in {t.path})"
+              for t in exp.trials if not t.complete]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class SteadyTables:
+    """Notebook 03's steady-state results by ``(trajectory, label)``: per trial, per run
+    (summary), and its ``summary.csv`` (``tidy``) and ``steps.csv`` tables.
+    """
+
+    steady: dict
+    summary: dict
+    tidy: pd.DataFrame
+    steps: pd.DataFrame
+
+
+def steady_tables(runs: dict, settle_s: float, folder: str | Path | None = None) -> SteadyTables:
+    """:class:`SteadyTables` of the runs (``{(trajectory, label): Experiment}``), with the first
+    ``settle_s`` of every step left out; written to ``folder`` when given."""
+    steady = {key: exp.steady(settle_s) for key, exp in runs.items()}
+    summary = {key: metrics.steady_state_summary(res) for key, res in steady.items() if res}
+    tidy = pd.concat([s.reset_index().assign(trajectory=k[0], controller=k[1])
+                      for k, s in summary.items()], ignore_index=True)
+    steps = pd.concat([r.table().assign(trajectory=k[0], controller=k[1], trial=i)
+                       for k, res in steady.items() for i, r in enumerate(res)], ignore_index=True)
+    if folder is not None:
+        tidy.to_csv(Path(folder) / "summary.csv", index=False)
+        steps.to_csv(Path(folder) / "steps.csv", index=False)
+    return SteadyTables(steady, summary, tidy, steps)
+
+
+def step_table(steps: pd.DataFrame, trajectory: str, controller: str) -> pd.DataFrame:
+    """Per step of one run over its trials: target, phase, the mean of the step means
+    (``mean_abs``, ``mean_error``) and the largest error of any trial (``max_abs``)."""
+    tb = steps[(steps.trajectory == trajectory) & (steps.controller == controller)]
+    return tb.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
+                                   mean_abs=("mean_abs", "mean"), max_abs=("max_abs", "max"),
+                                   mean_error=("mean_error", "mean"))
+
+
+def improvements(steady: dict, trajectory: str, better: str = "mpi",
+                 reference: str = "poly") -> dict:
+    """Per phase, the improvement (:func:`~softact.metrics.improvement_pct`) of ``better`` over
+    ``reference`` trial by trial (same noise seeds); empty when either has no trial."""
+    a, b = steady.get((trajectory, reference), []), steady.get((trajectory, better), [])
+    n = min(len(a), len(b))
+    return {ph: np.array([metrics.improvement_pct(a[i].phases[ph].mean_abs, b[i].phases[ph].mean_abs)
+                          for i in range(n)]) for ph in metrics.PHASES} if n else {}
+
+
+def improvement_lines(steady: dict, trajectories, labels) -> list[str]:
+    """Every controller's improvement over ``poly`` per trajectory and phase, over the trials."""
+    lines = []
+    for tname in trajectories:
+        for kind in [label for label in labels if label != "poly"]:
+            for ph, vals in improvements(steady, tname, kind).items():
+                sd = f", sd {vals.std(ddof=1):.1f}" if vals.size > 1 else ""
+                lines.append(f"{tname} {kind} over poly, {ph}: mean {vals.mean():.1f} % over "
+                             f"{vals.size} trial(s) (min {vals.min():.1f}, max {vals.max():.1f}{sd})")
+    return lines
+
+
+def mpi_comparison(tables: SteadyTables, runs: dict, labels) -> str:
+    """The MPI controllers' mean errors and improvements per phase, and targets clamped."""
+    def g3(v):
+        return "n/a" if v is None or not np.isfinite(v) else f"{v:.3g}"
+
+    def cell(tname, kind):
+        s = tables.summary.get((tname, kind))
+        if s is None:
+            return "n/a"
+        imp = improvements(tables.steady, tname, kind)
+        means = " / ".join(g3(float(s.loc[ph, "mean_abs_mm"])) for ph in metrics.PHASES)
+        gains = " / ".join(g3(imp[ph].mean()) if imp else "n/a" for ph in metrics.PHASES)
+        return f"{means} ({gains} %)"
+
+    lines = [f"{'MPI controller':22s} {'full: mean |e| infl / defl mm (vs poly %)':>42s} "
+             f"{'half: same':>30s} {'clamped':>8s}"]
+    for kind in [label for label in labels if label.split()[0] != "poly"]:
+        clamped = sum(t.clamped for (_, k), e in runs.items() if k == kind for t in e.trials)
+        lines.append(f"{kind:22s} {cell('full', kind):>42s} {cell('half', kind):>30s} {clamped:>8d}")
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------- notebooks 02, 03
 def _json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
 def fit(fit: str, grid: Path) -> dict | None:
-    """The ``mpi`` (grid-selected MPI model) or ``poly`` (P(H)) fit saved in the folder ``grid``
-    (``grid/best_model.json``, ``poly_p_of_h.json``), from its provenance: RMSE, unit,
-    configuration, and the data it was fitted to; ``None`` when either file is missing.
+    """The ``mpi`` (grid-selected) or ``poly`` fit saved by notebook 02 in ``grid``: RMSE, unit,
+    configuration and the data it was fitted to; ``None`` when a file is missing.
 
     >>> fit("mpi", Path("/nonexistent")) is None
     True
@@ -721,8 +685,7 @@ def fit(fit: str, grid: Path) -> dict | None:
 
 def _trial_tables(trials: Path, mpi_name: str, poly_name: str, trajectory: str) -> dict | None:
     """Notebook 03's ``steps.csv`` and ``summary.csv`` when they hold ``trajectory`` for both
-    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``
-    (or, for trials on the rig, ``twin``: the text that says so)."""
+    controllers (MPI alone for ``half``), and the twin's parameters from a trial's ``run.json``."""
     folder = Path(trials)
     if not ((folder / "steps.csv").is_file() and (folder / "summary.csv").is_file()):
         return None
@@ -757,8 +720,8 @@ def _trial_tables(trials: Path, mpi_name: str, poly_name: str, trajectory: str) 
 
 def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
                 poly_name: str = "poly") -> dict | None:
-    """Full inflation, one ``phase``: both controllers' mean and largest errors over the trials,
-    and in how many trials the MPI controller's mean error is not below P(H)'s."""
+    """Full inflation, one ``phase``: both controllers' mean and largest errors over the
+    trials, and in how many trials the MPI controller's mean error is not below P(H)'s."""
     tr, phase = _trial_tables(trials, mpi_name, poly_name, "full"), str(phase)
     if tr is None:
         return None
@@ -766,12 +729,10 @@ def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
     a, b = by.xs(mpi_name, level="controller"), by.xs(poly_name, level="controller")
     both = a.index.intersection(b.index)
     val = tr["val"]
-    return tr | {"mean_mpi": val(mpi_name, phase, "mean_abs_mm"),
-                 "mean_poly": val(poly_name, phase, "mean_abs_mm"),
-                 "max_mpi": val(mpi_name, phase, "max_abs_mm"),
-                 "max_poly": val(poly_name, phase, "max_abs_mm"),
+    return tr | {f"{m}_{c}": val(name, phase, f"{m}_abs_mm") for m in ("mean", "max")
+                 for c, name in (("mpi", mpi_name), ("poly", poly_name))} | {
                  "not_lower": int((a[both] >= b[both]).sum()),
-                 "improvements": (100 * (1 - a[both] / b[both])).to_numpy(),
+                 "improvements": np.array([metrics.improvement_pct(b.loc[i], a.loc[i]) for i in both]),
                  "trials_text": f"{len(both)} trial" + ("" if len(both) == 1 else "s")}
 
 
@@ -783,17 +744,14 @@ def trial_full(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly") -> 
     if ph["inflation"] is None:
         return None
     tr = ph["inflation"]
-    st = tr["steps"]
-    sel = st[(st.trajectory == "full") & (st.controller == poly_name)]
-    per = sel.groupby("index").agg(target=("target", "first"), phase=("phase", "first"),
-                                   err=("mean_error", "mean"))
+    per = step_table(tr["steps"], "full", poly_name)
     up = per.phase == "inflation"
     spread = ", ".join(f"{p} {v.mean():.1f} % " + (f"(trials {v.min():.1f}-{v.max():.1f} %)"
                                                    if v.size > 1 else "(1 trial)")
                        for p, v in ((p, ph[p]["improvements"]) for p in ph))
     return tr | {f"max_{c}_{p}": ph[p][f"max_{c}"] for c in ("mpi", "poly") for p in ph} | {
-        "spread": spread, "lag": float(per.err[up & (per.target <= 8.5)].mean()),
-        "over": float(per.err[up & (per.target > 8.5)].max()),
+        "spread": spread, "lag": float(per.mean_error[up & (per.target <= 8.5)].mean()),
+        "over": float(per.mean_error[up & (per.target > 8.5)].max()),
         **{f"asym_{c}": abs(ph["inflation"][f"mean_{c}"] - ph["deflation"][f"mean_{c}"])
            for c in ("mpi", "poly")}}
 

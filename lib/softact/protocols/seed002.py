@@ -1,17 +1,12 @@
-"""Seed 002 (pump/valve pressure loop): its set-point signals and the tuning of its controllers.
+"""Seed 002 (pump/valve pressure loop): set-point signals, the loop, the tuning of its controllers.
 
 The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (``seed002()``: Table 2,
-Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`, over the shared runner. Fig. 26 is
-the staircase :func:`step_signal` (10 -> 90 kPa, +10 kPa every 5 s), Fig. 27 the square wave
-:func:`square_signal` (20 <-> 80 kPa every 10 s); :func:`grid_tune` picks each controller's gains
-by the same grid search on a cost of the response (seed 002 says it tuned both alike).
+Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26 is the staircase
+:func:`step_signal`, Fig. 27 the square wave :func:`square_signal`; :func:`tune_pressure_loop`
+tunes both controllers alike (:func:`grid_tune`), as seed 002 says it did. For the reproduction
+rows: studies of the paper's own tables (Tables 3, 7, 8, 9, the rule tables, the chambers), a
+Yeoh tube of the chamber's wall, and notebook 07's saved runs (:func:`loop_step`...).
 
-For the reproduction rows: studies of the paper's own tables (Table 8's error E and scaling,
-Table 9's intervals, Table 3's pump, the rule tables, the chambers' directions...), a Yeoh tube
-of the chamber's wall, and the numbers of notebook 07's saved runs (:func:`loop_step`...).
-
-Examples
---------
 >>> import numpy as np
 >>> from softact.control import PID
 >>> from softact.plants.pressure_loop import PressureLoopPlant
@@ -35,8 +30,8 @@ from scipy import optimize, stats
 from tqdm import tqdm
 
 from softact import metrics, paper
-from softact.control.fuzzy import FIVE_TERMS, term_centres
-from softact.control.pid import Controller
+from softact.control.fuzzy import FIVE_TERMS, FuzzyPID, FuzzySurface, term_centres
+from softact.control.pid import PID, Controller
 from softact.materials.yeoh import tube_pressure_kpa, yeoh_stress
 from softact.plants.pressure_loop import (MicroPump, PressureLoopPlant, PressureLoopSim,
                                           SolenoidValve)
@@ -47,16 +42,17 @@ __all__ = ["SEED002_ALPHA", "seed002_rules", "LoopResult", "run_pressure_loop", 
            "table8_scaling", "sigma_interval_range", "table9_sigmas", "step_integrals",
            "fill_volume_ml", "fill_volume", "pump_flow", "shut_off", "pump_cubics", "valve_flows",
            "yeoh_stresses", "tube_strain", "bending", "rule_tables", "normal_iqr", "chamber_tips",
-           "loop_step", "loop_metrics", "loop_signal"]
+           "loop_step", "loop_metrics", "loop_signal", "TABLE7_COLUMNS", "run_step",
+           "incremental_pid", "tune_pressure_loop", "table7_runs", "signal_runs", "staircase_table",
+           "square_table", "relative_gains", "at_limits", "saved_tables"]
 
 #: Seed 002's scaling factors (alpha_p, alpha_i, alpha_d) of Eq. 17.
 SEED002_ALPHA = (0.12, 0.08, 0.15)
 
 
 def seed002_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 002 Tables 4-6 (``data/paper/seed002_table4.csv`` .. ``table6``) as the rule tables of
-    :class:`softact.control.fuzzy.FuzzySurface`: outputs ``dkp, dki, dkd``, rows e = NB..PB,
-    columns ec = NB..PB.
+    """Seed 002 Tables 4-6 as :class:`softact.control.fuzzy.FuzzySurface` rule tables:
+    outputs ``dkp, dki, dkd``, rows e = NB..PB, columns ec = NB..PB.
 
     >>> r = seed002_rules()
     >>> r["dkp"][0], r["dkd"][0][0]          # e = NB: raise K_p; the K_d table's corner
@@ -100,29 +96,12 @@ def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_k
                       dt: float = 1e-3, p0_kpa: float = 0.0,
                       seed: int | np.random.Generator | None = None, record_gains: bool = False,
                       reset: bool = True, progress: bool = False) -> LoopResult:
-    """Seed 002's sampled loop (:func:`softact.protocols.trials.sampled_loop`): measure, command,
-    hold ``u`` for ``dt``, integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
+    """Seed 002's sampled loop: measure, command (clipped to +-100 %), hold ``u`` for ``dt``,
+    integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
 
-    Parameters
-    ----------
-    plant : PressureLoopPlant
-    controller : Controller
-        Called as ``controller.command(target, measurement, dt)`` once per sample; its output is
-        clipped to [-100, 100] %.
-    target_kpa : array_like
-        Set-point per sample (1-D); the run has ``len(target_kpa)`` samples.
-    dt : float
-        Sample time (s), 1 ms for seed 002's loop.
-    p0_kpa : float
-        Initial gauge pressure of accumulator and chamber.
-    seed : int or Generator, optional
-        Sensor noise (``plant.noise_kpa``) generator; required when the noise is nonzero.
-    record_gains : bool
-        Record ``controller.gains`` (kp, ki, kd) every sample (fuzzy tuning).
-    reset : bool
-        Call ``controller.reset()`` before the run.
-    progress : bool
-        Show a tqdm bar.
+    ``target_kpa`` is the set-point per sample; ``p0_kpa`` the initial gauge pressure; ``seed``
+    the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains`` records
+    ``controller.gains`` every sample; ``reset`` resets the controller first.
     """
     target = np.asarray(target_kpa, dtype=float)
     if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
@@ -190,10 +169,8 @@ class TuneResult:
 
 def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Iterable[float]],
               run: Callable[[Controller], float], progress: bool = False) -> TuneResult:
-    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid.
-
-    ``run`` simulates and scores one controller (e.g. IAE of a step from :mod:`softact.metrics`);
-    non-finite costs count as failures. Ties keep the first point in grid order.
+    """Exhaustive search: ``cost = run(make_controller(**params))`` over the product grid;
+    non-finite costs are failures, ties keep the first point.
 
     >>> r = grid_tune(lambda a, b: (a, b), {"a": [1, 2], "b": [0, 3]}, lambda c: (c[0] - 2) ** 2 + c[1])
     >>> r.params, r.cost
@@ -216,11 +193,135 @@ def grid_tune(make_controller: Callable[..., Controller], grid: Mapping[str, Ite
     return TuneResult(best, best_cost, pd.DataFrame(rows))
 
 
+# ----------------------------------------------------------------------------- notebook 07's tuning
+#: Table 7's columns as notebook 07 prints them and as it saves them.
+TABLE7_COLUMNS = {"t_r (s)": "t_r_s", "t_s (s)": "t_s_s", "M_p (%)": "M_p_pct",
+                  "ISE (kPa2 s)": "ISE_kPa2_s", "IAE (kPa s)": "IAE_kPa_s", "TV (%PWM)": "TV_pct_pwm"}
+_CONTROLLERS = ("PID", "fuzzy PID")
+
+
+def run_step(plant: PressureLoopPlant, controller: Controller, *, dt: float = 1e-3,
+             pre_s: float = 3.0, window_s: float = 10.0) -> tuple[LoopResult, metrics.StepMetrics]:
+    """Table 7's step: 20 kPa for ``pre_s``, then 80 kPa for ``window_s``; the run (gains
+    recorded) and its :func:`~softact.metrics.step_metrics`."""
+    n_pre, n_win = int(round(pre_s / dt)), int(round(window_s / dt))
+    target = np.r_[np.full(n_pre, 20.0), np.full(n_win + 1, 80.0)]
+    res = run_pressure_loop(plant, controller, target, dt=dt, p0_kpa=20.0, record_gains=True)
+    return res, metrics.step_metrics(res.t_s, res.p_meas_kpa, 80.0, t_step=pre_s, u=res.u_pct)
+
+
+def incremental_pid(kp: float, ki: float, kd: float) -> PID:
+    """Seed 002's incremental PID (Eq. 13), its command limited to +-100 %PWM."""
+    return PID(kp, ki, kd, form="incremental", u_min=-100.0, u_max=100.0)
+
+
+def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: Mapping, *,
+                       alpha=SEED002_ALPHA, update: str = "recursive", k_bounds=(0.2, 5.0),
+                       dt: float = 1e-3, pre_s: float = 3.0, window_s: float = 10.0) -> dict:
+    """Both controllers tuned alike on the IAE of :func:`run_step`: the PID's gains over
+    ``pid_grid``, then the fuzzy PID (Tables 4-6, Eq. 17) on those base gains over ``fuzzy_grid``.
+
+    Returns ``{"PID", "fuzzy PID", "pid_params", "fuzzy_params", "costs"}``.
+    """
+    surface = FuzzySurface(seed002_rules())
+
+    def cost(controller):
+        return run_step(plant, controller, dt=dt, pre_s=pre_s, window_s=window_s)[1].iae
+
+    pid_fit = grid_tune(incremental_pid, pid_grid, cost)
+    g = pid_fit.params
+
+    def make_fuzzy(e_scale, de_scale):
+        return FuzzyPID(g["kp"], g["ki"], g["kd"], surface=surface, alpha=alpha, e_scale=e_scale,
+                        de_scale=de_scale, update=update, k_bounds=tuple(k_bounds), dt=dt,
+                        u_min=-100.0, u_max=100.0)
+
+    fuzzy_fit = grid_tune(make_fuzzy, fuzzy_grid, cost)
+    return {"PID": incremental_pid(**g), "fuzzy PID": make_fuzzy(**fuzzy_fit.params),
+            "pid_params": g, "fuzzy_params": fuzzy_fit.params,
+            "costs": (pid_fit.cost, fuzzy_fit.cost)}
+
+
+def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
+    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and
+    the runs by ``(plant, controller)``.
+    """
+    rows, runs = [], {}
+    for name, t in tuned.items():
+        for ctrl in _CONTROLLERS:
+            res, m = run_step(plants[name], t[ctrl], **step)
+            runs[(name, ctrl)] = res
+            rows.append({"plant": name, "controller": ctrl, "t_r (s)": m.rise_time_s,
+                         "t_s (s)": m.settling_time_s, "M_p (%)": m.overshoot_pct,
+                         "e_ss (kPa)": m.steady_state_error, "ISE (kPa2 s)": m.ise,
+                         "IAE (kPa s)": m.iae, "TV (%PWM)": m.total_variation})
+    return pd.DataFrame(rows), runs
+
+
+def signal_runs(plant: PressureLoopPlant, tuned: Mapping, target, *, dt: float = 1e-3,
+                p0_kpa: float = 0.0) -> dict:
+    """Both tuned controllers on one set-point signal (gains recorded), by controller."""
+    return {ctrl: run_pressure_loop(plant, tuned[ctrl], target, dt=dt, p0_kpa=p0_kpa,
+                                    record_gains=True) for ctrl in _CONTROLLERS}
+
+
+def staircase_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
+    """Settling time, overshoot and IAE of every step of the staircase (Fig. 26) but the first."""
+    rows = []
+    for seg in metrics.plateaus(t_s, target)[1:]:
+        for ctrl, res in runs.items():
+            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
+                                     t_end=seg.t_stop_s - dt, y0=seg.previous, u=res.u_pct)
+            rows.append({"step (kPa)": f"{seg.previous:.0f}->{seg.value:.0f}", "controller": ctrl,
+                         "t_s (s)": m.settling_time_s, "M_p (%)": m.overshoot_pct,
+                         "IAE (kPa s)": m.iae})
+    return pd.DataFrame(rows)
+
+
+def square_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
+    """Rise time and overshoot of every edge of the square wave (Fig. 27) but the first."""
+    rows = []
+    for ctrl, res in runs.items():
+        for seg in metrics.plateaus(t_s, target)[1:]:
+            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
+                                     t_end=seg.t_stop_s - dt, y0=seg.previous)
+            rows.append({"controller": ctrl,
+                         "direction": "inflation" if seg.value > seg.previous else "deflation",
+                         "t_r_s": m.rise_time_s, "M_p_pct": m.overshoot_pct})
+    return pd.DataFrame(rows)
+
+
+def relative_gains(res: LoopResult, controller) -> dict:
+    """The fuzzy PID's recorded gains over its base gains, ``K / K0``, by name (``Kp``...);
+    gains whose base is 0 left out."""
+    base = controller.base
+    return {name: res.gains[:, k] / b
+            for k, (name, b) in enumerate(zip(("Kp", "Ki", "Kd"), (base.kp, base.ki, base.kd)))
+            if b != 0}
+
+
+def at_limits(series, bounds, near: float = 1.1) -> tuple[float, float]:
+    """Shares of the samples at which a relative gain sits on a clipping limit of ``bounds``,
+    and within a factor ``near`` of one."""
+    lo, hi = bounds
+    on = np.isclose(series, lo, rtol=1e-9) | np.isclose(series, hi, rtol=1e-9)
+    close = (series <= lo * near) | (series >= hi / near)
+    return float(np.mean(on)), float(np.mean(close))
+
+
+def saved_tables(table7: pd.DataFrame, staircase: pd.DataFrame, square: pd.DataFrame) -> dict:
+    """Notebook 07's tables with the column names :func:`loop_step` and the others read."""
+    t7 = table7.rename(columns=TABLE7_COLUMNS)
+    t7 = t7.assign(e_ss_kPa=t7["e_ss (kPa)"].abs()).drop(columns="e_ss (kPa)")
+    return {"table7": t7, "staircase": staircase.rename(columns={
+        "step (kPa)": "step_kPa", "t_s (s)": "t_s_s", "M_p (%)": "M_p_pct", "IAE (kPa s)": "IAE_kPa_s"}),
+        "square": square}
+
+
 # ----------------------------------------------------------------------------- Table 8 and Table 9
 def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float, float, int]:
-    """Mean and standard deviation of simulated / experimental over Table 8's coordinates whose
-    size is at least ``min_mm`` (the smaller ones are dominated by their 0.01 mm rounding), and
-    their count.
+    """Mean and standard deviation of simulated / experimental over Table 8's coordinates of
+    at least ``min_mm`` (the smaller are dominated by their rounding), and their count.
 
     >>> k, sd, n = scale_factor()
     >>> round(k, 4), round(sd, 4), n
@@ -236,11 +337,8 @@ def scale_factor(folder: Path | None = None, min_mm: float = 1.0) -> tuple[float
 
 def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, printed: str,
                      resolution_mm: float = 0.01) -> dict:
-    """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding to
-    ``resolution_mm`` (every corner of the box of half that size around them).
+    """Eq. 18's error E (%) of one Table 8 row, and its range over the coordinates' rounding.
 
-    Examples
-    --------
     >>> r = pose_error_range(-11.41, -9.74, -11.8, -10.05, "4.12")
     >>> round(r["e"], 3), r["e_decimals"]          # |(0.39, 0.31)| / |(11.41, 9.74)|
     (3.321, 2)
@@ -253,11 +351,9 @@ def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, pri
 
 
 def table8_scaling(folder: Path | None = None) -> dict:
-    """Table 8's E recomputed (its range and mean), the printed E column's, and the uniform
-    scale between the simulated and the experimental tips (:func:`scale_factor`).
+    """Table 8's E recomputed and printed (range, mean), and the scale between simulated and
+    experimental tips (:func:`scale_factor`).
 
-    Examples
-    --------
     >>> r = table8_scaling()
     >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
     (24, 3.056, 3.27)
@@ -277,8 +373,6 @@ def sigma_interval_range(sigma: str, n: float, level: float, end: int) -> dict:
     """The ``end`` (0 lower, 1 upper) of 6.3's chi-square interval of ``sigma`` from ``n``
     cycles at ``level`` %, and its range over sigma's printed rounding.
 
-    Examples
-    --------
     >>> r = sigma_interval_range("0.45", 30, 95, 1)
     >>> round(r["value"], 4), round(r["lo"], 4), r["dof"]
     (0.6049, 0.5982, 29)
@@ -293,8 +387,6 @@ def sigma_interval_range(sigma: str, n: float, level: float, end: int) -> dict:
 def table9_sigmas(folder: Path | None = None) -> dict:
     """Table 9's largest sigma (mm) and what 6.3's +-3 sigma band covers for normal errors.
 
-    Examples
-    --------
     >>> r = table9_sigmas()
     >>> r["sigma_max"], round(r["cover"], 2), round(r["worst"], 2)
     (0.72, 99.73, 2.16)
@@ -306,12 +398,9 @@ def table9_sigmas(folder: Path | None = None) -> dict:
 
 # ----------------------------------------------------------------------------- Table 7 and the pump
 def step_integrals(t_r: float, ise: float, iae: float, step: float, level: float) -> dict:
-    """What a step's rise time and its ISE imply: the ISE of the rise alone (the error is at
-    least 10 % of the ``step`` for the whole 10-90 % rise time ``t_r``), the largest IAE over a
-    ``level`` seconds long (Cauchy-Schwarz, IAE^2 <= T ISE) and the shortest window for both.
+    """What a step's rise time and ISE imply: the rise's own ISE (error >= 10 % of the step
+    for ``t_r``), the largest IAE over ``level`` s (IAE^2 <= T ISE), the shortest window for both.
 
-    Examples
-    --------
     >>> r = step_integrals(0.32, 4.21, 18.9, 60.0, 10.0)   # (6 kPa)^2 0.32 s; sqrt(10 x 4.21)
     >>> round(r["ise_min"], 2), round(r["iae_max"], 2), round(r["window"], 1)
     (11.52, 6.49, 84.8)
@@ -332,11 +421,9 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
 
 
 def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> dict:
-    """What Table 3's pump fills in the rise time ``t_r`` (:func:`fill_volume_ml`) against what
-    the ``accumulator`` (mL) and the twin's chamber need.
+    """What Table 3's pump fills in the rise time (:func:`fill_volume_ml`) against what the
+    ``accumulator`` (mL) and the twin's chamber need.
 
-    Examples
-    --------
     >>> r = fill_volume(0.32, 300.0)
     >>> round(r["volume_ml"], 1), round(r["factor"])
     (18.8, 16)
@@ -374,11 +461,9 @@ def shut_off(folder: Path | None = None) -> dict:
 
 
 def pump_cubics(folder: Path | None = None) -> dict:
-    """Eq. 6's cubics at Table 3's duties against Table 3 (worst miss relative to each
-    coefficient's range, and the least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
+    """Eq. 6's cubics against Table 3 (worst miss relative to each coefficient's range, and the
+    least-squares cubics), Eq. 7 against Eq. 6, Table 3's R^2.
 
-    Examples
-    --------
     >>> r = pump_cubics()
     >>> r["eq7_equal"], r["eq7_size"], round(r["worst"], 2), r["r2_max"]
     (20, 20, 0.71, 1.0)
@@ -416,11 +501,9 @@ def valve_flows() -> dict:
 # ----------------------------------------------------------------------------- materials, geometry
 def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
                   modulus_100: float) -> dict:
-    """Table 1's uniaxial nominal stress (MPa) at ``stretch`` and at stretch 2, and their
-    ratios to a data sheet's ``strength`` and 100 % ``modulus_100`` (MPa).
+    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against a data sheet's
+    ``strength`` and 100 % ``modulus_100``.
 
-    Examples
-    --------
     >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
     >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
     (0.35, 1.0, 0.2)
@@ -433,12 +516,9 @@ def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
 
 def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, offset: float,
                 r_out: float) -> dict:
-    """A Yeoh tube with the chamber's radius and its thinnest wall: the hoop strain (%) at
-    ``at`` kPa, the pressure a ``wall`` % strain needs, and how many times the ring's strain
-    the printed one is (:func:`tube_pressure_kpa`).
+    """A Yeoh tube with the chamber's radius and thinnest wall: the hoop strain (%) at ``at``
+    kPa, the pressure a ``wall`` % strain needs, and the printed strain over the ring's.
 
-    Examples
-    --------
     >>> r = tube_strain(0.886, 7.4e-5, 190, 90, 3.5, 5, 10)
     >>> r["wall_mm"], round(r["strain_at"], 1), round(r["p_need"])
     (1.5, 5.5, 615)
@@ -456,11 +536,9 @@ def tube_strain(c10: float, c20: float, wall: float, at: float, r_in: float, off
 
 
 def bending(a60: float, a80: float, length: float, folder: Path | None = None) -> dict:
-    """Table 8's simulated single-chamber tips at 60 and 80 kPa, the angles a constant-curvature
-    bend of ``length`` mm gives them, and the tip ratio the printed angles imply.
+    """Table 8's single-chamber tips at 60 and 80 kPa, the constant-curvature bend angles of a
+    ``length`` mm actuator that give them, and the tip ratio the printed angles imply.
 
-    Examples
-    --------
     >>> r = bending(16, 82, 105)
     >>> round(r["tip60"], 2), round(r["angle60"]), round(r["ratio_angles"], 2)
     (17.1, 19, 4.34)
@@ -481,12 +559,9 @@ def bending(a60: float, a80: float, length: float, folder: Path | None = None) -
 
 # ----------------------------------------------------------------------------- rules, spread, tips
 def rule_tables(folder: Path | None = None) -> dict:
-    """Tables 4-6 as the set centres of their labels (NB ... PB = -1 ... 1): the changes in the
-    rows of large ``|e|`` (NB, PB) and in the columns of steep slope (ec = NB, PB), and how many
-    cells are antisymmetric, dK(-e, -ec) = -dK(e, ec).
+    """Tables 4-6 as their labels' centres (NB ... PB = -1 ... 1): the changes in the rows
+    of large ``|e|`` and the columns of steep slope, and the antisymmetric cells.
 
-    Examples
-    --------
     >>> r = rule_tables()
     >>> r["rules"], r["kp_nb"], r["kp_large_min"], r["ki_large_added"]
     (75, '4 raised, 0 lowered', -1.0, 4)
@@ -527,11 +602,8 @@ def normal_iqr(folder: Path | None = None) -> dict:
 
 def chamber_tips(folder: Path | None = None) -> dict:
     """Table 8's single-chamber tips (measured): direction (degrees) and distance (mm) of
-    chambers A, B and C at each pressure, and the largest departure of their spacing from
-    120° (over all pressures, and over 70-90 kPa).
+    chambers A, B and C per pressure, and the largest departure of their spacing from 120°.
 
-    Examples
-    --------
     >>> r = chamber_tips()
     >>> r["a60"], round(r["b60"], 1), round(r["worst"], 1)
     ('0.4, -139.5, 126.0', -139.5, 25.5)
@@ -561,23 +633,22 @@ def chamber_tips(folder: Path | None = None) -> dict:
 
 
 # ----------------------------------------------------------------------------- notebook 07's runs
-def _loop(results) -> dict:
-    """The twin's plant volumes and a picker of Table 7's twin rows by plant and controller."""
+def _loop(results) -> tuple[dict, Callable]:
+    """The twin's plants and volumes, and a picker of Table 7's twin rows by plant and controller."""
     t7, p = results.table("table7"), results.get("plant", {})
 
     def pick(plant, ctrl):
         return t7[(t7.plant == plant) & (t7.controller == ctrl)].iloc[0]
 
-    return {"main": results["main_plant"], "plants": list(t7.plant.unique()), "pick": pick,
-            "accumulator_ml": p.get("accumulator_ml", 300), "chamber_ml": p.get("chamber_ml", 4.04)}
+    return {"main": results["main_plant"], "plants": list(t7.plant.unique()),
+            "accumulator_ml": p.get("accumulator_ml", 300),
+            "chamber_ml": p.get("chamber_ml", 4.04)}, pick
 
 
 def loop_step(column: str, results=None) -> dict | None:
-    """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): the value
-    in ``column`` on the main plant, the reduction on the others as text, the plant's volumes.
+    """PID and fuzzy PID on the twin's 20 -> 80 kPa step (notebook 07's ``table7``): ``column``
+    on the main plant, the reduction on the others as text, the plant's volumes.
 
-    Examples
-    --------
     >>> import pandas as pd
     >>> from softact.results import Results
     >>> t7 = pd.DataFrame({"plant": ["a", "a", "b", "b"], "controller": ["PID", "fuzzy PID"] * 2,
@@ -588,11 +659,11 @@ def loop_step(column: str, results=None) -> dict | None:
     """
     if results is None:
         return None
-    loop = _loop(results)
-    pick = loop.pop("pick")
+    loop, pick = _loop(results)
 
     def red(plant):
-        return (1 - pick(plant, "fuzzy PID")[column] / pick(plant, "PID")[column]) * 100
+        return metrics.improvement_pct(pick(plant, "PID")[column], pick(plant, "fuzzy PID")[column],
+                                       check=False)
 
     others = [f"{p}: {red(p):+.1f} %" for p in loop["plants"] if p != loop["main"]]
     return loop | {"pid": float(pick(loop["main"], "PID")[column]),
@@ -602,12 +673,11 @@ def loop_step(column: str, results=None) -> dict | None:
 
 
 def loop_metrics(results=None) -> dict | None:
-    """The twin's absolute step metrics, PID and fuzzy PID on the main plant, as text (and the
-    rise times on the first other plant)."""
+    """The twin's absolute step metrics on the main plant as text (and the other's rise times)."""
     if results is None:
         return None
-    loop = _loop(results)
-    pick, main = loop.pop("pick"), loop["main"]
+    loop, pick = _loop(results)
+    main = loop["main"]
 
     def text(r):
         return (f"t_r {r.t_r_s:.2f} s, t_s {r.t_s_s:.2f} s, M_p {r.M_p_pct:.2f} %, e_ss "
@@ -626,8 +696,7 @@ def loop_signal(signal: str, metric: str, results=None) -> dict | None:
     (``staircase`` or ``square``; for the square wave also by direction, as text)."""
     if results is None:
         return None
-    loop = _loop(results)
-    loop.pop("pick")
+    loop, _ = _loop(results)
     tb = results.table(signal)
     means = tb.groupby("controller")[metric].mean()
     detail = ""
