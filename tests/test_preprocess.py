@@ -245,7 +245,7 @@ def test_compressed_and_full_objectives_agree_for_any_parameters():
     frame = _staircase_log()
     prep = preprocess(log_from_arrays(frame.t_s, frame.p_meas_bar, frame.h_mm, frame.p_cmd_bar))
     c = compress(prep.xn, prep.yn)
-    assert c.ratio > 20 and c.n_rows == prep.n
+    assert c.n_rows / c.x.size > 20 and c.n_rows == prep.n
     rng = np.random.default_rng(7)
     r = np.sort(rng.uniform(0, 1, 6))
     r[0] = 0.0
@@ -258,7 +258,7 @@ def test_compressed_and_full_objectives_agree_for_any_parameters():
         # and the model outputs on the runs are the full outputs, run by run
         y_full, _ = ops.mpi(prep.xn, r, w, d, v)
         y_comp, _ = ops.mpi(c.x, r, w, d, v)
-        np.testing.assert_allclose(c.expand(y_comp), y_full, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.repeat(y_comp, c.count), y_full, rtol=0, atol=1e-12)
 
 
 def test_compress_offset_is_the_within_run_sum_of_squares():

@@ -1,60 +1,30 @@
 """Preprocessing of hysteresis logs for identification (seed 000 II-D).
 
-The flow is ``read_log`` (validated CSV) -> :func:`preprocess` (transients out, smoothing,
-uniform resampling, optional input hold, min-max normalisation) -> :func:`compress`
-(steady-state compression for rate-independent models).
+:func:`preprocess` takes a log (:mod:`softact.identify.logs`) through transient exclusion,
+smoothing, uniform resampling, an optional input hold and min-max normalisation; :func:`compress`
+then collapses the steady states for rate-independent models.
 
-Excitation
-----------
-Seed 000's preprocessing assumes a dwell staircase: the input is held at each level long enough to
-settle. A continuous excitation (sine, amplitude-modulated sine with nested minor loops, random
-walk) has no dwells, so transient exclusion leaves nothing and holding the input is meaningless.
-:func:`detect_excitation` tells the two apart (from the holds of the command column when the log
-has one, else from windows of the measured input that are steady within its noise) and says why;
-:meth:`PreprocessConfig.for_excitation` gives the preprocessing of each kind: seed 000's for a
-staircase (:meth:`PreprocessConfig.staircase`, the defaults), every raw sample as it is for
-continuous excitation (:meth:`PreprocessConfig.continuous`). :func:`preprocess` without a
-configuration detects the kind and uses its preprocessing. Every failure names the command-line
-flag or ``--excitation`` value that fits the data.
+Seed 000's preprocessing assumes a dwell staircase: the input is held at each level until it
+settles. A continuous excitation (sine, modulated sine, random walk) has no dwells, so transient
+exclusion would leave nothing. :func:`detect_excitation` tells the two apart and
+:meth:`PreprocessConfig.for_excitation` gives the preprocessing of each: seed 000's (the
+defaults) or every raw sample as it is. Failures name the command-line flag or ``--excitation``
+value that fits the data.
 
-Transient exclusion
--------------------
-``"settle"``: every step starts a settle window of ``settle_s`` seconds whose samples are
-dropped. Steps are changes of the command column when the log has one (any change, for a
-sample-and-hold command), else changes of the measured input by more than ``step_min`` within
-``window_s`` (default four standard deviations of the difference of two noisy samples): a
-pressure rising through a pneumatic lag keeps restarting the window until it has settled, and
-the window then also reaches ``window_s`` back, to where the change may have begun. ``"variance"``: a trailing rolling-variance test; a sample is kept when the standard
-deviation of the last ``window_s`` seconds of both input and output is below a threshold
-(default three times the sensor noise, estimated robustly from the first differences).
-``"none"`` keeps everything.
-
-Steady-state compression
-------------------------
-A rate-independent model (play, PI, MPI) gives the same output for consecutive samples with
-the same input: the play update ``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when
-``x`` repeats, because ``s`` already lies in ``[x - r, x + r]``. So each run ``g`` of ``n_g``
-consecutive equal inputs has a single model output ``f_g(theta)`` for every parameter vector
-``theta``, and, with ``ybar_g`` the mean of the run's outputs,
+Steady-state compression is exact. A rate-independent model (play, PI, MPI) has one output
+``f_g(theta)`` on a run ``g`` of ``n_g`` equal consecutive inputs (the play update
+``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when ``x`` repeats), so, with
+``ybar_g`` the mean output of the run and the cross terms vanishing,
 
 .. math::
 
-    \\sum_{k \\in g} (f_g - y_k)^2 = n_g (f_g - \\bar y_g)^2 + \\sum_{k \\in g} (y_k - \\bar y_g)^2,
+    \\sum_g \\sum_{k \\in g} (f_g - y_k)^2 = \\sum_g \\left(\\sqrt{n_g}\\,(f_g - \\bar y_g)\\right)^2
+    + C, \\qquad C = \\sum_g \\sum_{k \\in g} (y_k - \\bar y_g)^2.
 
-because the cross term ``2 (f_g - ybar_g) sum_k (ybar_g - y_k)`` vanishes. Summing over runs,
-
-.. math::
-
-    J_\\text{full}(\\theta) = \\sum_g \\left(\\sqrt{n_g}\\,(f_g(\\theta) - \\bar y_g)\\right)^2 + C,
-    \\qquad C = \\sum_g \\sum_{k \\in g} (y_k - \\bar y_g)^2,
-
-with ``C`` independent of ``theta``. Running the model over the compressed input sequence
-(one sample per run) gives the same ``f_g``, since the repeated samples never moved the state.
-Hence one row per run with value ``ybar_g`` and residual weight ``sqrt(n_g)`` has the same
-objective up to the constant ``C`` (kept as :attr:`Compressed.offset`), the same gradient and
-Gauss-Newton matrix, and exactly the same least-squares minimiser; Tikhonov terms are
-untouched. The full-data RMSE follows as ``sqrt((J_comp + C) / N)``. Making the input repeat
-exactly is what ``hold_input`` does: each steady segment's input is replaced by its mean.
+One row per run, valued ``ybar_g`` and weighted ``sqrt(n_g)``, therefore has the same gradient,
+Gauss-Newton matrix and minimiser; ``C`` (independent of ``theta``) is kept as
+:attr:`Compressed.offset`, and the full RMSE is ``sqrt((J_comp + C) / N)``. ``hold_input`` makes
+the input repeat exactly: each steady segment's input is replaced by its mean.
 
 Examples
 --------
@@ -66,244 +36,31 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-from softact.errors import DataError, MissingFileError, show
-from softact.files import unusable
 from softact.hysteresis.models import Scaling
-from softact.identify.units import ColumnUnit, column_unit
+from softact.identify.logs import (MIN_ROWS, Log, file_sha256, log_from_arrays, read_csv_text,
+                                   read_log)
 
 __all__ = [
-    "EXCITATIONS",
-    "Excitation",
-    "detect_excitation",
-    "Log",
-    "read_csv_text",
-    "read_log",
-    "log_from_arrays",
-    "PreprocessConfig",
-    "Prepared",
-    "preprocess",
-    "transient_mask",
-    "noise_level",
-    "Compressed",
-    "compress",
-    "file_sha256",
+    "EXCITATIONS", "Excitation", "detect_excitation", "PreprocessConfig", "Prepared", "preprocess",
+    "transient_mask", "noise_level", "Compressed", "compress",
+    # re-exported from softact.identify.logs, where callers have always found them
+    "MIN_ROWS", "Log", "read_csv_text", "read_log", "log_from_arrays", "file_sha256",
 ]
-
-#: fewest samples a log (and a preprocessed series) must have to be identified
-MIN_ROWS = 10
 
 #: values of ``--excitation`` (``excitation=``)
 EXCITATIONS = ("auto", "staircase", "continuous")
 
 
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 hex digest of a file's bytes (the provenance of a fitted model).
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> p = pathlib.Path(tempfile.mkdtemp()) / "a.txt"
-    >>> _ = p.write_bytes(b"abc")
-    >>> file_sha256(p)[:12]
-    'ba7816bf8f01'
-    """
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-@dataclass(frozen=True)
-class Log:
-    """A validated input-output log: time, input, output and an optional step (command) signal.
-
-    Attributes
-    ----------
-    t, x, y : ndarray, shape (n,)
-        Time (s, strictly increasing), model input (e.g. pressure) and output (e.g. position).
-    step : ndarray or None
-        Signal whose changes mark the steps for the ``"settle"`` transient test (e.g. the
-        commanded pressure); ``None`` to use ``x``.
-    time_col, input_col, output_col, step_col : str
-        Column names (e.g. ``p_meas_bar``); ``step_col`` is ``None`` without a step signal.
-    source : str
-        File the log came from (or ``"<arrays>"``).
-    sha256 : str
-        Digest of the source file (empty for arrays).
-    input_unit, output_unit : ColumnUnit
-        Units of the input and output (given, or read from the column names:
-        :func:`softact.identify.units.column_unit`); ``unit`` is ``""`` when neither says one.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    step: np.ndarray | None
-    time_col: str
-    input_col: str
-    output_col: str
-    step_col: str | None
-    source: str
-    sha256: str
-    input_unit: ColumnUnit
-    output_unit: ColumnUnit
-
-    @property
-    def n(self) -> int:
-        """Number of samples."""
-        return int(self.t.size)
-
-
-def _check_series(values: np.ndarray, raw: np.ndarray | None, source: str, column: str) -> None:
-    found = unusable(values)  # not finite, or too large for a sum of squares
-    if found:
-        i, why = found
-        shown = show(raw[i] if raw is not None else values[i])
-        raise DataError(f"{source}: row {i + 1} (line {i + 2}), column {column!r}: {why} "
-                        f"({shown})")
-
-
-def _validate(t, x, y, step, source, time_col, input_col, output_col, step_col,
-              raws: dict | None = None, min_rows: int = MIN_ROWS) -> None:
-    raws = raws or {}
-    n = t.size
-    for arr, col in ((x, input_col), (y, output_col)) + (((step, step_col),) if step is not None
-                                                           else ()):
-        if arr.shape != t.shape:
-            raise DataError(f"{source}: column {col!r} has {arr.size} values for {n} times")
-    if n < min_rows:
-        raise DataError(f"{source}: only {n} rows, need at least {min_rows} to identify a model")
-    for arr, col in ((t, time_col), (x, input_col), (y, output_col)) + (
-            ((step, step_col),) if step is not None else ()):
-        _check_series(arr, raws.get(col), source, col)
-    dt = np.diff(t)
-    if (dt <= 0).any():
-        i = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise DataError(f"{source}: row {i + 1} (line {i + 2}), column {time_col!r}: time not "
-                        f"increasing ({show(t[i])} after {show(t[i - 1])})")
-    if np.ptp(x) == 0:
-        raise DataError(f"{source}: column {input_col!r} is constant ({show(x[0])}) over all "
-                        f"{n} rows; a constant input cannot identify a model")
-
-
-def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
-                    input_col: str = "p_meas_bar", output_col: str = "h_mm",
-                    step_col: str | None = None, source: str = "<arrays>",
-                    min_rows: int = MIN_ROWS, input_unit: str | None = None,
-                    output_unit: str | None = None) -> Log:
-    """Build a validated :class:`Log` from arrays (same checks and units as :func:`read_log`).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> t = np.arange(12) / 7.5
-    >>> log = log_from_arrays(t, np.linspace(0, 0.2, 12), np.linspace(3, 25, 12))
-    >>> log.n, log.input_col, log.input_unit.unit
-    (12, 'p_meas_bar', 'bar')
-    """
-    arrays = [np.ascontiguousarray(np.asarray(a, dtype=np.float64)).ravel() for a in (t, x, y)]
-    st = None if step is None else np.ascontiguousarray(np.asarray(step, dtype=np.float64)).ravel()
-    if st is not None and step_col is None:
-        step_col = "step"
-    _validate(*arrays, st, source, time_col, input_col, output_col, step_col, min_rows=min_rows)
-    return Log(*arrays, st, time_col, input_col, output_col, step_col, source, "",
-               *_units(input_col, input_unit, output_col, output_unit))
-
-
-def _units(input_col: str, input_unit: str | None, output_col: str,
-           output_unit: str | None) -> tuple[ColumnUnit, ColumnUnit]:
-    """The input's and output's units: given, else from the column names (options named)."""
-    return (column_unit(input_col, input_unit, "--input-unit"),
-            column_unit(output_col, output_unit, "--output-unit"))
-
-
-def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
-    """Read a CSV file with every cell as text, for loaders that validate cell by cell.
-
-    Raises :class:`~softact.errors.MissingFileError` when ``path`` is missing (``"PATH: no
-    such WHAT"``) and :class:`~softact.errors.DataError` when it is not a readable CSV file.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise MissingFileError(f"{path}: no such {what}")
-    try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as exc:
-        raise DataError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})") from None
-    return frame
-
-
-def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = "h_mm",
-             time_col: str = "t_s", step_col: str | None = "auto",
-             min_rows: int = MIN_ROWS, input_unit: str | None = None,
-             output_unit: str | None = None) -> Log:
-    """Read and validate an input-output log from CSV.
-
-    Parameters
-    ----------
-    path : path
-        CSV file with a header row of column names.
-    input_col, output_col, time_col : str
-        Columns of the model input, the model output and time (s).
-    input_unit, output_unit : str, optional
-        Units of the input and output (``--input-unit``, ``--output-unit``); by default read
-        from the column names when they carry one (:func:`softact.identify.units.column_unit`:
-        ``p_meas_bar``, ``P1 [kPa]``, ``Angle (deg)``), else none.
-    step_col : str or None
-        Column of the step (command) signal for transient exclusion; ``"auto"`` uses
-        ``p_cmd_bar`` when the file has it, ``None`` uses none.
-    min_rows : int
-        Fewest data rows accepted.
-
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    ValueError
-        Naming file, row (1-based data row and file line) and column: missing column, empty or
-        non-numeric cell, NaN or infinite value, time not strictly increasing, too few rows,
-        constant input.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> p = pathlib.Path(tempfile.mkdtemp()) / "log.csv"
-    >>> rows = "\\n".join(f"{k / 7.5},{k / 100},{3 + k}" for k in range(12))
-    >>> _ = p.write_text("t_s,p_meas_bar,h_mm\\n" + rows + "\\n")
-    >>> log = read_log(p)
-    >>> log.n, log.step_col, len(log.sha256), log.output_unit.unit
-    (12, None, 64, 'mm')
-    """
-    path = Path(path)
-    frame = read_csv_text(path)
-    if step_col == "auto":
-        step_col = "p_cmd_bar" if "p_cmd_bar" in frame.columns and input_col != "p_cmd_bar" else None
-    wanted = [time_col, input_col, output_col] + ([step_col] if step_col else [])
-    missing = [c for c in wanted if c not in frame.columns]
-    if missing:
-        raise DataError(f"{path}: row 0 (line 1, header), missing column(s) "
-                         f"{', '.join(repr(c) for c in missing)}; have {list(frame.columns)}")
-    values, raws = {}, {}
-    for col in wanted:
-        raw = frame[col].to_numpy(dtype=object)
-        values[col] = pd.to_numeric(frame[col].str.strip(), errors="coerce").to_numpy(
-            dtype=np.float64, na_value=np.nan)
-        raws[col] = raw
-    step = values[step_col] if step_col else None
-    _validate(values[time_col], values[input_col], values[output_col], step, str(path), time_col,
-              input_col, output_col, step_col, raws=raws, min_rows=min_rows)
-    return Log(values[time_col], values[input_col], values[output_col], step, time_col,
-               input_col, output_col, step_col, str(path), file_sha256(path),
-               *_units(input_col, input_unit, output_col, output_unit))
+def _mad_noise(signal: np.ndarray, order: int) -> float:
+    """White-noise level from the MAD of the ``order``-th differences (1 or 2)."""
+    d = np.diff(signal, order)
+    if d.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0 if order == 1 else 6.0))
 
 
 def noise_level(signal) -> float:
@@ -319,25 +76,28 @@ def noise_level(signal) -> float:
     >>> round(noise_level(np.repeat([0.0, 1.0], 500) + 0.1 * rng.standard_normal(1000)), 2)
     0.1
     """
-    d = np.diff(np.asarray(signal, dtype=np.float64))
-    if d.size == 0:
-        return 0.0
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
+    return _mad_noise(np.asarray(signal, dtype=np.float64), 1)
 
 
-def _noise_d2(signal: np.ndarray) -> float:
-    """White-noise level from second differences (robust to a smooth signal under the noise)."""
-    d2 = np.diff(signal, 2)
-    if d2.size == 0:
-        return 0.0
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+def _equal_runs(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and length of every run of equal consecutive values."""
+    start = np.flatnonzero(np.concatenate([[True], values[1:] != values[:-1]]))
+    return start, np.diff(np.concatenate([start, [values.size]]))
 
 
-def _runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _true_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and length of every run of ``True`` in a boolean array."""
     edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
     starts = np.flatnonzero(edges == 1)
     return starts, np.flatnonzero(edges == -1) - starts
+
+
+def _covered(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Samples inside at least one of the spans ``[starts[i], ends[i])``."""
+    cover = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(cover, starts, 1)
+    np.add.at(cover, ends, -1)
+    return np.cumsum(cover[:-1]) > 0
 
 
 @dataclass(frozen=True)
@@ -352,7 +112,6 @@ class Excitation:
     dwell_fraction : float
         Share of the samples inside dwells (holds or steady windows of at least ``min_dwell_s``).
     n_dwells : int
-        Number of such dwells.
     median_dwell_s : float
         Median dwell duration (0 without dwells).
     source : str
@@ -371,17 +130,36 @@ class Excitation:
         return asdict(self)
 
 
-def detect_excitation(log: "Log", *, min_dwell_s: float = 1.0, min_fraction: float = 0.5,
+def _steady_windows(t: np.ndarray, x: np.ndarray, k: int, sigma: float) -> np.ndarray:
+    """Per sample, whether the ``k`` samples ending there lie on a straight line within twice
+    ``sigma`` and change by at most four times ``sigma`` across the window."""
+    steady = np.zeros(x.size, dtype=bool)
+    if x.size < k:
+        return steady
+    tt = t - t[0]
+    c = [np.concatenate([[0.0], np.cumsum(a)]) for a in
+         (np.ones_like(tt), tt, x, tt * tt, tt * x, x * x)]
+    s0, s1, sx, s2, sxy, sxx = (a[k:] - a[:-k] for a in c)
+    vt = s2 - s1 * s1 / s0
+    cov = sxy - s1 * sx / s0
+    vx = sxx - sx * sx / s0
+    slope = np.where(vt > 0, cov / np.where(vt > 0, vt, 1.0), 0.0)
+    resid = np.sqrt(np.maximum(vx - slope * cov, 0.0) / (k - 2))
+    span = tt[k - 1:] - tt[: tt.size - k + 1]
+    steady[k - 1:] = (resid <= 2.0 * sigma) & (np.abs(slope) * span <= 4.0 * sigma)
+    return steady
+
+
+def detect_excitation(log: Log, *, min_dwell_s: float = 1.0, min_fraction: float = 0.5,
                       min_dwells: int = 3) -> Excitation:
     """Tell a dwell staircase from continuous excitation (sine, modulated sine, random walk).
 
     With a command (step) column, a dwell is a run of equal commands lasting at least
-    ``min_dwell_s`` (and 5 samples). Without one, a sample ends a dwell window when a straight
-    line through the last ``min_dwell_s`` of the measured input (at least 5 samples) has a
-    residual within twice the input's noise and changes by at most four times the noise across
-    the window (the noise from second differences, so a smooth signal does not inflate it). The
-    log is a staircase when dwells cover at least ``min_fraction`` of the samples in at least
-    ``min_dwells`` dwells.
+    ``min_dwell_s`` (and 5 samples). Without one, it is a window of at least ``min_dwell_s``
+    (and 5 samples) where the measured input is a straight line within its noise (estimated
+    from second differences, so that a smooth signal does not inflate it) and nearly level.
+    The log is a staircase when dwells cover at least ``min_fraction`` of the samples in at
+    least ``min_dwells`` dwells.
 
     Examples
     --------
@@ -399,43 +177,22 @@ def detect_excitation(log: "Log", *, min_dwell_s: float = 1.0, min_fraction: flo
     dt = float(np.median(np.diff(t)))
     if log.step is not None:
         source = log.step_col or "step"
-        start = np.flatnonzero(np.concatenate([[True], log.step[1:] != log.step[:-1]]))
-        length = np.diff(np.concatenate([start, [log.n]]))
+        start, length = _equal_runs(log.step)
         ends = np.minimum(start + length, log.n - 1)
         duration = t[ends] - t[start]
         dwell = (duration >= min_dwell_s) & (length >= 5)
         covered = int(length[dwell].sum())
-        hold_med = float(np.median(duration))
-        evidence = (f"the command {source!r} is held for {hold_med:.3g} s (median of "
-                    f"{start.size} holds)")
+        evidence = (f"the command {source!r} is held for {float(np.median(duration)):.3g} s "
+                    f"(median of {start.size} holds)")
         durations = duration[dwell]
     else:
         source = log.input_col
-        x = log.x
         k = max(5, int(round(min_dwell_s / dt)) + 1)
-        sigma = max(_noise_d2(x), 1e-9 * float(np.ptp(x)))
-        if log.n < k:
-            steady = np.zeros(log.n, dtype=bool)
-        else:
-            tt = t - t[0]
-            c = [np.concatenate([[0.0], np.cumsum(a)]) for a in
-                 (np.ones_like(tt), tt, x, tt * tt, tt * x, x * x)]
-            s0, s1, sx, s2, sxy, sxx = (a[k:] - a[:-k] for a in c)
-            vt = s2 - s1 * s1 / s0
-            cov = sxy - s1 * sx / s0
-            vx = sxx - sx * sx / s0
-            slope = np.where(vt > 0, cov / np.where(vt > 0, vt, 1.0), 0.0)
-            resid = np.sqrt(np.maximum(vx - slope * cov, 0.0) / (k - 2))
-            span = tt[k - 1:] - tt[: tt.size - k + 1]
-            ok = (resid <= 2.0 * sigma) & (np.abs(slope) * span <= 4.0 * sigma)
-            steady = np.zeros(log.n, dtype=bool)
-            steady[k - 1:] = ok
-        starts, lengths = _runs(steady)
-        cover = np.zeros(log.n + 1, dtype=np.int64)  # each steady window covers k samples
-        idx = np.flatnonzero(steady)
-        np.add.at(cover, idx - k + 1, 1)
-        np.add.at(cover, idx + 1, -1)
-        covered = int((np.cumsum(cover[:-1]) > 0).sum())
+        sigma = max(_mad_noise(log.x, 2), 1e-9 * float(np.ptp(log.x)))
+        steady = _steady_windows(t, log.x, k, sigma)
+        _, lengths = _true_runs(steady)
+        idx = np.flatnonzero(steady)  # each steady window covers the k samples ending there
+        covered = int(_covered(log.n, idx - k + 1, idx + 1).sum())
         durations = (lengths + k - 2) * dt
         evidence = (f"the input {source!r} is steady within its noise ({sigma:.2g}) for "
                     f"{covered / log.n:.0%} of the samples")
@@ -461,7 +218,14 @@ class PreprocessConfig:
     Attributes
     ----------
     transient : {"settle", "variance", "none"}
-        Transient exclusion method (see the module docstring).
+        Transient exclusion. ``"settle"``: every step starts a window of ``settle_s`` seconds
+        whose samples are dropped; steps are changes of the command column when the log has
+        one, else changes of the measured input by more than ``step_min`` within ``window_s``
+        (a pressure rising through a pneumatic lag keeps restarting the window until it has
+        settled, and the window then also reaches ``window_s`` back, to where the change may
+        have begun). ``"variance"``: a sample is kept when the standard deviations of input and
+        output over the trailing ``window_s`` seconds are below ``max_std_x``, ``max_std_y``.
+        ``"none"`` keeps everything.
     settle_s : float
         ``"settle"``: seconds dropped after each step (including the step sample).
     step_min : float or None
@@ -472,8 +236,7 @@ class PreprocessConfig:
         ``"variance"``: length of the trailing window; ``"settle"`` without a command column:
         the span over which the input's change is measured.
     max_std_x, max_std_y : float or None
-        ``"variance"``: thresholds on the windowed standard deviations of input and output;
-        ``None`` for three times :func:`noise_level` of the signal.
+        ``"variance"`` thresholds; ``None`` for three times :func:`noise_level` of the signal.
     smooth : {"mean", "median", "none"}
         Centred moving filter applied within each steady segment (never across a transient).
     smooth_window : int
@@ -483,8 +246,7 @@ class PreprocessConfig:
         ``None`` keeps the samples as they are.
     hold_input : bool
         Replace the input within each steady segment by the mean of its raw samples, so that
-        dwell samples share one input value and :func:`compress` collapses them. Needs
-        transient exclusion.
+        :func:`compress` collapses the dwell. Needs transient exclusion.
     min_segment : int
         Steady segments shorter than this many samples are dropped.
     """
@@ -632,17 +394,11 @@ def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> n
         return np.ones(t.size, dtype=bool)
     if config.transient == "settle":
         jumps = np.flatnonzero(_step_flags(log, config))
-        keep = np.ones(t.size, dtype=bool)
-        # the window of each step: t_step - back <= t_k < t_step + settle_s, reaching back over
-        # the span the measured input's change was seen in (none for a command column)
+        # t_step - back <= t_k < t_step + settle_s, back over the span the measured input's
+        # change was seen in (none for a command column)
         back = 0.0 if log.step is not None else config.window_s
-        starts = np.searchsorted(t, t[jumps] - back, side="left")
-        ends = np.searchsorted(t, t[jumps] + config.settle_s, side="left")
-        cover = np.zeros(t.size + 1, dtype=np.int64)
-        np.add.at(cover, starts, 1)
-        np.add.at(cover, ends, -1)
-        keep &= np.cumsum(cover[:-1]) == 0
-        return keep
+        return ~_covered(t.size, np.searchsorted(t, t[jumps] - back, side="left"),
+                         np.searchsorted(t, t[jumps] + config.settle_s, side="left"))
     dt = float(np.median(np.diff(t)))
     n = max(2, int(round(config.window_s / dt)) + 1)
     thr_x = config.max_std_x if config.max_std_x is not None else 3.0 * noise_level(log.x)
@@ -692,13 +448,11 @@ class Prepared:
     xn, yn : ndarray
         The same, min-max normalised to [0, 1] (seed 000 Eq. 2) with :attr:`scaling`.
     scaling : softact.hysteresis.models.Scaling
-        Ranges for de-normalising.
     kept : ndarray of bool
         Which raw samples survived the transient test.
     config : PreprocessConfig
-        Settings used.
     log : Log
-        The raw log (with its file hash and column names).
+        The raw log.
     excitation : Excitation or None
         The detected excitation when the settings were chosen by it.
     """
@@ -754,19 +508,9 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
                excitation: str = "auto") -> Prepared:
     """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
 
-    Parameters
-    ----------
-    log : Log
-        From :func:`read_log` or :func:`log_from_arrays`.
-    config : PreprocessConfig, optional
-        Settings; when omitted, those of ``excitation``.
-    excitation : {"auto", "staircase", "continuous"}
-        Without ``config``: the preprocessing of this kind of excitation; ``"auto"`` detects it
-        (:func:`detect_excitation`) and records what it found in :attr:`Prepared.excitation`.
-
-    Returns
-    -------
-    Prepared
+    Without ``config``, the preprocessing of ``excitation`` (``"staircase"``, ``"continuous"``,
+    or ``"auto"``: detected by :func:`detect_excitation` and recorded in
+    :attr:`Prepared.excitation`).
 
     Raises
     ------
@@ -799,8 +543,7 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
     if short.size:
         keep &= ~np.isin(seg, short)
         seg = np.where(keep, seg, -1)
-    t_parts, x_parts, y_parts, s_parts = [], [], [], []
-    new_id = 0
+    parts = []
     for sid in np.unique(seg[seg >= 0]):
         idx = np.flatnonzero(seg == sid)
         ts = log.t[idx]
@@ -816,17 +559,13 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
             xs, ys, ts = np.interp(grid, ts, xs), np.interp(grid, ts, ys), grid
         if config.hold_input:
             xs = np.full(xs.size, level)
-        t_parts.append(ts)
-        x_parts.append(xs)
-        y_parts.append(ys)
-        s_parts.append(np.full(ts.size, new_id, dtype=np.int64))
-        new_id += 1
-    if not t_parts or sum(p.size for p in t_parts) < MIN_ROWS:
-        n_left = sum(p.size for p in t_parts)
+        parts.append((ts, xs, ys, np.full(ts.size, len(parts), dtype=np.int64)))
+    n_left = sum(p[0].size for p in parts)
+    if n_left < MIN_ROWS:
         raise ValueError(f"{log.source}: only {n_left} samples left after transient exclusion "
                          f"(--transient {config.transient}), need at least {MIN_ROWS}; "
                          f"{_advice(log, config)}")
-    t, x, y = np.concatenate(t_parts), np.concatenate(x_parts), np.concatenate(y_parts)
+    t, x, y, segment = (np.concatenate(a) for a in zip(*parts))
     if _flat(x):
         raise ValueError(f"{log.source}: column {log.input_col!r} is constant over the "
                          f"{t.size} samples kept ({config.flags()}); a constant input cannot "
@@ -835,7 +574,7 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
         raise ValueError(f"{log.source}: column {log.output_col!r} is constant over the "
                          f"{t.size} samples kept; nothing to identify")
     scaling = Scaling(float(x.min()), float(x.max()), float(y.min()), float(y.max()))
-    return Prepared(t, x, y, np.concatenate(s_parts), np.asarray(scaling.x_to_n(x), dtype=float),
+    return Prepared(t, x, y, segment, np.asarray(scaling.x_to_n(x), dtype=float),
                     np.asarray(scaling.y_to_n(y), dtype=float), scaling, keep, config, log,
                     found)
 
@@ -846,10 +585,8 @@ class Compressed:
 
     Attributes
     ----------
-    x : ndarray, shape (m,)
-        One input per run of equal consecutive inputs.
-    y : ndarray, shape (m,)
-        Mean output of the run.
+    x, y : ndarray, shape (m,)
+        One input per run of equal consecutive inputs, and the run's mean output.
     count : ndarray of int, shape (m,)
         Run lengths ``n_g``.
     weight : ndarray, shape (m,)
@@ -870,15 +607,6 @@ class Compressed:
     offset: float
     n_rows: int
 
-    @property
-    def ratio(self) -> float:
-        """Compression ratio (uncompressed rows per compressed row)."""
-        return self.n_rows / max(self.x.size, 1)
-
-    def expand(self, values) -> np.ndarray:
-        """Repeat one value per run back onto the uncompressed rows."""
-        return np.repeat(np.asarray(values), self.count)
-
 
 def compress(x, y, count=None) -> Compressed:
     """Collapse runs of equal consecutive inputs into one row weighted by ``sqrt(count)``.
@@ -891,10 +619,6 @@ def compress(x, y, count=None) -> Compressed:
     count : array_like of int, shape (n,), optional
         Multiplicity of each sample (default 1); a sample of count 0 still moves the model's
         state but is not scored.
-
-    Returns
-    -------
-    Compressed
 
     Examples
     --------
@@ -911,11 +635,9 @@ def compress(x, y, count=None) -> Compressed:
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             raise ValueError(f"compress: {name} has a non-finite value at index {bad[0]}")
-    start = np.flatnonzero(np.concatenate([[True], x[1:] != x[:-1]]))
-    length = np.diff(np.concatenate([start, [x.size]]))
+    start, length = _equal_runs(x)
     if count is None:
-        sums = np.add.reduceat(y, start)
-        ybar = sums / length
+        ybar = np.add.reduceat(y, start) / length
         offset = float(np.sum((y - np.repeat(ybar, length)) ** 2))
         return Compressed(x[start].copy(), ybar, length, np.sqrt(length.astype(np.float64)),
                           start, offset, int(x.size))

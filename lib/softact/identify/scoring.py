@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softact.identify.preprocess import MIN_ROWS, Log, noise_level
+from softact.identify.logs import MIN_ROWS, Log
+from softact.identify.preprocess import noise_level
 
 __all__ = ["RawSamples", "Score", "score", "window_mask", "turning_points", "validation_cut"]
 
