@@ -7,9 +7,9 @@ import pytest
 
 from softact import hysteresis as ops, paper
 from softact.identify import (FitData, MPIConfig, fit_mpi, fit_mpi_reference, fit_pi, fit_poly,
-                              mpi_jacobian, parse_scheme, thresholds)
+                              parse_scheme, thresholds)
 from softact.protocols.seed000 import SETUP, published_model_log
-from softact.identify.fit import _DeadZones, _mpi_python
+from softact.identify.fit import _DeadZones, _mpi_python, _output_and_jacobian
 from softact.hysteresis.models import load_model, save_model
 from softact.identify.preprocess import PreprocessConfig, file_sha256, preprocess, read_log
 
@@ -42,6 +42,12 @@ def test_bad_scheme(bad):
 
 
 # ----------------------------------------------------------------------------- Jacobian
+def mpi_jacobian(x, r, w, d, v):
+    """MPI output and its analytic Jacobian in the weights, from the fit's own blocks."""
+    P, _ = ops.play_bank(x, r)
+    return _output_and_jacobian(P, w, _DeadZones(d), v)
+
+
 def test_dead_zone_blocks_match_the_operators():
     rng = np.random.default_rng(2)
     z = rng.uniform(-1.5, 1.5, 200)

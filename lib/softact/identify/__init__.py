@@ -1,14 +1,13 @@
-"""Identification: preprocessing, excitation, every fit (P(H), PI, MPI, PC-PI, workspace) and
-the grid search.
+"""Identification: logs, preprocessing, excitation, every fit (P(H), PI, MPI, PC-PI, workspace)
+and the grid search.
 
-``softact.identify.preprocess`` reads and preprocesses logs (``softact.identify.units``: the
-units of their columns), ``softact.identify.excitation`` makes the input sequences,
-``softact.identify.fit`` holds the single fits of seed 000,
-``softact.identify.moments`` the exact moment sums for long logs, ``softact.identify.scoring``
-errors on raw samples and validation splits, ``softact.identify.pipeline`` the choice of
-preprocessing, window and held-out samples, ``softact.identify.grid`` the grid search, and
-``softact.identify.pcpi`` and ``softact.identify.workspace`` seed 001's PC-PI and workspace
-fits. The public names of the fits, the grid and the pipeline are re-exported here.
+``logs`` reads and validates logs (``units``: the units of their columns), ``preprocess``
+preprocesses them, ``excitation`` makes the input sequences, ``fitdata`` holds the rows a fit
+runs on, ``fit`` the single fits of seed 000, ``moments`` the exact moment sums for long logs,
+``scoring`` errors on raw samples and validation splits, ``pipeline`` the choice of
+preprocessing, window and held-out samples, ``grid`` the grid search, and ``pcpi`` and
+``workspace`` seed 001's PC-PI and workspace fits. The public names of the fits, the grid and
+the pipeline are re-exported here.
 """
 
 from softact.identify import fit as _fit

@@ -1,45 +1,27 @@
 """Single fits: the polynomial P(H) (seed 000 Eq. 1), PI by linear least squares, MPI (Eq. 5).
 
-The MPI fit solves seed 000 Eq. 5,
-
-.. math::
-
-    \\min_{w, v} \\; \\sum_k (\\hat y_k - y_k)^2 + \\lambda_\\text{play} \\|w\\|^2
-    + \\lambda_\\text{dz} \\|v\\|^2,
-
-with scipy's ``least_squares`` (trust-region reflective, as MATLAB's ``lsqnonlin``) and an
-analytic Jacobian. With the thresholds fixed, the play outputs do not depend on the weights:
-``z = P w`` with ``P`` the play-bank matrix (one column per operator), computed once per fit.
-The output ``y = z + S(z) v`` then has
+The MPI fit minimises seed 000 Eq. 5,
+``sum_k (yhat_k - y_k)^2 + lam_play |w|^2 + lam_dz |v|^2``, with scipy's ``least_squares``
+(trust-region reflective, as MATLAB's ``lsqnonlin``) and an analytic Jacobian. With the
+thresholds fixed, the play outputs ``z = P w`` come from a play-bank matrix ``P`` computed once
+per fit, and the output ``y = z + S(z) v`` has
 
 .. math::
 
     \\frac{\\partial y}{\\partial w} = \\left(1 + \\sum_j v_j S'_{d_j}(z)\\right) P, \\qquad
     \\frac{\\partial y}{\\partial v} = S(z),
 
-``S'_d`` being the 0/1 slope of the dead-zone (:func:`softact.hysteresis.operators.dead_zone_slope`).
-The fit runs on steady-state compressed rows (:func:`softact.identify.preprocess.compress`) weighted
-by ``sqrt(count)``; one extra constant residual ``sqrt(C)`` (zero Jacobian row) carries the
-compression offset, so the solver sees exactly the uncompressed cost, gradient and
-Gauss-Newton matrix and stops by the same tolerance tests. A long log without dwells does not
-compress; there the fit sums the same quantities from moments per piece of the play bank
-(:mod:`softact.identify.moments`), exactly again and without a pass of ``n_p`` operations per
-sample. :func:`fit_mpi_reference` is the straightforward port (raw rows, model re-run at every
-evaluation, finite-difference Jacobian) used as the baseline and as an independent check.
+``S'_d`` being the 0/1 slope of the dead-zone. The fit runs on steady-state compressed rows
+(:func:`softact.identify.preprocess.compress`) weighted by ``sqrt(count)``, plus one constant
+residual ``sqrt(C)`` for the compression offset, so the solver sees exactly the uncompressed
+cost, gradient and Gauss-Newton matrix. A long log without dwells does not compress; there the
+same sums come, exactly again, from moments per piece of the play bank
+(:mod:`softact.identify.moments`). :func:`fit_mpi_reference` is the straightforward port (raw
+rows, finite-difference Jacobian): the baseline and an independent check.
 
-History and scoring
--------------------
-The operators' states at the first row come from :attr:`FitData.history`, the normalised input
-before the fitted window (a window may start anywhere in a cycle); with :attr:`FitData.raw`,
-every fit also reports its RMSE and largest error over the raw samples of the window
-(:func:`softact.identify.scoring.score`) beside the error on the rows it fitted.
-
-Starts
-------
-:func:`fit_mpi_starts` runs the convex start, then seeded random ones; each stops after
-``max_nfev`` evaluations (:data:`MAX_NFEV` by default) and a random start after at most
-:data:`RANDOM_FACTOR` times the convex start's evaluations (the convex start counting as at
-least :data:`MIN_CONVEX_NFEV`); a start stopped by its cap has status ``"max_nfev"``.
+The operators' states at the first row come from :attr:`FitData.history`; with
+:attr:`FitData.raw`, every fit also reports its errors on the raw samples of the window
+(:func:`softact.identify.scoring.score`).
 
 Examples
 --------
@@ -55,46 +37,31 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
 from softact import __version__
 from softact.hysteresis import operators as ops
+from softact.hysteresis.models import MPIModel, PIModel, PolyModel
 from softact.identify._blas import single_thread_blas
+from softact.identify.fitdata import FitData
 from softact.identify.moments import MIN_ROWS_FOR_MOMENTS, MomentProblem, PlayGroups, play_groups
-from softact.identify.scoring import RawSamples, Score, score, window_mask
-from softact.hysteresis.models import MPIModel, PIModel, PolyModel, Scaling
-from softact.identify.preprocess import Prepared, compress
+from softact.identify.scoring import Score, score
 from softact.identify.units import column_unit
 
 __all__ = [
-    "parse_scheme",
-    "thresholds",
-    "FitData",
-    "FitResult",
-    "MPIConfig",
-    "MAX_NFEV",
-    "RANDOM_FACTOR",
-    "MIN_CONVEX_NFEV",
-    "METHODS",
-    "STARTS",
-    "mpi_jacobian",
-    "fit_poly",
-    "fit_pi",
-    "fit_mpi",
-    "fit_mpi_starts",
-    "restart_mpi",
-    "random_start_cap",
-    "fit_mpi_reference",
+    "parse_scheme", "thresholds", "FitResult", "MPIConfig", "MAX_NFEV", "RANDOM_FACTOR",
+    "MIN_CONVEX_NFEV", "METHODS", "STARTS", "fit_poly", "fit_pi", "fit_mpi", "fit_mpi_starts",
+    "restart_mpi", "random_start_cap", "fit_mpi_reference",
+    "FitData",  # re-exported from softact.identify.fitdata
 ]
 
 #: default evaluation cap of one start
 MAX_NFEV = 400
-#: a random start gets at most this many times the convex start's evaluations
+#: a random start gets at most this many times the convex start's evaluations ...
 RANDOM_FACTOR = 4
 #: ... the convex start counting as at least this many
 MIN_CONVEX_NFEV = 10
@@ -133,9 +100,8 @@ def parse_scheme(scheme: str) -> float:
 def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
     """Thresholds ``r_i = ((i - 1) / (n - 1)) ** gamma``, ``i = 1..n``, spanning [0, 1].
 
-    ``"uniform"`` is ``gamma = 1``; seed 000's Table II plays follow ``gamma`` of about 1.4 and
-    its Table III dead-zones about 1.25. ``n = 1`` gives ``[0]`` (the identity operator),
-    ``n = 0`` an empty array.
+    Seed 000's Table II plays follow ``gamma`` of about 1.4 and its Table III dead-zones about
+    1.25. ``n = 1`` gives ``[0]`` (the identity operator), ``n = 0`` an empty array.
 
     Examples
     --------
@@ -153,157 +119,6 @@ def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class FitData:
-    """Normalised rows to fit, optionally steady-state compressed.
-
-    Attributes
-    ----------
-    x, y : ndarray, shape (m,)
-        Normalised input and (run-mean) output rows, in time order.
-    weight : ndarray, shape (m,)
-        Residual weights ``sqrt(count)`` (ones when uncompressed).
-    count : ndarray of int, shape (m,)
-        Uncompressed rows behind each row.
-    offset : float
-        Compression offset ``C`` (sum of squares of the outputs about their run means).
-    scaling : Scaling
-        Physical ranges, to de-normalise errors and models.
-    provenance : dict
-        Data file, hash, columns and preprocessing settings.
-    history : ndarray
-        Normalised input before the first row, run through the operators to give their states
-        at the first row (empty: the demagnetised state).
-    raw : RawSamples or None
-        The raw log with the fitted window marked, for the error on the raw samples.
-    rows_raw : bool
-        The rows are the raw samples of the window as recorded (runs of equal inputs
-        compressed), so the model's outputs on them are its outputs on those samples.
-
-    Examples
-    --------
-    >>> data = FitData.from_arrays([0.0, 0.0, 0.0, 1.0], [0.1, 0.2, 0.3, 0.9])
-    >>> data.x.tolist(), data.count.tolist(), data.n_rows, round(data.offset, 3)
-    ([0.0, 1.0], [3, 1], 4, 0.02)
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    weight: np.ndarray
-    count: np.ndarray
-    offset: float
-    scaling: Scaling
-    provenance: dict = field(default_factory=dict)
-    history: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    raw: RawSamples | None = None
-    rows_raw: bool = False
-
-    @property
-    def n_rows(self) -> int:
-        """Uncompressed number of scored rows ``N`` (the RMSE divides by it)."""
-        return int(self.count.sum())
-
-    def fingerprint(self) -> str:
-        """SHA-256 of the rows, history, raw samples and scaling: identifies the data a grid
-        was run on."""
-        digest = hashlib.sha256()
-        for arr in (self.x, self.y, self.count.astype(np.int64)):
-            digest.update(np.ascontiguousarray(arr).tobytes())
-        digest.update(repr(self.scaling).encode())
-        if self.history.size:
-            digest.update(b"history" + np.ascontiguousarray(self.history).tobytes())
-        if self.raw is not None:
-            digest.update(b"raw" + self.raw.fingerprint().encode())
-        return digest.hexdigest()
-
-    def with_scaling(self, scaling: Scaling) -> "FitData":
-        """The same rows normalised with another scaling (e.g. a model's, to refine it here)."""
-        old = self.scaling
-
-        def x(a):
-            return np.asarray(scaling.x_to_n(old.x_from_n(a)), dtype=float)
-
-        y = np.asarray(scaling.y_to_n(old.y_from_n(self.y)), dtype=float)
-        ratio = (old.y_span / scaling.y_span) ** 2
-        return replace(self, x=x(self.x), y=y, offset=self.offset * ratio, scaling=scaling,
-                       history=x(self.history) if self.history.size else self.history)
-
-    def play_state(self, r: np.ndarray) -> np.ndarray | None:
-        """States of plays with thresholds ``r`` at the first row (``None``: demagnetised)."""
-        return ops.play_bank(self.history, r)[1] if self.history.size else None
-
-    def play_matrix(self, r: np.ndarray) -> np.ndarray:
-        """The play bank of the rows, from the states the history leaves."""
-        return ops.play_bank(self.x, r, self.play_state(r))[0]
-
-    @classmethod
-    def from_arrays(cls, xn, yn, scaling: Scaling | None = None, *, compress_rows: bool = True,
-                    provenance: dict | None = None, mask=None, history=None,
-                    raw: RawSamples | None = None) -> "FitData":
-        """Rows from normalised arrays (compressed unless ``compress_rows=False``).
-
-        ``mask`` (boolean per row) scores only some rows: the others still drive the operators
-        but weigh nothing. ``history`` is the normalised input before the first row.
-        """
-        scaling = Scaling.identity() if scaling is None else scaling
-        xn = np.asarray(xn, dtype=np.float64).ravel()
-        yn = np.asarray(yn, dtype=np.float64).ravel()
-        hist = np.zeros(0) if history is None else np.ascontiguousarray(
-            np.asarray(history, dtype=np.float64).ravel())
-        if hist.size and not np.isfinite(hist).all():
-            raise ValueError(f"history: non-finite value at index "
-                             f"{int(np.flatnonzero(~np.isfinite(hist))[0])}")
-        cnt = None if mask is None else np.asarray(mask, dtype=bool).ravel().astype(np.int64)
-        if cnt is not None and cnt.shape != xn.shape:
-            raise ValueError(f"mask: {cnt.size} values for {xn.size} rows")
-        c = compress(xn, yn, count=cnt)  # validates lengths and finiteness either way
-        extra = {"history": hist, "raw": raw}
-        if compress_rows:
-            return cls(c.x, c.y, c.weight, c.count, c.offset, scaling, dict(provenance or {}),
-                       **extra)
-        ones = np.ones(xn.size, dtype=np.int64) if cnt is None else cnt
-        return cls(xn.copy(), yn.copy(), ones.astype(np.float64), ones, 0.0, scaling,
-                   dict(provenance or {}), **extra)
-
-    @classmethod
-    def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True,
-                      window: tuple[float | None, float | None] | None = None) -> "FitData":
-        """Rows from :func:`softact.identify.preprocess.preprocess` output.
-
-        ``window = (fit_from, fit_to)`` (seconds, either ``None``) fits only the rows in it: the
-        rows before it become the history, and the scaling is that of the window's rows. The
-        raw samples of the window are kept for :attr:`raw`.
-        """
-        provenance = prep.provenance()
-        if window is None or window == (None, None):
-            raw = RawSamples.from_log(prep.log, label=f"all {prep.log.n} raw samples")
-            provenance["window"] = {"fit_from_s": None, "fit_to_s": None}
-            data = cls.from_arrays(prep.xn, prep.yn, prep.scaling, compress_rows=compress_rows,
-                                   provenance=provenance, raw=raw)
-            return replace(data, rows_raw=prep.config.raw)
-        inside = window_mask(prep.t, window)
-        if not inside.any():
-            raise ValueError(f"{prep.log.source}: no preprocessed row in the window "
-                             f"--fit-from {window[0]} --fit-to {window[1]} (rows span "
-                             f"{prep.t[0]:.6g} to {prep.t[-1]:.6g} s)")
-        first = int(np.flatnonzero(inside)[0])
-        rows = np.flatnonzero(inside)
-        if rows.size < 2 or np.ptp(prep.x[rows]) == 0 or np.ptp(prep.y[rows]) == 0:
-            raise ValueError(f"{prep.log.source}: the window --fit-from {window[0]} --fit-to "
-                             f"{window[1]} holds {rows.size} rows with a constant input or "
-                             f"output; widen it")
-        scaling = Scaling.from_data(prep.x[rows], prep.y[rows])
-        raw = RawSamples.from_log(prep.log, window=window,
-                                  label=f"raw samples of {window[0]} to {window[1]} s")
-        provenance["window"] = {"fit_from_s": window[0], "fit_to_s": window[1],
-                                "rows": int(rows.size), "history_rows": first}
-        xn = scaling.x_to_n(prep.x)
-        data = cls.from_arrays(xn[rows], scaling.y_to_n(prep.y[rows]), scaling,
-                               compress_rows=compress_rows, provenance=provenance,
-                               history=xn[:first], raw=raw)
-        return replace(data, rows_raw=prep.config.raw)
-
-
-@dataclass(frozen=True)
 class FitResult:
     """Outcome of one fit.
 
@@ -311,10 +126,8 @@ class FitResult:
     ----------
     model : PolyModel, PIModel or MPIModel
         The fitted model (for an unconverged MPI fit: the last iterate).
-    rmse : float
-        Root-mean-square error in output units (mm for position, bar for P(H)).
-    rmse_n : float
-        The same in normalised units.
+    rmse, rmse_n : float
+        Root-mean-square error in output units (mm for position, bar for P(H)), and normalised.
     objective : float
         Seed 000 Eq. 5 over the uncompressed rows: squared errors plus Tikhonov terms.
     nfev, njev : int
@@ -326,8 +139,8 @@ class FitResult:
     message : str
         Solver message.
     start : str
-        Starting point: ``"convex"``, ``"random"``, ``"continuation"``, ``"given"`` (weights
-        passed in), ``"restarted"`` (:func:`restart_mpi`) or ``"linear"`` (closed form).
+        ``"convex"``, ``"random"``, ``"continuation"``, ``"given"`` (weights passed in),
+        ``"restarted"`` (:func:`restart_mpi`) or ``"linear"`` (closed form).
     raw : Score or None
         RMSE and largest error over the raw samples of the fitted window (physical units), when
         the data carry them (:attr:`FitData.raw`).
@@ -379,19 +192,16 @@ class MPIConfig:
     lam_play, lam_dz : float
         Tikhonov weights of Eq. 5 (the data term is a sum over uncompressed rows).
     start : {"convex", "random", "continuation"}
-        Starting point: convex (PI weights by linear least squares, then dead-zone weights by
-        linear least squares on the PI output), seeded random, or continuation (the convex
-        start of a heavily regularised problem, then the fit repeated with the Tikhonov weights
-        divided by ten each time down to ``lam_play``/``lam_dz``, each stage starting from the
-        last: a deterministic way out of the convex start's basin on rough objectives).
+        Convex: PI weights by linear least squares, then dead-zone weights by linear least
+        squares on the PI output. Random: seeded. Continuation: the convex start of a heavily
+        regularised problem, refitted with the Tikhonov weights divided by ten each time down
+        to ``lam_play``/``lam_dz`` (a deterministic way out of the convex start's basin).
     seed : int
         Seed of the random start.
     ftol, xtol, gtol : float
-        ``least_squares`` tolerances (default 1e-6, those of MATLAB's ``lsqnonlin``, which
-        seed 000 used).
+        ``least_squares`` tolerances (default 1e-6, those of MATLAB's ``lsqnonlin``).
     max_nfev : int or None
-        Evaluation cap of the start (default :data:`MAX_NFEV`; ``None``: scipy's default, 100
-        times the number of parameters).
+        Evaluation cap of the start (``None``: scipy's default, 100 per parameter).
     """
 
     n_p: int = 28
@@ -455,10 +265,9 @@ class MPIConfig:
 class _DeadZones:
     """Dead-zone values and slopes for fixed, validated, ascending thresholds ``d``.
 
-    The same operators as :func:`softact.hysteresis.operators.dead_zone` and
-    :func:`~softact.hysteresis.operators.dead_zone_slope`, without re-validating ``d`` at every call of
-    the optimiser: since ``d`` is sorted, the negative, zero and positive thresholds are three
-    column blocks, and ``z - d`` already is the identity for ``d = 0``.
+    :func:`softact.hysteresis.operators.dead_zone` and ``dead_zone_slope`` without
+    re-validating ``d`` at every evaluation: the negative, zero and positive thresholds are
+    three column blocks, and ``z - d`` already is the identity for ``d = 0``.
     """
 
     def __init__(self, d: np.ndarray):
@@ -484,6 +293,8 @@ class _DeadZones:
 
 def _output_and_jacobian(P: np.ndarray, w: np.ndarray, dz: _DeadZones, v: np.ndarray,
                          need_jac: bool = True):
+    """MPI output on play-bank rows ``P``, ``dy/dw`` (``None`` unless ``need_jac``) and
+    ``dy/dv = S(z)``."""
     z = P @ w
     if not dz.d.size:
         return z, (P if need_jac else None), np.zeros((z.size, 0))
@@ -493,37 +304,6 @@ def _output_and_jacobian(P: np.ndarray, w: np.ndarray, dz: _DeadZones, v: np.nda
         return y, None, S
     gain = 1.0 + dz.slopes(shifted) @ v
     return y, gain[:, None] * P, S
-
-
-def mpi_jacobian(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """MPI output and its analytic Jacobian with respect to the weights (thresholds fixed).
-
-    ``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P`` and ``dy/dv = S(z)``, with ``P`` the play-bank
-    matrix and ``z = P w``. At a dead-zone kink the one-sided slope of
-    :func:`softact.hysteresis.operators.dead_zone_slope` is used.
-
-    Returns
-    -------
-    y : ndarray, shape (n,)
-    J_w : ndarray, shape (n, n_p)
-    J_v : ndarray, shape (n, n_d)
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from softact.hysteresis import operators as ops
-    >>> x, r, w, d, v = [0.0, 0.8, 0.3], [0.0, 0.2], [1.0, 0.5], [0.5], [2.0]
-    >>> y, jw, jv = mpi_jacobian(x, r, w, d, v)
-    >>> jw.round(2).tolist(), jv.round(2).tolist()
-    ([[0.0, 0.0], [2.4, 1.8], [0.9, 1.5]], [[0.0], [0.6], [0.05]])
-    >>> y_step, _ = ops.mpi(x, r, [1.0 + 1e-7, 0.5], d, v)   # finite-difference check
-    >>> bool(np.allclose((y_step - y) / 1e-7, jw[:, 0]))
-    True
-    """
-    r, w, d, v = ops._mpi_args(r, w, d, v)
-    P, _ = ops.play_bank(x, r, state)
-    y, jw, jv = _output_and_jacobian(P, w, _DeadZones(d), v)
-    return y, jw, jv
 
 
 class _MPIProblem:
@@ -585,16 +365,13 @@ def _convex_start(P, y, weight, d, lam_play, lam_dz):
     return w0, v0
 
 
-def _random_start(n_p: int, n_d: int, rng: np.random.Generator):
-    # plays summing to about 1 (the output spans [0, 1]); small dead-zone corrections
-    return rng.uniform(0.0, 2.0 / n_p, n_p), rng.normal(0.0, 0.1, n_d)
-
-
 def _start(config: MPIConfig, convex):
+    """``(w0, v0)``: ``convex()``, or random plays summing to about 1 (the output spans
+    [0, 1]) with small dead-zone corrections."""
     if config.start == "convex":
         return convex()
     rng = np.random.default_rng([int(config.seed), config.n_p, config.n_d])
-    return _random_start(config.n_p, config.n_d, rng)
+    return rng.uniform(0.0, 2.0 / config.n_p, config.n_p), rng.normal(0.0, 0.1, config.n_d)
 
 
 _STATUS = {-1: "failed", 0: "max_nfev", 1: "converged", 2: "converged", 3: "converged",
@@ -651,43 +428,37 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
             initial: tuple | None = None, raw_errors: bool = True) -> FitResult:
     """Fit an MPI model (seed 000 Eq. 3 and 5) with the analytic Jacobian.
 
+    The solver runs with one BLAS thread (:mod:`softact.identify._blas`): its matrices are
+    small, and a multi-threaded BLAS makes each factorisation several times slower.
+
     Parameters
     ----------
     data : FitData
         Rows to fit (normally compressed, :meth:`FitData.from_prepared`).
     config : MPIConfig
-        Operators, thresholds, regularisation, start and tolerances.
     play_matrix : ndarray, optional
-        The play-bank matrix of ``data.x`` for ``config``'s thresholds (from the history's
-        states, :meth:`FitData.play_matrix`), when already computed (e.g. shared by several
-        starts); computed here otherwise.
+        :meth:`FitData.play_matrix` for ``config``'s thresholds, when already computed (e.g.
+        shared by several starts).
     groups : PlayGroups, optional
-        The rows cut into pieces for ``config``'s thresholds (:func:`~softact.identify.moments.
-        play_groups`), when already computed.
+        The rows cut into pieces for ``config``'s thresholds
+        (:func:`~softact.identify.moments.play_groups`), when already computed.
     method : {"auto", "rows", "moments"}
-        ``"rows"``: residuals and Jacobian row by row; ``"moments"``: the same sums from
-        moments per piece of the play bank (:mod:`softact.identify.moments`), exact and much
-        faster on long logs; ``"auto"``: moments from
-        :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on (and when the rows cut
-        into at least four times fewer pieces). Both reach the same optimum.
+        Residuals and Jacobian row by row, or the same sums from moments per piece of the play
+        bank (exact, and much faster on long logs); ``"auto"``: moments from
+        :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on, when the rows cut into
+        at least four times fewer pieces.
     initial : (w, v), optional
-        Start from these weights instead of ``config.start`` (e.g. to refine a model found on
-        other rows); the result's ``start`` is then ``"given"``.
+        Start from these weights instead of ``config.start`` (the result's ``start`` is then
+        ``"given"``).
     raw_errors : bool
         Score the model on the raw samples (:attr:`FitData.raw`); a caller that scores many
         models on the same samples may do it itself.
 
-    Notes
-    -----
-    The solver runs with one BLAS thread (:mod:`softact.identify._blas`): its matrices are
-    small, and a multi-threaded BLAS makes each factorisation several times slower.
-
     Returns
     -------
     FitResult
-        With an :class:`~softact.hysteresis.models.MPIModel` whose provenance records the configuration,
-        the data file hash, the preprocessing, the window and the errors on the rows and on the
-        raw samples.
+        Its model's provenance records the configuration, the data file hash, the
+        preprocessing, the window and the errors on the rows and on the raw samples.
 
     Examples
     --------
@@ -702,70 +473,65 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
     """
     t0 = time.perf_counter()
     r, d = config.play_thresholds(), config.dz_thresholds()
+    given = {"start": "given"} if initial else {}
+    P = None if play_matrix is None else np.asarray(play_matrix)
     if groups is None and method != "rows":
-        P = data.play_matrix(r) if play_matrix is None else np.asarray(play_matrix)
+        P = data.play_matrix(r) if P is None else P
         groups, _ = _pieces_for(method, data, config, P)
-        play_matrix = P
     if groups is not None:
         if groups.r.shape != r.shape or not np.array_equal(groups.r, r):
             raise ValueError("groups: cut for other play thresholds than config's")
         problem, sol = _solve(lambda lp, ld: MomentProblem(groups, d, lp, ld, data.offset),
                               config, data.n_rows, initial)
         return _mpi_result(data, config, r, d, sol.x, sol, t0, problem.data_cost(sol.x),
-                           method="moments", extra={"pieces": groups.n_pieces,
-                                                    **({"start": "given"} if initial else {})},
+                           method="moments", extra={"pieces": groups.n_pieces, **given},
                            raw_errors=raw_errors)
-    if play_matrix is None:
-        P = data.play_matrix(r)
-    else:
-        P = np.asarray(play_matrix)
+    P = data.play_matrix(r) if P is None else P
     if P.shape != (data.x.size, r.size):
         raise ValueError(f"play_matrix: expected shape {(data.x.size, r.size)}, got {P.shape}")
     problem, sol = _solve(lambda lp, ld: _MPIProblem(P, data.y, data.weight, d, lp, ld,
                                                      data.offset), config, data.n_rows, initial)
     res = problem.fun(sol.x)[: problem.m]
     return _mpi_result(data, config, r, d, sol.x, sol, t0, float(res @ res) + data.offset,
-                       extra={"start": "given"} if initial else None, raw_errors=raw_errors)
+                       extra=given, raw_errors=raw_errors)
 
 
 def _solve(make_problem, config: MPIConfig, n_rows: int, initial=None):
     """Run the trust-region fit from ``config``'s start (or ``initial`` weights);
-    ``make_problem(lam_play, lam_dz)`` builds the problem (rows or moments) for given Tikhonov
-    weights."""
+    ``make_problem(lam_play, lam_dz)`` builds the problem (rows or moments)."""
     problem = make_problem(config.lam_play, config.lam_dz)
-    lsq = {"method": "trf", "ftol": config.ftol, "xtol": config.xtol, "gtol": config.gtol}
+    budget, used = config.max_nfev, 0
     with single_thread_blas():
         if initial is not None:
             w0, v0 = (np.asarray(a, dtype=float).ravel() for a in initial)
             if w0.size != config.n_p or v0.size != config.n_d:
                 raise ValueError(f"initial: expected {config.n_p} play and {config.n_d} "
                                  f"dead-zone weights, got {w0.size} and {v0.size}")
-            return problem, least_squares(problem.fun, np.concatenate([w0, v0]),
-                                          jac=problem.jac, max_nfev=config.max_nfev, **lsq)
-        if config.start != "continuation":
-            w0, v0 = _start(config, lambda: problem.convex_start(config.lam_play, config.lam_dz))
-            return problem, least_squares(problem.fun, np.concatenate([w0, v0]),
-                                          jac=problem.jac, max_nfev=config.max_nfev, **lsq)
-        used, theta = 0, None
-        stage = CONTINUATION_LAM * max(n_rows, 1)
-        budget = config.max_nfev
-        while stage > max(config.lam_play, config.lam_dz) and (budget is None or used < budget):
-            lp, ld = max(config.lam_play, stage), max(config.lam_dz, stage)
-            stage_problem = make_problem(lp, ld)
+            theta = np.concatenate([w0, v0])
+        elif config.start != "continuation":
+            theta = np.concatenate(_start(config, lambda: problem.convex_start(config.lam_play,
+                                                                               config.lam_dz)))
+        else:  # stages of decreasing Tikhonov weights, each from the last one's optimum
+            theta = None
+            stage = CONTINUATION_LAM * max(n_rows, 1)
+            while stage > max(config.lam_play, config.lam_dz) and (budget is None or used < budget):
+                lp, ld = max(config.lam_play, stage), max(config.lam_dz, stage)
+                stage_problem = make_problem(lp, ld)
+                if theta is None:
+                    theta = np.concatenate(stage_problem.convex_start(lp, ld))
+                sol = least_squares(stage_problem.fun, theta, jac=stage_problem.jac,
+                                    max_nfev=None if budget is None else budget - used,
+                                    method="trf", ftol=CONTINUATION_TOL, xtol=CONTINUATION_TOL,
+                                    gtol=CONTINUATION_TOL)
+                theta, used = sol.x, used + int(sol.nfev)
+                stage /= 10.0
             if theta is None:
-                theta = np.concatenate(stage_problem.convex_start(lp, ld))
-            left = None if budget is None else budget - used
-            sol = least_squares(stage_problem.fun, theta, jac=stage_problem.jac, max_nfev=left,
-                                method="trf", ftol=CONTINUATION_TOL, xtol=CONTINUATION_TOL,
-                                gtol=CONTINUATION_TOL)
-            theta, used = sol.x, used + int(sol.nfev)
-            stage /= 10.0
-        if theta is None:
-            theta = np.concatenate(problem.convex_start(config.lam_play, config.lam_dz))
-        left = None if budget is None else max(budget - used, 1)
-        sol = least_squares(problem.fun, theta, jac=problem.jac, max_nfev=left, **lsq)
-        sol.nfev = int(sol.nfev) + used
-        return problem, sol
+                theta = np.concatenate(problem.convex_start(config.lam_play, config.lam_dz))
+        sol = least_squares(problem.fun, theta, jac=problem.jac,
+                            max_nfev=None if budget is None else max(budget - used, 1),
+                            method="trf", ftol=config.ftol, xtol=config.xtol, gtol=config.gtol)
+    sol.nfev = int(sol.nfev) + used
+    return problem, sol
 
 
 def random_start_cap(convex_nfev: int, max_nfev: int | None = MAX_NFEV,
@@ -787,10 +553,9 @@ def restart_mpi(data: FitData, fit: FitResult, config: MPIConfig, *, budget: int
     """Restart the trust region from ``fit``'s weights until a restart lowers the objective by
     less than ``tol`` (relative) or ``budget`` evaluations are spent.
 
-    scipy's trust-region solver stops when a step lowers the cost by less than ``ftol``; on a
-    rough objective that happens in long shallow valleys, where a restart, with a fresh trust
-    radius, often goes on descending. The result has ``start="restarted"`` and counts the
-    evaluations of the restarts only.
+    On a rough objective scipy's solver stops in long shallow valleys, where a restart, with a
+    fresh trust radius, often goes on descending. The result has ``start="restarted"`` and
+    counts the evaluations of the restarts only.
     """
     best, used, t0 = fit, 0, time.perf_counter()
     while used < budget:
@@ -815,9 +580,9 @@ def fit_mpi_starts(data: FitData, config: MPIConfig, starts: int = 2, *, seed: i
     Start ``k`` uses ``config`` with ``start="convex"`` (``k = 0``), ``"continuation"``
     (``k = 1`` when ``continuation``) or ``"random"`` and seed ``1000 * seed + k``; every start
     stops after ``config.max_nfev`` evaluations and every later one after
-    :func:`random_start_cap` of the convex start's. A start stopped by its cap has status
-    ``"max_nfev"``. With ``restarts``, the best start is restarted (:func:`restart_mpi`) within
-    the same cap, and the result is appended.
+    :func:`random_start_cap` of the convex start's (status ``"max_nfev"``). With ``restarts``,
+    the best start is restarted (:func:`restart_mpi`) within the same cap, and the result
+    appended.
 
     Examples
     --------
@@ -881,12 +646,10 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
 
     Runs the whole model over the rows at every residual evaluation and lets
     ``least_squares`` difference it (``jac="2-point"``), as a direct port of an ``lsqnonlin``
-    script would. ``kernel="python"`` evaluates the model with a plain-Python loop over the
-    samples (the port itself); ``kernel="numba"`` with :func:`softact.hysteresis.operators.mpi`, to
-    separate the gain of the compiled kernel from that of compression and the analytic
-    Jacobian. Use it on uncompressed rows (``FitData.from_prepared(prep, compress_rows=False)``);
-    starts, tolerances and objective are those of :func:`fit_mpi`, so both reach the same
-    optimum.
+    script would, with a plain-Python loop over the samples (``kernel="python"``) or
+    :func:`softact.hysteresis.operators.mpi` (``"numba"``). Meant for uncompressed rows
+    (``FitData.from_prepared(prep, compress_rows=False)``); starts, tolerances and objective
+    are those of :func:`fit_mpi`, so both reach the same optimum.
 
     Examples
     --------
@@ -906,14 +669,11 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
     n_p = config.n_p
     sp, sd = np.sqrt(config.lam_play), np.sqrt(config.lam_dz)
     c = np.sqrt(max(data.offset, 0.0))
-
     state0 = data.play_state(r)
+    model = _mpi_python if kernel == "python" else (lambda *args: ops.mpi(*args)[0])
 
     def fun(theta):
-        if kernel == "python":
-            yhat = _mpi_python(data.x, r, theta[:n_p], d, theta[n_p:], state0)
-        else:
-            yhat = ops.mpi(data.x, r, theta[:n_p], d, theta[n_p:], state0)[0]
+        yhat = model(data.x, r, theta[:n_p], d, theta[n_p:], state0)
         return np.concatenate([data.weight * (yhat - data.y), sp * theta[:n_p], sd * theta[n_p:],
                                [c]])
 
@@ -936,13 +696,9 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
     Parameters
     ----------
     data : FitData
-        Rows to fit.
     n_p : int
-        Number of play operators (omit with ``r`` given).
-    r_scheme : str
-        Threshold scheme (:func:`thresholds`).
-    r : array_like, optional
-        User-given thresholds.
+        Number of play operators, with thresholds of ``r_scheme`` (:func:`thresholds`); or
+        the thresholds ``r`` themselves.
     lam : float
         Tikhonov weight on ``||w||^2``.
     nonneg : bool
@@ -971,14 +727,14 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
     res = data.weight * (P @ w - data.y)
     ss = float(res @ res) + data.offset
     rmse_n = float(np.sqrt(ss / data.n_rows))
+    rmse = rmse_n * data.scaling.y_span
     provenance = {"fit": "pi", "software": f"softact {__version__}",
                   "config": {"n_p": int(r.size), "r_scheme": r_scheme, "lam": float(lam),
                              "nonneg": bool(nonneg)},
-                  "data": data.provenance, "rmse": rmse_n * data.scaling.y_span,
-                  "rmse_n": rmse_n}
+                  "data": data.provenance, "rmse": rmse, "rmse_n": rmse_n}
     model = PIModel(r=r, w=w, scaling=data.scaling, provenance=provenance)
-    model, raw = _with_raw_errors(model, data, rmse_n * data.scaling.y_span, rmse_n)
-    return FitResult(model, rmse_n * data.scaling.y_span, rmse_n, ss + lam * float(w @ w), 1, 0,
+    model, raw = _with_raw_errors(model, data, rmse, rmse_n)
+    return FitResult(model, rmse, rmse_n, ss + lam * float(w @ w), 1, 0,
                      time.perf_counter() - t0, "converged", "linear least squares", "linear",
                      raw, "linear")
 
@@ -989,21 +745,19 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
     """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
 
     The fit runs on a centred and scaled variable for conditioning and is converted to
-    coefficients of the raw ``x`` (ascending, as in :class:`~softact.hysteresis.models.PolyModel`). The
-    RMSE is in the output's unit: bar for P(H) (seed 000 prints its value in mm, although
+    ascending coefficients of the raw ``x`` (:class:`~softact.hysteresis.models.PolyModel`).
+    The RMSE is in the output's unit: bar for P(H) (seed 000 prints its value in mm, although
     P(H) returns bar).
 
     Parameters
     ----------
     x, y : array_like
-        Polynomial input and output in physical units (for P(H): position, pressure).
-    degree : int
-        Polynomial degree.
+        Input and output in physical units (for P(H): position, pressure).
     input_col, output_col : str
-        Column names (``h_mm``, ``p_meas_bar``) recorded in the model.
+        Column names recorded in the model.
     input_unit, output_unit : str, optional
         Units recorded in the model; by default what the column names say
-        (:func:`softact.identify.units.column_unit`: ``h_mm`` -> ``mm``, ``angle`` -> none).
+        (:func:`softact.identify.units.column_unit`).
     provenance : dict, optional
         Data provenance to record.
 

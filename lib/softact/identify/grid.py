@@ -26,7 +26,7 @@ Examples
 --------
 >>> import numpy as np, tempfile
 >>> from softact import hysteresis as ops
->>> from softact.identify.fit import FitData
+>>> from softact.identify.fitdata import FitData
 >>> x = np.repeat([0.0, 0.4, 0.8, 1.0, 0.6, 0.2, 0.0, 0.5, 0.3], 4)
 >>> y, _ = ops.mpi(x, [0.0, 0.5], [0.7, 0.3], [0.0, 0.5], [0.05, 0.4])
 >>> spec = GridSpec(n_p=(1, 3), n_d=(0, 2), r_schemes=("uniform",), d_schemes=("power:0.5",),
@@ -55,8 +55,9 @@ import pandas as pd
 from tqdm import tqdm
 
 from softact.files import read_json, write_json
-from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, FitData, MPIConfig, _pieces_for,
-                                  fit_mpi, parse_scheme, random_start_cap)
+from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, MPIConfig, _pieces_for, fit_mpi,
+                                  parse_scheme, random_start_cap)
+from softact.identify.fitdata import FitData
 from softact.identify.scoring import RawSamples, Score, score
 from softact.hysteresis.models import MPIModel, save_model
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from softact.identify.fit import FitData
+from softact.identify.fitdata import FitData
 from softact.identify.scoring import RawSamples, validation_cut, window_mask
 from softact.identify.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
                                          detect_excitation, preprocess)
