@@ -28,6 +28,16 @@ def plain_play_bank(x, r, state=None):
     return out, s
 
 
+def reconstruct(groups):
+    """The play bank rebuilt from the pieces, in fit-row order."""
+    out = np.empty((groups.n_rows, groups.r.size))
+    for pc in range(groups.n_pieces):
+        s, e = groups.start[groups.first[pc]], groups.start[groups.first[pc + 1]]
+        phi = np.column_stack([np.ones(e - s), groups.xc[s:e], groups.uc[s:e]])
+        out[groups.order[s:e]] = phi @ groups.Q[pc].T
+    return out
+
+
 def plain_sums(P, t, weight, d, w, v):
     """F, J^T f and J^T J of the rows omega_k (y_k - t_k), computed sample by sample."""
     z = P @ w
@@ -73,7 +83,7 @@ def test_moment_sums_equal_the_row_sums(name):
     weight = np.where(rng.uniform(size=x.size) < 0.1, 0.0, rng.uniform(0.5, 2.0, x.size))
     groups = play_groups(P, x, target, weight, r)
     assert groups.n_pieces < x.size / 4
-    np.testing.assert_allclose(groups.reconstruct(), P, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(reconstruct(groups), P, rtol=0, atol=1e-13)
     for _ in range(4):
         w, v = rng.normal(0, 0.3, r.size), rng.normal(0, 0.5, d.size)
         F, g, G = moment_sums(groups, d, w, v)

@@ -1,47 +1,29 @@
 """Exact MPI least squares on long logs from per-piece moments of the play bank.
 
-With the thresholds fixed, the play bank ``P`` (one row per sample, one column per play
-operator) does not depend on the weights. Each play operator, at each sample, is in one of
-three states: the identity (``r = 0``, output ``x_k``); *following* the current extremum ``u``
-of the input (output ``u_k - sigma r``, with ``sigma = +1`` on a rising branch where ``u`` is the
-running maximum since the last reversal, ``-1`` on a falling one); or *stuck* at a constant. A
-*piece* is a run of consecutive rows in which every operator keeps its state (and a stuck one its
-value). Within a piece each row of the play bank is affine in two drivers,
+With the thresholds fixed, each play operator at each sample is the identity (``r = 0``),
+*follows* the input's current extremum ``u`` (output ``u_k - sigma r``, ``sigma = +1`` on a
+rising branch, ``-1`` on a falling one) or is *stuck* at a constant. In a *piece*, a run of rows
+in which every operator keeps its state, each row of the play bank is affine in two drivers,
+``P_k = a + e x_k + c u_k`` (``e, c`` in ``{0, 1}^n_p``), so the PI output
+``z_k = zeta_0 + zeta_1 x_k + zeta_2 u_k`` with ``zeta = [a, e, c]^T w`` costs three numbers per
+piece. The dead-zones make the MPI output ``y_k = gamma_b z_k - beta_b`` linear in ``z_k`` within
+each *bucket* ``b`` of the sorted thresholds ``d``. The cost, the gradient ``J^T f`` and the
+Gauss-Newton matrix ``J^T J`` are then sums over (piece, bucket) of per-piece matrices times
+weighted moments of ``(1, x, u, t)``: a rank-3 update per piece instead of a rank-1 update per
+sample.
 
-.. math::
+To find which rows of a piece lie in which bucket without visiting them, a piece is cut into
+*parts* along which ``z`` moves monotonically up to a small known spread: an *ascent* keeps its
+rows in time order (``u`` monotone, ``x - u`` bounded), a *flat* part holds its rows sorted by
+the input. Within a part, a run of rows whose bound on ``z`` lies in one bucket is found by
+bisection and summed from the part's running moments; only rows close to a threshold are summed
+one by one. Nothing is approximated.
 
-    P_k = a + e\\,x_k + c\\,u_k \\qquad (e, c \\in \\{0, 1\\}^{n_p}),
-
-so the PI output ``z_k = w . P_k = zeta_0 + zeta_1 x_k + zeta_2 u_k`` with ``zeta = [a, e, c]^T w``
-costs three numbers per piece, not ``n_p`` per sample. The dead-zones make the MPI output
-``y_k = gamma_b z_k - beta_b`` linear in ``z_k`` within each *bucket* ``b`` (the interval of the
-sorted thresholds ``d`` holding ``z_k``; ``gamma_b = 1 + sum of the active v_j``,
-``beta_b = sum of the active v_j d_j``). Every quantity the Gauss-Newton solver needs is then a
-sum over (piece, bucket) of products of per-piece matrices with weighted moments of
-``(1, x, u, t)`` over the piece's samples in that bucket:
-
-* the cost ``F = sum_k omega_k^2 (y_k - t_k)^2``;
-* the gradient ``J^T f`` and the Gauss-Newton matrix ``J^T J``, e.g.
-  ``(J^T J)_{ww} = sum_pieces [a e c] (sum_k omega^2 gamma_k^2 phi_k phi_k^T) [a e c]^T`` with
-  ``phi_k = (1, x_k, u_k)``: a rank-3 update per piece instead of a rank-1 update per sample.
-
-To find which samples of a piece lie in which bucket without visiting them, a piece is cut
-into *parts* along which ``z`` moves monotonically up to a small known spread: an *ascent* keeps
-its rows in time order, along which the extremum ``u`` is monotone and ``x - u`` (the dips of
-the input below its running extremum) is bounded; a *flat* part (a long run of one extremum, or
-a piece where no operator follows it) holds its rows sorted by the input, so that ``z`` is
-monotone along them. Within a part, a run of rows whose bound on ``z`` lies in one bucket is
-found by bisection and summed from the part's running moments; only rows close to a threshold
-are summed one by one. Nothing is approximated: the sums are algebraically those over the raw
-samples.
-
-``scipy.optimize.least_squares`` wants residuals and a Jacobian, not their products. Any
-``(f_c, J_c)`` with ``J_c^T J_c = J^T J``, ``J_c^T f_c = J^T f`` and ``|f_c|^2 = |f|^2`` drives its
-trust-region iteration exactly as the raw rows would (every step, cost and test is a function of
-those three). :class:`MomentProblem` uses ``f_c = (sqrt(F), 0, ..., 0)`` and
+``least_squares`` wants residuals and a Jacobian, but any ``(f_c, J_c)`` with the same
+``J^T J``, ``J^T f`` and ``|f|^2`` drives its trust-region iteration exactly as the raw rows
+would. :class:`MomentProblem` uses ``f_c = (sqrt(F), 0, ..., 0)`` and
 ``J_c = [g^T / sqrt(F); K]`` with ``K^T K = J^T J - g g^T / F`` (positive semi-definite by
-Cauchy-Schwarz), so the residual needs only ``F`` and the Jacobian is ``n + 1`` rows whatever
-the number of samples.
+Cauchy-Schwarz): ``n + 1`` rows whatever the number of samples.
 
 Examples
 --------
@@ -53,8 +35,6 @@ Examples
 >>> groups = play_groups(P, x, np.zeros(x.size), np.ones(x.size), np.array([0.0, 0.1, 0.3]))
 >>> groups.n_rows, groups.n_pieces
 (4000, 6)
->>> bool(np.abs(groups.reconstruct() - P).max() < 1e-12)
-True
 """
 
 from __future__ import annotations
@@ -335,15 +315,6 @@ class PlayGroups:
             return 0.5 * (A + A.T), rhs
         return self._cached("_normal", make)
 
-    def reconstruct(self) -> np.ndarray:
-        """The play bank rebuilt from the pieces, in fit-row order (a check of exactness)."""
-        out = np.empty((self.n_rows, self.r.size))
-        for pc in range(self.n_pieces):
-            s, e = self.start[self.first[pc]], self.start[self.first[pc + 1]]
-            phi = np.column_stack([np.ones(e - s), self.xc[s:e], self.uc[s:e]])
-            out[self.order[s:e]] = phi @ self.Q[pc].T
-        return out
-
 
 def play_groups(P, x, t, weight, r, *, min_flat: int = MIN_FLAT) -> PlayGroups:
     """Cut fit rows into pieces of constant operator states, and those into parts.
@@ -390,9 +361,10 @@ def _bucket(z, d):
 
 
 @njit(cache=True)
-def _block(Mb, zeta, tbar, b, gam, bet, need_jac, W, H, Ab, Bb, agg):
+def _block(Mb, zeta, tbar, b, gam, bet, need_jac, W, H, Ab, Bb, agg, span):
     """Add a block of rows lying in bucket ``b`` (weighted moments ``Mb`` of (1, x', u', t'));
-    returns the block's cost."""
+    returns the block's cost. ``span`` holds the lowest and highest bucket touched."""
+    span[0], span[1] = min(span[0], b), max(span[1], b)
     gm, bt = gam[b], bet[b]
     e0, e1, e2 = gm * zeta[0] - bt - tbar, gm * zeta[1], gm * zeta[2]
     me0 = Mb[0, 0] * e0 + Mb[0, 1] * e1 + Mb[0, 2] * e2 - Mb[0, 3]
@@ -426,36 +398,59 @@ def _block(Mb, zeta, tbar, b, gam, bet, need_jac, W, H, Ab, Bb, agg):
 
 
 @njit(cache=True)
-def _row(z, tk, wk, phi1, phi2, b, gam, bet, need_jac, W, H, Ab, Bb, agg):
-    """Add one row (``z``, target ``tk``, squared weight ``wk``) in bucket ``b``; its cost."""
-    gm = gam[b]
-    f = gm * z - bet[b] - tk
-    if need_jac:
-        g2 = wk * gm * gm
-        W[0, 0] += g2
-        W[0, 1] += g2 * phi1
-        W[0, 2] += g2 * phi2
-        W[1, 1] += g2 * phi1 * phi1
-        W[1, 2] += g2 * phi1 * phi2
-        W[2, 2] += g2 * phi2 * phi2
-        W[1, 0], W[2, 0], W[2, 1] = W[0, 1], W[0, 2], W[1, 2]
-        gf = wk * gm * f
-        H[0] += gf
-        H[1] += gf * phi1
-        H[2] += gf * phi2
-        wz = wk * z
-        Ab[b, 0] += wz
-        Ab[b, 1] += wz * phi1
-        Ab[b, 2] += wz * phi2
-        Bb[b, 0] += wk
-        Bb[b, 1] += wk * phi1
-        Bb[b, 2] += wk * phi2
-        agg[b, 0] += wk
-        agg[b, 1] += wz
-        agg[b, 2] += wz * z
-        agg[b, 3] += wz * f
-        agg[b, 4] += wk * f
-    return wk * f * f
+def _rows(F, lo, hi, zeta, xc, uc, t, w2, d, gam, bet, need_jac, W, H, Ab, Bb, agg, span):
+    """Add the stored rows ``[lo, hi)`` one by one to the cost ``F``; returns ``F``."""
+    for k in range(lo, hi):
+        wk = w2[k]
+        if wk == 0.0:
+            continue
+        z = zeta[0] + zeta[1] * xc[k] + zeta[2] * uc[k]
+        b = _bucket(z, d)
+        span[0], span[1] = min(span[0], b), max(span[1], b)
+        gm = gam[b]
+        f = gm * z - bet[b] - t[k]
+        phi1, phi2 = xc[k], uc[k]
+        if need_jac:
+            g2 = wk * gm * gm
+            W[0, 0] += g2
+            W[0, 1] += g2 * phi1
+            W[0, 2] += g2 * phi2
+            W[1, 1] += g2 * phi1 * phi1
+            W[1, 2] += g2 * phi1 * phi2
+            W[2, 2] += g2 * phi2 * phi2
+            W[1, 0], W[2, 0], W[2, 1] = W[0, 1], W[0, 2], W[1, 2]
+            gf = wk * gm * f
+            H[0] += gf
+            H[1] += gf * phi1
+            H[2] += gf * phi2
+            wz = wk * z
+            Ab[b, 0] += wz
+            Ab[b, 1] += wz * phi1
+            Ab[b, 2] += wz * phi2
+            Bb[b, 0] += wk
+            Bb[b, 1] += wk * phi1
+            Bb[b, 2] += wk * phi2
+            agg[b, 0] += wk
+            agg[b, 1] += wz
+            agg[b, 2] += wz * z
+            agg[b, 3] += wz * f
+            agg[b, 4] += wk * f
+        F += wk * f * f
+    return F
+
+
+@njit(cache=True)
+def _reach(lo, hi, a0, slope, drv, dj, off, rising, strict):
+    """By bisection, the first row of ``[lo, hi)`` where ``a0 + slope drv + off`` reaches
+    ``dj`` (passes it if ``strict``) in the direction of travel (``hi`` if none does)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        a = a0 + slope * drv[mid] + off
+        if (a > dj if strict else a >= dj) if rising else (a < dj if strict else a <= dj):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 @njit(cache=True)
@@ -518,16 +513,15 @@ def _sums(start, kind, first, Q, mean, M, box, xc, uc, t, w2, pfx, emin, emax, m
     Mb = np.empty((4, 4))
     Ab = np.zeros((n_b, 3))
     Bb = np.zeros((n_b, 3))
+    span = np.empty(2, dtype=np.int64)
     eps = 1e-9
     for pc in range(n_pc):
         zeta = zetas[pc]
         H = Hs[pc]
         z0 = zeta[0]
         tbar = mean[pc, 2]
-        for a in range(3):
-            for c in range(3):
-                W[a, c] = 0.0
-        bmin, bmax = n_b, -1
+        W[:, :] = 0.0
+        span[0], span[1] = n_b, -1
         for g in range(first[pc], first[pc + 1]):
             s, e = start[g], start[g + 1]
             x_lo, x_hi = zeta[1] * box[g, 0], zeta[1] * box[g, 1]
@@ -535,11 +529,7 @@ def _sums(start, kind, first, Q, mean, M, box, xc, uc, t, w2, pfx, emin, emax, m
             b_lo = _bucket(z0 + min(x_lo, x_hi) + min(u_lo, u_hi), d)
             b_hi = _bucket(z0 + max(x_lo, x_hi) + max(u_lo, u_hi), d)
             if b_lo == b_hi and b_lo % 2 == 0:  # the whole part in one bucket
-                for a in range(4):
-                    for c in range(4):
-                        Mb[a, c] = M[g, a, c]
-                F += _block(Mb, zeta, tbar, b_lo, gam, bet, need_jac, W, H, Ab, Bb, agg)
-                bmin, bmax = min(bmin, b_lo), max(bmax, b_lo)
+                F += _block(M[g], zeta, tbar, b_lo, gam, bet, need_jac, W, H, Ab, Bb, agg, span)
                 continue
             flat = kind[g] == _FLAT
             drv = xc if flat else uc
@@ -563,58 +553,30 @@ def _sums(start, kind, first, Q, mean, M, box, xc, uc, t, w2, pfx, emin, emax, m
                     j = _bucket(z0 + slope * drv[s] + hi_e, d)
                     j = (j - 1) // 2 if j % 2 else j // 2 - 1        # last d_j <= A_s + hi_e
                 while k < e:
+                    bk = 2 * j if rising else 2 * (j + 1)
                     inside = (j < n_d and d[j] <= a_end + hi_e) if rising else (
                         j >= 0 and d[j] >= a_end + lo_e)
-                    if not inside:  # the rest of the part lies beyond the last threshold crossed
-                        _unpack(pfx, base + k - s, base + e - s, Mb)
-                        bk = 2 * j if rising else 2 * (j + 1)
-                        F += _block(Mb, zeta, tbar, bk, gam, bet, need_jac, W, H, Ab, Bb, agg)
-                        bmin, bmax = min(bmin, bk), max(bmax, bk)
-                        k = e
+                    # the rows before the band of d_j (all the rest past the last threshold)
+                    end = _reach(k, e, z0, slope, drv, d[j], hi_e if rising else lo_e, rising,
+                                 False) if inside else e
+                    if end > k:
+                        _unpack(pfx, base + k - s, base + end - s, Mb)
+                        F += _block(Mb, zeta, tbar, bk, gam, bet, need_jac, W, H, Ab, Bb, agg,
+                                    span)
+                        k = end
+                    if not inside:
                         break
-                    dj = d[j]
-                    lo_i, hi_i = k, e  # first row whose spread can reach d_j
-                    while lo_i < hi_i:
-                        mid = (lo_i + hi_i) // 2
-                        am = z0 + slope * drv[mid]
-                        if (am + hi_e >= dj) if rising else (am + lo_e <= dj):
-                            hi_i = mid
-                        else:
-                            lo_i = mid + 1
-                    if lo_i > k:
-                        _unpack(pfx, base + k - s, base + lo_i - s, Mb)
-                        bk = 2 * j if rising else 2 * (j + 1)
-                        F += _block(Mb, zeta, tbar, bk, gam, bet, need_jac, W, H, Ab, Bb, agg)
-                        bmin, bmax = min(bmin, bk), max(bmax, bk)
-                        k = lo_i
-                    lo_i, hi_i = k, e  # first row past d_j
-                    while lo_i < hi_i:
-                        mid = (lo_i + hi_i) // 2
-                        am = z0 + slope * drv[mid]
-                        if (am + lo_e > dj) if rising else (am + hi_e < dj):
-                            hi_i = mid
-                        else:
-                            lo_i = mid + 1
-                    for kk in range(k, lo_i):  # the band: row by row
-                        wk = w2[kk]
-                        if wk != 0.0:
-                            z = z0 + zeta[1] * xc[kk] + zeta[2] * uc[kk]
-                            bb = _bucket(z, d)
-                            F += _row(z, t[kk], wk, xc[kk], uc[kk], bb, gam, bet, need_jac, W,
-                                      H, Ab, Bb, agg)
-                            bmin, bmax = min(bmin, bb), max(bmax, bb)
-                    k = lo_i
+                    end = _reach(k, e, z0, slope, drv, d[j], lo_e if rising else hi_e, rising,
+                                 True)  # the band, row by row
+                    F = _rows(F, k, end, zeta, xc, uc, t, w2, d, gam, bet, need_jac, W, H, Ab,
+                              Bb, agg, span)
+                    k = end
                     j = j + 1 if rising else j - 1
-            for kk in range(k, e):  # no monotone driver: row by row
-                wk = w2[kk]
-                if wk != 0.0:
-                    z = z0 + zeta[1] * xc[kk] + zeta[2] * uc[kk]
-                    bb = _bucket(z, d)
-                    F += _row(z, t[kk], wk, xc[kk], uc[kk], bb, gam, bet, need_jac, W, H, Ab,
-                              Bb, agg)
-                    bmin, bmax = min(bmin, bb), max(bmax, bb)
+            F = _rows(F, k, e, zeta, xc, uc, t, w2, d, gam, bet, need_jac, W, H, Ab, Bb, agg,
+                      span)  # no monotone driver: row by row
         if not need_jac:
             continue
+        bmin, bmax = span[0], span[1]
         _chol3(W, L)
         for i in range(n_p):
             q0, q1, q2 = Q[pc, i, 0], Q[pc, i, 1], Q[pc, i, 2]
@@ -647,7 +609,8 @@ def moment_sums(groups: PlayGroups, d: np.ndarray, w: np.ndarray, v: np.ndarray,
     ``act`` (the activity of every dead-zone in every bucket) may be passed when already
     computed.
     """
-    sums = _kernel_sums(groups, d, w, v, need_jac, _activity(d) if act is None else act)
+    act = _activity(d) if act is None else act
+    sums = _kernel_sums(groups, d, w, v, need_jac, act)
     return sums[0] if not need_jac else _assemble(groups, d, v, sums, act)
 
 
@@ -662,7 +625,6 @@ def _kernel_sums(groups: PlayGroups, d, w, v, need_jac: bool, act):
 
 def _assemble(groups: PlayGroups, d, v, sums, act):
     """``(F, g, G)`` from the kernel's sums."""
-    act = _activity(d) if act is None else act
     gam = 1.0 + act @ v
     F, R, Hs, QA, QB, agg = sums
     hw = groups.Qt.T @ Hs.ravel()
@@ -679,11 +641,8 @@ def _assemble(groups: PlayGroups, d, v, sums, act):
 
 
 class MomentProblem:
-    """Eq. 5 through the pieces: residuals and Jacobian for ``least_squares`` (module docstring).
-
-    The whole objective (data and Tikhonov terms) is carried by ``n + 1`` compact rows:
-    ``f_c = (sqrt(F), 0, ..., 0)`` and ``J_c = [g^T / sqrt(F); K]`` with
-    ``K^T K = J^T J - g g^T / F`` over the stacked data and regularisation rows.
+    """Eq. 5 through the pieces: ``n + 1`` compact residuals and their Jacobian for
+    ``least_squares`` (see the module docstring), data and Tikhonov terms together.
 
     Parameters
     ----------
