@@ -1,21 +1,11 @@
 """Input sequences for characterisation: seed 000's staircase (II-B) and continuous excitation.
 
 Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on.
-:func:`staircase` is seed 000's protocol (dwell levels in fixed increments). The continuous
-excitations have no dwells; they are updated ``update_hz`` times a second:
-
-* :func:`sine`: from ``low`` up to ``high`` and back, ``cycles`` times;
-* :func:`am_sine`: a sine whose amplitude shrinks to ``1 - depth`` of the full swing around the
-  centre and grows back (``envelopes`` times), so that, while it shrinks, every cycle's loop
-  lies inside the one before: nested minor loops;
-* :func:`random_walk`: Gaussian steps reflected at ``low`` and ``high`` (seeded).
-
-:func:`waveform` builds any of them by name (``"staircase"``, ``"sine"``, ``"am-sine"``,
-``"random"``), checked against the pressure limits.
-
-Seed 001's two identification inputs are functions of time: the quasi-static sweep of Eq. 11
-(:func:`sine_sweep`, Eq. 17 by default) and the three-hump excitation of Eq. 12
-(:func:`three_sine`).
+:func:`staircase` is seed 000's protocol; the continuous excitations (:func:`sine`,
+:func:`am_sine` with nested minor loops, :func:`random_walk`) are updated ``update_hz`` times a
+second; :func:`waveform` builds any of them by name within the pressure limits. Seed 001's
+identification inputs are functions of time: the sweep of Eq. 11 (:func:`sine_sweep`) and the
+three-hump excitation of Eq. 12 (:func:`three_sine`).
 
 Examples
 --------
@@ -43,22 +33,19 @@ __all__ = ["Staircase", "staircase", "Waveform", "sine", "am_sine",
 WAVEFORMS = ("staircase", "sine", "am-sine", "random")
 
 
+def _hold_samples(t_s, values, tags, duration_s, rate_hz, t0):
+    """Zero-order-hold samples ``(t, value, tag)`` of a step sequence on a clock of ``rate_hz``."""
+    if not rate_hz > 0:
+        raise ValueError(f"rate_hz: expected > 0, got {rate_hz!r}")
+    t = t0 + np.arange(int(np.floor((duration_s - t0) * rate_hz))) / rate_hz
+    k = np.searchsorted(t_s, t, side="right") - 1
+    return t, values[k], tags[k]
+
 
 @dataclass(frozen=True)
 class Staircase:
-    """A sample-and-hold command sequence: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on.
-
-    Attributes
-    ----------
-    t_s : ndarray
-        Start time of each step (s).
-    p_bar : ndarray
-        Commanded pressure of each step (bar).
-    loop : ndarray of int
-        Loop number (1-based) of each step.
-    duration_s : float
-        Total duration (the last step ends at ``duration_s``).
-    """
+    """Seed 000's staircase: start time (s), commanded pressure (bar) and 1-based loop of each
+    step, and the end of the last step."""
 
     t_s: np.ndarray
     p_bar: np.ndarray
@@ -67,28 +54,15 @@ class Staircase:
 
     def sample(self, rate_hz: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Zero-order-hold samples ``(t, p, loop)`` on a uniform clock of ``rate_hz``."""
-        if not rate_hz > 0:
-            raise ValueError(f"rate_hz: expected > 0, got {rate_hz!r}")
-        t = t0 + np.arange(int(np.floor((self.duration_s - t0) * rate_hz))) / rate_hz
-        k = np.searchsorted(self.t_s, t, side="right") - 1
-        return t, self.p_bar[k], self.loop[k]
+        return _hold_samples(self.t_s, self.p_bar, self.loop, self.duration_s, rate_hz, t0)
 
 
 def staircase(loops, step: float, dwell_s: float, peak_dwell_s: float) -> Staircase:
     """Seed 000's characterisation protocol: loops 0 -> peak -> 0 in ``step`` increments.
 
-    Each level is held ``dwell_s``; the peak is held an extra ``peak_dwell_s`` (seed 000: "an
-    additional wait period of 5 s"). Seed 000's six loops
-    (1,640 s in all) are :meth:`softact.protocols.seed000.Seed000Setup.staircase`.
-
-    Parameters
-    ----------
-    loops : sequence of float
-        Peak pressure of each loop (bar), each a positive multiple of ``step``.
-    step : float
-        Pressure increment (bar).
-    dwell_s, peak_dwell_s : float
-        Hold times (s).
+    Each level (bar; every peak of ``loops`` a multiple of ``step``) is held ``dwell_s``, the
+    peak an extra ``peak_dwell_s`` (seed 000: "an additional wait period of 5 s"). Seed 000's
+    six loops are :meth:`softact.protocols.seed000.Seed000Setup.staircase`.
     """
     loops = np.asarray(loops, dtype=float).reshape(-1)
     if loops.size == 0 or not np.isfinite(loops).all() or (loops <= 0).any():
@@ -115,21 +89,8 @@ def staircase(loops, step: float, dwell_s: float, peak_dwell_s: float) -> Stairc
 
 @dataclass(frozen=True)
 class Waveform:
-    """A sample-and-hold command sequence of any kind (see the module docstring).
-
-    Attributes
-    ----------
-    kind : str
-        One of :data:`WAVEFORMS`.
-    t_s, p_bar : ndarray
-        Start time and commanded pressure (bar) of each step.
-    cycle : ndarray of int
-        Cycle (staircase: loop) number, 1-based, of each step.
-    duration_s : float
-        End of the last step.
-    settings : dict
-        The parameters it was made with (JSON-ready).
-    """
+    """A command sequence of any kind of :data:`WAVEFORMS`: as :class:`Staircase`, with the
+    1-based cycle (staircase: loop) of each step and the parameters it was made with."""
 
     kind: str
     t_s: np.ndarray
@@ -140,7 +101,7 @@ class Waveform:
 
     def sample(self, rate_hz: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Zero-order-hold samples ``(t, p, cycle)`` on a uniform clock of ``rate_hz``."""
-        return Staircase(self.t_s, self.p_bar, self.cycle, self.duration_s).sample(rate_hz, t0)
+        return _hold_samples(self.t_s, self.p_bar, self.cycle, self.duration_s, rate_hz, t0)
 
     def check_limits(self, p_min: float = 0.0, p_max: float = 0.25) -> None:
         """Raise ``ValueError`` when a set point leaves ``[p_min, p_max]`` bar."""
@@ -185,12 +146,9 @@ def sine(low: float = 0.0, high: float = 0.2, freq_hz: float = 0.1, cycles: floa
 
 def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: float = 40,
             depth: float = 0.8, envelopes: float = 2, update_hz: float = 20.0) -> Waveform:
-    """An amplitude-modulated sine with nested minor loops.
-
-    ``p(t) = c - a(t) cos(2 pi f t)`` around a centre ``c`` with the amplitude
-    ``a(t) = 1 - depth (1 - cos(2 pi envelopes t / T)) / 2`` over the duration ``T = cycles / f``:
-    the swing shrinks to ``1 - depth`` of the widest and grows back ``envelopes`` times; the
-    sequence is then scaled so that its extremes are ``low`` and ``high``.
+    """``c - a(t) cos(2 pi f t)`` scaled to ``[low, high]``, ``a(t) = 1 - depth (1 - cos(2 pi
+    envelopes t / T)) / 2`` over ``T = cycles / f``: while the swing shrinks, every loop lies
+    inside the one before (nested minor loops).
 
     Examples
     --------
@@ -232,9 +190,8 @@ def random_walk(low: float = 0.01, high: float = 0.2, duration_s: float = 120.0,
 
 
 def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
-    """A waveform by name (:data:`WAVEFORMS`) from its parameters, within ``[0, p_max]`` bar.
-
-    ``"staircase"`` takes :func:`staircase`'s parameters, the others their own.
+    """A waveform by name (:data:`WAVEFORMS`) from its function's parameters, within
+    ``[0, p_max]`` bar.
 
     Examples
     --------
@@ -256,7 +213,6 @@ def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
     return wf
 
 
-# ----------------------------------------------------------------------------- seed 001
 #: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
 #: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
 EQ17 = {"a_bar": 0.15, "a0_bar": 0.19, "T0_s": 200.0 * np.pi}
@@ -280,19 +236,8 @@ def three_sine(t_s, b_bar=(0.30, 0.18, 0.24), T_s=(4.0, 3.0, 5.0)) -> np.ndarray
     """Seed 001 Eq. 12: three sine humps of amplitudes ``b`` and durations ``T_1, T_2, T_3``,
     repeated with period ``T = T_1 + T_2 + T_3``.
 
-    Eq. 12 as printed writes ``sin(pi t / T_1)``, ``sin(pi (t - T_1) / T_2)``, ... with the
-    absolute time ``t``: for ``n >= 1`` the humps would then not start at zero and the pressure
-    would jump at every boundary. The evident intent, used here, is the time within the period,
-    ``t - n T``.
-
-    Parameters
-    ----------
-    t_s : array_like
-        Time (s).
-    b_bar : (float, float, float)
-        Amplitudes ``b_1, b_2, b_3``.
-    T_s : (float, float, float)
-        Durations of the humps.
+    Eq. 12 as printed uses the absolute time ``t`` in every period, so the pressure would jump
+    at each boundary; the evident intent, used here, is the time within the period, ``t - n T``.
     """
     b = np.asarray(b_bar, dtype=float)
     T = np.asarray(T_s, dtype=float)

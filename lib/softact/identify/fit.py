@@ -1,27 +1,13 @@
 """Single fits: the polynomial P(H) (seed 000 Eq. 1), PI by linear least squares, MPI (Eq. 5).
 
-The MPI fit minimises seed 000 Eq. 5,
-``sum_k (yhat_k - y_k)^2 + lam_play |w|^2 + lam_dz |v|^2``, with scipy's ``least_squares``
-(trust-region reflective, as MATLAB's ``lsqnonlin``) and an analytic Jacobian. With the
-thresholds fixed, the play outputs ``z = P w`` come from a play-bank matrix ``P`` computed once
-per fit, and the output ``y = z + S(z) v`` has
-
-.. math::
-
-    \\frac{\\partial y}{\\partial w} = \\left(1 + \\sum_j v_j S'_{d_j}(z)\\right) P, \\qquad
-    \\frac{\\partial y}{\\partial v} = S(z),
-
-``S'_d`` being the 0/1 slope of the dead-zone. The fit runs on steady-state compressed rows
-(:func:`softact.identify.preprocess.compress`) weighted by ``sqrt(count)``, plus one constant
-residual ``sqrt(C)`` for the compression offset, so the solver sees exactly the uncompressed
-cost, gradient and Gauss-Newton matrix. A long log without dwells does not compress; there the
-same sums come, exactly again, from moments per piece of the play bank
-(:mod:`softact.identify.moments`). :func:`fit_mpi_reference` is the straightforward port (raw
-rows, finite-difference Jacobian): the baseline and an independent check.
-
-The operators' states at the first row come from :attr:`FitData.history`; with
-:attr:`FitData.raw`, every fit also reports its errors on the raw samples of the window
-(:func:`softact.identify.scoring.score`).
+The MPI fit minimises Eq. 5, ``sum_k (yhat_k - y_k)^2 + lam_play |w|^2 + lam_dz |v|^2``, with
+scipy's trust-region ``least_squares`` (as MATLAB's ``lsqnonlin``) and the analytic Jacobian
+``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P``, ``dy/dv = S(z)``: with the thresholds fixed, the
+play-bank matrix ``P`` (``z = P w``) is computed once per fit. On steady-state compressed rows
+(:func:`softact.identify.preprocess.compress`, weights ``sqrt(count)``, one constant residual
+``sqrt(C)``) or on moments per piece of the play bank (:mod:`softact.identify.moments`) the
+solver sees exactly the uncompressed cost, gradient and Gauss-Newton matrix.
+:func:`fit_mpi_reference` is the straightforward port, the baseline and an independent check.
 
 Examples
 --------
@@ -61,7 +47,7 @@ __all__ = [
 
 #: default evaluation cap of one start
 MAX_NFEV = 400
-#: a random start gets at most this many times the convex start's evaluations ...
+#: a random start gets at most this many times the convex start's evaluations
 RANDOM_FACTOR = 4
 #: ... the convex start counting as at least this many
 MIN_CONVEX_NFEV = 10
@@ -171,15 +157,11 @@ class FitResult:
         """RMSE over the raw samples of the window (NaN without them)."""
         return self.raw.rmse if self.raw is not None else float("nan")
 
-    @property
-    def raw_max(self) -> float:
-        """Largest absolute error over the raw samples of the window (NaN without them)."""
-        return self.raw.max_abs if self.raw is not None else float("nan")
 
 
 @dataclass(frozen=True)
 class MPIConfig:
-    """Settings of one MPI fit (recorded in the model's provenance and the grid table).
+    """Settings of one MPI fit (recorded in the model's provenance).
 
     Attributes
     ----------
@@ -263,12 +245,8 @@ class MPIConfig:
 
 
 class _DeadZones:
-    """Dead-zone values and slopes for fixed, validated, ascending thresholds ``d``.
-
-    :func:`softact.hysteresis.operators.dead_zone` and ``dead_zone_slope`` without
-    re-validating ``d`` at every evaluation: the negative, zero and positive thresholds are
-    three column blocks, and ``z - d`` already is the identity for ``d = 0``.
-    """
+    """:func:`softact.hysteresis.operators.dead_zone` and ``dead_zone_slope`` for fixed,
+    validated, ascending ``d``: its negative, zero and positive thresholds are column blocks."""
 
     def __init__(self, d: np.ndarray):
         self.d = d
@@ -426,39 +404,28 @@ def _choose_method(method: str, data: FitData, d: np.ndarray) -> str:
 def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
             groups: PlayGroups | None = None, method: str = "auto",
             initial: tuple | None = None, raw_errors: bool = True) -> FitResult:
-    """Fit an MPI model (seed 000 Eq. 3 and 5) with the analytic Jacobian.
-
-    The solver runs with one BLAS thread (:mod:`softact.identify._blas`): its matrices are
-    small, and a multi-threaded BLAS makes each factorisation several times slower.
+    """Fit an MPI model (seed 000 Eq. 3 and 5), with one BLAS thread (small matrices).
 
     Parameters
     ----------
-    data : FitData
-        Rows to fit (normally compressed, :meth:`FitData.from_prepared`).
-    config : MPIConfig
-    play_matrix : ndarray, optional
-        :meth:`FitData.play_matrix` for ``config``'s thresholds, when already computed (e.g.
-        shared by several starts).
-    groups : PlayGroups, optional
-        The rows cut into pieces for ``config``'s thresholds
-        (:func:`~softact.identify.moments.play_groups`), when already computed.
+    play_matrix, groups : optional
+        :meth:`FitData.play_matrix` and :func:`~softact.identify.moments.play_groups` for
+        ``config``'s thresholds, when already computed (e.g. shared by several starts).
     method : {"auto", "rows", "moments"}
         Residuals and Jacobian row by row, or the same sums from moments per piece of the play
-        bank (exact, and much faster on long logs); ``"auto"``: moments from
+        bank (much faster on long logs); ``"auto"``: moments from
         :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on, when the rows cut into
         at least four times fewer pieces.
     initial : (w, v), optional
-        Start from these weights instead of ``config.start`` (the result's ``start`` is then
-        ``"given"``).
+        Start from these weights instead of ``config.start`` (``start="given"``).
     raw_errors : bool
-        Score the model on the raw samples (:attr:`FitData.raw`); a caller that scores many
-        models on the same samples may do it itself.
+        Score the model on the raw samples (:attr:`FitData.raw`).
 
     Returns
     -------
     FitResult
-        Its model's provenance records the configuration, the data file hash, the
-        preprocessing, the window and the errors on the rows and on the raw samples.
+        Its model's provenance records the configuration, the data, the preprocessing, the
+        window and the errors on the rows and on the raw samples.
 
     Examples
     --------
@@ -553,9 +520,8 @@ def restart_mpi(data: FitData, fit: FitResult, config: MPIConfig, *, budget: int
     """Restart the trust region from ``fit``'s weights until a restart lowers the objective by
     less than ``tol`` (relative) or ``budget`` evaluations are spent.
 
-    On a rough objective scipy's solver stops in long shallow valleys, where a restart, with a
-    fresh trust radius, often goes on descending. The result has ``start="restarted"`` and
-    counts the evaluations of the restarts only.
+    On a rough objective the solver stops in long shallow valleys, where a fresh trust radius
+    often goes on descending. The result (``start="restarted"``) counts the restarts only.
     """
     best, used, t0 = fit, 0, time.perf_counter()
     while used < budget:
@@ -644,12 +610,10 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
                       kernel: str = "python") -> FitResult:
     """The straightforward MPI fit: the baseline and independent check for :func:`fit_mpi`.
 
-    Runs the whole model over the rows at every residual evaluation and lets
-    ``least_squares`` difference it (``jac="2-point"``), as a direct port of an ``lsqnonlin``
-    script would, with a plain-Python loop over the samples (``kernel="python"``) or
-    :func:`softact.hysteresis.operators.mpi` (``"numba"``). Meant for uncompressed rows
-    (``FitData.from_prepared(prep, compress_rows=False)``); starts, tolerances and objective
-    are those of :func:`fit_mpi`, so both reach the same optimum.
+    Runs the model (a plain-Python loop, ``kernel="python"``, or
+    :func:`softact.hysteresis.operators.mpi`, ``"numba"``) over the rows at every evaluation
+    and lets ``least_squares`` difference it, as a port of an ``lsqnonlin`` script would. Meant
+    for uncompressed rows; starts, tolerances and objective are those of :func:`fit_mpi`.
 
     Examples
     --------
@@ -744,22 +708,10 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
              provenance: dict | None = None) -> FitResult:
     """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
 
-    The fit runs on a centred and scaled variable for conditioning and is converted to
-    ascending coefficients of the raw ``x`` (:class:`~softact.hysteresis.models.PolyModel`).
-    The RMSE is in the output's unit: bar for P(H) (seed 000 prints its value in mm, although
-    P(H) returns bar).
-
-    Parameters
-    ----------
-    x, y : array_like
-        Input and output in physical units (for P(H): position, pressure).
-    input_col, output_col : str
-        Column names recorded in the model.
-    input_unit, output_unit : str, optional
-        Units recorded in the model; by default what the column names say
-        (:func:`softact.identify.units.column_unit`).
-    provenance : dict, optional
-        Data provenance to record.
+    Fitted on a centred and scaled variable, converted to ascending coefficients of ``x``. The
+    RMSE is in the output's unit: bar for P(H) (seed 000 prints it in mm, although P(H) returns
+    bar). The column names, their units (by default what the names say,
+    :func:`softact.identify.units.column_unit`) and ``provenance`` are recorded in the model.
 
     Examples
     --------

@@ -1,26 +1,17 @@
 """The grid search of seed 000 II-D: n_p x n_d x thresholds x regularisation x starts.
 
-Every fit becomes one row of a tidy table (``results.csv``), appended and flushed as soon as
-it finishes, so a killed run loses at most the fits in flight and ``resume=True`` carries on
-where it stopped (rows already present are skipped; a torn last line is discarded).
-``grid.json`` next to it records the grid and a fingerprint of the data; resuming with a
-different grid or different data is refused.
+Every fit becomes one row of ``results.csv``, appended and flushed as soon as it finishes, so
+``resume=True`` carries on where a killed run stopped (a torn last line is discarded);
+``grid.json`` records the grid and a fingerprint of the data, and resuming with others is
+refused. A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
+inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at most
+``max_zero_frac`` of its weights below ``zero_tol``), as in seed 000. The selected model is the
+candidate with the lowest RMSE on the fitted rows (seed 000's rule), or on the held-out samples
+(``validation``) when given. Random starts are capped by
+:func:`~softact.identify.fit.random_start_cap` of their configuration's convex start.
 
-A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
-inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at
-most ``max_zero_frac`` of its weights have ``|weight| < zero_tol``), as in seed 000. Each row
-also holds the fit's errors on the raw samples of the fitted window (``raw_rmse``, ``raw_max``)
-and, given held-out samples (``validation``), on those (``val_rmse``, ``val_max``). The selected
-model is the candidate with the lowest ``rmse`` on the fitted rows (seed 000's rule), or with
-the lowest validation RMSE when there are held-out samples; both selections are reported.
-
-Starts are bounded: each stops after ``max_nfev`` evaluations and a random start after
-:func:`~softact.identify.fit.random_start_cap` of its configuration's convex start.
-
-Work is spread over local processes (``jobs``) or a dask.distributed cluster (``scheduler``);
-a task is a batch of configurations (all starts of each), so that the scheduler's cost per
-task stays small beside the fits, and a batch shares play banks between configurations with
-the same play operators.
+Work runs in this process, in local processes (``jobs``) or on a dask.distributed cluster
+(``scheduler``), in batches of configurations that share their play banks.
 
 Examples
 --------
@@ -58,7 +49,7 @@ from softact.files import read_json, write_json
 from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, MPIConfig, _pieces_for, fit_mpi,
                                   parse_scheme, random_start_cap)
 from softact.identify.fitdata import FitData
-from softact.identify.scoring import RawSamples, Score, score
+from softact.identify.scoring import RawSamples, _score_outputs, score
 from softact.hysteresis.models import MPIModel, save_model
 
 __all__ = [
@@ -251,22 +242,15 @@ def _scores(model: MPIModel, data: FitData, validation: RawSamples | None):
     raw = val = rows_n = None
     if data.raw is not None:
         y = model.predict(data.raw.x)[0]
-        raw = _masked_score(y, data.raw)
+        raw = _score_outputs(y, data.raw)
         if data.rows_raw:
             rows_n = model.scaling.y_to_n(y[data.raw.mask])
         if validation is not None and validation.x.shape == data.raw.x.shape and np.array_equal(
                 validation.x, data.raw.x):
-            val = _masked_score(y, validation)
+            val = _score_outputs(y, validation)
     if validation is not None and val is None:
         val = score(model, validation)
     return raw, val, rows_n
-
-
-def _masked_score(y: np.ndarray, samples: RawSamples) -> Score:
-    err = y[samples.mask] - samples.y[samples.mask]
-    if not np.isfinite(err).all():
-        return Score(float("inf"), float("inf"), int(err.size))
-    return Score(float(np.sqrt(np.mean(err * err))), float(np.max(np.abs(err))), int(err.size))
 
 
 def _assess(model: MPIModel, data: FitData, spec: GridSpec, rows_n=None) -> tuple[float, float]:
@@ -323,12 +307,10 @@ def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = fro
                        candidate=bool(fit.success and bounded and sparse),
                        w=json.dumps(fit.model.w.tolist()), v=json.dumps(fit.model.v.tolist()))
         except Exception as exc:  # noqa: BLE001 - a failed fit is recorded and the grid goes on
-            row.update(status="failed", message=f"{type(exc).__name__}: {exc}",
-                       rmse=np.nan, rmse_n=np.nan, raw_rmse=np.nan, raw_max=np.nan,
-                       val_rmse=np.nan, val_max=np.nan, objective=np.nan, nfev=0, njev=0,
-                       time_s=time.perf_counter() - t0, method="", excursion=np.nan,
-                       bounded=False, zero_frac=np.nan, sparse=False, candidate=False, w="[]",
-                       v="[]")
+            row.update({c: np.nan for c in COLUMNS if c not in row}, status="failed",
+                       message=f"{type(exc).__name__}: {exc}", nfev=0, njev=0,
+                       time_s=time.perf_counter() - t0, method="", bounded=False, sparse=False,
+                       candidate=False, w="[]", v="[]")
         yield row
 
 
@@ -460,7 +442,7 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
                        "rows": int(data.x.size), "samples": data.n_rows}}
     if data.raw is not None:
         errors["raw"] = {"rmse": float(row["raw_rmse"]), "max": float(row["raw_max"]),
-                         **{k: v for k, v in data.raw.describe().items()}}
+                         **data.raw.describe()}
     if np.isfinite(float(row["val_rmse"])):
         errors["validation"] = {"rmse": float(row["val_rmse"]), "max": float(row["val_max"])}
     prov = {"fit": "mpi (grid search)", "config": cfg.to_dict(), "data": data.provenance,

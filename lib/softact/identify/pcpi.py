@@ -1,21 +1,12 @@
 """Identification of the polynomial-corrected PI model of the SBPSA (seed 001 §2.2-2.3).
 
 The effective pressure ``mu`` that places the tip along its workspace curve lags the valve
-pressure ``p`` by a hysteresis, modelled as a PI model with a polynomial correction (Eq. 8-9),
-
-.. math::  \\mu = H[p] = \\sum_i \\beta_i T_{\\varepsilon_i}[p] + \\sum_{j=1}^{N_p} \\omega_j p^j ,
-
-identified from a fast three-hump sine excitation (Eq. 12) by linear least squares: ``mu`` is not
-measured, so it is recovered from the tip position with the workspace inverse,
-``mu = Y^{-1}(y)`` (Eq. 3 with ``F = I``), and the play weights (kept ``>= 0``, so that the PI
-part stays invertible) and the polynomial weights are fitted to it. The model is stored in
-normalised units as a :class:`~softact.hysteresis.models.PCPIModel`: a
-:class:`~softact.hysteresis.models.PIModel` (with its :class:`~softact.hysteresis.models.Scaling`, from
-zero: 0 bar maps to 0) plus the polynomial coefficients.
-
-Its inverse (Eq. 10) is the feedback loop around Kuhnen's analytic PI inverse,
-:func:`softact.hysteresis.inverses.pcpi_inverse`, which converges under the small-gain condition and says
-whether it did.
+pressure ``p`` by a hysteresis, a PI model with a polynomial correction (Eq. 8-9),
+``mu = H[p] = sum_i beta_i T_eps_i[p] + sum_j omega_j p^j``, identified by linear least squares
+from a fast three-hump excitation (Eq. 12), ``mu`` being recovered from the tip position with
+the workspace inverse (:mod:`softact.identify.workspace`). The model is a
+:class:`~softact.hysteresis.models.PCPIModel` in normalised units (0 bar maps to 0); its
+inverse (Eq. 10) is :func:`softact.hysteresis.inverses.pcpi_inverse`.
 
 Examples
 --------
@@ -45,18 +36,9 @@ __all__ = ["PCPIFit", "fit_pcpi"]
 
 @dataclass(frozen=True)
 class PCPIFit:
-    """Result of :func:`fit_pcpi`.
-
-    Attributes
-    ----------
-    model : PCPIModel
-    rmse : float
-        RMS error of the effective pressure over the rows used (bar).
-    n_rows : int
-        Rows inside the fit mask.
-    max_loop_gain : float
-        Largest :meth:`PCPIModel.loop_gain` over the data's pressure range.
-    """
+    """Result of :func:`fit_pcpi`: the model, the RMS error of the effective pressure (bar) over
+    the rows of the fit mask, their number, and the largest :meth:`PCPIModel.loop_gain` over
+    the data's pressure range."""
 
     model: PCPIModel
     rmse: float
@@ -68,41 +50,19 @@ def fit_pcpi(p_bar, mu_bar, n_play: int = 10, n_poly: int = 2, r_max: float = 0.
              mask=None, w_min: float = 1e-3, provenance: dict | None = None) -> PCPIFit:
     """Least-squares PC-PI model (Eq. 8-9) from pressure and effective-pressure series.
 
-    Play thresholds are uniform on ``[0, r_max]`` (normalised input); play weights are bounded
-    below (``w_1 >= w_min``, the others ``>= 0``) so that the PI part is invertible; the
-    polynomial weights are free.
-
-    The linear term of Eq. 9, ``omega_1 p``, is the same function as the play with threshold 0:
-    the two weights cannot be told apart by any data, and how a solver splits their sum changes
-    the loop gain of the Eq. 10 inverse (``|Q'| / beta_1``). The fit therefore folds it into
-    ``beta_1`` (``omega_1 = 0``), the split with the smallest loop gain.
+    ``n_play`` plays with thresholds uniform on ``[0, r_max]`` (normalised), weights bounded
+    below (``w_1 >= w_min``, the others ``>= 0``) so that the PI part is invertible, and a free
+    polynomial of degree ``n_poly`` (0 or 1: a plain PI model). The linear term ``omega_1 p`` of
+    Eq. 9 is the same function as the play of threshold 0, and how a solver splits their sum
+    changes the loop gain ``|Q'| / beta_1`` of the Eq. 10 inverse: it is folded into ``beta_1``
+    (``omega_1 = 0``), the split with the smallest gain.
 
     Parameters
     ----------
     p_bar, mu_bar : array_like, shape (n,)
         Valve pressure and effective pressure, in time order (the plays need the history).
-    n_play : int
-        Number of play operators ``N_v`` (the first has threshold 0).
-    n_poly : int
-        Degree ``N_p`` of the polynomial correction (0 or 1: a plain PI model).
-    r_max : float
-        Largest threshold, normalised.
     mask : array_like of bool, optional
         Rows that enter the cost (all by default); the play states still follow every row.
-    w_min : float
-        Lower bound of the first play weight.
-    provenance : dict, optional
-
-    Examples
-    --------
-    >>> t = np.linspace(0, 6, 601)
-    >>> p = 0.15 + 0.15 * np.sin(t) * np.exp(-0.1 * t)
-    >>> truth = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.7, 0.3],
-    ...                           scaling=Scaling(0.0, p.max(), 0.0, 0.3)), q=[0.0, 0.2])
-    >>> mu, _ = truth.predict(p)
-    >>> fit = fit_pcpi(p, mu, n_play=2, n_poly=2, r_max=0.2)
-    >>> fit.rmse < 1e-9
-    True
     """
     p = np.asarray(p_bar, dtype=float).reshape(-1)
     mu = np.asarray(mu_bar, dtype=float).reshape(-1)

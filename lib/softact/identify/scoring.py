@@ -142,10 +142,12 @@ def score(model, samples: RawSamples) -> Score:
     the operators' states at the scored samples carry the log's history. Works for MPI and PI
     models (``predict(x)`` returning ``(y, state)``) and for a polynomial (``model(x)``).
     """
-    if hasattr(model, "predict"):
-        yhat = model.predict(samples.x)[0]
-    else:
-        yhat = model(samples.x)
+    return _score_outputs(model.predict(samples.x)[0] if hasattr(model, "predict")
+                          else model(samples.x), samples)
+
+
+def _score_outputs(yhat, samples: RawSamples) -> Score:
+    """:func:`score` of a model's outputs on every sample."""
     err = np.asarray(yhat, dtype=float)[samples.mask] - samples.y[samples.mask]
     if not np.isfinite(err).all():
         return Score(float("inf"), float("inf"), int(err.size))

@@ -1,15 +1,9 @@
 """The unit of a log's column: given (``--input-unit``, ``--output-unit``) or read from its name.
 
-A unit is taken from a column name only when the name says it unmistakably:
-
-* in brackets or parentheses at its end: ``P1 [kPa]``, ``Angle (deg)`` (whatever they hold);
-* as the part after the last underscore, when that part is a unit of :data:`KNOWN_UNITS`
-  (the workbook's own convention: ``p_meas_bar``, ``h_mm``). Case matters, as in SI
-  (``MPa`` is not ``mPa``).
-
-Otherwise the column has no unit: ``meas_pres_DF`` is a quantity called ``meas_pres_DF``, not
-one measured in "DF". Reports then print the numbers without a unit and say so, naming the
-option that gives it (:meth:`ColumnUnit.label`).
+A name says its unit only in brackets or parentheses at its end (``P1 [kPa]``, ``Angle (deg)``)
+or after its last underscore when that is one of :data:`KNOWN_UNITS` (``p_meas_bar``, ``h_mm``;
+case matters, as in SI). Otherwise the column has none (``meas_pres_DF`` is not measured in
+"DF"), and reports say so, naming the option that gives it (:meth:`ColumnUnit.label`).
 
 Examples
 --------
@@ -45,13 +39,7 @@ _BRACKETED = re.compile(r"^(?P<name>.*?)\s*(?:\[(?P<sq>[^\[\]]*)\]|\((?P<par>[^(
 
 
 def check_unit(text: str, option: str) -> str:
-    """A unit given on the command line, stripped; ValueError naming ``option`` if it is blank.
-
-    Examples
-    --------
-    >>> check_unit(" kPa ", "--input-unit")
-    'kPa'
-    """
+    """A unit given on the command line, stripped; ValueError naming ``option`` if it is blank."""
     unit = text.strip()
     if not unit:
         raise ValueError(f"{option}: expected a unit (e.g. kPa, deg), got {text!r}")
@@ -62,19 +50,9 @@ def check_unit(text: str, option: str) -> str:
 class ColumnUnit:
     """A column's quantity name and unit, and where the unit came from.
 
-    Attributes
-    ----------
-    column : str
-        The column name as in the log.
-    name : str
-        The quantity: the name without its unit (the whole name when it carries none).
-    unit : str
-        The unit, ``""`` when neither given nor in the name.
-    source : str
-        ``"given"`` (the option), ``"column name"``, another origin of a given unit (``"model
-        file"``) or ``""`` (no unit).
-    option : str
-        The option that gives the unit (``--input-unit``), named when there is none.
+    ``name`` is the column name without its unit; ``unit`` is ``""`` when neither given nor in
+    the name; ``source`` is ``"given"``, ``"column name"``, another origin of a given unit
+    (``"model file"``) or ``""``; ``option`` gives the unit (``--input-unit``).
     """
 
     column: str
@@ -96,22 +74,8 @@ class ColumnUnit:
 
 def column_unit(column: str, given: str | None = None, option: str = "",
                 source: str = "given") -> ColumnUnit:
-    """The unit of ``column``: ``given`` when not ``None``, else what its name says.
-
-    Parameters
-    ----------
-    column : str
-        Column name.
-    given : str, optional
-        The unit given explicitly (it overrides the name).
-    option : str
-        The option that gives the unit, for the "unit not given" note.
-    source : str
-        Where ``given`` came from, for reports (default ``"given"``).
-
-    Returns
-    -------
-    ColumnUnit
+    """The unit of ``column``: ``given`` (from ``source``) when not ``None``, else what its
+    name says; ``option`` is named in the "unit not given" note.
 
     Examples
     --------

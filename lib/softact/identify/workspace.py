@@ -1,11 +1,6 @@
 """Identification of seed 001's SBPSA: the workspace polynomials (Eq. 2) and, through them, the
 hysteresis (Eq. 8-9), from a quasi-static sweep and an excitation (§2.3).
 
-:func:`fit_workspace` fits Eq. 2 on every axis; :func:`identify_sbpsa` runs both stages: the
-workspace from the sweep (the valve pressure standing for the effective pressure ``mu``), then
-``mu = Y^{-1}(y)`` along the excitation (Eq. 3, ``F = I``) and the PC-PI fit
-(:func:`softact.identify.pcpi.fit_pcpi`) to it.
-
 Examples
 --------
 >>> import numpy as np
@@ -33,16 +28,8 @@ __all__ = ["WorkspaceFit", "fit_workspace", "SBPSAFit", "identify_sbpsa"]
 
 @dataclass(frozen=True)
 class WorkspaceFit:
-    """Result of :func:`fit_workspace`.
-
-    Attributes
-    ----------
-    model : Workspace
-    rmse : ndarray, shape (3,)
-        Root-mean-square residual per axis (mm).
-    max_error : ndarray, shape (3,)
-        Largest absolute residual per axis (mm).
-    """
+    """Result of :func:`fit_workspace`: the workspace and, per axis, the RMS and largest
+    absolute residual (mm)."""
 
     model: Workspace
     rmse: np.ndarray
@@ -62,20 +49,11 @@ def _series(x, name: str, shape_tail=()) -> np.ndarray:
 
 def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
                   provenance: dict | None = None) -> WorkspaceFit:
-    """Least-squares Eq. 2 polynomials of degree ``degree`` on every axis.
+    """Least-squares Eq. 2 polynomials of degree ``degree`` (seed 001: 5) on every axis.
 
-    Parameters
-    ----------
-    mu_bar : array_like, shape (n,)
-        Effective pressure; on a quasi-static sweep, the valve's pressure reading.
-    y_mm : array_like, shape (n, 3)
-        Tip positions ``X - O`` (Eq. 1).
-    degree : int
-        ``N_x = N_y = N_z`` (seed 001: 5).
-    n_samples : int
-        Number of sampled pairs kept for the inverse, spread over the data's pressure range.
-    provenance : dict, optional
-        Recorded in the workspace.
+    ``mu_bar`` is the effective pressure (on a quasi-static sweep, the valve's reading),
+    ``y_mm`` the tip positions ``X - O`` (Eq. 1), shape (n, 3); ``n_samples`` pairs spread over
+    the pressure range are kept for the inverse.
 
     Examples
     --------
@@ -105,25 +83,10 @@ def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
 
 @dataclass(frozen=True)
 class SBPSAFit:
-    """Result of :func:`identify_sbpsa`.
-
-    Attributes
-    ----------
-    model : SBPSAModel
-    workspace_rmse_mm : ndarray, shape (3,)
-        Eq. 2 fit residual on the quasi-static sweep, per axis.
-    hysteresis_rmse_bar : float
-        Eq. 8 fit residual of the effective pressure.
-    hysteresis_rmse_mm : ndarray, shape (3,)
-        Position error of ``Y(H[p])`` against the excitation's measured positions, per axis
-        (rows inside the workspace range).
-    mu_bar : ndarray
-        Effective pressure recovered from the excitation's positions (Eq. 3).
-    mask : ndarray of bool
-        Rows of the excitation inside the workspace's sampled range (used by the fit).
-    max_loop_gain : float
-        See :attr:`PCPIFit.max_loop_gain`.
-    """
+    """Result of :func:`identify_sbpsa`: the model; the Eq. 2 residual on the sweep per axis;
+    the Eq. 8 residual of the effective pressure; the position error of ``Y(H[p])`` on the
+    excitation per axis; the effective pressure recovered from the excitation (Eq. 3); the rows
+    inside the workspace's range (those fitted); and :attr:`PCPIFit.max_loop_gain`."""
 
     model: SBPSAModel
     workspace_rmse_mm: np.ndarray
@@ -139,20 +102,11 @@ def identify_sbpsa(sweep: TipLog, excitation: TipLog, *, degree: int = 5,
                    r_max: float = 0.4) -> SBPSAFit:
     """Seed 001 §2.3: workspace from the quasi-static sweep, hysteresis from the excitation.
 
-    Parameters
-    ----------
-    sweep : TipLog
-        Quasi-static sine sweep (Eq. 11 / 17): fits Eq. 2 against the valve's pressure reading.
-    excitation : TipLog
-        Three-hump excitation (Eq. 12): ``mu = Y^{-1}(y)`` (Eq. 3, ``F = I``), then Eq. 8-9 by
-        least squares; rows whose ``mu`` is clamped at an end of the workspace range are left
-        out of the cost.
-    degree, n_samples : int
-        Eq. 2 degree and number of sampled pairs.
-    skip_s : float
-        Leading part of the sweep left out (the approach from rest to the sweep's bias).
-    n_play, n_poly, r_max
-        See :func:`fit_pcpi`.
+    Eq. 2 is fitted on the quasi-static ``sweep`` (Eq. 11 / 17) after its first ``skip_s``
+    seconds (the approach to the sweep's bias), against the valve's pressure reading; along the
+    three-hump ``excitation`` (Eq. 12), ``mu = Y^{-1}(y)`` (Eq. 3, ``F = I``) and Eq. 8-9 by
+    least squares (:func:`fit_pcpi`), leaving out rows whose ``mu`` is clamped at an end of the
+    workspace range.
     """
     keep = sweep.t_s >= sweep.t_s[0] + skip_s
     if keep.sum() <= degree:
