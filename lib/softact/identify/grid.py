@@ -126,32 +126,13 @@ def probe_sequence(step: float = 0.01) -> np.ndarray:
 class GridSpec:
     """The grid: every combination of the settings below, ``starts`` fits each.
 
-    Attributes
-    ----------
-    n_p, n_d : tuple of int
-        Play (>= 1) and dead-zone (>= 0) operator counts. The default n_p axis is 1..31: seed
-        000's 0..30 includes ``n_p = 0``, a model that outputs 0 whatever its input, so the
-        axis is shifted by one to keep 31 values.
-    r_schemes, d_schemes : tuple of str
-        Threshold schemes (``"uniform"``, ``"power:GAMMA"``).
-    lam_play, lam_dz : tuple of float
-        Tikhonov weights; every pair is tried.
-    starts : int
-        Fits per configuration: start 0 is the convex start, starts 1, 2, ... are random with
-        seed ``1000 * seed + k``.
-    seed : int
-        Seed of the random starts.
-    band : float
-        Boundedness band, as a fraction of the normalised output range beyond each end.
-    zero_tol, max_zero_frac : float
-        Sparsity test: at most ``max_zero_frac`` of the weights with ``|w| < zero_tol``.
-    ftol, xtol, gtol : float
-        Solver tolerances (default 1e-6, as MATLAB's ``lsqnonlin``).
-    max_nfev : int or None
-        Evaluation cap per start (default :data:`~softact.identify.fit.MAX_NFEV`).
-    random_factor : float
-        A random start gets at most this many times its convex start's evaluations
-        (:func:`~softact.identify.fit.random_start_cap`).
+    The default n_p axis is 1..31: seed 000's 0..30 includes ``n_p = 0``, a model that outputs
+    0 whatever its input, so the axis is shifted by one to keep 31 values. Start 0 of each
+    configuration is the convex start, starts 1, 2, ... are random with seed ``1000 * seed +
+    k``. ``band`` is the boundedness band (a fraction of the normalised output range beyond each
+    end), ``zero_tol`` and ``max_zero_frac`` the sparsity test; the solver settings are those of
+    :class:`~softact.identify.fit.MPIConfig` and ``random_factor`` that of
+    :func:`~softact.identify.fit.random_start_cap`.
     """
 
     n_p: tuple = tuple(range(1, 32))
@@ -199,8 +180,7 @@ class GridSpec:
     @property
     def n_configs(self) -> int:
         """Number of configurations (fits divided by starts)."""
-        return (len(self.n_p) * len(self.n_d) * len(self.r_schemes) * len(self.d_schemes)
-                * len(self.lam_play) * len(self.lam_dz))
+        return len(self.tasks())
 
     @property
     def n_fits(self) -> int:
@@ -385,14 +365,8 @@ _BOOL = {"true": True, "false": False}
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
-    """Read ``results.csv`` into a DataFrame (a torn last line is ignored).
-
-    Raises
-    ------
-    ValueError
-        If the header is not :data:`COLUMNS` or a complete row has the wrong number of fields
-        (naming the file and row).
-    """
+    """Read ``results.csv`` into a DataFrame (a torn last line is ignored); ValueError, naming
+    the file and row, on a header that is not :data:`COLUMNS` or a row of another length."""
     path = Path(path)
     text = path.read_text()
     if text and not text.endswith("\n"):
@@ -455,29 +429,10 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
 
 @dataclass
 class GridResult:
-    """Outcome of :func:`grid_search`.
-
-    Attributes
-    ----------
-    table : pandas.DataFrame
-        Every fit of the grid (earlier runs included), in grid order.
-    best : pandas.Series or None
-        The selected row (lowest RMSE among candidates, by the rule ``by``).
-    model : MPIModel or None
-        The selected model (also written to ``best_model.json``).
-    out_dir : Path
-        Folder with ``results.csv``, ``grid.json``, ``best_model.json``.
-    n_new, n_skipped : int
-        Fits run now, and fits found done and skipped.
-    time_s : float
-        Wall time of this run.
-    workers : str
-        Where the fits ran.
-    by : str
-        Selection rule of ``best``: ``"train"`` or ``"validation"``.
-    best_train : pandas.Series or None
-        The row seed 000's rule selects (lowest RMSE on the fitted rows).
-    """
+    """Outcome of :func:`grid_search`: every fit of the grid (earlier runs included) in grid
+    order, the selected row and its model (also in ``best_model.json``), the output folder, the
+    fits run now and those found done, the wall time, where the fits ran, the selection rule
+    (``"train"`` or ``"validation"``) and the row seed 000's rule (train RMSE) selects."""
 
     table: pd.DataFrame
     best: pd.Series | None
@@ -524,37 +479,23 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
 
     Parameters
     ----------
-    data : FitData
-        Rows to fit (compressed staircase rows, or raw samples).
-    spec : GridSpec
-        The grid.
     out_dir : path
-        Output folder (created): ``results.csv``, ``grid.json``, ``best_model.json`` (and
-        ``best_train_model.json``, seed 000's selection, when ``validation`` is given).
+        Output folder: ``results.csv``, ``grid.json``, ``best_model.json`` (and
+        ``best_train_model.json``, seed 000's selection, with ``validation``).
     resume : bool
-        Continue an interrupted run in ``out_dir``: fits already in ``results.csv`` are skipped.
-        Without it, an ``out_dir`` that already holds results is refused.
+        Continue an interrupted run: fits already in ``results.csv`` are skipped. Without it, an
+        ``out_dir`` that already holds results is refused.
     jobs : int
-        Local worker processes (1: run in this process, writing each fit as it finishes).
-        Workers are started with the ``spawn`` method, so a script calling this with
-        ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
+        Local worker processes (1: this process). They are spawned, so a script calling this
+        with ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
     scheduler : str or distributed.Client, optional
-        A dask.distributed scheduler address (or a connected client): run the tasks there
-        (``jobs`` is then ignored).
-    progress : bool
-        Show a tqdm progress bar.
+        Run the tasks on this dask.distributed scheduler (``jobs`` is then ignored).
     max_in_flight : int, optional
         Tasks submitted ahead of the results (default four per worker).
     validation : RawSamples, optional
-        Held-out raw samples: every fit is scored on them and the selected model is the
-        candidate with the lowest validation RMSE.
+        Held-out raw samples: every fit is scored on them, and they select the model.
     batch : int, optional
-        Configurations per task sent to a worker (default: enough for about
-        :data:`TASKS_PER_WORKER` tasks per worker); rows of a task are written when it returns.
-
-    Returns
-    -------
-    GridResult
+        Configurations per task (default: about :data:`TASKS_PER_WORKER` tasks per worker).
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected >= 1, got {jobs!r}")

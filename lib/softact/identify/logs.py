@@ -50,22 +50,9 @@ def file_sha256(path: str | Path) -> str:
 
 @dataclass(frozen=True)
 class Log:
-    """A validated input-output log: time, input, output and an optional step (command) signal.
-
-    Attributes
-    ----------
-    t, x, y : ndarray, shape (n,)
-        Time (s, strictly increasing), model input (e.g. pressure) and output (e.g. position).
-    step : ndarray or None
-        Signal whose changes mark the steps for the ``"settle"`` transient test (e.g. the
-        commanded pressure); ``None`` to use ``x``.
-    time_col, input_col, output_col, step_col : str
-        Column names; ``step_col`` is ``None`` without a step signal.
-    source, sha256 : str
-        File the log came from (or ``"<arrays>"``) and its digest (empty for arrays).
-    input_unit, output_unit : ColumnUnit
-        Given, or read from the column names (:func:`softact.identify.units.column_unit`).
-    """
+    """A validated input-output log: time (s, strictly increasing), input, output and an
+    optional step (command) signal whose changes mark the steps for transient exclusion; the
+    column names, the source file (or ``"<arrays>"``) and its digest, and the units."""
 
     t: np.ndarray
     x: np.ndarray
@@ -157,24 +144,11 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
              output_unit: str | None = None) -> Log:
     """Read and validate an input-output log from a CSV file with a header row.
 
-    Parameters
-    ----------
-    input_col, output_col, time_col : str
-        Columns of the model input, the model output and time (s).
-    input_unit, output_unit : str, optional
-        Units (``--input-unit``, ``--output-unit``); by default read from the column names
-        when they carry one (``p_meas_bar``, ``P1 [kPa]``, ``Angle (deg)``), else none.
-    step_col : str or None
-        Column of the step (command) signal for transient exclusion; ``"auto"`` uses
-        ``p_cmd_bar`` when the file has it, ``None`` uses none.
-    min_rows : int
-        Fewest data rows accepted.
-
-    Raises
-    ------
-    MissingFileError, DataError
-        A missing file; a missing column, an empty, non-numeric or non-finite cell, time not
-        strictly increasing, too few rows or a constant input.
+    ``step_col`` is the step (command) signal for transient exclusion (``"auto"``: ``p_cmd_bar``
+    when the file has it); units are by default read from the column names
+    (:mod:`softact.identify.units`). Raises :class:`~softact.errors.MissingFileError` or
+    :class:`~softact.errors.DataError` (a missing column, an unusable cell, time not strictly
+    increasing, too few rows, a constant input).
 
     Examples
     --------

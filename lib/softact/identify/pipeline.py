@@ -1,15 +1,10 @@
 """From a log to fit data: excitation, preprocessing, fit window and held-out samples.
 
-:func:`prepare_fits` reads what a fit needs from one log: the fit window (``fit_from``,
-``fit_to``; the operators' history is run in from the first sample either way), held-out raw
-samples (a second log, or the last part of this one cut at a turning point) and the
-preprocessing *options* to try. With ``excitation="auto"`` and no preprocessing setting given,
-a continuous excitation gets one option (every raw sample); a dwell staircase gets two, seed
-000's preprocessing and every raw sample, because the guess must be checked: a model fitted to
-held dwell levels can be far off on the samples as recorded (input noise shifts the extrema the
-operators remember), so :func:`choose_preprocessing` fits both and keeps the one with the lower
-RMSE on the raw samples of the window. ``excitation="staircase"`` or ``"continuous"`` (or any
-explicit setting) gives exactly one option.
+With ``excitation="auto"`` and no preprocessing setting given, a dwell staircase gets two
+preprocessing options, seed 000's and every raw sample, because a model fitted to held dwell
+levels can be far off on the samples as recorded (input noise shifts the extrema the operators
+remember): :func:`choose_preprocessing` keeps the one with the lower RMSE on the raw samples of
+the window. Any other case gets exactly one option.
 
 Examples
 --------
@@ -43,19 +38,8 @@ LABELS = {"staircase": "seed 000 staircase preprocessing", "continuous": "every 
 
 @dataclass(frozen=True)
 class Option:
-    """One preprocessing to fit with.
-
-    Attributes
-    ----------
-    label : str
-    config : PreprocessConfig
-    prep : Prepared or None
-        The preprocessed log (``None`` when preprocessing failed).
-    data : FitData or None
-        The rows of the fit window, with history and raw samples.
-    error : str
-        Why preprocessing failed ("" when it did not).
-    """
+    """One preprocessing to fit with: the preprocessed log and the rows of the fit window, or
+    (both ``None``) why preprocessing failed."""
 
     label: str
     config: PreprocessConfig
@@ -74,27 +58,10 @@ class Option:
 
 @dataclass(frozen=True)
 class FitPlan:
-    """What :func:`prepare_fits` found.
-
-    Attributes
-    ----------
-    log : Log
-    excitation : Excitation or None
-        The detected excitation (``None`` when ``excitation`` was given).
-    kind : str
-        The excitation the preprocessing follows.
-    reason : str
-        Why these options.
-    options : list of Option
-    window : (float or None, float or None)
-        The fit window (seconds).
-    validation : RawSamples or None
-        Held-out samples.
-    cut_s : float or None
-        Where ``validate_last`` cut the log.
-    check : bool
-        Whether the options are compared on the raw samples (auto on a staircase).
-    """
+    """What :func:`prepare_fits` found: the detected excitation (``None`` when given), the
+    kind the preprocessing follows and why, the options, the fit window (s), the held-out
+    samples, where ``validate_last`` cut the log, and whether the options are compared on the
+    raw samples."""
 
     log: Log
     excitation: Excitation | None
@@ -128,28 +95,23 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
 
     Parameters
     ----------
-    log : Log
     excitation : {"auto", "staircase", "continuous"}
-        The kind of excitation, or ``"auto"`` to detect it (:func:`~softact.preprocess.
-        detect_excitation`).
+        The kind of excitation, or ``"auto"`` to detect it.
     settings : dict, optional
-        Preprocessing settings given explicitly (``PreprocessConfig`` fields, e.g. from
-        command-line flags); they apply on top of the excitation's preprocessing, and then only
-        that one is tried.
+        ``PreprocessConfig`` fields given explicitly (e.g. command-line flags), on top of the
+        excitation's preprocessing; then only that one is tried.
     fit_from, fit_to : float, optional
-        Fit window in the log's time (s); the operators' states still run in from the first
-        sample.
+        Fit window (s); the operators' states still run in from the first sample.
     validate : Log, optional
-        A second log to score every model on (from its first sample).
+        A second log to score every model on.
     validate_last : float, optional
-        Hold out the last part of the window, this fraction of it, cut at the input's turning
-        point nearest to it (:func:`~softact.identify.scoring.validation_cut`).
+        Hold out this fraction of the window at its end, cut at the input's nearest turning
+        point (:func:`~softact.identify.scoring.validation_cut`).
 
     Raises
     ------
     ValueError
-        On a bad excitation value, an empty window, both ``validate`` and ``validate_last``, or
-        (with one option) a preprocessing failure, naming the flags that fit.
+        Naming the flags that fit.
     """
     if excitation not in EXCITATIONS:
         raise ValueError(f"--excitation: expected one of {', '.join(EXCITATIONS)}, got "

@@ -1,15 +1,10 @@
 """Preprocessing of hysteresis logs for identification (seed 000 II-D).
 
 :func:`preprocess` takes a log (:mod:`softact.identify.logs`) through transient exclusion,
-smoothing, uniform resampling, an optional input hold and min-max normalisation; :func:`compress`
-then collapses the steady states for rate-independent models.
-
-Seed 000's preprocessing assumes a dwell staircase: the input is held at each level until it
-settles. A continuous excitation (sine, modulated sine, random walk) has no dwells, so transient
-exclusion would leave nothing. :func:`detect_excitation` tells the two apart and
-:meth:`PreprocessConfig.for_excitation` gives the preprocessing of each: seed 000's (the
-defaults) or every raw sample as it is. Failures name the command-line flag or ``--excitation``
-value that fits the data.
+smoothing, uniform resampling, an optional input hold and min-max normalisation. Seed 000's
+preprocessing (the defaults) assumes a dwell staircase; a continuous excitation has no dwells,
+so :func:`detect_excitation` tells the two apart and a continuous one keeps every raw sample.
+Failures name the command-line flag or ``--excitation`` value that fits the data.
 
 Steady-state compression is exact. A rate-independent model (play, PI, MPI) has one output
 ``f_g(theta)`` on a run ``g`` of ``n_g`` equal consecutive inputs (the play update
@@ -102,21 +97,9 @@ def _covered(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Excitation:
-    """What :func:`detect_excitation` found.
-
-    Attributes
-    ----------
-    kind : {"staircase", "continuous"}
-    reason : str
-        One sentence with the evidence.
-    dwell_fraction : float
-        Share of the samples inside dwells (holds or steady windows of at least ``min_dwell_s``).
-    n_dwells : int
-    median_dwell_s : float
-        Median dwell duration (0 without dwells).
-    source : str
-        Column the decision was made on.
-    """
+    """What :func:`detect_excitation` found: ``"staircase"`` or ``"continuous"``, one sentence
+    with the evidence, the share of the samples in dwells, their number and median duration (0
+    without), and the column the decision was made on."""
 
     kind: str
     reason: str
@@ -437,25 +420,10 @@ def _smooth(values: np.ndarray, window: int, method: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Prepared:
-    """A preprocessed log, ready to fit.
-
-    Attributes
-    ----------
-    t, x, y : ndarray
-        Processed samples in physical units (time on the uniform clock when resampled).
-    segment : ndarray of int
-        Steady segment of each sample (0, 1, ...).
-    xn, yn : ndarray
-        The same, min-max normalised to [0, 1] (seed 000 Eq. 2) with :attr:`scaling`.
-    scaling : softact.hysteresis.models.Scaling
-    kept : ndarray of bool
-        Which raw samples survived the transient test.
-    config : PreprocessConfig
-    log : Log
-        The raw log.
-    excitation : Excitation or None
-        The detected excitation when the settings were chosen by it.
-    """
+    """A preprocessed log: samples in physical units, their steady segment (0, 1, ...), the
+    same min-max normalised (seed 000 Eq. 2) with ``scaling``, which raw samples survived the
+    transient test, the settings, the raw log, and the detected excitation when the settings
+    were chosen by it."""
 
     t: np.ndarray
     x: np.ndarray
@@ -509,14 +477,9 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
     """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
 
     Without ``config``, the preprocessing of ``excitation`` (``"staircase"``, ``"continuous"``,
-    or ``"auto"``: detected by :func:`detect_excitation` and recorded in
-    :attr:`Prepared.excitation`).
-
-    Raises
-    ------
-    ValueError
-        If fewer than :data:`MIN_ROWS` samples survive or the kept input is constant; the
-        message names the flags (or ``--excitation`` value) that fit the data.
+    or ``"auto"``: detected, and recorded in :attr:`Prepared.excitation`). Raises ValueError,
+    naming the flags that fit, if fewer than :data:`MIN_ROWS` samples survive or the kept
+    input is constant.
 
     Examples
     --------
@@ -581,23 +544,9 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
 
 @dataclass(frozen=True)
 class Compressed:
-    """Steady-state compressed rows (see the module docstring for the exactness proof).
-
-    Attributes
-    ----------
-    x, y : ndarray, shape (m,)
-        One input per run of equal consecutive inputs, and the run's mean output.
-    count : ndarray of int, shape (m,)
-        Run lengths ``n_g``.
-    weight : ndarray, shape (m,)
-        Residual weights ``sqrt(n_g)``.
-    start : ndarray of int, shape (m,)
-        Index of each run's first sample in the uncompressed series.
-    offset : float
-        ``C = sum_g sum_k (y_k - ybar_g)^2``: uncompressed objective minus compressed objective.
-    n_rows : int
-        Number of uncompressed rows.
-    """
+    """Steady-state compressed rows (module docstring): per run of equal consecutive inputs,
+    the input, the mean output, the run length ``n_g``, the weight ``sqrt(n_g)`` and the index
+    of its first sample; the offset ``C`` and the number of uncompressed rows."""
 
     x: np.ndarray
     y: np.ndarray
@@ -611,14 +560,8 @@ class Compressed:
 def compress(x, y, count=None) -> Compressed:
     """Collapse runs of equal consecutive inputs into one row weighted by ``sqrt(count)``.
 
-    Parameters
-    ----------
-    x, y : array_like, shape (n,)
-        Input and output series (for exact collapsing the input must repeat exactly, e.g.
-        ``Prepared.xn`` with ``hold_input=True``).
-    count : array_like of int, shape (n,), optional
-        Multiplicity of each sample (default 1); a sample of count 0 still moves the model's
-        state but is not scored.
+    ``count`` is each sample's multiplicity (default 1): a sample of count 0 still moves the
+    model's state but is not scored.
 
     Examples
     --------

@@ -1,11 +1,9 @@
 """Errors on the raw samples of a log, fit windows and held-out validation splits.
 
-A fit runs on preprocessed rows (seed 000: transients out, smoothed, resampled, held, compressed);
-what a user sees of a model is how it predicts the log as recorded. :class:`RawSamples` holds a
-log's raw input from its first sample (so the operators' history is run in) and which samples are
-scored; :func:`score` runs a model over it and returns the RMSE and largest error there in the
-output's physical units. :func:`turning_points` finds the input's reversals and
-:func:`validation_cut` the one to split a log at for held-out validation.
+A fit runs on preprocessed rows, but what a user sees of a model is how it predicts the log as
+recorded: :func:`score` runs a model over a log's raw input from its first sample (so the
+operators' history is run in) and returns its errors on the scored samples, in the output's
+physical units.
 
 Examples
 --------
@@ -57,17 +55,8 @@ def window_mask(t: np.ndarray, window: tuple[float | None, float | None] | None)
 
 @dataclass(frozen=True)
 class RawSamples:
-    """A log's raw samples from the first one, with the scored ones marked.
-
-    Attributes
-    ----------
-    t, x, y : ndarray
-        Time, physical input and output of every sample of the log.
-    mask : ndarray of bool
-        Samples whose error is scored (the operators see all of them).
-    label : str
-        What the scored samples are (for messages and provenance).
-    """
+    """A log's raw samples (time, physical input and output) from the first one, with the
+    scored ones marked in ``mask`` and ``label`` saying what they are."""
 
     t: np.ndarray
     x: np.ndarray
@@ -136,12 +125,8 @@ class Score:
 
 
 def score(model, samples: RawSamples) -> Score:
-    """RMSE and largest absolute error of ``model`` over the scored samples.
-
-    The model runs over the whole input from the first sample (from the demagnetised state), so
-    the operators' states at the scored samples carry the log's history. Works for MPI and PI
-    models (``predict(x)`` returning ``(y, state)``) and for a polynomial (``model(x)``).
-    """
+    """RMSE and largest absolute error of ``model`` (MPI, PI: ``predict(x)``; polynomial:
+    ``model(x)``) over the scored samples, run from the demagnetised state at the first."""
     return _score_outputs(model.predict(samples.x)[0] if hasattr(model, "predict")
                           else model(samples.x), samples)
 
@@ -155,12 +140,9 @@ def _score_outputs(yhat, samples: RawSamples) -> Score:
 
 
 def turning_points(x, threshold: float | None = None) -> np.ndarray:
-    """Indices of the input's reversals: extrema it moves away from by more than ``threshold``.
-
-    ``threshold`` defaults to the larger of ten times the input's noise and 2 % of its range,
-    so noise on a dwell or a ramp makes no reversal. The returned index is the extreme sample of
-    each excursion (not the last one, which is still open).
-    """
+    """Indices of the input's reversals: extrema it moves away from by more than ``threshold``
+    (by default the larger of ten times its noise and 2 % of its range); the last, still open
+    excursion is not one."""
     x = np.asarray(x, dtype=float)
     if x.size < 3:
         return np.zeros(0, dtype=np.int64)
@@ -188,15 +170,8 @@ def turning_points(x, threshold: float | None = None) -> np.ndarray:
 
 def validation_cut(t, x, fraction: float, *, start: float | None = None) -> float:
     """Time to split a log at for held-out validation: the input's turning point nearest to
-    leaving the last ``fraction`` of the log (after ``start``) for validation.
-
-    Raises
-    ------
-    ValueError
-        If ``fraction`` is not in (0, 1), or no turning point leaves at least
-        :data:`~softact.identify.preprocess.MIN_ROWS` samples on either side (naming the flags to use
-        instead).
-    """
+    leaving the last ``fraction`` of the log (after ``start``) for validation, with at least
+    :data:`~softact.identify.logs.MIN_ROWS` samples on either side."""
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"--validate-last: expected a fraction in (0, 1), got {fraction!r}")
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
