@@ -8,17 +8,6 @@ play-bank matrix ``P`` (``z = P w``) is computed once per fit. On steady-state c
 ``sqrt(C)``) or on moments per piece of the play bank (:mod:`softact.identify.moments`) the
 solver sees exactly the uncompressed cost, gradient and Gauss-Newton matrix.
 :func:`fit_mpi_reference` is the straightforward port, the baseline and an independent check.
-
-Examples
---------
->>> import numpy as np
->>> from softact.hysteresis import operators as ops
->>> x = np.concatenate([np.linspace(0, 1, 30), np.linspace(1, 0, 30)])
->>> y, _ = ops.mpi(x, [0.0, 0.3], [0.6, 0.4], [0.0, 0.5], [0.1, 0.5])
->>> data = FitData.from_arrays(x, y)
->>> fit = fit_mpi(data, MPIConfig(r=(0.0, 0.3), d=(0.0, 0.5), lam_play=0.0, lam_dz=0.0))
->>> fit.status, fit.rmse_n < 1e-8
-('converged', True)
 """
 
 from __future__ import annotations
@@ -108,30 +97,13 @@ def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
 class FitResult:
     """Outcome of one fit.
 
-    Attributes
-    ----------
-    model : PolyModel, PIModel or MPIModel
-        The fitted model (for an unconverged MPI fit: the last iterate).
-    rmse, rmse_n : float
-        Root-mean-square error in output units (mm for position, bar for P(H)), and normalised.
-    objective : float
-        Seed 000 Eq. 5 over the uncompressed rows: squared errors plus Tikhonov terms.
-    nfev, njev : int
-        Residual and Jacobian evaluations (iterations of the trust-region loop).
-    time_s : float
-        Wall time of the fit.
-    status : str
-        ``"converged"``, ``"max_nfev"`` (iteration cap reached) or ``"failed"``.
-    message : str
-        Solver message.
-    start : str
-        ``"convex"``, ``"random"``, ``"continuation"``, ``"given"`` (weights passed in),
-        ``"restarted"`` (:func:`restart_mpi`) or ``"linear"`` (closed form).
-    raw : Score or None
-        RMSE and largest error over the raw samples of the fitted window (physical units), when
-        the data carry them (:attr:`FitData.raw`).
-    method : str
-        How the least-squares sums were formed: ``"rows"``, ``"moments"`` or ``"linear"``.
+    ``model`` is the fitted model (for an unconverged MPI fit, the last iterate); ``rmse`` is in
+    output units (mm for position, bar for P(H)), ``rmse_n`` normalised; ``objective`` is Eq. 5
+    over the uncompressed rows; ``status`` is ``"converged"``, ``"max_nfev"`` (cap reached) or
+    ``"failed"``; ``start`` is ``"convex"``, ``"random"``, ``"continuation"``, ``"given"``,
+    ``"restarted"`` or ``"linear"`` (closed form); ``raw`` holds the errors on the raw samples
+    of the window (:attr:`FitData.raw`); ``method`` says how the sums were formed: ``"rows"``,
+    ``"moments"`` or ``"linear"``.
     """
 
     model: object
@@ -163,27 +135,13 @@ class FitResult:
 class MPIConfig:
     """Settings of one MPI fit (recorded in the model's provenance).
 
-    Attributes
-    ----------
-    n_p, n_d : int
-        Numbers of play (>= 1) and dead-zone (>= 0) operators.
-    r_scheme, d_scheme : str
-        Threshold schemes (:func:`thresholds`), ignored where ``r`` / ``d`` are given.
-    r, d : tuple of float, optional
-        User-given thresholds (normalised; they set ``n_p`` / ``n_d``).
-    lam_play, lam_dz : float
-        Tikhonov weights of Eq. 5 (the data term is a sum over uncompressed rows).
-    start : {"convex", "random", "continuation"}
-        Convex: PI weights by linear least squares, then dead-zone weights by linear least
-        squares on the PI output. Random: seeded. Continuation: the convex start of a heavily
-        regularised problem, refitted with the Tikhonov weights divided by ten each time down
-        to ``lam_play``/``lam_dz`` (a deterministic way out of the convex start's basin).
-    seed : int
-        Seed of the random start.
-    ftol, xtol, gtol : float
-        ``least_squares`` tolerances (default 1e-6, those of MATLAB's ``lsqnonlin``).
-    max_nfev : int or None
-        Evaluation cap of the start (``None``: scipy's default, 100 per parameter).
+    ``n_p`` plays (>= 1) and ``n_d`` dead-zones (>= 0) with thresholds of the schemes
+    (:func:`thresholds`) or given in ``r``, ``d``; the Tikhonov weights of Eq. 5; the start:
+    ``"convex"`` (PI weights by linear least squares, then dead-zone weights on the PI output),
+    ``"random"`` (seeded by ``seed``) or ``"continuation"`` (the convex start of a heavily
+    regularised problem, refitted with the Tikhonov weights divided by ten each time down to
+    ``lam_play``/``lam_dz``); the ``least_squares`` tolerances (1e-6, as MATLAB's
+    ``lsqnonlin``) and the evaluation cap (``None``: scipy's default).
     """
 
     n_p: int = 28
@@ -406,26 +364,14 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
             initial: tuple | None = None, raw_errors: bool = True) -> FitResult:
     """Fit an MPI model (seed 000 Eq. 3 and 5), with one BLAS thread (small matrices).
 
-    Parameters
-    ----------
-    play_matrix, groups : optional
-        :meth:`FitData.play_matrix` and :func:`~softact.identify.moments.play_groups` for
-        ``config``'s thresholds, when already computed (e.g. shared by several starts).
-    method : {"auto", "rows", "moments"}
-        Residuals and Jacobian row by row, or the same sums from moments per piece of the play
-        bank (much faster on long logs); ``"auto"``: moments from
-        :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on, when the rows cut into
-        at least four times fewer pieces.
-    initial : (w, v), optional
-        Start from these weights instead of ``config.start`` (``start="given"``).
-    raw_errors : bool
-        Score the model on the raw samples (:attr:`FitData.raw`).
-
-    Returns
-    -------
-    FitResult
-        Its model's provenance records the configuration, the data, the preprocessing, the
-        window and the errors on the rows and on the raw samples.
+    ``play_matrix`` and ``groups`` (:meth:`FitData.play_matrix`,
+    :func:`~softact.identify.moments.play_groups`) may be passed when already computed.
+    ``method`` sums residuals and Jacobian row by row (``"rows"``) or from moments per piece of
+    the play bank (``"moments"``, much faster on long logs); ``"auto"`` takes moments from
+    :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on when the rows cut into at
+    least four times fewer pieces. ``initial = (w, v)`` starts from these weights
+    (``start="given"``); ``raw_errors`` scores the model on :attr:`FitData.raw`. The model's
+    provenance records the configuration, the data and the errors.
 
     Examples
     --------
@@ -543,12 +489,10 @@ def fit_mpi_starts(data: FitData, config: MPIConfig, starts: int = 2, *, seed: i
                    continuation: bool = False, restarts: bool = False) -> list[FitResult]:
     """The convex start, then ``starts - 1`` others, with bounded cost.
 
-    Start ``k`` uses ``config`` with ``start="convex"`` (``k = 0``), ``"continuation"``
-    (``k = 1`` when ``continuation``) or ``"random"`` and seed ``1000 * seed + k``; every start
-    stops after ``config.max_nfev`` evaluations and every later one after
-    :func:`random_start_cap` of the convex start's (status ``"max_nfev"``). With ``restarts``,
-    the best start is restarted (:func:`restart_mpi`) within the same cap, and the result
-    appended.
+    Start ``k`` is ``"convex"`` (``k = 0``), ``"continuation"`` (``k = 1`` when
+    ``continuation``) or ``"random"`` with seed ``1000 * seed + k``, capped after the first by
+    :func:`random_start_cap`. With ``restarts``, the best start is restarted
+    (:func:`restart_mpi`) within the same cap and the result appended.
 
     Examples
     --------
@@ -655,18 +599,9 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
 
 def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, r=None,
            lam: float = 0.0, nonneg: bool = False) -> FitResult:
-    """Fit a PI model by (regularised, optionally non-negative) linear least squares.
-
-    Parameters
-    ----------
-    data : FitData
-    n_p : int
-        Number of play operators, with thresholds of ``r_scheme`` (:func:`thresholds`); or
-        the thresholds ``r`` themselves.
-    lam : float
-        Tikhonov weight on ``||w||^2``.
-    nonneg : bool
-        Constrain the weights to ``w >= 0`` (a monotone, invertible PI model).
+    """Fit a PI model by linear least squares, with a Tikhonov weight ``lam`` on ``||w||^2``
+    and, with ``nonneg``, ``w >= 0`` (a monotone, invertible model). The plays have the
+    thresholds ``r``, or ``n_p`` of ``r_scheme`` (:func:`thresholds`).
 
     Examples
     --------

@@ -1,9 +1,6 @@
-"""The rows a fit runs on: normalised, steady-state compressed, with their history.
-
-:class:`FitData` holds the rows of a fit window (from a preprocessed log or from arrays), the
-operators' history before the window and the raw samples of the window, on which every fit
-also reports its errors (:mod:`softact.identify.scoring`).
-"""
+"""The rows a fit runs on (:class:`FitData`): normalised, steady-state compressed, with the
+operators' history before the fit window and the raw samples of the window, on which every fit
+also reports its errors (:mod:`softact.identify.scoring`)."""
 
 from __future__ import annotations
 
@@ -24,28 +21,11 @@ __all__ = ["FitData"]
 class FitData:
     """Normalised rows to fit, optionally steady-state compressed.
 
-    Attributes
-    ----------
-    x, y : ndarray, shape (m,)
-        Normalised input and (run-mean) output rows, in time order.
-    weight : ndarray, shape (m,)
-        Residual weights ``sqrt(count)`` (ones when uncompressed).
-    count : ndarray of int, shape (m,)
-        Uncompressed rows behind each row.
-    offset : float
-        Compression offset ``C`` (sum of squares of the outputs about their run means).
-    scaling : Scaling
-        Physical ranges, to de-normalise errors and models.
-    provenance : dict
-        Data file, hash, columns and preprocessing settings.
-    history : ndarray
-        Normalised input before the first row, run through the operators to give their states
-        at the first row (empty: the demagnetised state).
-    raw : RawSamples or None
-        The raw log with the fitted window marked, for the error on the raw samples.
-    rows_raw : bool
-        The rows are the raw samples of the window as recorded (runs of equal inputs
-        compressed), so the model's outputs on them are its outputs on those samples.
+    ``x``, ``y`` are the input and (run-mean) output rows in time order, ``weight`` their
+    residual weights ``sqrt(count)``, ``count`` the uncompressed rows behind each, ``offset``
+    the compression offset ``C``; ``scaling`` de-normalises. ``history`` is the normalised input
+    before the first row (empty: the demagnetised state), ``raw`` the raw log with the window
+    marked; ``rows_raw`` says the rows are the raw samples of the window as recorded.
 
     Examples
     --------

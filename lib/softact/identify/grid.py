@@ -1,17 +1,11 @@
 """The grid search of seed 000 II-D: n_p x n_d x thresholds x regularisation x starts.
 
-Every fit becomes one row of ``results.csv``, appended and flushed as soon as it finishes, so
-``resume=True`` carries on where a killed run stopped (a torn last line is discarded);
-``grid.json`` records the grid and a fingerprint of the data, and resuming with others is
-refused. A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
-inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at most
-``max_zero_frac`` of its weights below ``zero_tol``), as in seed 000. The selected model is the
-candidate with the lowest RMSE on the fitted rows (seed 000's rule), or on the held-out samples
-(``validation``) when given. Random starts are capped by
-:func:`~softact.identify.fit.random_start_cap` of their configuration's convex start.
-
-Work runs in this process, in local processes (``jobs``) or on a dask.distributed cluster
-(``scheduler``), in batches of configurations that share their play banks.
+Every fit becomes a row of ``results.csv``, flushed as soon as it finishes, so ``resume=True``
+carries on where a killed run stopped; ``grid.json`` records the grid and the data's
+fingerprint. A fit is a *candidate* when it converged, is *bounded* (its normalised prediction
+stays inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse*,
+as in seed 000; the selected model is the candidate with the lowest RMSE on the fitted rows, or
+on held-out samples. Work runs here, in local processes or on a dask.distributed cluster.
 
 Examples
 --------

@@ -1,29 +1,20 @@
 """Exact MPI least squares on long logs from per-piece moments of the play bank.
 
-With the thresholds fixed, each play operator at each sample is the identity (``r = 0``),
-*follows* the input's current extremum ``u`` (output ``u_k - sigma r``, ``sigma = +1`` on a
-rising branch, ``-1`` on a falling one) or is *stuck* at a constant. In a *piece*, a run of rows
-in which every operator keeps its state, each row of the play bank is affine in two drivers,
-``P_k = a + e x_k + c u_k`` (``e, c`` in ``{0, 1}^n_p``), so the PI output
-``z_k = zeta_0 + zeta_1 x_k + zeta_2 u_k`` with ``zeta = [a, e, c]^T w`` costs three numbers per
-piece. The dead-zones make the MPI output ``y_k = gamma_b z_k - beta_b`` linear in ``z_k`` within
-each *bucket* ``b`` of the sorted thresholds ``d``. The cost, the gradient ``J^T f`` and the
-Gauss-Newton matrix ``J^T J`` are then sums over (piece, bucket) of per-piece matrices times
-weighted moments of ``(1, x, u, t)``: a rank-3 update per piece instead of a rank-1 update per
-sample.
+With the thresholds fixed, each play operator is at each sample the identity, *follows* the
+input's current extremum ``u`` (output ``u_k -+ r``) or is *stuck*. In a *piece*, a run of rows
+in which every operator keeps its state, the play bank is affine in two drivers,
+``P_k = a + e x_k + c u_k``, so the PI output ``z_k = zeta . (1, x_k, u_k)`` with
+``zeta = [a, e, c]^T w`` costs three numbers per piece; the MPI output is linear in ``z`` within
+each *bucket* of the sorted dead-zone thresholds. The cost, ``J^T f`` and ``J^T J`` are then sums
+over (piece, bucket) of per-piece matrices times weighted moments of ``(1, x, u, t)``. To find
+which rows of a piece lie in which bucket, a piece is cut into *parts* along which ``z`` is
+monotone up to a known spread (an *ascent* in time order, a *flat* part sorted by the input);
+runs of rows in one bucket are found by bisection and summed from running moments, and only
+rows near a threshold one by one. Nothing is approximated.
 
-To find which rows of a piece lie in which bucket without visiting them, a piece is cut into
-*parts* along which ``z`` moves monotonically up to a small known spread: an *ascent* keeps its
-rows in time order (``u`` monotone, ``x - u`` bounded), a *flat* part holds its rows sorted by
-the input. Within a part, a run of rows whose bound on ``z`` lies in one bucket is found by
-bisection and summed from the part's running moments; only rows close to a threshold are summed
-one by one. Nothing is approximated.
-
-``least_squares`` wants residuals and a Jacobian, but any ``(f_c, J_c)`` with the same
-``J^T J``, ``J^T f`` and ``|f|^2`` drives its trust-region iteration exactly as the raw rows
-would. :class:`MomentProblem` uses ``f_c = (sqrt(F), 0, ..., 0)`` and
-``J_c = [g^T / sqrt(F); K]`` with ``K^T K = J^T J - g g^T / F`` (positive semi-definite by
-Cauchy-Schwarz): ``n + 1`` rows whatever the number of samples.
+``least_squares`` sees ``f_c = (sqrt(F), 0, ..., 0)`` and ``J_c = [g^T / sqrt(F); K]`` with
+``K^T K = J^T J - g g^T / F`` (:class:`MomentProblem`): the same ``|f|^2``, ``J^T f`` and
+``J^T J``, so the same trust-region iteration, in ``n + 1`` rows whatever the number of samples.
 
 Examples
 --------
@@ -111,27 +102,22 @@ def _subdivide(u, x, new, follows, min_flat):
         while e < m and not new[e]:
             e += 1
         firsts.append(len(starts))
-        if not follows[k]:  # z depends on the input alone: one flat part
-            order[k:e] = order[k:e][np.argsort(x[k:e], kind="mergesort")]
-            starts.append(k)
-            kinds.append(_FLAT)
-        else:
-            j = k
-            open_ascent = False
-            while j < e:
-                run = j + 1
-                while run < e and u[run] == u[j]:
-                    run += 1
-                if run - j >= min_flat:
-                    order[j:run] = order[j:run][np.argsort(x[j:run], kind="mergesort")]
-                    starts.append(j)
-                    kinds.append(_FLAT)
-                    open_ascent = False
-                elif not open_ascent:
-                    starts.append(j)
-                    kinds.append(_ASCENT)
-                    open_ascent = True
-                j = run
+        j = k
+        open_ascent = False
+        while j < e:
+            run = j + 1 if follows[k] else e  # z depends on the input alone: one flat part
+            while run < e and u[run] == u[j]:
+                run += 1
+            if run - j >= min_flat or not follows[k]:
+                order[j:run] = order[j:run][np.argsort(x[j:run], kind="mergesort")]
+                starts.append(j)
+                kinds.append(_FLAT)
+                open_ascent = False
+            elif not open_ascent:
+                starts.append(j)
+                kinds.append(_ASCENT)
+                open_ascent = True
+            j = run
         k = e
     starts.append(m)
     firsts.append(len(starts) - 1)
@@ -225,34 +211,24 @@ class PlayGroups:
     ----------
     r : ndarray
         Play thresholds.
-    order : ndarray of int, shape (m,)
-        Fit row of each stored row.
-    start : ndarray of int, shape (G + 1,)
-        First stored row of each part (and the number of rows last).
-    kind : ndarray of int8, shape (G,)
-        0 ascent (rows in time order), 1 flat (rows sorted by the input).
-    first : ndarray of int, shape (n_pieces + 1,)
-        First part of each piece (and ``G`` last).
-    Q : ndarray, shape (n_pieces, n_p, 3)
-        Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)``.
-    mean : ndarray, shape (n_pieces, 3)
-        Weighted means ``(xbar, ubar, tbar)`` per piece.
-    Mp : ndarray, shape (n_pieces, 4, 4)
-        Per piece, ``sum_k omega_k^2 phi_k phi_k^T`` with ``phi = (1, x', u', t - tbar)``.
-    M : ndarray, shape (G, 4, 4)
-        The same per part.
-    box : ndarray, shape (G, 4)
-        Ranges ``(x'_min, x'_max, u'_min, u'_max)`` per part.
+    order, start, kind, first : ndarray
+        Fit row of each stored row; first stored row of each part (the number of rows last);
+        kind of each part (0 ascent, rows in time order; 1 flat, rows sorted by the input);
+        first part of each piece (the number of parts last).
+    Q, mean : ndarray, shape (n_pieces, n_p, 3), (n_pieces, 3)
+        Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)`` and the weighted means
+        ``(xbar, ubar, tbar)``.
+    Mp, M : ndarray, shape (n_pieces, 4, 4), (parts, 4, 4)
+        Per piece and per part, ``sum_k omega_k^2 phi_k phi_k^T``, ``phi = (1, x', u', t - tbar)``.
+    box, emin, emax, mono : ndarray
+        Per part: ranges ``(x'_min, x'_max, u'_min, u'_max)``; the range of what its driver
+        leaves out of ``z`` (``x' - u'`` for an ascent, ``u'`` for a flat part); whether the
+        driver (``u'``, or ``x'`` for a flat part) is monotone along the rows.
     xc, uc, t, w2 : ndarray, shape (m,)
         Per stored row: centred input and extremum, target, squared residual weight.
-    pfx : ndarray, shape (m + G, 10)
+    pfx : ndarray, shape (m + parts, 10)
         Per part, running sums of the moments from its first row (part ``g``'s rows start at
         ``start[g] + g``, with a row of zeros).
-    emin, emax : ndarray, shape (G,)
-        Per part, the range of what its driver leaves out of ``z``: ``x' - u'`` for an
-        ascent, ``u'`` for a flat part.
-    mono : ndarray of bool, shape (G,)
-        Whether the driver (``u'``, or ``x'`` for a flat part) is monotone along the rows.
     """
 
     r: np.ndarray

@@ -59,10 +59,8 @@ def _mad_noise(signal: np.ndarray, order: int) -> float:
 
 
 def noise_level(signal) -> float:
-    """Robust estimate of white sensor noise: ``1.4826 * MAD(diff(signal)) / sqrt(2)``.
-
-    Steps and slow drifts hardly affect it, since most first differences of a staircase
-    log are noise only.
+    """Robust estimate of white sensor noise, ``1.4826 * MAD(diff(signal)) / sqrt(2)``, which
+    steps and slow drifts hardly affect.
 
     Examples
     --------
@@ -137,12 +135,10 @@ def detect_excitation(log: Log, *, min_dwell_s: float = 1.0, min_fraction: float
                       min_dwells: int = 3) -> Excitation:
     """Tell a dwell staircase from continuous excitation (sine, modulated sine, random walk).
 
-    With a command (step) column, a dwell is a run of equal commands lasting at least
-    ``min_dwell_s`` (and 5 samples). Without one, it is a window of at least ``min_dwell_s``
-    (and 5 samples) where the measured input is a straight line within its noise (estimated
-    from second differences, so that a smooth signal does not inflate it) and nearly level.
-    The log is a staircase when dwells cover at least ``min_fraction`` of the samples in at
-    least ``min_dwells`` dwells.
+    A dwell (at least ``min_dwell_s`` and 5 samples) is a run of equal commands, or without a
+    command column a window where the measured input is level within its noise (estimated from
+    second differences). A staircase has at least ``min_fraction`` of its samples in at least
+    ``min_dwells`` dwells.
 
     Examples
     --------
@@ -201,35 +197,22 @@ class PreprocessConfig:
     Attributes
     ----------
     transient : {"settle", "variance", "none"}
-        Transient exclusion. ``"settle"``: every step starts a window of ``settle_s`` seconds
-        whose samples are dropped; steps are changes of the command column when the log has
-        one, else changes of the measured input by more than ``step_min`` within ``window_s``
-        (a pressure rising through a pneumatic lag keeps restarting the window until it has
-        settled, and the window then also reaches ``window_s`` back, to where the change may
-        have begun). ``"variance"``: a sample is kept when the standard deviations of input and
-        output over the trailing ``window_s`` seconds are below ``max_std_x``, ``max_std_y``.
-        ``"none"`` keeps everything.
-    settle_s : float
-        ``"settle"``: seconds dropped after each step (including the step sample).
-    step_min : float or None
-        ``"settle"``: smallest change of the step signal that counts as a step (in its units).
-        ``None``: any change of a command column; ``4 sqrt(2)`` times :func:`noise_level` of
-        the measured input when there is no command column.
-    window_s : float
-        ``"variance"``: length of the trailing window; ``"settle"`` without a command column:
-        the span over which the input's change is measured.
-    max_std_x, max_std_y : float or None
-        ``"variance"`` thresholds; ``None`` for three times :func:`noise_level` of the signal.
-    smooth : {"mean", "median", "none"}
-        Centred moving filter applied within each steady segment (never across a transient).
-    smooth_window : int
-        Filter length in samples (odd; shortened at segment ends).
+        ``"settle"``: each step starts a window of ``settle_s`` seconds whose samples are
+        dropped; steps are changes of the command column, else changes of the measured input
+        by more than ``step_min`` (default ``4 sqrt(2)`` :func:`noise_level`) within
+        ``window_s``, the window then also reaching ``window_s`` back. ``"variance"``: a
+        sample is kept when the standard deviations of input and output over the trailing
+        ``window_s`` are below ``max_std_x``, ``max_std_y`` (default three times
+        :func:`noise_level`). ``"none"`` keeps everything.
+    smooth, smooth_window : str, int
+        Centred moving ``"mean"``, ``"median"`` or ``"none"`` of an odd number of samples,
+        within each steady segment (shortened at its ends).
     rate_hz : float or None
-        Resample every segment onto one uniform clock of this rate (linear interpolation);
-        ``None`` keeps the samples as they are.
+        Resample every segment onto one uniform clock (linear interpolation); ``None`` keeps
+        the samples as they are.
     hold_input : bool
         Replace the input within each steady segment by the mean of its raw samples, so that
-        :func:`compress` collapses the dwell. Needs transient exclusion.
+        :func:`compress` collapses the dwell.
     min_segment : int
         Steady segments shorter than this many samples are dropped.
     """
