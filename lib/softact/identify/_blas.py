@@ -1,11 +1,8 @@
 """One BLAS thread while fitting.
 
-The fits factor small dense matrices (a few hundred rows, up to ~60 columns) hundreds of
-times; a multi-threaded OpenBLAS spends more time waking its threads than computing, and on a
-loaded machine an SVD that takes 1 ms single-threaded can take 10 ms or more. This module
-sets the thread count of the OpenBLAS libraries bundled with numpy and scipy to one for the
-duration of a ``with`` block and restores it afterwards (what ``threadpoolctl`` does, for the
-two libraries this project ships with); elsewhere it does nothing.
+The fits factor small dense matrices hundreds of times, where a multi-threaded OpenBLAS spends
+more time waking its threads than computing. This sets the OpenBLAS libraries bundled with numpy
+and scipy to one thread for a ``with`` block (what ``threadpoolctl`` does, for these two).
 
 Examples
 --------

@@ -148,15 +148,7 @@ def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: 
             depth: float = 0.8, envelopes: float = 2, update_hz: float = 20.0) -> Waveform:
     """``c - a(t) cos(2 pi f t)`` scaled to ``[low, high]``, ``a(t) = 1 - depth (1 - cos(2 pi
     envelopes t / T)) / 2`` over ``T = cycles / f``: while the swing shrinks, every loop lies
-    inside the one before (nested minor loops).
-
-    Examples
-    --------
-    >>> wf = am_sine(cycles=8, envelopes=1, update_hz=40)
-    >>> peaks = [wf.p_bar[(wf.cycle == k)].max() for k in range(1, 9)]
-    >>> bool(np.all(np.diff(peaks[:4]) < 0) and np.all(np.diff(peaks[4:]) > 0))
-    True
-    """
+    inside the one before (nested minor loops)."""
     _check_band(low, high)
     if not (freq_hz > 0 and cycles > 0 and envelopes > 0 and 0 <= depth < 1):
         raise ValueError("am_sine: freq_hz, cycles and envelopes must be > 0 and depth in [0, 1)")

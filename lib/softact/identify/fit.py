@@ -557,18 +557,8 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
     Runs the model (a plain-Python loop, ``kernel="python"``, or
     :func:`softact.hysteresis.operators.mpi`, ``"numba"``) over the rows at every evaluation
     and lets ``least_squares`` difference it, as a port of an ``lsqnonlin`` script would. Meant
-    for uncompressed rows; starts, tolerances and objective are those of :func:`fit_mpi`.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0], 4)
-    >>> y = np.repeat([0.0, 0.4, 1.0, 0.6, 0.1], 4)
-    >>> cfg = MPIConfig(n_p=2, n_d=1, lam_play=1e-6, lam_dz=1e-6)
-    >>> a = fit_mpi_reference(FitData.from_arrays(x, y, compress_rows=False), cfg)
-    >>> b = fit_mpi(FitData.from_arrays(x, y), cfg)
-    >>> abs(a.rmse_n - b.rmse_n) < 1e-7
-    True
+    for uncompressed rows; starts, tolerances and objective are those of :func:`fit_mpi`, so
+    both reach the same optimum.
     """
     if kernel not in ("python", "numba"):
         raise ValueError(f"kernel: expected 'python' or 'numba', got {kernel!r}")

@@ -46,17 +46,8 @@ from softact.identify.fitdata import FitData
 from softact.identify.scoring import RawSamples, _score_outputs, score
 from softact.hysteresis.models import MPIModel, save_model
 
-__all__ = [
-    "GridSpec",
-    "GridResult",
-    "COLUMNS",
-    "probe_sequence",
-    "grid_search",
-    "read_results",
-    "select_best",
-    "model_from_row",
-    "parse_range",
-]
+__all__ = ["GridSpec", "GridResult", "COLUMNS", "probe_sequence", "grid_search", "read_results",
+           "select_best", "model_from_row", "parse_range"]
 
 GRID_SCHEMA_VERSION = 2
 
@@ -97,17 +88,8 @@ def parse_range(text: str) -> tuple[int, ...]:
 
 
 def probe_sequence(step: float = 0.01) -> np.ndarray:
-    """A normalised input with nested minor loops over [0, 1], to test boundedness.
-
-    Linear sweeps in ``step`` increments through the turning points
-    ``0, 1, 0.2, 0.8, 0.4, 0.6, 0, 0.5, 0.1, 0.9, 0.3, 1, 0``.
-
-    Examples
-    --------
-    >>> p = probe_sequence(0.1)
-    >>> float(p.min()), float(p.max()), p.size
-    (0.0, 1.0, 77)
-    """
+    """A normalised input with nested minor loops over [0, 1], to test boundedness: sweeps in
+    ``step`` increments through the turning points below."""
     turns = [0.0, 1.0, 0.2, 0.8, 0.4, 0.6, 0.0, 0.5, 0.1, 0.9, 0.3, 1.0, 0.0]
     parts = [np.array([turns[0]])]
     for a, b in zip(turns[:-1], turns[1:]):

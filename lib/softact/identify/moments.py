@@ -293,19 +293,9 @@ class PlayGroups:
 
 
 def play_groups(P, x, t, weight, r, *, min_flat: int = MIN_FLAT) -> PlayGroups:
-    """Cut fit rows into pieces of constant operator states, and those into parts.
-
-    Parameters
-    ----------
-    P : ndarray, shape (m, n_p)
-        Play bank of the rows (from the state the history left).
-    x, t, weight : ndarray, shape (m,)
-        Normalised input, target and residual weight of each row.
-    r : ndarray, shape (n_p,)
-        The thresholds of ``P``.
-    min_flat : int
-        Shortest run of one extremum summed in input order.
-    """
+    """Cut fit rows (play bank ``P`` of thresholds ``r``; normalised input, target and
+    residual weight per row) into pieces of constant operator states, and those into parts;
+    a run of at least ``min_flat`` rows of one extremum is summed in input order."""
     P = np.ascontiguousarray(P, dtype=np.float64)
     # writable copies whatever the caller's flags: one compiled kernel for models' read-only
     # thresholds and callers' own arrays
@@ -617,19 +607,9 @@ def _assemble(groups: PlayGroups, d, v, sums, act):
 
 
 class MomentProblem:
-    """Eq. 5 through the pieces: ``n + 1`` compact residuals and their Jacobian for
-    ``least_squares`` (see the module docstring), data and Tikhonov terms together.
-
-    Parameters
-    ----------
-    groups : PlayGroups
-    d : ndarray
-        Dead-zone thresholds (sorted, distinct).
-    lam_play, lam_dz : float
-        Tikhonov weights.
-    offset : float
-        Constant added to the data cost (the steady-state compression offset).
-    """
+    """Eq. 5 through the pieces (sorted, distinct dead-zone thresholds ``d``, Tikhonov weights,
+    the compression offset): ``n + 1`` compact residuals and their Jacobian for
+    ``least_squares`` (see the module docstring)."""
 
     def __init__(self, groups: PlayGroups, d: np.ndarray, lam_play: float, lam_dz: float,
                  offset: float = 0.0):

@@ -93,25 +93,12 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
                  validate: Log | None = None, validate_last: float | None = None) -> FitPlan:
     """The fit window, held-out samples and preprocessing options for one log.
 
-    Parameters
-    ----------
-    excitation : {"auto", "staircase", "continuous"}
-        The kind of excitation, or ``"auto"`` to detect it.
-    settings : dict, optional
-        ``PreprocessConfig`` fields given explicitly (e.g. command-line flags), on top of the
-        excitation's preprocessing; then only that one is tried.
-    fit_from, fit_to : float, optional
-        Fit window (s); the operators' states still run in from the first sample.
-    validate : Log, optional
-        A second log to score every model on.
-    validate_last : float, optional
-        Hold out this fraction of the window at its end, cut at the input's nearest turning
-        point (:func:`~softact.identify.scoring.validation_cut`).
-
-    Raises
-    ------
-    ValueError
-        Naming the flags that fit.
+    ``excitation`` is a kind or ``"auto"`` (detected); ``settings`` are ``PreprocessConfig``
+    fields given explicitly (e.g. command-line flags), on top of its preprocessing, and then
+    only that one is tried. The window ``fit_from``, ``fit_to`` (s) keeps the operators' history
+    from the first sample. Held out are a second log ``validate``, or the last ``validate_last``
+    of the window cut at a turning point (:func:`~softact.identify.scoring.validation_cut`).
+    ValueError messages name the flags that fit.
     """
     if excitation not in EXCITATIONS:
         raise ValueError(f"--excitation: expected one of {', '.join(EXCITATIONS)}, got "

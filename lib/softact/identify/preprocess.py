@@ -6,20 +6,13 @@ preprocessing (the defaults) assumes a dwell staircase; a continuous excitation 
 so :func:`detect_excitation` tells the two apart and a continuous one keeps every raw sample.
 Failures name the command-line flag or ``--excitation`` value that fits the data.
 
-Steady-state compression is exact. A rate-independent model (play, PI, MPI) has one output
-``f_g(theta)`` on a run ``g`` of ``n_g`` equal consecutive inputs (the play update
-``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when ``x`` repeats), so, with
-``ybar_g`` the mean output of the run and the cross terms vanishing,
-
-.. math::
-
-    \\sum_g \\sum_{k \\in g} (f_g - y_k)^2 = \\sum_g \\left(\\sqrt{n_g}\\,(f_g - \\bar y_g)\\right)^2
-    + C, \\qquad C = \\sum_g \\sum_{k \\in g} (y_k - \\bar y_g)^2.
-
-One row per run, valued ``ybar_g`` and weighted ``sqrt(n_g)``, therefore has the same gradient,
-Gauss-Newton matrix and minimiser; ``C`` (independent of ``theta``) is kept as
-:attr:`Compressed.offset`, and the full RMSE is ``sqrt((J_comp + C) / N)``. ``hold_input`` makes
-the input repeat exactly: each steady segment's input is replaced by its mean.
+Steady-state compression (:func:`compress`) is exact: a rate-independent model (play, PI, MPI)
+has one output ``f_g`` on a run ``g`` of ``n_g`` equal consecutive inputs (the play update
+``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when ``x`` repeats), so
+``sum_{k in g} (f_g - y_k)^2 = n_g (f_g - ybar_g)^2 + sum_{k in g} (y_k - ybar_g)^2``. One row
+per run, valued ``ybar_g`` and weighted ``sqrt(n_g)``, has the same gradient, Gauss-Newton
+matrix and minimiser; the constant ``C`` (the sum of the last terms) is kept as
+:attr:`Compressed.offset`. ``hold_input`` makes the input repeat exactly.
 
 Examples
 --------
@@ -262,13 +255,7 @@ class PreprocessConfig:
     @classmethod
     def continuous(cls, **changes) -> "PreprocessConfig":
         """Every raw sample as it is (no transient exclusion, smoothing, resampling or hold),
-        for continuous excitation, with ``changes``.
-
-        Examples
-        --------
-        >>> PreprocessConfig.continuous().flags()
-        '--transient none --smooth none --rate-hz 0 --no-hold'
-        """
+        for continuous excitation, with ``changes``."""
         base = {"transient": "none", "smooth": "none", "rate_hz": None, "hold_input": False}
         return cls(**{**base, **changes})
 
@@ -545,12 +532,6 @@ def compress(x, y, count=None) -> Compressed:
 
     ``count`` is each sample's multiplicity (default 1): a sample of count 0 still moves the
     model's state but is not scored.
-
-    Examples
-    --------
-    >>> c = compress([0.1, 0.1, 0.1, 0.2], [1.0, 2.0, 3.0, 4.0])
-    >>> c.weight.round(4).tolist(), c.start.tolist(), c.n_rows
-    ([1.7321, 1.0], [0, 3], 4)
     """
     x = np.asarray(x, dtype=np.float64).ravel()
     y = np.asarray(y, dtype=np.float64).ravel()

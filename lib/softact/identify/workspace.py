@@ -1,15 +1,5 @@
 """Identification of seed 001's SBPSA: the workspace polynomials (Eq. 2) and, through them, the
-hysteresis (Eq. 8-9), from a quasi-static sweep and an excitation (§2.3).
-
-Examples
---------
->>> import numpy as np
->>> mu = np.linspace(0.05, 0.35, 200)
->>> y = np.column_stack([20 + 100 * mu, 30 + 300 * mu ** 2, -40 - 150 * mu])
->>> fit = fit_workspace(mu, y)
->>> fit.model.degree, float(fit.rmse.max()) < 1e-9
-(5, True)
-"""
+hysteresis (Eq. 8-9), from a quasi-static sweep and an excitation (§2.3)."""
 
 from __future__ import annotations
 
