@@ -1,13 +1,8 @@
-"""Identification: logs, preprocessing, excitation, every fit (P(H), PI, MPI, PC-PI, workspace)
-and the grid search.
-
-``logs`` reads and validates logs (``units``: the units of their columns), ``preprocess``
-preprocesses them, ``excitation`` makes the input sequences, ``fitdata`` holds the rows a fit
-runs on, ``fit`` the single fits of seed 000, ``moments`` the exact moment sums for long logs,
-``scoring`` errors on raw samples and validation splits, ``pipeline`` the choice of
-preprocessing, window and held-out samples, ``grid`` the grid search, and ``pcpi`` and
-``workspace`` seed 001's PC-PI and workspace fits. The public names of the fits, the grid and
-the pipeline are re-exported here.
+"""Identification: logs (``logs``, ``units``), preprocessing (``preprocess``), input sequences
+(``excitation``), the rows a fit runs on (``fitdata``), seed 000's fits (``fit``, ``moments`` for
+long logs), errors on raw samples (``scoring``), the choice of preprocessing and window
+(``pipeline``), the grid search (``grid``) and seed 001's fits (``pcpi``, ``workspace``). The
+public names of the fits, the grid and the pipeline are re-exported here.
 """
 
 from softact.identify import fit as _fit

@@ -3,11 +3,6 @@
 The fits factor small dense matrices hundreds of times, where a multi-threaded OpenBLAS spends
 more time waking its threads than computing. This sets the OpenBLAS libraries bundled with numpy
 and scipy to one thread for a ``with`` block (what ``threadpoolctl`` does, for these two).
-
-Examples
---------
->>> with single_thread_blas():
-...     pass
 """
 
 from __future__ import annotations

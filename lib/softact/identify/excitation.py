@@ -10,10 +10,8 @@ three-hump excitation of Eq. 12 (:func:`three_sine`).
 Examples
 --------
 >>> st = staircase(loops=(0.01,), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
->>> st.p_bar.tolist(), st.t_s.tolist()
-([0.0, 0.005, 0.01, 0.01, 0.005, 0.0], [0.0, 5.0, 10.0, 15.0, 20.0, 25.0])
->>> st.duration_s
-30.0
+>>> st.p_bar.tolist(), st.t_s.tolist(), st.duration_s
+([0.0, 0.005, 0.01, 0.01, 0.005, 0.0], [0.0, 5.0, 10.0, 15.0, 20.0, 25.0], 30.0)
 >>> wf = sine(low=0.0, high=0.2, freq_hz=0.5, cycles=1, update_hz=4)
 >>> wf.p_bar.round(3).tolist()
 [0.0, 0.029, 0.1, 0.171, 0.2, 0.171, 0.1, 0.029]

@@ -375,12 +375,10 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
 
     Examples
     --------
-    >>> import numpy as np
     >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0, 0.7, 0.2], 5)
-    >>> y = np.concatenate([[0.0] * 5, [0.4] * 5, [1.0] * 5, [0.6] * 5, [0.1] * 5,
-    ...                     [0.65] * 5, [0.3] * 5])
-    >>> fit = fit_mpi(FitData.from_arrays(x, y), MPIConfig(n_p=3, n_d=2, lam_play=1e-6,
-    ...                                                    lam_dz=1e-6))
+    >>> y = np.repeat([0.0, 0.4, 1.0, 0.6, 0.1, 0.65, 0.3], 5)
+    >>> cfg = MPIConfig(n_p=3, n_d=2, lam_play=1e-6, lam_dz=1e-6)
+    >>> fit = fit_mpi(FitData.from_arrays(x, y), cfg)
     >>> fit.status, fit.model.n_p, round(fit.rmse_n, 2)
     ('converged', 3, 0.02)
     """
@@ -466,8 +464,8 @@ def restart_mpi(data: FitData, fit: FitResult, config: MPIConfig, *, budget: int
     """Restart the trust region from ``fit``'s weights until a restart lowers the objective by
     less than ``tol`` (relative) or ``budget`` evaluations are spent.
 
-    On a rough objective the solver stops in long shallow valleys, where a fresh trust radius
-    often goes on descending. The result (``start="restarted"``) counts the restarts only.
+    A fresh trust radius often goes on descending a long shallow valley. The result
+    (``start="restarted"``) counts the restarts only.
     """
     best, used, t0 = fit, 0, time.perf_counter()
     while used < budget:
@@ -496,7 +494,6 @@ def fit_mpi_starts(data: FitData, config: MPIConfig, starts: int = 2, *, seed: i
 
     Examples
     --------
-    >>> import numpy as np
     >>> x = np.repeat([0.0, 0.5, 1.0, 0.5, 0.0, 0.7, 0.2], 5)
     >>> y = np.repeat([0.0, 0.4, 1.0, 0.6, 0.1, 0.65, 0.3], 5)
     >>> fits = fit_mpi_starts(FitData.from_arrays(x, y), MPIConfig(n_p=3, n_d=2), 3)
@@ -595,7 +592,6 @@ def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, 
 
     Examples
     --------
-    >>> import numpy as np
     >>> from softact.hysteresis import operators as ops
     >>> x = np.concatenate([np.linspace(0, 1, 20), np.linspace(1, 0, 20)])
     >>> y, _ = ops.pi(x, [0.0, 0.25, 0.5], [0.5, 0.3, 0.2])
@@ -640,7 +636,6 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
 
     Examples
     --------
-    >>> import numpy as np
     >>> h = np.linspace(3, 25, 50)
     >>> fit = fit_poly(h, 0.01 + 0.002 * h + 1e-4 * h**2, degree=2)
     >>> fit.model.coef.round(6).tolist(), fit.rmse < 1e-12

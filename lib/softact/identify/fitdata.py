@@ -74,11 +74,8 @@ class FitData:
     def from_arrays(cls, xn, yn, scaling: Scaling | None = None, *, compress_rows: bool = True,
                     provenance: dict | None = None, mask=None, history=None,
                     raw: RawSamples | None = None) -> "FitData":
-        """Rows from normalised arrays (compressed unless ``compress_rows=False``).
-
-        ``mask`` (boolean per row) scores only some rows: the others still drive the operators
-        but weigh nothing. ``history`` is the normalised input before the first row.
-        """
+        """Rows from normalised arrays (compressed unless ``compress_rows=False``); rows out of
+        ``mask`` still drive the operators but weigh nothing."""
         scaling = Scaling.identity() if scaling is None else scaling
         xn = np.asarray(xn, dtype=np.float64).ravel()
         yn = np.asarray(yn, dtype=np.float64).ravel()
@@ -91,23 +88,19 @@ class FitData:
         if cnt is not None and cnt.shape != xn.shape:
             raise ValueError(f"mask: {cnt.size} values for {xn.size} rows")
         c = compress(xn, yn, count=cnt)  # validates lengths and finiteness either way
-        extra = {"history": hist, "raw": raw}
         if compress_rows:
-            return cls(c.x, c.y, c.weight, c.count, c.offset, scaling, dict(provenance or {}),
-                       **extra)
-        ones = np.ones(xn.size, dtype=np.int64) if cnt is None else cnt
-        return cls(xn.copy(), yn.copy(), ones.astype(np.float64), ones, 0.0, scaling,
-                   dict(provenance or {}), **extra)
+            rows = (c.x, c.y, c.weight, c.count, c.offset)
+        else:
+            ones = np.ones(xn.size, dtype=np.int64) if cnt is None else cnt
+            rows = (xn.copy(), yn.copy(), ones.astype(np.float64), ones, 0.0)
+        return cls(*rows, scaling, dict(provenance or {}), hist, raw)
 
     @classmethod
     def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True,
                       window: tuple[float | None, float | None] | None = None) -> "FitData":
-        """Rows from :func:`softact.identify.preprocess.preprocess` output.
-
-        ``window = (fit_from, fit_to)`` (seconds, either ``None``) fits only the rows in it: the
-        rows before it become the history, and the scaling is that of the window's rows. The
-        raw samples of the window are kept for :attr:`raw`.
-        """
+        """Rows from :func:`softact.identify.preprocess.preprocess` output; with ``window =
+        (fit_from, fit_to)`` (s, either ``None``) only those in it, the rows before it becoming
+        the history and the window's rows setting the scaling."""
         provenance = prep.provenance()
         xn, yn, scaling, history = prep.xn, prep.yn, prep.scaling, None
         if window is None or window == (None, None):

@@ -103,12 +103,10 @@ class GridSpec:
     """The grid: every combination of the settings below, ``starts`` fits each.
 
     The default n_p axis is 1..31: seed 000's 0..30 includes ``n_p = 0``, a model that outputs
-    0 whatever its input, so the axis is shifted by one to keep 31 values. Start 0 of each
-    configuration is the convex start, starts 1, 2, ... are random with seed ``1000 * seed +
-    k``. ``band`` is the boundedness band (a fraction of the normalised output range beyond each
-    end), ``zero_tol`` and ``max_zero_frac`` the sparsity test; the solver settings are those of
-    :class:`~softact.identify.fit.MPIConfig` and ``random_factor`` that of
-    :func:`~softact.identify.fit.random_start_cap`.
+    0 whatever its input. Start 0 of a configuration is convex, the others random with seed
+    ``1000 * seed + k``. ``band`` is the boundedness band (beyond each end of the normalised
+    output range), ``zero_tol`` and ``max_zero_frac`` the sparsity test; the other settings are
+    :class:`~softact.identify.fit.MPIConfig`'s and :func:`~softact.identify.fit.random_start_cap`'s.
     """
 
     n_p: tuple = tuple(range(1, 32))
@@ -466,12 +464,11 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
         with ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
     scheduler : str or distributed.Client, optional
         Run the tasks on this dask.distributed scheduler (``jobs`` is then ignored).
-    max_in_flight : int, optional
-        Tasks submitted ahead of the results (default four per worker).
     validation : RawSamples, optional
         Held-out raw samples: every fit is scored on them, and they select the model.
-    batch : int, optional
-        Configurations per task (default: about :data:`TASKS_PER_WORKER` tasks per worker).
+    max_in_flight, batch : int, optional
+        Tasks submitted ahead of the results (default four per worker) and configurations per
+        task (default: about :data:`TASKS_PER_WORKER` tasks per worker).
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected >= 1, got {jobs!r}")

@@ -207,28 +207,17 @@ class PlayGroups:
     """The rows of a fit cut into pieces of constant operator states, and those into parts
     (see the module docstring).
 
-    Attributes
-    ----------
-    r : ndarray
-        Play thresholds.
-    order, start, kind, first : ndarray
-        Fit row of each stored row; first stored row of each part (the number of rows last);
-        kind of each part (0 ascent, rows in time order; 1 flat, rows sorted by the input);
-        first part of each piece (the number of parts last).
-    Q, mean : ndarray, shape (n_pieces, n_p, 3), (n_pieces, 3)
-        Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)`` and the weighted means
-        ``(xbar, ubar, tbar)``.
-    Mp, M : ndarray, shape (n_pieces, 4, 4), (parts, 4, 4)
-        Per piece and per part, ``sum_k omega_k^2 phi_k phi_k^T``, ``phi = (1, x', u', t - tbar)``.
-    box, emin, emax, mono : ndarray
-        Per part: ranges ``(x'_min, x'_max, u'_min, u'_max)``; the range of what its driver
-        leaves out of ``z`` (``x' - u'`` for an ascent, ``u'`` for a flat part); whether the
-        driver (``u'``, or ``x'`` for a flat part) is monotone along the rows.
-    xc, uc, t, w2 : ndarray, shape (m,)
-        Per stored row: centred input and extremum, target, squared residual weight.
-    pfx : ndarray, shape (m + parts, 10)
-        Per part, running sums of the moments from its first row (part ``g``'s rows start at
-        ``start[g] + g``, with a row of zeros).
+    ``r`` holds the play thresholds; ``order`` the fit row of each stored row; ``start`` the
+    first stored row of each part, ``kind`` its kind (0 ascent, rows in time order; 1 flat,
+    rows sorted by the input) and ``first`` the first part of each piece (each ending with the
+    count). Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)`` with the weighted means
+    ``mean = (xbar, ubar, tbar)``; ``Mp`` (per piece) and ``M`` (per part) hold
+    ``sum_k omega_k^2 phi_k phi_k^T``, ``phi = (1, x', u', t - tbar)``. Per part, ``box`` holds
+    the ranges of ``x'`` and ``u'``, ``emin``, ``emax`` the range of what its driver leaves out
+    of ``z`` (``x' - u'`` for an ascent, ``u'`` for a flat part) and ``mono`` whether the driver
+    is monotone; ``pfx`` its running sums of the moments (part ``g``'s from row
+    ``start[g] + g``, a row of zeros first). Per stored row: the centred input and extremum
+    ``xc``, ``uc``, the target ``t`` and the squared weight ``w2``.
     """
 
     r: np.ndarray

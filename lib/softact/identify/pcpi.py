@@ -55,14 +55,8 @@ def fit_pcpi(p_bar, mu_bar, n_play: int = 10, n_poly: int = 2, r_max: float = 0.
     polynomial of degree ``n_poly`` (0 or 1: a plain PI model). The linear term ``omega_1 p`` of
     Eq. 9 is the same function as the play of threshold 0, and how a solver splits their sum
     changes the loop gain ``|Q'| / beta_1`` of the Eq. 10 inverse: it is folded into ``beta_1``
-    (``omega_1 = 0``), the split with the smallest gain.
-
-    Parameters
-    ----------
-    p_bar, mu_bar : array_like, shape (n,)
-        Valve pressure and effective pressure, in time order (the plays need the history).
-    mask : array_like of bool, optional
-        Rows that enter the cost (all by default); the play states still follow every row.
+    (``omega_1 = 0``), the split with the smallest gain. ``p_bar`` and ``mu_bar`` are in time
+    order; only the rows of ``mask`` (all by default) enter the cost.
     """
     p = np.asarray(p_bar, dtype=float).reshape(-1)
     mu = np.asarray(mu_bar, dtype=float).reshape(-1)

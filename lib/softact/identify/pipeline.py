@@ -111,8 +111,7 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
     if span.sum() < 2:
         raise ValueError(f"{log.source}: no samples between --fit-from {fit_from} and --fit-to "
                          f"{fit_to} (the log spans {log.t[0]:.6g} to {log.t[-1]:.6g} s)")
-    cut = None
-    validation = None
+    cut = validation = None
     if validate_last is not None:
         idx = np.flatnonzero(span)
         cut = validation_cut(log.t[idx], log.x[idx], validate_last)
@@ -127,13 +126,9 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
                                                          f"{validate.source}")
     window = (fit_from, fit_to)
     settings = dict(settings or {})
-    found = None
-    if excitation == "auto":
-        found = detect_excitation(log)
-        kind = found.kind
-        reason = found.reason
-    else:
-        kind, reason = excitation, f"--excitation {excitation}"
+    found = detect_excitation(log) if excitation == "auto" else None
+    kind = found.kind if found else excitation
+    reason = found.reason if found else f"--excitation {excitation}"
     check = excitation == "auto" and kind == "staircase" and not settings
     if check:
         pairs = [("staircase", PreprocessConfig.staircase()),
@@ -150,12 +145,8 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
 
 
 def choose_preprocessing(setup: FitPlan, fit) -> tuple[Option, list[tuple[Option, object]], str]:
-    """Fit every usable option with ``fit(data) -> FitResult`` and keep the one with the lowest
-    RMSE on the raw samples of the window.
-
-    Returns the chosen option, ``(option, fit result)`` for every usable option, and a sentence
-    saying what was chosen and why.
-    """
+    """Fit every usable option with ``fit(data) -> FitResult``; the one with the lowest RMSE on
+    the raw samples of the window, ``(option, result)`` of every one, and a sentence why."""
     results = [(o, fit(o.data)) for o in setup.usable()]
     if len(results) == 1:
         option = results[0][0]

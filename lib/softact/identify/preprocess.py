@@ -57,7 +57,6 @@ def noise_level(signal) -> float:
 
     Examples
     --------
-    >>> import numpy as np
     >>> rng = np.random.default_rng(0)
     >>> round(noise_level(np.repeat([0.0, 1.0], 500) + 0.1 * rng.standard_normal(1000)), 2)
     0.1
@@ -135,15 +134,11 @@ def detect_excitation(log: Log, *, min_dwell_s: float = 1.0, min_fraction: float
 
     Examples
     --------
-    >>> import numpy as np
     >>> t = np.arange(600) / 10.0
     >>> stairs = log_from_arrays(t, np.repeat(np.arange(12) * 0.01, 50), t)
-    >>> detect_excitation(stairs).kind
-    'staircase'
     >>> sine = log_from_arrays(t, 0.1 + 0.1 * np.sin(2 * np.pi * t / 8), t)
-    >>> e = detect_excitation(sine)
-    >>> e.kind, e.dwell_fraction
-    ('continuous', 0.0)
+    >>> detect_excitation(stairs).kind, detect_excitation(sine).kind
+    ('staircase', 'continuous')
     """
     t = log.t
     dt = float(np.median(np.diff(t)))
@@ -335,7 +330,6 @@ def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> n
 
     Examples
     --------
-    >>> import numpy as np
     >>> t = np.arange(20) * 0.5
     >>> x = np.repeat([0.0, 0.1], 10)
     >>> log = log_from_arrays(t, x, x * 100, step=x)   # x is also the command
@@ -453,7 +447,6 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
 
     Examples
     --------
-    >>> import numpy as np
     >>> t = np.arange(60) / 7.5
     >>> x = np.repeat([0.0, 0.1, 0.2, 0.1], 15)
     >>> prep = preprocess(log_from_arrays(t, x, 10 + 50 * x, step=x),

@@ -83,7 +83,7 @@ class RawSamples:
 
     @classmethod
     def from_log(cls, log: Log, *, window=None, mask=None, label: str = "") -> "RawSamples":
-        """From a :class:`~softact.identify.preprocess.Log`."""
+        """From a :class:`~softact.identify.logs.Log`."""
         return cls.from_log_arrays(log.t, log.x, log.y, window=window, mask=mask,
                                    label=label or log.source)
 

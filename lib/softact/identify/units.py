@@ -75,15 +75,7 @@ class ColumnUnit:
 def column_unit(column: str, given: str | None = None, option: str = "",
                 source: str = "given") -> ColumnUnit:
     """The unit of ``column``: ``given`` (from ``source``) when not ``None``, else what its
-    name says; ``option`` is named in the "unit not given" note.
-
-    Examples
-    --------
-    >>> [column_unit(c).unit for c in ("h_mm", "angle_deg", "pressure", "x_DF", "F [lbf]")]
-    ['mm', 'deg', '', '', 'lbf']
-    >>> column_unit("angle_deg", "rad").unit
-    'rad'
-    """
+    name says (module docstring); ``option`` is named in the "unit not given" note."""
     match = _BRACKETED.match(column)
     if match and (match["sq"] or match["par"] or "").strip():
         name, unit = match["name"].strip() or column, (match["sq"] or match["par"]).strip()
