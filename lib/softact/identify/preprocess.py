@@ -35,7 +35,7 @@ from softact.identify.logs import (MIN_ROWS, Log, file_sha256, log_from_arrays, 
 __all__ = [
     "EXCITATIONS", "Excitation", "detect_excitation", "PreprocessConfig", "Prepared", "preprocess",
     "transient_mask", "noise_level", "Compressed", "compress",
-    # re-exported from softact.identify.logs, where callers have always found them
+    # from softact.identify.logs, still importable from here
     "MIN_ROWS", "Log", "read_csv_text", "read_log", "log_from_arrays", "file_sha256",
 ]
 
