@@ -1,14 +1,8 @@
-"""Identification: preprocessing, excitation, every fit (P(H), PI, MPI, PC-PI, workspace) and
-the grid search.
-
-``softact.identify.preprocess`` reads and preprocesses logs (``softact.identify.units``: the
-units of their columns), ``softact.identify.excitation`` makes the input sequences,
-``softact.identify.fit`` holds the single fits of seed 000,
-``softact.identify.moments`` the exact moment sums for long logs, ``softact.identify.scoring``
-errors on raw samples and validation splits, ``softact.identify.pipeline`` the choice of
-preprocessing, window and held-out samples, ``softact.identify.grid`` the grid search, and
-``softact.identify.pcpi`` and ``softact.identify.workspace`` seed 001's PC-PI and workspace
-fits. The public names of the fits, the grid and the pipeline are re-exported here.
+"""Identification: logs (``logs``, ``units``), preprocessing (``preprocess``), input sequences
+(``excitation``), the rows a fit runs on (``fitdata``), seed 000's fits (``fit``, ``moments`` for
+long logs), errors on raw samples (``scoring``), the choice of preprocessing and window
+(``pipeline``), the grid search (``grid``) and seed 001's fits (``pcpi``, ``workspace``). The
+public names of the fits, the grid and the pipeline are re-exported here.
 """
 
 from softact.identify import fit as _fit

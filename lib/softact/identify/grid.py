@@ -1,32 +1,17 @@
 """The grid search of seed 000 II-D: n_p x n_d x thresholds x regularisation x starts.
 
-Every fit becomes one row of a tidy table (``results.csv``), appended and flushed as soon as
-it finishes, so a killed run loses at most the fits in flight and ``resume=True`` carries on
-where it stopped (rows already present are skipped; a torn last line is discarded).
-``grid.json`` next to it records the grid and a fingerprint of the data; resuming with a
-different grid or different data is refused.
-
-A fit is a *candidate* when it converged, is *bounded* (its normalised prediction stays
-inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse* (at
-most ``max_zero_frac`` of its weights have ``|weight| < zero_tol``), as in seed 000. Each row
-also holds the fit's errors on the raw samples of the fitted window (``raw_rmse``, ``raw_max``)
-and, given held-out samples (``validation``), on those (``val_rmse``, ``val_max``). The selected
-model is the candidate with the lowest ``rmse`` on the fitted rows (seed 000's rule), or with
-the lowest validation RMSE when there are held-out samples; both selections are reported.
-
-Starts are bounded: each stops after ``max_nfev`` evaluations and a random start after
-:func:`~softact.identify.fit.random_start_cap` of its configuration's convex start.
-
-Work is spread over local processes (``jobs``) or a dask.distributed cluster (``scheduler``);
-a task is a batch of configurations (all starts of each), so that the scheduler's cost per
-task stays small beside the fits, and a batch shares play banks between configurations with
-the same play operators.
+Every fit becomes a row of ``results.csv``, flushed as soon as it finishes, so ``resume=True``
+carries on where a killed run stopped; ``grid.json`` records the grid and the data's
+fingerprint. A fit is a *candidate* when it converged, is *bounded* (its normalised prediction
+stays inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse*,
+as in seed 000; the selected model is the candidate with the lowest RMSE on the fitted rows, or
+on held-out samples. Work runs here, in local processes or on a dask.distributed cluster.
 
 Examples
 --------
 >>> import numpy as np, tempfile
 >>> from softact import hysteresis as ops
->>> from softact.identify.fit import FitData
+>>> from softact.identify.fitdata import FitData
 >>> x = np.repeat([0.0, 0.4, 0.8, 1.0, 0.6, 0.2, 0.0, 0.5, 0.3], 4)
 >>> y, _ = ops.mpi(x, [0.0, 0.5], [0.7, 0.3], [0.0, 0.5], [0.05, 0.4])
 >>> spec = GridSpec(n_p=(1, 3), n_d=(0, 2), r_schemes=("uniform",), d_schemes=("power:0.5",),
@@ -55,22 +40,14 @@ import pandas as pd
 from tqdm import tqdm
 
 from softact.files import read_json, write_json
-from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, FitData, MPIConfig, _pieces_for,
-                                  fit_mpi, parse_scheme, random_start_cap)
-from softact.identify.scoring import RawSamples, Score, score
+from softact.identify.fit import (MAX_NFEV, RANDOM_FACTOR, MPIConfig, _pieces_for, fit_mpi,
+                                  parse_scheme, random_start_cap)
+from softact.identify.fitdata import FitData
+from softact.identify.scoring import RawSamples, _score_outputs, score
 from softact.hysteresis.models import MPIModel, save_model
 
-__all__ = [
-    "GridSpec",
-    "GridResult",
-    "COLUMNS",
-    "probe_sequence",
-    "grid_search",
-    "read_results",
-    "select_best",
-    "model_from_row",
-    "parse_range",
-]
+__all__ = ["GridSpec", "GridResult", "COLUMNS", "probe_sequence", "grid_search", "read_results",
+           "select_best", "model_from_row", "parse_range"]
 
 GRID_SCHEMA_VERSION = 2
 
@@ -111,17 +88,8 @@ def parse_range(text: str) -> tuple[int, ...]:
 
 
 def probe_sequence(step: float = 0.01) -> np.ndarray:
-    """A normalised input with nested minor loops over [0, 1], to test boundedness.
-
-    Linear sweeps in ``step`` increments through the turning points
-    ``0, 1, 0.2, 0.8, 0.4, 0.6, 0, 0.5, 0.1, 0.9, 0.3, 1, 0``.
-
-    Examples
-    --------
-    >>> p = probe_sequence(0.1)
-    >>> float(p.min()), float(p.max()), p.size
-    (0.0, 1.0, 77)
-    """
+    """A normalised input with nested minor loops over [0, 1], to test boundedness: sweeps in
+    ``step`` increments through the turning points below."""
     turns = [0.0, 1.0, 0.2, 0.8, 0.4, 0.6, 0.0, 0.5, 0.1, 0.9, 0.3, 1.0, 0.0]
     parts = [np.array([turns[0]])]
     for a, b in zip(turns[:-1], turns[1:]):
@@ -134,32 +102,11 @@ def probe_sequence(step: float = 0.01) -> np.ndarray:
 class GridSpec:
     """The grid: every combination of the settings below, ``starts`` fits each.
 
-    Attributes
-    ----------
-    n_p, n_d : tuple of int
-        Play (>= 1) and dead-zone (>= 0) operator counts. The default n_p axis is 1..31: seed
-        000's 0..30 includes ``n_p = 0``, a model that outputs 0 whatever its input, so the
-        axis is shifted by one to keep 31 values.
-    r_schemes, d_schemes : tuple of str
-        Threshold schemes (``"uniform"``, ``"power:GAMMA"``).
-    lam_play, lam_dz : tuple of float
-        Tikhonov weights; every pair is tried.
-    starts : int
-        Fits per configuration: start 0 is the convex start, starts 1, 2, ... are random with
-        seed ``1000 * seed + k``.
-    seed : int
-        Seed of the random starts.
-    band : float
-        Boundedness band, as a fraction of the normalised output range beyond each end.
-    zero_tol, max_zero_frac : float
-        Sparsity test: at most ``max_zero_frac`` of the weights with ``|w| < zero_tol``.
-    ftol, xtol, gtol : float
-        Solver tolerances (default 1e-6, as MATLAB's ``lsqnonlin``).
-    max_nfev : int or None
-        Evaluation cap per start (default :data:`~softact.identify.fit.MAX_NFEV`).
-    random_factor : float
-        A random start gets at most this many times its convex start's evaluations
-        (:func:`~softact.identify.fit.random_start_cap`).
+    The default n_p axis is 1..31: seed 000's 0..30 includes ``n_p = 0``, a model that outputs
+    0 whatever its input. Start 0 of a configuration is convex, the others random with seed
+    ``1000 * seed + k``. ``band`` is the boundedness band (beyond each end of the normalised
+    output range), ``zero_tol`` and ``max_zero_frac`` the sparsity test; the other settings are
+    :class:`~softact.identify.fit.MPIConfig`'s and :func:`~softact.identify.fit.random_start_cap`'s.
     """
 
     n_p: tuple = tuple(range(1, 32))
@@ -207,8 +154,7 @@ class GridSpec:
     @property
     def n_configs(self) -> int:
         """Number of configurations (fits divided by starts)."""
-        return (len(self.n_p) * len(self.n_d) * len(self.r_schemes) * len(self.d_schemes)
-                * len(self.lam_play) * len(self.lam_dz))
+        return len(self.tasks())
 
     @property
     def n_fits(self) -> int:
@@ -250,22 +196,15 @@ def _scores(model: MPIModel, data: FitData, validation: RawSamples | None):
     raw = val = rows_n = None
     if data.raw is not None:
         y = model.predict(data.raw.x)[0]
-        raw = _masked_score(y, data.raw)
+        raw = _score_outputs(y, data.raw)
         if data.rows_raw:
             rows_n = model.scaling.y_to_n(y[data.raw.mask])
         if validation is not None and validation.x.shape == data.raw.x.shape and np.array_equal(
                 validation.x, data.raw.x):
-            val = _masked_score(y, validation)
+            val = _score_outputs(y, validation)
     if validation is not None and val is None:
         val = score(model, validation)
     return raw, val, rows_n
-
-
-def _masked_score(y: np.ndarray, samples: RawSamples) -> Score:
-    err = y[samples.mask] - samples.y[samples.mask]
-    if not np.isfinite(err).all():
-        return Score(float("inf"), float("inf"), int(err.size))
-    return Score(float(np.sqrt(np.mean(err * err))), float(np.max(np.abs(err))), int(err.size))
 
 
 def _assess(model: MPIModel, data: FitData, spec: GridSpec, rows_n=None) -> tuple[float, float]:
@@ -322,12 +261,10 @@ def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = fro
                        candidate=bool(fit.success and bounded and sparse),
                        w=json.dumps(fit.model.w.tolist()), v=json.dumps(fit.model.v.tolist()))
         except Exception as exc:  # noqa: BLE001 - a failed fit is recorded and the grid goes on
-            row.update(status="failed", message=f"{type(exc).__name__}: {exc}",
-                       rmse=np.nan, rmse_n=np.nan, raw_rmse=np.nan, raw_max=np.nan,
-                       val_rmse=np.nan, val_max=np.nan, objective=np.nan, nfev=0, njev=0,
-                       time_s=time.perf_counter() - t0, method="", excursion=np.nan,
-                       bounded=False, zero_frac=np.nan, sparse=False, candidate=False, w="[]",
-                       v="[]")
+            row.update({c: np.nan for c in COLUMNS if c not in row}, status="failed",
+                       message=f"{type(exc).__name__}: {exc}", nfev=0, njev=0,
+                       time_s=time.perf_counter() - t0, method="", bounded=False, sparse=False,
+                       candidate=False, w="[]", v="[]")
         yield row
 
 
@@ -402,14 +339,8 @@ _BOOL = {"true": True, "false": False}
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
-    """Read ``results.csv`` into a DataFrame (a torn last line is ignored).
-
-    Raises
-    ------
-    ValueError
-        If the header is not :data:`COLUMNS` or a complete row has the wrong number of fields
-        (naming the file and row).
-    """
+    """Read ``results.csv`` into a DataFrame (a torn last line is ignored); ValueError, naming
+    the file and row, on a header that is not :data:`COLUMNS` or a row of another length."""
     path = Path(path)
     text = path.read_text()
     if text and not text.endswith("\n"):
@@ -459,7 +390,7 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
                        "rows": int(data.x.size), "samples": data.n_rows}}
     if data.raw is not None:
         errors["raw"] = {"rmse": float(row["raw_rmse"]), "max": float(row["raw_max"]),
-                         **{k: v for k, v in data.raw.describe().items()}}
+                         **data.raw.describe()}
     if np.isfinite(float(row["val_rmse"])):
         errors["validation"] = {"rmse": float(row["val_rmse"]), "max": float(row["val_max"])}
     prov = {"fit": "mpi (grid search)", "config": cfg.to_dict(), "data": data.provenance,
@@ -472,29 +403,10 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
 
 @dataclass
 class GridResult:
-    """Outcome of :func:`grid_search`.
-
-    Attributes
-    ----------
-    table : pandas.DataFrame
-        Every fit of the grid (earlier runs included), in grid order.
-    best : pandas.Series or None
-        The selected row (lowest RMSE among candidates, by the rule ``by``).
-    model : MPIModel or None
-        The selected model (also written to ``best_model.json``).
-    out_dir : Path
-        Folder with ``results.csv``, ``grid.json``, ``best_model.json``.
-    n_new, n_skipped : int
-        Fits run now, and fits found done and skipped.
-    time_s : float
-        Wall time of this run.
-    workers : str
-        Where the fits ran.
-    by : str
-        Selection rule of ``best``: ``"train"`` or ``"validation"``.
-    best_train : pandas.Series or None
-        The row seed 000's rule selects (lowest RMSE on the fitted rows).
-    """
+    """Outcome of :func:`grid_search`: every fit of the grid (earlier runs included) in grid
+    order, the selected row and its model (also in ``best_model.json``), the output folder, the
+    fits run now and those found done, the wall time, where the fits ran, the selection rule
+    (``"train"`` or ``"validation"``) and the row seed 000's rule (train RMSE) selects."""
 
     table: pd.DataFrame
     best: pd.Series | None
@@ -541,37 +453,22 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
 
     Parameters
     ----------
-    data : FitData
-        Rows to fit (compressed staircase rows, or raw samples).
-    spec : GridSpec
-        The grid.
     out_dir : path
-        Output folder (created): ``results.csv``, ``grid.json``, ``best_model.json`` (and
-        ``best_train_model.json``, seed 000's selection, when ``validation`` is given).
+        Output folder: ``results.csv``, ``grid.json``, ``best_model.json`` (and
+        ``best_train_model.json``, seed 000's selection, with ``validation``).
     resume : bool
-        Continue an interrupted run in ``out_dir``: fits already in ``results.csv`` are skipped.
-        Without it, an ``out_dir`` that already holds results is refused.
+        Continue an interrupted run: fits already in ``results.csv`` are skipped. Without it, an
+        ``out_dir`` that already holds results is refused.
     jobs : int
-        Local worker processes (1: run in this process, writing each fit as it finishes).
-        Workers are started with the ``spawn`` method, so a script calling this with
-        ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
+        Local worker processes (1: this process). They are spawned, so a script calling this
+        with ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
     scheduler : str or distributed.Client, optional
-        A dask.distributed scheduler address (or a connected client): run the tasks there
-        (``jobs`` is then ignored).
-    progress : bool
-        Show a tqdm progress bar.
-    max_in_flight : int, optional
-        Tasks submitted ahead of the results (default four per worker).
+        Run the tasks on this dask.distributed scheduler (``jobs`` is then ignored).
     validation : RawSamples, optional
-        Held-out raw samples: every fit is scored on them and the selected model is the
-        candidate with the lowest validation RMSE.
-    batch : int, optional
-        Configurations per task sent to a worker (default: enough for about
-        :data:`TASKS_PER_WORKER` tasks per worker); rows of a task are written when it returns.
-
-    Returns
-    -------
-    GridResult
+        Held-out raw samples: every fit is scored on them, and they select the model.
+    max_in_flight, batch : int, optional
+        Tasks submitted ahead of the results (default four per worker) and configurations per
+        task (default: about :data:`TASKS_PER_WORKER` tasks per worker).
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected >= 1, got {jobs!r}")

@@ -1,15 +1,10 @@
 """From a log to fit data: excitation, preprocessing, fit window and held-out samples.
 
-:func:`prepare_fits` reads what a fit needs from one log: the fit window (``fit_from``,
-``fit_to``; the operators' history is run in from the first sample either way), held-out raw
-samples (a second log, or the last part of this one cut at a turning point) and the
-preprocessing *options* to try. With ``excitation="auto"`` and no preprocessing setting given,
-a continuous excitation gets one option (every raw sample); a dwell staircase gets two, seed
-000's preprocessing and every raw sample, because the guess must be checked: a model fitted to
-held dwell levels can be far off on the samples as recorded (input noise shifts the extrema the
-operators remember), so :func:`choose_preprocessing` fits both and keeps the one with the lower
-RMSE on the raw samples of the window. ``excitation="staircase"`` or ``"continuous"`` (or any
-explicit setting) gives exactly one option.
+With ``excitation="auto"`` and no preprocessing setting given, a dwell staircase gets two
+preprocessing options, seed 000's and every raw sample, because a model fitted to held dwell
+levels can be far off on the samples as recorded (input noise shifts the extrema the operators
+remember): :func:`choose_preprocessing` keeps the one with the lower RMSE on the raw samples of
+the window. Any other case gets exactly one option.
 
 Examples
 --------
@@ -30,7 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from softact.identify.fit import FitData
+from softact.identify.fitdata import FitData
 from softact.identify.scoring import RawSamples, validation_cut, window_mask
 from softact.identify.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
                                          detect_excitation, preprocess)
@@ -43,19 +38,8 @@ LABELS = {"staircase": "seed 000 staircase preprocessing", "continuous": "every 
 
 @dataclass(frozen=True)
 class Option:
-    """One preprocessing to fit with.
-
-    Attributes
-    ----------
-    label : str
-    config : PreprocessConfig
-    prep : Prepared or None
-        The preprocessed log (``None`` when preprocessing failed).
-    data : FitData or None
-        The rows of the fit window, with history and raw samples.
-    error : str
-        Why preprocessing failed ("" when it did not).
-    """
+    """One preprocessing to fit with: the preprocessed log and the rows of the fit window, or
+    (both ``None``) why preprocessing failed."""
 
     label: str
     config: PreprocessConfig
@@ -74,27 +58,10 @@ class Option:
 
 @dataclass(frozen=True)
 class FitPlan:
-    """What :func:`prepare_fits` found.
-
-    Attributes
-    ----------
-    log : Log
-    excitation : Excitation or None
-        The detected excitation (``None`` when ``excitation`` was given).
-    kind : str
-        The excitation the preprocessing follows.
-    reason : str
-        Why these options.
-    options : list of Option
-    window : (float or None, float or None)
-        The fit window (seconds).
-    validation : RawSamples or None
-        Held-out samples.
-    cut_s : float or None
-        Where ``validate_last`` cut the log.
-    check : bool
-        Whether the options are compared on the raw samples (auto on a staircase).
-    """
+    """What :func:`prepare_fits` found: the detected excitation (``None`` when given), the
+    kind the preprocessing follows and why, the options, the fit window (s), the held-out
+    samples, where ``validate_last`` cut the log, and whether the options are compared on the
+    raw samples."""
 
     log: Log
     excitation: Excitation | None
@@ -126,30 +93,12 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
                  validate: Log | None = None, validate_last: float | None = None) -> FitPlan:
     """The fit window, held-out samples and preprocessing options for one log.
 
-    Parameters
-    ----------
-    log : Log
-    excitation : {"auto", "staircase", "continuous"}
-        The kind of excitation, or ``"auto"`` to detect it (:func:`~softact.preprocess.
-        detect_excitation`).
-    settings : dict, optional
-        Preprocessing settings given explicitly (``PreprocessConfig`` fields, e.g. from
-        command-line flags); they apply on top of the excitation's preprocessing, and then only
-        that one is tried.
-    fit_from, fit_to : float, optional
-        Fit window in the log's time (s); the operators' states still run in from the first
-        sample.
-    validate : Log, optional
-        A second log to score every model on (from its first sample).
-    validate_last : float, optional
-        Hold out the last part of the window, this fraction of it, cut at the input's turning
-        point nearest to it (:func:`~softact.identify.scoring.validation_cut`).
-
-    Raises
-    ------
-    ValueError
-        On a bad excitation value, an empty window, both ``validate`` and ``validate_last``, or
-        (with one option) a preprocessing failure, naming the flags that fit.
+    ``excitation`` is a kind or ``"auto"`` (detected); ``settings`` are ``PreprocessConfig``
+    fields given explicitly (e.g. command-line flags), on top of its preprocessing, and then
+    only that one is tried. The window ``fit_from``, ``fit_to`` (s) keeps the operators' history
+    from the first sample. Held out are a second log ``validate``, or the last ``validate_last``
+    of the window cut at a turning point (:func:`~softact.identify.scoring.validation_cut`).
+    ValueError messages name the flags that fit.
     """
     if excitation not in EXCITATIONS:
         raise ValueError(f"--excitation: expected one of {', '.join(EXCITATIONS)}, got "
@@ -162,8 +111,7 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
     if span.sum() < 2:
         raise ValueError(f"{log.source}: no samples between --fit-from {fit_from} and --fit-to "
                          f"{fit_to} (the log spans {log.t[0]:.6g} to {log.t[-1]:.6g} s)")
-    cut = None
-    validation = None
+    cut = validation = None
     if validate_last is not None:
         idx = np.flatnonzero(span)
         cut = validation_cut(log.t[idx], log.x[idx], validate_last)
@@ -178,13 +126,9 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
                                                          f"{validate.source}")
     window = (fit_from, fit_to)
     settings = dict(settings or {})
-    found = None
-    if excitation == "auto":
-        found = detect_excitation(log)
-        kind = found.kind
-        reason = found.reason
-    else:
-        kind, reason = excitation, f"--excitation {excitation}"
+    found = detect_excitation(log) if excitation == "auto" else None
+    kind = found.kind if found else excitation
+    reason = found.reason if found else f"--excitation {excitation}"
     check = excitation == "auto" and kind == "staircase" and not settings
     if check:
         pairs = [("staircase", PreprocessConfig.staircase()),
@@ -201,12 +145,8 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
 
 
 def choose_preprocessing(setup: FitPlan, fit) -> tuple[Option, list[tuple[Option, object]], str]:
-    """Fit every usable option with ``fit(data) -> FitResult`` and keep the one with the lowest
-    RMSE on the raw samples of the window.
-
-    Returns the chosen option, ``(option, fit result)`` for every usable option, and a sentence
-    saying what was chosen and why.
-    """
+    """Fit every usable option with ``fit(data) -> FitResult``; the one with the lowest RMSE on
+    the raw samples of the window, ``(option, result)`` of every one, and a sentence why."""
     results = [(o, fit(o.data)) for o in setup.usable()]
     if len(results) == 1:
         option = results[0][0]
