@@ -1,22 +1,12 @@
 """Reading and writing the project's files safely.
 
-Writing: the output path is checked before any work, the file is written whole or not at all.
-Every command that writes goes through this module:
-
-* :func:`check_output_file` / :func:`check_output_dir` refuse an output path that cannot be
-  written (a folder where a file is wanted, a path under a file, an existing file without
-  ``--overwrite``, a read-only folder) before the expensive part of a command runs;
-* :func:`open_atomic`, :func:`write_text` and :func:`write_json` write into a temporary file in
-  the same folder and move it over the target with ``os.replace``: a reader sees the old file
-  or the new one, never half a file, and a crash leaves no torn output;
-* :func:`json_text` is strict JSON (``allow_nan=False``): a NaN or infinity is refused with the
-  key that holds it, instead of writing ``NaN``/``Infinity`` that JSON readers reject.
-
-Reading: :func:`read_json` is the strict JSON reader of every loader (missing file, bytes that
-are not UTF-8, invalid JSON, ``NaN``/``Infinity`` and numbers beyond the float range all end in
-a :class:`~softact.errors.SoftactError` naming the file), and :func:`unusable` finds the first
-value of a numeric column a loader must refuse: not finite, or so large that the column's sum
-of squares (which every fit and every RMS computes) is not finite.
+Output paths are checked before any work (:func:`check_output_file`, :func:`check_output_dir`)
+and files are written whole or not at all (:func:`open_atomic`: a temporary file moved over the
+target). JSON is strict both ways: :func:`json_text` refuses NaN and infinity with the key that
+holds it, :func:`read_json` turns every problem of a file into a
+:class:`~softact.errors.SoftactError` naming it, and :func:`check_kind` checks a document's
+``kind`` and ``schema_version``. :func:`unusable` finds the first value of a numeric column a
+loader must refuse.
 
 Examples
 --------
@@ -40,6 +30,10 @@ softact.errors.UsageError: --out ...: is a folder; give a file name
 Traceback (most recent call last):
 ...
 softact.errors.DataError: .../nan.json: NaN is not a number in JSON
+>>> check_kind(read_json(p), p, "softact.model", 1)
+Traceback (most recent call last):
+...
+softact.errors.DataError: .../model.json: kind: expected 'softact.model', got None
 >>> unusable([0.1, 0.2, 1e308]), unusable([0.1, float("nan")], allow_nan=True)
 ((2, "too large (the column's sum of squares would overflow)"), None)
 """
@@ -59,7 +53,7 @@ import numpy as np
 from softact.errors import DataError, MissingFileError, UsageError, show
 
 __all__ = ["check_output_file", "check_output_dir", "open_atomic", "write_text", "write_bytes",
-           "json_text", "write_json", "read_json", "unusable"]
+           "json_text", "write_json", "read_json", "check_kind", "unusable"]
 
 
 def _first_existing_parent(path: Path, option: str) -> Path:
@@ -77,9 +71,8 @@ def check_output_file(path: str | os.PathLike, *, option: str = "output",
                       overwrite: bool = True) -> Path:
     """Refuse an output file path that cannot be written; returns it as a ``Path``.
 
-    Refused: an existing folder, a path under an existing file, an existing file when
-    ``overwrite`` is false, an existing non-regular file (a device, a socket), a path whose
-    nearest existing folder is not writable. Missing folders are fine (they are created on
+    Refused: a folder, a path under a file, an existing file unless ``overwrite``, a non-regular
+    file, a path whose nearest existing folder is not writable (missing folders are created on
     writing). ``option`` names the argument in the message (``"--out"``).
     """
     p = Path(path)
@@ -112,8 +105,8 @@ def open_atomic(path: str | os.PathLike, mode: str = "w", *, encoding: str | Non
                 newline: str | None = None) -> Iterator[IO]:
     """Open a temporary file beside ``path``; on success it replaces ``path``, on error it goes.
 
-    ``mode`` is ``"w"`` (text) or ``"wb"``. Missing parent folders are created. The new file
-    gets the usual permissions (``0o666`` less the umask).
+    ``mode`` is ``"w"`` or ``"wb"``; missing folders are created; permissions ``0o666`` less the
+    umask.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"open_atomic: mode must be 'w' or 'wb', got {mode!r}")
@@ -179,8 +172,7 @@ def _non_finite(node, where: str = "") -> tuple[str, float] | None:
 def json_text(doc, *, indent: int | None = 2, source: str = "JSON") -> str:
     """``doc`` as strict JSON text with a final newline (numpy values and paths converted).
 
-    Raises :class:`~softact.errors.DataError` naming ``source`` and the key of the first NaN or
-    infinity.
+    A NaN or infinity is a :class:`~softact.errors.DataError` naming ``source`` and its key.
     """
     try:
         return json.dumps(doc, indent=indent, allow_nan=False, default=_plain) + "\n"
@@ -225,10 +217,9 @@ def _int(text: str) -> int:
 def read_json(path: str | os.PathLike, what: str = "JSON file"):
     """The parsed content of a strict JSON file; every problem is a ``SoftactError``.
 
-    Raises :class:`~softact.errors.MissingFileError` if ``path`` does not exist and
-    :class:`~softact.errors.DataError` (naming the file and, for syntax errors, line and column)
-    if it is a folder, not UTF-8, not JSON, nested absurdly deep, or holds ``NaN``,
-    ``Infinity`` or a number beyond the float range.
+    :class:`~softact.errors.MissingFileError` for a missing file, else
+    :class:`~softact.errors.DataError` naming the file (and line and column): a folder, not
+    UTF-8, not JSON, nested too deeply, ``NaN``, ``Infinity`` or a number beyond the float range.
     """
     p = Path(path)
     try:
@@ -254,12 +245,31 @@ def read_json(path: str | os.PathLike, what: str = "JSON file"):
         raise DataError(f"{p}: {' '.join(str(exc).split())[:120]}") from None
 
 
+def check_kind(doc, where: str | os.PathLike, kind: str, version: int, *,
+               expected: str | None = None) -> dict:
+    """``doc`` if it is a JSON object of ``kind`` and ``schema_version`` ``version``.
+
+    Otherwise a :class:`~softact.errors.DataError` naming ``where`` and the key; ``expected``
+    replaces the kind error's text after "expected" (e.g. to name another kind it accepts).
+    """
+    if not isinstance(doc, dict) or doc.get("kind") != kind:
+        if expected is not None:
+            raise DataError(f"{where}: kind: expected {expected}")
+        if not isinstance(doc, dict):
+            raise DataError(f"{where}: expected a JSON object")
+        raise DataError(f"{where}: kind: expected {kind!r}, got {doc.get('kind')!r}")
+    if doc.get("schema_version") != version:
+        raise DataError(f"{where}: schema_version: expected {version}, "
+                        f"got {doc.get('schema_version')!r}")
+    return doc
+
+
 def unusable(values, *, allow_nan: bool = False) -> tuple[int, str] | None:
     """Index and reason of the first value of a numeric column a loader must refuse, or ``None``.
 
-    Refused: NaN (unless ``allow_nan``: an empty cell where the format allows one), infinity,
-    and a magnitude above ``sqrt(max_float / n) / 2`` for a column of ``n`` values, beyond which
-    the column's sum of squared deviations (variance, RMS, least squares) overflows.
+    Refused: NaN (unless ``allow_nan``), infinity, and a magnitude above
+    ``sqrt(max_float / n) / 2`` for ``n`` values, beyond which the column's sum of squares
+    (variance, RMS, least squares) overflows.
     """
     v = np.asarray(values, dtype=np.float64).reshape(-1)
     bad = np.isinf(v) if allow_nan else ~np.isfinite(v)

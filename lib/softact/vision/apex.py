@@ -1,43 +1,27 @@
 """Apex of the membrane in a side-view frame: segmentation, sub-pixel topmost point, height in mm.
 
 Seed 000 measures the actuator's position as the vertical displacement of the membrane apex
-(its highest point) relative to the undeformed baseline, from RGB frames after segmenting the
-membrane region. :func:`find_apex` does this for one frame and a region of interest:
+(its highest point) above the undeformed baseline, from RGB frames after segmenting the
+membrane. :func:`find_apex` does it for one frame and region of interest:
 
-1. colour score: a fixed linear combination of the BGR channels (``colour="red"`` scores
-   ``R - (G + B) / 2``), saturated into ``uint8`` with an offset that keeps the background's
-   noise unclipped;
-2. Otsu threshold of the score (a learned segmentation's own midpoint between background and
-   membrane instead), 3 x 3 morphological opening, largest external contour;
-3. the topmost contour row; ``x`` is the median of the tied points there (robust to a flat top);
-4. sub-pixel edge along the apex column and its 2 neighbours on each side: with the background
-   level ``b`` (rows 6-8 above the topmost row) and the membrane level ``f`` (rows 3-5 below
-   it), the edge lies ``sum((p - b) / (f - b))`` pixels above the lower end of a 10-row window
-   (5 rows above the topmost row to 4 below): the area of the step, exact for any blur that
-   conserves intensity and stays inside the window (Gaussian sigma up to about 1.2 px),
-   averaged over the 5 columns.
+1. a ``uint8`` score: a fixed BGR combination (:data:`COLOURS`) or any segmentation of
+   :mod:`softact.vision.segment`;
+2. Otsu's threshold (a learned segmentation's midpoint instead), 3 x 3 opening, largest contour;
+3. its topmost row; ``x`` the median of the tied points there;
+4. the sub-pixel edge by the area of the step: with the background level ``b`` (rows 6-8 above
+   the top) and the membrane level ``f`` (rows 3-5 below), the edge lies ``sum((p - b) / (f -
+   b))`` rows above the lower end of a 10-row window, averaged over 5 columns; exact for any
+   blur that conserves intensity within the window (Gaussian sigma up to about 1.2 px).
 
-Any segmentation of :mod:`softact.vision.segment` can replace the fixed colour score
-(``segmentation=``). With ``floor_px``, the row of the rigid body's top edge (the clamp line,
-:func:`softact.vision.baseline.find_clamp_edge`), the rows from half a pixel above it down are left
-out: the membrane cannot be seen below the body's edge, and a body that looks like the membrane
-(a light cover behind a white membrane) is not mistaken for it. Near the floor the sub-pixel
-window ends at the floor's last row (the membrane emerges there) and, when fewer than three
-membrane rows are left above the floor, the membrane level is the segmentation's learned one.
+With ``floor_px``, the rigid body's top edge (:func:`softact.vision.baseline.find_clamp_edge`),
+the rows below it are left out: the membrane cannot be seen there and a body that looks like it
+is not mistaken for it.
 
-Quality flags (``Apex.quality``): ``"ok"``; ``"no_contour"`` (nothing stands out: the mean
-scores of Otsu's two classes differ by less than ``min_contrast`` (or a quarter of a learned
-segmentation's contrast), or no contour is larger than ``min_area`` pixels); ``"border"`` (the
-contour touches the ROI's left, right or top edge, or its top is within 8 pixels of the top
-edge or, without a floor, 6 of the bottom edge, too close for the sub-pixel window; the bottom
-edge itself may be touched: the membrane emerges from the cover there); ``"low_contrast"``
-(``f - b`` at the apex below ``min_contrast`` score levels: a faint or washed-out top).
-Coordinates are NaN unless the quality is ``"ok"``. The tracker adds frame-level flags:
-``"flat"`` (nothing above the baseline although the region is seen: height 0) and
-``"unreadable"``.
-
-:func:`find_baseline` runs the same estimator on undeformed frames; :func:`height_mm` turns
-apex pixels into millimetres above the baseline through a calibrated camera and plane.
+Quality flags (``Apex.quality``): ``ok``; ``no_contour`` (nothing stands out by
+``min_contrast``, or no contour above ``min_area``); ``border`` (the contour touches the ROI's
+left, right or top edge, or lies too close to it for the window); ``low_contrast`` (``f - b``
+below ``min_contrast``). The tracker adds ``flat`` (nothing above the baseline although the
+region is seen: height 0) and ``unreadable``. Coordinates are NaN unless ``ok``.
 
 Examples
 --------
@@ -53,7 +37,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -178,10 +162,10 @@ class Baseline:
     spread_px : float
         Standard deviation of ``y_px`` over those frames.
     source : str
-        ``"frames"``, ``"given"`` (``--baseline-px``), ``"plane"`` (the calibrated plane's
-        baseline projected) or ``"clamp"`` (the rigid body's edge found in the image).
+        ``"frames"``, ``"given"`` (``--baseline-px``), ``"plane"`` (the calibrated plane's) or
+        ``"clamp"`` (the rigid body's edge).
     uncertainty_px : float
-        1-sigma uncertainty of ``y_px`` (NaN when not known, e.g. given).
+        1-sigma uncertainty of ``y_px`` (NaN when not known).
     detail : str
         How it was measured or why this source was chosen.
     """
@@ -194,6 +178,14 @@ class Baseline:
     source: str = "frames"
     uncertainty_px: float = float("nan")
     detail: str = ""
+
+    @classmethod
+    def from_apices(cls, apices: Sequence[Apex]) -> Baseline:
+        """The median of ``ok`` apices (``spread_px``: the standard deviation of their rows)."""
+        ys = np.array([a.y_px for a in apices])
+        return cls(x_px=float(np.median([a.x_px for a in apices])), y_px=float(np.median(ys)),
+                   y_whole_px=float(np.median([a.y_whole_px for a in apices])), n=len(apices),
+                   spread_px=float(ys.std()))
 
 
 def colour_score(frame_roi: np.ndarray, colour: str = "red") -> np.ndarray:
@@ -218,8 +210,7 @@ def _nan_apex(quality: str, contrast: float = float("nan"), area: float = 0.0) -
 
 
 def floor_rows(roi: Roi, floor_px: float | None) -> int:
-    """Rows of the ROI above the floor (all of them without one): the rows whose centre lies
-    less than half a pixel above ``floor_px`` are left out.
+    """Rows of the ROI whose centre lies at least half a pixel above ``floor_px`` (all without).
 
     Examples
     --------
@@ -233,12 +224,11 @@ def floor_rows(roi: Roi, floor_px: float | None) -> int:
 
 def _segment(score: np.ndarray, separation_min: float, min_area: float, floor: bool = False,
              level: float | None = None) -> tuple[np.ndarray | None, float]:
-    """Mask of the largest contour, and its area; None if nothing stands out.
+    """Points of the largest contour and its area; None if nothing stands out.
 
-    The threshold is Otsu's, or ``level`` (a learned segmentation's midpoint between background
-    and membrane, which also finds a membrane covering a few hundred pixels of a large ROI).
-    With a ``floor`` the mask continues below the last row for the opening, so that a dome only
-    a row or two above the floor is not opened away.
+    The threshold is Otsu's or ``level`` (a learned segmentation's midpoint, which also finds a
+    small membrane in a large ROI). With a ``floor`` the mask continues below the last row for
+    the opening, so that a dome a row or two high is not opened away.
     """
     if level is None:
         _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
@@ -271,11 +261,16 @@ def _level(segmentation: Any) -> float | None:
     return _BACKGROUND_SCORE + 0.5 * float(segmentation.contrast)
 
 
-def _score(frame: np.ndarray, roi: Roi, colour: str, segmentation: Any, floor_px: float | None
-           ) -> np.ndarray:
+def _segmented(frame: np.ndarray, roi: Roi, colour: str, min_contrast: float, min_area: float,
+               segmentation: Any, floor_px: float | None
+               ) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The score above the floor, the largest contour's points (None: nothing stands out), area."""
     crop = roi.crop(frame)
     score = colour_score(crop, colour) if segmentation is None else segmentation.score(crop)
-    return score[:floor_rows(roi, floor_px)]
+    score = score[:floor_rows(roi, floor_px)]
+    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
+    pts, area = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+    return score, pts, area
 
 
 def _static_floor(segmentation: Any, floor_cols: np.ndarray | None) -> bool:
@@ -287,10 +282,9 @@ def _tiny_dome(score: np.ndarray, floor_cols: np.ndarray, contrast: float,
                min_px: float = 0.5) -> tuple[float, float] | None:
     """A dome too small to segment, just above the floor: ``(x, y)`` in ROI pixels, or None.
 
-    With a static background everything but the membrane scores the background level, so the
-    score summed down each column across the floor, over the membrane's contrast, is the height
-    the membrane shows above the floor there (a blur conserves it). The 5-column band with the
-    largest height in the middle third of the ROI is the apex, if it shows ``min_px`` or more.
+    Over a static background the score summed down each column across the floor, over the
+    membrane's contrast, is the height the membrane shows there (a blur conserves it); the
+    5-column band showing most in the middle third is the apex, if it shows ``min_px``.
     """
     h, w = score.shape
     rows = np.clip(np.round(floor_cols).astype(int)[None, :] + np.arange(-10, 4)[:, None], 0, h - 1)
@@ -312,37 +306,22 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
 
     Parameters
     ----------
-    frame : ndarray (H, W, 3) uint8
-        BGR frame (OpenCV's channel order).
     roi : Roi
         Region holding the membrane above the cover, with background above and beside it.
     colour : str
-        Key of :data:`COLOURS` describing the membrane (when no ``segmentation`` is given).
-    min_contrast : float
-        Smallest accepted membrane-minus-background score at the apex.
-    min_area : float
-        Smallest accepted contour area in pixels.
-    segmentation : softact.vision.segment.Segmentation, optional
-        Score of any look (colour, brightness, difference) instead of ``colour``.
+        Key of :data:`COLOURS` (when no ``segmentation`` is given).
+    min_contrast, min_area : float
+        Smallest accepted membrane-minus-background score at the apex, and contour area.
     floor_px : float, optional
-        Full-frame row of the rigid body's top edge (see the module notes).
+        Full-frame row of the rigid body's top edge.
     floor_cols : ndarray, optional
-        That edge's row in every ROI column, in ROI pixels. With a static segmentation
-        (:attr:`~softact.vision.segment.Segmentation.static`) nothing is cut: the edge of a
-        dome whose top is within 7 rows of the floor is the floor minus the membrane shown above
-        it, and a dome too small to segment (under about 1.5 pixels) is still measured from the
-        score summed across the floor.
-
-    Returns
-    -------
-    Apex
-        See the module notes for the quality flags.
+        That edge's row in every ROI column (ROI pixels). With a static segmentation nothing is
+        cut: a dome within 7 rows of the floor is measured as the floor minus the membrane shown
+        above it, and one too small to segment from the score summed across the floor.
     """
     static = _static_floor(segmentation, floor_cols)
-    score = _score(frame, roi, colour, segmentation, None if static else floor_px)
-    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, area = _segment(score, sep, min_area, floor_px is not None and not static,
-                         _level(segmentation))
+    score, pts, area = _segmented(frame, roi, colour, min_contrast, min_area, segmentation,
+                                  None if static else floor_px)
     if pts is None:
         tiny = _tiny_dome(score, floor_cols, segmentation.contrast) if static else None
         if tiny is None:
@@ -376,8 +355,11 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
     # area of the step in rows top-5 .. low: the edge lies that many rows above the lower end
     step = score[top - 5:low + 1, c0:c1].astype(np.float32)
     frac = np.clip((step - bg) / contrast, 0.0, 1.0).sum(axis=0)
-    y_sub = (low + 0.5) - float(frac.mean())
-    return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
+    return _ok(x_med, (low + 0.5) - float(frac.mean()), contrast, top, roi, area)
+
+
+def _ok(x: float, y: float, contrast: float, top: int, roi: Roi, area: float) -> Apex:
+    return Apex(x_px=x + roi.x, y_px=y + roi.y, quality="ok", contrast=contrast,
                 y_whole_px=float(top + roi.y), area_px=area)
 
 
@@ -398,9 +380,7 @@ def _static_edge(score: np.ndarray, top: int, x_med: float, c0: int, c1: int,
     low = min(int(math.ceil(f.max())) + 3, h - 1)                    # 3 rows into the body
     step = score[top - 5:low + 1, c0:c1].astype(np.float32)
     shown = np.minimum((step - bg) / contrast, 1.0).sum(axis=0)      # unclipped below: unbiased
-    y_sub = float(np.mean(f - shown))
-    return Apex(x_px=x_med + roi.x, y_px=y_sub + roi.y, quality="ok", contrast=contrast,
-                y_whole_px=float(top + roi.y), area_px=area)
+    return _ok(x_med, float(np.mean(f - shown)), contrast, top, roi, area)
 
 
 def membrane_contour(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
@@ -408,21 +388,18 @@ def membrane_contour(frame: np.ndarray, roi: Roi, colour: str = "red", min_contr
                      floor_px: float | None = None) -> np.ndarray | None:
     """The segmented membrane's outline in full-frame pixels, (N, 2), as :func:`find_apex` sees
     it (for figures); None when nothing stands out."""
-    score = _score(frame, roi, colour, segmentation, floor_px)
-    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, _ = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+    _, pts, _ = _segmented(frame, roi, colour, min_contrast, min_area, segmentation, floor_px)
     return None if pts is None else pts + (roi.x, roi.y)
 
 
 def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: float = 20.0,
                    min_area: float = 30.0, *, segmentation: Any = None,
                    floor_px: float | None = None, span: float = 0.8) -> float:
-    """How far the membrane's top edge bulges over its width: NaN if no membrane is found.
+    """How far the membrane's top edge bulges over its width, pixels; NaN if none is found.
 
-    The top edge is found sub-pixel in every column of the middle ``span`` of the segmented
-    region's width (the same area-of-step estimate as :func:`find_apex`, column by column); a
-    parabola fitted to them gives the rise of its vertex above the span's ends, in pixels
-    (about 0 for a flat membrane; a dome of height ``h`` over the width gives ``h (span)^2``).
+    The top edge is found sub-pixel (as in :func:`find_apex`) in every column of the middle
+    ``span`` of the membrane's width; a parabola through them gives the rise of its vertex above
+    the span's ends (0 for a flat membrane, ``h span^2`` for a dome of height ``h``).
 
     Examples
     --------
@@ -434,9 +411,7 @@ def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contras
     >>> abs(top_sagitta_px(flat, roi)) < 0.1, round(top_sagitta_px(dome, roi), 1)
     (True, 5.0)
     """
-    score = _score(frame, roi, colour, segmentation, floor_px)
-    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, _ = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+    score, pts, _ = _segmented(frame, roi, colour, min_contrast, min_area, segmentation, floor_px)
     if pts is None:
         return float("nan")
     h, w = score.shape
@@ -467,31 +442,21 @@ def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contras
 
 def find_baseline(frames: Iterable[np.ndarray], roi: Roi, colour: str = "red",
                   **kwargs: Any) -> Baseline:
-    """Baseline apex from undeformed frames: the median of :func:`find_apex` over them.
-
-    Raises
-    ------
-    ValueError
-        If no frame gives an ``ok`` apex (the message counts the flags).
-    """
+    """Baseline from undeformed frames: the median of their ``ok`` apices (ValueError if none)."""
     apices = [find_apex(f, roi, colour, **kwargs) for f in frames]
     good = [a for a in apices if a.ok]
     if not good:
         flags = {q: sum(a.quality == q for a in apices) for q in {a.quality for a in apices}}
         raise ValueError(f"baseline: no usable apex in {len(apices)} undeformed frames ({flags})")
-    ys = np.array([a.y_px for a in good])
-    return Baseline(x_px=float(np.median([a.x_px for a in good])), y_px=float(np.median(ys)),
-                    y_whole_px=float(np.median([a.y_whole_px for a in good])), n=len(good),
-                    spread_px=float(ys.std()))
+    return Baseline.from_apices(good)
 
 
 def height_mm(points_px: Any, baseline_px: Any, intrinsics: Intrinsics,
               plane: PlaneScale) -> np.ndarray:
-    """Heights in mm above the baseline of (distorted) pixel points, shape (N,).
+    """Heights in mm above the baseline of (distorted) pixel points, shape (N,); NaN for NaN.
 
-    Points and baseline are mapped into the membrane plane (undistortion, ray-plane
-    intersection) and the height is the displacement along the image's upward direction at the
-    baseline (the plane direction of one pixel up). Rows with a NaN coordinate give NaN.
+    Points and baseline are mapped into the membrane plane; the height is the displacement along
+    the plane direction of one pixel up at the baseline.
 
     Examples
     --------

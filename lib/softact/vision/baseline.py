@@ -1,36 +1,24 @@
 """The baseline - the undeformed membrane's apex - measured, or refused with the option to give.
 
 Heights are displacements of the apex above the undeformed membrane (seed 000, II-B), so a
-wrong baseline shifts every height. :func:`choose_baseline` takes it from the first source that
-applies, in this order, and records which and how well it is known:
+wrong baseline shifts every height. :func:`choose_baseline` takes the first source that applies
+and records which and how well it is known:
 
 1. ``given``: ``--baseline-px X,Y``;
-2. ``plane``: the calibrated membrane plane's baseline (``softact calibrate --plane-image IMG
-   --plane-baseline-mm X,Y``: where the undeformed apex lies on the board in the plane) projected
-   into the image;
-3. ``clamp``: the rigid body's top edge (the line of the cover/base the membrane is clamped at)
-   found in the region of interest by :func:`find_clamp_edge`, plus ``--clamp-offset-mm`` (the
-   undeformed membrane's top above that edge; 0 when not given, a membrane flush with the edge).
-   The default offset is checked: when the first frames show a flat membrane standing clear of
-   the edge, the offset is not 0 and those frames give the baseline instead (and say so);
-4. ``frames``: the first frames, only when every one of them shows the membrane, their apices
-   agree (``max - min`` of the rows at most ``max_spread_px``, 0.5 px by default) and their top
-   is flat (:func:`softact.vision.apex.top_sagitta_px`: median at most ``flat_tol_px``, 0.3 px).
+2. ``plane``: the calibrated plane's baseline (``softact calibrate --plane-baseline-mm X,Y``);
+3. ``clamp``: the rigid body's top edge in the ROI (:func:`find_clamp_edge`) plus
+   ``--clamp-offset-mm``; when that is not given (offset 0) and the first frames show a flat
+   membrane standing clear of the edge, those frames give the baseline instead;
+4. ``frames``: the first frames, when all show the membrane, agree within ``max_spread_px`` and
+   are flat (:func:`softact.vision.apex.top_sagitta_px` within ``flat_tol_px``).
 
 Otherwise :class:`BaselineError` says what each source lacked and which option to give.
 
-The clamp edge is measured in two strips at the ROI's left and right ends (an eighth of its
-width each, outside the membrane's orifice): the strongest vertical step of the strip's mean
-colour, refined sub-pixel by the area of the step between its two levels (as the apex is), in
-every setup frame. Its contrast (the step between the mean colours 5-10 rows above and below
-it) must be at least :data:`CLAMP_MIN_SNR` (k = 5) times the strip's own noise: the standard
-deviation of one pixel along the step's colour, estimated robustly from the differences of
-neighbouring pixels along each row (``1.4826 MAD / sqrt 2``; a horizontal edge does not change
-them), and at least the rounding of 8-bit images (:data:`NOISE_FLOOR`). So a pale cover 10 grey
-levels above a pale backdrop is an edge under noise of 2 levels, and 4 levels is not. The edge
-must also agree left and right in the membrane plane (within ``max(0.25 mm, 2 px)``) and not
-move between frames (rows within ``max_spread_px``). Both ends are mapped into the plane, so
-lens distortion does not bend the line.
+The clamp edge is the strongest vertical step of the mean colour in a strip at each end of the
+ROI (an eighth of its width), refined sub-pixel by the area of the step. Its contrast must be
+:data:`CLAMP_MIN_SNR` times the strip's pixel noise (``1.4826 MAD / sqrt 2`` of neighbouring
+pixels' differences along the rows, at least :data:`NOISE_FLOOR`); both ends must agree in the
+membrane plane and not move between frames.
 
 Examples
 --------
@@ -51,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -85,16 +73,11 @@ class ClampEdge:
     Attributes
     ----------
     left_px, right_px : (float, float)
-        Edge points in the left and right strips (strip centre column, sub-pixel row), median
-        over the frames.
-    contrast : float
-        Step between the levels above and below the edge (grey levels, along the step's colour).
-    noise : float
-        Standard deviation of one pixel's noise along the step's colour (grey levels).
+        Edge points of the left and right strips (centre column, median sub-pixel row).
+    contrast, noise : float
+        The step across the edge and one pixel's noise, grey levels along the step's colour.
     spread_px : float
-        Largest ``max - min`` of either end's row over the frames.
-    n : int
-        Frames measured.
+        Largest ``max - min`` of either end's row over the ``n`` frames.
     """
 
     left_px: tuple[float, float]
@@ -111,8 +94,7 @@ class ClampEdge:
 
 
 def _noise(strip: np.ndarray, colour: np.ndarray) -> float:
-    """Pixel noise along a unit ``colour`` (grey levels): ``1.4826 MAD / sqrt 2`` of the
-    differences of neighbouring pixels along each row, at least :data:`NOISE_FLOOR`.
+    """Pixel noise along a unit ``colour`` (grey levels), at least :data:`NOISE_FLOOR`.
 
     Examples
     --------
@@ -156,17 +138,10 @@ def _strip_edge(strip: np.ndarray) -> tuple[float, float, float] | None:
 def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float = 0.5,
                     intrinsics: Intrinsics | None = None,
                     plane: PlaneScale | None = None) -> ClampEdge | str:
-    """The rigid body's top edge in ROI crops of the first frames, or why it was not found.
+    """The rigid body's top edge in ROI crops of the first frames, or why not (a sentence).
 
-    At each end of the ROI, in every crop, the strongest vertical step must have a contrast of
-    at least :data:`CLAMP_MIN_SNR` (k = 5) times the noise measured there (see the module
-    notes). ``intrinsics`` and ``plane``, when given, check that the two ends agree in the
-    membrane plane (otherwise in pixels).
-
-    Returns
-    -------
-    ClampEdge or str
-        The edge, or the reason (a sentence) it was not accepted.
+    ``intrinsics`` and ``plane``, when given, check that the two ends agree in the membrane plane
+    (otherwise in pixels).
 
     Examples
     --------
@@ -230,6 +205,12 @@ def _up(intrinsics: Intrinsics, plane: PlaneScale, at_px) -> np.ndarray:
     return up / np.hypot(*up)
 
 
+def _at(px: np.ndarray, n: int, spread_px: float, source: str, uncertainty_px: float,
+        detail: str) -> Baseline:
+    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=n,
+                    spread_px=spread_px, source=source, uncertainty_px=uncertainty_px, detail=detail)
+
+
 def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
                    offset_mm: float, detail: str = "") -> Baseline:
     """Baseline ``offset_mm`` above the clamp edge's middle (in the membrane plane)."""
@@ -237,13 +218,11 @@ def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
     xy = plane.to_plane_mm(intrinsics, [edge.left_px, edge.right_px]).mean(axis=0)
     up = _up(intrinsics, plane, mid_px)
     px = plane.to_px(intrinsics, [xy + offset_mm * up])[0]
-    unc = math.hypot(edge.spread_px / 2.0, 0.05)
     text = (f"clamp edge at rows {edge.left_px[1]:.2f} / {edge.right_px[1]:.2f} px (left / right, "
             f"contrast {edge.contrast:.0f}, {edge.contrast / edge.noise:.0f} sigma of the noise) + "
             f"{offset_mm:g} mm")
-    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=edge.n,
-                    spread_px=edge.spread_px, source="clamp", uncertainty_px=unc,
-                    detail=text + (f"; {detail}" if detail else ""))
+    return _at(px, edge.n, edge.spread_px, "clamp", math.hypot(edge.spread_px / 2.0, 0.05),
+               text + (f"; {detail}" if detail else ""))
 
 
 def plane_baseline(intrinsics: Intrinsics, plane: PlaneScale) -> Baseline | None:
@@ -251,11 +230,9 @@ def plane_baseline(intrinsics: Intrinsics, plane: PlaneScale) -> Baseline | None
     px = plane.baseline_px(intrinsics)
     if px is None:
         return None
-    unc = plane.baseline_tol_mm * plane.px_per_mm(intrinsics)
-    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=0,
-                    spread_px=0.0, source="plane", uncertainty_px=unc,
-                    detail=f"plane baseline {list(plane.baseline_mm)} mm ({plane.source or plane.method}) "
-                           f"+- {plane.baseline_tol_mm:g} mm")
+    return _at(px, 0, 0.0, "plane", plane.baseline_tol_mm * plane.px_per_mm(intrinsics),
+               f"plane baseline {list(plane.baseline_mm)} mm ({plane.source or plane.method}) "
+               f"+- {plane.baseline_tol_mm:g} mm")
 
 
 def frames_baseline(apices: Sequence[Apex], sagittas: Sequence[float], max_spread_px: float = 0.5,
@@ -278,12 +255,10 @@ def frames_baseline(apices: Sequence[Apex], sagittas: Sequence[float], max_sprea
     if not (abs(med) <= flat_tol_px and np.nanmax(np.abs(sag)) <= 4 * max(flat_tol_px, 0.25)):
         return (f"the first {n} frames do not show a flat membrane (top bulges {med:.2f} px over "
                 f"its width, > {flat_tol_px:g} px)")
-    unc = math.hypot(float(ys.std()) / math.sqrt(n), abs(med))
-    return Baseline(x_px=float(np.median([a.x_px for a in apices])), y_px=float(np.median(ys)),
-                    y_whole_px=float(np.median([a.y_whole_px for a in apices])), n=n,
-                    spread_px=float(ys.std()), source="frames", uncertainty_px=unc,
-                    detail=f"first {n} frames agree (spread {spread:.2f} px) and are flat "
-                           f"(top bulge {med:.2f} px)")
+    base = Baseline.from_apices(apices)
+    return replace(base, uncertainty_px=math.hypot(base.spread_px / math.sqrt(n), abs(med)),
+                   detail=f"first {n} frames agree (spread {spread:.2f} px) and are flat "
+                          f"(top bulge {med:.2f} px)")
 
 
 def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baseline | None = None,
@@ -291,25 +266,12 @@ def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baselin
                     frames: Baseline | str | None = None) -> Baseline:
     """The baseline from the first source that applies (see the module notes).
 
-    Parameters
-    ----------
-    given : Baseline, optional
-        ``--baseline-px``.
-    clamp : ClampEdge or str, optional
-        :func:`find_clamp_edge`'s result (a string: why there is none).
-    clamp_offset_mm : float, optional
-        ``--clamp-offset-mm``; ``None``: 0, checked against the first frames.
-    frames : Baseline or str, optional
-        :func:`frames_baseline`'s result.
-
-    Raises
-    ------
-    BaselineError
-        Naming what each source lacked and the options to give.
+    ``given`` is ``--baseline-px``, ``clamp`` and ``frames`` the results of
+    :func:`find_clamp_edge` and :func:`frames_baseline` (a string: why there is none),
+    ``clamp_offset_mm`` ``--clamp-offset-mm`` (``None``: 0, checked against the first frames).
     """
     if given is not None:
-        return Baseline(given.x_px, given.y_px, given.y_whole_px, 0, 0.0, "given",
-                        given.uncertainty_px, "--baseline-px")
+        return replace(given, n=0, spread_px=0.0, source="given", detail="--baseline-px")
     from_plane = plane_baseline(intrinsics, plane)
     if from_plane is not None:
         return from_plane
@@ -328,11 +290,10 @@ def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baselin
                                   f"to change it); the first frames give none: {why}")
         gap = cb.y_px - fb.y_px
         if abs(gap) > max(1.0, 3.0 * math.hypot(cb.uncertainty_px, fb.uncertainty_px)):
-            return Baseline(fb.x_px, fb.y_px, fb.y_whole_px, fb.n, fb.spread_px, fb.source,
-                            fb.uncertainty_px,
-                            fb.detail + f"; the flat membrane stands {gap:.1f} px above the clamp "
-                                        f"edge, so the edge's default offset 0 does not hold "
-                                        f"(give --clamp-offset-mm to measure from the edge)")
+            return replace(fb, detail=fb.detail + f"; the flat membrane stands {gap:.1f} px above "
+                                                  f"the clamp edge, so the edge's default offset 0 "
+                                                  f"does not hold (give --clamp-offset-mm to "
+                                                  f"measure from the edge)")
         return clamp_baseline(clamp, intrinsics, plane, 0.0,
                               f"offset 0, confirmed by the flat first frames ({gap:+.2f} px)")
     if fb is not None:

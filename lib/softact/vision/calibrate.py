@@ -1,21 +1,13 @@
 """Camera calibration from checkerboard images and the pixel-to-millimetre scale of the membrane plane.
 
 Seed 002 (Sec. 6.1.1) calibrates its camera with a checkerboard, undistorts every frame and
-converts pixels to millimetres with a reference object of known size. This module does the same
-with OpenCV:
+converts pixels to millimetres with a reference object of known size. Here:
+:func:`calibrate_camera` (checkerboards -> :class:`Calibration`), :class:`PlaneScale` (the pose
+of the membrane plane, from a board in it or from a known length in it) and the camera JSON
+file (:func:`save_camera`, :func:`load_camera`).
 
-* :func:`calibrate_camera`: checkerboard images -> :class:`Calibration` (intrinsics, distortion,
-  total and per-image reprojection RMS, the images skipped and why).
-* :class:`PlaneScale`: the pose of the membrane plane in the camera frame, from a checkerboard
-  placed in that plane (:func:`plane_from_checkerboard`, ``solvePnP``) or from a reference of
-  known length in it (:func:`plane_from_reference`, e.g. the 58 mm cover of seed 000), with the
-  method and its relative 1-sigma uncertainty recorded. :meth:`PlaneScale.to_plane_mm` maps
-  (distorted) pixels to millimetres in the plane.
-* :func:`save_camera` / :func:`load_camera`: a versioned JSON file holding all of it.
-
-Conventions: OpenCV's pinhole model with the 5-coefficient Brown-Conrady distortion
-``(k1, k2, p1, p2, k3)``; pixel centres at integer coordinates; ``pattern`` counts the *inner*
-corners as ``(columns, rows)``, e.g. ``(9, 6)`` for a board of 10 x 7 squares.
+Conventions: OpenCV's pinhole model with the distortion ``(k1, k2, p1, p2, k3)``; pixel centres
+at integer coordinates; ``pattern`` counts the *inner* corners as ``(columns, rows)``.
 
 Examples
 --------
@@ -44,52 +36,25 @@ import numpy as np
 from tqdm import tqdm
 
 from softact.errors import DataError
-from softact.files import read_json, unusable, write_json
+from softact.files import check_kind, read_json, unusable, write_json
 
-__all__ = [
-    "Intrinsics",
-    "Calibration",
-    "PlaneScale",
-    "CameraFile",
-    "find_corners",
-    "board_points",
-    "calibrate_camera",
-    "plane_from_checkerboard",
-    "plane_from_reference",
-    "reference_edges",
-    "rays_to_plane",
-    "distortion_difference_px",
-    "save_camera",
-    "load_camera",
-    "camera_from_dict",
-    "parse_pattern",
-    "CAMERA_SCHEMA_VERSION",
-]
+__all__ = ["Intrinsics", "Calibration", "PlaneScale", "CameraFile", "find_corners", "board_points",
+           "calibrate_camera", "plane_from_checkerboard", "plane_from_reference", "reference_edges",
+           "rays_to_plane", "distortion_difference_px", "save_camera", "load_camera",
+           "camera_from_dict", "parse_pattern", "CAMERA_SCHEMA_VERSION"]
 
 CAMERA_SCHEMA_VERSION = 1
 
-#: iterate point undistortion to convergence (OpenCV's default is 5 fixed iterations)
+#: point undistortion iterated to convergence (OpenCV's default: 5 fixed iterations)
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-4)
 
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """Pinhole intrinsics, distortion and image size of a camera.
+    """Pinhole intrinsics (pixels), OpenCV distortion coefficients and image size of a camera.
 
-    The defaults are the workbook's synthetic camera (a webcam-like 640 x 480 sensor with a
-    moderate barrel distortion and a principal point slightly off centre).
-
-    Parameters
-    ----------
-    fx, fy : float
-        Focal lengths in pixels.
-    cx, cy : float
-        Principal point in pixels (pixel centres at integer coordinates).
-    dist : tuple of float
-        OpenCV distortion coefficients ``(k1, k2, p1, p2, k3)``.
-    width, height : int
-        Image size in pixels.
+    The defaults are the workbook's synthetic 640 x 480 camera with a moderate barrel distortion.
 
     Examples
     --------
@@ -140,11 +105,6 @@ class Intrinsics:
                                   criteria=_UNDISTORT_CRITERIA)
         return out.reshape(-1, 2)
 
-    def undistort_points(self, points_px: Any) -> np.ndarray:
-        """Distorted pixel points -> pixel points of the undistorted image (same ``K``), (N, 2)."""
-        xy = self.normalize(points_px)
-        return np.column_stack([xy[:, 0] * self.fx + self.cx, xy[:, 1] * self.fy + self.cy])
-
     def undistort_image(self, image: np.ndarray) -> np.ndarray:
         """The undistorted image, same size and camera matrix (``cv2.undistort``)."""
         if image.shape[:2] != (self.height, self.width):
@@ -164,23 +124,14 @@ class Calibration:
 
     Attributes
     ----------
-    intrinsics : Intrinsics
-        Estimated camera.
-    rms_px : float
-        Total reprojection RMS over all used images, pixels.
-    per_image_rms_px : tuple of (str, float)
-        Reprojection RMS of each used image.
+    rms_px, per_image_rms_px
+        Reprojection RMS over all used images and of each, pixels.
     skipped : tuple of (str, str)
-        Images not used and the reason (unreadable, wrong size, board not found).
-    pattern : tuple of int
-        Inner corners ``(columns, rows)``.
-    square_mm : float
-        Square size.
+        Images not used and why (unreadable, wrong size, board not found).
     std : dict
         1-sigma standard deviations of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` from OpenCV.
     corner_box_px : tuple of float
-        ``(x0, y0, x1, y1)``: bounding box of all detected corners, the region where the
-        distortion is measured rather than extrapolated.
+        ``(x0, y0, x1, y1)`` around all detected corners: where the distortion is measured.
     poses : tuple
         ``(rvec, tvec)`` of the board in each used image (camera frame, mm).
     """
@@ -208,27 +159,21 @@ class Calibration:
 class PlaneScale:
     """Pose of the membrane plane in the camera frame: how pixels map to millimetres in it.
 
-    The plane's own axes are arbitrary (a checkerboard's rows and columns, or X right and Y up
-    for a reference object); heights are measured along the image's upward direction, see
-    :func:`softact.vision.apex.height_mm`.
+    The plane's axes are arbitrary; heights are measured along the image's upward direction
+    (:func:`softact.vision.apex.height_mm`).
 
     Attributes
     ----------
     rvec, tvec : tuple of float
-        Rodrigues rotation and translation (mm) taking plane coordinates ``(X, Y, 0)`` to the
-        camera frame.
+        Rodrigues rotation and translation (mm) taking plane points ``(X, Y, 0)`` to the camera.
     method : str
-        ``"checkerboard"`` (``solvePnP`` on a board in the plane), ``"reference"`` (a length
-        known in the plane, fronto-parallel view assumed) or ``"model"`` (a known camera model).
+        ``"checkerboard"`` (``solvePnP`` on a board in the plane), ``"reference"`` (a known
+        length, fronto-parallel view) or ``"model"`` (a known camera model).
     rel_uncertainty : float
-        Relative 1-sigma uncertainty of the scale (mm per pixel).
-    source : str
-        Where it came from (file name, reference object).
-    baseline_mm : (float, float) or None
-        The undeformed membrane's apex in plane coordinates (``calibrate --plane-baseline-mm``),
-        when known: :meth:`baseline_px` projects it into the image.
-    baseline_tol_mm : float
-        1-sigma uncertainty of ``baseline_mm`` (how well it was placed), mm.
+        Relative 1-sigma uncertainty of the scale.
+    baseline_mm, baseline_tol_mm
+        The undeformed membrane's apex in plane coordinates (``calibrate --plane-baseline-mm``)
+        and its 1-sigma uncertainty, when known.
     """
 
     rvec: tuple[float, float, float]
@@ -258,11 +203,8 @@ class PlaneScale:
         return cv2.Rodrigues(np.asarray(self.rvec, dtype=np.float64))[0]
 
     def to_plane_mm(self, intrinsics: Intrinsics, points_px: Any) -> np.ndarray:
-        """Distorted pixel points -> plane coordinates ``(X, Y)`` in mm, shape (N, 2).
-
-        Rays through the undistorted points are intersected with the plane; NaN where a ray is
-        parallel to it.
-        """
+        """Distorted pixel points -> plane coordinates ``(X, Y)`` in mm, (N, 2); NaN where a
+        ray is parallel to the plane."""
         xy = intrinsics.normalize(points_px)
         return rays_to_plane(xy[:, 0], xy[:, 1], self.rotation(), np.asarray(self.tvec, float))
 
@@ -392,11 +334,8 @@ def _gray(image: np.ndarray) -> np.ndarray:
 
 
 def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
-    """Checkerboard inner corners with sub-pixel refinement, (N, 2) float64, or None if not found.
-
-    ``cv2.findChessboardCorners`` (adaptive threshold, normalised image) followed by
-    ``cv2.cornerSubPix`` with an 11 x 11 window.
-    """
+    """Checkerboard inner corners, (N, 2), or None: ``findChessboardCorners`` (adaptive
+    threshold, normalised image), then ``cornerSubPix`` in an 11 x 11 window."""
     gray = _gray(image)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(gray, tuple(pattern), flags=flags)
@@ -417,9 +356,7 @@ def _load_image(item: Any) -> np.ndarray | None:
 
 def _board_corners(images: Sequence[Any], labels: list[str], pattern: tuple[int, int],
                    progress: bool) -> tuple[list, list[str], list[tuple[str, str]], tuple | None]:
-    """Board corners of every usable image: ``(corners, labels used, skipped with the reason,
-    image size)``; an image is skipped when missing, unreadable, of another size than the first,
-    or without the board."""
+    """Corners of every usable image, the labels used, the skipped ones and why, image size."""
     cols, rows = pattern
     size: tuple[int, int] | None = None
     img_list, used = [], []
@@ -448,36 +385,12 @@ def _board_corners(images: Sequence[Any], labels: list[str], pattern: tuple[int,
 def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
                      square_mm: float = 5.0, names: Sequence[str] | None = None,
                      k3: bool = False, progress: bool = False) -> Calibration:
-    """Calibrate a camera from checkerboard views.
+    """Calibrate a camera from checkerboard views (image files or BGR/grey arrays of one size).
 
-    The distortion model is ``k1, k2, p1, p2`` with ``k3`` held at 0 unless ``k3=True`` (two
-    radial coefficients are also the default of MATLAB's Camera Calibrator, which seed 002 used):
-    a board that must fit whole in the image never reaches its corners, and a free ``k3`` then
-    mostly fits noise there (errors of several pixels in the corners, see ``bench/vision.py``).
-
-    Parameters
-    ----------
-    images : sequence of path or ndarray
-        Image files or BGR/grey arrays, all of one size.
-    pattern : (int, int)
-        Inner corners (columns, rows).
-    square_mm : float
-        Side of one square.
-    names : sequence of str, optional
-        Labels for arrays (default: the file name, or ``image<i>``).
-    k3 : bool
-        Also estimate the third radial coefficient.
-    progress : bool
-        Show a progress bar.
-
-    Returns
-    -------
-    Calibration
-
-    Raises
-    ------
-    ValueError
-        When fewer than 3 images show the board; the message lists every skipped image and why.
+    ``k3`` stays 0 unless ``k3=True`` (as in MATLAB's Camera Calibrator, which seed 002 used): a
+    board that fits whole in the image never reaches the corners, where a free ``k3`` fits noise
+    (``bench/vision.py``). ``names`` labels arrays (default: the file name, or ``image<i>``).
+    Fewer than 3 images showing the board is a ``DataError`` listing every skipped image.
 
     Examples
     --------
@@ -527,13 +440,8 @@ def plane_from_checkerboard(image: np.ndarray, intrinsics: Intrinsics, pattern: 
                             square_mm: float, source: str = "") -> PlaneScale:
     """Pose of a checkerboard lying in the membrane plane (``solvePnP``, planar IPPE).
 
-    The relative uncertainty comes from the pose covariance ``rms^2 (J^T J)^-1`` of the
-    reprojection, propagated to the distance of the plane (the intrinsics are taken as exact).
-
-    Raises
-    ------
-    ValueError
-        If the board is not found.
+    The relative uncertainty is the pose covariance ``rms^2 (J^T J)^-1`` propagated to the
+    plane's distance (the intrinsics taken as exact). ValueError if the board is not found.
     """
     corners = find_corners(image, pattern)
     if corners is None:
@@ -560,11 +468,10 @@ def plane_from_checkerboard(image: np.ndarray, intrinsics: Intrinsics, pattern: 
 def plane_from_reference(intrinsics: Intrinsics, p0_px: Any, p1_px: Any, length_mm: float,
                          length_tol_mm: float = 0.0, edge_sigma_px: float = 0.1,
                          source: str = "") -> PlaneScale:
-    """Plane scale from two points a known distance apart in the membrane plane.
+    """Plane scale from two points ``length_mm`` apart in the membrane plane (fronto-parallel).
 
-    Assumes a fronto-parallel view: the plane is placed at the distance where the undistorted
-    points are ``length_mm`` apart. The relative uncertainty combines the edge localisation
-    (``edge_sigma_px`` per point) and the reference's tolerance ``length_tol_mm``.
+    The relative uncertainty combines the edge localisation (``edge_sigma_px`` per point) and
+    the reference's tolerance ``length_tol_mm``.
 
     Examples
     --------
@@ -588,20 +495,13 @@ def plane_from_reference(intrinsics: Intrinsics, p0_px: Any, p1_px: Any, length_
 
 def reference_edges(image: np.ndarray, rows: tuple[int, int],
                     cols: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right edges of an object on a contrasting background, sub-pixel, in one row band.
+    """Sub-pixel ``(x, y)`` of the left and right edge of an object in one row band.
 
-    The grey levels of ``image[rows[0]:rows[1], cols[0]:cols[1]]`` are averaged down the rows.
-    A first pass finds both edges where the profile crosses the mean of the object level (median
-    of the middle third) and the background level (median of the outer tenths). Each edge is then
-    refined with its own levels (7 samples 7-13 pixels outside and inside it, so lighting
-    gradients do not bias it) by the area of the step over the 12 samples around it, as in
-    :func:`softact.vision.apex.find_apex`. Use it on the actuator's cover (58 mm in seed 000)
-    to get the two points for :func:`plane_from_reference`.
-
-    Returns
-    -------
-    (ndarray, ndarray)
-        ``(x, y)`` pixel coordinates of the left and right edge (``y`` the band's middle row).
+    The band ``image[rows[0]:rows[1], cols[0]:cols[1]]`` is averaged down the rows; each edge is
+    first found at the midpoint of the object (middle third) and background (outer tenths)
+    levels, then refined by the area of the step between its own levels 7-13 pixels either side,
+    as in :func:`softact.vision.apex.find_apex`. On the actuator's cover (58 mm in seed 000) it
+    gives the two points of :func:`plane_from_reference`; ``y`` is the band's middle row.
     """
     gray = _gray(image).astype(np.float64)
     r0, r1 = rows
@@ -642,11 +542,9 @@ def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 4,
                              region: tuple[float, float, float, float] | None = None) -> float:
     """Largest difference, in pixels, between two cameras' distortion over ``a``'s image.
 
-    Normalised points covering ``a``'s image (or the pixel box ``region = (x0, y0, x1, y1)``,
-    e.g. :attr:`Calibration.corner_box_px`) are distorted with each camera's coefficients and
-    scaled by ``a``'s focal lengths, which isolates the distortion from ``K``. This is how the
-    workbook states a calibration's distortion error: the coefficients themselves are strongly
-    correlated (``k1`` against ``k2``), the mapping is not.
+    Points covering ``a``'s image (or ``region = (x0, y0, x1, y1)``) are distorted with each
+    camera's coefficients at ``a``'s focal lengths: the mapping's error, which the workbook
+    states, where the coefficients themselves are correlated (``k1`` against ``k2``).
 
     Examples
     --------
@@ -686,13 +584,16 @@ def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibrati
     return write_json(path, doc)
 
 
+def _finite(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
 def _num(doc: dict, key: str, where: str, path: Path) -> float:
     if key not in doc:
         raise DataError(f"{path}: {where}: missing key {key!r}")
-    value = doc[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise DataError(f"{path}: {where}.{key}: expected a finite number, got {value!r}")
-    return float(value)
+    if not _finite(doc[key]):
+        raise DataError(f"{path}: {where}.{key}: expected a finite number, got {doc[key]!r}")
+    return float(doc[key])
 
 
 def _vector(doc: dict, key: str, where: str, path: Path, lengths: tuple[int, ...]) -> tuple[float, ...]:
@@ -701,46 +602,34 @@ def _vector(doc: dict, key: str, where: str, path: Path, lengths: tuple[int, ...
         raise DataError(f"{path}: {where}.{key}: expected a list of {' or '.join(map(str, lengths))} "
                          f"numbers, got {value!r}")
     for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if not _finite(v):
             raise DataError(f"{path}: {where}.{key}[{i}]: expected a finite number, got {v!r}")
     return tuple(float(v) for v in value)
 
 
 def load_camera(path: str | Path) -> CameraFile:
-    """Read and validate a camera JSON file written by :func:`save_camera`.
-
-    Raises
-    ------
-    ValueError
-        Naming the file, the key and the reason.
-    """
+    """Read and validate a camera JSON file (``DataError`` naming the file, the key, the reason)."""
     path = Path(path)
-    return camera_from_dict(read_json(path, "camera file"), path)
+    doc = check_kind(read_json(path, "camera file"), path, "softact.camera", CAMERA_SCHEMA_VERSION)
+    return camera_from_dict(doc, path)
 
 
-def camera_from_dict(doc: Any, path: str | Path = "camera") -> CameraFile:
-    """Validate a camera mapping (the contents of a camera JSON file); errors name ``path``."""
-    if not isinstance(doc, dict):
-        raise DataError(f"{path}: expected a JSON object")
-    if doc.get("kind") != "softact.camera":
-        raise DataError(f"{path}: kind: expected 'softact.camera', got {doc.get('kind')!r}")
-    if doc.get("schema_version") != CAMERA_SCHEMA_VERSION:
-        raise DataError(f"{path}: schema_version: expected {CAMERA_SCHEMA_VERSION}, "
-                         f"got {doc.get('schema_version')!r}")
+def camera_from_dict(doc: dict, path: str | Path = "camera") -> CameraFile:
+    """Validate the ``intrinsics``, ``calibration`` and ``plane`` of a camera mapping."""
     intr = doc.get("intrinsics")
     if not isinstance(intr, dict):
         raise DataError(f"{path}: intrinsics: missing or not an object")
-    vals = {k: _num(intr, k, "intrinsics", path) for k in ("fx", "fy", "cx", "cy", "width", "height")}
+    keys = ("fx", "fy", "cx", "cy", "width", "height")
+    vals = {k: _num(intr, k, "intrinsics", path) for k in keys}
     for k in ("width", "height"):
         if vals[k] != int(vals[k]) or vals[k] <= 0:
             raise DataError(f"{path}: intrinsics.{k}: expected a positive integer, got {intr[k]!r}")
     if vals["fx"] <= 0 or vals["fy"] <= 0:
         raise DataError(f"{path}: intrinsics: focal lengths must be > 0")
     dist = _vector(intr, "dist", "intrinsics", path, (4, 5, 8, 12, 14))
-    found = unusable([vals[k] for k in ("fx", "fy", "cx", "cy", "width", "height")] + list(dist))
+    found = unusable([vals[k] for k in keys] + list(dist))
     if found:
-        key = (["fx", "fy", "cx", "cy", "width", "height"] + [f"dist[{i}]" for i in range(len(dist))]
-               )[found[0]]
+        key = [*keys, *(f"dist[{i}]" for i in range(len(dist)))][found[0]]
         raise DataError(f"{path}: intrinsics.{key}: {found[1]}")
     try:
         intrinsics = Intrinsics(fx=vals["fx"], fy=vals["fy"], cx=vals["cx"], cy=vals["cy"],

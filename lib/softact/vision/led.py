@@ -1,20 +1,14 @@
-"""LED state from a frame region and its switch-on times, for synchronising camera and rig clocks.
+"""LED state from a frame region and its switch times, for synchronising camera and rig clocks.
 
 Seed 000 synchronises its Arduino and MATLAB logs with an LED blinking at the start and end of an
-experiment. The camera sees the LED in a small region; :func:`led_level` reduces that region to
-one brightness per frame, and :func:`led_events` turns a brightness (or on/off) series with frame
-timestamps into switch-on (or switch-off) times, and :func:`led_blinks` into blink times (the
-middle of each on-period), to be matched with the rig's own record of its LED
-(``softact.rig.sync.fit_clock``).
+experiment. :func:`led_level` reduces the LED's region to one brightness per frame;
+:func:`led_events` gives the switch-on (or off) times and :func:`led_blinks` the blink times (the
+middle of each on-period), matched with the rig's own record by ``softact.rig.sync.fit_clock``.
 
-Edge timing: the edge is placed where the level crosses the threshold, interpolating linearly
-between the last frame below it and the first frame above it. For on/off input that is the
-midpoint between the two frames (unbiased when the switch falls anywhere in the interval with
-equal probability; 1-sigma error ``dt / sqrt(12)``, 9.6 ms at 30 fps). Brightness levels do
-better: a frame that saw the LED for part of its exposure moves the estimate towards the instant
-the level reached 50 % (for exposures of one frame interval ending at the timestamps, that is
-``dt / 2`` after the switch, found within ``0.09 dt``; a constant offset of the camera's clock
-that a sync fit absorbs).
+An edge lies where the level crosses the threshold, interpolated between the frames either side:
+for on/off input the midpoint (1-sigma error ``dt / sqrt(12)``); brightness levels of a frame
+that saw the LED for part of its exposure do better (within ``0.09 dt``, with a constant offset
+a sync fit absorbs).
 
 Examples
 --------
@@ -51,15 +45,10 @@ def led_level(frame: np.ndarray, roi: Roi) -> float:
 
 
 def led_threshold(levels: Any, min_separation: float = 20.0) -> float:
-    """Threshold between the LED's off and on levels: Otsu's split of the finite levels.
+    """Threshold between the LED's off and on levels: the midpoint of Otsu's two classes' means.
 
-    Returns the midpoint between the two classes' means.
-
-    Raises
-    ------
-    ValueError
-        If there are fewer than two finite levels, or the two classes' means differ by less than
-        ``min_separation`` (the LED never switched in the record).
+    ValueError with fewer than two finite levels or classes closer than ``min_separation`` (the
+    LED never switched).
 
     Examples
     --------
@@ -88,22 +77,8 @@ def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = No
                edge: str = "rising") -> np.ndarray:
     """Times the LED switched on (``edge="rising"``) or off (``"falling"``), seconds.
 
-    Parameters
-    ----------
-    t_s : array (n,)
-        Frame timestamps, strictly increasing.
-    led_on_or_brightness : array (n,)
-        Booleans (on/off) or brightness levels; NaN marks frames without a reading (they are
-        skipped: an edge across such a gap is interpolated between its valid neighbours).
-    threshold : float, optional
-        Brightness threshold; default 0.5 for booleans, :func:`led_threshold` for levels.
-    edge : str
-        ``"rising"`` or ``"falling"``.
-
-    Returns
-    -------
-    ndarray
-        Event times in the camera's clock, ascending.
+    ``led_on_or_brightness``: booleans or levels at the increasing timestamps ``t_s``; NaN
+    frames are skipped. ``threshold``: default 0.5 for booleans, :func:`led_threshold` for levels.
     """
     if edge not in ("rising", "falling"):
         raise ValueError(f"edge must be 'rising' or 'falling', got {edge!r}")
@@ -115,11 +90,8 @@ def led_events(t_s: Any, led_on_or_brightness: Any, threshold: float | None = No
 
 
 def led_blinks(t_s: Any, led_on_or_brightness: Any, threshold: float | None = None) -> np.ndarray:
-    """Blink times: the middle of each complete on-period, between its two interpolated edges.
-
-    This is the blink time :mod:`softact.rig.sync` pairs with the rig's own record: a detector
-    that sees both edges late by the same amount is not biased by it. On-periods cut off by the
-    start or end of the record are left out.
+    """Blink times: the middle of each complete on-period, between its two interpolated edges
+    (unbiased by a detector that sees both edges equally late).
 
     Examples
     --------

@@ -1,37 +1,25 @@
-"""Segmentation of the membrane: a per-pixel score, high on the membrane and low around it.
+"""Segmentation of the membrane: a per-pixel ``uint8`` score, high on the membrane, low around it.
 
-:func:`softact.vision.apex.find_apex` thresholds a score image and refines the top edge
-sub-pixel from the score's levels, which is exact when the score is a linear function of the
-pixel values (blur then mixes the two levels linearly). Every method here is linear, or
-piecewise linear with a constant sign across the membrane's edge:
+:func:`softact.vision.apex.find_apex` refines the top edge from the score's two levels, which is
+exact when the score is linear in the pixel values (blur mixes the levels linearly). So every
+method is linear, or piecewise linear with one sign across the membrane's edge:
 
 ``colour``
-    ``w . BGR + offset(x, y)`` with ``w`` along the membrane's *chroma* (its colour with the
-    grey part removed): grey things - background, body, shadows, the lighting's brightness
-    changes - score alike, whatever the membrane's hue.
+    ``w . BGR + offset(x, y)``, ``w`` along the membrane's chroma: grey things (background,
+    body, shadows, brightness changes) score alike, whatever the membrane's hue.
 ``brightness``
-    ``+-g (B + G + R) / 3 + offset(x, y)``: a light membrane on a dark background or a dark one
-    on a light background.
+    ``+-g (B + G + R) / 3 + offset(x, y)``: a light membrane on dark or a dark one on light.
 ``difference``
-    ``sum_c |BGR_c - reference_c| / 3``: change from a reference frame of the undeformed
-    membrane (anything that differs from it, in any colour).
+    ``sum_c |BGR_c - reference_c| / 3``: change from a frame of the undeformed membrane.
 
-``offset(x, y)`` is the background's own score removed pixel by pixel (a smooth quadratic
-surface fitted to the background of the learning frame), so that lighting gradients and
-vignetting do not move the threshold; the membrane's level is put at 64 + 120 = 184 for a
-learned look, the background's at 64, so that neither clips.
+``offset(x, y)`` removes the background's own score pixel by pixel (a robust quadratic surface
+fitted to the learning frame's background), so lighting gradients do not move the threshold; a
+learned look puts the background at 64 and the membrane at 64 + 120, so neither clips.
 
-Where the weights come from:
-
-* a colour name (:data:`COLOUR_NAMES`: ``red``, ``orange``, ``yellow``, ``green``, ``cyan``,
-  ``blue``, ``magenta``; ``white``/``bright`` and ``black``/``dark`` select brightness) or
-  ``H0-H1,S0-S1,V0-V1`` ranges in OpenCV's HSV (H 0-179, wrapping when ``H0 > H1``; S, V
-  0-255): :func:`parse_colour`. With a frame showing pixels in those ranges the membrane's
-  actual colour is learned from them, else the hue's own direction is used.
-* learned (:func:`learn`): the background is fitted robustly in the region above the rigid body,
-  the largest region that differs from it is the membrane, and the difference of their colours
-  decides colour (chroma difference of at least :data:`MIN_CHROMA`) or brightness (mean
-  difference of at least :data:`MIN_LUMA`).
+The weights come from a colour name (:data:`COLOUR_NAMES`) or HSV ranges (:func:`parse_colour`),
+or are learned (:func:`learn`): the largest region that differs from the background is the
+membrane, and the difference of their colours decides ``colour`` (chroma difference of at least
+:data:`MIN_CHROMA`) or ``brightness`` (mean difference of at least :data:`MIN_LUMA`).
 
 Examples
 --------
@@ -88,16 +76,10 @@ _MIN_INTERIOR = 400      # pixels of the membrane away from its edge, to learn i
 
 @dataclass(frozen=True)
 class ColourSpec:
-    """A membrane colour as given on the command line: a name or HSV ranges.
+    """A membrane colour as given on the command line (``text``): a name or HSV ranges.
 
-    Attributes
-    ----------
-    text : str
-        As given.
-    method : str
-        ``"colour"`` (a hue) or ``"brightness"`` (white or black).
-    hsv : tuple of (lo, hi)
-        Ranges of H (0-179; ``lo > hi`` wraps through 0), S and V (0-255).
+    ``method`` is ``"colour"`` (a hue) or ``"brightness"`` (white or black); ``hsv`` the ranges
+    of H (0-179; ``lo > hi`` wraps through 0), S and V (0-255).
     """
 
     text: str
@@ -114,10 +96,8 @@ class ColourSpec:
                               cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
 
     def direction(self) -> np.ndarray:
-        """Unit BGR direction of the ranges' central colour: its chroma, or grey for brightness.
-
-        For brightness the sign says light (``+``, white) or dark (``-``, black).
-        """
+        """Unit BGR direction of the ranges' central colour: its chroma, or +-grey (light or
+        dark) for brightness."""
         (h0, h1), (s0, s1), (v0, v1) = self.hsv
         if self.method == "brightness":
             sign = 1.0 if 0.5 * (v0 + v1) >= 128 else -1.0
@@ -130,12 +110,7 @@ class ColourSpec:
 
 
 def parse_colour(text: str) -> ColourSpec:
-    """A colour name (:data:`COLOUR_NAMES`) or ``H0-H1,S0-S1,V0-V1`` ranges.
-
-    Raises
-    ------
-    ValueError
-        Naming ``--colour``, what was given and what is expected.
+    """A colour name (:data:`COLOUR_NAMES`) or ``H0-H1,S0-S1,V0-V1`` ranges (in OpenCV's HSV).
 
     Examples
     --------
@@ -177,22 +152,17 @@ class Segmentation:
 
     Attributes
     ----------
-    method : str
-        ``"colour"``, ``"brightness"`` or ``"difference"``.
     weights : (float, float, float)
         BGR weights (for ``difference``: of ``|BGR - reference|``).
     offset : float or ndarray
         Added to the weighted sum: a constant or a per-pixel map of the crop's shape.
     contrast : float
         Expected membrane-minus-background score (NaN when not learned).
-    reference : ndarray or None
-        ``difference``: the reference crop (``uint8`` BGR).
     source : str
-        How the method and its weights were chosen, for the record.
+        How the method and its weights were chosen.
     static : bool
-        The background is a reference of the undeformed scene, pixel by pixel
-        (:meth:`relative_to`, :func:`difference`): whatever does not change - the rigid body's
-        blurred edge included - scores as background.
+        The background is a frame of the undeformed scene, pixel by pixel (:meth:`relative_to`,
+        :func:`difference`): whatever does not change scores as background.
     """
 
     method: str
@@ -233,8 +203,7 @@ class Segmentation:
 
     def relative_to(self, reference: np.ndarray, note: str) -> "Segmentation":
         """The same weights with the background taken pixel by pixel from ``reference`` (a crop
-        of the undeformed scene): ``w . (BGR - reference) + 64``, so whatever is static - the
-        body's blurred edge, clutter - scores as background."""
+        of the undeformed scene): ``w . (BGR - reference) + 64``."""
         if self.method == "difference":
             return self
         w = np.asarray(self.weights, dtype=np.float32)
@@ -244,7 +213,7 @@ class Segmentation:
 
     def min_separation(self, floor: float) -> float:
         """Smallest accepted membrane-minus-background score: ``floor`` or a quarter of the
-        learned contrast, whichever is larger."""
+        learned contrast."""
         return max(floor, 0.25 * self.contrast) if math.isfinite(self.contrast) else floor
 
     def describe(self) -> dict[str, Any]:
@@ -257,8 +226,8 @@ class Segmentation:
 # ----------------------------------------------------------------------------- background
 def _fit_background(region: np.ndarray, step: int, iterations: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Coefficients of the quadratic background, the samples' largest-channel residuals, their
-    grid shape, and the robust sigma."""
+    """The quadratic background's coefficients, the samples' largest-channel residuals, their
+    grid shape, the robust sigma."""
     h, w = region.shape[:2]
     ys, xs = np.mgrid[0:h:step, 0:w:step]
     xn, yn = xs.ravel() / max(w - 1, 1) - 0.5, ys.ravel() / max(h - 1, 1) - 0.5
@@ -279,19 +248,9 @@ def background_surface(region: np.ndarray, step: int = 4, iterations: int = 4
                        ) -> tuple[np.ndarray, np.ndarray, float]:
     """Robust quadratic fit of the background of a BGR region, channel by channel.
 
-    The region is sampled every ``step`` pixels; each iteration refits
-    ``a + b x + c y + d x^2 + e xy + f y^2`` to the samples whose largest channel residual is
-    within 3 robust standard deviations (starting from the median colour), so a membrane covering
-    less than half the region is left out.
-
-    Returns
-    -------
-    surface : ndarray (h, w, 3) float32
-        The fitted background.
-    residual : ndarray (h, w, 3) float32
-        ``region - surface``.
-    sigma : float
-        Robust standard deviation of the background's residuals (grey levels).
+    Each iteration refits ``a + b x + c y + d x^2 + e xy + f y^2`` to the samples (every
+    ``step`` pixels) within 3 robust sigma, so a membrane covering less than half the region is
+    left out. Returns the surface, ``region - surface`` (float32) and the robust sigma.
     """
     h, w = region.shape[:2]
     coef, _, _, sigma = _fit_background(region, step, iterations)
@@ -320,44 +279,28 @@ def _membrane_region(residual: np.ndarray, sigma: float, mask: np.ndarray | None
 
 
 def _linear(direction: np.ndarray, gain: float, surface: np.ndarray, method: str,
-            source: str, contrast: float) -> Segmentation:
+            source: str, contrast: float, shape: tuple[int, int]) -> Segmentation:
+    """``gain * direction`` over the background ``surface``, its offset extended from the rows
+    above the floor down to the crop's ``shape``."""
     w = direction * gain
     offset = (_BACKGROUND_LEVEL - surface @ w.astype(np.float32)).astype(np.float32)
+    if offset.shape != shape:
+        rows = offset.shape[0]
+        offset, above = np.empty(shape, np.float32), offset
+        offset[:rows] = above
+        offset[rows:] = above[-1]
     return Segmentation(method, tuple(float(v) for v in w), offset, contrast, None, source)
-
-
-def _pad(offset: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Extend a per-pixel offset learned above the floor down to the whole crop."""
-    if offset.shape == shape:
-        return offset
-    out = np.empty(shape, np.float32)
-    out[:offset.shape[0]] = offset
-    out[offset.shape[0]:] = offset[-1]
-    return out
 
 
 def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpec | None = None,
           method: str = "auto", first_index: int = 0) -> Segmentation | None:
     """Learn the membrane's look from the first crop that shows it.
 
-    Parameters
-    ----------
-    crops : sequence of ndarray
-        BGR ``uint8`` ROI crops, in order.
-    floor : int, optional
-        Rows from this one down belong to the rigid body and are left out.
-    hint : ColourSpec, optional
-        Membrane pixels are those in its HSV ranges (else: what differs from the background).
-    method : str
-        ``"auto"``, ``"colour"`` or ``"brightness"``: restricts the choice.
-    first_index : int
-        Frame number of ``crops[0]``, for the record.
-
-    Returns
-    -------
-    Segmentation or None
-        ``None`` when no crop shows a membrane that stands out (or, with a ``hint``, when no
-        crop has pixels in its ranges: use :func:`from_colour` then).
+    Rows from ``floor`` down (the rigid body) are left out. With a ``hint`` the membrane's
+    pixels are those in its HSV ranges, else what differs from the background. ``method``
+    (``auto``, ``colour``, ``brightness``) restricts the choice; ``first_index`` is the frame
+    number of ``crops[0]``, for the record. ``None`` when no crop shows a membrane that stands
+    out (with a ``hint``: no pixels in its ranges; :func:`from_colour` then).
     """
     if method not in ("auto", "colour", "brightness"):
         raise ValueError(f"learn: method must be auto, colour or brightness, got {method!r}")
@@ -400,33 +343,26 @@ def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpe
         mean = float(d @ unit)
         top = float(np.percentile(residual[member] @ unit.astype(np.float32), 99))
         gain = min(_LEARNED_CONTRAST / mean, 170.0 / max(top, mean))
-        seg = _linear(unit, gain, surface, use, how, gain * mean)
-        return Segmentation(seg.method, seg.weights, _pad(seg.offset, crop.shape[:2]),
-                            seg.contrast, None, seg.source)
+        return _linear(unit, gain, surface, use, how, gain * mean, crop.shape[:2])
     return None
 
 
 def from_colour(spec: ColourSpec, crop: np.ndarray, floor: int | None = None) -> Segmentation:
-    """Segmentation from a colour's own direction (no frame showing the membrane needed).
-
-    The background surface is fitted on ``crop`` (above ``floor``); the membrane's contrast is
-    not known (``contrast`` NaN).
-    """
+    """Segmentation from a colour's own direction over ``crop``'s background (above ``floor``);
+    the membrane's contrast is not known (NaN)."""
     region = crop if floor is None else crop[:max(int(floor), 1)]
     surface, _, _ = background_surface(region)
     d = spec.direction()
     # unknown contrast: gains that keep a fully saturated membrane (chroma up to ~200 grey
     # levels, or black on white) below the score's clipping level
     gain = 0.75 if spec.method == "colour" else 0.6 / math.sqrt(3.0)   # brightness: 0.6 mean
-    seg = _linear(d, gain, surface, spec.method, f"--colour {spec.text} (its hue's direction; no "
-                  f"frame of the setup showed the membrane)", float("nan"))
-    return Segmentation(seg.method, seg.weights, _pad(seg.offset, crop.shape[:2]), seg.contrast,
-                        None, seg.source)
+    return _linear(d, gain, surface, spec.method, f"--colour {spec.text} (its hue's direction; "
+                   f"no frame of the setup showed the membrane)", float("nan"), crop.shape[:2])
 
 
 def difference(reference: np.ndarray, source: str) -> Segmentation:
-    """Difference from a reference crop of the undeformed membrane: the mean absolute
-    difference over the channels (``g = 1``, which never clips).
+    """Difference from a reference crop of the undeformed membrane: the channels' mean absolute
+    difference (never clips).
 
     Examples
     --------

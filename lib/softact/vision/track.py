@@ -1,30 +1,17 @@
 """Tracking: a video or a folder of frames -> a position log ``t_s, h_mm, quality, led_level``.
 
-Every frame gives one row, whatever happens to it: the apex height in mm above the baseline
-(:mod:`softact.vision.apex`), its quality flag, and the LED region's brightness
-(:mod:`softact.vision.led`). A frame that cannot be decoded or processed gives a NaN row flagged
-``unreadable``; a frame without a usable membrane a NaN row with the apex's own flag; nothing
-stops the run. Rows are written to the CSV as they are produced, so an interrupted run keeps what
-it did.
+Every frame gives one row, written as it is produced: the apex height in mm above the baseline
+(:mod:`softact.vision.apex`), its quality flag and the LED region's brightness
+(:mod:`softact.vision.led`); a frame that cannot be used gives a NaN row with its flag, and
+nothing stops the run. Timestamps are per frame, so dropped frames stay visible as gaps: a
+video's presentation times (or a ``frame,t_s`` CSV), a folder's ``timestamps.csv``
+(``file,t_s``), else the last number in each file name divided by ``fps``.
 
-Timestamps are per frame, so dropped frames stay visible as gaps in ``t_s``:
-
-* video: the container's presentation time of each frame (``CAP_PROP_POS_MSEC``), or a
-  ``frame,t_s`` CSV given as ``timestamps``;
-* folder of images (``png, jpg, jpeg, bmp, tif, tiff``, in natural name order): a
-  ``timestamps.csv`` in the folder (or given) with columns ``file,t_s``, else the last number in
-  each file name divided by ``fps`` (frame_000123.png at 30 fps -> 4.1 s).
-
-Before the first row, :class:`Tracker` looks at the first ``baseline_frames`` frames (15 by
-default): it checks the arguments against them (ROI and LED ROI inside the frame, the camera
-file's size), finds the rigid body's top edge across the ROI (:mod:`softact.vision.baseline`),
-decides the segmentation (:mod:`softact.vision.segment`: colour, brightness or difference,
-learned from the first frame that shows the membrane, or from ``--colour``) and measures the
-baseline or refuses it. Frames where nothing rises above the floor while the region is seen get
-height 0 and the flag ``flat``. Beside the CSV a JSON file (``schema_version`` 1) records the
-source, ROIs, the segmentation and how it was chosen, the baseline's source and uncertainty,
-the scale's method and relative uncertainty, the count of each quality flag, and the settings
-(reusable for a live camera: :func:`load_settings`).
+:class:`Tracker` first looks at ``baseline_frames`` frames: it checks the arguments against them,
+finds the rigid body's top edge (:mod:`softact.vision.baseline`), decides the segmentation
+(:mod:`softact.vision.segment`) and measures the baseline or refuses it. A JSON sidecar beside the
+CSV records the source, the choices made and why, the flag counts and the settings (reusable for
+a live camera: :func:`load_settings`).
 
 Examples
 --------
@@ -59,20 +46,19 @@ import pandas as pd
 from tqdm import tqdm
 
 from softact.errors import DataError
-from softact.files import read_json, write_json
+from softact.files import check_kind, read_json, write_json
 from softact.vision.apex import (MEASURED, QUALITIES, Apex, Baseline, Roi, find_apex, floor_rows,
                                  top_sagitta_px)
 from softact.vision.baseline import ClampEdge, choose_baseline, find_clamp_edge, frames_baseline
-from softact.vision.calibrate import (CAMERA_SCHEMA_VERSION, Intrinsics, PlaneScale,
-                                      camera_from_dict)
+from softact.vision.calibrate import Intrinsics, PlaneScale, camera_from_dict
 from softact.vision.led import led_level
 from softact.vision.segment import (METHODS, Segmentation, difference, from_colour, learn,
                                     parse_colour)
 
 __all__ = ["Frame", "FrameSource", "TrackConfig", "Tracker", "TrackSetup", "TrackResult", "Row",
            "track_frames", "read_track", "read_timestamps", "format_row", "sidecar", "settings_of",
-           "save_settings", "load_settings", "config_from_settings", "COLUMNS", "IMAGE_SUFFIXES",
-           "TRACK_SCHEMA_VERSION", "SETTINGS_SCHEMA_VERSION"]
+           "save_settings", "load_settings", "COLUMNS", "IMAGE_SUFFIXES", "TRACK_SCHEMA_VERSION",
+           "SETTINGS_SCHEMA_VERSION"]
 
 #: Version of a tracked CSV's sidecar (``softact.track``).
 TRACK_SCHEMA_VERSION = 1
@@ -94,13 +80,7 @@ class Frame:
 
 
 def read_timestamps(path: str | Path, key: str) -> dict[Any, float]:
-    """Read a timestamps CSV with columns ``key`` (``file`` or ``frame``) and ``t_s``.
-
-    Raises
-    ------
-    ValueError
-        Naming the file, the row and the reason (missing column, not a number, not increasing).
-    """
+    """Read a timestamps CSV with columns ``key`` (``file`` or ``frame``) and increasing ``t_s``."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: timestamps file not found")
@@ -140,23 +120,8 @@ def _natural_key(name: str) -> list[Any]:
 
 
 class FrameSource:
-    """Frames of a video file or of a folder of images, with per-frame timestamps.
-
-    Parameters
-    ----------
-    path : str or Path
-        A video readable by ``cv2.VideoCapture`` or a folder of images.
-    fps : float
-        Frame rate for folders without a ``timestamps.csv`` (seed 000's camera: 30).
-    timestamps : path, optional
-        ``frame,t_s`` CSV for a video, ``file,t_s`` CSV for a folder.
-
-    Raises
-    ------
-    ValueError, FileNotFoundError
-        Missing path, a video OpenCV cannot open, an empty folder, or file names without numbers
-        when no timestamps are available.
-    """
+    """Frames of a video file or of a folder of images (:data:`IMAGE_SUFFIXES`, in natural name
+    order), with per-frame timestamps (see the module notes; ``fps`` 30 is seed 000's camera)."""
 
     def __init__(self, path: str | Path, fps: float = 30.0, timestamps: str | Path | None = None):
         self.path = Path(path)
@@ -237,11 +202,8 @@ class TrackConfig:
     Attributes
     ----------
     roi : Roi
-        Membrane region (see :func:`softact.vision.apex.find_apex`); with the rigid body's top
-        edge across its lower part, the clamp edge is found and used (see
-        :mod:`softact.vision.baseline`).
-    intrinsics : Intrinsics
-        Camera (from ``softact calibrate``).
+        Membrane region; with the rigid body's top edge across its lower part, the clamp edge is
+        found and used (:mod:`softact.vision.baseline`).
     plane : PlaneScale
         Pose of the membrane plane (the pixel-to-mm scale, and its baseline when calibrated).
     led_roi : Roi, optional
@@ -250,24 +212,18 @@ class TrackConfig:
         Known baseline apex (``--baseline-px``).
     baseline_frames : int
         Frames looked at first: for the clamp edge, the first-frames baseline and the look.
-    colour : str, optional
-        Membrane colour: a name or HSV ranges (:func:`softact.vision.segment.parse_colour`);
-        default: learned from the frames.
-    segment : str
-        ``auto``, ``colour``, ``brightness`` or ``difference`` (:mod:`softact.vision.segment`).
+    colour, segment : str
+        ``--colour`` (:func:`softact.vision.segment.parse_colour`; default: learned) and
+        ``--segment`` (``auto``, ``colour``, ``brightness`` or ``difference``).
     reference : ndarray, optional
-        A full frame of the undeformed membrane (``--reference``): the ``difference`` method's
-        reference (``auto`` then picks ``difference``).
+        A frame of the undeformed membrane: the ``difference`` method's reference.
     clamp_offset_mm : float, optional
         Undeformed membrane's top above the clamp edge (default: 0, checked).
     baseline_spread_px, flat_tol_px : float
-        Largest spread of the first frames' apex rows, and largest bulge of their top, for a
-        first-frames baseline.
-    min_contrast : float
-        Passed to :func:`~softact.vision.apex.find_apex`.
+        Largest spread of the first frames' apex rows and bulge of their top, for a first-frames
+        baseline.
     setup_max_frames : int
-        When no frame of the first ``baseline_frames`` shows the membrane, frames up to this
-        many are looked at to learn its look before giving up.
+        Frames looked at to learn the look when the first ``baseline_frames`` do not show it.
     """
 
     roi: Roi
@@ -377,12 +333,10 @@ class _Heights:
 
 
 class _SceneCheck:
-    """Is the membrane's region seen? For frames where nothing stands out (flat or not seen).
+    """Is the membrane's region seen, in a frame where nothing stands out (flat, or not seen)?
 
-    Seen: the region above the floor looks like the first frames' median (median difference
-    within ``max(20, 5 sigma)``), still shows their noise (not a blank frame), and the clamp edge,
-    when there is one, is still there (half its contrast at least, and
-    :data:`~softact.vision.baseline.CLAMP_MIN_SNR` sigma of the frame's noise).
+    Seen: the region above the floor looks like the first frames' median, still shows their
+    noise (not a blank frame), and the clamp edge, if any, is still there.
     """
 
     def __init__(self, crops: list[np.ndarray], rows: int, clamp: ClampEdge | str, roi: Roi):
@@ -412,21 +366,24 @@ class _SceneCheck:
         return True
 
 
-def _floor_cols(clamp: ClampEdge, config: TrackConfig) -> np.ndarray:
-    """The clamp edge (a straight line in the plane) in every ROI column, ROI rows."""
+def _clamp_line(clamp: ClampEdge, config: TrackConfig, s: np.ndarray) -> np.ndarray:
+    """Image points of the clamp edge (a straight line in the plane) at fractions ``s`` from its
+    left to its right end."""
     xy = config.plane.to_plane_mm(config.intrinsics, [clamp.left_px, clamp.right_px])
-    s = np.linspace(-0.5, 1.5, 201)[:, None]
-    line = config.plane.to_px(config.intrinsics, xy[0] + s * (xy[1] - xy[0]))
+    return config.plane.to_px(config.intrinsics, xy[0] + s[:, None] * (xy[1] - xy[0]))
+
+
+def _floor_cols(clamp: ClampEdge, config: TrackConfig) -> np.ndarray:
+    """The clamp edge's row in every ROI column, ROI rows."""
+    line = _clamp_line(clamp, config, np.linspace(-0.5, 1.5, 201))
     order = np.argsort(line[:, 0])
     cols = config.roi.x + np.arange(config.roi.w)
     return np.interp(cols, line[order, 0], line[order, 1]) - config.roi.y
 
 
 def _floor_of(clamp: ClampEdge, config: TrackConfig) -> float:
-    """Highest row of the clamp edge (a straight line in the plane) across the ROI."""
-    xy = config.plane.to_plane_mm(config.intrinsics, [clamp.left_px, clamp.right_px])
-    s = np.linspace(-0.2, 1.2, 29)[:, None]
-    line = config.plane.to_px(config.intrinsics, xy[0] + s * (xy[1] - xy[0]))
+    """Highest row of the clamp edge across the ROI."""
+    line = _clamp_line(clamp, config, np.linspace(-0.2, 1.2, 29))
     inside = (line[:, 0] >= config.roi.x) & (line[:, 0] <= config.roi.x + config.roi.w - 1)
     return float(line[inside, 1].min() if inside.any() else min(clamp.left_px[1], clamp.right_px[1]))
 
@@ -446,18 +403,15 @@ class Tracker:
     """Frames in, rows out: the setup on the first frames, then one row per frame.
 
     :meth:`push` takes frames one at a time (a file's or a live camera's) and returns the rows
-    that are ready: none while the first ``baseline_frames`` frames (or, without a look yet, up
-    to ``setup_max_frames``) are being looked at, then those frames' rows at once, then one row
-    per frame. :meth:`finish` settles the setup with the frames there are. The setup
-    (:attr:`setup`) decides, in this order: the arguments against the first readable frame
-    (:meth:`TrackConfig.check_frame`), the clamp edge and floor, the segmentation, the baseline
-    (:func:`softact.vision.baseline.choose_baseline`); a setup that cannot be completed raises
-    ``ValueError`` naming the option to give.
+    ready: none while the first frames are looked at, then their rows at once, then one per
+    frame; :meth:`finish` settles the setup with the frames there are. The setup
+    (:attr:`setup`) checks the arguments against the first readable frame, then finds the clamp
+    edge, the segmentation and the baseline; one that cannot be completed raises ``ValueError``
+    naming the option to give.
 
-    Rows: ``ok`` with the height; ``flat`` with 0 mm when nothing rises above the floor but the
-    region is seen; ``no_contour`` (NaN) when it is not seen; ``border`` / ``low_contrast``
-    (NaN) from the apex; ``unreadable`` (NaN) for frames that cannot be decoded or are of the
-    wrong size.
+    Rows: ``ok`` with the height; ``flat`` (0 mm) when nothing rises above the floor but the
+    region is seen; ``no_contour`` when it is not seen; ``border`` and ``low_contrast`` from the
+    apex; ``unreadable`` for frames that cannot be decoded or are of the wrong size.
     """
 
     def __init__(self, config: TrackConfig):
@@ -514,14 +468,7 @@ class Tracker:
         seg = self._segmentation(crops, first, rows, floor_px, final, notes)
         if seg is None:
             return []
-        floor_c = None if floor_px is None else floor_px - cfg.roi.y
-        apices, sags = [], []
-        for c in first:
-            apices.append(_shifted(find_apex(c, _whole(c), min_contrast=cfg.min_contrast,
-                                             segmentation=seg, floor_px=floor_c), cfg.roi))
-            sags.append(top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast,
-                                       segmentation=seg, floor_px=floor_c))
-        from_frames = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
+        apices, from_frames = self._first_apices(first, seg, floor_px, shift=True)
         base = choose_baseline(intrinsics=cfg.intrinsics, plane=cfg.plane, given=cfg.baseline,
                                clamp=clamp, clamp_offset_mm=cfg.clamp_offset_mm, frames=from_frames)
         if all(a.quality == "no_contour" for a in apices) and seg.method != "difference":
@@ -579,13 +526,8 @@ class Tracker:
                                     f"auto: {look.method} ({look.source})")
             return look
         # difference without --reference: the first frames must show the undeformed membrane
-        floor_c = None if floor_px is None else floor_px - cfg.roi.y
-        apices = [find_apex(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
-                            floor_px=floor_c) for c in first]
+        apices, verdict = self._first_apices(first, look, floor_px, shift=False)
         visible = any(a.ok for a in apices)
-        sags = [top_sagitta_px(c, _whole(c), min_contrast=cfg.min_contrast, segmentation=look,
-                               floor_px=floor_c) for c in first]
-        verdict = frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
         if visible and isinstance(verdict, str):
             raise ValueError(f"--segment difference needs a reference of the undeformed membrane: "
                              f"{verdict}; give --reference IMAGE")
@@ -593,6 +535,18 @@ class Tracker:
         notes.append("difference reference: median of the first frames")
         return difference(ref, f"difference from the median of the first {len(first)} frames "
                                f"({'flat membrane' if visible else 'no membrane above the floor'})")
+
+    def _first_apices(self, first: list[np.ndarray], seg: Segmentation, floor_px: float | None,
+                      shift: bool) -> tuple[list[Apex], Baseline | str]:
+        """The first frames' apices (full-frame when ``shift``) and their baseline, or why not."""
+        cfg = self.config
+        floor_c = None if floor_px is None else floor_px - cfg.roi.y
+        kw = dict(min_contrast=cfg.min_contrast, segmentation=seg, floor_px=floor_c)
+        apices = [find_apex(c, _whole(c), **kw) for c in first]
+        if shift:
+            apices = [_shifted(a, cfg.roi) for a in apices]
+        sags = [top_sagitta_px(c, _whole(c), **kw) for c in first]
+        return apices, frames_baseline(apices, sags, cfg.baseline_spread_px, cfg.flat_tol_px)
 
     # -- rows
     def _row(self, frame: Frame, crop: np.ndarray | None, led: float) -> Row:
@@ -627,12 +581,11 @@ def format_row(row: Row) -> str:
 def sidecar(config: TrackConfig, setup: TrackSetup | None, counts: dict[str, int], frames: int,
             source: str, **extra: Any) -> dict[str, Any]:
     """The JSON written beside a tracked CSV (``schema_version`` 1, ``kind: softact.track``)."""
+    settings = settings_of(config)
     meta: dict[str, Any] = {
         "schema_version": TRACK_SCHEMA_VERSION, "kind": "softact.track", "source": source,
-        "roi": str(config.roi), "led_roi": str(config.led_roi) if config.led_roi else None,
-        "colour": config.colour, "segment": config.segment,
-        "plane": config.plane.to_dict(), "intrinsics": config.intrinsics.to_dict(),
-        "frames": frames, "counts": counts, "settings": settings_of(config)}
+        **{k: settings[k] for k in ("roi", "led_roi", "colour", "segment", "plane", "intrinsics")},
+        "frames": frames, "counts": counts, "settings": settings}
     if setup is not None:
         meta.update(setup.describe(config))
     else:
@@ -646,31 +599,10 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
                  flush_every: int = 200) -> TrackResult:
     """Track every frame; optionally write the CSV (and its JSON sidecar) while doing so.
 
-    Parameters
-    ----------
-    frames : iterable of Frame
-        E.g. a :class:`FrameSource`, or frames rendered in memory.
-    config : TrackConfig
-    out : path, optional
-        CSV to write (``NAME.csv``; the sidecar is ``NAME.json``). It is created with the first
-        rows (after the setup): a setup that fails writes nothing.
-    progress : bool
-        Show a progress bar.
-    total : int, optional
-        Frame count for the progress bar (default ``len(frames)`` when available).
-    source : str
-        Description recorded in the sidecar.
-    flush_every : int
-        Rows between flushes of the CSV (1: every row).
-
-    Returns
-    -------
-    TrackResult
-
-    Raises
-    ------
-    ValueError
-        From the setup: an argument that does not fit the frames, no look, no baseline.
+    ``out`` (``NAME.csv``, sidecar ``NAME.json``) is created with the first rows, after the
+    setup: a setup that fails (``ValueError``) writes nothing. ``total`` is the progress bar's
+    frame count, ``source`` the description in the sidecar, ``flush_every`` the rows between
+    flushes of the CSV.
     """
     if total is None and hasattr(frames, "__len__"):
         total = len(frames)  # type: ignore[arg-type]
@@ -733,30 +665,15 @@ def save_settings(path: str | Path, config: TrackConfig, reference: str | None =
 
 
 def load_settings(path: str | Path) -> TrackConfig:
-    """Read tracking settings: a settings file or a tracked CSV's sidecar (its ``settings``).
-
-    Raises
-    ------
-    ValueError
-        Naming the file, the key and the reason.
-    """
+    """Read tracking settings: a settings file or a tracked CSV's sidecar (its ``settings``);
+    ``DataError`` naming the file, the key and the reason."""
     path = Path(path)
     doc = read_json(path, "settings file")
     if isinstance(doc, dict) and doc.get("kind") == "softact.track":
         doc = doc.get("settings")
-    if not isinstance(doc, dict) or doc.get("kind") != "softact.track_settings":
-        raise DataError(f"{path}: kind: expected 'softact.track_settings' (or a tracked CSV's "
-                         f"sidecar 'softact.track')")
-    return config_from_settings(doc, path)
-
-
-def config_from_settings(doc: dict[str, Any], path: str | Path = "settings") -> TrackConfig:
-    """:class:`TrackConfig` from a settings mapping; ValueError naming ``path`` and the key."""
-    if doc.get("schema_version") != SETTINGS_SCHEMA_VERSION:
-        raise DataError(f"{path}: schema_version: expected {SETTINGS_SCHEMA_VERSION}, "
-                         f"got {doc.get('schema_version')!r}")
-    cam = camera_from_dict({"schema_version": CAMERA_SCHEMA_VERSION, "kind": "softact.camera",
-                            "intrinsics": doc.get("intrinsics"), "plane": doc.get("plane")}, path)
+    doc = check_kind(doc, path, "softact.track_settings", SETTINGS_SCHEMA_VERSION,
+                     expected="'softact.track_settings' (or a tracked CSV's sidecar 'softact.track')")
+    cam = camera_from_dict({"intrinsics": doc.get("intrinsics"), "plane": doc.get("plane")}, path)
     if cam.plane is None:
         raise DataError(f"{path}: plane: missing (the pixel-to-mm scale)")
 
@@ -803,16 +720,8 @@ def config_from_settings(doc: dict[str, Any], path: str | Path = "settings") -> 
 
 
 def read_track(path: str | Path) -> pd.DataFrame:
-    """Read and validate a tracked CSV.
-
-    Checks the columns ``t_s, h_mm, quality``, finite strictly increasing ``t_s``, known quality
-    flags, and ``h_mm`` finite exactly on ``ok`` and ``flat`` rows.
-
-    Raises
-    ------
-    ValueError
-        Naming the file, the row (1-based, header is row 1), the column and the reason.
-    """
+    """Read and validate a tracked CSV: the columns ``t_s, h_mm, quality``, finite increasing
+    ``t_s``, known flags, ``h_mm`` finite exactly on :data:`~softact.vision.apex.MEASURED` rows."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: tracked CSV not found")
