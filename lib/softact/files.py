@@ -1,12 +1,8 @@
 """Reading and writing the project's files safely.
 
-Output paths are checked before any work (:func:`check_output_file`, :func:`check_output_dir`)
-and files are written whole or not at all (:func:`open_atomic`: a temporary file moved over the
-target). JSON is strict both ways: :func:`json_text` refuses NaN and infinity with the key that
-holds it, :func:`read_json` turns every problem of a file into a
-:class:`~softact.errors.SoftactError` naming it, and :func:`check_kind` checks a document's
-``kind`` and ``schema_version``. :func:`unusable` finds the first value of a numeric column a
-loader must refuse.
+Output paths are checked before any work, files are written whole or not at all (a temporary
+file moved over the target), and JSON is strict both ways: NaN and infinity are refused with
+their key, every problem of a file read is a :class:`~softact.errors.SoftactError` naming it.
 
 Examples
 --------

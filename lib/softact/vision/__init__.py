@@ -12,10 +12,9 @@ track       a video or a folder of frames -> ``t_s, h_mm, quality, led_level`` C
 live        live cameras (devices, streams, RealSense) tracked in real time; an MJPEG frame server
 render      synthetic side-view frames (membrane looks, lighting) and checkerboard views with ground truth
 
-OpenCV picks SIMD code paths (SSE4, AVX2, AVX-512, IPP) by the CPU it runs on, and their results
-differ at about 1e-7 relative. With the environment variable ``SOFTACT_CPU_BASELINE=1`` (which
-``make run`` and the notebook checks set) its optimised paths are switched off, so every x86-64
-machine runs the same baseline code and computes the same numbers; tracking is then slower.
+OpenCV's SIMD code paths differ by CPU at about 1e-7 relative; ``SOFTACT_CPU_BASELINE=1`` (set by
+``make run`` and the notebook checks) switches them off, so every x86-64 machine computes the same
+numbers (tracking is then slower).
 """
 
 import os

@@ -1,27 +1,17 @@
 """Apex of the membrane in a side-view frame: segmentation, sub-pixel topmost point, height in mm.
 
 Seed 000 measures the actuator's position as the vertical displacement of the membrane apex
-(its highest point) above the undeformed baseline, from RGB frames after segmenting the
-membrane. :func:`find_apex` does it for one frame and region of interest:
+above the undeformed baseline, from RGB frames after segmenting the membrane. :func:`find_apex`
+thresholds a score (:data:`COLOURS` or :mod:`softact.vision.segment`; Otsu's, or a learned
+midpoint), takes the largest contour's topmost row, and places the edge sub-pixel by the area of
+the step: with the background level ``b`` (rows 6-8 above the top) and the membrane level ``f``
+(rows 3-5 below), ``sum((p - b) / (f - b))`` rows above the lower end of a 10-row window,
+averaged over 5 columns; exact for any blur that conserves intensity within the window. Rows
+below ``floor_px``, the rigid body's top edge, are left out.
 
-1. a ``uint8`` score: a fixed BGR combination (:data:`COLOURS`) or any segmentation of
-   :mod:`softact.vision.segment`;
-2. Otsu's threshold (a learned segmentation's midpoint instead), 3 x 3 opening, largest contour;
-3. its topmost row; ``x`` the median of the tied points there;
-4. the sub-pixel edge by the area of the step: with the background level ``b`` (rows 6-8 above
-   the top) and the membrane level ``f`` (rows 3-5 below), the edge lies ``sum((p - b) / (f -
-   b))`` rows above the lower end of a 10-row window, averaged over 5 columns; exact for any
-   blur that conserves intensity within the window (Gaussian sigma up to about 1.2 px).
-
-With ``floor_px``, the rigid body's top edge (:func:`softact.vision.baseline.find_clamp_edge`),
-the rows below it are left out: the membrane cannot be seen there and a body that looks like it
-is not mistaken for it.
-
-Quality flags (``Apex.quality``): ``ok``; ``no_contour`` (nothing stands out by
-``min_contrast``, or no contour above ``min_area``); ``border`` (the contour touches the ROI's
-left, right or top edge, or lies too close to it for the window); ``low_contrast`` (``f - b``
-below ``min_contrast``). The tracker adds ``flat`` (nothing above the baseline although the
-region is seen: height 0) and ``unreadable``. Coordinates are NaN unless ``ok``.
+Quality flags: ``ok``, ``no_contour`` (nothing stands out), ``border`` (too close to the ROI's
+left, right or top edge), ``low_contrast`` (``f - b < min_contrast``); the tracker adds ``flat``
+(nothing above the baseline, height 0) and ``unreadable``. Coordinates are NaN unless ``ok``.
 
 Examples
 --------
@@ -118,21 +108,9 @@ class Roi:
 
 @dataclass(frozen=True)
 class Apex:
-    """Membrane apex found in one frame (full-frame pixel coordinates, NaN unless ``ok``).
-
-    Attributes
-    ----------
-    x_px, y_px : float
-        Sub-pixel apex.
-    quality : str
-        One of ``ok, no_contour, border, low_contrast``.
-    contrast : float
-        Membrane minus background score at the apex (NaN if no contour).
-    y_whole_px : float
-        Whole-pixel topmost row of the segmented contour (the simple estimator).
-    area_px : float
-        Area of the contour used.
-    """
+    """Membrane apex found in one frame (full-frame pixels, NaN unless ``ok``): sub-pixel
+    ``x_px, y_px``, the quality flag, the membrane-minus-background ``contrast``, the contour's
+    whole-pixel topmost row ``y_whole_px`` and its area."""
 
     x_px: float
     y_px: float
@@ -151,23 +129,10 @@ class Apex:
 class Baseline:
     """Apex of the undeformed membrane in the image.
 
-    Attributes
-    ----------
-    x_px, y_px : float
-        Sub-pixel baseline point (for frames: the median apex).
-    y_whole_px : float
-        Whole-pixel row (for frames: the median topmost row).
-    n : int
-        Frames used (0 when not measured on frames).
-    spread_px : float
-        Standard deviation of ``y_px`` over those frames.
-    source : str
-        ``"frames"``, ``"given"`` (``--baseline-px``), ``"plane"`` (the calibrated plane's) or
-        ``"clamp"`` (the rigid body's edge).
-    uncertainty_px : float
-        1-sigma uncertainty of ``y_px`` (NaN when not known).
-    detail : str
-        How it was measured or why this source was chosen.
+    ``n`` frames measured it (0: not measured on frames), ``spread_px`` is the standard deviation
+    of their ``y_px``; ``source`` is ``frames``, ``given`` (``--baseline-px``), ``plane`` (the
+    calibrated plane's) or ``clamp`` (the rigid body's edge); ``uncertainty_px`` the 1-sigma
+    uncertainty of ``y_px`` (NaN: not known); ``detail`` how it was measured, or why this source.
     """
 
     x_px: float
@@ -189,7 +154,7 @@ class Baseline:
 
 
 def colour_score(frame_roi: np.ndarray, colour: str = "red") -> np.ndarray:
-    """``uint8`` segmentation score of a BGR image for one of :data:`COLOURS`.
+    """``uint8`` score of a BGR image for one of :data:`COLOURS`.
 
     Examples
     --------
@@ -326,9 +291,7 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
         tiny = _tiny_dome(score, floor_cols, segmentation.contrast) if static else None
         if tiny is None:
             return _nan_apex("no_contour", area=area)
-        return Apex(x_px=tiny[0] + roi.x, y_px=tiny[1] + roi.y, quality="ok",
-                    contrast=float(segmentation.contrast), y_whole_px=float(round(tiny[1]) + roi.y),
-                    area_px=area)
+        return _ok(tiny[0], tiny[1], float(segmentation.contrast), round(tiny[1]), roi, area)
     top = int(pts[:, 1].min())
     h, w = score.shape
     if (top < _TOP_MARGIN or (floor_px is None and not static and top + 6 > h)

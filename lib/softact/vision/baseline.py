@@ -1,24 +1,15 @@
 """The baseline - the undeformed membrane's apex - measured, or refused with the option to give.
 
-Heights are displacements of the apex above the undeformed membrane (seed 000, II-B), so a
-wrong baseline shifts every height. :func:`choose_baseline` takes the first source that applies
-and records which and how well it is known:
-
-1. ``given``: ``--baseline-px X,Y``;
-2. ``plane``: the calibrated plane's baseline (``softact calibrate --plane-baseline-mm X,Y``);
-3. ``clamp``: the rigid body's top edge in the ROI (:func:`find_clamp_edge`) plus
-   ``--clamp-offset-mm``; when that is not given (offset 0) and the first frames show a flat
-   membrane standing clear of the edge, those frames give the baseline instead;
-4. ``frames``: the first frames, when all show the membrane, agree within ``max_spread_px`` and
-   are flat (:func:`softact.vision.apex.top_sagitta_px` within ``flat_tol_px``).
-
-Otherwise :class:`BaselineError` says what each source lacked and which option to give.
+Heights are displacements of the apex above the undeformed membrane (seed 000, II-B).
+:func:`choose_baseline` takes the first source that applies: ``given`` (``--baseline-px``),
+``plane`` (the calibrated plane's baseline), ``clamp`` (the rigid body's top edge in the ROI,
+:func:`find_clamp_edge`, plus ``--clamp-offset-mm``; without it, offset 0 unless the flat first
+frames show the membrane clear of the edge) or ``frames`` (first frames that agree and are flat);
+else :class:`BaselineError` says what each lacked and which option to give.
 
 The clamp edge is the strongest vertical step of the mean colour in a strip at each end of the
-ROI (an eighth of its width), refined sub-pixel by the area of the step. Its contrast must be
-:data:`CLAMP_MIN_SNR` times the strip's pixel noise (``1.4826 MAD / sqrt 2`` of neighbouring
-pixels' differences along the rows, at least :data:`NOISE_FLOOR`); both ends must agree in the
-membrane plane and not move between frames.
+ROI, refined sub-pixel by the area of the step; its contrast must be :data:`CLAMP_MIN_SNR` times
+the strip's pixel noise, and both ends must agree in the membrane plane and hold still.
 
 Examples
 --------

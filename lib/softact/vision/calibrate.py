@@ -1,13 +1,10 @@
 """Camera calibration from checkerboard images and the pixel-to-millimetre scale of the membrane plane.
 
-Seed 002 (Sec. 6.1.1) calibrates its camera with a checkerboard, undistorts every frame and
-converts pixels to millimetres with a reference object of known size. Here:
-:func:`calibrate_camera` (checkerboards -> :class:`Calibration`), :class:`PlaneScale` (the pose
-of the membrane plane, from a board in it or from a known length in it) and the camera JSON
-file (:func:`save_camera`, :func:`load_camera`).
-
-Conventions: OpenCV's pinhole model with the distortion ``(k1, k2, p1, p2, k3)``; pixel centres
-at integer coordinates; ``pattern`` counts the *inner* corners as ``(columns, rows)``.
+Seed 002 (Sec. 6.1.1) calibrates its camera with a checkerboard, undistorts the frames and
+converts pixels to millimetres with a reference of known size: :func:`calibrate_camera`,
+:class:`PlaneScale` (from a board in the plane or a known length in it) and the camera JSON file
+(:func:`save_camera`, :func:`load_camera`). OpenCV's pinhole model and distortion
+``(k1, k2, p1, p2, k3)``; ``pattern`` counts the *inner* corners as ``(columns, rows)``.
 
 Examples
 --------

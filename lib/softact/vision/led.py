@@ -1,14 +1,10 @@
 """LED state from a frame region and its switch times, for synchronising camera and rig clocks.
 
-Seed 000 synchronises its Arduino and MATLAB logs with an LED blinking at the start and end of an
-experiment. :func:`led_level` reduces the LED's region to one brightness per frame;
-:func:`led_events` gives the switch-on (or off) times and :func:`led_blinks` the blink times (the
-middle of each on-period), matched with the rig's own record by ``softact.rig.sync.fit_clock``.
-
-An edge lies where the level crosses the threshold, interpolated between the frames either side:
-for on/off input the midpoint (1-sigma error ``dt / sqrt(12)``); brightness levels of a frame
-that saw the LED for part of its exposure do better (within ``0.09 dt``, with a constant offset
-a sync fit absorbs).
+Seed 000 synchronises its logs with an LED blinking at the start and end of an experiment.
+:func:`led_level` gives one brightness per frame, :func:`led_events` the switch times (where the
+level crosses the threshold, interpolated between frames: a partly exposed frame places the edge
+within ``0.09 dt``, an on/off series within ``dt / sqrt(12)``), :func:`led_blinks` the middle of
+each on-period, for ``softact.rig.sync.fit_clock``.
 
 Examples
 --------

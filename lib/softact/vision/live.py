@@ -1,35 +1,12 @@
 """Live cameras: track frames as they arrive, write the CSV as they come, feed a rig run.
 
 Seed 000 computed the apex in real time from an Intel RealSense D435i at 30 fps and synchronised
-the camera with the rig by an LED. :class:`LiveCamera` does the same with any capture:
-
-* :func:`open_capture` opens ``cv2.VideoCapture`` devices and streams: an index (``0``), a V4L2
-  path (``/dev/video2``), or a URL (``rtsp://``, ``http://``, ``https://``; an IP camera's MJPEG
-  stream, or :class:`FrameServer`'s), and ``realsense`` / ``realsense:SERIAL`` (the colour stream
-  of a RealSense camera; ``pyrealsense2`` is imported only then);
-* :class:`ReplayCapture` releases a video file's frames at its frame rate, for rehearsing and
-  testing the live path on a recording; :class:`RenderedCapture` renders each frame when it is
-  asked for.
-
-A reader thread takes each frame as it arrives and stamps it with the host clock
-(``time.monotonic``, seconds): the driver's own timestamp when the capture gives one on that
-clock (V4L2 devices, :class:`ReplayCapture`; checked to lie within a second of the arrival),
-else the arrival time; a tracking thread tracks the frames in order
-(:class:`softact.vision.track.Tracker`: the same setup, segmentation, baseline and flags as for a
-recording), appends each row to the CSV and flushes it: a crash loses nothing written, and the
-tracker's setup (a fraction of a second at the start) delays rows, never timestamps. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
-as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.sequence.run_sequence`'s camera
-sources; the LED as 0/1), so a run syncs the host clock to the rig by the LED blinks exactly as
-it does a recorded camera log, and a feedback controller sees the live position.
-
-The LED's on/off threshold is the midpoint of the darkest and brightest LED levels seen so far,
-once they differ by ``led_min_separation`` (the LED must be off when the camera starts, as it is
-at the start of a rig run), or fixed with ``led_threshold``.
-
-:class:`FrameServer` serves frames from a render function as an MJPEG stream over HTTP, the way
-IP cameras do; :func:`serve_rig_frames` renders the virtual rig's membrane and LED from its state
-at the moment each frame is made (``softact rig-sim --pty --frames-port``), so a closed loop on
-the virtual rig goes through :func:`open_capture` and ``cv2.VideoCapture`` like a real camera.
+camera and rig by an LED. :class:`LiveCamera` does so with any capture (:func:`open_capture`): a
+reader thread stamps each frame on the host clock (the driver's stamp when it is on that clock,
+else the arrival time), a tracking thread runs :class:`softact.vision.track.Tracker` and writes
+and flushes each row, and :meth:`LiveCamera.poll` hands a rig run the measured rows as
+``(t_cam_s, h_mm, led)``, the LED as 0/1 for the clock sync. :class:`FrameServer` serves rendered
+frames as an MJPEG stream, as IP cameras do (the virtual rig's camera: :func:`serve_rig_frames`).
 
 Examples
 --------
@@ -73,24 +50,15 @@ from softact.vision.track import (COLUMNS, Frame, TrackConfig, Tracker, format_r
 
 __all__ = ["open_capture", "open_capture_check", "DeviceCapture", "RealSenseCapture",
            "ReplayCapture", "RenderedCapture", "LiveCamera", "run_camera", "FrameServer",
-           "serve_rig_frames", "rig_scene"]
+           "serve_rig_frames"]
 
 _URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
 
 
 # ----------------------------------------------------------------------------- captures
 class DeviceCapture:
-    """A ``cv2.VideoCapture`` device or stream: ``read() -> (ok, image)``.
-
-    Parameters
-    ----------
-    spec : int or str
-        Index, ``/dev/videoN``, or an ``rtsp://`` / ``http(s)://`` URL.
-    size : (int, int), optional
-        Frame size to ask the device for (``CAP_PROP_FRAME_WIDTH/HEIGHT``).
-    fps : float, optional
-        Frame rate to ask for.
-    """
+    """A ``cv2.VideoCapture`` device (index, ``/dev/videoN``) or stream (URL): ``read() -> (ok,
+    image)``; ``size`` and ``fps`` are asked of the device."""
 
     def __init__(self, spec: int | str, size: tuple[int, int] | None = None,
                  fps: float | None = None):
@@ -135,10 +103,8 @@ class DeviceCapture:
 
 
 class RealSenseCapture:
-    """The colour stream of an Intel RealSense camera (seed 000's D435i) via ``pyrealsense2``.
-
-    ``pyrealsense2`` is imported here, only when asked for.
-    """
+    """The colour stream of an Intel RealSense camera (seed 000's D435i); imports
+    ``pyrealsense2``."""
 
     def __init__(self, serial: str | None = None, size: tuple[int, int] = (640, 480),
                  fps: int = 30):
@@ -178,28 +144,14 @@ class RealSenseCapture:
 
 
 class ReplayCapture:
-    """A video file played at its frame rate, as a camera delivers it.
+    """A video file played at its frame rate (default: the file's), as a camera delivers it.
 
-    Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of
-    ``buffers`` frames until it is read; :attr:`stamp` is its capture time on the host clock (as
-    a V4L2 driver stamps a buffer), however late it is read. A reader more than ``buffers``
-    frames behind loses the oldest frames, as with a real device (counted in :attr:`dropped`).
-
-    Parameters
-    ----------
-    path : str or Path
-        Video readable by OpenCV.
-    fps : float, optional
-        Frame rate (default: the file's).
-    buffers : int
-        Frames the driver holds.
-    clock, sleep : callable
-        Host clock and sleep (injectable; a reader given this capture stamps with the same
-        clock).
+    Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of ``buffers``
+    frames; :attr:`stamp` is its capture time on ``clock``, however late it is read. A reader
+    more than ``buffers`` frames behind loses the oldest ones (counted in :attr:`dropped`).
     """
 
-    #: :attr:`stamp` is on the reader's clock however late the frame is read (a device's stamp
-    #: off by more than a second is taken for another clock, and the arrival time used)
+    #: :attr:`stamp` is on the reader's clock however late the frame is read
     host_clock_stamps = True
 
     def __init__(self, path: str | Path, fps: float | None = None, buffers: int = 4,
@@ -252,10 +204,8 @@ class ReplayCapture:
 
 
 class RenderedCapture:
-    """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment.
-
-    ``frames`` ends the stream after that many (default: never).
-    """
+    """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment;
+    the stream ends after ``frames`` (default: never)."""
 
     def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
                  frames: int | None = None, clock: Callable[[], float] = time.monotonic,
@@ -287,24 +237,29 @@ class RenderedCapture:
         return {"kind": "rendered", "fps": self.fps}
 
 
-def open_capture(spec: int | str, size: tuple[int, int] | None = None, fps: float | None = None):
-    """A capture for ``--device``: an index, ``/dev/videoN``, a URL or ``realsense[:SERIAL]``.
-
-    Raises
-    ------
-    ValueError
-        Naming ``--device``: not a camera spec, or it cannot be opened.
-    """
-    if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
-        return DeviceCapture(int(spec), size, fps)
-    text = str(spec).strip()
+def _device_kind(text: str, option: str) -> str:
+    """``index``, ``realsense`` or ``stream`` (a URL or ``/dev/videoN``); ValueError naming
+    ``option`` for anything else."""
+    if text.isdigit():
+        return "index"
     if text.lower().startswith("realsense"):
+        return "realsense"
+    if _URL.match(text) or re.match(r"^/dev/video\d+$", text):
+        return "stream"
+    raise ValueError(f"{option} {text!r}: expected a camera index (0), /dev/videoN, an rtsp:// or "
+                     f"http(s):// URL, or realsense[:SERIAL]")
+
+
+def open_capture(spec: int | str, size: tuple[int, int] | None = None, fps: float | None = None):
+    """A capture for ``--device``: an index, ``/dev/videoN``, a URL or ``realsense[:SERIAL]``."""
+    text = str(spec).strip()
+    kind = "index" if isinstance(spec, int) else _device_kind(text, "--device")
+    if kind == "index":
+        return DeviceCapture(int(spec), size, fps)
+    if kind == "realsense":
         _, _, serial = text.partition(":")
         return RealSenseCapture(serial or None, size or (640, 480), int(fps or 30))
-    if _URL.match(text) or re.match(r"^/dev/video\d+$", text):
-        return DeviceCapture(text, size, fps)
-    raise ValueError(f"--device {text!r}: expected a camera index (0), /dev/videoN, an rtsp:// or "
-                     f"http(s):// URL, or realsense[:SERIAL]")
+    return DeviceCapture(text, size, fps)
 
 
 # ----------------------------------------------------------------------------- live camera
@@ -334,19 +289,12 @@ class LiveCamera:
     source : capture, int or str
         A capture object (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
         (:func:`open_capture`, opened by :meth:`start`).
-    config : TrackConfig
-        Tracking settings (:func:`softact.vision.track.load_settings` reads them from a file).
-    led_threshold : float, optional
-        Fixed LED threshold (see the module notes).
-    led_min_separation : float
-        Off-to-on level difference that arms the automatic threshold.
-    clock : callable
-        Host clock for the timestamps (``time.monotonic``).
+    led_threshold, led_min_separation : float
+        The LED's fixed threshold, or the level difference that arms the automatic one.
     max_failures : int
         Consecutive failed reads after which a device counts as lost.
     buffer_frames : int
-        Frames held between the reader and the tracker (the tracker's setup takes a moment;
-        when it falls this far behind, the oldest frames are dropped and counted).
+        Frames held between the reader and the tracker; beyond, the oldest are dropped.
     """
 
     def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,
@@ -365,11 +313,7 @@ class LiveCamera:
         self._reset()
 
     def _reset(self) -> None:
-        self.frames = 0
-        self.rows = 0
-        self.bad_rows = 0
-        self.read_failures = 0
-        self.dropped = 0
+        self.frames = self.rows = self.bad_rows = self.read_failures = self.dropped = 0
         self.late_s = 0.0
         self.stamped_by = ""
         self.process_s: list[float] = []
@@ -590,30 +534,15 @@ def run_camera(camera_csv: str | None, device: str | None, settings: str | None)
 
 def open_capture_check(device: str) -> None:
     """Check a ``--camera-device`` spec's form without opening it (ValueError naming it)."""
-    text = str(device).strip()
-    if not (text.isdigit() or text.lower().startswith("realsense") or _URL.match(text)
-            or re.match(r"^/dev/video\d+$", text)):
-        raise ValueError(f"--camera-device {text!r}: expected a camera index (0), /dev/videoN, an "
-                         f"rtsp:// or http(s):// URL, or realsense[:SERIAL]")
+    _device_kind(str(device).strip(), "--camera-device")
 
 
 # ----------------------------------------------------------------------------- frame server
 class FrameServer:
     """Frames from ``render()`` as an MJPEG stream (``multipart/x-mixed-replace``) over HTTP.
 
-    Every client of :attr:`url` gets its own stream at ``fps``; each frame is rendered when it
-    is due, so it shows the state of that moment.
-
-    Parameters
-    ----------
-    render : callable
-        ``render() -> BGR uint8 image``.
-    fps : float
-        Frame rate of each stream.
-    host, port : str, int
-        Where to listen (port 0: any free port).
-    quality : int
-        JPEG quality (OpenCV's 0-100).
+    Every client of :attr:`url` gets its own stream at ``fps``, each frame rendered when it is
+    due; ``port`` 0 takes any free port, ``quality`` is the JPEG quality (0-100).
     """
 
     def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
@@ -676,25 +605,17 @@ class FrameServer:
         self._http.server_close()
 
 
-def rig_scene():
-    """Scene and camera of the virtual rig's rendered camera: the default look with the
-    undeformed membrane flush with the cover's top edge (the clamp edge gives the baseline)."""
-    from softact.vision import render
-
-    return render.Scene(membrane_offset_mm=0.0), render.CameraModel()
-
-
 def serve_rig_frames(rig: Any, port: int = 0, settings: str | Path | None = None,
                      seed: int = 0, fps: float = 30.0, host: str = "127.0.0.1") -> FrameServer:
     """Serve the virtual rig's camera: frames rendered from ``rig.twin.h_mm`` and ``rig.led``.
 
-    The rig's owner must keep its twin up to date (``PtyServer(flush_s=...)``). ``settings``:
-    write the tracking settings for these frames there (camera, plane, ROIs), for
-    ``--camera-settings``.
+    The default look with the undeformed membrane flush with the cover (the clamp edge gives the
+    baseline); the rig's owner keeps its twin up to date (``PtyServer(flush_s=...)``).
+    ``settings``: where to write the tracking settings of these frames (``--camera-settings``).
     """
     from softact.vision import render
 
-    scene, camera = rig_scene()
+    scene, camera = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
     rng = np.random.default_rng(seed)
 
     def frame() -> np.ndarray:

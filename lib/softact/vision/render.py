@@ -1,31 +1,12 @@
 """Synthetic camera frames with ground truth: the actuator in side view, and checkerboards.
 
-The actuator of seed 000 (base and cover 58 mm wide and 23.5 mm tall together, a 20 mm orifice
-through which the membrane balloons) is drawn as a flat silhouette in the *membrane plane*, the
-vertical plane through the actuator's axis facing the camera. Plane coordinates are millimetres,
-``X`` to the right and ``Y`` up, origin on the axis at the undeformed membrane's top surface, so
-the membrane apex sits at ``(0, h_mm)``. The membrane above the orifice is a spherical cap of
-height ``h`` over the 20 mm chord (wider than the orifice once ``h`` exceeds its radius, like a
-balloon). Every pixel centre is traced back through the camera's distortion and intersected
-with the plane; edges are anti-aliased from signed distances, then the image gets a lighting
-gradient with vignetting, a Gaussian blur and Gaussian noise.
-
-Modelling choices (state them when quoting accuracies):
-
-* The undeformed membrane shows ``Scene.membrane_offset_mm`` (default 1 mm) above the cover's
-  top, so that the baseline can be measured from undeformed frames as the issue asks. Seed 000's
-  real membrane sits under a 2 mm cover and is hidden below about 2 mm of displacement (its
-  3.3 mm deadband); ``membrane_offset_mm=-2.0`` renders that: the membrane then appears only
-  once ``h > 2`` mm.
-* A flat silhouette: the 3-D dome's outline seen by a camera at finite distance lies slightly
-  in front of its meridian; that parallax is not modelled.
-
-Output frames are ``(H, W, 3) uint8`` in **BGR** order (OpenCV's), ready for
-``cv2.VideoWriter`` and ``cv2.imwrite``. All per-camera work (ray tracing, the static
-background, blurring it) is cached, so each frame costs only the membrane's band, the LED and the
-noise: about 4 ms for 640 x 480 on one core without noise, 15-20 ms with it (numpy's Gaussian
-generator for 921,600 values takes the rest; ``bench/vision.py`` prints the figures). For long
-runs :func:`position_only` gives the tracked values without rendering.
+The actuator of seed 000 (base and cover 58 mm wide and 23.5 mm tall, a 20 mm orifice) is a flat
+silhouette in the *membrane plane* (mm, ``X`` right, ``Y`` up, origin at the undeformed
+membrane's top: the apex at ``(0, h_mm)``), the membrane a spherical cap over the orifice. Every
+pixel is traced back through the camera's distortion into the plane, edges anti-aliased, then
+lit (gradient, vignetting), blurred and noised. The undeformed membrane shows
+``Scene.membrane_offset_mm`` above the cover (seed 000's hides under it: ``-2``); no parallax.
+Frames are ``(H, W, 3) uint8`` BGR; :func:`position_only` gives long runs' values unrendered.
 
 Examples
 --------
@@ -58,53 +39,29 @@ __all__ = ["Scene", "LOOKS", "look", "CameraModel", "Board", "render_frame", "ap
 
 @dataclass(frozen=True)
 class Scene:
-    """Geometry, colours and imaging conditions of the rendered actuator.
-
-    Geometry (seed 000, Sec. II-A), millimetres in the membrane plane:
+    """Geometry (seed 000, Sec. II-A; mm in the membrane plane), colours and imaging conditions.
 
     Attributes
     ----------
-    cover_diameter_mm : float
-        Outer diameter of base and cover: the body's width in side view (58).
-    orifice_diameter_mm : float
-        Chord the membrane balloons from (20).
-    height_mm : float
-        Base plus cover, membrane deflated (23.5).
-    cover_thickness_mm : float
-        Cover plate, drawn lighter than the base (2).
+    cover_diameter_mm, orifice_diameter_mm, height_mm, cover_thickness_mm : float
+        The body's width in side view, the chord the membrane balloons from, base plus cover,
+        and the cover plate (drawn lighter than the base).
     membrane_offset_mm : float
-        Undeformed membrane's top above the cover's top (see the module notes; negative hides it).
+        Undeformed membrane's top above the cover's top (negative hides it).
     h_max_mm : float
-        Largest apex height the membrane ROI must hold (the model range of seed 000 ends at
-        25.7 mm).
-    led_xy_mm : (float, float)
-        LED centre in the plane, beside the actuator.
-    led_diameter_mm : float
-        LED disc diameter.
+        Largest apex height the membrane ROI must hold (seed 000's model range ends at 25.7 mm).
     background_bgr, base_bgr, cover_bgr, membrane_bgr, led_on_bgr, led_off_bgr : tuple
-        Colours, BGR 0-255 (a red TPE membrane by default, as segmented by ``colour="red"``).
+        Colours, BGR 0-255 (a red TPE membrane by default).
     membrane_alpha : float
-        Opacity of the membrane (1: opaque; below 1 a translucent membrane shows the background
-        through it: ``alpha * membrane + (1 - alpha) * background``).
+        Opacity: ``alpha * membrane + (1 - alpha) * background``.
     membrane_shading : float
-        Strength of the dome's shading, 0..1: the membrane's colour is scaled by
-        ``1 - s + s max(n . light_dir, 0)``, ``n`` the normal of a sphere of the cap's radius
-        (the undeformed strip: facing the camera), so its rim and apex can be darker.
-    light_dir : (float, float, float)
-        Direction towards the light for the shading (plane X right, Y up, Z towards the camera).
-    noise_sigma : float
-        Gaussian noise, grey levels (the "default noise" of the accuracy figures: 3).
-    blur_sigma_px : float
-        Gaussian optical blur, pixels.
-    gradient : float
-        Lighting gradient: relative brightness change across the image, weighted
-        ``light_xy`` across its width and height.
-    light_xy : (float, float)
-        Weights of the gradient across the width and the height (default 1 and 0.5).
-    exposure : float
-        Overall brightness of the lighting (1: as the colours say).
-    vignetting : float
-        Relative darkening at the image corners.
+        The membrane's colour is scaled by ``1 - s + s max(n . light_dir, 0)``, ``n`` the normal
+        of the cap's sphere (``light_dir``: plane X right, Y up, Z towards the camera).
+    noise_sigma, blur_sigma_px : float
+        Gaussian noise (grey levels; 3 is the accuracy figures' "default noise") and blur (px).
+    gradient, light_xy, exposure, vignetting
+        Lighting: relative brightness change across the image (weighted ``light_xy`` across its
+        width and height), overall brightness, relative darkening at the corners.
     """
 
     cover_diameter_mm: float = 58.0
@@ -200,17 +157,13 @@ class CameraModel:
 
     Attributes
     ----------
-    intrinsics : Intrinsics
-        ``fx, fy, cx, cy``, distortion ``(k1, k2, p1, p2, k3)``, ``width x height``.
     px_per_mm : float
-        Scale at the plane origin for ``pitch_deg = 0``, ignoring distortion: the plane lies at
-        ``fx / px_per_mm`` mm from the camera (8.2 px/mm and 97.6 mm by default).
+        Scale at the plane origin without pitch and distortion: the plane lies ``fx / px_per_mm``
+        mm from the camera.
     origin_px : (float, float)
         Pixel where the plane origin (the undeformed apex) projects, ignoring distortion.
-    pitch_deg : float
-        Rotation of the plane about the camera's x axis (a camera looking up or down at it).
-    roll_deg : float
-        Rotation about the optical axis (a camera not level).
+    pitch_deg, roll_deg : float
+        Rotation of the plane about the camera's x axis, and about the optical axis.
 
     Examples
     --------
@@ -459,25 +412,10 @@ def _check_led(led_on: float | bool) -> float:
 
 def render_frame(h_mm: float, led_on: float | bool, scene: Scene, camera: CameraModel,
                  rng: np.random.Generator | None) -> np.ndarray:
-    """One side-view frame of the actuator with its apex ``h_mm`` above the baseline.
+    """One BGR side-view frame of the actuator with its apex ``h_mm`` above the baseline.
 
-    Parameters
-    ----------
-    h_mm : float
-        Apex height above the undeformed membrane, ``0 <= h_mm <= scene.h_max_mm``.
-    led_on : bool or float
-        LED state, or the fraction of the exposure it was on (0..1).
-    scene : Scene
-        Geometry, colours, noise, blur and lighting.
-    camera : CameraModel
-        Intrinsics, distortion, image size and pose.
-    rng : numpy.random.Generator or None
-        Noise source (None only when ``scene.noise_sigma == 0``).
-
-    Returns
-    -------
-    ndarray (H, W, 3) uint8
-        BGR frame.
+    ``led_on``: the LED's state or the fraction of the exposure it was on; ``rng`` the noise
+    source (None only without noise).
     """
     h = _check_h(h_mm, scene)
     led = _check_led(led_on)
@@ -523,10 +461,8 @@ def _plane_rect_roi(camera: CameraModel, x0: float, x1: float, y0: float, y1: fl
 
 
 def membrane_roi(scene: Scene, camera: CameraModel) -> Roi:
-    """The ROI holding the membrane for every height up to ``scene.h_max_mm``.
-
-    It spans 18 mm either side of the axis (the cap at 26 mm is 30 mm wide) and from 1.5 mm
-    below the undeformed membrane's lower edge (inside the cover) to 2.5 mm above ``h_max_mm``.
+    """The ROI holding the membrane up to ``scene.h_max_mm``: 18 mm either side of the axis,
+    from 1.5 mm below the undeformed membrane into the cover to 2.5 mm above ``h_max_mm``.
 
     Examples
     --------
@@ -552,17 +488,11 @@ def led_roi(scene: Scene, camera: CameraModel) -> Roi:
 
 def position_only(h_mm: Any, led_on: Any, scene: Scene, camera: CameraModel,
                   rng: np.random.Generator, noise_mm: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
-    """Fast mode: what tracking rendered frames would report, without rendering them.
+    """What tracking rendered frames would report (``h_mm``, ``led_level``), without rendering.
 
-    For long virtual-rig runs. Heights get Gaussian noise of ``noise_mm`` (the default is the
-    order of the sub-pixel tracker's error under the default noise, see ``bench/vision.py``);
-    the LED level is the noise-free mean of :func:`led_roi` in a rendered frame, off to on
-    linearly in the on-fraction.
-
-    Returns
-    -------
-    (ndarray, ndarray)
-        ``h_mm`` and ``led_level`` arrays, the columns of a tracked CSV.
+    Heights get Gaussian noise of ``noise_mm`` (about the tracker's error under the default
+    noise, ``bench/vision.py``); the LED level goes from its noise-free off to on level linearly
+    in the on-fraction.
 
     Examples
     --------
@@ -585,12 +515,9 @@ def position_only(h_mm: Any, led_on: Any, scene: Scene, camera: CameraModel,
 def checkerboard_views(intrinsics: Intrinsics, n: int, rng: np.random.Generator,
                        board: Board = Board(), distance_mm: tuple[float, float] = (80.0, 130.0),
                        tilt_deg: float = 40.0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Random board poses ``(rvec, tvec)`` that keep the whole board inside the image.
-
-    Tilts about both in-plane axes uniform in ``+-tilt_deg``, a spin of ``+-20`` degrees, the
-    board centre anywhere in the middle 70 % of the image, ``distance_mm`` along the line of
-    sight.
-    """
+    """Random board poses ``(rvec, tvec)`` that keep the whole board inside the image: tilts
+    uniform in ``+-tilt_deg``, a spin of ``+-20`` degrees, the centre in the middle 70 % of the
+    image at ``distance_mm`` along the line of sight."""
     if n < 1:
         raise ValueError(f"checkerboard_views: n must be >= 1, got {n}")
     cols, rows = board.pattern
@@ -652,11 +579,8 @@ def _board_image(intrinsics: Intrinsics, rot: np.ndarray, t: np.ndarray, board: 
 def render_checkerboard(intrinsics: Intrinsics, pose: tuple[Any, Any], rng: np.random.Generator,
                         board: Board = Board(), noise_sigma: float = 2.0,
                         blur_sigma_px: float = 0.7) -> np.ndarray:
-    """A grey checkerboard view (BGR ``uint8``) through the camera, board at ``pose``.
-
-    ``pose = (rvec, tvec)`` takes board coordinates ``(i * square, j * square, 0)`` of the inner
-    corners (OpenCV's object points) to the camera frame.
-    """
+    """A grey checkerboard view (BGR ``uint8``); ``pose = (rvec, tvec)`` takes the inner
+    corners' board coordinates (OpenCV's object points) to the camera frame."""
     rot = cv2.Rodrigues(np.asarray(pose[0], dtype=np.float64))[0]
     t = np.asarray(pose[1], dtype=np.float64).ravel()
     if t[2] <= 0:
@@ -671,11 +595,8 @@ def render_checkerboard(intrinsics: Intrinsics, pose: tuple[Any, Any], rng: np.r
 
 def render_plane_board(camera: CameraModel, rng: np.random.Generator, board: Board = Board(),
                        centre_mm: tuple[float, float] = (0.0, 10.0), **kwargs: Any) -> np.ndarray:
-    """A checkerboard held in the membrane plane (its rows horizontal), for the plane scale.
-
-    The board's centre sits at ``centre_mm`` in plane coordinates; pass the image to
-    :func:`softact.vision.calibrate.plane_from_checkerboard`.
-    """
+    """A checkerboard in the membrane plane, rows horizontal, centred at ``centre_mm``: the image
+    for :func:`softact.vision.calibrate.plane_from_checkerboard`."""
     rot, t = camera.pose()
     cols, rows = board.pattern
     s = board.square_mm

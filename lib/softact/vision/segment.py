@@ -1,25 +1,13 @@
 """Segmentation of the membrane: a per-pixel ``uint8`` score, high on the membrane, low around it.
 
-:func:`softact.vision.apex.find_apex` refines the top edge from the score's two levels, which is
-exact when the score is linear in the pixel values (blur mixes the levels linearly). So every
-method is linear, or piecewise linear with one sign across the membrane's edge:
-
-``colour``
-    ``w . BGR + offset(x, y)``, ``w`` along the membrane's chroma: grey things (background,
-    body, shadows, brightness changes) score alike, whatever the membrane's hue.
-``brightness``
-    ``+-g (B + G + R) / 3 + offset(x, y)``: a light membrane on dark or a dark one on light.
-``difference``
-    ``sum_c |BGR_c - reference_c| / 3``: change from a frame of the undeformed membrane.
-
-``offset(x, y)`` removes the background's own score pixel by pixel (a robust quadratic surface
-fitted to the learning frame's background), so lighting gradients do not move the threshold; a
-learned look puts the background at 64 and the membrane at 64 + 120, so neither clips.
-
-The weights come from a colour name (:data:`COLOUR_NAMES`) or HSV ranges (:func:`parse_colour`),
-or are learned (:func:`learn`): the largest region that differs from the background is the
-membrane, and the difference of their colours decides ``colour`` (chroma difference of at least
-:data:`MIN_CHROMA`) or ``brightness`` (mean difference of at least :data:`MIN_LUMA`).
+The apex's sub-pixel edge is exact when the score is linear in the pixel values, so every method
+is: ``colour`` (``w . BGR + offset(x, y)``, ``w`` along the membrane's chroma, so grey things
+score alike), ``brightness`` (``+-g (B + G + R) / 3 + offset(x, y)``) and ``difference``
+(``sum_c |BGR_c - reference_c| / 3``, change from a frame of the undeformed membrane).
+``offset(x, y)`` removes the background's own score (a robust quadratic surface), so lighting
+gradients do not move the threshold; a learned look puts background and membrane at 64 and 184.
+The weights come from a colour name or HSV ranges (:func:`parse_colour`) or are learned from the
+largest region that differs from the background (:func:`learn`).
 
 Examples
 --------

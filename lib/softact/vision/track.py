@@ -1,17 +1,11 @@
 """Tracking: a video or a folder of frames -> a position log ``t_s, h_mm, quality, led_level``.
 
-Every frame gives one row, written as it is produced: the apex height in mm above the baseline
-(:mod:`softact.vision.apex`), its quality flag and the LED region's brightness
-(:mod:`softact.vision.led`); a frame that cannot be used gives a NaN row with its flag, and
-nothing stops the run. Timestamps are per frame, so dropped frames stay visible as gaps: a
-video's presentation times (or a ``frame,t_s`` CSV), a folder's ``timestamps.csv``
-(``file,t_s``), else the last number in each file name divided by ``fps``.
-
-:class:`Tracker` first looks at ``baseline_frames`` frames: it checks the arguments against them,
-finds the rigid body's top edge (:mod:`softact.vision.baseline`), decides the segmentation
-(:mod:`softact.vision.segment`) and measures the baseline or refuses it. A JSON sidecar beside the
-CSV records the source, the choices made and why, the flag counts and the settings (reusable for
-a live camera: :func:`load_settings`).
+Every frame gives one row, written as it is produced: the apex height in mm above the baseline,
+its quality flag and the LED region's brightness; timestamps are per frame (a video's own, a
+folder's ``timestamps.csv``, or the number in each file name over ``fps``), so dropped frames
+stay visible. :class:`Tracker` first looks at ``baseline_frames`` frames to check the arguments,
+find the clamp edge, decide the segmentation and measure the baseline. A JSON sidecar records
+the choices made and why, the flag counts and the settings (:func:`load_settings`).
 
 Examples
 --------
