@@ -117,21 +117,10 @@ class Intrinsics:
 
 @dataclass(frozen=True)
 class Calibration:
-    """Result of :func:`calibrate_camera`.
-
-    Attributes
-    ----------
-    rms_px, per_image_rms_px
-        Reprojection RMS over all used images and of each, pixels.
-    skipped : tuple of (str, str)
-        Images not used and why (unreadable, wrong size, board not found).
-    std : dict
-        1-sigma standard deviations of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` from OpenCV.
-    corner_box_px : tuple of float
-        ``(x0, y0, x1, y1)`` around all detected corners: where the distortion is measured.
-    poses : tuple
-        ``(rvec, tvec)`` of the board in each used image (camera frame, mm).
-    """
+    """Result of :func:`calibrate_camera`: the camera, the reprojection RMS over all used images
+    and of each (pixels), the images ``skipped`` and why, OpenCV's 1-sigma ``std`` of ``fx, fy,
+    cx, cy, k1, k2, p1, p2, k3``, the box ``(x0, y0, x1, y1)`` around all corners (where the
+    distortion is measured) and the board's ``poses`` ``(rvec, tvec)`` in the used images."""
 
     intrinsics: Intrinsics
     rms_px: float
@@ -156,21 +145,11 @@ class Calibration:
 class PlaneScale:
     """Pose of the membrane plane in the camera frame: how pixels map to millimetres in it.
 
-    The plane's axes are arbitrary; heights are measured along the image's upward direction
-    (:func:`softact.vision.apex.height_mm`).
-
-    Attributes
-    ----------
-    rvec, tvec : tuple of float
-        Rodrigues rotation and translation (mm) taking plane points ``(X, Y, 0)`` to the camera.
-    method : str
-        ``"checkerboard"`` (``solvePnP`` on a board in the plane), ``"reference"`` (a known
-        length, fronto-parallel view) or ``"model"`` (a known camera model).
-    rel_uncertainty : float
-        Relative 1-sigma uncertainty of the scale.
-    baseline_mm, baseline_tol_mm
-        The undeformed membrane's apex in plane coordinates (``calibrate --plane-baseline-mm``)
-        and its 1-sigma uncertainty, when known.
+    ``rvec, tvec`` take plane points ``(X, Y, 0)`` (mm, arbitrary axes) to the camera frame;
+    ``method`` is ``checkerboard`` (a board in the plane), ``reference`` (a known length,
+    fronto-parallel view) or ``model``; ``rel_uncertainty`` the scale's relative 1-sigma
+    uncertainty; ``baseline_mm`` the undeformed apex in the plane, when calibrated
+    (``--plane-baseline-mm``), with its 1-sigma ``baseline_tol_mm``.
     """
 
     rvec: tuple[float, float, float]

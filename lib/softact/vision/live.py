@@ -56,6 +56,26 @@ _URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
 
 
 # ----------------------------------------------------------------------------- captures
+class _Paced:
+    """Frame ``k`` of a capture is due ``k / fps`` after the first read, on ``clock``."""
+
+    ended = False
+
+    def _pace(self, fps: float, clock: Callable[[], float], sleep: Callable[[float], None]) -> None:
+        self.fps, self.clock, self.sleep = float(fps), clock, sleep
+        self._t0: float | None = None
+        self._k = 0
+
+    def _wait(self) -> float:
+        """Wait until the next frame is due; its due time."""
+        due = self._t0 + self._k / self.fps
+        self._k += 1
+        wait = due - self.clock()
+        if wait > 0:
+            self.sleep(wait)
+        return due
+
+
 class DeviceCapture:
     """A ``cv2.VideoCapture`` device (index, ``/dev/videoN``) or stream (URL): ``read() -> (ok,
     image)``; ``size`` and ``fps`` are asked of the device."""
@@ -143,7 +163,7 @@ class RealSenseCapture:
         return {"kind": "realsense", "serial": self.serial, "size": list(self.size), "fps": self.fps}
 
 
-class ReplayCapture:
+class ReplayCapture(_Paced):
     """A video file played at its frame rate (default: the file's), as a camera delivers it.
 
     Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of ``buffers``
@@ -164,11 +184,8 @@ class ReplayCapture:
         rate = fps if fps is not None else self._cap.get(cv2.CAP_PROP_FPS)
         if not (rate and math.isfinite(rate) and rate > 0):
             raise ValueError(f"{self.path}: no frame rate in the file; give fps")
-        self.fps, self.buffers = float(rate), int(buffers)
-        self.clock, self.sleep = clock, sleep
-        self._t0: float | None = None
-        self._k = 0
-        self.ended = False
+        self._pace(rate, clock, sleep)
+        self.buffers = int(buffers)
         self.stamp = math.nan
         self.dropped = 0
 
@@ -187,12 +204,7 @@ class ReplayCapture:
         if not ok:
             self.ended = True
             return False, None
-        due = self._t0 + self._k / self.fps
-        self._k += 1
-        wait = due - self.clock()
-        if wait > 0:
-            self.sleep(wait)
-        self.stamp = due
+        self.stamp = self._wait()
         return True, image
 
     def release(self) -> None:
@@ -203,7 +215,7 @@ class ReplayCapture:
                 "buffers": self.buffers, "dropped_by_driver": self.dropped}
 
 
-class RenderedCapture:
+class RenderedCapture(_Paced):
     """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment;
     the stream ends after ``frames`` (default: never)."""
 
@@ -212,11 +224,8 @@ class RenderedCapture:
                  sleep: Callable[[float], None] = time.sleep):
         if not fps > 0:
             raise ValueError(f"fps must be > 0, got {fps}")
-        self.render, self.fps, self.frames = render, float(fps), frames
-        self.clock, self.sleep = clock, sleep
-        self._t0: float | None = None
-        self._k = 0
-        self.ended = False
+        self.render, self.frames = render, frames
+        self._pace(fps, clock, sleep)
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         if self.frames is not None and self._k >= self.frames:
@@ -224,10 +233,7 @@ class RenderedCapture:
             return False, None
         if self._t0 is None:
             self._t0 = self.clock()
-        wait = self._t0 + self._k / self.fps - self.clock()
-        if wait > 0:
-            self.sleep(wait)
-        self._k += 1
+        self._wait()
         return True, self.render()
 
     def release(self) -> None:
@@ -284,17 +290,11 @@ class _LedSwitch:
 class LiveCamera:
     """A capture tracked in real time, for ``softact track --device`` and rig runs.
 
-    Parameters
-    ----------
-    source : capture, int or str
-        A capture object (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
-        (:func:`open_capture`, opened by :meth:`start`).
-    led_threshold, led_min_separation : float
-        The LED's fixed threshold, or the level difference that arms the automatic one.
-    max_failures : int
-        Consecutive failed reads after which a device counts as lost.
-    buffer_frames : int
-        Frames held between the reader and the tracker; beyond, the oldest are dropped.
+    ``source`` is a capture (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
+    (opened by :meth:`start`). The LED is on above ``led_threshold``, or, without one, above the
+    midpoint of the extreme levels seen once they differ by ``led_min_separation`` (the LED off
+    when the camera starts). ``max_failures`` reads failed in a row end a device;
+    ``buffer_frames`` are held for a tracker falling behind, then the oldest are dropped.
     """
 
     def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,

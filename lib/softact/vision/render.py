@@ -41,27 +41,13 @@ __all__ = ["Scene", "LOOKS", "look", "CameraModel", "Board", "render_frame", "ap
 class Scene:
     """Geometry (seed 000, Sec. II-A; mm in the membrane plane), colours and imaging conditions.
 
-    Attributes
-    ----------
-    cover_diameter_mm, orifice_diameter_mm, height_mm, cover_thickness_mm : float
-        The body's width in side view, the chord the membrane balloons from, base plus cover,
-        and the cover plate (drawn lighter than the base).
-    membrane_offset_mm : float
-        Undeformed membrane's top above the cover's top (negative hides it).
-    h_max_mm : float
-        Largest apex height the membrane ROI must hold (seed 000's model range ends at 25.7 mm).
-    background_bgr, base_bgr, cover_bgr, membrane_bgr, led_on_bgr, led_off_bgr : tuple
-        Colours, BGR 0-255 (a red TPE membrane by default).
-    membrane_alpha : float
-        Opacity: ``alpha * membrane + (1 - alpha) * background``.
-    membrane_shading : float
-        The membrane's colour is scaled by ``1 - s + s max(n . light_dir, 0)``, ``n`` the normal
-        of the cap's sphere (``light_dir``: plane X right, Y up, Z towards the camera).
-    noise_sigma, blur_sigma_px : float
-        Gaussian noise (grey levels; 3 is the accuracy figures' "default noise") and blur (px).
-    gradient, light_xy, exposure, vignetting
-        Lighting: relative brightness change across the image (weighted ``light_xy`` across its
-        width and height), overall brightness, relative darkening at the corners.
+    ``h_max_mm`` is the largest apex height the membrane ROI holds (seed 000's model range ends
+    at 25.7 mm); ``membrane_offset_mm`` the undeformed membrane's top above the cover's (negative
+    hides it). Colours are BGR 0-255 (a red TPE membrane by default); ``membrane_alpha`` the
+    membrane's opacity, ``membrane_shading`` ``s`` scales its colour by ``1 - s + s max(n .
+    light_dir, 0)`` (``n`` the cap's normal). ``noise_sigma`` is in grey levels (3: the accuracy
+    figures' "default noise"); ``gradient`` the brightness change across the image, weighted
+    ``light_xy`` across width and height; ``vignetting`` the darkening at the corners.
     """
 
     cover_diameter_mm: float = 58.0
@@ -155,15 +141,9 @@ def look(name: str, **overrides: Any) -> Scene:
 class CameraModel:
     """A camera looking at the membrane plane: intrinsics, distortion, image size and pose.
 
-    Attributes
-    ----------
-    px_per_mm : float
-        Scale at the plane origin without pitch and distortion: the plane lies ``fx / px_per_mm``
-        mm from the camera.
-    origin_px : (float, float)
-        Pixel where the plane origin (the undeformed apex) projects, ignoring distortion.
-    pitch_deg, roll_deg : float
-        Rotation of the plane about the camera's x axis, and about the optical axis.
+    ``px_per_mm`` is the scale at the plane origin without pitch and distortion (the plane lies
+    ``fx / px_per_mm`` mm away), ``origin_px`` where the origin projects without distortion,
+    ``pitch_deg`` and ``roll_deg`` the plane's rotation about the camera's x and optical axes.
 
     Examples
     --------
@@ -184,12 +164,10 @@ class CameraModel:
 
     @property
     def width(self) -> int:
-        """Image width, pixels."""
         return self.intrinsics.width
 
     @property
     def height(self) -> int:
-        """Image height, pixels."""
         return self.intrinsics.height
 
     @property
@@ -209,10 +187,7 @@ class CameraModel:
         return rz @ rx @ r0, t
 
     def plane_scale(self, with_baseline: bool = False) -> PlaneScale:
-        """The exact plane pose, as a :class:`~softact.vision.calibrate.PlaneScale`.
-
-        ``with_baseline``: also the undeformed apex, the plane's origin (``baseline_mm``).
-        """
+        """The exact plane pose (``with_baseline``: and the plane's origin as its baseline)."""
         rot, t = self.pose()
         rvec = cv2.Rodrigues(rot)[0].ravel()
         return PlaneScale(rvec=tuple(map(float, rvec)), tvec=tuple(map(float, t)), method="model",
