@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from softact.errors import DataError, MissingFileError, SoftactError, UsageError
-from softact.files import (check_output_dir, check_output_file, json_text, open_atomic,
-                           read_json, unusable, write_json, write_text)
+from softact.files import (check_kind, check_output_dir, check_output_file, json_text,
+                           open_atomic, read_json, unusable, write_json, write_text)
 
 
 def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
@@ -95,6 +95,20 @@ def test_json_reader_names_missing_folders_and_binary_files(tmp_path):
     with pytest.raises(SoftactError, match="not UTF-8 text"):
         read_json(tmp_path / "b.json")
     assert read_json(_write(tmp_path / "ok.json", '{"a": [1, 2.5, "x", null]}')) == {"a": [1, 2.5, "x", None]}
+
+
+def test_documents_of_another_kind_or_version_are_refused_naming_the_key():
+    doc = {"kind": "softact.camera", "schema_version": 1}
+    assert check_kind(doc, "c.json", "softact.camera", 1) is doc
+    cases = [([], "softact.camera", None, "c.json: expected a JSON object"),
+             ({"kind": "x"}, "softact.camera", None, "c.json: kind: expected 'softact.camera', got 'x'"),
+             ({**doc, "schema_version": 7}, "softact.camera", None,
+              "c.json: schema_version: expected 1, got 7"),
+             ([], "softact.camera", "a camera file", "c.json: kind: expected a camera file")]
+    for bad, kind, expected, message in cases:
+        with pytest.raises(DataError) as info:
+            check_kind(bad, "c.json", kind, 1, expected=expected)
+        assert str(info.value) == message
 
 
 def _write(path, text):

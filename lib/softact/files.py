@@ -7,31 +7,13 @@ their key, every problem of a file read is a :class:`~softact.errors.SoftactErro
 Examples
 --------
 >>> import tempfile, pathlib
->>> folder = pathlib.Path(tempfile.mkdtemp())
->>> p = write_json(folder / "model.json", {"schema_version": 1, "rmse": 0.25})
->>> p.read_text()
-'{\\n  "schema_version": 1,\\n  "rmse": 0.25\\n}\\n'
->>> sorted(f.name for f in folder.iterdir())  # no temporary file left behind
-['model.json']
->>> write_json(folder / "bad.json", {"fit": {"rmse": float("inf")}})
-Traceback (most recent call last):
-...
-softact.errors.DataError: .../bad.json: fit.rmse: inf is not a finite number (JSON cannot hold it)
->>> check_output_file(folder, option="--out")
-Traceback (most recent call last):
-...
-softact.errors.UsageError: --out ...: is a folder; give a file name
->>> _ = (folder / "nan.json").write_text('{"rmse": NaN}')
->>> read_json(folder / "nan.json", "model file")
-Traceback (most recent call last):
-...
-softact.errors.DataError: .../nan.json: NaN is not a number in JSON
+>>> p = write_json(pathlib.Path(tempfile.mkdtemp()) / "model.json", {"schema_version": 1})
+>>> p.read_text(), sorted(f.name for f in p.parent.iterdir())  # no temporary file left behind
+('{\\n  "schema_version": 1\\n}\\n', ['model.json'])
 >>> check_kind(read_json(p), p, "softact.model", 1)
 Traceback (most recent call last):
 ...
 softact.errors.DataError: .../model.json: kind: expected 'softact.model', got None
->>> unusable([0.1, 0.2, 1e308]), unusable([0.1, float("nan")], allow_nan=True)
-((2, "too large (the column's sum of squares would overflow)"), None)
 """
 
 from __future__ import annotations
@@ -166,10 +148,8 @@ def _non_finite(node, where: str = "") -> tuple[str, float] | None:
 
 
 def json_text(doc, *, indent: int | None = 2, source: str = "JSON") -> str:
-    """``doc`` as strict JSON text with a final newline (numpy values and paths converted).
-
-    A NaN or infinity is a :class:`~softact.errors.DataError` naming ``source`` and its key.
-    """
+    """``doc`` as strict JSON text with a final newline (numpy values and paths converted); a NaN
+    or infinity is a :class:`~softact.errors.DataError` naming ``source`` and its key."""
     try:
         return json.dumps(doc, indent=indent, allow_nan=False, default=_plain) + "\n"
     except ValueError:
@@ -187,7 +167,7 @@ def write_json(path: str | os.PathLike, doc, *, indent: int | None = 2) -> Path:
 
 
 class _Refused(Exception):
-    """Internal: a JSON token :func:`read_json` refuses."""
+    """A JSON token :func:`read_json` refuses."""
 
 
 def _constant(name: str):

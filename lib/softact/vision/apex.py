@@ -269,20 +269,12 @@ def find_apex(frame: np.ndarray, roi: Roi, colour: str = "red", min_contrast: fl
               floor_px: float | None = None, floor_cols: np.ndarray | None = None) -> Apex:
     """Apex of the membrane in ``frame`` (BGR ``uint8``) inside ``roi``.
 
-    Parameters
-    ----------
-    roi : Roi
-        Region holding the membrane above the cover, with background above and beside it.
-    colour : str
-        Key of :data:`COLOURS` (when no ``segmentation`` is given).
-    min_contrast, min_area : float
-        Smallest accepted membrane-minus-background score at the apex, and contour area.
-    floor_px : float, optional
-        Full-frame row of the rigid body's top edge.
-    floor_cols : ndarray, optional
-        That edge's row in every ROI column (ROI pixels). With a static segmentation nothing is
-        cut: a dome within 7 rows of the floor is measured as the floor minus the membrane shown
-        above it, and one too small to segment from the score summed across the floor.
+    ``roi`` holds the membrane with background above and beside it; ``colour`` is a key of
+    :data:`COLOURS` (unless a ``segmentation`` is given); ``min_contrast`` and ``min_area`` the
+    smallest accepted membrane-minus-background score and contour area; ``floor_px`` the
+    full-frame row of the rigid body's top edge, ``floor_cols`` its row in every ROI column. With
+    those and a static segmentation nothing is cut: a dome near the floor is the floor minus the
+    membrane shown above it, one too small to segment the score summed across the floor.
     """
     static = _static_floor(segmentation, floor_cols)
     score, pts, area = _segmented(frame, roi, colour, min_contrast, min_area, segmentation,

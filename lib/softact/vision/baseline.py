@@ -85,16 +85,8 @@ class ClampEdge:
 
 
 def _noise(strip: np.ndarray, colour: np.ndarray) -> float:
-    """Pixel noise along a unit ``colour`` (grey levels), at least :data:`NOISE_FLOOR`.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> strip = 100.0 + 2.0 * rng.standard_normal((60, 30, 3))
-    >>> strip[30:] += 40.0                                   # a horizontal edge: no effect
-    >>> round(_noise(strip, np.ones(3) / np.sqrt(3.0)))
-    2
-    """
+    """Pixel noise along a unit ``colour`` (grey levels), at least :data:`NOISE_FLOOR`: from the
+    differences of neighbouring pixels along the rows, which a horizontal edge does not change."""
     values = strip.reshape(strip.shape[0], -1, 3).astype(np.float64) @ colour
     d = np.diff(values, axis=1)
     mad = float(np.median(np.abs(d - np.median(d))))

@@ -52,11 +52,6 @@ class Intrinsics:
     """Pinhole intrinsics (pixels), OpenCV distortion coefficients and image size of a camera.
 
     The defaults are the workbook's synthetic 640 x 480 camera with a moderate barrel distortion.
-
-    Examples
-    --------
-    >>> Intrinsics(fx=600.0, fy=600.0, cx=319.5, cy=239.5).dist_array().tolist()
-    [-0.12, 0.06, 0.0005, -0.0003, 0.0]
     """
 
     fx: float = 800.0
@@ -268,13 +263,7 @@ def rays_to_plane(xn: np.ndarray, yn: np.ndarray, rotation: np.ndarray,
 
 
 def parse_pattern(text: str) -> tuple[int, int]:
-    """``"9x6"`` -> ``(9, 6)`` inner corners (columns, rows).
-
-    Examples
-    --------
-    >>> parse_pattern("9x6")
-    (9, 6)
-    """
+    """``"9x6"`` -> ``(9, 6)`` inner corners (columns, rows)."""
     parts = text.lower().replace("*", "x").split("x")
     try:
         cols, rows = (int(p) for p in parts)
@@ -370,13 +359,10 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
 
     Examples
     --------
-    >>> import numpy as np
     >>> from softact.vision import render
-    >>> rng = np.random.default_rng(0)
-    >>> cam = Intrinsics()
-    >>> views = render.checkerboard_views(cam, 8, rng)
-    >>> imgs = [render.render_checkerboard(cam, p, rng) for p in views]
-    >>> cal = calibrate_camera(imgs, pattern=(9, 6), square_mm=5.0)
+    >>> rng, cam = np.random.default_rng(0), Intrinsics()
+    >>> cal = calibrate_camera([render.render_checkerboard(cam, p, rng)
+    ...                         for p in render.checkerboard_views(cam, 8, rng)])
     >>> abs(cal.intrinsics.fx / cam.fx - 1) < 0.005, cal.rms_px < 0.2
     (True, True)
     """
@@ -521,12 +507,6 @@ def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 4,
     Points covering ``a``'s image (or ``region = (x0, y0, x1, y1)``) are distorted with each
     camera's coefficients at ``a``'s focal lengths: the mapping's error, which the workbook
     states, where the coefficients themselves are correlated (``k1`` against ``k2``).
-
-    Examples
-    --------
-    >>> cam = Intrinsics()
-    >>> distortion_difference_px(cam, cam)
-    0.0
     """
     x0, y0, x1, y1 = region if region is not None else (0, 0, a.width - 1, a.height - 1)
     u, v = np.meshgrid(np.arange(x0, x1 + 1e-9, step_px, dtype=float),

@@ -477,12 +477,6 @@ class LiveCamera:
         self._error = None
         return np.asarray(rows, dtype=float).reshape(-1, 3)
 
-    def __enter__(self) -> "LiveCamera":
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
-
     # -- reports
     @property
     def source_label(self) -> str:
@@ -550,7 +544,6 @@ class FrameServer:
         self.render, self.fps, self.quality = render, float(fps), int(quality)
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self.frames_sent = 0
         server = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -591,7 +584,6 @@ class FrameServer:
                 out.flush()
             except (BrokenPipeError, ConnectionResetError, OSError):
                 return
-            self.frames_sent += 1
             k += 1
             wait = t0 + k / self.fps - time.monotonic()
             if wait > 0:

@@ -206,13 +206,7 @@ class CameraModel:
 
 @dataclass(frozen=True)
 class Board:
-    """A printed checkerboard: ``pattern`` inner corners (columns, rows), squares, white margin.
-
-    Examples
-    --------
-    >>> Board().size_mm
-    (55.0, 40.0)
-    """
+    """A printed checkerboard: ``pattern`` inner corners (columns, rows), squares, white margin."""
 
     pattern: tuple[int, int] = (9, 6)
     square_mm: float = 5.0

@@ -136,21 +136,13 @@ def parse_colour(text: str) -> ColourSpec:
 
 @dataclass(frozen=True, eq=False)
 class Segmentation:
-    """How a ROI crop becomes a ``uint8`` score (see the module notes).
+    """How a ROI crop becomes a ``uint8`` score: ``weights . BGR + offset`` (``difference``: of
+    ``|BGR - reference|``), ``offset`` a constant or a per-pixel map.
 
-    Attributes
-    ----------
-    weights : (float, float, float)
-        BGR weights (for ``difference``: of ``|BGR - reference|``).
-    offset : float or ndarray
-        Added to the weighted sum: a constant or a per-pixel map of the crop's shape.
-    contrast : float
-        Expected membrane-minus-background score (NaN when not learned).
-    source : str
-        How the method and its weights were chosen.
-    static : bool
-        The background is a frame of the undeformed scene, pixel by pixel (:meth:`relative_to`,
-        :func:`difference`): whatever does not change scores as background.
+    ``contrast`` is the expected membrane-minus-background score (NaN when not learned),
+    ``source`` how the look was chosen; ``static``: the background is a frame of the undeformed
+    scene pixel by pixel (:meth:`relative_to`, :func:`difference`), so what does not change
+    scores as background.
     """
 
     method: str

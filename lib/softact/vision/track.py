@@ -30,7 +30,7 @@ import csv
 import math
 import re
 from collections.abc import Iterable, Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -191,33 +191,15 @@ class FrameSource:
 
 @dataclass(frozen=True, eq=False)
 class TrackConfig:
-    """What :class:`Tracker` needs to turn frames into heights.
+    """What :class:`Tracker` needs to turn frames into heights: the options of ``softact track``.
 
-    Attributes
-    ----------
-    roi : Roi
-        Membrane region; with the rigid body's top edge across its lower part, the clamp edge is
-        found and used (:mod:`softact.vision.baseline`).
-    plane : PlaneScale
-        Pose of the membrane plane (the pixel-to-mm scale, and its baseline when calibrated).
-    led_roi : Roi, optional
-        LED region; ``led_level`` is NaN without it.
-    baseline : Baseline, optional
-        Known baseline apex (``--baseline-px``).
-    baseline_frames : int
-        Frames looked at first: for the clamp edge, the first-frames baseline and the look.
-    colour, segment : str
-        ``--colour`` (:func:`softact.vision.segment.parse_colour`; default: learned) and
-        ``--segment`` (``auto``, ``colour``, ``brightness`` or ``difference``).
-    reference : ndarray, optional
-        A frame of the undeformed membrane: the ``difference`` method's reference.
-    clamp_offset_mm : float, optional
-        Undeformed membrane's top above the clamp edge (default: 0, checked).
-    baseline_spread_px, flat_tol_px : float
-        Largest spread of the first frames' apex rows and bulge of their top, for a first-frames
-        baseline.
-    setup_max_frames : int
-        Frames looked at to learn the look when the first ``baseline_frames`` do not show it.
+    ``roi`` holds the membrane (with the rigid body's top edge across its lower part, the clamp
+    edge is used); ``led_roi`` the LED (``led_level`` NaN without it); ``baseline`` is
+    ``--baseline-px``; ``baseline_frames`` the frames looked at first, ``setup_max_frames`` those
+    looked at to learn the look if they do not show it; ``reference`` a frame of the undeformed
+    membrane (``--segment difference``); ``clamp_offset_mm`` the undeformed membrane's top above
+    the clamp edge (None: 0, checked); ``baseline_spread_px`` and ``flat_tol_px`` the largest
+    spread of the first frames' apex rows and bulge of their top for a first-frames baseline.
     """
 
     roi: Roi
@@ -383,10 +365,8 @@ def _floor_of(clamp: ClampEdge, config: TrackConfig) -> float:
 
 
 def _shifted(apex: Apex, roi: Roi) -> Apex:
-    if not apex.ok:
-        return apex
-    return Apex(apex.x_px + roi.x, apex.y_px + roi.y, apex.quality, apex.contrast,
-                apex.y_whole_px + roi.y, apex.area_px)
+    return replace(apex, x_px=apex.x_px + roi.x, y_px=apex.y_px + roi.y,
+                   y_whole_px=apex.y_whole_px + roi.y) if apex.ok else apex
 
 
 #: a tracked row: t_s, h_mm, quality, led_level, frame
@@ -516,8 +496,7 @@ class Tracker:
                              f"membrane, or check --roi")
         if cfg.segment != "difference":
             if cfg.segment == "auto":
-                look = Segmentation(look.method, look.weights, look.offset, look.contrast, None,
-                                    f"auto: {look.method} ({look.source})")
+                look = replace(look, source=f"auto: {look.method} ({look.source})")
             return look
         # difference without --reference: the first frames must show the undeformed membrane
         apices, verdict = self._first_apices(first, look, floor_px, shift=False)
@@ -639,7 +618,7 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
 
 # ----------------------------------------------------------------------------- settings
 def settings_of(config: TrackConfig, reference: str | None = None) -> dict[str, Any]:
-    """The options of ``config`` as JSON (what :func:`config_from_settings` reads back)."""
+    """The options of ``config`` as JSON (what :func:`load_settings` reads back)."""
     b = config.baseline
     return {"schema_version": SETTINGS_SCHEMA_VERSION, "kind": "softact.track_settings",
             "intrinsics": config.intrinsics.to_dict(), "plane": config.plane.to_dict(),
@@ -653,9 +632,7 @@ def settings_of(config: TrackConfig, reference: str | None = None) -> dict[str, 
 
 def save_settings(path: str | Path, config: TrackConfig, reference: str | None = None) -> Path:
     """Write :func:`settings_of` to ``path``."""
-    path = Path(path)
-    write_json(path, settings_of(config, reference))
-    return path
+    return write_json(path, settings_of(config, reference))
 
 
 def load_settings(path: str | Path) -> TrackConfig:
