@@ -168,7 +168,7 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float 
     right_px = (roi.x + w - m + 0.5 * (m - 1), roi.y + yr)
     if intrinsics is not None and plane is not None:
         xy = plane.to_plane_mm(intrinsics, [left_px, right_px])
-        up = _up(intrinsics, plane, np.mean([left_px, right_px], axis=0))
+        _, up = plane.up_at(intrinsics, np.mean([left_px, right_px], axis=0))
         gap = abs(float((xy[1] - xy[0]) @ up))
         tol = max(0.25, 2.0 / plane.px_per_mm(intrinsics))
         if gap > tol:
@@ -178,14 +178,6 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float 
         return f"the left and right ends differ by {abs(yl - yr):.1f} px"
     return ClampEdge(left_px, right_px, float(np.median(arr[:, 2])), float(np.median(arr[:, 3])),
                      spread, len(crops))
-
-
-def _up(intrinsics: Intrinsics, plane: PlaneScale, at_px) -> np.ndarray:
-    """Unit plane direction of the image's upward direction at ``at_px``."""
-    p = np.asarray(at_px, dtype=float)
-    xy = plane.to_plane_mm(intrinsics, np.vstack([p, p - (0.0, 1.0)]))
-    up = xy[1] - xy[0]
-    return up / np.hypot(*up)
 
 
 def _at(px: np.ndarray, n: int, spread_px: float, source: str, uncertainty_px: float,
@@ -199,7 +191,7 @@ def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
     """Baseline ``offset_mm`` above the clamp edge's middle (in the membrane plane)."""
     mid_px = 0.5 * (np.asarray(edge.left_px) + np.asarray(edge.right_px))
     xy = plane.to_plane_mm(intrinsics, [edge.left_px, edge.right_px]).mean(axis=0)
-    up = _up(intrinsics, plane, mid_px)
+    _, up = plane.up_at(intrinsics, mid_px)
     px = plane.to_px(intrinsics, [xy + offset_mm * up])[0]
     text = (f"clamp edge at rows {edge.left_px[1]:.2f} / {edge.right_px[1]:.2f} px (left / right, "
             f"contrast {edge.contrast:.0f}, {edge.contrast / edge.noise:.0f} sigma of the noise) + "

@@ -196,6 +196,14 @@ class PlaneScale:
                                    intrinsics.matrix(), intrinsics.dist_array())
         return img.reshape(-1, 2)
 
+    def up_at(self, intrinsics: Intrinsics, at_px: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The plane point (mm) of the pixel ``at_px`` and the unit plane direction of one pixel
+        up there: the direction heights are measured along."""
+        p = np.asarray(at_px, dtype=float)
+        xy = self.to_plane_mm(intrinsics, np.vstack([p, p - (0.0, 1.0)]))
+        up = xy[1] - xy[0]
+        return xy[0], up / np.hypot(*up)
+
     def baseline_px(self, intrinsics: Intrinsics) -> np.ndarray | None:
         """:attr:`baseline_mm` projected into the (distorted) image, or None."""
         if self.baseline_mm is None:

@@ -462,15 +462,15 @@ class LiveCamera:
         self._reader.join(10.0)
         self._thread.join(30.0)
         self._thread = None
-        device = self._describe_source()
+        cap = self._capture
+        device = cap.describe() if cap is not None and hasattr(cap, "describe") else {}
         try:
-            self._capture.release()
+            cap.release()
         finally:
             self._fh.close()
-            extra = {"live": self.stats(), "device": device}
             setup = self.tracker.setup if self.tracker is not None else None
             meta = sidecar(self.config, setup, dict(self.counts), self.rows, str(self.source_label),
-                           **extra)
+                           live=self.stats(), device=device)
             self.path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
         with self._lock:
             rows, self._ready = self._ready, []
@@ -481,10 +481,6 @@ class LiveCamera:
     @property
     def source_label(self) -> str:
         return self.source if isinstance(self.source, (str, int)) else type(self.source).__name__
-
-    def _describe_source(self) -> dict[str, Any]:
-        cap = self._capture
-        return cap.describe() if cap is not None and hasattr(cap, "describe") else {}
 
     def stats(self) -> dict[str, Any]:
         """Frames, rows, read failures, host-clock span and largest gap, tracking time per frame."""
@@ -508,11 +504,11 @@ class LiveCamera:
                "segment": self.config.segment, "colour": self.config.colour, "bad_rows": self.bad_rows}
         if self.frames:
             out["live"] = self.stats()
-        if self.tracker is not None and self.tracker.setup is not None:
-            out["baseline"] = {"source": self.tracker.setup.baseline.source,
-                               "y_px": self.tracker.setup.baseline.y_px,
-                               "detail": self.tracker.setup.baseline.detail}
-            out["segmentation"] = self.tracker.setup.segmentation.describe()
+        setup = self.tracker.setup if self.tracker is not None else None
+        if setup is not None:
+            b = setup.baseline
+            out["baseline"] = {"source": b.source, "y_px": b.y_px, "detail": b.detail}
+            out["segmentation"] = setup.segmentation.describe()
         return out
 
 

@@ -27,6 +27,7 @@ Examples
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import re
 from collections.abc import Iterable, Iterator
@@ -172,19 +173,15 @@ class FrameSource:
             return
         cap = cv2.VideoCapture(str(self.path))
         try:
-            i = 0
-            while True:
+            for i in itertools.count():
                 ok, image = cap.read()
                 if not ok:
                     break
-                if self.video_times is not None:
-                    if i not in self.video_times:
-                        raise ValueError(f"timestamps: no row for video frame {i}")
-                    t = self.video_times[i]
-                else:
-                    t = cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
+                if self.video_times is not None and i not in self.video_times:
+                    raise ValueError(f"timestamps: no row for video frame {i}")
+                t = (cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0 if self.video_times is None
+                     else self.video_times[i])
                 yield Frame(i, t, image, f"{self.path.name}#{i}")
-                i += 1
         finally:
             cap.release()
 
@@ -295,15 +292,9 @@ class _Heights:
 
     def __init__(self, config: TrackConfig, baseline: Baseline):
         self.intr, self.plane = config.intrinsics, config.plane
-        base = np.array([baseline.x_px, baseline.y_px])
-        xy = self.plane.to_plane_mm(self.intr, np.vstack([base, base - (0.0, 1.0)]))
-        self.origin = xy[0]
-        up = xy[1] - xy[0]
-        self.up = up / np.hypot(*up)
+        self.origin, self.up = self.plane.up_at(self.intr, (baseline.x_px, baseline.y_px))
 
     def __call__(self, apex: Apex) -> float:
-        if not apex.ok:
-            return float("nan")
         xy = self.plane.to_plane_mm(self.intr, [[apex.x_px, apex.y_px]])[0]
         return float((xy - self.origin) @ self.up)
 
