@@ -164,9 +164,24 @@ def test_mjpeg_stream_opens_through_the_device_path(tmp_path):
     assert meta["device"]["kind"] == "device" and meta["baseline"]["source"] == "clamp"
 
 
+class _Copies:
+    """A capture of ``n`` copies of one image, as fast as they are read."""
+
+    def __init__(self, image, n):
+        self.image, self.left, self.ended = image, n, False
+
+    def read(self):
+        self.left -= 1
+        self.ended = self.left < 0
+        return (False, None) if self.ended else (True, self.image)
+
+    def release(self):
+        pass
+
+
 def test_live_setup_that_cannot_decide_stops_with_the_option(tmp_path):
     blank = np.full((CAM.height, CAM.width, 3), 128, np.uint8)
-    camera = live.LiveCamera(live.RenderedCapture(lambda: blank, fps=200.0, frames=40), config())
+    camera = live.LiveCamera(_Copies(blank, 40), config())
     camera.start(tmp_path / "blank.csv")
     camera.wait(10.0)
     with pytest.raises(ValueError, match="--colour"):

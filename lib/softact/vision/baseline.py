@@ -124,22 +124,8 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float 
     """The rigid body's top edge in ROI crops of the first frames, or why not (a sentence).
 
     ``intrinsics`` and ``plane``, when given, check that the two ends agree in the membrane plane
-    (otherwise in pixels).
-
-    Examples
-    --------
-    >>> from softact.vision import render
-    >>> cam, rng = render.CameraModel(), np.random.default_rng(0)
-    >>> def pale(step):                     # a cover ``step`` grey levels above the backdrop
-    ...     scene = render.Scene(membrane_offset_mm=0.0, cover_bgr=(205 + step, 200 + step,
-    ...                          195 + step), noise_sigma=2.0)
-    ...     roi = render.membrane_roi(scene, cam)
-    ...     return find_clamp_edge([roi.crop(render.render_frame(0.0, False, scene, cam, rng))], roi)
-    >>> edge = pale(10.0)
-    >>> round(edge.contrast), round(edge.noise)
-    (17, 2)
-    >>> pale(3.0)[:68]
-    "no step of at least 5 sigma of the pixel noise across the ROI's left"
+    (otherwise in pixels). A pale cover 10 grey levels above a pale backdrop is an edge under
+    noise of 2 levels, 4 levels is not (``tests/test_vision_clamp_edge.py``).
     """
     if not crops:
         return "no frames"

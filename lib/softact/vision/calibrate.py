@@ -206,9 +206,7 @@ class PlaneScale:
 
     def baseline_px(self, intrinsics: Intrinsics) -> np.ndarray | None:
         """:attr:`baseline_mm` projected into the (distorted) image, or None."""
-        if self.baseline_mm is None:
-            return None
-        return self.to_px(intrinsics, [self.baseline_mm])[0]
+        return None if self.baseline_mm is None else self.to_px(intrinsics, [self.baseline_mm])[0]
 
     def px_per_mm(self, intrinsics: Intrinsics) -> float:
         """Mean image length (undistorted pixels) of 1 mm at the plane origin."""
@@ -321,10 +319,7 @@ def find_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | No
 def _load_image(item: Any) -> np.ndarray | None:
     if isinstance(item, np.ndarray):
         return item
-    path = Path(item)
-    if not path.is_file():
-        return None
-    return cv2.imread(str(path), cv2.IMREAD_COLOR)
+    return cv2.imread(str(item), cv2.IMREAD_COLOR) if Path(item).is_file() else None
 
 
 def _board_corners(images: Sequence[Any], labels: list[str], pattern: tuple[int, int],
@@ -611,9 +606,8 @@ def camera_from_dict(doc: dict, path: str | Path = "camera") -> CameraFile:
         method = pl.get("method")
         if method not in ("checkerboard", "reference", "model"):
             raise DataError(f"{path}: plane.method: unknown method {method!r}")
-        base = None
-        if pl.get("baseline_mm") is not None:
-            base = _vector(pl, "baseline_mm", "plane", path, (2,))
+        base = (_vector(pl, "baseline_mm", "plane", path, (2,))
+                if pl.get("baseline_mm") is not None else None)
         tol = _num(pl, "baseline_tol_mm", "plane", path) if "baseline_tol_mm" in pl else 0.0
         if tol < 0:
             raise DataError(f"{path}: plane.baseline_tol_mm: expected >= 0, got {tol}")

@@ -7,25 +7,7 @@ else the arrival time), a tracking thread runs :class:`softact.vision.track.Trac
 and flushes each row, and :meth:`LiveCamera.poll` hands a rig run the measured rows as
 ``(t_cam_s, h_mm, led)``, the LED as 0/1 for the clock sync. :class:`FrameServer` serves rendered
 frames as an MJPEG stream, as IP cameras do (the virtual rig's camera: :func:`serve_rig_frames`).
-
-Examples
---------
->>> import tempfile, pathlib, numpy as np
->>> from softact.vision import render, track
->>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
->>> state = {"h": 4.0}
->>> rng = np.random.default_rng(0)
->>> capture = RenderedCapture(lambda: render.render_frame(state["h"], False, scene, cam, rng),
-...                           fps=60.0, frames=40)
->>> config = track.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
-...                            led_roi=render.led_roi(scene, cam), baseline_frames=5)
->>> live = LiveCamera(capture, config)
->>> live.start(pathlib.Path(tempfile.mkdtemp()) / "live.csv")
->>> live.wait(timeout_s=10.0)
-True
->>> rows = live.close()
->>> len(rows), bool(np.allclose(rows[:, 1], 4.0, atol=0.05)), set(rows[:, 2].tolist())
-(40, True, {0.0})
+Examples: ``tests/test_vision_live.py``.
 """
 
 from __future__ import annotations
@@ -49,33 +31,12 @@ from softact.vision.track import (COLUMNS, Frame, TrackConfig, Tracker, format_r
                                   save_settings, sidecar)
 
 __all__ = ["open_capture", "open_capture_check", "DeviceCapture", "RealSenseCapture",
-           "ReplayCapture", "RenderedCapture", "LiveCamera", "run_camera", "FrameServer",
-           "serve_rig_frames"]
+           "ReplayCapture", "LiveCamera", "run_camera", "FrameServer", "serve_rig_frames"]
 
 _URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
 
 
 # ----------------------------------------------------------------------------- captures
-class _Paced:
-    """Frame ``k`` of a capture is due ``k / fps`` after the first read, on ``clock``."""
-
-    ended = False
-
-    def _pace(self, fps: float, clock: Callable[[], float], sleep: Callable[[float], None]) -> None:
-        self.fps, self.clock, self.sleep = float(fps), clock, sleep
-        self._t0: float | None = None
-        self._k = 0
-
-    def _wait(self) -> float:
-        """Wait until the next frame is due; its due time."""
-        due = self._t0 + self._k / self.fps
-        self._k += 1
-        wait = due - self.clock()
-        if wait > 0:
-            self.sleep(wait)
-        return due
-
-
 class DeviceCapture:
     """A ``cv2.VideoCapture`` device (index, ``/dev/videoN``) or stream (URL): ``read() -> (ok,
     image)``; ``size`` and ``fps`` are asked of the device."""
@@ -83,12 +44,9 @@ class DeviceCapture:
     def __init__(self, spec: int | str, size: tuple[int, int] | None = None,
                  fps: float | None = None):
         self.spec = spec
-        if isinstance(spec, int):
-            cap = cv2.VideoCapture(spec)
-        elif _URL.match(spec):
-            cap = cv2.VideoCapture(spec, cv2.CAP_FFMPEG)
-        else:
-            cap = cv2.VideoCapture(spec, cv2.CAP_V4L2)
+        url = isinstance(spec, str) and _URL.match(spec)
+        cap = cv2.VideoCapture(spec, cv2.CAP_FFMPEG if url else cv2.CAP_ANY if isinstance(spec, int)
+                               else cv2.CAP_V4L2)
         if not cap.isOpened():
             cap.release()
             raise ValueError(f"--device {spec}: OpenCV cannot open this camera or stream "
@@ -102,7 +60,7 @@ class DeviceCapture:
         self.backend = cap.getBackendName()
         self.ended = False
         self.stamp = math.nan
-        self._driver_clock = not isinstance(spec, str) or not _URL.match(spec)
+        self._driver_clock = not url
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         ok, image = self._cap.read()
@@ -163,7 +121,7 @@ class RealSenseCapture:
         return {"kind": "realsense", "serial": self.serial, "size": list(self.size), "fps": self.fps}
 
 
-class ReplayCapture(_Paced):
+class ReplayCapture:
     """A video file played at its frame rate (default: the file's), as a camera delivers it.
 
     Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of ``buffers``
@@ -184,8 +142,11 @@ class ReplayCapture(_Paced):
         rate = fps if fps is not None else self._cap.get(cv2.CAP_PROP_FPS)
         if not (rate and math.isfinite(rate) and rate > 0):
             raise ValueError(f"{self.path}: no frame rate in the file; give fps")
-        self._pace(rate, clock, sleep)
-        self.buffers = int(buffers)
+        self.fps, self.buffers = float(rate), int(buffers)
+        self.clock, self.sleep = clock, sleep
+        self._t0: float | None = None
+        self._k = 0
+        self.ended = False
         self.stamp = math.nan
         self.dropped = 0
 
@@ -204,7 +165,12 @@ class ReplayCapture(_Paced):
         if not ok:
             self.ended = True
             return False, None
-        self.stamp = self._wait()
+        due = self._t0 + self._k / self.fps
+        self._k += 1
+        wait = due - self.clock()
+        if wait > 0:
+            self.sleep(wait)
+        self.stamp = due
         return True, image
 
     def release(self) -> None:
@@ -213,34 +179,6 @@ class ReplayCapture(_Paced):
     def describe(self) -> dict[str, Any]:
         return {"kind": "replay", "path": str(self.path), "fps": self.fps,
                 "buffers": self.buffers, "dropped_by_driver": self.dropped}
-
-
-class RenderedCapture(_Paced):
-    """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment;
-    the stream ends after ``frames`` (default: never)."""
-
-    def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
-                 frames: int | None = None, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep):
-        if not fps > 0:
-            raise ValueError(f"fps must be > 0, got {fps}")
-        self.render, self.frames = render, frames
-        self._pace(fps, clock, sleep)
-
-    def read(self) -> tuple[bool, np.ndarray | None]:
-        if self.frames is not None and self._k >= self.frames:
-            self.ended = True
-            return False, None
-        if self._t0 is None:
-            self._t0 = self.clock()
-        self._wait()
-        return True, self.render()
-
-    def release(self) -> None:
-        """Nothing to release."""
-
-    def describe(self) -> dict[str, Any]:
-        return {"kind": "rendered", "fps": self.fps}
 
 
 def _device_kind(text: str, option: str) -> str:

@@ -17,8 +17,6 @@ Examples
 >>> seg = learn([img])
 >>> seg.method, seg.score(img)[[5, 45], [40, 40]].tolist()
 ('colour', [64, 184])
->>> parse_colour("5-25,100-255,80-255").hsv
-((5, 25), (100, 255), (80, 255))
 """
 
 from __future__ import annotations
