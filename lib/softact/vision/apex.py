@@ -187,54 +187,42 @@ def floor_rows(roi: Roi, floor_px: float | None) -> int:
     return int(min(max(math.ceil(floor_px - roi.y - 0.5), 1), roi.h))
 
 
-def _segment(score: np.ndarray, separation_min: float, min_area: float, floor: bool = False,
-             level: float | None = None) -> tuple[np.ndarray | None, float]:
-    """Points of the largest contour and its area; None if nothing stands out.
+def _segmented(frame: np.ndarray, roi: Roi, colour: str, min_contrast: float, min_area: float,
+               segmentation: Any, floor_px: float | None
+               ) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The score above the floor, its largest contour's points (None: nothing stands out), area.
 
-    The threshold is Otsu's or ``level`` (a learned segmentation's midpoint, which also finds a
-    small membrane in a large ROI). With a ``floor`` the mask continues below the last row for
-    the opening, so that a dome a row or two high is not opened away.
+    The threshold is Otsu's or a learned segmentation's midpoint (which also finds a small
+    membrane in a large ROI). With a floor the mask continues below the last row for the
+    opening, so that a dome a row or two high is not opened away.
     """
-    if level is None:
+    crop = roi.crop(frame)
+    score = colour_score(crop, colour) if segmentation is None else segmentation.score(crop)
+    score = score[:floor_rows(roi, floor_px)]
+    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
+    if segmentation is None or not math.isfinite(segmentation.contrast):
         _, raw = cv2.threshold(score, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
     else:
+        level = _BACKGROUND_SCORE + 0.5 * float(segmentation.contrast)
         _, raw = cv2.threshold(score, level, 255, cv2.THRESH_BINARY)
     n_fg = cv2.countNonZero(raw)
     if n_fg == 0 or n_fg == raw.size:
-        return None, 0.0
+        return score, None, 0.0
     separation = cv2.mean(score, raw)[0] - cv2.mean(score, cv2.bitwise_not(raw))[0]
-    if not separation >= separation_min:
-        return None, 0.0
-    if floor:
+    if not separation >= sep:
+        return score, None, 0.0
+    if floor_px is not None:
         raw = np.vstack([raw, np.repeat(raw[-1:], 3, axis=0)])
     mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
-        return None, 0.0
+        return score, None, 0.0
     contour = max(contours, key=cv2.contourArea)
     area = float(cv2.contourArea(contour))
     pts = contour.reshape(-1, 2)
     pts = pts[pts[:, 1] < score.shape[0]]                # not the rows added below the floor
     if area < min_area or pts.size == 0:
-        return None, area
-    return pts, area
-
-
-def _level(segmentation: Any) -> float | None:
-    if segmentation is None or not math.isfinite(segmentation.contrast):
-        return None
-    return _BACKGROUND_SCORE + 0.5 * float(segmentation.contrast)
-
-
-def _segmented(frame: np.ndarray, roi: Roi, colour: str, min_contrast: float, min_area: float,
-               segmentation: Any, floor_px: float | None
-               ) -> tuple[np.ndarray, np.ndarray | None, float]:
-    """The score above the floor, the largest contour's points (None: nothing stands out), area."""
-    crop = roi.crop(frame)
-    score = colour_score(crop, colour) if segmentation is None else segmentation.score(crop)
-    score = score[:floor_rows(roi, floor_px)]
-    sep = min_contrast if segmentation is None else segmentation.min_separation(min_contrast)
-    pts, area = _segment(score, sep, min_area, floor_px is not None, _level(segmentation))
+        return score, None, area
     return score, pts, area
 
 

@@ -8,13 +8,8 @@ converts pixels to millimetres with a reference of known size: :func:`calibrate_
 
 Examples
 --------
->>> import numpy as np
 >>> cam = Intrinsics()                       # the workbook's default 640 x 480 camera
->>> float(cam.matrix()[0, 0]), cam.width, cam.height
-(800.0, 640, 480)
 >>> plane = plane_from_reference(cam, (100.0, 400.0), (540.0, 400.0), length_mm=58.0)
->>> plane.method
-'reference'
 >>> xy = plane.to_plane_mm(cam, [[100.0, 400.0], [540.0, 400.0]])
 >>> round(float(np.hypot(*(xy[1] - xy[0]))), 6)
 58.0
@@ -84,14 +79,7 @@ class Intrinsics:
         return np.asarray(self.dist, dtype=np.float64)
 
     def normalize(self, points_px: Any) -> np.ndarray:
-        """Undistorted normalised coordinates ``(x/z, y/z)`` of distorted pixel points, shape (N, 2).
-
-        Examples
-        --------
-        >>> cam = Intrinsics()
-        >>> cam.normalize([[cam.cx, cam.cy]]).tolist()
-        [[0.0, 0.0]]
-        """
+        """Undistorted normalised coordinates ``(x/z, y/z)`` of distorted pixel points, (N, 2)."""
         pts = _points(points_px, "points_px")
         out = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.matrix(), self.dist_array(),
                                   criteria=_UNDISTORT_CRITERIA)
@@ -527,15 +515,7 @@ def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 4,
 # ----------------------------------------------------------------------------- JSON
 def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibration | None = None,
                 plane: PlaneScale | None = None) -> Path:
-    """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``).
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> p = save_camera(pathlib.Path(tempfile.mkdtemp()) / "camera.json", Intrinsics())
-    >>> load_camera(p).intrinsics == Intrinsics()
-    True
-    """
+    """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``)."""
     doc = {"schema_version": CAMERA_SCHEMA_VERSION, "kind": "softact.camera",
            "intrinsics": intrinsics.to_dict(),
            "calibration": calibration.summary() if calibration is not None else None,

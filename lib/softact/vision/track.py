@@ -368,15 +368,10 @@ class Tracker:
     """Frames in, rows out: the setup on the first frames, then one row per frame.
 
     :meth:`push` takes frames one at a time (a file's or a live camera's) and returns the rows
-    ready: none while the first frames are looked at, then their rows at once, then one per
-    frame; :meth:`finish` settles the setup with the frames there are. The setup
-    (:attr:`setup`) checks the arguments against the first readable frame, then finds the clamp
-    edge, the segmentation and the baseline; one that cannot be completed raises ``ValueError``
-    naming the option to give.
-
-    Rows: ``ok`` with the height; ``flat`` (0 mm) when nothing rises above the floor but the
-    region is seen; ``no_contour`` when it is not seen; ``border`` and ``low_contrast`` from the
-    apex; ``unreadable`` for frames that cannot be decoded or are of the wrong size.
+    ready: none while the first frames are looked at, then theirs at once, then one per frame;
+    :meth:`finish` settles the setup with the frames there are. A setup that cannot be completed
+    raises ``ValueError`` naming the option to give. A frame where nothing rises above the floor
+    is ``flat`` (0 mm) if its region is seen, else ``no_contour``.
     """
 
     def __init__(self, config: TrackConfig):
