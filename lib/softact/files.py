@@ -22,7 +22,7 @@ import json
 import math
 import os
 import secrets
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import IO, Iterator
 
@@ -100,10 +100,8 @@ def open_atomic(path: str | os.PathLike, mode: str = "w", *, encoding: str | Non
             os.fsync(fh.fileno())
         os.replace(tmp, target)
     except BaseException:
-        try:
+        with suppress(FileNotFoundError):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
         raise
 
 
@@ -136,8 +134,7 @@ def _non_finite(node, where: str = "") -> tuple[str, float] | None:
     if isinstance(node, dict):
         items = ((f"{where}.{k}" if where else str(k), v) for k, v in node.items())
     elif isinstance(node, (list, tuple)):
-        items = (f"{where}[{i}]" for i in range(len(node)))
-        items = zip(items, node)
+        items = zip((f"{where}[{i}]" for i in range(len(node))), node)
     else:
         return None
     for key, value in items:

@@ -59,17 +59,9 @@ class BaselineError(DataError):
 
 @dataclass(frozen=True)
 class ClampEdge:
-    """The rigid body's top edge in the ROI, in full-frame pixels.
-
-    Attributes
-    ----------
-    left_px, right_px : (float, float)
-        Edge points of the left and right strips (centre column, median sub-pixel row).
-    contrast, noise : float
-        The step across the edge and one pixel's noise, grey levels along the step's colour.
-    spread_px : float
-        Largest ``max - min`` of either end's row over the ``n`` frames.
-    """
+    """The rigid body's top edge in the ROI: its points in the left and right strips (centre
+    column, median sub-pixel row; full-frame pixels), the step across it and one pixel's noise
+    (grey levels along the step's colour), and either end's largest row spread over ``n`` frames."""
 
     left_px: tuple[float, float]
     right_px: tuple[float, float]
@@ -259,7 +251,7 @@ def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baselin
                               f"offset 0, confirmed by the flat first frames ({gap:+.2f} px)")
     if fb is not None:
         return fb
-    reasons = [f"no clamp edge ({clamp if isinstance(clamp, str) else 'not looked for'})"]
-    reasons.append(f"first frames: {frames if isinstance(frames, str) else 'none'}")
     raise BaselineError(f"baseline not measured: no --baseline-px, no plane baseline in the "
-                        f"camera file, {'; '.join(reasons)}. To fix it, {OPTIONS_HINT}")
+                        f"camera file, no clamp edge "
+                        f"({clamp if isinstance(clamp, str) else 'not looked for'}); first frames: "
+                        f"{frames if isinstance(frames, str) else 'none'}. To fix it, {OPTIONS_HINT}")

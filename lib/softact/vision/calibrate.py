@@ -376,11 +376,10 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
     dist = dist.ravel()[:5]
     intr = Intrinsics(fx=float(K[0, 0]), fy=float(K[1, 1]), cx=float(K[0, 2]), cy=float(K[1, 2]),
                       dist=tuple(float(d) for d in dist), width=size[0], height=size[1])
-    std_names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-    std = {n: float(s) for n, s in zip(std_names, np.asarray(std_in).ravel())}
+    std = {n: float(s) for n, s in zip(("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
+                                       np.asarray(std_in).ravel())}
     every = np.concatenate(img_list).reshape(-1, 2)
-    box = (float(every[:, 0].min()), float(every[:, 1].min()),
-           float(every[:, 0].max()), float(every[:, 1].max()))
+    box = (*map(float, every.min(axis=0)), *map(float, every.max(axis=0)))
     return Calibration(
         intrinsics=intr, rms_px=float(rms),
         per_image_rms_px=tuple((n, float(e)) for n, e in zip(used, np.asarray(per_view).ravel())),
@@ -515,7 +514,15 @@ def distortion_difference_px(a: Intrinsics, b: Intrinsics, step_px: int = 4,
 # ----------------------------------------------------------------------------- JSON
 def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibration | None = None,
                 plane: PlaneScale | None = None) -> Path:
-    """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``)."""
+    """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = save_camera(pathlib.Path(tempfile.mkdtemp()) / "camera.json", Intrinsics())
+    >>> load_camera(p).intrinsics == Intrinsics()
+    True
+    """
     doc = {"schema_version": CAMERA_SCHEMA_VERSION, "kind": "softact.camera",
            "intrinsics": intrinsics.to_dict(),
            "calibration": calibration.summary() if calibration is not None else None,

@@ -203,9 +203,9 @@ class Segmentation:
 
 # ----------------------------------------------------------------------------- background
 def _fit_background(region: np.ndarray, step: int, iterations: int
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """The quadratic background's coefficients, the samples' largest-channel residuals, their
-    grid shape, the robust sigma."""
+                    ) -> tuple[np.ndarray, np.ndarray, float]:
+    """The quadratic background's coefficients, the samples' largest-channel residuals (on their
+    grid) and the robust sigma."""
     h, w = region.shape[:2]
     ys, xs = np.mgrid[0:h:step, 0:w:step]
     xn, yn = xs.ravel() / max(w - 1, 1) - 0.5, ys.ravel() / max(h - 1, 1) - 0.5
@@ -219,7 +219,7 @@ def _fit_background(region: np.ndarray, step: int, iterations: int
         res = np.abs(samples - design @ coef).max(axis=1)
         sigma = max(1.4826 * float(np.median(res[keep])), 0.5)
         keep = res <= 3.0 * sigma + 2.0
-    return coef, res.reshape(ys.shape), np.array(ys.shape), sigma
+    return coef, res.reshape(ys.shape), sigma
 
 
 def background_surface(region: np.ndarray, step: int = 4, iterations: int = 4
@@ -231,7 +231,7 @@ def background_surface(region: np.ndarray, step: int = 4, iterations: int = 4
     left out. Returns the surface, ``region - surface`` (float32) and the robust sigma.
     """
     h, w = region.shape[:2]
-    coef, _, _, sigma = _fit_background(region, step, iterations)
+    coef, _, sigma = _fit_background(region, step, iterations)
     yy, xx = np.mgrid[0:h, 0:w]
     xf, yf = xx / max(w - 1, 1) - 0.5, yy / max(h - 1, 1) - 0.5
     full = np.stack([np.ones_like(xf), xf, yf, xf * xf, xf * yf, yf * yf], axis=-1)
@@ -285,7 +285,7 @@ def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpe
     for k, crop in enumerate(crops):
         region = crop if floor is None else crop[:max(int(floor), 1)]
         if hint is None:   # quick look on the fit's samples first: anything standing out?
-            _, res, _, sigma = _fit_background(region, 4, 4)
+            _, res, sigma = _fit_background(region, 4, 4)
             if np.count_nonzero(res > max(12.0, 5.0 * sigma)) * 16 < _MIN_AREA:
                 continue
         elif cv2.countNonZero(hint.mask(region[::4, ::4])) * 16 < _MIN_AREA:

@@ -437,8 +437,7 @@ class Tracker:
             seg = seg.relative_to(np.median(np.stack(first), axis=0),
                                   f"background: the first {len(first)} frames (no membrane)")
         if floor_px is not None:
-            px_mm = cfg.plane.px_per_mm(cfg.intrinsics)
-            allowed = (abs(cfg.clamp_offset_mm or 0.0) + 1.0) * px_mm
+            allowed = (abs(cfg.clamp_offset_mm or 0.0) + 1.0) * cfg.plane.px_per_mm(cfg.intrinsics)
             if floor_px < base.y_px - allowed:
                 notes.append(f"clamp edge at row {floor_px:.1f} lies more than {allowed:.0f} px "
                              f"above the baseline: not used as the floor")
@@ -541,16 +540,10 @@ def sidecar(config: TrackConfig, setup: TrackSetup | None, counts: dict[str, int
             source: str, **extra: Any) -> dict[str, Any]:
     """The JSON written beside a tracked CSV (``schema_version`` 1, ``kind: softact.track``)."""
     settings = settings_of(config)
-    meta: dict[str, Any] = {
-        "schema_version": TRACK_SCHEMA_VERSION, "kind": "softact.track", "source": source,
-        **{k: settings[k] for k in ("roi", "led_roi", "colour", "segment", "plane", "intrinsics")},
-        "frames": frames, "counts": counts, "settings": settings}
-    if setup is not None:
-        meta.update(setup.describe(config))
-    else:
-        meta["baseline"] = None
-    meta.update(extra)
-    return meta
+    return {"schema_version": TRACK_SCHEMA_VERSION, "kind": "softact.track", "source": source,
+            **{k: settings[k] for k in ("roi", "led_roi", "colour", "segment", "plane", "intrinsics")},
+            "frames": frames, "counts": counts, "settings": settings,
+            **(setup.describe(config) if setup is not None else {"baseline": None}), **extra}
 
 
 def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path | None = None,
@@ -595,8 +588,8 @@ def track_frames(frames: Iterable[Frame], config: TrackConfig, out: str | Path |
     table["frame"] = table["frame"].astype(np.int64)
     counts = {q: int(n) for q, n in table["quality"].value_counts().items()}
     if out_path is not None:
-        meta = sidecar(config, tracker.setup, counts, len(table), source)
-        write_json(out_path.with_suffix(".json"), meta)
+        write_json(out_path.with_suffix(".json"), sidecar(config, tracker.setup, counts, len(table),
+                                                          source))
     setup = tracker.setup
     return TrackResult(table=table, baseline=setup.baseline if setup else None, counts=counts,
                        setup=setup)
