@@ -4,8 +4,6 @@ Output paths are checked before any work, files are written whole or not at all 
 file moved over the target), and JSON is strict both ways: NaN and infinity are refused with
 their key, every problem of a file read is a :class:`~softact.errors.SoftactError` naming it.
 
-Examples
---------
 >>> import tempfile, pathlib
 >>> p = write_json(pathlib.Path(tempfile.mkdtemp()) / "model.json", {"schema_version": 1})
 >>> p.read_text(), sorted(f.name for f in p.parent.iterdir())  # no temporary file left behind

@@ -13,8 +13,6 @@ Quality flags: ``ok``, ``no_contour`` (nothing stands out), ``border`` (too clos
 left, right or top edge), ``low_contrast`` (``f - b < min_contrast``); the tracker adds ``flat``
 (nothing above the baseline, height 0) and ``unreadable``. Coordinates are NaN unless ``ok``.
 
-Examples
---------
 >>> import numpy as np
 >>> from softact.vision import render
 >>> scene, cam = render.Scene(), render.CameraModel()
@@ -63,8 +61,6 @@ _HALF_COLUMNS = 2      # columns either side of the apex column in the sub-pixel
 class Roi:
     """Axis-aligned region of interest in pixels: columns ``x .. x+w-1``, rows ``y .. y+h-1``.
 
-    Examples
-    --------
     >>> r = Roi.parse("10,20,100,50")
     >>> r, str(r)
     (Roi(x=10, y=20, w=100, h=50), '10,20,100,50')
@@ -156,8 +152,6 @@ class Baseline:
 def colour_score(frame_roi: np.ndarray, colour: str = "red") -> np.ndarray:
     """``uint8`` score of a BGR image for one of :data:`COLOURS`.
 
-    Examples
-    --------
     >>> px = np.array([[[40, 50, 190], [200, 200, 200]]], dtype=np.uint8)   # red, grey (BGR)
     >>> colour_score(px, "red").tolist()
     [[209, 64]]
@@ -177,8 +171,6 @@ def _nan_apex(quality: str, contrast: float = float("nan"), area: float = 0.0) -
 def floor_rows(roi: Roi, floor_px: float | None) -> int:
     """Rows of the ROI whose centre lies at least half a pixel above ``floor_px`` (all without).
 
-    Examples
-    --------
     >>> floor_rows(Roi(0, 100, 50, 80), 150.2), floor_rows(Roi(0, 100, 50, 80), None)
     (50, 80)
     """
@@ -344,8 +336,6 @@ def top_sagitta_px(frame: np.ndarray, roi: Roi, colour: str = "red", min_contras
     ``span`` of the membrane's width; a parabola through them gives the rise of its vertex above
     the span's ends (0 for a flat membrane, ``h span^2`` for a dome of height ``h``).
 
-    Examples
-    --------
     >>> from softact.vision import render
     >>> scene, cam = render.Scene(noise_sigma=0.0), render.CameraModel()
     >>> roi = render.membrane_roi(scene, cam)
@@ -401,8 +391,6 @@ def height_mm(points_px: Any, baseline_px: Any, intrinsics: Intrinsics,
     Points and baseline are mapped into the membrane plane; the height is the displacement along
     the plane direction of one pixel up at the baseline.
 
-    Examples
-    --------
     >>> from softact.vision.calibrate import plane_from_reference
     >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
     >>> plane = plane_from_reference(cam, (100, 300), (500, 300), 50.0)   # 8 px/mm

@@ -11,8 +11,6 @@ The clamp edge is the strongest vertical step of the mean colour in a strip at e
 ROI, refined sub-pixel by the area of the step; its contrast must be :data:`CLAMP_MIN_SNR` times
 the strip's pixel noise, and both ends must agree in the membrane plane and hold still.
 
-Examples
---------
 >>> import numpy as np
 >>> from softact.vision import render
 >>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()

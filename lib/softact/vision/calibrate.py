@@ -6,8 +6,6 @@ converts pixels to millimetres with a reference of known size: :func:`calibrate_
 (:func:`save_camera`, :func:`load_camera`). OpenCV's pinhole model and distortion
 ``(k1, k2, p1, p2, k3)``; ``pattern`` counts the *inner* corners as ``(columns, rows)``.
 
-Examples
---------
 >>> cam = Intrinsics()                       # the workbook's default 640 x 480 camera
 >>> plane = plane_from_reference(cam, (100.0, 400.0), (540.0, 400.0), length_mm=58.0)
 >>> xy = plane.to_plane_mm(cam, [[100.0, 400.0], [540.0, 400.0]])
@@ -170,8 +168,6 @@ class PlaneScale:
     def to_px(self, intrinsics: Intrinsics, points_mm: Any) -> np.ndarray:
         """Plane points ``(X, Y)`` in mm -> distorted pixel coordinates, shape (N, 2).
 
-        Examples
-        --------
         >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
         >>> plane = plane_from_reference(cam, (100, 300), (500, 300), 50.0)
         >>> xy = plane.to_plane_mm(cam, [[320.0, 250.0]])
@@ -239,8 +235,6 @@ def rays_to_plane(xn: np.ndarray, yn: np.ndarray, rotation: np.ndarray,
                   tvec: np.ndarray) -> np.ndarray:
     """Intersect camera rays ``(xn, yn, 1)`` with the plane ``R (X, Y, 0) + t``; (..., 2) in mm.
 
-    Examples
-    --------
     >>> import numpy as np
     >>> R = np.diag([1.0, -1.0, -1.0])          # plane facing the camera, Y up
     >>> rays_to_plane(np.array([0.1]), np.array([-0.2]), R, np.array([0.0, 0.0, 100.0])).tolist()
@@ -271,8 +265,6 @@ def parse_pattern(text: str) -> tuple[int, int]:
 def board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
     """Corner coordinates ``(i * s, j * s, 0)`` in OpenCV's row-major order, shape (N, 3).
 
-    Examples
-    --------
     >>> board_points((3, 2), 5.0)[:4].tolist()
     [[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 5.0, 0.0]]
     """
@@ -348,8 +340,6 @@ def calibrate_camera(images: Sequence[Any], pattern: tuple[int, int] = (9, 6),
     (``bench/vision.py``). ``names`` labels arrays (default: the file name, or ``image<i>``).
     Fewer than 3 images showing the board is a ``DataError`` listing every skipped image.
 
-    Examples
-    --------
     >>> from softact.vision import render
     >>> rng, cam = np.random.default_rng(0), Intrinsics()
     >>> cal = calibrate_camera([render.render_checkerboard(cam, p, rng)
@@ -425,8 +415,6 @@ def plane_from_reference(intrinsics: Intrinsics, p0_px: Any, p1_px: Any, length_
     The relative uncertainty combines the edge localisation (``edge_sigma_px`` per point) and
     the reference's tolerance ``length_tol_mm``.
 
-    Examples
-    --------
     >>> cam = Intrinsics(dist=(0.0, 0.0, 0.0, 0.0, 0.0))
     >>> p = plane_from_reference(cam, (100, 300), (500, 300), 50.0, length_tol_mm=0.05)
     >>> round(p.px_per_mm(cam), 3), round(p.rel_uncertainty, 5)
@@ -516,8 +504,6 @@ def save_camera(path: str | Path, intrinsics: Intrinsics, calibration: Calibrati
                 plane: PlaneScale | None = None) -> Path:
     """Write a camera JSON file (``schema_version`` 1, ``kind: softact.camera``).
 
-    Examples
-    --------
     >>> import tempfile, pathlib
     >>> p = save_camera(pathlib.Path(tempfile.mkdtemp()) / "camera.json", Intrinsics())
     >>> load_camera(p).intrinsics == Intrinsics()

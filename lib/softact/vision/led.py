@@ -6,8 +6,6 @@ level crosses the threshold, interpolated between frames: a partly exposed frame
 within ``0.09 dt``, an on/off series within ``dt / sqrt(12)``), :func:`led_blinks` the middle of
 each on-period, for ``softact.rig.sync.fit_clock``.
 
-Examples
---------
 >>> import numpy as np
 >>> t = np.arange(8) / 30.0
 >>> led_events(t, [0, 0, 1, 1, 0, 0, 1, 1]).round(4).tolist()
@@ -29,8 +27,6 @@ __all__ = ["led_level", "led_threshold", "led_events", "led_blinks"]
 def led_level(frame: np.ndarray, roi: Roi) -> float:
     """Brightness of the LED region: the largest of its per-channel means (0-255).
 
-    Examples
-    --------
     >>> frame = np.zeros((10, 10, 3), np.uint8); frame[2:5, 2:5] = (10, 200, 90)
     >>> led_level(frame, Roi(2, 2, 3, 3))
     200.0
@@ -46,8 +42,6 @@ def led_threshold(levels: Any, min_separation: float = 20.0) -> float:
     ValueError with fewer than two finite levels or classes closer than ``min_separation`` (the
     LED never switched).
 
-    Examples
-    --------
     >>> round(led_threshold([80, 82, 79, 250, 251, 81]), 2)
     165.5
     """
@@ -89,8 +83,6 @@ def led_blinks(t_s: Any, led_on_or_brightness: Any, threshold: float | None = No
     """Blink times: the middle of each complete on-period, between its two interpolated edges
     (unbiased by a detector that sees both edges equally late).
 
-    Examples
-    --------
     >>> t = np.arange(10) * 0.1
     >>> led_blinks(t, [0, 0, 1, 1, 1, 0, 0, 1, 1, 0]).round(3).tolist()
     [0.3, 0.75]

@@ -7,7 +7,7 @@ else the arrival time), a tracking thread runs :class:`softact.vision.track.Trac
 and flushes each row, and :meth:`LiveCamera.poll` hands a rig run the measured rows as
 ``(t_cam_s, h_mm, led)``, the LED as 0/1 for the clock sync. :class:`FrameServer` serves rendered
 frames as an MJPEG stream, as IP cameras do (the virtual rig's camera: :func:`serve_rig_frames`).
-Examples: ``tests/test_vision_live.py``.
+Its use is shown in ``tests/test_vision_live.py``.
 """
 
 from __future__ import annotations
@@ -426,7 +426,8 @@ class LiveCamera:
         span = self.t_last - self.t_first if self.frames > 1 else math.nan
         return {"frames": self.frames, "rows": self.rows, "rows_not_measured": self.bad_rows,
                 "read_failures": self.read_failures, "dropped": self.dropped,
-                "dropped_by_capture": int(getattr(self._capture, "dropped", 0) or 0), "ended": self.ended or "closed",
+                "dropped_by_capture": int(getattr(self._capture, "dropped", 0) or 0),
+                "ended": self.ended or "closed",
                 "fps_measured": (self.frames - 1) / span if span and span > 0 else None,
                 "max_gap_s": self.max_gap_s, "stamps": self.stamped_by,
                 "max_read_delay_s": self.late_s, "error": self.error or None,

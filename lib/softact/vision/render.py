@@ -8,8 +8,6 @@ lit (gradient, vignetting), blurred and noised. The undeformed membrane shows
 ``Scene.membrane_offset_mm`` above the cover (seed 000's hides under it: ``-2``); no parallax.
 Frames are ``(H, W, 3) uint8`` BGR; :func:`position_only` gives long runs' values unrendered.
 
-Examples
---------
 >>> import numpy as np
 >>> scene, cam = Scene(), CameraModel()
 >>> frame = render_frame(12.0, True, scene, cam, np.random.default_rng(0))
@@ -127,8 +125,6 @@ LOOKS: dict[str, dict[str, Any]] = {
 def look(name: str, **overrides: Any) -> Scene:
     """The :class:`Scene` of a named look (:data:`LOOKS`), with any field overridden.
 
-    Examples
-    --------
     >>> look("orange on dark").background_bgr, look("black on light", noise_sigma=0.0).noise_sigma
     ((40.0, 42.0, 45.0), 0.0)
     """
@@ -145,8 +141,6 @@ class CameraModel:
     ``fx / px_per_mm`` mm away), ``origin_px`` where the origin projects without distortion,
     ``pitch_deg`` and ``roll_deg`` the plane's rotation about the camera's x and optical axes.
 
-    Examples
-    --------
     >>> cam = CameraModel()
     >>> cam.width, cam.height, round(cam.distance_mm, 1)
     (640, 480, 97.6)
@@ -433,8 +427,6 @@ def membrane_roi(scene: Scene, camera: CameraModel) -> Roi:
     """The ROI holding the membrane up to ``scene.h_max_mm``: 18 mm either side of the axis,
     from 1.5 mm below the undeformed membrane into the cover to 2.5 mm above ``h_max_mm``.
 
-    Examples
-    --------
     >>> membrane_roi(Scene(), CameraModel())
     Roi(x=172, y=96, w=297, h=256)
     """
@@ -445,8 +437,6 @@ def membrane_roi(scene: Scene, camera: CameraModel) -> Roi:
 def led_roi(scene: Scene, camera: CameraModel) -> Roi:
     """A square inside the LED disc (half its diameter across).
 
-    Examples
-    --------
     >>> led_roi(Scene(), CameraModel())
     Roi(x=29, y=239, w=18, h=19)
     """
@@ -463,8 +453,6 @@ def position_only(h_mm: Any, led_on: Any, scene: Scene, camera: CameraModel,
     noise, ``bench/vision.py``); the LED level goes from its noise-free off to on level linearly
     in the on-fraction.
 
-    Examples
-    --------
     >>> rng = np.random.default_rng(0)
     >>> h, led = position_only([0.0, 10.0], [False, True], Scene(), CameraModel(), rng)
     >>> h.round(2).tolist(), led.round(0).tolist()

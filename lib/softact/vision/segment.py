@@ -9,8 +9,6 @@ gradients do not move the threshold; a learned look puts background and membrane
 The weights come from a colour name or HSV ranges (:func:`parse_colour`) or are learned from the
 largest region that differs from the background (:func:`learn`).
 
-Examples
---------
 >>> import numpy as np
 >>> img = np.full((60, 80, 3), (200, 200, 200), np.uint8)      # grey background (BGR)
 >>> img[30:, 25:55] = (40, 130, 240)                           # an orange patch
@@ -98,8 +96,6 @@ class ColourSpec:
 def parse_colour(text: str) -> ColourSpec:
     """A colour name (:data:`COLOUR_NAMES`) or ``H0-H1,S0-S1,V0-V1`` ranges (in OpenCV's HSV).
 
-    Examples
-    --------
     >>> parse_colour("orange").method, parse_colour("black").method
     ('colour', 'brightness')
     >>> parse_colour("170-10,80-255,50-255").hsv[0]
@@ -342,8 +338,6 @@ def difference(reference: np.ndarray, source: str) -> Segmentation:
     """Difference from a reference crop of the undeformed membrane: the channels' mean absolute
     difference (never clips).
 
-    Examples
-    --------
     >>> ref = np.full((4, 4, 3), 100, np.uint8)
     >>> img = ref.copy(); img[2:] = (160, 100, 100)
     >>> difference(ref, "example").score(img)[:, 0].tolist()

@@ -7,9 +7,7 @@ stay visible. :class:`Tracker` first looks at ``baseline_frames`` frames to chec
 find the clamp edge, decide the segmentation and measure the baseline. A JSON sidecar records
 the choices made and why, the flag counts and the settings (:func:`load_settings`).
 
-Examples
---------
->>> import numpy as np, tempfile, pathlib
+>>> import numpy as np
 >>> from softact.vision import render
 >>> scene, cam = render.Scene(), render.CameraModel()
 >>> rng = np.random.default_rng(0)
@@ -18,10 +16,8 @@ Examples
 >>> cfg = TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
 ...                   led_roi=render.led_roi(scene, cam), baseline_frames=3)
 >>> res = track_frames(frames, cfg)
->>> (res.table["h_mm"].round(1) + 0.0).tolist(), res.table["quality"].tolist()[-1]
-([0.0, 0.0, 0.0, 5.0, 10.0], 'ok')
->>> res.baseline.source
-'frames'
+>>> (res.table["h_mm"].round(1) + 0.0).tolist(), res.table["quality"].tolist()[-1], res.baseline.source
+([0.0, 0.0, 0.0, 5.0, 10.0], 'ok', 'frames')
 """
 
 from __future__ import annotations
@@ -636,8 +632,8 @@ def load_settings(path: str | Path) -> TrackConfig:
         except ValueError as exc:
             raise DataError(f"{path}: {key}: {exc}") from None
 
-    def number(key: str, default: Any) -> Any:
-        value = doc.get(key, default)
+    def number(key: str) -> Any:
+        value = doc.get(key, TrackConfig.__dataclass_fields__[key].default)
         if value is None:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -659,12 +655,12 @@ def load_settings(path: str | Path) -> TrackConfig:
     try:
         return TrackConfig(roi=roi("roi", True), intrinsics=cam.intrinsics, plane=cam.plane,
                            led_roi=roi("led_roi", False), baseline=baseline,
-                           baseline_frames=int(number("baseline_frames", 15)),
+                           baseline_frames=int(number("baseline_frames")),
                            colour=doc.get("colour"), segment=str(doc.get("segment", "auto")),
-                           reference=reference, clamp_offset_mm=number("clamp_offset_mm", None),
-                           baseline_spread_px=float(number("baseline_spread_px", 0.5)),
-                           flat_tol_px=float(number("flat_tol_px", 0.3)),
-                           min_contrast=float(number("min_contrast", 20.0)))
+                           reference=reference, clamp_offset_mm=number("clamp_offset_mm"),
+                           baseline_spread_px=float(number("baseline_spread_px")),
+                           flat_tol_px=float(number("flat_tol_px")),
+                           min_contrast=float(number("min_contrast")))
     except ValueError as exc:
         raise DataError(f"{path}: {exc}") from None
 
