@@ -1,39 +1,16 @@
 """The baseline - the undeformed membrane's apex - measured, or refused with the option to give.
 
-Heights are displacements of the apex above the undeformed membrane (seed 000, II-B), so a
-wrong baseline shifts every height. :func:`choose_baseline` takes it from the first source that
-applies, in this order, and records which and how well it is known:
+Heights are displacements of the apex above the undeformed membrane (seed 000, II-B).
+:func:`choose_baseline` takes the first source that applies: ``given`` (``--baseline-px``),
+``plane`` (the calibrated plane's baseline), ``clamp`` (the rigid body's top edge in the ROI,
+:func:`find_clamp_edge`, plus ``--clamp-offset-mm``; without it, offset 0 unless the flat first
+frames show the membrane clear of the edge) or ``frames`` (first frames that agree and are flat);
+else :class:`BaselineError` says what each lacked and which option to give.
 
-1. ``given``: ``--baseline-px X,Y``;
-2. ``plane``: the calibrated membrane plane's baseline (``softact calibrate --plane-image IMG
-   --plane-baseline-mm X,Y``: where the undeformed apex lies on the board in the plane) projected
-   into the image;
-3. ``clamp``: the rigid body's top edge (the line of the cover/base the membrane is clamped at)
-   found in the region of interest by :func:`find_clamp_edge`, plus ``--clamp-offset-mm`` (the
-   undeformed membrane's top above that edge; 0 when not given, a membrane flush with the edge).
-   The default offset is checked: when the first frames show a flat membrane standing clear of
-   the edge, the offset is not 0 and those frames give the baseline instead (and say so);
-4. ``frames``: the first frames, only when every one of them shows the membrane, their apices
-   agree (``max - min`` of the rows at most ``max_spread_px``, 0.5 px by default) and their top
-   is flat (:func:`softact.vision.apex.top_sagitta_px`: median at most ``flat_tol_px``, 0.3 px).
+The clamp edge is the strongest vertical step of the mean colour in a strip at each end of the
+ROI, refined sub-pixel by the area of the step; its contrast must be :data:`CLAMP_MIN_SNR` times
+the strip's pixel noise, and both ends must agree in the membrane plane and hold still.
 
-Otherwise :class:`BaselineError` says what each source lacked and which option to give.
-
-The clamp edge is measured in two strips at the ROI's left and right ends (an eighth of its
-width each, outside the membrane's orifice): the strongest vertical step of the strip's mean
-colour, refined sub-pixel by the area of the step between its two levels (as the apex is), in
-every setup frame. Its contrast (the step between the mean colours 5-10 rows above and below
-it) must be at least :data:`CLAMP_MIN_SNR` (k = 5) times the strip's own noise: the standard
-deviation of one pixel along the step's colour, estimated robustly from the differences of
-neighbouring pixels along each row (``1.4826 MAD / sqrt 2``; a horizontal edge does not change
-them), and at least the rounding of 8-bit images (:data:`NOISE_FLOOR`). So a pale cover 10 grey
-levels above a pale backdrop is an edge under noise of 2 levels, and 4 levels is not. The edge
-must also agree left and right in the membrane plane (within ``max(0.25 mm, 2 px)``) and not
-move between frames (rows within ``max_spread_px``). Both ends are mapped into the plane, so
-lens distortion does not bend the line.
-
-Examples
---------
 >>> import numpy as np
 >>> from softact.vision import render
 >>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
@@ -51,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -80,22 +57,9 @@ class BaselineError(DataError):
 
 @dataclass(frozen=True)
 class ClampEdge:
-    """The rigid body's top edge in the ROI, in full-frame pixels.
-
-    Attributes
-    ----------
-    left_px, right_px : (float, float)
-        Edge points in the left and right strips (strip centre column, sub-pixel row), median
-        over the frames.
-    contrast : float
-        Step between the levels above and below the edge (grey levels, along the step's colour).
-    noise : float
-        Standard deviation of one pixel's noise along the step's colour (grey levels).
-    spread_px : float
-        Largest ``max - min`` of either end's row over the frames.
-    n : int
-        Frames measured.
-    """
+    """The rigid body's top edge in the ROI: its points in the left and right strips (centre
+    column, median sub-pixel row; full-frame pixels), the step across it and one pixel's noise
+    (grey levels along the step's colour), and either end's largest row spread over ``n`` frames."""
 
     left_px: tuple[float, float]
     right_px: tuple[float, float]
@@ -111,17 +75,8 @@ class ClampEdge:
 
 
 def _noise(strip: np.ndarray, colour: np.ndarray) -> float:
-    """Pixel noise along a unit ``colour`` (grey levels): ``1.4826 MAD / sqrt 2`` of the
-    differences of neighbouring pixels along each row, at least :data:`NOISE_FLOOR`.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> strip = 100.0 + 2.0 * rng.standard_normal((60, 30, 3))
-    >>> strip[30:] += 40.0                                   # a horizontal edge: no effect
-    >>> round(_noise(strip, np.ones(3) / np.sqrt(3.0)))
-    2
-    """
+    """Pixel noise along a unit ``colour`` (grey levels), at least :data:`NOISE_FLOOR`: from the
+    differences of neighbouring pixels along the rows, which a horizontal edge does not change."""
     values = strip.reshape(strip.shape[0], -1, 3).astype(np.float64) @ colour
     d = np.diff(values, axis=1)
     mad = float(np.median(np.abs(d - np.median(d))))
@@ -156,32 +111,11 @@ def _strip_edge(strip: np.ndarray) -> tuple[float, float, float] | None:
 def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float = 0.5,
                     intrinsics: Intrinsics | None = None,
                     plane: PlaneScale | None = None) -> ClampEdge | str:
-    """The rigid body's top edge in ROI crops of the first frames, or why it was not found.
+    """The rigid body's top edge in ROI crops of the first frames, or why not (a sentence).
 
-    At each end of the ROI, in every crop, the strongest vertical step must have a contrast of
-    at least :data:`CLAMP_MIN_SNR` (k = 5) times the noise measured there (see the module
-    notes). ``intrinsics`` and ``plane``, when given, check that the two ends agree in the
-    membrane plane (otherwise in pixels).
-
-    Returns
-    -------
-    ClampEdge or str
-        The edge, or the reason (a sentence) it was not accepted.
-
-    Examples
-    --------
-    >>> from softact.vision import render
-    >>> cam, rng = render.CameraModel(), np.random.default_rng(0)
-    >>> def pale(step):                     # a cover ``step`` grey levels above the backdrop
-    ...     scene = render.Scene(membrane_offset_mm=0.0, cover_bgr=(205 + step, 200 + step,
-    ...                          195 + step), noise_sigma=2.0)
-    ...     roi = render.membrane_roi(scene, cam)
-    ...     return find_clamp_edge([roi.crop(render.render_frame(0.0, False, scene, cam, rng))], roi)
-    >>> edge = pale(10.0)
-    >>> round(edge.contrast), round(edge.noise)
-    (17, 2)
-    >>> pale(3.0)[:68]
-    "no step of at least 5 sigma of the pixel noise across the ROI's left"
+    ``intrinsics`` and ``plane``, when given, check that the two ends agree in the membrane plane
+    (otherwise in pixels). A pale cover 10 grey levels above a pale backdrop is an edge under
+    noise of 2 levels, 4 levels is not (``tests/test_vision_clamp_edge.py``).
     """
     if not crops:
         return "no frames"
@@ -210,7 +144,7 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float 
     right_px = (roi.x + w - m + 0.5 * (m - 1), roi.y + yr)
     if intrinsics is not None and plane is not None:
         xy = plane.to_plane_mm(intrinsics, [left_px, right_px])
-        up = _up(intrinsics, plane, np.mean([left_px, right_px], axis=0))
+        _, up = plane.up_at(intrinsics, np.mean([left_px, right_px], axis=0))
         gap = abs(float((xy[1] - xy[0]) @ up))
         tol = max(0.25, 2.0 / plane.px_per_mm(intrinsics))
         if gap > tol:
@@ -222,12 +156,10 @@ def find_clamp_edge(crops: Sequence[np.ndarray], roi: Roi, max_spread_px: float 
                      spread, len(crops))
 
 
-def _up(intrinsics: Intrinsics, plane: PlaneScale, at_px) -> np.ndarray:
-    """Unit plane direction of the image's upward direction at ``at_px``."""
-    p = np.asarray(at_px, dtype=float)
-    xy = plane.to_plane_mm(intrinsics, np.vstack([p, p - (0.0, 1.0)]))
-    up = xy[1] - xy[0]
-    return up / np.hypot(*up)
+def _at(px: np.ndarray, n: int, spread_px: float, source: str, uncertainty_px: float,
+        detail: str) -> Baseline:
+    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=n,
+                    spread_px=spread_px, source=source, uncertainty_px=uncertainty_px, detail=detail)
 
 
 def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
@@ -235,15 +167,13 @@ def clamp_baseline(edge: ClampEdge, intrinsics: Intrinsics, plane: PlaneScale,
     """Baseline ``offset_mm`` above the clamp edge's middle (in the membrane plane)."""
     mid_px = 0.5 * (np.asarray(edge.left_px) + np.asarray(edge.right_px))
     xy = plane.to_plane_mm(intrinsics, [edge.left_px, edge.right_px]).mean(axis=0)
-    up = _up(intrinsics, plane, mid_px)
+    _, up = plane.up_at(intrinsics, mid_px)
     px = plane.to_px(intrinsics, [xy + offset_mm * up])[0]
-    unc = math.hypot(edge.spread_px / 2.0, 0.05)
     text = (f"clamp edge at rows {edge.left_px[1]:.2f} / {edge.right_px[1]:.2f} px (left / right, "
             f"contrast {edge.contrast:.0f}, {edge.contrast / edge.noise:.0f} sigma of the noise) + "
             f"{offset_mm:g} mm")
-    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=edge.n,
-                    spread_px=edge.spread_px, source="clamp", uncertainty_px=unc,
-                    detail=text + (f"; {detail}" if detail else ""))
+    return _at(px, edge.n, edge.spread_px, "clamp", math.hypot(edge.spread_px / 2.0, 0.05),
+               text + (f"; {detail}" if detail else ""))
 
 
 def plane_baseline(intrinsics: Intrinsics, plane: PlaneScale) -> Baseline | None:
@@ -251,11 +181,9 @@ def plane_baseline(intrinsics: Intrinsics, plane: PlaneScale) -> Baseline | None
     px = plane.baseline_px(intrinsics)
     if px is None:
         return None
-    unc = plane.baseline_tol_mm * plane.px_per_mm(intrinsics)
-    return Baseline(x_px=float(px[0]), y_px=float(px[1]), y_whole_px=float(round(px[1])), n=0,
-                    spread_px=0.0, source="plane", uncertainty_px=unc,
-                    detail=f"plane baseline {list(plane.baseline_mm)} mm ({plane.source or plane.method}) "
-                           f"+- {plane.baseline_tol_mm:g} mm")
+    return _at(px, 0, 0.0, "plane", plane.baseline_tol_mm * plane.px_per_mm(intrinsics),
+               f"plane baseline {list(plane.baseline_mm)} mm ({plane.source or plane.method}) "
+               f"+- {plane.baseline_tol_mm:g} mm")
 
 
 def frames_baseline(apices: Sequence[Apex], sagittas: Sequence[float], max_spread_px: float = 0.5,
@@ -278,12 +206,10 @@ def frames_baseline(apices: Sequence[Apex], sagittas: Sequence[float], max_sprea
     if not (abs(med) <= flat_tol_px and np.nanmax(np.abs(sag)) <= 4 * max(flat_tol_px, 0.25)):
         return (f"the first {n} frames do not show a flat membrane (top bulges {med:.2f} px over "
                 f"its width, > {flat_tol_px:g} px)")
-    unc = math.hypot(float(ys.std()) / math.sqrt(n), abs(med))
-    return Baseline(x_px=float(np.median([a.x_px for a in apices])), y_px=float(np.median(ys)),
-                    y_whole_px=float(np.median([a.y_whole_px for a in apices])), n=n,
-                    spread_px=float(ys.std()), source="frames", uncertainty_px=unc,
-                    detail=f"first {n} frames agree (spread {spread:.2f} px) and are flat "
-                           f"(top bulge {med:.2f} px)")
+    base = Baseline.from_apices(apices)
+    return replace(base, uncertainty_px=math.hypot(base.spread_px / math.sqrt(n), abs(med)),
+                   detail=f"first {n} frames agree (spread {spread:.2f} px) and are flat "
+                          f"(top bulge {med:.2f} px)")
 
 
 def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baseline | None = None,
@@ -291,25 +217,12 @@ def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baselin
                     frames: Baseline | str | None = None) -> Baseline:
     """The baseline from the first source that applies (see the module notes).
 
-    Parameters
-    ----------
-    given : Baseline, optional
-        ``--baseline-px``.
-    clamp : ClampEdge or str, optional
-        :func:`find_clamp_edge`'s result (a string: why there is none).
-    clamp_offset_mm : float, optional
-        ``--clamp-offset-mm``; ``None``: 0, checked against the first frames.
-    frames : Baseline or str, optional
-        :func:`frames_baseline`'s result.
-
-    Raises
-    ------
-    BaselineError
-        Naming what each source lacked and the options to give.
+    ``given`` is ``--baseline-px``, ``clamp`` and ``frames`` the results of
+    :func:`find_clamp_edge` and :func:`frames_baseline` (a string: why there is none),
+    ``clamp_offset_mm`` ``--clamp-offset-mm`` (``None``: 0, checked against the first frames).
     """
     if given is not None:
-        return Baseline(given.x_px, given.y_px, given.y_whole_px, 0, 0.0, "given",
-                        given.uncertainty_px, "--baseline-px")
+        return replace(given, n=0, spread_px=0.0, source="given", detail="--baseline-px")
     from_plane = plane_baseline(intrinsics, plane)
     if from_plane is not None:
         return from_plane
@@ -328,16 +241,15 @@ def choose_baseline(*, intrinsics: Intrinsics, plane: PlaneScale, given: Baselin
                                   f"to change it); the first frames give none: {why}")
         gap = cb.y_px - fb.y_px
         if abs(gap) > max(1.0, 3.0 * math.hypot(cb.uncertainty_px, fb.uncertainty_px)):
-            return Baseline(fb.x_px, fb.y_px, fb.y_whole_px, fb.n, fb.spread_px, fb.source,
-                            fb.uncertainty_px,
-                            fb.detail + f"; the flat membrane stands {gap:.1f} px above the clamp "
-                                        f"edge, so the edge's default offset 0 does not hold "
-                                        f"(give --clamp-offset-mm to measure from the edge)")
+            return replace(fb, detail=fb.detail + f"; the flat membrane stands {gap:.1f} px above "
+                                                  f"the clamp edge, so the edge's default offset 0 "
+                                                  f"does not hold (give --clamp-offset-mm to "
+                                                  f"measure from the edge)")
         return clamp_baseline(clamp, intrinsics, plane, 0.0,
                               f"offset 0, confirmed by the flat first frames ({gap:+.2f} px)")
     if fb is not None:
         return fb
-    reasons = [f"no clamp edge ({clamp if isinstance(clamp, str) else 'not looked for'})"]
-    reasons.append(f"first frames: {frames if isinstance(frames, str) else 'none'}")
     raise BaselineError(f"baseline not measured: no --baseline-px, no plane baseline in the "
-                        f"camera file, {'; '.join(reasons)}. To fix it, {OPTIONS_HINT}")
+                        f"camera file, no clamp edge "
+                        f"({clamp if isinstance(clamp, str) else 'not looked for'}); first frames: "
+                        f"{frames if isinstance(frames, str) else 'none'}. To fix it, {OPTIONS_HINT}")

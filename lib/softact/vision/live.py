@@ -1,54 +1,13 @@
 """Live cameras: track frames as they arrive, write the CSV as they come, feed a rig run.
 
 Seed 000 computed the apex in real time from an Intel RealSense D435i at 30 fps and synchronised
-the camera with the rig by an LED. :class:`LiveCamera` does the same with any capture:
-
-* :func:`open_capture` opens ``cv2.VideoCapture`` devices and streams: an index (``0``), a V4L2
-  path (``/dev/video2``), or a URL (``rtsp://``, ``http://``, ``https://``; an IP camera's MJPEG
-  stream, or :class:`FrameServer`'s), and ``realsense`` / ``realsense:SERIAL`` (the colour stream
-  of a RealSense camera; ``pyrealsense2`` is imported only then);
-* :class:`ReplayCapture` releases a video file's frames at its frame rate, for rehearsing and
-  testing the live path on a recording; :class:`RenderedCapture` renders each frame when it is
-  asked for.
-
-A reader thread takes each frame as it arrives and stamps it with the host clock
-(``time.monotonic``, seconds): the driver's own timestamp when the capture gives one on that
-clock (V4L2 devices, :class:`ReplayCapture`; checked to lie within a second of the arrival),
-else the arrival time; a tracking thread tracks the frames in order
-(:class:`softact.vision.track.Tracker`: the same setup, segmentation, baseline and flags as for a
-recording), appends each row to the CSV and flushes it: a crash loses nothing written, and the
-tracker's setup (a fraction of a second at the start) delays rows, never timestamps. :meth:`LiveCamera.poll` hands the new measured rows to a rig run
-as ``(t_cam_s, h_mm, led)`` (the interface of :func:`softact.rig.sequence.run_sequence`'s camera
-sources; the LED as 0/1), so a run syncs the host clock to the rig by the LED blinks exactly as
-it does a recorded camera log, and a feedback controller sees the live position.
-
-The LED's on/off threshold is the midpoint of the darkest and brightest LED levels seen so far,
-once they differ by ``led_min_separation`` (the LED must be off when the camera starts, as it is
-at the start of a rig run), or fixed with ``led_threshold``.
-
-:class:`FrameServer` serves frames from a render function as an MJPEG stream over HTTP, the way
-IP cameras do; :func:`serve_rig_frames` renders the virtual rig's membrane and LED from its state
-at the moment each frame is made (``softact rig-sim --pty --frames-port``), so a closed loop on
-the virtual rig goes through :func:`open_capture` and ``cv2.VideoCapture`` like a real camera.
-
-Examples
---------
->>> import tempfile, pathlib, numpy as np
->>> from softact.vision import render, track
->>> scene, cam = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
->>> state = {"h": 4.0}
->>> rng = np.random.default_rng(0)
->>> capture = RenderedCapture(lambda: render.render_frame(state["h"], False, scene, cam, rng),
-...                           fps=60.0, frames=40)
->>> config = track.TrackConfig(render.membrane_roi(scene, cam), cam.intrinsics, cam.plane_scale(),
-...                            led_roi=render.led_roi(scene, cam), baseline_frames=5)
->>> live = LiveCamera(capture, config)
->>> live.start(pathlib.Path(tempfile.mkdtemp()) / "live.csv")
->>> live.wait(timeout_s=10.0)
-True
->>> rows = live.close()
->>> len(rows), bool(np.allclose(rows[:, 1], 4.0, atol=0.05)), set(rows[:, 2].tolist())
-(40, True, {0.0})
+camera and rig by an LED. :class:`LiveCamera` does so with any capture (:func:`open_capture`): a
+reader thread stamps each frame on the host clock (the driver's stamp when it is on that clock,
+else the arrival time), a tracking thread runs :class:`softact.vision.track.Tracker` and writes
+and flushes each row, and :meth:`LiveCamera.poll` hands a rig run the measured rows as
+``(t_cam_s, h_mm, led)``, the LED as 0/1 for the clock sync. :class:`FrameServer` serves rendered
+frames as an MJPEG stream, as IP cameras do (the virtual rig's camera: :func:`serve_rig_frames`).
+Its use is shown in ``tests/test_vision_live.py``.
 """
 
 from __future__ import annotations
@@ -72,35 +31,22 @@ from softact.vision.track import (COLUMNS, Frame, TrackConfig, Tracker, format_r
                                   save_settings, sidecar)
 
 __all__ = ["open_capture", "open_capture_check", "DeviceCapture", "RealSenseCapture",
-           "ReplayCapture", "RenderedCapture", "LiveCamera", "run_camera", "FrameServer",
-           "serve_rig_frames", "rig_scene"]
+           "ReplayCapture", "LiveCamera", "run_camera", "FrameServer", "serve_rig_frames"]
 
 _URL = re.compile(r"^(rtsp|rtsps|http|https)://", re.IGNORECASE)
 
 
 # ----------------------------------------------------------------------------- captures
 class DeviceCapture:
-    """A ``cv2.VideoCapture`` device or stream: ``read() -> (ok, image)``.
-
-    Parameters
-    ----------
-    spec : int or str
-        Index, ``/dev/videoN``, or an ``rtsp://`` / ``http(s)://`` URL.
-    size : (int, int), optional
-        Frame size to ask the device for (``CAP_PROP_FRAME_WIDTH/HEIGHT``).
-    fps : float, optional
-        Frame rate to ask for.
-    """
+    """A ``cv2.VideoCapture`` device (index, ``/dev/videoN``) or stream (URL): ``read() -> (ok,
+    image)``; ``size`` and ``fps`` are asked of the device."""
 
     def __init__(self, spec: int | str, size: tuple[int, int] | None = None,
                  fps: float | None = None):
         self.spec = spec
-        if isinstance(spec, int):
-            cap = cv2.VideoCapture(spec)
-        elif _URL.match(spec):
-            cap = cv2.VideoCapture(spec, cv2.CAP_FFMPEG)
-        else:
-            cap = cv2.VideoCapture(spec, cv2.CAP_V4L2)
+        url = isinstance(spec, str) and _URL.match(spec)
+        cap = cv2.VideoCapture(spec, cv2.CAP_FFMPEG if url else cv2.CAP_ANY if isinstance(spec, int)
+                               else cv2.CAP_V4L2)
         if not cap.isOpened():
             cap.release()
             raise ValueError(f"--device {spec}: OpenCV cannot open this camera or stream "
@@ -114,7 +60,7 @@ class DeviceCapture:
         self.backend = cap.getBackendName()
         self.ended = False
         self.stamp = math.nan
-        self._driver_clock = not isinstance(spec, str) or not _URL.match(spec)
+        self._driver_clock = not url
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         ok, image = self._cap.read()
@@ -135,10 +81,8 @@ class DeviceCapture:
 
 
 class RealSenseCapture:
-    """The colour stream of an Intel RealSense camera (seed 000's D435i) via ``pyrealsense2``.
-
-    ``pyrealsense2`` is imported here, only when asked for.
-    """
+    """The colour stream of an Intel RealSense camera (seed 000's D435i); imports
+    ``pyrealsense2``."""
 
     def __init__(self, serial: str | None = None, size: tuple[int, int] = (640, 480),
                  fps: int = 30):
@@ -178,28 +122,14 @@ class RealSenseCapture:
 
 
 class ReplayCapture:
-    """A video file played at its frame rate, as a camera delivers it.
+    """A video file played at its frame rate (default: the file's), as a camera delivers it.
 
-    Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of
-    ``buffers`` frames until it is read; :attr:`stamp` is its capture time on the host clock (as
-    a V4L2 driver stamps a buffer), however late it is read. A reader more than ``buffers``
-    frames behind loses the oldest frames, as with a real device (counted in :attr:`dropped`).
-
-    Parameters
-    ----------
-    path : str or Path
-        Video readable by OpenCV.
-    fps : float, optional
-        Frame rate (default: the file's).
-    buffers : int
-        Frames the driver holds.
-    clock, sleep : callable
-        Host clock and sleep (injectable; a reader given this capture stamps with the same
-        clock).
+    Frame ``k`` is captured ``k / fps`` after the first and held in a driver queue of ``buffers``
+    frames; :attr:`stamp` is its capture time on ``clock``, however late it is read. A reader
+    more than ``buffers`` frames behind loses the oldest ones (counted in :attr:`dropped`).
     """
 
-    #: :attr:`stamp` is on the reader's clock however late the frame is read (a device's stamp
-    #: off by more than a second is taken for another clock, and the arrival time used)
+    #: :attr:`stamp` is on the reader's clock however late the frame is read
     host_clock_stamps = True
 
     def __init__(self, path: str | Path, fps: float | None = None, buffers: int = 4,
@@ -251,60 +181,29 @@ class ReplayCapture:
                 "buffers": self.buffers, "dropped_by_driver": self.dropped}
 
 
-class RenderedCapture:
-    """Frames rendered when asked for, at ``fps``: ``render()`` gives the image of the moment.
-
-    ``frames`` ends the stream after that many (default: never).
-    """
-
-    def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
-                 frames: int | None = None, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep):
-        if not fps > 0:
-            raise ValueError(f"fps must be > 0, got {fps}")
-        self.render, self.fps, self.frames = render, float(fps), frames
-        self.clock, self.sleep = clock, sleep
-        self._t0: float | None = None
-        self._k = 0
-        self.ended = False
-
-    def read(self) -> tuple[bool, np.ndarray | None]:
-        if self.frames is not None and self._k >= self.frames:
-            self.ended = True
-            return False, None
-        if self._t0 is None:
-            self._t0 = self.clock()
-        wait = self._t0 + self._k / self.fps - self.clock()
-        if wait > 0:
-            self.sleep(wait)
-        self._k += 1
-        return True, self.render()
-
-    def release(self) -> None:
-        """Nothing to release."""
-
-    def describe(self) -> dict[str, Any]:
-        return {"kind": "rendered", "fps": self.fps}
+def _device_kind(text: str, option: str) -> str:
+    """``index``, ``realsense`` or ``stream`` (a URL or ``/dev/videoN``); ValueError naming
+    ``option`` for anything else."""
+    if text.isdigit():
+        return "index"
+    if text.lower().startswith("realsense"):
+        return "realsense"
+    if _URL.match(text) or re.match(r"^/dev/video\d+$", text):
+        return "stream"
+    raise ValueError(f"{option} {text!r}: expected a camera index (0), /dev/videoN, an rtsp:// or "
+                     f"http(s):// URL, or realsense[:SERIAL]")
 
 
 def open_capture(spec: int | str, size: tuple[int, int] | None = None, fps: float | None = None):
-    """A capture for ``--device``: an index, ``/dev/videoN``, a URL or ``realsense[:SERIAL]``.
-
-    Raises
-    ------
-    ValueError
-        Naming ``--device``: not a camera spec, or it cannot be opened.
-    """
-    if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
-        return DeviceCapture(int(spec), size, fps)
+    """A capture for ``--device``: an index, ``/dev/videoN``, a URL or ``realsense[:SERIAL]``."""
     text = str(spec).strip()
-    if text.lower().startswith("realsense"):
+    kind = "index" if isinstance(spec, int) else _device_kind(text, "--device")
+    if kind == "index":
+        return DeviceCapture(int(spec), size, fps)
+    if kind == "realsense":
         _, _, serial = text.partition(":")
         return RealSenseCapture(serial or None, size or (640, 480), int(fps or 30))
-    if _URL.match(text) or re.match(r"^/dev/video\d+$", text):
-        return DeviceCapture(text, size, fps)
-    raise ValueError(f"--device {text!r}: expected a camera index (0), /dev/videoN, an rtsp:// or "
-                     f"http(s):// URL, or realsense[:SERIAL]")
+    return DeviceCapture(text, size, fps)
 
 
 # ----------------------------------------------------------------------------- live camera
@@ -329,24 +228,11 @@ class _LedSwitch:
 class LiveCamera:
     """A capture tracked in real time, for ``softact track --device`` and rig runs.
 
-    Parameters
-    ----------
-    source : capture, int or str
-        A capture object (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
-        (:func:`open_capture`, opened by :meth:`start`).
-    config : TrackConfig
-        Tracking settings (:func:`softact.vision.track.load_settings` reads them from a file).
-    led_threshold : float, optional
-        Fixed LED threshold (see the module notes).
-    led_min_separation : float
-        Off-to-on level difference that arms the automatic threshold.
-    clock : callable
-        Host clock for the timestamps (``time.monotonic``).
-    max_failures : int
-        Consecutive failed reads after which a device counts as lost.
-    buffer_frames : int
-        Frames held between the reader and the tracker (the tracker's setup takes a moment;
-        when it falls this far behind, the oldest frames are dropped and counted).
+    ``source`` is a capture (``read() -> (ok, image)``, ``release()``) or a ``--device`` spec
+    (opened by :meth:`start`). The LED is on above ``led_threshold``, or, without one, above the
+    midpoint of the extreme levels seen once they differ by ``led_min_separation`` (the LED off
+    when the camera starts). ``max_failures`` reads failed in a row end a device;
+    ``buffer_frames`` are held for a tracker falling behind, then the oldest are dropped.
     """
 
     def __init__(self, source: Any, config: TrackConfig, *, led_threshold: float | None = None,
@@ -365,11 +251,7 @@ class LiveCamera:
         self._reset()
 
     def _reset(self) -> None:
-        self.frames = 0
-        self.rows = 0
-        self.bad_rows = 0
-        self.read_failures = 0
-        self.dropped = 0
+        self.frames = self.rows = self.bad_rows = self.read_failures = self.dropped = 0
         self.late_s = 0.0
         self.stamped_by = ""
         self.process_s: list[float] = []
@@ -518,35 +400,25 @@ class LiveCamera:
         self._reader.join(10.0)
         self._thread.join(30.0)
         self._thread = None
-        device = self._describe_source()
+        cap = self._capture
+        device = cap.describe() if cap is not None and hasattr(cap, "describe") else {}
         try:
-            self._capture.release()
+            cap.release()
         finally:
             self._fh.close()
-            extra = {"live": self.stats(), "device": device}
             setup = self.tracker.setup if self.tracker is not None else None
             meta = sidecar(self.config, setup, dict(self.counts), self.rows, str(self.source_label),
-                           **extra)
+                           live=self.stats(), device=device)
             self.path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
         with self._lock:
             rows, self._ready = self._ready, []
         self._error = None
         return np.asarray(rows, dtype=float).reshape(-1, 3)
 
-    def __enter__(self) -> "LiveCamera":
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
-
     # -- reports
     @property
     def source_label(self) -> str:
         return self.source if isinstance(self.source, (str, int)) else type(self.source).__name__
-
-    def _describe_source(self) -> dict[str, Any]:
-        cap = self._capture
-        return cap.describe() if cap is not None and hasattr(cap, "describe") else {}
 
     def stats(self) -> dict[str, Any]:
         """Frames, rows, read failures, host-clock span and largest gap, tracking time per frame."""
@@ -554,7 +426,8 @@ class LiveCamera:
         span = self.t_last - self.t_first if self.frames > 1 else math.nan
         return {"frames": self.frames, "rows": self.rows, "rows_not_measured": self.bad_rows,
                 "read_failures": self.read_failures, "dropped": self.dropped,
-                "dropped_by_capture": int(getattr(self._capture, "dropped", 0) or 0), "ended": self.ended or "closed",
+                "dropped_by_capture": int(getattr(self._capture, "dropped", 0) or 0),
+                "ended": self.ended or "closed",
                 "fps_measured": (self.frames - 1) / span if span and span > 0 else None,
                 "max_gap_s": self.max_gap_s, "stamps": self.stamped_by,
                 "max_read_delay_s": self.late_s, "error": self.error or None,
@@ -570,11 +443,11 @@ class LiveCamera:
                "segment": self.config.segment, "colour": self.config.colour, "bad_rows": self.bad_rows}
         if self.frames:
             out["live"] = self.stats()
-        if self.tracker is not None and self.tracker.setup is not None:
-            out["baseline"] = {"source": self.tracker.setup.baseline.source,
-                               "y_px": self.tracker.setup.baseline.y_px,
-                               "detail": self.tracker.setup.baseline.detail}
-            out["segmentation"] = self.tracker.setup.segmentation.describe()
+        setup = self.tracker.setup if self.tracker is not None else None
+        if setup is not None:
+            b = setup.baseline
+            out["baseline"] = {"source": b.source, "y_px": b.y_px, "detail": b.detail}
+            out["segmentation"] = setup.segmentation.describe()
         return out
 
 
@@ -590,30 +463,15 @@ def run_camera(camera_csv: str | None, device: str | None, settings: str | None)
 
 def open_capture_check(device: str) -> None:
     """Check a ``--camera-device`` spec's form without opening it (ValueError naming it)."""
-    text = str(device).strip()
-    if not (text.isdigit() or text.lower().startswith("realsense") or _URL.match(text)
-            or re.match(r"^/dev/video\d+$", text)):
-        raise ValueError(f"--camera-device {text!r}: expected a camera index (0), /dev/videoN, an "
-                         f"rtsp:// or http(s):// URL, or realsense[:SERIAL]")
+    _device_kind(str(device).strip(), "--camera-device")
 
 
 # ----------------------------------------------------------------------------- frame server
 class FrameServer:
     """Frames from ``render()`` as an MJPEG stream (``multipart/x-mixed-replace``) over HTTP.
 
-    Every client of :attr:`url` gets its own stream at ``fps``; each frame is rendered when it
-    is due, so it shows the state of that moment.
-
-    Parameters
-    ----------
-    render : callable
-        ``render() -> BGR uint8 image``.
-    fps : float
-        Frame rate of each stream.
-    host, port : str, int
-        Where to listen (port 0: any free port).
-    quality : int
-        JPEG quality (OpenCV's 0-100).
+    Every client of :attr:`url` gets its own stream at ``fps``, each frame rendered when it is
+    due; ``port`` 0 takes any free port, ``quality`` is the JPEG quality (0-100).
     """
 
     def __init__(self, render: Callable[[], np.ndarray], fps: float = 30.0,
@@ -621,7 +479,6 @@ class FrameServer:
         self.render, self.fps, self.quality = render, float(fps), int(quality)
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self.frames_sent = 0
         server = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -662,7 +519,6 @@ class FrameServer:
                 out.flush()
             except (BrokenPipeError, ConnectionResetError, OSError):
                 return
-            self.frames_sent += 1
             k += 1
             wait = t0 + k / self.fps - time.monotonic()
             if wait > 0:
@@ -676,25 +532,17 @@ class FrameServer:
         self._http.server_close()
 
 
-def rig_scene():
-    """Scene and camera of the virtual rig's rendered camera: the default look with the
-    undeformed membrane flush with the cover's top edge (the clamp edge gives the baseline)."""
-    from softact.vision import render
-
-    return render.Scene(membrane_offset_mm=0.0), render.CameraModel()
-
-
 def serve_rig_frames(rig: Any, port: int = 0, settings: str | Path | None = None,
                      seed: int = 0, fps: float = 30.0, host: str = "127.0.0.1") -> FrameServer:
     """Serve the virtual rig's camera: frames rendered from ``rig.twin.h_mm`` and ``rig.led``.
 
-    The rig's owner must keep its twin up to date (``PtyServer(flush_s=...)``). ``settings``:
-    write the tracking settings for these frames there (camera, plane, ROIs), for
-    ``--camera-settings``.
+    The default look with the undeformed membrane flush with the cover (the clamp edge gives the
+    baseline); the rig's owner keeps its twin up to date (``PtyServer(flush_s=...)``).
+    ``settings``: where to write the tracking settings of these frames (``--camera-settings``).
     """
     from softact.vision import render
 
-    scene, camera = rig_scene()
+    scene, camera = render.Scene(membrane_offset_mm=0.0), render.CameraModel()
     rng = np.random.default_rng(seed)
 
     def frame() -> np.ndarray:
