@@ -1,33 +1,27 @@
-"""Fuzzy gain scheduling of a PID controller (seed 002, Section 5.2-5.3).
+"""Fuzzy gain scheduling of a PID controller (seed 002, Section 5.2-5.3; seed 001, Eq. 13-16).
 
 Two normalised inputs, the error ``e`` and its change ``ec``, each in ``[-1, 1]``, are covered by
-``n`` triangular sets with 50 % overlap (centres evenly spaced from -1 to 1; outside the range
-the end sets saturate). A rule table per output names the output set for every pair of input
-sets; output sets are triangles of the same shape, so a set's "fuzzy quantitative value" is its
-centre (NB, NS, ZO, PS, PB = -1, -0.5, 0, 0.5, 1 for five sets).
+``n`` triangular sets with 50 % overlap (centres evenly spaced from -1 to 1, the end sets
+saturating). A rule table per output names the output set for every pair of input sets; an
+output set's value is its centre (NB, NS, ZO, PS, PB = -1, -0.5, 0, 0.5, 1 for five sets).
 
-:class:`FuzzySurface` evaluates the rule base in two ways:
+:class:`FuzzySurface` evaluates the rule base by ``inference="product"`` (seed 002 Eq. 15-16:
+rule strength ``M_e * M_ec``, the strength-weighted mean of the centres, which is the bilinear
+interpolation of the table of centres) or ``inference="mamdani"`` (min, clipped output sets, max
+and centroid, as scikit-fuzzy's ``ControlSystem``; :meth:`FuzzySurface.evaluate` is exact,
+:meth:`FuzzySurface.lookup` interpolates a precomputed grid).
 
-* ``inference="product"`` (seed 002 Eq. 15-16): rule strength ``M_e * M_ec``, output the
-  strength-weighted mean of the consequent centres. Since the memberships of each input sum to
-  one this is the bilinear interpolation of the table of centres between the set centres (Eq. 16),
-  which is what :meth:`FuzzySurface.lookup` evaluates in a few microseconds.
-* ``inference="mamdani"``: min for AND, clipped output sets, max aggregation and the centroid
-  of the aggregated set (scikit-fuzzy's ``ControlSystem``). :meth:`FuzzySurface.evaluate`
-  computes it exactly (piecewise-linear centroid); :meth:`FuzzySurface.lookup` interpolates a
-  surface precomputed on a ``resolution x resolution`` grid.
+:class:`FuzzyGainPID` is a :class:`~softact.control.pid.PID` whose gains a gain law sets every
+sample from the normalised error and error rate. :class:`FuzzyPID` is seed 002's: the surface's
+``dK = (dKp, dKi, dKd)`` updates gains relative to the base gains ``K0`` (:class:`SurfaceGainLaw`):
 
-:class:`FuzzyPID` applies the surface to a :class:`~softact.control.pid.PID`: each sample the
-outputs ``dK = (dKp, dKi, dKd)`` update the gains relative to the base gains ``K0``:
-
-* ``update="recursive"`` (Eq. 17 as printed): ``k(n) = k(n-1) + alpha * dK``, clipped to
-  ``k_bounds``, with ``K = K0 * k``;
+* ``update="recursive"`` (Eq. 17): ``k(n) = k(n-1) + alpha * dK``, clipped to ``k_bounds``,
+  ``K = K0 * k``;
 * ``update="offset"``: ``K = K0 * (1 + alpha * dK)`` (no memory: the usual fuzzy-PID form).
 
-The rule tables and the scaling factors ``alpha`` are the caller's: seed 002's (Tables 4-6,
-``alpha = (0.12, 0.08, 0.15)``, which the paper gives without a unit; reading them relative to the
-base gains keeps them dimensionless) are :func:`softact.protocols.seed002.seed002_rules` and
-:data:`softact.protocols.seed002.SEED002_ALPHA`.
+Seed 002's rule tables (Tables 4-6) and ``alpha`` are
+:func:`softact.protocols.seed002.seed002_rules` and :data:`softact.protocols.seed002.SEED002_ALPHA`;
+seed 001's controller is :class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
 
 Examples
 --------
@@ -48,15 +42,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from softact.control.pid import PID, PIDGains
+from softact.control.pid import PID, PIDGains, error_rate, sample_time
 
-__all__ = [
-    "FIVE_TERMS",
-    "term_centres",
-    "memberships",
-    "FuzzySurface",
-    "FuzzyPID",
-]
+__all__ = ["FIVE_TERMS", "term_centres", "memberships", "FuzzySurface", "FuzzyGainPID",
+           "SurfaceGainLaw", "FuzzyPID"]
 
 #: Labels of the five linguistic terms of seed 002, from negative to positive.
 FIVE_TERMS = ("NB", "NS", "ZO", "PS", "PB")
@@ -207,32 +196,147 @@ def _centroid(strength: np.ndarray, centres: np.ndarray, width: float) -> np.nda
     return np.divide(moment, area, out=np.zeros(n_pts), where=area > 0)
 
 
-class FuzzyPID:
-    """PID whose gains a fuzzy rule base retunes every sample (seed 002 Fig. 23, Eq. 13-17).
+def three_finite(name: str, values: Sequence[float]) -> tuple[float, float, float]:
+    """Three finite numbers as floats, else ``ValueError`` naming ``name``."""
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be three finite numbers, got {values!r}")
+    return tuple(float(v) for v in values)
+
+
+class FuzzyGainPID:
+    """PID whose gains a gain law sets every sample from the normalised error and error rate.
 
     Parameters
     ----------
     kp, ki, kd : float
         Base gains ``K0`` (continuous-time, see :class:`~softact.control.pid.PID`).
+    law : callable
+        ``law(base, e, de) -> (kp, ki, kd)``: the gains for base gains ``K0`` at normalised error
+        ``e`` and error rate ``de``; ``law.reset()`` forgets its memory and ``law.surface`` is
+        its rule base (:class:`SurfaceGainLaw`,
+        :class:`~softact.control.adaptive_fuzzy.RuleTableGainLaw`).
     e_scale : float
         Error giving the normalised input 1 (units of the measurement).
     de_scale : float
-        Error rate (units per second) giving the normalised error change 1.
+        Error rate (units per second) giving the normalised input 1.
+    de_tau : float
+        Time constant (s) of a first-order low-pass on the error rate (0: raw first difference).
+    rate_at_rest : bool
+        True (seed 002): the error before the first sample is 0, the loop at rest as the PID
+        takes it, so a step shows in the first rate, and with ``de_tau = 0`` the rate is the raw
+        difference. False (seed 001): the first rate is 0 and the rate always passes
+        :func:`~softact.control.pid.error_rate`. The two forms round differently at
+        ``de_tau = 0``.
+    **pid_options
+        Passed to :class:`~softact.control.pid.PID` (``dt``, ``form``, ``u_min``, ``u_max``, ...).
+    """
+
+    def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, law, e_scale: float,
+                 de_scale: float, de_tau: float = 0.0, rate_at_rest: bool = False,
+                 **pid_options) -> None:
+        for name, v in (("e_scale", e_scale), ("de_scale", de_scale)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        if not (math.isfinite(de_tau) and de_tau >= 0):
+            raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
+        self.law = law
+        self.base = PIDGains(kp, ki, kd)
+        self.e_scale, self.de_scale, self.de_tau = float(e_scale), float(de_scale), float(de_tau)
+        self.rate_at_rest = bool(rate_at_rest)
+        self.pid = PID(kp, ki, kd, **pid_options)
+        self.reset()
+
+    @property
+    def surface(self) -> FuzzySurface:
+        """The gain law's rule base."""
+        return self.law.surface
+
+    @property
+    def gains(self) -> PIDGains:
+        """Gains used at the last sample."""
+        return self.pid.gains
+
+    def reset(self) -> None:
+        """Base gains, PID at rest, error history and the law's memory cleared."""
+        self.pid.reset()
+        self.pid.set_gains(self.base.kp, self.base.ki, self.base.kd)
+        self.law.reset()
+        self._e1: float | None = 0.0 if self.rate_at_rest else None
+        self._de = 0.0
+
+    def command(self, target: float, measurement: float | None = None,
+                dt: float | None = None) -> float:
+        """One sample: the law's gains from ``e = target - measurement`` and its rate, then the
+        PID output."""
+        if measurement is None:
+            raise ValueError(f"{type(self).__name__}.command needs a measurement")
+        h = sample_time(dt, self.pid.dt, type(self).__name__)
+        e = target - measurement
+        if self.rate_at_rest and self.de_tau == 0.0:
+            self._de = (e - self._e1) / h
+        else:
+            self._de = error_rate(e, self._e1, self._de, h, self.de_tau)
+        self._e1 = e
+        pid = self.pid
+        # finite by construction (finite base gains, bounded law outputs): skip set_gains' checks
+        pid.kp, pid.ki, pid.kd = self.law(self.base, e / self.e_scale, self._de / self.de_scale)
+        return pid.command(target, measurement, h)
+
+
+class SurfaceGainLaw:
+    """Seed 002's gain law (Eq. 17): gains ``K0 * k`` with ``k`` from the surface's ``dK``.
+
+    Parameters
+    ----------
     surface : FuzzySurface
-        The rule base, with three outputs ``(dKp, dKi, dKd)`` (seed 002's:
-        ``FuzzySurface(softact.protocols.seed002.seed002_rules())``).
+        Three outputs ``(dKp, dKi, dKd)``.
     alpha : (float, float, float)
-        Scaling factors of ``(dKp, dKi, dKd)`` (seed 002's: ``(0.12, 0.08, 0.15)``).
+        Scaling factors of ``dK`` (seed 002's: ``(0.12, 0.08, 0.15)``).
     update : {"recursive", "offset"}
-        Gain update (module notes); ``recursive`` is Eq. 17.
+        ``k += alpha dK`` clipped to ``k_bounds``, or ``k = 1 + alpha dK`` (module notes).
     k_bounds : (float, float)
         Limits of the relative gains ``K / K0`` in the recursive update.
-    de_tau : float
-        Time constant (s) of a first-order low-pass on the error rate fed to the rule base
-        (0: raw first difference; use a few ms with a noisy sensor at 1 kHz).
-    **pid_options
-        Passed to :class:`~softact.control.pid.PID` (``form`` defaults to ``"incremental"``
-        as in seed 002; ``dt``, ``u_min``, ``u_max``, ``clock``, ...).
+    """
+
+    def __init__(self, surface: FuzzySurface, alpha: Sequence[float], update: str = "recursive",
+                 k_bounds: tuple[float, float] = (0.2, 5.0)) -> None:
+        if update not in ("recursive", "offset"):
+            raise ValueError(f"update must be 'recursive' or 'offset', got {update!r}")
+        self.alpha = three_finite("alpha", alpha)
+        if not 0 <= k_bounds[0] < k_bounds[1]:
+            raise ValueError(f"k_bounds must satisfy 0 <= low < high, got {k_bounds!r}")
+        if len(surface.outputs) != 3:
+            raise ValueError("the surface must have three outputs (dKp, dKi, dKd)")
+        self.surface, self.update = surface, update
+        self.k_bounds = (float(k_bounds[0]), float(k_bounds[1]))
+        self.reset()
+
+    def reset(self) -> None:
+        """Relative gains back to 1."""
+        self.k = (1.0, 1.0, 1.0)
+
+    def __call__(self, base: PIDGains, e: float, de: float) -> tuple[float, float, float]:
+        dkp, dki, dkd = self.surface.lookup(e, de)
+        ap, ai, ad = self.alpha
+        if self.update == "recursive":
+            lo, hi = self.k_bounds
+            kp, ki, kd = self.k
+            kp, ki, kd = kp + ap * dkp, ki + ai * dki, kd + ad * dkd
+            kp = lo if kp < lo else (hi if kp > hi else kp)
+            ki = lo if ki < lo else (hi if ki > hi else ki)
+            kd = lo if kd < lo else (hi if kd > hi else kd)
+        else:
+            kp, ki, kd = 1.0 + ap * dkp, 1.0 + ai * dki, 1.0 + ad * dkd
+        self.k = (kp, ki, kd)
+        return base.kp * kp, base.ki * ki, base.kd * kd
+
+
+class FuzzyPID(FuzzyGainPID):
+    """Seed 002's fuzzy PID (Fig. 23, Eq. 13-17): :class:`FuzzyGainPID` with a
+    :class:`SurfaceGainLaw`, the error before the first sample 0, and the incremental PID.
+
+    ``surface``, ``alpha``, ``update`` and ``k_bounds`` are the law's; ``form`` defaults to
+    ``"incremental"`` as in seed 002; the rest as :class:`FuzzyGainPID`.
 
     Examples
     --------
@@ -248,75 +352,12 @@ class FuzzyPID:
                  alpha: Sequence[float], e_scale: float, de_scale: float,
                  update: str = "recursive", k_bounds: tuple[float, float] = (0.2, 5.0),
                  de_tau: float = 0.0, **pid_options) -> None:
-        if update not in ("recursive", "offset"):
-            raise ValueError(f"update must be 'recursive' or 'offset', got {update!r}")
-        for name, v in (("e_scale", e_scale), ("de_scale", de_scale)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-        if len(alpha) != 3 or not all(math.isfinite(a) for a in alpha):
-            raise ValueError(f"alpha must be three finite numbers, got {alpha!r}")
-        if not (math.isfinite(de_tau) and de_tau >= 0):
-            raise ValueError(f"de_tau must be finite and >= 0, got {de_tau!r}")
-        if not 0 <= k_bounds[0] < k_bounds[1]:
-            raise ValueError(f"k_bounds must satisfy 0 <= low < high, got {k_bounds!r}")
-        self.surface = surface
-        if len(self.surface.outputs) != 3:
-            raise ValueError("the surface must have three outputs (dKp, dKi, dKd)")
-        self.base = PIDGains(kp, ki, kd)
-        self.e_scale, self.de_scale = float(e_scale), float(de_scale)
-        self.alpha = tuple(float(a) for a in alpha)
-        self.update, self.k_bounds = update, (float(k_bounds[0]), float(k_bounds[1]))
-        self.de_tau = float(de_tau)
         pid_options.setdefault("form", "incremental")
-        self.pid = PID(kp, ki, kd, **pid_options)
-        self.reset()
-
-    @property
-    def gains(self) -> PIDGains:
-        """Gains used at the last sample."""
-        return self.pid.gains
+        super().__init__(kp, ki, kd, law=SurfaceGainLaw(surface, alpha, update, k_bounds),
+                         e_scale=e_scale, de_scale=de_scale, de_tau=de_tau, rate_at_rest=True,
+                         **pid_options)
 
     @property
     def relative_gains(self) -> tuple[float, float, float]:
         """``K / K0`` used at the last sample."""
-        return self._k
-
-    def reset(self) -> None:
-        """Base gains, PID at rest, error history cleared."""
-        self.pid.reset()
-        self.pid.set_gains(*(self.base.kp, self.base.ki, self.base.kd))
-        self._k = (1.0, 1.0, 1.0)
-        self._e1 = 0.0
-        self._de = 0.0
-
-    def command(self, target: float, measurement: float | None = None,
-                dt: float | None = None) -> float:
-        """One sample: fuzzy gain update from (e, de/dt), then the PID output."""
-        if measurement is None:
-            raise ValueError("FuzzyPID.command needs a measurement")
-        h = dt if dt is not None else self.pid.dt
-        if h is None:
-            raise ValueError("FuzzyPID needs dt (argument or PID dt=...); clocks are not used "
-                             "for the error rate")
-        e = target - measurement
-        de = (e - self._e1) / h
-        if self.de_tau > 0.0:
-            de = self._de + h / (self.de_tau + h) * (de - self._de)
-        self._e1, self._de = e, de
-        dkp, dki, dkd = self.surface.lookup(e / self.e_scale, de / self.de_scale)
-        ap, ai, ad = self.alpha
-        if self.update == "recursive":
-            lo, hi = self.k_bounds
-            kp, ki, kd = self._k
-            kp, ki, kd = kp + ap * dkp, ki + ai * dki, kd + ad * dkd
-            kp = lo if kp < lo else (hi if kp > hi else kp)
-            ki = lo if ki < lo else (hi if ki > hi else ki)
-            kd = lo if kd < lo else (hi if kd > hi else kd)
-        else:
-            kp, ki, kd = 1.0 + ap * dkp, 1.0 + ai * dki, 1.0 + ad * dkd
-        self._k = (kp, ki, kd)
-        b, pid = self.base, self.pid
-        # finite by construction (finite base gains, bounded dK): skip set_gains' checks
-        pid.kp, pid.ki, pid.kd = b.kp * kp, b.ki * ki, b.kd * kd
-        return self.pid.command(target, measurement, h)
-
+        return self.law.k

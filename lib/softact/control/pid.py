@@ -42,7 +42,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Controller", "PIDGains", "PID"]
+__all__ = ["Controller", "PIDGains", "PID", "sample_time", "error_rate"]
 
 
 @runtime_checkable
@@ -83,6 +83,24 @@ def check_timing(u_min: float, u_max: float, u0: float, dt: float | None, tau: f
         raise ValueError(f"dt must be finite and > 0, got {dt!r}")
     if not (math.isfinite(tau) and tau >= 0):
         raise ValueError(f"{tau_name} must be finite and >= 0, got {tau!r}")
+
+
+def sample_time(dt: float | None, default: float | None, who: str) -> float:
+    """``dt``, else ``default``; ``ValueError`` naming ``who`` unless it is finite and > 0."""
+    h = dt if dt is not None else default
+    if h is None or not (math.isfinite(h) and h > 0):
+        raise ValueError(f"{who} needs dt: a positive dt as argument or dt=... (clocks are not "
+                         f"used for the error rate), got {h!r}")
+    return h
+
+
+def error_rate(e: float, e1: float | None, de: float, h: float, tau: float) -> float:
+    """The error-rate estimate ``de`` moved by a first-order low-pass (time constant ``tau``, 0:
+    all the way) towards the first difference ``(e - e1) / h`` (0 when ``e1`` is None: no
+    previous sample, no rate kick)."""
+    raw = 0.0 if e1 is None else (e - e1) / h
+    a = 1.0 if tau == 0.0 else h / (tau + h)
+    return de + a * (raw - de)
 
 
 _FORMS = ("positional", "incremental")

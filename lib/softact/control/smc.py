@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 
-from softact.control.pid import check_timing
+from softact.control.pid import check_timing, error_rate, sample_time
 
 __all__ = ["SlidingMode"]
 
@@ -79,13 +79,9 @@ class SlidingMode:
         if not (math.isfinite(target) and math.isfinite(measurement)):
             raise ValueError(f"target and measurement must be finite, got {target!r}, "
                              f"{measurement!r}")
-        h = dt if dt is not None else self.dt
-        if h is None or not (math.isfinite(h) and h > 0):
-            raise ValueError(f"SlidingMode needs a positive dt (argument or dt=...), got {h!r}")
+        h = sample_time(dt, self.dt, "SlidingMode")
         e = target - measurement
-        raw = 0.0 if self._e1 is None else (e - self._e1) / h
-        a = 1.0 if self.de_tau == 0.0 else h / (self.de_tau + h)    # first-order filter
-        self._de += a * (raw - self._de)
+        self._de = error_rate(e, self._e1, self._de, h, self.de_tau)
         self._e1 = e
         self.s = self._de + self.lam * e
         sat = max(-1.0, min(1.0, self.s / self.phi))
