@@ -117,7 +117,7 @@ def test_exact_equals_the_analytic_pi_inverse_on_a_monotone_model():
     x_true = np.clip(np.cumsum(rng.normal(0, 0.05, 500)), 0, 1)
     z, _ = ops.pi(x_true, r, w)
     res = ops.mpi_inverse_exact(z, r, w, count_roots=True)
-    x_ref, _ = ops.pi_inverse(z, r, w)
+    x_ref, _ = ops.pi(z, *ops.pi_inverse_params(r, w))
     np.testing.assert_allclose(res.x, x_ref, atol=1e-12)
     assert res.reachable.all() and (res.n_roots[np.diff(x_true, prepend=-1) != 0] == 1).all()
 

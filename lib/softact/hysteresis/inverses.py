@@ -1,10 +1,8 @@
 """Inverses of the hysteresis models: Kuhnen's analytic PI inverse, the polynomial-corrected PI
 feedback inverse (seed 001 Eq. 10), seed 000's bisection (Eq. 6-8) and the exact MPI inverse.
 
-Like :mod:`softact.hysteresis.operators` everything works on normalised float64 arrays and is
-pure: the play states go in as an argument and the final states come out. The loops run in the
-numba kernels of :mod:`softact.hysteresis.operators`; trial evaluations never change the stored
-states, only the accepted input does.
+Pure functions on normalised arrays, as :mod:`softact.hysteresis.operators` (whose kernels run
+the loops): trial evaluations never change the play states, only the accepted input does.
 
 Examples
 --------
@@ -24,11 +22,11 @@ from functools import lru_cache
 import numpy as np
 
 from softact.hysteresis.operators import (_EMPTY, _exact_inverse, _input_interval, _mpi_args,
-                                          _mpi_inverse, _mpi_series, _pcpi_inverse, _play_bank,
-                                          _roots_of, _runs, _series, _state, _thresholds, _weights,
-                                          dead_zone, dead_zone_slope)
+                                          _mpi_inverse, _pcpi_inverse, _roots_of, _runs, _series,
+                                          _state, _thresholds, _weights, dead_zone,
+                                          dead_zone_slope)
 
-__all__ = ["pi_inverse_params", "pi_inverse", "pcpi_inverse", "PCPIInverse", "mpi_inverse",
+__all__ = ["pi_inverse_params", "pcpi_inverse", "PCPIInverse", "mpi_inverse",
            "mpi_inverse_exact", "mpi_roots", "dz_table", "InverseResult"]
 
 
@@ -43,10 +41,8 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     ``w'_i = -w_i / (W_i W_{i-1})``, and initial states
     ``s'_i = W_i s_i + sum_{j>i} w_j s_j``.
 
-    Seed 001 prints Eq. 7 with ``sum_{j=2}^{i-1} beta_j`` as the second factor of the
-    denominator. That sum is empty (zero) for ``i = 2`` and drops ``beta_1`` for every other
-    ``i``, so Eq. 7 as printed does not invert Eq. 5; the factor must be ``W_{i-1}``, the sum
-    from ``j = 1``. The tests check ``pi(pi_inverse(z)) == z``.
+    Seed 001's Eq. 7 prints the second factor of the denominator as ``sum_{j=2}^{i-1} beta_j``,
+    which is empty at ``i = 2``; it must be ``W_{i-1}`` (the sum from ``j = 1``).
 
     Raises
     ------
@@ -88,43 +84,10 @@ def _inverse_state(w: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
     return cum * s + tail
 
 
-def pi_inverse(z, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """Input series that drives the PI model ``(r, w)`` from ``state`` along output ``z``.
-
-    Returns the input series and the final play states of the *forward* model, so the
-    result can be chained with :func:`pi` or further inverse calls.
-
-    Examples
-    --------
-    >>> x, s = pi_inverse([0.0, 1.5, 0.5], [0.0, 0.5], [1.0, 1.0])
-    >>> x.round(12).tolist()
-    [0.0, 1.0, 0.0]
-    """
-    z = _series(z, "z")
-    r_inv, w_inv, s_inv = pi_inverse_params(r, w, state)
-    x, _ = _mpi_series(z, r_inv, w_inv, _EMPTY, _EMPTY, s_inv)
-    r = _thresholds(r, "r")      # read-only, as every caller hands the kernels (one compile)
-    _, s = _play_bank(x, r, _state(state, r))
-    return x, s
-
-
 @dataclass(frozen=True)
 class PCPIInverse:
-    """Result of :func:`pcpi_inverse`.
-
-    Attributes
-    ----------
-    x : ndarray
-        Input series found.
-    iterations : ndarray of int
-        Feedback-loop iterations per sample.
-    converged : ndarray of bool
-        Whether the iteration met ``tol`` within ``max_iter``.
-    residual : ndarray
-        ``H(x) - target`` per sample, from the forward model.
-    state : ndarray
-        Final forward play states.
-    """
+    """Result of :func:`pcpi_inverse`: inputs found, loop iterations and whether they met
+    ``tol`` per sample, the residual ``H(x) - target`` and the final forward play states."""
 
     x: np.ndarray
     iterations: np.ndarray
@@ -137,12 +100,9 @@ def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
                  max_iter: int = 100) -> PCPIInverse:
     """Approximate inverse of the polynomial-corrected PI model by its feedback loop (Eq. 10).
 
-    Seed 001 writes the inverse as the loop ``H^-1 = Hp^-1 / (1 + Q Hp^-1)``: the polynomial is
-    fed back around the analytic PI inverse, which is the fixed-point iteration
-    ``x <- Hp^-1[target - Q(x)]`` at the current play state. It converges when the loop gain
-    ``|Q'(x)| / W`` stays below 1 (small-gain condition, ``W`` the local PI slope). Each sample
-    iterates until ``|x_new - x| <= tol``; trial iterations do not move the play state, only the
-    accepted input does.
+    Seed 001's loop ``H^-1 = Hp^-1 / (1 + Q Hp^-1)`` is the fixed-point iteration
+    ``x <- Hp^-1[target - Q(x)]`` at the current play state, until ``|x_new - x| <= tol``. It
+    converges while the loop gain ``|Q'(x)| / W`` (``W`` the local PI slope) stays below 1.
 
     Examples
     --------
@@ -172,21 +132,19 @@ class InverseResult:
     x : ndarray
         Accepted (normalised) inputs, one per target.
     iterations : ndarray of int
-        Bisection: iterations per target (0 when an end of the interval already met the
-        tolerance or the target was clamped). Exact: linear pieces walked.
+        Bisection: iterations per target (0 when an end of the interval met the tolerance or
+        the target was clamped). Exact: linear pieces walked.
     converged : ndarray of bool
-        Bisection: ``|f(x)| < eps`` reached. Exact: the target was met (it is reachable).
+        Bisection: ``|f(x)| < eps`` reached. Exact: the target was met.
     state : ndarray
         Play states after the last accepted input.
     y : ndarray
-        Model output after each accepted input: the target (to rounding) when it was met, else
-        the nearest output the inverse could reach.
+        Model output after each accepted input (the nearest reachable one when not met).
     reachable : ndarray of bool
-        Exact: the target is an output of the model from the state it was commanded in.
-        Bisection: it lies between the outputs at ``lo`` and ``hi`` (the bisection's bracket).
+        Exact: the target is an output from the state it was commanded in. Bisection: it lies
+        between the outputs at ``lo`` and ``hi``.
     n_roots : ndarray of int
-        Exact with ``count_roots``: how many inputs give the target from that state (a dip in the
-        branch gives several); -1 when not counted.
+        Exact with ``count_roots``: how many inputs give the target from that state; else -1.
     method : str
         ``"bisection"`` or ``"exact"``.
     """
@@ -205,26 +163,18 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, *, eps: float, max_it
                 lo: float = 0.0, hi: float = 1.0) -> InverseResult:
     """Stateful bisection inverse of the MPI model (seed 000 Eq. 6-8), normalised units.
 
-    For each target ``y*`` in turn, bisect ``[lo, hi]`` for the input ``x`` with
-    ``|MPI(x; state) - y*| < eps``, evaluating the model from the *current* play states without
-    changing them; then accept ``x`` and move the play states with it (Eq. 8). A target outside
-    the outputs at ``lo`` and ``hi`` from the current state is clamped to ``lo`` or ``hi`` and
-    flagged unconverged and not ``reachable``.
-
-    From a fixed state the output is continuous in the input, so the bisection meets ``eps`` for
-    every bracketed target. Where the branch has dips the target has several roots and which one
-    the bisection lands on depends on the midpoints, not on the previous command: the commands
-    can jump back and forth on a slowly moving target (:func:`invertibility` counts this);
-    :func:`mpi_inverse_exact` keeps them continuous.
+    For each target in turn, bisect ``[lo, hi]`` for an input whose output from the current
+    play states is within ``eps``, then accept it and move the states (Eq. 8). A target outside
+    the outputs at ``lo`` and ``hi`` is clamped to that end, unconverged and not ``reachable``.
+    Where the branch dips a target has several roots, and which one the bisection lands on does
+    not follow the previous command (:func:`mpi_inverse_exact` does).
 
     Parameters
     ----------
     targets : array_like, shape (n,)
         Normalised target outputs.
-    r, w, d, v : array_like
-        Model parameters as in :func:`mpi`.
-    state : array_like, optional
-        Initial play states (default zeros).
+    r, w, d, v, state : array_like
+        Model parameters and initial play states as in :func:`mpi`.
     eps : float
         Tolerance on the normalised output (seed 000: 0.05 mm, about 0.0022 normalised).
     max_iter : int
@@ -259,9 +209,7 @@ def _interval(lo, hi) -> None:
 
 
 def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
-    """The dead-zone map ``F(z) = z + sum_j v_j S_{d_j}(z)`` as a table.
-
-    ``F`` is piecewise linear in ``z`` with breakpoints at the non-zero thresholds.
+    """The dead-zone map ``F(z) = z + sum_j v_j S_{d_j}(z)``, piecewise linear, as a table.
 
     Returns
     -------
@@ -272,8 +220,7 @@ def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     a_lo, a_hi : float
         Slopes of ``F`` below the first and above the last breakpoint.
     folds : ndarray of int
-        Indices into ``bp`` where the slope of ``F`` changes sign (or turns zero): the only
-        places where ``F`` can have a local extremum.
+        Indices into ``bp`` where the slope of ``F`` changes sign or turns zero.
 
     Examples
     --------
@@ -327,38 +274,25 @@ def _previous_input(s: np.ndarray, r: np.ndarray, x_prev, lo: float, hi: float) 
 
 def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
                       hi: float = 1.0, count_roots: bool = False) -> InverseResult:
-    """Exact stateful inverse of the MPI model: every root, and a rule that keeps commands continuous.
+    """Exact stateful inverse of the MPI model: every root, and the one that keeps commands
+    continuous.
 
-    From the current play states the output is ``y(x) = F(z(x))``: the PI output ``z`` is
-    piecewise linear in the trial input ``x`` (play ``i`` starts to move where ``x`` passes
-    ``s_i + r_i`` going up and ``s_i - r_i`` going down) and the dead-zone map ``F`` is piecewise
-    linear in ``z`` (breakpoints at the thresholds ``d_j``, :func:`dz_table`). The inverse finds
-    the levels ``z`` where ``F(z) = y*`` and walks the pieces of ``z(x)`` outwards from the
-    previous input ``x0``: each root is found exactly (to rounding), with no tolerance and no
-    iteration cap. Trial evaluations never change the stored states; only the accepted input
-    moves them.
+    From fixed play states the output is ``y(x) = F(z(x))``, the PI output ``z`` piecewise
+    linear in the trial input ``x`` and the dead-zone map ``F`` piecewise linear in ``z``
+    (:func:`dz_table`). The inverse finds the levels ``z`` where ``F(z) = y*`` and walks the
+    pieces of ``z(x)`` outwards from the previous input ``x0``: exact to rounding, with no
+    tolerance or iteration cap.
 
-    Continuity rule (which root)
-        A rising target (``y* > y(x0)``) takes the root nearest ``x0`` on the loading side
-        ``x >= x0``; a falling one the root nearest ``x0`` on the unloading side ``x <= x0``:
-        the command keeps travelling the branch the target is travelling. Only when that side
-        has no root is the nearest root on the other side taken. A slowly rising (falling)
-        target therefore gives a non-decreasing (non-increasing) command sequence that jumps
-        forward only where the branch folds back (a dip), never backwards.
-    Unreachable targets
-        When no input in ``[lo, hi]`` gives ``y*`` from the current state (below the branch's
-        floor or above its ceiling), the command is clamped to the input whose output is
-        nearest ``y*`` (nearest ``x0`` among equals); ``reachable`` is ``False`` and ``y`` is
-        that nearest reachable output.
+    Which root: a rising target (``y* > y(x0)``) takes the root nearest ``x0`` with
+    ``x >= x0``, a falling one the nearest with ``x <= x0``, the other side only when that side
+    has none; so a slowly rising target gives non-decreasing commands that jump forward only
+    over a dip. A target no input in ``[lo, hi]`` reaches is clamped to the input whose output
+    is nearest (nearest ``x0`` among equals), ``reachable`` False.
 
     Parameters
     ----------
-    targets : array_like, shape (n,)
-        Normalised target outputs.
-    r, w, d, v : array_like
-        Model parameters as in :func:`mpi`.
-    state : array_like, optional
-        Initial play states (default zeros).
+    targets, r, w, d, v, state
+        As in :func:`mpi_inverse`.
     x_prev : float, optional
         The input the states were left at (default: implied by the states; with ``r[0] = 0``
         it is ``state[0]``).
@@ -405,9 +339,8 @@ def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo
 
 def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
               hi: float = 1.0) -> np.ndarray:
-    """Every input in ``[lo, hi]`` whose output is ``target`` from ``state``, ascending.
-
-    The same exact piecewise-linear walk as :func:`mpi_inverse_exact`, without choosing.
+    """Every input in ``[lo, hi]`` whose output is ``target`` from ``state``, ascending (the
+    walk of :func:`mpi_inverse_exact`, without choosing).
 
     Examples
     --------

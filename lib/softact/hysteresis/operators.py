@@ -1,11 +1,9 @@
 """Rate-independent hysteresis operators: play, dead-zone, PI, MPI and polynomial-corrected PI.
 
-Everything here works on normalised, float64 arrays and is pure: operator state goes in as an
-argument and the final state comes out, nothing is kept between calls. The loops run in private
-numba kernels; the public wrappers validate their inputs and raise ``ValueError`` naming the
-argument and the offending index. The inverses are in :mod:`softact.hysteresis.inverses` and the
-invertibility report in :mod:`softact.hysteresis.invertibility`; their loops run in the kernels
-here.
+Pure functions on normalised float64 arrays: the operator state goes in as an argument and the
+final state comes out. The loops run in private numba kernels (also those of
+:mod:`~softact.hysteresis.inverses` and :mod:`~softact.hysteresis.invertibility`); the public
+wrappers validate their inputs and raise ``ValueError`` naming the argument and the index.
 
 Definitions (seed 000 Eq. 3-4, seed 001 Eq. 4-5)
 -------------------------------------------------
@@ -36,8 +34,8 @@ __all__ = ["play", "play_bank", "dead_zone", "dead_zone_slope", "pi", "mpi", "mp
 
 # ----------------------------------------------------------------------------- validation
 def _frozen(arr: np.ndarray) -> np.ndarray:
-    """A read-only view: the kernels see one array type whether the caller's array is a model's
-    (read-only) or its own, so numba compiles each kernel once, not once per mix of the two."""
+    """A read-only view: the kernels see one array type (a model's arrays are read-only), so
+    numba compiles each kernel once, not once per mix."""
     view = arr.view()
     view.flags.writeable = False
     return view
@@ -314,26 +312,16 @@ def _walk(mode, direction, x0, z0, s, r, w, order, end, zl, zh, nz, t, bp, fb, a
           best, out_x, out_y):
     """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece; ``(value, pieces)``.
 
-    On each piece z is linear in x with slope ``g``, the total weight of the plays that move:
-    walking in ``direction`` (+1 up, -1 down), play ``order[idx]`` is the next to start moving,
-    at ``s_i + direction * r_i``, and the piece ends there (or at ``end``). What is done on a
-    piece depends on ``mode``: one walk for every caller, with the per-piece work inline (a
-    helper called on every piece costs numba's reference counting of its arrays 2-3x the time
-    of the whole inverse).
+    On each piece z is linear in x with slope ``g``, the weight of the plays that move; walking
+    in ``direction`` (+1 up, -1 down), play ``order[idx]`` starts to move next, at
+    ``s_i + direction * r_i``. The per-piece work is inline: a helper called on every piece
+    costs numba's reference counting 2-3x the time of the whole inverse.
 
-    ``FIRST_ROOT``
-        Return the first input whose z lies in one of the root levels ``zl[:nz]``-``zh[:nz]``
-        (ascending closed intervals of :func:`_z_roots`), or ``nan``.
-    ``EVERY_ROOT``
-        Store every such input met (excluding x0) in ``out_x``; return their count.
-    ``NEAREST``
-        Update ``best = [err, dist, x]`` with the input whose output is nearest ``t``: the
-        pieces' ends and the dead-zone map's turning points ``bp[folds]`` are the only
-        candidates; return ``nan``.
-    ``VERTICES``
-        Store the vertices (x, y) in ``out_x``, ``out_y`` in walk order, x0 first: the pieces'
-        ends and where z crosses a turning point ``bp[folds]``, so that y is monotone between
-        consecutive vertices; return their count.
+    ``FIRST_ROOT``: the first input whose z lies in a root level ``zl[:nz]``-``zh[:nz]``
+    (:func:`_z_roots`), or nan. ``EVERY_ROOT``: every such input after x0 into ``out_x``, their
+    count. ``NEAREST``: update ``best = [err, dist, x]`` with the input whose output is nearest
+    ``t`` (pieces' ends and turning points ``bp[folds]``), nan. ``VERTICES``: the vertices
+    (x, y) into ``out_x``, ``out_y``, x0 first, y monotone between them; their count.
     """
     m = r.shape[0]
     x, z, g = x0, z0, 0.0
@@ -356,28 +344,18 @@ def _walk(mode, direction, x0, z0, s, r, w, order, end, zl, zh, nz, t, bp, fb, a
         zb = z + g * (b - x)
         pieces += 1
         if mode == FIRST_ROOT or mode == EVERY_ROOT:
-            if zb > z:                            # first root level in (z, zb]
-                for q in range(nz):
-                    if zh[q] > z:
-                        zc = max(zl[q], z)
-                        if zc > zb:
-                            break
-                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
-                        if mode == FIRST_ROOT:
-                            return xr, pieces
-                        out_x[n] = xr
-                        n += 1
-            elif zb < z:                          # first root level in [zb, z)
-                for q in range(nz - 1, -1, -1):
-                    if zl[q] < z:
-                        zc = min(zh[q], z)
-                        if zc < zb:
-                            break
-                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
-                        if mode == FIRST_ROOT:
-                            return xr, pieces
-                        out_x[n] = xr
-                        n += 1
+            rising = zb > z                       # the root levels in (z, zb], or in [zb, z)
+            for j in range(nz if rising or zb < z else 0):
+                q = j if rising else nz - 1 - j
+                if (zh[q] > z) if rising else (zl[q] < z):
+                    zc = max(zl[q], z) if rising else min(zh[q], z)
+                    if (zc > zb) if rising else (zc < zb):
+                        break
+                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                    if mode == FIRST_ROOT:
+                        return xr, pieces
+                    out_x[n] = xr
+                    n += 1
         elif mode == NEAREST:
             for f in folds:
                 zf = bp[f]
@@ -554,21 +532,9 @@ def _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, tol, max_iter):
 def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
     """One play (backlash) operator over a series (seed 000 Eq. 4).
 
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Input series.
-    r : float
-        Threshold (half the backlash width), ``r >= 0``; ``r = 0`` gives the identity.
-    y0 : float
-        Output before the first sample (the operator's initial state).
-
-    Returns
-    -------
-    y : ndarray, shape (n,)
-        Operator output; always within ``[x - r, x + r]``.
-    y_final : float
-        State after the last sample, to pass as ``y0`` to continue the series.
+    ``r >= 0`` is the threshold (half the backlash width), ``y0`` the output before the first
+    sample. Returns the output series and the state after the last sample (the ``y0`` that
+    continues the series).
 
     Examples
     --------
@@ -581,23 +547,11 @@ def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
 
 
 def play_bank(x, r, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """A bank of play operators with thresholds ``r`` over one input series.
+    """A bank of play operators with thresholds ``r`` (>= 0, ascending) over one input series.
 
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Input series.
-    r : array_like, shape (m,)
-        Thresholds, non-negative and sorted ascending.
-    state : array_like, shape (m,), optional
-        Initial outputs of the operators (default zeros: the demagnetised state for inputs >= 0).
-
-    Returns
-    -------
-    out : ndarray, shape (n, m)
-        ``out[k, i]`` is operator ``i`` after sample ``k``.
-    state : ndarray, shape (m,)
-        Final outputs, to continue the series.
+    ``state`` holds the operators' initial outputs (default zeros: demagnetised). Returns
+    ``out`` of shape ``(n, m)``, ``out[k, i]`` operator ``i`` after sample ``k``, and the final
+    outputs.
 
     Examples
     --------
@@ -611,20 +565,9 @@ def play_bank(x, r, state=None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dead_zone(z, d) -> np.ndarray:
-    """One-sided dead-zone operators ``S_d(z)`` (seed 000 Eq. 3; Xie et al. 2018).
-
-    ``d > 0``: ``max(z - d, 0)``; ``d = 0``: the identity ``z``; ``d < 0``: ``min(z - d, 0)``.
-
-    Parameters
-    ----------
-    z : array_like, shape (n,)
-        Input (in the MPI model: the PI output).
-    d : array_like, shape (m,)
-        Thresholds, sorted ascending (negative values allowed: mirrored operators).
-
-    Returns
-    -------
-    ndarray, shape (n, m)
+    """One-sided dead-zone operators ``S_d(z)`` (seed 000 Eq. 3) for ascending thresholds ``d``,
+    shape ``(n, m)``: ``max(z - d, 0)`` for ``d > 0``, ``z`` for ``d = 0``, ``min(z - d, 0)``
+    for ``d < 0``.
 
     Examples
     --------
@@ -666,26 +609,12 @@ def pi(x, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mpi(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """Modified Prandtl-Ishlinskii model of seed 000 Eq. 3 over a whole input series.
+    """Modified Prandtl-Ishlinskii model of seed 000 Eq. 3 over a normalised input series.
 
-    ``y = z + sum_j v_j S_{d_j}(z)`` with ``z = sum_i w_i F_{r_i}[x]``.
-
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Normalised input series.
-    r, w : array_like, shape (n_p,)
-        Play thresholds (>= 0, ascending) and weights.
-    d, v : array_like, shape (n_d,), optional
-        Dead-zone thresholds (ascending) and weights; omit both for a plain PI model.
-    state : array_like, shape (n_p,), optional
-        Initial play outputs (default zeros).
-
-    Returns
-    -------
-    y : ndarray, shape (n,)
-    state : ndarray, shape (n_p,)
-        Final play outputs.
+    ``y = z + sum_j v_j S_{d_j}(z)`` with ``z = sum_i w_i F_{r_i}[x]``: play thresholds ``r``
+    (>= 0, ascending) and weights ``w``, dead-zone thresholds ``d`` (ascending) and weights
+    ``v`` (omit both for a PI model), initial play outputs ``state`` (default zeros). Returns
+    the output series and the final play outputs.
 
     Examples
     --------
