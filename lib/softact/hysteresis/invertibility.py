@@ -2,6 +2,17 @@
 their dips, the targets with several roots, what each state can reach, and how both inverses
 behave on slow sweeps.
 
+Why the states :func:`invertibility` checks cover the dips: along a monotone branch the output's
+slope is ``F'(z) W``, ``F'`` the dead-zone map's slope at the PI output ``z`` and ``W`` the
+weight of the plays that move. Reachable states keep the plays joining in threshold order, so
+``W`` takes only the cumulative weights ``W_k = w_1 + ... + w_k``, each over a travel of at most
+``2 (r_{k+1} - r_k)``, the full length only after a branch long enough to saturate play
+``k + 1``. A dip comes from a negative ``W_k`` or a negative ``F'``, deepest where a full-length
+negative-``W`` stretch meets a steep part of ``F``: first-order (unloading from a peak) and
+second-order (reloading from a valley after a peak) turning points place it at any level of
+``z``; random longer sequences check that more turning points find nothing deeper (seed 000's
+deepest dip is second order, re-inflating after ``0 -> 0.96 -> 0``).
+
 Examples
 --------
 >>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, max_iter=64, n_grid=10,
@@ -28,15 +39,9 @@ def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
                hi: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """The output for every trial input in ``[lo, hi]`` from a fixed state, as exact vertices.
 
-    Loading side (``x >= x_prev``) and unloading side (``x <= x_prev``) of the state's branch,
-    ascending in ``x``: between consecutive vertices the output is linear in the input (the
-    vertices are where a play starts to move and where the PI output crosses a breakpoint of
-    the dead-zone map). The walk of :func:`invertibility`, from any state.
-
-    Returns
-    -------
-    x, y : ndarray
-        Vertices (normalised input and output); ``x_prev`` is one of them.
+    Both sides of the state's branch, ascending in ``x`` (``x_prev`` among them), linear between
+    consecutive vertices: where a play starts to move and where the PI output crosses a
+    breakpoint of the dead-zone map. Returns normalised inputs and outputs.
 
     Examples
     --------
@@ -67,19 +72,16 @@ class Dip:
     Attributes
     ----------
     history : tuple of float
-        Turning points (normalised inputs) that lead from the demagnetised state to the state
-        the branch starts from; the branch starts at the last one (``()``: initial loading).
+        Turning points (normalised inputs) from the demagnetised state to the one the branch
+        starts from (``()``: initial loading).
     direction : str
-        ``"inflation"`` (input increasing) or ``"deflation"`` (input decreasing).
+        ``"inflation"`` (input increasing) or ``"deflation"``.
     x_start, x_end : float
-        Where the output stood at its running extreme before falling back, and where it
-        regains that level (or the end of the branch).
-    x_deepest : float
-        Input where the dip is deepest.
-    depth : float
-        Largest amount the output falls back (normalised output units).
+        Where the output left its running extreme, and where it regains it (or the branch ends).
+    x_deepest, depth : float
+        Where the output falls back most, and by how much (normalised output).
     y_low, y_high : float
-        Output interval swept twice by the dip: targets in it have at least two roots.
+        Output interval swept twice: targets in it have at least two roots.
     """
 
     history: tuple
@@ -92,9 +94,7 @@ class Dip:
     y_high: float
 
     def branch(self, fmt=None, unit: str = "") -> str:
-        """The branch in words, e.g. ``"inflating after 0 -> 0.96 -> 0"``.
-
-        ``fmt`` formats the turning points (default ``"{:.3g}"`` of the normalised input),
+        """The branch in words; ``fmt`` formats the turning points (default ``"{:.3g}"``),
         ``unit`` follows them.
 
         >>> Dip((0.96, 0.0), "inflation", 0.8, 0.89, 0.88, 0.02, 0.74, 0.76).branch()
@@ -107,19 +107,11 @@ class Dip:
 
 
 def reversal_memory(path, start: float = 0.0) -> tuple[float, ...]:
-    """The turning points a play-operator memory keeps after an input path from ``start``.
+    """The turning points a play-operator memory keeps after the inputs ``path`` visited from
+    the demagnetised state at ``start``.
 
-    Consecutive points going the same way merge into one segment (the last one counts), and a
-    point that passes the turning point two back wipes out the loop between them (the
-    wiping-out property of play and PI models: the state after the path depends only on the
-    points kept). The start is not a turning point and is never wiped out.
-
-    Parameters
-    ----------
-    path : sequence of float
-        The inputs visited after ``start``, in order (e.g. peaks and troughs set by sliders).
-    start : float
-        Input of the demagnetised state the path starts from.
+    Points going the same way merge (the last counts), and a point that passes the turning
+    point two back wipes out the loop between them (the wiping-out property of play models).
 
     Examples
     --------
@@ -146,17 +138,9 @@ def reversal_memory(path, start: float = 0.0) -> tuple[float, ...]:
 
 
 def branch_dips(x, y, history, direction: str) -> list[Dip]:
-    """Every dip along one side of a branch, from its vertices in walk order (the state's input
-    first): each stretch along which the output runs back from its running extreme.
-
-    Parameters
-    ----------
-    x, y : ndarray
-        Vertices of one side (:func:`mpi_branch`'s, from the state's input outwards).
-    history : tuple of float
-        The turning points that lead to the state (recorded in each :class:`Dip`).
-    direction : str
-        ``"inflation"`` (``x`` increasing) or ``"deflation"`` (``x`` decreasing).
+    """Every dip along one side of a branch: each stretch of the vertices ``x, y`` (walk order,
+    the state's input first; ``direction`` ``"inflation"`` or ``"deflation"``) along which the
+    output runs back from its running extreme; ``history`` leads to the state.
 
     Examples
     --------
@@ -196,7 +180,9 @@ def _path(history, fmt=None) -> str:
 
 
 def _rank(value: float) -> float:
-    """``value`` rounded to 1e-9 normalised, for ranking dips, bands and reachable ranges."""
+    """``value`` rounded to 1e-9 normalised, for ranking dips, bands and reachable ranges: equal
+    values (the same analytic depth from several states) must tie whatever the last bits of
+    the arithmetic, which differ between CPUs' code paths; the simpler history goes first."""
     return round(float(value), 9)
 
 
@@ -209,17 +195,8 @@ def _better(dip: Dip, than: Dip | None) -> bool:
 
 @dataclass(frozen=True)
 class RootBand:
-    """Targets with several roots from one state: the widest contiguous band.
-
-    Attributes
-    ----------
-    history : tuple of float
-        Turning points leading to the state (see :class:`Dip`).
-    y_low, y_high : float
-        The band (normalised outputs); every target inside has at least two roots.
-    max_roots : int
-        Most roots of any target from this state.
-    """
+    """The widest band ``[y_low, y_high]`` of targets with several roots from the state after
+    ``history``, and the most roots of any target from it."""
 
     history: tuple
     y_low: float
@@ -239,36 +216,22 @@ class Reach:
 
 @dataclass(frozen=True)
 class Sweep:
-    """One inverse driven along a slow monotone target sweep from a state.
+    """One inverse (``method``) driven along a slow monotone target sweep from the state after
+    ``history``.
 
     Attributes
     ----------
-    name : str
-        What the sweep is, e.g. ``"rising from the demagnetised state"``.
-    method : str
-        ``"exact"`` or ``"bisection"``.
-    history : tuple of float
-        Turning points leading to the starting state.
-    n_targets : int
-    reversals : int
-        Sign changes of the command increments (0: the command moved one way only).
-    backward : int
-        Command increments against the sweep's direction.
-    max_backward : float
-        Largest of those (normalised input). Within the bisection's tolerance band the command
-        jitters back and forth a little even on a monotone branch; jumps between the roots of
-        a dip move it back much further.
-    max_jump : float
-        Largest ``|x_k - x_{k-1}|`` (normalised input) between consecutive commands.
-    jump_target : float
-        Target at which it happened (normalised output).
+    reversals, backward : int
+        Sign changes of the command increments, and increments against the sweep.
+    max_backward, max_jump : float
+        Largest step back, and largest ``|x_k - x_{k-1}|`` (normalised input), the latter at
+        target ``jump_target``. The bisection jitters within its tolerance even on a monotone
+        branch; jumps between the roots of a dip move it much further.
     unmet : int
-        Targets the inverse could have met but missed: bisection targets inside its bracket that
-        missed the tolerance within the iteration cap (exact: none, by construction).
+        Bisection targets inside its bracket that missed the tolerance (exact: none).
     clamped : int
-        Targets the inverse clamped: exact, not reachable from the state; bisection, outside
-        its bracket (the outputs at ``lo`` and ``hi``), which can be reachable where the branch
-        dips below its end.
+        Targets clamped: exact, unreachable; bisection, outside its bracket (which can be
+        reachable where the branch dips below its end).
     """
 
     name: str
@@ -292,35 +255,25 @@ class InvertibilityReport:
     ----------
     monotone : bool
         No dip on any branch checked: every target has at most one root.
-    max_depth : float
-        Deepest dip found (0 when monotone), normalised output units.
-    deepest : Dip or None
+    max_depth, deepest
+        The deepest dip found (depth 0 and None when monotone), normalised output.
     dips : list of Dip
-        The deepest dip of every state family searched (demagnetised, first- and second-order
-        grid, random sequences, refined), deepest first.
+        The deepest dip of every state family (demagnetised, first- and second-order grid,
+        random, refined), deepest first.
     root_bands : list of RootBand
         The widest bands of targets with several roots, one per state, widest first.
-    max_roots : int
-        Most roots any target has from any state checked.
-    multi_root_states : int
-        States (of ``n_states``) from which some target has several roots.
-    n_states : int
-        States checked.
+    max_roots, multi_root_states, n_states : int
+        Most roots of any target, states from which some target has several, states checked.
     reach : list of Reach
-        Demagnetised, at the top (after ``0 -> hi``), at the bottom after a full cycle, and the
-        states with the highest floor and the lowest ceiling.
+        Demagnetised, at the top (after ``0 -> hi``), after a full cycle, and the states with
+        the highest floor and the lowest ceiling.
     sweeps : list of Sweep
-        Both inverses on slow rising and falling target sweeps.
-    tol : float
-        The bisection's tolerance in the sweeps (normalised output).
-    sweep_step : float
-        Target step of the sweeps (normalised output).
+        Both inverses on slow rising and falling sweeps (target step ``sweep_step``, bisection
+        tolerance ``tol``, normalised).
     pi_cumulative : ndarray
-        Cumulative play weights ``W_k = w_1 + ... + w_k``: the PI slope while the ``k``
-        smallest plays move. A negative entry makes the PI output run backwards.
+        Cumulative play weights ``W_k``; a negative one makes the PI output run backwards.
     dz_slopes : ndarray, shape (n_d + 1, 3)
-        Rows ``(z_from, z_to, slope)`` of the dead-zone map ``z -> y``. A negative slope folds
-        the output back.
+        Rows ``(z_from, z_to, slope)`` of the dead-zone map; a negative slope folds it back.
     scaling : tuple or None
         ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
     """
@@ -533,6 +486,31 @@ def _sweep(model: _Model, name, history, direction, step, tol, max_iter):
     return out
 
 
+def _families(n_grid: int, n_random: int, seed: int, lo: float, hi: float) -> dict:
+    """The turning-point histories :func:`invertibility` checks, by family."""
+    grid = lo + (hi - lo) * np.arange(n_grid + 1) / n_grid
+    rng = np.random.default_rng(seed)
+    families = {"demagnetised": [()], "first order": [(p,) for p in grid[1:]],
+                "second order": [(p, q) for p in grid[1:] for q in grid if q < p],
+                "random": []}
+    for _ in range(n_random):
+        hist, x, up = [], lo, True
+        for _ in range(int(rng.integers(3, 7))):
+            x = rng.uniform(x, hi) if up else rng.uniform(lo, x)
+            hist.append(float(x))
+            up = not up
+        families["random"].append(tuple(hist))
+    return families
+
+
+def _dz_slopes(d: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rows ``(z_from, z_to, slope)`` of the dead-zone map."""
+    edges = np.concatenate([[-np.inf], d, [np.inf]])
+    mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
+    slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)
+    return np.column_stack([edges[:-1], edges[1:], slope])
+
+
 def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: int = 50,
                   n_random: int = 1000, seed: int = 0, sweep_step: float = 5e-4,
                   lo: float = 0.0, hi: float = 1.0, scaling: tuple | None = None
@@ -540,56 +518,21 @@ def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: in
     """Where a PI/MPI model's output runs backwards, what that does to its inverses, and what
     it can reach.
 
-    From any fixed state the output is continuous in the input, so both inverses meet their
-    target whenever it lies between the branch's floor and ceiling: dips never make the inverse
-    fail. What dips do is make it non-unique: a target in a dip's output band has several roots,
-    and an inverse that does not follow the branch (the bisection) jumps between them. The
-    report gives, over the states checked, the deepest dip and where, the targets with several
-    roots, the targets that cannot be reached (clamped by the inverse), and the command
-    reversals and largest command jump of both inverses on slow rising and falling sweeps.
-
-    States checked: the demagnetised state; first-order reversal states ``0 -> p`` and
-    second-order ``0 -> p -> q`` (``q < p``) for ``p, q`` on a grid of ``n_grid + 1`` points of
-    ``[lo, hi]``; ``n_random`` random alternating sequences of 3-6 turning points; then the
-    deepest few refined by a coordinate search on their turning points. From each, both sides
-    of the static map ``y(x)`` are walked exactly (piecewise linear: vertices where a play
-    starts to move and where the PI output crosses a turning point of the dead-zone map).
-
-    Why this covers the dips. Along a monotone branch the slope of the output is
-    ``F'(z) * W``: ``F'`` the slope of the dead-zone map at the PI output ``z``, ``W`` the
-    summed weight of the plays that move. Away from a turning point the plays join in
-    threshold order (reachable states keep ``s_i + r_i`` ascending and ``s_i - r_i``
-    descending), so ``W`` only takes the cumulative weights ``W_k = w_1 + ... + w_k``, each
-    over a travel of at most ``2 (r_{k+1} - r_k)``, the full length only when the previous
-    branch was long enough to saturate play ``k + 1``; older turning points can only make
-    plays join together and skip some ``W_k``. A dip therefore comes from a negative ``W_k``
-    (the PI output runs back) or a negative ``F'`` (the dead-zone map folds it back), and it is
-    deepest where a full-length negative-``W`` stretch meets a steep part of ``F``, or where
-    ``z`` crosses a falling part of ``F`` at full speed. The full length needs a turning point
-    after a long branch (first order: unloading from a peak; second order: reloading from a
-    valley after a peak) and the two turning points of the second-order grid place the
-    stretch at any level of ``z``; the random longer sequences check that more turning points
-    find nothing deeper (seed 000's deepest dip is second order: re-inflating after
-    ``0 -> 0.96 -> 0``, deeper than any first-order one), and the tests compare the result
-    with a brute-force search over random third-order sequences.
+    From a fixed state the output is continuous in the input, so dips never make an inverse
+    fail; they make it non-unique, and an inverse that does not follow the branch (the
+    bisection) jumps between the roots. States checked: the demagnetised one, first-order
+    ``0 -> p`` and second-order ``0 -> p -> q`` (``q < p``) on a grid of ``n_grid + 1`` points
+    of ``[lo, hi]``, ``n_random`` random alternating sequences of 3-6 turning points (seeded by
+    ``seed``), and the deepest three refined by a coordinate search (module notes). From each,
+    both sides of ``y(x)`` are walked exactly.
 
     Parameters
     ----------
     r, w, d, v : array_like
-        Model parameters as in :func:`mpi` (normalised).
-    tol : float
-        The bisection's tolerance in the sweeps (seed 000: 0.0022).
-    max_iter : int
-        The bisection's iteration cap in the sweeps (seed 000: 64).
-    n_grid : int
-        Grid intervals for the first- and second-order turning points.
-    n_random : int
-        Random turning-point sequences (``seed`` seeds them).
-    seed : int
-    sweep_step : float
-        Target increment of the slow sweeps (normalised output).
-    lo, hi : float
-        Input range.
+        Normalised model parameters as in :func:`mpi`.
+    tol, max_iter
+        The bisection's tolerance (normalised output; seed 000: 0.0022) and cap (64) in the
+        sweeps, whose target step is ``sweep_step``.
     scaling : tuple, optional
         ``(x_min, x_max, y_min, y_max)`` carried into the report for physical units.
 
@@ -612,21 +555,9 @@ def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: in
     if not (sweep_step > 0 and np.isfinite(sweep_step)):
         raise ValueError(f"sweep_step: expected a positive step, got {sweep_step!r}")
     model = _Model(r, w, d, v, float(lo), float(hi))
-    grid = lo + (hi - lo) * np.arange(n_grid + 1) / n_grid
-    rng = np.random.default_rng(seed)
-    families = {"demagnetised": [()], "first order": [(p,) for p in grid[1:]],
-                "second order": [(p, q) for p in grid[1:] for q in grid if q < p],
-                "random": []}
-    for _ in range(n_random):
-        hist, x, up = [], lo, True
-        for _ in range(int(rng.integers(3, 7))):
-            x = rng.uniform(x, hi) if up else rng.uniform(lo, x)
-            hist.append(float(x))
-            up = not up
-        families["random"].append(tuple(hist))
     best: dict[str, Dip] = {}
     bands, reach, n_multi, max_roots, n_states = [], [], 0, 0, 0
-    for family, histories in families.items():
+    for family, histories in _families(n_grid, n_random, seed, lo, hi).items():
         for hist in histories:
             dips, band, multi, rc = _analyse(model, hist)
             n_states += 1
@@ -638,9 +569,6 @@ def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: in
             for dip in dips:
                 if _better(dip, best.get(family)):
                     best[family] = dip
-    # ranks compare values rounded to 1e-9 normalised, then the simpler history: equal dips and
-    # bands (the same analytic depth reached from several states) tie exactly, and their order must
-    # not follow the last bits of the arithmetic, which differ between CPUs' code paths
     order = (lambda dp: (-_rank(dp.depth), len(dp.history)))
     ranked = sorted(best.values(), key=order)
     for dip in ranked[:3]:
@@ -664,12 +592,9 @@ def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: in
         sweeps += _sweep(model, "through the deepest dip", deepest.history,
                          1 if deepest.direction == "inflation" else -1, sweep_step, tol,
                          max_iter)
-    edges = np.concatenate([[-np.inf], d, [np.inf]])
-    mids = np.concatenate([d[:1] - 1.0, 0.5 * (d[:-1] + d[1:]), d[-1:] + 1.0]) if d.size else [0.0]
-    slope = 1.0 + (dead_zone_slope(mids, d) @ v if d.size else 0.0)
     return InvertibilityReport(
         monotone=deepest is None, max_depth=0.0 if deepest is None else deepest.depth,
         deepest=deepest, dips=dips, root_bands=bands[:10], max_roots=max_roots,
         multi_root_states=n_multi, n_states=n_states, reach=reach_out, sweeps=sweeps,
         tol=float(tol), sweep_step=float(sweep_step), pi_cumulative=np.cumsum(w),
-        dz_slopes=np.column_stack([edges[:-1], edges[1:], slope]), scaling=scaling)
+        dz_slopes=_dz_slopes(d, v), scaling=scaling)

@@ -1,12 +1,11 @@
 """Model dataclasses and their one versioned JSON format.
 
 Hysteresis models work in normalised units (seed 000 Eq. 2); each carries the min-max
-:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1]. A
-:class:`Scaling` is the one normalisation range of the workbook: given (a published model's) or
-measured from data (:meth:`Scaling.from_data`, optionally from zero).
+:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1].
 
-Every model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
-``kind`` and the kind's fields; :func:`save_model` writes and :func:`load_model` reads every kind:
+A model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
+``kind`` and the kind's fields (a scaling under ``x_min, x_max, y_min, y_max``);
+:func:`save_model` writes and :func:`load_model` reads every kind:
 
 =============  ===============================================================================
 ``poly``       :class:`PolyModel`, e.g. seed 000's P(H)
@@ -16,8 +15,6 @@ Every model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA
 ``workspace``  :class:`~softact.hysteresis.workspace.Workspace`, seed 001 Eq. 2
 ``sbpsa``      :class:`SBPSAModel`: a workspace and a PC-PI model (seed 001 Fig. 2)
 =============  ===============================================================================
-
-A scaling is always saved under the keys ``x_min, x_max, y_min, y_max``.
 
 Examples
 --------
@@ -89,8 +86,7 @@ class Scaling:
     @classmethod
     def from_data(cls, x, y, *, from_zero: bool = False) -> "Scaling":
         """The ranges of measured input and output arrays: min to max, or 0 to max with
-        ``from_zero`` (gauge pressures and effective pressures that start at 0, so that 0 maps
-        to 0).
+        ``from_zero`` (gauge and effective pressures, so that 0 maps to 0).
 
         >>> Scaling.from_data([0.1, 0.3], [2.0, 5.0]).x_min
         0.1
@@ -238,17 +234,12 @@ class MPIModel:
                method: str = "exact", x_prev=None, count_roots: bool = False
                ) -> InverseResult:
         """Stateful inverse in physical units: the input sequence that drives the model along
-        ``y_target`` from ``state``.
+        ``y_target`` from ``state``, over the model's input range.
 
-        ``method="exact"`` (:func:`softact.hysteresis.inverses.mpi_inverse_exact`) finds every root of each
-        target exactly and keeps the commands continuous (the root nearest the previous command
-        on the branch the target travels); ``x_prev`` is that previous command (physical;
-        default implied by ``state``) and ``count_roots`` also counts every root.
-        ``method="bisection"`` is seed 000's stateful bisection (Eq. 6-8,
-        :func:`softact.hysteresis.inverses.mpi_inverse`) with tolerance ``eps`` in output units
-        (converted with the output range) and at most ``max_iter`` iterations, both required
-        (seed 000's 0.05 mm and 64: :data:`softact.protocols.seed000.SETUP`). Both search the
-        model's input range; the returned ``x`` and ``y`` are physical.
+        ``method="exact"``: :func:`~softact.hysteresis.inverses.mpi_inverse_exact` (``x_prev``,
+        the previous command, physical; ``count_roots``). ``method="bisection"``: seed 000's
+        :func:`~softact.hysteresis.inverses.mpi_inverse`, tolerance ``eps`` in output units and
+        ``max_iter`` both required (seed 000's: :data:`softact.protocols.seed000.SETUP`).
 
         Examples
         --------
@@ -293,8 +284,7 @@ class MPIModel:
 
     def invertibility(self, eps: float, max_iter: int, **kwargs: Any) -> InvertibilityReport:
         """:func:`softact.hysteresis.invertibility.invertibility` with the bisection's tolerance
-        ``eps`` in output units and its cap ``max_iter``; the report carries the scaling, so its
-        summary can print physical values."""
+        ``eps`` in output units; the report carries the scaling for physical values."""
         sc = self.scaling
         return invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
                              max_iter=max_iter,
@@ -321,13 +311,8 @@ class PIModel(MPIModel):
 class PCPIModel:
     """Polynomial-corrected PI model (Eq. 8-9) from valve pressure to effective pressure.
 
-    Attributes
-    ----------
-    pi : PIModel
-        Play thresholds and weights in normalised units, and the scaling: input = pressure
-        (bar), output = effective pressure (bar), both from 0 (so that 0 maps to 0).
-    q : ndarray
-        Polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
+    ``pi`` holds the normalised plays and the scaling (pressure and effective pressure in bar,
+    both from 0); ``q`` the polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
 
     Examples
     --------
@@ -347,11 +332,7 @@ class PCPIModel:
     def __post_init__(self) -> None:
         if not isinstance(self.pi, PIModel):
             raise ValueError(f"PCPIModel.pi: expected a PIModel, got {type(self.pi).__name__}")
-        q = np.asarray(self.q, dtype=float).reshape(-1)
-        if not np.isfinite(q).all():
-            raise ValueError("PCPIModel.q: non-finite weight")
-        q.setflags(write=False)
-        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "q", _array(self.q, "PCPIModel.q"))
 
     @property
     def scaling(self) -> Scaling:
@@ -375,8 +356,7 @@ class PCPIModel:
     def invert(self, mu_bar, state=None, tol: float = 1e-9, max_iter: int = 100
                ) -> PCPIInverse:
         """Eq. 10 feedback inverse in physical units: the pressures (``x``, bar) that drive the
-        model along ``mu_bar`` from ``state``, with per-sample convergence flags; ``residual``
-        is in bar of effective pressure."""
+        model along ``mu_bar`` from ``state``; ``residual`` in bar of effective pressure."""
         sc = self.scaling
         res = pcpi_inverse(sc.y_to_n(mu_bar), self.pi.r, self.pi.w, self.q, state, tol=tol,
                                max_iter=max_iter)
@@ -394,19 +374,11 @@ class PCPIModel:
 
 @dataclass(frozen=True, eq=False)
 class SBPSAModel:
-    """Everything the compensator needs: workspace polynomials (Eq. 2) and hysteresis (Eq. 8).
-
-    Attributes
-    ----------
-    workspace : Workspace
-    hysteresis : PCPIModel
-    provenance : dict
-    """
+    """Everything the compensator needs: workspace polynomials (Eq. 2) and hysteresis (Eq. 8)."""
 
     workspace: Workspace
     hysteresis: PCPIModel
     provenance: dict = field(default_factory=dict)
-
 
 
 #: kind -> the model class it loads as
@@ -523,9 +495,6 @@ def model_from_dict(doc: dict, where: str = "model", *, nested: bool = False):
 
 
 def load_model(path: str | Path):
-    """Read a model of any kind written by :func:`save_model`.
-
-    Raises :class:`~softact.errors.DataError` (a ``ValueError``) naming file and field, and
-    :class:`~softact.errors.MissingFileError` for a missing file.
-    """
+    """Read a model of any kind written by :func:`save_model`; a
+    :class:`~softact.errors.DataError` names file and field."""
     return model_from_dict(read_json(path, "model file"), str(path))

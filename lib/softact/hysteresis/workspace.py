@@ -1,28 +1,17 @@
 """Seed 001's 3-D workspace model: a polynomial per axis (Eq. 2) and its search inverse (Eq. 3).
 
-The tip position is a polynomial of the effective pressure ``mu`` on each axis,
+The tip position is a polynomial of the effective pressure ``mu`` on each axis, fitted on a
+quasi-static sweep (:func:`softact.identify.workspace.fit_workspace`). Eq. 3 inverts it by
+searching sampled pairs: ``u = Y^{-1}(v) = S(F v)``, minimising ``|F (Y(mu) - v)|`` over the
+piecewise-linear interpolant of the samples:
 
-.. math::  Y(\\mu) = \\Big[\\sum_i \\theta^x_i \\mu^i,\\ \\sum_i \\theta^y_i \\mu^i,\\
-           \\sum_i \\theta^z_i \\mu^i\\Big]^T,
+* ``F`` of rank 1 (e.g. ``diag(1, 0, 0)``, single-axis tracking): a binary search and linear
+  interpolation when the projected samples are monotone (seed 001 §2.3), else the crossing
+  nearest ``hint``;
+* rank 2 or 3 (e.g. the identity): the nearest point of the polyline.
 
-fitted by least squares on a quasi-static sine sweep (Eq. 11; Eq. 17 for the experiments), where
-the valve's pressure reading stands for ``mu`` (:func:`softact.identify.workspace.fit_workspace`). With degree 5 the inverse has no closed form, so
-Eq. 3 treats the model as sampled input-output pairs and searches them:
-``u = Y^{-1}(v) = S(F v)`` with a weight matrix ``F``.
-
-The search minimises the weighted distance ``|F (Y(mu) - v)|`` over the piecewise-linear
-interpolant of the samples:
-
-* ``F`` of rank 1 (a projection such as ``diag(1, 0, 0)``, single-axis tracking of §3.3-3.4):
-  the projected samples form a scalar sequence; when it is monotone a binary search finds the two
-  neighbouring pairs and linear interpolation gives ``mu`` (seed 001 §2.3); otherwise every
-  crossing is found and the one nearest ``hint`` is taken;
-* ``F`` of rank 2 or 3 (``|F| = 1``, e.g. the identity for a 3-D target): the nearest point of
-  the polyline, segment by segment, with the position along the segment interpolated linearly.
-
-Seed 001 requires ``|F| = 1`` "to ensure that F v is still in the workspace", yet its own
-projections ``diag(1, 0, 0)`` ... have determinant 0; :func:`workspace_inverse` accepts any
-``F`` of rank >= 1 and the notebook records the contradiction.
+Seed 001 requires ``|F| = 1``, yet its own projections have determinant 0; any ``F`` of rank
+>= 1 is accepted.
 
 Examples
 --------
@@ -45,7 +34,8 @@ from numpy.polynomial import polynomial as P
 __all__ = ["Workspace", "WorkspaceInverse", "WorkspaceSearch", "workspace_inverse", "weight_matrix"]
 
 def weight_matrix(F) -> np.ndarray:
-    """Validate a 3x3 weight matrix ``F`` (finite, rank >= 1); ``None`` gives the identity.
+    """A checked 3x3 weight matrix ``F`` (finite, rank >= 1; a vector is its diagonal, ``None``
+    the identity).
 
     Examples
     --------
@@ -70,17 +60,9 @@ def weight_matrix(F) -> np.ndarray:
 class Workspace:
     """Eq. 2 polynomial model with the sampled input-output pairs its inverse searches.
 
-    Attributes
-    ----------
-    coef : ndarray, shape (3, N + 1)
-        ``theta_i`` of x, y and z, ascending powers of ``mu`` in bar (mm / bar^i).
-    mu_min_bar, mu_max_bar : float
-        Range of the pairs (the identification data's pressure range).
-    n_samples : int
-        Number of pairs; the inverse's sampling resolution is
-        ``(mu_max_bar - mu_min_bar) / (n_samples - 1)``.
-    provenance : dict
-        Data and fit settings.
+    ``coef`` (3, N + 1) holds ``theta_i`` of x, y and z in ascending powers of ``mu`` (mm /
+    bar^i); ``n_samples`` pairs span ``[mu_min_bar, mu_max_bar]`` (the identification data's
+    range).
     """
 
     coef: np.ndarray
@@ -138,18 +120,8 @@ class Workspace:
 
 @dataclass(frozen=True)
 class WorkspaceInverse:
-    """Result of :func:`workspace_inverse`, one entry per target.
-
-    Attributes
-    ----------
-    mu_bar : ndarray, shape (n,)
-        Effective pressure found.
-    residual_mm : ndarray, shape (n,)
-        ``|F (Y(mu) - v)|`` at the answer (0 for an exactly reachable target, up to the
-        interpolation error).
-    reachable : ndarray of bool, shape (n,)
-        ``residual_mm <= tol_mm``; unreachable targets get the nearest sampled answer.
-    """
+    """Result of :func:`workspace_inverse` per target: the effective pressure found, the
+    residual ``|F (Y(mu) - v)|`` and whether it is within ``tol_mm`` (else the nearest answer)."""
 
     mu_bar: np.ndarray
     residual_mm: np.ndarray
@@ -157,15 +129,8 @@ class WorkspaceInverse:
 
 
 class WorkspaceSearch:
-    """The Eq. 3 search ``S(F v)`` prepared for one workspace and one ``F`` (reuse it in a loop).
-
-    Parameters
-    ----------
-    ws : Workspace
-    F : array_like, optional
-        Weight matrix (see :func:`workspace_inverse`).
-    tol_mm : float
-        Largest weighted residual counted as reachable.
+    """The Eq. 3 search ``S(F v)`` prepared for one workspace and one ``F`` (reuse it in a loop);
+    arguments as :func:`workspace_inverse`.
 
     Examples
     --------
@@ -246,24 +211,11 @@ class WorkspaceSearch:
 
 def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None,
                       tol_mm: float = 0.05) -> WorkspaceInverse:
-    """Seed 001 Eq. 3: the effective pressure whose position matches ``v`` under ``F``.
+    """Seed 001 Eq. 3: the effective pressure whose position matches ``v`` (mm, shape (3,) or
+    (n, 3)) under ``F`` (:func:`weight_matrix`).
 
-    Parameters
-    ----------
-    ws : Workspace
-    v : array_like, shape (3,) or (n, 3)
-        Target position(s) in mm.
-    F : array_like, shape (3, 3) or (3,), optional
-        Weight matrix (a length-3 vector is its diagonal); default the identity.
-    hint : float, optional
-        Preferred ``mu`` when a rank-1 projection is not monotone (several answers); default
-        the lowest.
-    tol_mm : float
-        Largest weighted residual counted as reachable.
-
-    Returns
-    -------
-    WorkspaceInverse
+    ``hint`` is the preferred ``mu`` where a rank-1 projection is not monotone (default the
+    lowest); a weighted residual up to ``tol_mm`` counts as reachable.
 
     Examples
     --------
