@@ -10,10 +10,23 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from softact.materials.membrane import (calibrate_plateau, cap_pressure, cap_volume, fit_membrane,
-                                        inflation_curve, snap_through,
-                                        solve_membrane, sphere_limit_stretch, sphere_pressure)
-from softact.materials.yeoh import yeoh_energy
+from softact.materials.membrane import (calibrate_plateau, cap_pressure, inflation_curve,
+                                        snap_through, solve_membrane, sphere_limit_stretch,
+                                        sphere_pressure)
+
+def yeoh_energy(i1, c, derivative=0):
+    """Yeoh strain energy ``W(I1) = sum_i c_i (I1 - 3)^i``, or ``dW/dI1`` (``derivative=1``)."""
+    x = np.asarray(i1, dtype=float) - 3.0
+    out = np.zeros_like(x)
+    for i, ci in enumerate(np.asarray(c, dtype=float), start=1):
+        out = out + (ci * x**i if derivative == 0 else i * ci * x ** (i - 1))
+    return out
+
+
+def cap_volume(h, a):
+    """Volume under a spherical cap of apex height ``h`` over radius ``a``."""
+    return np.pi * h * (3.0 * a**2 + h**2) / 6.0
+
 
 YEOH = [0.1, 0.002]
 SNAP = [0.05, -0.001, 5e-5]       # softening then stiffening: pressure max, valley, rise
@@ -187,13 +200,6 @@ def test_pressure_scales_with_coefficients_heights_do_not():
     a, b = solve_membrane(1.7, SNAP), solve_membrane(1.7, [3 * x for x in SNAP])
     assert b.pressure == pytest.approx(3 * a.pressure, rel=1e-10)
     assert b.apex_height == pytest.approx(a.apex_height, rel=1e-10)
-
-
-def test_fit_membrane_recovers_cap_coefficients():
-    h = np.linspace(0.5, 22.0, 40)
-    fit = fit_membrane(h, cap_pressure(h, SNAP), terms=3)
-    np.testing.assert_allclose(fit.c, SNAP, rtol=1e-8)
-    assert fit.rmse < 1e-12 and fit.method == "cap"
 
 
 def test_calibrate_plateau_places_the_snap_through():

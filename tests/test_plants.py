@@ -48,7 +48,7 @@ def test_pump_flow_inverts_table3_at_each_level(plant):
 def test_pump_map_is_physical(plant):
     p = np.linspace(0, 120, 61)       # the loop's range (pump/valve rated 100 kPa)
     u = np.linspace(0, 100, 41)
-    q = plant.tabulate(p, u)
+    q = np.array([[plant.pump.flow(pk, uk) for uk in u] for pk in p])
     assert np.all(q >= 0) and np.all(q[:, u <= 10] == 0)
     assert np.all(np.diff(q, axis=0) <= 1e-12)               # less flow at higher back pressure
     assert np.all(np.diff(q[:, u >= 30], axis=1) >= -1e-12)  # more flow at higher duty

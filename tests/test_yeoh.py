@@ -8,7 +8,13 @@ import pytest
 from softact import paths
 from softact.cli import main
 from softact.materials.yeoh import (Specimen, design_matrix, first_invariant, fit_yeoh,
-                                    read_test, tensile_to_nominal, yeoh_energy, yeoh_stress)
+                                    read_test, tensile_to_nominal, yeoh_stress)
+
+def yeoh_energy(i1, c):
+    """Yeoh strain energy ``W(I1) = sum_i c_i (I1 - 3)^i``."""
+    x = np.asarray(i1, dtype=float) - 3.0
+    return sum(ci * x**i for i, ci in enumerate(c, start=1))
+
 
 TRELOAR = {"uniaxial": "UT.tsv", "equibiaxial": "ET.tsv", "planar": "PS.tsv"}
 

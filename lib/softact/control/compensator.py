@@ -1,19 +1,11 @@
-"""The compensators of seed 001 Fig. 2: polynomial (Eq. 3) and hysteresis (Eq. 10), and the
-errors of Eq. 13 they give the controller.
+"""The compensators of seed 001 Fig. 2, polynomial (Eq. 3) and hysteresis (Eq. 10), and the
+errors of Eq. 13 they give the controller: ``e_p = Y^{-1}(y_d) - Y^{-1}(y)``, ``e_h = H^{-1}(e_p)``.
 
-:class:`Compensator` forms the errors of Eq. 13,
-``e_p = Y^{-1}(y_d) - Y^{-1}(y)`` and ``e_h = H^{-1}(e_p)``. Read literally, a stateful
-hysteresis inverse applied to an error signal keeps the offsets of its play operators when the
-error returns to zero, so ``e_h = 0`` would no longer mean ``e_p = 0``. The compensator applies
-``H^{-1}`` at the current operating point instead: with the model's play states driven by the
-valve's pressure reading,
-
-.. math::  e_h = H^{-1}_s(\\mu + e_p) - H^{-1}_s(\\mu)
-           = H^{-1}_s\\big(Y^{-1}(y_d)\\big) - H^{-1}_s\\big(Y^{-1}(y)\\big),
-
-the pressure step that moves the effective pressure by ``e_p`` from the state ``s`` (both
-inverses are trial evaluations that leave ``s`` unchanged). ``e_h`` vanishes exactly with ``e_p``
-and carries the branch-dependent slope of the hysteresis.
+Read literally, a stateful hysteresis inverse run on an error signal keeps its play offsets when
+the error returns to zero. :class:`Compensator` applies ``H^{-1}`` at the operating point
+instead, its play states driven by the valve's pressure reading ``s``:
+``e_h = H^{-1}_s(Y^{-1}(y_d)) - H^{-1}_s(Y^{-1}(y))`` (trial evaluations that leave ``s``
+unchanged), which vanishes exactly with ``e_p`` and carries the hysteresis' branch slope.
 
 Examples
 --------
@@ -39,22 +31,10 @@ __all__ = ["Compensated", "Compensator"]
 
 @dataclass(frozen=True)
 class Compensated:
-    """One sample of the Eq. 13 errors.
-
-    Attributes
-    ----------
-    mu_d_bar, mu_bar : float
-        ``Y^{-1}(y_d)`` and ``Y^{-1}(y)``.
-    e_p_bar : float
-        ``mu_d - mu``.
-    p_d_bar, p_hat_bar : float
-        ``H^{-1}_s(mu_d)`` (the feedforward pressure) and ``H^{-1}_s(mu)``.
-    e_h_bar : float
-        ``p_d - p_hat``: the compensated error.
-    converged : bool
-        Both Eq. 10 feedback inverses met their tolerance. When one diverges (the small-gain
-        condition fails), its pressure is replaced by the one the model state stands at.
-    """
+    """One sample of the Eq. 13 errors: ``mu_d = Y^{-1}(y_d)``, ``mu = Y^{-1}(y)``,
+    ``e_p = mu_d - mu``, ``p_d = H^{-1}_s(mu_d)`` (the feedforward pressure),
+    ``p_hat = H^{-1}_s(mu)``, ``e_h = p_d - p_hat``, and whether both Eq. 10 inverses converged
+    (a diverging one gives the pressure the model state stands at)."""
 
     mu_d_bar: float
     mu_bar: float
@@ -76,10 +56,8 @@ class Compensator:
     tol, max_iter
         Tolerance (normalised) and iteration cap of the Eq. 10 feedback inverse.
     mode : {"operating-point", "literal"}
-        ``"operating-point"`` (default): ``e_h = H^{-1}_s(mu_d) - H^{-1}_s(mu)`` (module notes).
-        ``"literal"``: Eq. 13 as printed, the stateful inverse ``H^{-1}`` run on the error
-        signal ``e_p`` itself (its own play states); then ``p_d = e_h`` and ``p_hat = 0``. Kept
-        to show what the printed form does: its play offsets stay when ``e_p`` returns to 0.
+        ``"operating-point"``: the module notes. ``"literal"``: Eq. 13 as printed, the stateful
+        inverse run on ``e_p`` itself (``p_d = e_h``, ``p_hat = 0``), to show its offsets.
 
     Examples
     --------
@@ -140,11 +118,9 @@ class Compensator:
         return x, bool(res.converged[0])
 
     def update(self, y_d, y_mm, p_meas_bar: float, mu_d_bar: float | None = None) -> Compensated:
-        """Eq. 13 for one sample: target ``y_d``, measured tip ``y_mm``, valve reading.
-
-        ``mu_d_bar`` may carry ``Y^{-1}(y_d)`` computed beforehand for a whole reference (one
-        vectorised search, see :class:`~softact.hysteresis.workspace.WorkspaceSearch`); by default it
-        is searched here, once per distinct target."""
+        """Eq. 13 for one sample: target ``y_d``, measured tip ``y_mm``, valve reading;
+        ``mu_d_bar``: ``Y^{-1}(y_d)`` searched beforehand for a whole reference (else here,
+        once per distinct target)."""
         self.state = self.model.hysteresis.step(p_meas_bar, self.state)
         mu_d = self._desired(y_d) if mu_d_bar is None else float(mu_d_bar)
         mu = self.inverse_position(y_mm)

@@ -1,15 +1,10 @@
 """Feedforward position controllers of seed 000: polynomial P(H) and the MPI inverse, and the
 MPI feedforward plus PID feedback that seed 001 argues for.
 
-All follow the workbook's controller interface: ``p = ctrl.command(target_mm, measurement, dt)``
-and ``ctrl.reset()``. Feedforward controllers see only the fitted model, never the plant.
-
-Targets outside the model's output range are clamped into it with a warning; the count is kept
-in ``clamped``. The MPI controller also clamps, counts and warns about targets its model cannot
-reach from the current state (below the floor of the branch it is on); it never refuses a model
-for dips in its branches: those make a target's root non-unique, which the exact inverse
-handles by following the branch, and which the controller reports (``multi_root``,
-``max_jump``, ``report``).
+Feedforward controllers see only the fitted model. Targets outside the model's output range, or
+that the MPI model cannot reach from its state, are clamped with a warning and counted
+(``clamped``); dips in the branches make roots non-unique, which the exact inverse handles by
+following the branch and the controller reports (``multi_root``, ``max_jump``, ``report``).
 
 Examples
 --------
@@ -58,14 +53,8 @@ class _Clamp:
 class PolyFeedforward:
     """Pressure from the single polynomial ``P(H)`` (seed 000 Eq. 1), blind to hysteresis.
 
-    Parameters
-    ----------
-    poly : PolyModel
-        ``P(H)``: pressure from position.
-    h_range : (float, float)
-        Positions the polynomial was fitted on; targets outside are clamped.
-    p_range : (float, float)
-        Output limits of the regulator (bar).
+    ``h_range``: the positions it was fitted on (targets outside are clamped); ``p_range``: the
+    regulator's output limits (bar).
 
     Examples
     --------
@@ -100,45 +89,32 @@ class PolyFeedforward:
 class MPIFeedforward:
     """Pressure from a stateful inverse of an MPI model.
 
-    ``inverse="exact"`` (default) finds every pressure that gives the target from the current
-    state and takes the one nearest the previous command on the branch the target travels
-    (:func:`softact.hysteresis.inverses.mpi_inverse_exact`): commands stay continuous. ``"bisection"`` is
-    seed 000's stateful bisection (Eq. 6-8, tolerance ``eps``, at most ``max_iter``
-    iterations), which can jump between the roots where the branch dips. Either way the play
-    states persist between commands and move only with each accepted command, so the controller
-    follows inflation and deflation branches as the actuator does.
+    ``inverse="exact"`` (:func:`~softact.hysteresis.inverses.mpi_inverse_exact`) keeps the
+    commands continuous on the branch the target travels; ``"bisection"`` is seed 000's (Eq.
+    6-8), which can jump between the roots of a dip. The play states persist between commands
+    and move only with each accepted one.
 
     Parameters
     ----------
     model : MPIModel
-        Fitted model (physical scaling: bar in, mm out).
+        Fitted model (bar in, mm out).
     inverse : {"exact", "bisection"}
-    eps : float, optional
-        Bisection tolerance on the predicted position (mm; seed 000: 0.05 mm); needed by the
+    eps, max_iter : optional
+        Bisection tolerance on the position (mm; seed 000: 0.05) and cap (64), needed by the
         bisection and by :attr:`report`.
-    max_iter : int, optional
-        Bisection cap (seed 000: 64); needed by the bisection and by :attr:`report`.
     target_range : (float, float), optional
-        Positions the controller accepts (default: the model's output range); targets outside
-        are clamped into it.
+        Positions accepted (default the model's output range); targets outside are clamped.
 
     Attributes
     ----------
     iterations : list of int
-        Per command since the last reset: bisection iterations, or linear pieces the exact
-        inverse walked.
+        Per command since the last reset: bisection iterations or pieces walked.
     last_iterations, last_converged, last_roots, last_jump
-        Of the most recent command: iterations, whether the target was met, how many pressures
-        give the target from that state (exact; -1 for the bisection), and how far the command
-        moved from the previous one (bar).
-    clamped : int
-        Targets clamped: outside ``target_range`` or unreachable from the state they came in.
-    unreachable : int
-        Of those, the ones the model could not reach from its current state (the command is
-        then the pressure whose predicted position is nearest; the bisection clamps to an end of
-        its interval when the target is not bracketed).
-    multi_root : int
-        Commands whose target had several roots (exact inverse).
+        Of the last command: iterations, target met, roots from that state (-1 for the
+        bisection), command change (bar).
+    clamped, unreachable, multi_root : int
+        Targets clamped; of those, unreachable from the state (the command is then the
+        pressure whose position is nearest); targets with several roots.
     max_jump : float
         Largest command change since the last reset (bar).
     """
@@ -208,10 +184,8 @@ class MPIFeedforward:
 
 
 class FeedforwardPID:
-    """Feedforward plus PID feedback on the measured position: ``u = ff(target) + pid(e)``.
-
-    The PID corrects what the model misses (creep, drift, a different membrane); its output is
-    added to the feedforward pressure and the sum limited to ``p_range``.
+    """Feedforward plus PID feedback on the measured position, ``u = ff(target) + pid(e)``
+    limited to ``p_range``: the PID corrects what the model misses (creep, drift).
 
     Examples
     --------

@@ -1,17 +1,12 @@
 """Discrete PID controllers: positional and incremental (seed 002 Eq. 13) forms.
 
-Every controller in the workbook follows one small interface (:class:`Controller`)::
+Every controller of the workbook has one interface (:class:`Controller`):
+``u = controller.command(target, measurement, dt)`` for one sample and ``controller.reset()``;
+``dt`` may be left out with a fixed ``dt`` or a ``clock`` (seconds, e.g. ``time.monotonic``).
+Feedforward controllers ignore ``measurement``.
 
-    u = controller.command(target, measurement, dt=0.001)   # one sample, returns a float
-    controller.reset()                                      # back to the initial state
-
-``dt`` may be left out when the controller was built with a fixed ``dt`` or with a ``clock``
-(a callable returning seconds, e.g. ``time.monotonic``; inject a fake one in tests). Feedforward
-controllers ignore ``measurement``; feedback controllers require it.
-
-:class:`PID` holds continuous-time gains (``kp`` in u per unit error, ``ki`` per second, ``kd``
-in seconds) that may be changed between samples (gain scheduling, fuzzy tuning) without a bump.
-Its two forms are the same controller when nothing saturates:
+:class:`PID` holds continuous-time gains that may change between samples without a bump. Its
+two forms are the same controller when nothing saturates:
 
 * ``form="positional"`` (seed 002 Eq. 11): ``u = u0 + kp e + I + D``, ``I += ki e dt``.
 * ``form="incremental"`` (seed 002 Eq. 13): ``u_k = u_{k-1} + du`` with
@@ -19,11 +14,7 @@ Its two forms are the same controller when nothing saturates:
   discrete gains are ``K_i = ki T`` and ``K_d = kd / T``. The stored ``u_{k-1}`` is the limited
   output, so the incremental form cannot wind up.
 
-Options shared by both forms: output limits ``u_min``/``u_max``; anti-windup for the positional
-form (``"clamp"``: conditional integration, ``"backcalc"``: back-calculation with gain ``kaw``,
-``"none"``); derivative on the error or on the measurement (no derivative kick on set-point steps);
-a first-order derivative filter with time constant ``d_tau``. Before the first sample the loop is
-taken to be at rest: previous errors 0 and previous measurement equal to the first one.
+Before the first sample the loop is at rest: previous errors 0, previous measurement the first.
 
 Examples
 --------
@@ -74,7 +65,7 @@ class PIDGains:
 
 def check_timing(u_min: float, u_max: float, u0: float, dt: float | None, tau: float,
                  tau_name: str) -> None:
-    """Validate output limits, rest output, default sample time and a filter time constant."""
+    """Check output limits, rest output, default sample time and a filter time constant."""
     if not u_min < u_max:
         raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
     if not u_min <= u0 <= u_max:
@@ -117,20 +108,18 @@ class PID:
         Continuous-time gains (see :class:`PIDGains`).
     form : {"positional", "incremental"}
     dt : float, optional
-        Default sample time (s) when :meth:`command` gets no ``dt`` and there is no clock.
-    u_min, u_max : float
-        Output limits (default unlimited).
-    u0 : float
-        Output at rest (bias of the positional form, initial ``u_{k-1}`` of the incremental one).
+        Default sample time (s) when :meth:`command` gets no ``dt`` and there is no ``clock``.
+    u_min, u_max, u0 : float
+        Output limits (default none) and output at rest (bias, or initial ``u_{k-1}``).
     anti_windup : {"clamp", "backcalc", "none"}
-        Positional form only (the incremental form is windup-free by construction).
-    kaw : float, optional
-        Back-calculation gain (1/s); default ``ki / kp`` or 1 when ``kp = 0``.
+        Positional form only: conditional integration, back-calculation with gain ``kaw``
+        (1/s; default ``ki / kp``, or 1 when ``kp = 0``), or none.
     derivative_on : {"error", "measurement"}
+        ``"measurement"``: no derivative kick on set-point steps.
     d_tau : float
         Derivative low-pass time constant (s); 0 = unfiltered.
     clock : callable, optional
-        Returns the time in seconds; used for ``dt`` when :meth:`command` gets none.
+        Returns the time in seconds, for ``dt`` when :meth:`command` gets none.
 
     Examples
     --------

@@ -1,17 +1,10 @@
 """Sliding-mode controller: the SMC baseline of seed 001 §3.2 (after its ref. [19]).
 
-Sliding variable ``s = de/dt + lam e`` with ``e = target - measurement``. On ``s = 0`` the
-error decays as ``exp(-lam t)``. The switching law acts on the rate of the command,
-
-.. math::  \\dot u = \\eta \\, \\mathrm{sat}(s / \\phi),
-
-so the command itself is continuous (no chattering reaches the valve) and the controller has
-integral action: inside the boundary layer ``|s| < phi`` it is the PI controller
-``u = (eta / phi) (e + lam \\int e)``; outside, the command ramps at the rate ``eta``. For a plant
-whose output follows the command with unit static gain, ``eta`` bounds how fast the command
-can move and must exceed the rate the reference needs; ``phi`` trades chattering against
-tracking accuracy. The error rate passes a first-order filter (time constant ``de_tau``) since
-it comes from a noisy measurement.
+Sliding variable ``s = de/dt + lam e`` with ``e = target - measurement``; on ``s = 0`` the error
+decays as ``exp(-lam t)``. The switching law acts on the command's rate,
+``du/dt = eta sat(s / phi)``, so the command is continuous (no chattering reaches the valve):
+inside the boundary layer ``|s| < phi`` it is the PI controller ``u = (eta / phi) (e + lam int
+e)``, outside it ramps at the rate ``eta``. ``phi`` trades chattering against accuracy.
 
 Examples
 --------
@@ -36,18 +29,11 @@ class SlidingMode:
 
     Parameters
     ----------
-    lam : float
-        Slope of the sliding surface (1/s), ``> 0``.
-    eta : float
-        Largest command rate (command units per second), ``> 0``.
-    phi : float
-        Boundary-layer width of ``s`` (error units per second), ``> 0``.
-    dt : float, optional
-        Default sample time (s).
-    u_min, u_max : float
-        Command limits; the command stops at a limit (no windup).
-    u0 : float
-        Command at rest.
+    lam, eta, phi : float
+        Slope of the sliding surface (1/s), largest command rate (per second) and boundary-layer
+        width of ``s`` (error units per second), all ``> 0``.
+    dt, u_min, u_max, u0
+        Default sample time (s), command limits (no windup at them) and command at rest.
     de_tau : float
         Error-rate filter time constant (s); 0 = raw differences.
     """

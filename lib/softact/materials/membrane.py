@@ -3,15 +3,13 @@
 Seed 000's ballooning actuator is a 0.5 mm TPE sheet clamped over a 20 mm orifice; its pressure
 against apex height shows a plateau near 0.08 bar (the "ballooning" snap-through). Two models:
 
-* :func:`cap_pressure`: the membrane as a spherical cap of apex height ``h`` over the clamp radius
-  ``a`` with a uniform equibiaxial stretch ``lam = sqrt(1 + h^2/a^2)`` (the areal stretch of the
-  cap). With this choice Laplace's law ``p = 2 T / R`` is exactly ``dE/dV`` of the cap energy, so
-  the approximation is energy consistent.
+* :func:`cap_pressure`: a spherical cap of apex height ``h`` over the clamp radius ``a`` with the
+  uniform equibiaxial stretch ``lam = sqrt(1 + h^2/a^2)`` (its areal stretch), for which
+  Laplace's law is exactly ``dE/dV`` of the cap energy;
 * :func:`solve_membrane`: the exact axisymmetric membrane equations (Adkins and Rivlin 1952; Yang
-  and Feng 1970) for an initially flat disc, integrated from the apex with RK4 in ``t = ln(rho/a)``
-  (which removes the axis singularity) and shot on the pressure until the circumferential stretch
-  is 1 at the clamp. The branch is parametrised by the apex stretch, so it passes the pressure
-  maximum and the snap-through (:func:`inflation_curve`, :func:`snap_through`).
+  and Feng 1970) for a flat disc, integrated from the apex by RK4 in ``t = ln(rho/a)`` and shot
+  on the pressure until the circumferential stretch is 1 at the clamp; parametrised by the apex
+  stretch, the branch passes the pressure maximum (:func:`inflation_curve`, :func:`snap_through`).
 
 Reference radius ``rho``, deformed radius ``r`` and height ``z``; meridional stretch ``l1``,
 circumferential ``l2 = r/rho``; meridian angle ``phi`` from the horizontal. With ``W(l1, l2)`` per
@@ -42,33 +40,17 @@ import numpy as np
 from scipy import optimize
 from tqdm import tqdm
 
-from softact.materials.yeoh import design_matrix, yeoh_stress
+from softact.materials.yeoh import _coefficients, yeoh_stress
 
-__all__ = [
-    "cap_stretch",
-    "cap_volume",
-    "cap_pressure",
-    "sphere_pressure",
-    "sphere_limit_stretch",
-    "MembraneShape",
-    "InflationCurve",
-    "SnapThrough",
-    "solve_membrane",
-    "inflation_curve",
-    "snap_through",
-    "MembraneFit",
-    "fit_membrane",
-    "PlateauFit",
-    "calibrate_plateau",
-]
+__all__ = ["cap_pressure", "sphere_pressure", "sphere_limit_stretch", "MembraneShape",
+           "InflationCurve", "SnapThrough", "solve_membrane", "inflation_curve", "snap_through",
+           "PlateauFit", "calibrate_plateau"]
 
 _RHO0 = 1e-4  # start of the integration (fraction of the clamp radius), series start below
 
 
 def _coef3(c) -> np.ndarray:
-    c = np.asarray(c, dtype=float)
-    if c.ndim != 1 or not 1 <= c.size <= 3 or not np.all(np.isfinite(c)):
-        raise ValueError(f"Yeoh coefficients must be 1 to 3 finite numbers, got {c!r}")
+    c = _coefficients(c)
     if c[0] <= 0:
         raise ValueError(f"C10 must be > 0 for a membrane that resists stretching, "
                          f"got {float(c[0])!r}")
@@ -79,18 +61,6 @@ def _geometry(radius: float, thickness: float) -> None:
     for name, v in (("radius", radius), ("thickness", thickness)):
         if not np.isfinite(v) or v <= 0:
             raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-
-
-def cap_stretch(apex_height, radius: float = 10.0) -> np.ndarray:
-    """Areal-equivalent equibiaxial stretch of a spherical cap: ``sqrt(1 + (h/a)^2)``."""
-    h = np.asarray(apex_height, dtype=float)
-    return np.sqrt(1.0 + (h / radius) ** 2)
-
-
-def cap_volume(apex_height, radius: float = 10.0) -> np.ndarray:
-    """Volume under a spherical cap: ``pi h (3 a^2 + h^2) / 6`` (mm^3)."""
-    h = np.asarray(apex_height, dtype=float)
-    return np.pi * h * (3.0 * radius**2 + h**2) / 6.0
 
 
 def cap_pressure(apex_height, c, radius: float = 10.0, thickness: float = 0.5) -> np.ndarray:
@@ -106,7 +76,7 @@ def cap_pressure(apex_height, c, radius: float = 10.0, thickness: float = 0.5) -
     h = np.asarray(apex_height, dtype=float)
     if np.any(~np.isfinite(h)) or np.any(h < 0):
         raise ValueError("apex_height must be finite and >= 0")
-    lam = cap_stretch(h, radius)
+    lam = np.sqrt(1.0 + (h / radius) ** 2)
     p_eq = yeoh_stress(np.atleast_1d(lam), c, "equibiaxial").reshape(lam.shape)
     return 4.0 * thickness * p_eq * h / (lam * (radius**2 + h**2))
 
@@ -452,51 +422,6 @@ def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:
     if abs(dx) > abs(xs[2] - xs[0]):
         return float(x[i]), float(y[i])
     return float(xs[1] + dx), float(c - b * b / (4 * a))
-
-
-@dataclass(frozen=True)
-class MembraneFit:
-    """Yeoh coefficients fitted to a pressure-height curve (:func:`fit_membrane`)."""
-
-    c: np.ndarray
-    method: str
-    rmse: float
-    max_abs_error: float
-    residuals: np.ndarray = field(repr=False)
-
-
-def fit_membrane(apex_height, pressure, terms: int = 3, radius: float = 10.0,
-                 thickness: float = 0.5) -> MembraneFit:
-    """Fit Yeoh coefficients to a pressure-height curve with the spherical-cap model.
-
-    The cap pressure (:func:`cap_pressure`) is linear in the coefficients, so this is linear
-    least squares; use :func:`calibrate_plateau` to match a snap-through with the exact model.
-
-    Parameters
-    ----------
-    apex_height, pressure : array_like
-        Heights above the flat membrane (mm) and pressures (MPa).
-    terms : {1, 2, 3}
-        Yeoh terms (1 = neo-Hookean).
-
-    >>> h = np.linspace(1, 20, 30)
-    >>> f = fit_membrane(h, cap_pressure(h, [0.05, -0.001, 5e-5]), terms=3)
-    >>> np.allclose(f.c, [0.05, -0.001, 5e-5])
-    True
-    """
-    h = np.asarray(apex_height, dtype=float)
-    p = np.asarray(pressure, dtype=float)
-    if h.shape != p.shape or h.ndim != 1 or h.size < terms:
-        raise ValueError("apex_height and pressure must be 1-D of equal length >= terms")
-    if not (np.all(np.isfinite(h)) and np.all(np.isfinite(p)) and np.all(h > 0)):
-        raise ValueError("apex_height must be finite and > 0, pressure finite")
-    _geometry(radius, thickness)
-    lam = cap_stretch(h, radius)
-    factor = 4.0 * thickness * h / (lam * (radius**2 + h**2))
-    a = design_matrix(lam, "equibiaxial", terms) * factor[:, None]
-    c, *_ = np.linalg.lstsq(a, p, rcond=None)
-    res = a @ c - p
-    return MembraneFit(c, "cap", float(np.sqrt(np.mean(res**2))), float(np.max(np.abs(res))), res)
 
 
 @dataclass(frozen=True)

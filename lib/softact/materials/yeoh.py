@@ -13,9 +13,9 @@ mode             principal stretches       nominal stress
 ===============  ========================  ==========================
 
 The stress is linear in the coefficients, so :func:`fit_yeoh` is a linear least-squares fit,
-jointly over any of the three tests (seed 002 fits only the uniaxial ASTM D412 test and hands the
-coefficients to Abaqus; here they feed :mod:`softact.materials.membrane` instead). Stresses carry
-the unit of the coefficients (MPa throughout the workbook).
+jointly over any of the three tests (seed 002 fits the uniaxial ASTM D412 test for Abaqus; here
+the coefficients feed :mod:`softact.materials.membrane`). Stresses are in the coefficients' unit
+(MPa throughout the workbook).
 
 Examples
 --------
@@ -46,7 +46,6 @@ __all__ = [
     "Specimen",
     "YeohFit",
     "first_invariant",
-    "yeoh_energy",
     "yeoh_stress",
     "tube_pressure_kpa",
     "design_matrix",
@@ -106,27 +105,6 @@ def _geometric_factor(lam: np.ndarray, mode: str) -> np.ndarray:
     return 2.0 * (lam - lam**-k)
 
 
-def yeoh_energy(i1, c, derivative: int = 0) -> np.ndarray:
-    """Yeoh strain energy ``W(I1)`` (``derivative=0``), ``dW/dI1`` (1) or ``d2W/dI1^2`` (2).
-
-    >>> float(yeoh_energy(5.0, [0.5, 0.01], derivative=1))
-    0.54
-    """
-    c = _coefficients(c)
-    x = np.asarray(i1, dtype=float) - 3.0
-    if derivative not in (0, 1, 2):
-        raise ValueError(f"derivative must be 0, 1 or 2, got {derivative!r}")
-    out = np.zeros_like(x)
-    for i, ci in enumerate(c, start=1):
-        if derivative == 0:
-            out = out + ci * x**i
-        elif derivative == 1:
-            out = out + i * ci * x ** (i - 1)
-        elif i >= 2:
-            out = out + i * (i - 1) * ci * x ** (i - 2)
-    return out
-
-
 def design_matrix(stretch, mode: str = "uniaxial", terms: int = 3) -> np.ndarray:
     """Columns ``dP/dc_i``: the nominal stress is ``design_matrix(lam, mode, N) @ c``.
 
@@ -142,20 +120,8 @@ def design_matrix(stretch, mode: str = "uniaxial", terms: int = 3) -> np.ndarray
 
 
 def yeoh_stress(stretch, c, mode: str = "uniaxial") -> np.ndarray:
-    """Nominal stress of an incompressible Yeoh solid in a homogeneous test.
-
-    Parameters
-    ----------
-    stretch : float or array_like
-        Stretch ``lam > 0`` along the loading direction (1 = undeformed).
-    c : array_like
-        ``(C10, C20)`` or ``(C10, C20, C30)``, e.g. in MPa.
-    mode : {"uniaxial", "equibiaxial", "planar"}
-
-    Returns
-    -------
-    ndarray
-        Nominal (first Piola-Kirchhoff) stress in the unit of ``c``, shape of ``stretch``.
+    """Nominal (first Piola-Kirchhoff) stress of an incompressible Yeoh solid with coefficients
+    ``c = (C10, C20[, C30])`` at the stretch ``lam > 0`` of a homogeneous test ``mode``.
 
     Examples
     --------
@@ -192,13 +158,9 @@ def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: f
 
 @dataclass(frozen=True)
 class Specimen:
-    """Tensile specimen geometry for converting force/displacement logs (ASTM D412 die C).
-
-    Die C has a 6 mm wide, 33 mm long narrow section and 25 mm bench marks; the standard
-    thickness is 2.0 mm (seed 002 used 2.5 mm and 5 mm sheets). With crosshead displacement the
-    effective gauge length is the narrow section (33 mm, the default); with an extensometer or
-    bench marks use 25 mm.
-    """
+    """Tensile specimen geometry for converting force/displacement logs (ASTM D412 die C: a
+    6 mm x 33 mm narrow section, the gauge length for crosshead displacement, 25 mm bench marks
+    for an extensometer; 2.0 mm standard thickness, seed 002 used 2.5 and 5 mm)."""
 
     gauge_length_mm: float = 33.0
     width_mm: float = 6.0
@@ -217,10 +179,8 @@ class Specimen:
 
 
 def tensile_to_nominal(force_N, displacement_mm, specimen: Specimen = Specimen()):
-    """Convert a raw tensile log to ``(stretch, nominal stress in MPa)``.
-
-    ``stretch = 1 + displacement / gauge length``; ``stress = force / (width * thickness)``
-    (N/mm^2 = MPa).
+    """A raw tensile log as ``(stretch, nominal stress in MPa)``: ``1 + displacement / gauge
+    length`` and ``force / (width * thickness)``.
 
     >>> lam, p = tensile_to_nominal([0.0, 12.0], [0.0, 33.0])
     >>> lam.tolist(), p.tolist()
@@ -243,13 +203,10 @@ def tensile_to_nominal(force_N, displacement_mm, specimen: Specimen = Specimen()
 
 
 def read_test(path: str | Path, specimen: Specimen = Specimen()):
-    """Read one homogeneous test from CSV/TSV: ``(stretch, nominal stress MPa)``.
-
-    Columns either ``stretch`` and ``nominal_stress_MPa`` (Treloar's tables in
-    ``data/treloar/``), or a raw tensile log ``force_N`` and ``displacement_mm`` converted with
-    ``specimen``. ``#`` lines are comments; ``.tsv`` files are tab separated. Raises ValueError
-    naming file, row and column of the first bad value.
-    """
+    """Read one homogeneous test from CSV/TSV (``.tsv``: tab separated, ``#``: comments) as
+    ``(stretch, nominal stress MPa)``: columns ``stretch`` and ``nominal_stress_MPa``
+    (``data/treloar/``), or ``force_N`` and ``displacement_mm`` converted with ``specimen``.
+    Errors name file, row and column."""
     path = Path(path)
     if not path.is_file():
         raise MissingFileError(f"{path}: no such file")
@@ -303,24 +260,16 @@ class YeohFit:
 
     Attributes
     ----------
-    c, stderr : ndarray
-        Coefficients ``C10, C20[, C30]`` and their standard errors (unit of the stresses).
-    covariance : ndarray
-        Coefficient covariance ``s^2 (A^T W A)^-1``.
+    c, stderr, covariance : ndarray
+        Coefficients ``C10, C20[, C30]``, standard errors, covariance ``s^2 (A^T W A)^-1``.
     modes : tuple of str
-        Tests used, in the order of ``residuals``.
+        Tests used, in the order of ``residuals`` (``model - data``).
     r2, rmse, max_abs_error : float
-        Goodness of fit over all points, on the stresses themselves (not the weighted ones).
-    stretch_range : dict
-        ``mode -> (min, max)`` fitted stretch.
-    min_slope : dict
-        ``mode -> min dP/dlam`` over ``[1, max fitted stretch]`` (dense grid of 2001 points).
+        Goodness of fit on the (unweighted) stresses.
+    stretch_range, min_slope : dict
+        Per mode: fitted stretch range, and least ``dP/dlam`` over ``[1, max stretch]``.
     stable : bool
-        ``dP/dlam > 0`` over the fitted range of every fitted mode.
-    residuals : ndarray
-        ``model - data`` for the stacked points.
-    weighting : str
-        ``"absolute"`` or ``"relative"``.
+        ``dP/dlam > 0`` over the fitted range of every mode.
     """
 
     c: np.ndarray
@@ -341,11 +290,6 @@ class YeohFit:
     def terms(self) -> int:
         """Number of Yeoh terms (2 or 3)."""
         return int(self.c.size)
-
-    @property
-    def shear_modulus(self) -> float:
-        """Initial shear modulus ``mu = 2 C10``."""
-        return 2.0 * float(self.c[0])
 
     def stress(self, stretch, mode: str = "uniaxial") -> np.ndarray:
         """Fitted nominal stress (see :func:`yeoh_stress`)."""
@@ -385,20 +329,9 @@ def fit_yeoh(uniaxial=None, equibiaxial=None, planar=None, *, terms: int = 3,
              weighting: str = "absolute") -> YeohFit:
     """Linear least-squares Yeoh fit, jointly over any of the three homogeneous tests.
 
-    Parameters
-    ----------
-    uniaxial, equibiaxial, planar : (stretch, nominal_stress), optional
-        Data of each test; at least one is needed.
-    terms : {2, 3}
-        Number of Yeoh coefficients.
-    weighting : {"absolute", "relative"}
-        ``absolute`` minimises the stress residuals; ``relative`` divides each row by the
-        measured stress (every point counts by its relative error, which keeps the small-stretch
-        and equibiaxial points from being swamped by large uniaxial stresses).
-
-    Returns
-    -------
-    YeohFit
+    ``uniaxial``, ``equibiaxial``, ``planar``: ``(stretch, nominal_stress)`` of each test, at
+    least one; ``terms``: 2 or 3 coefficients; ``weighting="relative"`` divides each row by the
+    measured stress, so that small stresses are not swamped by large uniaxial ones.
 
     Examples
     --------

@@ -1,25 +1,14 @@
 """The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
 
-The membrane's rate-independent core is an MPI model: the caller's, or by default the model file
-:data:`DEFAULT_MEMBRANE` shipped in the package (:func:`softact.paths.package_data_dir`), seed 000's
-published model (Tables II-III, saved from
-:func:`softact.paper.hbma_mpi`; a test keeps the two equal). Around it the twin adds what a real HBMA rig shows and the
-model leaves out:
-
-* an electro-pneumatic regulator (SMC ITV0010) as a first-order lag that exhausts to 0 bar for
-  commands below its 0.01 bar minimum;
-* the deadband: below ``p_deadband_bar`` the membrane rests at its permanent set,
-  ``h_residual_mm`` (seed 000 III-A: about 3.3 mm below 0.01 bar after loop 1), blending into
-  the MPI output over the upper half of the band so that the position stays continuous;
-* viscoelastic creep: a fraction of the position follows the static output with a time
-  constant (why seed 000 holds each step 5 s);
-* a 0-1 bar, 0-10 V pressure sensor with noise, read by the Machine Control's 16-bit input;
-* a 30 Hz camera with its own clock (offset and drift) that also sees the sync LED. What the
-  camera reports is pluggable: :class:`PositionCamera` (default: position plus noise) or
-  :class:`FrameCamera` (render a frame and measure it, e.g. with the vision package).
-
-The regulator lag is integrated exactly; between two evaluation times the pressure is
-monotone, so evaluating the rate-independent MPI core only at those times is exact too.
+The membrane's rate-independent core is an MPI model, by default seed 000's published one (the
+package's :data:`DEFAULT_MEMBRANE`, saved from :func:`softact.paper.hbma_mpi`). Around it the twin
+adds what a real HBMA rig shows: a regulator (SMC ITV0010) as a first-order lag that exhausts
+below its 0.01 bar minimum; a deadband where the membrane rests at its permanent set (seed 000
+III-A: about 3.3 mm); viscoelastic creep (why seed 000 holds each step 5 s); a noisy 0-1 bar,
+0-10 V pressure sensor read by a 16-bit input; a 30 Hz camera with its own clock that also sees
+the sync LED, reporting positions (:class:`PositionCamera`) or measuring rendered frames
+(:class:`FrameCamera`). The lag is integrated exactly and the pressure is monotone between
+evaluation times, so evaluating the MPI core only at those times is exact too.
 
 Examples
 --------
@@ -60,16 +49,15 @@ class TwinParams:
     Attributes
     ----------
     model : MPIModel or None
-        Rate-independent pressure -> position core; ``None``: the model file
-        :data:`DEFAULT_MEMBRANE` (seed 000's published model). Inputs beyond its pressure range
-        are clipped to it.
+        Rate-independent pressure -> position core (``None``: :data:`DEFAULT_MEMBRANE`); inputs
+        beyond its pressure range are clipped.
     reg_tau_s : float
         Regulator + tubing time constant (s).
     reg_min_bar, reg_max_bar : float
         Regulated range of the ITV0010 (bar); commands below the minimum exhaust to 0 bar.
     p_deadband_bar : float
-        Deadband: below half this true pressure the membrane rests at ``h_residual_mm``; from
-        there it blends linearly into the MPI output, reached at ``p_deadband_bar``.
+        Below half this pressure the membrane rests at ``h_residual_mm``, blending linearly into
+        the MPI output reached at ``p_deadband_bar``.
     h_residual_mm : float
         Rest position of the run-in membrane (mm).
     creep_fraction : float
@@ -122,24 +110,20 @@ class TwinParams:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"TwinParams.{f.name}: expected a finite number, got {value!r}")
-        positive = ("reg_tau_s", "creep_tau_s", "sensor_span_bar", "adc_counts_per_volt",
-                    "camera_rate_hz")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"TwinParams.{name}: expected > 0, got {getattr(self, name)}")
-        for name in ("creep_fraction", "camera_drop"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"TwinParams.{name}: expected in [0, 1], got {getattr(self, name)}")
-        for name in ("sensor_noise_bar", "camera_jitter_s", "camera_noise_mm", "reg_min_bar",
-                     "p_deadband_bar"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"TwinParams.{name}: expected >= 0, got {getattr(self, name)}")
+        for want, ok, names in (
+                ("> 0", lambda v: v > 0, ("reg_tau_s", "creep_tau_s", "sensor_span_bar",
+                                          "adc_counts_per_volt", "camera_rate_hz")),
+                ("in [0, 1]", lambda v: 0 <= v <= 1, ("creep_fraction", "camera_drop")),
+                (">= 0", lambda v: v >= 0, ("sensor_noise_bar", "camera_jitter_s",
+                                            "camera_noise_mm", "reg_min_bar", "p_deadband_bar"))):
+            for name in names:
+                if not ok(getattr(self, name)):
+                    raise ValueError(f"TwinParams.{name}: expected {want}, got {getattr(self, name)}")
         if not abs(self.camera_drift) < 0.01:
             raise ValueError(f"TwinParams.camera_drift: expected |drift| < 0.01, got {self.camera_drift}")
 
     def resolved_model(self) -> MPIModel:
-        """The MPI core: ``model``, or the membrane model file :data:`DEFAULT_MEMBRANE` the
-        package ships."""
+        """The MPI core: ``model``, or the package's :data:`DEFAULT_MEMBRANE`."""
         if self.model is not None:
             return self.model
         return load_model(paths.package_data_dir() / DEFAULT_MEMBRANE)
@@ -164,19 +148,9 @@ def adc_counts(p_bar, params: TwinParams) -> np.ndarray:
 
 
 class Twin:
-    """Regulator, membrane and pressure sensor of one virtual HBMA, advanced in time.
-
-    Parameters
-    ----------
-    params : TwinParams, optional
-    rng : numpy.random.Generator
-        Source of the sensor noise.
-
-    Attributes
-    ----------
-    t_s, p_bar, h_mm : float
-        Current time (s), true pressure (bar) and apex position (mm).
-    """
+    """Regulator, membrane and pressure sensor of one virtual HBMA, advanced in time; ``rng``
+    draws the sensor noise. ``t_s``, ``p_bar``, ``h_mm``: current time (s), true pressure (bar)
+    and apex position (mm)."""
 
     def __init__(self, params: TwinParams | None = None, *, rng: np.random.Generator):
         self.params = params if params is not None else TwinParams()
@@ -282,15 +256,8 @@ class PositionCamera:
 class FrameCamera:
     """Rendered-frame camera: ``render`` a frame per exposure, then ``measure`` it.
 
-    Parameters
-    ----------
-    render : callable
-        ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` (the vision package's
-        ``render_frame`` signature).
-    measure : callable
-        ``measure(image) -> (h_mm, led_on)``: the apex tracker and LED detector under test.
-    scene, camera : optional
-        Passed through to ``render``.
+    ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` has the vision package's
+    ``render_frame`` signature; ``measure(image) -> (h_mm, led_on)`` is the tracker under test.
 
     Examples
     --------

@@ -2,31 +2,22 @@
 
 Components, from the paper's Section 4 and Table 2:
 
-* :class:`MicroPump` (370-B): outlet pressure against flow per PWM duty, Table 3's quartics
-  ``P(Q) = a4 Q^4 + ... + a0`` (kPa, L/min). Only the falling part of each quartic is physical
-  (a pump delivers less at a higher back pressure), so each level is inverted on its running
-  minimum to a flow ``Q(p)``; between levels the flow is interpolated linearly in PWM and it
-  vanishes at 10 % PWM (the paper: "at a PWM of 10 %, the pressure and flow values were ...
-  approximately zero"). No backflow. The 20 % quartic rises before it falls, so its running
-  minimum keeps the shut-off pressure 14.8 kPa up to 0.35 L/min: that level's flow steps from 0 to
-  0.35 L/min just below 14.8 kPa (interpolation across PWM smooths it for duties above 20 %).
-* :class:`SolenoidValve` (0520D): Eq. 8's quartic flow (L/min) against pressure difference (kPa).
-  The extracted text lost its minus signs; the leading coefficient is taken as negative
-  (``-5.28469e-8 x^4``: the positive sign gives 177 L/min at 200 kPa, the negative a plausible
-  8-10 L/min). The fit's 1.34 L/min at zero pressure difference is regularised by a linear ramp
-  to zero below ``ramp_kpa``, and pressures are clipped to the fit's 0-200 kPa range.
-* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube (linear conductance) ->
-  chamber (seed 002's 3.5 mm x 105 mm cavity, 4.04 mL, plus an optional wall compliance) ->
-  exhaust valve, with a leak. Isothermal ideal gas: ``(V + p_abs dV/dp) dp/dt = p_atm Q`` with
-  ``Q`` the free-air flow. The pump motor follows its PWM with a first-order lag.
+* :class:`MicroPump` (370-B): Table 3's quartics ``P(Q)`` (kPa, L/min) per PWM duty, each
+  inverted on its running minimum (only the falling part is physical) to a flow ``Q(p)``,
+  interpolated linearly in PWM and vanishing at 10 % PWM; no backflow. (The 20 % quartic rises
+  first, so that level's flow steps from 0 to 0.35 L/min just below its 14.8 kPa shut-off.)
+* :class:`SolenoidValve` (0520D): Eq. 8's quartic flow against pressure difference. The
+  extracted text lost its minus signs: the leading coefficient is taken as negative (the
+  positive gives 177 L/min at 200 kPa); the fit's 1.34 L/min at zero difference is ramped to
+  zero below ``ramp_kpa``, and differences are clipped to the fit's 0-200 kPa.
+* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube -> chamber (4.04 mL, plus an
+  optional wall compliance) -> exhaust valve, with a leak; isothermal ideal gas,
+  ``(V + p_abs dV/dp) dp/dt = p_atm Q`` with ``Q`` the free-air flow; the pump motor lags its
+  PWM.
 
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
-exhaust valve for the fraction ``-u`` of the time (time-averaged flow); ``|u| <= 100``.
-
-:class:`PressureLoopSim` is the plant in a sampled loop (``measure()``, ``apply(u)``); seed 002's
-loop with a controller (:func:`softact.protocols.seed002.run_pressure_loop`, over the shared
-runner), its set-point signals and the tuning of its controllers are in
-:mod:`softact.protocols.seed002`.
+valve for the fraction ``-u`` of the time. :class:`PressureLoopSim` is the plant in a sampled
+loop; seed 002's loop and controllers are in :mod:`softact.protocols.seed002`.
 
 Examples
 --------
@@ -43,7 +34,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -67,10 +58,8 @@ _ZERO_FLOW_PWM = 10.0   # %
 
 
 def read_pump_table(path: str | Path | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Seed 002 Table 3 as ``(pwm_pct, coef)``, ``coef`` rows ``(a4, a3, a2, a1, a0)``.
-
-    Default path ``data/paper/seed002_table3.csv``; validated (file, row, column, reason).
-    """
+    """Seed 002 Table 3 (default ``data/paper/seed002_table3.csv``) as ``(pwm_pct, coef)``,
+    ``coef`` rows ``(a4, a3, a2, a1, a0)``; errors name file, row and column."""
     path = Path(path) if path is not None else paths.paper_dir() / "seed002_table3.csv"
     frame = pd.read_csv(path, comment="#")
     cols = ["pwm_pct", "a4_kPa_per_Lpm4", "a3_kPa_per_Lpm3", "a2_kPa_per_Lpm2",
@@ -94,15 +83,8 @@ def read_pump_table(path: str | Path | None = None) -> tuple[np.ndarray, np.ndar
 
 @dataclass(frozen=True)
 class MicroPump:
-    """Micro pump from per-PWM quartics ``P(Q)``; use :meth:`seed002` for Table 3.
-
-    Attributes
-    ----------
-    pwm_pct : ndarray
-        Duty levels of the quartics (ascending).
-    coef : ndarray
-        ``(n_levels, 5)``: ``a4..a0`` of ``P = a4 Q^4 + ... + a0`` (kPa, Q in L/min).
-    """
+    """Micro pump from quartics ``P = a4 Q^4 + ... + a0`` (kPa, L/min) at ascending duties
+    ``pwm_pct``, ``coef`` rows ``a4..a0``; :meth:`seed002` gives Table 3's."""
 
     pwm_pct: np.ndarray
     coef: np.ndarray
@@ -142,10 +124,6 @@ class MicroPump:
         pwm, coef = read_pump_table(path)
         return cls(pwm, coef)
 
-    def pressure_at_level(self, flow_lpm, level: int) -> np.ndarray:
-        """Table 3's quartic of level index ``level`` (kPa) at ``flow_lpm``."""
-        return np.polyval(self.coef[level], np.asarray(flow_lpm, dtype=float))
-
     def flow(self, p_kpa: float, pwm_pct: float) -> float:
         """Delivered flow (L/min) against gauge back pressure ``p_kpa`` at duty ``pwm_pct``."""
         return self.flow_function()(p_kpa, pwm_pct)
@@ -179,17 +157,8 @@ class MicroPump:
 
 @dataclass(frozen=True)
 class SolenoidValve:
-    """Exhaust valve: flow (L/min) against pressure difference (kPa), seed 002 Eq. 8.
-
-    Attributes
-    ----------
-    coef : tuple
-        Quartic ``(c4, c3, c2, c1, c0)`` of the fit.
-    ramp_kpa : float
-        Below this pressure difference the flow falls linearly to zero (the fit's intercept).
-    p_max_kpa : float
-        Upper end of the fit; larger differences use the value there.
-    """
+    """Exhaust valve: flow (L/min) against pressure difference (kPa), seed 002 Eq. 8's quartic
+    ``coef`` (c4 .. c0), ramped to zero below ``ramp_kpa``, held above ``p_max_kpa``."""
 
     coef: tuple[float, float, float, float, float] = (-5.28469e-8, 1.83288e-5, -0.00237,
                                                       0.19829, 1.34417)
@@ -256,11 +225,9 @@ class PressureLoopPlant:
         return replace(self, **changes)
 
     def rhs_function(self) -> Callable[[float, float, float, float], tuple[float, float]]:
-        """``rhs(p_acc, p_chamber, pump_pwm, u) -> (dp_acc/dt, dp_chamber/dt)`` in kPa/s.
-
-        A closure over the plant constants (fast in the 1 kHz loop); ``pump_pwm`` is the motor's
-        effective duty, ``u`` the signed command (its negative part opens the valve).
-        """
+        """``rhs(p_acc, p_chamber, pump_pwm, u) -> (dp_acc/dt, dp_chamber/dt)`` in kPa/s: a
+        closure over the plant constants (fast in the 1 kHz loop); ``pump_pwm`` is the motor's
+        effective duty, ``u`` the signed command."""
         patm, v_acc, v_ch = self.p_atm_kpa, self.accumulator_ml, self.chamber_ml
         comp, g_tube, g_leak = self.chamber_compliance_ml_per_kpa, self.tube_conductance, \
             self.leak_conductance
@@ -283,10 +250,8 @@ class PressureLoopPlant:
         return PlantState(float(p0_kpa), float(p0_kpa), 0.0)
 
     def step(self, state: PlantState, u: float, dt: float, substeps: int = 1) -> PlantState:
-        """Advance by ``dt`` seconds under command ``u`` (held), forward Euler in ``substeps``.
-
-        Pure: returns a new state.
-        """
+        """The state after ``dt`` seconds under command ``u`` (held), forward Euler in
+        ``substeps``."""
         if not (math.isfinite(u) and math.isfinite(dt) and dt > 0 and substeps >= 1):
             raise ValueError(f"need finite u, dt > 0 and substeps >= 1, got {u!r}, {dt!r}, {substeps!r}")
         h = dt / substeps
@@ -300,24 +265,11 @@ class PressureLoopPlant:
             pa, pc = pa + h * da, pc + h * dc
         return PlantState(pa, pc, pwm)
 
-    def tabulate(self, p_kpa: Sequence[float], pwm_pct: Sequence[float]) -> np.ndarray:
-        """Pump flow map ``Q[p, pwm]`` in L/min (for figures)."""
-        return np.array([[self.pump.flow(p, u) for u in pwm_pct] for p in p_kpa])
-
 
 class PressureLoopSim:
-    """The plant in a sampled loop: :meth:`measure` reads the chamber pressure (with the sensor's
-    noise), :meth:`apply` holds a command for one period and integrates the plant.
-
-    Parameters
-    ----------
-    plant : PressureLoopPlant
-    dt : float
-        Sample time (s), 1 ms for seed 002's loop.
-    p0_kpa : float
-        Initial gauge pressure of accumulator and chamber.
-    noise_kpa : array_like, optional
-        Sensor noise of every sample (kPa); none by default.
+    """The plant in a sampled loop (sample time ``dt``, 1 ms for seed 002's): :meth:`measure`
+    reads the chamber pressure plus ``noise_kpa[k]`` (optional), :meth:`apply` holds a command
+    for one period; both volumes start at ``p0_kpa``.
 
     Examples
     --------

@@ -2,27 +2,20 @@
 
 One pressure input moves the tip in three dimensions. The twin chains, at ``dt_sim_s`` (1 kHz):
 
-1. **proportional valve** with its own PI inner loop (seed 001 §3.1: "the proportional valve
-   adopts a feedback PID controller"): opening ``v = kp e + I`` limited to ``[0, 1]`` with
-   conditional integration (the same law as :class:`softact.control.pid.PID` with
-   ``anti_windup="clamp"``), chamber pressure ``dp/dt = (p_supply v - p) / tau``;
-2. **hysteresis** from chamber pressure to the effective pressure ``mu`` (seed 001 Eq. 8-9): a PI
-   model in bar with a polynomial correction, plus a slow viscoelastic creep
-   ``dc/dt = (kappa mu_h - c) / tau_c`` that a rate-independent model cannot describe;
-3. **workspace map** ``mu -> (x, y, z)``: a monotone cubic (PCHIP) through documented anchor
-   points, so that seed 001's degree-5 polynomial (Eq. 2) is a close but not exact model;
-4. **second-order dynamics per axis** ``y'' + 2 zeta w y' + w^2 y = w^2 map(mu)`` with their own
-   natural frequencies and damping (seed 001 §1: "the motion of the SBPSA is decomposed into
-   second-order oscillations in different directions"), discretised exactly (zero-order hold).
+1. the proportional valve's own PI loop (seed 001 §3.1): opening ``v = kp e + I`` in ``[0, 1]``
+   with conditional integration, chamber pressure ``dp/dt = (p_supply v - p) / tau``;
+2. hysteresis from chamber to effective pressure ``mu`` (Eq. 8-9): a PI model with a polynomial
+   correction, plus a slow creep ``dc/dt = (kappa mu_h - c) / tau_c`` no rate-independent model
+   describes;
+3. the workspace map ``mu -> (x, y, z)``: a PCHIP through anchor points, which seed 001's
+   degree-5 polynomial (Eq. 2) models closely but not exactly;
+4. second-order dynamics per axis, ``y'' + 2 zeta w y' + w^2 y = w^2 map(mu)`` (seed 001 §1),
+   discretised exactly (zero-order hold).
 
-The tip is sampled by motion capture at ``mocap_hz`` with Gaussian noise, the valve reports its
-pressure with a small noise; the controller runs at the motion-capture rate and its command is
-held between samples. Every position is ``y = X - O`` of seed 001 Eq. 1, in mm.
-
-The default parameters place seed 001's targets inside the workspace: the point
-``A_d = [35.6, 69.1, -80.5]`` mm lies on the curve (at ``mu = 0.12`` bar), and the ranges of the
-sine (§3.3) and triangle (§3.4) cases are reached on their axes within the pressure range of the
-quasi-static sweep of Eq. 17.
+Motion capture samples the tip at ``mocap_hz`` with noise, and the controller's command is held
+between samples; positions are ``y = X - O`` of Eq. 1, in mm. The defaults put seed 001's
+targets in the workspace: ``A_d = [35.6, 69.1, -80.5]`` mm at ``mu = 0.12`` bar, and the sine
+(§3.3) and triangle (§3.4) ranges within the sweep's pressure range (Eq. 17).
 
 Examples
 --------
@@ -76,8 +69,7 @@ class SBPSATwin:
     map_mu_bar : tuple of float
         Effective pressures (bar, ascending) of the workspace anchors.
     map_x_mm, map_y_mm, map_z_mm : tuple of float
-        Tip position at each anchor; each axis is monotone in ``mu``. Between anchors the map is
-        a PCHIP; outside ``map_mu_bar`` it holds the end position (the bend saturates).
+        Tip position at each anchor, monotone in ``mu``; held beyond the end anchors.
     f_hz, zeta : tuple of float
         Natural frequency and damping ratio of the x, y and z dynamics.
     mocap_hz : float
@@ -164,8 +156,6 @@ class SBPSATwin:
     def map_mm(self, mu_bar) -> np.ndarray:
         """Steady tip position (mm) at effective pressure ``mu_bar``; shape ``(..., 3)``.
 
-        Examples
-        --------
         >>> SBPSATwin().map_mm([0.0, 0.42]).tolist()
         [[24.0, 34.0, -38.0], [95.0, 162.0, -107.0]]
         """
@@ -173,10 +163,8 @@ class SBPSATwin:
         return self._pchip()(mu)
 
     def hysteresis(self, p_bar, state=None) -> tuple[np.ndarray, np.ndarray]:
-        """Rate-independent part of the effective pressure, ``PI[p] + Q(p)`` (no creep).
-
-        Returns the series and the final play states (see :func:`softact.hysteresis.operators.pcpi`).
-        """
+        """Rate-independent part of the effective pressure, ``PI[p] + Q(p)`` (no creep), and the
+        final play states (:func:`softact.hysteresis.operators.pcpi`)."""
         return pcpi(p_bar, self.hyst_r_bar, self.hyst_w, self.hyst_q, state)
 
     def _kernel_args(self):
@@ -199,19 +187,9 @@ class SBPSATwin:
 
 @dataclass(frozen=True, eq=False)
 class TwinState:
-    """Complete state of the twin between control samples.
-
-    Attributes
-    ----------
-    valve : ndarray, shape (2,)
-        Inner-loop integrator (valve opening) and chamber pressure (bar).
-    plays : ndarray
-        States of the true PI play operators (bar).
-    creep_bar : float
-        Creep part of the effective pressure.
-    axes : ndarray, shape (3, 2)
-        Position (mm) and velocity (mm/s) of x, y and z.
-    """
+    """Complete state of the twin between control samples: ``valve`` (inner-loop integrator,
+    chamber pressure in bar), the true PI ``plays`` (bar), ``creep_bar`` and ``axes`` (3, 2):
+    position (mm) and velocity (mm/s) of x, y and z."""
 
     valve: np.ndarray
     plays: np.ndarray
@@ -319,22 +297,9 @@ def _run(u, n_sub, h, p_s, tau_v, kp_v, ki_v, r, w, q, kappa, tau_c, brk, coef, 
 @dataclass(frozen=True, eq=False)
 class TipLog:
     """An SBPSA run at the control rate: row ``k`` is sampled at ``t_s[k]``, when the command
-    ``p_cmd_bar[k]`` starts to be applied.
-
-    Attributes
-    ----------
-    t_s : ndarray, shape (n,)
-    p_cmd_bar : ndarray, shape (n,)
-        Pressure command sent to the proportional valve.
-    p_meas_bar : ndarray, shape (n,)
-        Pressure reported by the valve.
-    y_mm : ndarray, shape (n, 3)
-        Measured tip position (x, y, z).
-    y_true_mm : ndarray, shape (n, 3), optional
-        Noise-free position (twin only; NaN for a rig log).
-    meta : dict
-        Free-form provenance (twin parameters, seed, protocol).
-    """
+    ``p_cmd_bar[k]`` starts to be applied; ``p_meas_bar`` is the valve's reading, ``y_mm``
+    (n, 3) the measured tip, ``y_true_mm`` the noise-free one (twin only), ``meta`` the
+    provenance."""
 
     t_s: np.ndarray
     p_cmd_bar: np.ndarray
@@ -364,9 +329,8 @@ def _rng(rng) -> np.random.Generator | None:
 
 
 def measure(twin: SBPSATwin, state: TwinState, rng=None) -> tuple[float, np.ndarray]:
-    """What the valve and the motion capture report in ``state``: ``(p_meas_bar, y_mm)``.
-
-    ``rng`` (a Generator or a seed) adds the measurement noise; ``None`` returns true values.
+    """What the valve and the motion capture report in ``state``: ``(p_meas_bar, y_mm)``, with
+    noise from ``rng`` (a Generator or a seed; ``None``: true values).
 
     Examples
     --------
@@ -385,26 +349,11 @@ def measure(twin: SBPSATwin, state: TwinState, rng=None) -> tuple[float, np.ndar
 
 def drive(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=None,
              t0: float = 0.0) -> tuple[TipLog, TwinState]:
-    """Drive the twin with a pressure command held for one control sample each.
+    """Drive the twin with pressure commands, each held for one control sample.
 
-    Parameters
-    ----------
-    twin : SBPSATwin
-    p_cmd_bar : array_like, shape (n,)
-        Commands at the control rate (finite).
-    state : TwinState, optional
-        Start state (default :func:`initial_state`).
-    rng : numpy.random.Generator or int, optional
-        Measurement noise; ``None`` gives noise-free measurements.
-    t0 : float
-        Time stamp of the first row.
-
-    Returns
-    -------
-    log : TipLog
-        Row ``k``: the state at ``t0 + k dt`` and the command applied from then on.
-    state : TwinState
-        State after the last command, to continue the run.
+    Starts from ``state`` (default :func:`initial_state`), noise from ``rng`` as in
+    :func:`measure`. Returns the :class:`TipLog` (row ``k``: the state at ``t0 + k dt`` and the
+    command applied from then on) and the state after the last command.
 
     Examples
     --------
@@ -432,19 +381,9 @@ def drive(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=None,
 
 
 class TwinPlant:
-    """The twin as a plant in a control loop: read the sensors, apply a command, repeat.
-
-    ``measure()`` returns what the valve and the motion capture report now; ``apply(u)`` holds the
-    pressure command ``u`` for one control sample. The same two calls are all a loop needs from a
-    real rig.
-
-    Parameters
-    ----------
-    twin : SBPSATwin
-    state : TwinState, optional
-        Start state (default at rest).
-    rng : numpy.random.Generator or int, optional
-        Measurement noise (``None``: noise-free).
+    """The twin as a plant in a control loop: :meth:`measure` reads the sensors (noise from
+    ``rng`` as in :func:`measure`), :meth:`apply` holds a command for one control sample; all a
+    loop needs from a real rig.
 
     Examples
     --------
