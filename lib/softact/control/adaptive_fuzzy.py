@@ -1,18 +1,14 @@
 """Adaptive fuzzy PID of seed 001 (§2.4, Eq. 13-16, Table 1).
 
 The PID of Eq. 14 acts on the compensated error ``e_h`` (Eq. 13) with gains
-``K(t) = K_0 + K_hat(t)`` (Eq. 15), ``K_hat`` from a fuzzy rule base on ``e_h`` and its rate.
-Each input is normalised by a scale factor and covered by three triangular sets N, Z, P (Eq. 16;
-EN/EZ/EP for the error, SN/SZ/SP for its rate); the rule table (Table 1,
-``data/paper/seed001_table1.csv``, read by :func:`rules_from_table`; seed 001's:
-:func:`softact.protocols.seed001.seed001_rules`) names an output set N, Z, P per gain.
+``K(t) = K_0 + K_hat(t)`` (Eq. 15), ``K_hat`` from fuzzy rules on ``e_h`` and its rate, each
+normalised and covered by three triangular sets N, Z, P (Eq. 16); Table 1
+(:func:`rules_from_table`) names an output set per gain.
 
-Seed 001 gives no values for the triangles' corners. The workbook's assumption: on ``[-1, 1]``
-every input and output has three sets centred at -1, 0, 1 with 50 % overlap, inputs beyond +-1
-saturating. Their Mamdani centroid (min, max, centroid) cannot reach +-1: the P set alone, fired
-fully, has its centroid at :data:`MAMDANI_FULL_SCALE` = 2/3. :class:`RuleTableGainLaw` divides
-by it, so that ``dK`` spans ``[-1, 1]`` and ``K_hat = dK * dk_max`` (``inference="product"``
-spans ``[-1, 1]`` as it is); gains are kept ``>= k_min``.
+Seed 001 gives no corners for the triangles: the workbook centres them at -1, 0, 1 with 50 %
+overlap. Their Mamdani centroid cannot reach +-1 (the P set alone gives
+:data:`MAMDANI_FULL_SCALE` = 2/3), so :class:`RuleTableGainLaw` divides by it: ``dK`` spans
+``[-1, 1]`` and ``K_hat = dK * dk_max``, gains kept ``>= k_min``.
 
 Examples
 --------
@@ -52,28 +48,9 @@ _OUT = {"K_p": ("dkp", "p"), "K_i": ("dki", "i"), "K_d": ("dkd", "d")}
 
 def rules_from_table(frame: pd.DataFrame, name: str = "rule table"
                      ) -> dict[str, tuple[tuple[str, ...], ...]]:
-    """A rule table in the form of seed 001 Table 1 as rule tables for
-    :class:`~softact.control.fuzzy.FuzzySurface`.
-
-    Parameters
-    ----------
-    frame : DataFrame
-        Columns ``e, de, K_p, K_i, K_d`` with labels ``EN/EZ/EP``, ``SN/SZ/SP`` and ``pN`` ...
-        ``dP`` (seed 001: ``softact.paper.table("seed001_table1")``).
-    name : str
-        Where the frame came from, for error messages.
-
-    Returns
-    -------
-    dict
-        ``{"dkp", "dki", "dkd"} -> 3x3 table`` of ``"N"/"Z"/"P"``, rows ``e``, columns ``de``.
-
-    Raises
-    ------
-    ValueError
-        Naming the table, the row (1-based data row) and the column of a missing column, an
-        unknown label or a duplicated or missing ``(e, de)`` pair.
-    """
+    """A rule table in the form of seed 001 Table 1 (columns ``e, de, K_p, K_i, K_d``, labels
+    ``EN/EZ/EP``, ``SN/SZ/SP``, ``pN`` ... ``dP``) as ``{"dkp", "dki", "dkd"} -> 3x3`` tables of
+    N/Z/P, rows ``e``, columns ``de``. Errors name ``name``, the data row and the column."""
     for col in ("e", "de", *_OUT):
         if col not in frame.columns:
             raise ValueError(f"{name}: missing column {col!r}; found {list(frame.columns)}")
@@ -105,20 +82,9 @@ def rules_from_table(frame: pd.DataFrame, name: str = "rule table"
 
 
 class RuleTableGainLaw:
-    """Seed 001's gain law (Eq. 15): ``K = max(K_0 + dK * dk_max, k_min)`` per gain.
-
-    Parameters
-    ----------
-    rules : mapping
-        Rule tables ``{"dkp", "dki", "dkd"} -> 3x3`` (:func:`rules_from_table`).
-    dk_max : (float, float, float)
-        Largest gain change (at a defuzzified output of +-1), for ``K_p``, ``K_i``, ``K_d``.
-    inference : {"mamdani", "product"}
-        Defuzzification (module notes); ``mamdani`` is the centroid divided by
-        :data:`MAMDANI_FULL_SCALE`.
-    k_min : float
-        Lower bound of every adapted gain.
-    """
+    """Seed 001's gain law (Eq. 15): ``K = max(K_0 + dK * dk_max, k_min)`` per gain, ``dK`` from
+    the ``rules`` (:func:`rules_from_table`) by ``inference`` ``"mamdani"`` (the centroid
+    divided by :data:`MAMDANI_FULL_SCALE`) or ``"product"``."""
 
     def __init__(self, rules: Mapping[str, Sequence[Sequence[str]]],
                  dk_max: Sequence[float] = (0.0, 0.0, 0.0), inference: str = "mamdani",
@@ -147,12 +113,8 @@ class RuleTableGainLaw:
 
 class AdaptiveFuzzyPID(FuzzyGainPID):
     """Seed 001's adaptive fuzzy PID (Eq. 14-16): :class:`~softact.control.fuzzy.FuzzyGainPID`
-    with a :class:`RuleTableGainLaw` and no rate at the first sample.
-
-    ``rules``, ``dk_max``, ``inference`` and ``k_min`` are the law's; ``e_scale`` and
-    ``de_scale`` normalise to 1 at the centres of EP and SP; the rest as
-    :class:`~softact.control.fuzzy.FuzzyGainPID` (the PID is positional unless ``form`` says).
-    """
+    with a :class:`RuleTableGainLaw` (``rules``, ``dk_max``, ``inference``, ``k_min``) and no
+    rate at the first sample; ``e_scale`` and ``de_scale`` are the centres of EP and SP."""
 
     def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, e_scale: float,
                  de_scale: float, dk_max: Sequence[float] = (0.0, 0.0, 0.0),

@@ -1,27 +1,20 @@
 """Fuzzy gain scheduling of a PID controller (seed 002, Section 5.2-5.3; seed 001, Eq. 13-16).
 
-Two normalised inputs, the error ``e`` and its change ``ec``, each in ``[-1, 1]``, are covered by
-``n`` triangular sets with 50 % overlap (centres evenly spaced from -1 to 1, the end sets
-saturating). A rule table per output names the output set for every pair of input sets; an
-output set's value is its centre (NB, NS, ZO, PS, PB = -1, -0.5, 0, 0.5, 1 for five sets).
+The error ``e`` and its change ``ec``, normalised to ``[-1, 1]``, are covered by ``n`` triangular
+sets with 50 % overlap (centres evenly spaced, end sets saturating). A rule table per output
+names the output set for every pair of input sets; an output set's value is its centre (NB, NS,
+ZO, PS, PB = -1, -0.5, 0, 0.5, 1). :class:`FuzzySurface` evaluates the rule base by
+``inference="product"`` (seed 002 Eq. 15-16: the strength-weighted mean of the centres, i.e. the
+bilinear interpolation of the table of centres) or ``"mamdani"`` (min, max and centroid, as
+scikit-fuzzy's ``ControlSystem``).
 
-:class:`FuzzySurface` evaluates the rule base by ``inference="product"`` (seed 002 Eq. 15-16:
-rule strength ``M_e * M_ec``, the strength-weighted mean of the centres, which is the bilinear
-interpolation of the table of centres) or ``inference="mamdani"`` (min, clipped output sets, max
-and centroid, as scikit-fuzzy's ``ControlSystem``; :meth:`FuzzySurface.evaluate` is exact,
-:meth:`FuzzySurface.lookup` interpolates a precomputed grid).
-
-:class:`FuzzyGainPID` is a :class:`~softact.control.pid.PID` whose gains a gain law sets every
-sample from the normalised error and error rate. :class:`FuzzyPID` is seed 002's: the surface's
-``dK = (dKp, dKi, dKd)`` updates gains relative to the base gains ``K0`` (:class:`SurfaceGainLaw`):
-
-* ``update="recursive"`` (Eq. 17): ``k(n) = k(n-1) + alpha * dK``, clipped to ``k_bounds``,
-  ``K = K0 * k``;
-* ``update="offset"``: ``K = K0 * (1 + alpha * dK)`` (no memory: the usual fuzzy-PID form).
-
-Seed 002's rule tables (Tables 4-6) and ``alpha`` are
-:func:`softact.protocols.seed002.seed002_rules` and :data:`softact.protocols.seed002.SEED002_ALPHA`;
-seed 001's controller is :class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
+:class:`FuzzyGainPID` is a PID whose gains a gain law sets every sample. Seed 002's
+(:class:`FuzzyPID`, :class:`SurfaceGainLaw`) updates the gains relative to the base gains ``K0``
+from the surface's ``dK``: recursively (Eq. 17), ``k(n) = k(n-1) + alpha dK`` clipped to
+``k_bounds``, ``K = K0 k``; or as an offset, ``K = K0 (1 + alpha dK)``. Its rule tables and
+``alpha`` are :func:`softact.protocols.seed002.seed002_rules` and
+:data:`~softact.protocols.seed002.SEED002_ALPHA`; seed 001's controller is
+:class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
 
 Examples
 --------
@@ -75,17 +68,10 @@ def memberships(x, n: int = 5) -> np.ndarray:
 class FuzzySurface:
     """Two-input fuzzy rule base with any number of outputs, evaluated fast.
 
-    Parameters
-    ----------
-    rules : mapping
-        ``output name -> table``; table rows are the ``e`` terms, columns the ``ec`` terms, both
-        ordered like ``terms``; entries are term labels.
-    terms : sequence of str
-        Term labels from negative to positive (default :data:`FIVE_TERMS`).
-    inference : {"product", "mamdani"}
-        See the module notes.
-    resolution : int
-        Grid size of the precomputed Mamdani surface (ignored for ``product``).
+    ``rules`` maps each output name to its table: rows the ``e`` terms, columns the ``ec``
+    terms, entries term labels, all ordered like ``terms`` (negative to positive). The Mamdani
+    surface is precomputed on a ``resolution`` square grid, which :meth:`lookup` interpolates
+    (:meth:`evaluate` is exact).
     """
 
     def __init__(self, rules: Mapping[str, Sequence[Sequence[str]]],
@@ -211,22 +197,17 @@ class FuzzyGainPID:
     kp, ki, kd : float
         Base gains ``K0`` (continuous-time, see :class:`~softact.control.pid.PID`).
     law : callable
-        ``law(base, e, de) -> (kp, ki, kd)``: the gains for base gains ``K0`` at normalised error
-        ``e`` and error rate ``de``; ``law.reset()`` forgets its memory and ``law.surface`` is
-        its rule base (:class:`SurfaceGainLaw`,
+        ``law(base, e, de) -> (kp, ki, kd)`` at normalised error and error rate, with
+        ``law.reset()`` and ``law.surface`` (:class:`SurfaceGainLaw`,
         :class:`~softact.control.adaptive_fuzzy.RuleTableGainLaw`).
-    e_scale : float
-        Error giving the normalised input 1 (units of the measurement).
-    de_scale : float
-        Error rate (units per second) giving the normalised input 1.
+    e_scale, de_scale : float
+        Error (measurement units) and error rate (per second) that normalise to 1.
     de_tau : float
-        Time constant (s) of a first-order low-pass on the error rate (0: raw first difference).
+        Time constant (s) of a first-order low-pass on the error rate (0: none).
     rate_at_rest : bool
-        True (seed 002): the error before the first sample is 0, the loop at rest as the PID
-        takes it, so a step shows in the first rate, and with ``de_tau = 0`` the rate is the raw
-        difference. False (seed 001): the first rate is 0 and the rate always passes
-        :func:`~softact.control.pid.error_rate`. The two forms round differently at
-        ``de_tau = 0``.
+        True (seed 002): the error before the first sample is 0, as the PID takes it, and with
+        ``de_tau = 0`` the rate is the raw difference. False (seed 001): no rate at the first
+        sample, and always :func:`~softact.control.pid.error_rate` (which rounds differently).
     **pid_options
         Passed to :class:`~softact.control.pid.PID` (``dt``, ``form``, ``u_min``, ``u_max``, ...).
     """
@@ -284,19 +265,9 @@ class FuzzyGainPID:
 
 
 class SurfaceGainLaw:
-    """Seed 002's gain law (Eq. 17): gains ``K0 * k`` with ``k`` from the surface's ``dK``.
-
-    Parameters
-    ----------
-    surface : FuzzySurface
-        Three outputs ``(dKp, dKi, dKd)``.
-    alpha : (float, float, float)
-        Scaling factors of ``dK`` (seed 002's: ``(0.12, 0.08, 0.15)``).
-    update : {"recursive", "offset"}
-        ``k += alpha dK`` clipped to ``k_bounds``, or ``k = 1 + alpha dK`` (module notes).
-    k_bounds : (float, float)
-        Limits of the relative gains ``K / K0`` in the recursive update.
-    """
+    """Seed 002's gain law (Eq. 17): gains ``K0 * k``, ``k`` from the ``dK`` of a three-output
+    ``surface`` scaled by ``alpha``; ``update="recursive"`` (clipped to ``k_bounds``) or
+    ``"offset"`` (module notes)."""
 
     def __init__(self, surface: FuzzySurface, alpha: Sequence[float], update: str = "recursive",
                  k_bounds: tuple[float, float] = (0.2, 5.0)) -> None:
@@ -333,10 +304,8 @@ class SurfaceGainLaw:
 
 class FuzzyPID(FuzzyGainPID):
     """Seed 002's fuzzy PID (Fig. 23, Eq. 13-17): :class:`FuzzyGainPID` with a
-    :class:`SurfaceGainLaw`, the error before the first sample 0, and the incremental PID.
-
-    ``surface``, ``alpha``, ``update`` and ``k_bounds`` are the law's; ``form`` defaults to
-    ``"incremental"`` as in seed 002; the rest as :class:`FuzzyGainPID`.
+    :class:`SurfaceGainLaw` (``surface``, ``alpha``, ``update``, ``k_bounds``), the rate at rest
+    and, by default, the incremental PID.
 
     Examples
     --------

@@ -1,18 +1,12 @@
-"""Hysteresis and actuator models: operators, inverses, invertibility, model classes and files.
+"""Hysteresis and actuator models, their public names re-exported here.
 
 =================  ===========================================================================
-``operators``      play, dead-zone, PI, MPI and polynomial-corrected PI operators (numba kernels
-                   behind pure wrappers)
-``inverses``       Kuhnen's PI inverse, the PC-PI feedback inverse, seed 000's bisection and the
-                   exact MPI inverse
-``invertibility``  the turning points a state keeps, branches, dips, roots and reach of an MPI
-                   model; the invertibility report
+``operators``      play, dead-zone, PI, MPI and polynomial-corrected PI operators
+``inverses``       Kuhnen's PI inverse, the PC-PI feedback inverse, bisection, exact MPI inverse
+``invertibility``  branches, dips, roots and reach of an MPI model; the invertibility report
 ``workspace``      seed 001's Eq. 2 workspace polynomials and their Eq. 3 search inverse
-``models``         the model classes (polynomial, PI, MPI, PC-PI, SBPSA) and their one JSON
-                   format
+``models``         the model classes (polynomial, PI, MPI, PC-PI, SBPSA) and their JSON format
 =================  ===========================================================================
-
-Their public names are re-exported here.
 
 Examples
 --------

@@ -44,11 +44,8 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     Seed 001's Eq. 7 prints the second factor of the denominator as ``sum_{j=2}^{i-1} beta_j``,
     which is empty at ``i = 2``; it must be ``W_{i-1}`` (the sum from ``j = 1``).
 
-    Raises
-    ------
-    ValueError
-        If ``r_1 != 0``, thresholds are not strictly increasing, or a cumulative weight is not
-        positive (the model is then not invertible).
+    Raises ``ValueError`` if ``r_1 != 0``, the thresholds are not strictly increasing or a
+    cumulative weight is not positive (not invertible).
 
     Examples
     --------
@@ -289,28 +286,14 @@ def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo
     over a dip. A target no input in ``[lo, hi]`` reaches is clamped to the input whose output
     is nearest (nearest ``x0`` among equals), ``reachable`` False.
 
-    Parameters
-    ----------
-    targets, r, w, d, v, state
-        As in :func:`mpi_inverse`.
-    x_prev : float, optional
-        The input the states were left at (default: implied by the states; with ``r[0] = 0``
-        it is ``state[0]``).
-    lo, hi : float
-        Input range.
-    count_roots : bool
-        Also count every root of each target (``n_roots``); a second walk over the range.
-
-    Returns
-    -------
-    InverseResult
-        ``method="exact"``; ``iterations`` counts the linear pieces walked.
+    Arguments as :func:`mpi_inverse`; ``x_prev`` is the input the states were left at (default
+    implied by them), ``count_roots`` also counts every root (``n_roots``), ``iterations`` are
+    the linear pieces walked.
 
     Examples
     --------
-    A PI model whose loading branch dips (cumulative weight ``1 - 1.5 < 0`` for ``x`` in
-    (0.3, 0.5)): output 0.25 has three inputs on initial loading; the exact inverse takes the
-    first, the one reached by travelling up from 0.
+    A PI model whose loading branch dips (cumulative weight ``1 - 1.5 < 0`` on (0.3, 0.5)):
+    output 0.25 has three inputs on initial loading; the inverse takes the first.
 
     >>> r, w = [0.0, 0.3, 0.5], [1.0, -1.5, 1.5]
     >>> res = mpi_inverse_exact([0.25], r, w, count_roots=True)

@@ -172,18 +172,8 @@ class PolyModel:
 class MPIModel:
     """Modified Prandtl-Ishlinskii model (seed 000 Eq. 3) in normalised units plus its scaling.
 
-    With no dead-zone operators (``d`` and ``v`` empty) it is a plain PI model.
-
-    Attributes
-    ----------
-    r, w : ndarray
-        Play thresholds (ascending, >= 0) and weights.
-    d, v : ndarray
-        Dead-zone thresholds (ascending) and weights.
-    scaling : Scaling
-        Physical input and output ranges.
-    provenance : dict
-        Where the model came from (paper table, data file hash, fit configuration).
+    Play thresholds ``r`` (ascending, >= 0) and weights ``w``, dead-zone thresholds ``d``
+    (ascending) and weights ``v`` (empty: a PI model); ``provenance`` says where it came from.
 
     Examples
     --------
@@ -257,14 +247,14 @@ class MPIModel:
         target_n = sc.y_to_n(y_target)
         if method == "exact":
             res = mpi_inverse_exact(target_n, self.r, self.w, self.d, self.v, state,
-                                        None if x_prev is None else float(sc.x_to_n(x_prev)),
-                                        count_roots=count_roots)
+                                    None if x_prev is None else float(sc.x_to_n(x_prev)),
+                                    count_roots=count_roots)
         elif method == "bisection":
             if eps is None or max_iter is None:
                 raise ValueError("method 'bisection': give its tolerance eps (output units) and "
                                  "max_iter")
             res = mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
-                                  eps=eps / sc.y_span, max_iter=max_iter)
+                              eps=eps / sc.y_span, max_iter=max_iter)
         else:
             raise ValueError(f"method: expected 'exact' or 'bisection', got {method!r}")
         return dataclasses.replace(res, x=sc.x_from_n(res.x), y=sc.y_from_n(res.y))
@@ -279,7 +269,7 @@ class MPIModel:
         """
         sc = self.scaling
         x = mpi_roots(float(sc.y_to_n(y_target)), self.r, self.w, self.d, self.v, state,
-                          None if x_prev is None else float(sc.x_to_n(x_prev)))
+                      None if x_prev is None else float(sc.x_to_n(x_prev)))
         return sc.x_from_n(x)
 
     def invertibility(self, eps: float, max_iter: int, **kwargs: Any) -> InvertibilityReport:
@@ -287,8 +277,8 @@ class MPIModel:
         ``eps`` in output units; the report carries the scaling for physical values."""
         sc = self.scaling
         return invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
-                             max_iter=max_iter,
-                                 scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max), **kwargs)
+                             max_iter=max_iter, scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max),
+                             **kwargs)
 
     def __eq__(self, other: object) -> bool:
         return (type(other) is type(self) and _eq_arrays(self, other, "rwdv")
@@ -359,9 +349,9 @@ class PCPIModel:
         model along ``mu_bar`` from ``state``; ``residual`` in bar of effective pressure."""
         sc = self.scaling
         res = pcpi_inverse(sc.y_to_n(mu_bar), self.pi.r, self.pi.w, self.q, state, tol=tol,
-                               max_iter=max_iter)
+                           max_iter=max_iter)
         return PCPIInverse(sc.x_from_n(res.x), res.iterations, res.converged,
-                               res.residual * sc.y_span, res.state)
+                           res.residual * sc.y_span, res.state)
 
     def loop_gain(self, p_bar) -> np.ndarray:
         """Small-gain ratio ``|Q'(p)| / beta_1`` of the Eq. 10 loop right after a reversal (only

@@ -1,10 +1,8 @@
 """What stands in for hardware: the actuators' twins and seed 002's pressure loop.
 
 =================  ===========================================================================
-``hbma``           seed 000's ballooning membrane behind the virtual rig: regulator, membrane
-                   (an MPI model), creep, pressure sensor and camera
-``sbpsa``          seed 001's spatial bending actuator: valve loop, hysteresis, 3-D workspace,
-                   per-axis dynamics, and its log files
+``hbma``           seed 000's ballooning membrane behind the virtual rig
+``sbpsa``          seed 001's spatial bending actuator, and its log files
 ``pressure_loop``  seed 002's pump, accumulator, chamber and exhaust valve at 1 kHz
 =================  ===========================================================================
 """

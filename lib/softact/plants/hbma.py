@@ -44,64 +44,27 @@ ADC_MAX = 65535
 
 @dataclass(frozen=True)
 class TwinParams:
-    """Every parameter of the virtual HBMA, with defaults that behave like seed 000's rig.
+    """Every parameter of the virtual HBMA (units in the names), with defaults that behave like
+    seed 000's rig. Pressures beyond the model's range are clipped to it."""
 
-    Attributes
-    ----------
-    model : MPIModel or None
-        Rate-independent pressure -> position core (``None``: :data:`DEFAULT_MEMBRANE`); inputs
-        beyond its pressure range are clipped.
-    reg_tau_s : float
-        Regulator + tubing time constant (s).
-    reg_min_bar, reg_max_bar : float
-        Regulated range of the ITV0010 (bar); commands below the minimum exhaust to 0 bar.
-    p_deadband_bar : float
-        Below half this pressure the membrane rests at ``h_residual_mm``, blending linearly into
-        the MPI output reached at ``p_deadband_bar``.
-    h_residual_mm : float
-        Rest position of the run-in membrane (mm).
-    creep_fraction : float
-        Share of the position that creeps (0 = none, 1 = all).
-    creep_tau_s : float
-        Creep time constant (s).
-    sensor_noise_bar, sensor_offset_bar : float
-        Gaussian noise (standard deviation) and offset of the pressure sensor (bar).
-    sensor_span_bar : float
-        Pressure giving the sensor's 10 V full-scale output (bar).
-    adc_counts_per_volt : float
-        Input counts per sensor volt (3.0 V reference behind a 0.28057 divider, 16 bits).
-    camera_rate_hz : float
-        Nominal frame rate in the camera's own clock.
-    camera_offset_s : float
-        Camera clock reading at rig time 0 (s).
-    camera_drift : float
-        Relative rate error of the camera clock: ``t_cam = offset + (1 + drift) * t_rig``.
-    camera_jitter_s : float
-        Standard deviation of frame time stamps around the true exposure (s).
-    camera_noise_mm : float
-        Position noise of :class:`PositionCamera` (standard deviation, mm).
-    camera_drop : float
-        Probability that a frame is missing from the camera log.
-    """
-
-    model: MPIModel | None = None
-    reg_tau_s: float = 0.3
-    reg_min_bar: float = 0.01
-    reg_max_bar: float = 1.0
-    p_deadband_bar: float = 0.01
-    h_residual_mm: float = 3.3
-    creep_fraction: float = 0.15
+    model: MPIModel | None = None       # pressure -> position core (None: DEFAULT_MEMBRANE)
+    reg_tau_s: float = 0.3              # regulator + tubing time constant
+    reg_min_bar: float = 0.01           # regulated range of the ITV0010; commands below the
+    reg_max_bar: float = 1.0            # minimum exhaust to 0 bar
+    p_deadband_bar: float = 0.01        # at rest below half of it, the MPI output from it on
+    h_residual_mm: float = 3.3          # rest position of the run-in membrane
+    creep_fraction: float = 0.15        # share of the position that creeps
     creep_tau_s: float = 1.5
-    sensor_noise_bar: float = 4e-4
+    sensor_noise_bar: float = 4e-4      # standard deviation
     sensor_offset_bar: float = 0.0
-    sensor_span_bar: float = 1.0
-    adc_counts_per_volt: float = 6129.0
-    camera_rate_hz: float = 30.0
-    camera_offset_s: float = 12.5
+    sensor_span_bar: float = 1.0        # pressure at the sensor's 10 V
+    adc_counts_per_volt: float = 6129.0  # 3.0 V reference behind a 0.28057 divider, 16 bits
+    camera_rate_hz: float = 30.0        # in the camera's own clock,
+    camera_offset_s: float = 12.5       # t_cam = offset + (1 + drift) t_rig
     camera_drift: float = 2e-4
-    camera_jitter_s: float = 1e-3
-    camera_noise_mm: float = 0.08
-    camera_drop: float = 0.0
+    camera_jitter_s: float = 1e-3       # of the frame stamps
+    camera_noise_mm: float = 0.08       # of PositionCamera
+    camera_drop: float = 0.0            # probability that a frame is missing from the log
 
     def __post_init__(self) -> None:
         for f in fields(self):

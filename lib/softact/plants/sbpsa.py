@@ -54,30 +54,22 @@ class SBPSATwin:
 
     Attributes
     ----------
-    p_supply_bar : float
-        Pressure behind the fully open proportional valve.
-    valve_tau_s : float
-        Time constant of the chamber pressure at a fixed valve opening.
-    valve_kp, valve_ki : float
-        Gains of the valve's inner PI loop (opening per bar, opening per bar-second).
-    hyst_r_bar, hyst_w : tuple of float
-        Play thresholds (bar, ascending, first 0) and weights of the true PI hysteresis.
-    hyst_q : tuple of float
-        Polynomial correction ``Q(p) = q_1 p + q_2 p^2 + ...`` (bar, bar^-1, ...).
+    p_supply_bar, valve_tau_s, valve_kp, valve_ki
+        Pressure behind the open valve, chamber time constant at a fixed opening, gains of the
+        valve's PI loop (opening per bar, per bar-second).
+    hyst_r_bar, hyst_w, hyst_q : tuple of float
+        Play thresholds (ascending, first 0) and weights of the true PI hysteresis, and its
+        polynomial correction ``Q(p) = q_1 p + q_2 p^2 + ...``.
     creep_gain, creep_tau_s : float
-        Creep: steady-state fraction ``kappa`` added to the effective pressure, time constant.
-    map_mu_bar : tuple of float
-        Effective pressures (bar, ascending) of the workspace anchors.
-    map_x_mm, map_y_mm, map_z_mm : tuple of float
-        Tip position at each anchor, monotone in ``mu``; held beyond the end anchors.
+        Creep's steady-state fraction ``kappa`` of the effective pressure, and time constant.
+    map_mu_bar, map_x_mm, map_y_mm, map_z_mm : tuple of float
+        Workspace anchors: ascending effective pressures and the tip position at each,
+        monotone in ``mu`` and held beyond the end anchors.
     f_hz, zeta : tuple of float
         Natural frequency and damping ratio of the x, y and z dynamics.
-    mocap_hz : float
-        Motion-capture (and control) rate.
-    mocap_noise_mm : float
-        Standard deviation of the motion-capture noise per axis.
-    p_noise_bar : float
-        Standard deviation of the valve's pressure reading.
+    mocap_hz, mocap_noise_mm, p_noise_bar
+        Motion-capture (and control) rate, its noise per axis and the valve reading's noise
+        (standard deviations).
     dt_sim_s : float
         Integration step; ``1 / mocap_hz`` must be a whole number of steps.
     """
