@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softact.hysteresis.inverses import (_interval, _previous_input, _tables, dz_table,
-                                         mpi_inverse, mpi_inverse_exact)
+from softact.hysteresis.inverses import (_interval, _previous_input, dz_table, mpi_inverse,
+                                         mpi_inverse_exact)
 from softact.hysteresis.operators import _mpi_args, _side_vertices, _state, dead_zone_slope
 
 __all__ = ["mpi_branch", "reversal_memory", "branch_dips", "invertibility", "InvertibilityReport",
@@ -53,16 +53,8 @@ def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
     _interval(lo, hi)
     s = _state(state, r)
     x0 = _previous_input(s, r, x_prev, float(lo), float(hi))
-    bp, fb, a_lo, a_hi, _, _ = _tables(d.tobytes(), v.tobytes())
-    every = np.arange(bp.size)                    # a vertex at every breakpoint of F: linear pieces
-    size = 2 * (r.size + 2) * (every.size + 1) + 4
-    sides = []
-    for direction, end in ((-1.0, float(lo)), (1.0, float(hi))):
-        bx, by = np.empty(size), np.empty(size)
-        n = _side_vertices(direction, x0, s, r, w, bp, fb, a_lo, a_hi, every, end, bx, by)
-        sides.append((bx[:n], by[:n]))
-    (xd, yd), (xu, yu) = sides
-    return np.concatenate([xd[::-1], xu[1:]]), np.concatenate([yd[::-1], yu[1:]])
+    x, y, _, _ = _Model(r, w, d, v, float(lo), float(hi), every_breakpoint=True).branch(s, x0)
+    return x, y
 
 
 @dataclass(frozen=True)
@@ -344,11 +336,14 @@ class InvertibilityReport:
 
 
 class _Model:
-    """The arrays the report needs, and the static map y(x) from a state as vertices."""
+    """The arrays the report needs, and the static map y(x) from a state as vertices (linear
+    between them with ``every_breakpoint``, else monotone)."""
 
-    def __init__(self, r, w, d, v, lo, hi):
+    def __init__(self, r, w, d, v, lo, hi, every_breakpoint: bool = False):
         self.r, self.w, self.d, self.v, self.lo, self.hi = r, w, d, v, lo, hi
         self.bp, self.fb, self.a_lo, self.a_hi, self.folds = dz_table(d, v)
+        if every_breakpoint:
+            self.folds = np.arange(self.bp.size)
         size = 2 * (r.size + 2) * (self.folds.size + 1) + 4
         self._bx, self._by = np.empty(size), np.empty(size)
 
@@ -364,6 +359,12 @@ class _Model:
                            self.a_hi, self.folds, self.hi if direction > 0 else self.lo,
                            self._bx, self._by)
         return self._bx[:n].copy(), self._by[:n].copy()
+
+    def branch(self, s, x0):
+        """Both sides joined ascending in x, ``(x, y, up side, down side)``."""
+        (xu, yu), (xd, yd) = self.side(s, x0, 1), self.side(s, x0, -1)
+        return (np.concatenate([xd[::-1], xu[1:]]), np.concatenate([yd[::-1], yu[1:]]),
+                (xu, yu), (xd, yd))
 
 
 def _dip_on(xs, ys, history, direction) -> Dip | None:
@@ -411,13 +412,9 @@ def _root_band(x, y) -> tuple[float, float, int, bool]:
 
 def _analyse(model: _Model, history):
     """Dips of both sides, the widest multi-root band and the reach of one state."""
-    s, x0 = model.state(history)
-    xu, yu = model.side(s, x0, 1)
-    xd, yd = model.side(s, x0, -1)
+    x, y, (xu, yu), (xd, yd) = model.branch(*model.state(history))
     dips = [dip for dip in (_dip_on(xu, yu, history, "inflation"),
                             _dip_on(xd, yd, history, "deflation")) if dip is not None]
-    x = np.concatenate([xd[::-1], xu[1:]])
-    y = np.concatenate([yd[::-1], yu[1:]])
     lo_, hi_, nmax, multi = _root_band(x, y)
     band = RootBand(tuple(float(h) for h in history), lo_, hi_, nmax)
     return dips, band, multi, Reach(band.history, float(y.min()), float(y.max()))

@@ -150,8 +150,8 @@ def _rhs(t, y, phat, c1, c2, c3, out):
 
 @numba.njit(cache=True)
 def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
-    """RK4 from rho0 to 1, stopping early only if the state degrades (l2 <= 0.1, phi >= pi,
-    loss of W_11 > 0: far too high a pressure).
+    """RK4 from rho0 to 1, stopping early if the state degrades (l2 <= 0.1, phi >= pi, loss of
+    W_11 > 0: far too high a pressure).
 
     Returns (trajectory, rho_stop): trajectory rows are (t, l1, l2, phi, z, e_int, v_int);
     only the last row unless ``store``. ``rho_stop`` is 2.0 when the clamp is reached.
@@ -285,24 +285,11 @@ class MembraneShape:
 
 def solve_membrane(apex_stretch: float, c, radius: float = 10.0, thickness: float = 0.5,
                    n_steps: int = 3000, pressure_guess: float | None = None) -> MembraneShape:
-    """Exact axisymmetric inflation of a flat clamped disc at a given apex stretch.
+    """Exact axisymmetric inflation of a flat clamped disc at a given apex stretch (> 1).
 
-    Parameters
-    ----------
-    apex_stretch : float
-        Equibiaxial stretch at the apex, > 1; it parametrises the inflation branch.
-    c : array_like
-        Yeoh coefficients (MPa), 1 to 3 of them (one = neo-Hookean).
-    radius, thickness : float
-        Clamp radius ``a`` and sheet thickness ``H`` (mm).
-    n_steps : int
-        RK4 steps in ``ln(rho/a)`` from ``1e-4`` to 0 (3000: relative errors ~1e-9).
-    pressure_guess : float, optional
-        Warm start of the shooting (MPa), e.g. the neighbour on a branch.
-
-    Returns
-    -------
-    MembraneShape
+    ``c``: 1 to 3 Yeoh coefficients (MPa; one is neo-Hookean); ``radius``, ``thickness``: clamp
+    radius and sheet thickness (mm); ``n_steps``: RK4 steps in ``ln(rho/a)`` from ``1e-4`` to 0
+    (3000: relative errors ~1e-9); ``pressure_guess``: warm start of the shooting (MPa).
     """
     _geometry(radius, thickness)
     c3 = _coef3(c)
@@ -455,24 +442,12 @@ def calibrate_plateau(p_plateau: float, h_start: float, h_end: float, radius: fl
                       n_steps: int = 1500) -> PlateauFit:
     """Three-term Yeoh solid whose pressure-controlled inflation jumps over a measured plateau.
 
-    Under pressure control an inflating membrane follows its branch up to the pressure maximum
-    ``p_limit`` at ``h_limit`` and then snaps at constant pressure to ``h_jump`` on the stiffening
-    branch: the plateau of a characterisation. The pressure scales with the coefficients while the
-    heights depend only on the ratios ``C20/C10`` and ``C30/C10``, so the ratios are solved to put
-    ``(h_limit, h_jump)`` at ``(h_start, h_end)`` and C10 then scales ``p_limit`` to
-    ``p_plateau``. The ratios start from the best point of a coarse grid (``C30/C10`` above
-    ``(C20/C10)^2 / 3`` keeps ``dW/dI1 > 0``) and are refined by least squares, with the
-    exact branch (``model="exact"``, ~20 s) or the instant spherical-cap model (``"cap"``).
-
-    Parameters
-    ----------
-    p_plateau : float
-        Plateau pressure (MPa).
-    h_start, h_end : float
-        Apex heights above the flat membrane where the plateau starts and ends (mm).
-    model : {"exact", "cap"}
-    n_points, n_steps : int
-        Branch resolution of the exact model (apex stretches, RK4 steps).
+    Under pressure control the membrane follows its branch to the pressure maximum at
+    ``h_limit``, then snaps to ``h_jump`` on the stiffening branch: the plateau (``p_plateau``
+    MPa from ``h_start`` to ``h_end`` mm). The heights depend only on ``C20/C10`` and
+    ``C30/C10``: those are solved for, from the best point of a coarse grid refined by least
+    squares, on the exact branch (``model="exact"``, ~20 s; ``n_points`` apex stretches of
+    ``n_steps`` RK4 steps) or the spherical cap (``"cap"``); C10 then scales the pressure.
     """
     if model not in ("cap", "exact"):
         raise ValueError(f"model must be 'cap' or 'exact', got {model!r}")
