@@ -6,15 +6,6 @@ the error returns to zero. :class:`Compensator` applies ``H^{-1}`` at the operat
 instead, its play states driven by the valve's pressure reading ``s``:
 ``e_h = H^{-1}_s(Y^{-1}(y_d)) - H^{-1}_s(Y^{-1}(y))`` (trial evaluations that leave ``s``
 unchanged), which vanishes exactly with ``e_p`` and carries the hysteresis' branch slope.
-
-Examples
---------
->>> from softact.hysteresis.models import PCPIModel, PIModel, SBPSAModel, Scaling
->>> from softact.hysteresis.workspace import Workspace
->>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
->>> hy = PCPIModel(PIModel(r=[0.0, 0.1], w=[0.9, 0.1], scaling=Scaling(0.0, 0.4, 0.0, 0.4)))
->>> round(Compensator(SBPSAModel(ws, hy)).inverse_position([20.0, 40.0, -20.0]), 4)
-0.2
 """
 
 from __future__ import annotations
@@ -48,16 +39,9 @@ class Compensated:
 class Compensator:
     """Polynomial and hysteresis compensators of seed 001 Fig. 2 (Eq. 3, 10, 13).
 
-    Parameters
-    ----------
-    model : SBPSAModel
-    F : array_like, optional
-        Eq. 3 weight matrix (default identity: 3-D target; ``diag(1, 0, 0)``: x only, ...).
-    tol, max_iter
-        Tolerance (normalised) and iteration cap of the Eq. 10 feedback inverse.
-    mode : {"operating-point", "literal"}
-        ``"operating-point"``: the module notes. ``"literal"``: Eq. 13 as printed, the stateful
-        inverse run on ``e_p`` itself (``p_d = e_h``, ``p_hat = 0``), to show its offsets.
+    ``F``: the Eq. 3 weight matrix (default identity, a 3-D target); ``tol``, ``max_iter``: the
+    Eq. 10 inverse's (normalised) tolerance and cap; ``mode="literal"``: Eq. 13 as printed, the
+    stateful inverse run on ``e_p`` itself (``p_d = e_h``, ``p_hat = 0``), to show its offsets.
 
     Examples
     --------
@@ -66,6 +50,8 @@ class Compensator:
     >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
     >>> hy = PCPIModel(PIModel(r=[0.0, 0.1], w=[0.9, 0.1], scaling=Scaling(0.0, 0.4, 0.0, 0.4)))
     >>> comp = Compensator(SBPSAModel(ws, hy))
+    >>> round(comp.inverse_position([20.0, 40.0, -20.0]), 4)
+    0.2
     >>> c = comp.update([20.0, 40.0, -20.0], [10.0, 20.0, -10.0], p_meas_bar=0.1)
     >>> round(c.e_p_bar, 4), round(c.e_h_bar, 4), c.converged
     (0.1, 0.1, True)

@@ -94,27 +94,18 @@ class MPIFeedforward:
     6-8), which can jump between the roots of a dip. The play states persist between commands
     and move only with each accepted one.
 
-    Parameters
-    ----------
-    model : MPIModel
-        Fitted model (bar in, mm out).
-    inverse : {"exact", "bisection"}
-    eps, max_iter : optional
-        Bisection tolerance on the position (mm; seed 000: 0.05) and cap (64), needed by the
-        bisection and by :attr:`report`.
-    target_range : (float, float), optional
-        Positions accepted (default the model's output range); targets outside are clamped.
+    ``eps`` (mm; seed 000: 0.05) and ``max_iter`` (64) are the bisection's, needed by it and by
+    :attr:`report`; ``target_range`` (default the model's output range) the positions accepted.
 
     Attributes
     ----------
     iterations : list of int
         Per command since the last reset: bisection iterations or pieces walked.
     last_iterations, last_converged, last_roots, last_jump
-        Of the last command: iterations, target met, roots from that state (-1 for the
-        bisection), command change (bar).
+        Of the last command: iterations, target met, roots (-1: bisection), change (bar).
     clamped, unreachable, multi_root : int
-        Targets clamped; of those, unreachable from the state (the command is then the
-        pressure whose position is nearest); targets with several roots.
+        Targets clamped; of those, unreachable from the state (then the pressure whose position
+        is nearest); targets with several roots.
     max_jump : float
         Largest command change since the last reset (bar).
     """

@@ -10,9 +10,8 @@ two forms are the same controller when nothing saturates:
 
 * ``form="positional"`` (seed 002 Eq. 11): ``u = u0 + kp e + I + D``, ``I += ki e dt``.
 * ``form="incremental"`` (seed 002 Eq. 13): ``u_k = u_{k-1} + du`` with
-  ``du = kp (e_k - e_{k-1}) + ki dt e_k + kd (e_k - 2 e_{k-1} + e_{k-2}) / dt``; seed 002's
-  discrete gains are ``K_i = ki T`` and ``K_d = kd / T``. The stored ``u_{k-1}`` is the limited
-  output, so the incremental form cannot wind up.
+  ``du = kp (e_k - e_{k-1}) + ki dt e_k + kd (e_k - 2 e_{k-1} + e_{k-2}) / dt``, the stored
+  ``u_{k-1}`` limited, so it cannot wind up.
 
 Before the first sample the loop is at rest: previous errors 0, previous measurement the first.
 

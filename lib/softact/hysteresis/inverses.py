@@ -3,15 +3,6 @@ feedback inverse (seed 001 Eq. 10), seed 000's bisection (Eq. 6-8) and the exact
 
 Pure functions on normalised arrays, as :mod:`softact.hysteresis.operators` (whose kernels run
 the loops): trial evaluations never change the play states, only the accepted input does.
-
-Examples
---------
->>> import numpy as np
->>> from softact.hysteresis.operators import mpi
->>> res = mpi_inverse_exact([0.5, 0.2], [0.0, 0.1], [0.5, 0.5])
->>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
->>> bool(np.abs(y - [0.5, 0.2]).max() < 1e-12), res.method
-(True, 'exact')
 """
 
 from __future__ import annotations
@@ -37,9 +28,8 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     For ``z = sum_i w_i F_{r_i}[x]`` with ``0 = r_1 < r_2 < ...`` and all cumulative weights
     ``W_i = w_1 + ... + w_i > 0``, the inverse is again a PI model ``x = sum_i w'_i F_{r'_i}[z]``:
 
-    ``r'_i = sum_{j<=i} w_j (r_i - r_j)``, ``w'_1 = 1 / w_1``,
-    ``w'_i = -w_i / (W_i W_{i-1})``, and initial states
-    ``s'_i = W_i s_i + sum_{j>i} w_j s_j``.
+    ``r'_i = sum_{j<=i} w_j (r_i - r_j)``, ``w'_1 = 1 / w_1``, ``w'_i = -w_i / (W_i W_{i-1})``,
+    initial states ``s'_i = W_i s_i + sum_{j>i} w_j s_j``.
 
     Seed 001's Eq. 7 prints the second factor of the denominator as ``sum_{j=2}^{i-1} beta_j``,
     which is empty at ``i = 2``; it must be ``W_{i-1}`` (the sum from ``j = 1``).
@@ -124,26 +114,10 @@ class InverseResult:
     """Result of an MPI inverse over a target sequence (:func:`mpi_inverse`,
     :func:`mpi_inverse_exact`).
 
-    Attributes
-    ----------
-    x : ndarray
-        Accepted (normalised) inputs, one per target.
-    iterations : ndarray of int
-        Bisection: iterations per target (0 when an end of the interval met the tolerance or
-        the target was clamped). Exact: linear pieces walked.
-    converged : ndarray of bool
-        Bisection: ``|f(x)| < eps`` reached. Exact: the target was met.
-    state : ndarray
-        Play states after the last accepted input.
-    y : ndarray
-        Model output after each accepted input (the nearest reachable one when not met).
-    reachable : ndarray of bool
-        Exact: the target is an output from the state it was commanded in. Bisection: it lies
-        between the outputs at ``lo`` and ``hi``.
-    n_roots : ndarray of int
-        Exact with ``count_roots``: how many inputs give the target from that state; else -1.
-    method : str
-        ``"bisection"`` or ``"exact"``.
+    Per target: the accepted (normalised) input ``x``, ``iterations`` (bisection; exact: pieces
+    walked), ``converged`` (``|f(x)| < eps``; exact: met), the output ``y`` after it,
+    ``reachable`` (exact: from its state; bisection: between the outputs at ``lo`` and ``hi``),
+    ``n_roots`` (exact with ``count_roots``, else -1); ``state`` after the last, ``method``.
     """
 
     x: np.ndarray
@@ -166,18 +140,9 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, *, eps: float, max_it
     Where the branch dips a target has several roots, and which one the bisection lands on does
     not follow the previous command (:func:`mpi_inverse_exact` does).
 
-    Parameters
-    ----------
-    targets : array_like, shape (n,)
-        Normalised target outputs.
-    r, w, d, v, state : array_like
-        Model parameters and initial play states as in :func:`mpi`.
-    eps : float
-        Tolerance on the normalised output (seed 000: 0.05 mm, about 0.0022 normalised).
-    max_iter : int
-        Iteration cap (seed 000: 64).
-    lo, hi : float
-        Input search interval.
+    ``targets`` are normalised outputs; ``r, w, d, v, state`` as in :func:`mpi`; ``eps`` the
+    tolerance on the normalised output (seed 000: 0.05 mm, about 0.0022), ``max_iter`` the cap
+    (seed 000: 64), ``[lo, hi]`` the input interval.
 
     Examples
     --------
@@ -208,16 +173,9 @@ def _interval(lo, hi) -> None:
 def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     """The dead-zone map ``F(z) = z + sum_j v_j S_{d_j}(z)``, piecewise linear, as a table.
 
-    Returns
-    -------
-    bp : ndarray
-        Breakpoints, ascending (``[0.0]`` when there are none, so the table is never empty).
-    fb : ndarray
-        ``F`` at the breakpoints.
-    a_lo, a_hi : float
-        Slopes of ``F`` below the first and above the last breakpoint.
-    folds : ndarray of int
-        Indices into ``bp`` where the slope of ``F`` changes sign or turns zero.
+    Returns the ascending breakpoints ``bp`` (``[0.0]`` when there are none), ``F`` there, the
+    slopes below the first and above the last, and the indices into ``bp`` where the slope
+    changes sign or turns zero.
 
     Examples
     --------

@@ -61,19 +61,10 @@ def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
 class Dip:
     """A stretch of a monotone-input branch along which the model output runs backwards.
 
-    Attributes
-    ----------
-    history : tuple of float
-        Turning points (normalised inputs) from the demagnetised state to the one the branch
-        starts from (``()``: initial loading).
-    direction : str
-        ``"inflation"`` (input increasing) or ``"deflation"``.
-    x_start, x_end : float
-        Where the output left its running extreme, and where it regains it (or the branch ends).
-    x_deepest, depth : float
-        Where the output falls back most, and by how much (normalised output).
-    y_low, y_high : float
-        Output interval swept twice: targets in it have at least two roots.
+    ``history``: the turning points (normalised inputs) that lead to the branch's start;
+    ``direction``: ``"inflation"`` (input increasing) or ``"deflation"``; the output leaves its
+    running extreme at ``x_start`` and regains it at ``x_end`` (or the branch ends), falling
+    back most, by ``depth``, at ``x_deepest``; targets in ``[y_low, y_high]`` have two roots.
     """
 
     history: tuple

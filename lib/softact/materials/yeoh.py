@@ -41,18 +41,8 @@ from scipy import integrate
 from softact.errors import DataError, MissingFileError, show
 from softact.files import unusable
 
-__all__ = [
-    "MODES",
-    "Specimen",
-    "YeohFit",
-    "first_invariant",
-    "yeoh_stress",
-    "tube_pressure_kpa",
-    "design_matrix",
-    "fit_yeoh",
-    "tensile_to_nominal",
-    "read_test",
-]
+__all__ = ["MODES", "Specimen", "YeohFit", "first_invariant", "yeoh_stress", "tube_pressure_kpa",
+           "design_matrix", "fit_yeoh", "tensile_to_nominal", "read_test"]
 
 #: The homogeneous tests understood by :func:`yeoh_stress` and :func:`fit_yeoh`.
 MODES = ("uniaxial", "equibiaxial", "planar")

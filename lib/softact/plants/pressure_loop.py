@@ -43,14 +43,8 @@ import pandas as pd
 
 from softact import paths
 
-__all__ = [
-    "MicroPump",
-    "SolenoidValve",
-    "PressureLoopPlant",
-    "PlantState",
-    "PressureLoopSim",
-    "read_pump_table",
-]
+__all__ = ["MicroPump", "SolenoidValve", "PressureLoopPlant", "PlantState", "PressureLoopSim",
+           "read_pump_table"]
 
 _P_GRID_MAX = 250.0     # kPa, upper end of the tabulated pump flows
 _P_GRID_STEP = 0.25     # kPa
