@@ -43,8 +43,6 @@ class Compensator:
     Eq. 10 inverse's (normalised) tolerance and cap; ``mode="literal"``: Eq. 13 as printed, the
     stateful inverse run on ``e_p`` itself (``p_d = e_h``, ``p_hat = 0``), to show its offsets.
 
-    Examples
-    --------
     >>> from softact.hysteresis.models import PCPIModel, PIModel, Scaling
     >>> from softact.hysteresis.workspace import Workspace
     >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)

@@ -56,8 +56,6 @@ class PolyFeedforward:
     ``h_range``: the positions it was fitted on (targets outside are clamped); ``p_range``: the
     regulator's output limits (bar).
 
-    Examples
-    --------
     >>> from softact import paper
     >>> ff = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
     >>> round(ff.command(10.0), 4)
@@ -178,8 +176,6 @@ class FeedforwardPID:
     """Feedforward plus PID feedback on the measured position, ``u = ff(target) + pid(e)``
     limited to ``p_range``: the PID corrects what the model misses (creep, drift).
 
-    Examples
-    --------
     >>> from softact import paper
     >>> ff = MPIFeedforward(paper.hbma_mpi())
     >>> ctrl = FeedforwardPID(ff, PID(kp=0.002, ki=0.004, dt=0.1), p_range=(0.0, 0.25))

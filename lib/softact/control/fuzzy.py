@@ -307,8 +307,6 @@ class FuzzyPID(FuzzyGainPID):
     :class:`SurfaceGainLaw` (``surface``, ``alpha``, ``update``, ``k_bounds``), the rate at rest
     and, by default, the incremental PID.
 
-    Examples
-    --------
     >>> from softact.protocols.seed002 import SEED002_ALPHA, seed002_rules
     >>> c = FuzzyPID(2.0, 1.0, 0.0, surface=FuzzySurface(seed002_rules()), alpha=SEED002_ALPHA,
     ...              e_scale=10.0, de_scale=100.0, dt=0.001)

@@ -37,8 +37,6 @@ def pi_inverse_params(r, w, state=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     Raises ``ValueError`` if ``r_1 != 0``, the thresholds are not strictly increasing or a
     cumulative weight is not positive (not invertible).
 
-    Examples
-    --------
     >>> ri, wi, si = pi_inverse_params([0.0, 0.2], [1.0, 1.0])
     >>> ri.tolist(), wi.tolist()
     ([0.0, 0.2], [1.0, -0.5])
@@ -91,8 +89,6 @@ def pcpi_inverse(target, r, w, q, state=None, tol: float = 1e-9,
     ``x <- Hp^-1[target - Q(x)]`` at the current play state, until ``|x_new - x| <= tol``. It
     converges while the loop gain ``|Q'(x)| / W`` (``W`` the local PI slope) stays below 1.
 
-    Examples
-    --------
     >>> res = pcpi_inverse([0.0, 0.75, 1.2], [0.0, 0.2], [1.0, 0.5], [0.0, 0.2])
     >>> bool(res.converged.all()), float(abs(res.residual).max()) < 1e-8
     (True, True)
@@ -144,8 +140,6 @@ def mpi_inverse(targets, r, w, d=None, v=None, state=None, *, eps: float, max_it
     tolerance on the normalised output (seed 000: 0.05 mm, about 0.0022), ``max_iter`` the cap
     (seed 000: 64), ``[lo, hi]`` the input interval.
 
-    Examples
-    --------
     >>> from softact.hysteresis.operators import mpi
     >>> res = mpi_inverse([0.5, 0.2], [0.0, 0.1], [0.5, 0.5], eps=1e-6, max_iter=64)
     >>> y, _ = mpi(res.x, [0.0, 0.1], [0.5, 0.5])
@@ -177,8 +171,6 @@ def dz_table(d, v) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     slopes below the first and above the last, and the indices into ``bp`` where the slope
     changes sign or turns zero.
 
-    Examples
-    --------
     >>> bp, fb, a_lo, a_hi, folds = dz_table([0.0, 0.2, 0.5], [0.5, -2.0, 2.0])
     >>> bp.tolist(), fb.round(3).tolist(), a_lo, a_hi, folds.tolist()
     ([0.2, 0.5], [0.3, 0.15], 1.5, 1.5, [0, 1])
@@ -248,8 +240,6 @@ def mpi_inverse_exact(targets, r, w, d=None, v=None, state=None, x_prev=None, lo
     implied by them), ``count_roots`` also counts every root (``n_roots``), ``iterations`` are
     the linear pieces walked.
 
-    Examples
-    --------
     A PI model whose loading branch dips (cumulative weight ``1 - 1.5 < 0`` on (0.3, 0.5)):
     output 0.25 has three inputs on initial loading; the inverse takes the first.
 
@@ -283,8 +273,6 @@ def mpi_roots(target: float, r, w, d=None, v=None, state=None, x_prev=None, lo: 
     """Every input in ``[lo, hi]`` whose output is ``target`` from ``state``, ascending (the
     walk of :func:`mpi_inverse_exact`, without choosing).
 
-    Examples
-    --------
     >>> mpi_roots(0.5, [0.0, 0.2], [0.5, 0.5]).round(6).tolist()
     [0.6]
     """

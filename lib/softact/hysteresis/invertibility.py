@@ -43,8 +43,6 @@ def mpi_branch(r, w, d=None, v=None, state=None, x_prev=None, lo: float = 0.0,
     consecutive vertices: where a play starts to move and where the PI output crosses a
     breakpoint of the dead-zone map. Returns normalised inputs and outputs.
 
-    Examples
-    --------
     >>> x, y = mpi_branch([0.0, 0.3, 0.5], [1.0, -1.5, 1.5])
     >>> x.round(6).tolist(), y.round(6).tolist()
     ([0.0, 0.3, 0.5, 1.0], [0.0, 0.3, 0.2, 0.7])
@@ -96,8 +94,6 @@ def reversal_memory(path, start: float = 0.0) -> tuple[float, ...]:
     Points going the same way merge (the last counts), and a point that passes the turning
     point two back wipes out the loop between them (the wiping-out property of play models).
 
-    Examples
-    --------
     >>> reversal_memory([0.15, 0.05, 0.12, 0.08])
     (0.15, 0.05, 0.12, 0.08)
     >>> reversal_memory([0.15, 0.05, 0.18, 0.10])     # 0.18 passes 0.15: 0.15 and 0.05 wiped out
@@ -125,8 +121,6 @@ def branch_dips(x, y, history, direction: str) -> list[Dip]:
     the state's input first; ``direction`` ``"inflation"`` or ``"deflation"``) along which the
     output runs back from its running extreme; ``history`` leads to the state.
 
-    Examples
-    --------
     >>> x, y = mpi_branch([0.0, 0.3, 0.5], [1.0, -1.5, 1.5])      # y falls back on [0.3, 0.5]
     >>> [(d.x_start, round(d.x_end, 6), d.x_deepest, round(d.depth, 6))
     ...  for d in branch_dips(x, y, (), "inflation")]
@@ -202,19 +196,11 @@ class Sweep:
     """One inverse (``method``) driven along a slow monotone target sweep from the state after
     ``history``.
 
-    Attributes
-    ----------
-    reversals, backward : int
-        Sign changes of the command increments, and increments against the sweep.
-    max_backward, max_jump : float
-        Largest step back, and largest ``|x_k - x_{k-1}|`` (normalised input), the latter at
-        target ``jump_target``. The bisection jitters within its tolerance even on a monotone
-        branch; jumps between the roots of a dip move it much further.
-    unmet : int
-        Bisection targets inside its bracket that missed the tolerance (exact: none).
-    clamped : int
-        Targets clamped: exact, unreachable; bisection, outside its bracket (which can be
-        reachable where the branch dips below its end).
+    ``reversals``: sign changes of the command increments; ``backward``: increments against the
+    sweep, the largest ``max_backward`` (the bisection jitters within its tolerance, a jump
+    between a dip's roots goes much further); ``max_jump``: largest ``|x_k - x_{k-1}|``, at
+    target ``jump_target``; ``unmet``: bisection targets in its bracket that missed the
+    tolerance; ``clamped``: exact, unreachable; bisection, outside its bracket.
     """
 
     name: str
@@ -236,27 +222,20 @@ class InvertibilityReport:
 
     Attributes
     ----------
-    monotone : bool
-        No dip on any branch checked: every target has at most one root.
-    max_depth, deepest
-        The deepest dip found (depth 0 and None when monotone), normalised output.
-    dips : list of Dip
-        The deepest dip of every state family (demagnetised, first- and second-order grid,
-        random, refined), deepest first.
-    root_bands : list of RootBand
-        The widest bands of targets with several roots, one per state, widest first.
+    monotone, max_depth, deepest
+        No dip on any branch checked (every target has at most one root); the deepest dip.
+    dips, root_bands : list
+        The deepest :class:`Dip` of each state family (demagnetised, first and second order,
+        random, refined), and the widest :class:`RootBand` of each state, widest first.
     max_roots, multi_root_states, n_states : int
-        Most roots of any target, states from which some target has several, states checked.
+        Most roots of any target, states with several for some target, states checked.
     reach : list of Reach
-        Demagnetised, at the top (after ``0 -> hi``), after a full cycle, and the states with
-        the highest floor and the lowest ceiling.
+        Demagnetised, at the top, after a full cycle, highest floor, lowest ceiling.
     sweeps : list of Sweep
-        Both inverses on slow rising and falling sweeps (target step ``sweep_step``, bisection
-        tolerance ``tol``, normalised).
-    pi_cumulative : ndarray
-        Cumulative play weights ``W_k``; a negative one makes the PI output run backwards.
-    dz_slopes : ndarray, shape (n_d + 1, 3)
-        Rows ``(z_from, z_to, slope)`` of the dead-zone map; a negative slope folds it back.
+        Both inverses on slow sweeps (target step ``sweep_step``, bisection tolerance ``tol``).
+    pi_cumulative, dz_slopes : ndarray
+        Cumulative play weights ``W_k`` and rows ``(z_from, z_to, slope)`` of the dead-zone
+        map: a negative entry makes the output run backwards.
     scaling : tuple or None
         ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
     """

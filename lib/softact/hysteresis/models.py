@@ -55,8 +55,6 @@ MODEL_SCHEMA_VERSION = 1
 class Scaling:
     """Min-max normalisation of input ``x`` and output ``y`` (seed 000 Eq. 2).
 
-    Examples
-    --------
     >>> s = Scaling(0.0, 0.2, 3.3, 25.7)
     >>> float(s.x_to_n(0.1)), float(s.y_from_n(1.0))
     (0.5, 25.7)
@@ -133,8 +131,6 @@ def _eq_arrays(a, b, names) -> bool:
 class PolyModel:
     """A polynomial ``y = sum_n coef[n] x^n`` (coefficients ascending), e.g. seed 000 P(H).
 
-    Examples
-    --------
     >>> p = PolyModel([1.0, 2.0], input_name="h", output_name="p", input_unit="mm",
     ...               output_unit="bar")
     >>> float(p(3.0)), p.degree
@@ -175,8 +171,6 @@ class MPIModel:
     Play thresholds ``r`` (ascending, >= 0) and weights ``w``, dead-zone thresholds ``d``
     (ascending) and weights ``v`` (empty: a PI model); ``provenance`` says where it came from.
 
-    Examples
-    --------
     >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
     >>> h, state = m.predict([0.0, 0.2, 0.0])
     >>> h.round(3).tolist(), m.n_p, m.n_d
@@ -231,8 +225,6 @@ class MPIModel:
         :func:`~softact.hysteresis.inverses.mpi_inverse`, tolerance ``eps`` in output units and
         ``max_iter`` both required (seed 000's: :data:`softact.protocols.seed000.SETUP`).
 
-        Examples
-        --------
         >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
         >>> res = m.invert([5.0, 2.0])
         >>> h, _ = m.predict(res.x)
@@ -304,8 +296,6 @@ class PCPIModel:
     ``pi`` holds the normalised plays and the scaling (pressure and effective pressure in bar,
     both from 0); ``q`` the polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
 
-    Examples
-    --------
     >>> m = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.8, 0.2], scaling=Scaling(0.0, 0.4, 0.0, 0.4)),
     ...               q=[0.0, 0.1])
     >>> mu, s = m.predict([0.0, 0.4, 0.2])

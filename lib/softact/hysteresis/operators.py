@@ -536,8 +536,6 @@ def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
     sample. Returns the output series and the state after the last sample (the ``y0`` that
     continues the series).
 
-    Examples
-    --------
     >>> y, s = play([0.0, 1.0, 0.0], 0.25)
     >>> y.tolist(), s
     ([0.0, 0.75, 0.25], 0.25)
@@ -553,8 +551,6 @@ def play_bank(x, r, state=None) -> tuple[np.ndarray, np.ndarray]:
     ``out`` of shape ``(n, m)``, ``out[k, i]`` operator ``i`` after sample ``k``, and the final
     outputs.
 
-    Examples
-    --------
     >>> out, s = play_bank([0.4, 0.0], [0.0, 0.1, 0.3])
     >>> out.round(2).tolist()
     [[0.4, 0.3, 0.1], [0.0, 0.1, 0.1]]
@@ -569,8 +565,6 @@ def dead_zone(z, d) -> np.ndarray:
     shape ``(n, m)``: ``max(z - d, 0)`` for ``d > 0``, ``z`` for ``d = 0``, ``min(z - d, 0)``
     for ``d < 0``.
 
-    Examples
-    --------
     >>> dead_zone([-0.5, 0.2, 0.8], [-0.2, 0.0, 0.5]).round(2).tolist()
     [[-0.3, -0.5, 0.0], [0.0, 0.2, 0.0], [0.0, 0.8, 0.3]]
     """
@@ -584,8 +578,6 @@ def dead_zone(z, d) -> np.ndarray:
 def dead_zone_slope(z, d) -> np.ndarray:
     """Derivative ``dS_d/dz`` (0 or 1) of each dead-zone operator; shape (n, m).
 
-    Examples
-    --------
     >>> dead_zone_slope([0.2, 0.8], [0.0, 0.5]).tolist()
     [[1.0, 0.0], [1.0, 1.0]]
     """
@@ -599,8 +591,6 @@ def pi(x, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
 
     Returns the output series and the final play states.
 
-    Examples
-    --------
     >>> z, s = pi([0.0, 1.0, 0.0], [0.0, 0.5], [1.0, 1.0])
     >>> z.tolist()
     [0.0, 1.5, 0.5]
@@ -616,8 +606,6 @@ def mpi(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray]:
     ``v`` (omit both for a PI model), initial play outputs ``state`` (default zeros). Returns
     the output series and the final play outputs.
 
-    Examples
-    --------
     >>> y, s = mpi([0.0, 1.0, 0.0], [0.0], [1.0], [0.0, 0.5], [0.0, 1.0])
     >>> y.tolist()
     [0.0, 1.5, 0.0]
@@ -630,8 +618,6 @@ def mpi(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray]:
 def mpi_step(x_k: float, state, r, w, d=None, v=None) -> tuple[float, np.ndarray]:
     """One MPI sample: output at input ``x_k`` and the new play states; ``state`` is not modified.
 
-    Examples
-    --------
     >>> s0 = np.zeros(2)
     >>> y, s1 = mpi_step(0.6, s0, [0.0, 0.2], [0.5, 0.5])
     >>> round(y, 3), s1.tolist(), s0.tolist()
@@ -647,8 +633,6 @@ def pcpi(x, r, w, q, state=None) -> tuple[np.ndarray, np.ndarray]:
 
     ``Q(x) = sum_{i=1}^{N} q_i x^i``, given as ``q = [q_1, ..., q_N]`` (no constant term).
 
-    Examples
-    --------
     >>> h, _ = pcpi([0.0, 1.0], [0.0], [1.0], [0.0, 0.5])
     >>> h.tolist()
     [0.0, 1.5]

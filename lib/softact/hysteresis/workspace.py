@@ -37,8 +37,6 @@ def weight_matrix(F) -> np.ndarray:
     """A checked 3x3 weight matrix ``F`` (finite, rank >= 1; a vector is its diagonal, ``None``
     the identity).
 
-    Examples
-    --------
     >>> weight_matrix(None).tolist() == np.eye(3).tolist(), weight_matrix([1, 0, 0]).shape
     (True, (3, 3))
     """
@@ -132,8 +130,6 @@ class WorkspaceSearch:
     """The Eq. 3 search ``S(F v)`` prepared for one workspace and one ``F`` (reuse it in a loop);
     arguments as :func:`workspace_inverse`.
 
-    Examples
-    --------
     >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
     >>> search = WorkspaceSearch(ws, np.diag([0, 1, 0]))
     >>> search.monotone, round(float(search([0.0, 50.0, 0.0]).mu_bar[0]), 4)
@@ -217,8 +213,6 @@ def workspace_inverse(ws: Workspace, v, F=None, *, hint: float | None = None,
     ``hint`` is the preferred ``mu`` where a rank-1 projection is not monotone (default the
     lowest); a weighted residual up to ``tol_mm`` counts as reachable.
 
-    Examples
-    --------
     >>> ws = Workspace([[0.0, 100.0], [0.0, 200.0], [0.0, -100.0]], 0.0, 0.4)
     >>> res = workspace_inverse(ws, [[10.0, 20.0, -10.0], [50.0, 0.0, 0.0]], F=np.eye(3))
     >>> res.mu_bar.round(4).tolist(), res.reachable.tolist()

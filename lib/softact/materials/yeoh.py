@@ -113,8 +113,6 @@ def yeoh_stress(stretch, c, mode: str = "uniaxial") -> np.ndarray:
     """Nominal (first Piola-Kirchhoff) stress of an incompressible Yeoh solid with coefficients
     ``c = (C10, C20[, C30])`` at the stretch ``lam > 0`` of a homogeneous test ``mode``.
 
-    Examples
-    --------
     >>> round(float(yeoh_stress(6.2, [0.886022692, 7.401624909e-05])), 2)  # seed 002 Table 1
     11.0
     """
@@ -323,8 +321,6 @@ def fit_yeoh(uniaxial=None, equibiaxial=None, planar=None, *, terms: int = 3,
     least one; ``terms``: 2 or 3 coefficients; ``weighting="relative"`` divides each row by the
     measured stress, so that small stresses are not swamped by large uniaxial ones.
 
-    Examples
-    --------
     >>> import numpy as np
     >>> lam = np.linspace(1.1, 4.0, 12)
     >>> c = [0.3, -0.004, 1e-4]

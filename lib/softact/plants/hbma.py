@@ -101,8 +101,6 @@ class TwinParams:
 def adc_counts(p_bar, params: TwinParams) -> np.ndarray:
     """Sensor output in input counts for pressures ``p_bar`` (rounded, clipped to 16 bits).
 
-    Examples
-    --------
     >>> adc_counts([0.0, 0.1, 1.0, 2.0], TwinParams()).tolist()
     [0, 6129, 61290, 65535]
     """
@@ -197,8 +195,6 @@ class CameraSensor(Protocol):
 class PositionCamera:
     """Fast camera model: the true apex position plus Gaussian noise; the LED as it is.
 
-    Examples
-    --------
     >>> cam = PositionCamera(noise_mm=0.0)
     >>> h, led = cam.observe(np.zeros(2), np.array([3.3, 4.0]), np.array([0, 1]),
     ...                      np.random.default_rng(0))
@@ -222,8 +218,6 @@ class FrameCamera:
     ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` has the vision package's
     ``render_frame`` signature; ``measure(image) -> (h_mm, led_on)`` is the tracker under test.
 
-    Examples
-    --------
     >>> cam = FrameCamera(lambda h, on, s, c, rng: np.full((2, 2), 10 * h + on, np.uint8),
     ...                   lambda img: (img[0, 0] // 10, img[0, 0] % 10))
     >>> cam.observe(np.zeros(2), np.array([3.0, 4.0]), np.array([0, 1]),
@@ -250,8 +244,6 @@ class CameraStream:
     ``offset + (k + phase) / rate`` by the camera's clock (plus jitter); the phase is random
     unless given.
 
-    Examples
-    --------
     >>> cs = CameraStream(TwinParams(camera_rate_hz=10.0, camera_drift=0.0, camera_jitter_s=0.0),
     ...                   rng=np.random.default_rng(0), phase=0.0)
     >>> cs.exposures_until(0.35).round(2).tolist()

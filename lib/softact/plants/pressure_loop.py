@@ -265,8 +265,6 @@ class PressureLoopSim:
     reads the chamber pressure plus ``noise_kpa[k]`` (optional), :meth:`apply` holds a command
     for one period; both volumes start at ``p0_kpa``.
 
-    Examples
-    --------
     >>> sim = PressureLoopSim(PressureLoopPlant.seed002(), p0_kpa=20.0)
     >>> for _ in range(100):                  # 0.1 s of the exhaust valve fully open
     ...     _ = sim.apply(-100.0 if sim.measure() > 0 else 0.0)

@@ -202,8 +202,6 @@ class TwinState:
 def initial_state(twin: SBPSATwin) -> TwinState:
     """At rest: no pressure, demagnetised hysteresis, tip at ``map(0)``.
 
-    Examples
-    --------
     >>> initial_state(SBPSATwin()).y_mm.tolist()
     [24.0, 34.0, -38.0]
     """
@@ -324,8 +322,6 @@ def measure(twin: SBPSATwin, state: TwinState, rng=None) -> tuple[float, np.ndar
     """What the valve and the motion capture report in ``state``: ``(p_meas_bar, y_mm)``, with
     noise from ``rng`` (a Generator or a seed; ``None``: true values).
 
-    Examples
-    --------
     >>> twin = SBPSATwin()
     >>> p, y = measure(twin, initial_state(twin))
     >>> p, y.tolist()
@@ -347,8 +343,6 @@ def drive(twin: SBPSATwin, p_cmd_bar, state: TwinState | None = None, rng=None,
     :func:`measure`. Returns the :class:`TipLog` (row ``k``: the state at ``t0 + k dt`` and the
     command applied from then on) and the state after the last command.
 
-    Examples
-    --------
     >>> twin = SBPSATwin()
     >>> log, state = drive(twin, np.full(200, 0.12), rng=3)
     >>> log.t_s[-1], round(state.p_bar, 4), bool(np.all(np.abs(log.y_mm - log.y_true_mm) < 1))
@@ -377,8 +371,6 @@ class TwinPlant:
     ``rng`` as in :func:`measure`), :meth:`apply` holds a command for one control sample; all a
     loop needs from a real rig.
 
-    Examples
-    --------
     >>> plant = TwinPlant(SBPSATwin(), rng=0)
     >>> for _ in range(200):
     ...     p, y = plant.measure()
@@ -415,8 +407,6 @@ class TwinPlant:
 def write_tip_log(log: TipLog, path: str | Path) -> Path:
     """Write ``log`` as CSV with the columns :data:`TIP_LOG_COLUMNS` (true positions are dropped).
 
-    Examples
-    --------
     >>> import tempfile
     >>> log, _ = drive(SBPSATwin(), np.linspace(0.0, 0.2, 5))
     >>> back = read_tip_log(write_tip_log(log, Path(tempfile.mkdtemp()) / "run.csv"))
