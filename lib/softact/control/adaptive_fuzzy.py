@@ -10,8 +10,6 @@ overlap. Their Mamdani centroid cannot reach +-1 (the P set alone gives
 :data:`MAMDANI_FULL_SCALE` = 2/3), so :class:`RuleTableGainLaw` divides by it: ``dK`` spans
 ``[-1, 1]`` and ``K_hat = dK * dk_max``, gains kept ``>= k_min``.
 
-Examples
---------
 >>> from softact.protocols.seed001 import seed001_rules
 >>> rules = seed001_rules()
 >>> rules["dkp"][1]                 # e = EZ: K_p is lowered whatever the error rate does

@@ -6,8 +6,6 @@ that the MPI model cannot reach from its state, are clamped with a warning and c
 (``clamped``); dips in the branches make roots non-unique, which the exact inverse handles by
 following the branch and the controller reports (``multi_root``, ``max_jump``, ``report``).
 
-Examples
---------
 >>> from softact import paper
 >>> ff = MPIFeedforward(paper.hbma_mpi())
 >>> p = ff.command(10.0)

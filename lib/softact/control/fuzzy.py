@@ -16,8 +16,6 @@ from the surface's ``dK``: recursively (Eq. 17), ``k(n) = k(n-1) + alpha dK`` cl
 :data:`~softact.protocols.seed002.SEED002_ALPHA`; seed 001's controller is
 :class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
 
-Examples
---------
 >>> from softact.protocols.seed002 import seed002_rules
 >>> s = FuzzySurface(seed002_rules())
 >>> s.outputs

@@ -15,8 +15,6 @@ two forms are the same controller when nothing saturates:
 
 Before the first sample the loop is at rest: previous errors 0, previous measurement the first.
 
-Examples
---------
 >>> pid = PID(kp=2.0, ki=1.0, dt=0.1)
 >>> [round(pid.command(1.0, 0.0), 3) for _ in range(3)]
 [2.1, 2.2, 2.3]

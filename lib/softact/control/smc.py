@@ -6,8 +6,6 @@ decays as ``exp(-lam t)``. The switching law acts on the command's rate,
 inside the boundary layer ``|s| < phi`` it is the PI controller ``u = (eta / phi) (e + lam int
 e)``, outside it ramps at the rate ``eta``. ``phi`` trades chattering against accuracy.
 
-Examples
---------
 >>> smc = SlidingMode(lam=5.0, eta=0.5, phi=0.25, dt=0.01)
 >>> round(smc.command(0.1, 0.0), 4)                 # s = 5 * 0.1 = 0.5 > phi: full rate
 0.005

@@ -8,8 +8,6 @@
 ``models``         the model classes (polynomial, PI, MPI, PC-PI, SBPSA) and their JSON format
 =================  ===========================================================================
 
-Examples
---------
 >>> from softact import hysteresis as hy
 >>> y, _ = hy.mpi([0.0, 1.0, 0.0], [0.0, 0.5], [1.0, 0.5])
 >>> y.tolist()

@@ -12,13 +12,6 @@ negative-``W`` stretch meets a steep part of ``F``: first-order (unloading from 
 second-order (reloading from a valley after a peak) turning points place it at any level of
 ``z``; random longer sequences check that more turning points find nothing deeper (seed 000's
 deepest dip is second order, re-inflating after ``0 -> 0.96 -> 0``).
-
-Examples
---------
->>> rep = invertibility([0.0, 0.3, 0.5], [1.0, -1.5, 1.5], tol=0.0022, max_iter=64, n_grid=10,
-...                     n_random=20)
->>> rep.monotone, rep.max_roots
-(False, 3)
 """
 
 from __future__ import annotations

@@ -16,8 +16,6 @@ A model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VER
 ``sbpsa``      :class:`SBPSAModel`: a workspace and a PC-PI model (seed 001 Fig. 2)
 =============  ===============================================================================
 
-Examples
---------
 >>> import tempfile, pathlib
 >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], d=[0.0], v=[0.1],
 ...              scaling=Scaling(0.0, 0.2, 3.3, 25.7))

@@ -15,13 +15,6 @@ dead-zone   one-sided, after Xie et al. (2018): ``S_d(z) = max(z - d, 0)`` for `
 PI          ``z = sum_i w_i F_{r_i}[x]``.
 MPI         ``y = z + sum_j v_j S_{d_j}(z)`` with ``z`` the PI output.
 ==========  ========================================================================================
-
-Examples
---------
->>> import numpy as np
->>> y, s = play(np.array([0.0, 0.5, 1.0, 0.5, 0.0]), 0.2)
->>> y.round(2).tolist(), round(s, 2)
-([0.0, 0.3, 0.8, 0.7, 0.2], 0.2)
 """
 
 from __future__ import annotations

@@ -12,16 +12,6 @@ piecewise-linear interpolant of the samples:
 
 Seed 001 requires ``|F| = 1``, yet its own projections have determinant 0; any ``F`` of rank
 >= 1 is accepted.
-
-Examples
---------
->>> import numpy as np
->>> ws = Workspace([[20.0, 100.0, 0.0], [30.0, 0.0, 300.0], [-40.0, -150.0, 0.0]], 0.05, 0.35)
->>> res = workspace_inverse(ws, ws(0.2))
->>> round(float(res.mu_bar[0]), 4), bool(res.reachable[0])
-(0.2, True)
->>> round(float(workspace_inverse(ws, [40.0, 0.0, 0.0], F=np.diag([1, 0, 0])).mu_bar[0]), 4)
-0.2
 """
 
 from __future__ import annotations

@@ -21,8 +21,6 @@ unit reference volume, sheet thickness ``H`` and pressure ``p``::
 
 Units: coefficients and pressure in MPa, lengths in mm, volume mm^3, energy N mm.
 
-Examples
---------
 >>> s = solve_membrane(1.3, [0.1], radius=10.0, thickness=0.5)
 >>> round(s.pressure * 1e3, 3), round(s.apex_height, 3)     # kPa, mm
 (13.099, 6.38)

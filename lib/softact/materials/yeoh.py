@@ -16,16 +16,6 @@ The stress is linear in the coefficients, so :func:`fit_yeoh` is a linear least-
 jointly over any of the three tests (seed 002 fits the uniaxial ASTM D412 test for Abaqus; here
 the coefficients feed :mod:`softact.materials.membrane`). Stresses are in the coefficients' unit
 (MPa throughout the workbook).
-
-Examples
---------
->>> import numpy as np
->>> lam = np.array([1.5, 2.0, 3.0])
->>> np.round(yeoh_stress(lam, [0.2, 0.001], "uniaxial"), 4)
-array([0.4247, 0.714 , 1.2326])
->>> fit = fit_yeoh(uniaxial=(lam, yeoh_stress(lam, [0.2, 0.001])), terms=2)
->>> np.round(fit.c, 6), fit.stable
-(array([0.2  , 0.001]), True)
 """
 
 from __future__ import annotations

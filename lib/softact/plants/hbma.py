@@ -10,8 +10,6 @@ the sync LED, reporting positions (:class:`PositionCamera`) or measuring rendere
 (:class:`FrameCamera`). The lag is integrated exactly and the pressure is monotone between
 evaluation times, so evaluating the MPI core only at those times is exact too.
 
-Examples
---------
 >>> import numpy as np
 >>> twin = Twin(TwinParams(sensor_noise_bar=0.0), rng=np.random.default_rng(0))
 >>> twin.command(0.1)

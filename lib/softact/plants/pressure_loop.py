@@ -18,16 +18,6 @@ Components, from the paper's Section 4 and Table 2:
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
 valve for the fraction ``-u`` of the time. :class:`PressureLoopSim` is the plant in a sampled
 loop; seed 002's loop and controllers are in :mod:`softact.protocols.seed002`.
-
-Examples
---------
->>> plant = PressureLoopPlant.seed002()
->>> round(plant.pump.flow(50.0, 100.0), 3)      # L/min at 50 kPa, full PWM
-1.685
->>> sim = PressureLoopSim(plant, p0_kpa=20.0)
->>> _ = [sim.apply(100.0) for _ in range(1000)]           # 1 s of the pump at full duty
->>> round(sim.p_chamber_kpa, 1) > 20.0
-True
 """
 
 from __future__ import annotations

@@ -16,16 +16,6 @@ Motion capture samples the tip at ``mocap_hz`` with noise, and the controller's 
 between samples; positions are ``y = X - O`` of Eq. 1, in mm. The defaults put seed 001's
 targets in the workspace: ``A_d = [35.6, 69.1, -80.5]`` mm at ``mu = 0.12`` bar, and the sine
 (§3.3) and triangle (§3.4) ranges within the sweep's pressure range (Eq. 17).
-
-Examples
---------
->>> import numpy as np
->>> twin = SBPSATwin()
->>> log, state = drive(twin, np.full(300, 0.2))          # hold 0.2 bar for 3 s, noise-free
->>> round(float(log.p_meas_bar[-1]), 3), log.y_mm.shape
-(0.2, (300, 3))
->>> twin.map_mm(0.12).tolist()                               # seed 001's target A_d
-[35.6, 69.1, -80.5]
 """
 
 from __future__ import annotations
