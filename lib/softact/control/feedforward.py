@@ -93,17 +93,10 @@ class MPIFeedforward:
     ``eps`` (mm; seed 000: 0.05) and ``max_iter`` (64) are the bisection's, needed by it and by
     :attr:`report`; ``target_range`` (default the model's output range) the positions accepted.
 
-    Attributes
-    ----------
-    iterations : list of int
-        Per command since the last reset: bisection iterations or pieces walked.
-    last_iterations, last_converged, last_roots, last_jump
-        Of the last command: iterations, target met, roots (-1: bisection), change (bar).
-    clamped, unreachable, multi_root : int
-        Targets clamped; of those, unreachable from the state (then the pressure whose position
-        is nearest); targets with several roots.
-    max_jump : float
-        Largest command change since the last reset (bar).
+    Since the last reset: ``iterations`` per command (bisection iterations or pieces walked),
+    ``clamped`` targets and, of those, ``unreachable`` ones (then the pressure whose position is
+    nearest), ``multi_root`` targets, ``max_jump`` (bar); of the last command
+    ``last_iterations``, ``last_converged``, ``last_roots`` (-1: bisection), ``last_jump``.
     """
 
     def __init__(self, model: MPIModel, inverse: str = "exact", *, eps: float | None = None,

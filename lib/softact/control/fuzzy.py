@@ -190,24 +190,14 @@ def three_finite(name: str, values: Sequence[float]) -> tuple[float, float, floa
 class FuzzyGainPID:
     """PID whose gains a gain law sets every sample from the normalised error and error rate.
 
-    Parameters
-    ----------
-    kp, ki, kd : float
-        Base gains ``K0`` (continuous-time, see :class:`~softact.control.pid.PID`).
-    law : callable
-        ``law(base, e, de) -> (kp, ki, kd)`` at normalised error and error rate, with
-        ``law.reset()`` and ``law.surface`` (:class:`SurfaceGainLaw`,
-        :class:`~softact.control.adaptive_fuzzy.RuleTableGainLaw`).
-    e_scale, de_scale : float
-        Error (measurement units) and error rate (per second) that normalise to 1.
-    de_tau : float
-        Time constant (s) of a first-order low-pass on the error rate (0: none).
-    rate_at_rest : bool
-        True (seed 002): the error before the first sample is 0, as the PID takes it, and with
-        ``de_tau = 0`` the rate is the raw difference. False (seed 001): no rate at the first
-        sample, and always :func:`~softact.control.pid.error_rate` (which rounds differently).
-    **pid_options
-        Passed to :class:`~softact.control.pid.PID` (``dt``, ``form``, ``u_min``, ``u_max``, ...).
+    ``law(base, e, de) -> (kp, ki, kd)`` gives the gains for the base gains ``K0`` at the
+    normalised error and error rate, with ``law.reset()`` and ``law.surface``
+    (:class:`SurfaceGainLaw`, :class:`~softact.control.adaptive_fuzzy.RuleTableGainLaw`).
+    ``e_scale`` and ``de_scale`` (per second) normalise to 1; ``de_tau`` is the error-rate
+    low-pass (s, 0: none). ``rate_at_rest`` True (seed 002): the error before the first sample
+    is 0, as the PID takes it, and with ``de_tau = 0`` the rate is the raw difference; False
+    (seed 001): no rate at the first sample, and always :func:`~softact.control.pid.error_rate`
+    (which rounds differently). ``pid_options`` go to :class:`~softact.control.pid.PID`.
     """
 
     def __init__(self, kp: float, ki: float = 0.0, kd: float = 0.0, *, law, e_scale: float,

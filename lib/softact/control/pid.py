@@ -118,8 +118,6 @@ class PID:
     clock : callable, optional
         Returns the time in seconds, for ``dt`` when :meth:`command` gets none.
 
-    Examples
-    --------
     >>> t = iter([0.0, 0.5, 1.5])
     >>> pid = PID(kp=1.0, ki=2.0, clock=lambda: next(t), dt=0.5)
     >>> [pid.command(1.0, 0.0) for _ in range(3)]    # dt: 0.5 (first sample), 0.5, 1.0

@@ -23,18 +23,10 @@ __all__ = ["SlidingMode"]
 
 
 class SlidingMode:
-    """Sliding-mode control with a boundary layer on the command rate.
-
-    Parameters
-    ----------
-    lam, eta, phi : float
-        Slope of the sliding surface (1/s), largest command rate (per second) and boundary-layer
-        width of ``s`` (error units per second), all ``> 0``.
-    dt, u_min, u_max, u0
-        Default sample time (s), command limits (no windup at them) and command at rest.
-    de_tau : float
-        Error-rate filter time constant (s); 0 = raw differences.
-    """
+    """Sliding-mode control with a boundary layer on the command rate: slope ``lam`` of the
+    sliding surface (1/s), largest command rate ``eta`` (per second), boundary-layer width
+    ``phi`` (error units per second), all > 0; default sample time ``dt``, command limits (no
+    windup at them), command at rest ``u0`` and error-rate filter time constant ``de_tau``."""
 
     def __init__(self, lam: float, eta: float, phi: float, *, dt: float | None = None,
                  u_min: float = -math.inf, u_max: float = math.inf, u0: float = 0.0,

@@ -486,18 +486,10 @@ def invertibility(r, w, d=None, v=None, *, tol: float, max_iter: int, n_grid: in
     ``seed``), and the deepest three refined by a coordinate search (module notes). From each,
     both sides of ``y(x)`` are walked exactly.
 
-    Parameters
-    ----------
-    r, w, d, v : array_like
-        Normalised model parameters as in :func:`mpi`.
-    tol, max_iter
-        The bisection's tolerance (normalised output; seed 000: 0.0022) and cap (64) in the
-        sweeps, whose target step is ``sweep_step``.
-    scaling : tuple, optional
-        ``(x_min, x_max, y_min, y_max)`` carried into the report for physical units.
+    ``r, w, d, v`` are normalised as in :func:`mpi`; ``tol`` and ``max_iter`` the bisection's
+    (seed 000: 0.0022 normalised, 64) in the sweeps of target step ``sweep_step``; ``scaling``
+    ``(x_min, x_max, y_min, y_max)`` goes into the report for physical units.
 
-    Examples
-    --------
     >>> invertibility([0.0, 0.5], [1.0, 0.5], tol=0.0022, max_iter=64, n_grid=4,
     ...               n_random=0).monotone
     True

@@ -409,33 +409,32 @@ def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, f
             if zl[q] <= z0 <= zh[q]:
                 at_x0 = True
         x, p, pref = x0, 0, 1.0
-        if not at_x0:
+        if not at_x0:              # the side the target travels first, then the other one
             pref = 1.0 if t > _dz_map(z0, bp, fb, a_lo, a_hi) else -1.0
-            x, p = _walk(FIRST_ROOT, pref, x0, z0, s, r, w, up if pref > 0 else down,
-                         hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best,
-                         roots, roots)
-            if np.isnan(x):
-                x, p2 = _walk(FIRST_ROOT, -pref, x0, z0, s, r, w, down if pref > 0 else up,
-                              lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds,
-                              best, roots, roots)
-                p += p2
+            for side in (pref, -pref):
+                x, p_side = _walk(FIRST_ROOT, side, x0, z0, s, r, w, up if side > 0 else down,
+                                  hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi,
+                                  folds, best, roots, roots)
+                p += p_side
+                if not np.isnan(x):
+                    break
         reach[k] = not np.isnan(x)
         if not reach[k]:
             best[0], best[1], best[2] = abs(_dz_map(z0, bp, fb, a_lo, a_hi) - t), 0.0, x0
-            _walk(NEAREST, pref, x0, z0, s, r, w, up if pref > 0 else down,
-                  hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
-                  roots)
-            _walk(NEAREST, -pref, x0, z0, s, r, w, down if pref > 0 else up,
-                  lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
-                  roots)
+            for side in (pref, -pref):
+                _walk(NEAREST, side, x0, z0, s, r, w, up if side > 0 else down,
+                      hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best,
+                      roots, roots)
             x = best[2]
             reach[k] = best[0] <= 1e-12        # met to rounding at an end of the range
         if count_roots:
-            c_up, _ = _walk(EVERY_ROOT, 1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, t, bp, fb,
-                            a_lo, a_hi, folds, best, roots, roots)
-            c_dn, _ = _walk(EVERY_ROOT, -1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, t, bp, fb,
-                            a_lo, a_hi, folds, best, roots, roots)
-            nroots[k] = max(int(c_up) + int(c_dn) + (1 if at_x0 else 0), 1 if reach[k] else 0)
+            c = 1 if at_x0 else 0
+            for side in (1.0, -1.0):
+                c_side, _ = _walk(EVERY_ROOT, side, x0, z0, s, r, w, up if side > 0 else down,
+                                  hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi,
+                                  folds, best, roots, roots)
+                c += int(c_side)
+            nroots[k] = max(c, 1 if reach[k] else 0)
         pieces[k] = p
         xs[k] = x
         z0 = 0.0

@@ -234,21 +234,11 @@ def read_test(path: str | Path, specimen: Specimen = Specimen()):
 
 @dataclass(frozen=True)
 class YeohFit:
-    """Result of :func:`fit_yeoh`.
-
-    Attributes
-    ----------
-    c, stderr, covariance : ndarray
-        Coefficients ``C10, C20[, C30]``, standard errors, covariance ``s^2 (A^T W A)^-1``.
-    modes : tuple of str
-        Tests used, in the order of ``residuals`` (``model - data``).
-    r2, rmse, max_abs_error : float
-        Goodness of fit on the (unweighted) stresses.
-    stretch_range, min_slope : dict
-        Per mode: fitted stretch range, and least ``dP/dlam`` over ``[1, max stretch]``.
-    stable : bool
-        ``dP/dlam > 0`` over the fitted range of every mode.
-    """
+    """Result of :func:`fit_yeoh`: coefficients ``c`` (C10, C20[, C30]), their ``stderr`` and
+    ``covariance`` ``s^2 (A^T W A)^-1``; the ``modes`` used in the order of ``residuals``
+    (model - data); ``r2``, ``rmse``, ``max_abs_error`` on the unweighted stresses; per mode the
+    ``stretch_range`` and the least ``dP/dlam`` over ``[1, max stretch]`` (``min_slope``),
+    ``stable`` when it is > 0 for every mode."""
 
     c: np.ndarray
     stderr: np.ndarray
