@@ -337,18 +337,28 @@ def _walk(mode, direction, x0, z0, s, r, w, order, end, zl, zh, nz, t, bp, fb, a
         zb = z + g * (b - x)
         pieces += 1
         if mode == FIRST_ROOT or mode == EVERY_ROOT:
-            rising = zb > z                       # the root levels in (z, zb], or in [zb, z)
-            for j in range(nz if rising or zb < z else 0):
-                q = j if rising else nz - 1 - j
-                if (zh[q] > z) if rising else (zl[q] < z):
-                    zc = max(zl[q], z) if rising else min(zh[q], z)
-                    if (zc > zb) if rising else (zc < zb):
-                        break
-                    xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
-                    if mode == FIRST_ROOT:
-                        return xr, pieces
-                    out_x[n] = xr
-                    n += 1
+            if zb > z:                            # first root level in (z, zb]
+                for q in range(nz):
+                    if zh[q] > z:
+                        zc = max(zl[q], z)
+                        if zc > zb:
+                            break
+                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                        if mode == FIRST_ROOT:
+                            return xr, pieces
+                        out_x[n] = xr
+                        n += 1
+            elif zb < z:                          # first root level in [zb, z)
+                for q in range(nz - 1, -1, -1):
+                    if zl[q] < z:
+                        zc = min(zh[q], z)
+                        if zc < zb:
+                            break
+                        xr = min(max(x + (zc - z) / g, min(x, b)), max(x, b))
+                        if mode == FIRST_ROOT:
+                            return xr, pieces
+                        out_x[n] = xr
+                        n += 1
         elif mode == NEAREST:
             for f in folds:
                 zf = bp[f]
@@ -428,13 +438,11 @@ def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, f
             x = best[2]
             reach[k] = best[0] <= 1e-12        # met to rounding at an end of the range
         if count_roots:
-            c = 1 if at_x0 else 0
-            for side in (1.0, -1.0):
-                c_side, _ = _walk(EVERY_ROOT, side, x0, z0, s, r, w, up if side > 0 else down,
-                                  hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi,
-                                  folds, best, roots, roots)
-                c += int(c_side)
-            nroots[k] = max(c, 1 if reach[k] else 0)
+            c_up, _ = _walk(EVERY_ROOT, 1.0, x0, z0, s, r, w, up, hi, zl, zh, nz, t, bp, fb,
+                            a_lo, a_hi, folds, best, roots, roots)
+            c_dn, _ = _walk(EVERY_ROOT, -1.0, x0, z0, s, r, w, down, lo, zl, zh, nz, t, bp, fb,
+                            a_lo, a_hi, folds, best, roots, roots)
+            nroots[k] = max(int(c_up) + int(c_dn) + (1 if at_x0 else 0), 1 if reach[k] else 0)
         pieces[k] = p
         xs[k] = x
         z0 = 0.0
