@@ -1,9 +1,8 @@
 """Adaptive fuzzy PID of seed 001 (§2.4, Eq. 13-16, Table 1).
 
-The PID of Eq. 14 acts on the compensated error ``e_h`` (Eq. 13) with gains
-``K(t) = K_0 + K_hat(t)`` (Eq. 15), ``K_hat`` from fuzzy rules on ``e_h`` and its rate, each
-normalised and covered by three triangular sets N, Z, P (Eq. 16); Table 1
-(:func:`rules_from_table`) names an output set per gain.
+The PID of Eq. 14 acts on the compensated error ``e_h`` (Eq. 13) with gains ``K_0 + K_hat``
+(Eq. 15), ``K_hat`` from fuzzy rules (Table 1, :func:`rules_from_table`) on ``e_h`` and its rate,
+each normalised and covered by three triangular sets N, Z, P (Eq. 16).
 
 Seed 001 gives no corners for the triangles: the workbook centres them at -1, 0, 1 with 50 %
 overlap. Their Mamdani centroid cannot reach +-1 (the P set alone gives

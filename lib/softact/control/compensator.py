@@ -1,11 +1,9 @@
 """The compensators of seed 001 Fig. 2, polynomial (Eq. 3) and hysteresis (Eq. 10), and the
 errors of Eq. 13 they give the controller: ``e_p = Y^{-1}(y_d) - Y^{-1}(y)``, ``e_h = H^{-1}(e_p)``.
 
-Read literally, a stateful hysteresis inverse run on an error signal keeps its play offsets when
-the error returns to zero. :class:`Compensator` applies ``H^{-1}`` at the operating point
-instead, its play states driven by the valve's pressure reading ``s``:
-``e_h = H^{-1}_s(Y^{-1}(y_d)) - H^{-1}_s(Y^{-1}(y))`` (trial evaluations that leave ``s``
-unchanged), which vanishes exactly with ``e_p`` and carries the hysteresis' branch slope.
+Read literally, a stateful inverse run on an error keeps its play offsets when the error returns
+to zero; :class:`Compensator` applies ``H^{-1}`` at the operating point ``s`` (play states driven
+by the valve's reading) instead: ``e_h = H^{-1}_s(Y^{-1}(y_d)) - H^{-1}_s(Y^{-1}(y))``.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
 """Feedforward position controllers of seed 000: polynomial P(H) and the MPI inverse, and the
 MPI feedforward plus PID feedback that seed 001 argues for.
 
-Feedforward controllers see only the fitted model. Targets outside the model's output range, or
-that the MPI model cannot reach from its state, are clamped with a warning and counted
-(``clamped``); dips in the branches make roots non-unique, which the exact inverse handles by
-following the branch and the controller reports (``multi_root``, ``max_jump``, ``report``).
+Feedforward controllers see only the fitted model. Targets outside its range, or that the MPI
+model cannot reach from its state, are clamped with a warning and counted; roots made
+non-unique by dips are reported (``multi_root``, ``max_jump``, ``report``).
 
 >>> from softact import paper
 >>> ff = MPIFeedforward(paper.hbma_mpi())

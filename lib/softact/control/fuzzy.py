@@ -9,12 +9,9 @@ bilinear interpolation of the table of centres) or ``"mamdani"`` (min, max and c
 scikit-fuzzy's ``ControlSystem``).
 
 :class:`FuzzyGainPID` is a PID whose gains a gain law sets every sample. Seed 002's
-(:class:`FuzzyPID`, :class:`SurfaceGainLaw`) updates the gains relative to the base gains ``K0``
-from the surface's ``dK``: recursively (Eq. 17), ``k(n) = k(n-1) + alpha dK`` clipped to
-``k_bounds``, ``K = K0 k``; or as an offset, ``K = K0 (1 + alpha dK)``. Its rule tables and
-``alpha`` are :func:`softact.protocols.seed002.seed002_rules` and
-:data:`~softact.protocols.seed002.SEED002_ALPHA`; seed 001's controller is
-:class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
+(:class:`FuzzyPID`, :class:`SurfaceGainLaw`) scales the base gains ``K0`` by ``k``, from the
+surface's ``dK``: recursively (Eq. 17), ``k(n) = k(n-1) + alpha dK`` clipped to ``k_bounds``, or
+``k = 1 + alpha dK``. Seed 001's is :class:`softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`.
 
 >>> from softact.protocols.seed002 import seed002_rules
 >>> s = FuzzySurface(seed002_rules())

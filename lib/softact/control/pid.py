@@ -99,24 +99,12 @@ _DERIV = ("error", "measurement")
 class PID:
     """PID controller, positional or incremental, with limits and anti-windup.
 
-    Parameters
-    ----------
-    kp, ki, kd : float
-        Continuous-time gains (see :class:`PIDGains`).
-    form : {"positional", "incremental"}
-    dt : float, optional
-        Default sample time (s) when :meth:`command` gets no ``dt`` and there is no ``clock``.
-    u_min, u_max, u0 : float
-        Output limits (default none) and output at rest (bias, or initial ``u_{k-1}``).
-    anti_windup : {"clamp", "backcalc", "none"}
-        Positional form only: conditional integration, back-calculation with gain ``kaw``
-        (1/s; default ``ki / kp``, or 1 when ``kp = 0``), or none.
-    derivative_on : {"error", "measurement"}
-        ``"measurement"``: no derivative kick on set-point steps.
-    d_tau : float
-        Derivative low-pass time constant (s); 0 = unfiltered.
-    clock : callable, optional
-        Returns the time in seconds, for ``dt`` when :meth:`command` gets none.
+    Gains as :class:`PIDGains`; ``dt`` is the default sample time (s) when :meth:`command` gets
+    none and there is no ``clock`` (seconds); ``u_min``, ``u_max`` the output limits, ``u0`` the
+    output at rest (bias, or initial ``u_{k-1}``). ``anti_windup`` (positional form only):
+    ``"clamp"`` (conditional integration), ``"backcalc"`` (gain ``kaw``, 1/s, default
+    ``ki / kp`` or 1) or ``"none"``. ``derivative_on="measurement"``: no derivative kick on
+    set-point steps; ``d_tau``: derivative low-pass time constant (s).
 
     >>> t = iter([0.0, 0.5, 1.5])
     >>> pid = PID(kp=1.0, ki=2.0, clock=lambda: next(t), dt=0.5)

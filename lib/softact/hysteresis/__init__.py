@@ -14,11 +14,9 @@
 [0.0, 1.25, 0.25]
 """
 
-from softact.hysteresis import inverses as _inverses
-from softact.hysteresis import invertibility as _invertibility
-from softact.hysteresis import models as _models
-from softact.hysteresis import operators as _operators
-from softact.hysteresis import workspace as _workspace
+from softact.hysteresis import (inverses as _inverses, invertibility as _invertibility,
+                                models as _models, operators as _operators,
+                                workspace as _workspace)
 from softact.hysteresis.inverses import *  # noqa: F401,F403
 from softact.hysteresis.invertibility import *  # noqa: F401,F403
 from softact.hysteresis.models import *  # noqa: F401,F403

@@ -213,24 +213,14 @@ class Sweep:
 class InvertibilityReport:
     """Dips, multiple roots, reach and command jumps of a PI/MPI model (:func:`invertibility`).
 
-    Attributes
-    ----------
-    monotone, max_depth, deepest
-        No dip on any branch checked (every target has at most one root); the deepest dip.
-    dips, root_bands : list
-        The deepest :class:`Dip` of each state family (demagnetised, first and second order,
-        random, refined), and the widest :class:`RootBand` of each state, widest first.
-    max_roots, multi_root_states, n_states : int
-        Most roots of any target, states with several for some target, states checked.
-    reach : list of Reach
-        Demagnetised, at the top, after a full cycle, highest floor, lowest ceiling.
-    sweeps : list of Sweep
-        Both inverses on slow sweeps (target step ``sweep_step``, bisection tolerance ``tol``).
-    pi_cumulative, dz_slopes : ndarray
-        Cumulative play weights ``W_k`` and rows ``(z_from, z_to, slope)`` of the dead-zone
-        map: a negative entry makes the output run backwards.
-    scaling : tuple or None
-        ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
+    ``monotone``: no dip on any branch checked; ``deepest`` dip (depth ``max_depth``); ``dips``:
+    the deepest :class:`Dip` of each state family (demagnetised, first and second order, random,
+    refined); ``root_bands``: the widest :class:`RootBand` of each state, widest first;
+    ``max_roots``, ``multi_root_states`` of ``n_states``; ``reach``: demagnetised, at the top,
+    after a full cycle, highest floor, lowest ceiling; ``sweeps`` (target step ``sweep_step``,
+    bisection tolerance ``tol``); ``pi_cumulative`` weights ``W_k`` and the dead-zone map's
+    ``dz_slopes`` rows ``(z_from, z_to, slope)`` (a negative one runs the output backwards);
+    ``scaling`` ``(x_min, x_max, y_min, y_max)`` for physical units in :meth:`summary`.
     """
 
     monotone: bool

@@ -1,7 +1,5 @@
-"""Model dataclasses and their one versioned JSON format.
-
-Hysteresis models work in normalised units (seed 000 Eq. 2); each carries the min-max
-:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1].
+"""Model dataclasses and their one versioned JSON format. Hysteresis models work in normalised
+units (seed 000 Eq. 2) and carry the :class:`Scaling` to and from physical ones.
 
 A model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
 ``kind`` and the kind's fields (a scaling under ``x_min, x_max, y_min, y_max``);

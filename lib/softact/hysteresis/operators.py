@@ -273,10 +273,8 @@ def _runs(bp: np.ndarray, fb: np.ndarray, a_lo: float, a_hi: float):
 
 @njit(cache=True)
 def _ordered(s, r):
-    """``|s_{i+1} - s_i| <= r_{i+1} - r_i`` for all i: then the plays start to move in index
-    order on both sides (``s_i + r_i`` ascending, ``s_i - r_i`` descending). The demagnetised
-    state has the property and every play update keeps it, so it holds for every state the
-    model reaches."""
+    """``|s_{i+1} - s_i| <= r_{i+1} - r_i`` for all i (so in every state the model reaches): the
+    plays then start to move in index order on both sides."""
     for i in range(1, r.shape[0]):
         if abs(s[i] - s[i - 1]) > r[i] - r[i - 1] + 1e-12:
             return False
@@ -629,9 +627,8 @@ def mpi_step(x_k: float, state, r, w, d=None, v=None) -> tuple[float, np.ndarray
 
 # ------------------------------------------------------------------------- polynomial-corrected PI
 def pcpi(x, r, w, q, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """Polynomial-corrected PI model of seed 001 Eq. 8-9: ``H = Hp[x] + Q(x)``.
-
-    ``Q(x) = sum_{i=1}^{N} q_i x^i``, given as ``q = [q_1, ..., q_N]`` (no constant term).
+    """Polynomial-corrected PI model of seed 001 Eq. 8-9: ``H = Hp[x] + Q(x)``, with
+    ``Q(x) = sum_{i=1}^{N} q_i x^i`` given as ``q = [q_1, ..., q_N]``.
 
     >>> h, _ = pcpi([0.0, 1.0], [0.0], [1.0], [0.0, 0.5])
     >>> h.tolist()

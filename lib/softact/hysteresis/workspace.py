@@ -1,9 +1,8 @@
 """Seed 001's 3-D workspace model: a polynomial per axis (Eq. 2) and its search inverse (Eq. 3).
 
-The tip position is a polynomial of the effective pressure ``mu`` on each axis, fitted on a
-quasi-static sweep (:func:`softact.identify.workspace.fit_workspace`). Eq. 3 inverts it by
-searching sampled pairs: ``u = Y^{-1}(v) = S(F v)``, minimising ``|F (Y(mu) - v)|`` over the
-piecewise-linear interpolant of the samples:
+The tip position is a polynomial of the effective pressure ``mu`` per axis (fitted by
+:func:`softact.identify.workspace.fit_workspace`). Eq. 3, ``u = Y^{-1}(v) = S(F v)``, searches
+sampled pairs for the least ``|F (Y(mu) - v)|`` on their piecewise-linear interpolant:
 
 * ``F`` of rank 1 (e.g. ``diag(1, 0, 0)``, single-axis tracking): a binary search and linear
   interpolation when the projected samples are monotone (seed 001 §2.3), else the crossing

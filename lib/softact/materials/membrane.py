@@ -1,7 +1,7 @@
 """Inflation of a thin clamped circular Yeoh membrane, without finite elements.
 
-Seed 000's ballooning actuator is a 0.5 mm TPE sheet clamped over a 20 mm orifice; its pressure
-against apex height shows a plateau near 0.08 bar (the "ballooning" snap-through). Two models:
+Seed 000's ballooning actuator, a 0.5 mm TPE sheet clamped over a 20 mm orifice, shows a
+pressure plateau near 0.08 bar (the snap-through). Two models:
 
 * :func:`cap_pressure`: a spherical cap of apex height ``h`` over the clamp radius ``a`` with the
   uniform equibiaxial stretch ``lam = sqrt(1 + h^2/a^2)`` (its areal stretch), for which
@@ -80,10 +80,8 @@ def cap_pressure(apex_height, c, radius: float = 10.0, thickness: float = 0.5) -
 
 
 def sphere_pressure(stretch, c, radius: float = 10.0, thickness: float = 0.5) -> np.ndarray:
-    """Inflation pressure of a thin spherical balloon: ``p = 2 H P_eq(lam) / (lam^2 R0)``.
-
-    For a neo-Hookean solid this is ``4 C10 H/R0 (1/lam - 1/lam^7)``, maximal at
-    ``lam = 7**(1/6)`` (see :func:`sphere_limit_stretch`).
+    """Inflation pressure of a thin spherical balloon, ``p = 2 H P_eq(lam) / (lam^2 R0)``;
+    neo-Hookean: ``4 C10 H/R0 (1/lam - 1/lam^7)``, maximal at ``lam = 7**(1/6)``.
 
     >>> round(float(sphere_pressure(7 ** (1 / 6), [0.5], radius=1.0, thickness=1.0)), 6)
     1.239463
@@ -148,12 +146,9 @@ def _rhs(t, y, phat, c1, c2, c3, out):
 
 @numba.njit(cache=True)
 def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
-    """RK4 from rho0 to 1, stopping early if the state degrades (l2 <= 0.1, phi >= pi, loss of
-    W_11 > 0: far too high a pressure).
-
-    Returns (trajectory, rho_stop): trajectory rows are (t, l1, l2, phi, z, e_int, v_int);
-    only the last row unless ``store``. ``rho_stop`` is 2.0 when the clamp is reached.
-    """
+    """RK4 from rho0 to 1, stopping early if the state degrades (far too high a pressure);
+    ``(trajectory, rho_stop)``: rows ``(t, l1, l2, phi, z, e_int, v_int)`` (the last alone
+    unless ``store``), ``rho_stop`` 2.0 when the clamp is reached."""
     t0 = math.log(_RHO0)
     dt = -t0 / n_steps
     w, w1, w2, w11, w12 = _w_terms(lam0, lam0, c1, c2, c3)
@@ -352,13 +347,9 @@ def inflation_curve(apex_stretch, c, radius: float = 10.0, thickness: float = 0.
 
 @dataclass(frozen=True)
 class SnapThrough:
-    """Limit point of a pressure-height curve and the jump under pressure control.
-
-    ``p_limit`` at ``h_limit`` is the first pressure maximum; ``p_valley`` at ``h_valley`` the
-    following minimum; a pressure-controlled inflation jumps from ``h_limit`` to ``h_jump`` where
-    the stiffening branch regains ``p_limit``. Valley and jump are NaN when the curve is still
-    falling at its end, the jump alone when the stiffening branch stays below ``p_limit``.
-    """
+    """The first pressure maximum of a pressure-height curve, the following minimum, and where
+    a pressure-controlled inflation jumps to (where the curve regains ``p_limit``); NaN what
+    the curve does not reach."""
 
     p_limit: float
     h_limit: float

@@ -117,11 +117,9 @@ def yeoh_stress(stretch, c, mode: str = "uniaxial") -> np.ndarray:
 def tube_pressure_kpa(stretch: float, c10_mpa: float, c20_mpa: float, r_in_mm: float,
                       r_out_mm: float) -> float:
     """Inflation pressure (kPa) of an incompressible Yeoh tube in plane strain whose inner wall
-    reaches hoop ``stretch``: ``p = int_{l_b}^{l_a} W'(l) / (l^2 - 1) dl`` with ``W(l)`` the
-    strain energy at hoop stretch ``l`` and ``l_b^2 = 1 + (l_a^2 - 1) A^2 / B^2``.
-
-    A thin wall (t / r = 0.01) is close to the membrane formula ``2 C10 (t/r)(1 - l^-4)``, which
-    gives 1.035 kPa at the inner wall's stretch 1.2 (the outer wall stretches to 1.196):
+    reaches hoop ``stretch``: ``p = int_{l_b}^{l_a} W'(l) / (l^2 - 1) dl``, ``W(l)`` the energy
+    at hoop stretch ``l``, ``l_b^2 = 1 + (l_a^2 - 1) A^2 / B^2``. A thin wall is close to the
+    membrane formula ``2 C10 (t/r)(1 - l^-4)`` (1.035 kPa at stretch 1.2):
 
     >>> round(tube_pressure_kpa(1.2, 0.1, 0.0, 1.0, 1.01), 3)
     1.025
@@ -301,7 +299,6 @@ def fit_yeoh(uniaxial=None, equibiaxial=None, planar=None, *, terms: int = 3,
     least one; ``terms``: 2 or 3 coefficients; ``weighting="relative"`` divides each row by the
     measured stress, so that small stresses are not swamped by large uniaxial ones.
 
-    >>> import numpy as np
     >>> lam = np.linspace(1.1, 4.0, 12)
     >>> c = [0.3, -0.004, 1e-4]
     >>> f = fit_yeoh(uniaxial=(lam, yeoh_stress(lam, c)),

@@ -1,16 +1,13 @@
 """The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
 
-The membrane's rate-independent core is an MPI model, by default seed 000's published one (the
-package's :data:`DEFAULT_MEMBRANE`, saved from :func:`softact.paper.hbma_mpi`). Around it the twin
-adds what a real HBMA rig shows: a regulator (SMC ITV0010) as a first-order lag that exhausts
-below its 0.01 bar minimum; a deadband where the membrane rests at its permanent set (seed 000
-III-A: about 3.3 mm); viscoelastic creep (why seed 000 holds each step 5 s); a noisy 0-1 bar,
-0-10 V pressure sensor read by a 16-bit input; a 30 Hz camera with its own clock that also sees
-the sync LED, reporting positions (:class:`PositionCamera`) or measuring rendered frames
-(:class:`FrameCamera`). The lag is integrated exactly and the pressure is monotone between
-evaluation times, so evaluating the MPI core only at those times is exact too.
+The membrane's rate-independent core is an MPI model, by default seed 000's published one
+(:data:`DEFAULT_MEMBRANE`, saved from :func:`softact.paper.hbma_mpi`). Around it the twin adds
+what a real rig shows: a regulator (SMC ITV0010) lagging, exhausting below 0.01 bar; a deadband
+at the membrane's permanent set (seed 000 III-A: about 3.3 mm); creep (why seed 000 holds each
+step 5 s); a noisy 0-10 V pressure sensor on a 16-bit input; a 30 Hz camera on its own clock
+that sees the sync LED (:class:`PositionCamera`, :class:`FrameCamera`). The lag is integrated
+exactly and the pressure is monotone between evaluation times, where the MPI core is exact.
 
->>> import numpy as np
 >>> twin = Twin(TwinParams(sensor_noise_bar=0.0), rng=np.random.default_rng(0))
 >>> twin.command(0.1)
 >>> h = twin.advance(np.array([5.0, 10.0]))

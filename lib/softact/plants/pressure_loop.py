@@ -2,18 +2,16 @@
 
 Components, from the paper's Section 4 and Table 2:
 
-* :class:`MicroPump` (370-B): Table 3's quartics ``P(Q)`` (kPa, L/min) per PWM duty, each
-  inverted on its running minimum (only the falling part is physical) to a flow ``Q(p)``,
-  interpolated linearly in PWM and vanishing at 10 % PWM; no backflow. (The 20 % quartic rises
-  first, so that level's flow steps from 0 to 0.35 L/min just below its 14.8 kPa shut-off.)
+* :class:`MicroPump` (370-B): Table 3's quartics ``P(Q)`` (kPa, L/min) per PWM duty, inverted
+  on their running minimum (the physical, falling part) to flows ``Q(p)``, interpolated in PWM,
+  zero at 10 % PWM (the 20 % level's flow steps to 0.35 L/min just below its 14.8 kPa shut-off).
 * :class:`SolenoidValve` (0520D): Eq. 8's quartic flow against pressure difference. The
   extracted text lost its minus signs: the leading coefficient is taken as negative (the
   positive gives 177 L/min at 200 kPa); the fit's 1.34 L/min at zero difference is ramped to
   zero below ``ramp_kpa``, and differences are clipped to the fit's 0-200 kPa.
-* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube -> chamber (4.04 mL, plus an
-  optional wall compliance) -> exhaust valve, with a leak; isothermal ideal gas,
-  ``(V + p_abs dV/dp) dp/dt = p_atm Q`` with ``Q`` the free-air flow; the pump motor lags its
-  PWM.
+* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube -> chamber (4.04 mL, plus a
+  wall compliance) -> exhaust valve, with a leak; isothermal ideal gas,
+  ``(V + p_abs dV/dp) dp/dt = p_atm Q``, ``Q`` the free-air flow; the pump motor lags its PWM.
 
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the
 valve for the fraction ``-u`` of the time. :class:`PressureLoopSim` is the plant in a sampled

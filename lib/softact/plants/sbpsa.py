@@ -4,11 +4,9 @@ One pressure input moves the tip in three dimensions. The twin chains, at ``dt_s
 
 1. the proportional valve's own PI loop (seed 001 §3.1): opening ``v = kp e + I`` in ``[0, 1]``
    with conditional integration, chamber pressure ``dp/dt = (p_supply v - p) / tau``;
-2. hysteresis from chamber to effective pressure ``mu`` (Eq. 8-9): a PI model with a polynomial
-   correction, plus a slow creep ``dc/dt = (kappa mu_h - c) / tau_c`` no rate-independent model
-   describes;
-3. the workspace map ``mu -> (x, y, z)``: a PCHIP through anchor points, which seed 001's
-   degree-5 polynomial (Eq. 2) models closely but not exactly;
+2. hysteresis to the effective pressure ``mu`` (Eq. 8-9): PI with a polynomial correction, plus
+   a creep ``dc/dt = (kappa mu_h - c) / tau_c`` no rate-independent model describes;
+3. the workspace map ``mu -> (x, y, z)``: a PCHIP through anchors (Eq. 2's polynomial is close);
 4. second-order dynamics per axis, ``y'' + 2 zeta w y' + w^2 y = w^2 map(mu)`` (seed 001 §1),
    discretised exactly (zero-order hold).
 
@@ -40,29 +38,14 @@ TIP_LOG_COLUMNS = ("t_s", "p_cmd_bar", "p_meas_bar", "x_mm", "y_mm", "z_mm")
 
 @dataclass(frozen=True)
 class SBPSATwin:
-    """Parameters of the virtual SBPSA (all physical units in the names).
-
-    Attributes
-    ----------
-    p_supply_bar, valve_tau_s, valve_kp, valve_ki
-        Pressure behind the open valve, chamber time constant at a fixed opening, gains of the
-        valve's PI loop (opening per bar, per bar-second).
-    hyst_r_bar, hyst_w, hyst_q : tuple of float
-        Play thresholds (ascending, first 0) and weights of the true PI hysteresis, and its
-        polynomial correction ``Q(p) = q_1 p + q_2 p^2 + ...``.
-    creep_gain, creep_tau_s : float
-        Creep's steady-state fraction ``kappa`` of the effective pressure, and time constant.
-    map_mu_bar, map_x_mm, map_y_mm, map_z_mm : tuple of float
-        Workspace anchors: ascending effective pressures and the tip position at each,
-        monotone in ``mu`` and held beyond the end anchors.
-    f_hz, zeta : tuple of float
-        Natural frequency and damping ratio of the x, y and z dynamics.
-    mocap_hz, mocap_noise_mm, p_noise_bar
-        Motion-capture (and control) rate, its noise per axis and the valve reading's noise
-        (standard deviations).
-    dt_sim_s : float
-        Integration step; ``1 / mocap_hz`` must be a whole number of steps.
-    """
+    """Parameters of the virtual SBPSA (physical units in the names): the pressure behind the
+    open valve, the chamber's time constant at a fixed opening and the gains of the valve's PI
+    loop (opening per bar, per bar-second); the true PI hysteresis (thresholds ascending from 0,
+    weights, polynomial correction ``Q(p) = q_1 p + q_2 p^2 + ...``); the creep's steady-state
+    fraction ``kappa`` and time constant; the workspace anchors (ascending effective pressures,
+    the tip position at each, monotone, held beyond the ends); natural frequency and damping of
+    x, y and z; the motion-capture (and control) rate, its noise per axis and the valve
+    reading's; the integration step (``1 / mocap_hz`` a whole number of them)."""
 
     p_supply_bar: float = 0.6
     valve_tau_s: float = 0.03
