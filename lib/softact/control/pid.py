@@ -1,32 +1,20 @@
 """Discrete PID controllers: positional and incremental (seed 002 Eq. 13) forms.
 
-Every controller in the workbook follows one small interface (:class:`Controller`)::
+Every controller of the workbook has one interface (:class:`Controller`):
+``u = controller.command(target, measurement, dt)`` for one sample and ``controller.reset()``;
+``dt`` may be left out with a fixed ``dt`` or a ``clock`` (seconds, e.g. ``time.monotonic``).
+Feedforward controllers ignore ``measurement``.
 
-    u = controller.command(target, measurement, dt=0.001)   # one sample, returns a float
-    controller.reset()                                      # back to the initial state
-
-``dt`` may be left out when the controller was built with a fixed ``dt`` or with a ``clock``
-(a callable returning seconds, e.g. ``time.monotonic``; inject a fake one in tests). Feedforward
-controllers ignore ``measurement``; feedback controllers require it.
-
-:class:`PID` holds continuous-time gains (``kp`` in u per unit error, ``ki`` per second, ``kd``
-in seconds) that may be changed between samples (gain scheduling, fuzzy tuning) without a bump.
-Its two forms are the same controller when nothing saturates:
+:class:`PID` holds continuous-time gains that may change between samples without a bump. Its
+two forms are the same controller when nothing saturates:
 
 * ``form="positional"`` (seed 002 Eq. 11): ``u = u0 + kp e + I + D``, ``I += ki e dt``.
 * ``form="incremental"`` (seed 002 Eq. 13): ``u_k = u_{k-1} + du`` with
-  ``du = kp (e_k - e_{k-1}) + ki dt e_k + kd (e_k - 2 e_{k-1} + e_{k-2}) / dt``; seed 002's
-  discrete gains are ``K_i = ki T`` and ``K_d = kd / T``. The stored ``u_{k-1}`` is the limited
-  output, so the incremental form cannot wind up.
+  ``du = kp (e_k - e_{k-1}) + ki dt e_k + kd (e_k - 2 e_{k-1} + e_{k-2}) / dt``, the stored
+  ``u_{k-1}`` limited, so it cannot wind up.
 
-Options shared by both forms: output limits ``u_min``/``u_max``; anti-windup for the positional
-form (``"clamp"``: conditional integration, ``"backcalc"``: back-calculation with gain ``kaw``,
-``"none"``); derivative on the error or on the measurement (no derivative kick on set-point steps);
-a first-order derivative filter with time constant ``d_tau``. Before the first sample the loop is
-taken to be at rest: previous errors 0 and previous measurement equal to the first one.
+Before the first sample the loop is at rest: previous errors 0, previous measurement the first.
 
-Examples
---------
 >>> pid = PID(kp=2.0, ki=1.0, dt=0.1)
 >>> [round(pid.command(1.0, 0.0), 3) for _ in range(3)]
 [2.1, 2.2, 2.3]
@@ -42,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Controller", "PIDGains", "PID"]
+__all__ = ["Controller", "PIDGains", "PID", "sample_time", "error_rate"]
 
 
 @runtime_checkable
@@ -74,7 +62,7 @@ class PIDGains:
 
 def check_timing(u_min: float, u_max: float, u0: float, dt: float | None, tau: float,
                  tau_name: str) -> None:
-    """Validate output limits, rest output, default sample time and a filter time constant."""
+    """Check output limits, rest output, default sample time and a filter time constant."""
     if not u_min < u_max:
         raise ValueError(f"need u_min < u_max, got {u_min} and {u_max}")
     if not u_min <= u0 <= u_max:
@@ -85,6 +73,24 @@ def check_timing(u_min: float, u_max: float, u0: float, dt: float | None, tau: f
         raise ValueError(f"{tau_name} must be finite and >= 0, got {tau!r}")
 
 
+def sample_time(dt: float | None, default: float | None, who: str) -> float:
+    """``dt``, else ``default``; ``ValueError`` naming ``who`` unless it is finite and > 0."""
+    h = dt if dt is not None else default
+    if h is None or not (math.isfinite(h) and h > 0):
+        raise ValueError(f"{who} needs dt: a positive dt as argument or dt=... (clocks are not "
+                         f"used for the error rate), got {h!r}")
+    return h
+
+
+def error_rate(e: float, e1: float | None, de: float, h: float, tau: float) -> float:
+    """The error-rate estimate ``de`` moved by a first-order low-pass (time constant ``tau``, 0:
+    all the way) towards the first difference ``(e - e1) / h`` (0 when ``e1`` is None: no
+    previous sample, no rate kick)."""
+    raw = 0.0 if e1 is None else (e - e1) / h
+    a = 1.0 if tau == 0.0 else h / (tau + h)
+    return de + a * (raw - de)
+
+
 _FORMS = ("positional", "incremental")
 _WINDUP = ("clamp", "backcalc", "none")
 _DERIV = ("error", "measurement")
@@ -93,29 +99,13 @@ _DERIV = ("error", "measurement")
 class PID:
     """PID controller, positional or incremental, with limits and anti-windup.
 
-    Parameters
-    ----------
-    kp, ki, kd : float
-        Continuous-time gains (see :class:`PIDGains`).
-    form : {"positional", "incremental"}
-    dt : float, optional
-        Default sample time (s) when :meth:`command` gets no ``dt`` and there is no clock.
-    u_min, u_max : float
-        Output limits (default unlimited).
-    u0 : float
-        Output at rest (bias of the positional form, initial ``u_{k-1}`` of the incremental one).
-    anti_windup : {"clamp", "backcalc", "none"}
-        Positional form only (the incremental form is windup-free by construction).
-    kaw : float, optional
-        Back-calculation gain (1/s); default ``ki / kp`` or 1 when ``kp = 0``.
-    derivative_on : {"error", "measurement"}
-    d_tau : float
-        Derivative low-pass time constant (s); 0 = unfiltered.
-    clock : callable, optional
-        Returns the time in seconds; used for ``dt`` when :meth:`command` gets none.
+    Gains as :class:`PIDGains`; ``dt`` is the default sample time (s) when :meth:`command` gets
+    none and there is no ``clock`` (seconds); ``u_min``, ``u_max`` the output limits, ``u0`` the
+    output at rest (bias, or initial ``u_{k-1}``). ``anti_windup`` (positional form only):
+    ``"clamp"`` (conditional integration), ``"backcalc"`` (gain ``kaw``, 1/s, default
+    ``ki / kp`` or 1) or ``"none"``. ``derivative_on="measurement"``: no derivative kick on
+    set-point steps; ``d_tau``: derivative low-pass time constant (s).
 
-    Examples
-    --------
     >>> t = iter([0.0, 0.5, 1.5])
     >>> pid = PID(kp=1.0, ki=2.0, clock=lambda: next(t), dt=0.5)
     >>> [pid.command(1.0, 0.0) for _ in range(3)]    # dt: 0.5 (first sample), 0.5, 1.0

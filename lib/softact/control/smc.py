@@ -1,20 +1,11 @@
 """Sliding-mode controller: the SMC baseline of seed 001 §3.2 (after its ref. [19]).
 
-Sliding variable ``s = de/dt + lam e`` with ``e = target - measurement``. On ``s = 0`` the
-error decays as ``exp(-lam t)``. The switching law acts on the rate of the command,
+Sliding variable ``s = de/dt + lam e`` with ``e = target - measurement``; on ``s = 0`` the error
+decays as ``exp(-lam t)``. The switching law acts on the command's rate,
+``du/dt = eta sat(s / phi)``, so the command is continuous (no chattering reaches the valve):
+inside the boundary layer ``|s| < phi`` it is the PI controller ``u = (eta / phi) (e + lam int
+e)``, outside it ramps at the rate ``eta``. ``phi`` trades chattering against accuracy.
 
-.. math::  \\dot u = \\eta \\, \\mathrm{sat}(s / \\phi),
-
-so the command itself is continuous (no chattering reaches the valve) and the controller has
-integral action: inside the boundary layer ``|s| < phi`` it is the PI controller
-``u = (eta / phi) (e + lam \\int e)``; outside, the command ramps at the rate ``eta``. For a plant
-whose output follows the command with unit static gain, ``eta`` bounds how fast the command
-can move and must exceed the rate the reference needs; ``phi`` trades chattering against
-tracking accuracy. The error rate passes a first-order filter (time constant ``de_tau``) since
-it comes from a noisy measurement.
-
-Examples
---------
 >>> smc = SlidingMode(lam=5.0, eta=0.5, phi=0.25, dt=0.01)
 >>> round(smc.command(0.1, 0.0), 4)                 # s = 5 * 0.1 = 0.5 > phi: full rate
 0.005
@@ -26,31 +17,16 @@ from __future__ import annotations
 
 import math
 
-from softact.control.pid import check_timing
+from softact.control.pid import check_timing, error_rate, sample_time
 
 __all__ = ["SlidingMode"]
 
 
 class SlidingMode:
-    """Sliding-mode control with a boundary layer on the command rate.
-
-    Parameters
-    ----------
-    lam : float
-        Slope of the sliding surface (1/s), ``> 0``.
-    eta : float
-        Largest command rate (command units per second), ``> 0``.
-    phi : float
-        Boundary-layer width of ``s`` (error units per second), ``> 0``.
-    dt : float, optional
-        Default sample time (s).
-    u_min, u_max : float
-        Command limits; the command stops at a limit (no windup).
-    u0 : float
-        Command at rest.
-    de_tau : float
-        Error-rate filter time constant (s); 0 = raw differences.
-    """
+    """Sliding-mode control with a boundary layer on the command rate: slope ``lam`` of the
+    sliding surface (1/s), largest command rate ``eta`` (per second), boundary-layer width
+    ``phi`` (error units per second), all > 0; default sample time ``dt``, command limits (no
+    windup at them), command at rest ``u0`` and error-rate filter time constant ``de_tau``."""
 
     def __init__(self, lam: float, eta: float, phi: float, *, dt: float | None = None,
                  u_min: float = -math.inf, u_max: float = math.inf, u0: float = 0.0,
@@ -79,13 +55,9 @@ class SlidingMode:
         if not (math.isfinite(target) and math.isfinite(measurement)):
             raise ValueError(f"target and measurement must be finite, got {target!r}, "
                              f"{measurement!r}")
-        h = dt if dt is not None else self.dt
-        if h is None or not (math.isfinite(h) and h > 0):
-            raise ValueError(f"SlidingMode needs a positive dt (argument or dt=...), got {h!r}")
+        h = sample_time(dt, self.dt, "SlidingMode")
         e = target - measurement
-        raw = 0.0 if self._e1 is None else (e - self._e1) / h
-        a = 1.0 if self.de_tau == 0.0 else h / (self.de_tau + h)    # first-order filter
-        self._de += a * (raw - self._de)
+        self._de = error_rate(e, self._e1, self._de, h, self.de_tau)
         self._e1 = e
         self.s = self._de + self.lam * e
         sat = max(-1.0, min(1.0, self.s / self.phi))

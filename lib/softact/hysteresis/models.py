@@ -1,12 +1,9 @@
-"""Model dataclasses and their one versioned JSON format.
+"""Model dataclasses and their one versioned JSON format. Hysteresis models work in normalised
+units (seed 000 Eq. 2) and carry the :class:`Scaling` to and from physical ones.
 
-Hysteresis models work in normalised units (seed 000 Eq. 2); each carries the min-max
-:class:`Scaling` that maps physical input and output (bar, mm, ...) to and from [0, 1]. A
-:class:`Scaling` is the one normalisation range of the workbook: given (a published model's) or
-measured from data (:meth:`Scaling.from_data`, optionally from zero).
-
-Every model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
-``kind`` and the kind's fields; :func:`save_model` writes and :func:`load_model` reads every kind:
+A model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA_VERSION`), a
+``kind`` and the kind's fields (a scaling under ``x_min, x_max, y_min, y_max``);
+:func:`save_model` writes and :func:`load_model` reads every kind:
 
 =============  ===============================================================================
 ``poly``       :class:`PolyModel`, e.g. seed 000's P(H)
@@ -17,10 +14,6 @@ Every model file is one JSON object with ``schema_version`` (:data:`MODEL_SCHEMA
 ``sbpsa``      :class:`SBPSAModel`: a workspace and a PC-PI model (seed 001 Fig. 2)
 =============  ===============================================================================
 
-A scaling is always saved under the keys ``x_min, x_max, y_min, y_max``.
-
-Examples
---------
 >>> import tempfile, pathlib
 >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], d=[0.0], v=[0.1],
 ...              scaling=Scaling(0.0, 0.2, 3.3, 25.7))
@@ -58,8 +51,6 @@ MODEL_SCHEMA_VERSION = 1
 class Scaling:
     """Min-max normalisation of input ``x`` and output ``y`` (seed 000 Eq. 2).
 
-    Examples
-    --------
     >>> s = Scaling(0.0, 0.2, 3.3, 25.7)
     >>> float(s.x_to_n(0.1)), float(s.y_from_n(1.0))
     (0.5, 25.7)
@@ -89,8 +80,7 @@ class Scaling:
     @classmethod
     def from_data(cls, x, y, *, from_zero: bool = False) -> "Scaling":
         """The ranges of measured input and output arrays: min to max, or 0 to max with
-        ``from_zero`` (gauge pressures and effective pressures that start at 0, so that 0 maps
-        to 0).
+        ``from_zero`` (gauge and effective pressures, so that 0 maps to 0).
 
         >>> Scaling.from_data([0.1, 0.3], [2.0, 5.0]).x_min
         0.1
@@ -137,8 +127,6 @@ def _eq_arrays(a, b, names) -> bool:
 class PolyModel:
     """A polynomial ``y = sum_n coef[n] x^n`` (coefficients ascending), e.g. seed 000 P(H).
 
-    Examples
-    --------
     >>> p = PolyModel([1.0, 2.0], input_name="h", output_name="p", input_unit="mm",
     ...               output_unit="bar")
     >>> float(p(3.0)), p.degree
@@ -176,21 +164,9 @@ class PolyModel:
 class MPIModel:
     """Modified Prandtl-Ishlinskii model (seed 000 Eq. 3) in normalised units plus its scaling.
 
-    With no dead-zone operators (``d`` and ``v`` empty) it is a plain PI model.
+    Play thresholds ``r`` (ascending, >= 0) and weights ``w``, dead-zone thresholds ``d``
+    (ascending) and weights ``v`` (empty: a PI model); ``provenance`` says where it came from.
 
-    Attributes
-    ----------
-    r, w : ndarray
-        Play thresholds (ascending, >= 0) and weights.
-    d, v : ndarray
-        Dead-zone thresholds (ascending) and weights.
-    scaling : Scaling
-        Physical input and output ranges.
-    provenance : dict
-        Where the model came from (paper table, data file hash, fit configuration).
-
-    Examples
-    --------
     >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
     >>> h, state = m.predict([0.0, 0.2, 0.0])
     >>> h.round(3).tolist(), m.n_p, m.n_d
@@ -238,20 +214,13 @@ class MPIModel:
                method: str = "exact", x_prev=None, count_roots: bool = False
                ) -> InverseResult:
         """Stateful inverse in physical units: the input sequence that drives the model along
-        ``y_target`` from ``state``.
+        ``y_target`` from ``state``, over the model's input range.
 
-        ``method="exact"`` (:func:`softact.hysteresis.inverses.mpi_inverse_exact`) finds every root of each
-        target exactly and keeps the commands continuous (the root nearest the previous command
-        on the branch the target travels); ``x_prev`` is that previous command (physical;
-        default implied by ``state``) and ``count_roots`` also counts every root.
-        ``method="bisection"`` is seed 000's stateful bisection (Eq. 6-8,
-        :func:`softact.hysteresis.inverses.mpi_inverse`) with tolerance ``eps`` in output units
-        (converted with the output range) and at most ``max_iter`` iterations, both required
-        (seed 000's 0.05 mm and 64: :data:`softact.protocols.seed000.SETUP`). Both search the
-        model's input range; the returned ``x`` and ``y`` are physical.
+        ``method="exact"``: :func:`~softact.hysteresis.inverses.mpi_inverse_exact` (``x_prev``,
+        the previous command, physical; ``count_roots``). ``method="bisection"``: seed 000's
+        :func:`~softact.hysteresis.inverses.mpi_inverse`, tolerance ``eps`` in output units and
+        ``max_iter`` both required (seed 000's: :data:`softact.protocols.seed000.SETUP`).
 
-        Examples
-        --------
         >>> m = MPIModel(r=[0.0, 0.5], w=[1.0, 0.5], scaling=Scaling(0.0, 0.2, 0.0, 10.0))
         >>> res = m.invert([5.0, 2.0])
         >>> h, _ = m.predict(res.x)
@@ -266,14 +235,14 @@ class MPIModel:
         target_n = sc.y_to_n(y_target)
         if method == "exact":
             res = mpi_inverse_exact(target_n, self.r, self.w, self.d, self.v, state,
-                                        None if x_prev is None else float(sc.x_to_n(x_prev)),
-                                        count_roots=count_roots)
+                                    None if x_prev is None else float(sc.x_to_n(x_prev)),
+                                    count_roots=count_roots)
         elif method == "bisection":
             if eps is None or max_iter is None:
                 raise ValueError("method 'bisection': give its tolerance eps (output units) and "
                                  "max_iter")
             res = mpi_inverse(target_n, self.r, self.w, self.d, self.v, state,
-                                  eps=eps / sc.y_span, max_iter=max_iter)
+                              eps=eps / sc.y_span, max_iter=max_iter)
         else:
             raise ValueError(f"method: expected 'exact' or 'bisection', got {method!r}")
         return dataclasses.replace(res, x=sc.x_from_n(res.x), y=sc.y_from_n(res.y))
@@ -288,17 +257,16 @@ class MPIModel:
         """
         sc = self.scaling
         x = mpi_roots(float(sc.y_to_n(y_target)), self.r, self.w, self.d, self.v, state,
-                          None if x_prev is None else float(sc.x_to_n(x_prev)))
+                      None if x_prev is None else float(sc.x_to_n(x_prev)))
         return sc.x_from_n(x)
 
     def invertibility(self, eps: float, max_iter: int, **kwargs: Any) -> InvertibilityReport:
         """:func:`softact.hysteresis.invertibility.invertibility` with the bisection's tolerance
-        ``eps`` in output units and its cap ``max_iter``; the report carries the scaling, so its
-        summary can print physical values."""
+        ``eps`` in output units; the report carries the scaling for physical values."""
         sc = self.scaling
         return invertibility(self.r, self.w, self.d, self.v, tol=eps / sc.y_span,
-                             max_iter=max_iter,
-                                 scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max), **kwargs)
+                             max_iter=max_iter, scaling=(sc.x_min, sc.x_max, sc.y_min, sc.y_max),
+                             **kwargs)
 
     def __eq__(self, other: object) -> bool:
         return (type(other) is type(self) and _eq_arrays(self, other, "rwdv")
@@ -321,16 +289,9 @@ class PIModel(MPIModel):
 class PCPIModel:
     """Polynomial-corrected PI model (Eq. 8-9) from valve pressure to effective pressure.
 
-    Attributes
-    ----------
-    pi : PIModel
-        Play thresholds and weights in normalised units, and the scaling: input = pressure
-        (bar), output = effective pressure (bar), both from 0 (so that 0 maps to 0).
-    q : ndarray
-        Polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
+    ``pi`` holds the normalised plays and the scaling (pressure and effective pressure in bar,
+    both from 0); ``q`` the polynomial weights ``omega_1 .. omega_Np`` on the normalised input.
 
-    Examples
-    --------
     >>> m = PCPIModel(PIModel(r=[0.0, 0.2], w=[0.8, 0.2], scaling=Scaling(0.0, 0.4, 0.0, 0.4)),
     ...               q=[0.0, 0.1])
     >>> mu, s = m.predict([0.0, 0.4, 0.2])
@@ -347,11 +308,7 @@ class PCPIModel:
     def __post_init__(self) -> None:
         if not isinstance(self.pi, PIModel):
             raise ValueError(f"PCPIModel.pi: expected a PIModel, got {type(self.pi).__name__}")
-        q = np.asarray(self.q, dtype=float).reshape(-1)
-        if not np.isfinite(q).all():
-            raise ValueError("PCPIModel.q: non-finite weight")
-        q.setflags(write=False)
-        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "q", _array(self.q, "PCPIModel.q"))
 
     @property
     def scaling(self) -> Scaling:
@@ -375,13 +332,12 @@ class PCPIModel:
     def invert(self, mu_bar, state=None, tol: float = 1e-9, max_iter: int = 100
                ) -> PCPIInverse:
         """Eq. 10 feedback inverse in physical units: the pressures (``x``, bar) that drive the
-        model along ``mu_bar`` from ``state``, with per-sample convergence flags; ``residual``
-        is in bar of effective pressure."""
+        model along ``mu_bar`` from ``state``; ``residual`` in bar of effective pressure."""
         sc = self.scaling
         res = pcpi_inverse(sc.y_to_n(mu_bar), self.pi.r, self.pi.w, self.q, state, tol=tol,
-                               max_iter=max_iter)
+                           max_iter=max_iter)
         return PCPIInverse(sc.x_from_n(res.x), res.iterations, res.converged,
-                               res.residual * sc.y_span, res.state)
+                           res.residual * sc.y_span, res.state)
 
     def loop_gain(self, p_bar) -> np.ndarray:
         """Small-gain ratio ``|Q'(p)| / beta_1`` of the Eq. 10 loop right after a reversal (only
@@ -394,19 +350,11 @@ class PCPIModel:
 
 @dataclass(frozen=True, eq=False)
 class SBPSAModel:
-    """Everything the compensator needs: workspace polynomials (Eq. 2) and hysteresis (Eq. 8).
-
-    Attributes
-    ----------
-    workspace : Workspace
-    hysteresis : PCPIModel
-    provenance : dict
-    """
+    """Everything the compensator needs: workspace polynomials (Eq. 2) and hysteresis (Eq. 8)."""
 
     workspace: Workspace
     hysteresis: PCPIModel
     provenance: dict = field(default_factory=dict)
-
 
 
 #: kind -> the model class it loads as
@@ -523,9 +471,6 @@ def model_from_dict(doc: dict, where: str = "model", *, nested: bool = False):
 
 
 def load_model(path: str | Path):
-    """Read a model of any kind written by :func:`save_model`.
-
-    Raises :class:`~softact.errors.DataError` (a ``ValueError``) naming file and field, and
-    :class:`~softact.errors.MissingFileError` for a missing file.
-    """
+    """Read a model of any kind written by :func:`save_model`; a
+    :class:`~softact.errors.DataError` names file and field."""
     return model_from_dict(read_json(path, "model file"), str(path))

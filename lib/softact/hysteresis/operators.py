@@ -1,11 +1,9 @@
 """Rate-independent hysteresis operators: play, dead-zone, PI, MPI and polynomial-corrected PI.
 
-Everything here works on normalised, float64 arrays and is pure: operator state goes in as an
-argument and the final state comes out, nothing is kept between calls. The loops run in private
-numba kernels; the public wrappers validate their inputs and raise ``ValueError`` naming the
-argument and the offending index. The inverses are in :mod:`softact.hysteresis.inverses` and the
-invertibility report in :mod:`softact.hysteresis.invertibility`; their loops run in the kernels
-here.
+Pure functions on normalised float64 arrays: the operator state goes in as an argument and the
+final state comes out. The loops run in private numba kernels (also those of
+:mod:`~softact.hysteresis.inverses` and :mod:`~softact.hysteresis.invertibility`); the public
+wrappers validate their inputs and raise ``ValueError`` naming the argument and the index.
 
 Definitions (seed 000 Eq. 3-4, seed 001 Eq. 4-5)
 -------------------------------------------------
@@ -17,13 +15,6 @@ dead-zone   one-sided, after Xie et al. (2018): ``S_d(z) = max(z - d, 0)`` for `
 PI          ``z = sum_i w_i F_{r_i}[x]``.
 MPI         ``y = z + sum_j v_j S_{d_j}(z)`` with ``z`` the PI output.
 ==========  ========================================================================================
-
-Examples
---------
->>> import numpy as np
->>> y, s = play(np.array([0.0, 0.5, 1.0, 0.5, 0.0]), 0.2)
->>> y.round(2).tolist(), round(s, 2)
-([0.0, 0.3, 0.8, 0.7, 0.2], 0.2)
 """
 
 from __future__ import annotations
@@ -36,8 +27,8 @@ __all__ = ["play", "play_bank", "dead_zone", "dead_zone_slope", "pi", "mpi", "mp
 
 # ----------------------------------------------------------------------------- validation
 def _frozen(arr: np.ndarray) -> np.ndarray:
-    """A read-only view: the kernels see one array type whether the caller's array is a model's
-    (read-only) or its own, so numba compiles each kernel once, not once per mix of the two."""
+    """A read-only view: the kernels see one array type (a model's arrays are read-only), so
+    numba compiles each kernel once, not once per mix."""
     view = arr.view()
     view.flags.writeable = False
     return view
@@ -282,10 +273,8 @@ def _runs(bp: np.ndarray, fb: np.ndarray, a_lo: float, a_hi: float):
 
 @njit(cache=True)
 def _ordered(s, r):
-    """``|s_{i+1} - s_i| <= r_{i+1} - r_i`` for all i: then the plays start to move in index
-    order on both sides (``s_i + r_i`` ascending, ``s_i - r_i`` descending). The demagnetised
-    state has the property and every play update keeps it, so it holds for every state the
-    model reaches."""
+    """``|s_{i+1} - s_i| <= r_{i+1} - r_i`` for all i (so in every state the model reaches): the
+    plays then start to move in index order on both sides."""
     for i in range(1, r.shape[0]):
         if abs(s[i] - s[i - 1]) > r[i] - r[i - 1] + 1e-12:
             return False
@@ -314,26 +303,16 @@ def _walk(mode, direction, x0, z0, s, r, w, order, end, zl, zh, nz, t, bp, fb, a
           best, out_x, out_y):
     """Walk one side of y(x) = F(z(x)) from x0 to ``end`` piece by piece; ``(value, pieces)``.
 
-    On each piece z is linear in x with slope ``g``, the total weight of the plays that move:
-    walking in ``direction`` (+1 up, -1 down), play ``order[idx]`` is the next to start moving,
-    at ``s_i + direction * r_i``, and the piece ends there (or at ``end``). What is done on a
-    piece depends on ``mode``: one walk for every caller, with the per-piece work inline (a
-    helper called on every piece costs numba's reference counting of its arrays 2-3x the time
-    of the whole inverse).
+    On each piece z is linear in x with slope ``g``, the weight of the plays that move; walking
+    in ``direction`` (+1 up, -1 down), play ``order[idx]`` starts to move next, at
+    ``s_i + direction * r_i``. The per-piece work is inline: a helper called on every piece
+    costs numba's reference counting 2-3x the time of the whole inverse.
 
-    ``FIRST_ROOT``
-        Return the first input whose z lies in one of the root levels ``zl[:nz]``-``zh[:nz]``
-        (ascending closed intervals of :func:`_z_roots`), or ``nan``.
-    ``EVERY_ROOT``
-        Store every such input met (excluding x0) in ``out_x``; return their count.
-    ``NEAREST``
-        Update ``best = [err, dist, x]`` with the input whose output is nearest ``t``: the
-        pieces' ends and the dead-zone map's turning points ``bp[folds]`` are the only
-        candidates; return ``nan``.
-    ``VERTICES``
-        Store the vertices (x, y) in ``out_x``, ``out_y`` in walk order, x0 first: the pieces'
-        ends and where z crosses a turning point ``bp[folds]``, so that y is monotone between
-        consecutive vertices; return their count.
+    ``FIRST_ROOT``: the first input whose z lies in a root level ``zl[:nz]``-``zh[:nz]``
+    (:func:`_z_roots`), or nan. ``EVERY_ROOT``: every such input after x0 into ``out_x``, their
+    count. ``NEAREST``: update ``best = [err, dist, x]`` with the input whose output is nearest
+    ``t`` (pieces' ends and turning points ``bp[folds]``), nan. ``VERTICES``: the vertices
+    (x, y) into ``out_x``, ``out_y``, x0 first, y monotone between them; their count.
     """
     m = r.shape[0]
     x, z, g = x0, z0, 0.0
@@ -438,25 +417,22 @@ def _exact_inverse(targets, r, w, bp, fb, a_lo, a_hi, runs0, runs1, runs_sign, f
             if zl[q] <= z0 <= zh[q]:
                 at_x0 = True
         x, p, pref = x0, 0, 1.0
-        if not at_x0:
+        if not at_x0:              # the side the target travels first, then the other one
             pref = 1.0 if t > _dz_map(z0, bp, fb, a_lo, a_hi) else -1.0
-            x, p = _walk(FIRST_ROOT, pref, x0, z0, s, r, w, up if pref > 0 else down,
-                         hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best,
-                         roots, roots)
-            if np.isnan(x):
-                x, p2 = _walk(FIRST_ROOT, -pref, x0, z0, s, r, w, down if pref > 0 else up,
-                              lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds,
-                              best, roots, roots)
-                p += p2
+            for side in (pref, -pref):
+                x, p_side = _walk(FIRST_ROOT, side, x0, z0, s, r, w, up if side > 0 else down,
+                                  hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi,
+                                  folds, best, roots, roots)
+                p += p_side
+                if not np.isnan(x):
+                    break
         reach[k] = not np.isnan(x)
         if not reach[k]:
             best[0], best[1], best[2] = abs(_dz_map(z0, bp, fb, a_lo, a_hi) - t), 0.0, x0
-            _walk(NEAREST, pref, x0, z0, s, r, w, up if pref > 0 else down,
-                  hi if pref > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
-                  roots)
-            _walk(NEAREST, -pref, x0, z0, s, r, w, down if pref > 0 else up,
-                  lo if pref > 0 else hi, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best, roots,
-                  roots)
+            for side in (pref, -pref):
+                _walk(NEAREST, side, x0, z0, s, r, w, up if side > 0 else down,
+                      hi if side > 0 else lo, zl, zh, nz, t, bp, fb, a_lo, a_hi, folds, best,
+                      roots, roots)
             x = best[2]
             reach[k] = best[0] <= 1e-12        # met to rounding at an end of the range
         if count_roots:
@@ -554,24 +530,10 @@ def _pcpi_inverse(target, r, w, q, r_inv, w_inv, s, tol, max_iter):
 def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
     """One play (backlash) operator over a series (seed 000 Eq. 4).
 
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Input series.
-    r : float
-        Threshold (half the backlash width), ``r >= 0``; ``r = 0`` gives the identity.
-    y0 : float
-        Output before the first sample (the operator's initial state).
+    ``r >= 0`` is the threshold (half the backlash width), ``y0`` the output before the first
+    sample. Returns the output series and the state after the last sample (the ``y0`` that
+    continues the series).
 
-    Returns
-    -------
-    y : ndarray, shape (n,)
-        Operator output; always within ``[x - r, x + r]``.
-    y_final : float
-        State after the last sample, to pass as ``y0`` to continue the series.
-
-    Examples
-    --------
     >>> y, s = play([0.0, 1.0, 0.0], 0.25)
     >>> y.tolist(), s
     ([0.0, 0.75, 0.25], 0.25)
@@ -581,26 +543,12 @@ def play(x, r: float, y0: float = 0.0) -> tuple[np.ndarray, float]:
 
 
 def play_bank(x, r, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """A bank of play operators with thresholds ``r`` over one input series.
+    """A bank of play operators with thresholds ``r`` (>= 0, ascending) over one input series.
 
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Input series.
-    r : array_like, shape (m,)
-        Thresholds, non-negative and sorted ascending.
-    state : array_like, shape (m,), optional
-        Initial outputs of the operators (default zeros: the demagnetised state for inputs >= 0).
+    ``state`` holds the operators' initial outputs (default zeros: demagnetised). Returns
+    ``out`` of shape ``(n, m)``, ``out[k, i]`` operator ``i`` after sample ``k``, and the final
+    outputs.
 
-    Returns
-    -------
-    out : ndarray, shape (n, m)
-        ``out[k, i]`` is operator ``i`` after sample ``k``.
-    state : ndarray, shape (m,)
-        Final outputs, to continue the series.
-
-    Examples
-    --------
     >>> out, s = play_bank([0.4, 0.0], [0.0, 0.1, 0.3])
     >>> out.round(2).tolist()
     [[0.4, 0.3, 0.1], [0.0, 0.1, 0.1]]
@@ -611,23 +559,10 @@ def play_bank(x, r, state=None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dead_zone(z, d) -> np.ndarray:
-    """One-sided dead-zone operators ``S_d(z)`` (seed 000 Eq. 3; Xie et al. 2018).
+    """One-sided dead-zone operators ``S_d(z)`` (seed 000 Eq. 3) for ascending thresholds ``d``,
+    shape ``(n, m)``: ``max(z - d, 0)`` for ``d > 0``, ``z`` for ``d = 0``, ``min(z - d, 0)``
+    for ``d < 0``.
 
-    ``d > 0``: ``max(z - d, 0)``; ``d = 0``: the identity ``z``; ``d < 0``: ``min(z - d, 0)``.
-
-    Parameters
-    ----------
-    z : array_like, shape (n,)
-        Input (in the MPI model: the PI output).
-    d : array_like, shape (m,)
-        Thresholds, sorted ascending (negative values allowed: mirrored operators).
-
-    Returns
-    -------
-    ndarray, shape (n, m)
-
-    Examples
-    --------
     >>> dead_zone([-0.5, 0.2, 0.8], [-0.2, 0.0, 0.5]).round(2).tolist()
     [[-0.3, -0.5, 0.0], [0.0, 0.2, 0.0], [0.0, 0.8, 0.3]]
     """
@@ -641,8 +576,6 @@ def dead_zone(z, d) -> np.ndarray:
 def dead_zone_slope(z, d) -> np.ndarray:
     """Derivative ``dS_d/dz`` (0 or 1) of each dead-zone operator; shape (n, m).
 
-    Examples
-    --------
     >>> dead_zone_slope([0.2, 0.8], [0.0, 0.5]).tolist()
     [[1.0, 0.0], [1.0, 1.0]]
     """
@@ -656,8 +589,6 @@ def pi(x, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
 
     Returns the output series and the final play states.
 
-    Examples
-    --------
     >>> z, s = pi([0.0, 1.0, 0.0], [0.0, 0.5], [1.0, 1.0])
     >>> z.tolist()
     [0.0, 1.5, 0.5]
@@ -666,29 +597,13 @@ def pi(x, r, w, state=None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mpi(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """Modified Prandtl-Ishlinskii model of seed 000 Eq. 3 over a whole input series.
+    """Modified Prandtl-Ishlinskii model of seed 000 Eq. 3 over a normalised input series.
 
-    ``y = z + sum_j v_j S_{d_j}(z)`` with ``z = sum_i w_i F_{r_i}[x]``.
+    ``y = z + sum_j v_j S_{d_j}(z)`` with ``z = sum_i w_i F_{r_i}[x]``: play thresholds ``r``
+    (>= 0, ascending) and weights ``w``, dead-zone thresholds ``d`` (ascending) and weights
+    ``v`` (omit both for a PI model), initial play outputs ``state`` (default zeros). Returns
+    the output series and the final play outputs.
 
-    Parameters
-    ----------
-    x : array_like, shape (n,)
-        Normalised input series.
-    r, w : array_like, shape (n_p,)
-        Play thresholds (>= 0, ascending) and weights.
-    d, v : array_like, shape (n_d,), optional
-        Dead-zone thresholds (ascending) and weights; omit both for a plain PI model.
-    state : array_like, shape (n_p,), optional
-        Initial play outputs (default zeros).
-
-    Returns
-    -------
-    y : ndarray, shape (n,)
-    state : ndarray, shape (n_p,)
-        Final play outputs.
-
-    Examples
-    --------
     >>> y, s = mpi([0.0, 1.0, 0.0], [0.0], [1.0], [0.0, 0.5], [0.0, 1.0])
     >>> y.tolist()
     [0.0, 1.5, 0.0]
@@ -701,8 +616,6 @@ def mpi(x, r, w, d=None, v=None, state=None) -> tuple[np.ndarray, np.ndarray]:
 def mpi_step(x_k: float, state, r, w, d=None, v=None) -> tuple[float, np.ndarray]:
     """One MPI sample: output at input ``x_k`` and the new play states; ``state`` is not modified.
 
-    Examples
-    --------
     >>> s0 = np.zeros(2)
     >>> y, s1 = mpi_step(0.6, s0, [0.0, 0.2], [0.5, 0.5])
     >>> round(y, 3), s1.tolist(), s0.tolist()
@@ -714,12 +627,9 @@ def mpi_step(x_k: float, state, r, w, d=None, v=None) -> tuple[float, np.ndarray
 
 # ------------------------------------------------------------------------- polynomial-corrected PI
 def pcpi(x, r, w, q, state=None) -> tuple[np.ndarray, np.ndarray]:
-    """Polynomial-corrected PI model of seed 001 Eq. 8-9: ``H = Hp[x] + Q(x)``.
+    """Polynomial-corrected PI model of seed 001 Eq. 8-9: ``H = Hp[x] + Q(x)``, with
+    ``Q(x) = sum_{i=1}^{N} q_i x^i`` given as ``q = [q_1, ..., q_N]``.
 
-    ``Q(x) = sum_{i=1}^{N} q_i x^i``, given as ``q = [q_1, ..., q_N]`` (no constant term).
-
-    Examples
-    --------
     >>> h, _ = pcpi([0.0, 1.0], [0.0], [1.0], [0.0, 0.5])
     >>> h.tolist()
     [0.0, 1.5]

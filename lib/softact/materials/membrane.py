@@ -1,17 +1,15 @@
 """Inflation of a thin clamped circular Yeoh membrane, without finite elements.
 
-Seed 000's ballooning actuator is a 0.5 mm TPE sheet clamped over a 20 mm orifice; its pressure
-against apex height shows a plateau near 0.08 bar (the "ballooning" snap-through). Two models:
+Seed 000's ballooning actuator, a 0.5 mm TPE sheet clamped over a 20 mm orifice, shows a
+pressure plateau near 0.08 bar (the snap-through). Two models:
 
-* :func:`cap_pressure`: the membrane as a spherical cap of apex height ``h`` over the clamp radius
-  ``a`` with a uniform equibiaxial stretch ``lam = sqrt(1 + h^2/a^2)`` (the areal stretch of the
-  cap). With this choice Laplace's law ``p = 2 T / R`` is exactly ``dE/dV`` of the cap energy, so
-  the approximation is energy consistent.
+* :func:`cap_pressure`: a spherical cap of apex height ``h`` over the clamp radius ``a`` with the
+  uniform equibiaxial stretch ``lam = sqrt(1 + h^2/a^2)`` (its areal stretch), for which
+  Laplace's law is exactly ``dE/dV`` of the cap energy;
 * :func:`solve_membrane`: the exact axisymmetric membrane equations (Adkins and Rivlin 1952; Yang
-  and Feng 1970) for an initially flat disc, integrated from the apex with RK4 in ``t = ln(rho/a)``
-  (which removes the axis singularity) and shot on the pressure until the circumferential stretch
-  is 1 at the clamp. The branch is parametrised by the apex stretch, so it passes the pressure
-  maximum and the snap-through (:func:`inflation_curve`, :func:`snap_through`).
+  and Feng 1970) for a flat disc, integrated from the apex by RK4 in ``t = ln(rho/a)`` and shot
+  on the pressure until the circumferential stretch is 1 at the clamp; parametrised by the apex
+  stretch, the branch passes the pressure maximum (:func:`inflation_curve`, :func:`snap_through`).
 
 Reference radius ``rho``, deformed radius ``r`` and height ``z``; meridional stretch ``l1``,
 circumferential ``l2 = r/rho``; meridian angle ``phi`` from the horizontal. With ``W(l1, l2)`` per
@@ -23,8 +21,6 @@ unit reference volume, sheet thickness ``H`` and pressure ``p``::
 
 Units: coefficients and pressure in MPa, lengths in mm, volume mm^3, energy N mm.
 
-Examples
---------
 >>> s = solve_membrane(1.3, [0.1], radius=10.0, thickness=0.5)
 >>> round(s.pressure * 1e3, 3), round(s.apex_height, 3)     # kPa, mm
 (13.099, 6.38)
@@ -42,33 +38,17 @@ import numpy as np
 from scipy import optimize
 from tqdm import tqdm
 
-from softact.materials.yeoh import design_matrix, yeoh_stress
+from softact.materials.yeoh import _coefficients, yeoh_stress
 
-__all__ = [
-    "cap_stretch",
-    "cap_volume",
-    "cap_pressure",
-    "sphere_pressure",
-    "sphere_limit_stretch",
-    "MembraneShape",
-    "InflationCurve",
-    "SnapThrough",
-    "solve_membrane",
-    "inflation_curve",
-    "snap_through",
-    "MembraneFit",
-    "fit_membrane",
-    "PlateauFit",
-    "calibrate_plateau",
-]
+__all__ = ["cap_pressure", "sphere_pressure", "sphere_limit_stretch", "MembraneShape",
+           "InflationCurve", "SnapThrough", "solve_membrane", "inflation_curve", "snap_through",
+           "PlateauFit", "calibrate_plateau"]
 
 _RHO0 = 1e-4  # start of the integration (fraction of the clamp radius), series start below
 
 
 def _coef3(c) -> np.ndarray:
-    c = np.asarray(c, dtype=float)
-    if c.ndim != 1 or not 1 <= c.size <= 3 or not np.all(np.isfinite(c)):
-        raise ValueError(f"Yeoh coefficients must be 1 to 3 finite numbers, got {c!r}")
+    c = _coefficients(c)
     if c[0] <= 0:
         raise ValueError(f"C10 must be > 0 for a membrane that resists stretching, "
                          f"got {float(c[0])!r}")
@@ -79,18 +59,6 @@ def _geometry(radius: float, thickness: float) -> None:
     for name, v in (("radius", radius), ("thickness", thickness)):
         if not np.isfinite(v) or v <= 0:
             raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-
-
-def cap_stretch(apex_height, radius: float = 10.0) -> np.ndarray:
-    """Areal-equivalent equibiaxial stretch of a spherical cap: ``sqrt(1 + (h/a)^2)``."""
-    h = np.asarray(apex_height, dtype=float)
-    return np.sqrt(1.0 + (h / radius) ** 2)
-
-
-def cap_volume(apex_height, radius: float = 10.0) -> np.ndarray:
-    """Volume under a spherical cap: ``pi h (3 a^2 + h^2) / 6`` (mm^3)."""
-    h = np.asarray(apex_height, dtype=float)
-    return np.pi * h * (3.0 * radius**2 + h**2) / 6.0
 
 
 def cap_pressure(apex_height, c, radius: float = 10.0, thickness: float = 0.5) -> np.ndarray:
@@ -106,16 +74,14 @@ def cap_pressure(apex_height, c, radius: float = 10.0, thickness: float = 0.5) -
     h = np.asarray(apex_height, dtype=float)
     if np.any(~np.isfinite(h)) or np.any(h < 0):
         raise ValueError("apex_height must be finite and >= 0")
-    lam = cap_stretch(h, radius)
+    lam = np.sqrt(1.0 + (h / radius) ** 2)
     p_eq = yeoh_stress(np.atleast_1d(lam), c, "equibiaxial").reshape(lam.shape)
     return 4.0 * thickness * p_eq * h / (lam * (radius**2 + h**2))
 
 
 def sphere_pressure(stretch, c, radius: float = 10.0, thickness: float = 0.5) -> np.ndarray:
-    """Inflation pressure of a thin spherical balloon: ``p = 2 H P_eq(lam) / (lam^2 R0)``.
-
-    For a neo-Hookean solid this is ``4 C10 H/R0 (1/lam - 1/lam^7)``, maximal at
-    ``lam = 7**(1/6)`` (see :func:`sphere_limit_stretch`).
+    """Inflation pressure of a thin spherical balloon, ``p = 2 H P_eq(lam) / (lam^2 R0)``;
+    neo-Hookean: ``4 C10 H/R0 (1/lam - 1/lam^7)``, maximal at ``lam = 7**(1/6)``.
 
     >>> round(float(sphere_pressure(7 ** (1 / 6), [0.5], radius=1.0, thickness=1.0)), 6)
     1.239463
@@ -180,12 +146,9 @@ def _rhs(t, y, phat, c1, c2, c3, out):
 
 @numba.njit(cache=True)
 def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
-    """RK4 from rho0 to 1, stopping early only if the state degrades (l2 <= 0.1, phi >= pi,
-    loss of W_11 > 0: far too high a pressure).
-
-    Returns (trajectory, rho_stop): trajectory rows are (t, l1, l2, phi, z, e_int, v_int);
-    only the last row unless ``store``. ``rho_stop`` is 2.0 when the clamp is reached.
-    """
+    """RK4 from rho0 to 1, stopping early if the state degrades (far too high a pressure);
+    ``(trajectory, rho_stop)``: rows ``(t, l1, l2, phi, z, e_int, v_int)`` (the last alone
+    unless ``store``), ``rho_stop`` 2.0 when the clamp is reached."""
     t0 = math.log(_RHO0)
     dt = -t0 / n_steps
     w, w1, w2, w11, w12 = _w_terms(lam0, lam0, c1, c2, c3)
@@ -315,24 +278,11 @@ class MembraneShape:
 
 def solve_membrane(apex_stretch: float, c, radius: float = 10.0, thickness: float = 0.5,
                    n_steps: int = 3000, pressure_guess: float | None = None) -> MembraneShape:
-    """Exact axisymmetric inflation of a flat clamped disc at a given apex stretch.
+    """Exact axisymmetric inflation of a flat clamped disc at a given apex stretch (> 1).
 
-    Parameters
-    ----------
-    apex_stretch : float
-        Equibiaxial stretch at the apex, > 1; it parametrises the inflation branch.
-    c : array_like
-        Yeoh coefficients (MPa), 1 to 3 of them (one = neo-Hookean).
-    radius, thickness : float
-        Clamp radius ``a`` and sheet thickness ``H`` (mm).
-    n_steps : int
-        RK4 steps in ``ln(rho/a)`` from ``1e-4`` to 0 (3000: relative errors ~1e-9).
-    pressure_guess : float, optional
-        Warm start of the shooting (MPa), e.g. the neighbour on a branch.
-
-    Returns
-    -------
-    MembraneShape
+    ``c``: 1 to 3 Yeoh coefficients (MPa; one is neo-Hookean); ``radius``, ``thickness``: clamp
+    radius and sheet thickness (mm); ``n_steps``: RK4 steps in ``ln(rho/a)`` from ``1e-4`` to 0
+    (3000: relative errors ~1e-9); ``pressure_guess``: warm start of the shooting (MPa).
     """
     _geometry(radius, thickness)
     c3 = _coef3(c)
@@ -397,13 +347,9 @@ def inflation_curve(apex_stretch, c, radius: float = 10.0, thickness: float = 0.
 
 @dataclass(frozen=True)
 class SnapThrough:
-    """Limit point of a pressure-height curve and the jump under pressure control.
-
-    ``p_limit`` at ``h_limit`` is the first pressure maximum; ``p_valley`` at ``h_valley`` the
-    following minimum; a pressure-controlled inflation jumps from ``h_limit`` to ``h_jump`` where
-    the stiffening branch regains ``p_limit``. Valley and jump are NaN when the curve is still
-    falling at its end, the jump alone when the stiffening branch stays below ``p_limit``.
-    """
+    """The first pressure maximum of a pressure-height curve, the following minimum, and where
+    a pressure-controlled inflation jumps to (where the curve regains ``p_limit``); NaN what
+    the curve does not reach."""
 
     p_limit: float
     h_limit: float
@@ -455,51 +401,6 @@ def _vertex(x: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class MembraneFit:
-    """Yeoh coefficients fitted to a pressure-height curve (:func:`fit_membrane`)."""
-
-    c: np.ndarray
-    method: str
-    rmse: float
-    max_abs_error: float
-    residuals: np.ndarray = field(repr=False)
-
-
-def fit_membrane(apex_height, pressure, terms: int = 3, radius: float = 10.0,
-                 thickness: float = 0.5) -> MembraneFit:
-    """Fit Yeoh coefficients to a pressure-height curve with the spherical-cap model.
-
-    The cap pressure (:func:`cap_pressure`) is linear in the coefficients, so this is linear
-    least squares; use :func:`calibrate_plateau` to match a snap-through with the exact model.
-
-    Parameters
-    ----------
-    apex_height, pressure : array_like
-        Heights above the flat membrane (mm) and pressures (MPa).
-    terms : {1, 2, 3}
-        Yeoh terms (1 = neo-Hookean).
-
-    >>> h = np.linspace(1, 20, 30)
-    >>> f = fit_membrane(h, cap_pressure(h, [0.05, -0.001, 5e-5]), terms=3)
-    >>> np.allclose(f.c, [0.05, -0.001, 5e-5])
-    True
-    """
-    h = np.asarray(apex_height, dtype=float)
-    p = np.asarray(pressure, dtype=float)
-    if h.shape != p.shape or h.ndim != 1 or h.size < terms:
-        raise ValueError("apex_height and pressure must be 1-D of equal length >= terms")
-    if not (np.all(np.isfinite(h)) and np.all(np.isfinite(p)) and np.all(h > 0)):
-        raise ValueError("apex_height must be finite and > 0, pressure finite")
-    _geometry(radius, thickness)
-    lam = cap_stretch(h, radius)
-    factor = 4.0 * thickness * h / (lam * (radius**2 + h**2))
-    a = design_matrix(lam, "equibiaxial", terms) * factor[:, None]
-    c, *_ = np.linalg.lstsq(a, p, rcond=None)
-    res = a @ c - p
-    return MembraneFit(c, "cap", float(np.sqrt(np.mean(res**2))), float(np.max(np.abs(res))), res)
-
-
-@dataclass(frozen=True)
 class PlateauFit:
     """Yeoh coefficients whose snap-through reproduces a pressure plateau (:func:`calibrate_plateau`)."""
 
@@ -530,24 +431,12 @@ def calibrate_plateau(p_plateau: float, h_start: float, h_end: float, radius: fl
                       n_steps: int = 1500) -> PlateauFit:
     """Three-term Yeoh solid whose pressure-controlled inflation jumps over a measured plateau.
 
-    Under pressure control an inflating membrane follows its branch up to the pressure maximum
-    ``p_limit`` at ``h_limit`` and then snaps at constant pressure to ``h_jump`` on the stiffening
-    branch: the plateau of a characterisation. The pressure scales with the coefficients while the
-    heights depend only on the ratios ``C20/C10`` and ``C30/C10``, so the ratios are solved to put
-    ``(h_limit, h_jump)`` at ``(h_start, h_end)`` and C10 then scales ``p_limit`` to
-    ``p_plateau``. The ratios start from the best point of a coarse grid (``C30/C10`` above
-    ``(C20/C10)^2 / 3`` keeps ``dW/dI1 > 0``) and are refined by least squares, with the
-    exact branch (``model="exact"``, ~20 s) or the instant spherical-cap model (``"cap"``).
-
-    Parameters
-    ----------
-    p_plateau : float
-        Plateau pressure (MPa).
-    h_start, h_end : float
-        Apex heights above the flat membrane where the plateau starts and ends (mm).
-    model : {"exact", "cap"}
-    n_points, n_steps : int
-        Branch resolution of the exact model (apex stretches, RK4 steps).
+    Under pressure control the membrane follows its branch to the pressure maximum at
+    ``h_limit``, then snaps to ``h_jump`` on the stiffening branch: the plateau (``p_plateau``
+    MPa from ``h_start`` to ``h_end`` mm). The heights depend only on ``C20/C10`` and
+    ``C30/C10``: those are solved for, from the best point of a coarse grid refined by least
+    squares, on the exact branch (``model="exact"``, ~20 s; ``n_points`` apex stretches of
+    ``n_steps`` RK4 steps) or the spherical cap (``"cap"``); C10 then scales the pressure.
     """
     if model not in ("cap", "exact"):
         raise ValueError(f"model must be 'cap' or 'exact', got {model!r}")

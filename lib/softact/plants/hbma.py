@@ -1,29 +1,13 @@
 """The actuator twin behind the virtual rig: regulator, membrane, pressure sensor and camera.
 
-The membrane's rate-independent core is an MPI model: the caller's, or by default the model file
-:data:`DEFAULT_MEMBRANE` shipped in the package (:func:`softact.paths.package_data_dir`), seed 000's
-published model (Tables II-III, saved from
-:func:`softact.paper.hbma_mpi`; a test keeps the two equal). Around it the twin adds what a real HBMA rig shows and the
-model leaves out:
+The membrane's rate-independent core is an MPI model, by default seed 000's published one
+(:data:`DEFAULT_MEMBRANE`, saved from :func:`softact.paper.hbma_mpi`). Around it the twin adds
+what a real rig shows: a regulator (SMC ITV0010) lagging, exhausting below 0.01 bar; a deadband
+at the membrane's permanent set (seed 000 III-A: about 3.3 mm); creep (why seed 000 holds each
+step 5 s); a noisy 0-10 V pressure sensor on a 16-bit input; a 30 Hz camera on its own clock
+that sees the sync LED (:class:`PositionCamera`, :class:`FrameCamera`). The lag is integrated
+exactly and the pressure is monotone between evaluation times, where the MPI core is exact.
 
-* an electro-pneumatic regulator (SMC ITV0010) as a first-order lag that exhausts to 0 bar for
-  commands below its 0.01 bar minimum;
-* the deadband: below ``p_deadband_bar`` the membrane rests at its permanent set,
-  ``h_residual_mm`` (seed 000 III-A: about 3.3 mm below 0.01 bar after loop 1), blending into
-  the MPI output over the upper half of the band so that the position stays continuous;
-* viscoelastic creep: a fraction of the position follows the static output with a time
-  constant (why seed 000 holds each step 5 s);
-* a 0-1 bar, 0-10 V pressure sensor with noise, read by the Machine Control's 16-bit input;
-* a 30 Hz camera with its own clock (offset and drift) that also sees the sync LED. What the
-  camera reports is pluggable: :class:`PositionCamera` (default: position plus noise) or
-  :class:`FrameCamera` (render a frame and measure it, e.g. with the vision package).
-
-The regulator lag is integrated exactly; between two evaluation times the pressure is
-monotone, so evaluating the rate-independent MPI core only at those times is exact too.
-
-Examples
---------
->>> import numpy as np
 >>> twin = Twin(TwinParams(sensor_noise_bar=0.0), rng=np.random.default_rng(0))
 >>> twin.command(0.1)
 >>> h = twin.advance(np.array([5.0, 10.0]))
@@ -55,65 +39,27 @@ ADC_MAX = 65535
 
 @dataclass(frozen=True)
 class TwinParams:
-    """Every parameter of the virtual HBMA, with defaults that behave like seed 000's rig.
+    """Every parameter of the virtual HBMA (units in the names), with defaults that behave like
+    seed 000's rig. Pressures beyond the model's range are clipped to it."""
 
-    Attributes
-    ----------
-    model : MPIModel or None
-        Rate-independent pressure -> position core; ``None``: the model file
-        :data:`DEFAULT_MEMBRANE` (seed 000's published model). Inputs beyond its pressure range
-        are clipped to it.
-    reg_tau_s : float
-        Regulator + tubing time constant (s).
-    reg_min_bar, reg_max_bar : float
-        Regulated range of the ITV0010 (bar); commands below the minimum exhaust to 0 bar.
-    p_deadband_bar : float
-        Deadband: below half this true pressure the membrane rests at ``h_residual_mm``; from
-        there it blends linearly into the MPI output, reached at ``p_deadband_bar``.
-    h_residual_mm : float
-        Rest position of the run-in membrane (mm).
-    creep_fraction : float
-        Share of the position that creeps (0 = none, 1 = all).
-    creep_tau_s : float
-        Creep time constant (s).
-    sensor_noise_bar, sensor_offset_bar : float
-        Gaussian noise (standard deviation) and offset of the pressure sensor (bar).
-    sensor_span_bar : float
-        Pressure giving the sensor's 10 V full-scale output (bar).
-    adc_counts_per_volt : float
-        Input counts per sensor volt (3.0 V reference behind a 0.28057 divider, 16 bits).
-    camera_rate_hz : float
-        Nominal frame rate in the camera's own clock.
-    camera_offset_s : float
-        Camera clock reading at rig time 0 (s).
-    camera_drift : float
-        Relative rate error of the camera clock: ``t_cam = offset + (1 + drift) * t_rig``.
-    camera_jitter_s : float
-        Standard deviation of frame time stamps around the true exposure (s).
-    camera_noise_mm : float
-        Position noise of :class:`PositionCamera` (standard deviation, mm).
-    camera_drop : float
-        Probability that a frame is missing from the camera log.
-    """
-
-    model: MPIModel | None = None
-    reg_tau_s: float = 0.3
-    reg_min_bar: float = 0.01
-    reg_max_bar: float = 1.0
-    p_deadband_bar: float = 0.01
-    h_residual_mm: float = 3.3
-    creep_fraction: float = 0.15
+    model: MPIModel | None = None       # pressure -> position core (None: DEFAULT_MEMBRANE)
+    reg_tau_s: float = 0.3              # regulator + tubing time constant
+    reg_min_bar: float = 0.01           # regulated range of the ITV0010; commands below the
+    reg_max_bar: float = 1.0            # minimum exhaust to 0 bar
+    p_deadband_bar: float = 0.01        # at rest below half of it, the MPI output from it on
+    h_residual_mm: float = 3.3          # rest position of the run-in membrane
+    creep_fraction: float = 0.15        # share of the position that creeps
     creep_tau_s: float = 1.5
-    sensor_noise_bar: float = 4e-4
+    sensor_noise_bar: float = 4e-4      # standard deviation
     sensor_offset_bar: float = 0.0
-    sensor_span_bar: float = 1.0
-    adc_counts_per_volt: float = 6129.0
-    camera_rate_hz: float = 30.0
-    camera_offset_s: float = 12.5
+    sensor_span_bar: float = 1.0        # pressure at the sensor's 10 V
+    adc_counts_per_volt: float = 6129.0  # 3.0 V reference behind a 0.28057 divider, 16 bits
+    camera_rate_hz: float = 30.0        # in the camera's own clock,
+    camera_offset_s: float = 12.5       # t_cam = offset + (1 + drift) t_rig
     camera_drift: float = 2e-4
-    camera_jitter_s: float = 1e-3
-    camera_noise_mm: float = 0.08
-    camera_drop: float = 0.0
+    camera_jitter_s: float = 1e-3       # of the frame stamps
+    camera_noise_mm: float = 0.08       # of PositionCamera
+    camera_drop: float = 0.0            # probability that a frame is missing from the log
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -122,24 +68,20 @@ class TwinParams:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"TwinParams.{f.name}: expected a finite number, got {value!r}")
-        positive = ("reg_tau_s", "creep_tau_s", "sensor_span_bar", "adc_counts_per_volt",
-                    "camera_rate_hz")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"TwinParams.{name}: expected > 0, got {getattr(self, name)}")
-        for name in ("creep_fraction", "camera_drop"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"TwinParams.{name}: expected in [0, 1], got {getattr(self, name)}")
-        for name in ("sensor_noise_bar", "camera_jitter_s", "camera_noise_mm", "reg_min_bar",
-                     "p_deadband_bar"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"TwinParams.{name}: expected >= 0, got {getattr(self, name)}")
+        for want, ok, names in (
+                ("> 0", lambda v: v > 0, ("reg_tau_s", "creep_tau_s", "sensor_span_bar",
+                                          "adc_counts_per_volt", "camera_rate_hz")),
+                ("in [0, 1]", lambda v: 0 <= v <= 1, ("creep_fraction", "camera_drop")),
+                (">= 0", lambda v: v >= 0, ("sensor_noise_bar", "camera_jitter_s",
+                                            "camera_noise_mm", "reg_min_bar", "p_deadband_bar"))):
+            for name in names:
+                if not ok(getattr(self, name)):
+                    raise ValueError(f"TwinParams.{name}: expected {want}, got {getattr(self, name)}")
         if not abs(self.camera_drift) < 0.01:
             raise ValueError(f"TwinParams.camera_drift: expected |drift| < 0.01, got {self.camera_drift}")
 
     def resolved_model(self) -> MPIModel:
-        """The MPI core: ``model``, or the membrane model file :data:`DEFAULT_MEMBRANE` the
-        package ships."""
+        """The MPI core: ``model``, or the package's :data:`DEFAULT_MEMBRANE`."""
         if self.model is not None:
             return self.model
         return load_model(paths.package_data_dir() / DEFAULT_MEMBRANE)
@@ -154,8 +96,6 @@ class TwinParams:
 def adc_counts(p_bar, params: TwinParams) -> np.ndarray:
     """Sensor output in input counts for pressures ``p_bar`` (rounded, clipped to 16 bits).
 
-    Examples
-    --------
     >>> adc_counts([0.0, 0.1, 1.0, 2.0], TwinParams()).tolist()
     [0, 6129, 61290, 65535]
     """
@@ -164,19 +104,9 @@ def adc_counts(p_bar, params: TwinParams) -> np.ndarray:
 
 
 class Twin:
-    """Regulator, membrane and pressure sensor of one virtual HBMA, advanced in time.
-
-    Parameters
-    ----------
-    params : TwinParams, optional
-    rng : numpy.random.Generator
-        Source of the sensor noise.
-
-    Attributes
-    ----------
-    t_s, p_bar, h_mm : float
-        Current time (s), true pressure (bar) and apex position (mm).
-    """
+    """Regulator, membrane and pressure sensor of one virtual HBMA, advanced in time; ``rng``
+    draws the sensor noise. ``t_s``, ``p_bar``, ``h_mm``: current time (s), true pressure (bar)
+    and apex position (mm)."""
 
     def __init__(self, params: TwinParams | None = None, *, rng: np.random.Generator):
         self.params = params if params is not None else TwinParams()
@@ -260,8 +190,6 @@ class CameraSensor(Protocol):
 class PositionCamera:
     """Fast camera model: the true apex position plus Gaussian noise; the LED as it is.
 
-    Examples
-    --------
     >>> cam = PositionCamera(noise_mm=0.0)
     >>> h, led = cam.observe(np.zeros(2), np.array([3.3, 4.0]), np.array([0, 1]),
     ...                      np.random.default_rng(0))
@@ -282,18 +210,9 @@ class PositionCamera:
 class FrameCamera:
     """Rendered-frame camera: ``render`` a frame per exposure, then ``measure`` it.
 
-    Parameters
-    ----------
-    render : callable
-        ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` (the vision package's
-        ``render_frame`` signature).
-    measure : callable
-        ``measure(image) -> (h_mm, led_on)``: the apex tracker and LED detector under test.
-    scene, camera : optional
-        Passed through to ``render``.
+    ``render(h_mm, led_on, scene, camera, rng) -> uint8 image`` has the vision package's
+    ``render_frame`` signature; ``measure(image) -> (h_mm, led_on)`` is the tracker under test.
 
-    Examples
-    --------
     >>> cam = FrameCamera(lambda h, on, s, c, rng: np.full((2, 2), 10 * h + on, np.uint8),
     ...                   lambda img: (img[0, 0] // 10, img[0, 0] % 10))
     >>> cam.observe(np.zeros(2), np.array([3.0, 4.0]), np.array([0, 1]),
@@ -320,8 +239,6 @@ class CameraStream:
     ``offset + (k + phase) / rate`` by the camera's clock (plus jitter); the phase is random
     unless given.
 
-    Examples
-    --------
     >>> cs = CameraStream(TwinParams(camera_rate_hz=10.0, camera_drift=0.0, camera_jitter_s=0.0),
     ...                   rng=np.random.default_rng(0), phase=0.0)
     >>> cs.exposures_until(0.35).round(2).tolist()
