@@ -242,32 +242,37 @@ def _twin_truth(run, twin_log):
     return lambda t: np.interp(t, clock.to_rig(cam["t_cam_s"].to_numpy()), cam["h_mm"])
 
 
-def _steady(folder, twin_log) -> tuple[np.ndarray, float]:
-    """Over the last 2 s of each 4 s step: the mean true position per step, and the median of
-    (position fed back to the controller - true position) at its samples (its bias: the camera
-    noise of single frames averages out, a frame's latency on a creeping height barely counts)."""
+def _steady(folder, twin_log) -> tuple[np.ndarray, float, float]:
+    """Over the last 2 s of each 4 s step: the mean true position per step; the median of
+    (camera position, synced to the rig by the LED as the run does, - true position), the
+    camera's bias (single frames' noise averages out, and the sync takes out the camera's
+    latency, which the machine's load sets); and how far the farthest position fed back to the
+    controller lies from every frame the camera measured (the controller got the camera's)."""
     run = load_run(folder)
     truth = _twin_truth(run, twin_log)
     merged = run.merged
     late = (merged["t_s"] - merged.groupby("step")["t_s"].transform("first") > SETTLE_S).to_numpy()
-    heights = pd.Series(truth(merged["t_s"])[late]).groupby(merged["step"].to_numpy()[late]).mean()
+    t, seen = merged["t_s"].to_numpy()[late], merged["h_mm"].to_numpy()[late]
+    heights = pd.Series(truth(t)).groupby(merged["step"].to_numpy()[late]).mean()
+    measured = np.isfinite(seen)
     cmd = pd.read_csv(folder / "commands.csv")
-    rig_t = run.pressure.set_index("seq")["t_s"].reindex(cmd["seq"]).to_numpy()
     late_cmd = (cmd["t_s"] - cmd.groupby("step")["t_s"].transform("first") > SETTLE_S).to_numpy()
-    fed_err = (cmd["h_feedback_mm"].to_numpy() - truth(rig_t))[late_cmd]
-    return heights.to_numpy(), float(np.median(fed_err))
+    fed = cmd["h_feedback_mm"].to_numpy()[late_cmd]
+    frames = run.camera["h_mm"].to_numpy(float)
+    off_frames = np.abs(fed[:, None] - frames[None, :]).min(axis=1).max()
+    return heights.to_numpy(), float(np.median(seen[measured] - truth(t[measured]))), float(off_frames)
 
 
 def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     """``run-controller --controller mpi+pid`` on the pty virtual rig, fed back by the live
     camera (frames rendered from the twin as requested, streamed as MJPEG, tracked live), and
-    the same run fed back by the twin's own position camera, side by side (the machine's load
-    alike for both). Both sync by the LED; measured by the twin's own camera (which the simulator
-    logs in the live run too), the positions fed back in each step's steady part are the true ones
-    (their median difference within 0.05 mm: a live camera 0.1 mm or 2 % off is not), and both
-    loops follow the steps up and down. Where each loop settles within a step depends on how
-    often its camera delivered, which is the machine's (two runs with the cores shared eight
-    ways settled 0.11 mm apart), so the two runs' heights are not compared."""
+    the same run fed back by the twin's own position camera, side by side. Both sync by the LED;
+    measured by the twin's own camera (which the simulator logs in the live run too), the
+    positions each camera saw in each step's steady part are the true ones (their median
+    difference within 0.05 mm: a live camera 0.1 mm or 2 % off is not), every position fed
+    back is one the camera measured, and both loops follow the steps up and down. How stale a
+    fed-back frame is, and so where each loop settles within a step, is the machine's (its
+    frame rate and latency under load), so neither is compared."""
     (tmp_path / "traj.csv").write_text("h_target_mm,dwell_s\n" +
                                        "".join(f"{h},{DWELL_S}\n" for h in TRAJ))
     save_model(paper.hbma_mpi(), tmp_path / "mpi.json")
@@ -304,12 +309,14 @@ def test_closed_loop_through_the_live_camera_on_the_pty_rig(tmp_path):
     # the frame rate is the machine's (30 on an idle one, 9 with the cores shared five ways);
     # frames through the whole run show in the sync on all six blinks and the fed-back positions
     assert stats["rows_not_measured"] == 0 and stats["fps_measured"] > 0
-    live_h, live_fed = _steady(folder, live_dir / "twin.csv")
-    pos_h, pos_fed = _steady(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0", pos_dir / "twin.csv")
+    live_h, live_err, live_off = _steady(folder, live_dir / "twin.csv")
+    pos_h, pos_err, pos_off = _steady(pos_dir / "runs" / "traj" / "mpi_pid" / "trial_0",
+                                      pos_dir / "twin.csv")
     print(f"steady heights by the twin's camera: fed back live {np.round(live_h, 3)} mm, by the "
-          f"twin's camera {np.round(pos_h, 3)} mm (targets {TRAJ}); fed back - true: live "
-          f"{live_fed:+.4f} mm, twin's camera {pos_fed:+.4f} mm")
-    assert abs(live_fed) <= 0.05 and abs(pos_fed) <= 0.05, (live_fed, pos_fed)
+          f"twin's camera {np.round(pos_h, 3)} mm (targets {TRAJ}); camera - true: live "
+          f"{live_err:+.4f} mm, twin's camera {pos_err:+.4f} mm")
+    assert abs(live_err) <= 0.05 and abs(pos_err) <= 0.05, (live_err, pos_err)
+    assert live_off <= 6e-4 and pos_off <= 6e-4, (live_off, pos_off)  # camera.csv: 3 decimals
     for h in (live_h, pos_h):     # TRAJ rises, then falls
         assert h[0] < h[1] > h[2], h
 
