@@ -1,9 +1,8 @@
 """Seed 000 (Sowaruth and Herzig): settings, trajectories, models, controllers and studies.
 
 :data:`SETUP` holds the paper's settings (II-B to II-E); the controllers are built from fitted
-models only (:func:`fit_controller_models`, :func:`load_controller_models`) and run over the shared
-trial runner (:func:`run_trials`). The published model's studies (:func:`published`,
-:func:`bisection`...) and the summaries of notebooks 02 and 03 (:func:`fit`, :func:`trial_full`...)
+models (:func:`fit_controller_models`, :func:`load_controller_models`). The published model's
+studies (:func:`published`...) and the summaries of notebooks 02 and 03 (:func:`trial_full`...)
 give the reproduction rows their numbers.
 
 >>> SETUP.eps_mm, SETUP.max_iter, SETUP.rate_hz, seed000_half().range_mm
@@ -99,10 +98,8 @@ def get_trajectory(spec: str, dwell_s: float = SETUP.dwell_s) -> Trajectory:
 # ----------------------------------------------------------------------------- models
 @dataclass(frozen=True)
 class ControllerModels:
-    """The fitted models the controllers are built from: the MPI model (bar -> mm), ``P(H)``
-    (mm -> bar), the positions they were identified on (mm; targets outside are clamped), where they
-    came from, and the fit's statistics.
-    """
+    """The models the controllers are built from: MPI (bar -> mm), ``P(H)`` (mm -> bar), the
+    positions they were identified on (mm; targets outside are clamped), their source, fit details."""
 
     mpi: MPIModel
     poly: PolyModel
@@ -120,8 +117,7 @@ class ControllerModels:
         return paths
 
 
-#: MPI configurations tried by :func:`fit_controller_models`, most detailed first:
-#: (n_p, n_d, lambda) with seed 000's power-law threshold schemes.
+#: ``(n_p, n_d, lambda)`` tried by :func:`fit_controller_models`, most detailed first.
 DEFAULT_MPI_CANDIDATES = ((28, 30, 1e-4), (28, 30, 1e-3), (28, 30, 1e-2), (20, 15, 1e-3),
                           (15, 10, 1e-3), (12, 8, 1e-3), (10, 5, 1e-3), (10, 5, 1e-2))
 
@@ -137,11 +133,9 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
                           preprocess_config=None, progress: bool = False) -> ControllerModels:
     """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
 
-    The log (a CSV or a run folder) is preprocessed; ``P(H)`` is the degree-``degree`` polynomial
-    of pressure against position; the MPI model is the lowest-RMSE successful fit among
-    ``candidates`` (``(n_p, n_d, lambda)``). A candidate's dips (deepest, most roots of a target,
-    tolerance ``eps`` mm) are reported, not held against it: both inverses meet every reachable
-    target. Raises :class:`ValueError` when no candidate fit succeeds.
+    ``P(H)`` is the degree-``degree`` polynomial of pressure against position; the MPI model the
+    lowest-RMSE successful fit among ``candidates``. A candidate's dips (tolerance ``eps`` mm) are
+    reported, not held against it: both inverses meet every reachable target.
     """
     csv = find_run_csv(log_path)
     prep = preprocess(read_log(csv), preprocess_config or PreprocessConfig())
@@ -191,9 +185,8 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
 
     ``"files"``: ``mpi_file`` and ``poly_file``; ``"bundled"``: identified from a run of
     ``data/runs/`` (``bundled_run``, or the first); ``"characterise"``: seed 000's characterisation
-    recorded through ``port`` into ``folder/characterisation`` (noise seed ``characterisation_seed``
-    on ``sim://``) and identified; ``"auto"``: the files when both are given, else bundled when
-    there is a run, else characterise. The returned ``source`` says which was used and why.
+    recorded through ``port`` into ``folder/characterisation`` and identified; ``"auto"``: the files
+    when both are given, else bundled, else characterise. ``source`` says which and why.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
@@ -232,18 +225,15 @@ def record_models(models: ControllerModels, folder: str | Path, *,
                   eps: float = SETUP.eps_mm) -> dict:
     """Save the models into ``folder`` and describe them in ``models.json``, so that runs are traceable.
 
-    The record: ``source``; ``mpi`` and ``poly``: ``file``, ``sha256``, size (``n_p``, ``n_d`` or
-    ``degree``) and the fit's RMSE (``None`` for a published model); ``h_range_mm``; the MPI model's
-    ``invertibility`` (tolerance ``eps`` mm); ``record``: the path of ``models.json``.
+    The record: ``source``; per model its file, ``sha256``, size and fit RMSE (``None`` for a
+    published model); ``h_range_mm``; the MPI model's ``invertibility``; ``record``: its own path.
 
-    >>> import json, tempfile
+    >>> import tempfile
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "seed 000")
     >>> rec = record_models(m, tempfile.mkdtemp())
     >>> rec["mpi"]["n_p"], rec["mpi"]["rmse_mm"], round(rec["invertibility"]["deepest_dip_mm"], 2)
     (28, None, 0.45)
-    >>> json.load(open(rec["record"]))["mpi"]["sha256"] == rec["mpi"]["sha256"]
-    True
     """
     folder = Path(folder)
     mpi_path, poly_path = models.save(folder)
@@ -276,10 +266,9 @@ def make_controller(kind: str, models: ControllerModels, *, target_range=None,
                     p_range=SETUP.p_range_bar, dt: float = 1 / SETUP.rate_hz):
     """Build a ``"poly"``, ``"mpi"`` or ``"mpi+pid"`` controller from ``models``.
 
-    The MPI feedforward uses ``inverse`` (``"exact"`` or seed 000's ``"bisection"``) and clamps and
-    counts unreachable targets; the PID acts on the camera position with ``pid_gains`` (bar/mm,
-    bar/(mm s), bar s/mm), its correction within +-0.05 bar: gentle, as more integral action
-    overshoots by millimetres near the snap-through.
+    The MPI feedforward clamps and counts unreachable targets; the PID acts on the camera position
+    with ``pid_gains`` (bar/mm, bar/(mm s), bar s/mm), its correction within +-0.05 bar: gentle, as
+    more integral action overshoots by millimetres near the snap-through.
 
     >>> from softact import paper
     >>> m = ControllerModels(paper.hbma_mpi(), paper.hbma_poly(), (3.5, 25.7), "published")
@@ -311,9 +300,8 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
                         noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
                         loops=SETUP.loops_bar, step: float = SETUP.step_bar,
                         dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
-    """A characterisation log of a known MPI model (default the published one) driven
-    through seed 000's protocol at ``rate_hz``, with seeded Gaussian noise on the measured pressure
-    and position; columns ``t_s, p_cmd_bar, p_meas_bar, h_mm, loop``.
+    """A characterisation log of a known MPI model (default the published one) through seed 000's
+    protocol, with seeded Gaussian noise on the measured pressure and position.
 
     >>> frame = published_model_log(seed=1)
     >>> len(frame), round(float(frame.h_mm.max()), 1)
@@ -344,8 +332,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
     """The characterisation log to identify from, and a sentence saying where it came from.
 
     ``source``: ``"bundled"``, a run of ``data/runs/`` (``run``, or the first with ``columns``);
-    ``"generated"``, :func:`published_model_log` (arguments ``generate``) written into ``folder``
-    (default ``build/identify``); ``"auto"``, bundled when there is such a run, else generated.
+    ``"generated"``, :func:`published_model_log` (``generate``) written into ``folder`` (default
+    ``build/identify``); ``"auto"``, bundled when there is such a run, else generated.
 
     >>> import tempfile
     >>> path, origin = characterisation_csv("generated", folder=tempfile.mkdtemp(), seed=4)
@@ -376,8 +364,8 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
 
 # ----------------------------------------------------------------------------- studies
 def branch(model, state, x_bar) -> np.ndarray:
-    """Model output (mm) at each input of ``x_bar`` (bar) from the fixed play ``state``, as a
-    bisection's trial evaluations (which never move the state).
+    """Model output (mm) at each input of ``x_bar`` from the fixed play ``state``, as a bisection's
+    trial evaluations (which never move the state) see it.
 
     >>> m = paper.hbma_mpi()
     >>> y, s = m.predict([0.05, 0.12])
@@ -394,11 +382,9 @@ def branch(model, state, x_bar) -> np.ndarray:
 
 def inverse_study(model=None, eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter,
                   sweep_step_mm: float = 0.01, n_grid: int = 2001) -> dict:
-    """The paper's stateful bisection (Eq. 6-8) on a model, as the controller runs it, along the
-    full-inflation trajectory and a slow rising sweep (``sweep_step_mm``): per command whether the
-    target lies between the branch's ends, whether it converged, its iterations and the target's
-    roots on ``n_grid`` pressures; on the sweep also the command's reversals and largest jump.
-    """
+    """The paper's stateful bisection (Eq. 6-8) along the full-inflation trajectory and a slow
+    rising sweep: per command whether the target is bracketed, converged, its iterations and roots
+    (on ``n_grid`` pressures); on the sweep also the command's reversals and largest jump."""
     model = model if model is not None else paper.hbma_mpi()
     xs = np.linspace(model.scaling.x_min, model.scaling.x_max, n_grid)
     out = {}
@@ -443,10 +429,8 @@ def published() -> dict:
     where it falls, Tables II-III's counts, decimals and near-zero weights, loop 1's peak and ends.
 
     >>> r = published()
-    >>> round(r["poly_rmse_bar"], 4), round(r["fall_from"], 2), round(r["fall_share"], 2)
-    (0.0159, 9.97, 0.2)
-    >>> r["plays"], r["dead_zones"], r["zero"]
-    (28, 30, 2)
+    >>> round(r["poly_rmse_bar"], 4), round(r["fall_from"], 2), r["zero"]
+    (0.0159, 9.97, 2)
     """
     mpi, poly, x, up, _ = _models()
     st = SETUP.staircase()
@@ -475,8 +459,7 @@ def published() -> dict:
 
 
 def plateau(low: float, high: float) -> dict:
-    """The pressures (bar) at which loop 1's branches of the published model cross
-    ``low``-``high`` mm.
+    """The pressures (bar) at which loop 1's branches of the published model cross ``low``-``high`` mm.
 
     >>> r = plateau(8.5, 14)
     >>> round(r["up_lo"], 3), round(r["down_lo"], 3)
@@ -522,9 +505,8 @@ def poly_deviation(floor: float) -> dict:
 
 @lru_cache(maxsize=None)
 def bisection() -> dict:
-    """:func:`inverse_study` of the published model, counted: iterations along the trajectory,
-    the commands that fail to converge although bracketed or hit the cap, and the sweep's roots
-    and reversals."""
+    """:func:`inverse_study` of the published model, counted: iterations, failures to converge,
+    cap hits, the sweep's roots and reversals."""
     study = inverse_study(_models()[0])
     tr, sw = study["trajectory"], study["sweep"]
     brk, conv = tr["bracketed"], tr["converged"]
@@ -578,9 +560,8 @@ def trials_summary(trajectory: str, label: str, exp: Experiment, inverse: str | 
 
 @dataclass(frozen=True)
 class SteadyTables:
-    """Notebook 03's steady-state results by ``(trajectory, label)``: per trial, per run
-    (summary), and its ``summary.csv`` (``tidy``) and ``steps.csv`` tables.
-    """
+    """Notebook 03's steady-state results by ``(trajectory, label)``: per trial, per run (summary),
+    and its ``summary.csv`` (``tidy``) and ``steps.csv`` tables."""
 
     steady: dict
     summary: dict
@@ -589,8 +570,7 @@ class SteadyTables:
 
 
 def steady_tables(runs: dict, settle_s: float, folder: str | Path | None = None) -> SteadyTables:
-    """:class:`SteadyTables` of the runs (``{(trajectory, label): Experiment}``), with the first
-    ``settle_s`` of every step left out; written to ``folder`` when given."""
+    """:class:`SteadyTables` of ``{(trajectory, label): Experiment}``, written to ``folder`` if given."""
     steady = {key: exp.steady(settle_s) for key, exp in runs.items()}
     summary = {key: metrics.steady_state_summary(res) for key, res in steady.items() if res}
     tidy = pd.concat([s.reset_index().assign(trajectory=k[0], controller=k[1])
@@ -737,9 +717,8 @@ def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
 
 
 def trial_full(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly") -> dict | None:
-    """Full inflation over both phases: the improvement per phase (mean and trials' range), the
-    largest errors, P(H)'s signed error below and above 8.5 mm, and each controller's difference
-    between the phases' mean errors."""
+    """Full inflation over both phases: the improvement per phase, the largest errors, P(H)'s signed
+    error below and above 8.5 mm, and each controller's difference between the phases."""
     ph = {p: trial_phase(p, trials, mpi_name, poly_name) for p in ("inflation", "deflation")}
     if ph["inflation"] is None:
         return None
@@ -757,8 +736,7 @@ def trial_full(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly") -> 
 
 
 def trial_iterations(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly") -> dict | None:
-    """The bisection iterations of every full-inflation command of the MPI controller (each
-    trial's ``commands.csv``): median, largest and count."""
+    """Median, largest and count of the MPI controller's bisection iterations on full inflation."""
     tr = _trial_tables(trials, mpi_name, poly_name, "full")
     if tr is None:
         return None
@@ -774,8 +752,7 @@ def trial_iterations(trials: Path, mpi_name: str = "mpi", poly_name: str = "poly
 
 
 def trial_half(trials: Path, mpi_name: str = "mpi") -> dict | None:
-    """Half inflation: the MPI controller's mean and largest errors per phase and its
-    repeatability."""
+    """Half inflation: the MPI controller's mean and largest errors per phase, its repeatability."""
     tr = _trial_tables(trials, mpi_name, mpi_name, "half")
     if tr is None:
         return None

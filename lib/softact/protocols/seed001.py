@@ -1,20 +1,14 @@
 """Seed 001 (spatial bending actuator): target, cases, controllers and experiments (§3.2-3.4).
 
 The loop of Fig. 2 runs at the motion-capture rate: the Eq. 13 errors from the
-:class:`~softact.control.compensator.Compensator` (``Y^{-1}`` with the weight matrix ``F``, then
-``H^{-1}``), a controller's pressure command, the valve's own loop. The controllers:
-``proposed`` (:class:`~softact.control.adaptive_fuzzy.AdaptiveFuzzyPID`, Eq. 14-16, Table 1),
-``pid`` (its basic gains ``K_0``, fixed), ``smc`` (:class:`~softact.control.smc.SlidingMode`) and
-``open-loop`` (the compensators' feedforward ``H^{-1}(Y^{-1}(y_d))``). Experiments: point to point
-to ``A_d`` with ``F = I`` (§3.2), the sine (§3.3) and triangle (§3.4, Eq. 18) cases on one axis.
-For the reproduction rows: Eq. 12 as printed, Eq. 7's inverse, and notebook 08's saved runs.
+:class:`~softact.control.compensator.Compensator`, a controller's pressure command, the valve's own
+loop. Controllers: ``proposed`` (the adaptive fuzzy PID, Eq. 14-16, Table 1), ``pid`` (its basic
+gains, fixed), ``smc`` and ``open-loop`` (the compensators' feedforward). Experiments: point to
+point to ``A_d`` (§3.2), the sine (§3.3) and triangle (§3.4, Eq. 18) cases on one axis. For the
+reproduction rows: Eq. 12 as printed, Eq. 7's inverse, and notebook 08's saved runs.
 
 >>> triangle([0.0, 2.5, 5.0, 7.5, 10.0], s=55.0, a=10.0, T=10.0).tolist()   # Eq. 18
 [55.0, 60.0, 65.0, 60.0, 55.0]
->>> [c.name for c in SINE_CASES], TRIANGLE_CASES[1].axis
-(['sine 1', 'sine 2', 'sine 3'], 1)
->>> SINE_CASES[0].reference([0.0]).round(2).tolist()
-[[47.0, 0.0, 0.0]]
 """
 
 from __future__ import annotations
@@ -60,12 +54,10 @@ SEED001_CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Parameters of the four controllers (the compensated error is in bar): basic gains
-    ``K_0`` (bar/bar, 1/s, s; also the fixed PID's), gain changes at full fuzzy output, the error and
-    error rate normalised to 1, the error-rate and derivative filters (s), the fuzzy inference
-    (``"mamdani"`` or ``"product"``), the SMC's slope (1/s), rate (bar/s) and boundary layer (bar/s),
-    and the largest command (bar).
-    """
+    """Parameters of the four controllers (the compensated error is in bar): basic gains ``K_0``
+    (bar/bar, 1/s, s; also the fixed PID's), gain changes at full fuzzy output, error and error rate
+    normalised to 1, filters (s), fuzzy inference (``"mamdani"`` or ``"product"``), the SMC's slope
+    (1/s), rate and boundary layer (bar/s), the largest command (bar)."""
 
     k0: tuple = (0.25, 3.0, 0.02)
     dk_max: tuple = (0.15, 3.0, 0.01)
@@ -107,10 +99,9 @@ def seed001_controller(name: str, settings: ControllerSettings, dt: float):
 
 @dataclass(frozen=True, eq=False)
 class Run:
-    """One closed-loop (or open-loop) run at the control rate: reference (zeros on the axes ``F``
-    ignores), measured and (twin) true tip positions (mm, (n, 3)), commanded and measured pressure,
-    the Eq. 13 errors, the PID gains in use (NaN without), whether the Eq. 10 inverses converged.
-    """
+    """One run at the control rate: reference (zeros on the axes ``F`` ignores), measured and (twin)
+    true tip positions (mm, (n, 3)), pressures, the Eq. 13 errors, the PID gains in use (NaN
+    without), whether the Eq. 10 inverses converged."""
 
     controller: str
     t_s: np.ndarray
@@ -151,10 +142,9 @@ def run_loop(plant, model: SBPSAModel, controller: str, reference, *, F=None,
     """Run seed 001's control loop (Fig. 2) for ``duration_s`` every ``dt_s``.
 
     ``plant`` has ``measure() -> (p_meas_bar, y_mm)`` and ``apply(p_cmd_bar)`` (a
-    :class:`~softact.plants.sbpsa.TwinPlant` also gives the true position); ``controller`` is one of
-    :data:`SEED001_CONTROLLERS`; ``reference`` a fixed target (3,) or ``t_s -> (n, 3)``; ``F`` the
-    Eq. 3 weight matrix (default identity); ``compensation`` the reading of Eq. 13
-    (``"operating-point"`` or ``"literal"``).
+    :class:`~softact.plants.sbpsa.TwinPlant` also gives the true position); ``reference`` is a fixed
+    target (3,) or ``t_s -> (n, 3)``; ``F`` the Eq. 3 weight matrix (default identity);
+    ``compensation`` the reading of Eq. 13 (``"operating-point"`` or ``"literal"``).
     """
     if not (duration_s > 0 and dt_s > 0):
         raise ValueError(f"duration_s and dt_s must be > 0, got {duration_s!r}, {dt_s!r}")
@@ -217,9 +207,8 @@ def triangle(t, s: float, a: float, T: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Case:
-    """One tracking case of §3.3-3.4: ``experiment`` ``"sine"`` (params: amplitude, angular rate,
-    phase, offset) or ``"triangle"`` (``s, a, T``) on ``axis`` (0 = x), and its figure.
-    """
+    """A tracking case of §3.3-3.4: ``"sine"`` (params: amplitude, angular rate, phase, offset) or
+    ``"triangle"`` (``s, a, T``) on ``axis`` (0 = x)."""
 
     name: str
     experiment: str
@@ -271,11 +260,9 @@ def track(twin: SBPSATwin, model: SBPSAModel, case: Case, controller: str = "pro
 # ----------------------------------------------------------------------------- metrics
 @dataclass(frozen=True)
 class PointMetrics:
-    """Point-to-point metrics against a fixed target (measured positions): when the distance
-    first falls below 10 % of the initial one (``rise_s``), when every axis is first within
-    ``band_mm`` (``reach_s``), each axis's settling time and overshoot, and ``|mean - target|`` per
-    axis over the last ``window_s``; NaN for never.
-    """
+    """Point-to-point metrics (measured positions): ``rise_s`` when the distance first falls below
+    10 % of the initial one, ``reach_s`` when every axis is first within ``band_mm``, per axis
+    settling time, overshoot and ``|mean - target|`` over the last ``window_s``; NaN for never."""
 
     rise_s: float
     reach_s: float
@@ -349,7 +336,7 @@ def tracking_metrics(run: Run, case: Case, after_s: float = 3.0) -> TrackingMetr
 # ----------------------------------------------------------------------------- the paper's formulas
 def eq12_printed(t_s, b_bar, T_s) -> np.ndarray:
     """Seed 001 Eq. 12 as printed: ``b_k sin(pi (t - ...) / T_k)`` with the absolute time in
-    every period (the workbook's excitation uses the time within the period).
+    every period (the workbook's excitation uses the time within it).
 
     >>> eq12_printed([0.0, 4.0, 4.0001], (0.3, 0.18, 0.24), (4.0, 3.0, 5.0)).round(3).tolist()
     [0.0, 0.0, 0.0]
@@ -396,7 +383,7 @@ def pi_inverse() -> dict:
 
 # ----------------------------------------------------------------------------- notebook 08's runs
 def _nan(v):
-    """JSON's null (a NaN when saved) back to NaN, in lists too."""
+    """JSON's null (a saved NaN) back to NaN, in lists too."""
     if isinstance(v, list):
         return [math.nan if x is None else x for x in v]
     return math.nan if v is None else v

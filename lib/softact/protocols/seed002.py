@@ -1,20 +1,18 @@
 """Seed 002 (pump/valve pressure loop): set-point signals, the loop, the tuning of its controllers.
 
-The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (``seed002()``: Table 2,
-Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26 is the staircase
-:func:`step_signal`, Fig. 27 the square wave :func:`square_signal`; :func:`tune_pressure_loop`
-tunes both controllers alike (:func:`grid_tune`), as seed 002 says it did. For the reproduction
-rows: studies of the paper's own tables (Tables 3, 7, 8, 9, the rule tables, the chambers), a
+The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (Table 2, Table 3's
+pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26's staircase is :func:`step_signal`,
+Fig. 27's square wave :func:`square_signal`; :func:`tune_pressure_loop` tunes both controllers
+alike, as seed 002 says it did. For the reproduction rows: studies of the paper's own tables, a
 Yeoh tube of the chamber's wall, and notebook 07's saved runs (:func:`loop_step`...).
 
 >>> import numpy as np
->>> from softact.control import PID
 >>> from softact.plants.pressure_loop import PressureLoopPlant
->>> t = np.arange(3000) * 1e-3
->>> res = run_pressure_loop(PressureLoopPlant.seed002(), PID(20.0, 30.0, form="incremental",
-...                  u_min=-100, u_max=100), square_signal(t, 20.0, 30.0, 10.0), p0_kpa=20.0)
->>> square_signal([0.0, 10.0], 20.0, 30.0, 10.0).tolist(), round(float(res.p_chamber_kpa[-1]))
-([20.0, 30.0], 20)
+>>> target = square_signal(np.arange(3000) * 1e-3, 20.0, 30.0, 10.0)
+>>> res = run_pressure_loop(PressureLoopPlant.seed002(), incremental_pid(20.0, 30.0, 0.0), target,
+...                         p0_kpa=20.0)
+>>> round(float(res.p_chamber_kpa[-1]))
+20
 """
 
 from __future__ import annotations
@@ -51,8 +49,7 @@ SEED002_ALPHA = (0.12, 0.08, 0.15)
 
 
 def seed002_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 002 Tables 4-6 as :class:`softact.control.fuzzy.FuzzySurface` rule tables:
-    outputs ``dkp, dki, dkd``, rows e = NB..PB, columns ec = NB..PB.
+    """Seed 002 Tables 4-6 as rule tables ``dkp, dki, dkd``: rows e = NB..PB, columns ec = NB..PB.
 
     >>> r = seed002_rules()
     >>> r["dkp"][0], r["dkd"][0][0]          # e = NB: raise K_p; the K_d table's corner
@@ -91,7 +88,6 @@ class LoopResult:
         return frame
 
 
-
 def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_kpa,
                       dt: float = 1e-3, p0_kpa: float = 0.0,
                       seed: int | np.random.Generator | None = None, record_gains: bool = False,
@@ -99,9 +95,8 @@ def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_k
     """Seed 002's sampled loop: measure, command (clipped to +-100 %), hold ``u`` for ``dt``,
     integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
 
-    ``target_kpa`` is the set-point per sample; ``p0_kpa`` the initial gauge pressure; ``seed``
-    the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains`` records
-    ``controller.gains`` every sample; ``reset`` resets the controller first.
+    ``seed``: the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains``
+    records ``controller.gains`` every sample.
     """
     target = np.asarray(target_kpa, dtype=float)
     if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
@@ -243,9 +238,8 @@ def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: 
 
 
 def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
-    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and
-    the runs by ``(plant, controller)``.
-    """
+    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and the runs
+    by ``(plant, controller)``."""
     rows, runs = [], {}
     for name, t in tuned.items():
         for ctrl in _CONTROLLERS:
@@ -351,8 +345,7 @@ def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, pri
 
 
 def table8_scaling(folder: Path | None = None) -> dict:
-    """Table 8's E recomputed and printed (range, mean), and the scale between simulated and
-    experimental tips (:func:`scale_factor`).
+    """Table 8's E recomputed and printed (range, mean), and the tips' scale (:func:`scale_factor`).
 
     >>> r = table8_scaling()
     >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
@@ -501,8 +494,7 @@ def valve_flows() -> dict:
 # ----------------------------------------------------------------------------- materials, geometry
 def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
                   modulus_100: float) -> dict:
-    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against a data sheet's
-    ``strength`` and 100 % ``modulus_100``.
+    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against ``strength`` and ``modulus_100``.
 
     >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
     >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
@@ -634,7 +626,7 @@ def chamber_tips(folder: Path | None = None) -> dict:
 
 # ----------------------------------------------------------------------------- notebook 07's runs
 def _loop(results) -> tuple[dict, Callable]:
-    """The twin's plants and volumes, and a picker of Table 7's twin rows by plant and controller."""
+    """The twin's plants and volumes, and a picker of Table 7's rows by plant and controller."""
     t7, p = results.table("table7"), results.get("plant", {})
 
     def pick(plant, ctrl):

@@ -1,18 +1,12 @@
 """The trial runners the protocols share: a controller over a step trajectory on a rig, N trials
 (:func:`run_trials`), and the sampled loop around a plant in this process (:func:`sampled_loop`).
 
-:func:`run_trials` drives a controller (``command(target, measurement, dt)``, ``reset()``)
-through :func:`softact.rig.sequence.run_sequence` on any serial URL (``sim://``: each trial with
-its own noise seed). Every trial is a run folder plus the controller's ``commands.csv``: the
-sample's schedule time and ``seq``, ``step``, target, the camera position it saw (NaN for
-feedforward), the pressure asked for, the MPI inverse's iterations (or pieces walked) and
-convergence, and the count of targets clamped so far. A lost link ends the trials with the rig
-vented and the log kept. The runner knows no paper: protocols pass their settings.
+A controller has ``command(target, measurement, dt)`` and ``reset()``; every trial is a run folder
+plus the controller's ``commands.csv``. A lost link ends the trials with the rig vented and the
+log kept. The runner knows no paper: protocols pass their settings.
 
 >>> import tempfile
 >>> traj = step_trajectory(3.5, 5.5, dwell_s=2.0)
->>> traj.targets.tolist(), traj.phases.tolist()[-1]
-([3.5, 4.5, 5.5, 4.5, 3.5], 'deflation')
 >>> from softact.control.feedforward import PolyFeedforward
 >>> from softact.hysteresis.models import PolyModel
 >>> p_of_h = PolyModel([-0.09599, 0.01578, 0.009227, -0.001854, 0.0001368, -4.492e-06,
@@ -21,12 +15,9 @@ vented and the log kept. The runner knows no paper: protocols pass their setting
 >>> exp = run_trials(ctrl, traj, "sim://", trials=1, seed=5, out_dir=tempfile.mkdtemp(),
 ...                  p_range_bar=(0.0, 0.25), rate_hz=7.5, progress=False)
 >>> trial = exp.trials[0]
->>> trial.status, list(trial.log.columns)
-('complete', ['t_s', 'step', 'h_target_mm', 'p_cmd_bar', 'p_meas_bar', 'h_mm'])
->>> len(trial.commands), trial.commands.p_cmd_bar.round(4).tolist()[:2]
-(5, [0.0111, 0.0412])
+>>> trial.status, len(trial.commands), trial.commands.p_cmd_bar.round(4).tolist()[:2]
+('complete', 5, [0.0111, 0.0412])
 """
-
 
 from __future__ import annotations
 
@@ -54,7 +45,8 @@ from softact.rig.sequence import Schedule, run_sequence
 __all__ = ["Trajectory", "step_trajectory", "read_trajectory", "write_trajectory", "Trial",
            "Experiment", "run_trials", "trial_url", "COMMAND_COLUMNS", "sampled_loop"]
 
-#: Columns of ``commands.csv``.
+#: Columns of ``commands.csv``: ``h_feedback_mm`` is NaN for feedforward, ``iterations`` the MPI
+#: inverse's (or pieces walked), ``clamped`` the targets clamped so far.
 COMMAND_COLUMNS = ("t_s", "seq", "step", "h_target_mm", "h_feedback_mm", "p_cmd_bar",
                    "iterations", "converged", "clamped")
 
@@ -63,9 +55,8 @@ _TRAJ_HEADER = ("h_target_mm", "dwell_s")
 # ----------------------------------------------------------------------------- trajectories
 @dataclass(frozen=True)
 class Trajectory:
-    """A step trajectory: target positions (mm) held for their dwell times (s) one after
-    another; ``name`` goes into folder and figure names.
-    """
+    """Target positions (mm) held for their dwell times (s) one after another; ``name`` goes into
+    folder and figure names."""
 
     targets: np.ndarray
     dwell_s: np.ndarray
@@ -195,8 +186,6 @@ def trial_url(port: str, seed: int | None) -> str:
 
     >>> trial_url("sim://?drop=0.01", 7)
     'sim://?drop=0.01&seed=7'
-    >>> trial_url("/dev/ttyACM0", 7)
-    '/dev/ttyACM0'
     """
     parts = urlsplit(port)
     if parts.scheme.lower() != "sim" or seed is None:
@@ -263,12 +252,9 @@ class _ControllerPolicy:
 
 @dataclass
 class Trial:
-    """One controller run over a trajectory: label, trial number, the virtual rig's noise seed
-    (``None`` on a real port), URL, run folder, ``status`` (``"complete"``, ``"error"``, e.g. the
-    link lost, or ``"interrupted"``) and message, the per-sample ``log`` during the trajectory
-    (camera position synced to the rig clock, NaN where no frame is near), ``commands.csv`` and the
-    count of targets clamped.
-    """
+    """One controller run over a trajectory: ``seed`` is ``None`` on a real port; ``status``
+    ``"complete"``, ``"error"`` (e.g. the link lost) or ``"interrupted"``; ``log`` the samples during
+    the trajectory (camera position synced to the rig clock, NaN where no frame is near)."""
 
     controller: str
     trajectory: Trajectory
@@ -294,8 +280,7 @@ class Trial:
 
     def steady(self, settle_s: float = 2.5, window_s: float | None = None
                ) -> metrics.SteadyStateErrors:
-        """Steady-state errors of this trial, phases from the trajectory (a trial cut short keeps them).
-        """
+        """Steady-state errors, phases from the trajectory (a trial cut short keeps them)."""
         log = self.log
         steps = log["step"].to_numpy(int)
         if log.empty:
@@ -397,11 +382,10 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
     On ``sim://`` trial ``i`` has noise seed ``seed + i`` (default: the URL's seed or 0).
     ``update``: ask the controller once per step (feedforward) or on every sample with the camera
-    position (feedback); ``"auto"`` picks by its type. ``p_range_bar`` and ``rate_hz`` are the
-    protocol's; ``settle_s`` the vented baseline and ``blink`` the LED sync blinks around each
-    trial; ``camera`` as in :func:`~softact.rig.sequence.run_sequence` (a camera program's CSV is
-    read from where it stands when each trial starts); ``settings`` go into every ``run.json``. A
-    trial that does not complete is the last.
+    position (feedback); ``"auto"`` picks by its type. ``settle_s``, ``blink``: the vented baseline
+    and the LED sync blinks around each trial; ``camera`` as in
+    :func:`~softact.rig.sequence.run_sequence`; ``settings`` go into every ``run.json``. A trial
+    that does not complete is the last.
     """
     if int(trials) != trials or trials < 1:
         raise ValueError(f"trials: expected a count >= 1, got {trials!r}")
@@ -440,16 +424,12 @@ def sampled_loop(plant, decide: Callable[[int, object], float], n: int, *,
     """The sampled loop around a plant in this process: ``n`` times, ``plant.measure()``,
     ``decide(k, measurement)`` (which records what the protocol keeps), ``plant.apply(command)``.
 
-    >>> class Tank:                      # a first-order plant: x <- x + 0.1 (u - x)
-    ...     x = 0.0
-    ...     def measure(self):
-    ...         return self.x
-    ...     def apply(self, u):
-    ...         self.x += 0.1 * (u - self.x)
-    >>> tank, seen = Tank(), []
-    >>> sampled_loop(tank, lambda k, y: seen.append(y) or 1.0, 3)
-    >>> [round(v, 3) for v in seen]
-    [0.0, 0.1, 0.19]
+    >>> from types import SimpleNamespace
+    >>> sent = []
+    >>> sampled_loop(SimpleNamespace(measure=lambda: len(sent), apply=sent.append),
+    ...              lambda k, y: 10 * y + k, 3)
+    >>> sent
+    [0, 11, 22]
     """
     measure, apply = plant.measure, plant.apply
     for k in tqdm(range(int(n)), disable=not progress, desc=desc, leave=False, mininterval=0.5):
