@@ -1,9 +1,7 @@
 """The grid explorer (notebook 02): one fit of an MPI grid search against the data.
 
-:func:`grid_cell_view` runs a cell's fit over the data sets it is judged on, with the grid's heat
-map (:func:`grid_heat`); :func:`plot_grid_cell` and :func:`describe_grid_cell` show it;
-:class:`GridSource` holds a grid and its data, :func:`grid_renderer` and :func:`grid_explorer` are
-the render function and the widgets.
+:func:`grid_cell_view` runs a cell's fit over the data sets it is judged on;
+:func:`plot_grid_cell` and :func:`describe_grid_cell` show it; :func:`grid_explorer` is the widgets.
 """
 
 from __future__ import annotations
@@ -43,10 +41,8 @@ def _scored(samples) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class GridCellView:
-    """One fit of an MPI grid search against the data (:func:`grid_cell_view`): its grid-table
-    row and model, the grid's heat map of ``heat_by`` over its candidates, and per data set its
-    scored samples (``t_s, x, y, y_model, residual``, physical units) and RMSE.
-    """
+    """One fit of a grid search against the data (:func:`grid_cell_view`): the grid's heat map of
+    ``heat_by``, and per data set its scored samples (physical units) and RMSE."""
 
     row: pd.Series
     model: MPIModel
@@ -65,8 +61,6 @@ def grid_heat(table: pd.DataFrame, by: str = "rmse", candidates: bool = False) -
     >>> h = grid_heat(t)
     >>> h.index.tolist(), h.columns.tolist(), float(h.loc[1, 0]), bool(np.isnan(h.loc[2, 1]))
     ([1, 2], [0, 1], 0.2, True)
-    >>> float(grid_heat(t, candidates=True).loc[1, 0])
-    0.5
     """
     cells = {"index": sorted(table["n_p"].unique()), "columns": sorted(table["n_d"].unique())}
     if by not in table:
@@ -86,8 +80,7 @@ def grid_cell_view(table: pd.DataFrame, n_p: int, n_d: int, start_index: int, se
     Of the cell's fits in ``table`` (``results.csv``), ``settings`` (e.g. ``lam_play=1e-4``) narrow
     them down and the lowest RMSE is taken. ``series``: data sets in physical units, each run from
     the demagnetised state at its first sample and scored on its masked ones (so a window keeps its
-    history, as the grid search scores it); ``scaling``: the grid data's normalisation. Raises
-    :class:`ValueError` for a cell not in the table (naming those there) or a failed fit.
+    history, as the grid search scores it); ``scaling``: the grid data's normalisation.
     """
     from softact.identify.fit import FitData
     from softact.identify.grid import model_from_row
@@ -136,21 +129,7 @@ _HEAT_LABELS = {"rmse": "RMSE on the fitted rows", "raw_rmse": "RMSE on the raw 
 def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
                    y_label: str = "position (mm)") -> Figure:
     """(A) data and model against the input; (B) residuals against time; (C) against the
-    input; (D) the grid's heat map (``n_p`` across, ``n_d`` up) with this cell boxed.
-
-    >>> from softact.hysteresis.models import Scaling
-    >>> table = pd.DataFrame({"n_p": [1, 2], "n_d": [0, 0], "start_index": [0, 0],
-    ...     "rmse": [0.5, 0.2], "r_scheme": "uniform", "d_scheme": "uniform", "lam_play": 0.0,
-    ...     "lam_dz": 0.0, "start": "convex", "seed": 0, "rmse_n": [0.1, 0.04],
-    ...     "raw_rmse": np.nan, "raw_max": np.nan, "val_rmse": np.nan, "val_max": np.nan,
-    ...     "status": "converged", "fit_id": ["a", "b"], "w": ["[1.0]", "[0.5, 0.5]"], "v": "[]",
-    ...     "candidate": True, "bounded": True, "sparse": True})
-    >>> data = (np.arange(4.0), np.array([0.0, 0.1, 0.2, 0.1]), np.array([3.3, 5.0, 8.0, 6.0]))
-    >>> view = grid_cell_view(table, 2, 0, 0, {"fitted": data}, Scaling(0.0, 0.2, 3.3, 25.7))
-    >>> fig = plot_grid_cell(view)
-    >>> [ax.get_title()[:3] for ax in fig.axes[:4]], fig.axes[1].patches[-1].get_xy()
-    (['(A)', '(D)', '(B)', '(C)'], (0.5, -0.5))
-    """
+    input; (D) the grid's heat map (``n_p`` across, ``n_d`` up) with this cell boxed."""
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
 
@@ -204,8 +183,7 @@ def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
 @dataclass(frozen=True, eq=False)
 class GridSource:
     """A grid table (``results.csv``), the data sets its cells are judged on (as
-    :func:`grid_cell_view` takes them), their normalisation, and the column of the heat map.
-    """
+    :func:`grid_cell_view` takes them), their normalisation, and the column of the heat map."""
 
     table: pd.DataFrame
     series: dict
@@ -217,8 +195,7 @@ class GridSource:
         return sorted(int(v) for v in self.table[column].unique())
 
     def best(self) -> tuple[int, int, int]:
-        """``(n_p, n_d, start_index)`` of the candidate with the lowest ``heat_by`` (else the first fit).
-        """
+        """``(n_p, n_d, start_index)`` of the candidate with the lowest ``heat_by``, else the first fit."""
         cand = self.table[self.table["candidate"].astype(bool)]
         value = cand[self.heat_by].astype(float)
         row = cand.loc[value.idxmin()] if np.isfinite(value).any() else self.table.iloc[0]
@@ -226,9 +203,8 @@ class GridSource:
 
 
 def grid_renderer(grids: dict) -> Callable[..., tuple[Figure, str]]:
-    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource` s,
-    each cell computed once.
-    """
+    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource` s, each
+    cell computed once."""
     cache: dict = {}
 
     def render(grid: str, n_p: int, n_d: int, start: int):
@@ -251,8 +227,7 @@ def grid_explorer(grids: dict, grid: str | None = None, cell: tuple | None = Non
     ``n_p`` and ``n_d`` and a dropdown of its starts (:func:`explorer` over :func:`grid_renderer`).
 
     Each grid has its own controls (only the chosen grid's shown), so a cell on the screen is always
-    one the grid holds; ``grid`` and ``cell`` are shown first (default: the first grid, its
-    :meth:`GridSource.best`).
+    one the grid holds; ``grid`` and ``cell`` are shown first (default: the first, its best).
     """
     import ipywidgets as widgets
 

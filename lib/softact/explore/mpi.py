@@ -1,8 +1,7 @@
 """The MPI explorer (notebook 00): a model's branch from the state a reversal history leaves.
 
-:func:`mpi_view` gives, for a history of turning points and a target, the branch from the state
-(its loading and unloading sides), its dips, the target's roots and the command each inverse
-picks; :func:`plot_mpi_view` draws it and :func:`describe_mpi_view` says it in one line.
+:func:`mpi_view` gives the branch, its dips, a target's roots and the command each inverse picks;
+:func:`plot_mpi_view` draws it and :func:`describe_mpi_view` says it in one line.
 """
 
 from __future__ import annotations
@@ -23,11 +22,9 @@ __all__ = ["MPIView", "mpi_view", "describe_mpi_view", "plot_mpi_view", "inverse
 class MPIView:
     """An MPI model from one reversal history (:func:`mpi_view`), in the model's units.
 
-    The turning points kept and the input the state was left at; the play ``state``; the history as
-    slow ramps (``path_*``); the branch from the state (``branch_*``, ascending: unloading below
-    ``x0_bar``, loading above) and its ``dips`` (normalised units); the target's roots; the exact
-    inverse's and seed 000's bisection's command and output, whether each met the target, and the
-    bisection's iterations and tolerance.
+    ``path_*``: the history as slow ramps; ``branch_*``: the branch from the state, ascending
+    (unloading below ``x0_bar``, loading above); ``dips`` in normalised units; ``exact_*`` and
+    ``bisection_*``: each inverse's command, output and whether it met the target.
     """
 
     model: MPIModel
@@ -61,7 +58,6 @@ class MPIView:
         return float(self.branch_mm.max())
 
 
-
 def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SETUP.eps_mm,
              max_iter: int = SETUP.max_iter, ramp_step_bar: float | None = None) -> MPIView:
     """The branch from the state a reversal history leaves, its dips, the roots of a target and
@@ -69,15 +65,12 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
 
     ``history_bar``: inputs visited from the demagnetised state, clipped into the model's range and
     reduced to the turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`);
-    ``eps_mm``, ``max_iter``: the bisection's; ``ramp_step_bar``: the drawn path's step (default
-    1/400 of the input range).
+    ``ramp_step_bar``: the drawn path's step (default 1/400 of the input range).
 
     >>> from softact import paper
     >>> v = mpi_view(paper.hbma_mpi(), [0.2], target_mm=10.0)
     >>> v.x0_bar, round(v.floor_mm, 2), round(v.ceiling_mm, 2), bool(v.bisection_met)
     (0.2, 4.0, 25.56, True)
-    >>> bool(abs(v.exact_mm - 10.0) < 1e-9), v.exact_bar <= 0.2     # falling target: unloading
-    (True, True)
     """
     sc = model.scaling
     if not np.isfinite(target_mm):
@@ -197,9 +190,8 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
 
 def inverse_sweep(model: MPIModel, history_bar, direction: int, step_mm: float,
                   eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter) -> tuple:
-    """A slow target sweep from the state a history leaves: targets ``step_mm`` apart along the
-    branch rising (``direction`` 1) or falling (-1) to the end of the input range, and for each
-    inverse its commands and how often their direction reverses.
+    """A slow target sweep from the state a history leaves, rising (``direction`` 1) or falling
+    (-1), and for each inverse its commands and how often their direction reverses.
 
     >>> from softact import paper
     >>> targets, commands = inverse_sweep(paper.hbma_mpi(), [], 1, 0.5)

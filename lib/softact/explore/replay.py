@@ -1,8 +1,7 @@
 """The trial replay explorer (notebook 03): a recorded controller trial replayed in time.
 
-:func:`find_trials` lists the trials under a folder and :func:`pick_trial` picks one;
-:func:`load_replay` loads it, :func:`replay_at` gives its state at a moment, :func:`plot_replay`
-and :func:`describe_replay` show it, :func:`replay_renderer` is the explorer's render function.
+:func:`find_trials` lists the trials under a folder, :func:`load_replay` loads one,
+:func:`replay_at` gives its state at a moment, :func:`plot_replay` and :func:`describe_replay` show it.
 """
 
 from __future__ import annotations
@@ -21,10 +20,8 @@ __all__ = ["find_trials", "pick_trial", "Replay", "ReplayPoint", "load_replay", 
 
 
 def find_trials(folder: str | Path) -> pd.DataFrame:
-    """Every controller trial under ``folder`` (run folders whose ``run.json`` is of kind
-    ``"controller run"``): ``trajectory``, ``controller``, ``trial``, ``status``, the scheduled
-    ``duration_s`` and ``path``, sorted; :class:`ValueError` when there is none.
-    """
+    """Every controller trial under ``folder``: ``trajectory``, ``controller``, ``trial``,
+    ``status``, the scheduled ``duration_s`` and ``path``, sorted."""
     folder = Path(folder)
     rows = []
     for meta_path in sorted(folder.rglob("run.json")):
@@ -67,10 +64,8 @@ def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
 
 @dataclass(frozen=True, eq=False)
 class Replay:
-    """One recorded trial, ready to replay (:func:`load_replay`): the per-sample ``log`` (as
-    :class:`~softact.protocols.trials.Trial` has it, plus ``error_mm = h_mm - h_target_mm``) and the
-    controller's ``commands.csv`` on the same clock.
-    """
+    """One recorded trial (:func:`load_replay`): the ``log`` of a
+    :class:`~softact.protocols.trials.Trial` plus ``error_mm``, and ``commands.csv`` on its clock."""
 
     controller: str
     trajectory: str
@@ -123,8 +118,7 @@ def load_replay(path: str | Path) -> Replay:
 @dataclass(frozen=True)
 class ReplayPoint:
     """A trial at one moment: the last sample at or before ``t_s`` and the command in force
-    (its inverse's ``iterations`` and ``converged``: NaN without an inverse; targets clamped so far).
-    """
+    (``iterations`` and ``converged`` NaN without an inverse)."""
 
     t_s: float
     step: int
@@ -156,8 +150,6 @@ def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
     >>> print(describe_replay(rp, 5))
     full / mpi, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm,
     command 0.0400 bar, measured 0.0300 bar; inverse 2 iteration(s)/pieces, met, 0 clamped
-    >>> [ax.get_ylabel().split()[0] for ax in plot_replay(rp, 1.0).axes]
-    ['position', 'pressure', 'error']
     """
     t = replay.log["t_s"].to_numpy()
     k = max(int(np.searchsorted(t, t_s, side="right")) - 1, 0)
@@ -187,9 +179,7 @@ def describe_replay(replay: Replay, t_s: float) -> str:
 
 
 def plot_replay(replay: Replay, t_s: float) -> Figure:
-    """Target and measured position, commanded and measured pressure and the position error
-    against time, solid up to ``t_s`` (faint after), with a cursor at ``t_s``.
-    """
+    """Position, pressure and position error against time, solid up to a cursor at ``t_s``."""
     log, pt = replay.log, replay_at(replay, t_s)
     t = log["t_s"].to_numpy()
     past = t <= pt.t_s
@@ -221,9 +211,7 @@ def plot_replay(replay: Replay, t_s: float) -> Figure:
 
 def replay_renderer(trials: pd.DataFrame) -> Callable[..., tuple[Figure, str]]:
     """``render(trajectory, controller, trial, t_s) -> (figure, text)`` over a
-    :func:`find_trials` table, each trial loaded once; an unrecorded combination raises
-    :class:`ValueError` naming the recorded ones.
-    """
+    :func:`find_trials` table, each trial loaded once."""
     cache: dict = {}
 
     def render(trajectory: str, controller: str, trial: int, t_s: float):

@@ -1,7 +1,5 @@
-"""Widget wiring of the explorers: :func:`explorer` redraws a render function's figure on
-every change of a control, as a PNG image with a state line a browser test reads
-(:data:`STATE_CLASS`); :func:`figure_digest` hashes what a figure draws, :func:`figure_png`
-renders it.
+"""Widget wiring of the explorers: :func:`explorer` redraws a render function's figure on every
+change of a control, as a PNG image with a state line a browser test reads.
 """
 
 from __future__ import annotations
@@ -16,8 +14,7 @@ from matplotlib.figure import Figure
 
 __all__ = ["explorer", "figure_digest", "figure_png", "STATE_CLASS"]
 
-#: CSS class of the element in which :func:`explorer` writes its current state (a browser test
-#: reads it).
+#: CSS class of the element in which :func:`explorer` writes its current state.
 STATE_CLASS = "softact-explorer-state"
 
 
@@ -57,14 +54,13 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
     """Wire ipywidgets controls to ``render(**values) -> (figure, text)``: every change of a value
     redraws (a ``ValueError`` it raises is shown instead of the figure).
 
-    ``rows`` lays the controls out by key, one list per row (default one row; a row may hold other
-    widgets, e.g. a ``Play``). Returns a ``VBox`` of class ``softact-explorer-NAME``: the controls, a
-    state line (class :data:`STATE_CLASS`, attributes ``data-count`` of redraws and ``data-digest``)
-    and the figure; ``draw()`` redraws, ``last`` and ``digest`` are the last values and digest.
+    ``rows`` lays the controls out by key, one list per row (a row may hold other widgets, e.g. a
+    ``Play``). Returns a ``VBox`` of class ``softact-explorer-NAME``: the controls, a state line
+    (class :data:`STATE_CLASS`, attributes ``data-count`` and ``data-digest``) and the figure;
+    ``draw()`` redraws, ``last`` and ``digest`` are the last values and digest.
 
-    The figure is an ``ipywidgets.Image``, not an ``Output``: a batch client (papermill, nbclient)
-    mimics an ``Output`` by writing its state back to the kernel while waiting for the cell's reply,
-    and now and then never sees the reply; an image is state the kernel sends, so it cannot block.
+    The figure is an ``ipywidgets.Image``, not an ``Output``: a batch client mimics an ``Output`` by
+    writing to the kernel while waiting for the cell's reply and now and then never sees the reply.
     """
     import ipywidgets as widgets
 

@@ -2,10 +2,8 @@
 evidence, and the report.
 
 ``common``: the vocabulary, :class:`Row`, the report; ``claims``: each paper's rows from its
-claims table (``data/paper/seedNNN_claims.toml``) with the checks of ``checks``; ``seed000``...:
-each paper's groups of rows, from the notebooks' results; ``coverage``: every number of the
-seeds' texts is in a row or a reasoned list of non-results. The rows' numbers come from the
-modules of their topic (:mod:`softact.protocols.seed000`...).
+claims table with the checks of ``checks``; ``seed000``...: each paper's groups of rows;
+``coverage``: every number of the seeds' texts is in a row or a reasoned list of non-results.
 
 >>> from softact import reproduction
 >>> rows = reproduction.seed002.paper_rows()

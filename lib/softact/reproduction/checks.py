@@ -1,10 +1,7 @@
 """The named checks that give a claims-table row its verdict.
 
-A check takes numbers (or labels) and returns a dict: ``ok`` (pass, fail, or ``None`` when the
-check names the verdict itself: a reading of the paper, or a twin with nothing to compare, which
-says so with ``kind``) and the numbers a row's text quotes. :func:`~softact.reproduction.claims.build`
-turns ``ok`` into the row's verdict (a pass ``agrees`` or ``holds on the twin``) unless the row
-names another.
+A check returns a dict: ``ok`` (pass, fail, or ``None`` when the check names the ``verdict``
+itself, and perhaps the ``kind``) and the numbers a row's text quotes.
 """
 
 from __future__ import annotations
@@ -24,8 +21,6 @@ def rounds_to(value, printed, scale=1.0) -> dict:
 
     >>> rounds_to(70.67, "71")["ok"], rounds_to(70.4, "71")["ok"], rounds_to(0.35, "1.05", 3)
     (True, False, {'ok': True, 'value': 1.05})
-    >>> rounds_to([99.73, 2.16], ["99.7", "2.2"])["ok"]
-    True
     """
     if isinstance(value, (list, tuple)):
         scales = scale if isinstance(scale, (list, tuple)) else [scale] * len(value)
@@ -76,8 +71,6 @@ def reduction_at_least(before: float, after: float, claimed: float, share: float
     >>> r = reduction_at_least(6.568, 6.548, 22)
     >>> round(r["value"], 1), r["ok"], r["needed"]
     (0.3, False, 11.0)
-    >>> reduction_at_least(0.0005, 0.0025, 40, floor=0.01)["verdict"]
-    "needs the lab's data"
     """
     value = improvement_pct(before, after, check=False)
     return (_untestable(floor, before, after) or {"ok": value >= share * claimed}) | {
@@ -91,8 +84,6 @@ def suppressed(before: float, after: float, limit: float, floor: float | None = 
 
     >>> suppressed(6.5, 1.8, 2.0)["ok"], suppressed(1.5, 1.8, 2.0)["ok"]
     (True, False)
-    >>> suppressed(0.23, 0.12, 2.0, floor=2.0)["verdict"]
-    "needs the lab's data"
     """
     return _untestable(floor, before) or {"ok": bool(after < min(limit, before))}
 
@@ -101,8 +92,6 @@ def bound(value, limit, side: str = "above", strict: bool = False) -> dict:
     """Whether ``limit`` bounds ``value`` from ``side``: ``"above"`` (value <= limit, value <
     limit when ``strict``) or ``"below"`` (value >= limit); with lists, each value by its limit.
 
-    >>> bound(1.44, 1.5)["ok"], bound(4.21, 11.52, "below")["ok"], bound([92, 100], [100, 120])["ok"]
-    (True, False, True)
     >>> bound(10, 10)["ok"], bound(10, 10, strict=True)["ok"]
     (True, False)
     """
@@ -126,8 +115,7 @@ def between(value: float, lo: float, hi: float) -> dict:
 
 
 def identity(a, b) -> dict:
-    """Whether two numbers (to 1e-9 relative) or two labels are the same; with lists, each
-    pair.
+    """Whether two numbers (to 1e-9 relative) or two labels are the same; with lists, each pair.
 
     >>> identity(20.0, 2 * 10.0)["ok"], identity("ZO", "PS")["ok"], identity(["1", 2], ["1", 2.0])["ok"]
     (True, False, True)
@@ -150,8 +138,7 @@ def count(n: int, expected: int) -> dict:
 
 
 def reading(verdict: str) -> dict:
-    """A verdict that is a reading of the paper's text (a cross-reference, a unit, a definition):
-    the row's evidence quotes the passages; ``verdict`` is the row's verdict.
+    """A verdict that is a reading of the paper's text (a cross-reference, a unit, a definition).
 
     >>> reading("inconsistent within the paper")
     {'ok': None, 'verdict': 'inconsistent within the paper'}

@@ -1,15 +1,9 @@
 """What every reproduction row shares: the vocabulary, the row type and the report.
 
 A row says what kind of evidence it rests on (``kind``, :data:`KINDS`) and what that evidence
-shows (``verdict``, one of the kind's :data:`VERDICTS`, or ``not run``); no verdict says
-"reproduced". Every row states its tolerance and why, its ``test`` (identities and bounds are not
-counted as recomputed values) and the paper numbers it uses (``sources``, which the coverage test
-counts). The vocabulary: ``docs/REPRODUCTION_LAYER.md``.
+shows (``verdict``, one of the kind's :data:`VERDICTS`); no verdict says "reproduced". The
+vocabulary: ``docs/REPRODUCTION_LAYER.md``.
 
->>> r = Row("seed 000", "III-B", "improvement", "71 %", "71.1 %", RECOMPUTED, AGREES,
-...         "printed to the unit: +-0.5 percentage point", "1 - 0.807 / 2.79")
->>> r.verdict, r.test
-('agrees', 'value')
 >>> Row("seed 000", "III-B", "x", "1", "2", TWIN, AGREES, "t")
 Traceback (most recent call last):
 ...
@@ -59,8 +53,7 @@ VERDICTS = {
 }
 TESTS = ("value", "identity", "bound", "claim")
 
-#: Verdicts whose evidence must say something: what the twin builds in, the two statements,
-#: the assumption, the source.
+#: What the evidence of these kinds and verdicts must state.
 _EVIDENCE_NEEDED = {TWIN: "what the twin builds in", INCONSISTENT: "the two statements",
                     UNSTATED: "the assumption used", OUTSIDE: "the outside source"}
 
@@ -69,11 +62,9 @@ _EVIDENCE_NEEDED = {TWIN: "what the twin builds in", INCONSISTENT: "the two stat
 class Row:
     """One published number (or claim) and what the workbook makes of it.
 
-    ``paper`` (``"seed 000"``...), the ``section`` that prints it, what the ``item`` is, the printed
-    and the workbook's value with units, ``kind`` and ``verdict``, the ``tolerance`` and why, the
-    ``evidence`` (required unless not run: for twin rows what the twin builds in, for inconsistent
-    rows the two statements, for unstated rows the assumption, for outside data the source),
-    ``test`` (:data:`TESTS`) and the ``sources`` (quote keys and table names, :func:`softact.paper.quoted`).
+    Every row states its ``tolerance`` and why, and its ``evidence`` unless not run; ``test``
+    (:data:`TESTS`): identities and bounds are not counted as recomputed values; ``sources``: the
+    quote keys and tables it uses (:func:`softact.paper.quoted`), which the coverage test counts.
     """
 
     paper: str

@@ -1,10 +1,9 @@
 """Coverage of the seeds' numbers: every number printed in a seed is in a report row or in a
 reasoned list of numbers that are not results.
 
-``data/paper/seeds/``: each seed's text, its sections (and printed tables, checked against
-their CSVs) and its listed non-results with reasons (formats: ``docs/REPRODUCTION_LAYER.md``).
-Numbers in a structural context (:data:`STRUCTURAL`: references, citations, indices, names)
-need no listing.
+``data/paper/seeds/`` holds each seed's text, its sections (printed tables checked against their
+CSVs) and its listed non-results (formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a
+structural context (:data:`STRUCTURAL`) need no listing.
 
 >>> [n.text for n in extract("E = 3.2 % at 90 kPa (Fig. 30), C10 = 0.886 and 7.40 × 10−5 MPa")]
 ['3.2', '90', '30', '10', '0.886', '7.40 × 10−5']
@@ -230,9 +229,8 @@ def _not_results(seed: str, folder: Path) -> list[tuple]:
 def check(seed: str, used: set, folder: str | Path | None = None) -> Coverage:
     """Every number of ``seed``'s text against the rows' sources ``used`` and the lists.
 
-    ``used`` holds the sources named by the report rows (quote keys such as
-    ``"seed000_text:eps_mm"``, table names such as ``"seed002_table8"`` or table columns such as
-    ``"seed002_table7:t_r_s"``).
+    ``used``: quote keys (``"seed000_text:eps_mm"``), tables (``"seed002_table8"``) or table
+    columns (``"seed002_table7:t_r_s"``).
     """
     folder = Path(folder) if folder is not None else paths.paper_dir() / "seeds"
     text = seed_text(seed, folder)

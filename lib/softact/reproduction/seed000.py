@@ -1,9 +1,8 @@
 """Seed 000 (Sowaruth and Herzig, HBMA, MPI feedforward): its rows.
 
-The ``paper`` rows judge the paper's numbers against its own printed values, tables and
-published model; the ``grid`` rows notebook 02's fits (:data:`GRID_FOLDER`); the ``trials``
-rows notebook 03's trials on the virtual rig (:data:`TRIALS_FOLDER`). The numbers come from
-:mod:`softact.protocols.seed000`; a row whose notebook has not run says ``not run``.
+The ``paper`` rows judge the paper's numbers against its own tables and published model; the
+``grid`` rows notebook 02's fits; the ``trials`` rows notebook 03's trials on the virtual rig. The
+numbers come from :mod:`softact.protocols.seed000`; a row whose notebook has not run says ``not run``.
 
 >>> r = {r.item: r for r in paper_rows()}["overall steady-state standard deviation, full inflation"]
 >>> r.verdict, r.workbook_value.split(";")[0]
@@ -43,8 +42,7 @@ def grid_rows(folder: str | Path | None = None) -> list[Row]:
 
 def controller_rows(folder: str | Path | None = None, mpi: str = "mpi",
                     poly: str = "poly") -> list[Row]:
-    """The ``trials`` rows, from notebook 03's tables in ``folder`` (``mpi``, ``poly``: the
-    controllers' names in them)."""
+    """The ``trials`` rows, from notebook 03's tables in ``folder`` (``mpi``, ``poly``: names in them)."""
     return claims.build(SEED, "trials", **_folders(trials=folder), mpi_name=mpi, poly_name=poly)
 
 

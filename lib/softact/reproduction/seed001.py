@@ -1,8 +1,7 @@
 """Seed 001 (Ma et al., spatial bending actuator, adaptive fuzzy PID): its rows.
 
 The ``paper`` rows check the paper's formulas against its own statements; the ``twin`` rows its
-claims on the SBPSA twin from what notebook 08 saved (:data:`RESULTS`), with the numbers of
-:mod:`softact.protocols.seed001`.
+claims on the SBPSA twin from what notebook 08 saved (numbers: :mod:`softact.protocols.seed001`).
 
 >>> {r.item: r.verdict for r in paper_rows()}["Eq. 7: weights of the inverse PI model"]
 'inconsistent within the paper'

@@ -2,10 +2,9 @@
 
 The ``paper`` rows recompute the paper's numbers from its own tables and text (the studies in
 :mod:`softact.protocols.seed002`); the ``pressure_loop`` rows test Table 7's claims on the
-pressure-loop twin from what notebook 07 saved (:data:`RESULTS`).
+pressure-loop twin from what notebook 07 saved.
 
->>> rows = {r.item: r for r in paper_rows()}
->>> r = rows["Table 8 row 2 (p_A/p_B/p_C = 0/60/0 kPa): error E of Eq. 18"]
+>>> r = {r.item: r for r in paper_rows()}["Table 8 row 2 (p_A/p_B/p_C = 0/60/0 kPa): error E of Eq. 18"]
 >>> r.paper_value, r.verdict
 ('4.12 %', 'does not agree')
 """
