@@ -1,9 +1,8 @@
 """The project's own error types: an expected failure is a :class:`SoftactError`.
 
 The ``softact`` command and the tests tell a failure the user can act on (a bad file, a refused
-argument, a missing or busy port) from a bug. Each also derives from the built-in type code has
-always caught (``ValueError``...). Messages name the file (row, column) or the argument and the
-reason, on one line; :func:`show` formats a value for them.
+argument, a busy port) from a bug; each also derives from the built-in type code has always caught.
+Messages name the file (row, column) or the argument and the reason; :func:`show` formats values.
 
 >>> import numpy as np
 >>> err = DataError(f"log.csv: row 3, column 'h_mm': not finite ({show(np.float64('inf'))})")
@@ -45,8 +44,7 @@ class DeviceError(SoftactError, RuntimeError):
 
 def show(value) -> str:
     """A value as a message shows it: numbers plainly (floats in their shortest round-trip form,
-    no numpy wrapper), text quoted.
-    """
+    no numpy wrapper), text quoted."""
     if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
         value = value.tolist()  # numpy scalar or array -> Python objects
     if isinstance(value, bool):

@@ -1,12 +1,10 @@
 """An MPI model as plain C99 for a microcontroller: forward model, bisection and exact inverse.
 
-:func:`export_c` writes ``softact_model.h`` (the model's arrays and the dead-zone map's table as
-``static const`` data) and ``softact_mpi.h``/``.c``: the forward model, seed 000's stateful
-bisection (Eq. 6-8, as :func:`softact.hysteresis.inverses.mpi_inverse`) and the exact inverse (the
-walk of :func:`~softact.hysteresis.inverses.mpi_inverse_exact`, so the two agree to rounding); no
-heap, no recursion, no libm; ``double`` unless ``SOFTACT_FLOAT``. The firmware keeps one
-``softact_state`` per actuator and calls ``softact_command_exact()`` (or ``softact_command()``)
-with the target once per control period; the state moves only with the accepted command.
+:func:`export_c` writes ``softact_model.h`` (the model's arrays as ``static const`` data) and
+``softact_mpi.h``/``.c``: the forward model, seed 000's stateful bisection (Eq. 6-8) and the exact
+inverse, as :mod:`softact.hysteresis.inverses` computes them; no heap, no recursion, no libm;
+``double`` unless ``SOFTACT_FLOAT``. The firmware keeps one ``softact_state`` per actuator and calls
+``softact_command_exact()`` (or ``softact_command()``) with the target once per control period.
 
 >>> import tempfile
 >>> from softact import paper
@@ -31,7 +29,7 @@ from softact.paths import package_data_dir
 
 __all__ = ["export_c"]
 
-#: The C sources every export shares (``softact_mpi.h``, ``softact_mpi.c``), shipped as package data
+#: The C sources every export shares, shipped as package data
 _SOURCES = ("softact_mpi.h", "softact_mpi.c")
 
 
@@ -42,10 +40,8 @@ def _c_array(name: str, values: np.ndarray, ctype: str = "double") -> str:
 
 
 def export_c(model: MPIModel, out_dir: str | Path, units: tuple[str, str] = ("", "")) -> list[Path]:
-    """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model`` (a PI model
-    has no dead-zone operators) into ``out_dir``; ``units`` (input, output) are stated beside the
-    scaling. Returns the files written.
-    """
+    """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model`` into
+    ``out_dir``; ``units`` (input, output) are stated beside the scaling."""
     if not isinstance(model, MPIModel):
         raise ValueError(f"export_c: expected an MPI or PI model, got {type(model).__name__}")
     out = check_output_dir(out_dir, option="out_dir")

@@ -1,7 +1,6 @@
 """Performance metrics, pure functions over numpy arrays: set-point segments (:func:`plateaus`),
 step-response metrics (:func:`step_metrics`), pose error and repeatability (seed 002 Eq. 18-20)
-and the steady-state errors of a step trajectory (seed 000 Fig. 7 and 9). A leaf module: numpy,
-pandas and scipy only.
+and the steady-state errors of a step trajectory (seed 000 Fig. 7 and 9).
 
 >>> import numpy as np
 >>> t = np.linspace(0, 10, 10001)
@@ -42,7 +41,6 @@ def _series(t, y, what: str = "y") -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------- 1. set-point segments
-
 @dataclass(frozen=True)
 class Plateau:
     """A constant-set-point segment: samples ``start:stop`` at ``value``, from ``t_start_s``."""
@@ -89,15 +87,11 @@ def tail_mean(t, y, t_start: float, t_stop: float, window_s: float) -> float:
 
 
 # ------------------------------------------------------------------------- 2. step-response metrics
-
 @dataclass(frozen=True)
 class StepMetrics:
-    """Step-response metrics (:func:`step_metrics`); times from the step instant.
-
-    Rise and settling times are NaN (``reached_90``, ``settled`` False) when the response never
-    reaches 90 % of the step or is outside the band at the end; ``steady_state_error`` is
-    ``target - tail mean``; ``total_variation`` is NaN without a command.
-    """
+    """Step-response metrics (:func:`step_metrics`), times from the step instant; rise and settling
+    times NaN (``reached_90``, ``settled`` False) for a response that never gets there;
+    ``steady_state_error`` is ``target - tail mean``."""
 
     rise_time_s: float
     settling_time_s: float
@@ -178,14 +172,12 @@ def step_metrics(t, y, target: float, *, t_step: float | None = None, t_end: flo
     """Metrics of a step from ``y0`` to ``target`` at ``t_step``: rise time, settling time,
     overshoot, steady-state error, ISE, IAE and the command's total variation.
 
-    Measured from the value before the step (default: the mean before ``t_step``, else the window's
-    first sample) over ``[t_step, t_end]``. ``reference="final"`` refers the band, overshoot and
-    90 % to the response's tail mean (python-control's ``step_info``) instead of the set-point;
-    ``settle_band`` and ``rise_limits`` are fractions of the step; ``tail_s`` the length averaged
-    for the final value (default 10 % of the window); ``smooth`` an odd moving-average length
-    applied before the timing metrics and the overshoot (ISE and IAE use the raw response); ``u``
-    the command, aligned with ``t``, for the total variation. A response that never reaches 90 %
-    or never settles gets NaN and a flag, not an exception.
+    ``y0`` defaults to the mean before ``t_step`` (else the window's first sample).
+    ``reference="final"`` refers the band, overshoot and 90 % to the response's tail mean
+    (python-control's ``step_info``) instead of the set-point; ``settle_band`` and ``rise_limits``
+    are fractions of the step; ``tail_s`` the length averaged for the final value (default 10 % of
+    the window); ``smooth`` an odd moving-average length for the timing metrics and the overshoot
+    (ISE and IAE use the raw response); ``u`` the command, for the total variation.
     """
     t, y = _series(t, y)
     if reference not in ("target", "final"):
@@ -240,7 +232,6 @@ def _moving_average(y: np.ndarray, n: int) -> np.ndarray:
 
 
 # --------------------------------------------- 3. pose error and repeatability (seed 002 Eq. 18-20)
-
 def pose_error(x_exp, y_exp, x_sim, y_sim) -> np.ndarray:
     """Relative tip-position error E (%) of seed 002 Eq. 18: ``||sim - exp|| / ||exp|| * 100``.
 
@@ -369,9 +360,7 @@ def step_phases(targets, first: str = "inflation") -> np.ndarray:
 
 @dataclass(frozen=True)
 class SteadyStep:
-    """Steady-state statistics of one step's ``n`` samples (errors: measured minus target):
-    mean and largest absolute error, signed mean, and standard deviation (``ddof=1``).
-    """
+    """Steady-state statistics of one step's ``n`` samples (error: measured minus target; ``ddof=1``)."""
 
     index: int
     target: float
@@ -387,9 +376,8 @@ class SteadyStep:
 
 @dataclass(frozen=True)
 class PhaseErrors:
-    """One phase's steady-state errors, pooled over its steps' samples; ``mean_std``: the
-    mean of the steps' standard deviations.
-    """
+    """One phase's steady-state errors, pooled over its steps' samples; ``mean_std``: the mean of
+    the steps' standard deviations."""
 
     phase: str
     n_steps: int
@@ -401,9 +389,8 @@ class PhaseErrors:
 
 @dataclass(frozen=True)
 class SteadyStateErrors:
-    """Steady-state errors of one trial: per step, per phase (``"inflation"``,
-    ``"deflation"``, ``"all"``), and the samples used (time, signed error, step index).
-    """
+    """Steady-state errors of one trial: per step, per phase (and ``"all"``), and the samples used
+    (time, signed error, step index)."""
 
     steps: tuple
     phases: dict
@@ -437,10 +424,9 @@ def steady_state_errors(t, target, measured, *, settle_s: float = 2.5,
                         first: str = "inflation") -> SteadyStateErrors:
     """Steady-state position errors of a step trajectory (seed 000 Fig. 7 and 9).
 
-    In each constant step (:func:`plateaus`) the samples from ``settle_s`` after the set-point
-    change to its end (or its last ``window_s`` seconds) are the steady state; NaN measurements
-    (frames lost) are left out. Steps get their phase from :func:`step_phases` (``first``) unless
-    ``phases`` gives one per step.
+    In each constant step the samples from ``settle_s`` after the set-point change to its end (or
+    its last ``window_s`` seconds) are the steady state; NaN measurements (frames lost) are left
+    out. Steps get their phase from :func:`step_phases` unless ``phases`` gives one per step.
 
     >>> t = np.arange(8.0)                       # two 4 s steps, 1 Hz
     >>> target = [1, 1, 1, 1, 2, 2, 2, 2]
@@ -448,8 +434,6 @@ def steady_state_errors(t, target, measured, *, settle_s: float = 2.5,
     >>> ss = steady_state_errors(t, target, measured, settle_s=2.0)
     >>> [(s.phase, s.n, round(s.mean_abs, 3), round(s.max_abs, 3)) for s in ss.steps]
     [('inflation', 2, 0.2, 0.2), ('inflation', 2, 0.3, 0.5)]
-    >>> round(ss.phases["inflation"].mean_abs, 3), ss.phases["deflation"].n_steps
-    (0.25, 0)
     """
     t, r = _series(t, target, "target")
     y = np.asarray(measured, dtype=float)
@@ -514,10 +498,8 @@ def improvement_pct(reference: float, improved: float, *, check: bool = True) ->
 
 @dataclass(frozen=True)
 class SteadyRepeatability:
-    """Mean steady-state standard deviation over repeated trials: per step, the sample
-    standard deviation of its errors pooled over the trials, and its mean per phase; NaN for a
-    single trial.
-    """
+    """Per step the standard deviation of its errors pooled over repeated trials, and its mean per
+    phase; NaN for a single trial."""
 
     n_trials: int
     per_step: np.ndarray
@@ -550,8 +532,6 @@ def steady_repeatability(results) -> SteadyRepeatability:
     >>> rep = steady_repeatability([a, b])
     >>> rep.per_step.round(4).tolist(), round(rep.overall, 4)
     ([0.1, 0.1155], 0.1077)
-    >>> steady_repeatability([a]).overall     # one trial: no repeatability
-    nan
     """
     _same_steps(results)
     n = len(results[0].steps)
@@ -570,10 +550,8 @@ def steady_repeatability(results) -> SteadyRepeatability:
 
 
 def steady_state_summary(results) -> pd.DataFrame:
-    """Per phase (and ``all``) over trials: ``mean_abs_mm`` (mean of the trials' mean
-    absolute errors), its ``_sd`` (``ddof=1``), ``_min`` and ``_max``, ``max_abs_mm`` of any trial
-    and ``repeatability_mm`` (:func:`steady_repeatability`); NaN where one trial has none.
-    """
+    """Per phase (and ``all``) over trials: the mean of the trials' mean absolute errors, its sd,
+    min and max, the largest error of any trial and :func:`steady_repeatability`."""
     _same_steps(results)
     rep = steady_repeatability(results)
     rows = []

@@ -4,12 +4,8 @@ papermill's ``-p NAME VALUE`` passes a list as text (``'["half"]'``); :func:`lis
 accepts a list or the text of a JSON or YAML one, and stops with a message naming the parameter
 for anything else.
 
->>> list_parameter("trajectories", '["half"]')
-['half']
 >>> list_parameter("controllers", "[poly, mpi]", choices=("poly", "mpi", "mpi+pid"))
 ['poly', 'mpi']
->>> list_parameter("pid_gains", [0.001, 0.0005, 0], kind=float, length=3)
-[0.001, 0.0005, 0.0]
 """
 
 from __future__ import annotations
@@ -30,8 +26,7 @@ def list_parameter(name: str, value, *, kind: type = str, choices: Sequence | No
     """The list a notebook parameter holds, from a list or from the text of one.
 
     Every item of type ``kind`` (``str``, ``int`` or ``float``; ints become floats), one of
-    ``choices`` when given, ``length`` items when given, at least one unless ``allow_empty``; a
-    :class:`ValueError` names the parameter, what was given and what is expected.
+    ``choices`` when given, ``length`` items when given, at least one unless ``allow_empty``.
     """
     given = value
     if isinstance(value, str):

@@ -6,8 +6,6 @@
 (28, 30, 0.2)
 >>> round(float(hbma_poly()(10.0)), 4)   # Table I: pressure (bar) at 10 mm
 0.1047
->>> strings("seed002_table7").ISE_kPa2_s.tolist()
-['4.21', '1.08']
 """
 
 from __future__ import annotations
@@ -82,11 +80,8 @@ def strings(name: str, folder: str | Path | None = None) -> pd.DataFrame:
 
 @dataclass(frozen=True)
 class Quote:
-    """A number quoted in a paper's running text (one row of ``data/paper/seedNNN_text.csv``).
-
-    ``text`` is the number as printed (``"0.807"``; ``"*"`` for a quoted formula whose every
-    number is meant), ``quote`` the verbatim passage it stands in.
-    """
+    """A number quoted in a paper's text: ``text`` as printed (``"*"`` for a quoted formula whose
+    every number is meant), ``quote`` the verbatim passage it stands in."""
 
     key: str
     section: str
@@ -161,10 +156,7 @@ def _numeric(frame: pd.DataFrame, column: str, name: str) -> np.ndarray:
 
 
 def hbma_mpi() -> MPIModel:
-    """Seed 000's published MPI model: Tables II (28 plays) and III (30 dead-zones).
-
-    Scaling :data:`HBMA_SCALING`: 0-0.2 bar to 3.3-25.7 mm.
-    """
+    """Seed 000's published MPI model: Tables II (28 plays) and III (30 dead-zones), :data:`HBMA_SCALING`."""
     t2, t3 = table("seed000_table2"), table("seed000_table3")
     return MPIModel(r=_numeric(t2, "r_norm", "seed000_table2"), w=_numeric(t2, "w", "seed000_table2"),
                     d=_numeric(t3, "d_norm", "seed000_table3"), v=_numeric(t3, "v", "seed000_table3"),

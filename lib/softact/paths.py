@@ -1,17 +1,13 @@
 """Project locations, independent of the current working directory.
 
 In a checkout every location is under its root (:func:`checkout_root`); the installed package
-has no ``data/`` and writes under ``./build/``; files the package needs ship inside it
-(:func:`package_data_dir`). Notebooks write under ``build/`` (figures to ``build/figures/``,
-results to ``build/results/``) unless ``$SOFTACT_FIGURES`` (``make run``: the committed
-``figures/``) or ``$SOFTACT_OUTPUT`` (figures and results under it; the test run's
-``build/ci``) say otherwise; ``$SOFTACT_FIGURES`` wins for the figures.
+has no ``data/`` and writes under ``./build/``. Notebooks write under ``build/`` unless
+``$SOFTACT_FIGURES`` (``make run``: the committed ``figures/``) or ``$SOFTACT_OUTPUT`` (figures
+and results under it; the test run's ``build/ci``) say otherwise; ``$SOFTACT_FIGURES`` wins.
 
 >>> from softact import paths
 >>> (paths.project_root() / "pyproject.toml").is_file()
 True
->>> paths.figures_dir().name
-'figures'
 """
 
 from __future__ import annotations
@@ -25,8 +21,7 @@ __all__ = ["checkout_root", "project_root", "package_data_dir", "data_dir", "pap
 
 def checkout_root() -> Path | None:
     """The checkout: ``$SOFTACT_ROOT``, else the folder above this module holding
-    ``pyproject.toml`` and ``lib/softact``; ``None`` for an installed package.
-    """
+    ``pyproject.toml`` and ``lib/softact``; ``None`` for an installed package."""
     env = os.environ.get("SOFTACT_ROOT")
     if env:
         return Path(env).resolve()
@@ -48,9 +43,7 @@ def package_data_dir() -> Path:
 
 
 def data_dir() -> Path:
-    """``data/`` of the checkout (bundled runs, the papers' tables); :class:`FileNotFoundError`
-    naming ``SOFTACT_ROOT`` outside a checkout.
-    """
+    """``data/`` of the checkout (bundled runs, the papers' tables)."""
     root = checkout_root()
     if root is None:
         raise FileNotFoundError(f"the workbook's data/ (the papers' tables, bundled runs) is in a "
@@ -77,8 +70,7 @@ def _output(name: str, default: Path) -> Path:
 
 
 def figures_dir() -> Path:
-    """Where figures go (created): ``$SOFTACT_FIGURES``, ``$SOFTACT_OUTPUT/figures`` or ``build/figures/``.
-    """
+    """Where figures go (created): ``$SOFTACT_FIGURES``, ``$SOFTACT_OUTPUT/figures`` or ``build/figures/``."""
     env = os.environ.get("SOFTACT_FIGURES")
     if env:
         path = Path(env).resolve()

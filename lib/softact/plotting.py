@@ -1,16 +1,14 @@
 """Paper-style figures and deterministic saving.
 
 :func:`savefig` writes PNG and PDF without creation dates or software versions, so a rerun gives
-byte-identical files. Before writing, :func:`snap` rounds every data coordinate that reaches the
-figure to ``2**-SNAP_BITS`` of its axis's data span (in the axis's scale: log axes snap in
-decades), below 0.1 pixel at the saved size, so that CPU-dependent last bits (OpenCV's code
-paths: about 1e-7 relative) change a saved byte only for the rare value within that of a grid
-boundary. The numbers printed in titles and legends are the notebooks' to round.
+byte-identical files. It first :func:`snap` s every plotted data coordinate to ``2**-SNAP_BITS`` of
+its axis's span (in the axis's scale), below 0.1 pixel, so that CPU-dependent last bits (OpenCV's
+code paths: about 1e-7 relative) change a saved byte only for the rare value near a grid boundary.
 
 >>> import matplotlib
 >>> matplotlib.use("Agg")
 >>> import matplotlib.pyplot as plt
->>> import tempfile, pathlib
+>>> import tempfile
 >>> fig, ax = plt.subplots()
 >>> _ = ax.plot([0, 1], [0, 1 + 1e-12])
 >>> out = savefig(fig, "demo", directory=tempfile.mkdtemp())
@@ -213,8 +211,7 @@ def _snap_3d(ax) -> None:
 
 
 def snap(fig: plt.Figure) -> plt.Figure:
-    """Round every plotted data coordinate of ``fig`` to ``2**-SNAP_BITS`` of its axis's data
-    span, in place (see the module docstring); returns ``fig``.
+    """Round every plotted data coordinate of ``fig``, in place, to ``2**-SNAP_BITS`` of its axis's span.
 
     >>> fig, ax = plt.subplots()
     >>> _ = ax.plot([0.0, 2.0], [0.0, 0.3 + 1e-9])
@@ -241,9 +238,7 @@ def snap(fig: plt.Figure) -> plt.Figure:
 
 def savefig(fig: plt.Figure, name: str, directory: str | Path | None = None) -> list[Path]:
     """Save ``fig`` (:func:`snap` first, in place) as ``NAME.png`` and ``NAME.pdf`` in ``directory``
-    (default :func:`softact.paths.figures_dir`), byte-stable across reruns and machines; returns
-    both paths.
-    """
+    (default :func:`softact.paths.figures_dir`), byte-stable across reruns and machines."""
     folder = Path(directory) if directory is not None else paths.figures_dir()
     folder.mkdir(parents=True, exist_ok=True)
     png = folder / f"{name}.png"

@@ -75,8 +75,8 @@ class Results:
 
 def save_results(name: str, values: dict, tables: dict | None = None,
                  folder: str | Path | None = None) -> Path:
-    """Save a notebook's measured ``values`` (plain JSON) and ``tables`` (DataFrames, as CSV)
-    under ``name`` in ``folder`` (default :func:`results_folder`); returns the JSON's path."""
+    """Save a notebook's ``values`` (plain JSON) and ``tables`` (DataFrames, as CSV) under ``name``
+    in ``folder`` (default :func:`results_folder`)."""
     folder = Path(folder) if folder is not None else results_folder()
     folder.mkdir(parents=True, exist_ok=True)
     names = {}

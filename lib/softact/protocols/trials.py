@@ -222,7 +222,6 @@ class _ControllerPolicy:
         self._fh.write(",".join(COMMAND_COLUMNS) + "\n")
         self._fh.flush()
         self._step, self._t_last = -1, None
-        self.last_p: float | None = None
 
     def __call__(self, tick) -> float | None:
         new_step = tick.step != self._step
@@ -234,7 +233,7 @@ class _ControllerPolicy:
         target = float(tick.labels["h_target_mm"])
         dt = self.dt_default if self._t_last is None else max(tick.t_s - self._t_last, 1e-3)
         p = float(self.controller.command(target, h_fb if self.per_sample else None, dt))
-        self._step, self._t_last, self.last_p = tick.step, tick.t_s, p
+        self._step, self._t_last = tick.step, tick.t_s
         inner = getattr(self.controller, "feedforward", self.controller)
         it = getattr(inner, "last_iterations", None) if isinstance(inner, MPIFeedforward) else None
         conv = getattr(inner, "last_converged", None) if it is not None else None
