@@ -43,8 +43,7 @@ class DeviceError(SoftactError, RuntimeError):
 
 
 def show(value) -> str:
-    """A value as a message shows it: numbers plainly (floats in their shortest round-trip form,
-    no numpy wrapper), text quoted."""
+    """A value as messages show it: numbers plainly (floats round-trip, no numpy wrapper), text quoted."""
     if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
         value = value.tolist()  # numpy scalar or array -> Python objects
     if isinstance(value, bool):

@@ -40,8 +40,7 @@ def _c_array(name: str, values: np.ndarray, ctype: str = "double") -> str:
 
 
 def export_c(model: MPIModel, out_dir: str | Path, units: tuple[str, str] = ("", "")) -> list[Path]:
-    """Write ``softact_model.h``, ``softact_mpi.h`` and ``softact_mpi.c`` for ``model`` into
-    ``out_dir``; ``units`` (input, output) are stated beside the scaling."""
+    """Write the three files for ``model`` into ``out_dir``; ``units`` (input, output) go by the scaling."""
     if not isinstance(model, MPIModel):
         raise ValueError(f"export_c: expected an MPI or PI model, got {type(model).__name__}")
     out = check_output_dir(out_dir, option="out_dir")

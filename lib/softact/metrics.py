@@ -54,8 +54,7 @@ class Plateau:
 
 
 def plateaus(t, target, atol: float = 1e-9) -> list[Plateau]:
-    """Split a piecewise-constant set-point into its constant segments (``previous``: the
-    value of the segment before, the segment's own for the first).
+    """Constant segments of a piecewise-constant set-point (``previous``: the value before, or its own).
 
     >>> [(p.start, p.stop, p.value, p.previous) for p in plateaus([0, 1, 2, 3], [1, 1, 5, 5])]
     [(0, 2, 1.0, 1.0), (2, 4, 5.0, 1.0)]
@@ -335,8 +334,7 @@ PHASES = ("inflation", "deflation")
 
 
 def step_phases(targets, first: str = "inflation") -> np.ndarray:
-    """Phase of every step from the direction of its set-point change: up ``"inflation"``,
-    down ``"deflation"``, equal keeps the phase; the first step gets ``first``.
+    """Phase of every step: up ``"inflation"``, down ``"deflation"``, equal keeps it, the first ``first``.
 
     >>> step_phases([3.5, 4.5, 5.5, 4.5, 3.5]).tolist()
     ['inflation', 'inflation', 'inflation', 'deflation', 'deflation']
@@ -376,8 +374,7 @@ class SteadyStep:
 
 @dataclass(frozen=True)
 class PhaseErrors:
-    """One phase's steady-state errors, pooled over its steps' samples; ``mean_std``: the mean of
-    the steps' standard deviations."""
+    """One phase's errors pooled over its steps' samples; ``mean_std``: the mean of the steps' sds."""
 
     phase: str
     n_steps: int
@@ -389,8 +386,7 @@ class PhaseErrors:
 
 @dataclass(frozen=True)
 class SteadyStateErrors:
-    """Steady-state errors of one trial: per step, per phase (and ``"all"``), and the samples used
-    (time, signed error, step index)."""
+    """Steady-state errors of one trial: per step, per phase (and ``"all"``), and the samples used."""
 
     steps: tuple
     phases: dict
@@ -498,8 +494,7 @@ def improvement_pct(reference: float, improved: float, *, check: bool = True) ->
 
 @dataclass(frozen=True)
 class SteadyRepeatability:
-    """Per step the standard deviation of its errors pooled over repeated trials, and its mean per
-    phase; NaN for a single trial."""
+    """Per step the sd of its errors pooled over repeated trials, its mean per phase; NaN for one trial."""
 
     n_trials: int
     per_step: np.ndarray

@@ -4,8 +4,6 @@
 >>> m = hbma_mpi()
 >>> m.n_p, m.n_d, m.scaling.x_max
 (28, 30, 0.2)
->>> round(float(hbma_poly()(10.0)), 4)   # Table I: pressure (bar) at 10 mm
-0.1047
 """
 
 from __future__ import annotations

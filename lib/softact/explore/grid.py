@@ -203,8 +203,7 @@ class GridSource:
 
 
 def grid_renderer(grids: dict) -> Callable[..., tuple[Figure, str]]:
-    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource` s, each
-    cell computed once."""
+    """``render(grid, n_p, n_d, start) -> (figure, text)`` over named :class:`GridSource` s (cached)."""
     cache: dict = {}
 
     def render(grid: str, n_p: int, n_d: int, start: int):

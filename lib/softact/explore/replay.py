@@ -20,8 +20,7 @@ __all__ = ["find_trials", "pick_trial", "Replay", "ReplayPoint", "load_replay", 
 
 
 def find_trials(folder: str | Path) -> pd.DataFrame:
-    """Every controller trial under ``folder``: ``trajectory``, ``controller``, ``trial``,
-    ``status``, the scheduled ``duration_s`` and ``path``, sorted."""
+    """Every controller trial under ``folder`` (trajectory, controller, trial, status, duration, path)."""
     folder = Path(folder)
     rows = []
     for meta_path in sorted(folder.rglob("run.json")):
@@ -47,8 +46,7 @@ def find_trials(folder: str | Path) -> pd.DataFrame:
 
 
 def pick_trial(trials: pd.DataFrame, controller: str = "mpi") -> pd.Series:
-    """The first complete trial of ``controller`` in a :func:`find_trials` table; else of any
-    controller; else the first trial.
+    """The first complete trial of ``controller`` in a :func:`find_trials` table, else of any, else the first.
 
     >>> t = pd.DataFrame({"controller": ["mpi", "mpi", "poly"], "trial": [0, 1, 0],
     ...                   "status": ["error", "complete", "complete"]})
@@ -210,8 +208,7 @@ def plot_replay(replay: Replay, t_s: float) -> Figure:
 
 
 def replay_renderer(trials: pd.DataFrame) -> Callable[..., tuple[Figure, str]]:
-    """``render(trajectory, controller, trial, t_s) -> (figure, text)`` over a
-    :func:`find_trials` table, each trial loaded once."""
+    """``render(trajectory, controller, trial, t_s) -> (figure, text)`` over a :func:`find_trials` table."""
     cache: dict = {}
 
     def render(trajectory: str, controller: str, trial: int, t_s: float):

@@ -69,7 +69,6 @@ class Seed000Setup:
         return excitation.staircase(self.loops_bar, self.step_bar, self.dwell_s, self.dwell_s)
 
 
-#: Seed 000's settings.
 SETUP = Seed000Setup()
 
 #: Controller kinds :func:`make_controller` builds.
@@ -133,9 +132,8 @@ def fit_controller_models(log_path: str | Path, *, eps: float = SETUP.eps_mm,
                           preprocess_config=None, progress: bool = False) -> ControllerModels:
     """Identify both controllers' models from a characterisation log (seed 000 II-C, II-D).
 
-    ``P(H)`` is the degree-``degree`` polynomial of pressure against position; the MPI model the
-    lowest-RMSE successful fit among ``candidates``. A candidate's dips (tolerance ``eps`` mm) are
-    reported, not held against it: both inverses meet every reachable target.
+    The MPI model is the lowest-RMSE successful fit among ``candidates``; their dips are reported,
+    not held against them: both inverses meet every reachable target.
     """
     csv = find_run_csv(log_path)
     prep = preprocess(read_log(csv), preprocess_config or PreprocessConfig())
@@ -300,8 +298,7 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
                         noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
                         loops=SETUP.loops_bar, step: float = SETUP.step_bar,
                         dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
-    """A characterisation log of a known MPI model (default the published one) through seed 000's
-    protocol, with seeded Gaussian noise on the measured pressure and position.
+    """A log of a known MPI model (default the published one) through seed 000's protocol, noise seeded.
 
     >>> frame = published_model_log(seed=1)
     >>> len(frame), round(float(frame.h_mm.max()), 1)
@@ -364,8 +361,7 @@ def characterisation_csv(source: str = "auto", run: str = "", *, folder: str | P
 
 # ----------------------------------------------------------------------------- studies
 def branch(model, state, x_bar) -> np.ndarray:
-    """Model output (mm) at each input of ``x_bar`` from the fixed play ``state``, as a bisection's
-    trial evaluations (which never move the state) see it.
+    """Model output (mm) at each ``x_bar`` from the fixed ``state``, as the bisection's trials see it.
 
     >>> m = paper.hbma_mpi()
     >>> y, s = m.predict([0.05, 0.12])
@@ -474,8 +470,7 @@ def plateau(low: float, high: float) -> dict:
 
 
 def offset(low: float, high: float) -> dict:
-    """Where loop 1's branches of the published model are farthest apart: the pressure, both
-    positions and their distances from ``low`` and ``high`` mm.
+    """Where loop 1's branches of the published model are farthest apart, and how far from ``low``, ``high``.
 
     >>> r = offset(7, 20)
     >>> round(r["at_bar"], 3), round(r["up"], 1), round(r["down"], 1)
@@ -489,8 +484,7 @@ def offset(low: float, high: float) -> dict:
 
 
 def poly_deviation(floor: float) -> dict:
-    """Where Table I's P(H) is farthest (mm, at equal pressure) from loop 1's branches of the
-    published model, for H from ``floor`` to 25.5 mm.
+    """Where Table I's P(H) is farthest (mm, at equal pressure) from loop 1's branches, H >= ``floor``.
 
     >>> round(poly_deviation(3.5)["at_mm"], 1)
     16.9
@@ -525,9 +519,8 @@ def bisection() -> dict:
 # ----------------------------------------------------------------------------- notebook 03
 def run_plan(controllers, inverses, models: ControllerModels,
              published: ControllerModels | None = None) -> list[tuple]:
-    """Notebook 03's runs, ``(label, kind, models, inverse)``: every controller kind, an MPI kind
-    once per inverse (label suffix `` exact`` for the exact one), and with ``published`` the
-    published model as ``"published mpi"``.
+    """Notebook 03's runs ``(label, kind, models, inverse)``: an MPI kind once per inverse (label
+    `` exact`` for the exact one), and with ``published`` the published model as ``"published mpi"``.
 
     >>> [label for label, *_ in run_plan(["poly", "mpi"], ["bisection", "exact"], None)]
     ['poly', 'mpi', 'mpi exact']
@@ -700,8 +693,7 @@ def _trial_tables(trials: Path, mpi_name: str, poly_name: str, trajectory: str) 
 
 def trial_phase(phase: str, trials: Path, mpi_name: str = "mpi",
                 poly_name: str = "poly") -> dict | None:
-    """Full inflation, one ``phase``: both controllers' mean and largest errors over the
-    trials, and in how many trials the MPI controller's mean error is not below P(H)'s."""
+    """Full inflation, one ``phase``: both controllers' errors, the trials where MPI's is not below P(H)'s."""
     tr, phase = _trial_tables(trials, mpi_name, poly_name, "full"), str(phase)
     if tr is None:
         return None

@@ -197,8 +197,7 @@ def point_to_point(twin: SBPSATwin, model: SBPSAModel, target=A_D_MM, *, duratio
 
 
 def triangle(t, s: float, a: float, T: float) -> np.ndarray:
-    """Seed 001 Eq. 18: triangle wave ``Lambda(t; s, a, T)`` from ``s`` up to ``s + 2a`` and back
-    in each period ``T``."""
+    """Seed 001 Eq. 18: triangle wave from ``s`` up to ``s + 2a`` and back in each period ``T``."""
     if not (T > 0 and math.isfinite(T)):
         raise ValueError(f"T: expected a positive period, got {T!r}")
     tau = np.mod(np.asarray(t, dtype=float), T)
@@ -233,14 +232,12 @@ class Case:
         return out
 
 
-#: §3.3 Cases 1-3: ``8.8 sin(pi t/5 + 2) + 39`` (x), ``15 sin(pi t/5 - 4) + 58`` (y),
-#: ``7.1 sin(pi t/5 + 3) - 66`` (z), in mm.
+#: §3.3 Cases 1-3: ``amplitude sin(rate t + phase) + offset`` on x, y and z (mm).
 SINE_CASES = (Case("sine 1", "sine", 0, (8.8, np.pi / 5, 2.0, 39.0), "Fig. 9"),
               Case("sine 2", "sine", 1, (15.0, np.pi / 5, -4.0, 58.0), "Fig. 10"),
               Case("sine 3", "sine", 2, (7.1, np.pi / 5, 3.0, -66.0), "Fig. 11"))
 
-#: §3.4 Cases 1-3: ``Lambda(t; 55, 10, 10)`` (x), ``Lambda(t; 122, 8, 10)`` (y),
-#: ``Lambda(t; -75, 13, 10)`` (z), in mm.
+#: §3.4 Cases 1-3: ``Lambda(t; s, a, T)`` on x, y and z (mm).
 TRIANGLE_CASES = (Case("triangle 1", "triangle", 0, (55.0, 10.0, 10.0), "Fig. 12"),
                   Case("triangle 2", "triangle", 1, (122.0, 8.0, 10.0), "Fig. 13"),
                   Case("triangle 3", "triangle", 2, (-75.0, 13.0, 10.0), "Fig. 14"))

@@ -197,8 +197,7 @@ _CONTROLLERS = ("PID", "fuzzy PID")
 
 def run_step(plant: PressureLoopPlant, controller: Controller, *, dt: float = 1e-3,
              pre_s: float = 3.0, window_s: float = 10.0) -> tuple[LoopResult, metrics.StepMetrics]:
-    """Table 7's step: 20 kPa for ``pre_s``, then 80 kPa for ``window_s``; the run (gains
-    recorded) and its :func:`~softact.metrics.step_metrics`."""
+    """Table 7's step (20 kPa for ``pre_s``, then 80 kPa for ``window_s``): the run and its metrics."""
     n_pre, n_win = int(round(pre_s / dt)), int(round(window_s / dt))
     target = np.r_[np.full(n_pre, 20.0), np.full(n_win + 1, 80.0)]
     res = run_pressure_loop(plant, controller, target, dt=dt, p0_kpa=20.0, record_gains=True)
@@ -238,8 +237,7 @@ def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: 
 
 
 def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
-    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and the runs
-    by ``(plant, controller)``."""
+    """Table 7 on the twin: both tuned controllers for every plant, and the runs by (plant, controller)."""
     rows, runs = [], {}
     for name, t in tuned.items():
         for ctrl in _CONTROLLERS:
@@ -286,8 +284,7 @@ def square_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
 
 
 def relative_gains(res: LoopResult, controller) -> dict:
-    """The fuzzy PID's recorded gains over its base gains, ``K / K0``, by name (``Kp``...);
-    gains whose base is 0 left out."""
+    """The fuzzy PID's recorded gains over its base gains (``K / K0``) by name; zero bases left out."""
     base = controller.base
     return {name: res.gains[:, k] / b
             for k, (name, b) in enumerate(zip(("Kp", "Ki", "Kd"), (base.kp, base.ki, base.kd)))
@@ -295,8 +292,7 @@ def relative_gains(res: LoopResult, controller) -> dict:
 
 
 def at_limits(series, bounds, near: float = 1.1) -> tuple[float, float]:
-    """Shares of the samples at which a relative gain sits on a clipping limit of ``bounds``,
-    and within a factor ``near`` of one."""
+    """Shares of the samples on a clipping limit of ``bounds`` and within a factor ``near`` of one."""
     lo, hi = bounds
     on = np.isclose(series, lo, rtol=1e-9) | np.isclose(series, hi, rtol=1e-9)
     close = (series <= lo * near) | (series >= hi / near)
@@ -414,8 +410,7 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
 
 
 def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> dict:
-    """What Table 3's pump fills in the rise time (:func:`fill_volume_ml`) against what the
-    ``accumulator`` (mL) and the twin's chamber need.
+    """What Table 3's pump fills in ``t_r`` against the ``accumulator`` (mL) plus the twin's chamber.
 
     >>> r = fill_volume(0.32, 300.0)
     >>> round(r["volume_ml"], 1), round(r["factor"])
@@ -428,8 +423,7 @@ def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> d
 
 
 def pump_flow(rated: float, table3: Path | None = None) -> dict:
-    """Table 3's pump at full PWM (:class:`~softact.plants.pressure_loop.MicroPump`): its flow
-    (L/min) at 0, 20 and 60 kPa and the back pressure (kPa) at which it falls to ``rated``.
+    """Table 3's pump at full PWM: flow (L/min) at 0, 20 and 60 kPa, the pressure giving ``rated``.
 
     >>> r = pump_flow(1.5)
     >>> round(r["free"], 2), round(r["at_20"], 2), round(r["at_rated"])
@@ -442,8 +436,7 @@ def pump_flow(rated: float, table3: Path | None = None) -> dict:
 
 
 def shut_off(folder: Path | None = None) -> dict:
-    """Table 3's shut-off pressures P(Q = 0) = a0 (kPa): the highest and its duty, and those at
-    60 % and 80 % PWM.
+    """Table 3's shut-off pressures a0 (kPa): the highest and its duty, those at 60 % and 80 % PWM.
 
     >>> shut_off()
     {'top': 187.24, 'top_pwm': 100.0, 'at_60': 184.06, 'at_80': 160.61}
@@ -684,8 +677,7 @@ def loop_metrics(results=None) -> dict | None:
 
 
 def loop_signal(signal: str, metric: str, results=None) -> dict | None:
-    """Mean ``metric`` of PID and fuzzy PID over the steps of the twin's ``signal``
-    (``staircase`` or ``square``; for the square wave also by direction, as text)."""
+    """Mean ``metric`` of PID and fuzzy PID over the steps of ``signal`` (square wave: by direction too)."""
     if results is None:
         return None
     loop, _ = _loop(results)

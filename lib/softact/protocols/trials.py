@@ -6,14 +6,11 @@ plus the controller's ``commands.csv``. A lost link ends the trials with the rig
 log kept. The runner knows no paper: protocols pass their settings.
 
 >>> import tempfile
->>> traj = step_trajectory(3.5, 5.5, dwell_s=2.0)
+>>> from softact import paper
 >>> from softact.control.feedforward import PolyFeedforward
->>> from softact.hysteresis.models import PolyModel
->>> p_of_h = PolyModel([-0.09599, 0.01578, 0.009227, -0.001854, 0.0001368, -4.492e-06,
-...                     5.537e-08])          # seed 000's P(H), Table I
->>> ctrl = PolyFeedforward(p_of_h, h_range=(3.5, 25.7), p_range=(0.0, 0.25))
->>> exp = run_trials(ctrl, traj, "sim://", trials=1, seed=5, out_dir=tempfile.mkdtemp(),
-...                  p_range_bar=(0.0, 0.25), rate_hz=7.5, progress=False)
+>>> ctrl = PolyFeedforward(paper.hbma_poly(), h_range=(3.5, 25.7), p_range=(0.0, 0.25))
+>>> exp = run_trials(ctrl, step_trajectory(3.5, 5.5, dwell_s=2.0), "sim://", trials=1, seed=5,
+...                  out_dir=tempfile.mkdtemp(), p_range_bar=(0.0, 0.25), rate_hz=7.5, progress=False)
 >>> trial = exp.trials[0]
 >>> trial.status, len(trial.commands), trial.commands.p_cmd_bar.round(4).tolist()[:2]
 ('complete', 5, [0.0111, 0.0412])
@@ -55,8 +52,7 @@ _TRAJ_HEADER = ("h_target_mm", "dwell_s")
 # ----------------------------------------------------------------------------- trajectories
 @dataclass(frozen=True)
 class Trajectory:
-    """Target positions (mm) held for their dwell times (s) one after another; ``name`` goes into
-    folder and figure names."""
+    """Target positions (mm) held for their dwell times (s); ``name`` goes into folder and figure names."""
 
     targets: np.ndarray
     dwell_s: np.ndarray
@@ -134,8 +130,7 @@ def step_trajectory(start: float, peak: float, step: float = 1.0, dwell_s: float
 
 
 def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
-    r"""Read a trajectory CSV: header ``h_target_mm,dwell_s``, one row per step; a
-    :class:`~softact.errors.DataError` names the file line and column of a bad cell.
+    r"""Read a trajectory CSV: header ``h_target_mm,dwell_s``, one row per step.
 
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "ramp.csv"

@@ -32,8 +32,7 @@ def rounds_to(value, printed, scale=1.0) -> dict:
 
 
 def overlaps_rounding(lo: float, hi: float, printed: str) -> dict:
-    """Whether some value in ``[lo, hi]`` (a result over its inputs' rounding) rounds to
-    ``printed``: the two intervals overlap.
+    """Whether some value in ``[lo, hi]`` (a result over its inputs' rounding) rounds to ``printed``.
 
     >>> overlaps_rounding(3.013, 3.299, "2.98")["ok"], overlaps_rounding(2.97, 3.1, "2.98")["ok"]
     (False, True)
@@ -55,8 +54,7 @@ def improvement(before: float, after: float, printed: float, tol: float = 0.5) -
 
 
 def _untestable(floor, *values) -> dict | None:
-    """The outcome of a twin comparison whose values all lie below ``floor``: the twin has
-    nothing to compare, so the claim needs the lab's data."""
+    """A twin comparison whose values all lie below ``floor``: nothing to compare, the lab's data needed."""
     if floor is not None and max(values) < floor:
         return {"ok": None, "verdict": LAB, "kind": "lab"}
     return None
@@ -65,8 +63,7 @@ def _untestable(floor, *values) -> dict | None:
 def reduction_at_least(before: float, after: float, claimed: float, share: float = 0.5,
                        floor: float | None = None) -> dict:
     """A reduction ``100 (1 - after / before)`` of at least ``share`` of the claimed one: the
-    direction and order of a claimed advantage on a twin. Below ``floor`` (both values) there is
-    nothing to reduce: the row needs the lab's data.
+    direction and order of a claimed advantage on a twin; below ``floor`` the lab's data are needed.
 
     >>> r = reduction_at_least(6.568, 6.548, 22)
     >>> round(r["value"], 1), r["ok"], r["needed"]
@@ -79,8 +76,7 @@ def reduction_at_least(before: float, after: float, claimed: float, share: float
 
 def suppressed(before: float, after: float, limit: float, floor: float | None = None) -> dict:
     """Whether ``after`` lies below the printed ``limit`` and below ``before`` (an overshoot
-    suppressed). When ``before`` is already below ``floor`` there is nothing to suppress: the
-    row needs the lab's data.
+    suppressed); ``before`` below ``floor`` leaves nothing to suppress: the lab's data are needed.
 
     >>> suppressed(6.5, 1.8, 2.0)["ok"], suppressed(1.5, 1.8, 2.0)["ok"]
     (True, False)

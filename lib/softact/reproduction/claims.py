@@ -173,9 +173,8 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
 
 def build(seed: str, group: str | None = None, folder: str | Path | None = None,
           **context) -> list[Row]:
-    """The rows of ``seed``'s claims table (only those of ``group`` when given), from the
-    tables in ``folder`` (default ``data/paper/``); ``context`` goes to the compute functions
-    that take it (``results=...``, a notebook's saved results).
+    """The rows of ``seed``'s claims table (only ``group``'s when given); ``context`` goes to the
+    compute functions that take it (``results=...``, a notebook's saved results).
 
     >>> rows = build("seed002", "paper")
     >>> [r.verdict for r in rows if r.item == "the number of test points"]

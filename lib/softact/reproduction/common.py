@@ -218,8 +218,7 @@ def write_markdown(rows: list[Row], path: str | Path, preamble: str = "",
 
 
 def figure_index(folder: str | Path | None = None) -> list[dict]:
-    """Every paper figure the workbook regenerates (``data/paper/figures.csv``), each with whether
-    its PNG and PDF are in ``folder`` (default :func:`softact.paths.figures_dir`).
+    """Every figure of ``data/paper/figures.csv``, with whether its PNG and PDF are in ``folder``.
 
     >>> [f["file"] for f in figure_index()][:1]
     ['seed000_fig4_published_mpi_time']

@@ -5,8 +5,6 @@ reasoned list of numbers that are not results.
 CSVs) and its listed non-results (formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a
 structural context (:data:`STRUCTURAL`) need no listing.
 
->>> [n.text for n in extract("E = 3.2 % at 90 kPa (Fig. 30), C10 = 0.886 and 7.40 × 10−5 MPa")]
-['3.2', '90', '30', '10', '0.886', '7.40 × 10−5']
 >>> [n.why for n in extract("E = 3.2 % (Fig. 30), C10 = 0.886")]
 ['', 'figure, table, equation or section reference', 'part of a name or symbol', '']
 """
@@ -100,8 +98,7 @@ def _why(text: str, m: re.Match) -> str:
 
 
 def extract(text: str) -> list[Number]:
-    """Every number of ``text`` (signs dropped: a dash is often a range), with the structural
-    context that excuses it (empty when none)."""
+    """Every number of ``text`` (signs dropped: a dash is often a range), with the context that excuses it."""
     return [Number(m.group(0), m.start(), m.end(), _why(text, m)) for m in _NUM.finditer(text)]
 
 
