@@ -236,6 +236,21 @@ def test_replay_at_picks_the_last_sample_and_the_command_in_force(recorded):
     assert abs(worst.error_mm) == pytest.approx(np.nanmax(np.abs(log.h_mm - log.h_target_mm)))
 
 
+def test_replay_at_and_its_description_on_a_small_log():
+    log = pd.DataFrame({"t_s": [0.0, 0.5, 1.0], "step": [0, 0, 1],
+                        "h_target_mm": [3.5, 3.5, 4.5], "p_cmd_bar": [0.02, 0.02, 0.04],
+                        "p_meas_bar": [0.0, 0.02, 0.03], "h_mm": [3.3, 3.6, 3.9],
+                        "error_mm": [-0.2, 0.1, -0.6]})
+    cmds = pd.DataFrame({"t_s": [0.0, 1.0], "iterations": [9.0, 2.0],
+                         "converged": [1.0, 1.0], "clamped": [0, 0]})
+    rp = explore.Replay("mpi", "full", 0, "complete", paths.project_root(), log, cmds)
+    pt = explore.replay_at(rp, 0.7)
+    assert (pt.t_s, pt.target_mm, pt.error_mm, pt.iterations) == (0.5, 3.5, 0.1, 9.0)
+    assert explore.describe_replay(rp, 5) == (
+        "full / mpi, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm, "
+        "command 0.0400 bar, measured 0.0300 bar; inverse 2 iteration(s)/pieces, met, 0 clamped")
+
+
 def test_replay_renderer_draws_and_names_what_was_recorded(recorded):
     out, _ = recorded
     render = explore.replay_renderer(explore.find_trials(out))

@@ -1,9 +1,8 @@
 """The notebooks' interactive explorers: plain view, plot and description functions.
 
 Every explorer is a *view* from its inputs to a small frozen result, a *plot* of it and a one-line
-*description*; a batch run calls them once with default inputs, in JupyterLab :func:`explorer`
-wires them to widgets. ``mpi``, ``replay`` and ``grid`` are notebook 00's, 03's and 02's; their
-public names are re-exported here.
+*description*, which :func:`explorer` wires to widgets. ``mpi``, ``replay`` and ``grid`` are
+notebook 00's, 03's and 02's; their public names are re-exported here.
 
 >>> from softact import explore, paper
 >>> view = explore.mpi_view(paper.hbma_mpi(), [0.12, 0.0], target_mm=6.0)

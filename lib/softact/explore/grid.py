@@ -77,10 +77,9 @@ def grid_cell_view(table: pd.DataFrame, n_p: int, n_d: int, start_index: int, se
                    scaling, *, heat_by: str = "rmse", **settings) -> GridCellView:
     """A grid cell's fit against the data sets it is judged on.
 
-    Of the cell's fits in ``table`` (``results.csv``), ``settings`` (e.g. ``lam_play=1e-4``) narrow
-    them down and the lowest RMSE is taken. ``series``: data sets in physical units, each run from
-    the demagnetised state at its first sample and scored on its masked ones (so a window keeps its
-    history, as the grid search scores it); ``scaling``: the grid data's normalisation.
+    Of the cell's fits in ``table``, ``settings`` (e.g. ``lam_play=1e-4``) narrow them down and the
+    lowest RMSE is taken. ``series``: data sets in physical units, each run from the demagnetised
+    state and scored on its masked samples (so a window keeps its history, as the grid search).
     """
     from softact.identify.fit import FitData
     from softact.identify.grid import model_from_row
@@ -182,8 +181,7 @@ def plot_grid_cell(view: GridCellView, x_label: str = "pressure (bar)",
 
 @dataclass(frozen=True, eq=False)
 class GridSource:
-    """A grid table (``results.csv``), the data sets its cells are judged on (as
-    :func:`grid_cell_view` takes them), their normalisation, and the column of the heat map."""
+    """A grid table, the data sets its cells are judged on, their normalisation and the heat map's column."""
 
     table: pd.DataFrame
     series: dict

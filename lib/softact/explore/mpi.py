@@ -63,8 +63,7 @@ def mpi_view(model: MPIModel, history_bar, target_mm: float, eps_mm: float = SET
     """The branch from the state a reversal history leaves, its dips, the roots of a target and
     the command each inverse picks.
 
-    ``history_bar``: inputs visited from the demagnetised state, clipped into the model's range and
-    reduced to the turning points kept (:func:`~softact.hysteresis.invertibility.reversal_memory`);
+    ``history_bar``: inputs visited from the demagnetised state, reduced to the turning points kept;
     ``ramp_step_bar``: the drawn path's step (default 1/400 of the input range).
 
     >>> from softact import paper
@@ -190,8 +189,8 @@ def plot_mpi_view(view: MPIView, x_label: str = "pressure (bar)",
 
 def inverse_sweep(model: MPIModel, history_bar, direction: int, step_mm: float,
                   eps_mm: float = SETUP.eps_mm, max_iter: int = SETUP.max_iter) -> tuple:
-    """A slow target sweep from the state a history leaves, rising (``direction`` 1) or falling
-    (-1), and for each inverse its commands and how often their direction reverses.
+    """A slow target sweep from a history's state (``direction`` 1 up, -1 down): each inverse's
+    commands and how often their direction reverses.
 
     >>> from softact import paper
     >>> targets, commands = inverse_sweep(paper.hbma_mpi(), [], 1, 0.5)

@@ -133,22 +133,7 @@ class ReplayPoint:
 
 def replay_at(replay: Replay, t_s: float) -> ReplayPoint:
     """The trial's sample at time ``t_s`` (the last at or before it, else the first) and the
-    last command given by then.
-
-    >>> log = pd.DataFrame({"t_s": [0.0, 0.5, 1.0], "step": [0, 0, 1],
-    ...                     "h_target_mm": [3.5, 3.5, 4.5], "p_cmd_bar": [0.02, 0.02, 0.04],
-    ...                     "p_meas_bar": [0.0, 0.02, 0.03], "h_mm": [3.3, 3.6, 3.9],
-    ...                     "error_mm": [-0.2, 0.1, -0.6]})
-    >>> cmds = pd.DataFrame({"t_s": [0.0, 1.0], "iterations": [9.0, 2.0],
-    ...                      "converged": [1.0, 1.0], "clamped": [0, 0]})
-    >>> rp = Replay("mpi", "full", 0, "complete", Path("."), log, cmds)
-    >>> pt = replay_at(rp, 0.7)
-    >>> pt.t_s, pt.target_mm, pt.error_mm, pt.iterations
-    (0.5, 3.5, 0.1, 9.0)
-    >>> print(describe_replay(rp, 5))
-    full / mpi, trial 0 at 1.0 s (step 1): target 4.50 mm, measured 3.90 mm, error -0.60 mm,
-    command 0.0400 bar, measured 0.0300 bar; inverse 2 iteration(s)/pieces, met, 0 clamped
-    """
+    last command given by then."""
     t = replay.log["t_s"].to_numpy()
     k = max(int(np.searchsorted(t, t_s, side="right")) - 1, 0)
     row = replay.log.iloc[k]

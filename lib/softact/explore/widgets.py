@@ -21,12 +21,11 @@ STATE_CLASS = "softact-explorer-state"
 def figure_digest(fig: Figure) -> str:
     """Short hash of the data a figure draws: every line's points and every patch's path.
 
-    >>> fig = Figure()
-    >>> ax = fig.subplots()
-    >>> _ = ax.plot([0, 1], [0, 1])
-    >>> a = figure_digest(fig)
-    >>> _ = ax.lines[0].set_ydata([0, 2])
-    >>> a == figure_digest(fig), len(a)
+    >>> ax = Figure().subplots()
+    >>> line, = ax.plot([0, 1], [0, 1])
+    >>> a = figure_digest(ax.figure)
+    >>> line.set_ydata([0, 2])
+    >>> a == figure_digest(ax.figure), len(a)
     (False, 12)
     """
     h = hashlib.sha1()
@@ -55,9 +54,8 @@ def explorer(render: Callable[..., tuple[Figure, str]], controls: dict, *, name:
     redraws (a ``ValueError`` it raises is shown instead of the figure).
 
     ``rows`` lays the controls out by key, one list per row (a row may hold other widgets, e.g. a
-    ``Play``). Returns a ``VBox`` of class ``softact-explorer-NAME``: the controls, a state line
-    (class :data:`STATE_CLASS`, attributes ``data-count`` and ``data-digest``) and the figure;
-    ``draw()`` redraws, ``last`` and ``digest`` are the last values and digest.
+    ``Play``). Returns a ``VBox``: the controls, a state line (:data:`STATE_CLASS`, with
+    ``data-count`` and ``data-digest``) and the figure; ``draw()`` redraws.
 
     The figure is an ``ipywidgets.Image``, not an ``Output``: a batch client mimics an ``Output`` by
     writing to the kernel while waiting for the cell's reply and now and then never sees the reply.

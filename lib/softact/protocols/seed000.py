@@ -71,7 +71,7 @@ class Seed000Setup:
 
 SETUP = Seed000Setup()
 
-#: Controller kinds :func:`make_controller` builds.
+#: The controller kinds of :func:`make_controller`.
 CONTROLLERS = ("poly", "mpi", "mpi+pid")
 
 
@@ -181,10 +181,9 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
                    candidates=DEFAULT_MPI_CANDIDATES, progress: bool = False) -> ControllerModels:
     """The controllers' models from ``source``.
 
-    ``"files"``: ``mpi_file`` and ``poly_file``; ``"bundled"``: identified from a run of
-    ``data/runs/`` (``bundled_run``, or the first); ``"characterise"``: seed 000's characterisation
-    recorded through ``port`` into ``folder/characterisation`` and identified; ``"auto"``: the files
-    when both are given, else bundled, else characterise. ``source`` says which and why.
+    ``"files"``: ``mpi_file`` and ``poly_file``; ``"bundled"``: identified from a run of ``data/runs/``;
+    ``"characterise"``: seed 000's characterisation recorded through ``port`` and identified;
+    ``"auto"``: the files when both are given, else bundled, else characterise.
     """
     if source not in _SOURCES:
         raise ValueError(f"model source: expected one of {_SOURCES}, got {source!r}")
@@ -298,7 +297,7 @@ def published_model_log(model: MPIModel | None = None, *, rate_hz: float = SETUP
                         noise_p_bar: float = 0.0005, noise_h_mm: float = 0.1, seed: int = 0,
                         loops=SETUP.loops_bar, step: float = SETUP.step_bar,
                         dwell_s: float = SETUP.dwell_s) -> pd.DataFrame:
-    """A log of a known MPI model (default the published one) through seed 000's protocol, noise seeded.
+    """A log of a known MPI model (default the published one) through seed 000's protocol, with seeded noise.
 
     >>> frame = published_model_log(seed=1)
     >>> len(frame), round(float(frame.h_mm.max()), 1)
@@ -635,8 +634,7 @@ def _json(path: Path) -> dict | None:
 
 
 def fit(fit: str, grid: Path) -> dict | None:
-    """The ``mpi`` (grid-selected) or ``poly`` fit saved by notebook 02 in ``grid``: RMSE, unit,
-    configuration and the data it was fitted to; ``None`` when a file is missing.
+    """Notebook 02's ``mpi`` (grid-selected) or ``poly`` fit in ``grid``: RMSE, unit, configuration, data.
 
     >>> fit("mpi", Path("/nonexistent")) is None
     True

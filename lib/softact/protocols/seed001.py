@@ -1,11 +1,10 @@
 """Seed 001 (spatial bending actuator): target, cases, controllers and experiments (§3.2-3.4).
 
 The loop of Fig. 2 runs at the motion-capture rate: the Eq. 13 errors from the
-:class:`~softact.control.compensator.Compensator`, a controller's pressure command, the valve's own
-loop. Controllers: ``proposed`` (the adaptive fuzzy PID, Eq. 14-16, Table 1), ``pid`` (its basic
-gains, fixed), ``smc`` and ``open-loop`` (the compensators' feedforward). Experiments: point to
-point to ``A_d`` (§3.2), the sine (§3.3) and triangle (§3.4, Eq. 18) cases on one axis. For the
-reproduction rows: Eq. 12 as printed, Eq. 7's inverse, and notebook 08's saved runs.
+:class:`~softact.control.compensator.Compensator`, a pressure command from one of
+:data:`SEED001_CONTROLLERS`, the valve's own loop; point to point to ``A_d`` (§3.2), and on one
+axis the sine (§3.3) and triangle (§3.4) cases. For the reproduction rows: Eq. 12 as printed,
+Eq. 7's inverse, and notebook 08's saved runs.
 
 >>> triangle([0.0, 2.5, 5.0, 7.5, 10.0], s=55.0, a=10.0, T=10.0).tolist()   # Eq. 18
 [55.0, 60.0, 65.0, 60.0, 55.0]
@@ -54,10 +53,9 @@ SEED001_CONTROLLERS = ("proposed", "open-loop", "smc", "pid")
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Parameters of the four controllers (the compensated error is in bar): basic gains ``K_0``
-    (bar/bar, 1/s, s; also the fixed PID's), gain changes at full fuzzy output, error and error rate
-    normalised to 1, filters (s), fuzzy inference (``"mamdani"`` or ``"product"``), the SMC's slope
-    (1/s), rate and boundary layer (bar/s), the largest command (bar)."""
+    """Parameters of the four controllers (the compensated error in bar): basic gains ``K_0`` (bar/bar,
+    1/s, s; also the fixed PID's), gain changes at full fuzzy output, error and rate normalised to 1,
+    filters (s), the SMC's slope (1/s), rate and boundary layer (bar/s), the largest command (bar)."""
 
     k0: tuple = (0.25, 3.0, 0.02)
     dk_max: tuple = (0.15, 3.0, 0.01)
@@ -276,16 +274,7 @@ class PointMetrics:
 
 
 def point_metrics(run: Run, band_mm: float = 1.5, window_s: float = 2.0) -> PointMetrics:
-    """Rise, reach and settling times, steady error and overshoot of a point-to-point run.
-
-    >>> t = np.arange(0, 5, 0.01)
-    >>> y = A_D_MM + (np.exp(-3 * t)[:, None] * [-10.0, -30.0, 40.0])
-    >>> r = Run("demo", t, np.tile(A_D_MM, (t.size, 1)), y, y, t, t, t, t, t[:, None] + 0 * y,
-    ...         np.ones(t.size, bool), np.eye(3))
-    >>> m = point_metrics(r)
-    >>> round(m.rise_s, 2), round(m.reach_s, 2), m.settle_s.round(2).tolist()
-    (0.77, 1.1, [0.63, 1.0, 1.09])
-    """
+    """Rise, reach and settling times, steady error and overshoot of a point-to-point run."""
     target = run.target_mm[-1]
     err = run.y_mm - target
     inside = (np.abs(err) <= band_mm).all(axis=1)

@@ -1,10 +1,10 @@
 """Seed 002 (pump/valve pressure loop): set-point signals, the loop, the tuning of its controllers.
 
-The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (Table 2, Table 3's
-pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26's staircase is :func:`step_signal`,
-Fig. 27's square wave :func:`square_signal`; :func:`tune_pressure_loop` tunes both controllers
-alike, as seed 002 says it did. For the reproduction rows: studies of the paper's own tables, a
-Yeoh tube of the chamber's wall, and notebook 07's saved runs (:func:`loop_step`...).
+The loop (:func:`run_pressure_loop`) runs on :class:`softact.plants.pressure_loop.PressureLoopPlant`;
+Fig. 26's staircase is :func:`step_signal`, Fig. 27's square wave :func:`square_signal`;
+:func:`tune_pressure_loop` tunes both controllers alike, as seed 002 says it did. For the
+reproduction rows: studies of the paper's own tables, a Yeoh tube of the chamber's wall, and
+notebook 07's saved runs.
 
 >>> import numpy as np
 >>> from softact.plants.pressure_loop import PressureLoopPlant

@@ -376,10 +376,8 @@ def run_trials(controller, trajectory: Trajectory, port: str = "sim://", *, tria
 
     On ``sim://`` trial ``i`` has noise seed ``seed + i`` (default: the URL's seed or 0).
     ``update``: ask the controller once per step (feedforward) or on every sample with the camera
-    position (feedback); ``"auto"`` picks by its type. ``settle_s``, ``blink``: the vented baseline
-    and the LED sync blinks around each trial; ``camera`` as in
-    :func:`~softact.rig.sequence.run_sequence`; ``settings`` go into every ``run.json``. A trial
-    that does not complete is the last.
+    position (feedback; ``"auto"``: by its type). ``settle_s``, ``blink`` and ``camera`` as in
+    :func:`~softact.rig.sequence.run_sequence`. A trial that does not complete is the last.
     """
     if int(trials) != trials or trials < 1:
         raise ValueError(f"trials: expected a count >= 1, got {trials!r}")

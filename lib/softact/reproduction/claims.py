@@ -1,9 +1,8 @@
 """Rows as data: each seed's claims table, ``data/paper/seedNNN_claims.toml``, built into rows.
 
-An entry holds a row's fixed part, its numbers (``args``: quotes ``q:KEY``, cells
-``t:TABLE:COLUMN:ROW`` or ``r:COLUMN`` of an ``each`` entry's table, literals), the arithmetic on
-them (``derive``), the function that computes the rest (``compute``) and the ``check``; its texts
-are :meth:`str.format` templates. The format: ``docs/REPRODUCTION_LAYER.md``.
+An entry's numbers (``args``: quotes ``q:KEY``, cells ``t:TABLE:COLUMN:ROW`` or ``r:COLUMN``,
+literals) go through ``derive`` and ``compute`` to its ``check``; its texts are :meth:`str.format`
+templates. The format: ``docs/REPRODUCTION_LAYER.md``.
 
 >>> p = Printed("0.807", "mm")
 >>> f"{p}", f"{p:t}", f"{p:.1f}", p * 2

@@ -62,9 +62,8 @@ _EVIDENCE_NEEDED = {TWIN: "what the twin builds in", INCONSISTENT: "the two stat
 class Row:
     """One published number (or claim) and what the workbook makes of it.
 
-    Every row states its ``tolerance`` and why, and its ``evidence`` unless not run; ``test``
-    (:data:`TESTS`): identities and bounds are not counted as recomputed values; ``sources``: the
-    quote keys and tables it uses (:func:`softact.paper.quoted`), which the coverage test counts.
+    Every row states its ``tolerance`` and why, and its ``evidence`` unless not run; ``test``: identities
+    and bounds are not counted as recomputed values; ``sources``: the quotes and tables it uses.
     """
 
     paper: str
