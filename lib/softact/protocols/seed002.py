@@ -1,20 +1,18 @@
 """Seed 002 (pump/valve pressure loop): set-point signals, the loop, the tuning of its controllers.
 
-The loop runs on :class:`softact.plants.pressure_loop.PressureLoopPlant` (``seed002()``: Table 2,
-Table 3's pump, Eq. 8's valve) with :func:`run_pressure_loop`; Fig. 26 is the staircase
-:func:`step_signal`, Fig. 27 the square wave :func:`square_signal`; :func:`tune_pressure_loop`
-tunes both controllers alike (:func:`grid_tune`), as seed 002 says it did. For the reproduction
-rows: studies of the paper's own tables (Tables 3, 7, 8, 9, the rule tables, the chambers), a
-Yeoh tube of the chamber's wall, and notebook 07's saved runs (:func:`loop_step`...).
+The loop (:func:`run_pressure_loop`) runs on :class:`softact.plants.pressure_loop.PressureLoopPlant`;
+Fig. 26's staircase is :func:`step_signal`, Fig. 27's square wave :func:`square_signal`;
+:func:`tune_pressure_loop` tunes both controllers alike, as seed 002 says it did. For the
+reproduction rows: studies of the paper's own tables, a Yeoh tube of the chamber's wall, and
+notebook 07's saved runs.
 
 >>> import numpy as np
->>> from softact.control import PID
 >>> from softact.plants.pressure_loop import PressureLoopPlant
->>> t = np.arange(3000) * 1e-3
->>> res = run_pressure_loop(PressureLoopPlant.seed002(), PID(20.0, 30.0, form="incremental",
-...                  u_min=-100, u_max=100), square_signal(t, 20.0, 30.0, 10.0), p0_kpa=20.0)
->>> square_signal([0.0, 10.0], 20.0, 30.0, 10.0).tolist(), round(float(res.p_chamber_kpa[-1]))
-([20.0, 30.0], 20)
+>>> target = square_signal(np.arange(3000) * 1e-3, 20.0, 30.0, 10.0)
+>>> res = run_pressure_loop(PressureLoopPlant.seed002(), incremental_pid(20.0, 30.0, 0.0), target,
+...                         p0_kpa=20.0)
+>>> round(float(res.p_chamber_kpa[-1]))
+20
 """
 
 from __future__ import annotations
@@ -51,8 +49,7 @@ SEED002_ALPHA = (0.12, 0.08, 0.15)
 
 
 def seed002_rules() -> dict[str, tuple[tuple[str, ...], ...]]:
-    """Seed 002 Tables 4-6 as :class:`softact.control.fuzzy.FuzzySurface` rule tables:
-    outputs ``dkp, dki, dkd``, rows e = NB..PB, columns ec = NB..PB.
+    """Seed 002 Tables 4-6 as rule tables ``dkp, dki, dkd``: rows e = NB..PB, columns ec = NB..PB.
 
     >>> r = seed002_rules()
     >>> r["dkp"][0], r["dkd"][0][0]          # e = NB: raise K_p; the K_d table's corner
@@ -91,7 +88,6 @@ class LoopResult:
         return frame
 
 
-
 def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_kpa,
                       dt: float = 1e-3, p0_kpa: float = 0.0,
                       seed: int | np.random.Generator | None = None, record_gains: bool = False,
@@ -99,9 +95,8 @@ def run_pressure_loop(plant: PressureLoopPlant, controller: Controller, target_k
     """Seed 002's sampled loop: measure, command (clipped to +-100 %), hold ``u`` for ``dt``,
     integrate the plant (:class:`~softact.plants.pressure_loop.PressureLoopSim`).
 
-    ``target_kpa`` is the set-point per sample; ``p0_kpa`` the initial gauge pressure; ``seed``
-    the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains`` records
-    ``controller.gains`` every sample; ``reset`` resets the controller first.
+    ``seed``: the sensor noise's generator (needed when ``plant.noise_kpa`` > 0); ``record_gains``
+    records ``controller.gains`` every sample.
     """
     target = np.asarray(target_kpa, dtype=float)
     if target.ndim != 1 or target.size == 0 or not np.all(np.isfinite(target)):
@@ -202,8 +197,7 @@ _CONTROLLERS = ("PID", "fuzzy PID")
 
 def run_step(plant: PressureLoopPlant, controller: Controller, *, dt: float = 1e-3,
              pre_s: float = 3.0, window_s: float = 10.0) -> tuple[LoopResult, metrics.StepMetrics]:
-    """Table 7's step: 20 kPa for ``pre_s``, then 80 kPa for ``window_s``; the run (gains
-    recorded) and its :func:`~softact.metrics.step_metrics`."""
+    """Table 7's step (20 kPa for ``pre_s``, then 80 kPa for ``window_s``): the run and its metrics."""
     n_pre, n_win = int(round(pre_s / dt)), int(round(window_s / dt))
     target = np.r_[np.full(n_pre, 20.0), np.full(n_win + 1, 80.0)]
     res = run_pressure_loop(plant, controller, target, dt=dt, p0_kpa=20.0, record_gains=True)
@@ -243,9 +237,7 @@ def tune_pressure_loop(plant: PressureLoopPlant, pid_grid: Mapping, fuzzy_grid: 
 
 
 def table7_runs(plants: Mapping, tuned: Mapping, **step) -> tuple[pd.DataFrame, dict]:
-    """Table 7 on the twin: both tuned controllers on :func:`run_step` for every plant, and
-    the runs by ``(plant, controller)``.
-    """
+    """Table 7 on the twin: both tuned controllers for every plant, and the runs by (plant, controller)."""
     rows, runs = [], {}
     for name, t in tuned.items():
         for ctrl in _CONTROLLERS:
@@ -292,8 +284,7 @@ def square_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
 
 
 def relative_gains(res: LoopResult, controller) -> dict:
-    """The fuzzy PID's recorded gains over its base gains, ``K / K0``, by name (``Kp``...);
-    gains whose base is 0 left out."""
+    """The fuzzy PID's recorded gains over its base gains (``K / K0``) by name; zero bases left out."""
     base = controller.base
     return {name: res.gains[:, k] / b
             for k, (name, b) in enumerate(zip(("Kp", "Ki", "Kd"), (base.kp, base.ki, base.kd)))
@@ -301,8 +292,7 @@ def relative_gains(res: LoopResult, controller) -> dict:
 
 
 def at_limits(series, bounds, near: float = 1.1) -> tuple[float, float]:
-    """Shares of the samples at which a relative gain sits on a clipping limit of ``bounds``,
-    and within a factor ``near`` of one."""
+    """Shares of the samples on a clipping limit of ``bounds`` and within a factor ``near`` of one."""
     lo, hi = bounds
     on = np.isclose(series, lo, rtol=1e-9) | np.isclose(series, hi, rtol=1e-9)
     close = (series <= lo * near) | (series >= hi / near)
@@ -351,8 +341,7 @@ def pose_error_range(x_exp: float, y_exp: float, x_sim: float, y_sim: float, pri
 
 
 def table8_scaling(folder: Path | None = None) -> dict:
-    """Table 8's E recomputed and printed (range, mean), and the scale between simulated and
-    experimental tips (:func:`scale_factor`).
+    """Table 8's E recomputed and printed (range, mean), and the tips' scale (:func:`scale_factor`).
 
     >>> r = table8_scaling()
     >>> r["rows"], round(r["e_mean"], 3), round(r["e_mean_printed"], 3)
@@ -421,8 +410,7 @@ def fill_volume_ml(t_s: float, p_from_kpa: float = 26.0, p_to_kpa: float = 74.0,
 
 
 def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> dict:
-    """What Table 3's pump fills in the rise time (:func:`fill_volume_ml`) against what the
-    ``accumulator`` (mL) and the twin's chamber need.
+    """What Table 3's pump fills in ``t_r`` against the ``accumulator`` (mL) plus the twin's chamber.
 
     >>> r = fill_volume(0.32, 300.0)
     >>> round(r["volume_ml"], 1), round(r["factor"])
@@ -435,8 +423,7 @@ def fill_volume(t_r: float, accumulator: float, folder: Path | None = None) -> d
 
 
 def pump_flow(rated: float, table3: Path | None = None) -> dict:
-    """Table 3's pump at full PWM (:class:`~softact.plants.pressure_loop.MicroPump`): its flow
-    (L/min) at 0, 20 and 60 kPa and the back pressure (kPa) at which it falls to ``rated``.
+    """Table 3's pump at full PWM: flow (L/min) at 0, 20 and 60 kPa, the pressure giving ``rated``.
 
     >>> r = pump_flow(1.5)
     >>> round(r["free"], 2), round(r["at_20"], 2), round(r["at_rated"])
@@ -449,8 +436,7 @@ def pump_flow(rated: float, table3: Path | None = None) -> dict:
 
 
 def shut_off(folder: Path | None = None) -> dict:
-    """Table 3's shut-off pressures P(Q = 0) = a0 (kPa): the highest and its duty, and those at
-    60 % and 80 % PWM.
+    """Table 3's shut-off pressures a0 (kPa): the highest and its duty, those at 60 % and 80 % PWM.
 
     >>> shut_off()
     {'top': 187.24, 'top_pwm': 100.0, 'at_60': 184.06, 'at_80': 160.61}
@@ -501,8 +487,7 @@ def valve_flows() -> dict:
 # ----------------------------------------------------------------------------- materials, geometry
 def yeoh_stresses(c10: float, c20: float, stretch: float, strength: float,
                   modulus_100: float) -> dict:
-    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against a data sheet's
-    ``strength`` and 100 % ``modulus_100``.
+    """Table 1's uniaxial stress (MPa) at ``stretch`` and at 2, against ``strength`` and ``modulus_100``.
 
     >>> r = yeoh_stresses(0.1, 0.0, 2.0, 1.0, 0.35)   # 2 C10 (2 - 1 / 4) = 0.35
     >>> round(r["stress_2"], 3), round(r["modulus_ratio"], 3), r["mu"]
@@ -634,7 +619,7 @@ def chamber_tips(folder: Path | None = None) -> dict:
 
 # ----------------------------------------------------------------------------- notebook 07's runs
 def _loop(results) -> tuple[dict, Callable]:
-    """The twin's plants and volumes, and a picker of Table 7's twin rows by plant and controller."""
+    """The twin's plants and volumes, and a picker of Table 7's rows by plant and controller."""
     t7, p = results.table("table7"), results.get("plant", {})
 
     def pick(plant, ctrl):
@@ -692,8 +677,7 @@ def loop_metrics(results=None) -> dict | None:
 
 
 def loop_signal(signal: str, metric: str, results=None) -> dict | None:
-    """Mean ``metric`` of PID and fuzzy PID over the steps of the twin's ``signal``
-    (``staircase`` or ``square``; for the square wave also by direction, as text)."""
+    """Mean ``metric`` of PID and fuzzy PID over the steps of ``signal`` (square wave: by direction too)."""
     if results is None:
         return None
     loop, _ = _loop(results)

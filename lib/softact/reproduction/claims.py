@@ -1,9 +1,8 @@
 """Rows as data: each seed's claims table, ``data/paper/seedNNN_claims.toml``, built into rows.
 
-An entry holds a row's fixed part, its numbers (``args``: quotes ``q:KEY``, cells
-``t:TABLE:COLUMN:ROW`` or ``r:COLUMN`` of an ``each`` entry's table, literals), the arithmetic on
-them (``derive``), the function that computes the rest (``compute``) and the ``check``; its texts
-are :meth:`str.format` templates. The format: ``docs/REPRODUCTION_LAYER.md``.
+An entry's numbers (``args``: quotes ``q:KEY``, cells ``t:TABLE:COLUMN:ROW`` or ``r:COLUMN``,
+literals) go through ``derive`` and ``compute`` to its ``check``; its texts are :meth:`str.format`
+templates. The format: ``docs/REPRODUCTION_LAYER.md``.
 
 >>> p = Printed("0.807", "mm")
 >>> f"{p}", f"{p:t}", f"{p:.1f}", p * 2
@@ -173,9 +172,8 @@ def _row(seed: str, entry: dict, folder, context: dict) -> Row:
 
 def build(seed: str, group: str | None = None, folder: str | Path | None = None,
           **context) -> list[Row]:
-    """The rows of ``seed``'s claims table (only those of ``group`` when given), from the
-    tables in ``folder`` (default ``data/paper/``); ``context`` goes to the compute functions
-    that take it (``results=...``, a notebook's saved results).
+    """The rows of ``seed``'s claims table (only ``group``'s when given); ``context`` goes to the
+    compute functions that take it (``results=...``, a notebook's saved results).
 
     >>> rows = build("seed002", "paper")
     >>> [r.verdict for r in rows if r.item == "the number of test points"]

@@ -1,13 +1,10 @@
 """Coverage of the seeds' numbers: every number printed in a seed is in a report row or in a
 reasoned list of numbers that are not results.
 
-``data/paper/seeds/``: each seed's text, its sections (and printed tables, checked against
-their CSVs) and its listed non-results with reasons (formats: ``docs/REPRODUCTION_LAYER.md``).
-Numbers in a structural context (:data:`STRUCTURAL`: references, citations, indices, names)
-need no listing.
+``data/paper/seeds/`` holds each seed's text, its sections (printed tables checked against their
+CSVs) and its listed non-results (formats: ``docs/REPRODUCTION_LAYER.md``). Numbers in a
+structural context (:data:`STRUCTURAL`) need no listing.
 
->>> [n.text for n in extract("E = 3.2 % at 90 kPa (Fig. 30), C10 = 0.886 and 7.40 × 10−5 MPa")]
-['3.2', '90', '30', '10', '0.886', '7.40 × 10−5']
 >>> [n.why for n in extract("E = 3.2 % (Fig. 30), C10 = 0.886")]
 ['', 'figure, table, equation or section reference', 'part of a name or symbol', '']
 """
@@ -101,8 +98,7 @@ def _why(text: str, m: re.Match) -> str:
 
 
 def extract(text: str) -> list[Number]:
-    """Every number of ``text`` (signs dropped: a dash is often a range), with the structural
-    context that excuses it (empty when none)."""
+    """Every number of ``text`` (signs dropped: a dash is often a range), with the context that excuses it."""
     return [Number(m.group(0), m.start(), m.end(), _why(text, m)) for m in _NUM.finditer(text)]
 
 
@@ -230,9 +226,8 @@ def _not_results(seed: str, folder: Path) -> list[tuple]:
 def check(seed: str, used: set, folder: str | Path | None = None) -> Coverage:
     """Every number of ``seed``'s text against the rows' sources ``used`` and the lists.
 
-    ``used`` holds the sources named by the report rows (quote keys such as
-    ``"seed000_text:eps_mm"``, table names such as ``"seed002_table8"`` or table columns such as
-    ``"seed002_table7:t_r_s"``).
+    ``used``: quote keys (``"seed000_text:eps_mm"``), tables (``"seed002_table8"``) or table
+    columns (``"seed002_table7:t_r_s"``).
     """
     folder = Path(folder) if folder is not None else paths.paper_dir() / "seeds"
     text = seed_text(seed, folder)
