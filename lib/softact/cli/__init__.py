@@ -1,11 +1,9 @@
-"""The ``softact`` command (also ``python -m softact``): the one command-line layer.
+"""The ``softact`` command (also ``python -m softact``): the library's only command-line layer.
 
-Every command's argument parsing and printing lives in this package, a module per command group
-(the library below has none); this module only dispatches, importing the command's module lazily
-so that ``softact --help`` stays fast. A command ``NAME`` is registered in :data:`COMMANDS` as
-``"NAME": ("module", "one-line help")``; the module defines ``cli_NAME(parser)`` (dashes become
-underscores), which adds the arguments and sets ``parser.set_defaults(func=...)``, a function of
-the parsed arguments returning the exit code.
+A command ``NAME`` is registered in :data:`COMMANDS` and imported lazily (``softact --help``
+stays fast); its module defines ``cli_NAME(parser)`` (dashes as underscores), which adds the
+arguments and sets ``parser.set_defaults(func=...)``, a function of the parsed arguments
+returning the exit code.
 """
 
 from __future__ import annotations
@@ -19,11 +17,9 @@ from softact.errors import SoftactError
 
 __all__ = ["main", "COMMANDS", "DESCRIPTION", "argument_type"]
 
-#: what ``softact --help`` says first (plain text: argparse prints it as is)
 DESCRIPTION = ("softact: hysteresis-aware control of soft pneumatic actuators (also run as "
                "python -m softact). Run 'softact COMMAND --help' for a command's options.")
 
-#: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "export-c": ("softact.cli.export", "write a model as C99 (forward model, bisection and exact inverse)"),
     "calibrate": ("softact.cli.vision", "calibrate a camera from checkerboard images"),
@@ -72,11 +68,9 @@ def _one_line(exc: BaseException) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``softact`` command line; returns the process exit code.
 
-    Every expected failure (a :class:`~softact.errors.SoftactError`, a refused value, an OS or
-    serial-port error) ends with one line ``softact COMMAND: error: ...`` naming the file or
-    argument and the reason, and exit code 1; Ctrl-C ends with exit code 130. Anything else is
-    a bug: one line saying so, exit code 70. ``--debug`` (anywhere on the line) also prints the
-    traceback.
+    An expected failure (a :class:`~softact.errors.SoftactError`, a refused value, an OS or
+    serial-port error) ends with one line ``softact COMMAND: error: ...`` and exit code 1; Ctrl-C
+    with 130; anything else is a bug: one line saying so, 70. ``--debug`` prints the traceback.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
@@ -99,8 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"softact {name}: interrupted", file=sys.stderr)
         return 130
     except (SoftactError, ValueError, OSError, RuntimeError) as exc:
-        # ValueError/RuntimeError: the library's argument and solver checks; OSError includes
-        # serial.SerialException
+        # ValueError/RuntimeError: the library's checks; OSError includes serial.SerialException
         if debug:
             traceback.print_exc()
         print(f"softact {name}: error: {_one_line(exc)}", file=sys.stderr)

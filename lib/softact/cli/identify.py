@@ -1,11 +1,9 @@
 """Command-line entries: ``softact fit-mpi``, ``softact fit-poly``, ``softact grid-search``.
 
-All three read a log (a CSV file, or a run folder holding one), choose its preprocessing from its
-excitation (:mod:`softact.identify.pipeline`; explicit preprocessing flags override the choice),
-fit within a window (the operators' history runs in from the first sample), score every model on
-the window's raw samples and on held-out samples, and write JSON. Column names and units are
-options, so any input-output hysteresis log can be fitted; the units are printed in every report
-and recorded in the model JSON.
+All three read a log (a CSV file or a run folder), choose its preprocessing from its excitation
+(:mod:`softact.identify.pipeline`), fit within a window, score every model on the raw and the
+held-out samples, and write JSON. Column names and units are options: any input-output
+hysteresis log can be fitted.
 
 Examples
 --------
@@ -110,7 +108,7 @@ def _data_options(parser: argparse.ArgumentParser) -> None:
 
 
 def preprocess_settings(args: argparse.Namespace) -> dict:
-    """The ``PreprocessConfig`` fields set by flags on the command line."""
+    """The ``PreprocessConfig`` fields set by flags."""
     names = ("transient", "settle_s", "step_min", "window_s", "smooth", "smooth_window")
     out = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
     if args.rate_hz is not None:

@@ -1,5 +1,5 @@
-"""``softact characterise`` and ``softact rig-sim``: record a characterisation on a rig, serve the
-virtual rig on a pseudo-terminal."""
+"""``softact characterise`` (record a characterisation) and ``softact rig-sim`` (the virtual rig
+on a pseudo-terminal)."""
 
 from __future__ import annotations
 
@@ -35,15 +35,13 @@ _WAVE_OPTIONS = {
     "update_hz": ("--update-hz", float, "set-point updates per second (20)"),
     "seed": ("--wave-seed", int, "random: seed of the walk (0)"),
 }
-#: The options each continuous waveform takes.
 _WAVE_TAKES = {"sine": ("low", "high", "freq_hz", "cycles", "update_hz"),
                "am-sine": ("low", "high", "freq_hz", "cycles", "depth", "envelopes", "update_hz"),
                "random": ("low", "high", "duration_s", "step_bar", "update_hz", "seed")}
 
 
 def add_camera_options(parser, during: str) -> None:
-    """``--camera``, ``--camera-device`` and ``--camera-settings`` of a command that records on the
-    rig (:func:`softact.vision.live.run_camera` reads them); ``during`` names what is recorded."""
+    """The camera options of a command that records on the rig; ``during`` names what."""
     parser.add_argument("--camera", default=None, help="camera CSV (t_cam_s,h_mm,led) written by "
                         f"a camera program during {during}, e.g. rig-sim --pty --camera-csv FILE "
                         "(default: the virtual camera on sim://, none on a serial port)")

@@ -1,18 +1,5 @@
-"""A characterisation of the rig, recorded into a run folder: ``softact characterise``.
-
-:func:`characterise` records seed 000's staircase protocol (II-B) or a continuous excitation of
-:mod:`softact.identify.excitation` through :func:`softact.rig.sequence.run_sequence`, on any port
-the client opens (``sim://``, a pseudo-terminal or the real rig).
-
-Examples
---------
->>> import tempfile
->>> res = characterise("sim://?seed=3", loops=(0.02,), step=0.01, dwell_s=1.0,
-...                    out_dir=tempfile.mkdtemp(), progress=False, blink=(100, 100, 2),
-...                    settle_s=0.5)
->>> res.status, list(res.merged.columns[:5]), float(res.merged["p_cmd_bar"].max())
-('complete', ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'led'], 0.02)
-"""
+"""A characterisation of the rig recorded into a run folder (``softact characterise``): seed
+000's staircase protocol (II-B) or a continuous excitation of :mod:`softact.identify.excitation`."""
 
 from __future__ import annotations
 
@@ -59,11 +46,11 @@ def characterise(port: str, *, loops=None, step: float | None = None,
     Examples
     --------
     >>> import tempfile
-    >>> res = characterise("sim://?seed=4", wave="sine", out_dir=tempfile.mkdtemp(),
-    ...                    wave_params={"high": 0.1, "freq_hz": 0.5, "cycles": 2},
-    ...                    rate_hz=20.0, progress=False, blink=(100, 100, 2), settle_s=0.5)
-    >>> res.status, res.meta["settings"]["waveform"], int(res.merged["cycle"].max())
-    ('complete', 'sine', 2)
+    >>> res = characterise("sim://?seed=3", loops=(0.02,), step=0.01, dwell_s=1.0,
+    ...                    out_dir=tempfile.mkdtemp(), progress=False, blink=(100, 100, 2),
+    ...                    settle_s=0.5)
+    >>> res.status, list(res.merged.columns[:5]), float(res.merged["p_cmd_bar"].max())
+    ('complete', ['t_s', 'p_cmd_bar', 'p_meas_bar', 'h_mm', 'led'], 0.02)
     """
     if isinstance(wave, Waveform):
         wf = wave

@@ -1,16 +1,11 @@
-"""Host client for the rig: one reader, commands with replies, samples, heartbeat, reconnect.
+"""Host client for the rig (:class:`RigClient`) on any pyserial URL: a real port, a
+pseudo-terminal from ``softact rig-sim --pty`` or the in-process virtual rig ``sim://``.
 
-:class:`RigClient` opens any pyserial URL: a real port (``/dev/ttyACM0``), a pseudo-terminal from
-``softact rig-sim --pty`` or the in-process virtual rig ``sim://``. It splits lines in its own
-buffer, drops and counts corrupt ones and routes replies to the waiting command, samples to a
-queue and every sample and event to the listeners (the recorder writes each to disk there).
-
-Safety: set points outside ``p_range_bar`` (capped at the firmware's ``p_max``) are refused before
-anything is sent; 1200 baud (which resets an Arduino into its bootloader) is refused; ports are
-opened exclusively; a heartbeat ``PING`` goes out whenever the client waits and nothing was sent
-for ``heartbeat_s``, and the firmware vents when no command arrived for 1 s, so a host that
-hangs or loses the cable leaves a vented rig. On ``sim://`` the clock is the rig's virtual clock,
-which advances only while the client waits: scripts run fast and are reproducible.
+Safety: set points outside ``p_range_bar`` are refused before anything is sent, as is 1200 baud
+(it resets an Arduino into its bootloader); ports are opened exclusively; a heartbeat ``PING``
+goes out while the client waits, and the firmware vents after 1 s without a command, so a host
+that hangs or loses the cable leaves a vented rig. On ``sim://`` the clock is the rig's virtual
+clock, which advances only while the client waits: scripts run fast and are reproducible.
 
 Examples
 --------
@@ -44,7 +39,7 @@ __all__ = ["RigClient", "RigError", "RigTimeout", "RigDisconnected", "RigPortErr
 
 
 class RigError(DeviceError):
-    """The rig refused a command or cannot be used (a :class:`~softact.errors.SoftactError`)."""
+    """The rig refused a command or cannot be used."""
 
 
 class RigTimeout(RigError):
@@ -65,8 +60,7 @@ class RigReconnectFailed(RigDisconnected):
 
 @dataclass(frozen=True)
 class Received:
-    """A sample, event or unsolicited ``HELLO``: the device time (ms counter unwrapped, s; for
-    samples and events) and the client's clock when the line was parsed."""
+    """A sample, event or ``HELLO`` with its device time (unwrapped, s) and the client's clock."""
 
     msg: P.Sample | P.Event | P.Hello
     t_dev_s: float | None
@@ -75,9 +69,8 @@ class Received:
 
 @dataclass(frozen=True)
 class Gap:
-    """A break in the sample stream (device times, s): ``"lost"`` (``missing`` sequence numbers
-    never arrived), ``"stall"`` (consecutive numbers, the device time jumped) or ``"reset"``
-    (numbers restarted: the device rebooted)."""
+    """A break in the sample stream (device times, s): ``"lost"`` samples, a ``"stall"`` (the
+    device time jumped) or a ``"reset"`` (a reboot)."""
 
     kind: str
     after_seq: int
@@ -107,25 +100,19 @@ class LinkStats:
 
 
 class RigClient:
-    """Talk to the rig firmware over a serial URL.
+    """Talk to the rig firmware over a serial URL: replies go to the waiting command, samples to
+    a queue, every sample and event to the listeners; corrupt lines are counted.
 
     Parameters
     ----------
-    url : str
-        ``/dev/ttyACM0``, a pseudo-terminal path, ``sim://?seed=1`` or any pyserial URL.
-    baudrate : int
-        Line speed (ignored by USB CDC devices); 1200 is refused.
     timeout_s : float
         Reply timeout per attempt (client clock: virtual seconds on ``sim://``).
     retries : int
         Extra attempts for idempotent commands (``protocol.IDEMPOTENT``); others never retry.
     p_range_bar : (float, float)
-        Set points the host accepts; after the handshake the upper end is capped at the
-        firmware's ``p_max`` (see :attr:`p_range_bar`, :attr:`limit_note`).
+        Set points the host accepts, the upper end capped at the firmware's ``p_max``.
     heartbeat_s : float
         Longest silence towards the firmware while the client waits.
-    reconnect_timeout_s : float
-        Wall time :meth:`reconnect` keeps trying.
     reader_thread : bool or None
         Read in a background thread. Default: yes for real ports; on ``sim://`` the client
         reads inline while it waits (byte-identical records, no thread hand-offs).
@@ -187,7 +174,6 @@ class RigClient:
 
     @property
     def is_virtual(self) -> bool:
-        """True on ``sim://``: the clock is the rig's virtual clock."""
         return self._virtual
 
     @property
@@ -197,7 +183,6 @@ class RigClient:
 
     @property
     def p_range_bar(self) -> tuple[float, float]:
-        """Set points the host sends: the requested range, capped at the firmware's ``p_max``."""
         lo, hi = self.p_range_requested
         if self.hello is not None:
             hi = min(hi, self.hello.p_max_bar)
@@ -205,7 +190,7 @@ class RigClient:
 
     @property
     def limit_note(self) -> str:
-        """Why the limit is what it is, when the firmware's ``p_max`` lowered the request."""
+        """Why the limit is lower than requested (the firmware's ``p_max``), or ``""``."""
         hi = self.p_range_requested[1]
         if self.hello is None or hi <= self.hello.p_max_bar:
             return ""
@@ -224,8 +209,7 @@ class RigClient:
         return time.monotonic()
 
     def reached(self, t_s: float) -> bool:
-        """Whether the clock has reached ``t_s`` to within 0.1 us (the virtual clock ticks in
-        whole microseconds: wait loops use this, not ``clock() >= t_s``)."""
+        """Whether the clock has reached ``t_s`` to within 0.1 us (the virtual clock's tick)."""
         return self.clock() >= t_s - 1e-7
 
     def open(self) -> P.Hello:
@@ -308,12 +292,9 @@ class RigClient:
         return P.Hello.from_fields(reply.values)
 
     def reconnect(self, timeout_s: float | None = None) -> P.Hello:
-        """Reopen the link after an unplug, redo the handshake and restart streaming.
-
-        A USB device is found again by its USB id, whatever name it comes back under; other
-        ports are reopened by URL. Raises :class:`RigReconnectFailed` after ``timeout_s``
-        (default ``reconnect_timeout_s``) of wall time.
-        """
+        """Reopen the link after an unplug (a USB device by its USB id, whatever its new name),
+        redo the handshake and restart streaming; :class:`RigReconnectFailed` after ``timeout_s``
+        of wall time."""
         timeout = self.reconnect_timeout_s if timeout_s is None else float(timeout_s)
         old = self.hello
         self._shutdown_port()
@@ -353,7 +334,6 @@ class RigClient:
         raise serial.SerialException(f"no port with USB id {self._usb_id} present")
 
     def _read_once(self, ser) -> None:
-        """Read what is waiting (at least one byte or a timeout) and dispatch whole lines."""
         waiting = ser.in_waiting
         data = ser.read(waiting if waiting else 1)
         if data and ser.in_waiting:
@@ -523,8 +503,7 @@ class RigClient:
 
     def command(self, verb: str, *args, timeout_s: float | None = None,
                 retries: int | None = None) -> P.Reply:
-        """Send one command and wait for its ``OK``; ``ERR`` raises :class:`RigError`.
-        Idempotent commands are resent (with a fresh id) up to ``retries`` times."""
+        """Send one command and wait for its ``OK``; ``ERR`` raises :class:`RigError`."""
         if verb == "SET":
             self._check_set_point(args)
         timeout = self.timeout_s if timeout_s is None else float(timeout_s)
@@ -554,7 +533,6 @@ class RigClient:
                          f"{timeout:g} s{why}")
 
     def _check_set_point(self, args: tuple) -> None:
-        """Refuse a ``SET`` outside :attr:`p_range_bar` before anything is sent."""
         lo, hi = self.p_range_bar
         try:
             (p,) = args
@@ -575,15 +553,13 @@ class RigClient:
         return P.parse_e4(self.command("SET", float(p_bar)).values[0]) / 10000.0
 
     def vent(self) -> None:
-        """Set point 0 and vent."""
         self.command("VENT")
 
     def led(self, on: bool) -> None:
-        """Switch the sync LED."""
         self.command("LED", bool(on))
 
     def blink(self, on_ms: int, off_ms: int, count: int) -> None:
-        """Blink the sync LED ``count`` times (firmware-timed; the firmware reports each edge)."""
+        """Blink the sync LED ``count`` times (firmware-timed)."""
         self.command("BLINK", int(on_ms), int(off_ms), int(count))
 
     def stream(self, on: bool, rate_hz: float = 7.5) -> float:
@@ -622,7 +598,6 @@ class RigClient:
 
 
 def _open_failure(url: str, exc: BaseException) -> str:
-    """One line saying why ``url`` could not be opened."""
     text = " ".join(str(exc).split())
     errno = getattr(exc, "errno", None)
     if "exclusively lock" in text or errno in (11, 16):  # EAGAIN on flock, EBUSY

@@ -1,18 +1,6 @@
-"""Faults the virtual rig injects, and their application to the bytes of one link.
-
-:class:`Faults` names them (lost, corrupted and split lines, line noise, a stalled firmware, an
-unplugged or cut cable, a host held at a moment of the run) as ``sim://`` query parameters and
-``softact rig-sim --faults`` take them; :class:`LinkFaults` applies them to one link's bytes,
-both ways, and records what it did.
-
-Examples
---------
->>> faults = Faults.from_query({"drop": "0.5", "stall": "60:3"})
->>> faults.drop, faults.stall_at_s, faults.stall_s
-(0.5, 60.0, 3.0)
->>> link = LinkFaults(Faults(txdrop=1.0), np.random.default_rng(0))
->>> link.host_to_device(b"$PING,1*0D\\n"), link.counts
-(b'', {'txdrop': 1})
+"""Faults the virtual rig injects (:class:`Faults`, as ``sim://`` query parameters and
+``softact rig-sim --faults`` name them) and their application to one link's bytes
+(:class:`LinkFaults`).
 """
 
 from __future__ import annotations
@@ -28,28 +16,16 @@ _PROBABILITIES = ("drop", "badsum", "garbage", "txdrop", "flip", "junk")
 
 @dataclass(frozen=True)
 class Faults:
-    """Faults the virtual rig injects (all off by default).
+    """Faults the virtual rig injects (all off by default; times are rig times, s).
 
-    Attributes
-    ----------
-    drop, badsum, garbage, flip, junk, txdrop : float
-        Probabilities that a device line is lost, gets a wrong checksum, gets 1-8 random bytes
-        inserted, has one bit flipped (never into a newline: one corrupt line), or is preceded
-        by 1-8 random bytes other than ``$`` and newline (noise the host skips); that a host
-        line is lost (``txdrop``).
-    split : bool
-        Deliver received bytes in random small chunks.
-    stall_at_s, stall_s : float or None, float
-        The firmware freezes for ``stall_s`` seconds at rig time ``stall_at_s``.
-    disconnect_at_s, unplug_s : float or None, float
-        The USB link drops at ``disconnect_at_s``; the device (running on) can be reopened
-        ``unplug_s`` seconds later.
-    cut_at_s : float or None
-        From then on no byte passes either way (a cut cable); the watchdog vents the rig.
-    hold_at_s : float or None
-        ``sim://`` only: at rig time ``hold_at_s`` the virtual clock stops and the host blocks in
-        its next read until a signal (Ctrl-C, a kill). :data:`HOLD_NOTICE` goes to stderr first,
-        so a test interrupts a run at a known point of it, whatever the machine's speed.
+    ``drop``, ``badsum``, ``garbage``, ``flip`` and ``junk`` are the probabilities that a device
+    line is lost, gets a wrong checksum, gets 1-8 random bytes inserted, has one bit flipped (never
+    into a newline), or is preceded by 1-8 random bytes other than ``$`` and newline (noise the
+    host skips); ``txdrop`` that a host line is lost. ``split`` delivers bytes in random small
+    chunks. The firmware freezes for ``stall_s`` at ``stall_at_s``; the USB link drops at
+    ``disconnect_at_s`` and can be reopened ``unplug_s`` later; from ``cut_at_s`` on no byte
+    passes (the watchdog vents the rig). ``hold_at_s`` (``sim://`` only) stops the virtual clock
+    and blocks the host's next read until a signal, after :data:`HOLD_NOTICE` on stderr.
     """
 
     drop: float = 0.0
@@ -66,7 +42,6 @@ class Faults:
     cut_at_s: float | None = None
     hold_at_s: float | None = None
 
-    #: Names accepted by :meth:`from_query` (``sim://`` parameters, ``rig-sim --faults``).
     QUERY_NAMES = ("drop", "badsum", "garbage", "flip", "junk", "split", "txdrop", "stall",
                    "disconnect", "cut", "hold")
 
@@ -81,8 +56,7 @@ class Faults:
 
     @classmethod
     def from_query(cls, query: dict[str, str]) -> "Faults":
-        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``;
-        unknown names are refused."""
+        """From URL query values, e.g. ``{"drop": "0.01", "stall": "60:3", "cut": "90"}``."""
         unknown = sorted(set(query) - set(cls.QUERY_NAMES) - {"seed"})
         if unknown:
             raise ValueError(f"unknown fault(s) {unknown}; known: {list(cls.QUERY_NAMES)}")
@@ -105,8 +79,7 @@ class Faults:
         return cls(**kw)
 
     def describe(self) -> dict:
-        """JSON-ready description for ``run.json``: every fault, those added later
-        (``_LATER_FAULTS``) only when used.
+        """JSON-ready description for ``run.json`` (``_LATER_FAULTS`` only when used).
 
         Examples
         --------
@@ -126,17 +99,11 @@ _FAULT_DEFAULTS = asdict(Faults())
 
 
 class LinkFaults:
-    """Applies :class:`Faults` to the byte stream of one link, and records what it did.
+    """Applies :class:`Faults` to the byte stream of one link; :attr:`log` holds every fault
+    applied ``(kind, line as sent, junk bytes inserted)``, :attr:`counts` their numbers by kind.
 
-    ``rng`` is the rig's fault stream; each kind of fault draws from its own stream spawned
-    from it, so that how the host chunks its reads cannot change which lines are corrupted.
-
-    Attributes
-    ----------
-    log : list of (kind, line, detail)
-        Every fault applied: the line as sent, and for ``junk`` the number of bytes inserted.
-    counts : dict of str to int
-        The faults applied, by kind.
+    Each kind of fault draws from its own stream spawned from ``rng``, so that how the host
+    chunks its reads cannot change which lines are corrupted.
     """
 
     def __init__(self, faults: Faults, rng: np.random.Generator):
@@ -154,7 +121,6 @@ class LinkFaults:
         self.counts[kind] = self.counts.get(kind, 0) + 1
 
     def is_cut(self, now_us: int | None) -> bool:
-        """Whether the cable is cut at ``now_us``."""
         at = self.faults.cut_at_s
         return at is not None and now_us is not None and now_us >= round(at * 1e6)
 

@@ -1,9 +1,6 @@
-"""The rig firmware in Python: the twin of ``firmware/hbma_rig/hbma_device.h``.
-
-:class:`Firmware` produces, for the same input bytes, times and sensor readings, the same output
-bytes as the C firmware (tested on shared transcripts, ``tests/test_rig_firmware.py``). It knows
-nothing of the link or the actuator: the virtual rig (:mod:`softact.rig.virtual_rig`) hands it
-bytes and times and gives it the sensor and the regulator.
+"""The rig firmware in Python: for the same input bytes, times and sensor readings, the same
+output bytes as ``firmware/hbma_rig/hbma_device.h`` (tested on shared transcripts). The virtual
+rig (:mod:`softact.rig.virtual_rig`) gives it bytes, times, the sensor and the regulator.
 """
 
 from __future__ import annotations
@@ -20,17 +17,9 @@ _ARG_UINT5 = re.compile(r"^[0-9]{1,5}$")
 
 
 class Firmware:
-    """The rig firmware's logic (``hbma_device.h``) in Python, byte for byte; the bytes it
-    wrote to the serial port and not yet taken are in :attr:`out`.
-
-    Parameters
-    ----------
-    boot_id : int
-        32-bit boot identifier announced in ``HELLO``.
-    read_adc : callable
-        ``read_adc() -> int``: raw sensor counts (0..65535) now.
-    set_output, set_led : callable, optional
-        ``set_output(p_e4)``: regulator set point in 0.1 mbar; ``set_led(on)``.
+    """The rig firmware's logic; the bytes it wrote to the serial port and not yet taken are in
+    :attr:`out`. ``read_adc()`` returns the raw sensor counts (0..65535) now; ``set_output(p_e4)``
+    sets the regulator (0.1 mbar).
 
     Examples
     --------

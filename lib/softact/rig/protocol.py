@@ -1,19 +1,8 @@
 """The rig's serial protocol: framing, checksums and the message grammar (``docs/PROTOCOL.md``).
 
-Every message is one ASCII line ``$BODY*HH\\n``: a type and comma-separated fields, then the
-XOR of the body's bytes as two upper-case hex digits. Pressures travel as bar with exactly four
-decimals (integers of 0.1 mbar inside, ``*_e4``), so every implementation produces the same
-bytes with integer arithmetic. The firmware's ``firmware/hbma_rig/hbma_proto.h`` implements the
-same rules and is tested on the same transcripts.
-
-Examples
---------
->>> frame("PING,7")
-b'$PING,7*0B\\n'
->>> parse_device_line(b"$S,12,4005,0.0500,0.0497,3046,0,A*02\\n")
-Sample(seq=12, t_ms=4005, p_cmd_e4=500, p_meas_e4=497, adc=3046, led=0, state='A')
->>> format_command("SET", 3, 0.125)
-b'$SET,3,0.1250*69\\n'
+Every message is one ASCII line ``$BODY*HH\\n``: comma-separated fields, then the XOR of the
+body's bytes in hex. Pressures travel as bar with four decimals (integers of 0.1 mbar inside,
+``*_e4``), so every implementation produces the same bytes (``firmware/hbma_rig/hbma_proto.h``).
 """
 
 from __future__ import annotations
@@ -30,17 +19,14 @@ __all__ = ["PROTOCOL_VERSION", "MAX_LINE", "MAX_FIELDS", "IDEMPOTENT", "VERBS", 
            "unframe", "format_e4", "parse_e4", "bar_to_e4", "format_mhz", "format_command",
            "parse_command", "parse_device_line", "LineSplitter"]
 
-#: Protocol version announced in ``HELLO``.
 PROTOCOL_VERSION = 1
 #: Longest accepted line in bytes, ``$`` to ``\n`` inclusive.
 MAX_LINE = 120
 #: Most fields a line may carry (the type counts as one).
 MAX_FIELDS = 12
-#: Host commands the host may resend after a timeout (repeating them changes nothing).
+#: Commands the host may resend after a timeout (repeating them changes nothing).
 IDEMPOTENT = frozenset({"HELLO", "PING", "SET", "VENT", "STREAM", "LED", "STAT"})
-#: Every command verb the firmware understands.
 VERBS = IDEMPOTENT | {"BLINK"}
-#: Error codes in ``ERR`` replies.
 ERROR_CODES = frozenset({"ARGS", "RANGE", "BUSY", "VERB"})
 #: Sample states: idle since boot, active (set by the host), vented by command, by watchdog.
 STATES = frozenset("IAVW")
@@ -61,7 +47,7 @@ _UINT32 = 2**32 - 1
 
 
 class ProtocolError(DataError):
-    """A line that breaks the protocol; ``reason`` says which rule (a ``ValueError``)."""
+    """A line that breaks the protocol; ``reason`` says which rule."""
 
     def __init__(self, reason: str, line: bytes = b""):
         super().__init__(f"{reason}: {line[:MAX_LINE]!r}" if line else reason)
@@ -71,9 +57,7 @@ class ProtocolError(DataError):
 
 @dataclass(frozen=True)
 class Sample:
-    """One ``$S`` line: the set point applied and the sensor reading (0.1 mbar), the raw
-    converter count, the sync LED and the state (``I`` idle since boot, ``A`` active, ``V``
-    vented by command, ``W`` by the watchdog)."""
+    """One ``$S`` line (pressures in 0.1 mbar; ``state`` one of :data:`STATES`)."""
 
     seq: int
     t_ms: int
@@ -109,8 +93,7 @@ class Hello:
 
     @classmethod
     def from_fields(cls, fields) -> "Hello":
-        """From the six fields of ``$HELLO`` or of the ``OK`` reply to ``HELLO``."""
-        return _hello(list(fields))
+            return _hello(list(fields))
 
     def as_dict(self) -> dict:
         return {"proto": self.proto, "fw_name": self.fw_name, "fw_version": self.fw_version,
@@ -143,7 +126,7 @@ class Event:
 
 @dataclass(frozen=True)
 class Command:
-    """A host command as the firmware sees it: verb, id and raw argument strings."""
+    """A host command as the firmware sees it, arguments unparsed."""
 
     verb: str
     id: int
@@ -151,7 +134,7 @@ class Command:
 
 
 def checksum(body: bytes) -> int:
-    """XOR of all bytes of ``body`` (the text between ``$`` and ``*``).
+    """XOR of the bytes of ``body`` (the text between ``$`` and ``*``).
 
     Examples
     --------
@@ -172,8 +155,7 @@ def frame(body: str) -> bytes:
 
 
 def unframe(line: bytes) -> tuple[list[str], int]:
-    """Check one line (ending in ``\\n``, ``\\r\\n`` or neither) and split its body into fields;
-    also return the count of garbage bytes before the last ``$``, which are skipped."""
+    """Check one line; its body's fields and the count of garbage bytes before the last ``$``."""
     raw = line[:-1] if line.endswith(b"\n") else line
     if raw.endswith(b"\r"):
         raw = raw[:-1]
@@ -220,7 +202,6 @@ def parse_e4(text: str, *, strict: bool = True) -> int:
 
 
 def bar_to_e4(p_bar: float) -> int:
-    """Round a pressure in bar to the protocol's 0.1 mbar grid."""
     return int(round(float(p_bar) * 10000.0))
 
 
@@ -243,8 +224,6 @@ def format_command(verb: str, cid: int, *args) -> bytes:
     --------
     >>> format_command("STREAM", 2, 1, 7.5)
     b'$STREAM,2,1,7.500*1F\\n'
-    >>> format_command("BLINK", 4, 500, 500, 3)
-    b'$BLINK,4,500,500,3*45\\n'
     """
     if verb not in VERBS:
         raise ValueError(f"unknown command verb {verb!r}; known: {sorted(VERBS)}")
@@ -270,8 +249,7 @@ def format_command(verb: str, cid: int, *args) -> bytes:
 
 
 def parse_command(line: bytes) -> Command:
-    """Parse a host command line (the firmware side): verb, id and raw arguments (checked by
-    the command's handler, which answers ``ERR`` with ``ARGS`` or ``RANGE``)."""
+    """Parse a host command line (the firmware side); its handler checks the arguments."""
     fields, _ = unframe(line)
     if len(fields) < 2 or not _VERB.match(fields[0]) or not _ID.match(fields[1]):
         raise ProtocolError("command needs VERB,id", line)
@@ -335,9 +313,7 @@ def _reply(fields: list[str], ok: bool) -> Reply:
 
 
 def parse_device_line(line: bytes) -> Sample | Hello | Reply | Event:
-    """Parse one line from the firmware; :class:`ProtocolError` says why a line is rejected.
-    The strict grammar (field count, digits, decimals, ranges) and the checksum keep corrupted
-    lines out of the records."""
+    """Parse one line from the firmware strictly; :class:`ProtocolError` says why it is rejected."""
     fields, _ = unframe(line)
     kind = fields[0]
     try:
@@ -365,8 +341,8 @@ def parse_device_line(line: bytes) -> Sample | Hello | Reply | Event:
 
 
 class LineSplitter:
-    """Split a byte stream into lines in its own buffer; a line longer than :data:`MAX_LINE`
-    is discarded whole and counted in ``overflows`` (the stream resynchronises at a ``\\n``).
+    """Split a byte stream into lines; a line longer than :data:`MAX_LINE` is discarded whole and
+    counted in ``overflows``.
 
     Examples
     --------
@@ -385,7 +361,6 @@ class LineSplitter:
 
     @property
     def pending(self) -> int:
-        """Bytes held waiting for their newline."""
         return len(self._buf)
 
     def feed(self, data: bytes) -> list[bytes]:

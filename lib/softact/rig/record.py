@@ -1,11 +1,9 @@
-"""Recording a run as it happens: the recorder that writes a run folder, and camera sources.
+"""Recording a run as it happens: :class:`Recorder` writes a run folder's CSV files
+(:mod:`softact.rig.run_folder`), each line flushed, so a crash loses nothing received.
 
-:class:`Recorder` writes ``pressure.csv``, ``camera.csv`` and ``events.csv`` of a run folder
-(:mod:`softact.rig.run_folder`) line by line as data arrives, each line flushed, so a crash loses
-nothing received. A camera source has ``poll()`` (new rows ``(t_cam_s, h_mm, led)``) and
-``close()`` (the rest): :class:`FileCamera` tails a CSV another program writes; the virtual rig's
-(:class:`~softact.rig.virtual_rig.VirtualCamera`) and live cameras
-(:class:`softact.vision.live.LiveCamera`) are others.
+A camera source has ``poll()`` (new rows ``(t_cam_s, h_mm, led)``) and ``close()`` (the rest):
+:class:`FileCamera` tails a CSV another program writes; others are the virtual rig's
+(:class:`~softact.rig.virtual_rig.VirtualCamera`) and :class:`softact.vision.live.LiveCamera`.
 
 Examples
 --------
@@ -35,13 +33,11 @@ __all__ = ["Recorder", "FileCamera"]
 
 
 class Recorder:
-    """Writes a run folder as data arrives (flushed line by line), first removing the files of
-    an earlier run in the folder.
+    """Writes a run folder as data arrives, first removing the files of an earlier run in it.
 
-    The client calls :meth:`on_received` from its reader thread for every sample and event; the
-    runner sets the step with :meth:`set_step` and adds camera rows and host events. A sample is
-    labelled with the step in force when it was taken: its device time is mapped to the host
-    clock by the smallest recent arrival delay, so a sample that arrives late keeps its step.
+    A sample is labelled with the step in force when it was taken: its device time is mapped to
+    the host clock by the smallest recent arrival delay, so a sample that arrives late keeps its
+    step.
     """
 
     #: Samples over which the smallest arrival delay is taken (about 30 s at 7.5 Hz).
@@ -76,15 +72,14 @@ class Recorder:
 
     def set_step(self, step: int, labels: dict | None = None,
                  t_host_s: float | None = None) -> None:
-        """Step (and its labels) in force from host-clock time ``t_host_s`` on (without it: for
-        the samples that arrive from now on); -1 outside the schedule."""
+        """Step (-1 outside the schedule) in force from host-clock time ``t_host_s`` on (default:
+        for the samples that arrive from now on)."""
         labels = labels or {}
         text = "".join("," + format_cell(labels.get(n, "")) for n in self.label_names)
         self._step = (str(int(step)), text)
         self._steps.append((-math.inf if t_host_s is None else float(t_host_s), self._step))
 
     def _step_of(self, rx: Received) -> tuple[str, str]:
-        """The step in force when the sample was taken (see the class docstring)."""
         delay = rx.t_host_s - rx.t_dev_s
         q, i = self._delays, self._n_rx
         self._n_rx += 1
@@ -143,21 +138,19 @@ class Recorder:
             self.camera_frames += len(rows)
 
     def close(self) -> None:
-        """Close the three files."""
         for fh in (self._pressure, self._camera, self._events):
             fh.close()
 
     def write_meta(self, meta: dict) -> None:
-        """Write ``run.json`` atomically (strict JSON: no NaN or infinity)."""
+        """Write ``run.json`` atomically (strict JSON)."""
         write_json(self.out_dir / "run.json", meta)
 
 
 class FileCamera:
     """Camera source that tails a CSV ``t_cam_s,h_mm,led`` written by another program.
 
-    Rows are taken as they are completed; malformed rows are counted in ``bad_rows`` and
-    skipped. The rows already in the file when the camera is created are an earlier run's (a log
-    kept open across runs), whose blinks would not sync: they are skipped (``skipped_rows``).
+    Malformed rows are counted in ``bad_rows`` and skipped. Rows already in the file when the
+    camera is created are an earlier run's, whose blinks would not sync: skipped too.
     """
 
     header = "t_cam_s,h_mm,led"
@@ -213,7 +206,6 @@ class FileCamera:
         return rows
 
     def describe(self) -> dict:
-        """JSON-ready description for ``run.json``."""
         return {"kind": "file", "path": str(self.path), "bad_rows": self.bad_rows,
                 "rows_before_run": self.skipped_rows}
 

@@ -1,22 +1,11 @@
 """Run folders: what a recorded run leaves on disk, its synced table, and loading it back.
 
-A run folder holds
-
-================  ================================================================================
-``pressure.csv``  every sample, appended and flushed the moment it arrives;
-``camera.csv``    every camera frame (camera clock), appended as frames come in;
-``events.csv``    LED edges and watchdog vents reported by the firmware, host actions;
-``merged.csv``    the synced table: each sample of the schedule with the camera position
-                  interpolated at its time (camera clock mapped to rig time by the LED blinks);
-``run.json``      settings, firmware identity, link counts, the clock fit, warnings and how the
-                  run ended; rewritten (atomically) at least once a second as the run goes;
-                  ``table`` names ``merged.csv`` once it exists.
-================  ================================================================================
-
-The recorder (:mod:`softact.rig.record`) writes the first four as data arrives, :func:`write_merged`
-the synced table at the end. After a crash ``run.json`` still says ``"running"`` and
-:func:`load_run` recounts the rows from the files. A new run in a folder first removes the files
-of the one before (``run.json`` first).
+A run folder holds ``pressure.csv`` (every sample), ``camera.csv`` (every frame, camera clock),
+``events.csv`` (LED edges, watchdog vents, host actions), all written as data arrives
+(:mod:`softact.rig.record`); ``merged.csv``, the synced table :func:`write_merged` writes at the
+end (each sample of the schedule with the camera position at its time); and ``run.json``
+(settings, firmware, link counts, clock fit, warnings, status), rewritten at least once a second.
+After a crash ``run.json`` still says ``"running"`` and :func:`load_run` recounts the rows.
 
 Examples
 --------
@@ -89,8 +78,7 @@ MERGED_BASE = list(COLUMNS["merged.csv"])
 
 @dataclass
 class RecordedRun:
-    """A run folder, loaded or as :func:`softact.rig.sequence.run_sequence` wrote it (then with
-    the camera-to-rig ``clock`` fit, if the run could be synced)."""
+    """A run folder, loaded or as :func:`~softact.rig.sequence.run_sequence` wrote it."""
 
     path: Path
     meta: dict
@@ -126,9 +114,8 @@ def format_cell(value) -> str:
 def write_merged(out_dir: Path, meta: dict, labels: list[str]) -> sync.ClockMap | None:
     """Sync the camera to the rig and write ``merged.csv`` of the run folder ``out_dir``.
 
-    Sets ``files``, ``sync`` and ``table`` of ``meta`` (the ``run.json`` contents); returns the
-    camera-to-rig clock fit, or ``None`` when the run could not be synced (the reason in
-    ``meta["sync"]["error"]``). ``labels`` are the schedule's label columns.
+    Sets ``files``, ``sync`` and ``table`` of ``meta`` (``run.json``); returns the clock fit, or
+    ``None`` when the run could not be synced (the reason in ``meta["sync"]["error"]``).
     """
     pressure = _read_csv(out_dir / "pressure.csv", PRESSURE_BASE + labels)
     camera = _read_csv(out_dir / "camera.csv", list(COLUMNS["camera.csv"]))
@@ -202,9 +189,7 @@ _STATUSES = ("running", "complete", "error", "interrupted")
 
 
 def _read_csv(path: Path, required: list[str]) -> pd.DataFrame:
-    """Read a run CSV with typed columns; on any problem name the file, row (the header is
-    row 1) and column. Floats must be finite and not too large (``h_mm`` and labels may be
-    empty), integers and codes in their ranges."""
+    """Read a run CSV with typed and checked columns; errors name the file, row and column."""
     if not path.is_file():
         raise DataError(f"{path}: file missing (the run folder is incomplete)")
     with open(path, encoding="ascii", errors="replace") as fh:
@@ -334,12 +319,8 @@ def _read_meta(meta_path: Path) -> dict:
 
 
 def load_run(path: str | Path) -> RecordedRun:
-    """Load and validate a run folder (``run.json`` plus its CSV files).
-
-    Raises :class:`~softact.errors.DataError` naming the file, row, column and reason for
-    anything malformed. A ``merged.csv`` that ``run.json`` does not name is refused (another
-    run's). For a run that never finished (``"running"``) the counts are taken from the files.
-    """
+    """Load and validate a run folder; :class:`~softact.errors.DataError` names the file, row,
+    column and reason for anything malformed."""
     path = Path(path)
     meta_path = path / "run.json"
     if not path.is_dir():
@@ -366,10 +347,8 @@ def find_run_csv(path: str | Path, columns: tuple[str, ...] = ("t_s", "p_meas_ba
                  ) -> Path:
     """The CSV to identify from: ``path`` itself, or the file in a run folder with ``columns``.
 
-    In a run folder, a CSV named in ``run.json`` (any string value ending in ``.csv``) comes
-    first, then the folder's other CSV files; the first whose header has all ``columns`` wins.
-    Raises ``FileNotFoundError`` if ``path`` does not exist, ``ValueError`` if no CSV has the
-    columns or ``run.json`` is not valid (a recorded run's: as :func:`load_run` checks it).
+    In a run folder, the CSV files named in ``run.json`` come first, then the others; the first
+    whose header has all ``columns`` wins.
     """
     path = Path(path)
     if path.is_file():

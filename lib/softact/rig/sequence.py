@@ -1,9 +1,6 @@
-"""A recorded run: a schedule of set points (or a per-sample policy) driven through the client.
-
-:func:`run_sequence` streams samples, blinks the sync LED, walks a :class:`Schedule` (or asks a
-``policy`` for the set point on every sample, e.g. a position controller) and records as it goes
-(:mod:`softact.rig.record`) into a run folder (:mod:`softact.rig.run_folder`).
-:class:`RunSequence` is the same run as a state machine a test can step.
+"""A recorded run: a :class:`Schedule` of set points (or a per-sample policy) driven through the
+client into a run folder (:func:`run_sequence`; :class:`RunSequence` is the same run as a state
+machine a test can step).
 
 Examples
 --------
@@ -47,16 +44,8 @@ __all__ = ["Schedule", "Tick", "Policy", "RunSequence", "run_sequence"]
 class Schedule:
     """A sample-and-hold command sequence: step ``k`` starts at ``t_s[k]`` (s from the start).
 
-    Attributes
-    ----------
-    t_s : ndarray
-        Step start times, ascending from 0 (s).
-    duration_s : float
-        End of the last step (s).
-    p_cmd_bar : ndarray or None
-        Set point per step (bar); ``None`` when a policy computes the set point per sample.
-    labels : dict of str -> ndarray
-        Per-step values recorded with every sample, e.g. ``loop`` or ``h_target_mm``.
+    ``p_cmd_bar`` is ``None`` when a policy computes the set point per sample; ``labels`` are
+    per-step values recorded with every sample, e.g. ``loop`` or ``h_target_mm``.
     """
 
     t_s: np.ndarray
@@ -89,12 +78,10 @@ class Schedule:
 
     @classmethod
     def from_staircase(cls, st: Staircase) -> "Schedule":
-        """Seed 000's staircase protocol with the loop number as label."""
         return cls(st.t_s, st.duration_s, st.p_bar, {"loop": st.loop})
 
     @classmethod
     def from_waveform(cls, wf: Waveform) -> "Schedule":
-        """A waveform, with its loop (staircase) or cycle number as label."""
         return cls(wf.t_s, wf.duration_s, wf.p_bar,
                    {"loop" if wf.kind == "staircase" else "cycle": wf.cycle})
 
@@ -138,25 +125,13 @@ def _resolve_camera(client: RigClient, camera):
 
 class RunSequence:
     """One recorded run through an open client, as a state machine (parameters as in
-    :func:`run_sequence`).
+    :func:`run_sequence`); after ``"done"`` :attr:`result` holds the run folder as written.
 
-    :meth:`step` moves the run on by one state and returns the new one; :meth:`run` steps until
-    ``"done"``, when :attr:`result` holds the run folder as written. The states:
-
-    ``"connecting"``
-        Stream on, wait for the first sample, vent, ``settle_s`` of baseline, start blinks.
-    ``"running"``
-        The schedule, from the next step not yet commanded.
-    ``"reconnecting"``
-        The link was lost: reconnect, then vent and stop (``on_disconnect="abort"``, or a second
-        loss) or resume the schedule.
-    ``"venting"``
-        Vent, baseline and end blinks (after a failure: vent as it can), close the files, sync
-        the camera, write ``run.json``.
-
-    An expected failure (a lost link, a silent rig, a refused command) ends the run with status
-    ``"error"``; Ctrl-C (``"interrupted"``) and any other exception (e.g. a failing policy) end
-    it the same way and are then raised again.
+    ``"connecting"`` (stream, vent, baseline, start blinks), ``"running"`` (the schedule from the
+    next step not yet commanded), ``"reconnecting"`` (after a lost link: reconnect, then stop or
+    resume), ``"venting"`` (vent, baseline, end blinks, close and sync; after a failure: vent as
+    it can). An expected failure (a lost link, a silent rig, a refused command) ends the run with
+    status ``"error"``; Ctrl-C and any other exception end it the same way and are raised again.
     """
 
     CONNECTING, RUNNING, RECONNECTING, VENTING, DONE = (
@@ -237,13 +212,11 @@ class RunSequence:
         }
 
     def run(self) -> RecordedRun:
-        """Step until ``"done"``; the run folder as written."""
         while self.state != self.DONE:
             self.step()
         return self.result
 
     def step(self) -> str:
-        """Move the run on by one state; returns the new state."""
         handlers = {self.CONNECTING: self._connecting, self.RUNNING: self._running,
                     self.RECONNECTING: self._reconnecting}
         if self.state == self.VENTING:
@@ -315,16 +288,13 @@ class RunSequence:
         self._await_camera()
 
     def _count_blinks(self, led: np.ndarray) -> None:
-        """Count the blinks the camera has shown whole (LED on, then off again)."""
         if led.size:
             prev = np.concatenate(([self._cam_led], led[:-1]))
             self._cam_blinks += int(np.count_nonzero((prev == 1) & (led == 0)))
             self._cam_led = int(led[-1])
 
     def _await_camera(self) -> None:
-        """Record on until the camera has shown every blink commanded, for at most
-        ``CAMERA_LAG_S`` more: a camera that lags the rig and had not caught up with the end
-        blinks would not sync. A camera with ``lags = False`` is not waited for."""
+        """Record on (at most ``CAMERA_LAG_S``) until a lagging camera has shown every blink."""
         if self.cam is None or not getattr(self.cam, "lags", True):
             return
         client = self.client
@@ -363,7 +333,6 @@ class RunSequence:
         self.rec.host_event(self.client.clock(), "VENT", 0.0)
 
     def _pump(self, until: float) -> None:
-        """Process samples and camera frames until the client clock reaches ``until``."""
         client, rec, cam = self.client, self.rec, self.cam
         while not client.reached(until):
             rx = client.wait_sample(min(until - client.clock(), self.stall_abort_s))
@@ -388,7 +357,6 @@ class RunSequence:
                 rec.write_meta(self.meta)
 
     def _on_sample(self, rx: Received, t_sched: float) -> None:
-        """During the schedule: move the progress bar, ask the policy."""
         self.bar.update(max(0, min(int(t_sched), self.bar.total) - self.bar.n))
         if self.policy is None:
             return
@@ -429,22 +397,19 @@ class RunSequence:
         self._step = -1
 
     def _vent_and_blink(self, phase: str) -> None:
-        """Vent, ``settle_s`` of baseline, then the blinks of ``phase``."""
         self._vent_event()
         self.rec.host_event(self.client.clock(), "PHASE", "baseline")
         self._pump(self.client.clock() + self.settle_s)
         self._blinks(phase)
 
     def _stop_vented(self, lost_at: float, exc: BaseException) -> str:
-        """After a reconnection: vent and record a little (the samples lost show as a gap);
-        the run's end message."""
+        """After a reconnection: vent and record a little; the run's end message."""
         self._leave_schedule()
         self._vent_event()
         self._pump(self.client.clock() + 3.0 / self.rate_hz)
         return f"link lost at t = {lost_at:.3f} s ({exc}); reconnected, rig vented, run stopped"
 
     def _finish(self) -> None:
-        """Vent (quietly), close the files, sync the camera, write ``run.json``; the result."""
         client, rec, cam, meta = self.client, self.rec, self.cam, self.meta
         self.bar.close()
         rec.set_step(-1, t_host_s=client.clock())
@@ -494,31 +459,17 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
 
     Parameters
     ----------
-    client : RigClient
-        Open client (``sim://``, a pty or a real port).
-    schedule : Schedule
-    out_dir : path
-        Run folder (created).
-    policy : callable, optional
-        ``policy(tick) -> float | None`` (see :class:`Tick`).
     camera : "auto", None, path or camera source
         ``"auto"``: the virtual rig's camera on ``sim://``, none otherwise; a path: a CSV a
-        camera program writes (:class:`FileCamera`); or any object with ``poll()`` (new rows
-        ``(t_cam_s, h_mm, led)``) and ``close()`` (the rest), started with
-        ``start(out_dir/camera_live.csv)`` if it has that method (a live camera).
-    rate_hz : float
-        Sample rate asked of the firmware.
+        camera program writes (:class:`FileCamera`); or a camera source (:mod:`softact.rig.record`),
+        started with ``start(out_dir/camera_live.csv)`` if it has that method (a live camera).
     blink : (on_ms, off_ms, count)
         Sync blinks at the start and at the end.
-    settle_s : float
-        Vented baseline before the start blinks and after the schedule.
     stall_abort_s : float
         End the run with an error after this long without a sample.
     on_disconnect : "abort" or "resume"
         After a lost link and a reconnection: vent and end with an error, or resume the
         schedule (the lost samples show as a gap).
-    progress : bool
-        tqdm progress bar over the schedule.
     kind, settings : str, dict
         Recorded in ``run.json``.
     """

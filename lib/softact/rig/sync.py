@@ -1,9 +1,8 @@
 """Clock sync between the rig and the camera from LED blinks (offset and drift).
 
-The rig blinks its LED at the start and end of a run; the firmware reports every LED edge with
-its device time and the camera sees the LED in its frames. A blink's time is the middle of its
-on-period (unbiased by a detector equally late to see both edges). :func:`fit_clock` maps camera
-time onto rig time by a straight line through the matched blinks.
+The rig blinks its LED at the start and end of a run, seen by the firmware (edge events) and the
+camera (frames). A blink's time is the middle of its on-period (unbiased by a detector equally
+late to see both edges); :func:`fit_clock` fits a straight line through the matched blinks.
 
 Examples
 --------
@@ -26,8 +25,8 @@ __all__ = ["ClockMap", "fit_clock", "sampled_blink_times", "event_blink_times"]
 
 @dataclass(frozen=True)
 class ClockMap:
-    """``t_rig = offset_s + (1 + drift) * t_cam`` (drift 1e-6 = 1 ppm) with the fit's
-    residuals: rig blink time minus mapped camera blink time (s), per blink."""
+    """``t_rig = offset_s + (1 + drift) * t_cam`` with the residuals per blink (rig minus mapped
+    camera time, s)."""
 
     offset_s: float
     drift: float
@@ -42,11 +41,9 @@ class ClockMap:
         return float(np.sqrt(np.mean(self.residuals_s**2))) if self.n else 0.0
 
     def to_rig(self, t_cam):
-        """Camera time(s) to rig time(s)."""
         return self.offset_s + (1.0 + self.drift) * np.asarray(t_cam, dtype=float)
 
     def to_cam(self, t_rig):
-        """Rig time(s) to camera time(s)."""
         return (np.asarray(t_rig, dtype=float) - self.offset_s) / (1.0 + self.drift)
 
     def as_dict(self) -> dict:
@@ -68,12 +65,10 @@ def _as_times(t, name: str) -> np.ndarray:
 
 
 def fit_clock(rig_blink_times_s, cam_blink_times_s, *, tolerance_s: float = 0.1) -> ClockMap:
-    """Fit the camera-to-rig clock map through matched blink times.
+    """Fit the camera-to-rig clock map through the same blinks, in order, on each clock.
 
-    ``rig_blink_times_s`` and ``cam_blink_times_s`` are the same blinks, in order, on each
-    clock. Raises ``ValueError`` for fewer than two blinks, different numbers of them (the
-    message lists both interval patterns, to find the gap) or a residual above ``tolerance_s``
-    (the blinks do not pair up).
+    Raises ``ValueError`` for fewer than two blinks, different numbers of them (the message lists
+    both interval patterns) or a residual above ``tolerance_s`` (the blinks do not pair up).
     """
     rig = _as_times(rig_blink_times_s, "rig_blink_times_s")
     cam = _as_times(cam_blink_times_s, "cam_blink_times_s")
@@ -100,10 +95,9 @@ def fit_clock(rig_blink_times_s, cam_blink_times_s, *, tolerance_s: float = 0.1)
 
 
 def sampled_blink_times(t_s, led_on, *, min_on_s: float = 0.0) -> np.ndarray:
-    """Blink times from a sampled LED signal (camera frames or the rig's samples) at ascending
-    times ``t_s``: the middle of each complete on-period, each edge taken midway between the
-    samples around it. On-periods cut off by the record's ends, or shorter than ``min_on_s``
-    (detector glitches), are left out.
+    """Blink times from a sampled LED signal at ascending times ``t_s``: the middle of each
+    complete on-period, each edge midway between the samples around it. On-periods cut off by the
+    record's ends, or shorter than ``min_on_s`` (detector glitches), are left out.
 
     Examples
     --------
@@ -133,9 +127,8 @@ def sampled_blink_times(t_s, led_on, *, min_on_s: float = 0.0) -> np.ndarray:
 
 
 def event_blink_times(t_s, led) -> np.ndarray:
-    """Blink times from the firmware's LED edge events (``$EV,t_ms,LED,0|1``), exact.
-
-    An on-edge without its off-edge (or the reverse, e.g. a lost line) is left out.
+    """Blink times from the firmware's LED edge events (``$EV,t_ms,LED,0|1``); an on-edge without
+    its off-edge (or the reverse: a lost line) is left out.
 
     Examples
     --------

@@ -1,28 +1,12 @@
-"""The two ways a host reaches the virtual rig: the ``sim://`` pyserial port and a pty server.
+"""The two ways a host reaches the virtual rig, both with the link's faults: :class:`SimSerial`,
+the in-process ``sim://`` pyserial port on the virtual clock, and :class:`PtyServer`, a
+pseudo-terminal at real time (``softact rig-sim --pty``).
 
-:class:`SimSerial` (pyserial's port for ``sim://`` URLs, found through
-:mod:`softact.rig.protocol_sim`) runs the rig in-process on its virtual clock; :class:`PtyServer`
-serves it on a pseudo-terminal at real time (``softact rig-sim --pty``), so the real serial path
-is exercised end to end. Both apply the link's faults (:class:`~softact.rig.faults.LinkFaults`).
-
-``sim://`` URLs take the seed and faults as query parameters, e.g.
-``sim://?seed=3&drop=0.01&split=1&stall=60:3&disconnect=90:2`` (see
-:class:`~softact.rig.faults.Faults`); ``sim://NAME?...`` opens a rig registered with
-:func:`register_rig`. Virtual time advances only when the host waits: the client grants an
-advance up to a deadline (:meth:`SimSerial.pace`) and the simulation stops at the first output
-or the deadline, so a run is deterministic for a seed whatever the thread timing. A plain
-pyserial user gets an implicit grant of ``timeout`` virtual seconds per ``read``.
-
-Examples
---------
->>> import serial
->>> port = serial.serial_for_url("sim://?seed=1", timeout=0.5)
->>> port.read(200).startswith(b"$HELLO,1,hbma_rig,1.0.0,")
-True
->>> _ = port.write(b"$PING,1*0D\\n")
->>> port.read(200)
-b'$OK,1,PING,0*39\\n'
->>> port.close()
+``sim://?seed=3&drop=0.01&stall=60:3`` takes the seed and :class:`~softact.rig.faults.Faults`;
+``sim://NAME?...`` opens a rig registered with :func:`register_rig`. Virtual time advances only
+up to the deadline the client grants (:meth:`SimSerial.pace`), stopping at the first output, so a
+run is deterministic for a seed whatever the thread timing; a plain pyserial ``read`` grants
+``timeout`` virtual seconds.
 """
 
 from __future__ import annotations
@@ -81,8 +65,7 @@ _FACTORIES: dict[str, Callable[[int, Faults], VirtualRig]] = {}
 
 
 def register_rig(name: str, factory: Callable[[int, Faults], VirtualRig]) -> None:
-    """Make ``sim://NAME?seed=...`` open ``factory(seed, faults)``: a custom twin or camera
-    behind any command or function that takes a port URL.
+    """Make ``sim://NAME?seed=...`` open ``factory(seed, faults)`` (a custom twin or camera).
 
     Examples
     --------
@@ -141,7 +124,7 @@ class SimSerial(serial.SerialBase):
                 self._cond.notify_all()
 
     def _reconfigure_port(self, *args, **kwargs) -> None:
-        """Nothing to configure on a virtual link, and no modem lines."""
+        """Nothing to configure on a virtual link."""
 
     _update_rts_state = _update_dtr_state = _update_break_state = _reconfigure_port
 
@@ -171,7 +154,6 @@ class SimSerial(serial.SerialBase):
             raise serial.SerialException(_DISCONNECT_MESSAGE)
 
     def clock(self) -> float:
-        """The rig's virtual time (s)."""
         return self.rig.now_us / 1e6
 
     def hold(self) -> None:
@@ -181,11 +163,7 @@ class SimSerial(serial.SerialBase):
             self._grant = None
 
     def pace(self, deadline_s: float, seen: int) -> None:
-        """Allow the simulation to advance up to ``deadline_s``, stopping at the first output.
-
-        The grant holds only while ``seen`` (the bytes the host has read and processed) equals
-        :attr:`bytes_read`: a host must look at everything it was given before time moves on.
-        """
+        """Allow the simulation up to ``deadline_s``, while ``seen`` equals :attr:`bytes_read`."""
         with self._cond:
             self._explicit = True
             self._grant = (int(math.ceil(deadline_s * 1e6)), int(seen))
@@ -251,19 +229,15 @@ class SimSerial(serial.SerialBase):
 class PtyServer:
     """Serve a :class:`VirtualRig` on a pseudo-terminal at real time; hosts open :attr:`path`.
 
-    Camera frames go to ``camera_csv`` (``t_cam_s,h_mm,led``), flushed as they are produced, like
-    a camera program's log. Every fault applies except ``disconnect`` and ``hold`` (``cut``
-    silences the link instead): device-to-host faults from the first host write on, ``txdrop``
-    per host line, ``split`` as separate writes. ``flush_s`` keeps the twin's state at most that
-    old (rig time) for readers in other threads (a frame server, ``--frames-port``). Another
-    thread waits for a state of the rig with :meth:`wait_for`.
+    Camera frames go to ``camera_csv`` as a camera program's log would. Every fault applies
+    except ``disconnect`` and ``hold``; device-to-host faults from the first host write on.
+    ``flush_s`` keeps the twin's state at most that old for readers in other threads (a frame
+    server).
     """
 
-    #: Pause between the pieces of a split device line (s).
     SPLIT_PAUSE_S = 0.0005
-    #: The most rig time one step of :meth:`serve` advances (s): a thread the machine did not
-    #: schedule for longer pauses the rig's clock for the rest, as a paused machine would,
-    #: instead of jumping ahead past the watchdog of a host that sent in time.
+    #: The most rig time one step of :meth:`serve` advances (s): a longer unscheduled pause
+    #: pauses the rig's clock, instead of jumping past the watchdog of a host that sent in time.
     MAX_STEP_S = 0.25
 
     def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None,
@@ -296,12 +270,12 @@ class PtyServer:
 
     @property
     def faults_applied(self) -> dict[str, int]:
-        """Faults injected so far by kind (``drop``, ``flip``, ``junk``, ``txdrop``, ...)."""
+        """Faults injected so far by kind."""
         return dict(self._link.counts)
 
     @property
     def fault_log(self) -> list[tuple[str, bytes, int]]:
-        """Every fault injected: ``(kind, line as sent, detail)`` (detail: junk bytes)."""
+        """Every fault injected: ``(kind, line as sent, junk bytes)``."""
         return list(self._link.log)
 
     def _write(self, data: bytes) -> None:
@@ -321,7 +295,6 @@ class PtyServer:
                 self.bytes_dropped += len(piece)
 
     def _from_host(self, data: bytes) -> None:
-        """Host bytes: whole lines pass the host-to-device faults one by one."""
         self._host_seen = True
         *lines, rest = (self._host_buf + data).split(b"\n")
         lines = [line + b"\n" for line in lines]
@@ -341,14 +314,12 @@ class PtyServer:
             self._write(out)
 
     def wait_for(self, predicate: Callable[["PtyServer"], bool], timeout_s: float = 60.0) -> bool:
-        """Block until ``predicate(self)`` holds between two steps of :meth:`serve` (evaluated
-        under the serving lock); whether it did within ``timeout_s`` (a bound, not a wait)."""
+        """Whether ``predicate(self)`` came to hold between two steps within ``timeout_s``."""
         with self._stepped:
             return self._stepped.wait_for(lambda: predicate(self), timeout_s)
 
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        """Run until ``stop`` is set or ``duration_s`` of rig time (real time less the pauses
-        of :attr:`MAX_STEP_S`) passed."""
+        """Run until ``stop`` is set or ``duration_s`` of rig time passed."""
         t0 = time.monotonic()
         with self._stepped:
             self._to_host(self.rig.take_output())
@@ -367,9 +338,8 @@ class PtyServer:
             select.select([self._master], [], [], wait)
 
     def _step(self, elapsed: float) -> None:
-        """One step, ``elapsed`` s of real time after :meth:`serve` began: the host's bytes
-        (handed in at the previous step's rig time: they came in the gap, and a UART takes them
-        as they come), the rig to ``elapsed`` less the pauses, the device's bytes, the camera log."""
+        """One step: the host's bytes (at the previous step's rig time: they came in the gap),
+        the rig to ``elapsed`` less the pauses, the device's bytes, the camera log."""
         self.paused_s = max(self.paused_s, elapsed - self.rig.now_s - self.MAX_STEP_S)
         try:
             data = os.read(self._master, 4096)
@@ -389,8 +359,7 @@ class PtyServer:
             self.rig.flush()
 
     def close(self) -> None:
-        """Close the tty (it vanishes, as an unplugged device does) and the camera log; a
-        second call does nothing."""
+        """Close the tty (it vanishes, as an unplugged device does) and the camera log."""
         for fd in (self._master, self._slave):
             try:
                 os.close(fd)

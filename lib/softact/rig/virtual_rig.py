@@ -1,10 +1,6 @@
-"""The virtual rig: the firmware, the actuator twin and the camera on one virtual clock.
-
-:class:`VirtualRig` joins the firmware (:mod:`softact.rig.firmware_sim`), the actuator twin
-(:mod:`softact.plants.hbma`) and the camera on a clock in integer microseconds and injects the
-firmware's faults (a stall, an unplug); the link and its faults are :mod:`softact.rig.transport`'s.
-:class:`VirtualCamera` is its camera as a recorder's camera source; :func:`twin_log` drives the
-twin alone, without the link.
+"""The virtual rig (:class:`VirtualRig`): the firmware, the actuator twin
+(:mod:`softact.plants.hbma`) and the camera on one virtual clock; its camera as a recorder's
+source (:class:`VirtualCamera`); the twin alone, without the link (:func:`twin_log`).
 """
 
 from __future__ import annotations
@@ -23,13 +19,13 @@ __all__ = ["VirtualRig", "VirtualCamera", "twin_log"]
 
 
 class VirtualRig:
-    """Firmware + actuator twin + camera on one virtual clock (integer microseconds).
+    """Firmware + actuator twin + camera on one virtual clock (integer microseconds), with the
+    firmware's faults (a stall, an unplug; the link's are :mod:`softact.rig.transport`'s).
 
-    ``seed`` seeds every random stream (sensor noise, camera, faults, boot id); ``camera`` is
-    ``True`` (:class:`~softact.plants.hbma.PositionCamera`), ``False`` (no frames) or a camera
-    model such as :class:`~softact.plants.hbma.FrameCamera`. :attr:`truth` holds every line the
-    firmware emitted (before link faults), :attr:`effects` every ``(t_us, kind, value)``: set
-    points (``"OUT"``, 0.1 mbar) and LED changes (``"LED"``).
+    ``seed`` seeds every random stream; ``camera`` is ``True``
+    (:class:`~softact.plants.hbma.PositionCamera`), ``False`` (no frames) or a camera model.
+    :attr:`truth` holds every line the firmware emitted (before link faults), :attr:`effects`
+    every ``(t_us, kind, value)``: set points (``"OUT"``, 0.1 mbar) and LED changes (``"LED"``).
 
     Examples
     --------
@@ -70,7 +66,6 @@ class VirtualRig:
 
     @property
     def now_s(self) -> float:
-        """The virtual clock (s)."""
         return self.now_us / 1e6
 
     def _read_adc(self) -> int:
@@ -87,12 +82,8 @@ class VirtualRig:
         self.effects.append((self.now_us, "LED", on))
 
     def flush(self) -> None:
-        """Bring the membrane and the camera up to the current time.
-
-        Exact though lazy: the pressure is known in closed form (and monotone) between set-point
-        changes, so the rate-independent membrane is evaluated only at camera exposures,
-        set-point and LED changes.
-        """
+        """Bring the membrane and the camera up to the current time (exact: the pressure is
+        known in closed form between set-point changes)."""
         t_s = self.now_s
         if t_s <= self.twin.t_s:
             return
@@ -139,8 +130,7 @@ class VirtualRig:
             self.unplugged = True
 
     def run_until(self, deadline_us: int, *, stop_on_output: bool = True) -> bool:
-        """Advance the clock to ``deadline_us`` (to the first output if ``stop_on_output``, or
-        to an unplug); whether output is waiting."""
+        """Advance to ``deadline_us``, the first output or an unplug; whether output is waiting."""
         deadline_us = int(deadline_us)
         while True:
             nxt = self.next_event_us()
@@ -156,7 +146,6 @@ class VirtualRig:
                 return bool(self.firmware.out)
 
     def receive(self, data: bytes) -> None:
-        """Host bytes arriving now."""
         if self.stalled:
             self._rx_held += data
             return
@@ -194,9 +183,7 @@ class VirtualRig:
 
 
 class VirtualCamera:
-    """The virtual rig's camera as a camera source: :meth:`poll` hands over new frames at most
-    every ``batch_s`` of rig time (fast, like a pipeline's latency), :meth:`close` the rest, so a
-    run need not wait for it (``lags = False``)."""
+    """The virtual rig's camera as a camera source: new frames every ``batch_s`` of rig time."""
 
     lags = False
 
@@ -208,27 +195,24 @@ class VirtualCamera:
         self._last = -math.inf
 
     def poll(self) -> np.ndarray:
-        """New rows ``(t_cam_s, h_mm, led)``, or none before ``batch_s`` has passed."""
         if self.rig.now_s - self._last < self.batch_s:
             return np.zeros((0, 3))
         self._last = self.rig.now_s
         return self.rig.poll_camera()
 
     def close(self) -> np.ndarray:
-        """The rows not yet handed over."""
         return self.rig.poll_camera()
 
     def describe(self) -> dict:
-        """JSON-ready description for ``run.json``."""
         return {"kind": "virtual", "model": type(self.rig.camera.model).__name__,
                 "rate_hz": self.rig.params.camera_rate_hz}
 
 
 def twin_log(wave: Waveform, *, rate_hz: float = 50.0, seed: int = 0,
              params: TwinParams | None = None) -> pd.DataFrame:
-    """A log ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle`` of the virtual rig's actuator twin
-    driven by ``wave``: the pressure as the firmware reports it, the position with the camera's
-    noise, at every sample of ``rate_hz`` (without the link, not limited to 50 Hz).
+    """A log ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle`` of the actuator twin driven by
+    ``wave``, the pressure as the firmware reports it, the position with the camera's noise, at
+    ``rate_hz`` (without the link: not limited to 50 Hz).
 
     Examples
     --------
