@@ -15,14 +15,7 @@ __all__ = ["cli_export_c"]
 
 def _units(model: MPIModel, args: argparse.Namespace) -> tuple[ColumnUnit, ColumnUnit]:
     """Input and output units: ``--input-unit``/``--output-unit``, else the ones the model
-    records (``provenance.data.input_unit``), else what its data columns' names say.
-
-    >>> m = MPIModel(r=[0.0], w=[1.0], provenance={"data": {"input_col": "meas_pres_DF",
-    ...                                                     "output_col": "angle_deg"}})
-    >>> args = argparse.Namespace(input_unit=None, output_unit=None)
-    >>> [u.label() for u in _units(m, args)]
-    ['(unit not given: --input-unit)', 'deg']
-    """
+    records (``provenance.data.input_unit``), else what its data columns' names say."""
     data = model.provenance.get("data") or {}
     units = []
     for end in ("input", "output"):

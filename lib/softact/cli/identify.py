@@ -4,15 +4,6 @@ All three read a log (a CSV file or a run folder), choose its preprocessing from
 (:mod:`softact.identify.pipeline`), fit within a window, score every model on the raw and the
 held-out samples, and write JSON. Column names and units are options: any input-output
 hysteresis log can be fitted.
-
-Examples
---------
->>> import argparse
->>> parser = argparse.ArgumentParser()
->>> cli_grid_search(parser)
->>> args = parser.parse_args(["run.csv", "--out", "grid", "--np", "1:3", "--nd", "0"])
->>> args.np, args.nd, args.jobs, args.excitation
-((1, 2, 3), (0,), 1, 'auto')
 """
 
 from __future__ import annotations

@@ -1,15 +1,4 @@
-"""Command-line entries ``softact calibrate`` and ``softact track`` (recordings and live cameras).
-
-Examples
---------
->>> import argparse
->>> p = argparse.ArgumentParser(prog="softact track")
->>> cli_track(p)
->>> args = p.parse_args(["frames/", "--camera", "camera.json", "--roi", "172,96,297,256",
-...                      "--out", "position.csv"])
->>> args.roi, args.fps
-(Roi(x=172, y=96, w=297, h=256), 30.0)
-"""
+"""``softact calibrate`` and ``softact track`` (recordings and live cameras)."""
 
 from __future__ import annotations
 

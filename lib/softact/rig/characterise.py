@@ -36,12 +36,11 @@ def characterise(port: str, *, loops=None, step: float | None = None,
                  **runner) -> RecordedRun:
     """A characterisation through ``port``, recorded into ``out_dir``.
 
-    ``wave="staircase"`` (default) takes ``loops``, ``step``, ``dwell_s`` (seed 000's:
-    ``softact.protocols.seed000.SETUP``) and ``peak_dwell_s`` (default: ``dwell_s``) as
-    :func:`softact.identify.excitation.staircase` does; ``"sine"``, ``"am-sine"`` and
-    ``"random"`` take ``wave_params``; or pass a :class:`~softact.identify.excitation.Waveform`.
-    Every set point must lie within ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that
-    has none; further keywords go to :func:`~softact.rig.sequence.run_sequence`.
+    The staircase (default) takes ``loops``, ``step``, ``dwell_s`` and ``peak_dwell_s`` as
+    :func:`softact.identify.excitation.staircase` does (seed 000's: ``seed000.SETUP``); other
+    waves take ``wave_params``, or pass a :class:`~softact.identify.excitation.Waveform`. Set
+    points must lie in ``[0, p_max_bar]``. ``seed`` goes into a ``sim://`` URL that has none;
+    further keywords go to :func:`~softact.rig.sequence.run_sequence`.
 
     Examples
     --------

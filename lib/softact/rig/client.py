@@ -69,8 +69,8 @@ class Received:
 
 @dataclass(frozen=True)
 class Gap:
-    """A break in the sample stream (device times, s): ``"lost"`` samples, a ``"stall"`` (the
-    device time jumped) or a ``"reset"`` (a reboot)."""
+    """A break in the sample stream (device times, s): ``"lost"`` (``missing`` samples), a
+    ``"stall"`` (the device time jumped) or a ``"reset"`` (a reboot)."""
 
     kind: str
     after_seq: int
@@ -111,8 +111,6 @@ class RigClient:
         Extra attempts for idempotent commands (``protocol.IDEMPOTENT``); others never retry.
     p_range_bar : (float, float)
         Set points the host accepts, the upper end capped at the firmware's ``p_max``.
-    heartbeat_s : float
-        Longest silence towards the firmware while the client waits.
     reader_thread : bool or None
         Read in a background thread. Default: yes for real ports; on ``sim://`` the client
         reads inline while it waits (byte-identical records, no thread hand-offs).

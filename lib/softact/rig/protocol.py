@@ -93,7 +93,7 @@ class Hello:
 
     @classmethod
     def from_fields(cls, fields) -> "Hello":
-            return _hello(list(fields))
+        return _hello(list(fields))
 
     def as_dict(self) -> dict:
         return {"proto": self.proto, "fw_name": self.fw_name, "fw_version": self.fw_version,

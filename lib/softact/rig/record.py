@@ -35,9 +35,8 @@ __all__ = ["Recorder", "FileCamera"]
 class Recorder:
     """Writes a run folder as data arrives, first removing the files of an earlier run in it.
 
-    A sample is labelled with the step in force when it was taken: its device time is mapped to
-    the host clock by the smallest recent arrival delay, so a sample that arrives late keeps its
-    step.
+    A sample is labelled with the step in force when it was taken (its device time mapped to the
+    host clock by the smallest recent arrival delay), so a sample that arrives late keeps its step.
     """
 
     #: Samples over which the smallest arrival delay is taken (about 30 s at 7.5 Hz).
@@ -149,8 +148,8 @@ class Recorder:
 class FileCamera:
     """Camera source that tails a CSV ``t_cam_s,h_mm,led`` written by another program.
 
-    Malformed rows are counted in ``bad_rows`` and skipped. Rows already in the file when the
-    camera is created are an earlier run's, whose blinks would not sync: skipped too.
+    Malformed rows are skipped (``bad_rows``), and so are the rows already in the file when the
+    camera is created: an earlier run's, whose blinks would not sync.
     """
 
     header = "t_cam_s,h_mm,led"

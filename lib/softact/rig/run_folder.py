@@ -320,7 +320,7 @@ def _read_meta(meta_path: Path) -> dict:
 
 def load_run(path: str | Path) -> RecordedRun:
     """Load and validate a run folder; :class:`~softact.errors.DataError` names the file, row,
-    column and reason for anything malformed."""
+    column and reason for anything malformed (also a ``merged.csv`` ``run.json`` does not name)."""
     path = Path(path)
     meta_path = path / "run.json"
     if not path.is_dir():

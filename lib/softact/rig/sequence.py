@@ -468,8 +468,7 @@ def run_sequence(client: RigClient, schedule: Schedule, out_dir: str | Path, *,
     stall_abort_s : float
         End the run with an error after this long without a sample.
     on_disconnect : "abort" or "resume"
-        After a lost link and a reconnection: vent and end with an error, or resume the
-        schedule (the lost samples show as a gap).
+        After a reconnection: vent and end with an error, or resume the schedule (with a gap).
     kind, settings : str, dict
         Recorded in ``run.json``.
     """

@@ -163,7 +163,8 @@ class SimSerial(serial.SerialBase):
             self._grant = None
 
     def pace(self, deadline_s: float, seen: int) -> None:
-        """Allow the simulation up to ``deadline_s``, while ``seen`` equals :attr:`bytes_read`."""
+        """Allow the simulation up to ``deadline_s`` (to the first output) while ``seen`` equals
+        :attr:`bytes_read`: the host must look at all it was given before time moves on."""
         with self._cond:
             self._explicit = True
             self._grant = (int(math.ceil(deadline_s * 1e6)), int(seen))
@@ -236,8 +237,8 @@ class PtyServer:
     """
 
     SPLIT_PAUSE_S = 0.0005
-    #: The most rig time one step of :meth:`serve` advances (s): a longer unscheduled pause
-    #: pauses the rig's clock, instead of jumping past the watchdog of a host that sent in time.
+    #: The most rig time one step of :meth:`serve` advances (s): if the thread was not run for
+    #: longer, the rig's clock pauses rather than jump past the watchdog of a host that sent.
     MAX_STEP_S = 0.25
 
     def __init__(self, rig: VirtualRig, *, camera_csv: str | Path | None = None,
@@ -314,7 +315,8 @@ class PtyServer:
             self._write(out)
 
     def wait_for(self, predicate: Callable[["PtyServer"], bool], timeout_s: float = 60.0) -> bool:
-        """Whether ``predicate(self)`` came to hold between two steps within ``timeout_s``."""
+        """Block until ``predicate(self)`` holds between two steps of :meth:`serve`; whether it
+        did within ``timeout_s``."""
         with self._stepped:
             return self._stepped.wait_for(lambda: predicate(self), timeout_s)
 

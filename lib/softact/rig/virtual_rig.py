@@ -211,8 +211,7 @@ class VirtualCamera:
 def twin_log(wave: Waveform, *, rate_hz: float = 50.0, seed: int = 0,
              params: TwinParams | None = None) -> pd.DataFrame:
     """A log ``t_s, p_cmd_bar, p_meas_bar, h_mm, cycle`` of the actuator twin driven by
-    ``wave``, the pressure as the firmware reports it, the position with the camera's noise, at
-    ``rate_hz`` (without the link: not limited to 50 Hz).
+    ``wave`` at ``rate_hz``, without the link (so not limited to 50 Hz).
 
     Examples
     --------
