@@ -1,9 +1,5 @@
-"""Identification: logs (``logs``, ``units``), preprocessing (``preprocess``), input sequences
-(``excitation``), the rows a fit runs on (``fitdata``), seed 000's fits (``fit``, ``moments`` for
-long logs), errors on raw samples (``scoring``), the choice of preprocessing and window
-(``pipeline``), the grid search (``grid``) and seed 001's fits (``pcpi``, ``workspace``). The
-public names of the fits, the grid and the pipeline are re-exported here.
-"""
+"""Identification: logs, preprocessing, input sequences, seed 000's fits and grid search,
+seed 001's fits (``pcpi``, ``workspace``); the fits', grid's and pipeline's names re-exported."""
 
 from softact.identify import fit as _fit
 from softact.identify import grid as _grid

@@ -1,9 +1,5 @@
-"""One BLAS thread while fitting.
-
-The fits factor small dense matrices hundreds of times, where a multi-threaded OpenBLAS spends
-more time waking its threads than computing. This sets the OpenBLAS libraries bundled with numpy
-and scipy to one thread for a ``with`` block (what ``threadpoolctl`` does, for these two).
-"""
+"""One OpenBLAS thread (numpy's and scipy's bundled libraries) for a ``with`` block: the fits
+factor small matrices hundreds of times, where threads cost more than they save."""
 
 from __future__ import annotations
 

@@ -1,20 +1,15 @@
 """Input sequences for characterisation: seed 000's staircase (II-B) and continuous excitation.
 
-Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on.
-:func:`staircase` is seed 000's protocol; the continuous excitations (:func:`sine`,
-:func:`am_sine` with nested minor loops, :func:`random_walk`) are updated ``update_hz`` times a
-second; :func:`waveform` builds any of them by name within the pressure limits. Seed 001's
-identification inputs are functions of time: the sweep of Eq. 11 (:func:`sine_sweep`) and the
-three-hump excitation of Eq. 12 (:func:`three_sine`).
+Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on;
+:func:`waveform` builds any by name within the pressure limits. Seed 001's inputs are functions
+of time: the sweep of Eq. 11 (:func:`sine_sweep`) and the three humps of Eq. 12
+(:func:`three_sine`).
 
 Examples
 --------
 >>> st = staircase(loops=(0.01,), step=0.005, dwell_s=5.0, peak_dwell_s=5.0)
 >>> st.p_bar.tolist(), st.t_s.tolist(), st.duration_s
 ([0.0, 0.005, 0.01, 0.01, 0.005, 0.0], [0.0, 5.0, 10.0, 15.0, 20.0, 25.0], 30.0)
->>> wf = sine(low=0.0, high=0.2, freq_hz=0.5, cycles=1, update_hz=4)
->>> wf.p_bar.round(3).tolist()
-[0.0, 0.029, 0.1, 0.171, 0.2, 0.171, 0.1, 0.029]
 """
 
 from __future__ import annotations
@@ -32,7 +27,6 @@ WAVEFORMS = ("staircase", "sine", "am-sine", "random")
 
 
 def _hold_samples(t_s, values, tags, duration_s, rate_hz, t0):
-    """Zero-order-hold samples ``(t, value, tag)`` of a step sequence on a clock of ``rate_hz``."""
     if not rate_hz > 0:
         raise ValueError(f"rate_hz: expected > 0, got {rate_hz!r}")
     t = t0 + np.arange(int(np.floor((duration_s - t0) * rate_hz))) / rate_hz
@@ -42,8 +36,7 @@ def _hold_samples(t_s, values, tags, duration_s, rate_hz, t0):
 
 @dataclass(frozen=True)
 class Staircase:
-    """Seed 000's staircase: start time (s), commanded pressure (bar) and 1-based loop of each
-    step, and the end of the last step."""
+    """Seed 000's staircase: start (s), pressure (bar) and 1-based loop of each step."""
 
     t_s: np.ndarray
     p_bar: np.ndarray
@@ -58,9 +51,8 @@ class Staircase:
 def staircase(loops, step: float, dwell_s: float, peak_dwell_s: float) -> Staircase:
     """Seed 000's characterisation protocol: loops 0 -> peak -> 0 in ``step`` increments.
 
-    Each level (bar; every peak of ``loops`` a multiple of ``step``) is held ``dwell_s``, the
-    peak an extra ``peak_dwell_s`` (seed 000: "an additional wait period of 5 s"). Seed 000's
-    six loops are :meth:`softact.protocols.seed000.Seed000Setup.staircase`.
+    Each level (bar; peaks multiples of ``step``) is held ``dwell_s``, the peak an extra
+    ``peak_dwell_s``. Seed 000's six loops: :meth:`softact.protocols.seed000.Seed000Setup.staircase`.
     """
     loops = np.asarray(loops, dtype=float).reshape(-1)
     if loops.size == 0 or not np.isfinite(loops).all() or (loops <= 0).any():
@@ -87,8 +79,8 @@ def staircase(loops, step: float, dwell_s: float, peak_dwell_s: float) -> Stairc
 
 @dataclass(frozen=True)
 class Waveform:
-    """A command sequence of any kind of :data:`WAVEFORMS`: as :class:`Staircase`, with the
-    1-based cycle (staircase: loop) of each step and the parameters it was made with."""
+    """A command sequence of a kind of :data:`WAVEFORMS`, as :class:`Staircase` with ``cycle``
+    for ``loop``, and the parameters it was made with."""
 
     kind: str
     t_s: np.ndarray
@@ -144,9 +136,8 @@ def sine(low: float = 0.0, high: float = 0.2, freq_hz: float = 0.1, cycles: floa
 
 def am_sine(low: float = 0.01, high: float = 0.2, freq_hz: float = 1.0, cycles: float = 40,
             depth: float = 0.8, envelopes: float = 2, update_hz: float = 20.0) -> Waveform:
-    """``c - a(t) cos(2 pi f t)`` scaled to ``[low, high]``, ``a(t) = 1 - depth (1 - cos(2 pi
-    envelopes t / T)) / 2`` over ``T = cycles / f``: while the swing shrinks, every loop lies
-    inside the one before (nested minor loops)."""
+    """``-a(t) cos(2 pi f t)`` scaled to ``[low, high]``, the swing ``a(t)`` modulated
+    ``envelopes`` times by ``depth``: nested minor loops while it shrinks."""
     _check_band(low, high)
     if not (freq_hz > 0 and cycles > 0 and envelopes > 0 and 0 <= depth < 1):
         raise ValueError("am_sine: freq_hz, cycles and envelopes must be > 0 and depth in [0, 1)")
@@ -180,8 +171,7 @@ def random_walk(low: float = 0.01, high: float = 0.2, duration_s: float = 120.0,
 
 
 def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
-    """A waveform by name (:data:`WAVEFORMS`) from its function's parameters, within
-    ``[0, p_max]`` bar.
+    """A waveform by name (:data:`WAVEFORMS`) from its function's parameters, in ``[0, p_max]``.
 
     Examples
     --------
@@ -204,7 +194,6 @@ def waveform(kind: str, *, p_max: float = 0.25, **params) -> Waveform:
 
 
 #: Seed 001 Eq. 17, ``p(t) = 0.19 + 0.15 sin(t / 200)`` bar, in the form of Eq. 11
-#: ``a sin(pi t / T0) + a0`` (so ``T0 = 200 pi`` s; one period lasts ``2 T0`` = 1257 s).
 EQ17 = {"a_bar": 0.15, "a0_bar": 0.19, "T0_s": 200.0 * np.pi}
 
 
@@ -223,11 +212,10 @@ def sine_sweep(t_s, a_bar: float = EQ17["a_bar"], a0_bar: float = EQ17["a0_bar"]
 
 
 def three_sine(t_s, b_bar=(0.30, 0.18, 0.24), T_s=(4.0, 3.0, 5.0)) -> np.ndarray:
-    """Seed 001 Eq. 12: three sine humps of amplitudes ``b`` and durations ``T_1, T_2, T_3``,
-    repeated with period ``T = T_1 + T_2 + T_3``.
+    """Seed 001 Eq. 12: sine humps of amplitudes ``b`` and durations ``T``, repeated.
 
     Eq. 12 as printed uses the absolute time ``t`` in every period, so the pressure would jump
-    at each boundary; the evident intent, used here, is the time within the period, ``t - n T``.
+    at each boundary; the evident intent, used here, is the time within the period.
     """
     b = np.asarray(b_bar, dtype=float)
     T = np.asarray(T_s, dtype=float)

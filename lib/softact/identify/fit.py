@@ -1,13 +1,9 @@
 """Single fits: the polynomial P(H) (seed 000 Eq. 1), PI by linear least squares, MPI (Eq. 5).
 
-The MPI fit minimises Eq. 5, ``sum_k (yhat_k - y_k)^2 + lam_play |w|^2 + lam_dz |v|^2``, with
-scipy's trust-region ``least_squares`` (as MATLAB's ``lsqnonlin``) and the analytic Jacobian
-``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P``, ``dy/dv = S(z)``: with the thresholds fixed, the
-play-bank matrix ``P`` (``z = P w``) is computed once per fit. On steady-state compressed rows
-(:func:`softact.identify.preprocess.compress`, weights ``sqrt(count)``, one constant residual
-``sqrt(C)``) or on moments per piece of the play bank (:mod:`softact.identify.moments`) the
-solver sees exactly the uncompressed cost, gradient and Gauss-Newton matrix.
-:func:`fit_mpi_reference` is the straightforward port, the baseline and an independent check.
+The MPI fit minimises Eq. 5 with scipy's trust-region ``least_squares`` (as MATLAB's
+``lsqnonlin``) and the analytic Jacobian ``dy/dw = (1 + sum_j v_j S'_{d_j}(z)) P``,
+``dy/dv = S(z)``, the play bank ``P`` computed once per fit. Compressed rows and moments
+(:mod:`softact.identify.moments`) give the solver exactly the uncompressed cost.
 """
 
 from __future__ import annotations
@@ -76,12 +72,10 @@ def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
     """Thresholds ``r_i = ((i - 1) / (n - 1)) ** gamma``, ``i = 1..n``, spanning [0, 1].
 
     Seed 000's Table II plays follow ``gamma`` of about 1.4 and its Table III dead-zones about
-    1.25. ``n = 1`` gives ``[0]`` (the identity operator), ``n = 0`` an empty array.
+    1.25. ``n = 1`` gives ``[0]`` (the identity operator).
 
     Examples
     --------
-    >>> thresholds(4, "uniform").round(3).tolist()
-    [0.0, 0.333, 0.667, 1.0]
     >>> float(thresholds(28, "power:1.4")[1].round(3))   # Table II: r_2 = 0.010
     0.01
     """
@@ -97,13 +91,10 @@ def thresholds(n: int, scheme: str = "uniform") -> np.ndarray:
 class FitResult:
     """Outcome of one fit.
 
-    ``model`` is the fitted model (for an unconverged MPI fit, the last iterate); ``rmse`` is in
-    output units (mm for position, bar for P(H)), ``rmse_n`` normalised; ``objective`` is Eq. 5
-    over the uncompressed rows; ``status`` is ``"converged"``, ``"max_nfev"`` (cap reached) or
-    ``"failed"``; ``start`` is ``"convex"``, ``"random"``, ``"continuation"``, ``"given"``,
-    ``"restarted"`` or ``"linear"`` (closed form); ``raw`` holds the errors on the raw samples
-    of the window (:attr:`FitData.raw`); ``method`` says how the sums were formed: ``"rows"``,
-    ``"moments"`` or ``"linear"``.
+    ``model`` is the fitted model (unconverged: the last iterate); ``rmse`` is in output units,
+    ``rmse_n`` normalised; ``objective`` is Eq. 5 over the uncompressed rows; ``status`` is
+    ``"converged"``, ``"max_nfev"`` or ``"failed"``; ``raw`` holds the errors on the raw samples
+    of the window (:attr:`FitData.raw`); ``method`` is ``"rows"``, ``"moments"`` or ``"linear"``.
     """
 
     model: object
@@ -130,18 +121,15 @@ class FitResult:
         return self.raw.rmse if self.raw is not None else float("nan")
 
 
-
 @dataclass(frozen=True)
 class MPIConfig:
     """Settings of one MPI fit (recorded in the model's provenance).
 
-    ``n_p`` plays (>= 1) and ``n_d`` dead-zones (>= 0) with thresholds of the schemes
-    (:func:`thresholds`) or given in ``r``, ``d``; the Tikhonov weights of Eq. 5; the start:
-    ``"convex"`` (PI weights by linear least squares, then dead-zone weights on the PI output),
-    ``"random"`` (seeded by ``seed``) or ``"continuation"`` (the convex start of a heavily
-    regularised problem, refitted with the Tikhonov weights divided by ten each time down to
-    ``lam_play``/``lam_dz``); the ``least_squares`` tolerances (1e-6, as MATLAB's
-    ``lsqnonlin``) and the evaluation cap (``None``: scipy's default).
+    Thresholds come from the schemes (:func:`thresholds`) unless given in ``r``, ``d``. The
+    start is ``"convex"`` (PI weights by linear least squares, then dead-zone weights on the PI
+    output), ``"random"`` (seeded by ``seed``) or ``"continuation"`` (a heavily regularised
+    convex start, refitted with the Tikhonov weights divided by ten down to ``lam_play``,
+    ``lam_dz``). ``max_nfev=None`` is scipy's default cap.
     """
 
     n_p: int = 28
@@ -203,8 +191,7 @@ class MPIConfig:
 
 
 class _DeadZones:
-    """:func:`softact.hysteresis.operators.dead_zone` and ``dead_zone_slope`` for fixed,
-    validated, ascending ``d``: its negative, zero and positive thresholds are column blocks."""
+    """Dead-zone values and slopes for fixed ascending ``d`` (negative, zero, positive blocks)."""
 
     def __init__(self, d: np.ndarray):
         self.d = d
@@ -229,8 +216,7 @@ class _DeadZones:
 
 def _output_and_jacobian(P: np.ndarray, w: np.ndarray, dz: _DeadZones, v: np.ndarray,
                          need_jac: bool = True):
-    """MPI output on play-bank rows ``P``, ``dy/dw`` (``None`` unless ``need_jac``) and
-    ``dy/dv = S(z)``."""
+    """MPI output on play-bank rows ``P``, ``dy/dw`` (``None`` unless ``need_jac``), ``dy/dv``."""
     z = P @ w
     if not dz.d.size:
         return z, (P if need_jac else None), np.zeros((z.size, 0))
@@ -302,8 +288,7 @@ def _convex_start(P, y, weight, d, lam_play, lam_dz):
 
 
 def _start(config: MPIConfig, convex):
-    """``(w0, v0)``: ``convex()``, or random plays summing to about 1 (the output spans
-    [0, 1]) with small dead-zone corrections."""
+    """``(w0, v0)``: ``convex()``, or random plays summing to about 1, small dead-zone weights."""
     if config.start == "convex":
         return convex()
     rng = np.random.default_rng([int(config.seed), config.n_p, config.n_d])
@@ -364,14 +349,10 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
             initial: tuple | None = None, raw_errors: bool = True) -> FitResult:
     """Fit an MPI model (seed 000 Eq. 3 and 5), with one BLAS thread (small matrices).
 
-    ``play_matrix`` and ``groups`` (:meth:`FitData.play_matrix`,
-    :func:`~softact.identify.moments.play_groups`) may be passed when already computed.
-    ``method`` sums residuals and Jacobian row by row (``"rows"``) or from moments per piece of
-    the play bank (``"moments"``, much faster on long logs); ``"auto"`` takes moments from
-    :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on when the rows cut into at
-    least four times fewer pieces. ``initial = (w, v)`` starts from these weights
-    (``start="given"``); ``raw_errors`` scores the model on :attr:`FitData.raw`. The model's
-    provenance records the configuration, the data and the errors.
+    ``play_matrix`` and ``groups`` may be passed when already computed. ``method="moments"``
+    sums per piece of the play bank (much faster on long logs); ``"auto"`` does so from
+    :data:`~softact.identify.moments.MIN_ROWS_FOR_MOMENTS` rows on when there are at least four
+    times fewer pieces. ``initial = (w, v)`` starts from these weights.
 
     Examples
     --------
@@ -408,8 +389,7 @@ def fit_mpi(data: FitData, config: MPIConfig = MPIConfig(), *, play_matrix=None,
 
 
 def _solve(make_problem, config: MPIConfig, n_rows: int, initial=None):
-    """Run the trust-region fit from ``config``'s start (or ``initial`` weights);
-    ``make_problem(lam_play, lam_dz)`` builds the problem (rows or moments)."""
+    """Trust-region fit from ``config``'s start or ``initial``, on ``make_problem(lp, ld)``."""
     problem = make_problem(config.lam_play, config.lam_dz)
     budget, used = config.max_nfev, 0
     with single_thread_blas():
@@ -461,12 +441,9 @@ def random_start_cap(convex_nfev: int, max_nfev: int | None = MAX_NFEV,
 def restart_mpi(data: FitData, fit: FitResult, config: MPIConfig, *, budget: int,
                 tol: float = RESTART_TOL, method: str = "auto", play_matrix=None,
                 groups: PlayGroups | None = None) -> FitResult:
-    """Restart the trust region from ``fit``'s weights until a restart lowers the objective by
-    less than ``tol`` (relative) or ``budget`` evaluations are spent.
-
-    A fresh trust radius often goes on descending a long shallow valley. The result
-    (``start="restarted"``) counts the restarts only.
-    """
+    """Restart the trust region from ``fit``'s weights until a restart gains less than ``tol``
+    (relative) or ``budget`` evaluations are spent: a fresh trust radius often goes on down a
+    long shallow valley. The result counts the restarts' evaluations only."""
     best, used, t0 = fit, 0, time.perf_counter()
     while used < budget:
         cfg = replace(config, max_nfev=max(1, min(budget - used, config.max_nfev or budget)))
@@ -485,12 +462,11 @@ def fit_mpi_starts(data: FitData, config: MPIConfig, starts: int = 2, *, seed: i
                    factor: float = RANDOM_FACTOR, method: str = "auto",
                    play_matrix=None, groups: PlayGroups | None = None,
                    continuation: bool = False, restarts: bool = False) -> list[FitResult]:
-    """The convex start, then ``starts - 1`` others, with bounded cost.
+    """The convex start, then ``starts - 1`` others capped by :func:`random_start_cap`.
 
-    Start ``k`` is ``"convex"`` (``k = 0``), ``"continuation"`` (``k = 1`` when
-    ``continuation``) or ``"random"`` with seed ``1000 * seed + k``, capped after the first by
-    :func:`random_start_cap`. With ``restarts``, the best start is restarted
-    (:func:`restart_mpi`) within the same cap and the result appended.
+    Start ``k >= 1`` is ``"continuation"`` (``k = 1`` with ``continuation``) or ``"random"``
+    with seed ``1000 * seed + k``. With ``restarts``, the best start is restarted
+    (:func:`restart_mpi`) within the same cap and appended.
 
     Examples
     --------
@@ -534,7 +510,7 @@ def _pieces_for(method: str, data: FitData, config: MPIConfig, play_matrix
 
 
 def _mpi_python(x, r, w, d, v, state=None) -> np.ndarray:
-    """The MPI model as a plain-Python loop over samples (a direct port, no compiled kernel)."""
+    """The MPI model as a plain-Python loop over samples."""
     s = np.zeros(r.size) if state is None else np.array(state, dtype=float)
     y = np.empty(x.size)
     pos, neg = d > 0, d < 0
@@ -549,13 +525,11 @@ def _mpi_python(x, r, w, d, v, state=None) -> np.ndarray:
 
 def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
                       kernel: str = "python") -> FitResult:
-    """The straightforward MPI fit: the baseline and independent check for :func:`fit_mpi`.
+    """The straightforward MPI fit, a baseline and independent check for :func:`fit_mpi`.
 
-    Runs the model (a plain-Python loop, ``kernel="python"``, or
-    :func:`softact.hysteresis.operators.mpi`, ``"numba"``) over the rows at every evaluation
-    and lets ``least_squares`` difference it, as a port of an ``lsqnonlin`` script would. Meant
-    for uncompressed rows; starts, tolerances and objective are those of :func:`fit_mpi`, so
-    both reach the same optimum.
+    Runs the model (``kernel="python"`` or ``"numba"``) over the rows at every evaluation and
+    lets ``least_squares`` difference it, as a port of an ``lsqnonlin`` script would; starts,
+    tolerances and objective are those of :func:`fit_mpi`.
     """
     if kernel not in ("python", "numba"):
         raise ValueError(f"kernel: expected 'python' or 'numba', got {kernel!r}")
@@ -586,9 +560,8 @@ def fit_mpi_reference(data: FitData, config: MPIConfig = MPIConfig(), *,
 
 def fit_pi(data: FitData, n_p: int | None = None, r_scheme: str = "uniform", *, r=None,
            lam: float = 0.0, nonneg: bool = False) -> FitResult:
-    """Fit a PI model by linear least squares, with a Tikhonov weight ``lam`` on ``||w||^2``
-    and, with ``nonneg``, ``w >= 0`` (a monotone, invertible model). The plays have the
-    thresholds ``r``, or ``n_p`` of ``r_scheme`` (:func:`thresholds`).
+    """Fit a PI model by linear least squares (Tikhonov weight ``lam``; ``nonneg``: ``w >= 0``,
+    a monotone, invertible model) on thresholds ``r`` or ``n_p`` of ``r_scheme``.
 
     Examples
     --------
@@ -629,10 +602,8 @@ def fit_poly(x, y, degree: int = 6, *, input_col: str = "h_mm", output_col: str 
              provenance: dict | None = None) -> FitResult:
     """Least-squares polynomial ``y = sum_n a_n x^n`` (seed 000 Eq. 1: P(H), degree 6).
 
-    Fitted on a centred and scaled variable, converted to ascending coefficients of ``x``. The
-    RMSE is in the output's unit: bar for P(H) (seed 000 prints it in mm, although P(H) returns
-    bar). The column names, their units (by default what the names say,
-    :func:`softact.identify.units.column_unit`) and ``provenance`` are recorded in the model.
+    The RMSE is in the output's unit: bar for P(H) (seed 000 prints it in mm, although P(H)
+    returns bar). The columns' names and units (by default read from the names) are recorded.
 
     Examples
     --------

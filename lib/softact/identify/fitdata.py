@@ -1,6 +1,5 @@
-"""The rows a fit runs on (:class:`FitData`): normalised, steady-state compressed, with the
-operators' history before the fit window and the raw samples of the window, on which every fit
-also reports its errors (:mod:`softact.identify.scoring`)."""
+"""The rows a fit runs on (:class:`FitData`): normalised, compressed, with the operators' history
+before the fit window and the window's raw samples, which every fit is scored on."""
 
 from __future__ import annotations
 
@@ -21,11 +20,10 @@ __all__ = ["FitData"]
 class FitData:
     """Normalised rows to fit, optionally steady-state compressed.
 
-    ``x``, ``y`` are the input and (run-mean) output rows in time order, ``weight`` their
-    residual weights ``sqrt(count)``, ``count`` the uncompressed rows behind each, ``offset``
-    the compression offset ``C``; ``scaling`` de-normalises. ``history`` is the normalised input
-    before the first row (empty: the demagnetised state), ``raw`` the raw log with the window
-    marked; ``rows_raw`` says the rows are the raw samples of the window as recorded.
+    ``weight`` is ``sqrt(count)``, ``count`` the uncompressed rows behind each row, ``offset``
+    the compression offset ``C``. ``history`` is the input before the first row (empty:
+    demagnetised), ``raw`` the raw log with the window marked; ``rows_raw`` says the rows are
+    the window's raw samples as recorded.
 
     Examples
     --------
@@ -51,7 +49,7 @@ class FitData:
         return int(self.count.sum())
 
     def fingerprint(self) -> str:
-        """SHA-256 of the rows, history, raw samples and scaling (the data a grid ran on)."""
+        """SHA-256 of the rows, history, raw samples and scaling."""
         digest = hashlib.sha256()
         for arr in (self.x, self.y, self.count.astype(np.int64)):
             digest.update(np.ascontiguousarray(arr).tobytes())
@@ -74,8 +72,8 @@ class FitData:
     def from_arrays(cls, xn, yn, scaling: Scaling | None = None, *, compress_rows: bool = True,
                     provenance: dict | None = None, mask=None, history=None,
                     raw: RawSamples | None = None) -> "FitData":
-        """Rows from normalised arrays (compressed unless ``compress_rows=False``); rows out of
-        ``mask`` still drive the operators but weigh nothing."""
+        """Rows from normalised arrays; rows out of ``mask`` drive the operators but weigh
+        nothing."""
         scaling = Scaling.identity() if scaling is None else scaling
         xn = np.asarray(xn, dtype=np.float64).ravel()
         yn = np.asarray(yn, dtype=np.float64).ravel()
@@ -87,7 +85,7 @@ class FitData:
         cnt = None if mask is None else np.asarray(mask, dtype=bool).ravel().astype(np.int64)
         if cnt is not None and cnt.shape != xn.shape:
             raise ValueError(f"mask: {cnt.size} values for {xn.size} rows")
-        c = compress(xn, yn, count=cnt)  # validates lengths and finiteness either way
+        c = compress(xn, yn, count=cnt)  # validates the rows either way
         if compress_rows:
             rows = (c.x, c.y, c.weight, c.count, c.offset)
         else:
@@ -98,9 +96,8 @@ class FitData:
     @classmethod
     def from_prepared(cls, prep: Prepared, *, compress_rows: bool = True,
                       window: tuple[float | None, float | None] | None = None) -> "FitData":
-        """Rows from :func:`softact.identify.preprocess.preprocess` output; with ``window =
-        (fit_from, fit_to)`` (s, either ``None``) only those in it, the rows before it becoming
-        the history and the window's rows setting the scaling."""
+        """Rows from :func:`~softact.identify.preprocess.preprocess` output; with ``window =
+        (fit_from, fit_to)`` (s) those in it, the rows before becoming the history."""
         provenance = prep.provenance()
         xn, yn, scaling, history = prep.xn, prep.yn, prep.scaling, None
         if window is None or window == (None, None):

@@ -1,11 +1,8 @@
 """The grid search of seed 000 II-D: n_p x n_d x thresholds x regularisation x starts.
 
-Every fit becomes a row of ``results.csv``, flushed as soon as it finishes, so ``resume=True``
-carries on where a killed run stopped; ``grid.json`` records the grid and the data's
-fingerprint. A fit is a *candidate* when it converged, is *bounded* (its normalised prediction
-stays inside ``[-band, 1 + band]`` on the data and on :func:`probe_sequence`) and is *sparse*,
-as in seed 000; the selected model is the candidate with the lowest RMSE on the fitted rows, or
-on held-out samples. Work runs here, in local processes or on a dask.distributed cluster.
+Every fit is flushed as a row of ``results.csv``, so ``resume=True`` carries on after a killed
+run. A *candidate* converged, is *bounded* (normalised output within ``[-band, 1 + band]`` on the
+data and :func:`probe_sequence`) and *sparse*; the one of lowest RMSE is selected.
 
 Examples
 --------
@@ -88,8 +85,7 @@ def parse_range(text: str) -> tuple[int, ...]:
 
 
 def probe_sequence(step: float = 0.01) -> np.ndarray:
-    """A normalised input with nested minor loops over [0, 1], to test boundedness: sweeps in
-    ``step`` increments through the turning points below."""
+    """A normalised input with nested minor loops over [0, 1], to test boundedness."""
     turns = [0.0, 1.0, 0.2, 0.8, 0.4, 0.6, 0.0, 0.5, 0.1, 0.9, 0.3, 1.0, 0.0]
     parts = [np.array([turns[0]])]
     for a, b in zip(turns[:-1], turns[1:]):
@@ -103,10 +99,8 @@ class GridSpec:
     """The grid: every combination of the settings below, ``starts`` fits each.
 
     The default n_p axis is 1..31: seed 000's 0..30 includes ``n_p = 0``, a model that outputs
-    0 whatever its input. Start 0 of a configuration is convex, the others random with seed
-    ``1000 * seed + k``. ``band`` is the boundedness band (beyond each end of the normalised
-    output range), ``zero_tol`` and ``max_zero_frac`` the sparsity test; the other settings are
-    :class:`~softact.identify.fit.MPIConfig`'s and :func:`~softact.identify.fit.random_start_cap`'s.
+    0 whatever its input. Start 0 is convex, the others random with seed ``1000 * seed + k``.
+    ``band`` is the boundedness band, ``zero_tol`` and ``max_zero_frac`` the sparsity test.
     """
 
     n_p: tuple = tuple(range(1, 32))
@@ -153,7 +147,7 @@ class GridSpec:
 
     @property
     def n_configs(self) -> int:
-        """Number of configurations (fits divided by starts)."""
+        """Number of configurations."""
         return len(self.tasks())
 
     @property
@@ -191,8 +185,8 @@ def fit_id(config: MPIConfig, start_index: int) -> str:
 
 
 def _scores(model: MPIModel, data: FitData, validation: RawSamples | None):
-    """Errors on the raw samples and the held-out ones, and the normalised outputs on the data
-    rows when they come out of the same prediction (one run of the model over a log)."""
+    """Errors on the raw and held-out samples, and the normalised outputs on the data rows when
+    the same run of the model gives them."""
     raw = val = rows_n = None
     if data.raw is not None:
         y = model.predict(data.raw.x)[0]
@@ -220,9 +214,8 @@ def _assess(model: MPIModel, data: FitData, spec: GridSpec, rows_n=None) -> tupl
 def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = frozenset(),
                convex_nfev: int | None = None, validation: RawSamples | None = None,
                cache: dict | None = None):
-    """Fit every start of one configuration, yielding a row per fit; failures become rows
-    with their reason. ``convex_nfev``: evaluations of the convex start when it is done
-    already (it caps the random starts); ``cache`` shares play banks between configurations."""
+    """Fit every start of one configuration, yielding a row per fit (failures with their
+    reason); ``convex_nfev`` of a convex start done before caps the random ones."""
     n_p, n_d, r_scheme, d_scheme, lam_play, lam_dz = task
     cache = {} if cache is None else cache
     nfev0 = convex_nfev
@@ -270,8 +263,7 @@ def _iter_task(data: FitData, spec: GridSpec, task: tuple, skip: frozenset = fro
 
 def _run_batch(data: FitData, spec: GridSpec, batch: list, validation: RawSamples | None = None
                ) -> list[dict]:
-    """All rows of a batch of configurations (the unit of work sent to a worker); each entry
-    is ``(task, skip, convex_nfev)``."""
+    """All rows of a batch of ``(task, skip, convex_nfev)`` (a worker's unit of work)."""
     cache: dict = {}
     return [row for task, skip, nfev in batch
             for row in _iter_task(data, spec, task, skip, nfev, validation, cache)]
@@ -339,8 +331,7 @@ _BOOL = {"true": True, "false": False}
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
-    """Read ``results.csv`` into a DataFrame (a torn last line is ignored); ValueError, naming
-    the file and row, on a header that is not :data:`COLUMNS` or a row of another length."""
+    """Read ``results.csv`` into a DataFrame (a torn last line is ignored)."""
     path = Path(path)
     text = path.read_text()
     if text and not text.endswith("\n"):
@@ -366,11 +357,8 @@ def read_results(path: str | Path) -> pd.DataFrame:
 
 
 def select_best(table: pd.DataFrame, by: str = "train") -> pd.Series | None:
-    """The candidate row with the lowest RMSE (``None`` if there is none).
-
-    ``by="train"``: the de-normalised RMSE on the fitted rows (seed 000's rule);
-    ``by="validation"``: the RMSE on the held-out samples.
-    """
+    """The candidate row with the lowest RMSE on the fitted rows (``by="train"``, seed 000's
+    rule) or the held-out samples (``"validation"``); ``None`` if there is none."""
     if by not in SELECT:
         raise ValueError(f"by: expected one of {list(SELECT)}, got {by!r}")
     col = SELECT[by]
@@ -403,10 +391,9 @@ def model_from_row(row: pd.Series, data: FitData, provenance: dict | None = None
 
 @dataclass
 class GridResult:
-    """Outcome of :func:`grid_search`: every fit of the grid (earlier runs included) in grid
-    order, the selected row and its model (also in ``best_model.json``), the output folder, the
-    fits run now and those found done, the wall time, where the fits ran, the selection rule
-    (``"train"`` or ``"validation"``) and the row seed 000's rule (train RMSE) selects."""
+    """Outcome of :func:`grid_search`: every fit (earlier runs included) in grid order, the
+    selected row and model, the fits run now and found done, where they ran, the selection rule
+    and the row seed 000's rule (train RMSE) selects."""
 
     table: pd.DataFrame
     best: pd.Series | None
@@ -438,9 +425,8 @@ TASKS_PER_WORKER = 16
 
 
 def _batches(pending: list, size: int) -> list[list]:
-    """Batches of ``size`` configurations, the costliest (most play operators) first, so
-    that the last tasks to finish are short; configurations with the same play operators stay
-    together and share their play bank."""
+    """Batches of ``size`` configurations, most play operators first (the last tasks are then
+    short); those with the same play operators stay together and share their play bank."""
     ordered = sorted(pending, key=lambda item: -item[0][0])
     return [ordered[i: i + size] for i in range(0, len(ordered), size)]
 
@@ -454,21 +440,19 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
     Parameters
     ----------
     out_dir : path
-        Output folder: ``results.csv``, ``grid.json``, ``best_model.json`` (and
-        ``best_train_model.json``, seed 000's selection, with ``validation``).
+        ``results.csv``, ``grid.json``, ``best_model.json`` (and ``best_train_model.json``,
+        seed 000's selection, with ``validation``).
     resume : bool
-        Continue an interrupted run: fits already in ``results.csv`` are skipped. Without it, an
-        ``out_dir`` that already holds results is refused.
+        Skip the fits already in ``results.csv``; without it, existing results are refused.
     jobs : int
-        Local worker processes (1: this process). They are spawned, so a script calling this
-        with ``jobs > 1`` must guard its entry point with ``if __name__ == "__main__":``.
+        Local worker processes, spawned: a script calling this with ``jobs > 1`` must guard
+        its entry point with ``if __name__ == "__main__":``.
     scheduler : str or distributed.Client, optional
-        Run the tasks on this dask.distributed scheduler (``jobs`` is then ignored).
+        Run on this dask.distributed scheduler instead.
     validation : RawSamples, optional
         Held-out raw samples: every fit is scored on them, and they select the model.
     max_in_flight, batch : int, optional
-        Tasks submitted ahead of the results (default four per worker) and configurations per
-        task (default: about :data:`TASKS_PER_WORKER` tasks per worker).
+        Tasks submitted ahead (default four per worker) and configurations per task.
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected >= 1, got {jobs!r}")
@@ -490,8 +474,8 @@ def grid_search(data: FitData, spec: GridSpec = GridSpec(), out_dir: str | Path 
 
 def _pending(out: Path, data: FitData, spec: GridSpec, validation: RawSamples | None,
              resume: bool) -> tuple[set, list]:
-    """Check (or write) ``grid.json`` against this grid and data; the fit ids already in
-    ``results.csv`` and the tasks still to run ``(task, ids done, convex start's nfev)``."""
+    """Check or write ``grid.json``; the fit ids done and the tasks still to run ``(task, ids
+    done, convex start's nfev)``."""
     results, meta_path = out / "results.csv", out / "grid.json"
     meta = {"schema_version": GRID_SCHEMA_VERSION, "spec": spec.to_dict(),
             "data_fingerprint": data.fingerprint(), "data": data.provenance,
@@ -519,8 +503,7 @@ def _pending(out: Path, data: FitData, spec: GridSpec, validation: RawSamples | 
 def _execute(data: FitData, spec: GridSpec, validation: RawSamples | None, pending: list,
              results: Path, *, jobs: int, scheduler, progress: bool, max_in_flight: int | None,
              batch: int | None) -> tuple[int, str]:
-    """Run the pending tasks here, in local processes or on a dask scheduler, appending every
-    row to ``results`` as it comes; the number of new rows and where they ran."""
+    """Run the pending tasks, appending every row to ``results``: (new rows, where they ran)."""
     n_todo = sum(spec.starts - len(skip) for _, skip, _ in pending)
     writer = _Writer(results)
     bar = tqdm(total=n_todo, disable=not progress, unit="fit", desc="grid search",
@@ -559,9 +542,8 @@ def _execute(data: FitData, spec: GridSpec, validation: RawSamples | None, pendi
 
 def _select(table: pd.DataFrame, data: FitData, spec: GridSpec, validation: RawSamples | None,
             out: Path) -> tuple:
-    """The table in grid order, the selection criterion, the best row and its model (saved as
-    ``best_model.json``), and seed 000's train-error selection (``best_train_model.json``)
-    when held-out samples chose the best."""
+    """The table in grid order, the rule, the best row and model (saved), and seed 000's
+    train-error selection (saved too when held-out samples chose the best)."""
     order = {fid: i for i, fid in enumerate(fid for task in spec.tasks()
                                              for fid, _ in spec.configs(*task))}
     table = table.assign(_order=table["fit_id"].map(order)).sort_values("_order").drop(

@@ -1,14 +1,6 @@
 """Input-output logs for identification: read from CSV or built from arrays, and validated.
 
 Every refusal names the file, the row (1-based data row and file line) and the column.
-
-Examples
---------
->>> import numpy as np
->>> t = np.arange(12) / 7.5
->>> log = log_from_arrays(t, np.linspace(0, 0.2, 12), np.linspace(3, 25, 12))
->>> log.n, log.input_col, log.input_unit.unit
-(12, 'p_meas_bar', 'bar')
 """
 
 from __future__ import annotations
@@ -31,7 +23,7 @@ MIN_ROWS = 10
 
 
 def file_sha256(path: str | Path) -> str:
-    """SHA-256 hex digest of a file's bytes (the provenance of a fitted model)."""
+    """SHA-256 hex digest of a file's bytes."""
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -41,9 +33,8 @@ def file_sha256(path: str | Path) -> str:
 
 @dataclass(frozen=True)
 class Log:
-    """A validated input-output log: time (s, strictly increasing), input, output and an
-    optional step (command) signal whose changes mark the steps for transient exclusion; the
-    column names, the source file (or ``"<arrays>"``) and its digest, and the units."""
+    """A validated input-output log: time (s, increasing), input, output, an optional step
+    (command) signal marking the steps, the column names, source, digest and units."""
 
     t: np.ndarray
     x: np.ndarray
@@ -115,8 +106,8 @@ def log_from_arrays(t, x, y, step=None, *, time_col: str = "t_s",
 def read_csv_text(path: str | Path, what: str = "file") -> pd.DataFrame:
     """Read a CSV file with every cell as text, for loaders that validate cell by cell.
 
-    Raises :class:`~softact.errors.MissingFileError` when ``path`` is missing (``"PATH: no
-    such WHAT"``) and :class:`~softact.errors.DataError` when it is not a readable CSV file.
+    Raises :class:`~softact.errors.MissingFileError` (``"PATH: no such WHAT"``) or
+    :class:`~softact.errors.DataError` (not a readable CSV file).
     """
     path = Path(path)
     if not path.is_file():
@@ -135,11 +126,9 @@ def read_log(path: str | Path, input_col: str = "p_meas_bar", output_col: str = 
              output_unit: str | None = None) -> Log:
     """Read and validate an input-output log from a CSV file with a header row.
 
-    ``step_col`` is the step (command) signal for transient exclusion (``"auto"``: ``p_cmd_bar``
-    when the file has it); units are by default read from the column names
-    (:mod:`softact.identify.units`). Raises :class:`~softact.errors.MissingFileError` or
-    :class:`~softact.errors.DataError` (a missing column, an unusable cell, time not strictly
-    increasing, too few rows, a constant input).
+    ``step_col="auto"`` takes ``p_cmd_bar`` when the file has it; units are by default read
+    from the column names. Raises :class:`~softact.errors.MissingFileError` or
+    :class:`~softact.errors.DataError` naming the row and column.
 
     Examples
     --------

@@ -1,20 +1,11 @@
 """Exact MPI least squares on long logs from per-piece moments of the play bank.
 
-With the thresholds fixed, each play operator is at each sample the identity, *follows* the
-input's current extremum ``u`` (output ``u_k -+ r``) or is *stuck*. In a *piece*, a run of rows
-in which every operator keeps its state, the play bank is affine in two drivers,
-``P_k = a + e x_k + c u_k``, so the PI output ``z_k = zeta . (1, x_k, u_k)`` with
-``zeta = [a, e, c]^T w`` costs three numbers per piece; the MPI output is linear in ``z`` within
-each *bucket* of the sorted dead-zone thresholds. The cost, ``J^T f`` and ``J^T J`` are then sums
-over (piece, bucket) of per-piece matrices times weighted moments of ``(1, x, u, t)``. To find
-which rows of a piece lie in which bucket, a piece is cut into *parts* along which ``z`` is
-monotone up to a known spread (an *ascent* in time order, a *flat* part sorted by the input);
-runs of rows in one bucket are found by bisection and summed from running moments, and only
-rows near a threshold one by one. Nothing is approximated.
-
-``least_squares`` sees ``f_c = (sqrt(F), 0, ..., 0)`` and ``J_c = [g^T / sqrt(F); K]`` with
-``K^T K = J^T J - g g^T / F`` (:class:`MomentProblem`): the same ``|f|^2``, ``J^T f`` and
-``J^T J``, so the same trust-region iteration, in ``n + 1`` rows whatever the number of samples.
+Each play operator is the identity, *follows* the input's extremum ``u`` or is *stuck*; in a
+*piece* (rows where every operator keeps its state) the play bank is ``P_k = a + e x_k + c u_k``
+and the MPI output is linear in ``z = P w`` within each *bucket* of the dead-zone thresholds, so
+cost, ``J^T f`` and ``J^T J`` are sums of weighted moments of ``(1, x, u, t)``. Pieces are cut
+into *parts* monotone in ``z`` up to a known spread (an *ascent* in time order, a *flat* part
+sorted by the input), where a bucket's rows are found by bisection. Nothing is approximated.
 
 Examples
 --------
@@ -204,20 +195,16 @@ def _describe(P, x, u, sig, t, w2, r, starts, kinds, firsts, order):
 
 @dataclass(frozen=True)
 class PlayGroups:
-    """The rows of a fit cut into pieces of constant operator states, and those into parts
-    (see the module docstring).
+    """The rows of a fit cut into pieces of constant operator states, and those into parts.
 
-    ``r`` holds the play thresholds; ``order`` the fit row of each stored row; ``start`` the
-    first stored row of each part, ``kind`` its kind (0 ascent, rows in time order; 1 flat,
-    rows sorted by the input) and ``first`` the first part of each piece (each ending with the
-    count). Per piece, ``P_k = Q @ (1, x_k - xbar, u_k - ubar)`` with the weighted means
-    ``mean = (xbar, ubar, tbar)``; ``Mp`` (per piece) and ``M`` (per part) hold
-    ``sum_k omega_k^2 phi_k phi_k^T``, ``phi = (1, x', u', t - tbar)``. Per part, ``box`` holds
-    the ranges of ``x'`` and ``u'``, ``emin``, ``emax`` the range of what its driver leaves out
-    of ``z`` (``x' - u'`` for an ascent, ``u'`` for a flat part) and ``mono`` whether the driver
-    is monotone; ``pfx`` its running sums of the moments (part ``g``'s from row
-    ``start[g] + g``, a row of zeros first). Per stored row: the centred input and extremum
-    ``xc``, ``uc``, the target ``t`` and the squared weight ``w2``.
+    ``order`` is the fit row of each stored row; ``start``, ``kind`` (0 ascent, 1 flat) the
+    first stored row and kind of each part, ``first`` the first part of each piece (both ending
+    with the count). Per piece ``P_k = Q @ (1, x_k - xbar, u_k - ubar)``, ``mean = (xbar, ubar,
+    tbar)``; ``Mp`` (per piece), ``M`` (per part) hold ``sum_k omega_k^2 phi_k phi_k^T``,
+    ``phi = (1, x', u', t - tbar)``. Per part, ``box`` holds the ranges of ``x'``, ``u'``,
+    ``emin``, ``emax`` that of what its driver leaves out of ``z``, ``mono`` whether the driver
+    is monotone, ``pfx`` the running moments (from row ``start[g] + g``, zeros first). Per
+    stored row: the centred ``xc``, ``uc``, the target ``t`` and the squared weight ``w2``.
     """
 
     r: np.ndarray
@@ -282,12 +269,10 @@ class PlayGroups:
 
 
 def play_groups(P, x, t, weight, r, *, min_flat: int = MIN_FLAT) -> PlayGroups:
-    """Cut fit rows (play bank ``P`` of thresholds ``r``; normalised input, target and
-    residual weight per row) into pieces of constant operator states, and those into parts;
-    a run of at least ``min_flat`` rows of one extremum is summed in input order."""
+    """Cut fit rows (play bank ``P`` of thresholds ``r``, input ``x``, target ``t``, residual
+    ``weight``) into pieces and parts (:class:`PlayGroups`)."""
     P = np.ascontiguousarray(P, dtype=np.float64)
-    # writable copies whatever the caller's flags: one compiled kernel for models' read-only
-    # thresholds and callers' own arrays
+    # writable copies whatever the caller's flags: one compiled kernel signature for all
     x, t, weight, r = (np.array(a, dtype=np.float64, order="C") for a in (x, t, weight, r))
     if P.shape != (x.size, r.size) or t.shape != x.shape or weight.shape != x.shape:
         raise ValueError(f"play_groups: play bank {P.shape} does not match {x.size} rows and "
@@ -557,13 +542,8 @@ def _activity(d: np.ndarray) -> np.ndarray:
 
 def moment_sums(groups: PlayGroups, d: np.ndarray, w: np.ndarray, v: np.ndarray, *,
                 need_jac: bool = True, act: np.ndarray | None = None):
-    """Cost ``F``, gradient ``J^T f`` and Gauss-Newton matrix ``J^T J`` of the weighted data
-    residuals ``omega_k (y_k - t_k)`` (no regularisation), from the pieces.
-
-    Returns ``F`` alone when ``need_jac`` is false, else ``(F, g, G)`` over ``theta = (w, v)``.
-    ``act`` (the activity of every dead-zone in every bucket) may be passed when already
-    computed.
-    """
+    """Cost ``F`` (``need_jac=False``) or ``(F, J^T f, J^T J)`` over ``theta = (w, v)`` of the
+    weighted data residuals ``omega_k (y_k - t_k)``, unregularised, from the pieces."""
     act = _activity(d) if act is None else act
     sums = _kernel_sums(groups, d, w, v, need_jac, act)
     return sums[0] if not need_jac else _assemble(groups, d, v, sums, act)
@@ -596,9 +576,11 @@ def _assemble(groups: PlayGroups, d, v, sums, act):
 
 
 class MomentProblem:
-    """Eq. 5 through the pieces (sorted, distinct dead-zone thresholds ``d``, Tikhonov weights,
-    the compression offset): ``n + 1`` compact residuals and their Jacobian for
-    ``least_squares`` (see the module docstring)."""
+    """Eq. 5 through the pieces: ``n + 1`` compact residuals and their Jacobian.
+
+    ``least_squares`` sees ``f = (sqrt(F), 0, ..., 0)`` and ``J = [g^T / sqrt(F); K]`` with
+    ``K^T K = J^T J - g g^T / F``: the same trust-region iteration whatever the rows.
+    """
 
     def __init__(self, groups: PlayGroups, d: np.ndarray, lam_play: float, lam_dz: float,
                  offset: float = 0.0):
@@ -663,8 +645,7 @@ class MomentProblem:
 
 
 def _solve_reg(A: np.ndarray, b: np.ndarray, lam: float) -> np.ndarray:
-    """``argmin`` of the quadratic with normal matrix ``A`` and right side ``b`` plus
-    ``lam |x|^2`` (minimum-norm when singular)."""
+    """Solve ``(A + lam I) x = b`` (by least squares, minimum-norm, when singular)."""
     A = 0.5 * (A + A.T) + lam * np.eye(A.shape[0])
     try:
         return np.linalg.solve(A, b) if lam > 0 else np.linalg.lstsq(A, b, rcond=None)[0]

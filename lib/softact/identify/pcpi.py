@@ -1,12 +1,9 @@
 """Identification of the polynomial-corrected PI model of the SBPSA (seed 001 §2.2-2.3).
 
-The effective pressure ``mu`` that places the tip along its workspace curve lags the valve
-pressure ``p`` by a hysteresis, a PI model with a polynomial correction (Eq. 8-9),
-``mu = H[p] = sum_i beta_i T_eps_i[p] + sum_j omega_j p^j``, identified by linear least squares
-from a fast three-hump excitation (Eq. 12), ``mu`` being recovered from the tip position with
-the workspace inverse (:mod:`softact.identify.workspace`). The model is a
-:class:`~softact.hysteresis.models.PCPIModel` in normalised units (0 bar maps to 0); its
-inverse (Eq. 10) is :func:`softact.hysteresis.inverses.pcpi_inverse`.
+The effective pressure ``mu`` that places the tip on its workspace curve lags the valve
+pressure ``p``: ``mu = H[p] = sum_i beta_i T_eps_i[p] + sum_j omega_j p^j`` (Eq. 8-9), fitted by
+linear least squares on a three-hump excitation (Eq. 12). The model's inverse (Eq. 10) is
+:func:`softact.hysteresis.inverses.pcpi_inverse`.
 
 Examples
 --------
@@ -36,9 +33,8 @@ __all__ = ["PCPIFit", "fit_pcpi"]
 
 @dataclass(frozen=True)
 class PCPIFit:
-    """Result of :func:`fit_pcpi`: the model, the RMS error of the effective pressure (bar) over
-    the rows of the fit mask, their number, and the largest :meth:`PCPIModel.loop_gain` over
-    the data's pressure range."""
+    """Result of :func:`fit_pcpi`: the model, its RMS error (bar) over the rows of the mask,
+    their number, and the largest :meth:`PCPIModel.loop_gain` over the pressure range."""
 
     model: PCPIModel
     rmse: float
@@ -50,13 +46,11 @@ def fit_pcpi(p_bar, mu_bar, n_play: int = 10, n_poly: int = 2, r_max: float = 0.
              mask=None, w_min: float = 1e-3, provenance: dict | None = None) -> PCPIFit:
     """Least-squares PC-PI model (Eq. 8-9) from pressure and effective-pressure series.
 
-    ``n_play`` plays with thresholds uniform on ``[0, r_max]`` (normalised), weights bounded
-    below (``w_1 >= w_min``, the others ``>= 0``) so that the PI part is invertible, and a free
-    polynomial of degree ``n_poly`` (0 or 1: a plain PI model). The linear term ``omega_1 p`` of
-    Eq. 9 is the same function as the play of threshold 0, and how a solver splits their sum
-    changes the loop gain ``|Q'| / beta_1`` of the Eq. 10 inverse: it is folded into ``beta_1``
-    (``omega_1 = 0``), the split with the smallest gain. ``p_bar`` and ``mu_bar`` are in time
-    order; only the rows of ``mask`` (all by default) enter the cost.
+    Play thresholds are uniform on ``[0, r_max]`` (normalised), weights ``w_1 >= w_min`` and
+    ``>= 0`` so that the PI part is invertible; ``n_poly`` 0 or 1 is a plain PI model. The
+    linear term ``omega_1 p`` equals the play of threshold 0, and how a solver splits their sum
+    changes the loop gain of the Eq. 10 inverse: it is folded into ``beta_1`` (``omega_1 = 0``),
+    the split with the smallest gain. Only the rows of ``mask`` enter the cost.
     """
     p = np.asarray(p_bar, dtype=float).reshape(-1)
     mu = np.asarray(mu_bar, dtype=float).reshape(-1)

@@ -1,10 +1,9 @@
 """From a log to fit data: excitation, preprocessing, fit window and held-out samples.
 
-With ``excitation="auto"`` and no preprocessing setting given, a dwell staircase gets two
-preprocessing options, seed 000's and every raw sample, because a model fitted to held dwell
-levels can be far off on the samples as recorded (input noise shifts the extrema the operators
-remember): :func:`choose_preprocessing` keeps the one with the lower RMSE on the raw samples of
-the window. Any other case gets exactly one option.
+A detected staircase (``excitation="auto"``, no setting given) gets two options, seed 000's
+preprocessing and every raw sample, because a model fitted to held dwell levels can be far off
+on the samples as recorded (noise shifts the extrema the operators remember):
+:func:`choose_preprocessing` keeps the lower RMSE on the raw samples of the window.
 
 Examples
 --------
@@ -15,8 +14,6 @@ Examples
 >>> setup = prepare_fits(log_from_arrays(t, x, 20 * x + 3), validate_last=0.25)
 >>> setup.excitation.kind, [o.label for o in setup.options], round(setup.cut_s, 1)
 ('continuous', ['every raw sample'], 40.0)
->>> setup.options[0].data.n_rows, setup.validation.n
-(2000, 1000)
 """
 
 from __future__ import annotations
@@ -38,8 +35,7 @@ LABELS = {"staircase": "seed 000 staircase preprocessing", "continuous": "every 
 
 @dataclass(frozen=True)
 class Option:
-    """One preprocessing to fit with: the preprocessed log and the rows of the fit window, or
-    (both ``None``) why preprocessing failed."""
+    """One preprocessing to fit with: the preprocessed log and fit rows, or why it failed."""
 
     label: str
     config: PreprocessConfig
@@ -58,10 +54,9 @@ class Option:
 
 @dataclass(frozen=True)
 class FitPlan:
-    """What :func:`prepare_fits` found: the detected excitation (``None`` when given), the
-    kind the preprocessing follows and why, the options, the fit window (s), the held-out
-    samples, where ``validate_last`` cut the log, and whether the options are compared on the
-    raw samples."""
+    """What :func:`prepare_fits` found: the excitation detected (``None`` when given), the kind
+    followed and why, the options, the fit window, the held-out samples and where
+    ``validate_last`` cut, and whether the options are compared on the raw samples."""
 
     log: Log
     excitation: Excitation | None
@@ -93,12 +88,9 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
                  validate: Log | None = None, validate_last: float | None = None) -> FitPlan:
     """The fit window, held-out samples and preprocessing options for one log.
 
-    ``excitation`` is a kind or ``"auto"`` (detected); ``settings`` are ``PreprocessConfig``
-    fields given explicitly (e.g. command-line flags), on top of its preprocessing, and then
-    only that one is tried. The window ``fit_from``, ``fit_to`` (s) keeps the operators' history
-    from the first sample. Held out are a second log ``validate``, or the last ``validate_last``
-    of the window cut at a turning point (:func:`~softact.identify.scoring.validation_cut`).
-    ValueError messages name the flags that fit.
+    ``settings`` are ``PreprocessConfig`` fields given explicitly, on top of the excitation's
+    preprocessing (then the only option). Held out are a second log ``validate`` or the last
+    ``validate_last`` of the window, cut at a turning point. ValueErrors name the flags that fit.
     """
     if excitation not in EXCITATIONS:
         raise ValueError(f"--excitation: expected one of {', '.join(EXCITATIONS)}, got "
@@ -145,8 +137,8 @@ def prepare_fits(log: Log, *, excitation: str = "auto", settings: dict | None = 
 
 
 def choose_preprocessing(setup: FitPlan, fit) -> tuple[Option, list[tuple[Option, object]], str]:
-    """Fit every usable option with ``fit(data) -> FitResult``; the one with the lowest RMSE on
-    the raw samples of the window, ``(option, result)`` of every one, and a sentence why."""
+    """Fit every usable option with ``fit(data) -> FitResult``: the one with the lowest raw
+    RMSE, ``(option, result)`` of every one, and a sentence why."""
     results = [(o, fit(o.data)) for o in setup.usable()]
     if len(results) == 1:
         option = results[0][0]

@@ -1,18 +1,11 @@
 """Preprocessing of hysteresis logs for identification (seed 000 II-D).
 
-:func:`preprocess` takes a log (:mod:`softact.identify.logs`) through transient exclusion,
-smoothing, uniform resampling, an optional input hold and min-max normalisation. Seed 000's
-preprocessing (the defaults) assumes a dwell staircase; a continuous excitation has no dwells,
-so :func:`detect_excitation` tells the two apart and a continuous one keeps every raw sample.
-Failures name the command-line flag or ``--excitation`` value that fits the data.
-
-Steady-state compression (:func:`compress`) is exact: a rate-independent model (play, PI, MPI)
-has one output ``f_g`` on a run ``g`` of ``n_g`` equal consecutive inputs (the play update
-``s <- min(max(s, x - r), x + r)`` leaves ``s`` unchanged when ``x`` repeats), so
-``sum_{k in g} (f_g - y_k)^2 = n_g (f_g - ybar_g)^2 + sum_{k in g} (y_k - ybar_g)^2``. One row
-per run, valued ``ybar_g`` and weighted ``sqrt(n_g)``, has the same gradient, Gauss-Newton
-matrix and minimiser; the constant ``C`` (the sum of the last terms) is kept as
-:attr:`Compressed.offset`. ``hold_input`` makes the input repeat exactly.
+:func:`preprocess` runs transient exclusion, smoothing, resampling, input hold and min-max
+normalisation (seed 000's defaults, for a dwell staircase); :func:`detect_excitation` recognises
+continuous excitation, for which every raw sample is kept. Steady-state compression
+(:func:`compress`) is exact: a rate-independent model has one output ``f_g`` on a run of ``n_g``
+equal inputs, so ``sum_k (f_g - y_k)^2 = n_g (f_g - ybar_g)^2 + C_g`` and one row ``ybar_g``
+weighted ``sqrt(n_g)`` has the same minimiser; ``C`` is :attr:`Compressed.offset`.
 
 Examples
 --------
@@ -52,8 +45,7 @@ def _mad_noise(signal: np.ndarray, order: int) -> float:
 
 
 def noise_level(signal) -> float:
-    """Robust estimate of white sensor noise, ``1.4826 * MAD(diff(signal)) / sqrt(2)``, which
-    steps and slow drifts hardly affect.
+    """Robust white-noise level, ``1.4826 MAD(diff(signal)) / sqrt(2)`` (steps hardly count).
 
     Examples
     --------
@@ -87,9 +79,7 @@ def _covered(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Excitation:
-    """What :func:`detect_excitation` found: ``"staircase"`` or ``"continuous"``, one sentence
-    with the evidence, the share of the samples in dwells, their number and median duration (0
-    without), and the column the decision was made on."""
+    """What :func:`detect_excitation` found (``kind``), why, the dwells and the column used."""
 
     kind: str
     reason: str
@@ -104,8 +94,8 @@ class Excitation:
 
 
 def _steady_windows(t: np.ndarray, x: np.ndarray, k: int, sigma: float) -> np.ndarray:
-    """Per sample, whether the ``k`` samples ending there lie on a straight line within twice
-    ``sigma`` and change by at most four times ``sigma`` across the window."""
+    """Per sample, whether the ``k`` samples ending there lie on a line within ``2 sigma`` and
+    change by at most ``4 sigma``."""
     steady = np.zeros(x.size, dtype=bool)
     if x.size < k:
         return steady
@@ -127,10 +117,9 @@ def detect_excitation(log: Log, *, min_dwell_s: float = 1.0, min_fraction: float
                       min_dwells: int = 3) -> Excitation:
     """Tell a dwell staircase from continuous excitation (sine, modulated sine, random walk).
 
-    A dwell (at least ``min_dwell_s`` and 5 samples) is a run of equal commands, or without a
-    command column a window where the measured input is level within its noise (estimated from
-    second differences). A staircase has at least ``min_fraction`` of its samples in at least
-    ``min_dwells`` dwells.
+    A dwell (``min_dwell_s`` and 5 samples or more) is a run of equal commands or, without a
+    command column, a window where the input is level within its noise. A staircase has
+    ``min_fraction`` of its samples in ``min_dwells`` dwells or more.
 
     Examples
     --------
@@ -185,24 +174,18 @@ class PreprocessConfig:
     Attributes
     ----------
     transient : {"settle", "variance", "none"}
-        ``"settle"``: each step starts a window of ``settle_s`` seconds whose samples are
-        dropped; steps are changes of the command column, else changes of the measured input
-        by more than ``step_min`` (default ``4 sqrt(2)`` :func:`noise_level`) within
-        ``window_s``, the window then also reaching ``window_s`` back. ``"variance"``: a
-        sample is kept when the standard deviations of input and output over the trailing
-        ``window_s`` are below ``max_std_x``, ``max_std_y`` (default three times
-        :func:`noise_level`). ``"none"`` keeps everything.
+        ``"settle"`` drops ``settle_s`` seconds after each step: a change of the command
+        column, else a change of the input by more than ``step_min`` (default ``4 sqrt(2)``
+        :func:`noise_level`) within ``window_s``, then also dropping ``window_s`` before it.
+        ``"variance"`` keeps a sample when the standard deviations of input and output over the
+        trailing ``window_s`` are below ``max_std_x``, ``max_std_y`` (default three times
+        :func:`noise_level`).
     smooth, smooth_window : str, int
-        Centred moving ``"mean"``, ``"median"`` or ``"none"`` of an odd number of samples,
-        within each steady segment (shortened at its ends).
+        Centred moving ``"mean"`` or ``"median"`` of an odd number of samples, per segment.
     rate_hz : float or None
-        Resample every segment onto one uniform clock (linear interpolation); ``None`` keeps
-        the samples as they are.
+        Resample every segment onto one uniform clock (``None``: keep the samples).
     hold_input : bool
-        Replace the input within each steady segment by the mean of its raw samples, so that
-        :func:`compress` collapses the dwell.
-    min_segment : int
-        Steady segments shorter than this many samples are dropped.
+        Hold the input of each segment at its raw mean, so that :func:`compress` collapses it.
     """
 
     transient: str = "settle"
@@ -244,19 +227,18 @@ class PreprocessConfig:
 
     @classmethod
     def staircase(cls, **changes) -> "PreprocessConfig":
-        """Seed 000's preprocessing of a dwell staircase (the defaults), with ``changes``."""
+        """Seed 000's preprocessing of a dwell staircase (the defaults)."""
         return cls(**changes)
 
     @classmethod
     def continuous(cls, **changes) -> "PreprocessConfig":
-        """Every raw sample as it is (no transient exclusion, smoothing, resampling or hold),
-        for continuous excitation, with ``changes``."""
+        """Every raw sample as it is, for continuous excitation."""
         base = {"transient": "none", "smooth": "none", "rate_hz": None, "hold_input": False}
         return cls(**{**base, **changes})
 
     @classmethod
     def for_excitation(cls, kind: str, **changes) -> "PreprocessConfig":
-        """The preprocessing of an excitation ``kind`` (``"staircase"`` or ``"continuous"``)."""
+        """The preprocessing of ``"staircase"`` or ``"continuous"`` excitation."""
         if kind == "staircase":
             return cls.staircase(**changes)
         if kind == "continuous":
@@ -270,7 +252,7 @@ class PreprocessConfig:
                 and not self.hold_input)
 
     def flags(self) -> str:
-        """The command-line flags that select these settings (those that matter).
+        """The command-line flags that select these settings.
 
         Examples
         --------
@@ -294,7 +276,7 @@ class PreprocessConfig:
         return " ".join(out)
 
     def to_dict(self) -> dict:
-        """Plain-value dictionary (JSON-ready)."""
+        """Plain JSON-ready values."""
         return asdict(self)
 
 
@@ -326,7 +308,7 @@ def _step_flags(log: Log, config: PreprocessConfig) -> np.ndarray:
 
 
 def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> np.ndarray:
-    """Boolean mask of the samples kept (``True``) by the transient test of ``config``.
+    """The samples the transient test of ``config`` keeps.
 
     Examples
     --------
@@ -341,8 +323,7 @@ def transient_mask(log: Log, config: PreprocessConfig = PreprocessConfig()) -> n
         return np.ones(t.size, dtype=bool)
     if config.transient == "settle":
         jumps = np.flatnonzero(_step_flags(log, config))
-        # t_step - back <= t_k < t_step + settle_s, back over the span the measured input's
-        # change was seen in (none for a command column)
+        # t_step - back <= t_k < t_step + settle_s, back: where the input's change was seen
         back = 0.0 if log.step is not None else config.window_s
         return ~_covered(t.size, np.searchsorted(t, t[jumps] - back, side="left"),
                          np.searchsorted(t, t[jumps] + config.settle_s, side="left"))
@@ -384,10 +365,8 @@ def _smooth(values: np.ndarray, window: int, method: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Prepared:
-    """A preprocessed log: samples in physical units, their steady segment (0, 1, ...), the
-    same min-max normalised (seed 000 Eq. 2) with ``scaling``, which raw samples survived the
-    transient test, the settings, the raw log, and the detected excitation when the settings
-    were chosen by it."""
+    """A preprocessed log: samples, their segment, the same min-max normalised (seed 000 Eq. 2),
+    the raw samples ``kept``, the settings, the raw log and the excitation detected, if any."""
 
     t: np.ndarray
     x: np.ndarray
@@ -407,7 +386,7 @@ class Prepared:
         return int(self.t.size)
 
     def provenance(self) -> dict:
-        """Where the data came from and how it was processed (for a model's provenance)."""
+        """Where the data came from and how it was processed."""
         return {"data_file": self.log.source, "data_sha256": self.log.sha256,
                 "time_col": self.log.time_col, "input_col": self.log.input_col,
                 "output_col": self.log.output_col, "step_col": self.log.step_col,
@@ -423,7 +402,7 @@ def _flat(values: np.ndarray) -> bool:
 
 
 def _advice(log: Log, config: PreprocessConfig) -> str:
-    """What to use instead when ``config`` leaves too little of ``log`` (names the flags)."""
+    """The flags to use instead when ``config`` leaves too little of ``log``."""
     if config.raw:
         return "check the log"
     found = detect_excitation(log)
@@ -440,10 +419,9 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
                excitation: str = "auto") -> Prepared:
     """Transients out, smooth, resample, hold, normalise: seed 000 II-D as one function.
 
-    Without ``config``, the preprocessing of ``excitation`` (``"staircase"``, ``"continuous"``,
-    or ``"auto"``: detected, and recorded in :attr:`Prepared.excitation`). Raises ValueError,
-    naming the flags that fit, if fewer than :data:`MIN_ROWS` samples survive or the kept
-    input is constant.
+    Without ``config``, the preprocessing of ``excitation`` (``"auto"``: detected). Raises
+    ValueError, naming the flags that fit, if fewer than :data:`MIN_ROWS` samples survive or
+    the kept input is constant.
 
     Examples
     --------
@@ -507,9 +485,8 @@ def preprocess(log: Log, config: PreprocessConfig | None = None, *,
 
 @dataclass(frozen=True)
 class Compressed:
-    """Steady-state compressed rows (module docstring): per run of equal consecutive inputs,
-    the input, the mean output, the run length ``n_g``, the weight ``sqrt(n_g)`` and the index
-    of its first sample; the offset ``C`` and the number of uncompressed rows."""
+    """Steady-state compressed rows: per run of equal inputs the input, mean output, length,
+    weight ``sqrt(count)`` and first index; the offset ``C`` and the uncompressed count."""
 
     x: np.ndarray
     y: np.ndarray

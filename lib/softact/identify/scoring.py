@@ -1,9 +1,8 @@
 """Errors on the raw samples of a log, fit windows and held-out validation splits.
 
-A fit runs on preprocessed rows, but what a user sees of a model is how it predicts the log as
-recorded: :func:`score` runs a model over a log's raw input from its first sample (so the
-operators' history is run in) and returns its errors on the scored samples, in the output's
-physical units.
+A fit runs on preprocessed rows, but a user sees how a model predicts the log as recorded:
+:func:`score` runs it over the raw input from the first sample and returns its errors on the
+scored samples, in physical units.
 
 Examples
 --------
@@ -16,8 +15,6 @@ Examples
 >>> s = score(model, samples)
 >>> s.n, round(s.rmse, 6), round(s.max_abs, 6)
 (301, 0.1, 0.1)
->>> [round(float(t[k]), 2) for k in turning_points(x)]
-[1.0, 2.0, 3.0]
 """
 
 from __future__ import annotations
@@ -55,8 +52,7 @@ def window_mask(t: np.ndarray, window: tuple[float | None, float | None] | None)
 
 @dataclass(frozen=True)
 class RawSamples:
-    """A log's raw samples (time, physical input and output) from the first one, with the
-    scored ones marked in ``mask`` and ``label`` saying what they are."""
+    """A log's raw samples from the first, the scored ones marked in ``mask``."""
 
     t: np.ndarray
     x: np.ndarray
@@ -99,7 +95,7 @@ class RawSamples:
         return float(t[0]), float(t[-1])
 
     def fingerprint(self) -> str:
-        """SHA-256 of the arrays (identifies the samples a grid was scored on)."""
+        """SHA-256 of the arrays."""
         digest = hashlib.sha256()
         for arr in (self.t, self.x, self.y, self.mask.astype(np.uint8)):
             digest.update(np.ascontiguousarray(arr).tobytes())
@@ -125,14 +121,14 @@ class Score:
 
 
 def score(model, samples: RawSamples) -> Score:
-    """RMSE and largest absolute error of ``model`` (MPI, PI: ``predict(x)``; polynomial:
-    ``model(x)``) over the scored samples, run from the demagnetised state at the first."""
+    """Errors of ``model`` (``predict(x)`` or, a polynomial, ``model(x)``) over the scored
+    samples, run from the demagnetised state at the first."""
     return _score_outputs(model.predict(samples.x)[0] if hasattr(model, "predict")
                           else model(samples.x), samples)
 
 
 def _score_outputs(yhat, samples: RawSamples) -> Score:
-    """:func:`score` of a model's outputs on every sample."""
+    """:func:`score` from the outputs on every sample."""
     err = np.asarray(yhat, dtype=float)[samples.mask] - samples.y[samples.mask]
     if not np.isfinite(err).all():
         return Score(float("inf"), float("inf"), int(err.size))
@@ -140,9 +136,8 @@ def _score_outputs(yhat, samples: RawSamples) -> Score:
 
 
 def turning_points(x, threshold: float | None = None) -> np.ndarray:
-    """Indices of the input's reversals: extrema it moves away from by more than ``threshold``
-    (by default the larger of ten times its noise and 2 % of its range); the last, still open
-    excursion is not one."""
+    """Indices of the input's reversals: extrema it leaves by more than ``threshold`` (default
+    the larger of ten times its noise and 2 % of its range), the last open excursion aside."""
     x = np.asarray(x, dtype=float)
     if x.size < 3:
         return np.zeros(0, dtype=np.int64)
@@ -169,9 +164,8 @@ def turning_points(x, threshold: float | None = None) -> np.ndarray:
 
 
 def validation_cut(t, x, fraction: float, *, start: float | None = None) -> float:
-    """Time to split a log at for held-out validation: the input's turning point nearest to
-    leaving the last ``fraction`` of the log (after ``start``) for validation, with at least
-    :data:`~softact.identify.logs.MIN_ROWS` samples on either side."""
+    """Time to split off the last ``fraction`` of a log (after ``start``) for validation: the
+    nearest turning point with :data:`~softact.identify.logs.MIN_ROWS` samples either side."""
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"--validate-last: expected a fraction in (0, 1), got {fraction!r}")
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)

@@ -1,19 +1,13 @@
 """The unit of a log's column: given (``--input-unit``, ``--output-unit``) or read from its name.
 
 A name says its unit only in brackets or parentheses at its end (``P1 [kPa]``, ``Angle (deg)``)
-or after its last underscore when that is one of :data:`KNOWN_UNITS` (``p_meas_bar``, ``h_mm``;
-case matters, as in SI). Otherwise the column has none (``meas_pres_DF`` is not measured in
-"DF"), and reports say so, naming the option that gives it (:meth:`ColumnUnit.label`).
+or after its last underscore when that is one of :data:`KNOWN_UNITS` (``p_meas_bar``; case
+matters). Otherwise it has none (``meas_pres_DF`` is not in "DF"), and reports name the option.
 
 Examples
 --------
 >>> column_unit("p_meas_bar").unit, column_unit("P1 [kPa]").unit, column_unit("Angle (deg)").name
 ('bar', 'kPa', 'Angle')
->>> u = column_unit("meas_pres_DF", option="--input-unit")
->>> u.name, u.unit, u.label()
-('meas_pres_DF', '', '(unit not given: --input-unit)')
->>> column_unit("meas_pres_DF", "MPa").describe()
-"'meas_pres_DF' in MPa (given)"
 """
 
 from __future__ import annotations
@@ -24,7 +18,7 @@ from dataclasses import dataclass
 __all__ = ["KNOWN_UNITS", "ColumnUnit", "column_unit", "check_unit"]
 
 #: units a column-name suffix (``name_UNIT``) is read as; short words that are often not units
-#: in lab logs (``in``, ``min``, ``h``, ``l``, ``A``) are left out: give those with the option
+#: (``in``, ``min``, ``h``, ``l``, ``A``) are left out
 KNOWN_UNITS = frozenset({
     "bar", "mbar", "Pa", "hPa", "kPa", "MPa", "psi",        # pressure
     "m", "cm", "mm", "um", "µm", "nm",                      # length
@@ -50,9 +44,8 @@ def check_unit(text: str, option: str) -> str:
 class ColumnUnit:
     """A column's quantity name and unit, and where the unit came from.
 
-    ``name`` is the column name without its unit; ``unit`` is ``""`` when neither given nor in
-    the name; ``source`` is ``"given"``, ``"column name"``, another origin of a given unit
-    (``"model file"``) or ``""``; ``option`` gives the unit (``--input-unit``).
+    ``name`` is the column name without its unit; ``unit`` is ``""`` when not known;
+    ``source`` is ``"given"``, ``"column name"``, another origin (``"model file"``) or ``""``.
     """
 
     column: str
@@ -74,8 +67,7 @@ class ColumnUnit:
 
 def column_unit(column: str, given: str | None = None, option: str = "",
                 source: str = "given") -> ColumnUnit:
-    """The unit of ``column``: ``given`` (from ``source``) when not ``None``, else what its
-    name says (module docstring); ``option`` is named in the "unit not given" note."""
+    """The unit of ``column``: ``given`` (from ``source``), else what its name says."""
     match = _BRACKETED.match(column)
     if match and (match["sq"] or match["par"] or "").strip():
         name, unit = match["name"].strip() or column, (match["sq"] or match["par"]).strip()

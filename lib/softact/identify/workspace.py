@@ -18,8 +18,7 @@ __all__ = ["WorkspaceFit", "fit_workspace", "SBPSAFit", "identify_sbpsa"]
 
 @dataclass(frozen=True)
 class WorkspaceFit:
-    """Result of :func:`fit_workspace`: the workspace and, per axis, the RMS and largest
-    absolute residual (mm)."""
+    """Result of :func:`fit_workspace`: the workspace and per axis the RMS and largest residual."""
 
     model: Workspace
     rmse: np.ndarray
@@ -41,9 +40,8 @@ def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
                   provenance: dict | None = None) -> WorkspaceFit:
     """Least-squares Eq. 2 polynomials of degree ``degree`` (seed 001: 5) on every axis.
 
-    ``mu_bar`` is the effective pressure (on a quasi-static sweep, the valve's reading),
-    ``y_mm`` the tip positions ``X - O`` (Eq. 1), shape (n, 3); ``n_samples`` pairs spread over
-    the pressure range are kept for the inverse.
+    ``y_mm`` holds the tip positions ``X - O`` (Eq. 1); ``n_samples`` pairs over the pressure
+    range are kept for the inverse.
 
     Examples
     --------
@@ -73,10 +71,9 @@ def fit_workspace(mu_bar, y_mm, degree: int = 5, n_samples: int = 2001,
 
 @dataclass(frozen=True)
 class SBPSAFit:
-    """Result of :func:`identify_sbpsa`: the model; the Eq. 2 residual on the sweep per axis;
-    the Eq. 8 residual of the effective pressure; the position error of ``Y(H[p])`` on the
-    excitation per axis; the effective pressure recovered from the excitation (Eq. 3); the rows
-    inside the workspace's range (those fitted); and :attr:`PCPIFit.max_loop_gain`."""
+    """Result of :func:`identify_sbpsa`: the model, the RMS errors of Eq. 2 on the sweep, of
+    Eq. 8 and of ``Y(H[p])`` on the excitation, the ``mu`` recovered from it (Eq. 3), the rows
+    fitted (inside the workspace's range) and :attr:`PCPIFit.max_loop_gain`."""
 
     model: SBPSAModel
     workspace_rmse_mm: np.ndarray
@@ -92,11 +89,9 @@ def identify_sbpsa(sweep: TipLog, excitation: TipLog, *, degree: int = 5,
                    r_max: float = 0.4) -> SBPSAFit:
     """Seed 001 §2.3: workspace from the quasi-static sweep, hysteresis from the excitation.
 
-    Eq. 2 is fitted on the quasi-static ``sweep`` (Eq. 11 / 17) after its first ``skip_s``
-    seconds (the approach to the sweep's bias), against the valve's pressure reading; along the
-    three-hump ``excitation`` (Eq. 12), ``mu = Y^{-1}(y)`` (Eq. 3, ``F = I``) and Eq. 8-9 by
-    least squares (:func:`fit_pcpi`), leaving out rows whose ``mu`` is clamped at an end of the
-    workspace range.
+    Eq. 2 is fitted on the ``sweep`` (Eq. 11 / 17) after its first ``skip_s`` seconds (the
+    approach to its bias); along the ``excitation`` (Eq. 12), ``mu = Y^{-1}(y)`` (Eq. 3) and
+    Eq. 8-9 (:func:`fit_pcpi`), leaving out rows whose ``mu`` is clamped at the range's ends.
     """
     keep = sweep.t_s >= sweep.t_s[0] + skip_s
     if keep.sum() <= degree:
