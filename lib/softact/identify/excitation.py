@@ -1,9 +1,10 @@
 """Input sequences for characterisation: seed 000's staircase (II-B) and continuous excitation.
 
-Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on;
-:func:`waveform` builds any by name within the pressure limits. Seed 001's inputs are functions
-of time: the sweep of Eq. 11 (:func:`sine_sweep`) and the three humps of Eq. 12
-(:func:`three_sine`).
+Every sequence is a sample-and-hold command: step ``k`` holds ``p_bar[k]`` from ``t_s[k]`` on.
+:func:`staircase` is seed 000's protocol, :func:`sine`, :func:`am_sine` (nested minor loops) and
+:func:`random_walk` continuous excitations; :func:`waveform` builds any by name. Seed 001's
+inputs are functions of time: the sweep of Eq. 11 (:func:`sine_sweep`) and the three humps of
+Eq. 12 (:func:`three_sine`).
 
 Examples
 --------

@@ -2,7 +2,7 @@
 
 Every fit is flushed as a row of ``results.csv``, so ``resume=True`` carries on after a killed
 run. A *candidate* converged, is *bounded* (normalised output within ``[-band, 1 + band]`` on the
-data and :func:`probe_sequence`) and *sparse*; the one of lowest RMSE is selected.
+data and :func:`probe_sequence`) and *sparse*; the candidate of lowest RMSE is selected.
 
 Examples
 --------

@@ -46,8 +46,8 @@ def fit_pcpi(p_bar, mu_bar, n_play: int = 10, n_poly: int = 2, r_max: float = 0.
              mask=None, w_min: float = 1e-3, provenance: dict | None = None) -> PCPIFit:
     """Least-squares PC-PI model (Eq. 8-9) from pressure and effective-pressure series.
 
-    Play thresholds are uniform on ``[0, r_max]`` (normalised), weights ``w_1 >= w_min`` and
-    ``>= 0`` so that the PI part is invertible; ``n_poly`` 0 or 1 is a plain PI model. The
+    Play thresholds are uniform on ``[0, r_max]`` (normalised), ``w_1 >= w_min`` and the other
+    weights ``>= 0`` (an invertible PI part); ``n_poly`` 0 or 1 gives a plain PI model. The
     linear term ``omega_1 p`` equals the play of threshold 0, and how a solver splits their sum
     changes the loop gain of the Eq. 10 inverse: it is folded into ``beta_1`` (``omega_1 = 0``),
     the split with the smallest gain. Only the rows of ``mask`` enter the cost.
