@@ -12,6 +12,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -93,6 +94,7 @@ def served():
     ``HELLO`` is out (a host opening mid-line would see half of it). ``server.unplug()`` stops
     serving and removes the tty (done after the test at the latest); with ``unplug_at_s`` the
     server unplugs itself at that rig time and then sets ``server.unplugged``, an event."""
+    import tempfile
     import threading
     import time
 
@@ -103,9 +105,16 @@ def served():
     def start(rig, unplug_at_s: float | None = None, **kw):
         server = PtyServer(rig, **kw)
         stop, server.unplugged = threading.Event(), threading.Event()
+        # hosts open the rig by a name of its own, as udev's /dev/serial/by-id/ names a USB
+        # device: removed before the tty, so a host that reconnects after the unplug never
+        # opens the /dev/pts number the kernel has meanwhile given another test's rig
+        link = Path(tempfile.mkdtemp(prefix="rig-")) / "ttyRIG0"
+        link.symlink_to(server.path)
+        server.path = str(link)
 
         def serve():
             server.serve(stop, 120.0 if unplug_at_s is None else unplug_at_s)
+            link.unlink()
             server.close()
             server.unplugged_at = time.monotonic()
             server.unplugged.set()
