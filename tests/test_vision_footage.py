@@ -9,6 +9,7 @@ footage are refused first, naming the argument."""
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import json
 import math
@@ -104,23 +105,28 @@ def draw(h_mm: float, led_on: float, rng: np.random.Generator) -> np.ndarray:
     return np.clip(img + 0.5, 0, 255).astype(np.uint8)
 
 
-@pytest.fixture(scope="module")
-def footage(tmp_path_factory):
-    d = tmp_path_factory.mktemp("footage")
-    h = heights()
-    led = led_fraction(h.size)
-    rng = np.random.default_rng(160)
-    frames = [draw(hi, li, rng) for hi, li in zip(h, led)]
-    video = d / "orange.avi"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (W, H))
-    for f in frames:
-        writer.write(f)
-    writer.release()
-    camera = cal.save_camera(d / "pinhole.json", cal.Intrinsics(fx=850.0, fy=850.0, cx=320.0,
-                                                                cy=240.0, dist=(0.0,) * 5),
-                             plane=cal.PlaneScale((math.pi, 0.0, 0.0), (0.0, 0.0, 100.0),
-                                                  "reference", 0.0, "ideal pinhole"))
-    return {"dir": d, "video": video, "camera": camera, "h": h, "led": led, "frames": frames}
+@pytest.fixture(scope="session")
+def footage(tmp_path_factory, worker_id):
+    """The footage, drawn once per test run: the first test worker to need it draws it into the
+    run's temporary folder under a lock, the others read it there."""
+    run_tmp = tmp_path_factory.getbasetemp()
+    d = (run_tmp if worker_id == "master" else run_tmp.parent) / "footage"   # xdist: the run's
+    d.mkdir(exist_ok=True)
+    h, led = heights(), led_fraction(heights().size)
+    with open(d / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (d / "done").exists():
+            rng = np.random.default_rng(160)
+            frames = [draw(hi, li, rng) for hi, li in zip(h, led)]
+            write_video(d / "orange.avi", frames)
+            write_video(d / "late.avi", frames[60:120])      # starts deformed
+            cal.save_camera(d / "pinhole.json",
+                            cal.Intrinsics(fx=850.0, fy=850.0, cx=320.0, cy=240.0, dist=(0.0,) * 5),
+                            plane=cal.PlaneScale((math.pi, 0.0, 0.0), (0.0, 0.0, 100.0),
+                                                 "reference", 0.0, "ideal pinhole"))
+            (d / "done").touch()
+    return {"video": d / "orange.avi", "late": d / "late.avi",
+            "camera": d / "pinhole.json", "h": h, "led": led}
 
 
 def track(footage, tmp_path, *extra, source=None):
@@ -187,7 +193,7 @@ ABOVE_BASE = "165,126,306,200"     # bottom row 325: the base's edge is not in i
 
 
 def test_deformed_first_frames_without_the_base_edge_are_refused(footage, tmp_path, capsys):
-    video = write_video(tmp_path / "late.avi", footage["frames"][60:120])   # starts deformed
+    video = footage["late"]                                                  # starts deformed
     rc, out = track(footage, tmp_path, "--roi", ABOVE_BASE, source=video)
     err = capsys.readouterr().err
     assert rc == 1 and not out.exists()
