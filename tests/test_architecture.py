@@ -118,3 +118,37 @@ def test_the_table_matches_the_document():
             assert f"`{name.removeprefix('softact.')}`" in text, f"{name} not in the document"
     for n in range(TOP + 1):
         assert f"| {n} |" in text
+
+
+# ----------------------------------------------------------------------------- notebooks narrate
+#: a function that draws calls one of these (matplotlib's axes, figures, pyplot)
+_DRAWS = ("ax.", "axes", "plt.", "fig.", "figure", ".plot(")
+
+
+def long_computing_functions(source: str, limit: int = 10) -> list[str]:
+    """Functions a notebook cell defines over ``limit`` lines that draw nothing: computation that
+    belongs in the library (notebooks narrate, set parameters, call and plot)."""
+    lines = [line for line in source.splitlines() if not line.lstrip().startswith(("%", "!"))]
+    return [node.name for node in ast.walk(ast.parse("\n".join(lines)))
+            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 > limit
+            and not any(mark in ast.unparse(node) for mark in _DRAWS)]
+
+
+def test_notebooks_define_no_long_function_that_computes():
+    import json
+
+    found = {}
+    for nb in sorted((LIB.parent / "notebooks").glob("[0-9][0-9]_*.ipynb")):
+        for i, cell in enumerate(json.loads(nb.read_text())["cells"]):
+            if cell["cell_type"] == "code":
+                names = long_computing_functions("".join(cell["source"]))
+                if names:
+                    found[f"{nb.name} cell {i}"] = names
+    assert not found, f"move into lib/ (protocols/...): {found}"
+
+
+def test_the_notebook_check_finds_a_planted_function():
+    body = "".join(f"    total += {i}\n" for i in range(10))
+    assert long_computing_functions(f"def table(rows):\n    total = 0\n{body}    return total\n") == ["table"]
+    drawn = "def draw(ax):\n" + "".join(f"    ax.plot([{i}])\n" for i in range(12))
+    assert long_computing_functions(drawn) == []
