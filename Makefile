@@ -53,11 +53,6 @@ inputs_08_sbpsa := $(PAPER_DATA)
 inputs_09_figures_and_report := $(PAPER_DATA) $(RUN_DIR)/02_mpi_grid_search.ipynb $(RUN_DIR)/03_controller_runs.ipynb \
   $(RUN_DIR)/07_pressure_loop.ipynb $(RUN_DIR)/08_sbpsa.ipynb
 
-# the notebooks that call numba kernels wait for them to be compiled (tools/compile-kernels);
-# the others start alongside
-KERNEL_NOTEBOOKS := 00_published_models 01_characterisation 02_mpi_grid_search 03_controller_runs \
-  06_yeoh_and_membrane 08_sbpsa
-
 figures_00_published_models := seed000_fig4_published_mpi_time seed000_fig5_published_models seed000_published_mpi_inverse
 figures_01_characterisation := seed000_fig4_characterisation seed000_fig5_characterisation_loops
 figures_02_mpi_grid_search := identify_preprocessing identify_grid_rmse identify_fig5_fitted_models identify_residuals \
@@ -77,7 +72,7 @@ RUN_STAMPS := $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(NB_STEMS)))
 figure_files = $(foreach f,$(figures_$(1)),figures/$(f).png figures/$(f).pdf)
 
 define notebook_rule
-$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(if $(filter $(1),$(KERNEL_NOTEBOOKS)),$(KERNELS),$(STAMP))
+$(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(STAMP)
 	@mkdir -p $(RUN_DIR) figures
 	@echo "== notebooks/$(1).ipynb"
 	$(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
@@ -103,8 +98,9 @@ $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@touch $(STAMP)
 
 # the numba kernels compiled once into their on-disk cache, two lanes side by side
-# (tools/compile-kernels), before the test workers and notebook kernels that load them; again
-# when a module that defines kernels changes
+# (tools/compile-kernels), before the test workers and nbval's notebook kernels, which then load
+# them (four workers would each compile them again); again when a module that defines kernels
+# changes. make run does not wait for them: its notebooks, side by side, compile what each needs
 $(KERNELS): $(STAMP) tools/compile-kernels $(shell grep -l '@.*njit' $(LIB_SOURCES))
 	@mkdir -p build; \
 	$(BIN)/python tools/compile-kernels hysteresis & lane=$$!; \
