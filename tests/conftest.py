@@ -12,7 +12,6 @@ import os
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -87,14 +86,13 @@ def held_grid(tmp_path):
 
 
 @pytest.fixture
-def served():
+def served(tmp_path_factory):
     """Serve virtual rigs on pseudo-terminals from threads of this process, with access to the
     rig's ground truth and the faults injected. ``served(rig, unplug_at_s=None, **kw)`` starts
     a :class:`~softact.rig.transport.PtyServer` (``kw`` goes to it) and returns it once its boot
     ``HELLO`` is out (a host opening mid-line would see half of it). ``server.unplug()`` stops
     serving and removes the tty (done after the test at the latest); with ``unplug_at_s`` the
     server unplugs itself at that rig time and then sets ``server.unplugged``, an event."""
-    import tempfile
     import threading
     import time
 
@@ -108,7 +106,7 @@ def served():
         # hosts open the rig by a name of its own, as udev's /dev/serial/by-id/ names a USB
         # device: removed before the tty, so a host that reconnects after the unplug never
         # opens the /dev/pts number the kernel has meanwhile given another test's rig
-        link = Path(tempfile.mkdtemp(prefix="rig-")) / "ttyRIG0"
+        link = tmp_path_factory.mktemp("rig") / "ttyRIG0"
         link.symlink_to(server.path)
         server.path = str(link)
 

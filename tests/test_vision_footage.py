@@ -109,10 +109,11 @@ def draw(h_mm: float, led_on: float, rng: np.random.Generator) -> np.ndarray:
 def footage(tmp_path_factory, worker_id):
     """The footage, drawn once per test run: the first test worker to need it draws it into the
     run's temporary folder under a lock, the others read it there."""
-    run_tmp = tmp_path_factory.getbasetemp()
-    d = (run_tmp if worker_id == "master" else run_tmp.parent) / "footage"   # xdist: the run's
+    run_tmp = tmp_path_factory.getbasetemp()   # under pytest-xdist, one per worker in the run's
+    d = (run_tmp if worker_id == "master" else run_tmp.parent) / "footage"
     d.mkdir(exist_ok=True)
-    h, led = heights(), led_fraction(heights().size)
+    h = heights()
+    led = led_fraction(h.size)
     with open(d / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (d / "done").exists():
