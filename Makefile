@@ -88,11 +88,13 @@ REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 env: $(STAMP)
 
 # uv (pinned with its hashes in tools/uv.lock) installs exactly the locked environment (sync: what
-# the lock lists, nothing resolved; see requirements.in), in seconds rather than pip's minute
+# the lock lists, nothing resolved; see requirements.in), in seconds rather than pip's minute; no
+# bytecode compiled up front (17 s for the 11,000 files of the environment): each module's is
+# written when a process first imports it (see PYTHONDONTWRITEBYTECODE above), about 700 of them
 $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r tools/uv.lock
-	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes --compile-bytecode environment.lock
+	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes environment.lock
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (softact)" >/dev/null
 	@touch $(STAMP)
@@ -112,7 +114,11 @@ run: $(STAMP)
 	$(MAKE) --no-print-directory -j$(JOBS) notebooks; rc=$$?; \
 	echo "make run: $$(( $$(date +%s) - start )) s"; exit $$rc
 
-notebooks: $(RUN_STAMPS)
+# longest first, and 02 first of all (03 and the report wait for it), so that the notebooks left to
+# run at the end are short ones; a notebook not named in RUN_FIRST after them
+RUN_FIRST := 02_mpi_grid_search 05_vision 08_sbpsa 03_controller_runs 07_pressure_loop 06_yeoh_and_membrane
+notebooks: $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(filter $(NB_STEMS),$(RUN_FIRST)) \
+  $(filter-out $(RUN_FIRST),$(NB_STEMS))))
 
 # the unit tests on every core (pytest-xdist), in a fixed order (tools/flaky-hunt shuffles it); two
 # workers per core, as many tests spend their time waiting on a real-time rig on a pseudo-terminal,
