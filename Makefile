@@ -82,7 +82,7 @@ $(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))
 $(NB02_MODELS): $(RUN_DIR)/02_mpi_grid_search.ipynb ;
 REPRODUCTION.md: $(RUN_DIR)/09_figures_and_report.ipynb ;
 
-.PHONY: run kernels notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt \
+.PHONY: run run-lane kernels notebooks test unit nbval nbval-refs bench lab clean env firmware-check ui-check flaky-hunt \
   book book-check book-check-notebooks package-check binder-check
 
 env: $(STAMP)
@@ -114,11 +114,18 @@ run: $(STAMP)
 	$(MAKE) --no-print-directory -j$(JOBS) notebooks; rc=$$?; \
 	echo "make run: $$(( $$(date +%s) - start )) s"; exit $$rc
 
-# longest first, and 02 first of all (03 and the report wait for it), so that the notebooks left to
-# run at the end are short ones; a notebook not named in RUN_FIRST after them
-RUN_FIRST := 02_mpi_grid_search 05_vision 08_sbpsa 03_controller_runs 07_pressure_loop 06_yeoh_and_membrane
-notebooks: $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(filter $(NB_STEMS),$(RUN_FIRST)) \
-  $(filter-out $(RUN_FIRST),$(NB_STEMS))))
+# make starts a notebook that needs another's results only after it has started every other one:
+# so 03 runs in 02's lane (a make of its own: 02, then 03), the others beside it longest first, the
+# report, which reads them all, last; a notebook not named here with the others, after them
+RUN_LANE := 02_mpi_grid_search 03_controller_runs
+RUN_LAST := 09_figures_and_report
+RUN_FIRST := 05_vision 08_sbpsa 07_pressure_loop 06_yeoh_and_membrane 00_published_models
+run_stamps = $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(1)))
+notebooks: run-lane $(call run_stamps,$(filter $(NB_STEMS),$(RUN_FIRST)) \
+  $(filter-out $(RUN_FIRST) $(RUN_LANE) $(RUN_LAST),$(NB_STEMS)))
+	@$(MAKE) --no-print-directory $(call run_stamps,$(RUN_LAST))
+run-lane: | $(STAMP)
+	@$(MAKE) --no-print-directory $(call run_stamps,$(lastword $(RUN_LANE)))
 
 # the unit tests on every core (pytest-xdist), in a fixed order (tools/flaky-hunt shuffles it); two
 # workers per core, as many tests spend their time waiting on a real-time rig on a pseudo-terminal,
