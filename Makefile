@@ -90,7 +90,7 @@ env: $(STAMP)
 # uv (pinned with its hashes in tools/uv.lock) installs exactly the locked environment (sync: what
 # the lock lists, nothing resolved; see requirements.in), in seconds rather than pip's minute; no
 # bytecode compiled up front (17 s for the 11,000 files of the environment): each module's is
-# written when a process first imports it (see PYTHONDONTWRITEBYTECODE above), about 700 of them
+# written when a process first imports it (see PYTHONDONTWRITEBYTECODE above): a third of them
 $(STAMP): environment.lock pyproject.toml tools/uv.lock
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r tools/uv.lock
