@@ -28,7 +28,7 @@ CPU_BASELINE := OPENBLAS_CORETYPE=Nehalem NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V
 # ---------------------------------------------------------------------------- make run: one target
 # per notebook, build/run/NN_name.ipynb, with its inputs (the notebook, its parameters, the data it
 # reads, the library, the results of the notebooks it reads) and its figures as outputs, so that
-# `make figures/NAME.png` runs only what that figure needs and `make -j2 run` runs independent
+# `make figures/NAME.png` runs only what that figure needs and `make run` runs independent
 # notebooks side by side (no two write the same file).
 RUN_DIR := build/run
 KERNELS := build/kernels.stamp
