@@ -68,7 +68,8 @@ figures_08_sbpsa := seed001_fig4_workspace seed001_eq12_hysteresis_fit seed001_f
 figures_09_figures_and_report := seed002_fig30_pose_table8 seed002_fig32_repeatability
 
 NB_STEMS := $(patsubst notebooks/%.ipynb,%,$(NOTEBOOKS))
-RUN_STAMPS := $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(NB_STEMS)))
+run_stamps = $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(1)))
+RUN_STAMPS := $(call run_stamps,$(NB_STEMS))
 figure_files = $(foreach f,$(figures_$(1)),figures/$(f).png figures/$(f).pdf)
 
 define notebook_rule
@@ -120,7 +121,6 @@ run: $(STAMP)
 RUN_LANE := 02_mpi_grid_search 03_controller_runs
 RUN_LAST := 09_figures_and_report
 RUN_FIRST := 05_vision 08_sbpsa 07_pressure_loop 06_yeoh_and_membrane 00_published_models
-run_stamps = $(addprefix $(RUN_DIR)/,$(addsuffix .ipynb,$(1)))
 notebooks: run-lane $(call run_stamps,$(filter $(NB_STEMS),$(RUN_FIRST)) \
   $(filter-out $(RUN_FIRST) $(RUN_LANE) $(RUN_LAST),$(NB_STEMS)))
 	@$(MAKE) --no-print-directory $(call run_stamps,$(RUN_LAST))

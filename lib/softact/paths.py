@@ -38,7 +38,7 @@ def project_root() -> Path:
 
 
 def package_data_dir() -> Path:
-    """``softact/data/`` inside the package: the model files the library ships."""
+    """``softact/data/`` inside the package: the model files and C sources the library ships."""
     return Path(__file__).resolve().parent / "data"
 
 

@@ -26,7 +26,8 @@ from softact.identify.grid import GridSpec, grid_search, parse_range
 from softact.identify.pipeline import FitPlan, choose_preprocessing, prepare_fits
 from softact.identify.scoring import RawSamples, score, window_mask
 from softact.hysteresis.models import save_model
-from softact.identify.preprocess import EXCITATIONS, Log, PreprocessConfig, read_log
+from softact.identify.logs import Log, read_log
+from softact.identify.preprocess import EXCITATIONS, PreprocessConfig
 from softact.protocols.seed000 import SETUP
 
 __all__ = ["cli_fit_mpi", "cli_fit_poly", "cli_grid_search", "load_setup", "preprocess_settings"]

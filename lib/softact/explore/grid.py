@@ -81,7 +81,7 @@ def grid_cell_view(table: pd.DataFrame, n_p: int, n_d: int, start_index: int, se
     lowest RMSE is taken. ``series``: data sets in physical units, each run from the demagnetised
     state and scored on its masked samples (so a window keeps its history, as the grid search).
     """
-    from softact.identify.fit import FitData
+    from softact.identify.fitdata import FitData
     from softact.identify.grid import model_from_row
 
     sel = table[(table.n_p == int(n_p)) & (table.n_d == int(n_d))

@@ -8,7 +8,7 @@ on the samples as recorded (noise shifts the extrema the operators remember):
 Examples
 --------
 >>> import numpy as np
->>> from softact.identify.preprocess import log_from_arrays
+>>> from softact.identify.logs import log_from_arrays
 >>> t = np.arange(3000) / 50.0
 >>> x = 0.1 - 0.1 * np.cos(2 * np.pi * t / 20)
 >>> setup = prepare_fits(log_from_arrays(t, x, 20 * x + 3), validate_last=0.25)
@@ -23,9 +23,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from softact.identify.fitdata import FitData
-from softact.identify.scoring import RawSamples, validation_cut, window_mask
-from softact.identify.preprocess import (EXCITATIONS, Excitation, Log, PreprocessConfig, Prepared,
+from softact.identify.logs import Log
+from softact.identify.preprocess import (EXCITATIONS, Excitation, PreprocessConfig, Prepared,
                                          detect_excitation, preprocess)
+from softact.identify.scoring import RawSamples, validation_cut, window_mask
 
 __all__ = ["Option", "FitPlan", "prepare_fits", "choose_preprocessing", "LABELS"]
 

@@ -9,8 +9,8 @@ Components, from the paper's Section 4 and Table 2:
   extracted text lost its minus signs: the leading coefficient is taken as negative (the
   positive gives 177 L/min at 200 kPa); the fit's 1.34 L/min at zero difference is ramped to
   zero below ``ramp_kpa``, and differences are clipped to the fit's 0-200 kPa.
-* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube -> chamber (4.04 mL, plus a
-  wall compliance) -> exhaust valve, with a leak; isothermal ideal gas,
+* :class:`PressureLoopPlant`: pump -> 300 mL accumulator -> tube -> chamber (4.04 mL, plus an
+  optional wall compliance) -> exhaust valve, with a leak; isothermal ideal gas,
   ``(V + p_abs dV/dp) dp/dt = p_atm Q``, ``Q`` the free-air flow; the pump motor lags its PWM.
 
 The command is signed, in percent: ``u > 0`` drives the pump at duty ``u``, ``u < 0`` opens the

@@ -11,7 +11,6 @@ give the reproduction rows their numbers.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field, replace
@@ -28,8 +27,10 @@ from softact.control.pid import PID
 from softact.hysteresis.models import MPIModel, PolyModel, load_model, save_model
 from softact.hysteresis.operators import dead_zone
 from softact.identify import excitation
-from softact.identify.fit import FitData, MPIConfig, fit_mpi, fit_poly
-from softact.identify.preprocess import PreprocessConfig, preprocess, read_log
+from softact.identify.fit import MPIConfig, fit_mpi, fit_poly
+from softact.identify.fitdata import FitData
+from softact.identify.logs import file_sha256, read_log
+from softact.identify.preprocess import PreprocessConfig, preprocess
 from softact.protocols import trials as _trials
 from softact.protocols.trials import (Experiment, Trajectory, _base_seed, read_trajectory,
                                       step_trajectory, trial_url)
@@ -215,7 +216,7 @@ def resolve_models(source: str = "auto", *, folder: str | Path, port: str = "sim
 
 def _file_record(path: Path) -> dict:
     return {"file": str(Path(path).resolve()),
-            "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+            "sha256": file_sha256(path)}
 
 
 def record_models(models: ControllerModels, folder: str | Path, *,

@@ -257,13 +257,18 @@ def signal_runs(plant: PressureLoopPlant, tuned: Mapping, target, *, dt: float =
                                     record_gains=True) for ctrl in _CONTROLLERS}
 
 
+def _edge(res: LoopResult, seg, dt: float, u=None):
+    """Step metrics of one plateau ``seg`` of the set point (its last sample left out)."""
+    return metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
+                                t_end=seg.t_stop_s - dt, y0=seg.previous, u=u)
+
+
 def staircase_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
     """Settling time, overshoot and IAE of every step of the staircase (Fig. 26) but the first."""
     rows = []
     for seg in metrics.plateaus(t_s, target)[1:]:
         for ctrl, res in runs.items():
-            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
-                                     t_end=seg.t_stop_s - dt, y0=seg.previous, u=res.u_pct)
+            m = _edge(res, seg, dt, u=res.u_pct)
             rows.append({"step (kPa)": f"{seg.previous:.0f}->{seg.value:.0f}", "controller": ctrl,
                          "t_s (s)": m.settling_time_s, "M_p (%)": m.overshoot_pct,
                          "IAE (kPa s)": m.iae})
@@ -273,10 +278,10 @@ def staircase_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFram
 def square_table(t_s, target, runs: Mapping, dt: float = 1e-3) -> pd.DataFrame:
     """Rise time and overshoot of every edge of the square wave (Fig. 27) but the first."""
     rows = []
+    edges = metrics.plateaus(t_s, target)[1:]
     for ctrl, res in runs.items():
-        for seg in metrics.plateaus(t_s, target)[1:]:
-            m = metrics.step_metrics(res.t_s, res.p_meas_kpa, seg.value, t_step=seg.t_start_s,
-                                     t_end=seg.t_stop_s - dt, y0=seg.previous)
+        for seg in edges:
+            m = _edge(res, seg, dt)
             rows.append({"controller": ctrl,
                          "direction": "inflation" if seg.value > seg.previous else "deflation",
                          "t_r_s": m.rise_time_s, "M_p_pct": m.overshoot_pct})
@@ -653,8 +658,7 @@ def loop_step(column: str, results=None) -> dict | None:
     others = [f"{p}: {red(p):+.1f} %" for p in loop["plants"] if p != loop["main"]]
     return loop | {"pid": float(pick(loop["main"], "PID")[column]),
                    "fuzzy": float(pick(loop["main"], "fuzzy PID")[column]),
-                   "others": "".join(f"; {o}" for o in others[:1]) + "".join(
-                       f", {o}" for o in others[1:])}
+                   "others": "; " + ", ".join(others) if others else ""}
 
 
 def loop_metrics(results=None) -> dict | None:

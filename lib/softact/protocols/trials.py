@@ -33,7 +33,7 @@ from softact import metrics
 from softact.control.feedforward import MPIFeedforward, PolyFeedforward
 from softact.errors import DataError
 from softact.files import unusable
-from softact.identify.preprocess import read_csv_text
+from softact.identify.logs import read_csv_text
 from softact.rig.client import RigClient
 from softact.rig.record import FileCamera
 from softact.rig.run_folder import load_run

@@ -412,7 +412,7 @@ class RunSequence:
     def _finish(self) -> None:
         client, rec, cam, meta = self.client, self.rec, self.cam, self.meta
         self.bar.close()
-        rec.set_step(-1, t_host_s=client.clock())
+        self._leave_schedule()
         if self.status != "complete":
             rec.host_event(client.clock(), "ERROR", self.message)
         vented = _vent_quietly(client)

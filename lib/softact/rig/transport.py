@@ -154,7 +154,7 @@ class SimSerial(serial.SerialBase):
             raise serial.SerialException(_DISCONNECT_MESSAGE)
 
     def clock(self) -> float:
-        return self.rig.now_us / 1e6
+        return self.rig.now_s
 
     def hold(self) -> None:
         """Stop implicit advancing: from now on virtual time moves only through :meth:`pace`."""
