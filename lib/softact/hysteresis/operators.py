@@ -289,8 +289,12 @@ def _play_orders(s, r, ordered, up, down):
             up[i] = i
             down[i] = i
     else:
-        up[:] = np.argsort(s + r)
-        down[:] = np.argsort(r - s)
+        # element by element: numba compiles an array-to-slice assignment with its shape-mismatch
+        # message, seconds of compile time for the same copy
+        by_up, by_down = np.argsort(s + r), np.argsort(r - s)
+        for i in range(r.shape[0]):
+            up[i] = by_up[i]
+            down[i] = by_down[i]
 
 
 #: What :func:`_walk` does on each piece: stop at the first root, store every root, look for the

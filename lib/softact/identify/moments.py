@@ -100,7 +100,9 @@ def _subdivide(u, x, new, follows, min_flat):
             while run < e and u[run] == u[j]:
                 run += 1
             if run - j >= min_flat or not follows[k]:
-                order[j:run] = order[j:run][np.argsort(x[j:run], kind="mergesort")]
+                flat = order[j:run][np.argsort(x[j:run], kind="mergesort")]
+                for q in range(run - j):     # not order[j:run] = ...: see _describe
+                    order[j + q] = flat[q]
                 starts.append(j)
                 kinds.append(_FLAT)
                 open_ascent = False
@@ -187,7 +189,11 @@ def _describe(P, x, u, sig, t, w2, r, starts, kinds, firsts, order):
             for a in range(4):
                 for b in range(a):
                     M[g, a, b] = M[g, b, a]
-            Mp[pc] += M[g]
+            # element by element: numba compiles an array-to-slice assignment with its
+            # shape-mismatch message, seconds of compile time for the same sums
+            for a in range(4):
+                for b in range(4):
+                    Mp[pc, a, b] += M[g, a, b]
             box[g, 0], box[g, 1], box[g, 2], box[g, 3] = xlo, xhi, ulo, uhi
             emin[g], emax[g], mono[g] = elo, ehi, up or down
     return Q, mean, Mp, M, box, xc, uc, tt, ww, pfx, emin, emax, mono

@@ -162,7 +162,10 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
     rows = n_steps + 1 if store else 1
     traj = np.empty((rows, 7))
     traj[0, 0] = t0
-    traj[0, 1:] = y
+    # rows element by element: numba compiles an array-to-slice assignment with its
+    # shape-mismatch message, seconds of compile time for the same copy
+    for j in range(6):
+        traj[0, 1 + j] = y[j]
     k1 = np.empty(6)
     k2 = np.empty(6)
     k3 = np.empty(6)
@@ -190,14 +193,16 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
         if bad or tmp[0] <= 0.0 or tmp[1] <= 0.1 or tmp[2] >= math.pi:
             last = 0 if not store else step
             traj[last, 0] = t
-            traj[last, 1:] = y
+            for j in range(6):
+                traj[last, 1 + j] = y[j]
             return traj[: last + 1], math.exp(t)
         for j in range(6):
             y[j] = tmp[j]
         t = t_new
         row = step + 1 if store else 0
         traj[row, 0] = t
-        traj[row, 1:] = y
+        for j in range(6):
+            traj[row, 1 + j] = y[j]
     return traj, 2.0
 
 
