@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import special
 
 __all__ = ["Plateau", "plateaus", "tail_mean", "StepMetrics", "step_metrics", "pose_error",
            "sigma_bound", "sigma_allowed", "Repeatability", "repeatability", "sigma_interval",
@@ -257,8 +257,10 @@ def sigma_interval(sigma, n: int, confidence: float = 0.95) -> tuple[np.ndarray,
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
     s = np.asarray(sigma, dtype=float)
     nu = n - 1
-    hi_q = stats.chi2.ppf(0.5 + confidence / 2, nu)
-    lo_q = stats.chi2.ppf(0.5 - confidence / 2, nu)
+    # the chi-square quantiles as scipy.stats.chi2.ppf computes them (2 P^-1(nu / 2, q)), without
+    # importing scipy.stats (a second per process that imports this module)
+    hi_q = 2.0 * special.gammaincinv(nu / 2, 0.5 + confidence / 2)
+    lo_q = 2.0 * special.gammaincinv(nu / 2, 0.5 - confidence / 2)
     return s * np.sqrt(nu / hi_q), s * np.sqrt(nu / lo_q)
 
 
