@@ -20,6 +20,7 @@ Frames are ``(H, W, 3) uint8`` BGR; :func:`position_only` gives long runs' value
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -373,6 +374,34 @@ def _check_led(led_on: float | bool) -> float:
     return level
 
 
+#: how many equiprobable values the sensor noise takes (one 16-bit integer per sample)
+_NOISE_LEVELS = 1 << 16
+
+
+@lru_cache(maxsize=8)
+def _noise_levels(sigma: float) -> np.ndarray:
+    """The sensor noise's values: ``sigma`` times the standard normal's quantiles at the midpoints
+    of ``_NOISE_LEVELS`` bins of equal probability (float32)."""
+    inv_cdf = statistics.NormalDist().inv_cdf
+    return np.array([sigma * inv_cdf((k + 0.5) / _NOISE_LEVELS) for k in range(_NOISE_LEVELS)],
+                    dtype=np.float32)
+
+
+def _add_noise(img: np.ndarray, sigma: float, rng: np.random.Generator) -> None:
+    """Add zero-mean Gaussian sensor noise of ``sigma`` grey levels to ``img`` (float32), in place.
+
+    Each sample is one of the ``_NOISE_LEVELS`` equiprobable quantiles of the Gaussian (it reaches
+    +-4.3 sigma, far beyond what a grey level of 0-255 resolves), picked by a uniform 16-bit
+    integer: a third of the time of drawing normal deviates, most of a frame's rendering time.
+
+    >>> img = np.zeros((200, 300), np.float32)
+    >>> _add_noise(img, 3.0, np.random.default_rng(0))
+    >>> round(float(img.mean()), 2), round(float(img.std()), 2)
+    (0.0, 3.0)
+    """
+    img += _noise_levels(float(sigma)).take(rng.integers(0, _NOISE_LEVELS, img.shape, dtype=np.uint16))
+
+
 def render_frame(h_mm: float, led_on: float | bool, scene: Scene, camera: CameraModel,
                  rng: np.random.Generator | None) -> np.ndarray:
     """One BGR side-view frame of the actuator with its apex ``h_mm`` above the baseline.
@@ -394,9 +423,7 @@ def render_frame(h_mm: float, led_on: float | bool, scene: Scene, camera: Camera
         lr0, lr1, lc0, lc1 = prep.led_box
         img[lr0:lr1, lc0:lc1] += np.float32(led) * prep.led_delta
     if scene.noise_sigma > 0:
-        noise = rng.standard_normal(img.shape, dtype=np.float32)
-        noise *= np.float32(scene.noise_sigma)
-        img += noise
+        _add_noise(img, scene.noise_sigma, rng)
     img += np.float32(0.5)
     np.clip(img, 0.0, 255.0, out=img)
     return img.astype(np.uint8)
@@ -545,7 +572,7 @@ def render_checkerboard(intrinsics: Intrinsics, pose: tuple[Any, Any], rng: np.r
     img = _board_image(intrinsics, rot, t, board, background=110.0).astype(np.float32)
     img = _blur(img, blur_sigma_px)
     if noise_sigma > 0:
-        img += noise_sigma * rng.standard_normal(img.shape, dtype=np.float32)
+        _add_noise(img, noise_sigma, rng)
     gray = np.clip(img + 0.5, 0, 255).astype(np.uint8)
     return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
 
