@@ -154,9 +154,12 @@ nbval-refs: $(STAMP)
 	done; \
 	$(BIN)/python tests/nbval/refs.py update build/ci-refs
 
+# the unit tests and nbval side by side (after the kernels, which both need): nbval's notebook
+# kernels fill the time the unit tests' workers wait on real-time rigs, and the unit tests the
+# time nbval runs the report alone; each line of their output whole (--output-sync=line)
 test: $(STAMP)
 	@start=$$(date +%s); \
-	$(MAKE) --no-print-directory unit && $(MAKE) --no-print-directory nbval; rc=$$?; \
+	$(MAKE) --no-print-directory -j2 --output-sync=line unit nbval; rc=$$?; \
 	echo "make test: $$(( $$(date +%s) - start )) s"; exit $$rc
 
 # the firmware C (protocol headers, exported model + exact inverse) cross-compiled for the
