@@ -226,13 +226,19 @@ def background_surface(region: np.ndarray, step: int = 4, iterations: int = 4
     ``step`` pixels) within 3 robust sigma, so a membrane covering less than half the region is
     left out. Returns the surface, ``region - surface`` (float32) and the robust sigma.
     """
-    h, w = region.shape[:2]
     coef, _, sigma = _fit_background(region, step, iterations)
+    return (*_surface(region, coef), sigma)
+
+
+def _surface(region: np.ndarray, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The quadratic background of coefficients ``coef`` over ``region`` and ``region - surface``
+    (float32)."""
+    h, w = region.shape[:2]
     yy, xx = np.mgrid[0:h, 0:w]
     xf, yf = xx / max(w - 1, 1) - 0.5, yy / max(h - 1, 1) - 0.5
     full = np.stack([np.ones_like(xf), xf, yf, xf * xf, xf * yf, yf * yf], axis=-1)
     surface = (full @ coef).astype(np.float32)
-    return surface, region.astype(np.float32) - surface, sigma
+    return surface, region.astype(np.float32) - surface
 
 
 def _membrane_region(residual: np.ndarray, sigma: float, mask: np.ndarray | None = None
@@ -281,12 +287,14 @@ def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpe
     for k, crop in enumerate(crops):
         region = crop if floor is None else crop[:max(int(floor), 1)]
         if hint is None:   # quick look on the fit's samples first: anything standing out?
-            _, res, sigma = _fit_background(region, 4, 4)
+            coef, res, sigma = _fit_background(region, 4, 4)
             if np.count_nonzero(res > max(12.0, 5.0 * sigma)) * 16 < _MIN_AREA:
                 continue
         elif cv2.countNonZero(hint.mask(region[::4, ::4])) * 16 < _MIN_AREA:
             continue
-        surface, residual, sigma = background_surface(region)
+        else:
+            coef, _, sigma = _fit_background(region, 4, 4)
+        surface, residual = _surface(region, coef)      # background_surface(region)'s, fitted once
         mask = hint.mask(region) if hint is not None else None
         member = _membrane_region(residual, sigma, mask)
         if member is None:
