@@ -132,10 +132,36 @@ def test_exact_trial_evaluations_leave_the_state_unchanged():
     np.testing.assert_array_equal(s0, copy)
     _, s_replay = ops.play_bank(res.x, r, s0)
     np.testing.assert_array_equal(res.state, s_replay)
-    # the state's plays need not start in index order: the inverse sorts them, and still
-    # meets every reachable target
     y, _ = ops.mpi(res.x, r, w, d, v, s0)
     assert np.abs(y - res.y).max() < 1e-12
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_exact_from_a_state_whose_plays_start_out_of_order(seed):
+    """A state the model cannot reach from rest (plays far apart for close thresholds): the
+    inverse sorts the plays by where they start to move, and meets every target the dense
+    static map from each state reaches, and no other."""
+    rng = np.random.default_rng(40 + seed)
+    r, w, d, v = random_model(rng, n_p=10, n_d=8, negative_d=seed % 2 == 1)
+    s0 = np.clip(rng.uniform(-0.3, 0.3, r.size), 0.4 - r, 0.4 + r)   # consistent with x = 0.4
+    s0[0] = 0.4
+    assert (np.abs(np.diff(s0)) > np.diff(r)).any()         # not in index order
+    y_any, _ = ops.mpi(rng.uniform(0, 1, 400), r, w, d, v, s0)     # outputs the model gives
+    t = y_any + rng.normal(0, 0.05 * np.ptp(y_any), y_any.size)     # some out of reach
+    res = ops.mpi_inverse_exact(t, r, w, d, v, state=s0, x_prev=0.4, count_roots=True)
+    y, _ = ops.mpi(res.x, r, w, d, v, s0)
+    assert 100 < res.reachable.sum() < t.size
+    assert np.abs(y - t)[res.reachable].max() <= 1e-9
+    s = s0.copy()
+    for k in range(t.size):                  # the state before each command
+        if k % 2 == 0:
+            ym = static_map(s, r, w, d, v)
+            if res.reachable[k]:
+                f = ym - t[k]
+                assert res.n_roots[k] >= int((np.sign(f[:-1]) != np.sign(f[1:])).sum())
+            else:
+                assert not ym.min() - 1e-12 <= t[k] <= ym.max() + 1e-12
+        s = np.clip(s, res.x[k] - r, res.x[k] + r)
 
 
 def test_exact_continues_from_a_previous_call():

@@ -53,6 +53,26 @@ def test_learned_score_is_linear_in_the_pixels():
         assert score_of(a) == pytest.approx(s0 + a * (s1 - s0), abs=1.5)
 
 
+def test_background_surface_is_the_lighting_under_a_membrane():
+    """Uneven lighting (a quadratic per channel) behind a membrane that covers 30 % of the
+    region: the surface is the lighting, the residual the membrane alone."""
+    h, w = 240, 320
+    yy, xx = np.mgrid[0:h, 0:w] / np.array([h - 1, w - 1])[:, None, None]
+    light = np.stack([80 + 20 * xx + 15 * yy - 12 * xx * yy,     # 20-30 grey levels across
+                      95 - 10 * xx + 25 * yy * yy,
+                      110 + 18 * xx * xx - 15 * yy], axis=-1)
+    membrane = (yy - 0.75) ** 2 + ((xx - 0.5) / 1.6) ** 2 < 0.06
+    region = light + np.where(membrane[..., None], [80.0, -50.0, 60.0], 0.0)
+    region += np.random.default_rng(3).normal(0, 1.0, region.shape)
+    region = np.clip(np.round(region), 0, 255).astype(np.uint8)
+    assert 0.25 < membrane.mean() < 0.45
+    surface, residual, sigma = sg.background_surface(region)
+    assert sigma < 2.0
+    np.testing.assert_allclose(surface, light, atol=0.6)
+    assert np.abs(residual[~membrane]).max() < 6.0
+    np.testing.assert_allclose(np.median(residual[membrane], axis=0), [80, -50, 60], atol=1.0)
+
+
 @pytest.mark.parametrize("hue", [0, 30, 60, 90, 120, 150])
 def test_any_hue_is_learned_and_tracked(hue):
     bgr = cv2.cvtColor(np.uint8([[[hue, 200, 210]]]), cv2.COLOR_HSV2BGR)[0, 0].astype(float)
