@@ -1,7 +1,7 @@
 # softact: two commands do all the set-up.
 #   make run   create .venv from environment.lock if missing or stale, execute every notebook whose inputs changed,
-#              regenerate figures/ (SOFTACT_FIGURES=figures/: notebooks run any other way write their figures to
-#              build/figures/); `make figures/NAME.png` runs only the notebooks that figure needs
+#              regenerate figures/ and REPRODUCTION.md (SOFTACT_FIGURES=figures/, SOFTACT_REPORT=.: notebooks run
+#              any other way write their figures to build/figures/, the report to build/); `make figures/NAME.png` runs only the notebooks that figure needs
 #   make test  same environment, then the unit tests and nbval over every notebook
 SHELL := /bin/bash
 # Python writes its bytecode caches (an environment that forbids them makes every process, each
@@ -76,7 +76,7 @@ define notebook_rule
 $(RUN_DIR)/$(1).ipynb: notebooks/$(1).ipynb $(wildcard params/default/$(1).yaml) $(inputs_$(1)) $(LIB_SOURCES) | $(STAMP)
 	@mkdir -p $(RUN_DIR) figures
 	@echo "== notebooks/$(1).ipynb"
-	$(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
+	$(CPU_BASELINE) SOFTACT_FIGURES=$(CURDIR)/figures SOFTACT_REPORT=$(CURDIR) $(BIN)/papermill --cwd notebooks -k python3 $(addprefix -f ,$(wildcard params/default/$(1).yaml)) $(run_inputs_$(1)) notebooks/$(1).ipynb $$@
 $(call figure_files,$(1)): $(RUN_DIR)/$(1).ipynb ;
 endef
 $(foreach s,$(NB_STEMS),$(eval $(call notebook_rule,$(s))))

@@ -1,5 +1,5 @@
-"""Where notebooks write: under build/ unless asked otherwise, the committed figures/ only when
-asked (make run)."""
+"""Where notebooks write: under build/ unless asked otherwise, the committed figures/ and
+REPRODUCTION.md only when asked (make run)."""
 
 from pathlib import Path
 
@@ -8,34 +8,40 @@ import pytest
 from softact import paths
 
 
-def test_figures_and_results_go_under_build_by_default(monkeypatch, tmp_path):
-    monkeypatch.delenv("SOFTACT_FIGURES", raising=False)
-    monkeypatch.delenv("SOFTACT_OUTPUT", raising=False)
+def test_figures_results_and_report_go_under_build_by_default(monkeypatch, tmp_path):
+    for name in ("SOFTACT_FIGURES", "SOFTACT_REPORT", "SOFTACT_OUTPUT"):
+        monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("SOFTACT_ROOT", str(tmp_path))
     assert paths.figures_dir() == tmp_path / "build" / "figures"
     assert paths.results_dir() == tmp_path / "build" / "results"
+    assert paths.report_dir() == tmp_path / "build"      # not the committed REPRODUCTION.md's root
     assert (tmp_path / "build" / "figures").is_dir() and not (tmp_path / "figures").exists()
 
 
-def test_softact_output_redirects_both(monkeypatch, tmp_path):
+def test_softact_output_redirects_all_three(monkeypatch, tmp_path):
     monkeypatch.delenv("SOFTACT_FIGURES", raising=False)
+    monkeypatch.delenv("SOFTACT_REPORT", raising=False)
     monkeypatch.setenv("SOFTACT_OUTPUT", str(tmp_path / "ci"))
     assert paths.figures_dir() == tmp_path / "ci" / "figures"
     assert paths.results_dir() == tmp_path / "ci" / "results"
+    assert paths.report_dir() == tmp_path / "ci"
 
 
-def test_softact_figures_wins_for_figures(monkeypatch, tmp_path):
+def test_softact_figures_and_report_win(monkeypatch, tmp_path):
     monkeypatch.setenv("SOFTACT_OUTPUT", str(tmp_path / "ci"))
     monkeypatch.setenv("SOFTACT_FIGURES", str(tmp_path / "figs"))
+    monkeypatch.setenv("SOFTACT_REPORT", str(tmp_path / "report"))
     assert paths.figures_dir() == tmp_path / "figs"
+    assert paths.report_dir() == tmp_path / "report" and (tmp_path / "report").is_dir()
     assert paths.results_dir() == tmp_path / "ci" / "results"
 
 
-def test_make_run_writes_the_committed_figures():
+def test_make_run_writes_the_committed_figures_and_report():
     makefile = (paths.project_root() / "Makefile").read_text()
     rule = makefile[makefile.index("define notebook_rule"):makefile.index("endef")]  # make run's
-    assert "SOFTACT_FIGURES=$(CURDIR)/figures $(BIN)/papermill" in rule
+    assert "SOFTACT_FIGURES=$(CURDIR)/figures SOFTACT_REPORT=$(CURDIR) $(BIN)/papermill" in rule
     assert Path(paths.project_root() / "figures").is_dir()
+    assert Path(paths.project_root() / "REPRODUCTION.md").is_file()
 
 
 def _installed(monkeypatch, tmp_path):
@@ -43,7 +49,7 @@ def _installed(monkeypatch, tmp_path):
     site = tmp_path / "site-packages" / "softact"
     site.mkdir(parents=True)
     monkeypatch.setattr(paths, "__file__", str(site / "paths.py"))
-    for name in ("SOFTACT_ROOT", "SOFTACT_FIGURES", "SOFTACT_OUTPUT"):
+    for name in ("SOFTACT_ROOT", "SOFTACT_FIGURES", "SOFTACT_REPORT", "SOFTACT_OUTPUT"):
         monkeypatch.delenv(name, raising=False)
     work = tmp_path / "work"
     work.mkdir()
@@ -56,7 +62,7 @@ def test_installed_package_writes_under_the_current_folder(monkeypatch, tmp_path
     assert paths.checkout_root() is None and paths.project_root() == work
     assert paths.figures_dir() == work / "build" / "figures"
     assert paths.results_dir() == work / "build" / "results"
-    assert paths.build_dir() == work / "build"
+    assert paths.build_dir() == work / "build" == paths.report_dir()
     assert paths.package_data_dir() == site / "data"
     assert not any(p.name == "build" for p in (tmp_path / "site-packages").rglob("*"))
 

@@ -2,8 +2,9 @@
 
 In a checkout every location is under its root (:func:`checkout_root`); the installed package
 has no ``data/`` and writes under ``./build/``. Notebooks write under ``build/`` unless
-``$SOFTACT_FIGURES`` (``make run``: the committed ``figures/``) or ``$SOFTACT_OUTPUT`` (figures
-and results under it; the test run's ``build/ci``) say otherwise; ``$SOFTACT_FIGURES`` wins.
+``$SOFTACT_FIGURES`` and ``$SOFTACT_REPORT`` (``make run``: the committed ``figures/`` and
+``REPRODUCTION.md``) or ``$SOFTACT_OUTPUT`` (figures, results and report under it; the test
+run's ``build/ci``) say otherwise; ``$SOFTACT_FIGURES`` and ``$SOFTACT_REPORT`` win.
 
 >>> from softact import paths
 >>> (paths.project_root() / "pyproject.toml").is_file()
@@ -16,7 +17,7 @@ import os
 from pathlib import Path
 
 __all__ = ["checkout_root", "project_root", "package_data_dir", "data_dir", "paper_dir", "runs_dir",
-           "figures_dir", "build_dir", "results_dir"]
+           "figures_dir", "build_dir", "results_dir", "report_dir"]
 
 
 def checkout_root() -> Path | None:
@@ -69,14 +70,24 @@ def _output(name: str, default: Path) -> Path:
     return path
 
 
-def figures_dir() -> Path:
-    """Where figures go (created): ``$SOFTACT_FIGURES``, ``$SOFTACT_OUTPUT/figures`` or ``build/figures/``."""
-    env = os.environ.get("SOFTACT_FIGURES")
+def _chosen(variable: str, name: str, default: Path) -> Path:
+    env = os.environ.get(variable)
     if env:
         path = Path(env).resolve()
         path.mkdir(parents=True, exist_ok=True)
         return path
-    return _output("figures", project_root() / "build" / "figures")
+    return _output(name, default)
+
+
+def figures_dir() -> Path:
+    """Where figures go (created): ``$SOFTACT_FIGURES``, ``$SOFTACT_OUTPUT/figures`` or ``build/figures/``."""
+    return _chosen("SOFTACT_FIGURES", "figures", project_root() / "build" / "figures")
+
+
+def report_dir() -> Path:
+    """Where the reproduction report goes (created): ``$SOFTACT_REPORT`` (``make run``: the
+    project root, the committed ``REPRODUCTION.md``), ``$SOFTACT_OUTPUT`` or ``build/``."""
+    return _chosen("SOFTACT_REPORT", "", project_root() / "build")
 
 
 def results_dir() -> Path:
