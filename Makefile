@@ -1,8 +1,9 @@
 # softact: two commands do all the set-up.
 #   make run   create .venv from environment.lock if missing or stale, execute every notebook whose inputs changed,
 #              regenerate figures/ and REPRODUCTION.md (SOFTACT_FIGURES=figures/, SOFTACT_REPORT=.: notebooks run
-#              any other way write their figures to build/figures/, the report to build/); `make figures/NAME.png` runs only the notebooks that figure needs
-#   make test  same environment, then the unit tests and nbval over every notebook
+#              any other way write their figures to build/figures/, the report to build/);
+#              `make figures/NAME.png` runs only the notebooks that figure needs
+#   make test  same environment, then the unit tests and nbval over every notebook, side by side
 SHELL := /bin/bash
 # Python writes its bytecode caches (an environment that forbids them makes every process, each
 # test worker, rig simulator and notebook kernel, compile numpy, pandas, ... and softact afresh)
