@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from softact import cli
+from softact.identify.excitation import waveform
 from softact.identify.preprocess import detect_excitation, read_log
 from softact.rig.characterise import characterise
 from softact.rig.run_folder import load_run
@@ -66,5 +67,18 @@ def test_a_sine_over_a_real_pseudo_terminal(pty_rig, tmp_path):
     assert c["lines_corrupt"] == 0 and c["lost_samples"] == 0 and c["watchdog_events"] == 0
     merged = res.merged
     assert merged["h_mm"].notna().mean() > 0.95
-    assert (np.diff(merged["p_cmd_bar"].to_numpy()) != 0).mean() > 0.8
+    # the whole sine streamed in order: the host's set points are the waveform's 40 ticks, and
+    # the firmware applied only those, in that order (which ticks its 10 Hz samples catch is the
+    # scheduler's: two cadences of one rate on one machine), and the pressure followed
+    wave = waveform("sine", p_max=0.25, high=0.1, freq_hz=0.5, cycles=2, update_hz=10).p_bar
+    events = load_run(tmp_path / "run").events
+    sent = events.query("source == 'host' and kind == 'SET'")["value"].astype(float).to_numpy()
+    np.testing.assert_allclose(sent, wave, atol=5e-5)
+    applied = merged.loc[merged["step"] >= 0, "p_cmd_bar"].to_numpy()
+    applied = applied[np.r_[True, np.diff(applied) != 0]]
+    at = 0
+    for p in applied:                # each one a set point sent at or after the one before it
+        later = np.flatnonzero(np.abs(sent[at:] - p) <= 5e-5)
+        assert later.size, f"set point {p} applied out of order or never sent"
+        at += int(later[0])
     assert merged["p_meas_bar"].max() > 0.05
