@@ -57,9 +57,9 @@ def test_the_command_line_takes_waveform_parameters_and_checks_them(tmp_path, ca
 
 def test_a_sine_over_a_real_pseudo_terminal(pty_rig, tmp_path):
     path, camera = pty_rig
-    res = characterise(path, wave="sine", wave_params={"high": 0.1, "freq_hz": 0.5,
-                                                        "cycles": 2, "update_hz": 10},
-                       out_dir=tmp_path / "run", camera=camera, rate_hz=10.0,
+    sine = {"high": 0.1, "freq_hz": 0.5, "cycles": 2, "update_hz": 10}
+    res = characterise(path, wave="sine", wave_params=sine, out_dir=tmp_path / "run",
+                       camera=camera, rate_hz=10.0,
                        blink=(300, 300, 2), settle_s=0.3, progress=False)
     assert res.status == "complete", res.meta["message"]
     assert res.meta["virtual"] is False and res.meta["settings"]["waveform"] == "sine"
@@ -70,7 +70,7 @@ def test_a_sine_over_a_real_pseudo_terminal(pty_rig, tmp_path):
     # the whole sine streamed in order: the host's set points are the waveform's 40 ticks, and
     # the firmware applied only those, in that order (which ticks its 10 Hz samples catch is the
     # scheduler's: two cadences of one rate on one machine), and the pressure followed
-    wave = waveform("sine", p_max=0.25, high=0.1, freq_hz=0.5, cycles=2, update_hz=10).p_bar
+    wave = waveform("sine", **sine).p_bar
     events = load_run(tmp_path / "run").events
     sent = events.query("source == 'host' and kind == 'SET'")["value"].astype(float).to_numpy()
     np.testing.assert_allclose(sent, wave, atol=5e-5)

@@ -145,6 +145,16 @@ def _rhs(t, y, phat, c1, c2, c3, out):
 
 
 @numba.njit(cache=True)
+def _store(traj, row, t, y):
+    """Row ``row`` of the trajectory: ``t`` and the state ``y``, element by element (numba
+    compiles an array-to-slice assignment with its shape-mismatch message: seconds of compile
+    time for the same copy)."""
+    traj[row, 0] = t
+    for j in range(6):
+        traj[row, 1 + j] = y[j]
+
+
+@numba.njit(cache=True)
 def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
     """RK4 from rho0 to 1, stopping early if the state degrades (far too high a pressure);
     ``(trajectory, rho_stop)``: rows ``(t, l1, l2, phi, z, e_int, v_int)`` (the last alone
@@ -161,11 +171,7 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
     y[5] = 0.0
     rows = n_steps + 1 if store else 1
     traj = np.empty((rows, 7))
-    traj[0, 0] = t0
-    # rows element by element: numba compiles an array-to-slice assignment with its
-    # shape-mismatch message, seconds of compile time for the same copy
-    for j in range(6):
-        traj[0, 1 + j] = y[j]
+    _store(traj, 0, t0, y)
     k1 = np.empty(6)
     k2 = np.empty(6)
     k3 = np.empty(6)
@@ -192,17 +198,12 @@ def _integrate(lam0, phat, c1, c2, c3, n_steps, store):
                 bad = True
         if bad or tmp[0] <= 0.0 or tmp[1] <= 0.1 or tmp[2] >= math.pi:
             last = 0 if not store else step
-            traj[last, 0] = t
-            for j in range(6):
-                traj[last, 1 + j] = y[j]
+            _store(traj, last, t, y)
             return traj[: last + 1], math.exp(t)
         for j in range(6):
             y[j] = tmp[j]
         t = t_new
-        row = step + 1 if store else 0
-        traj[row, 0] = t
-        for j in range(6):
-            traj[row, 1 + j] = y[j]
+        _store(traj, step + 1 if store else 0, t, y)
     return traj, 2.0
 
 

@@ -286,15 +286,13 @@ def learn(crops: Sequence[np.ndarray], floor: int | None = None, hint: ColourSpe
         raise ValueError(f"learn: method must be auto, colour or brightness, got {method!r}")
     for k, crop in enumerate(crops):
         region = crop if floor is None else crop[:max(int(floor), 1)]
-        if hint is None:   # quick look on the fit's samples first: anything standing out?
-            coef, res, sigma = _fit_background(region, 4, 4)
-            if np.count_nonzero(res > max(12.0, 5.0 * sigma)) * 16 < _MIN_AREA:
-                continue
-        elif cv2.countNonZero(hint.mask(region[::4, ::4])) * 16 < _MIN_AREA:
+        if hint is not None and cv2.countNonZero(hint.mask(region[::4, ::4])) * 16 < _MIN_AREA:
             continue
-        else:
-            coef, _, sigma = _fit_background(region, 4, 4)
-        surface, residual = _surface(region, coef)      # background_surface(region)'s, fitted once
+        coef, res, sigma = _fit_background(region, 4, 4)    # background_surface(region)'s fit
+        # without a hint, a quick look on the fit's samples first: anything standing out?
+        if hint is None and np.count_nonzero(res > max(12.0, 5.0 * sigma)) * 16 < _MIN_AREA:
+            continue
+        surface, residual = _surface(region, coef)
         mask = hint.mask(region) if hint is not None else None
         member = _membrane_region(residual, sigma, mask)
         if member is None:
