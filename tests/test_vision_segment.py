@@ -73,6 +73,22 @@ def test_background_surface_is_the_lighting_under_a_membrane():
     np.testing.assert_allclose(np.median(residual[membrane], axis=0), [80, -50, 60], atol=1.0)
 
 
+def test_a_hint_learns_a_membrane_too_faint_for_the_quick_look():
+    """A white membrane 9 grey levels above its backdrop: below what the automatic quick look
+    takes for a membrane (12 levels), but its pixels are in --colour white's ranges and the
+    backdrop's are not, so the hint learns it."""
+    h, w = 200, 260
+    yy, xx = np.mgrid[0:h, 0:w]
+    membrane = (yy - 200) ** 2 + (xx - 130) ** 2 < 60 ** 2
+    img = np.where(membrane[..., None], 150.0, 141.0)
+    img = np.clip(np.round(img + np.random.default_rng(1).normal(0, 0.5, (h, w, 3))), 0, 255)
+    img = img.astype(np.uint8)
+    assert sg.learn([img]) is None
+    seg = sg.learn([img], hint=sg.parse_colour("white"))
+    assert seg is not None and seg.method == "brightness"
+    assert "(150, 150, 150) against background (141, 141, 141)" in seg.source
+
+
 @pytest.mark.parametrize("hue", [0, 30, 60, 90, 120, 150])
 def test_any_hue_is_learned_and_tracked(hue):
     bgr = cv2.cvtColor(np.uint8([[[hue, 200, 210]]]), cv2.COLOR_HSV2BGR)[0, 0].astype(float)
